@@ -1,0 +1,39 @@
+# The README's two commands: `make run` (the main job) and `make test` (the test suite).
+# Both create .venv from requirements.txt on first use, so a fresh machine needs nothing else.
+
+PYTHON  ?= python3
+VENV    ?= .venv
+PY      := $(VENV)/bin/python
+STAMP   := $(VENV)/.requirements-installed
+
+# DDS stays on loopback for every process started from here (tests, demos, CI).
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+# A domain of its own for each make invocation; the test session re-picks a free one
+# through ros-jazzy-domain-coordinator (see test/conftest.py).
+export ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 100) + 101 )))
+
+RUN_ARGS ?= place --vehicle rocky3 --terrain flat --x 1.5 --y 1.5 --yaw 0
+PYTEST_ARGS ?=
+
+.PHONY: run test venv bench clean
+
+$(STAMP): requirements.txt
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet --no-deps -e .
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+run: $(STAMP)
+	$(VENV)/bin/rocker_bogie $(RUN_ARGS)
+
+test: $(STAMP)
+	$(PY) -m pytest $(PYTEST_ARGS)
+
+bench: $(STAMP)
+	@for b in benchmarks/*.py; do $(PY) $$b; done
+
+clean:
+	rm -rf $(VENV) build install log .pytest_cache

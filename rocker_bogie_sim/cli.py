@@ -1,0 +1,170 @@
+"""Offline command line: ``rocker_bogie place ...`` (more sub-commands as the model grows).
+
+Errors go to stderr with exit status 2; results to stdout (``--json`` for one JSON object).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any, Sequence
+
+import numpy as np
+
+from .errors import RockerBogieError
+from .model.contact import static_contact_forces
+from .model.kinematics import body_quaternion, body_rpy, steer_and_place, yaw_rate_from_radius, yaw_rate_from_wheel_one
+from .model.mass import mass_properties
+from .model.params import WHEEL_NAMES, load_vehicle, vehicle_presets
+from .model.terrain import load_terrain, terrain_presets
+
+__all__ = ["main", "placement_report"]
+
+
+def _parse_sets(items: Sequence[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise RockerBogieError(f"--set expects key=value, got {item!r}")
+        try:
+            out[key.strip()] = float(value)
+        except ValueError:
+            out[key.strip()] = value.strip()
+    return out
+
+
+def _common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--vehicle", default="rocky3",
+                        help="vehicle preset or YAML file (presets: %(choices)s)" if False else
+                        "vehicle preset name or YAML file (default rocky3)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a vehicle parameter, e.g. --set b=0.12 (repeatable)")
+    parser.add_argument("--terrain", default="flat", help="terrain preset name, terrain YAML, or .npy/.csv/.png height map")
+    parser.add_argument("--height", type=float, default=None,
+                        help="override the terrain preset's main feature height (or crevasse depth), m")
+    parser.add_argument("--soil", choices=("rock", "sand"), default=None, help="override the terrain's soil")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _vec(v: np.ndarray) -> list[float]:
+    return [round(float(a), 9) for a in np.asarray(v).ravel()]
+
+
+def placement_report(args: argparse.Namespace) -> dict[str, Any]:
+    vehicle = load_vehicle(args.vehicle, _parse_sets(args.set))
+    terrain = load_terrain(args.terrain, height=args.height, soil=args.soil)
+    start = dict(terrain.scenario.get("start", {}))
+    x = args.x if args.x is not None else start.get("x")
+    y = args.y if args.y is not None else start.get("y")
+    yaw = args.yaw if args.yaw is not None else start.get("yaw", 0.0)
+    if x is None or y is None:
+        raise RockerBogieError(f"terrain '{terrain.name}' names no start pose: give --x and --y")
+    for name, v in (("x", x), ("y", y), ("yaw", yaw), ("speed", args.speed)):
+        if not math.isfinite(float(v)):
+            raise RockerBogieError(f"--{name} = {v!r}: must be a finite number")
+    speed = float(args.speed)
+    mass = mass_properties(vehicle)
+    if args.yaw_rate is not None:
+        yaw_rate = float(args.yaw_rate)
+    elif args.radius is not None:
+        yaw_rate = float(yaw_rate_from_radius(args.radius, speed))
+    elif args.steer is not None:
+        wheel_one = (vehicle.nominal_axles_x[0], vehicle.half_track)
+        from .model.kinematics import ackerman_pivot_x
+        yaw_rate = float(yaw_rate_from_wheel_one(args.steer, speed, wheel_one, ackerman_pivot_x(vehicle)))
+    else:
+        yaw_rate = 0.0
+    res, steer = steer_and_place(vehicle, terrain, float(x), float(y), float(yaw), speed=speed, yaw_rate=yaw_rate, mass=mass)
+    forces = static_contact_forces(res.kinematics, mass, vehicle.g)
+    cfg = res.config
+    roll, pitch, yaw_b = body_rpy(cfg)
+    soils = terrain.soil_at(res.contact.point[..., 0], res.contact.point[..., 1])
+    wheels = {}
+    for i, name in enumerate(WHEEL_NAMES):
+        wheels[name] = {
+            "contact_point": _vec(res.contact.point[i]),
+            "contact_angle": round(float(res.contact.angle[i]), 9),
+            "normal_force": round(float(forces.normal_force[i]), 9),
+            "vertical_load": round(float(forces.vertical_load[i]), 9),
+            "tractive_force": round(float(forces.tractive_force[i]), 9),
+            "lateral_force": round(float(forces.lateral_force[i]), 9),
+            "wheel_centre": _vec(res.kinematics.wheel_centres[i]),
+            "steering_angle": round(float(cfg.steering[i]), 9),
+            "spin_rate": round(float(steer.spin_rates[i]), 9),
+            "soil": terrain.soil_name(int(soils[i])),
+        }
+    return {
+        "vehicle": vehicle.name,
+        "terrain": terrain.name,
+        "frame": "REP-103 world: x forward, y left, z up; SI units (m, rad, N, kg)",
+        "body": {"x": float(cfg.x), "y": float(cfg.y), "z": round(float(cfg.z), 9),
+                 "roll": round(float(roll), 9), "pitch": round(float(pitch), 9), "yaw": round(float(yaw_b), 9),
+                 "quaternion_xyzw": _vec(body_quaternion(cfg))},
+        "joints": {"rocker_left": round(float(cfg.rocker), 9), "rocker_right": round(float(-cfg.rocker), 9),
+                   "bogie_left": round(float(cfg.bogie_left), 9), "bogie_right": round(float(cfg.bogie_right), 9)},
+        "command": {"speed": speed, "yaw_rate": yaw_rate,
+                    "lateral_acceleration": round(float(steer.lateral_acceleration), 9)},
+        "wheels": wheels,
+        "total_mass": round(mass.total, 9),
+        "weight": round(forces.weight, 9),
+        "sum_vertical_load": round(float(forces.vertical_load.sum()), 9),
+        "statically_stable": bool(forces.stable),
+        "solver": {"iterations": res.iterations, "max_clearance_error_m": float(res.residual)},
+    }
+
+
+def _print_placement(rep: dict[str, Any]) -> None:
+    b, j = rep["body"], rep["joints"]
+    print(f"{rep['vehicle']} on {rep['terrain']}  (mass {rep['total_mass']:.3f} kg, weight {rep['weight']:.3f} N)")
+    print(f"body  x {b['x']:.4f}  y {b['y']:.4f}  z {b['z']:.4f} m   roll {math.degrees(b['roll']):.3f}  "
+          f"pitch {math.degrees(b['pitch']):.3f}  yaw {math.degrees(b['yaw']):.3f} deg")
+    print("joints " + "  ".join(f"{k} {math.degrees(v):.3f} deg" for k, v in j.items()))
+    print(f"{'wheel':14s} {'contact x':>9s} {'y':>8s} {'z':>8s} {'angle':>8s} {'normal N':>9s} {'steer':>7s} soil")
+    for name, w in rep["wheels"].items():
+        cx, cy, cz = w["contact_point"]
+        print(f"{name:14s} {cx:9.4f} {cy:8.4f} {cz:8.4f} {math.degrees(w['contact_angle']):7.2f}° "
+              f"{w['normal_force']:9.4f} {math.degrees(w['steering_angle']):6.2f}° {w['soil']}")
+    print(f"sum of vertical loads {rep['sum_vertical_load']:.4f} N; statically stable: {rep['statically_stable']}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rocker_bogie", description="Rocker-bogie rover model (Chottiner 1992), offline.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    pl = sub.add_parser("place", help="place the rover on the terrain at a planar pose and report its configuration and static forces")
+    _common(pl)
+    pl.add_argument("--x", type=float, default=None, help="body centroid x, m (default: the terrain's start)")
+    pl.add_argument("--y", type=float, default=None, help="body centroid y, m (default: the terrain's start)")
+    pl.add_argument("--yaw", type=float, default=None, help="heading, rad CCW from +x (default: the terrain's start)")
+    pl.add_argument("--speed", type=float, default=0.0, help="forward speed goal for the steering, m/s")
+    goal = pl.add_mutually_exclusive_group()
+    goal.add_argument("--steer", type=float, default=None, help="wheel one's steering angle, rad")
+    goal.add_argument("--radius", type=float, default=None, help="turning radius of the centroid, m (+ left)")
+    goal.add_argument("--yaw-rate", type=float, default=None, help="yaw rate, rad/s (with --speed 0: turn in place)")
+    lst = sub.add_parser("presets", help="list vehicle and terrain presets")
+    lst.add_argument("--json", action="store_true")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "place":
+            rep = placement_report(args)
+            if args.json:
+                print(json.dumps(rep, indent=2))
+            else:
+                _print_placement(rep)
+        elif args.command == "presets":
+            rep = {"vehicles": sorted(vehicle_presets()), "terrains": sorted(terrain_presets())}
+            print(json.dumps(rep, indent=2) if args.json else
+                  "vehicles: " + ", ".join(rep["vehicles"]) + "\nterrains: " + ", ".join(rep["terrains"]))
+    except (RockerBogieError, FileNotFoundError) as exc:
+        print(f"rocker_bogie {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

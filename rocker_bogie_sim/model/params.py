@@ -1,0 +1,269 @@
+"""Vehicle parameters: one frozen dataclass, SI units, validated once on construction.
+
+The symbols are the thesis's (Table 5.1/5.2, Figures 2.8-2.9 and 3.1-3.3), renamed as
+modeling-notes.md Sec. 1 says: the thesis's "beam" is our *rocker* (long link on the body,
+carries the rear wheel), its "rocker" is our *bogie* (short link carrying front and middle
+wheels). Presets live in ``config/vehicles/*.yaml``; a YAML file may name a ``base`` preset
+and override any field.
+
+Parameter file layout (every key optional except where no base gives it)::
+
+    base: rocky3          # optional: start from a preset
+    name: my_rover
+    a: 0.159              # m, bogie pivot to front axle (horizontal, angles zero)
+    ...
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from ..errors import ConfigError, ParameterError
+from ..resources import config_dir
+
+__all__ = [
+    "WHEEL_NAMES",
+    "LEFT",
+    "RIGHT",
+    "FRONT",
+    "MIDDLE",
+    "REAR",
+    "VehicleParams",
+    "load_vehicle",
+    "vehicle_presets",
+    "read_yaml",
+]
+
+#: Wheel order used by every per-wheel array ``(..., 6)``: the thesis's wheels 1..6.
+WHEEL_NAMES = ("front_left", "middle_left", "rear_left", "front_right", "middle_right", "rear_right")
+LEFT = (0, 1, 2)
+RIGHT = (3, 4, 5)
+FRONT = (0, 3)
+MIDDLE = (1, 4)
+REAR = (2, 5)
+
+_LEN = (0.0, 10.0)
+
+
+@dataclass(frozen=True)
+class _Spec:
+    unit: str
+    doc: str
+    lo: float
+    hi: float
+    lo_open: bool = True  # lo excluded (strictly positive lengths)
+
+
+#: Units, meaning and allowed range of every numeric field (lo excluded when lo_open).
+VEHICLE_FIELDS: dict[str, _Spec] = {
+    "a": _Spec("m", "bogie pivot to front axle, horizontal at zero angles", *_LEN),
+    "b": _Spec("m", "bogie pivot to middle axle, horizontal at zero angles", *_LEN),
+    "d1": _Spec("m", "rocker pivot (on the body) to bogie pivot, horizontal", *_LEN),
+    "d2": _Spec("m", "rocker pivot to rear axle, horizontal", *_LEN),
+    "e": _Spec("m", "vertical offset from an axle up to the pivot above it", *_LEN),
+    "track": _Spec("m", "lateral distance between left and right wheel planes (thesis w)", *_LEN),
+    "body_length": _Spec("m", "body length l (homogeneous box)", *_LEN),
+    "body_width": _Spec("m", "body width (thesis uses w for both body and track)", *_LEN),
+    "body_height": _Spec("m", "body height h", *_LEN),
+    "r": _Spec("m", "tire radius", 0.0, 5.0),
+    "w_t": _Spec("m", "tire width", 0.0, 5.0),
+    "g": _Spec("m/s^2", "gravity (3.68 on Mars)", 0.0, 100.0),
+    "m_B": _Spec("kg", "body mass", 0.0, 1.0e4),
+    "rho": _Spec("kg/m^3", "density of the links' hollow square stock", 0.0, 1.0e5),
+    "s": _Spec("m", "side of the hollow square stock", 0.0, 1.0),
+    "t_s": _Spec("m", "wall thickness of the hollow square stock", 0.0, 1.0),
+    "m_w": _Spec("kg", "mass of one wheel assembly (tire, drive and steering motors)", 0.0, 1.0e3),
+    "k_w": _Spec("N/m", "tire stiffness", 0.0, 1.0e9),
+    "stop_min": _Spec("rad", "lower mechanical stop of the bogie joint (thesis theta_min)",
+                      -math.pi / 2, 0.0, lo_open=False),
+    "stop_max": _Spec("rad", "upper mechanical stop of the bogie joint (thesis theta_max)",
+                      0.0, math.pi / 2, lo_open=False),
+}
+STEERING_MODES = ("six_wheel", "four_wheel")
+
+
+def _check_number(name: str, value: Any, spec: _Spec, source: str | None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        try:
+            value = float(value)  # numeric strings from --set
+        except (TypeError, ValueError):
+            raise ParameterError(name, value, f"a number in {spec.unit}", source) from None
+    v = float(value)
+    lo_ok = v > spec.lo if spec.lo_open else v >= spec.lo
+    if not math.isfinite(v) or not lo_ok or v > spec.hi:
+        bracket = "(" if spec.lo_open else "["
+        raise ParameterError(
+            name, v, f"must be finite and in {bracket}{spec.lo:g}, {spec.hi:g}] {spec.unit} ({spec.doc})",
+            source)
+    return v
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Rocker-bogie geometry, masses, tire and stops (thesis Table 5.2; SI units).
+
+    Geometry at zero joint angles, in the side view of one side (x forward, z up, origin at
+    the rocker pivot, which the differential puts on the body centroid, assumption 19):
+    rear axle at (-d2, -e), bogie pivot at (d1, 0), front axle at (d1 + a, -e), middle axle at
+    (d1 - b, -e). The two sides sit at y = +/- track/2 (assumption 24: lateral offsets
+    neglected). ``stop_min``/``stop_max`` bound the bogie joint angle, which equals the
+    thesis's theta_L - theta_12 (modeling-notes.md Sec. 3).
+    """
+
+    a: float
+    b: float
+    d1: float
+    d2: float
+    e: float
+    track: float
+    body_length: float
+    body_width: float
+    body_height: float
+    r: float
+    w_t: float
+    g: float
+    m_B: float
+    rho: float
+    s: float
+    t_s: float
+    m_w: float
+    k_w: float
+    stop_min: float = -1.0
+    stop_max: float = 1.0
+    steering: str = "six_wheel"
+    name: str = "custom"
+    source: str | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        src = self.source
+        for name, spec in VEHICLE_FIELDS.items():
+            object.__setattr__(self, name, _check_number(name, getattr(self, name), spec, src))
+        if self.steering not in STEERING_MODES:
+            raise ParameterError("steering", self.steering, f"one of {', '.join(STEERING_MODES)}", src)
+        if not isinstance(self.name, str) or not self.name:
+            raise ParameterError("name", self.name, "a non-empty string", src)
+        # Relations between fields (each names the field it constrains).
+        if not self.stop_min < self.stop_max:
+            raise ParameterError("stop_min", self.stop_min, f"must be below stop_max = {self.stop_max:g} rad", src)
+        if not 2.0 * self.t_s < self.s:
+            raise ParameterError("t_s", self.t_s, f"must be below s/2 = {self.s / 2:g} m (hollow stock)", src)
+        if not self.e > self.s / 2:
+            raise ParameterError("e", self.e, f"must exceed s/2 = {self.s / 2:g} m (vertical members)", src)
+        if not self.a + self.b > 2.0 * self.s:
+            raise ParameterError("b", self.b, f"a + b must exceed 2 s = {2 * self.s:g} m (bogie member)", src)
+        if not self.d1 + self.d2 > self.s:
+            raise ParameterError("d2", self.d2, f"d1 + d2 must exceed s = {self.s:g} m (rocker member)", src)
+        if not self.a + self.b > 2.0 * self.r:
+            raise ParameterError("b", self.b, f"a + b must exceed 2 r = {2 * self.r:g} m or the front and middle tires overlap", src)
+        if not self.d1 - self.b + self.d2 > 2.0 * self.r:
+            raise ParameterError(
+                "d2", self.d2,
+                f"d1 - b + d2 (middle to rear axle) must exceed 2 r = {2 * self.r:g} m or the tires overlap", src)
+        if not self.w_t < self.track:
+            raise ParameterError("w_t", self.w_t, f"must be below track = {self.track:g} m", src)
+
+    # -- derived geometry -------------------------------------------------------------
+    @property
+    def half_track(self) -> float:
+        """Lateral offset of each side's wheel plane from the centroid, m."""
+        return 0.5 * self.track
+
+    @property
+    def nominal_axles_x(self) -> tuple[float, ...]:
+        """Axle x positions (m, from the centroid) at zero angles, in WHEEL_NAMES order."""
+        f, m, r = self.d1 + self.a, self.d1 - self.b, -self.d2
+        return (f, m, r, f, m, r)
+
+    @property
+    def ride_height(self) -> float:
+        """Height of the body centroid above flat ground at zero angles: r + e, m."""
+        return self.r + self.e
+
+    @property
+    def min_axle_spacing(self) -> float:
+        """Smallest horizontal spacing between two axles on one side, m."""
+        return min(self.a + self.b, self.d1 - self.b + self.d2)
+
+    def replace(self, **changes: Any) -> "VehicleParams":
+        """A validated copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain mapping in the parameter-file layout (no ``source``)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "source"}
+
+
+_ALLOWED_KEYS = tuple(f.name for f in dataclasses.fields(VehicleParams) if f.name != "source")
+
+
+def read_yaml(path: Path) -> Any:
+    """Parse a YAML file; every failure becomes a ConfigError naming the file."""
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise ConfigError(f"cannot read {path}: {exc.strerror or exc}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"malformed YAML in {path}: {exc}") from None
+
+
+def vehicle_presets() -> dict[str, Path]:
+    """Preset name -> file, from ``config/vehicles``."""
+    return {p.stem: p for p in sorted((config_dir() / "vehicles").glob("*.yaml"))}
+
+
+def _mapping_from(spec: str | Path, depth: int = 0) -> tuple[dict[str, Any], str]:
+    """Resolve a preset name or file into a flat mapping, following ``base`` chains."""
+    if depth > 8:
+        raise ConfigError(f"vehicle 'base' chain too deep at {spec}")
+    presets = vehicle_presets()
+    path = Path(spec)
+    if isinstance(spec, str) and spec in presets:
+        path = presets[spec]
+    elif not path.is_file():
+        raise ConfigError(
+            f"unknown vehicle '{spec}': not a preset ({', '.join(presets)}) nor a readable file")
+    data = read_yaml(path)
+    if isinstance(data, Mapping) and set(data) == {"vehicle"}:
+        data = data["vehicle"]
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path}: a vehicle file holds a mapping of parameters, got {type(data).__name__}")
+    data = dict(data)
+    base = data.pop("base", None)
+    merged: dict[str, Any] = {}
+    if base is not None:
+        merged, _ = _mapping_from(str(base), depth + 1)
+        merged.pop("name", None)
+    merged.update(data)
+    merged.setdefault("name", path.stem)
+    return merged, str(path)
+
+
+def load_vehicle(spec: str | Path | VehicleParams = "rocky3",
+                 overrides: Mapping[str, Any] | None = None) -> VehicleParams:
+    """Vehicle parameters from a preset name or a YAML path, with optional field overrides.
+
+    Raises ConfigError for unreadable/malformed files and ParameterError naming the field
+    for unknown keys and bad values.
+    """
+    if isinstance(spec, VehicleParams):
+        data, source = spec.to_dict(), spec.source or spec.name
+    else:
+        data, source = _mapping_from(spec)
+    if overrides:
+        data.update(overrides)
+        source = f"{source} with overrides {', '.join(sorted(overrides))}"
+    unknown = sorted(set(data) - set(_ALLOWED_KEYS))
+    if unknown:
+        raise ParameterError(unknown[0], data[unknown[0]],
+                             f"unknown vehicle parameter; allowed: {', '.join(_ALLOWED_KEYS)}", source)
+    missing = [k for k in VEHICLE_FIELDS if k not in data]
+    if missing:
+        raise ParameterError(missing[0], None, "missing (give it or name a 'base' preset)", source)
+    return VehicleParams(**data, source=source)

@@ -1,0 +1,623 @@
+"""Terrain maps: a regular height grid with a soil class per node (thesis Sec. 2.1, 5.1).
+
+REP-103 world frame: node (i, j) sits at x = x0 + i U, y = y0 + j U and has height
+``heights[i, j]`` (z up, m). The thesis's global X is our x and its Z (lateral, wheel four at
+Z_1 - W) our y; its Y (up) is our z.
+
+Queries take arrays of points and broadcast; a point off the map gets NaN (height, slope) or
+soil -1, so batched callers can flag it per element; ``require_on_map`` raises instead.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError, TerrainError
+from ..resources import config_dir
+from .params import read_yaml
+
+__all__ = [
+    "SoilSpec",
+    "ROCK",
+    "SAND",
+    "Terrain",
+    "random_terrain",
+    "specified_terrain",
+    "terrain_from_array",
+    "height_map_from_file",
+    "load_terrain",
+    "terrain_presets",
+    "FEATURE_TYPES",
+    "MAX_RANDOM_L_OVER_U",
+]
+
+#: Eq. 2.1's guard: the thesis refuses L/U above 300.
+MAX_RANDOM_L_OVER_U = 300.0
+#: Largest grid accepted from any source (nodes), to fail clearly instead of exhausting memory.
+MAX_NODES = 16_000_000
+
+
+@dataclass(frozen=True)
+class SoilSpec:
+    """A soil class: coulomb friction and, for deformable soil, Bekker's parameters.
+
+    ``bekker`` holds (n, k_c, k_phi) in Bekker's units (lb, in), as the thesis uses them
+    (Eq. 3.17 and modeling-notes.md Sec. 2); ``None`` means rigid, no rolling resistance
+    (assumption 13).
+    """
+
+    name: str
+    mu: float
+    bekker: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.mu) and 0.0 < self.mu <= 2.0):
+            raise TerrainError(f"soil '{self.name}': mu = {self.mu!r} must be in (0, 2]")
+        if self.bekker is not None:
+            n, k_c, k_phi = self.bekker
+            if not (0.0 < n < 3.0):
+                raise TerrainError(f"soil '{self.name}': bekker n = {n!r} must be in (0, 3)")
+            if not (k_c >= 0.0 and k_phi >= 0.0 and k_c + k_phi > 0.0):
+                raise TerrainError(f"soil '{self.name}': bekker k_c, k_phi = {k_c!r}, {k_phi!r} must be >= 0, not both 0")
+
+    @property
+    def deformable(self) -> bool:
+        return self.bekker is not None
+
+
+#: Rock: mu 0.8, rigid (assumptions 12, 13, 15).
+ROCK = SoilSpec("rock", 0.8, None)
+#: Sand: mu 0.3, Bekker's set 12 sand: n 1.1, k_c 0.1, k_phi 3.9 (lb, in) (assumption 14).
+SAND = SoilSpec("sand", 0.3, (1.1, 0.1, 3.9))
+SOIL_CODES = {"rock": 0, "sand": 1}
+
+
+def _finite(name: str, value: Any, lo: float | None = None, hi: float | None = None,
+            lo_open: bool = False, where: str = "terrain") -> float:
+    if isinstance(value, bool):
+        raise TerrainError(f"{where}: '{name}' = {value!r} must be a number")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TerrainError(f"{where}: '{name}' = {value!r} must be a number") from None
+    bad = not math.isfinite(v)
+    if lo is not None:
+        bad |= (v <= lo) if lo_open else (v < lo)
+    if hi is not None:
+        bad |= v > hi
+    if bad:
+        rng = f"{'(' if lo_open else '['}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
+        raise TerrainError(f"{where}: '{name}' = {value!r} must be finite and in {rng}")
+    return v
+
+
+@dataclass(frozen=True, eq=False)
+class Terrain:
+    """A height grid (m) with soil classes, and the thesis's triangle-plane interpolation.
+
+    heights: (nx, ny) node heights; resolution: node spacing U (m), same along x and y;
+    origin: (x0, y0) of node (0, 0); soil_index: (nx, ny) int index into ``soils``.
+    ``scenario`` carries optional hints from the terrain file (start pose, goal).
+    """
+
+    heights: np.ndarray
+    resolution: float
+    origin: tuple[float, float] = (0.0, 0.0)
+    soil_index: np.ndarray | None = None
+    soils: tuple[SoilSpec, ...] = (ROCK, SAND)
+    name: str = "terrain"
+    scenario: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        h = np.asarray(self.heights, dtype=float)
+        if h.ndim != 2 or h.shape[0] < 2 or h.shape[1] < 2:
+            raise TerrainError(f"terrain '{self.name}': heights must be a 2-D grid of at least 2 x 2 nodes, got shape {h.shape}")
+        if h.size > MAX_NODES:
+            raise TerrainError(f"terrain '{self.name}': {h.size} nodes exceed the limit of {MAX_NODES}")
+        bad = np.argwhere(~np.isfinite(h))
+        if bad.size:
+            i, j = bad[0]
+            raise TerrainError(f"terrain '{self.name}': height at node ({i}, {j}) is {h[i, j]!r}; every height must be finite")
+        _finite("resolution", self.resolution, 0.0, 100.0, lo_open=True, where=f"terrain '{self.name}'")
+        ox, oy = (_finite(n, v, where=f"terrain '{self.name}'") for n, v in zip(("origin x", "origin y"), self.origin))
+        soil = np.zeros(h.shape, np.int8) if self.soil_index is None else np.asarray(self.soil_index)
+        if soil.shape != h.shape:
+            raise TerrainError(f"terrain '{self.name}': soil grid shape {soil.shape} differs from heights {h.shape}")
+        if soil.size and (soil.min() < 0 or soil.max() >= len(self.soils)):
+            raise TerrainError(f"terrain '{self.name}': soil indices must be in [0, {len(self.soils) - 1}]")
+        h.setflags(write=False)
+        soil = soil.astype(np.int8)
+        soil.setflags(write=False)
+        object.__setattr__(self, "heights", h)
+        object.__setattr__(self, "soil_index", soil)
+        object.__setattr__(self, "origin", (ox, oy))
+        object.__setattr__(self, "resolution", float(self.resolution))
+
+    # -- extent -----------------------------------------------------------------------
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.heights.shape  # type: ignore[return-value]
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(x_min, x_max, y_min, y_max) of the map, m."""
+        nx, ny = self.shape
+        x0, y0 = self.origin
+        return x0, x0 + (nx - 1) * self.resolution, y0, y0 + (ny - 1) * self.resolution
+
+    def contains(self, x, y) -> np.ndarray:
+        """True where (x, y) lies on the map (edges included)."""
+        x0, x1, y0, y1 = self.bounds
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        return (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
+
+    def require_on_map(self, x, y, what: str = "point") -> None:
+        """Raise TerrainError naming the first (x, y) off the map."""
+        inside = self.contains(x, y)
+        if not np.all(inside):
+            xb, yb = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+            k = np.argwhere(~np.broadcast_to(inside, xb.shape))[0]
+            x0, x1, y0, y1 = self.bounds
+            raise TerrainError(
+                f"{what} ({xb[tuple(k)]:.3f}, {yb[tuple(k)]:.3f}) m is off the map "
+                f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]")
+
+    # -- triangle-plane interpolation, Eq. 2.2-2.4 ------------------------------------
+    def _cell(self, x, y):
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        nx, ny = self.shape
+        fx = (x - self.origin[0]) / self.resolution
+        fy = (y - self.origin[1]) / self.resolution
+        inside = (fx >= 0) & (fx <= nx - 1) & (fy >= 0) & (fy <= ny - 1)
+        with np.errstate(invalid="ignore"):
+            i = np.clip(np.floor(np.nan_to_num(fx)), 0, nx - 2).astype(np.intp)
+            j = np.clip(np.floor(np.nan_to_num(fy)), 0, ny - 2).astype(np.intp)
+        u, v = fx - i, fy - j
+        hz = self.heights
+        z00, z10, z01, z11 = hz[i, j], hz[i + 1, j], hz[i, j + 1], hz[i + 1, j + 1]
+        lower = u >= v  # triangle (0,0)-(1,0)-(1,1); else (0,0)-(0,1)-(1,1)
+        return inside, u, v, z00, z10, z01, z11, lower
+
+    def height(self, x, y) -> np.ndarray:
+        """Terrain height z (m) at (x, y), NaN off the map.
+
+        Each grid cell is split along its (i, j)-(i+1, j+1) diagonal into two triangles and the
+        height is that of the triangle's plane through its three nodes (Eq. 2.2-2.4, written
+        in barycentric form: exact on any plane, continuous across edges).
+        """
+        inside, u, v, z00, z10, z01, z11, lower = self._cell(x, y)
+        z = np.where(lower, z00 + u * (z10 - z00) + v * (z11 - z10), z00 + v * (z01 - z00) + u * (z11 - z01))
+        return np.where(inside, z, np.nan)
+
+    def gradient(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        """(dz/dx, dz/dy) of the triangle under (x, y) (dimensionless), NaN off the map.
+
+        This is the plane of Eq. 2.3; Eq. 2.7's q_x and q_z are atan of these two slopes.
+        """
+        inside, _, _, z00, z10, z01, z11, lower = self._cell(x, y)
+        u = self.resolution
+        gx = np.where(lower, z10 - z00, z11 - z01) / u
+        gy = np.where(lower, z11 - z10, z01 - z00) / u
+        return np.where(inside, gx, np.nan), np.where(inside, gy, np.nan)
+
+    def normal(self, x, y) -> np.ndarray:
+        """Upward unit surface normal (..., 3) at (x, y): (-dz/dx, -dz/dy, 1) normalised."""
+        gx, gy = self.gradient(x, y)
+        n = np.stack([-gx, -gy, np.ones_like(gx)], -1)
+        return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+    def slope_along(self, x, y, heading) -> np.ndarray:
+        """Slope angle (rad) met when travelling along ``heading`` (rad, CCW from +x).
+
+        Eq. 2.7-2.8 generalised: the thesis interpolates q_x and q_z linearly in the heading;
+        the exact directional slope of the plane is atan(dz/dx cos(heading) + dz/dy sin(heading)),
+        which equals the thesis's value along the axes and is exact in between. Positive going
+        uphill, as the thesis's contact angle (Fig. 2.3).
+        """
+        gx, gy = self.gradient(x, y)
+        hd = np.asarray(heading, float)
+        return np.arctan(gx * np.cos(hd) + gy * np.sin(hd))
+
+    def soil_at(self, x, y) -> np.ndarray:
+        """Soil index of the nearest node (Sec. 2.1), -1 off the map."""
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        nx, ny = self.shape
+        fx = (x - self.origin[0]) / self.resolution
+        fy = (y - self.origin[1]) / self.resolution
+        inside = (fx >= 0) & (fx <= nx - 1) & (fy >= 0) & (fy <= ny - 1)
+        i = np.clip(np.rint(np.nan_to_num(fx)), 0, nx - 1).astype(np.intp)
+        j = np.clip(np.rint(np.nan_to_num(fy)), 0, ny - 1).astype(np.intp)
+        return np.where(inside, self.soil_index[i, j], -1).astype(np.int8)
+
+    def friction_at(self, x, y) -> np.ndarray:
+        """Coulomb friction coefficient mu of the soil under (x, y), NaN off the map."""
+        mus = np.array([s.mu for s in self.soils] + [np.nan])
+        return mus[self.soil_at(x, y)]
+
+    def soil_name(self, index: int) -> str:
+        return "off_map" if index < 0 else self.soils[int(index)].name
+
+    def node_xy(self) -> tuple[np.ndarray, np.ndarray]:
+        """Node coordinates X, Y (nx, ny), m."""
+        nx, ny = self.shape
+        xs = self.origin[0] + self.resolution * np.arange(nx)
+        ys = self.origin[1] + self.resolution * np.arange(ny)
+        return np.meshgrid(xs, ys, indexing="ij")
+
+    def rock_fraction(self) -> float:
+        rock = [k for k, s in enumerate(self.soils) if not s.deformable]
+        return float(np.isin(self.soil_index, rock).mean())
+
+
+# -- random terrain, Eq. 2.1 -----------------------------------------------------------------
+
+def random_terrain(L: float, U: float, P_max: float, seed: int, *, rock_fraction: float = 1.0 / 3.0,
+                   border_height: float = 1.0, flat_corner: float = 3.0,
+                   soils: tuple[SoilSpec, SoilSpec] = (ROCK, SAND), name: str = "random") -> Terrain:
+    """Random terrain exactly as Eq. 2.1, seeded.
+
+    P_ij = | P_max R + (P_{i-1,j} + P_{i,j-1} + P_{i-1,j-1}) / 3 |, R uniform in [-1, 1];
+    the border rows i = 0 and j = 0 and every node in the ``flat_corner`` x ``flat_corner`` m
+    square at the origin stay at ``border_height`` (1.0 m). A ``rock_fraction`` of the nodes
+    (one third) are rock, chosen at random, the rest sand. L/U above 300 is refused, as the
+    thesis does. The same (L, U, P_max, seed) always gives the same terrain.
+    """
+    L = _finite("L", L, 0.0, 1.0e4, lo_open=True, where="random terrain")
+    U = _finite("U", U, 0.0, L, lo_open=True, where="random terrain")
+    P_max = _finite("P_max", P_max, 0.0, 100.0, where="random terrain")
+    rock_fraction = _finite("rock_fraction", rock_fraction, 0.0, 1.0, where="random terrain")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise TerrainError(f"random terrain: 'seed' = {seed!r} must be an integer")
+    if L / U > MAX_RANDOM_L_OVER_U:
+        raise TerrainError(
+            f"random terrain: L/U = {L:g}/{U:g} = {L / U:g} exceeds {MAX_RANDOM_L_OVER_U:g}; "
+            "choose a smaller plot L or a larger mesh U (thesis Sec. 2.1)")
+    n = int(round(L / U)) + 1
+    rng = np.random.default_rng(int(seed))
+    R = rng.uniform(-1.0, 1.0, size=(n, n))
+    P = np.empty((n, n))
+    coord = U * np.arange(n)
+    fixed = (coord[:, None] <= flat_corner + 1e-9) & (coord[None, :] <= flat_corner + 1e-9)
+    fixed[0, :] = True
+    fixed[:, 0] = True
+    P[fixed] = border_height
+    # Eq. 2.1 is a recurrence: node (i, j) needs (i-1, j), (i, j-1), (i-1, j-1). Sweep the
+    # anti-diagonals i + j = k, each of which depends only on earlier ones.
+    for k in range(2, 2 * n - 1):
+        i = np.arange(max(1, k - n + 1), min(n - 1, k - 1) + 1)
+        j = k - i
+        free = ~fixed[i, j]
+        i, j = i[free], j[free]
+        if i.size:
+            P[i, j] = np.abs(P_max * R[i, j] + (P[i - 1, j] + P[i, j - 1] + P[i - 1, j - 1]) / 3.0)
+    soil = np.ones((n, n), np.int8)  # sand
+    n_rock = int(round(rock_fraction * n * n))
+    soil.reshape(-1)[rng.permutation(n * n)[:n_rock]] = 0
+    return Terrain(P, U, (0.0, 0.0), soil, tuple(soils), name)
+
+
+# -- specified terrains: features across the path ---------------------------------------------
+
+#: Feature type -> (required fields, optional fields with defaults). Heights/depths in m.
+FEATURE_TYPES: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
+    "up_ramp": (("x", "base", "height"), {}),
+    "down_ramp": (("x", "base", "height"), {}),
+    "plateau": (("x", "height"), {"up_base": 0.2, "length": None, "down_base": 0.2}),
+    "peak": (("x", "height"), {"up_base": 0.2, "down_base": 0.2}),
+    "step": (("x", "height"), {}),
+    "crevasse": (("x", "width", "depth"), {"wall_base": 0.0}),
+    "tilt": ((), {"slope_x_deg": 0.0, "slope_y_deg": 0.0, "x0": 0.0, "y0": 0.0}),
+}
+_COMMON = {"y_min": None, "y_max": None, "soil": None}
+
+
+def _rise(X: np.ndarray, x: float, base: float) -> np.ndarray:
+    """0 before x, 1 after x + base, linear between (a vertical edge when base is 0)."""
+    if base <= 0.0:
+        return (X >= x).astype(float)
+    return np.clip((X - x) / base, 0.0, 1.0)
+
+
+def _feature_height(kind: str, f: Mapping[str, Any], X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    if kind == "up_ramp":
+        return f["height"] * _rise(X, f["x"], f["base"])
+    if kind == "down_ramp":
+        return -f["height"] * _rise(X, f["x"], f["base"])
+    if kind == "step":
+        return f["height"] * _rise(X, f["x"], 0.0)
+    if kind == "plateau":
+        up = _rise(X, f["x"], f["up_base"])
+        if f["length"] is None:
+            return f["height"] * up
+        top_end = f["x"] + f["up_base"] + f["length"]
+        return f["height"] * (up - _rise(X, top_end, f["down_base"]))
+    if kind == "peak":
+        top = f["x"] + f["up_base"]
+        return f["height"] * (_rise(X, f["x"], f["up_base"]) - _rise(X, top, f["down_base"]))
+    if kind == "crevasse":
+        wb, w = f["wall_base"], f["width"]
+        return -f["depth"] * (_rise(X, f["x"], wb) - _rise(X, f["x"] + w - wb, wb))
+    if kind == "tilt":
+        return (np.tan(np.radians(f["slope_x_deg"])) * (X - f["x0"])
+                + np.tan(np.radians(f["slope_y_deg"])) * (Y - f["y0"]))
+    raise AssertionError(kind)
+
+
+def _check_feature(k: int, raw: Any, where: str) -> tuple[str, dict[str, Any]]:
+    if not isinstance(raw, Mapping):
+        raise TerrainError(f"{where}: features[{k}] must be a mapping, got {raw!r}")
+    kind = raw.get("type")
+    if kind not in FEATURE_TYPES:
+        raise TerrainError(f"{where}: features[{k}].type = {kind!r}; allowed: {', '.join(FEATURE_TYPES)}")
+    required, optional = FEATURE_TYPES[kind]
+    allowed = set(required) | set(optional) | set(_COMMON) | {"type"}
+    unknown = sorted(set(raw) - allowed)
+    if unknown:
+        raise TerrainError(f"{where}: features[{k}] ({kind}) has unknown field '{unknown[0]}'; allowed: {', '.join(sorted(allowed - {'type'}))}")
+    f: dict[str, Any] = {**_COMMON, **optional}
+    for name in required:
+        if name not in raw:
+            raise TerrainError(f"{where}: features[{k}] ({kind}) needs '{name}'")
+    for name, value in raw.items():
+        if name in ("type", "soil"):
+            f[name] = value
+            continue
+        if value is None and name in ("length", "y_min", "y_max"):
+            f[name] = None
+            continue
+        lo = 0.0 if name in ("base", "up_base", "down_base", "wall_base", "width", "length", "depth") else None
+        if name in ("slope_x_deg", "slope_y_deg"):
+            f[name] = _finite(f"features[{k}].{name}", value, -80.0, 80.0, where=where)
+        else:
+            f[name] = _finite(f"features[{k}].{name}", value, lo, None, lo_open=name == "width", where=where)
+    if kind == "crevasse" and 2 * f["wall_base"] > f["width"]:
+        raise TerrainError(f"{where}: features[{k}].wall_base = {f['wall_base']:g} must be at most width/2 = {f['width'] / 2:g}")
+    return kind, f
+
+
+def specified_terrain(spec: Mapping[str, Any], *, name: str = "specified", soils: tuple[SoilSpec, ...] = (ROCK, SAND)) -> Terrain:
+    """A terrain built from a readable list of features across the path (thesis Sec. 5.1).
+
+    ``spec`` keys: ``size`` [x, y] m (default 5 x 5, the thesis's plot), ``resolution`` m
+    (default 0.01, so steps and crevasse walls are 1 cm wide), ``base_height`` m, ``soil``
+    (rock | sand, the whole plot as in the thesis), ``features``: a list of mappings, each with
+    a ``type`` from FEATURE_TYPES, its position ``x`` (m, start of the feature along x),
+    lengths, ``height`` or ``depth`` (m), optional lateral extent ``y_min``/``y_max`` (m) so a
+    feature can lie under one side only, and optional ``soil`` for the feature's own nodes.
+    Features add up.
+    """
+    where = f"terrain '{name}'"
+    allowed = {"size", "resolution", "base_height", "soil", "features", "origin"}
+    unknown = sorted(set(spec) - allowed)
+    if unknown:
+        raise TerrainError(f"{where}: unknown key '{unknown[0]}' for a specified terrain; allowed: {', '.join(sorted(allowed))}")
+    size = spec.get("size", [5.0, 5.0])
+    if not (isinstance(size, Sequence) and len(size) == 2):
+        raise TerrainError(f"{where}: 'size' = {size!r} must be [length_x, width_y] in m")
+    sx = _finite("size[0]", size[0], 0.0, 1.0e4, lo_open=True, where=where)
+    sy = _finite("size[1]", size[1], 0.0, 1.0e4, lo_open=True, where=where)
+    res = _finite("resolution", spec.get("resolution", 0.01), 0.0, min(sx, sy), lo_open=True, where=where)
+    nx, ny = int(round(sx / res)) + 1, int(round(sy / res)) + 1
+    if nx * ny > MAX_NODES:
+        raise TerrainError(f"{where}: {nx} x {ny} nodes exceed the limit of {MAX_NODES}; use a coarser resolution")
+    origin = spec.get("origin", [0.0, 0.0])
+    ox, oy = (_finite(f"origin[{k}]", v, where=where) for k, v in enumerate(origin))
+    base = _finite("base_height", spec.get("base_height", 0.0), where=where)
+    codes = {s.name: k for k, s in enumerate(soils)}
+
+    def soil_code(value: Any, field_name: str) -> int:
+        if value not in codes:
+            raise TerrainError(f"{where}: '{field_name}' = {value!r}; allowed soils: {', '.join(codes)}")
+        return codes[value]
+
+    ground = soil_code(spec.get("soil", "rock"), "soil")
+    X = ox + res * np.arange(nx)[:, None] + np.zeros((1, ny))
+    Y = oy + res * np.arange(ny)[None, :] + np.zeros((nx, 1))
+    H = np.full((nx, ny), base)
+    soil = np.full((nx, ny), ground, np.int8)
+    features = spec.get("features", []) or []
+    if not isinstance(features, Sequence) or isinstance(features, (str, bytes)):
+        raise TerrainError(f"{where}: 'features' must be a list")
+    for k, raw in enumerate(features):
+        kind, f = _check_feature(k, raw, where)
+        mask = np.ones((nx, ny), bool)
+        if f["y_min"] is not None:
+            mask &= Y >= f["y_min"] - 1e-9
+        if f["y_max"] is not None:
+            mask &= Y <= f["y_max"] + 1e-9
+        dh = _feature_height(kind, f, X, Y)
+        H += np.where(mask, dh, 0.0)
+        if f["soil"] is not None:
+            soil[mask & (np.abs(dh) > 0)] = soil_code(f["soil"], f"features[{k}].soil")
+    return Terrain(H, res, (ox, oy), soil, tuple(soils), name)
+
+
+# -- height maps from files ---------------------------------------------------------------------
+
+def terrain_from_array(heights: np.ndarray, resolution: float, *, origin=(0.0, 0.0), soil: str = "rock",
+                       soils: tuple[SoilSpec, ...] = (ROCK, SAND), name: str = "array") -> Terrain:
+    """A terrain from a (nx, ny) height array (m): heights[i, j] at (x0 + i U, y0 + j U)."""
+    codes = {s.name: k for k, s in enumerate(soils)}
+    if soil not in codes:
+        raise TerrainError(f"terrain '{name}': soil = {soil!r}; allowed: {', '.join(codes)}")
+    h = np.asarray(heights, float)
+    return Terrain(h, resolution, tuple(origin), np.full(h.shape, codes[soil], np.int8), tuple(soils), name)
+
+
+def height_map_from_file(path: str | Path, resolution: float, *, origin=(0.0, 0.0), soil: str = "rock",
+                         height_scale: float = 1.0, height_offset: float = 0.0,
+                         soils: tuple[SoilSpec, ...] = (ROCK, SAND)) -> Terrain:
+    """Import a height map: .npy or .csv (metres), or a grayscale PNG (8 or 16 bit).
+
+    .npy/.csv: ``array[i, j]`` is the height (m, times ``height_scale`` plus ``height_offset``)
+    at (x0 + i U, y0 + j U): rows along x, columns along y. PNG, as Gazebo's heightmaps: column
+    along x, the top row at the largest y, pixel value v of maximum V gives
+    height_offset + height_scale * v / V (so ``height_scale`` is the full height range, m).
+    """
+    path = Path(path)
+    name = path.stem
+    if not path.is_file():
+        raise TerrainError(f"height map {path}: no such file")
+    ext = path.suffix.lower()
+    try:
+        if ext == ".npy":
+            arr = np.load(path, allow_pickle=False)
+        elif ext == ".csv":
+            arr = np.loadtxt(path, delimiter=",", ndmin=2)
+        elif ext == ".png":
+            from PIL import Image  # only needed for PNG height maps
+
+            with Image.open(path) as img:
+                if img.mode in ("I;16", "I;16B", "I;16L", "I"):
+                    pix = np.asarray(img, dtype=np.float64)
+                    vmax = 65535.0
+                elif img.mode in ("L", "LA", "RGB", "RGBA", "P"):
+                    pix = np.asarray(img.convert("L"), dtype=np.float64)
+                    vmax = 255.0
+                else:
+                    raise TerrainError(f"height map {path}: PNG mode {img.mode!r} is not a grayscale height map")
+            arr = (pix[::-1, :] / vmax).T  # rows top->bottom become y high->low; columns are x
+        else:
+            raise TerrainError(f"height map {path}: unknown format '{ext}'; allowed: .npy, .csv, .png")
+    except TerrainError:
+        raise
+    except Exception as exc:  # numpy/PIL parse errors: name the file
+        raise TerrainError(f"height map {path}: cannot read: {exc}") from None
+    arr = np.asarray(arr, dtype=float)
+    if arr.ndim != 2:
+        raise TerrainError(f"height map {path}: expected a 2-D array, got shape {arr.shape}")
+    scale = _finite("height_scale", height_scale, where=f"height map {path}")
+    offset = _finite("height_offset", height_offset, where=f"height map {path}")
+    return terrain_from_array(arr * scale + offset, resolution, origin=origin, soil=soil, soils=soils, name=name)
+
+
+# -- loading by preset name or file ----------------------------------------------------------
+
+def terrain_presets() -> dict[str, Path]:
+    """Preset name -> file, from ``config/terrains``."""
+    return {p.stem: p for p in sorted((config_dir() / "terrains").glob("*.yaml"))}
+
+
+def _soils_from(raw: Any, where: str) -> tuple[SoilSpec, SoilSpec]:
+    out = {"rock": ROCK, "sand": SAND}
+    if raw is None:
+        return out["rock"], out["sand"]
+    if not isinstance(raw, Mapping):
+        raise TerrainError(f"{where}: 'soils' must map rock/sand to their parameters")
+    for key, val in raw.items():
+        if key not in out:
+            raise TerrainError(f"{where}: soils.{key}: unknown soil; allowed: rock, sand")
+        if not isinstance(val, Mapping) or not set(val) <= {"mu", "bekker"}:
+            raise TerrainError(f"{where}: soils.{key} takes 'mu' and 'bekker' {{n, k_c, k_phi}}")
+        mu = _finite(f"soils.{key}.mu", val.get("mu", out[key].mu), where=where)
+        bek = out[key].bekker
+        if "bekker" in val:
+            b = val["bekker"]
+            if b is None:
+                bek = None
+            elif isinstance(b, Mapping) and set(b) <= {"n", "k_c", "k_phi"}:
+                base = bek or (1.1, 0.1, 3.9)
+                bek = tuple(_finite(f"soils.{key}.bekker.{n}", b.get(n, d), where=where)
+                            for n, d in zip(("n", "k_c", "k_phi"), base))  # type: ignore[assignment]
+            else:
+                raise TerrainError(f"{where}: soils.{key}.bekker takes n, k_c, k_phi (lb, in)")
+        out[key] = SoilSpec(key, mu, bek)
+    return out["rock"], out["sand"]
+
+
+def _override_main(spec: dict[str, Any], main: Any, height: float, where: str) -> None:
+    feats = spec.get("features") or []
+    if main is None or not isinstance(main, int) or not 0 <= main < len(feats):
+        raise TerrainError(f"{where}: has no main feature whose height or depth can be overridden")
+    feat = dict(feats[main])
+    key = "depth" if feat.get("type") == "crevasse" else "height"
+    if key not in FEATURE_TYPES.get(feat.get("type"), ((), {}))[0]:
+        raise TerrainError(f"{where}: main feature ({feat.get('type')}) has no height or depth")
+    feat[key] = height
+    feats = list(feats)
+    feats[main] = feat
+    spec["features"] = feats
+
+
+def load_terrain(spec: str | Path | Terrain = "flat", *, height: float | None = None, soil: str | None = None) -> Terrain:
+    """A terrain from a preset name, a terrain YAML, or a height-map file (.npy/.csv/.png).
+
+    ``height`` overrides the preset's main feature height (or crevasse depth), m; ``soil``
+    (rock | sand) overrides the ground soil of a specified terrain or a height map.
+    A height-map file given directly uses 0.1 m resolution; use a YAML ``kind: file`` entry
+    for any other.
+    """
+    if isinstance(spec, Terrain):
+        if height is not None or soil is not None:
+            raise TerrainError("height/soil overrides apply to terrain presets or files, not to a built Terrain")
+        return spec
+    presets = terrain_presets()
+    path = Path(spec)
+    if isinstance(spec, str) and spec in presets:
+        path = presets[spec]
+    elif not path.is_file():
+        raise TerrainError(f"unknown terrain '{spec}': not a preset ({', '.join(presets)}) nor a readable file")
+    if path.suffix.lower() in (".npy", ".csv", ".png"):
+        if height is not None:
+            raise TerrainError(f"terrain file {path}: a height map has no main feature to override")
+        return height_map_from_file(path, 0.1, soil=soil or "rock")
+    try:
+        raw = read_yaml(path)
+    except ConfigError as exc:
+        raise TerrainError(str(exc)) from None
+    if isinstance(raw, Mapping) and "terrain" in raw and len(raw) == 1:
+        raw = raw["terrain"]
+    where = f"terrain '{path.stem}' ({path})"
+    if not isinstance(raw, Mapping):
+        raise TerrainError(f"{where}: a terrain file holds a mapping, got {type(raw).__name__}")
+    raw = dict(raw)
+    name = str(raw.pop("name", path.stem))
+    kind = raw.pop("kind", "specified")
+    main = raw.pop("main_feature", None)
+    soils = _soils_from(raw.pop("soils", None), where)
+    scenario = {k: raw.pop(k) for k in ("start", "goal", "description") if k in raw}
+    if kind == "specified":
+        if height is not None:
+            _override_main(raw, main, _finite("height", height, where=where), where)
+        if soil is not None:
+            raw["soil"] = soil
+        terrain = specified_terrain(raw, name=name, soils=soils)
+    elif kind == "random":
+        if height is not None or soil is not None:
+            raise TerrainError(f"{where}: a random terrain has no main height or single soil to override")
+        allowed = {"L", "U", "P_max", "seed", "rock_fraction"}
+        unknown = sorted(set(raw) - allowed)
+        if unknown:
+            raise TerrainError(f"{where}: unknown key '{unknown[0]}' for a random terrain; allowed: {', '.join(sorted(allowed))}")
+        missing = [k for k in ("L", "U", "P_max", "seed") if k not in raw]
+        if missing:
+            raise TerrainError(f"{where}: a random terrain needs '{missing[0]}'")
+        terrain = random_terrain(raw["L"], raw["U"], raw["P_max"], raw["seed"],
+                                 rock_fraction=raw.get("rock_fraction", 1.0 / 3.0), soils=soils, name=name)
+    elif kind == "file":
+        if height is not None:
+            raise TerrainError(f"{where}: a height map has no main feature to override")
+        allowed = {"path", "resolution", "origin", "soil", "height_scale", "height_offset"}
+        unknown = sorted(set(raw) - allowed)
+        if unknown:
+            raise TerrainError(f"{where}: unknown key '{unknown[0]}' for a file terrain; allowed: {', '.join(sorted(allowed))}")
+        if "path" not in raw or "resolution" not in raw:
+            raise TerrainError(f"{where}: a file terrain needs 'path' and 'resolution'")
+        file = Path(raw["path"])
+        if not file.is_absolute():
+            file = path.parent / file
+        terrain = height_map_from_file(file, raw["resolution"], origin=tuple(raw.get("origin", (0.0, 0.0))),
+                                       soil=soil or raw.get("soil", "rock"),
+                                       height_scale=raw.get("height_scale", 1.0),
+                                       height_offset=raw.get("height_offset", 0.0), soils=soils)
+        terrain = Terrain(terrain.heights, terrain.resolution, terrain.origin, terrain.soil_index,
+                          terrain.soils, name)
+    else:
+        raise TerrainError(f"{where}: kind = {kind!r}; allowed: specified, random, file")
+    if scenario:
+        object.__setattr__(terrain, "scenario", scenario)
+    return terrain

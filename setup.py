@@ -1,0 +1,47 @@
+"""ament_python set-up for rocker_bogie_sim.
+
+Console scripts land in ``lib/rocker_bogie_sim`` (see setup.cfg), where ``ros2 run`` looks;
+config/ and msg_defs/ are installed into ``share/rocker_bogie_sim``.
+"""
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+PACKAGE = "rocker_bogie_sim"
+HERE = Path(__file__).resolve().parent
+
+
+def _share_tree(folder: str) -> list[tuple[str, list[str]]]:
+    """Every file below ``folder`` as data_files entries that keep the sub-folders."""
+    entries: dict[str, list[str]] = {}
+    for path in sorted((HERE / folder).rglob("*")):
+        if path.is_file():
+            rel = path.relative_to(HERE)
+            entries.setdefault(f"share/{PACKAGE}/{rel.parent.as_posix()}", []).append(rel.as_posix())
+    return sorted(entries.items())
+
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        *_share_tree("config"),
+        *_share_tree("msg_defs"),
+    ],
+    package_data={PACKAGE: ["data/**/*.yaml"]},
+    include_package_data=True,
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="rocker_bogie_sim developers",
+    maintainer_email="rocker-bogie-sim@example.invalid",
+    description="Quasi-static rocker-bogie rover simulation (Chottiner 1992) with ROS 2 nodes.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "rocker_bogie = rocker_bogie_sim.cli:main",
+        ],
+    },
+)
