@@ -8,6 +8,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
@@ -144,6 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
     goal.add_argument("--yaw-rate", type=float, default=None, help="yaw rate, rad/s (with --speed 0: turn in place)")
     lst = sub.add_parser("presets", help="list vehicle and terrain presets")
     lst.add_argument("--json", action="store_true")
+    inf = sub.add_parser("info", help="where this package and its data are installed")
+    inf.add_argument("--json", action="store_true")
     return parser
 
 
@@ -160,6 +163,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             rep = {"vehicles": sorted(vehicle_presets()), "terrains": sorted(terrain_presets())}
             print(json.dumps(rep, indent=2) if args.json else
                   "vehicles: " + ", ".join(rep["vehicles"]) + "\nterrains: " + ", ".join(rep["terrains"]))
+        elif args.command == "info":
+            from . import __file__ as pkg_file, __version__
+            from .resources import share_dir
+
+            rep = {"version": __version__, "package": str(Path(pkg_file).resolve().parent),
+                   "share": str(share_dir().resolve()), "python": sys.executable}
+            print(json.dumps(rep, indent=2) if args.json else "\n".join(f"{k}: {v}" for k, v in rep.items()))
     except (RockerBogieError, FileNotFoundError) as exc:
         print(f"rocker_bogie {args.command}: error: {exc}", file=sys.stderr)
         return 2

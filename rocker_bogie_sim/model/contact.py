@@ -46,41 +46,55 @@ class ContactScan:
 
 
 def scan_contacts(terrain: Terrain, centre: np.ndarray, heading: np.ndarray, up: np.ndarray, r: float,
-                  step: float = np.radians(1.0), half_range: float = np.pi / 2) -> ContactScan:
+                  step: float = np.radians(1.0), half_range: float = np.pi / 2, refine: int = 30) -> ContactScan:
     """Find each tire's contact by scanning its rim (Eq. 2.9-2.10), vectorised over (...).
 
-    The thesis scans the lower half in 15 steps of pi/15; the default here is 1 degree, then
-    a parabolic refinement between the best sample and its neighbours, which on a plane
-    puts the contact within micrometres of the exact tangent point.
+    The thesis scans the lower half in 15 steps of pi/15. Here the rim is sampled every
+    ``step`` (1 degree) and the best sample is refined by ``refine`` golden-section steps
+    within one sample either side, so a contact on a crease of the triangulated terrain (where
+    the clearance has a kink a parabola would miss) is found to micrometres or better.
     """
     n = int(np.ceil(2 * half_range / step)) + 1
     beta = np.linspace(-half_range, half_range, n)
     pts = rim_points(centre, heading, up, r, beta)  # (..., n, 3)
-    ground = terrain.height(pts[..., 0], pts[..., 1])
-    clear = pts[..., 2] - ground  # (..., n)
+    clear = pts[..., 2] - terrain.height(pts[..., 0], pts[..., 1])  # (..., n)
     off = np.isnan(clear).any(-1)
     clear_f = np.where(np.isnan(clear), np.inf, clear)
     k = np.argmin(clear_f, -1)
-    kk = np.clip(k, 1, n - 2)
-    f0 = np.take_along_axis(clear_f, (kk - 1)[..., None], -1)[..., 0]
-    f1 = np.take_along_axis(clear_f, kk[..., None], -1)[..., 0]
-    f2 = np.take_along_axis(clear_f, (kk + 1)[..., None], -1)[..., 0]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        denom = f0 - 2.0 * f1 + f2
-        shift = np.where((denom > 1e-15) & np.isfinite(denom), 0.5 * (f0 - f2) / denom, 0.0)
-    shift = np.where(k == kk, np.clip(shift, -1.0, 1.0), 0.0)
-    b_ref = beta[kk] + shift * (beta[1] - beta[0])
-    b_ref = np.where(k == kk, b_ref, beta[k])
-    p_ref = rim_points(centre, heading, up, r, b_ref[..., None])[..., 0, :]
-    c_ref = p_ref[..., 2] - terrain.height(p_ref[..., 0], p_ref[..., 1])
-    c_best = np.take_along_axis(clear_f, k[..., None], -1)[..., 0]
-    use_ref = np.isfinite(c_ref) & (c_ref <= c_best)
-    angle = np.where(use_ref, b_ref, beta[k])
-    clearance = np.where(use_ref, c_ref, c_best)
-    point = np.where(use_ref[..., None], p_ref, np.take_along_axis(pts, k[..., None, None], -2)[..., 0, :])
-    clearance = np.where(off, np.nan, clearance)
+    best_b = beta[k]
+    best_c = np.take_along_axis(clear_f, k[..., None], -1)[..., 0]
+
+    def clearance_at(b):
+        pt = rim_points(centre, heading, up, r, b[..., None])[..., 0, :]
+        return pt[..., 2] - terrain.height(pt[..., 0], pt[..., 1])
+
+    if refine > 0:
+        db = beta[1] - beta[0]
+        lo = np.maximum(best_b - db, -half_range)
+        hi = np.minimum(best_b + db, half_range)
+        gr = 0.5 * (np.sqrt(5.0) - 1.0)
+        b1, b2 = hi - gr * (hi - lo), lo + gr * (hi - lo)
+        f1, f2 = clearance_at(b1), clearance_at(b2)
+        with np.errstate(invalid="ignore"):
+            for _ in range(refine):
+                left = f1 < f2  # the minimum lies in [lo, b2]; else in [b1, hi]
+                hi = np.where(left, b2, hi)
+                lo = np.where(left, lo, b1)
+                nb1 = np.where(left, hi - gr * (hi - lo), b2)
+                nb2 = np.where(left, b1, lo + gr * (hi - lo))
+                fp = clearance_at(np.where(left, nb1, nb2))
+                f1, f2 = np.where(left, fp, f2), np.where(left, f1, fp)
+                b1, b2 = nb1, nb2
+        # (the loop above keeps f1 = clearance(b1), f2 = clearance(b2))
+        bm = np.where(f1 < f2, b1, b2)
+        fm = np.minimum(f1, f2)
+        better = np.isfinite(fm) & (fm < best_c)
+        best_b = np.where(better, bm, best_b)
+        best_c = np.where(better, fm, best_c)
+    point = rim_points(centre, heading, up, r, best_b[..., None])[..., 0, :]
+    clearance = np.where(off, np.nan, best_c)
     normal = terrain.normal(point[..., 0], point[..., 1])
-    return ContactScan(clearance, angle, point, normal, off)
+    return ContactScan(clearance, best_b, point, normal, off)
 
 
 @dataclass(frozen=True)

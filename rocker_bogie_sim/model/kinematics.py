@@ -495,21 +495,29 @@ def contact_xy_level(kin: Kinematics, points: np.ndarray | None = None) -> np.nd
 
 
 def steer_and_place(p: VehicleParams, terrain: Terrain, x: float, y: float, yaw: float, *, speed: float = 0.0,
-                    yaw_rate: float = 0.0, passes: int = 2, **kw) -> tuple[Placement, SteeringSolution]:
+                    yaw_rate: float = 0.0, passes: int | None = None, angle_tol: float = 1e-7,
+                    **kw) -> tuple[Placement, SteeringSolution]:
     """Quasi-Ackerman steering and placement together, as the thesis iterates them (Sec. 2.2).
 
     Steering angles are first found from the axle positions (the 2-D analysis), the rover is
     placed with them, and the steering is recomputed from the actual contact points and
-    contact angles; ``passes`` = 2 as in the thesis ("terminated after only two loops").
+    contact angles, and so on. The thesis stops after two placements (``passes=2``); by
+    default this iterates until no steering angle moves by more than ``angle_tol`` rad (at
+    most 20 placements), so the returned angles are those of the returned contacts.
     """
     mass = kw.pop("mass", None) or mass_properties(p)
     kin0 = forward_kinematics(p, Configuration.make(x, y, 0.0, yaw), mass)
     xy = contact_xy_level(kin0)
     sol = quasi_ackerman(xy, speed, yaw_rate, wheel_radius=p.r, pivot_x=ackerman_pivot_x(p, xy[..., 0]))
     res = place(p, terrain, x, y, yaw, steering=sol.angles, mass=mass, **kw)
-    for _ in range(max(passes - 1, 0)):
+    limit = 20 if passes is None else passes
+    for _ in range(max(limit - 1, 0)):
         xy = contact_xy_level(res.kinematics, res.contact.point)
-        sol = quasi_ackerman(xy, speed, yaw_rate, wheel_radius=p.r, pivot_x=ackerman_pivot_x(p, xy[..., 0]),
+        new = quasi_ackerman(xy, speed, yaw_rate, wheel_radius=p.r, pivot_x=ackerman_pivot_x(p, xy[..., 0]),
                              contact_angles=res.contact.angle)
+        moved = float(np.abs(new.angles - sol.angles).max())
+        if passes is None and moved <= angle_tol:
+            return res, sol
+        sol = new
         res = place(p, terrain, x, y, yaw, steering=sol.angles, mass=mass, **kw)
     return res, sol
