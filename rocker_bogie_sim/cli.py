@@ -119,8 +119,8 @@ def placement_report(args: argparse.Namespace) -> dict[str, Any]:
 def _print_placement(rep: dict[str, Any]) -> None:
     b, j = rep["body"], rep["joints"]
     print(f"{rep['vehicle']} on {rep['terrain']}  (mass {rep['total_mass']:.3f} kg, weight {rep['weight']:.3f} N)")
-    print(f"body  x {b['x']:.4f}  y {b['y']:.4f}  z {b['z']:.4f} m   roll {math.degrees(b['roll']):.3f}  "
-          f"pitch {math.degrees(b['pitch']):.3f}  yaw {math.degrees(b['yaw']):.3f} deg")
+    print(f"body  x {b['x']:.4f}  y {b['y']:.4f}  z {b['z']:.4f} m   roll {math.degrees(b['roll']) + 0.0:.3f}  "
+          f"pitch {math.degrees(b['pitch']) + 0.0:.3f}  yaw {math.degrees(b['yaw']):.3f} deg")
     print("joints " + "  ".join(f"{k} {math.degrees(v):.3f} deg" for k, v in j.items()))
     print(f"{'wheel':14s} {'contact x':>9s} {'y':>8s} {'z':>8s} {'angle':>8s} {'normal N':>9s} {'steer':>7s} soil")
     for name, w in rep["wheels"].items():
