@@ -177,3 +177,186 @@ def static_contact_forces(kin: "Kinematics", mass: "MassProperties", g: float) -
         lateral_force=V * kin.wheel_axle[..., 2],
         weight=mass.total * g,
     )
+
+
+# -- Bekker sand: sinkage and rolling resistance, Eq. 3.17 (corrected), and stiffness, Eq. 3.23-3.24 --
+
+_N_PER_LB = 4.4482216152605
+_M_PER_IN = 0.0254
+
+
+def bekker_sinkage_resistance(load, r: float, w_t: float, bekker: tuple[float, float, float]):
+    """Wheel sinkage y_s (m) and rolling resistance f_r (N) on Bekker soil, Eq. 3.17 as corrected.
+
+    In Bekker's units (W wheel load in lb, b = w_t tire width and D = 2r diameter in inches,
+    k_c, k_phi the soil moduli in lb/in^(n+1) and lb/in^(n+2), n the sinkage exponent; thesis
+    ref. [9] pp. 240, 437-439; modeling-notes.md Sec. 2):
+
+        y_s = (3 W / ((3 - n)(k_c + b k_phi) sqrt(D)))^(2 / (2n + 1))
+        R   = (3 W)^((2n+2)/(2n+1)) / ((3 - n)^((2n+2)/(2n+1)) (n + 1) (k_c + b k_phi)^(1/(2n+1)) D^((n+1)/(2n+1)))
+
+    For n = 1.1, k_c = 0.1, k_phi = 3.9 these are the thesis's printed constants 1.313, 4.877,
+    0.656 and 0.3125. Inputs and outputs are SI; the conversion happens here only. ``load``
+    broadcasts; a load <= 0 gives no sinkage and no resistance.
+    """
+    n, k_c, k_phi = bekker
+    W = np.maximum(np.asarray(load, float), 0.0) / _N_PER_LB
+    b = w_t / _M_PER_IN
+    D = 2.0 * r / _M_PER_IN
+    k = k_c + b * k_phi
+    y_s_in = (3.0 * W / ((3.0 - n) * k * np.sqrt(D))) ** (2.0 / (2.0 * n + 1.0))
+    e = (2.0 * n + 2.0) / (2.0 * n + 1.0)
+    R_lb = (3.0 * W) ** e / ((3.0 - n) ** e * (n + 1.0) * k ** (1.0 / (2.0 * n + 1.0)) * D ** ((n + 1.0) / (2.0 * n + 1.0)))
+    return y_s_in * _M_PER_IN, R_lb * _N_PER_LB
+
+
+def effective_stiffness(load, r: float, w_t: float, k_w: float, bekker: tuple[float, float, float] | None):
+    """Effective tire-ground stiffness (N/m), Eq. 3.23-3.24: tire and soil springs in series.
+
+    Rock is rigid (assumption 15): k_e = k_w. On sand the soil stiffness is the secant
+    k_s = f_c / y_s of Bekker's sinkage at the load, and k_e = k_s k_w / (k_s + k_w).
+    """
+    load = np.asarray(load, float)
+    if bekker is None:
+        return np.full(load.shape, float(k_w))
+    y_s, _ = bekker_sinkage_resistance(load, r, w_t, bekker)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k_s = np.where(y_s > 0, load / np.where(y_s > 0, y_s, 1.0), np.inf)
+    return np.where(np.isfinite(k_s), k_s * k_w / (k_s + k_w), float(k_w))
+
+
+# -- contact forces from tire compression, Eq. 4.9-4.11 -------------------------------------------
+
+@dataclass(frozen=True)
+class TireContact:
+    """Contact of each tire from its compression into the terrain; arrays (..., 6) unless noted.
+
+    ``force`` is the combined contact force on the wheel (..., 6, 3), N, along the radius
+    through the wheel centre; ``point`` is where its line meets the rim (..., 6, 3).
+    """
+
+    force: np.ndarray
+    magnitude: np.ndarray  # f_c, N
+    angle: np.ndarray  # lambda, rad (Eq. 4.11)
+    point: np.ndarray
+    normal: np.ndarray  # unit, contact -> centre
+    compression: np.ndarray  # m: the larger of the back and front Delta Y_max (>= 0)
+    compression_back: np.ndarray
+    compression_front: np.ndarray
+    angle_back: np.ndarray
+    angle_front: np.ndarray
+    off_map: np.ndarray  # bool
+    gap_back: np.ndarray  # m: raw largest penetration of the back half (negative = clear of the ground)
+    gap_front: np.ndarray
+    angle_valley: np.ndarray  # rad: lowest rim point between the two contacts
+
+    @property
+    def in_contact(self) -> np.ndarray:
+        return self.magnitude > 0.0
+
+
+def _refine_peak(values: np.ndarray, k: np.ndarray, beta: np.ndarray):
+    """Peak value and angle at sample k, refined by a parabola through its neighbours."""
+    n = values.shape[-1]
+    kk = np.clip(k, 1, n - 2)
+    f0 = np.take_along_axis(values, (kk - 1)[..., None], -1)[..., 0]
+    f1 = np.take_along_axis(values, kk[..., None], -1)[..., 0]
+    f2 = np.take_along_axis(values, (kk + 1)[..., None], -1)[..., 0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        denom = f0 - 2.0 * f1 + f2
+        ok = (k == kk) & (denom < -1e-15) & np.isfinite(denom)
+        s = np.where(ok, np.clip(0.5 * (f0 - f2) / np.where(ok, denom, -1.0), -0.5, 0.5), 0.0)
+    peak = np.where(ok, f1 - 0.25 * (f0 - f2) * s, np.take_along_axis(values, k[..., None], -1)[..., 0])
+    ang = np.where(ok, beta[kk] + s * (beta[1] - beta[0]), beta[k])
+    return peak, ang
+
+
+def split_two_contacts(p_a, p_b, valley):
+    """Penetrations (m) credited to two rim contacts A and B with the lowest penetration
+    ``valley`` between them; symmetric in A and B and continuous.
+
+    With the rim clear of the ground between them (valley <= 0) they are two separate
+    contacts and each keeps its own penetration, as the thesis's Fig. 4.4. With a shallow
+    valley they are two lobes of one contact patch: each keeps its prominence over the
+    valley, and the valley depth is shared in proportion to the prominences. When B merges
+    into A (p_b -> valley) B's share goes to zero and A carries the whole penetration.
+    """
+    v = np.minimum(np.maximum(valley, 0.0), np.minimum(p_a, p_b))
+    pa, pb = np.maximum(p_a - v, 0.0), np.maximum(p_b - v, 0.0)
+    tot = pa + pb
+    with np.errstate(invalid="ignore", divide="ignore"):
+        share = np.where(tot > 0, pa / np.where(tot > 0, tot, 1.0), 1.0)
+    return pa + v * share, pb + v * (1.0 - share)
+
+
+def rim_peaks(pen: np.ndarray, beta: np.ndarray):
+    """The two contacts of a rim penetration profile (..., n) and their credited penetrations.
+
+    Contact A is the largest penetration; contact B the most prominent other peak, where
+    the prominence of sample j is min(pen_j, pen_j - valley_j) with valley_j the lowest
+    penetration between A and j (the tail of A has none). The penetrations credited to the
+    two follow ``split_two_contacts``, so the force neither jumps when two contacts merge,
+    part or swap rank, nor counts the tail of one contact as a second one.
+    Returns (p_a, angle_a, p_b, angle_b, valley angle); p_b is 0 with no second contact.
+    """
+    n = pen.shape[-1]
+    k1 = np.argmax(pen, -1)
+    q1, a1 = _refine_peak(pen, k1, beta)
+    idx = np.arange(n)
+    after = idx >= k1[..., None]
+    fwd = np.minimum.accumulate(np.where(after, pen, np.inf), axis=-1)
+    bwd = np.minimum.accumulate(np.where(idx <= k1[..., None], pen, np.inf)[..., ::-1], axis=-1)[..., ::-1]
+    valley = np.where(after, fwd, bwd)
+    with np.errstate(invalid="ignore"):
+        prom = np.minimum(pen, pen - valley)
+    prom = np.where(np.isfinite(prom), prom, -np.inf)
+    k2 = np.argmax(prom, -1)
+    has_b = np.take_along_axis(prom, k2[..., None], -1)[..., 0] > 0
+    lo_i, hi_i = np.minimum(k1, k2)[..., None], np.maximum(k1, k2)[..., None]
+    between = (idx >= lo_i) & (idx <= hi_i)
+    kv = np.argmin(np.where(between, pen, np.inf), -1)
+    v = np.take_along_axis(pen, kv[..., None], -1)[..., 0]
+    q2, a2 = _refine_peak(pen, k2, beta)
+    pa, pb = split_two_contacts(q1, np.where(has_b, q2, 0.0), np.where(has_b, v, 0.0))
+    pa = np.where(has_b, pa, q1)
+    pb = np.where(has_b, pb, 0.0)
+    return pa, a1, pb, a2, beta[kv]
+
+
+def tire_contact_forces(terrain: Terrain, centre: np.ndarray, heading: np.ndarray, up: np.ndarray, r: float,
+                        k_e, step: float = np.radians(3.0)) -> TireContact:
+    """Contact force of each tire from its compression (Eq. 4.9-4.11), vectorised over (...).
+
+    The lower half of each rim (beta from -90 to 90 degrees) is scanned in ``step`` increments
+    (3 degrees, as the thesis) for the vertical penetration Delta Y = terrain height - rim
+    height (Eq. 4.9). The thesis takes the largest Delta Y of the back half and of the front
+    half as two contacts (Fig. 4.4), each giving k_e Delta Y_max along its radius (Eq. 4.10),
+    added into one force and contact angle (Eq. 4.11 with the x-component's sin,
+    modeling-notes.md Sec. 2). Taken literally, a single contact ahead of the bottom is also
+    found by the back half at beta = 0 (the tail of the same contact), which doubles the force
+    and tilts it towards vertical: on a 10 degree slope the normal forces then do net work on
+    the rover. Here the two contacts are the primary peak and a second, separate peak
+    (``rim_peaks``, ``split_two_contacts``), which is what Fig. 4.4 means and keeps the
+    force continuous.
+    ``k_e`` (N/m) broadcasts to (..., 6); the thesis holds it constant (assumption 35).
+    The "back"/"front" fields hold the primary/secondary contact.
+    """
+    n_half = int(round((np.pi / 2) / step))
+    beta = np.linspace(-np.pi / 2, np.pi / 2, 2 * n_half + 1)
+    pts = rim_points(centre, heading, up, r, beta)
+    pen = terrain.height(pts[..., 0], pts[..., 1]) - pts[..., 2]  # Delta Y at each sample
+    off = np.isnan(pen).any(-1)
+    pen = np.nan_to_num(pen, nan=-np.inf)
+    p1, l1, p2, l2, lv = rim_peaks(pen, beta)
+    raw_b, raw_f, lb, lf = p1, np.where(p2 > 0, p2, -np.inf), l1, l2
+    pb, pf = np.maximum(p1, 0.0), p2
+    k_e = np.broadcast_to(np.asarray(k_e, float), pb.shape)
+    fb, ff = k_e * pb, k_e * pf
+    f_up = fb * np.cos(lb) + ff * np.cos(lf)  # along the wheel's up
+    f_fw = -fb * np.sin(lb) - ff * np.sin(lf)  # along its heading (Eq. 4.11, corrected)
+    mag = np.hypot(f_up, f_fw)
+    lam = np.where(mag > 0, np.arctan2(-f_fw, f_up), np.where(pb >= pf, lb, lf))
+    normal = np.cos(lam)[..., None] * up - np.sin(lam)[..., None] * heading
+    force = mag[..., None] * normal
+    point = centre - r * normal
+    return TireContact(force, mag, lam, point, normal, np.maximum(pb, pf), pb, pf, lb, lf, off, raw_b, raw_f, lv)

@@ -34,6 +34,7 @@ __all__ = [
     "MIDDLE",
     "REAR",
     "VehicleParams",
+    "ControllerParams",
     "load_vehicle",
     "vehicle_presets",
     "read_yaml",
@@ -267,3 +268,76 @@ def load_vehicle(spec: str | Path | VehicleParams = "rocky3",
     if missing:
         raise ParameterError(missing[0], None, "missing (give it or name a 'base' preset)", source)
     return VehicleParams(**data, source=source)
+
+
+CONTROLLER_FIELDS: dict[str, _Spec] = {
+    "dt": _Spec("s", "base time step t (thesis 0.05 s)", 0.0, 1.0),
+    "speed_min": _Spec("m/s", "lower edge of the forward-speed goal band (thesis 0.05)", 0.0, 5.0, lo_open=False),
+    "speed_max": _Spec("m/s", "upper edge of the forward-speed goal band (thesis 0.06)", 0.0, 5.0, lo_open=False),
+    "C_a": _Spec("-", "tractive force constant for acceleration", 0.0, 100.0, lo_open=False),
+    "C_d": _Spec("-", "tractive force constant for deceleration", 0.0, 100.0, lo_open=False),
+    "C_p": _Spec("-", "share of the tractive force taken by the two rear wheels", 0.0, 1.0, lo_open=False),
+    "d_p": _Spec("N m s/rad", "damping on each rocker pivot", 0.0, 10.0, lo_open=False),
+    "startup_accel": _Spec("m/s^2", "acceleration of the first second, Eq. 3.12 (0.05)", 0.0, 10.0, lo_open=False),
+    "startup_time": _Spec("s", "duration of the start-up acceleration (1 s)", 0.0, 60.0, lo_open=False),
+    "lateral_friction_ratio": _Spec("-", "lateral over tangential friction limit (assumption 21: 0.75)", 0.0, 1.0),
+    "dt_knee_speed": _Spec("m/s", "speed above which the time step shrinks (0.07)", 0.0, 10.0),
+    "dt_min_fraction": _Spec("-", "smallest time step as a fraction of dt (0.1)", 0.0, 1.0),
+    "stall_time": _Spec("s", "time without forward progress that counts as a stall", 0.0, 1.0e4),
+    "stall_distance": _Spec("m", "progress needed within stall_time", 0.0, 10.0),
+    "arrive_radius": _Spec("m", "wheel one within this of the destination = arrived (0.1)", 0.0, 10.0),
+    "max_time": _Spec("s", "simulated time limit of a run", 0.0, 1.0e6),
+    "max_steer": _Spec("rad", "largest steering angle of wheel one", 0.0, 1.5),
+    "joint_tolerance": _Spec("N m", "hinge and roll moment tolerance of the quasi-static adjustment", 0.0, 1.0),
+    "tip_roll": _Spec("rad", "roll beyond which the rover counts as tipped over", 0.0, 1.5707),
+    "tip_pitch": _Spec("rad", "pitch beyond which the rover counts as tipped over", 0.0, 1.5707),
+}
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Traction control, time stepping and run limits of the quasi-static simulator (SI units).
+
+    Thesis Sec. 3.1 (Eq. 3.12-3.15), Table 5.2 and modeling-notes.md Sec. 2-3. The speed band
+    [speed_min, speed_max] is the forward-speed goal; commands may move it.
+    """
+
+    dt: float = 0.05
+    speed_min: float = 0.05
+    speed_max: float = 0.06
+    C_a: float = 1.0
+    C_d: float = 1.0
+    C_p: float = 0.5
+    d_p: float = 0.001
+    startup_accel: float = 0.05
+    startup_time: float = 1.0
+    lateral_friction_ratio: float = 0.75
+    dt_knee_speed: float = 0.07
+    dt_min_fraction: float = 0.1
+    stall_time: float = 10.0
+    stall_distance: float = 0.01
+    arrive_radius: float = 0.1
+    max_time: float = 600.0
+    max_steer: float = 1.2
+    joint_tolerance: float = 1e-3
+    tip_roll: float = 1.0
+    tip_pitch: float = 1.2
+    source: str | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for name, spec in CONTROLLER_FIELDS.items():
+            object.__setattr__(self, name, _check_number(name, getattr(self, name), spec, self.source))
+        if not self.speed_min <= self.speed_max:
+            raise ParameterError("speed_min", self.speed_min, f"must not exceed speed_max = {self.speed_max:g} m/s", self.source)
+
+    def replace(self, **changes: Any) -> "ControllerParams":
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any] | None, source: str | None = None) -> "ControllerParams":
+        data = dict(data or {})
+        allowed = tuple(CONTROLLER_FIELDS)
+        unknown = sorted(set(data) - set(allowed))
+        if unknown:
+            raise ParameterError(unknown[0], data[unknown[0]], f"unknown controller parameter; allowed: {', '.join(allowed)}", source)
+        return cls(**data, source=source)

@@ -1,0 +1,516 @@
+"""Quasi-static dynamics of one time step (thesis Ch. III-IV with the Sec. 4.3 simplifications).
+
+Every function is batched over a leading shape (B,) and per-wheel values are (B, 6) in
+WHEEL_NAMES order. Forces are world vectors (N) unless a name says otherwise; the level frame
+L (yaw then roll, x horizontal) is the thesis's local frame.
+
+What the thesis's "quasi-static" program does each step, and where it lives here:
+
+1. traction control and tire forces (Sec. 3.1): ``traction``;
+2. lateral forces, the force-couple replacement of the yaw torque and lateral/yaw slip
+   (Sec. 3.2): ``lateral_slip``;
+3. body linear accelerations from the pivot forces (Eq. 3.44, 3.54, 3.57, converged as Sec. 3.3
+   iterates them): ``linear_accelerations``;
+4. advance the body with the joints locked (Eq. 4.2-4.8 with Eq. 4.39): ``advance``;
+5. new contact forces from tire compression (Eq. 4.9-4.11): ``contact.tire_contact_forces``;
+6. quasi-static adjustment of rockers, bogies and roll (Sec. 4.2 with M_12a = M_La = M_Bxa = 0,
+   Sec. 4.3): ``settle``.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from .contact import (
+    TireContact, bekker_sinkage_resistance, effective_stiffness, rim_points, split_two_contacts, tire_contact_forces)
+from .kinematics import Configuration, Kinematics, forward_kinematics
+from .mass import MassProperties
+from .params import FRONT, LEFT, REAR, RIGHT, ControllerParams, VehicleParams
+from .terrain import SAND, Terrain
+
+__all__ = [
+    "time_step",
+    "dynamic_tractive_force",
+    "Traction",
+    "traction",
+    "LateralSlip",
+    "lateral_slip",
+    "linear_accelerations",
+    "advance",
+    "Equilibrium",
+    "settle",
+    "initial_stiffness",
+    "tangents",
+]
+
+
+def time_step(ctrl: ControllerParams, speed) -> np.ndarray:
+    """Time step (s) for a forward speed (m/s): modeling-notes.md Sec. 2 (Fig. 5.1 was lost).
+
+    dt stays at its set value up to ``dt_knee_speed`` (0.07 m/s) and then shrinks linearly
+    with speed, reaching ``dt_min_fraction`` (10 %) of it at twice the knee speed and staying
+    there: dt = dt0 max(f_min, 1 - (1 - f_min)(|v| - v_k) / v_k) for |v| > v_k.
+    """
+    v = np.abs(np.asarray(speed, float))
+    vk, fmin = ctrl.dt_knee_speed, ctrl.dt_min_fraction
+    frac = np.where(v <= vk, 1.0, np.maximum(fmin, 1.0 - (1.0 - fmin) * (v - vk) / vk))
+    return ctrl.dt * frac
+
+
+def dynamic_tractive_force(ctrl: ControllerParams, speed, elapsed, total_mass: float,
+                           speed_min=None, speed_max=None) -> np.ndarray:
+    """Total dynamic tractive force f_d (N) of the traction controller (Eq. 3.12, Fig. 3.8).
+
+    For the first ``startup_time`` (1 s) f_d = m_t a_0 with a_0 = 0.05 m/s^2 (Eq. 3.12).
+    After that (modeling-notes.md Sec. 2; Fig. 3.8 was lost) f_d is zero inside the goal band
+    [v_lo, v_hi], grows exponentially below it and falls exponentially, to braking, above it:
+
+        v < v_lo:  f_d = m_t a_0 (exp(C_a (v_lo - v) / v_lo) - 1)
+        v > v_hi:  f_d = -m_t a_0 (exp(C_d (v - v_hi) / v_lo) - 1)
+
+    Continuous at both band edges; C_a and C_d set how hard it pushes back (the thesis's
+    values 1.0 give 1.72 m_t a_0 from standstill). A band of zero speed (v_lo = v_hi = 0)
+    means "stop": only the braking branch acts.
+    """
+    v = np.asarray(speed, float)
+    lo = ctrl.speed_min if speed_min is None else np.asarray(speed_min, float)
+    hi = ctrl.speed_max if speed_max is None else np.asarray(speed_max, float)
+    a0 = ctrl.startup_accel
+    scale = np.maximum(lo, 0.01)
+    with np.errstate(over="ignore"):
+        below = total_mass * a0 * np.expm1(np.minimum(ctrl.C_a * (lo - v) / scale, 50.0))
+        above = -total_mass * a0 * np.expm1(np.minimum(ctrl.C_d * (v - hi) / scale, 50.0))
+    f = np.where(v < lo, below, np.where(v > hi, above, 0.0))
+    startup = (np.asarray(elapsed, float) < ctrl.startup_time) & (np.asarray(lo) > 0)
+    return np.where(startup & (v < hi), total_mass * a0, f)
+
+
+def tangents(contact: TireContact, kin: Kinematics) -> np.ndarray:
+    """Rolling direction of each tire at its contact: cos(l) h + sin(l) u, (B, 6, 3)."""
+    lam = contact.angle[..., None]
+    return np.cos(lam) * kin.wheel_heading + np.sin(lam) * kin.wheel_up
+
+
+@dataclass(frozen=True)
+class Traction:
+    """Tire forces and motor figures of one step; arrays (B, 6)."""
+
+    tractive: np.ndarray  # f_t, N, along the rolling direction (Eq. 3.13-3.15, 3.20-3.21)
+    resistance: np.ndarray  # f_r, N, Bekker rolling resistance (0 on rock), Eq. 3.17
+    sinkage: np.ndarray  # y_s, m, Eq. 3.17
+    mu: np.ndarray  # coulomb friction under each tire
+    torque: np.ndarray  # Gamma = (f_t + f_r) r, N m, Eq. 3.18
+    spin: np.ndarray  # omega, rad/s, Eq. 2.20-2.21
+    power: np.ndarray  # W, Eq. 3.19 driving or Eq. 3.22 braking (always >= 0)
+    braking: np.ndarray  # bool: f_t + f_r < 0
+    static_total: np.ndarray  # f_s (B,), N, Eq. 3.11
+    dynamic_total: np.ndarray  # f_d (B,), N, Eq. 3.12 / Fig. 3.8
+
+
+def soil_terms(terrain: Terrain, contact: TireContact, p: VehicleParams):
+    """Friction mu, Bekker sinkage y_s (m) and resistance f_r (N) under each tire."""
+    pts = contact.point
+    soil = terrain.soil_at(pts[..., 0], pts[..., 1])
+    mu = np.zeros(soil.shape)
+    y_s = np.zeros(soil.shape)
+    f_r = np.zeros(soil.shape)
+    for k, spec in enumerate(terrain.soils):
+        sel = soil == k
+        if not sel.any():
+            continue
+        mu = np.where(sel, spec.mu, mu)
+        if spec.bekker is not None:
+            ys, fr = bekker_sinkage_resistance(contact.magnitude, p.r, p.w_t, spec.bekker)
+            y_s = np.where(sel, ys, y_s)
+            f_r = np.where(sel, fr, f_r)
+    return mu, y_s, f_r
+
+
+def traction(p: VehicleParams, ctrl: ControllerParams, terrain: Terrain, contact: TireContact,
+             f_d: np.ndarray, wheel_speeds: np.ndarray, centroid_speed: np.ndarray) -> Traction:
+    """Tractive forces, resistance, torque and power of each wheel (Sec. 3.1).
+
+    f_t = f_s + f_d (Eq. 3.13) with the static part f_s = sum f_c tan(lambda) (Eq. 3.11,
+    cancelling the horizontal part of the contact forces) split by C_p: C_p/2 to each rear
+    wheel, (1 - C_p)/4 to each other wheel (Eq. 3.14-3.15). The front wheels never brake
+    (modeling-notes.md Sec. 3): a negative front share goes equally to the four other wheels.
+    Each wheel is then held between -(mu f_c + f_r) and mu f_c - f_r (Eq. 3.16, 3.20-3.21).
+    Torque Gamma = (f_t + f_r) r (Eq. 3.18); spin omega = v / (r cos(lambda)) (Eq. 2.20) from
+    each wheel's horizontal speed; power Gamma omega (Eq. 3.19), or when braking
+    (|f_t| - f_r) times the wheel's speed (Eq. 3.22, the distance per step over the step).
+    """
+    f_c, lam = contact.magnitude, contact.angle
+    mu, y_s, f_r = soil_terms(terrain, contact, p)
+    cos_l = np.maximum(np.cos(lam), 0.05)
+    f_s = (f_c * np.sin(lam) / cos_l).sum(-1)
+    f_total = f_s + f_d
+    share = np.full(6, (1.0 - ctrl.C_p) / 4.0)
+    share[list(REAR)] = ctrl.C_p / 2.0
+    f_t = f_total[..., None] * share
+    front = np.zeros(6, bool)
+    front[list(FRONT)] = True
+    neg_front = np.where(front & (f_t < 0.0), f_t, 0.0).sum(-1)
+    f_t = np.where(front, np.maximum(f_t, 0.0), f_t + neg_front[..., None] / 4.0)
+    upper = mu * f_c - f_r
+    lower = -(mu * f_c + f_r)
+    f_t = np.clip(f_t, lower, upper)
+    f_t = np.where(front, np.maximum(f_t, np.minimum(upper, 0.0)), f_t)
+    torque = (f_t + f_r) * p.r
+    spin = wheel_speeds / (p.r * cos_l)
+    braking = (f_t + f_r) < 0.0
+    power = np.where(braking, (np.abs(f_t) - f_r) * np.abs(wheel_speeds), np.abs(torque * spin))
+    return Traction(f_t, f_r, y_s, mu, torque, spin, np.maximum(power, 0.0), braking, f_s, np.asarray(f_d, float))
+
+
+@dataclass(frozen=True)
+class LateralSlip:
+    """Lateral dynamics of one step (Sec. 3.2); per-wheel arrays (B, 6), N."""
+
+    demand: np.ndarray  # f_z = f_L + f_tau: lateral force each tire must hold (Eq. 3.27, 3.31, 3.34)
+    capacity: np.ndarray  # lateral friction limit 0.75 mu f_c (assumption 21)
+    free: np.ndarray  # f_f, signed, Eq. 3.35
+    sticking: np.ndarray  # f_st >= 0, Eq. 3.36
+    lateral_accel: np.ndarray  # A_z (B,), m/s^2 along level y, Eq. 3.38 (0 when the tires hold)
+    yaw_accel: np.ndarray  # alpha_y (B,), rad/s^2, Eq. 3.37 (0 when the tires hold)
+
+
+def lateral_slip(p: VehicleParams, ctrl: ControllerParams, kin: Kinematics, contact: TireContact,
+                 f_t: np.ndarray, mu: np.ndarray, total_mass: float, yaw_inertia: np.ndarray,
+                 curvature: np.ndarray, speed: np.ndarray) -> LateralSlip:
+    """Lateral and yaw slip from the lateral forces the tires must hold (Eq. 3.26-3.38).
+
+    Each tire's lateral load (level-frame y) is minus the lateral part of its contact and
+    tractive forces plus a sixth of the roll's gravity component m_t g sin(theta_x) (Eq. 3.26,
+    3.27) and of the centripetal force m_t V^2 kappa of the Ackerman path (Eq. 2.22). The yaw
+    torque these loads and the tires' other forces leave (tau_y, Eq. 3.29, including the
+    left/right difference of tractive forces, Eq. 3.58's M_y) is replaced by a linear force
+    couple f_tau = q x_i with q = tau / sum x_i^2 (Eq. 3.31-3.33). A tire whose load exceeds
+    0.75 mu f_c slips (free force, Eq. 3.35); the others keep a sticking reserve (Eq. 3.36).
+    Where the free forces (or their yaw torque) exceed the reserves, the vehicle slips with
+    A_z = -(f_f - f_st) / m_t (Eq. 3.38) and alpha_y = -(tau_f - tau_st) / I_yt (Eq. 3.37),
+    the signs taken so that the slip is in the direction of the unheld load.
+    """
+    L = kin.level_frame
+    y_l, z_l = L[..., :, 1], L[..., :, 2]
+    T = f_t[..., None] * tangents(contact, kin)
+    F = contact.force + T  # (B, 6, 3)
+    roll = np.arctan2(L[..., 2, 1], L[..., 2, 2])
+    g_share = total_mass * p.g * np.sin(roll) / 6.0
+    c_share = total_mass * np.asarray(speed) ** 2 * np.asarray(curvature) / 6.0
+    demand = -np.einsum("bwi,bi->bw", F, y_l) + (g_share + c_share)[..., None]
+    # Yaw torque about the level frame's z axis through the centroid of the applied forces.
+    rel_c = kin.wheel_centres - kin.position[:, None, :]
+    rel_p = contact.point - kin.position[:, None, :]
+    tau_app = (np.einsum("bwi,bi->bw", np.cross(rel_c, contact.force), z_l)
+               + np.einsum("bwi,bi->bw", np.cross(rel_p, T), z_l)).sum(-1)
+    x_i = np.einsum("bwi,bi->bw", rel_p, L[..., :, 0])
+    tau_dem = (x_i * demand).sum(-1)
+    q = -(tau_app + tau_dem) / np.maximum((x_i ** 2).sum(-1), 1e-12)  # Eq. 3.33
+    demand = demand + q[..., None] * x_i  # Eq. 3.34
+    cap = ctrl.lateral_friction_ratio * mu * contact.magnitude
+    over = np.abs(demand) > cap
+    free = np.where(over, np.sign(demand) * (np.abs(demand) - cap), 0.0)
+    stick = np.where(over, 0.0, cap - np.abs(demand))
+    F_f, F_st = free.sum(-1), stick.sum(-1)
+    excess = np.where(np.abs(F_f) > F_st, np.sign(F_f) * (np.abs(F_f) - F_st), 0.0)
+    t_f, t_st = (x_i * free).sum(-1), (np.abs(x_i) * stick).sum(-1)
+    t_excess = np.where(np.abs(t_f) > t_st, np.sign(t_f) * (np.abs(t_f) - t_st), 0.0)
+    return LateralSlip(demand, cap, free, stick, -excess / total_mass, -t_excess / yaw_inertia)
+
+
+def linear_accelerations(kin: Kinematics, contact: TireContact, f_t: np.ndarray, total_mass: float, g: float):
+    """Forward and vertical accelerations of the centroid (m/s^2, level-frame x and z).
+
+    The thesis iterates Eq. 3.44 (bogie pivot forces), 3.54 (rocker pivot forces) and 3.57
+    (A_x = -(f_xL + f_xR)/m_B, A_y = -(f_yL + f_yR)/m_B - g cos(theta_x)) with the links'
+    accelerations equal to the body's (Eq. 4.37-4.38); its fixed point is m_t A = sum of the
+    tire forces + m_t g, which is solved here directly. Returns (A_x, A_vert, net force (B, 3)).
+    """
+    T = f_t[..., None] * tangents(contact, kin)
+    F = (contact.force + T).sum(-2) + np.array([0.0, 0.0, -total_mass * g])
+    L = kin.level_frame
+    return (np.einsum("bi,bi->b", F, L[..., :, 0]) / total_mass,
+            np.einsum("bi,bi->b", F, L[..., :, 2]) / total_mass, F)
+
+
+def advance(cfg: Configuration, dt, speed, a_x, a_vert, curvature, turn_rate, pivot_x, a_lat, yaw_accel):
+    """Move the body with the joints locked over one step (Eq. 4.2-4.8 with Eq. 4.39).
+
+    Uniform acceleration (assumption 31): the Ackerman pivot point (pivot_x, 0) of the level
+    frame travels s = V dt + A_x dt^2 / 2 along its arc of curvature ``curvature`` (or the body
+    turns in place at ``turn_rate``), so the body yaws by kappa s; lateral and yaw slip add
+    A_z dt^2 / 2 and alpha_y dt^2 / 2, and the vertical motion is A_y dt^2 / 2: the initial
+    vertical and lateral velocity terms are dropped as Eq. 4.39 says. The arc is integrated
+    exactly (the composition of homogeneous transforms in Eq. 4.7 to first order).
+    Returns the advanced configuration, the new speed and the arc length.
+    """
+    dt = np.asarray(dt, float)
+    s = speed * dt + 0.5 * a_x * dt * dt
+    new_speed = speed + a_x * dt
+    kappa = np.asarray(curvature, float)
+    dpsi_path = np.where(np.asarray(turn_rate) != 0.0, turn_rate * dt, kappa * s)
+    ks = kappa * s
+    small = np.abs(ks) < 1e-9
+    with np.errstate(divide="ignore", invalid="ignore"):
+        px_move = np.where(small, s, np.sin(ks) / np.where(small, 1.0, kappa))
+        py_move = np.where(small, 0.5 * kappa * s * s, (1.0 - np.cos(ks)) / np.where(small, 1.0, kappa))
+    in_place = np.asarray(turn_rate) != 0.0
+    px_move = np.where(in_place, 0.0, px_move)
+    py_move = np.where(in_place, 0.0, py_move)
+    # Centroid = pivot point + rotated offset (the centroid sits at -pivot_x from the pivot).
+    c, sn = np.cos(dpsi_path), np.sin(dpsi_path)
+    off = -np.asarray(pivot_x, float)
+    dx = px_move + off * c - off
+    dy = py_move + off * sn
+    dy = dy + 0.5 * a_lat * dt * dt
+    dz = 0.5 * a_vert * dt * dt
+    L = _level(cfg)
+    d_world = np.einsum("bij,bj->bi", L, np.stack([dx, dy, dz], -1))
+    new = dataclasses.replace(cfg, x=cfg.x + d_world[:, 0], y=cfg.y + d_world[:, 1], z=cfg.z + d_world[:, 2],
+                              yaw=cfg.yaw + dpsi_path + 0.5 * yaw_accel * dt * dt)
+    return new, new_speed, s
+
+
+def _level(cfg: Configuration) -> np.ndarray:
+    from .kinematics import level_frame
+
+    return level_frame(cfg.yaw, cfg.roll)
+
+
+# -- quasi-static adjustment of the joints and roll (Sec. 4.2-4.3) ----------------------------------
+
+_ANGLES = ("roll", "pitch", "rocker", "bogie_left", "bogie_right")
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """Result of the quasi-static adjustment, batched (B,)."""
+
+    config: Configuration
+    kinematics: Kinematics
+    contact: TireContact
+    residual: np.ndarray  # (B, 5 or 6): roll, rocker L, rocker R, bogie L, bogie R moments (N m) [, vertical force (N)]
+    converged: np.ndarray  # bool (B,)
+    at_stop: np.ndarray  # (B, 2) int: -1 at stop_min, +1 at stop_max, 0 free (left, right bogie)
+    iterations: np.ndarray  # (B,)
+    tractive: np.ndarray  # (B, 6) tractive forces used (re-limited by friction)
+
+
+def _with(cfg: Configuration, q: np.ndarray, names) -> Configuration:
+    return dataclasses.replace(cfg, **{n: q[..., k] for k, n in enumerate(names)})
+
+
+def _residuals(p: VehicleParams, mass: MassProperties, kin: Kinematics, force: np.ndarray, point: np.ndarray,
+               tang: np.ndarray, f_t: np.ndarray, damping: np.ndarray) -> np.ndarray:
+    """Moments (N m) that must vanish, and the net vertical force (N): (B, 6).
+
+    Rows: roll moment about the level x axis through the centroid (Eq. 4.29); left and right
+    rocker subassembly moments about the rocker pivot axis, less the pivot damping (Eq. 3.56
+    with M_L = 0, assumption 33); left and right bogie moments about the bogie pivot (Eq. 3.48
+    with M_12 = 0); and the net vertical force sum f - m_t g (Eq. 3.57's A_y times m_t).
+    The contact forces act through the wheel centres (they are radial); the tractive forces at
+    the contact points, along the rim tangent; link weights at the link centroids.
+    """
+    L = kin.level_frame
+    axis, fwd = L[..., :, 1], L[..., :, 0]
+    T = f_t[..., None] * tang
+    wgt_b = np.array([0.0, 0.0, -mass.bogie.mass * p.g])
+    wgt_r = np.array([0.0, 0.0, -mass.rocker.mass * p.g])
+
+    def moment(origin, pts_c, F, pts_p, Tv, ax):
+        m = np.cross(pts_c - origin[:, None, :], F) + np.cross(pts_p - origin[:, None, :], Tv)
+        return np.einsum("bwi,bi->b", m, ax)
+
+    def wmoment(origin, cg, w, ax):
+        return np.einsum("bi,bi->b", np.cross(cg - origin, np.broadcast_to(w, cg.shape)), ax)
+
+    c = kin.wheel_centres
+    out = np.zeros(c.shape[:1] + (6,))
+    O = kin.position
+    out[:, 0] = (moment(O, c, force, point, T, fwd)
+                 + sum(wmoment(O, kin.bogie_cgs[:, s], wgt_b, fwd) + wmoment(O, kin.rocker_cgs[:, s], wgt_r, fwd)
+                       for s in (0, 1)))
+    for s, side in enumerate((list(LEFT), list(RIGHT))):
+        P, Q = kin.rocker_pivots[:, s], kin.bogie_pivots[:, s]
+        out[:, 1 + s] = (moment(P, c[:, side], force[:, side], point[:, side], T[:, side], axis)
+                         + wmoment(P, kin.bogie_cgs[:, s], wgt_b, axis) + wmoment(P, kin.rocker_cgs[:, s], wgt_r, axis)
+                         - damping[:, s])
+        bog = side[:2]
+        out[:, 3 + s] = (moment(Q, c[:, bog], force[:, bog], point[:, bog], T[:, bog], axis)
+                         + wmoment(Q, kin.bogie_cgs[:, s], wgt_b, axis))
+    out[:, 5] = (force + T)[..., 2].sum(-1) - mass.total * p.g
+    return out
+
+
+def _frozen_forces(terrain: Terrain, kin: Kinematics, contact: TireContact, r: float, k_e: np.ndarray):
+    """Contact forces with each half's contact angle held (for the Jacobian; envelope theorem)."""
+    lb, lf = contact.angle_back, contact.angle_front
+    # A half counts as touching when it is within a micrometre of the ground; its force is
+    # then linear in the penetration (it may dip below zero in the difference quotient).
+    active_b, active_f = contact.gap_back > -1e-6, contact.gap_front > -1e-6
+    pts = rim_points(kin.wheel_centres, kin.wheel_heading, kin.wheel_up, r,
+                     np.stack([lb, lf, contact.angle_valley], -1))
+    pen = terrain.height(pts[..., 0], pts[..., 1]) - pts[..., 2]
+    pen = np.nan_to_num(pen)
+    # The same split between the two contacts as the scan (contact.split_two_contacts).
+    two_a, two_b = split_two_contacts(pen[..., 0], pen[..., 1], pen[..., 2])
+    pb = np.where(active_b, np.where(active_f, two_a, pen[..., 0]), 0.0)
+    pf = np.where(active_f, two_b, 0.0)
+    ke = k_e[:, None]
+    up, hd = kin.wheel_up, kin.wheel_heading
+    nb = np.cos(lb)[..., None] * up - np.sin(lb)[..., None] * hd
+    nf = np.cos(lf)[..., None] * up - np.sin(lf)[..., None] * hd
+    force = (ke * pb)[..., None] * nb + (ke * pf)[..., None] * nf
+    return force
+
+
+def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Configuration, k_e: np.ndarray,
+           f_t: np.ndarray, mu: np.ndarray, f_r: np.ndarray, *, prev_rockers: np.ndarray | None = None,
+           dt: np.ndarray | None = None, d_p: float = 0.0, with_height: bool = False,
+           tol: float = 1e-6, max_iter: int = 40, scan_step: float = np.radians(3.0),
+           active: np.ndarray | None = None, trace: list | None = None) -> Equilibrium:
+    """Quasi-static adjustment: rockers, bogies and roll settle so that no moment acts on a
+    passive hinge (except at a mechanical stop) and none about the roll axis (Sec. 4.2 with
+    the Sec. 4.3 simplification, assumptions 33-34). With ``with_height`` the body height is
+    also solved so that the vertical forces carry the weight (the rest state of Sec. 3.1).
+
+    The thesis adjusts each joint in nested loops by half of a linearised step (Eq. 4.13-4.18,
+    4.21-4.25, 4.31-4.33) to 0.1 / 0.01 N m. Here all five (six) unknowns are solved together by
+    Newton's method on the moments, with the Jacobian of the contact forces taken with each
+    half-rim's contact angle held (exact by the envelope theorem), a backtracking line search,
+    and the stops as bounds: a bogie at a stop stays there while its moment pushes into it
+    (the stop then carries M_12) and is released when the moment reverses. The tractive
+    forces are held during the adjustment and re-limited by friction with the new contact
+    forces, as the thesis does. Converged means every moment below ``tol`` N m (and the
+    vertical force within ``tol`` N).
+    """
+    B = cfg.shape[0]
+    names = _ANGLES + (("z",) if with_height else ())
+    n = len(names)
+    rows = [0, 1, 2, 3, 4] + ([5] if with_height else [])
+    active = np.ones(B, bool) if active is None else np.asarray(active, bool)
+    q = np.stack([getattr(cfg, k) for k in names], -1).astype(float)
+    dt_arr = np.ones(B) if dt is None else np.asarray(dt, float)
+    prev = np.zeros((B, 2)) if prev_rockers is None else prev_rockers
+    stop_state = np.zeros((B, 2), int)
+    lo, hi = p.stop_min, p.stop_max
+
+    def evaluate(qv):
+        c = _with(cfg, qv, names)
+        kin = forward_kinematics(p, c, mass)
+        con = tire_contact_forces(terrain, kin.wheel_centres, kin.wheel_heading, kin.wheel_up, p.r, k_e[:, None],
+                                  step=scan_step)
+        ft = np.clip(f_t, -(mu * con.magnitude + f_r), mu * con.magnitude - f_r)
+        tang = tangents(con, kin)
+        damping = d_p * (c.rocker_absolute() - prev) / dt_arr[:, None] if d_p > 0 else np.zeros((B, 2))
+        res = _residuals(p, mass, kin, con.force, con.point, tang, ft, damping)
+        return c, kin, con, ft, tang, res
+
+    def masked(res, qv, state):
+        r = res[:, rows].copy()
+        for s in (0, 1):
+            clamp = state[:, s] != 0
+            stop = np.where(state[:, s] > 0, hi, lo)
+            r[:, 3 + s] = np.where(clamp, qv[:, 3 + s] - stop, r[:, 3 + s])
+        return r
+
+    c, kin, con, ft, tang, res = evaluate(q)
+    iters = np.zeros(B, int)
+    scale = np.array([1.0] * 5 + [1.0])[rows]
+    h = 1e-7
+    converged = np.zeros(B, bool)
+    for it in range(max_iter):
+        # Release stops whose moment pulls the bogie away from them; engage stops passed.
+        for s in (0, 1):
+            m_b = res[:, 3 + s]
+            stop_state[:, s] = np.where((stop_state[:, s] > 0) & (m_b < 0), 0, stop_state[:, s])
+            stop_state[:, s] = np.where((stop_state[:, s] < 0) & (m_b > 0), 0, stop_state[:, s])
+        r = masked(res, q, stop_state)
+        err = np.abs(r / scale).max(-1)
+        converged = err < tol
+        todo = active & ~converged
+        if not todo.any():
+            break
+        iters += todo
+        # Jacobian: central quantities with the half-rim contact angles frozen.
+        J = np.zeros((B, n, n))
+        base_force = _frozen_forces(terrain, kin, con, p.r, k_e)
+        base_res = _residuals(p, mass, kin, base_force, kin.wheel_centres - p.r * con.normal, tang, ft,
+                              d_p * (c.rocker_absolute() - prev) / dt_arr[:, None] if d_p > 0 else np.zeros((B, 2)))
+        for j in range(n):
+            dq = np.zeros(n)
+            dq[j] = h
+            cj = _with(cfg, q + dq, names)
+            kj = forward_kinematics(p, cj, mass)
+            fj = _frozen_forces(terrain, kj, con, p.r, k_e)
+            # Move the contact geometry rigidly with the wheel (radial normal in the new wheel frame).
+            lam = con.angle[..., None]
+            nj = np.cos(lam) * kj.wheel_up - np.sin(lam) * kj.wheel_heading
+            tj = np.cos(lam) * kj.wheel_heading + np.sin(lam) * kj.wheel_up
+            damp_j = d_p * (cj.rocker_absolute() - prev) / dt_arr[:, None] if d_p > 0 else np.zeros((B, 2))
+            rj = _residuals(p, mass, kj, fj, kj.wheel_centres - p.r * nj, tj, ft, damp_j)
+            J[:, :, j] = (rj[:, rows] - base_res[:, rows]) / h
+        for s in (0, 1):
+            clamp = stop_state[:, s] != 0
+            J[clamp, 3 + s, :] = 0.0
+            J[clamp, 3 + s, 3 + s] = 1.0
+        lam_lm = 1e-12 * (1.0 + np.abs(J).max((-1, -2)))
+        JT = np.swapaxes(J, -1, -2)
+        step = -np.linalg.solve(JT @ J + lam_lm[:, None, None] * np.eye(n), (JT @ r[..., None]))[..., 0]
+        step = np.where(todo[:, None], step, 0.0)
+        # Keep steps physical: at most 0.2 rad and 2 cm per iteration.
+        lim = np.array([0.2] * 5 + [0.02])[:n]
+        step = step * np.minimum(1.0, (lim / np.maximum(np.abs(step), 1e-300)).min(-1))[:, None]
+        # Backtracking line search on the scaled residual.
+        alpha = np.ones(B)
+        accepted = ~todo
+        new = (q, c, kin, con, ft, tang, res)
+        for _ in range(8):
+            q_try = q + alpha[:, None] * step
+            # Passing a stop engages it for this trial.
+            state_try = stop_state.copy()
+            for s in (0, 1):
+                b = q_try[:, 3 + s]
+                state_try[:, s] = np.where(b > hi, 1, np.where(b < lo, -1, state_try[:, s]))
+                q_try[:, 3 + s] = np.clip(b, lo, hi)
+            ev = evaluate(q_try)
+            r_try = masked(ev[5], q_try, state_try)
+            e_try = np.abs(r_try / scale).max(-1)
+            good = ~accepted & ((e_try < err) | (alpha < 0.02))
+            new = tuple(_merge(good, a_new, a_old) for a_new, a_old in zip((q_try,) + ev, new))
+            stop_state = np.where(good[:, None], state_try, stop_state)
+            accepted |= good
+            if accepted.all():
+                break
+            alpha = np.where(accepted, alpha, 0.5 * alpha)
+        q, c, kin, con, ft, tang, res = new
+        if trace is not None:
+            trace.append((it, err.copy(), alpha.copy(), r.copy()))
+    r = masked(res, q, stop_state)
+    converged = np.abs(r / scale).max(-1) < tol
+    return Equilibrium(c, kin, con, res[:, rows], converged, stop_state, iters, ft)
+
+
+def _merge(mask: np.ndarray, new, old):
+    """Per-rover choice between two batched dataclasses of arrays."""
+    if isinstance(new, np.ndarray):
+        return np.where(mask.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)
+    kw = {}
+    for f in dataclasses.fields(new):
+        a, b = getattr(new, f.name), getattr(old, f.name)
+        kw[f.name] = _merge(mask, a, b) if isinstance(a, np.ndarray) or dataclasses.is_dataclass(a) else a
+    return type(new)(**kw)
+
+
+def initial_stiffness(p: VehicleParams, static_normal_forces: np.ndarray, terrain: Terrain) -> np.ndarray:
+    """The one effective tire-ground stiffness held for the run (assumption 35), N/m, (B,).
+
+    The average of the six tires' effective stiffnesses (Eq. 3.23-3.24) at their initial static
+    contact forces, computed as if all six were on sand (Sec. 4.3); the terrain's sand
+    parameters are used, or Bekker's set 12 sand when the terrain has no deformable soil.
+    """
+    sand = next((s for s in terrain.soils if s.bekker is not None), SAND)
+    k = effective_stiffness(np.maximum(static_normal_forces, 1e-6), p.r, p.w_t, p.k_w, sand.bekker)
+    return k.mean(-1)
