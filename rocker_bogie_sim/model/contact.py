@@ -255,8 +255,14 @@ class TireContact:
         return self.magnitude > 0.0
 
 
-def _refine_peak(values: np.ndarray, k: np.ndarray, beta: np.ndarray):
-    """Peak value and angle at sample k, refined by a parabola through its neighbours."""
+def _refine_peak(values: np.ndarray, k: np.ndarray, beta: np.ndarray, max_excess: float = np.inf):
+    """Peak value and angle at sample k, refined by a parabola through its neighbours.
+
+    The parabola may raise the peak above the best sample by at most ``max_excess``: at a
+    terrain edge the profile has a kink, where a parabola would invent a peak (by several
+    millimetres at a drop); a smooth peak between two samples never rises more than the
+    rim's own sag over a sample step.
+    """
     n = values.shape[-1]
     kk = np.clip(k, 1, n - 2)
     f0 = np.take_along_axis(values, (kk - 1)[..., None], -1)[..., 0]
@@ -266,7 +272,9 @@ def _refine_peak(values: np.ndarray, k: np.ndarray, beta: np.ndarray):
         denom = f0 - 2.0 * f1 + f2
         ok = (k == kk) & (denom < -1e-15) & np.isfinite(denom)
         s = np.where(ok, np.clip(0.5 * (f0 - f2) / np.where(ok, denom, -1.0), -0.5, 0.5), 0.0)
-    peak = np.where(ok, f1 - 0.25 * (f0 - f2) * s, np.take_along_axis(values, k[..., None], -1)[..., 0])
+        excess = -0.25 * (f0 - f2) * s
+        ok &= excess <= max_excess
+    peak = np.where(ok, f1 + excess, np.take_along_axis(values, k[..., None], -1)[..., 0])
     ang = np.where(ok, beta[kk] + s * (beta[1] - beta[0]), beta[k])
     return peak, ang
 
@@ -289,7 +297,7 @@ def split_two_contacts(p_a, p_b, valley):
     return pa + v * share, pb + v * (1.0 - share)
 
 
-def rim_peaks(pen: np.ndarray, beta: np.ndarray):
+def rim_peaks(pen: np.ndarray, beta: np.ndarray, r: float = 0.0):
     """The two contacts of a rim penetration profile (..., n) and their credited penetrations.
 
     Contact A is the largest penetration; contact B the most prominent other peak, where
@@ -297,11 +305,14 @@ def rim_peaks(pen: np.ndarray, beta: np.ndarray):
     penetration between A and j (the tail of A has none). The penetrations credited to the
     two follow ``split_two_contacts``, so the force neither jumps when two contacts merge,
     part or swap rank, nor counts the tail of one contact as a second one.
+    Peaks are refined by a parabola, but never above the best sample by more than the rim's
+    sag over two sample steps (``r`` = rim radius, m), so kinks at terrain edges add nothing.
     Returns (p_a, angle_a, p_b, angle_b, valley angle); p_b is 0 with no second contact.
     """
     n = pen.shape[-1]
+    sag = 2.0 * r * (1.0 - np.cos(beta[1] - beta[0])) if r > 0 else np.inf
     k1 = np.argmax(pen, -1)
-    q1, a1 = _refine_peak(pen, k1, beta)
+    q1, a1 = _refine_peak(pen, k1, beta, sag)
     idx = np.arange(n)
     after = idx >= k1[..., None]
     fwd = np.minimum.accumulate(np.where(after, pen, np.inf), axis=-1)
@@ -316,7 +327,7 @@ def rim_peaks(pen: np.ndarray, beta: np.ndarray):
     between = (idx >= lo_i) & (idx <= hi_i)
     kv = np.argmin(np.where(between, pen, np.inf), -1)
     v = np.take_along_axis(pen, kv[..., None], -1)[..., 0]
-    q2, a2 = _refine_peak(pen, k2, beta)
+    q2, a2 = _refine_peak(pen, k2, beta, sag)
     pa, pb = split_two_contacts(q1, np.where(has_b, q2, 0.0), np.where(has_b, v, 0.0))
     pa = np.where(has_b, pa, q1)
     pb = np.where(has_b, pb, 0.0)
@@ -324,12 +335,16 @@ def rim_peaks(pen: np.ndarray, beta: np.ndarray):
 
 
 def tire_contact_forces(terrain: Terrain, centre: np.ndarray, heading: np.ndarray, up: np.ndarray, r: float,
-                        k_e, step: float = np.radians(3.0)) -> TireContact:
+                        k_e, step: float = np.radians(3.0), half_range: float = np.radians(135.0)) -> TireContact:
     """Contact force of each tire from its compression (Eq. 4.9-4.11), vectorised over (...).
 
-    The lower half of each rim (beta from -90 to 90 degrees) is scanned in ``step`` increments
-    (3 degrees, as the thesis) for the vertical penetration Delta Y = terrain height - rim
-    height (Eq. 4.9). The thesis takes the largest Delta Y of the back half and of the front
+    Each rim is scanned in ``step`` increments (3 degrees, as the thesis) for the penetration
+    into the terrain (Eq. 4.9). Two changes make steep faces behave: the penetration is
+    measured normal to the terrain, (terrain height - rim height) times n_z, which on a plane
+    is the true depth (the thesis's vertical Delta Y makes a contact on a slope alpha stiffer
+    by 1/cos(alpha): 12 % on terrain I's ramp, ten times on a near-vertical step face); and the
+    scan covers beta in [-135, 135] degrees instead of the lower half, so a wall taller than
+    the axle pushes the wheel back instead of passing through its upper half. The thesis takes the largest Delta Y of the back half and of the front
     half as two contacts (Fig. 4.4), each giving k_e Delta Y_max along its radius (Eq. 4.10),
     added into one force and contact angle (Eq. 4.11 with the x-component's sin,
     modeling-notes.md Sec. 2). Taken literally, a single contact ahead of the bottom is also
@@ -341,13 +356,14 @@ def tire_contact_forces(terrain: Terrain, centre: np.ndarray, heading: np.ndarra
     ``k_e`` (N/m) broadcasts to (..., 6); the thesis holds it constant (assumption 35).
     The "back"/"front" fields hold the primary/secondary contact.
     """
-    n_half = int(round((np.pi / 2) / step))
-    beta = np.linspace(-np.pi / 2, np.pi / 2, 2 * n_half + 1)
+    n_half = int(round(half_range / step))
+    beta = np.linspace(-n_half * step, n_half * step, 2 * n_half + 1)
     pts = rim_points(centre, heading, up, r, beta)
-    pen = terrain.height(pts[..., 0], pts[..., 1]) - pts[..., 2]  # Delta Y at each sample
+    ground, n_z = terrain.height_and_slope(pts[..., 0], pts[..., 1])
+    pen = (ground - pts[..., 2]) * n_z  # Delta Y of Eq. 4.9, measured normal to the terrain
     off = np.isnan(pen).any(-1)
     pen = np.nan_to_num(pen, nan=-np.inf)
-    p1, l1, p2, l2, lv = rim_peaks(pen, beta)
+    p1, l1, p2, l2, lv = rim_peaks(pen, beta, r)
     raw_b, raw_f, lb, lf = p1, np.where(p2 > 0, p2, -np.inf), l1, l2
     pb, pf = np.maximum(p1, 0.0), p2
     k_e = np.broadcast_to(np.asarray(k_e, float), pb.shape)

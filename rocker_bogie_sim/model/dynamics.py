@@ -32,7 +32,7 @@ from .terrain import SAND, Terrain
 
 __all__ = [
     "time_step",
-    "dynamic_tractive_force",
+    "traction_control",
     "Traction",
     "traction",
     "LateralSlip",
@@ -59,32 +59,39 @@ def time_step(ctrl: ControllerParams, speed) -> np.ndarray:
     return ctrl.dt * frac
 
 
-def dynamic_tractive_force(ctrl: ControllerParams, speed, elapsed, total_mass: float,
-                           speed_min=None, speed_max=None) -> np.ndarray:
+def traction_control(ctrl: ControllerParams, previous, speed, elapsed, dt, total_mass: float,
+                     speed_min=None, speed_max=None) -> np.ndarray:
     """Total dynamic tractive force f_d (N) of the traction controller (Eq. 3.12, Fig. 3.8).
 
     For the first ``startup_time`` (1 s) f_d = m_t a_0 with a_0 = 0.05 m/s^2 (Eq. 3.12).
-    After that (modeling-notes.md Sec. 2; Fig. 3.8 was lost) f_d is zero inside the goal band
-    [v_lo, v_hi], grows exponentially below it and falls exponentially, to braking, above it:
+    After that (modeling-notes.md Sec. 2; Fig. 3.8 was lost) f_d is zero while the forward
+    speed is inside the goal band [v_lo, v_hi]; below it f_d grows exponentially in time with
+    rate C_a (1/s), above it it falls exponentially, to braking, with rate C_d:
 
-        v < v_lo:  f_d = m_t a_0 (exp(C_a (v_lo - v) / v_lo) - 1)
-        v > v_hi:  f_d = -m_t a_0 (exp(C_d (v - v_hi) / v_lo) - 1)
+        v < v_lo:  f_d <- max(f_d, F_0 min(1, (v_lo - v) / v_lo)) exp(C_a dt)
+        v > v_hi:  f_d <- min(f_d, -F_0 min(1, (v - v_hi) / v_lo)) exp(C_d dt)
 
-    Continuous at both band edges; C_a and C_d set how hard it pushes back (the thesis's
-    values 1.0 give 1.72 m_t a_0 from standstill). A band of zero speed (v_lo = v_hi = 0)
-    means "stop": only the braking branch acts.
+    with F_0 = m_t a_0, bounded by 2 m_t g (the tires' friction limits it sooner). The seed
+    makes the response proportional to the speed error at first; the growth makes it
+    persistent, so a rover held back (a step edge, a bump, deep sand) pushes harder until it
+    moves, and a large C_a overshoots into braking, as the thesis describes. A band of zero
+    speed (v_lo = v_hi = 0) means "stop": only the braking branch acts. ``previous`` is the
+    last step's f_d (zero at rest).
     """
     v = np.asarray(speed, float)
     lo = ctrl.speed_min if speed_min is None else np.asarray(speed_min, float)
     hi = ctrl.speed_max if speed_max is None else np.asarray(speed_max, float)
-    a0 = ctrl.startup_accel
+    f0 = total_mass * ctrl.startup_accel
     scale = np.maximum(lo, 0.01)
-    with np.errstate(over="ignore"):
-        below = total_mass * a0 * np.expm1(np.minimum(ctrl.C_a * (lo - v) / scale, 50.0))
-        above = -total_mass * a0 * np.expm1(np.minimum(ctrl.C_d * (v - hi) / scale, 50.0))
+    dt = np.asarray(dt, float)
+    prev = np.asarray(previous, float)
+    below = np.maximum(prev, f0 * np.clip((lo - v) / scale, 0.0, 1.0)) * np.exp(ctrl.C_a * dt)
+    above = np.minimum(prev, -f0 * np.clip((v - hi) / scale, 0.0, 1.0)) * np.exp(ctrl.C_d * dt)
     f = np.where(v < lo, below, np.where(v > hi, above, 0.0))
-    startup = (np.asarray(elapsed, float) < ctrl.startup_time) & (np.asarray(lo) > 0)
-    return np.where(startup & (v < hi), total_mass * a0, f)
+    cap = 2.0 * total_mass * 9.81
+    f = np.clip(f, -cap, cap)
+    startup = (np.asarray(elapsed, float) < ctrl.startup_time) & (np.asarray(lo) > 0) & (v < hi)
+    return np.where(startup, f0, f)
 
 
 def tangents(contact: TireContact, kin: Kinematics) -> np.ndarray:
@@ -129,34 +136,52 @@ def soil_terms(terrain: Terrain, contact: TireContact, p: VehicleParams):
 
 
 def traction(p: VehicleParams, ctrl: ControllerParams, terrain: Terrain, contact: TireContact,
-             f_d: np.ndarray, wheel_speeds: np.ndarray, centroid_speed: np.ndarray) -> Traction:
+             f_d: np.ndarray, wheel_speeds: np.ndarray, centroid_speed: np.ndarray,
+             kin: Kinematics | None = None) -> Traction:
     """Tractive forces, resistance, torque and power of each wheel (Sec. 3.1).
 
-    f_t = f_s + f_d (Eq. 3.13) with the static part f_s = sum f_c tan(lambda) (Eq. 3.11,
-    cancelling the horizontal part of the contact forces) split by C_p: C_p/2 to each rear
-    wheel, (1 - C_p)/4 to each other wheel (Eq. 3.14-3.15). The front wheels never brake
-    (modeling-notes.md Sec. 3): a negative front share goes equally to the four other wheels.
-    Each wheel is then held between -(mu f_c + f_r) and mu f_c - f_r (Eq. 3.16, 3.20-3.21).
-    Torque Gamma = (f_t + f_r) r (Eq. 3.18); spin omega = v / (r cos(lambda)) (Eq. 2.20) from
-    each wheel's horizontal speed; power Gamma omega (Eq. 3.19), or when braking
-    (|f_t| - f_r) times the wheel's speed (Eq. 3.22, the distance per step over the step).
+    f_t = f_s + f_d (Eq. 3.13), split by C_p: C_p/2 to each rear wheel, (1 - C_p)/4 to each
+    other wheel (Eq. 3.14-3.15); the front wheels never brake (modeling-notes.md Sec. 3), so a
+    braking total goes to the four other wheels. The static part f_s cancels the forward
+    component of the contact forces (Eq. 3.11: "a horizontal magnitude which cancels the
+    horizontal component of the contact force"). Eq. 3.11 sums f_c tan(lambda) over the
+    wheels, which cancels exactly only when every wheel sees the same slope; once split by C_p
+    a single wheel on a step edge then over-brakes the rover. Here f_s is the total that,
+    split as it will be, cancels the contact forces' forward component exactly:
+    f_s = -sum f_c (n_i . x) / sum share_i (t_i . x); with equal contact angles this is
+    Eq. 3.11. Each wheel is then held between -(mu f_c + f_r) and mu f_c - f_r (Eq. 3.16,
+    3.20-3.21). Torque Gamma = (f_t + f_r) r (Eq. 3.18); spin omega = v / (r cos(lambda))
+    (Eq. 2.20) from each wheel's horizontal speed; power Gamma omega (Eq. 3.19), or when
+    braking (|f_t| - f_r) times the wheel's speed (Eq. 3.22: distance per step over the step).
     """
     f_c, lam = contact.magnitude, contact.angle
     mu, y_s, f_r = soil_terms(terrain, contact, p)
     cos_l = np.maximum(np.cos(lam), 0.05)
-    f_s = (f_c * np.sin(lam) / cos_l).sum(-1)
-    f_total = f_s + f_d
-    share = np.full(6, (1.0 - ctrl.C_p) / 4.0)
-    share[list(REAR)] = ctrl.C_p / 2.0
-    f_t = f_total[..., None] * share
+    drive = np.full(6, (1.0 - ctrl.C_p) / 4.0)
+    drive[list(REAR)] = ctrl.C_p / 2.0
     front = np.zeros(6, bool)
     front[list(FRONT)] = True
-    neg_front = np.where(front & (f_t < 0.0), f_t, 0.0).sum(-1)
-    f_t = np.where(front, np.maximum(f_t, 0.0), f_t + neg_front[..., None] / 4.0)
+    brake = np.where(front, 0.0, drive + drive[list(FRONT)].sum() / 4.0)
+    if kin is not None:
+        fwd = kin.level_frame[..., :, 0]
+        push = np.einsum("bwi,bi->b", contact.force, fwd)  # forward component of the contact forces
+        tx = np.einsum("bwi,bi->bw", tangents(contact, kin), fwd)
+    else:
+        push = -(f_c * np.sin(lam)).sum(-1)
+        tx = np.cos(lam)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fs_drive = -push / np.where(np.abs(tx @ drive if tx.ndim == 1 else (tx * drive).sum(-1)) > 1e-9,
+                                    (tx * drive).sum(-1), np.inf)
+        fs_brake = -push / np.where(np.abs((tx * brake).sum(-1)) > 1e-9, (tx * brake).sum(-1), np.inf)
+    total_drive = fs_drive + f_d
+    use_drive = total_drive >= 0.0
+    f_s = np.where(use_drive, fs_drive, fs_brake)
+    f_total = f_s + f_d
+    f_t = f_total[..., None] * np.where(use_drive[..., None], drive, brake)
+    f_t = np.where(front, np.maximum(f_t, 0.0), f_t)
     upper = mu * f_c - f_r
     lower = -(mu * f_c + f_r)
     f_t = np.clip(f_t, lower, upper)
-    f_t = np.where(front, np.maximum(f_t, np.minimum(upper, 0.0)), f_t)
     torque = (f_t + f_r) * p.r
     spin = wheel_speeds / (p.r * cos_l)
     braking = (f_t + f_r) < 0.0
@@ -302,6 +327,23 @@ def _with(cfg: Configuration, q: np.ndarray, names) -> Configuration:
     return dataclasses.replace(cfg, **{n: q[..., k] for k, n in enumerate(names)})
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (broadcasting), without np.cross's axis shuffling."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], -1)
+
+
+# Which of the 16 applied loads enter which residual row: wheel forces 0-5 (at the wheel
+# centres), tractive forces 6-11 (at the contact points), bogie weights 12-13, rocker weights
+# 14-15 (left, right). Rows: roll, rocker L, rocker R, bogie L, bogie R.
+_MASK = np.zeros((5, 16))
+_MASK[0, :] = 1.0
+for _s, _w in enumerate(((0, 1, 2), (3, 4, 5))):
+    _MASK[1 + _s, list(_w) + [6 + w for w in _w] + [12 + _s, 14 + _s]] = 1.0
+    _MASK[3 + _s, list(_w[:2]) + [6 + w for w in _w[:2]] + [12 + _s]] = 1.0
+
+
 def _residuals(p: VehicleParams, mass: MassProperties, kin: Kinematics, force: np.ndarray, point: np.ndarray,
                tang: np.ndarray, f_t: np.ndarray, damping: np.ndarray) -> np.ndarray:
     """Moments (N m) that must vanish, and the net vertical force (N): (B, 6).
@@ -311,35 +353,30 @@ def _residuals(p: VehicleParams, mass: MassProperties, kin: Kinematics, force: n
     with M_L = 0, assumption 33); left and right bogie moments about the bogie pivot (Eq. 3.48
     with M_12 = 0); and the net vertical force sum f - m_t g (Eq. 3.57's A_y times m_t).
     The contact forces act through the wheel centres (they are radial); the tractive forces at
-    the contact points, along the rim tangent; link weights at the link centroids.
+    the contact points, along the rim tangent; link weights at the link centroids. The moment
+    of F at x about the axis a through o is (x - o) . (F x a).
     """
     L = kin.level_frame
     axis, fwd = L[..., :, 1], L[..., :, 0]
     T = f_t[..., None] * tang
-    wgt_b = np.array([0.0, 0.0, -mass.bogie.mass * p.g])
-    wgt_r = np.array([0.0, 0.0, -mass.rocker.mass * p.g])
-
-    def moment(origin, pts_c, F, pts_p, Tv, ax):
-        m = np.cross(pts_c - origin[:, None, :], F) + np.cross(pts_p - origin[:, None, :], Tv)
-        return np.einsum("bwi,bi->b", m, ax)
-
-    def wmoment(origin, cg, w, ax):
-        return np.einsum("bi,bi->b", np.cross(cg - origin, np.broadcast_to(w, cg.shape)), ax)
-
-    c = kin.wheel_centres
-    out = np.zeros(c.shape[:1] + (6,))
-    O = kin.position
-    out[:, 0] = (moment(O, c, force, point, T, fwd)
-                 + sum(wmoment(O, kin.bogie_cgs[:, s], wgt_b, fwd) + wmoment(O, kin.rocker_cgs[:, s], wgt_r, fwd)
-                       for s in (0, 1)))
-    for s, side in enumerate((list(LEFT), list(RIGHT))):
-        P, Q = kin.rocker_pivots[:, s], kin.bogie_pivots[:, s]
-        out[:, 1 + s] = (moment(P, c[:, side], force[:, side], point[:, side], T[:, side], axis)
-                         + wmoment(P, kin.bogie_cgs[:, s], wgt_b, axis) + wmoment(P, kin.rocker_cgs[:, s], wgt_r, axis)
-                         - damping[:, s])
-        bog = side[:2]
-        out[:, 3 + s] = (moment(Q, c[:, bog], force[:, bog], point[:, bog], T[:, bog], axis)
-                         + wmoment(Q, kin.bogie_cgs[:, s], wgt_b, axis))
+    B = force.shape[0]
+    wb, wr = mass.bogie.mass * p.g, mass.rocker.mass * p.g
+    weights = np.zeros((B, 4, 3))
+    weights[:, :2, 2] = -wb
+    weights[:, 2:, 2] = -wr
+    F = np.concatenate([force, T, weights], 1)  # (B, 16, 3)
+    X = np.concatenate([kin.wheel_centres, point, kin.bogie_cgs, kin.rocker_cgs], 1)
+    G_lat = _cross(F, axis[:, None, :])
+    G_fwd = _cross(F, fwd[:, None, :])
+    # Row origins: centroid, left/right rocker pivots, left/right bogie pivots.
+    O = np.stack([kin.position, kin.rocker_pivots[:, 0], kin.rocker_pivots[:, 1],
+                  kin.bogie_pivots[:, 0], kin.bogie_pivots[:, 1]], 1)  # (B, 5, 3)
+    G = np.concatenate([G_fwd[:, None], np.broadcast_to(G_lat[:, None], (B, 4) + G_lat.shape[1:])], 1)  # (B,5,16,3)
+    xg = np.einsum("bji,bkji->bkj", X, G)
+    og = np.einsum("bki,bkji->bkj", O, G)
+    out = np.empty((B, 6))
+    out[:, :5] = np.einsum("kj,bkj->bk", _MASK, xg - og)
+    out[:, 1:3] -= damping
     out[:, 5] = (force + T)[..., 2].sum(-1) - mass.total * p.g
     return out
 
@@ -352,8 +389,8 @@ def _frozen_forces(terrain: Terrain, kin: Kinematics, contact: TireContact, r: f
     active_b, active_f = contact.gap_back > -1e-6, contact.gap_front > -1e-6
     pts = rim_points(kin.wheel_centres, kin.wheel_heading, kin.wheel_up, r,
                      np.stack([lb, lf, contact.angle_valley], -1))
-    pen = terrain.height(pts[..., 0], pts[..., 1]) - pts[..., 2]
-    pen = np.nan_to_num(pen)
+    ground, n_z = terrain.height_and_slope(pts[..., 0], pts[..., 1])
+    pen = np.nan_to_num((ground - pts[..., 2]) * n_z)
     # The same split between the two contacts as the scan (contact.split_two_contacts).
     two_a, two_b = split_two_contacts(pen[..., 0], pen[..., 1], pen[..., 2])
     pb = np.where(active_b, np.where(active_f, two_a, pen[..., 0]), 0.0)
@@ -397,14 +434,20 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     stop_state = np.zeros((B, 2), int)
     lo, hi = p.stop_min, p.stop_max
 
-    def evaluate(qv):
-        c = _with(cfg, qv, names)
+    def evaluate(qv, sel=None):
+        """Configuration, kinematics, contacts, tractive forces, tangents and residuals at
+        the unknowns ``qv`` (for the rovers ``sel`` only, when given)."""
+        base_cfg, ke, ft0, mu0, fr0, pv, dtv = cfg, k_e, f_t, mu, f_r, prev, dt_arr
+        if sel is not None:
+            base_cfg = Configuration(*(getattr(cfg, f.name)[sel] for f in dataclasses.fields(Configuration)))
+            ke, ft0, mu0, fr0, pv, dtv = k_e[sel], f_t[sel], mu[sel], f_r[sel], prev[sel], dt_arr[sel]
+        c = _with(base_cfg, qv, names)
         kin = forward_kinematics(p, c, mass)
-        con = tire_contact_forces(terrain, kin.wheel_centres, kin.wheel_heading, kin.wheel_up, p.r, k_e[:, None],
+        con = tire_contact_forces(terrain, kin.wheel_centres, kin.wheel_heading, kin.wheel_up, p.r, ke[:, None],
                                   step=scan_step)
-        ft = np.clip(f_t, -(mu * con.magnitude + f_r), mu * con.magnitude - f_r)
+        ft = np.clip(ft0, -(mu0 * con.magnitude + fr0), mu0 * con.magnitude - fr0)
         tang = tangents(con, kin)
-        damping = d_p * (c.rocker_absolute() - prev) / dt_arr[:, None] if d_p > 0 else np.zeros((B, 2))
+        damping = d_p * (c.rocker_absolute() - pv) / dtv[:, None] if d_p > 0 else np.zeros((len(ke), 2))
         res = _residuals(p, mass, kin, con.force, con.point, tang, ft, damping)
         return c, kin, con, ft, tang, res
 
@@ -421,6 +464,7 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     scale = np.array([1.0] * 5 + [1.0])[rows]
     h = 1e-7
     converged = np.zeros(B, bool)
+    needs_fd = np.zeros(B, bool)
     for it in range(max_iter):
         # Release stops whose moment pulls the bogie away from them; engage stops passed.
         for s in (0, 1):
@@ -434,24 +478,32 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
         if not todo.any():
             break
         iters += todo
-        # Jacobian: central quantities with the half-rim contact angles frozen.
+        # Jacobian: the contact forces with each contact's rim angle frozen (envelope theorem).
+        # Where that fails to give descent (a contact on a terrain crease, where the frozen
+        # point's terrain gradient is one-sided), the rover's Jacobian is taken by difference
+        # quotients of the full scan instead.
         J = np.zeros((B, n, n))
+        damp0 = d_p * (c.rocker_absolute() - prev) / dt_arr[:, None] if d_p > 0 else np.zeros((B, 2))
         base_force = _frozen_forces(terrain, kin, con, p.r, k_e)
-        base_res = _residuals(p, mass, kin, base_force, kin.wheel_centres - p.r * con.normal, tang, ft,
-                              d_p * (c.rocker_absolute() - prev) / dt_arr[:, None] if d_p > 0 else np.zeros((B, 2)))
+        base_res = _residuals(p, mass, kin, base_force, kin.wheel_centres - p.r * con.normal, tang, ft, damp0)
+        full = needs_fd & todo
         for j in range(n):
             dq = np.zeros(n)
             dq[j] = h
             cj = _with(cfg, q + dq, names)
             kj = forward_kinematics(p, cj, mass)
             fj = _frozen_forces(terrain, kj, con, p.r, k_e)
-            # Move the contact geometry rigidly with the wheel (radial normal in the new wheel frame).
             lam = con.angle[..., None]
             nj = np.cos(lam) * kj.wheel_up - np.sin(lam) * kj.wheel_heading
             tj = np.cos(lam) * kj.wheel_heading + np.sin(lam) * kj.wheel_up
             damp_j = d_p * (cj.rocker_absolute() - prev) / dt_arr[:, None] if d_p > 0 else np.zeros((B, 2))
             rj = _residuals(p, mass, kj, fj, kj.wheel_centres - p.r * nj, tj, ft, damp_j)
             J[:, :, j] = (rj[:, rows] - base_res[:, rows]) / h
+            if full.any():
+                dq_fd = np.zeros(n)
+                dq_fd[j] = 1e-6
+                r_fd = evaluate(q[full] + dq_fd, full)[5]
+                J[full, :, j] = (r_fd[:, rows] - res[full][:, rows]) / 1e-6
         for s in (0, 1):
             clamp = stop_state[:, s] != 0
             J[clamp, 3 + s, :] = 0.0
@@ -479,6 +531,9 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             r_try = masked(ev[5], q_try, state_try)
             e_try = np.abs(r_try / scale).max(-1)
             good = ~accepted & ((e_try < err) | (alpha < 0.02))
+            # Newton that needs damping is not seeing the true slope: use difference
+            # quotients of the full scan for that rover next time.
+            needs_fd = np.where(good, alpha < 1.0, needs_fd)
             new = tuple(_merge(good, a_new, a_old) for a_new, a_old in zip((q_try,) + ev, new))
             stop_state = np.where(good[:, None], state_try, stop_state)
             accepted |= good

@@ -21,8 +21,8 @@ import numpy as np
 from ..errors import ParameterError
 from .contact import TireContact, static_contact_forces
 from .dynamics import (
-    Equilibrium, advance, dynamic_tractive_force, initial_stiffness, lateral_slip, linear_accelerations, settle,
-    time_step, traction,
+    Equilibrium, advance, initial_stiffness, lateral_slip, linear_accelerations, settle,
+    time_step, traction, traction_control,
 )
 from .kinematics import (
     Configuration, Kinematics, ackerman_pivot_x, body_rpy, contact_xy_level, forward_kinematics, place_batch,
@@ -134,6 +134,7 @@ class Simulator:
         self.start_z = self.config.z.copy()
         self.start_xy = np.stack([self.config.x, self.config.y], -1)
         self.speed = np.zeros(B)
+        self.f_d = np.zeros(B)
         self.time = np.zeros(B)
         self.elapsed = np.zeros(B)
         self.lat_vel = np.zeros(B)
@@ -143,6 +144,7 @@ class Simulator:
         self.ref_yaw = self.config.yaw.copy()
         self.ref_time = np.zeros(B)
         self.events = np.zeros(B, np.int32)
+        self.unsupported_time = np.zeros(B)
         self.last_traction = None
         z = lambda: np.zeros(B)  # noqa: E731
         self.totals = _Totals(distance=z(), work_drive=z(), work_brake=z(), max_roll=z(), max_pitch=z(),
@@ -250,9 +252,11 @@ class Simulator:
         xy = contact_xy_level(kin, self.contact.point)
         kappa, turn, angles, wheel_speeds, px = self._steering(kin, xy, self.speed)
         in_place = turn != 0.0
-        f_d = dynamic_tractive_force(ctrl, self.speed, self.elapsed, self.m_t, self.cmd.speed_min, self.cmd.speed_max)
+        f_d = traction_control(ctrl, self.f_d, self.speed, self.elapsed, dt, self.m_t,
+                               self.cmd.speed_min, self.cmd.speed_max)
         f_d = np.where(in_place, 0.0, f_d)
-        tr = traction(p, ctrl, self.terrain, self.contact, f_d, wheel_speeds, self.speed)
+        self.f_d = np.where(run, f_d, self.f_d)
+        tr = traction(p, ctrl, self.terrain, self.contact, f_d, wheel_speeds, self.speed, kin)
         a_x, a_vert, _ = linear_accelerations(kin, self.contact, tr.tractive, self.m_t, p.g)
         a_x = np.where(in_place, 0.0, a_x)
         c = self.config
@@ -315,9 +319,15 @@ class Simulator:
         nc = run & ~eq.converged
         t.not_converged += nc
         ev |= np.where(nc, EVENTS["not_converged"], 0)
+        # Tip-over: roll or pitch beyond the limits, or no quasi-static support (the settle
+        # cannot balance the moments and the centre of gravity lies outside the support
+        # polygon) for longer than tip_time. A rover pitching onto its front wheels over a
+        # step finds support again within a few steps and is not counted.
         margin = self.stability_margin()
+        unsupported = nc & (margin < 0.0)
+        self.unsupported_time = np.where(run & unsupported, self.unsupported_time + dt, 0.0)
         tipped = run & ((np.abs(roll) > ctrl.tip_roll) | (np.abs(pitch) > ctrl.tip_pitch)
-                        | (margin < 0.0) | (nc & lifted))
+                        | (self.unsupported_time > ctrl.tip_time))
         off = run & self.contact.off_map.any(-1)
         c1 = self.contact.point[:, 0, :2]
         arrived = run & (self.cmd.mode == Mode.DESTINATION) & \

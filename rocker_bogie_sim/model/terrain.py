@@ -193,6 +193,18 @@ class Terrain:
         z = np.where(lower, z00 + u * (z10 - z00) + v * (z11 - z10), z00 + v * (z01 - z00) + u * (z11 - z01))
         return np.where(inside, z, np.nan)
 
+    def height_and_slope(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        """Height z (m) and the z component of the upward unit normal at (x, y), in one pass;
+        NaN off the map. n_z = 1 / sqrt(1 + (dz/dx)^2 + (dz/dy)^2) converts a vertical depth
+        below the surface into the depth normal to it."""
+        inside, u, v, z00, z10, z01, z11, lower = self._cell(x, y)
+        d1 = np.where(lower, z10 - z00, z11 - z01)
+        d2 = np.where(lower, z11 - z10, z01 - z00)
+        z = np.where(lower, z00 + u * d1 + v * d2, z00 + v * d2 + u * d1)
+        res = self.resolution
+        nz = 1.0 / np.sqrt(1.0 + (d1 * d1 + d2 * d2) / (res * res))
+        return np.where(inside, z, np.nan), np.where(inside, nz, np.nan)
+
     def gradient(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """(dz/dx, dz/dy) of the triangle under (x, y) (dimensionless), NaN off the map.
 
