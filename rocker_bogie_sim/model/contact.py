@@ -334,6 +334,42 @@ def rim_peaks(pen: np.ndarray, beta: np.ndarray, r: float = 0.0):
     return pa, a1, pb, a2, beta[kv]
 
 
+def _limit_to_radial_depth(terrain: Terrain, pts: np.ndarray, centre: np.ndarray, pen: np.ndarray, r: float,
+                           iters: int = 12) -> np.ndarray:
+    """Cap deep penetrations at the depth along the rim's radius.
+
+    The depth normal to the local triangle is right while a rim point is within a grid cell
+    of the surface it entered; a point pushed deeper into a near-vertical face lies under the
+    top of the block and would read the block's full height. For such points (deeper than a
+    quarter of the grid spacing) the depth is instead the distance from the point towards the
+    wheel centre to where it leaves the terrain, found by bisection.
+    """
+    deep = pen > 0.25 * terrain.resolution
+    if not np.any(deep):
+        return pen
+    cen = np.broadcast_to(centre[..., None, :], pts.shape)[deep]
+    p0 = pts[deep]
+    d = cen - p0
+    d /= np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
+
+    def outside(t):
+        q = p0 + t[:, None] * d
+        return q[:, 2] - terrain.height(q[:, 0], q[:, 1]) >= 0.0
+
+    lo = np.zeros(len(p0))
+    hi = np.full(len(p0), r)
+    free_at_centre = outside(hi)
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        o = outside(mid)
+        hi = np.where(o, mid, hi)
+        lo = np.where(o, lo, mid)
+    radial = np.where(free_at_centre, hi, r)
+    out = pen.copy()
+    out[deep] = np.minimum(pen[deep], radial)
+    return out
+
+
 def tire_contact_forces(terrain: Terrain, centre: np.ndarray, heading: np.ndarray, up: np.ndarray, r: float,
                         k_e, step: float = np.radians(3.0), half_range: float = np.radians(135.0)) -> TireContact:
     """Contact force of each tire from its compression (Eq. 4.9-4.11), vectorised over (...).
@@ -361,6 +397,7 @@ def tire_contact_forces(terrain: Terrain, centre: np.ndarray, heading: np.ndarra
     pts = rim_points(centre, heading, up, r, beta)
     ground, n_z = terrain.height_and_slope(pts[..., 0], pts[..., 1])
     pen = (ground - pts[..., 2]) * n_z  # Delta Y of Eq. 4.9, measured normal to the terrain
+    pen = _limit_to_radial_depth(terrain, pts, centre, pen, r)
     off = np.isnan(pen).any(-1)
     pen = np.nan_to_num(pen, nan=-np.inf)
     p1, l1, p2, l2, lv = rim_peaks(pen, beta, r)

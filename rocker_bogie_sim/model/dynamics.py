@@ -146,10 +146,12 @@ def traction(p: VehicleParams, ctrl: ControllerParams, terrain: Terrain, contact
     component of the contact forces (Eq. 3.11: "a horizontal magnitude which cancels the
     horizontal component of the contact force"). Eq. 3.11 sums f_c tan(lambda) over the
     wheels, which cancels exactly only when every wheel sees the same slope; once split by C_p
-    a single wheel on a step edge then over-brakes the rover. Here f_s is the total that,
-    split as it will be, cancels the contact forces' forward component exactly:
-    f_s = -sum f_c (n_i . x) / sum share_i (t_i . x); with equal contact angles this is
-    Eq. 3.11. Each wheel is then held between -(mu f_c + f_r) and mu f_c - f_r (Eq. 3.16,
+    a single wheel on a step edge then over-brakes the rover, and one against a wall (lambda
+    near 90 degrees) asks for an unbounded force. Here each wheel's static force is
+    proportional to its C_p share and to how horizontally its tire can push (t_i . x, its
+    rolling direction's forward part), scaled so that the static forces cancel the contact
+    forces' forward component exactly; with equal contact angles this is Eq. 3.11 split by
+    Eq. 3.14-3.15. Each wheel is then held between -(mu f_c + f_r) and mu f_c - f_r (Eq. 3.16,
     3.20-3.21). Torque Gamma = (f_t + f_r) r (Eq. 3.18); spin omega = v / (r cos(lambda))
     (Eq. 2.20) from each wheel's horizontal speed; power Gamma omega (Eq. 3.19), or when
     braking (|f_t| - f_r) times the wheel's speed (Eq. 3.22: distance per step over the step).
@@ -169,24 +171,39 @@ def traction(p: VehicleParams, ctrl: ControllerParams, terrain: Terrain, contact
     else:
         push = -(f_c * np.sin(lam)).sum(-1)
         tx = np.cos(lam)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        fs_drive = -push / np.where(np.abs(tx @ drive if tx.ndim == 1 else (tx * drive).sum(-1)) > 1e-9,
-                                    (tx * drive).sum(-1), np.inf)
-        fs_brake = -push / np.where(np.abs((tx * brake).sum(-1)) > 1e-9, (tx * brake).sum(-1), np.inf)
-    total_drive = fs_drive + f_d
-    use_drive = total_drive >= 0.0
-    f_s = np.where(use_drive, fs_drive, fs_brake)
-    f_total = f_s + f_d
-    f_t = f_total[..., None] * np.where(use_drive[..., None], drive, brake)
+
+    def static_split(share):
+        # Each wheel holds in proportion to its share and to how horizontally it can push.
+        w = share * np.maximum(tx, 0.0)
+        den = (w * tx).sum(-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(den[..., None] > 1e-9, -push[..., None] * w / np.where(den > 1e-9, den, 1.0)[..., None], 0.0)
+
+    fs_drive, fs_brake = static_split(drive), static_split(brake)
+    use_drive = (fs_drive.sum(-1) + f_d) >= 0.0
+    f_s_i = np.where(use_drive[..., None], fs_drive, fs_brake)
+    f_s = f_s_i.sum(-1)
+    f_t = f_s_i + np.asarray(f_d, float)[..., None] * np.where(use_drive[..., None], drive, brake)
     f_t = np.where(front, np.maximum(f_t, 0.0), f_t)
     upper = mu * f_c - f_r
     lower = -(mu * f_c + f_r)
     f_t = np.clip(f_t, lower, upper)
     torque = (f_t + f_r) * p.r
-    spin = wheel_speeds / (p.r * cos_l)
     braking = (f_t + f_r) < 0.0
-    power = np.where(braking, (np.abs(f_t) - f_r) * np.abs(wheel_speeds), np.abs(torque * spin))
-    return Traction(f_t, f_r, y_s, mu, torque, spin, np.maximum(power, 0.0), braking, f_s, np.asarray(f_d, float))
+    tr = Traction(f_t, f_r, y_s, mu, torque, np.zeros_like(f_t), np.zeros_like(f_t), braking, f_s,
+                  np.asarray(f_d, float))
+    return motor_power(tr, p, contact, wheel_speeds)
+
+
+def motor_power(tr: Traction, p: VehicleParams, contact: TireContact, wheel_speeds: np.ndarray) -> Traction:
+    """Spin (Eq. 2.20) and motor power (Eq. 3.19, braking Eq. 3.22) for the wheels' horizontal
+    speeds (m/s); use the mid-step speeds so that power times the step is the step's work
+    under uniform acceleration (assumption 31)."""
+    cos_l = np.maximum(np.cos(contact.angle), 0.05)
+    spin = wheel_speeds / (p.r * cos_l)
+    power = np.where(tr.braking, (np.abs(tr.tractive) - tr.resistance) * np.abs(wheel_speeds),
+                     np.abs(tr.torque * spin))
+    return dataclasses.replace(tr, spin=spin, power=np.maximum(power, 0.0))
 
 
 @dataclass(frozen=True)
@@ -267,13 +284,24 @@ def advance(cfg: Configuration, dt, speed, a_x, a_vert, curvature, turn_rate, pi
     frame travels s = V dt + A_x dt^2 / 2 along its arc of curvature ``curvature`` (or the body
     turns in place at ``turn_rate``), so the body yaws by kappa s; lateral and yaw slip add
     A_z dt^2 / 2 and alpha_y dt^2 / 2, and the vertical motion is A_y dt^2 / 2: the initial
-    vertical and lateral velocity terms are dropped as Eq. 4.39 says. The arc is integrated
+    vertical and lateral velocity terms are dropped as Eq. 4.39 says. A step that would
+    reverse the forward motion ends at rest instead (no rebound, see the code). The arc is integrated
     exactly (the composition of homogeneous transforms in Eq. 4.7 to first order).
     Returns the advanced configuration, the new speed and the arc length.
     """
     dt = np.asarray(dt, float)
     s = speed * dt + 0.5 * a_x * dt * dt
     new_speed = speed + a_x * dt
+    # No rebound: a step in which the forces would reverse the motion ends at rest (after
+    # v^2 / 2|A| of travel). Tire-ground contacts have no damping in the thesis's model, and
+    # with the forward velocity kept between steps (Eq. 4.2) a stiff contact such as a wall
+    # would otherwise throw the rover back faster than it came, the energy growing each step
+    # (the explicit update of a spring with omega dt ~ 0.5). From rest it moves either way.
+    reverse = (speed != 0.0) & (np.sign(new_speed) != np.sign(speed))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_stop = np.where(a_x != 0.0, -speed * speed / (2.0 * np.where(a_x != 0.0, a_x, 1.0)), 0.0)
+    s = np.where(reverse, s_stop, s)
+    new_speed = np.where(reverse, 0.0, new_speed)
     kappa = np.asarray(curvature, float)
     dpsi_path = np.where(np.asarray(turn_rate) != 0.0, turn_rate * dt, kappa * s)
     ks = kappa * s
@@ -406,8 +434,9 @@ def _frozen_forces(terrain: Terrain, kin: Kinematics, contact: TireContact, r: f
 def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Configuration, k_e: np.ndarray,
            f_t: np.ndarray, mu: np.ndarray, f_r: np.ndarray, *, prev_rockers: np.ndarray | None = None,
            dt: np.ndarray | None = None, d_p: float = 0.0, with_height: bool = False,
-           tol: float = 1e-6, max_iter: int = 40, scan_step: float = np.radians(3.0),
-           active: np.ndarray | None = None, trace: list | None = None) -> Equilibrium:
+           tol: float = 1e-6, max_iter: int = 20, scan_step: float = np.radians(3.0),
+           active: np.ndarray | None = None, trace: list | None = None,
+           max_change: float | np.ndarray | None = None) -> Equilibrium:
     """Quasi-static adjustment: rockers, bogies and roll settle so that no moment acts on a
     passive hinge (except at a mechanical stop) and none about the roll axis (Sec. 4.2 with
     the Sec. 4.3 simplification, assumptions 33-34). With ``with_height`` the body height is
@@ -420,7 +449,10 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     and the stops as bounds: a bogie at a stop stays there while its moment pushes into it
     (the stop then carries M_12) and is released when the moment reverses. The tractive
     forces are held during the adjustment and re-limited by friction with the new contact
-    forces, as the thesis does. Converged means every moment below ``tol`` N m (and the
+    forces, as the thesis does. ``max_change`` (rad, per rover) bounds how far each angle may
+    move in this adjustment, so the links settle into the equilibrium next to where they were
+    instead of jumping to a distant one (such as balancing on the rear wheels); an
+    equilibrium out of reach is approached over the following steps. Converged means every moment below ``tol`` N m (and the
     vertical force within ``tol`` N).
     """
     B = cfg.shape[0]
@@ -429,6 +461,14 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     rows = [0, 1, 2, 3, 4] + ([5] if with_height else [])
     active = np.ones(B, bool) if active is None else np.asarray(active, bool)
     q = np.stack([getattr(cfg, k) for k in names], -1).astype(float)
+    q_start = q.copy()
+    if max_change is None:
+        box = np.full((B, n), np.inf)
+    else:
+        box = np.broadcast_to(np.asarray(max_change, float)[..., None] if np.ndim(max_change) else
+                              np.asarray(max_change, float), (B, n)).copy()
+        if with_height:
+            box[:, 5] = np.inf
     dt_arr = np.ones(B) if dt is None else np.asarray(dt, float)
     prev = np.zeros((B, 2)) if prev_rockers is None else prev_rockers
     stop_state = np.zeros((B, 2), int)
@@ -520,7 +560,7 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
         accepted = ~todo
         new = (q, c, kin, con, ft, tang, res)
         for _ in range(8):
-            q_try = q + alpha[:, None] * step
+            q_try = np.clip(q + alpha[:, None] * step, q_start - box, q_start + box)
             # Passing a stop engages it for this trial.
             state_try = stop_state.copy()
             for s in (0, 1):

@@ -291,6 +291,7 @@ CONTROLLER_FIELDS: dict[str, _Spec] = {
     "joint_tolerance": _Spec("N m", "hinge and roll moment tolerance of the quasi-static adjustment", 0.0, 1.0),
     "tip_roll": _Spec("rad", "roll beyond which the rover counts as tipped over", 0.0, 1.5707),
     "tip_pitch": _Spec("rad", "pitch beyond which the rover counts as tipped over", 0.0, 1.5707),
+    "max_joint_rate": _Spec("rad/s", "fastest a joint or the roll may move while settling", 0.0, 1.0e3),
     "tip_time": _Spec("s", "time without quasi-static support that counts as tipped over", 0.0, 60.0),
 }
 
@@ -324,6 +325,7 @@ class ControllerParams:
     tip_roll: float = 1.0
     tip_pitch: float = 1.2
     tip_time: float = 0.5
+    max_joint_rate: float = 2.0
     source: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:

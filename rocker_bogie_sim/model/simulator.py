@@ -22,7 +22,7 @@ from ..errors import ParameterError
 from .contact import TireContact, static_contact_forces
 from .dynamics import (
     Equilibrium, advance, initial_stiffness, lateral_slip, linear_accelerations, settle,
-    time_step, traction, traction_control,
+    motor_power, time_step, traction, traction_control,
 )
 from .kinematics import (
     Configuration, Kinematics, ackerman_pivot_x, body_rpy, contact_xy_level, forward_kinematics, place_batch,
@@ -233,7 +233,7 @@ class Simulator:
                                  wheel_radius=p.r, pivot_x=px)
         sol = quasi_ackerman(xy, np.where(turn != 0.0, 0.0, speed), np.where(turn != 0.0, turn, kappa * speed),
                              wheel_radius=p.r, pivot_x=px)
-        return kappa, turn, sol_dir.angles, sol.wheel_speeds, px
+        return kappa, turn, sol_dir.angles, sol.wheel_speeds, px, sol_dir.wheel_speeds
 
     @staticmethod
     def _yaw(kin: Kinematics) -> np.ndarray:
@@ -250,7 +250,7 @@ class Simulator:
         dt = time_step(ctrl, self.speed)
         kin = dataclasses.replace(self.kin, contact_points=self.contact.point)
         xy = contact_xy_level(kin, self.contact.point)
-        kappa, turn, angles, wheel_speeds, px = self._steering(kin, xy, self.speed)
+        kappa, turn, angles, wheel_speeds, px, unit_speeds = self._steering(kin, xy, self.speed)
         in_place = turn != 0.0
         f_d = traction_control(ctrl, self.f_d, self.speed, self.elapsed, dt, self.m_t,
                                self.cmd.speed_min, self.cmd.speed_max)
@@ -259,6 +259,9 @@ class Simulator:
         tr = traction(p, ctrl, self.terrain, self.contact, f_d, wheel_speeds, self.speed, kin)
         a_x, a_vert, _ = linear_accelerations(kin, self.contact, tr.tractive, self.m_t, p.g)
         a_x = np.where(in_place, 0.0, a_x)
+        # Power over the step at the mid-step speed (uniform acceleration, assumption 31).
+        mid = self.speed + 0.5 * a_x * dt
+        tr = motor_power(tr, p, self.contact, np.where(in_place[:, None], wheel_speeds, unit_speeds * mid[:, None]))
         c = self.config
         inertia = self.mass.total_inertia(c.pitch, *c.rocker_absolute().T, *c.bogie_absolute().T, p.d1, p.half_track)
         lat = lateral_slip(p, ctrl, kin, self.contact, tr.tractive, tr.mu, self.m_t, inertia[:, 2, 2], kappa, self.speed)
@@ -266,7 +269,8 @@ class Simulator:
                                           lat.lateral_accel, lat.yaw_accel)
         new_cfg = dataclasses.replace(new_cfg, steering=angles)
         eq = settle(p, self.mass, self.terrain, new_cfg, self.k_e, tr.tractive, tr.mu, tr.resistance,
-                    prev_rockers=c.rocker_absolute(), dt=dt, d_p=ctrl.d_p, tol=ctrl.joint_tolerance, active=run)
+                    prev_rockers=c.rocker_absolute(), dt=dt, d_p=ctrl.d_p, tol=ctrl.joint_tolerance, active=run,
+                    max_change=ctrl.max_joint_rate * dt)
         self._commit(run, dt, eq, new_speed, tr, lat, arc, a_vert)
         return self.record(tr, lat)
 
@@ -332,8 +336,13 @@ class Simulator:
         c1 = self.contact.point[:, 0, :2]
         arrived = run & (self.cmd.mode == Mode.DESTINATION) & \
             (np.linalg.norm(c1 - self.cmd.goal, axis=-1) < ctrl.arrive_radius)
-        moved = (np.linalg.norm(xy_new - self.ref_xy, axis=-1) > ctrl.stall_distance) | \
-            (np.abs(self.config.yaw - self.ref_yaw) > 0.05)
+        # Progress: the rover has advanced (along its heading at the reference point) by more
+        # than stall_distance, or turned by 0.05 rad in place. Rocking back and forth against
+        # an obstacle is no progress.
+        hd = np.stack([np.cos(self.ref_yaw), np.sin(self.ref_yaw)], -1)
+        ahead = ((xy_new - self.ref_xy) * hd).sum(-1)
+        turned = (self.cmd.mode == Mode.TURN_IN_PLACE) & (np.abs(self.config.yaw - self.ref_yaw) > 0.05)
+        moved = (ahead > ctrl.stall_distance) | turned
         self.ref_xy = np.where(moved[:, None], xy_new, self.ref_xy)
         self.ref_yaw = np.where(moved, self.config.yaw, self.ref_yaw)
         self.ref_time = np.where(moved, self.time, self.ref_time)

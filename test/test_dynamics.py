@@ -1,0 +1,229 @@
+"""Quasi-static dynamics (thesis Ch. III-IV): physical invariants and hand-worked values."""
+import numpy as np
+import pytest
+
+from rocker_bogie_sim.errors import ParameterError
+from rocker_bogie_sim.model.contact import bekker_sinkage_resistance, effective_stiffness, tire_contact_forces
+from rocker_bogie_sim.model.dynamics import time_step, traction_control
+from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
+from rocker_bogie_sim.model.simulator import EVENTS, Simulator
+from rocker_bogie_sim.model.terrain import load_terrain, specified_terrain
+
+ROCKY = load_vehicle("rocky3")
+PROTO = load_vehicle("rocky3_prototype")
+
+
+def run(terrain, *, vehicle=ROCKY, x=1.5, y=2.5, yaw=0.0, goal=None, speed=0.05, curvature=0.0, max_time=30.0,
+        batch=1, **ctrl):
+    sim = Simulator(vehicle, terrain, ControllerParams(max_time=max_time, **ctrl), batch=batch)
+    sim.reset(x, y, yaw, goal=goal)
+    if goal is None:
+        sim.set_command(speed=speed, curvature=curvature)
+    rec = sim.run()
+    return sim, rec
+
+
+def tilt(**kw):
+    return specified_terrain({"resolution": 0.05, "features": [{"type": "tilt", **kw}]}, name="tilt")
+
+
+def test_bekker_by_hand_eq_3_17():
+    # 3 N on Rocky III's tire: W = 0.6744 lb, D = 4.622 in, b = 0.9843 in (lb, in throughout).
+    W = 3.0 / 4.4482216152605
+    D, b = 2 * 0.0587 / 0.0254, 0.025 / 0.0254
+    y_s_in = (3 * W / (1.9 * np.sqrt(D) * (0.1 + 3.9 * b))) ** 0.625  # Eq. 3.17 with its exponent
+    f_r_lb = (3 * W) ** 1.313 / (4.877 * D ** 0.656 * (0.1 + 3.9 * b) ** 0.3125)  # the printed constants
+    y_s, f_r = bekker_sinkage_resistance(3.0, 0.0587, 0.025, (1.1, 0.1, 3.9))
+    assert y_s == pytest.approx(y_s_in * 0.0254, rel=1e-9)
+    assert y_s == pytest.approx(6.951e-3, rel=1e-3)
+    assert f_r == pytest.approx(f_r_lb * 4.4482216152605, rel=2e-3)  # the constants are rounded
+    assert f_r == pytest.approx(0.5489, rel=1e-3)
+    # Eq. 3.23-3.24: soil spring f_c / y_s in series with the tire.
+    k_s = 3.0 / y_s
+    assert effective_stiffness(3.0, 0.0587, 0.025, 600.0, (1.1, 0.1, 3.9)) == pytest.approx(k_s * 600 / (k_s + 600))
+    assert effective_stiffness(3.0, 0.0587, 0.025, 600.0, None) == 600.0
+
+
+def test_contact_force_from_compression():
+    t = tilt(slope_x_deg=10.0)
+    centre = np.array([[[2.5, 2.5, float(t.height(2.5, 2.5)) + 0.05]]])
+    heading, up = np.array([[[1.0, 0, 0]]]), np.array([[[0, 0, 1.0]]])
+    c = tire_contact_forces(t, centre, heading, up, 0.0587, 250.0)
+    a = np.radians(10.0)
+    depth = 0.0587 - 0.05 * np.cos(a)  # the rim's depth below the plane, normal to it
+    assert c.angle[0, 0] == pytest.approx(a, abs=2e-3)  # the contact lies up-slope (Fig. 2.3)
+    assert c.magnitude[0, 0] == pytest.approx(250.0 * depth, rel=2e-3)
+    assert c.force[0, 0] == pytest.approx(c.magnitude[0, 0] * np.array([-np.sin(a), 0, np.cos(a)]), abs=2e-3)
+    assert c.compression_front[0, 0] == 0.0  # one contact, counted once
+
+
+def test_time_step_shrinks_with_speed():
+    ctrl = ControllerParams()
+    dt = time_step(ctrl, np.array([0.0, 0.05, 0.07, 0.105, 0.14, 1.0]))
+    assert dt == pytest.approx([0.05, 0.05, 0.05, 0.05 * 0.55, 0.005, 0.005])
+
+
+def test_traction_control_band():
+    ctrl = ControllerParams()
+    m = 5.0
+    f = traction_control(ctrl, np.zeros(5), np.array([0.0, 0.055, 0.0, 0.03, 0.2]), np.array([0.5, 5, 5, 5, 5]), 0.05, m)
+    assert f[0] == pytest.approx(m * 0.05)  # start-up, Eq. 3.12
+    assert f[1] == 0.0  # inside the band
+    assert f[2] == pytest.approx(m * 0.05 * np.exp(0.05))  # below: grows
+    assert 0 < f[3] < f[2]
+    assert f[4] < 0  # above: brakes
+    again = traction_control(ctrl, f, np.full(5, 0.0), np.full(5, 5.0), 0.05, m)
+    assert again[2] == pytest.approx(f[2] * np.exp(0.05))  # and keeps growing while below
+
+
+def test_flat_rock_speed_settles_in_band_and_forces_carry_the_weight():
+    sim, rec = run(load_terrain("flat"), max_time=20.0)
+    W = sim.m_t * ROCKY.g
+    total = rec["normal_force"][:, 0].sum(-1)
+    assert np.all(np.abs(total - W) <= 0.01 * W)  # within 1 % at every step
+    t, v = rec["time"][:, 0], rec["speed"][:, 0]
+    assert np.all((v[t > 2.0] >= 0.05 - 1e-9) & (v[t > 2.0] <= 0.06 + 1e-9))
+    # Energy: on rock the motors only accelerate the rover (Eq. 3.12): work = 1/2 m v^2.
+    assert sim.totals.work_drive[0] == pytest.approx(0.5 * sim.m_t * 0.05 ** 2, rel=0.02)
+    assert sim.totals.not_converged[0] == 0
+    assert rec["x"][-1, 0] == pytest.approx(1.5 + 0.025 + 0.05 * (t[-1] - 1.0), abs=2e-3)
+
+
+def test_moderate_slope_is_climbed_and_work_covers_potential_energy():
+    t = tilt(slope_x_deg=10.0)
+    sim, rec = run(t, max_time=20.0)
+    dz = rec["z"][-1, 0] - rec["z"][0, 0]
+    dx = rec["x"][-1, 0] - rec["x"][0, 0]
+    assert dx > 0.8 and dz == pytest.approx(dx * np.tan(np.radians(10.0)), rel=0.02)
+    pe = sim.m_t * ROCKY.g * dz
+    work = sim.totals.work_drive[0] + sim.totals.work_brake[0]
+    assert work >= pe
+    assert work < 1.3 * pe
+    assert sim.status[0] in (0, 4)  # still driving (or out of time), not stalled or tipped
+
+
+def test_sand_sinkage_and_resistance_match_bekker():
+    sand = load_terrain("flat", soil="sand")
+    sim, rec = run(sand, max_time=12.0)
+    fc = rec["normal_force"][-1, 0]
+    ys, fr = bekker_sinkage_resistance(fc, ROCKY.r, ROCKY.w_t, (1.1, 0.1, 3.9))
+    assert rec["sinkage"][-1, 0] == pytest.approx(ys, rel=1e-9)
+    assert rec["resistance"][-1, 0] == pytest.approx(fr, rel=1e-9)
+    assert rec["sinkage"][-1, 0].max() == pytest.approx(7.5e-3, abs=1e-3)
+    # At steady speed the motors supply the rolling resistance: power = sum f_r v (Eq. 3.18-3.19).
+    v = rec["speed"][-1, 0]
+    assert rec["power"][-1, 0].sum() == pytest.approx(fr.sum() * v, rel=1e-3)
+    assert rec["torque"][-1, 0] == pytest.approx(fr * ROCKY.r, rel=1e-3)
+
+
+def test_wall_higher_than_the_wheel_stalls():
+    wall = specified_terrain({"resolution": 0.01, "features": [{"type": "step", "x": 2.2, "height": 0.3}]}, name="wall")
+    sim, rec = run(wall, x=1.7, max_time=120.0, stall_time=5.0)
+    assert sim.summary()[0]["outcome"] == "stalled"
+    assert rec["x"][-1, 0] + ROCKY.d1 + ROCKY.a < 2.2  # the front axle never passes the wall
+
+
+def test_steep_side_slope_slips_laterally_and_a_gentle_one_does_not():
+    steep = specified_terrain({"resolution": 0.05, "soil": "sand",
+                               "features": [{"type": "tilt", "slope_y_deg": 25.0, "y0": 2.5}]}, name="steep")
+    sim, rec = run(steep, max_time=10.0)
+    assert np.abs(rec["lateral_velocity"][:, 0]).max() > 1e-3
+    assert rec["y"][-1, 0] < 2.5 - 0.05  # slid downhill (the slope rises to the left)
+    gentle = specified_terrain({"resolution": 0.05, "features": [{"type": "tilt", "slope_y_deg": 10.0, "y0": 2.5}]},
+                               name="gentle")
+    sim, rec = run(gentle, max_time=10.0)
+    assert np.abs(rec["lateral_velocity"][:, 0]).max() == 0.0  # the tires hold
+    assert rec["y"][-1, 0] == pytest.approx(2.5, abs=1e-3)  # (tire compression along the rolled body only)
+
+
+def test_hill_under_one_side_rolls_the_rover_towards_the_other_side():
+    t = load_terrain("hill_one_side", height=0.05)  # left side only
+    sim, rec = run(t, max_time=30.0)
+    roll = rec["roll"][:, 0]
+    # Once all three left wheels are up, the left side is 5 cm higher: roll = atan(0.05 / track).
+    assert roll[-1] == pytest.approx(np.arctan2(0.05, ROCKY.track), abs=0.01)
+    assert roll.min() > -1e-3  # it only ever rolls left side up (positive roll, REP-103)
+
+
+def test_prototype_stops_are_hit_where_the_geometry_says():
+    step_down = specified_terrain({"resolution": 0.01, "features": [{"type": "step", "x": 2.5, "height": -0.1}]},
+                                  name="step_down")
+    sim, rec = run(step_down, vehicle=PROTO, x=2.16, max_time=5.0)
+    bogie = rec["bogie_left"][:, 0]
+    assert bogie.max() == pytest.approx(PROTO.stop_max, abs=1e-12)  # reached, never passed
+    hit = np.argmax(bogie >= PROTO.stop_max - 1e-12)
+    assert rec["events"][hit, 0] & EVENTS["stop_hit"]
+    front_x = rec["x"][hit, 0] + PROTO.d1 + PROTO.a
+    assert 2.5 < front_x < 2.5 + 2 * PROTO.r  # the front wheel is going over the edge
+    # At the stop the front axle hangs (a + b) sin(0.23) = ~one wheel radius below the middle one.
+    drop = (PROTO.a + PROTO.b) * np.sin(PROTO.stop_max)
+    assert drop == pytest.approx(PROTO.r, rel=0.02)
+    # Without stops (+/- 1 rad) the same drive takes the bogie past 0.23 rad.
+    sim2, rec2 = run(step_down, vehicle=ROCKY, x=2.16, max_time=5.0)
+    assert rec2["bogie_left"][:, 0].max() > PROTO.stop_max
+
+
+def test_batch_equals_single_runs():
+    t = load_terrain("terrain_I")
+    xs, ys = np.array([2.0, 2.1, 1.9]), np.array([2.5, 2.3, 2.6])
+    batch = Simulator(ROCKY, t, ControllerParams(max_time=8.0), batch=3)
+    batch.reset(xs, ys, 0.0)
+    batch.set_command(speed=0.05, curvature=np.array([0.0, 0.2, -0.1]))
+    rb = batch.run()
+    for k in range(3):
+        one = Simulator(ROCKY, t, ControllerParams(max_time=8.0), batch=1)
+        one.reset(xs[k], ys[k], 0.0)
+        one.set_command(speed=0.05, curvature=[0.0, 0.2, -0.1][k])
+        r1 = one.run()
+        n = len(r1["time"])
+        for key in ("x", "y", "z", "yaw", "bogie_left", "rocker_left", "speed"):
+            assert np.allclose(rb[key][:n, k], r1[key][:, 0], atol=1e-9), key
+
+
+def test_finished_rovers_stop_changing_while_others_go_on():
+    t = load_terrain("flat")
+    sim = Simulator(ROCKY, t, ControllerParams(max_time=20.0), batch=2)
+    sim.reset([3.4, 1.5], [2.5, 2.5], 0.0, goal=[(3.8, 2.6), (4.0, 2.6)])
+    rec = sim.run()
+    first = np.argmax(rec["status"][:, 0] != 0)
+    assert sim.summary()[0]["outcome"] == "reached"
+    assert np.all(rec["x"][first:, 0] == rec["x"][first, 0])
+    assert rec["x"][-1, 1] > rec["x"][first, 1]
+
+
+def test_arrival_within_a_tenth_of_a_metre():
+    sim, rec = run(load_terrain("flat"), goal=(3.0, 2.3), max_time=60.0)
+    assert sim.summary()[0]["outcome"] == "reached"
+    c1 = sim.contact.point[0, 0, :2]
+    assert np.linalg.norm(c1 - np.array([3.0, 2.3])) < 0.1
+
+
+def test_turning_in_place():
+    sim = Simulator(ROCKY, load_terrain("flat"), ControllerParams(max_time=5.0), batch=1)
+    sim.reset(2.5, 2.5, 0.0)
+    sim.set_command(speed=0.0, yaw_rate=0.2)
+    rec = sim.run()
+    assert rec["yaw"][-1, 0] == pytest.approx(0.2 * rec["time"][-1, 0], abs=1e-6)
+    assert rec["x"][-1, 0] == pytest.approx(2.5, abs=1e-9) and rec["y"][-1, 0] == pytest.approx(2.5, abs=1e-9)
+
+
+def test_leaving_the_map_ends_the_run():
+    sim, rec = run(load_terrain("flat"), x=4.3, max_time=30.0)
+    assert sim.summary()[0]["outcome"] == "off_map"
+
+
+def test_bad_commands_are_refused():
+    sim = Simulator(ROCKY, load_terrain("flat"), batch=1)
+    sim.reset(1.5, 2.5, 0.0)
+    with pytest.raises(ParameterError, match="'speed'"):
+        sim.set_command(speed=float("nan"))
+    with pytest.raises(ParameterError, match="'speed'"):
+        sim.set_command(speed=-0.1)
+    with pytest.raises(ParameterError, match="'goal'"):
+        sim.set_destination((9.0, 2.0))
+    with pytest.raises(ParameterError, match="one steering goal"):
+        sim.set_command(curvature=0.1, yaw_rate=0.1)
+    with pytest.raises(ParameterError, match="'batch'"):
+        Simulator(ROCKY, load_terrain("flat"), batch=0)
+    with pytest.raises(ParameterError, match="'dt'"):
+        ControllerParams(dt=0.0)
