@@ -130,6 +130,81 @@ def _print_placement(rep: dict[str, Any]) -> None:
     print(f"sum of vertical loads {rep['sum_vertical_load']:.4f} N; statically stable: {rep['statically_stable']}")
 
 
+class _Progress:
+    """A one-line progress bar on stderr (only when stderr is a terminal, or when forced)."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.last = -1
+
+    def __call__(self, fraction: float) -> None:
+        if not self.enabled:
+            return
+        pct = int(100 * min(max(fraction, 0.0), 1.0))
+        if pct != self.last:
+            self.last = pct
+            bar = "#" * (pct // 4)
+            sys.stderr.write(f"\r[{bar:<25s}] {pct:3d}% of the time limit")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled and self.last >= 0:
+            sys.stderr.write("\n")
+
+
+def drive_report(args: argparse.Namespace) -> dict[str, Any]:
+    from .model.params import ControllerParams
+    from .model.simulator import Simulator
+    from . import output
+
+    vehicle = load_vehicle(args.vehicle, _parse_sets(args.set))
+    terrain = load_terrain(args.terrain, height=args.height, soil=args.soil)
+    start = dict(terrain.scenario.get("start", {}))
+    x = args.x if args.x is not None else start.get("x")
+    y = args.y if args.y is not None else start.get("y")
+    yaw = args.yaw if args.yaw is not None else start.get("yaw", 0.0)
+    goal = args.goal if args.goal is not None else (
+        [terrain.scenario["goal"]["x"], terrain.scenario["goal"]["y"]] if "goal" in terrain.scenario else None)
+    if x is None or y is None or goal is None:
+        raise RockerBogieError(f"terrain '{terrain.name}' names no start pose or goal: give --x, --y and --goal")
+    ctrl_kw = {"max_time": args.max_time}
+    if args.dt is not None:
+        ctrl_kw["dt"] = args.dt
+    if args.speed is not None:
+        ctrl_kw["speed_min"] = args.speed
+        ctrl_kw["speed_max"] = args.speed + 0.01
+    ctrl = ControllerParams(**ctrl_kw)
+    sim = Simulator(vehicle, terrain, ctrl, batch=1)
+    status = sim.reset(float(x), float(y), float(yaw), goal=goal)
+    if status[0] != 0:
+        raise RockerBogieError(f"the rover cannot be placed at the start (x={x}, y={y}, yaw={yaw}): "
+                               f"{'off the map' if status[0] == 5 else 'beyond the mechanical stops'}")
+    progress = _Progress(args.progress or sys.stderr.isatty())
+    try:
+        records = sim.run(progress=progress)
+    finally:
+        progress.close()
+    summary = sim.summary()[0]
+    summary = {"vehicle": vehicle.name, "terrain": terrain.name, "start": [float(x), float(y), float(yaw)],
+               "goal": [float(goal[0]), float(goal[1])], **summary, "units": "SI (m, s, J, rad, N)"}
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        rec = output.rover_slice(records)
+        files = {"csv": str(output.write_csv(out / "run.csv", rec)),
+                 "npz": str(output.write_npz(out / "run.npz", records, summary))}
+        if args.plot:
+            files["side_profile"] = str(output.plot_side_profile(out / "side_profile.png", vehicle, terrain, rec,
+                                                                 title=f"{vehicle.name} on {terrain.name}: {summary['outcome']}"))
+            files["time_series"] = str(output.plot_time_series(out / "time_series.png", rec,
+                                                               title=f"{vehicle.name} on {terrain.name}"))
+        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+        summary["files"] = files
+    elif args.plot:
+        raise RockerBogieError("--plot needs --out DIR to write the PNG files into")
+    return summary
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rocker_bogie", description="Rocker-bogie rover model (Chottiner 1992), offline.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -143,6 +218,19 @@ def build_parser() -> argparse.ArgumentParser:
     goal.add_argument("--steer", type=float, default=None, help="wheel one's steering angle, rad")
     goal.add_argument("--radius", type=float, default=None, help="turning radius of the centroid, m (+ left)")
     goal.add_argument("--yaw-rate", type=float, default=None, help="yaw rate, rad/s (with --speed 0: turn in place)")
+    dr = sub.add_parser("drive", help="drive the rover to a goal with the quasi-static dynamics; print a summary")
+    _common(dr)
+    dr.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), default=None,
+                    help="wheel one's destination, m (default: the terrain's goal)")
+    dr.add_argument("--x", type=float, default=None, help="start: body centroid x, m (default: the terrain's start)")
+    dr.add_argument("--y", type=float, default=None, help="start: body centroid y, m")
+    dr.add_argument("--yaw", type=float, default=None, help="start heading, rad")
+    dr.add_argument("--speed", type=float, default=None, help="forward-speed goal, m/s (band [v, v + 0.01]; default 0.05)")
+    dr.add_argument("--dt", type=float, default=None, help="base time step, s (default 0.05)")
+    dr.add_argument("--max-time", type=float, default=300.0, help="simulated time limit, s (default 300)")
+    dr.add_argument("--out", default=None, help="folder for run.csv, run.npz, summary.json (and the plots)")
+    dr.add_argument("--plot", action="store_true", help="also write side_profile.png and time_series.png into --out")
+    dr.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
     lst = sub.add_parser("presets", help="list vehicle and terrain presets")
     lst.add_argument("--json", action="store_true")
     inf = sub.add_parser("info", help="where this package and its data are installed")
@@ -159,6 +247,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(json.dumps(rep, indent=2))
             else:
                 _print_placement(rep)
+        elif args.command == "drive":
+            rep = drive_report(args)
+            if args.json:
+                print(json.dumps(rep, indent=2))
+            else:
+                print(f"{rep['vehicle']} on {rep['terrain']}: {rep['outcome']} after {rep['sim_time_s']:.1f} s, "
+                      f"{rep['distance_m']:.2f} m, energy {rep['energy_J']:.3f} J, efficiency {rep['efficiency']}")
+                for k in ("max_roll_rad", "max_pitch_rad", "min_normal_force_N", "max_sinkage_m", "stop_hits",
+                          "not_converged_steps"):
+                    print(f"  {k}: {rep[k]}")
+                for k, v in rep.get("files", {}).items():
+                    print(f"  {k}: {v}")
         elif args.command == "presets":
             rep = {"vehicles": sorted(vehicle_presets()), "terrains": sorted(terrain_presets())}
             print(json.dumps(rep, indent=2) if args.json else

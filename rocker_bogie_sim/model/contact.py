@@ -289,12 +289,12 @@ def split_two_contacts(p_a, p_b, valley):
     valley, and the valley depth is shared in proportion to the prominences. When B merges
     into A (p_b -> valley) B's share goes to zero and A carries the whole penetration.
     """
-    v = np.minimum(np.maximum(valley, 0.0), np.minimum(p_a, p_b))
-    pa, pb = np.maximum(p_a - v, 0.0), np.maximum(p_b - v, 0.0)
-    tot = pa + pb
     with np.errstate(invalid="ignore", divide="ignore"):
+        v = np.minimum(np.maximum(valley, 0.0), np.minimum(p_a, p_b))
+        pa, pb = np.maximum(p_a - v, 0.0), np.maximum(p_b - v, 0.0)
+        tot = pa + pb
         share = np.where(tot > 0, pa / np.where(tot > 0, tot, 1.0), 1.0)
-    return pa + v * share, pb + v * (1.0 - share)
+        return pa + v * share, pb + v * (1.0 - share)
 
 
 def rim_peaks(pen: np.ndarray, beta: np.ndarray, r: float = 0.0):

@@ -321,7 +321,7 @@ class ControllerParams:
     arrive_radius: float = 0.1
     max_time: float = 600.0
     max_steer: float = 1.2
-    joint_tolerance: float = 1e-3
+    joint_tolerance: float = 0.01
     tip_roll: float = 1.0
     tip_pitch: float = 1.2
     tip_time: float = 0.5

@@ -401,6 +401,7 @@ class Simulator:
         return {
             "time": self.time.copy(), "x": c.x.copy(), "y": c.y.copy(), "z": c.z.copy(),
             "roll": roll, "pitch": pitch, "yaw": yaw,
+            "level_yaw": c.yaw.copy(), "level_roll": c.roll.copy(), "body_pitch": c.pitch.copy(),
             "speed": self.speed.copy(), "lateral_velocity": self.lat_vel.copy(), "vertical_velocity": self.vert_vel.copy(),
             "yaw_rate": self.yaw_rate_now.copy(),
             "rocker_left": c.rocker.copy(), "rocker_right": -c.rocker, "bogie_left": c.bogie_left.copy(),
