@@ -351,6 +351,15 @@ def _limit_to_radial_depth(terrain: Terrain, pts: np.ndarray, centre: np.ndarray
     p0 = pts[deep]
     d = cen - p0
     d /= np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
+    # Consistent depths (the point moved inwards by its depth lands on the surface, as on any
+    # plane) need no search; only points that read a much deeper surface than they lie under.
+    q = p0 + np.minimum(pen[deep], r)[:, None] * d
+    clear = q[:, 2] - terrain.height(q[:, 0], q[:, 1])
+    suspect = clear > 1e-4
+    if not np.any(suspect):
+        return pen
+    idx = np.flatnonzero(deep)[suspect]
+    p0, d, cen = p0[suspect], d[suspect], cen[suspect]
 
     def outside(t):
         q = p0 + t[:, None] * d
@@ -366,7 +375,8 @@ def _limit_to_radial_depth(terrain: Terrain, pts: np.ndarray, centre: np.ndarray
         lo = np.where(o, lo, mid)
     radial = np.where(free_at_centre, hi, r)
     out = pen.copy()
-    out[deep] = np.minimum(pen[deep], radial)
+    flat = out.reshape(-1)
+    flat[idx] = np.minimum(flat[idx], radial)
     return out
 
 

@@ -505,6 +505,8 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     h = 1e-7
     converged = np.zeros(B, bool)
     needs_fd = np.zeros(B, bool)
+    full_steps = np.zeros(B, bool)
+    J_keep = np.zeros((B, n, n))
     for it in range(max_iter):
         # Release stops whose moment pulls the bogie away from them; engage stops passed.
         for s in (0, 1):
@@ -518,32 +520,41 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
         if not todo.any():
             break
         iters += todo
-        # Jacobian: the contact forces with each contact's rim angle frozen (envelope theorem).
+        # Jacobian: the contact forces with each contact's rim angle frozen (envelope theorem),
+        # kept from the last iteration (chord steps) while full Newton steps keep succeeding.
         # Where that fails to give descent (a contact on a terrain crease, where the frozen
         # point's terrain gradient is one-sided), the rover's Jacobian is taken by difference
         # quotients of the full scan instead.
-        J = np.zeros((B, n, n))
-        damp0 = d_p * (c.rocker_absolute() - prev) / dt_arr[:, None] if d_p > 0 else np.zeros((B, 2))
-        base_force = _frozen_forces(terrain, kin, con, p.r, k_e)
-        base_res = _residuals(p, mass, kin, base_force, kin.wheel_centres - p.r * con.normal, tang, ft, damp0)
-        full = needs_fd & todo
-        for j in range(n):
-            dq = np.zeros(n)
-            dq[j] = h
-            cj = _with(cfg, q + dq, names)
-            kj = forward_kinematics(p, cj, mass)
-            fj = _frozen_forces(terrain, kj, con, p.r, k_e)
-            lam = con.angle[..., None]
-            nj = np.cos(lam) * kj.wheel_up - np.sin(lam) * kj.wheel_heading
-            tj = np.cos(lam) * kj.wheel_heading + np.sin(lam) * kj.wheel_up
-            damp_j = d_p * (cj.rocker_absolute() - prev) / dt_arr[:, None] if d_p > 0 else np.zeros((B, 2))
-            rj = _residuals(p, mass, kj, fj, kj.wheel_centres - p.r * nj, tj, ft, damp_j)
-            J[:, :, j] = (rj[:, rows] - base_res[:, rows]) / h
-            if full.any():
-                dq_fd = np.zeros(n)
-                dq_fd[j] = 1e-6
-                r_fd = evaluate(q[full] + dq_fd, full)[5]
-                J[full, :, j] = (r_fd[:, rows] - res[full][:, rows]) / 1e-6
+        fresh = todo & ((it == 0) | needs_fd | ~full_steps)
+        if fresh.any():
+            idx = np.flatnonzero(fresh)
+            cfg_s, kin_s, con_s = _take(cfg, idx), _take(kin, idx), _take(con, idx)
+            q_s, ke_s, ft_s, tang_s, prev_s, dt_s = q[idx], k_e[idx], ft[idx], tang[idx], prev[idx], dt_arr[idx]
+            zero_d = np.zeros((len(idx), 2))
+            damp0 = d_p * (_with(cfg_s, q_s, names).rocker_absolute() - prev_s) / dt_s[:, None] if d_p > 0 else zero_d
+            base_force = _frozen_forces(terrain, kin_s, con_s, p.r, ke_s)
+            base_res = _residuals(p, mass, kin_s, base_force, kin_s.wheel_centres - p.r * con_s.normal, tang_s, ft_s,
+                                  damp0)
+            lam = con_s.angle[..., None]
+            full = needs_fd[idx]
+            for j in range(n):
+                dq = np.zeros(n)
+                dq[j] = h
+                cj = _with(cfg_s, q_s + dq, names)
+                kj = forward_kinematics(p, cj, mass)
+                fj = _frozen_forces(terrain, kj, con_s, p.r, ke_s)
+                nj = np.cos(lam) * kj.wheel_up - np.sin(lam) * kj.wheel_heading
+                tj = np.cos(lam) * kj.wheel_heading + np.sin(lam) * kj.wheel_up
+                damp_j = d_p * (cj.rocker_absolute() - prev_s) / dt_s[:, None] if d_p > 0 else zero_d
+                rj = _residuals(p, mass, kj, fj, kj.wheel_centres - p.r * nj, tj, ft_s, damp_j)
+                J_keep[idx, :, j] = (rj[:, rows] - base_res[:, rows]) / h
+                if full.any():
+                    sel = idx[full]
+                    dq_fd = np.zeros(n)
+                    dq_fd[j] = 1e-6
+                    r_fd = evaluate(q[sel] + dq_fd, sel)[5]
+                    J_keep[sel, :, j] = (r_fd[:, rows] - res[sel][:, rows]) / 1e-6
+        J = J_keep.copy()
         for s in (0, 1):
             clamp = stop_state[:, s] != 0
             J[clamp, 3 + s, :] = 0.0
@@ -574,6 +585,7 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             # Newton that needs damping is not seeing the true slope: use difference
             # quotients of the full scan for that rover next time.
             needs_fd = np.where(good, alpha < 1.0, needs_fd)
+            full_steps = np.where(good, (alpha >= 1.0) & (e_try < 0.5 * err), full_steps)
             new = tuple(_merge(good, a_new, a_old) for a_new, a_old in zip((q_try,) + ev, new))
             stop_state = np.where(good[:, None], state_try, stop_state)
             accepted |= good
@@ -586,6 +598,17 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     r = masked(res, q, stop_state)
     converged = np.abs(r / scale).max(-1) < tol
     return Equilibrium(c, kin, con, res[:, rows], converged, stop_state, iters, ft)
+
+
+def _take(obj, idx):
+    """The rovers ``idx`` of a batched array or dataclass of arrays."""
+    if obj is None:
+        return None
+    if isinstance(obj, np.ndarray):
+        return obj[idx]
+    if dataclasses.is_dataclass(obj):
+        return type(obj)(**{f.name: _take(getattr(obj, f.name), idx) for f in dataclasses.fields(obj)})
+    return obj
 
 
 def _merge(mask: np.ndarray, new, old):

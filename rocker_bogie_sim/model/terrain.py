@@ -193,17 +193,39 @@ class Terrain:
         z = np.where(lower, z00 + u * (z10 - z00) + v * (z11 - z10), z00 + v * (z01 - z00) + u * (z11 - z01))
         return np.where(inside, z, np.nan)
 
+    def _plane_table(self) -> np.ndarray:
+        """Per triangle (cell-major, lower then upper): z at the cell origin, dz per unit u and
+        per unit v, and n_z, so a lookup is one gather (the same planes as ``height``)."""
+        table = self.__dict__.get("_planes")
+        if table is None:
+            h = self.heights
+            z00, z10, z01, z11 = h[:-1, :-1], h[1:, :-1], h[:-1, 1:], h[1:, 1:]
+            lower = np.stack([z00, z10 - z00, z11 - z10], -1)
+            upper = np.stack([z00, z11 - z01, z01 - z00], -1)
+            tri = np.stack([lower, upper], -2)  # (nx-1, ny-1, 2, 3)
+            nz = 1.0 / np.sqrt(1.0 + (tri[..., 1] ** 2 + tri[..., 2] ** 2) / self.resolution ** 2)
+            table = np.concatenate([tri, nz[..., None]], -1).reshape(-1, 4)
+            object.__setattr__(self, "_planes", table)
+        return table
+
     def height_and_slope(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """Height z (m) and the z component of the upward unit normal at (x, y), in one pass;
         NaN off the map. n_z = 1 / sqrt(1 + (dz/dx)^2 + (dz/dy)^2) converts a vertical depth
         below the surface into the depth normal to it."""
-        inside, u, v, z00, z10, z01, z11, lower = self._cell(x, y)
-        d1 = np.where(lower, z10 - z00, z11 - z01)
-        d2 = np.where(lower, z11 - z10, z01 - z00)
-        z = np.where(lower, z00 + u * d1 + v * d2, z00 + v * d2 + u * d1)
-        res = self.resolution
-        nz = 1.0 / np.sqrt(1.0 + (d1 * d1 + d2 * d2) / (res * res))
-        return np.where(inside, z, np.nan), np.where(inside, nz, np.nan)
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        nx, ny = self.shape
+        fx = (x - self.origin[0]) * (1.0 / self.resolution)
+        fy = (y - self.origin[1]) * (1.0 / self.resolution)
+        inside = (fx >= 0) & (fx <= nx - 1) & (fy >= 0) & (fy <= ny - 1)
+        with np.errstate(invalid="ignore"):
+            i = np.clip(fx, 0, nx - 1.000001).astype(np.intp)
+            j = np.clip(fy, 0, ny - 1.000001).astype(np.intp)
+        u, v = fx - i, fy - j
+        k = (i * (ny - 1) + j) * 2 + (u < v)
+        k = np.where(inside, k, 0)
+        pl = self._plane_table()[k]
+        z = pl[..., 0] + u * pl[..., 1] + v * pl[..., 2]
+        return np.where(inside, z, np.nan), np.where(inside, pl[..., 3], np.nan)
 
     def gradient(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """(dz/dx, dz/dy) of the triangle under (x, y) (dimensionless), NaN off the map.
