@@ -53,13 +53,20 @@ def _vec(v: np.ndarray) -> list[float]:
     return [round(float(a), 9) for a in np.asarray(v).ravel()]
 
 
-def placement_report(args: argparse.Namespace) -> dict[str, Any]:
+def _scenario(args: argparse.Namespace):
+    """Vehicle, terrain and start pose (x, y, yaw) from the arguments, the pose defaulting to
+    the terrain file's ``start``."""
     vehicle = load_vehicle(args.vehicle, _parse_sets(args.set))
     terrain = load_terrain(args.terrain, height=args.height, soil=args.soil)
     start = dict(terrain.scenario.get("start", {}))
     x = args.x if args.x is not None else start.get("x")
     y = args.y if args.y is not None else start.get("y")
     yaw = args.yaw if args.yaw is not None else start.get("yaw", 0.0)
+    return vehicle, terrain, x, y, yaw
+
+
+def placement_report(args: argparse.Namespace) -> dict[str, Any]:
+    vehicle, terrain, x, y, yaw = _scenario(args)
     if x is None or y is None:
         raise RockerBogieError(f"terrain '{terrain.name}' names no start pose: give --x and --y")
     for name, v in (("x", x), ("y", y), ("yaw", yaw), ("speed", args.speed)):
@@ -157,12 +164,7 @@ def drive_report(args: argparse.Namespace) -> dict[str, Any]:
     from .model.simulator import Simulator
     from . import output
 
-    vehicle = load_vehicle(args.vehicle, _parse_sets(args.set))
-    terrain = load_terrain(args.terrain, height=args.height, soil=args.soil)
-    start = dict(terrain.scenario.get("start", {}))
-    x = args.x if args.x is not None else start.get("x")
-    y = args.y if args.y is not None else start.get("y")
-    yaw = args.yaw if args.yaw is not None else start.get("yaw", 0.0)
+    vehicle, terrain, x, y, yaw = _scenario(args)
     goal = args.goal if args.goal is not None else (
         [terrain.scenario["goal"]["x"], terrain.scenario["goal"]["y"]] if "goal" in terrain.scenario else None)
     if x is None or y is None or goal is None:
