@@ -434,7 +434,7 @@ def _frozen_forces(terrain: Terrain, kin: Kinematics, contact: TireContact, r: f
 def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Configuration, k_e: np.ndarray,
            f_t: np.ndarray, mu: np.ndarray, f_r: np.ndarray, *, prev_rockers: np.ndarray | None = None,
            dt: np.ndarray | None = None, d_p: float = 0.0, with_height: bool = False,
-           tol: float = 1e-6, max_iter: int = 20, scan_step: float = np.radians(3.0),
+           tol: float = 1e-6, max_iter: int = 12, scan_step: float = np.radians(3.0),
            active: np.ndarray | None = None, trace: list | None = None,
            max_change: float | np.ndarray | None = None) -> Equilibrium:
     """Quasi-static adjustment: rockers, bogies and roll settle so that no moment acts on a

@@ -126,7 +126,7 @@ class Simulator:
         cfg = pl.config
         mu = np.full((B, 6), 10.0)  # brakes on: friction does not limit the rest state
         eq = settle(p, self.mass, self.terrain, cfg, self.k_e, np.where(ok[:, None], statics.tractive_force, 0.0),
-                    mu, np.zeros((B, 6)), with_height=True, tol=self.ctrl.joint_tolerance, active=ok)
+                    mu, np.zeros((B, 6)), with_height=True, tol=self.ctrl.joint_tolerance, active=ok, max_iter=40)
         self.config = eq.config
         self.kin = eq.kinematics
         self.contact = eq.contact
