@@ -120,7 +120,7 @@ def test_wall_higher_than_the_wheel_stalls():
     wall = specified_terrain({"resolution": 0.01, "features": [{"type": "step", "x": 2.2, "height": 0.3}]}, name="wall")
     sim, rec = run(wall, x=1.7, max_time=120.0, stall_time=5.0)
     assert sim.summary()[0]["outcome"] == "stalled"
-    assert rec["x"][-1, 0] + ROCKY.d1 + ROCKY.a < 2.2  # the front axle never passes the wall
+    assert rec["x"][-1, 0] + ROCKY.d1 + ROCKY.a < 2.2  # the front axle never gets past the step face
 
 
 def test_steep_side_slope_slips_laterally_and_a_gentle_one_does_not():

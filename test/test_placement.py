@@ -45,7 +45,7 @@ def test_flat_ground_static_forces_by_hand():
     assert f.normal_force.sum() == pytest.approx(W, rel=5e-3)
     assert f.normal_force.sum() == pytest.approx(W, rel=1e-12)
     # One side by hand: loads sum to W/2; no moment about the bogie pivot nor the rocker pivot.
-    a, b, d1, d2, e, s, g = p.a, p.b, p.d1, p.d2, p.e, p.s, p.g
+    a, b, d1, d2, s, g = p.a, p.b, p.d1, p.d2, p.s, p.g
     m_e, m_ab, m_d, m_w = m.member_e, m.member_ab, m.member_d, p.m_w
     m_b, m_r = 2 * m_w + 2 * m_e + m_ab, m_w + m_e + m_d
     x_b = (m_w * (a - b) + m_e * ((a - s / 2) - (b - s / 2)) + m_ab * (a - b) / 2) / m_b
@@ -77,7 +77,7 @@ def test_ten_degree_slope_pitch_and_load_shift(alpha_deg):
     f = static_contact_forces(res.kinematics, m, p.g)
     W = m.total * p.g
     # Hand calculation, vertical reactions at the contacts (horizontal arms from the pivots).
-    ca, sa, k = np.cos(al), np.sin(al), (p.e + p.r) * np.sin(al)
+    ca, k = np.cos(al), (p.e + p.r) * np.sin(al)
     xf, xm, xr = (p.d1 + p.a) * ca + k, (p.d1 - p.b) * ca + k, -p.d2 * ca + k
     xq = p.d1 * ca
     Vf, Vm, Vr = solve_side([[1, 1, 1], [xf - xq, xm - xq, 0], [xf, xm, xr]], [W / 2, 0, 0])

@@ -25,9 +25,9 @@ import numpy as np
 
 from .contact import (
     TireContact, bekker_sinkage_resistance, effective_stiffness, rim_points, split_two_contacts, tire_contact_forces)
-from .kinematics import Configuration, Kinematics, forward_kinematics
+from .kinematics import Configuration, Kinematics, forward_kinematics, level_frame
 from .mass import MassProperties
-from .params import FRONT, LEFT, REAR, RIGHT, ControllerParams, VehicleParams
+from .params import FRONT, REAR, ControllerParams, VehicleParams
 from .terrain import SAND, Terrain
 
 __all__ = [
@@ -136,8 +136,7 @@ def soil_terms(terrain: Terrain, contact: TireContact, p: VehicleParams):
 
 
 def traction(p: VehicleParams, ctrl: ControllerParams, terrain: Terrain, contact: TireContact,
-             f_d: np.ndarray, wheel_speeds: np.ndarray, centroid_speed: np.ndarray,
-             kin: Kinematics | None = None) -> Traction:
+             f_d: np.ndarray, wheel_speeds: np.ndarray, kin: Kinematics | None = None) -> Traction:
     """Tractive forces, resistance, torque and power of each wheel (Sec. 3.1).
 
     f_t = f_s + f_d (Eq. 3.13), split by C_p: C_p/2 to each rear wheel, (1 - C_p)/4 to each
@@ -158,7 +157,6 @@ def traction(p: VehicleParams, ctrl: ControllerParams, terrain: Terrain, contact
     """
     f_c, lam = contact.magnitude, contact.angle
     mu, y_s, f_r = soil_terms(terrain, contact, p)
-    cos_l = np.maximum(np.cos(lam), 0.05)
     drive = np.full(6, (1.0 - ctrl.C_p) / 4.0)
     drive[list(REAR)] = ctrl.C_p / 2.0
     front = np.zeros(6, bool)
@@ -319,17 +317,11 @@ def advance(cfg: Configuration, dt, speed, a_x, a_vert, curvature, turn_rate, pi
     dy = py_move + off * sn
     dy = dy + 0.5 * a_lat * dt * dt
     dz = 0.5 * a_vert * dt * dt
-    L = _level(cfg)
+    L = level_frame(cfg.yaw, cfg.roll)
     d_world = np.einsum("bij,bj->bi", L, np.stack([dx, dy, dz], -1))
     new = dataclasses.replace(cfg, x=cfg.x + d_world[:, 0], y=cfg.y + d_world[:, 1], z=cfg.z + d_world[:, 2],
                               yaw=cfg.yaw + dpsi_path + 0.5 * yaw_accel * dt * dt)
     return new, new_speed, s
-
-
-def _level(cfg: Configuration) -> np.ndarray:
-    from .kinematics import level_frame
-
-    return level_frame(cfg.yaw, cfg.roll)
 
 
 # -- quasi-static adjustment of the joints and roll (Sec. 4.2-4.3) ----------------------------------

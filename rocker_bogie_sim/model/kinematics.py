@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import ParameterError, PlacementError
 from .contact import ContactScan, rim_points, scan_contacts
 from .mass import MassProperties, mass_properties, rot_y
-from .params import FRONT, LEFT, MIDDLE, REAR, RIGHT, WHEEL_NAMES, VehicleParams
+from .params import FRONT, LEFT, MIDDLE, REAR, RIGHT, VehicleParams
 from .terrain import Terrain
 
 __all__ = [

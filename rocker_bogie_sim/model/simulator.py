@@ -13,23 +13,23 @@ wheels follow by quasi-Ackerman steering each step.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ..errors import ParameterError
-from .contact import TireContact, static_contact_forces
+from .contact import static_contact_forces
 from .dynamics import (
     Equilibrium, advance, initial_stiffness, lateral_slip, linear_accelerations, settle,
     motor_power, time_step, traction, traction_control,
 )
 from .kinematics import (
-    Configuration, Kinematics, ackerman_pivot_x, body_rpy, contact_xy_level, forward_kinematics, place_batch,
+    Configuration, Kinematics, ackerman_pivot_x, body_rpy, contact_xy_level, place_batch,
     quasi_ackerman, yaw_rate_from_wheel_one,
 )
 from .mass import MassProperties, mass_properties
-from .params import LEFT, RIGHT, WHEEL_NAMES, ControllerParams, VehicleParams
+from .params import LEFT, RIGHT, ControllerParams, VehicleParams
 from .terrain import Terrain
 
 __all__ = ["Simulator", "STATUS", "EVENTS", "Mode"]
@@ -245,7 +245,7 @@ class Simulator:
         """Advance every running rover by one time step; returns that step's record."""
         if not self._ready:
             raise RuntimeError("call reset() before step()")
-        p, ctrl, B = self.vehicle, self.ctrl, self.B
+        p, ctrl = self.vehicle, self.ctrl
         run = self.status == RUNNING
         dt = time_step(ctrl, self.speed)
         kin = dataclasses.replace(self.kin, contact_points=self.contact.point)
@@ -256,7 +256,7 @@ class Simulator:
                                self.cmd.speed_min, self.cmd.speed_max)
         f_d = np.where(in_place, 0.0, f_d)
         self.f_d = np.where(run, f_d, self.f_d)
-        tr = traction(p, ctrl, self.terrain, self.contact, f_d, wheel_speeds, self.speed, kin)
+        tr = traction(p, ctrl, self.terrain, self.contact, f_d, wheel_speeds, kin)
         a_x, a_vert, _ = linear_accelerations(kin, self.contact, tr.tractive, self.m_t, p.g)
         a_x = np.where(in_place, 0.0, a_x)
         # Power over the step at the mid-step speed (uniform acceleration, assumption 31).
@@ -276,7 +276,7 @@ class Simulator:
 
     def _commit(self, run, dt, eq: Equilibrium, new_speed, tr, lat, arc, a_vert) -> None:
         """Take the new state for running rovers, update totals and decide events."""
-        p, ctrl = self.vehicle, self.ctrl
+        ctrl = self.ctrl
         keep = lambda new, old: np.where(run.reshape((-1,) + (1,) * (np.ndim(new) - 1)), new, old)  # noqa: E731
         old_cfg = self.config
         self.config = Configuration(*(keep(getattr(eq.config, f.name), getattr(old_cfg, f.name))
