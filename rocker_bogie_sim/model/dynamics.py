@@ -437,15 +437,18 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     The thesis adjusts each joint in nested loops by half of a linearised step (Eq. 4.13-4.18,
     4.21-4.25, 4.31-4.33) to 0.1 / 0.01 N m. Here all five (six) unknowns are solved together by
     Newton's method on the moments, with the Jacobian of the contact forces taken with each
-    half-rim's contact angle held (exact by the envelope theorem), a backtracking line search,
+    contact's rim angle held (exact by the envelope theorem; difference quotients of the full
+    scan where that fails to give descent, and kept between iterations while full steps
+    succeed), a backtracking line search,
     and the stops as bounds: a bogie at a stop stays there while its moment pushes into it
     (the stop then carries M_12) and is released when the moment reverses. The tractive
     forces are held during the adjustment and re-limited by friction with the new contact
-    forces, as the thesis does. ``max_change`` (rad, per rover) bounds how far each angle may
-    move in this adjustment, so the links settle into the equilibrium next to where they were
-    instead of jumping to a distant one (such as balancing on the rear wheels); an
-    equilibrium out of reach is approached over the following steps. Converged means every moment below ``tol`` N m (and the
-    vertical force within ``tol`` N).
+    forces, as the thesis does. Converged means every moment below ``tol`` N m and, with
+    ``with_height``, the vertical force within 10 ``tol`` N. ``max_change`` (rad, per rover)
+    bounds how far each angle may move in this adjustment, so the links settle into the
+    equilibrium next to where they were instead of jumping to a distant one (such as balancing
+    on the rear wheels); an equilibrium out of reach is approached over the following steps.
+    Where no root is found the best iterate is returned with ``converged`` False.
     """
     B = cfg.shape[0]
     names = _ANGLES + (("z",) if with_height else ())
@@ -493,7 +496,9 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
 
     c, kin, con, ft, tang, res = evaluate(q)
     iters = np.zeros(B, int)
-    scale = np.array([1.0] * 5 + [1.0])[rows]
+    # The vertical force row (N) is held to tol / 0.1 m: 0.1 N for the default 0.01 N m, half a
+    # per cent of Rocky III's weight, as a 0.01 N m moment is about 3 % of a wheel's moment.
+    scale = np.array([1.0] * 5 + [10.0])[rows]
     h = 1e-7
     converged = np.zeros(B, bool)
     needs_fd = np.zeros(B, bool)
