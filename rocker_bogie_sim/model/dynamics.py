@@ -404,9 +404,11 @@ def _residuals(p: VehicleParams, mass: MassProperties, kin: Kinematics, force: n
 def _frozen_forces(terrain: Terrain, kin: Kinematics, contact: TireContact, r: float, k_e: np.ndarray):
     """Contact forces with each half's contact angle held (for the Jacobian; envelope theorem)."""
     lb, lf = contact.angle_back, contact.angle_front
-    # A half counts as touching when it is within a micrometre of the ground; its force is
-    # then linear in the penetration (it may dip below zero in the difference quotient).
-    active_b, active_f = contact.gap_back > -1e-6, contact.gap_front > -1e-6
+    # A contact counts when it is within 5 mm of the ground, its force linear in the
+    # penetration (negative while clear): the Jacobian then sees a hanging wheel's ground
+    # coming, so a bogie or rocker with one wheel in the air is turned down onto it instead
+    # of being balanced on its other wheel alone.
+    active_b, active_f = contact.gap_back > -5e-3, contact.gap_front > -1e-6
     pts = rim_points(kin.wheel_centres, kin.wheel_heading, kin.wheel_up, r,
                      np.stack([lb, lf, contact.angle_valley], -1))
     ground, n_z = terrain.height_and_slope(pts[..., 0], pts[..., 1])
@@ -512,6 +514,7 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             stop_state[:, s] = np.where((stop_state[:, s] < 0) & (m_b > 0), 0, stop_state[:, s])
         r = masked(res, q, stop_state)
         err = np.abs(r / scale).max(-1)
+        merit = np.sqrt(((r / scale) ** 2).sum(-1))  # line-search merit: the 2-norm
         converged = err < tol
         todo = active & ~converged
         if not todo.any():
@@ -577,12 +580,12 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
                 q_try[:, 3 + s] = np.clip(b, lo, hi)
             ev = evaluate(q_try)
             r_try = masked(ev[5], q_try, state_try)
-            e_try = np.abs(r_try / scale).max(-1)
-            good = ~accepted & ((e_try < err) | (alpha < 0.02))
+            e_try = np.sqrt(((r_try / scale) ** 2).sum(-1))
+            good = ~accepted & ((e_try < merit) | (alpha < 0.02))
             # Newton that needs damping is not seeing the true slope: use difference
             # quotients of the full scan for that rover next time.
             needs_fd = np.where(good, alpha < 1.0, needs_fd)
-            full_steps = np.where(good, (alpha >= 1.0) & (e_try < 0.5 * err), full_steps)
+            full_steps = np.where(good, (alpha >= 1.0) & (e_try < 0.5 * merit), full_steps)
             new = tuple(_merge(good, a_new, a_old) for a_new, a_old in zip((q_try,) + ev, new))
             stop_state = np.where(good[:, None], state_try, stop_state)
             accepted |= good
