@@ -167,35 +167,16 @@ class Terrain:
                 f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]")
 
     # -- triangle-plane interpolation, Eq. 2.2-2.4 ------------------------------------
-    def _cell(self, x, y):
-        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
-        nx, ny = self.shape
-        fx = (x - self.origin[0]) / self.resolution
-        fy = (y - self.origin[1]) / self.resolution
-        inside = (fx >= 0) & (fx <= nx - 1) & (fy >= 0) & (fy <= ny - 1)
-        with np.errstate(invalid="ignore"):
-            i = np.clip(np.floor(np.nan_to_num(fx)), 0, nx - 2).astype(np.intp)
-            j = np.clip(np.floor(np.nan_to_num(fy)), 0, ny - 2).astype(np.intp)
-        u, v = fx - i, fy - j
-        hz = self.heights
-        z00, z10, z01, z11 = hz[i, j], hz[i + 1, j], hz[i, j + 1], hz[i + 1, j + 1]
-        lower = u >= v  # triangle (0,0)-(1,0)-(1,1); else (0,0)-(0,1)-(1,1)
-        return inside, u, v, z00, z10, z01, z11, lower
-
-    def height(self, x, y) -> np.ndarray:
-        """Terrain height z (m) at (x, y), NaN off the map.
-
-        Each grid cell is split along its (i, j)-(i+1, j+1) diagonal into two triangles and the
-        height is that of the triangle's plane through its three nodes (Eq. 2.2-2.4, written
-        in barycentric form: exact on any plane, continuous across edges).
-        """
-        inside, u, v, z00, z10, z01, z11, lower = self._cell(x, y)
-        z = np.where(lower, z00 + u * (z10 - z00) + v * (z11 - z10), z00 + v * (z01 - z00) + u * (z11 - z01))
-        return np.where(inside, z, np.nan)
-
     def _plane_table(self) -> np.ndarray:
         """Per triangle (cell-major, lower then upper): z at the cell origin, dz per unit u and
-        per unit v, and n_z, so a lookup is one gather (the same planes as ``height``)."""
+        per unit v, and n_z, so that a lookup is one gather.
+
+        Each cell (i, j) is split along its (i, j)-(i+1, j+1) diagonal; u, v are the position
+        in the cell in units of U. Lower triangle (u >= v): z = z00 + u (z10 - z00) +
+        v (z11 - z10); upper: z = z00 + u (z11 - z01) + v (z01 - z00). Each is the plane
+        through its three nodes (Eq. 2.2-2.4 written in barycentric form): exact on any plane
+        and continuous across edges.
+        """
         table = self.__dict__.get("_planes")
         if table is None:
             h = self.heights
@@ -208,22 +189,31 @@ class Terrain:
             object.__setattr__(self, "_planes", table)
         return table
 
-    def height_and_slope(self, x, y) -> tuple[np.ndarray, np.ndarray]:
-        """Height z (m) and the z component of the upward unit normal at (x, y), in one pass;
-        NaN off the map. n_z = 1 / sqrt(1 + (dz/dx)^2 + (dz/dy)^2) converts a vertical depth
-        below the surface into the depth normal to it."""
-        x, y = np.asarray(x, float), np.asarray(y, float)
+    def _lookup(self, x, y):
+        """(inside, u, v, plane row (..., 4)) of the triangle under each (x, y)."""
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         nx, ny = self.shape
         fx = (x - self.origin[0]) * (1.0 / self.resolution)
         fy = (y - self.origin[1]) * (1.0 / self.resolution)
         inside = (fx >= 0) & (fx <= nx - 1) & (fy >= 0) & (fy <= ny - 1)
         with np.errstate(invalid="ignore"):
-            i = np.clip(fx, 0, nx - 1.000001).astype(np.intp)
-            j = np.clip(fy, 0, ny - 1.000001).astype(np.intp)
+            i = np.clip(np.nan_to_num(fx), 0, nx - 1.000001).astype(np.intp)
+            j = np.clip(np.nan_to_num(fy), 0, ny - 1.000001).astype(np.intp)
         u, v = fx - i, fy - j
-        k = (i * (ny - 1) + j) * 2 + (u < v)
-        k = np.where(inside, k, 0)
-        pl = self._plane_table()[k]
+        k = np.where(inside, (i * (ny - 1) + j) * 2 + (u < v), 0)
+        return inside, u, v, self._plane_table()[k]
+
+    def height(self, x, y) -> np.ndarray:
+        """Terrain height z (m) at (x, y), NaN off the map: the plane of the triangle under
+        the point (Eq. 2.2-2.4, see ``_plane_table``)."""
+        inside, u, v, pl = self._lookup(x, y)
+        return np.where(inside, pl[..., 0] + u * pl[..., 1] + v * pl[..., 2], np.nan)
+
+    def height_and_slope(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        """Height z (m) and the z component of the upward unit normal at (x, y), in one pass;
+        NaN off the map. n_z = 1 / sqrt(1 + (dz/dx)^2 + (dz/dy)^2) converts a vertical depth
+        below the surface into the depth normal to it."""
+        inside, u, v, pl = self._lookup(x, y)
         z = pl[..., 0] + u * pl[..., 1] + v * pl[..., 2]
         return np.where(inside, z, np.nan), np.where(inside, pl[..., 3], np.nan)
 
@@ -232,11 +222,9 @@ class Terrain:
 
         This is the plane of Eq. 2.3; Eq. 2.7's q_x and q_z are atan of these two slopes.
         """
-        inside, _, _, z00, z10, z01, z11, lower = self._cell(x, y)
-        u = self.resolution
-        gx = np.where(lower, z10 - z00, z11 - z01) / u
-        gy = np.where(lower, z11 - z10, z01 - z00) / u
-        return np.where(inside, gx, np.nan), np.where(inside, gy, np.nan)
+        inside, _, _, pl = self._lookup(x, y)
+        res = self.resolution
+        return np.where(inside, pl[..., 1] / res, np.nan), np.where(inside, pl[..., 2] / res, np.nan)
 
     def normal(self, x, y) -> np.ndarray:
         """Upward unit surface normal (..., 3) at (x, y): (-dz/dx, -dz/dy, 1) normalised."""
