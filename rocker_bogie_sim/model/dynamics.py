@@ -425,6 +425,13 @@ def _frozen_forces(terrain: Terrain, kin: Kinematics, contact: TireContact, r: f
     return force
 
 
+def _damping(d_p: float, cfg: Configuration, prev_rockers: np.ndarray, dt: np.ndarray) -> np.ndarray:
+    """Rocker pivot damping torques d_p omega (N m, (B, 2)), omega from the previous step."""
+    if d_p <= 0:
+        return np.zeros((cfg.shape[0], 2))
+    return d_p * (cfg.rocker_absolute() - prev_rockers) / dt[:, None]
+
+
 def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Configuration, k_e: np.ndarray,
            f_t: np.ndarray, mu: np.ndarray, f_r: np.ndarray, *, prev_rockers: np.ndarray | None = None,
            dt: np.ndarray | None = None, d_p: float = 0.0, with_height: bool = False,
@@ -476,16 +483,14 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
         the unknowns ``qv`` (for the rovers ``sel`` only, when given)."""
         base_cfg, ke, ft0, mu0, fr0, pv, dtv = cfg, k_e, f_t, mu, f_r, prev, dt_arr
         if sel is not None:
-            base_cfg = Configuration(*(getattr(cfg, f.name)[sel] for f in dataclasses.fields(Configuration)))
-            ke, ft0, mu0, fr0, pv, dtv = k_e[sel], f_t[sel], mu[sel], f_r[sel], prev[sel], dt_arr[sel]
+            base_cfg, ke, ft0, mu0, fr0, pv, dtv = (_take(a, sel) for a in (cfg, k_e, f_t, mu, f_r, prev, dt_arr))
         c = _with(base_cfg, qv, names)
         kin = forward_kinematics(p, c, mass)
         con = tire_contact_forces(terrain, kin.wheel_centres, kin.wheel_heading, kin.wheel_up, p.r, ke[:, None],
                                   step=scan_step)
         ft = np.clip(ft0, -(mu0 * con.magnitude + fr0), mu0 * con.magnitude - fr0)
         tang = tangents(con, kin)
-        damping = d_p * (c.rocker_absolute() - pv) / dtv[:, None] if d_p > 0 else np.zeros((len(ke), 2))
-        res = _residuals(p, mass, kin, con.force, con.point, tang, ft, damping)
+        res = _residuals(p, mass, kin, con.force, con.point, tang, ft, _damping(d_p, c, pv, dtv))
         return c, kin, con, ft, tang, res
 
     def masked(res, qv, state):
@@ -530,8 +535,7 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             idx = np.flatnonzero(fresh)
             cfg_s, kin_s, con_s = _take(cfg, idx), _take(kin, idx), _take(con, idx)
             q_s, ke_s, ft_s, tang_s, prev_s, dt_s = q[idx], k_e[idx], ft[idx], tang[idx], prev[idx], dt_arr[idx]
-            zero_d = np.zeros((len(idx), 2))
-            damp0 = d_p * (_with(cfg_s, q_s, names).rocker_absolute() - prev_s) / dt_s[:, None] if d_p > 0 else zero_d
+            damp0 = _damping(d_p, _with(cfg_s, q_s, names), prev_s, dt_s)
             base_force = _frozen_forces(terrain, kin_s, con_s, p.r, ke_s)
             base_res = _residuals(p, mass, kin_s, base_force, kin_s.wheel_centres - p.r * con_s.normal, tang_s, ft_s,
                                   damp0)
@@ -545,8 +549,7 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
                 fj = _frozen_forces(terrain, kj, con_s, p.r, ke_s)
                 nj = np.cos(lam) * kj.wheel_up - np.sin(lam) * kj.wheel_heading
                 tj = np.cos(lam) * kj.wheel_heading + np.sin(lam) * kj.wheel_up
-                damp_j = d_p * (cj.rocker_absolute() - prev_s) / dt_s[:, None] if d_p > 0 else zero_d
-                rj = _residuals(p, mass, kj, fj, kj.wheel_centres - p.r * nj, tj, ft_s, damp_j)
+                rj = _residuals(p, mass, kj, fj, kj.wheel_centres - p.r * nj, tj, ft_s, _damping(d_p, cj, prev_s, dt_s))
                 J_keep[idx, :, j] = (rj[:, rows] - base_res[:, rows]) / h
                 if full.any():
                     sel = idx[full]
@@ -571,24 +574,27 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
         accepted = ~todo
         new = (q, c, kin, con, ft, tang, res)
         for _ in range(8):
-            q_try = np.clip(q + alpha[:, None] * step, q_start - box, q_start + box)
+            # Only the rovers still searching are evaluated.
+            pend = np.flatnonzero(~accepted)
+            q_try = np.clip(q[pend] + alpha[pend, None] * step[pend], q_start[pend] - box[pend], q_start[pend] + box[pend])
             # Passing a stop engages it for this trial.
-            state_try = stop_state.copy()
+            state_try = stop_state[pend].copy()
             for s in (0, 1):
                 b = q_try[:, 3 + s]
                 state_try[:, s] = np.where(b > hi, 1, np.where(b < lo, -1, state_try[:, s]))
                 q_try[:, 3 + s] = np.clip(b, lo, hi)
-            ev = evaluate(q_try)
+            ev = evaluate(q_try, pend)
             r_try = masked(ev[5], q_try, state_try)
             e_try = np.sqrt(((r_try / scale) ** 2).sum(-1))
-            good = ~accepted & ((e_try < merit) | (alpha < 0.02))
+            good = (e_try < merit[pend]) | (alpha[pend] < 0.02)
+            gi = pend[good]
             # Newton that needs damping is not seeing the true slope: use difference
             # quotients of the full scan for that rover next time.
-            needs_fd = np.where(good, alpha < 1.0, needs_fd)
-            full_steps = np.where(good, (alpha >= 1.0) & (e_try < 0.5 * merit), full_steps)
-            new = tuple(_merge(good, a_new, a_old) for a_new, a_old in zip((q_try,) + ev, new))
-            stop_state = np.where(good[:, None], state_try, stop_state)
-            accepted |= good
+            needs_fd[gi] = alpha[gi] < 1.0
+            full_steps[gi] = (alpha[gi] >= 1.0) & (e_try[good] < 0.5 * merit[gi])
+            new = tuple(_put(a_old, gi, _take(a_new, good)) for a_new, a_old in zip((q_try,) + ev, new))
+            stop_state[gi] = state_try[good]
+            accepted[gi] = True
             if accepted.all():
                 break
             alpha = np.where(accepted, alpha, 0.5 * alpha)
@@ -609,6 +615,20 @@ def _take(obj, idx):
     if dataclasses.is_dataclass(obj):
         return type(obj)(**{f.name: _take(getattr(obj, f.name), idx) for f in dataclasses.fields(obj)})
     return obj
+
+
+def _put(full, idx, part):
+    """A copy of the batched ``full`` with the rovers ``idx`` replaced by ``part``."""
+    if full is None:
+        return None
+    if isinstance(full, np.ndarray):
+        out = full.copy()
+        out[idx] = part
+        return out
+    if dataclasses.is_dataclass(full):
+        return type(full)(**{f.name: _put(getattr(full, f.name), idx, getattr(part, f.name))
+                             for f in dataclasses.fields(full)})
+    return full
 
 
 def _merge(mask: np.ndarray, new, old):

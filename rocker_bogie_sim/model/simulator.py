@@ -21,11 +21,11 @@ import numpy as np
 from ..errors import ParameterError
 from .contact import static_contact_forces
 from .dynamics import (
-    Equilibrium, advance, initial_stiffness, lateral_slip, linear_accelerations, settle,
+    Equilibrium, _merge, advance, initial_stiffness, lateral_slip, linear_accelerations, settle,
     motor_power, time_step, traction, traction_control,
 )
 from .kinematics import (
-    Configuration, Kinematics, ackerman_pivot_x, body_rpy, contact_xy_level, place_batch,
+    Kinematics, ackerman_pivot_x, body_rpy, contact_xy_level, place_batch,
     quasi_ackerman, yaw_rate_from_wheel_one,
 )
 from .mass import MassProperties, mass_properties
@@ -136,7 +136,6 @@ class Simulator:
         self.speed = np.zeros(B)
         self.f_d = np.zeros(B)
         self.time = np.zeros(B)
-        self.elapsed = np.zeros(B)
         self.lat_vel = np.zeros(B)
         self.vert_vel = np.zeros(B)
         self.yaw_rate_now = np.zeros(B)
@@ -146,6 +145,8 @@ class Simulator:
         self.events = np.zeros(B, np.int32)
         self.unsupported_time = np.zeros(B)
         self.last_traction = None
+        self.last_lateral = None
+        self.last_dt = np.zeros(B)
         z = lambda: np.zeros(B)  # noqa: E731
         self.totals = _Totals(distance=z(), work_drive=z(), work_brake=z(), max_roll=z(), max_pitch=z(),
                               min_normal=np.full(B, np.inf), max_sinkage=z(), stop_steps=z(),
@@ -252,7 +253,7 @@ class Simulator:
         xy = contact_xy_level(kin, self.contact.point)
         kappa, turn, angles, wheel_speeds, px, unit_speeds = self._steering(kin, xy, self.speed)
         in_place = turn != 0.0
-        f_d = traction_control(ctrl, self.f_d, self.speed, self.elapsed, dt, self.m_t,
+        f_d = traction_control(ctrl, self.f_d, self.speed, self.time, dt, self.m_t,
                                self.cmd.speed_min, self.cmd.speed_max)
         f_d = np.where(in_place, 0.0, f_d)
         self.f_d = np.where(run, f_d, self.f_d)
@@ -265,27 +266,23 @@ class Simulator:
         c = self.config
         inertia = self.mass.total_inertia(c.pitch, *c.rocker_absolute().T, *c.bogie_absolute().T, p.d1, p.half_track)
         lat = lateral_slip(p, ctrl, kin, self.contact, tr.tractive, tr.mu, self.m_t, inertia[:, 2, 2], kappa, self.speed)
-        new_cfg, new_speed, arc = advance(c, dt, self.speed, a_x, a_vert, kappa, turn, px,
+        new_cfg, new_speed, _ = advance(c, dt, self.speed, a_x, a_vert, kappa, turn, px,
                                           lat.lateral_accel, lat.yaw_accel)
         new_cfg = dataclasses.replace(new_cfg, steering=angles)
         eq = settle(p, self.mass, self.terrain, new_cfg, self.k_e, tr.tractive, tr.mu, tr.resistance,
                     prev_rockers=c.rocker_absolute(), dt=dt, d_p=ctrl.d_p, tol=ctrl.joint_tolerance, active=run,
                     max_change=ctrl.max_joint_rate * dt)
-        self._commit(run, dt, eq, new_speed, tr, lat, arc, a_vert)
+        self._commit(run, dt, eq, new_speed, tr, lat)
         return self.record(tr, lat)
 
-    def _commit(self, run, dt, eq: Equilibrium, new_speed, tr, lat, arc, a_vert) -> None:
+    def _commit(self, run, dt, eq: Equilibrium, new_speed, tr, lat) -> None:
         """Take the new state for running rovers, update totals and decide events."""
         ctrl = self.ctrl
-        keep = lambda new, old: np.where(run.reshape((-1,) + (1,) * (np.ndim(new) - 1)), new, old)  # noqa: E731
         old_cfg = self.config
-        self.config = Configuration(*(keep(getattr(eq.config, f.name), getattr(old_cfg, f.name))
-                                      for f in dataclasses.fields(Configuration)))
-        from .dynamics import _merge
-
+        self.config = _merge(run, eq.config, old_cfg)
         self.kin = _merge(run, eq.kinematics, self.kin)
         self.contact = _merge(run, eq.contact, self.contact)
-        self.at_stop = keep(eq.at_stop, self.at_stop)
+        self.at_stop = _merge(run, eq.at_stop, self.at_stop)
         xy_old = np.stack([old_cfg.x, old_cfg.y], -1)
         xy_new = np.stack([self.config.x, self.config.y], -1)
         step_dist = np.linalg.norm(xy_new - xy_old, axis=-1)
@@ -293,9 +290,8 @@ class Simulator:
         self.vert_vel = np.where(run, (self.config.z - old_cfg.z) / dt, self.vert_vel)
         self.lat_vel = np.where(run, lat.lateral_accel * dt, self.lat_vel)
         self.yaw_rate_now = np.where(run, np.angle(np.exp(1j * (self.config.yaw - old_cfg.yaw))) / dt, self.yaw_rate_now)
-        self.speed = keep(new_speed, self.speed)
+        self.speed = np.where(run, new_speed, self.speed)
         self.time += dtr
-        self.elapsed += dtr
         self.last_dt = dtr
         t = self.totals
         t.steps += run
@@ -393,11 +389,10 @@ class Simulator:
         c = self.config
         roll, pitch, yaw = body_rpy(c)
         tr = tr or self.last_traction
-        lat = lat or getattr(self, "last_lateral", None)
+        lat = lat or self.last_lateral
         z6 = np.zeros((self.B, 6))
         x_i = np.einsum("bwi,bi->bw", self.contact.point - self.kin.position[:, None, :], self.kin.level_frame[..., :, 0])
-        dt_last = getattr(self, "last_dt", np.zeros(self.B))
-        slip = z6 if lat is None else (lat.lateral_accel[:, None] + lat.yaw_accel[:, None] * x_i) * dt_last[:, None]
+        slip = z6 if lat is None else (lat.lateral_accel[:, None] + lat.yaw_accel[:, None] * x_i) * self.last_dt[:, None]
         return {
             "time": self.time.copy(), "x": c.x.copy(), "y": c.y.copy(), "z": c.z.copy(),
             "roll": roll, "pitch": pitch, "yaw": yaw,
