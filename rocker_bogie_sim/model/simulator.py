@@ -215,7 +215,8 @@ class Simulator:
 
     # -- steering ------------------------------------------------------------------------------
     def _steering(self, kin: Kinematics, xy: np.ndarray, speed: np.ndarray):
-        """Curvature (1/m), in-place yaw rate (rad/s), steering angles and wheel speeds."""
+        """Curvature (1/m), in-place yaw rate (rad/s), steering angles, wheel speeds (m/s),
+        Ackerman pivot x (m) and the wheel speeds per unit forward speed."""
         p, cmd = self.vehicle, self.cmd
         px = ackerman_pivot_x(p, xy[..., 0])
         px = np.broadcast_to(np.asarray(px, float), (self.B,))
@@ -232,9 +233,9 @@ class Simulator:
         turn = np.where(cmd.mode == Mode.TURN_IN_PLACE, cmd.yaw_rate, 0.0)
         sol_dir = quasi_ackerman(xy, np.where(turn != 0.0, 0.0, 1.0), np.where(turn != 0.0, turn, kappa),
                                  wheel_radius=p.r, pivot_x=px)
-        sol = quasi_ackerman(xy, np.where(turn != 0.0, 0.0, speed), np.where(turn != 0.0, turn, kappa * speed),
-                             wheel_radius=p.r, pivot_x=px)
-        return kappa, turn, sol_dir.angles, sol.wheel_speeds, px, sol_dir.wheel_speeds
+        # Wheel speeds are linear in the forward speed for a given curvature; in place, in the rate.
+        wheel_speeds = sol_dir.wheel_speeds * np.where(turn != 0.0, 1.0, speed)[:, None]
+        return kappa, turn, sol_dir.angles, wheel_speeds, px, sol_dir.wheel_speeds
 
     @staticmethod
     def _yaw(kin: Kinematics) -> np.ndarray:
