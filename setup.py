@@ -42,6 +42,10 @@ setup(
     entry_points={
         "console_scripts": [
             "rocker_bogie = rocker_bogie_sim.cli:main",
+            "simulator = rocker_bogie_sim.nodes.simulator:main",
+            "path_planner = rocker_bogie_sim.nodes.path_planner:main",
+            "traversability = rocker_bogie_sim.nodes.traversability:main",
+            "mission = rocker_bogie_sim.nodes.mission:main",
         ],
     },
 )

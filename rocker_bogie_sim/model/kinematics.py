@@ -48,6 +48,8 @@ __all__ = [
     "contact_xy_level",
     "steer_and_place",
     "body_quaternion",
+    "wheel_one_steering",
+    "configuration_from_pose",
 ]
 
 
@@ -475,6 +477,43 @@ def yaw_rate_from_wheel_one(steer_angle, speed, wheel_one_xy, pivot_x=0.0) -> np
     with np.errstate(divide="ignore", invalid="ignore"):
         y_ak = xy[..., 1] + (xy[..., 0] - pivot_x) * np.cos(d) / s
         return np.where(s == 0.0, 0.0, V / y_ak)
+
+
+def wheel_one_steering(wheel_one_xy, heading, target_xy, max_steer: float) -> np.ndarray:
+    """Wheel one's steering angle (rad) that points it at ``target_xy`` (Eq. 2.5-2.6).
+
+    The thesis's proportional law: the angle between the rover's heading (rad, the level
+    frame's x axis) and the bearing from wheel one (its contact point, m) to the target, with
+    atan2 so every quadrant works (modeling-notes.md), limited to +/- max_steer. Shapes (..., 2)
+    and (...) broadcast.
+    """
+    w = np.asarray(wheel_one_xy, float)
+    t = np.asarray(target_xy, float)
+    bearing = np.arctan2(t[..., 1] - w[..., 1], t[..., 0] - w[..., 0])
+    delta = np.angle(np.exp(1j * (bearing - np.asarray(heading, float))))
+    return np.clip(np.nan_to_num(delta), -max_steer, max_steer)
+
+
+def configuration_from_pose(position, quaternion, rocker=0.0, bogie_left=0.0, bogie_right=0.0,
+                            steering=None) -> Configuration:
+    """The Configuration of a base_link pose (position m, unit quaternion x, y, z, w) and the
+    joint angles (rad): the inverse of ``body_quaternion``.
+
+    base_link's rotation is R = Rz(yaw) Rx(roll) Ry(pitch) (level frame, then body pitch), so
+    roll = asin(R21), pitch = atan2(-R20, R22), yaw = atan2(-R01, R11).
+    """
+    q = np.asarray(quaternion, float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = (q[..., k] for k in range(4))
+    r01 = 2 * (x * y - z * w)
+    r11 = 1 - 2 * (x * x + z * z)
+    r20 = 2 * (x * z - y * w)
+    r21 = 2 * (y * z + x * w)
+    r22 = 1 - 2 * (x * x + y * y)
+    pos = np.asarray(position, float)
+    return Configuration.make(pos[..., 0], pos[..., 1], pos[..., 2], yaw=np.arctan2(-r01, r11),
+                              roll=np.arcsin(np.clip(r21, -1.0, 1.0)), pitch=np.arctan2(-r20, r22),
+                              rocker=rocker, bogie_left=bogie_left, bogie_right=bogie_right, steering=steering)
 
 
 def yaw_rate_from_radius(radius, speed) -> np.ndarray:

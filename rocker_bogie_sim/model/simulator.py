@@ -26,7 +26,7 @@ from .dynamics import (
 )
 from .kinematics import (
     Kinematics, ackerman_pivot_x, body_rpy, contact_xy_level, place_batch,
-    quasi_ackerman, yaw_rate_from_wheel_one,
+    quasi_ackerman, wheel_one_steering, yaw_rate_from_wheel_one,
 )
 from .mass import MassProperties, mass_properties
 from .params import LEFT, RIGHT, ControllerParams, VehicleParams
@@ -35,8 +35,9 @@ from .terrain import Terrain
 __all__ = ["Simulator", "STATUS", "EVENTS", "Mode"]
 
 #: Rover status codes (``Simulator.status``).
-STATUS = {0: "running", 1: "reached", 2: "stalled", 3: "tipped", 4: "timeout", 5: "off_map", 6: "no_placement"}
-RUNNING, REACHED, STALLED, TIPPED, TIMEOUT, OFF_MAP, NO_PLACEMENT = range(7)
+STATUS = {0: "running", 1: "reached", 2: "stalled", 3: "tipped", 4: "timeout", 5: "off_map", 6: "no_placement",
+          7: "halted"}
+RUNNING, REACHED, STALLED, TIPPED, TIMEOUT, OFF_MAP, NO_PLACEMENT, HALTED = range(8)
 #: Event bits reported each step.
 EVENTS = {"side_lift": 1, "tipped": 2, "stop_hit": 4, "stalled": 8, "arrived": 16, "off_map": 32,
           "not_converged": 64}
@@ -147,6 +148,8 @@ class Simulator:
         self.last_traction = None
         self.last_lateral = None
         self.last_dt = np.zeros(B)
+        self.wheel_rate = np.zeros((B, 6))  # spin rate, rad/s (ground speed / r at mid-step)
+        self.wheel_angle = np.zeros((B, 6))  # spin angle since reset, rad
         z = lambda: np.zeros(B)  # noqa: E731
         self.totals = _Totals(distance=z(), work_drive=z(), work_brake=z(), max_roll=z(), max_pitch=z(),
                               min_normal=np.full(B, np.inf), max_sinkage=z(), stop_steps=z(),
@@ -205,6 +208,11 @@ class Simulator:
             self.cmd.wheel_one[sel] = d[sel]
             self.cmd.mode[sel] = Mode.WHEEL_ONE
 
+    def halt(self, rovers) -> None:
+        """Stop running rovers from outside (status ``halted``): a caller's own limit was hit."""
+        sel = self._sel(rovers) & (self.status == RUNNING)
+        self.status = np.where(sel, HALTED, self.status).astype(np.int8)
+
     def _sel(self, rovers):
         sel = np.zeros(self.B, bool)
         if rovers is None:
@@ -223,9 +231,8 @@ class Simulator:
         wheel_one = xy[:, 0]
         # Destination: wheel one points at the goal (Eq. 2.5 with atan2, Eq. 2.6).
         c1 = kin.contact_points[:, 0] if kin.contact_points is not None else kin.wheel_centres[:, 0]
-        bearing = np.arctan2(cmd.goal[:, 1] - c1[:, 1], cmd.goal[:, 0] - c1[:, 0])
-        delta_dest = np.angle(np.exp(1j * (bearing - self._yaw(kin))))
-        delta = np.where(cmd.mode == Mode.DESTINATION, np.nan_to_num(delta_dest), cmd.wheel_one)
+        delta_dest = wheel_one_steering(c1[:, :2], self._yaw(kin), cmd.goal, self.ctrl.max_steer)
+        delta = np.where(cmd.mode == Mode.DESTINATION, delta_dest, cmd.wheel_one)
         delta = np.clip(delta, -self.ctrl.max_steer, self.ctrl.max_steer)
         kappa_w1 = yaw_rate_from_wheel_one(delta, 1.0, wheel_one, px)
         use_w1 = (cmd.mode == Mode.DESTINATION) | (cmd.mode == Mode.WHEEL_ONE)
@@ -263,7 +270,8 @@ class Simulator:
         a_x = np.where(in_place, 0.0, a_x)
         # Power over the step at the mid-step speed (uniform acceleration, assumption 31).
         mid = self.speed + 0.5 * a_x * dt
-        tr = motor_power(tr, p, self.contact, np.where(in_place[:, None], wheel_speeds, unit_speeds * mid[:, None]))
+        wheel_lin = np.where(in_place[:, None], wheel_speeds, unit_speeds * mid[:, None])
+        tr = motor_power(tr, p, self.contact, wheel_lin)
         c = self.config
         inertia = self.mass.total_inertia(c.pitch, *c.rocker_absolute().T, *c.bogie_absolute().T, p.d1, p.half_track)
         lat = lateral_slip(p, ctrl, kin, self.contact, tr.tractive, tr.mu, self.m_t, inertia[:, 2, 2], kappa, self.speed)
@@ -273,6 +281,8 @@ class Simulator:
         eq = settle(p, self.mass, self.terrain, new_cfg, self.k_e, tr.tractive, tr.mu, tr.resistance,
                     prev_rockers=c.rocker_absolute(), dt=dt, d_p=ctrl.d_p, tol=ctrl.joint_tolerance, active=run,
                     max_change=ctrl.max_joint_rate * dt)
+        self.wheel_rate = np.where(run[:, None], wheel_lin / p.r, 0.0)
+        self.wheel_angle = self.wheel_angle + self.wheel_rate * np.where(run, dt, 0.0)[:, None]
         self._commit(run, dt, eq, new_speed, tr, lat)
         return self.record(tr, lat)
 
@@ -339,11 +349,12 @@ class Simulator:
         hd = np.stack([np.cos(self.ref_yaw), np.sin(self.ref_yaw)], -1)
         ahead = ((xy_new - self.ref_xy) * hd).sum(-1)
         turned = (self.cmd.mode == Mode.TURN_IN_PLACE) & (np.abs(self.config.yaw - self.ref_yaw) > 0.05)
-        moved = (ahead > ctrl.stall_distance) | turned
+        # The stall clock runs only while motion is commanded: a rover held still is not stalled.
+        wants_motion = (self.cmd.speed_min > 0) | (self.cmd.mode == Mode.TURN_IN_PLACE)
+        moved = (ahead > ctrl.stall_distance) | turned | ~wants_motion
         self.ref_xy = np.where(moved[:, None], xy_new, self.ref_xy)
         self.ref_yaw = np.where(moved, self.config.yaw, self.ref_yaw)
         self.ref_time = np.where(moved, self.time, self.ref_time)
-        wants_motion = (self.cmd.speed_min > 0) | (self.cmd.mode == Mode.TURN_IN_PLACE)
         stalled = run & wants_motion & (self.time - self.ref_time > ctrl.stall_time)
         timeout = run & (self.time >= ctrl.max_time)
         ev |= np.where(tipped, EVENTS["tipped"], 0) | np.where(off, EVENTS["off_map"], 0)
@@ -405,6 +416,7 @@ class Simulator:
             "normal_force": self.contact.magnitude.copy(), "contact_angle": self.contact.angle.copy(),
             "tractive_force": z6 if tr is None else tr.tractive, "sinkage": z6 if tr is None else tr.sinkage,
             "resistance": z6 if tr is None else tr.resistance,
+            "wheel_rate": self.wheel_rate.copy(), "wheel_angle": self.wheel_angle.copy(),
             "slip": slip, "torque": z6 if tr is None else tr.torque, "power": z6 if tr is None else tr.power,
             "distance": self.totals.distance.copy(), "work": self.totals.work_drive.copy(),
             "energy": (self.totals.work_drive + self.totals.work_brake).copy(),

@@ -260,6 +260,20 @@ class Terrain:
         mus = np.array([s.mu for s in self.soils] + [np.nan])
         return mus[self.soil_at(x, y)]
 
+    def crop(self, x_min: float, x_max: float, y_min: float, y_max: float) -> "Terrain":
+        """The part of the map within [x_min, x_max] x [y_min, y_max] m (widened to whole
+        cells, clipped to the map): what a rover sees within its horizon. The same nodes, so
+        heights inside the window are unchanged."""
+        x0, y0 = self.origin
+        nx, ny = self.shape
+        U = self.resolution
+        i0 = int(np.clip(np.floor((x_min - x0) / U + 1e-9), 0, nx - 2))
+        i1 = int(np.clip(np.ceil((x_max - x0) / U - 1e-9), i0 + 1, nx - 1))
+        j0 = int(np.clip(np.floor((y_min - y0) / U + 1e-9), 0, ny - 2))
+        j1 = int(np.clip(np.ceil((y_max - y0) / U - 1e-9), j0 + 1, ny - 1))
+        return Terrain(self.heights[i0:i1 + 1, j0:j1 + 1], U, (x0 + i0 * U, y0 + j0 * U),
+                       self.soil_index[i0:i1 + 1, j0:j1 + 1], self.soils, self.name, self.scenario)
+
     def soil_name(self, index: int) -> str:
         return "off_map" if index < 0 else self.soils[int(index)].name
 
@@ -333,6 +347,7 @@ FEATURE_TYPES: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
     "step": (("x", "height"), {}),
     "crevasse": (("x", "width", "depth"), {"wall_base": 0.0}),
     "tilt": ((), {"slope_x_deg": 0.0, "slope_y_deg": 0.0, "x0": 0.0, "y0": 0.0}),
+    "mound": (("x", "y", "radius", "height"), {}),
 }
 _COMMON = {"y_min": None, "y_max": None, "soil": None}
 
@@ -363,6 +378,11 @@ def _feature_height(kind: str, f: Mapping[str, Any], X: np.ndarray, Y: np.ndarra
     if kind == "crevasse":
         wb, w = f["wall_base"], f["width"]
         return -f["depth"] * (_rise(X, f["x"], wb) - _rise(X, f["x"] + w - wb, wb))
+    if kind == "mound":
+        # A round hill (the obstacle of the thesis's Fig. 4.17): raised cosine of the distance
+        # from its centre (x, y), zero beyond ``radius``; steepest slope pi h / (2 radius).
+        rho = np.hypot(X - f["x"], Y - f["y"]) / f["radius"]
+        return f["height"] * np.where(rho < 1.0, 0.5 * (1.0 + np.cos(np.pi * np.minimum(rho, 1.0))), 0.0)
     if kind == "tilt":
         return (np.tan(np.radians(f["slope_x_deg"])) * (X - f["x0"])
                 + np.tan(np.radians(f["slope_y_deg"])) * (Y - f["y0"]))
@@ -391,11 +411,11 @@ def _check_feature(k: int, raw: Any, where: str) -> tuple[str, dict[str, Any]]:
         if value is None and name in ("length", "y_min", "y_max"):
             f[name] = None
             continue
-        lo = 0.0 if name in ("base", "up_base", "down_base", "wall_base", "width", "length", "depth") else None
+        lo = 0.0 if name in ("base", "up_base", "down_base", "wall_base", "width", "length", "depth", "radius") else None
         if name in ("slope_x_deg", "slope_y_deg"):
             f[name] = _finite(f"features[{k}].{name}", value, -80.0, 80.0, where=where)
         else:
-            f[name] = _finite(f"features[{k}].{name}", value, lo, None, lo_open=name == "width", where=where)
+            f[name] = _finite(f"features[{k}].{name}", value, lo, None, lo_open=name in ("width", "radius"), where=where)
     if kind == "crevasse" and 2 * f["wall_base"] > f["width"]:
         raise TerrainError(f"{where}: features[{k}].wall_base = {f['wall_base']:g} must be at most width/2 = {f['width'] / 2:g}")
     return kind, f

@@ -1,0 +1,253 @@
+"""Traversability by look-ahead simulation (thesis Sec. 1.1: simulate the terrain ahead before
+driving it).
+
+``evaluate_candidates`` places K copies of the rover at its current pose on the terrain the
+camera sees (the map cropped to the horizon plus a margin), drives each toward one candidate
+point with the batched quasi-static simulator (wheel one aimed by Eq. 2.5-2.6, the others by
+quasi-Ackerman steering) and reports for each whether it got there and, if not, why: stalled,
+tipped, one side's wheels off the ground, a mechanical stop hit, roll, pitch or lateral slip
+beyond a limit, leaving the seen terrain, or out of time. ``cost_grid`` turns the runs into a
+traversability cost grid (0 free .. 100 lethal, -1 unknown), as Nav2 costmaps are.
+
+All positions m in the map frame, angles rad (REP-103), time s, energy J.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..errors import ParameterError
+from .params import ControllerParams, VehicleParams
+from .simulator import EVENTS, NO_PLACEMENT, OFF_MAP, REACHED, RUNNING, STALLED, STATUS, TIMEOUT, TIPPED, Simulator
+from .terrain import Terrain
+
+__all__ = ["LookaheadParams", "Verdict", "LookaheadResult", "evaluate_candidates", "cost_grid", "REASONS"]
+
+#: Why a candidate is not traversable (``Verdict.reason``); "ok" when it is.
+REASONS = ("ok", "stalled", "tipped", "side_lift", "stop_hit", "roll_limit", "pitch_limit", "slip_limit",
+           "beyond_horizon", "timeout", "no_placement")
+
+_FIELDS = {
+    "max_time": (1.0, 3600.0, "s"),
+    "arrive_radius": (0.01, 5.0, "m"),
+    "margin": (0.0, 20.0, "m"),
+    "max_roll": (0.0, 1.6, "rad"),
+    "max_pitch": (0.0, 1.6, "rad"),
+    "max_slip": (0.0, 100.0, "m"),
+    "speed": (0.0, 5.0, "m/s"),
+}
+
+
+@dataclass(frozen=True)
+class LookaheadParams:
+    """Limits of a look-ahead run.
+
+    max_time: simulated time per candidate (s); arrive_radius: wheel one this close to the
+    candidate point ends the run as a success (m; the planner's 0.3 m re-plan distance);
+    margin: terrain kept beyond the farthest candidate point (m); max_roll / max_pitch: body
+    attitude limits (rad); max_slip: lateral slip of the centre of gravity over the run (m);
+    allow_stop_hit / allow_side_lift: whether a stop hit or one side lifting off is tolerated;
+    speed: forward-speed goal (m/s).
+    """
+
+    max_time: float = 90.0
+    arrive_radius: float = 0.3
+    margin: float = 1.0
+    max_roll: float = 0.5
+    max_pitch: float = 0.6
+    max_slip: float = 0.25
+    speed: float = 0.05
+    allow_stop_hit: bool = True
+    allow_side_lift: bool = False
+    source: str | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for name, (lo, hi, unit) in _FIELDS.items():
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
+                raise ParameterError(name, v, f"must be a finite number in [{lo:g}, {hi:g}] {unit}", self.source)
+            object.__setattr__(self, name, float(v))
+        for name in ("allow_stop_hit", "allow_side_lift"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(name, getattr(self, name), "must be true or false", self.source)
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any] | None, source: str | None = None) -> "LookaheadParams":
+        data = dict(data or {})
+        allowed = (*_FIELDS, "allow_stop_hit", "allow_side_lift")
+        unknown = sorted(set(data) - set(allowed))
+        if unknown:
+            raise ParameterError(unknown[0], data[unknown[0]], f"unknown look-ahead parameter; allowed: {', '.join(allowed)}", source)
+        return cls(**data, source=source)
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """One candidate's outcome. ``steering_max`` (6,) the largest |steering angle| per wheel
+    (rad); ``path`` (T, 2) the centre of gravity's track (m); ``fail_at`` (2,) where it failed."""
+
+    ok: bool
+    reason: str
+    time: float
+    energy: float
+    distance: float
+    max_roll: float
+    max_pitch: float
+    slip: float
+    steering_max: np.ndarray
+    final_distance: float
+    path: np.ndarray
+    attitude: np.ndarray  # (T,) max(|roll|/max_roll, |pitch|/max_pitch) along the path
+    fail_at: np.ndarray | None = None
+
+    def summary(self) -> dict[str, Any]:
+        return {"ok": self.ok, "reason": self.reason, "time_s": self.time, "energy_J": self.energy,
+                "distance_m": self.distance, "max_roll_rad": self.max_roll, "max_pitch_rad": self.max_pitch,
+                "lateral_slip_m": self.slip, "final_distance_m": self.final_distance,
+                "max_steering_rad": [float(v) for v in self.steering_max]}
+
+
+@dataclass(frozen=True)
+class LookaheadResult:
+    verdicts: list[Verdict]
+    window: tuple[float, float, float, float]  # the terrain seen: x_min, x_max, y_min, y_max (m)
+    steps: int
+    rover_steps: int
+
+
+def _seen_terrain(terrain: Terrain, start: np.ndarray, targets: np.ndarray, margin: float) -> Terrain:
+    pts = np.vstack([start[None, :], targets])
+    lo = pts.min(0) - margin
+    hi = pts.max(0) + margin
+    return terrain.crop(lo[0], hi[0], lo[1], hi[1])
+
+
+def evaluate_candidates(vehicle: VehicleParams, terrain: Terrain, start, targets,
+                        params: LookaheadParams | None = None, controller: ControllerParams | None = None) -> LookaheadResult:
+    """Simulate the rover from rest at ``start`` (x, y, yaw: m, m, rad) toward each of the K
+    ``targets`` (K, 2) m at once, and judge each run (see the module doc).
+
+    A target off the map gets ``beyond_horizon`` without a run. The run of a candidate ends
+    when wheel one comes within ``arrive_radius`` of its target (success), or at the first
+    failure.
+    """
+    prm = params or LookaheadParams()
+    ctrl = (controller or ControllerParams()).replace(arrive_radius=prm.arrive_radius, max_time=prm.max_time)
+    start = np.asarray(start, float).reshape(-1)
+    if start.shape != (3,) or not np.all(np.isfinite(start)):
+        raise ParameterError("start", start, "must be a finite (x, y, yaw) in m, m, rad")
+    targets = np.asarray(targets, float).reshape(-1, 2)
+    if targets.shape[0] == 0:
+        raise ParameterError("targets", targets, "give at least one candidate point")
+    if not np.all(np.isfinite(targets)):
+        raise ParameterError("targets", targets, "candidate points must be finite (x, y) in m")
+    if not terrain.contains(start[0], start[1]):
+        x0, x1, y0, y1 = terrain.bounds
+        raise ParameterError("start", tuple(start[:2]), f"is off the map x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m")
+    K = targets.shape[0]
+    valid = terrain.contains(targets[:, 0], targets[:, 1])
+    idx = np.flatnonzero(valid)
+    empty = np.zeros((0, 2))
+    verdicts: list[Verdict | None] = [None] * K
+    for k in np.flatnonzero(~valid):
+        verdicts[k] = Verdict(False, "beyond_horizon", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, np.zeros(6), math.inf, empty,
+                              np.zeros(0), targets[k].copy())
+    steps = rover_steps = 0
+    seen = _seen_terrain(terrain, start[:2], targets[idx], prm.margin) if idx.size else terrain
+    window = seen.bounds
+    if idx.size:
+        sim = Simulator(vehicle, seen, ctrl, batch=idx.size)
+        sim.reset(start[0], start[1], start[2], goal=targets[idx])
+        sim.set_command(speed=prm.speed)
+        B = idx.size
+        reason = np.array([""] * B, dtype=object)
+        fail_at = np.full((B, 2), np.nan)
+        slip = np.zeros(B)
+        steer_max = np.zeros((B, 6))
+        paths = [[sim.record()["x"], sim.record()["y"]]]
+        att = [np.zeros(B)]
+        while np.any(sim.status == RUNNING):
+            running = sim.status == RUNNING
+            rec = sim.step()
+            steps += 1
+            rover_steps += int(running.sum())
+            slip += np.where(running, np.abs(rec["lateral_velocity"]) * sim.last_dt, 0.0)
+            steer_max = np.where(running[:, None], np.maximum(steer_max, np.abs(rec["steering"])), steer_max)
+            paths.append([rec["x"], rec["y"]])
+            att.append(np.maximum(np.abs(rec["roll"]) / max(prm.max_roll, 1e-9), np.abs(rec["pitch"]) / max(prm.max_pitch, 1e-9)))
+            # The caller's limits, checked on every step of the rovers still running.
+            still = sim.status == RUNNING
+            limits = (
+                ("side_lift", (~np.full(B, prm.allow_side_lift)) & ((rec["events"] & EVENTS["side_lift"]) != 0)),
+                ("stop_hit", (~np.full(B, prm.allow_stop_hit)) & ((rec["events"] & EVENTS["stop_hit"]) != 0)),
+                ("roll_limit", np.abs(rec["roll"]) > prm.max_roll),
+                ("pitch_limit", np.abs(rec["pitch"]) > prm.max_pitch),
+                ("slip_limit", slip > prm.max_slip),
+            )
+            for name, hit in limits:
+                new = running & hit & (reason == "")
+                reason = np.where(new, name, reason)
+                fail_at = np.where(new[:, None], np.stack([rec["x"], rec["y"]], -1), fail_at)
+            sim.halt(still & (reason != ""))
+        codes = {REACHED: "ok", STALLED: "stalled", TIPPED: "tipped", TIMEOUT: "timeout", OFF_MAP: "beyond_horizon",
+                 NO_PLACEMENT: "no_placement"}
+        summ = sim.summary()
+        P = np.stack([np.stack(p, -1) for p in paths], 1)  # (B, T, 2)
+        A = np.stack(att, 1)
+        c1 = sim.contact.point[:, 0, :2]
+        for b, k in enumerate(idx):
+            st = int(sim.status[b])
+            # A limit crossed on the way counts even on the step that got there.
+            why = reason[b] if reason[b] else codes.get(st, STATUS[st])
+            n = int(summ[b]["steps"]) + 1
+            fa = fail_at[b] if np.all(np.isfinite(fail_at[b])) else (P[b, n - 1] if why != "ok" else None)
+            verdicts[k] = Verdict(
+                ok=why == "ok", reason=why, time=float(sim.time[b]), energy=summ[b]["energy_J"],
+                distance=summ[b]["distance_m"], max_roll=summ[b]["max_roll_rad"], max_pitch=summ[b]["max_pitch_rad"],
+                slip=float(slip[b]), steering_max=steer_max[b].copy(),
+                final_distance=float(np.hypot(*(c1[b] - targets[k]))), path=P[b, :n].copy(), attitude=A[b, :n].copy(),
+                fail_at=None if fa is None else np.asarray(fa, float).copy())
+    return LookaheadResult([v for v in verdicts if v is not None], window, steps, rover_steps)
+
+
+def cost_grid(result: LookaheadResult, resolution: float, footprint: float) -> tuple[np.ndarray, tuple[float, float]]:
+    """Rasterise look-ahead runs into a cost grid over the seen window.
+
+    Returns (grid, origin): grid (ny, nx) int8, row-major from the origin (x_min, y_min) m like
+    nav_msgs/OccupancyGrid; -1 where no run passed, else 0..99 in proportion to the body's
+    attitude against its limits along safe tracks, and 100 within ``footprint`` (m, the rover's
+    half-width) of each failure point and along a failed run's last ``footprint``.
+    """
+    if not (math.isfinite(resolution) and resolution > 0):
+        raise ParameterError("resolution", resolution, "must be a positive number of m")
+    x0, x1, y0, y1 = result.window
+    nx = max(1, int(math.ceil((x1 - x0) / resolution)))
+    ny = max(1, int(math.ceil((y1 - y0) / resolution)))
+    grid = np.full((ny, nx), -1, np.int16)
+    cx = x0 + (np.arange(nx) + 0.5) * resolution
+    cy = y0 + (np.arange(ny) + 0.5) * resolution
+    CX, CY = np.meshgrid(cx, cy)
+
+    def paint(points: np.ndarray, values: np.ndarray) -> None:
+        nonlocal grid
+        for (px, py), v in zip(points, values):
+            i0, i1 = np.searchsorted(cx, px - footprint), np.searchsorted(cx, px + footprint)
+            j0, j1 = np.searchsorted(cy, py - footprint), np.searchsorted(cy, py + footprint)
+            if i1 <= i0 or j1 <= j0:
+                continue
+            sub = (CX[j0:j1, i0:i1] - px) ** 2 + (CY[j0:j1, i0:i1] - py) ** 2 <= footprint ** 2
+            block = grid[j0:j1, i0:i1]
+            block[sub] = np.maximum(block[sub], v)
+
+    for v in result.verdicts:
+        if v.path.size:
+            stride = max(1, int(len(v.path) / max(1.0, v.distance / (0.5 * resolution) + 1)))
+            pts, att = v.path[::stride], v.attitude[::stride]
+            paint(pts, np.clip(np.round(99 * att), 0, 99).astype(np.int16))
+        if not v.ok and v.fail_at is not None and np.all(np.isfinite(v.fail_at)):
+            paint(v.fail_at[None, :], np.array([100], np.int16))
+    return grid.astype(np.int8), (x0, y0)

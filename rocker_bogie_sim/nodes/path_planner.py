@@ -1,0 +1,235 @@
+"""path_planner node: the horizon-slope scan of thesis Sec. 4.4 (model/planner.py) on topics.
+
+Subscribes ``odom``, ``joint_states`` (to place wheel one), ``terrain`` (the simulator's
+latched PointCloud2), ``goal_pose`` (geometry_msgs/PoseStamped, as RViz and Nav2 send it) and
+``traversability/verdicts``. Publishes ``cmd_steering`` (std_msgs/Float64MultiArray [speed,
+wheel one's angle]), ``plan`` (nav_msgs/Path), ``planner/intermediate_point``
+(geometry_msgs/PointStamped), ``planner/rays`` (visualization_msgs/MarkerArray),
+``planner/status`` (std_msgs/String, latched) and ``traversability/candidates``
+(geometry_msgs/PoseArray).
+
+At each re-plan it stops the rover, sends the scan's rays to the traversability node, waits
+for the verdicts (bounded by ``traversability_timeout`` wall seconds) and takes the best ray
+not judged unsafe; with none it stops and says why on ``planner/status``.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Point, PointStamped, PoseArray, PoseStamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.node import Node
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import Float64MultiArray, String
+from visualization_msgs.msg import MarkerArray
+
+from ..errors import RockerBogieError
+from ..model.kinematics import configuration_from_pose, forward_kinematics, wheel_one_steering
+from ..model.params import load_vehicle
+from ..model.planner import HorizonPlanner, PlannerParams
+from ..ros import conversions as cv
+from ..ros import qos
+from ..ros.params import Param, declare_all, values
+from ..ros.runner import run_node
+
+__all__ = ["PathPlannerNode", "main", "PARAMS"]
+
+PARAMS = {
+    "vehicle": Param("rocky3", "vehicle preset or YAML file (its width W for Eq. 4.45, wheel one's place)", read_only=True),
+    "view_angle_deg": Param(90.0, "camera view angle theta_a, deg (under 5: steer straight at the goal)", (0.0, 360.0)),
+    "horizon": Param(2.0, "camera horizon C_h, m", (0.2, 50.0)),
+    "resolution": Param(0.1, "camera resolution C_r (ray sample spacing), m", (0.005, 5.0)),
+    "central_tendency": Param(0.1, "central tendency factor C_t (added slope per rad off the direct line)", (0.0, 100.0)),
+    "replan_distance": Param(0.3, "re-plan when the centre of gravity is this close to the intermediate point, m", (0.0, 10.0)),
+    "home_distance": Param(0.5, "home wheel one on the goal when the centre of gravity is this close, m", (0.0, 10.0)),
+    "arrive_distance": Param(0.1, "arrived when wheel one is this close to the goal, m", (0.01, 5.0)),
+    "replan_every": Param(0.0, "also re-plan after this much travel, m (0 = off; the thesis suggests 0.5)", (0.0, 50.0)),
+    "speed": Param(0.05, "forward-speed goal, m/s", (0.0, 5.0)),
+    "control_rate": Param(10.0, "steering updates per simulated second", (0.1, 1000.0)),
+    "use_traversability": Param(True, "ask the traversability node about the rays before taking one"),
+    "traversability_timeout": Param(120.0, "wall seconds to wait for verdicts before stopping", (0.1, 3600.0)),
+}
+
+
+class PathPlannerNode(Node):
+
+    def __init__(self, **kw):
+        super().__init__("path_planner", **kw)
+        declare_all(self, PARAMS)
+        p = values(self, PARAMS)
+        self.vehicle = load_vehicle(p["vehicle"])
+        self.params = PlannerParams.from_mapping({k: p[k] for k in (
+            "view_angle_deg", "horizon", "resolution", "central_tendency", "replan_distance", "home_distance",
+            "arrive_distance", "replan_every", "speed")}, source="path_planner parameters")
+        self.planner: HorizonPlanner | None = None
+        self.odom: Odometry | None = None
+        self.joints: JointState | None = None
+        self.pending_goal = None
+        self.request = None  # (stamp, scan, wall deadline)
+        self.last_status = ""
+        self.plans = 0
+        self.pub_cmd = self.create_publisher(Float64MultiArray, "cmd_steering", qos.COMMAND)
+        self.pub_plan = self.create_publisher(Path, "plan", qos.LATCHED)
+        self.pub_point = self.create_publisher(PointStamped, "planner/intermediate_point", qos.LATCHED)
+        self.pub_rays = self.create_publisher(MarkerArray, "planner/rays", qos.LATCHED)
+        self.pub_status = self.create_publisher(String, "planner/status", qos.LATCHED)
+        self.pub_candidates = self.create_publisher(PoseArray, "traversability/candidates", qos.COMMAND)
+        self.create_subscription(Odometry, "odom", self.on_odom, qos.STATE_SUB)
+        self.create_subscription(JointState, "joint_states", self.on_joints, qos.STATE_SUB)
+        self.create_subscription(PointCloud2, "terrain", self.on_terrain, qos.LATCHED)
+        self.create_subscription(PoseStamped, "goal_pose", self.on_goal, qos.COMMAND)
+        self.create_subscription(DiagnosticArray, "traversability/verdicts", self.on_verdicts, qos.COMMAND)
+        self.say("idle: waiting for the terrain and a goal")
+        self.timer = self.create_timer(1.0 / p["control_rate"], self.step_once)
+
+    # -- inputs ------------------------------------------------------------------------------
+    def say(self, text: str, error: bool = False) -> None:
+        if text != self.last_status:
+            self.last_status = text
+            self.pub_status.publish(String(data=text))
+            (self.get_logger().error if error else self.get_logger().info)(text)
+
+    def on_odom(self, msg: Odometry) -> None:
+        self.odom = msg
+
+    def on_joints(self, msg: JointState) -> None:
+        self.joints = msg
+
+    def on_terrain(self, msg: PointCloud2) -> None:
+        try:
+            terrain = cv.cloud_to_terrain(msg)
+        except RockerBogieError as exc:
+            self.say(f"terrain rejected: {exc}", error=True)
+            return
+        self.planner = HorizonPlanner(terrain, self.params, self.vehicle.track)
+        self.get_logger().info(f"terrain {terrain.shape[0]} x {terrain.shape[1]} nodes at {terrain.resolution:g} m")
+        if self.pending_goal is not None:
+            goal, self.pending_goal = self.pending_goal, None
+            self.set_goal(goal)
+
+    def on_goal(self, msg: PoseStamped) -> None:
+        if msg.header.frame_id not in ("", cv.MAP_FRAME, cv.ODOM_FRAME):
+            self.say(f"goal refused: frame '{msg.header.frame_id}' is not '{cv.MAP_FRAME}'", error=True)
+            return
+        goal = (msg.pose.position.x, msg.pose.position.y)
+        if self.planner is None:
+            self.pending_goal = goal
+            self.say("goal held until the terrain arrives")
+            return
+        self.set_goal(goal)
+
+    def set_goal(self, goal) -> None:
+        try:
+            self.planner.set_goal(goal)
+        except RockerBogieError as exc:
+            self.say(f"goal refused: {exc}", error=True)
+            return
+        self.request = None
+        self.say(f"goal ({goal[0]:.3f}, {goal[1]:.3f}) accepted")
+
+    def on_verdicts(self, msg: DiagnosticArray) -> None:
+        if self.request is None or (msg.header.stamp.sec, msg.header.stamp.nanosec) != self.request[0]:
+            return  # an answer to an older request
+        stamp, scan, _ = self.request
+        rows = cv.verdicts_from(msg)
+        if len(rows) != len(scan.heading):
+            self.say(f"traversability answered {len(rows)} verdicts for {len(scan.heading)} rays; stopping", error=True)
+            self.planner.stopped_reason = "malformed traversability answer"
+            self.request = None
+            return
+        safe = np.array([r.get("ok") == "true" for r in rows])
+        reasons = [r.get("reason", "?") for r in rows]
+        self.request = None
+        self.take(scan, safe, reasons)
+
+    # -- control -----------------------------------------------------------------------------
+    def _rover(self):
+        """Centre of gravity, wheel one's position (m) and heading (rad) from odom and joints."""
+        pose = self.odom.pose.pose
+        j = {n: v for n, v in zip(self.joints.name, self.joints.position)} if self.joints else {}
+        cfg = configuration_from_pose([pose.position.x, pose.position.y, pose.position.z],
+                                      [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w],
+                                      rocker=j.get("rocker_left", 0.0), bogie_left=j.get("bogie_left", 0.0),
+                                      bogie_right=j.get("bogie_right", 0.0))
+        kin = forward_kinematics(self.vehicle, cfg)
+        w1 = kin.wheel_centres[0, :2]
+        return np.array([pose.position.x, pose.position.y]), w1, float(cfg.yaw)
+
+    def now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def command(self, speed: float, angle: float) -> None:
+        self.pub_cmd.publish(Float64MultiArray(data=[float(speed), float(angle)]))
+
+    def step_once(self) -> None:
+        """One control step: decide, plan when due, steer wheel one."""
+        if self.planner is None or self.odom is None:
+            return
+        cg, w1, yaw = self._rover()
+        if self.request is not None:
+            self.command(0.0, 0.0)  # hold still while the look-ahead runs
+            if time.monotonic() > self.request[2]:
+                self.request = None
+                self.planner.stopped_reason = "no answer from the traversability node"
+                self.say("stopped: no answer from the traversability node "
+                         f"within {self.get_parameter('traversability_timeout').value:g} s", error=True)
+            return
+        d = self.planner.update(cg, w1)
+        if d.mode == "idle":
+            return
+        if d.mode == "arrived":
+            self.command(0.0, 0.0)
+            self.say(f"arrived: wheel one at ({w1[0]:.3f}, {w1[1]:.3f}) after {self.plans} plans")
+            return
+        if d.mode == "stopped":
+            self.command(0.0, 0.0)
+            self.say(f"stopped: {d.reason}", error=True)
+            return
+        if d.mode == "plan":
+            scan = self.planner.scan(cg)
+            self.plans += 1
+            if self.get_parameter("use_traversability").value and scan.on_map.any():
+                stamp = self.now_s()
+                msg = cv.candidates_msg(scan.aim, scan.heading, stamp)
+                key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+                self.request = (key, scan, time.monotonic() + self.get_parameter("traversability_timeout").value)
+                self.pub_candidates.publish(msg)
+                self.pub_rays.publish(cv.ray_markers(scan.samples, scan.cost, None, None, stamp, self.planner.terrain))
+                self.command(0.0, 0.0)
+                self.say(f"planning: {len(scan.heading)} rays sent to the traversability node")
+                return
+            self.take(scan, None, None)
+            return
+        self.steer(w1, yaw, d.aim, d.mode)
+
+    def take(self, scan, safe, reasons) -> None:
+        d = self.planner.choose(scan, safe, reasons)
+        t = self.now_s()
+        k = scan.best(safe)
+        self.pub_rays.publish(cv.ray_markers(scan.samples, scan.cost, safe, k, t, self.planner.terrain))
+        if d.mode == "stopped":
+            self.command(0.0, 0.0)
+            self.say(f"stopped: {d.reason}", error=True)
+            return
+        self.pub_point.publish(PointStamped(header=cv.header(t), point=Point(x=float(self.planner.point[0]),
+                                                                           y=float(self.planner.point[1]), z=0.0)))
+        self.pub_plan.publish(cv.path_msg(np.vstack([scan.samples[k], self.planner.goal[None, :]]), t, self.planner.terrain))
+        self.say(f"following ray {math.degrees(scan.heading[k]):.0f} deg to ({self.planner.point[0]:.2f}, "
+                 f"{self.planner.point[1]:.2f}), plan {self.plans}")
+
+    def steer(self, w1, yaw, aim, mode) -> None:
+        delta = float(wheel_one_steering(w1, yaw, aim, self.params.max_steer))
+        self.command(self.params.speed, delta)
+        if mode == "home":
+            self.say(f"homing wheel one on the goal ({self.planner.goal[0]:.2f}, {self.planner.goal[1]:.2f})")
+
+
+def main(args=None) -> int:
+    return run_node(PathPlannerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,252 @@
+"""simulator node: steps the quasi-static model (B = 1) faster than real time and publishes
+the rover's state; takes steering and velocity goals.
+
+Publishes (relative names): ``odom`` (nav_msgs/Odometry), ``pose`` (geometry_msgs/PoseStamped),
+``joint_states`` (sensor_msgs/JointState), ``telemetry`` (diagnostic_msgs/DiagnosticArray),
+``markers`` (visualization_msgs/MarkerArray), ``terrain`` (sensor_msgs/PointCloud2, latched,
+exact), ``terrain/map`` (nav_msgs/OccupancyGrid, latched, for display) and ``/clock``.
+Subscribes ``cmd_vel`` (geometry_msgs/Twist) and ``cmd_steering`` (std_msgs/Float64MultiArray
+[forward speed m/s, wheel one's steering angle rad]). Services ``reset`` (std_srvs/Trigger)
+and ``pause`` (std_srvs/SetBool: true pauses, false resumes).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+from diagnostic_msgs.msg import DiagnosticArray
+from visualization_msgs.msg import MarkerArray
+
+from ..errors import RockerBogieError
+from ..model.kinematics import body_quaternion
+from ..model.params import ControllerParams, load_vehicle
+from ..model.simulator import EVENTS, RUNNING, STATUS, Simulator
+from ..model.terrain import load_terrain
+from ..ros import conversions as cv
+from ..ros import qos
+from ..ros.params import Param, declare_all, values
+from ..ros.runner import run_node
+
+__all__ = ["SimulatorNode", "main", "PARAMS"]
+
+PARAMS = {
+    "vehicle": Param("rocky3", "vehicle preset name or YAML file", read_only=True),
+    "terrain": Param("hill_ahead", "terrain preset name, terrain YAML or height-map file", read_only=True),
+    "terrain_height": Param(-1.0, "override of the terrain's main feature height or depth, m (negative: keep the file's)",
+                            (-1.0, 10.0), read_only=True),
+    "soil": Param("", "override of the terrain's soil: rock, sand or empty to keep the file's", read_only=True),
+    "time_step": Param(0.05, "base model time step t, s (thesis 0.05 s)", (0.001, 1.0), read_only=True),
+    "real_time_factor": Param(10.0, "simulated seconds per wall second (1.0 = real time); the node runs at most "
+                              "this fast and reports what it reached", (0.01, 1000.0)),
+    "publish_rate": Param(20.0, "odom, pose and joint_states per simulated second", (0.1, 1000.0)),
+    "telemetry_rate": Param(5.0, "telemetry and markers per simulated second", (0.1, 1000.0)),
+    "command_timeout": Param(1.0, "a command older than this (simulated s) stops the rover", (0.01, 3600.0)),
+    "loop_period": Param(0.01, "wall-clock period of the stepping timer, s", (0.001, 1.0), read_only=True),
+    "max_speed": Param(0.3, "largest forward-speed goal accepted, m/s", (0.0, 5.0)),
+    "max_yaw_rate": Param(1.0, "largest yaw-rate goal accepted, rad/s", (0.0, 5.0)),
+}
+
+
+class SimulatorNode(Node):
+    """The model behind topics; ``step_once`` is the whole timer callback."""
+
+    def __init__(self, **kw):
+        super().__init__("simulator", **kw)
+        if self.get_parameter("use_sim_time").value:
+            self.get_logger().warning("the simulator is the /clock source and runs on wall time; use_sim_time ignored")
+            self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, False)])
+        declare_all(self, PARAMS)
+        p = values(self, PARAMS)
+        self.vehicle = load_vehicle(p["vehicle"])
+        self.terrain = load_terrain(p["terrain"], height=None if p["terrain_height"] < 0 else p["terrain_height"],
+                                    soil=p["soil"] or None)
+        start = dict(self.terrain.scenario.get("start", {}))
+        x0, x1, y0, y1 = self.terrain.bounds
+        declare_all(self, {
+            "start_x": Param(float(start.get("x", 0.5 * (x0 + x1))), "start x of the body, m", (x0, x1)),
+            "start_y": Param(float(start.get("y", 0.5 * (y0 + y1))), "start y of the body, m", (y0, y1)),
+            "start_yaw": Param(float(start.get("yaw", 0.0)), "start yaw, rad", (-math.pi, math.pi)),
+        })
+        self.ctrl = ControllerParams(dt=p["time_step"], max_time=1.0e6)
+        self.sim = Simulator(self.vehicle, self.terrain, self.ctrl, batch=1)
+        # publishers
+        self.pub_odom = self.create_publisher(Odometry, "odom", qos.STATE_PUB)
+        self.pub_pose = self.create_publisher(PoseStamped, "pose", qos.STATE_PUB)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", qos.STATE_PUB)
+        self.pub_tel = self.create_publisher(DiagnosticArray, "telemetry", qos.STATE_PUB)
+        self.pub_markers = self.create_publisher(MarkerArray, "markers", qos.STATE_PUB)
+        self.pub_terrain = self.create_publisher(PointCloud2, "terrain", qos.LATCHED)
+        self.pub_map = self.create_publisher(OccupancyGrid, "terrain/map", qos.LATCHED)
+        self.pub_clock = self.create_publisher(Clock, "/clock", qos.CLOCK)
+        # subscriptions and services
+        self.create_subscription(Twist, "cmd_vel", self.on_cmd_vel, qos.COMMAND)
+        self.create_subscription(Float64MultiArray, "cmd_steering", self.on_cmd_steering, qos.COMMAND)
+        self.create_service(Trigger, "reset", self.on_reset)
+        self.create_service(SetBool, "pause", self.on_pause)
+        self.clock = 0.0  # simulated time, s; monotonic across resets
+        self.rejected = 0
+        self.paused = False
+        self.reset_model()
+        self.pub_terrain.publish(cv.terrain_to_cloud(self.terrain, 0.0))
+        self.pub_map.publish(cv.terrain_to_grid(self.terrain, 0.0))
+        self.publish_state(force=True)
+        self.timer = self.create_timer(p["loop_period"], self.step_once)
+
+    # -- model -------------------------------------------------------------------------------
+    def reset_model(self) -> None:
+        p = values(self, {k: None for k in ("start_x", "start_y", "start_yaw")})
+        status = self.sim.reset(p["start_x"], p["start_y"], p["start_yaw"])
+        if status[0] != RUNNING:
+            raise RockerBogieError(f"the rover cannot be placed at start ({p['start_x']:g}, {p['start_y']:g}): "
+                                   f"{STATUS[int(status[0])]}")
+        self.sim.set_command(speed=0.0, curvature=0.0)
+        self.model_t0 = 0.0
+        self.last_cmd_time = -math.inf
+        self.braked = True
+        self.last_pub = self.last_tel = -math.inf
+        self.wall0, self.clock0 = time.monotonic(), self.clock
+        self.achieved_rtf = 0.0
+
+    def step_once(self) -> None:
+        """Advance simulated time toward real_time_factor x the wall time since the last
+        (re)start, stepping the model, and publish what is due."""
+        if self.paused:
+            return
+        rtf = self.get_parameter("real_time_factor").value
+        budget_end = time.monotonic() + 0.8 * self.get_parameter("loop_period").value + 0.02
+        target = self.clock0 + rtf * (time.monotonic() - self.wall0)
+        start_clock, start_wall = self.clock, time.monotonic()
+        while self.clock < target and time.monotonic() < budget_end:
+            self.check_command_age()
+            if self.sim.status[0] == RUNNING:
+                self.sim.step()
+                self.clock += float(self.sim.last_dt[0])
+            else:  # finished (tipped, stalled...): the world's clock goes on
+                self.clock += self.ctrl.dt
+            self.publish_state()
+        if self.clock < target - rtf * 1.0:  # more than a wall second behind: stop catching up
+            self.wall0, self.clock0 = time.monotonic(), self.clock
+        elapsed = time.monotonic() - start_wall
+        if elapsed > 0 and self.clock > start_clock:
+            self.achieved_rtf = 0.9 * self.achieved_rtf + 0.1 * (self.clock - start_clock) / elapsed
+        self.pub_clock.publish(Clock(clock=cv.to_stamp(self.clock)))
+
+    def check_command_age(self) -> None:
+        if not self.braked and self.clock - self.last_cmd_time > self.get_parameter("command_timeout").value:
+            self.sim.set_command(speed=0.0, curvature=0.0)
+            self.braked = True
+            self.get_logger().info("command timed out: braking")
+
+    # -- publishing ------------------------------------------------------------------------
+    def _record(self) -> dict:
+        rec = self.sim.record()
+        rec["time"] = np.array([self.clock])
+        return rec
+
+    def publish_state(self, force: bool = False) -> None:
+        rate = self.get_parameter("publish_rate").value
+        tel_rate = self.get_parameter("telemetry_rate").value
+        if not force and self.clock - self.last_pub < 1.0 / rate - 1e-9:
+            return
+        rec = self._record()
+        quat = body_quaternion(self.sim.config)
+        self.pub_odom.publish(cv.odometry(rec, quat))
+        self.pub_pose.publish(cv.pose_stamped(rec, quat))
+        self.pub_joints.publish(cv.joint_state(rec))
+        self.last_pub = self.clock
+        if force or self.clock - self.last_tel >= 1.0 / tel_rate - 1e-9:
+            self.last_tel = self.clock
+            ev = int(self.sim.events[0])
+            events = [name for name, bit in EVENTS.items() if ev & bit]
+            pts = self.sim.contact.point
+            soils = [self.terrain.soil_name(int(s)) for s in self.terrain.soil_at(pts[0, :, 0], pts[0, :, 1])]
+            status = "paused" if self.paused else STATUS[int(self.sim.status[0])]
+            extra = {"real_time_factor": float(self.achieved_rtf), "stability_margin_m": float(self.sim.stability_margin()[0]),
+                     "rejected_commands": self.rejected, "max_roll_rad": float(self.sim.totals.max_roll[0]),
+                     "max_pitch_rad": float(self.sim.totals.max_pitch[0]),
+                     "not_converged_steps": int(self.sim.totals.not_converged[0])}
+            self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))
+            v = self.vehicle
+            self.pub_markers.publish(cv.rover_markers(self.sim.kin, pts, rec["normal_force"], quat, self.clock, v.r, v.w_t,
+                                                      (v.body_length, v.body_width, v.body_height)))
+
+    # -- commands ----------------------------------------------------------------------------
+    def _reject(self, what: str) -> None:
+        self.rejected += 1
+        self.get_logger().warning(f"command rejected: {what}", throttle_duration_sec=1.0)
+
+    def _accept(self, **cmd) -> None:
+        try:
+            self.sim.set_command(**cmd)
+        except RockerBogieError as exc:
+            self._reject(str(exc))
+            return
+        self.last_cmd_time = self.clock
+        self.braked = False
+
+    def on_cmd_vel(self, msg: Twist) -> None:
+        """linear.x forward speed (m/s, >= 0), angular.z yaw rate (rad/s); zero speed with a
+        yaw rate turns in place."""
+        v, w = msg.linear.x, msg.angular.z
+        vmax, wmax = self.get_parameter("max_speed").value, self.get_parameter("max_yaw_rate").value
+        if not (math.isfinite(v) and math.isfinite(w)):
+            return self._reject(f"cmd_vel linear.x = {v}, angular.z = {w}: must be finite")
+        if not 0.0 <= v <= vmax:
+            return self._reject(f"cmd_vel linear.x = {v:g} m/s: allowed [0, {vmax:g}] (no reverse driving in the model)")
+        if abs(w) > wmax:
+            return self._reject(f"cmd_vel angular.z = {w:g} rad/s: allowed [-{wmax:g}, {wmax:g}]")
+        if v == 0.0 and w == 0.0:
+            return self._accept(speed=0.0, curvature=0.0)
+        self._accept(speed=v, yaw_rate=w)
+
+    def on_cmd_steering(self, msg: Float64MultiArray) -> None:
+        """[forward speed m/s, wheel one's steering angle rad]."""
+        if len(msg.data) != 2:
+            return self._reject(f"cmd_steering needs 2 values [speed m/s, wheel one angle rad], got {len(msg.data)}")
+        v, d = msg.data
+        vmax, lim = self.get_parameter("max_speed").value, self.ctrl.max_steer
+        if not (math.isfinite(v) and math.isfinite(d)):
+            return self._reject(f"cmd_steering = [{v}, {d}]: must be finite")
+        if not 0.0 <= v <= vmax:
+            return self._reject(f"cmd_steering speed = {v:g} m/s: allowed [0, {vmax:g}]")
+        if abs(d) > lim:
+            return self._reject(f"cmd_steering wheel one angle = {d:g} rad: allowed [-{lim:g}, {lim:g}]")
+        self._accept(speed=v, wheel_one_angle=d)
+
+    def on_reset(self, request, response):
+        try:
+            self.reset_model()
+        except RockerBogieError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        self.publish_state(force=True)
+        response.success, response.message = True, f"reset to the start pose at t = {self.clock:.3f} s"
+        return response
+
+    def on_pause(self, request, response):
+        if request.data == self.paused:
+            response.success, response.message = True, "already " + ("paused" if self.paused else "running")
+            return response
+        self.paused = bool(request.data)
+        if not self.paused:
+            self.wall0, self.clock0 = time.monotonic(), self.clock
+        self.publish_state(force=True)
+        response.success, response.message = True, "paused" if self.paused else "resumed"
+        return response
+
+
+def main(args=None) -> int:
+    return run_node(SimulatorNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,173 @@
+"""traversability node: look-ahead simulations of candidate paths (model/lookahead.py).
+
+Subscribes ``odom`` (the start of every look-ahead), ``terrain`` (the simulator's latched
+PointCloud2; the look-ahead sees it cropped to the candidates plus ``margin``) and
+``traversability/candidates`` (geometry_msgs/PoseArray: the points wheel one is to be driven
+at). For each request it runs all candidates at once with the batched model and publishes
+``traversability/verdicts`` (diagnostic_msgs/DiagnosticArray, one status per candidate in
+request order, with the request's header), ``traversability/costmap`` (nav_msgs/OccupancyGrid,
+latched: -1 unknown, 0 free .. 100 lethal) and ``traversability/paths`` (MarkerArray: the
+simulated tracks, green through, red not). With ``fan_period`` > 0 it also evaluates a fan of
+its own rays around the rover's heading that often (simulated s), keeping the costmap fresh.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Point, PoseArray
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..errors import RockerBogieError
+from ..model.kinematics import configuration_from_pose
+from ..model.lookahead import LookaheadParams, cost_grid, evaluate_candidates
+from ..model.params import ControllerParams, load_vehicle
+from ..model.planner import aim_point
+from ..ros import conversions as cv
+from ..ros import qos
+from ..ros.params import Param, declare_all, values
+from ..ros.runner import run_node
+
+__all__ = ["TraversabilityNode", "main", "PARAMS"]
+
+PARAMS = {
+    "vehicle": Param("rocky3", "vehicle preset or YAML file", read_only=True),
+    "time_step": Param(0.05, "base model time step of the look-ahead, s", (0.001, 1.0), read_only=True),
+    "max_time": Param(90.0, "simulated time limit per candidate, s", (1.0, 3600.0)),
+    "arrive_radius": Param(0.3, "wheel one this close to the candidate point: got there, m", (0.01, 5.0)),
+    "margin": Param(1.0, "terrain seen beyond the farthest candidate, m", (0.0, 20.0)),
+    "max_roll": Param(0.5, "largest body roll allowed, rad", (0.0, 1.6)),
+    "max_pitch": Param(0.6, "largest body pitch allowed, rad", (0.0, 1.6)),
+    "max_slip": Param(0.25, "largest lateral slip of the centre of gravity over a run, m", (0.0, 100.0)),
+    "speed": Param(0.05, "forward-speed goal of the look-ahead, m/s", (0.0, 5.0)),
+    "allow_stop_hit": Param(True, "a mechanical stop hit is acceptable"),
+    "allow_side_lift": Param(False, "one side's wheels all off the ground is acceptable"),
+    "costmap_resolution": Param(0.1, "cell size of the cost map, m", (0.01, 5.0)),
+    "fan_period": Param(0.0, "evaluate a fan of own rays this often, simulated s (0 = only on request)", (0.0, 3600.0)),
+    "fan_view_deg": Param(90.0, "the fan's view angle, deg", (0.0, 360.0)),
+    "fan_rays": Param(7, "rays in the fan", (1, 181)),
+    "fan_horizon": Param(2.0, "the fan's ray length, m", (0.2, 50.0)),
+}
+
+
+class TraversabilityNode(Node):
+
+    def __init__(self, **kw):
+        super().__init__("traversability", **kw)
+        declare_all(self, PARAMS)
+        p = values(self, PARAMS)
+        self.vehicle = load_vehicle(p["vehicle"])
+        self.ctrl = ControllerParams(dt=p["time_step"])
+        self.terrain = None
+        self.odom: Odometry | None = None
+        self.pending: PoseArray | None = None
+        self.last_fan = -math.inf
+        self.evaluations = 0
+        self.pub_verdicts = self.create_publisher(DiagnosticArray, "traversability/verdicts", qos.COMMAND)
+        self.pub_cost = self.create_publisher(OccupancyGrid, "traversability/costmap", qos.LATCHED)
+        self.pub_paths = self.create_publisher(MarkerArray, "traversability/paths", qos.LATCHED)
+        self.create_subscription(Odometry, "odom", self.on_odom, qos.STATE_SUB)
+        self.create_subscription(PointCloud2, "terrain", self.on_terrain, qos.LATCHED)
+        self.create_subscription(PoseArray, "traversability/candidates", self.on_candidates, qos.COMMAND)
+        self.timer = self.create_timer(0.02, self.step_once)
+
+    def limits(self) -> LookaheadParams:
+        p = values(self, PARAMS)
+        return LookaheadParams.from_mapping({k: p[k] for k in (
+            "max_time", "arrive_radius", "margin", "max_roll", "max_pitch", "max_slip", "speed",
+            "allow_stop_hit", "allow_side_lift")}, source="traversability parameters")
+
+    def on_odom(self, msg: Odometry) -> None:
+        self.odom = msg
+
+    def on_terrain(self, msg: PointCloud2) -> None:
+        try:
+            self.terrain = cv.cloud_to_terrain(msg)
+        except RockerBogieError as exc:
+            self.get_logger().error(f"terrain rejected: {exc}")
+
+    def on_candidates(self, msg: PoseArray) -> None:
+        pts, _ = cv.candidates_from(msg)
+        if len(pts) == 0 or not np.all(np.isfinite(pts)):
+            self.get_logger().warning("candidates rejected: need at least one finite point", throttle_duration_sec=1.0)
+            return
+        self.pending = msg  # the newest request replaces an older one not yet run
+
+    def start_pose(self) -> np.ndarray:
+        pose = self.odom.pose.pose
+        cfg = configuration_from_pose([pose.position.x, pose.position.y, pose.position.z],
+                                      [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w])
+        return np.array([pose.position.x, pose.position.y, float(cfg.yaw)])
+
+    def step_once(self) -> None:
+        """Answer the pending request, or evaluate the own fan when it is due."""
+        if self.terrain is None or self.odom is None:
+            return
+        if self.pending is not None:
+            msg, self.pending = self.pending, None
+            pts, headings = cv.candidates_from(msg)
+            self.evaluate(pts, headings, msg.header)
+            return
+        period = self.get_parameter("fan_period").value
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if period > 0 and now - self.last_fan >= period:
+            self.last_fan = now
+            start = self.start_pose()
+            n = self.get_parameter("fan_rays").value
+            view = math.radians(self.get_parameter("fan_view_deg").value)
+            hd = start[2] + (np.linspace(-0.5, 0.5, n) * view if n > 1 else np.zeros(1))
+            R = self.get_parameter("fan_horizon").value
+            pts = start[:2] + R * np.stack([np.cos(hd), np.sin(hd)], -1)
+            aims = aim_point(start[:2], pts, self.vehicle.track)
+            self.evaluate(aims, hd, cv.header(now), publish_verdicts=False)
+
+    def evaluate(self, pts: np.ndarray, headings: np.ndarray, header, publish_verdicts: bool = True) -> None:
+        start = self.start_pose()
+        t0 = time.monotonic()
+        try:
+            result = evaluate_candidates(self.vehicle, self.terrain, start, pts, self.limits(), self.ctrl)
+        except RockerBogieError as exc:
+            self.get_logger().error(f"look-ahead refused: {exc}")
+            return
+        wall = time.monotonic() - t0
+        self.evaluations += 1
+        ok = sum(v.ok for v in result.verdicts)
+        self.get_logger().info(f"look-ahead {self.evaluations}: {ok} of {len(result.verdicts)} candidates pass "
+                               f"({result.rover_steps} rover-steps in {wall:.2f} s)")
+        if publish_verdicts:
+            self.pub_verdicts.publish(cv.verdicts_msg(result.verdicts, header, pts, headings))
+        res = self.get_parameter("costmap_resolution").value
+        grid, origin = cost_grid(result, res, 0.5 * self.vehicle.track)
+        t = cv.from_stamp(header.stamp)
+        self.pub_cost.publish(cv.cost_to_grid(grid, origin, res, t))
+        self.pub_paths.publish(self.path_markers(result, t))
+
+    def path_markers(self, result, t: float) -> MarkerArray:
+        hdr = cv.header(t)
+        out = [Marker(header=hdr, ns="lookahead", id=0, action=Marker.DELETEALL)]
+        for k, v in enumerate(result.verdicts):
+            if not v.path.size:
+                continue
+            m = Marker(header=hdr, ns="lookahead", id=k + 1, type=Marker.LINE_STRIP, action=Marker.ADD)
+            m.pose.orientation.w = 1.0
+            m.scale.x = 0.015
+            m.color = ColorRGBA(r=0.1, g=0.8, b=0.1, a=1.0) if v.ok else ColorRGBA(r=0.9, g=0.1, b=0.1, a=1.0)
+            z = self.terrain.height(v.path[:, 0], v.path[:, 1])
+            step = max(1, len(v.path) // 200)
+            m.points = [Point(x=float(x), y=float(y), z=float(zz) + 0.03) for (x, y), zz in zip(v.path[::step], z[::step])]
+            out.append(m)
+        return MarkerArray(markers=out)
+
+
+def main(args=None) -> int:
+    return run_node(TraversabilityNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

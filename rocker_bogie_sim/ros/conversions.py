@@ -1,0 +1,334 @@
+"""Model <-> message conversions. Pure functions: numbers in, messages out (and back).
+
+Frames: ``map`` (the terrain's frame, REP-103, z up); ``odom`` coincides with ``map`` (the
+simulator knows the true pose, there is no drift); ``base_link`` is the body centroid with the
+body's orientation. Every message is stamped with simulated time.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, Quaternion, Vector3
+from nav_msgs.msg import MapMetaData, OccupancyGrid, Odometry, Path
+from sensor_msgs.msg import JointState, PointCloud2, PointField
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..errors import TerrainError
+from ..model.params import WHEEL_NAMES
+from ..model.terrain import ROCK, SAND, Terrain
+
+__all__ = [
+    "MAP_FRAME", "ODOM_FRAME", "BASE_FRAME", "JOINT_NAMES", "header", "to_stamp", "from_stamp", "yaw_quaternion",
+    "quaternion_yaw", "terrain_to_cloud", "cloud_to_terrain", "terrain_to_grid", "cost_to_grid", "odometry",
+    "pose_stamped", "joint_state", "telemetry", "rover_markers", "candidates_msg", "candidates_from",
+    "verdicts_msg", "verdicts_from", "path_msg", "ray_markers",
+]
+
+MAP_FRAME, ODOM_FRAME, BASE_FRAME = "map", "odom", "base_link"
+#: JointState names: the two rockers, the two bogies, six steering joints, six wheel spins.
+JOINT_NAMES = (["rocker_left", "rocker_right", "bogie_left", "bogie_right"]
+               + [f"{w}_steering" for w in WHEEL_NAMES] + [f"{w}_wheel" for w in WHEEL_NAMES])
+
+
+def to_stamp(t: float) -> Time:
+    """Simulated time (s) as builtin_interfaces/Time."""
+    ns = int(round(float(t) * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def from_stamp(stamp: Time) -> float:
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def yaw_quaternion(yaw: float) -> Quaternion:
+    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
+
+
+def quaternion_yaw(q: Quaternion) -> float:
+    """Yaw (rad) of a quaternion, fixed-axis XYZ (REP-103)."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def header(t: float, frame: str = MAP_FRAME) -> Header:
+    return Header(stamp=to_stamp(t), frame_id=frame)
+
+
+# -- terrain ---------------------------------------------------------------------------------
+
+_CLOUD_FIELDS = [PointField(name="x", offset=0, datatype=PointField.FLOAT64, count=1),
+                 PointField(name="y", offset=8, datatype=PointField.FLOAT64, count=1),
+                 PointField(name="z", offset=16, datatype=PointField.FLOAT64, count=1),
+                 PointField(name="soil", offset=24, datatype=PointField.UINT8, count=1)]
+_CLOUD_DTYPE = np.dtype({"names": ["x", "y", "z", "soil"], "formats": ["<f8", "<f8", "<f8", "u1"],
+                         "offsets": [0, 8, 16, 24], "itemsize": 32})
+_SOIL_TABLE = {ROCK.name: 0, SAND.name: 1}
+
+
+def terrain_to_cloud(terrain: Terrain, t: float = 0.0) -> PointCloud2:
+    """The terrain exactly, as an organized PointCloud2: one point per grid node, row j (along
+    y) of width nx (along x), fields x, y, z (float64, m) and soil (uint8: 0 rock, 1 sand), so
+    RViz/Foxglove draw it and the planner and traversability nodes rebuild the same Terrain."""
+    nx, ny = terrain.shape
+    X, Y = terrain.node_xy()
+    arr = np.zeros((ny, nx), _CLOUD_DTYPE)
+    arr["x"], arr["y"], arr["z"] = X.T, Y.T, terrain.heights.T
+    codes = np.array([_SOIL_TABLE.get(s.name, 0) for s in terrain.soils], np.uint8)
+    arr["soil"] = codes[terrain.soil_index.T]
+    return PointCloud2(header=header(t), height=ny, width=nx, fields=_CLOUD_FIELDS, is_bigendian=False,
+                       point_step=_CLOUD_DTYPE.itemsize, row_step=_CLOUD_DTYPE.itemsize * nx,
+                       data=arr.tobytes(), is_dense=True)
+
+
+def cloud_to_terrain(msg: PointCloud2, name: str = "terrain") -> Terrain:
+    """Rebuild the Terrain from ``terrain_to_cloud``'s message; TerrainError if it is not one."""
+    names = [f.name for f in msg.fields]
+    if names[:4] != ["x", "y", "z", "soil"] or msg.point_step != _CLOUD_DTYPE.itemsize or msg.is_bigendian:
+        raise TerrainError(f"terrain cloud: fields {names} / point_step {msg.point_step} are not this package's terrain layout")
+    nx, ny = msg.width, msg.height
+    if nx < 2 or ny < 2 or len(msg.data) != nx * ny * msg.point_step:
+        raise TerrainError(f"terrain cloud: {nx} x {ny} points do not match {len(msg.data)} bytes of data")
+    arr = np.frombuffer(bytes(msg.data), _CLOUD_DTYPE).reshape(ny, nx)
+    X, Y = arr["x"].T, arr["y"].T
+    U = float(X[1, 0] - X[0, 0])
+    if not (U > 0 and np.allclose(np.diff(X, axis=0), U, atol=1e-9 + 1e-9 * U)
+            and np.allclose(np.diff(Y, axis=1), U, atol=1e-9 + 1e-9 * U)):
+        raise TerrainError("terrain cloud: nodes are not a regular square grid")
+    soil = arr["soil"].T.astype(np.int8)
+    return Terrain(arr["z"].T.copy(), U, (float(X[0, 0]), float(Y[0, 0])), soil, (ROCK, SAND), name)
+
+
+def terrain_to_grid(terrain: Terrain, t: float = 0.0) -> OccupancyGrid:
+    """The height map for display as an OccupancyGrid: 0 at the lowest node, 100 at the highest
+    (flat ground is all 0). Cells are the grid's nodes, the first cell centred on node (0, 0)."""
+    h = terrain.heights
+    span = float(h.max() - h.min())
+    scaled = np.zeros_like(h) if span <= 0 else 100.0 * (h - h.min()) / span
+    U = terrain.resolution
+    x0, y0 = terrain.origin
+    info = MapMetaData(map_load_time=to_stamp(t), resolution=float(U), width=h.shape[0], height=h.shape[1],
+                       origin=Pose(position=Point(x=x0 - 0.5 * U, y=y0 - 0.5 * U, z=float(h.min())),
+                                   orientation=Quaternion(w=1.0)))
+    return OccupancyGrid(header=header(t), info=info, data=np.round(scaled.T).astype(np.int8).ravel().tolist())
+
+
+def cost_to_grid(grid: np.ndarray, origin: Sequence[float], resolution: float, t: float) -> OccupancyGrid:
+    """A (ny, nx) int8 cost grid (-1 unknown, 0..100) from ``lookahead.cost_grid``."""
+    ny, nx = grid.shape
+    info = MapMetaData(map_load_time=to_stamp(t), resolution=float(resolution), width=nx, height=ny,
+                       origin=Pose(position=Point(x=float(origin[0]), y=float(origin[1]), z=0.0),
+                                   orientation=Quaternion(w=1.0)))
+    return OccupancyGrid(header=header(t), info=info, data=grid.astype(np.int8).ravel().tolist())
+
+
+# -- rover state ----------------------------------------------------------------------------
+
+def _pose(rec: dict[str, np.ndarray], quat: np.ndarray, b: int = 0) -> Pose:
+    q = quat[b]
+    return Pose(position=Point(x=float(rec["x"][b]), y=float(rec["y"][b]), z=float(rec["z"][b])),
+                orientation=Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])))
+
+
+def odometry(rec: dict[str, np.ndarray], quat: np.ndarray, b: int = 0) -> Odometry:
+    """nav_msgs/Odometry: pose in ``odom``, twist in ``base_link`` (forward, lateral and
+    vertical speed m/s, yaw rate rad/s)."""
+    msg = Odometry(header=header(float(rec["time"][b]), ODOM_FRAME), child_frame_id=BASE_FRAME)
+    msg.pose.pose = _pose(rec, quat, b)
+    msg.twist.twist.linear = Vector3(x=float(rec["speed"][b]), y=float(rec["lateral_velocity"][b]),
+                                     z=float(rec["vertical_velocity"][b]))
+    msg.twist.twist.angular = Vector3(x=0.0, y=0.0, z=float(rec["yaw_rate"][b]))
+    return msg
+
+
+def pose_stamped(rec: dict[str, np.ndarray], quat: np.ndarray, b: int = 0) -> PoseStamped:
+    return PoseStamped(header=header(float(rec["time"][b])), pose=_pose(rec, quat, b))
+
+
+def joint_state(rec: dict[str, np.ndarray], b: int = 0) -> JointState:
+    """Rocker and bogie angles (rad), steering angles (rad), wheel spin angle (rad), rate
+    (rad/s) and motor torque (N m, as effort)."""
+    joints = [rec["rocker_left"][b], rec["rocker_right"][b], rec["bogie_left"][b], rec["bogie_right"][b]]
+    pos = joints + list(rec["steering"][b]) + list(rec["wheel_angle"][b])
+    vel = [0.0] * 10 + list(rec["wheel_rate"][b])
+    eff = [0.0] * 10 + list(rec["torque"][b])
+    return JointState(header=header(float(rec["time"][b]), BASE_FRAME), name=list(JOINT_NAMES),
+                      position=[float(v) for v in pos], velocity=[float(v) for v in vel], effort=[float(v) for v in eff])
+
+
+def _kv(key: str, value: Any) -> KeyValue:
+    if isinstance(value, float):
+        value = f"{value:.6g}"
+    return KeyValue(key=key, value=str(value))
+
+
+def telemetry(rec: dict[str, np.ndarray], status: str, events: list[str], soils: list[str], contacts: np.ndarray,
+              extra: dict[str, Any], b: int = 0) -> DiagnosticArray:
+    """diagnostic_msgs/DiagnosticArray: one status "rover" (power, work, energy, distance,
+    events, status) and one per wheel (normal force, contact angle and point, tractive force,
+    sinkage, slip, torque, power, soil). Level WARN on one side lifting off or a stop hit,
+    ERROR once tipped or stalled; rqt_runtime_monitor and Foxglove's diagnostics panel show it."""
+    t = float(rec["time"][b])
+    level = DiagnosticStatus.OK
+    if status in ("tipped", "stalled", "off_map", "no_placement"):
+        level = DiagnosticStatus.ERROR
+    elif "side_lift" in events or "stop_hit" in events or "not_converged" in events:
+        level = DiagnosticStatus.WARN
+    power = rec["power"][b]
+    rover = DiagnosticStatus(level=level, name="rover", hardware_id="rocker_bogie_sim",
+                             message=status + (f" ({', '.join(events)})" if events else ""))
+    rover.values = [_kv("status", status), _kv("events", ",".join(events)), _kv("time_s", t),
+                    _kv("speed_mps", float(rec["speed"][b])), _kv("power_W", float(power.sum())),
+                    _kv("work_J", float(rec["work"][b])), _kv("energy_J", float(rec["energy"][b])),
+                    _kv("distance_m", float(rec["distance"][b])), _kv("roll_rad", float(rec["roll"][b])),
+                    _kv("pitch_rad", float(rec["pitch"][b]))] + [_kv(k, v) for k, v in extra.items()]
+    out = [rover]
+    for w, name in enumerate(WHEEL_NAMES):
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"wheel/{name}", hardware_id="rocker_bogie_sim",
+                              message="in contact" if rec["normal_force"][b, w] > 0 else "off the ground")
+        st.values = [_kv("normal_force_N", float(rec["normal_force"][b, w])),
+                     _kv("contact_angle_rad", float(rec["contact_angle"][b, w])),
+                     _kv("contact_x_m", float(contacts[b, w, 0])), _kv("contact_y_m", float(contacts[b, w, 1])),
+                     _kv("contact_z_m", float(contacts[b, w, 2])),
+                     _kv("tractive_force_N", float(rec["tractive_force"][b, w])),
+                     _kv("sinkage_m", float(rec["sinkage"][b, w])), _kv("slip_m", float(rec["slip"][b, w])),
+                     _kv("torque_Nm", float(rec["torque"][b, w])), _kv("power_W", float(power[w])),
+                     _kv("soil", soils[w])]
+        out.append(st)
+    return DiagnosticArray(header=header(t, BASE_FRAME), status=out)
+
+
+def _color(r: float, g: float, b: float, a: float = 1.0) -> ColorRGBA:
+    return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
+
+
+def _pt(v) -> Point:
+    return Point(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def rover_markers(kin, contact_points: np.ndarray, normal_force: np.ndarray, quat: np.ndarray, t: float,
+                  wheel_radius: float, tire_width: float, body_size: Sequence[float], b: int = 0) -> MarkerArray:
+    """The rover for RViz/Foxglove (map frame): body box, links as lines, six wheel cylinders
+    and the contact forces as arrows (length 0.01 m per N)."""
+    hdr = header(t)
+    out = []
+    q = quat[b]
+    body = Marker(header=hdr, ns="rover", id=0, type=Marker.CUBE, action=Marker.ADD, color=_color(0.8, 0.8, 0.8))
+    body.pose = Pose(position=_pt(kin.position[b]), orientation=Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])))
+    body.scale = Vector3(x=float(body_size[0]), y=float(body_size[1]), z=float(body_size[2]))
+    out.append(body)
+    links = Marker(header=hdr, ns="rover", id=1, type=Marker.LINE_LIST, action=Marker.ADD, color=_color(0.2, 0.3, 0.9))
+    links.pose.orientation.w = 1.0
+    links.scale.x = 0.01
+    for s, (front, mid, rear) in enumerate(((0, 1, 2), (3, 4, 5))):
+        rp, bp = kin.rocker_pivots[b, s], kin.bogie_pivots[b, s]
+        wc = kin.wheel_centres[b]
+        links.points += [_pt(rp), _pt(wc[rear]), _pt(rp), _pt(bp), _pt(bp), _pt(wc[front]), _pt(bp), _pt(wc[mid])]
+    out.append(links)
+    for w in range(6):
+        m = Marker(header=hdr, ns="wheels", id=w, type=Marker.CYLINDER, action=Marker.ADD, color=_color(0.1, 0.1, 0.1))
+        axle = kin.wheel_axle[b, w]
+        # A cylinder's axis is its z: rotate z onto the axle.
+        z = np.array([0.0, 0.0, 1.0])
+        ax = np.cross(z, axle)
+        s, c = np.linalg.norm(ax), float(np.dot(z, axle))
+        ang = math.atan2(s, c)
+        ax = ax / s if s > 1e-12 else np.array([1.0, 0.0, 0.0])
+        m.pose = Pose(position=_pt(kin.wheel_centres[b, w]),
+                      orientation=Quaternion(x=float(ax[0] * math.sin(ang / 2)), y=float(ax[1] * math.sin(ang / 2)),
+                                             z=float(ax[2] * math.sin(ang / 2)), w=math.cos(ang / 2)))
+        m.scale = Vector3(x=2 * wheel_radius, y=2 * wheel_radius, z=tire_width)
+        out.append(m)
+        f = Marker(header=hdr, ns="contact_forces", id=w, type=Marker.ARROW, action=Marker.ADD, color=_color(0.9, 0.2, 0.1))
+        f.pose.orientation.w = 1.0
+        p = contact_points[b, w]
+        f.points = [_pt(p), _pt(p + (kin.wheel_centres[b, w] - p) / max(np.linalg.norm(kin.wheel_centres[b, w] - p), 1e-9)
+                            * 0.01 * float(normal_force[b, w]))]
+        f.scale = Vector3(x=0.01, y=0.02, z=0.02)
+        out.append(f)
+    return MarkerArray(markers=out)
+
+
+# -- planner <-> traversability -------------------------------------------------------------
+
+def candidates_msg(targets: np.ndarray, headings: np.ndarray, t: float) -> PoseArray:
+    """Look-ahead request: one pose per candidate, its position the point wheel one is driven
+    at (m) and its orientation the ray's heading; header.stamp identifies the request."""
+    msg = PoseArray(header=header(t))
+    for (x, y), h in zip(targets, headings):
+        msg.poses.append(Pose(position=Point(x=float(x), y=float(y), z=0.0), orientation=yaw_quaternion(float(h))))
+    return msg
+
+
+def candidates_from(msg: PoseArray) -> tuple[np.ndarray, np.ndarray]:
+    pts = np.array([[p.position.x, p.position.y] for p in msg.poses], float).reshape(-1, 2)
+    hd = np.array([quaternion_yaw(p.orientation) for p in msg.poses], float)
+    return pts, hd
+
+
+def verdicts_msg(verdicts: list, request: Header, targets: np.ndarray, headings: np.ndarray) -> DiagnosticArray:
+    """Per-candidate verdicts, in the request's order and with its header (the planner matches
+    them by stamp): level OK when the rover gets through, ERROR with the reason when not."""
+    out = DiagnosticArray(header=Header(stamp=request.stamp, frame_id=request.frame_id))
+    for k, v in enumerate(verdicts):
+        s = v.summary()
+        st = DiagnosticStatus(level=DiagnosticStatus.OK if v.ok else DiagnosticStatus.ERROR, name=f"candidate/{k}",
+                              hardware_id="traversability", message=v.reason)
+        st.values = [_kv("ok", str(v.ok).lower()), _kv("reason", v.reason), _kv("heading_rad", float(headings[k])),
+                     _kv("target_x_m", float(targets[k, 0])), _kv("target_y_m", float(targets[k, 1]))]
+        st.values += [_kv(key, val) for key, val in s.items() if key not in ("ok", "reason", "max_steering_rad")]
+        st.values.append(_kv("max_steering_rad", ",".join(f"{a:.4f}" for a in s["max_steering_rad"])))
+        out.status.append(st)
+    return out
+
+
+def verdicts_from(msg: DiagnosticArray) -> list[dict[str, str]]:
+    """Each candidate's key/values as a dict (strings), in order."""
+    rows = []
+    for st in msg.status:
+        d = {kv.key: kv.value for kv in st.values}
+        d["name"] = st.name
+        rows.append(d)
+    return rows
+
+
+def path_msg(points: np.ndarray, t: float, terrain: Terrain | None = None) -> Path:
+    """nav_msgs/Path through (N, 2) points (m), on the terrain's surface when it is given."""
+    msg = Path(header=header(t))
+    pts = np.asarray(points, float).reshape(-1, 2)
+    z = terrain.height(pts[:, 0], pts[:, 1]) if terrain is not None else np.zeros(len(pts))
+    for k, (x, y) in enumerate(pts):
+        yaw = math.atan2(*(pts[min(k + 1, len(pts) - 1)] - pts[max(k - 1, 0)])[::-1]) if len(pts) > 1 else 0.0
+        msg.poses.append(PoseStamped(header=msg.header, pose=Pose(position=Point(x=float(x), y=float(y), z=float(z[k])),
+                                                                   orientation=yaw_quaternion(yaw))))
+    return msg
+
+
+def ray_markers(samples: np.ndarray, cost: np.ndarray, safe: np.ndarray | None, chosen: int | None, t: float,
+                terrain: Terrain | None = None) -> MarkerArray:
+    """The scanned rays as line strips: green to red by cost, grey off the map, magenta when
+    vetoed by the look-ahead, thick for the chosen one."""
+    hdr = header(t)
+    out = [Marker(header=hdr, ns="rays", id=0, action=Marker.DELETEALL)]
+    finite = cost[np.isfinite(cost)]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    for k in range(samples.shape[0]):
+        m = Marker(header=hdr, ns="rays", id=k + 1, type=Marker.LINE_STRIP, action=Marker.ADD)
+        m.pose.orientation.w = 1.0
+        m.scale.x = 0.03 if k == chosen else 0.01
+        if not np.isfinite(cost[k]):
+            m.color = _color(0.5, 0.5, 0.5, 0.5)
+        elif safe is not None and not safe[k]:
+            m.color = _color(0.9, 0.0, 0.9)
+        else:
+            f = 0.0 if hi <= lo else (cost[k] - lo) / (hi - lo)
+            m.color = _color(f, 1.0 - f, 0.0)
+        pts = samples[k]
+        z = terrain.height(*np.clip(pts, [terrain.bounds[0], terrain.bounds[2]], [terrain.bounds[1], terrain.bounds[3]]).T) \
+            if terrain is not None else np.zeros(len(pts))
+        m.points = [Point(x=float(x), y=float(y), z=float(zz) + 0.02) for (x, y), zz in zip(pts, z)]
+        out.append(m)
+    return MarkerArray(markers=out)

@@ -1,0 +1,39 @@
+"""The small ``main`` every node's console script shares (the demo_nodes_py pattern): init,
+build the node, spin, and on Ctrl-C, SIGTERM or an external shutdown destroy the node and shut
+down. A bad parameter or input file ends the process at start-up with the reason on stderr and
+exit status 2."""
+from __future__ import annotations
+
+import signal
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from ..errors import RockerBogieError
+
+__all__ = ["run_node"]
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    try:
+        try:
+            node = factory()
+        except (RockerBogieError, ValueError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
