@@ -12,7 +12,9 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 # through ros-jazzy-domain-coordinator (see test/conftest.py).
 export ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 100) + 101 )))
 
-RUN_ARGS ?= place --vehicle rocky3 --terrain flat --x 1.5 --y 1.5 --yaw 0
+# The mission: simulator + path planner + traversability as three processes on the default
+# terrain (hill_ahead), one goal, a JSON summary when the rover arrives.
+RUN_ARGS ?= --terrain hill_ahead --real-time-factor 20
 PYTEST_ARGS ?=
 
 .PHONY: run test venv bench clean
@@ -27,7 +29,7 @@ $(STAMP): requirements.txt
 venv: $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/rocker_bogie $(RUN_ARGS)
+	$(VENV)/bin/mission $(RUN_ARGS)
 
 test: $(STAMP)
 	$(PY) -m pytest $(PYTEST_ARGS)

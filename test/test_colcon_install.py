@@ -2,31 +2,12 @@
 ``source install/setup.sh`` then ``install/rocker_bogie_sim/lib/rocker_bogie_sim/<exe>``."""
 import json
 import os
-import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 pytestmark = pytest.mark.slow
-
-
-@pytest.fixture(scope="module")
-def install_tree(tmp_path_factory, repo):
-    colcon = Path(sys.executable).parent / "colcon"
-    assert colcon.exists(), "colcon-core is in requirements.txt"
-    ws = tmp_path_factory.mktemp("colcon_ws")
-    # Build from a copy of the package sources so the build cannot write into the checkout.
-    src = ws / "src" / "rocker_bogie_sim"
-    shutil.copytree(repo, src, ignore=shutil.ignore_patterns(".venv", ".git", "build", "install", "log",
-                                                             "__pycache__", "*.egg-info", ".pytest_cache"))
-    env = dict(os.environ, PATH=f"{colcon.parent}{os.pathsep}{os.environ['PATH']}")
-    out = subprocess.run([str(colcon), "build", "--base-paths", str(ws / "src"), "--build-base", str(ws / "build"),
-                          "--install-base", str(ws / "install")], cwd=ws, capture_output=True, text=True,
-                         timeout=300, env=env)
-    assert out.returncode == 0, out.stdout + out.stderr
-    return ws
 
 
 def ros2_run(ws: Path, exe: str, *args: str) -> subprocess.CompletedProcess:

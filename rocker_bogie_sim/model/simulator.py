@@ -184,7 +184,8 @@ class Simulator:
                 raise ParameterError("speed", speed, "must be finite and in [0, 5] m/s")
             width = self.ctrl.speed_max - self.ctrl.speed_min
             self.cmd.speed_min[sel] = v[sel]
-            self.cmd.speed_max[sel] = v[sel] + width
+            # A zero goal is "stop": the band [0, 0], in which only braking acts.
+            self.cmd.speed_max[sel] = np.where(v > 0.0, v + width, 0.0)[sel]
         if curvature is not None:
             k = np.broadcast_to(np.asarray(curvature, float), (self.B,))
             if not np.all(np.isfinite(k)) or np.any(np.abs(k) > 100.0):

@@ -37,6 +37,9 @@ from ..ros.runner import run_node
 
 __all__ = ["PathPlannerNode", "main", "PARAMS"]
 
+#: Wall seconds between repeats of an unanswered look-ahead request.
+RESEND_PERIOD = 2.0
+
 PARAMS = {
     "vehicle": Param("rocky3", "vehicle preset or YAML file (its width W for Eq. 4.45, wheel one's place)", read_only=True),
     "view_angle_deg": Param(90.0, "camera view angle theta_a, deg (under 5: steer straight at the goal)", (0.0, 360.0)),
@@ -90,7 +93,10 @@ class PathPlannerNode(Node):
         if text != self.last_status:
             self.last_status = text
             self.pub_status.publish(String(data=text))
-            (self.get_logger().error if error else self.get_logger().info)(text)
+            if error:  # rclpy ties a severity to each call site, so two calls
+                self.get_logger().error(text)
+            else:
+                self.get_logger().info(text)
 
     def on_odom(self, msg: Odometry) -> None:
         self.odom = msg
@@ -133,7 +139,7 @@ class PathPlannerNode(Node):
     def on_verdicts(self, msg: DiagnosticArray) -> None:
         if self.request is None or (msg.header.stamp.sec, msg.header.stamp.nanosec) != self.request[0]:
             return  # an answer to an older request
-        stamp, scan, _ = self.request
+        scan = self.request[1]
         rows = cv.verdicts_from(msg)
         if len(rows) != len(scan.heading):
             self.say(f"traversability answered {len(rows)} verdicts for {len(scan.heading)} rays; stopping", error=True)
@@ -171,7 +177,13 @@ class PathPlannerNode(Node):
         cg, w1, yaw = self._rover()
         if self.request is not None:
             self.command(0.0, 0.0)  # hold still while the look-ahead runs
-            if time.monotonic() > self.request[2]:
+            key, scan, deadline, msg, sent = self.request
+            if time.monotonic() - sent > RESEND_PERIOD:
+                # Requests are volatile: one published before the traversability node matched
+                # is lost. Re-sending is harmless, the node answers a repeat from its cache.
+                self.pub_candidates.publish(msg)
+                self.request = (key, scan, deadline, msg, time.monotonic())
+            if time.monotonic() > deadline:
                 self.request = None
                 self.planner.stopped_reason = "no answer from the traversability node"
                 self.say("stopped: no answer from the traversability node "
@@ -195,7 +207,8 @@ class PathPlannerNode(Node):
                 stamp = self.now_s()
                 msg = cv.candidates_msg(scan.aim, scan.heading, stamp)
                 key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-                self.request = (key, scan, time.monotonic() + self.get_parameter("traversability_timeout").value)
+                self.request = (key, scan, time.monotonic() + self.get_parameter("traversability_timeout").value,
+                                msg, time.monotonic())
                 self.pub_candidates.publish(msg)
                 self.pub_rays.publish(cv.ray_markers(scan.samples, scan.cost, None, None, stamp, self.planner.terrain))
                 self.command(0.0, 0.0)

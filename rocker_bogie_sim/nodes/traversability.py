@@ -69,6 +69,7 @@ class TraversabilityNode(Node):
         self.pending: PoseArray | None = None
         self.last_fan = -math.inf
         self.evaluations = 0
+        self.answered = None  # (request key, verdicts message) of the last request answered
         self.pub_verdicts = self.create_publisher(DiagnosticArray, "traversability/verdicts", qos.COMMAND)
         self.pub_cost = self.create_publisher(OccupancyGrid, "traversability/costmap", qos.LATCHED)
         self.pub_paths = self.create_publisher(MarkerArray, "traversability/paths", qos.LATCHED)
@@ -111,8 +112,14 @@ class TraversabilityNode(Node):
             return
         if self.pending is not None:
             msg, self.pending = self.pending, None
+            key = (msg.header.stamp.sec, msg.header.stamp.nanosec, len(msg.poses))
+            if self.answered is not None and self.answered[0] == key:
+                self.pub_verdicts.publish(self.answered[1])  # a repeated request: the same answer
+                return
             pts, headings = cv.candidates_from(msg)
-            self.evaluate(pts, headings, msg.header)
+            out = self.evaluate(pts, headings, msg.header)
+            if out is not None:
+                self.answered = (key, out)
             return
         period = self.get_parameter("fan_period").value
         now = self.get_clock().now().nanoseconds * 1e-9
@@ -127,26 +134,28 @@ class TraversabilityNode(Node):
             aims = aim_point(start[:2], pts, self.vehicle.track)
             self.evaluate(aims, hd, cv.header(now), publish_verdicts=False)
 
-    def evaluate(self, pts: np.ndarray, headings: np.ndarray, header, publish_verdicts: bool = True) -> None:
+    def evaluate(self, pts: np.ndarray, headings: np.ndarray, header, publish_verdicts: bool = True):
         start = self.start_pose()
         t0 = time.monotonic()
         try:
             result = evaluate_candidates(self.vehicle, self.terrain, start, pts, self.limits(), self.ctrl)
         except RockerBogieError as exc:
             self.get_logger().error(f"look-ahead refused: {exc}")
-            return
+            return None
         wall = time.monotonic() - t0
         self.evaluations += 1
         ok = sum(v.ok for v in result.verdicts)
         self.get_logger().info(f"look-ahead {self.evaluations}: {ok} of {len(result.verdicts)} candidates pass "
                                f"({result.rover_steps} rover-steps in {wall:.2f} s)")
+        out = cv.verdicts_msg(result.verdicts, header, pts, headings)
         if publish_verdicts:
-            self.pub_verdicts.publish(cv.verdicts_msg(result.verdicts, header, pts, headings))
+            self.pub_verdicts.publish(out)
         res = self.get_parameter("costmap_resolution").value
         grid, origin = cost_grid(result, res, 0.5 * self.vehicle.track)
         t = cv.from_stamp(header.stamp)
         self.pub_cost.publish(cv.cost_to_grid(grid, origin, res, t))
         self.pub_paths.publish(self.path_markers(result, t))
+        return out
 
     def path_markers(self, result, t: float) -> MarkerArray:
         hdr = cv.header(t)

@@ -1,10 +1,9 @@
 """The small ``main`` every node's console script shares (the demo_nodes_py pattern): init,
-build the node, spin, and on Ctrl-C, SIGTERM or an external shutdown destroy the node and shut
-down. A bad parameter or input file ends the process at start-up with the reason on stderr and
+build the node, spin, and on Ctrl-C, SIGTERM (rclpy's own signal handlers shut the context
+down) or an external shutdown destroy the node and shut down. A bad parameter or input file ends the process at start-up with the reason on stderr and
 exit status 2."""
 from __future__ import annotations
 
-import signal
 import sys
 from typing import Callable
 
@@ -20,7 +19,6 @@ __all__ = ["run_node"]
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     rclpy.init(args=args if args is not None else sys.argv)
     node = None
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     try:
         try:
             node = factory()

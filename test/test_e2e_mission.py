@@ -1,0 +1,79 @@
+"""End to end: the three real node processes started from a colcon install tree (what
+``ros2 run rocker_bogie_sim <node>`` runs), a goal sent over DDS, wheel one arriving within
+0.1 m with no tip-over or stall. Every child is killed even when the test fails."""
+import math
+import os
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from std_msgs.msg import String
+
+from rocker_bogie_sim.nodes.mission import Children
+from rocker_bogie_sim.ros import qos
+
+pytestmark = pytest.mark.slow
+
+GOAL = (3.6, 2.2)
+
+
+def ros2_run(ws, exe, *ros_args):
+    script = (f". {ws}/install/setup.sh && exec {ws}/install/rocker_bogie_sim/lib/rocker_bogie_sim/{exe} "
+              "--ros-args " + " ".join(ros_args))
+    return ["bash", "-c", script]
+
+
+@pytest.fixture
+def children(tmp_path):
+    kids = Children(grace=5.0)
+    try:
+        yield kids
+    finally:
+        kids.stop()
+        for p in kids.procs:
+            assert p.poll() is not None  # nothing left running
+
+
+def test_mission_from_the_install_tree_arrives(harness, install_tree, children, tmp_path):
+    ns = harness.namespace
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
+    common = ["-r", f"__ns:=/{ns}"]
+    children.start(ros2_run(install_tree, "simulator", *common, "-p", "terrain:=flat", "-p", "real_time_factor:=40.0",
+                            "-p", "start_x:=1.5", "-p", "start_y:=2.5"), tmp_path / "simulator.log", env)
+    children.start(ros2_run(install_tree, "path_planner", *common, "-p", "use_sim_time:=true"),
+                   tmp_path / "path_planner.log", env)
+    children.start(ros2_run(install_tree, "traversability", *common, "-p", "use_sim_time:=true"),
+                   tmp_path / "traversability.log", env)
+    probe = harness.node("probe")
+    seen = {"status": [], "tel": None}
+    probe.create_subscription(String, "planner/status", lambda m: seen["status"].append(m.data), qos.LATCHED)
+    probe.create_subscription(DiagnosticArray, "telemetry", lambda m: seen.update(tel=m), qos.STATE_SUB)
+    pub = probe.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
+
+    def logs():
+        return "\n".join(f"--- {p.name}\n{p.read_text()[-3000:]}" for p in sorted(tmp_path.glob("*.log")))
+
+    def alive():
+        assert all(p.poll() is None for p in children.procs), logs()
+        return True
+
+    assert harness.spin_until(lambda: alive() and pub.get_subscription_count() > 0 and seen["tel"] is not None
+                              and seen["status"], timeout=60), logs()
+    goal = PoseStamped()
+    goal.header.frame_id = "map"
+    goal.pose.position.x, goal.pose.position.y = GOAL
+    goal.pose.orientation.w = 1.0
+    pub.publish(goal)
+    done = harness.spin_until(lambda: alive() and seen["status"][-1].startswith(("arrived", "stopped", "goal refused")),
+                              timeout=300)
+    assert done, logs()
+    assert seen["status"][-1].startswith("arrived"), (seen["status"], logs())
+    assert any(s.startswith("planning") for s in seen["status"])  # the look-ahead was asked
+    tel = seen["tel"]
+    rover = {kv.key: kv.value for kv in tel.status[0].values}
+    w1 = {kv.key: kv.value for kv in tel.status[1].values}
+    assert tel.status[1].name == "wheel/front_left"
+    assert rover["status"] == "running", rover  # not tipped, not stalled
+    assert float(rover["max_roll_rad"]) < 0.1
+    dist = math.hypot(float(w1["contact_x_m"]) - GOAL[0], float(w1["contact_y_m"]) - GOAL[1])
+    assert dist < 0.1, (dist, w1)

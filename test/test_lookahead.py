@@ -1,0 +1,109 @@
+"""Traversability look-ahead: batched runs along candidates, verdicts, and the cost grid."""
+import math
+
+import numpy as np
+import pytest
+
+from rocker_bogie_sim.errors import ParameterError
+from rocker_bogie_sim.model.lookahead import LookaheadParams, cost_grid, evaluate_candidates
+from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
+from rocker_bogie_sim.model.simulator import Simulator
+from rocker_bogie_sim.model.terrain import load_terrain
+
+ROCKY = load_vehicle("rocky3")
+
+
+@pytest.fixture(scope="module")
+def tipping():
+    """hill_one_side at 0.2 m: driving straight puts the left wheels up a ramp and tips the
+    rover over to the right; turning right (away from the ramp) stays on flat ground."""
+    t = load_terrain("hill_one_side", height=0.2)
+    targets = np.array([[4.2, 2.5], [3.0, 1.2]])
+    return t, evaluate_candidates(ROCKY, t, (1.8, 2.5, 0.0), targets,
+                                  LookaheadParams(max_roll=1.6, max_pitch=1.6, allow_side_lift=True))
+
+
+def test_a_candidate_that_tips_is_rejected_and_a_flat_one_accepted(tipping):
+    _, res = tipping
+    over, away = res.verdicts
+    assert not over.ok and over.reason == "tipped", over.summary()
+    assert over.max_roll > 1.0  # the simulator's tip_roll limit
+    assert away.ok and away.reason == "ok", away.summary()
+    assert away.final_distance < 0.3
+    assert away.max_roll < 0.05
+    assert away.energy > 0 and away.time > 0
+    assert away.steering_max[0] > 0.1  # it had to steer to turn right
+
+
+def test_candidates_at_once_equal_one_at_a_time(tipping):
+    t, res = tipping
+    single = evaluate_candidates(ROCKY, t, (1.8, 2.5, 0.0), [[3.0, 1.2]],
+                                 LookaheadParams(max_roll=1.6, max_pitch=1.6, allow_side_lift=True))
+    a, b = res.verdicts[1], single.verdicts[0]
+    assert a.reason == b.reason
+    assert a.time == pytest.approx(b.time, abs=1e-9)
+    assert np.allclose(a.path, b.path, atol=1e-7)
+
+
+def test_limits_reject_with_their_own_reason():
+    t = load_terrain("hill_one_side", height=0.2)
+    res = evaluate_candidates(ROCKY, t, (1.8, 2.5, 0.0), [[4.2, 2.5]], LookaheadParams(max_roll=0.2))
+    v = res.verdicts[0]
+    assert v.reason in ("roll_limit", "side_lift") and not v.ok
+    assert v.fail_at is not None and v.fail_at[0] > 2.3  # at the ramp, not before
+    # and the run stopped there: much shorter than the run to the tip-over
+    assert v.time < 25.0
+
+
+def test_flat_ground_passes_and_a_target_off_the_map_is_beyond_the_horizon():
+    t = load_terrain("flat")
+    res = evaluate_candidates(ROCKY, t, (1.5, 2.5, 0.0), [[3.0, 2.5], [9.0, 2.5]])
+    ok, off = res.verdicts
+    assert ok.ok and ok.max_roll < 1e-3 and ok.max_pitch < 1e-2
+    assert not off.ok and off.reason == "beyond_horizon" and off.path.size == 0
+    # the look-ahead saw only the terrain around start and targets (plus the margin)
+    x0, x1, y0, y1 = res.window
+    assert x1 <= 3.0 + 1.0 + t.resolution + 1e-9 and x0 >= 0.0
+
+
+def test_the_same_run_as_the_simulator_gives_the_same_time():
+    t = load_terrain("flat")
+    res = evaluate_candidates(ROCKY, t, (1.5, 2.5, 0.0), [[3.0, 2.7]], controller=ControllerParams())
+    sim = Simulator(ROCKY, t.crop(*res.window), ControllerParams(arrive_radius=0.3, max_time=90.0))
+    sim.reset(1.5, 2.5, 0.0, goal=(3.0, 2.7))
+    sim.set_command(speed=0.05)
+    sim.run(record=False)
+    assert res.verdicts[0].time == pytest.approx(float(sim.time[0]), abs=1e-9)
+
+
+def test_cost_grid_marks_failures_lethal_and_unvisited_unknown(tipping):
+    _, res = tipping
+    grid, origin = cost_grid(res, 0.1, 0.125)
+    assert grid.dtype == np.int8
+    assert (grid == -1).any() and (grid == 100).any()
+    over = res.verdicts[0]
+    j = int((over.fail_at[1] - origin[1]) / 0.1)
+    i = int((over.fail_at[0] - origin[0]) / 0.1)
+    assert grid[j, i] == 100
+    away = res.verdicts[1]
+    mid = away.path[len(away.path) // 2]
+    assert 0 <= grid[int((mid[1] - origin[1]) / 0.1), int((mid[0] - origin[0]) / 0.1)] < 20
+    with pytest.raises(ParameterError, match="resolution"):
+        cost_grid(res, 0.0, 0.1)
+
+
+@pytest.mark.parametrize("field, value", [("max_roll", -0.1), ("max_time", math.nan), ("speed", 9.0),
+                                          ("allow_side_lift", "yes")])
+def test_bad_limits_name_the_field(field, value):
+    with pytest.raises(ParameterError, match=field):
+        LookaheadParams(**{field: value})
+
+
+def test_bad_candidates_and_start_are_refused():
+    t = load_terrain("flat")
+    with pytest.raises(ParameterError, match="targets"):
+        evaluate_candidates(ROCKY, t, (1.5, 2.5, 0.0), np.zeros((0, 2)))
+    with pytest.raises(ParameterError, match="targets"):
+        evaluate_candidates(ROCKY, t, (1.5, 2.5, 0.0), [[math.nan, 1.0]])
+    with pytest.raises(ParameterError, match="start"):
+        evaluate_candidates(ROCKY, t, (11.5, 2.5, 0.0), [[3.0, 2.5]])

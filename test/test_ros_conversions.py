@@ -1,0 +1,89 @@
+"""Model <-> message conversions (no ROS graph needed)."""
+import math
+
+import numpy as np
+import pytest
+
+from rocker_bogie_sim.errors import TerrainError
+from rocker_bogie_sim.model.kinematics import Configuration, body_quaternion, configuration_from_pose
+from rocker_bogie_sim.model.lookahead import evaluate_candidates
+from rocker_bogie_sim.model.params import load_vehicle
+from rocker_bogie_sim.model.simulator import Simulator
+from rocker_bogie_sim.model.terrain import load_terrain
+from rocker_bogie_sim.ros import conversions as cv
+
+
+def test_terrain_cloud_round_trip_is_exact():
+    for name in ("mars_random", "hill_ahead"):
+        t = load_terrain(name)
+        back = cv.cloud_to_terrain(cv.terrain_to_cloud(t))
+        assert back.shape == t.shape and back.resolution == pytest.approx(t.resolution, rel=1e-12)
+        assert back.origin == pytest.approx(t.origin)
+        assert np.array_equal(back.heights, t.heights)
+        assert np.array_equal(back.soil_index, t.soil_index)
+        x, y = np.random.default_rng(1).uniform(1, 4, (2, 100))
+        assert np.array_equal(back.height(x, y), t.height(x, y))
+
+
+def test_a_foreign_cloud_is_refused():
+    msg = cv.terrain_to_cloud(load_terrain("flat"))
+    msg.fields = msg.fields[:3]
+    with pytest.raises(TerrainError, match="fields"):
+        cv.cloud_to_terrain(msg)
+    msg = cv.terrain_to_cloud(load_terrain("flat"))
+    msg.data = msg.data[:-32]
+    with pytest.raises(TerrainError, match="do not match"):
+        cv.cloud_to_terrain(msg)
+
+
+def test_configuration_from_pose_inverts_body_quaternion():
+    rng = np.random.default_rng(3)
+    c = Configuration.make(x=1.0, y=2.0, z=0.3, yaw=rng.uniform(-3, 3, 20), roll=rng.uniform(-0.6, 0.6, 20),
+                           pitch=rng.uniform(-0.6, 0.6, 20))
+    q = body_quaternion(c)
+    back = configuration_from_pose(np.stack([c.x, c.y, c.z], -1), q)
+    for f in ("yaw", "roll", "pitch"):
+        assert np.allclose(getattr(back, f), getattr(c, f), atol=1e-10), f
+
+
+def test_state_messages_carry_the_record():
+    v = load_vehicle("rocky3")
+    sim = Simulator(v, load_terrain("flat"))
+    sim.reset(1.5, 2.5, 0.3)
+    sim.set_command(speed=0.05)
+    for _ in range(30):
+        sim.step()
+    rec = sim.record()
+    q = body_quaternion(sim.config)
+    od = cv.odometry(rec, q)
+    assert od.header.frame_id == "odom" and od.child_frame_id == "base_link"
+    assert od.pose.pose.position.x == pytest.approx(rec["x"][0])
+    assert cv.quaternion_yaw(od.pose.pose.orientation) == pytest.approx(0.3, abs=1e-6)
+    assert cv.from_stamp(od.header.stamp) == pytest.approx(rec["time"][0], abs=1e-9)
+    js = cv.joint_state(rec)
+    assert len(js.name) == len(js.position) == len(js.velocity) == len(js.effort) == 16
+    assert js.velocity[10] == pytest.approx(rec["wheel_rate"][0, 0]) and js.velocity[10] > 0
+    assert js.effort[10:] == pytest.approx(list(rec["torque"][0]))
+
+
+def test_verdicts_round_trip_in_request_order():
+    t = load_terrain("flat")
+    pts = np.array([[3.0, 2.5], [9.0, 2.5]])
+    res = evaluate_candidates(load_vehicle("rocky3"), t, (1.5, 2.5, 0.0), pts)
+    req = cv.candidates_msg(pts, np.array([0.0, 0.1]), 12.5)
+    back_pts, back_hd = cv.candidates_from(req)
+    assert np.allclose(back_pts, pts) and np.allclose(back_hd, [0.0, 0.1])
+    msg = cv.verdicts_msg(res.verdicts, req.header, pts, back_hd)
+    assert msg.header.stamp == req.header.stamp
+    rows = cv.verdicts_from(msg)
+    assert [r["ok"] for r in rows] == ["true", "false"]
+    assert rows[1]["reason"] == "beyond_horizon"
+    assert float(rows[0]["time_s"]) == pytest.approx(res.verdicts[0].time, rel=1e-5)
+
+
+def test_stamps_and_grids():
+    st = cv.to_stamp(12.345678901)
+    assert (st.sec, st.nanosec) == (12, 345678901)
+    grid = cv.terrain_to_grid(load_terrain("hill_ahead"))
+    assert grid.info.width == 161 and grid.info.height == 101 and max(grid.data) == 100 and min(grid.data) == 0
+    assert not math.isnan(grid.info.origin.position.z)
