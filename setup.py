@@ -46,6 +46,8 @@ setup(
             "path_planner = rocker_bogie_sim.nodes.path_planner:main",
             "traversability = rocker_bogie_sim.nodes.traversability:main",
             "mission = rocker_bogie_sim.nodes.mission:main",
+            "bag_recorder = rocker_bogie_sim.nodes.bag_recorder:main",
+            "bag_player = rocker_bogie_sim.nodes.bag_player:main",
         ],
     },
 )

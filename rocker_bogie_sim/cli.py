@@ -237,7 +237,38 @@ def build_parser() -> argparse.ArgumentParser:
     lst.add_argument("--json", action="store_true")
     inf = sub.add_parser("info", help="where this package and its data are installed")
     inf.add_argument("--json", action="store_true")
+    bag = sub.add_parser("bag", help="bag tools: info, check, recover (after a killed recorder), merge")
+    bsub = bag.add_subparsers(dest="bag_command", required=True)
+    bi = bsub.add_parser("info", help="topics, types, counts, duration (JSON)")
+    bi.add_argument("bag")
+    bc = bsub.add_parser("check", help="read every message, checking chunk CRCs and the v9 metadata")
+    bc.add_argument("bag")
+    br = bsub.add_parser("recover", help="restore a bag whose recorder was killed: all complete chunks kept, "
+                                         "the original kept as BAG.broken")
+    br.add_argument("bag")
+    bm = bsub.add_parser("merge", help="merge bags into a new one in log-time order")
+    bm.add_argument("output")
+    bm.add_argument("inputs", nargs="+")
     return parser
+
+
+def bag_report(args: argparse.Namespace) -> dict[str, Any]:
+    from .bags.merge import merge_bags
+    from .bags.reader import BagReader
+    from .bags.recover import recover_bag
+
+    if args.bag_command == "recover":
+        return recover_bag(args.bag)
+    if args.bag_command == "merge":
+        return merge_bags(args.output, args.inputs)
+    r = BagReader(args.bag)
+    rep = {"bag": str(r.path), "files": [f.name for f in r.files], "message_count": r.message_count,
+           "start_s": r.start_ns * 1e-9, "duration_s": r.duration_ns * 1e-9,
+           "topics": {t: {"type": i["type"], "count": i["count"]} for t, i in r.topics.items()}}
+    if args.bag_command == "check":
+        r.verify()
+        rep["ok"] = True
+    return rep
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -261,6 +292,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     print(f"  {k}: {rep[k]}")
                 for k, v in rep.get("files", {}).items():
                     print(f"  {k}: {v}")
+        elif args.command == "bag":
+            print(json.dumps(bag_report(args), indent=2))
         elif args.command == "presets":
             rep = {"vehicles": sorted(vehicle_presets()), "terrains": sorted(terrain_presets())}
             print(json.dumps(rep, indent=2) if args.json else

@@ -35,3 +35,7 @@ class PlacementError(RockerBogieError):
 
 class ConfigError(RockerBogieError, ValueError):
     """A configuration file is missing, unreadable, malformed YAML, or of the wrong shape."""
+
+
+class BagError(RockerBogieError, OSError):
+    """A bag is missing, truncated, corrupted or not in the layout this package reads."""

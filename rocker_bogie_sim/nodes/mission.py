@@ -24,6 +24,7 @@ from pathlib import Path
 __all__ = ["main", "Children", "node_command"]
 
 NODES = ("simulator", "path_planner", "traversability")
+RECORDER = "bag_recorder"
 
 
 def node_command(name: str) -> list[str]:
@@ -90,6 +91,9 @@ def _parse(argv):
     ap.add_argument("--planner-param", action="append", default=[], metavar="NAME:=VALUE")
     ap.add_argument("--traversability-param", action="append", default=[], metavar="NAME:=VALUE")
     ap.add_argument("--log-dir", type=Path, default=None, help="write each node's output to DIR/<node>.log")
+    ap.add_argument("--bag", type=Path, default=None,
+                    help="record the run into this new bag directory: every topic of the three nodes (bag_recorder, "
+                         "simulated time) and the simulator's full-rate physics record, merged when the mission ends")
     ap.add_argument("--json", action="store_true", help="print the summary as one JSON object (default: also)")
     return ap.parse_args(argv)
 
@@ -123,10 +127,19 @@ def run_mission(args) -> tuple[int, dict]:
         "traversability": ["--ros-args", *ns, *common, "-p", "use_sim_time:=true",
                            *sum((["-p", s] for s in args.traversability_param), [])],
     }
+    names = list(NODES)
+    if args.bag is not None:
+        bag = args.bag.resolve()
+        for p in (bag, bag.with_name(bag.name + ".physics")):
+            if p.exists():
+                raise ValueError(f"--bag {p}: already exists; choose a new directory")
+        cmds["simulator"] += ["-p", f"physics_bag:={bag.with_name(bag.name + '.physics')}"]
+        cmds[RECORDER] = ["--ros-args", *ns, "-p", "use_sim_time:=true", "-p", f"output:={bag}"]
+        names.append(RECORDER)
     summary: dict = {"terrain": args.terrain, "vehicle": args.vehicle, "goal": [float(goal[0]), float(goal[1])]}
     t_wall0 = time.monotonic()
     with Children() as kids:
-        for name in NODES:
+        for name in names:
             log = args.log_dir / f"{name}.log" if args.log_dir else None
             if args.log_dir:
                 args.log_dir.mkdir(parents=True, exist_ok=True)
@@ -152,10 +165,11 @@ def run_mission(args) -> tuple[int, dict]:
                         return True
                 return False
 
-            ready = spin_until(lambda: pub.get_subscription_count() > 0 and state["telemetry"] is not None
+            # the planner (and the recorder, when recording) must hear the goal
+            ready = spin_until(lambda: pub.get_subscription_count() >= len(names) - 2 and state["telemetry"] is not None
                                and state["status"].startswith("idle"))
             if not ready:
-                dead = [n for n, p in zip(NODES, kids.procs) if p.poll() is not None]
+                dead = [n for n, p in zip(names, kids.procs) if p.poll() is not None]
                 outcome = f"node exited: {', '.join(dead)}" if dead else "nodes did not come up"
             else:
                 msg = PoseStamped()
@@ -175,7 +189,7 @@ def run_mission(args) -> tuple[int, dict]:
                     s = state["status"]
                     outcome = "arrived" if s.startswith("arrived") else ("refused" if s.startswith("goal refused") else "failed")
                 else:
-                    dead = [n for n, p in zip(NODES, kids.procs) if p.poll() is not None]
+                    dead = [n for n, p in zip(names, kids.procs) if p.poll() is not None]
                     if dead:
                         outcome = f"node exited: {', '.join(dead)}"
             tel = state["telemetry"]
@@ -201,10 +215,28 @@ def run_mission(args) -> tuple[int, dict]:
             node.destroy_node()
             ctx.try_shutdown()
     summary["outcome"] = outcome
+    if args.bag is not None:
+        summary["bag"] = _merge_run_bag(args.bag.resolve())
     summary["wall_time_s"] = time.monotonic() - t_wall0
     if "sim_time_s" in summary and summary["wall_time_s"] > 0:
         summary["mission_real_time_factor"] = summary["sim_time_s"] / summary["wall_time_s"]
     return (0 if outcome == "arrived" else 1), summary
+
+
+def _merge_run_bag(bag: Path) -> dict:
+    """Fold the simulator's physics bag into the recorded bag (log-time order)."""
+    from ..bags.merge import merge_bags
+
+    physics = bag.with_name(bag.name + ".physics")
+    parts = [p for p in (bag, physics) if (p / "metadata.yaml").is_file()]
+    if not parts:
+        return {"error": "no bag was written"}
+    tmp = bag.with_name(bag.name + ".merging")
+    rep = merge_bags(tmp, parts, basename=bag.name)  # files named after the final bag
+    for p in parts:
+        shutil.rmtree(p)
+    tmp.rename(bag)
+    return {"path": str(bag), "message_count": rep["message_count"], "topics": len(rep["messages"])}
 
 
 def main(argv=None) -> int:

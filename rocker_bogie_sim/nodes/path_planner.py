@@ -54,6 +54,8 @@ PARAMS = {
     "control_rate": Param(10.0, "steering updates per simulated second", (0.1, 1000.0)),
     "use_traversability": Param(True, "ask the traversability node about the rays before taking one"),
     "traversability_timeout": Param(120.0, "wall seconds to wait for verdicts before stopping", (0.1, 3600.0)),
+    "verdict_match_tolerance": Param(0.02, "verdicts whose candidate points lie this close to the request's answer it "
+                                     "even with another stamp (bag replays), m", (0.0, 1.0)),
 }
 
 
@@ -74,6 +76,7 @@ class PathPlannerNode(Node):
         self.request = None  # (stamp, scan, wall deadline)
         self.last_status = ""
         self.plans = 0
+        self.recent_verdicts: list[DiagnosticArray] = []
         self.pub_cmd = self.create_publisher(Float64MultiArray, "cmd_steering", qos.COMMAND)
         self.pub_plan = self.create_publisher(Path, "plan", qos.LATCHED)
         self.pub_point = self.create_publisher(PointStamped, "planner/intermediate_point", qos.LATCHED)
@@ -136,9 +139,29 @@ class PathPlannerNode(Node):
         self.request = None
         self.say(f"goal ({goal[0]:.3f}, {goal[1]:.3f}) accepted")
 
+    def _answers(self, msg: DiagnosticArray) -> bool:
+        """Whether ``msg`` answers the open request: the same stamp, or (a replayed bag, whose
+        recorded stamps differ from this run's) the same candidate points within
+        ``verdict_match_tolerance``."""
+        key, scan = self.request[0], self.request[1]
+        if (msg.header.stamp.sec, msg.header.stamp.nanosec) == key:
+            return True
+        rows = cv.verdicts_from(msg)
+        if len(rows) != len(scan.aim):
+            return False
+        try:
+            pts = np.array([[float(r["target_x_m"]), float(r["target_y_m"])] for r in rows])
+        except (KeyError, ValueError):
+            return False
+        return bool(np.max(np.hypot(*(pts - scan.aim).T)) <= self.get_parameter("verdict_match_tolerance").value)
+
     def on_verdicts(self, msg: DiagnosticArray) -> None:
-        if self.request is None or (msg.header.stamp.sec, msg.header.stamp.nanosec) != self.request[0]:
-            return  # an answer to an older request
+        self.recent_verdicts = (self.recent_verdicts + [msg])[-8:]
+        if self.request is None or not self._answers(msg):
+            return  # an answer to another request
+        self.use_verdicts(msg)
+
+    def use_verdicts(self, msg: DiagnosticArray) -> None:
         scan = self.request[1]
         rows = cv.verdicts_from(msg)
         if len(rows) != len(scan.heading):
@@ -210,6 +233,10 @@ class PathPlannerNode(Node):
                 self.request = (key, scan, time.monotonic() + self.get_parameter("traversability_timeout").value,
                                 msg, time.monotonic())
                 self.pub_candidates.publish(msg)
+                for old in reversed(self.recent_verdicts):  # already answered (a replay can run ahead)
+                    if self._answers(old):
+                        self.use_verdicts(old)
+                        return
                 self.pub_rays.publish(cv.ray_markers(scan.samples, scan.cost, None, None, stamp, self.planner.terrain))
                 self.command(0.0, 0.0)
                 self.say(f"planning: {len(scan.heading)} rays sent to the traversability node")

@@ -4,7 +4,8 @@ the rover's state; takes steering and velocity goals.
 Publishes (relative names): ``odom`` (nav_msgs/Odometry), ``pose`` (geometry_msgs/PoseStamped),
 ``joint_states`` (sensor_msgs/JointState), ``telemetry`` (diagnostic_msgs/DiagnosticArray),
 ``markers`` (visualization_msgs/MarkerArray), ``terrain`` (sensor_msgs/PointCloud2, latched,
-exact), ``terrain/map`` (nav_msgs/OccupancyGrid, latched, for display) and ``/clock``.
+exact), ``terrain/map`` (nav_msgs/OccupancyGrid, latched, for display) and ``/clock``; with
+``physics_bag`` set, every model step goes into that bag as rocker_bogie_sim/msg/PhysicsStep.
 Subscribes ``cmd_vel`` (geometry_msgs/Twist) and ``cmd_steering`` (std_msgs/Float64MultiArray
 [forward speed m/s, wheel one's steering angle rad]). Services ``reset`` (std_srvs/Trigger)
 and ``pause`` (std_srvs/SetBool: true pauses, false resumes).
@@ -26,6 +27,8 @@ from std_srvs.srv import SetBool, Trigger
 from diagnostic_msgs.msg import DiagnosticArray
 from visualization_msgs.msg import MarkerArray
 
+from ..bags.physics import PHYSICS_TOPIC, PHYSICS_TYPE, physics_step_cdr
+from ..bags.writer import BagWriter
 from ..errors import RockerBogieError
 from ..model.kinematics import body_quaternion
 from ..model.params import ControllerParams, load_vehicle
@@ -53,6 +56,8 @@ PARAMS = {
     "loop_period": Param(0.01, "wall-clock period of the stepping timer, s", (0.001, 1.0), read_only=True),
     "max_speed": Param(0.3, "largest forward-speed goal accepted, m/s", (0.0, 5.0)),
     "max_yaw_rate": Param(1.0, "largest yaw-rate goal accepted, rad/s", (0.0, 5.0)),
+    "physics_bag": Param("", "write every model step (rocker_bogie_sim/msg/PhysicsStep on /physics) into this new "
+                         "bag directory; empty: off", read_only=True),
 }
 
 
@@ -92,6 +97,10 @@ class SimulatorNode(Node):
         self.create_subscription(Float64MultiArray, "cmd_steering", self.on_cmd_steering, qos.COMMAND)
         self.create_service(Trigger, "reset", self.on_reset)
         self.create_service(SetBool, "pause", self.on_pause)
+        self.physics = None
+        if p["physics_bag"]:
+            self.physics = BagWriter(p["physics_bag"], custom_data={"writer": "rocker_bogie_sim simulator"})
+            self.physics.add_topic(PHYSICS_TOPIC, PHYSICS_TYPE, [qos.to_bag_qos(qos.STATE_PUB)])
         self.clock = 0.0  # simulated time, s; monotonic across resets
         self.rejected = 0
         self.paused = False
@@ -130,6 +139,8 @@ class SimulatorNode(Node):
             if self.sim.status[0] == RUNNING:
                 self.sim.step()
                 self.clock += float(self.sim.last_dt[0])
+                if self.physics is not None:
+                    self.write_physics()
             else:  # finished (tipped, stalled...): the world's clock goes on
                 self.clock += self.ctrl.dt
             self.publish_state()
@@ -145,6 +156,20 @@ class SimulatorNode(Node):
             self.sim.set_command(speed=0.0, curvature=0.0)
             self.braked = True
             self.get_logger().info("command timed out: braking")
+
+    def write_physics(self) -> None:
+        rec = self._record()
+        pts = self.sim.contact.point
+        soils = [self.terrain.soil_name(int(k)) for k in self.terrain.soil_at(pts[0, :, 0], pts[0, :, 1])]
+        data = physics_step_cdr(rec, body_quaternion(self.sim.config), pts, soils, float(self.sim.last_dt[0]),
+                                STATUS[int(self.sim.status[0])])
+        self.physics.write(PHYSICS_TOPIC, data, int(round(self.clock * 1e9)))
+
+    def destroy_node(self):
+        if self.physics is not None:
+            self.physics.close()
+            self.physics = None
+        return super().destroy_node()
 
     # -- publishing ------------------------------------------------------------------------
     def _record(self) -> dict:

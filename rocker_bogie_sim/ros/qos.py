@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["LATCHED", "STATE_PUB", "STATE_SUB", "COMMAND", "CLOCK"]
+__all__ = ["LATCHED", "STATE_PUB", "STATE_SUB", "COMMAND", "CLOCK", "to_bag_qos", "from_bag_qos", "subscription_for"]
 
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -24,3 +24,40 @@ COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=Relia
                      durability=DurabilityPolicy.VOLATILE)
 CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.VOLATILE)
+
+
+# -- bag QoS (v9 metadata dicts) <-> rclpy profiles ----------------------------------------------
+
+def to_bag_qos(profile: QoSProfile) -> dict:
+    """An rclpy profile (e.g. a publisher's offered QoS) as a v9 metadata mapping."""
+    from ..bags.metadata import QOS_DEFAULT_DURATION
+
+    def dur(d) -> dict:
+        ns = d.nanoseconds if hasattr(d, "nanoseconds") else 0
+        if ns <= 0 or ns >= 9223372036854775807:
+            return dict(QOS_DEFAULT_DURATION)
+        return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+    return {"history": profile.history.name.lower(), "depth": int(profile.depth),
+            "reliability": profile.reliability.name.lower(), "durability": profile.durability.name.lower(),
+            "deadline": dur(profile.deadline), "lifespan": dur(profile.lifespan),
+            "liveliness": profile.liveliness.name.lower(), "liveliness_lease_duration": dur(profile.liveliness_lease_duration),
+            "avoid_ros_namespace_conventions": bool(profile.avoid_ros_namespace_conventions)}
+
+
+def from_bag_qos(q: dict) -> QoSProfile:
+    """The profile a player offers for a recorded topic (history, depth, reliability, durability)."""
+    hist = HistoryPolicy.KEEP_ALL if q.get("history") == "keep_all" else HistoryPolicy.KEEP_LAST
+    rel = ReliabilityPolicy.BEST_EFFORT if q.get("reliability") == "best_effort" else ReliabilityPolicy.RELIABLE
+    dur = DurabilityPolicy.TRANSIENT_LOCAL if q.get("durability") == "transient_local" else DurabilityPolicy.VOLATILE
+    return QoSProfile(history=hist, depth=max(1, int(q.get("depth", 10) or 10)), reliability=rel, durability=dur)
+
+
+def subscription_for(offered: list[QoSProfile]) -> QoSProfile:
+    """What a recorder subscribes with to match every publisher (rosbag2's adaptive rule):
+    reliable only if all publishers are, transient-local only if all publishers are."""
+    rel = ReliabilityPolicy.RELIABLE if offered and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered) \
+        else ReliabilityPolicy.BEST_EFFORT
+    dur = DurabilityPolicy.TRANSIENT_LOCAL if offered and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered) \
+        else DurabilityPolicy.VOLATILE
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=rel, durability=dur)

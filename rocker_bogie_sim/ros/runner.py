@@ -16,7 +16,9 @@ from ..errors import RockerBogieError
 __all__ = ["run_node"]
 
 
-def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+def run_node(factory: Callable[[], Node], args: list[str] | None = None,
+             done: Callable[[Node], bool] | None = None) -> int:
+    """Run the node made by ``factory`` until shutdown (or until ``done(node)`` holds)."""
     rclpy.init(args=args if args is not None else sys.argv)
     node = None
     try:
@@ -27,7 +29,11 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        if done is None:
+            executor.spin()
+        else:
+            while not done(node):
+                executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,0 +1,115 @@
+"""bag_player node: replays a bag's topics with their recorded timing and QoS.
+
+Parameters: ``bag`` (directory), ``rate`` (playback speed factor), ``start_offset`` (s into the
+bag), ``loop``, ``topics`` (only these; empty = all), ``clock`` (publish /clock: the bag's own
+/clock messages if it has them, else the log time of each message), ``prefix`` (a namespace
+put in front of every replayed topic but /clock, e.g. to replay into a test's namespace),
+``exit_when_done``. Types without Python type support (this package's bag-only types, see
+msg_defs/) are skipped with a note. Messages are published as the recorded bytes.
+"""
+from __future__ import annotations
+
+import time
+
+from rclpy.clock import Clock as RclClock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from ..bags.reader import BagReader
+from ..ros import conversions as cv
+from ..ros import qos
+from ..ros.params import Param, declare_all, values
+from ..ros.runner import run_node
+from .bag_recorder import message_class
+
+__all__ = ["BagPlayerNode", "main"]
+
+PARAMS = {
+    "bag": Param("", "bag directory to replay", read_only=True),
+    "rate": Param(1.0, "playback speed factor", (0.01, 1000.0), read_only=True),
+    "start_offset": Param(0.0, "seconds into the bag to start from", (0.0, 1.0e7), read_only=True),
+    "loop": Param(False, "start over at the end", read_only=True),
+    "topics": Param([""], "replay only these topics (empty: all)", read_only=True),
+    "clock": Param(True, "publish /clock from the bag", read_only=True),
+    "prefix": Param("", "namespace put in front of each replayed topic except /clock", read_only=True),
+    "exit_when_done": Param(True, "end the process after the last message", read_only=True),
+    "start_delay": Param(0.5, "wall seconds to wait for subscribers before the first message", (0.0, 60.0), read_only=True),
+}
+
+
+class BagPlayerNode(Node):
+
+    def __init__(self, **kw):
+        super().__init__("bag_player", **kw)
+        declare_all(self, PARAMS)
+        p = values(self, PARAMS)
+        if not p["bag"]:
+            raise ValueError("parameter 'bag' is required: the bag directory to replay")
+        self.reader = BagReader(p["bag"])
+        wanted = [t for t in p["topics"] if t]
+        self.prefix = "/" + p["prefix"].strip("/") if p["prefix"].strip("/") else ""
+        self.publishers_ = {}
+        self.skipped = []
+        for topic, info in self.reader.topics.items():
+            if wanted and topic not in wanted:
+                continue
+            if topic == "/clock" and not p["clock"]:
+                continue
+            cls = message_class(info["type"])
+            if cls is None:
+                self.skipped.append(topic)
+                continue
+            name = topic if topic == "/clock" else self.prefix + topic
+            profile = qos.from_bag_qos(info["qos"][0]) if info["qos"] else qos.COMMAND
+            self.publishers_[topic] = self.create_publisher(cls, name, profile)
+        if self.skipped:
+            self.get_logger().info(f"not replayed (bag-only types): {', '.join(self.skipped)}")
+        self.own_clock = p["clock"] and "/clock" not in self.reader.topics
+        self.pub_clock = self.create_publisher(Clock, "/clock", qos.CLOCK) if self.own_clock else None
+        self.rate = p["rate"]
+        self.offset_ns = int(p["start_offset"] * 1e9)
+        self.loop = p["loop"]
+        self.exit_when_done = p["exit_when_done"]
+        self.finished = False
+        self.played = 0
+        self._restart()
+        self.t_begin = time.monotonic() + p["start_delay"]
+        self.timer = self.create_timer(0.002, self.step_once, clock=RclClock(clock_type=ClockType.STEADY_TIME))
+
+    def _restart(self) -> None:
+        self.stream = (m for m in self.reader.messages(list(self.publishers_) or None)
+                       if m.topic in self.publishers_ and m.log_time_ns >= self.reader.start_ns + self.offset_ns)
+        self.pending = next(self.stream, None)
+        self.first_ns = None
+        self.wall0 = None
+
+    def step_once(self) -> None:
+        """Publish every message whose time has come."""
+        if self.finished or time.monotonic() < self.t_begin:
+            return
+        now = time.monotonic()
+        while self.pending is not None:
+            m = self.pending
+            if self.first_ns is None:
+                self.first_ns, self.wall0 = m.log_time_ns, now
+            due = self.wall0 + (m.log_time_ns - self.first_ns) * 1e-9 / self.rate
+            if due > now:
+                return
+            if self.pub_clock is not None:
+                self.pub_clock.publish(Clock(clock=cv.to_stamp(m.log_time_ns * 1e-9)))
+            self.publishers_[m.topic].publish(m.data)
+            self.played += 1
+            self.pending = next(self.stream, None)
+        if self.loop:
+            self._restart()
+            return
+        self.finished = True
+        self.get_logger().info(f"replayed {self.played} messages")
+
+
+def main(args=None) -> int:
+    return run_node(BagPlayerNode, args, done=lambda node: node.finished and node.exit_when_done)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
