@@ -17,7 +17,7 @@ export ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 100) + 101 )))
 RUN_ARGS ?= --terrain hill_ahead --real-time-factor 20
 PYTEST_ARGS ?=
 
-.PHONY: run test venv bench clean
+.PHONY: run test venv bench clean sample-bag
 
 $(STAMP): requirements.txt
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +33,13 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest $(PYTEST_ARGS)
+
+# Re-record bags/default_mission: the default mission with the simulator's physics record.
+sample-bag: $(STAMP)
+	rm -rf bags/default_mission
+	$(VENV)/bin/mission --real-time-factor 20 --bag bags/default_mission \
+		--simulator-param publish_rate:=10.0 --simulator-param telemetry_rate:=2.0
+	$(VENV)/bin/rocker_bogie bag check bags/default_mission > /dev/null
 
 bench: $(STAMP)
 	@for b in benchmarks/*.py; do $(PY) $$b; done

@@ -38,3 +38,15 @@ def test_importing_model_loads_no_ros_module():
             "print(','.join(bad))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_bag_io_imports_no_rclpy():
+    """bags/ is apart from ROS: rosbags and mcap, never rclpy or generated message modules."""
+    import rocker_bogie_sim.bags as bags
+    offenders = []
+    for f in sorted(Path(bags.__file__).parent.rglob("*.py")):
+        for name in _imports(f):
+            top = name.split(".")[0]
+            if top.startswith(("rclpy", "rosidl")) or top.endswith("_msgs") or top.endswith("_srvs"):
+                offenders.append(f"{f.name}: {name}")
+    assert offenders == []
