@@ -331,3 +331,26 @@ def test_player_refuses_a_missing_bag(harness, tmp_path):
         BagPlayerNode(**harness.kw(bag=str(tmp_path / "none")))
     with pytest.raises(ValueError, match="'bag' is required"):
         BagPlayerNode(**harness.kw())
+
+
+def test_simulator_writes_every_model_step_into_its_physics_bag(harness, tmp_path):
+    from geometry_msgs.msg import Twist
+    from rocker_bogie_sim.nodes.simulator import SimulatorNode
+    node = harness.add(SimulatorNode(**harness.kw(terrain="flat", real_time_factor=100.0, start_x=1.5, start_y=2.5,
+                                                  physics_bag=str(tmp_path / "phys"))))
+    probe = harness.node("probe")
+    pub = probe.create_publisher(Twist, "cmd_vel", qos.COMMAND)
+    go = Twist()
+    go.linear.x = 0.05
+    assert harness.spin_until(lambda: pub.publish(go) or int(node.sim.totals.steps[0]) >= 200, timeout=60)
+    steps = int(node.sim.totals.steps[0])
+    harness.nodes.remove(node)
+    harness.executor.remove_node(node)
+    node.destroy_node()  # closes the bag
+    msgs = list(BagReader(tmp_path / "phys").messages())
+    assert len(msgs) == steps and {m.topic for m in msgs} == {PHYSICS_TOPIC}
+    last = physics_step_from_cdr(msgs[-1].data)
+    assert last.pose.position.x == pytest.approx(float(node.sim.config.x[0]), abs=1e-12)
+    assert sum(w.normal_force for w in last.wheels) == pytest.approx(node.sim.m_t * node.sim.vehicle.g, rel=0.02)
+    times = [m.log_time_ns for m in msgs]
+    assert times == sorted(times) and len(set(times)) == len(times)  # one per step, simulated time
