@@ -246,10 +246,110 @@ def build_parser() -> argparse.ArgumentParser:
     br = bsub.add_parser("recover", help="restore a bag whose recorder was killed: all complete chunks kept, "
                                          "the original kept as BAG.broken")
     br.add_argument("bag")
+    _study_parser(sub)
     bm = bsub.add_parser("merge", help="merge bags into a new one in log-time order")
     bm.add_argument("output")
     bm.add_argument("inputs", nargs="+")
     return parser
+
+
+def _study_parser(sub) -> None:
+    st = sub.add_parser("study", help="design studies: climb, crevasse, tip, sweep, compare")
+    ssub = st.add_subparsers(dest="study_command", required=True)
+
+    def common(p, vehicle=True):
+        if vehicle:
+            p.add_argument("--vehicle", default="rocky3", help="vehicle preset or YAML file")
+            p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a vehicle parameter")
+            p.add_argument("--gravity", type=float, default=None, help="gravity, m/s^2 (default the vehicle's: Mars 3.68)")
+            p.add_argument("--stops", type=float, default=None, help="bogie stops at -A and +A rad")
+        p.add_argument("--terrain", default=None, help="terrain preset or file with a main feature")
+        p.add_argument("--soil", choices=("rock", "sand"), default=None)
+        p.add_argument("--start", type=float, default=0.02, help="smallest feature size tried, m")
+        p.add_argument("--stop", type=float, default=0.30, help="largest feature size tried, m")
+        p.add_argument("--step", type=float, default=0.04, help="coarse grid step, m")
+        p.add_argument("--resolution", type=float, default=0.01, help="the answer's resolution, m")
+        p.add_argument("--max-time", type=float, default=150.0, help="simulated time limit per trial, s")
+        p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores; 1 = serial)")
+        p.add_argument("--scheduler", default=None, help="run on a Dask distributed scheduler, tcp://HOST:PORT")
+        p.add_argument("--out", default=None, help="folder for the JSON/CSV/Markdown and the plots")
+        p.add_argument("--progress", action="store_true", help="progress bar even when stderr is not a terminal")
+        p.add_argument("--json", action="store_true", help="print the result as JSON (default: a short summary)")
+
+    for name, helptext in (("climb", "the highest feature the rover gets fully over"),
+                           ("crevasse", "the deepest (or widest) crevasse crossed"),
+                           ("tip", "the highest hill under one side crossed before tipping over")):
+        p = ssub.add_parser(name, help=helptext)
+        common(p)
+        if name == "crevasse":
+            p.add_argument("--vary", choices=("depth", "width"), default="depth")
+            p.add_argument("--depth", type=float, default=None, help="fixed depth when varying the width, m")
+        if name == "tip":
+            p.add_argument("--track", type=float, default=None, help="track width, m")
+            p.add_argument("--hold-yaw", action="store_true", help="hold the heading fixed, as the thesis did")
+    sw = ssub.add_parser("sweep", help="a study over a grid of parameters (CSV and plots)")
+    common(sw, vehicle=False)
+    sw.add_argument("--vehicle", default="rocky3")
+    sw.add_argument("--study", choices=("climb", "crevasse", "tip"), default="climb")
+    sw.add_argument("--grid", action="append", default=[], metavar="NAME=V1,V2|START:STOP:STEP",
+                    help="a swept parameter (repeatable): a, b, d1, d2, e, r, w_t, track, m_B, m_w, g, k_w, stops, soil")
+    sw.add_argument("--hold-yaw", action="store_true")
+    cp = ssub.add_parser("compare", help="two designs over terrains I-VI on rock and sand (Markdown table and plots)")
+    common(cp, vehicle=False)
+    cp.add_argument("--vehicles", nargs=2, default=["rocky3", "chottiner_1992_recommended"])
+    cp.add_argument("--terrains", nargs="+", default=None)
+    cp.add_argument("--soils", nargs="+", choices=("rock", "sand"), default=["rock", "sand"])
+
+
+def study_report(args: argparse.Namespace) -> dict[str, Any]:
+    from . import studies as S
+    from .model.studies import SearchSpec
+
+    spec = SearchSpec(args.start, args.stop, args.step, args.resolution)
+    out = Path(args.out) if args.out else None
+    with S.Runner(jobs=args.jobs, scheduler=args.scheduler, progress=args.progress or sys.stderr.isatty()) as runner:
+        if args.study_command in ("climb", "crevasse", "tip"):
+            rep = S.climb_like(args.study_command, vehicle=args.vehicle, terrain=args.terrain, soil=args.soil,
+                               gravity=args.gravity, stops=args.stops, track=getattr(args, "track", None),
+                               sets=_parse_sets(args.set), spec=spec, vary=getattr(args, "vary", "depth"),
+                               depth=getattr(args, "depth", None), hold_yaw=getattr(args, "hold_yaw", False),
+                               max_time=args.max_time, runner=runner)
+            if out:
+                out.mkdir(parents=True, exist_ok=True)
+                (out / f"{args.study_command}.json").write_text(json.dumps(rep, indent=2))
+                rep["files"] = {"json": str(out / f"{args.study_command}.json"),
+                                "plot": str(S.plot_search(rep, out / f"{args.study_command}.png"))}
+            return rep
+        if args.study_command == "sweep":
+            rows = S.sweep(args.study, args.grid, vehicle=args.vehicle, terrain=args.terrain, soil=args.soil, spec=spec,
+                           hold_yaw=args.hold_yaw, max_time=args.max_time, runner=runner)
+            rep = {"study": args.study, "rows": rows}
+            if out:
+                rep["files"] = S.write_sweep(rows, out, args.study)
+            return rep
+        rep = S.compare(args.vehicles, terrains=args.terrains, soils=args.soils, spec=spec, max_time=args.max_time,
+                        runner=runner)
+        if out:
+            rep["files"] = S.write_compare(rep, out)
+        return rep
+
+
+def _print_study(rep: dict[str, Any]) -> None:
+    if "rows" not in rep:
+        m = rep[f"max_{rep['measure']}_m"]
+        print(f"{rep['study']}: {rep['vehicle']} on {rep['terrain']}: max {rep['measure']} "
+              f"{'none passed' if m is None else f'{m:.2f} m'} (resolution {rep['resolution_m']} m)")
+        for t in rep["trials"]:
+            print(f"  {t['size']:.3f} m  {t['outcome']:<9s} {t['sim_time_s']:6.1f} s  work {t['work_J']:.3f} J  "
+                  f"efficiency {t['efficiency']}")
+    elif "vehicles" in rep:
+        for r in rep["rows"]:
+            print({k: v for k, v in r.items()})
+    else:
+        for r in rep["rows"]:
+            print({k: v for k, v in r.items() if k != "trials"})
+    for k, v in rep.get("files", {}).items():
+        print(f"  {k}: {v}")
 
 
 def bag_report(args: argparse.Namespace) -> dict[str, Any]:
@@ -292,6 +392,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                     print(f"  {k}: {rep[k]}")
                 for k, v in rep.get("files", {}).items():
                     print(f"  {k}: {v}")
+        elif args.command == "study":
+            rep = study_report(args)
+            if args.json:
+                print(json.dumps(rep, indent=2))
+            else:
+                _print_study(rep)
         elif args.command == "bag":
             print(json.dumps(bag_report(args), indent=2))
         elif args.command == "presets":

@@ -149,7 +149,7 @@ def test_every_preset_loads_and_overrides():
     assert v.height(2.55, 2.5) == pytest.approx(-0.3) and v.soils[v.soil_at(1, 1)].name == "sand"
     with pytest.raises(TerrainError, match="no main feature"):
         load_terrain("flat", height=0.1)
-    with pytest.raises(TerrainError, match="random terrain has no main height"):
+    with pytest.raises(TerrainError, match="random terrain has no main feature"):
         load_terrain("mars_random", height=0.1)
     with pytest.raises(TerrainError, match="unknown terrain 'moon'"):
         load_terrain("moon")

@@ -83,7 +83,9 @@ class Simulator:
     """Batched quasi-static rocker-bogie simulator (thesis Appendix A, assumptions 1-36)."""
 
     def __init__(self, vehicle: VehicleParams, terrain: Terrain, controller: ControllerParams | None = None,
-                 batch: int = 1):
+                 batch: int = 1, hold_yaw: bool = False):
+        """``hold_yaw``: keep every rover's heading fixed (the thesis's tip-over runs held the
+        yaw so that the rover met the hill square on); lateral slip still acts."""
         if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
             raise ParameterError("batch", batch, "must be a whole number >= 1")
         self.vehicle = vehicle
@@ -91,6 +93,7 @@ class Simulator:
         self.ctrl = controller or ControllerParams()
         self.mass: MassProperties = mass_properties(vehicle)
         self.B = int(batch)
+        self.hold_yaw = bool(hold_yaw)
         self.m_t = self.mass.total
         self._ready = False
 
@@ -279,6 +282,8 @@ class Simulator:
         new_cfg, new_speed, _ = advance(c, dt, self.speed, a_x, a_vert, kappa, turn, px,
                                           lat.lateral_accel, lat.yaw_accel)
         new_cfg = dataclasses.replace(new_cfg, steering=angles)
+        if self.hold_yaw:
+            new_cfg = dataclasses.replace(new_cfg, yaw=c.yaw)
         eq = settle(p, self.mass, self.terrain, new_cfg, self.k_e, tr.tractive, tr.mu, tr.resistance,
                     prev_rockers=c.rocker_absolute(), dt=dt, d_p=ctrl.d_p, tol=ctrl.joint_tolerance, active=run,
                     max_change=ctrl.max_joint_rate * dt)

@@ -571,30 +571,63 @@ def _soils_from(raw: Any, where: str) -> tuple[SoilSpec, SoilSpec]:
     return out["rock"], out["sand"]
 
 
-def _override_main(spec: dict[str, Any], main: Any, height: float, where: str) -> None:
+def _override_main(spec: dict[str, Any], main: Any, where: str, height: float | None = None,
+                   width: float | None = None) -> None:
     feats = spec.get("features") or []
     if main is None or not isinstance(main, int) or not 0 <= main < len(feats):
-        raise TerrainError(f"{where}: has no main feature whose height or depth can be overridden")
+        raise TerrainError(f"{where}: has no main feature whose height, depth or width can be overridden")
     feat = dict(feats[main])
-    key = "depth" if feat.get("type") == "crevasse" else "height"
-    if key not in FEATURE_TYPES.get(feat.get("type"), ((), {}))[0]:
-        raise TerrainError(f"{where}: main feature ({feat.get('type')}) has no height or depth")
-    feat[key] = height
+    kind = feat.get("type")
+    required, optional = FEATURE_TYPES.get(kind, ((), {}))
+    if height is not None:
+        key = "depth" if kind == "crevasse" else "height"
+        if key not in required:
+            raise TerrainError(f"{where}: main feature ({kind}) has no height or depth")
+        feat[key] = height
+    if width is not None:
+        if "width" not in required:
+            raise TerrainError(f"{where}: main feature ({kind}) has no width (only a crevasse has one)")
+        feat["width"] = width
     feats = list(feats)
     feats[main] = feat
     spec["features"] = feats
 
 
-def load_terrain(spec: str | Path | Terrain = "flat", *, height: float | None = None, soil: str | None = None) -> Terrain:
+def feature_extent(feature: Mapping[str, Any]) -> tuple[float, float]:
+    """(x where a feature starts, x where the ground beyond it is reached), m: a rover whose
+    six wheels are past the second has crossed it. A plateau without a length ends at its
+    top edge."""
+    kind, x = feature.get("type"), float(feature.get("x", 0.0))
+    g = lambda k, d=0.0: float(feature.get(k) if feature.get(k) is not None else d)  # noqa: E731
+    if kind in ("up_ramp", "down_ramp"):
+        return x, x + g("base")
+    if kind == "step":
+        return x, x
+    if kind == "plateau":
+        up = g("up_base", 0.2)
+        return x, x + up + (g("length") + g("down_base", 0.2) if feature.get("length") is not None else 0.0)
+    if kind == "peak":
+        return x, x + g("up_base", 0.2) + g("down_base", 0.2)
+    if kind == "crevasse":
+        return x, x + g("width")
+    if kind == "mound":
+        return x - g("radius"), x + g("radius")
+    raise TerrainError(f"a {kind} feature has no extent along x")
+
+
+def load_terrain(spec: str | Path | Terrain = "flat", *, height: float | None = None, soil: str | None = None,
+                 width: float | None = None) -> Terrain:
     """A terrain from a preset name, a terrain YAML, or a height-map file (.npy/.csv/.png).
 
-    ``height`` overrides the preset's main feature height (or crevasse depth), m; ``soil``
-    (rock | sand) overrides the ground soil of a specified terrain or a height map.
+    ``height`` overrides the preset's main feature height (or crevasse depth), m; ``width`` a
+    crevasse's width, m; ``soil`` (rock | sand) overrides the ground soil of a specified
+    terrain or a height map. A specified terrain with a main feature records its extent along
+    x in ``scenario["main_feature_extent"]``.
     A height-map file given directly uses 0.1 m resolution; use a YAML ``kind: file`` entry
     for any other.
     """
     if isinstance(spec, Terrain):
-        if height is not None or soil is not None:
+        if height is not None or soil is not None or width is not None:
             raise TerrainError("height/soil overrides apply to terrain presets or files, not to a built Terrain")
         return spec
     presets = terrain_presets()
@@ -604,7 +637,7 @@ def load_terrain(spec: str | Path | Terrain = "flat", *, height: float | None = 
     elif not path.is_file():
         raise TerrainError(f"unknown terrain '{spec}': not a preset ({', '.join(presets)}) nor a readable file")
     if path.suffix.lower() in (".npy", ".csv", ".png"):
-        if height is not None:
+        if height is not None or width is not None:
             raise TerrainError(f"terrain file {path}: a height map has no main feature to override")
         return height_map_from_file(path, 0.1, soil=soil or "rock")
     try:
@@ -623,14 +656,18 @@ def load_terrain(spec: str | Path | Terrain = "flat", *, height: float | None = 
     soils = _soils_from(raw.pop("soils", None), where)
     scenario = {k: raw.pop(k) for k in ("start", "goal", "description") if k in raw}
     if kind == "specified":
-        if height is not None:
-            _override_main(raw, main, _finite("height", height, where=where), where)
+        if height is not None or width is not None:
+            _override_main(raw, main, where, height=None if height is None else _finite("height", height, where=where),
+                           width=None if width is None else _finite("width", width, 0.0, None, lo_open=True, where=where))
         if soil is not None:
             raw["soil"] = soil
         terrain = specified_terrain(raw, name=name, soils=soils)
+        feats = raw.get("features") or []
+        if isinstance(main, int) and 0 <= main < len(feats) and feats[main].get("type") != "tilt":
+            scenario["main_feature_extent"] = feature_extent(feats[main])
     elif kind == "random":
-        if height is not None or soil is not None:
-            raise TerrainError(f"{where}: a random terrain has no main height or single soil to override")
+        if height is not None or soil is not None or width is not None:
+            raise TerrainError(f"{where}: a random terrain has no main feature or single soil to override")
         allowed = {"L", "U", "P_max", "seed", "rock_fraction"}
         unknown = sorted(set(raw) - allowed)
         if unknown:
@@ -641,7 +678,7 @@ def load_terrain(spec: str | Path | Terrain = "flat", *, height: float | None = 
         terrain = random_terrain(raw["L"], raw["U"], raw["P_max"], raw["seed"],
                                  rock_fraction=raw.get("rock_fraction", 1.0 / 3.0), soils=soils, name=name)
     elif kind == "file":
-        if height is not None:
+        if height is not None or width is not None:
             raise TerrainError(f"{where}: a height map has no main feature to override")
         allowed = {"path", "resolution", "origin", "soil", "height_scale", "height_offset"}
         unknown = sorted(set(raw) - allowed)

@@ -1,0 +1,123 @@
+"""Design studies: answers known from geometry, monotone results, determinism serial /
+parallel / Dask cluster, and bad inputs refused."""
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rocker_bogie_sim.errors import ParameterError
+from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
+from rocker_bogie_sim.model.simulator import Simulator
+from rocker_bogie_sim.model.studies import SearchSpec, Trial, parse_grid, run_trial, search, drive_all, vehicle_with
+from rocker_bogie_sim.model.terrain import load_terrain
+from rocker_bogie_sim.studies import Runner, climb_like, sweep
+
+ROCKY = load_vehicle("rocky3")
+BIN = Path(sys.executable).parent
+
+
+def test_a_step_taller_than_the_wheel_cannot_be_climbed():
+    diameter = 2 * ROCKY.r
+    r = run_trial(Trial(ROCKY, "step", round(diameter + 0.01, 3)))
+    assert not r["passed"] and r["outcome"] == "stalled"
+    low = run_trial(Trial(ROCKY, "step", 0.02))
+    assert low["passed"]  # a low step is crossed: the test can fail both ways
+    res = climb_like("climb", terrain="step", spec=SearchSpec(0.02, 0.14, 0.04, 0.01))
+    assert res["max_height_m"] is not None and res["max_height_m"] < diameter
+
+
+def test_climb_search_is_monotone_and_finds_the_edge_to_the_resolution():
+    res = climb_like("climb", terrain="terrain_I", spec=SearchSpec(0.10, 0.30, 0.10, 0.05))
+    sizes = [t["size"] for t in res["trials"]]
+    passed = [t["passed"] for t in res["trials"]]
+    assert sizes == sorted(sizes)
+    assert res["monotone"] and passed == sorted(passed, reverse=True)  # passes, then failures
+    m = res["max_height_m"]
+    assert m is not None and m + 0.05 in [round(s, 6) for s in sizes]  # the next size up failed
+    failed = next(t for t in res["trials"] if not t["passed"])
+    assert failed["size"] == pytest.approx(m + 0.05)
+    ok = [t for t in res["trials"] if t["passed"]]
+    # climbing costs at least the potential energy gained (efficiency <= 1), more for higher hills
+    assert all(0 < t["efficiency"] <= 1 for t in ok)
+    assert all(t["work_J"] >= ROCKY_WEIGHT() * t["height_gain_m"] for t in ok)
+
+
+def ROCKY_WEIGHT():
+    sim = Simulator(ROCKY, load_terrain("flat"))
+    return sim.m_t * ROCKY.g
+
+
+def test_search_asks_for_the_same_trials_however_it_is_run():
+    spec = SearchSpec(0.05, 0.25, 0.10, 0.05)
+    base = Trial(ROCKY, "terrain_I", None)
+    asked = []
+
+    def fake(trials):  # pass below 0.17 m: the search must land on 0.15
+        asked.append([t.size for t in trials])
+        return [{"size": t.size, "passed": t.size < 0.17, "outcome": "x"} for t in trials]
+    (res,) = drive_all([search(base, spec)], fake)
+    assert asked == [[0.05, 0.15, 0.25], [0.2]]
+    assert res["max"] == 0.15 and res["monotone"]
+
+
+def test_serial_local_processes_and_a_dask_cluster_give_the_same_sweep():
+    distributed = pytest.importorskip("distributed")
+    grid = ["stops=0.4,1.0"]
+    spec = SearchSpec(0.08, 0.16, 0.08, 0.08)  # two sizes, no refinement: 4 trials
+    with Runner(jobs=1) as r1:
+        serial = sweep("climb", grid, spec=spec, runner=r1)
+    with Runner(jobs=2) as r2:
+        local = sweep("climb", grid, spec=spec, runner=r2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        with Runner(scheduler=cluster.scheduler_address) as r3:
+            dask = sweep("climb", grid, spec=spec, runner=r3)
+    assert serial == local == dask
+    assert [r["stops"] for r in serial] == [0.4, 1.0] and all(len(r["trials"]) == 2 for r in serial)
+
+
+def test_hold_yaw_keeps_the_heading():
+    t = load_terrain("flat")
+    yaws = []
+    for hold in (True, False):
+        sim = Simulator(ROCKY, t, ControllerParams(max_time=10.0), hold_yaw=hold)
+        sim.reset(1.5, 2.5, 0.0)
+        sim.set_command(speed=0.05, curvature=1.0)  # a left turn of 1 m radius
+        sim.run(record=False)
+        yaws.append(float(sim.config.yaw[0]))
+        assert float(sim.config.x[0]) > 1.8  # it drove
+    assert yaws[0] == 0.0 and yaws[1] > 0.3
+
+
+@pytest.mark.parametrize("items, match", [
+    (["nonsense=1,2"], "cannot be swept"),
+    (["b="], "empty"),
+    (["b=0.2:0.1:0.01"], "start <= stop"),
+    (["b=0.1:0.2:0"], "step > 0"),
+    (["soil=mud"], "rock or sand"),
+    ([], "at least one"),
+])
+def test_bad_grids_are_refused(items, match):
+    with pytest.raises(ParameterError, match=match):
+        parse_grid(items)
+
+
+def test_bad_search_ranges_and_values_are_refused():
+    with pytest.raises(ParameterError, match="start"):
+        SearchSpec(0.3, 0.1, 0.05, 0.01)
+    with pytest.raises(ParameterError, match="resolution"):
+        SearchSpec(0.1, 0.3, 0.05, 0.1)
+    with pytest.raises(ParameterError, match="b"):
+        vehicle_with(ROCKY, {"b": -1.0})
+    with pytest.raises(ParameterError, match="stops"):
+        vehicle_with(ROCKY, {"stops": 0.0})
+    out = subprocess.run([str(BIN / "rocker_bogie"), "study", "sweep", "--grid", "wheel=1"], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 2 and "cannot be swept" in out.stderr
+    out = subprocess.run([str(BIN / "rocker_bogie"), "study", "climb", "--terrain", "flat"], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 2 and "main feature" in out.stderr
