@@ -315,13 +315,14 @@ def test_player_replays_with_timing_clock_and_filter(harness, sample, tmp_path):
     got, clocks = [], []
     probe = harness.node("probe")
     from rosgraph_msgs.msg import Clock
-    probe.create_subscription(String, f"/{harness.namespace}/chatter", lambda m: got.append(m), qos.COMMAND)
+    probe.create_subscription(String, f"/{harness.namespace}/chatter", lambda m: got.append(m),
+                              QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
     probe.create_subscription(Clock, "/clock", lambda m: clocks.append(m), qos.CLOCK)
     player = harness.add(BagPlayerNode(**harness.kw(bag=str(path), rate=2.0, prefix=harness.namespace,
                                                     start_offset=0.1, exit_when_done=False, start_delay=0.3)))
     assert "/physics" in player.skipped  # a bag-only type is not published live
     assert harness.spin_until(lambda: player.finished, timeout=60)
-    assert harness.spin_until(lambda: len(got) >= 200, timeout=5)
+    assert harness.spin_until(lambda: len(got) >= 200, timeout=5), (len(got), got[:1])
     assert [m.data for m in got] == [f"message {k:06d}" for k in range(100, 300)]  # from 0.1 s on, in order
     assert clocks and clocks[-1].clock.sec * 10 ** 9 + clocks[-1].clock.nanosec == 299 * 1_000_000
 

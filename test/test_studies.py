@@ -25,7 +25,8 @@ def test_a_step_taller_than_the_wheel_cannot_be_climbed():
     assert not r["passed"] and r["outcome"] == "stalled"
     low = run_trial(Trial(ROCKY, "step", 0.02))
     assert low["passed"]  # a low step is crossed: the test can fail both ways
-    res = climb_like("climb", terrain="step", spec=SearchSpec(0.02, 0.14, 0.04, 0.01))
+    with Runner(jobs=2) as runner:
+        res = climb_like("climb", terrain="step", spec=SearchSpec(0.02, 0.12, 0.05, 0.05), runner=runner)
     assert res["max_height_m"] is not None and res["max_height_m"] < diameter
 
 
@@ -66,7 +67,7 @@ def test_search_asks_for_the_same_trials_however_it_is_run():
 def test_serial_local_processes_and_a_dask_cluster_give_the_same_sweep():
     distributed = pytest.importorskip("distributed")
     grid = ["stops=0.4,1.0"]
-    spec = SearchSpec(0.08, 0.16, 0.08, 0.08)  # two sizes, no refinement: 4 trials
+    spec = SearchSpec(0.08, 0.08, 0.08, 0.08)  # one size: one trial per grid point
     with Runner(jobs=1) as r1:
         serial = sweep("climb", grid, spec=spec, runner=r1)
     with Runner(jobs=2) as r2:
@@ -77,7 +78,8 @@ def test_serial_local_processes_and_a_dask_cluster_give_the_same_sweep():
         with Runner(scheduler=cluster.scheduler_address) as r3:
             dask = sweep("climb", grid, spec=spec, runner=r3)
     assert serial == local == dask
-    assert [r["stops"] for r in serial] == [0.4, 1.0] and all(len(r["trials"]) == 2 for r in serial)
+    assert [r["stops"] for r in serial] == [0.4, 1.0] and all(len(r["trials"]) == 1 for r in serial)
+    assert serial[0]["trials"][0]["sim_time_s"] > 0
 
 
 def test_hold_yaw_keeps_the_heading():

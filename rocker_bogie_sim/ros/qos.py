@@ -50,7 +50,12 @@ def from_bag_qos(q: dict) -> QoSProfile:
     hist = HistoryPolicy.KEEP_ALL if q.get("history") == "keep_all" else HistoryPolicy.KEEP_LAST
     rel = ReliabilityPolicy.BEST_EFFORT if q.get("reliability") == "best_effort" else ReliabilityPolicy.RELIABLE
     dur = DurabilityPolicy.TRANSIENT_LOCAL if q.get("durability") == "transient_local" else DurabilityPolicy.VOLATILE
-    return QoSProfile(history=hist, depth=max(1, int(q.get("depth", 10) or 10)), reliability=rel, durability=dur)
+    # A replay faster than real time sends bursts: keep at least 100 messages of history so a
+    # recorded depth of 1-10 does not drop messages a reliable subscriber would have had live.
+    depth = int(q.get("depth", 10) or 10)
+    if dur == DurabilityPolicy.VOLATILE:
+        depth = max(depth, 100)
+    return QoSProfile(history=hist, depth=max(1, depth), reliability=rel, durability=dur)
 
 
 def subscription_for(offered: list[QoSProfile]) -> QoSProfile:
