@@ -355,3 +355,22 @@ def test_simulator_writes_every_model_step_into_its_physics_bag(harness, tmp_pat
     assert sum(w.normal_force for w in last.wheels) == pytest.approx(node.sim.m_t * node.sim.vehicle.g, rel=0.02)
     times = [m.log_time_ns for m in msgs]
     assert times == sorted(times) and len(set(times)) == len(times)  # one per step, simulated time
+
+
+def test_split_by_duration_and_player_loop(harness, tmp_path):
+    path = tmp_path / "dur"
+    with BagWriter(path, split_duration_ns=50_000_000) as w:  # a new file every 50 ms of log time
+        w.add_topic("/chatter", "std_msgs/msg/String")
+        for i, d in enumerate(strings(20)):
+            w.write("/chatter", d, 10_000_000 * i)
+    r = BagReader(path)
+    assert len(r.files) == 4 and [m.data for m in r.messages()] == strings(20)
+    assert r.verify() == {"/chatter": 20}
+    got = []
+    probe = harness.node("probe")
+    probe.create_subscription(String, f"/{harness.namespace}/chatter", got.append,
+                              QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    harness.add(BagPlayerNode(**harness.kw(bag=str(path), rate=10.0, prefix=harness.namespace, loop=True,
+                                           exit_when_done=False, start_delay=0.3)))
+    assert harness.spin_until(lambda: len(got) >= 45, timeout=30)  # around more than twice
+    assert [m.data for m in got[:40]] == [f"message {k:06d}" for k in range(20)] * 2

@@ -123,3 +123,24 @@ def test_bad_search_ranges_and_values_are_refused():
     out = subprocess.run([str(BIN / "rocker_bogie"), "study", "climb", "--terrain", "flat"], capture_output=True,
                          text=True, timeout=60)
     assert out.returncode == 2 and "main feature" in out.stderr
+
+
+def test_sweep_and_compare_write_their_tables_and_plots(tmp_path):
+    from rocker_bogie_sim.studies import compare, write_compare, write_sweep
+    spec = SearchSpec(0.05, 0.05, 0.05, 0.05)
+    with Runner(jobs=2) as runner:
+        rows = sweep("climb", ["track=0.25,0.30"], spec=spec, runner=runner)
+        files = write_sweep(rows, tmp_path / "sweep", "climb")
+        cmp = compare(["rocky3", "chottiner_1992_recommended"], terrains=["terrain_I"], soils=["rock"], spec=spec,
+                      runner=runner)
+    lines = (tmp_path / "sweep" / "sweep.csv").read_text().splitlines()
+    assert lines[0].startswith("track,max_m,size_m,outcome") and len(lines) == 3
+    assert all(Path(f).stat().st_size > 1000 for k, f in files.items() if k.endswith("png") or "vs" in k)
+    (row,) = cmp["rows"]
+    assert row["max_rocky3"] == 0.05 and row["max_chottiner_1992_recommended"] == 0.05 and row["change_percent"] == 0.0
+    half = row["at_half_rocky3"]
+    assert half["size"] == 0.025 and half["passed"] and 0 < half["efficiency"] <= 1
+    out = write_compare(cmp, tmp_path / "cmp")
+    md = Path(out["markdown"]).read_text()
+    assert "| terrain_I | rock | height | 0.05 | 0.05 | 0.0 |" in md and "compare_max.png" in md
+    assert Path(out["max_plot"]).stat().st_size > 1000
