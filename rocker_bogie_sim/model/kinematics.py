@@ -108,13 +108,18 @@ class Configuration:
 
 def level_frame(yaw, roll) -> np.ndarray:
     """L = Rz(yaw) Rx(roll), (..., 3, 3): columns are L's x, y, z axes in the world."""
+    yaw, roll = np.broadcast_arrays(np.asarray(yaw, float), np.asarray(roll, float))
     cy, sy, cr, sr = np.cos(yaw), np.sin(yaw), np.cos(roll), np.sin(roll)
-    z = np.zeros_like(cy)
-    return np.stack([
-        np.stack([cy, -sy * cr, sy * sr], -1),
-        np.stack([sy, cy * cr, -cy * sr], -1),
-        np.stack([z, sr, cr], -1),
-    ], -2)
+    L = np.zeros(cy.shape + (3, 3))
+    L[..., 0, 0] = cy
+    L[..., 0, 1] = -sy * cr
+    L[..., 0, 2] = sy * sr
+    L[..., 1, 0] = sy
+    L[..., 1, 1] = cy * cr
+    L[..., 1, 2] = -cy * sr
+    L[..., 2, 1] = sr
+    L[..., 2, 2] = cr
+    return L
 
 
 def body_rpy(cfg: Configuration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -44,9 +44,15 @@ def parallel_axis(mass: float, offset: np.ndarray) -> np.ndarray:
 
 def rot_y(angle: np.ndarray) -> np.ndarray:
     """Rotation about +y (REP-103 pitch, positive = nose down), shape (..., 3, 3)."""
-    c, s = np.cos(angle), np.sin(angle)
-    z, o = np.zeros_like(c), np.ones_like(c)
-    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+    a = np.asarray(angle, float)
+    c, s = np.cos(a), np.sin(a)
+    R = np.zeros(a.shape + (3, 3))  # filled in place: np.stack's overhead dominated small batches
+    R[..., 0, 0] = c
+    R[..., 0, 2] = s
+    R[..., 1, 1] = 1.0
+    R[..., 2, 0] = -s
+    R[..., 2, 2] = c
+    return R
 
 
 @dataclass(frozen=True)
