@@ -19,7 +19,7 @@ import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 from .errors import ParameterError, RockerBogieError
 from .model.params import VehicleParams, load_vehicle

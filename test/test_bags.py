@@ -6,14 +6,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
-from rocker_bogie_sim.bags import BagReader, BagWriter, check_metadata, message_definition, qos_dict, recover_bag
+from rocker_bogie_sim.bags import BagReader, BagWriter, check_metadata, message_definition, qos_dict
 from rocker_bogie_sim.bags.physics import PHYSICS_TOPIC, PHYSICS_TYPE, physics_step_cdr, physics_step_from_cdr
 from rocker_bogie_sim.bags.typestore import package_typestore
 from rocker_bogie_sim.errors import BagError
@@ -26,6 +26,7 @@ from rocker_bogie_sim.nodes.bag_recorder import BagRecorderNode
 from rocker_bogie_sim.ros import qos
 
 BIN = Path(sys.executable).parent
+ACK_SLICE = Duration(nanoseconds=100_000_000)  # one slice of a bounded wait for acknowledgements
 
 
 def strings(n, start=0):
@@ -254,8 +255,8 @@ def test_recorder_closes_the_bag_on_sigint_and_sigterm(harness, tmp_path, sig):
         for k in range(100):
             pub.publish(String(data=f"m{k}"))
         assert harness.spin_until(lambda: len(raw) == 100)
-        # reliable delivery to the recorder: acknowledged before the publisher's queue drains
-        assert harness.spin_until(lambda: pub.wait_for_all_acked(__import__("rclpy").duration.Duration(seconds=0.1)))
+        # reliable delivery: every subscriber (the recorder too) acknowledged every message
+        assert harness.spin_until(lambda: pub.wait_for_all_acked(ACK_SLICE))
         os.killpg(proc.pid, sig)
         proc.wait(timeout=30)
     finally:

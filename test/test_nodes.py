@@ -13,7 +13,6 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
 from rocker_bogie_sim.errors import TerrainError
-from rocker_bogie_sim.model.kinematics import body_quaternion
 from rocker_bogie_sim.model.params import load_vehicle
 from rocker_bogie_sim.model.simulator import Simulator
 from rocker_bogie_sim.model.terrain import load_terrain

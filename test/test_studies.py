@@ -1,6 +1,5 @@
 """Design studies: answers known from geometry, monotone results, determinism serial /
 parallel / Dask cluster, and bad inputs refused."""
-import math
 import subprocess
 import sys
 from pathlib import Path

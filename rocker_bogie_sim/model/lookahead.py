@@ -13,7 +13,6 @@ All positions m in the map frame, angles rad (REP-103), time s, energy J.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -21,7 +20,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import ParameterError
-from .params import ControllerParams, VehicleParams
+from .params import ControllerParams, VehicleParams, check_fields, spec
 from .simulator import EVENTS, NO_PLACEMENT, OFF_MAP, REACHED, RUNNING, STALLED, STATUS, TIMEOUT, TIPPED, Simulator
 from .terrain import Terrain
 
@@ -32,13 +31,13 @@ REASONS = ("ok", "stalled", "tipped", "side_lift", "stop_hit", "roll_limit", "pi
            "beyond_horizon", "timeout", "no_placement")
 
 _FIELDS = {
-    "max_time": (1.0, 3600.0, "s"),
-    "arrive_radius": (0.01, 5.0, "m"),
-    "margin": (0.0, 20.0, "m"),
-    "max_roll": (0.0, 1.6, "rad"),
-    "max_pitch": (0.0, 1.6, "rad"),
-    "max_slip": (0.0, 100.0, "m"),
-    "speed": (0.0, 5.0, "m/s"),
+    "max_time": spec("s", "simulated time per candidate", 1.0, 3600.0),
+    "arrive_radius": spec("m", "wheel one this close to the candidate point: got there", 0.01, 5.0),
+    "margin": spec("m", "terrain kept beyond the candidates", 0.0, 20.0),
+    "max_roll": spec("rad", "largest body roll", 0.0, 1.6),
+    "max_pitch": spec("rad", "largest body pitch", 0.0, 1.6),
+    "max_slip": spec("m", "largest lateral slip over a run", 0.0, 100.0),
+    "speed": spec("m/s", "forward-speed goal", 0.0, 5.0),
 }
 
 
@@ -66,11 +65,7 @@ class LookaheadParams:
     source: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        for name, (lo, hi, unit) in _FIELDS.items():
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
-                raise ParameterError(name, v, f"must be a finite number in [{lo:g}, {hi:g}] {unit}", self.source)
-            object.__setattr__(self, name, float(v))
+        check_fields(self, _FIELDS, self.source)
         for name in ("allow_stop_hit", "allow_side_lift"):
             if not isinstance(getattr(self, name), bool):
                 raise ParameterError(name, getattr(self, name), "must be true or false", self.source)

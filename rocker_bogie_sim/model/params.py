@@ -104,6 +104,18 @@ def _check_number(name: str, value: Any, spec: _Spec, source: str | None) -> flo
     return v
 
 
+def check_fields(obj: Any, specs: Mapping[str, "_Spec"], source: str | None) -> None:
+    """Validate and store as float every field of the frozen dataclass ``obj`` named in
+    ``specs`` (ParameterError names the field, its value and the allowed range)."""
+    for name, spec in specs.items():
+        object.__setattr__(obj, name, _check_number(name, getattr(obj, name), spec, source))
+
+
+def spec(unit: str, doc: str, lo: float, hi: float, lo_open: bool = False) -> "_Spec":
+    """A field's unit, meaning and range [lo, hi] (lo excluded when ``lo_open``)."""
+    return _Spec(unit, doc, lo, hi, lo_open)
+
+
 @dataclass(frozen=True)
 class VehicleParams:
     """Rocker-bogie geometry, masses, tire and stops (thesis Table 5.2; SI units).
@@ -329,8 +341,7 @@ class ControllerParams:
     source: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        for name, spec in CONTROLLER_FIELDS.items():
-            object.__setattr__(self, name, _check_number(name, getattr(self, name), spec, self.source))
+        check_fields(self, CONTROLLER_FIELDS, self.source)
         if not self.speed_min <= self.speed_max:
             raise ParameterError("speed_min", self.speed_min, f"must not exceed speed_max = {self.speed_max:g} m/s", self.source)
 

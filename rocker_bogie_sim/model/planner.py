@@ -33,6 +33,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import ParameterError
+from .params import check_fields, spec
 from .terrain import Terrain
 
 __all__ = ["PlannerParams", "RayScan", "scan_rays", "aim_point", "HorizonPlanner", "Decision"]
@@ -40,18 +41,17 @@ __all__ = ["PlannerParams", "RayScan", "scan_rays", "aim_point", "HorizonPlanner
 #: The scan's yaw increment, Sec. 4.4 ("the camera's yaw is incremented by 5 degrees").
 SCAN_INCREMENT = math.radians(5.0)
 
-_FIELDS: dict[str, tuple[float, float, str]] = {
-    # name: (low, high, unit) - inclusive
-    "view_angle": (0.0, 2 * math.pi, "rad"),
-    "horizon": (0.2, 50.0, "m"),
-    "resolution": (0.005, 5.0, "m"),
-    "central_tendency": (0.0, 100.0, "per rad"),
-    "replan_distance": (0.0, 10.0, "m"),
-    "home_distance": (0.0, 10.0, "m"),
-    "arrive_distance": (0.01, 5.0, "m"),
-    "replan_every": (0.0, 50.0, "m"),
-    "speed": (0.0, 5.0, "m/s"),
-    "max_steer": (0.0, 1.5, "rad"),
+_FIELDS = {
+    "view_angle": spec("rad", "camera view angle theta_a", 0.0, 2 * math.pi),
+    "horizon": spec("m", "camera horizon C_h", 0.2, 50.0),
+    "resolution": spec("m", "camera resolution C_r", 0.005, 5.0),
+    "central_tendency": spec("per rad", "central tendency factor C_t", 0.0, 100.0),
+    "replan_distance": spec("m", "re-plan distance to the intermediate point", 0.0, 10.0),
+    "home_distance": spec("m", "home on the goal within", 0.0, 10.0),
+    "arrive_distance": spec("m", "arrived within", 0.01, 5.0),
+    "replan_every": spec("m", "re-plan interval, 0 = off", 0.0, 50.0),
+    "speed": spec("m/s", "forward-speed goal", 0.0, 5.0),
+    "max_steer": spec("rad", "wheel one's steering limit", 0.0, 1.5),
 }
 
 
@@ -78,11 +78,7 @@ class PlannerParams:
     source: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        for name, (lo, hi, unit) in _FIELDS.items():
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
-                raise ParameterError(name, v, f"must be a finite number in [{lo:g}, {hi:g}] {unit}", self.source)
-            object.__setattr__(self, name, float(v))
+        check_fields(self, _FIELDS, self.source)
         if self.resolution > self.horizon:
             raise ParameterError("resolution", self.resolution, f"must not exceed the horizon {self.horizon:g} m", self.source)
 

@@ -15,14 +15,14 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Generator, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from ..errors import ParameterError
-from .params import ControllerParams, VehicleParams, load_vehicle
-from .simulator import RUNNING, STATUS, Simulator
+from .params import ControllerParams, VehicleParams
+from .simulator import RUNNING, Simulator
 from .terrain import load_terrain
 
 __all__ = ["Trial", "run_trial", "SearchSpec", "search", "drive_all", "SWEEPABLE", "sweep_grid", "parse_grid",
