@@ -163,7 +163,8 @@ def evaluate_candidates(vehicle: VehicleParams, terrain: Terrain, start, targets
         fail_at = np.full((B, 2), np.nan)
         slip = np.zeros(B)
         steer_max = np.zeros((B, 6))
-        paths = [[sim.record()["x"], sim.record()["y"]]]
+        rest = sim.record()
+        paths = [[rest["x"], rest["y"]]]
         att = [np.zeros(B)]
         while np.any(sim.status == RUNNING):
             running = sim.status == RUNNING
