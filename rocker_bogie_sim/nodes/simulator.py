@@ -112,10 +112,10 @@ class SimulatorNode(Node):
 
     # -- model -------------------------------------------------------------------------------
     def reset_model(self) -> None:
-        p = values(self, {k: None for k in ("start_x", "start_y", "start_yaw")})
-        status = self.sim.reset(p["start_x"], p["start_y"], p["start_yaw"])
+        x, y, yaw = (self.get_parameter(k).value for k in ("start_x", "start_y", "start_yaw"))
+        status = self.sim.reset(x, y, yaw)
         if status[0] != RUNNING:
-            raise RockerBogieError(f"the rover cannot be placed at start ({p['start_x']:g}, {p['start_y']:g}): "
+            raise RockerBogieError(f"the rover cannot be placed at start ({x:g}, {y:g}): "
                                    f"{STATUS[int(status[0])]}")
         self.sim.set_command(speed=0.0, curvature=0.0)
         self.model_t0 = 0.0
