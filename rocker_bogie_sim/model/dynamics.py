@@ -141,7 +141,7 @@ def traction(p: VehicleParams, ctrl: ControllerParams, terrain: Terrain, contact
 
     f_t = f_s + f_d (Eq. 3.13), split by C_p: C_p/2 to each rear wheel, (1 - C_p)/4 to each
     other wheel (Eq. 3.14-3.15); the front wheels never brake (modeling-notes.md Sec. 3), so a
-    braking total goes to the four other wheels. The static part f_s cancels the forward
+    braking total is shared equally by the four other wheels. The static part f_s cancels the forward
     component of the contact forces (Eq. 3.11: "a horizontal magnitude which cancels the
     horizontal component of the contact force"). Eq. 3.11 sums f_c tan(lambda) over the
     wheels, which cancels exactly only when every wheel sees the same slope; once split by C_p
@@ -151,7 +151,8 @@ def traction(p: VehicleParams, ctrl: ControllerParams, terrain: Terrain, contact
     rolling direction's forward part), scaled so that the static forces cancel the contact
     forces' forward component exactly; with equal contact angles this is Eq. 3.11 split by
     Eq. 3.14-3.15. Each wheel is then held between -(mu f_c + f_r) and mu f_c - f_r (Eq. 3.16,
-    3.20-3.21). Torque Gamma = (f_t + f_r) r (Eq. 3.18); spin omega = v / (r cos(lambda))
+    3.20-3.21), what a saturated wheel cannot transmit going to the others (see
+    ``_hold_within_friction``). Torque Gamma = (f_t + f_r) r (Eq. 3.18); spin omega = v / (r cos(lambda))
     (Eq. 2.20) from each wheel's horizontal speed; power Gamma omega (Eq. 3.19), or when
     braking (|f_t| - f_r) times the wheel's speed (Eq. 3.22: distance per step over the step).
     """
@@ -161,7 +162,7 @@ def traction(p: VehicleParams, ctrl: ControllerParams, terrain: Terrain, contact
     drive[list(REAR)] = ctrl.C_p / 2.0
     front = np.zeros(6, bool)
     front[list(FRONT)] = True
-    brake = np.where(front, 0.0, drive + drive[list(FRONT)].sum() / 4.0)
+    brake = np.where(front, 0.0, 0.25)  # shared equally by the four other wheels (modeling-notes.md Sec. 3)
     if kin is not None:
         fwd = kin.level_frame[..., :, 0]
         push = np.einsum("bwi,bi->b", contact.force, fwd)  # forward component of the contact forces
@@ -182,15 +183,33 @@ def traction(p: VehicleParams, ctrl: ControllerParams, terrain: Terrain, contact
     f_s_i = np.where(use_drive[..., None], fs_drive, fs_brake)
     f_s = f_s_i.sum(-1)
     f_t = f_s_i + np.asarray(f_d, float)[..., None] * np.where(use_drive[..., None], drive, brake)
-    f_t = np.where(front, np.maximum(f_t, 0.0), f_t)
     upper = mu * f_c - f_r
-    lower = -(mu * f_c + f_r)
-    f_t = np.clip(f_t, lower, upper)
+    lower = np.where(front, np.maximum(-(mu * f_c + f_r), 0.0), -(mu * f_c + f_r))  # front: no braking
+    upper = np.maximum(upper, lower)
+    f_t = _hold_within_friction(f_t, lower, upper, np.where(use_drive[..., None], drive, brake))
     torque = (f_t + f_r) * p.r
     braking = (f_t + f_r) < 0.0
     tr = Traction(f_t, f_r, y_s, mu, torque, np.zeros_like(f_t), np.zeros_like(f_t), braking, f_s,
                   np.asarray(f_d, float))
     return motor_power(tr, p, contact, wheel_speeds)
+
+
+def _hold_within_friction(f_t: np.ndarray, lower: np.ndarray, upper: np.ndarray, share: np.ndarray,
+                          rounds: int = 4) -> np.ndarray:
+    """Clip each wheel's tractive force (B, 6) to its friction limits (Eq. 3.16, 3.20-3.21) and
+    hand what a saturated wheel cannot transmit to the wheels that still can, in proportion to
+    their shares: "those that are in contact have to brake harder" (Sec. 3.1). The rover's
+    total is kept whenever the tires together can hold it."""
+    want = f_t.sum(-1)
+    f = np.clip(f_t, lower, upper)
+    for _ in range(rounds):
+        short = want - f.sum(-1)
+        room = np.where(short[..., None] > 0.0, upper - f, f - lower)
+        w = share * (room > 1e-12)
+        wsum = w.sum(-1)
+        add = np.where(wsum[..., None] > 0.0, short[..., None] * w / np.where(wsum > 0.0, wsum, 1.0)[..., None], 0.0)
+        f = np.clip(f + add, lower, upper)
+    return f
 
 
 def motor_power(tr: Traction, p: VehicleParams, contact: TireContact, wheel_speeds: np.ndarray) -> Traction:
