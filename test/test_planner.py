@@ -136,3 +136,14 @@ def test_planner_drives_the_model_rover_around_the_hill(tmp_path):
     assert np.hypot(*(sim.contact.point[0, 0, :2] - [6.5, 2.5])) < 0.1
     assert plans >= 3
     assert max(heights) < 0.05  # the centre of gravity never went up the 0.3 m hill
+
+
+def test_wheel_one_slows_near_the_goal():
+    pl = HorizonPlanner(load_terrain("flat"), PlannerParams(speed=0.05, approach_distance=0.3), 0.25)
+    pl.set_goal((4.0, 2.5))
+    assert pl.speed_goal((3.0, 2.5)) == 0.05
+    assert pl.speed_goal((3.85, 2.5)) == pytest.approx(0.05 * 0.15 / 0.3)
+    assert pl.speed_goal((3.99, 2.5)) == pytest.approx(0.01)  # never below a fifth
+    off = HorizonPlanner(load_terrain("flat"), PlannerParams(approach_distance=0.0), 0.25)
+    off.set_goal((4.0, 2.5))
+    assert off.speed_goal((3.99, 2.5)) == 0.05

@@ -52,6 +52,7 @@ _FIELDS = {
     "replan_every": spec("m", "re-plan interval, 0 = off", 0.0, 50.0),
     "speed": spec("m/s", "forward-speed goal", 0.0, 5.0),
     "max_steer": spec("rad", "wheel one's steering limit", 0.0, 1.5),
+    "approach_distance": spec("m", "slow down when wheel one is this close to the goal, 0 = off", 0.0, 10.0),
 }
 
 
@@ -62,7 +63,10 @@ class PlannerParams:
     view_angle theta_a (rad; under 5 degrees the scan is off), horizon C_h (m), resolution C_r
     (m, the ray sample spacing), central_tendency C_t (added slope per rad away from the direct
     line, Eq. 4.44), the 0.3 / 0.5 / 0.1 m re-plan, home and arrive distances, the optional
-    re-plan interval (m of travel, 0 = off), the speed goal (m/s) and wheel one's steering limit.
+    re-plan interval (m of travel, 0 = off), the speed goal (m/s), wheel one's steering limit,
+    and ``approach_distance`` (m): closer than this to the goal, wheel one slows in proportion
+    to the distance (to a fifth of the speed goal), so that it stops near the goal instead of
+    coasting past it (the thesis's program simply ended there).
     """
 
     view_angle: float = math.radians(90.0)
@@ -75,6 +79,7 @@ class PlannerParams:
     replan_every: float = 0.0
     speed: float = 0.05
     max_steer: float = 1.2
+    approach_distance: float = 0.3
     source: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -265,6 +270,17 @@ class HorizonPlanner:
                 prm.replan_every > 0 and np.hypot(*(cg - self.plan_origin)) >= prm.replan_every):
             return Decision("plan")
         return Decision("follow", aim=self.aim.copy())
+
+    def speed_goal(self, wheel_one_xy) -> float:
+        """Forward-speed goal (m/s) for wheel one at ``wheel_one_xy``: the set speed, slowed
+        within ``approach_distance`` of the goal."""
+        prm = self.params
+        if self.goal is None:
+            return 0.0
+        d = float(np.hypot(*(np.asarray(wheel_one_xy, float) - self.goal)))
+        if prm.approach_distance <= 0.0 or d >= prm.approach_distance:
+            return prm.speed
+        return prm.speed * max(0.2, d / prm.approach_distance)
 
     def scan(self, cg_xy) -> RayScan:
         if self.goal is None:

@@ -51,6 +51,8 @@ PARAMS = {
     "arrive_distance": Param(0.1, "arrived when wheel one is this close to the goal, m", (0.01, 5.0)),
     "replan_every": Param(0.0, "also re-plan after this much travel, m (0 = off; the thesis suggests 0.5)", (0.0, 50.0)),
     "speed": Param(0.05, "forward-speed goal, m/s", (0.0, 5.0)),
+    "approach_distance": Param(0.3, "slow down in proportion when wheel one is this close to the goal, m (0 = off)",
+                               (0.0, 10.0)),
     "control_rate": Param(10.0, "steering updates per simulated second", (0.1, 1000.0)),
     "use_traversability": Param(True, "ask the traversability node about the rays before taking one"),
     "traversability_timeout": Param(120.0, "wall seconds to wait for verdicts before stopping", (0.1, 3600.0)),
@@ -68,7 +70,7 @@ class PathPlannerNode(Node):
         self.vehicle = load_vehicle(p["vehicle"])
         self.params = PlannerParams.from_mapping({k: p[k] for k in (
             "view_angle_deg", "horizon", "resolution", "central_tendency", "replan_distance", "home_distance",
-            "arrive_distance", "replan_every", "speed")}, source="path_planner parameters")
+            "arrive_distance", "replan_every", "speed", "approach_distance")}, source="path_planner parameters")
         self.planner: HorizonPlanner | None = None
         self.odom: Odometry | None = None
         self.joints: JointState | None = None
@@ -262,7 +264,7 @@ class PathPlannerNode(Node):
 
     def steer(self, w1, yaw, aim, mode) -> None:
         delta = float(wheel_one_steering(w1, yaw, aim, self.params.max_steer))
-        self.command(self.params.speed, delta)
+        self.command(self.planner.speed_goal(w1), delta)
         if mode == "home":
             self.say(f"homing wheel one on the goal ({self.planner.goal[0]:.2f}, {self.planner.goal[1]:.2f})")
 
