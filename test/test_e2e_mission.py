@@ -68,6 +68,11 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
                               timeout=300)
     assert done, logs()
     assert seen["status"][-1].startswith("arrived"), (seen["status"], logs())
+    # judge where the rover came to rest: telemetry (5 Hz simulated) after the stop
+    arrived_tel = seen["tel"]
+    assert harness.spin_until(lambda: alive() and seen["tel"] is not arrived_tel and
+                              float({kv.key: kv.value for kv in seen["tel"].status[0].values}["speed_mps"]) < 0.002,
+                              timeout=60), logs()
     assert any(s.startswith("planning") for s in seen["status"])  # the look-ahead was asked
     tel = seen["tel"]
     rover = {kv.key: kv.value for kv in tel.status[0].values}

@@ -232,6 +232,7 @@ class HorizonPlanner:
         self.plan_origin: np.ndarray | None = None
         self.stopped_reason = ""
         self.arrived = False
+        self.arrived_at: np.ndarray | None = None
 
     def set_goal(self, goal) -> None:
         """A new final destination for wheel one (x, y) m; refused off the map or not finite."""
@@ -260,6 +261,7 @@ class HorizonPlanner:
         prm = self.params
         if np.hypot(*(w1 - self.goal)) < prm.arrive_distance:
             self.arrived = True
+            self.arrived_at = w1.copy()  # wheel one when it arrived, m
             self.goal = None
             return Decision("arrived")
         if self.stopped_reason:

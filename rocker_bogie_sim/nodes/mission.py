@@ -188,6 +188,14 @@ def run_mission(args) -> tuple[int, dict]:
                 if spin_until(finished):
                     s = state["status"]
                     outcome = "arrived" if s.startswith("arrived") else ("refused" if s.startswith("goal refused") else "failed")
+                    # report where the rover came to rest: telemetry after the stop, bounded
+                    last = state["telemetry"]
+                    settle_deadline = min(deadline, time.monotonic() + 10.0)
+                    while time.monotonic() < settle_deadline:
+                        ex.spin_once(timeout_sec=0.05)
+                        tel = state["telemetry"]
+                        if tel is not last and float({kv.key: kv.value for kv in tel.status[0].values}["speed_mps"]) < 0.002:
+                            break
                 else:
                     dead = [n for n, p in zip(names, kids.procs) if p.poll() is not None]
                     if dead:

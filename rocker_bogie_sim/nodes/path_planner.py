@@ -219,7 +219,8 @@ class PathPlannerNode(Node):
             return
         if d.mode == "arrived":
             self.command(0.0, 0.0)
-            self.say(f"arrived: wheel one at ({w1[0]:.3f}, {w1[1]:.3f}) after {self.plans} plans")
+            at = self.planner.arrived_at
+            self.say(f"arrived: wheel one at ({at[0]:.3f}, {at[1]:.3f}) after {self.plans} plans")
             return
         if d.mode == "stopped":
             self.command(0.0, 0.0)
