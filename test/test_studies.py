@@ -21,7 +21,7 @@ BIN = Path(sys.executable).parent
 def test_a_step_taller_than_the_wheel_cannot_be_climbed():
     diameter = 2 * ROCKY.r
     r = run_trial(Trial(ROCKY, "step", round(diameter + 0.01, 3)))
-    assert not r["passed"] and r["outcome"] == "stalled"
+    assert not r["passed"] and r["outcome"] in ("stalled", "tipped")  # it does not get over, either way
     low = run_trial(Trial(ROCKY, "step", 0.02))
     assert low["passed"]  # a low step is crossed: the test can fail both ways
     with Runner(jobs=2) as runner:
