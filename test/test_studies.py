@@ -20,13 +20,12 @@ BIN = Path(sys.executable).parent
 
 def test_a_step_taller_than_the_wheel_cannot_be_climbed():
     diameter = 2 * ROCKY.r
-    r = run_trial(Trial(ROCKY, "step", round(diameter + 0.01, 3)))
-    assert not r["passed"] and r["outcome"] in ("stalled", "tipped")  # it does not get over, either way
-    low = run_trial(Trial(ROCKY, "step", 0.02))
-    assert low["passed"]  # a low step is crossed: the test can fail both ways
-    with Runner(jobs=2) as runner:
-        res = climb_like("climb", terrain="step", spec=SearchSpec(0.02, 0.12, 0.05, 0.05), runner=runner)
-    assert res["max_height_m"] is not None and res["max_height_m"] < diameter
+    with Runner(jobs=2) as runner:  # a 0.02 m step and a 0.13 m one, taller than the 0.117 m wheel
+        res = climb_like("climb", terrain="step", spec=SearchSpec(0.02, 0.13, 0.11, 0.11), runner=runner)
+    low, tall = res["trials"]
+    assert tall["size"] > diameter and not tall["passed"] and tall["outcome"] in ("stalled", "tipped")
+    assert low["passed"]  # the low step is crossed: the test can fail both ways
+    assert res["max_height_m"] == 0.02 < diameter
 
 
 def test_climb_search_is_monotone_and_finds_the_edge_to_the_resolution():
