@@ -137,7 +137,8 @@ class BagRecorderNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(BagRecorderNode, args)
+    # SIGINT/SIGTERM: take what DDS already delivered, then close the bag (see run_node).
+    return run_node(BagRecorderNode, args, progress=lambda node: sum(node.counts.values()))
 
 
 if __name__ == "__main__":
