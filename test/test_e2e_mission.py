@@ -82,3 +82,26 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
     assert float(rover["max_roll_rad"]) < 0.1
     dist = math.hypot(float(w1["contact_x_m"]) - GOAL[0], float(w1["contact_y_m"]) - GOAL[1])
     assert dist < 0.1, (dist, w1)
+
+
+def test_the_readme_mission_command_prints_its_summary(tmp_path, ros_domain_id):
+    """`mission` (what `make run` runs) on a short flat course, with --bag: JSON summary,
+    arrival within 0.1 m at rest, and a bag that verifies."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from rocker_bogie_sim.bags import BagReader
+    exe = Path(sys.executable).parent / "mission"
+    out = subprocess.run([str(exe), "--terrain", "flat", "--goal", "3.6", "2.2", "--real-time-factor", "30",
+                          "--simulator-param", "start_x:=1.5", "--namespace", f"m{ros_domain_id}",
+                          "--bag", str(tmp_path / "run"), "--log-dir", str(tmp_path / "logs")],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    rep = json.loads(out.stdout)
+    assert rep["outcome"] == "arrived" and rep["rover_status"] == "running"
+    assert rep["wheel_one_to_goal_m"] < 0.1
+    assert rep["sim_time_s"] > rep["wall_time_s"]  # faster than real time
+    counts = BagReader(tmp_path / "run").verify()
+    assert counts["/physics"] > 100 and counts[f"/m{ros_domain_id}/odom"] > 100
