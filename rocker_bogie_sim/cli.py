@@ -371,33 +371,32 @@ def bag_report(args: argparse.Namespace) -> dict[str, Any]:
     return rep
 
 
+def _emit(rep: dict[str, Any], as_json: bool, printer) -> None:
+    """One JSON object with --json, else the sub-command's short text."""
+    if as_json:
+        print(json.dumps(rep, indent=2))
+    else:
+        printer(rep)
+
+
+def _print_drive(rep: dict[str, Any]) -> None:
+    print(f"{rep['vehicle']} on {rep['terrain']}: {rep['outcome']} after {rep['sim_time_s']:.1f} s, "
+          f"{rep['distance_m']:.2f} m, energy {rep['energy_J']:.3f} J, efficiency {rep['efficiency']}")
+    for k in ("max_roll_rad", "max_pitch_rad", "min_normal_force_N", "max_sinkage_m", "stop_hits", "not_converged_steps"):
+        print(f"  {k}: {rep[k]}")
+    for k, v in rep.get("files", {}).items():
+        print(f"  {k}: {v}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == "place":
-            rep = placement_report(args)
-            if args.json:
-                print(json.dumps(rep, indent=2))
-            else:
-                _print_placement(rep)
+            _emit(placement_report(args), args.json, _print_placement)
         elif args.command == "drive":
-            rep = drive_report(args)
-            if args.json:
-                print(json.dumps(rep, indent=2))
-            else:
-                print(f"{rep['vehicle']} on {rep['terrain']}: {rep['outcome']} after {rep['sim_time_s']:.1f} s, "
-                      f"{rep['distance_m']:.2f} m, energy {rep['energy_J']:.3f} J, efficiency {rep['efficiency']}")
-                for k in ("max_roll_rad", "max_pitch_rad", "min_normal_force_N", "max_sinkage_m", "stop_hits",
-                          "not_converged_steps"):
-                    print(f"  {k}: {rep[k]}")
-                for k, v in rep.get("files", {}).items():
-                    print(f"  {k}: {v}")
+            _emit(drive_report(args), args.json, _print_drive)
         elif args.command == "study":
-            rep = study_report(args)
-            if args.json:
-                print(json.dumps(rep, indent=2))
-            else:
-                _print_study(rep)
+            _emit(study_report(args), args.json, _print_study)
         elif args.command == "bag":
             print(json.dumps(bag_report(args), indent=2))
         elif args.command == "presets":

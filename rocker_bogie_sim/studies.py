@@ -348,27 +348,22 @@ def write_compare(result: dict, out: Path) -> dict[str, str]:
     (out / "compare.json").write_text(json.dumps(result, indent=2))
     labels = [f"{r['terrain'].replace('terrain_', '')}\n{r['soil']}" for r in rows]
     x = list(range(len(rows)))
-    fig, ax = plt.subplots(figsize=(8, 3.5))
-    for k, (name, off) in enumerate(((a, -0.2), (b, 0.2))):
-        ax.bar([i + off for i in x], [r[f"max_{name}"] or 0 for r in rows], width=0.4, label=name)
-    ax.set_xticks(x, labels)
-    ax.set_ylabel("max height / depth (m)")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(out / "compare_max.png", dpi=110)
-    plt.close(fig)
-    fig, ax = plt.subplots(figsize=(8, 3.5))
-    for name, off in ((a, -0.2), (b, 0.2)):
-        vals = []
-        for r in rows:
-            h = r.get(f"at_half_{name}") or {}
-            vals.append(h.get("efficiency") if r["study"] == "climb" else h.get("average_power_W"))
-        ax.bar([i + off for i in x], [v or 0 for v in vals], width=0.4, label=name)
-    ax.set_xticks(x, labels)
-    ax.set_ylabel("efficiency (I-IV) / average power W (V-VI)")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(out / "compare_half.png", dpi=110)
-    plt.close(fig)
+    def half_figure(r, name):
+        h = r.get(f"at_half_{name}") or {}
+        return h.get("efficiency") if r["study"] == "climb" else h.get("average_power_W")
+
+    def bars(path, value, ylabel):  # the two designs side by side, one group per terrain and soil
+        fig, ax = plt.subplots(figsize=(8, 3.5))
+        for name, off in ((a, -0.2), (b, 0.2)):
+            ax.bar([i + off for i in x], [value(r, name) or 0 for r in rows], width=0.4, label=name)
+        ax.set_xticks(x, labels)
+        ax.set_ylabel(ylabel)
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+
+    bars(out / "compare_max.png", lambda r, name: r[f"max_{name}"], "max height / depth (m)")
+    bars(out / "compare_half.png", half_figure, "efficiency (I-IV) / average power W (V-VI)")
     return {"markdown": str(out / "compare.md"), "json": str(out / "compare.json"),
             "max_plot": str(out / "compare_max.png"), "half_plot": str(out / "compare_half.png")}

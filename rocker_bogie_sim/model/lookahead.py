@@ -20,7 +20,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import ParameterError
-from .params import ControllerParams, VehicleParams, check_fields, spec
+from .params import ControllerParams, VehicleParams, check_fields, params_from_mapping, spec
 from .simulator import EVENTS, NO_PLACEMENT, OFF_MAP, REACHED, RUNNING, STALLED, STATUS, TIMEOUT, TIPPED, Simulator
 from .terrain import Terrain
 
@@ -72,12 +72,7 @@ class LookaheadParams:
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None, source: str | None = None) -> "LookaheadParams":
-        data = dict(data or {})
-        allowed = (*_FIELDS, "allow_stop_hit", "allow_side_lift")
-        unknown = sorted(set(data) - set(allowed))
-        if unknown:
-            raise ParameterError(unknown[0], data[unknown[0]], f"unknown look-ahead parameter; allowed: {', '.join(allowed)}", source)
-        return cls(**data, source=source)
+        return params_from_mapping(cls, data, (*_FIELDS, "allow_stop_hit", "allow_side_lift"), "look-ahead", source)
 
 
 @dataclass(frozen=True)

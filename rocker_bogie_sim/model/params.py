@@ -19,7 +19,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import yaml
 
@@ -109,6 +109,17 @@ def check_fields(obj: Any, specs: Mapping[str, "_Spec"], source: str | None) -> 
     ``specs`` (ParameterError names the field, its value and the allowed range)."""
     for name, spec in specs.items():
         object.__setattr__(obj, name, _check_number(name, getattr(obj, name), spec, source))
+
+
+def params_from_mapping(cls, data: Mapping[str, Any] | None, allowed: Sequence[str], kind: str,
+                        source: str | None = None):
+    """``cls(**data, source=source)``, refusing a key not in ``allowed`` with a ParameterError
+    that names it and lists the allowed ones (``kind``: e.g. "controller")."""
+    data = dict(data or {})
+    unknown = sorted(set(data) - set(allowed))
+    if unknown:
+        raise ParameterError(unknown[0], data[unknown[0]], f"unknown {kind} parameter; allowed: {', '.join(allowed)}", source)
+    return cls(**data, source=source)
 
 
 def spec(unit: str, doc: str, lo: float, hi: float, lo_open: bool = False) -> "_Spec":
@@ -350,9 +361,4 @@ class ControllerParams:
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None, source: str | None = None) -> "ControllerParams":
-        data = dict(data or {})
-        allowed = tuple(CONTROLLER_FIELDS)
-        unknown = sorted(set(data) - set(allowed))
-        if unknown:
-            raise ParameterError(unknown[0], data[unknown[0]], f"unknown controller parameter; allowed: {', '.join(allowed)}", source)
-        return cls(**data, source=source)
+        return params_from_mapping(cls, data, tuple(CONTROLLER_FIELDS), "controller", source)

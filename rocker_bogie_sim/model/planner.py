@@ -33,7 +33,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import ParameterError
-from .params import check_fields, spec
+from .params import check_fields, params_from_mapping, spec
 from .terrain import Terrain
 
 __all__ = ["PlannerParams", "RayScan", "scan_rays", "aim_point", "HorizonPlanner", "Decision"]
@@ -101,10 +101,7 @@ class PlannerParams:
         data = dict(data or {})
         if "view_angle_deg" in data:
             data["view_angle"] = math.radians(float(data.pop("view_angle_deg")))
-        unknown = sorted(set(data) - set(_FIELDS))
-        if unknown:
-            raise ParameterError(unknown[0], data[unknown[0]], f"unknown planner parameter; allowed: {', '.join(_FIELDS)}", source)
-        return cls(**data, source=source)
+        return params_from_mapping(cls, data, tuple(_FIELDS), "planner", source)
 
 
 @dataclass(frozen=True)
@@ -214,6 +211,7 @@ class Decision:
     mode: str
     aim: np.ndarray | None = None
     reason: str = ""
+    ray: int | None = None  # the scan's ray taken by ``choose``
 
 
 class HorizonPlanner:
@@ -306,7 +304,7 @@ class HorizonPlanner:
         self.aim = scan.aim[k].copy()
         self.plan_origin = scan.origin.copy()
         self.stopped_reason = ""
-        return Decision("follow", aim=self.aim.copy())
+        return Decision("follow", aim=self.aim.copy(), ray=k)
 
     def retry(self) -> None:
         """Forget a stop so the next update plans again (e.g. after the terrain changed)."""

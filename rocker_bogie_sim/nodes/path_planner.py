@@ -251,7 +251,7 @@ class PathPlannerNode(Node):
     def take(self, scan, safe, reasons) -> None:
         d = self.planner.choose(scan, safe, reasons)
         t = self.now_s()
-        k = scan.best(safe)
+        k = d.ray
         self.pub_rays.publish(cv.ray_markers(scan.samples, scan.cost, safe, k, t, self.planner.terrain))
         if d.mode == "stopped":
             self.command(0.0, 0.0)
