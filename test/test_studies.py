@@ -28,6 +28,28 @@ def test_a_step_taller_than_the_wheel_cannot_be_climbed():
     assert res["max_height_m"] == 0.02 < diameter
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "issues 3 and 6: the soft tire (k_w = 600 N/m) can be pushed down between two edges closer than "
+    "its diameter; at depth 0.525 m the front wheel slides into the slot and the rover stalls there. "
+    "Strict: this test must start passing once edge contact is fixed."))
+def test_a_crevasse_narrower_than_the_tire_is_crossed_at_any_depth():
+    # A wheel of radius r over a gap of width w < 2r rests on both edges and dips by
+    # r - sqrt(r^2 - w^2/4) = 0.016 m for w = 0.08 m (r = 0.0587 m): the bottom is never
+    # reached, so every depth is crossed and the search ends at the top of its range.
+    # (The issue's stronger claim, "narrower than the smallest axle spacing", does not
+    # follow from geometry for a gap wider than the tire: see the README's crevasse note.)
+    w = 0.08
+    dip = ROCKY.r - np.sqrt(ROCKY.r ** 2 - w ** 2 / 4)
+    assert w < 2 * ROCKY.r and dip < 0.02
+    with Runner(jobs=2) as runner:
+        res = climb_like("crevasse", vehicle="rocky3_prototype", width=w,
+                         spec=SearchSpec(0.05, 1.0, 0.475, 0.475), runner=runner)
+    sizes = [t["size"] for t in res["trials"]]
+    assert sizes == pytest.approx([0.05, 0.525, 1.0])
+    assert all(t["passed"] for t in res["trials"]), [t["outcome"] for t in res["trials"]]
+    assert res["max_depth_m"] == pytest.approx(1.0)
+
+
 def test_climb_search_is_monotone_and_finds_the_edge_to_the_resolution():
     res = climb_like("climb", terrain="terrain_I", spec=SearchSpec(0.10, 0.30, 0.10, 0.05))
     sizes = [t["size"] for t in res["trials"]]
