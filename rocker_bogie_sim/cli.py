@@ -342,6 +342,11 @@ def _print_study(rep: dict[str, Any]) -> None:
         for t in rep["trials"]:
             print(f"  {t['size']:.3f} m  {t['outcome']:<9s} {t['sim_time_s']:6.1f} s  work {t['work_J']:.3f} J  "
                   f"efficiency {t['efficiency']}")
+        if "stance" in rep:
+            st = rep["stance"]
+            pairs = ", ".join(f"{k.replace('_', ' + ')} {'yes' if ok else 'no'} ({1000 * st['margin_m'][k]:+.1f} mm)"
+                              for k, ok in st["stands_on"].items())
+            print(f"  stands on two axles per side (rigid sides; CG x {st['cg_x_m']:.4f} m): {pairs}")
     elif "vehicles" in rep:
         for r in rep["rows"]:
             print({k: v for k, v in r.items()})

@@ -23,7 +23,8 @@ from typing import Any, Sequence
 
 from .errors import ParameterError, RockerBogieError
 from .model.params import VehicleParams, load_vehicle
-from .model.studies import SearchSpec, Trial, drive_all, parse_grid, run_trial, search, sweep_grid, vehicle_with
+from .model.studies import (SearchSpec, Trial, drive_all, parse_grid, run_trial, search, sweep_grid, two_wheel_stances,
+                            vehicle_with)
 
 __all__ = ["Runner", "climb_like", "sweep", "compare", "STUDY_TERRAINS"]
 
@@ -135,10 +136,14 @@ def climb_like(study: str, *, vehicle: str = "rocky3", terrain: str | None = Non
         gen = search(base, spec)
     runner = runner or Runner(jobs=1)
     (res,) = drive_all([gen], runner.map)
-    return {"study": study, "vehicle": v.name, "terrain": terrain, "soil": soil, "measure": measure,
-            f"max_{measure}_m": res["max"], "resolution_m": spec.resolution, "monotone": res["monotone"],
-            "note": res["note"], "hold_yaw": hold_yaw, "gravity": v.g, "stops": [v.stop_min, v.stop_max],
-            "track": v.track, "trials": res["trials"]}
+    out = {"study": study, "vehicle": v.name, "terrain": terrain, "soil": soil, "measure": measure,
+           f"max_{measure}_m": res["max"], "resolution_m": spec.resolution, "monotone": res["monotone"],
+           "note": res["note"], "hold_yaw": hold_yaw, "gravity": v.g, "stops": [v.stop_min, v.stop_max],
+           "track": v.track, "trials": res["trials"]}
+    if study == "crevasse":
+        # Which wheel pairs could carry the rover alone over a gap wider than the tire.
+        out["stance"] = two_wheel_stances(v)
+    return out
 
 
 def _width_search(base: Trial, spec: SearchSpec, depth: float | None):

@@ -1,5 +1,6 @@
 """Design studies: answers known from geometry, monotone results, determinism serial /
 parallel / Dask cluster, and bad inputs refused."""
+import dataclasses
 import subprocess
 import sys
 from pathlib import Path
@@ -10,7 +11,9 @@ import pytest
 from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import Simulator
-from rocker_bogie_sim.model.studies import SearchSpec, Trial, parse_grid, run_trial, search, drive_all, vehicle_with
+from rocker_bogie_sim.model.contact import static_contact_forces
+from rocker_bogie_sim.model.studies import (SearchSpec, Trial, parse_grid, run_trial, search, drive_all, two_wheel_stances,
+                                            vehicle_with)
 from rocker_bogie_sim.model.terrain import load_terrain
 from rocker_bogie_sim.studies import Runner, climb_like, sweep
 
@@ -48,6 +51,29 @@ def test_a_crevasse_narrower_than_the_tire_is_crossed_at_any_depth():
     assert sizes == pytest.approx([0.05, 0.525, 1.0])
     assert all(t["passed"] for t in res["trials"]), [t["outcome"] for t in res["trials"]]
     assert res["max_depth_m"] == pytest.approx(1.0)
+
+
+def test_two_wheel_stances_follow_the_centre_of_gravity():
+    # Rocky III: the centre of gravity lies 6 mm behind the middle axle, so with rigid sides it
+    # stands on middle + rear wheels (front over a gap) but not on front + middle (rear over it).
+    st = two_wheel_stances(ROCKY)
+    ax, cg = st["axles_x_m"], st["cg_x_m"]
+    assert ax["rear"] < cg < ax["middle"] < ax["front"]
+    assert st["stands_on"] == {"front_middle": False, "middle_rear": True, "front_rear": True}
+    assert st["margin_m"]["middle_rear"] == pytest.approx(ax["middle"] - cg)
+    assert st["margin_m"]["front_middle"] == pytest.approx(cg - ax["middle"])
+    # The CG agrees with the exact static loads at rest: sum V_i x_i = m_t g x_cg.
+    sim = Simulator(ROCKY, load_terrain("flat"))
+    sim.reset(2.5, 2.5, 0.0)
+    kin = dataclasses.replace(sim.kin, contact_points=sim.contact.point, contact_angles=sim.contact.angle)
+    V = static_contact_forces(kin, sim.mass, ROCKY.g).vertical_load[0]
+    x = sim.contact.point[0, :, 0] - sim.kin.position[0, 0]
+    assert (V * x).sum() / V.sum() == pytest.approx(cg, abs=1e-6)
+    # Moving the middle axle 15 mm back (b = 0.11 m: d1 - b = 0.014 m) puts it behind the CG:
+    # the stances swap.
+    back = two_wheel_stances(ROCKY.replace(b=0.11))
+    assert back["axles_x_m"]["middle"] < back["cg_x_m"]
+    assert back["stands_on"] == {"front_middle": True, "middle_rear": False, "front_rear": True}
 
 
 def test_climb_search_is_monotone_and_finds_the_edge_to_the_resolution():

@@ -26,7 +26,7 @@ from .simulator import RUNNING, Simulator
 from .terrain import load_terrain
 
 __all__ = ["Trial", "run_trial", "SearchSpec", "search", "drive_all", "SWEEPABLE", "sweep_grid", "parse_grid",
-           "vehicle_with"]
+           "vehicle_with", "two_wheel_stances"]
 
 #: Parameters a sweep may vary: VehicleParams fields, plus ``stops`` (symmetric +/- rad) and
 #: ``soil`` (rock | sand).
@@ -65,6 +65,35 @@ def vehicle_with(base: VehicleParams, changes: Mapping[str, Any]) -> tuple[Vehic
             raise ParameterError("stops", v, "must be a stop angle in (0, pi] rad (stops at -v and +v)")
         ch["stop_min"], ch["stop_max"] = -v, v
     return (base.replace(**ch) if ch else base), soil
+
+
+def two_wheel_stances(p: VehicleParams) -> dict[str, Any]:
+    """Where the centre of gravity sits over the axles at rest on flat rock, and on which pairs
+    of axles the rover can stand alone when each side is held rigid (bogies at their stops).
+
+    A rigid side resting on two wheels is statically stable only while the vehicle's centre of
+    gravity lies between those two axles (x forward, m, from the body centroid, REP-103). Over
+    a crevasse wider than the tire one pair after another hangs over the gap, so a crossing
+    at any depth needs every pair of the other two: front + middle (rear wheels over the gap)
+    and middle + rear (front wheels over the gap) - both only when the centre of gravity is
+    exactly over the middle axle. ``margin_m`` is the distance of the centre of gravity inside
+    each pair (negative: outside, the rover tips about the nearer axle).
+    """
+    sim = Simulator(p, load_terrain("flat"), batch=1)
+    x0, y0 = (0.5 * (a + b) for a, b in zip(sim.terrain.bounds[::2], sim.terrain.bounds[1::2]))
+    sim.reset(x0, y0, 0.0)
+    kin, m = sim.kin, sim.mass
+    cg = (m.body.mass * kin.position + m.bogie.mass * kin.bogie_cgs.sum(1) + m.rocker.mass * kin.rocker_cgs.sum(1)) / m.total
+    fwd = kin.level_frame[0, :, 0]
+    x_of = lambda pt: float(np.dot(pt - kin.position[0], fwd))  # noqa: E731
+    cg_x = x_of(cg[0])
+    axles = {name: 0.5 * (x_of(sim.contact.point[0, i]) + x_of(sim.contact.point[0, i + 3]))
+             for i, name in enumerate(("front", "middle", "rear"))}
+    margins = {}
+    for a, b in (("front", "middle"), ("middle", "rear"), ("front", "rear")):
+        margins[f"{a}_{b}"] = min(axles[a] - cg_x, cg_x - axles[b])
+    return {"cg_x_m": cg_x, "axles_x_m": axles, "margin_m": margins,
+            "stands_on": {k: v > 0.0 for k, v in margins.items()}}
 
 
 def run_trial(trial: Trial) -> dict[str, Any]:
