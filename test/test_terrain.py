@@ -32,6 +32,33 @@ def test_interpolation_is_exact_on_planes():
     assert np.allclose(t.slope_along(x, y, hd), np.arctan(0.3 * np.cos(hd) - 0.2 * np.sin(hd)))
 
 
+def test_depth_scale_n_z_is_exact_on_planes_and_continuous_across_creases():
+    t = plane_terrain()
+    rng = np.random.default_rng(2)
+    x0, x1, y0, y1 = t.bounds
+    x, y = rng.uniform(x0, x1, 500), rng.uniform(y0, y1, 500)
+    z, nz = t.height_and_slope(x, y)
+    assert np.allclose(z, 1.0 + 0.3 * x - 0.2 * y, atol=1e-12)
+    assert np.allclose(nz, 1.0 / np.sqrt(1.13), atol=1e-12)
+    # A bumpy map: the triangle planes' n_z jumps at each crease; the depth scale does not.
+    r = load_terrain("mars_random")
+    ox, oy, res = r.origin[0], r.origin[1], r.resolution
+    eps = 1e-9
+    xs = ox + 50 * res + np.array([-eps, eps])  # across the grid line between cells 49 and 50
+    ys = np.full(2, oy + 47.3 * res)
+    _, n_cross = r.height_and_slope(xs, ys)
+    planes = r.normal(xs, ys)[..., 2]
+    assert abs(planes[0] - planes[1]) > 1e-4  # the crease is real
+    assert abs(n_cross[0] - n_cross[1]) < 1e-6
+    # and across a cell's diagonal (u = v): (u, v) = (0.4 + eps, 0.4 - eps) and the reverse
+    d = np.array([eps, -eps]) / res
+    _, n_diag = r.height_and_slope(ox + (60.4 + d) * res, oy + (52.4 - d) * res)
+    diag_planes = r.normal(ox + (60.4 + d) * res, oy + (52.4 - d) * res)[..., 2]
+    assert abs(diag_planes[0] - diag_planes[1]) > 1e-4
+    assert abs(n_diag[0] - n_diag[1]) < 1e-6
+    assert np.all((n_cross > 0) & (n_cross <= 1))
+
+
 def test_triangles_hit_the_nodes_and_match_eq_2_4():
     rng = np.random.default_rng(2)
     h = rng.uniform(0, 1, (5, 6))

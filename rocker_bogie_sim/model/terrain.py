@@ -189,8 +189,8 @@ class Terrain:
             object.__setattr__(self, "_planes", table)
         return table
 
-    def _lookup(self, x, y):
-        """(inside, u, v, plane row (..., 4)) of the triangle under each (x, y)."""
+    def _lookup(self, x, y, with_index: bool = False):
+        """(inside, u, v, plane row (..., 4)[, triangle index]) of the triangle under each (x, y)."""
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         nx, ny = self.shape
         fx = (x - self.origin[0]) * (1.0 / self.resolution)
@@ -201,6 +201,8 @@ class Terrain:
             j = np.clip(np.nan_to_num(fy), 0, ny - 1.000001).astype(np.intp)
         u, v = fx - i, fy - j
         k = np.where(inside, (i * (ny - 1) + j) * 2 + (u < v), 0)
+        if with_index:
+            return inside, u, v, self._plane_table()[k], k
         return inside, u, v, self._plane_table()[k]
 
     def height(self, x, y) -> np.ndarray:
@@ -209,13 +211,34 @@ class Terrain:
         inside, u, v, pl = self._lookup(x, y)
         return np.where(inside, pl[..., 0] + u * pl[..., 1] + v * pl[..., 2], np.nan)
 
+    def _node_nz_table(self) -> np.ndarray:
+        """Per triangle (as ``_plane_table``): n_z at the cell origin and its change per unit u
+        and v, interpolated from the nodes' n_z. A node's n_z comes from the central-difference
+        slope of the height grid (one-sided at the map's edge), so on any plane it is the
+        plane's own n_z, and between nodes it is continuous across triangle edges."""
+        table = self.__dict__.get("_node_nz")
+        if table is None:
+            gx, gy = np.gradient(self.heights, self.resolution)
+            n = 1.0 / np.sqrt(1.0 + gx * gx + gy * gy)
+            n00, n10, n01, n11 = n[:-1, :-1], n[1:, :-1], n[:-1, 1:], n[1:, 1:]
+            lower = np.stack([n00, n10 - n00, n11 - n10], -1)
+            upper = np.stack([n00, n11 - n01, n01 - n00], -1)
+            table = np.stack([lower, upper], -2).reshape(-1, 3)
+            object.__setattr__(self, "_node_nz", table)
+        return table
+
     def height_and_slope(self, x, y) -> tuple[np.ndarray, np.ndarray]:
-        """Height z (m) and the z component of the upward unit normal at (x, y), in one pass;
-        NaN off the map. n_z = 1 / sqrt(1 + (dz/dx)^2 + (dz/dy)^2) converts a vertical depth
-        below the surface into the depth normal to it."""
-        inside, u, v, pl = self._lookup(x, y)
+        """Height z (m) and the z component n_z of the upward unit normal at (x, y), in one
+        pass; NaN off the map. n_z converts a vertical depth below the surface into the depth
+        normal to it. The height is the triangle's plane; n_z is interpolated from the nodes
+        (``_node_nz_table``): the triangle's own n_z jumps at every crease, and a depth that
+        jumps as a rim point crosses a crease leaves the joint balance without a root (the
+        quasi-static solve then failed on 9 % of mars_random's steps)."""
+        inside, u, v, pl, k = self._lookup(x, y, with_index=True)
+        q = self._node_nz_table()[k]
         z = pl[..., 0] + u * pl[..., 1] + v * pl[..., 2]
-        return np.where(inside, z, np.nan), np.where(inside, pl[..., 3], np.nan)
+        nz = q[..., 0] + u * q[..., 1] + v * q[..., 2]
+        return np.where(inside, z, np.nan), np.where(inside, nz, np.nan)
 
     def gradient(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """(dz/dx, dz/dy) of the triangle under (x, y) (dimensionless), NaN off the map.
