@@ -7,7 +7,7 @@ from rocker_bogie_sim.model.contact import bekker_sinkage_resistance, effective_
 from rocker_bogie_sim.model.dynamics import time_step, traction_control
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import EVENTS, Simulator
-from rocker_bogie_sim.model.terrain import load_terrain, specified_terrain
+from rocker_bogie_sim.model.terrain import load_terrain, specified_terrain, terrain_from_array
 
 ROCKY = load_vehicle("rocky3")
 PROTO = load_vehicle("rocky3_prototype")
@@ -55,6 +55,24 @@ def test_contact_force_from_compression():
     assert c.magnitude[0, 0] == pytest.approx(250.0 * depth, rel=2e-3)
     assert c.force[0, 0] == pytest.approx(c.magnitude[0, 0] * np.array([-np.sin(a), 0, np.cos(a)]), abs=2e-3)
     assert c.compression_front[0, 0] == 0.0  # one contact, counted once
+
+
+def test_contact_force_is_continuous_as_a_wheel_presses_into_a_crease():
+    # A V-shaped trough on a coarse 0.1 m grid (a concave crease under the wheel); the wheel
+    # is lowered 3 cm in 0.1 mm steps. Lipschitz: |dF| <= 10 k |dz| (a pair of contacts each
+    # deepening at most |dz| gives about 2 k; a depth that jumps - as the radial cap did at
+    # 0.25 grid spacings, 20,000 N/m here - breaks the joint balance's root).
+    x = 0.1 * np.arange(21)
+    t = terrain_from_array(np.repeat((0.4 * np.abs(x - 1.0))[:, None], 11, 1), 0.1)
+    k = 600.0
+    zs = np.linspace(0.05, 0.02, 301)
+    cen = np.stack([np.full_like(zs, 1.013), np.full_like(zs, 0.5), zs], -1)
+    hd = np.broadcast_to([1.0, 0.0, 0.0], cen.shape)
+    up = np.broadcast_to([0.0, 0.0, 1.0], cen.shape)
+    c = tire_contact_forces(t, cen, hd, up, 0.0587, k)
+    assert c.magnitude[0] > 5.0 and np.all(np.diff(c.magnitude) > 0)  # pressed in, harder and harder
+    slope = np.linalg.norm(np.diff(c.force, axis=0), axis=-1) / np.abs(np.diff(zs))
+    assert slope.max() < 10 * k
 
 
 def test_time_step_shrinks_with_speed():

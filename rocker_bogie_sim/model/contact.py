@@ -335,45 +335,52 @@ def rim_peaks(pen: np.ndarray, beta: np.ndarray, r: float = 0.0):
 
 
 def _limit_to_radial_depth(terrain: Terrain, pts: np.ndarray, centre: np.ndarray, pen: np.ndarray, r: float,
-                           iters: int = 12) -> np.ndarray:
-    """Cap deep penetrations at the depth along the rim's radius.
+                           iters: int = 14) -> np.ndarray:
+    """Cap each penetration at the depth along the rim's radius.
 
     The depth normal to the local triangle is right while a rim point is within a grid cell
     of the surface it entered; a point pushed deeper into a near-vertical face lies under the
-    top of the block and would read the block's full height. For such points (deeper than a
-    quarter of the grid spacing) the depth is instead the distance from the point towards the
-    wheel centre to where it leaves the terrain, found by bisection.
+    top of the block and would read the block's full height. The depth is therefore the
+    smaller of that and the distance from the point towards the wheel centre to where it
+    leaves the terrain (bisection, then a secant between the last two bounds). On a plane the
+    radial distance is never the smaller, so planes read as before. The cap applies to every
+    penetrating point that the radial test flags, with no depth threshold, so the depth stays
+    continuous as the wheel moves (a threshold made it jump by a millimetre at 0.25 grid
+    spacings, and the joint balance then had no root).
     """
-    deep = pen > 0.25 * terrain.resolution
-    if not np.any(deep):
+    cand = pen > 0.0
+    if not np.any(cand):
         return pen
-    cen = np.broadcast_to(centre[..., None, :], pts.shape)[deep]
-    p0 = pts[deep]
+    cen = np.broadcast_to(centre[..., None, :], pts.shape)[cand]
+    p0 = pts[cand]
     d = cen - p0
     d /= np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
-    # Consistent depths (the point moved inwards by its depth lands on the surface, as on any
-    # plane) need no search; only points that read a much deeper surface than they lie under.
-    q = p0 + np.minimum(pen[deep], r)[:, None] * d
+    # A point moved inwards by its depth lands on (or under) the surface when the normal depth
+    # is the smaller (as on any plane): only points that land above it need the search.
+    q = p0 + np.minimum(pen[cand], r)[:, None] * d
     clear = q[:, 2] - terrain.height(q[:, 0], q[:, 1])
-    suspect = clear > 1e-4
+    suspect = clear > 0.0
     if not np.any(suspect):
         return pen
-    idx = np.flatnonzero(deep)[suspect]
-    p0, d, cen = p0[suspect], d[suspect], cen[suspect]
+    idx = np.flatnonzero(cand)[suspect]
+    p0, d = p0[suspect], d[suspect]
 
-    def outside(t):
+    def clearance(t):
         q = p0 + t[:, None] * d
-        return q[:, 2] - terrain.height(q[:, 0], q[:, 1]) >= 0.0
+        return q[:, 2] - terrain.height(q[:, 0], q[:, 1])
 
     lo = np.zeros(len(p0))
-    hi = np.full(len(p0), r)
-    free_at_centre = outside(hi)
+    hi = np.minimum(pen[cand][suspect], r)  # outside the terrain there (the test above)
+    c_lo, c_hi = clearance(lo), clear[suspect]
     for _ in range(iters):
         mid = 0.5 * (lo + hi)
-        o = outside(mid)
-        hi = np.where(o, mid, hi)
-        lo = np.where(o, lo, mid)
-    radial = np.where(free_at_centre, hi, r)
+        c = clearance(mid)
+        o = c >= 0.0
+        hi, c_hi = np.where(o, mid, hi), np.where(o, c, c_hi)
+        lo, c_lo = np.where(o, lo, mid), np.where(o, c_lo, c)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = np.where(c_hi - c_lo > 0, -c_lo / (c_hi - c_lo), 1.0)
+    radial = lo + np.clip(np.nan_to_num(w, nan=1.0), 0.0, 1.0) * (hi - lo)
     out = pen.copy()
     flat = out.reshape(-1)
     flat[idx] = np.minimum(flat[idx], radial)
