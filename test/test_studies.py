@@ -33,8 +33,8 @@ def test_a_step_taller_than_the_wheel_cannot_be_climbed():
 
 @pytest.mark.xfail(strict=True, reason=(
     "issues 3 and 6: the soft tire (k_w = 600 N/m) can be pushed down between two edges closer than "
-    "its diameter; at depth 0.525 m the front wheel slides into the slot and the rover stalls there. "
-    "Strict: this test must start passing once edge contact is fixed."))
+    "its diameter; at depths 0.525 and 1.0 m the front wheel slides into the slot and the rover tips "
+    "forward. Strict: this test must start passing once edge contact is fixed."))
 def test_a_crevasse_narrower_than_the_tire_is_crossed_at_any_depth():
     # A wheel of radius r over a gap of width w < 2r rests on both edges and dips by
     # r - sqrt(r^2 - w^2/4) = 0.016 m for w = 0.08 m (r = 0.0587 m): the bottom is never
