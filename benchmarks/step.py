@@ -38,7 +38,8 @@ def measure(p, terrain, B, steps, rng):
     return {"B": B, "steps": steps, "us_per_rover_step": 1e6 * wall / rover_steps,
             "rover_steps_per_s": rover_steps / wall, "ms_per_batch_step": 1e3 * wall / steps,
             "real_time_factor_per_rover": 0.05 * steps / wall if B == 1 else None,
-            "not_converged_steps": int(sim.totals.not_converged.sum()), "running": int((sim.status == 0).sum()),
+            "not_converged_steps": int(sim.totals.not_converged.sum()),
+            "rate_limited_steps": int(sim.totals.rate_limited.sum()), "running": int((sim.status == 0).sum()),
             "mean_sim_time_s": sim_time}
 
 

@@ -387,7 +387,8 @@ def _emit(rep: dict[str, Any], as_json: bool, printer) -> None:
 def _print_drive(rep: dict[str, Any]) -> None:
     print(f"{rep['vehicle']} on {rep['terrain']}: {rep['outcome']} after {rep['sim_time_s']:.1f} s, "
           f"{rep['distance_m']:.2f} m, energy {rep['energy_J']:.3f} J, efficiency {rep['efficiency']}")
-    for k in ("max_roll_rad", "max_pitch_rad", "min_normal_force_N", "max_sinkage_m", "stop_hits", "not_converged_steps"):
+    for k in ("max_roll_rad", "max_pitch_rad", "min_normal_force_N", "max_sinkage_m", "stop_hits", "not_converged_steps",
+              "rate_limited_steps"):
         print(f"  {k}: {rep[k]}")
     for k, v in rep.get("files", {}).items():
         print(f"  {k}: {v}")

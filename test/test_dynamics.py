@@ -75,6 +75,22 @@ def test_contact_force_is_continuous_as_a_wheel_presses_into_a_crease():
     assert slope.max() < 10 * k
 
 
+def test_joints_held_to_their_rate_limit_are_counted_apart_from_failures_to_converge():
+    # Up terrain I's 0.1 m ramp the links must turn; at 0.01 rad/s they cannot keep up, so
+    # the balance lies beyond reach on many steps: those count as rate limited, not as a
+    # failure of the solver. At the default 2 rad/s every step balances.
+    counts = {}
+    for rate in (0.01, 2.0):
+        sim = Simulator(ROCKY, load_terrain("terrain_I", height=0.1), ControllerParams(max_joint_rate=rate, max_time=40.0))
+        sim.reset(2.0, 2.5, 0.0, goal=(3.6, 2.5))
+        rec = sim.run()
+        s = sim.summary()[0]
+        flagged = int(((rec["events"] & EVENTS["rate_limited"]) != 0).sum())
+        counts[rate] = (s["not_converged_steps"], s["rate_limited_steps"], flagged)
+    assert counts[2.0] == (0, 0, 0)
+    assert counts[0.01][0] == 0 and counts[0.01][1] > 50 and counts[0.01][2] == counts[0.01][1]
+
+
 def test_time_step_shrinks_with_speed():
     ctrl = ControllerParams()
     dt = time_step(ctrl, np.array([0.0, 0.05, 0.07, 0.105, 0.14, 1.0]))

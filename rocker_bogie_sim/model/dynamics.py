@@ -360,6 +360,8 @@ class Equilibrium:
     at_stop: np.ndarray  # (B, 2) int: -1 at stop_min, +1 at stop_max, 0 free (left, right bogie)
     iterations: np.ndarray  # (B,)
     tractive: np.ndarray  # (B, 6) tractive forces used (re-limited by friction)
+    rate_limited: np.ndarray | None = None  # bool (B,): not converged because an angle reached its
+    # ``max_change`` bound: the balance lies farther than the joints may move in one step
 
 
 def _with(cfg: Configuration, q: np.ndarray, names) -> Configuration:
@@ -622,7 +624,8 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             trace.append((it, err.copy(), alpha.copy(), r.copy()))
     r = masked(res, q, stop_state)
     converged = np.abs(r / scale).max(-1) < tol
-    return Equilibrium(c, kin, con, res[:, rows], converged, stop_state, iters, ft)
+    limited = ~converged & (np.abs(q - q_start) >= box * (1.0 - 1e-9)).any(-1)
+    return Equilibrium(c, kin, con, res[:, rows], converged, stop_state, iters, ft, limited)
 
 
 def _take(obj, idx):

@@ -40,7 +40,7 @@ STATUS = {0: "running", 1: "reached", 2: "stalled", 3: "tipped", 4: "timeout", 5
 RUNNING, REACHED, STALLED, TIPPED, TIMEOUT, OFF_MAP, NO_PLACEMENT, HALTED = range(8)
 #: Event bits reported each step.
 EVENTS = {"side_lift": 1, "tipped": 2, "stop_hit": 4, "stalled": 8, "arrived": 16, "off_map": 32,
-          "not_converged": 64}
+          "not_converged": 64, "rate_limited": 128}
 
 
 class Mode:
@@ -75,7 +75,8 @@ class _Totals:
     stop_steps: np.ndarray
     first_stop_time: np.ndarray
     side_lift_steps: np.ndarray
-    not_converged: np.ndarray
+    not_converged: np.ndarray  # steps whose joint balance was not found
+    rate_limited: np.ndarray  # steps whose balance lay beyond the joints' per-step rate limit
     steps: np.ndarray
 
 
@@ -156,7 +157,8 @@ class Simulator:
         z = lambda: np.zeros(B)  # noqa: E731
         self.totals = _Totals(distance=z(), work_drive=z(), work_brake=z(), max_roll=z(), max_pitch=z(),
                               min_normal=np.full(B, np.inf), max_sinkage=z(), stop_steps=z(),
-                              first_stop_time=np.full(B, np.nan), side_lift_steps=z(), not_converged=z(), steps=z())
+                              first_stop_time=np.full(B, np.nan), side_lift_steps=z(), not_converged=z(),
+                              rate_limited=z(), steps=z())
         self.rest_converged = eq.converged | ~ok
         self._ready = True
         return self.status
@@ -333,15 +335,20 @@ class Simulator:
         t.stop_steps += run & stop
         t.first_stop_time = np.where(run & stop & np.isnan(t.first_stop_time), self.time, t.first_stop_time)
         t.side_lift_steps += run & lifted
-        nc = run & ~eq.converged
+        # Not converged: no balance found. Rate limited: the balance lies farther than the
+        # joints may move in one step (max_joint_rate dt); it is approached over the next steps.
+        unbalanced = run & ~eq.converged
+        limited = unbalanced & eq.rate_limited
+        nc = unbalanced & ~limited
         t.not_converged += nc
-        ev |= np.where(nc, EVENTS["not_converged"], 0)
+        t.rate_limited += limited
+        ev |= np.where(nc, EVENTS["not_converged"], 0) | np.where(limited, EVENTS["rate_limited"], 0)
         # Tip-over: roll or pitch beyond the limits, or no quasi-static support (the settle
         # cannot balance the moments and the centre of gravity lies outside the support
         # polygon) for longer than tip_time. A rover pitching onto its front wheels over a
         # step finds support again within a few steps and is not counted.
         margin = self.stability_margin()
-        unsupported = nc & (margin < 0.0)
+        unsupported = unbalanced & (margin < 0.0)
         self.unsupported_time = np.where(run & unsupported, self.unsupported_time + dt, 0.0)
         tipped = run & ((np.abs(roll) > ctrl.tip_roll) | (np.abs(pitch) > ctrl.tip_pitch)
                         | (self.unsupported_time > ctrl.tip_time))
@@ -455,6 +462,7 @@ class Simulator:
                 "side_lift_steps": int(t.side_lift_steps[b]),
                 "steps": int(t.steps[b]),
                 "not_converged_steps": int(t.not_converged[b]),
+                "rate_limited_steps": int(t.rate_limited[b]),
             })
         return out
 

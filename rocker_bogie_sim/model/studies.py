@@ -128,7 +128,8 @@ def run_trial(trial: Trial) -> dict[str, Any]:
         "energy_J": s["energy_J"], "height_gain_m": s["height_gain_m"], "efficiency": s["efficiency"],
         "average_power_W": s["energy_J"] / t if t > 0 else None, "max_roll_rad": s["max_roll_rad"],
         "max_pitch_rad": s["max_pitch_rad"], "stop_hit_steps": s["stop_hits"]["steps"],
-        "not_converged_steps": s["not_converged_steps"], "tag": list(trial.tag),
+        "not_converged_steps": s["not_converged_steps"], "rate_limited_steps": s["rate_limited_steps"],
+        "tag": list(trial.tag),
     }
 
 

@@ -198,7 +198,8 @@ class SimulatorNode(Node):
             extra = {"real_time_factor": float(self.achieved_rtf), "stability_margin_m": float(self.sim.stability_margin()[0]),
                      "rejected_commands": self.rejected, "max_roll_rad": float(self.sim.totals.max_roll[0]),
                      "max_pitch_rad": float(self.sim.totals.max_pitch[0]),
-                     "not_converged_steps": int(self.sim.totals.not_converged[0])}
+                     "not_converged_steps": int(self.sim.totals.not_converged[0]),
+                     "rate_limited_steps": int(self.sim.totals.rate_limited[0])}
             self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))
             v = self.vehicle
             self.pub_markers.publish(cv.rover_markers(self.sim.kin, pts, rec["normal_force"], quat, self.clock, v.r, v.w_t,
