@@ -76,7 +76,8 @@ def main() -> None:
             k = sim.kin
             beta = np.linspace(-np.radians(135.0), np.radians(135.0), 91)
             c, h, u = (np.ascontiguousarray(a.reshape(-1, 3)) for a in (k.wheel_centres, k.wheel_heading, k.wheel_up))
-            planes, node_nz = terrain._plane_table(), terrain._node_nz_table()
+            table = terrain._plane_table()
+            planes, node_nz = np.ascontiguousarray(table[:, :3]), np.ascontiguousarray(table[:, 3:])
             nx, ny = terrain.shape
             args = (c, h, u, p.r, beta, float(terrain.origin[0]), float(terrain.origin[1]), 1.0 / terrain.resolution,
                     nx, ny, planes, node_nz)

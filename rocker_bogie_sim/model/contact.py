@@ -357,7 +357,8 @@ def _limit_to_radial_depth(terrain: Terrain, pts: np.ndarray, centre: np.ndarray
     d /= np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
     # A point moved inwards by its depth lands on (or under) the surface when the normal depth
     # is the smaller (as on any plane): only points that land above it need the search.
-    q = p0 + np.minimum(pen[cand], r)[:, None] * d
+    depth = np.minimum(pen[cand], r)
+    q = p0 + depth[:, None] * d
     clear = q[:, 2] - terrain.height(q[:, 0], q[:, 1])
     suspect = clear > 0.0
     if not np.any(suspect):
@@ -370,7 +371,7 @@ def _limit_to_radial_depth(terrain: Terrain, pts: np.ndarray, centre: np.ndarray
         return q[:, 2] - terrain.height(q[:, 0], q[:, 1])
 
     lo = np.zeros(len(p0))
-    hi = np.minimum(pen[cand][suspect], r)  # outside the terrain there (the test above)
+    hi = depth[suspect]  # outside the terrain there (the test above)
     c_lo, c_hi = clearance(lo), clear[suspect]
     for _ in range(iters):
         mid = 0.5 * (lo + hi)

@@ -360,8 +360,8 @@ class Equilibrium:
     at_stop: np.ndarray  # (B, 2) int: -1 at stop_min, +1 at stop_max, 0 free (left, right bogie)
     iterations: np.ndarray  # (B,)
     tractive: np.ndarray  # (B, 6) tractive forces used (re-limited by friction)
-    rate_limited: np.ndarray | None = None  # bool (B,): not converged because an angle reached its
-    # ``max_change`` bound: the balance lies farther than the joints may move in one step
+    rate_limited: np.ndarray  # bool (B,): not converged because an angle reached its ``max_change``
+    # bound: the balance lies farther than the joints may move in one step
 
 
 def _with(cfg: Configuration, q: np.ndarray, names) -> Configuration:

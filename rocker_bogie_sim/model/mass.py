@@ -105,6 +105,12 @@ class MassProperties:
         """m_t g, N."""
         return self.total * g
 
+    def centre_of_gravity(self, kin) -> np.ndarray:
+        """The whole vehicle's centre of gravity (B, 3), m, world frame, from the body centroid
+        and the link centroids of a ``Kinematics``."""
+        return (self.body.mass * kin.position + self.bogie.mass * kin.bogie_cgs.sum(1)
+                + self.rocker.mass * kin.rocker_cgs.sum(1)) / self.total
+
     def total_inertia(self, pitch, rocker_abs_left, rocker_abs_right, bogie_abs_left,
                       bogie_abs_right, d1: float, half_track: float) -> np.ndarray:
         """Inertia tensor of the whole vehicle about the body centroid, in the level local frame.

@@ -387,8 +387,7 @@ class Simulator:
         middle one), in the horizontal plane. A side with no tire in contact gives -1.
         """
         kin, fc = self.kin, self.contact.magnitude
-        m = self.mass
-        cg = (m.body.mass * kin.position + m.bogie.mass * kin.bogie_cgs.sum(1) + m.rocker.mass * kin.rocker_cgs.sum(1)) / m.total
+        cg = self.mass.centre_of_gravity(kin)
         pts = self.contact.point[..., :2]
         on = fc > 0
 

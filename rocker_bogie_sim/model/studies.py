@@ -82,8 +82,8 @@ def two_wheel_stances(p: VehicleParams) -> dict[str, Any]:
     sim = Simulator(p, load_terrain("flat"), batch=1)
     x0, y0 = (0.5 * (a + b) for a, b in zip(sim.terrain.bounds[::2], sim.terrain.bounds[1::2]))
     sim.reset(x0, y0, 0.0)
-    kin, m = sim.kin, sim.mass
-    cg = (m.body.mass * kin.position + m.bogie.mass * kin.bogie_cgs.sum(1) + m.rocker.mass * kin.rocker_cgs.sum(1)) / m.total
+    kin = sim.kin
+    cg = sim.mass.centre_of_gravity(kin)
     fwd = kin.level_frame[0, :, 0]
     x_of = lambda pt: float(np.dot(pt - kin.position[0], fwd))  # noqa: E731
     cg_x = x_of(cg[0])

@@ -169,28 +169,35 @@ class Terrain:
     # -- triangle-plane interpolation, Eq. 2.2-2.4 ------------------------------------
     def _plane_table(self) -> np.ndarray:
         """Per triangle (cell-major, lower then upper): z at the cell origin, dz per unit u and
-        per unit v, and n_z, so that a lookup is one gather.
+        per unit v, then n_z at the cell origin and its change per unit u and v, so that a
+        lookup is one gather.
 
         Each cell (i, j) is split along its (i, j)-(i+1, j+1) diagonal; u, v are the position
         in the cell in units of U. Lower triangle (u >= v): z = z00 + u (z10 - z00) +
         v (z11 - z10); upper: z = z00 + u (z11 - z01) + v (z01 - z00). Each is the plane
         through its three nodes (Eq. 2.2-2.4 written in barycentric form): exact on any plane
-        and continuous across edges.
+        and continuous across edges. n_z is interpolated the same way from the nodes' n_z,
+        which come from the central-difference slope of the height grid (one-sided at the
+        map's edge): on any plane it is the plane's own n_z, and it is continuous across
+        triangle edges, where the triangles' own n_z jump.
         """
         table = self.__dict__.get("_planes")
         if table is None:
+            def barycentric(f):
+                f00, f10, f01, f11 = f[:-1, :-1], f[1:, :-1], f[:-1, 1:], f[1:, 1:]
+                lower = np.stack([f00, f10 - f00, f11 - f10], -1)
+                upper = np.stack([f00, f11 - f01, f01 - f00], -1)
+                return np.stack([lower, upper], -2)  # (nx-1, ny-1, 2, 3)
+
             h = self.heights
-            z00, z10, z01, z11 = h[:-1, :-1], h[1:, :-1], h[:-1, 1:], h[1:, 1:]
-            lower = np.stack([z00, z10 - z00, z11 - z10], -1)
-            upper = np.stack([z00, z11 - z01, z01 - z00], -1)
-            tri = np.stack([lower, upper], -2)  # (nx-1, ny-1, 2, 3)
-            nz = 1.0 / np.sqrt(1.0 + (tri[..., 1] ** 2 + tri[..., 2] ** 2) / self.resolution ** 2)
-            table = np.concatenate([tri, nz[..., None]], -1).reshape(-1, 4)
+            gx, gy = np.gradient(h, self.resolution)
+            node_nz = 1.0 / np.sqrt(1.0 + gx * gx + gy * gy)
+            table = np.concatenate([barycentric(h), barycentric(node_nz)], -1).reshape(-1, 6)
             object.__setattr__(self, "_planes", table)
         return table
 
-    def _lookup(self, x, y, with_index: bool = False):
-        """(inside, u, v, plane row (..., 4)[, triangle index]) of the triangle under each (x, y)."""
+    def _lookup(self, x, y):
+        """(inside, u, v, table row (..., 6)) of the triangle under each (x, y)."""
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         nx, ny = self.shape
         fx = (x - self.origin[0]) * (1.0 / self.resolution)
@@ -201,8 +208,6 @@ class Terrain:
             j = np.clip(np.nan_to_num(fy), 0, ny - 1.000001).astype(np.intp)
         u, v = fx - i, fy - j
         k = np.where(inside, (i * (ny - 1) + j) * 2 + (u < v), 0)
-        if with_index:
-            return inside, u, v, self._plane_table()[k], k
         return inside, u, v, self._plane_table()[k]
 
     def height(self, x, y) -> np.ndarray:
@@ -211,33 +216,16 @@ class Terrain:
         inside, u, v, pl = self._lookup(x, y)
         return np.where(inside, pl[..., 0] + u * pl[..., 1] + v * pl[..., 2], np.nan)
 
-    def _node_nz_table(self) -> np.ndarray:
-        """Per triangle (as ``_plane_table``): n_z at the cell origin and its change per unit u
-        and v, interpolated from the nodes' n_z. A node's n_z comes from the central-difference
-        slope of the height grid (one-sided at the map's edge), so on any plane it is the
-        plane's own n_z, and between nodes it is continuous across triangle edges."""
-        table = self.__dict__.get("_node_nz")
-        if table is None:
-            gx, gy = np.gradient(self.heights, self.resolution)
-            n = 1.0 / np.sqrt(1.0 + gx * gx + gy * gy)
-            n00, n10, n01, n11 = n[:-1, :-1], n[1:, :-1], n[:-1, 1:], n[1:, 1:]
-            lower = np.stack([n00, n10 - n00, n11 - n10], -1)
-            upper = np.stack([n00, n11 - n01, n01 - n00], -1)
-            table = np.stack([lower, upper], -2).reshape(-1, 3)
-            object.__setattr__(self, "_node_nz", table)
-        return table
-
     def height_and_slope(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """Height z (m) and the z component n_z of the upward unit normal at (x, y), in one
         pass; NaN off the map. n_z converts a vertical depth below the surface into the depth
         normal to it. The height is the triangle's plane; n_z is interpolated from the nodes
-        (``_node_nz_table``): the triangle's own n_z jumps at every crease, and a depth that
+        (``_plane_table``): the triangle's own n_z jumps at every crease, and a depth that
         jumps as a rim point crosses a crease leaves the joint balance without a root (the
         quasi-static solve then failed on 9 % of mars_random's steps)."""
-        inside, u, v, pl, k = self._lookup(x, y, with_index=True)
-        q = self._node_nz_table()[k]
+        inside, u, v, pl = self._lookup(x, y)
         z = pl[..., 0] + u * pl[..., 1] + v * pl[..., 2]
-        nz = q[..., 0] + u * q[..., 1] + v * q[..., 2]
+        nz = pl[..., 3] + u * pl[..., 4] + v * pl[..., 5]
         return np.where(inside, z, np.nan), np.where(inside, nz, np.nan)
 
     def gradient(self, x, y) -> tuple[np.ndarray, np.ndarray]:
