@@ -59,6 +59,18 @@ def test_depth_scale_n_z_is_exact_on_planes_and_continuous_across_creases():
     assert np.all((n_cross > 0) & (n_cross <= 1))
 
 
+def test_the_depth_scale_on_flat_ground_beside_a_cliff_does_not_depend_on_the_cliff():
+    # Flat ground at 0, a vertical drop over one 0.01 m cell to -D, flat again: on the flat
+    # cells n_z is 1 right up to the edge nodes whatever D is (the slope limiter keeps the
+    # cliff out of them; a central difference gave the edge node n_z ~ U / (2 D)).
+    for depth in (0.1, 0.5, 1.0):
+        h = np.where(np.arange(61) < 30, 0.0, -depth)
+        t = terrain_from_array(np.repeat(h[:, None], 5, 1), 0.01)
+        x = 0.01 * np.array([28.2, 28.7, 29.0, 30.0, 30.4, 31.5])  # flat top, edge, flat bottom
+        z, nz = t.height_and_slope(x, np.full(6, 0.02))
+        assert np.allclose(nz, 1.0, atol=1e-12) and np.allclose(z, [0, 0, 0, -depth, -depth, -depth])
+
+
 def test_triangles_hit_the_nodes_and_match_eq_2_4():
     rng = np.random.default_rng(2)
     h = rng.uniform(0, 1, (5, 6))

@@ -95,6 +95,18 @@ def _finite(name: str, value: Any, lo: float | None = None, hi: float | None = N
     return v
 
 
+def _minmod_slope(h: np.ndarray, spacing: float, axis: int) -> np.ndarray:
+    """Node slopes of the grid ``h`` along ``axis`` (dz/dx, per m): the minmod of the forward
+    and backward differences (the smaller in magnitude when both have the same sign, else 0),
+    the one available at the grid's edge."""
+    d = np.diff(h, axis=axis) / spacing
+    n = h.shape[axis]
+    take = lambda a, sl: np.take(a, sl, axis=axis)  # noqa: E731
+    fwd = np.concatenate([d, take(d, [n - 2])], axis=axis)  # at node i: h[i+1] - h[i]
+    bwd = np.concatenate([take(d, [0]), d], axis=axis)  # at node i: h[i] - h[i-1]
+    return np.where(fwd * bwd > 0.0, np.sign(fwd) * np.minimum(np.abs(fwd), np.abs(bwd)), 0.0)
+
+
 @dataclass(frozen=True, eq=False)
 class Terrain:
     """A height grid (m) with soil classes, and the thesis's triangle-plane interpolation.
@@ -177,9 +189,15 @@ class Terrain:
         v (z11 - z10); upper: z = z00 + u (z11 - z01) + v (z01 - z00). Each is the plane
         through its three nodes (Eq. 2.2-2.4 written in barycentric form): exact on any plane
         and continuous across edges. n_z is interpolated the same way from the nodes' n_z,
-        which come from the central-difference slope of the height grid (one-sided at the
-        map's edge): on any plane it is the plane's own n_z, and it is continuous across
-        triangle edges, where the triangles' own n_z jump.
+        which come from the node's slope along x and y limited by minmod (the smaller of the
+        two one-sided differences when they agree in sign, zero when they do not; one-sided
+        at the map's edge): on any plane it is the plane's own n_z, and it is continuous
+        across triangle edges, where the triangles' own n_z jump. The limiter keeps a cliff
+        out of the nodes at its top and bottom: a central difference there gave the flat
+        ground next to a crevasse's edge an n_z of about U / (2 depth), which scaled the
+        tire's compression on the edge down the deeper the crevasse (a 1 m deep slot held a
+        wheel less than a 0.5 m one). On the cliff face itself n_z is then near one and the
+        rim's depth comes from the radial cap (``contact._limit_to_radial_depth``).
         """
         table = self.__dict__.get("_planes")
         if table is None:
@@ -190,7 +208,7 @@ class Terrain:
                 return np.stack([lower, upper], -2)  # (nx-1, ny-1, 2, 3)
 
             h = self.heights
-            gx, gy = np.gradient(h, self.resolution)
+            gx, gy = (_minmod_slope(h, self.resolution, ax) for ax in (0, 1))
             node_nz = 1.0 / np.sqrt(1.0 + gx * gx + gy * gy)
             table = np.concatenate([barycentric(h), barycentric(node_nz)], -1).reshape(-1, 6)
             object.__setattr__(self, "_planes", table)
