@@ -75,6 +75,56 @@ def test_contact_force_is_continuous_as_a_wheel_presses_into_a_crease():
     assert slope.max() < 10 * k
 
 
+def test_a_wheel_over_a_slot_narrower_than_the_tire_rests_on_both_edges_at_any_depth():
+    # Slot 0.08 m wide on a 0.01 m grid, the wheel centred over it and lowered: the two edge
+    # contacts carry it symmetrically (lambda = 0), with the same force for a 0.5 and a 1 m deep
+    # slot. The thesis's linear tire carries at most about 4.6 N vertically there (then the
+    # wheel slides in); with 1 cm of travel and the rim bearing beyond it the force keeps rising.
+    r, k = 0.0587, 600.0
+    zs = np.linspace(0.04, -0.01, 51)  # wheel centre height above the edges, m
+    out = {}
+    for depth in (0.5, 1.0):
+        x = 0.01 * np.arange(101)
+        h = np.where((x > 0.505) & (x < 0.575), -depth, 0.0)  # top edges at 0.50 and 0.58 m
+        t = terrain_from_array(np.repeat(h[:, None], 11, 1), 0.01)
+        cen = np.stack([np.full_like(zs, 0.54), np.full_like(zs, 0.05), zs], -1)
+        hd = np.broadcast_to([1.0, 0.0, 0.0], cen.shape)
+        up = np.broadcast_to([0.0, 0.0, 1.0], cen.shape)
+        lin = tire_contact_forces(t, cen, hd, up, r, k)
+        rim = tire_contact_forces(t, cen, hd, up, r, k, travel=0.01, k_rim=20 * k)
+        out[depth] = (lin.force[..., 2], rim.force[..., 2])
+        held = lin.magnitude > 0.5
+        assert held.sum() > 20 and np.allclose(lin.angle[held], 0.0, atol=1e-6)
+    # The slot's walls lean by one cell (1 cm) over its depth, which moves them by a fraction of
+    # a millimetre within the tire: the linear tire's forces agree to the rim scan's 3-degree
+    # resolution (the stiff rim turns that fraction of a millimetre into newtons).
+    assert np.abs(out[0.5][0] - out[1.0][0]).max() < 0.75
+    lin_up, rim_up = out[1.0]
+    # Hand-worked: both edges at (+/- 0.04, 0) from the axle line; at centre height z the
+    # compression is r - sqrt(0.04^2 + z^2), each edge pushing along its radius: vertically
+    # 2 k (r - d) z / d, at most 7.55 N (z = 0.018 m), and nothing once the centre is level with
+    # the edges. The rim scan finds the largest depth of a rim point, not the corner's, so it
+    # keeps some support a little longer.
+    d = np.sqrt(0.04 ** 2 + zs ** 2)
+    expect = 2 * k * np.maximum(r - d, 0.0) * np.maximum(zs, 0.0) / d
+    assert expect.max() == pytest.approx(7.55, abs=0.01)
+    assert lin_up.max() == pytest.approx(expect.max(), rel=0.1)
+    assert lin_up[-1] < 0.6 * lin_up.max()  # the linear tire gives way
+    assert rim_up[-1] > 3 * lin_up.max()  # the rim does not
+
+
+def test_the_rim_bears_past_the_tire_travel():
+    t = tilt(slope_x_deg=0.0)
+    heading, up = np.array([[[1.0, 0, 0]]]), np.array([[[0, 0, 1.0]]])
+    for comp, want in ((0.005, 600 * 0.005), (0.015, 600 * 0.015 + 12000 * 0.005)):
+        centre = np.array([[[2.5, 2.5, float(t.height(2.5, 2.5)) + 0.0587 - comp]]])
+        c = tire_contact_forces(t, centre, heading, up, 0.0587, 600.0, travel=0.01, k_rim=12000.0)
+        assert c.magnitude[0, 0] == pytest.approx(want, rel=1e-3)
+    with pytest.raises(ParameterError, match="tire_travel"):
+        ROCKY.replace(tire_travel=0.07)  # deeper than the tire
+    assert ROCKY.replace(tire_travel=0.01).rim_k == 20 * ROCKY.k_w
+
+
 def test_joints_held_to_their_rate_limit_are_counted_apart_from_failures_to_converge():
     # Up terrain I's 0.1 m ramp the links must turn; at 0.01 rad/s they cannot keep up, so
     # the balance lies beyond reach on many steps: those count as rate limited, not as a

@@ -388,8 +388,26 @@ def _limit_to_radial_depth(terrain: Terrain, pts: np.ndarray, centre: np.ndarray
     return out
 
 
+def tire_force(compression, k_e, travel: float | None = None, k_rim: float = 0.0):
+    """Contact force (N) of a tire compressed by ``compression`` (m): k_e Delta Y (Eq. 4.10),
+    plus ``k_rim`` (N/m) times the compression beyond ``travel`` (m), where the rim bears.
+
+    The thesis's tire is linear over its whole radius (``travel`` None): two edges closer
+    than the tire's diameter then carry at most 2 k_e max((r - d) sqrt(1 - (w/2d)^2)) over d
+    (4.6 N for k_e = 600 N/m, r = 0.0587 m and a 0.09 m gap) and a heavier wheel is pushed
+    through the slot. With a travel the force stays continuous and piecewise linear; negative
+    compressions (used for the Jacobian of a wheel about to touch) are returned as k_e times
+    them.
+    """
+    f = np.asarray(k_e, float) * compression
+    if travel is not None and k_rim > 0.0:
+        f = f + k_rim * np.maximum(np.asarray(compression, float) - travel, 0.0)
+    return f
+
+
 def tire_contact_forces(terrain: Terrain, centre: np.ndarray, heading: np.ndarray, up: np.ndarray, r: float,
-                        k_e, step: float = np.radians(3.0), half_range: float = np.radians(135.0)) -> TireContact:
+                        k_e, step: float = np.radians(3.0), half_range: float = np.radians(135.0),
+                        travel: float | None = None, k_rim: float = 0.0) -> TireContact:
     """Contact force of each tire from its compression (Eq. 4.9-4.11), vectorised over (...).
 
     Each rim is scanned in ``step`` increments (3 degrees, as the thesis) for the penetration
@@ -408,6 +426,7 @@ def tire_contact_forces(terrain: Terrain, centre: np.ndarray, heading: np.ndarra
     (``rim_peaks``, ``split_two_contacts``), which is what Fig. 4.4 means and keeps the
     force continuous.
     ``k_e`` (N/m) broadcasts to (..., 6); the thesis holds it constant (assumption 35).
+    ``travel`` and ``k_rim``: the rim bearing past the tire's travel (``tire_force``).
     The "back"/"front" fields hold the primary/secondary contact.
     """
     n_half = int(round(half_range / step))
@@ -422,7 +441,7 @@ def tire_contact_forces(terrain: Terrain, centre: np.ndarray, heading: np.ndarra
     raw_b, raw_f, lb, lf = p1, np.where(p2 > 0, p2, -np.inf), l1, l2
     pb, pf = np.maximum(p1, 0.0), p2
     k_e = np.broadcast_to(np.asarray(k_e, float), pb.shape)
-    fb, ff = k_e * pb, k_e * pf
+    fb, ff = tire_force(pb, k_e, travel, k_rim), tire_force(pf, k_e, travel, k_rim)
     f_up = fb * np.cos(lb) + ff * np.cos(lf)  # along the wheel's up
     f_fw = -fb * np.sin(lb) - ff * np.sin(lf)  # along its heading (Eq. 4.11, corrected)
     mag = np.hypot(f_up, f_fw)

@@ -24,7 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .contact import (
-    TireContact, bekker_sinkage_resistance, effective_stiffness, rim_points, split_two_contacts, tire_contact_forces)
+    TireContact, bekker_sinkage_resistance, effective_stiffness, rim_points, split_two_contacts, tire_contact_forces,
+    tire_force)
 from .kinematics import Configuration, Kinematics, forward_kinematics, level_frame
 from .mass import MassProperties
 from .params import FRONT, REAR, ControllerParams, VehicleParams
@@ -422,7 +423,7 @@ def _residuals(p: VehicleParams, mass: MassProperties, kin: Kinematics, force: n
     return out
 
 
-def _frozen_forces(terrain: Terrain, kin: Kinematics, contact: TireContact, r: float, k_e: np.ndarray):
+def _frozen_forces(terrain: Terrain, kin: Kinematics, contact: TireContact, p: VehicleParams, k_e: np.ndarray):
     """Contact forces with each half's contact angle held (for the Jacobian; envelope theorem)."""
     lb, lf = contact.angle_back, contact.angle_front
     # A contact counts when it is within 5 mm of the ground, its force linear in the
@@ -430,7 +431,7 @@ def _frozen_forces(terrain: Terrain, kin: Kinematics, contact: TireContact, r: f
     # coming, so a bogie or rocker with one wheel in the air is turned down onto it instead
     # of being balanced on its other wheel alone.
     active_b, active_f = contact.gap_back > -5e-3, contact.gap_front > -1e-6
-    pts = rim_points(kin.wheel_centres, kin.wheel_heading, kin.wheel_up, r,
+    pts = rim_points(kin.wheel_centres, kin.wheel_heading, kin.wheel_up, p.r,
                      np.stack([lb, lf, contact.angle_valley], -1))
     ground, n_z = terrain.height_and_slope(pts[..., 0], pts[..., 1])
     pen = np.nan_to_num((ground - pts[..., 2]) * n_z)
@@ -442,8 +443,8 @@ def _frozen_forces(terrain: Terrain, kin: Kinematics, contact: TireContact, r: f
     up, hd = kin.wheel_up, kin.wheel_heading
     nb = np.cos(lb)[..., None] * up - np.sin(lb)[..., None] * hd
     nf = np.cos(lf)[..., None] * up - np.sin(lf)[..., None] * hd
-    force = (ke * pb)[..., None] * nb + (ke * pf)[..., None] * nf
-    return force
+    fb, ff = tire_force(pb, ke, p.tire_travel, p.rim_k), tire_force(pf, ke, p.tire_travel, p.rim_k)
+    return fb[..., None] * nb + ff[..., None] * nf
 
 
 def _damping(d_p: float, cfg: Configuration, prev_rockers: np.ndarray, dt: np.ndarray) -> np.ndarray:
@@ -508,7 +509,7 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
         c = _with(base_cfg, qv, names)
         kin = forward_kinematics(p, c, mass)
         con = tire_contact_forces(terrain, kin.wheel_centres, kin.wheel_heading, kin.wheel_up, p.r, ke[:, None],
-                                  step=scan_step)
+                                  step=scan_step, travel=p.tire_travel, k_rim=p.rim_k)
         ft = np.clip(ft0, -(mu0 * con.magnitude + fr0), mu0 * con.magnitude - fr0)
         tang = tangents(con, kin)
         res = _residuals(p, mass, kin, con.force, con.point, tang, ft, _damping(d_p, c, pv, dtv))
@@ -557,7 +558,7 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             cfg_s, kin_s, con_s = _take(cfg, idx), _take(kin, idx), _take(con, idx)
             q_s, ke_s, ft_s, tang_s, prev_s, dt_s = q[idx], k_e[idx], ft[idx], tang[idx], prev[idx], dt_arr[idx]
             damp0 = _damping(d_p, _with(cfg_s, q_s, names), prev_s, dt_s)
-            base_force = _frozen_forces(terrain, kin_s, con_s, p.r, ke_s)
+            base_force = _frozen_forces(terrain, kin_s, con_s, p, ke_s)
             base_res = _residuals(p, mass, kin_s, base_force, kin_s.wheel_centres - p.r * con_s.normal, tang_s, ft_s,
                                   damp0)
             lam = con_s.angle[..., None]
@@ -567,7 +568,7 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
                 dq[j] = h
                 cj = _with(cfg_s, q_s + dq, names)
                 kj = forward_kinematics(p, cj, mass)
-                fj = _frozen_forces(terrain, kj, con_s, p.r, ke_s)
+                fj = _frozen_forces(terrain, kj, con_s, p, ke_s)
                 nj = np.cos(lam) * kj.wheel_up - np.sin(lam) * kj.wheel_heading
                 tj = np.cos(lam) * kj.wheel_heading + np.sin(lam) * kj.wheel_up
                 rj = _residuals(p, mass, kj, fj, kj.wheel_centres - p.r * nj, tj, ft_s, _damping(d_p, cj, prev_s, dt_s))
@@ -625,7 +626,11 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     r = masked(res, q, stop_state)
     converged = np.abs(r / scale).max(-1) < tol
     limited = ~converged & (np.abs(q - q_start) >= box * (1.0 - 1e-9)).any(-1)
-    return Equilibrium(c, kin, con, res[:, rows], converged, stop_state, iters, ft, limited)
+    # A bogie left exactly on a stop (released there because the balance came out at the
+    # stop's angle) is at the stop as well.
+    on = np.where(q[:, 3:5] >= hi - 1e-12, 1, np.where(q[:, 3:5] <= lo + 1e-12, -1, 0))
+    at_stop = np.where(stop_state != 0, stop_state, on)
+    return Equilibrium(c, kin, con, res[:, rows], converged, at_stop, iters, ft, limited)
 
 
 def _take(obj, idx):

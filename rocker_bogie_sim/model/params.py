@@ -137,6 +137,11 @@ class VehicleParams:
     (d1 - b, -e). The two sides sit at y = +/- track/2 (assumption 24: lateral offsets
     neglected). ``stop_min``/``stop_max`` bound the bogie joint angle, which equals the
     thesis's theta_L - theta_12 (modeling-notes.md Sec. 3).
+
+    ``tire_travel`` (m, in (0, r)) is how far the tire compresses before the rim bears; past
+    it the contact stiffens by ``rim_stiffness`` (N/m, default 20 k_w). ``None`` (the
+    presets) is the thesis's linear tire over its whole radius, which an edge can push in
+    without limit (see ``contact.tire_force``).
     """
 
     a: float
@@ -159,6 +164,8 @@ class VehicleParams:
     k_w: float
     stop_min: float = -1.0
     stop_max: float = 1.0
+    tire_travel: float | None = None
+    rim_stiffness: float | None = None
     steering: str = "six_wheel"
     name: str = "custom"
     source: str | None = field(default=None, compare=False, repr=False)
@@ -190,6 +197,20 @@ class VehicleParams:
                 f"d1 - b + d2 (middle to rear axle) must exceed 2 r = {2 * self.r:g} m or the tires overlap", src)
         if not self.w_t < self.track:
             raise ParameterError("w_t", self.w_t, f"must be below track = {self.track:g} m", src)
+        if self.tire_travel is not None:
+            travel = _check_number("tire_travel", self.tire_travel,
+                                   _Spec("m", "tire compression before the rim bears", 0.0, self.r), src)
+            if not travel < self.r:
+                raise ParameterError("tire_travel", travel, f"must be below r = {self.r:g} m (or null: no rim)", src)
+            object.__setattr__(self, "tire_travel", travel)
+        if self.rim_stiffness is not None:
+            object.__setattr__(self, "rim_stiffness", _check_number(
+                "rim_stiffness", self.rim_stiffness, _Spec("N/m", "added stiffness once the rim bears", 0.0, 1.0e9), src))
+
+    @property
+    def rim_k(self) -> float:
+        """Stiffness added past ``tire_travel``, N/m (``rim_stiffness``, default 20 k_w)."""
+        return 20.0 * self.k_w if self.rim_stiffness is None else self.rim_stiffness
 
     # -- derived geometry -------------------------------------------------------------
     @property
