@@ -610,9 +610,10 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             e_try = np.sqrt(((r_try / scale) ** 2).sum(-1))
             good = (e_try < merit[pend]) | (alpha[pend] < 0.02)
             gi = pend[good]
-            # Newton that needs damping is not seeing the true slope: use difference
-            # quotients of the full scan for that rover next time.
-            needs_fd[gi] = alpha[gi] < 1.0
+            # Newton that needs damping, or whose full step gains less than a fifth, is not
+            # seeing the true slope: use difference quotients of the full scan for that rover
+            # next time (Newton with the right slope gains far more than that near a root).
+            needs_fd[gi] = (alpha[gi] < 1.0) | (e_try[good] > 0.8 * merit[gi])
             full_steps[gi] = (alpha[gi] >= 1.0) & (e_try[good] < 0.5 * merit[gi])
             new = tuple(_put(a_old, gi, _take(a_new, good)) for a_new, a_old in zip((q_try,) + ev, new))
             stop_state[gi] = state_try[good]
