@@ -199,9 +199,10 @@ class VehicleParams:
             raise ParameterError("w_t", self.w_t, f"must be below track = {self.track:g} m", src)
         if self.tire_travel is not None:
             travel = _check_number("tire_travel", self.tire_travel,
-                                   _Spec("m", "tire compression before the rim bears", 0.0, self.r), src)
+                                   _Spec("m", "tire compression before the rim bears", 0.0, 5.0), src)
             if not travel < self.r:
-                raise ParameterError("tire_travel", travel, f"must be below r = {self.r:g} m (or null: no rim)", src)
+                raise ParameterError("tire_travel", travel, f"must be in (0, r = {self.r:g}) m: tire compression "
+                                     "before the rim bears (null: no rim, the thesis's linear tire)", src)
             object.__setattr__(self, "tire_travel", travel)
         if self.rim_stiffness is not None:
             object.__setattr__(self, "rim_stiffness", _check_number(
