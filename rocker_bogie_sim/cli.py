@@ -344,9 +344,16 @@ def _print_study(rep: dict[str, Any]) -> None:
                   f"efficiency {t['efficiency']}")
         if "stance" in rep:
             st = rep["stance"]
-            pairs = ", ".join(f"{k.replace('_', ' + ')} {'yes' if ok else 'no'} ({1000 * st['margin_m'][k]:+.1f} mm)"
-                              for k, ok in st["stands_on"].items())
-            print(f"  stands on two axles per side (rigid sides; CG x {st['cg_x_m']:.4f} m): {pairs}")
+            print("  over a gap wider than the tire, the hanging pair held by its stop:")
+            for hang in ("front", "middle", "rear"):
+                s = st[hang]
+                if s is None:
+                    print(f"    {hang:<6s} hanging: no stop lowers it")
+                    continue
+                print(f"    {hang:<6s} hanging: drops {s['drop_m']:.3f} m, stands on {s['stands_on']:<13s} "
+                      f"{'yes' if s['stands'] else 'no '} (CG {1000 * s['margin_m']:+.1f} mm inside)")
+            print(f"  stands in every phase: {'yes' if st['every_depth'] else 'no'} (needed to cross a gap wider "
+                  "than the tire deeper than the drops; each dropped wheel must then climb its drop)")
     elif "vehicles" in rep:
         for r in rep["rows"]:
             print({k: v for k, v in r.items()})

@@ -12,7 +12,7 @@ from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import Simulator
 from rocker_bogie_sim.model.contact import static_contact_forces
-from rocker_bogie_sim.model.studies import (SearchSpec, Trial, parse_grid, run_trial, search, drive_all, two_wheel_stances,
+from rocker_bogie_sim.model.studies import (SearchSpec, Trial, parse_grid, run_trial, search, drive_all, crevasse_stances,
                                             vehicle_with)
 from rocker_bogie_sim.model.terrain import load_terrain
 from rocker_bogie_sim.studies import Runner, climb_like, sweep
@@ -31,49 +31,89 @@ def test_a_step_taller_than_the_wheel_cannot_be_climbed():
     assert res["max_height_m"] == 0.02 < diameter
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issues 3 and 6: the soft tire (k_w = 600 N/m) can be pushed down between two edges closer than "
-    "its diameter; at depths 0.525 and 1.0 m the front wheel slides into the slot and the rover tips "
-    "forward. Strict: this test must start passing once edge contact is fixed."))
-def test_a_crevasse_narrower_than_the_tire_is_crossed_at_any_depth():
-    # A wheel of radius r over a gap of width w < 2r rests on both edges and dips by
-    # r - sqrt(r^2 - w^2/4) = 0.016 m for w = 0.08 m (r = 0.0587 m): the bottom is never
-    # reached, so every depth is crossed and the search ends at the top of its range.
-    # (The issue's stronger claim, "narrower than the smallest axle spacing", does not
-    # follow from geometry for a gap wider than the tire: see the README's crevasse note.)
-    w = 0.08
-    dip = ROCKY.r - np.sqrt(ROCKY.r ** 2 - w ** 2 / 4)
-    assert w < 2 * ROCKY.r and dip < 0.02
+def test_a_crevasse_narrower_than_the_rim_is_crossed_at_any_depth():
+    # A wheel whose tire bottoms after 1 cm has a rim of radius r - 0.01 = 0.0487 m: over a gap
+    # of width w = 0.08 m < 2 (r - 0.01) it rests on both edges and dips by at most
+    # r_rim - sqrt(r_rim^2 - w^2/4) = 0.021 m, so the bottom is never reached and every depth
+    # is crossed: the search ends at the top of its range. The thesis's linear tire has no rim:
+    # two edges carry it with at most 2 k_w max_d (r - d) sqrt(1 - (w/2d)^2) (7.5 N here) and a
+    # wheel pressed harder is pushed through the slot, as the last assertion shows.
+    w, travel = 0.08, 0.01
+    rim = ROCKY.r - travel
+    dip = rim - np.sqrt(rim ** 2 - w ** 2 / 4)
+    assert w < 2 * rim and dip < 0.025
     with Runner(jobs=2) as runner:
-        res = climb_like("crevasse", vehicle="rocky3_prototype", width=w,
+        res = climb_like("crevasse", vehicle="rocky3_prototype", sets={"tire_travel": travel}, width=w,
                          spec=SearchSpec(0.05, 1.0, 0.475, 0.475), runner=runner)
     sizes = [t["size"] for t in res["trials"]]
     assert sizes == pytest.approx([0.05, 0.525, 1.0])
     assert all(t["passed"] for t in res["trials"]), [t["outcome"] for t in res["trials"]]
     assert res["max_depth_m"] == pytest.approx(1.0)
+    linear = run_trial(Trial(load_vehicle("rocky3_prototype"), "terrain_V", 1.0, width=w, max_time=60.0))
+    assert not linear["passed"]
 
 
-def test_two_wheel_stances_follow_the_centre_of_gravity():
-    # Rocky III: the centre of gravity lies 6 mm behind the middle axle, so with rigid sides it
-    # stands on middle + rear wheels (front over a gap) but not on front + middle (rear over it).
-    st = two_wheel_stances(ROCKY)
-    ax, cg = st["axles_x_m"], st["cg_x_m"]
-    assert ax["rear"] < cg < ax["middle"] < ax["front"]
-    assert st["stands_on"] == {"front_middle": False, "middle_rear": True, "front_rear": True}
-    assert st["margin_m"]["middle_rear"] == pytest.approx(ax["middle"] - cg)
-    assert st["margin_m"]["front_middle"] == pytest.approx(cg - ax["middle"])
-    # The CG agrees with the exact static loads at rest: sum V_i x_i = m_t g x_cg.
+def _side_heights(p, pitch, bogie):
+    """Axle heights (front, middle, rear) below the rocker pivot, m, written out from the link
+    lengths (Fig. 2.9; angles nose down positive): independent of forward_kinematics."""
+    rb = pitch + bogie
+    z_q = -p.d1 * np.sin(pitch)  # bogie pivot
+    return (z_q - p.a * np.sin(rb) - p.e * np.cos(rb), z_q + p.b * np.sin(rb) - p.e * np.cos(rb),
+            p.d2 * np.sin(pitch) - p.e * np.cos(pitch))
+
+
+def test_crevasse_stances_hold_each_hanging_wheel_at_its_stop():
+    proto = load_vehicle("rocky3_prototype")
+    st = crevasse_stances(proto)
+    for hang, (i, j, h) in {"front": (1, 2, 0), "middle": (0, 2, 1), "rear": (0, 1, 2)}.items():
+        s = st[hang]
+        z = _side_heights(proto, s["pitch_rad"], s["bogie_rad"])
+        assert abs(s["bogie_rad"]) == pytest.approx(0.23)  # at a stop
+        assert z[i] == pytest.approx(z[j], abs=1e-9)  # the supporting axles stand level
+        assert s["drop_m"] == pytest.approx(z[i] - z[h], abs=1e-9) and s["drop_m"] > 0
+        lo, hi = sorted(s["axles_x_m"])
+        assert s["margin_m"] == pytest.approx(min(hi - s["cg_x_m"], s["cg_x_m"] - lo))
+    # Worked by hand for the middle wheel (front and rear level, bogie at -0.23 rad): pitch
+    # 0.0773 rad, the middle axle 0.0388 m below the others (the modeling notes' "one radius"
+    # holds for a level rocker: (a + b) sin 0.23 = 0.058 m; the rocker turns as the pivot drops).
+    assert st["middle"]["pitch_rad"] == pytest.approx(0.0773, abs=2e-4)
+    assert st["middle"]["drop_m"] == pytest.approx(0.0388, abs=2e-4)
+    # Rocky III with its front wheels hanging at the stop: the bogie turned 0.23 rad brings the
+    # middle axle under the centre of gravity and past it (10 mm), so over a gap wider than the
+    # tire and deeper than the 0.086 m drop it pitches forward; with the rear wheels hanging it
+    # stands by 0.6 mm. At rest the centre of gravity is 5.5 mm behind the middle axle.
+    assert st["front"]["stands_on"] == "middle+rear" and not st["front"]["stands"]
+    assert st["front"]["margin_m"] == pytest.approx(-0.0103, abs=5e-4)
+    assert st["middle"]["stands"] and st["rear"]["stands"] and not st["every_depth"]
+    rest = st["rest"]
+    assert rest["axles_x_m"]["middle"] - rest["cg_x_m"] == pytest.approx(0.0055, abs=5e-4)
+    # The centre of gravity agrees with the exact static loads at rest: sum V_i x_i = m_t g x_cg.
     sim = Simulator(ROCKY, load_terrain("flat"))
     sim.reset(2.5, 2.5, 0.0)
     kin = dataclasses.replace(sim.kin, contact_points=sim.contact.point, contact_angles=sim.contact.angle)
     V = static_contact_forces(kin, sim.mass, ROCKY.g).vertical_load[0]
     x = sim.contact.point[0, :, 0] - sim.kin.position[0, 0]
-    assert (V * x).sum() / V.sum() == pytest.approx(cg, abs=1e-6)
-    # Moving the middle axle 15 mm back (b = 0.11 m: d1 - b = 0.014 m) puts it behind the CG:
-    # the stances swap.
-    back = two_wheel_stances(ROCKY.replace(b=0.11))
-    assert back["axles_x_m"]["middle"] < back["cg_x_m"]
-    assert back["stands_on"] == {"front_middle": True, "middle_rear": False, "front_rear": True}
+    assert (V * x).sum() / V.sum() == pytest.approx(sim.mass.centre_of_gravity(kin)[0, 0] - sim.kin.position[0, 0],
+                                                     abs=1e-9)
+    assert (V * x).sum() / V.sum() == pytest.approx(rest["cg_x_m"], abs=2e-3)  # bogies at -0.01 rad there
+    # With stops of 1 rad (rocky3: "no stops") the linkage folds far enough that every stance
+    # stands, each with its wheel far down (0.15-0.25 m, taller than any step the rover climbs).
+    free = crevasse_stances(ROCKY)
+    assert free["every_depth"] and min(free[k]["drop_m"] for k in ("front", "middle", "rear")) > 0.15
+
+
+def test_a_crevasse_wider_than_the_tire_tips_the_rover_where_its_stance_fails():
+    # Terrain V (0.15 m, wider than the 0.117 m tire, narrower than every axle spacing): at
+    # 0.3 m, far below the front wheel's 0.086 m drop at the stop, nothing but the walls holds
+    # the front of Rocky III (its front stance fails by 10 mm), and it goes down; 0.04 m deep,
+    # above every drop, the wheels roll through the dip.
+    proto = load_vehicle("rocky3_prototype")
+    st = crevasse_stances(proto)
+    assert not st["front"]["stands"] and st["front"]["drop_m"] < 0.3
+    deep = run_trial(Trial(proto, "terrain_V", 0.3, max_time=60.0))
+    assert not deep["passed"] and deep["outcome"] in ("tipped", "stalled")
+    shallow = run_trial(Trial(proto, "terrain_V", 0.04, max_time=60.0))
+    assert shallow["passed"], shallow["outcome"]
 
 
 def test_climb_search_is_monotone_and_finds_the_edge_to_the_resolution():

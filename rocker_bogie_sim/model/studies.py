@@ -21,16 +21,18 @@ from typing import Any, Callable, Generator, Iterable, Mapping, Sequence
 import numpy as np
 
 from ..errors import ParameterError
+from .kinematics import Configuration, forward_kinematics
+from .mass import mass_properties
 from .params import ControllerParams, VehicleParams
 from .simulator import RUNNING, Simulator
 from .terrain import load_terrain
 
 __all__ = ["Trial", "run_trial", "SearchSpec", "search", "drive_all", "SWEEPABLE", "sweep_grid", "parse_grid",
-           "vehicle_with", "two_wheel_stances"]
+           "vehicle_with", "crevasse_stances"]
 
 #: Parameters a sweep may vary: VehicleParams fields, plus ``stops`` (symmetric +/- rad) and
 #: ``soil`` (rock | sand).
-SWEEPABLE = ("a", "b", "d1", "d2", "e", "r", "w_t", "track", "m_B", "m_w", "g", "k_w", "stops", "soil")
+SWEEPABLE = ("a", "b", "d1", "d2", "e", "r", "w_t", "track", "m_B", "m_w", "g", "k_w", "tire_travel", "stops", "soil")
 
 
 @dataclass(frozen=True)
@@ -67,33 +69,75 @@ def vehicle_with(base: VehicleParams, changes: Mapping[str, Any]) -> tuple[Vehic
     return (base.replace(**ch) if ch else base), soil
 
 
-def two_wheel_stances(p: VehicleParams) -> dict[str, Any]:
-    """Where the centre of gravity sits over the axles at rest on flat rock, and on which pairs
-    of axles the rover can stand alone when each side is held rigid (bogies at their stops).
+def crevasse_stances(p: VehicleParams) -> dict[str, Any]:
+    """Whether the rover can stand on two wheel pairs while the third hangs over a crevasse.
 
-    A rigid side resting on two wheels is statically stable only while the vehicle's centre of
-    gravity lies between those two axles (x forward, m, from the body centroid, REP-103). Over
-    a crevasse wider than the tire one pair after another hangs over the gap, so a crossing
-    at any depth needs every pair of the other two: front + middle (rear wheels over the gap)
-    and middle + rear (front wheels over the gap) - both only when the centre of gravity is
-    exactly over the middle axle. ``margin_m`` is the distance of the centre of gravity inside
-    each pair (negative: outside, the rover tips about the nearer axle).
+    Over a crevasse wider than the tire one wheel pair after another hangs over the gap. A
+    hanging wheel pulls its bogie round until the mechanical stop holds it (front or middle
+    wheel: the bogie turns about the other bogie wheel; rear wheel: the rocker turns about
+    the bogie pivot), and the rover then stands on the other two pairs with its links rigid
+    in that deformed shape. It stands statically only while its centre of gravity lies
+    between those two axles; otherwise it pitches about the nearer one until a wall contact
+    or the bottom catches the hanging wheel. A crossing at every depth therefore needs a
+    positive margin in all three stances; a crevasse shallower than a stance's ``drop_m``
+    lets the hanging wheel reach the bottom first.
+
+    Geometry (REP-103, symmetric sides, flat ground): for each hanging wheel the bogie angle
+    is set to the stop that lowers it, and the body pitch (rad, nose down positive; both
+    rockers at it, Eq. 3.49) is solved so that the two supporting axles are level. Returns,
+    per hanging wheel (``front``, ``middle``, ``rear``): the supporting pair, ``bogie_rad``,
+    ``pitch_rad``, ``drop_m`` (how far the hanging axle lies below the supporting ones),
+    ``cg_x_m`` and ``axles_x_m`` (from the body centroid along the heading), ``margin_m`` (the
+    centre of gravity's distance inside the pair, negative outside) and ``stands``; ``None``
+    when no stop lowers that wheel (stops too small for a hanging configuration). Also the
+    centre of gravity and axles at rest (``rest``) and ``every_depth`` (all three stand).
     """
-    sim = Simulator(p, load_terrain("flat"), batch=1)
-    x0, y0 = (0.5 * (a + b) for a, b in zip(sim.terrain.bounds[::2], sim.terrain.bounds[1::2]))
-    sim.reset(x0, y0, 0.0)
-    kin = sim.kin
-    cg = sim.mass.centre_of_gravity(kin)
-    fwd = kin.level_frame[0, :, 0]
-    x_of = lambda pt: float(np.dot(pt - kin.position[0], fwd))  # noqa: E731
-    cg_x = x_of(cg[0])
-    axles = {name: 0.5 * (x_of(sim.contact.point[0, i]) + x_of(sim.contact.point[0, i + 3]))
-             for i, name in enumerate(("front", "middle", "rear"))}
-    margins = {}
-    for a, b in (("front", "middle"), ("middle", "rear"), ("front", "rear")):
-        margins[f"{a}_{b}"] = min(axles[a] - cg_x, cg_x - axles[b])
-    return {"cg_x_m": cg_x, "axles_x_m": axles, "margin_m": margins,
-            "stands_on": {k: v > 0.0 for k, v in margins.items()}}
+    mass = mass_properties(p)
+    names = ("front", "middle", "rear")
+
+    def geometry(pitch: float, bogie: float):
+        kin = forward_kinematics(p, Configuration.make(x=np.zeros(1), pitch=pitch, bogie_left=bogie,
+                                                       bogie_right=bogie), mass)
+        cg = mass.centre_of_gravity(kin)[0]
+        return kin.wheel_centres[0, :3], cg  # left side; the sides are symmetric
+
+    def level_pitch(i: int, j: int, bogie: float) -> float | None:
+        f = lambda ph: (lambda w: w[i, 2] - w[j, 2])(geometry(ph, bogie)[0])  # noqa: E731
+        lo, hi = -1.5, 1.5
+        f_lo, f_hi = f(lo), f(hi)
+        if not (np.isfinite(f_lo) and np.isfinite(f_hi)) or f_lo * f_hi > 0:
+            return None
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            f_mid = f(mid)
+            if f_lo * f_mid <= 0:
+                hi = mid
+            else:
+                lo, f_lo = mid, f_mid
+        return 0.5 * (lo + hi)
+
+    out: dict[str, Any] = {}
+    for h, hang in enumerate(names):
+        i, j = (k for k in range(3) if k != h)
+        best = None
+        for bogie in (p.stop_min, p.stop_max):
+            pitch = level_pitch(i, j, bogie)
+            if pitch is None:
+                continue
+            w, cg = geometry(pitch, bogie)
+            drop = float(w[i, 2] - w[h, 2])
+            if drop <= 0.0:
+                continue
+            ax = (float(w[i, 0]), float(w[j, 0]))
+            margin = min(max(ax) - float(cg[0]), float(cg[0]) - min(ax))
+            best = {"stands_on": f"{names[i]}+{names[j]}", "bogie_rad": float(bogie), "pitch_rad": float(pitch),
+                    "drop_m": drop, "cg_x_m": float(cg[0]), "axles_x_m": list(ax), "margin_m": float(margin),
+                    "stands": bool(margin > 0.0)}
+        out[hang] = best
+    w0, cg0 = geometry(0.0, 0.0)
+    out["rest"] = {"cg_x_m": float(cg0[0]), "axles_x_m": dict(zip(names, (float(x) for x in w0[:, 0])))}
+    out["every_depth"] = all(out[n] is not None and out[n]["stands"] for n in names)
+    return out
 
 
 def run_trial(trial: Trial) -> dict[str, Any]:
