@@ -392,12 +392,13 @@ def tire_force(compression, k_e, travel: float | None = None, k_rim: float = 0.0
     """Contact force (N) of a tire compressed by ``compression`` (m): k_e Delta Y (Eq. 4.10),
     plus ``k_rim`` (N/m) times the compression beyond ``travel`` (m), where the rim bears.
 
-    The thesis's tire is linear over its whole radius (``travel`` None): two edges closer
-    than the tire's diameter then carry at most 2 k_e max((r - d) sqrt(1 - (w/2d)^2)) over d
-    (4.6 N for k_e = 600 N/m, r = 0.0587 m and a 0.09 m gap) and a heavier wheel is pushed
-    through the slot. With a travel the force stays continuous and piecewise linear; negative
-    compressions (used for the Jacobian of a wheel about to touch) are returned as k_e times
-    them.
+    The thesis's tire is linear over its whole radius (``travel`` None): two edges a width w
+    apart, closer than the tire's diameter, then carry at most
+    2 k_e max over d of (r - d) sqrt(1 - (w / 2d)^2), d the edge's distance from the axle
+    (7.5 N for k_e = 600 N/m, r = 0.0587 m and w = 0.08 m; 4.6 N for w = 0.09 m), and a
+    heavier wheel is pushed through the slot. With a travel the force stays continuous and
+    piecewise linear; negative compressions (used for the Jacobian of a wheel about to touch)
+    are returned as k_e times them.
     """
     f = np.asarray(k_e, float) * compression
     if travel is not None and k_rim > 0.0:

@@ -126,8 +126,8 @@ def crevasse_stances(p: VehicleParams) -> dict[str, Any]:
                 continue
             w, cg = geometry(pitch, bogie)
             drop = float(w[i, 2] - w[h, 2])
-            if drop <= 0.0:
-                continue
+            if drop <= 0.0 or (best is not None and drop <= best["drop_m"]):
+                continue  # the other stop raises this wheel (or lowers it less)
             ax = (float(w[i, 0]), float(w[j, 0]))
             margin = min(max(ax) - float(cg[0]), float(cg[0]) - min(ax))
             best = {"stands_on": f"{names[i]}+{names[j]}", "bogie_rad": float(bogie), "pitch_rad": float(pitch),
