@@ -111,7 +111,7 @@ def test_a_crevasse_wider_than_the_tire_tips_the_rover_where_its_stance_fails():
     st = crevasse_stances(proto)
     assert not st["front"]["stands"] and st["front"]["drop_m"] < 0.3
     deep = run_trial(Trial(proto, "terrain_V", 0.3, max_time=60.0))
-    assert not deep["passed"] and deep["outcome"] in ("tipped", "stalled")
+    assert not deep["passed"] and deep["outcome"] == "tipped" and deep["max_pitch_rad"] > 0.5  # pitched over
     shallow = run_trial(Trial(proto, "terrain_V", 0.04, max_time=60.0))
     assert shallow["passed"], shallow["outcome"]
 
