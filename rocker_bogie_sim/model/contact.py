@@ -400,9 +400,10 @@ def tire_force(compression, k_e, travel: float | None = None, k_rim: float = 0.0
     piecewise linear; negative compressions (used for the Jacobian of a wheel about to touch)
     are returned as k_e times them.
     """
-    f = np.asarray(k_e, float) * compression
+    c = np.asarray(compression, float)
+    f = np.asarray(k_e, float) * c
     if travel is not None and k_rim > 0.0:
-        f = f + k_rim * np.maximum(np.asarray(compression, float) - travel, 0.0)
+        f = f + k_rim * np.maximum(c - travel, 0.0)
     return f
 
 

@@ -102,7 +102,11 @@ def crevasse_stances(p: VehicleParams) -> dict[str, Any]:
         return kin.wheel_centres[0, :3], cg  # left side; the sides are symmetric
 
     def level_pitch(i: int, j: int, bogie: float) -> float | None:
-        f = lambda ph: (lambda w: w[i, 2] - w[j, 2])(geometry(ph, bogie)[0])  # noqa: E731
+        """Body pitch (rad) at which axles i and j stand level, by bisection; None if none."""
+        def f(pitch):
+            w = geometry(pitch, bogie)[0]
+            return w[i, 2] - w[j, 2]
+
         lo, hi = -1.5, 1.5
         f_lo, f_hi = f(lo), f(hi)
         if not (np.isfinite(f_lo) and np.isfinite(f_hi)) or f_lo * f_hi > 0:
