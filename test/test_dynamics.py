@@ -1,10 +1,12 @@
 """Quasi-static dynamics (thesis Ch. III-IV): physical invariants and hand-worked values."""
+import dataclasses
+
 import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.contact import bekker_sinkage_resistance, effective_stiffness, tire_contact_forces
-from rocker_bogie_sim.model.dynamics import time_step, traction_control
+from rocker_bogie_sim.model.dynamics import settle, time_step, traction_control
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import EVENTS, Simulator
 from rocker_bogie_sim.model.terrain import load_terrain, specified_terrain, terrain_from_array
@@ -139,6 +141,33 @@ def test_joints_held_to_their_rate_limit_are_counted_apart_from_failures_to_conv
         counts[rate] = (s["not_converged_steps"], s["rate_limited_steps"], flagged)
     assert counts[2.0] == (0, 0, 0)
     assert counts[0.01][0] == 0 and counts[0.01][1] > 50 and counts[0.01][2] == counts[0.01][1]
+
+
+@pytest.mark.parametrize("lift", [0.01, 0.02])
+def test_a_bogie_on_one_wheel_tips_onto_the_other_and_rests_on_both(lift):
+    sim = Simulator(ROCKY, load_terrain("flat"), ControllerParams())
+    sim.reset(2.5, 2.5, 0.0)
+    rest = sim.config
+    # The left bogie turned about its pivot until one wheel is `lift` m clear: it stands on its
+    # other wheel alone, an unstable balance that Newton would aim for.
+    cfg = dataclasses.replace(rest, bogie_left=rest.bogie_left + lift / ROCKY.d1)
+    args = (ROCKY, sim.mass, sim.terrain, cfg, sim.k_e, np.zeros((1, 6)), np.full((1, 6), 10.0), np.zeros((1, 6)))
+    free = settle(*args, tol=0.01)
+    assert free.converged[0] and not free.rate_limited[0]
+    assert (free.contact.magnitude[0] > 1.0).all()  # all six wheels carry load again
+    assert free.config.bogie_left[0] == pytest.approx(rest.bogie_left[0], abs=5e-3)
+    # Allowed to turn only 0.01 rad, the bogie turns that far towards landing and is held
+    # there by the bound: rate limited, not a failure to converge.
+    held = settle(*args, tol=0.01, max_change=0.01)
+    assert held.rate_limited[0] and not held.converged[0]
+    assert held.config.bogie_left[0] == pytest.approx(cfg.bogie_left[0] - 0.01, abs=1e-9)
+    moved = np.array([held.config.roll[0] - cfg.roll[0],
+                      *(held.config.rocker_absolute()[0] - cfg.rocker_absolute()[0]),
+                      held.config.bogie_left[0] - cfg.bogie_left[0], held.config.bogie_right[0] - cfg.bogie_right[0]])
+    at_bound = np.isclose(np.abs(moved), 0.01, atol=1e-9)
+    assert at_bound[3]
+    # Every balance is met, or its unknown is held at the bound with its moment pushing on.
+    assert np.all((np.abs(held.residual[0]) < 0.01) | (at_bound & (np.sign(held.residual[0]) == np.sign(moved))))
 
 
 def test_time_step_shrinks_with_speed():

@@ -357,12 +357,12 @@ class Equilibrium:
     kinematics: Kinematics
     contact: TireContact
     residual: np.ndarray  # (B, 5 or 6): roll, rocker L, rocker R, bogie L, bogie R moments (N m) [, vertical force (N)]
-    converged: np.ndarray  # bool (B,)
+    converged: np.ndarray  # bool (B,): balanced, no rate bound holding
     at_stop: np.ndarray  # (B, 2) int: -1 at stop_min, +1 at stop_max, 0 free (left, right bogie)
     iterations: np.ndarray  # (B,)
     tractive: np.ndarray  # (B, 6) tractive forces used (re-limited by friction)
-    rate_limited: np.ndarray  # bool (B,): not converged because an angle reached its ``max_change``
-    # bound: the balance lies farther than the joints may move in one step
+    rate_limited: np.ndarray  # bool (B,): balanced except for unknowns held at their ``max_change``
+    # bound, pushed outwards: the balance lies farther than the joints may move in one step
 
 
 def _with(cfg: Configuration, q: np.ndarray, names) -> Configuration:
@@ -454,12 +454,29 @@ def _damping(d_p: float, cfg: Configuration, prev_rockers: np.ndarray, dt: np.nd
     return d_p * (cfg.rocker_absolute() - prev_rockers) / dt[:, None]
 
 
+def _unknowns_to_angles(u: np.ndarray) -> np.ndarray:
+    """(roll, rocker_left, rocker_right, bogie_left, bogie_right[, z]) -> the Configuration's
+    (roll, pitch, rocker, bogie_left, bogie_right[, z]): pitch is the mean of the two rockers'
+    level-frame angles, the differential angle half their difference."""
+    q = u.copy()
+    q[..., 1] = 0.5 * (u[..., 1] + u[..., 2])
+    q[..., 2] = 0.5 * (u[..., 1] - u[..., 2])
+    return q
+
+
+def _angles_to_unknowns(q: np.ndarray) -> np.ndarray:
+    u = q.copy()
+    u[..., 1] = q[..., 1] + q[..., 2]
+    u[..., 2] = q[..., 1] - q[..., 2]
+    return u
+
+
 def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Configuration, k_e: np.ndarray,
            f_t: np.ndarray, mu: np.ndarray, f_r: np.ndarray, *, prev_rockers: np.ndarray | None = None,
            dt: np.ndarray | None = None, d_p: float = 0.0, with_height: bool = False,
            tol: float = 1e-6, max_iter: int = 12, scan_step: float = np.radians(3.0),
            active: np.ndarray | None = None, trace: list | None = None,
-           max_change: float | np.ndarray | None = None) -> Equilibrium:
+           max_change: float | np.ndarray | None = None, tip_step: float = 0.1) -> Equilibrium:
     """Quasi-static adjustment: rockers, bogies and roll settle so that no moment acts on a
     passive hinge (except at a mechanical stop) and none about the roll axis (Sec. 4.2 with
     the Sec. 4.3 simplification, assumptions 33-34). With ``with_height`` the body height is
@@ -468,26 +485,36 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     The thesis adjusts each joint in nested loops by half of a linearised step (Eq. 4.13-4.18,
     4.21-4.25, 4.31-4.33) to 0.1 / 0.01 N m. Here all five (six) unknowns are solved together by
     Newton's method on the moments, with the Jacobian of the contact forces taken with each
-    contact's rim angle held (exact by the envelope theorem; difference quotients of the full
-    scan where that fails to give descent, and kept between iterations while full steps
-    succeed), a backtracking line search,
-    and the stops as bounds: a bogie at a stop stays there while its moment pushes into it
-    (the stop then carries M_12) and is released when the moment reverses. The tractive
-    forces are held during the adjustment and re-limited by friction with the new contact
-    forces, as the thesis does. Converged means every moment below ``tol`` N m and, with
-    ``with_height``, the vertical force within 10 ``tol`` N. ``max_change`` (rad, per rover)
-    bounds how far each angle may move in this adjustment, so the links settle into the
-    equilibrium next to where they were instead of jumping to a distant one (such as balancing
-    on the rear wheels); an equilibrium out of reach is approached over the following steps.
-    Where no root is found the best iterate is returned with ``converged`` False.
+    contact's rim angle held (exact by the envelope theorem; where that fails to give descent,
+    secants of the full scan over the last step's length, up to 0.01 rad, towards each
+    moment; kept between iterations while full steps succeed) and a backtracking line
+    search. The unknowns are roll, the level-frame angles of the left and right rockers and
+    the two bogie joint angles, each paired with the balance that turns it (a positive moment
+    turns it positive; the net vertical force raises the body), so that every bound acts on
+    one unknown and its own balance. A link whose own moment does not restore it (J_jj >= 0:
+    a bogie on one wheel, the other hanging or about to lose its last newton of load) is not
+    balanced there by Newton, which would aim for the unstable balance on the one wheel: it
+    tips by ``tip_step`` (rad) along its moment per iteration, the others solved with it held,
+    until its moment reverses (the wheel lands) or a bound holds it. An unknown at a bound stays there while
+    its balance pushes it outwards (the bound then carries the moment) and is released when
+    the balance reverses. The bounds are the bogies' mechanical stops (the stop carries M_12)
+    and ``max_change`` (rad, per rover), how far each angle may move in this adjustment, so
+    the links settle into the equilibrium next to where they were instead of jumping to a
+    distant one (such as balancing on the rear wheels). The tractive forces are held during
+    the adjustment and re-limited by friction with the new contact forces, as the thesis does.
+
+    Solved means every free unknown's balance below ``tol`` N m (the vertical force within
+    10 ``tol`` N) and every bound unknown pushed into its bound. ``converged`` is solved with
+    no ``max_change`` bound holding; solved with one holding is ``rate_limited``: the balance
+    lies farther than the joints may move in one step and is approached over the following
+    steps. Where the solve fails the last iterate is returned with both False.
     """
     B = cfg.shape[0]
     names = _ANGLES + (("z",) if with_height else ())
     n = len(names)
     rows = [0, 1, 2, 3, 4] + ([5] if with_height else [])
     active = np.ones(B, bool) if active is None else np.asarray(active, bool)
-    q = np.stack([getattr(cfg, k) for k in names], -1).astype(float)
-    q_start = q.copy()
+    u = _angles_to_unknowns(np.stack([getattr(cfg, k) for k in names], -1).astype(float))
     if max_change is None:
         box = np.full((B, n), np.inf)
     else:
@@ -495,55 +522,63 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
                               np.asarray(max_change, float), (B, n)).copy()
         if with_height:
             box[:, 5] = np.inf
+    lower, upper = u - box, u + box
+    # The bogie stops bound the bogie unknowns (3, 4) where they are the nearer bound.
+    stop_lo = np.zeros((B, n), bool)
+    stop_hi = np.zeros((B, n), bool)
+    stop_lo[:, 3:5] = lower[:, 3:5] <= p.stop_min
+    stop_hi[:, 3:5] = upper[:, 3:5] >= p.stop_max
+    lower[:, 3:5] = np.maximum(lower[:, 3:5], p.stop_min)
+    upper[:, 3:5] = np.minimum(upper[:, 3:5], p.stop_max)
+    u = np.clip(u, lower, upper)
     dt_arr = np.ones(B) if dt is None else np.asarray(dt, float)
     prev = np.zeros((B, 2)) if prev_rockers is None else prev_rockers
-    stop_state = np.zeros((B, 2), int)
-    lo, hi = p.stop_min, p.stop_max
 
-    def evaluate(qv, sel=None):
+    def evaluate(uv, sel=None):
         """Configuration, kinematics, contacts, tractive forces, tangents and residuals at
-        the unknowns ``qv`` (for the rovers ``sel`` only, when given)."""
+        the unknowns ``uv`` (for the rovers ``sel`` only, when given)."""
         base_cfg, ke, ft0, mu0, fr0, pv, dtv = cfg, k_e, f_t, mu, f_r, prev, dt_arr
         if sel is not None:
             base_cfg, ke, ft0, mu0, fr0, pv, dtv = (_take(a, sel) for a in (cfg, k_e, f_t, mu, f_r, prev, dt_arr))
-        c = _with(base_cfg, qv, names)
+        c = _with(base_cfg, _unknowns_to_angles(uv), names)
         kin = forward_kinematics(p, c, mass)
         con = tire_contact_forces(terrain, kin.wheel_centres, kin.wheel_heading, kin.wheel_up, p.r, ke[:, None],
                                   step=scan_step, travel=p.tire_travel, k_rim=p.rim_k)
         ft = np.clip(ft0, -(mu0 * con.magnitude + fr0), mu0 * con.magnitude - fr0)
         tang = tangents(con, kin)
         res = _residuals(p, mass, kin, con.force, con.point, tang, ft, _damping(d_p, c, pv, dtv))
-        return c, kin, con, ft, tang, res
+        return c, kin, con, ft, tang, res[:, rows]
 
-    def masked(res, qv, state):
-        r = res[:, rows].copy()
-        for s in (0, 1):
-            clamp = state[:, s] != 0
-            stop = np.where(state[:, s] > 0, hi, lo)
-            r[:, 3 + s] = np.where(clamp, qv[:, 3 + s] - stop, r[:, 3 + s])
-        return r
+    def masked(res, uv, state, lo, hi):
+        """The balances, with a bound unknown's replaced by its distance from the bound."""
+        return np.where(state > 0, uv - hi, np.where(state < 0, uv - lo, res))
 
-    c, kin, con, ft, tang, res = evaluate(q)
+    def release(res, state):
+        """Bound unknowns whose balance no longer pushes them outwards come free."""
+        return np.where(((state > 0) & (res < 0)) | ((state < 0) & (res > 0)), 0, state)
+
+    c, kin, con, ft, tang, res = evaluate(u)
+    # Unknowns starting on a bound (a bogie left on its stop last step) hold there while
+    # their balance pushes outwards.
+    state = release(res, np.where(u >= upper, 1, np.where(u <= lower, -1, 0)))
     iters = np.zeros(B, int)
     # The vertical force row (N) is held to tol / 0.1 m: 0.1 N for the default 0.01 N m, half a
     # per cent of Rocky III's weight, as a 0.01 N m moment is about 3 % of a wheel's moment.
     scale = np.array([1.0] * 5 + [10.0])[rows]
     h = 1e-7
-    converged = np.zeros(B, bool)
+    solved = np.zeros(B, bool)
     needs_fd = np.zeros(B, bool)
     full_steps = np.zeros(B, bool)
     J_keep = np.zeros((B, n, n))
+    eye = np.eye(n)
+    last_step = np.zeros((B, n))
     for it in range(max_iter):
-        # Release stops whose moment pulls the bogie away from them; engage stops passed.
-        for s in (0, 1):
-            m_b = res[:, 3 + s]
-            stop_state[:, s] = np.where((stop_state[:, s] > 0) & (m_b < 0), 0, stop_state[:, s])
-            stop_state[:, s] = np.where((stop_state[:, s] < 0) & (m_b > 0), 0, stop_state[:, s])
-        r = masked(res, q, stop_state)
+        state = release(res, state)
+        r = masked(res, u, state, lower, upper)
         err = np.abs(r / scale).max(-1)
         merit = np.sqrt(((r / scale) ** 2).sum(-1))  # line-search merit: the 2-norm
-        converged = err < tol
-        todo = active & ~converged
+        solved = err < tol
+        todo = active & ~solved
         if not todo.any():
             break
         iters += todo
@@ -556,57 +591,68 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
         if fresh.any():
             idx = np.flatnonzero(fresh)
             cfg_s, kin_s, con_s = _take(cfg, idx), _take(kin, idx), _take(con, idx)
-            q_s, ke_s, ft_s, tang_s, prev_s, dt_s = q[idx], k_e[idx], ft[idx], tang[idx], prev[idx], dt_arr[idx]
-            damp0 = _damping(d_p, _with(cfg_s, q_s, names), prev_s, dt_s)
+            u_s, ke_s, ft_s, tang_s, prev_s, dt_s = u[idx], k_e[idx], ft[idx], tang[idx], prev[idx], dt_arr[idx]
+            damp0 = _damping(d_p, _with(cfg_s, _unknowns_to_angles(u_s), names), prev_s, dt_s)
             base_force = _frozen_forces(terrain, kin_s, con_s, p, ke_s)
             base_res = _residuals(p, mass, kin_s, base_force, kin_s.wheel_centres - p.r * con_s.normal, tang_s, ft_s,
-                                  damp0)
+                                  damp0)[:, rows]
             lam = con_s.angle[..., None]
             full = needs_fd[idx]
             for j in range(n):
-                dq = np.zeros(n)
-                dq[j] = h
-                cj = _with(cfg_s, q_s + dq, names)
+                cj = _with(cfg_s, _unknowns_to_angles(u_s + h * eye[j]), names)
                 kj = forward_kinematics(p, cj, mass)
                 fj = _frozen_forces(terrain, kj, con_s, p, ke_s)
                 nj = np.cos(lam) * kj.wheel_up - np.sin(lam) * kj.wheel_heading
                 tj = np.cos(lam) * kj.wheel_heading + np.sin(lam) * kj.wheel_up
                 rj = _residuals(p, mass, kj, fj, kj.wheel_centres - p.r * nj, tj, ft_s, _damping(d_p, cj, prev_s, dt_s))
-                J_keep[idx, :, j] = (rj[:, rows] - base_res[:, rows]) / h
+                J_keep[idx, :, j] = (rj[:, rows] - base_res) / h
                 if full.any():
                     sel = idx[full]
-                    dq_fd = np.zeros(n)
-                    dq_fd[j] = 1e-6
-                    r_fd = evaluate(q[sel] + dq_fd, sel)[5]
-                    J_keep[sel, :, j] = (r_fd[:, rows] - res[sel][:, rows]) / 1e-6
-        J = J_keep.copy()
-        for s in (0, 1):
-            clamp = stop_state[:, s] != 0
-            J[clamp, 3 + s, :] = 0.0
-            J[clamp, 3 + s, 3 + s] = 1.0
+                    # A secant over the length of the last step, towards the moment: across a
+                    # kink (a wheel losing its last newton of load) the slope at a point says
+                    # nothing about where the balance is a step away.
+                    h_fd = np.clip(np.abs(last_step[sel, j]), 1e-6, 1e-2) * np.where(res[sel][:, j] < 0, -1.0, 1.0)
+                    r_fd = evaluate(u[sel] + h_fd[:, None] * eye[j], sel)[5]
+                    J_keep[sel, :, j] = (r_fd - res[sel]) / h_fd[:, None]
+        # A link whose own balance grows as it turns (the others held: a bogie tipping onto a
+        # hanging wheel, J_jj > 0) would be balanced by Newton on its one wheel, which it
+        # falls away from. It tips instead: turned by ``tip_step`` along its moment (or to its
+        # bound), the others solved with it held there, until it lands (its moment reverses or
+        # turns stable) or a bound holds it.
+        diag = np.diagonal(J_keep, axis1=-2, axis2=-1)
+        tipping = todo[:, None] & (state == 0) & (diag > 0.0) \
+            & (np.abs(r) > tol * scale)
+        tipping[:, 5:] = False
+        target = np.clip(u + tip_step * np.sign(r), lower, upper)
+        held = (state != 0) | tipping
+        r_held = np.where(tipping, u - target, r)
+        J = np.where(held[:, :, None], eye, J_keep)
         lam_lm = 1e-12 * (1.0 + np.abs(J).max((-1, -2)))
         JT = np.swapaxes(J, -1, -2)
-        step = -np.linalg.solve(JT @ J + lam_lm[:, None, None] * np.eye(n), (JT @ r[..., None]))[..., 0]
+        step = -np.linalg.solve(JT @ J + lam_lm[:, None, None] * eye, (JT @ r_held[..., None]))[..., 0]
         step = np.where(todo[:, None], step, 0.0)
         # Keep steps physical: at most 0.2 rad and 2 cm per iteration.
         lim = np.array([0.2] * 5 + [0.02])[:n]
         step = step * np.minimum(1.0, (lim / np.maximum(np.abs(step), 1e-300)).min(-1))[:, None]
+        # The merit of a tipping rover leaves out the tipping links' moments (they grow as it
+        # tips) and counts their distance from the tipped angle instead.
+        merit = np.where(tipping.any(-1), np.sqrt(((r_held / scale) ** 2).sum(-1)), merit)
         # Backtracking line search on the scaled residual.
         alpha = np.ones(B)
         accepted = ~todo
-        new = (q, c, kin, con, ft, tang, res)
+        new = (u, c, kin, con, ft, tang, res)
         for _ in range(8):
             # Only the rovers still searching are evaluated.
             pend = np.flatnonzero(~accepted)
-            q_try = np.clip(q[pend] + alpha[pend, None] * step[pend], q_start[pend] - box[pend], q_start[pend] + box[pend])
-            # Passing a stop engages it for this trial.
-            state_try = stop_state[pend].copy()
-            for s in (0, 1):
-                b = q_try[:, 3 + s]
-                state_try[:, s] = np.where(b > hi, 1, np.where(b < lo, -1, state_try[:, s]))
-                q_try[:, 3 + s] = np.clip(b, lo, hi)
-            ev = evaluate(q_try, pend)
-            r_try = masked(ev[5], q_try, state_try)
+            u_raw = u[pend] + alpha[pend, None] * step[pend]
+            lo_p, hi_p = lower[pend], upper[pend]
+            # Passing a bound engages it for this trial.
+            state_try = np.where(u_raw > hi_p, 1, np.where(u_raw < lo_p, -1, state[pend]))
+            u_try = np.clip(u_raw, lo_p, hi_p)
+            ev = evaluate(u_try, pend)
+            r_try = masked(ev[5], u_try, state_try, lo_p, hi_p)
+            tp = tipping[pend]
+            r_try = np.where(tp, u_try - target[pend], r_try)
             e_try = np.sqrt(((r_try / scale) ** 2).sum(-1))
             good = (e_try < merit[pend]) | (alpha[pend] < 0.02)
             gi = pend[good]
@@ -614,24 +660,29 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             # seeing the true slope: use difference quotients of the full scan for that rover
             # next time (Newton with the right slope gains far more than that near a root).
             needs_fd[gi] = (alpha[gi] < 1.0) | (e_try[good] > 0.8 * merit[gi])
-            full_steps[gi] = (alpha[gi] >= 1.0) & (e_try[good] < 0.5 * merit[gi])
-            new = tuple(_put(a_old, gi, _take(a_new, good)) for a_new, a_old in zip((q_try,) + ev, new))
-            stop_state[gi] = state_try[good]
+            full_steps[gi] = (alpha[gi] >= 1.0) & (e_try[good] < 0.5 * merit[gi]) & ~tp[good].any(-1)
+            new = tuple(_put(a_old, gi, _take(a_new, good)) for a_new, a_old in zip((u_try,) + ev, new))
+            state[gi] = state_try[good]
             accepted[gi] = True
             if accepted.all():
                 break
             alpha = np.where(accepted, alpha, 0.5 * alpha)
-        q, c, kin, con, ft, tang, res = new
+        last_step = np.where(todo[:, None], new[0] - u, last_step)
+        u, c, kin, con, ft, tang, res = new
         if trace is not None:
             trace.append((it, err.copy(), alpha.copy(), r.copy()))
-    r = masked(res, q, stop_state)
-    converged = np.abs(r / scale).max(-1) < tol
-    limited = ~converged & (np.abs(q - q_start) >= box * (1.0 - 1e-9)).any(-1)
-    # A bogie left exactly on a stop (released there because the balance came out at the
-    # stop's angle) is at the stop as well.
-    on = np.where(q[:, 3:5] >= hi - 1e-12, 1, np.where(q[:, 3:5] <= lo + 1e-12, -1, 0))
-    at_stop = np.where(stop_state != 0, stop_state, on)
-    return Equilibrium(c, kin, con, res[:, rows], converged, at_stop, iters, ft, limited)
+    state = release(res, state)
+    solved = np.abs(masked(res, u, state, lower, upper) / scale).max(-1) < tol
+    at_stop_bound = ((state > 0) & stop_hi) | ((state < 0) & stop_lo)
+    rate_bound = (state != 0) & ~at_stop_bound
+    limited = solved & rate_bound.any(-1)
+    converged = solved & ~limited
+    # A bogie at a stop: held there, or left exactly on it (released there because the balance
+    # came out at the stop's angle).
+    b_abs = u[:, 3:5]
+    on = np.where(b_abs >= p.stop_max - 1e-12, 1, np.where(b_abs <= p.stop_min + 1e-12, -1, 0))
+    at_stop = np.where(at_stop_bound[:, 3:5], state[:, 3:5], on)
+    return Equilibrium(c, kin, con, res, converged, at_stop, iters, ft, limited)
 
 
 def _take(obj, idx):
