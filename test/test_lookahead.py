@@ -27,7 +27,9 @@ def test_a_candidate_that_tips_is_rejected_and_a_flat_one_accepted(tipping):
     _, res = tipping
     over, away = res.verdicts
     assert not over.ok and over.reason == "tipped", over.summary()
-    assert over.max_roll > 1.0  # the simulator's tip_roll limit
+    # It falls over the plateau's edge before its left wheels are all up (that stance would
+    # roll it asin(0.2 m / track) = 0.93 rad): its centre of gravity leaves the support first.
+    assert 0.7 < over.max_roll < math.asin(0.2 / (2 * ROCKY.half_track))
     assert away.ok and away.reason == "ok", away.summary()
     assert away.final_distance < 0.3
     assert away.max_roll < 0.05

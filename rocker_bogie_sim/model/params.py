@@ -337,7 +337,7 @@ CONTROLLER_FIELDS: dict[str, _Spec] = {
     "tip_roll": _Spec("rad", "roll beyond which the rover counts as tipped over", 0.0, 1.5707),
     "tip_pitch": _Spec("rad", "pitch beyond which the rover counts as tipped over", 0.0, 1.5707),
     "max_joint_rate": _Spec("rad/s", "fastest a joint or the roll may move while settling", 0.0, 1.0e3),
-    "tip_time": _Spec("s", "time without quasi-static support that counts as tipped over", 0.0, 60.0),
+    "tip_time": _Spec("s", "time with the centre of gravity outside the support polygon that counts as tipped over", 0.0, 60.0),
 }
 
 

@@ -343,12 +343,16 @@ class Simulator:
         t.not_converged += nc
         t.rate_limited += limited
         ev |= np.where(nc, EVENTS["not_converged"], 0) | np.where(limited, EVENTS["rate_limited"], 0)
-        # Tip-over: roll or pitch beyond the limits, or no quasi-static support (the settle
-        # cannot balance the moments and the centre of gravity lies outside the support
-        # polygon) for longer than tip_time. A rover pitching onto its front wheels over a
-        # step finds support again within a few steps and is not counted.
+        # Tip-over: roll or pitch beyond the limits, or the centre of gravity outside the
+        # support polygon for longer than tip_time. A rover pitching onto its front wheels over
+        # a step finds support again within a few steps and is not counted. The support test
+        # does not ask whether the settle balanced the moments: at a large roll the tires'
+        # forces, radial in their tilted wheel planes (tire width neglected, assumption 2),
+        # push sideways and can balance a rover whose centre of gravity is already outside
+        # its wheels (hill_one_side at 0.2 m: 0.89 rad of roll, 8 mm outside, all six wheels
+        # loaded), where real tires would bear on their edges and it would fall over.
         margin = self.stability_margin()
-        unsupported = unbalanced & (margin < 0.0)
+        unsupported = margin < 0.0
         self.unsupported_time = np.where(run & unsupported, self.unsupported_time + dt, 0.0)
         tipped = run & ((np.abs(roll) > ctrl.tip_roll) | (np.abs(pitch) > ctrl.tip_pitch)
                         | (self.unsupported_time > ctrl.tip_time))
