@@ -149,7 +149,7 @@ def test_a_bogie_on_one_wheel_tips_onto_the_other_and_rests_on_both(lift):
     sim.reset(2.5, 2.5, 0.0)
     rest = sim.config
     # The left bogie turned about its pivot until one wheel is `lift` m clear: it stands on its
-    # other wheel alone, an unstable balance that Newton would aim for.
+    # other wheel alone.
     cfg = dataclasses.replace(rest, bogie_left=rest.bogie_left + lift / ROCKY.d1)
     args = (ROCKY, sim.mass, sim.terrain, cfg, sim.k_e, np.zeros((1, 6)), np.full((1, 6), 10.0), np.zeros((1, 6)))
     free = settle(*args, tol=0.01)

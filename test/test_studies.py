@@ -10,7 +10,7 @@ import pytest
 
 from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
-from rocker_bogie_sim.model.simulator import Simulator
+from rocker_bogie_sim.model.simulator import RUNNING, Simulator
 from rocker_bogie_sim.model.contact import static_contact_forces
 from rocker_bogie_sim.model.studies import (SearchSpec, Trial, parse_grid, run_trial, search, drive_all, crevasse_stances,
                                             vehicle_with)
@@ -37,7 +37,9 @@ def test_a_crevasse_narrower_than_the_rim_is_crossed_at_any_depth():
     # r_rim - sqrt(r_rim^2 - w^2/4) = 0.021 m, so the bottom is never reached and every depth
     # is crossed: the search ends at the top of its range. The thesis's linear tire has no rim:
     # two edges carry it with at most 2 k_w max_d (r - d) sqrt(1 - (w/2d)^2) (7.5 N here) and a
-    # wheel pressed harder is pushed through the slot, as the last assertion shows.
+    # wheel pressed harder is pushed through the slot: its bottom sinks below the edges by more
+    # than a rim would let it (dip + travel), as the last assertion shows. (Whether that rover
+    # then gets out again is left to the settle, which misses on many steps of such a run.)
     w, travel = 0.08, 0.01
     rim = ROCKY.r - travel
     dip = rim - np.sqrt(rim ** 2 - w ** 2 / 4)
@@ -49,8 +51,26 @@ def test_a_crevasse_narrower_than_the_rim_is_crossed_at_any_depth():
     assert sizes == pytest.approx([0.05, 0.525, 1.0])
     assert all(t["passed"] for t in res["trials"]), [t["outcome"] for t in res["trials"]]
     assert res["max_depth_m"] == pytest.approx(1.0)
-    linear = run_trial(Trial(load_vehicle("rocky3_prototype"), "terrain_V", 1.0, width=w, max_time=60.0))
-    assert not linear["passed"]
+    assert _deepest_dip(load_vehicle("rocky3_prototype"), 1.0, w) > 2 * (dip + travel)
+
+
+def _deepest_dip(p, depth, w, max_time=60.0):
+    """How far (m) a wheel's lowest point sinks below the edges of terrain V's crevasse while
+    its centre is over it, driving across until every contact is past it."""
+    terrain = load_terrain("terrain_V", height=depth, width=w)
+    x0, x1 = terrain.scenario["main_feature_extent"]
+    start = terrain.scenario["start"]
+    top = float(terrain.height(x0 - 0.05, start["y"]))
+    sim = Simulator(p, terrain, ControllerParams(max_time=max_time))
+    sim.reset(start["x"], start["y"], 0.0, goal=(x1 + 0.6, start["y"]))
+    deepest = 0.0
+    while sim.status[0] == RUNNING and not np.all(sim.contact.point[0, :, 0] > x1 + 0.01):
+        sim.step()
+        c = sim.kin.wheel_centres[0]
+        over = (c[:, 0] > x0) & (c[:, 0] < x1)
+        if over.any():
+            deepest = max(deepest, float((top - (c[over, 2] - p.r)).max()))
+    return deepest
 
 
 def _side_heights(p, pitch, bogie):

@@ -476,7 +476,7 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
            dt: np.ndarray | None = None, d_p: float = 0.0, with_height: bool = False,
            tol: float = 1e-6, max_iter: int = 12, scan_step: float = np.radians(3.0),
            active: np.ndarray | None = None, trace: list | None = None,
-           max_change: float | np.ndarray | None = None, tip_step: float = 0.1) -> Equilibrium:
+           max_change: float | np.ndarray | None = None) -> Equilibrium:
     """Quasi-static adjustment: rockers, bogies and roll settle so that no moment acts on a
     passive hinge (except at a mechanical stop) and none about the roll axis (Sec. 4.2 with
     the Sec. 4.3 simplification, assumptions 33-34). With ``with_height`` the body height is
@@ -485,19 +485,14 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     The thesis adjusts each joint in nested loops by half of a linearised step (Eq. 4.13-4.18,
     4.21-4.25, 4.31-4.33) to 0.1 / 0.01 N m. Here all five (six) unknowns are solved together by
     Newton's method on the moments, with the Jacobian of the contact forces taken with each
-    contact's rim angle held (exact by the envelope theorem; where that fails to give descent,
-    secants of the full scan over the last step's length, up to 0.01 rad, towards each
-    moment; kept between iterations while full steps succeed) and a backtracking line
-    search. The unknowns are roll, the level-frame angles of the left and right rockers and
-    the two bogie joint angles, each paired with the balance that turns it (a positive moment
-    turns it positive; the net vertical force raises the body), so that every bound acts on
-    one unknown and its own balance. A link whose own moment does not restore it (J_jj >= 0:
-    a bogie on one wheel, the other hanging or about to lose its last newton of load) is not
-    balanced there by Newton, which would aim for the unstable balance on the one wheel: it
-    tips by ``tip_step`` (rad) along its moment per iteration, the others solved with it held,
-    until its moment reverses (the wheel lands) or a bound holds it. An unknown at a bound stays there while
-    its balance pushes it outwards (the bound then carries the moment) and is released when
-    the balance reverses. The bounds are the bogies' mechanical stops (the stop carries M_12)
+    contact's rim angle held (exact by the envelope theorem; difference quotients of the full
+    scan where that fails to give descent, and kept between iterations while full steps
+    succeed) and a backtracking line search. The unknowns are roll, the level-frame angles of
+    the left and right rockers and the two bogie joint angles, each paired with the balance
+    that turns it (a positive moment turns it positive; the net vertical force raises the
+    body), so that every bound acts on one unknown and its own balance: an unknown at a bound
+    stays there while its balance pushes it outwards (the bound then carries the moment) and
+    is released when the balance reverses. The bounds are the bogies' mechanical stops (the stop carries M_12)
     and ``max_change`` (rad, per rover), how far each angle may move in this adjustment, so
     the links settle into the equilibrium next to where they were instead of jumping to a
     distant one (such as balancing on the rear wheels). The tractive forces are held during
@@ -571,7 +566,6 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     full_steps = np.zeros(B, bool)
     J_keep = np.zeros((B, n, n))
     eye = np.eye(n)
-    last_step = np.zeros((B, n))
     for it in range(max_iter):
         state = release(res, state)
         r = masked(res, u, state, lower, upper)
@@ -608,35 +602,20 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
                 J_keep[idx, :, j] = (rj[:, rows] - base_res) / h
                 if full.any():
                     sel = idx[full]
-                    # A secant over the length of the last step, towards the moment: across a
-                    # kink (a wheel losing its last newton of load) the slope at a point says
-                    # nothing about where the balance is a step away.
-                    h_fd = np.clip(np.abs(last_step[sel, j]), 1e-6, 1e-2) * np.where(res[sel][:, j] < 0, -1.0, 1.0)
+                    # One-sided towards the moment, the way the unknown will move: at a kink
+                    # (a wheel losing its last load) that is the slope that matters.
+                    h_fd = np.where(res[sel][:, j] < 0, -1e-6, 1e-6)
                     r_fd = evaluate(u[sel] + h_fd[:, None] * eye[j], sel)[5]
                     J_keep[sel, :, j] = (r_fd - res[sel]) / h_fd[:, None]
-        # A link whose own balance grows as it turns (the others held: a bogie tipping onto a
-        # hanging wheel, J_jj > 0) would be balanced by Newton on its one wheel, which it
-        # falls away from. It tips instead: turned by ``tip_step`` along its moment (or to its
-        # bound), the others solved with it held there, until it lands (its moment reverses or
-        # turns stable) or a bound holds it.
-        diag = np.diagonal(J_keep, axis1=-2, axis2=-1)
-        tipping = todo[:, None] & (state == 0) & (diag > 0.0) \
-            & (np.abs(r) > tol * scale)
-        tipping[:, 5:] = False
-        target = np.clip(u + tip_step * np.sign(r), lower, upper)
-        held = (state != 0) | tipping
-        r_held = np.where(tipping, u - target, r)
-        J = np.where(held[:, :, None], eye, J_keep)
+        # A bound unknown's row is its distance from the bound.
+        J = np.where((state != 0)[:, :, None], eye, J_keep)
         lam_lm = 1e-12 * (1.0 + np.abs(J).max((-1, -2)))
         JT = np.swapaxes(J, -1, -2)
-        step = -np.linalg.solve(JT @ J + lam_lm[:, None, None] * eye, (JT @ r_held[..., None]))[..., 0]
+        step = -np.linalg.solve(JT @ J + lam_lm[:, None, None] * eye, (JT @ r[..., None]))[..., 0]
         step = np.where(todo[:, None], step, 0.0)
         # Keep steps physical: at most 0.2 rad and 2 cm per iteration.
         lim = np.array([0.2] * 5 + [0.02])[:n]
         step = step * np.minimum(1.0, (lim / np.maximum(np.abs(step), 1e-300)).min(-1))[:, None]
-        # The merit of a tipping rover leaves out the tipping links' moments (they grow as it
-        # tips) and counts their distance from the tipped angle instead.
-        merit = np.where(tipping.any(-1), np.sqrt(((r_held / scale) ** 2).sum(-1)), merit)
         # Backtracking line search on the scaled residual.
         alpha = np.ones(B)
         accepted = ~todo
@@ -651,8 +630,6 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             u_try = np.clip(u_raw, lo_p, hi_p)
             ev = evaluate(u_try, pend)
             r_try = masked(ev[5], u_try, state_try, lo_p, hi_p)
-            tp = tipping[pend]
-            r_try = np.where(tp, u_try - target[pend], r_try)
             e_try = np.sqrt(((r_try / scale) ** 2).sum(-1))
             good = (e_try < merit[pend]) | (alpha[pend] < 0.02)
             gi = pend[good]
@@ -660,14 +637,13 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             # seeing the true slope: use difference quotients of the full scan for that rover
             # next time (Newton with the right slope gains far more than that near a root).
             needs_fd[gi] = (alpha[gi] < 1.0) | (e_try[good] > 0.8 * merit[gi])
-            full_steps[gi] = (alpha[gi] >= 1.0) & (e_try[good] < 0.5 * merit[gi]) & ~tp[good].any(-1)
+            full_steps[gi] = (alpha[gi] >= 1.0) & (e_try[good] < 0.5 * merit[gi])
             new = tuple(_put(a_old, gi, _take(a_new, good)) for a_new, a_old in zip((u_try,) + ev, new))
             state[gi] = state_try[good]
             accepted[gi] = True
             if accepted.all():
                 break
             alpha = np.where(accepted, alpha, 0.5 * alpha)
-        last_step = np.where(todo[:, None], new[0] - u, last_step)
         u, c, kin, con, ft, tang, res = new
         if trace is not None:
             trace.append((it, err.copy(), alpha.copy(), r.copy()))
@@ -679,8 +655,8 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     converged = solved & ~limited
     # A bogie at a stop: held there, or left exactly on it (released there because the balance
     # came out at the stop's angle).
-    b_abs = u[:, 3:5]
-    on = np.where(b_abs >= p.stop_max - 1e-12, 1, np.where(b_abs <= p.stop_min + 1e-12, -1, 0))
+    b_joint = u[:, 3:5]
+    on = np.where(b_joint >= p.stop_max - 1e-12, 1, np.where(b_joint <= p.stop_min + 1e-12, -1, 0))
     at_stop = np.where(at_stop_bound[:, 3:5], state[:, 3:5], on)
     return Equilibrium(c, kin, con, res, converged, at_stop, iters, ft, limited)
 
