@@ -492,10 +492,10 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     that turns it (a positive moment turns it positive; the net vertical force raises the
     body), so that every bound acts on one unknown and its own balance: an unknown at a bound
     stays there while its balance pushes it outwards (the bound then carries the moment) and
-    is released when the balance reverses. The bounds are the bogies' mechanical stops (the stop carries M_12)
-    and ``max_change`` (rad, per rover), how far each angle may move in this adjustment, so
-    the links settle into the equilibrium next to where they were instead of jumping to a
-    distant one (such as balancing on the rear wheels). The tractive forces are held during
+    is released when the balance reverses. The bounds are the bogies' mechanical stops (the
+    stop carries M_12) and ``max_change`` (rad, per rover), how far each angle may move in
+    this adjustment, so the links settle into the equilibrium next to where they were instead
+    of jumping to a distant one (such as balancing on the rear wheels). The tractive forces are held during
     the adjustment and re-limited by friction with the new contact forces, as the thesis does.
 
     Solved means every free unknown's balance below ``tol`` N m (the vertical force within
