@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import ParameterError
-from rocker_bogie_sim.model.contact import bekker_sinkage_resistance, effective_stiffness, tire_contact_forces
+from rocker_bogie_sim.model.contact import (bekker_sinkage_resistance, effective_stiffness, lobe_credits, rim_points,
+                                            split_two_contacts, tire_contact_forces)
 from rocker_bogie_sim.model.dynamics import settle, time_step, traction_control
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import EVENTS, Simulator
@@ -75,6 +76,48 @@ def test_contact_force_is_continuous_as_a_wheel_presses_into_a_crease():
     assert c.magnitude[0] > 5.0 and np.all(np.diff(c.magnitude) > 0)  # pressed in, harder and harder
     slope = np.linalg.norm(np.diff(c.force, axis=0), axis=-1) / np.abs(np.diff(zs))
     assert slope.max() < 10 * k
+
+
+def test_contact_force_is_continuous_as_a_wheel_rolls_over_three_lobes():
+    # Corrugations 1 mm high, 12 mm apart, pressed 3 mm: the rim touches three or four crests
+    # at once. Rolled along 3 cm in 10 um steps, each step changes the force by at most
+    # 10 k |dx| (each lobe deepens at most about |dx| times the corrugations' 0.52 slope) plus
+    # k times the rim's sag over a sample step, the one jump left: a peak's parabola
+    # refinement is dropped when it would exceed that sag (``_refine_peak``). Keeping only the
+    # two largest lobes made the second contact jump between lobes (0.3 N, 0.12 rad).
+    U, r, k = 0.002, 0.0587, 600.0
+    X = np.arange(0.0, 1.0 + U / 2, U)[:, None] * np.ones((1, 101))
+    t = terrain_from_array(0.001 * np.cos(2 * np.pi * X / 0.012), U)
+    xs = np.linspace(0.45, 0.48, 3001)
+    cen = np.stack([xs, np.full_like(xs, 0.1), np.full_like(xs, r - 0.002)], -1)
+    hd = np.broadcast_to([1.0, 0.0, 0.0], cen.shape)
+    up = np.broadcast_to([0.0, 0.0, 1.0], cen.shape)
+    c = tire_contact_forces(t, cen, hd, up, r, k)
+    beta = np.radians(3.0) * np.arange(-45, 46)
+    pts = rim_points(cen[0], hd[0], up[0], r, beta)
+    assert len(lobe_credits(t.height(pts[:, 0], pts[:, 1]) - pts[:, 2])) >= 3
+    sag = 2 * r * (1 - np.cos(np.radians(3.0)))
+    jump = np.linalg.norm(np.diff(c.force, axis=0), axis=-1)
+    assert jump.max() < 10 * k * (xs[1] - xs[0]) + k * sag
+    assert np.abs(np.diff(c.angle)).max() < 0.05
+
+
+def test_lobe_credits_share_a_patch_as_two_contacts_do_and_stay_continuous():
+    two = np.array([-1.0, 0.002, 0.005, 0.003, 0.001, 0.002, 0.004, 0.001, -1.0])
+    (_, a), (_, b) = lobe_credits(two)
+    assert (a, b) == pytest.approx(split_two_contacts(0.005, 0.004, 0.001))
+    # Apart (the rim clear of the ground between them), each keeps its own penetration.
+    apart = np.array([0.003, 0.001, -0.001, 0.002, -0.002, 0.004, 0.0])
+    assert [c for _, c in lobe_credits(apart)] == pytest.approx([0.003, 0.002, 0.004])
+    # Three lobes in one patch: as the two smaller swap rank nothing jumps, and together the
+    # credits are the patch's total height over its valleys.
+    out = []
+    for c in (0.003 - 1e-9, 0.003 + 1e-9):
+        pen = np.array([-1.0, 0.006, 0.002, 0.003, 0.001, c, 0.0, -1.0])
+        cr = lobe_credits(pen)
+        assert sum(v for _, v in cr) == pytest.approx(0.006 + 0.003 + c - 0.002 - 0.001)
+        out.append([v for _, v in cr])
+    assert np.allclose(out[0], out[1], atol=1e-8)
 
 
 def test_a_wheel_over_a_slot_narrower_than_the_tire_rests_on_both_edges_at_any_depth():

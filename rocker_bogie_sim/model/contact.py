@@ -407,6 +407,98 @@ def tire_force(compression, k_e, travel: float | None = None, k_rim: float = 0.0
     return f
 
 
+def _rises(x: np.ndarray, level: float) -> float:
+    """Integral over t > level of the number of runs of ``x`` above t (m): the sum of each
+    sample's rise over the higher of its left neighbour and ``level``."""
+    prev = np.concatenate([[-np.inf], x[:-1]])
+    return float(np.maximum(x - np.maximum(prev, level), 0.0).sum())
+
+
+def lobe_credits(pen: np.ndarray) -> list[tuple[int, float]]:
+    """Penetration (m) credited to every lobe of one rim's penetration profile ``pen`` (n,),
+    as (sample index of its peak, credit): ``split_two_contacts`` for any number of lobes.
+
+    Each run of the profile above the ground (pen > 0) is one contact patch or a set of
+    separate ones. A run splits at its lowest valley between peaks into runs above that level;
+    the layer below the split (and whatever the run inherited from below) is shared between
+    them in proportion to their size above the split, the integral over levels of how many
+    runs each has (``_rises``); a run with one peak credits all it holds to that peak. For two
+    lobes this is ``split_two_contacts``; with three or more the credits stay continuous when
+    lobes swap rank, merge or part, where keeping only the two largest made the second contact
+    jump between lobes and the joint balance lose its root.
+    """
+    out: list[tuple[int, float]] = []
+    n = len(pen)
+
+    def runs(lo: int, hi: int, level: float):
+        above = pen[lo:hi + 1] > level
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], above.astype(np.int8), [0]])))
+        return [(lo + a, lo + b - 1) for a, b in zip(edges[::2], edges[1::2])]
+
+    def split(lo: int, hi: int, base: float, inherited: float) -> None:
+        seg = pen[lo:hi + 1]
+        left = np.concatenate([[-np.inf], seg[:-1]])
+        right = np.concatenate([seg[1:], [-np.inf]])
+        peaks = np.flatnonzero((seg > left) & (seg >= right))
+        if len(peaks) <= 1:
+            k = lo + int(np.argmax(seg))
+            out.append((k, inherited + float(pen[k]) - base))
+            return
+        level = float(seg[peaks[0]:peaks[-1] + 1].min())
+        children = runs(lo, hi, level)
+        sizes = np.array([_rises(pen[a:b + 1], level) for a, b in children])
+        layer = inherited + level - base
+        total = sizes.sum()
+        for (a, b), sz in zip(children, sizes):
+            split(a, b, level, layer * (sz / total if total > 0 else 1.0 / len(children)))
+
+    for a, b in runs(0, n - 1, 0.0):
+        split(a, b, 0.0, 0.0)
+    return out
+
+
+def _three_or_more_lobes(pen, beta, r, k_e, travel, k_rim, f_up, f_fw, pb, pf, lb, lf):
+    """The combined force of wheels whose profile has three or more lobes, every lobe counted
+    with its ``lobe_credits`` (the peaks refined as ``rim_peaks`` does); the secondary fields
+    then hold the resultant of all lobes but the primary."""
+    n = pen.shape[-1]
+    x = pen
+    peak = np.zeros(x.shape, bool)
+    peak[..., 1:-1] = (x[..., 1:-1] > x[..., :-2]) & (x[..., 1:-1] >= x[..., 2:])
+    peak[..., 0] = x[..., 0] > x[..., 1]
+    peak[..., -1] = x[..., -1] > x[..., -2]
+    many = ((peak & (x > 0)).sum(-1) >= 3)
+    if not many.any():
+        return f_up, f_fw, pb, pf, lf
+    f_up, f_fw, pb, pf, lf = (a.copy() for a in (f_up, f_fw, pb, pf, lf))
+    sag = 2.0 * r * (1.0 - np.cos(beta[1] - beta[0])) if r > 0 else np.inf
+    for w in zip(*np.nonzero(many)):
+        prof = x[w]
+        ks = np.flatnonzero(peak[w] & (prof > 0))
+        q, ang = _refine_peak(np.broadcast_to(prof, (len(ks), n)), ks, beta, sag)
+        ref = prof.copy()
+        ref[ks] = q
+        credits = lobe_credits(ref)
+        k_prim = int(np.argmax(prof))
+        up = fw = 0.0
+        sec_up = sec_fw = 0.0
+        for k, c in credits:
+            a = float(ang[np.searchsorted(ks, k)]) if k in ks else float(beta[k])
+            f = float(tire_force(c, k_e[w], travel, k_rim))
+            up += f * np.cos(a)
+            fw -= f * np.sin(a)
+            if k == k_prim:
+                pb[w] = c
+            else:
+                sec_up += f * np.cos(a)
+                sec_fw -= f * np.sin(a)
+        f_up[w], f_fw[w] = up, fw
+        if sec_up or sec_fw:
+            lf[w] = np.arctan2(-sec_fw, sec_up)
+            pf[w] = np.hypot(sec_up, sec_fw) / max(float(k_e[w]), 1e-12)
+    return f_up, f_fw, pb, pf, lf
+
+
 def tire_contact_forces(terrain: Terrain, centre: np.ndarray, heading: np.ndarray, up: np.ndarray, r: float,
                         k_e, step: float = np.radians(3.0), half_range: float = np.radians(135.0),
                         travel: float | None = None, k_rim: float = 0.0) -> TireContact:
@@ -446,6 +538,7 @@ def tire_contact_forces(terrain: Terrain, centre: np.ndarray, heading: np.ndarra
     fb, ff = tire_force(pb, k_e, travel, k_rim), tire_force(pf, k_e, travel, k_rim)
     f_up = fb * np.cos(lb) + ff * np.cos(lf)  # along the wheel's up
     f_fw = -fb * np.sin(lb) - ff * np.sin(lf)  # along its heading (Eq. 4.11, corrected)
+    f_up, f_fw, pb, pf, lf = _three_or_more_lobes(pen, beta, r, k_e, travel, k_rim, f_up, f_fw, pb, pf, lb, lf)
     mag = np.hypot(f_up, f_fw)
     lam = np.where(mag > 0, np.arctan2(-f_fw, f_up), np.where(pb >= pf, lb, lf))
     normal = np.cos(lam)[..., None] * up - np.sin(lam)[..., None] * heading
