@@ -462,18 +462,18 @@ def _three_or_more_lobes(pen, beta, r, k_e, travel, k_rim, f_up, f_fw, pb, pf, l
     with its ``lobe_credits`` (the peaks refined as ``rim_peaks`` does); the secondary fields
     then hold the resultant of all lobes but the primary."""
     n = pen.shape[-1]
-    x = pen
-    peak = np.zeros(x.shape, bool)
-    peak[..., 1:-1] = (x[..., 1:-1] > x[..., :-2]) & (x[..., 1:-1] >= x[..., 2:])
-    peak[..., 0] = x[..., 0] > x[..., 1]
-    peak[..., -1] = x[..., -1] > x[..., -2]
-    many = ((peak & (x > 0)).sum(-1) >= 3)
+    # Peaks as ``lobe_credits`` finds them (above the left neighbour, not below the right).
+    peak = np.zeros(pen.shape, bool)
+    peak[..., 1:-1] = (pen[..., 1:-1] > pen[..., :-2]) & (pen[..., 1:-1] >= pen[..., 2:])
+    peak[..., 0] = pen[..., 0] >= pen[..., 1]
+    peak[..., -1] = pen[..., -1] > pen[..., -2]
+    many = (peak & (pen > 0)).sum(-1) >= 3
     if not many.any():
         return f_up, f_fw, pb, pf, lf
     f_up, f_fw, pb, pf, lf = (a.copy() for a in (f_up, f_fw, pb, pf, lf))
     sag = 2.0 * r * (1.0 - np.cos(beta[1] - beta[0])) if r > 0 else np.inf
     for w in zip(*np.nonzero(many)):
-        prof = x[w]
+        prof = pen[w]
         ks = np.flatnonzero(peak[w] & (prof > 0))
         q, ang = _refine_peak(np.broadcast_to(prof, (len(ks), n)), ks, beta, sag)
         ref = prof.copy()
@@ -518,10 +518,12 @@ def tire_contact_forces(terrain: Terrain, centre: np.ndarray, heading: np.ndarra
     and tilts it towards vertical: on a 10 degree slope the normal forces then do net work on
     the rover. Here the two contacts are the primary peak and a second, separate peak
     (``rim_peaks``, ``split_two_contacts``), which is what Fig. 4.4 means and keeps the
-    force continuous.
+    force continuous; a profile with three or more lobes counts every lobe
+    (``lobe_credits``).
     ``k_e`` (N/m) broadcasts to (..., 6); the thesis holds it constant (assumption 35).
     ``travel`` and ``k_rim``: the rim bearing past the tire's travel (``tire_force``).
-    The "back"/"front" fields hold the primary/secondary contact.
+    The "back"/"front" fields hold the primary/secondary contact (with three or more lobes the
+    secondary is the resultant of all but the primary, its compression that force over k_e).
     """
     n_half = int(round(half_range / step))
     beta = np.linspace(-n_half * step, n_half * step, 2 * n_half + 1)
