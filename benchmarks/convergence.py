@@ -20,6 +20,19 @@ from rocker_bogie_sim.model.simulator import EVENTS, Simulator
 from rocker_bogie_sim.model.terrain import load_terrain
 
 
+def straight_runs(p, t, B: int, seed: int) -> Simulator:
+    """B rovers reset at seeded start points away from the map's edge, headings within
+    0.3 rad of +x, commanded straight on at 0.05 m/s."""
+    rng = np.random.default_rng(seed)
+    x0, x1, y0, y1 = t.bounds
+    sim = Simulator(p, t, ControllerParams(dt=0.05, max_time=1e5, stall_time=1e4), batch=B)
+    xs = rng.uniform(x0 + 0.3 * (x1 - x0), x0 + 0.7 * (x1 - x0), B)
+    ys = rng.uniform(y0 + 0.3 * (y1 - y0), y0 + 0.7 * (y1 - y0), B)
+    sim.reset(xs, ys, rng.uniform(-0.3, 0.3, B))
+    sim.set_command(speed=0.05, curvature=0.0)
+    return sim
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--terrain", default="mars_random")
@@ -29,15 +42,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=5)
     a = ap.parse_args()
     p, t = load_vehicle(a.vehicle), load_terrain(a.terrain)
-    rng = np.random.default_rng(a.seed)
-    x0, x1, y0, y1 = t.bounds
     B = a.rovers
-    sim = Simulator(p, t, ControllerParams(dt=0.05, max_time=1e5, stall_time=1e4), batch=B)
-    # Start points away from the map's edge, headings within 0.3 rad of +x.
-    xs = rng.uniform(x0 + 0.3 * (x1 - x0), x0 + 0.7 * (x1 - x0), B)
-    ys = rng.uniform(y0 + 0.3 * (y1 - y0), y0 + 0.7 * (y1 - y0), B)
-    sim.reset(xs, ys, rng.uniform(-0.3, 0.3, B))
-    sim.set_command(speed=0.05, curvature=0.0)
+    sim = straight_runs(p, t, B, a.seed)
     margins, unloaded, rovers = [], [], []
     limited = 0
     for _ in range(a.steps):

@@ -24,22 +24,17 @@ from pathlib import Path
 
 import numpy as np
 
+from convergence import straight_runs  # benchmarks/ is the script's own directory
+
 from rocker_bogie_sim.model import dynamics, simulator
-from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
-from rocker_bogie_sim.model.simulator import Simulator
+from rocker_bogie_sim.model.params import load_vehicle
 from rocker_bogie_sim.model.terrain import load_terrain
 
 
 def capture(a) -> dict:
     p, t = load_vehicle(a.vehicle), load_terrain(a.terrain)
-    rng = np.random.default_rng(a.seed)
-    x0, x1, y0, y1 = t.bounds
     B = a.rovers
-    sim = Simulator(p, t, ControllerParams(dt=0.05, max_time=1e5, stall_time=1e4), batch=B)
-    xs = rng.uniform(x0 + 0.3 * (x1 - x0), x0 + 0.7 * (x1 - x0), B)
-    ys = rng.uniform(y0 + 0.3 * (y1 - y0), y0 + 0.7 * (y1 - y0), B)
-    sim.reset(xs, ys, rng.uniform(-0.3, 0.3, B))
-    sim.set_command(speed=0.05, curvature=0.0)
+    sim = straight_runs(p, t, B, a.seed)
     calls = []
     solve = simulator.settle
 
