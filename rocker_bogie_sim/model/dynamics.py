@@ -465,6 +465,7 @@ def _unknowns_to_angles(u: np.ndarray) -> np.ndarray:
 
 
 def _angles_to_unknowns(q: np.ndarray) -> np.ndarray:
+    """The inverse of ``_unknowns_to_angles``."""
     u = q.copy()
     u[..., 1] = q[..., 1] + q[..., 2]
     u[..., 2] = q[..., 1] - q[..., 2]
@@ -495,8 +496,9 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     is released when the balance reverses. The bounds are the bogies' mechanical stops (the
     stop carries M_12) and ``max_change`` (rad, per rover), how far each angle may move in
     this adjustment, so the links settle into the equilibrium next to where they were instead
-    of jumping to a distant one (such as balancing on the rear wheels). The tractive forces are held during
-    the adjustment and re-limited by friction with the new contact forces, as the thesis does.
+    of jumping to a distant one (such as balancing on the rear wheels). The tractive forces are
+    held during the adjustment and re-limited by friction with the new contact forces, as the
+    thesis does.
 
     Solved means every free unknown's balance below ``tol`` N m (the vertical force within
     10 ``tol`` N) and every bound unknown pushed into its bound. ``converged`` is solved with
@@ -561,7 +563,6 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     # per cent of Rocky III's weight, as a 0.01 N m moment is about 3 % of a wheel's moment.
     scale = np.array([1.0] * 5 + [10.0])[rows]
     h = 1e-7
-    solved = np.zeros(B, bool)
     needs_fd = np.zeros(B, bool)
     full_steps = np.zeros(B, bool)
     J_keep = np.zeros((B, n, n))
@@ -586,7 +587,7 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             idx = np.flatnonzero(fresh)
             cfg_s, kin_s, con_s = _take(cfg, idx), _take(kin, idx), _take(con, idx)
             u_s, ke_s, ft_s, tang_s, prev_s, dt_s = u[idx], k_e[idx], ft[idx], tang[idx], prev[idx], dt_arr[idx]
-            damp0 = _damping(d_p, _with(cfg_s, _unknowns_to_angles(u_s), names), prev_s, dt_s)
+            damp0 = _damping(d_p, _take(c, idx), prev_s, dt_s)
             base_force = _frozen_forces(terrain, kin_s, con_s, p, ke_s)
             base_res = _residuals(p, mass, kin_s, base_force, kin_s.wheel_centres - p.r * con_s.normal, tang_s, ft_s,
                                   damp0)[:, rows]

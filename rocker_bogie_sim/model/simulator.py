@@ -337,9 +337,8 @@ class Simulator:
         t.side_lift_steps += run & lifted
         # Not converged: no balance found. Rate limited: the balance lies farther than the
         # joints may move in one step (max_joint_rate dt); it is approached over the next steps.
-        unbalanced = run & ~eq.converged
-        limited = unbalanced & eq.rate_limited
-        nc = unbalanced & ~limited
+        limited = run & eq.rate_limited
+        nc = run & ~eq.converged & ~eq.rate_limited
         t.not_converged += nc
         t.rate_limited += limited
         ev |= np.where(nc, EVENTS["not_converged"], 0) | np.where(limited, EVENTS["rate_limited"], 0)
