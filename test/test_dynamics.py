@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import ParameterError
-from rocker_bogie_sim.model.contact import (bekker_sinkage_resistance, effective_stiffness, lobe_credits, rim_points,
-                                            split_two_contacts, tire_contact_forces)
+from rocker_bogie_sim.model.contact import (_refine_peak, bekker_sinkage_resistance, effective_stiffness, lobe_credits,
+                                            rim_points, split_two_contacts, tire_contact_forces)
 from rocker_bogie_sim.model.dynamics import settle, time_step, traction_control
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import EVENTS, Simulator
@@ -82,9 +82,10 @@ def test_contact_force_is_continuous_as_a_wheel_rolls_over_three_lobes():
     # Corrugations 1 mm high, 12 mm apart, pressed 3 mm: the rim touches three or four crests
     # at once. Rolled along 3 cm in 10 um steps, each step changes the force by at most
     # 10 k |dx| (each lobe deepens at most about |dx| times the corrugations' 0.52 slope) plus
-    # k times the rim's sag over a sample step, the one jump left: a peak's parabola
-    # refinement is dropped when it would exceed that sag (``_refine_peak``). Keeping only the
-    # two largest lobes made the second contact jump between lobes (0.3 N, 0.12 rad).
+    # k times the rim's sag over a sample step, and the contact angle by less than 0.02 rad
+    # (measured 0.088 N and 0.0094 rad). Keeping only the two largest lobes made the second
+    # contact jump between lobes (0.3 N, 0.12 rad); a peak refined by the best sample's
+    # parabola alone, and dropped beyond the sag, moved the angle by 0.027 rad.
     U, r, k = 0.002, 0.0587, 600.0
     X = np.arange(0.0, 1.0 + U / 2, U)[:, None] * np.ones((1, 101))
     t = terrain_from_array(0.001 * np.cos(2 * np.pi * X / 0.012), U)
@@ -99,7 +100,28 @@ def test_contact_force_is_continuous_as_a_wheel_rolls_over_three_lobes():
     sag = 2 * r * (1 - np.cos(np.radians(3.0)))
     jump = np.linalg.norm(np.diff(c.force, axis=0), axis=-1)
     assert jump.max() < 10 * k * (xs[1] - xs[0]) + k * sag
-    assert np.abs(np.diff(c.angle)).max() < 0.05
+    assert np.abs(np.diff(c.angle)).max() < 0.02
+
+
+def test_a_refined_peak_is_continuous_when_the_best_sample_hands_over():
+    # An asymmetric peak (a rim meeting a terrain edge: steep on one side, shallow on the other)
+    # slid by 1.5 samples either way in 1/1000-sample steps: the best sample hands over three
+    # times. The best sample's own parabola jumped there by 0.1 mm (60 mN at 600 N/m); the
+    # blend of the two neighbouring vertices moves by less than a micrometre per step, and never
+    # rises above the best sample by more than the rim's sag over a sample step.
+    r, db = 0.0587, np.radians(3.0)
+    beta = db * np.arange(-10, 11)
+    shifts = np.linspace(-1.5 * db, 1.5 * db, 3001)
+    x = beta[None, :] - shifts[:, None]
+    prof = np.where(x < 0, 0.004 + 0.02 * x, 0.004 - 0.002 * x) - 0.05 * x * x
+    k = np.argmax(prof, -1)
+    sag = 2 * r * (1 - np.cos(db))
+    peak, angle = _refine_peak(prof, k, beta, sag)
+    assert np.count_nonzero(np.diff(k)) == 3
+    assert np.abs(np.diff(peak)).max() < 1e-5
+    assert np.all(peak >= prof.max(-1)) and np.all(peak <= prof.max(-1) + sag)
+    assert np.abs(np.diff(angle)).max() < 5 * (shifts[1] - shifts[0])
+    assert np.abs(angle - shifts).max() < db  # within a sample of the kink (it leans to the shallow side)
 
 
 def test_lobe_credits_share_a_patch_as_two_contacts_do_and_stay_continuous():
@@ -211,6 +233,7 @@ def test_a_bogie_on_one_wheel_tips_onto_the_other_and_rests_on_both(lift):
     assert at_bound[3]
     # Every balance is met, or its unknown is held at the bound with its moment pushing on.
     assert np.all((np.abs(held.residual[0]) < 0.01) | (at_bound & (np.sign(held.residual[0]) == np.sign(moved))))
+
 
 
 def test_time_step_shrinks_with_speed():

@@ -255,14 +255,11 @@ class TireContact:
         return self.magnitude > 0.0
 
 
-def _refine_peak(values: np.ndarray, k: np.ndarray, beta: np.ndarray, max_excess: float = np.inf):
-    """Peak value and angle at sample k, refined by a parabola through its neighbours.
-
-    The parabola may raise the peak above the best sample by at most ``max_excess``: at a
-    terrain edge the profile has a kink, where a parabola would invent a peak (by several
-    millimetres at a drop); a smooth peak between two samples never rises more than the
-    rim's own sag over a sample step.
-    """
+def _parabola_vertex(values: np.ndarray, k: np.ndarray, beta: np.ndarray, reach: float = 0.5):
+    """Vertex (value, angle, offset s in samples) of the parabola through samples k - 1, k,
+    k + 1, its offset clipped to ``reach`` samples (the value is the parabola's there); the
+    sample itself where there is no concave parabola (an end of the scan, a flat or convex
+    triple)."""
     n = values.shape[-1]
     kk = np.clip(k, 1, n - 2)
     f0 = np.take_along_axis(values, (kk - 1)[..., None], -1)[..., 0]
@@ -271,12 +268,37 @@ def _refine_peak(values: np.ndarray, k: np.ndarray, beta: np.ndarray, max_excess
     with np.errstate(invalid="ignore", divide="ignore"):
         denom = f0 - 2.0 * f1 + f2
         ok = (k == kk) & (denom < -1e-15) & np.isfinite(denom)
-        s = np.where(ok, np.clip(0.5 * (f0 - f2) / np.where(ok, denom, -1.0), -0.5, 0.5), 0.0)
-        excess = -0.25 * (f0 - f2) * s
-        ok &= excess <= max_excess
-    peak = np.where(ok, f1 + excess, np.take_along_axis(values, k[..., None], -1)[..., 0])
-    ang = np.where(ok, beta[kk] + s * (beta[1] - beta[0]), beta[k])
-    return peak, ang
+        s = np.where(ok, np.clip(0.5 * (f0 - f2) / np.where(ok, denom, -1.0), -reach, reach), 0.0)
+        excess = np.where(ok, 0.5 * s * (f2 - f0 + s * denom), 0.0)
+    fk = np.take_along_axis(values, k[..., None], -1)[..., 0]
+    return fk + excess, beta[k] + s * (beta[1] - beta[0]), s
+
+
+def _refine_peak(values: np.ndarray, k: np.ndarray, beta: np.ndarray, max_excess: float = np.inf):
+    """Peak value and angle at sample k (a local maximum), refined by parabolas.
+
+    The parabola through k and its neighbours puts the vertex s samples from k (|s| <= 1/2).
+    Alone it jumps when the best sample passes to a neighbour of an asymmetric profile, as
+    the two triples then give two different vertices. The estimate is therefore a blend of
+    the vertex at k and that of the neighbour on the vertex's side, weighted 1 - |s| and |s|:
+    at the hand-over (|s| = 1/2) both samples give the same mean of the same two vertices,
+    and where the side changes (s = 0) the neighbour's weight is zero, so value and angle are
+    continuous as the profile moves. The value may rise above the best sample by at most
+    ``max_excess`` (clipped): at a terrain edge the profile has a kink, where a parabola
+    would invent a peak (by several millimetres at a drop); a smooth peak between two samples
+    never rises more than the rim's own sag over a sample step.
+    """
+    n = values.shape[-1]
+    p_k, a_k, s = _parabola_vertex(values, k, beta)
+    side = np.clip(np.where(s >= 0, k + 1, k - 1), 0, n - 1)
+    p_s, a_s, _ = _parabola_vertex(values, side, beta, reach=1.0)
+    t = np.where(np.isfinite(p_s), np.abs(s), 0.0)
+    p_s = np.where(t > 0, p_s, 0.0)
+    fk = np.take_along_axis(values, k[..., None], -1)[..., 0]
+    with np.errstate(invalid="ignore"):
+        peak = np.minimum((1.0 - t) * p_k + t * p_s, fk + max_excess)
+    peak = np.where(np.isfinite(fk), peak, fk)
+    return peak, (1.0 - t) * a_k + t * a_s
 
 
 def split_two_contacts(p_a, p_b, valley):
