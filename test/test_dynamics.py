@@ -8,6 +8,7 @@ from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.contact import (_refine_peak, bekker_sinkage_resistance, effective_stiffness, lobe_credits,
                                             rim_points, split_two_contacts, tire_contact_forces)
 from rocker_bogie_sim.model.dynamics import settle, time_step, traction_control
+from rocker_bogie_sim.model.kinematics import Configuration
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import EVENTS, Simulator
 from rocker_bogie_sim.model.terrain import load_terrain, specified_terrain, terrain_from_array
@@ -235,6 +236,35 @@ def test_a_bogie_on_one_wheel_tips_onto_the_other_and_rests_on_both(lift):
     assert np.all((np.abs(held.residual[0]) < 0.01) | (at_bound & (np.sign(held.residual[0]) == np.sign(moved))))
 
 
+
+def test_a_bogie_tipping_on_one_wheel_is_held_at_its_rate_bound_not_left_unsolved():
+    # A settle met driving on mars_random (benchmarks/convergence.py, seed 5, step 7): the
+    # right bogie stands on its middle wheel, its front wheel just touching a rock face. Its
+    # moment is negative at every angle within the step's 0.1 rad box (turning it nose-up
+    # lifts the front wheel, turning it down loads the front wheel and the moment grows more
+    # negative still), with a maximum of about -0.02 N m near the start: Newton, aiming at where
+    # its linearisation vanishes, was drawn to that maximum and stalled there (not converged).
+    # The balance lies beyond the box: the bogie is held at the bound with its moment pushing
+    # on, every other balance met (rate limited).
+    t = load_terrain("mars_random")
+    sim = Simulator(ROCKY, t, ControllerParams())
+    cfg = Configuration.make(x=5.216411268715891, y=3.967922982247423, z=1.1505968400985098, yaw=-0.19056742954177458,
+                             roll=-0.08092832440064801, pitch=-0.2148575826227314, rocker=0.11526953163259696,
+                             bogie_left=-0.33691085082736905, bogie_right=-0.1644270042299663)
+    cfg = dataclasses.replace(cfg, **{f.name: np.atleast_1d(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
+                                      if f.name != "steering"}, steering=np.zeros((1, 6)))
+    f_t = np.array([[0.309354190225978, 0.2906411076363514, 0.3380048300354539, 0.0024161112055649777,
+                     0.2995726430588834, 0.3124395490427232]])
+    f_r = np.array([[0.0, 0.0, 0.4989839149295868, 0.0002656560562501006, 1.691828073791904, 0.41529461483306507]])
+    mu = np.array([[0.8, 0.8, 0.3, 0.3, 0.3, 0.3]])
+    eq = settle(ROCKY, sim.mass, t, cfg, np.array([244.16551815146818]), f_t, mu, f_r,
+                prev_rockers=np.array([[-0.09958805099013446, -0.33012711425532837]]), dt=np.array([0.05]),
+                d_p=0.001, tol=0.01, max_change=np.array([0.1]))
+    assert eq.rate_limited[0] and not eq.converged[0]
+    assert eq.config.bogie_right[0] == pytest.approx(cfg.bogie_right[0] - 0.1, abs=1e-9)
+    assert eq.residual[0, 4] < -0.01  # still pushing nose-up at the bound
+    assert np.abs(eq.residual[0, :4]).max() < 0.01
+    assert eq.contact.magnitude[0, 3] == 0.0 and eq.contact.magnitude[0, 4] > 5.0
 
 def test_time_step_shrinks_with_speed():
     ctrl = ControllerParams()

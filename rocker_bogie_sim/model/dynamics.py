@@ -567,13 +567,42 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     full_steps = np.zeros(B, bool)
     J_keep = np.zeros((B, n, n))
     eye = np.eye(n)
-    for it in range(max_iter):
+    going = active.copy()
+    # The best iterate so far (smallest largest balance), returned where the solve fails: the
+    # line search may accept a step that raises the residual, and a failed step must not
+    # hand on a configuration worse than it started from.
+    best_err, best_u, best_state = np.full(B, np.inf), u.copy(), state.copy()
+    for it in range(2 * max_iter):
         state = release(res, state)
+        if it == max_iter:
+            # Newton heads for where its linearisation vanishes; a link whose balance grows in
+            # the direction it pushes (a bogie tipping on one wheel) draws it to the moment's
+            # extremum instead, where it stalls. For unsolved rovers each such unknown is moved
+            # along its own axis, the way its balance pushes it, to the first root of that
+            # balance (bisection), or onto its bound when it still pushes outwards there; they
+            # get max_iter more iterations, the others stop.
+            r = masked(res, u, state, lower, upper)
+            pend = np.flatnonzero(going & (np.abs(r / scale).max(-1) >= tol))
+            going[:] = False
+            if len(pend):
+                u_p, state_p = _tip_unstable_links(evaluate, u[pend], state[pend], res[pend], lower[pend],
+                                                   upper[pend], pend)
+                moved = (state_p != state[pend]).any(-1) | (u_p != u[pend]).any(-1)
+                if moved.any():
+                    mv = pend[moved]
+                    u[mv], state[mv] = u_p[moved], state_p[moved]
+                    c, kin, con, ft, tang, res = (_put(a, mv, b) for a, b in zip(
+                        (c, kin, con, ft, tang, res), evaluate(u_p[moved], mv)))
+                    state = release(res, state)
+                    going[mv] = True
+                    full_steps[mv] = needs_fd[mv] = False
         r = masked(res, u, state, lower, upper)
         err = np.abs(r / scale).max(-1)
+        better = err < best_err
+        best_err[better], best_u[better], best_state[better] = err[better], u[better], state[better]
         merit = np.sqrt(((r / scale) ** 2).sum(-1))  # line-search merit: the 2-norm
         solved = err < tol
-        todo = active & ~solved
+        todo = going & ~solved
         if not todo.any():
             break
         iters += todo
@@ -649,6 +678,13 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
         if trace is not None:
             trace.append((it, err.copy(), alpha.copy(), r.copy()))
     state = release(res, state)
+    err = np.abs(masked(res, u, state, lower, upper) / scale).max(-1)
+    back = np.flatnonzero(active & (err >= tol) & (best_err < err))
+    if len(back):
+        u[back], state[back] = best_u[back], best_state[back]
+        c, kin, con, ft, tang, res = (_put(a, back, b) for a, b in zip((c, kin, con, ft, tang, res),
+                                                                        evaluate(u[back], back)))
+        state = release(res, state)
     solved = np.abs(masked(res, u, state, lower, upper) / scale).max(-1) < tol
     at_stop_bound = ((state > 0) & stop_hi) | ((state < 0) & stop_lo)
     rate_bound = (state != 0) & ~at_stop_bound
@@ -660,6 +696,44 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     on = np.where(b_joint >= p.stop_max - 1e-12, 1, np.where(b_joint <= p.stop_min + 1e-12, -1, 0))
     at_stop = np.where(at_stop_bound[:, 3:5], state[:, 3:5], on)
     return Equilibrium(c, kin, con, res, converged, at_stop, iters, ft, limited)
+
+
+def _tip_unstable_links(evaluate, u, state, res, lower, upper, rovers, probe: float = 1e-3, bisections: int = 8):
+    """Move each free unknown whose balance grows in the direction it pushes (an unstable link:
+    its moment, probed ``probe`` rad along it, has the same sign and a larger size) along its
+    own axis: onto its bound when the balance still pushes outwards there, else to the first
+    root between (bisection). Returns the new (unknowns, bound states) of ``rovers``.
+    ``evaluate(u, rovers)[5]`` gives the balances at u."""
+    u_new, state_new = u.copy(), state.copy()
+    for j in range(u.shape[1]):
+        push = np.sign(res[:, j])
+        bound = np.where(push > 0, upper[:, j], lower[:, j])
+        cand = np.flatnonzero((state[:, j] == 0) & (push != 0) & np.isfinite(bound)
+                              & (np.abs(bound - u[:, j]) > probe))
+        if not len(cand):
+            continue
+        def balance(k, x):
+            uv = u[k].copy()
+            uv[:, j] = x
+            return evaluate(uv, rovers[k])[5][:, j]
+        outward = np.sign(balance(cand, bound[cand])) == push[cand]
+        hold = cand[outward]
+        u_new[hold, j], state_new[hold, j] = bound[hold], push[hold]
+        k = cand[~outward]
+        if not len(k) or not bisections:
+            continue
+        near = u[k, j] + probe * push[k]
+        r_near = balance(k, near)
+        unstable = (np.sign(r_near) == push[k]) & (np.abs(r_near) > np.abs(res[k, j]))
+        k, near = k[unstable], near[unstable]
+        if len(k):
+            a, b = near, bound[k]  # the balance pushes at a and has reversed at b
+            for _ in range(bisections):
+                m = 0.5 * (a + b)
+                same = np.sign(balance(k, m)) == push[k]
+                a, b = np.where(same, m, a), np.where(same, b, m)
+            u_new[k, j] = 0.5 * (a + b)
+    return u_new, state_new
 
 
 def _take(obj, idx):
