@@ -504,7 +504,10 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     10 ``tol`` N) and every bound unknown pushed into its bound. ``converged`` is solved with
     no ``max_change`` bound holding; solved with one holding is ``rate_limited``: the balance
     lies farther than the joints may move in one step and is approached over the following
-    steps. Where the solve fails the last iterate is returned with both False.
+    steps. Rovers that Newton leaves unsolved after ``max_iter`` iterations get a sweep along
+    each unknown's own axis to its bound or a root of its balance (``_axis_sweep``) and
+    ``max_iter`` more iterations, twice. Where the solve fails the best iterate (smallest
+    largest balance) is returned with both False.
     """
     B = cfg.shape[0]
     names = _ANGLES + (("z",) if with_height else ())
@@ -572,21 +575,20 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     # line search may accept a step that raises the residual, and a failed step must not
     # hand on a configuration worse than it started from.
     best_err, best_u, best_state = np.full(B, np.inf), u.copy(), state.copy()
-    for it in range(2 * max_iter):
+    for it in range(3 * max_iter):
         state = release(res, state)
-        if it == max_iter:
-            # Newton heads for where its linearisation vanishes; a link whose balance grows in
-            # the direction it pushes (a bogie tipping on one wheel) draws it to the moment's
-            # extremum instead, where it stalls. For unsolved rovers each such unknown is moved
-            # along its own axis, the way its balance pushes it, to the first root of that
-            # balance (bisection), or onto its bound when it still pushes outwards there; they
-            # get max_iter more iterations, the others stop.
+        if it > 0 and it % max_iter == 0:
+            # Newton heads for where its linearisation vanishes: a link whose moment keeps its
+            # sign over its whole box (a bogie tipping on one wheel) draws it to the moment's
+            # extremum instead, and at a kink (a wheel losing its last load) the line search
+            # stalls. Rovers unsolved after max_iter iterations get one sweep along each
+            # unknown's own axis (``_axis_sweep``) and max_iter more iterations, twice; the
+            # others stop.
             r = masked(res, u, state, lower, upper)
             pend = np.flatnonzero(going & (np.abs(r / scale).max(-1) >= tol))
             going[:] = False
             if len(pend):
-                u_p, state_p = _tip_unstable_links(evaluate, u[pend], state[pend], res[pend], lower[pend],
-                                                   upper[pend], pend)
+                u_p, state_p = _axis_sweep(evaluate, u[pend], state[pend], res[pend], lower[pend], upper[pend], pend)
                 moved = (state_p != state[pend]).any(-1) | (u_p != u[pend]).any(-1)
                 if moved.any():
                     mv = pend[moved]
@@ -698,41 +700,46 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     return Equilibrium(c, kin, con, res, converged, at_stop, iters, ft, limited)
 
 
-def _tip_unstable_links(evaluate, u, state, res, lower, upper, rovers, probe: float = 1e-3, bisections: int = 8):
-    """Move each free unknown whose balance grows in the direction it pushes (an unstable link:
-    its moment, probed ``probe`` rad along it, has the same sign and a larger size) along its
-    own axis: onto its bound when the balance still pushes outwards there, else to the first
-    root between (bisection). Returns the new (unknowns, bound states) of ``rovers``.
-    ``evaluate(u, rovers)[5]`` gives the balances at u."""
-    u_new, state_new = u.copy(), state.copy()
-    for j in range(u.shape[1]):
-        push = np.sign(res[:, j])
+def _axis_sweep(evaluate, u, state, res, lower, upper, rovers, bisections: int = 8, min_travel: float = 1e-3):
+    """One nonlinear Gauss-Seidel sweep over the free unknowns of ``rovers``: each in turn moves
+    along its own axis, the way its balance pushes it, onto its bound when the balance still
+    pushes outwards there (the bound then holds it), else to a root of its balance between
+    (``bisections`` halvings of that interval), the unknowns before it already moved.
+    ``evaluate(u, rovers)[5]`` gives the balances at u; ``res`` are those at ``u``. Returns
+    the new (unknowns, bound states).
+
+    Where Newton stalls - a link whose moment keeps its sign over its whole box (a bogie
+    tipping on one wheel), a kink where a wheel loses its last load - each balance along its
+    own axis still has a sign change or none, which bisection finds whatever the kinks."""
+    u_new, state_new, res_cur = u.copy(), state.copy(), res.copy()
+    n = u.shape[1]
+    for j in range(n):
+        push = np.sign(res_cur[:, j])
         bound = np.where(push > 0, upper[:, j], lower[:, j])
-        cand = np.flatnonzero((state[:, j] == 0) & (push != 0) & np.isfinite(bound)
-                              & (np.abs(bound - u[:, j]) > probe))
+        cand = np.flatnonzero((state_new[:, j] == 0) & (push != 0) & np.isfinite(bound)
+                              & (np.abs(bound - u_new[:, j]) > min_travel))
         if not len(cand):
             continue
+
         def balance(k, x):
-            uv = u[k].copy()
+            uv = u_new[k].copy()
             uv[:, j] = x
             return evaluate(uv, rovers[k])[5][:, j]
+
         outward = np.sign(balance(cand, bound[cand])) == push[cand]
         hold = cand[outward]
         u_new[hold, j], state_new[hold, j] = bound[hold], push[hold]
         k = cand[~outward]
-        if not len(k) or not bisections:
-            continue
-        near = u[k, j] + probe * push[k]
-        r_near = balance(k, near)
-        unstable = (np.sign(r_near) == push[k]) & (np.abs(r_near) > np.abs(res[k, j]))
-        k, near = k[unstable], near[unstable]
         if len(k):
-            a, b = near, bound[k]  # the balance pushes at a and has reversed at b
+            a, b = u_new[k, j], bound[k]  # the balance pushes at a and has reversed at b
             for _ in range(bisections):
                 m = 0.5 * (a + b)
                 same = np.sign(balance(k, m)) == push[k]
                 a, b = np.where(same, m, a), np.where(same, b, m)
             u_new[k, j] = 0.5 * (a + b)
+        moved = np.flatnonzero((u_new != u).any(-1))
+        if j + 1 < n and len(moved):
+            res_cur[moved] = evaluate(u_new[moved], rovers[moved])[5]
     return u_new, state_new
 
 
