@@ -475,7 +475,7 @@ def _angles_to_unknowns(q: np.ndarray) -> np.ndarray:
 def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Configuration, k_e: np.ndarray,
            f_t: np.ndarray, mu: np.ndarray, f_r: np.ndarray, *, prev_rockers: np.ndarray | None = None,
            dt: np.ndarray | None = None, d_p: float = 0.0, with_height: bool = False,
-           tol: float = 1e-6, max_iter: int = 12, scan_step: float = np.radians(3.0),
+           tol: float = 1e-6, max_iter: int = 8, scan_step: float = np.radians(3.0),
            active: np.ndarray | None = None, trace: list | None = None,
            max_change: float | np.ndarray | None = None) -> Equilibrium:
     """Quasi-static adjustment: rockers, bogies and roll settle so that no moment acts on a
@@ -622,23 +622,27 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             base_force = _frozen_forces(terrain, kin_s, con_s, p, ke_s)
             base_res = _residuals(p, mass, kin_s, base_force, kin_s.wheel_centres - p.r * con_s.normal, tang_s, ft_s,
                                   damp0)[:, rows]
-            lam = con_s.angle[..., None]
+            # Every unknown's perturbation of every rover in one batch of m n (rover-major).
+            m = len(idx)
+            rep = np.repeat(np.arange(m), n)
+            lam = con_s.angle[rep][..., None]
+            cj = _with(_take(cfg_s, rep), _unknowns_to_angles((u_s[:, None, :] + h * eye).reshape(m * n, n)), names)
+            kj = forward_kinematics(p, cj, mass)
+            fj = _frozen_forces(terrain, kj, _take(con_s, rep), p, ke_s[rep])
+            nj = np.cos(lam) * kj.wheel_up - np.sin(lam) * kj.wheel_heading
+            tj = np.cos(lam) * kj.wheel_heading + np.sin(lam) * kj.wheel_up
+            rj = _residuals(p, mass, kj, fj, kj.wheel_centres - p.r * nj, tj, ft_s[rep],
+                            _damping(d_p, cj, prev_s[rep], dt_s[rep]))[:, rows]
+            J_keep[idx] = np.swapaxes((rj.reshape(m, n, n) - base_res[:, None, :]) / h, -1, -2)
             full = needs_fd[idx]
-            for j in range(n):
-                cj = _with(cfg_s, _unknowns_to_angles(u_s + h * eye[j]), names)
-                kj = forward_kinematics(p, cj, mass)
-                fj = _frozen_forces(terrain, kj, con_s, p, ke_s)
-                nj = np.cos(lam) * kj.wheel_up - np.sin(lam) * kj.wheel_heading
-                tj = np.cos(lam) * kj.wheel_heading + np.sin(lam) * kj.wheel_up
-                rj = _residuals(p, mass, kj, fj, kj.wheel_centres - p.r * nj, tj, ft_s, _damping(d_p, cj, prev_s, dt_s))
-                J_keep[idx, :, j] = (rj[:, rows] - base_res) / h
-                if full.any():
-                    sel = idx[full]
-                    # One-sided towards the moment, the way the unknown will move: at a kink
-                    # (a wheel losing its last load) that is the slope that matters.
-                    h_fd = np.where(res[sel][:, j] < 0, -1e-6, 1e-6)
-                    r_fd = evaluate(u[sel] + h_fd[:, None] * eye[j], sel)[5]
-                    J_keep[sel, :, j] = (r_fd - res[sel]) / h_fd[:, None]
+            if full.any():
+                sel = idx[full]
+                # One-sided towards the moment, the way the unknown will move: at a kink (a
+                # wheel losing its last load) that is the slope that matters.
+                h_fd = np.where(res[sel] < 0, -1e-6, 1e-6)  # (k, n): per rover and unknown
+                u_fd = (u[sel][:, None, :] + h_fd[:, :, None] * eye).reshape(-1, n)
+                r_fd = evaluate(u_fd, np.repeat(sel, n))[5].reshape(len(sel), n, n)
+                J_keep[sel] = np.swapaxes((r_fd - res[sel][:, None, :]) / h_fd[:, :, None], -1, -2)
         # A bound unknown's row is its distance from the bound.
         J = np.where((state != 0)[:, :, None], eye, J_keep)
         lam_lm = 1e-12 * (1.0 + np.abs(J).max((-1, -2)))
