@@ -298,6 +298,19 @@ def test_flat_rock_speed_settles_in_band_and_forces_carry_the_weight():
     assert rec["x"][-1, 0] == pytest.approx(1.5 + 0.025 + 0.05 * (t[-1] - 1.0), abs=2e-3)
 
 
+
+def test_forces_carry_the_weight_when_the_rim_bears():
+    # rocky3_prototype sinks 13 mm into its tires at rest (k_e = 252 N/m): with 1 cm of travel
+    # the rim (20 k_w) bears on flat ground. The body height's update without vertical
+    # velocity (Eq. 4.39) overshot with that stiffness and the vertical forces swung between
+    # 1.6 and 60 N (weight 18.4 N); as a Newton step above 2 m_t / dt^2 they stay within 1 %.
+    proto = PROTO.replace(tire_travel=0.01)
+    sim, rec = run(load_terrain("flat"), vehicle=proto, max_time=15.0)
+    W = sim.m_t * proto.g
+    total = rec["normal_force"][:, 0].sum(-1)
+    assert np.all(np.abs(total - W) <= 0.01 * W)
+    assert rec["x"][-1, 0] > 1.5 + 0.5  # and it drives on
+
 def test_moderate_slope_is_climbed_and_work_covers_potential_energy():
     t = tilt(slope_x_deg=10.0)
     sim, rec = run(t, max_time=20.0)

@@ -40,6 +40,7 @@ __all__ = [
     "lateral_slip",
     "linear_accelerations",
     "advance",
+    "vertical_stiffness",
     "Equilibrium",
     "settle",
     "initial_stiffness",
@@ -295,7 +296,21 @@ def linear_accelerations(kin: Kinematics, contact: TireContact, f_t: np.ndarray,
             np.einsum("bi,bi->b", F, L[..., :, 2]) / total_mass, F)
 
 
-def advance(cfg: Configuration, dt, speed, a_x, a_vert, curvature, turn_rate, pivot_x, a_lat, yaw_accel):
+def vertical_stiffness(contact: TireContact, k_e, travel: float | None = None, k_rim: float = 0.0) -> np.ndarray:
+    """How fast the tires' vertical force grows as the body sinks (N/m, (B,)): each contact's
+    k_e, plus k_rim where its compression is past ``travel``, times cos^2 of its angle."""
+    ke = np.asarray(k_e, float).reshape(-1, 1)
+    out = np.zeros(contact.magnitude.shape[:-1])
+    for comp, ang in ((contact.compression_back, contact.angle_back), (contact.compression_front, contact.angle_front)):
+        k = np.where(comp > 0.0, ke, 0.0)
+        if travel is not None and k_rim > 0.0:
+            k = k + np.where(comp > travel, k_rim, 0.0)
+        out = out + (k * np.cos(ang) ** 2).sum(-1)
+    return out
+
+
+def advance(cfg: Configuration, dt, speed, a_x, a_vert, curvature, turn_rate, pivot_x, a_lat, yaw_accel,
+            vertical_stiffness=None, total_mass: float | None = None):
     """Move the body with the joints locked over one step (Eq. 4.2-4.8 with Eq. 4.39).
 
     Uniform acceleration (assumption 31): the Ackerman pivot point (pivot_x, 0) of the level
@@ -305,6 +320,13 @@ def advance(cfg: Configuration, dt, speed, a_x, a_vert, curvature, turn_rate, pi
     vertical and lateral velocity terms are dropped as Eq. 4.39 says. A step that would
     reverse the forward motion ends at rest instead (no rebound, see the code). The arc is integrated
     exactly (the composition of homogeneous transforms in Eq. 4.7 to first order).
+    Without the vertical velocity the vertical update is a fixed-point step on the body height,
+    dz = (f_z - m_t g) dt^2 / (2 m_t), which overshoots the height where the tires carry the
+    weight once their stiffness K exceeds 2 m_t / dt^2 (a rim bearing past its travel, 20 k_w:
+    the vertical force then swung between 0.1 and 3 times the weight from step to step on flat
+    ground). Given ``vertical_stiffness`` (N/m, see ``vertical_stiffness``) and ``total_mass``,
+    the step is dz = (f_z - m_t g) / max(2 m_t / dt^2, K): unchanged below that stiffness, a
+    Newton step on the vertical balance above it.
     Returns the advanced configuration, the new speed and the arc length.
     """
     dt = np.asarray(dt, float)
@@ -337,6 +359,9 @@ def advance(cfg: Configuration, dt, speed, a_x, a_vert, curvature, turn_rate, pi
     dy = py_move + off * sn
     dy = dy + 0.5 * a_lat * dt * dt
     dz = 0.5 * a_vert * dt * dt
+    if vertical_stiffness is not None:
+        explicit = 2.0 * total_mass / (dt * dt)
+        dz = dz * explicit / np.maximum(explicit, vertical_stiffness)
     L = level_frame(cfg.yaw, cfg.roll)
     d_world = np.einsum("bij,bj->bi", L, np.stack([dx, dy, dz], -1))
     new = dataclasses.replace(cfg, x=cfg.x + d_world[:, 0], y=cfg.y + d_world[:, 1], z=cfg.z + d_world[:, 2],

@@ -22,7 +22,7 @@ from ..errors import ParameterError
 from .contact import static_contact_forces
 from .dynamics import (
     Equilibrium, _merge, advance, initial_stiffness, lateral_slip, linear_accelerations, settle,
-    motor_power, time_step, traction, traction_control,
+    motor_power, time_step, traction, traction_control, vertical_stiffness,
 )
 from .kinematics import (
     Kinematics, ackerman_pivot_x, body_rpy, contact_xy_level, place_batch,
@@ -282,7 +282,8 @@ class Simulator:
         inertia = self.mass.total_inertia(c.pitch, *c.rocker_absolute().T, *c.bogie_absolute().T, p.d1, p.half_track)
         lat = lateral_slip(p, ctrl, kin, self.contact, tr.tractive, tr.mu, self.m_t, inertia[:, 2, 2], kappa, self.speed)
         new_cfg, new_speed, _ = advance(c, dt, self.speed, a_x, a_vert, kappa, turn, px,
-                                          lat.lateral_accel, lat.yaw_accel)
+                                          lat.lateral_accel, lat.yaw_accel,
+                                          vertical_stiffness(self.contact, self.k_e, p.tire_travel, p.rim_k), self.m_t)
         new_cfg = dataclasses.replace(new_cfg, steering=angles)
         if self.hold_yaw:
             new_cfg = dataclasses.replace(new_cfg, yaw=c.yaw)
