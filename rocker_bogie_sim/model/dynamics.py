@@ -310,7 +310,7 @@ def vertical_stiffness(contact: TireContact, k_e, travel: float | None = None, k
 
 
 def advance(cfg: Configuration, dt, speed, a_x, a_vert, curvature, turn_rate, pivot_x, a_lat, yaw_accel,
-            vertical_stiffness=None, total_mass: float | None = None):
+            k_vertical=None, total_mass: float | None = None):
     """Move the body with the joints locked over one step (Eq. 4.2-4.8 with Eq. 4.39).
 
     Uniform acceleration (assumption 31): the Ackerman pivot point (pivot_x, 0) of the level
@@ -324,7 +324,7 @@ def advance(cfg: Configuration, dt, speed, a_x, a_vert, curvature, turn_rate, pi
     dz = (f_z - m_t g) dt^2 / (2 m_t), which overshoots the height where the tires carry the
     weight once their stiffness K exceeds 2 m_t / dt^2 (a rim bearing past its travel, 20 k_w:
     the vertical force then swung between 0.1 and 3 times the weight from step to step on flat
-    ground). Given ``vertical_stiffness`` (N/m, see ``vertical_stiffness``) and ``total_mass``,
+    ground). Given that stiffness ``k_vertical`` (N/m, from ``vertical_stiffness``) and ``total_mass``,
     the step is dz = (f_z - m_t g) / max(2 m_t / dt^2, K): unchanged below that stiffness, a
     Newton step on the vertical balance above it.
     Returns the advanced configuration, the new speed and the arc length.
@@ -359,9 +359,9 @@ def advance(cfg: Configuration, dt, speed, a_x, a_vert, curvature, turn_rate, pi
     dy = py_move + off * sn
     dy = dy + 0.5 * a_lat * dt * dt
     dz = 0.5 * a_vert * dt * dt
-    if vertical_stiffness is not None:
+    if k_vertical is not None:
         explicit = 2.0 * total_mass / (dt * dt)
-        dz = dz * explicit / np.maximum(explicit, vertical_stiffness)
+        dz = dz * explicit / np.maximum(explicit, k_vertical)
     L = level_frame(cfg.yaw, cfg.roll)
     d_world = np.einsum("bij,bj->bi", L, np.stack([dx, dy, dz], -1))
     new = dataclasses.replace(cfg, x=cfg.x + d_world[:, 0], y=cfg.y + d_world[:, 1], z=cfg.z + d_world[:, 2],
@@ -755,6 +755,8 @@ def _axis_sweep(evaluate, u, state, res, lower, upper, rovers, bisections: int =
             uv[:, j] = x
             return evaluate(uv, rovers[k])[5][:, j]
 
+        before = u_new[:, j].copy()
+
         outward = np.sign(balance(cand, bound[cand])) == push[cand]
         hold = cand[outward]
         u_new[hold, j], state_new[hold, j] = bound[hold], push[hold]
@@ -766,7 +768,7 @@ def _axis_sweep(evaluate, u, state, res, lower, upper, rovers, bisections: int =
                 same = np.sign(balance(k, m)) == push[k]
                 a, b = np.where(same, m, a), np.where(same, b, m)
             u_new[k, j] = 0.5 * (a + b)
-        moved = np.flatnonzero((u_new != u).any(-1))
+        moved = np.flatnonzero(u_new[:, j] != before)  # the later unknowns see these balances
         if j + 1 < n and len(moved):
             res_cur[moved] = evaluate(u_new[moved], rovers[moved])[5]
     return u_new, state_new
