@@ -255,23 +255,17 @@ class TireContact:
         return self.magnitude > 0.0
 
 
-def _parabola_vertex(values: np.ndarray, k: np.ndarray, beta: np.ndarray, reach: float = 0.5):
-    """Vertex (value, angle, offset s in samples) of the parabola through samples k - 1, k,
-    k + 1, its offset clipped to ``reach`` samples (the value is the parabola's there); the
-    sample itself where there is no concave parabola (an end of the scan, a flat or convex
-    triple)."""
-    n = values.shape[-1]
-    kk = np.clip(k, 1, n - 2)
-    f0 = np.take_along_axis(values, (kk - 1)[..., None], -1)[..., 0]
-    f1 = np.take_along_axis(values, kk[..., None], -1)[..., 0]
-    f2 = np.take_along_axis(values, (kk + 1)[..., None], -1)[..., 0]
+def _parabola_vertex(f_minus, f_0, f_plus, valid, reach: float):
+    """Vertex (value, offset s in samples) of the parabola through three consecutive samples,
+    its offset clipped to ``reach`` samples (the value is the parabola's there); the middle
+    sample itself where there is no concave parabola (not ``valid``: an end of the scan; a
+    flat or convex triple)."""
     with np.errstate(invalid="ignore", divide="ignore"):
-        denom = f0 - 2.0 * f1 + f2
-        ok = (k == kk) & (denom < -1e-15) & np.isfinite(denom)
-        s = np.where(ok, np.clip(0.5 * (f0 - f2) / np.where(ok, denom, -1.0), -reach, reach), 0.0)
-        excess = np.where(ok, 0.5 * s * (f2 - f0 + s * denom), 0.0)
-    fk = np.take_along_axis(values, k[..., None], -1)[..., 0]
-    return fk + excess, beta[k] + s * (beta[1] - beta[0]), s
+        denom = f_minus - 2.0 * f_0 + f_plus
+        ok = valid & (denom < -1e-15) & np.isfinite(denom)
+        s = np.where(ok, np.clip(0.5 * (f_minus - f_plus) / np.where(ok, denom, -1.0), -reach, reach), 0.0)
+        excess = np.where(ok, 0.5 * s * (f_plus - f_minus + s * denom), 0.0)
+    return f_0 + excess, s
 
 
 def _refine_peak(values: np.ndarray, k: np.ndarray, beta: np.ndarray, max_excess: float = np.inf):
@@ -289,16 +283,20 @@ def _refine_peak(values: np.ndarray, k: np.ndarray, beta: np.ndarray, max_excess
     never rises more than the rim's own sag over a sample step.
     """
     n = values.shape[-1]
-    p_k, a_k, s = _parabola_vertex(values, k, beta)
-    side = np.clip(np.where(s >= 0, k + 1, k - 1), 0, n - 1)
-    p_s, a_s, _ = _parabola_vertex(values, side, beta, reach=1.0)
+    f = np.take_along_axis(values, np.clip(k[..., None] + np.arange(-2, 3), 0, n - 1), -1)  # samples k-2 .. k+2
+    fk = f[..., 2]
+    p_k, s = _parabola_vertex(f[..., 1], fk, f[..., 3], (k >= 1) & (k <= n - 2), 0.5)
+    up = s >= 0
+    side = np.clip(np.where(up, k + 1, k - 1), 0, n - 1)
+    p_s, s_s = _parabola_vertex(np.where(up, fk, f[..., 0]), np.where(up, f[..., 3], f[..., 1]),
+                                np.where(up, f[..., 4], fk), (side >= 1) & (side <= n - 2), 1.0)
     t = np.where(np.isfinite(p_s), np.abs(s), 0.0)
     p_s = np.where(t > 0, p_s, 0.0)
-    fk = np.take_along_axis(values, k[..., None], -1)[..., 0]
     with np.errstate(invalid="ignore"):
         peak = np.minimum((1.0 - t) * p_k + t * p_s, fk + max_excess)
     peak = np.where(np.isfinite(fk), peak, fk)
-    return peak, (1.0 - t) * a_k + t * a_s
+    db = beta[1] - beta[0]
+    return peak, (1.0 - t) * (beta[k] + s * db) + t * (beta[side] + s_s * db)
 
 
 def split_two_contacts(p_a, p_b, valley):
