@@ -268,6 +268,12 @@ def _parabola_vertex(f_minus, f_0, f_plus, valid, reach: float):
     return f_0 + excess, s
 
 
+def _rim_sag(r: float, beta: np.ndarray) -> float:
+    """How far (m) a rim of radius r rises above the chord over two sample steps of ``beta``:
+    the most a smooth peak between samples exceeds the best sample (unbounded for r = 0)."""
+    return 2.0 * r * (1.0 - np.cos(beta[1] - beta[0])) if r > 0 else np.inf
+
+
 def _refine_peak(values: np.ndarray, k: np.ndarray, beta: np.ndarray, max_excess: float = np.inf):
     """Peak value and angle at sample k (a local maximum), refined by parabolas.
 
@@ -330,7 +336,7 @@ def rim_peaks(pen: np.ndarray, beta: np.ndarray, r: float = 0.0):
     Returns (p_a, angle_a, p_b, angle_b, valley angle); p_b is 0 with no second contact.
     """
     n = pen.shape[-1]
-    sag = 2.0 * r * (1.0 - np.cos(beta[1] - beta[0])) if r > 0 else np.inf
+    sag = _rim_sag(r, beta)
     k1 = np.argmax(pen, -1)
     q1, a1 = _refine_peak(pen, k1, beta, sag)
     idx = np.arange(n)
@@ -491,7 +497,7 @@ def _three_or_more_lobes(pen, beta, r, k_e, travel, k_rim, f_up, f_fw, pb, pf, l
     if not many.any():
         return f_up, f_fw, pb, pf, lf
     f_up, f_fw, pb, pf, lf = (a.copy() for a in (f_up, f_fw, pb, pf, lf))
-    sag = 2.0 * r * (1.0 - np.cos(beta[1] - beta[0])) if r > 0 else np.inf
+    sag = _rim_sag(r, beta)
     for w in zip(*np.nonzero(many)):
         prof = pen[w]
         ks = np.flatnonzero(peak[w] & (prof > 0))
