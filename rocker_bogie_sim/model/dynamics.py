@@ -690,6 +690,10 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             state_try = np.where(u_raw > hi_p, 1, np.where(u_raw < lo_p, -1, state[pend]))
             u_try = np.clip(u_raw, lo_p, hi_p)
             ev = evaluate(u_try, pend)
+            # A bound the trial engaged whose balance there pushes back inwards does not hold
+            # it: its balance counts in the merit (else the search accepts a step that only
+            # hides that balance, and the next iteration releases it and steps back: a cycle).
+            state_try = np.where(state_try != state[pend], release(ev[5], state_try), state_try)
             r_try = masked(ev[5], u_try, state_try, lo_p, hi_p)
             e_try = np.sqrt(((r_try / scale) ** 2).sum(-1))
             good = (e_try < merit[pend]) | (alpha[pend] < 0.02)
