@@ -7,7 +7,7 @@ import pytest
 from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.contact import (_refine_peak, bekker_sinkage_resistance, effective_stiffness, lobe_credits,
                                             rim_points, split_two_contacts, tire_contact_forces)
-from rocker_bogie_sim.model.dynamics import settle, time_step, traction_control
+from rocker_bogie_sim.model.dynamics import _relaxation_step, settle, time_step, traction_control
 from rocker_bogie_sim.model.kinematics import Configuration
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import EVENTS, Simulator
@@ -265,6 +265,49 @@ def test_a_bogie_tipping_on_one_wheel_is_held_at_its_rate_bound_not_left_unsolve
     assert eq.residual[0, 4] < -0.01  # still pushing nose-up at the bound
     assert np.abs(eq.residual[0, :4]).max() < 0.01
     assert eq.contact.magnitude[0, 3] == 0.0 and eq.contact.magnitude[0, 4] > 5.0
+
+def test_a_soft_link_against_a_crevasse_wall_is_followed_to_its_rate_bound():
+    # A settle met driving over terrain_VI (the 0.4 m crevasse; ``rocker_bogie drive --terrain
+    # terrain_VI --x 2.0 --goal 3.6 2.5``): the left rear wheel pushes on the gap's near wall
+    # (contact angle -1.46 rad). The balances' Jacobian has a mode of almost no stiffness
+    # (eigenvalue about -0.02 N m/rad: roll, left rocker and left bogie together) with a
+    # moment of about 0.1 N m along it, so the balance lies radians away, beyond the step's
+    # 0.1 rad box. Newton's step along that mode is radians long and least squares stalled
+    # at its smallest residual, 0.13 N m (not converged); the relaxation step follows the
+    # mode onto the box: the left rocker is held there with its moment pushing on.
+    t = load_terrain("terrain_VI")
+    sim = Simulator(ROCKY, t, ControllerParams())
+    cfg = Configuration.make(x=2.7261493188927917, y=2.452435024735284, z=0.09179062161206022, yaw=-0.08388168826274664,
+                             roll=-0.044768074158804703, pitch=0.1593865213805471, rocker=-0.057698034965824194,
+                             bogie_left=-0.4898902196959233, bogie_right=-0.6159664966763345)
+    cfg = dataclasses.replace(cfg, **{f.name: np.atleast_1d(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
+                                      if f.name != "steering"}, steering=np.zeros((1, 6)))
+    f_t = np.array([[0.0, -1.1867367437280532, -0.6493923570964206, 0.0, -1.1867367438203096, -1.1657466307543847]])
+    eq = settle(ROCKY, sim.mass, t, cfg, np.array([251.95224796812954]), f_t, np.full((1, 6), 0.8), np.zeros((1, 6)),
+                prev_rockers=np.array([[0.1016884864147229, 0.2170845563463713]]), dt=np.array([0.05]),
+                d_p=0.001, tol=0.01, max_change=np.array([0.1]))
+    assert eq.rate_limited[0] and not eq.converged[0]
+    left_rocker = eq.config.pitch[0] + eq.config.rocker[0]  # level-frame angle
+    assert left_rocker == pytest.approx(cfg.pitch[0] + cfg.rocker[0] - 0.1, abs=1e-9)
+    assert eq.residual[0, 1] < -0.01  # still turning it down at the bound
+    assert np.abs(eq.residual[0, [0, 2, 3, 4]]).max() < 0.01
+    assert eq.contact.angle[0, 2] < -1.4  # the rear wheel on the wall
+
+
+def test_relaxation_step_follows_the_moments_where_unstable_and_is_newton_where_stiff():
+    # Unstable second mode (J = diag(-4, +1), r = (0.4, 0.1)): shift = 1 + 10 * 0.4 = 5, and
+    # du = r / (5 - diag) = (0.4 / 9, 0.1 / 4): each link moves the way its moment turns it.
+    du = _relaxation_step(np.diag([-4.0, 1.0])[None], np.array([[0.4, 0.1]]), np.zeros((1, 2), bool))
+    assert du[0] == pytest.approx([0.4 / 9.0, 0.1 / 4.0], rel=1e-6)
+    # The second unknown on a bound: it stays, and the first sees shift 10 * 0.4 = 4.
+    du = _relaxation_step(np.diag([-4.0, 1.0])[None], np.array([[0.4, 0.0]]), np.array([[False, True]]))
+    assert du[0] == pytest.approx([0.4 / 8.0, 0.0], rel=1e-6)
+    # Stiff and nearly balanced: within 0.1 % of Newton's step -J^-1 r.
+    J = np.array([[-40.0, 5.0], [5.0, -30.0]])
+    r = np.array([1e-4, -2e-4])
+    du = _relaxation_step(J[None], r[None], np.zeros((1, 2), bool))
+    assert du[0] == pytest.approx(-np.linalg.solve(J, r), rel=1e-3)
+
 
 def test_time_step_shrinks_with_speed():
     ctrl = ControllerParams()

@@ -500,7 +500,7 @@ def _angles_to_unknowns(q: np.ndarray) -> np.ndarray:
 def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Configuration, k_e: np.ndarray,
            f_t: np.ndarray, mu: np.ndarray, f_r: np.ndarray, *, prev_rockers: np.ndarray | None = None,
            dt: np.ndarray | None = None, d_p: float = 0.0, with_height: bool = False,
-           tol: float = 1e-6, max_iter: int = 8, scan_step: float = np.radians(3.0),
+           tol: float = 1e-6, max_iter: int = 8, rescues: int = 10, scan_step: float = np.radians(3.0),
            active: np.ndarray | None = None, trace: list | None = None,
            max_change: float | np.ndarray | None = None) -> Equilibrium:
     """Quasi-static adjustment: rockers, bogies and roll settle so that no moment acts on a
@@ -531,8 +531,11 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     lies farther than the joints may move in one step and is approached over the following
     steps. Rovers that Newton leaves unsolved after ``max_iter`` iterations get a sweep along
     each unknown's own axis to its bound or a root of its balance (``_axis_sweep``) and
-    ``max_iter`` more iterations, twice. Where the solve fails the best iterate (smallest
-    largest balance) is returned with both False.
+    ``max_iter`` more iterations, up to ``rescues`` times; in those iterations a full Newton
+    step that does not lower the residual is replaced by a relaxation step
+    (``_relaxation_step``), which follows a soft or unstable link the way its moment turns it
+    instead of stalling at the smallest residual. Where the solve fails the best iterate
+    (smallest largest balance) is returned with both False.
     """
     B = cfg.shape[0]
     names = _ANGLES + (("z",) if with_height else ())
@@ -596,19 +599,21 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     J_keep = np.zeros((B, n, n))
     eye = np.eye(n)
     going = active.copy()
+    rescue = np.zeros(B, bool)
+    shift = np.ones(B)  # the relaxation step's shift multiplier, per rover
     # The best iterate so far (smallest largest balance), returned where the solve fails: the
     # line search may accept a step that raises the residual, and a failed step must not
     # hand on a configuration worse than it started from.
     best_err, best_u, best_state = np.full(B, np.inf), u.copy(), state.copy()
-    for it in range(3 * max_iter):
+    for it in range((1 + rescues) * max_iter):
         state = release(res, state)
         if it > 0 and it % max_iter == 0:
             # Newton heads for where its linearisation vanishes: a link whose moment keeps its
             # sign over its whole box (a bogie tipping on one wheel) draws it to the moment's
             # extremum instead, and at a kink (a wheel losing its last load) the line search
             # stalls. Rovers unsolved after max_iter iterations get one sweep along each
-            # unknown's own axis (``_axis_sweep``) and max_iter more iterations, twice; the
-            # others stop.
+            # unknown's own axis (``_axis_sweep``) and max_iter more iterations, with
+            # relaxation steps, up to ``rescues`` times; the others stop.
             r = masked(res, u, state, lower, upper)
             pend = np.flatnonzero(going & (np.abs(r / scale).max(-1) >= tol))
             going[:] = False
@@ -623,6 +628,8 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
                     state = release(res, state)
                     going[mv] = True
                     full_steps[mv] = needs_fd[mv] = False
+            rescue[pend] = True
+            going[pend] = True
         r = masked(res, u, state, lower, upper)
         err = np.abs(r / scale).max(-1)
         better = err < best_err
@@ -677,11 +684,22 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
         # Keep steps physical: at most 0.2 rad and 2 cm per iteration.
         lim = np.array([0.2] * 5 + [0.02])[:n]
         step = step * np.minimum(1.0, (lim / np.maximum(np.abs(step), 1e-300)).min(-1))[:, None]
+        # Rescued rovers whose full Newton step fails take a relaxation step instead (whole).
+        relax = np.flatnonzero(todo & rescue)
+        relax_step = np.zeros_like(step)
+        if len(relax):
+            relax_step[relax] = _relaxation_step(J_keep[relax] / scale[:, None], r[relax] / scale, state[relax] != 0,
+                                                 10.0 * shift[relax])
+            relax_step *= np.minimum(1.0, (lim / np.maximum(np.abs(relax_step), 1e-300)).min(-1))[:, None]
+        forced = np.zeros(B, bool)
+        state_old = state.copy()
         # Backtracking line search on the scaled residual.
         alpha = np.ones(B)
         accepted = ~todo
         new = (u, c, kin, con, ft, tang, res)
         for _ in range(8):
+            if accepted.all():
+                break
             # Only the rovers still searching are evaluated.
             pend = np.flatnonzero(~accepted)
             u_raw = u[pend] + alpha[pend, None] * step[pend]
@@ -696,7 +714,7 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             state_try = np.where(state_try != state[pend], release(ev[5], state_try), state_try)
             r_try = masked(ev[5], u_try, state_try, lo_p, hi_p)
             e_try = np.sqrt(((r_try / scale) ** 2).sum(-1))
-            good = (e_try < merit[pend]) | (alpha[pend] < 0.02)
+            good = (e_try < merit[pend]) | (alpha[pend] < 0.02) | forced[pend]
             gi = pend[good]
             # Newton that needs damping, or whose full step gains less than a fifth, is not
             # seeing the true slope: use difference quotients of the full scan for that rover
@@ -706,9 +724,24 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             new = tuple(_put(a_old, gi, _take(a_new, good)) for a_new, a_old in zip((u_try,) + ev, new))
             state[gi] = state_try[good]
             accepted[gi] = True
-            if accepted.all():
-                break
-            alpha = np.where(accepted, alpha, 0.5 * alpha)
+            # A relaxation step whose outcome the linearisation missed by more than half the
+            # change it predicted (a kink crossed, a slope misjudged) makes the next one 4x
+            # shorter; one it predicted lets the next grow back (a trust region on the shift).
+            # Judging it by the residual instead would hold back a link falling away from an
+            # unstable balance, whose residual grows as it should (1 -> 4 misses of 48 hard
+            # problems).
+            fg = gi[forced[gi]]
+            if len(fg):
+                fsel = forced[gi]
+                du = u_try[good][fsel] - u[fg]
+                pred = r[fg] + np.einsum("kij,kj->ki", J_keep[fg], du)
+                both = (state_old[fg] == 0) & (state[fg] == 0)
+                miss = np.where(both, np.abs(r_try[good][fsel] - pred) / scale, 0.0).max(-1)
+                change = np.where(both, np.abs(pred - r[fg]) / scale, 0.0).max(-1)
+                shift[fg] = np.where(miss > 0.5 * change + tol, 4.0 * shift[fg], np.maximum(1.0, 0.5 * shift[fg]))
+            sw = pend[~good & rescue[pend]]
+            step[sw], forced[sw] = relax_step[sw], True
+            alpha = np.where(accepted | forced, alpha, 0.5 * alpha)
         u, c, kin, con, ft, tang, res = new
         if trace is not None:
             trace.append((it, err.copy(), alpha.copy(), r.copy()))
@@ -731,6 +764,26 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     on = np.where(b_joint >= p.stop_max - 1e-12, 1, np.where(b_joint <= p.stop_min + 1e-12, -1, 0))
     at_stop = np.where(at_stop_bound[:, 3:5], state[:, 3:5], on)
     return Equilibrium(c, kin, con, res, converged, at_stop, iters, ft, limited)
+
+
+def _relaxation_step(J: np.ndarray, r: np.ndarray, bound: np.ndarray, gain: float | np.ndarray = 10.0) -> np.ndarray:
+    """A shifted Newton step ``(sigma I - J) du = r`` (pseudo-transient continuation) for the
+    free unknowns, zero for the ``bound`` ones. Where the mechanism is soft or unstable (a
+    link about to tip: the Jacobian of its balances has an eigenvalue near or above zero)
+    Newton's step is huge and least squares stalls at the smallest residual instead of a root;
+    this step follows the links the way their moments turn them (a positive moment turns an
+    unknown positive), by about r / sigma along a soft mode, onto the box if the root lies
+    beyond it, and is Newton's step where the mechanism is stiff. The shift is the symmetric
+    part's largest eigenvalue (if positive) plus ``gain`` times the largest balance (1/rad), so
+    it vanishes as the balances do. ``J`` (m, n, n), ``r`` (m, n), ``bound`` (m, n) bool."""
+    free = ~bound
+    mask = free[:, :, None] & free[:, None, :]
+    eye = np.eye(J.shape[-1])
+    Jf = np.where(mask, J, -eye)  # a bound unknown is decoupled and stays put (its r is 0)
+    rf = np.where(free, r, 0.0)
+    top = np.linalg.eigvalsh(0.5 * (Jf + np.swapaxes(Jf, -1, -2)))[:, -1]
+    sigma = np.maximum(top, 0.0) + np.asarray(gain) * np.abs(rf).max(-1) + 1e-9
+    return np.where(free, np.linalg.solve(sigma[:, None, None] * eye - Jf, rf[..., None])[..., 0], 0.0)
 
 
 def _axis_sweep(evaluate, u, state, res, lower, upper, rovers, bisections: int = 8, min_travel: float = 1e-3):
