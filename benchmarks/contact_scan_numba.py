@@ -1,7 +1,8 @@
 """What a compiled kernel would buy: the rim scan's depth profile in numpy and in numba.
 
 At B = 256 the rim scan (``tire_contact_forces``: 6 x 91 rim samples per rover, a terrain
-triangle lookup and a depth for each) is about 80 % of a step. This measures that profile
+triangle lookup and a depth for each) is about 60 % of a step (cProfile, 2026-12-15; what
+compiling only the lookups buys a whole step: ``benchmarks/step_numba.py``). This measures that profile
 (rim points, triangle lookup, height, node-interpolated n_z, depth normal to the terrain) for
 B x 6 wheels both ways on the same inputs, checks they agree, and prints JSON.
 
