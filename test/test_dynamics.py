@@ -7,7 +7,7 @@ import pytest
 from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.contact import (_refine_peak, bekker_sinkage_resistance, effective_stiffness, lobe_credits,
                                             rim_points, split_two_contacts, tire_contact_forces)
-from rocker_bogie_sim.model.dynamics import _relaxation_step, settle, time_step, traction_control
+from rocker_bogie_sim.model.dynamics import _mode_sweep, _relaxation_step, settle, time_step, traction_control
 from rocker_bogie_sim.model.kinematics import Configuration
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import EVENTS, Simulator
@@ -307,6 +307,27 @@ def test_relaxation_step_follows_the_moments_where_unstable_and_is_newton_where_
     r = np.array([1e-4, -2e-4])
     du = _relaxation_step(J[None], r[None], np.zeros((1, 2), bool))
     assert du[0] == pytest.approx(-np.linalg.solve(J, r), rel=1e-3)
+
+
+def test_mode_sweep_follows_an_unstable_mode_to_its_bound_or_its_balance():
+    # Two unknowns, the first unstable (d r0 / d u0 = +1 at u = 0), the second stiff; r0 = 0.1 N m
+    # pushes it positive. Linear r0 = 0.1 + u0: the push holds all the way to the 0.3 bound,
+    # which it engages. r0 = 0.1 + u0 - 10 u0^2 turns back: bisected to its root
+    # (1 + sqrt 5) / 20 = 0.1618 (8 halvings of 0.3: within 0.0012).
+    def fake(r0):
+        return lambda uv, rovers: (None,) * 5 + (np.stack([r0(uv[:, 0]), -5.0 * uv[:, 1]], -1),)
+    J = np.array([[[1.0, 0.0], [0.0, -5.0]]])
+    u, state = np.zeros((1, 2)), np.zeros((1, 2), int)
+    lower, upper = np.full((1, 2), -0.3), np.full((1, 2), 0.3)
+    res = np.array([[0.1, 0.0]])
+    u1, s1 = _mode_sweep(fake(lambda x: 0.1 + x), u, state, res, lower, upper, np.array([0]), J)
+    assert u1[0] == pytest.approx([0.3, 0.0]) and s1[0].tolist() == [1, 0]
+    u2, s2 = _mode_sweep(fake(lambda x: 0.1 + x - 10 * x * x), u, state, res, lower, upper, np.array([0]), J)
+    assert u2[0, 0] == pytest.approx((1 + np.sqrt(5)) / 20, abs=0.0012) and u2[0, 1] == 0.0
+    assert s2[0].tolist() == [0, 0]
+    # A stable linkage (both eigenvalues negative) is left alone.
+    u3, s3 = _mode_sweep(fake(lambda x: 0.1 - x), u, state, res, lower, upper, np.array([0]), -np.abs(J))
+    assert (u3 == u).all() and (s3 == state).all()
 
 
 def test_time_step_shrinks_with_speed():

@@ -531,7 +531,8 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     lies farther than the joints may move in one step and is approached over the following
     steps. Rovers that Newton leaves unsolved after ``max_iter`` iterations get a sweep along
     each unknown's own axis to its bound or a root of its balance (``_axis_sweep``) and
-    ``max_iter`` more iterations, up to ``rescues`` times; in those iterations a full Newton
+    ``max_iter`` more iterations, up to ``rescues`` times (from the second time on also a sweep
+    along an unstable mode, ``_mode_sweep``); in those iterations a full Newton
     step that does not lower the residual is replaced by a relaxation step
     (``_relaxation_step``), which follows a soft or unstable link the way its moment turns it
     instead of stalling at the smallest residual. Where the solve fails the best iterate
@@ -619,6 +620,11 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             going[:] = False
             if len(pend):
                 u_p, state_p = _axis_sweep(evaluate, u[pend], state[pend], res[pend], lower[pend], upper[pend], pend)
+                if it // max_iter >= 2:
+                    # From the second round on, also along an unstable mode (no single axis
+                    # follows a linkage that tips as a whole).
+                    r_p = evaluate(u_p, pend)[5]
+                    u_p, state_p = _mode_sweep(evaluate, u_p, state_p, r_p, lower[pend], upper[pend], pend, J_keep[pend])
                 moved = (state_p != state[pend]).any(-1) | (u_p != u[pend]).any(-1)
                 if moved.any():
                     mv = pend[moved]
@@ -828,6 +834,52 @@ def _axis_sweep(evaluate, u, state, res, lower, upper, rovers, bisections: int =
         moved = np.flatnonzero(u_new[:, j] != before)  # the later unknowns see these balances
         if j + 1 < n and len(moved):
             res_cur[moved] = evaluate(u_new[moved], rovers[moved])[5]
+    return u_new, state_new
+
+
+def _mode_sweep(evaluate, u, state, res, lower, upper, rovers, J, bisections: int = 8, min_travel: float = 1e-3):
+    """Along the unstable mode (the eigenvector of the largest eigenvalue of the symmetric part
+    of the free unknowns' Jacobian ``J``, if positive) of each of ``rovers``: moved the way the
+    moment along it pushes, onto the first bound on that line if the push still holds there
+    (that bound engaged), else bisected (``bisections`` halvings) to where it vanishes.
+    Returns the new (unknowns, bound states); rovers without an unstable mode are unchanged.
+
+    A linkage with an unstable mode (rear wheels wedged against the two walls of terrain_V's
+    slot; eigenvalues 0.9-1.6 N m/rad) tips as a whole: the sweep along each unknown's own axis
+    cannot follow it, and the relaxation steps' trust region stops them where the linearised
+    mode bends."""
+    m, n = u.shape
+    eye = np.eye(n)
+    free = state == 0
+    Jf = np.where(free[:, :, None] & free[:, None, :], J, -eye)
+    w, V = np.linalg.eigh(0.5 * (Jf + np.swapaxes(Jf, -1, -2)))
+    v = np.where(free, V[:, :, -1], 0.0)
+    g = (np.where(free, res, 0.0) * v).sum(-1)
+    d = np.sign(g)[:, None] * v
+    with np.errstate(divide="ignore", invalid="ignore"):
+        reach = np.where(d > 1e-12, (upper - u) / d, np.where(d < -1e-12, (lower - u) / d, np.inf))
+    first = reach.argmin(-1)
+    t_max = reach[np.arange(m), first]
+    cand = np.flatnonzero((w[:, -1] > 0) & (g != 0) & np.isfinite(t_max) & (t_max > min_travel))
+    u_new, state_new = u.copy(), state.copy()
+    if not len(cand):
+        return u_new, state_new
+
+    def push(k, t):
+        return (evaluate(u[k] + t[:, None] * d[k], rovers[k])[5] * d[k]).sum(-1)
+
+    outward = push(cand, t_max[cand]) > 0
+    hold = cand[outward]
+    u_new[hold] = np.clip(u[hold] + t_max[hold, None] * d[hold], lower[hold], upper[hold])
+    state_new[hold, first[hold]] = np.sign(d[hold, first[hold]]).astype(state.dtype)
+    k = cand[~outward]
+    if len(k):
+        a, b = np.zeros(len(k)), t_max[k]
+        for _ in range(bisections):
+            mid = 0.5 * (a + b)
+            same = push(k, mid) > 0
+            a, b = np.where(same, mid, a), np.where(same, b, mid)
+        u_new[k] = u[k] + (0.5 * (a + b))[:, None] * d[k]
     return u_new, state_new
 
 
