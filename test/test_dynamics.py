@@ -291,7 +291,7 @@ def test_a_soft_link_against_a_crevasse_wall_is_followed_to_its_rate_bound():
     assert left_rocker == pytest.approx(cfg.pitch[0] + cfg.rocker[0] - 0.1, abs=1e-9)
     assert eq.residual[0, 1] < -0.01  # still turning it down at the bound
     assert np.abs(eq.residual[0, [0, 2, 3, 4]]).max() < 0.01
-    assert eq.contact.angle[0, 2] < -1.4  # the rear wheel on the wall
+    assert eq.contact.angle[0, 2] < -1.4  # the rear wheel against the gap's face
 
 
 def test_relaxation_step_follows_the_moments_where_unstable_and_is_newton_where_stiff():

@@ -783,13 +783,22 @@ def _relaxation_step(J: np.ndarray, r: np.ndarray, bound: np.ndarray, gain: floa
     part's largest eigenvalue (if positive) plus ``gain`` times the largest balance (1/rad), so
     it vanishes as the balances do. ``J`` (m, n, n), ``r`` (m, n), ``bound`` (m, n) bool."""
     free = ~bound
-    mask = free[:, :, None] & free[:, None, :]
-    eye = np.eye(J.shape[-1])
-    Jf = np.where(mask, J, -eye)  # a bound unknown is decoupled and stays put (its r is 0)
+    Jf, top, _ = _free_jacobian(J, free)
     rf = np.where(free, r, 0.0)
-    top = np.linalg.eigvalsh(0.5 * (Jf + np.swapaxes(Jf, -1, -2)))[:, -1]
     sigma = np.maximum(top, 0.0) + np.asarray(gain) * np.abs(rf).max(-1) + 1e-9
+    eye = np.eye(J.shape[-1])
     return np.where(free, np.linalg.solve(sigma[:, None, None] * eye - Jf, rf[..., None])[..., 0], 0.0)
+
+
+def _free_jacobian(J: np.ndarray, free: np.ndarray):
+    """The balances' Jacobian (m, n, n) with the bound unknowns (``free`` False) decoupled (-1
+    on their diagonal, so that they stay put), and the largest eigenvalue (m,) of its
+    symmetric part with its eigenvector (m, n; zero on the bound unknowns): positive where the
+    free linkage has an unstable mode."""
+    eye = np.eye(J.shape[-1])
+    Jf = np.where(free[:, :, None] & free[:, None, :], J, -eye)
+    w, V = np.linalg.eigh(0.5 * (Jf + np.swapaxes(Jf, -1, -2)))
+    return Jf, w[:, -1], np.where(free, V[:, :, -1], 0.0)
 
 
 def _axis_sweep(evaluate, u, state, res, lower, upper, rovers, bisections: int = 8, min_travel: float = 1e-3):
@@ -848,19 +857,16 @@ def _mode_sweep(evaluate, u, state, res, lower, upper, rovers, J, bisections: in
     slot; eigenvalues 0.9-1.6 N m/rad) tips as a whole: the sweep along each unknown's own axis
     cannot follow it, and the relaxation steps' trust region stops them where the linearised
     mode bends."""
-    m, n = u.shape
-    eye = np.eye(n)
+    m = u.shape[0]
     free = state == 0
-    Jf = np.where(free[:, :, None] & free[:, None, :], J, -eye)
-    w, V = np.linalg.eigh(0.5 * (Jf + np.swapaxes(Jf, -1, -2)))
-    v = np.where(free, V[:, :, -1], 0.0)
+    _, top, v = _free_jacobian(J, free)
     g = (np.where(free, res, 0.0) * v).sum(-1)
     d = np.sign(g)[:, None] * v
     with np.errstate(divide="ignore", invalid="ignore"):
         reach = np.where(d > 1e-12, (upper - u) / d, np.where(d < -1e-12, (lower - u) / d, np.inf))
     first = reach.argmin(-1)
     t_max = reach[np.arange(m), first]
-    cand = np.flatnonzero((w[:, -1] > 0) & (g != 0) & np.isfinite(t_max) & (t_max > min_travel))
+    cand = np.flatnonzero((top > 0) & (g != 0) & np.isfinite(t_max) & (t_max > min_travel))
     u_new, state_new = u.copy(), state.copy()
     if not len(cand):
         return u_new, state_new
