@@ -620,17 +620,24 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
             going[:] = False
             if len(pend):
                 u_p, state_p = _axis_sweep(evaluate, u[pend], state[pend], res[pend], lower[pend], upper[pend], pend)
+                ev_p = None  # the evaluation at u_p, where it is already known
                 if it // max_iter >= 2:
                     # From the second round on, also along an unstable mode (no single axis
                     # follows a linkage that tips as a whole).
-                    r_p = evaluate(u_p, pend)[5]
-                    u_p, state_p = _mode_sweep(evaluate, u_p, state_p, r_p, lower[pend], upper[pend], pend, J_keep[pend])
+                    ev_p = evaluate(u_p, pend)
+                    u_m, state_m = _mode_sweep(evaluate, u_p, state_p, ev_p[5], lower[pend], upper[pend], pend,
+                                               J_keep[pend])
+                    mm = np.flatnonzero((u_m != u_p).any(-1) | (state_m != state_p).any(-1))
+                    if len(mm):
+                        ev_p = tuple(_put(a, mm, b) for a, b in zip(ev_p, evaluate(u_m[mm], pend[mm])))
+                    u_p, state_p = u_m, state_m
                 moved = (state_p != state[pend]).any(-1) | (u_p != u[pend]).any(-1)
                 if moved.any():
                     mv = pend[moved]
                     u[mv], state[mv] = u_p[moved], state_p[moved]
-                    c, kin, con, ft, tang, res = (_put(a, mv, b) for a, b in zip(
-                        (c, kin, con, ft, tang, res), evaluate(u_p[moved], mv)))
+                    ev_mv = (evaluate(u_p[moved], mv) if ev_p is None
+                             else tuple(_take(a, np.flatnonzero(moved)) for a in ev_p))
+                    c, kin, con, ft, tang, res = (_put(a, mv, b) for a, b in zip((c, kin, con, ft, tang, res), ev_mv))
                     state = release(res, state)
                     going[mv] = True
                     full_steps[mv] = needs_fd[mv] = False
@@ -689,14 +696,18 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
         step = np.where(todo[:, None], step, 0.0)
         # Keep steps physical: at most 0.2 rad and 2 cm per iteration.
         lim = np.array([0.2] * 5 + [0.02])[:n]
-        step = step * np.minimum(1.0, (lim / np.maximum(np.abs(step), 1e-300)).min(-1))[:, None]
+
+        def limited(st):
+            return st * np.minimum(1.0, (lim / np.maximum(np.abs(st), 1e-300)).min(-1))[:, None]
+
+        step = limited(step)
         # Rescued rovers whose full Newton step fails take a relaxation step instead (whole).
         relax = np.flatnonzero(todo & rescue)
         relax_step = np.zeros_like(step)
         if len(relax):
             relax_step[relax] = _relaxation_step(J_keep[relax] / scale[:, None], r[relax] / scale, state[relax] != 0,
                                                  10.0 * shift[relax])
-            relax_step *= np.minimum(1.0, (lim / np.maximum(np.abs(relax_step), 1e-300)).min(-1))[:, None]
+            relax_step = limited(relax_step)
         forced = np.zeros(B, bool)
         state_old = state.copy()
         # Backtracking line search on the scaled residual.
