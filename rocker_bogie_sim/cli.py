@@ -15,7 +15,9 @@ import numpy as np
 
 from .errors import RockerBogieError
 from .model.contact import static_contact_forces
-from .model.kinematics import body_quaternion, body_rpy, steer_and_place, yaw_rate_from_radius, yaw_rate_from_wheel_one
+from .model.kinematics import body_quaternion, body_rpy
+from .model.placement import steer_and_place
+from .model.steering import yaw_rate_from_radius, yaw_rate_from_wheel_one
 from .model.mass import mass_properties
 from .model.params import WHEEL_NAMES, load_vehicle, vehicle_presets
 from .model.terrain import load_terrain, terrain_presets
@@ -80,7 +82,7 @@ def placement_report(args: argparse.Namespace) -> dict[str, Any]:
         yaw_rate = float(yaw_rate_from_radius(args.radius, speed))
     elif args.steer is not None:
         wheel_one = (vehicle.nominal_axles_x[0], vehicle.half_track)
-        from .model.kinematics import ackerman_pivot_x
+        from .model.steering import ackerman_pivot_x
         yaw_rate = float(yaw_rate_from_wheel_one(args.steer, speed, wheel_one, ackerman_pivot_x(vehicle)))
     else:
         yaw_rate = 0.0

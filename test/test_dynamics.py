@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import ParameterError
-from rocker_bogie_sim.model.contact import (_refine_peak, bekker_sinkage_resistance, effective_stiffness, lobe_credits,
+from rocker_bogie_sim.model.contact import (bekker_sinkage_resistance, effective_stiffness, lobe_credits, refine_peaks,
                                             rim_points, split_two_contacts, tire_contact_forces)
-from rocker_bogie_sim.model.dynamics import _mode_sweep, _relaxation_step, settle, time_step, traction_control
+from rocker_bogie_sim.model.settle import relaxation_step, settle, unstable_mode
+from rocker_bogie_sim.model.traction import time_step, traction_control
 from rocker_bogie_sim.model.kinematics import Configuration
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import EVENTS, Simulator
@@ -117,7 +118,7 @@ def test_a_refined_peak_is_continuous_when_the_best_sample_hands_over():
     prof = np.where(x < 0, 0.004 + 0.02 * x, 0.004 - 0.002 * x) - 0.05 * x * x
     k = np.argmax(prof, -1)
     sag = 2 * r * (1 - np.cos(db))
-    peak, angle = _refine_peak(prof, k, beta, sag)
+    peak, angle = refine_peaks(prof, k, beta, sag)
     assert np.count_nonzero(np.diff(k)) == 3
     assert np.abs(np.diff(peak)).max() < 1e-5
     assert np.all(peak >= prof.max(-1)) and np.all(peak <= prof.max(-1) + sag)
@@ -297,37 +298,31 @@ def test_a_soft_link_against_a_crevasse_wall_is_followed_to_its_rate_bound():
 def test_relaxation_step_follows_the_moments_where_unstable_and_is_newton_where_stiff():
     # Unstable second mode (J = diag(-4, +1), r = (0.4, 0.1)): shift = 1 + 10 * 0.4 = 5, and
     # du = r / (5 - diag) = (0.4 / 9, 0.1 / 4): each link moves the way its moment turns it.
-    du = _relaxation_step(np.diag([-4.0, 1.0])[None], np.array([[0.4, 0.1]]), np.zeros((1, 2), bool))
-    assert du[0] == pytest.approx([0.4 / 9.0, 0.1 / 4.0], rel=1e-6)
+    du = relaxation_step(np.diag([-4.0, 1.0]), np.array([0.4, 0.1]), np.zeros(2, bool))
+    assert du == pytest.approx([0.4 / 9.0, 0.1 / 4.0], rel=1e-6)
     # The second unknown on a bound: it stays, and the first sees shift 10 * 0.4 = 4.
-    du = _relaxation_step(np.diag([-4.0, 1.0])[None], np.array([[0.4, 0.0]]), np.array([[False, True]]))
-    assert du[0] == pytest.approx([0.4 / 8.0, 0.0], rel=1e-6)
+    du = relaxation_step(np.diag([-4.0, 1.0]), np.array([0.4, 0.0]), np.array([False, True]))
+    assert du == pytest.approx([0.4 / 8.0, 0.0], rel=1e-6)
     # Stiff and nearly balanced: within 0.1 % of Newton's step -J^-1 r.
     J = np.array([[-40.0, 5.0], [5.0, -30.0]])
     r = np.array([1e-4, -2e-4])
-    du = _relaxation_step(J[None], r[None], np.zeros((1, 2), bool))
-    assert du[0] == pytest.approx(-np.linalg.solve(J, r), rel=1e-3)
+    du = relaxation_step(J, r, np.zeros(2, bool))
+    assert du == pytest.approx(-np.linalg.solve(J, r), rel=1e-3)
 
 
-def test_mode_sweep_follows_an_unstable_mode_to_its_bound_or_its_balance():
-    # Two unknowns, the first unstable (d r0 / d u0 = +1 at u = 0), the second stiff; r0 = 0.1 N m
-    # pushes it positive. Linear r0 = 0.1 + u0: the push holds all the way to the 0.3 bound,
-    # which it engages. r0 = 0.1 + u0 - 10 u0^2 turns back: bisected to its root
-    # (1 + sqrt 5) / 20 = 0.1618 (8 halvings of 0.3: within 0.0012).
-    def fake(r0):
-        return lambda uv, rovers: (None,) * 5 + (np.stack([r0(uv[:, 0]), -5.0 * uv[:, 1]], -1),)
-    J = np.array([[[1.0, 0.0], [0.0, -5.0]]])
-    u, state = np.zeros((1, 2)), np.zeros((1, 2), int)
-    lower, upper = np.full((1, 2), -0.3), np.full((1, 2), 0.3)
-    res = np.array([[0.1, 0.0]])
-    u1, s1 = _mode_sweep(fake(lambda x: 0.1 + x), u, state, res, lower, upper, np.array([0]), J)
-    assert u1[0] == pytest.approx([0.3, 0.0]) and s1[0].tolist() == [1, 0]
-    u2, s2 = _mode_sweep(fake(lambda x: 0.1 + x - 10 * x * x), u, state, res, lower, upper, np.array([0]), J)
-    assert u2[0, 0] == pytest.approx((1 + np.sqrt(5)) / 20, abs=0.0012) and u2[0, 1] == 0.0
-    assert s2[0].tolist() == [0, 0]
-    # A stable linkage (both eigenvalues negative) is left alone.
-    u3, s3 = _mode_sweep(fake(lambda x: 0.1 - x), u, state, res, lower, upper, np.array([0]), -np.abs(J))
-    assert (u3 == u).all() and (s3 == state).all()
+def test_the_unstable_mode_is_the_top_eigenpair_of_the_free_links():
+    # J's symmetric part [[1, 1.5], [1.5, -2]] (J itself not symmetric): eigenvalues
+    # (-1 +/- sqrt(9 + 9)) / 2, the top one 1.6213 with eigenvector ~ (1.5, 2.6213) normalised.
+    J = np.array([[1.0, 2.0], [1.0, -2.0]])
+    top, v = unstable_mode(J, np.zeros(2, bool))
+    assert top == pytest.approx((-1 + np.sqrt(18.0)) / 2, rel=1e-12)
+    assert abs(v @ np.array([1.5, top - 1.0]) / np.hypot(1.5, top - 1.0)) == pytest.approx(1.0, abs=1e-12)
+    # The first unknown bound: decoupled (-1 on its diagonal), so the free second one's -2 and the
+    # bound's -1 remain: no unstable mode, and the eigenvector vanishes on the bound unknown.
+    top, v = unstable_mode(J, np.array([True, False]))
+    assert top == pytest.approx(-1.0) and v[0] == 0.0
+    # A stable linkage (negative definite) has no positive eigenvalue.
+    assert unstable_mode(-np.eye(3) * 4.0, np.zeros(3, bool))[0] < 0
 
 
 def test_time_step_shrinks_with_speed():

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import ParameterError
-from rocker_bogie_sim.model.kinematics import (
-    ackerman_pivot_x, quasi_ackerman, steer_and_place, yaw_rate_from_radius, yaw_rate_from_wheel_one)
+from rocker_bogie_sim.model.placement import steer_and_place
+from rocker_bogie_sim.model.steering import ackerman_pivot_x, quasi_ackerman, yaw_rate_from_radius, yaw_rate_from_wheel_one
 from rocker_bogie_sim.model.params import load_vehicle
 from rocker_bogie_sim.model.terrain import load_terrain
 

@@ -1,13 +1,16 @@
-"""Tire-terrain contact: the circumference scan (Eq. 2.9-2.10) and static contact forces (Sec. 3.1).
+"""Tire-terrain contact: the rim scans (Eq. 2.9-2.10, 4.9), contact forces from tire compression
+(Eq. 4.10-4.11), static ground reactions (Sec. 3.1, Eq. 3.8-3.11), Bekker sand (Eq. 3.17,
+3.23-3.24).
 
-A tire is a circle of radius r in its wheel plane (tire width neglected, assumption 2),
-rigid for kinematics (assumption 1). Its rim point at angle beta (rad, 0 at the bottom,
-positive towards the wheel's heading) is ``c + r (sin(beta) h - cos(beta) u)`` with h the
-heading and u the wheel's "up" (the vehicle's level-frame z after roll). The contact is the
-rim point that penetrates the terrain most (Eq. 2.10's Delta Y_max), found by a scan over
-the lower half of the rim and refined by a parabola through the three best samples; its
-beta is the contact angle lambda of Fig. 2.3 (positive when the contact is ahead of the
-bottom, i.e. on an up-slope).
+A tire is a circle of radius r in its wheel plane (tire width neglected, assumption 2), rigid
+for kinematics (assumption 1). Its rim point at angle beta (rad, 0 at the bottom, positive
+towards the wheel's heading) is ``c + r (sin(beta) h - cos(beta) u)`` with h the heading and u
+the wheel's "up" (the vehicle's level-frame z after roll). A contact's angle is the contact
+angle lambda of Fig. 2.3 (positive when the contact is ahead of the bottom, i.e. on an
+up-slope).
+
+The kernels work on one wheel or one rover's six; ``CONTACT_T`` holds a rover's six contacts.
+The functions at the end are the batched Python view (any leading shape) of the same kernels.
 """
 from __future__ import annotations
 
@@ -16,27 +19,650 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .terrain import Terrain
+from .jit import inline_kernel, kernel
+from .linalg import solve_in_place
+from .terrain import Terrain, gradient_at, height_and_nz, height_at
 
 if TYPE_CHECKING:  # pragma: no cover
     from .kinematics import Kinematics
     from .mass import MassProperties
 
-__all__ = ["ContactScan", "scan_contacts", "rim_points", "StaticForces", "static_contact_forces"]
+__all__ = [
+    "CONTACT_T", "SCAN_T", "BETA", "N_SCAN", "ContactScan", "scan_contacts", "rim_points", "StaticForces",
+    "static_contact_forces", "TireContact", "tire_contact_forces", "tire_force", "bekker_sinkage_resistance",
+    "effective_stiffness", "split_two_contacts", "refine_peak", "lobe_credits",
+    "contact_forces_into", "wheel_contact_into", "static_forces_into", "bekker", "effective_stiffness_of",
+    "rim_scan_into", "rim_point_into", "refine_peaks",
+]
 
+#: The contact-force scan (Eq. 4.9): every 3 degrees (the thesis's step) over +/- 135 degrees.
+SCAN_STEP = np.radians(3.0)
+N_SCAN = 2 * int(round(np.radians(135.0) / SCAN_STEP)) + 1
+BETA = np.linspace(-(N_SCAN // 2) * SCAN_STEP, (N_SCAN // 2) * SCAN_STEP, N_SCAN)
+SIN_BETA, COS_BETA = np.sin(BETA), np.cos(BETA)
+
+#: One rover's six contacts (arrays over the wheels, N and m unless noted). ``force`` acts on
+#: the wheel along the radius through its centre; ``point`` is where that line meets the rim;
+#: ``normal`` points from it to the centre. ``compression_back``/``angle_back`` are the primary
+#: contact's, ``..._front`` the secondary's (with three or more lobes the resultant of all but
+#: the primary, its compression that force over k_e); ``gap_back``/``gap_front`` the raw
+#: largest penetrations (negative or -inf: clear); ``angle_valley`` the lowest rim point
+#: between the two contacts (rad).
+CONTACT_T = np.dtype([
+    ("force", "f8", (6, 3)), ("magnitude", "f8", (6,)), ("angle", "f8", (6,)), ("point", "f8", (6, 3)),
+    ("normal", "f8", (6, 3)), ("compression", "f8", (6,)), ("compression_back", "f8", (6,)),
+    ("compression_front", "f8", (6,)), ("angle_back", "f8", (6,)), ("angle_front", "f8", (6,)),
+    ("off_map", "u1", (6,)), ("gap_back", "f8", (6,)), ("gap_front", "f8", (6,)), ("angle_valley", "f8", (6,)),
+])
+
+#: Scratch of one wheel's scan (so that a scan allocates nothing).
+SCAN_T = np.dtype([
+    ("pen", "f8", (N_SCAN,)), ("prom", "f8", (N_SCAN,)), ("ref", "f8", (N_SCAN,)), ("q", "f8", (N_SCAN,)),
+    ("ang", "f8", (N_SCAN,)), ("ks", "i8", (N_SCAN,)), ("kmap", "i8", (N_SCAN,)),
+    ("credit_k", "i8", (N_SCAN,)), ("credit", "f8", (N_SCAN,)),
+    ("stack", "f8", (2 * N_SCAN, 4)), ("runs", "i8", (N_SCAN, 2)), ("sizes", "f8", (N_SCAN,)),
+])
+
+
+# -- the rim and the tire ----------------------------------------------------------------------
+
+@kernel
+def rim_point_into(centre, heading, up, r, sb, cb, out):
+    """The rim point at angle beta (given by sin, cos) into ``out`` (3,), Eq. 2.10 in the wheel
+    plane: centre + r (sin(beta) h - cos(beta) u), m."""
+    for i in range(3):
+        out[i] = centre[i] + r * (sb * heading[i] - cb * up[i])
+
+
+@kernel
+def tire_force(compression, k_e, travel, k_rim):
+    """Contact force (N) of a tire compressed by ``compression`` (m): k_e Delta Y (Eq. 4.10),
+    plus ``k_rim`` (N/m) times the compression beyond ``travel`` (m), where the rim bears
+    (``travel`` inf: the thesis's linear tire over its whole radius).
+
+    The linear tire lets two edges a width w apart, closer than the tire's diameter, carry at
+    most 2 k_e max over d of (r - d) sqrt(1 - (w / 2d)^2), d the edge's distance from the axle
+    (7.5 N for k_e = 600 N/m, r = 0.0587 m and w = 0.08 m), and a heavier wheel is pushed
+    through the slot. With a travel the force stays continuous and piecewise linear; a
+    negative compression (the Jacobian of a wheel about to touch) gives k_e times it.
+    """
+    f = k_e * compression
+    if k_rim > 0.0 and compression > travel:
+        f += k_rim * (compression - travel)
+    return f
+
+
+# -- peaks of a rim's penetration profile ---------------------------------------------------------
+
+@kernel
+def _parabola_vertex(f_minus, f_0, f_plus, valid, reach):
+    """Vertex (value, offset s in samples) of the parabola through three consecutive samples,
+    its offset clipped to ``reach`` samples (the value is the parabola's there); the middle
+    sample itself where there is no concave parabola (not ``valid``: an end of the scan; a
+    flat or convex triple)."""
+    denom = f_minus - 2.0 * f_0 + f_plus
+    if valid and denom < -1e-15 and np.isfinite(denom):
+        s = min(max(0.5 * (f_minus - f_plus) / denom, -reach), reach)
+        return f_0 + 0.5 * s * (f_plus - f_minus + s * denom), s
+    return f_0, 0.0
+
+
+@kernel
+def refine_peak(values, k, beta, max_excess):
+    """Peak value and angle (rad) at sample k (a local maximum of ``values`` over the angles
+    ``beta``), refined by parabolas.
+
+    The parabola through k and its neighbours puts the vertex s samples from k (|s| <= 1/2).
+    Alone it jumps when the best sample passes to a neighbour of an asymmetric profile, as the
+    two triples then give two different vertices. The estimate is therefore a blend of the
+    vertex at k and that of the neighbour on the vertex's side, weighted 1 - |s| and |s|: at
+    the hand-over (|s| = 1/2) both samples give the same mean of the same two vertices, and
+    where the side changes (s = 0) the neighbour's weight is zero, so value and angle are
+    continuous as the profile moves. The value may rise above the best sample by at most
+    ``max_excess`` (clipped): at a terrain edge the profile has a kink, where a parabola would
+    invent a peak; a smooth peak between two samples never rises more than the rim's own sag
+    over a sample step.
+    """
+    n = values.shape[0]
+    f0 = values[max(k - 2, 0)]
+    f1 = values[max(k - 1, 0)]
+    fk = values[k]
+    f3 = values[min(k + 1, n - 1)]
+    f4 = values[min(k + 2, n - 1)]
+    p_k, s = _parabola_vertex(f1, fk, f3, k >= 1 and k <= n - 2, 0.5)
+    up = s >= 0.0
+    side = min(max(k + 1 if up else k - 1, 0), n - 1)
+    if up:
+        p_s, s_s = _parabola_vertex(fk, f3, f4, side >= 1 and side <= n - 2, 1.0)
+    else:
+        p_s, s_s = _parabola_vertex(f0, f1, fk, side >= 1 and side <= n - 2, 1.0)
+    t = abs(s) if np.isfinite(p_s) else 0.0
+    if not t > 0.0:
+        p_s = 0.0
+    db = beta[1] - beta[0]
+    angle = (1.0 - t) * (beta[k] + s * db) + t * (beta[side] + s_s * db)
+    if not np.isfinite(fk):
+        return fk, angle
+    peak = (1.0 - t) * p_k + t * p_s
+    lim = fk + max_excess
+    if np.isnan(peak) or np.isnan(lim):
+        return np.nan, angle
+    return min(peak, lim), angle
+
+
+@kernel
+def split_two_contacts(p_a, p_b, valley):
+    """Penetrations (m) credited to two rim contacts A and B with the lowest penetration
+    ``valley`` between them; symmetric in A and B and continuous.
+
+    With the rim clear of the ground between them (valley <= 0) they are two separate
+    contacts and each keeps its own penetration, as the thesis's Fig. 4.4. With a shallow
+    valley they are two lobes of one contact patch: each keeps its prominence over the
+    valley, and the valley depth is shared in proportion to the prominences. When B merges
+    into A (p_b -> valley) B's share goes to zero and A carries the whole penetration.
+    """
+    v = min(max(valley, 0.0), min(p_a, p_b))
+    pa, pb = max(p_a - v, 0.0), max(p_b - v, 0.0)
+    tot = pa + pb
+    share = pa / tot if tot > 0.0 else 1.0
+    return pa + v * share, pb + v * (1.0 - share)
+
+
+@kernel
+def _sag(r):
+    """How far (m) a rim of radius r rises above the chord over two scan steps: the most a smooth
+    peak between samples exceeds the best sample (unbounded for r = 0)."""
+    return 2.0 * r * (1.0 - np.cos(BETA[1] - BETA[0])) if r > 0.0 else np.inf
+
+
+@kernel
+def rim_peaks(pen, r, sc):
+    """The two contacts of a rim penetration profile ``pen`` (N_SCAN,) and their credited
+    penetrations: (p_a, angle_a, p_b, angle_b, valley angle), m and rad.
+
+    Contact A is the largest penetration; contact B the most prominent other peak, where the
+    prominence of sample j is min(pen_j, pen_j - valley_j) with valley_j the lowest penetration
+    between A and j (the tail of A has none). The penetrations credited to the two follow
+    ``split_two_contacts``, so the force neither jumps when two contacts merge, part or swap
+    rank, nor counts the tail of one contact as a second one. Peaks are refined by a parabola,
+    but never above the best sample by more than the rim's sag over two sample steps, so kinks
+    at terrain edges add nothing. p_b is 0 with no second contact. ``sc``: a ``SCAN_T`` scratch.
+    """
+    n = pen.shape[0]
+    sag = _sag(r)
+    k1 = 0
+    for j in range(1, n):
+        if pen[j] > pen[k1]:
+            k1 = j
+    q1, a1 = refine_peak(pen, k1, BETA, sag)
+    prom = sc.prom
+    valley = pen[k1]
+    for j in range(k1, n):
+        valley = min(valley, pen[j])
+        d = pen[j] - valley
+        pm = pen[j] if pen[j] <= d else d
+        prom[j] = pm if np.isfinite(pm) else -np.inf
+    valley = pen[k1]
+    for j in range(k1, -1, -1):
+        valley = min(valley, pen[j])
+        d = pen[j] - valley
+        pm = pen[j] if pen[j] <= d else d
+        prom[j] = pm if np.isfinite(pm) else -np.inf
+    k2 = 0
+    for j in range(1, n):
+        if prom[j] > prom[k2]:
+            k2 = j
+    has_b = prom[k2] > 0.0
+    lo, hi = min(k1, k2), max(k1, k2)
+    kv = lo
+    for j in range(lo + 1, hi + 1):
+        if pen[j] < pen[kv]:
+            kv = j
+    q2, a2 = refine_peak(pen, k2, BETA, sag)
+    if has_b:
+        pa, pb = split_two_contacts(q1, q2, pen[kv])
+        return pa, a1, pb, a2, BETA[kv]
+    return q1, a1, 0.0, a2, BETA[kv]
+
+
+@kernel
+def _runs_above(pen, lo, hi, level, runs):
+    """The maximal runs of ``pen[lo..hi]`` above ``level`` into ``runs`` (k, 2: first, last
+    index); returns k."""
+    k = 0
+    inside = False
+    for i in range(lo, hi + 1):
+        above = pen[i] > level
+        if above and not inside:
+            runs[k, 0] = i
+            inside = True
+        elif not above and inside:
+            runs[k, 1] = i - 1
+            k += 1
+            inside = False
+    if inside:
+        runs[k, 1] = hi
+        k += 1
+    return k
+
+
+@kernel
+def _rises(pen, a, b, level):
+    """Integral over t > level of the number of runs of ``pen[a..b]`` above t (m): the sum of
+    each sample's rise over the higher of its left neighbour and ``level``."""
+    total = 0.0
+    for i in range(a, b + 1):
+        prev = pen[i - 1] if i > a else -np.inf
+        total += max(pen[i] - max(prev, level), 0.0)
+    return total
+
+
+@kernel
+def lobe_credits_into(pen, sc):
+    """Penetration (m) credited to every lobe of one rim's profile ``pen``: for lobe i,
+    ``sc.credit_k[i]`` the sample index of its peak and ``sc.credit[i]`` its credit; returns
+    the number of lobes. ``split_two_contacts`` for any number of lobes.
+
+    Each run of the profile above the ground (pen > 0) is one contact patch or a set of
+    separate ones. A run splits at its lowest valley between peaks into runs above that level;
+    the layer below the split (and whatever the run inherited from below) is shared between
+    them in proportion to their size above the split, the integral over levels of how many
+    runs each has (``_rises``); a run with one peak credits all it holds to that peak. For two
+    lobes this is ``split_two_contacts``; with three or more the credits stay continuous when
+    lobes swap rank, merge or part. (Depth first, in order: the splits' explicit stack.)
+    """
+    n = pen.shape[0]
+    stack, runs, sizes = sc.stack, sc.runs, sc.sizes
+    count = 0
+    sp = 0
+    k = _runs_above(pen, 0, n - 1, 0.0, runs)
+    for i in range(k - 1, -1, -1):
+        stack[sp, 0], stack[sp, 1], stack[sp, 2], stack[sp, 3] = runs[i, 0], runs[i, 1], 0.0, 0.0
+        sp += 1
+    while sp > 0:
+        sp -= 1
+        lo, hi, base, inherited = int(stack[sp, 0]), int(stack[sp, 1]), stack[sp, 2], stack[sp, 3]
+        n_peaks, first, last, best = 0, -1, -1, lo
+        for i in range(lo, hi + 1):
+            left = pen[i - 1] if i > lo else -np.inf
+            right = pen[i + 1] if i < hi else -np.inf
+            if pen[i] > left and pen[i] >= right:
+                n_peaks += 1
+                if first < 0:
+                    first = i
+                last = i
+            if pen[i] > pen[best]:
+                best = i
+        if n_peaks <= 1:
+            sc.credit_k[count] = best
+            sc.credit[count] = inherited + pen[best] - base
+            count += 1
+            continue
+        level = pen[first]
+        for i in range(first, last + 1):
+            level = min(level, pen[i])
+        k = _runs_above(pen, lo, hi, level, runs)
+        total = 0.0
+        for i in range(k):
+            sizes[i] = _rises(pen, runs[i, 0], runs[i, 1], level)
+            total += sizes[i]
+        layer = inherited + level - base
+        for i in range(k - 1, -1, -1):
+            share = sizes[i] / total if total > 0.0 else 1.0 / k
+            stack[sp, 0], stack[sp, 1], stack[sp, 2], stack[sp, 3] = runs[i, 0], runs[i, 1], level, layer * share
+            sp += 1
+    return count
+
+
+@kernel
+def _three_or_more_lobes(pen, r, k_e, travel, k_rim, sc, f_up, f_fw, pb, pf, lf):
+    """The combined force of a wheel whose profile has three or more lobes, every lobe counted
+    with its ``lobe_credits`` (peaks refined as ``rim_peaks`` does); returns (f_up, f_fw, pb,
+    pf, lf) with the secondary fields then the resultant of all lobes but the primary. With
+    fewer lobes the arguments come back unchanged."""
+    n = pen.shape[0]
+    n_peaks = 0
+    for j in range(n):
+        if j == 0:
+            peak = pen[0] >= pen[1]
+        elif j == n - 1:
+            peak = pen[n - 1] > pen[n - 2]
+        else:
+            peak = pen[j] > pen[j - 1] and pen[j] >= pen[j + 1]
+        sc.kmap[j] = -1
+        if peak and pen[j] > 0.0:
+            sc.ks[n_peaks] = j
+            sc.kmap[j] = n_peaks
+            n_peaks += 1
+    if n_peaks < 3:
+        return f_up, f_fw, pb, pf, lf
+    sag = _sag(r)
+    ref = sc.ref
+    for j in range(n):
+        ref[j] = pen[j]
+    for i in range(n_peaks):
+        sc.q[i], sc.ang[i] = refine_peak(pen, sc.ks[i], BETA, sag)
+    for i in range(n_peaks):
+        ref[sc.ks[i]] = sc.q[i]
+    count = lobe_credits_into(ref, sc)
+    k_prim = 0
+    for j in range(1, n):
+        if pen[j] > pen[k_prim]:
+            k_prim = j
+    up = fw = sec_up = sec_fw = 0.0
+    for i in range(count):
+        k, c = sc.credit_k[i], sc.credit[i]
+        a = sc.ang[sc.kmap[k]] if sc.kmap[k] >= 0 else BETA[k]
+        f = tire_force(c, k_e, travel, k_rim)
+        up += f * np.cos(a)
+        fw -= f * np.sin(a)
+        if k == k_prim:
+            pb = c
+        else:
+            sec_up += f * np.cos(a)
+            sec_fw -= f * np.sin(a)
+    if sec_up != 0.0 or sec_fw != 0.0:
+        lf = np.arctan2(-sec_fw, sec_up)
+        pf = np.hypot(sec_up, sec_fw) / max(k_e, 1e-12)
+    return up, fw, pb, pf, lf
+
+
+@kernel
+def _radial_depth(ter, px, py, pz, centre, pen, r):
+    """The penetration ``pen`` (m) of the rim point (px, py, pz), capped at its depth along the
+    rim's radius.
+
+    The depth normal to the local triangle is right while a rim point is within a grid cell of
+    the surface it entered; a point pushed deeper into a near-vertical face lies under the top
+    of the block and would read the block's full height. The depth is therefore the smaller of
+    that and the distance from the point towards the wheel centre to where it leaves the
+    terrain (14 bisections, then a secant between the last two bounds). On a plane the radial
+    distance is never the smaller, so planes read as before; there is no depth threshold, so
+    the depth stays continuous as the wheel moves."""
+    d0, d1, d2 = centre[0] - px, centre[1] - py, centre[2] - pz
+    nrm = max(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2), 1e-12)
+    d0, d1, d2 = d0 / nrm, d1 / nrm, d2 / nrm
+    depth = min(pen, r)
+    clear = pz + depth * d2 - height_at(ter, px + depth * d0, py + depth * d1)
+    if not clear > 0.0:  # moved in by its depth it lands on or under the surface: as on a plane
+        return pen
+    lo, hi = 0.0, depth
+    c_lo = pz - height_at(ter, px, py)
+    c_hi = clear
+    for _ in range(14):
+        mid = 0.5 * (lo + hi)
+        c = pz + mid * d2 - height_at(ter, px + mid * d0, py + mid * d1)
+        if c >= 0.0:
+            hi, c_hi = mid, c
+        else:
+            lo, c_lo = mid, c
+    w = -c_lo / (c_hi - c_lo) if c_hi - c_lo > 0.0 else 1.0
+    if np.isnan(w):
+        w = 1.0
+    radial = lo + min(max(w, 0.0), 1.0) * (hi - lo)
+    return min(pen, radial)
+
+
+@kernel
+def wheel_contact_into(ter, centre, heading, up, r, k_e, travel, k_rim, sc, con, w):
+    """Contact force of one tire from its compression (Eq. 4.9-4.11) into wheel ``w`` of the
+    ``CONTACT_T`` record ``con``.
+
+    The rim is scanned every 3 degrees (as the thesis) for the penetration into the terrain
+    (Eq. 4.9). Two changes make steep faces behave: the penetration is measured normal to the
+    terrain, (terrain height - rim height) times n_z, which on a plane is the true depth (the
+    thesis's vertical Delta Y makes a contact on a slope alpha stiffer by 1/cos(alpha): 12 % on
+    terrain I's ramp, ten times on a near-vertical step face); and the scan covers beta in
+    [-135, 135] degrees instead of the lower half, so a wall taller than the axle pushes the
+    wheel back instead of passing through its upper half. The thesis takes the largest Delta Y
+    of the back half and of the front half as two contacts (Fig. 4.4), each giving
+    k_e Delta Y_max along its radius (Eq. 4.10), added into one force and contact angle (Eq.
+    4.11 with the x-component's sin). Taken literally, a single contact ahead of the bottom is
+    also found by the back half at beta = 0 (the tail of the same contact), which doubles the
+    force and tilts it towards vertical: on a 10 degree slope the normal forces then do net
+    work on the rover. Here the two contacts are the primary peak and a second, separate peak
+    (``rim_peaks``), and a profile with three or more lobes counts every lobe (``lobe_credits``).
+    """
+    pen = sc.pen
+    off = False
+    for k in range(N_SCAN):
+        sb, cb = SIN_BETA[k], COS_BETA[k]
+        px = centre[0] + r * (sb * heading[0] - cb * up[0])
+        py = centre[1] + r * (sb * heading[1] - cb * up[1])
+        pz = centre[2] + r * (sb * heading[2] - cb * up[2])
+        ground, n_z = height_and_nz(ter, px, py)
+        p = (ground - pz) * n_z
+        if p > 0.0:
+            p = _radial_depth(ter, px, py, pz, centre, p, r)
+        if np.isnan(p):
+            off = True
+            p = -np.inf
+        pen[k] = p
+    p1, l1, p2, l2, lv = rim_peaks(pen, r, sc)
+    lb, lf = l1, l2
+    pb, pf = max(p1, 0.0), p2
+    fb, ff = tire_force(pb, k_e, travel, k_rim), tire_force(pf, k_e, travel, k_rim)
+    f_up = fb * np.cos(lb) + ff * np.cos(lf)  # along the wheel's up
+    f_fw = -fb * np.sin(lb) - ff * np.sin(lf)  # along its heading (Eq. 4.11, corrected)
+    f_up, f_fw, pb, pf, lf = _three_or_more_lobes(pen, r, k_e, travel, k_rim, sc, f_up, f_fw, pb, pf, lf)
+    mag = np.hypot(f_up, f_fw)
+    if mag > 0.0:
+        lam = np.arctan2(-f_fw, f_up)
+    else:
+        lam = lb if pb >= pf else lf
+    cl, sl = np.cos(lam), np.sin(lam)
+    for i in range(3):
+        nrm = cl * up[i] - sl * heading[i]
+        con.normal[w, i] = nrm
+        con.force[w, i] = mag * nrm
+        con.point[w, i] = centre[i] - r * nrm
+    con.magnitude[w] = mag
+    con.angle[w] = lam
+    con.compression[w] = max(pb, pf)
+    con.compression_back[w] = pb
+    con.compression_front[w] = pf
+    con.angle_back[w] = lb
+    con.angle_front[w] = lf
+    con.off_map[w] = 1 if off else 0
+    con.gap_back[w] = p1
+    con.gap_front[w] = p2 if p2 > 0.0 else -np.inf
+    con.angle_valley[w] = lv
+
+
+@kernel
+def contact_forces_into(ter, m, kin, k_e, sc, con):
+    """All six tires' contacts (``wheel_contact_into``) for the kinematics ``kin`` into ``con``;
+    ``k_e`` the effective tire-ground stiffness (N/m, held for the run: assumption 35)."""
+    for w in range(6):
+        wheel_contact_into(ter, kin.centres[w], kin.heading[w], kin.up[w], m.r, k_e, m.tire_travel, m.rim_k,
+                           sc, con, w)
+
+
+# -- the placement scan: each tire's lowest rim point, Eq. 2.9-2.10 -----------------------------
+
+@kernel
+def rim_scan_into(ter, centre, heading, up, r, beta, refine, out):
+    """The rim point of one tire that lies lowest against the terrain (Eq. 2.10's Delta Y_max):
+    ``out`` = (clearance m, negative = penetration; beta rad; x, y, z of the point; off_map),
+    clearance NaN when part of the rim lies off the map.
+
+    The thesis scans the lower half in 15 steps of pi/15. Here the rim is sampled at ``beta``
+    (every degree) and the best sample refined by ``refine`` golden-section steps within one
+    sample either side, so a contact on a crease of the triangulated terrain (where the
+    clearance has a kink a parabola would miss) is found to micrometres or better."""
+    n = beta.shape[0]
+    half = beta[n - 1]
+    off = False
+    best_k, best_c = 0, np.inf
+    for k in range(n):
+        sb, cb = np.sin(beta[k]), np.cos(beta[k])
+        px = centre[0] + r * (sb * heading[0] - cb * up[0])
+        py = centre[1] + r * (sb * heading[1] - cb * up[1])
+        pz = centre[2] + r * (sb * heading[2] - cb * up[2])
+        c = pz - height_at(ter, px, py)
+        if np.isnan(c):
+            off = True
+            c = np.inf
+        if c < best_c:
+            best_k, best_c = k, c
+    best_b = beta[best_k]
+    if refine > 0:
+        db = beta[1] - beta[0]
+        lo = max(best_b - db, -half)
+        hi = min(best_b + db, half)
+        gr = 0.5 * (np.sqrt(5.0) - 1.0)
+        b1, b2 = hi - gr * (hi - lo), lo + gr * (hi - lo)
+        f1 = _rim_clearance(ter, centre, heading, up, r, b1)
+        f2 = _rim_clearance(ter, centre, heading, up, r, b2)
+        for _ in range(refine):
+            if f1 < f2:  # the minimum lies in [lo, b2]
+                hi = b2
+                b2, f2 = b1, f1
+                b1 = hi - gr * (hi - lo)
+                f1 = _rim_clearance(ter, centre, heading, up, r, b1)
+            else:  # in [b1, hi]
+                lo = b1
+                b1, f1 = b2, f2
+                b2 = lo + gr * (hi - lo)
+                f2 = _rim_clearance(ter, centre, heading, up, r, b2)
+        bm = b1 if f1 < f2 else b2
+        fm = np.nan if (np.isnan(f1) or np.isnan(f2)) else min(f1, f2)
+        if np.isfinite(fm) and fm < best_c:
+            best_b, best_c = bm, fm
+    sb, cb = np.sin(best_b), np.cos(best_b)
+    out[0] = np.nan if off else best_c
+    out[1] = best_b
+    for i in range(3):
+        out[2 + i] = centre[i] + r * (sb * heading[i] - cb * up[i])
+    out[5] = 1.0 if off else 0.0
+
+
+@kernel
+def _rim_clearance(ter, centre, heading, up, r, beta):
+    sb, cb = np.sin(beta), np.cos(beta)
+    return (centre[2] + r * (sb * heading[2] - cb * up[2])
+            - height_at(ter, centre[0] + r * (sb * heading[0] - cb * up[0]), centre[1] + r * (sb * heading[1] - cb * up[1])))
+
+
+# -- static ground reactions, Sec. 3.1 --------------------------------------------------------------
+
+@kernel
+def _moment_arm(p, o, ax, ay, az):
+    """(p - o) . (e_z x a) for a = (ax, ay, az): the moment about the axis a through o of a unit
+    vertical force at p."""
+    return (p[0] - o[0]) * (-ay) + (p[1] - o[1]) * ax
+
+
+@kernel
+def static_forces_into(mr, g, kin, points, angles, out):
+    """Exact static solve of the six ground reactions at rest (replaces Eq. 3.8-3.10) into
+    ``out`` (4, 6): vertical load, normal force f_c, tractive force f_s and lateral force, N.
+
+    As the thesis assumes (assumption 10, Fig. 3.6), each wheel's ground reaction is vertical:
+    the braked tire's friction cancels the horizontal part of the normal force, so the static
+    tractive force is f_s = f_c tan(lambda) (Eq. 3.11). The six vertical loads V_i then follow
+    exactly from six equilibrium equations: on each side, no moment about the bogie pivot
+    (bogie wheels and bogie weight) and none about the rocker pivot (all three wheels, rocker
+    and bogie weights): the hinges are frictionless (assumption 27) and the differential
+    transmits no torque because the body's centre of gravity lies on the pivot axis
+    (assumption 19); plus vertical force balance (sum V_i = m_t g) and no moment about the
+    level frame's forward axis (roll). On flat ground this equals Eq. 3.8-3.10. The normal
+    force is the reaction's component along the contact normal (contact to wheel centre); the
+    tractive and lateral forces its components along the rim tangent and the axle.
+    """
+    L = kin.level
+    ax0, ax1, ax2 = L[0, 1], L[1, 1], L[2, 1]  # pivot axis: level y
+    fx0, fx1, fx2 = L[0, 0], L[1, 0], L[2, 0]  # forward: level x
+    A = np.zeros((6, 6))
+    rhs = np.zeros(6)
+    m_b, m_r = mr.bogie_mass, mr.rocker_mass
+    for s in range(2):
+        f, md, rr = 3 * s, 3 * s + 1, 3 * s + 2
+        P, Q = kin.rocker_pivots[s], kin.bogie_pivots[s]
+        cg_b, cg_r = kin.bogie_cgs[s], kin.rocker_cgs[s]
+        for wh in (f, md):
+            A[2 * s, wh] = _moment_arm(points[wh], Q, ax0, ax1, ax2)
+        rhs[2 * s] = m_b * g * _moment_arm(cg_b, Q, ax0, ax1, ax2)
+        for wh in (f, md, rr):
+            A[2 * s + 1, wh] = _moment_arm(points[wh], P, ax0, ax1, ax2)
+        rhs[2 * s + 1] = g * (m_b * _moment_arm(cg_b, P, ax0, ax1, ax2) + m_r * _moment_arm(cg_r, P, ax0, ax1, ax2))
+    for wh in range(6):
+        A[4, wh] = 1.0
+        A[5, wh] = _moment_arm(points[wh], kin.position, fx0, fx1, fx2)
+    rhs[4] = mr.total * g
+    rhs[5] = g * (m_b * (_moment_arm(kin.bogie_cgs[0], kin.position, fx0, fx1, fx2)
+                         + _moment_arm(kin.bogie_cgs[1], kin.position, fx0, fx1, fx2))
+                  + m_r * (_moment_arm(kin.rocker_cgs[0], kin.position, fx0, fx1, fx2)
+                           + _moment_arm(kin.rocker_cgs[1], kin.position, fx0, fx1, fx2)))
+    solve_in_place(A, rhs, 6)
+    for wh in range(6):
+        V = rhs[wh]
+        d0, d1, d2 = (kin.centres[wh, 0] - points[wh, 0], kin.centres[wh, 1] - points[wh, 1],
+                      kin.centres[wh, 2] - points[wh, 2])
+        n_z = d2 / np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        cl, sl = np.cos(angles[wh]), np.sin(angles[wh])
+        out[0, wh] = V
+        out[1, wh] = V * n_z
+        out[2, wh] = V * (cl * kin.heading[wh, 2] + sl * kin.up[wh, 2])
+        out[3, wh] = V * kin.axle[wh, 2]
+
+
+# -- Bekker sand: sinkage and rolling resistance, Eq. 3.17 (corrected), and stiffness, Eq. 3.23-3.24 --
+
+N_PER_LB = 4.4482216152605
+M_PER_IN = 0.0254
+
+
+@kernel
+def bekker(load, r, w_t, n, k_c, k_phi):
+    """Wheel sinkage y_s (m) and rolling resistance f_r (N) on Bekker soil, Eq. 3.17 as corrected.
+
+    In Bekker's units (W wheel load in lb, b = w_t tire width and D = 2r diameter in inches,
+    k_c, k_phi the soil moduli in lb/in^(n+1) and lb/in^(n+2), n the sinkage exponent; thesis
+    ref. [9] pp. 240, 437-439):
+
+        y_s = (3 W / ((3 - n)(k_c + b k_phi) sqrt(D)))^(2 / (2n + 1))
+        R   = (3 W)^((2n+2)/(2n+1)) / ((3 - n)^((2n+2)/(2n+1)) (n + 1) (k_c + b k_phi)^(1/(2n+1)) D^((n+1)/(2n+1)))
+
+    For n = 1.1, k_c = 0.1, k_phi = 3.9 these are the thesis's printed constants 1.313, 4.877,
+    0.656 and 0.3125 (its sinkage formula lost the exponent in print). Inputs and outputs are
+    SI; the conversion happens here only. A load <= 0 gives no sinkage and no resistance.
+    """
+    W = max(load, 0.0) / N_PER_LB
+    b = w_t / M_PER_IN
+    D = 2.0 * r / M_PER_IN
+    k = k_c + b * k_phi
+    y_s_in = (3.0 * W / ((3.0 - n) * k * np.sqrt(D))) ** (2.0 / (2.0 * n + 1.0))
+    e = (2.0 * n + 2.0) / (2.0 * n + 1.0)
+    R_lb = (3.0 * W) ** e / ((3.0 - n) ** e * (n + 1.0) * k ** (1.0 / (2.0 * n + 1.0)) * D ** ((n + 1.0) / (2.0 * n + 1.0)))
+    return y_s_in * M_PER_IN, R_lb * N_PER_LB
+
+
+@kernel
+def effective_stiffness_of(load, r, w_t, k_w, n, k_c, k_phi):
+    """Effective tire-ground stiffness (N/m), Eq. 3.23-3.24: tire and soil springs in series.
+
+    Rock is rigid (assumption 15; ``n`` NaN): k_e = k_w. On sand the soil stiffness is the
+    secant k_s = f_c / y_s of Bekker's sinkage at the load, and k_e = k_s k_w / (k_s + k_w)."""
+    if np.isnan(n):
+        return k_w
+    y_s, _ = bekker(load, r, w_t, n, k_c, k_phi)
+    k_s = load / y_s if y_s > 0.0 else np.inf
+    return k_s * k_w / (k_s + k_w) if np.isfinite(k_s) else k_w
+
+
+# -- the batched Python view ----------------------------------------------------------------------
 
 def rim_points(centre: np.ndarray, heading: np.ndarray, up: np.ndarray, r: float, beta: np.ndarray) -> np.ndarray:
-    """World points on the rim, Eq. 2.10 in the wheel plane (m).
-
-    centre, heading, up: (..., 3); beta: (..., k) or (k,) rad. Returns (..., k, 3).
-    """
+    """World points on the rim, Eq. 2.10 in the wheel plane (m): centre + r (sin(beta) h -
+    cos(beta) u). centre, heading, up: (..., 3); beta: (..., k) or (k,) rad. Returns (..., k, 3)."""
     sb, cb = np.sin(beta)[..., None], np.cos(beta)[..., None]
     return centre[..., None, :] + r * (sb * heading[..., None, :] - cb * up[..., None, :])
 
 
 @dataclass(frozen=True)
 class ContactScan:
-    """Per-wheel result of a rim scan; every array has the wheels' leading shape (...)."""
+    """Per-wheel result of a placement rim scan; every array has the wheels' leading shape (...)."""
 
     clearance: np.ndarray  # m: lowest rim point height above the terrain (negative = penetration)
     angle: np.ndarray  # rad: contact angle lambda (beta of that point)
@@ -45,56 +671,30 @@ class ContactScan:
     off_map: np.ndarray  # bool: part of the scanned rim lies off the map
 
 
+@kernel
+def _scan_batch(ter, centres, headings, ups, r, beta, refine, out, normals):
+    for k in range(centres.shape[0]):
+        rim_scan_into(ter, centres[k], headings[k], ups[k], r, beta, refine, out[k])
+        gx, gy = gradient_at(ter, out[k, 2], out[k, 3])
+        nrm = np.sqrt(gx * gx + gy * gy + 1.0)
+        normals[k, 0], normals[k, 1], normals[k, 2] = -gx / nrm, -gy / nrm, 1.0 / nrm
+
+
 def scan_contacts(terrain: Terrain, centre: np.ndarray, heading: np.ndarray, up: np.ndarray, r: float,
                   step: float = np.radians(1.0), half_range: float = np.pi / 2, refine: int = 30) -> ContactScan:
-    """Find each tire's contact by scanning its rim (Eq. 2.9-2.10), vectorised over (...).
-
-    The thesis scans the lower half in 15 steps of pi/15. Here the rim is sampled every
-    ``step`` (1 degree) and the best sample is refined by ``refine`` golden-section steps
-    within one sample either side, so a contact on a crease of the triangulated terrain (where
-    the clearance has a kink a parabola would miss) is found to micrometres or better.
-    """
+    """Each tire's lowest rim point against the terrain (kernel ``rim_scan_into``), batched over
+    the wheels' leading shape (...): samples every ``step`` over +/- ``half_range``, refined."""
+    centre = np.asarray(centre, float)
+    shape = centre.shape[:-1]
     n = int(np.ceil(2 * half_range / step)) + 1
     beta = np.linspace(-half_range, half_range, n)
-    pts = rim_points(centre, heading, up, r, beta)  # (..., n, 3)
-    clear = pts[..., 2] - terrain.height(pts[..., 0], pts[..., 1])  # (..., n)
-    off = np.isnan(clear).any(-1)
-    clear_f = np.where(np.isnan(clear), np.inf, clear)
-    k = np.argmin(clear_f, -1)
-    best_b = beta[k]
-    best_c = np.take_along_axis(clear_f, k[..., None], -1)[..., 0]
-
-    def clearance_at(b):
-        pt = rim_points(centre, heading, up, r, b[..., None])[..., 0, :]
-        return pt[..., 2] - terrain.height(pt[..., 0], pt[..., 1])
-
-    if refine > 0:
-        db = beta[1] - beta[0]
-        lo = np.maximum(best_b - db, -half_range)
-        hi = np.minimum(best_b + db, half_range)
-        gr = 0.5 * (np.sqrt(5.0) - 1.0)
-        b1, b2 = hi - gr * (hi - lo), lo + gr * (hi - lo)
-        f1, f2 = clearance_at(b1), clearance_at(b2)
-        with np.errstate(invalid="ignore"):
-            for _ in range(refine):
-                left = f1 < f2  # the minimum lies in [lo, b2]; else in [b1, hi]
-                hi = np.where(left, b2, hi)
-                lo = np.where(left, lo, b1)
-                nb1 = np.where(left, hi - gr * (hi - lo), b2)
-                nb2 = np.where(left, b1, lo + gr * (hi - lo))
-                fp = clearance_at(np.where(left, nb1, nb2))
-                f1, f2 = np.where(left, fp, f2), np.where(left, f1, fp)
-                b1, b2 = nb1, nb2
-        # (the loop above keeps f1 = clearance(b1), f2 = clearance(b2))
-        bm = np.where(f1 < f2, b1, b2)
-        fm = np.minimum(f1, f2)
-        better = np.isfinite(fm) & (fm < best_c)
-        best_b = np.where(better, bm, best_b)
-        best_c = np.where(better, fm, best_c)
-    point = rim_points(centre, heading, up, r, best_b[..., None])[..., 0, :]
-    clearance = np.where(off, np.nan, best_c)
-    normal = terrain.normal(point[..., 0], point[..., 1])
-    return ContactScan(clearance, best_b, point, normal, off)
+    flat = [np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), centre.shape).reshape(-1, 3))
+            for a in (centre, heading, up)]
+    out = np.empty((flat[0].shape[0], 6))
+    normals = np.empty((flat[0].shape[0], 3))
+    _scan_batch(terrain.arrays, *flat, float(r), beta, int(refine), out, normals)
+    return ContactScan(out[:, 0].reshape(shape), out[:, 1].reshape(shape), out[:, 2:5].reshape(shape + (3,)),
+                       normals.reshape(shape + (3,)), out[:, 5].reshape(shape) > 0.5)
 
 
 @dataclass(frozen=True)
@@ -113,140 +713,55 @@ class StaticForces:
         return np.all(self.vertical_load >= -1e-9 * self.weight, -1)
 
 
+@kernel
+def _static_batch(mr, g, kins, points, angles, out):
+    for b in range(kins.shape[0]):
+        static_forces_into(mr, g, kins[b], points[b], angles[b], out[b])
+
+
+def _kin_records(kin: "Kinematics"):
+    from .kinematics import KIN_T
+
+    shape = kin.position.shape[:-1]
+    n = int(np.prod(shape, dtype=int))
+    recs = np.zeros(n, KIN_T).view(np.recarray)
+    for name, arr in (("position", kin.position), ("level", kin.level_frame), ("body", kin.body_frame),
+                      ("rocker_pivots", kin.rocker_pivots), ("bogie_pivots", kin.bogie_pivots),
+                      ("rocker_cgs", kin.rocker_cgs), ("bogie_cgs", kin.bogie_cgs), ("centres", kin.wheel_centres),
+                      ("heading", kin.wheel_heading), ("up", kin.wheel_up), ("axle", kin.wheel_axle)):
+        recs[name] = np.asarray(arr).reshape((n,) + recs[name].shape[1:])
+    return recs, shape
+
+
 def static_contact_forces(kin: "Kinematics", mass: "MassProperties", g: float) -> StaticForces:
-    """Exact static solve of the six ground reactions at rest (replaces Eq. 3.8-3.10).
+    """Exact static ground reactions at rest (kernel ``static_forces_into``) of a placement's
+    kinematics (its ``contact_points`` and ``contact_angles`` set), batched."""
+    recs, shape = _kin_records(kin)
+    n = recs.shape[0]
+    out = np.empty((n, 4, 6))
+    _static_batch(mass.record, float(g), recs, np.ascontiguousarray(np.asarray(kin.contact_points).reshape(n, 6, 3)),
+                  np.ascontiguousarray(np.asarray(kin.contact_angles, float).reshape(n, 6)), out)
+    out = out.reshape(shape + (4, 6))
+    return StaticForces(out[..., 0, :], out[..., 1, :], out[..., 2, :], out[..., 3, :], mass.total * g)
 
-    As the thesis assumes (assumption 10, Fig. 3.6), each wheel's ground reaction is vertical:
-    the braked tire's friction cancels the horizontal part of the normal force, so the static
-    tractive force is f_s = f_c tan(lambda) (Eq. 3.11). The six vertical loads V_i then follow
-    exactly from six equilibrium equations: on each side, no moment about the bogie pivot
-    (bogie wheels and bogie weight) and none about the rocker pivot (all three wheels, rocker
-    and bogie weights): the hinges are frictionless (assumption 27) and the differential
-    transmits no torque because the body's centre of gravity lies on the pivot axis
-    (assumption 19); plus vertical force balance (sum V_i = m_t g) and no moment about the
-    level frame's forward axis (roll). The thesis's Eq. 3.8-3.10 solve the same balance in
-    the side plane with f_yL = m_B g / (2 cos theta_x) and drop small terms; on flat ground
-    both give the same loads.
-
-    The reported normal force is the reaction's component along the contact normal (from
-    the contact to the wheel centre), f_c = V (z . n_c); tractive and lateral forces are its
-    components along the rim tangent and the axle.
-    """
-    centres, points = kin.wheel_centres, kin.contact_points
-    shape = centres.shape[:-2]
-    ez = np.array([0.0, 0.0, 1.0])
-    axis = kin.level_frame[..., :, 1]  # pivot axis (level frame y), (..., 3)
-    fwd = kin.level_frame[..., :, 0]
-    origin = kin.position
-    # For a vertical force F ez at p, its moment about an axis a through o is ((p - o) x ez) . a
-    # = (p - o) . (ez x a).
-    ez_x_axis = np.cross(ez, axis)
-    ez_x_fwd = np.cross(ez, fwd)
-    A = np.zeros(shape + (6, 6))
-    rhs = np.zeros(shape + (6,))
-    m_b, m_r = mass.bogie.mass, mass.rocker.mass
-    for s, (f, m, rr) in enumerate(((0, 1, 2), (3, 4, 5))):
-        P = kin.rocker_pivots[..., s, :]
-        Q = kin.bogie_pivots[..., s, :]
-        cg_b = kin.bogie_cgs[..., s, :]
-        cg_r = kin.rocker_cgs[..., s, :]
-        row_b, row_r = 2 * s, 2 * s + 1
-        for w in (f, m):
-            A[..., row_b, w] = np.einsum("...i,...i->...", points[..., w, :] - Q, ez_x_axis)
-        rhs[..., row_b] = m_b * g * np.einsum("...i,...i->...", cg_b - Q, ez_x_axis)
-        for w in (f, m, rr):
-            A[..., row_r, w] = np.einsum("...i,...i->...", points[..., w, :] - P, ez_x_axis)
-        rhs[..., row_r] = g * (m_b * np.einsum("...i,...i->...", cg_b - P, ez_x_axis)
-                               + m_r * np.einsum("...i,...i->...", cg_r - P, ez_x_axis))
-    A[..., 4, :] = 1.0
-    rhs[..., 4] = mass.total * g
-    A[..., 5, :] = np.einsum("...wi,...i->...w", points - origin[..., None, :], ez_x_fwd)
-    link_cgs = np.concatenate([kin.bogie_cgs, kin.rocker_cgs], -2)
-    link_m = np.array([m_b, m_b, m_r, m_r])
-    rhs[..., 5] = g * np.einsum("...ki,...i,k->...", link_cgs - origin[..., None, :], ez_x_fwd, link_m)
-    V = np.linalg.solve(A, rhs[..., None])[..., 0]
-    n_c = (centres - points) / np.linalg.norm(centres - points, axis=-1, keepdims=True)
-    # Rim tangent in the rolling direction at the contact: rotate the contact normal by +90
-    # degrees in the wheel plane: t = cos(l) h + sin(l) u for contact angle l.
-    lam = kin.contact_angles[..., None]
-    tangent = np.cos(lam) * kin.wheel_heading + np.sin(lam) * kin.wheel_up
-    return StaticForces(
-        vertical_load=V,
-        normal_force=V * n_c[..., 2],
-        tractive_force=V * tangent[..., 2],
-        lateral_force=V * kin.wheel_axle[..., 2],
-        weight=mass.total * g,
-    )
-
-
-# -- Bekker sand: sinkage and rolling resistance, Eq. 3.17 (corrected), and stiffness, Eq. 3.23-3.24 --
-
-_N_PER_LB = 4.4482216152605
-_M_PER_IN = 0.0254
-
-
-def bekker_sinkage_resistance(load, r: float, w_t: float, bekker: tuple[float, float, float]):
-    """Wheel sinkage y_s (m) and rolling resistance f_r (N) on Bekker soil, Eq. 3.17 as corrected.
-
-    In Bekker's units (W wheel load in lb, b = w_t tire width and D = 2r diameter in inches,
-    k_c, k_phi the soil moduli in lb/in^(n+1) and lb/in^(n+2), n the sinkage exponent; thesis
-    ref. [9] pp. 240, 437-439; modeling-notes.md Sec. 2):
-
-        y_s = (3 W / ((3 - n)(k_c + b k_phi) sqrt(D)))^(2 / (2n + 1))
-        R   = (3 W)^((2n+2)/(2n+1)) / ((3 - n)^((2n+2)/(2n+1)) (n + 1) (k_c + b k_phi)^(1/(2n+1)) D^((n+1)/(2n+1)))
-
-    For n = 1.1, k_c = 0.1, k_phi = 3.9 these are the thesis's printed constants 1.313, 4.877,
-    0.656 and 0.3125. Inputs and outputs are SI; the conversion happens here only. ``load``
-    broadcasts; a load <= 0 gives no sinkage and no resistance.
-    """
-    n, k_c, k_phi = bekker
-    W = np.maximum(np.asarray(load, float), 0.0) / _N_PER_LB
-    b = w_t / _M_PER_IN
-    D = 2.0 * r / _M_PER_IN
-    k = k_c + b * k_phi
-    y_s_in = (3.0 * W / ((3.0 - n) * k * np.sqrt(D))) ** (2.0 / (2.0 * n + 1.0))
-    e = (2.0 * n + 2.0) / (2.0 * n + 1.0)
-    R_lb = (3.0 * W) ** e / ((3.0 - n) ** e * (n + 1.0) * k ** (1.0 / (2.0 * n + 1.0)) * D ** ((n + 1.0) / (2.0 * n + 1.0)))
-    return y_s_in * _M_PER_IN, R_lb * _N_PER_LB
-
-
-def effective_stiffness(load, r: float, w_t: float, k_w: float, bekker: tuple[float, float, float] | None):
-    """Effective tire-ground stiffness (N/m), Eq. 3.23-3.24: tire and soil springs in series.
-
-    Rock is rigid (assumption 15): k_e = k_w. On sand the soil stiffness is the secant
-    k_s = f_c / y_s of Bekker's sinkage at the load, and k_e = k_s k_w / (k_s + k_w).
-    """
-    load = np.asarray(load, float)
-    if bekker is None:
-        return np.full(load.shape, float(k_w))
-    y_s, _ = bekker_sinkage_resistance(load, r, w_t, bekker)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        k_s = np.where(y_s > 0, load / np.where(y_s > 0, y_s, 1.0), np.inf)
-    return np.where(np.isfinite(k_s), k_s * k_w / (k_s + k_w), float(k_w))
-
-
-# -- contact forces from tire compression, Eq. 4.9-4.11 -------------------------------------------
 
 @dataclass(frozen=True)
 class TireContact:
-    """Contact of each tire from its compression into the terrain; arrays (..., 6) unless noted.
-
-    ``force`` is the combined contact force on the wheel (..., 6, 3), N, along the radius
-    through the wheel centre; ``point`` is where its line meets the rim (..., 6, 3).
-    """
+    """Contacts of tires from their compression (``CONTACT_T``'s fields), arrays (..., ) per
+    wheel unless noted; ``force`` and ``point``, ``normal`` (..., 3)."""
 
     force: np.ndarray
     magnitude: np.ndarray  # f_c, N
     angle: np.ndarray  # lambda, rad (Eq. 4.11)
     point: np.ndarray
     normal: np.ndarray  # unit, contact -> centre
-    compression: np.ndarray  # m: the larger of the back and front Delta Y_max (>= 0)
+    compression: np.ndarray  # m: the larger of the primary and secondary compression (>= 0)
     compression_back: np.ndarray
     compression_front: np.ndarray
     angle_back: np.ndarray
     angle_front: np.ndarray
     off_map: np.ndarray  # bool
-    gap_back: np.ndarray  # m: raw largest penetration of the back half (negative = clear of the ground)
+    gap_back: np.ndarray  # m: raw largest penetration (negative = clear of the ground)
     gap_front: np.ndarray
     angle_valley: np.ndarray  # rad: lowest rim point between the two contacts
 
@@ -254,322 +769,103 @@ class TireContact:
     def in_contact(self) -> np.ndarray:
         return self.magnitude > 0.0
 
-
-def _parabola_vertex(f_minus, f_0, f_plus, valid, reach: float):
-    """Vertex (value, offset s in samples) of the parabola through three consecutive samples,
-    its offset clipped to ``reach`` samples (the value is the parabola's there); the middle
-    sample itself where there is no concave parabola (not ``valid``: an end of the scan; a
-    flat or convex triple)."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        denom = f_minus - 2.0 * f_0 + f_plus
-        ok = valid & (denom < -1e-15) & np.isfinite(denom)
-        s = np.where(ok, np.clip(0.5 * (f_minus - f_plus) / np.where(ok, denom, -1.0), -reach, reach), 0.0)
-        excess = np.where(ok, 0.5 * s * (f_plus - f_minus + s * denom), 0.0)
-    return f_0 + excess, s
+    @classmethod
+    def from_records(cls, con, shape=None) -> "TireContact":
+        """The batched view of ``CONTACT_T`` records (B,) as (B, 6) arrays (or ``shape``)."""
+        shape = tuple(con.shape if shape is None else shape)
+        out = {name: np.array(con[name]).reshape(shape + np.asarray(con[name]).shape[len(con.shape):])
+               for name in CONTACT_T.names}
+        out["off_map"] = out["off_map"] != 0
+        return cls(**out)
 
 
-def _rim_sag(r: float, beta: np.ndarray) -> float:
-    """How far (m) a rim of radius r rises above the chord over two sample steps of ``beta``:
-    the most a smooth peak between samples exceeds the best sample (unbounded for r = 0)."""
-    return 2.0 * r * (1.0 - np.cos(beta[1] - beta[0])) if r > 0 else np.inf
-
-
-def _refine_peak(values: np.ndarray, k: np.ndarray, beta: np.ndarray, max_excess: float = np.inf):
-    """Peak value and angle at sample k (a local maximum), refined by parabolas.
-
-    The parabola through k and its neighbours puts the vertex s samples from k (|s| <= 1/2).
-    Alone it jumps when the best sample passes to a neighbour of an asymmetric profile, as
-    the two triples then give two different vertices. The estimate is therefore a blend of
-    the vertex at k and that of the neighbour on the vertex's side, weighted 1 - |s| and |s|:
-    at the hand-over (|s| = 1/2) both samples give the same mean of the same two vertices,
-    and where the side changes (s = 0) the neighbour's weight is zero, so value and angle are
-    continuous as the profile moves. The value may rise above the best sample by at most
-    ``max_excess`` (clipped): at a terrain edge the profile has a kink, where a parabola
-    would invent a peak (by several millimetres at a drop); a smooth peak between two samples
-    never rises more than the rim's own sag over a sample step.
-    """
-    n = values.shape[-1]
-    f = np.take_along_axis(values, np.clip(k[..., None] + np.arange(-2, 3), 0, n - 1), -1)  # samples k-2 .. k+2
-    fk = f[..., 2]
-    p_k, s = _parabola_vertex(f[..., 1], fk, f[..., 3], (k >= 1) & (k <= n - 2), 0.5)
-    up = s >= 0
-    side = np.clip(np.where(up, k + 1, k - 1), 0, n - 1)
-    p_s, s_s = _parabola_vertex(np.where(up, fk, f[..., 0]), np.where(up, f[..., 3], f[..., 1]),
-                                np.where(up, f[..., 4], fk), (side >= 1) & (side <= n - 2), 1.0)
-    t = np.where(np.isfinite(p_s), np.abs(s), 0.0)
-    p_s = np.where(t > 0, p_s, 0.0)
-    with np.errstate(invalid="ignore"):
-        peak = np.minimum((1.0 - t) * p_k + t * p_s, fk + max_excess)
-    peak = np.where(np.isfinite(fk), peak, fk)
-    db = beta[1] - beta[0]
-    return peak, (1.0 - t) * (beta[k] + s * db) + t * (beta[side] + s_s * db)
-
-
-def split_two_contacts(p_a, p_b, valley):
-    """Penetrations (m) credited to two rim contacts A and B with the lowest penetration
-    ``valley`` between them; symmetric in A and B and continuous.
-
-    With the rim clear of the ground between them (valley <= 0) they are two separate
-    contacts and each keeps its own penetration, as the thesis's Fig. 4.4. With a shallow
-    valley they are two lobes of one contact patch: each keeps its prominence over the
-    valley, and the valley depth is shared in proportion to the prominences. When B merges
-    into A (p_b -> valley) B's share goes to zero and A carries the whole penetration.
-    """
-    with np.errstate(invalid="ignore", divide="ignore"):
-        v = np.minimum(np.maximum(valley, 0.0), np.minimum(p_a, p_b))
-        pa, pb = np.maximum(p_a - v, 0.0), np.maximum(p_b - v, 0.0)
-        tot = pa + pb
-        share = np.where(tot > 0, pa / np.where(tot > 0, tot, 1.0), 1.0)
-        return pa + v * share, pb + v * (1.0 - share)
-
-
-def rim_peaks(pen: np.ndarray, beta: np.ndarray, r: float = 0.0):
-    """The two contacts of a rim penetration profile (..., n) and their credited penetrations.
-
-    Contact A is the largest penetration; contact B the most prominent other peak, where
-    the prominence of sample j is min(pen_j, pen_j - valley_j) with valley_j the lowest
-    penetration between A and j (the tail of A has none). The penetrations credited to the
-    two follow ``split_two_contacts``, so the force neither jumps when two contacts merge,
-    part or swap rank, nor counts the tail of one contact as a second one.
-    Peaks are refined by a parabola, but never above the best sample by more than the rim's
-    sag over two sample steps (``r`` = rim radius, m), so kinks at terrain edges add nothing.
-    Returns (p_a, angle_a, p_b, angle_b, valley angle); p_b is 0 with no second contact.
-    """
-    n = pen.shape[-1]
-    sag = _rim_sag(r, beta)
-    k1 = np.argmax(pen, -1)
-    q1, a1 = _refine_peak(pen, k1, beta, sag)
-    idx = np.arange(n)
-    after = idx >= k1[..., None]
-    fwd = np.minimum.accumulate(np.where(after, pen, np.inf), axis=-1)
-    bwd = np.minimum.accumulate(np.where(idx <= k1[..., None], pen, np.inf)[..., ::-1], axis=-1)[..., ::-1]
-    valley = np.where(after, fwd, bwd)
-    with np.errstate(invalid="ignore"):
-        prom = np.minimum(pen, pen - valley)
-    prom = np.where(np.isfinite(prom), prom, -np.inf)
-    k2 = np.argmax(prom, -1)
-    has_b = np.take_along_axis(prom, k2[..., None], -1)[..., 0] > 0
-    lo_i, hi_i = np.minimum(k1, k2)[..., None], np.maximum(k1, k2)[..., None]
-    between = (idx >= lo_i) & (idx <= hi_i)
-    kv = np.argmin(np.where(between, pen, np.inf), -1)
-    v = np.take_along_axis(pen, kv[..., None], -1)[..., 0]
-    q2, a2 = _refine_peak(pen, k2, beta, sag)
-    pa, pb = split_two_contacts(q1, np.where(has_b, q2, 0.0), np.where(has_b, v, 0.0))
-    pa = np.where(has_b, pa, q1)
-    pb = np.where(has_b, pb, 0.0)
-    return pa, a1, pb, a2, beta[kv]
-
-
-def _limit_to_radial_depth(terrain: Terrain, pts: np.ndarray, centre: np.ndarray, pen: np.ndarray, r: float,
-                           iters: int = 14) -> np.ndarray:
-    """Cap each penetration at the depth along the rim's radius.
-
-    The depth normal to the local triangle is right while a rim point is within a grid cell
-    of the surface it entered; a point pushed deeper into a near-vertical face lies under the
-    top of the block and would read the block's full height. The depth is therefore the
-    smaller of that and the distance from the point towards the wheel centre to where it
-    leaves the terrain (bisection, then a secant between the last two bounds). On a plane the
-    radial distance is never the smaller, so planes read as before. The cap applies to every
-    penetrating point that the radial test flags, with no depth threshold, so the depth stays
-    continuous as the wheel moves (a threshold made it jump by a millimetre at 0.25 grid
-    spacings, and the joint balance then had no root).
-    """
-    cand = pen > 0.0
-    if not np.any(cand):
-        return pen
-    cen = np.broadcast_to(centre[..., None, :], pts.shape)[cand]
-    p0 = pts[cand]
-    d = cen - p0
-    d /= np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
-    # A point moved inwards by its depth lands on (or under) the surface when the normal depth
-    # is the smaller (as on any plane): only points that land above it need the search.
-    depth = np.minimum(pen[cand], r)
-    q = p0 + depth[:, None] * d
-    clear = q[:, 2] - terrain.height(q[:, 0], q[:, 1])
-    suspect = clear > 0.0
-    if not np.any(suspect):
-        return pen
-    idx = np.flatnonzero(cand)[suspect]
-    p0, d = p0[suspect], d[suspect]
-
-    def clearance(t):
-        q = p0 + t[:, None] * d
-        return q[:, 2] - terrain.height(q[:, 0], q[:, 1])
-
-    lo = np.zeros(len(p0))
-    hi = depth[suspect]  # outside the terrain there (the test above)
-    c_lo, c_hi = clearance(lo), clear[suspect]
-    for _ in range(iters):
-        mid = 0.5 * (lo + hi)
-        c = clearance(mid)
-        o = c >= 0.0
-        hi, c_hi = np.where(o, mid, hi), np.where(o, c, c_hi)
-        lo, c_lo = np.where(o, lo, mid), np.where(o, c_lo, c)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        w = np.where(c_hi - c_lo > 0, -c_lo / (c_hi - c_lo), 1.0)
-    radial = lo + np.clip(np.nan_to_num(w, nan=1.0), 0.0, 1.0) * (hi - lo)
-    out = pen.copy()
-    flat = out.reshape(-1)
-    flat[idx] = np.minimum(flat[idx], radial)
-    return out
-
-
-def tire_force(compression, k_e, travel: float | None = None, k_rim: float = 0.0):
-    """Contact force (N) of a tire compressed by ``compression`` (m): k_e Delta Y (Eq. 4.10),
-    plus ``k_rim`` (N/m) times the compression beyond ``travel`` (m), where the rim bears.
-
-    The thesis's tire is linear over its whole radius (``travel`` None): two edges a width w
-    apart, closer than the tire's diameter, then carry at most
-    2 k_e max over d of (r - d) sqrt(1 - (w / 2d)^2), d the edge's distance from the axle
-    (7.5 N for k_e = 600 N/m, r = 0.0587 m and w = 0.08 m; 4.6 N for w = 0.09 m), and a
-    heavier wheel is pushed through the slot. With a travel the force stays continuous and
-    piecewise linear; negative compressions (used for the Jacobian of a wheel about to touch)
-    are returned as k_e times them.
-    """
-    c = np.asarray(compression, float)
-    f = np.asarray(k_e, float) * c
-    if travel is not None and k_rim > 0.0:
-        f = f + k_rim * np.maximum(c - travel, 0.0)
-    return f
-
-
-def _rises(x: np.ndarray, level: float) -> float:
-    """Integral over t > level of the number of runs of ``x`` above t (m): the sum of each
-    sample's rise over the higher of its left neighbour and ``level``."""
-    prev = np.concatenate([[-np.inf], x[:-1]])
-    return float(np.maximum(x - np.maximum(prev, level), 0.0).sum())
-
-
-def lobe_credits(pen: np.ndarray) -> list[tuple[int, float]]:
-    """Penetration (m) credited to every lobe of one rim's penetration profile ``pen`` (n,),
-    as (sample index of its peak, credit): ``split_two_contacts`` for any number of lobes.
-
-    Each run of the profile above the ground (pen > 0) is one contact patch or a set of
-    separate ones. A run splits at its lowest valley between peaks into runs above that level;
-    the layer below the split (and whatever the run inherited from below) is shared between
-    them in proportion to their size above the split, the integral over levels of how many
-    runs each has (``_rises``); a run with one peak credits all it holds to that peak. For two
-    lobes this is ``split_two_contacts``; with three or more the credits stay continuous when
-    lobes swap rank, merge or part, where keeping only the two largest made the second contact
-    jump between lobes and the joint balance lose its root.
-    """
-    out: list[tuple[int, float]] = []
-    n = len(pen)
-
-    def runs(lo: int, hi: int, level: float):
-        above = pen[lo:hi + 1] > level
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], above.astype(np.int8), [0]])))
-        return [(lo + a, lo + b - 1) for a, b in zip(edges[::2], edges[1::2])]
-
-    def split(lo: int, hi: int, base: float, inherited: float) -> None:
-        seg = pen[lo:hi + 1]
-        left = np.concatenate([[-np.inf], seg[:-1]])
-        right = np.concatenate([seg[1:], [-np.inf]])
-        peaks = np.flatnonzero((seg > left) & (seg >= right))
-        if len(peaks) <= 1:
-            k = lo + int(np.argmax(seg))
-            out.append((k, inherited + float(pen[k]) - base))
-            return
-        level = float(seg[peaks[0]:peaks[-1] + 1].min())
-        children = runs(lo, hi, level)
-        sizes = np.array([_rises(pen[a:b + 1], level) for a, b in children])
-        layer = inherited + level - base
-        total = sizes.sum()
-        for (a, b), sz in zip(children, sizes):
-            split(a, b, level, layer * (sz / total if total > 0 else 1.0 / len(children)))
-
-    for a, b in runs(0, n - 1, 0.0):
-        split(a, b, 0.0, 0.0)
-    return out
-
-
-def _three_or_more_lobes(pen, beta, r, k_e, travel, k_rim, f_up, f_fw, pb, pf, lb, lf):
-    """The combined force of wheels whose profile has three or more lobes, every lobe counted
-    with its ``lobe_credits`` (the peaks refined as ``rim_peaks`` does); the secondary fields
-    then hold the resultant of all lobes but the primary."""
-    n = pen.shape[-1]
-    # Peaks as ``lobe_credits`` finds them (above the left neighbour, not below the right).
-    peak = np.zeros(pen.shape, bool)
-    peak[..., 1:-1] = (pen[..., 1:-1] > pen[..., :-2]) & (pen[..., 1:-1] >= pen[..., 2:])
-    peak[..., 0] = pen[..., 0] >= pen[..., 1]
-    peak[..., -1] = pen[..., -1] > pen[..., -2]
-    many = (peak & (pen > 0)).sum(-1) >= 3
-    if not many.any():
-        return f_up, f_fw, pb, pf, lf
-    f_up, f_fw, pb, pf, lf = (a.copy() for a in (f_up, f_fw, pb, pf, lf))
-    sag = _rim_sag(r, beta)
-    for w in zip(*np.nonzero(many)):
-        prof = pen[w]
-        ks = np.flatnonzero(peak[w] & (prof > 0))
-        q, ang = _refine_peak(np.broadcast_to(prof, (len(ks), n)), ks, beta, sag)
-        ref = prof.copy()
-        ref[ks] = q
-        credits = lobe_credits(ref)
-        k_prim = int(np.argmax(prof))
-        up = fw = 0.0
-        sec_up = sec_fw = 0.0
-        for k, c in credits:
-            a = float(ang[np.searchsorted(ks, k)]) if k in ks else float(beta[k])
-            f = float(tire_force(c, k_e[w], travel, k_rim))
-            up += f * np.cos(a)
-            fw -= f * np.sin(a)
-            if k == k_prim:
-                pb[w] = c
-            else:
-                sec_up += f * np.cos(a)
-                sec_fw -= f * np.sin(a)
-        f_up[w], f_fw[w] = up, fw
-        if sec_up or sec_fw:
-            lf[w] = np.arctan2(-sec_fw, sec_up)
-            pf[w] = np.hypot(sec_up, sec_fw) / max(float(k_e[w]), 1e-12)
-    return f_up, f_fw, pb, pf, lf
+@kernel
+def _contacts_batch(ter, centres, headings, ups, r, k_e, travel, k_rim, sc, con):
+    for k in range(centres.shape[0]):
+        wheel_contact_into(ter, centres[k], headings[k], ups[k], r, k_e[k], travel, k_rim, sc, con[k // 6], k % 6)
 
 
 def tire_contact_forces(terrain: Terrain, centre: np.ndarray, heading: np.ndarray, up: np.ndarray, r: float,
-                        k_e, step: float = np.radians(3.0), half_range: float = np.radians(135.0),
-                        travel: float | None = None, k_rim: float = 0.0) -> TireContact:
-    """Contact force of each tire from its compression (Eq. 4.9-4.11), vectorised over (...).
+                        k_e, travel: float | None = None, k_rim: float = 0.0) -> TireContact:
+    """Contact force of each tire from its compression (kernel ``wheel_contact_into``, Eq.
+    4.9-4.11), batched over the wheels' leading shape (...). ``k_e`` (N/m) broadcasts to it;
+    ``travel`` and ``k_rim``: the rim bearing past the tire's travel (``tire_force``)."""
+    centre = np.asarray(centre, float)
+    shape = centre.shape[:-1]
+    flat = [np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), centre.shape).reshape(-1, 3))
+            for a in (centre, heading, up)]
+    n = flat[0].shape[0]
+    ke = np.ascontiguousarray(np.broadcast_to(np.asarray(k_e, float), shape).reshape(-1))
+    con = np.zeros((n + 5) // 6, CONTACT_T).view(np.recarray)
+    sc = np.zeros(1, SCAN_T).view(np.recarray)[0]
+    _contacts_batch(terrain.arrays, *flat, float(r), ke, np.inf if travel is None else float(travel), float(k_rim),
+                    sc, con)
+    out = {}
+    for name in CONTACT_T.names:
+        a = np.asarray(con[name])
+        a = a.reshape((-1,) + a.shape[2:])[:n]
+        out[name] = a.reshape(shape + a.shape[1:])
+    out["off_map"] = out["off_map"] != 0
+    return TireContact(**out)
 
-    Each rim is scanned in ``step`` increments (3 degrees, as the thesis) for the penetration
-    into the terrain (Eq. 4.9). Two changes make steep faces behave: the penetration is
-    measured normal to the terrain, (terrain height - rim height) times n_z, which on a plane
-    is the true depth (the thesis's vertical Delta Y makes a contact on a slope alpha stiffer
-    by 1/cos(alpha): 12 % on terrain I's ramp, ten times on a near-vertical step face); and the
-    scan covers beta in [-135, 135] degrees instead of the lower half, so a wall taller than
-    the axle pushes the wheel back instead of passing through its upper half. The thesis takes the largest Delta Y of the back half and of the front
-    half as two contacts (Fig. 4.4), each giving k_e Delta Y_max along its radius (Eq. 4.10),
-    added into one force and contact angle (Eq. 4.11 with the x-component's sin,
-    modeling-notes.md Sec. 2). Taken literally, a single contact ahead of the bottom is also
-    found by the back half at beta = 0 (the tail of the same contact), which doubles the force
-    and tilts it towards vertical: on a 10 degree slope the normal forces then do net work on
-    the rover. Here the two contacts are the primary peak and a second, separate peak
-    (``rim_peaks``, ``split_two_contacts``), which is what Fig. 4.4 means and keeps the
-    force continuous; a profile with three or more lobes counts every lobe
-    (``lobe_credits``).
-    ``k_e`` (N/m) broadcasts to (..., 6); the thesis holds it constant (assumption 35).
-    ``travel`` and ``k_rim``: the rim bearing past the tire's travel (``tire_force``).
-    The "back"/"front" fields hold the primary/secondary contact (with three or more lobes the
-    secondary is the resultant of all but the primary, its compression that force over k_e).
-    """
-    n_half = int(round(half_range / step))
-    beta = np.linspace(-n_half * step, n_half * step, 2 * n_half + 1)
-    pts = rim_points(centre, heading, up, r, beta)
-    ground, n_z = terrain.height_and_slope(pts[..., 0], pts[..., 1])
-    pen = (ground - pts[..., 2]) * n_z  # Delta Y of Eq. 4.9, measured normal to the terrain
-    pen = _limit_to_radial_depth(terrain, pts, centre, pen, r)
-    off = np.isnan(pen).any(-1)
-    pen = np.nan_to_num(pen, nan=-np.inf)
-    p1, l1, p2, l2, lv = rim_peaks(pen, beta, r)
-    raw_b, raw_f, lb, lf = p1, np.where(p2 > 0, p2, -np.inf), l1, l2
-    pb, pf = np.maximum(p1, 0.0), p2
-    k_e = np.broadcast_to(np.asarray(k_e, float), pb.shape)
-    fb, ff = tire_force(pb, k_e, travel, k_rim), tire_force(pf, k_e, travel, k_rim)
-    f_up = fb * np.cos(lb) + ff * np.cos(lf)  # along the wheel's up
-    f_fw = -fb * np.sin(lb) - ff * np.sin(lf)  # along its heading (Eq. 4.11, corrected)
-    f_up, f_fw, pb, pf, lf = _three_or_more_lobes(pen, beta, r, k_e, travel, k_rim, f_up, f_fw, pb, pf, lb, lf)
-    mag = np.hypot(f_up, f_fw)
-    lam = np.where(mag > 0, np.arctan2(-f_fw, f_up), np.where(pb >= pf, lb, lf))
-    normal = np.cos(lam)[..., None] * up - np.sin(lam)[..., None] * heading
-    force = mag[..., None] * normal
-    point = centre - r * normal
-    return TireContact(force, mag, lam, point, normal, np.maximum(pb, pf), pb, pf, lb, lf, off, raw_b, raw_f, lv)
+
+def bekker_sinkage_resistance(load, r: float, w_t: float, bekker_params: tuple[float, float, float]):
+    """Sinkage y_s (m) and rolling resistance f_r (N) for wheel loads ``load`` (N, any shape) on
+    Bekker soil (n, k_c, k_phi in lb, in): kernel ``bekker``."""
+    load = np.asarray(load, float)
+    out = np.empty((2, load.size))
+    _bekker_batch(np.ascontiguousarray(load.reshape(-1)), float(r), float(w_t), *map(float, bekker_params), out)
+    return out[0].reshape(load.shape), out[1].reshape(load.shape)
+
+
+@kernel
+def _bekker_batch(load, r, w_t, n, k_c, k_phi, out):
+    for k in range(load.size):
+        out[0, k], out[1, k] = bekker(load[k], r, w_t, n, k_c, k_phi)
+
+
+@kernel
+def _stiffness_batch(load, r, w_t, k_w, n, k_c, k_phi, out):
+    for k in range(load.size):
+        out[k] = effective_stiffness_of(load[k], r, w_t, k_w, n, k_c, k_phi)
+
+
+def effective_stiffness(load, r: float, w_t: float, k_w: float, bekker_params: tuple[float, float, float] | None):
+    """Effective tire-ground stiffness (N/m) at wheel loads ``load`` (N): kernel
+    ``effective_stiffness_of``; ``bekker_params`` None for rock."""
+    load = np.asarray(load, float)
+    n, k_c, k_phi = (np.nan, 0.0, 0.0) if bekker_params is None else bekker_params
+    out = np.empty(load.size)
+    _stiffness_batch(np.ascontiguousarray(load.reshape(-1)), float(r), float(w_t), float(k_w), float(n), float(k_c),
+                     float(k_phi), out)
+    return out.reshape(load.shape)
+
+
+@kernel
+def _credits(pen, sc):
+    return lobe_credits_into(pen, sc)
+
+
+def lobe_credits(pen: np.ndarray) -> list[tuple[int, float]]:
+    """Penetration (m) credited to every lobe of one rim's profile ``pen`` (n <= N_SCAN,), as
+    (sample index of its peak, credit): kernel ``lobe_credits_into``."""
+    pen = np.ascontiguousarray(np.asarray(pen, float))
+    sc = np.zeros(1, SCAN_T).view(np.recarray)[0]
+    count = _credits(pen, sc)
+    return [(int(sc.credit_k[i]), float(sc.credit[i])) for i in range(count)]
+
+
+@kernel
+def _refine_batch(values, k, beta, max_excess, out):
+    for i in range(values.shape[0]):
+        out[0, i], out[1, i] = refine_peak(values[i], k[i], beta, max_excess)
+
+
+def refine_peaks(values: np.ndarray, k: np.ndarray, beta: np.ndarray, max_excess: float = np.inf):
+    """Refined peak values and angles (kernel ``refine_peak``) of profiles ``values`` (N, n) at
+    their samples ``k`` (N,) over the angles ``beta`` (n,) rad."""
+    values = np.ascontiguousarray(np.asarray(values, float).reshape(-1, np.shape(values)[-1]))
+    out = np.empty((2, values.shape[0]))
+    _refine_batch(values, np.ascontiguousarray(np.asarray(k, np.int64).reshape(-1)),
+                  np.ascontiguousarray(np.asarray(beta, float)), float(max_excess), out)
+    return out[0], out[1]

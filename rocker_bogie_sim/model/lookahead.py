@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from .params import ControllerParams, VehicleParams, check_fields, params_from_mapping, spec
-from .simulator import EVENTS, NO_PLACEMENT, OFF_MAP, REACHED, RUNNING, STALLED, STATUS, TIMEOUT, TIPPED, Simulator
+from .simulator import HALT_REASONS, NO_PLACEMENT, OFF_MAP, REACHED, STALLED, STATUS, TIMEOUT, TIPPED, Simulator
 from .terrain import Terrain
 
 __all__ = ["LookaheadParams", "Verdict", "LookaheadResult", "evaluate_candidates", "cost_grid", "REASONS"]
@@ -117,13 +117,18 @@ def _seen_terrain(terrain: Terrain, start: np.ndarray, targets: np.ndarray, marg
 
 
 def evaluate_candidates(vehicle: VehicleParams, terrain: Terrain, start, targets,
-                        params: LookaheadParams | None = None, controller: ControllerParams | None = None) -> LookaheadResult:
+                        params: LookaheadParams | None = None, controller: ControllerParams | None = None,
+                        threads: int | None = None, record_every: int = 1) -> LookaheadResult:
     """Simulate the rover from rest at ``start`` (x, y, yaw: m, m, rad) toward each of the K
     ``targets`` (K, 2) m at once, and judge each run (see the module doc).
 
     A target off the map gets ``beyond_horizon`` without a run. The run of a candidate ends
     when wheel one comes within ``arrive_radius`` of its target (success), or at the first
-    failure.
+    failure; the limits are checked in the compiled step after every step, so a candidate
+    costs no Python between its steps. ``controller``: the look-ahead's own time step and
+    controller (a coarser step than the simulator's is cheaper; see benchmarks/lookahead.py
+    for how far its verdicts agree with fine steps). ``threads``: the batch's threads.
+    ``record_every``: keep every n-th state of a track (paths and the cost grid).
     """
     prm = params or LookaheadParams()
     ctrl = (controller or ControllerParams()).replace(arrive_radius=prm.arrive_radius, max_time=prm.max_time)
@@ -150,58 +155,35 @@ def evaluate_candidates(vehicle: VehicleParams, terrain: Terrain, start, targets
     seen = _seen_terrain(terrain, start[:2], targets[idx], prm.margin) if idx.size else terrain
     window = seen.bounds
     if idx.size:
-        sim = Simulator(vehicle, seen, ctrl, batch=idx.size)
+        sim = Simulator(vehicle, seen, ctrl, batch=idx.size, threads=threads, limits=prm)
         sim.reset(start[0], start[1], start[2], goal=targets[idx])
         sim.set_command(speed=prm.speed)
-        B = idx.size
-        reason = np.array([""] * B, dtype=object)
-        fail_at = np.full((B, 2), np.nan)
-        slip = np.zeros(B)
-        steer_max = np.zeros((B, 6))
-        rest = sim.record()
-        paths = [[rest["x"], rest["y"]]]
-        att = [np.zeros(B)]
-        while np.any(sim.status == RUNNING):
-            running = sim.status == RUNNING
-            rec = sim.step()
-            steps += 1
-            rover_steps += int(running.sum())
-            slip += np.where(running, np.abs(rec["lateral_velocity"]) * sim.last_dt, 0.0)
-            steer_max = np.where(running[:, None], np.maximum(steer_max, np.abs(rec["steering"])), steer_max)
-            paths.append([rec["x"], rec["y"]])
-            att.append(np.maximum(np.abs(rec["roll"]) / max(prm.max_roll, 1e-9), np.abs(rec["pitch"]) / max(prm.max_pitch, 1e-9)))
-            # The caller's limits, checked on every step of the rovers still running.
-            still = sim.status == RUNNING
-            limits = (
-                ("side_lift", (~np.full(B, prm.allow_side_lift)) & ((rec["events"] & EVENTS["side_lift"]) != 0)),
-                ("stop_hit", (~np.full(B, prm.allow_stop_hit)) & ((rec["events"] & EVENTS["stop_hit"]) != 0)),
-                ("roll_limit", np.abs(rec["roll"]) > prm.max_roll),
-                ("pitch_limit", np.abs(rec["pitch"]) > prm.max_pitch),
-                ("slip_limit", slip > prm.max_slip),
-            )
-            for name, hit in limits:
-                new = running & hit & (reason == "")
-                reason = np.where(new, name, reason)
-                fail_at = np.where(new[:, None], np.stack([rec["x"], rec["y"]], -1), fail_at)
-            sim.halt(still & (reason != ""))
+        rec = sim.run(record=True, record_every=record_every)
+        st = sim.state
+        steps = int(st.steps.max(initial=0))
+        rover_steps = int(st.steps.sum())
         codes = {REACHED: "ok", STALLED: "stalled", TIPPED: "tipped", TIMEOUT: "timeout", OFF_MAP: "beyond_horizon",
                  NO_PLACEMENT: "no_placement"}
         summ = sim.summary()
-        P = np.stack([np.stack(p, -1) for p in paths], 1)  # (B, T, 2)
-        A = np.stack(att, 1)
+        P = np.stack([rec["x"], rec["y"]], -1).swapaxes(0, 1)  # (B, T, 2)
+        A = np.maximum(np.abs(rec["roll"]) / max(prm.max_roll, 1e-9), np.abs(rec["pitch"]) / max(prm.max_pitch, 1e-9)).T
+        A[:, 0] = 0.0  # at rest
         c1 = sim.contact.point[:, 0, :2]
         for b, k in enumerate(idx):
-            st = int(sim.status[b])
+            status = int(st.status[b])
             # A limit crossed on the way counts even on the step that got there.
-            why = reason[b] if reason[b] else codes.get(st, STATUS[st])
-            n = int(summ[b]["steps"]) + 1
-            fa = fail_at[b] if np.all(np.isfinite(fail_at[b])) else (P[b, n - 1] if why != "ok" else None)
+            why = HALT_REASONS[int(st.halt_reason[b])] or codes.get(status, STATUS[status])
+            n = min(-(-int(st.steps[b]) // max(1, record_every)) + 1, P.shape[1])
+            if st.halt_reason[b]:
+                fa = st.fail_xy[b].copy()
+            else:
+                fa = P[b, n - 1].copy() if why != "ok" else None
             verdicts[k] = Verdict(
-                ok=why == "ok", reason=why, time=float(sim.time[b]), energy=summ[b]["energy_J"],
+                ok=why == "ok", reason=why, time=float(st.time[b]), energy=summ[b]["energy_J"],
                 distance=summ[b]["distance_m"], max_roll=summ[b]["max_roll_rad"], max_pitch=summ[b]["max_pitch_rad"],
-                slip=float(slip[b]), steering_max=steer_max[b].copy(),
+                slip=float(st.slip[b]), steering_max=st.steer_max[b].copy(),
                 final_distance=float(np.hypot(*(c1[b] - targets[k]))), path=P[b, :n].copy(), attitude=A[b, :n].copy(),
-                fail_at=None if fa is None else np.asarray(fa, float).copy())
+                fail_at=fa)
     return LookaheadResult([v for v in verdicts if v is not None], window, steps, rover_steps)
 
 

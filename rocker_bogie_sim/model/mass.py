@@ -26,9 +26,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .jit import kernel
 from .params import VehicleParams
 
-__all__ = ["LinkMass", "MassProperties", "mass_properties", "tube_area", "parallel_axis", "rot_y"]
+__all__ = ["LinkMass", "MassProperties", "mass_properties", "tube_area", "parallel_axis", "rot_y", "MASS_T",
+           "vehicle_inertia", "centre_of_gravity"]
+
+#: The mass properties as the kernels take them (``MassProperties.record``): link masses (kg),
+#: centroids in their pivot frames (m) and inertias about those centroids (kg m^2).
+MASS_T = np.dtype([("bogie_mass", "f8"), ("bogie_cg", "f8", (3,)), ("bogie_I", "f8", (3, 3)),
+                   ("rocker_mass", "f8"), ("rocker_cg", "f8", (3,)), ("rocker_I", "f8", (3, 3)),
+                   ("body_mass", "f8"), ("body_I", "f8", (3, 3)), ("total", "f8")])
 
 
 def tube_area(s: float, t_s: float) -> float:
@@ -105,44 +113,100 @@ class MassProperties:
         """m_t g, N."""
         return self.total * g
 
+    @property
+    def record(self) -> np.record:
+        """These properties as one ``MASS_T`` record (built once)."""
+        rec = self.__dict__.get("_record")
+        if rec is None:
+            rec = np.zeros(1, MASS_T).view(np.recarray)[0]
+            rec.bogie_mass, rec.bogie_cg, rec.bogie_I = self.bogie.mass, self.bogie.cg, self.bogie.inertia_cg
+            rec.rocker_mass, rec.rocker_cg, rec.rocker_I = self.rocker.mass, self.rocker.cg, self.rocker.inertia_cg
+            rec.body_mass, rec.body_I, rec.total = self.body.mass, self.body.inertia_cg, self.total
+            object.__setattr__(self, "_record", rec)
+        return rec
+
     def centre_of_gravity(self, kin) -> np.ndarray:
         """The whole vehicle's centre of gravity (B, 3), m, world frame, from the body centroid
-        and the link centroids of a ``Kinematics``."""
-        return (self.body.mass * kin.position + self.bogie.mass * kin.bogie_cgs.sum(1)
-                + self.rocker.mass * kin.rocker_cgs.sum(1)) / self.total
+        and the link centroids of a ``Kinematics`` (kernel ``centre_of_gravity``)."""
+        pos = np.ascontiguousarray(np.asarray(kin.position, float).reshape(-1, 3))
+        bcg = np.ascontiguousarray(np.asarray(kin.bogie_cgs, float).reshape(-1, 2, 3))
+        rcg = np.ascontiguousarray(np.asarray(kin.rocker_cgs, float).reshape(-1, 2, 3))
+        out = np.empty_like(pos)
+        _centres_of_gravity(self.record, pos, bcg, rcg, out)
+        return out.reshape(np.shape(kin.position))
 
     def total_inertia(self, pitch, rocker_abs_left, rocker_abs_right, bogie_abs_left,
                       bogie_abs_right, d1: float, half_track: float) -> np.ndarray:
-        """Inertia tensor of the whole vehicle about the body centroid, in the level local frame.
-
-        Appendix B (Eq. B.9-B.16) exactly: each link's centroidal inertia is rotated by the
-        link's absolute pitch angle (rad, REP-103 sign), shifted to the centroid by the
-        parallel-axis theorem, and summed with the body's (rotated by the body pitch, Eq.
-        B.15). Angles broadcast over a leading batch shape; returns (..., 3, 3) kg m^2.
-        The thesis's I_xt, I_yt (yaw) and I_zt (pitch) are our [0,0], [2,2] and [1,1].
-        """
+        """Inertia tensor of the whole vehicle about the body centroid, in the level local frame
+        (kernel ``vehicle_inertia``). Angles (rad, REP-103 sign) broadcast over a leading
+        batch shape; returns (..., 3, 3) kg m^2. The thesis's I_xt, I_yt (yaw) and I_zt
+        (pitch) are our [0,0], [2,2] and [1,1]."""
         angles = np.broadcast_arrays(*(np.asarray(v, float) for v in
-                                       (pitch, rocker_abs_left, rocker_abs_right,
-                                        bogie_abs_left, bogie_abs_right)))
-        pitch, rl, rr, bl, br = angles
-        total = np.zeros(pitch.shape + (3, 3))
+                                       (pitch, rocker_abs_left, rocker_abs_right, bogie_abs_left, bogie_abs_right)))
+        shape = angles[0].shape
+        flat = np.ascontiguousarray(np.stack([a.reshape(-1) for a in angles], -1))
+        out = np.empty((flat.shape[0], 3, 3))
+        _inertias(self.record, float(d1), float(half_track), flat, out)
+        return out.reshape(shape + (3, 3))
 
-        def add(link: LinkMass, angle, origin):
-            nonlocal total
-            rot = rot_y(angle)
-            cg = origin + np.einsum("...ij,j->...i", rot, link.cg)
-            inertia = rot @ link.inertia_cg @ np.swapaxes(rot, -1, -2)
-            dd = np.einsum("...i,...i->...", cg, cg)[..., None, None]
-            total = total + inertia + link.mass * (dd * np.eye(3) - cg[..., :, None] * cg[..., None, :])
 
-        for side, r_abs, b_abs in ((1.0, rl, bl), (-1.0, rr, br)):
-            pivot = np.zeros(pitch.shape + (3,))
-            pivot[..., 1] = side * half_track
-            add(self.rocker, r_abs, pivot)
-            bogie_pivot = pivot + np.einsum("...ij,j->...i", rot_y(r_abs), np.array([d1, 0.0, 0.0]))
-            add(self.bogie, b_abs, bogie_pivot)
-        add(self.body, pitch, np.zeros(pitch.shape + (3,)))
-        return total
+@kernel
+def _add_link(total, mass, cg_local, inertia_cg, angle, ox, oy, oz):
+    """Add a link (mass kg, centroid ``cg_local`` in its pivot frame, centroidal inertia) pitched
+    by ``angle`` (rad, about +y) with its pivot at (ox, oy, oz) to ``total`` (3, 3), about the
+    origin: the rotated centroidal inertia plus the parallel-axis term (Eq. B.9-B.15)."""
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    cg = np.array([ox + c * cg_local[0] + s * cg_local[2], oy + cg_local[1], oz - s * cg_local[0] + c * cg_local[2]])
+    dd = cg[0] * cg[0] + cg[1] * cg[1] + cg[2] * cg[2]
+    for i in range(3):
+        for j in range(3):
+            rot = 0.0
+            for k in range(3):
+                for m in range(3):
+                    rot += R[i, k] * inertia_cg[k, m] * R[j, m]
+            total[i, j] += rot + mass * ((dd if i == j else 0.0) - cg[i] * cg[j])
+
+
+@kernel
+def vehicle_inertia(mr, d1, half_track, pitch, rl, rr, bl, br, out):
+    """Inertia (3, 3, kg m^2) of the whole vehicle about the body centroid in the level frame,
+    Appendix B (Eq. B.9-B.16) exactly: each link's centroidal inertia rotated by its absolute
+    pitch (rockers ``rl``, ``rr``, bogies ``bl``, ``br``, body ``pitch``; rad), shifted by the
+    parallel-axis theorem and summed. ``mr`` is a ``MASS_T`` record."""
+    out[:] = 0.0
+    for side in range(2):
+        y = half_track if side == 0 else -half_track
+        r_abs = rl if side == 0 else rr
+        b_abs = bl if side == 0 else br
+        _add_link(out, mr.rocker_mass, mr.rocker_cg, mr.rocker_I, r_abs, 0.0, y, 0.0)
+        _add_link(out, mr.bogie_mass, mr.bogie_cg, mr.bogie_I, b_abs, np.cos(r_abs) * d1, y, -np.sin(r_abs) * d1)
+    zero = np.zeros(3)
+    _add_link(out, mr.body_mass, zero, mr.body_I, pitch, 0.0, 0.0, 0.0)
+
+
+@kernel
+def centre_of_gravity(mr, position, bogie_cgs, rocker_cgs):
+    """The whole vehicle's centre of gravity (x, y, z), m: the body centroid ``position`` and the
+    link centroids (2, 3) weighted by their masses (``mr``, a ``MASS_T`` record)."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = (mr.body_mass * position[i] + mr.bogie_mass * (bogie_cgs[0, i] + bogie_cgs[1, i])
+                  + mr.rocker_mass * (rocker_cgs[0, i] + rocker_cgs[1, i])) / mr.total
+    return out
+
+
+@kernel
+def _centres_of_gravity(mr, pos, bcg, rcg, out):
+    for b in range(pos.shape[0]):
+        out[b] = centre_of_gravity(mr, pos[b], bcg[b], rcg[b])
+
+
+@kernel
+def _inertias(mr, d1, half_track, angles, out):
+    for b in range(angles.shape[0]):
+        a = angles[b]
+        vehicle_inertia(mr, d1, half_track, a[0], a[1], a[2], a[3], a[4], out[b])
 
 
 def mass_properties(p: VehicleParams) -> MassProperties:

@@ -12,12 +12,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
 from ..errors import ConfigError, TerrainError
 from ..resources import config_dir
+from .jit import inline_kernel, kernel
 from .params import read_yaml
 
 __all__ = [
@@ -33,6 +34,11 @@ __all__ = [
     "terrain_presets",
     "FEATURE_TYPES",
     "MAX_RANDOM_L_OVER_U",
+    "TerrainArrays",
+    "height_at",
+    "height_and_nz",
+    "gradient_at",
+    "soil_index_at",
 ]
 
 #: Eq. 2.1's guard: the thesis refuses L/U above 300.
@@ -105,6 +111,108 @@ def _minmod_slope(h: np.ndarray, spacing: float, axis: int) -> np.ndarray:
     fwd = np.concatenate([d, take(d, [n - 2])], axis=axis)  # at node i: h[i+1] - h[i]
     bwd = np.concatenate([take(d, [0]), d], axis=axis)  # at node i: h[i] - h[i-1]
     return np.where(fwd * bwd > 0.0, np.sign(fwd) * np.minimum(np.abs(fwd), np.abs(bwd)), 0.0)
+
+
+class TerrainArrays(NamedTuple):
+    """A terrain as the kernels take it (``Terrain.arrays``).
+
+    planes: (2 (nx-1)(ny-1), 6) per triangle, z and n_z at the cell origin and their change per
+    unit u and v (``Terrain._plane_table``); grid: [x0, y0, 1/U, nx, ny, U] (m, 1/m, nodes, m);
+    soil: (nx, ny) int8 soil class per node; soils: (k, 4) per class mu, Bekker n, k_c, k_phi
+    (lb, in; n NaN for rigid soil).
+    """
+
+    planes: np.ndarray
+    grid: np.ndarray
+    soil: np.ndarray
+    soils: np.ndarray
+
+
+@kernel
+def triangle_at(ter, x, y):
+    """(row of ``ter.planes``, u, v) of the triangle under (x, y), m; row -1 off the map.
+
+    Cell (i, j) is split along its (i, j)-(i+1, j+1) diagonal; u, v are the position in the
+    cell in units of U; the lower triangle (u >= v) comes first."""
+    g = ter.grid
+    nx, ny = int(g[3]), int(g[4])
+    fx = (x - g[0]) * g[2]
+    fy = (y - g[1]) * g[2]
+    if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1):
+        return -1, 0.0, 0.0
+    i = int(min(fx, nx - 1.000001))
+    j = int(min(fy, ny - 1.000001))
+    u, v = fx - i, fy - j
+    return (i * (ny - 1) + j) * 2 + (1 if u < v else 0), u, v
+
+
+@kernel
+def height_at(ter, x, y):
+    """Terrain height z (m) at (x, y), NaN off the map: the plane of the triangle under the
+    point (Eq. 2.2-2.4 in barycentric form, exact on any plane, continuous across edges)."""
+    k, u, v = triangle_at(ter, x, y)
+    if k < 0:
+        return np.nan
+    pl = ter.planes
+    return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2]
+
+
+@kernel
+def height_and_nz(ter, x, y):
+    """Height z (m) and the z component n_z of the upward unit normal at (x, y); NaN off the
+    map. The height is the triangle's plane; n_z is interpolated from the nodes
+    (``Terrain._plane_table``): a triangle's own n_z jumps at every crease, and a depth that
+    jumps as a rim point crosses a crease leaves the joint balance without a root."""
+    k, u, v = triangle_at(ter, x, y)
+    if k < 0:
+        return np.nan, np.nan
+    pl = ter.planes
+    return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2], pl[k, 3] + u * pl[k, 4] + v * pl[k, 5]
+
+
+@kernel
+def gradient_at(ter, x, y):
+    """(dz/dx, dz/dy) of the triangle under (x, y), NaN off the map (Eq. 2.3's plane)."""
+    k, u, v = triangle_at(ter, x, y)
+    if k < 0:
+        return np.nan, np.nan
+    return ter.planes[k, 1] / ter.grid[5], ter.planes[k, 2] / ter.grid[5]
+
+
+@kernel
+def soil_index_at(ter, x, y):
+    """Soil class of the nearest node (Sec. 2.1), -1 off the map."""
+    g = ter.grid
+    nx, ny = int(g[3]), int(g[4])
+    fx = (x - g[0]) / g[5]
+    fy = (y - g[1]) / g[5]
+    if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1):
+        return -1
+    return int(ter.soil[int(np.rint(fx)), int(np.rint(fy))])
+
+
+@kernel
+def _heights(ter, xs, ys, out):
+    for k in range(xs.size):
+        out[0, k] = height_at(ter, xs[k], ys[k])
+
+
+@kernel
+def _heights_and_nz(ter, xs, ys, out):
+    for k in range(xs.size):
+        out[0, k], out[1, k] = height_and_nz(ter, xs[k], ys[k])
+
+
+@kernel
+def _gradients(ter, xs, ys, out):
+    for k in range(xs.size):
+        out[0, k], out[1, k] = gradient_at(ter, xs[k], ys[k])
+
+
+@kernel
+def _soil_indices(ter, xs, ys, out):
+    for k in range(xs.size):
+        out[0, k] = soil_index_at(ter, xs[k], ys[k])
 
 
 @dataclass(frozen=True, eq=False)
@@ -214,46 +322,42 @@ class Terrain:
             object.__setattr__(self, "_planes", table)
         return table
 
-    def _lookup(self, x, y):
-        """(inside, u, v, table row (..., 6)) of the triangle under each (x, y)."""
+    @property
+    def arrays(self) -> "TerrainArrays":
+        """The terrain as the compiled kernels take it (built once)."""
+        arr = self.__dict__.get("_arrays")
+        if arr is None:
+            nx, ny = self.shape
+            grid = np.array([self.origin[0], self.origin[1], 1.0 / self.resolution, nx, ny, self.resolution])
+            soils = np.array([[s.mu, *(s.bekker if s.bekker is not None else (np.nan, 0.0, 0.0))] for s in self.soils])
+            arr = TerrainArrays(np.ascontiguousarray(self._plane_table()), grid,
+                                np.ascontiguousarray(self.soil_index), soils)
+            object.__setattr__(self, "_arrays", arr)
+        return arr
+
+    def _batched(self, fn, x, y, n_out: int):
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
-        nx, ny = self.shape
-        fx = (x - self.origin[0]) * (1.0 / self.resolution)
-        fy = (y - self.origin[1]) * (1.0 / self.resolution)
-        inside = (fx >= 0) & (fx <= nx - 1) & (fy >= 0) & (fy <= ny - 1)
-        with np.errstate(invalid="ignore"):
-            i = np.clip(np.nan_to_num(fx), 0, nx - 1.000001).astype(np.intp)
-            j = np.clip(np.nan_to_num(fy), 0, ny - 1.000001).astype(np.intp)
-        u, v = fx - i, fy - j
-        k = np.where(inside, (i * (ny - 1) + j) * 2 + (u < v), 0)
-        return inside, u, v, self._plane_table()[k]
+        xs, ys = np.ascontiguousarray(x).reshape(-1), np.ascontiguousarray(y).reshape(-1)
+        out = np.empty((n_out, xs.size))
+        fn(self.arrays, xs, ys, out)
+        return tuple(o.reshape(x.shape) for o in out)
 
     def height(self, x, y) -> np.ndarray:
         """Terrain height z (m) at (x, y), NaN off the map: the plane of the triangle under
-        the point (Eq. 2.2-2.4, see ``_plane_table``)."""
-        inside, u, v, pl = self._lookup(x, y)
-        return np.where(inside, pl[..., 0] + u * pl[..., 1] + v * pl[..., 2], np.nan)
+        the point (Eq. 2.2-2.4, see ``_plane_table``); the kernel is ``height_at``."""
+        return self._batched(_heights, x, y, 1)[0]
 
     def height_and_slope(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """Height z (m) and the z component n_z of the upward unit normal at (x, y), in one
-        pass; NaN off the map. n_z converts a vertical depth below the surface into the depth
-        normal to it. The height is the triangle's plane; n_z is interpolated from the nodes
-        (``_plane_table``): the triangle's own n_z jumps at every crease, and a depth that
-        jumps as a rim point crosses a crease leaves the joint balance without a root (the
-        quasi-static solve then failed on 9 % of mars_random's steps)."""
-        inside, u, v, pl = self._lookup(x, y)
-        z = pl[..., 0] + u * pl[..., 1] + v * pl[..., 2]
-        nz = pl[..., 3] + u * pl[..., 4] + v * pl[..., 5]
-        return np.where(inside, z, np.nan), np.where(inside, nz, np.nan)
+        pass; NaN off the map (kernel ``height_and_nz``)."""
+        return self._batched(_heights_and_nz, x, y, 2)
 
     def gradient(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """(dz/dx, dz/dy) of the triangle under (x, y) (dimensionless), NaN off the map.
 
         This is the plane of Eq. 2.3; Eq. 2.7's q_x and q_z are atan of these two slopes.
         """
-        inside, _, _, pl = self._lookup(x, y)
-        res = self.resolution
-        return np.where(inside, pl[..., 1] / res, np.nan), np.where(inside, pl[..., 2] / res, np.nan)
+        return self._batched(_gradients, x, y, 2)
 
     def normal(self, x, y) -> np.ndarray:
         """Upward unit surface normal (..., 3) at (x, y): (-dz/dx, -dz/dy, 1) normalised."""
@@ -274,15 +378,8 @@ class Terrain:
         return np.arctan(gx * np.cos(hd) + gy * np.sin(hd))
 
     def soil_at(self, x, y) -> np.ndarray:
-        """Soil index of the nearest node (Sec. 2.1), -1 off the map."""
-        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
-        nx, ny = self.shape
-        fx = (x - self.origin[0]) / self.resolution
-        fy = (y - self.origin[1]) / self.resolution
-        inside = (fx >= 0) & (fx <= nx - 1) & (fy >= 0) & (fy <= ny - 1)
-        i = np.clip(np.rint(np.nan_to_num(fx)), 0, nx - 1).astype(np.intp)
-        j = np.clip(np.rint(np.nan_to_num(fy)), 0, ny - 1).astype(np.intp)
-        return np.where(inside, self.soil_index[i, j], -1).astype(np.int8)
+        """Soil index of the nearest node (Sec. 2.1), -1 off the map (kernel ``soil_index_at``)."""
+        return self._batched(_soil_indices, x, y, 1)[0].astype(np.int8)
 
     def friction_at(self, x, y) -> np.ndarray:
         """Coulomb friction coefficient mu of the soil under (x, y), NaN off the map."""

@@ -27,7 +27,8 @@ from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
 from ..errors import RockerBogieError
-from ..model.kinematics import configuration_from_pose, forward_kinematics, wheel_one_steering
+from ..model.kinematics import configuration_from_pose, forward_kinematics
+from ..model.steering import wheel_one_steering
 from ..model.params import load_vehicle
 from ..model.planner import HorizonPlanner, PlannerParams
 from ..ros import conversions as cv

@@ -1,0 +1,188 @@
+"""How the model's kernels are compiled: numba in nopython mode, cached on disk, threads settable.
+
+Every physics function of the model is one ``@kernel`` (``numba.njit``) function: it runs
+compiled, and runs as plain Python under ``NUMBA_DISABLE_JIT=1`` (slow, but steppable in a
+debugger). There is no second numpy copy of any equation.
+
+Compiled code is cached (``cache=True``) in a per-user folder named by a hash of every source
+file of this package's model, and each cached kernel is stamped with that hash, so an edit to
+any kernel, or to a callee in another file, starts a fresh cache instead of serving stale
+machine code (numba alone only checks the file of the function it loads). Where the package
+is installed does not matter: the same sources share one cache (an editable install, a colcon
+install tree, a CI clone). The folder is ``$ROCKER_BOGIE_CACHE_DIR`` if set, else
+``$XDG_CACHE_HOME/rocker_bogie_sim/numba`` (default ``~/.cache/...``): writable also when
+the package itself is installed read-only (a colcon install, a system site-packages). Folders
+of older sources are pruned, the newest few kept.
+
+Threads: batched calls run their rovers in parallel on ``threads()`` threads:
+``$ROCKER_BOGIE_THREADS`` (default: all cores numba sees), or ``set_threads(n)``; a node and a
+look-ahead on one machine should each take part of the cores, not all of them.
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+import logging
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numba
+from numba.core import caching
+
+__all__ = ["kernel", "inline_kernel", "parallel_kernel", "prange", "cache_dir", "cache_root", "cache_is_warm",
+           "source_hash", "threads", "set_threads", "jit_enabled", "timed_first_call"]
+
+_MODEL_DIR = Path(__file__).resolve().parent
+log = logging.getLogger("rocker_bogie_sim.model")
+
+
+@functools.lru_cache(maxsize=1)
+def source_hash() -> str:
+    """First 16 hex digits of the SHA-256 of every ``.py`` file of the model (names and bytes)
+    and the numba version."""
+    h = hashlib.sha256()
+    for path in sorted(_MODEL_DIR.glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    h.update(numba.__version__.encode())
+    return h.hexdigest()[:16]
+
+
+def cache_root() -> Path:
+    """The folder holding one cache folder per version of the model's sources."""
+    root = os.environ.get("ROCKER_BOGIE_CACHE_DIR")
+    if not root:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        root = os.path.join(base, "rocker_bogie_sim", "numba")
+    return Path(root)
+
+
+def cache_dir() -> Path:
+    """The folder compiled kernels of these sources are cached in (see the module doc)."""
+    return cache_root() / source_hash()
+
+
+def cache_is_warm() -> bool:
+    """True if compiled kernels of these sources are on disk (a start then loads, not compiles)."""
+    path = cache_dir()
+    return path.is_dir() and any(path.glob("step.step_serial-*.nbi"))
+
+
+class _ModelCacheLocator(caching._CacheLocator):
+    """numba cache locator for the model's kernels: one folder per version of the sources
+    (``cache_dir``), stamped with their hash, wherever the package is installed."""
+
+    def __init__(self, py_func, py_file):
+        self._lineno = py_func.__code__.co_firstlineno
+
+    def get_cache_path(self):
+        return str(cache_dir())
+
+    def get_source_stamp(self):
+        return source_hash()
+
+    def get_disambiguator(self):
+        return str(self._lineno)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        try:
+            if Path(py_file).resolve().parent != _MODEL_DIR:
+                return None
+            self = cls(py_func, py_file)
+            self.ensure_cache_path()
+        except OSError:  # no writable cache folder: numba's own locators are tried next
+            return None
+        return self
+
+
+def _prune_old_caches(keep: int = 3) -> None:
+    """Remove the cache folders of older model sources, keeping the ``keep`` newest."""
+    try:
+        current = cache_dir().resolve()
+        others = sorted((p for p in cache_root().iterdir() if p.is_dir() and p.resolve() != current),
+                        key=lambda p: p.stat().st_mtime, reverse=True)
+    except OSError:
+        return
+    for old in others[keep:]:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _configure_cache() -> None:
+    if _ModelCacheLocator not in caching.CacheImpl._locator_classes:
+        caching.CacheImpl._locator_classes.insert(0, _ModelCacheLocator)
+    try:
+        cache_dir().mkdir(parents=True, exist_ok=True)
+        os.utime(cache_dir())
+    except OSError:
+        return
+    _prune_old_caches()
+
+
+_configure_cache()
+
+#: numba's prange (plain range when the JIT is disabled).
+prange = numba.prange
+
+
+def jit_enabled() -> bool:
+    """False under ``NUMBA_DISABLE_JIT=1``: every kernel is then plain Python."""
+    return not numba.config.DISABLE_JIT
+
+
+def kernel(fn):
+    """Compile ``fn`` in nopython mode, cached; numpy's error model (a division by zero gives
+    inf or NaN, as the equations' numpy form did, and costs no check)."""
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+
+
+def inline_kernel(fn):
+    """As ``kernel``, inlined into its callers at numba's level (small helpers on the hot path:
+    a call would cost more than their arithmetic, and inlining lets numba drop the reference
+    counting of the arrays they are passed)."""
+    return numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")(fn)
+
+
+def parallel_kernel(fn):
+    """As ``kernel``, with ``prange`` loops run on the thread pool (``threads()``)."""
+    return numba.njit(cache=True, nogil=True, error_model="numpy", parallel=True)(fn)
+
+
+def threads() -> int:
+    """Threads a batched call runs on."""
+    return numba.get_num_threads() if jit_enabled() else 1
+
+
+def set_threads(n: int | None = None) -> int:
+    """Run batched calls on ``n`` threads (default ``$ROCKER_BOGIE_THREADS`` or every core
+    numba sees); returns the number set. At most ``NUMBA_NUM_THREADS`` (the cores)."""
+    if not jit_enabled():
+        return 1
+    if n is None:
+        env = os.environ.get("ROCKER_BOGIE_THREADS", "")
+        n = int(env) if env.strip() else numba.config.NUMBA_NUM_THREADS
+    n = max(1, min(int(n), numba.config.NUMBA_NUM_THREADS))
+    numba.set_num_threads(n)
+    return n
+
+
+def timed_first_call(what: str, call, logger=None) -> float:
+    """Run ``call()`` once and log how long it took to load (from the cache) or compile ``what``;
+    returns the seconds. Nothing sits silently while numba compiles. ``logger``: anything with
+    ``info`` and ``warning`` taking one string (a ``logging.Logger``, an rclpy logger)."""
+    logger = logger or log
+    warm = cache_is_warm()
+    if jit_enabled():
+        if warm:
+            logger.info(f"loading the compiled {what} from {cache_dir()}")
+        else:
+            logger.warning(f"compiling the {what} (the first run after an install or an edit of the model; about "
+                           f"a minute on two cores, cached in {cache_dir()} afterwards)")
+    t0 = time.perf_counter()
+    call()
+    dt = time.perf_counter() - t0
+    if jit_enabled():
+        logger.info(f"{what} {'loaded' if warm else 'compiled'} in {dt:.1f} s")
+    return dt

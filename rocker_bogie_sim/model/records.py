@@ -1,0 +1,72 @@
+"""The model record: vehicle, mass properties, controller and run options as the kernels take
+them, one ``MODEL_T`` record (the immutable half of MuJoCo's Model/Data split; the rovers'
+state is ``step.ROVER_T``).
+
+Built once per (vehicle, controller, options) from the validated dataclasses in ``params.py``
+and ``mass.py``; SI units throughout. ``tire_travel`` is inf for the thesis's linear tire (no
+rim bearing). Look-ahead limits (``limits``) are off unless a look-ahead asks for them.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .mass import MASS_T, MassProperties, mass_properties
+from .params import CONTROLLER_FIELDS, ControllerParams, VehicleParams
+
+__all__ = ["MODEL_T", "model_record", "SIX_WHEEL", "FOUR_WHEEL"]
+
+SIX_WHEEL, FOUR_WHEEL = 0, 1
+
+_VEHICLE = ("a", "b", "d1", "d2", "e", "track", "half_track", "r", "w_t", "g", "k_w", "stop_min", "stop_max",
+            "tire_travel", "rim_k", "ride_height")
+
+MODEL_T = np.dtype(
+    [(name, "f8") for name in _VEHICLE]
+    + [("steering_mode", "i8"), ("axles_x", "f8", (3,)), ("mass", MASS_T), ("m_t", "f8")]
+    + [(name, "f8") for name in CONTROLLER_FIELDS]
+    + [("hold_yaw", "b1"),
+       # look-ahead limits: a run is halted at the first step that crosses one (``lookahead``)
+       ("limits", "b1"), ("max_roll", "f8"), ("max_pitch", "f8"), ("max_slip", "f8"),
+       ("allow_stop_hit", "b1"), ("allow_side_lift", "b1"),
+       # the sand of assumption 35's initial stiffness: Bekker n, k_c, k_phi (lb, in)
+       ("stiffness_bekker", "f8", (3,))])
+
+_CACHE: dict = {}
+
+
+def model_record(vehicle: VehicleParams, mass: MassProperties | None = None, ctrl: ControllerParams | None = None,
+                 *, hold_yaw: bool = False, limits=None, stiffness_bekker=(1.1, 0.1, 3.9)) -> np.record:
+    """The ``MODEL_T`` record of a vehicle, its mass properties and a controller (default
+    ``ControllerParams()``). ``limits``: a ``lookahead.LookaheadParams`` whose attitude, slip,
+    stop and side-lift limits halt a run, or None."""
+    ctrl = ctrl or ControllerParams()
+    key = (vehicle, ctrl, bool(hold_yaw), limits, tuple(stiffness_bekker))
+    rec = _CACHE.get(key)
+    if rec is not None:
+        return rec
+    mass = mass or mass_properties(vehicle)
+    rec = np.zeros(1, MODEL_T).view(np.recarray)[0]
+    for name in _VEHICLE:
+        if name in ("half_track", "ride_height", "rim_k", "tire_travel"):
+            continue
+        rec[name] = getattr(vehicle, name)
+    rec.half_track, rec.ride_height, rec.rim_k = vehicle.half_track, vehicle.ride_height, vehicle.rim_k
+    rec.tire_travel = math.inf if vehicle.tire_travel is None else vehicle.tire_travel
+    rec.steering_mode = SIX_WHEEL if vehicle.steering == "six_wheel" else FOUR_WHEEL
+    rec.axles_x = vehicle.nominal_axles_x[:3]
+    rec.mass = mass.record
+    rec.m_t = mass.total
+    for name in CONTROLLER_FIELDS:
+        rec[name] = getattr(ctrl, name)
+    rec.hold_yaw = bool(hold_yaw)
+    if limits is not None:
+        rec.limits = True
+        rec.max_roll, rec.max_pitch, rec.max_slip = limits.max_roll, limits.max_pitch, limits.max_slip
+        rec.allow_stop_hit, rec.allow_side_lift = limits.allow_stop_hit, limits.allow_side_lift
+    rec.stiffness_bekker = stiffness_bekker
+    if len(_CACHE) > 256:
+        _CACHE.clear()
+    _CACHE[key] = rec
+    return rec

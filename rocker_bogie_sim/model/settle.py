@@ -1,0 +1,775 @@
+"""Quasi-static adjustment of the rockers, bogies and roll (thesis Sec. 4.2-4.3, assumptions 33-34;
+Eq. 3.48, 3.56, 4.13-4.33 with M_12a = M_La = M_Bxa = 0).
+
+After the joints-locked advance, the links settle so that no moment acts on a passive hinge
+(except at a mechanical stop) and none about the roll axis; at rest (``with_height``) the body
+height is solved too, so that the vertical forces carry the weight (Sec. 3.1).
+
+The thesis adjusts each joint in nested loops by half of a linearised step (Eq. 4.13-4.18,
+4.21-4.25, 4.31-4.33) to 0.1 / 0.01 N m. Here all five (six) unknowns are solved together by
+Newton's method on the moments (``settle_into``): roll, the level-frame angles of the left and
+right rockers and the two bogie joint angles, each paired with the balance that turns it (a
+positive moment turns it positive; the net vertical force raises the body), so every bound
+acts on one unknown and its own balance. The bounds are the bogies' mechanical stops (the stop
+carries M_12) and ``max_change``, how far each angle may move in one step; a bound unknown
+stays while its balance pushes it outwards and is released when the balance reverses.
+
+One settle problem is a ``PROBLEM_T`` record; its solution a ``RESULT_T`` record plus the final
+contacts; ``WORK_T`` is the solver's scratch (nothing is allocated per iteration).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .contact import CONTACT_T, SCAN_T, TireContact, contact_forces_into, split_two_contacts, tire_force
+from .jit import kernel
+from .kinematics import KIN_T, Q_BOGIE_L, Q_BOGIE_R, Q_PITCH, Q_ROCKER, Q_ROLL, Q_SIZE, Q_Z, forward_kinematics_into
+from .kinematics import Configuration
+from .linalg import solve_in_place, symmetric_top_eigen
+from .mass import MassProperties
+from .params import VehicleParams
+from .records import model_record
+from .terrain import Terrain, height_and_nz
+
+__all__ = ["PROBLEM_T", "RESULT_T", "WORK_T", "settle_into", "residuals_into", "frozen_forces_into",
+           "relaxation_step_into", "mode_sweep_into", "axis_sweep_into", "Equilibrium", "settle", "settle_problems",
+           "relaxation_step", "unstable_mode"]
+
+#: One settle problem: the advanced configuration ``q``, the effective stiffness k_e (N/m), the
+#: tractive forces held during the adjustment f_t (N), friction mu and resistance f_r (N) under
+#: each tire, the rockers' level-frame angles of the last step (rad) and the step dt (s) for the
+#: pivot damping d_p (N m s/rad), whether the body height is an unknown, the tolerance (N m),
+#: Newton iterations per round, rescue rounds, and the most an angle may move (rad; inf: no box).
+PROBLEM_T = np.dtype([
+    ("q", "f8", (Q_SIZE,)), ("k_e", "f8"), ("f_t", "f8", (6,)), ("mu", "f8", (6,)), ("f_r", "f8", (6,)),
+    ("prev_rockers", "f8", (2,)), ("dt", "f8"), ("d_p", "f8"), ("with_height", "b1"), ("tol", "f8"),
+    ("max_iter", "i8"), ("rescues", "i8"), ("max_change", "f8"), ("active", "b1"),
+])
+
+#: The solution: configuration, balances (roll, rocker L, R, bogie L, R moments N m; vertical force
+#: N), whether balanced with no rate bound holding (converged) or with one (rate_limited: the
+#: balance lies farther than the joints may move in one step), Newton iterations, the bogies at a
+#: stop (-1 stop_min, +1 stop_max, 0 free; left, right) and the tractive forces re-limited by
+#: friction with the new contact forces (N).
+RESULT_T = np.dtype([
+    ("q", "f8", (Q_SIZE,)), ("residual", "f8", (6,)), ("converged", "b1"), ("rate_limited", "b1"),
+    ("iterations", "i8"), ("at_stop", "i8", (2,)), ("tractive", "f8", (6,)),
+])
+
+_N_SLOTS = 3  # the current iterate, a trial, scratch
+WORK_T = np.dtype([
+    ("kin", KIN_T, (_N_SLOTS,)), ("con", CONTACT_T, (_N_SLOTS,)), ("q", "f8", (_N_SLOTS, Q_SIZE)),
+    ("ft", "f8", (_N_SLOTS, 6)), ("res", "f8", (_N_SLOTS, 6)), ("scan", SCAN_T),
+    ("kin_j", KIN_T), ("q_j", "f8", (Q_SIZE,)), ("force_j", "f8", (6, 3)), ("res_j", "f8", (6,)),
+    ("base_res", "f8", (6,)), ("J", "f8", (6, 6)), ("J_keep", "f8", (6, 6)), ("A", "f8", (6, 6)),
+    ("V", "f8", (6, 6)), ("b", "f8", (6,)), ("vec", "f8", (6,)), ("d", "f8", (6,)),
+    ("u", "f8", (6,)), ("u_try", "f8", (6,)), ("u_new", "f8", (6,)), ("lower", "f8", (6,)), ("upper", "f8", (6,)),
+    ("state", "i8", (6,)), ("state_try", "i8", (6,)), ("state_old", "i8", (6,)), ("state_new", "i8", (6,)),
+    ("best_u", "f8", (6,)), ("best_state", "i8", (6,)), ("step", "f8", (6,)), ("relax", "f8", (6,)),
+    ("r", "f8", (6,)), ("r_try", "f8", (6,)), ("res_cur", "f8", (6,)), ("stop_lo", "u1", (6,)), ("stop_hi", "u1", (6,)),
+    ("cur", "i8"),
+])
+
+# The vertical force row (N) is held to 10 tol: 0.1 N for the default 0.01 N m, half a per cent
+# of Rocky III's weight, as a 0.01 N m moment is about 3 % of a wheel's moment.
+_SCALE = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 10.0])
+# Steps are kept physical: at most 0.2 rad and 2 cm per iteration.
+_STEP_LIMIT = np.array([0.2, 0.2, 0.2, 0.2, 0.2, 0.02])
+
+
+# -- the balances ------------------------------------------------------------------------------------
+
+@kernel
+def _moment(x0, x1, x2, f0, f1, f2, a0, a1, a2, o0, o1, o2):
+    """Moment of the force F at X about the axis a through O: (X - O) . (F x a), as the thesis's
+    sums X . G - O . G with G = F x a."""
+    g0, g1, g2 = f1 * a2 - f2 * a1, f2 * a0 - f0 * a2, f0 * a1 - f1 * a0
+    return (x0 * g0 + x1 * g1 + x2 * g2) - (o0 * g0 + o1 * g1 + o2 * g2)
+
+
+@kernel
+def residuals_into(m, kin, force, lam, f_t, damp_left, damp_right, out):
+    """Moments (N m) that must vanish, and the net vertical force (N), into ``out`` (6,).
+
+    Rows: roll moment about the level x axis through the centroid (Eq. 4.29); left and right
+    rocker subassembly moments about the rocker pivot axis, less the pivot damping (Eq. 3.56
+    with M_L = 0, assumption 33); left and right bogie moments about the bogie pivot (Eq. 3.48
+    with M_12 = 0); and the net vertical force sum f - m_t g (Eq. 3.57's A_y times m_t). The
+    contact forces ``force`` (6, 3) act through the wheel centres (they are radial); the
+    tractive forces f_t at the contact points (the rim points at the contact angles ``lam``),
+    along the rim tangent; link weights at the link centroids.
+    """
+    L = kin.level
+    ax0, ax1, ax2 = L[0, 1], L[1, 1], L[2, 1]
+    fx0, fx1, fx2 = L[0, 0], L[1, 0], L[2, 0]
+    wb, wr = m.mass.bogie_mass * m.g, m.mass.rocker_mass * m.g
+    r = m.r
+    for k in range(5):
+        out[k] = 0.0
+    fz = 0.0
+    P = kin.position
+    for w in range(6):
+        s = 0 if w < 3 else 1
+        c = kin.centres[w]
+        cl, sl = np.cos(lam[w]), np.sin(lam[w])
+        hd, up = kin.heading[w], kin.up[w]
+        p0 = c[0] - r * (cl * up[0] - sl * hd[0])
+        p1 = c[1] - r * (cl * up[1] - sl * hd[1])
+        p2 = c[2] - r * (cl * up[2] - sl * hd[2])
+        t0, t1, t2 = f_t[w] * (cl * hd[0] + sl * up[0]), f_t[w] * (cl * hd[1] + sl * up[1]), f_t[w] * (cl * hd[2] + sl * up[2])
+        F0, F1, F2 = force[w, 0], force[w, 1], force[w, 2]
+        out[0] += (_moment(c[0], c[1], c[2], F0, F1, F2, fx0, fx1, fx2, P[0], P[1], P[2])
+                   + _moment(p0, p1, p2, t0, t1, t2, fx0, fx1, fx2, P[0], P[1], P[2]))
+        R = kin.rocker_pivots[s]
+        out[1 + s] += (_moment(c[0], c[1], c[2], F0, F1, F2, ax0, ax1, ax2, R[0], R[1], R[2])
+                       + _moment(p0, p1, p2, t0, t1, t2, ax0, ax1, ax2, R[0], R[1], R[2]))
+        if w % 3 != 2:  # the bogie carries the front and middle wheels
+            Q = kin.bogie_pivots[s]
+            out[3 + s] += (_moment(c[0], c[1], c[2], F0, F1, F2, ax0, ax1, ax2, Q[0], Q[1], Q[2])
+                           + _moment(p0, p1, p2, t0, t1, t2, ax0, ax1, ax2, Q[0], Q[1], Q[2]))
+        fz += F2 + t2
+    for s in range(2):
+        bc, rc = kin.bogie_cgs[s], kin.rocker_cgs[s]
+        R, Q = kin.rocker_pivots[s], kin.bogie_pivots[s]
+        out[0] += (_moment(bc[0], bc[1], bc[2], 0.0, 0.0, -wb, fx0, fx1, fx2, P[0], P[1], P[2])
+                   + _moment(rc[0], rc[1], rc[2], 0.0, 0.0, -wr, fx0, fx1, fx2, P[0], P[1], P[2]))
+        out[1 + s] += (_moment(bc[0], bc[1], bc[2], 0.0, 0.0, -wb, ax0, ax1, ax2, R[0], R[1], R[2])
+                       + _moment(rc[0], rc[1], rc[2], 0.0, 0.0, -wr, ax0, ax1, ax2, R[0], R[1], R[2]))
+        out[3 + s] += _moment(bc[0], bc[1], bc[2], 0.0, 0.0, -wb, ax0, ax1, ax2, Q[0], Q[1], Q[2])
+    out[1] -= damp_left
+    out[2] -= damp_right
+    out[5] = fz - m.m_t * m.g
+
+
+@kernel
+def _damping(pb, q):
+    """Rocker pivot damping torques d_p omega (N m; left, right), omega from the last step."""
+    if pb.d_p <= 0.0:
+        return 0.0, 0.0
+    pitch, rocker = q[Q_PITCH], q[Q_ROCKER]
+    return (pb.d_p * (pitch + rocker - pb.prev_rockers[0]) / pb.dt,
+            pb.d_p * (pitch - rocker - pb.prev_rockers[1]) / pb.dt)
+
+
+@kernel
+def frozen_forces_into(ter, m, kin, con, k_e, out):
+    """Contact forces (6, 3) with each contact's rim angle held, for the Jacobian (envelope
+    theorem). A contact counts when it is within 5 mm of the ground, its force linear in the
+    penetration (negative while clear): the Jacobian then sees a hanging wheel's ground coming,
+    so a bogie or rocker with one wheel in the air is turned down onto it instead of being
+    balanced on its other wheel alone. The two contacts share as in the scan
+    (``split_two_contacts``)."""
+    r = m.r
+    for w in range(6):
+        lb, lf, lv = con.angle_back[w], con.angle_front[w], con.angle_valley[w]
+        active_b, active_f = con.gap_back[w] > -5e-3, con.gap_front[w] > -1e-6
+        c, hd, up = kin.centres[w], kin.heading[w], kin.up[w]
+        pen0 = _depth_at(ter, c, hd, up, r, lb)
+        pen1 = _depth_at(ter, c, hd, up, r, lf)
+        pen2 = _depth_at(ter, c, hd, up, r, lv)
+        two_a, two_b = split_two_contacts(pen0, pen1, pen2)
+        pb = (two_a if active_f else pen0) if active_b else 0.0
+        pf = two_b if active_f else 0.0
+        fb, ff = tire_force(pb, k_e, m.tire_travel, m.rim_k), tire_force(pf, k_e, m.tire_travel, m.rim_k)
+        cb, sb, cf, sf = np.cos(lb), np.sin(lb), np.cos(lf), np.sin(lf)
+        for i in range(3):
+            out[w, i] = fb * (cb * up[i] - sb * hd[i]) + ff * (cf * up[i] - sf * hd[i])
+
+
+@kernel
+def _depth_at(ter, c, hd, up, r, beta):
+    """The terrain's depth at the rim point beta, normal to the terrain (m; 0 off the map)."""
+    sb, cb = np.sin(beta), np.cos(beta)
+    pz = c[2] + r * (sb * hd[2] - cb * up[2])
+    ground, n_z = height_and_nz(ter, c[0] + r * (sb * hd[0] - cb * up[0]), c[1] + r * (sb * hd[1] - cb * up[1]))
+    d = (ground - pz) * n_z
+    return 0.0 if np.isnan(d) else d
+
+
+@kernel
+def _config_of(pb, n, u, q):
+    """The configuration of the unknowns u (roll, rocker L, rocker R, bogie L, bogie R[, z]) on the
+    problem's base configuration: pitch is the mean of the two rockers' level-frame angles,
+    the differential angle half their difference."""
+    for k in range(Q_SIZE):
+        q[k] = pb.q[k]
+    q[Q_ROLL] = u[0]
+    q[Q_PITCH] = 0.5 * (u[1] + u[2])
+    q[Q_ROCKER] = 0.5 * (u[1] - u[2])
+    q[Q_BOGIE_L] = u[3]
+    q[Q_BOGIE_R] = u[4]
+    if n == 6:
+        q[Q_Z] = u[5]
+
+
+@kernel
+def _evaluate(m, ter, pb, n, ws, slot, u):
+    """Configuration, kinematics, contacts, re-limited tractive forces and balances at the
+    unknowns u, into the work slot ``slot``."""
+    q = ws.q[slot]
+    _config_of(pb, n, u, q)
+    kin, con, ft = ws.kin[slot], ws.con[slot], ws.ft[slot]
+    forward_kinematics_into(m, q, kin)
+    contact_forces_into(ter, m, kin, pb.k_e, ws.scan, con)
+    for w in range(6):
+        fc = con.magnitude[w]
+        ft[w] = min(max(pb.f_t[w], -(pb.mu[w] * fc + pb.f_r[w])), pb.mu[w] * fc - pb.f_r[w])
+    d0, d1 = _damping(pb, q)
+    residuals_into(m, kin, con.force, con.angle, ft, d0, d1, ws.res[slot])
+
+
+@kernel
+def _masked_into(res, u, state, lower, upper, n, out):
+    """The balances, with a bound unknown's replaced by its distance from the bound."""
+    for k in range(n):
+        out[k] = u[k] - upper[k] if state[k] > 0 else (u[k] - lower[k] if state[k] < 0 else res[k])
+
+
+@kernel
+def _release(res, state, n):
+    """Bound unknowns whose balance no longer pushes them outwards come free."""
+    for k in range(n):
+        if (state[k] > 0 and res[k] < 0.0) or (state[k] < 0 and res[k] > 0.0):
+            state[k] = 0
+
+
+@kernel
+def _err_max(r, n):
+    e = 0.0
+    for k in range(n):
+        e = max(e, abs(r[k] / _SCALE[k]))
+    return e
+
+
+@kernel
+def _err_norm(r, n):
+    e = 0.0
+    for k in range(n):
+        e += (r[k] / _SCALE[k]) ** 2
+    return np.sqrt(e)
+
+
+@kernel
+def _limit(step, n):
+    """Scale a step so that no unknown moves more than its ``_STEP_LIMIT``."""
+    f = 1.0
+    for k in range(n):
+        f = min(f, _STEP_LIMIT[k] / max(abs(step[k]), 1e-300))
+    for k in range(n):
+        step[k] *= f
+
+
+# -- the rescue: relaxation steps and sweeps ------------------------------------------------------
+
+@kernel
+def _free_jacobian_top(ws, J, state, n, row_scale):
+    """The balances' Jacobian ``J`` (rows divided by ``_SCALE`` when ``row_scale``) with the bound
+    unknowns decoupled (-1 on their diagonal) into ``ws.A``, and the largest eigenvalue of its
+    symmetric part, its eigenvector (zero on the bound unknowns) into ``ws.vec``: positive where
+    the free linkage has an unstable mode."""
+    A, S = ws.A, ws.J
+    for i in range(n):
+        for j in range(n):
+            if state[i] == 0 and state[j] == 0:
+                A[i, j] = J[i, j] / _SCALE[i] if row_scale else J[i, j]
+            else:
+                A[i, j] = -1.0 if i == j else 0.0
+    for i in range(n):
+        for j in range(n):
+            S[i, j] = 0.5 * (A[i, j] + A[j, i])
+    top = symmetric_top_eigen(S, n, ws.vec, ws.V)
+    for i in range(n):
+        if state[i] != 0:
+            ws.vec[i] = 0.0
+    return top
+
+
+@kernel
+def relaxation_step_into(ws, J, r, state, n, gain, out):
+    """A shifted Newton step ``(sigma I - J) du = r`` (pseudo-transient continuation) for the free
+    unknowns into ``out``, zero for the bound ones (the rows of ``J`` divided by ``_SCALE`` here,
+    ``r`` already scaled). Where the
+    mechanism is soft or unstable (a link about to tip: the Jacobian of its balances has an
+    eigenvalue near or above zero) Newton's step is huge and least squares stalls at the
+    smallest residual instead of a root; this step follows the links the way their moments turn
+    them (a positive moment turns an unknown positive), by about r / sigma along a soft mode,
+    onto the box if the root lies beyond it, and is Newton's step where the mechanism is stiff.
+    The shift is the symmetric part's largest eigenvalue (if positive) plus ``gain`` times the
+    largest balance (1/rad), so it vanishes as the balances do."""
+    top = _free_jacobian_top(ws, J, state, n, True)
+    big = 0.0
+    for i in range(n):
+        out[i] = r[i] if state[i] == 0 else 0.0
+        big = max(big, abs(out[i]))
+    sigma = max(top, 0.0) + gain * big + 1e-9
+    A = ws.A
+    for i in range(n):
+        for j in range(n):
+            A[i, j] = (sigma if i == j else 0.0) - A[i, j]
+    solve_in_place(A, out, n)
+    for i in range(n):
+        if state[i] != 0:
+            out[i] = 0.0
+
+
+@kernel
+def _balance_along(m, ter, pb, n, ws, u, j, x):
+    """Balance j at the unknowns u with unknown j set to x (scratch slot)."""
+    old = u[j]
+    u[j] = x
+    _evaluate(m, ter, pb, n, ws, 2, u)
+    u[j] = old
+    return ws.res[2, j]
+
+
+@kernel
+def axis_sweep_into(m, ter, pb, n, ws, bisections=8, min_travel=1e-3):
+    """One nonlinear Gauss-Seidel sweep over the free unknowns (``ws.u``, ``ws.state``, balances
+    ``ws.res_cur``) into ``ws.u_new`` / ``ws.state_new``: each in turn moves along its own axis,
+    the way its balance pushes it, onto its bound when the balance still pushes outwards there
+    (the bound then holds it), else to a root of its balance between (``bisections`` halvings),
+    the unknowns before it already moved.
+
+    Where Newton stalls - a link whose moment keeps its sign over its whole box (a bogie
+    tipping on one wheel), a kink where a wheel loses its last load - each balance along its
+    own axis still has a sign change or none, which bisection finds whatever the kinks."""
+    u, st, res = ws.u_new, ws.state_new, ws.res_cur
+    for k in range(n):
+        u[k], st[k] = ws.u[k], ws.state[k]
+    for j in range(n):
+        push = np.sign(res[j])
+        bound = ws.upper[j] if push > 0 else ws.lower[j]
+        if not (st[j] == 0 and push != 0 and np.isfinite(bound) and abs(bound - u[j]) > min_travel):
+            continue
+        before = u[j]
+        if np.sign(_balance_along(m, ter, pb, n, ws, u, j, bound)) == push:
+            u[j], st[j] = bound, int(push)
+        else:
+            a, b = u[j], bound  # the balance pushes at a and has reversed at b
+            for _ in range(bisections):
+                mid = 0.5 * (a + b)
+                if np.sign(_balance_along(m, ter, pb, n, ws, u, j, mid)) == push:
+                    a = mid
+                else:
+                    b = mid
+            u[j] = 0.5 * (a + b)
+        if u[j] != before and j + 1 < n:  # the later unknowns see these balances
+            _evaluate(m, ter, pb, n, ws, 2, u)
+            for k in range(n):
+                res[k] = ws.res[2, k]
+
+
+@kernel
+def _push_along(m, ter, pb, n, ws, t):
+    """The moment along the direction ``ws.d`` at ``ws.u_new`` + t d (scratch slot)."""
+    u = ws.u_try
+    for k in range(n):
+        u[k] = ws.u_new[k] + t * ws.d[k]
+    _evaluate(m, ter, pb, n, ws, 2, u)
+    s = 0.0
+    for k in range(n):
+        s += ws.res[2, k] * ws.d[k]
+    return s
+
+
+@kernel
+def mode_sweep_into(m, ter, pb, n, ws, res, bisections=8, min_travel=1e-3):
+    """Along the unstable mode (the eigenvector of the largest eigenvalue of the symmetric part of
+    the free unknowns' Jacobian ``ws.J_keep``, if positive) at ``ws.u_new`` with balances ``res``:
+    moved the way the moment along it pushes, onto the first bound on that line if the push
+    still holds there (that bound engaged), else bisected (``bisections`` halvings) to where it
+    vanishes; in place in ``ws.u_new`` / ``ws.state_new``. Returns True if it moved.
+
+    A linkage with an unstable mode (rear wheels wedged against the two walls of terrain_V's
+    slot; eigenvalues 0.9-1.6 N m/rad) tips as a whole: the sweep along each unknown's own axis
+    cannot follow it, and the relaxation steps' trust region stops them where the linearised
+    mode bends."""
+    st = ws.state_new
+    top = _free_jacobian_top(ws, ws.J_keep, st, n, False)
+    g = 0.0
+    for k in range(n):
+        g += (res[k] if st[k] == 0 else 0.0) * ws.vec[k]
+    first, t_max = -1, np.inf
+    for k in range(n):
+        dk = np.sign(g) * ws.vec[k]
+        ws.d[k] = dk
+        if dk > 1e-12:
+            reach = (ws.upper[k] - ws.u_new[k]) / dk
+        elif dk < -1e-12:
+            reach = (ws.lower[k] - ws.u_new[k]) / dk
+        else:
+            reach = np.inf
+        if first < 0 or reach < t_max:
+            first, t_max = k, reach
+    if not (top > 0.0 and g != 0.0 and np.isfinite(t_max) and t_max > min_travel):
+        return False
+    if _push_along(m, ter, pb, n, ws, t_max) > 0.0:
+        for k in range(n):
+            ws.u_new[k] = min(max(ws.u_new[k] + t_max * ws.d[k], ws.lower[k]), ws.upper[k])
+        st[first] = int(np.sign(ws.d[first]))
+    else:
+        a, b = 0.0, t_max
+        for _ in range(bisections):
+            mid = 0.5 * (a + b)
+            if _push_along(m, ter, pb, n, ws, mid) > 0.0:
+                a = mid
+            else:
+                b = mid
+        for k in range(n):
+            ws.u_new[k] = ws.u_new[k] + 0.5 * (a + b) * ws.d[k]
+    return True
+
+
+# -- the solve ------------------------------------------------------------------------------------
+
+@kernel
+def _jacobian_into(m, ter, pb, n, ws, needs_fd, h=1e-7):
+    """``ws.J_keep``: the balances' Jacobian at the current iterate, from the contact forces with
+    each contact's rim angle frozen (envelope theorem, forward differences of ``h``); with
+    ``needs_fd`` from one-sided difference quotients of the full scan instead, towards each
+    moment (the way the unknown will move: at a kink, a wheel losing its last load, that is the
+    slope that matters)."""
+    c = ws.cur
+    kin, con, ft = ws.kin[c], ws.con[c], ws.ft[c]
+    frozen_forces_into(ter, m, kin, con, pb.k_e, ws.force_j)
+    d0, d1 = _damping(pb, ws.q[c])
+    residuals_into(m, kin, ws.force_j, con.angle, ft, d0, d1, ws.base_res)
+    u = ws.u_try
+    for j in range(n):
+        for k in range(n):
+            u[k] = ws.u[k]
+        u[j] += h
+        _config_of(pb, n, u, ws.q_j)
+        forward_kinematics_into(m, ws.q_j, ws.kin_j)
+        frozen_forces_into(ter, m, ws.kin_j, con, pb.k_e, ws.force_j)
+        d0, d1 = _damping(pb, ws.q_j)
+        residuals_into(m, ws.kin_j, ws.force_j, con.angle, ft, d0, d1, ws.res_j)
+        for i in range(n):
+            ws.J_keep[i, j] = (ws.res_j[i] - ws.base_res[i]) / h
+    if needs_fd:
+        res = ws.res[c]
+        for j in range(n):
+            h_fd = -1e-6 if res[j] < 0.0 else 1e-6
+            for k in range(n):
+                u[k] = ws.u[k]
+            u[j] += h_fd
+            _evaluate(m, ter, pb, n, ws, 2, u)
+            for i in range(n):
+                ws.J_keep[i, j] = (ws.res[2, i] - res[i]) / h_fd
+
+
+@kernel
+def _newton_step_into(ws, n):
+    """The damped Newton (Levenberg-Marquardt) step at the current iterate into ``ws.step``: a
+    bound unknown's row of the Jacobian is its distance from the bound."""
+    J, A, b, r = ws.J, ws.A, ws.step, ws.r
+    big = 0.0
+    for i in range(n):
+        for j in range(n):
+            J[i, j] = (1.0 if i == j else 0.0) if ws.state[i] != 0 else ws.J_keep[i, j]
+            big = max(big, abs(J[i, j]))
+    lam = 1e-12 * (1.0 + big)
+    for i in range(n):
+        s = 0.0
+        for k in range(n):
+            s += J[k, i] * r[k]
+        b[i] = -s
+        for j in range(n):
+            s = 0.0
+            for k in range(n):
+                s += J[k, i] * J[k, j]
+            A[i, j] = s + (lam if i == j else 0.0)
+    solve_in_place(A, b, n)
+    _limit(b, n)
+
+
+@kernel
+def settle_into(m, ter, pb, ws, out):
+    """Solve one settle problem ``pb`` (``PROBLEM_T``) into ``out`` (``RESULT_T``); the final
+    contacts are ``ws.con[ws.cur]``.
+
+    Newton's method on the balances with a backtracking line search on their scaled 2-norm;
+    the Jacobian from the frozen-angle contact forces (``_jacobian_into``), kept from the last
+    iteration (chord steps) while full Newton steps keep succeeding, and taken by difference
+    quotients of the full scan where the frozen one fails to give descent (a contact on a
+    terrain crease). Solved means every free unknown's balance below ``tol`` N m (the vertical
+    force within 10 ``tol`` N) and every bound unknown pushed into its bound.
+
+    Newton heads for where its linearisation vanishes: a link whose moment keeps its sign over
+    its whole box (a bogie tipping on one wheel) draws it to the moment's extremum instead, and
+    at a kink the line search stalls. A problem unsolved after ``max_iter`` iterations gets a
+    sweep along each unknown's own axis (``axis_sweep_into``) and ``max_iter`` more iterations,
+    up to ``rescues`` times (from the second time on also a sweep along an unstable mode,
+    ``mode_sweep_into``); in those iterations a full Newton step that does not lower the
+    residual is replaced by a relaxation step (``relaxation_step_into``). A bound engaged during
+    the line search whose balance pushes back inwards there is released at once (else it hides
+    its balance from the merit and the next iteration steps back: a cycle). Where the solve
+    fails, the best iterate (smallest largest balance) is returned, not the last.
+    """
+    n = 6 if pb.with_height else 5
+    max_iter = pb.max_iter
+    tol = pb.tol
+    u, lower, upper, state = ws.u, ws.lower, ws.upper, ws.state
+    q0 = pb.q
+    u[0], u[1], u[2], u[3], u[4] = (q0[Q_ROLL], q0[Q_PITCH] + q0[Q_ROCKER], q0[Q_PITCH] - q0[Q_ROCKER], q0[Q_BOGIE_L],
+                                    q0[Q_BOGIE_R])
+    if n == 6:
+        u[5] = q0[Q_Z]
+    for k in range(n):
+        box = pb.max_change if k < 5 else np.inf
+        lower[k], upper[k] = u[k] - box, u[k] + box
+        ws.stop_lo[k], ws.stop_hi[k] = 0, 0
+    for k in (3, 4):  # the bogie stops bound the bogie unknowns where they are the nearer bound
+        ws.stop_lo[k] = 1 if lower[k] <= m.stop_min else 0
+        ws.stop_hi[k] = 1 if upper[k] >= m.stop_max else 0
+        lower[k] = max(lower[k], m.stop_min)
+        upper[k] = min(upper[k], m.stop_max)
+    for k in range(n):
+        u[k] = min(max(u[k], lower[k]), upper[k])
+    ws.cur = 0
+    _evaluate(m, ter, pb, n, ws, 0, u)
+    # Unknowns starting on a bound (a bogie left on its stop last step) hold there while their
+    # balance pushes outwards.
+    for k in range(n):
+        state[k] = 1 if u[k] >= upper[k] else (-1 if u[k] <= lower[k] else 0)
+    _release(ws.res[0], state, n)
+    iters = 0
+    needs_fd = False
+    full_steps = False
+    rescue = False
+    shift = 1.0  # the relaxation step's shift multiplier
+    best_err = np.inf
+    for k in range(n):
+        ws.best_u[k], ws.best_state[k] = u[k], state[k]
+    going = bool(pb.active)
+    r, r_try = ws.r, ws.r_try
+    for it in range((1 + pb.rescues) * max_iter):
+        if not going:
+            break
+        c = ws.cur
+        _release(ws.res[c], state, n)
+        if it > 0 and it % max_iter == 0:
+            _masked_into(ws.res[c], u, state, lower, upper, n, r)
+            if _err_max(r, n) < tol:
+                break
+            for k in range(n):
+                ws.res_cur[k] = ws.res[c, k]
+            axis_sweep_into(m, ter, pb, n, ws)
+            if it // max_iter >= 2:  # also along an unstable mode: no axis follows a linkage tipping as a whole
+                _evaluate(m, ter, pb, n, ws, 2, ws.u_new)
+                for k in range(n):
+                    ws.res_cur[k] = ws.res[2, k]
+                mode_sweep_into(m, ter, pb, n, ws, ws.res_cur)
+            moved = False
+            for k in range(n):
+                moved = moved or ws.u_new[k] != u[k] or ws.state_new[k] != state[k]
+            if moved:
+                for k in range(n):
+                    u[k], state[k] = ws.u_new[k], ws.state_new[k]
+                t = 1 - c
+                _evaluate(m, ter, pb, n, ws, t, u)
+                ws.cur = c = t
+                _release(ws.res[c], state, n)
+                full_steps = needs_fd = False
+            rescue = True
+        _masked_into(ws.res[c], u, state, lower, upper, n, r)
+        err = _err_max(r, n)
+        if err < best_err:
+            best_err = err
+            for k in range(n):
+                ws.best_u[k], ws.best_state[k] = u[k], state[k]
+        merit = _err_norm(r, n)
+        if err < tol:
+            break
+        iters += 1
+        if it == 0 or needs_fd or not full_steps:
+            _jacobian_into(m, ter, pb, n, ws, needs_fd)
+        _newton_step_into(ws, n)
+        step = ws.step
+        if rescue:
+            for k in range(n):
+                r_try[k] = r[k] / _SCALE[k]
+            relaxation_step_into(ws, ws.J_keep, r_try, state, n, 10.0 * shift, ws.relax)
+            _limit(ws.relax, n)
+        forced = False
+        for k in range(n):
+            ws.state_old[k] = state[k]
+        alpha = 1.0
+        t = 1 - c
+        for _ in range(8):
+            for k in range(n):
+                raw = u[k] + alpha * step[k]
+                ws.state_try[k] = 1 if raw > upper[k] else (-1 if raw < lower[k] else state[k])
+                ws.u_try[k] = min(max(raw, lower[k]), upper[k])
+            _evaluate(m, ter, pb, n, ws, t, ws.u_try)
+            res_t = ws.res[t]
+            for k in range(n):  # a bound the trial engaged whose balance pushes back inwards does not hold it
+                if ws.state_try[k] != state[k]:
+                    if (ws.state_try[k] > 0 and res_t[k] < 0.0) or (ws.state_try[k] < 0 and res_t[k] > 0.0):
+                        ws.state_try[k] = 0
+            _masked_into(res_t, ws.u_try, ws.state_try, lower, upper, n, r_try)
+            e_try = _err_norm(r_try, n)
+            if e_try < merit or alpha < 0.02 or forced:
+                # Newton that needs damping, or whose full step gains less than a fifth, is not
+                # seeing the true slope: use difference quotients of the full scan next time.
+                needs_fd = alpha < 1.0 or e_try > 0.8 * merit
+                full_steps = alpha >= 1.0 and e_try < 0.5 * merit
+                if forced:
+                    # A relaxation step whose outcome the linearisation missed by more than half
+                    # the change it predicted makes the next one 4x shorter; one it predicted lets
+                    # the next grow back (a trust region on the shift).
+                    miss = change = 0.0
+                    for i in range(n):
+                        if ws.state_old[i] == 0 and ws.state_try[i] == 0:
+                            pred = r[i]
+                            for j in range(n):
+                                pred += ws.J_keep[i, j] * (ws.u_try[j] - u[j])
+                            miss = max(miss, abs(r_try[i] - pred) / _SCALE[i])
+                            change = max(change, abs(pred - r[i]) / _SCALE[i])
+                    shift = 4.0 * shift if miss > 0.5 * change + tol else max(1.0, 0.5 * shift)
+                for k in range(n):
+                    u[k], state[k] = ws.u_try[k], ws.state_try[k]
+                ws.cur = t
+                break
+            if rescue:
+                for k in range(n):
+                    step[k] = ws.relax[k]
+                forced = True
+            else:
+                alpha *= 0.5
+    c = ws.cur
+    _release(ws.res[c], state, n)
+    _masked_into(ws.res[c], u, state, lower, upper, n, r)
+    if pb.active and _err_max(r, n) >= tol and best_err < _err_max(r, n):
+        for k in range(n):
+            u[k], state[k] = ws.best_u[k], ws.best_state[k]
+        t = 1 - c
+        _evaluate(m, ter, pb, n, ws, t, u)
+        ws.cur = c = t
+        _release(ws.res[c], state, n)
+        _masked_into(ws.res[c], u, state, lower, upper, n, r)
+    solved = _err_max(r, n) < tol
+    rate_bound = False
+    for k in range(n):
+        at_stop = (state[k] > 0 and ws.stop_hi[k]) or (state[k] < 0 and ws.stop_lo[k])
+        rate_bound = rate_bound or (state[k] != 0 and not at_stop)
+    out.rate_limited = solved and rate_bound
+    out.converged = solved and not rate_bound
+    out.iterations = iters
+    for k in range(Q_SIZE):
+        out.q[k] = ws.q[c, k]
+    for k in range(6):
+        out.residual[k] = ws.res[c, k] if k < n else np.nan
+        out.tractive[k] = ws.ft[c, k]
+    # A bogie at a stop: held there, or left exactly on it (released there because the balance
+    # came out at the stop's angle).
+    for s in range(2):
+        k = 3 + s
+        if (state[k] > 0 and ws.stop_hi[k]) or (state[k] < 0 and ws.stop_lo[k]):
+            out.at_stop[s] = state[k]
+        elif u[k] >= m.stop_max - 1e-12:
+            out.at_stop[s] = 1
+        elif u[k] <= m.stop_min + 1e-12:
+            out.at_stop[s] = -1
+        else:
+            out.at_stop[s] = 0
+
+
+# -- the batched Python view ----------------------------------------------------------------------
+
+@kernel
+def _settle_batch(m, ter, problems, results, contacts, work):
+    for b in range(problems.shape[0]):
+        ws = work[b % work.shape[0]]
+        settle_into(m, ter, problems[b], ws, results[b])
+        contacts[b] = ws.con[ws.cur]
+
+
+def settle_problems(model, terrain, problems: np.ndarray):
+    """Solve settle problems (``PROBLEM_T`` array) for the ``MODEL_T`` record ``model`` on
+    ``terrain``; returns (``RESULT_T`` array, ``CONTACT_T`` array of the final contacts)."""
+    problems = np.ascontiguousarray(problems).view(np.recarray)
+    results = np.zeros(problems.shape[0], RESULT_T).view(np.recarray)
+    contacts = np.zeros(problems.shape[0], CONTACT_T).view(np.recarray)
+    work = np.zeros(1, WORK_T).view(np.recarray)
+    _settle_batch(model, terrain.arrays, problems, results, contacts, work)
+    return results, contacts
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """Result of the quasi-static adjustment, batched (B,)."""
+
+    config: Configuration
+    contact: TireContact
+    residual: np.ndarray  # (B, 5 or 6): roll, rocker L, rocker R, bogie L, bogie R moments (N m) [, vertical force (N)]
+    converged: np.ndarray  # bool (B,): balanced, no rate bound holding
+    at_stop: np.ndarray  # (B, 2) int: -1 at stop_min, +1 at stop_max, 0 free (left, right bogie)
+    iterations: np.ndarray  # (B,)
+    tractive: np.ndarray  # (B, 6) tractive forces used (re-limited by friction)
+    rate_limited: np.ndarray  # bool (B,): balanced except for unknowns held at their ``max_change`` bound
+
+
+def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Configuration, k_e, f_t, mu, f_r, *,
+           prev_rockers=None, dt=None, d_p: float = 0.0, with_height: bool = False, tol: float = 1e-6,
+           max_iter: int = 8, rescues: int = 10, active=None, max_change=None) -> Equilibrium:
+    """The quasi-static adjustment (kernel ``settle_into``) of B configurations ``cfg`` (B,) with
+    the effective stiffness ``k_e`` (B,) N/m, tractive forces ``f_t``, friction ``mu`` and
+    resistance ``f_r`` (B, 6); the rockers' level-frame angles of the last step
+    ``prev_rockers`` (B, 2) rad and its ``dt`` (B,) s for the pivot damping ``d_p``;
+    ``max_change`` (rad, scalar or (B,)) how far an angle may move (None: no box)."""
+    B = cfg.shape[0]
+    pb = np.zeros(B, PROBLEM_T).view(np.recarray)
+    pb.q = cfg.to_array()
+    pb.k_e = np.broadcast_to(np.asarray(k_e, float), (B,))
+    pb.f_t, pb.mu, pb.f_r = (np.broadcast_to(np.asarray(a, float), (B, 6)) for a in (f_t, mu, f_r))
+    pb.prev_rockers = 0.0 if prev_rockers is None else np.broadcast_to(np.asarray(prev_rockers, float), (B, 2))
+    pb.dt = 1.0 if dt is None else np.broadcast_to(np.asarray(dt, float), (B,))
+    pb.d_p, pb.with_height, pb.tol, pb.max_iter, pb.rescues = d_p, with_height, tol, max_iter, rescues
+    pb.max_change = np.inf if max_change is None else np.broadcast_to(np.asarray(max_change, float), (B,))
+    pb.active = True if active is None else np.broadcast_to(np.asarray(active, bool), (B,))
+    res, con = settle_problems(model_record(p, mass), terrain, pb)
+    n = 6 if with_height else 5
+    return Equilibrium(Configuration.from_array(res.q), TireContact.from_records(con), np.array(res.residual[:, :n]),
+                       np.array(res.converged), np.array(res.at_stop), np.array(res.iterations), np.array(res.tractive),
+                       np.array(res.rate_limited))
+
+
+@kernel
+def _relax_one(J, r, state, n, gain, ws, out):
+    relaxation_step_into(ws, J, r, state, n, gain, out)
+
+
+def relaxation_step(J: np.ndarray, r: np.ndarray, bound: np.ndarray, gain: float = 10.0) -> np.ndarray:
+    """The relaxation step (kernel ``relaxation_step_into``) for one (n, n) Jacobian of balances
+    (rows already scaled), balances ``r`` (n,) and the ``bound`` unknowns (n,) bool."""
+    n = len(r)
+    J6, r6, out = np.zeros((6, 6)), np.zeros(6), np.zeros(6)
+    J6[:n, :n], r6[:n] = J, r
+    state = np.zeros(6, np.int64)
+    state[:n] = np.asarray(bound, bool)
+    ws = np.zeros(1, WORK_T).view(np.recarray)[0]
+    _relax_one(J6, r6, state, n, float(gain), ws, out)
+    return out[:n]
+
+
+@kernel
+def _top_one(J, state, n, ws):
+    top = _free_jacobian_top(ws, J, state, n, False)
+    return top, ws.vec.copy()
+
+
+def unstable_mode(J: np.ndarray, bound: np.ndarray) -> tuple[float, np.ndarray]:
+    """The largest eigenvalue of the symmetric part of the free unknowns' Jacobian (the bound
+    ones decoupled) and its unit eigenvector (zero on the bound unknowns): what
+    ``mode_sweep_into`` follows where the eigenvalue is positive."""
+    n = J.shape[0]
+    J6 = np.zeros((6, 6))
+    J6[:n, :n] = J
+    state = np.zeros(6, np.int64)
+    state[:n] = np.asarray(bound, bool)
+    ws = np.zeros(1, WORK_T).view(np.recarray)[0]
+    top, vec = _top_one(J6, state, n, ws)
+    return float(top), vec[:n]

@@ -1,0 +1,539 @@
+"""The compiled per-rover step (thesis Appendix A, the quasi-static program) and the rover state.
+
+``ROVER_T`` is one rover's whole state: configuration, contacts, speeds, commands, run totals
+and events; ``RECORD_T`` one step's record. ``step_rover`` advances one rover by one
+(speed-dependent) time step:
+
+1. steering (Sec. 2.2, ``steering``): wheel one aimed at the goal, or a curvature, a yaw rate
+   in place, or wheel one's angle held; the other wheels by quasi-Ackerman steering;
+2. traction control and tire forces (Sec. 3.1, ``traction``);
+3. body linear accelerations, lateral and yaw slip (Sec. 3.2-3.3, ``motion``);
+4. the advance with the joints locked (Eq. 4.2-4.8 with Eq. 4.39, ``motion.advance_into``);
+5. the quasi-static adjustment of rockers, bogies and roll, the new contacts from tire
+   compression (Sec. 4.2-4.3, ``settle``);
+6. bookkeeping: work and energy (Eq. 3.19, 3.22), the attitude extremes, the events (a side's
+   wheels off the ground, a stop hit, no balance found, tipped over, stalled, arrived, off the
+   map) and the rover's status.
+
+``reset_rover`` places a rover at rest (Sec. 2.3, 3.1). The batch kernels (``step_batch``,
+``reset_batch``) run their rovers on the thread pool; every rover is independent of the
+others, so a batch gives exactly the results of its rovers run alone, on any number of threads.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .contact import CONTACT_T, effective_stiffness_of, static_forces_into
+from .jit import kernel, parallel_kernel, prange
+from .kinematics import (KIN_T, Q_BOGIE_L, Q_BOGIE_R, Q_PITCH, Q_ROCKER, Q_ROLL, Q_SIZE, Q_STEER, Q_X, Q_Y, Q_YAW,
+                         Q_Z, body_rotation_into, forward_kinematics_into, level_xy, rpy_of)
+from .mass import centre_of_gravity, vehicle_inertia
+from .motion import LATERAL_T, advance_into, lateral_slip_into, linear_accelerations_of, vertical_stiffness_of
+from .placement import PLACE_OFF_MAP, PLACE_OK, PLACE_T, place_into
+from .settle import PROBLEM_T, RESULT_T, WORK_T, settle_into
+from .steering import pivot_x_of, quasi_ackerman_into, wheel_one_angle, wheel_one_yaw_rate
+from .traction import TRACTION_T, motor_power_into, time_step_of, traction_control_of, traction_into
+
+__all__ = ["ROVER_T", "RECORD_T", "STEP_WORK_T", "STATUS", "EVENTS", "RUNNING", "REACHED", "STALLED", "TIPPED",
+           "TIMEOUT", "OFF_MAP", "NO_PLACEMENT", "HALTED", "Mode", "HALT_REASONS", "step_rover", "reset_rover",
+           "step_batch", "reset_batch", "record_into", "stability_margin_of"]
+
+#: Rover status codes.
+STATUS = {0: "running", 1: "reached", 2: "stalled", 3: "tipped", 4: "timeout", 5: "off_map", 6: "no_placement",
+          7: "halted"}
+RUNNING, REACHED, STALLED, TIPPED, TIMEOUT, OFF_MAP, NO_PLACEMENT, HALTED = range(8)
+#: Event bits reported each step.
+EVENTS = {"side_lift": 1, "tipped": 2, "stop_hit": 4, "stalled": 8, "arrived": 16, "off_map": 32,
+          "not_converged": 64, "rate_limited": 128}
+_SIDE_LIFT, _TIPPED, _STOP_HIT, _STALLED, _ARRIVED, _OFF_MAP, _NOT_CONVERGED, _RATE_LIMITED = (1, 2, 4, 8, 16, 32, 64,
+                                                                                              128)
+#: Why a look-ahead limit halted a run (``ROVER_T.halt_reason``; 0: none).
+HALT_REASONS = ("", "side_lift", "stop_hit", "roll_limit", "pitch_limit", "slip_limit")
+
+
+#: Steering modes: wheel one aims at a goal point (Eq. 2.5-2.6); follow a path curvature (1/m,
+#: + = left); yaw at a rate about the Ackerman pivot, no forward speed; hold wheel one's angle.
+DESTINATION, CURVATURE, TURN_IN_PLACE, WHEEL_ONE = range(4)
+
+
+class Mode:
+    """Steering modes (the kernels use the module constants of the same values)."""
+
+    DESTINATION = DESTINATION
+    CURVATURE = CURVATURE
+    TURN_IN_PLACE = TURN_IN_PLACE
+    WHEEL_ONE = WHEEL_ONE
+
+
+#: One rover's state (SI units; per-wheel arrays in WHEEL_NAMES order).
+ROVER_T = np.dtype([
+    ("q", "f8", (Q_SIZE,)), ("contact", CONTACT_T), ("traction", TRACTION_T), ("lateral", LATERAL_T),
+    ("has_traction", "b1"), ("at_stop", "i8", (2,)), ("k_e", "f8"), ("start_z", "f8"), ("start_xy", "f8", (2,)),
+    ("speed", "f8"), ("f_d", "f8"), ("time", "f8"), ("lat_vel", "f8"), ("vert_vel", "f8"), ("yaw_rate", "f8"),
+    ("ref_xy", "f8", (2,)), ("ref_yaw", "f8"), ("ref_time", "f8"), ("events", "i8"), ("unsupported_time", "f8"),
+    ("last_dt", "f8"), ("wheel_rate", "f8", (6,)), ("wheel_angle", "f8", (6,)), ("status", "i8"),
+    ("rest_converged", "b1"),
+    # commands
+    ("mode", "i8"), ("goal", "f8", (2,)), ("curvature", "f8"), ("cmd_yaw_rate", "f8"), ("wheel_one", "f8"),
+    ("speed_min", "f8"), ("speed_max", "f8"),
+    # run totals
+    ("distance", "f8"), ("work_drive", "f8"), ("work_brake", "f8"), ("max_roll", "f8"), ("max_pitch", "f8"),
+    ("min_normal", "f8"), ("max_sinkage", "f8"), ("stop_steps", "i8"), ("first_stop_time", "f8"),
+    ("side_lift_steps", "i8"), ("not_converged", "i8"), ("rate_limited", "i8"), ("steps", "i8"),
+    # run limits and look-ahead bookkeeping
+    ("time_limit", "f8"), ("slip", "f8"), ("steer_max", "f8", (6,)), ("halt_reason", "i8"), ("fail_xy", "f8", (2,)),
+])
+
+#: One step's record (what ``Simulator.record`` returns, per rover).
+_REC_SCALARS = ("time", "x", "y", "z", "roll", "pitch", "yaw", "level_yaw", "level_roll", "body_pitch", "speed",
+                "lateral_velocity", "vertical_velocity", "yaw_rate", "rocker_left", "rocker_right", "bogie_left",
+                "bogie_right")
+_REC_WHEELS = ("steering", "normal_force", "contact_angle", "tractive_force", "sinkage", "resistance", "wheel_rate",
+               "wheel_angle", "slip", "torque", "power")
+RECORD_T = np.dtype([(k, "f8") for k in _REC_SCALARS] + [(k, "f8", (6,)) for k in _REC_WHEELS]
+                    + [("distance", "f8"), ("work", "f8"), ("energy", "f8"), ("events", "i8"), ("status", "i8")])
+
+#: A rover's scratch for a step.
+STEP_WORK_T = np.dtype([
+    ("settle", WORK_T), ("problem", PROBLEM_T), ("result", RESULT_T), ("place", PLACE_T), ("kin", KIN_T),
+    ("xy", "f8", (6, 2)), ("angles", "f8", (6,)), ("speeds", "f8", (6,)), ("spins", "f8", (6,)),
+    ("unit_speeds", "f8", (6,)), ("zeros", "f8", (6,)), ("inertia", "f8", (3, 3)), ("R", "f8", (3, 3)),
+    ("statics", "f8", (4, 6)),
+])
+
+
+# -- steering ---------------------------------------------------------------------------------------
+
+@kernel
+def _steer(m, st, kin, xy, speed, ws):
+    """Curvature (1/m), in-place yaw rate (rad/s) and Ackerman pivot x (m) of the rover's command;
+    the steering angles, the wheels' speeds (m/s) and their speeds per unit forward speed into
+    ``ws.angles``, ``ws.speeds``, ``ws.unit_speeds``."""
+    px = pivot_x_of(m.steering_mode, xy)
+    yaw = np.arctan2(kin.level[1, 0], kin.level[0, 0])
+    if st.mode == DESTINATION:
+        delta = wheel_one_angle(st.contact.point[0, 0], st.contact.point[0, 1], yaw, st.goal[0], st.goal[1],
+                                m.max_steer)
+    else:
+        delta = st.wheel_one
+    delta = min(max(delta, -m.max_steer), m.max_steer)
+    if st.mode == DESTINATION or st.mode == WHEEL_ONE:
+        kappa = wheel_one_yaw_rate(delta, 1.0, xy[0, 0], xy[0, 1], px)
+    else:
+        kappa = st.curvature
+    turn = st.cmd_yaw_rate if st.mode == TURN_IN_PLACE else 0.0
+    if turn != 0.0:
+        quasi_ackerman_into(xy, 0.0, turn, m.r, px, ws.zeros, ws.angles, ws.unit_speeds, ws.spins)
+    else:
+        quasi_ackerman_into(xy, 1.0, kappa, m.r, px, ws.zeros, ws.angles, ws.unit_speeds, ws.spins)
+    # Wheel speeds are linear in the forward speed for a given curvature; in place, in the rate.
+    for w in range(6):
+        ws.speeds[w] = ws.unit_speeds[w] * (1.0 if turn != 0.0 else speed)
+    return kappa, turn, px
+
+
+@kernel
+def _contact_xy(kin, con, xy):
+    for w in range(6):
+        xy[w, 0], xy[w, 1] = level_xy(kin, con.point[w])
+
+
+# -- bookkeeping ------------------------------------------------------------------------------------
+
+@kernel
+def stability_margin_of(m, kin, con):
+    """Distance (m) from the vehicle's centre of gravity, projected along gravity, to the nearest
+    edge of its support polygon; negative when outside, i.e. tipping over.
+
+    The polygon joins, on each side, the foremost and rearmost tires in contact (the front
+    wheel, or the middle one when the front is lifted, and the rear wheel, or the middle one),
+    in the horizontal plane. A side with no tire in contact gives -1."""
+    cg = centre_of_gravity(m.mass, kin.position, kin.bogie_cgs, kin.rocker_cgs)
+    on = np.empty(6, np.bool_)
+    for w in range(6):
+        on[w] = con.magnitude[w] > 0.0
+    if not (on[0] or on[1] or on[2]) or not (on[3] or on[4] or on[5]):
+        return -1.0
+    poly = np.empty((4, 2))
+    for k, (a, b, c) in enumerate(((0, 1, 2), (2, 1, 0), (5, 4, 3), (3, 4, 5))):  # fl, rl, rr, fr
+        w = a if on[a] else (b if on[b] else c)
+        poly[k, 0], poly[k, 1] = con.point[w, 0], con.point[w, 1]
+    margin = np.inf
+    for k in range(4):
+        a0, a1 = poly[k, 0], poly[k, 1]
+        b0, b1 = poly[(k + 1) % 4, 0], poly[(k + 1) % 4, 1]
+        e0, e1 = b0 - a0, b1 - a1
+        ln = max(np.sqrt(e0 * e0 + e1 * e1), 1e-9)
+        margin = min(margin, (e0 * (cg[1] - a1) - e1 * (cg[0] - a0)) / ln)
+    return margin
+
+
+@kernel
+def record_into(m, st, kin, R, rec):
+    """The rover's current state as one step's record ``rec`` (``RECORD_T``); ``kin`` its
+    kinematics, ``R`` (3, 3) scratch."""
+    q = st.q
+    body_rotation_into(kin.level, q[Q_PITCH], R)
+    roll, pitch, yaw = rpy_of(R)
+    rec.time, rec.x, rec.y, rec.z = st.time, q[Q_X], q[Q_Y], q[Q_Z]
+    rec.roll, rec.pitch, rec.yaw = roll, pitch, yaw
+    rec.level_yaw, rec.level_roll, rec.body_pitch = q[Q_YAW], q[Q_ROLL], q[Q_PITCH]
+    rec.speed, rec.lateral_velocity, rec.vertical_velocity, rec.yaw_rate = st.speed, st.lat_vel, st.vert_vel, st.yaw_rate
+    rec.rocker_left, rec.rocker_right = q[Q_ROCKER], -q[Q_ROCKER]
+    rec.bogie_left, rec.bogie_right = q[Q_BOGIE_L], q[Q_BOGIE_R]
+    tr, lat = st.traction, st.lateral
+    for w in range(6):
+        rec.steering[w] = q[Q_STEER + w]
+        rec.normal_force[w] = st.contact.magnitude[w]
+        rec.contact_angle[w] = st.contact.angle[w]
+        rec.wheel_rate[w] = st.wheel_rate[w]
+        rec.wheel_angle[w] = st.wheel_angle[w]
+        if st.has_traction:
+            rec.tractive_force[w], rec.sinkage[w], rec.resistance[w] = tr.tractive[w], tr.sinkage[w], tr.resistance[w]
+            rec.torque[w], rec.power[w] = tr.torque[w], tr.power[w]
+            x_i, _ = level_xy(kin, st.contact.point[w])
+            rec.slip[w] = (lat.lateral_accel + lat.yaw_accel * x_i) * st.last_dt
+        else:
+            rec.tractive_force[w] = rec.sinkage[w] = rec.resistance[w] = 0.0
+            rec.torque[w] = rec.power[w] = rec.slip[w] = 0.0
+    rec.distance, rec.work, rec.energy = st.distance, st.work_drive, st.work_drive + st.work_brake
+    rec.events, rec.status = st.events, st.status
+
+
+@kernel
+def _commit(m, st, ws, dt, new_speed, x0, y0, z0, yaw0):
+    """Bookkeeping after a step: speeds, totals, events and the status (the settled
+    configuration and contacts are already in ``st``; ``ws.kin`` holds their kinematics)."""
+    q = st.q
+    res = ws.result
+    xn, yn = q[Q_X], q[Q_Y]
+    st.vert_vel = (q[Q_Z] - z0) / dt
+    st.lat_vel = st.lateral.lateral_accel * dt
+    d = q[Q_YAW] - yaw0
+    st.yaw_rate = np.arctan2(np.sin(d), np.cos(d)) / dt
+    st.speed = new_speed
+    st.time += dt
+    st.last_dt = dt
+    st.steps += 1
+    st.distance += np.sqrt((xn - x0) ** 2 + (yn - y0) ** 2)
+    drive = brake = 0.0
+    for w in range(6):
+        if st.traction.braking[w]:
+            brake += st.traction.power[w]
+        else:
+            drive += st.traction.power[w]
+    st.work_drive += drive * dt
+    st.work_brake += brake * dt
+    body_rotation_into(ws.kin.level, q[Q_PITCH], ws.R)
+    roll, pitch, _ = rpy_of(ws.R)
+    st.max_roll = max(st.max_roll, abs(roll))
+    st.max_pitch = max(st.max_pitch, abs(pitch))
+    fc = st.contact.magnitude
+    lifted_l = fc[0] <= 0.0 and fc[1] <= 0.0 and fc[2] <= 0.0
+    lifted_r = fc[3] <= 0.0 and fc[4] <= 0.0 and fc[5] <= 0.0
+    fmin, smax = np.inf, 0.0
+    for w in range(6):
+        fmin = min(fmin, fc[w])
+        smax = max(smax, st.traction.sinkage[w])
+    st.min_normal = min(st.min_normal, fmin)
+    st.max_sinkage = max(st.max_sinkage, smax)
+    ev = 0
+    lifted = lifted_l or lifted_r
+    if lifted:
+        ev |= _SIDE_LIFT
+        st.side_lift_steps += 1
+    stop = st.at_stop[0] != 0 or st.at_stop[1] != 0
+    if stop:
+        ev |= _STOP_HIT
+        st.stop_steps += 1
+        if np.isnan(st.first_stop_time):
+            st.first_stop_time = st.time
+    # Not converged: no balance found. Rate limited: the balance lies farther than the joints
+    # may move in one step (max_joint_rate dt); it is approached over the next steps.
+    if res.rate_limited:
+        st.rate_limited += 1
+        ev |= _RATE_LIMITED
+    elif not res.converged:
+        st.not_converged += 1
+        ev |= _NOT_CONVERGED
+    # Tip-over: roll or pitch beyond the limits, or the centre of gravity outside the support
+    # polygon for longer than tip_time. A rover pitching onto its front wheels over a step finds
+    # support again within a few steps and is not counted. The support test does not ask
+    # whether the settle balanced the moments: at a large roll the tires' forces, radial in
+    # their tilted wheel planes (tire width neglected, assumption 2), push sideways and can
+    # balance a rover whose centre of gravity is already outside its wheels (hill_one_side at
+    # 0.2 m: 0.89 rad of roll, 8 mm outside, all six wheels loaded), where real tires would bear
+    # on their edges and it would fall over.
+    if stability_margin_of(m, ws.kin, st.contact) < 0.0:
+        st.unsupported_time += dt
+    else:
+        st.unsupported_time = 0.0
+    tipped = abs(roll) > m.tip_roll or abs(pitch) > m.tip_pitch or st.unsupported_time > m.tip_time
+    off = False
+    for w in range(6):
+        off = off or st.contact.off_map[w] != 0
+    gx, gy = st.contact.point[0, 0] - st.goal[0], st.contact.point[0, 1] - st.goal[1]
+    arrived = st.mode == DESTINATION and np.sqrt(gx * gx + gy * gy) < m.arrive_radius
+    # Progress: the rover has advanced (along its heading at the reference point) by more than
+    # stall_distance, or turned by 0.05 rad in place. Rocking back and forth against an obstacle
+    # is no progress. The stall clock runs only while motion is commanded.
+    ahead = (xn - st.ref_xy[0]) * np.cos(st.ref_yaw) + (yn - st.ref_xy[1]) * np.sin(st.ref_yaw)
+    turned = st.mode == TURN_IN_PLACE and abs(q[Q_YAW] - st.ref_yaw) > 0.05
+    wants_motion = st.speed_min > 0.0 or st.mode == TURN_IN_PLACE
+    if ahead > m.stall_distance or turned or not wants_motion:
+        st.ref_xy[0], st.ref_xy[1], st.ref_yaw, st.ref_time = xn, yn, q[Q_YAW], st.time
+    stalled = wants_motion and st.time - st.ref_time > m.stall_time
+    timeout = st.time >= m.max_time
+    if tipped:
+        ev |= _TIPPED
+    if off:
+        ev |= _OFF_MAP
+    if arrived:
+        ev |= _ARRIVED
+    if stalled:
+        ev |= _STALLED
+    st.events = ev
+    if tipped:
+        st.status = TIPPED
+    elif off:
+        st.status = OFF_MAP
+    elif arrived:
+        st.status = REACHED
+    elif stalled:
+        st.status = STALLED
+    elif timeout:
+        st.status = TIMEOUT
+    if m.limits:
+        _check_limits(m, st, roll, pitch, lifted, stop)
+
+
+@kernel
+def _check_limits(m, st, roll, pitch, lifted, stop):
+    """Look-ahead limits (``MODEL_T.limits``): the first crossed halts the run (status HALTED)
+    and is recorded with where it happened; crossed on the step that got there, it still
+    counts."""
+    st.slip += abs(st.lat_vel) * st.last_dt
+    for w in range(6):
+        st.steer_max[w] = max(st.steer_max[w], abs(st.q[Q_STEER + w]))
+    if st.halt_reason != 0:
+        return
+    why = 0
+    if lifted and not m.allow_side_lift:
+        why = 1
+    elif stop and not m.allow_stop_hit:
+        why = 2
+    elif abs(roll) > m.max_roll:
+        why = 3
+    elif abs(pitch) > m.max_pitch:
+        why = 4
+    elif st.slip > m.max_slip:
+        why = 5
+    if why:
+        st.halt_reason = why
+        st.fail_xy[0], st.fail_xy[1] = st.q[Q_X], st.q[Q_Y]
+        if st.status == RUNNING:
+            st.status = HALTED
+
+
+# -- the step ---------------------------------------------------------------------------------------
+
+@kernel
+def step_rover(m, ter, st, ws):
+    """Advance one running rover by one (speed-dependent) time step (see the module doc)."""
+    q = st.q
+    dt = time_step_of(m, st.speed)
+    kin = ws.kin
+    forward_kinematics_into(m, q, kin)
+    _contact_xy(kin, st.contact, ws.xy)
+    kappa, turn, px = _steer(m, st, kin, ws.xy, st.speed, ws)
+    in_place = turn != 0.0
+    f_d = 0.0 if in_place else traction_control_of(m, st.f_d, st.speed, st.time, dt, st.speed_min, st.speed_max)
+    st.f_d = f_d
+    tr = st.traction
+    traction_into(ter, m, kin, st.contact, f_d, tr)
+    a_x, a_vert = linear_accelerations_of(m, kin, st.contact, tr)
+    if in_place:
+        a_x = 0.0
+    # Power over the step at the mid-step speed (uniform acceleration, assumption 31).
+    mid = st.speed + 0.5 * a_x * dt
+    for w in range(6):
+        ws.speeds[w] = ws.speeds[w] if in_place else ws.unit_speeds[w] * mid
+    motor_power_into(m, st.contact, ws.speeds, tr)
+    st.has_traction = True
+    vehicle_inertia(m.mass, m.d1, m.half_track, q[Q_PITCH], q[Q_PITCH] + q[Q_ROCKER], q[Q_PITCH] - q[Q_ROCKER],
+                    q[Q_PITCH] + q[Q_ROCKER] + q[Q_BOGIE_L], q[Q_PITCH] - q[Q_ROCKER] + q[Q_BOGIE_R], ws.inertia)
+    lateral_slip_into(m, kin, st.contact, tr, ws.inertia[2, 2], kappa, st.speed, st.lateral)
+    k_vert = vertical_stiffness_of(m, st.contact, st.k_e)
+    x0, y0, z0, yaw0 = q[Q_X], q[Q_Y], q[Q_Z], q[Q_YAW]
+    pb = ws.problem
+    for k in range(Q_SIZE):
+        pb.q[k] = q[k]
+    new_speed = advance_into(m, pb.q, dt, st.speed, a_x, a_vert, kappa, turn, px, st.lateral.lateral_accel,
+                             st.lateral.yaw_accel, k_vert)
+    for w in range(6):
+        pb.q[Q_STEER + w] = ws.angles[w]
+        pb.f_t[w], pb.mu[w], pb.f_r[w] = tr.tractive[w], tr.mu[w], tr.resistance[w]
+    if m.hold_yaw:
+        pb.q[Q_YAW] = yaw0
+    pb.k_e = st.k_e
+    pb.prev_rockers[0], pb.prev_rockers[1] = q[Q_PITCH] + q[Q_ROCKER], q[Q_PITCH] - q[Q_ROCKER]
+    pb.dt, pb.d_p, pb.tol = dt, m.d_p, m.joint_tolerance
+    pb.with_height, pb.max_iter, pb.rescues, pb.active = False, 8, 10, True
+    pb.max_change = m.max_joint_rate * dt
+    settle_into(m, ter, pb, ws.settle, ws.result)
+    for k in range(Q_SIZE):
+        q[k] = ws.result.q[k]
+    st.contact = ws.settle.con[ws.settle.cur]
+    st.at_stop[0], st.at_stop[1] = ws.result.at_stop[0], ws.result.at_stop[1]
+    for w in range(6):
+        st.wheel_rate[w] = ws.speeds[w] / m.r
+        st.wheel_angle[w] += st.wheel_rate[w] * dt
+    forward_kinematics_into(m, q, kin)
+    _commit(m, st, ws, dt, new_speed, x0, y0, z0, yaw0)
+
+
+@kernel
+def reset_rover(m, ter, st, x, y, yaw, ws):
+    """Place the rover at the body pose (x, y, yaw) (m, rad) and settle it at rest (Sec. 2.3,
+    3.1): the steering set for its command at zero speed (steering and placement iterate
+    twice, Sec. 2.2), released from rest with the brakes on (static forces, Eq. 3.8-3.11), the
+    tires compressed so that they carry the weight, and the effective tire-ground stiffness
+    fixed for the run (assumption 35: the average of the six tires' stiffnesses at their static
+    loads, as if on sand). A rover that cannot be placed (off the map, beyond the stops) gets
+    ``no_placement`` / ``off_map`` and never moves."""
+    pw = ws.place
+    for w in range(6):
+        ws.angles[w] = 0.0
+        ws.zeros[w] = 0.0
+    for _ in range(2):  # steering and placement iterate (Sec. 2.2)
+        place_into(m, ter, x, y, yaw, ws.angles, 1e-9, 60, pw)
+        for w in range(6):
+            st.contact.point[w, 0], st.contact.point[w, 1], st.contact.point[w, 2] = pw.scan[w, 2], pw.scan[w, 3], pw.scan[w, 4]
+        _contact_xy(pw.kin, st.contact, ws.xy)
+        _steer(m, st, pw.kin, ws.xy, 0.0, ws)  # the steering for the next placement: ws.angles
+    ok = pw.reason == PLACE_OK
+    angles, points, static = ws.spins, ws.kin.centres, ws.statics
+    for w in range(6):
+        angles[w] = pw.scan[w, 1]
+        points[w, 0], points[w, 1], points[w, 2] = pw.scan[w, 2], pw.scan[w, 3], pw.scan[w, 4]
+    static_forces_into(m.mass, m.g, pw.kin, points, angles, static)
+    bek = m.stiffness_bekker
+    k_e = 0.0
+    for w in range(6):
+        k_e += effective_stiffness_of(max(static[1, w], 1e-6), m.r, m.w_t, m.k_w, bek[0], bek[1], bek[2])
+    st.k_e = k_e / 6.0
+    st.status = RUNNING if ok else (OFF_MAP if pw.reason == PLACE_OFF_MAP else NO_PLACEMENT)
+    pb = ws.problem
+    for k in range(Q_SIZE):
+        pb.q[k] = pw.q[k]
+    for w in range(6):
+        pb.f_t[w] = static[2, w] if ok else 0.0
+        pb.mu[w] = 10.0  # brakes on: friction does not limit the rest state
+        pb.f_r[w] = 0.0
+    pb.k_e = st.k_e
+    pb.prev_rockers[0] = pb.prev_rockers[1] = 0.0
+    pb.dt, pb.d_p, pb.tol = 1.0, 0.0, m.joint_tolerance
+    pb.with_height, pb.max_iter, pb.rescues, pb.active, pb.max_change = True, 40, 10, ok, np.inf
+    settle_into(m, ter, pb, ws.settle, ws.result)
+    for k in range(Q_SIZE):
+        st.q[k] = ws.result.q[k]
+    st.contact = ws.settle.con[ws.settle.cur]
+    st.at_stop[0], st.at_stop[1] = ws.result.at_stop[0], ws.result.at_stop[1]
+    st.rest_converged = ws.result.converged or not ok
+    st.start_z = st.q[Q_Z]
+    st.start_xy[0], st.start_xy[1] = st.q[Q_X], st.q[Q_Y]
+    st.ref_xy[0], st.ref_xy[1], st.ref_yaw, st.ref_time = st.q[Q_X], st.q[Q_Y], st.q[Q_YAW], 0.0
+    st.speed = st.f_d = st.time = st.lat_vel = st.vert_vel = st.yaw_rate = 0.0
+    st.events = 0
+    st.unsupported_time = st.last_dt = 0.0
+    st.has_traction = False
+    for w in range(6):
+        st.wheel_rate[w] = st.wheel_angle[w] = 0.0
+        st.steer_max[w] = 0.0
+    st.distance = st.work_drive = st.work_brake = st.max_roll = st.max_pitch = st.max_sinkage = 0.0
+    st.min_normal = np.inf
+    st.first_stop_time = np.nan
+    st.stop_steps = st.side_lift_steps = st.not_converged = st.rate_limited = st.steps = 0
+    st.slip = 0.0
+    st.halt_reason = 0
+    st.fail_xy[0] = st.fail_xy[1] = np.nan
+
+
+# -- batches ----------------------------------------------------------------------------------------
+
+@kernel
+def _step_one(models, ter, state, work, b, wi, n_steps, rec, rec_every):
+    """``n_steps`` steps of rover b (work slot wi), recording every ``rec_every``-th state; returns
+    the last step it took (0: none)."""
+    m, st, ws = models[0], state[b], work[wi]
+    taken = 0
+    for k in range(n_steps):
+        if st.status == RUNNING:
+            if st.time >= st.time_limit:
+                st.status = TIMEOUT
+            else:
+                step_rover(m, ter, st, ws)
+                taken = k + 1
+        if rec.shape[0] > 0 and (k + 1) % rec_every == 0:
+            forward_kinematics_into(m, st.q, ws.kin)
+            record_into(m, st, ws.kin, ws.R, rec[(k + 1) // rec_every - 1, b])
+    return taken
+
+
+@kernel
+def step_serial(models, ter, state, work, n_steps, rec, rec_every, taken):
+    """``n_steps`` steps of every running rover of ``state`` (B,), one after the other; with a
+    record buffer ``rec`` (n_steps // rec_every, B) of ``RECORD_T`` (or an empty one) every
+    ``rec_every``-th state is recorded. ``taken[b]``: the last step rover b took (0: none).
+    ``models``: the ``MODEL_T`` record as a one-element array."""
+    for b in range(state.shape[0]):
+        taken[b] = _step_one(models, ter, state, work, b, b % work.shape[0], n_steps, rec, rec_every)
+
+
+@parallel_kernel
+def step_parallel(models, ter, state, work, n_steps, rec, rec_every, taken):
+    """``step_serial`` with the rovers spread over the thread pool (``work`` one per rover)."""
+    for b in prange(state.shape[0]):
+        taken[b] = _step_one(models, ter, state, work, b, b, n_steps, rec, rec_every)
+
+
+@kernel
+def _reset_one(models, ter, state, work, b, wi, x, y, yaw):
+    reset_rover(models[0], ter, state[b], x, y, yaw, work[wi])
+
+
+@kernel
+def reset_serial(models, ter, state, work, x, y, yaw):
+    """Place and settle every rover of ``state`` at its pose (``reset_rover``)."""
+    for b in range(state.shape[0]):
+        _reset_one(models, ter, state, work, b, b % work.shape[0], x[b], y[b], yaw[b])
+
+
+@parallel_kernel
+def reset_parallel(models, ter, state, work, x, y, yaw):
+    for b in prange(state.shape[0]):
+        _reset_one(models, ter, state, work, b, b, x[b], y[b], yaw[b])
+
+
+@kernel
+def records_of(models, state, work, rec):
+    """The current record of every rover into ``rec`` (B,)."""
+    m = models[0]
+    for b in range(state.shape[0]):
+        ws = work[b % work.shape[0]]
+        forward_kinematics_into(m, state[b].q, ws.kin)
+        record_into(m, state[b], ws.kin, ws.R, rec[b])
+
+
+@kernel
+def margins_of(models, state, work, out):
+    """The stability margin (m) of every rover into ``out``."""
+    m = models[0]
+    for b in range(state.shape[0]):
+        ws = work[b % work.shape[0]]
+        forward_kinematics_into(m, state[b].q, ws.kin)
+        out[b] = stability_margin_of(m, ws.kin, state[b].contact)
+
+
+step_batch = step_parallel
+reset_batch = reset_parallel

@@ -1,0 +1,243 @@
+"""Traction control and tire forces (thesis Sec. 3.1: Eq. 3.11-3.22, Fig. 3.8), the time step
+(Fig. 5.1).
+
+Kernels per rover: ``time_step_of``, ``traction_control_of`` (the controller's dynamic
+tractive force), ``traction_into`` (the thesis's C_p split with its braking rules, held within
+friction), ``motor_power_into``. ``TRACTION_T`` is one rover's result. ``time_step`` and
+``traction_control`` are their batched Python view.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .jit import kernel
+from .contact import bekker
+from .params import ControllerParams
+from .terrain import soil_index_at
+
+__all__ = ["TRACTION_T", "time_step", "traction_control", "time_step_of", "traction_control_of", "traction_into",
+           "motor_power_into", "tangent_of"]
+
+#: One rover's tire forces and motor figures (arrays over the wheels): tractive f_t (N, along the
+#: rolling direction), Bekker resistance f_r (N) and sinkage y_s (m), friction mu, torque
+#: Gamma = (f_t + f_r) r (N m), spin omega (rad/s), power (W, >= 0), braking (f_t + f_r < 0);
+#: the static and dynamic totals f_s, f_d (N).
+TRACTION_T = np.dtype([
+    ("tractive", "f8", (6,)), ("resistance", "f8", (6,)), ("sinkage", "f8", (6,)), ("mu", "f8", (6,)),
+    ("torque", "f8", (6,)), ("spin", "f8", (6,)), ("power", "f8", (6,)), ("braking", "u1", (6,)),
+    ("static_total", "f8"), ("dynamic_total", "f8"),
+])
+
+# The C_p split (Eq. 3.14-3.15) and the braking rule (the front wheels never brake, the four
+# others share the braking force equally), as the wheel order FL, ML, RL, FR, MR, RR.
+_REAR = (2, 5)
+_FRONT = (0, 3)
+
+
+@kernel
+def time_step_of(m, speed):
+    """Time step (s) for a forward speed (m/s) (Fig. 5.1 was lost): dt stays at its set value up
+    to ``dt_knee_speed`` (0.07 m/s) and then shrinks linearly with speed, reaching
+    ``dt_min_fraction`` (10 %) of it at twice the knee speed and staying there:
+    dt = dt0 max(f_min, 1 - (1 - f_min)(|v| - v_k) / v_k) for |v| > v_k."""
+    v = abs(speed)
+    vk, fmin = m.dt_knee_speed, m.dt_min_fraction
+    frac = 1.0 if v <= vk else max(fmin, 1.0 - (1.0 - fmin) * (v - vk) / vk)
+    return m.dt * frac
+
+
+@kernel
+def traction_control_of(m, previous, speed, elapsed, dt, lo, hi):
+    """Total dynamic tractive force f_d (N) of the traction controller (Eq. 3.12, Fig. 3.8).
+
+    For the first ``startup_time`` (1 s) f_d = m_t a_0 with a_0 = 0.05 m/s^2 (Eq. 3.12). After
+    that (Fig. 3.8 was lost; the text's description) f_d is zero while the forward speed is
+    inside the goal band [lo, hi]; below it f_d grows exponentially in time with rate C_a
+    (1/s), above it it falls exponentially, to braking, with rate C_d:
+
+        v < lo:  f_d <- max(f_d, F_0 min(1, (lo - v) / lo)) exp(C_a dt)
+        v > hi:  f_d <- min(f_d, -F_0 min(1, (v - hi) / lo)) exp(C_d dt)
+
+    with F_0 = m_t a_0, bounded by 2 m_t g (the tires' friction limits it sooner). The seed
+    makes the response proportional to the speed error at first; the growth makes it
+    persistent, so a rover held back (a step edge, a bump, deep sand) pushes harder until it
+    moves, and a large C_a overshoots into braking, as the thesis describes. A band of zero
+    speed (lo = hi = 0) means "stop": only the braking branch acts. ``previous`` is the last
+    step's f_d (zero at rest).
+    """
+    f0 = m.m_t * m.startup_accel
+    scale = max(lo, 0.01)
+    if speed < lo:
+        f = max(previous, f0 * min(max((lo - speed) / scale, 0.0), 1.0)) * np.exp(m.C_a * dt)
+    elif speed > hi:
+        f = min(previous, -f0 * min(max((speed - hi) / scale, 0.0), 1.0)) * np.exp(m.C_d * dt)
+    else:
+        f = 0.0
+    cap = 2.0 * m.m_t * 9.81
+    f = min(max(f, -cap), cap)
+    if elapsed < m.startup_time and lo > 0.0 and speed < hi:
+        return f0
+    return f
+
+
+@kernel
+def tangent_of(kin, con, w):
+    """Rolling direction of tire ``w`` at its contact: cos(l) h + sin(l) u, as (x, y, z)."""
+    cl, sl = np.cos(con.angle[w]), np.sin(con.angle[w])
+    return (cl * kin.heading[w, 0] + sl * kin.up[w, 0], cl * kin.heading[w, 1] + sl * kin.up[w, 1],
+            cl * kin.heading[w, 2] + sl * kin.up[w, 2])
+
+
+@kernel
+def soil_terms_into(ter, m, con, tr):
+    """Friction mu, Bekker sinkage y_s (m) and resistance f_r (N) under each tire, from the soil
+    class of the node nearest its contact (none off the map)."""
+    for w in range(6):
+        k = soil_index_at(ter, con.point[w, 0], con.point[w, 1])
+        tr.mu[w], tr.sinkage[w], tr.resistance[w] = 0.0, 0.0, 0.0
+        if k < 0:
+            continue
+        tr.mu[w] = ter.soils[k, 0]
+        if not np.isnan(ter.soils[k, 1]):
+            tr.sinkage[w], tr.resistance[w] = bekker(con.magnitude[w], m.r, m.w_t, ter.soils[k, 1], ter.soils[k, 2],
+                                                     ter.soils[k, 3])
+
+
+@kernel
+def _hold_within_friction(f, lower, upper, share):
+    """Clip each wheel's tractive force (6,) to its friction limits (Eq. 3.16, 3.20-3.21), in
+    place, and hand what a saturated wheel cannot transmit to the wheels that still can, in
+    proportion to their shares (four rounds): "those that are in contact have to brake harder"
+    (Sec. 3.1). The rover's total is kept whenever the tires together can hold it."""
+    want = 0.0
+    for w in range(6):
+        want += f[w]
+    for w in range(6):
+        f[w] = min(max(f[w], lower[w]), upper[w])
+    add = np.empty(6)
+    for _ in range(4):
+        short = want
+        for w in range(6):
+            short -= f[w]
+        wsum = 0.0
+        for w in range(6):
+            room = upper[w] - f[w] if short > 0.0 else f[w] - lower[w]
+            add[w] = share[w] if room > 1e-12 else 0.0
+            wsum += add[w]
+        for w in range(6):
+            a = short * add[w] / wsum if wsum > 0.0 else 0.0
+            f[w] = min(max(f[w] + a, lower[w]), upper[w])
+
+
+@kernel
+def traction_into(ter, m, kin, con, f_d, tr):
+    """Tractive forces, resistance and torque of each wheel (Sec. 3.1), the thesis's law, into
+    the ``TRACTION_T`` record ``tr`` (spin and power: ``motor_power_into``).
+
+    f_t = f_s + f_d (Eq. 3.13), split by C_p: C_p/2 to each rear wheel, (1 - C_p)/4 to each
+    other wheel (Eq. 3.14-3.15); the front wheels never brake (braking them lifts the middle
+    wheels), so a braking total is shared equally by the four other wheels. The static part
+    f_s cancels the forward component of the contact forces (Eq. 3.11: "a horizontal magnitude
+    which cancels the horizontal component of the contact force"). Eq. 3.11 sums
+    f_c tan(lambda) over the wheels, which cancels exactly only when every wheel sees the same
+    slope; once split by C_p a single wheel on a step edge then over-brakes the rover, and one
+    against a wall (lambda near 90 degrees) asks for an unbounded force. Here each wheel's
+    static force is proportional to its C_p share and to how horizontally its tire can push
+    (t_i . x, its rolling direction's forward part), scaled so that the static forces cancel
+    the contact forces' forward component exactly; with equal contact angles this is Eq. 3.11
+    split by Eq. 3.14-3.15. Each wheel is then held between -(mu f_c + f_r) and mu f_c - f_r
+    (Eq. 3.16, 3.20-3.21), what a saturated wheel cannot transmit going to the others
+    (``_hold_within_friction``). Torque Gamma = (f_t + f_r) r (Eq. 3.18).
+    """
+    soil_terms_into(ter, m, con, tr)
+    L = kin.level
+    drive = np.empty(6)
+    brake = np.empty(6)
+    tx = np.empty(6)
+    push = 0.0
+    for w in range(6):
+        drive[w] = (1.0 - m.C_p) / 4.0
+        brake[w] = 0.25
+        push += con.force[w, 0] * L[0, 0] + con.force[w, 1] * L[1, 0] + con.force[w, 2] * L[2, 0]
+        t0, t1, t2 = tangent_of(kin, con, w)
+        tx[w] = t0 * L[0, 0] + t1 * L[1, 0] + t2 * L[2, 0]
+    for w in _REAR:
+        drive[w] = m.C_p / 2.0
+    for w in _FRONT:
+        brake[w] = 0.0
+    fs_drive = np.empty(6)
+    fs_brake = np.empty(6)
+    for share, out in ((drive, fs_drive), (brake, fs_brake)):
+        den = 0.0
+        for w in range(6):
+            den += share[w] * max(tx[w], 0.0) * tx[w]
+        for w in range(6):
+            out[w] = -push * share[w] * max(tx[w], 0.0) / den if den > 1e-9 else 0.0
+    total_drive = 0.0
+    for w in range(6):
+        total_drive += fs_drive[w]
+    use_drive = total_drive + f_d >= 0.0
+    split = drive if use_drive else brake
+    f_s = 0.0
+    lower = np.empty(6)
+    upper = np.empty(6)
+    for w in range(6):
+        fs = fs_drive[w] if use_drive else fs_brake[w]
+        f_s += fs
+        tr.tractive[w] = fs + f_d * split[w]
+        fc, mu, fr = con.magnitude[w], tr.mu[w], tr.resistance[w]
+        lo = -(mu * fc + fr)
+        if w == 0 or w == 3:  # the front wheels do not brake
+            lo = max(lo, 0.0)
+        lower[w] = lo
+        upper[w] = max(mu * fc - fr, lo)
+    _hold_within_friction(tr.tractive, lower, upper, split)
+    for w in range(6):
+        tr.torque[w] = (tr.tractive[w] + tr.resistance[w]) * m.r
+        tr.braking[w] = 1 if tr.tractive[w] + tr.resistance[w] < 0.0 else 0
+    tr.static_total = f_s
+    tr.dynamic_total = f_d
+
+
+@kernel
+def motor_power_into(m, con, wheel_speeds, tr):
+    """Spin (Eq. 2.20) and motor power (Eq. 3.19, braking Eq. 3.22) for the wheels' horizontal
+    speeds (m/s): omega = v / (r cos(lambda)), power Gamma omega, or when braking (|f_t| - f_r)
+    times the wheel's speed (distance per step over the step). Use the mid-step speeds, so that
+    power times the step is the step's work under uniform acceleration (assumption 31)."""
+    for w in range(6):
+        cos_l = max(np.cos(con.angle[w]), 0.05)
+        tr.spin[w] = wheel_speeds[w] / (m.r * cos_l)
+        if tr.braking[w]:
+            p = (abs(tr.tractive[w]) - tr.resistance[w]) * abs(wheel_speeds[w])
+        else:
+            p = abs(tr.torque[w] * tr.spin[w])
+        tr.power[w] = max(p, 0.0)
+
+
+# -- the batched Python view ----------------------------------------------------------------------
+
+def _ctrl_record(ctrl: ControllerParams, total_mass: float = 1.0):
+    from .records import MODEL_T
+
+    rec = np.zeros(1, MODEL_T).view(np.recarray)[0]
+    for name in ("dt", "dt_knee_speed", "dt_min_fraction", "startup_accel", "startup_time", "C_a", "C_d"):
+        rec[name] = getattr(ctrl, name)
+    rec.m_t = total_mass
+    return rec
+
+
+def time_step(ctrl: ControllerParams, speed) -> np.ndarray:
+    """Time step (s) for forward speeds (m/s): kernel ``time_step_of``, batched."""
+    rec = _ctrl_record(ctrl)
+    return np.vectorize(lambda v: time_step_of(rec, v), otypes=[float])(np.asarray(speed, float))
+
+
+def traction_control(ctrl: ControllerParams, previous, speed, elapsed, dt, total_mass: float,
+                     speed_min=None, speed_max=None) -> np.ndarray:
+    """Dynamic tractive force f_d (N): kernel ``traction_control_of``, batched."""
+    rec = _ctrl_record(ctrl, total_mass)
+    lo = ctrl.speed_min if speed_min is None else speed_min
+    hi = ctrl.speed_max if speed_max is None else speed_max
+    args = np.broadcast_arrays(*(np.asarray(a, float) for a in (previous, speed, elapsed, dt, lo, hi)))
+    return np.vectorize(lambda *a: traction_control_of(rec, *a), otypes=[float])(*args)
