@@ -1,0 +1,218 @@
+"""The compiled kernels against the numpy model they replaced (test/fixtures/README.md), and the
+properties of compiled execution: batches equal single runs, results do not depend on the thread
+count, the uncompiled (NUMBA_DISABLE_JIT=1) mode computes the same, and the cache never serves
+code older than the sources."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
+from rocker_bogie_sim.model.records import model_record
+from rocker_bogie_sim.model.settle import settle_problems
+from rocker_bogie_sim.model.simulator import Simulator
+from rocker_bogie_sim.model.terrain import load_terrain
+
+FIXTURES = Path(__file__).parent / "fixtures"
+ROCKY = load_vehicle("rocky3")
+
+
+# Two rest problems (the body height solved too) of rovers released over terrain_V's and
+# terrain_VI's crevasses, with bogies at their +/- 1 rad stops: the numpy settle found a balance
+# after 326 and 166 iterations, deep in its rescue rounds, where the path is chaotic; with the
+# kernels' rounding it takes another and ends its ten rounds unsolved (returning its best
+# iterate; the rover then starts from there). Given more rounds one of them "converges" with
+# the body rolled by 367 rad: there is no sane balance near those starts.
+_CHAOTIC_REST = {876, 1306}
+
+
+def test_the_settle_solves_every_problem_the_numpy_settle_solved():
+    f = np.load(FIXTURES / "settle_problems.npz")
+    problems = f["problems"].view(np.recarray)
+    names = [str(n) for n in f["terrain_names"]]
+    solved_old = f["converged"] | f["rate_limited"]
+    assert solved_old.all() and len(problems) == 2210
+    conv = np.zeros(len(problems), bool)
+    lim = np.zeros(len(problems), bool)
+    q = np.zeros_like(f["q"])
+    for k, name in enumerate(names):
+        sel = f["terrain"] == k
+        res, _ = settle_problems(model_record(ROCKY), load_terrain(name), problems[sel])
+        conv[sel], lim[sel], q[sel] = res.converged, res.rate_limited, res.q
+    unsolved = set(np.flatnonzero(~(conv | lim)).tolist())
+    assert unsolved <= _CHAOTIC_REST
+    assert all(problems.with_height[i] and names[f["terrain"][i]] in ("terrain_V", "terrain_VI") for i in _CHAOTIC_REST)
+    # Every other problem solved the same way: balanced, or balanced with a joint held at its
+    # per-step box.
+    rest = np.array([i not in _CHAOTIC_REST for i in range(len(problems))])
+    assert (conv == f["converged"])[rest].all() and (lim == f["rate_limited"])[rest].all()
+    # The same equilibrium: the kernels round differently from numpy, and a few problems whose
+    # balance is soft (a wheel against a crevasse wall) land a little apart.
+    dq = np.abs(q[:, :9] - f["q"][:, :9]).max(-1)[rest]
+    assert np.median(dq) < 1e-9
+    assert np.quantile(dq, 0.99) < 1e-6
+    assert dq.max() < 2e-3
+
+
+# Drives that part from the numpy model's: the rover stands stalled against a crevasse's far
+# wall, its settles rate limited and rescued, where a difference of rounding (1e-15) grows to a
+# few millimetres over hundreds of steps (from step 500 of 525 on terrain_V, 355 of 732 on
+# terrain_VI), and the bogies rocking against the wall end up to 18 mrad apart. The outcome is
+# the same.
+_PARTING = {("terrain_V", "readme"), ("terrain_VI", "readme")}
+
+
+def test_drives_over_every_terrain_end_as_the_numpy_model_ended():
+    ref = json.loads((FIXTURES / "drive_reference.json").read_text())["drives"]
+    assert len(ref) == 24
+    for r in ref:
+        sim = Simulator(load_vehicle(r["vehicle"]), load_terrain(r["terrain"]), ControllerParams(max_time=300.0))
+        sim.reset(*r["start"], goal=r["goal"])
+        sim.run(record=False)
+        summary = sim.summary()[0]
+        end = sim.record()
+        where = (r["terrain"], r["kind"])
+        assert summary["outcome"] == r["outcome"], where
+        f = r["final"]
+        dpos = np.hypot(float(end["x"][0]) - f["x"], float(end["y"][0]) - f["y"])
+        dang = max(abs(float(end[k][0]) - f[k]) for k in ("yaw", "roll", "pitch", "bogie_left", "bogie_right"))
+        if where in _PARTING:  # measured: 1.9 mm, 3.0 mrad of attitude, a bogie 18 mrad apart
+            datt = max(abs(float(end[k][0]) - f[k]) for k in ("yaw", "roll", "pitch"))
+            assert dpos < 5e-3 and datt < 5e-3 and dang < 0.05, where
+        else:
+            assert dpos < 1e-3 and dang < 1e-3 and summary["steps"] == r["steps"], where
+
+
+def _runs(terrain, B, threads, steps=40):
+    rng = np.random.default_rng(4)
+    sim = Simulator(ROCKY, terrain, ControllerParams(max_time=1e5), batch=B, threads=threads)
+    x0, x1, y0, y1 = terrain.bounds
+    sim.reset(rng.uniform(x0 + 0.35 * (x1 - x0), x0 + 0.65 * (x1 - x0), B),
+              rng.uniform(y0 + 0.35 * (y1 - y0), y0 + 0.65 * (y1 - y0), B), rng.uniform(-0.3, 0.3, B))
+    sim.set_command(speed=0.05, curvature=np.linspace(-0.3, 0.3, B))
+    rec = sim.run(max_time=steps * 0.05)
+    return sim, rec
+
+
+@pytest.mark.parametrize("terrain", ["terrain_I", "mars_random"])
+def test_a_batch_on_two_threads_equals_its_rovers_run_alone(terrain):
+    t = load_terrain(terrain)
+    batch, rec = _runs(t, 4, threads=2)
+    assert batch.parallel
+    for b in range(4):
+        rng = np.random.default_rng(4)
+        x0, x1, y0, y1 = t.bounds
+        xs = rng.uniform(x0 + 0.35 * (x1 - x0), x0 + 0.65 * (x1 - x0), 4)
+        ys = rng.uniform(y0 + 0.35 * (y1 - y0), y0 + 0.65 * (y1 - y0), 4)
+        yaws = rng.uniform(-0.3, 0.3, 4)
+        one = Simulator(ROCKY, t, ControllerParams(max_time=1e5), batch=1)
+        one.reset(xs[b], ys[b], yaws[b])
+        one.set_command(speed=0.05, curvature=np.linspace(-0.3, 0.3, 4)[b])
+        r1 = one.run(max_time=40 * 0.05)
+        n = len(r1["time"])
+        for key in ("x", "y", "z", "yaw", "roll", "pitch", "bogie_left", "normal_force", "tractive_force", "power"):
+            assert np.array_equal(rec[key][:n, b], r1[key][:, 0]), key  # bit for bit
+
+
+def test_results_do_not_depend_on_the_thread_count():
+    t = load_terrain("mars_random")
+    _, one = _runs(t, 8, threads=1)
+    _, two = _runs(t, 8, threads=2)
+    for key in one:
+        assert np.array_equal(one[key], two[key], equal_nan=True), key
+
+
+_SMALL_CASE = textwrap.dedent("""
+    import json, numpy as np
+    from rocker_bogie_sim.model.params import load_vehicle
+    from rocker_bogie_sim.model.simulator import Simulator
+    from rocker_bogie_sim.model.terrain import specified_terrain
+    t = specified_terrain({"size": [2.0, 2.0], "resolution": 0.05,
+                           "features": [{"type": "up_ramp", "x": 1.05, "base": 0.2, "height": 0.03}]}, name="small")
+    sim = Simulator(load_vehicle("rocky3"), t)
+    sim.reset(0.9, 1.0, 0.05)
+    sim.set_command(speed=0.05, curvature=0.2)
+    sim.step(3)
+    rec = sim.record()
+    print(json.dumps({k: np.asarray(v, float).tolist() for k, v in rec.items()}))
+""")
+
+
+def test_the_uncompiled_mode_computes_what_the_compiled_one_does():
+    outs = []
+    for disable in ("0", "1"):
+        env = dict(os.environ, NUMBA_DISABLE_JIT=disable)
+        p = subprocess.run([sys.executable, "-c", _SMALL_CASE], capture_output=True, text=True, env=env, timeout=900)
+        assert p.returncode == 0, p.stderr[-3000:]
+        outs.append(json.loads(p.stdout))
+    compiled, python = outs
+    assert compiled["x"][0] > 0.9  # it moved
+    for key in compiled:
+        assert np.allclose(compiled[key], python[key], rtol=1e-9, atol=1e-12), key
+
+
+_HEIGHT_PROBE = textwrap.dedent("""
+    import json
+    import numpy as np
+    from rocker_bogie_sim.model import jit
+    from rocker_bogie_sim.model.contact import _contacts_batch, tire_contact_forces
+    from rocker_bogie_sim.model.terrain import specified_terrain
+    t = specified_terrain({"size": [1.0, 1.0], "resolution": 0.05}, name="flat")
+    c = tire_contact_forces(t, np.array([0.5, 0.5, 0.05]), np.array([1.0, 0, 0]), np.array([0, 0, 1.0]), 0.0587, 600.0)
+    print(json.dumps({"force": float(c.magnitude), "cache": str(jit.cache_dir()),
+                      "hits": sum(_contacts_batch.stats.cache_hits.values())}))
+""")
+
+
+def test_the_cache_serves_no_stale_code_and_works_from_a_read_only_install(tmp_path):
+    # A copy of the package, read-only as in a colcon install, with its own cache folder. The
+    # kernel probed (contact.py) calls the terrain lookup in another file (terrain.py); editing
+    # that callee must recompile, not serve the cached kernel.
+    import rocker_bogie_sim
+
+    src = Path(rocker_bogie_sim.__file__).parent
+    pkg = tmp_path / "site" / "rocker_bogie_sim"
+    shutil.copytree(src, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    repo = src.parent
+    for folder in ("config", "msg_defs"):
+        if (repo / folder).is_dir():
+            shutil.copytree(repo / folder, tmp_path / "site" / folder)
+    env = dict(os.environ, PYTHONPATH=str(tmp_path / "site"), ROCKER_BOGIE_CACHE_DIR=str(tmp_path / "cache"),
+               PYTHONDONTWRITEBYTECODE="1")
+
+    def probe():
+        p = subprocess.run([sys.executable, "-c", _HEIGHT_PROBE], capture_output=True, text=True, env=env,
+                           timeout=600, cwd=tmp_path)
+        assert p.returncode == 0, p.stderr[-3000:]
+        return json.loads(p.stdout)
+
+    def set_read_only(ro: bool):
+        for path in [pkg, *pkg.rglob("*")]:
+            mode = path.stat().st_mode
+            path.chmod(mode & ~0o222 if ro else mode | 0o200)
+
+    set_read_only(True)
+    try:
+        first = probe()
+        again = probe()
+        assert first["hits"] == 0 and again["hits"] >= 1 and again["force"] == first["force"]  # compiled, then loaded
+        assert first["force"] == pytest.approx(600.0 * (0.0587 - 0.05), rel=1e-6)
+        # Lower the ground by 1 cm in the terrain lookup: the wheel is pressed 1 cm less.
+        set_read_only(False)
+        terrain_py = pkg / "model" / "terrain.py"
+        text = terrain_py.read_text()
+        old = "return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2], pl[k, 3]"
+        assert text.count(old) == 1
+        terrain_py.write_text(text.replace(old, "return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2] - 0.01, pl[k, 3]"))
+        set_read_only(True)
+        edited = probe()
+        assert edited["hits"] == 0 and edited["cache"] != first["cache"]  # a fresh compile in a fresh folder
+        assert edited["force"] == pytest.approx(0.0, abs=1e-9)  # the rim now clears the lowered ground
+    finally:
+        set_read_only(False)
