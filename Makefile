@@ -5,6 +5,9 @@ PYTHON  ?= python3
 VENV    ?= .venv
 PY      := $(VENV)/bin/python
 STAMP   := $(VENV)/.requirements-installed
+# tf2_msgs and rocker_bogie_sim_msgs built into the venv (interfaces/build.py; skipped, and said
+# so, where no compiler or cmake is found: then it is tried again on the next make).
+IFACES  := $(VENV)/.interfaces-built
 
 # DDS stays on loopback for every process started from here (tests, demos, CI).
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
@@ -26,22 +29,26 @@ $(STAMP): requirements.txt
 	$(PY) -m pip install --quiet --no-deps -e .
 	touch $(STAMP)
 
-venv: $(STAMP)
+$(IFACES): $(STAMP) interfaces/build.py $(wildcard interfaces/*/CMakeLists.txt interfaces/*/package.xml \
+		interfaces/*/msg/*.msg msg_defs/*.msg)
+	$(PY) interfaces/build.py --prefix $(VENV) --stamp $@
 
-run: $(STAMP)
+venv: $(STAMP) $(IFACES)
+
+run: venv
 	$(VENV)/bin/mission $(RUN_ARGS)
 
-test: $(STAMP)
+test: venv
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 # Re-record bags/default_mission: the default mission with the simulator's physics record.
-sample-bag: $(STAMP)
+sample-bag: venv
 	rm -rf bags/default_mission
 	$(VENV)/bin/mission --real-time-factor 20 --bag bags/default_mission \
 		--simulator-param publish_rate:=10.0 --simulator-param telemetry_rate:=2.0
 	$(VENV)/bin/rocker_bogie bag check bags/default_mission > /dev/null
 
-bench: $(STAMP)
+bench: venv
 	@for b in benchmarks/*.py; do $(PY) $$b; done
 
 clean:

@@ -20,6 +20,9 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <!-- optional at run time: without them /tf, /tf_static and physics are not published -->
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>rocker_bogie_sim_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -1,4 +1,4 @@
-# The simulator's full record of one model step (rocker_bogie_sim/msg/PhysicsStep): every
+# The simulator's full record of one model step (rocker_bogie_sim_msgs/msg/PhysicsStep): every
 # step, not only what was published on the live topics. SI units, REP-103.
 builtin_interfaces/Time stamp        # simulated time at the end of the step
 float64 dt                           # s, the step's length (shrinks with speed)

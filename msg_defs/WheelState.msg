@@ -1,4 +1,4 @@
-# One wheel in one model step (rocker_bogie_sim/msg/WheelState). SI units, REP-103 map frame.
+# One wheel in one model step (rocker_bogie_sim_msgs/msg/WheelState). SI units, REP-103 map frame.
 string name                          # front_left, middle_left, rear_left, front_right, middle_right, rear_right
 float64 steering_angle               # rad, about the level frame's z axis
 float64 spin_angle                   # rad since the last reset

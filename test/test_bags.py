@@ -24,6 +24,7 @@ from rocker_bogie_sim.model.terrain import load_terrain
 from rocker_bogie_sim.nodes.bag_player import BagPlayerNode
 from rocker_bogie_sim.nodes.bag_recorder import BagRecorderNode
 from rocker_bogie_sim.ros import qos
+from rocker_bogie_sim.ros.interfaces import message_class
 
 BIN = Path(sys.executable).parent
 ACK_SLICE = Duration(nanoseconds=100_000_000)  # one slice of a bounded wait for acknowledgements
@@ -321,7 +322,8 @@ def test_player_replays_with_timing_clock_and_filter(harness, sample, tmp_path):
     probe.create_subscription(Clock, "/clock", lambda m: clocks.append(m), qos.CLOCK)
     player = harness.add(BagPlayerNode(**harness.kw(bag=str(path), rate=2.0, prefix=harness.namespace,
                                                     start_offset=0.1, exit_when_done=False, start_delay=0.3)))
-    assert "/physics" in player.skipped  # a bag-only type is not published live
+    # PhysicsStep is replayed where rocker_bogie_sim_msgs is built, skipped with a note where not
+    assert ("/physics" in player.skipped) == (message_class(PHYSICS_TYPE) is None)
     assert harness.spin_until(lambda: player.finished, timeout=60)
     assert harness.spin_until(lambda: len(got) >= 200, timeout=5), (len(got), got[:1])
     assert [m.data for m in got] == [f"message {k:06d}" for k in range(100, 300)]  # from 0.1 s on, in order

@@ -1,5 +1,6 @@
-"""The simulator's full-rate record as rocker_bogie_sim/msg/PhysicsStep messages (msg_defs/),
-serialized with rosbags' typestore. No rclpy: the simulator node hands in one step's record."""
+"""The simulator's full-rate record as rocker_bogie_sim_msgs/msg/PhysicsStep messages (msg_defs/),
+serialized with rosbags' typestore. No rclpy: the simulator node hands in one step's record, and
+publishes the same bytes live (raw) where the interface package is built."""
 from __future__ import annotations
 
 from typing import Sequence
@@ -12,7 +13,7 @@ from .typestore import package_typestore
 __all__ = ["PHYSICS_TOPIC", "PHYSICS_TYPE", "physics_step_cdr", "physics_step_from_cdr"]
 
 PHYSICS_TOPIC = "/physics"
-PHYSICS_TYPE = "rocker_bogie_sim/msg/PhysicsStep"
+PHYSICS_TYPE = "rocker_bogie_sim_msgs/msg/PhysicsStep"
 
 
 def physics_step_cdr(rec: dict, quat: np.ndarray, contacts: np.ndarray, soils: Sequence[str], dt: float,
@@ -22,7 +23,7 @@ def physics_step_cdr(rec: dict, quat: np.ndarray, contacts: np.ndarray, soils: S
     T = ts.types
     Time, Pose = T["builtin_interfaces/msg/Time"], T["geometry_msgs/msg/Pose"]
     Point, Quat = T["geometry_msgs/msg/Point"], T["geometry_msgs/msg/Quaternion"]
-    Wheel, Step = T["rocker_bogie_sim/msg/WheelState"], T[PHYSICS_TYPE]
+    Wheel, Step = T["rocker_bogie_sim_msgs/msg/WheelState"], T[PHYSICS_TYPE]
     ns = int(round(float(rec["time"][b]) * 1e9))
     f = lambda k: float(rec[k][b])  # noqa: E731
     wheels = []

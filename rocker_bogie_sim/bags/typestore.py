@@ -1,4 +1,5 @@
-"""The message types bags hold: rosbags' ROS 2 Jazzy typestore plus this package's msg_defs/.
+"""The message types bags hold: rosbags' ROS 2 Jazzy typestore plus rocker_bogie_sim_msgs from
+msg_defs/ (the same .msg files interfaces/rocker_bogie_sim_msgs builds into the live type).
 
 ``message_definition(type)`` gives what a rosbag2 MCAP schema embeds (the ``ros2msg`` text
 with every dependency after a ``====`` separator line) and the RIHS01 type description hash
@@ -16,9 +17,11 @@ from rosbags.typesys.store import Typestore
 from ..errors import BagError
 from ..resources import share_dir
 
-__all__ = ["package_typestore", "message_definition", "PACKAGE_TYPES"]
+__all__ = ["package_typestore", "message_definition", "PACKAGE_TYPES", "INTERFACE_PACKAGE"]
 
-PACKAGE_TYPES = ("rocker_bogie_sim/msg/WheelState", "rocker_bogie_sim/msg/PhysicsStep")
+#: The interface package built from msg_defs/ (interfaces/rocker_bogie_sim_msgs).
+INTERFACE_PACKAGE = "rocker_bogie_sim_msgs"
+PACKAGE_TYPES = (f"{INTERFACE_PACKAGE}/msg/WheelState", f"{INTERFACE_PACKAGE}/msg/PhysicsStep")
 
 
 def _msg_defs_dir() -> Path:

@@ -4,8 +4,8 @@ Parameters: ``bag`` (directory), ``rate`` (playback speed factor), ``start_offse
 bag), ``loop``, ``topics`` (only these; empty = all), ``clock`` (publish /clock: the bag's own
 /clock messages if it has them, else the log time of each message), ``prefix`` (a namespace
 put in front of every replayed topic but /clock, e.g. to replay into a test's namespace),
-``exit_when_done``. Types without Python type support (this package's bag-only types, see
-msg_defs/) are skipped with a note. Messages are published as the recorded bytes.
+``exit_when_done``. Types without Python type support (e.g. tf2_msgs or rocker_bogie_sim_msgs
+where interfaces/build.py could not build them) are skipped with a note. Messages are published as the recorded bytes.
 """
 from __future__ import annotations
 
@@ -19,8 +19,8 @@ from ..bags.reader import BagReader
 from ..ros import conversions as cv
 from ..ros import qos
 from ..ros.params import Param, declare_all, values
+from ..ros.interfaces import message_class
 from ..ros.runner import run_node
-from .bag_recorder import message_class
 
 __all__ = ["BagPlayerNode", "main"]
 

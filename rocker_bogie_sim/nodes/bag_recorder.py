@@ -15,7 +15,6 @@ time). SIGINT or SIGTERM closes the bag cleanly; after a SIGKILL,
 from __future__ import annotations
 
 import datetime
-import importlib
 import time
 
 from rclpy.clock import Clock, ClockType
@@ -24,6 +23,7 @@ from rclpy.node import Node
 from ..bags.writer import BagWriter, duration_ns
 from ..errors import BagError
 from ..ros import qos
+from ..ros.interfaces import message_class
 from ..ros.params import Param, declare_all, values
 from ..ros.runner import run_node
 
@@ -49,15 +49,6 @@ PARAMS = {
     "compression": Param("zstd", "chunk compression: zstd, lz4 or none", read_only=True),
     "discovery_period": Param(0.5, "wall seconds between looks for new topics", (0.01, 60.0)),
 }
-
-
-def message_class(msgtype: str):
-    """The rclpy message class of ``pkg/msg/Name``, or None when there is no type support."""
-    pkg, kind, name = msgtype.split("/")
-    try:
-        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-    except (ImportError, AttributeError):
-        return None
 
 
 def rihs01(type_hash) -> str | None:
