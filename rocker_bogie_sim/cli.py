@@ -1,4 +1,4 @@
-"""Offline command line: ``rocker_bogie place ...`` (more sub-commands as the model grows).
+"""Offline command line: ``rocker_bogie place ...``, ``drive``, ``study``, ``bag``, ``urdf`` and more.
 
 Errors go to stderr with exit status 2; results to stdout (``--json`` for one JSON object).
 """
@@ -233,6 +233,17 @@ def build_parser() -> argparse.ArgumentParser:
     dr.add_argument("--out", default=None, help="folder for run.csv, run.npz, summary.json (and the plots)")
     dr.add_argument("--plot", action="store_true", help="also write side_profile.png and time_series.png into --out")
     dr.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
+    ur = sub.add_parser("urdf", help="print the rover's URDF (what the simulator publishes on robot_description)")
+    ur.add_argument("--vehicle", default="rocky3", help="vehicle preset name or YAML file (default rocky3)")
+    ur.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a vehicle parameter")
+    ur.add_argument("--render", default=None, metavar="PNG",
+                    help="instead: place the rover on --terrain and draw the URDF in that pose (matplotlib 3D)")
+    ur.add_argument("--terrain", default="hill_ahead", help="with --render: terrain preset or file (default hill_ahead)")
+    ur.add_argument("--x", type=float, default=None, help="with --render: body centroid x, m (default: the terrain's start)")
+    ur.add_argument("--y", type=float, default=None, help="with --render: body centroid y, m")
+    ur.add_argument("--yaw", type=float, default=None, help="with --render: heading, rad")
+    ur.add_argument("--radius", type=float, default=None, help="with --render: steer for this turning radius, m (+ left)")
+    ur.add_argument("--json", action="store_true", help="with --render: print the pose and joint angles as JSON")
     lst = sub.add_parser("presets", help="list vehicle and terrain presets")
     lst.add_argument("--json", action="store_true")
     inf = sub.add_parser("info", help="where this package and its data are installed")
@@ -364,6 +375,28 @@ def _print_study(rep: dict[str, Any]) -> None:
         print(f"  {k}: {v}")
 
 
+def urdf_render_report(args: argparse.Namespace) -> dict[str, Any]:
+    """Place the rover and draw its URDF in that pose on the terrain (``--render``)."""
+    from . import output
+    from .ros.urdf import robot_urdf
+
+    args.height, args.soil = None, None
+    vehicle, terrain, x, y, yaw = _scenario(args)
+    if x is None or y is None:
+        raise RockerBogieError(f"terrain '{terrain.name}' names no start pose: give --x and --y")
+    speed = 0.05
+    yaw_rate = 0.0 if args.radius is None else float(yaw_rate_from_radius(args.radius, speed))
+    placement, _ = steer_and_place(vehicle, terrain, float(x), float(y), float(yaw), speed=speed, yaw_rate=yaw_rate)
+    cfg = placement.config
+    path = output.plot_urdf_on_terrain(Path(args.render), robot_urdf(vehicle), placement.kinematics, cfg, terrain,
+                                       title=f"{vehicle.name} (URDF) on {terrain.name}")
+    joints = dict(zip(["rocker_left", "rocker_right", "bogie_left", "bogie_right"], _vec(cfg.joints())))
+    joints.update({f"{w}_steering": round(float(cfg.steering[k]), 9) for k, w in enumerate(WHEEL_NAMES)})
+    joints.update({f"{w}_wheel": 0.0 for w in WHEEL_NAMES})
+    return {"vehicle": vehicle.name, "terrain": terrain.name, "file": str(path),
+            "pose": {"x": float(x), "y": float(y), "z": round(float(cfg.z), 9), "yaw": float(yaw)}, "joints": joints}
+
+
 def bag_report(args: argparse.Namespace) -> dict[str, Any]:
     from .bags.merge import merge_bags
     from .bags.reader import BagReader
@@ -412,6 +445,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             _emit(study_report(args), args.json, _print_study)
         elif args.command == "bag":
             print(json.dumps(bag_report(args), indent=2))
+        elif args.command == "urdf" and args.render:
+            _emit(urdf_render_report(args), args.json, lambda rep: print(rep["file"]))
+        elif args.command == "urdf":
+            from .ros.urdf import robot_urdf
+
+            sys.stdout.write(robot_urdf(load_vehicle(args.vehicle, _parse_sets(args.set))))
         elif args.command == "presets":
             rep = {"vehicles": sorted(vehicle_presets()), "terrains": sorted(terrain_presets())}
             print(json.dumps(rep, indent=2) if args.json else

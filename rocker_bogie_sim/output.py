@@ -15,7 +15,7 @@ from .model.kinematics import Configuration, forward_kinematics
 from .model.params import WHEEL_NAMES, VehicleParams
 from .model.terrain import Terrain
 
-__all__ = ["rover_slice", "write_csv", "write_npz", "plot_side_profile", "plot_time_series"]
+__all__ = ["rover_slice", "write_csv", "write_npz", "plot_side_profile", "plot_time_series", "plot_urdf_on_terrain"]
 
 PER_WHEEL = ("normal_force", "contact_angle", "tractive_force", "sinkage", "resistance", "slip", "torque", "power",
              "steering")
@@ -131,6 +131,104 @@ def plot_time_series(path: Path, rec: Mapping[str, np.ndarray], title: str = "")
         ax.grid(alpha=0.3)
     if title:
         axes[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def _box_faces(size, R, p) -> list[np.ndarray]:
+    """The six faces (4 corners each, world m) of a box of ``size`` centred at p, axes R."""
+    h = 0.5 * np.asarray(size, float)
+    c = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
+    w = p + c @ R.T
+    quads = [(0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5)]
+    return [w[list(q)] for q in quads]
+
+
+def _cylinder_faces(radius: float, length: float, R, p, n: int = 28) -> list[np.ndarray]:
+    """Two end discs and the side strips of a cylinder along its z (URDF), world m."""
+    a = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    ring = np.stack([radius * np.cos(a), radius * np.sin(a), np.zeros(n)], -1)
+    top, bot = p + (ring + [0, 0, length / 2]) @ R.T, p + (ring - [0, 0, length / 2]) @ R.T
+    return [top, bot] + [np.array([top[k], top[(k + 1) % n], bot[(k + 1) % n], bot[k]]) for k in range(n)]
+
+
+def plot_urdf_on_terrain(path: Path, urdf_xml: str, kin, cfg: Configuration, terrain: Terrain, title: str = "",
+                         margin: float = 0.6) -> Path:
+    """A 3-D picture of the URDF's visuals (boxes, cylinders) in the pose of ``cfg`` (its
+    joint angles chained through the URDF's joints, base_link at the centroid with the body's
+    orientation ``kin.body_frame``) over the terrain around it (coloured by height; sand
+    tinted yellow), drawn offline with matplotlib."""
+    import xml.etree.ElementTree as ET
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from .ros.urdf import link_poses, parse_joints, rpy_matrix
+
+    q = dict(zip(["rocker_left", "rocker_right", "bogie_left", "bogie_right"], np.ravel(cfg.joints()).tolist()))
+    steering = np.ravel(cfg.steering)
+    for k, w in enumerate(WHEEL_NAMES):
+        q[f"{w}_steering"], q[f"{w}_wheel"] = float(steering[k]), 0.0
+    poses = link_poses(parse_joints(urdf_xml), q)
+    base_R, base_p = np.asarray(kin.body_frame), np.asarray(kin.position)
+    root = ET.fromstring(urdf_xml)
+    colours = {m.get("name"): [float(c) for c in m.find("color").get("rgba").split()]
+               for m in root.findall("material") if m.find("color") is not None}
+    fig = plt.figure(figsize=(10, 7))
+    ax = fig.add_subplot(projection="3d")
+    cx, cy = float(base_p[0]), float(base_p[1])
+    x0, x1, y0, y1 = terrain.bounds
+    xs = np.linspace(max(x0, cx - margin), min(x1, cx + margin), 70)
+    ys = np.linspace(max(y0, cy - margin), min(y1, cy + margin), 70)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    Z = terrain.height(X, Y)
+    span = max(float(np.ptp(Z)), 1e-6)
+    face = plt.cm.gist_earth(0.55 + 0.3 * (Z - Z.min()) / span)
+    sand = np.array([terrain.soil_name(int(s)) == "sand" for s in np.ravel(terrain.soil_at(X, Y))]).reshape(X.shape)
+    face[sand] = 0.5 * face[sand] + 0.5 * np.array([0.93, 0.80, 0.45, 1.0])
+    ax.computed_zorder = False  # the rover above the ground it stands on; its own faces sorted by depth
+    ax.plot_surface(X, Y, Z, facecolors=face, rstride=1, cstride=1, linewidth=0, antialiased=False, shade=True,
+                    zorder=0)
+    faces, rgbas = [], []
+    for link in root.findall("link"):
+        R_l, p_l = poses[link.get("name")]
+        R_w, p_w = base_R @ R_l, base_p + base_R @ p_l
+        for vis in link.findall("visual"):
+            o = vis.find("origin")
+            xyz = [float(v) for v in o.get("xyz", "0 0 0").split()] if o is not None else [0.0, 0.0, 0.0]
+            rpy = [float(v) for v in o.get("rpy", "0 0 0").split()] if o is not None else [0.0, 0.0, 0.0]
+            R, p = R_w @ rpy_matrix(*rpy), p_w + R_w @ np.asarray(xyz)
+            geom = vis.find("geometry")[0]
+            if geom.tag == "box":
+                parts = _box_faces([float(v) for v in geom.get("size").split()], R, p)
+            elif geom.tag == "cylinder":
+                parts = _cylinder_faces(float(geom.get("radius")), float(geom.get("length")), R, p)
+            else:
+                continue
+            mat = vis.find("material")
+            rgba = colours.get(mat.get("name") if mat is not None else "", [0.5, 0.5, 0.5, 1.0])
+            faces += parts
+            rgbas += [rgba] * len(parts)
+    ax.add_collection3d(Poly3DCollection(faces, facecolors=rgbas, edgecolor=(0, 0, 0, 0.3), linewidth=0.3, zorder=1))
+    for axis, col in zip(range(3), ("r", "g", "b")):  # base_link's axes, 0.1 m
+        tip = base_p + 0.1 * base_R[:, axis]
+        ax.plot([base_p[0], tip[0]], [base_p[1], tip[1]], [base_p[2], tip[2]], color=col, lw=2, zorder=2)
+    zlo = float(Z.min())
+    zhi = max(float(Z.max()), float(base_p[2]) + 0.15)
+    ax.set_xlim(xs[0], xs[-1])
+    ax.set_ylim(ys[0], ys[-1])
+    ax.set_zlim(zlo, zhi)
+    ax.set_box_aspect((xs[-1] - xs[0], ys[-1] - ys[0], zhi - zlo))
+    ax.view_init(elev=28, azim=-125)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title(title or "URDF on the terrain")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
