@@ -4,8 +4,13 @@ the rover's state; takes steering and velocity goals.
 Publishes (relative names): ``odom`` (nav_msgs/Odometry), ``pose`` (geometry_msgs/PoseStamped),
 ``joint_states`` (sensor_msgs/JointState), ``telemetry`` (diagnostic_msgs/DiagnosticArray),
 ``markers`` (visualization_msgs/MarkerArray), ``terrain`` (sensor_msgs/PointCloud2, latched,
-exact), ``terrain/map`` (nav_msgs/OccupancyGrid, latched, for display) and ``/clock``; with
-``physics_bag`` set, every model step goes into that bag as rocker_bogie_sim/msg/PhysicsStep.
+exact), ``terrain/map`` (nav_msgs/OccupancyGrid, latched, for display), ``terrain/mesh``
+(visualization_msgs/Marker TRIANGLE_LIST, latched, for display), ``robot_description``
+(std_msgs/String, latched: the URDF), ``/tf`` and ``/tf_static`` (tf2_msgs/TFMessage: odom ->
+base_link and the joints; map -> odom), ``physics`` (rocker_bogie_sim_msgs/PhysicsStep, every
+model step, while someone subscribes) and ``/clock``. /tf, /tf_static and physics need the
+interface packages that ``make venv`` builds (ros/interfaces.py); without them they are left
+out, with a note. With ``physics_bag`` set, every model step also goes into that bag.
 Subscribes ``cmd_vel`` (geometry_msgs/Twist) and ``cmd_steering`` (std_msgs/Float64MultiArray
 [forward speed m/s, wheel one's steering angle rad]). Services ``reset`` (std_srvs/Trigger)
 and ``pause`` (std_srvs/SetBool: true pauses, false resumes).
@@ -22,10 +27,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, PointCloud2
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 from diagnostic_msgs.msg import DiagnosticArray
-from visualization_msgs.msg import MarkerArray
+from visualization_msgs.msg import Marker, MarkerArray
 
 from ..bags.physics import PHYSICS_TOPIC, PHYSICS_TYPE, physics_step_cdr
 from ..bags.writer import BagWriter
@@ -36,8 +41,12 @@ from ..model.simulator import EVENTS, RUNNING, STATUS, Simulator
 from ..model.terrain import load_terrain
 from ..ros import conversions as cv
 from ..ros import qos
+from ..ros.interfaces import TF_TYPE, message_class, unavailable_reason
 from ..ros.params import Param, declare_all, values
 from ..ros.runner import run_node
+from ..ros.terrain_mesh import terrain_mesh_marker
+from ..ros.tf import state_tf, static_tf
+from ..ros.urdf import robot_joints, robot_urdf
 
 __all__ = ["SimulatorNode", "main", "PARAMS"]
 
@@ -56,7 +65,9 @@ PARAMS = {
     "loop_period": Param(0.01, "wall-clock period of the stepping timer, s", (0.001, 1.0), read_only=True),
     "max_speed": Param(0.3, "largest forward-speed goal accepted, m/s", (0.0, 5.0)),
     "max_yaw_rate": Param(1.0, "largest yaw-rate goal accepted, rad/s", (0.0, 5.0)),
-    "physics_bag": Param("", "write every model step (rocker_bogie_sim/msg/PhysicsStep on /physics) into this new "
+    "terrain_mesh_cells": Param(100, "largest number of cells along a side of the terrain/mesh marker (the grid is "
+                                "decimated to fit)", (1, 5000), read_only=True),
+    "physics_bag": Param("", "write every model step (rocker_bogie_sim_msgs/msg/PhysicsStep on /physics) into this new "
                          "bag directory; empty: off", read_only=True),
 }
 
@@ -92,6 +103,19 @@ class SimulatorNode(Node):
         self.pub_terrain = self.create_publisher(PointCloud2, "terrain", qos.LATCHED)
         self.pub_map = self.create_publisher(OccupancyGrid, "terrain/map", qos.LATCHED)
         self.pub_clock = self.create_publisher(Clock, "/clock", qos.CLOCK)
+        self.pub_description = self.create_publisher(String, "robot_description", qos.LATCHED)
+        self.pub_mesh = self.create_publisher(Marker, "terrain/mesh", qos.LATCHED)
+        self.joints = robot_joints(self.vehicle)
+        self.pub_tf = self.pub_tf_static = self.pub_physics = None
+        if message_class(TF_TYPE) is not None:
+            self.pub_tf = self.create_publisher(message_class(TF_TYPE), "/tf", qos.TF)
+            self.pub_tf_static = self.create_publisher(message_class(TF_TYPE), "/tf_static", qos.LATCHED)
+        else:
+            self.get_logger().info(f"/tf and /tf_static not published: {unavailable_reason(TF_TYPE)}")
+        if message_class(PHYSICS_TYPE) is not None:
+            self.pub_physics = self.create_publisher(message_class(PHYSICS_TYPE), "physics", qos.STATE_PUB)
+        else:
+            self.get_logger().info(f"physics not published: {unavailable_reason(PHYSICS_TYPE)}")
         # subscriptions and services
         self.create_subscription(Twist, "cmd_vel", self.on_cmd_vel, qos.COMMAND)
         self.create_subscription(Float64MultiArray, "cmd_steering", self.on_cmd_steering, qos.COMMAND)
@@ -107,6 +131,10 @@ class SimulatorNode(Node):
         self.reset_model()
         self.pub_terrain.publish(cv.terrain_to_cloud(self.terrain, 0.0))
         self.pub_map.publish(cv.terrain_to_grid(self.terrain, 0.0))
+        self.pub_mesh.publish(terrain_mesh_marker(self.terrain, 0.0, p["terrain_mesh_cells"]))
+        self.pub_description.publish(String(data=robot_urdf(self.vehicle)))
+        if self.pub_tf_static is not None:
+            self.pub_tf_static.publish(static_tf(0.0))
         self.publish_state(force=True)
         self.timer = self.create_timer(p["loop_period"], self.step_once)
 
@@ -139,8 +167,7 @@ class SimulatorNode(Node):
             if self.sim.status[0] == RUNNING:
                 self.sim.step()
                 self.clock += float(self.sim.last_dt[0])
-                if self.physics is not None:
-                    self.write_physics()
+                self.write_physics()
             else:  # finished (tipped, stalled...): the world's clock goes on
                 self.clock += self.ctrl.dt
             self.publish_state()
@@ -158,12 +185,20 @@ class SimulatorNode(Node):
             self.get_logger().info("command timed out: braking")
 
     def write_physics(self) -> None:
+        """This step as PhysicsStep into ``physics_bag`` and on ``physics`` (the same bytes),
+        where either wants it."""
+        live = self.pub_physics is not None and self.pub_physics.get_subscription_count() > 0
+        if self.physics is None and not live:
+            return
         rec = self._record()
         pts = self.sim.contact.point
         soils = [self.terrain.soil_name(int(k)) for k in self.terrain.soil_at(pts[0, :, 0], pts[0, :, 1])]
         data = physics_step_cdr(rec, body_quaternion(self.sim.config), pts, soils, float(self.sim.last_dt[0]),
                                 STATUS[int(self.sim.status[0])])
-        self.physics.write(PHYSICS_TOPIC, data, int(round(self.clock * 1e9)))
+        if self.physics is not None:
+            self.physics.write(PHYSICS_TOPIC, data, int(round(self.clock * 1e9)))
+        if live:
+            self.pub_physics.publish(data)
 
     def destroy_node(self):
         if self.physics is not None:
@@ -187,6 +222,8 @@ class SimulatorNode(Node):
         self.pub_odom.publish(cv.odometry(rec, quat))
         self.pub_pose.publish(cv.pose_stamped(rec, quat))
         self.pub_joints.publish(cv.joint_state(rec))
+        if self.pub_tf is not None:
+            self.pub_tf.publish(state_tf(self.joints, rec, quat))
         self.last_pub = self.clock
         if force or self.clock - self.last_tel >= 1.0 / tel_rate - 1e-9:
             self.last_tel = self.clock

@@ -7,12 +7,14 @@
   subscription (BEST_EFFORT, depth 5) the nodes use for odom and joint states.
 * COMMAND: steering/velocity goals and requests - RELIABLE, VOLATILE, depth 5.
 * CLOCK: /clock - RELIABLE publisher, which rclpy's BEST_EFFORT time source matches.
+* TF: /tf as tf2_ros broadcasts it - RELIABLE, VOLATILE, depth 100 (/tf_static is LATCHED, as
+  tf2_ros's static broadcaster offers it).
 """
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["LATCHED", "STATE_PUB", "STATE_SUB", "COMMAND", "CLOCK", "to_bag_qos", "from_bag_qos", "subscription_for"]
+__all__ = ["LATCHED", "STATE_PUB", "STATE_SUB", "COMMAND", "CLOCK", "TF", "to_bag_qos", "from_bag_qos", "subscription_for"]
 
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -24,6 +26,8 @@ COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=Relia
                      durability=DurabilityPolicy.VOLATILE)
 CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.VOLATILE)
+TF = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.VOLATILE)
 
 
 # -- bag QoS (v9 metadata dicts) <-> rclpy profiles ----------------------------------------------
