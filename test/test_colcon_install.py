@@ -21,6 +21,8 @@ def test_install_tree_layout(install_tree):
     assert (share / "package.xml").is_file()
     assert (share / "config" / "vehicles" / "rocky3.yaml").is_file()
     assert (share / "config" / "terrains" / "terrain_I.yaml").is_file()
+    assert (share / "config" / "rviz" / "rocker_bogie.rviz").is_file()
+    assert (share / "config" / "foxglove" / "rocker_bogie.json").is_file()
     assert (install_tree / "install" / "share" / "ament_index" / "resource_index" / "packages" / "rocker_bogie_sim").exists() or \
         (install_tree / "install" / "rocker_bogie_sim" / "share" / "ament_index" / "resource_index" / "packages" / "rocker_bogie_sim").exists()
 

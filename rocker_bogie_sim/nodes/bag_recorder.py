@@ -3,7 +3,8 @@ writing the serialized bytes as received (raw subscriptions).
 
 Parameters: ``output`` (bag directory; default rosbag2_<date>-<time> in the working
 directory), ``topics`` (names, relative ones resolved in the node's namespace; default
-everything the three nodes publish and take, /clock included), ``all_topics`` (record every
+everything the three nodes publish and take, /clock, /tf, /tf_static and robot_description
+included; the simulator's per-step ``physics`` only when named), ``all_topics`` (record every
 topic seen), ``split_size`` (bytes, 0 = off), ``split_duration`` (s, 0 = off), ``chunk_size``
 (bytes: what a SIGKILL can lose at most), ``compression`` (zstd | lz4 | none),
 ``discovery_period`` (s). Subscriptions match the publishers' QoS as rosbag2 does (reliable
@@ -31,7 +32,8 @@ __all__ = ["BagRecorderNode", "main", "DEFAULT_TOPICS"]
 
 #: What the simulator, path_planner and traversability publish (and the goals they take).
 DEFAULT_TOPICS = [
-    "/clock", "odom", "pose", "joint_states", "telemetry", "markers", "terrain", "terrain/map",
+    "/clock", "/tf", "/tf_static", "robot_description", "odom", "pose", "joint_states", "telemetry", "markers",
+    "terrain", "terrain/map", "terrain/mesh",
     "cmd_vel", "cmd_steering", "goal_pose", "plan", "planner/intermediate_point", "planner/rays",
     "planner/status", "traversability/candidates", "traversability/verdicts", "traversability/costmap",
     "traversability/paths",

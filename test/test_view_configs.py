@@ -1,0 +1,53 @@
+"""config/rviz and config/foxglove: they parse, show the robot model from robot_description,
+tf, the terrain mesh and odometry, and name only topics the nodes publish or take."""
+import json
+from pathlib import Path
+
+import yaml
+
+from rocker_bogie_sim.nodes.bag_recorder import DEFAULT_TOPICS
+
+CONFIG = Path(__file__).resolve().parents[1] / "config"
+TOPICS = {t if t.startswith("/") else f"/{t}" for t in DEFAULT_TOPICS} | {"/traversability/costmap_updates"}
+
+
+def _topic_values(node):
+    """Every ``Topic: {Value: /name}`` (and a RobotModel's Description Topic) in an RViz tree."""
+    if isinstance(node, dict):
+        for key, val in node.items():
+            if key in ("Topic", "Description Topic", "Update Topic") and isinstance(val, dict):
+                yield val["Value"]
+            else:
+                yield from _topic_values(val)
+    elif isinstance(node, list):
+        for item in node:
+            yield from _topic_values(item)
+
+
+def test_rviz_config_shows_the_robot_model_tf_mesh_and_odometry():
+    (path,) = sorted((CONFIG / "rviz").glob("*.rviz"))
+    cfg = yaml.safe_load(path.read_text())
+    vm = cfg["Visualization Manager"]
+    assert vm["Global Options"]["Fixed Frame"] == "map"
+    displays = {d["Class"]: d for d in vm["Displays"]}
+    model = displays["rviz_default_plugins/RobotModel"]
+    assert model["Description Source"] == "Topic" and model["Description Topic"]["Value"] == "/robot_description"
+    assert model["Description Topic"]["Durability Policy"] == "Transient Local"  # latched: a late RViz still gets it
+    assert "rviz_default_plugins/TF" in displays and displays["rviz_default_plugins/Odometry"]["Topic"]["Value"] == "/odom"
+    assert displays["rviz_default_plugins/Marker"]["Topic"]["Value"] == "/terrain/mesh"
+    assert set(_topic_values(vm)) <= TOPICS, set(_topic_values(vm)) - TOPICS
+
+
+def test_foxglove_layout_shows_the_urdf_from_robot_description_and_the_terrain_mesh():
+    (path,) = sorted((CONFIG / "foxglove").glob("*.json"))
+    layout = json.loads(path.read_text())
+    panels = layout["configById"]
+    three_d = next(v for k, v in panels.items() if k.startswith("3D!"))
+    urdf = next(l for l in three_d["layers"].values() if l["layerId"] == "foxglove.Urdf")
+    assert urdf["sourceType"] == "topic" and urdf["topic"] == "/robot_description"
+    assert three_d["followTf"] == "base_link"
+    assert three_d["topics"]["/terrain/mesh"]["visible"] and three_d["topics"]["/odom"]["visible"]
+    assert set(three_d["topics"]) <= TOPICS
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+    assert sorted(leaves(layout["layout"])) == sorted(panels)  # every panel placed, none missing
