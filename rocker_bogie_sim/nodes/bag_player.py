@@ -63,7 +63,7 @@ class BagPlayerNode(Node):
             profile = qos.from_bag_qos(info["qos"][0]) if info["qos"] else qos.COMMAND
             self.publishers_[topic] = self.create_publisher(cls, name, profile)
         if self.skipped:
-            self.get_logger().info(f"not replayed (bag-only types): {', '.join(self.skipped)}")
+            self.get_logger().info(f"not replayed (no Python type support here): {', '.join(self.skipped)}")
         self.own_clock = p["clock"] and "/clock" not in self.reader.topics
         self.pub_clock = self.create_publisher(Clock, "/clock", qos.CLOCK) if self.own_clock else None
         self.rate = p["rate"]
