@@ -206,3 +206,12 @@ def test_cli_renders_the_urdf_on_the_terrain(tmp_path):
     assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert rep["pose"]["x"] == 2.6 and set(rep["joints"]) == set(JOINT_NAMES)
     assert rep["joints"]["rocker_right"] == -rep["joints"]["rocker_left"]
+
+
+def test_urdf_generation_needs_no_ros():
+    code = ("import sys; from rocker_bogie_sim.ros.urdf import robot_urdf; from rocker_bogie_sim.model.params import "
+            "load_vehicle; robot_urdf(load_vehicle('rocky3')); "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'std_msgs', 'geometry_msgs')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
