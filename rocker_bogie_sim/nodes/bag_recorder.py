@@ -3,7 +3,8 @@ writing the serialized bytes as received (raw subscriptions).
 
 Parameters: ``output`` (bag directory; default rosbag2_<date>-<time> in the working
 directory), ``topics`` (names, relative ones resolved in the node's namespace; default
-everything the three nodes publish and take, /clock included), ``all_topics`` (record every
+everything the three nodes publish and take, /clock, /tf, /tf_static and robot_description
+included; the simulator's per-step ``physics`` only when named), ``all_topics`` (record every
 topic seen), ``split_size`` (bytes, 0 = off), ``split_duration`` (s, 0 = off), ``chunk_size``
 (bytes: what a SIGKILL can lose at most), ``compression`` (zstd | lz4 | none),
 ``discovery_period`` (s). Subscriptions match the publishers' QoS as rosbag2 does (reliable
@@ -15,7 +16,6 @@ time). SIGINT or SIGTERM closes the bag cleanly; after a SIGKILL,
 from __future__ import annotations
 
 import datetime
-import importlib
 import time
 
 from rclpy.clock import Clock, ClockType
@@ -24,6 +24,7 @@ from rclpy.node import Node
 from ..bags.writer import BagWriter, duration_ns
 from ..errors import BagError
 from ..ros import qos
+from ..ros.interfaces import message_class
 from ..ros.params import Param, declare_all, values
 from ..ros.runner import run_node
 
@@ -31,7 +32,8 @@ __all__ = ["BagRecorderNode", "main", "DEFAULT_TOPICS"]
 
 #: What the simulator, path_planner and traversability publish (and the goals they take).
 DEFAULT_TOPICS = [
-    "/clock", "odom", "pose", "joint_states", "telemetry", "markers", "terrain", "terrain/map",
+    "/clock", "/tf", "/tf_static", "robot_description", "odom", "pose", "joint_states", "telemetry", "markers",
+    "terrain", "terrain/map", "terrain/mesh",
     "cmd_vel", "cmd_steering", "goal_pose", "plan", "planner/intermediate_point", "planner/rays",
     "planner/status", "traversability/candidates", "traversability/verdicts", "traversability/costmap",
     "traversability/paths",
@@ -49,15 +51,6 @@ PARAMS = {
     "compression": Param("zstd", "chunk compression: zstd, lz4 or none", read_only=True),
     "discovery_period": Param(0.5, "wall seconds between looks for new topics", (0.01, 60.0)),
 }
-
-
-def message_class(msgtype: str):
-    """The rclpy message class of ``pkg/msg/Name``, or None when there is no type support."""
-    pkg, kind, name = msgtype.split("/")
-    try:
-        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-    except (ImportError, AttributeError):
-        return None
 
 
 def rihs01(type_hash) -> str | None:
