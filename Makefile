@@ -19,7 +19,7 @@ PYTEST_ARGS ?=
 
 .PHONY: run test venv bench clean sample-bag
 
-$(STAMP): requirements.txt
+$(STAMP): requirements.txt setup.py
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r requirements.txt

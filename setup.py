@@ -1,7 +1,8 @@
 """ament_python set-up for rocker_bogie_sim.
 
 Console scripts land in ``lib/rocker_bogie_sim`` (see setup.cfg), where ``ros2 run`` looks;
-config/ and msg_defs/ are installed into ``share/rocker_bogie_sim``.
+config/, msg_defs/ and examples/ are installed into ``share/rocker_bogie_sim``; the
+``pytest11`` entry point gives pytest the fixtures of ``rocker_bogie_sim.testing``.
 """
 from pathlib import Path
 
@@ -15,7 +16,7 @@ def _share_tree(folder: str) -> list[tuple[str, list[str]]]:
     """Every file below ``folder`` as data_files entries that keep the sub-folders."""
     entries: dict[str, list[str]] = {}
     for path in sorted((HERE / folder).rglob("*")):
-        if path.is_file():
+        if path.is_file() and "__pycache__" not in path.parts:
             rel = path.relative_to(HERE)
             entries.setdefault(f"share/{PACKAGE}/{rel.parent.as_posix()}", []).append(rel.as_posix())
     return sorted(entries.items())
@@ -30,6 +31,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         *_share_tree("config"),
         *_share_tree("msg_defs"),
+        *_share_tree("examples"),
     ],
     package_data={PACKAGE: ["data/**/*.yaml"]},
     include_package_data=True,
@@ -49,5 +51,7 @@ setup(
             "bag_recorder = rocker_bogie_sim.nodes.bag_recorder:main",
             "bag_player = rocker_bogie_sim.nodes.bag_player:main",
         ],
+        # the test harness's fixtures (ros_domain, ros_harness, rover_sim) for any project's pytest
+        "pytest11": ["rocker_bogie_sim = rocker_bogie_sim.testing.plugin"],
     },
 )

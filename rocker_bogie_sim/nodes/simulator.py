@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Callable
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, Twist
@@ -30,6 +31,7 @@ from visualization_msgs.msg import MarkerArray
 from ..bags.physics import PHYSICS_TOPIC, PHYSICS_TYPE, physics_step_cdr
 from ..bags.writer import BagWriter
 from ..errors import RockerBogieError
+from ..model.dynamics import time_step
 from ..model.kinematics import body_quaternion
 from ..model.params import ControllerParams, load_vehicle
 from ..model.simulator import EVENTS, RUNNING, STATUS, Simulator
@@ -135,21 +137,61 @@ class SimulatorNode(Node):
         target = self.clock0 + rtf * (time.monotonic() - self.wall0)
         start_clock, start_wall = self.clock, time.monotonic()
         while self.clock < target and time.monotonic() < budget_end:
-            self.check_command_age()
-            if self.sim.status[0] == RUNNING:
-                self.sim.step()
-                self.clock += float(self.sim.last_dt[0])
-                if self.physics is not None:
-                    self.write_physics()
-            else:  # finished (tipped, stalled...): the world's clock goes on
-                self.clock += self.ctrl.dt
-            self.publish_state()
+            self.step_model()
         if self.clock < target - rtf * 1.0:  # more than a wall second behind: stop catching up
             self.wall0, self.clock0 = time.monotonic(), self.clock
         elapsed = time.monotonic() - start_wall
         if elapsed > 0 and self.clock > start_clock:
             self.achieved_rtf = 0.9 * self.achieved_rtf + 0.1 * (self.clock - start_clock) / elapsed
         self.pub_clock.publish(Clock(clock=cv.to_stamp(self.clock)))
+
+    def step_model(self) -> None:
+        """One model step (once the run has ended, one base time step of the world's clock),
+        then the state messages that are due."""
+        self.check_command_age()
+        if self.sim.status[0] == RUNNING:
+            self.sim.step()
+            self.clock += float(self.sim.last_dt[0])
+            if self.physics is not None:
+                self.write_physics()
+        else:  # finished (tipped, stalled...): the world's clock goes on
+            self.clock += self.ctrl.dt
+        self.publish_state()
+
+    def advance(self, seconds: float, after_step: Callable[[], None] | None = None) -> float:
+        """Advance simulated time by exactly ``seconds`` (s), however long that takes in wall
+        time: the hook for tests that step the simulator themselves (rocker_bogie_sim.testing).
+
+        The first call stops the wall-clock timer; from then on only ``advance`` moves time.
+        The model takes its own steps (``time_step`` for the current speed, 0.005-0.05 s) while
+        the next one ends at or before the new time, so the state never runs ahead of it; the
+        remainder carries over to the next call. State messages go out as they fall due, each
+        publication followed by /clock; ``after_step()`` runs after every model step (a harness
+        lets its other nodes take what was published there). While paused (the ``pause``
+        service) nothing moves and the call returns at once. Returns the simulated time, s.
+        """
+        if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not math.isfinite(seconds) \
+                or seconds < 0:
+            raise ValueError(f"advance seconds = {seconds!r}: must be a finite number >= 0")
+        if getattr(self, "advanced_to", None) is None:
+            self.timer.cancel()
+            self.advanced_to = self.clock
+        if self.paused:
+            return self.advanced_to
+        self.advanced_to += float(seconds)
+        while True:
+            running = self.sim.status[0] == RUNNING
+            dt = float(time_step(self.ctrl, self.sim.speed)[0]) if running else self.ctrl.dt
+            if self.clock + dt > self.advanced_to + 1e-9:
+                break
+            published = self.last_pub
+            self.step_model()
+            if self.last_pub != published:
+                self.pub_clock.publish(Clock(clock=cv.to_stamp(self.clock)))
+            if after_step is not None:
+                after_step()
+        self.pub_clock.publish(Clock(clock=cv.to_stamp(self.advanced_to)))
+        return self.advanced_to
 
     def check_command_age(self) -> None:
         if not self.braked and self.clock - self.last_cmd_time > self.get_parameter("command_timeout").value:

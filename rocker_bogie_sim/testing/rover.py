@@ -1,0 +1,660 @@
+"""RoverSim: the simulator node on a terrain and vehicle of the test's choosing, with accessors
+and assertions in simulated time.
+
+Two modes behind one interface:
+
+* ``in_process`` (default): the SimulatorNode runs on the test's executor and only moves when
+  the test calls ``advance(seconds)``; simulated time then advances by exactly that, however
+  long it takes in wall time, and after every publication the harness runs every callback
+  that became ready (the test's own nodes take the state and their commands reach the
+  simulator before its next step). Messages between nodes of one process are delivered while
+  they are published, so the same test gives the same run every time.
+* ``process``: the ``simulator`` executable as ``ros2 run`` starts it, at
+  ``real_time_factor``; ``advance(seconds)`` waits until /clock has moved on that much. The
+  child is killed at teardown, and with the test process if that dies.
+
+The accessors read what the simulator publishes (``odom``, ``joint_states``, ``telemetry``,
+``/clock``), as the test's own nodes see it. Events and the attitude extremes come from every
+model step in process (telemetry samples in process mode, whose statuses that end a run -
+tipped, stalled, off_map - are never missed).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from rclpy.qos import QoSProfile
+
+from ..errors import RockerBogieError
+from .errors import HarnessError, WaitTimeout
+from .harness import PROBE_QOS, MessageLog, RosHarness, type_name
+
+__all__ = ["RoverSim", "InProcessRoverSim", "ProcessRoverSim", "RoverPose", "JointReading", "start_rover_sim",
+           "MODES", "EVENT_NAMES"]
+
+MODES = ("in_process", "process")
+#: Event names ``assert_no_event`` knows (the model's event bits).
+EVENT_NAMES = ("side_lift", "tipped", "stop_hit", "stalled", "arrived", "off_map", "not_converged", "rate_limited")
+#: Statuses that end a run, and the event each one is.
+_ENDING = {"tipped": "tipped", "stalled": "stalled", "off_map": "off_map"}
+
+
+@dataclass(frozen=True)
+class RoverPose:
+    """base_link in the map frame (REP-103): position (m), attitude (rad: fixed-axis roll about
+    x, pitch about y, yaw about z) and the simulated time it was published at (s)."""
+
+    x: float
+    y: float
+    z: float
+    roll: float
+    pitch: float
+    yaw: float
+    time: float
+
+
+@dataclass(frozen=True)
+class JointReading:
+    """One joint of ``joint_states``: position (rad), velocity (rad/s), effort (N m; motor
+    torque for the wheels)."""
+
+    position: float
+    velocity: float
+    effort: float
+
+
+def _stamp(stamp) -> float:
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def _rpy(q) -> tuple[float, float, float]:
+    roll = math.atan2(2.0 * (q.w * q.x + q.y * q.z), 1.0 - 2.0 * (q.x * q.x + q.y * q.y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (q.w * q.y - q.z * q.x))))
+    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return roll, pitch, yaw
+
+
+def _values(status) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for kv in status.values:
+        try:
+            out[kv.key] = float(kv.value)
+        except ValueError:
+            out[kv.key] = kv.value
+    return out
+
+
+def _xy(target) -> tuple[float, float]:
+    """(x, y) of a tuple, Point, Pose or PoseStamped."""
+    if hasattr(target, "pose"):
+        target = target.pose
+    if hasattr(target, "position"):
+        target = target.position
+    if hasattr(target, "x") and hasattr(target, "y"):
+        return float(target.x), float(target.y)
+    try:
+        x, y = float(target[0]), float(target[1])
+    except (TypeError, IndexError, ValueError):
+        raise HarnessError(f"target = {target!r}: give (x, y) in m, a Point, a Pose or a PoseStamped") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise HarnessError(f"target = ({x}, {y}): must be finite")
+    return x, y
+
+
+def _positive(name: str, value, allow_none: bool = False) -> float | None:
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise HarnessError(f"{name} = {value!r}: must be a finite number > 0")
+    return float(value)
+
+
+class RoverSim:
+    """What both modes share: the probe subscriptions, the accessors and the assertions.
+    Make one with the ``rover_sim`` fixture or ``start_rover_sim``."""
+
+    mode = ""
+
+    def __init__(self, harness: RosHarness, terrain_name: str, vehicle_name: str, terrain, vehicle,
+                 params: dict[str, Any]):
+        self.harness = harness
+        self.terrain_name = terrain_name
+        self.vehicle_name = vehicle_name
+        self.terrain = terrain  # the model's Terrain (heights, bounds, scenario start/goal)
+        self.vehicle = vehicle  # the model's VehicleParams
+        self.params = dict(params)
+        self.namespace = "/" + harness.namespace
+        self.bags: list[Path] = []
+        self._recorders: list[Any] = []
+        self._odom = self._joints = self._tel = None
+        self._clock = 0.0
+        self._track: list[RoverPose] = []  # every odom message's pose
+        self._first_event: dict[str, tuple[float, float, float]] = {}  # name -> (t, x, y)
+        self._max = {"roll": (0.0, 0.0), "pitch": (0.0, 0.0)}  # |angle| rad, at t s
+        self._status = "running"
+        self.closed = False
+        self.poll = 1.0 / float(params.get("publish_rate", 20.0))  # simulated s between checks in waits
+
+    def _subscribe(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import Odometry
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+
+        self.probe = self.harness.node("rover_sim_probe")
+        self.probe.create_subscription(Odometry, "odom", self._on_odom, PROBE_QOS)
+        self.probe.create_subscription(JointState, "joint_states", self._on_joints, PROBE_QOS)
+        self.probe.create_subscription(DiagnosticArray, "telemetry", self._on_telemetry, PROBE_QOS)
+        self.probe.create_subscription(Clock, "/clock", self._on_clock, PROBE_QOS)
+
+    # -- probe callbacks -----------------------------------------------------------------------
+    def _on_odom(self, msg) -> None:
+        self._odom = msg
+        p = msg.pose.pose
+        self._track.append(RoverPose(p.position.x, p.position.y, p.position.z, *_rpy(p.orientation),
+                                     _stamp(msg.header.stamp)))
+
+    def _on_joints(self, msg) -> None:
+        self._joints = msg
+
+    def _on_telemetry(self, msg) -> None:
+        self._tel = msg
+
+    def _on_clock(self, msg) -> None:
+        self._clock = max(self._clock, _stamp(msg.clock))
+
+    # -- accessors -----------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time, s."""
+        raise NotImplementedError
+
+    def _current(self) -> None:
+        """Take what has arrived (never waits)."""
+        self.harness.drain()
+
+    def _need(self, what: str, value):
+        if value is None:
+            raise WaitTimeout(f"no {what} message from the simulator yet at t = {self.time:.3f} s "
+                              f"(namespace {self.namespace}); advance() first")
+        return value
+
+    @property
+    def odom(self):
+        """The last nav_msgs/Odometry (pose in map, twist in base_link)."""
+        self._current()
+        return self._need("odom", self._odom)
+
+    @property
+    def pose(self) -> RoverPose:
+        """base_link in the map frame from the last odom message (published ``publish_rate``
+        times per simulated second)."""
+        self.odom  # noqa: B018 - fails clearly before the first message
+        return self._track[-1]
+
+    @property
+    def joint_state_msg(self):
+        """The last sensor_msgs/JointState."""
+        self._current()
+        return self._need("joint_states", self._joints)
+
+    @property
+    def joint_states(self) -> dict[str, JointReading]:
+        """Joint name -> JointReading from the last joint_states: rocker_left/right,
+        bogie_left/right, six ``<wheel>_steering``, six ``<wheel>_wheel``."""
+        js = self.joint_state_msg
+        n = len(js.name)
+        pad = lambda seq: list(seq) + [math.nan] * (n - len(seq))  # noqa: E731
+        return {name: JointReading(p, v, e) for name, p, v, e in zip(js.name, pad(js.position), pad(js.velocity),
+                                                                       pad(js.effort))}
+
+    @property
+    def telemetry_msg(self):
+        """The last diagnostic_msgs/DiagnosticArray of ``telemetry``."""
+        self._current()
+        return self._need("telemetry", self._tel)
+
+    @property
+    def telemetry(self) -> dict[str, Any]:
+        """The last telemetry's ``rover`` values (numbers as float, SI units in the key names:
+        speed_mps, power_W, energy_J, distance_m, roll_rad, stability_margin_m, ...; status and
+        events as text)."""
+        return _values(self.telemetry_msg.status[0])
+
+    @property
+    def wheel_telemetry(self) -> dict[str, dict[str, Any]]:
+        """Wheel name -> the last telemetry's values for it (normal_force_N, contact_x_m, ...)."""
+        return {s.name.split("/", 1)[1]: _values(s) for s in self.telemetry_msg.status[1:]}
+
+    @property
+    def status(self) -> str:
+        """The rover's status: running, or what ended the run (tipped, stalled, off_map...)."""
+        self._current()
+        return self._status
+
+    @property
+    def events(self) -> frozenset[str]:
+        """Every event that has occurred since the start (side_lift, tipped, stop_hit, ...)."""
+        self._current()
+        return frozenset(self._first_event)
+
+    def event_times(self) -> dict[str, float]:
+        """Event name -> simulated time it first occurred, s."""
+        self._current()
+        return {k: v[0] for k, v in self._first_event.items()}
+
+    def max_attitude(self) -> dict[str, tuple[float, float]]:
+        """'roll' / 'pitch' -> (largest |angle| since the start, rad; simulated time, s)."""
+        self._current()
+        return dict(self._max)
+
+    def kw(self, **params) -> dict:
+        """Constructor keywords for a node of your own beside this simulator: the harness's
+        context and namespace, ``use_sim_time`` on, and ``params`` as overrides."""
+        return self.harness.kw(use_sim_time=True, **params)
+
+    # -- time ----------------------------------------------------------------------------------
+    def advance(self, seconds: float) -> float:
+        """Let ``seconds`` of simulated time pass (the test's nodes run meanwhile); returns the
+        simulated time, s."""
+        raise NotImplementedError
+
+    def _run_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
+        """Let simulated time pass until ``predicate()`` holds or ``timeout`` s have passed."""
+        raise NotImplementedError
+
+    def wait_until(self, predicate: Callable[[], bool], timeout: float, what: str,
+                   seen: Callable[[], str] | None = None) -> None:
+        """Let simulated time pass until ``predicate()`` holds; WaitTimeout after ``timeout``
+        simulated seconds, naming ``what`` was awaited and, from ``seen()``, what was seen."""
+        timeout = _positive("timeout", timeout)
+        t0 = self.time
+        if not self._run_until(predicate, timeout):
+            raise WaitTimeout(f"waited {timeout:g} s of simulated time (t = {t0:.2f} -> {self.time:.2f} s) for {what}: "
+                              + (seen() if seen else "it did not happen") + f" [{self.describe()}]")
+
+    def wait_for_message(self, topic: str, msg_type: type | str, timeout: float = 10.0,
+                         predicate: Callable[[Any], bool] | None = None, qos: QoSProfile | None = None):
+        """The first message on ``topic`` (relative names resolve in the simulator's namespace)
+        of ``msg_type`` (a class or 'pkg/msg/Name') that satisfies ``predicate``, within
+        ``timeout`` simulated seconds; WaitTimeout otherwise, naming the topic, the type, what
+        arrived and who publishes it. Without ``qos`` the subscription matches the publishers
+        present (a latched topic delivers its last message)."""
+        log = MessageLog(self.harness, topic, msg_type, qos)
+        try:
+            self.wait_until(lambda: log.first(predicate) is not None, timeout,
+                            f"a message on {log.topic} ({type_name(log.cls)})", lambda: log.seen(predicate))
+            return log.first(predicate)
+        finally:
+            log.close()
+
+    # -- assertions ----------------------------------------------------------------------------
+    def assert_reaches(self, target, within: float, timeout: float) -> RoverPose:
+        """Let simulated time pass until base_link comes within ``within`` m (horizontal
+        distance) of ``target`` ((x, y) m in map, a Point, Pose or PoseStamped); returns the
+        pose of the first odom message there. Fails after ``timeout`` simulated seconds, or as
+        soon as the run ends (tipped, stalled, off the map), with the closest approach."""
+        gx, gy = _xy(target)
+        within = _positive("within", within)
+        start = max(0, len(self._track) - 1)  # from the pose the rover is in now
+        scan = [start]
+        hit: list[RoverPose] = []
+
+        def reached() -> bool:
+            for pose in self._track[scan[0]:]:
+                if math.hypot(pose.x - gx, pose.y - gy) <= within:
+                    hit.append(pose)
+                    return True
+            scan[0] = len(self._track)
+            return self._status != "running"
+
+        def seen() -> str:
+            part = self._track[start:]
+            if not part:
+                return "no odom message arrived"
+            c = min(part, key=lambda e: math.hypot(e.x - gx, e.y - gy))
+            ended = f"the run ended: status {self._status}; " if self._status != "running" else ""
+            return f"{ended}closest {math.hypot(c.x - gx, c.y - gy):.3f} m at t = {c.time:.2f} s at ({c.x:.3f}, {c.y:.3f}) m"
+
+        what = f"base_link within {within:g} m of ({gx:.3f}, {gy:.3f}) m"
+        self.wait_until(reached, timeout, what, seen)
+        if not hit:
+            raise WaitTimeout(f"{what}: {seen()} [{self.describe()}]")
+        return hit[0]
+
+    def assert_no_event(self, name: str, during: float | None = None) -> None:
+        """No ``name`` event (one of EVENT_NAMES; tipped, stalled and off_map also as the
+        status that ended the run) since the start; with ``during`` (simulated s) let that
+        much time pass first, failing at once when it occurs."""
+        if name not in EVENT_NAMES:
+            raise HarnessError(f"event {name!r}: unknown; allowed: {', '.join(EVENT_NAMES)}")
+        if during is not None:
+            self._run_until(lambda: name in self._first_event, _positive("during", during))
+        self._current()
+        if name in self._first_event:
+            t, x, y = self._first_event[name]
+            raise AssertionError(f"event {name!r} occurred at t = {t:.3f} s with base_link at ({x:.3f}, {y:.3f}) m; "
+                                 f"events so far: {', '.join(sorted(self._first_event))} [{self.describe()}]")
+
+    def assert_stays_within(self, roll: float | None = None, pitch: float | None = None,
+                            during: float | None = None) -> None:
+        """|roll| <= ``roll`` and |pitch| <= ``pitch`` (rad) at every model step since the
+        start; with ``during`` (simulated s) let that much time pass first, failing at once
+        when a limit is passed."""
+        limits = {k: _positive(k, v, allow_none=True) for k, v in (("roll", roll), ("pitch", pitch))}
+        limits = {k: v for k, v in limits.items() if v is not None}
+        if not limits:
+            raise HarnessError("assert_stays_within: give roll= and/or pitch= (rad)")
+
+        def beyond() -> list[str]:
+            return [k for k, lim in limits.items() if self._max[k][0] > lim]
+
+        if during is not None:
+            _positive("during", during)
+            self._run_until(lambda: bool(beyond()), during)
+        self._settle_attitude()
+        bad = beyond()
+        if bad:
+            text = "; ".join(f"max |{k}| {self._max[k][0]:.4f} rad at t = {self._max[k][1]:.2f} s, limit {limits[k]:g} rad"
+                             for k in bad)
+            raise AssertionError(f"attitude beyond its limit: {text} [{self.describe()}]")
+
+    def _settle_attitude(self) -> None:
+        """Make the attitude extremes current (process mode waits for telemetry)."""
+        self._current()
+
+    # -- evidence ------------------------------------------------------------------------------
+    def record_bag(self, path: str | Path, topics: Sequence[str] | None = None) -> Path:
+        """Record the simulator's topics (default: everything the package's nodes publish and
+        take, /clock included; relative names resolve in the simulator's namespace) into a new
+        rosbag2 bag directory ``path`` (MCAP, the package's own writer), log times in simulated
+        time. The bag is closed when the simulator is (at the latest at teardown), so a
+        failing test leaves it complete; the failure report names it."""
+        from ..nodes.bag_recorder import DEFAULT_TOPICS, BagRecorderNode
+
+        path = Path(path)
+        try:
+            rec = BagRecorderNode(**self.harness.kw(output=str(path), use_sim_time=True,
+                                                    topics=list(topics or DEFAULT_TOPICS)))
+        except RockerBogieError as exc:
+            raise HarnessError(f"record_bag({str(path)!r}): {exc}") from None
+        self.harness.add(rec)
+        self._recorders.append(rec)
+        self.bags.append(path)
+        self.harness.drain()
+        return path
+
+    def describe(self) -> str:
+        """One line on the simulator's state, for failure messages and reports."""
+        if self._track:
+            p = self._track[-1]
+            at = f"base_link at ({p.x:.3f}, {p.y:.3f}) m, yaw {p.yaw:.3f} rad (odom t = {p.time:.2f} s)"
+        else:
+            at = "no odom yet"
+        ev = ", ".join(f"{k} at {v[0]:.2f} s" for k, v in sorted(self._first_event.items(), key=lambda kv: kv[1][0]))
+        return (f"rover_sim {self.mode} on {self.terrain_name} ({self.vehicle_name}) in {self.namespace}: "
+                f"t = {self.time:.2f} s, {at}, status {self._status}, events: {ev or 'none'}, "
+                f"max |roll| {self._max['roll'][0]:.3f} rad, max |pitch| {self._max['pitch'][0]:.3f} rad")
+
+    def close(self) -> None:
+        """Close the bags, stop the simulator, drop the probe. Idempotent."""
+        if self.closed:
+            return
+        self.closed = True
+        for rec in self._recorders:
+            rec.close()
+            self.harness.remove(rec)
+        self._stop()
+        self.harness.remove(self.probe)
+
+    def _stop(self) -> None:
+        raise NotImplementedError
+
+
+class InProcessRoverSim(RoverSim):
+    """The SimulatorNode on the test's executor, stepped by the test (see the module doc)."""
+
+    mode = "in_process"
+
+    def __init__(self, harness: RosHarness, terrain_name, vehicle_name, terrain, vehicle, params):
+        from ..model.simulator import EVENTS, STATUS
+        from ..nodes.simulator import SimulatorNode
+
+        super().__init__(harness, terrain_name, vehicle_name, terrain, vehicle, params)
+        self._event_bits = EVENTS
+        self._status_names = STATUS
+        try:
+            self.node = SimulatorNode(**harness.kw(**params))
+        except (RockerBogieError, ValueError) as exc:
+            raise HarnessError(f"rover_sim could not start the simulator on {terrain_name!r}: {exc}") from None
+        harness.add(self.node)
+        self.node.advance(0.0)  # the test holds the clock from here on
+        self._subscribe()
+        self._last_pub = None
+        self.node.publish_state(force=True)  # the start state, now that the probe listens
+        self._observe()
+        self.harness.drain()
+
+    @property
+    def time(self) -> float:
+        return float(self.node.advanced_to)
+
+    def _observe(self) -> None:
+        """After every model step: events, status and attitude extremes from the model."""
+        sim = self.node.sim
+        bits = int(sim.events[0])
+        status = self._status_names[int(sim.status[0])]
+        if bits or status in _ENDING:
+            x, y = float(sim.config.x[0]), float(sim.config.y[0])
+            for name, bit in self._event_bits.items():
+                if bits & bit and name not in self._first_event:
+                    self._first_event[name] = (self.node.clock, x, y)
+            if status in _ENDING and _ENDING[status] not in self._first_event:
+                self._first_event[_ENDING[status]] = (self.node.clock, x, y)
+        self._status = status
+        for k, arr in (("roll", sim.totals.max_roll), ("pitch", sim.totals.max_pitch)):
+            v = float(arr[0])
+            if v > self._max[k][0]:
+                self._max[k] = (v, self.node.clock)
+        if self.node.last_pub != self._last_pub:  # a publication: let every node take it and answer
+            self._last_pub = self.node.last_pub
+            self.harness.drain()
+
+    def advance(self, seconds: float) -> float:
+        """Advance simulated time by exactly ``seconds``: the model steps (never past the new
+        time), and after each publication every callback that became ready runs. Returns the
+        simulated time, s."""
+        if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not math.isfinite(seconds) \
+                or seconds < 0:
+            raise HarnessError(f"advance(seconds = {seconds!r}): must be a finite number >= 0 (simulated s)")
+        t = self.node.advance(float(seconds), self._observe)
+        self.harness.drain()
+        return t
+
+    def _run_until(self, predicate, timeout) -> bool:
+        end = self.time + timeout
+        while not predicate():
+            left = end - self.time
+            if left <= 1e-9:
+                return bool(predicate())
+            self.advance(min(self.poll, left))
+        return True
+
+    def _stop(self) -> None:
+        self.harness.remove(self.node)
+
+
+class ProcessRoverSim(RoverSim):
+    """The ``simulator`` executable in a child process, as ``ros2 run`` starts it."""
+
+    mode = "process"
+
+    def __init__(self, harness: RosHarness, terrain_name, vehicle_name, terrain, vehicle, params,
+                 log: Path, start_timeout: float = 60.0, stall_timeout: float = 30.0):
+        from .process import NodeProcess, node_executable
+
+        super().__init__(harness, terrain_name, vehicle_name, terrain, vehicle, params)
+        self.stall_timeout = stall_timeout
+        self._subscribe()  # before the child starts, so nothing it publishes is missed
+        args = ["--ros-args", "-r", f"__ns:={self.namespace}"]
+        for k, v in params.items():
+            args += ["-p", f"{k}:={_ros_arg(v)}"]
+        self.process = NodeProcess(node_executable("simulator"), args, log)
+        self.log = self.process.log
+        self.command = self.process.command
+        self._tel_time = -math.inf
+        ready = lambda: self._odom is not None and self._tel is not None and self._clock > 0.0  # noqa: E731
+        if not self.harness.spin_until(lambda: ready() or not self.process.alive(), start_timeout) or not ready():
+            report = self.process.exit_report()
+            self.process.stop()
+            self.harness.remove(self.probe)
+            raise HarnessError(f"rover_sim (mode='process') on {terrain_name!r}: the simulator sent no odom, telemetry "
+                               f"and /clock within {start_timeout:g} s (wall clock) of starting "
+                               f"{' '.join(self.command)}; {report}")
+
+    def _on_telemetry(self, msg) -> None:
+        super()._on_telemetry(msg)
+        v = _values(msg.status[0])
+        t = float(v.get("time_s", _stamp(msg.header.stamp)))
+        self._tel_time = max(self._tel_time, t)
+        self._status = str(v.get("status", self._status))
+        names = [e for e in str(v.get("events", "")).split(",") if e]
+        if self._status in _ENDING:
+            names.append(_ENDING[self._status])
+        x, y = (self._track[-1].x, self._track[-1].y) if self._track else (math.nan, math.nan)
+        for name in names:
+            self._first_event.setdefault(name, (t, x, y))
+        for k in ("roll", "pitch"):
+            m = float(v.get(f"max_{k}_rad", 0.0))
+            if m > self._max[k][0]:
+                self._max[k] = (m, t)
+
+    @property
+    def time(self) -> float:
+        self.harness.drain()
+        return self._clock
+
+    def _run_until(self, predicate, timeout) -> bool:
+        end = self._clock + timeout
+        last_clock, last_change = self._clock, time.monotonic()
+        while True:
+            self.harness.executor.spin_once(timeout_sec=0.01)
+            if predicate():
+                return True
+            if self._clock >= end - 1e-9:
+                return bool(predicate())
+            if not self.process.alive():
+                raise WaitTimeout(f"the simulator process ended at t = {self._clock:.2f} s: {self.process.exit_report()}")
+            if self._clock > last_clock:
+                last_clock, last_change = self._clock, time.monotonic()
+            elif time.monotonic() - last_change > self.stall_timeout:
+                raise WaitTimeout(f"simulated time stalled at t = {self._clock:.2f} s: no /clock advance for "
+                                  f"{self.stall_timeout:g} s (wall clock); {self.process.exit_report()}")
+
+    def advance(self, seconds: float) -> float:
+        """Wait until /clock has advanced by ``seconds`` (the test's nodes spin meanwhile);
+        returns the simulated time, s. The simulator runs on its own, at real_time_factor."""
+        if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not math.isfinite(seconds) \
+                or seconds < 0:
+            raise HarnessError(f"advance(seconds = {seconds!r}): must be a finite number >= 0 (simulated s)")
+        if seconds > 0:
+            self._run_until(lambda: False, float(seconds))
+        return self._clock
+
+    def _settle_attitude(self) -> None:
+        """Wait for a telemetry message stamped at or after now (its extremes cover every model
+        step up to it)."""
+        now = self.time
+        period = 1.0 / float(self.params.get("telemetry_rate", 5.0))
+        self.wait_until(lambda: self._tel_time >= now, 4.0 * period + 1.0, f"telemetry stamped at or after t = {now:.2f} s",
+                        lambda: f"the last telemetry is from t = {self._tel_time:.2f} s")
+
+    def _stop(self) -> None:
+        self.process.stop()
+
+
+def _ros_arg(v) -> str:
+    """A parameter value as ``-p name:=value`` takes it (YAML): floats keep a decimal point."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def start_rover_sim(harness: RosHarness, terrain: str | Path = "hill_ahead", vehicle: str | Path = "rocky3", *,
+                    mode: str = "in_process", start: Sequence[float] | None = None, soil: str | None = None,
+                    terrain_height: float | None = None, real_time_factor: float | None = None,
+                    params: dict[str, Any] | None = None, log_dir: str | Path | None = None,
+                    start_timeout: float = 60.0) -> RoverSim:
+    """Start the simulator in ``harness``'s namespace.
+
+    ``terrain``: a preset name (flat, hill_ahead, terrain_I...) or a terrain YAML / height-map
+    file; ``vehicle``: a preset name (rocky3...) or a vehicle YAML; ``start``: (x, y) or
+    (x, y, yaw) of base_link in m / rad (default: the terrain's start); ``soil``: rock or sand
+    instead of the terrain's; ``terrain_height``: the main feature's height, m;
+    ``real_time_factor``: mode 'process' only (default 20); ``params``: further simulator
+    parameters (time_step, publish_rate, telemetry_rate, command_timeout, max_speed,
+    max_yaw_rate, ...). Bad values fail here with HarnessError naming the argument and what is
+    allowed. ``log_dir``: where a process's output goes (default: the working directory).
+    """
+    from ..model.params import load_vehicle
+    from ..model.terrain import load_terrain, terrain_presets
+    from ..nodes.simulator import PARAMS
+
+    if mode not in MODES:
+        raise HarnessError(f"rover_sim mode = {mode!r}: allowed {', '.join(MODES)}")
+    if not isinstance(terrain, (str, Path)):
+        raise HarnessError(f"rover_sim terrain = {terrain!r}: give a preset name ({', '.join(terrain_presets())}) or a "
+                           "terrain file path")
+    try:
+        terrain_map = load_terrain(terrain, height=terrain_height, soil=soil)
+    except RockerBogieError as exc:
+        raise HarnessError(f"rover_sim terrain = {str(terrain)!r}: {exc}") from None
+    try:
+        vehicle_params = load_vehicle(vehicle)
+    except RockerBogieError as exc:
+        raise HarnessError(f"rover_sim vehicle = {str(vehicle)!r}: {exc}") from None
+    node_params: dict[str, Any] = {"terrain": str(terrain), "vehicle": str(vehicle)}
+    if soil is not None:
+        node_params["soil"] = soil
+    if terrain_height is not None:
+        node_params["terrain_height"] = float(terrain_height)
+    if start is not None:
+        try:
+            pose = [float(v) for v in start]
+        except (TypeError, ValueError):
+            raise HarnessError(f"rover_sim start = {start!r}: give (x, y) or (x, y, yaw) in m, rad") from None
+        if len(pose) not in (2, 3) or not all(math.isfinite(v) for v in pose):
+            raise HarnessError(f"rover_sim start = {start!r}: give (x, y) or (x, y, yaw), finite, in m, rad")
+        x0, x1, y0, y1 = terrain_map.bounds
+        if not (x0 <= pose[0] <= x1 and y0 <= pose[1] <= y1):
+            raise HarnessError(f"rover_sim start = ({pose[0]:g}, {pose[1]:g}): off the map of {terrain!s}, "
+                               f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m")
+        if len(pose) == 3 and not -math.pi <= pose[2] <= math.pi:
+            raise HarnessError(f"rover_sim start yaw = {pose[2]:g} rad: allowed [-pi, pi]")
+        node_params.update(zip(("start_x", "start_y", "start_yaw"), pose))
+    known = set(PARAMS) - {"terrain", "vehicle", "soil", "terrain_height"}
+    for k, v in (params or {}).items():
+        if k not in known:
+            raise HarnessError(f"rover_sim params: unknown simulator parameter {k!r}; allowed: {', '.join(sorted(known))} "
+                               "(terrain, vehicle, soil, terrain_height and start are arguments of their own)")
+        default = PARAMS[k].default
+        node_params[k] = float(v) if isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool) else v
+    if mode == "in_process":
+        if real_time_factor is not None:
+            raise HarnessError("rover_sim real_time_factor: applies to mode='process' only (in process the test "
+                               "steps the simulator with advance())")
+        return InProcessRoverSim(harness, str(terrain), str(vehicle), terrain_map, vehicle_params, node_params)
+    rtf = 20.0 if real_time_factor is None else real_time_factor
+    lo, hi = PARAMS["real_time_factor"].range
+    if isinstance(rtf, bool) or not isinstance(rtf, (int, float)) or not lo <= rtf <= hi:
+        raise HarnessError(f"rover_sim real_time_factor = {rtf!r}: allowed [{lo:g}, {hi:g}]")
+    node_params["real_time_factor"] = float(rtf)
+    node_params.setdefault("telemetry_rate", 20.0)  # events are sampled from telemetry in this mode
+    log = Path(log_dir or ".") / f"simulator_{harness.namespace}.log"
+    return ProcessRoverSim(harness, str(terrain), str(vehicle), terrain_map, vehicle_params, node_params, log,
+                           start_timeout=start_timeout)
