@@ -22,7 +22,8 @@ import importlib
 __all__ = [
     "RosHarness", "MessageLog", "RoverSim", "InProcessRoverSim", "ProcessRoverSim", "RoverPose", "JointReading",
     "start_rover_sim", "MODES", "EVENT_NAMES", "HarnessError", "WaitTimeout", "reserved_domain", "LOCALHOST_ENV",
-    "node_executable", "NodeProcess", "spdp_locators", "process_sockets", "host_addresses", "Locator",
+    "node_executable", "NodeProcess", "spdp_locators", "process_sockets", "host_addresses", "is_local",
+    "multicast_ports", "Locator", "Socket",
 ]
 
 _WHERE = {
@@ -32,7 +33,8 @@ _WHERE = {
     "HarnessError": "errors", "WaitTimeout": "errors",
     "reserved_domain": "domain", "LOCALHOST_ENV": "domain",
     "node_executable": "process", "NodeProcess": "process",
-    "spdp_locators": "network", "process_sockets": "network", "host_addresses": "network", "Locator": "network",
+    "spdp_locators": "network", "process_sockets": "network", "host_addresses": "network", "is_local": "network",
+    "multicast_ports": "network", "Locator": "network", "Socket": "network",
 }
 
 

@@ -470,6 +470,8 @@ class InProcessRoverSim(RoverSim):
         if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not math.isfinite(seconds) \
                 or seconds < 0:
             raise HarnessError(f"advance(seconds = {seconds!r}): must be a finite number >= 0 (simulated s)")
+        for rec in self._recorders:  # topics that appeared since: recorded from the first step on
+            rec.discover()
         t = self.node.advance(float(seconds), self._observe)
         self.harness.drain()
         return t
