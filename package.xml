@@ -25,6 +25,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-pil</exec_depend>
 
+  <exec_depend>domain_coordinator</exec_depend>  <!-- the ros_domain fixture of rocker_bogie_sim.testing -->
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

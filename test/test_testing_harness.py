@@ -89,7 +89,7 @@ def _drive_and_record(domain, seconds):
         sim = start_rover_sim(h, "hill_ahead")
         h.add(PurePursuitFollower(**sim.kw(path=[1.0, 2.5, 2.6, 2.5, 3.3, 1.4], speed=0.07)))
         sim.advance(seconds)
-        track = [(p.time, p.x, p.y, p.z, p.roll, p.pitch, p.yaw) for p in sim._track]
+        track = [(p.time, p.x, p.y, p.z, p.roll, p.pitch, p.yaw) for p in sim.trajectory]
         sim.close()
     return track
 

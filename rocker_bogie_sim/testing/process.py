@@ -56,8 +56,8 @@ def node_executable(name: str) -> Path:
 
 
 class NodeProcess:
-    """One node executable run as a child: own process group, output to ``log``, killed with
-    the test process; ``stop()`` ends it for sure."""
+    """One node executable run as a child: own process group, output to ``log`` (after a first
+    line with the command), killed with the test process; ``stop()`` ends it for sure."""
 
     def __init__(self, executable: Path, args: list[str], log: Path, env: dict[str, str] | None = None,
                  grace: float = 5.0):
@@ -68,6 +68,8 @@ class NodeProcess:
         self.command = [str(self.executable), *self.args]
         self.log.parent.mkdir(parents=True, exist_ok=True)
         with open(self.log, "wb") as out:
+            out.write(("$ " + " ".join(self.command) + "\n").encode())
+            out.flush()
             self.popen = subprocess.Popen([sys.executable, "-c", _DIE_WITH_PARENT, str(os.getpid()), *self.command],
                                           stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                           env=env, start_new_session=True)

@@ -241,6 +241,12 @@ class RoverSim:
         self._current()
         return frozenset(self._first_event)
 
+    @property
+    def trajectory(self) -> list[RoverPose]:
+        """The pose of every odom message since the start, oldest first."""
+        self._current()
+        return list(self._track)
+
     def event_times(self) -> dict[str, float]:
         """Event name -> simulated time it first occurred, s."""
         self._current()
