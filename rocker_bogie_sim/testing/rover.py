@@ -484,6 +484,7 @@ class InProcessRoverSim(RoverSim):
 
     def _run_until(self, predicate, timeout) -> bool:
         end = self.time + timeout
+        self.harness.drain()  # what is already there (a latched message) costs no simulated time
         while not predicate():
             left = end - self.time
             if left <= 1e-9:
