@@ -11,6 +11,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+import rclpy
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from std_msgs.msg import String
@@ -287,3 +288,19 @@ def test_a_simulator_process_dies_with_the_test_process(tmp_path):
 def test_a_simulator_process_that_fails_to_start_reports_its_output(rover_sim):
     with pytest.raises(HarnessError, match=r"(?s)sent no odom, telemetry and /clock.*exited with status 2.*time_step"):
         rover_sim("flat", mode="process", params={"time_step": 5.0})
+
+
+def test_each_harness_has_its_own_namespace_and_tears_down_clean(ros_domain):
+    with RosHarness(ros_domain) as a, RosHarness(ros_domain) as b:
+        assert a.namespace != b.namespace and a.ctx is not b.ctx
+        node = a.node("n")
+        assert node.get_namespace() == "/" + a.namespace
+        stray = rclpy.create_node("stray", context=b.ctx)
+        with pytest.raises(HarnessError, match="node stray was made in another context"):
+            a.add(stray)
+        b.add(stray)  # where it belongs: destroyed with b
+    assert not a.ctx.ok() and not b.ctx.ok() and a.nodes == [] and b.nodes == []
+    with pytest.raises(Exception):
+        node.get_topic_names_and_types()  # destroyed with its harness
+    with pytest.raises(HarnessError, match=r"domain_id = 300"):
+        RosHarness(300)
