@@ -5,7 +5,6 @@ import importlib.metadata
 import os
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import pytest
