@@ -6,7 +6,8 @@ Parameters: ``path`` (flat list of waypoints [x0, y0, x1, y1, ...], m, map frame
 ``lookahead`` (m), ``speed`` (m/s), ``max_yaw_rate`` (rad/s), ``goal_tolerance`` (m).
 Publishes ``follower/status`` (std_msgs/String, latched): "following", then "arrived".
 
-    python3 examples/pure_pursuit_follower.py --ros-args -p path:="[2.5, 2.5, 6.5, 2.5]"
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST python3 examples/pure_pursuit_follower.py \
+        --ros-args -p path:="[2.5, 2.5, 6.5, 2.5]"
 """
 from __future__ import annotations
 
