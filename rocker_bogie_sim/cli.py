@@ -23,6 +23,27 @@ from .model.terrain import load_terrain, terrain_presets
 __all__ = ["main", "placement_report"]
 
 
+def finite_json(obj: Any) -> Any:
+    """``obj`` with every NaN or infinite number as None (JSON null), numpy values as Python
+    ones: NaN and Infinity are not JSON, and a reader (jq, JSON.parse) refuses them."""
+    if isinstance(obj, dict):
+        return {str(k): finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_json(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return finite_json(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def json_text(obj: Any) -> str:
+    """Strict JSON (never NaN/Infinity: those become null), indented."""
+    return json.dumps(finite_json(obj), indent=2, allow_nan=False)
+
+
 def _parse_sets(items: Sequence[str]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items:
@@ -200,7 +221,7 @@ def drive_report(args: argparse.Namespace) -> dict[str, Any]:
                                                                  title=f"{vehicle.name} on {terrain.name}: {summary['outcome']}"))
             files["time_series"] = str(output.plot_time_series(out / "time_series.png", rec,
                                                                title=f"{vehicle.name} on {terrain.name}"))
-        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+        (out / "summary.json").write_text(json_text(summary))
         summary["files"] = files
     elif args.plot:
         raise RockerBogieError("--plot needs --out DIR to write the PNG files into")
@@ -316,7 +337,7 @@ def study_report(args: argparse.Namespace) -> dict[str, Any]:
                                max_time=args.max_time, runner=runner)
             if out:
                 out.mkdir(parents=True, exist_ok=True)
-                (out / f"{args.study_command}.json").write_text(json.dumps(rep, indent=2))
+                (out / f"{args.study_command}.json").write_text(json_text(rep))
                 rep["files"] = {"json": str(out / f"{args.study_command}.json"),
                                 "plot": str(S.plot_search(rep, out / f"{args.study_command}.png"))}
             return rep
@@ -386,7 +407,7 @@ def bag_report(args: argparse.Namespace) -> dict[str, Any]:
 def _emit(rep: dict[str, Any], as_json: bool, printer) -> None:
     """One JSON object with --json, else the sub-command's short text."""
     if as_json:
-        print(json.dumps(rep, indent=2))
+        print(json_text(rep))
     else:
         printer(rep)
 
@@ -411,10 +432,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif args.command == "study":
             _emit(study_report(args), args.json, _print_study)
         elif args.command == "bag":
-            print(json.dumps(bag_report(args), indent=2))
+            print(json_text(bag_report(args)))
         elif args.command == "presets":
             rep = {"vehicles": sorted(vehicle_presets()), "terrains": sorted(terrain_presets())}
-            print(json.dumps(rep, indent=2) if args.json else
+            print(json_text(rep) if args.json else
                   "vehicles: " + ", ".join(rep["vehicles"]) + "\nterrains: " + ", ".join(rep["terrains"]))
         elif args.command == "info":
             from . import __file__ as pkg_file, __version__
@@ -422,7 +443,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             rep = {"version": __version__, "package": str(Path(pkg_file).resolve().parent),
                    "share": str(share_dir().resolve()), "python": sys.executable}
-            print(json.dumps(rep, indent=2) if args.json else "\n".join(f"{k}: {v}" for k, v in rep.items()))
+            print(json_text(rep) if args.json else "\n".join(f"{k}: {v}" for k, v in rep.items()))
     except (RockerBogieError, FileNotFoundError) as exc:
         print(f"rocker_bogie {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -81,3 +81,24 @@ def test_console_script_from_the_venv():
     assert rep["body"]["roll"] == pytest.approx(math.radians(15.0), abs=1e-6)
     bad = subprocess.run([str(SCRIPT), "place", "--terrain", "nowhere"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "unknown terrain" in bad.stderr and bad.stdout == ""
+
+
+def _strict(text):
+    """json.loads that refuses NaN, Infinity and -Infinity (Python's json accepts them)."""
+    def refuse(name):
+        raise ValueError(f"{name} is not JSON")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_json_output_is_strict_non_finite_numbers_become_null(capsys):
+    from rocker_bogie_sim.cli import finite_json, json_text
+    import numpy as np
+    data = {"a": math.nan, "b": [1.0, math.inf, -math.inf], "c": np.float64("nan"), "d": np.array([2.0, np.nan]),
+            "e": (np.int64(3), "x"), "f": 0.5}
+    assert finite_json(data) == {"a": None, "b": [1.0, None, None], "c": None, "d": [2.0, None], "e": [3, "x"], "f": 0.5}
+    assert _strict(json_text(data))["d"] == [2.0, None]
+    # the case of issue 18: a subnormal yaw rate (the model's steering geometry gives NaN there)
+    rc, out, err = run(capsys, "place", "--speed", "0.1", "--yaw-rate", "5e-324", "--json")
+    assert rc == 0, err
+    rep = _strict(out)
+    assert rep["command"]["lateral_acceleration"] in (None, 0.0)  # 0 once the model handles it
