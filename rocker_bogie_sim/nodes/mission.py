@@ -102,11 +102,12 @@ def run_mission(args) -> tuple[int, dict]:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseStamped
-    from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import String
 
     from ..model.terrain import load_terrain
     from ..ros import qos
+    from ..ros.params import harden_parameter_services
+    from ..ros.runner import GuardedExecutor, answer_always
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if not (math.isfinite(args.real_time_factor) and 0.01 <= args.real_time_factor <= 1000):
@@ -147,11 +148,21 @@ def run_mission(args) -> tuple[int, dict]:
         ctx = rclpy.Context()
         rclpy.init(context=ctx, args=[])
         node = rclpy.create_node("mission", context=ctx, namespace=args.namespace.strip("/") or None)
-        ex = SingleThreadedExecutor(context=ctx)
+        harden_parameter_services(node)  # a malformed request to ~/set_parameters is answered, not raised
+        answer_always(node)
+        ex = GuardedExecutor(context=ctx)
         ex.add_node(node)
         state = {"status": "", "telemetry": None}
         node.create_subscription(String, "planner/status", lambda m: state.update(status=m.data), qos.LATCHED)
-        node.create_subscription(DiagnosticArray, "telemetry", lambda m: state.update(telemetry=m), qos.STATE_SUB)
+
+        def on_telemetry(msg) -> None:
+            if _telemetry_ok(msg):
+                state.update(telemetry=msg)
+            else:
+                node.get_logger().warning("telemetry ignored: not the simulator's (rover and wheel statuses with "
+                                          "numeric values)", throttle_duration_sec=1.0)
+
+        node.create_subscription(DiagnosticArray, "telemetry", on_telemetry, qos.STATE_SUB)
         pub = node.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
         deadline = t_wall0 + args.timeout
         outcome = "timeout"
@@ -229,6 +240,26 @@ def run_mission(args) -> tuple[int, dict]:
     if "sim_time_s" in summary and summary["wall_time_s"] > 0:
         summary["mission_real_time_factor"] = summary["sim_time_s"] / summary["wall_time_s"]
     return (0 if outcome == "arrived" else 1), summary
+
+
+#: What the summary reads from the simulator's telemetry: the rover's and wheel one's values.
+_ROVER_KEYS = ("time_s", "speed_mps", "distance_m", "work_J", "energy_J", "max_roll_rad", "max_pitch_rad",
+               "real_time_factor")
+_WHEEL_KEYS = ("contact_x_m", "contact_y_m")
+
+
+def _telemetry_ok(msg) -> bool:
+    """Whether a DiagnosticArray is the simulator's telemetry, with every number the mission reads."""
+    if len(msg.status) < 2 or msg.status[0].name != "rover":
+        return False
+    for st, keys in ((msg.status[0], _ROVER_KEYS), (msg.status[1], _WHEEL_KEYS)):
+        vals = {kv.key: kv.value for kv in st.values}
+        try:
+            if not all(math.isfinite(float(vals[k])) for k in keys):
+                return False
+        except (KeyError, ValueError):
+            return False
+    return True
 
 
 def _merge_run_bag(bag: Path) -> dict:

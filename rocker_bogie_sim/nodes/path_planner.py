@@ -53,7 +53,7 @@ PARAMS = {
     "speed": Param(0.05, "forward-speed goal, m/s", (0.0, 5.0)),
     "approach_distance": Param(0.3, "slow down in proportion when wheel one is this close to the goal, m (0 = off)",
                                (0.0, 10.0)),
-    "control_rate": Param(10.0, "steering updates per simulated second", (0.1, 1000.0)),
+    "control_rate": Param(10.0, "steering updates per simulated second", (0.1, 1000.0), read_only=True),
     "use_traversability": Param(True, "ask the traversability node about the rays before taking one"),
     "traversability_timeout": Param(120.0, "wall seconds to wait for verdicts before stopping", (0.1, 3600.0)),
     "verdict_match_tolerance": Param(0.02, "verdicts whose candidate points lie this close to the request's answer it "
@@ -61,16 +61,24 @@ PARAMS = {
 }
 
 
+#: The parameters that make the model's PlannerParams (validated, and applied at run time, by it).
+PLANNER_KEYS = ("view_angle_deg", "horizon", "resolution", "central_tendency", "replan_distance", "home_distance",
+                "arrive_distance", "replan_every", "speed", "approach_distance")
+
+
+def planner_params(p: dict) -> PlannerParams:
+    return PlannerParams.from_mapping({k: p[k] for k in PLANNER_KEYS}, source="path_planner parameters")
+
+
 class PathPlannerNode(Node):
 
     def __init__(self, **kw):
         super().__init__("path_planner", **kw)
-        declare_all(self, PARAMS)
+        declare_all(self, PARAMS, check=planner_params)
         p = values(self, PARAMS)
         self.vehicle = load_vehicle(p["vehicle"])
-        self.params = PlannerParams.from_mapping({k: p[k] for k in (
-            "view_angle_deg", "horizon", "resolution", "central_tendency", "replan_distance", "home_distance",
-            "arrive_distance", "replan_every", "speed", "approach_distance")}, source="path_planner parameters")
+        self.params = planner_params(p)
+        self.add_post_set_parameters_callback(lambda _: self.apply_params())
         self.planner: HorizonPlanner | None = None
         self.odom: Odometry | None = None
         self.joints: JointState | None = None
@@ -93,6 +101,12 @@ class PathPlannerNode(Node):
         self.say("idle: waiting for the terrain and a goal")
         self.timer = self.create_timer(1.0 / p["control_rate"], self.step_once)
 
+    def apply_params(self) -> None:
+        """A parameter set at run time takes effect at the next control step."""
+        self.params = planner_params(values(self, PARAMS))
+        if self.planner is not None:
+            self.planner.params = self.params
+
     # -- inputs ------------------------------------------------------------------------------
     def say(self, text: str, error: bool = False) -> None:
         if text != self.last_status:
@@ -104,9 +118,17 @@ class PathPlannerNode(Node):
                 self.get_logger().info(text)
 
     def on_odom(self, msg: Odometry) -> None:
+        if not cv.odometry_is_finite(msg):
+            self.get_logger().warning("odom rejected: pose not finite or orientation not a unit quaternion",
+                                      throttle_duration_sec=1.0)
+            return
         self.odom = msg
 
     def on_joints(self, msg: JointState) -> None:
+        if not all(map(math.isfinite, msg.position)) or len(msg.name) != len(msg.position):
+            self.get_logger().warning("joint_states rejected: positions not finite or not one per name",
+                                      throttle_duration_sec=1.0)
+            return
         self.joints = msg
 
     def on_terrain(self, msg: PointCloud2) -> None:
@@ -126,6 +148,9 @@ class PathPlannerNode(Node):
             self.say(f"goal refused: frame '{msg.header.frame_id}' is not '{cv.MAP_FRAME}'", error=True)
             return
         goal = (msg.pose.position.x, msg.pose.position.y)
+        if not all(map(math.isfinite, goal)):
+            self.say(f"goal refused: ({goal[0]}, {goal[1]}) is not finite", error=True)
+            return
         if self.planner is None:
             self.pending_goal = goal
             self.say("goal held until the terrain arrives")

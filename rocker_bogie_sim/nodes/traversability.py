@@ -56,11 +56,23 @@ PARAMS = {
 }
 
 
+#: The most candidates one request may hold (a 360 deg scan in 1 deg steps); more are refused.
+MAX_CANDIDATES = 361
+
+#: The parameters that make the model's LookaheadParams (validated by it).
+LIMIT_KEYS = ("max_time", "arrive_radius", "margin", "max_roll", "max_pitch", "max_slip", "speed",
+              "allow_stop_hit", "allow_side_lift")
+
+
+def lookahead_params(p: dict) -> LookaheadParams:
+    return LookaheadParams.from_mapping({k: p[k] for k in LIMIT_KEYS}, source="traversability parameters")
+
+
 class TraversabilityNode(Node):
 
     def __init__(self, **kw):
         super().__init__("traversability", **kw)
-        declare_all(self, PARAMS)
+        declare_all(self, PARAMS, check=lookahead_params)
         p = values(self, PARAMS)
         self.vehicle = load_vehicle(p["vehicle"])
         self.ctrl = ControllerParams(dt=p["time_step"])
@@ -79,12 +91,13 @@ class TraversabilityNode(Node):
         self.timer = self.create_timer(0.02, self.step_once)
 
     def limits(self) -> LookaheadParams:
-        p = values(self, PARAMS)
-        return LookaheadParams.from_mapping({k: p[k] for k in (
-            "max_time", "arrive_radius", "margin", "max_roll", "max_pitch", "max_slip", "speed",
-            "allow_stop_hit", "allow_side_lift")}, source="traversability parameters")
+        return lookahead_params(values(self, PARAMS))
 
     def on_odom(self, msg: Odometry) -> None:
+        if not cv.odometry_is_finite(msg):
+            self.get_logger().warning("odom rejected: pose not finite or orientation not a unit quaternion",
+                                      throttle_duration_sec=1.0)
+            return
         self.odom = msg
 
     def on_terrain(self, msg: PointCloud2) -> None:
@@ -95,8 +108,9 @@ class TraversabilityNode(Node):
 
     def on_candidates(self, msg: PoseArray) -> None:
         pts, _ = cv.candidates_from(msg)
-        if len(pts) == 0 or not np.all(np.isfinite(pts)):
-            self.get_logger().warning("candidates rejected: need at least one finite point", throttle_duration_sec=1.0)
+        if not 1 <= len(pts) <= MAX_CANDIDATES or not np.all(np.isfinite(pts)):
+            self.get_logger().warning(f"candidates rejected: {len(pts)} points; need 1 to {MAX_CANDIDATES} finite points",
+                                      throttle_duration_sec=1.0)
             return
         self.pending = msg  # the newest request replaces an older one not yet run
 

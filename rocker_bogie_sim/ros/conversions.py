@@ -24,7 +24,7 @@ from ..model.terrain import ROCK, SAND, Terrain
 
 __all__ = [
     "MAP_FRAME", "ODOM_FRAME", "BASE_FRAME", "JOINT_NAMES", "header", "to_stamp", "from_stamp", "yaw_quaternion",
-    "quaternion_yaw", "terrain_to_cloud", "cloud_to_terrain", "terrain_to_grid", "cost_to_grid", "odometry",
+    "quaternion_yaw", "odometry_is_finite", "terrain_to_cloud", "cloud_to_terrain", "terrain_to_grid", "cost_to_grid", "odometry",
     "pose_stamped", "joint_state", "telemetry", "rover_markers", "candidates_msg", "candidates_from",
     "verdicts_msg", "verdicts_from", "path_msg", "ray_markers",
 ]
@@ -47,6 +47,14 @@ def from_stamp(stamp: Time) -> float:
 
 def yaw_quaternion(yaw: float) -> Quaternion:
     return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
+
+
+def odometry_is_finite(msg: Odometry) -> bool:
+    """Whether an Odometry's pose is finite and its orientation a unit quaternion (to 1e-3):
+    what the planner and the look-ahead need before they use it."""
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    vals = (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
+    return all(map(math.isfinite, vals)) and abs(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w - 1.0) < 1e-3
 
 
 def quaternion_yaw(q: Quaternion) -> float:

@@ -1,0 +1,270 @@
+"""Every node survives whatever reaches its services and topics (issue 18).
+
+The six nodes run as real processes (the console scripts ``ros2 run`` starts); this test
+process sends them malformed parameter requests (a value of unknown type 99, which ended
+rclpy's own parameter service and the process; NaN, wrong types, wrong array lengths,
+empty and unknown names) and malformed messages on every topic they take, and checks that
+every request is answered with a reason that names the parameter, and that each node is
+still running and still publishing or answering afterwards. Bounded waits, no sleeps.
+"""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+from rcl_interfaces.srv import (DescribeParameters, GetParameters, GetParameterTypes, ListParameters, SetParameters,
+                                SetParametersAtomically)
+from sensor_msgs.msg import JointState, PointCloud2, PointField
+from std_msgs.msg import Float64MultiArray, String
+from type_description_interfaces.srv import GetTypeDescription
+
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from rocker_bogie_sim.ros import qos
+
+BIN = Path(sys.executable).parent
+REPO = Path(__file__).resolve().parents[1]
+
+
+class Processes:
+    """Child processes (each in its own session) that are always killed, children included."""
+
+    def __init__(self, logs: Path):
+        self.logs = logs
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def start(self, name: str, cmd: list[str]) -> None:
+        log = open(self.logs / f"{name}.log", "wb")
+        self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+    def alive(self, name: str) -> bool:
+        return self.procs[name].poll() is None
+
+    def log(self, name: str) -> str:
+        return (self.logs / f"{name}.log").read_text(errors="replace")
+
+    def _descendants(self, pid: int) -> list[int]:
+        kids = []
+        for stat in Path("/proc").glob("[0-9]*/stat"):
+            try:
+                fields = stat.read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                child = int(stat.parent.name)
+                kids += [child] + self._descendants(child)
+        return kids
+
+    def stop(self) -> None:
+        for name, p in self.procs.items():
+            if p.poll() is None:
+                kids = self._descendants(p.pid)
+                os.killpg(p.pid, signal.SIGINT)
+                try:
+                    p.wait(timeout=15)
+                except subprocess.TimeoutExpired:
+                    os.killpg(p.pid, signal.SIGKILL)
+                    p.wait()
+                for k in kids:  # the mission's own children, should it not have stopped them
+                    try:
+                        os.kill(k, signal.SIGKILL)
+                    except ProcessLookupError:
+                        pass
+
+
+def param(name: str, type_: int, **value) -> ParameterMsg:
+    return ParameterMsg(name=name, value=ParameterValue(type=type_, **value))
+
+
+#: Parameter requests no node may die of; (declared name, what must be in every reason).
+def malformed_sets(real: str) -> list[ParameterMsg]:
+    return [
+        param(real, 99),  # the crash of issue 18
+        param(real, 255, double_value=1.0),
+        param("", ParameterType.PARAMETER_DOUBLE, double_value=math.nan),
+        param("no_such_parameter", ParameterType.PARAMETER_DOUBLE, double_value=1.0),
+        param(real, ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[1.0, 2.0, 3.0]),
+        param(real, ParameterType.PARAMETER_STRING, string_value="x" * 10000),
+        param(real, ParameterType.PARAMETER_NOT_SET),
+        param("use_sim_time", 99),
+        param("use_sim_time", ParameterType.PARAMETER_INTEGER_ARRAY, integer_array_value=[]),
+    ]
+
+
+class Prober:
+    def __init__(self, harness):
+        self.h = harness
+        self.node = harness.node("prober")
+        self.clients = {}
+
+    def call(self, srv_type, name: str, request, timeout: float = 30.0):
+        key = (srv_type, name)
+        if key not in self.clients:
+            self.clients[key] = self.node.create_client(srv_type, name)
+        cli = self.clients[key]
+        assert self.h.spin_until(cli.service_is_ready, timeout=60), f"{name} not offered"
+        fut = cli.call_async(request)
+        assert self.h.spin_until(fut.done, timeout=timeout), f"{name} did not answer"
+        return fut.result()
+
+
+def bad_cloud(kind: str) -> PointCloud2:
+    if kind == "fields":
+        return PointCloud2(height=2, width=2, fields=[PointField(name="q", offset=0, datatype=PointField.FLOAT32, count=1)],
+                           point_step=4, row_step=8, data=bytes(16))
+    if kind == "size":  # the right layout, the wrong amount of data
+        fields = [PointField(name=n, offset=8 * k, datatype=PointField.FLOAT64, count=1) for k, n in enumerate("xyz")]
+        fields.append(PointField(name="soil", offset=24, datatype=PointField.UINT8, count=1))
+        return PointCloud2(height=3, width=3, fields=fields, point_step=32, row_step=96, data=bytes(100))
+    arr = np.zeros((2, 2, 4))  # NaN coordinates
+    arr[...] = math.nan
+    fields = [PointField(name=n, offset=8 * k, datatype=PointField.FLOAT64, count=1) for k, n in enumerate("xyz")]
+    fields.append(PointField(name="soil", offset=24, datatype=PointField.UINT8, count=1))
+    return PointCloud2(height=2, width=2, fields=fields, point_step=32, row_step=64, data=arr.astype("<f8").tobytes())
+
+
+def bad_odoms() -> list[Odometry]:
+    out = []
+    for pos, quat in (((math.nan, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)), ((1.0, 2.0, 0.1), (0.0, 0.0, 0.0, 0.0)),
+                      ((math.inf, 1e308, -1e308), (math.nan, 0.0, 0.0, 1.0))):
+        od = Odometry()
+        od.header.frame_id = "odom"
+        od.pose.pose.position.x, od.pose.pose.position.y, od.pose.pose.position.z = pos
+        q = od.pose.pose.orientation
+        q.x, q.y, q.z, q.w = quat
+        out.append(od)
+    return out
+
+
+@pytest.fixture
+def nodes(harness, tmp_path):
+    ns = harness.namespace
+    mission_ns = ns + "_m"
+    procs = Processes(tmp_path)
+    ros = ["--ros-args", "-r", f"__ns:=/{ns}"]
+    procs.start("simulator", [str(BIN / "simulator"), *ros, "-p", "terrain:=flat", "-p", "real_time_factor:=5.0"])
+    procs.start("path_planner", [str(BIN / "path_planner"), *ros, "-p", "use_sim_time:=true"])
+    procs.start("traversability", [str(BIN / "traversability"), *ros, "-p", "use_sim_time:=true"])
+    procs.start("bag_recorder", [str(BIN / "bag_recorder"), *ros, "-p", f"output:={tmp_path / 'rec'}",
+                                 "-p", "topics:=['odom']"])
+    procs.start("bag_player", [str(BIN / "bag_player"), *ros, "-p", f"bag:={REPO / 'bags' / 'default_mission'}",
+                               "-p", "topics:=['/odom']", "-p", "clock:=false", "-p", f"prefix:={ns}/replay",
+                               "-p", "loop:=true", "-p", "exit_when_done:=false"])
+    # the mission starts its own three nodes, in a namespace of their own; a far goal, no look-ahead
+    procs.start("mission", [str(BIN / "mission"), "--namespace", mission_ns, "--terrain", "flat", "--goal", "4.5", "2.5",
+                            "--real-time-factor", "1", "--timeout", "600",
+                            "--planner-param", "use_traversability:=false", "--planner-param", "speed:=0.01"])
+    try:
+        yield procs, ns, mission_ns
+    finally:
+        procs.stop()
+
+
+def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
+    procs, ns, mns = nodes
+    probe = Prober(harness)
+    watch = harness.node("watch")
+    seen = {"odom": 0, "replay": 0, "telemetry": None, "status": []}
+    watch.create_subscription(Odometry, "odom", lambda m: seen.update(odom=seen["odom"] + 1), qos.STATE_SUB)
+    watch.create_subscription(Odometry, "replay/odom", lambda m: seen.update(replay=seen["replay"] + 1), qos.STATE_SUB)
+    watch.create_subscription(DiagnosticArray, "telemetry", lambda m: seen.update(telemetry=m), qos.STATE_SUB)
+    every_status = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    watch.create_subscription(String, "planner/status", lambda m: seen["status"].append(m.data), every_status)
+    assert harness.spin_until(lambda: seen["odom"] and seen["replay"] and seen["telemetry"] is not None, timeout=90)
+
+    real = {"simulator": "real_time_factor", "path_planner": "horizon", "traversability": "max_roll",
+            "bag_recorder": "chunk_size", "bag_player": "rate", "mission": "use_sim_time"}
+    for name, declared in real.items():
+        fq = f"/{mns}/mission" if name == "mission" else f"/{ns}/{name}"
+        bad = malformed_sets(declared)
+        res = probe.call(SetParameters, f"{fq}/set_parameters", SetParameters.Request(parameters=bad))
+        assert len(res.results) == len(bad)
+        for msg, r in zip(bad, res.results):
+            assert not r.successful, (name, msg)
+            assert f"parameter '{msg.name}'" in r.reason, (name, r.reason)
+        assert "value type 99 is not a parameter type" in res.results[0].reason
+        res = probe.call(SetParametersAtomically, f"{fq}/set_parameters_atomically",
+                         SetParametersAtomically.Request(parameters=[param(declared, 99), param("use_sim_time", 99)]))
+        assert not res.result.successful and "type 99" in res.result.reason
+        res = probe.call(DescribeParameters, f"{fq}/describe_parameters", DescribeParameters.Request(names=["nope", ""]))
+        assert list(res.descriptors) == []
+        res = probe.call(GetParameters, f"{fq}/get_parameters", GetParameters.Request(names=["", "nope"]))
+        assert list(res.values) == []
+        res = probe.call(GetParameterTypes, f"{fq}/get_parameter_types", GetParameterTypes.Request(names=["nope"]))
+        assert list(res.types) == []
+        res = probe.call(ListParameters, f"{fq}/list_parameters",
+                         ListParameters.Request(prefixes=["", "/", "no.such"], depth=2 ** 64 - 1))
+        assert res is not None
+        res = probe.call(GetTypeDescription, f"{fq}/get_type_description",
+                         GetTypeDescription.Request(type_name="no_such/msg/Type", type_hash="RIHS01_zz"))
+        assert not res.successful
+    # the topics each node takes
+    pub = {t: watch.create_publisher(typ, t, profile) for t, typ, profile in (
+        ("cmd_vel", Twist, qos.COMMAND), ("cmd_steering", Float64MultiArray, qos.COMMAND),
+        ("goal_pose", PoseStamped, qos.COMMAND), ("terrain", PointCloud2, qos.LATCHED),
+        ("traversability/candidates", PoseArray, qos.COMMAND), ("traversability/verdicts", DiagnosticArray, qos.COMMAND),
+        ("joint_states", JointState, qos.STATE_PUB))}
+    odom_pub = watch.create_publisher(Odometry, "odom", qos.STATE_PUB)  # beside the simulator's own
+    mission_tel = watch.create_publisher(DiagnosticArray, f"/{mns}/telemetry", qos.STATE_PUB)
+    assert harness.spin_until(lambda: all(p.get_subscription_count() for p in pub.values())
+                              and odom_pub.get_subscription_count() >= 2 and mission_tel.get_subscription_count())
+    tel0 = {kv.key: kv.value for kv in seen["telemetry"].status[0].values}
+    for v, w in ((math.nan, 0.0), (math.inf, 0.0), (-1.0, 0.0), (1e308, 1e308), (0.05, math.nan)):
+        t = Twist()
+        t.linear.x, t.angular.z = v, w
+        pub["cmd_vel"].publish(t)
+    for data in ([], [0.05], [0.05, 0.1, 0.2], [math.nan, 0.0], [0.05, -math.inf]):
+        pub["cmd_steering"].publish(Float64MultiArray(data=data))
+    for x, frame in ((math.nan, "map"), (math.inf, "map"), (1.0, "base_link"), (1e308, "")):
+        g = PoseStamped()
+        g.header.frame_id = frame
+        g.pose.position.x, g.pose.position.y = x, 2.5
+        pub["goal_pose"].publish(g)
+    for kind in ("fields", "size", "nan"):
+        pub["terrain"].publish(bad_cloud(kind))
+    for od in bad_odoms():
+        odom_pub.publish(od)
+    pub["joint_states"].publish(JointState(name=["rocker_left"], position=[math.nan, 1.0]))
+    many = PoseArray(poses=[Pose() for _ in range(5000)])
+    nan = PoseArray(poses=[Pose()])
+    nan.poses[0].position.x = math.nan
+    for req in (PoseArray(), nan, many):
+        pub["traversability/candidates"].publish(req)
+    garbage = DiagnosticArray(status=[DiagnosticStatus(name="candidate/0", values=[KeyValue(key="ok", value="maybe"),
+                                                                                     KeyValue(key="target_x_m", value="x")])])
+    pub["traversability/verdicts"].publish(garbage)
+    for tel in (DiagnosticArray(), DiagnosticArray(status=[DiagnosticStatus(name="rover")]),
+                DiagnosticArray(status=[DiagnosticStatus(name="rover", values=[KeyValue(key="time_s", value="abc")]),
+                                        DiagnosticStatus(name="wheel/front_left")])):
+        mission_tel.publish(tel)
+    # the simulator counted the ten bad commands and keeps publishing
+    def counted():
+        tel = {kv.key: kv.value for kv in seen["telemetry"].status[0].values}
+        return int(tel["rejected_commands"]) - int(tel0["rejected_commands"]) == 10
+    assert harness.spin_until(counted, timeout=60)
+    refused = ["goal refused: (nan, 2.5) is not finite", "goal refused: (inf, 2.5) is not finite",
+               "goal refused: frame 'base_link' is not 'map'"]
+    assert harness.spin_until(lambda: all(r in seen["status"] for r in refused)
+                              and any("goal refused" in s and "off the map" in s for s in seen["status"]))
+    n_odom, n_replay = seen["odom"], seen["replay"]
+    assert harness.spin_until(lambda: seen["odom"] > n_odom + 5 and seen["replay"] > n_replay + 5, timeout=60)
+    # every node still answers a well-formed request, and every process still runs
+    for name in real:
+        fq = f"/{mns}/mission" if name == "mission" else f"/{ns}/{name}"
+        res = probe.call(GetParameters, f"{fq}/get_parameters", GetParameters.Request(names=["use_sim_time"]))
+        assert len(res.values) == 1 and res.values[0].type == ParameterType.PARAMETER_BOOL
+        assert procs.alive(name), procs.log(name)[-3000:]
+    log = procs.log("simulator")
+    assert "value type 99 is not a parameter type" in log and "Traceback" not in log
+    for name in real:
+        assert "Traceback" not in procs.log(name), procs.log(name)[-3000:]
