@@ -36,7 +36,7 @@ from ..model.simulator import EVENTS, RUNNING, STATUS, Simulator
 from ..model.terrain import load_terrain
 from ..ros import conversions as cv
 from ..ros import qos
-from ..ros.params import Param, declare_all, values
+from ..ros.params import Param, declare_all, refuse_value, start_pose_spec, values
 from ..ros.runner import run_node
 
 __all__ = ["SimulatorNode", "main", "PARAMS"]
@@ -69,18 +69,15 @@ class SimulatorNode(Node):
         if self.get_parameter("use_sim_time").value:
             self.get_logger().warning("the simulator is the /clock source and runs on wall time; use_sim_time ignored")
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, False)])
+        refuse_value(self, "use_sim_time", lambda v: v is not True,
+                     "the simulator is the /clock source and runs on wall time; allowed: false")
         declare_all(self, PARAMS)
         p = values(self, PARAMS)
         self.vehicle = load_vehicle(p["vehicle"])
         self.terrain = load_terrain(p["terrain"], height=None if p["terrain_height"] < 0 else p["terrain_height"],
                                     soil=p["soil"] or None)
-        start = dict(self.terrain.scenario.get("start", {}))
-        x0, x1, y0, y1 = self.terrain.bounds
-        declare_all(self, {
-            "start_x": Param(float(start.get("x", 0.5 * (x0 + x1))), "start x of the body, m", (x0, x1)),
-            "start_y": Param(float(start.get("y", 0.5 * (y0 + y1))), "start y of the body, m", (y0, y1)),
-            "start_yaw": Param(float(start.get("yaw", 0.0)), "start yaw, rad", (-math.pi, math.pi)),
-        })
+        # declared where the rover can stand; a start it cannot be placed at is refused
+        declare_all(self, *start_pose_spec(self.vehicle, self.terrain, self.terrain.scenario.get("start", {})))
         self.ctrl = ControllerParams(dt=p["time_step"], max_time=1.0e6)
         self.sim = Simulator(self.vehicle, self.terrain, self.ctrl, batch=1)
         # publishers
