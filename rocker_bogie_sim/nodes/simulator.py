@@ -7,12 +7,15 @@ Publishes (relative names): ``odom`` (nav_msgs/Odometry), ``pose`` (geometry_msg
 exact), ``terrain/map`` (nav_msgs/OccupancyGrid, latched, for display) and ``/clock``; with
 ``physics_bag`` set, every model step goes into that bag as rocker_bogie_sim/msg/PhysicsStep.
 Subscribes ``cmd_vel`` (geometry_msgs/Twist) and ``cmd_steering`` (std_msgs/Float64MultiArray
-[forward speed m/s, wheel one's steering angle rad]). Services ``reset`` (std_srvs/Trigger)
-and ``pause`` (std_srvs/SetBool: true pauses, false resumes).
+[forward speed m/s, wheel one's steering angle rad]); every command is counted in telemetry:
+received, rejected, and dropped before it reached the node (ros/commands.py). A command older
+than ``command_timeout`` brakes the rover (ros/watchdog.py). Services ``reset``
+(std_srvs/Trigger) and ``pause`` (std_srvs/SetBool: true pauses, false resumes).
 """
 from __future__ import annotations
 
 import math
+import sys
 import time
 
 import numpy as np
@@ -36,8 +39,10 @@ from ..model.simulator import EVENTS, RUNNING, STATUS, Simulator
 from ..model.terrain import load_terrain
 from ..ros import conversions as cv
 from ..ros import qos
+from ..ros.commands import CommandCount, command_subscription
 from ..ros.params import Param, declare_all, refuse_value, start_pose_spec, values
 from ..ros.runner import run_node
+from ..ros.watchdog import CommandWatchdog
 
 __all__ = ["SimulatorNode", "main", "PARAMS"]
 
@@ -52,7 +57,8 @@ PARAMS = {
                               "this fast and reports what it reached", (0.01, 1000.0)),
     "publish_rate": Param(20.0, "odom, pose and joint_states per simulated second", (0.1, 1000.0)),
     "telemetry_rate": Param(5.0, "telemetry and markers per simulated second", (0.1, 1000.0)),
-    "command_timeout": Param(1.0, "a command older than this (simulated s) stops the rover", (0.01, 3600.0)),
+    "command_timeout": Param(0.5, "a command older than this (simulated s) sets the speed goal to zero and the rover "
+                             "brakes (diff_drive_controller's cmd_vel_timeout)", (0.01, 3600.0)),
     "loop_period": Param(0.01, "wall-clock period of the stepping timer, s", (0.001, 1.0), read_only=True),
     "max_speed": Param(0.3, "largest forward-speed goal accepted, m/s", (0.0, 5.0)),
     "max_yaw_rate": Param(1.0, "largest yaw-rate goal accepted, rad/s", (0.0, 5.0)),
@@ -90,8 +96,9 @@ class SimulatorNode(Node):
         self.pub_map = self.create_publisher(OccupancyGrid, "terrain/map", qos.LATCHED)
         self.pub_clock = self.create_publisher(Clock, "/clock", qos.CLOCK)
         # subscriptions and services
-        self.create_subscription(Twist, "cmd_vel", self.on_cmd_vel, qos.COMMAND)
-        self.create_subscription(Float64MultiArray, "cmd_steering", self.on_cmd_steering, qos.COMMAND)
+        self.commands = CommandCount()
+        command_subscription(self, Twist, "cmd_vel", self.on_cmd_vel, self.commands)
+        command_subscription(self, Float64MultiArray, "cmd_steering", self.on_cmd_steering, self.commands)
         self.create_service(Trigger, "reset", self.on_reset)
         self.create_service(SetBool, "pause", self.on_pause)
         self.physics = None
@@ -99,7 +106,6 @@ class SimulatorNode(Node):
             self.physics = BagWriter(p["physics_bag"], custom_data={"writer": "rocker_bogie_sim simulator"})
             self.physics.add_topic(PHYSICS_TOPIC, PHYSICS_TYPE, [qos.to_bag_qos(qos.STATE_PUB)])
         self.clock = 0.0  # simulated time, s; monotonic across resets
-        self.rejected = 0
         self.paused = False
         self.reset_model()
         self.pub_terrain.publish(cv.terrain_to_cloud(self.terrain, 0.0))
@@ -116,8 +122,7 @@ class SimulatorNode(Node):
                                    f"{STATUS[int(status[0])]}")
         self.sim.set_command(speed=0.0, curvature=0.0)
         self.model_t0 = 0.0
-        self.last_cmd_time = -math.inf
-        self.braked = True
+        self.watchdog = CommandWatchdog()
         self.last_pub = self.last_tel = -math.inf
         self.wall0, self.clock0 = time.monotonic(), self.clock
         self.achieved_rtf = 0.0
@@ -131,11 +136,15 @@ class SimulatorNode(Node):
         budget_end = time.monotonic() + 0.8 * self.get_parameter("loop_period").value + 0.02
         target = self.clock0 + rtf * (time.monotonic() - self.wall0)
         start_clock, start_wall = self.clock, time.monotonic()
-        while self.clock < target and time.monotonic() < budget_end:
+        # at most half the command timeout per call: commands are taken between calls, so a
+        # commander that answers every /clock update never finds its command timed out
+        advance_end = start_clock + 0.5 * self.get_parameter("command_timeout").value
+        while self.clock < min(target, advance_end) and time.monotonic() < budget_end:
             self.check_command_age()
             if self.sim.status[0] == RUNNING:
                 self.sim.step()
                 self.clock += float(self.sim.last_dt[0])
+                self.watchdog.observe(self.clock, float(self.sim.totals.distance[0]), float(self.sim.record()["speed"][0]))
                 if self.physics is not None:
                     self.write_physics()
             else:  # finished (tipped, stalled...): the world's clock goes on
@@ -148,10 +157,14 @@ class SimulatorNode(Node):
             self.achieved_rtf = 0.9 * self.achieved_rtf + 0.1 * (self.clock - start_clock) / elapsed
         self.pub_clock.publish(Clock(clock=cv.to_stamp(self.clock)))
 
+    @property
+    def braked(self) -> bool:
+        """True once the watchdog has set the speed goal to zero (or before any command)."""
+        return self.watchdog.braking
+
     def check_command_age(self) -> None:
-        if not self.braked and self.clock - self.last_cmd_time > self.get_parameter("command_timeout").value:
+        if self.watchdog.expired(self.clock, self.get_parameter("command_timeout").value):
             self.sim.set_command(speed=0.0, curvature=0.0)
-            self.braked = True
             self.get_logger().info("command timed out: braking")
 
     def write_physics(self) -> None:
@@ -193,7 +206,7 @@ class SimulatorNode(Node):
             soils = [self.terrain.soil_name(int(s)) for s in self.terrain.soil_at(pts[0, :, 0], pts[0, :, 1])]
             status = "paused" if self.paused else STATUS[int(self.sim.status[0])]
             extra = {"real_time_factor": float(self.achieved_rtf), "stability_margin_m": float(self.sim.stability_margin()[0]),
-                     "rejected_commands": self.rejected, "max_roll_rad": float(self.sim.totals.max_roll[0]),
+                     **self.commands.as_dict(), **self.watchdog.telemetry(), "max_roll_rad": float(self.sim.totals.max_roll[0]),
                      "max_pitch_rad": float(self.sim.totals.max_pitch[0]),
                      "not_converged_steps": int(self.sim.totals.not_converged[0]),
                      "rate_limited_steps": int(self.sim.totals.rate_limited[0])}
@@ -203,18 +216,23 @@ class SimulatorNode(Node):
                                                       (v.body_length, v.body_width, v.body_height)))
 
     # -- commands ----------------------------------------------------------------------------
+    @property
+    def rejected(self) -> int:
+        return self.commands.rejected
+
     def _reject(self, what: str) -> None:
-        self.rejected += 1
-        self.get_logger().warning(f"command rejected: {what}", throttle_duration_sec=1.0)
+        self.commands.reject(self.get_logger(), what)
 
     def _accept(self, **cmd) -> None:
+        # a subnormal value (|x| < 2.2e-308) is zero for the rover, and the model's geometry
+        # overflows on it
+        cmd = {k: 0.0 if abs(v) < sys.float_info.min else v for k, v in cmd.items()}
         try:
             self.sim.set_command(**cmd)
         except RockerBogieError as exc:
             self._reject(str(exc))
             return
-        self.last_cmd_time = self.clock
-        self.braked = False
+        self.watchdog.command(self.clock, float(self.sim.totals.distance[0]))
 
     def on_cmd_vel(self, msg: Twist) -> None:
         """linear.x forward speed (m/s, >= 0), angular.z yaw rate (rad/s); zero speed with a

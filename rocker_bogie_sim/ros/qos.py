@@ -5,14 +5,19 @@
 * STATE_PUB: high-rate state published RELIABLE (depth 10) so that reliable subscribers (bag
   recorders, tests) and best-effort ones both match; STATE_SUB: the sensor-data style
   subscription (BEST_EFFORT, depth 5) the nodes use for odom and joint states.
-* COMMAND: steering/velocity goals and requests - RELIABLE, VOLATILE, depth 5.
+* COMMAND: steering/velocity goals and requests - RELIABLE, VOLATILE, depth 5 (publishers).
+* COMMAND_SUB: the simulator's command subscriptions - RELIABLE, VOLATILE, depth 1000. At
+  1 kHz a queue of 5 overflows while the executor steps the model (40 % of 10,000 commands
+  never reached the node, docs/robustness.md); 1000 holds a second of commands at 1 kHz, more
+  than one stepping call takes (at most 0.8 loop_period + 20 ms and a step), and
+  ros/commands.py counts whatever is still dropped.
 * CLOCK: /clock - RELIABLE publisher, which rclpy's BEST_EFFORT time source matches.
 """
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["LATCHED", "STATE_PUB", "STATE_SUB", "COMMAND", "CLOCK", "to_bag_qos", "from_bag_qos", "subscription_for"]
+__all__ = ["LATCHED", "STATE_PUB", "STATE_SUB", "COMMAND", "COMMAND_SUB", "CLOCK", "to_bag_qos", "from_bag_qos", "subscription_for"]
 
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -22,6 +27,8 @@ STATE_SUB = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=Rel
                        durability=DurabilityPolicy.VOLATILE)
 COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.VOLATILE)
+COMMAND_SUB = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
 CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.VOLATILE)
 

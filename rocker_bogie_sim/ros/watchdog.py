@@ -1,0 +1,56 @@
+"""The command watchdog of a velocity-controlled base, as diff_drive_controller has it
+(``cmd_vel_timeout``, 0.5 s): when the last command is older than the timeout the speed goal
+becomes zero and the rover brakes. It also measures what that costs: the time and the
+distance from the last command to standstill. Plain Python (no rclpy): the simulator node
+feeds it simulated time, the distance driven and the forward speed after every step.
+"""
+from __future__ import annotations
+
+import math
+
+__all__ = ["CommandWatchdog", "STANDSTILL_SPEED"]
+
+#: Forward speed (m/s) below which the rover counts as standing still.
+STANDSTILL_SPEED = 1e-3
+
+
+class CommandWatchdog:
+    """``command(t, d)`` on every accepted command; ``expired(t, timeout)`` before every
+    step (true once, when the last command has grown older than ``timeout`` s: brake now);
+    ``observe(t, d, v)`` after every step. Times in simulated s, distances in m (the
+    distance driven so far, as the model counts it), speeds in m/s."""
+
+    def __init__(self) -> None:
+        self.last_command_time = -math.inf
+        self.last_command_distance = 0.0
+        self.braking = True  # nothing commanded yet: the rover holds still
+        self._measuring = False
+        self.stops = 0  # watchdog stops of a moving rover measured so far
+        self.stop_time = math.nan  # s from the last command to standstill, last watchdog stop
+        self.stop_distance = math.nan  # m driven from the last command to standstill
+        self.speed = 0.0  # the last forward speed observed, m/s
+
+    def command(self, t: float, distance: float) -> None:
+        self.last_command_time, self.last_command_distance = float(t), float(distance)
+        self.braking = False
+        self._measuring = False
+
+    def expired(self, t: float, timeout: float) -> bool:
+        if self.braking or t - self.last_command_time <= timeout:
+            return False
+        self.braking = True
+        self._measuring = abs(self.speed) >= STANDSTILL_SPEED  # a rover already still is not measured
+        return True
+
+    def observe(self, t: float, distance: float, speed: float) -> None:
+        self.speed = float(speed)
+        if self._measuring and abs(speed) < STANDSTILL_SPEED:
+            self._measuring = False
+            self.stops += 1
+            self.stop_time = float(t) - self.last_command_time
+            self.stop_distance = float(distance) - self.last_command_distance
+
+    def telemetry(self) -> dict[str, float | int | str]:
+        state = "stopping" if self._measuring else ("braked" if self.braking else "commanded")
+        return {"watchdog": state, "watchdog_stops": self.stops, "watchdog_stop_time_s": self.stop_time,
+                "watchdog_stop_distance_m": self.stop_distance}
