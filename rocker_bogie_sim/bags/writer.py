@@ -4,12 +4,16 @@ Each file is ``<bag>_<k>.mcap``: profile ``ros2``, one schema per type (``ros2ms
 full definition embedded), one channel per topic (metadata: ``offered_qos_profiles`` as the
 v9 YAML list, ``topic_type_hash``), chunked with a CRC per chunk, message indexes, a
 Statistics record and summary offsets. Files are written unbuffered, so after a SIGKILL every
-chunk already closed is on disk and ``recover_bag`` restores it. Optional split by size
-(bytes) or duration (ns of log time).
+chunk already closed is on disk and ``recover_bag`` restores it. A chunk is closed when it
+holds ``chunk_size`` bytes, or when its oldest message is 0.8 ``flush_period`` wall seconds
+old (checked at every write and every ``flush_if_due`` call), so a writer whose owner calls
+``flush_if_due`` at least every ``flush_period / 10`` never has more than the last 0.9
+``flush_period`` unwritten (the rest of the period is left for the owner's own delays). Optional split by size (bytes) or duration (ns of log time).
 """
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -78,7 +82,7 @@ class BagWriter:
 
     def __init__(self, path: str | Path, *, split_size: int = 0, split_duration_ns: int = 0,
                  chunk_size: int = 256 * 1024, compression: str = "zstd", custom_data: dict[str, str] | None = None,
-                 basename: str | None = None):
+                 basename: str | None = None, flush_period: float = 1.0, clock=time.monotonic):
         self.path = Path(path)
         self.basename = basename or self.path.name
         if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
@@ -88,7 +92,13 @@ class BagWriter:
         for name, v in (("split_size", split_size), ("split_duration_ns", split_duration_ns), ("chunk_size", chunk_size)):
             if not isinstance(v, int) or v < 0:
                 raise BagError(f"{name} = {v!r} must be a whole number >= 0")
+        if not (isinstance(flush_period, (int, float)) and math.isfinite(flush_period) and flush_period >= 0):
+            raise BagError(f"flush_period = {flush_period!r} s must be finite and >= 0 (0: close chunks by size only)")
         self.path.mkdir(parents=True, exist_ok=True)
+        self.flush_period = float(flush_period)
+        self.clock = clock  # wall seconds, monotonic
+        self.time_flushes = 0  # chunks closed by age, not size
+        self._unwritten_since: float | None = None  # when the oldest message not yet on disk came
         self.split_size = split_size
         self.split_duration_ns = split_duration_ns
         self.chunk_size = max(1024, chunk_size)
@@ -130,6 +140,7 @@ class BagWriter:
             return
         f.writer.finish()
         f.stream.close()
+        self._unwritten_since = None
         self.files[-1].update(start_ns=f.start_ns if f.count else 0, end_ns=f.end_ns, message_count=f.count)
         self.current = None
 
@@ -158,12 +169,29 @@ class BagWriter:
             f = self.current = self._open_file()
         t = self.topics[topic]
         cid = self._channel(f, t)
+        at = f.stream.tell()
         f.writer.add_message(cid, log_time_ns, bytes(data), log_time_ns if publish_time_ns is None else publish_time_ns,
                              sequence=t.count)
         t.count += 1
         f.count += 1
         f.start_ns = min(f.start_ns, log_time_ns)
         f.end_ns = max(f.end_ns, log_time_ns)
+        if f.stream.tell() != at:  # the chunk was full and went to disk, this message with it
+            self._unwritten_since = None
+        elif self._unwritten_since is None:
+            self._unwritten_since = self.clock()
+        self.flush_if_due()
+
+    def flush_if_due(self) -> bool:
+        """Close the open chunk and write it through if its oldest message is 0.8
+        ``flush_period`` old; True if it did."""
+        if (self.flush_period <= 0 or self._unwritten_since is None or self.current is None
+                or self.clock() - self._unwritten_since < 0.8 * self.flush_period):
+            return False
+        self.current.writer.flush()
+        self._unwritten_since = None
+        self.time_flushes += 1
+        return True
 
     # -- closing ---------------------------------------------------------------------------------
     def metadata(self) -> dict[str, Any]:

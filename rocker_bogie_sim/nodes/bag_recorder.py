@@ -5,12 +5,14 @@ Parameters: ``output`` (bag directory; default rosbag2_<date>-<time> in the work
 directory), ``topics`` (names, relative ones resolved in the node's namespace; default
 everything the three nodes publish and take, /clock included), ``all_topics`` (record every
 topic seen), ``split_size`` (bytes, 0 = off), ``split_duration`` (s, 0 = off), ``chunk_size``
-(bytes: what a SIGKILL can lose at most), ``compression`` (zstd | lz4 | none),
-``discovery_period`` (s). Subscriptions match the publishers' QoS as rosbag2 does (reliable
+(bytes), ``flush_period`` (wall s: the open chunk is written through at least this often, so
+a SIGKILL loses at most the last ``flush_period`` of what was received, or the open chunk if
+that fills sooner), ``compression`` (zstd | lz4 | none), ``discovery_period`` (s). Subscriptions match the publishers' QoS as rosbag2 does (reliable
 and transient-local only when every publisher is) and the offered profiles are written to the
 metadata. Log times come from the node's clock (``use_sim_time:=true`` records simulated
 time). SIGINT or SIGTERM closes the bag cleanly; after a SIGKILL,
-``rocker_bogie bag recover <bag>`` restores all but the chunk being written.
+``rocker_bogie bag recover <bag>`` restores all but the chunk being written (at most the
+last ``flush_period``).
 """
 from __future__ import annotations
 
@@ -46,8 +48,11 @@ PARAMS = {
                             read_only=True),
     "chunk_size": Param(256 * 1024, "MCAP chunk size in bytes (a SIGKILL loses at most the open chunk)",
                         (1024, 2 ** 30), read_only=True),
+    "flush_period": Param(1.0, "wall seconds: the open chunk is written through at least this often, so a SIGKILL "
+                          "loses at most the last flush_period of data (0: by chunk_size only)", (0.0, 3600.0),
+                          read_only=True),
     "compression": Param("zstd", "chunk compression: zstd, lz4 or none", read_only=True),
-    "discovery_period": Param(0.5, "wall seconds between looks for new topics", (0.01, 60.0)),
+    "discovery_period": Param(0.5, "wall seconds between looks for new topics", (0.01, 60.0), read_only=True),
 }
 
 
@@ -76,13 +81,17 @@ class BagRecorderNode(Node):
         p = values(self, PARAMS)
         out = p["output"] or datetime.datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
         self.writer = BagWriter(out, split_size=int(p["split_size"]), split_duration_ns=duration_ns(p["split_duration"]),
-                                chunk_size=int(p["chunk_size"]), compression=p["compression"])
+                                chunk_size=int(p["chunk_size"]), compression=p["compression"],
+                                flush_period=p["flush_period"])
         self.wanted = {self._absolute(t) if not t.startswith("/") else t for t in p["topics"]}
         self.subscribed: dict[str, object] = {}
         self.counts: dict[str, int] = {}
         self.closed = False
         self.discover()
-        self.timer = self.create_timer(p["discovery_period"], self.step_once, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.timer = self.create_timer(p["discovery_period"], self.step_once, clock=steady)
+        if p["flush_period"] > 0:  # see BagWriter.flush_if_due: a tenth of the period keeps the bound
+            self.flush_timer = self.create_timer(0.1 * p["flush_period"], self.flush_if_due, clock=steady)
         self.get_logger().info(f"recording into {self.writer.path}")
 
     def _absolute(self, name: str) -> str:
@@ -91,6 +100,10 @@ class BagRecorderNode(Node):
 
     def step_once(self) -> None:
         self.discover()
+
+    def flush_if_due(self) -> None:
+        if not self.closed:
+            self.writer.flush_if_due()
 
     def discover(self) -> None:
         """Subscribe to wanted topics that have appeared, matching their publishers' QoS."""
