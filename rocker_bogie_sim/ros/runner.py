@@ -9,9 +9,9 @@ executors re-raise it out of ``spin()``, which ends the process), and every serv
 a request whose callback raised (``answer_always``) instead of leaving the client waiting.
 
 The executor also takes every message a ready subscription holds (up to ``TAKE_BATCH``) at
-once: rclpy's SingleThreadedExecutor takes one per wait, and building the wait set costs
-about 0.45 ms of CPU here for a node with a dozen entities (the simulator), so it could take
-no more than ~2,200 messages a second with nothing else to do.
+once: rclpy's SingleThreadedExecutor takes one per wait and rebuilds the wait set of all the
+node's entities for each, which left the simulator unable to take 1 kHz of commands while it
+stepped the model (docs/robustness.md).
 """
 from __future__ import annotations
 
