@@ -112,6 +112,7 @@ class SimulatorNode(Node):
         self.pub_map.publish(cv.terrain_to_grid(self.terrain, 0.0))
         self.publish_state(force=True)
         self.timer = self.create_timer(p["loop_period"], self.step_once)
+        self.go_on = self.create_guard_condition(self.step_once)
 
     # -- model -------------------------------------------------------------------------------
     def reset_model(self) -> None:
@@ -137,9 +138,13 @@ class SimulatorNode(Node):
         target = self.clock0 + rtf * (time.monotonic() - self.wall0)
         start_clock, start_wall = self.clock, time.monotonic()
         # at most half the command timeout per call: commands are taken between calls, so a
-        # commander that answers every /clock update never finds its command timed out
+        # commander that answers every /clock update never finds its command timed out; the
+        # guard condition calls again as soon as the executor has taken them
         advance_end = start_clock + 0.5 * self.get_parameter("command_timeout").value
-        while self.clock < min(target, advance_end) and time.monotonic() < budget_end:
+        while self.clock < target and time.monotonic() < budget_end:
+            if self.clock >= advance_end:
+                self.go_on.trigger()
+                break
             self.check_command_age()
             if self.sim.status[0] == RUNNING:
                 self.sim.step()
