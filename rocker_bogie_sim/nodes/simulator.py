@@ -12,12 +12,15 @@ model step, while someone subscribes) and ``/clock``. /tf, /tf_static and physic
 interface packages that ``make venv`` builds (ros/interfaces.py); without them they are left
 out, with a note. With ``physics_bag`` set, every model step also goes into that bag.
 Subscribes ``cmd_vel`` (geometry_msgs/Twist) and ``cmd_steering`` (std_msgs/Float64MultiArray
-[forward speed m/s, wheel one's steering angle rad]). Services ``reset`` (std_srvs/Trigger)
-and ``pause`` (std_srvs/SetBool: true pauses, false resumes).
+[forward speed m/s, wheel one's steering angle rad]); every command is counted in telemetry:
+received, rejected, and dropped before it reached the node (ros/commands.py). A command older
+than ``command_timeout`` brakes the rover (ros/watchdog.py). Services ``reset``
+(std_srvs/Trigger) and ``pause`` (std_srvs/SetBool: true pauses, false resumes).
 """
 from __future__ import annotations
 
 import math
+import sys
 import time
 from typing import Callable
 
@@ -42,12 +45,14 @@ from ..model.simulator import EVENTS, RUNNING, STATUS, Simulator
 from ..model.terrain import load_terrain
 from ..ros import conversions as cv
 from ..ros import qos
+from ..ros.commands import CommandCount, command_subscription
 from ..ros.interfaces import TF_TYPE, message_class, unavailable_reason
-from ..ros.params import Param, declare_all, values
+from ..ros.params import Param, declare_all, refuse_value, start_pose_spec, values
 from ..ros.runner import run_node
 from ..ros.terrain_mesh import terrain_mesh_marker
 from ..ros.tf import state_tf, static_tf
 from ..ros.urdf import robot_joints, robot_urdf
+from ..ros.watchdog import CommandWatchdog
 
 __all__ = ["SimulatorNode", "main", "PARAMS"]
 
@@ -62,7 +67,8 @@ PARAMS = {
                               "this fast and reports what it reached", (0.01, 1000.0)),
     "publish_rate": Param(20.0, "odom, pose and joint_states per simulated second", (0.1, 1000.0)),
     "telemetry_rate": Param(5.0, "telemetry and markers per simulated second", (0.1, 1000.0)),
-    "command_timeout": Param(1.0, "a command older than this (simulated s) stops the rover", (0.01, 3600.0)),
+    "command_timeout": Param(0.5, "a command older than this (simulated s) sets the speed goal to zero and the rover "
+                             "brakes (diff_drive_controller's cmd_vel_timeout)", (0.01, 3600.0)),
     "loop_period": Param(0.01, "wall-clock period of the stepping timer, s", (0.001, 1.0), read_only=True),
     "max_speed": Param(0.3, "largest forward-speed goal accepted, m/s", (0.0, 5.0)),
     "max_yaw_rate": Param(1.0, "largest yaw-rate goal accepted, rad/s", (0.0, 5.0)),
@@ -81,18 +87,15 @@ class SimulatorNode(Node):
         if self.get_parameter("use_sim_time").value:
             self.get_logger().warning("the simulator is the /clock source and runs on wall time; use_sim_time ignored")
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, False)])
+        refuse_value(self, "use_sim_time", lambda v: v is not True,
+                     "the simulator is the /clock source and runs on wall time; allowed: false")
         declare_all(self, PARAMS)
         p = values(self, PARAMS)
         self.vehicle = load_vehicle(p["vehicle"])
         self.terrain = load_terrain(p["terrain"], height=None if p["terrain_height"] < 0 else p["terrain_height"],
                                     soil=p["soil"] or None)
-        start = dict(self.terrain.scenario.get("start", {}))
-        x0, x1, y0, y1 = self.terrain.bounds
-        declare_all(self, {
-            "start_x": Param(float(start.get("x", 0.5 * (x0 + x1))), "start x of the body, m", (x0, x1)),
-            "start_y": Param(float(start.get("y", 0.5 * (y0 + y1))), "start y of the body, m", (y0, y1)),
-            "start_yaw": Param(float(start.get("yaw", 0.0)), "start yaw, rad", (-math.pi, math.pi)),
-        })
+        # declared where the rover can stand; a start it cannot be placed at is refused
+        declare_all(self, *start_pose_spec(self.vehicle, self.terrain, self.terrain.scenario.get("start", {})))
         self.ctrl = ControllerParams(dt=p["time_step"], max_time=1.0e6)
         self.sim = Simulator(self.vehicle, self.terrain, self.ctrl, batch=1)
         # publishers
@@ -118,8 +121,9 @@ class SimulatorNode(Node):
         else:
             self.get_logger().info(f"physics not published: {unavailable_reason(PHYSICS_TYPE)}")
         # subscriptions and services
-        self.create_subscription(Twist, "cmd_vel", self.on_cmd_vel, qos.COMMAND)
-        self.create_subscription(Float64MultiArray, "cmd_steering", self.on_cmd_steering, qos.COMMAND)
+        self.commands = CommandCount()
+        command_subscription(self, Twist, "cmd_vel", self.on_cmd_vel, self.commands)
+        command_subscription(self, Float64MultiArray, "cmd_steering", self.on_cmd_steering, self.commands)
         self.create_service(Trigger, "reset", self.on_reset)
         self.create_service(SetBool, "pause", self.on_pause)
         self.physics = None
@@ -127,7 +131,6 @@ class SimulatorNode(Node):
             self.physics = BagWriter(p["physics_bag"], custom_data={"writer": "rocker_bogie_sim simulator"})
             self.physics.add_topic(PHYSICS_TOPIC, PHYSICS_TYPE, [qos.to_bag_qos(qos.STATE_PUB)])
         self.clock = 0.0  # simulated time, s; monotonic across resets
-        self.rejected = 0
         self.paused = False
         self.reset_model()
         self.pub_terrain.publish(cv.terrain_to_cloud(self.terrain, 0.0))
@@ -138,6 +141,7 @@ class SimulatorNode(Node):
             self.pub_tf_static.publish(static_tf(0.0))
         self.publish_state(force=True)
         self.timer = self.create_timer(p["loop_period"], self.step_once)
+        self.go_on = self.create_guard_condition(self.step_once)
 
     # -- model -------------------------------------------------------------------------------
     def reset_model(self) -> None:
@@ -148,8 +152,7 @@ class SimulatorNode(Node):
                                    f"{STATUS[int(status[0])]}")
         self.sim.set_command(speed=0.0, curvature=0.0)
         self.model_t0 = 0.0
-        self.last_cmd_time = -math.inf
-        self.braked = True
+        self.watchdog = CommandWatchdog()
         self.last_pub = self.last_tel = -math.inf
         self.wall0, self.clock0 = time.monotonic(), self.clock
         self.achieved_rtf = 0.0
@@ -163,7 +166,14 @@ class SimulatorNode(Node):
         budget_end = time.monotonic() + 0.8 * self.get_parameter("loop_period").value + 0.02
         target = self.clock0 + rtf * (time.monotonic() - self.wall0)
         start_clock, start_wall = self.clock, time.monotonic()
+        # at most half the command timeout per call: commands are taken between calls, so a
+        # commander that answers every /clock update never finds its command timed out; the
+        # guard condition calls again as soon as the executor has taken them
+        advance_end = start_clock + 0.5 * self.get_parameter("command_timeout").value
         while self.clock < target and time.monotonic() < budget_end:
+            if self.clock >= advance_end:
+                self.go_on.trigger()
+                break
             self.step_model()
         if self.clock < target - rtf * 1.0:  # more than a wall second behind: stop catching up
             self.wall0, self.clock0 = time.monotonic(), self.clock
@@ -179,6 +189,7 @@ class SimulatorNode(Node):
         if self.sim.status[0] == RUNNING:
             self.sim.step()
             self.clock += float(self.sim.last_dt[0])
+            self.watchdog.observe(self.clock, float(self.sim.totals.distance[0]), float(self.sim.speed[0]))
             self.write_physics()
         else:  # finished (tipped, stalled...): the world's clock goes on
             self.clock += self.ctrl.dt
@@ -219,10 +230,14 @@ class SimulatorNode(Node):
         self.pub_clock.publish(Clock(clock=cv.to_stamp(self.advanced_to)))
         return self.advanced_to
 
+    @property
+    def braked(self) -> bool:
+        """True once the watchdog has set the speed goal to zero (or before any command)."""
+        return self.watchdog.braking
+
     def check_command_age(self) -> None:
-        if not self.braked and self.clock - self.last_cmd_time > self.get_parameter("command_timeout").value:
+        if self.watchdog.expired(self.clock, self.get_parameter("command_timeout").value):
             self.sim.set_command(speed=0.0, curvature=0.0)
-            self.braked = True
             self.get_logger().info("command timed out: braking")
 
     def write_physics(self) -> None:
@@ -274,7 +289,7 @@ class SimulatorNode(Node):
             soils = [self.terrain.soil_name(int(s)) for s in self.terrain.soil_at(pts[0, :, 0], pts[0, :, 1])]
             status = "paused" if self.paused else STATUS[int(self.sim.status[0])]
             extra = {"real_time_factor": float(self.achieved_rtf), "stability_margin_m": float(self.sim.stability_margin()[0]),
-                     "rejected_commands": self.rejected, "max_roll_rad": float(self.sim.totals.max_roll[0]),
+                     **self.commands.as_dict(), **self.watchdog.telemetry(), "max_roll_rad": float(self.sim.totals.max_roll[0]),
                      "max_pitch_rad": float(self.sim.totals.max_pitch[0]),
                      "not_converged_steps": int(self.sim.totals.not_converged[0]),
                      "rate_limited_steps": int(self.sim.totals.rate_limited[0])}
@@ -284,18 +299,23 @@ class SimulatorNode(Node):
                                                       (v.body_length, v.body_width, v.body_height)))
 
     # -- commands ----------------------------------------------------------------------------
+    @property
+    def rejected(self) -> int:
+        return self.commands.rejected
+
     def _reject(self, what: str) -> None:
-        self.rejected += 1
-        self.get_logger().warning(f"command rejected: {what}", throttle_duration_sec=1.0)
+        self.commands.reject(self.get_logger(), what)
 
     def _accept(self, **cmd) -> None:
+        # a subnormal value (|x| < 2.2e-308) is zero for the rover, and the model's geometry
+        # overflows on it
+        cmd = {k: 0.0 if abs(v) < sys.float_info.min else v for k, v in cmd.items()}
         try:
             self.sim.set_command(**cmd)
         except RockerBogieError as exc:
             self._reject(str(exc))
             return
-        self.last_cmd_time = self.clock
-        self.braked = False
+        self.watchdog.command(self.clock, float(self.sim.totals.distance[0]))
 
     def on_cmd_vel(self, msg: Twist) -> None:
         """linear.x forward speed (m/s, >= 0), angular.z yaw rate (rad/s); zero speed with a
