@@ -20,7 +20,7 @@ export ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 100) + 101 )))
 RUN_ARGS ?= --terrain hill_ahead --real-time-factor 20
 PYTEST_ARGS ?=
 
-.PHONY: run test venv bench clean sample-bag
+.PHONY: run test venv compiled bench clean sample-bag
 
 $(STAMP): requirements.txt setup.py
 	$(PYTHON) -m venv $(VENV)
@@ -35,20 +35,25 @@ $(IFACES): $(STAMP) interfaces/build.py $(wildcard interfaces/*/CMakeLists.txt i
 
 venv: $(STAMP) $(IFACES)
 
-run: venv
+# The model's kernels compiled (about a minute on two cores after an install or an edit of
+# model/; a second when cached in ~/.cache/rocker_bogie_sim), so no node sits compiling.
+compiled: venv
+	$(VENV)/bin/rocker_bogie compile
+
+run: compiled
 	$(VENV)/bin/mission $(RUN_ARGS)
 
-test: venv
+test: compiled
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 # Re-record bags/default_mission: the default mission with the simulator's physics record.
-sample-bag: venv
+sample-bag: compiled
 	rm -rf bags/default_mission
 	$(VENV)/bin/mission --real-time-factor 20 --bag bags/default_mission \
 		--simulator-param publish_rate:=10.0 --simulator-param telemetry_rate:=2.0
 	$(VENV)/bin/rocker_bogie bag check bags/default_mission > /dev/null
 
-bench: venv
+bench: compiled
 	@for b in benchmarks/*.py; do $(PY) $$b; done
 
 clean:

@@ -267,6 +267,9 @@ def build_parser() -> argparse.ArgumentParser:
     ur.add_argument("--yaw", type=float, default=None, help="with --render: heading, rad")
     ur.add_argument("--radius", type=float, default=None, help="with --render: steer for this turning radius, m (+ left)")
     ur.add_argument("--json", action="store_true", help="with --render: print the pose and joint angles as JSON")
+    cmp = sub.add_parser("compile", help="compile the model's kernels now (or load them from the cache); "
+                                         "prints how long it took")
+    cmp.add_argument("--json", action="store_true")
     lst = sub.add_parser("presets", help="list vehicle and terrain presets")
     lst.add_argument("--json", action="store_true")
     inf = sub.add_parser("info", help="where this package and its data are installed")
@@ -474,6 +477,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             from .ros.urdf import robot_urdf
 
             sys.stdout.write(robot_urdf(load_vehicle(args.vehicle, _parse_sets(args.set))))
+        elif args.command == "compile":
+            import logging
+
+            from .model import jit
+            from .model.simulator import compile_model
+
+            logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
+            warm = jit.cache_is_warm()
+            seconds = compile_model()
+            rep = {"compiled": not warm, "seconds": round(seconds, 2), "cache": str(jit.cache_dir()),
+                   "jit": jit.jit_enabled()}
+            print(json_text(rep) if args.json else f"model {'loaded' if warm else 'compiled'} in {seconds:.1f} s "
+                  f"({jit.cache_dir()})")
         elif args.command == "presets":
             rep = {"vehicles": sorted(vehicle_presets()), "terrains": sorted(terrain_presets())}
             print(json_text(rep) if args.json else

@@ -52,7 +52,7 @@ CONTACT_T = np.dtype([
     ("force", "f8", (6, 3)), ("magnitude", "f8", (6,)), ("angle", "f8", (6,)), ("point", "f8", (6, 3)),
     ("normal", "f8", (6, 3)), ("compression", "f8", (6,)), ("compression_back", "f8", (6,)),
     ("compression_front", "f8", (6,)), ("angle_back", "f8", (6,)), ("angle_front", "f8", (6,)),
-    ("off_map", "u1", (6,)), ("gap_back", "f8", (6,)), ("gap_front", "f8", (6,)), ("angle_valley", "f8", (6,)),
+    ("off_map", "i8", (6,)), ("gap_back", "f8", (6,)), ("gap_front", "f8", (6,)), ("angle_valley", "f8", (6,)),
 ])
 
 #: Scratch of one wheel's scan (so that a scan allocates nothing).

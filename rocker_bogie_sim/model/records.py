@@ -3,7 +3,9 @@ them, one ``MODEL_T`` record (the immutable half of MuJoCo's Model/Data split; t
 state is ``step.ROVER_T``).
 
 Built once per (vehicle, controller, options) from the validated dataclasses in ``params.py``
-and ``mass.py``; SI units throughout. ``tire_travel`` is inf for the thesis's linear tire (no
+and ``mass.py``; SI units throughout. Every record of the kernels keeps its fields 8-byte aligned
+(flags are int64, 0 or 1): a field off its alignment made the compiled contact scan 60 %
+slower. ``tire_travel`` is inf for the thesis's linear tire (no
 rim bearing). Look-ahead limits (``limits``) are off unless a look-ahead asks for them.
 """
 from __future__ import annotations
@@ -26,10 +28,10 @@ MODEL_T = np.dtype(
     [(name, "f8") for name in _VEHICLE]
     + [("steering_mode", "i8"), ("axles_x", "f8", (3,)), ("mass", MASS_T), ("m_t", "f8")]
     + [(name, "f8") for name in CONTROLLER_FIELDS]
-    + [("hold_yaw", "b1"),
+    + [("hold_yaw", "i8"),
        # look-ahead limits: a run is halted at the first step that crosses one (``lookahead``)
-       ("limits", "b1"), ("max_roll", "f8"), ("max_pitch", "f8"), ("max_slip", "f8"),
-       ("allow_stop_hit", "b1"), ("allow_side_lift", "b1"),
+       ("limits", "i8"), ("max_roll", "f8"), ("max_pitch", "f8"), ("max_slip", "f8"),
+       ("allow_stop_hit", "i8"), ("allow_side_lift", "i8"),
        # the sand of assumption 35's initial stiffness: Bekker n, k_c, k_phi (lb, in)
        ("stiffness_bekker", "f8", (3,))])
 

@@ -20,6 +20,7 @@ contacts; ``WORK_T`` is the solver's scratch (nothing is allocated per iteration
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -44,8 +45,8 @@ __all__ = ["PROBLEM_T", "RESULT_T", "WORK_T", "settle_into", "residuals_into", "
 #: Newton iterations per round, rescue rounds, and the most an angle may move (rad; inf: no box).
 PROBLEM_T = np.dtype([
     ("q", "f8", (Q_SIZE,)), ("k_e", "f8"), ("f_t", "f8", (6,)), ("mu", "f8", (6,)), ("f_r", "f8", (6,)),
-    ("prev_rockers", "f8", (2,)), ("dt", "f8"), ("d_p", "f8"), ("with_height", "b1"), ("tol", "f8"),
-    ("max_iter", "i8"), ("rescues", "i8"), ("max_change", "f8"), ("active", "b1"),
+    ("prev_rockers", "f8", (2,)), ("dt", "f8"), ("d_p", "f8"), ("with_height", "i8"), ("tol", "f8"),
+    ("max_iter", "i8"), ("rescues", "i8"), ("max_change", "f8"), ("active", "i8"),
 ])
 
 #: The solution: configuration, balances (roll, rocker L, R, bogie L, R moments N m; vertical force
@@ -54,7 +55,7 @@ PROBLEM_T = np.dtype([
 #: stop (-1 stop_min, +1 stop_max, 0 free; left, right) and the tractive forces re-limited by
 #: friction with the new contact forces (N).
 RESULT_T = np.dtype([
-    ("q", "f8", (Q_SIZE,)), ("residual", "f8", (6,)), ("converged", "b1"), ("rate_limited", "b1"),
+    ("q", "f8", (Q_SIZE,)), ("residual", "f8", (6,)), ("converged", "i8"), ("rate_limited", "i8"),
     ("iterations", "i8"), ("at_stop", "i8", (2,)), ("tractive", "f8", (6,)),
 ])
 
@@ -68,7 +69,7 @@ WORK_T = np.dtype([
     ("u", "f8", (6,)), ("u_try", "f8", (6,)), ("u_new", "f8", (6,)), ("lower", "f8", (6,)), ("upper", "f8", (6,)),
     ("state", "i8", (6,)), ("state_try", "i8", (6,)), ("state_old", "i8", (6,)), ("state_new", "i8", (6,)),
     ("best_u", "f8", (6,)), ("best_state", "i8", (6,)), ("step", "f8", (6,)), ("relax", "f8", (6,)),
-    ("r", "f8", (6,)), ("r_try", "f8", (6,)), ("res_cur", "f8", (6,)), ("stop_lo", "u1", (6,)), ("stop_hi", "u1", (6,)),
+    ("r", "f8", (6,)), ("r_try", "f8", (6,)), ("res_cur", "f8", (6,)), ("stop_lo", "i8", (6,)), ("stop_hi", "i8", (6,)),
     ("cur", "i8"),
 ])
 
@@ -655,8 +656,8 @@ def settle_into(m, ter, pb, ws, out):
     for k in range(n):
         at_stop = (state[k] > 0 and ws.stop_hi[k]) or (state[k] < 0 and ws.stop_lo[k])
         rate_bound = rate_bound or (state[k] != 0 and not at_stop)
-    out.rate_limited = solved and rate_bound
-    out.converged = solved and not rate_bound
+    out.rate_limited = 1 if (solved and rate_bound) else 0
+    out.converged = 1 if (solved and not rate_bound) else 0
     out.iterations = iters
     for k in range(Q_SIZE):
         out.q[k] = ws.q[c, k]
@@ -688,14 +689,19 @@ def _settle_batch(m, ter, problems, results, contacts, work):
 
 
 def settle_problems(model, terrain, problems: np.ndarray):
-    """Solve settle problems (``PROBLEM_T`` array) for the ``MODEL_T`` record ``model`` on
-    ``terrain``; returns (``RESULT_T`` array, ``CONTACT_T`` array of the final contacts)."""
-    problems = np.ascontiguousarray(problems).view(np.recarray)
-    results = np.zeros(problems.shape[0], RESULT_T).view(np.recarray)
-    contacts = np.zeros(problems.shape[0], CONTACT_T).view(np.recarray)
+    """Solve settle problems (an array with ``PROBLEM_T``'s fields) for the ``MODEL_T`` record
+    ``model`` on ``terrain``; returns (the solutions: ``RESULT_T``'s fields as arrays, the
+    flags bool; the ``CONTACT_T`` array of the final contacts)."""
+    pb = np.zeros(len(problems), PROBLEM_T).view(np.recarray)
+    for name in PROBLEM_T.names:
+        pb[name] = problems[name]
+    results = np.zeros(pb.shape[0], RESULT_T).view(np.recarray)
+    contacts = np.zeros(pb.shape[0], CONTACT_T).view(np.recarray)
     work = np.zeros(1, WORK_T).view(np.recarray)
-    _settle_batch(model, terrain.arrays, problems, results, contacts, work)
-    return results, contacts
+    _settle_batch(model, terrain.arrays, pb, results, contacts, work)
+    out = {name: np.array(results[name]) for name in RESULT_T.names}
+    out["converged"], out["rate_limited"] = out["converged"] != 0, out["rate_limited"] != 0
+    return SimpleNamespace(**out), contacts
 
 
 @dataclass(frozen=True)
@@ -729,7 +735,7 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     pb.dt = 1.0 if dt is None else np.broadcast_to(np.asarray(dt, float), (B,))
     pb.d_p, pb.with_height, pb.tol, pb.max_iter, pb.rescues = d_p, with_height, tol, max_iter, rescues
     pb.max_change = np.inf if max_change is None else np.broadcast_to(np.asarray(max_change, float), (B,))
-    pb.active = True if active is None else np.broadcast_to(np.asarray(active, bool), (B,))
+    pb.active = 1 if active is None else np.broadcast_to(np.asarray(active, bool), (B,))
     res, con = settle_problems(model_record(p, mass), terrain, pb)
     n = 6 if with_height else 5
     return Equilibrium(Configuration.from_array(res.q), TireContact.from_records(con), np.array(res.residual[:, :n]),

@@ -281,7 +281,7 @@ class Simulator:
 
     @property
     def rest_converged(self) -> np.ndarray:
-        return self.state.rest_converged
+        return self.state.rest_converged != 0
 
     @property
     def config(self) -> Configuration:
@@ -308,7 +308,9 @@ class Simulator:
         if not self.state.has_traction.any():
             return None
         t = self.state.traction
-        return SimpleNamespace(**{k: np.array(t[k]) for k in t.dtype.names})
+        out = {k: np.array(t[k]) for k in t.dtype.names}
+        out["braking"] = out["braking"] != 0
+        return SimpleNamespace(**out)
 
     @property
     def last_lateral(self) -> SimpleNamespace | None:

@@ -68,11 +68,11 @@ class Mode:
 #: One rover's state (SI units; per-wheel arrays in WHEEL_NAMES order).
 ROVER_T = np.dtype([
     ("q", "f8", (Q_SIZE,)), ("contact", CONTACT_T), ("traction", TRACTION_T), ("lateral", LATERAL_T),
-    ("has_traction", "b1"), ("at_stop", "i8", (2,)), ("k_e", "f8"), ("start_z", "f8"), ("start_xy", "f8", (2,)),
+    ("has_traction", "i8"), ("at_stop", "i8", (2,)), ("k_e", "f8"), ("start_z", "f8"), ("start_xy", "f8", (2,)),
     ("speed", "f8"), ("f_d", "f8"), ("time", "f8"), ("lat_vel", "f8"), ("vert_vel", "f8"), ("yaw_rate", "f8"),
     ("ref_xy", "f8", (2,)), ("ref_yaw", "f8"), ("ref_time", "f8"), ("events", "i8"), ("unsupported_time", "f8"),
     ("last_dt", "f8"), ("wheel_rate", "f8", (6,)), ("wheel_angle", "f8", (6,)), ("status", "i8"),
-    ("rest_converged", "b1"),
+    ("rest_converged", "i8"),
     # commands
     ("mode", "i8"), ("goal", "f8", (2,)), ("curvature", "f8"), ("cmd_yaw_rate", "f8"), ("wheel_one", "f8"),
     ("speed_min", "f8"), ("speed_max", "f8"),
@@ -359,7 +359,7 @@ def step_rover(m, ter, st, ws):
     for w in range(6):
         ws.speeds[w] = ws.speeds[w] if in_place else ws.unit_speeds[w] * mid
     motor_power_into(m, st.contact, ws.speeds, tr)
-    st.has_traction = True
+    st.has_traction = 1
     vehicle_inertia(m.mass, m.d1, m.half_track, q[Q_PITCH], q[Q_PITCH] + q[Q_ROCKER], q[Q_PITCH] - q[Q_ROCKER],
                     q[Q_PITCH] + q[Q_ROCKER] + q[Q_BOGIE_L], q[Q_PITCH] - q[Q_ROCKER] + q[Q_BOGIE_R], ws.inertia)
     lateral_slip_into(m, kin, st.contact, tr, ws.inertia[2, 2], kappa, st.speed, st.lateral)
@@ -378,7 +378,7 @@ def step_rover(m, ter, st, ws):
     pb.k_e = st.k_e
     pb.prev_rockers[0], pb.prev_rockers[1] = q[Q_PITCH] + q[Q_ROCKER], q[Q_PITCH] - q[Q_ROCKER]
     pb.dt, pb.d_p, pb.tol = dt, m.d_p, m.joint_tolerance
-    pb.with_height, pb.max_iter, pb.rescues, pb.active = False, 8, 10, True
+    pb.with_height, pb.max_iter, pb.rescues, pb.active = 0, 8, 10, 1
     pb.max_change = m.max_joint_rate * dt
     settle_into(m, ter, pb, ws.settle, ws.result)
     for k in range(Q_SIZE):
@@ -433,20 +433,20 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
     pb.k_e = st.k_e
     pb.prev_rockers[0] = pb.prev_rockers[1] = 0.0
     pb.dt, pb.d_p, pb.tol = 1.0, 0.0, m.joint_tolerance
-    pb.with_height, pb.max_iter, pb.rescues, pb.active, pb.max_change = True, 40, 10, ok, np.inf
+    pb.with_height, pb.max_iter, pb.rescues, pb.active, pb.max_change = 1, 40, 10, 1 if ok else 0, np.inf
     settle_into(m, ter, pb, ws.settle, ws.result)
     for k in range(Q_SIZE):
         st.q[k] = ws.result.q[k]
     st.contact = ws.settle.con[ws.settle.cur]
     st.at_stop[0], st.at_stop[1] = ws.result.at_stop[0], ws.result.at_stop[1]
-    st.rest_converged = ws.result.converged or not ok
+    st.rest_converged = 1 if (ws.result.converged or not ok) else 0
     st.start_z = st.q[Q_Z]
     st.start_xy[0], st.start_xy[1] = st.q[Q_X], st.q[Q_Y]
     st.ref_xy[0], st.ref_xy[1], st.ref_yaw, st.ref_time = st.q[Q_X], st.q[Q_Y], st.q[Q_YAW], 0.0
     st.speed = st.f_d = st.time = st.lat_vel = st.vert_vel = st.yaw_rate = 0.0
     st.events = 0
     st.unsupported_time = st.last_dt = 0.0
-    st.has_traction = False
+    st.has_traction = 0
     for w in range(6):
         st.wheel_rate[w] = st.wheel_angle[w] = 0.0
         st.steer_max[w] = 0.0

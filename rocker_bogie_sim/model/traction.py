@@ -24,7 +24,7 @@ __all__ = ["TRACTION_T", "time_step", "traction_control", "time_step_of", "tract
 #: the static and dynamic totals f_s, f_d (N).
 TRACTION_T = np.dtype([
     ("tractive", "f8", (6,)), ("resistance", "f8", (6,)), ("sinkage", "f8", (6,)), ("mu", "f8", (6,)),
-    ("torque", "f8", (6,)), ("spin", "f8", (6,)), ("power", "f8", (6,)), ("braking", "u1", (6,)),
+    ("torque", "f8", (6,)), ("spin", "f8", (6,)), ("power", "f8", (6,)), ("braking", "i8", (6,)),
     ("static_total", "f8"), ("dynamic_total", "f8"),
 ])
 

@@ -605,7 +605,8 @@ def start_rover_sim(harness: RosHarness, terrain: str | Path = "hill_ahead", veh
     file; ``vehicle``: a preset name (rocky3...) or a vehicle YAML; ``start``: (x, y) or
     (x, y, yaw) of base_link in m / rad (default: the terrain's start); ``soil``: rock or sand
     instead of the terrain's; ``terrain_height``: the main feature's height, m;
-    ``real_time_factor``: mode 'process' only (default 20); ``params``: further simulator
+    ``real_time_factor``: mode 'process' only (default 5: the simulator runs on wall time there,
+    and a test process's commands must reach it within its 0.5 s simulated watchdog); ``params``: further simulator
     parameters (time_step, publish_rate, telemetry_rate, command_timeout, max_speed,
     max_yaw_rate, ...). Bad values fail here with HarnessError naming the argument and what is
     allowed. ``log_dir``: where a process's output goes (default: the working directory).
@@ -658,7 +659,7 @@ def start_rover_sim(harness: RosHarness, terrain: str | Path = "hill_ahead", veh
             raise HarnessError("rover_sim real_time_factor: applies to mode='process' only (in process the test "
                                "steps the simulator with advance())")
         return InProcessRoverSim(harness, str(terrain), str(vehicle), terrain_map, vehicle_params, node_params)
-    rtf = 20.0 if real_time_factor is None else real_time_factor
+    rtf = 5.0 if real_time_factor is None else real_time_factor
     lo, hi = PARAMS["real_time_factor"].range
     if isinstance(rtf, bool) or not isinstance(rtf, (int, float)) or not lo <= rtf <= hi:
         raise HarnessError(f"rover_sim real_time_factor = {rtf!r}: allowed [{lo:g}, {hi:g}]")
