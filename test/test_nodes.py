@@ -297,3 +297,44 @@ def test_traversability_rejects_a_tipping_candidate_and_accepts_a_flat_one(harne
 def test_traversability_bad_parameter_fails_at_start(harness):
     with pytest.raises(ValueError, match="max_roll"):
         TraversabilityNode(**harness.kw(max_roll=3.0))
+
+
+# -- the three together: the look-ahead runs while the rover drives --------------------------------
+
+def test_the_planner_keeps_driving_while_look_ahead_verdicts_arrive(harness):
+    # Simulator, planner and traversability node in one process on hill_ahead (a round hill
+    # between start and goal): after the first plan, every later look-ahead is asked for and
+    # answered while the rover drives its current ray, and the planner takes those answers at
+    # its re-plans without holding the rover still.
+    sim = harness.add(SimulatorNode(**harness.kw(terrain="hill_ahead", real_time_factor=10.0)))
+    harness.add(TraversabilityNode(**harness.kw(use_sim_time=True)))
+    harness.add(PathPlannerNode(**harness.kw(use_sim_time=True)))
+    probe = harness.node("probe")
+    arrivals = []  # (simulated time, rover speed) when verdicts arrived
+    statuses, stops = [], []
+    probe.create_subscription(DiagnosticArray, "traversability/verdicts",
+                              lambda m: arrivals.append((sim.clock, float(sim.sim.speed[0]), m)), qos.COMMAND)
+    probe.create_subscription(String, "planner/status", lambda m: statuses.append(m.data), qos.LATCHED)
+    probe.create_subscription(Float64MultiArray, "cmd_steering",
+                              lambda m: stops.append(sim.clock) if m.data[0] == 0.0 else None, qos.COMMAND)
+    goal = probe.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
+    msg = PoseStamped()
+    msg.header.frame_id = "map"
+    msg.pose.position.x, msg.pose.position.y = 6.5, 2.5
+    assert harness.spin_until(lambda: goal.get_subscription_count() > 0 and statuses, timeout=60)
+    goal.publish(msg)
+    done = harness.spin_until(lambda: statuses and statuses[-1].startswith(("arrived", "stopped")), timeout=240)
+    assert done and statuses[-1].startswith("arrived"), statuses[-3:]
+    following = [s for s in statuses if s.startswith("following")]
+    assert len(following) >= 3, statuses
+    assert len(arrivals) >= 3
+    # The first answer was waited for (the rover at rest); every later one reached a rover moving
+    # at its set speed, and no stop was commanded between the first ray and the goal's approach.
+    first_follow = next(t for t, v, m in arrivals)
+    assert all(v > 0.03 for t, v, m in arrivals[1:]), [(round(t, 1), round(v, 3)) for t, v, m in arrivals]
+    assert not [t for t in stops if first_follow + 1.0 < t < sim.clock - 1.0]
+    # Every answer says how old it is: the simulated time from its start pose to its publication.
+    for t, v, m in arrivals:
+        values = {kv.key: kv.value for kv in m.status[0].values}
+        assert 0.0 <= float(values["age_s"]) <= t - float(values["start_time_s"]) + 1e-6
+        assert float(values["wall_s"]) > 0.0

@@ -271,6 +271,11 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
         assert procs.alive(name), procs.log(name)[-3000:]
     log = procs.log("simulator")
     assert "value type 99 is not a parameter type" in log and "Traceback" not in log
-    # the negative /clock ended rclpy's spin in every use_sim_time node; here it is logged
-    assert harness.spin_until(lambda: "the callback of subscription '/clock' raised; dropped it and kept running"
-                              in procs.log("path_planner"))
+    # the negative /clock ended rclpy's spin in every use_sim_time node; here it is logged. /clock
+    # is a depth-1 topic the simulator publishes every loop, so a newer stamp can replace the bad
+    # one before the planner takes it: it is sent again until the planner has seen one.
+    def negative_clock_logged():
+        clock_pub.publish(Clock(clock=Time(sec=-5)))
+        return "the callback of subscription '/clock' raised; dropped it and kept running" in procs.log("path_planner")
+
+    assert harness.spin_until(negative_clock_logged)

@@ -151,8 +151,17 @@ def parallel_kernel(fn):
 
 
 def threads() -> int:
-    """Threads a batched call runs on."""
-    return numba.get_num_threads() if jit_enabled() else 1
+    """Threads a batched call runs on by default: ``$ROCKER_BOGIE_THREADS`` if set, else every
+    core numba sees (at most ``NUMBA_NUM_THREADS``)."""
+    if not jit_enabled():
+        return 1
+    env = os.environ.get("ROCKER_BOGIE_THREADS", "").strip()
+    if env:
+        try:
+            return max(1, min(int(env), numba.config.NUMBA_NUM_THREADS))
+        except ValueError:
+            log.warning(f"ROCKER_BOGIE_THREADS = {env!r} is not a whole number; using every core")
+    return numba.config.NUMBA_NUM_THREADS
 
 
 def set_threads(n: int | None = None) -> int:

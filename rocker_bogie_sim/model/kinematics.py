@@ -48,6 +48,7 @@ __all__ = [
     "body_rotation_into",
     "rpy_of",
     "level_xy",
+    "quaternion_into",
 ]
 
 #: Layout of a configuration array ``q`` in the kernels.
@@ -199,6 +200,17 @@ def rpy_of(R):
 
 
 @kernel
+def quaternion_into(R, out):
+    """The unit quaternion (x, y, z, w) of the rotation matrix R into ``out`` (4,)."""
+    w = 0.5 * np.sqrt(max(1.0 + R[0, 0] + R[1, 1] + R[2, 2], 1e-12))
+    x = (R[2, 1] - R[1, 2]) / (4 * w)
+    y = (R[0, 2] - R[2, 0]) / (4 * w)
+    z = (R[1, 0] - R[0, 1]) / (4 * w)
+    n = np.sqrt(x * x + y * y + z * z + w * w)
+    out[0], out[1], out[2], out[3] = x / n, y / n, z / n, w / n
+
+
+@kernel
 def _rot_y_apply(c, s, v0, v1, v2):
     """Ry(angle) (v0, v1, v2) for cos, sin of the angle."""
     return c * v0 + s * v2, v1, -s * v0 + c * v2
@@ -279,6 +291,12 @@ def _rotations_batch(qs, out):
 
 
 @kernel
+def _quaternions(R, out):
+    for b in range(R.shape[0]):
+        quaternion_into(R[b], out[b])
+
+
+@kernel
 def _level_xy_batch(kins, points, out):
     for b in range(kins.shape[0]):
         for w in range(points.shape[1]):
@@ -317,14 +335,12 @@ def body_rpy(cfg: Configuration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def body_quaternion(cfg: Configuration) -> np.ndarray:
-    """base_link orientation as a unit quaternion (..., 4) in (x, y, z, w) order."""
-    R = _rotations(cfg)
-    w = 0.5 * np.sqrt(np.maximum(1.0 + R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2], 1e-12))
-    x = (R[..., 2, 1] - R[..., 1, 2]) / (4 * w)
-    y = (R[..., 0, 2] - R[..., 2, 0]) / (4 * w)
-    z = (R[..., 1, 0] - R[..., 0, 1]) / (4 * w)
-    q = np.stack([x, y, z, w], -1)
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+    """base_link orientation as a unit quaternion (..., 4) in (x, y, z, w) order (kernel
+    ``quaternion_into``)."""
+    R = _rotations(cfg).reshape(-1, 3, 3)
+    out = np.empty((R.shape[0], 4))
+    _quaternions(np.ascontiguousarray(R), out)
+    return out.reshape(cfg.shape + (4,))
 
 
 def contact_xy_level(kin: Kinematics, points: np.ndarray | None = None) -> np.ndarray:

@@ -32,7 +32,7 @@ from .params import ControllerParams, VehicleParams
 from .records import model_record
 from .step import (EVENTS, HALT_REASONS, HALTED, NO_PLACEMENT, OFF_MAP, REACHED, RECORD_T, ROVER_T, RUNNING, STALLED,
                    STATUS, STEP_WORK_T, TIMEOUT, TIPPED, Mode, margins_of, records_of, reset_parallel, reset_serial,
-                   step_parallel, step_serial)
+                   step_parallel, step_serial, step_until_serial)
 from .terrain import Terrain
 from .traction import time_step_of
 
@@ -209,6 +209,17 @@ class Simulator:
         self._call(step_parallel, step_serial, int(steps), np.zeros((0, self.B), RECORD_T).view(np.recarray), 1, taken)
         self._kin_cache = None
 
+    def step_until(self, t_end: float, min_steps: int = 0, max_steps: int = 100_000) -> np.ndarray:
+        """Step each running rover while its next step ends by ``t_end`` (s, simulated: its own
+        ``time``), at least ``min_steps`` and at most ``max_steps`` times, in one compiled call
+        (one rover after the other); returns the steps each took."""
+        self._require_reset()
+        taken = np.zeros(self.B, np.int64)
+        step_until_serial(self.models, self.terrain.arrays, self.state, self.work, float(t_end), int(min_steps),
+                          int(max_steps), taken)
+        self._kin_cache = None
+        return taken
+
     def next_dt(self) -> np.ndarray:
         """The time step (s) each rover's next step will take, from its speed (Fig. 5.1)."""
         return np.array([time_step_of(self.model, float(v)) for v in self.state.speed])
@@ -334,9 +345,13 @@ class Simulator:
         records_of(self.models, self.state, self.work, rec)
         return rec
 
-    def record(self) -> dict[str, np.ndarray]:
-        """The current state as one step's record (arrays with a leading (B,) axis, SI units)."""
+    def record(self, as_dict: bool = True):
+        """The current state as one step's record (arrays with a leading (B,) axis, SI units): a
+        dict of copies, or (``as_dict`` False) the ``step.RECORD_T`` array itself (the same
+        keys; cheaper)."""
         rec = self._record_array()
+        if not as_dict:
+            return rec
         return {name: np.array(rec[name]) for name in RECORD_T.names}
 
     def summary(self) -> list[dict[str, Any]]:

@@ -26,7 +26,7 @@ import numpy as np
 from .contact import CONTACT_T, effective_stiffness_of, static_forces_into
 from .jit import kernel, parallel_kernel, prange
 from .kinematics import (KIN_T, Q_BOGIE_L, Q_BOGIE_R, Q_PITCH, Q_ROCKER, Q_ROLL, Q_SIZE, Q_STEER, Q_X, Q_Y, Q_YAW,
-                         Q_Z, body_rotation_into, forward_kinematics_into, level_xy, rpy_of)
+                         Q_Z, body_rotation_into, forward_kinematics_into, level_xy, quaternion_into, rpy_of)
 from .mass import centre_of_gravity, vehicle_inertia
 from .motion import LATERAL_T, advance_into, lateral_slip_into, linear_accelerations_of, vertical_stiffness_of
 from .placement import PLACE_OFF_MAP, PLACE_OK, PLACE_T, place_into
@@ -91,7 +91,8 @@ _REC_SCALARS = ("time", "x", "y", "z", "roll", "pitch", "yaw", "level_yaw", "lev
 _REC_WHEELS = ("steering", "normal_force", "contact_angle", "tractive_force", "sinkage", "resistance", "wheel_rate",
                "wheel_angle", "slip", "torque", "power")
 RECORD_T = np.dtype([(k, "f8") for k in _REC_SCALARS] + [(k, "f8", (6,)) for k in _REC_WHEELS]
-                    + [("distance", "f8"), ("work", "f8"), ("energy", "f8"), ("events", "i8"), ("status", "i8")])
+                    + [("quaternion", "f8", (4,)), ("distance", "f8"), ("work", "f8"), ("energy", "f8"),
+                       ("events", "i8"), ("status", "i8")])
 
 #: A rover's scratch for a step.
 STEP_WORK_T = np.dtype([
@@ -175,6 +176,7 @@ def record_into(m, st, kin, R, rec):
     q = st.q
     body_rotation_into(kin.level, q[Q_PITCH], R)
     roll, pitch, yaw = rpy_of(R)
+    quaternion_into(R, rec.quaternion)
     rec.time, rec.x, rec.y, rec.z = st.time, q[Q_X], q[Q_Y], q[Q_Z]
     rec.roll, rec.pitch, rec.yaw = roll, pitch, yaw
     rec.level_yaw, rec.level_roll, rec.body_pitch = q[Q_YAW], q[Q_ROLL], q[Q_PITCH]
@@ -495,6 +497,22 @@ def step_parallel(models, ter, state, work, n_steps, rec, rec_every, taken):
     """``step_serial`` with the rovers spread over the thread pool (``work`` one per rover)."""
     for b in prange(state.shape[0]):
         taken[b] = _step_one(models, ter, state, work, b, b, n_steps, rec, rec_every)
+
+
+@kernel
+def step_until_serial(models, ter, state, work, t_end, min_steps, max_steps, taken):
+    """Steps of every running rover while its next step ends by ``t_end`` (s, its own time; at
+    least ``min_steps``, at most ``max_steps``); ``taken[b]``: the steps rover b took."""
+    m = models[0]
+    for b in range(state.shape[0]):
+        st, ws = state[b], work[b % work.shape[0]]
+        n = 0
+        while st.status == RUNNING and n < max_steps:
+            if n >= min_steps and st.time + time_step_of(m, st.speed) > t_end + 1e-9:
+                break
+            step_rover(m, ter, st, ws)
+            n += 1
+        taken[b] = n
 
 
 @kernel

@@ -176,9 +176,12 @@ def run_mission(args) -> tuple[int, dict]:
                         return True
                 return False
 
-            # the planner (and the recorder, when recording) must hear the goal
+            # the planner (and the recorder, when recording) must hear the goal, and the recorder
+            # every exchange between the nodes (a look-ahead can be answered within a second)
+            exchanges = ("traversability/candidates", "traversability/verdicts", "cmd_steering")
             ready = spin_until(lambda: pub.get_subscription_count() >= len(names) - 2 and state["telemetry"] is not None
-                               and state["status"].startswith("idle"))
+                               and state["status"].startswith("idle")
+                               and (args.bag is None or all(node.count_subscribers(t) >= 2 for t in exchanges)))
             if not ready:
                 dead = [n for n, p in zip(names, kids.procs) if p.poll() is not None]
                 outcome = f"node exited: {', '.join(dead)}" if dead else "nodes did not come up"

@@ -8,9 +8,15 @@ wheel one's angle]), ``plan`` (nav_msgs/Path), ``planner/intermediate_point``
 ``planner/status`` (std_msgs/String, latched) and ``traversability/candidates``
 (geometry_msgs/PoseArray).
 
-At each re-plan it stops the rover, sends the scan's rays to the traversability node, waits
-for the verdicts (bounded by ``traversability_timeout`` wall seconds) and takes the best ray
-not judged unsafe; with none it stops and says why on ``planner/status``.
+The look-ahead runs while the rover drives: once the rover is within ``replan_distance`` +
+``lookahead_lead`` of its intermediate point, the planner sends the scan's rays from where the
+rover is, and keeps following its ray while the traversability node evaluates them; at the
+re-plan (within ``replan_distance``, Sec. 4.4) it takes the best ray not judged unsafe from that
+answer, without stopping (the scan then started at most ``replan_distance`` + ``lookahead_lead``
+before the rover, where the thesis scans from the rover itself).
+Only the first plan of a goal, or a re-plan with no fresh answer, holds the rover still and
+waits (bounded by ``traversability_timeout`` wall seconds). With no safe ray it stops and says
+why on ``planner/status``.
 """
 from __future__ import annotations
 
@@ -56,6 +62,8 @@ PARAMS = {
                                (0.0, 10.0)),
     "control_rate": Param(10.0, "steering updates per simulated second", (0.1, 1000.0), read_only=True),
     "use_traversability": Param(True, "ask the traversability node about the rays before taking one"),
+    "lookahead_lead": Param(0.3, "ask for the next scan's verdicts this far before the re-plan point, m (0: stop "
+                            "and wait at each re-plan)", (0.0, 10.0)),
     "traversability_timeout": Param(120.0, "wall seconds to wait for verdicts before stopping", (0.1, 3600.0)),
     "verdict_match_tolerance": Param(0.02, "verdicts whose candidate points lie this close to the request's answer it "
                                      "even with another stamp (bag replays), m", (0.0, 1.0)),
@@ -84,7 +92,8 @@ class PathPlannerNode(Node):
         self.odom: Odometry | None = None
         self.joints: JointState | None = None
         self.pending_goal = None
-        self.request = None  # (stamp, scan, wall deadline)
+        self.request = None  # (stamp key, scan, wall deadline, message, sent, blocking)
+        self.answer = None  # (scan, safe, reasons) of the last answered look-ahead while driving
         self.last_status = ""
         self.plans = 0
         self.recent_verdicts: list[DiagnosticArray] = []
@@ -164,7 +173,7 @@ class PathPlannerNode(Node):
         except RockerBogieError as exc:
             self.say(f"goal refused: {exc}", error=True)
             return
-        self.request = None
+        self.request = self.answer = None
         self.say(f"goal ({goal[0]:.3f}, {goal[1]:.3f}) accepted")
 
     def _answers(self, msg: DiagnosticArray) -> bool:
@@ -190,17 +199,19 @@ class PathPlannerNode(Node):
         self.use_verdicts(msg)
 
     def use_verdicts(self, msg: DiagnosticArray) -> None:
-        scan = self.request[1]
+        scan, blocking = self.request[1], self.request[5]
         rows = cv.verdicts_from(msg)
+        self.request = None
         if len(rows) != len(scan.heading):
             self.say(f"traversability answered {len(rows)} verdicts for {len(scan.heading)} rays; stopping", error=True)
             self.planner.stopped_reason = "malformed traversability answer"
-            self.request = None
             return
         safe = np.array([r.get("ok") == "true" for r in rows])
         reasons = [r.get("reason", "?") for r in rows]
-        self.request = None
-        self.take(scan, safe, reasons)
+        if blocking:
+            self.take(scan, safe, reasons)
+        else:  # a look-ahead of the next leg, answered while the rover drives: kept for the re-plan
+            self.answer = (scan, safe, reasons)
 
     # -- control -----------------------------------------------------------------------------
     def _rover(self):
@@ -221,25 +232,38 @@ class PathPlannerNode(Node):
     def command(self, speed: float, angle: float) -> None:
         self.pub_cmd.publish(Float64MultiArray(data=[float(speed), float(angle)]))
 
+    def send_request(self, scan, blocking: bool) -> None:
+        """Ask the traversability node about the scan's rays (``blocking``: hold still until it
+        answers; else keep driving and keep the answer for the re-plan)."""
+        stamp = self.now_s()
+        msg = cv.candidates_msg(scan.aim, scan.heading, stamp)
+        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        self.request = (key, scan, time.monotonic() + self.get_parameter("traversability_timeout").value,
+                        msg, time.monotonic(), blocking)
+        self.pub_candidates.publish(msg)
+
     def step_once(self) -> None:
         """One control step: decide, plan when due, steer wheel one."""
         if self.planner is None or self.odom is None:
             return
         cg, w1, yaw = self._rover()
         if self.request is not None:
-            self.command(0.0, 0.0)  # hold still while the look-ahead runs
-            key, scan, deadline, msg, sent = self.request
+            key, scan, deadline, msg, sent, blocking = self.request
+            if blocking:
+                self.command(0.0, 0.0)  # hold still while the look-ahead runs
             if time.monotonic() - sent > RESEND_PERIOD:
                 # Requests are volatile: one published before the traversability node matched
                 # is lost. Re-sending is harmless, the node answers a repeat from its cache.
                 self.pub_candidates.publish(msg)
-                self.request = (key, scan, deadline, msg, time.monotonic())
+                self.request = (key, scan, deadline, msg, time.monotonic(), blocking)
             if time.monotonic() > deadline:
                 self.request = None
-                self.planner.stopped_reason = "no answer from the traversability node"
-                self.say("stopped: no answer from the traversability node "
-                         f"within {self.get_parameter('traversability_timeout').value:g} s", error=True)
-            return
+                if blocking:
+                    self.planner.stopped_reason = "no answer from the traversability node"
+                    self.say("stopped: no answer from the traversability node "
+                             f"within {self.get_parameter('traversability_timeout').value:g} s", error=True)
+            if blocking:
+                return
         d = self.planner.update(cg, w1)
         if d.mode == "idle":
             return
@@ -252,27 +276,51 @@ class PathPlannerNode(Node):
             self.command(0.0, 0.0)
             self.say(f"stopped: {d.reason}", error=True)
             return
+        lead = self.get_parameter("lookahead_lead").value
+        use_lookahead = self.get_parameter("use_traversability").value
         if d.mode == "plan":
+            ans, self.answer = self.answer, None
+            if ans is not None and np.hypot(*(ans[0].origin - cg)) <= lead + self.planner.params.replan_distance:
+                self.plans += 1  # the look-ahead of this leg ran while the rover drove here
+                self.take(*ans)
+                return
             scan = self.planner.scan(cg)
             self.plans += 1
-            if self.get_parameter("use_traversability").value and scan.on_map.any():
-                stamp = self.now_s()
-                msg = cv.candidates_msg(scan.aim, scan.heading, stamp)
-                key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-                self.request = (key, scan, time.monotonic() + self.get_parameter("traversability_timeout").value,
-                                msg, time.monotonic())
-                self.pub_candidates.publish(msg)
+            if use_lookahead and scan.on_map.any():
+                if self.request is not None and self._answers_late(scan):
+                    return
+                self.send_request(scan, blocking=True)
                 for old in reversed(self.recent_verdicts):  # already answered (a replay can run ahead)
                     if self._answers(old):
                         self.use_verdicts(old)
                         return
-                self.pub_rays.publish(cv.ray_markers(scan.samples, scan.cost, None, None, stamp, self.planner.terrain))
+                self.pub_rays.publish(cv.ray_markers(scan.samples, scan.cost, None, None, self.now_s(),
+                                                     self.planner.terrain))
                 self.command(0.0, 0.0)
                 self.say(f"planning: {len(scan.heading)} rays sent to the traversability node")
                 return
             self.take(scan, None, None)
             return
+        if (d.mode == "follow" and use_lookahead and lead > 0 and self.request is None and self.answer is None
+                and self.planner.point is not None
+                and np.hypot(*(cg - self.planner.point)) < self.planner.params.replan_distance + lead):
+            scan = self.planner.scan(cg)
+            if scan.on_map.any():
+                self.send_request(scan, blocking=False)
         self.steer(w1, yaw, d.aim, d.mode)
+
+    def _answers_late(self, scan) -> bool:
+        """At a re-plan with a look-ahead of the next leg still running: wait for it (holding
+        still) if its scan started within ``lookahead_lead`` of the rover, instead of asking
+        again."""
+        pending = self.request[1]
+        if np.hypot(*(pending.origin - scan.origin)) > (self.get_parameter("lookahead_lead").value
+                                                        + self.planner.params.replan_distance):
+            return False
+        self.request = self.request[:5] + (True,)
+        self.command(0.0, 0.0)
+        self.say(f"planning: waiting for the look-ahead of {len(pending.heading)} rays")
+        return True
 
     def take(self, scan, safe, reasons) -> None:
         d = self.planner.choose(scan, safe, reasons)

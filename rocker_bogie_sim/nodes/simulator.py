@@ -41,7 +41,7 @@ from ..bags.writer import BagWriter
 from ..errors import RockerBogieError
 from ..model.kinematics import body_quaternion
 from ..model.params import ControllerParams, load_vehicle
-from ..model.simulator import EVENTS, RUNNING, STATUS, Simulator
+from ..model.simulator import EVENTS, RUNNING, STATUS, Simulator, compile_model
 from ..model.terrain import load_terrain
 from ..ros import conversions as cv
 from ..ros import qos
@@ -66,6 +66,9 @@ PARAMS = {
     "real_time_factor": Param(10.0, "simulated seconds per wall second (1.0 = real time); the node runs at most "
                               "this fast and reports what it reached", (0.01, 1000.0)),
     "publish_rate": Param(20.0, "odom, pose and joint_states per simulated second", (0.1, 1000.0)),
+    "max_publish_hz": Param(400.0, "at most this many state publications per wall second, and a fifth as many of "
+                            "telemetry and markers (at a high real_time_factor they go out less often than "
+                            "publish_rate and telemetry_rate ask)", (1.0, 100000.0)),
     "telemetry_rate": Param(5.0, "telemetry and markers per simulated second", (0.1, 1000.0)),
     "command_timeout": Param(0.5, "a command older than this (simulated s) sets the speed goal to zero and the rover "
                              "brakes (diff_drive_controller's cmd_vel_timeout)", (0.01, 3600.0)),
@@ -97,6 +100,7 @@ class SimulatorNode(Node):
         # declared where the rover can stand; a start it cannot be placed at is refused
         declare_all(self, *start_pose_spec(self.vehicle, self.terrain, self.terrain.scenario.get("start", {})))
         self.ctrl = ControllerParams(dt=p["time_step"], max_time=1.0e6)
+        compile_model(self.get_logger())
         self.sim = Simulator(self.vehicle, self.terrain, self.ctrl, batch=1)
         # publishers
         self.pub_odom = self.create_publisher(Odometry, "odom", qos.STATE_PUB)
@@ -131,6 +135,8 @@ class SimulatorNode(Node):
             self.physics = BagWriter(p["physics_bag"], custom_data={"writer": "rocker_bogie_sim simulator"})
             self.physics.add_topic(PHYSICS_TOPIC, PHYSICS_TYPE, [qos.to_bag_qos(qos.STATE_PUB)])
         self.clock = 0.0  # simulated time, s; monotonic across resets
+        self.pub_wall = self.tel_wall = -math.inf  # wall times of the last state and telemetry publications, s
+        self.rtf_window: list[tuple[float, float]] = []  # (wall s, simulated s) of the last stepping calls
         self.paused = False
         self.reset_model()
         self.pub_terrain.publish(cv.terrain_to_cloud(self.terrain, 0.0))
@@ -151,7 +157,7 @@ class SimulatorNode(Node):
             raise RockerBogieError(f"the rover cannot be placed at start ({x:g}, {y:g}): "
                                    f"{STATUS[int(status[0])]}")
         self.sim.set_command(speed=0.0, curvature=0.0)
-        self.model_t0 = 0.0
+        self.model_t0 = self.clock  # the world's clock when the model's own time was zero
         self.watchdog = CommandWatchdog()
         self.last_pub = self.last_tel = -math.inf
         self.wall0, self.clock0 = time.monotonic(), self.clock
@@ -174,25 +180,46 @@ class SimulatorNode(Node):
             if self.clock >= advance_end:
                 self.go_on.trigger()
                 break
-            self.step_model()
+            self.step_model(until=min(target, advance_end))
         if self.clock < target - rtf * 1.0:  # more than a wall second behind: stop catching up
             self.wall0, self.clock0 = time.monotonic(), self.clock
-        elapsed = time.monotonic() - start_wall
-        if elapsed > 0 and self.clock > start_clock:
-            self.achieved_rtf = 0.9 * self.achieved_rtf + 0.1 * (self.clock - start_clock) / elapsed
+        self.measure_rtf(time.monotonic())
         self.pub_clock.publish(Clock(clock=cv.to_stamp(self.clock)))
 
-    def step_model(self) -> None:
-        """One model step (once the run has ended, one base time step of the world's clock),
-        then the state messages that are due."""
+    def measure_rtf(self, wall: float) -> None:
+        """The real-time factor reached: simulated seconds over wall seconds across the last
+        second or so of stepping calls (idle time between calls included)."""
+        self.rtf_window.append((wall, self.clock))
+        while len(self.rtf_window) > 2 and wall - self.rtf_window[1][0] >= 1.0:
+            self.rtf_window.pop(0)
+        w0, c0 = self.rtf_window[0]
+        if wall - w0 > 0.05:
+            self.achieved_rtf = (self.clock - c0) / (wall - w0)
+
+    def step_model(self, until: float | None = None) -> None:
+        """Model steps, then the state messages that are due: one step, or with ``until`` (the
+        world's simulated time, s) every step that ends by then and before the next
+        publication or the watchdog falls due, in one compiled call (one step each while the
+        physics is recorded, or the watchdog measures a stop). Once the run has ended (tipped,
+        stalled...) the world's clock goes on without the model."""
         self.check_command_age()
-        if self.sim.status[0] == RUNNING:
+        running = self.sim.status[0] == RUNNING
+        single = until is None or self.physics_wanted() or self.watchdog.measuring
+        if running and single:
             self.sim.step()
             self.clock += float(self.sim.last_dt[0])
             self.watchdog.observe(self.clock, float(self.sim.totals.distance[0]), float(self.sim.speed[0]))
             self.write_physics()
+        elif running:
+            publish = self.last_pub + 1.0 / self.get_parameter("publish_rate").value
+            if time.monotonic() - self.pub_wall < 1.0 / self.get_parameter("max_publish_hz").value:
+                publish = math.inf  # no publication is allowed yet: step on to ``until``
+            end = min(until, publish, self.watchdog.expires(self.get_parameter("command_timeout").value))
+            self.sim.step_until(end - self.model_t0, min_steps=1)
+            self.clock = self.model_t0 + float(self.sim.time[0])
+            self.watchdog.observe(self.clock, float(self.sim.totals.distance[0]), float(self.sim.speed[0]))
         else:  # finished (tipped, stalled...): the world's clock goes on
-            self.clock += self.ctrl.dt
+            self.clock = max(self.clock + self.ctrl.dt, until) if until is not None else self.clock + self.ctrl.dt
         self.publish_state()
 
     def advance(self, seconds: float, after_step: Callable[[], None] | None = None) -> float:
@@ -240,6 +267,10 @@ class SimulatorNode(Node):
             self.sim.set_command(speed=0.0, curvature=0.0)
             self.get_logger().info("command timed out: braking")
 
+    def physics_wanted(self) -> bool:
+        """Whether every model step is to be written (``physics_bag``, or ``physics`` subscribers)."""
+        return self.physics is not None or (self.pub_physics is not None and self.pub_physics.get_subscription_count() > 0)
+
     def write_physics(self) -> None:
         """This step as PhysicsStep into ``physics_bag`` and on ``physics`` (the same bytes),
         where either wants it."""
@@ -249,7 +280,7 @@ class SimulatorNode(Node):
         rec = self._record()
         pts = self.sim.contact.point
         soils = [self.terrain.soil_name(int(k)) for k in self.terrain.soil_at(pts[0, :, 0], pts[0, :, 1])]
-        data = physics_step_cdr(rec, body_quaternion(self.sim.config), pts, soils, float(self.sim.last_dt[0]),
+        data = physics_step_cdr(rec, rec["quaternion"], pts, soils, float(self.sim.last_dt[0]),
                                 STATUS[int(self.sim.status[0])])
         if self.physics is not None:
             self.physics.write(PHYSICS_TOPIC, data, int(round(self.clock * 1e9)))
@@ -263,9 +294,9 @@ class SimulatorNode(Node):
         return super().destroy_node()
 
     # -- publishing ------------------------------------------------------------------------
-    def _record(self) -> dict:
-        rec = self.sim.record()
-        rec["time"] = np.array([self.clock])
+    def _record(self):
+        rec = self.sim.record(as_dict=False)
+        rec["time"] = self.clock
         return rec
 
     def publish_state(self, force: bool = False) -> None:
@@ -273,16 +304,22 @@ class SimulatorNode(Node):
         tel_rate = self.get_parameter("telemetry_rate").value
         if not force and self.clock - self.last_pub < 1.0 / rate - 1e-9:
             return
+        wall = time.monotonic()
+        paced = getattr(self, "advanced_to", None) is None  # on wall time (not stepped by ``advance``)
+        if not force and paced and wall - self.pub_wall < 1.0 / self.get_parameter("max_publish_hz").value:
+            return
+        self.pub_wall = wall
         rec = self._record()
-        quat = body_quaternion(self.sim.config)
+        quat = rec["quaternion"]
         self.pub_odom.publish(cv.odometry(rec, quat))
         self.pub_pose.publish(cv.pose_stamped(rec, quat))
         self.pub_joints.publish(cv.joint_state(rec))
         if self.pub_tf is not None:
             self.pub_tf.publish(state_tf(self.joints, rec, quat))
         self.last_pub = self.clock
-        if force or self.clock - self.last_tel >= 1.0 / tel_rate - 1e-9:
-            self.last_tel = self.clock
+        if force or (self.clock - self.last_tel >= 1.0 / tel_rate - 1e-9
+                     and (not paced or wall - self.tel_wall >= 5.0 / self.get_parameter("max_publish_hz").value)):
+            self.last_tel, self.tel_wall = self.clock, wall
             ev = int(self.sim.events[0])
             events = [name for name, bit in EVENTS.items() if ev & bit]
             pts = self.sim.contact.point

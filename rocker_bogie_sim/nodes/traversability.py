@@ -9,11 +9,18 @@ request order, with the request's header), ``traversability/costmap`` (nav_msgs/
 latched: -1 unknown, 0 free .. 100 lethal) and ``traversability/paths`` (MarkerArray: the
 simulated tracks, green through, red not). With ``fan_period`` > 0 it also evaluates a fan of
 its own rays around the rover's heading that often (simulated s), keeping the costmap fresh.
+
+The look-ahead runs in a worker thread (the compiled model releases the GIL), so the node keeps
+taking odometry and answering its services while it evaluates; requests are answered in turn,
+the newest replacing one not yet started, each from the rover's pose at its start. Every
+verdict carries that start (``start_x_m``, ``start_y_m``, ``start_time_s``, simulated) and its
+``age_s`` when published, so a planner that keeps driving knows how old its answer is.
 """
 from __future__ import annotations
 
 import math
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -29,6 +36,7 @@ from ..model.kinematics import configuration_from_pose
 from ..model.lookahead import LookaheadParams, cost_grid, evaluate_candidates
 from ..model.params import ControllerParams, load_vehicle
 from ..model.planner import aim_point
+from ..model.simulator import compile_model
 from ..ros import conversions as cv
 from ..ros import qos
 from ..ros.params import Param, declare_all, values
@@ -38,7 +46,11 @@ __all__ = ["TraversabilityNode", "main", "PARAMS"]
 
 PARAMS = {
     "vehicle": Param("rocky3", "vehicle preset or YAML file", read_only=True),
-    "time_step": Param(0.05, "base model time step of the look-ahead, s", (0.001, 1.0), read_only=True),
+    "time_step": Param(0.1, "base model time step of the look-ahead, s (twice the simulator's: its verdicts agreed "
+                       "with 0.05 s steps on 96 % of 1,024 candidates, benchmarks/lookahead.py)", (0.001, 1.0),
+                       read_only=True),
+    "threads": Param(0, "threads of a look-ahead batch (0: $ROCKER_BOGIE_THREADS, else every core; the simulator "
+                     "beside it needs a small part of one)", (0, 64), read_only=True),
     "max_time": Param(90.0, "simulated time limit per candidate, s", (1.0, 3600.0)),
     "arrive_radius": Param(0.3, "wheel one this close to the candidate point: got there, m", (0.01, 5.0)),
     "margin": Param(1.0, "terrain seen beyond the farthest candidate, m", (0.0, 20.0)),
@@ -76,12 +88,16 @@ class TraversabilityNode(Node):
         p = values(self, PARAMS)
         self.vehicle = load_vehicle(p["vehicle"])
         self.ctrl = ControllerParams(dt=p["time_step"])
+        self.threads = p["threads"] or None
+        compile_model(self.get_logger())
         self.terrain = None
         self.odom: Odometry | None = None
         self.pending: PoseArray | None = None
         self.last_fan = -math.inf
         self.evaluations = 0
         self.answered = None  # (request key, verdicts message) of the last request answered
+        self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="lookahead")
+        self.job: tuple[Future, dict] | None = None
         self.pub_verdicts = self.create_publisher(DiagnosticArray, "traversability/verdicts", qos.COMMAND)
         self.pub_cost = self.create_publisher(OccupancyGrid, "traversability/costmap", qos.LATCHED)
         self.pub_paths = self.create_publisher(MarkerArray, "traversability/paths", qos.LATCHED)
@@ -114,14 +130,25 @@ class TraversabilityNode(Node):
             return
         self.pending = msg  # the newest request replaces an older one not yet run
 
-    def start_pose(self) -> np.ndarray:
+    def start_pose(self) -> tuple[np.ndarray, float]:
+        """The rover's (x, y, yaw) (m, rad) from the last odometry, and its stamp (simulated s)."""
         pose = self.odom.pose.pose
         cfg = configuration_from_pose([pose.position.x, pose.position.y, pose.position.z],
                                       [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w])
-        return np.array([pose.position.x, pose.position.y, float(cfg.yaw)])
+        return np.array([pose.position.x, pose.position.y, float(cfg.yaw)]), cv.from_stamp(self.odom.header.stamp)
+
+    def now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
 
     def step_once(self) -> None:
-        """Answer the pending request, or evaluate the own fan when it is due."""
+        """Publish a finished look-ahead; start the next: the pending request, or the own fan
+        when it is due."""
+        if self.job is not None:
+            future, job = self.job
+            if not future.done():
+                return
+            self.job = None
+            self.finish(job, future)
         if self.terrain is None or self.odom is None:
             return
         if self.pending is not None:
@@ -131,45 +158,56 @@ class TraversabilityNode(Node):
                 self.pub_verdicts.publish(self.answered[1])  # a repeated request: the same answer
                 return
             pts, headings = cv.candidates_from(msg)
-            out = self.evaluate(pts, headings, msg.header)
-            if out is not None:
-                self.answered = (key, out)
+            self.start(pts, headings, msg.header, key)
             return
         period = self.get_parameter("fan_period").value
-        now = self.get_clock().now().nanoseconds * 1e-9
+        now = self.now_s()
         if period > 0 and now - self.last_fan >= period:
             self.last_fan = now
-            start = self.start_pose()
+            start, _ = self.start_pose()
             n = self.get_parameter("fan_rays").value
             view = math.radians(self.get_parameter("fan_view_deg").value)
             hd = start[2] + (np.linspace(-0.5, 0.5, n) * view if n > 1 else np.zeros(1))
             R = self.get_parameter("fan_horizon").value
             pts = start[:2] + R * np.stack([np.cos(hd), np.sin(hd)], -1)
             aims = aim_point(start[:2], pts, self.vehicle.track)
-            self.evaluate(aims, hd, cv.header(now), publish_verdicts=False)
+            self.start(aims, hd, cv.header(now), None)
 
-    def evaluate(self, pts: np.ndarray, headings: np.ndarray, header, publish_verdicts: bool = True):
-        start = self.start_pose()
-        t0 = time.monotonic()
+    def start(self, pts: np.ndarray, headings: np.ndarray, header, key) -> None:
+        """Run a look-ahead of the candidates ``pts`` from the rover's current pose in the worker."""
+        start, start_time = self.start_pose()
+        job = {"pts": pts, "headings": headings, "header": header, "key": key, "start": start,
+               "start_time": start_time, "wall0": time.monotonic()}
+        args = (self.vehicle, self.terrain, start, pts, self.limits(), self.ctrl, self.threads)
+        self.job = (self.worker.submit(evaluate_candidates, *args), job)
+
+    def finish(self, job: dict, future: Future) -> None:
         try:
-            result = evaluate_candidates(self.vehicle, self.terrain, start, pts, self.limits(), self.ctrl)
+            result = future.result()
         except RockerBogieError as exc:
             self.get_logger().error(f"look-ahead refused: {exc}")
-            return None
-        wall = time.monotonic() - t0
+            return
+        wall = time.monotonic() - job["wall0"]
         self.evaluations += 1
         ok = sum(v.ok for v in result.verdicts)
+        age = self.now_s() - job["start_time"]
         self.get_logger().info(f"look-ahead {self.evaluations}: {ok} of {len(result.verdicts)} candidates pass "
-                               f"({result.rover_steps} rover-steps in {wall:.2f} s)")
-        out = cv.verdicts_msg(result.verdicts, header, pts, headings)
-        if publish_verdicts:
+                               f"({result.rover_steps} rover-steps in {wall:.2f} s, {age:.1f} s simulated since "
+                               "its start)")
+        out = cv.verdicts_msg(result.verdicts, job["header"], job["pts"], job["headings"], start=job["start"],
+                              start_time=job["start_time"], age=age, wall=wall)
+        if job["key"] is not None:
             self.pub_verdicts.publish(out)
+            self.answered = (job["key"], out)
         res = self.get_parameter("costmap_resolution").value
         grid, origin = cost_grid(result, res, 0.5 * self.vehicle.track)
-        t = cv.from_stamp(header.stamp)
+        t = cv.from_stamp(job["header"].stamp)
         self.pub_cost.publish(cv.cost_to_grid(grid, origin, res, t))
         self.pub_paths.publish(self.path_markers(result, t))
-        return out
+
+    def destroy_node(self):
+        self.worker.shutdown(wait=True, cancel_futures=True)
+        return super().destroy_node()
 
     def path_markers(self, result, t: float) -> MarkerArray:
         hdr = cv.header(t)

@@ -277,16 +277,25 @@ def candidates_from(msg: PoseArray) -> tuple[np.ndarray, np.ndarray]:
     return pts, hd
 
 
-def verdicts_msg(verdicts: list, request: Header, targets: np.ndarray, headings: np.ndarray) -> DiagnosticArray:
+def verdicts_msg(verdicts: list, request: Header, targets: np.ndarray, headings: np.ndarray, start=None,
+                 start_time: float | None = None, age: float | None = None, wall: float | None = None) -> DiagnosticArray:
     """Per-candidate verdicts, in the request's order and with its header (the planner matches
-    them by stamp): level OK when the rover gets through, ERROR with the reason when not."""
+    them by stamp): level OK when the rover gets through, ERROR with the reason when not. With
+    the look-ahead's ``start`` (x, y, yaw; m, rad) and ``start_time`` (simulated s), its
+    ``age`` when published (simulated s) and ``wall`` (its wall seconds) in every status."""
     out = DiagnosticArray(header=Header(stamp=request.stamp, frame_id=request.frame_id))
+    when = []
+    if start is not None:
+        when += [_kv("start_x_m", float(start[0])), _kv("start_y_m", float(start[1])), _kv("start_yaw_rad", float(start[2]))]
+    for key, val in (("start_time_s", start_time), ("age_s", age), ("wall_s", wall)):
+        if val is not None:
+            when.append(_kv(key, float(val)))
     for k, v in enumerate(verdicts):
         s = v.summary()
         st = DiagnosticStatus(level=DiagnosticStatus.OK if v.ok else DiagnosticStatus.ERROR, name=f"candidate/{k}",
                               hardware_id="traversability", message=v.reason)
         st.values = [_kv("ok", str(v.ok).lower()), _kv("reason", v.reason), _kv("heading_rad", float(headings[k])),
-                     _kv("target_x_m", float(targets[k, 0])), _kv("target_y_m", float(targets[k, 1]))]
+                     _kv("target_x_m", float(targets[k, 0])), _kv("target_y_m", float(targets[k, 1])), *when]
         st.values += [_kv(key, val) for key, val in s.items() if key not in ("ok", "reason", "max_steering_rad")]
         st.values.append(_kv("max_steering_rad", ",".join(f"{a:.4f}" for a in s["max_steering_rad"])))
         out.status.append(st)

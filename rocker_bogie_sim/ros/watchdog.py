@@ -42,6 +42,15 @@ class CommandWatchdog:
         self._measuring = abs(self.speed) >= STANDSTILL_SPEED  # a rover already still is not measured
         return True
 
+    @property
+    def measuring(self) -> bool:
+        """True while a watchdog stop is being measured (observe every step then)."""
+        return self._measuring
+
+    def expires(self, timeout: float) -> float:
+        """The simulated time (s) at which the last command times out (inf while braked)."""
+        return math.inf if self.braking else self.last_command_time + timeout
+
     def observe(self, t: float, distance: float, speed: float) -> None:
         self.speed = float(speed)
         if self._measuring and abs(speed) < STANDSTILL_SPEED:

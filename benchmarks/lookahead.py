@@ -1,0 +1,89 @@
+"""Look-ahead speed and the agreement of coarse time steps with fine ones. Prints one JSON object.
+
+    python benchmarks/lookahead.py [--steps 0.05 0.1 0.2] [--candidates 64] [--threads 2] [--quick]
+
+For every start pose of the set (mars_random at five poses, hill_ahead at three, the six
+specified terrains, side_slope and hill_one_side at their start), 64 candidate points 2 m away
+at headings within +/- 60 deg of the rover's are judged by ``evaluate_candidates`` with each
+base time step; the verdicts of every step are compared with those of the finest (the same
+reason counts as agreement). Reported per step: the agreement over all candidates, the wall
+time per 64-candidate evaluation (mean and worst, cold compile excluded: a warm-up runs first)
+and the rover-steps per second. ``--quick``: mars_random at (5, 5) only.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import numpy as np
+
+from rocker_bogie_sim.model.lookahead import LookaheadParams, evaluate_candidates
+from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
+from rocker_bogie_sim.model.terrain import load_terrain
+
+POSES = [("mars_random", 5.0, 5.0, 0.0), ("mars_random", 4.0, 6.0, 0.5), ("mars_random", 6.5, 4.0, -0.4),
+         ("mars_random", 5.5, 7.0, 1.2), ("mars_random", 7.0, 6.5, 2.5),
+         ("hill_ahead", None, None, None), ("hill_ahead", 2.5, 1.8, 0.4), ("hill_ahead", 3.0, 3.3, -0.5),
+         ("terrain_I", None, None, None), ("terrain_II", None, None, None), ("terrain_III", None, None, None),
+         ("terrain_IV", None, None, None), ("terrain_V", None, None, None), ("terrain_VI", None, None, None),
+         ("side_slope", None, None, None), ("hill_one_side", None, None, None)]
+
+
+def fan(x, y, yaw, k, reach=2.0, half=np.radians(60.0)):
+    hd = yaw + np.linspace(-half, half, k)
+    return np.array([x, y]) + reach * np.stack([np.cos(hd), np.sin(hd)], -1)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=float, nargs="+", default=[0.05, 0.1, 0.2])
+    ap.add_argument("--candidates", type=int, default=64)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--quick", action="store_true")
+    a = ap.parse_args()
+    p = load_vehicle("rocky3")
+    poses = POSES[:1] if a.quick else POSES
+    prm = LookaheadParams()
+    t = load_terrain("mars_random")
+    evaluate_candidates(p, t, (5.0, 5.0, 0.0), fan(5.0, 5.0, 0.0, 2), prm, threads=a.threads)  # warm-up
+    verdicts = {dt: [] for dt in a.steps}
+    walls = {dt: [] for dt in a.steps}
+    rates = {dt: [] for dt in a.steps}
+    per_pose = []
+    for name, x, y, yaw in poses:
+        t = load_terrain(name)
+        if x is None:
+            s = t.scenario["start"]
+            x, y, yaw = s["x"], s["y"], s.get("yaw", 0.0)
+        pts = fan(x, y, yaw, a.candidates)
+        row = {"terrain": name, "start": [x, y, yaw]}
+        for dt in a.steps:
+            t0 = time.perf_counter()
+            r = evaluate_candidates(p, t, (x, y, yaw), pts, prm, ControllerParams(dt=dt), threads=a.threads)
+            wall = time.perf_counter() - t0
+            verdicts[dt] += [v.reason for v in r.verdicts]
+            walls[dt].append(wall)
+            rates[dt].append(r.rover_steps / wall)
+            row[f"dt={dt:g}"] = {"wall_s": round(wall, 3), "ok": sum(v.ok for v in r.verdicts),
+                                 "rover_steps": r.rover_steps}
+        per_pose.append(row)
+    fine = verdicts[min(a.steps)]
+    out = {"benchmark": "look-ahead", "candidates": a.candidates, "reach_m": 2.0, "threads": a.threads,
+           "poses": len(poses), "results": {}, "per_pose": per_pose,
+           "machine": {"cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
+                       "processor": platform.machine()}}
+    for dt in a.steps:
+        v = verdicts[dt]
+        out["results"][f"dt={dt:g}"] = {
+            "agreement_with_finest": round(float(np.mean([x == y for x, y in zip(v, fine)])), 4),
+            "ok_fraction": round(float(np.mean([x == "ok" for x in v])), 4),
+            "wall_s_mean": round(float(np.mean(walls[dt])), 3), "wall_s_max": round(float(np.max(walls[dt])), 3),
+            "rover_steps_per_s": int(np.mean(rates[dt]))}
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
