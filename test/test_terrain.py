@@ -161,6 +161,31 @@ def test_plateau_peak_and_tilt():
     assert s.height(1.0, 3.5) == pytest.approx(np.tan(np.radians(20)))
 
 
+def test_the_thesis_mesh_rounds_lengths_down_to_decimetres_and_keeps_heights():
+    # Sec. 5.1: a 0.1 m mesh, every input but the heights and depths rounded down to the
+    # decimetre. A 0.15 m crevasse at 2.55 m becomes 0.1 m at 2.5 m: node 2.5 at depth, its
+    # walls sloping over one cell each; a 0.25 m ramp base becomes 0.2 m; a vertical step
+    # rises over one cell.
+    fine = {"features": [{"type": "crevasse", "x": 2.55, "width": 0.15, "depth": 0.123},
+                         {"type": "up_ramp", "x": 3.57, "base": 0.25, "height": 0.1},
+                         {"type": "step", "x": 4.51, "height": 0.07}]}
+    t = specified_terrain({**fine, "mesh": "thesis"})
+    assert t.resolution == 0.1
+    assert t.height(2.5, 1.0) == pytest.approx(-0.123) and t.height(2.45, 1.0) == pytest.approx(-0.0615)
+    assert t.height(2.6, 1.0) == pytest.approx(0.0) and t.height(2.4, 1.0) == pytest.approx(0.0)
+    assert t.height(3.6, 1.0) == pytest.approx(0.05) and t.height(3.7, 1.0) == pytest.approx(0.1)
+    assert t.height(4.45, 1.0) == pytest.approx(0.1 + 0.035) and t.height(4.5, 1.0) == pytest.approx(0.17)
+    f = specified_terrain(fine)  # the default mesh keeps 1 cm and the lengths
+    assert f.resolution == 0.01 and f.height(2.5, 1.0) == pytest.approx(0.0) and f.height(2.6, 1.0) == pytest.approx(-0.123)
+    th = load_terrain("terrain_V_thesis", height=0.3, width=0.25)  # overrides are rounded as inputs are
+    assert th.height(2.5, 2.5) == pytest.approx(-0.3) and th.height(2.6, 2.5) == pytest.approx(-0.3)
+    assert th.height(2.7, 2.5) == pytest.approx(0.0)
+    with pytest.raises(TerrainError, match="'mesh' = 'coarse'; allowed: fine, thesis"):
+        specified_terrain({"mesh": "coarse"})
+    with pytest.raises(TerrainError, match="contradicts it"):
+        specified_terrain({"mesh": "thesis", "resolution": 0.01})
+
+
 @pytest.mark.parametrize("feature, words", [
     ({"type": "volcano", "x": 1}, "type = 'volcano'"),
     ({"type": "step", "height": 0.1}, "needs 'x'"),
@@ -179,6 +204,7 @@ def test_every_preset_loads_and_overrides():
     names = set(terrain_presets())
     assert {"flat", "terrain_I", "terrain_II", "terrain_III", "terrain_IV", "terrain_V", "terrain_VI",
             "side_slope", "mars_random"} <= names
+    assert {f"terrain_{n}_thesis" for n in ("I", "II", "III", "IV", "V", "VI")} <= names
     for n in names:
         t = load_terrain(n)
         assert t.name == n and "start" in t.scenario

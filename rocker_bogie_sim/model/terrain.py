@@ -547,6 +547,26 @@ def _check_feature(k: int, raw: Any, where: str) -> tuple[str, dict[str, Any]]:
     return kind, f
 
 
+#: Specified-terrain meshes: "fine" (the given resolution, lengths as given) and "thesis".
+MESHES = ("fine", "thesis")
+#: The thesis's specified-terrain mesh (m, Sec. 5.1).
+THESIS_MESH = 0.1
+_LENGTHS = ("x", "base", "up_base", "down_base", "length", "width", "wall_base", "y_min", "y_max", "y", "radius",
+            "x0", "y0")
+
+
+def _floored(k: int, feature: Any, where: str) -> Any:
+    """A feature with its lengths rounded down to the decimetre (the thesis's program, Sec. 5.1)."""
+    if not isinstance(feature, Mapping):
+        return feature  # refused by _check_feature
+    out = dict(feature)
+    for key in _LENGTHS:
+        v = out.get(key)
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+            out[key] = round(math.floor(v / THESIS_MESH + 1e-9) * THESIS_MESH, 10)
+    return out
+
+
 def specified_terrain(spec: Mapping[str, Any], *, name: str = "specified", soils: tuple[SoilSpec, ...] = (ROCK, SAND)) -> Terrain:
     """A terrain built from a readable list of features across the path (thesis Sec. 5.1).
 
@@ -557,12 +577,28 @@ def specified_terrain(spec: Mapping[str, Any], *, name: str = "specified", soils
     lengths, ``height`` or ``depth`` (m), optional lateral extent ``y_min``/``y_max`` (m) so a
     feature can lie under one side only, and optional ``soil`` for the feature's own nodes.
     Features add up.
+
+    ``mesh: thesis`` builds the terrain as the thesis's program did (Sec. 5.1): a 0.1 m mesh
+    with every length of the features (positions, bases, lengths, widths) rounded down to the
+    decimetre; heights and depths are kept. A step or a crevasse wall then spans one mesh cell
+    (it slopes over 0.1 m instead of standing vertical), and a crevasse of width w has its
+    nodes x <= X < x + w at depth: w wide at half depth, w + 0.1 m at the top. The default,
+    ``mesh: fine``, keeps ``resolution`` and the lengths as given.
     """
     where = f"terrain '{name}'"
-    allowed = {"size", "resolution", "base_height", "soil", "features", "origin"}
+    allowed = {"size", "resolution", "base_height", "soil", "features", "origin", "mesh"}
     unknown = sorted(set(spec) - allowed)
     if unknown:
         raise TerrainError(f"{where}: unknown key '{unknown[0]}' for a specified terrain; allowed: {', '.join(sorted(allowed))}")
+    mesh = spec.get("mesh", "fine")
+    if mesh not in MESHES:
+        raise TerrainError(f"{where}: 'mesh' = {mesh!r}; allowed: {', '.join(MESHES)}")
+    if mesh == "thesis":
+        if "resolution" in spec and abs(float(spec["resolution"]) - THESIS_MESH) > 1e-12:
+            raise TerrainError(f"{where}: 'mesh: thesis' is a {THESIS_MESH:g} m mesh; "
+                               f"'resolution' = {spec['resolution']!r} contradicts it (leave it out)")
+        spec = {**spec, "resolution": THESIS_MESH,
+                "features": [_floored(k, f, where) for k, f in enumerate(spec.get("features", []) or [])]}
     size = spec.get("size", [5.0, 5.0])
     if not (isinstance(size, Sequence) and len(size) == 2):
         raise TerrainError(f"{where}: 'size' = {size!r} must be [length_x, width_y] in m")

@@ -1,0 +1,13 @@
+# Terrain II on the thesis's own mesh (Sec. 5.1): 0.1 m nodes and every length of the feature
+# rounded down to the decimetre (heights and depths kept), so steps and walls span one
+# 0.1 m cell. Use this one, not terrain_II (1 cm, vertical walls), to compare with the thesis.
+name: terrain_II_thesis
+kind: specified
+size: [5.0, 5.0]
+mesh: thesis
+soil: rock
+main_feature: 0
+start: {x: 1.5, y: 2.5, yaw: 0.0}
+goal: {x: 4.0, y: 2.5}
+features:
+  - {type: up_ramp, x: 2.5, base: 0.1, height: 0.1}
