@@ -19,7 +19,7 @@ from .model.kinematics import body_quaternion, body_rpy
 from .model.placement import steer_and_place
 from .model.steering import yaw_rate_from_radius, yaw_rate_from_wheel_one
 from .model.mass import mass_properties
-from .model.params import WHEEL_NAMES, load_vehicle, vehicle_presets
+from .model.params import TRACTION_LAWS, WHEEL_NAMES, load_vehicle, vehicle_presets
 from .model.terrain import load_terrain, terrain_presets
 
 __all__ = ["main", "placement_report"]
@@ -192,7 +192,7 @@ def drive_report(args: argparse.Namespace) -> dict[str, Any]:
         [terrain.scenario["goal"]["x"], terrain.scenario["goal"]["y"]] if "goal" in terrain.scenario else None)
     if x is None or y is None or goal is None:
         raise RockerBogieError(f"terrain '{terrain.name}' names no start pose or goal: give --x, --y and --goal")
-    ctrl_kw = {"max_time": args.max_time}
+    ctrl_kw = {"max_time": args.max_time, "traction_law": args.traction}
     if args.dt is not None:
         ctrl_kw["dt"] = args.dt
     if args.speed is not None:
@@ -253,6 +253,9 @@ def build_parser() -> argparse.ArgumentParser:
     dr.add_argument("--speed", type=float, default=None, help="forward-speed goal, m/s (band [v, v + 0.01]; default 0.05)")
     dr.add_argument("--dt", type=float, default=None, help="base time step, s (default 0.05)")
     dr.add_argument("--max-time", type=float, default=300.0, help="simulated time limit, s (default 300)")
+    dr.add_argument("--traction", choices=TRACTION_LAWS, default="optimal",
+                    help="traction law: optimal (the allocation that minimises the largest ratio of tractive to "
+                         "normal force) or thesis (Chottiner's C_p split); default optimal")
     dr.add_argument("--out", default=None, help="folder for run.csv, run.npz, summary.json (and the plots)")
     dr.add_argument("--plot", action="store_true", help="also write side_profile.png and time_series.png into --out")
     dr.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")

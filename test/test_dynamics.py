@@ -12,7 +12,7 @@ from rocker_bogie_sim.model.traction import time_step, traction_control
 from rocker_bogie_sim.model.kinematics import Configuration
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import EVENTS, Simulator
-from rocker_bogie_sim.model.terrain import load_terrain, specified_terrain, terrain_from_array
+from rocker_bogie_sim.model.terrain import SAND, SoilSpec, load_terrain, specified_terrain, terrain_from_array
 
 ROCKY = load_vehicle("rocky3")
 PROTO = load_vehicle("rocky3_prototype")
@@ -397,11 +397,70 @@ def test_sand_sinkage_and_resistance_match_bekker():
     assert rec["torque"][-1, 0] == pytest.approx(fr * ROCKY.r, rel=1e-3)
 
 
-def test_wall_higher_than_the_wheel_stalls():
-    wall = specified_terrain({"resolution": 0.01, "features": [{"type": "step", "x": 2.2, "height": 0.3}]}, name="wall")
-    sim, rec = run(wall, x=1.7, max_time=120.0, stall_time=5.0)
-    assert sim.summary()[0]["outcome"] == "stalled"
-    assert rec["x"][-1, 0] + ROCKY.d1 + ROCKY.a < 2.2  # the front axle never gets past the step face
+def test_sand_efficiency_counts_the_work_against_the_rolling_resistance():
+    # On flat sand nothing is climbed: the motors' work goes into the soil's rolling resistance
+    # and the startup's kinetic energy m v^2 / 2. The thesis's sand efficiency (work required,
+    # resistance included, over motor work) is then close to 1; the rock formula (potential
+    # energy over motor work) has nothing to count.
+    sim, rec = run(load_terrain("flat", soil="sand"), max_time=30.0)
+    s = sim.summary()[0]
+    kinetic = 0.5 * sim.m_t * float(rec["speed"][-1, 0]) ** 2
+    assert s["resistance_work_J"] > 0.0 and s["climb_efficiency"] is None
+    assert s["resistance_work_J"] + kinetic == pytest.approx(s["energy_J"], rel=0.02)
+    assert s["efficiency"] == pytest.approx(1.0, abs=0.03)
+    # on rock the two agree (no resistance)
+    sim, _ = run(tilt(slope_x_deg=10.0), max_time=20.0)
+    s = sim.summary()[0]
+    assert s["resistance_work_J"] == 0.0 and s["efficiency"] == s["climb_efficiency"] > 0.0
+
+
+def _ramp(deg, mu):
+    base = 0.6
+    return specified_terrain({"resolution": 0.01, "features": [{"type": "up_ramp", "x": 2.0, "base": base,
+                                                                 "height": base * np.tan(np.radians(deg))}]},
+                             name=f"ramp_{deg:g}", soils=(SoilSpec("rock", mu, None), SAND))
+
+
+def _sign_changes(v, floor=1e-4):
+    moving = v[np.abs(v) > floor]
+    return int(np.sum(np.sign(moving[1:]) != np.sign(moving[:-1])))
+
+
+def test_a_ramp_steeper_than_friction_allows_is_not_climbed_and_the_rover_comes_to_rest():
+    # With every tire on a slope theta the smallest largest ratio of tractive to normal force
+    # that holds the rover is tan(theta) at every tire (test_traction). With mu = 0.5 a 30 deg
+    # ramp (0.577) cannot be climbed once the rear wheels are on it; a 25 deg one (0.466) can.
+    mu = 0.5
+    sim, rec = run(_ramp(30.0, mu), max_time=120.0, goal=(4.0, 2.5), stall_time=10.0)
+    s = sim.summary()[0]
+    assert s["outcome"] == "stalled" and s["traction_limit"] == "friction"
+    assert np.tan(np.radians(30.0)) > mu
+    x_top = 2.0 + 0.6
+    assert sim.contact.point[0, 0, 0] < x_top  # the front wheel never reached the top
+    # it rests (no forwards/backwards swing): one roll back from where it lost its grip
+    v = rec["speed"][:, 0]
+    assert _sign_changes(v) <= 1
+    last = rec["time"][:, 0] > rec["time"][-1, 0] - 5.0
+    assert np.abs(v[last]).max() < 1e-3
+    sim, _ = run(_ramp(25.0, mu), max_time=120.0, goal=(4.0, 2.5), stall_time=10.0)
+    assert sim.summary()[0]["outcome"] == "reached" and np.tan(np.radians(25.0)) < mu
+
+
+@pytest.mark.parametrize("law, height", [("optimal", 0.24), ("thesis", 0.12), ("thesis", 0.3)])
+def test_a_rover_stalled_against_a_wall_comes_to_rest_instead_of_rocking(law, height):
+    # Walls taller than the law climbs (the optimal law climbs 0.21 m, the thesis's 0.06 m).
+    # Held there for a minute: without coming to rest where its traction balances, the rover
+    # swings about that point for ever (measured: 46-76 changes of direction in 60 s, 0.08 m/s
+    # in the last 5 s); it rolls back and settles within a few (3-6 measured).
+    wall = specified_terrain({"resolution": 0.01, "features": [{"type": "step", "x": 2.2, "height": height}]},
+                             name="wall")
+    sim, rec = run(wall, x=1.7, max_time=200.0, stall_time=60.0, traction_law=law)
+    s = sim.summary()[0]
+    assert s["outcome"] == "stalled" and s["traction_limit"] == "friction"
+    v = rec["speed"][:, 0]
+    assert _sign_changes(v) <= 8
+    last = rec["time"][:, 0] > rec["time"][-1, 0] - 5.0
+    assert np.abs(v[last]).max() < 1e-6
 
 
 def test_steep_side_slope_slips_laterally_and_a_gentle_one_does_not():

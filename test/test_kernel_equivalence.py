@@ -8,6 +8,7 @@ import shutil
 import subprocess
 import sys
 import textwrap
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -69,16 +70,28 @@ _PARTING = {("terrain_V", "readme"), ("terrain_VI", "readme")}
 
 
 def test_drives_over_every_terrain_end_as_the_numpy_model_ended():
+    """The thesis's traction law as the numpy model ran it (motors without limits, its
+    assumption 11). Two rules came after it: a stalled
+    rover comes to rest where its traction balances instead of swinging about that point, and
+    the controller's force grows from what the tires gave (anti-windup). A drive in which the
+    first never acted must end where the numpy model's ended; one in which it did, stalled as
+    that one did (its resting place is its own)."""
     ref = json.loads((FIXTURES / "drive_reference.json").read_text())["drives"]
     assert len(ref) == 24
+    exact = 0
     for r in ref:
-        sim = Simulator(load_vehicle(r["vehicle"]), load_terrain(r["terrain"]), ControllerParams(max_time=300.0))
+        vehicle = replace(load_vehicle(r["vehicle"]), motor_stall_torque=None, motor_no_load_speed=None)
+        sim = Simulator(vehicle, load_terrain(r["terrain"]), ControllerParams(max_time=300.0, traction_law="thesis"))
         sim.reset(*r["start"], goal=r["goal"])
         sim.run(record=False)
         summary = sim.summary()[0]
         end = sim.record()
         where = (r["terrain"], r["kind"])
         assert summary["outcome"] == r["outcome"], where
+        if summary["stall_rests"]:
+            assert summary["outcome"] == "stalled", where
+            continue
+        exact += 1
         f = r["final"]
         dpos = np.hypot(float(end["x"][0]) - f["x"], float(end["y"][0]) - f["y"])
         dang = max(abs(float(end[k][0]) - f[k]) for k in ("yaw", "roll", "pitch", "bogie_left", "bogie_right"))
@@ -87,6 +100,7 @@ def test_drives_over_every_terrain_end_as_the_numpy_model_ended():
             assert dpos < 5e-3 and datt < 5e-3 and dang < 0.05, where
         else:
             assert dpos < 1e-3 and dang < 1e-3 and summary["steps"] == r["steps"], where
+    assert exact >= 19  # measured: 19 of 24 never came to a stalled rest
 
 
 def _runs(terrain, B, threads, steps=40):

@@ -16,11 +16,13 @@ ROCKY = load_vehicle("rocky3")
 @pytest.fixture(scope="module")
 def tipping():
     """hill_one_side at 0.2 m: driving straight puts the left wheels up a ramp and tips the
-    rover over to the right; turning right (away from the ramp) stays on flat ground."""
+    rover over to the right (its frame meets the ramp on the way: interference allowed, so the
+    tip is what ends it); turning right (away from the ramp) stays on flat ground."""
     t = load_terrain("hill_one_side", height=0.2)
     targets = np.array([[4.2, 2.5], [3.0, 1.2]])
     return t, evaluate_candidates(ROCKY, t, (1.8, 2.5, 0.0), targets,
-                                  LookaheadParams(max_roll=1.6, max_pitch=1.6, allow_side_lift=True))
+                                  LookaheadParams(max_roll=1.6, max_pitch=1.6, allow_side_lift=True,
+                                                  allow_interference=True))
 
 
 def test_a_candidate_that_tips_is_rejected_and_a_flat_one_accepted(tipping):
@@ -40,7 +42,8 @@ def test_a_candidate_that_tips_is_rejected_and_a_flat_one_accepted(tipping):
 def test_candidates_at_once_equal_one_at_a_time(tipping):
     t, res = tipping
     single = evaluate_candidates(ROCKY, t, (1.8, 2.5, 0.0), [[3.0, 1.2]],
-                                 LookaheadParams(max_roll=1.6, max_pitch=1.6, allow_side_lift=True))
+                                 LookaheadParams(max_roll=1.6, max_pitch=1.6, allow_side_lift=True,
+                                                  allow_interference=True))
     a, b = res.verdicts[1], single.verdicts[0]
     assert a.reason == b.reason
     assert a.time == pytest.approx(b.time, abs=1e-9)

@@ -271,7 +271,8 @@ def test_planner_bad_parameters_fail_at_start(harness):
 # -- traversability ---------------------------------------------------------------------------
 
 def test_traversability_rejects_a_tipping_candidate_and_accepts_a_flat_one(harness):
-    node = harness.add(TraversabilityNode(**harness.kw(max_roll=1.6, max_pitch=1.6, allow_side_lift=True)))
+    node = harness.add(TraversabilityNode(**harness.kw(max_roll=1.6, max_pitch=1.6, allow_side_lift=True,
+                                                       allow_interference=True)))
     world = harness.node("world")
     tp = world.create_publisher(PointCloud2, "terrain", qos.LATCHED)
     tp.publish(cv.terrain_to_cloud(load_terrain("hill_one_side", height=0.2)))

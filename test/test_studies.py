@@ -21,14 +21,19 @@ ROCKY = load_vehicle("rocky3")
 BIN = Path(sys.executable).parent
 
 
-def test_a_step_taller_than_the_wheel_cannot_be_climbed():
+def test_rocky_climbs_a_step_of_one_and_a_half_wheel_diameters_and_not_two_and_a_half():
+    # Rocker-bogie rovers climb steps of 1.5-2 wheel diameters: the middle and rear wheels
+    # press the front one against the face, up which it climbs on friction (the optimal
+    # traction law, the default). A 0.30 m wall (2.6 D) pitches it over or stops it.
     diameter = 2 * ROCKY.r
-    with Runner(jobs=2) as runner:  # a 0.02 m step and a 0.13 m one, taller than the 0.117 m wheel
-        res = climb_like("climb", terrain="step", spec=SearchSpec(0.02, 0.13, 0.11, 0.11), runner=runner)
-    low, tall = res["trials"]
-    assert tall["size"] > diameter and not tall["passed"] and tall["outcome"] in ("stalled", "tipped")
-    assert low["passed"]  # the low step is crossed: the test can fail both ways
-    assert res["max_height_m"] == 0.02 < diameter
+    with Runner(jobs=2) as runner:
+        res = climb_like("climb", terrain="step", spec=SearchSpec(0.06, 0.30, 0.12, 0.12), runner=runner)
+    sizes = [t["size"] for t in res["trials"]]
+    assert sizes == pytest.approx([0.06, 0.18, 0.30])
+    low, mid, tall = res["trials"]
+    assert low["passed"] and mid["passed"] and mid["size"] > 1.5 * diameter
+    assert not tall["passed"] and tall["outcome"] in ("stalled", "tipped")
+    assert res["max_height_m"] == pytest.approx(0.18)
 
 
 def test_a_crevasse_narrower_than_the_rim_is_crossed_at_any_depth():

@@ -197,9 +197,10 @@ def test_assert_reaches_reports_the_closest_approach(rover_sim):
 
 @pytest.mark.parametrize("mode", MODES)
 def test_assert_no_event_names_when_and_where_it_occurred(rover_sim, ros_harness, mode):
-    """Against a 0.3 m step (the wheels are 0.059 m in radius) the rover stalls: the model's
-    stall detection ends the run about 20 s after it stops moving."""
-    sim = rover_sim("step", terrain_height=0.3, mode=mode)
+    """Against a 0.3 m step the rover with the thesis's traction law stalls (it climbs 0.06 m;
+    the optimal law climbs 0.21 m and pitches over taller walls): the model's stall detection
+    ends the run about 20 s after it stops moving."""
+    sim = rover_sim("step", terrain_height=0.3, mode=mode, params={"traction_law": "thesis"})
     Driver(ros_harness, sim, speed=0.07)
     sim.assert_no_event("tipped")
     with pytest.raises(AssertionError, match=r"event 'stalled' occurred at t = \d+\.\d+ s with base_link at "

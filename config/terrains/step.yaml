@@ -1,5 +1,6 @@
-# A vertical step across the path on flat rock: the rover must climb a wall of `height`
-# (the wheel-diameter rule: a step taller than the wheel cannot be climbed).
+# A vertical step across the path on flat rock: the rover must climb a wall of `height`.
+# Rocker-bogie rovers climb steps of 1.5 to 2 wheel diameters: the middle and rear wheels
+# push the front wheel against the face and it climbs it on friction.
 name: step
 kind: specified
 size: [5.0, 5.0]

@@ -27,7 +27,7 @@ from .terrain import Terrain
 __all__ = ["LookaheadParams", "Verdict", "LookaheadResult", "evaluate_candidates", "cost_grid", "REASONS"]
 
 #: Why a candidate is not traversable (``Verdict.reason``); "ok" when it is.
-REASONS = ("ok", "stalled", "tipped", "side_lift", "stop_hit", "roll_limit", "pitch_limit", "slip_limit",
+REASONS = ("ok", "stalled", "tipped", "side_lift", "stop_hit", "roll_limit", "pitch_limit", "slip_limit", "interference",
            "beyond_horizon", "timeout", "no_placement")
 
 _FIELDS = {
@@ -49,7 +49,8 @@ class LookaheadParams:
     candidate point ends the run as a success (m; the planner's 0.3 m re-plan distance);
     margin: terrain kept beyond the farthest candidate point (m); max_roll / max_pitch: body
     attitude limits (rad); max_slip: lateral slip of the centre of gravity over the run (m);
-    allow_stop_hit / allow_side_lift: whether a stop hit or one side lifting off is tolerated;
+    allow_stop_hit / allow_side_lift / allow_interference: whether a stop hit, one side lifting
+    off, or the body or a link touching the terrain (``interference``) is tolerated;
     speed: forward-speed goal (m/s).
     """
 
@@ -62,17 +63,19 @@ class LookaheadParams:
     speed: float = 0.05
     allow_stop_hit: bool = True
     allow_side_lift: bool = False
+    allow_interference: bool = False
     source: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         check_fields(self, _FIELDS, self.source)
-        for name in ("allow_stop_hit", "allow_side_lift"):
+        for name in ("allow_stop_hit", "allow_side_lift", "allow_interference"):
             if not isinstance(getattr(self, name), bool):
                 raise ParameterError(name, getattr(self, name), "must be true or false", self.source)
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None, source: str | None = None) -> "LookaheadParams":
-        return params_from_mapping(cls, data, (*_FIELDS, "allow_stop_hit", "allow_side_lift"), "look-ahead", source)
+        return params_from_mapping(cls, data, (*_FIELDS, "allow_stop_hit", "allow_side_lift", "allow_interference"),
+                                  "look-ahead", source)
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,8 @@ from .jit import kernel
 from .kinematics import Q_ROLL, Q_X, Q_Y, Q_YAW, Q_Z, level_frame_into
 from .traction import tangent_of
 
-__all__ = ["LATERAL_T", "lateral_slip_into", "linear_accelerations_of", "vertical_stiffness_of", "advance_into"]
+__all__ = ["LATERAL_T", "lateral_slip_into", "linear_accelerations_of", "vertical_stiffness_of", "travel_of",
+           "stall_rest_of", "advance_into"]
 
 #: One rover's lateral dynamics: per wheel the lateral load each tire must hold f_z =
 #: f_L + f_tau (N, Eq. 3.27, 3.31, 3.34), its friction limit 0.75 mu f_c (N, assumption 21), the
@@ -127,22 +128,56 @@ def vertical_stiffness_of(m, con, k_e):
 
 
 @kernel
-def advance_into(m, q, dt, speed, a_x, a_vert, curvature, turn_rate, pivot_x, a_lat, yaw_accel, k_vertical):
-    """Move the body with the joints locked over one step (Eq. 4.2-4.8 with Eq. 4.39), in place
-    in the configuration ``q``; returns the new forward speed (m/s).
-
-    Uniform acceleration (assumption 31): the Ackerman pivot point (pivot_x, 0) of the level
-    frame travels s = V dt + A_x dt^2 / 2 along its arc of curvature ``curvature`` (or the body
-    turns in place at ``turn_rate``), so the body yaws by kappa s; lateral and yaw slip add
-    A_z dt^2 / 2 and alpha_y dt^2 / 2, and the vertical motion is A_y dt^2 / 2: the initial
-    vertical and lateral velocity terms are dropped as Eq. 4.39 says. The arc is integrated
-    exactly (the composition of homogeneous transforms in Eq. 4.7 to first order).
+def travel_of(speed, a_x, dt):
+    """Distance (m) the Ackerman pivot travels in a step and the new forward speed (m/s) under
+    uniform acceleration ``a_x`` (assumption 31): s = V dt + A_x dt^2 / 2, V + A_x dt.
 
     No rebound: a step in which the forces would reverse the motion ends at rest (after
     v^2 / 2|A| of travel). Tire-ground contacts have no damping in the thesis's model, and with
     the forward velocity kept between steps (Eq. 4.2) a stiff contact such as a wall would
     otherwise throw the rover back faster than it came, the energy growing each step (the
-    explicit update of a spring with omega dt ~ 0.5). From rest it moves either way.
+    explicit update of a spring with omega dt ~ 0.5). From rest it moves either way, unless
+    its acceleration is below 1e-9 m/s^2: forces that balance to within their rounding (a
+    traction allocation solved by bisection) leave a rover at rest where it is.
+    """
+    if speed == 0.0 and abs(a_x) < 1e-9:
+        return 0.0, 0.0
+    s = speed * dt + 0.5 * a_x * dt * dt
+    new_speed = speed + a_x * dt
+    if speed != 0.0 and np.sign(new_speed) != np.sign(speed):
+        s = -speed * speed / (2.0 * a_x) if a_x != 0.0 else 0.0
+        new_speed = 0.0
+    return s, new_speed
+
+
+@kernel
+def stall_rest_of(s_prev, a_prev, a_x):
+    """Where a stalled rover comes to rest (m, from where it is, along its path): the point
+    between the last step's start and here at which the forward force changes sign, by linear
+    interpolation of the accelerations a_prev (there) and a_x (here), which have opposite signs:
+    s = s_prev a_x / (a_prev - a_x), between -s_prev and 0.
+
+    Used when the tires are at their limit (the traction cannot be raised to hold the rover
+    where it is) and the rover has come to rest or rolls back against its command: the forces
+    that push it on and pull it back then depend on where it is only, and without damping in the
+    model it would swing about that point for ever, forwards and backwards (a limit cycle). A
+    real tire's traction grows with its slip, which grows as the rover rolls back under a
+    spinning wheel: that damps the swing, and the rover stops where its traction balances.
+    """
+    return s_prev * a_x / (a_prev - a_x)
+
+
+@kernel
+def advance_into(m, q, dt, s, a_vert, curvature, turn_rate, pivot_x, a_lat, yaw_accel, k_vertical):
+    """Move the body with the joints locked over one step (Eq. 4.2-4.8 with Eq. 4.39), in place
+    in the configuration ``q``.
+
+    The Ackerman pivot point (pivot_x, 0) of the level frame travels ``s`` (m, ``travel_of``)
+    along its arc of curvature ``curvature`` (or the body turns in place at ``turn_rate``), so
+    the body yaws by kappa s; lateral and yaw slip add A_z dt^2 / 2 and alpha_y dt^2 / 2, and
+    the vertical motion is A_y dt^2 / 2: the initial vertical and lateral velocity terms are
+    dropped as Eq. 4.39 says. The arc is integrated exactly (the composition of homogeneous
+    transforms in Eq. 4.7 to first order).
 
     Without the vertical velocity the vertical update is a fixed-point step on the body height,
     dz = (f_z - m_t g) dt^2 / (2 m_t), which overshoots the height where the tires carry the
@@ -150,11 +185,6 @@ def advance_into(m, q, dt, speed, a_x, a_vert, curvature, turn_rate, pivot_x, a_
     past its travel). The step is therefore dz = (f_z - m_t g) / max(2 m_t / dt^2, K):
     unchanged below that stiffness, a Newton step on the vertical balance above it.
     """
-    s = speed * dt + 0.5 * a_x * dt * dt
-    new_speed = speed + a_x * dt
-    if speed != 0.0 and np.sign(new_speed) != np.sign(speed):
-        s = -speed * speed / (2.0 * a_x) if a_x != 0.0 else 0.0
-        new_speed = 0.0
     in_place = turn_rate != 0.0
     ks = curvature * s
     dpsi = turn_rate * dt if in_place else ks
@@ -176,4 +206,3 @@ def advance_into(m, q, dt, speed, a_x, a_vert, curvature, turn_rate, pivot_x, a_
     q[Q_Y] += L[1, 0] * dx + L[1, 1] * dy + L[1, 2] * dz
     q[Q_Z] += L[2, 0] * dx + L[2, 1] * dy + L[2, 2] * dz
     q[Q_YAW] += dpsi + 0.5 * yaw_accel * dt * dt
-    return new_speed

@@ -35,6 +35,7 @@ __all__ = [
     "REAR",
     "VehicleParams",
     "ControllerParams",
+    "TRACTION_LAWS",
     "load_vehicle",
     "vehicle_presets",
     "read_yaml",
@@ -142,6 +143,12 @@ class VehicleParams:
     it the contact stiffens by ``rim_stiffness`` (N/m, default 20 k_w). ``None`` (the
     presets) is the thesis's linear tire over its whole radius, which an edge can push in
     without limit (see ``contact.tire_force``).
+
+    ``motor_stall_torque`` (N m) and ``motor_no_load_speed`` (rad/s) are each wheel's drive
+    motor (through its gears): the torque it can give falls linearly from the stall torque at
+    rest to zero at the no-load speed (a DC motor); braking holds up to the stall torque.
+    ``None`` is the thesis's assumption 11, a motor that gives any torque asked of it. The
+    thesis gives no motor values: the presets' are assumed (config/vehicles/rocky3.yaml).
     """
 
     a: float
@@ -166,6 +173,8 @@ class VehicleParams:
     stop_max: float = 1.0
     tire_travel: float | None = None
     rim_stiffness: float | None = None
+    motor_stall_torque: float | None = None
+    motor_no_load_speed: float | None = None
     steering: str = "six_wheel"
     name: str = "custom"
     source: str | None = field(default=None, compare=False, repr=False)
@@ -207,6 +216,11 @@ class VehicleParams:
         if self.rim_stiffness is not None:
             object.__setattr__(self, "rim_stiffness", _check_number(
                 "rim_stiffness", self.rim_stiffness, _Spec("N/m", "added stiffness once the rim bears", 0.0, 1.0e9), src))
+        for name, spec in (("motor_stall_torque", _Spec("N m", "a wheel motor's stall torque (null: unlimited)", 0.0, 1.0e6)),
+                           ("motor_no_load_speed", _Spec("rad/s", "a wheel motor's no-load speed (null: unlimited)", 0.0,
+                                                         1.0e6))):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, _check_number(name, getattr(self, name), spec, src))
 
     @property
     def rim_k(self) -> float:
@@ -341,6 +355,11 @@ CONTROLLER_FIELDS: dict[str, _Spec] = {
 }
 
 
+#: Traction laws: the thesis's C_p split with its braking rules (Sec. 3.1), or the allocation
+#: that minimises the largest ratio of tractive to normal force (``traction.py``).
+TRACTION_LAWS = ("thesis", "optimal")
+
+
 @dataclass(frozen=True)
 class ControllerParams:
     """Traction control, time stepping and run limits of the quasi-static simulator (SI units).
@@ -371,10 +390,13 @@ class ControllerParams:
     tip_pitch: float = 1.2
     tip_time: float = 0.5
     max_joint_rate: float = 2.0
+    traction_law: str = "optimal"
     source: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         check_fields(self, CONTROLLER_FIELDS, self.source)
+        if self.traction_law not in TRACTION_LAWS:
+            raise ParameterError("traction_law", self.traction_law, f"one of {', '.join(TRACTION_LAWS)}", self.source)
         if not self.speed_min <= self.speed_max:
             raise ParameterError("speed_min", self.speed_min, f"must not exceed speed_max = {self.speed_max:g} m/s", self.source)
 
@@ -383,4 +405,4 @@ class ControllerParams:
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None, source: str | None = None) -> "ControllerParams":
-        return params_from_mapping(cls, data, tuple(CONTROLLER_FIELDS), "controller", source)
+        return params_from_mapping(cls, data, (*CONTROLLER_FIELDS, "traction_law"), "controller", source)

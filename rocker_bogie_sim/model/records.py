@@ -17,21 +17,26 @@ import numpy as np
 from .mass import MASS_T, MassProperties, mass_properties
 from .params import CONTROLLER_FIELDS, ControllerParams, VehicleParams
 
-__all__ = ["MODEL_T", "model_record", "SIX_WHEEL", "FOUR_WHEEL"]
+__all__ = ["MODEL_T", "model_record", "SIX_WHEEL", "FOUR_WHEEL", "TRACTION_THESIS", "TRACTION_OPTIMAL"]
 
 SIX_WHEEL, FOUR_WHEEL = 0, 1
+TRACTION_THESIS, TRACTION_OPTIMAL = 0, 1
 
 _VEHICLE = ("a", "b", "d1", "d2", "e", "track", "half_track", "r", "w_t", "g", "k_w", "stop_min", "stop_max",
-            "tire_travel", "rim_k", "ride_height")
+            "tire_travel", "rim_k", "ride_height", "body_length", "body_width", "body_height", "s")
 
 MODEL_T = np.dtype(
     [(name, "f8") for name in _VEHICLE]
-    + [("steering_mode", "i8"), ("axles_x", "f8", (3,)), ("mass", MASS_T), ("m_t", "f8")]
+    + [("steering_mode", "i8"), ("axles_x", "f8", (3,)), ("mass", MASS_T), ("m_t", "f8"),
+       # each wheel's drive motor: stall torque (N m) and no-load speed (rad/s), inf: unlimited
+       ("motor_torque", "f8"), ("motor_speed", "f8"),
+       # the traction law (TRACTION_THESIS or TRACTION_OPTIMAL)
+       ("traction_law", "i8")]
     + [(name, "f8") for name in CONTROLLER_FIELDS]
     + [("hold_yaw", "i8"),
        # look-ahead limits: a run is halted at the first step that crosses one (``lookahead``)
        ("limits", "i8"), ("max_roll", "f8"), ("max_pitch", "f8"), ("max_slip", "f8"),
-       ("allow_stop_hit", "i8"), ("allow_side_lift", "i8"),
+       ("allow_stop_hit", "i8"), ("allow_side_lift", "i8"), ("allow_interference", "i8"),
        # the sand of assumption 35's initial stiffness: Bekker n, k_c, k_phi (lb, in)
        ("stiffness_bekker", "f8", (3,))])
 
@@ -44,7 +49,8 @@ def model_record(vehicle: VehicleParams, mass: MassProperties | None = None, ctr
     ``ControllerParams()``). ``limits``: a ``lookahead.LookaheadParams`` whose attitude, slip,
     stop and side-lift limits halt a run, or None."""
     ctrl = ctrl or ControllerParams()
-    key = (vehicle, ctrl, bool(hold_yaw), limits, tuple(stiffness_bekker))
+    key = (vehicle, None if mass is None else mass.record.tobytes(), ctrl, bool(hold_yaw), limits,
+           tuple(stiffness_bekker))
     rec = _CACHE.get(key)
     if rec is not None:
         return rec
@@ -60,6 +66,9 @@ def model_record(vehicle: VehicleParams, mass: MassProperties | None = None, ctr
     rec.axles_x = vehicle.nominal_axles_x[:3]
     rec.mass = mass.record
     rec.m_t = mass.total
+    rec.motor_torque = math.inf if vehicle.motor_stall_torque is None else vehicle.motor_stall_torque
+    rec.motor_speed = math.inf if vehicle.motor_no_load_speed is None else vehicle.motor_no_load_speed
+    rec.traction_law = TRACTION_OPTIMAL if ctrl.traction_law == "optimal" else TRACTION_THESIS
     for name in CONTROLLER_FIELDS:
         rec[name] = getattr(ctrl, name)
     rec.hold_yaw = bool(hold_yaw)
@@ -67,6 +76,7 @@ def model_record(vehicle: VehicleParams, mass: MassProperties | None = None, ctr
         rec.limits = True
         rec.max_roll, rec.max_pitch, rec.max_slip = limits.max_roll, limits.max_pitch, limits.max_slip
         rec.allow_stop_hit, rec.allow_side_lift = limits.allow_stop_hit, limits.allow_side_lift
+        rec.allow_interference = limits.allow_interference
     rec.stiffness_bekker = stiffness_bekker
     if len(_CACHE) > 256:
         _CACHE.clear()

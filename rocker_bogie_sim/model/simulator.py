@@ -26,6 +26,7 @@ import numpy as np
 from ..errors import ParameterError
 from . import jit
 from .contact import TireContact
+from .interference import part_names
 from .kinematics import Configuration, Kinematics, forward_kinematics
 from .mass import MassProperties, mass_properties
 from .params import ControllerParams, VehicleParams
@@ -34,14 +35,14 @@ from .step import (EVENTS, HALT_REASONS, HALTED, NO_PLACEMENT, OFF_MAP, REACHED,
                    STATUS, STEP_WORK_T, TIMEOUT, TIPPED, Mode, margins_of, records_of, reset_parallel, reset_serial,
                    step_parallel, step_serial, step_until_serial)
 from .terrain import Terrain
-from .traction import time_step_of
+from .traction import TRACTION_LIMITS, time_step_of
 
 __all__ = ["Simulator", "STATUS", "EVENTS", "Mode", "RUNNING", "REACHED", "STALLED", "TIPPED", "TIMEOUT", "OFF_MAP",
            "NO_PLACEMENT", "HALTED", "HALT_REASONS", "compile_model"]
 
 log = logging.getLogger("rocker_bogie_sim.model")
 
-_TOTALS = ("distance", "work_drive", "work_brake", "max_roll", "max_pitch", "min_normal", "max_sinkage", "stop_steps",
+_TOTALS = ("distance", "work_drive", "work_brake", "work_resistance", "max_roll", "max_pitch", "min_normal", "max_sinkage", "stop_steps",
            "first_stop_time", "side_lift_steps", "not_converged", "rate_limited", "steps")
 _CMD = {"mode": "mode", "goal": "goal", "curvature": "curvature", "yaw_rate": "cmd_yaw_rate", "wheel_one": "wheel_one",
         "speed_min": "speed_min", "speed_max": "speed_max"}
@@ -362,7 +363,12 @@ class Simulator:
         gain = q[:, 2] - st.start_z
         energy = st.work_drive + st.work_brake
         for b in range(self.B):
-            eff = float(self.m_t * self.vehicle.g * gain[b] / energy[b]) if energy[b] > 0 and gain[b] > 0 else None
+            # efficiency = work required / motor work (modeling notes Sec. 3): the potential energy
+            # gained and, on sand, the work against the soil's rolling resistance
+            lift = self.m_t * self.vehicle.g * max(float(gain[b]), 0.0)
+            soil = float(st.work_resistance[b])
+            eff = (lift + soil) / float(energy[b]) if energy[b] > 0 and lift + soil > 0 else None
+            climb = lift / float(energy[b]) if energy[b] > 0 and lift > 0 else None
             out.append({
                 "outcome": STATUS[int(st.status[b])],
                 "sim_time_s": float(st.time[b]),
@@ -371,7 +377,9 @@ class Simulator:
                 "braking_energy_J": float(st.work_brake[b]),
                 "energy_J": float(energy[b]),
                 "height_gain_m": float(gain[b]),
+                "resistance_work_J": soil,
                 "efficiency": eff,
+                "climb_efficiency": climb,
                 "max_roll_rad": float(st.max_roll[b]),
                 "max_pitch_rad": float(st.max_pitch[b]),
                 "min_normal_force_N": float(st.min_normal[b]) if np.isfinite(st.min_normal[b]) else None,
@@ -382,6 +390,15 @@ class Simulator:
                 "steps": int(st.steps[b]),
                 "not_converged_steps": int(st.not_converged[b]),
                 "rate_limited_steps": int(st.rate_limited[b]),
+                # what held the tires where the rover last came to rest stalled, else this step's
+                "traction_limit": TRACTION_LIMITS[int(st.stall_limit[b] if st.stall_rests[b] else st.traction.limit[b])],
+                "stall_rests": int(st.stall_rests[b]),
+                "traction_limited_steps": int(st.limited_steps[b]),
+                "interference": {
+                    "steps": int(st.interference_steps[b]), "parts": part_names(st.interference_parts[b]),
+                    "first_time_s": None if np.isnan(st.first_interference_time[b]) else float(st.first_interference_time[b]),
+                    "max_depth_m": float(st.interference_depth[b]),
+                    "deepest_point": None if not st.interference_steps[b] else [float(v) for v in st.interference_point[b]]},
             })
         return out
 

@@ -28,7 +28,9 @@ from .jit import kernel, parallel_kernel, prange
 from .kinematics import (KIN_T, Q_BOGIE_L, Q_BOGIE_R, Q_PITCH, Q_ROCKER, Q_ROLL, Q_SIZE, Q_STEER, Q_X, Q_Y, Q_YAW,
                          Q_Z, body_rotation_into, forward_kinematics_into, level_xy, quaternion_into, rpy_of)
 from .mass import centre_of_gravity, vehicle_inertia
-from .motion import LATERAL_T, advance_into, lateral_slip_into, linear_accelerations_of, vertical_stiffness_of
+from .motion import (LATERAL_T, advance_into, lateral_slip_into, linear_accelerations_of, stall_rest_of, travel_of,
+                     vertical_stiffness_of)
+from .interference import interference_into
 from .placement import PLACE_OFF_MAP, PLACE_OK, PLACE_T, place_into
 from .settle import PROBLEM_T, RESULT_T, WORK_T, settle_into
 from .steering import pivot_x_of, quasi_ackerman_into, wheel_one_angle, wheel_one_yaw_rate
@@ -44,11 +46,12 @@ STATUS = {0: "running", 1: "reached", 2: "stalled", 3: "tipped", 4: "timeout", 5
 RUNNING, REACHED, STALLED, TIPPED, TIMEOUT, OFF_MAP, NO_PLACEMENT, HALTED = range(8)
 #: Event bits reported each step.
 EVENTS = {"side_lift": 1, "tipped": 2, "stop_hit": 4, "stalled": 8, "arrived": 16, "off_map": 32,
-          "not_converged": 64, "rate_limited": 128}
+          "not_converged": 64, "rate_limited": 128, "interference": 256}
 _SIDE_LIFT, _TIPPED, _STOP_HIT, _STALLED, _ARRIVED, _OFF_MAP, _NOT_CONVERGED, _RATE_LIMITED = (1, 2, 4, 8, 16, 32, 64,
                                                                                               128)
+_INTERFERENCE = 256
 #: Why a look-ahead limit halted a run (``ROVER_T.halt_reason``; 0: none).
-HALT_REASONS = ("", "side_lift", "stop_hit", "roll_limit", "pitch_limit", "slip_limit")
+HALT_REASONS = ("", "side_lift", "stop_hit", "roll_limit", "pitch_limit", "slip_limit", "interference")
 
 
 #: Steering modes: wheel one aims at a goal point (Eq. 2.5-2.6); follow a path curvature (1/m,
@@ -72,14 +75,21 @@ ROVER_T = np.dtype([
     ("speed", "f8"), ("f_d", "f8"), ("time", "f8"), ("lat_vel", "f8"), ("vert_vel", "f8"), ("yaw_rate", "f8"),
     ("ref_xy", "f8", (2,)), ("ref_yaw", "f8"), ("ref_time", "f8"), ("events", "i8"), ("unsupported_time", "f8"),
     ("last_dt", "f8"), ("wheel_rate", "f8", (6,)), ("wheel_angle", "f8", (6,)), ("status", "i8"),
-    ("rest_converged", "i8"),
+    ("rest_converged", "i8"), ("accel_prev", "f8"), ("travel_prev", "f8"), ("limit_prev", "i8"),
+    ("resting", "i8"),
     # commands
     ("mode", "i8"), ("goal", "f8", (2,)), ("curvature", "f8"), ("cmd_yaw_rate", "f8"), ("wheel_one", "f8"),
     ("speed_min", "f8"), ("speed_max", "f8"),
     # run totals
-    ("distance", "f8"), ("work_drive", "f8"), ("work_brake", "f8"), ("max_roll", "f8"), ("max_pitch", "f8"),
+    ("distance", "f8"), ("work_drive", "f8"), ("work_brake", "f8"), ("work_resistance", "f8"), ("max_roll", "f8"),
+    ("max_pitch", "f8"),
     ("min_normal", "f8"), ("max_sinkage", "f8"), ("stop_steps", "i8"), ("first_stop_time", "f8"),
     ("side_lift_steps", "i8"), ("not_converged", "i8"), ("rate_limited", "i8"), ("steps", "i8"),
+    ("stall_rests", "i8"), ("stall_limit", "i8"), ("limited_steps", "i8"),
+    # body and links against the terrain (``interference``): this step's part mask, the parts
+    # that touched over the run, the steps and the first time they did, the deepest point
+    ("interference", "i8"), ("interference_parts", "i8"), ("interference_steps", "i8"),
+    ("first_interference_time", "f8"), ("interference_depth", "f8"), ("interference_point", "f8", (3,)),
     # run limits and look-ahead bookkeeping
     ("time_limit", "f8"), ("slip", "f8"), ("steer_max", "f8", (6,)), ("halt_reason", "i8"), ("fail_xy", "f8", (2,)),
 ])
@@ -92,14 +102,14 @@ _REC_WHEELS = ("steering", "normal_force", "contact_angle", "tractive_force", "s
                "wheel_angle", "slip", "torque", "power")
 RECORD_T = np.dtype([(k, "f8") for k in _REC_SCALARS] + [(k, "f8", (6,)) for k in _REC_WHEELS]
                     + [("quaternion", "f8", (4,)), ("distance", "f8"), ("work", "f8"), ("energy", "f8"),
-                       ("events", "i8"), ("status", "i8")])
+                       ("events", "i8"), ("status", "i8"), ("interference", "i8")])
 
 #: A rover's scratch for a step.
 STEP_WORK_T = np.dtype([
     ("settle", WORK_T), ("problem", PROBLEM_T), ("result", RESULT_T), ("place", PLACE_T), ("kin", KIN_T),
     ("xy", "f8", (6, 2)), ("angles", "f8", (6,)), ("speeds", "f8", (6,)), ("spins", "f8", (6,)),
     ("unit_speeds", "f8", (6,)), ("zeros", "f8", (6,)), ("inertia", "f8", (3, 3)), ("R", "f8", (3, 3)),
-    ("statics", "f8", (4, 6)),
+    ("statics", "f8", (4, 6)), ("depth", "f8", (1,)), ("where", "f8", (3,)),
 ])
 
 
@@ -199,7 +209,7 @@ def record_into(m, st, kin, R, rec):
             rec.tractive_force[w] = rec.sinkage[w] = rec.resistance[w] = 0.0
             rec.torque[w] = rec.power[w] = rec.slip[w] = 0.0
     rec.distance, rec.work, rec.energy = st.distance, st.work_drive, st.work_drive + st.work_brake
-    rec.events, rec.status = st.events, st.status
+    rec.events, rec.status, rec.interference = st.events, st.status, st.interference
 
 
 @kernel
@@ -226,6 +236,9 @@ def _commit(m, st, ws, dt, new_speed, x0, y0, z0, yaw0):
             drive += st.traction.power[w]
     st.work_drive += drive * dt
     st.work_brake += brake * dt
+    # against the soil's rolling resistance: f_r times each wheel's travel at its mid-step speed
+    for w in range(6):
+        st.work_resistance += st.traction.resistance[w] * abs(ws.speeds[w]) * dt
     body_rotation_into(ws.kin.level, q[Q_PITCH], ws.R)
     roll, pitch, _ = rpy_of(ws.R)
     st.max_roll = max(st.max_roll, abs(roll))
@@ -245,6 +258,8 @@ def _commit(m, st, ws, dt, new_speed, x0, y0, z0, yaw0):
         ev |= _SIDE_LIFT
         st.side_lift_steps += 1
     stop = st.at_stop[0] != 0 or st.at_stop[1] != 0
+    if st.interference != 0:
+        ev |= _INTERFERENCE
     if stop:
         ev |= _STOP_HIT
         st.stop_steps += 1
@@ -310,6 +325,24 @@ def _commit(m, st, ws, dt, new_speed, x0, y0, z0, yaw0):
 
 
 @kernel
+def _touch(m, ter, st, ws, dt):
+    """This step's interference (``interference.interference_into``) into the run's totals;
+    ``dt`` the step (0 at rest), the time of the first touch ``st.time + dt``."""
+    mask = interference_into(m, ter, st.q, ws.kin, ws.depth, ws.where)
+    st.interference = mask
+    if mask == 0:
+        return
+    st.interference_parts |= mask
+    st.interference_steps += 1
+    if np.isnan(st.first_interference_time):
+        st.first_interference_time = st.time + dt
+    if ws.depth[0] > st.interference_depth:
+        st.interference_depth = ws.depth[0]
+        for i in range(3):
+            st.interference_point[i] = ws.where[i]
+
+
+@kernel
 def _check_limits(m, st, roll, pitch, lifted, stop):
     """Look-ahead limits (``MODEL_T.limits``): the first crossed halts the run (status HALTED)
     and is recorded with where it happened; crossed on the step that got there, it still
@@ -330,6 +363,8 @@ def _check_limits(m, st, roll, pitch, lifted, stop):
         why = 4
     elif st.slip > m.max_slip:
         why = 5
+    elif st.interference != 0 and not m.allow_interference:
+        why = 6
     if why:
         st.halt_reason = why
         st.fail_xy[0], st.fail_xy[1] = st.q[Q_X], st.q[Q_Y]
@@ -350,9 +385,12 @@ def step_rover(m, ter, st, ws):
     kappa, turn, px = _steer(m, st, kin, ws.xy, st.speed, ws)
     in_place = turn != 0.0
     f_d = 0.0 if in_place else traction_control_of(m, st.f_d, st.speed, st.time, dt, st.speed_min, st.speed_max)
-    st.f_d = f_d
     tr = st.traction
-    traction_into(ter, m, kin, st.contact, f_d, tr)
+    traction_into(ter, m, kin, st.contact, f_d, ws.speeds, tr)
+    # Anti-windup: where the tires could not give what the controller asked, its force grows on
+    # from what they gave, not from what it asked (which rose exponentially while the rover was
+    # held back and made it lurch, or rock back and forth, once a tire found grip again).
+    st.f_d = tr.force_given if (tr.limit != 0 and abs(tr.force_given) < abs(f_d)) else f_d
     a_x, a_vert = linear_accelerations_of(m, kin, st.contact, tr)
     if in_place:
         a_x = 0.0
@@ -367,11 +405,28 @@ def step_rover(m, ter, st, ws):
     lateral_slip_into(m, kin, st.contact, tr, ws.inertia[2, 2], kappa, st.speed, st.lateral)
     k_vert = vertical_stiffness_of(m, st.contact, st.k_e)
     x0, y0, z0, yaw0 = q[Q_X], q[Q_Y], q[Q_Z], q[Q_YAW]
+    s, new_speed = travel_of(st.speed, a_x, dt)
+    # A stalled rover comes to rest where its traction balances (motion.stall_rest_of): its tires
+    # at their limit now or a step ago, the forward force changed sign over the last step, and it
+    # rolls back against its command or has come to rest since its tires reached their limit.
+    heading = 1.0 if st.speed_min > 0.0 else (-1.0 if st.speed_max < 0.0 else 0.0)
+    saturated = tr.limit != 0 or st.limit_prev != 0
+    if not saturated:
+        st.resting = 0
+    if (not in_place and heading != 0.0 and saturated and st.accel_prev * a_x < 0.0
+            and (st.speed * heading <= 0.0 or st.resting != 0)):
+        s, new_speed = stall_rest_of(st.travel_prev, st.accel_prev, a_x), 0.0
+        st.stall_rests += 1
+        st.stall_limit = tr.limit | st.limit_prev
+    if saturated and new_speed == 0.0:
+        st.resting = 1
+    st.accel_prev, st.travel_prev, st.limit_prev = a_x, s, tr.limit
+    if tr.limit != 0:
+        st.limited_steps += 1
     pb = ws.problem
     for k in range(Q_SIZE):
         pb.q[k] = q[k]
-    new_speed = advance_into(m, pb.q, dt, st.speed, a_x, a_vert, kappa, turn, px, st.lateral.lateral_accel,
-                             st.lateral.yaw_accel, k_vert)
+    advance_into(m, pb.q, dt, s, a_vert, kappa, turn, px, st.lateral.lateral_accel, st.lateral.yaw_accel, k_vert)
     for w in range(6):
         pb.q[Q_STEER + w] = ws.angles[w]
         pb.f_t[w], pb.mu[w], pb.f_r[w] = tr.tractive[w], tr.mu[w], tr.resistance[w]
@@ -391,6 +446,7 @@ def step_rover(m, ter, st, ws):
         st.wheel_rate[w] = ws.speeds[w] / m.r
         st.wheel_angle[w] += st.wheel_rate[w] * dt
     forward_kinematics_into(m, q, kin)
+    _touch(m, ter, st, ws, dt)
     _commit(m, st, ws, dt, new_speed, x0, y0, z0, yaw0)
 
 
@@ -446,13 +502,23 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
     st.start_xy[0], st.start_xy[1] = st.q[Q_X], st.q[Q_Y]
     st.ref_xy[0], st.ref_xy[1], st.ref_yaw, st.ref_time = st.q[Q_X], st.q[Q_Y], st.q[Q_YAW], 0.0
     st.speed = st.f_d = st.time = st.lat_vel = st.vert_vel = st.yaw_rate = 0.0
-    st.events = 0
+    st.accel_prev = st.travel_prev = 0.0
+    st.limit_prev = st.stall_rests = st.stall_limit = st.limited_steps = st.resting = 0
+    st.interference_parts = st.interference_steps = 0
+    st.first_interference_time = np.nan
+    st.interference_depth = 0.0
+    for i in range(3):
+        st.interference_point[i] = np.nan
+    forward_kinematics_into(m, st.q, ws.kin)
+    _touch(m, ter, st, ws, 0.0)
+    st.events = _INTERFERENCE if st.interference != 0 else 0
     st.unsupported_time = st.last_dt = 0.0
     st.has_traction = 0
     for w in range(6):
         st.wheel_rate[w] = st.wheel_angle[w] = 0.0
         st.steer_max[w] = 0.0
-    st.distance = st.work_drive = st.work_brake = st.max_roll = st.max_pitch = st.max_sinkage = 0.0
+    st.distance = st.work_drive = st.work_brake = st.work_resistance = st.max_roll = st.max_pitch = 0.0
+    st.max_sinkage = 0.0
     st.min_normal = np.inf
     st.first_stop_time = np.nan
     st.stop_steps = st.side_lift_steps = st.not_converged = st.rate_limited = st.steps = 0

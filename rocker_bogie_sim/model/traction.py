@@ -2,21 +2,28 @@
 (Fig. 5.1).
 
 Kernels per rover: ``time_step_of``, ``traction_control_of`` (the controller's dynamic
-tractive force), ``traction_into`` (the thesis's C_p split with its braking rules, held within
-friction), ``motor_power_into``. ``TRACTION_T`` is one rover's result. ``time_step`` and
-``traction_control`` are their batched Python view.
+tractive force), ``traction_into`` (the tractive force of each wheel by the vehicle's traction
+law: the thesis's C_p split with its braking rules, ``thesis_split_into``, or the allocation
+that minimises the largest ratio of tractive to normal force, ``optimal_split_into``; both
+held within friction and the motors' torque), ``motor_power_into``. ``TRACTION_T`` is one
+rover's result. ``time_step`` and ``traction_control`` are their batched Python view.
 """
 from __future__ import annotations
+
+from types import SimpleNamespace
 
 import numpy as np
 
 from .jit import kernel
 from .contact import bekker
+from .records import TRACTION_OPTIMAL
 from .params import ControllerParams
 from .terrain import soil_index_at
 
 __all__ = ["TRACTION_T", "time_step", "traction_control", "time_step_of", "traction_control_of", "traction_into",
-           "motor_power_into", "tangent_of"]
+           "motor_power_into", "tangent_of", "thesis_split_into", "optimal_split_into", "wheel_bounds_into",
+           "LIMIT_FRICTION", "LIMIT_MOTOR", "TRACTION_LIMITS",
+           "split_into", "allocate"]
 
 #: One rover's tire forces and motor figures (arrays over the wheels): tractive f_t (N, along the
 #: rolling direction), Bekker resistance f_r (N) and sinkage y_s (m), friction mu, torque
@@ -26,7 +33,15 @@ TRACTION_T = np.dtype([
     ("tractive", "f8", (6,)), ("resistance", "f8", (6,)), ("sinkage", "f8", (6,)), ("mu", "f8", (6,)),
     ("torque", "f8", (6,)), ("spin", "f8", (6,)), ("power", "f8", (6,)), ("braking", "i8", (6,)),
     ("static_total", "f8"), ("dynamic_total", "f8"),
+    # the optimal law: the common ratio of tractive to normal force (-), the forward force asked
+    # for and the one given (N), and what bound it where it fell short (LIMIT_FRICTION | LIMIT_MOTOR)
+    ("ratio", "f8"), ("force_asked", "f8"), ("force_given", "f8"), ("limit", "i8"),
 ])
+
+#: What held a rover's tractive forces below what its controller asked (``TRACTION_T.limit``).
+LIMIT_FRICTION, LIMIT_MOTOR = 1, 2
+#: Their names, by the value of ``TRACTION_T.limit``.
+TRACTION_LIMITS = ("none", "friction", "motor", "friction and motor")
 
 # The C_p split (Eq. 3.14-3.15) and the braking rule (the front wheels never brake, the four
 # others share the braking force equally), as the wheel order FL, ML, RL, FR, MR, RR.
@@ -130,9 +145,31 @@ def _hold_within_friction(f, lower, upper, share):
 
 
 @kernel
-def traction_into(ter, m, kin, con, f_d, tr):
-    """Tractive forces, resistance and torque of each wheel (Sec. 3.1), the thesis's law, into
-    the ``TRACTION_T`` record ``tr`` (spin and power: ``motor_power_into``).
+def wheel_bounds_into(m, con, tr, rolling_speeds, lower, upper, motor_lo, motor_hi):
+    """Each wheel's tractive force bounds (N): friction, -(mu f_c + f_r) .. mu f_c - f_r
+    (Eq. 3.16, 3.20-3.21: the motor must also overcome the resistance), and the drive motor,
+    -(Gamma_s / r + f_r) .. Gamma(omega) / r - f_r with Gamma(omega) = Gamma_s (1 - omega /
+    omega_0) (a DC motor through its gears; Gamma_s the stall torque, omega_0 the no-load
+    speed) at the spin omega = v / r of the wheel rolling at its speed along the ground
+    (``rolling_speeds``, m/s, Eq. 2.11). Not the spin of Eq. 2.20, v / (r cos(lambda)): that
+    grows without bound as a wheel meets a wall, where the wheel climbs no faster than the
+    rover drives; nor the wheel centre's speed over the last step, which the quasi-static
+    joint adjustment makes jump when a wheel's contact moves from an edge to the face below
+    it. ``lower``/``upper`` the tighter of the two, ``motor_lo``/``motor_hi`` the motor's
+    alone."""
+    for w in range(6):
+        fc, mu, fr = con.magnitude[w], tr.mu[w], tr.resistance[w]
+        spin = abs(rolling_speeds[w]) / m.r
+        drive = m.motor_torque * max(0.0, 1.0 - spin / m.motor_speed)
+        motor_hi[w] = drive / m.r - fr
+        motor_lo[w] = -m.motor_torque / m.r - fr
+        lower[w] = max(-(mu * fc + fr), motor_lo[w])
+        upper[w] = max(min(mu * fc - fr, motor_hi[w]), lower[w])
+
+
+@kernel
+def thesis_split_into(m, kin, con, f_d, tr, lower, upper):
+    """Tractive forces by the thesis's law (Sec. 3.1) into ``tr.tractive``.
 
     f_t = f_s + f_d (Eq. 3.13), split by C_p: C_p/2 to each rear wheel, (1 - C_p)/4 to each
     other wheel (Eq. 3.14-3.15); the front wheels never brake (braking them lifts the middle
@@ -145,11 +182,10 @@ def traction_into(ter, m, kin, con, f_d, tr):
     static force is proportional to its C_p share and to how horizontally its tire can push
     (t_i . x, its rolling direction's forward part), scaled so that the static forces cancel
     the contact forces' forward component exactly; with equal contact angles this is Eq. 3.11
-    split by Eq. 3.14-3.15. Each wheel is then held between -(mu f_c + f_r) and mu f_c - f_r
-    (Eq. 3.16, 3.20-3.21), what a saturated wheel cannot transmit going to the others
-    (``_hold_within_friction``). Torque Gamma = (f_t + f_r) r (Eq. 3.18).
+    split by Eq. 3.14-3.15. Each wheel is then held within its bounds (``lower``, ``upper``:
+    friction and motor), what a saturated wheel cannot transmit going to the others
+    (``_hold_within_friction``).
     """
-    soil_terms_into(ter, m, con, tr)
     L = kin.level
     drive = np.empty(6)
     brake = np.empty(6)
@@ -179,24 +215,140 @@ def traction_into(ter, m, kin, con, f_d, tr):
     use_drive = total_drive + f_d >= 0.0
     split = drive if use_drive else brake
     f_s = 0.0
-    lower = np.empty(6)
-    upper = np.empty(6)
     for w in range(6):
         fs = fs_drive[w] if use_drive else fs_brake[w]
         f_s += fs
         tr.tractive[w] = fs + f_d * split[w]
-        fc, mu, fr = con.magnitude[w], tr.mu[w], tr.resistance[w]
-        lo = -(mu * fc + fr)
         if w == 0 or w == 3:  # the front wheels do not brake
-            lo = max(lo, 0.0)
-        lower[w] = lo
-        upper[w] = max(mu * fc - fr, lo)
+            lower[w] = max(lower[w], 0.0)
+            upper[w] = max(upper[w], lower[w])
     _hold_within_friction(tr.tractive, lower, upper, split)
+    tr.static_total = f_s
+
+
+@kernel
+def _push_at(ratio, sign, con, lower, upper, c):
+    """The forward force (N) the tractive forces give at the common ``ratio`` (each wheel at
+    ``sign`` ratio f_c along its rolling direction, held within its bounds)."""
+    s = 0.0
+    for w in range(6):
+        s += min(max(sign * ratio * con.magnitude[w], lower[w]), upper[w]) * c[w]
+    return s
+
+
+@kernel
+def optimal_split_into(m, kin, con, f_d, tr, lower, upper, motor_lo, motor_hi):
+    """Tractive forces by the allocation that minimises the largest ratio of tractive to normal
+    force (Iagnemma and Dubowsky's optimal rough-terrain traction control) into
+    ``tr.tractive``.
+
+    The rover's forward force (level x) is the contact forces' forward parts plus the tractive
+    forces', sum_i (f_c,i n_i + f_t,i t_i) . x; the controller asks for f_d (Eq. 3.12 /
+    Fig. 3.8), so the tractive forces must give R = f_d - sum_i f_c,i n_i . x, every wheel
+    within its friction and motor bounds. Among the forces that do, the largest ratio
+    |f_t,i| / f_c,i is smallest when every wheel in contact pushes along its rolling direction
+    t_i at one common ratio rho (a wheel on a wall, whose t_i has no forward part, then climbs it
+    with rho f_c as the others press it on), a wheel that reaches a bound staying there:
+    rho solves sum_i clip(rho f_c,i, lo_i, hi_i) (t_i . x) = R (bisection), with the sign of R
+    (pushing, or braking with every wheel). The normal forces are those of the last settle,
+    which keeps each link's moments in balance (the quasi-static adjustment, Sec. 4.2); the
+    thesis's rigid formulation would solve them with the tractive forces. Where no ratio gives
+    R (every wheel at a bound), the rover gets the most its tires can give and
+    ``tr.limit`` says what bound it: LIMIT_FRICTION, LIMIT_MOTOR or both.
+    """
+    L = kin.level
+    c = np.empty(6)
+    push = 0.0
+    for w in range(6):
+        push += con.force[w, 0] * L[0, 0] + con.force[w, 1] * L[1, 0] + con.force[w, 2] * L[2, 0]
+        t0, t1, t2 = tangent_of(kin, con, w)
+        c[w] = t0 * L[0, 0] + t1 * L[1, 0] + t2 * L[2, 0]
+    want = f_d - push
+    sign = 1.0 if want >= 0.0 else -1.0
+    top = 0.0  # the ratio beyond which every wheel in contact is at a bound
+    for w in range(6):
+        fc = con.magnitude[w]
+        if fc > 0.0:
+            top = max(top, max(upper[w], -lower[w]) / fc)
+    hi = top
+    if sign * (_push_at(hi, sign, con, lower, upper, c) - want) >= 0.0:
+        lo = 0.0
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if sign * (_push_at(mid, sign, con, lower, upper, c) - want) >= 0.0:
+                hi = mid
+            else:
+                lo = mid
+        tr.limit = 0
+    else:
+        limit = 0
+        for w in range(6):
+            if con.magnitude[w] > 0.0:
+                t_w = sign * hi * con.magnitude[w]
+                if t_w >= upper[w]:
+                    limit |= LIMIT_MOTOR if upper[w] >= motor_hi[w] - 1e-12 else LIMIT_FRICTION
+                elif t_w <= lower[w]:
+                    limit |= LIMIT_MOTOR if lower[w] <= motor_lo[w] + 1e-12 else LIMIT_FRICTION
+        tr.limit = limit
+    given = 0.0
+    for w in range(6):
+        tr.tractive[w] = min(max(sign * hi * con.magnitude[w], lower[w]), upper[w])
+        given += tr.tractive[w] * c[w]
+    tr.ratio = hi
+    tr.force_given = given + push
+    tr.static_total = -push
+
+
+@kernel
+def forward_force_of(kin, con, tractive):
+    """The rover's forward force (N, level x) from its contact and tractive forces."""
+    L = kin.level
+    f = 0.0
+    for w in range(6):
+        t0, t1, t2 = tangent_of(kin, con, w)
+        f += ((con.force[w, 0] + tractive[w] * t0) * L[0, 0] + (con.force[w, 1] + tractive[w] * t1) * L[1, 0]
+              + (con.force[w, 2] + tractive[w] * t2) * L[2, 0])
+    return f
+
+
+@kernel
+def split_into(m, kin, con, f_d, rolling_speeds, tr):
+    """Each wheel's tractive force by the vehicle's traction law (``thesis_split_into`` or
+    ``optimal_split_into``) within its bounds (``wheel_bounds_into``), what bound it
+    (``tr.limit``), and the motor torque Gamma = (f_t + f_r) r (Eq. 3.18); friction and
+    resistance already in ``tr`` (``soil_terms_into``)."""
+    lower, upper, motor_lo, motor_hi = np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+    wheel_bounds_into(m, con, tr, rolling_speeds, lower, upper, motor_lo, motor_hi)
+    tr.limit, tr.ratio, tr.force_asked = 0, np.nan, f_d
+    if m.traction_law == TRACTION_OPTIMAL:
+        optimal_split_into(m, kin, con, f_d, tr, lower, upper, motor_lo, motor_hi)
+    else:
+        thesis_split_into(m, kin, con, f_d, tr, lower, upper)
+        tr.force_given = forward_force_of(kin, con, tr.tractive)
+        if abs(tr.force_given - f_d) > 1e-9 * (1.0 + abs(f_d)):
+            for w in range(6):
+                if tr.tractive[w] >= upper[w] - 1e-12 or tr.tractive[w] <= lower[w] + 1e-12:
+                    at_motor = tr.tractive[w] >= motor_hi[w] - 1e-12 or tr.tractive[w] <= motor_lo[w] + 1e-12
+                    tr.limit |= LIMIT_MOTOR if at_motor else LIMIT_FRICTION
     for w in range(6):
         tr.torque[w] = (tr.tractive[w] + tr.resistance[w]) * m.r
         tr.braking[w] = 1 if tr.tractive[w] + tr.resistance[w] < 0.0 else 0
-    tr.static_total = f_s
     tr.dynamic_total = f_d
+
+
+@kernel
+def traction_into(ter, m, kin, con, f_d, rolling_speeds, tr):
+    """Tractive forces, resistance and torque of each wheel (Sec. 3.1) into the ``TRACTION_T``
+    record ``tr`` (spin and power: ``motor_power_into``): the soil under each tire
+    (``soil_terms_into``), then the traction law (``split_into``). ``rolling_speeds``: the
+    wheels' speeds along the ground (m/s) for their motors' torque."""
+    soil_terms_into(ter, m, con, tr)
+    split_into(m, kin, con, f_d, rolling_speeds, tr)
+
+
+@kernel
+def _allocate(m, kin, con, f_d, rolling_speeds, tr):
+    split_into(m, kin[0], con[0], f_d, rolling_speeds, tr[0])
 
 
 @kernel
@@ -241,3 +393,44 @@ def traction_control(ctrl: ControllerParams, previous, speed, elapsed, dt, total
     hi = ctrl.speed_max if speed_max is None else speed_max
     args = np.broadcast_arrays(*(np.asarray(a, float) for a in (previous, speed, elapsed, dt, lo, hi)))
     return np.vectorize(lambda *a: traction_control_of(rec, *a), otypes=[float])(*args)
+
+
+def allocate(vehicle, normal_force, contact_angle, mu, force_demand: float = 0.0, *, law: str = "optimal",
+             resistance=None, rolling_speeds=None) -> SimpleNamespace:
+    """Tractive forces of a rover standing level and heading along x, each tire pressed on with
+    ``normal_force`` (N, (6,)) at ``contact_angle`` (rad, (6,); positive: the contact ahead of
+    the wheel's bottom, a rise in front of it), under friction ``mu`` and resistance
+    ``resistance`` (N, default 0), the controller asking a forward force ``force_demand`` (N)
+    of contact and tractive forces together (0: hold the rover where it is), the wheels
+    rolling at ``rolling_speeds`` (m/s, default 0: their motors' stall torque). Kernel
+    ``split_into``; for checking a traction law by hand.
+
+    Returns ``tractive`` (N, (6,)), ``ratio`` (the optimal law's common f_t / f_c), ``limit``
+    (``TRACTION_LIMITS`` name), ``force_given`` (N) and ``torque`` (N m, (6,))."""
+    from .contact import CONTACT_T
+    from .kinematics import KIN_T
+    from .records import model_record
+
+    f_c = np.broadcast_to(np.asarray(normal_force, float), (6,))
+    lam = np.broadcast_to(np.asarray(contact_angle, float), (6,))
+    kin = np.zeros(1, KIN_T)
+    kin[0]["level"] = np.eye(3)
+    kin[0]["body"] = np.eye(3)
+    kin[0]["heading"][:] = (1.0, 0.0, 0.0)
+    kin[0]["up"][:] = (0.0, 0.0, 1.0)
+    kin[0]["axle"][:] = (0.0, 1.0, 0.0)
+    con = np.zeros(1, CONTACT_T)
+    con[0]["magnitude"] = f_c
+    con[0]["angle"] = lam
+    con[0]["normal"] = np.stack([-np.sin(lam), np.zeros(6), np.cos(lam)], axis=1)
+    con[0]["force"] = f_c[:, None] * con[0]["normal"]
+    tr = np.zeros(1, TRACTION_T)
+    tr[0]["mu"] = np.broadcast_to(np.asarray(mu, float), (6,))
+    tr[0]["resistance"] = 0.0 if resistance is None else np.broadcast_to(np.asarray(resistance, float), (6,))
+    speeds = np.zeros(6) if rolling_speeds is None else np.array(np.broadcast_to(rolling_speeds, (6,)), float)
+    m = model_record(vehicle, ctrl=ControllerParams(traction_law=law))
+    _allocate(m, kin, con, float(force_demand), speeds, tr)
+    t = tr[0]
+    return SimpleNamespace(tractive=t["tractive"].copy(), ratio=float(t["ratio"]),
+                           limit=TRACTION_LIMITS[int(t["limit"])], force_given=float(t["force_given"]),
+                           torque=t["torque"].copy())

@@ -63,6 +63,8 @@ PARAMS = {
                             (-1.0, 10.0), read_only=True),
     "soil": Param("", "override of the terrain's soil: rock, sand or empty to keep the file's", read_only=True),
     "time_step": Param(0.05, "base model time step t, s (thesis 0.05 s)", (0.001, 1.0), read_only=True),
+    "traction_law": Param("optimal", "traction law: optimal (smallest largest ratio of tractive to normal force) or "
+                          "thesis (Chottiner's C_p split)", read_only=True),
     "real_time_factor": Param(10.0, "simulated seconds per wall second (1.0 = real time); the node runs at most "
                               "this fast and reports what it reached", (0.01, 1000.0)),
     "publish_rate": Param(20.0, "odom, pose and joint_states per simulated second", (0.1, 1000.0)),
@@ -99,7 +101,7 @@ class SimulatorNode(Node):
                                     soil=p["soil"] or None)
         # declared where the rover can stand; a start it cannot be placed at is refused
         declare_all(self, *start_pose_spec(self.vehicle, self.terrain, self.terrain.scenario.get("start", {})))
-        self.ctrl = ControllerParams(dt=p["time_step"], max_time=1.0e6)
+        self.ctrl = ControllerParams(dt=p["time_step"], max_time=1.0e6, traction_law=p["traction_law"])
         compile_model(self.get_logger())
         self.sim = Simulator(self.vehicle, self.terrain, self.ctrl, batch=1)
         # publishers

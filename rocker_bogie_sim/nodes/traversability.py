@@ -49,6 +49,8 @@ PARAMS = {
     "time_step": Param(0.1, "base model time step of the look-ahead, s (twice the simulator's: its verdicts agreed "
                        "with 0.05 s steps on 96 % of 1,024 candidates, benchmarks/lookahead.py)", (0.001, 1.0),
                        read_only=True),
+    "traction_law": Param("optimal", "traction law of the look-ahead rovers: optimal or thesis (as the simulator's)",
+                          read_only=True),
     "threads": Param(0, "threads of a look-ahead batch (0: $ROCKER_BOGIE_THREADS, else every core; the simulator "
                      "beside it needs a small part of one)", (0, 64), read_only=True),
     "max_time": Param(90.0, "simulated time limit per candidate, s", (1.0, 3600.0)),
@@ -60,6 +62,7 @@ PARAMS = {
     "speed": Param(0.05, "forward-speed goal of the look-ahead, m/s", (0.0, 5.0)),
     "allow_stop_hit": Param(True, "a mechanical stop hit is acceptable"),
     "allow_side_lift": Param(False, "one side's wheels all off the ground is acceptable"),
+    "allow_interference": Param(False, "the body or a link touching the terrain is acceptable"),
     "costmap_resolution": Param(0.1, "cell size of the cost map, m", (0.01, 5.0)),
     "fan_period": Param(0.0, "evaluate a fan of own rays this often, simulated s (0 = only on request)", (0.0, 3600.0)),
     "fan_view_deg": Param(90.0, "the fan's view angle, deg", (0.0, 360.0)),
@@ -73,7 +76,7 @@ MAX_CANDIDATES = 361
 
 #: The parameters that make the model's LookaheadParams (validated by it).
 LIMIT_KEYS = ("max_time", "arrive_radius", "margin", "max_roll", "max_pitch", "max_slip", "speed",
-              "allow_stop_hit", "allow_side_lift")
+              "allow_stop_hit", "allow_side_lift", "allow_interference")
 
 
 def lookahead_params(p: dict) -> LookaheadParams:
@@ -87,7 +90,7 @@ class TraversabilityNode(Node):
         declare_all(self, PARAMS, check=lookahead_params)
         p = values(self, PARAMS)
         self.vehicle = load_vehicle(p["vehicle"])
-        self.ctrl = ControllerParams(dt=p["time_step"])
+        self.ctrl = ControllerParams(dt=p["time_step"], traction_law=p["traction_law"])
         self.threads = p["threads"] or None
         compile_model(self.get_logger())
         self.terrain = None

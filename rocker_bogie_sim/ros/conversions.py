@@ -19,6 +19,7 @@ from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..errors import TerrainError
+from ..model.interference import part_names
 from ..model.params import WHEEL_NAMES
 from ..model.terrain import ROCK, SAND, Terrain
 
@@ -176,14 +177,15 @@ def _kv(key: str, value: Any) -> KeyValue:
 def telemetry(rec: dict[str, np.ndarray], status: str, events: list[str], soils: list[str], contacts: np.ndarray,
               extra: dict[str, Any], b: int = 0) -> DiagnosticArray:
     """diagnostic_msgs/DiagnosticArray: one status "rover" (power, work, energy, distance,
-    events, status) and one per wheel (normal force, contact angle and point, tractive force,
-    sinkage, slip, torque, power, soil). Level WARN on one side lifting off or a stop hit,
-    ERROR once tipped or stalled; rqt_runtime_monitor and Foxglove's diagnostics panel show it."""
+    events, status, the parts touching the terrain) and one per wheel (normal force, contact
+    angle and point, tractive force, sinkage, slip, torque, power, soil). Level WARN on one side
+    lifting off, a stop hit or interference, ERROR once tipped or stalled; rqt_runtime_monitor
+    and Foxglove's diagnostics panel show it."""
     t = float(rec["time"][b])
     level = DiagnosticStatus.OK
     if status in ("tipped", "stalled", "off_map", "no_placement"):
         level = DiagnosticStatus.ERROR
-    elif "side_lift" in events or "stop_hit" in events or "not_converged" in events:
+    elif "side_lift" in events or "stop_hit" in events or "not_converged" in events or "interference" in events:
         level = DiagnosticStatus.WARN
     power = rec["power"][b]
     rover = DiagnosticStatus(level=level, name="rover", hardware_id="rocker_bogie_sim",
@@ -192,7 +194,11 @@ def telemetry(rec: dict[str, np.ndarray], status: str, events: list[str], soils:
                     _kv("speed_mps", float(rec["speed"][b])), _kv("power_W", float(power.sum())),
                     _kv("work_J", float(rec["work"][b])), _kv("energy_J", float(rec["energy"][b])),
                     _kv("distance_m", float(rec["distance"][b])), _kv("roll_rad", float(rec["roll"][b])),
-                    _kv("pitch_rad", float(rec["pitch"][b]))] + [_kv(k, v) for k, v in extra.items()]
+                    _kv("pitch_rad", float(rec["pitch"][b]))]
+    fields = rec.dtype.names if isinstance(rec, np.ndarray) else rec
+    if "interference" in fields:  # which parts touch the terrain (empty: none)
+        rover.values.append(_kv("interference", ",".join(part_names(int(rec["interference"][b])))))
+    rover.values += [_kv(k, v) for k, v in extra.items()]
     out = [rover]
     for w, name in enumerate(WHEEL_NAMES):
         st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"wheel/{name}", hardware_id="rocker_bogie_sim",
