@@ -47,7 +47,8 @@ def main() -> None:
     margins, unloaded, rovers = [], [], []
     limited = 0
     for _ in range(a.steps):
-        rec = sim.step()
+        sim.step()
+        rec = sim.record()
         ev = rec["events"]
         miss = (ev & EVENTS["not_converged"]) != 0
         limited += int(((ev & EVENTS["rate_limited"]) != 0).sum())

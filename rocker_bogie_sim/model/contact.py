@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .jit import inline_kernel, kernel
+from .jit import kernel
 from .linalg import solve_in_place
 from .terrain import Terrain, gradient_at, height_and_nz, height_at
 
@@ -32,7 +32,7 @@ __all__ = [
     "static_contact_forces", "TireContact", "tire_contact_forces", "tire_force", "bekker_sinkage_resistance",
     "effective_stiffness", "split_two_contacts", "refine_peak", "lobe_credits",
     "contact_forces_into", "wheel_contact_into", "static_forces_into", "bekker", "effective_stiffness_of",
-    "rim_scan_into", "rim_point_into", "refine_peaks",
+    "rim_scan_into", "refine_peaks",
 ]
 
 #: The contact-force scan (Eq. 4.9): every 3 degrees (the thesis's step) over +/- 135 degrees.
@@ -65,14 +65,6 @@ SCAN_T = np.dtype([
 
 
 # -- the rim and the tire ----------------------------------------------------------------------
-
-@kernel
-def rim_point_into(centre, heading, up, r, sb, cb, out):
-    """The rim point at angle beta (given by sin, cos) into ``out`` (3,), Eq. 2.10 in the wheel
-    plane: centre + r (sin(beta) h - cos(beta) u), m."""
-    for i in range(3):
-        out[i] = centre[i] + r * (sb * heading[i] - cb * up[i])
-
 
 @kernel
 def tire_force(compression, k_e, travel, k_rim):

@@ -12,11 +12,11 @@ is installed does not matter: the same sources share one cache (an editable inst
 install tree, a CI clone). The folder is ``$ROCKER_BOGIE_CACHE_DIR`` if set, else
 ``$XDG_CACHE_HOME/rocker_bogie_sim/numba`` (default ``~/.cache/...``): writable also when
 the package itself is installed read-only (a colcon install, a system site-packages). Folders
-of older sources are pruned, the newest few kept.
+of other sources unused for two weeks are pruned, the three most recent always kept.
 
 Threads: batched calls run their rovers in parallel on ``threads()`` threads:
-``$ROCKER_BOGIE_THREADS`` (default: all cores numba sees), or ``set_threads(n)``; a node and a
-look-ahead on one machine should each take part of the cores, not all of them.
+``$ROCKER_BOGIE_THREADS`` (default: all cores numba sees), or a ``Simulator``'s ``threads``;
+a node and a look-ahead on one machine should each take part of the cores, not all of them.
 """
 from __future__ import annotations
 
@@ -31,8 +31,8 @@ from pathlib import Path
 import numba
 from numba.core import caching
 
-__all__ = ["kernel", "inline_kernel", "parallel_kernel", "prange", "cache_dir", "cache_root", "cache_is_warm",
-           "source_hash", "threads", "set_threads", "jit_enabled", "timed_first_call"]
+__all__ = ["kernel", "parallel_kernel", "prange", "cache_dir", "cache_root", "cache_is_warm",
+           "source_hash", "threads", "clamp_threads", "jit_enabled", "timed_first_call"]
 
 _MODEL_DIR = Path(__file__).resolve().parent
 log = logging.getLogger("rocker_bogie_sim.model")
@@ -40,13 +40,17 @@ log = logging.getLogger("rocker_bogie_sim.model")
 
 @functools.lru_cache(maxsize=1)
 def source_hash() -> str:
-    """First 16 hex digits of the SHA-256 of every ``.py`` file of the model (names and bytes)
-    and the numba version."""
+    """First 16 hex digits of the SHA-256 of every ``.py`` file of the model (names and bytes),
+    the numba version and the settings that change the compiled code (bounds checks,
+    optimisation level): a debugging run with ``NUMBA_BOUNDSCHECK=1`` never loads unchecked
+    code. All files, not only those with kernels: the records' layouts and the constants the
+    kernels read live beside them."""
     h = hashlib.sha256()
     for path in sorted(_MODEL_DIR.glob("*.py")):
         h.update(path.name.encode())
         h.update(path.read_bytes())
     h.update(numba.__version__.encode())
+    h.update(f"boundscheck={numba.config.BOUNDSCHECK} opt={numba.config.OPT}".encode())
     return h.hexdigest()[:16]
 
 
@@ -98,15 +102,19 @@ class _ModelCacheLocator(caching._CacheLocator):
         return self
 
 
-def _prune_old_caches(keep: int = 3) -> None:
-    """Remove the cache folders of older model sources, keeping the ``keep`` newest."""
+def _prune_old_caches(keep: int = 3, max_age_days: float = 14.0) -> None:
+    """Remove the cache folders of other model sources not used for ``max_age_days``, always
+    keeping the ``keep`` most recently used (several checkouts of different versions, e.g.
+    git worktrees, then keep their caches instead of recompiling in turn)."""
     try:
         current = cache_dir().resolve()
         others = sorted((p for p in cache_root().iterdir() if p.is_dir() and p.resolve() != current),
                         key=lambda p: p.stat().st_mtime, reverse=True)
+        cutoff = time.time() - max_age_days * 86400.0
+        stale = [p for p in others[keep:] if p.stat().st_mtime < cutoff]
     except OSError:
         return
-    for old in others[keep:]:
+    for old in stale:
         shutil.rmtree(old, ignore_errors=True)
 
 
@@ -138,13 +146,6 @@ def kernel(fn):
     return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
 
 
-def inline_kernel(fn):
-    """As ``kernel``, inlined into its callers at numba's level (small helpers on the hot path:
-    a call would cost more than their arithmetic, and inlining lets numba drop the reference
-    counting of the arrays they are passed)."""
-    return numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")(fn)
-
-
 def parallel_kernel(fn):
     """As ``kernel``, with ``prange`` loops run on the thread pool (``threads()``)."""
     return numba.njit(cache=True, nogil=True, error_model="numpy", parallel=True)(fn)
@@ -164,17 +165,15 @@ def threads() -> int:
     return numba.config.NUMBA_NUM_THREADS
 
 
-def set_threads(n: int | None = None) -> int:
-    """Run batched calls on ``n`` threads (default ``$ROCKER_BOGIE_THREADS`` or every core
-    numba sees); returns the number set. At most ``NUMBA_NUM_THREADS`` (the cores)."""
+def clamp_threads(n: int) -> int:
+    """``n`` threads, cut to the cores numba sees (``NUMBA_NUM_THREADS``) with a warning: numba
+    refuses more."""
     if not jit_enabled():
         return 1
-    if n is None:
-        env = os.environ.get("ROCKER_BOGIE_THREADS", "")
-        n = int(env) if env.strip() else numba.config.NUMBA_NUM_THREADS
-    n = max(1, min(int(n), numba.config.NUMBA_NUM_THREADS))
-    numba.set_num_threads(n)
-    return n
+    top = numba.config.NUMBA_NUM_THREADS
+    if n > top:
+        log.warning(f"{n} threads asked for, {top} available: using {top}")
+    return max(1, min(int(n), top))
 
 
 def timed_first_call(what: str, call, logger=None) -> float:

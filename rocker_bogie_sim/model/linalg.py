@@ -16,8 +16,8 @@ __all__ = ["solve_in_place", "symmetric_top_eigen"]
 @kernel
 def solve_in_place(A, b, n):
     """Solve A[:n, :n] x = b[:n] by Gaussian elimination with partial pivoting; x is left in
-    ``b`` (A and b are overwritten). Returns False (b unchanged past the failure) if A is
-    singular."""
+    ``b`` (A and b are overwritten). If A is singular (or not finite) returns False with b[:n]
+    all NaN, so that no caller goes on with a half-eliminated, finite-looking answer."""
     for c in range(n):
         p = c
         big = abs(A[c, c])
@@ -25,6 +25,8 @@ def solve_in_place(A, b, n):
             if abs(A[r, c]) > big:
                 big, p = abs(A[r, c]), r
         if big == 0.0 or not np.isfinite(big):
+            for k in range(n):
+                b[k] = np.nan
             return False
         if p != c:
             for k in range(n):

@@ -73,7 +73,8 @@ class Simulator:
         """``hold_yaw``: keep every rover's heading fixed (the thesis's tip-over runs held the yaw
         so that the rover met the hill square on); lateral slip still acts. ``threads``: how
         many threads a batched call runs on (default ``jit.threads()``: ``$ROCKER_BOGIE_THREADS``
-        or all cores); results never depend on it. ``limits``: look-ahead limits
+        or all cores; more than the cores numba sees are cut to them, with a warning); results
+        never depend on it. ``limits``: look-ahead limits
         (``lookahead.LookaheadParams``) that halt a rover at the step it crosses one."""
         if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
             raise ParameterError("batch", batch, "must be a whole number >= 1")
@@ -92,7 +93,7 @@ class Simulator:
                                   stiffness_bekker=sand.bekker if sand is not None else (1.1, 0.1, 3.9))
         self.models = np.zeros(1, self.model.dtype).view(np.recarray)  # as the batch kernels take it
         self.models[0] = self.model
-        self.threads = int(threads) if threads is not None else jit.threads()
+        self.threads = jit.threads() if threads is None else jit.clamp_threads(int(threads))
         self.parallel = self.B > 1 and self.threads > 1 and jit.jit_enabled()
         self.state = np.zeros(self.B, ROVER_T).view(np.recarray)
         self.work = np.zeros(self.B, STEP_WORK_T).view(np.recarray)  # per rover: its last settle problem stays there
@@ -106,7 +107,7 @@ class Simulator:
         """Place the B rovers at body poses (x, y, yaw) (m, rad) and settle them at rest.
 
         ``goal`` (B, 2) or (2,): wheel one's destination (m); without it the rovers hold a
-        straight course. Returns the status array; rovers that cannot be placed (off the map,
+        straight course. Returns a copy of the status array; rovers that cannot be placed (off the map,
         beyond the stops) get ``no_placement`` / ``off_map`` and never move.
         """
         B = self.B
@@ -123,7 +124,7 @@ class Simulator:
         self._call(reset_parallel, reset_serial, x, y, yaw)
         self._ready = True
         self._kin_cache = None
-        return self.status
+        return self.status.copy()
 
     def _call(self, parallel, serial, *args):
         if self.parallel:
@@ -198,14 +199,16 @@ class Simulator:
         return sel
 
     # -- stepping ------------------------------------------------------------------------------
-    def _require_reset(self) -> None:
+    def _require_reset(self, what: str = "step()") -> None:
         if not self._ready:
-            raise RuntimeError("call reset() before step()")
+            raise RuntimeError(f"call reset() before {what}")
 
     def step(self, steps: int = 1) -> None:
         """Advance every running rover by ``steps`` time steps (compiled; no record is built:
         ``record()`` gives the state as one)."""
         self._require_reset()
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
+            raise ParameterError("steps", steps, "must be a whole number >= 0")
         taken = np.zeros(self.B, np.int64)
         self._call(step_parallel, step_serial, int(steps), np.zeros((0, self.B), RECORD_T).view(np.recarray), 1, taken)
         self._kin_cache = None
@@ -231,8 +234,10 @@ class Simulator:
         ``timeout``). Returns the records stacked over steps (T, B, ...) when ``record``: the
         state before the first step, then every ``record_every``-th step's and the last.
         ``progress`` is called with the fraction done between chunks of ``chunk`` steps."""
-        self._require_reset()
+        self._require_reset("run()")
         limit = self.ctrl.max_time if max_time is None else float(max_time)
+        if not limit > 0.0:  # NaN too
+            raise ParameterError("max_time", max_time, "must be a number of s > 0 (inf: until every rover finishes)")
         self.state.time_limit = limit
         every = max(1, int(record_every))
         chunk = max(every, int(chunk) // every * every)
@@ -244,10 +249,8 @@ class Simulator:
             if record:
                 last = int(taken.max())
                 rows = -(-last // every)
-                if rows:
+                if rows:  # a last row past the final step holds the final state (finished rovers do not change)
                     recs.append(buf[:rows])
-                if last % every and last:
-                    recs.append(self._record_array()[None])
             if progress is not None:
                 progress(float(np.min(np.where(self.status == RUNNING, self.time, limit)) / limit))
         self.state.time_limit = np.inf
@@ -258,9 +261,11 @@ class Simulator:
         return {name: np.array(arr[name]) for name in RECORD_T.names}
 
     # -- the state -----------------------------------------------------------------------------
+    # status, time, speed, last_dt, events, k_e and at_stop are live views of ``state``: they
+    # change as the rovers step (copy one to keep it); ``config`` and ``contact`` are copies.
     @property
     def status(self) -> np.ndarray:
-        """(B,) status codes (``STATUS``)."""
+        """(B,) status codes (``STATUS``), a live view."""
         return self.state.status
 
     @property
@@ -336,6 +341,7 @@ class Simulator:
         """Distance (m) from the vehicle's centre of gravity, projected along gravity, to the
         nearest edge of its support polygon (kernel ``step.stability_margin_of``), (B,);
         negative when outside, i.e. tipping over; -1 with a side's tires all off the ground."""
+        self._require_reset("stability_margin()")
         out = np.empty(self.B)
         margins_of(self.models, self.state, self.work, out)
         return out
@@ -350,6 +356,7 @@ class Simulator:
         """The current state as one step's record (arrays with a leading (B,) axis, SI units): a
         dict of copies, or (``as_dict`` False) the ``step.RECORD_T`` array itself (the same
         keys; cheaper)."""
+        self._require_reset("record()")
         rec = self._record_array()
         if not as_dict:
             return rec
@@ -357,6 +364,7 @@ class Simulator:
 
     def summary(self) -> list[dict[str, Any]]:
         """One JSON-ready summary per rover."""
+        self._require_reset("summary()")
         st = self.state
         out = []
         q = st.q

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import ConfigError, TerrainError
 from ..resources import config_dir
-from .jit import inline_kernel, kernel
+from .jit import kernel
 from .params import read_yaml
 
 __all__ = [
