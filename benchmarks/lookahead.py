@@ -1,12 +1,16 @@
 """Look-ahead speed and the agreement of coarse time steps with fine ones. Prints one JSON object.
 
-    python benchmarks/lookahead.py [--steps 0.05 0.1 0.2] [--candidates 64] [--threads 2] [--quick]
+    python benchmarks/lookahead.py [--steps 0.05 0.1 0.2] [--rest-stall-time 1.0] [--candidates 64]
+        [--threads 2] [--quick]
 
 For every start pose of the set (mars_random at five poses, hill_ahead at three, the six
 specified terrains, side_slope and hill_one_side at their start), 64 candidate points 2 m away
 at headings within +/- 60 deg of the rover's are judged by ``evaluate_candidates`` with each
-base time step; the verdicts of every step are compared with those of the finest (the same
-reason counts as agreement). Reported per step: the agreement over all candidates, the wall
+base time step and the look-ahead's early stall (at rest at the traction limit for
+``--rest-stall-time`` s); the verdicts of every step are compared with those of a reference run
+at the finest step without the early stall, whose stalls are the simulator's own (no progress
+for the controller's stall_time; the same reason counts as agreement). Reported per step: the
+agreement over all candidates, the wall
 time per 64-candidate evaluation (mean and worst, cold compile excluded: a warm-up runs first)
 and the rover-steps per second. ``--quick``: mars_random at (5, 5) only.
 """
@@ -43,13 +47,16 @@ def main() -> None:
     ap.add_argument("--candidates", type=int, default=64)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--rest-stall-time", type=float, default=LookaheadParams().rest_stall_time)
     a = ap.parse_args()
     p = load_vehicle("rocky3")
     poses = POSES[:1] if a.quick else POSES
-    prm = LookaheadParams()
+    prm = LookaheadParams(rest_stall_time=a.rest_stall_time)
+    reference = LookaheadParams(rest_stall_time=0.0)
     t = load_terrain("mars_random")
     evaluate_candidates(p, t, (5.0, 5.0, 0.0), fan(5.0, 5.0, 0.0, 2), prm, threads=a.threads)  # warm-up
     verdicts = {dt: [] for dt in a.steps}
+    fine = []
     walls = {dt: [] for dt in a.steps}
     rates = {dt: [] for dt in a.steps}
     per_pose = []
@@ -60,6 +67,8 @@ def main() -> None:
             x, y, yaw = s["x"], s["y"], s.get("yaw", 0.0)
         pts = fan(x, y, yaw, a.candidates)
         row = {"terrain": name, "start": [x, y, yaw]}
+        fine += [v.reason for v in evaluate_candidates(p, t, (x, y, yaw), pts, reference,
+                                                         ControllerParams(dt=min(a.steps)), threads=a.threads).verdicts]
         for dt in a.steps:
             t0 = time.perf_counter()
             r = evaluate_candidates(p, t, (x, y, yaw), pts, prm, ControllerParams(dt=dt), threads=a.threads)
@@ -70,15 +79,15 @@ def main() -> None:
             row[f"dt={dt:g}"] = {"wall_s": round(wall, 3), "ok": sum(v.ok for v in r.verdicts),
                                  "rover_steps": r.rover_steps}
         per_pose.append(row)
-    fine = verdicts[min(a.steps)]
     out = {"benchmark": "look-ahead", "candidates": a.candidates, "reach_m": 2.0, "threads": a.threads,
+           "rest_stall_time_s": a.rest_stall_time, "reference": f"dt={min(a.steps):g} s, no early stall",
            "poses": len(poses), "results": {}, "per_pose": per_pose,
            "machine": {"cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
                        "processor": platform.machine()}}
     for dt in a.steps:
         v = verdicts[dt]
         out["results"][f"dt={dt:g}"] = {
-            "agreement_with_finest": round(float(np.mean([x == y for x, y in zip(v, fine)])), 4),
+            "agreement_with_reference": round(float(np.mean([x == y for x, y in zip(v, fine)])), 4),
             "ok_fraction": round(float(np.mean([x == "ok" for x in v])), 4),
             "wall_s_mean": round(float(np.mean(walls[dt])), 3), "wall_s_max": round(float(np.max(walls[dt])), 3),
             "rover_steps_per_s": int(np.mean(rates[dt]))}

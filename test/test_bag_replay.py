@@ -45,7 +45,7 @@ def test_replay_through_the_path_planner_takes_the_recorded_decisions(harness, r
                               qos.LATCHED)
     probe.create_subscription(String, "planner/status", lambda m: got_status.append(m.data), qos.LATCHED)
     assert harness.spin_until(lambda: bool(got_status))
-    player = harness.add(BagPlayerNode(**harness.kw(bag=str(bag), rate=40.0, prefix=harness.namespace, topics=INPUTS,
+    player = harness.add(BagPlayerNode(**harness.kw(bag=str(bag), rate=10.0, prefix=harness.namespace, topics=INPUTS,
                                                     exit_when_done=False, start_delay=0.5)))
     done = harness.spin_until(lambda: got_status[-1].startswith(("arrived", "stopped")), timeout=240)
     assert done, (got_status, player.played)

@@ -112,3 +112,19 @@ def test_bad_candidates_and_start_are_refused():
         evaluate_candidates(ROCKY, t, (1.5, 2.5, 0.0), [[math.nan, 1.0]])
     with pytest.raises(ParameterError, match="start"):
         evaluate_candidates(ROCKY, t, (11.5, 2.5, 0.0), [[3.0, 2.5]])
+
+
+def test_a_rover_at_rest_against_a_wall_is_stalled_without_waiting_out_the_stall_time():
+    # A 0.3 m wall (above the 0.06 m the thesis's traction law climbs): the rover comes to rest
+    # against it with its traction at the friction limit. With the early stall the verdict is
+    # the same but the run ends rest_stall_time (1 s) after it came to rest, not stall_time
+    # (10 s) after its last progress of stall_distance.
+    from rocker_bogie_sim.model.terrain import specified_terrain
+    wall = specified_terrain({"resolution": 0.01, "features": [{"type": "step", "x": 2.2, "height": 0.3}]},
+                             name="wall")
+    start, target, ctrl = (1.7, 2.5, 0.0), [[3.5, 2.5]], ControllerParams(traction_law="thesis")
+    early, late = (evaluate_candidates(ROCKY, wall, start, target, LookaheadParams(rest_stall_time=rest, max_pitch=1.6),
+                                       ctrl).verdicts[0] for rest in (1.0, 0.0))
+    assert early.reason == late.reason == "stalled"
+    assert early.time < late.time - 1.0
+    assert early.distance == pytest.approx(late.distance, abs=1e-3)  # it stopped at the same wall

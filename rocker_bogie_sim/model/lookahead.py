@@ -38,6 +38,7 @@ _FIELDS = {
     "max_pitch": spec("rad", "largest body pitch", 0.0, 1.6),
     "max_slip": spec("m", "largest lateral slip over a run", 0.0, 100.0),
     "speed": spec("m/s", "forward-speed goal", 0.0, 5.0),
+    "rest_stall_time": spec("s", "at rest with the traction at its limit this long: stalled (0: off)", 0.0, 3600.0),
 }
 
 
@@ -51,7 +52,10 @@ class LookaheadParams:
     attitude limits (rad); max_slip: lateral slip of the centre of gravity over the run (m);
     allow_stop_hit / allow_side_lift / allow_interference: whether a stop hit, one side lifting
     off, or the body or a link touching the terrain (``interference``) is tolerated;
-    speed: forward-speed goal (m/s).
+    speed: forward-speed goal (m/s); rest_stall_time: a rover at rest with its traction at its
+    limit (no allocation moves it, ``traction.optimal_split_into``) for this long is stalled
+    (s; 0: only the controller's stall_time without progress counts), which ends most stalled
+    candidates seconds earlier.
     """
 
     max_time: float = 90.0
@@ -61,6 +65,7 @@ class LookaheadParams:
     max_pitch: float = 0.6
     max_slip: float = 0.25
     speed: float = 0.05
+    rest_stall_time: float = 1.0
     allow_stop_hit: bool = True
     allow_side_lift: bool = False
     allow_interference: bool = False

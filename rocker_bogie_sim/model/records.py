@@ -36,7 +36,7 @@ MODEL_T = np.dtype(
     + [("hold_yaw", "i8"),
        # look-ahead limits: a run is halted at the first step that crosses one (``lookahead``)
        ("limits", "i8"), ("max_roll", "f8"), ("max_pitch", "f8"), ("max_slip", "f8"),
-       ("allow_stop_hit", "i8"), ("allow_side_lift", "i8"), ("allow_interference", "i8"),
+       ("allow_stop_hit", "i8"), ("allow_side_lift", "i8"), ("allow_interference", "i8"), ("rest_stall_time", "f8"),
        # the sand of assumption 35's initial stiffness: Bekker n, k_c, k_phi (lb, in)
        ("stiffness_bekker", "f8", (3,))])
 
@@ -77,6 +77,7 @@ def model_record(vehicle: VehicleParams, mass: MassProperties | None = None, ctr
         rec.max_roll, rec.max_pitch, rec.max_slip = limits.max_roll, limits.max_pitch, limits.max_slip
         rec.allow_stop_hit, rec.allow_side_lift = limits.allow_stop_hit, limits.allow_side_lift
         rec.allow_interference = limits.allow_interference
+        rec.rest_stall_time = limits.rest_stall_time
     rec.stiffness_bekker = stiffness_bekker
     if len(_CACHE) > 256:
         _CACHE.clear()

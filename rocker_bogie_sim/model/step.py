@@ -76,7 +76,7 @@ ROVER_T = np.dtype([
     ("ref_xy", "f8", (2,)), ("ref_yaw", "f8"), ("ref_time", "f8"), ("events", "i8"), ("unsupported_time", "f8"),
     ("last_dt", "f8"), ("wheel_rate", "f8", (6,)), ("wheel_angle", "f8", (6,)), ("status", "i8"),
     ("rest_converged", "i8"), ("accel_prev", "f8"), ("travel_prev", "f8"), ("limit_prev", "i8"),
-    ("resting", "i8"),
+    ("resting", "i8"), ("rest_time", "f8"),
     # commands
     ("mode", "i8"), ("goal", "f8", (2,)), ("curvature", "f8"), ("cmd_yaw_rate", "f8"), ("wheel_one", "f8"),
     ("speed_min", "f8"), ("speed_max", "f8"),
@@ -300,6 +300,9 @@ def _commit(m, st, ws, dt, new_speed, x0, y0, z0, yaw0):
     if ahead > m.stall_distance or turned or not wants_motion:
         st.ref_xy[0], st.ref_xy[1], st.ref_yaw, st.ref_time = xn, yn, q[Q_YAW], st.time
     stalled = wants_motion and st.time - st.ref_time > m.stall_time
+    # at rest with the traction at its limit for a look-ahead's rest_stall_time: stalled
+    if m.limits and m.rest_stall_time > 0.0 and wants_motion and st.rest_time >= m.rest_stall_time:
+        stalled = True
     timeout = st.time >= m.max_time
     if tipped:
         ev |= _TIPPED
@@ -420,6 +423,9 @@ def step_rover(m, ter, st, ws):
         st.stall_limit = tr.limit | st.limit_prev
     if saturated and new_speed == 0.0:
         st.resting = 1
+        st.rest_time += dt
+    else:
+        st.rest_time = 0.0
     st.accel_prev, st.travel_prev, st.limit_prev = a_x, s, tr.limit
     if tr.limit != 0:
         st.limited_steps += 1
@@ -504,6 +510,7 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
     st.speed = st.f_d = st.time = st.lat_vel = st.vert_vel = st.yaw_rate = 0.0
     st.accel_prev = st.travel_prev = 0.0
     st.limit_prev = st.stall_rests = st.stall_limit = st.limited_steps = st.resting = 0
+    st.rest_time = 0.0
     st.interference_parts = st.interference_steps = 0
     st.first_interference_time = np.nan
     st.interference_depth = 0.0

@@ -60,6 +60,8 @@ PARAMS = {
     "max_pitch": Param(0.6, "largest body pitch allowed, rad", (0.0, 1.6)),
     "max_slip": Param(0.25, "largest lateral slip of the centre of gravity over a run, m", (0.0, 100.0)),
     "speed": Param(0.05, "forward-speed goal of the look-ahead, m/s", (0.0, 5.0)),
+    "rest_stall_time": Param(1.0, "at rest with the traction at its limit this long: stalled, s (0 = only the "
+                             "controller's stall_time without progress)", (0.0, 3600.0)),
     "allow_stop_hit": Param(True, "a mechanical stop hit is acceptable"),
     "allow_side_lift": Param(False, "one side's wheels all off the ground is acceptable"),
     "allow_interference": Param(False, "the body or a link touching the terrain is acceptable"),
@@ -76,7 +78,7 @@ MAX_CANDIDATES = 361
 
 #: The parameters that make the model's LookaheadParams (validated by it).
 LIMIT_KEYS = ("max_time", "arrive_radius", "margin", "max_roll", "max_pitch", "max_slip", "speed",
-              "allow_stop_hit", "allow_side_lift", "allow_interference")
+              "rest_stall_time", "allow_stop_hit", "allow_side_lift", "allow_interference")
 
 
 def lookahead_params(p: dict) -> LookaheadParams:
