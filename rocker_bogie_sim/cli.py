@@ -339,8 +339,8 @@ def _study_parser(sub) -> None:
 
 
 def study_report(args: argparse.Namespace) -> dict[str, Any]:
-    from . import studies as S
-    from .model.studies import SearchSpec
+    from .studies import runner as S
+    from .studies.trials import SearchSpec
 
     spec = SearchSpec(args.start, args.stop, args.step, args.resolution)
     out = Path(args.out) if args.out else None

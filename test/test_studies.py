@@ -12,10 +12,10 @@ from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import RUNNING, Simulator
 from rocker_bogie_sim.model.contact import static_contact_forces
-from rocker_bogie_sim.model.studies import (SearchSpec, Trial, parse_grid, run_trial, search, drive_all, crevasse_stances,
+from rocker_bogie_sim.studies.trials import (SearchSpec, Trial, parse_grid, run_trial, search, drive_all, crevasse_stances,
                                             vehicle_with)
 from rocker_bogie_sim.model.terrain import load_terrain
-from rocker_bogie_sim.studies import Runner, climb_like, sweep
+from rocker_bogie_sim.studies.runner import Runner, climb_like, sweep
 
 ROCKY = load_vehicle("rocky3")
 BIN = Path(sys.executable).parent
@@ -232,7 +232,7 @@ def test_bad_search_ranges_and_values_are_refused():
 
 
 def test_sweep_and_compare_write_their_tables_and_plots(tmp_path):
-    from rocker_bogie_sim.studies import compare, write_compare, write_sweep
+    from rocker_bogie_sim.studies.runner import compare, write_compare, write_sweep
     spec = SearchSpec(0.05, 0.05, 0.05, 0.05)
     with Runner(jobs=2) as runner:
         rows = sweep("climb", ["track=0.25,0.30"], spec=spec, runner=runner)

@@ -21,11 +21,11 @@ from typing import Any, Callable, Generator, Iterable, Mapping, Sequence
 import numpy as np
 
 from ..errors import ParameterError
-from .kinematics import Configuration, forward_kinematics
-from .mass import mass_properties
-from .params import ControllerParams, VehicleParams
-from .simulator import RUNNING, Simulator
-from .terrain import load_terrain
+from ..model.kinematics import Configuration, forward_kinematics
+from ..model.mass import mass_properties
+from ..model.params import ControllerParams, VehicleParams
+from ..model.simulator import RUNNING, Simulator
+from ..model.terrain import load_terrain
 
 __all__ = ["Trial", "run_trial", "SearchSpec", "search", "drive_all", "SWEEPABLE", "sweep_grid", "parse_grid",
            "vehicle_with", "crevasse_stances"]

@@ -1,4 +1,4 @@
-"""Running the design studies (model/studies.py): on all local cores, serially, or on a Dask
+"""Running the design studies (studies/trials.py): on all local cores, serially, or on a Dask
 distributed cluster; with a progress bar; writing JSON, CSV, Markdown and PNG plots.
 
     rocker_bogie study climb    --vehicle V --terrain T --soil rock|sand [--gravity G] [--stops A] [--set k=v] --json
@@ -21,9 +21,9 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Sequence
 
-from .errors import ParameterError, RockerBogieError
-from .model.params import VehicleParams, load_vehicle
-from .model.studies import (SearchSpec, Trial, crevasse_stances, drive_all, parse_grid, run_trial, search, sweep_grid,
+from ..errors import ParameterError, RockerBogieError
+from ..model.params import VehicleParams, load_vehicle
+from .trials import (SearchSpec, Trial, crevasse_stances, drive_all, parse_grid, run_trial, search, sweep_grid,
                             vehicle_with)
 
 __all__ = ["Runner", "climb_like", "sweep", "compare", "STUDY_TERRAINS"]
