@@ -339,6 +339,7 @@ def _study_parser(sub) -> None:
 
 
 def study_report(args: argparse.Namespace) -> dict[str, Any]:
+    from .studies import report
     from .studies import runner as S
     from .studies.trials import SearchSpec
 
@@ -355,19 +356,19 @@ def study_report(args: argparse.Namespace) -> dict[str, Any]:
                 out.mkdir(parents=True, exist_ok=True)
                 (out / f"{args.study_command}.json").write_text(json_text(rep))
                 rep["files"] = {"json": str(out / f"{args.study_command}.json"),
-                                "plot": str(S.plot_search(rep, out / f"{args.study_command}.png"))}
+                                "plot": str(report.plot_search(rep, out / f"{args.study_command}.png"))}
             return rep
         if args.study_command == "sweep":
             rows = S.sweep(args.study, args.grid, vehicle=args.vehicle, terrain=args.terrain, soil=args.soil, spec=spec,
                            hold_yaw=args.hold_yaw, max_time=args.max_time, runner=runner)
             rep = {"study": args.study, "rows": rows}
             if out:
-                rep["files"] = S.write_sweep(rows, out, args.study)
+                rep["files"] = report.write_sweep(rows, out, args.study)
             return rep
         rep = S.compare(args.vehicles, terrains=args.terrains, soils=args.soils, spec=spec, max_time=args.max_time,
                         runner=runner)
         if out:
-            rep["files"] = S.write_compare(rep, out)
+            rep["files"] = report.write_compare(rep, out)
         return rep
 
 

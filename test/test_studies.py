@@ -232,7 +232,8 @@ def test_bad_search_ranges_and_values_are_refused():
 
 
 def test_sweep_and_compare_write_their_tables_and_plots(tmp_path):
-    from rocker_bogie_sim.studies.runner import compare, write_compare, write_sweep
+    from rocker_bogie_sim.studies.report import write_compare, write_sweep
+    from rocker_bogie_sim.studies.runner import compare
     spec = SearchSpec(0.05, 0.05, 0.05, 0.05)
     with Runner(jobs=2) as runner:
         rows = sweep("climb", ["track=0.25,0.30"], spec=spec, runner=runner)

@@ -1,5 +1,5 @@
 """Running the design studies (studies/trials.py): on all local cores, serially, or on a Dask
-distributed cluster; with a progress bar; writing JSON, CSV, Markdown and PNG plots.
+distributed cluster, with a progress bar (the files they write: studies/report.py).
 
     rocker_bogie study climb    --vehicle V --terrain T --soil rock|sand [--gravity G] [--stops A] [--set k=v] --json
     rocker_bogie study crevasse --terrain terrain_V [--vary depth|width] ...
@@ -12,13 +12,9 @@ runs them, so serial, local-parallel and cluster runs give the same numbers.
 """
 from __future__ import annotations
 
-import csv
-import json
-import math
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 from typing import Any, Sequence
 
 from ..errors import ParameterError, RockerBogieError
@@ -26,7 +22,7 @@ from ..model.params import VehicleParams, load_vehicle
 from .trials import (SearchSpec, Trial, crevasse_stances, drive_all, parse_grid, run_trial, search, sweep_grid,
                             vehicle_with)
 
-__all__ = ["Runner", "climb_like", "sweep", "compare", "STUDY_TERRAINS"]
+__all__ = ["Runner", "climb_like", "sweep", "compare", "half_figure", "STUDY_TERRAINS", "COMPARE_CASES", "HALF_FIGURE"]
 
 #: The default terrain and what "size" means for each study.
 STUDY_TERRAINS = {"climb": ("terrain_I", "height"), "crevasse": ("terrain_V", "depth"), "tip": ("hill_one_side", "height")}
@@ -188,92 +184,6 @@ def sweep(study: str, grid_items: Sequence[str], *, vehicle: str = "rocky3", ter
     return rows
 
 
-def write_sweep(rows: list[dict], out: Path, study: str) -> dict[str, str]:
-    """sweep.csv (one row per grid point and size tried), sweep.json, and the plots: max size
-    against each swept parameter, efficiency against feature size."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out.mkdir(parents=True, exist_ok=True)
-    names = [k for k in rows[0] if k not in ("max_m", "monotone", "trials")]
-    files = {}
-    with (out / "sweep.csv").open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(names + ["max_m", "size_m", "outcome", "passed", "sim_time_s", "work_J", "energy_J", "efficiency",
-                            "average_power_W", "max_roll_rad", "max_pitch_rad"])
-        for r in rows:
-            for t in r["trials"]:
-                w.writerow([r[n] for n in names] + [r["max_m"], t["size"], t["outcome"], t["passed"], t["sim_time_s"],
-                                                    t["work_J"], t["energy_J"], t["efficiency"], t["average_power_W"],
-                                                    t["max_roll_rad"], t["max_pitch_rad"]])
-    files["csv"] = str(out / "sweep.csv")
-    (out / "sweep.json").write_text(json.dumps(rows, indent=2))
-    files["json"] = str(out / "sweep.json")
-    for n in names:
-        fig, ax = plt.subplots(figsize=(5, 3.5))
-        others = [m for m in names if m != n]
-        groups: dict[tuple, list] = {}
-        for r in rows:
-            groups.setdefault(tuple(r[m] for m in others), []).append(r)
-        for key, rs in groups.items():
-            rs = sorted(rs, key=lambda r: r[n])
-            ax.plot([r[n] for r in rs], [r["max_m"] if r["max_m"] is not None else math.nan for r in rs], "o-",
-                    label=", ".join(f"{m}={v}" for m, v in zip(others, key)) or None)
-        ax.set_xlabel(n)
-        ax.set_ylabel(f"max {STUDY_TERRAINS[study][1]} (m)")
-        ax.set_title(f"{study}: max {STUDY_TERRAINS[study][1]} against {n}")
-        if others:
-            ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(out / f"max_vs_{n}.png", dpi=110)
-        plt.close(fig)
-        files[f"max_vs_{n}"] = str(out / f"max_vs_{n}.png")
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    for r in rows:
-        pts = [(t["size"], t["efficiency"]) for t in r["trials"] if t["passed"] and t["efficiency"] is not None]
-        if pts:
-            ax.plot(*zip(*sorted(pts)), "o-", label=", ".join(f"{m}={r[m]}" for m in names))
-    ax.set_xlabel(f"{STUDY_TERRAINS[study][1]} (m)")
-    ax.set_ylabel("efficiency (m g h / energy)")
-    ax.set_title("efficiency against feature size (runs that got over)")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out / "efficiency_vs_size.png", dpi=110)
-    plt.close(fig)
-    files["efficiency_vs_size"] = str(out / "efficiency_vs_size.png")
-    return files
-
-
-def plot_search(result: dict, path: Path) -> Path:
-    """Outcome and efficiency at every size tried by one search."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    tr = result["trials"]
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    ok = [t for t in tr if t["passed"]]
-    bad = [t for t in tr if not t["passed"]]
-    ax.plot([t["size"] for t in ok], [t["efficiency"] if t["efficiency"] is not None else 0 for t in ok], "go",
-            label="got over: efficiency")
-    ax.plot([t["size"] for t in bad], [0.0] * len(bad), "rx", label="failed (" + ", ".join(sorted({t['outcome'] for t in bad})) + ")")
-    m = result.get(f"max_{result['measure']}_m")
-    if m is not None:
-        ax.axvline(m, color="k", ls="--", lw=1, label=f"max {m:.2f} m")
-    ax.set_xlabel(f"{result['measure']} (m)")
-    ax.set_ylabel("efficiency")
-    ax.set_title(f"{result['study']}: {result['vehicle']} on {result['terrain']} ({result['soil'] or 'its soil'})")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 COMPARE_CASES = [("terrain_I", "climb"), ("terrain_II", "climb"), ("terrain_III", "climb"), ("terrain_IV", "climb"),
                  ("terrain_V", "crevasse"), ("terrain_VI", "crevasse")]
 #: What compare reports at half the smaller maximum: the efficiency m_t g (height gained) /
@@ -282,7 +192,8 @@ COMPARE_CASES = [("terrain_I", "climb"), ("terrain_II", "climb"), ("terrain_III"
 HALF_FIGURE = {"terrain_I": "efficiency", "terrain_II": "efficiency"}
 
 
-def _half_figure(terrain: str) -> str:
+def half_figure(terrain: str) -> str:
+    """The figure ``compare`` gives at half the smaller maximum on ``terrain`` (see ``HALF_FIGURE``)."""
     return HALF_FIGURE.get(terrain, "average_power_W")
 
 
@@ -325,59 +236,8 @@ def compare(vehicles: Sequence[str], *, terrains: Sequence[str] | None = None, s
                    "change_percent": (100.0 * (b - a) / a) if a and b is not None else None}
             for k, v in half.items():
                 if k[:3] == (terr, study, soil):
-                    key = _half_figure(terr)
+                    key = half_figure(terr)
                     row[f"at_half_{k[3]}"] = {"size": k[4], "passed": v["passed"], key: v[key]}
             rows.append(row)
     return {"vehicles": [v.name for v in vs], "rows": rows,
             "searches": {"/".join(k): r for k, r in res.items()}}
-
-
-def write_compare(result: dict, out: Path) -> dict[str, str]:
-    """compare.md (the table, with the plots beside it), compare.json and two PNGs."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out.mkdir(parents=True, exist_ok=True)
-    a, b = result["vehicles"]
-    rows = result["rows"]
-    fmt = lambda v, d=2: "-" if v is None else (f"{v:.{d}f}" if isinstance(v, float) else str(v))  # noqa: E731
-    lines = [f"# {a} against {b}", "", "![maximum sizes](compare_max.png) ![at half the smaller maximum](compare_half.png)", "",
-             f"| terrain | soil | measure | {a} max (m) | {b} max (m) | change (%) | at half the smaller max: {a} | {b} |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for r in rows:
-        def half(name):
-            h = r.get(f"at_half_{name}")
-            if not h:
-                return "-"
-            key = _half_figure(r["terrain"])
-            unit = "" if key == "efficiency" else " W"
-            return f"{fmt(h[key], 3)}{unit} at {h['size']:.3f} m" + ("" if h["passed"] else " (failed)")
-        lines.append(f"| {r['terrain']} | {r['soil']} | {r['measure']} | {fmt(r['max_' + a])} | {fmt(r['max_' + b])} | "
-                     f"{fmt(r['change_percent'], 1)} | {half(a)} | {half(b)} |")
-    lines += ["", "Efficiency = m_t g (height gained) / energy (terrains I, II); average power = energy / time "
-              "(III and IV, which the rover comes back down, and the crevasses V and VI).",
-              "Generated by `rocker_bogie study compare`."]
-    (out / "compare.md").write_text("\n".join(lines) + "\n")
-    (out / "compare.json").write_text(json.dumps(result, indent=2))
-    labels = [f"{r['terrain'].replace('terrain_', '')}\n{r['soil']}" for r in rows]
-    x = list(range(len(rows)))
-    def half_figure(r, name):
-        h = r.get(f"at_half_{name}") or {}
-        return h.get(_half_figure(r["terrain"]))
-
-    def bars(path, value, ylabel):  # the two designs side by side, one group per terrain and soil
-        fig, ax = plt.subplots(figsize=(8, 3.5))
-        for name, off in ((a, -0.2), (b, 0.2)):
-            ax.bar([i + off for i in x], [value(r, name) or 0 for r in rows], width=0.4, label=name)
-        ax.set_xticks(x, labels)
-        ax.set_ylabel(ylabel)
-        ax.legend()
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-
-    bars(out / "compare_max.png", lambda r, name: r[f"max_{name}"], "max height / depth (m)")
-    bars(out / "compare_half.png", half_figure, "efficiency (I, II) / average power W (III-VI)")
-    return {"markdown": str(out / "compare.md"), "json": str(out / "compare.json"),
-            "max_plot": str(out / "compare_max.png"), "half_plot": str(out / "compare_half.png")}
