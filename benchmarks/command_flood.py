@@ -33,8 +33,10 @@ INVALID = [
 VALID = [("cmd_vel", 0.05, 0.2), ("cmd_vel", 0.05, 5e-324), ("cmd_steering", [0.05, 0.3]), ("cmd_steering", [5e-324, 0.3])]
 
 
-def rover_values(tel) -> dict:
-    return {kv.key: kv.value for kv in tel.status[0].values}
+def rover_values(tel):
+    from rocker_bogie_sim.ros.protocol import Telemetry
+
+    return Telemetry.from_msg(tel).rover
 
 
 def main(argv=None) -> int:
@@ -135,7 +137,7 @@ def run(args) -> int:
         seen = {"v": None, "since": time.monotonic()}
 
         def settled():
-            now = tuple(rover_values(state["tel"]).get(k) for k in keys)
+            now = tuple(getattr(rover_values(state["tel"]), k) for k in keys)
             if now != seen["v"]:
                 seen.update(v=now, since=time.monotonic())
             return time.monotonic() - seen["since"] > 1.0
@@ -143,19 +145,19 @@ def run(args) -> int:
         spin_until(settled)
         out["drain_wall_s"] = seen["since"] - t0 - wall
         after = rover_values(state["tel"])
-        out["simulator_real_time_factor"] = float(after.get("real_time_factor", "nan"))
+        out["simulator_real_time_factor"] = after.real_time_factor
         out["simulator_alive"] = sim.poll() is None
 
         def delta(key):
-            if key not in after:
+            if getattr(after, key) is None:
                 return None
-            return int(after[key]) - int(before.get(key, 0))
+            return getattr(after, key) - (getattr(before, key) or 0)
 
         out["telemetry"] = {k: delta(k) for k in keys}
         got = out["telemetry"]
         if got["received_commands"] is not None:
             out["never_reached_node"] = args.count - got["received_commands"]
-        out["status_after"] = after.get("status")
+        out["status_after"] = after.status.value
     finally:
         ex.shutdown()
         node.destroy_node()

@@ -6,6 +6,7 @@ __all__ = [
     "TerrainError",
     "PlacementError",
     "ConfigError",
+    "ProtocolError",
 ]
 
 
@@ -39,3 +40,8 @@ class ConfigError(RockerBogieError, ValueError):
 
 class BagError(RockerBogieError, OSError):
     """A bag is missing, truncated, corrupted or not in the layout this package reads."""
+
+
+class ProtocolError(RockerBogieError, ValueError):
+    """A message between the nodes (planner status, verdicts, telemetry) is not in the form
+    they send (rocker_bogie_sim/ros/protocol.py): the message names the key and its value."""

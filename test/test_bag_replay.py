@@ -12,6 +12,7 @@ from rocker_bogie_sim.bags import BagReader
 from rocker_bogie_sim.nodes.bag_player import BagPlayerNode
 from rocker_bogie_sim.nodes.path_planner import PathPlannerNode
 from rocker_bogie_sim.ros import qos
+from rocker_bogie_sim.ros.protocol import PlannerState, PlannerStatus
 
 INPUTS = ["/odom", "/joint_states", "/terrain", "/goal_pose", "/traversability/verdicts", "/clock"]
 
@@ -21,7 +22,7 @@ def recorded(repo):
     bag = repo / "bags" / "default_mission"
     r = BagReader(bag)
     points = [deserialize_message(m.data, PointStamped).point for m in r.messages(["/planner/intermediate_point"])]
-    status = [deserialize_message(m.data, String).data for m in r.messages(["/planner/status"])]
+    status = [PlannerStatus.from_msg(deserialize_message(m.data, String)) for m in r.messages(["/planner/status"])]
     return bag, [(p.x, p.y) for p in points], status
 
 
@@ -32,7 +33,7 @@ def test_sample_bag_is_small_complete_and_verifies(recorded):
     r = BagReader(bag)
     counts = r.verify()
     assert counts["/physics"] > 1000 and set(INPUTS) <= set(counts)
-    assert status[-1].startswith("arrived") and len(points) >= 3
+    assert status[-1].state is PlannerState.ARRIVED and len(points) >= 3
 
 
 def test_replay_through_the_path_planner_takes_the_recorded_decisions(harness, recorded):
@@ -43,16 +44,19 @@ def test_replay_through_the_path_planner_takes_the_recorded_decisions(harness, r
     probe = harness.node("probe")
     probe.create_subscription(PointStamped, "planner/intermediate_point", lambda m: got_points.append((m.point.x, m.point.y)),
                               qos.LATCHED)
-    probe.create_subscription(String, "planner/status", lambda m: got_status.append(m.data), qos.LATCHED)
+    probe.create_subscription(String, "planner/status", lambda m: got_status.append(PlannerStatus.from_msg(m)),
+                              qos.LATCHED)
     assert harness.spin_until(lambda: bool(got_status))
     player = harness.add(BagPlayerNode(**harness.kw(bag=str(bag), rate=40.0, prefix=harness.namespace, topics=INPUTS,
                                                     exit_when_done=False, start_delay=0.5)))
-    done = harness.spin_until(lambda: got_status[-1].startswith(("arrived", "stopped")), timeout=240)
+    done = harness.spin_until(lambda: got_status[-1].state.ends_goal, timeout=240)
     assert done, (got_status, player.played)
-    assert got_status[-1].startswith("arrived"), got_status
+    assert got_status[-1].state is PlannerState.ARRIVED, got_status
     assert len(got_points) == len(points), (got_points, points)
     for (x, y), (rx, ry) in zip(got_points, points):
         assert math.hypot(x - rx, y - ry) < 0.05, (got_points, points)
     # the same rays, in the same order
-    rays = [s.split(" to ")[0] for s in status if s.startswith("following")]
-    assert [s.split(" to ")[0] for s in got_status if s.startswith("following")] == rays
+    def rays(statuses):  # "ray -30 deg" of each "following ray -30 deg to (x, y), plan n"
+        return [s.detail.split(" to ")[0] for s in statuses if s.state is PlannerState.FOLLOWING]
+
+    assert rays(got_status) == rays(status)

@@ -13,6 +13,7 @@ from rocker_bogie_sim.model.params import ControllerParams
 from rocker_bogie_sim.nodes.simulator import PARAMS, SimulatorNode
 from rocker_bogie_sim.ros import qos
 from rocker_bogie_sim.ros.commands import CommandCount
+from rocker_bogie_sim.ros.protocol import RoverStatus, Telemetry
 from rocker_bogie_sim.ros.watchdog import CommandWatchdog
 
 
@@ -53,8 +54,8 @@ def test_watchdog_expires_once_and_measures_the_stop():
     assert w.stops == 1
 
 
-def rover(tel: DiagnosticArray) -> dict:
-    return {kv.key: kv.value for kv in tel.status[0].values}
+def rover(tel: DiagnosticArray):
+    return Telemetry.from_msg(tel).rover
 
 
 @pytest.fixture
@@ -83,9 +84,9 @@ def test_every_command_is_received_or_counted_as_dropped(harness, sim):
     taken = node.commands.received - 100
     assert taken + node.commands.dropped == 1500 and node.commands.dropped >= 1500 - qos.COMMAND_SUB.depth
     assert node.commands.rejected == 75 + sum(1 for k in range(1500) if k % 4 and k >= 1500 - taken)
-    assert harness.spin_until(lambda: seen["tel"] is not None and int(rover(seen["tel"])["received_commands"]) == 100 + taken)
+    assert harness.spin_until(lambda: seen["tel"] is not None and rover(seen["tel"]).received_commands == 100 + taken)
     tel = rover(seen["tel"])
-    assert int(tel["dropped_commands"]) == node.commands.dropped and int(tel["rejected_commands"]) == node.commands.rejected
+    assert tel.dropped_commands == node.commands.dropped and tel.rejected_commands == node.commands.rejected
 
 
 def stop_bound(ctrl: ControllerParams, v0: float, timeout: float) -> tuple[float, float]:
@@ -123,11 +124,11 @@ def test_watchdog_brakes_to_a_stop_within_the_traction_laws_bound_at_the_default
         v = float(node.sim.record()["speed"][0])
         return node.clock > t0 + 5.0 and speed - 1e-3 <= v <= v_hi
     assert harness.spin_until(cruising, timeout=60)
-    assert harness.spin_until(lambda: seen["tel"] is not None and int(rover(seen["tel"])["watchdog_stops"]) == 1,
+    assert harness.spin_until(lambda: seen["tel"] is not None and rover(seen["tel"]).watchdog_stops == 1,
                               timeout=60)
     tel = rover(seen["tel"])
-    t_stop, d_stop = float(tel["watchdog_stop_time_s"]), float(tel["watchdog_stop_distance_m"])
+    t_stop, d_stop = tel.watchdog_stop_time_s, tel.watchdog_stop_distance_m
     t_max, d_max = stop_bound(ctrl, v_hi, timeout)
     assert timeout < t_stop <= t_max  # 0.5 < t <= 1.39 s
     assert speed * timeout * 0.9 < d_stop <= d_max  # 0.0225 < d <= 0.063 m
-    assert float(node.sim.record()["speed"][0]) == 0.0 and tel["status"] == "running"
+    assert float(node.sim.record()["speed"][0]) == 0.0 and tel.status is RoverStatus.RUNNING

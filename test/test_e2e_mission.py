@@ -11,6 +11,7 @@ from std_msgs.msg import String
 
 from rocker_bogie_sim.nodes.mission import Children
 from rocker_bogie_sim.ros import qos
+from rocker_bogie_sim.ros.protocol import PlannerState, PlannerStatus, RoverStatus, Telemetry
 
 pytestmark = pytest.mark.slow
 
@@ -46,7 +47,8 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
                    tmp_path / "traversability.log", env)
     probe = harness.node("probe")
     seen = {"status": [], "tel": None}
-    probe.create_subscription(String, "planner/status", lambda m: seen["status"].append(m.data), qos.LATCHED)
+    probe.create_subscription(String, "planner/status", lambda m: seen["status"].append(PlannerStatus.from_msg(m)),
+                              qos.LATCHED)
     probe.create_subscription(DiagnosticArray, "telemetry", lambda m: seen.update(tel=m), qos.STATE_SUB)
     pub = probe.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
 
@@ -64,23 +66,21 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
     goal.pose.position.x, goal.pose.position.y = GOAL
     goal.pose.orientation.w = 1.0
     pub.publish(goal)
-    done = harness.spin_until(lambda: alive() and seen["status"][-1].startswith(("arrived", "stopped", "goal refused")),
-                              timeout=300)
+    done = harness.spin_until(lambda: alive() and seen["status"][-1].state.ends_goal, timeout=300)
     assert done, logs()
-    assert seen["status"][-1].startswith("arrived"), (seen["status"], logs())
+    assert seen["status"][-1].state is PlannerState.ARRIVED, (seen["status"], logs())
     # judge where the rover came to rest: telemetry (5 Hz simulated) after the stop
     arrived_tel = seen["tel"]
     assert harness.spin_until(lambda: alive() and seen["tel"] is not arrived_tel and
-                              float({kv.key: kv.value for kv in seen["tel"].status[0].values}["speed_mps"]) < 0.002,
+                              Telemetry.from_msg(seen["tel"]).rover.speed_mps < 0.002,
                               timeout=60), logs()
-    assert any(s.startswith("planning") for s in seen["status"])  # the look-ahead was asked
-    tel = seen["tel"]
-    rover = {kv.key: kv.value for kv in tel.status[0].values}
-    w1 = {kv.key: kv.value for kv in tel.status[1].values}
-    assert tel.status[1].name == "wheel/front_left"
-    assert rover["status"] == "running", rover  # not tipped, not stalled
-    assert float(rover["max_roll_rad"]) < 0.1
-    dist = math.hypot(float(w1["contact_x_m"]) - GOAL[0], float(w1["contact_y_m"]) - GOAL[1])
+    assert any(s.state is PlannerState.PLANNING for s in seen["status"])  # the look-ahead was asked
+    tel = Telemetry.from_msg(seen["tel"])
+    rover, w1 = tel.rover, tel.wheel_one
+    assert w1.name == "front_left"
+    assert rover.status is RoverStatus.RUNNING, rover  # not tipped, not stalled
+    assert rover.max_roll_rad < 0.1
+    dist = math.hypot(w1.contact_x_m - GOAL[0], w1.contact_y_m - GOAL[1])
     assert dist < 0.1, (dist, w1)
 
 

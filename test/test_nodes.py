@@ -21,6 +21,8 @@ from rocker_bogie_sim.nodes.simulator import SimulatorNode
 from rocker_bogie_sim.nodes.traversability import TraversabilityNode
 from rocker_bogie_sim.ros import conversions as cv
 from rocker_bogie_sim.ros import qos
+from rocker_bogie_sim.ros.protocol import (PlannerState, PlannerStatus, RoverStatus, Telemetry, VerdictRow,
+                                           verdict_rows, verdicts_msg)
 
 
 class Inbox:
@@ -39,8 +41,19 @@ class Inbox:
         return cb
 
 
-def rover_values(tel: DiagnosticArray) -> dict:
-    return {kv.key: kv.value for kv in tel.status[0].values}
+def rover_values(tel: DiagnosticArray):
+    return Telemetry.from_msg(tel).rover
+
+
+def planner_status(inbox) -> PlannerStatus | None:
+    """The planner's last status, or None before the first."""
+    msg = inbox.last.get("planner/status")
+    return None if msg is None else PlannerStatus.from_msg(msg)
+
+
+def planner_state(inbox) -> PlannerState | None:
+    status = planner_status(inbox)
+    return None if status is None else status.state
 
 
 # -- simulator ----------------------------------------------------------------------------
@@ -74,7 +87,7 @@ def test_simulator_publishes_state_terrain_and_clock(harness, sim_node):
     assert list(js.name) == cv.JOINT_NAMES and all(abs(a) < 0.02 for a in js.position[:4])  # tires compressed unevenly
     tel = inbox.last["telemetry"]
     assert [s.name for s in tel.status][:2] == ["rover", "wheel/front_left"]
-    weight = sum(float({kv.key: kv.value for kv in s.values}["normal_force_N"]) for s in tel.status[1:])
+    weight = sum(w.normal_force_N for w in Telemetry.from_msg(tel).wheels.values())
     sim = Simulator(load_vehicle("rocky3"), load_terrain("flat"))
     assert weight == pytest.approx(sim.m_t * sim.vehicle.g, rel=0.01)  # forces sum to the weight at rest
 
@@ -96,12 +109,12 @@ def test_cmd_vel_drives_nan_is_rejected_and_a_stale_command_brakes(harness, sim_
     rev = Twist()
     rev.linear.x = -0.05
     pub_vel.publish(rev)
-    assert harness.spin_until(lambda: int(rover_values(inbox.last["telemetry"])["rejected_commands"]) >= 2)
+    assert harness.spin_until(lambda: rover_values(inbox.last["telemetry"]).rejected_commands >= 2)
     # the bad ones never reached the model: its goal is the last good one, or the timeout's brake
     assert node.sim.cmd.speed_min[0] in (0.0, 0.05)
     # no more commands: after command_timeout (1 s simulated) the rover brakes to a stop
     assert harness.spin_until(lambda: node.braked and inbox.last["odom"].twist.twist.linear.x < 0.005, timeout=30)
-    assert rover_values(inbox.last["telemetry"])["status"] == "running"  # held still, not stalled
+    assert rover_values(inbox.last["telemetry"]).status is RoverStatus.RUNNING  # held still, not stalled
 
 
 def test_cmd_steering_sets_wheel_one_and_malformed_ones_are_rejected(harness, sim_node):
@@ -198,22 +211,18 @@ def goal(x, y, frame="map"):
 
 
 def answer(request: PoseArray, ok) -> DiagnosticArray:
-    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-    out = DiagnosticArray(header=request.header)
-    for k, good in enumerate(ok):
-        out.status.append(DiagnosticStatus(name=f"candidate/{k}", level=0 if good else 2, message="ok" if good else "tipped",
-                                           values=[KeyValue(key="ok", value="true" if good else "false"),
-                                                   KeyValue(key="reason", value="ok" if good else "tipped")]))
-    return out
+    """A traversability answer with only the verdicts: each candidate ok, or tipped."""
+    return verdicts_msg([VerdictRow(ok=good, reason="ok" if good else "tipped") for good in ok], request.header)
 
 
 def test_planner_refuses_a_goal_off_the_map(harness, planner):
     node, world, odom_pub, goal_pub, _, inbox = planner
     goal_pub.publish(goal(12.0, 2.5))
-    assert harness.spin_until(lambda: "goal refused" in getattr(inbox.last.get("planner/status"), "data", ""))
-    assert "off the map" in inbox.last["planner/status"].data and "x must be in [0, 8]" in inbox.last["planner/status"].data
+    assert harness.spin_until(lambda: planner_state(inbox) is PlannerState.REFUSED)
+    assert "off the map" in planner_status(inbox).detail and "x must be in [0, 8]" in planner_status(inbox).detail
     goal_pub.publish(goal(3.0, 2.5, frame="base_link"))
-    assert harness.spin_until(lambda: "frame 'base_link'" in inbox.last["planner/status"].data)
+    assert harness.spin_until(lambda: planner_status(inbox) == PlannerStatus(PlannerState.REFUSED,
+                                                                             "frame 'base_link' is not 'map'"))
 
 
 def test_planner_asks_traversability_then_goes_around_the_hill_fig_4_17(harness, planner):
@@ -229,7 +238,7 @@ def test_planner_asks_traversability_then_goes_around_the_hill_fig_4_17(harness,
     direct = int(np.argmin(np.abs(hd)))
     ok = [True] * len(hd)
     verdict_pub.publish(answer(req, ok))
-    assert harness.spin_until(lambda: "following ray" in inbox.last["planner/status"].data
+    assert harness.spin_until(lambda: planner_state(inbox) is PlannerState.FOLLOWING
                               and "planner/intermediate_point" in inbox.last)
     p = inbox.last["planner/intermediate_point"].point
     assert math.hypot(p.x - 4.0, p.y - 2.5) > 0.75  # not over the hill (radius 0.8 m)
@@ -248,7 +257,7 @@ def test_planner_never_takes_a_vetoed_ray_and_stops_when_none_is_safe(harness, p
     _, hd = cv.candidates_from(req)
     ok = [abs(h) > 0.3 for h in hd]  # the straight rays judged unsafe
     verdict_pub.publish(answer(req, ok))
-    assert harness.spin_until(lambda: "following ray" in inbox.last["planner/status"].data
+    assert harness.spin_until(lambda: planner_state(inbox) is PlannerState.FOLLOWING
                               and "planner/intermediate_point" in inbox.last)
     p = inbox.last["planner/intermediate_point"].point
     assert abs(math.atan2(p.y - 2.5, p.x - 1.0)) > 0.3
@@ -257,8 +266,8 @@ def test_planner_never_takes_a_vetoed_ray_and_stops_when_none_is_safe(harness, p
     assert harness.spin_until(lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or
                               inbox.count["traversability/candidates"] > 1)
     verdict_pub.publish(answer(inbox.last["traversability/candidates"], [False] * len(hd)))
-    assert harness.spin_until(lambda: "no safe ray" in inbox.last["planner/status"].data)
-    assert "tipped" in inbox.last["planner/status"].data
+    assert harness.spin_until(lambda: planner_state(inbox) is PlannerState.STOPPED)
+    assert "no safe ray" in planner_status(inbox).detail and "tipped" in planner_status(inbox).detail
     assert harness.spin_until(lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or
                               inbox.last["cmd_steering"].data[0] == 0.0)
 
@@ -287,9 +296,10 @@ def test_traversability_rejects_a_tipping_candidate_and_accepts_a_flat_one(harne
                               timeout=120)
     out = inbox.last["traversability/verdicts"]
     assert out.header.stamp == req.header.stamp
-    rows = cv.verdicts_from(out)
-    assert rows[0]["ok"] == "false" and rows[0]["reason"] == "tipped" and out.status[0].level == DiagnosticStatus.ERROR
-    assert rows[1]["ok"] == "true" and out.status[1].level == DiagnosticStatus.OK
+    rows = verdict_rows(out)
+    assert (rows[0].ok, rows[0].reason) == (False, "tipped") and out.status[0].level == DiagnosticStatus.ERROR
+    assert rows[1].ok and rows[1].reason == "ok" and out.status[1].level == DiagnosticStatus.OK
+    assert [r.target for r in rows] == [pytest.approx((4.2, 2.5)), pytest.approx((3.0, 1.2))]  # in request order
     grid = inbox.last["traversability/costmap"]
     assert 100 in grid.data and -1 in grid.data
 
@@ -314,7 +324,7 @@ def test_the_planner_keeps_driving_while_look_ahead_verdicts_arrive(harness):
     statuses, stops = [], []
     probe.create_subscription(DiagnosticArray, "traversability/verdicts",
                               lambda m: arrivals.append((sim.clock, float(sim.sim.speed[0]), m)), qos.COMMAND)
-    probe.create_subscription(String, "planner/status", lambda m: statuses.append(m.data), qos.LATCHED)
+    probe.create_subscription(String, "planner/status", lambda m: statuses.append(PlannerStatus.from_msg(m)), qos.LATCHED)
     probe.create_subscription(Float64MultiArray, "cmd_steering",
                               lambda m: stops.append(sim.clock) if m.data[0] == 0.0 else None, qos.COMMAND)
     goal = probe.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
@@ -323,9 +333,9 @@ def test_the_planner_keeps_driving_while_look_ahead_verdicts_arrive(harness):
     msg.pose.position.x, msg.pose.position.y = 6.5, 2.5
     assert harness.spin_until(lambda: goal.get_subscription_count() > 0 and statuses, timeout=60)
     goal.publish(msg)
-    done = harness.spin_until(lambda: statuses and statuses[-1].startswith(("arrived", "stopped")), timeout=240)
-    assert done and statuses[-1].startswith("arrived"), statuses[-3:]
-    following = [s for s in statuses if s.startswith("following")]
+    done = harness.spin_until(lambda: statuses and statuses[-1].state.ends_goal, timeout=240)
+    assert done and statuses[-1].state is PlannerState.ARRIVED, statuses[-3:]
+    following = [s for s in statuses if s.state is PlannerState.FOLLOWING]
     assert len(following) >= 3, statuses
     assert len(arrivals) >= 3
     # The first answer was waited for (the rover at rest); every later one reached a rover moving
@@ -335,6 +345,6 @@ def test_the_planner_keeps_driving_while_look_ahead_verdicts_arrive(harness):
     assert not [t for t in stops if first_follow + 1.0 < t < sim.clock - 1.0]
     # Every answer says how old it is: the simulated time from its start pose to its publication.
     for t, v, m in arrivals:
-        values = {kv.key: kv.value for kv in m.status[0].values}
-        assert 0.0 <= float(values["age_s"]) <= t - float(values["start_time_s"]) + 1e-6
-        assert float(values["wall_s"]) > 0.0
+        row = verdict_rows(m)[0]
+        assert 0.0 <= row.age_s <= t - row.start_time_s + 1e-6
+        assert row.wall_s > 0.0

@@ -33,6 +33,7 @@ from rosgraph_msgs.msg import Clock
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from rocker_bogie_sim.ros import qos
+from rocker_bogie_sim.ros.protocol import PlannerState, PlannerStatus, Telemetry
 
 BIN = Path(sys.executable).parent
 REPO = Path(__file__).resolve().parents[1]
@@ -181,7 +182,8 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
     watch.create_subscription(Odometry, "replay/odom", lambda m: seen.update(replay=seen["replay"] + 1), qos.STATE_SUB)
     watch.create_subscription(DiagnosticArray, "telemetry", lambda m: seen.update(telemetry=m), qos.STATE_SUB)
     every_status = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    watch.create_subscription(String, "planner/status", lambda m: seen["status"].append(m.data), every_status)
+    watch.create_subscription(String, "planner/status", lambda m: seen["status"].append(PlannerStatus.from_msg(m)),
+                              every_status)
     assert harness.spin_until(lambda: seen["odom"] and seen["replay"] and seen["telemetry"] is not None, timeout=90)
 
     real = {"simulator": "real_time_factor", "path_planner": "horizon", "traversability": "max_roll",
@@ -222,7 +224,7 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
     assert harness.spin_until(lambda: all(p.get_subscription_count() for p in pub.values())
                               and odom_pub.get_subscription_count() >= 2 and mission_tel.get_subscription_count()
                               and clock_pub.get_subscription_count() >= 2)
-    tel0 = {kv.key: kv.value for kv in seen["telemetry"].status[0].values}
+    tel0 = Telemetry.from_msg(seen["telemetry"]).rover
     for v, w in ((math.nan, 0.0), (math.inf, 0.0), (-1.0, 0.0), (1e308, 1e308), (0.05, math.nan)):
         t = Twist()
         t.linear.x, t.angular.z = v, w
@@ -254,13 +256,14 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
         mission_tel.publish(tel)
     # the simulator counted the ten bad commands and keeps publishing
     def counted():
-        tel = {kv.key: kv.value for kv in seen["telemetry"].status[0].values}
-        return int(tel["rejected_commands"]) - int(tel0["rejected_commands"]) == 10
+        tel = Telemetry.from_msg(seen["telemetry"]).rover
+        return tel.rejected_commands - tel0.rejected_commands == 10
     assert harness.spin_until(counted, timeout=60)
-    refused = ["goal refused: (nan, 2.5) is not finite", "goal refused: (inf, 2.5) is not finite",
-               "goal refused: frame 'base_link' is not 'map'"]
+    refused = [PlannerStatus(PlannerState.REFUSED, detail) for detail in (
+        "(nan, 2.5) is not finite", "(inf, 2.5) is not finite", "frame 'base_link' is not 'map'")]
     assert harness.spin_until(lambda: all(r in seen["status"] for r in refused)
-                              and any("goal refused" in s and "off the map" in s for s in seen["status"]))
+                              and any(s.state is PlannerState.REFUSED and "off the map" in s.detail
+                                      for s in seen["status"]))
     n_odom, n_replay = seen["odom"], seen["replay"]
     assert harness.spin_until(lambda: seen["odom"] > n_odom + 5 and seen["replay"] > n_replay + 5, timeout=60)
     # every node still answers a well-formed request, and every process still runs

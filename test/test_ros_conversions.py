@@ -6,7 +6,6 @@ import pytest
 
 from rocker_bogie_sim.errors import TerrainError
 from rocker_bogie_sim.model.kinematics import Configuration, body_quaternion, configuration_from_pose
-from rocker_bogie_sim.model.lookahead import evaluate_candidates
 from rocker_bogie_sim.model.params import load_vehicle
 from rocker_bogie_sim.model.simulator import Simulator
 from rocker_bogie_sim.model.terrain import load_terrain
@@ -64,21 +63,6 @@ def test_state_messages_carry_the_record():
     assert len(js.name) == len(js.position) == len(js.velocity) == len(js.effort) == 16
     assert js.velocity[10] == pytest.approx(rec["wheel_rate"][0, 0]) and js.velocity[10] > 0
     assert js.effort[10:] == pytest.approx(list(rec["torque"][0]))
-
-
-def test_verdicts_round_trip_in_request_order():
-    t = load_terrain("flat")
-    pts = np.array([[3.0, 2.5], [9.0, 2.5]])
-    res = evaluate_candidates(load_vehicle("rocky3"), t, (1.5, 2.5, 0.0), pts)
-    req = cv.candidates_msg(pts, np.array([0.0, 0.1]), 12.5)
-    back_pts, back_hd = cv.candidates_from(req)
-    assert np.allclose(back_pts, pts) and np.allclose(back_hd, [0.0, 0.1])
-    msg = cv.verdicts_msg(res.verdicts, req.header, pts, back_hd)
-    assert msg.header.stamp == req.header.stamp
-    rows = cv.verdicts_from(msg)
-    assert [r["ok"] for r in rows] == ["true", "false"]
-    assert rows[1]["reason"] == "beyond_horizon"
-    assert float(rows[0]["time_s"]) == pytest.approx(res.verdicts[0].time, rel=1e-5)
 
 
 def test_stamps_and_grids():

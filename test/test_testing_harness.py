@@ -16,6 +16,7 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from std_msgs.msg import String
 
+from rocker_bogie_sim.ros.protocol import RoverStatus
 from rocker_bogie_sim.testing import (MODES, HarnessError, RosHarness, RoverPose, WaitTimeout, start_rover_sim)
 from rocker_bogie_sim.testing.rover import EVENT_NAMES
 
@@ -75,7 +76,7 @@ def test_the_tests_own_node_runs_between_steps_and_its_commands_arrive(rover_sim
     assert len(driver.seen) >= 100
     assert all(stamp == pytest.approx(clock, abs=1e-9) for stamp, clock in driver.seen)
     # and the commands it answered with drove the rover: 0.05 m/s forward, about 0.4 m in 10 s
-    assert sim.telemetry["speed_mps"] == pytest.approx(0.05, abs=0.005)
+    assert sim.telemetry.speed_mps == pytest.approx(0.05, abs=0.005)
     assert 0.2 < sim.pose.x - 1.5 < 0.5
     assert abs(sim.pose.y - 2.5) < 1e-6 and abs(sim.pose.yaw) < 1e-6
 
@@ -115,10 +116,10 @@ def test_accessors_give_pose_joints_telemetry_and_time(rover_sim):
     assert set(js) >= {"rocker_left", "rocker_right", "bogie_left", "bogie_right", "front_left_wheel"}
     assert js["rocker_left"].position == pytest.approx(-js["rocker_right"].position)  # the differential
     tel = sim.telemetry
-    assert tel["status"] == "running" and tel["roll_rad"] == pytest.approx(p.roll, abs=0.01)
+    assert tel.status is RoverStatus.RUNNING and tel.roll_rad == pytest.approx(p.roll, abs=0.01)
     assert set(sim.wheel_telemetry) == {"front_left", "middle_left", "rear_left", "front_right", "middle_right",
                                         "rear_right"}
-    weight = sum(w["normal_force_N"] for w in sim.wheel_telemetry.values())
+    weight = sum(w.normal_force_N for w in sim.wheel_telemetry.values())
     assert weight == pytest.approx(sim.node.sim.m_t * sim.vehicle.g * math.cos(math.radians(15.0)), rel=0.03)
     assert sim.events == frozenset() and sim.status == "running"
 
@@ -252,7 +253,7 @@ def test_process_mode_runs_the_console_script_and_it_is_killed(rover_sim, ros_ha
     assert sim.advance(2.0) >= t0 + 2.0
     Driver(ros_harness, sim, speed=0.05)
     sim.advance(10.0)
-    assert sim.telemetry["speed_mps"] > 0.02 and sim.pose.x > 1.6
+    assert sim.telemetry.speed_mps > 0.02 and sim.pose.x > 1.6
     sim.close()
     assert sim.process.popen.returncode is not None
 

@@ -107,6 +107,7 @@ def run_mission(args) -> tuple[int, dict]:
     from ..model.terrain import load_terrain
     from ..ros import qos
     from ..ros.params import harden_parameter_services
+    from ..ros.protocol import PlannerState, PlannerStatus, ProtocolError
     from ..ros.runner import GuardedExecutor, answer_always
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -152,16 +153,21 @@ def run_mission(args) -> tuple[int, dict]:
         answer_always(node)
         ex = GuardedExecutor(context=ctx)
         ex.add_node(node)
-        state = {"status": "", "telemetry": None}
-        node.create_subscription(String, "planner/status", lambda m: state.update(status=m.data), qos.LATCHED)
+        state: dict = {"status": None, "telemetry": None}  # the last PlannerStatus and Telemetry
+
+        def on_status(msg) -> None:
+            try:
+                state.update(status=PlannerStatus.from_msg(msg))
+            except ProtocolError as exc:
+                node.get_logger().warning(f"planner status ignored: {exc}", throttle_duration_sec=1.0)
 
         def on_telemetry(msg) -> None:
-            if _telemetry_ok(msg):
-                state.update(telemetry=msg)
-            else:
-                node.get_logger().warning("telemetry ignored: not the simulator's (rover and wheel statuses with "
-                                          "numeric values)", throttle_duration_sec=1.0)
+            try:
+                state.update(telemetry=_mission_telemetry(msg))
+            except ProtocolError as exc:
+                node.get_logger().warning(f"telemetry ignored: not the simulator's: {exc}", throttle_duration_sec=1.0)
 
+        node.create_subscription(String, "planner/status", on_status, qos.LATCHED)
         node.create_subscription(DiagnosticArray, "telemetry", on_telemetry, qos.STATE_SUB)
         pub = node.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
         deadline = t_wall0 + args.timeout
@@ -180,7 +186,7 @@ def run_mission(args) -> tuple[int, dict]:
             # every exchange between the nodes (a look-ahead can be answered within a second)
             exchanges = ("traversability/candidates", "traversability/verdicts", "cmd_steering")
             ready = spin_until(lambda: pub.get_subscription_count() >= len(names) - 2 and state["telemetry"] is not None
-                               and state["status"].startswith("idle")
+                               and state["status"] is not None and state["status"].state is PlannerState.IDLE
                                and (args.bag is None or all(node.count_subscribers(t) >= 2 for t in exchanges)))
             if not ready:
                 dead = [n for n, p in zip(names, kids.procs) if p.poll() is not None]
@@ -193,22 +199,19 @@ def run_mission(args) -> tuple[int, dict]:
                 pub.publish(msg)
 
                 def finished():
-                    s = state["status"]
-                    tel = state["telemetry"]
-                    rover = tel.status[0].values if tel else []
-                    st = {kv.key: kv.value for kv in rover}.get("status", "")
-                    return s.startswith(("arrived", "stopped", "goal refused")) or st in ("tipped", "stalled", "off_map")
+                    s, tel = state["status"], state["telemetry"]
+                    return (s is not None and s.state.ends_goal) or (tel is not None and tel.rover.status.failed)
 
                 if spin_until(finished):
-                    s = state["status"]
-                    outcome = "arrived" if s.startswith("arrived") else ("refused" if s.startswith("goal refused") else "failed")
+                    s = state["status"].state
+                    outcome = {PlannerState.ARRIVED: "arrived", PlannerState.REFUSED: "refused"}.get(s, "failed")
                     # report where the rover came to rest: telemetry after the stop, bounded
                     last = state["telemetry"]
                     settle_deadline = min(deadline, time.monotonic() + 10.0)
                     while time.monotonic() < settle_deadline:
                         ex.spin_once(timeout_sec=0.05)
                         tel = state["telemetry"]
-                        if tel is not last and float({kv.key: kv.value for kv in tel.status[0].values}["speed_mps"]) < 0.002:
+                        if tel is not last and tel.rover.speed_mps < 0.002:
                             break
                 else:
                     dead = [n for n, p in zip(names, kids.procs) if p.poll() is not None]
@@ -216,22 +219,21 @@ def run_mission(args) -> tuple[int, dict]:
                         outcome = f"node exited: {', '.join(dead)}"
             tel = state["telemetry"]
             if tel is not None:
-                rover = {kv.key: kv.value for kv in tel.status[0].values}
-                w1 = {kv.key: kv.value for kv in tel.status[1].values}
-                x1, y1 = float(w1["contact_x_m"]), float(w1["contact_y_m"])
+                rover, w1 = tel.rover, tel.wheel_one
+                x1, y1 = w1.contact_x_m, w1.contact_y_m
                 summary.update({
-                    "rover_status": rover.get("status"),
-                    "sim_time_s": float(rover["time_s"]),
-                    "distance_m": float(rover["distance_m"]),
-                    "work_J": float(rover["work_J"]),
-                    "energy_J": float(rover["energy_J"]),
-                    "max_roll_rad": float(rover["max_roll_rad"]),
-                    "max_pitch_rad": float(rover["max_pitch_rad"]),
+                    "rover_status": rover.status.value,
+                    "sim_time_s": rover.time_s,
+                    "distance_m": rover.distance_m,
+                    "work_J": rover.work_J,
+                    "energy_J": rover.energy_J,
+                    "max_roll_rad": rover.max_roll_rad,
+                    "max_pitch_rad": rover.max_pitch_rad,
                     "wheel_one": [x1, y1],
                     "wheel_one_to_goal_m": math.hypot(x1 - goal[0], y1 - goal[1]),
-                    "simulator_real_time_factor": float(rover["real_time_factor"]),
+                    "simulator_real_time_factor": rover.real_time_factor,
                 })
-            summary["planner_status"] = state["status"]
+            summary["planner_status"] = state["status"].text if state["status"] is not None else ""
         finally:
             ex.shutdown()
             node.destroy_node()
@@ -245,24 +247,24 @@ def run_mission(args) -> tuple[int, dict]:
     return (0 if outcome == "arrived" else 1), summary
 
 
-#: What the summary reads from the simulator's telemetry: the rover's and wheel one's values.
-_ROVER_KEYS = ("time_s", "speed_mps", "distance_m", "work_J", "energy_J", "max_roll_rad", "max_pitch_rad",
-               "real_time_factor")
-_WHEEL_KEYS = ("contact_x_m", "contact_y_m")
+#: What the summary reads from the rover's telemetry beyond the values every telemetry has.
+_SUMMARY_VALUES = ("max_roll_rad", "max_pitch_rad", "real_time_factor")
 
 
-def _telemetry_ok(msg) -> bool:
-    """Whether a DiagnosticArray is the simulator's telemetry, with every number the mission reads."""
-    if len(msg.status) < 2 or msg.status[0].name != "rover":
-        return False
-    for st, keys in ((msg.status[0], _ROVER_KEYS), (msg.status[1], _WHEEL_KEYS)):
-        vals = {kv.key: kv.value for kv in st.values}
-        try:
-            if not all(math.isfinite(float(vals[k])) for k in keys):
-                return False
-        except (KeyError, ValueError):
-            return False
-    return True
+def _mission_telemetry(msg):
+    """The simulator's telemetry with every number the summary reads, finite; ProtocolError
+    naming what is missing otherwise."""
+    from ..ros.protocol import ProtocolError, Telemetry
+
+    tel = Telemetry.from_msg(msg)
+    for key in _SUMMARY_VALUES:
+        v = getattr(tel.rover, key)
+        if v is None or not math.isfinite(v):
+            raise ProtocolError(f"telemetry status 'rover': '{key}' = {tel.rover.values.get(key)!r}, needs a finite number")
+    w1 = tel.wheel_one
+    if not (math.isfinite(w1.contact_x_m) and math.isfinite(w1.contact_y_m)):
+        raise ProtocolError(f"telemetry status 'wheel/{w1.name}': contact ({w1.contact_x_m}, {w1.contact_y_m}) not finite")
+    return tel
 
 
 def _merge_run_bag(bag: Path) -> dict:

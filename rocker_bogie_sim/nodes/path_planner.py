@@ -40,6 +40,7 @@ from ..model.planner import HorizonPlanner, PlannerParams
 from ..ros import conversions as cv
 from ..ros import qos
 from ..ros.params import Param, declare_all, values
+from ..ros.protocol import PlannerState, PlannerStatus, ProtocolError, VerdictRow
 from ..ros.runner import run_node
 
 __all__ = ["PathPlannerNode", "main", "PARAMS"]
@@ -94,7 +95,7 @@ class PathPlannerNode(Node):
         self.pending_goal = None
         self.request = None  # (stamp key, scan, wall deadline, message, sent, blocking)
         self.answer = None  # (scan, safe, reasons) of the last answered look-ahead while driving
-        self.last_status = ""
+        self.status: PlannerStatus | None = None  # the last one published
         self.plans = 0
         self.recent_verdicts: list[DiagnosticArray] = []
         self.pub_cmd = self.create_publisher(Float64MultiArray, "cmd_steering", qos.COMMAND)
@@ -108,7 +109,7 @@ class PathPlannerNode(Node):
         self.create_subscription(PointCloud2, "terrain", self.on_terrain, qos.LATCHED)
         self.create_subscription(PoseStamped, "goal_pose", self.on_goal, qos.COMMAND)
         self.create_subscription(DiagnosticArray, "traversability/verdicts", self.on_verdicts, qos.COMMAND)
-        self.say("idle: waiting for the terrain and a goal")
+        self.say(PlannerState.IDLE, "waiting for the terrain and a goal")
         self.timer = self.create_timer(1.0 / p["control_rate"], self.step_once)
 
     def apply_params(self) -> None:
@@ -118,14 +119,22 @@ class PathPlannerNode(Node):
             self.planner.params = self.params
 
     # -- inputs ------------------------------------------------------------------------------
-    def say(self, text: str, error: bool = False) -> None:
-        if text != self.last_status:
-            self.last_status = text
-            self.pub_status.publish(String(data=text))
+    @property
+    def state(self) -> PlannerState:
+        """What the planner is doing (the state of the last status published)."""
+        return self.status.state if self.status is not None else PlannerState.IDLE
+
+    def say(self, state: PlannerState, detail: str, error: bool = False) -> None:
+        """Publish the planner's state and what it is about on ``planner/status`` (when it
+        changed) and log it."""
+        status = PlannerStatus(state, detail)
+        if status != self.status:
+            self.status = status
+            self.pub_status.publish(status.to_msg())
             if error:  # rclpy ties a severity to each call site, so two calls
-                self.get_logger().error(text)
+                self.get_logger().error(status.text)
             else:
-                self.get_logger().info(text)
+                self.get_logger().info(status.text)
 
     def on_odom(self, msg: Odometry) -> None:
         if not cv.odometry_is_finite(msg):
@@ -145,7 +154,10 @@ class PathPlannerNode(Node):
         try:
             terrain = cv.cloud_to_terrain(msg)
         except RockerBogieError as exc:
-            self.say(f"terrain rejected: {exc}", error=True)
+            if self.state is PlannerState.IDLE:
+                self.say(PlannerState.IDLE, f"terrain rejected: {exc}", error=True)
+            else:  # a goal is under way on the terrain it has: the status stays what it does
+                self.get_logger().error(f"terrain rejected: {exc}")
             return
         self.planner = HorizonPlanner(terrain, self.params, self.vehicle.track)
         self.get_logger().info(f"terrain {terrain.shape[0]} x {terrain.shape[1]} nodes at {terrain.resolution:g} m")
@@ -155,15 +167,15 @@ class PathPlannerNode(Node):
 
     def on_goal(self, msg: PoseStamped) -> None:
         if msg.header.frame_id not in ("", cv.MAP_FRAME, cv.ODOM_FRAME):
-            self.say(f"goal refused: frame '{msg.header.frame_id}' is not '{cv.MAP_FRAME}'", error=True)
+            self.say(PlannerState.REFUSED, f"frame '{msg.header.frame_id}' is not '{cv.MAP_FRAME}'", error=True)
             return
         goal = (msg.pose.position.x, msg.pose.position.y)
         if not all(map(math.isfinite, goal)):
-            self.say(f"goal refused: ({goal[0]}, {goal[1]}) is not finite", error=True)
+            self.say(PlannerState.REFUSED, f"({goal[0]}, {goal[1]}) is not finite", error=True)
             return
         if self.planner is None:
             self.pending_goal = goal
-            self.say("goal held until the terrain arrives")
+            self.say(PlannerState.PLANNING, "goal held until the terrain arrives")
             return
         self.set_goal(goal)
 
@@ -171,10 +183,10 @@ class PathPlannerNode(Node):
         try:
             self.planner.set_goal(goal)
         except RockerBogieError as exc:
-            self.say(f"goal refused: {exc}", error=True)
+            self.say(PlannerState.REFUSED, str(exc), error=True)
             return
         self.request = self.answer = None
-        self.say(f"goal ({goal[0]:.3f}, {goal[1]:.3f}) accepted")
+        self.say(PlannerState.PLANNING, f"goal ({goal[0]:.3f}, {goal[1]:.3f}) accepted")
 
     def _answers(self, msg: DiagnosticArray) -> bool:
         """Whether ``msg`` answers the open request: the same stamp, or (a replayed bag, whose
@@ -183,13 +195,15 @@ class PathPlannerNode(Node):
         key, scan = self.request[0], self.request[1]
         if (msg.header.stamp.sec, msg.header.stamp.nanosec) == key:
             return True
-        rows = cv.verdicts_from(msg)
-        if len(rows) != len(scan.aim):
+        if len(msg.status) != len(scan.aim):
             return False
         try:
-            pts = np.array([[float(r["target_x_m"]), float(r["target_y_m"])] for r in rows])
-        except (KeyError, ValueError):
+            targets = [VerdictRow.from_status(st).target for st in msg.status]
+        except ProtocolError:
             return False
+        if any(t is None for t in targets):
+            return False
+        pts = np.array(targets)
         return bool(np.max(np.hypot(*(pts - scan.aim).T)) <= self.get_parameter("verdict_match_tolerance").value)
 
     def on_verdicts(self, msg: DiagnosticArray) -> None:
@@ -200,14 +214,22 @@ class PathPlannerNode(Node):
 
     def use_verdicts(self, msg: DiagnosticArray) -> None:
         scan, blocking = self.request[1], self.request[5]
-        rows = cv.verdicts_from(msg)
         self.request = None
-        if len(rows) != len(scan.heading):
-            self.say(f"traversability answered {len(rows)} verdicts for {len(scan.heading)} rays; stopping", error=True)
+        if len(msg.status) != len(scan.heading):
+            self.say(PlannerState.STOPPED, f"traversability answered {len(msg.status)} verdicts for {len(scan.heading)} "
+                     "rays", error=True)
             self.planner.stopped_reason = "malformed traversability answer"
             return
-        safe = np.array([r.get("ok") == "true" for r in rows])
-        reasons = [r.get("reason", "?") for r in rows]
+        safe, reasons = [], []
+        for st in msg.status:
+            try:
+                row = VerdictRow.from_status(st)
+            except ProtocolError as exc:  # a malformed verdict does not make its ray safe
+                self.get_logger().warning(str(exc), throttle_duration_sec=1.0)
+                row = VerdictRow(ok=False, reason="malformed verdict")
+            safe.append(row.ok)
+            reasons.append(row.reason)
+        safe = np.array(safe, bool)
         if blocking:
             self.take(scan, safe, reasons)
         else:  # a look-ahead of the next leg, answered while the rover drives: kept for the re-plan
@@ -260,7 +282,7 @@ class PathPlannerNode(Node):
                 self.request = None
                 if blocking:
                     self.planner.stopped_reason = "no answer from the traversability node"
-                    self.say("stopped: no answer from the traversability node "
+                    self.say(PlannerState.STOPPED, "no answer from the traversability node "
                              f"within {self.get_parameter('traversability_timeout').value:g} s", error=True)
             if blocking:
                 return
@@ -270,11 +292,11 @@ class PathPlannerNode(Node):
         if d.mode == "arrived":
             self.command(0.0, 0.0)
             at = self.planner.arrived_at
-            self.say(f"arrived: wheel one at ({at[0]:.3f}, {at[1]:.3f}) after {self.plans} plans")
+            self.say(PlannerState.ARRIVED, f"wheel one at ({at[0]:.3f}, {at[1]:.3f}) after {self.plans} plans")
             return
         if d.mode == "stopped":
             self.command(0.0, 0.0)
-            self.say(f"stopped: {d.reason}", error=True)
+            self.say(PlannerState.STOPPED, d.reason, error=True)
             return
         lead = self.get_parameter("lookahead_lead").value
         use_lookahead = self.get_parameter("use_traversability").value
@@ -297,7 +319,7 @@ class PathPlannerNode(Node):
                 self.pub_rays.publish(cv.ray_markers(scan.samples, scan.cost, None, None, self.now_s(),
                                                      self.planner.terrain))
                 self.command(0.0, 0.0)
-                self.say(f"planning: {len(scan.heading)} rays sent to the traversability node")
+                self.say(PlannerState.PLANNING, f"{len(scan.heading)} rays sent to the traversability node")
                 return
             self.take(scan, None, None)
             return
@@ -319,7 +341,7 @@ class PathPlannerNode(Node):
             return False
         self.request = self.request[:5] + (True,)
         self.command(0.0, 0.0)
-        self.say(f"planning: waiting for the look-ahead of {len(pending.heading)} rays")
+        self.say(PlannerState.PLANNING, f"waiting for the look-ahead of {len(pending.heading)} rays")
         return True
 
     def take(self, scan, safe, reasons) -> None:
@@ -329,19 +351,19 @@ class PathPlannerNode(Node):
         self.pub_rays.publish(cv.ray_markers(scan.samples, scan.cost, safe, k, t, self.planner.terrain))
         if d.mode == "stopped":
             self.command(0.0, 0.0)
-            self.say(f"stopped: {d.reason}", error=True)
+            self.say(PlannerState.STOPPED, d.reason, error=True)
             return
         self.pub_point.publish(PointStamped(header=cv.header(t), point=Point(x=float(self.planner.point[0]),
                                                                            y=float(self.planner.point[1]), z=0.0)))
         self.pub_plan.publish(cv.path_msg(np.vstack([scan.samples[k], self.planner.goal[None, :]]), t, self.planner.terrain))
-        self.say(f"following ray {math.degrees(scan.heading[k]):.0f} deg to ({self.planner.point[0]:.2f}, "
-                 f"{self.planner.point[1]:.2f}), plan {self.plans}")
+        self.say(PlannerState.FOLLOWING, f"ray {math.degrees(scan.heading[k]):.0f} deg to "
+                 f"({self.planner.point[0]:.2f}, {self.planner.point[1]:.2f}), plan {self.plans}")
 
     def steer(self, w1, yaw, aim, mode) -> None:
         delta = float(wheel_one_steering(w1, yaw, aim, self.params.max_steer))
         self.command(self.planner.speed_goal(w1), delta)
         if mode == "home":
-            self.say(f"homing wheel one on the goal ({self.planner.goal[0]:.2f}, {self.planner.goal[1]:.2f})")
+            self.say(PlannerState.HOMING, f"wheel one on the goal ({self.planner.goal[0]:.2f}, {self.planner.goal[1]:.2f})")
 
 
 def main(args=None) -> int:

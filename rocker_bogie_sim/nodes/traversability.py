@@ -40,6 +40,7 @@ from ..model.simulator import compile_model
 from ..ros import conversions as cv
 from ..ros import qos
 from ..ros.params import Param, declare_all, values
+from ..ros.protocol import VerdictRow, verdicts_msg
 from ..ros.runner import run_node
 
 __all__ = ["TraversabilityNode", "main", "PARAMS"]
@@ -194,8 +195,10 @@ class TraversabilityNode(Node):
         self.get_logger().info(f"look-ahead {self.evaluations}: {ok} of {len(result.verdicts)} candidates pass "
                                f"({result.rover_steps} rover-steps in {wall:.2f} s, {age:.1f} s simulated since "
                                "its start)")
-        out = cv.verdicts_msg(result.verdicts, job["header"], job["pts"], job["headings"], start=job["start"],
-                              start_time=job["start_time"], age=age, wall=wall)
+        rows = [VerdictRow.from_verdict(v, job["headings"][k], job["pts"][k], start=job["start"],
+                                        start_time=job["start_time"], age=age, wall=wall)
+                for k, v in enumerate(result.verdicts)]
+        out = verdicts_msg(rows, job["header"])
         if job["key"] is not None:
             self.pub_verdicts.publish(out)
             self.answered = (job["key"], out)

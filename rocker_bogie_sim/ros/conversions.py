@@ -26,7 +26,7 @@ __all__ = [
     "MAP_FRAME", "ODOM_FRAME", "BASE_FRAME", "JOINT_NAMES", "header", "to_stamp", "from_stamp", "yaw_quaternion",
     "quaternion_yaw", "odometry_is_finite", "terrain_to_cloud", "cloud_to_terrain", "terrain_to_grid", "cost_to_grid", "odometry",
     "pose_stamped", "joint_state", "telemetry", "rover_markers", "candidates_msg", "candidates_from",
-    "verdicts_msg", "verdicts_from", "path_msg", "ray_markers",
+    "path_msg", "ray_markers",
 ]
 
 MAP_FRAME, ODOM_FRAME, BASE_FRAME = "map", "odom", "base_link"
@@ -260,7 +260,7 @@ def rover_markers(kin, contact_points: np.ndarray, normal_force: np.ndarray, qua
     return MarkerArray(markers=out)
 
 
-# -- planner <-> traversability -------------------------------------------------------------
+# -- planner <-> traversability (the verdicts: protocol.py) ------------------------------------
 
 def candidates_msg(targets: np.ndarray, headings: np.ndarray, t: float) -> PoseArray:
     """Look-ahead request: one pose per candidate, its position the point wheel one is driven
@@ -275,41 +275,6 @@ def candidates_from(msg: PoseArray) -> tuple[np.ndarray, np.ndarray]:
     pts = np.array([[p.position.x, p.position.y] for p in msg.poses], float).reshape(-1, 2)
     hd = np.array([quaternion_yaw(p.orientation) for p in msg.poses], float)
     return pts, hd
-
-
-def verdicts_msg(verdicts: list, request: Header, targets: np.ndarray, headings: np.ndarray, start=None,
-                 start_time: float | None = None, age: float | None = None, wall: float | None = None) -> DiagnosticArray:
-    """Per-candidate verdicts, in the request's order and with its header (the planner matches
-    them by stamp): level OK when the rover gets through, ERROR with the reason when not. With
-    the look-ahead's ``start`` (x, y, yaw; m, rad) and ``start_time`` (simulated s), its
-    ``age`` when published (simulated s) and ``wall`` (its wall seconds) in every status."""
-    out = DiagnosticArray(header=Header(stamp=request.stamp, frame_id=request.frame_id))
-    when = []
-    if start is not None:
-        when += [_kv("start_x_m", float(start[0])), _kv("start_y_m", float(start[1])), _kv("start_yaw_rad", float(start[2]))]
-    for key, val in (("start_time_s", start_time), ("age_s", age), ("wall_s", wall)):
-        if val is not None:
-            when.append(_kv(key, float(val)))
-    for k, v in enumerate(verdicts):
-        s = v.summary()
-        st = DiagnosticStatus(level=DiagnosticStatus.OK if v.ok else DiagnosticStatus.ERROR, name=f"candidate/{k}",
-                              hardware_id="traversability", message=v.reason)
-        st.values = [_kv("ok", str(v.ok).lower()), _kv("reason", v.reason), _kv("heading_rad", float(headings[k])),
-                     _kv("target_x_m", float(targets[k, 0])), _kv("target_y_m", float(targets[k, 1])), *when]
-        st.values += [_kv(key, val) for key, val in s.items() if key not in ("ok", "reason", "max_steering_rad")]
-        st.values.append(_kv("max_steering_rad", ",".join(f"{a:.4f}" for a in s["max_steering_rad"])))
-        out.status.append(st)
-    return out
-
-
-def verdicts_from(msg: DiagnosticArray) -> list[dict[str, str]]:
-    """Each candidate's key/values as a dict (strings), in order."""
-    rows = []
-    for st in msg.status:
-        d = {kv.key: kv.value for kv in st.values}
-        d["name"] = st.name
-        rows.append(d)
-    return rows
 
 
 def path_msg(points: np.ndarray, t: float, terrain: Terrain | None = None) -> Path:

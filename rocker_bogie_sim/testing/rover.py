@@ -28,7 +28,8 @@ from typing import Any, Callable, Sequence
 
 from rclpy.qos import QoSProfile
 
-from ..errors import RockerBogieError
+from ..errors import ProtocolError, RockerBogieError
+from ..ros.protocol import RoverStatus, Telemetry
 from .errors import HarnessError, WaitTimeout
 from .harness import PROBE_QOS, MessageLog, RosHarness, type_name
 
@@ -38,8 +39,6 @@ __all__ = ["RoverSim", "InProcessRoverSim", "ProcessRoverSim", "RoverPose", "Joi
 MODES = ("in_process", "process")
 #: Event names ``assert_no_event`` knows (the model's event bits).
 EVENT_NAMES = ("side_lift", "tipped", "stop_hit", "stalled", "arrived", "off_map", "not_converged", "rate_limited")
-#: Statuses that end a run, and the event each one is.
-_ENDING = {"tipped": "tipped", "stalled": "stalled", "off_map": "off_map"}
 
 
 @dataclass(frozen=True)
@@ -75,16 +74,6 @@ def _rpy(q) -> tuple[float, float, float]:
     pitch = math.asin(max(-1.0, min(1.0, 2.0 * (q.w * q.y - q.z * q.x))))
     yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
     return roll, pitch, yaw
-
-
-def _values(status) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for kv in status.values:
-        try:
-            out[kv.key] = float(kv.value)
-        except ValueError:
-            out[kv.key] = kv.value
-    return out
 
 
 def _xy(target) -> tuple[float, float]:
@@ -134,7 +123,7 @@ class RoverSim:
         self._track: list[RoverPose] = []  # every odom message's pose
         self._first_event: dict[str, tuple[float, float, float]] = {}  # name -> (t, x, y)
         self._max = {"roll": (0.0, 0.0), "pitch": (0.0, 0.0)}  # |angle| rad, at t s
-        self._status = "running"
+        self._status = "running"  # a ros.protocol.RoverStatus value
         self.closed = False
         self.poll = 1.0 / float(params.get("publish_rate", 20.0))  # simulated s between checks in waits
 
@@ -218,16 +207,17 @@ class RoverSim:
         return self._need("telemetry", self._tel)
 
     @property
-    def telemetry(self) -> dict[str, Any]:
-        """The last telemetry's ``rover`` values (numbers as float, SI units in the key names:
-        speed_mps, power_W, energy_J, distance_m, roll_rad, stability_margin_m, ...; status and
-        events as text)."""
-        return _values(self.telemetry_msg.status[0])
+    def telemetry(self):
+        """The last telemetry's ``rover`` values, a ``ros.protocol.RoverTelemetry`` (SI units in
+        the field names: speed_mps, power_W, energy_J, distance_m, roll_rad, stability_margin_m,
+        ...; ``status`` a RoverStatus, ``events`` names)."""
+        return Telemetry.from_msg(self.telemetry_msg).rover
 
     @property
-    def wheel_telemetry(self) -> dict[str, dict[str, Any]]:
-        """Wheel name -> the last telemetry's values for it (normal_force_N, contact_x_m, ...)."""
-        return {s.name.split("/", 1)[1]: _values(s) for s in self.telemetry_msg.status[1:]}
+    def wheel_telemetry(self):
+        """Wheel name -> the last telemetry's ``ros.protocol.WheelTelemetry`` for it
+        (normal_force_N, contact_x_m, ...)."""
+        return dict(Telemetry.from_msg(self.telemetry_msg).wheels)
 
     @property
     def status(self) -> str:
@@ -453,13 +443,14 @@ class InProcessRoverSim(RoverSim):
         sim = self.node.sim
         bits = int(sim.events[0])
         status = self._status_names[int(sim.status[0])]
-        if bits or status in _ENDING:
+        failed = RoverStatus(status).failed  # the run ended: the status is an event of that name
+        if bits or failed:
             x, y = float(sim.config.x[0]), float(sim.config.y[0])
             for name, bit in self._event_bits.items():
                 if bits & bit and name not in self._first_event:
                     self._first_event[name] = (self.node.clock, x, y)
-            if status in _ENDING and _ENDING[status] not in self._first_event:
-                self._first_event[_ENDING[status]] = (self.node.clock, x, y)
+            if failed and status not in self._first_event:
+                self._first_event[status] = (self.node.clock, x, y)
         self._status = status
         for k, arr in (("roll", sim.totals.max_roll), ("pitch", sim.totals.max_pitch)):
             v = float(arr[0])
@@ -525,20 +516,22 @@ class ProcessRoverSim(RoverSim):
                                f"{' '.join(self.command)}; {report}")
 
     def _on_telemetry(self, msg) -> None:
+        try:
+            rover = Telemetry.from_msg(msg).rover
+        except ProtocolError:
+            return  # not the simulator's telemetry
         super()._on_telemetry(msg)
-        v = _values(msg.status[0])
-        t = float(v.get("time_s", _stamp(msg.header.stamp)))
+        t = rover.time_s
         self._tel_time = max(self._tel_time, t)
-        self._status = str(v.get("status", self._status))
-        names = [e for e in str(v.get("events", "")).split(",") if e]
-        if self._status in _ENDING:
-            names.append(_ENDING[self._status])
+        self._status = rover.status.value
+        names = list(rover.events)
+        if rover.status.failed:  # the run ended: the status is an event of that name
+            names.append(rover.status.value)
         x, y = (self._track[-1].x, self._track[-1].y) if self._track else (math.nan, math.nan)
         for name in names:
             self._first_event.setdefault(name, (t, x, y))
-        for k in ("roll", "pitch"):
-            m = float(v.get(f"max_{k}_rad", 0.0))
-            if m > self._max[k][0]:
+        for k, m in (("roll", rover.max_roll_rad), ("pitch", rover.max_pitch_rad)):
+            if m is not None and m > self._max[k][0]:
                 self._max[k] = (m, t)
 
     @property
