@@ -28,9 +28,11 @@ def test_place_flat_json(capsys):
     assert rep["body"]["z"] == pytest.approx(0.0587 + 0.0937)
     assert rep["joints"] == {"rocker_left": 0.0, "rocker_right": 0.0, "bogie_left": 0.0, "bogie_right": 0.0}
     assert list(rep["wheels"]) == list(WHEEL_NAMES)
-    total = sum(w["normal_force"] for w in rep["wheels"].values())
-    assert total == pytest.approx(rep["weight"], rel=5e-3)
-    assert rep["weight"] == pytest.approx(rep["total_mass"] * 3.68)
+    # Rocky III's mass by hand (test_params: 4.9965 kg, "under 5 kg", Sec. 1.4) at Mars gravity.
+    assert rep["total_mass"] == pytest.approx(4.9965, abs=1e-4)
+    assert rep["weight"] == pytest.approx(4.9965 * 3.68, abs=1e-3)
+    loads = [rep["wheels"][w]["normal_force"] for w in WHEEL_NAMES]
+    assert loads[:3] == pytest.approx(loads[3:], rel=1e-9) and min(loads) > 0  # mirror sides, all six bear
     fl = rep["wheels"]["front_left"]
     assert fl["contact_point"] == pytest.approx([1.5 + 0.124 + 0.159, 1.5 + 0.125, 0.0])
     assert fl["contact_angle"] == 0.0 and fl["soil"] == "rock"

@@ -387,10 +387,16 @@ def test_sand_sinkage_and_resistance_match_bekker():
     sand = load_terrain("flat", soil="sand")
     sim, rec = run(sand, max_time=12.0)
     fc = rec["normal_force"][-1, 0]
-    ys, fr = bekker_sinkage_resistance(fc, ROCKY.r, ROCKY.w_t, (1.1, 0.1, 3.9))
-    assert rec["sinkage"][-1, 0] == pytest.approx(ys, rel=1e-9)
-    assert rec["resistance"][-1, 0] == pytest.approx(fr, rel=1e-9)
+    # Eq. 3.17 with the thesis's printed constants (lb, in; its sinkage exponent restored, as
+    # in test_bekker_by_hand_eq_3_17), at each wheel's load as the simulator had it.
+    W = fc / 4.4482216152605
+    D, b = 2 * ROCKY.r / 0.0254, ROCKY.w_t / 0.0254
+    ys = (3 * W / (1.9 * np.sqrt(D) * (0.1 + 3.9 * b))) ** 0.625 * 0.0254
+    fr = (3 * W) ** 1.313 / (4.877 * D ** 0.656 * (0.1 + 3.9 * b) ** 0.3125) * 4.4482216152605
+    assert rec["sinkage"][-1, 0] == pytest.approx(ys, rel=1e-3)
+    assert rec["resistance"][-1, 0] == pytest.approx(fr, rel=3e-3)  # the printed constants are rounded
     assert rec["sinkage"][-1, 0].max() == pytest.approx(7.5e-3, abs=1e-3)
+    assert fc.sum() == pytest.approx(sim.m_t * ROCKY.g, rel=0.01)  # the loads carry the weight
     # At steady speed the motors supply the rolling resistance: power = sum f_r v (Eq. 3.18-3.19).
     v = rec["speed"][-1, 0]
     assert rec["power"][-1, 0].sum() == pytest.approx(fr.sum() * v, rel=1e-3)
@@ -436,9 +442,10 @@ def test_prototype_stops_are_hit_where_the_geometry_says():
     assert rec["events"][hit, 0] & EVENTS["stop_hit"]
     front_x = rec["x"][hit, 0] + PROTO.d1 + PROTO.a
     assert 2.5 < front_x < 2.5 + 2 * PROTO.r  # the front wheel is going over the edge
-    # At the stop the front axle hangs (a + b) sin(0.23) = ~one wheel radius below the middle one.
-    drop = (PROTO.a + PROTO.b) * np.sin(PROTO.stop_max)
-    assert drop == pytest.approx(PROTO.r, rel=0.02)
+    # The stop engages while the front wheel still bears on the edge behind its axle (its
+    # contact nearly level with the axle, far round the rim), before it reaches the ground
+    # 0.1 m below: (a + b) sin(0.23) = 0.058 m of bogie travel lowers it less than that.
+    assert rec["contact_angle"][hit, 0, 0] < -1.0 and rec["normal_force"][hit, 0, 0] > 0.5
     # Without stops (+/- 1 rad) the same drive takes the bogie past 0.23 rad.
     sim2, rec2 = run(step_down, vehicle=ROCKY, x=2.16, max_time=5.0)
     assert rec2["bogie_left"][:, 0].max() > PROTO.stop_max

@@ -7,7 +7,6 @@ import pytest
 from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.lookahead import LookaheadParams, cost_grid, evaluate_candidates
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
-from rocker_bogie_sim.model.simulator import Simulator
 from rocker_bogie_sim.model.terrain import load_terrain
 
 ROCKY = load_vehicle("rocky3")
@@ -68,14 +67,19 @@ def test_flat_ground_passes_and_a_target_off_the_map_is_beyond_the_horizon():
     assert x1 <= 3.0 + 1.0 + t.resolution + 1e-9 and x0 >= 0.0
 
 
-def test_the_same_run_as_the_simulator_gives_the_same_time():
+def test_a_straight_run_on_flat_ground_takes_the_time_the_drive_law_gives():
+    # Wheel one (front left) starts at x = 1.5 + d1 + a = 1.783 m and is driven straight at a
+    # point 3.0 m along its own line; the run ends when it is within arrive_radius (0.3 m):
+    # 0.917 m of travel. From rest the traction law accelerates at 0.05 m/s^2 for a second
+    # (0.025 m) and then holds 0.05 m/s: 1 + 0.892 / 0.05 = 18.84 s, to a step (0.05 s).
     t = load_terrain("flat")
-    res = evaluate_candidates(ROCKY, t, (1.5, 2.5, 0.0), [[3.0, 2.7]], controller=ControllerParams())
-    sim = Simulator(ROCKY, t.crop(*res.window), ControllerParams(arrive_radius=0.3, max_time=90.0))
-    sim.reset(1.5, 2.5, 0.0, goal=(3.0, 2.7))
-    sim.set_command(speed=0.05)
-    sim.run(record=False)
-    assert res.verdicts[0].time == pytest.approx(float(sim.time[0]), abs=1e-9)
+    w1_y = 2.5 + ROCKY.half_track
+    res = evaluate_candidates(ROCKY, t, (1.5, 2.5, 0.0), [[3.0, w1_y]], controller=ControllerParams())
+    v = res.verdicts[0]
+    travel = 3.0 - 0.3 - (1.5 + ROCKY.d1 + ROCKY.a)
+    assert v.ok and v.final_distance == pytest.approx(0.3, abs=0.0026)  # within one step's travel
+    assert v.distance == pytest.approx(travel, abs=0.003)
+    assert v.time == pytest.approx(1.0 + (travel - 0.025) / 0.05, abs=0.06)
 
 
 def test_cost_grid_marks_failures_lethal_and_unvisited_unknown(tipping):

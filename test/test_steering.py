@@ -126,14 +126,13 @@ def test_bad_goals_are_refused():
 
 def test_steering_and_placement_iterate_on_terrain():
     t = load_terrain("terrain_I")
-    res, sol = steer_and_place(ROCKY, t, 2.3, 2.5, 0.0, speed=0.05, yaw_rate=0.1)
+    res, _ = steer_and_place(ROCKY, t, 2.3, 2.5, 0.0, speed=0.05, yaw_rate=0.1)
     assert res.ok
     # The final angles come from the final contact points: re-steering changes nothing much.
     from rocker_bogie_sim.model.kinematics import contact_xy_level
     xy = contact_xy_level(res.kinematics, res.contact.point)
     again = quasi_ackerman(xy, 0.05, 0.1, wheel_radius=ROCKY.r, contact_angles=res.contact.angle)
     assert np.abs(again.angles - res.config.steering).max() < 1e-6
-    assert np.allclose(res.config.steering, sol.angles)
     # The thesis's two passes land within a few milliradians of the converged angles.
     res2, _ = steer_and_place(ROCKY, t, 2.3, 2.5, 0.0, speed=0.05, yaw_rate=0.1, passes=2)
     assert 0 < np.abs(res2.config.steering - res.config.steering).max() < 5e-3

@@ -1,6 +1,5 @@
 """Design studies: answers known from geometry, monotone results, determinism serial /
 parallel / Dask cluster, and bad inputs refused."""
-import dataclasses
 import subprocess
 import sys
 from pathlib import Path
@@ -11,7 +10,7 @@ import pytest
 from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import RUNNING, Simulator
-from rocker_bogie_sim.model.contact import static_contact_forces
+from rocker_bogie_sim.model.mass import mass_properties
 from rocker_bogie_sim.studies.trials import (SearchSpec, Trial, parse_grid, run_trial, search, drive_all, crevasse_stances,
                                             vehicle_with)
 from rocker_bogie_sim.model.terrain import load_terrain
@@ -107,15 +106,17 @@ def test_crevasse_stances_hold_each_hanging_wheel_at_its_stop():
     assert st["middle"]["stands"] and st["rear"]["stands"] and not st["every_depth"]
     rest = st["rest"]
     assert rest["axles_x_m"]["middle"] - rest["cg_x_m"] == pytest.approx(0.0055, abs=5e-4)
-    # The centre of gravity agrees with the exact static loads at rest: sum V_i x_i = m_t g x_cg.
-    sim = Simulator(ROCKY, load_terrain("flat"))
-    sim.reset(2.5, 2.5, 0.0)
-    kin = dataclasses.replace(sim.kin, contact_points=sim.contact.point, contact_angles=sim.contact.angle)
-    V = static_contact_forces(kin, sim.mass, ROCKY.g).vertical_load[0]
-    x = sim.contact.point[0, :, 0] - sim.kin.position[0, 0]
-    assert (V * x).sum() / V.sum() == pytest.approx(sim.mass.centre_of_gravity(kin)[0, 0] - sim.kin.position[0, 0],
-                                                     abs=1e-9)
-    assert (V * x).sum() / V.sum() == pytest.approx(rest["cg_x_m"], abs=2e-3)  # bogies at -0.01 rad there
+    # At rest (all joints at zero) the axles and the centre of gravity by hand, from the body
+    # centroid on the rocker pivot: axles at d1 + a, d1 - b, -d2; the centre of gravity from the
+    # links' members (Appendix B layout; the body's own centroid is on the pivot).
+    p, m = proto, mass_properties(proto)
+    assert list(rest["axles_x_m"].values()) == pytest.approx([p.d1 + p.a, p.d1 - p.b, -p.d2], abs=1e-12)
+    m_e, m_ab, m_d, m_w = m.member_e, m.member_ab, m.member_d, p.m_w
+    m_bogie, m_rocker = 2 * m_w + 2 * m_e + m_ab, m_w + m_e + m_d
+    x_bogie = (m_w * (p.a - p.b) + m_e * ((p.a - p.s / 2) - (p.b - p.s / 2)) + m_ab * (p.a - p.b) / 2) / m_bogie
+    x_rocker = (m_w * -p.d2 + m_e * -(p.d2 - p.s / 2) + m_d * (p.d1 - p.d2) / 2) / m_rocker
+    x_cg = 2 * (m_bogie * (p.d1 + x_bogie) + m_rocker * x_rocker) / m.total
+    assert rest["cg_x_m"] == pytest.approx(x_cg, abs=1e-9)
     # With stops of 1 rad (rocky3: "no stops") the linkage folds far enough that every stance
     # stands, each with its wheel far down (0.15-0.25 m, taller than any step the rover climbs).
     free = crevasse_stances(ROCKY)
