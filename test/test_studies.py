@@ -93,7 +93,7 @@ def test_crevasse_stances_hold_each_hanging_wheel_at_its_stop():
         lo, hi = sorted(s["axles_x_m"])
         assert s["margin_m"] == pytest.approx(min(hi - s["cg_x_m"], s["cg_x_m"] - lo))
     # Worked by hand for the middle wheel (front and rear level, bogie at -0.23 rad): pitch
-    # 0.0773 rad, the middle axle 0.0388 m below the others (the modeling notes' "one radius"
+    # 0.0773 rad, the middle axle 0.0388 m below the others (docs/model.md Sec. 19: "one radius"
     # holds for a level rocker: (a + b) sin 0.23 = 0.058 m; the rocker turns as the pivot drops).
     assert st["middle"]["pitch_rad"] == pytest.approx(0.0773, abs=2e-4)
     assert st["middle"]["drop_m"] == pytest.approx(0.0388, abs=2e-4)

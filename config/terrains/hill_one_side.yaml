@@ -1,5 +1,5 @@
 # The variant of terrain I whose hill lies under the left side only (the right side stays on
-# flat ground): it rolls the rover, for track-width and tip-over studies (modeling-notes.md Sec. 5).
+# flat ground): it rolls the rover, for track-width and tip-over studies (docs/model.md, Sec. 21).
 name: hill_one_side
 kind: specified
 size: [5.0, 5.0]

@@ -1,4 +1,4 @@
-# Our reading of the thesis's specified terrain I (modeling-notes.md Sec. 5): flat, then an
+# Our reading of the thesis's specified terrain I (docs/model.md, Sec. 21): flat, then an
 # up-ramp with a 0.2 m horizontal base, then a plateau at the hill's height to the end of the
 # plot. The study raises the height (main feature) until the rover cannot get over.
 name: terrain_I

@@ -1,4 +1,4 @@
-# The thesis's recommended redesign (its Table 5.3, modeling-notes.md Sec. 4): all else as Rocky III.
+# The thesis's recommended redesign (its Table 5.3, docs/model.md Sec. 20): all else as Rocky III.
 base: rocky3
 name: chottiner_1992_recommended
 b: 0.120

@@ -1,6 +1,6 @@
-# JPL's Rocky III as the thesis modelled it (Chottiner 1992, Table 5.2 / modeling-notes.md Sec. 4).
+# JPL's Rocky III as the thesis modelled it (Chottiner 1992, Table 5.2; docs/model.md Sec. 20).
 # SI units. Symbols as in the thesis (Fig. 2.8-2.9, 3.1-3.3); "rocker" and "bogie" as in
-# modeling-notes.md Sec. 1. Stops of +/- 1.0 rad are never reached ("no stops").
+# docs/model.md Sec. 2. Stops of +/- 1.0 rad are never reached ("no stops").
 name: rocky3
 a: 0.159          # m, bogie pivot to front axle
 b: 0.0953         # m, bogie pivot to middle axle
