@@ -144,7 +144,7 @@ class VerdictRow:
     """One candidate's verdict as sent on ``traversability/verdicts``.
 
     ``ok``: the rover got through; ``reason``: "ok" or why not (``model.lookahead.REASONS``: stalled,
-    tipped, side_lift, stop_hit, roll_limit, pitch_limit, slip_limit, beyond_horizon, timeout,
+    tipped, side_lift, stop_hit, interference, roll_limit, pitch_limit, slip_limit, beyond_horizon, timeout,
     no_placement); ``heading_rad`` the ray's heading and ``target_x_m``/``target_y_m`` the point
     wheel one was driven at (m, map frame); the look-ahead's start pose (m, rad), its start time
     and age when published (simulated s) and its wall time (s); the run's time (s), energy (J),
