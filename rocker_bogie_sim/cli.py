@@ -310,6 +310,10 @@ def _study_parser(sub) -> None:
         p.add_argument("--step", type=float, default=0.04, help="coarse grid step, m")
         p.add_argument("--resolution", type=float, default=0.01, help="the answer's resolution, m")
         p.add_argument("--max-time", type=float, default=150.0, help="simulated time limit per trial, s")
+        p.add_argument("--traction", choices=("optimal", "thesis"), default="optimal",
+                       help="the controller's traction split: equal traction ratio (default) or the thesis's Eq. 3.26")
+        p.add_argument("--allow-interference", action="store_true",
+                       help="a pass may touch the terrain with the body or a link (the thesis's model had no body)")
         p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores; 1 = serial)")
         p.add_argument("--scheduler", default=None, help="run on a Dask distributed scheduler, tcp://HOST:PORT")
         p.add_argument("--out", default=None, help="folder for the JSON/CSV/Markdown and the plots")
@@ -354,7 +358,8 @@ def study_report(args: argparse.Namespace) -> dict[str, Any]:
                                gravity=args.gravity, stops=args.stops, track=getattr(args, "track", None),
                                sets=_parse_sets(args.set), spec=spec, vary=getattr(args, "vary", "depth"),
                                depth=getattr(args, "depth", None), hold_yaw=getattr(args, "hold_yaw", False),
-                               max_time=args.max_time, runner=runner)
+                               max_time=args.max_time, traction_law=args.traction,
+                               allow_interference=args.allow_interference, runner=runner)
             if out:
                 out.mkdir(parents=True, exist_ok=True)
                 (out / f"{args.study_command}.json").write_text(json_text(rep))
@@ -363,13 +368,14 @@ def study_report(args: argparse.Namespace) -> dict[str, Any]:
             return rep
         if args.study_command == "sweep":
             rows = S.sweep(args.study, args.grid, vehicle=args.vehicle, terrain=args.terrain, soil=args.soil, spec=spec,
-                           hold_yaw=args.hold_yaw, max_time=args.max_time, runner=runner)
+                           hold_yaw=args.hold_yaw, max_time=args.max_time, traction_law=args.traction,
+                           allow_interference=args.allow_interference, runner=runner)
             rep = {"study": args.study, "rows": rows}
             if out:
                 rep["files"] = report.write_sweep(rows, out, args.study)
             return rep
         rep = S.compare(args.vehicles, terrains=args.terrains, soils=args.soils, spec=spec, max_time=args.max_time,
-                        runner=runner)
+                        traction_law=args.traction, allow_interference=args.allow_interference, runner=runner)
         if out:
             rep["files"] = report.write_compare(rep, out)
         return rep
@@ -379,9 +385,10 @@ def _print_study(rep: dict[str, Any]) -> None:
     if "rows" not in rep:
         m = rep[f"max_{rep['measure']}_m"]
         print(f"{rep['study']}: {rep['vehicle']} on {rep['terrain']}: max {rep['measure']} "
-              f"{'none passed' if m is None else f'{m:.2f} m'} (resolution {rep['resolution_m']} m)")
+              f"{'none passed' if m is None else f'{m:.2f} m'} (resolution {rep['resolution_m']} m, "
+              f"{rep['traction_law']} traction)")
         for t in rep["trials"]:
-            print(f"  {t['size']:.3f} m  {t['outcome']:<9s} {t['sim_time_s']:6.1f} s  work {t['work_J']:.3f} J  "
+            print(f"  {t['size']:.3f} m  {t['outcome']:<12s} {t['sim_time_s']:6.1f} s  work {t['work_J']:.3f} J  "
                   f"efficiency {t['efficiency']}")
         if "stance" in rep:
             st = rep["stance"]

@@ -20,19 +20,40 @@ ROCKY = load_vehicle("rocky3")
 BIN = Path(sys.executable).parent
 
 
-def test_rocky_climbs_a_step_of_one_and_a_half_wheel_diameters_and_not_two_and_a_half():
+def test_rocky_climbs_a_step_of_one_and_a_half_wheel_diameters_and_its_body_touches_the_edge():
     # Rocker-bogie rovers climb steps of 1.5-2 wheel diameters: the middle and rear wheels
     # press the front one against the face, up which it climbs on friction (the optimal
-    # traction law, the default). A 0.30 m wall (2.6 D) pitches it over or stops it.
+    # traction law, the default). A 0.30 m wall (2.6 D) pitches it over or stops it. Rocky
+    # III's body box hangs 0.115 m above flat ground (centroid 0.140 m, box 0.05 m high), so
+    # on a 0.18 m step its body and rocker bottoms scrape the edge (measured: clear at 0.16 m,
+    # touching from 0.17 m): a pass only where interference is allowed.
     diameter = 2 * ROCKY.r
     with Runner(jobs=2) as runner:
-        res = climb_like("climb", terrain="step", spec=SearchSpec(0.06, 0.30, 0.12, 0.12), runner=runner)
+        res = climb_like("climb", terrain="step", spec=SearchSpec(0.06, 0.30, 0.12, 0.12), allow_interference=True,
+                         runner=runner)
     sizes = [t["size"] for t in res["trials"]]
     assert sizes == pytest.approx([0.06, 0.18, 0.30])
     low, mid, tall = res["trials"]
-    assert low["passed"] and mid["passed"] and mid["size"] > 1.5 * diameter
+    assert low["passed"] and low["interference"]["steps"] == 0
+    assert mid["passed"] and mid["size"] > 1.5 * diameter
     assert not tall["passed"] and tall["outcome"] in ("stalled", "tipped")
-    assert res["max_height_m"] == pytest.approx(0.18)
+    assert res["max_height_m"] == pytest.approx(0.18) and res["allow_interference"]
+    touched = run_trial(Trial(ROCKY, "step", 0.18))
+    assert not touched["passed"] and touched["outcome"] == "interference"
+    assert {"body", "rocker_left", "rocker_right"} <= set(touched["interference"]["parts"])
+    assert 0 < touched["interference"]["max_depth_m"] < 0.02  # a scrape over the edge, not a crash
+    assert touched["interference"]["deepest_point"][2] == pytest.approx(0.18, abs=0.02)  # at the step's top edge
+
+
+def test_the_thesis_traction_split_climbs_less_than_the_optimal_one():
+    # The thesis's split (Eq. 3.13-3.15) shares the force by fixed fractions C_p, whatever each
+    # wheel's normal force, so the lightly loaded front wheel against the face reaches its
+    # friction limit while the others could push more; the optimal split loads every wheel to
+    # the same traction ratio and gets over a 0.12 m step the thesis's split stalls at.
+    opt = run_trial(Trial(ROCKY, "step", 0.12))
+    thesis = run_trial(Trial(ROCKY, "step", 0.12, traction_law="thesis"))
+    assert opt["passed"] and opt["traction_law"] == "optimal"
+    assert not thesis["passed"] and thesis["outcome"] == "stalled" and thesis["traction_limit"] == "friction"
 
 
 def test_a_crevasse_narrower_than_the_rim_is_crossed_at_any_depth():
@@ -235,6 +256,25 @@ def test_bad_search_ranges_and_values_are_refused():
     out = subprocess.run([str(BIN / "rocker_bogie"), "study", "climb", "--terrain", "flat"], capture_output=True,
                          text=True, timeout=60)
     assert out.returncode == 2 and "main feature" in out.stderr
+    out = subprocess.run([str(BIN / "rocker_bogie"), "study", "climb", "--terrain", "step", "--traction", "sideways"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "--traction" in out.stderr and "optimal" in out.stderr
+
+
+def test_the_study_command_line_takes_the_traction_split_and_the_interference_rule():
+    import json
+    one = ["--start", "0.18", "--stop", "0.18", "--step", "0.18", "--resolution", "0.18", "--jobs", "1", "--json"]
+    runs = {}
+    for extra in ([], ["--allow-interference"], ["--traction", "thesis", "--allow-interference"]):
+        out = subprocess.run([str(BIN / "rocker_bogie"), "study", "climb", "--terrain", "step", *one, *extra],
+                             capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        runs[" ".join(extra)] = json.loads(out.stdout)
+    # 0.18 m: the optimal split gets the wheels up but the body scrapes the edge; the thesis's stalls
+    assert runs[""]["trials"][0]["outcome"] == "interference" and runs[""]["traction_law"] == "optimal"
+    assert runs["--allow-interference"]["trials"][0]["outcome"] == "passed"
+    thesis = runs["--traction thesis --allow-interference"]
+    assert thesis["traction_law"] == "thesis" and thesis["trials"][0]["outcome"] == "stalled"
 
 
 def test_sweep_and_compare_write_their_tables_and_plots(tmp_path):

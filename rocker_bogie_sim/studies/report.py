@@ -109,7 +109,9 @@ def write_compare(result: dict, out: Path) -> dict[str, str]:
     a, b = result["vehicles"]
     rows = result["rows"]
     fmt = lambda v, d=2: "-" if v is None else (f"{v:.{d}f}" if isinstance(v, float) else str(v))  # noqa: E731
-    lines = [f"# {a} against {b}", "", "![maximum sizes](compare_max.png) ![at half the smaller maximum](compare_half.png)", "",
+    law = result.get("traction_law", "optimal")
+    touch = "tolerated" if result.get("allow_interference") else "a failure"
+    lines = [f"# {a} against {b}", "", f"Traction split: {law}; the body or a link touching the terrain: {touch}.", "", "![maximum sizes](compare_max.png) ![at half the smaller maximum](compare_half.png)", "",
              f"| terrain | soil | measure | {a} max (m) | {b} max (m) | change (%) | at half the smaller max: {a} | {b} |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:

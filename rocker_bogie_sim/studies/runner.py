@@ -112,15 +112,18 @@ def climb_like(study: str, *, vehicle: str = "rocky3", terrain: str | None = Non
                gravity: float | None = None, stops: float | None = None, track: float | None = None,
                sets: dict[str, Any] | None = None, spec: SearchSpec | None = None, vary: str = "depth",
                width: float | None = None, depth: float | None = None, hold_yaw: bool = False,
-               max_time: float = 150.0, runner: Runner | None = None) -> dict[str, Any]:
+               max_time: float = 150.0, traction_law: str = "optimal", allow_interference: bool = False,
+               runner: Runner | None = None) -> dict[str, Any]:
     """One search (climb, crevasse or tip): the largest feature size that passes, to the
-    search's resolution, with every trial's outcome, time, work and efficiency."""
+    search's resolution, with every trial's outcome, time, work and efficiency
+    (``traction_law`` and ``allow_interference``: see ``trials.Trial``)."""
     if study not in STUDY_TERRAINS:
         raise ParameterError("study", study, f"allowed: {', '.join(STUDY_TERRAINS)}")
     v = _vehicle(vehicle, sets or {}, gravity, stops, track)
     terrain = terrain or STUDY_TERRAINS[study][0]
     measure = STUDY_TERRAINS[study][1]
-    base = Trial(v, terrain, None, soil=soil, width=width, hold_yaw=hold_yaw, max_time=max_time)
+    base = Trial(v, terrain, None, soil=soil, width=width, hold_yaw=hold_yaw, max_time=max_time,
+                 traction_law=traction_law, allow_interference=allow_interference)
     spec = spec or SearchSpec()
     if study == "crevasse" and vary == "width":
         # The width is searched through the trial's ``width``; the depth stays fixed.
@@ -134,7 +137,8 @@ def climb_like(study: str, *, vehicle: str = "rocky3", terrain: str | None = Non
     (res,) = drive_all([gen], runner.map)
     out = {"study": study, "vehicle": v.name, "terrain": terrain, "soil": soil, "measure": measure,
            f"max_{measure}_m": res["max"], "resolution_m": spec.resolution, "monotone": res["monotone"],
-           "note": res["note"], "hold_yaw": hold_yaw, "gravity": v.g, "stops": [v.stop_min, v.stop_max],
+           "note": res["note"], "hold_yaw": hold_yaw, "traction_law": traction_law,
+           "allow_interference": allow_interference, "gravity": v.g, "stops": [v.stop_min, v.stop_max],
            "track": v.track, "trials": res["trials"]}
     if study == "crevasse":
         # Whether the rover can stand on two wheel pairs, links at their stops, while the third
@@ -161,6 +165,7 @@ def _width_search(base: Trial, spec: SearchSpec, depth: float | None):
 
 def sweep(study: str, grid_items: Sequence[str], *, vehicle: str = "rocky3", terrain: str | None = None,
           soil: str | None = None, spec: SearchSpec | None = None, hold_yaw: bool = False, max_time: float = 150.0,
+          traction_law: str = "optimal", allow_interference: bool = False,
           runner: Runner | None = None) -> list[dict[str, Any]]:
     """The study at every point of the grid; one row per point: the swept values, the max
     size and the efficiency / average power at every size tried."""
@@ -173,7 +178,7 @@ def sweep(study: str, grid_items: Sequence[str], *, vehicle: str = "rocky3", ter
     for pt in points:
         v, s = vehicle_with(base_v, pt)
         t = Trial(v, terrain or STUDY_TERRAINS[study][0], None, soil=s or soil, hold_yaw=hold_yaw, max_time=max_time,
-                  tag=tuple(sorted(pt.items())))
+                  traction_law=traction_law, allow_interference=allow_interference, tag=tuple(sorted(pt.items())))
         gens.append(search(t, spec or SearchSpec()))
         meta.append(pt)
     runner = runner or Runner(jobs=1)
@@ -198,7 +203,8 @@ def half_figure(terrain: str) -> str:
 
 
 def compare(vehicles: Sequence[str], *, terrains: Sequence[str] | None = None, soils: Sequence[str] = ("rock", "sand"),
-            spec: SearchSpec | None = None, max_time: float = 150.0, runner: Runner | None = None) -> dict[str, Any]:
+            spec: SearchSpec | None = None, max_time: float = 150.0, traction_law: str = "optimal",
+            allow_interference: bool = False, runner: Runner | None = None) -> dict[str, Any]:
     """Two designs over terrains I-VI on rock and sand: the max height or depth of each, the
     change in percent, and the efficiency (ramps I, II) or average power (III-VI, see
     ``HALF_FIGURE``) of both at half the smaller maximum."""
@@ -213,7 +219,8 @@ def compare(vehicles: Sequence[str], *, terrains: Sequence[str] | None = None, s
     for terr, study in cases:
         for soil in soils:
             for v in vs:
-                gens.append(search(Trial(v, terr, None, soil=soil, max_time=max_time), spec or SearchSpec()))
+                gens.append(search(Trial(v, terr, None, soil=soil, max_time=max_time, traction_law=traction_law,
+                                         allow_interference=allow_interference), spec or SearchSpec()))
                 keys.append((terr, study, soil, v.name))
     res = dict(zip(keys, drive_all(gens, runner.map)))
     # both designs at half the smaller maximum
@@ -224,7 +231,8 @@ def compare(vehicles: Sequence[str], *, terrains: Sequence[str] | None = None, s
             if all(m is not None for m in ms):
                 h = round(0.5 * min(ms), 4)
                 for v in vs:
-                    half_trials.append(Trial(v, terr, h, soil=soil, max_time=max_time))
+                    half_trials.append(Trial(v, terr, h, soil=soil, max_time=max_time, traction_law=traction_law,
+                                             allow_interference=allow_interference))
                     half_keys.append((terr, study, soil, v.name, h))
     half = dict(zip(half_keys, runner.map(half_trials))) if half_trials else {}
     rows = []
@@ -239,5 +247,6 @@ def compare(vehicles: Sequence[str], *, terrains: Sequence[str] | None = None, s
                     key = half_figure(terr)
                     row[f"at_half_{k[3]}"] = {"size": k[4], "passed": v["passed"], key: v[key]}
             rows.append(row)
-    return {"vehicles": [v.name for v in vs], "rows": rows,
+    return {"vehicles": [v.name for v in vs], "traction_law": traction_law, "allow_interference": allow_interference,
+            "rows": rows,
             "searches": {"/".join(k): r for k, r in res.items()}}

@@ -3,7 +3,9 @@ how high a hill under one side it takes before tipping, and sweeps of these over
 
 A *trial* is one simulation: the vehicle driven from the terrain's start toward a point past
 the terrain's main feature; it *passes* when all six wheels are past the feature (their
-contacts beyond the feature's far edge) without tipping over, within the time limit. A
+contacts beyond the feature's far edge) without tipping over, within the time limit, and
+without the body or a link touching the terrain on the way (``interference``; tolerated when
+the trial allows it, as the thesis's model, which has no body shape, implicitly did). A
 *search* finds the largest feature size that passes: a coarse grid first (all at once), then
 the interval between the last pass and the first failure at the study's resolution. Searches
 are generators that yield lists of trials and receive their results, so any number of them
@@ -38,7 +40,10 @@ SWEEPABLE = ("a", "b", "d1", "d2", "e", "r", "w_t", "track", "m_B", "m_w", "g", 
 @dataclass(frozen=True)
 class Trial:
     """One simulation of a study. ``size`` is the feature's height (climb, tip) or depth
-    (crevasse), m; ``width`` a crevasse's width override, m."""
+    (crevasse), m; ``width`` a crevasse's width override, m; ``traction_law``: the
+    controller's force split, "optimal" (equal traction ratio, ``model.traction``) or "thesis"
+    (the thesis's Eq. 3.26 split); ``allow_interference``: a pass may touch the terrain with
+    the body or a link."""
 
     vehicle: VehicleParams
     terrain: str
@@ -48,6 +53,8 @@ class Trial:
     hold_yaw: bool = False
     max_time: float = 150.0
     speed: float = 0.05
+    traction_law: str = "optimal"
+    allow_interference: bool = False
     tag: tuple = ()
 
 
@@ -157,7 +164,8 @@ def run_trial(trial: Trial) -> dict[str, Any]:
     wheelbase = max(ax) - min(ax)
     x0, x1, y0, y1 = terrain.bounds
     goal = (min(x1 - 0.05, x_end + wheelbase + 0.4), float(start["y"]))
-    sim = Simulator(p, terrain, ControllerParams(max_time=trial.max_time), batch=1, hold_yaw=trial.hold_yaw)
+    ctrl = ControllerParams(max_time=trial.max_time, traction_law=trial.traction_law)
+    sim = Simulator(p, terrain, ctrl, batch=1, hold_yaw=trial.hold_yaw)
     sim.reset(start["x"], start["y"], start.get("yaw", 0.0), goal=None if trial.hold_yaw else goal)
     sim.set_command(speed=trial.speed, **({"curvature": 0.0} if trial.hold_yaw else {}))
     passed = False
@@ -168,7 +176,11 @@ def run_trial(trial: Trial) -> dict[str, Any]:
             sim.halt([0])
             break
     s = sim.summary()[0]
-    outcome = "passed" if passed else (s["outcome"] if s["outcome"] not in ("reached", "halted") else "not_past")
+    touched = s["interference"]["steps"] > 0
+    if passed and touched and not trial.allow_interference:
+        passed, outcome = False, "interference"
+    else:
+        outcome = "passed" if passed else (s["outcome"] if s["outcome"] not in ("reached", "halted") else "not_past")
     t = s["sim_time_s"]
     return {
         "size": trial.size, "width": trial.width, "soil": trial.soil or terrain.soils[int(terrain.soil_index[0, 0])].name,
@@ -177,6 +189,9 @@ def run_trial(trial: Trial) -> dict[str, Any]:
         "average_power_W": s["energy_J"] / t if t > 0 else None, "max_roll_rad": s["max_roll_rad"],
         "max_pitch_rad": s["max_pitch_rad"], "stop_hit_steps": s["stop_hits"]["steps"],
         "not_converged_steps": s["not_converged_steps"], "rate_limited_steps": s["rate_limited_steps"],
+        "traction_law": trial.traction_law, "traction_limit": s["traction_limit"], "stall_rests": s["stall_rests"],
+        "traction_limited_steps": s["traction_limited_steps"], "resistance_work_J": s["resistance_work_J"],
+        "climb_efficiency": s["climb_efficiency"], "interference": s["interference"],
         "tag": list(trial.tag),
     }
 
