@@ -293,6 +293,7 @@ def test_sweep_and_compare_write_their_tables_and_plots(tmp_path):
     assert row["max_rocky3"] == 0.05 and row["max_chottiner_1992_recommended"] == 0.05 and row["change_percent"] == 0.0
     half = row["at_half_rocky3"]
     assert half["size"] == 0.025 and half["passed"] and 0 < half["efficiency"] <= 1
+    assert half["climb_efficiency"] == half["efficiency"]  # on rock there is no rolling-resistance work
     out = write_compare(cmp, tmp_path / "cmp")
     md = Path(out["markdown"]).read_text()
     assert "| terrain_I | rock | height | 0.05 | 0.05 | 0.0 |" in md and "compare_max.png" in md

@@ -191,8 +191,9 @@ def sweep(study: str, grid_items: Sequence[str], *, vehicle: str = "rocky3", ter
 
 COMPARE_CASES = [("terrain_I", "climb"), ("terrain_II", "climb"), ("terrain_III", "climb"), ("terrain_IV", "climb"),
                  ("terrain_V", "crevasse"), ("terrain_VI", "crevasse")]
-#: What compare reports at half the smaller maximum: the efficiency m_t g (height gained) /
-#: energy where the rover ends higher (the ramps I and II); where it comes back down (III, IV)
+#: What compare reports at half the smaller maximum: the efficiency (m_t g (height gained) +
+#: the sand's rolling-resistance work) / energy where the rover ends higher (the ramps I and
+#: II), with the climb efficiency m_t g (height gained) / energy beside it; where it comes back down (III, IV)
 #: or crosses a crevasse (V, VI) the height gained is ~0 and the average power (energy / time) says more.
 HALF_FIGURE = {"terrain_I": "efficiency", "terrain_II": "efficiency"}
 
@@ -246,6 +247,8 @@ def compare(vehicles: Sequence[str], *, terrains: Sequence[str] | None = None, s
                 if k[:3] == (terr, study, soil):
                     key = half_figure(terr)
                     row[f"at_half_{k[3]}"] = {"size": k[4], "passed": v["passed"], key: v[key]}
+                    if key == "efficiency":  # and without the sand's rolling-resistance work
+                        row[f"at_half_{k[3]}"]["climb_efficiency"] = v["climb_efficiency"]
             rows.append(row)
     return {"vehicles": [v.name for v in vs], "traction_law": traction_law, "allow_interference": allow_interference,
             "rows": rows,
