@@ -196,10 +196,21 @@ def test_assert_reaches_reports_the_closest_approach(rover_sim):
         sim.assert_reaches("goal", within=0.1, timeout=3.0)
 
 
+def test_assert_no_event_catches_the_body_scraping_a_step(rover_sim, ros_harness):
+    """A 0.2 m step with the optimal traction law: the wheels get up it, but Rocky III's body
+    box (0.115 m above flat ground) and rockers scrape the edge on the way (docs/obstacles.md),
+    an ``interference`` event."""
+    sim = rover_sim("step", terrain_height=0.2)
+    Driver(ros_harness, sim, speed=0.07)
+    with pytest.raises(AssertionError, match=r"event 'interference' occurred at t = \d+\.\d+ s"):
+        sim.assert_no_event("interference", during=60.0)
+    assert "interference" in sim.events
+
+
 @pytest.mark.parametrize("mode", MODES)
 def test_assert_no_event_names_when_and_where_it_occurred(rover_sim, ros_harness, mode):
-    """Against a 0.3 m step the rover with the thesis's traction law stalls (it climbs 0.06 m;
-    the optimal law climbs 0.21 m and pitches over taller walls): the model's stall detection
+    """Against a 0.3 m step the rover with the thesis's traction law stalls (it climbs 0.07 m;
+    the optimal law 0.23 m, and pitches over taller walls): the model's stall detection
     ends the run about 20 s after it stops moving."""
     sim = rover_sim("step", terrain_height=0.3, mode=mode, params={"traction_law": "thesis"})
     Driver(ros_harness, sim, speed=0.07)

@@ -29,6 +29,7 @@ from typing import Any, Callable, Sequence
 from rclpy.qos import QoSProfile
 
 from ..errors import ProtocolError, RockerBogieError
+from ..model.step import EVENTS
 from ..ros.protocol import RoverStatus, Telemetry
 from .errors import HarnessError, WaitTimeout
 from .harness import PROBE_QOS, MessageLog, RosHarness, type_name
@@ -37,8 +38,8 @@ __all__ = ["RoverSim", "InProcessRoverSim", "ProcessRoverSim", "RoverPose", "Joi
            "MODES", "EVENT_NAMES"]
 
 MODES = ("in_process", "process")
-#: Event names ``assert_no_event`` knows (the model's event bits).
-EVENT_NAMES = ("side_lift", "tipped", "stop_hit", "stalled", "arrived", "off_map", "not_converged", "rate_limited")
+#: Event names ``assert_no_event`` knows: the model's event bits (``model.step.EVENTS``).
+EVENT_NAMES = tuple(EVENTS)
 
 
 @dataclass(frozen=True)
