@@ -66,8 +66,9 @@ def _kinematics(p: VehicleParams, rec: Mapping[str, np.ndarray], idx: np.ndarray
 
 
 def plot_side_profile(path: Path, p: VehicleParams, terrain: Terrain, rec: Mapping[str, np.ndarray],
-                      frames: int = 6, title: str = "") -> Path:
-    """Side view (x, z) of the terrain under the path with the rover's left side drawn at intervals."""
+                      frames: int = 6, title: str = "", dpi: int = 110) -> Path:
+    """Side view (x, z) of the terrain under the path with the rover's left side drawn at intervals
+    (PNG at ``dpi``, cropped to the drawing)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -100,13 +101,13 @@ def plot_side_profile(path: Path, p: VehicleParams, terrain: Terrain, rec: Mappi
     ax.set_title(title or "side profile, left side drawn every few seconds (colour: time)")
     ax.legend(loc="upper left")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return Path(path)
 
 
-def plot_time_series(path: Path, rec: Mapping[str, np.ndarray], title: str = "") -> Path:
-    """Joint angles, normal forces, speed and motor power against time."""
+def plot_time_series(path: Path, rec: Mapping[str, np.ndarray], title: str = "", dpi: int = 110) -> Path:
+    """Joint angles, normal forces, speed and motor power against time (PNG at ``dpi``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -132,7 +133,7 @@ def plot_time_series(path: Path, rec: Mapping[str, np.ndarray], title: str = "")
     if title:
         axes[0].set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return Path(path)
 

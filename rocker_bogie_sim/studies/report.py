@@ -72,8 +72,8 @@ def write_sweep(rows: list[dict], out: Path, study: str) -> dict[str, str]:
     return files
 
 
-def plot_search(result: dict, path: Path) -> Path:
-    """Outcome and efficiency at every size tried by one search."""
+def plot_search(result: dict, path: Path, dpi: int = 110) -> Path:
+    """Outcome and efficiency at every size tried by one search (PNG at ``dpi``)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -94,13 +94,13 @@ def plot_search(result: dict, path: Path) -> Path:
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 
 
-def write_compare(result: dict, out: Path) -> dict[str, str]:
-    """compare.md (the table, with the plots beside it), compare.json and two PNGs."""
+def write_compare(result: dict, out: Path, dpi: int = 110) -> dict[str, str]:
+    """compare.md (the table, with the plots beside it), compare.json and two PNGs (at ``dpi``)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -143,7 +143,7 @@ def write_compare(result: dict, out: Path) -> dict[str, str]:
         ax.set_ylabel(ylabel)
         ax.legend()
         fig.tight_layout()
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=dpi)
         plt.close(fig)
 
     bars(out / "compare_max.png", lambda r, name: r[f"max_{name}"], "max height / depth (m)")
