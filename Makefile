@@ -20,7 +20,7 @@ export ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 100) + 101 )))
 RUN_ARGS ?= --terrain hill_ahead --real-time-factor 20
 PYTEST_ARGS ?=
 
-.PHONY: run test venv compiled bench clean sample-bag
+.PHONY: run test venv compiled bench clean sample-bag docs-figures
 
 $(STAMP): requirements.txt setup.py
 	$(PYTHON) -m venv $(VENV)
@@ -55,6 +55,12 @@ sample-bag: compiled
 
 bench: compiled
 	@for b in benchmarks/*.py; do $(PY) $$b; done
+
+# docs/performance.md, docs/validation.md and docs/figures/ measured and drawn again (about 3 min
+# on two cores, 100 s of it a cold compile; DOCS_FIGURES_ARGS=--skip-cold-start leaves that out).
+DOCS_FIGURES_ARGS ?=
+docs-figures: compiled
+	$(PY) scripts/docs_figures.py $(DOCS_FIGURES_ARGS)
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache
