@@ -311,13 +311,17 @@ def machine_lines(m: dict) -> list[str]:
             "are what this run got)"]
 
 
+#: The step's speed targets per terrain: real-time factor at B = 1, rover-steps/s at B = 256.
+TARGETS = {"terrain_I": (500.0, 30000.0), "mars_random": (200.0, 10000.0)}
+
+
 def step_section(step: dict) -> list[str]:
     steps = step["results"]["terrain_I"][0]["steps"]
     L = ["## Simulator step", "",
          f"`{step['command']}` (→ `figures/step.json`): {steps} steps of dt = {step['dt_s']} s after 3 "
          "warm-up steps, B rovers batched in one `Simulator` (terrain_I: approaching the ramp; mars_random: "
-         "random poses). The benchmark's targets: B = 1 at least 100x faster than real time, B = 256 at "
-         "least 50,000 rover-steps per second.", "",
+         "random poses). The targets: B = 1 at least 500x real time on terrain_I and 200x on mars_random; "
+         "B = 256 on 2 cores at least 30,000 rover-steps/s on terrain_I and 10,000 on mars_random.", "",
          "| terrain | B | µs per rover-step | rover-steps per s | ms per batch step | "
          "real-time factor (B = 1) | not converged | rate limited |",
          "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
@@ -331,9 +335,10 @@ def step_section(step: dict) -> list[str]:
         one = next(r for r in rows if r["B"] == 1)
         big = next(r for r in rows if r["B"] == 256)
         rtf, rate = one["real_time_factor_per_rover"], big["rover_steps_per_s"]
-        checks.append(f"{terr}: B = 1 runs {fmt(rtf, 0)}x real time ({'meets' if rtf >= 100 else 'misses'} "
-                      f"100x), B = 256 gives {fmt(rate, 0)} rover-steps/s "
-                      f"({'meets' if rate >= 50000 else 'misses'} 50,000)")
+        want_rtf, want_rate = TARGETS.get(terr, (math.nan, math.nan))
+        checks.append(f"{terr}: B = 1 runs {fmt(rtf, 0)}x real time ({'meets' if rtf >= want_rtf else 'misses'} "
+                      f"{fmt(want_rtf, 0)}x), B = 256 gives {fmt(rate, 0)} rover-steps/s "
+                      f"({'meets' if rate >= want_rate else 'misses'} {fmt(want_rate, 0)})")
     return L + ["", "Against the targets: " + "; ".join(checks) + ".", ""]
 
 
