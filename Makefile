@@ -20,7 +20,7 @@ export ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 100) + 101 )))
 RUN_ARGS ?= --terrain hill_ahead --real-time-factor 20
 PYTEST_ARGS ?=
 
-.PHONY: run test venv compiled bench clean sample-bag
+.PHONY: run test lint venv compiled bench clean sample-bag
 
 $(STAMP): requirements.txt setup.py
 	$(PYTHON) -m venv $(VENV)
@@ -43,7 +43,12 @@ compiled: venv
 run: compiled
 	$(VENV)/bin/mission $(RUN_ARGS)
 
-test: compiled
+# The lint gate (ruff, configured in pyproject.toml): a violation fails `make test` before pytest.
+lint: venv
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+test: lint compiled
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 # Re-record bags/default_mission: the default mission with the simulator's physics record.
