@@ -4,6 +4,7 @@ Console scripts land in ``lib/rocker_bogie_sim`` (see setup.cfg), where ``ros2 r
 config/, msg_defs/ and examples/ are installed into ``share/rocker_bogie_sim``; the
 ``pytest11`` entry point gives pytest the fixtures of ``rocker_bogie_sim.testing``.
 """
+
 from pathlib import Path
 
 from setuptools import find_packages, setup

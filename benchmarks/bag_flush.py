@@ -7,6 +7,7 @@ driven by the message count, so the chunks close exactly as they would at that r
 measured CPU time is the writing alone). Prints one JSON object. Run by hand (``make bench``),
 never inside the tests.
 """
+
 from __future__ import annotations
 
 import json
@@ -49,27 +50,46 @@ def write(out: Path, topics, msgs, rate: float, period: float, repeats: int = 3)
         cpu = time.process_time() - t0
         if best is None or cpu < best["cpu_s"]:
             size = sum(f.stat().st_size for f in out.glob("*.mcap"))
-            best = {"cpu_s": cpu, "messages_per_cpu_s": len(msgs) / cpu, "bytes": size,
-                    "chunks_closed_by_age": w.time_flushes}
+            best = {
+                "cpu_s": cpu,
+                "messages_per_cpu_s": len(msgs) / cpu,
+                "bytes": size,
+                "chunks_closed_by_age": w.time_flushes,
+            }
     return best
 
 
 def main() -> None:
     topics, msgs = load(REPO / "bags" / "default_mission")
     raw = sum(len(d) for _, d, _ in msgs)
-    out = {"benchmark": "bag_flush", "input": {"bag": "bags/default_mission", "messages": len(msgs), "payload_bytes": raw},
-           "chunk_size": 256 * 1024, "compression": "zstd", "results": [],
-           "machine": {"cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
-                       "processor": platform.machine()}}
+    out = {
+        "benchmark": "bag_flush",
+        "input": {"bag": "bags/default_mission", "messages": len(msgs), "payload_bytes": raw},
+        "chunk_size": 256 * 1024,
+        "compression": "zstd",
+        "results": [],
+        "machine": {
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "processor": platform.machine(),
+        },
+    }
     with tempfile.TemporaryDirectory() as tmp:
         for rate in RATES:
             base = None
             for period in PERIODS:
                 r = write(Path(tmp) / "b", topics, msgs, rate, period)
                 base = base or r
-                out["results"].append({"rate_msgs_per_s": rate, "flush_period_s": period, **r,
-                                       "throughput_vs_size_only": r["messages_per_cpu_s"] / base["messages_per_cpu_s"],
-                                       "size_vs_size_only": r["bytes"] / base["bytes"]})
+                out["results"].append(
+                    {
+                        "rate_msgs_per_s": rate,
+                        "flush_period_s": period,
+                        **r,
+                        "throughput_vs_size_only": r["messages_per_cpu_s"] / base["messages_per_cpu_s"],
+                        "size_vs_size_only": r["bytes"] / base["bytes"],
+                    }
+                )
     print(json.dumps(out, indent=2))
 
 

@@ -8,6 +8,7 @@ stayed up, and the machine. Run by hand (``make bench``), never inside the tests
     python benchmarks/command_flood.py [--count 10000] [--rate 1000] [--invalid 0.75]
                                        [--real-time-factor 10] [--terrain flat]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -23,14 +24,28 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 #: Invalid kinds, cycled: (topic, speed or None, second value, array length for cmd_steering).
 INVALID = [
-    ("cmd_vel", math.nan, 0.0), ("cmd_vel", math.inf, 0.0), ("cmd_vel", -0.05, 0.0), ("cmd_vel", 1e308, 0.0),
-    ("cmd_vel", 0.05, math.nan), ("cmd_vel", 0.05, 1e308),
-    ("cmd_steering", [math.nan, 0.0]), ("cmd_steering", [0.05, math.inf]), ("cmd_steering", [-0.05, 0.0]),
-    ("cmd_steering", [1e308, 0.0]), ("cmd_steering", []), ("cmd_steering", [0.05]), ("cmd_steering", [0.05, 0.1, 0.2]),
+    ("cmd_vel", math.nan, 0.0),
+    ("cmd_vel", math.inf, 0.0),
+    ("cmd_vel", -0.05, 0.0),
+    ("cmd_vel", 1e308, 0.0),
+    ("cmd_vel", 0.05, math.nan),
+    ("cmd_vel", 0.05, 1e308),
+    ("cmd_steering", [math.nan, 0.0]),
+    ("cmd_steering", [0.05, math.inf]),
+    ("cmd_steering", [-0.05, 0.0]),
+    ("cmd_steering", [1e308, 0.0]),
+    ("cmd_steering", []),
+    ("cmd_steering", [0.05]),
+    ("cmd_steering", [0.05, 0.1, 0.2]),
 ]
 #: Valid kinds, cycled (5e-324 is a subnormal yaw rate: in range, so valid).
 #: They turn (radius 0.25 m and wheel one at 0.3 rad), so the rover stays on the map.
-VALID = [("cmd_vel", 0.05, 0.2), ("cmd_vel", 0.05, 5e-324), ("cmd_steering", [0.05, 0.3]), ("cmd_steering", [5e-324, 0.3])]
+VALID = [
+    ("cmd_vel", 0.05, 0.2),
+    ("cmd_vel", 0.05, 5e-324),
+    ("cmd_steering", [0.05, 0.3]),
+    ("cmd_steering", [5e-324, 0.3]),
+]
 
 
 def rover_values(tel):
@@ -42,7 +57,9 @@ def rover_values(tel):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--count", type=int, default=10000)
-    ap.add_argument("--rate", type=float, default=1000.0, help="commands per wall second (both topics together)")
+    ap.add_argument(
+        "--rate", type=float, default=1000.0, help="commands per wall second (both topics together)"
+    )
     ap.add_argument("--invalid", type=float, default=0.75, help="fraction of invalid commands")
     ap.add_argument("--real-time-factor", type=float, default=10.0)
     ap.add_argument("--terrain", default="flat")
@@ -66,9 +83,23 @@ def run(args) -> int:
     from rocker_bogie_sim.ros import qos
 
     ns = f"flood{os.getpid()}"
-    sim = subprocess.Popen([sys.executable, "-m", "rocker_bogie_sim.nodes.simulator", "--ros-args", "-r", f"__ns:=/{ns}",
-                            "-p", f"terrain:={args.terrain}", "-p", f"real_time_factor:={args.real_time_factor}"],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    sim = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "rocker_bogie_sim.nodes.simulator",
+            "--ros-args",
+            "-r",
+            f"__ns:=/{ns}",
+            "-p",
+            f"terrain:={args.terrain}",
+            "-p",
+            f"real_time_factor:={args.real_time_factor}",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=[])
     node = rclpy.create_node("flood", namespace=ns, context=ctx)
@@ -80,11 +111,22 @@ def run(args) -> int:
         state["tel"], state["n_tel"] = msg, state["n_tel"] + 1
 
     node.create_subscription(DiagnosticArray, "telemetry", on_tel, qos.STATE_SUB)
-    pubs = {"cmd_vel": node.create_publisher(Twist, "cmd_vel", qos.COMMAND),
-            "cmd_steering": node.create_publisher(Float64MultiArray, "cmd_steering", qos.COMMAND)}
+    pubs = {
+        "cmd_vel": node.create_publisher(Twist, "cmd_vel", qos.COMMAND),
+        "cmd_steering": node.create_publisher(Float64MultiArray, "cmd_steering", qos.COMMAND),
+    }
     deadline = time.monotonic() + args.timeout
-    out: dict = {"benchmark": "command_flood", "count": args.count, "rate_hz": args.rate, "invalid_fraction": args.invalid,
-                 "real_time_factor": args.real_time_factor, "terrain": args.terrain, "publisher_qos": {k: v for k, v in qos.to_bag_qos(qos.COMMAND).items() if k in ("history", "depth", "reliability")}}
+    out: dict = {
+        "benchmark": "command_flood",
+        "count": args.count,
+        "rate_hz": args.rate,
+        "invalid_fraction": args.invalid,
+        "real_time_factor": args.real_time_factor,
+        "terrain": args.terrain,
+        "publisher_qos": {
+            k: v for k, v in qos.to_bag_qos(qos.COMMAND).items() if k in ("history", "depth", "reliability")
+        },
+    }
 
     def spin_until(pred) -> bool:
         while time.monotonic() < deadline and sim.poll() is None:
@@ -94,7 +136,9 @@ def run(args) -> int:
         return False
 
     try:
-        ready = spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()) and state["tel"] is not None)
+        ready = spin_until(
+            lambda: all(p.get_subscription_count() for p in pubs.values()) and state["tel"] is not None
+        )
         if not ready:
             out["error"] = "simulator did not come up"
             return 1
@@ -174,8 +218,13 @@ def run(args) -> int:
         if "Traceback" in err:
             out["simulator_traceback"] = err[-2000:]
         import numpy as np
-        out["machine"] = {"cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
-                          "processor": platform.machine()}
+
+        out["machine"] = {
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "processor": platform.machine(),
+        }
         print(json.dumps(out, indent=2))
     return 0
 

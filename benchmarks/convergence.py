@@ -8,6 +8,7 @@ support margin (``Simulator.stability_margin``: negative means the centre of gra
 the support polygon, so no balance exists) and how many wheels carry no load. Misses with a
 positive margin are the solver's, not the terrain's.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -59,12 +60,20 @@ def main() -> None:
                 unloaded.append(int((rec["normal_force"][b] <= 0.0).sum()))
                 rovers.append(int(b))
     margins = np.array(margins)
-    out = {"benchmark": "settle convergence", "terrain": a.terrain, "vehicle": p.name, "rovers": B, "steps": a.steps,
-           "rover_steps": B * a.steps, "not_converged": int(len(margins)), "rate_limited": limited,
-           "not_converged_outside_support": int((margins < 0).sum()),
-           "min_margin_of_misses_m": float(margins.min()) if len(margins) else None,
-           "unloaded_wheels_histogram": np.bincount(unloaded, minlength=7).tolist() if unloaded else [0] * 7,
-           "rovers_with_misses": len(set(rovers))}
+    out = {
+        "benchmark": "settle convergence",
+        "terrain": a.terrain,
+        "vehicle": p.name,
+        "rovers": B,
+        "steps": a.steps,
+        "rover_steps": B * a.steps,
+        "not_converged": int(len(margins)),
+        "rate_limited": limited,
+        "not_converged_outside_support": int((margins < 0).sum()),
+        "min_margin_of_misses_m": float(margins.min()) if len(margins) else None,
+        "unloaded_wheels_histogram": np.bincount(unloaded, minlength=7).tolist() if unloaded else [0] * 7,
+        "rovers_with_misses": len(set(rovers)),
+    }
     print(json.dumps(out, indent=2))
 
 

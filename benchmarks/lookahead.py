@@ -14,6 +14,7 @@ agreement over all candidates, the wall
 time per 64-candidate evaluation (mean and worst, cold compile excluded: a warm-up runs first)
 and the rover-steps per second. ``--quick``: mars_random at (5, 5) only.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,12 +29,24 @@ from rocker_bogie_sim.model.lookahead import LookaheadParams, evaluate_candidate
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.terrain import load_terrain
 
-POSES = [("mars_random", 5.0, 5.0, 0.0), ("mars_random", 4.0, 6.0, 0.5), ("mars_random", 6.5, 4.0, -0.4),
-         ("mars_random", 5.5, 7.0, 1.2), ("mars_random", 7.0, 6.5, 2.5),
-         ("hill_ahead", None, None, None), ("hill_ahead", 2.5, 1.8, 0.4), ("hill_ahead", 3.0, 3.3, -0.5),
-         ("terrain_I", None, None, None), ("terrain_II", None, None, None), ("terrain_III", None, None, None),
-         ("terrain_IV", None, None, None), ("terrain_V", None, None, None), ("terrain_VI", None, None, None),
-         ("side_slope", None, None, None), ("hill_one_side", None, None, None)]
+POSES = [
+    ("mars_random", 5.0, 5.0, 0.0),
+    ("mars_random", 4.0, 6.0, 0.5),
+    ("mars_random", 6.5, 4.0, -0.4),
+    ("mars_random", 5.5, 7.0, 1.2),
+    ("mars_random", 7.0, 6.5, 2.5),
+    ("hill_ahead", None, None, None),
+    ("hill_ahead", 2.5, 1.8, 0.4),
+    ("hill_ahead", 3.0, 3.3, -0.5),
+    ("terrain_I", None, None, None),
+    ("terrain_II", None, None, None),
+    ("terrain_III", None, None, None),
+    ("terrain_IV", None, None, None),
+    ("terrain_V", None, None, None),
+    ("terrain_VI", None, None, None),
+    ("side_slope", None, None, None),
+    ("hill_one_side", None, None, None),
+]
 
 
 def fan(x, y, yaw, k, reach=2.0, half=np.radians(60.0)):
@@ -67,8 +80,12 @@ def main() -> None:
             x, y, yaw = s["x"], s["y"], s.get("yaw", 0.0)
         pts = fan(x, y, yaw, a.candidates)
         row = {"terrain": name, "start": [x, y, yaw]}
-        fine += [v.reason for v in evaluate_candidates(p, t, (x, y, yaw), pts, reference,
-                                                         ControllerParams(dt=min(a.steps)), threads=a.threads).verdicts]
+        fine += [
+            v.reason
+            for v in evaluate_candidates(
+                p, t, (x, y, yaw), pts, reference, ControllerParams(dt=min(a.steps)), threads=a.threads
+            ).verdicts
+        ]
         for dt in a.steps:
             t0 = time.perf_counter()
             r = evaluate_candidates(p, t, (x, y, yaw), pts, prm, ControllerParams(dt=dt), threads=a.threads)
@@ -76,21 +93,38 @@ def main() -> None:
             verdicts[dt] += [v.reason for v in r.verdicts]
             walls[dt].append(wall)
             rates[dt].append(r.rover_steps / wall)
-            row[f"dt={dt:g}"] = {"wall_s": round(wall, 3), "ok": sum(v.ok for v in r.verdicts),
-                                 "rover_steps": r.rover_steps}
+            row[f"dt={dt:g}"] = {
+                "wall_s": round(wall, 3),
+                "ok": sum(v.ok for v in r.verdicts),
+                "rover_steps": r.rover_steps,
+            }
         per_pose.append(row)
-    out = {"benchmark": "look-ahead", "candidates": a.candidates, "reach_m": 2.0, "threads": a.threads,
-           "rest_stall_time_s": a.rest_stall_time, "reference": f"dt={min(a.steps):g} s, no early stall",
-           "poses": len(poses), "results": {}, "per_pose": per_pose,
-           "machine": {"cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
-                       "processor": platform.machine()}}
+    out = {
+        "benchmark": "look-ahead",
+        "candidates": a.candidates,
+        "reach_m": 2.0,
+        "threads": a.threads,
+        "rest_stall_time_s": a.rest_stall_time,
+        "reference": f"dt={min(a.steps):g} s, no early stall",
+        "poses": len(poses),
+        "results": {},
+        "per_pose": per_pose,
+        "machine": {
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "processor": platform.machine(),
+        },
+    }
     for dt in a.steps:
         v = verdicts[dt]
         out["results"][f"dt={dt:g}"] = {
             "agreement_with_reference": round(float(np.mean([x == y for x, y in zip(v, fine)])), 4),
             "ok_fraction": round(float(np.mean([x == "ok" for x in v])), 4),
-            "wall_s_mean": round(float(np.mean(walls[dt])), 3), "wall_s_max": round(float(np.max(walls[dt])), 3),
-            "rover_steps_per_s": int(np.mean(rates[dt]))}
+            "wall_s_mean": round(float(np.mean(walls[dt])), 3),
+            "wall_s_max": round(float(np.max(walls[dt])), 3),
+            "rover_steps_per_s": int(np.mean(rates[dt])),
+        }
     print(json.dumps(out, indent=2))
 
 

@@ -5,6 +5,7 @@ the publication sequence numbers say was overwritten, and the message_lost event
 
 Prints one JSON object. Run by hand (``make bench``), never inside the tests.
 """
+
 from __future__ import annotations
 
 import json
@@ -25,8 +26,9 @@ def publish() -> None:
 
     rclpy.init()
     node = rclpy.create_node("lost_pub")
-    pub = node.create_publisher(Float64MultiArray, "lost_check", QoSProfile(depth=DEPTH,
-                                                                            reliability=ReliabilityPolicy.RELIABLE))
+    pub = node.create_publisher(
+        Float64MultiArray, "lost_check", QoSProfile(depth=DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+    )
     deadline = time.monotonic() + 30.0
     while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -68,9 +70,13 @@ def main() -> None:
         def lost(event):
             st["message_lost_events"] += event.total_count_change
 
-        node.create_subscription(Float64MultiArray, "lost_check", cb,
-                                 QoSProfile(depth=DEPTH, reliability=ReliabilityPolicy.RELIABLE),
-                                 event_callbacks=SubscriptionEventCallbacks(message_lost=lost))
+        node.create_subscription(
+            Float64MultiArray,
+            "lost_check",
+            cb,
+            QoSProfile(depth=DEPTH, reliability=ReliabilityPolicy.RELIABLE),
+            event_callbacks=SubscriptionEventCallbacks(message_lost=lost),
+        )
         child = subprocess.Popen([sys.executable, __file__, "publish"])
         deadline = time.monotonic() + 60.0
         while child.poll() is None and time.monotonic() < deadline:
@@ -79,10 +85,21 @@ def main() -> None:
             child.kill()
         child.wait()
         import rclpy.utilities
-        out = {"benchmark": "message_lost_event", "rmw": rclpy.utilities.get_rmw_implementation_identifier(),
-               "published": COUNT, "rate_hz": RATE, "depth": DEPTH, "callback_s": CALLBACK_S,
-               **{k: v for k, v in st.items() if k != "last"},
-               "machine": {"cores": os.cpu_count(), "python": platform.python_version(), "processor": platform.machine()}}
+
+        out = {
+            "benchmark": "message_lost_event",
+            "rmw": rclpy.utilities.get_rmw_implementation_identifier(),
+            "published": COUNT,
+            "rate_hz": RATE,
+            "depth": DEPTH,
+            "callback_s": CALLBACK_S,
+            **{k: v for k, v in st.items() if k != "last"},
+            "machine": {
+                "cores": os.cpu_count(),
+                "python": platform.python_version(),
+                "processor": platform.machine(),
+            },
+        }
         node.destroy_node()
         rclpy.try_shutdown()
         print(json.dumps(out, indent=2))

@@ -2,6 +2,7 @@
 
 Prints one JSON object. Run by hand (``make bench``), never inside the tests.
 """
+
 from __future__ import annotations
 
 import json
@@ -28,16 +29,30 @@ def bench(p, mass, terrain, B, rng, repeats=3):
         res = place_batch(p, terrain, xs, ys, yaws, mass=mass)
         best = min(best, time.perf_counter() - t0)
         ok = int(res.ok.sum())
-    return {"B": B, "seconds_per_batch": best, "us_per_rover": 1e6 * best / B, "placed": ok, "iterations": res.iterations}
+    return {
+        "B": B,
+        "seconds_per_batch": best,
+        "us_per_rover": 1e6 * best / B,
+        "placed": ok,
+        "iterations": res.iterations,
+    }
 
 
 def main() -> None:
     p = load_vehicle("rocky3")
     mass = mass_properties(p)
     rng = np.random.default_rng(0)
-    out = {"benchmark": "place_batch", "vehicle": p.name, "results": {},
-           "machine": {"cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
-                       "processor": platform.machine()}}
+    out = {
+        "benchmark": "place_batch",
+        "vehicle": p.name,
+        "results": {},
+        "machine": {
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "processor": platform.machine(),
+        },
+    }
     for name in ("flat", "terrain_I", "mars_random"):
         t = load_terrain(name)
         out["results"][name] = [bench(p, mass, t, B, rng) for B in (1, 16, 64, 256)]

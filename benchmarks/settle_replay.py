@@ -14,6 +14,7 @@ current code and counts how many converged, were rate limited (solved with a joi
 per-step box) or failed, and how many changed class against the capture. The test fixture
 ``test/fixtures/settle_problems.npz`` has the same layout.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -43,16 +44,38 @@ def capture(a) -> dict:
         problems.append(sim.work.problem[running].copy())
         results.append(sim.work.result[running].copy())
     pb, res = np.concatenate(problems), np.concatenate(results)
-    np.savez_compressed(a.out, problems=pb, terrain=np.zeros(len(pb), np.int8), terrain_names=np.array([t.name]),
-                        vehicle=np.array([p.name]), converged=res["converged"], rate_limited=res["rate_limited"],
-                        iterations=res["iterations"], q=res["q"])
-    return {"captured": a.out, "terrain": a.terrain, "vehicle": p.name, "rovers": a.rovers, "steps": a.steps,
-            "seed": a.seed, "problems": len(pb)}
+    np.savez_compressed(
+        a.out,
+        problems=pb,
+        terrain=np.zeros(len(pb), np.int8),
+        terrain_names=np.array([t.name]),
+        vehicle=np.array([p.name]),
+        converged=res["converged"],
+        rate_limited=res["rate_limited"],
+        iterations=res["iterations"],
+        q=res["q"],
+    )
+    return {
+        "captured": a.out,
+        "terrain": a.terrain,
+        "vehicle": p.name,
+        "rovers": a.rovers,
+        "steps": a.steps,
+        "seed": a.seed,
+        "problems": len(pb),
+    }
 
 
 def run(files) -> dict:
-    out = {"problems": 0, "converged": 0, "rate_limited": 0, "failed": 0, "class_changed": 0, "newly_failed": 0,
-           "iterations": 0}
+    out = {
+        "problems": 0,
+        "converged": 0,
+        "rate_limited": 0,
+        "failed": 0,
+        "class_changed": 0,
+        "newly_failed": 0,
+        "iterations": 0,
+    }
     t0 = time.perf_counter()
     for name in files:
         f = np.load(name)
@@ -66,8 +89,9 @@ def run(files) -> dict:
             out["converged"] += int(res.converged.sum())
             out["rate_limited"] += int(res.rate_limited.sum())
             out["failed"] += int(failed.sum())
-            out["class_changed"] += int(((res.converged != f["converged"][sel])
-                                         | (res.rate_limited != f["rate_limited"][sel])).sum())
+            out["class_changed"] += int(
+                ((res.converged != f["converged"][sel]) | (res.rate_limited != f["rate_limited"][sel])).sum()
+            )
             out["newly_failed"] += int((failed & (f["converged"][sel] | f["rate_limited"][sel])).sum())
             out["iterations"] += int(res.iterations.sum())
     out["wall_s"] = round(time.perf_counter() - t0, 2)
@@ -91,7 +115,9 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             a = c.parse_args(["--out", str(Path(tmp) / "problems.npz")])
             fixture = Path(__file__).resolve().parents[1] / "test" / "fixtures" / "settle_problems.npz"
-            print(json.dumps({"capture": capture(a), "run": run([a.out]), "fixture": run([fixture])}, indent=2))
+            print(
+                json.dumps({"capture": capture(a), "run": run([a.out]), "fixture": run([fixture])}, indent=2)
+            )
     else:
         print(json.dumps(capture(a) if a.cmd == "capture" else run(a.files), indent=2))
 

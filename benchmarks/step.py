@@ -4,6 +4,7 @@ and mars_random, and the real-time factor at dt = 0.05 s. Prints one JSON object
 Run by hand (``make bench``), never inside the tests. Targets on the 2-core reference machine:
 B = 1 at least 100x faster than real time; B = 256 at least 50,000 rover-steps per second.
 """
+
 from __future__ import annotations
 
 import json
@@ -35,21 +36,36 @@ def measure(p, terrain, B, steps, rng):
     wall = time.perf_counter() - t0
     rover_steps = steps * B
     sim_time = float(np.mean(sim.time))
-    return {"B": B, "steps": steps, "us_per_rover_step": 1e6 * wall / rover_steps,
-            "rover_steps_per_s": rover_steps / wall, "ms_per_batch_step": 1e3 * wall / steps,
-            "real_time_factor_per_rover": 0.05 * steps / wall if B == 1 else None,
-            "not_converged_steps": int(sim.totals.not_converged.sum()),
-            "rate_limited_steps": int(sim.totals.rate_limited.sum()), "running": int((sim.status == 0).sum()),
-            "mean_sim_time_s": sim_time}
+    return {
+        "B": B,
+        "steps": steps,
+        "us_per_rover_step": 1e6 * wall / rover_steps,
+        "rover_steps_per_s": rover_steps / wall,
+        "ms_per_batch_step": 1e3 * wall / steps,
+        "real_time_factor_per_rover": 0.05 * steps / wall if B == 1 else None,
+        "not_converged_steps": int(sim.totals.not_converged.sum()),
+        "rate_limited_steps": int(sim.totals.rate_limited.sum()),
+        "running": int((sim.status == 0).sum()),
+        "mean_sim_time_s": sim_time,
+    }
 
 
 def main() -> None:
     p = load_vehicle("rocky3")
     rng = np.random.default_rng(0)
     steps = int(sys.argv[1]) if len(sys.argv) > 1 else 60
-    out = {"benchmark": "Simulator.step", "vehicle": p.name, "dt_s": 0.05, "results": {},
-           "machine": {"cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
-                       "processor": platform.machine()}}
+    out = {
+        "benchmark": "Simulator.step",
+        "vehicle": p.name,
+        "dt_s": 0.05,
+        "results": {},
+        "machine": {
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "processor": platform.machine(),
+        },
+    }
     for name in ("terrain_I", "mars_random"):
         t = load_terrain(name)
         out["results"][name] = [measure(p, t, B, steps, rng) for B in (1, 16, 64, 256)]

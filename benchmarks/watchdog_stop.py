@@ -7,6 +7,7 @@ begins), for a few cruise speeds and timeouts on flat rock.
 The node runs in this process (real_time_factor 5). Prints one JSON object. Run by hand
 (``make bench``), never inside the tests.
 """
+
 from __future__ import annotations
 
 import json
@@ -25,7 +26,7 @@ CASES = ((0.05, 0.5), (0.2, 0.5), (0.2, 1.0), (0.3, 0.5))  # (speed m/s, command
 def law(ctrl, v0: float, timeout: float) -> dict:
     a0, cd = ctrl.startup_accel, ctrl.C_d
     tb = math.log(1.0 + cd * v0 / a0) / cd
-    db = v0 * tb - a0 * (math.exp(cd * tb) - 1.0 - cd * tb) / cd ** 2
+    db = v0 * tb - a0 * (math.exp(cd * tb) - 1.0 - cd * tb) / cd**2
     return {"stop_time_s": timeout + tb, "stop_distance_m": v0 * timeout + db}
 
 
@@ -45,9 +46,14 @@ def run() -> dict:
     out = {"benchmark": "watchdog_stop", "terrain": "flat", "real_time_factor": 5.0, "results": []}
     try:
         for speed, timeout in CASES:
-            params = dict(terrain="flat", real_time_factor=5.0, start_x=1.0, start_y=2.5, command_timeout=timeout)
-            node = SimulatorNode(context=ctx, namespace="watchdog",
-                                 parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+            params = dict(
+                terrain="flat", real_time_factor=5.0, start_x=1.0, start_y=2.5, command_timeout=timeout
+            )
+            node = SimulatorNode(
+                context=ctx,
+                namespace="watchdog",
+                parameter_overrides=[Parameter(k, value=v) for k, v in params.items()],
+            )
             probe = rclpy.create_node("probe", context=ctx, namespace="watchdog")
             ex = GuardedExecutor(context=ctx)
             ex.add_node(node)
@@ -56,16 +62,24 @@ def run() -> dict:
             go = Twist()
             go.linear.x = speed
             deadline = time.monotonic() + 60.0
-            while time.monotonic() < deadline and not (node.clock > 8.0 and
-                                                       float(node.sim.record()["speed"][0]) >= speed - 1e-3):
+            while time.monotonic() < deadline and not (
+                node.clock > 8.0 and float(node.sim.record()["speed"][0]) >= speed - 1e-3
+            ):
                 pub.publish(go)
                 ex.spin_once(timeout_sec=0.01)
             cruise = float(node.sim.record()["speed"][0])
             while time.monotonic() < deadline and node.watchdog.stops == 0:
                 ex.spin_once(timeout_sec=0.01)
-            out["results"].append({"speed_mps": speed, "command_timeout_s": timeout, "cruise_speed_mps": cruise,
-                                   "stop_time_s": node.watchdog.stop_time, "stop_distance_m": node.watchdog.stop_distance,
-                                   "traction_law": law(ctrl, cruise, timeout)})
+            out["results"].append(
+                {
+                    "speed_mps": speed,
+                    "command_timeout_s": timeout,
+                    "cruise_speed_mps": cruise,
+                    "stop_time_s": node.watchdog.stop_time,
+                    "stop_distance_m": node.watchdog.stop_distance,
+                    "traction_law": law(ctrl, cruise, timeout),
+                }
+            )
             ex.shutdown()
             node.destroy_node()
             probe.destroy_node()
@@ -80,8 +94,12 @@ def main() -> None:
     with domain_id() as did:
         os.environ["ROS_DOMAIN_ID"] = str(did)
         out = run()
-    out["machine"] = {"cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
-                      "processor": platform.machine()}
+    out["machine"] = {
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "processor": platform.machine(),
+    }
     print(json.dumps(out, indent=2))
 
 

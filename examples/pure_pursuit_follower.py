@@ -9,6 +9,7 @@ Publishes ``follower/status`` (std_msgs/String, latched): "following", then "arr
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST python3 examples/pure_pursuit_follower.py \
         --ros-args -p path:="[2.5, 2.5, 6.5, 2.5]"
 """
+
 from __future__ import annotations
 
 import math
@@ -22,7 +23,9 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from std_msgs.msg import String
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 
 
 def lookahead_point(path, x, y, lookahead, start=0):
@@ -55,7 +58,6 @@ def pursuit_curvature(x, y, yaw, target):
 
 
 class PurePursuitFollower(Node):
-
     def __init__(self, **kwargs):
         super().__init__("pure_pursuit_follower", **kwargs)
         flat = list(self.declare_parameter("path", [1.0, 0.0]).value)

@@ -5,6 +5,7 @@ hill_ahead mound (a 0.3 m round hill between start and goal) to the goal, arrive
 Run it in your own project with ``python3 -m pytest examples/`` once the package is installed
 (pip, or colcon build and ``source install/setup.bash``).
 """
+
 import pytest
 from std_msgs.msg import String
 
@@ -21,7 +22,9 @@ def test_follower_drives_around_the_hill_to_the_goal(rover_sim, ros_harness, tmp
     ros_harness.add(PurePursuitFollower(**sim.kw(path=AROUND_THE_HILL, speed=0.07)))
 
     sim.assert_reaches(GOAL, within=0.15, timeout=240.0)  # simulated seconds
-    status = sim.wait_for_message("follower/status", String, timeout=5.0, predicate=lambda m: m.data == "arrived")
+    status = sim.wait_for_message(
+        "follower/status", String, timeout=5.0, predicate=lambda m: m.data == "arrived"
+    )
     assert status.data == "arrived"
     sim.assert_no_event("tipped")
     sim.assert_no_event("stalled")

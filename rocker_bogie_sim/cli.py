@@ -2,6 +2,7 @@
 
 Errors go to stderr with exit status 2; results to stdout (``--json`` for one JSON object).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -60,14 +61,29 @@ def _parse_sets(items: Sequence[str]) -> dict[str, Any]:
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--vehicle", default="rocky3",
-                        help="vehicle preset or YAML file (presets: %(choices)s)" if False else
-                        "vehicle preset name or YAML file (default rocky3)")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a vehicle parameter, e.g. --set b=0.12 (repeatable)")
-    parser.add_argument("--terrain", default="flat", help="terrain preset name, terrain YAML, or .npy/.csv/.png height map")
-    parser.add_argument("--height", type=float, default=None,
-                        help="override the terrain preset's main feature height (or crevasse depth), m")
+    parser.add_argument(
+        "--vehicle",
+        default="rocky3",
+        help="vehicle preset or YAML file (presets: %(choices)s)"
+        if False
+        else "vehicle preset name or YAML file (default rocky3)",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a vehicle parameter, e.g. --set b=0.12 (repeatable)",
+    )
+    parser.add_argument(
+        "--terrain", default="flat", help="terrain preset name, terrain YAML, or .npy/.csv/.png height map"
+    )
+    parser.add_argument(
+        "--height",
+        type=float,
+        default=None,
+        help="override the terrain preset's main feature height (or crevasse depth), m",
+    )
     parser.add_argument("--soil", choices=("rock", "sand"), default=None, help="override the terrain's soil")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -104,10 +120,13 @@ def placement_report(args: argparse.Namespace) -> dict[str, Any]:
     elif args.steer is not None:
         wheel_one = (vehicle.nominal_axles_x[0], vehicle.half_track)
         from .model.steering import ackerman_pivot_x
+
         yaw_rate = float(yaw_rate_from_wheel_one(args.steer, speed, wheel_one, ackerman_pivot_x(vehicle)))
     else:
         yaw_rate = 0.0
-    res, steer = steer_and_place(vehicle, terrain, float(x), float(y), float(yaw), speed=speed, yaw_rate=yaw_rate, mass=mass)
+    res, steer = steer_and_place(
+        vehicle, terrain, float(x), float(y), float(yaw), speed=speed, yaw_rate=yaw_rate, mass=mass
+    )
     forces = static_contact_forces(res.kinematics, mass, vehicle.g)
     cfg = res.config
     roll, pitch, yaw_b = body_rpy(cfg)
@@ -130,13 +149,26 @@ def placement_report(args: argparse.Namespace) -> dict[str, Any]:
         "vehicle": vehicle.name,
         "terrain": terrain.name,
         "frame": "REP-103 world: x forward, y left, z up; SI units (m, rad, N, kg)",
-        "body": {"x": float(cfg.x), "y": float(cfg.y), "z": round(float(cfg.z), 9),
-                 "roll": round(float(roll), 9), "pitch": round(float(pitch), 9), "yaw": round(float(yaw_b), 9),
-                 "quaternion_xyzw": _vec(body_quaternion(cfg))},
-        "joints": {"rocker_left": round(float(cfg.rocker), 9), "rocker_right": round(float(-cfg.rocker), 9),
-                   "bogie_left": round(float(cfg.bogie_left), 9), "bogie_right": round(float(cfg.bogie_right), 9)},
-        "command": {"speed": speed, "yaw_rate": yaw_rate,
-                    "lateral_acceleration": round(float(steer.lateral_acceleration), 9)},
+        "body": {
+            "x": float(cfg.x),
+            "y": float(cfg.y),
+            "z": round(float(cfg.z), 9),
+            "roll": round(float(roll), 9),
+            "pitch": round(float(pitch), 9),
+            "yaw": round(float(yaw_b), 9),
+            "quaternion_xyzw": _vec(body_quaternion(cfg)),
+        },
+        "joints": {
+            "rocker_left": round(float(cfg.rocker), 9),
+            "rocker_right": round(float(-cfg.rocker), 9),
+            "bogie_left": round(float(cfg.bogie_left), 9),
+            "bogie_right": round(float(cfg.bogie_right), 9),
+        },
+        "command": {
+            "speed": speed,
+            "yaw_rate": yaw_rate,
+            "lateral_acceleration": round(float(steer.lateral_acceleration), 9),
+        },
         "wheels": wheels,
         "total_mass": round(mass.total, 9),
         "weight": round(forces.weight, 9),
@@ -148,16 +180,26 @@ def placement_report(args: argparse.Namespace) -> dict[str, Any]:
 
 def _print_placement(rep: dict[str, Any]) -> None:
     b, j = rep["body"], rep["joints"]
-    print(f"{rep['vehicle']} on {rep['terrain']}  (mass {rep['total_mass']:.3f} kg, weight {rep['weight']:.3f} N)")
-    print(f"body  x {b['x']:.4f}  y {b['y']:.4f}  z {b['z']:.4f} m   roll {math.degrees(b['roll']) + 0.0:.3f}  "
-          f"pitch {math.degrees(b['pitch']) + 0.0:.3f}  yaw {math.degrees(b['yaw']):.3f} deg")
+    print(
+        f"{rep['vehicle']} on {rep['terrain']}  (mass {rep['total_mass']:.3f} kg, weight {rep['weight']:.3f} N)"
+    )
+    print(
+        f"body  x {b['x']:.4f}  y {b['y']:.4f}  z {b['z']:.4f} m   roll {math.degrees(b['roll']) + 0.0:.3f}  "
+        f"pitch {math.degrees(b['pitch']) + 0.0:.3f}  yaw {math.degrees(b['yaw']):.3f} deg"
+    )
     print("joints " + "  ".join(f"{k} {math.degrees(v):.3f} deg" for k, v in j.items()))
-    print(f"{'wheel':14s} {'contact x':>9s} {'y':>8s} {'z':>8s} {'angle':>8s} {'normal N':>9s} {'steer':>7s} soil")
+    print(
+        f"{'wheel':14s} {'contact x':>9s} {'y':>8s} {'z':>8s} {'angle':>8s} {'normal N':>9s} {'steer':>7s} soil"
+    )
     for name, w in rep["wheels"].items():
         cx, cy, cz = w["contact_point"]
-        print(f"{name:14s} {cx:9.4f} {cy:8.4f} {cz:8.4f} {math.degrees(w['contact_angle']):7.2f}° "
-              f"{w['normal_force']:9.4f} {math.degrees(w['steering_angle']):6.2f}° {w['soil']}")
-    print(f"sum of vertical loads {rep['sum_vertical_load']:.4f} N; statically stable: {rep['statically_stable']}")
+        print(
+            f"{name:14s} {cx:9.4f} {cy:8.4f} {cz:8.4f} {math.degrees(w['contact_angle']):7.2f}° "
+            f"{w['normal_force']:9.4f} {math.degrees(w['steering_angle']):6.2f}° {w['soil']}"
+        )
+    print(
+        f"sum of vertical loads {rep['sum_vertical_load']:.4f} N; statically stable: {rep['statically_stable']}"
+    )
 
 
 class _Progress:
@@ -188,10 +230,19 @@ def drive_report(args: argparse.Namespace) -> dict[str, Any]:
     from . import output
 
     vehicle, terrain, x, y, yaw = _scenario(args)
-    goal = args.goal if args.goal is not None else (
-        [terrain.scenario["goal"]["x"], terrain.scenario["goal"]["y"]] if "goal" in terrain.scenario else None)
+    goal = (
+        args.goal
+        if args.goal is not None
+        else (
+            [terrain.scenario["goal"]["x"], terrain.scenario["goal"]["y"]]
+            if "goal" in terrain.scenario
+            else None
+        )
+    )
     if x is None or y is None or goal is None:
-        raise RockerBogieError(f"terrain '{terrain.name}' names no start pose or goal: give --x, --y and --goal")
+        raise RockerBogieError(
+            f"terrain '{terrain.name}' names no start pose or goal: give --x, --y and --goal"
+        )
     ctrl_kw = {"max_time": args.max_time, "traction_law": args.traction}
     if args.dt is not None:
         ctrl_kw["dt"] = args.dt
@@ -202,27 +253,47 @@ def drive_report(args: argparse.Namespace) -> dict[str, Any]:
     sim = Simulator(vehicle, terrain, ctrl, batch=1)
     status = sim.reset(float(x), float(y), float(yaw), goal=goal)
     if status[0] != 0:
-        raise RockerBogieError(f"the rover cannot be placed at the start (x={x}, y={y}, yaw={yaw}): "
-                               f"{'off the map' if status[0] == 5 else 'beyond the mechanical stops'}")
+        raise RockerBogieError(
+            f"the rover cannot be placed at the start (x={x}, y={y}, yaw={yaw}): "
+            f"{'off the map' if status[0] == 5 else 'beyond the mechanical stops'}"
+        )
     progress = _Progress(args.progress or sys.stderr.isatty())
     try:
         records = sim.run(progress=progress)
     finally:
         progress.close()
     summary = sim.summary()[0]
-    summary = {"vehicle": vehicle.name, "terrain": terrain.name, "start": [float(x), float(y), float(yaw)],
-               "goal": [float(goal[0]), float(goal[1])], **summary, "units": "SI (m, s, J, rad, N)"}
+    summary = {
+        "vehicle": vehicle.name,
+        "terrain": terrain.name,
+        "start": [float(x), float(y), float(yaw)],
+        "goal": [float(goal[0]), float(goal[1])],
+        **summary,
+        "units": "SI (m, s, J, rad, N)",
+    }
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         rec = output.rover_slice(records)
-        files = {"csv": str(output.write_csv(out / "run.csv", rec)),
-                 "npz": str(output.write_npz(out / "run.npz", records, summary))}
+        files = {
+            "csv": str(output.write_csv(out / "run.csv", rec)),
+            "npz": str(output.write_npz(out / "run.npz", records, summary)),
+        }
         if args.plot:
-            files["side_profile"] = str(output.plot_side_profile(out / "side_profile.png", vehicle, terrain, rec,
-                                                                 title=f"{vehicle.name} on {terrain.name}: {summary['outcome']}"))
-            files["time_series"] = str(output.plot_time_series(out / "time_series.png", rec,
-                                                               title=f"{vehicle.name} on {terrain.name}"))
+            files["side_profile"] = str(
+                output.plot_side_profile(
+                    out / "side_profile.png",
+                    vehicle,
+                    terrain,
+                    rec,
+                    title=f"{vehicle.name} on {terrain.name}: {summary['outcome']}",
+                )
+            )
+            files["time_series"] = str(
+                output.plot_time_series(
+                    out / "time_series.png", rec, title=f"{vehicle.name} on {terrain.name}"
+                )
+            )
         (out / "summary.json").write_text(json_text(summary))
         summary["files"] = files
     elif args.plot:
@@ -231,47 +302,97 @@ def drive_report(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="rocker_bogie", description="Rocker-bogie rover model (Chottiner 1992), offline.")
+    parser = argparse.ArgumentParser(
+        prog="rocker_bogie", description="Rocker-bogie rover model (Chottiner 1992), offline."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
-    pl = sub.add_parser("place", help="place the rover on the terrain at a planar pose and report its configuration and static forces")
+    pl = sub.add_parser(
+        "place",
+        help="place the rover on the terrain at a planar pose and report its configuration and static forces",
+    )
     _common(pl)
     pl.add_argument("--x", type=float, default=None, help="body centroid x, m (default: the terrain's start)")
     pl.add_argument("--y", type=float, default=None, help="body centroid y, m (default: the terrain's start)")
-    pl.add_argument("--yaw", type=float, default=None, help="heading, rad CCW from +x (default: the terrain's start)")
+    pl.add_argument(
+        "--yaw", type=float, default=None, help="heading, rad CCW from +x (default: the terrain's start)"
+    )
     pl.add_argument("--speed", type=float, default=0.0, help="forward speed goal for the steering, m/s")
     goal = pl.add_mutually_exclusive_group()
     goal.add_argument("--steer", type=float, default=None, help="wheel one's steering angle, rad")
     goal.add_argument("--radius", type=float, default=None, help="turning radius of the centroid, m (+ left)")
-    goal.add_argument("--yaw-rate", type=float, default=None, help="yaw rate, rad/s (with --speed 0: turn in place)")
-    dr = sub.add_parser("drive", help="drive the rover to a goal with the quasi-static dynamics; print a summary")
+    goal.add_argument(
+        "--yaw-rate", type=float, default=None, help="yaw rate, rad/s (with --speed 0: turn in place)"
+    )
+    dr = sub.add_parser(
+        "drive", help="drive the rover to a goal with the quasi-static dynamics; print a summary"
+    )
     _common(dr)
-    dr.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), default=None,
-                    help="wheel one's destination, m (default: the terrain's goal)")
-    dr.add_argument("--x", type=float, default=None, help="start: body centroid x, m (default: the terrain's start)")
+    dr.add_argument(
+        "--goal",
+        type=float,
+        nargs=2,
+        metavar=("X", "Y"),
+        default=None,
+        help="wheel one's destination, m (default: the terrain's goal)",
+    )
+    dr.add_argument(
+        "--x", type=float, default=None, help="start: body centroid x, m (default: the terrain's start)"
+    )
     dr.add_argument("--y", type=float, default=None, help="start: body centroid y, m")
     dr.add_argument("--yaw", type=float, default=None, help="start heading, rad")
-    dr.add_argument("--speed", type=float, default=None, help="forward-speed goal, m/s (band [v, v + 0.01]; default 0.05)")
+    dr.add_argument(
+        "--speed", type=float, default=None, help="forward-speed goal, m/s (band [v, v + 0.01]; default 0.05)"
+    )
     dr.add_argument("--dt", type=float, default=None, help="base time step, s (default 0.05)")
     dr.add_argument("--max-time", type=float, default=300.0, help="simulated time limit, s (default 300)")
-    dr.add_argument("--traction", choices=TRACTION_LAWS, default="optimal",
-                    help="traction law: optimal (the allocation that minimises the largest ratio of tractive to "
-                         "normal force) or thesis (Chottiner's C_p split); default optimal")
+    dr.add_argument(
+        "--traction",
+        choices=TRACTION_LAWS,
+        default="optimal",
+        help="traction law: optimal (the allocation that minimises the largest ratio of tractive to "
+        "normal force) or thesis (Chottiner's C_p split); default optimal",
+    )
     dr.add_argument("--out", default=None, help="folder for run.csv, run.npz, summary.json (and the plots)")
-    dr.add_argument("--plot", action="store_true", help="also write side_profile.png and time_series.png into --out")
-    dr.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
-    ur = sub.add_parser("urdf", help="print the rover's URDF (what the simulator publishes on robot_description)")
+    dr.add_argument(
+        "--plot", action="store_true", help="also write side_profile.png and time_series.png into --out"
+    )
+    dr.add_argument(
+        "--progress", action="store_true", help="show the progress bar even when stderr is not a terminal"
+    )
+    ur = sub.add_parser(
+        "urdf", help="print the rover's URDF (what the simulator publishes on robot_description)"
+    )
     ur.add_argument("--vehicle", default="rocky3", help="vehicle preset name or YAML file (default rocky3)")
-    ur.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a vehicle parameter")
-    ur.add_argument("--render", default=None, metavar="PNG",
-                    help="instead: place the rover on --terrain and draw the URDF in that pose (matplotlib 3D)")
-    ur.add_argument("--terrain", default="hill_ahead", help="with --render: terrain preset or file (default hill_ahead)")
-    ur.add_argument("--x", type=float, default=None, help="with --render: body centroid x, m (default: the terrain's start)")
+    ur.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a vehicle parameter"
+    )
+    ur.add_argument(
+        "--render",
+        default=None,
+        metavar="PNG",
+        help="instead: place the rover on --terrain and draw the URDF in that pose (matplotlib 3D)",
+    )
+    ur.add_argument(
+        "--terrain", default="hill_ahead", help="with --render: terrain preset or file (default hill_ahead)"
+    )
+    ur.add_argument(
+        "--x",
+        type=float,
+        default=None,
+        help="with --render: body centroid x, m (default: the terrain's start)",
+    )
     ur.add_argument("--y", type=float, default=None, help="with --render: body centroid y, m")
     ur.add_argument("--yaw", type=float, default=None, help="with --render: heading, rad")
-    ur.add_argument("--radius", type=float, default=None, help="with --render: steer for this turning radius, m (+ left)")
-    ur.add_argument("--json", action="store_true", help="with --render: print the pose and joint angles as JSON")
-    cmp = sub.add_parser("compile", help="compile the model's kernels now (or load them from the cache); "
-                                         "prints how long it took")
+    ur.add_argument(
+        "--radius", type=float, default=None, help="with --render: steer for this turning radius, m (+ left)"
+    )
+    ur.add_argument(
+        "--json", action="store_true", help="with --render: print the pose and joint angles as JSON"
+    )
+    cmp = sub.add_parser(
+        "compile",
+        help="compile the model's kernels now (or load them from the cache); prints how long it took",
+    )
     cmp.add_argument("--json", action="store_true")
     lst = sub.add_parser("presets", help="list vehicle and terrain presets")
     lst.add_argument("--json", action="store_true")
@@ -283,8 +404,11 @@ def build_parser() -> argparse.ArgumentParser:
     bi.add_argument("bag")
     bc = bsub.add_parser("check", help="read every message, checking chunk CRCs and the v9 metadata")
     bc.add_argument("bag")
-    br = bsub.add_parser("recover", help="restore a bag whose recorder was killed: all complete chunks kept, "
-                                         "the original kept as BAG.broken")
+    br = bsub.add_parser(
+        "recover",
+        help="restore a bag whose recorder was killed: all complete chunks kept, "
+        "the original kept as BAG.broken",
+    )
     br.add_argument("bag")
     _study_parser(sub)
     bm = bsub.add_parser("merge", help="merge bags into a new one in log-time order")
@@ -300,8 +424,15 @@ def _study_parser(sub) -> None:
     def common(p, vehicle=True):
         if vehicle:
             p.add_argument("--vehicle", default="rocky3", help="vehicle preset or YAML file")
-            p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a vehicle parameter")
-            p.add_argument("--gravity", type=float, default=None, help="gravity, m/s^2 (default the vehicle's: Mars 3.68)")
+            p.add_argument(
+                "--set", action="append", default=[], metavar="KEY=VALUE", help="override a vehicle parameter"
+            )
+            p.add_argument(
+                "--gravity",
+                type=float,
+                default=None,
+                help="gravity, m/s^2 (default the vehicle's: Mars 3.68)",
+            )
             p.add_argument("--stops", type=float, default=None, help="bogie stops at -A and +A rad")
         p.add_argument("--terrain", default=None, help="terrain preset or file with a main feature")
         p.add_argument("--soil", choices=("rock", "sand"), default=None)
@@ -310,19 +441,36 @@ def _study_parser(sub) -> None:
         p.add_argument("--step", type=float, default=0.04, help="coarse grid step, m")
         p.add_argument("--resolution", type=float, default=0.01, help="the answer's resolution, m")
         p.add_argument("--max-time", type=float, default=150.0, help="simulated time limit per trial, s")
-        p.add_argument("--traction", choices=("optimal", "thesis"), default="optimal",
-                       help="the controller's traction split: equal traction ratio (default) or the thesis's Eq. 3.26")
-        p.add_argument("--allow-interference", action="store_true",
-                       help="a pass may touch the terrain with the body or a link (the thesis's model had no body)")
-        p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores; 1 = serial)")
-        p.add_argument("--scheduler", default=None, help="run on a Dask distributed scheduler, tcp://HOST:PORT")
+        p.add_argument(
+            "--traction",
+            choices=("optimal", "thesis"),
+            default="optimal",
+            help="the controller's traction split: equal traction ratio (default) or the thesis's Eq. 3.26",
+        )
+        p.add_argument(
+            "--allow-interference",
+            action="store_true",
+            help="a pass may touch the terrain with the body or a link (the thesis's model had no body)",
+        )
+        p.add_argument(
+            "--jobs", type=int, default=None, help="local processes (default: all cores; 1 = serial)"
+        )
+        p.add_argument(
+            "--scheduler", default=None, help="run on a Dask distributed scheduler, tcp://HOST:PORT"
+        )
         p.add_argument("--out", default=None, help="folder for the JSON/CSV/Markdown and the plots")
-        p.add_argument("--progress", action="store_true", help="progress bar even when stderr is not a terminal")
-        p.add_argument("--json", action="store_true", help="print the result as JSON (default: a short summary)")
+        p.add_argument(
+            "--progress", action="store_true", help="progress bar even when stderr is not a terminal"
+        )
+        p.add_argument(
+            "--json", action="store_true", help="print the result as JSON (default: a short summary)"
+        )
 
-    for name, helptext in (("climb", "the highest feature the rover gets fully over"),
-                           ("crevasse", "the deepest (or widest) crevasse crossed"),
-                           ("tip", "the highest hill under one side crossed before tipping over")):
+    for name, helptext in (
+        ("climb", "the highest feature the rover gets fully over"),
+        ("crevasse", "the deepest (or widest) crevasse crossed"),
+        ("tip", "the highest hill under one side crossed before tipping over"),
+    ):
         p = ssub.add_parser(name, help=helptext)
         common(p)
         if name == "crevasse":
@@ -330,15 +478,24 @@ def _study_parser(sub) -> None:
             p.add_argument("--depth", type=float, default=None, help="fixed depth when varying the width, m")
         if name == "tip":
             p.add_argument("--track", type=float, default=None, help="track width, m")
-            p.add_argument("--hold-yaw", action="store_true", help="hold the heading fixed, as the thesis did")
+            p.add_argument(
+                "--hold-yaw", action="store_true", help="hold the heading fixed, as the thesis did"
+            )
     sw = ssub.add_parser("sweep", help="a study over a grid of parameters (CSV and plots)")
     common(sw, vehicle=False)
     sw.add_argument("--vehicle", default="rocky3")
     sw.add_argument("--study", choices=("climb", "crevasse", "tip"), default="climb")
-    sw.add_argument("--grid", action="append", default=[], metavar="NAME=V1,V2|START:STOP:STEP",
-                    help="a swept parameter (repeatable): a, b, d1, d2, e, r, w_t, track, m_B, m_w, g, k_w, stops, soil")
+    sw.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="NAME=V1,V2|START:STOP:STEP",
+        help="a swept parameter (repeatable): a, b, d1, d2, e, r, w_t, track, m_B, m_w, g, k_w, stops, soil",
+    )
     sw.add_argument("--hold-yaw", action="store_true")
-    cp = ssub.add_parser("compare", help="two designs over terrains I-VI on rock and sand (Markdown table and plots)")
+    cp = ssub.add_parser(
+        "compare", help="two designs over terrains I-VI on rock and sand (Markdown table and plots)"
+    )
     common(cp, vehicle=False)
     cp.add_argument("--vehicles", nargs=2, default=["rocky3", "chottiner_1992_recommended"])
     cp.add_argument("--terrains", nargs="+", default=None)
@@ -352,30 +509,64 @@ def study_report(args: argparse.Namespace) -> dict[str, Any]:
 
     spec = SearchSpec(args.start, args.stop, args.step, args.resolution)
     out = Path(args.out) if args.out else None
-    with S.Runner(jobs=args.jobs, scheduler=args.scheduler, progress=args.progress or sys.stderr.isatty()) as runner:
+    with S.Runner(
+        jobs=args.jobs, scheduler=args.scheduler, progress=args.progress or sys.stderr.isatty()
+    ) as runner:
         if args.study_command in ("climb", "crevasse", "tip"):
-            rep = S.climb_like(args.study_command, vehicle=args.vehicle, terrain=args.terrain, soil=args.soil,
-                               gravity=args.gravity, stops=args.stops, track=getattr(args, "track", None),
-                               sets=_parse_sets(args.set), spec=spec, vary=getattr(args, "vary", "depth"),
-                               depth=getattr(args, "depth", None), hold_yaw=getattr(args, "hold_yaw", False),
-                               max_time=args.max_time, traction_law=args.traction,
-                               allow_interference=args.allow_interference, runner=runner)
+            rep = S.climb_like(
+                args.study_command,
+                vehicle=args.vehicle,
+                terrain=args.terrain,
+                soil=args.soil,
+                gravity=args.gravity,
+                stops=args.stops,
+                track=getattr(args, "track", None),
+                sets=_parse_sets(args.set),
+                spec=spec,
+                vary=getattr(args, "vary", "depth"),
+                depth=getattr(args, "depth", None),
+                hold_yaw=getattr(args, "hold_yaw", False),
+                max_time=args.max_time,
+                traction_law=args.traction,
+                allow_interference=args.allow_interference,
+                runner=runner,
+            )
             if out:
                 out.mkdir(parents=True, exist_ok=True)
                 (out / f"{args.study_command}.json").write_text(json_text(rep))
-                rep["files"] = {"json": str(out / f"{args.study_command}.json"),
-                                "plot": str(report.plot_search(rep, out / f"{args.study_command}.png"))}
+                rep["files"] = {
+                    "json": str(out / f"{args.study_command}.json"),
+                    "plot": str(report.plot_search(rep, out / f"{args.study_command}.png")),
+                }
             return rep
         if args.study_command == "sweep":
-            rows = S.sweep(args.study, args.grid, vehicle=args.vehicle, terrain=args.terrain, soil=args.soil, spec=spec,
-                           hold_yaw=args.hold_yaw, max_time=args.max_time, traction_law=args.traction,
-                           allow_interference=args.allow_interference, runner=runner)
+            rows = S.sweep(
+                args.study,
+                args.grid,
+                vehicle=args.vehicle,
+                terrain=args.terrain,
+                soil=args.soil,
+                spec=spec,
+                hold_yaw=args.hold_yaw,
+                max_time=args.max_time,
+                traction_law=args.traction,
+                allow_interference=args.allow_interference,
+                runner=runner,
+            )
             rep = {"study": args.study, "rows": rows}
             if out:
                 rep["files"] = report.write_sweep(rows, out, args.study)
             return rep
-        rep = S.compare(args.vehicles, terrains=args.terrains, soils=args.soils, spec=spec, max_time=args.max_time,
-                        traction_law=args.traction, allow_interference=args.allow_interference, runner=runner)
+        rep = S.compare(
+            args.vehicles,
+            terrains=args.terrains,
+            soils=args.soils,
+            spec=spec,
+            max_time=args.max_time,
+            traction_law=args.traction,
+            allow_interference=args.allow_interference,
+            runner=runner,
+        )
         if out:
             rep["files"] = report.write_compare(rep, out)
         return rep
@@ -384,12 +575,16 @@ def study_report(args: argparse.Namespace) -> dict[str, Any]:
 def _print_study(rep: dict[str, Any]) -> None:
     if "rows" not in rep:
         m = rep[f"max_{rep['measure']}_m"]
-        print(f"{rep['study']}: {rep['vehicle']} on {rep['terrain']}: max {rep['measure']} "
-              f"{'none passed' if m is None else f'{m:.2f} m'} (resolution {rep['resolution_m']} m, "
-              f"{rep['traction_law']} traction)")
+        print(
+            f"{rep['study']}: {rep['vehicle']} on {rep['terrain']}: max {rep['measure']} "
+            f"{'none passed' if m is None else f'{m:.2f} m'} (resolution {rep['resolution_m']} m, "
+            f"{rep['traction_law']} traction)"
+        )
         for t in rep["trials"]:
-            print(f"  {t['size']:.3f} m  {t['outcome']:<12s} {t['sim_time_s']:6.1f} s  work {t['work_J']:.3f} J  "
-                  f"efficiency {t['efficiency']}")
+            print(
+                f"  {t['size']:.3f} m  {t['outcome']:<12s} {t['sim_time_s']:6.1f} s  work {t['work_J']:.3f} J  "
+                f"efficiency {t['efficiency']}"
+            )
         if "stance" in rep:
             st = rep["stance"]
             print("  over a gap wider than the tire, the hanging pair held by its stop:")
@@ -398,10 +593,14 @@ def _print_study(rep: dict[str, Any]) -> None:
                 if s is None:
                     print(f"    {hang:<6s} hanging: no stop lowers it")
                     continue
-                print(f"    {hang:<6s} hanging: drops {s['drop_m']:.3f} m, stands on {s['stands_on']:<13s} "
-                      f"{'yes' if s['stands'] else 'no '} (CG {1000 * s['margin_m']:+.1f} mm inside)")
-            print(f"  stands in every phase: {'yes' if st['every_depth'] else 'no'} (needed to cross a gap wider "
-                  "than the tire deeper than the drops; each dropped wheel must then climb its drop)")
+                print(
+                    f"    {hang:<6s} hanging: drops {s['drop_m']:.3f} m, stands on {s['stands_on']:<13s} "
+                    f"{'yes' if s['stands'] else 'no '} (CG {1000 * s['margin_m']:+.1f} mm inside)"
+                )
+            print(
+                f"  stands in every phase: {'yes' if st['every_depth'] else 'no'} (needed to cross a gap wider "
+                "than the tire deeper than the drops; each dropped wheel must then climb its drop)"
+            )
     elif "vehicles" in rep:
         for r in rep["rows"]:
             print({k: v for k, v in r.items()})
@@ -423,15 +622,28 @@ def urdf_render_report(args: argparse.Namespace) -> dict[str, Any]:
         raise RockerBogieError(f"terrain '{terrain.name}' names no start pose: give --x and --y")
     speed = 0.05
     yaw_rate = 0.0 if args.radius is None else float(yaw_rate_from_radius(args.radius, speed))
-    placement, _ = steer_and_place(vehicle, terrain, float(x), float(y), float(yaw), speed=speed, yaw_rate=yaw_rate)
+    placement, _ = steer_and_place(
+        vehicle, terrain, float(x), float(y), float(yaw), speed=speed, yaw_rate=yaw_rate
+    )
     cfg = placement.config
-    path = output.plot_urdf_on_terrain(Path(args.render), robot_urdf(vehicle), placement.kinematics, cfg, terrain,
-                                       title=f"{vehicle.name} (URDF) on {terrain.name}")
+    path = output.plot_urdf_on_terrain(
+        Path(args.render),
+        robot_urdf(vehicle),
+        placement.kinematics,
+        cfg,
+        terrain,
+        title=f"{vehicle.name} (URDF) on {terrain.name}",
+    )
     joints = dict(zip(["rocker_left", "rocker_right", "bogie_left", "bogie_right"], _vec(cfg.joints())))
     joints.update({f"{w}_steering": round(float(cfg.steering[k]), 9) for k, w in enumerate(WHEEL_NAMES)})
     joints.update({f"{w}_wheel": 0.0 for w in WHEEL_NAMES})
-    return {"vehicle": vehicle.name, "terrain": terrain.name, "file": str(path),
-            "pose": {"x": float(x), "y": float(y), "z": round(float(cfg.z), 9), "yaw": float(yaw)}, "joints": joints}
+    return {
+        "vehicle": vehicle.name,
+        "terrain": terrain.name,
+        "file": str(path),
+        "pose": {"x": float(x), "y": float(y), "z": round(float(cfg.z), 9), "yaw": float(yaw)},
+        "joints": joints,
+    }
 
 
 def bag_report(args: argparse.Namespace) -> dict[str, Any]:
@@ -444,9 +656,14 @@ def bag_report(args: argparse.Namespace) -> dict[str, Any]:
     if args.bag_command == "merge":
         return merge_bags(args.output, args.inputs)
     r = BagReader(args.bag)
-    rep = {"bag": str(r.path), "files": [f.name for f in r.files], "message_count": r.message_count,
-           "start_s": r.start_ns * 1e-9, "duration_s": r.duration_ns * 1e-9,
-           "topics": {t: {"type": i["type"], "count": i["count"]} for t, i in r.topics.items()}}
+    rep = {
+        "bag": str(r.path),
+        "files": [f.name for f in r.files],
+        "message_count": r.message_count,
+        "start_s": r.start_ns * 1e-9,
+        "duration_s": r.duration_ns * 1e-9,
+        "topics": {t: {"type": i["type"], "count": i["count"]} for t, i in r.topics.items()},
+    }
     if args.bag_command == "check":
         r.verify()
         rep["ok"] = True
@@ -462,10 +679,19 @@ def _emit(rep: dict[str, Any], as_json: bool, printer) -> None:
 
 
 def _print_drive(rep: dict[str, Any]) -> None:
-    print(f"{rep['vehicle']} on {rep['terrain']}: {rep['outcome']} after {rep['sim_time_s']:.1f} s, "
-          f"{rep['distance_m']:.2f} m, energy {rep['energy_J']:.3f} J, efficiency {rep['efficiency']}")
-    for k in ("max_roll_rad", "max_pitch_rad", "min_normal_force_N", "max_sinkage_m", "stop_hits", "not_converged_steps",
-              "rate_limited_steps"):
+    print(
+        f"{rep['vehicle']} on {rep['terrain']}: {rep['outcome']} after {rep['sim_time_s']:.1f} s, "
+        f"{rep['distance_m']:.2f} m, energy {rep['energy_J']:.3f} J, efficiency {rep['efficiency']}"
+    )
+    for k in (
+        "max_roll_rad",
+        "max_pitch_rad",
+        "min_normal_force_N",
+        "max_sinkage_m",
+        "stop_hits",
+        "not_converged_steps",
+        "rate_limited_steps",
+    ):
         print(f"  {k}: {rep[k]}")
     for k, v in rep.get("files", {}).items():
         print(f"  {k}: {v}")
@@ -497,20 +723,34 @@ def main(argv: Sequence[str] | None = None) -> int:
             logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
             warm = jit.cache_is_warm()
             seconds = compile_model()
-            rep = {"compiled": not warm, "seconds": round(seconds, 2), "cache": str(jit.cache_dir()),
-                   "jit": jit.jit_enabled()}
-            print(json_text(rep) if args.json else f"model {'loaded' if warm else 'compiled'} in {seconds:.1f} s "
-                  f"({jit.cache_dir()})")
+            rep = {
+                "compiled": not warm,
+                "seconds": round(seconds, 2),
+                "cache": str(jit.cache_dir()),
+                "jit": jit.jit_enabled(),
+            }
+            print(
+                json_text(rep)
+                if args.json
+                else f"model {'loaded' if warm else 'compiled'} in {seconds:.1f} s ({jit.cache_dir()})"
+            )
         elif args.command == "presets":
             rep = {"vehicles": sorted(vehicle_presets()), "terrains": sorted(terrain_presets())}
-            print(json_text(rep) if args.json else
-                  "vehicles: " + ", ".join(rep["vehicles"]) + "\nterrains: " + ", ".join(rep["terrains"]))
+            print(
+                json_text(rep)
+                if args.json
+                else "vehicles: " + ", ".join(rep["vehicles"]) + "\nterrains: " + ", ".join(rep["terrains"])
+            )
         elif args.command == "info":
             from . import __file__ as pkg_file, __version__
             from .resources import share_dir
 
-            rep = {"version": __version__, "package": str(Path(pkg_file).resolve().parent),
-                   "share": str(share_dir().resolve()), "python": sys.executable}
+            rep = {
+                "version": __version__,
+                "package": str(Path(pkg_file).resolve().parent),
+                "share": str(share_dir().resolve()),
+                "python": sys.executable,
+            }
             print(json_text(rep) if args.json else "\n".join(f"{k}: {v}" for k, v in rep.items()))
     except (RockerBogieError, FileNotFoundError) as exc:
         print(f"rocker_bogie {args.command}: error: {exc}", file=sys.stderr)

@@ -3,6 +3,7 @@
 Kept apart from the model: it writes files and draws (matplotlib, Agg backend, PNG).
 Records are the simulator's stacked step records, arrays (T, B, ...) in SI units.
 """
+
 from __future__ import annotations
 
 import csv
@@ -15,10 +16,26 @@ from .model.kinematics import Configuration, forward_kinematics
 from .model.params import WHEEL_NAMES, VehicleParams
 from .model.terrain import Terrain
 
-__all__ = ["rover_slice", "write_csv", "write_npz", "plot_side_profile", "plot_time_series", "plot_urdf_on_terrain"]
+__all__ = [
+    "rover_slice",
+    "write_csv",
+    "write_npz",
+    "plot_side_profile",
+    "plot_time_series",
+    "plot_urdf_on_terrain",
+]
 
-PER_WHEEL = ("normal_force", "contact_angle", "tractive_force", "sinkage", "resistance", "slip", "torque", "power",
-             "steering")
+PER_WHEEL = (
+    "normal_force",
+    "contact_angle",
+    "tractive_force",
+    "sinkage",
+    "resistance",
+    "slip",
+    "torque",
+    "power",
+    "steering",
+)
 
 
 def rover_slice(records: Mapping[str, np.ndarray], rover: int = 0) -> dict[str, np.ndarray]:
@@ -59,14 +76,29 @@ def write_npz(path: Path, records: Mapping[str, np.ndarray], summary: Any = None
 
 
 def _kinematics(p: VehicleParams, rec: Mapping[str, np.ndarray], idx: np.ndarray):
-    cfg = Configuration.make(rec["x"][idx], rec["y"][idx], rec["z"][idx], rec["level_yaw"][idx], rec["level_roll"][idx],
-                             rec["body_pitch"][idx], rec["rocker_left"][idx], rec["bogie_left"][idx],
-                             rec["bogie_right"][idx], rec["steering"][idx])
+    cfg = Configuration.make(
+        rec["x"][idx],
+        rec["y"][idx],
+        rec["z"][idx],
+        rec["level_yaw"][idx],
+        rec["level_roll"][idx],
+        rec["body_pitch"][idx],
+        rec["rocker_left"][idx],
+        rec["bogie_left"][idx],
+        rec["bogie_right"][idx],
+        rec["steering"][idx],
+    )
     return forward_kinematics(p, cfg)
 
 
-def plot_side_profile(path: Path, p: VehicleParams, terrain: Terrain, rec: Mapping[str, np.ndarray],
-                      frames: int = 6, title: str = "") -> Path:
+def plot_side_profile(
+    path: Path,
+    p: VehicleParams,
+    terrain: Terrain,
+    rec: Mapping[str, np.ndarray],
+    frames: int = 6,
+    title: str = "",
+) -> Path:
     """Side view (x, z) of the terrain under the path with the rover's left side drawn at intervals."""
     import matplotlib
 
@@ -81,10 +113,18 @@ def plot_side_profile(path: Path, p: VehicleParams, terrain: Terrain, rec: Mappi
     xs = np.linspace(rec["x"].min() - 0.5, rec["x"].max() + 0.5, 600)
     x0, x1, y0, y1 = terrain.bounds
     xs = xs[(xs >= x0) & (xs <= x1)]
-    y_track = np.interp(xs, rec["x"], rec["y"]) + p.half_track * np.cos(np.interp(xs, rec["x"], rec["level_yaw"]))
+    y_track = np.interp(xs, rec["x"], rec["y"]) + p.half_track * np.cos(
+        np.interp(xs, rec["x"], rec["level_yaw"])
+    )
     y_track = np.clip(y_track, y0, y1)
-    ax.fill_between(xs, terrain.height(xs, y_track), np.nanmin(terrain.height(xs, y_track)) - 0.05,
-                    color="#c8b68a", alpha=0.8, label="terrain (left track)")
+    ax.fill_between(
+        xs,
+        terrain.height(xs, y_track),
+        np.nanmin(terrain.height(xs, y_track)) - 0.05,
+        color="#c8b68a",
+        alpha=0.8,
+        label="terrain (left track)",
+    )
     colors = plt.cm.viridis(np.linspace(0, 1, len(idx)))
     for k, col in enumerate(colors):
         wc = kin.wheel_centres[k, :3]
@@ -154,8 +194,9 @@ def _cylinder_faces(radius: float, length: float, R, p, n: int = 28) -> list[np.
     return [top, bot] + [np.array([top[k], top[(k + 1) % n], bot[(k + 1) % n], bot[k]]) for k in range(n)]
 
 
-def plot_urdf_on_terrain(path: Path, urdf_xml: str, kin, cfg: Configuration, terrain: Terrain, title: str = "",
-                         margin: float = 0.6) -> Path:
+def plot_urdf_on_terrain(
+    path: Path, urdf_xml: str, kin, cfg: Configuration, terrain: Terrain, title: str = "", margin: float = 0.6
+) -> Path:
     """A 3-D picture of the URDF's visuals (boxes, cylinders) in the pose of ``cfg`` (its
     joint angles chained through the URDF's joints, base_link at the centroid with the body's
     orientation ``kin.body_frame``) over the terrain around it (coloured by height; sand
@@ -170,15 +211,20 @@ def plot_urdf_on_terrain(path: Path, urdf_xml: str, kin, cfg: Configuration, ter
 
     from .ros.urdf import link_poses, parse_joints, rpy_matrix
 
-    q = dict(zip(["rocker_left", "rocker_right", "bogie_left", "bogie_right"], np.ravel(cfg.joints()).tolist()))
+    q = dict(
+        zip(["rocker_left", "rocker_right", "bogie_left", "bogie_right"], np.ravel(cfg.joints()).tolist())
+    )
     steering = np.ravel(cfg.steering)
     for k, w in enumerate(WHEEL_NAMES):
         q[f"{w}_steering"], q[f"{w}_wheel"] = float(steering[k]), 0.0
     poses = link_poses(parse_joints(urdf_xml), q)
     base_R, base_p = np.asarray(kin.body_frame), np.asarray(kin.position)
     root = ET.fromstring(urdf_xml)
-    colours = {m.get("name"): [float(c) for c in m.find("color").get("rgba").split()]
-               for m in root.findall("material") if m.find("color") is not None}
+    colours = {
+        m.get("name"): [float(c) for c in m.find("color").get("rgba").split()]
+        for m in root.findall("material")
+        if m.find("color") is not None
+    }
     fig = plt.figure(figsize=(10, 7))
     ax = fig.add_subplot(projection="3d")
     cx, cy = float(base_p[0]), float(base_p[1])
@@ -189,11 +235,14 @@ def plot_urdf_on_terrain(path: Path, urdf_xml: str, kin, cfg: Configuration, ter
     Z = terrain.height(X, Y)
     span = max(float(np.ptp(Z)), 1e-6)
     face = plt.cm.gist_earth(0.55 + 0.3 * (Z - Z.min()) / span)
-    sand = np.array([terrain.soil_name(int(s)) == "sand" for s in np.ravel(terrain.soil_at(X, Y))]).reshape(X.shape)
+    sand = np.array([terrain.soil_name(int(s)) == "sand" for s in np.ravel(terrain.soil_at(X, Y))]).reshape(
+        X.shape
+    )
     face[sand] = 0.5 * face[sand] + 0.5 * np.array([0.93, 0.80, 0.45, 1.0])
     ax.computed_zorder = False  # the rover above the ground it stands on; its own faces sorted by depth
-    ax.plot_surface(X, Y, Z, facecolors=face, rstride=1, cstride=1, linewidth=0, antialiased=False, shade=True,
-                    zorder=0)
+    ax.plot_surface(
+        X, Y, Z, facecolors=face, rstride=1, cstride=1, linewidth=0, antialiased=False, shade=True, zorder=0
+    )
     faces, rgbas = [], []
     for link in root.findall("link"):
         R_l, p_l = poses[link.get("name")]
@@ -214,7 +263,9 @@ def plot_urdf_on_terrain(path: Path, urdf_xml: str, kin, cfg: Configuration, ter
             rgba = colours.get(mat.get("name") if mat is not None else "", [0.5, 0.5, 0.5, 1.0])
             faces += parts
             rgbas += [rgba] * len(parts)
-    ax.add_collection3d(Poly3DCollection(faces, facecolors=rgbas, edgecolor=(0, 0, 0, 0.3), linewidth=0.3, zorder=1))
+    ax.add_collection3d(
+        Poly3DCollection(faces, facecolors=rgbas, edgecolor=(0, 0, 0, 0.3), linewidth=0.3, zorder=1)
+    )
     for axis, col in zip(range(3), ("r", "g", "b")):  # base_link's axes, 0.1 m
         tip = base_p + 0.1 * base_R[:, axis]
         ax.plot([base_p[0], tip[0]], [base_p[1], tip[1]], [base_p[2], tip[2]], color=col, lw=2, zorder=2)

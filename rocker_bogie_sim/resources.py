@@ -5,6 +5,7 @@ the source tree (editable install or a checkout), the colcon/ament install prefi
 (``<prefix>/share/rocker_bogie_sim``) found from this file, and every ``$AMENT_PREFIX_PATH``.
 No ROS import is needed, so the numpy model can use it.
 """
+
 from __future__ import annotations
 
 import os

@@ -5,6 +5,7 @@ ros-jazzy-domain-coordinator, which hands each concurrent test run on this machi
 the fixtures (``ros_domain``, ``ros_harness``, ``rover_sim``) are the package's own pytest
 plugin, rocker_bogie_sim.testing, the one its users get.
 """
+
 from __future__ import annotations
 
 import os
@@ -38,6 +39,7 @@ def venv_bin() -> Path:
 
 # -- pub/sub harness: the one users get (rocker_bogie_sim.testing, the pytest11 plugin) --------------
 
+
 @pytest.fixture
 def harness(ros_harness):
     """The plugin's ``ros_harness`` under the name this suite's tests use."""
@@ -54,11 +56,30 @@ def install_tree(tmp_path_factory):
     assert colcon.exists(), "colcon-core is in requirements.txt"
     ws = tmp_path_factory.mktemp("colcon_ws")
     src = ws / "src" / "rocker_bogie_sim"
-    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(".venv", ".git", "build", "install", "log",
-                                                             "__pycache__", "*.egg-info", ".pytest_cache"))
+    shutil.copytree(
+        REPO,
+        src,
+        ignore=shutil.ignore_patterns(
+            ".venv", ".git", "build", "install", "log", "__pycache__", "*.egg-info", ".pytest_cache"
+        ),
+    )
     env = dict(os.environ, PATH=f"{colcon.parent}{os.pathsep}{os.environ['PATH']}")
-    out = subprocess.run([str(colcon), "build", "--base-paths", str(ws / "src"), "--build-base", str(ws / "build"),
-                          "--install-base", str(ws / "install")], cwd=ws, capture_output=True, text=True,
-                         timeout=300, env=env)
+    out = subprocess.run(
+        [
+            str(colcon),
+            "build",
+            "--base-paths",
+            str(ws / "src"),
+            "--build-base",
+            str(ws / "build"),
+            "--install-base",
+            str(ws / "install"),
+        ],
+        cwd=ws,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
     assert out.returncode == 0, out.stdout + out.stderr
     return ws

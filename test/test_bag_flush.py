@@ -1,5 +1,6 @@
 """The recorder's flush by time (issue 18): a SIGKILL loses at most the last flush_period
 (1 s wall by default) of what it received, however little data that is."""
+
 from __future__ import annotations
 
 import os
@@ -51,20 +52,37 @@ def test_writer_closes_a_chunk_by_age_as_well_as_by_size(tmp_path):
     clock.t = 5.85
     assert w.flush_if_due()
     w.close()
-    assert [deserialize_message(m.data, String).data for m in BagReader(tmp_path / "b").messages()] == \
-        [f"m{k}" for k in range(10)] + ["late"]
+    assert [deserialize_message(m.data, String).data for m in BagReader(tmp_path / "b").messages()] == [
+        f"m{k}" for k in range(10)
+    ] + ["late"]
     with pytest.raises(BagError, match="flush_period"):
         BagWriter(tmp_path / "c", flush_period=float("nan"))
 
 
 def test_sigkill_loses_at_most_the_last_second_and_recover_keeps_the_rest(harness, tmp_path):
     src = harness.node("source")
-    pub = src.create_publisher(String, "chatter", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    pub = src.create_publisher(
+        String, "chatter", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    )
     out = tmp_path / "killed"
     # the defaults: 256 KiB chunks (never full in this test) and flush_period 1.0 s
-    proc = subprocess.Popen([str(BIN / "bag_recorder"), "--ros-args", "-r", f"__ns:=/{harness.namespace}",
-                             "-p", f"output:={out}", "-p", "topics:=['chatter']", "-p", "discovery_period:=0.05"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            str(BIN / "bag_recorder"),
+            "--ros-args",
+            "-r",
+            f"__ns:=/{harness.namespace}",
+            "-p",
+            f"output:={out}",
+            "-p",
+            "topics:=['chatter']",
+            "-p",
+            "discovery_period:=0.05",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     sent = 0
     try:
         assert harness.spin_until(lambda: pub.get_subscription_count() > 0, timeout=30)
@@ -78,6 +96,7 @@ def test_sigkill_loses_at_most_the_last_second_and_recover_keeps_the_rest(harnes
                 sent += 1
                 next_at += 0.02
             return time.monotonic() >= t_end
+
         assert harness.spin_until(publish_for_a_while, timeout=30)
         killed_ns = time.time_ns()
         os.killpg(proc.pid, signal.SIGKILL)

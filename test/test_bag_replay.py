@@ -1,6 +1,7 @@
 """The sample bag (bags/default_mission) replayed through a fresh path planner: the planner,
 fed the recorded odometry, terrain, goal, clock and look-ahead verdicts, takes the same
 decisions as the planner that ran the mission."""
+
 import math
 
 import pytest
@@ -21,8 +22,12 @@ INPUTS = ["/odom", "/joint_states", "/terrain", "/goal_pose", "/traversability/v
 def recorded(repo):
     bag = repo / "bags" / "default_mission"
     r = BagReader(bag)
-    points = [deserialize_message(m.data, PointStamped).point for m in r.messages(["/planner/intermediate_point"])]
-    status = [PlannerStatus.from_msg(deserialize_message(m.data, String)) for m in r.messages(["/planner/status"])]
+    points = [
+        deserialize_message(m.data, PointStamped).point for m in r.messages(["/planner/intermediate_point"])
+    ]
+    status = [
+        PlannerStatus.from_msg(deserialize_message(m.data, String)) for m in r.messages(["/planner/status"])
+    ]
     return bag, [(p.x, p.y) for p in points], status
 
 
@@ -38,23 +43,42 @@ def test_sample_bag_is_small_complete_and_verifies(recorded):
 
 def test_replay_through_the_path_planner_takes_the_recorded_decisions(harness, recorded):
     bag, points, status = recorded
-    planner = harness.add(PathPlannerNode(**harness.kw(use_sim_time=True, verdict_match_tolerance=0.05,
-                                                       traversability_timeout=600.0)))
+    planner = harness.add(
+        PathPlannerNode(
+            **harness.kw(use_sim_time=True, verdict_match_tolerance=0.05, traversability_timeout=600.0)
+        )
+    )
     got_points, got_status = [], []
     probe = harness.node("probe")
-    probe.create_subscription(PointStamped, "planner/intermediate_point", lambda m: got_points.append((m.point.x, m.point.y)),
-                              qos.LATCHED)
-    probe.create_subscription(String, "planner/status", lambda m: got_status.append(PlannerStatus.from_msg(m)),
-                              qos.LATCHED)
+    probe.create_subscription(
+        PointStamped,
+        "planner/intermediate_point",
+        lambda m: got_points.append((m.point.x, m.point.y)),
+        qos.LATCHED,
+    )
+    probe.create_subscription(
+        String, "planner/status", lambda m: got_status.append(PlannerStatus.from_msg(m)), qos.LATCHED
+    )
     assert harness.spin_until(lambda: bool(got_status))
-    player = harness.add(BagPlayerNode(**harness.kw(bag=str(bag), rate=10.0, prefix=harness.namespace, topics=INPUTS,
-                                                    exit_when_done=False, start_delay=0.5)))
+    player = harness.add(
+        BagPlayerNode(
+            **harness.kw(
+                bag=str(bag),
+                rate=10.0,
+                prefix=harness.namespace,
+                topics=INPUTS,
+                exit_when_done=False,
+                start_delay=0.5,
+            )
+        )
+    )
     done = harness.spin_until(lambda: got_status[-1].state.ends_goal, timeout=240)
     assert done, (got_status, player.played)
     assert got_status[-1].state is PlannerState.ARRIVED, got_status
     assert len(got_points) == len(points), (got_points, points)
     for (x, y), (rx, ry) in zip(got_points, points):
         assert math.hypot(x - rx, y - ry) < 0.05, (got_points, points)
+
     # the same rays, in the same order
     def rays(statuses):  # "ray -30 deg" of each "following ray -30 deg to (x, y), plan n"
         return [s.detail.split(" to ")[0] for s in statuses if s.state is PlannerState.FOLLOWING]

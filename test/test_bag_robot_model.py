@@ -3,6 +3,7 @@ robot_description and the terrain mesh; two independent readers (rosbags with it
 typestore, and mcap + mcap-ros2-support from the embedded schemas) decode them; the schema
 recorded for tf2_msgs/msg/TFMessage is the standard one; and the recorded transforms agree
 with the recorded odometry and with the model's kinematics of the recorded physics."""
+
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -21,14 +22,18 @@ UPSTREAM_TFMESSAGE = "geometry_msgs/TransformStamped[] transforms"
 
 
 def ns(stamp) -> int:
-    return stamp.sec * 10 ** 9 + stamp.nanosec
+    return stamp.sec * 10**9 + stamp.nanosec
 
 
 def quat_matrix(q):
     x, y, z, w = q.x, q.y, q.z, q.w
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 @pytest.fixture(scope="module")
@@ -37,14 +42,21 @@ def rosbags_decoded():
     types with rosbags' own Jazzy store, PhysicsStep from the definition the bag embeds."""
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+
     store = get_typestore(Stores.ROS2_JAZZY)
     out: dict[str, list] = {}
     with Reader(BAG) as r:
         for c in r.connections:
             if c.msgtype not in store.types:  # the package's own: from the bag, not from this package
                 for i, part in enumerate(c.msgdef.data.split("=" * 80 + "\n")):
-                    name, text = (c.msgtype, part) if i == 0 else (
-                        part.split("\n", 1)[0][len("MSG: "):].replace("/", "/msg/", 1), part.split("\n", 1)[1])
+                    name, text = (
+                        (c.msgtype, part)
+                        if i == 0
+                        else (
+                            part.split("\n", 1)[0][len("MSG: ") :].replace("/", "/msg/", 1),
+                            part.split("\n", 1)[1],
+                        )
+                    )
                     if name not in store.types:
                         store.register(get_types_from_msg(text, name))
         wanted = [c for c in r.connections if c.topic in ROBOT_TOPICS + ("/odom", "/physics")]
@@ -59,15 +71,24 @@ def test_recorder_records_the_robot_model_by_default():
     topics = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
     assert set(ROBOT_TOPICS) <= set(topics)
     from rosbags.typesys import Stores, get_typestore
+
     tf = topics["/tf"]["topic_metadata"]
     assert tf["type"] == "tf2_msgs/msg/TFMessage"
-    assert tf["type_description_hash"] == get_typestore(Stores.ROS2_JAZZY).hash_rihs01("tf2_msgs/msg/TFMessage")
-    assert topics["/tf_static"]["topic_metadata"]["offered_qos_profiles"][0]["durability"] == "transient_local"
+    assert tf["type_description_hash"] == get_typestore(Stores.ROS2_JAZZY).hash_rihs01(
+        "tf2_msgs/msg/TFMessage"
+    )
+    assert (
+        topics["/tf_static"]["topic_metadata"]["offered_qos_profiles"][0]["durability"] == "transient_local"
+    )
     assert topics["/tf"]["message_count"] > 1000 and topics["/robot_description"]["message_count"] == 1
 
 
 def test_rosbags_decodes_tf_and_robot_description(rosbags_decoded):
-    tf, static, desc = rosbags_decoded["/tf"], rosbags_decoded["/tf_static"], rosbags_decoded["/robot_description"]
+    tf, static, desc = (
+        rosbags_decoded["/tf"],
+        rosbags_decoded["/tf_static"],
+        rosbags_decoded["/robot_description"],
+    )
     children = {t.child_frame_id: t.header.frame_id for t in tf[0].transforms}
     assert set(children) == {"base_link", *JOINT_NAMES} and children["base_link"] == "odom"
     assert len({ns(t.header.stamp) for t in tf[-1].transforms}) == 1  # one stamp per state
@@ -78,18 +99,22 @@ def test_rosbags_decodes_tf_and_robot_description(rosbags_decoded):
     current = ET.fromstring(robot_urdf(load_vehicle("rocky3")))
     assert {l.get("name") for l in root.findall("link")} == {l.get("name") for l in current.findall("link")}
     mesh = rosbags_decoded["/terrain/mesh"][0]
-    assert mesh.type == 11 and len(mesh.points) % 3 == 0 and len(mesh.colors) == len(mesh.points)  # TRIANGLE_LIST
+    assert (
+        mesh.type == 11 and len(mesh.points) % 3 == 0 and len(mesh.colors) == len(mesh.points)
+    )  # TRIANGLE_LIST
 
 
 def test_mcap_ros2_decodes_them_from_the_embedded_standard_schemas():
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+
     seen: dict[str, int] = {}
     schemas = {}
     (mcap_file,) = sorted(BAG.glob("*.mcap"))
     with open(mcap_file, "rb") as fh:
-        for schema, channel, message, decoded in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-                topics=list(ROBOT_TOPICS)):
+        for schema, channel, message, decoded in make_reader(
+            fh, decoder_factories=[DecoderFactory()]
+        ).iter_decoded_messages(topics=list(ROBOT_TOPICS)):
             schemas[schema.name] = (schema.encoding, schema.data.decode())
             seen[channel.topic] = seen.get(channel.topic, 0) + 1
             if channel.topic == "/robot_description":
@@ -101,7 +126,9 @@ def test_mcap_ros2_decodes_them_from_the_embedded_standard_schemas():
     encoding, text = schemas["tf2_msgs/msg/TFMessage"]
     assert encoding == "ros2msg"
     assert text.split("\n")[0] == UPSTREAM_TFMESSAGE  # upstream's definition, then its dependencies
-    assert "MSG: geometry_msgs/TransformStamped\n" in text and schemas["std_msgs/msg/String"][1].startswith("string data")
+    assert "MSG: geometry_msgs/TransformStamped\n" in text and schemas["std_msgs/msg/String"][1].startswith(
+        "string data"
+    )
 
 
 def test_recorded_tf_is_the_recorded_odometry_and_the_models_kinematics(rosbags_decoded):
@@ -113,9 +140,17 @@ def test_recorded_tf_is_the_recorded_odometry_and_the_models_kinematics(rosbags_
     for t in both:
         base = tf[t].transforms[0].transform
         pose = odom[t].pose.pose
-        assert (base.translation.x, base.translation.y, base.translation.z) == (pose.position.x, pose.position.y, pose.position.z)
-        assert (base.rotation.x, base.rotation.y, base.rotation.z, base.rotation.w) == \
-            (pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w)
+        assert (base.translation.x, base.translation.y, base.translation.z) == (
+            pose.position.x,
+            pose.position.y,
+            pose.position.z,
+        )
+        assert (base.rotation.x, base.rotation.y, base.rotation.z, base.rotation.w) == (
+            pose.orientation.x,
+            pose.orientation.y,
+            pose.orientation.z,
+            pose.orientation.w,
+        )
     v = load_vehicle("rocky3")
     common = sorted(set(tf) & set(physics))
     assert len(common) > 1000
@@ -124,8 +159,14 @@ def test_recorded_tf_is_the_recorded_odometry_and_the_models_kinematics(rosbags_
         frames = {x.child_frame_id: x for x in tf[t].transforms}
         ph = physics[t]
         q = ph.pose.orientation
-        cfg = configuration_from_pose([ph.pose.position.x, ph.pose.position.y, ph.pose.position.z], [q.x, q.y, q.z, q.w],
-                                      ph.rocker_left, ph.bogie_left, ph.bogie_right, [w.steering_angle for w in ph.wheels])
+        cfg = configuration_from_pose(
+            [ph.pose.position.x, ph.pose.position.y, ph.pose.position.z],
+            [q.x, q.y, q.z, q.w],
+            ph.rocker_left,
+            ph.bogie_left,
+            ph.bogie_right,
+            [w.steering_angle for w in ph.wheels],
+        )
         kin = forward_kinematics(v, cfg)
         for k, w in enumerate(WHEEL_NAMES):
             child, R, p = f"{w}_wheel", np.eye(3), np.zeros(3)

@@ -1,5 +1,6 @@
 """Bags (rosbag2 v9 metadata + MCAP): round trips, other readers, metadata layout, recovery
 after SIGKILL, corruption and truncation detected, the recorder and player nodes."""
+
 import os
 import signal
 import subprocess
@@ -42,9 +43,19 @@ def physics_messages(n=20):
     for _ in range(n):
         sim.step()
         rec = sim.record()
-        out.append((int(round(rec["time"][0] * 1e9)),
-                    physics_step_cdr(rec, body_quaternion(sim.config), sim.contact.point, ["rock"] * 6,
-                                     float(sim.last_dt[0]), "running")))
+        out.append(
+            (
+                int(round(rec["time"][0] * 1e9)),
+                physics_step_cdr(
+                    rec,
+                    body_quaternion(sim.config),
+                    sim.contact.point,
+                    ["rock"] * 6,
+                    float(sim.last_dt[0]),
+                    "running",
+                ),
+            )
+        )
     return out
 
 
@@ -69,7 +80,9 @@ def sample(tmp_path):
 def test_round_trip_byte_for_byte_across_split_files(sample):
     path, data, phys = sample
     r = BagReader(path)
-    assert len(r.files) >= 2 and [f.name for f in r.files] == [f"sample_{k}.mcap" for k in range(len(r.files))]
+    assert len(r.files) >= 2 and [f.name for f in r.files] == [
+        f"sample_{k}.mcap" for k in range(len(r.files))
+    ]
     msgs = list(r.messages())
     assert [m.data for m in msgs if m.topic == "/chatter"] == data
     assert [m.data for m in msgs if m.topic == PHYSICS_TOPIC] == phys
@@ -87,10 +100,15 @@ def test_metadata_is_jazzy_v9(sample):
     q = t["/chatter"]["topic_metadata"]["offered_qos_profiles"][0]
     assert q["reliability"] == "reliable" and q["durability"] == "volatile" and q["history"] == "keep_last"
     assert q["deadline"] == {"sec": 9223372036, "nsec": 854775807}
-    assert t["/chatter"]["topic_metadata"]["type_description_hash"] == message_definition("std_msgs/msg/String")[1]
+    assert (
+        t["/chatter"]["topic_metadata"]["type_description_hash"]
+        == message_definition("std_msgs/msg/String")[1]
+    )
     # the v8 habit of a QoS string is refused, as is a count that does not add up
     bad = yaml.safe_load((path / "metadata.yaml").read_text())
-    bad["rosbag2_bagfile_information"]["topics_with_message_count"][0]["topic_metadata"]["offered_qos_profiles"] = "- depth: 7"
+    bad["rosbag2_bagfile_information"]["topics_with_message_count"][0]["topic_metadata"][
+        "offered_qos_profiles"
+    ] = "- depth: 7"
     with pytest.raises(BagError, match="must be a list in version 9"):
         check_metadata(bad)
     bad = yaml.safe_load((path / "metadata.yaml").read_text())
@@ -104,11 +122,13 @@ def test_type_hash_matches_rclpy(harness):
     node.create_publisher(String, "hash_topic", 1)
     info = node.get_publishers_info_by_topic(f"/{harness.namespace}/hash_topic")[0]
     from rocker_bogie_sim.nodes.bag_recorder import rihs01
+
     assert rihs01(info.topic_type_hash) == message_definition("std_msgs/msg/String")[1]
 
 
 def test_rosbags_reads_and_decodes_every_message(sample):
     from rosbags.rosbag2 import Reader
+
     path, data, phys = sample
     store = package_typestore()
     with Reader(path) as r:
@@ -126,11 +146,14 @@ def test_rosbags_reads_and_decodes_every_message(sample):
 def test_mcap_ros2_decoder_decodes_every_message_from_the_embedded_definitions(sample):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+
     path, data, phys = sample
     n = 0
     for f in sorted(path.glob("*.mcap")):
         with open(f, "rb") as fh:
-            for schema, channel, message, decoded in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            for schema, channel, message, decoded in make_reader(
+                fh, decoder_factories=[DecoderFactory()]
+            ).iter_decoded_messages():
                 assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
                 if channel.topic == PHYSICS_TOPIC:
                     assert decoded.wheels[3].name == "front_right"
@@ -140,9 +163,9 @@ def test_mcap_ros2_decoder_decodes_every_message_from_the_embedded_definitions(s
 
 
 def test_physics_step_round_trip():
-    (t, raw), = physics_messages(1)
+    ((t, raw),) = physics_messages(1)
     msg = physics_step_from_cdr(raw)
-    assert msg.stamp.sec * 10 ** 9 + msg.stamp.nanosec == t
+    assert msg.stamp.sec * 10**9 + msg.stamp.nanosec == t
     assert msg.wheels[0].soil == "rock" and msg.status == "running"
 
 
@@ -171,7 +194,9 @@ def test_a_corrupted_byte_is_detected(tmp_path, compression):
             assert [m.data for m in BagReader(path).messages()] == original
         except BagError as exc:
             assert "corrupted" in str(exc)
-    out = subprocess.run([str(BIN / "rocker_bogie"), "bag", "check", str(path)], capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [str(BIN / "rocker_bogie"), "bag", "check", str(path)], capture_output=True, text=True, timeout=60
+    )
     assert out.returncode == 2 and "corrupted" in out.stderr
 
 
@@ -208,20 +233,35 @@ def test_writer_refuses_an_existing_bag_and_unknown_types(sample):
 
 # -- recorder and player nodes ------------------------------------------------------------------
 
+
 def test_recorder_round_trip_through_dds(harness, tmp_path):
     ns = harness.namespace
     src = harness.node("source")
-    latched = src.create_publisher(String, "latched", QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                                                                durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    latched = src.create_publisher(
+        String,
+        "latched",
+        QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        ),
+    )
     latched.publish(String(data="terrain-like"))
-    pub = src.create_publisher(String, "chatter", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
-    rec = harness.add(BagRecorderNode(**harness.kw(output=str(tmp_path / "rec"), topics=["chatter", "latched"],
-                                                   discovery_period=0.05)))
+    pub = src.create_publisher(
+        String, "chatter", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    )
+    rec = harness.add(
+        BagRecorderNode(
+            **harness.kw(output=str(tmp_path / "rec"), topics=["chatter", "latched"], discovery_period=0.05)
+        )
+    )
     handed = []  # the bytes the recorder's raw subscription handed to the writer
     write = rec.writer.write
-    rec.writer.write = lambda topic, data, *a: (handed.append(bytes(data)) if topic.endswith("/chatter") else None,
-                                                write(topic, data, *a))
-    assert harness.spin_until(lambda: pub.get_subscription_count() > 0 and rec.counts.get(f"/{ns}/latched", 0) == 1)
+    rec.writer.write = lambda topic, data, *a: (
+        handed.append(bytes(data)) if topic.endswith("/chatter") else None,
+        write(topic, data, *a),
+    )
+    assert harness.spin_until(
+        lambda: pub.get_subscription_count() > 0 and rec.counts.get(f"/{ns}/latched", 0) == 1
+    )
     sent = [String(data=f"m{k}") for k in range(200)]
     for m in sent:
         pub.publish(m)
@@ -230,6 +270,7 @@ def test_recorder_round_trip_through_dds(harness, tmp_path):
     r = BagReader(tmp_path / "rec")
     got = [m.data for m in r.messages([f"/{ns}/chatter"])]
     from rclpy.serialization import deserialize_message
+
     assert got == handed  # written unchanged, byte for byte
     assert [deserialize_message(d, String).data for d in got] == [m.data for m in sent]
     info = r.topics[f"/{ns}/latched"]
@@ -238,18 +279,36 @@ def test_recorder_round_trip_through_dds(harness, tmp_path):
 
 
 def _recorder_process(tmp_path, ns, *params):
-    cmd = [str(BIN / "bag_recorder"), "--ros-args", "-r", f"__ns:=/{ns}", "-p", f"output:={tmp_path / 'proc'}",
-           "-p", "topics:=['chatter']", "-p", "discovery_period:=0.05", *params]
+    cmd = [
+        str(BIN / "bag_recorder"),
+        "--ros-args",
+        "-r",
+        f"__ns:=/{ns}",
+        "-p",
+        f"output:={tmp_path / 'proc'}",
+        "-p",
+        "topics:=['chatter']",
+        "-p",
+        "discovery_period:=0.05",
+        *params,
+    ]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_recorder_closes_the_bag_on_sigint_and_sigterm(harness, tmp_path, sig):
     src = harness.node("source")
-    pub = src.create_publisher(String, "chatter", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    pub = src.create_publisher(
+        String, "chatter", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    )
     raw = []  # what DDS delivers, serialized (with the middleware's padding)
-    src.create_subscription(String, "chatter", raw.append, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
-                            raw=True)
+    src.create_subscription(
+        String,
+        "chatter",
+        raw.append,
+        QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
+        raw=True,
+    )
     proc = _recorder_process(tmp_path, harness.namespace)
     try:
         assert harness.spin_until(lambda: pub.get_subscription_count() > 1, timeout=30)
@@ -267,17 +326,24 @@ def test_recorder_closes_the_bag_on_sigint_and_sigterm(harness, tmp_path, sig):
     r = BagReader(tmp_path / "proc")
     got = [m.data for m in r.messages()]
     from rclpy.serialization import deserialize_message
+
     # The same messages; the bytes can differ from the in-process copy by the middleware's
     # trailing CDR padding (inter-process delivery pads to 4 bytes).
-    assert [deserialize_message(d, String).data for d in got] == [deserialize_message(bytes(b), String).data for b in raw]
+    assert [deserialize_message(d, String).data for d in got] == [
+        deserialize_message(bytes(b), String).data for b in raw
+    ]
     assert len(got) == 100
 
 
 def test_sigkill_loses_only_the_open_chunk_and_recover_restores_the_rest(harness, tmp_path):
     src = harness.node("source")
-    pub = src.create_publisher(String, "chatter", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    pub = src.create_publisher(
+        String, "chatter", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    )
     chunk = 4096
-    proc = _recorder_process(tmp_path, harness.namespace, "-p", f"chunk_size:={chunk}", "-p", "compression:=none")
+    proc = _recorder_process(
+        tmp_path, harness.namespace, "-p", f"chunk_size:={chunk}", "-p", "compression:=none"
+    )
     f = tmp_path / "proc" / "proc_0.mcap"
     try:
         assert harness.spin_until(lambda: pub.get_subscription_count() > 0, timeout=30)
@@ -289,6 +355,7 @@ def test_sigkill_loses_only_the_open_chunk_and_recover_restores_the_rest(harness
                 pub.publish(String(data=f"m{k:06d}"))
                 k += 1
             return f.exists() and f.stat().st_size > 8 * chunk
+
         assert harness.spin_until(written, timeout=60)
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
@@ -298,14 +365,19 @@ def test_sigkill_loses_only_the_open_chunk_and_recover_restores_the_rest(harness
             proc.wait()
     with pytest.raises(BagError, match="metadata.yaml missing"):
         BagReader(tmp_path / "proc")
-    out = subprocess.run([str(BIN / "rocker_bogie"), "bag", "recover", str(tmp_path / "proc")],
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [str(BIN / "rocker_bogie"), "bag", "recover", str(tmp_path / "proc")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     rep = yaml.safe_load(out.stdout)
     assert rep["files"][0]["unreadable_bytes"] < chunk + 1024  # at most the chunk being written
     got = [m.data for m in BagReader(tmp_path / "proc").messages()]
     # a contiguous prefix of what was sent, and at least everything in the closed chunks
     from rclpy.serialization import deserialize_message
+
     assert [deserialize_message(d, String).data for d in got] == [f"m{i:06d}" for i in range(len(got))]
     per_chunk = chunk // len(got[0])
     assert len(got) >= 8 * chunk // (len(got[0]) + 40) - per_chunk
@@ -317,17 +389,32 @@ def test_player_replays_with_timing_clock_and_filter(harness, sample, tmp_path):
     got, clocks = [], []
     probe = harness.node("probe")
     from rosgraph_msgs.msg import Clock
-    probe.create_subscription(String, f"/{harness.namespace}/chatter", lambda m: got.append(m),
-                              QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+
+    probe.create_subscription(
+        String,
+        f"/{harness.namespace}/chatter",
+        lambda m: got.append(m),
+        QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
+    )
     probe.create_subscription(Clock, "/clock", lambda m: clocks.append(m), qos.CLOCK)
-    player = harness.add(BagPlayerNode(**harness.kw(bag=str(path), rate=2.0, prefix=harness.namespace,
-                                                    start_offset=0.1, exit_when_done=False, start_delay=0.3)))
+    player = harness.add(
+        BagPlayerNode(
+            **harness.kw(
+                bag=str(path),
+                rate=2.0,
+                prefix=harness.namespace,
+                start_offset=0.1,
+                exit_when_done=False,
+                start_delay=0.3,
+            )
+        )
+    )
     # PhysicsStep is replayed where rocker_bogie_sim_msgs is built, skipped with a note where not
     assert ("/physics" in player.skipped) == (message_class(PHYSICS_TYPE) is None)
     assert harness.spin_until(lambda: player.finished, timeout=60)
     assert harness.spin_until(lambda: len(got) >= 200, timeout=5), (len(got), got[:1])
     assert [m.data for m in got] == [f"message {k:06d}" for k in range(100, 300)]  # from 0.1 s on, in order
-    assert clocks and clocks[-1].clock.sec * 10 ** 9 + clocks[-1].clock.nanosec == 299 * 1_000_000
+    assert clocks and clocks[-1].clock.sec * 10**9 + clocks[-1].clock.nanosec == 299 * 1_000_000
 
 
 def test_player_refuses_a_missing_bag(harness, tmp_path):
@@ -340,8 +427,18 @@ def test_player_refuses_a_missing_bag(harness, tmp_path):
 def test_simulator_writes_every_model_step_into_its_physics_bag(harness, tmp_path):
     from geometry_msgs.msg import Twist
     from rocker_bogie_sim.nodes.simulator import SimulatorNode
-    node = harness.add(SimulatorNode(**harness.kw(terrain="flat", real_time_factor=100.0, start_x=1.5, start_y=2.5,
-                                                  physics_bag=str(tmp_path / "phys"))))
+
+    node = harness.add(
+        SimulatorNode(
+            **harness.kw(
+                terrain="flat",
+                real_time_factor=100.0,
+                start_x=1.5,
+                start_y=2.5,
+                physics_bag=str(tmp_path / "phys"),
+            )
+        )
+    )
     probe = harness.node("probe")
     pub = probe.create_publisher(Twist, "cmd_vel", qos.COMMAND)
     go = Twist()
@@ -355,7 +452,9 @@ def test_simulator_writes_every_model_step_into_its_physics_bag(harness, tmp_pat
     assert len(msgs) == steps and {m.topic for m in msgs} == {PHYSICS_TOPIC}
     last = physics_step_from_cdr(msgs[-1].data)
     assert last.pose.position.x == pytest.approx(float(node.sim.config.x[0]), abs=1e-12)
-    assert sum(w.normal_force for w in last.wheels) == pytest.approx(node.sim.m_t * node.sim.vehicle.g, rel=0.02)
+    assert sum(w.normal_force for w in last.wheels) == pytest.approx(
+        node.sim.m_t * node.sim.vehicle.g, rel=0.02
+    )
     times = [m.log_time_ns for m in msgs]
     assert times == sorted(times) and len(set(times)) == len(times)  # one per step, simulated time
 
@@ -371,9 +470,23 @@ def test_split_by_duration_and_player_loop(harness, tmp_path):
     assert r.verify() == {"/chatter": 20}
     got = []
     probe = harness.node("probe")
-    probe.create_subscription(String, f"/{harness.namespace}/chatter", got.append,
-                              QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
-    harness.add(BagPlayerNode(**harness.kw(bag=str(path), rate=10.0, prefix=harness.namespace, loop=True,
-                                           exit_when_done=False, start_delay=0.3)))
+    probe.create_subscription(
+        String,
+        f"/{harness.namespace}/chatter",
+        got.append,
+        QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
+    )
+    harness.add(
+        BagPlayerNode(
+            **harness.kw(
+                bag=str(path),
+                rate=10.0,
+                prefix=harness.namespace,
+                loop=True,
+                exit_when_done=False,
+                start_delay=0.3,
+            )
+        )
+    )
     assert harness.spin_until(lambda: len(got) >= 45, timeout=30)  # around more than twice
     assert [m.data for m in got[:40]] == [f"message {k:06d}" for k in range(20)] * 2

@@ -1,4 +1,5 @@
 """``rocker_bogie drive``: the JSON summary, the files it writes and its errors."""
+
 import csv
 import json
 
@@ -9,13 +10,46 @@ from rocker_bogie_sim.cli import main
 
 
 def test_drive_json_summary_and_files(capsys, tmp_path):
-    rc = main(["drive", "--vehicle", "rocky3", "--terrain", "flat", "--x", "3.0", "--y", "2.5", "--goal", "3.6", "2.6",
-               "--soil", "rock", "--json", "--out", str(tmp_path), "--plot", "--max-time", "60"])
+    rc = main(
+        [
+            "drive",
+            "--vehicle",
+            "rocky3",
+            "--terrain",
+            "flat",
+            "--x",
+            "3.0",
+            "--y",
+            "2.5",
+            "--goal",
+            "3.6",
+            "2.6",
+            "--soil",
+            "rock",
+            "--json",
+            "--out",
+            str(tmp_path),
+            "--plot",
+            "--max-time",
+            "60",
+        ]
+    )
     out = capsys.readouterr()
     assert rc == 0, out.err
     rep = json.loads(out.out)
-    for key in ("outcome", "sim_time_s", "distance_m", "work_J", "energy_J", "efficiency", "max_roll_rad",
-                "max_pitch_rad", "min_normal_force_N", "max_sinkage_m", "stop_hits"):
+    for key in (
+        "outcome",
+        "sim_time_s",
+        "distance_m",
+        "work_J",
+        "energy_J",
+        "efficiency",
+        "max_roll_rad",
+        "max_pitch_rad",
+        "min_normal_force_N",
+        "max_sinkage_m",
+        "stop_hits",
+    ):
         assert key in rep
     assert rep["outcome"] == "reached"
     # Wheel one starts 0.32 m from the goal and stops within 0.1 m of it.
@@ -33,19 +67,36 @@ def test_drive_json_summary_and_files(capsys, tmp_path):
 
 
 def test_drive_climbs_terrain_one(capsys):
-    rc = main(["drive", "--terrain", "terrain_I", "--height", "0.05", "--x", "2.1", "--goal", "3.4", "2.5", "--json"])
+    rc = main(
+        [
+            "drive",
+            "--terrain",
+            "terrain_I",
+            "--height",
+            "0.05",
+            "--x",
+            "2.1",
+            "--goal",
+            "3.4",
+            "2.5",
+            "--json",
+        ]
+    )
     rep = json.loads(capsys.readouterr().out)
     assert rc == 0 and rep["outcome"] == "reached"
     assert rep["height_gain_m"] == pytest.approx(0.05, abs=2e-3)
     assert 0 < rep["efficiency"] < 1
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["drive", "--goal", "9", "9"], "'goal'"),
-    (["drive", "--speed", "-1"], "speed_min"),
-    (["drive", "--plot"], "--plot needs --out"),
-    (["drive", "--x", "4.95"], "cannot be placed"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["drive", "--goal", "9", "9"], "'goal'"),
+        (["drive", "--speed", "-1"], "speed_min"),
+        (["drive", "--plot"], "--plot needs --out"),
+        (["drive", "--x", "4.95"], "cannot be placed"),
+    ],
+)
 def test_drive_errors(capsys, argv, words):
     rc = main(argv)
     err = capsys.readouterr().err

@@ -1,5 +1,6 @@
 """Build the package with colcon and run an installed executable exactly as ``ros2 run`` does:
 ``source install/setup.sh`` then ``install/rocker_bogie_sim/lib/rocker_bogie_sim/<exe>``."""
+
 import json
 import os
 import subprocess
@@ -23,8 +24,24 @@ def test_install_tree_layout(install_tree):
     assert (share / "config" / "terrains" / "terrain_I.yaml").is_file()
     assert (share / "config" / "rviz" / "rocker_bogie.rviz").is_file()
     assert (share / "config" / "foxglove" / "rocker_bogie.json").is_file()
-    assert (install_tree / "install" / "share" / "ament_index" / "resource_index" / "packages" / "rocker_bogie_sim").exists() or \
-        (install_tree / "install" / "rocker_bogie_sim" / "share" / "ament_index" / "resource_index" / "packages" / "rocker_bogie_sim").exists()
+    assert (
+        install_tree
+        / "install"
+        / "share"
+        / "ament_index"
+        / "resource_index"
+        / "packages"
+        / "rocker_bogie_sim"
+    ).exists() or (
+        install_tree
+        / "install"
+        / "rocker_bogie_sim"
+        / "share"
+        / "ament_index"
+        / "resource_index"
+        / "packages"
+        / "rocker_bogie_sim"
+    ).exists()
 
 
 def test_installed_executable_runs_from_the_install_tree(install_tree):
@@ -34,9 +51,25 @@ def test_installed_executable_runs_from_the_install_tree(install_tree):
     install = str((install_tree / "install").resolve())
     assert rep["package"].startswith(install), rep  # the installed copy, not the checkout
     assert rep["share"].startswith(install), rep
-    out = ros2_run(install_tree, "rocker_bogie", "place", "--vehicle", "rocky3", "--terrain", "flat",
-                   "--x", "1.5", "--y", "1.5", "--yaw", "0", "--json")
+    out = ros2_run(
+        install_tree,
+        "rocker_bogie",
+        "place",
+        "--vehicle",
+        "rocky3",
+        "--terrain",
+        "flat",
+        "--x",
+        "1.5",
+        "--y",
+        "1.5",
+        "--yaw",
+        "0",
+        "--json",
+    )
     assert out.returncode == 0, out.stderr
     place = json.loads(out.stdout)
     assert place["body"]["z"] == pytest.approx(0.1524)
-    assert sum(w["normal_force"] for w in place["wheels"].values()) == pytest.approx(place["weight"], rel=5e-3)
+    assert sum(w["normal_force"] for w in place["wheels"].values()) == pytest.approx(
+        place["weight"], rel=5e-3
+    )

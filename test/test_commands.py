@@ -1,4 +1,5 @@
 """Commands accounted for (received, rejected, dropped) and the watchdog's stop (issue 18)."""
+
 from __future__ import annotations
 
 import math
@@ -60,7 +61,9 @@ def rover(tel: DiagnosticArray):
 
 @pytest.fixture
 def sim(harness):
-    node = harness.add(SimulatorNode(**harness.kw(terrain="flat", real_time_factor=5.0, start_x=1.5, start_y=2.5)))
+    node = harness.add(
+        SimulatorNode(**harness.kw(terrain="flat", real_time_factor=5.0, start_x=1.5, start_y=2.5))
+    )
     probe = harness.node("probe")
     seen = {"tel": None}
     probe.create_subscription(DiagnosticArray, "telemetry", lambda m: seen.update(tel=m), qos.STATE_SUB)
@@ -70,8 +73,9 @@ def sim(harness):
 def test_every_command_is_received_or_counted_as_dropped(harness, sim):
     node, probe, seen = sim
     # a publisher whose own queue holds everything, so what is lost is lost at the node
-    pub = probe.create_publisher(Float64MultiArray, "cmd_steering", QoSProfile(depth=5000,
-                                                                               reliability=ReliabilityPolicy.RELIABLE))
+    pub = probe.create_publisher(
+        Float64MultiArray, "cmd_steering", QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+    )
     assert harness.spin_until(lambda: pub.get_subscription_count() > 0)
     for k in range(100):
         pub.publish(Float64MultiArray(data=[0.05, 0.1] if k % 4 == 0 else [math.nan, 0.0]))
@@ -84,7 +88,9 @@ def test_every_command_is_received_or_counted_as_dropped(harness, sim):
     taken = node.commands.received - 100
     assert taken + node.commands.dropped == 1500 and node.commands.dropped >= 1500 - qos.COMMAND_SUB.depth
     assert node.commands.rejected == 75 + sum(1 for k in range(1500) if k % 4 and k >= 1500 - taken)
-    assert harness.spin_until(lambda: seen["tel"] is not None and rover(seen["tel"]).received_commands == 100 + taken)
+    assert harness.spin_until(
+        lambda: seen["tel"] is not None and rover(seen["tel"]).received_commands == 100 + taken
+    )
     tel = rover(seen["tel"])
     assert tel.dropped_commands == node.commands.dropped and tel.rejected_commands == node.commands.rejected
 
@@ -102,7 +108,7 @@ def stop_bound(ctrl: ControllerParams, v0: float, timeout: float) -> tuple[float
     a0, cd, dt = ctrl.startup_accel, ctrl.C_d, ctrl.dt
     tb = math.log(1.0 + cd * v0 / a0) / cd
     t = timeout + dt + tb + dt
-    d = v0 * (timeout + 2 * dt) + v0 * tb - a0 * (math.exp(cd * tb) - 1.0 - cd * tb) / cd ** 2
+    d = v0 * (timeout + 2 * dt) + v0 * tb - a0 * (math.exp(cd * tb) - 1.0 - cd * tb) / cd**2
     return t, d
 
 
@@ -123,9 +129,11 @@ def test_watchdog_brakes_to_a_stop_within_the_traction_laws_bound_at_the_default
         pub.publish(go)
         v = float(node.sim.record()["speed"][0])
         return node.clock > t0 + 5.0 and speed - 1e-3 <= v <= v_hi
+
     assert harness.spin_until(cruising, timeout=60)
-    assert harness.spin_until(lambda: seen["tel"] is not None and rover(seen["tel"]).watchdog_stops == 1,
-                              timeout=60)
+    assert harness.spin_until(
+        lambda: seen["tel"] is not None and rover(seen["tel"]).watchdog_stops == 1, timeout=60
+    )
     tel = rover(seen["tel"])
     t_stop, d_stop = tel.watchdog_stop_time_s, tel.watchdog_stop_distance_m
     t_max, d_max = stop_bound(ctrl, v_hi, timeout)

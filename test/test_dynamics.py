@@ -1,12 +1,20 @@
 """Quasi-static dynamics (thesis Ch. III-IV): physical invariants and hand-worked values."""
+
 import dataclasses
 
 import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import ParameterError
-from rocker_bogie_sim.model.contact import (bekker_sinkage_resistance, effective_stiffness, lobe_credits, refine_peaks,
-                                            rim_points, split_two_contacts, tire_contact_forces)
+from rocker_bogie_sim.model.contact import (
+    bekker_sinkage_resistance,
+    effective_stiffness,
+    lobe_credits,
+    refine_peaks,
+    rim_points,
+    split_two_contacts,
+    tire_contact_forces,
+)
 from rocker_bogie_sim.model.settle import relaxation_step, settle, unstable_mode
 from rocker_bogie_sim.model.traction import time_step, traction_control
 from rocker_bogie_sim.model.kinematics import Configuration
@@ -18,8 +26,20 @@ ROCKY = load_vehicle("rocky3")
 PROTO = load_vehicle("rocky3_prototype")
 
 
-def run(terrain, *, vehicle=ROCKY, x=1.5, y=2.5, yaw=0.0, goal=None, speed=0.05, curvature=0.0, max_time=30.0,
-        batch=1, **ctrl):
+def run(
+    terrain,
+    *,
+    vehicle=ROCKY,
+    x=1.5,
+    y=2.5,
+    yaw=0.0,
+    goal=None,
+    speed=0.05,
+    curvature=0.0,
+    max_time=30.0,
+    batch=1,
+    **ctrl,
+):
     sim = Simulator(vehicle, terrain, ControllerParams(max_time=max_time, **ctrl), batch=batch)
     sim.reset(x, y, yaw, goal=goal)
     if goal is None:
@@ -37,7 +57,7 @@ def test_bekker_by_hand_eq_3_17():
     W = 3.0 / 4.4482216152605
     D, b = 2 * 0.0587 / 0.0254, 0.025 / 0.0254
     y_s_in = (3 * W / (1.9 * np.sqrt(D) * (0.1 + 3.9 * b))) ** 0.625  # Eq. 3.17 with its exponent
-    f_r_lb = (3 * W) ** 1.313 / (4.877 * D ** 0.656 * (0.1 + 3.9 * b) ** 0.3125)  # the printed constants
+    f_r_lb = (3 * W) ** 1.313 / (4.877 * D**0.656 * (0.1 + 3.9 * b) ** 0.3125)  # the printed constants
     y_s, f_r = bekker_sinkage_resistance(3.0, 0.0587, 0.025, (1.1, 0.1, 3.9))
     assert y_s == pytest.approx(y_s_in * 0.0254, rel=1e-9)
     assert y_s == pytest.approx(6.951e-3, rel=1e-3)
@@ -45,7 +65,9 @@ def test_bekker_by_hand_eq_3_17():
     assert f_r == pytest.approx(0.5489, rel=1e-3)
     # Eq. 3.23-3.24: soil spring f_c / y_s in series with the tire.
     k_s = 3.0 / y_s
-    assert effective_stiffness(3.0, 0.0587, 0.025, 600.0, (1.1, 0.1, 3.9)) == pytest.approx(k_s * 600 / (k_s + 600))
+    assert effective_stiffness(3.0, 0.0587, 0.025, 600.0, (1.1, 0.1, 3.9)) == pytest.approx(
+        k_s * 600 / (k_s + 600)
+    )
     assert effective_stiffness(3.0, 0.0587, 0.025, 600.0, None) == 600.0
 
 
@@ -174,7 +196,7 @@ def test_a_wheel_over_a_slot_narrower_than_the_tire_rests_on_both_edges_at_any_d
     # 2 k (r - d) z / d, at most 7.55 N (z = 0.018 m), and nothing once the centre is level with
     # the edges. The rim scan finds the largest depth of a rim point, not the corner's, so it
     # keeps some support a little longer.
-    d = np.sqrt(0.04 ** 2 + zs ** 2)
+    d = np.sqrt(0.04**2 + zs**2)
     expect = 2 * k * np.maximum(r - d, 0.0) * np.maximum(zs, 0.0) / d
     assert expect.max() == pytest.approx(7.55, abs=0.01)
     assert lin_up.max() == pytest.approx(expect.max(), rel=0.1)
@@ -200,7 +222,9 @@ def test_joints_held_to_their_rate_limit_are_counted_apart_from_failures_to_conv
     # failure of the solver. At the default 2 rad/s every step balances.
     counts = {}
     for rate in (0.01, 2.0):
-        sim = Simulator(ROCKY, load_terrain("terrain_I", height=0.1), ControllerParams(max_joint_rate=rate, max_time=40.0))
+        sim = Simulator(
+            ROCKY, load_terrain("terrain_I", height=0.1), ControllerParams(max_joint_rate=rate, max_time=40.0)
+        )
         sim.reset(2.0, 2.5, 0.0, goal=(3.6, 2.5))
         rec = sim.run()
         s = sim.summary()[0]
@@ -218,7 +242,16 @@ def test_a_bogie_on_one_wheel_tips_onto_the_other_and_rests_on_both(lift):
     # The left bogie turned about its pivot until one wheel is `lift` m clear: it stands on its
     # other wheel alone.
     cfg = dataclasses.replace(rest, bogie_left=rest.bogie_left + lift / ROCKY.d1)
-    args = (ROCKY, sim.mass, sim.terrain, cfg, sim.k_e, np.zeros((1, 6)), np.full((1, 6), 10.0), np.zeros((1, 6)))
+    args = (
+        ROCKY,
+        sim.mass,
+        sim.terrain,
+        cfg,
+        sim.k_e,
+        np.zeros((1, 6)),
+        np.full((1, 6), 10.0),
+        np.zeros((1, 6)),
+    )
     free = settle(*args, tol=0.01)
     assert free.converged[0] and not free.rate_limited[0]
     assert (free.contact.magnitude[0] > 1.0).all()  # all six wheels carry load again
@@ -228,14 +261,20 @@ def test_a_bogie_on_one_wheel_tips_onto_the_other_and_rests_on_both(lift):
     held = settle(*args, tol=0.01, max_change=0.01)
     assert held.rate_limited[0] and not held.converged[0]
     assert held.config.bogie_left[0] == pytest.approx(cfg.bogie_left[0] - 0.01, abs=1e-9)
-    moved = np.array([held.config.roll[0] - cfg.roll[0],
-                      *(held.config.rocker_absolute()[0] - cfg.rocker_absolute()[0]),
-                      held.config.bogie_left[0] - cfg.bogie_left[0], held.config.bogie_right[0] - cfg.bogie_right[0]])
+    moved = np.array(
+        [
+            held.config.roll[0] - cfg.roll[0],
+            *(held.config.rocker_absolute()[0] - cfg.rocker_absolute()[0]),
+            held.config.bogie_left[0] - cfg.bogie_left[0],
+            held.config.bogie_right[0] - cfg.bogie_right[0],
+        ]
+    )
     at_bound = np.isclose(np.abs(moved), 0.01, atol=1e-9)
     assert at_bound[3]
     # Every balance is met, or its unknown is held at the bound with its moment pushing on.
-    assert np.all((np.abs(held.residual[0]) < 0.01) | (at_bound & (np.sign(held.residual[0]) == np.sign(moved))))
-
+    assert np.all(
+        (np.abs(held.residual[0]) < 0.01) | (at_bound & (np.sign(held.residual[0]) == np.sign(moved)))
+    )
 
 
 def test_a_bogie_tipping_on_one_wheel_is_held_at_its_rate_bound_not_left_unsolved():
@@ -249,23 +288,63 @@ def test_a_bogie_tipping_on_one_wheel_is_held_at_its_rate_bound_not_left_unsolve
     # on, every other balance met (rate limited).
     t = load_terrain("mars_random")
     sim = Simulator(ROCKY, t, ControllerParams())
-    cfg = Configuration.make(x=5.216411268715891, y=3.967922982247423, z=1.1505968400985098, yaw=-0.19056742954177458,
-                             roll=-0.08092832440064801, pitch=-0.2148575826227314, rocker=0.11526953163259696,
-                             bogie_left=-0.33691085082736905, bogie_right=-0.1644270042299663)
-    cfg = dataclasses.replace(cfg, **{f.name: np.atleast_1d(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
-                                      if f.name != "steering"}, steering=np.zeros((1, 6)))
-    f_t = np.array([[0.309354190225978, 0.2906411076363514, 0.3380048300354539, 0.0024161112055649777,
-                     0.2995726430588834, 0.3124395490427232]])
-    f_r = np.array([[0.0, 0.0, 0.4989839149295868, 0.0002656560562501006, 1.691828073791904, 0.41529461483306507]])
+    cfg = Configuration.make(
+        x=5.216411268715891,
+        y=3.967922982247423,
+        z=1.1505968400985098,
+        yaw=-0.19056742954177458,
+        roll=-0.08092832440064801,
+        pitch=-0.2148575826227314,
+        rocker=0.11526953163259696,
+        bogie_left=-0.33691085082736905,
+        bogie_right=-0.1644270042299663,
+    )
+    cfg = dataclasses.replace(
+        cfg,
+        **{
+            f.name: np.atleast_1d(getattr(cfg, f.name))
+            for f in dataclasses.fields(cfg)
+            if f.name != "steering"
+        },
+        steering=np.zeros((1, 6)),
+    )
+    f_t = np.array(
+        [
+            [
+                0.309354190225978,
+                0.2906411076363514,
+                0.3380048300354539,
+                0.0024161112055649777,
+                0.2995726430588834,
+                0.3124395490427232,
+            ]
+        ]
+    )
+    f_r = np.array(
+        [[0.0, 0.0, 0.4989839149295868, 0.0002656560562501006, 1.691828073791904, 0.41529461483306507]]
+    )
     mu = np.array([[0.8, 0.8, 0.3, 0.3, 0.3, 0.3]])
-    eq = settle(ROCKY, sim.mass, t, cfg, np.array([244.16551815146818]), f_t, mu, f_r,
-                prev_rockers=np.array([[-0.09958805099013446, -0.33012711425532837]]), dt=np.array([0.05]),
-                d_p=0.001, tol=0.01, max_change=np.array([0.1]))
+    eq = settle(
+        ROCKY,
+        sim.mass,
+        t,
+        cfg,
+        np.array([244.16551815146818]),
+        f_t,
+        mu,
+        f_r,
+        prev_rockers=np.array([[-0.09958805099013446, -0.33012711425532837]]),
+        dt=np.array([0.05]),
+        d_p=0.001,
+        tol=0.01,
+        max_change=np.array([0.1]),
+    )
     assert eq.rate_limited[0] and not eq.converged[0]
     assert eq.config.bogie_right[0] == pytest.approx(cfg.bogie_right[0] - 0.1, abs=1e-9)
     assert eq.residual[0, 4] < -0.01  # still pushing nose-up at the bound
     assert np.abs(eq.residual[0, :4]).max() < 0.01
     assert eq.contact.magnitude[0, 3] == 0.0 and eq.contact.magnitude[0, 4] > 5.0
+
 
 def test_a_soft_link_against_a_crevasse_wall_is_followed_to_its_rate_bound():
     # A settle met driving over terrain_VI (the 0.4 m crevasse; ``rocker_bogie drive --terrain
@@ -278,15 +357,44 @@ def test_a_soft_link_against_a_crevasse_wall_is_followed_to_its_rate_bound():
     # mode onto the box: the left rocker is held there with its moment pushing on.
     t = load_terrain("terrain_VI")
     sim = Simulator(ROCKY, t, ControllerParams())
-    cfg = Configuration.make(x=2.7261493188927917, y=2.452435024735284, z=0.09179062161206022, yaw=-0.08388168826274664,
-                             roll=-0.044768074158804703, pitch=0.1593865213805471, rocker=-0.057698034965824194,
-                             bogie_left=-0.4898902196959233, bogie_right=-0.6159664966763345)
-    cfg = dataclasses.replace(cfg, **{f.name: np.atleast_1d(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
-                                      if f.name != "steering"}, steering=np.zeros((1, 6)))
-    f_t = np.array([[0.0, -1.1867367437280532, -0.6493923570964206, 0.0, -1.1867367438203096, -1.1657466307543847]])
-    eq = settle(ROCKY, sim.mass, t, cfg, np.array([251.95224796812954]), f_t, np.full((1, 6), 0.8), np.zeros((1, 6)),
-                prev_rockers=np.array([[0.1016884864147229, 0.2170845563463713]]), dt=np.array([0.05]),
-                d_p=0.001, tol=0.01, max_change=np.array([0.1]))
+    cfg = Configuration.make(
+        x=2.7261493188927917,
+        y=2.452435024735284,
+        z=0.09179062161206022,
+        yaw=-0.08388168826274664,
+        roll=-0.044768074158804703,
+        pitch=0.1593865213805471,
+        rocker=-0.057698034965824194,
+        bogie_left=-0.4898902196959233,
+        bogie_right=-0.6159664966763345,
+    )
+    cfg = dataclasses.replace(
+        cfg,
+        **{
+            f.name: np.atleast_1d(getattr(cfg, f.name))
+            for f in dataclasses.fields(cfg)
+            if f.name != "steering"
+        },
+        steering=np.zeros((1, 6)),
+    )
+    f_t = np.array(
+        [[0.0, -1.1867367437280532, -0.6493923570964206, 0.0, -1.1867367438203096, -1.1657466307543847]]
+    )
+    eq = settle(
+        ROCKY,
+        sim.mass,
+        t,
+        cfg,
+        np.array([251.95224796812954]),
+        f_t,
+        np.full((1, 6), 0.8),
+        np.zeros((1, 6)),
+        prev_rockers=np.array([[0.1016884864147229, 0.2170845563463713]]),
+        dt=np.array([0.05]),
+        d_p=0.001,
+        tol=0.01,
+        max_change=np.array([0.1]),
+    )
     assert eq.rate_limited[0] and not eq.converged[0]
     left_rocker = eq.config.pitch[0] + eq.config.rocker[0]  # level-frame angle
     assert left_rocker == pytest.approx(cfg.pitch[0] + cfg.rocker[0] - 0.1, abs=1e-9)
@@ -334,7 +442,9 @@ def test_time_step_shrinks_with_speed():
 def test_traction_control_band():
     ctrl = ControllerParams()
     m = 5.0
-    f = traction_control(ctrl, np.zeros(5), np.array([0.0, 0.055, 0.0, 0.03, 0.2]), np.array([0.5, 5, 5, 5, 5]), 0.05, m)
+    f = traction_control(
+        ctrl, np.zeros(5), np.array([0.0, 0.055, 0.0, 0.03, 0.2]), np.array([0.5, 5, 5, 5, 5]), 0.05, m
+    )
     assert f[0] == pytest.approx(m * 0.05)  # start-up, Eq. 3.12
     assert f[1] == 0.0  # inside the band
     assert f[2] == pytest.approx(m * 0.05 * np.exp(0.05))  # below: grows
@@ -352,10 +462,9 @@ def test_flat_rock_speed_settles_in_band_and_forces_carry_the_weight():
     t, v = rec["time"][:, 0], rec["speed"][:, 0]
     assert np.all((v[t > 2.0] >= 0.05 - 1e-9) & (v[t > 2.0] <= 0.06 + 1e-9))
     # Energy: on rock the motors only accelerate the rover (Eq. 3.12): work = 1/2 m v^2.
-    assert sim.totals.work_drive[0] == pytest.approx(0.5 * sim.m_t * 0.05 ** 2, rel=0.02)
+    assert sim.totals.work_drive[0] == pytest.approx(0.5 * sim.m_t * 0.05**2, rel=0.02)
     assert sim.totals.not_converged[0] == 0
     assert rec["x"][-1, 0] == pytest.approx(1.5 + 0.025 + 0.05 * (t[-1] - 1.0), abs=2e-3)
-
 
 
 def test_forces_carry_the_weight_when_the_rim_bears():
@@ -369,6 +478,7 @@ def test_forces_carry_the_weight_when_the_rim_bears():
     total = rec["normal_force"][:, 0].sum(-1)
     assert np.all(np.abs(total - W) <= 0.01 * W)
     assert rec["x"][-1, 0] > 1.5 + 0.5  # and it drives on
+
 
 def test_moderate_slope_is_climbed_and_work_covers_potential_energy():
     t = tilt(slope_x_deg=10.0)
@@ -392,7 +502,7 @@ def test_sand_sinkage_and_resistance_match_bekker():
     W = fc / 4.4482216152605
     D, b = 2 * ROCKY.r / 0.0254, ROCKY.w_t / 0.0254
     ys = (3 * W / (1.9 * np.sqrt(D) * (0.1 + 3.9 * b))) ** 0.625 * 0.0254
-    fr = (3 * W) ** 1.313 / (4.877 * D ** 0.656 * (0.1 + 3.9 * b) ** 0.3125) * 4.4482216152605
+    fr = (3 * W) ** 1.313 / (4.877 * D**0.656 * (0.1 + 3.9 * b) ** 0.3125) * 4.4482216152605
     assert rec["sinkage"][-1, 0] == pytest.approx(ys, rel=1e-3)
     assert rec["resistance"][-1, 0] == pytest.approx(fr, rel=3e-3)  # the printed constants are rounded
     assert rec["sinkage"][-1, 0].max() == pytest.approx(7.5e-3, abs=1e-3)
@@ -422,9 +532,16 @@ def test_sand_efficiency_counts_the_work_against_the_rolling_resistance():
 
 def _ramp(deg, mu):
     base = 0.6
-    return specified_terrain({"resolution": 0.01, "features": [{"type": "up_ramp", "x": 2.0, "base": base,
-                                                                 "height": base * np.tan(np.radians(deg))}]},
-                             name=f"ramp_{deg:g}", soils=(SoilSpec("rock", mu, None), SAND))
+    return specified_terrain(
+        {
+            "resolution": 0.01,
+            "features": [
+                {"type": "up_ramp", "x": 2.0, "base": base, "height": base * np.tan(np.radians(deg))}
+            ],
+        },
+        name=f"ramp_{deg:g}",
+        soils=(SoilSpec("rock", mu, None), SAND),
+    )
 
 
 def _sign_changes(v, floor=1e-4):
@@ -458,8 +575,9 @@ def test_a_rover_stalled_against_a_wall_comes_to_rest_instead_of_rocking(law, he
     # Held there for a minute: without coming to rest where its traction balances, the rover
     # swings about that point for ever (measured: 46-76 changes of direction in 60 s, 0.08 m/s
     # in the last 5 s); it rolls back and settles within a few (3-6 measured).
-    wall = specified_terrain({"resolution": 0.01, "features": [{"type": "step", "x": 2.2, "height": height}]},
-                             name="wall")
+    wall = specified_terrain(
+        {"resolution": 0.01, "features": [{"type": "step", "x": 2.2, "height": height}]}, name="wall"
+    )
     sim, rec = run(wall, x=1.7, max_time=200.0, stall_time=60.0, traction_law=law)
     s = sim.summary()[0]
     assert s["outcome"] == "stalled" and s["traction_limit"] == "friction"
@@ -470,13 +588,16 @@ def test_a_rover_stalled_against_a_wall_comes_to_rest_instead_of_rocking(law, he
 
 
 def test_steep_side_slope_slips_laterally_and_a_gentle_one_does_not():
-    steep = specified_terrain({"resolution": 0.05, "soil": "sand",
-                               "features": [{"type": "tilt", "slope_y_deg": 25.0, "y0": 2.5}]}, name="steep")
+    steep = specified_terrain(
+        {"resolution": 0.05, "soil": "sand", "features": [{"type": "tilt", "slope_y_deg": 25.0, "y0": 2.5}]},
+        name="steep",
+    )
     sim, rec = run(steep, max_time=10.0)
     assert np.abs(rec["lateral_velocity"][:, 0]).max() > 1e-3
     assert rec["y"][-1, 0] < 2.5 - 0.05  # slid downhill (the slope rises to the left)
-    gentle = specified_terrain({"resolution": 0.05, "features": [{"type": "tilt", "slope_y_deg": 10.0, "y0": 2.5}]},
-                               name="gentle")
+    gentle = specified_terrain(
+        {"resolution": 0.05, "features": [{"type": "tilt", "slope_y_deg": 10.0, "y0": 2.5}]}, name="gentle"
+    )
     sim, rec = run(gentle, max_time=10.0)
     assert np.abs(rec["lateral_velocity"][:, 0]).max() == 0.0  # the tires hold
     assert rec["y"][-1, 0] == pytest.approx(2.5, abs=1e-3)  # (tire compression along the rolled body only)
@@ -492,8 +613,9 @@ def test_hill_under_one_side_rolls_the_rover_towards_the_other_side():
 
 
 def test_prototype_stops_are_hit_where_the_geometry_says():
-    step_down = specified_terrain({"resolution": 0.01, "features": [{"type": "step", "x": 2.5, "height": -0.1}]},
-                                  name="step_down")
+    step_down = specified_terrain(
+        {"resolution": 0.01, "features": [{"type": "step", "x": 2.5, "height": -0.1}]}, name="step_down"
+    )
     sim, rec = run(step_down, vehicle=PROTO, x=2.16, max_time=5.0)
     bogie = rec["bogie_left"][:, 0]
     assert bogie.max() == pytest.approx(PROTO.stop_max, abs=1e-12)  # reached, never passed

@@ -1,6 +1,7 @@
 """End to end: the three real node processes started from a colcon install tree (what
 ``ros2 run rocker_bogie_sim <node>`` runs), a goal sent over DDS, wheel one arriving within
 0.1 m with no tip-over or stall. Every child is killed even when the test fails."""
+
 import math
 import os
 
@@ -19,8 +20,10 @@ GOAL = (3.6, 2.2)
 
 
 def ros2_run(ws, exe, *ros_args):
-    script = (f". {ws}/install/setup.sh && exec {ws}/install/rocker_bogie_sim/lib/rocker_bogie_sim/{exe} "
-              "--ros-args " + " ".join(ros_args))
+    script = (
+        f". {ws}/install/setup.sh && exec {ws}/install/rocker_bogie_sim/lib/rocker_bogie_sim/{exe} "
+        "--ros-args " + " ".join(ros_args)
+    )
     return ["bash", "-c", script]
 
 
@@ -39,16 +42,38 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
     ns = harness.namespace
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
     common = ["-r", f"__ns:=/{ns}"]
-    children.start(ros2_run(install_tree, "simulator", *common, "-p", "terrain:=flat", "-p", "real_time_factor:=40.0",
-                            "-p", "start_x:=1.5", "-p", "start_y:=2.5"), tmp_path / "simulator.log", env)
-    children.start(ros2_run(install_tree, "path_planner", *common, "-p", "use_sim_time:=true"),
-                   tmp_path / "path_planner.log", env)
-    children.start(ros2_run(install_tree, "traversability", *common, "-p", "use_sim_time:=true"),
-                   tmp_path / "traversability.log", env)
+    children.start(
+        ros2_run(
+            install_tree,
+            "simulator",
+            *common,
+            "-p",
+            "terrain:=flat",
+            "-p",
+            "real_time_factor:=40.0",
+            "-p",
+            "start_x:=1.5",
+            "-p",
+            "start_y:=2.5",
+        ),
+        tmp_path / "simulator.log",
+        env,
+    )
+    children.start(
+        ros2_run(install_tree, "path_planner", *common, "-p", "use_sim_time:=true"),
+        tmp_path / "path_planner.log",
+        env,
+    )
+    children.start(
+        ros2_run(install_tree, "traversability", *common, "-p", "use_sim_time:=true"),
+        tmp_path / "traversability.log",
+        env,
+    )
     probe = harness.node("probe")
     seen = {"status": [], "tel": None}
-    probe.create_subscription(String, "planner/status", lambda m: seen["status"].append(PlannerStatus.from_msg(m)),
-                              qos.LATCHED)
+    probe.create_subscription(
+        String, "planner/status", lambda m: seen["status"].append(PlannerStatus.from_msg(m)), qos.LATCHED
+    )
     probe.create_subscription(DiagnosticArray, "telemetry", lambda m: seen.update(tel=m), qos.STATE_SUB)
     pub = probe.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
 
@@ -59,8 +84,10 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
         assert all(p.poll() is None for p in children.procs), logs()
         return True
 
-    assert harness.spin_until(lambda: alive() and pub.get_subscription_count() > 0 and seen["tel"] is not None
-                              and seen["status"], timeout=60), logs()
+    assert harness.spin_until(
+        lambda: alive() and pub.get_subscription_count() > 0 and seen["tel"] is not None and seen["status"],
+        timeout=60,
+    ), logs()
     goal = PoseStamped()
     goal.header.frame_id = "map"
     goal.pose.position.x, goal.pose.position.y = GOAL
@@ -71,9 +98,14 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
     assert seen["status"][-1].state is PlannerState.ARRIVED, (seen["status"], logs())
     # judge where the rover came to rest: telemetry (5 Hz simulated) after the stop
     arrived_tel = seen["tel"]
-    assert harness.spin_until(lambda: alive() and seen["tel"] is not arrived_tel and
-                              Telemetry.from_msg(seen["tel"]).rover.speed_mps < 0.002,
-                              timeout=60), logs()
+    assert harness.spin_until(
+        lambda: (
+            alive()
+            and seen["tel"] is not arrived_tel
+            and Telemetry.from_msg(seen["tel"]).rover.speed_mps < 0.002
+        ),
+        timeout=60,
+    ), logs()
     assert any(s.state is PlannerState.PLANNING for s in seen["status"])  # the look-ahead was asked
     tel = Telemetry.from_msg(seen["tel"])
     rover, w1 = tel.rover, tel.wheel_one
@@ -93,15 +125,37 @@ def test_the_readme_mission_command_prints_its_summary(tmp_path, ros_domain_id):
     from pathlib import Path
 
     from rocker_bogie_sim.bags import BagReader
+
     exe = Path(sys.executable).parent / "mission"
-    out = subprocess.run([str(exe), "--terrain", "flat", "--goal", "3.6", "2.2", "--real-time-factor", "30",
-                          "--simulator-param", "start_x:=1.5", "--namespace", f"m{ros_domain_id}",
-                          "--bag", str(tmp_path / "run"), "--log-dir", str(tmp_path / "logs")],
-                         capture_output=True, text=True, timeout=300)
+    out = subprocess.run(
+        [
+            str(exe),
+            "--terrain",
+            "flat",
+            "--goal",
+            "3.6",
+            "2.2",
+            "--real-time-factor",
+            "30",
+            "--simulator-param",
+            "start_x:=1.5",
+            "--namespace",
+            f"m{ros_domain_id}",
+            "--bag",
+            str(tmp_path / "run"),
+            "--log-dir",
+            str(tmp_path / "logs"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stdout + out.stderr
     rep = json.loads(out.stdout)
     assert rep["outcome"] == "arrived" and rep["rover_status"] == "running"
     assert rep["wheel_one_to_goal_m"] < 0.1
-    assert rep["sim_time_s"] > 0 and "mission_real_time_factor" in rep  # speed is reported, benchmarks judge it
+    assert (
+        rep["sim_time_s"] > 0 and "mission_real_time_factor" in rep
+    )  # speed is reported, benchmarks judge it
     counts = BagReader(tmp_path / "run").verify()
     assert counts["/physics"] > 100 and counts[f"/m{ros_domain_id}/odom"] > 100

@@ -1,6 +1,7 @@
 """The interface packages built into the venv (interfaces/build.py): tf2_msgs as upstream
 defines it, rocker_bogie_sim_msgs from msg_defs/, both equal to what bags record; the set-up
 without a compiler; the CMake package built by colcon as on a full ROS 2 install."""
+
 import os
 import shutil
 import subprocess
@@ -24,6 +25,7 @@ def needs(msgtype: str):
 
 def rclpy_hash(harness, msgtype: str) -> str:
     from rocker_bogie_sim.nodes.bag_recorder import rihs01
+
     node = harness.node("hash_probe")
     topic = f"hash_{msgtype.rsplit('/', 1)[1].lower()}"
     node.create_publisher(message_class(msgtype), topic, 1)
@@ -44,6 +46,7 @@ def test_built_tfmessage_has_the_standard_type_hash(harness):
     assert rclpy_hash(harness, TF_TYPE) == message_definition(TF_TYPE)[1]
     # the hash is the standard one: rosbags' own Jazzy store, not a definition of ours
     from rosbags.typesys import Stores, get_typestore
+
     assert message_definition(TF_TYPE)[1] == get_typestore(Stores.ROS2_JAZZY).hash_rihs01(TF_TYPE)
 
 
@@ -51,24 +54,32 @@ def test_built_tfmessage_has_the_standard_type_hash(harness):
 def test_live_package_types_equal_the_bag_typestore(harness, msgtype):
     if message_class(msgtype) is None:
         pytest.skip(unavailable_reason(msgtype))
-    assert rclpy_hash(harness, msgtype) == message_definition(msgtype)[1]  # same fields, same names, same types
+    assert (
+        rclpy_hash(harness, msgtype) == message_definition(msgtype)[1]
+    )  # same fields, same names, same types
 
 
 @needs(PACKAGE_TYPES[1])
 def test_physics_step_bytes_deserialize_into_the_live_type():
     from rclpy.serialization import deserialize_message
     from test_bags import physics_messages
-    (t, raw), = physics_messages(1)
+
+    ((t, raw),) = physics_messages(1)
     msg = deserialize_message(raw, message_class(PACKAGE_TYPES[1]))
-    assert msg.stamp.sec * 10 ** 9 + msg.stamp.nanosec == t
+    assert msg.stamp.sec * 10**9 + msg.stamp.nanosec == t
     assert [w.name for w in msg.wheels][:2] == ["front_left", "middle_left"] and msg.status == "running"
 
 
 def test_without_a_compiler_the_setup_says_so_and_goes_on(tmp_path):
     stamp = tmp_path / "stamp"
     env = dict(os.environ, PATH=str(tmp_path), CC="", CXX="")
-    out = subprocess.run([sys.executable, str(REPO / "interfaces/build.py"), "--prefix", str(VENV), "--stamp", str(stamp)],
-                         capture_output=True, text=True, timeout=60, env=env)
+    out = subprocess.run(
+        [sys.executable, str(REPO / "interfaces/build.py"), "--prefix", str(VENV), "--stamp", str(stamp)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env,
+    )
     assert out.returncode == 0, out.stderr
     assert "NOT BUILT (tf2_msgs, rocker_bogie_sim_msgs)" in out.stderr and "no cmake" in out.stderr
     assert "does not publish /tf" in out.stderr
@@ -76,8 +87,12 @@ def test_without_a_compiler_the_setup_says_so_and_goes_on(tmp_path):
 
 
 def test_build_script_refuses_an_unknown_package():
-    out = subprocess.run([sys.executable, str(REPO / "interfaces/build.py"), "--prefix", str(VENV), "nav2_msgs"],
-                         capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [sys.executable, str(REPO / "interfaces/build.py"), "--prefix", str(VENV), "nav2_msgs"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 2 and "unknown package 'nav2_msgs'" in out.stderr
 
 
@@ -86,23 +101,53 @@ def test_build_script_refuses_an_unknown_package():
 def test_colcon_builds_the_interface_package_as_on_a_full_install(tmp_path):
     """README: colcon build --paths src/rocker_bogie_sim src/rocker_bogie_sim/interfaces/rocker_bogie_sim_msgs."""
     src = tmp_path / "src" / "rocker_bogie_sim"
-    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(".venv", ".git", "build", "install", "log", "bags",
-                                                             "__pycache__", "*.egg-info", ".pytest_cache"))
+    shutil.copytree(
+        REPO,
+        src,
+        ignore=shutil.ignore_patterns(
+            ".venv", ".git", "build", "install", "log", "bags", "__pycache__", "*.egg-info", ".pytest_cache"
+        ),
+    )
     bin_ = VENV / "bin"
-    env = dict(os.environ, PATH=f"{bin_}{os.pathsep}{os.environ['PATH']}", AMENT_PREFIX_PATH=str(VENV),
-               CMAKE_PREFIX_PATH=str(VENV))
+    env = dict(
+        os.environ,
+        PATH=f"{bin_}{os.pathsep}{os.environ['PATH']}",
+        AMENT_PREFIX_PATH=str(VENV),
+        CMAKE_PREFIX_PATH=str(VENV),
+    )
     env.pop("PYTHONPATH", None)
-    out = subprocess.run([str(bin_ / "colcon"), "build", "--paths", "src/rocker_bogie_sim",
-                          "src/rocker_bogie_sim/interfaces/rocker_bogie_sim_msgs",
-                          "--cmake-args", "-DBUILD_TESTING=OFF", f"-DPython3_EXECUTABLE={bin_ / 'python'}"],
-                         cwd=tmp_path, capture_output=True, text=True, timeout=600, env=env)
+    out = subprocess.run(
+        [
+            str(bin_ / "colcon"),
+            "build",
+            "--paths",
+            "src/rocker_bogie_sim",
+            "src/rocker_bogie_sim/interfaces/rocker_bogie_sim_msgs",
+            "--cmake-args",
+            "-DBUILD_TESTING=OFF",
+            f"-DPython3_EXECUTABLE={bin_ / 'python'}",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     assert not (tmp_path / "install" / "tf2_msgs").exists()
-    probe = ("import rocker_bogie_sim_msgs.msg as m; from rocker_bogie_sim_msgs.msg import PhysicsStep; "
-             "print(m.__file__); print(len(PhysicsStep().wheels))")
+    probe = (
+        "import rocker_bogie_sim_msgs.msg as m; from rocker_bogie_sim_msgs.msg import PhysicsStep; "
+        "print(m.__file__); print(len(PhysicsStep().wheels))"
+    )
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
-    run = subprocess.run(["bash", "-c", f". install/setup.sh && {bin_ / 'python'} -c '{probe}'"], cwd=tmp_path,
-                         capture_output=True, text=True, timeout=120, env=env)
+    run = subprocess.run(
+        ["bash", "-c", f". install/setup.sh && {bin_ / 'python'} -c '{probe}'"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
     assert run.returncode == 0, run.stderr
     where, wheels = run.stdout.split()
     assert where.startswith(str(tmp_path / "install" / "rocker_bogie_sim_msgs")) and wheels == "6"

@@ -1,5 +1,6 @@
 """Body and link interference (model/interference.py): the chassis box and the links' members
 against the terrain, by hand from the rover's geometry, and in a drive."""
+
 import numpy as np
 import pytest
 
@@ -50,7 +51,9 @@ def test_a_ridge_under_the_body_touches_what_hangs_lowest_above_it():
         for u in (-0.10, -0.07):
             depths.append(high_ridge - (float(cfg.z[0]) - u * np.sin(r) - ROCKY.s * np.cos(r)))
     # (the samples lie half a mesh apart: 5 mm along a member tilted by r, 5 mm x sin(r) in z)
-    assert touch["max_depth_m"] == pytest.approx(max(depths), abs=0.005 * max(abs(np.sin(a)) for a in angles) + 1e-9)
+    assert touch["max_depth_m"] == pytest.approx(
+        max(depths), abs=0.005 * max(abs(np.sin(a)) for a in angles) + 1e-9
+    )
     assert touch["max_depth_m"] == pytest.approx(high_ridge - rocker_bottom, abs=5e-4)
     assert 0.90 - 1e-9 <= touch["deepest_point"][0] <= 0.93 + 1e-9
     rec = high.record()

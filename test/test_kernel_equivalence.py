@@ -2,6 +2,7 @@
 properties of compiled execution: batches equal single runs, results do not depend on the thread
 count, the uncompiled (NUMBA_DISABLE_JIT=1) mode computes the same, and the cache never serves
 code older than the sources."""
+
 import json
 import os
 import shutil
@@ -48,7 +49,10 @@ def test_the_settle_solves_every_problem_the_numpy_settle_solved():
         conv[sel], lim[sel], q[sel] = res.converged, res.rate_limited, res.q
     unsolved = set(np.flatnonzero(~(conv | lim)).tolist())
     assert unsolved <= _CHAOTIC_REST
-    assert all(problems.with_height[i] and names[f["terrain"][i]] in ("terrain_V", "terrain_VI") for i in _CHAOTIC_REST)
+    assert all(
+        problems.with_height[i] and names[f["terrain"][i]] in ("terrain_V", "terrain_VI")
+        for i in _CHAOTIC_REST
+    )
     # Every other problem solved the same way: balanced, or balanced with a joint held at its
     # per-step box.
     rest = np.array([i not in _CHAOTIC_REST for i in range(len(problems))])
@@ -81,7 +85,9 @@ def test_drives_over_every_terrain_end_as_the_numpy_model_ended():
     exact = 0
     for r in ref:
         vehicle = replace(load_vehicle(r["vehicle"]), motor_stall_torque=None, motor_no_load_speed=None)
-        sim = Simulator(vehicle, load_terrain(r["terrain"]), ControllerParams(max_time=300.0, traction_law="thesis"))
+        sim = Simulator(
+            vehicle, load_terrain(r["terrain"]), ControllerParams(max_time=300.0, traction_law="thesis")
+        )
         sim.reset(*r["start"], goal=r["goal"])
         sim.run(record=False)
         summary = sim.summary()[0]
@@ -94,7 +100,9 @@ def test_drives_over_every_terrain_end_as_the_numpy_model_ended():
         exact += 1
         f = r["final"]
         dpos = np.hypot(float(end["x"][0]) - f["x"], float(end["y"][0]) - f["y"])
-        dang = max(abs(float(end[k][0]) - f[k]) for k in ("yaw", "roll", "pitch", "bogie_left", "bogie_right"))
+        dang = max(
+            abs(float(end[k][0]) - f[k]) for k in ("yaw", "roll", "pitch", "bogie_left", "bogie_right")
+        )
         if where in _PARTING:  # measured: 1.9 mm, 3.0 mrad of attitude, a bogie 18 mrad apart
             datt = max(abs(float(end[k][0]) - f[k]) for k in ("yaw", "roll", "pitch"))
             assert dpos < 5e-3 and datt < 5e-3 and dang < 0.05, where
@@ -107,8 +115,11 @@ def _runs(terrain, B, threads, steps=40):
     rng = np.random.default_rng(4)
     sim = Simulator(ROCKY, terrain, ControllerParams(max_time=1e5), batch=B, threads=threads)
     x0, x1, y0, y1 = terrain.bounds
-    sim.reset(rng.uniform(x0 + 0.35 * (x1 - x0), x0 + 0.65 * (x1 - x0), B),
-              rng.uniform(y0 + 0.35 * (y1 - y0), y0 + 0.65 * (y1 - y0), B), rng.uniform(-0.3, 0.3, B))
+    sim.reset(
+        rng.uniform(x0 + 0.35 * (x1 - x0), x0 + 0.65 * (x1 - x0), B),
+        rng.uniform(y0 + 0.35 * (y1 - y0), y0 + 0.65 * (y1 - y0), B),
+        rng.uniform(-0.3, 0.3, B),
+    )
     sim.set_command(speed=0.05, curvature=np.linspace(-0.3, 0.3, B))
     rec = sim.run(max_time=steps * 0.05)
     return sim, rec
@@ -130,7 +141,18 @@ def test_a_batch_on_two_threads_equals_its_rovers_run_alone(terrain):
         one.set_command(speed=0.05, curvature=np.linspace(-0.3, 0.3, 4)[b])
         r1 = one.run(max_time=40 * 0.05)
         n = len(r1["time"])
-        for key in ("x", "y", "z", "yaw", "roll", "pitch", "bogie_left", "normal_force", "tractive_force", "power"):
+        for key in (
+            "x",
+            "y",
+            "z",
+            "yaw",
+            "roll",
+            "pitch",
+            "bogie_left",
+            "normal_force",
+            "tractive_force",
+            "power",
+        ):
             assert np.array_equal(rec[key][:n, b], r1[key][:, 0]), key  # bit for bit
 
 
@@ -162,7 +184,9 @@ def test_the_uncompiled_mode_computes_what_the_compiled_one_does():
     outs = []
     for disable in ("0", "1"):
         env = dict(os.environ, NUMBA_DISABLE_JIT=disable)
-        p = subprocess.run([sys.executable, "-c", _SMALL_CASE], capture_output=True, text=True, env=env, timeout=900)
+        p = subprocess.run(
+            [sys.executable, "-c", _SMALL_CASE], capture_output=True, text=True, env=env, timeout=900
+        )
         assert p.returncode == 0, p.stderr[-3000:]
         outs.append(json.loads(p.stdout))
     compiled, python = outs
@@ -197,12 +221,22 @@ def test_the_cache_serves_no_stale_code_and_works_from_a_read_only_install(tmp_p
     for folder in ("config", "msg_defs"):
         if (repo / folder).is_dir():
             shutil.copytree(repo / folder, tmp_path / "site" / folder)
-    env = dict(os.environ, PYTHONPATH=str(tmp_path / "site"), ROCKER_BOGIE_CACHE_DIR=str(tmp_path / "cache"),
-               PYTHONDONTWRITEBYTECODE="1")
+    env = dict(
+        os.environ,
+        PYTHONPATH=str(tmp_path / "site"),
+        ROCKER_BOGIE_CACHE_DIR=str(tmp_path / "cache"),
+        PYTHONDONTWRITEBYTECODE="1",
+    )
 
     def probe():
-        p = subprocess.run([sys.executable, "-c", _HEIGHT_PROBE], capture_output=True, text=True, env=env,
-                           timeout=600, cwd=tmp_path)
+        p = subprocess.run(
+            [sys.executable, "-c", _HEIGHT_PROBE],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=600,
+            cwd=tmp_path,
+        )
         assert p.returncode == 0, p.stderr[-3000:]
         return json.loads(p.stdout)
 
@@ -215,7 +249,9 @@ def test_the_cache_serves_no_stale_code_and_works_from_a_read_only_install(tmp_p
     try:
         first = probe()
         again = probe()
-        assert first["hits"] == 0 and again["hits"] >= 1 and again["force"] == first["force"]  # compiled, then loaded
+        assert (
+            first["hits"] == 0 and again["hits"] >= 1 and again["force"] == first["force"]
+        )  # compiled, then loaded
         assert first["force"] == pytest.approx(600.0 * (0.0587 - 0.05), rel=1e-6)
         # Lower the ground by 1 cm in the terrain lookup: the wheel is pressed 1 cm less.
         set_read_only(False)
@@ -223,7 +259,9 @@ def test_the_cache_serves_no_stale_code_and_works_from_a_read_only_install(tmp_p
         text = terrain_py.read_text()
         old = "return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2], pl[k, 3]"
         assert text.count(old) == 1
-        terrain_py.write_text(text.replace(old, "return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2] - 0.01, pl[k, 3]"))
+        terrain_py.write_text(
+            text.replace(old, "return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2] - 0.01, pl[k, 3]")
+        )
         set_read_only(True)
         edited = probe()
         assert edited["hits"] == 0 and edited["cache"] != first["cache"]  # a fresh compile in a fresh folder

@@ -1,4 +1,5 @@
 """Traversability look-ahead: batched runs along candidates, verdicts, and the cost grid."""
+
 import math
 
 import numpy as np
@@ -19,9 +20,13 @@ def tipping():
     tip is what ends it); turning right (away from the ramp) stays on flat ground."""
     t = load_terrain("hill_one_side", height=0.2)
     targets = np.array([[4.2, 2.5], [3.0, 1.2]])
-    return t, evaluate_candidates(ROCKY, t, (1.8, 2.5, 0.0), targets,
-                                  LookaheadParams(max_roll=1.6, max_pitch=1.6, allow_side_lift=True,
-                                                  allow_interference=True))
+    return t, evaluate_candidates(
+        ROCKY,
+        t,
+        (1.8, 2.5, 0.0),
+        targets,
+        LookaheadParams(max_roll=1.6, max_pitch=1.6, allow_side_lift=True, allow_interference=True),
+    )
 
 
 def test_a_candidate_that_tips_is_rejected_and_a_flat_one_accepted(tipping):
@@ -40,9 +45,13 @@ def test_a_candidate_that_tips_is_rejected_and_a_flat_one_accepted(tipping):
 
 def test_candidates_at_once_equal_one_at_a_time(tipping):
     t, res = tipping
-    single = evaluate_candidates(ROCKY, t, (1.8, 2.5, 0.0), [[3.0, 1.2]],
-                                 LookaheadParams(max_roll=1.6, max_pitch=1.6, allow_side_lift=True,
-                                                  allow_interference=True))
+    single = evaluate_candidates(
+        ROCKY,
+        t,
+        (1.8, 2.5, 0.0),
+        [[3.0, 1.2]],
+        LookaheadParams(max_roll=1.6, max_pitch=1.6, allow_side_lift=True, allow_interference=True),
+    )
     a, b = res.verdicts[1], single.verdicts[0]
     assert a.reason == b.reason
     assert a.time == pytest.approx(b.time, abs=1e-9)
@@ -101,8 +110,9 @@ def test_cost_grid_marks_failures_lethal_and_unvisited_unknown(tipping):
         cost_grid(res, 0.0, 0.1)
 
 
-@pytest.mark.parametrize("field, value", [("max_roll", -0.1), ("max_time", math.nan), ("speed", 9.0),
-                                          ("allow_side_lift", "yes")])
+@pytest.mark.parametrize(
+    "field, value", [("max_roll", -0.1), ("max_time", math.nan), ("speed", 9.0), ("allow_side_lift", "yes")]
+)
 def test_bad_limits_name_the_field(field, value):
     with pytest.raises(ParameterError, match=field):
         LookaheadParams(**{field: value})
@@ -124,11 +134,17 @@ def test_a_rover_at_rest_against_a_wall_is_stalled_without_waiting_out_the_stall
     # the same but the run ends rest_stall_time (1 s) after it came to rest, not stall_time
     # (10 s) after its last progress of stall_distance.
     from rocker_bogie_sim.model.terrain import specified_terrain
-    wall = specified_terrain({"resolution": 0.01, "features": [{"type": "step", "x": 2.2, "height": 0.3}]},
-                             name="wall")
+
+    wall = specified_terrain(
+        {"resolution": 0.01, "features": [{"type": "step", "x": 2.2, "height": 0.3}]}, name="wall"
+    )
     start, target, ctrl = (1.7, 2.5, 0.0), [[3.5, 2.5]], ControllerParams(traction_law="thesis")
-    early, late = (evaluate_candidates(ROCKY, wall, start, target, LookaheadParams(rest_stall_time=rest, max_pitch=1.6),
-                                       ctrl).verdicts[0] for rest in (1.0, 0.0))
+    early, late = (
+        evaluate_candidates(
+            ROCKY, wall, start, target, LookaheadParams(rest_stall_time=rest, max_pitch=1.6), ctrl
+        ).verdicts[0]
+        for rest in (1.0, 0.0)
+    )
     assert early.reason == late.reason == "stalled"
     assert early.time < late.time - 1.0
     assert early.distance == pytest.approx(late.distance, abs=1e-3)  # it stopped at the same wall

@@ -1,4 +1,5 @@
 """The numpy model knows nothing of ROS: no rclpy, message, rosidl or bag import below model/."""
+
 import ast
 import subprocess
 import sys
@@ -6,7 +7,15 @@ from pathlib import Path
 
 import rocker_bogie_sim.model as model
 
-FORBIDDEN_PREFIXES = ("rclpy", "rosidl", "rosbags", "mcap", "builtin_interfaces", "rosgraph_msgs", "ament_index")
+FORBIDDEN_PREFIXES = (
+    "rclpy",
+    "rosidl",
+    "rosbags",
+    "mcap",
+    "builtin_interfaces",
+    "rosgraph_msgs",
+    "ament_index",
+)
 
 
 def _imports(path: Path):
@@ -32,10 +41,12 @@ def test_model_sources_import_no_ros():
 
 
 def test_importing_model_loads_no_ros_module():
-    code = ("import sys, rocker_bogie_sim.model.kinematics, rocker_bogie_sim.model.terrain, "
-            "rocker_bogie_sim.model.contact, rocker_bogie_sim.model.mass, rocker_bogie_sim.cli\n"
-            "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosbags', 'mcap') or m.endswith('_msgs')]\n"
-            "print(','.join(bad))")
+    code = (
+        "import sys, rocker_bogie_sim.model.kinematics, rocker_bogie_sim.model.terrain, "
+        "rocker_bogie_sim.model.contact, rocker_bogie_sim.model.mass, rocker_bogie_sim.cli\n"
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosbags', 'mcap') or m.endswith('_msgs')]\n"
+        "print(','.join(bad))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
 
@@ -43,6 +54,7 @@ def test_importing_model_loads_no_ros_module():
 def test_bag_io_imports_no_rclpy():
     """bags/ is apart from ROS: rosbags and mcap, never rclpy or generated message modules."""
     import rocker_bogie_sim.bags as bags
+
     offenders = []
     for f in sorted(Path(bags.__file__).parent.rglob("*.py")):
         for name in _imports(f):

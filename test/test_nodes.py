@@ -1,5 +1,6 @@
 """Each node alone on a pub/sub harness (test/conftest.py): inputs in, outputs checked, bad
 parameters and commands refused while the node keeps running. Bounded waits, no sleeps."""
+
 import math
 
 import numpy as np
@@ -21,8 +22,15 @@ from rocker_bogie_sim.nodes.simulator import SimulatorNode
 from rocker_bogie_sim.nodes.traversability import TraversabilityNode
 from rocker_bogie_sim.ros import conversions as cv
 from rocker_bogie_sim.ros import qos
-from rocker_bogie_sim.ros.protocol import (PlannerState, PlannerStatus, RoverStatus, Telemetry, VerdictRow,
-                                           verdict_rows, verdicts_msg)
+from rocker_bogie_sim.ros.protocol import (
+    PlannerState,
+    PlannerStatus,
+    RoverStatus,
+    Telemetry,
+    VerdictRow,
+    verdict_rows,
+    verdicts_msg,
+)
 
 
 class Inbox:
@@ -38,6 +46,7 @@ class Inbox:
         def cb(msg):
             self.last[topic] = msg
             self.count[topic] += 1
+
         return cb
 
 
@@ -58,23 +67,44 @@ def planner_state(inbox) -> PlannerState | None:
 
 # -- simulator ----------------------------------------------------------------------------
 
+
 @pytest.fixture
 def sim_node(harness):
-    node = harness.add(SimulatorNode(**harness.kw(terrain="flat", real_time_factor=50.0, start_x=1.5, start_y=2.5)))
+    node = harness.add(
+        SimulatorNode(**harness.kw(terrain="flat", real_time_factor=50.0, start_x=1.5, start_y=2.5))
+    )
     probe = harness.node("probe")
-    inbox = Inbox(probe, {"odom": (Odometry, qos.STATE_SUB), "joint_states": (JointState, qos.STATE_SUB),
-                          "telemetry": (DiagnosticArray, qos.STATE_SUB)})
+    inbox = Inbox(
+        probe,
+        {
+            "odom": (Odometry, qos.STATE_SUB),
+            "joint_states": (JointState, qos.STATE_SUB),
+            "telemetry": (DiagnosticArray, qos.STATE_SUB),
+        },
+    )
     pub_vel = probe.create_publisher(Twist, "cmd_vel", qos.COMMAND)
     pub_steer = probe.create_publisher(Float64MultiArray, "cmd_steering", qos.COMMAND)
-    assert harness.spin_until(lambda: pub_vel.get_subscription_count() and pub_steer.get_subscription_count()
-                              and inbox.count["odom"] and inbox.count["telemetry"])
+    assert harness.spin_until(
+        lambda: (
+            pub_vel.get_subscription_count()
+            and pub_steer.get_subscription_count()
+            and inbox.count["odom"]
+            and inbox.count["telemetry"]
+        )
+    )
     return node, probe, inbox, pub_vel, pub_steer
 
 
 def test_simulator_publishes_state_terrain_and_clock(harness, sim_node):
     node, probe, inbox, *_ = sim_node
-    late = Inbox(probe, {"terrain": (PointCloud2, qos.LATCHED), "terrain/map": (OccupancyGrid, qos.LATCHED),
-                         "/clock": (__import__("rosgraph_msgs.msg").msg.Clock, qos.CLOCK)})
+    late = Inbox(
+        probe,
+        {
+            "terrain": (PointCloud2, qos.LATCHED),
+            "terrain/map": (OccupancyGrid, qos.LATCHED),
+            "/clock": (__import__("rosgraph_msgs.msg").msg.Clock, qos.CLOCK),
+        },
+    )
     assert harness.spin_until(lambda: all(late.count.values()))  # latched: received though subscribed late
     t = cv.cloud_to_terrain(late.last["terrain"])
     assert np.array_equal(t.heights, load_terrain("flat").heights)
@@ -84,7 +114,9 @@ def test_simulator_publishes_state_terrain_and_clock(harness, sim_node):
     rest.reset(1.5, 2.5, 0.0)  # the same rest state as the model's: tires compressed under the weight
     assert od.pose.pose.position.z == pytest.approx(float(rest.config.z[0]), abs=1e-4)  # a few steps at rest
     js = inbox.last["joint_states"]
-    assert list(js.name) == cv.JOINT_NAMES and all(abs(a) < 0.02 for a in js.position[:4])  # tires compressed unevenly
+    assert list(js.name) == cv.JOINT_NAMES and all(
+        abs(a) < 0.02 for a in js.position[:4]
+    )  # tires compressed unevenly
     tel = inbox.last["telemetry"]
     assert [s.name for s in tel.status][:2] == ["rover", "wheel/front_left"]
     weight = sum(w.normal_force_N for w in Telemetry.from_msg(tel).wheels.values())
@@ -97,10 +129,12 @@ def test_cmd_vel_drives_nan_is_rejected_and_a_stale_command_brakes(harness, sim_
     x0 = inbox.last["odom"].pose.pose.position.x
     go = Twist()
     go.linear.x = 0.05
+
     # keep commanding until the speed is in the goal band
     def moving():
         pub_vel.publish(go)
         return inbox.last["odom"].twist.twist.linear.x > 0.045
+
     assert harness.spin_until(moving, timeout=30)
     assert inbox.last["odom"].pose.pose.position.x > x0
     bad = Twist()
@@ -113,14 +147,20 @@ def test_cmd_vel_drives_nan_is_rejected_and_a_stale_command_brakes(harness, sim_
     # the bad ones never reached the model: its goal is the last good one, or the timeout's brake
     assert node.sim.cmd.speed_min[0] in (0.0, 0.05)
     # no more commands: after command_timeout (1 s simulated) the rover brakes to a stop
-    assert harness.spin_until(lambda: node.braked and inbox.last["odom"].twist.twist.linear.x < 0.005, timeout=30)
+    assert harness.spin_until(
+        lambda: node.braked and inbox.last["odom"].twist.twist.linear.x < 0.005, timeout=30
+    )
     assert rover_values(inbox.last["telemetry"]).status is RoverStatus.RUNNING  # held still, not stalled
 
 
 def test_cmd_steering_sets_wheel_one_and_malformed_ones_are_rejected(harness, sim_node):
     node, probe, inbox, _, pub_steer = sim_node
-    assert harness.spin_until(lambda: pub_steer.publish(Float64MultiArray(data=[0.05, 0.3])) or
-                              abs(inbox.last["joint_states"].position[4] - 0.3) < 1e-6)
+    assert harness.spin_until(
+        lambda: (
+            pub_steer.publish(Float64MultiArray(data=[0.05, 0.3]))
+            or abs(inbox.last["joint_states"].position[4] - 0.3) < 1e-6
+        )
+    )
     n0 = node.rejected
     pub_steer.publish(Float64MultiArray(data=[0.05]))
     pub_steer.publish(Float64MultiArray(data=[0.05, 2.0]))
@@ -133,7 +173,9 @@ def test_reset_and_pause_services(harness, sim_node):
     node, probe, inbox, pub_vel, _ = sim_node
     go = Twist()
     go.linear.x = 0.05
-    assert harness.spin_until(lambda: pub_vel.publish(go) or inbox.last["odom"].pose.pose.position.x > 1.52, timeout=30)
+    assert harness.spin_until(
+        lambda: pub_vel.publish(go) or inbox.last["odom"].pose.pose.position.x > 1.52, timeout=30
+    )
     pause = probe.create_client(SetBool, "pause")
     reset = probe.create_client(Trigger, "reset")
     assert harness.spin_until(lambda: pause.service_is_ready() and reset.service_is_ready())
@@ -150,12 +192,15 @@ def test_reset_and_pause_services(harness, sim_node):
     assert node.clock >= clock  # simulated time never runs backwards
 
 
-@pytest.mark.parametrize("params, match", [
-    ({"real_time_factor": -1.0}, "real_time_factor"),
-    ({"time_step": 5.0}, "time_step"),
-    ({"terrain": "flat", "start_x": 40.0}, "start_x"),
-    ({"publish_rate": math.nan}, "publish_rate"),
-])
+@pytest.mark.parametrize(
+    "params, match",
+    [
+        ({"real_time_factor": -1.0}, "real_time_factor"),
+        ({"time_step": 5.0}, "time_step"),
+        ({"terrain": "flat", "start_x": 40.0}, "start_x"),
+        ({"publish_rate": math.nan}, "publish_rate"),
+    ],
+)
 def test_simulator_bad_parameters_fail_at_start_naming_them(harness, params, match):
     with pytest.raises(ValueError, match=match):
         SimulatorNode(**harness.kw(**params))
@@ -177,6 +222,7 @@ def test_parameter_set_at_run_time_is_checked(harness, sim_node):
 
 # -- path planner ---------------------------------------------------------------------------
 
+
 def fake_odom(x, y, yaw, z=0.1524):
     od = Odometry()
     od.header.frame_id = "odom"
@@ -194,11 +240,23 @@ def planner(harness):
     odom_pub = world.create_publisher(Odometry, "odom", qos.STATE_PUB)
     goal_pub = world.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
     verdict_pub = world.create_publisher(DiagnosticArray, "traversability/verdicts", qos.COMMAND)
-    inbox = Inbox(world, {"planner/status": (String, qos.LATCHED), "traversability/candidates": (PoseArray, qos.COMMAND),
-                          "cmd_steering": (Float64MultiArray, qos.COMMAND),
-                          "planner/intermediate_point": (__import__("geometry_msgs.msg").msg.PointStamped, qos.LATCHED)})
-    assert harness.spin_until(lambda: node.planner is not None and goal_pub.get_subscription_count()
-                              and odom_pub.get_subscription_count() and verdict_pub.get_subscription_count())
+    inbox = Inbox(
+        world,
+        {
+            "planner/status": (String, qos.LATCHED),
+            "traversability/candidates": (PoseArray, qos.COMMAND),
+            "cmd_steering": (Float64MultiArray, qos.COMMAND),
+            "planner/intermediate_point": (__import__("geometry_msgs.msg").msg.PointStamped, qos.LATCHED),
+        },
+    )
+    assert harness.spin_until(
+        lambda: (
+            node.planner is not None
+            and goal_pub.get_subscription_count()
+            and odom_pub.get_subscription_count()
+            and verdict_pub.get_subscription_count()
+        )
+    )
     return node, world, odom_pub, goal_pub, verdict_pub, inbox
 
 
@@ -212,24 +270,31 @@ def goal(x, y, frame="map"):
 
 def answer(request: PoseArray, ok) -> DiagnosticArray:
     """A traversability answer with only the verdicts: each candidate ok, or tipped."""
-    return verdicts_msg([VerdictRow(ok=good, reason="ok" if good else "tipped") for good in ok], request.header)
+    return verdicts_msg(
+        [VerdictRow(ok=good, reason="ok" if good else "tipped") for good in ok], request.header
+    )
 
 
 def test_planner_refuses_a_goal_off_the_map(harness, planner):
     node, world, odom_pub, goal_pub, _, inbox = planner
     goal_pub.publish(goal(12.0, 2.5))
     assert harness.spin_until(lambda: planner_state(inbox) is PlannerState.REFUSED)
-    assert "off the map" in planner_status(inbox).detail and "x must be in [0, 8]" in planner_status(inbox).detail
+    assert (
+        "off the map" in planner_status(inbox).detail
+        and "x must be in [0, 8]" in planner_status(inbox).detail
+    )
     goal_pub.publish(goal(3.0, 2.5, frame="base_link"))
-    assert harness.spin_until(lambda: planner_status(inbox) == PlannerStatus(PlannerState.REFUSED,
-                                                                             "frame 'base_link' is not 'map'"))
+    assert harness.spin_until(
+        lambda: planner_status(inbox) == PlannerStatus(PlannerState.REFUSED, "frame 'base_link' is not 'map'")
+    )
 
 
 def test_planner_asks_traversability_then_goes_around_the_hill_fig_4_17(harness, planner):
     node, world, odom_pub, goal_pub, verdict_pub, inbox = planner
     goal_pub.publish(goal(6.5, 2.5))
-    assert harness.spin_until(lambda: odom_pub.publish(fake_odom(2.7, 2.5, 0.0)) or
-                              inbox.count["traversability/candidates"] > 0)
+    assert harness.spin_until(
+        lambda: odom_pub.publish(fake_odom(2.7, 2.5, 0.0)) or inbox.count["traversability/candidates"] > 0
+    )
     req = inbox.last["traversability/candidates"]
     assert len(req.poses) == 19
     assert harness.spin_until(lambda: "cmd_steering" in inbox.last)
@@ -238,38 +303,47 @@ def test_planner_asks_traversability_then_goes_around_the_hill_fig_4_17(harness,
     direct = int(np.argmin(np.abs(hd)))
     ok = [True] * len(hd)
     verdict_pub.publish(answer(req, ok))
-    assert harness.spin_until(lambda: planner_state(inbox) is PlannerState.FOLLOWING
-                              and "planner/intermediate_point" in inbox.last)
+    assert harness.spin_until(
+        lambda: planner_state(inbox) is PlannerState.FOLLOWING and "planner/intermediate_point" in inbox.last
+    )
     p = inbox.last["planner/intermediate_point"].point
     assert math.hypot(p.x - 4.0, p.y - 2.5) > 0.75  # not over the hill (radius 0.8 m)
     assert abs(math.degrees(math.atan2(p.y - 2.5, p.x - 2.7))) > 20
-    assert harness.spin_until(lambda: odom_pub.publish(fake_odom(2.7, 2.5, 0.0)) or
-                              inbox.last["cmd_steering"].data[0] == pytest.approx(0.05))
+    assert harness.spin_until(
+        lambda: (
+            odom_pub.publish(fake_odom(2.7, 2.5, 0.0))
+            or inbox.last["cmd_steering"].data[0] == pytest.approx(0.05)
+        )
+    )
     assert inbox.count["traversability/candidates"] == 1 and direct == 9
 
 
 def test_planner_never_takes_a_vetoed_ray_and_stops_when_none_is_safe(harness, planner):
     node, world, odom_pub, goal_pub, verdict_pub, inbox = planner
     goal_pub.publish(goal(6.5, 2.5))
-    assert harness.spin_until(lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or
-                              inbox.count["traversability/candidates"] > 0)
+    assert harness.spin_until(
+        lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or inbox.count["traversability/candidates"] > 0
+    )
     req = inbox.last["traversability/candidates"]
     _, hd = cv.candidates_from(req)
     ok = [abs(h) > 0.3 for h in hd]  # the straight rays judged unsafe
     verdict_pub.publish(answer(req, ok))
-    assert harness.spin_until(lambda: planner_state(inbox) is PlannerState.FOLLOWING
-                              and "planner/intermediate_point" in inbox.last)
+    assert harness.spin_until(
+        lambda: planner_state(inbox) is PlannerState.FOLLOWING and "planner/intermediate_point" in inbox.last
+    )
     p = inbox.last["planner/intermediate_point"].point
     assert abs(math.atan2(p.y - 2.5, p.x - 1.0)) > 0.3
     # a new scan in which nothing is safe stops the rover, with the reasons
     node.planner.point = None
-    assert harness.spin_until(lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or
-                              inbox.count["traversability/candidates"] > 1)
+    assert harness.spin_until(
+        lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or inbox.count["traversability/candidates"] > 1
+    )
     verdict_pub.publish(answer(inbox.last["traversability/candidates"], [False] * len(hd)))
     assert harness.spin_until(lambda: planner_state(inbox) is PlannerState.STOPPED)
     assert "no safe ray" in planner_status(inbox).detail and "tipped" in planner_status(inbox).detail
-    assert harness.spin_until(lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or
-                              inbox.last["cmd_steering"].data[0] == 0.0)
+    assert harness.spin_until(
+        lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or inbox.last["cmd_steering"].data[0] == 0.0
+    )
 
 
 def test_planner_bad_parameters_fail_at_start(harness):
@@ -279,28 +353,45 @@ def test_planner_bad_parameters_fail_at_start(harness):
 
 # -- traversability ---------------------------------------------------------------------------
 
+
 def test_traversability_rejects_a_tipping_candidate_and_accepts_a_flat_one(harness):
-    node = harness.add(TraversabilityNode(**harness.kw(max_roll=1.6, max_pitch=1.6, allow_side_lift=True,
-                                                       allow_interference=True)))
+    node = harness.add(
+        TraversabilityNode(
+            **harness.kw(max_roll=1.6, max_pitch=1.6, allow_side_lift=True, allow_interference=True)
+        )
+    )
     world = harness.node("world")
     tp = world.create_publisher(PointCloud2, "terrain", qos.LATCHED)
     tp.publish(cv.terrain_to_cloud(load_terrain("hill_one_side", height=0.2)))
     odom_pub = world.create_publisher(Odometry, "odom", qos.STATE_PUB)
     req_pub = world.create_publisher(PoseArray, "traversability/candidates", qos.COMMAND)
-    inbox = Inbox(world, {"traversability/verdicts": (DiagnosticArray, qos.COMMAND),
-                          "traversability/costmap": (OccupancyGrid, qos.LATCHED)})
-    assert harness.spin_until(lambda: odom_pub.publish(fake_odom(1.8, 2.5, 0.0)) or
-                              (node.terrain is not None and node.odom is not None and req_pub.get_subscription_count()))
+    inbox = Inbox(
+        world,
+        {
+            "traversability/verdicts": (DiagnosticArray, qos.COMMAND),
+            "traversability/costmap": (OccupancyGrid, qos.LATCHED),
+        },
+    )
+    assert harness.spin_until(
+        lambda: (
+            odom_pub.publish(fake_odom(1.8, 2.5, 0.0))
+            or (node.terrain is not None and node.odom is not None and req_pub.get_subscription_count())
+        )
+    )
     req = cv.candidates_msg(np.array([[4.2, 2.5], [3.0, 1.2]]), np.array([0.0, -0.9]), 3.25)
     req_pub.publish(req)
-    assert harness.spin_until(lambda: inbox.count["traversability/verdicts"] and inbox.count["traversability/costmap"],
-                              timeout=120)
+    assert harness.spin_until(
+        lambda: inbox.count["traversability/verdicts"] and inbox.count["traversability/costmap"], timeout=120
+    )
     out = inbox.last["traversability/verdicts"]
     assert out.header.stamp == req.header.stamp
     rows = verdict_rows(out)
     assert (rows[0].ok, rows[0].reason) == (False, "tipped") and out.status[0].level == DiagnosticStatus.ERROR
     assert rows[1].ok and rows[1].reason == "ok" and out.status[1].level == DiagnosticStatus.OK
-    assert [r.target for r in rows] == [pytest.approx((4.2, 2.5)), pytest.approx((3.0, 1.2))]  # in request order
+    assert [r.target for r in rows] == [
+        pytest.approx((4.2, 2.5)),
+        pytest.approx((3.0, 1.2)),
+    ]  # in request order
     grid = inbox.last["traversability/costmap"]
     assert 100 in grid.data and -1 in grid.data
 
@@ -311,6 +402,7 @@ def test_traversability_bad_parameter_fails_at_start(harness):
 
 
 # -- the three together: the look-ahead runs while the rover drives --------------------------------
+
 
 def test_the_planner_keeps_driving_while_look_ahead_verdicts_arrive(harness):
     # Simulator, planner and traversability node in one process on hill_ahead (a round hill
@@ -323,11 +415,21 @@ def test_the_planner_keeps_driving_while_look_ahead_verdicts_arrive(harness):
     probe = harness.node("probe")
     arrivals = []  # (simulated time, rover speed) when verdicts arrived
     statuses, stops = [], []
-    probe.create_subscription(DiagnosticArray, "traversability/verdicts",
-                              lambda m: arrivals.append((sim.clock, float(sim.sim.speed[0]), m)), qos.COMMAND)
-    probe.create_subscription(String, "planner/status", lambda m: statuses.append(PlannerStatus.from_msg(m)), qos.LATCHED)
-    probe.create_subscription(Float64MultiArray, "cmd_steering",
-                              lambda m: stops.append(sim.clock) if m.data[0] == 0.0 else None, qos.COMMAND)
+    probe.create_subscription(
+        DiagnosticArray,
+        "traversability/verdicts",
+        lambda m: arrivals.append((sim.clock, float(sim.sim.speed[0]), m)),
+        qos.COMMAND,
+    )
+    probe.create_subscription(
+        String, "planner/status", lambda m: statuses.append(PlannerStatus.from_msg(m)), qos.LATCHED
+    )
+    probe.create_subscription(
+        Float64MultiArray,
+        "cmd_steering",
+        lambda m: stops.append(sim.clock) if m.data[0] == 0.0 else None,
+        qos.COMMAND,
+    )
     goal = probe.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
     msg = PoseStamped()
     msg.header.frame_id = "map"

@@ -7,6 +7,7 @@ not read-only, and the node's own rules: the simulator's start pose must be one 
 rover can be placed, its ``use_sim_time`` stays false, the planner's resolution must not
 exceed its horizon), and every refusal names the parameter, the value and what is allowed.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,13 +28,28 @@ from rocker_bogie_sim.nodes.simulator import SimulatorNode
 from rocker_bogie_sim.nodes.traversability import TraversabilityNode
 
 T = ParameterType
-FIELD = {T.PARAMETER_BOOL: "bool_value", T.PARAMETER_INTEGER: "integer_value", T.PARAMETER_DOUBLE: "double_value",
-         T.PARAMETER_STRING: "string_value", T.PARAMETER_BYTE_ARRAY: "byte_array_value",
-         T.PARAMETER_BOOL_ARRAY: "bool_array_value", T.PARAMETER_INTEGER_ARRAY: "integer_array_value",
-         T.PARAMETER_DOUBLE_ARRAY: "double_array_value", T.PARAMETER_STRING_ARRAY: "string_array_value"}
-SAMPLE = {T.PARAMETER_BOOL: True, T.PARAMETER_INTEGER: 3, T.PARAMETER_DOUBLE: 0.5, T.PARAMETER_STRING: "rock",
-          T.PARAMETER_BYTE_ARRAY: [b"\x01"], T.PARAMETER_BOOL_ARRAY: [True, False], T.PARAMETER_INTEGER_ARRAY: [1, 2, 3],
-          T.PARAMETER_DOUBLE_ARRAY: [0.1, math.nan], T.PARAMETER_STRING_ARRAY: ["odom", ""]}
+FIELD = {
+    T.PARAMETER_BOOL: "bool_value",
+    T.PARAMETER_INTEGER: "integer_value",
+    T.PARAMETER_DOUBLE: "double_value",
+    T.PARAMETER_STRING: "string_value",
+    T.PARAMETER_BYTE_ARRAY: "byte_array_value",
+    T.PARAMETER_BOOL_ARRAY: "bool_array_value",
+    T.PARAMETER_INTEGER_ARRAY: "integer_array_value",
+    T.PARAMETER_DOUBLE_ARRAY: "double_array_value",
+    T.PARAMETER_STRING_ARRAY: "string_array_value",
+}
+SAMPLE = {
+    T.PARAMETER_BOOL: True,
+    T.PARAMETER_INTEGER: 3,
+    T.PARAMETER_DOUBLE: 0.5,
+    T.PARAMETER_STRING: "rock",
+    T.PARAMETER_BYTE_ARRAY: [b"\x01"],
+    T.PARAMETER_BOOL_ARRAY: [True, False],
+    T.PARAMETER_INTEGER_ARRAY: [1, 2, 3],
+    T.PARAMETER_DOUBLE_ARRAY: [0.1, math.nan],
+    T.PARAMETER_STRING_ARRAY: ["odom", ""],
+}
 
 
 def msg(name, type_, value=None):
@@ -54,15 +70,23 @@ def candidates(d, current):
             r = d.floating_point_range[0]
             lo, hi = r.from_value, r.to_value
             step = 1e-3 * max(1.0, abs(hi - lo))
-            out += [(msg(name, d.type, v), repr(v), "out of range") for v in (lo - step, hi + step, 1e308, -1e308)]
+            out += [
+                (msg(name, d.type, v), repr(v), "out of range") for v in (lo - step, hi + step, 1e308, -1e308)
+            ]
             values = [lo, hi, 0.5 * (lo + hi), 5e-324]
         else:
             values = [1e308, 5e-324]
-        out += [(msg(name, d.type, v), repr(v), None if lo <= v <= hi else "out of range")
-                for v in values] if d.floating_point_range else [(msg(name, d.type, v), repr(v), None) for v in values]
+        out += (
+            [(msg(name, d.type, v), repr(v), None if lo <= v <= hi else "out of range") for v in values]
+            if d.floating_point_range
+            else [(msg(name, d.type, v), repr(v), None) for v in values]
+        )
     elif d.type == T.PARAMETER_INTEGER:
         r = d.integer_range[0] if d.integer_range else None
-        for v in ((r.from_value - 1, r.to_value + 1, r.from_value, r.to_value) if r else ()) + (2 ** 63 - 1, -2 ** 63):
+        for v in ((r.from_value - 1, r.to_value + 1, r.from_value, r.to_value) if r else ()) + (
+            2**63 - 1,
+            -(2**63),
+        ):
             bad = r is not None and not r.from_value <= v <= r.to_value
             out.append((msg(name, d.type, v), repr(v), "out of range" if bad else None))
     elif d.type == T.PARAMETER_BOOL:
@@ -125,13 +149,17 @@ def fuzz(harness, node):
     return tried, wrong
 
 
-@pytest.mark.parametrize("make", [
-    lambda h, tmp: SimulatorNode(**h.kw(terrain="flat", real_time_factor=5.0, start_x=1.5, start_y=2.5)),
-    lambda h, tmp: PathPlannerNode(**h.kw()),
-    lambda h, tmp: TraversabilityNode(**h.kw()),
-    lambda h, tmp: BagRecorderNode(**h.kw(output=str(tmp / "rec"), topics=["odom"])),
-    lambda h, tmp: BagPlayerNode(**h.kw(bag="bags/default_mission", topics=["/none"])),
-], ids=["simulator", "path_planner", "traversability", "bag_recorder", "bag_player"])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda h, tmp: SimulatorNode(**h.kw(terrain="flat", real_time_factor=5.0, start_x=1.5, start_y=2.5)),
+        lambda h, tmp: PathPlannerNode(**h.kw()),
+        lambda h, tmp: TraversabilityNode(**h.kw()),
+        lambda h, tmp: BagRecorderNode(**h.kw(output=str(tmp / "rec"), topics=["odom"])),
+        lambda h, tmp: BagPlayerNode(**h.kw(bag="bags/default_mission", topics=["/none"])),
+    ],
+    ids=["simulator", "path_planner", "traversability", "bag_recorder", "bag_player"],
+)
 def test_every_invalid_parameter_is_refused_with_the_reason(harness, tmp_path, make, repo, monkeypatch):
     monkeypatch.chdir(repo)
     node = harness.add(make(harness, tmp_path))
@@ -146,13 +174,17 @@ def test_simulator_start_is_where_the_rover_can_stand_and_use_sim_time_stays_fal
     assert not res.successful and "start_x" in res.reason  # outside the declared range now
     res = node.set_parameters([Parameter("start_x", value=0.2)])[0]  # inside it, but not at this heading
     assert not res.successful
-    assert "'start_x' = 0.2" in res.reason and "cannot be placed" in res.reason and "off the map" in res.reason
+    assert (
+        "'start_x' = 0.2" in res.reason and "cannot be placed" in res.reason and "off the map" in res.reason
+    )
     assert "allowed" in res.reason
     assert node.get_parameter("start_x").value == 1.5
     d = node.describe_parameter("start_x").floating_point_range[0]
     flat = load_terrain("flat")
     assert 0.0 < d.from_value and d.to_value < flat.bounds[1]  # the declared range is inside the map
-    with pytest.raises(RockerBogieError):  # the declared range's edge: no heading puts all six tires on the map
+    with pytest.raises(
+        RockerBogieError
+    ):  # the declared range's edge: no heading puts all six tires on the map
         place(load_vehicle("rocky3"), flat, d.from_value - 1e-3, 2.5, math.pi / 2)
     assert node.set_parameters([Parameter("start_x", value=2.0)])[0].successful
     res = node.set_parameters([Parameter("use_sim_time", value=True)])[0]
@@ -166,7 +198,9 @@ def test_planner_parameters_set_at_run_time_take_effect_and_are_checked_together
     node = harness.add(PathPlannerNode(**harness.kw(horizon=2.0, resolution=0.1)))
     res = node.set_parameters([Parameter("resolution", value=3.0)])[0]
     assert not res.successful and "must not exceed the horizon 2 m" in res.reason
-    assert node.set_parameters_atomically([Parameter("horizon", value=4.0), Parameter("resolution", value=3.0)]).successful
+    assert node.set_parameters_atomically(
+        [Parameter("horizon", value=4.0), Parameter("resolution", value=3.0)]
+    ).successful
     assert (node.params.horizon, node.params.resolution) == (4.0, 3.0)
     assert node.set_parameters([Parameter("view_angle_deg", value=30.0)])[0].successful
     assert node.params.view_angle == pytest.approx(math.radians(30.0))

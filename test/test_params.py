@@ -1,4 +1,5 @@
 """Vehicle parameters and mass properties: presets, validation, hand-worked masses (Eq. 3.1-3.7)."""
+
 import math
 
 import numpy as np
@@ -20,7 +21,16 @@ def test_presets_exist_and_match_table_5_2():
 
 def test_recommended_design_is_table_5_3_on_top_of_rocky3():
     p, q = load_vehicle("rocky3"), load_vehicle("chottiner_1992_recommended")
-    assert (q.b, q.d1, q.d2, q.e, q.w_t, q.track, q.stop_min, q.stop_max) == (0.120, 0.150, 0.174, 0.085, 0.075, 0.40, -0.5, 0.5)
+    assert (q.b, q.d1, q.d2, q.e, q.w_t, q.track, q.stop_min, q.stop_max) == (
+        0.120,
+        0.150,
+        0.174,
+        0.085,
+        0.075,
+        0.40,
+        -0.5,
+        0.5,
+    )
     assert (q.a, q.r, q.m_B, q.m_w, q.g) == (p.a, p.r, p.m_B, p.m_w, p.g)
     assert q.name == "chottiner_1992_recommended"
 
@@ -28,12 +38,16 @@ def test_recommended_design_is_table_5_3_on_top_of_rocky3():
 def test_mass_properties_by_hand():
     p = load_vehicle("rocky3")
     m = mass_properties(p)
-    a_s = 0.0254 ** 2 - (0.0254 - 2 * 0.00317) ** 2  # Eq. 3.1
+    a_s = 0.0254**2 - (0.0254 - 2 * 0.00317) ** 2  # Eq. 3.1
     assert tube_area(p.s, p.t_s) == pytest.approx(a_s)
     m_e = 2710 * 0.0937 * a_s
     m_ab = 2710 * (0.159 + 0.0953 - 2 * 0.0254) * a_s
     m_d = 2710 * (0.124 + 0.200 - 0.0254) * a_s
-    assert m.member_e == pytest.approx(m_e) and m.member_ab == pytest.approx(m_ab) and m.member_d == pytest.approx(m_d)
+    assert (
+        m.member_e == pytest.approx(m_e)
+        and m.member_ab == pytest.approx(m_ab)
+        and m.member_d == pytest.approx(m_d)
+    )
     m12 = 2 * 0.3 + 2 * m_e + m_ab  # Eq. 3.2
     mL = 0.3 + m_e + m_d  # Eq. 3.4
     assert m.bogie.mass == pytest.approx(m12)
@@ -47,13 +61,20 @@ def test_mass_properties_by_hand():
     assert m.bogie.cg == pytest.approx([x_cg, 0.0, z_cg])
     # Body box, Eq. 3.7 (thesis x roll, y yaw, z pitch -> ours x, z, y).
     w, l, h = p.body_width, p.body_length, p.body_height
-    assert np.diag(m.body.inertia_cg) == pytest.approx([2.0 / 12 * (w * w + h * h), 2.0 / 12 * (h * h + l * l), 2.0 / 12 * (w * w + l * l)])
+    assert np.diag(m.body.inertia_cg) == pytest.approx(
+        [2.0 / 12 * (w * w + h * h), 2.0 / 12 * (h * h + l * l), 2.0 / 12 * (w * w + l * l)]
+    )
     # Wheel about its axle, Eq. 3.6: I_w = m r^2 / 2 is part of the bogie's pitch inertia about its pivot.
     i_pitch_pivot = m.bogie.inertia_pivot[1, 1]
-    i_w = 0.5 * 0.3 * p.r ** 2
-    expected = (2 * i_w + 0.3 * (2 * e * e + a * a + b * b)
-                + 2 * m_e * (e * e + s * s) / 12 + m_e * ((a - s / 2) ** 2 + (b - s / 2) ** 2 + 2 * (e / 2) ** 2)
-                + m_ab * ((a + b - 2 * s) ** 2 + s * s) / 12 + m_ab * (((a - b) / 2) ** 2 + (s / 2) ** 2))
+    i_w = 0.5 * 0.3 * p.r**2
+    expected = (
+        2 * i_w
+        + 0.3 * (2 * e * e + a * a + b * b)
+        + 2 * m_e * (e * e + s * s) / 12
+        + m_e * ((a - s / 2) ** 2 + (b - s / 2) ** 2 + 2 * (e / 2) ** 2)
+        + m_ab * ((a + b - 2 * s) ** 2 + s * s) / 12
+        + m_ab * (((a - b) / 2) ** 2 + (s / 2) ** 2)
+    )
     assert i_pitch_pivot == pytest.approx(expected)
 
 
@@ -67,7 +88,9 @@ def test_total_inertia_at_zero_angles_is_symmetric_and_positive():
     # Left-right symmetry: no xy or yz product of inertia.
     assert abs(I[0, 1]) < 1e-12 and abs(I[1, 2]) < 1e-12
     # Batched: a leading axis of angles.
-    Ib = m.total_inertia(np.zeros(4), np.linspace(-.1, .1, 4), np.zeros(4), np.zeros(4), np.zeros(4), p.d1, p.half_track)
+    Ib = m.total_inertia(
+        np.zeros(4), np.linspace(-0.1, 0.1, 4), np.zeros(4), np.zeros(4), np.zeros(4), p.d1, p.half_track
+    )
     assert Ib.shape == (4, 3, 3)
 
 
@@ -80,17 +103,20 @@ def test_overrides_and_base(tmp_path):
     assert q.name == "wide" and q.track == 0.5 and q.a == 0.159
 
 
-@pytest.mark.parametrize("field, value, words", [
-    ("b", float("nan"), "finite"),
-    ("r", -0.05, "(0, 5]"),
-    ("m_B", 0.0, "(0, 10000]"),
-    ("stop_max", 2.0, "[0, 1.5708]"),
-    ("stop_min", 0.1, "[-1.5708, 0]"),
-    ("steering", "tank", "six_wheel"),
-    ("t_s", 0.02, "s/2"),
-    ("w_t", 0.3, "track"),
-    ("a", "wide", "a number"),
-])
+@pytest.mark.parametrize(
+    "field, value, words",
+    [
+        ("b", float("nan"), "finite"),
+        ("r", -0.05, "(0, 5]"),
+        ("m_B", 0.0, "(0, 10000]"),
+        ("stop_max", 2.0, "[0, 1.5708]"),
+        ("stop_min", 0.1, "[-1.5708, 0]"),
+        ("steering", "tank", "six_wheel"),
+        ("t_s", 0.02, "s/2"),
+        ("w_t", 0.3, "track"),
+        ("a", "wide", "a number"),
+    ],
+)
 def test_bad_values_name_the_field(field, value, words):
     with pytest.raises(ParameterError) as exc:
         load_vehicle("rocky3", {field: value})

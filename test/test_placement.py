@@ -1,4 +1,5 @@
 """Placement on terrain (Sec. 2.3) and static contact forces at rest (Sec. 3.1), by hand."""
+
 import numpy as np
 import pytest
 
@@ -16,9 +17,15 @@ LIGHT = load_vehicle("rocky3", {"rho": 1e-9, "m_w": 1e-9})
 
 
 def tilted(slope_x_deg=0.0, slope_y_deg=0.0):
-    return specified_terrain({"size": [5, 5], "resolution": 0.1,
-                              "features": [{"type": "tilt", "slope_x_deg": slope_x_deg, "slope_y_deg": slope_y_deg,
-                                            "x0": 2.5, "y0": 2.5}]})
+    return specified_terrain(
+        {
+            "size": [5, 5],
+            "resolution": 0.1,
+            "features": [
+                {"type": "tilt", "slope_x_deg": slope_x_deg, "slope_y_deg": slope_y_deg, "x0": 2.5, "y0": 2.5}
+            ],
+        }
+    )
 
 
 def solve_side(a_cols, rhs):
@@ -49,8 +56,10 @@ def test_flat_ground_static_forces_by_hand():
     m_b, m_r = 2 * m_w + 2 * m_e + m_ab, m_w + m_e + m_d
     x_b = (m_w * (a - b) + m_e * ((a - s / 2) - (b - s / 2)) + m_ab * (a - b) / 2) / m_b
     x_r = (m_w * -d2 + m_e * -(d2 - s / 2) + m_d * (d1 - d2) / 2) / m_r
-    Vf, Vm, Vr = solve_side([[1, 1, 1], [a, -b, 0], [d1 + a, d1 - b, -d2]],
-                            [W / 2, m_b * g * x_b, g * (m_b * (d1 + x_b) + m_r * x_r)])
+    Vf, Vm, Vr = solve_side(
+        [[1, 1, 1], [a, -b, 0], [d1 + a, d1 - b, -d2]],
+        [W / 2, m_b * g * x_b, g * (m_b * (d1 + x_b) + m_r * x_r)],
+    )
     assert f.normal_force[:3] == pytest.approx([Vf, Vm, Vr], rel=1e-9)
     assert f.normal_force[3:] == pytest.approx([Vf, Vm, Vr], rel=1e-9)
     assert np.allclose(f.tractive_force, 0.0) and np.allclose(f.lateral_force, 0.0)
@@ -135,8 +144,14 @@ def test_every_tire_touches_and_none_penetrates_on_rough_terrain():
     assert res.ok.all()
     assert np.abs(res.contact.clearance).max() < 1e-8
     # An independent, finer scan of every rim: the lowest point is on the terrain, never below it.
-    fine = scan_contacts(t, res.kinematics.wheel_centres, res.kinematics.wheel_heading, res.kinematics.wheel_up,
-                         ROCKY.r, step=np.radians(0.1))
+    fine = scan_contacts(
+        t,
+        res.kinematics.wheel_centres,
+        res.kinematics.wheel_heading,
+        res.kinematics.wheel_up,
+        ROCKY.r,
+        step=np.radians(0.1),
+    )
     assert fine.clearance.min() > -2e-6 and np.abs(fine.clearance).max() < 2e-6
     # The differential: the right rocker is the mirror of the left.
     assert np.allclose(res.config.joints()[..., 1], -res.config.joints()[..., 0])

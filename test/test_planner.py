@@ -1,5 +1,6 @@
 """Horizon-slope-scan planner (thesis Sec. 4.4): ray geometry, Eq. 4.43-4.45 by hand, the
 Fig. 4.17 situation, and the planner driving the model rover around a hill (no ROS)."""
+
 import math
 
 import numpy as np
@@ -28,8 +29,10 @@ def test_headings_cover_the_view_in_5_degree_steps_plus_the_direct_line():
 
 def test_roughness_is_the_average_absolute_slope_eq_4_43_and_ct_adds_eq_4_44():
     # A plane rising 10 deg along x: along heading xi the slope is tan(10 deg) |cos xi|.
-    t = specified_terrain({"size": [10, 10], "resolution": 0.1,
-                           "features": [{"type": "tilt", "slope_x_deg": 10.0}]}, name="tilt")
+    t = specified_terrain(
+        {"size": [10, 10], "resolution": 0.1, "features": [{"type": "tilt", "slope_x_deg": 10.0}]},
+        name="tilt",
+    )
     prm = PlannerParams(view_angle=math.radians(90), horizon=2.0, resolution=0.1, central_tendency=0.15)
     s = scan_rays(t, (5.0, 5.0), (8.0, 5.0), prm, width=0.25)
     expect = math.tan(math.radians(10)) * np.abs(np.cos(s.heading))

@@ -1,6 +1,7 @@
 """The planner's status, the verdicts and the telemetry on the wire (ros/protocol.py): the texts
 and keys the nodes have always sent parse to the right values and format back unchanged, what
 another sender leaves out or garbles is refused by name. No ROS graph needed."""
+
 import math
 
 import numpy as np
@@ -15,8 +16,16 @@ from rocker_bogie_sim.model.params import WHEEL_NAMES, load_vehicle
 from rocker_bogie_sim.model.simulator import STATUS, Simulator
 from rocker_bogie_sim.model.terrain import load_terrain
 from rocker_bogie_sim.ros import conversions as cv
-from rocker_bogie_sim.ros.protocol import (PlannerState, PlannerStatus, ProtocolError, RoverStatus, Telemetry,
-                                           VerdictRow, verdict_rows, verdicts_msg)
+from rocker_bogie_sim.ros.protocol import (
+    PlannerState,
+    PlannerStatus,
+    ProtocolError,
+    RoverStatus,
+    Telemetry,
+    VerdictRow,
+    verdict_rows,
+    verdicts_msg,
+)
 
 S = PlannerState
 
@@ -24,10 +33,18 @@ S = PlannerState
 TEXTS = [
     ("idle: waiting for the terrain and a goal", S.IDLE, "waiting for the terrain and a goal"),
     ("planning: goal (6.500, 2.500) accepted", S.PLANNING, "goal (6.500, 2.500) accepted"),
-    ("planning: 19 rays sent to the traversability node", S.PLANNING, "19 rays sent to the traversability node"),
+    (
+        "planning: 19 rays sent to the traversability node",
+        S.PLANNING,
+        "19 rays sent to the traversability node",
+    ),
     ("following ray -30 deg to (4.14, 1.50), plan 2", S.FOLLOWING, "ray -30 deg to (4.14, 1.50), plan 2"),
     ("homing wheel one on the goal (6.50, 2.50)", S.HOMING, "wheel one on the goal (6.50, 2.50)"),
-    ("arrived: wheel one at (6.407, 2.467) after 4 plans", S.ARRIVED, "wheel one at (6.407, 2.467) after 4 plans"),
+    (
+        "arrived: wheel one at (6.407, 2.467) after 4 plans",
+        S.ARRIVED,
+        "wheel one at (6.407, 2.467) after 4 plans",
+    ),
     ("stopped: no safe ray (19 tipped)", S.STOPPED, "no safe ray (19 tipped)"),
     ("goal refused: frame 'base_link' is not 'map'", S.REFUSED, "frame 'base_link' is not 'map'"),
     ("arrived", S.ARRIVED, ""),
@@ -65,6 +82,7 @@ def test_a_text_that_names_no_state_is_refused(text):
 
 # -- verdicts ------------------------------------------------------------------------------------
 
+
 def test_verdicts_go_in_request_order_with_the_keys_they_always_had():
     t = load_terrain("flat")
     pts = np.array([[3.0, 2.5], [9.0, 2.5]])  # the second beyond the map
@@ -72,22 +90,50 @@ def test_verdicts_go_in_request_order_with_the_keys_they_always_had():
     req = cv.candidates_msg(pts, np.array([0.0, 0.1]), 12.5)
     back_pts, back_hd = cv.candidates_from(req)
     assert np.allclose(back_pts, pts) and np.allclose(back_hd, [0.0, 0.1])
-    rows = [VerdictRow.from_verdict(v, back_hd[k], back_pts[k], start=(1.5, 2.5, 0.0), start_time=4.0, age=1.25,
-                                    wall=0.5) for k, v in enumerate(res.verdicts)]
+    rows = [
+        VerdictRow.from_verdict(
+            v, back_hd[k], back_pts[k], start=(1.5, 2.5, 0.0), start_time=4.0, age=1.25, wall=0.5
+        )
+        for k, v in enumerate(res.verdicts)
+    ]
     msg = verdicts_msg(rows, req.header)
     assert msg.header.stamp == req.header.stamp
     assert [st.name for st in msg.status] == ["candidate/0", "candidate/1"]
     assert [st.level for st in msg.status] == [DiagnosticStatus.OK, DiagnosticStatus.ERROR]
     assert [st.message for st in msg.status] == ["ok", "beyond_horizon"]
     assert [kv.key for kv in msg.status[0].values] == [
-        "ok", "reason", "heading_rad", "target_x_m", "target_y_m", "start_x_m", "start_y_m", "start_yaw_rad",
-        "start_time_s", "age_s", "wall_s", "time_s", "energy_J", "distance_m", "max_roll_rad", "max_pitch_rad",
-        "lateral_slip_m", "final_distance_m", "max_steering_rad"]
+        "ok",
+        "reason",
+        "heading_rad",
+        "target_x_m",
+        "target_y_m",
+        "start_x_m",
+        "start_y_m",
+        "start_yaw_rad",
+        "start_time_s",
+        "age_s",
+        "wall_s",
+        "time_s",
+        "energy_J",
+        "distance_m",
+        "max_roll_rad",
+        "max_pitch_rad",
+        "lateral_slip_m",
+        "final_distance_m",
+        "max_steering_rad",
+    ]
     values = {kv.key: kv.value for kv in msg.status[1].values}
-    assert (values["ok"], values["reason"], values["target_x_m"], values["heading_rad"]) == ("false", "beyond_horizon",
-                                                                                               "9", "0.1")
+    assert (values["ok"], values["reason"], values["target_x_m"], values["heading_rad"]) == (
+        "false",
+        "beyond_horizon",
+        "9",
+        "0.1",
+    )
     back = verdict_rows(msg)
-    assert [(r.ok, r.reason, r.target) for r in back] == [(True, "ok", (3.0, 2.5)), (False, "beyond_horizon", (9.0, 2.5))]
+    assert [(r.ok, r.reason, r.target) for r in back] == [
+        (True, "ok", (3.0, 2.5)),
+        (False, "beyond_horizon", (9.0, 2.5)),
+    ]
     assert back[0].time_s == pytest.approx(res.verdicts[0].time, rel=1e-5)
     assert back[0].age_s == 1.25 and back[0].start_time_s == 4.0 and len(back[0].max_steering_rad) == 6
     assert back[1].final_distance_m == math.inf  # never ran: no distance reached
@@ -100,7 +146,9 @@ def status(name, **values):
 def test_a_verdict_with_only_ok_and_reason_parses_and_a_garbled_one_is_refused_by_key():
     row = VerdictRow.from_status(status("candidate/0", ok="true", reason="ok"))
     assert row.ok and row.reason == "ok" and row.target is None and row.age_s is None
-    with pytest.raises(ProtocolError, match=r"verdict 'candidate/0': 'ok' = 'maybe', expected 'true' or 'false'"):
+    with pytest.raises(
+        ProtocolError, match=r"verdict 'candidate/0': 'ok' = 'maybe', expected 'true' or 'false'"
+    ):
         VerdictRow.from_status(status("candidate/0", ok="maybe", reason="ok"))
     with pytest.raises(ProtocolError, match=r"verdict 'candidate/3': 'target_x_m' = 'x' is not a number"):
         VerdictRow.from_status(status("candidate/3", ok="false", reason="tipped", target_x_m="x"))
@@ -110,9 +158,14 @@ def test_a_verdict_with_only_ok_and_reason_parses_and_a_garbled_one_is_refused_b
 
 # -- telemetry -----------------------------------------------------------------------------------
 
+
 def test_rover_status_names_every_model_status_and_paused():
     assert {s.value for s in RoverStatus} == set(STATUS.values()) | {"paused"}
-    assert {s for s in RoverStatus if s.failed} == {RoverStatus.TIPPED, RoverStatus.STALLED, RoverStatus.OFF_MAP}
+    assert {s for s in RoverStatus if s.failed} == {
+        RoverStatus.TIPPED,
+        RoverStatus.STALLED,
+        RoverStatus.OFF_MAP,
+    }
 
 
 def test_telemetry_parses_to_the_values_of_the_record_it_was_made_from():
@@ -123,7 +176,12 @@ def test_telemetry_parses_to_the_values_of_the_record_it_was_made_from():
         sim.step()
     rec = sim.record(as_dict=False)
     pts = sim.contact.point
-    extra = {"real_time_factor": 12.5, "received_commands": 7, "watchdog": "braked", "watchdog_stop_time_s": math.nan}
+    extra = {
+        "real_time_factor": 12.5,
+        "received_commands": 7,
+        "watchdog": "braked",
+        "watchdog_stop_time_s": math.nan,
+    }
     msg = cv.telemetry(rec, "running", ["stop_hit"], ["rock"] * 6, pts, extra)
     tel = Telemetry.from_msg(msg)
     r = tel.rover
@@ -139,17 +197,38 @@ def test_telemetry_parses_to_the_values_of_the_record_it_was_made_from():
         assert wheel.contact == pytest.approx(tuple(pts[0, w]), rel=1e-5) and wheel.soil == "rock"
 
 
-@pytest.mark.parametrize("msg, match", [
-    (DiagnosticArray(), "the first status is not 'rover'"),
-    (DiagnosticArray(status=[status("rover")]), "'status' = None"),
-    (DiagnosticArray(status=[status("rover", status="running", time_s="abc")]), "'time_s' = 'abc' is not a number"),
-    (DiagnosticArray(status=[status("rover", status="flying")]), "'status' = 'flying', expected one of running"),
-    (None, r"statuses \['wheel/front_left'\] after 'rover', expected wheel/<name> for front_left, middle_left"),
-])
+@pytest.mark.parametrize(
+    "msg, match",
+    [
+        (DiagnosticArray(), "the first status is not 'rover'"),
+        (DiagnosticArray(status=[status("rover")]), "'status' = None"),
+        (
+            DiagnosticArray(status=[status("rover", status="running", time_s="abc")]),
+            "'time_s' = 'abc' is not a number",
+        ),
+        (
+            DiagnosticArray(status=[status("rover", status="flying")]),
+            "'status' = 'flying', expected one of running",
+        ),
+        (
+            None,
+            r"statuses \['wheel/front_left'\] after 'rover', expected wheel/<name> for front_left, middle_left",
+        ),
+    ],
+)
 def test_telemetry_that_is_not_the_simulators_is_refused_by_key(msg, match):
     if msg is None:  # the rover's values complete, one wheel only
-        values = dict(status="running", time_s="1", speed_mps="0", power_W="0", work_J="0", energy_J="0",
-                      distance_m="0", roll_rad="0", pitch_rad="0")
+        values = dict(
+            status="running",
+            time_s="1",
+            speed_mps="0",
+            power_W="0",
+            work_J="0",
+            energy_J="0",
+            distance_m="0",
+            roll_rad="0",
+            pitch_rad="0",
+        )
         msg = DiagnosticArray(status=[status("rover", **values), status("wheel/front_left")])
     with pytest.raises(ProtocolError, match=match):
         Telemetry.from_msg(msg)

@@ -7,6 +7,7 @@ empty and unknown names) and malformed messages on every topic they take, and ch
 every request is answered with a reason that names the parameter, and that each node is
 still running and still publishing or answering afterwards. Bounded waits, no sleeps.
 """
+
 from __future__ import annotations
 
 import math
@@ -22,8 +23,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
-from rcl_interfaces.srv import (DescribeParameters, GetParameters, GetParameterTypes, ListParameters, SetParameters,
-                                SetParametersAtomically)
+from rcl_interfaces.srv import (
+    DescribeParameters,
+    GetParameters,
+    GetParameterTypes,
+    ListParameters,
+    SetParameters,
+    SetParametersAtomically,
+)
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import Float64MultiArray, String
 from type_description_interfaces.srv import GetTypeDescription
@@ -123,23 +130,39 @@ class Prober:
 
 def bad_cloud(kind: str) -> PointCloud2:
     if kind == "fields":
-        return PointCloud2(height=2, width=2, fields=[PointField(name="q", offset=0, datatype=PointField.FLOAT32, count=1)],
-                           point_step=4, row_step=8, data=bytes(16))
+        return PointCloud2(
+            height=2,
+            width=2,
+            fields=[PointField(name="q", offset=0, datatype=PointField.FLOAT32, count=1)],
+            point_step=4,
+            row_step=8,
+            data=bytes(16),
+        )
     if kind == "size":  # the right layout, the wrong amount of data
-        fields = [PointField(name=n, offset=8 * k, datatype=PointField.FLOAT64, count=1) for k, n in enumerate("xyz")]
+        fields = [
+            PointField(name=n, offset=8 * k, datatype=PointField.FLOAT64, count=1)
+            for k, n in enumerate("xyz")
+        ]
         fields.append(PointField(name="soil", offset=24, datatype=PointField.UINT8, count=1))
         return PointCloud2(height=3, width=3, fields=fields, point_step=32, row_step=96, data=bytes(100))
     arr = np.zeros((2, 2, 4))  # NaN coordinates
     arr[...] = math.nan
-    fields = [PointField(name=n, offset=8 * k, datatype=PointField.FLOAT64, count=1) for k, n in enumerate("xyz")]
+    fields = [
+        PointField(name=n, offset=8 * k, datatype=PointField.FLOAT64, count=1) for k, n in enumerate("xyz")
+    ]
     fields.append(PointField(name="soil", offset=24, datatype=PointField.UINT8, count=1))
-    return PointCloud2(height=2, width=2, fields=fields, point_step=32, row_step=64, data=arr.astype("<f8").tobytes())
+    return PointCloud2(
+        height=2, width=2, fields=fields, point_step=32, row_step=64, data=arr.astype("<f8").tobytes()
+    )
 
 
 def bad_odoms() -> list[Odometry]:
     out = []
-    for pos, quat in (((math.nan, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)), ((1.0, 2.0, 0.1), (0.0, 0.0, 0.0, 0.0)),
-                      ((math.inf, 1e308, -1e308), (math.nan, 0.0, 0.0, 1.0))):
+    for pos, quat in (
+        ((math.nan, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
+        ((1.0, 2.0, 0.1), (0.0, 0.0, 0.0, 0.0)),
+        ((math.inf, 1e308, -1e308), (math.nan, 0.0, 0.0, 1.0)),
+    ):
         od = Odometry()
         od.header.frame_id = "odom"
         od.pose.pose.position.x, od.pose.pose.position.y, od.pose.pose.position.z = pos
@@ -155,18 +178,56 @@ def nodes(harness, tmp_path):
     mission_ns = ns + "_m"
     procs = Processes(tmp_path)
     ros = ["--ros-args", "-r", f"__ns:=/{ns}"]
-    procs.start("simulator", [str(BIN / "simulator"), *ros, "-p", "terrain:=flat", "-p", "real_time_factor:=5.0"])
+    procs.start(
+        "simulator", [str(BIN / "simulator"), *ros, "-p", "terrain:=flat", "-p", "real_time_factor:=5.0"]
+    )
     procs.start("path_planner", [str(BIN / "path_planner"), *ros, "-p", "use_sim_time:=true"])
     procs.start("traversability", [str(BIN / "traversability"), *ros, "-p", "use_sim_time:=true"])
-    procs.start("bag_recorder", [str(BIN / "bag_recorder"), *ros, "-p", f"output:={tmp_path / 'rec'}",
-                                 "-p", "topics:=['odom']"])
-    procs.start("bag_player", [str(BIN / "bag_player"), *ros, "-p", f"bag:={REPO / 'bags' / 'default_mission'}",
-                               "-p", "topics:=['/odom']", "-p", "clock:=false", "-p", f"prefix:={ns}/replay",
-                               "-p", "loop:=true", "-p", "exit_when_done:=false"])
+    procs.start(
+        "bag_recorder",
+        [str(BIN / "bag_recorder"), *ros, "-p", f"output:={tmp_path / 'rec'}", "-p", "topics:=['odom']"],
+    )
+    procs.start(
+        "bag_player",
+        [
+            str(BIN / "bag_player"),
+            *ros,
+            "-p",
+            f"bag:={REPO / 'bags' / 'default_mission'}",
+            "-p",
+            "topics:=['/odom']",
+            "-p",
+            "clock:=false",
+            "-p",
+            f"prefix:={ns}/replay",
+            "-p",
+            "loop:=true",
+            "-p",
+            "exit_when_done:=false",
+        ],
+    )
     # the mission starts its own three nodes, in a namespace of their own; a far goal, no look-ahead
-    procs.start("mission", [str(BIN / "mission"), "--namespace", mission_ns, "--terrain", "flat", "--goal", "4.5", "2.5",
-                            "--real-time-factor", "1", "--timeout", "600",
-                            "--planner-param", "use_traversability:=false", "--planner-param", "speed:=0.01"])
+    procs.start(
+        "mission",
+        [
+            str(BIN / "mission"),
+            "--namespace",
+            mission_ns,
+            "--terrain",
+            "flat",
+            "--goal",
+            "4.5",
+            "2.5",
+            "--real-time-factor",
+            "1",
+            "--timeout",
+            "600",
+            "--planner-param",
+            "use_traversability:=false",
+            "--planner-param",
+            "speed:=0.01",
+        ],
+    )
     try:
         yield procs, ns, mission_ns
     finally:
@@ -179,15 +240,28 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
     watch = harness.node("watch")
     seen = {"odom": 0, "replay": 0, "telemetry": None, "status": []}
     watch.create_subscription(Odometry, "odom", lambda m: seen.update(odom=seen["odom"] + 1), qos.STATE_SUB)
-    watch.create_subscription(Odometry, "replay/odom", lambda m: seen.update(replay=seen["replay"] + 1), qos.STATE_SUB)
+    watch.create_subscription(
+        Odometry, "replay/odom", lambda m: seen.update(replay=seen["replay"] + 1), qos.STATE_SUB
+    )
     watch.create_subscription(DiagnosticArray, "telemetry", lambda m: seen.update(telemetry=m), qos.STATE_SUB)
-    every_status = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    watch.create_subscription(String, "planner/status", lambda m: seen["status"].append(PlannerStatus.from_msg(m)),
-                              every_status)
-    assert harness.spin_until(lambda: seen["odom"] and seen["replay"] and seen["telemetry"] is not None, timeout=90)
+    every_status = QoSProfile(
+        depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+    )
+    watch.create_subscription(
+        String, "planner/status", lambda m: seen["status"].append(PlannerStatus.from_msg(m)), every_status
+    )
+    assert harness.spin_until(
+        lambda: seen["odom"] and seen["replay"] and seen["telemetry"] is not None, timeout=90
+    )
 
-    real = {"simulator": "real_time_factor", "path_planner": "horizon", "traversability": "max_roll",
-            "bag_recorder": "chunk_size", "bag_player": "rate", "mission": "use_sim_time"}
+    real = {
+        "simulator": "real_time_factor",
+        "path_planner": "horizon",
+        "traversability": "max_roll",
+        "bag_recorder": "chunk_size",
+        "bag_player": "rate",
+        "mission": "use_sim_time",
+    }
     for name, declared in real.items():
         fq = f"/{mns}/mission" if name == "mission" else f"/{ns}/{name}"
         bad = malformed_sets(declared)
@@ -197,33 +271,58 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
             assert not r.successful, (name, msg)
             assert f"parameter '{msg.name}'" in r.reason, (name, r.reason)
         assert "value type 99 is not a parameter type" in res.results[0].reason
-        res = probe.call(SetParametersAtomically, f"{fq}/set_parameters_atomically",
-                         SetParametersAtomically.Request(parameters=[param(declared, 99), param("use_sim_time", 99)]))
+        res = probe.call(
+            SetParametersAtomically,
+            f"{fq}/set_parameters_atomically",
+            SetParametersAtomically.Request(parameters=[param(declared, 99), param("use_sim_time", 99)]),
+        )
         assert not res.result.successful and "type 99" in res.result.reason
-        res = probe.call(DescribeParameters, f"{fq}/describe_parameters", DescribeParameters.Request(names=["nope", ""]))
+        res = probe.call(
+            DescribeParameters, f"{fq}/describe_parameters", DescribeParameters.Request(names=["nope", ""])
+        )
         assert list(res.descriptors) == []
         res = probe.call(GetParameters, f"{fq}/get_parameters", GetParameters.Request(names=["", "nope"]))
         assert list(res.values) == []
-        res = probe.call(GetParameterTypes, f"{fq}/get_parameter_types", GetParameterTypes.Request(names=["nope"]))
+        res = probe.call(
+            GetParameterTypes, f"{fq}/get_parameter_types", GetParameterTypes.Request(names=["nope"])
+        )
         assert list(res.types) == []
-        res = probe.call(ListParameters, f"{fq}/list_parameters",
-                         ListParameters.Request(prefixes=["", "/", "no.such"], depth=2 ** 64 - 1))
+        res = probe.call(
+            ListParameters,
+            f"{fq}/list_parameters",
+            ListParameters.Request(prefixes=["", "/", "no.such"], depth=2**64 - 1),
+        )
         assert res is not None
-        res = probe.call(GetTypeDescription, f"{fq}/get_type_description",
-                         GetTypeDescription.Request(type_name="no_such/msg/Type", type_hash="RIHS01_zz"))
+        res = probe.call(
+            GetTypeDescription,
+            f"{fq}/get_type_description",
+            GetTypeDescription.Request(type_name="no_such/msg/Type", type_hash="RIHS01_zz"),
+        )
         assert not res.successful
     # the topics each node takes
-    pub = {t: watch.create_publisher(typ, t, profile) for t, typ, profile in (
-        ("cmd_vel", Twist, qos.COMMAND), ("cmd_steering", Float64MultiArray, qos.COMMAND),
-        ("goal_pose", PoseStamped, qos.COMMAND), ("terrain", PointCloud2, qos.LATCHED),
-        ("traversability/candidates", PoseArray, qos.COMMAND), ("traversability/verdicts", DiagnosticArray, qos.COMMAND),
-        ("joint_states", JointState, qos.STATE_PUB))}
+    pub = {
+        t: watch.create_publisher(typ, t, profile)
+        for t, typ, profile in (
+            ("cmd_vel", Twist, qos.COMMAND),
+            ("cmd_steering", Float64MultiArray, qos.COMMAND),
+            ("goal_pose", PoseStamped, qos.COMMAND),
+            ("terrain", PointCloud2, qos.LATCHED),
+            ("traversability/candidates", PoseArray, qos.COMMAND),
+            ("traversability/verdicts", DiagnosticArray, qos.COMMAND),
+            ("joint_states", JointState, qos.STATE_PUB),
+        )
+    }
     odom_pub = watch.create_publisher(Odometry, "odom", qos.STATE_PUB)  # beside the simulator's own
     mission_tel = watch.create_publisher(DiagnosticArray, f"/{mns}/telemetry", qos.STATE_PUB)
     clock_pub = watch.create_publisher(Clock, "/clock", qos.CLOCK)  # nodes on use_sim_time take it
-    assert harness.spin_until(lambda: all(p.get_subscription_count() for p in pub.values())
-                              and odom_pub.get_subscription_count() >= 2 and mission_tel.get_subscription_count()
-                              and clock_pub.get_subscription_count() >= 2)
+    assert harness.spin_until(
+        lambda: (
+            all(p.get_subscription_count() for p in pub.values())
+            and odom_pub.get_subscription_count() >= 2
+            and mission_tel.get_subscription_count()
+            and clock_pub.get_subscription_count() >= 2
+        )
+    )
     tel0 = Telemetry.from_msg(seen["telemetry"]).rover
     for v, w in ((math.nan, 0.0), (math.inf, 0.0), (-1.0, 0.0), (1e308, 1e308), (0.05, math.nan)):
         t = Twist()
@@ -246,24 +345,48 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
     nan.poses[0].position.x = math.nan
     for req in (PoseArray(), nan, many):
         pub["traversability/candidates"].publish(req)
-    garbage = DiagnosticArray(status=[DiagnosticStatus(name="candidate/0", values=[KeyValue(key="ok", value="maybe"),
-                                                                                     KeyValue(key="target_x_m", value="x")])])
+    garbage = DiagnosticArray(
+        status=[
+            DiagnosticStatus(
+                name="candidate/0",
+                values=[KeyValue(key="ok", value="maybe"), KeyValue(key="target_x_m", value="x")],
+            )
+        ]
+    )
     pub["traversability/verdicts"].publish(garbage)
     clock_pub.publish(Clock(clock=Time(sec=-5)))  # rclpy's time source raises ValueError on it
-    for tel in (DiagnosticArray(), DiagnosticArray(status=[DiagnosticStatus(name="rover")]),
-                DiagnosticArray(status=[DiagnosticStatus(name="rover", values=[KeyValue(key="time_s", value="abc")]),
-                                        DiagnosticStatus(name="wheel/front_left")])):
+    for tel in (
+        DiagnosticArray(),
+        DiagnosticArray(status=[DiagnosticStatus(name="rover")]),
+        DiagnosticArray(
+            status=[
+                DiagnosticStatus(name="rover", values=[KeyValue(key="time_s", value="abc")]),
+                DiagnosticStatus(name="wheel/front_left"),
+            ]
+        ),
+    ):
         mission_tel.publish(tel)
+
     # the simulator counted the ten bad commands and keeps publishing
     def counted():
         tel = Telemetry.from_msg(seen["telemetry"]).rover
         return tel.rejected_commands - tel0.rejected_commands == 10
+
     assert harness.spin_until(counted, timeout=60)
-    refused = [PlannerStatus(PlannerState.REFUSED, detail) for detail in (
-        "(nan, 2.5) is not finite", "(inf, 2.5) is not finite", "frame 'base_link' is not 'map'")]
-    assert harness.spin_until(lambda: all(r in seen["status"] for r in refused)
-                              and any(s.state is PlannerState.REFUSED and "off the map" in s.detail
-                                      for s in seen["status"]))
+    refused = [
+        PlannerStatus(PlannerState.REFUSED, detail)
+        for detail in (
+            "(nan, 2.5) is not finite",
+            "(inf, 2.5) is not finite",
+            "frame 'base_link' is not 'map'",
+        )
+    ]
+    assert harness.spin_until(
+        lambda: (
+            all(r in seen["status"] for r in refused)
+            and any(s.state is PlannerState.REFUSED and "off the map" in s.detail for s in seen["status"])
+        )
+    )
     n_odom, n_replay = seen["odom"], seen["replay"]
     assert harness.spin_until(lambda: seen["odom"] > n_odom + 5 and seen["replay"] > n_replay + 5, timeout=60)
     # every node still answers a well-formed request, and every process still runs
@@ -274,11 +397,14 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
         assert procs.alive(name), procs.log(name)[-3000:]
     log = procs.log("simulator")
     assert "value type 99 is not a parameter type" in log and "Traceback" not in log
+
     # the negative /clock ended rclpy's spin in every use_sim_time node; here it is logged. /clock
     # is a depth-1 topic the simulator publishes every loop, so a newer stamp can replace the bad
     # one before the planner takes it: it is sent again until the planner has seen one.
     def negative_clock_logged():
         clock_pub.publish(Clock(clock=Time(sec=-5)))
-        return "the callback of subscription '/clock' raised; dropped it and kept running" in procs.log("path_planner")
+        return "the callback of subscription '/clock' raised; dropped it and kept running" in procs.log(
+            "path_planner"
+        )
 
     assert harness.spin_until(negative_clock_logged)

@@ -1,4 +1,5 @@
 """Model <-> message conversions (no ROS graph needed)."""
+
 import math
 
 import numpy as np
@@ -37,8 +38,14 @@ def test_a_foreign_cloud_is_refused():
 
 def test_configuration_from_pose_inverts_body_quaternion():
     rng = np.random.default_rng(3)
-    c = Configuration.make(x=1.0, y=2.0, z=0.3, yaw=rng.uniform(-3, 3, 20), roll=rng.uniform(-0.6, 0.6, 20),
-                           pitch=rng.uniform(-0.6, 0.6, 20))
+    c = Configuration.make(
+        x=1.0,
+        y=2.0,
+        z=0.3,
+        yaw=rng.uniform(-3, 3, 20),
+        roll=rng.uniform(-0.6, 0.6, 20),
+        pitch=rng.uniform(-0.6, 0.6, 20),
+    )
     q = body_quaternion(c)
     back = configuration_from_pose(np.stack([c.x, c.y, c.z], -1), q)
     for f in ("yaw", "roll", "pitch"):
@@ -69,5 +76,7 @@ def test_stamps_and_grids():
     st = cv.to_stamp(12.345678901)
     assert (st.sec, st.nanosec) == (12, 345678901)
     grid = cv.terrain_to_grid(load_terrain("hill_ahead"))
-    assert grid.info.width == 161 and grid.info.height == 101 and max(grid.data) == 100 and min(grid.data) == 0
+    assert (
+        grid.info.width == 161 and grid.info.height == 101 and max(grid.data) == 100 and min(grid.data) == 0
+    )
     assert not math.isnan(grid.info.origin.position.z)

@@ -1,10 +1,16 @@
 """Quasi-Ackerman steering (Sec. 2.2): one Ackerman axis, turning in place, spin rates, Eq. 2.22."""
+
 import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.placement import steer_and_place
-from rocker_bogie_sim.model.steering import ackerman_pivot_x, quasi_ackerman, yaw_rate_from_radius, yaw_rate_from_wheel_one
+from rocker_bogie_sim.model.steering import (
+    ackerman_pivot_x,
+    quasi_ackerman,
+    yaw_rate_from_radius,
+    yaw_rate_from_wheel_one,
+)
 from rocker_bogie_sim.model.params import load_vehicle
 from rocker_bogie_sim.model.terrain import load_terrain
 
@@ -25,8 +31,11 @@ def axle_miss(xy, angles, icr):
     return np.abs(axle[..., 0] * d[..., 1] - axle[..., 1] * d[..., 0])
 
 
-GOALS = [("steer", d) for d in (-1.2, -0.6, -0.15, 0.05, 0.4, 1.0)] + \
-        [("radius", r) for r in (-3.0, -0.5, 0.2, 0.6, 5.0)] + [("yaw_rate", w) for w in (-0.3, 0.1, 0.25)]
+GOALS = (
+    [("steer", d) for d in (-1.2, -0.6, -0.15, 0.05, 0.4, 1.0)]
+    + [("radius", r) for r in (-3.0, -0.5, 0.2, 0.6, 5.0)]
+    + [("yaw_rate", w) for w in (-0.3, 0.1, 0.25)]
+)
 
 
 @pytest.mark.parametrize("p", [ROCKY, PROTO], ids=["six_wheel", "four_wheel"])
@@ -130,6 +139,7 @@ def test_steering_and_placement_iterate_on_terrain():
     assert res.ok
     # The final angles come from the final contact points: re-steering changes nothing much.
     from rocker_bogie_sim.model.kinematics import contact_xy_level
+
     xy = contact_xy_level(res.kinematics, res.contact.point)
     again = quasi_ackerman(xy, 0.05, 0.1, wheel_radius=ROCKY.r, contact_angles=res.contact.angle)
     assert np.abs(again.angles - res.config.steering).max() < 1e-6

@@ -1,5 +1,6 @@
 """Design studies: answers known from geometry, monotone results, determinism serial /
 parallel / Dask cluster, and bad inputs refused."""
+
 import subprocess
 import sys
 from pathlib import Path
@@ -11,8 +12,16 @@ from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import RUNNING, Simulator
 from rocker_bogie_sim.model.mass import mass_properties
-from rocker_bogie_sim.studies.trials import (SearchSpec, Trial, parse_grid, run_trial, search, drive_all, crevasse_stances,
-                                            vehicle_with)
+from rocker_bogie_sim.studies.trials import (
+    SearchSpec,
+    Trial,
+    parse_grid,
+    run_trial,
+    search,
+    drive_all,
+    crevasse_stances,
+    vehicle_with,
+)
 from rocker_bogie_sim.model.terrain import load_terrain
 from rocker_bogie_sim.studies.runner import Runner, climb_like, sweep
 
@@ -29,8 +38,13 @@ def test_rocky_climbs_a_step_of_one_and_a_half_wheel_diameters_and_its_body_touc
     # touching from 0.17 m): a pass only where interference is allowed.
     diameter = 2 * ROCKY.r
     with Runner(jobs=2) as runner:
-        res = climb_like("climb", terrain="step", spec=SearchSpec(0.06, 0.30, 0.12, 0.12), allow_interference=True,
-                         runner=runner)
+        res = climb_like(
+            "climb",
+            terrain="step",
+            spec=SearchSpec(0.06, 0.30, 0.12, 0.12),
+            allow_interference=True,
+            runner=runner,
+        )
     sizes = [t["size"] for t in res["trials"]]
     assert sizes == pytest.approx([0.06, 0.18, 0.30])
     low, mid, tall = res["trials"]
@@ -42,7 +56,9 @@ def test_rocky_climbs_a_step_of_one_and_a_half_wheel_diameters_and_its_body_touc
     assert not touched["passed"] and touched["outcome"] == "interference"
     assert {"body", "rocker_left", "rocker_right"} <= set(touched["interference"]["parts"])
     assert 0 < touched["interference"]["max_depth_m"] < 0.02  # a scrape over the edge, not a crash
-    assert touched["interference"]["deepest_point"][2] == pytest.approx(0.18, abs=0.02)  # at the step's top edge
+    assert touched["interference"]["deepest_point"][2] == pytest.approx(
+        0.18, abs=0.02
+    )  # at the step's top edge
 
 
 def test_the_thesis_traction_split_climbs_less_than_the_optimal_one():
@@ -67,11 +83,17 @@ def test_a_crevasse_narrower_than_the_rim_is_crossed_at_any_depth():
     # then gets out again is left to the settle, which misses on many steps of such a run.)
     w, travel = 0.08, 0.01
     rim = ROCKY.r - travel
-    dip = rim - np.sqrt(rim ** 2 - w ** 2 / 4)
+    dip = rim - np.sqrt(rim**2 - w**2 / 4)
     assert w < 2 * rim and dip < 0.025
     with Runner(jobs=2) as runner:
-        res = climb_like("crevasse", vehicle="rocky3_prototype", sets={"tire_travel": travel}, width=w,
-                         spec=SearchSpec(0.05, 1.0, 0.475, 0.475), runner=runner)
+        res = climb_like(
+            "crevasse",
+            vehicle="rocky3_prototype",
+            sets={"tire_travel": travel},
+            width=w,
+            spec=SearchSpec(0.05, 1.0, 0.475, 0.475),
+            runner=runner,
+        )
     sizes = [t["size"] for t in res["trials"]]
     assert sizes == pytest.approx([0.05, 0.525, 1.0])
     assert all(t["passed"] for t in res["trials"]), [t["outcome"] for t in res["trials"]]
@@ -103,8 +125,11 @@ def _side_heights(p, pitch, bogie):
     lengths (Fig. 2.9; angles nose down positive): independent of forward_kinematics."""
     rb = pitch + bogie
     z_q = -p.d1 * np.sin(pitch)  # bogie pivot
-    return (z_q - p.a * np.sin(rb) - p.e * np.cos(rb), z_q + p.b * np.sin(rb) - p.e * np.cos(rb),
-            p.d2 * np.sin(pitch) - p.e * np.cos(pitch))
+    return (
+        z_q - p.a * np.sin(rb) - p.e * np.cos(rb),
+        z_q + p.b * np.sin(rb) - p.e * np.cos(rb),
+        p.d2 * np.sin(pitch) - p.e * np.cos(pitch),
+    )
 
 
 def test_crevasse_stances_hold_each_hanging_wheel_at_its_stop():
@@ -139,7 +164,9 @@ def test_crevasse_stances_hold_each_hanging_wheel_at_its_stop():
     assert list(rest["axles_x_m"].values()) == pytest.approx([p.d1 + p.a, p.d1 - p.b, -p.d2], abs=1e-12)
     m_e, m_ab, m_d, m_w = m.member_e, m.member_ab, m.member_d, p.m_w
     m_bogie, m_rocker = 2 * m_w + 2 * m_e + m_ab, m_w + m_e + m_d
-    x_bogie = (m_w * (p.a - p.b) + m_e * ((p.a - p.s / 2) - (p.b - p.s / 2)) + m_ab * (p.a - p.b) / 2) / m_bogie
+    x_bogie = (
+        m_w * (p.a - p.b) + m_e * ((p.a - p.s / 2) - (p.b - p.s / 2)) + m_ab * (p.a - p.b) / 2
+    ) / m_bogie
     x_rocker = (m_w * -p.d2 + m_e * -(p.d2 - p.s / 2) + m_d * (p.d1 - p.d2) / 2) / m_rocker
     x_cg = 2 * (m_bogie * (p.d1 + x_bogie) + m_rocker * x_rocker) / m.total
     assert rest["cg_x_m"] == pytest.approx(x_cg, abs=1e-9)
@@ -192,6 +219,7 @@ def test_search_asks_for_the_same_trials_however_it_is_run():
     def fake(trials):  # pass below 0.17 m: the search must land on 0.15
         asked.append([t.size for t in trials])
         return [{"size": t.size, "passed": t.size < 0.17, "outcome": "x"} for t in trials]
+
     (res,) = drive_all([search(base, spec)], fake)
     assert asked == [[0.05, 0.15, 0.25], [0.2]]
     assert res["max"] == 0.15 and res["monotone"]
@@ -205,8 +233,9 @@ def test_serial_local_processes_and_a_dask_cluster_give_the_same_sweep():
         serial = sweep("climb", grid, spec=spec, runner=r1)
     with Runner(jobs=2) as r2:
         local = sweep("climb", grid, spec=spec, runner=r2)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         with Runner(scheduler=cluster.scheduler_address) as r3:
             dask = sweep("climb", grid, spec=spec, runner=r3)
@@ -228,14 +257,17 @@ def test_hold_yaw_keeps_the_heading():
     assert yaws[0] == 0.0 and yaws[1] > 0.3
 
 
-@pytest.mark.parametrize("items, match", [
-    (["nonsense=1,2"], "cannot be swept"),
-    (["b="], "empty"),
-    (["b=0.2:0.1:0.01"], "start <= stop"),
-    (["b=0.1:0.2:0"], "step > 0"),
-    (["soil=mud"], "rock or sand"),
-    ([], "at least one"),
-])
+@pytest.mark.parametrize(
+    "items, match",
+    [
+        (["nonsense=1,2"], "cannot be swept"),
+        (["b="], "empty"),
+        (["b=0.2:0.1:0.01"], "start <= stop"),
+        (["b=0.1:0.2:0"], "step > 0"),
+        (["soil=mud"], "rock or sand"),
+        ([], "at least one"),
+    ],
+)
 def test_bad_grids_are_refused(items, match):
     with pytest.raises(ParameterError, match=match):
         parse_grid(items)
@@ -250,24 +282,53 @@ def test_bad_search_ranges_and_values_are_refused():
         vehicle_with(ROCKY, {"b": -1.0})
     with pytest.raises(ParameterError, match="stops"):
         vehicle_with(ROCKY, {"stops": 0.0})
-    out = subprocess.run([str(BIN / "rocker_bogie"), "study", "sweep", "--grid", "wheel=1"], capture_output=True,
-                         text=True, timeout=60)
+    out = subprocess.run(
+        [str(BIN / "rocker_bogie"), "study", "sweep", "--grid", "wheel=1"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 2 and "cannot be swept" in out.stderr
-    out = subprocess.run([str(BIN / "rocker_bogie"), "study", "climb", "--terrain", "flat"], capture_output=True,
-                         text=True, timeout=60)
+    out = subprocess.run(
+        [str(BIN / "rocker_bogie"), "study", "climb", "--terrain", "flat"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 2 and "main feature" in out.stderr
-    out = subprocess.run([str(BIN / "rocker_bogie"), "study", "climb", "--terrain", "step", "--traction", "sideways"],
-                         capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [str(BIN / "rocker_bogie"), "study", "climb", "--terrain", "step", "--traction", "sideways"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 2 and "--traction" in out.stderr and "optimal" in out.stderr
 
 
 def test_the_study_command_line_takes_the_traction_split_and_the_interference_rule():
     import json
-    one = ["--start", "0.18", "--stop", "0.18", "--step", "0.18", "--resolution", "0.18", "--jobs", "1", "--json"]
+
+    one = [
+        "--start",
+        "0.18",
+        "--stop",
+        "0.18",
+        "--step",
+        "0.18",
+        "--resolution",
+        "0.18",
+        "--jobs",
+        "1",
+        "--json",
+    ]
     runs = {}
     for extra in ([], ["--allow-interference"], ["--traction", "thesis", "--allow-interference"]):
-        out = subprocess.run([str(BIN / "rocker_bogie"), "study", "climb", "--terrain", "step", *one, *extra],
-                             capture_output=True, text=True, timeout=300)
+        out = subprocess.run(
+            [str(BIN / "rocker_bogie"), "study", "climb", "--terrain", "step", *one, *extra],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert out.returncode == 0, out.stderr
         runs[" ".join(extra)] = json.loads(out.stdout)
     # 0.18 m: the optimal split gets the wheels up but the body scrapes the edge; the thesis's stalls
@@ -280,17 +341,27 @@ def test_the_study_command_line_takes_the_traction_split_and_the_interference_ru
 def test_sweep_and_compare_write_their_tables_and_plots(tmp_path):
     from rocker_bogie_sim.studies.report import write_compare, write_sweep
     from rocker_bogie_sim.studies.runner import compare
+
     spec = SearchSpec(0.05, 0.05, 0.05, 0.05)
     with Runner(jobs=2) as runner:
         rows = sweep("climb", ["track=0.25,0.30"], spec=spec, runner=runner)
         files = write_sweep(rows, tmp_path / "sweep", "climb")
-        cmp = compare(["rocky3", "chottiner_1992_recommended"], terrains=["terrain_I"], soils=["rock"], spec=spec,
-                      runner=runner)
+        cmp = compare(
+            ["rocky3", "chottiner_1992_recommended"],
+            terrains=["terrain_I"],
+            soils=["rock"],
+            spec=spec,
+            runner=runner,
+        )
     lines = (tmp_path / "sweep" / "sweep.csv").read_text().splitlines()
     assert lines[0].startswith("track,max_m,size_m,outcome") and len(lines) == 3
     assert all(Path(f).stat().st_size > 1000 for k, f in files.items() if k.endswith("png") or "vs" in k)
     (row,) = cmp["rows"]
-    assert row["max_rocky3"] == 0.05 and row["max_chottiner_1992_recommended"] == 0.05 and row["change_percent"] == 0.0
+    assert (
+        row["max_rocky3"] == 0.05
+        and row["max_chottiner_1992_recommended"] == 0.05
+        and row["change_percent"] == 0.0
+    )
     half = row["at_half_rocky3"]
     assert half["size"] == 0.025 and half["passed"] and 0 < half["efficiency"] <= 1
     out = write_compare(cmp, tmp_path / "cmp")

@@ -1,11 +1,18 @@
 """Terrain: triangle-plane interpolation (Eq. 2.2-2.4), slopes, soils, Eq. 2.1, features, files."""
+
 import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import TerrainError
 from rocker_bogie_sim.model.terrain import (
-    Terrain, height_map_from_file, load_terrain, random_terrain, specified_terrain, terrain_from_array,
-    terrain_presets)
+    Terrain,
+    height_map_from_file,
+    load_terrain,
+    random_terrain,
+    specified_terrain,
+    terrain_from_array,
+    terrain_presets,
+)
 
 
 def plane_terrain(gx=0.3, gy=-0.2, c=1.0, n=(21, 17), res=0.1, origin=(-1.0, 0.5)):
@@ -80,13 +87,19 @@ def test_triangles_hit_the_nodes_and_match_eq_2_4():
     # A point in the lower triangle (u >= v) of cell (1, 2): plane through a, b, c by Eq. 2.3-2.4.
     u, v = 0.7, 0.2
     x, y = (1 + u) * 0.5, (2 + v) * 0.5
-    pa = np.array([0.5, 1.0, h[1, 2]]); pb = np.array([1.0, 1.0, h[2, 2]]); pc = np.array([1.0, 1.5, h[2, 3]])
+    pa = np.array([0.5, 1.0, h[1, 2]])
+    pb = np.array([1.0, 1.0, h[2, 2]])
+    pc = np.array([1.0, 1.5, h[2, 3]])
     nrm = np.cross(pb - pa, pc - pa)
     z = pa[2] - (nrm[0] * (x - pa[0]) + nrm[1] * (y - pa[1])) / nrm[2]
     assert t.height(x, y) == pytest.approx(z)
     # Continuous across the diagonal and across cell edges.
     s = np.linspace(0, 1, 11)
-    assert np.allclose(t.height(0.5 + 0.5 * s, 1.0 + 0.5 * s), t.height(0.5 + 0.5 * s - 1e-12, 1.0 + 0.5 * s + 1e-12), atol=1e-9)
+    assert np.allclose(
+        t.height(0.5 + 0.5 * s, 1.0 + 0.5 * s),
+        t.height(0.5 + 0.5 * s - 1e-12, 1.0 + 0.5 * s + 1e-12),
+        atol=1e-9,
+    )
 
 
 def test_off_map_is_nan_and_require_on_map_names_the_point():
@@ -121,7 +134,9 @@ def test_random_terrain_eq_2_1():
     rng = np.random.default_rng(36563)
     R = rng.uniform(-1, 1, (101, 101))
     for i, j in ((31, 1), (40, 70), (100, 100)):
-        assert h[i, j] == pytest.approx(abs(0.05 * R[i, j] + (h[i - 1, j] + h[i, j - 1] + h[i - 1, j - 1]) / 3))
+        assert h[i, j] == pytest.approx(
+            abs(0.05 * R[i, j] + (h[i - 1, j] + h[i, j - 1] + h[i - 1, j - 1]) / 3)
+        )
     assert np.all(h >= 0)
 
 
@@ -136,11 +151,18 @@ def test_random_terrain_refuses_l_over_u_above_300():
 
 
 def test_specified_features():
-    t = specified_terrain({"size": [5, 5], "resolution": 0.01, "soil": "sand", "features": [
-        {"type": "up_ramp", "x": 1.0, "base": 0.2, "height": 0.1},
-        {"type": "crevasse", "x": 3.0, "width": 0.3, "depth": 0.25},
-        {"type": "step", "x": 4.0, "height": 0.05, "y_min": 2.5},
-    ]})
+    t = specified_terrain(
+        {
+            "size": [5, 5],
+            "resolution": 0.01,
+            "soil": "sand",
+            "features": [
+                {"type": "up_ramp", "x": 1.0, "base": 0.2, "height": 0.1},
+                {"type": "crevasse", "x": 3.0, "width": 0.3, "depth": 0.25},
+                {"type": "step", "x": 4.0, "height": 0.05, "y_min": 2.5},
+            ],
+        }
+    )
     assert t.height(0.9, 1.0) == pytest.approx(0.0)
     assert t.height(1.1, 1.0) == pytest.approx(0.05)
     assert t.height(2.0, 1.0) == pytest.approx(0.1)
@@ -152,10 +174,20 @@ def test_specified_features():
 
 
 def test_plateau_peak_and_tilt():
-    t = specified_terrain({"resolution": 0.01, "features": [
-        {"type": "plateau", "x": 1.0, "up_base": 0.2, "length": 0.3, "down_base": 0.1, "height": 0.2},
-        {"type": "peak", "x": 3.0, "up_base": 0.2, "down_base": 0.4, "height": 0.1}]})
-    assert t.height(1.3, 1) == pytest.approx(0.2) and t.height(1.55, 1) == pytest.approx(0.1) and t.height(1.7, 1) == pytest.approx(0.0)
+    t = specified_terrain(
+        {
+            "resolution": 0.01,
+            "features": [
+                {"type": "plateau", "x": 1.0, "up_base": 0.2, "length": 0.3, "down_base": 0.1, "height": 0.2},
+                {"type": "peak", "x": 3.0, "up_base": 0.2, "down_base": 0.4, "height": 0.1},
+            ],
+        }
+    )
+    assert (
+        t.height(1.3, 1) == pytest.approx(0.2)
+        and t.height(1.55, 1) == pytest.approx(0.1)
+        and t.height(1.7, 1) == pytest.approx(0.0)
+    )
     assert t.height(3.2, 1) == pytest.approx(0.1) and t.height(3.4, 1) == pytest.approx(0.05)
     s = specified_terrain({"resolution": 0.1, "features": [{"type": "tilt", "slope_y_deg": 20.0, "y0": 2.5}]})
     assert s.height(1.0, 3.5) == pytest.approx(np.tan(np.radians(20)))
@@ -166,9 +198,13 @@ def test_the_thesis_mesh_rounds_lengths_down_to_decimetres_and_keeps_heights():
     # decimetre. A 0.15 m crevasse at 2.55 m becomes 0.1 m at 2.5 m: node 2.5 at depth, its
     # walls sloping over one cell each; a 0.25 m ramp base becomes 0.2 m; a vertical step
     # rises over one cell.
-    fine = {"features": [{"type": "crevasse", "x": 2.55, "width": 0.15, "depth": 0.123},
-                         {"type": "up_ramp", "x": 3.57, "base": 0.25, "height": 0.1},
-                         {"type": "step", "x": 4.51, "height": 0.07}]}
+    fine = {
+        "features": [
+            {"type": "crevasse", "x": 2.55, "width": 0.15, "depth": 0.123},
+            {"type": "up_ramp", "x": 3.57, "base": 0.25, "height": 0.1},
+            {"type": "step", "x": 4.51, "height": 0.07},
+        ]
+    }
     t = specified_terrain({**fine, "mesh": "thesis"})
     assert t.resolution == 0.1
     assert t.height(2.5, 1.0) == pytest.approx(-0.123) and t.height(2.45, 1.0) == pytest.approx(-0.0615)
@@ -176,7 +212,11 @@ def test_the_thesis_mesh_rounds_lengths_down_to_decimetres_and_keeps_heights():
     assert t.height(3.6, 1.0) == pytest.approx(0.05) and t.height(3.7, 1.0) == pytest.approx(0.1)
     assert t.height(4.45, 1.0) == pytest.approx(0.1 + 0.035) and t.height(4.5, 1.0) == pytest.approx(0.17)
     f = specified_terrain(fine)  # the default mesh keeps 1 cm and the lengths
-    assert f.resolution == 0.01 and f.height(2.5, 1.0) == pytest.approx(0.0) and f.height(2.6, 1.0) == pytest.approx(-0.123)
+    assert (
+        f.resolution == 0.01
+        and f.height(2.5, 1.0) == pytest.approx(0.0)
+        and f.height(2.6, 1.0) == pytest.approx(-0.123)
+    )
     th = load_terrain("terrain_V_thesis", height=0.3, width=0.25)  # overrides are rounded as inputs are
     assert th.height(2.5, 2.5) == pytest.approx(-0.3) and th.height(2.6, 2.5) == pytest.approx(-0.3)
     assert th.height(2.7, 2.5) == pytest.approx(0.0)
@@ -186,14 +226,17 @@ def test_the_thesis_mesh_rounds_lengths_down_to_decimetres_and_keeps_heights():
         specified_terrain({"mesh": "thesis", "resolution": 0.01})
 
 
-@pytest.mark.parametrize("feature, words", [
-    ({"type": "volcano", "x": 1}, "type = 'volcano'"),
-    ({"type": "step", "height": 0.1}, "needs 'x'"),
-    ({"type": "step", "x": 1, "height": float("nan")}, "features[0].height"),
-    ({"type": "up_ramp", "x": 1, "base": -0.1, "height": 0.1}, "features[0].base"),
-    ({"type": "step", "x": 1, "height": 0.1, "colour": "red"}, "unknown field 'colour'"),
-    ({"type": "crevasse", "x": 1, "width": 0.2, "depth": 0.1, "wall_base": 0.2}, "wall_base"),
-])
+@pytest.mark.parametrize(
+    "feature, words",
+    [
+        ({"type": "volcano", "x": 1}, "type = 'volcano'"),
+        ({"type": "step", "height": 0.1}, "needs 'x'"),
+        ({"type": "step", "x": 1, "height": float("nan")}, "features[0].height"),
+        ({"type": "up_ramp", "x": 1, "base": -0.1, "height": 0.1}, "features[0].base"),
+        ({"type": "step", "x": 1, "height": 0.1, "colour": "red"}, "unknown field 'colour'"),
+        ({"type": "crevasse", "x": 1, "width": 0.2, "depth": 0.1, "wall_base": 0.2}, "wall_base"),
+    ],
+)
 def test_bad_features_are_named(feature, words):
     with pytest.raises(TerrainError) as exc:
         specified_terrain({"features": [feature]})
@@ -202,8 +245,17 @@ def test_bad_features_are_named(feature, words):
 
 def test_every_preset_loads_and_overrides():
     names = set(terrain_presets())
-    assert {"flat", "terrain_I", "terrain_II", "terrain_III", "terrain_IV", "terrain_V", "terrain_VI",
-            "side_slope", "mars_random"} <= names
+    assert {
+        "flat",
+        "terrain_I",
+        "terrain_II",
+        "terrain_III",
+        "terrain_IV",
+        "terrain_V",
+        "terrain_VI",
+        "side_slope",
+        "mars_random",
+    } <= names
     assert {f"terrain_{n}_thesis" for n in ("I", "II", "III", "IV", "V", "VI")} <= names
     for n in names:
         t = load_terrain(n)
@@ -244,13 +296,16 @@ def test_height_maps_from_npy_csv_png(tmp_path):
     assert b.height(1.0 + 0.4, 2.0 + 0.6) == pytest.approx(h[2, 3])
     # 16-bit PNG as Gazebo: column = x, top row = largest y.
     from PIL import Image
+
     img = np.zeros((5, 7), np.uint16)  # rows = y (top = max), cols = x
     img[0, 6] = 65535  # top-right pixel: x max, y max
     img[4, 0] = 32768  # bottom-left: x 0, y 0
     Image.fromarray(img).save(tmp_path / "h.png")
     p = height_map_from_file(tmp_path / "h.png", 0.1, height_scale=2.0, height_offset=-1.0)
     assert p.shape == (7, 5)
-    assert p.heights[6, 4] == pytest.approx(1.0) and p.heights[0, 0] == pytest.approx(-1.0 + 2.0 * 32768 / 65535)
+    assert p.heights[6, 4] == pytest.approx(1.0) and p.heights[0, 0] == pytest.approx(
+        -1.0 + 2.0 * 32768 / 65535
+    )
     yaml_file = tmp_path / "t.yaml"
     yaml_file.write_text("kind: file\npath: h.npy\nresolution: 0.25\nsoil: sand\n")
     t = load_terrain(str(yaml_file))

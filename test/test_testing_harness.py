@@ -1,6 +1,7 @@
 """rocker_bogie_sim.testing, the harness users import: deterministic stepping in simulated
 time, the accessors, and every helper's failure message (what was awaited, what was seen).
 The example under examples/ is the end-to-end use; these pin the parts."""
+
 import math
 import os
 import select
@@ -17,7 +18,7 @@ from nav_msgs.msg import Odometry
 from std_msgs.msg import String
 
 from rocker_bogie_sim.ros.protocol import RoverStatus
-from rocker_bogie_sim.testing import (MODES, HarnessError, RosHarness, RoverPose, WaitTimeout, start_rover_sim)
+from rocker_bogie_sim.testing import MODES, HarnessError, RosHarness, RoverPose, WaitTimeout, start_rover_sim
 from rocker_bogie_sim.testing.rover import EVENT_NAMES
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -43,6 +44,7 @@ class Driver:
 
 
 # -- in process: simulated time is the test's ------------------------------------------------
+
 
 def test_advance_moves_simulated_time_by_exactly_the_request(rover_sim):
     sim = rover_sim("flat", start=(1.5, 2.5))  # nobody commands it: it rests, speed 0
@@ -117,8 +119,14 @@ def test_accessors_give_pose_joints_telemetry_and_time(rover_sim):
     assert js["rocker_left"].position == pytest.approx(-js["rocker_right"].position)  # the differential
     tel = sim.telemetry
     assert tel.status is RoverStatus.RUNNING and tel.roll_rad == pytest.approx(p.roll, abs=0.01)
-    assert set(sim.wheel_telemetry) == {"front_left", "middle_left", "rear_left", "front_right", "middle_right",
-                                        "rear_right"}
+    assert set(sim.wheel_telemetry) == {
+        "front_left",
+        "middle_left",
+        "rear_left",
+        "front_right",
+        "middle_right",
+        "rear_right",
+    }
     weight = sum(w.normal_force_N for w in sim.wheel_telemetry.values())
     assert weight == pytest.approx(sim.node.sim.m_t * sim.vehicle.g * math.cos(math.radians(15.0)), rel=0.03)
     assert sim.events == frozenset() and sim.status == "running"
@@ -126,10 +134,14 @@ def test_accessors_give_pose_joints_telemetry_and_time(rover_sim):
 
 # -- helpers' failure messages ---------------------------------------------------------------
 
+
 @pytest.mark.parametrize("mode", MODES)
 def test_unknown_terrain_vehicle_or_start_fail_before_anything_starts(rover_sim, mode):
-    with pytest.raises(HarnessError, match=r"terrain = 'hill_behind': unknown terrain 'hill_behind': not a preset "
-                                           r"\(.*hill_ahead.*\)"):
+    with pytest.raises(
+        HarnessError,
+        match=r"terrain = 'hill_behind': unknown terrain 'hill_behind': not a preset "
+        r"\(.*hill_ahead.*\)",
+    ):
         rover_sim("hill_behind", mode=mode)
     with pytest.raises(HarnessError, match=r"vehicle = 'rocky9'"):
         rover_sim("flat", "rocky9", mode=mode)
@@ -156,11 +168,16 @@ def test_wait_for_a_node_that_never_publishes_names_topic_type_and_publisher(rov
         sim.wait_for_message("status", String, timeout=2.0)
     text = str(err.value)
     ns = sim.namespace
-    assert f"waited 2 s of simulated time (t = 0.00 -> 2.00 s) for a message on {ns}/status (std_msgs/msg/String)" in text
+    assert (
+        f"waited 2 s of simulated time (t = 0.00 -> 2.00 s) for a message on {ns}/status (std_msgs/msg/String)"
+        in text
+    )
     assert f"no message arrived; publishers of {ns}/status: {ns}/silent_node" in text
     assert sim.time == pytest.approx(2.0, abs=1e-9)  # the wait spent exactly its simulated timeout
     # a topic nobody publishes: the failure lists what the namespace does have (a typo shows)
-    with pytest.raises(WaitTimeout, match=rf"publishers of {ns}/odometry: none; topics in {ns}/: .*{ns}/odom,"):
+    with pytest.raises(
+        WaitTimeout, match=rf"publishers of {ns}/odometry: none; topics in {ns}/: .*{ns}/odom,"
+    ):
         sim.wait_for_message("odometry", Odometry, timeout=0.5)
     # messages that arrive but never satisfy the predicate: the count and the last one
     talker = ros_harness.node("talker")
@@ -170,14 +187,20 @@ def test_wait_for_a_node_that_never_publishes_names_topic_type_and_publisher(rov
     def is_arrived(msg):
         return msg.data == "arrived"
 
-    with pytest.raises(WaitTimeout, match=r"[1-9]\d* message\(s\) arrived, none satisfying is_arrived; the last: "
-                                          r"std_msgs.msg.String\(data='following'\)"):
+    with pytest.raises(
+        WaitTimeout,
+        match=r"[1-9]\d* message\(s\) arrived, none satisfying is_arrived; the last: "
+        r"std_msgs.msg.String\(data='following'\)",
+    ):
         sim.wait_for_message("chatter", String, timeout=1.0, predicate=is_arrived)
 
 
 def test_harness_wait_for_message_is_in_wall_seconds(ros_harness):
-    with pytest.raises(WaitTimeout, match=r"waited 0.3 s \(wall clock\) for a message on /.*/nothing "
-                                          r"\(std_msgs/msg/String\): no message arrived; publishers of .*: none"):
+    with pytest.raises(
+        WaitTimeout,
+        match=r"waited 0.3 s \(wall clock\) for a message on /.*/nothing "
+        r"\(std_msgs/msg/String\): no message arrived; publishers of .*: none",
+    ):
         ros_harness.wait_for_message("nothing", String, timeout=0.3)
     with pytest.raises(HarnessError, match="message type 'std_msgs/msg/Strin'"):
         ros_harness.wait_for_message("nothing", "std_msgs/msg/Strin", timeout=0.3)
@@ -188,7 +211,10 @@ def test_assert_reaches_reports_the_closest_approach(rover_sim):
     with pytest.raises(WaitTimeout) as err:
         sim.assert_reaches((6.5, 2.5), within=0.1, timeout=3.0)
     text = str(err.value)
-    assert "waited 3 s of simulated time (t = 0.00 -> 3.00 s) for base_link within 0.1 m of (6.500, 2.500) m" in text
+    assert (
+        "waited 3 s of simulated time (t = 0.00 -> 3.00 s) for base_link within 0.1 m of (6.500, 2.500) m"
+        in text
+    )
     assert "closest 5.500 m at t = " in text and "at (1.000, 2.500) m" in text  # 6.5 - 1.0, it stood still
     with pytest.raises(HarnessError, match="within = -1"):
         sim.assert_reaches((6.5, 2.5), within=-1, timeout=3.0)
@@ -204,8 +230,11 @@ def test_assert_no_event_names_when_and_where_it_occurred(rover_sim, ros_harness
     sim = rover_sim("step", terrain_height=0.3, mode=mode, params={"traction_law": "thesis"})
     Driver(ros_harness, sim, speed=0.07)
     sim.assert_no_event("tipped")
-    with pytest.raises(AssertionError, match=r"event 'stalled' occurred at t = \d+\.\d+ s with base_link at "
-                                             r"\(2\.\d+, 2\.500\) m"):
+    with pytest.raises(
+        AssertionError,
+        match=r"event 'stalled' occurred at t = \d+\.\d+ s with base_link at "
+        r"\(2\.\d+, 2\.500\) m",
+    ):
         sim.assert_no_event("stalled", during=60.0)
     assert "stalled" in sim.events and sim.status == "stalled"
     assert sim.time < 60.0 + 1.0  # failed when it happened, did not wait the whole 60 s out
@@ -227,6 +256,7 @@ def test_assert_stays_within_gives_the_extreme_and_its_time(rover_sim):
 
 
 # -- evidence and processes --------------------------------------------------------------------
+
 
 def test_record_bag_keeps_the_run_in_simulated_time(rover_sim, ros_harness, tmp_path):
     from rocker_bogie_sim.bags import BagReader
@@ -288,7 +318,9 @@ def test_a_simulator_process_dies_with_the_test_process(tmp_path):
 
 
 def test_a_simulator_process_that_fails_to_start_reports_its_output(rover_sim):
-    with pytest.raises(HarnessError, match=r"(?s)sent no odom, telemetry and /clock.*exited with status 2.*time_step"):
+    with pytest.raises(
+        HarnessError, match=r"(?s)sent no odom, telemetry and /clock.*exited with status 2.*time_step"
+    ):
         rover_sim("flat", mode="process", params={"time_step": 5.0})
 
 

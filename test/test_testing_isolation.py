@@ -1,6 +1,7 @@
 """Test runs using the fixtures stay apart, and on this machine: two pytest processes at once
 get different domains and never see each other's rover; no DDS participant of a test asks to
 be reached at an address that is not this host's, and none uses multicast."""
+
 import json
 import os
 import select
@@ -13,12 +14,19 @@ import time
 import pytest
 
 from rocker_bogie_sim.testing import RosHarness
-from rocker_bogie_sim.testing.network import (Locator, host_addresses, is_local, multicast_ports, parse_spdp,
-                                              process_sockets, spdp_locators)
+from rocker_bogie_sim.testing.network import (
+    Locator,
+    host_addresses,
+    is_local,
+    multicast_ports,
+    parse_spdp,
+    process_sockets,
+    spdp_locators,
+)
 
 pytestmark = pytest.mark.slow
 
-CHILD_TEST = r'''
+CHILD_TEST = r"""
 import json, os, time
 from pathlib import Path
 
@@ -38,7 +46,7 @@ def test_sees_only_its_own_rover(rover_sim, ros_harness):
         nodes.update(ns.rstrip("/") + "/" + n for n, ns in ros_harness.probe.get_node_names_and_namespaces())
     (box / f"seen_{me}.json").write_text(json.dumps({"namespace": sim.namespace, "topics": sorted(topics),
                                                      "nodes": sorted(nodes)}))
-'''
+"""
 
 
 def test_two_test_runs_at_once_do_not_see_each_others_topics(tmp_path, ros_domain):
@@ -52,18 +60,36 @@ def test_two_test_runs_at_once_do_not_see_each_others_topics(tmp_path, ros_domai
             env = dict(os.environ, ISOLATION_BOX=str(box), CHILD_MODE=mode, READY_FD=str(write_end))
             out = open(tmp_path / f"{mode}.out", "wb")
             outs.append(out)
-            procs.append(subprocess.Popen([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                                           "-o", "addopts=", str(tmp_path / "test_child.py")],
-                                          cwd=tmp_path, env=env, stdout=out,
-                                          stderr=subprocess.STDOUT, pass_fds=(write_end,)))
+            procs.append(
+                subprocess.Popen(
+                    [
+                        sys.executable,
+                        "-m",
+                        "pytest",
+                        "-q",
+                        "-p",
+                        "no:cacheprovider",
+                        "-o",
+                        "addopts=",
+                        str(tmp_path / "test_child.py"),
+                    ],
+                    cwd=tmp_path,
+                    env=env,
+                    stdout=out,
+                    stderr=subprocess.STDOUT,
+                    pass_fds=(write_end,),
+                )
+            )
         os.close(write_end)
         write_end = None
         ready, buf, deadline = [], b"", time.monotonic() + 120.0
         while len(ready) < 2:  # both children say where they are (a bounded wait on the pipe)
             readable, _, _ = select.select([read_end], [], [], max(0.0, deadline - time.monotonic()))
             chunk = os.read(read_end, 4096) if readable else b""
-            assert chunk, (f"{len(ready)} of 2 children ready within 120 s",
-                           [f.read_text()[-3000:] for f in sorted(tmp_path.glob("*.out"))])
+            assert chunk, (
+                f"{len(ready)} of 2 children ready within 120 s",
+                [f.read_text()[-3000:] for f in sorted(tmp_path.glob("*.out"))],
+            )
             buf += chunk
             *lines, buf = buf.split(b"\n")
             ready += [json.loads(line) for line in lines if line]
@@ -74,8 +100,9 @@ def test_two_test_runs_at_once_do_not_see_each_others_topics(tmp_path, ros_domai
         for r in ready:
             with RosHarness(r["domain"]) as h:
                 odom = f"{r['namespace']}/odom"
-                assert h.spin_until(lambda: odom in {t for t, _ in h.probe.get_topic_names_and_types()}, 30.0), \
-                    f"{odom} not visible on domain {r['domain']}"
+                assert h.spin_until(
+                    lambda: odom in {t for t, _ in h.probe.get_topic_names_and_types()}, 30.0
+                ), f"{odom} not visible on domain {r['domain']}"
     finally:
         (box / "stop").write_text("")
         os.close(read_end)
@@ -110,7 +137,11 @@ def test_dds_stays_on_this_host(rover_sim, ros_harness):
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert "ROS_STATIC_PEERS" not in os.environ and "ROS_DISCOVERY_SERVER" not in os.environ
     sim = rover_sim("flat", start=(1.5, 2.5), mode="process")
-    env = dict(e.split(b"=", 1) for e in open(f"/proc/{sim.process.pid}/environ", "rb").read().split(b"\0") if b"=" in e)
+    env = dict(
+        e.split(b"=", 1)
+        for e in open(f"/proc/{sim.process.pid}/environ", "rb").read().split(b"\0")
+        if b"=" in e
+    )
     assert env[b"ROS_AUTOMATIC_DISCOVERY_RANGE"] == b"LOCALHOST"
     assert env[b"ROS_DOMAIN_ID"] == str(ros_harness.domain_id).encode()
     heard = spdp_locators(ros_harness.domain_id, participants=2, timeout=30.0)
@@ -138,23 +169,36 @@ def _spdp_datagram(locators: list[tuple[int, str, int]]) -> bytes:
         params += struct.pack("<HH", pid, len(value)) + value
     params += struct.pack("<HH", 0x0001, 0)
     payload = b"\x00\x03\x00\x00" + params  # PL_CDR_LE
-    body = struct.pack("<HH", 0, 16) + b"\x00\x01\x00\xc7" + b"\x00\x01\x00\xc2" + struct.pack("<iI", 0, 1) + payload
+    body = (
+        struct.pack("<HH", 0, 16)
+        + b"\x00\x01\x00\xc7"
+        + b"\x00\x01\x00\xc2"
+        + struct.pack("<iI", 0, 1)
+        + payload
+    )
     sub = bytes([0x15, 0x05]) + struct.pack("<H", len(body)) + body  # DATA, E and D flags
     return b"RTPS\x02\x03\x01\x0f" + bytes(range(12)) + sub
 
 
 def test_the_locator_checks_can_fail():
     """The decoder and the address test catch what a non-local set-up would announce."""
-    prefix, locs = parse_spdp(_spdp_datagram([(0x0032, "127.0.0.1", 7410), (0x0033, "239.255.0.1", 7400),
-                                              (0x0031, "198.51.100.7", 7411)]))
+    prefix, locs = parse_spdp(
+        _spdp_datagram(
+            [(0x0032, "127.0.0.1", 7410), (0x0033, "239.255.0.1", 7400), (0x0031, "198.51.100.7", 7411)]
+        )
+    )
     assert prefix == bytes(range(12)).hex()
-    assert locs == [Locator("metatraffic_unicast", "UDPv4", "127.0.0.1", 7410),
-                    Locator("metatraffic_multicast", "UDPv4", "239.255.0.1", 7400),
-                    Locator("default_unicast", "UDPv4", "198.51.100.7", 7411)]
+    assert locs == [
+        Locator("metatraffic_unicast", "UDPv4", "127.0.0.1", 7410),
+        Locator("metatraffic_multicast", "UDPv4", "239.255.0.1", 7400),
+        Locator("default_unicast", "UDPv4", "198.51.100.7", 7411),
+    ]
     assert [loc.multicast for loc in locs] == [False, True, False]
     assert is_local("127.0.0.1") and not is_local("198.51.100.7")  # TEST-NET-2: no host has it
     assert parse_spdp(b"RTPX" + bytes(40)) is None
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-        assert any(x.local == "127.0.0.1" and x.local_port == port and x.protocol == "udp" for x in process_sockets())
+        assert any(
+            x.local == "127.0.0.1" and x.local_port == port and x.protocol == "udp" for x in process_sockets()
+        )

@@ -1,6 +1,7 @@
 """The pytest plugin as a user's project meets it: registered by installing the package (the
 ``pytest11`` entry point, in the venv and in a colcon install tree), light to load, and a
 failing test's output naming what was awaited, what was seen and the evidence."""
+
 import importlib.metadata
 import os
 import subprocess
@@ -20,13 +21,15 @@ def test_the_plugin_is_the_packages_pytest11_entry_point():
 def test_loading_the_plugin_imports_no_rclpy():
     """Every pytest session in an environment with the package loads the plugin: it must cost
     the ones that never use it nothing (rclpy and messages load when a fixture is asked for)."""
-    code = ("import sys, rocker_bogie_sim.testing.plugin, rocker_bogie_sim.testing.domain\n"
-            "print(','.join(m for m in sys.modules if m.split('.')[0] == 'rclpy' or m.endswith('_msgs')))")
+    code = (
+        "import sys, rocker_bogie_sim.testing.plugin, rocker_bogie_sim.testing.domain\n"
+        "print(','.join(m for m in sys.modules if m.split('.')[0] == 'rclpy' or m.endswith('_msgs')))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
 
 
-USER_TESTS = '''
+USER_TESTS = """
 import os, subprocess, sys
 import pytest
 from geometry_msgs.msg import Twist
@@ -58,7 +61,7 @@ def test_waits_for_a_silent_node(rover_sim, ros_harness, tmp_path):
 
 def test_asks_for_an_unknown_terrain(rover_sim):
     rover_sim("hill_behind")
-'''
+"""
 
 
 def test_a_users_project_gets_the_fixtures_and_clear_failures(pytester):
@@ -66,13 +69,15 @@ def test_a_users_project_gets_the_fixtures_and_clear_failures(pytester):
     result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "-ra")
     result.assert_outcomes(passed=1, failed=2)
     out = result.stdout.str()
-    result.stdout.fnmatch_lines([
-        "*WaitTimeout: waited 3 s of simulated time (t = 0.00 -> 3.00 s) for a message on /t*/monitor/alarm "
-        "(std_msgs/msg/String): no message arrived; publishers of /t*/monitor/alarm: /t*/my_monitor*",
-        "*HarnessError: rover_sim terrain = 'hill_behind': unknown terrain 'hill_behind': not a preset (*hill_ahead*)*",
-    ])
+    result.stdout.fnmatch_lines(
+        [
+            "*WaitTimeout: waited 3 s of simulated time (t = 0.00 -> 3.00 s) for a message on /t*/monitor/alarm "
+            "(std_msgs/msg/String): no message arrived; publishers of /t*/monitor/alarm: /t*/my_monitor*",
+            "*HarnessError: rover_sim terrain = 'hill_behind': unknown terrain 'hill_behind': not a preset (*hill_ahead*)*",
+        ]
+    )
     # the failing test's report: the simulator's state and the bag it recorded
-    section = out[out.index("- rover_sim -"):]
+    section = out[out.index("- rover_sim -") :]
     assert "rover_sim in_process on flat (rocky3)" in section and "t = 3.00 s" in section
     assert "bag: " in section and "evidence" in section
 
@@ -86,15 +91,26 @@ def test_the_example_runs_from_a_colcon_install_tree(install_tree, tmp_path):
     examples = install / "rocker_bogie_sim" / "share" / "rocker_bogie_sim" / "examples"
     assert (examples / "test_pure_pursuit_follower.py").is_file()
     egg = sorted(install.glob("rocker_bogie_sim/lib/python3*/site-packages/rocker_bogie_sim-*.egg-info"))
-    assert egg and "rocker_bogie_sim = rocker_bogie_sim.testing.plugin" in (egg[0] / "entry_points.txt").read_text()
+    assert (
+        egg
+        and "rocker_bogie_sim = rocker_bogie_sim.testing.plugin" in (egg[0] / "entry_points.txt").read_text()
+    )
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
-    script = (f". {install}/setup.sh && exec {sys.executable} -m pytest -p no:cacheprovider --trace-config -q "
-              f"-o addopts= --basetemp {tmp_path / 'run'} {examples}")
-    out = subprocess.run(["bash", "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=600, env=env)
+    script = (
+        f". {install}/setup.sh && exec {sys.executable} -m pytest -p no:cacheprovider --trace-config -q "
+        f"-o addopts= --basetemp {tmp_path / 'run'} {examples}"
+    )
+    out = subprocess.run(
+        ["bash", "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=600, env=env
+    )
     assert out.returncode == 0, out.stdout[-5000:] + out.stderr[-3000:]
     assert "2 passed" in out.stdout
     plugin_lines = [ln for ln in out.stdout.splitlines() if "rocker_bogie_sim.testing.plugin" in ln]
     assert plugin_lines and all(str(install) in ln for ln in plugin_lines), plugin_lines
     logs = sorted((tmp_path / "run").rglob("simulator_*.log"))
     assert len(logs) == 1  # the process-mode run
-    assert logs[0].read_text().startswith(f"$ {install}/rocker_bogie_sim/lib/rocker_bogie_sim/simulator --ros-args")
+    assert (
+        logs[0]
+        .read_text()
+        .startswith(f"$ {install}/rocker_bogie_sim/lib/rocker_bogie_sim/simulator --ros-args")
+    )

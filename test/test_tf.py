@@ -1,6 +1,7 @@
 """The simulator's robot model on the wire: /tf equals odom and the model's wheel centres at
 the same stamp, /tf_static and robot_description are latched, the terrain mesh, the live
 physics topic, and everything but /tf without tf2_msgs. Pub/sub harness, bounded waits."""
+
 import math
 import xml.etree.ElementTree as ET
 
@@ -34,17 +35,24 @@ class Frames:
 
     def __call__(self, msg):
         for t in msg.transforms:
-            ns = t.header.stamp.sec * 10 ** 9 + t.header.stamp.nanosec
+            ns = t.header.stamp.sec * 10**9 + t.header.stamp.nanosec
             tr, r = t.transform.translation, t.transform.rotation
             self.by_stamp.setdefault(ns, {})[t.child_frame_id] = (
-                t.header.frame_id, np.array([tr.x, tr.y, tr.z]), np.array([r.x, r.y, r.z, r.w]))
+                t.header.frame_id,
+                np.array([tr.x, tr.y, tr.z]),
+                np.array([r.x, r.y, r.z, r.w]),
+            )
 
 
 def quat_matrix(q):
     x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def in_frame(frames: dict, child: str, root: str = "odom"):
@@ -64,18 +72,33 @@ def test_tf_base_link_is_odom_and_wheel_frames_are_the_models_wheel_centres(harn
     probe = harness.node("probe")
     frames, odoms, joints = Frames(), {}, {}
     probe.create_subscription(message_class(TF_TYPE), "/tf", frames, qos.TF)
-    probe.create_subscription(Odometry, "odom", lambda m: odoms.__setitem__(
-        m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec, m), qos.STATE_PUB)
-    probe.create_subscription(JointState, "joint_states", lambda m: joints.__setitem__(
-        m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec, m), qos.STATE_PUB)
+    probe.create_subscription(
+        Odometry,
+        "odom",
+        lambda m: odoms.__setitem__(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m),
+        qos.STATE_PUB,
+    )
+    probe.create_subscription(
+        JointState,
+        "joint_states",
+        lambda m: joints.__setitem__(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m),
+        qos.STATE_PUB,
+    )
     steer = probe.create_publisher(Float64MultiArray, "cmd_steering", qos.COMMAND)
     # drive and steer until a few states went out, so steering and spin angles are non-zero
-    assert harness.spin_until(lambda: steer.publish(Float64MultiArray(data=[0.05, 0.3])) or
-                              (node.clock > 1.0 and len(frames.by_stamp) >= 5), timeout=60)
+    assert harness.spin_until(
+        lambda: (
+            steer.publish(Float64MultiArray(data=[0.05, 0.3]))
+            or (node.clock > 1.0 and len(frames.by_stamp) >= 5)
+        ),
+        timeout=60,
+    )
     node.paused = True  # the model holds still: its state is the one we publish next
     node.publish_state(force=True)
     stamp = int(round(node.clock * 1e9))
-    assert harness.spin_until(lambda: stamp in frames.by_stamp and stamp in odoms and stamp in joints, timeout=20)
+    assert harness.spin_until(
+        lambda: stamp in frames.by_stamp and stamp in odoms and stamp in joints, timeout=20
+    )
     f = frames.by_stamp[stamp]
     # the tree: odom -> base_link -> rockers -> bogies -> steering -> wheels, every joint of joint_states
     assert set(f) == {"base_link", *JOINT_NAMES} and f["base_link"][0] == "odom"
@@ -84,7 +107,12 @@ def test_tf_base_link_is_odom_and_wheel_frames_are_the_models_wheel_centres(harn
     # base_link is odom's pose, bit for bit
     od = odoms[stamp].pose.pose
     assert f["base_link"][1].tolist() == [od.position.x, od.position.y, od.position.z]
-    assert f["base_link"][2].tolist() == [od.orientation.x, od.orientation.y, od.orientation.z, od.orientation.w]
+    assert f["base_link"][2].tolist() == [
+        od.orientation.x,
+        od.orientation.y,
+        od.orientation.z,
+        od.orientation.w,
+    ]
     # the wheel frames are the model's wheel centres now, the pivots its pivots
     kin = node.sim.kin
     for k, w in enumerate(WHEEL_NAMES):
@@ -99,9 +127,13 @@ def test_tf_base_link_is_odom_and_wheel_frames_are_the_models_wheel_centres(harn
     for name in ("rocker_left", "bogie_right"):  # rotation about the parent's y by the joint angle
         parent = f[name][0]
         R = in_frame(f, parent)[0].T @ in_frame(f, name)[0]
-        assert R[0, 0] == pytest.approx(math.cos(js[name]), abs=1e-12) and R[0, 2] == pytest.approx(math.sin(js[name]), abs=1e-12)
+        assert R[0, 0] == pytest.approx(math.cos(js[name]), abs=1e-12) and R[0, 2] == pytest.approx(
+            math.sin(js[name]), abs=1e-12
+        )
     spin = in_frame(f, "front_left_steering")[0].T @ in_frame(f, "front_left_wheel")[0]
-    assert math.atan2(spin[0, 2], spin[0, 0]) == pytest.approx(math.remainder(js["front_left_wheel"], 2 * math.pi), abs=1e-9)
+    assert math.atan2(spin[0, 2], spin[0, 0]) == pytest.approx(
+        math.remainder(js["front_left_wheel"], 2 * math.pi), abs=1e-9
+    )
     assert np.abs(R_base - kin.body_frame[0]).max() < 1e-12
 
 
@@ -110,7 +142,9 @@ def test_tf_static_and_robot_description_are_latched(harness):
     harness.add(SimulatorNode(**harness.kw(terrain="flat", start_x=1.5, start_y=2.5, real_time_factor=20.0)))
     probe = harness.node("late")
     got = {}
-    probe.create_subscription(message_class(TF_TYPE), "/tf_static", lambda m: got.__setitem__("static", m), qos.LATCHED)
+    probe.create_subscription(
+        message_class(TF_TYPE), "/tf_static", lambda m: got.__setitem__("static", m), qos.LATCHED
+    )
     probe.create_subscription(String, "robot_description", lambda m: got.__setitem__("urdf", m), qos.LATCHED)
     assert harness.spin_until(lambda: len(got) == 2, timeout=20)  # subscribed after the publish
     (t,) = got["static"].transforms
@@ -123,25 +157,38 @@ def test_tf_static_and_robot_description_are_latched(harness):
 
 def test_without_tf2_msgs_everything_else_is_published(harness, monkeypatch):
     import rocker_bogie_sim.nodes.simulator as sim_mod
+
     monkeypatch.setattr(sim_mod, "message_class", lambda msgtype: None)  # as in a venv without a compiler
-    node = harness.add(SimulatorNode(**harness.kw(terrain="flat", start_x=1.5, start_y=2.5, real_time_factor=20.0)))
+    node = harness.add(
+        SimulatorNode(**harness.kw(terrain="flat", start_x=1.5, start_y=2.5, real_time_factor=20.0))
+    )
     assert node.pub_tf is None and node.pub_physics is None
     probe = harness.node("probe")
     got = {}
     probe.create_subscription(String, "robot_description", lambda m: got.__setitem__("urdf", m), qos.LATCHED)
     probe.create_subscription(Odometry, "odom", lambda m: got.__setitem__("odom", m), qos.STATE_SUB)
     assert harness.spin_until(lambda: len(got) == 2, timeout=20)
-    mine = [t for t, _ in probe.get_topic_names_and_types() if t.startswith(f"/{harness.namespace}/") or t.startswith("/tf")]
+    mine = [
+        t
+        for t, _ in probe.get_topic_names_and_types()
+        if t.startswith(f"/{harness.namespace}/") or t.startswith("/tf")
+    ]
     assert f"/{harness.namespace}/terrain/mesh" in mine and not any(t.startswith("/tf") for t in mine)
 
 
 @pytest.mark.skipif(message_class(PHYSICS_TYPE) is None, reason=unavailable_reason(PHYSICS_TYPE))
 def test_physics_is_published_every_model_step_while_subscribed(harness):
-    node = harness.add(SimulatorNode(**harness.kw(terrain="flat", start_x=1.5, start_y=2.5, real_time_factor=50.0)))
+    node = harness.add(
+        SimulatorNode(**harness.kw(terrain="flat", start_x=1.5, start_y=2.5, real_time_factor=50.0))
+    )
     probe = harness.node("probe")
     got = []
-    probe.create_subscription(message_class(PHYSICS_TYPE), "physics", got.append,
-                              qos.QoSProfile(depth=1000, reliability=qos.ReliabilityPolicy.RELIABLE))
+    probe.create_subscription(
+        message_class(PHYSICS_TYPE),
+        "physics",
+        got.append,
+        qos.QoSProfile(depth=1000, reliability=qos.ReliabilityPolicy.RELIABLE),
+    )
     assert harness.spin_until(lambda: len(got) >= 60, timeout=60)
     t = np.array([from_stamp(m.stamp) for m in got])
     dt = np.array([m.dt for m in got])
@@ -152,6 +199,7 @@ def test_physics_is_published_every_model_step_while_subscribed(harness):
 
 
 # -- the terrain mesh ------------------------------------------------------------------------
+
 
 def test_mesh_keeps_every_kth_node_and_the_last():
     assert mesh_stride((11, 3), 5) == 2 and mesh_stride((3, 12), 5) == 3  # the longer side decides
@@ -170,7 +218,12 @@ def test_mesh_triangles_cover_the_map_face_up_and_are_coloured_by_height_and_soi
     n = np.cross(verts[:, 1] - verts[:, 0], verts[:, 2] - verts[:, 0])
     assert np.all(n[:, 2] > 0)  # counter-clockwise from above
     x0, x1, y0, y1 = t.bounds
-    assert (verts[..., 0].min(), verts[..., 0].max(), verts[..., 1].min(), verts[..., 1].max()) == (x0, x1, y0, y1)
+    assert (verts[..., 0].min(), verts[..., 0].max(), verts[..., 1].min(), verts[..., 1].max()) == (
+        x0,
+        x1,
+        y0,
+        y1,
+    )
     z = verts[..., 2].ravel()
     assert np.allclose(z, t.height(verts[..., 0].ravel(), verts[..., 1].ravel()), atol=1e-12)  # nodes, exact
     c = cols.reshape(-1, 4)
@@ -181,7 +234,9 @@ def test_mesh_triangles_cover_the_map_face_up_and_are_coloured_by_height_and_soi
 
 
 def test_simulator_publishes_the_mesh_latched(harness):
-    harness.add(SimulatorNode(**harness.kw(terrain="hill_ahead", terrain_mesh_cells=40, real_time_factor=20.0)))
+    harness.add(
+        SimulatorNode(**harness.kw(terrain="hill_ahead", terrain_mesh_cells=40, real_time_factor=20.0))
+    )
     probe = harness.node("late")
     got = []
     probe.create_subscription(Marker, "terrain/mesh", got.append, qos.LATCHED)
@@ -190,6 +245,8 @@ def test_simulator_publishes_the_mesh_latched(harness):
     assert m.type == Marker.TRIANGLE_LIST and m.header.frame_id == "map"
     assert len(m.points) == len(m.colors) == 3 * 2 * 40 * 25  # 160 x 100 cells at stride 4
     h = load_terrain("hill_ahead").heights
-    kept = h[np.ix_(mesh_nodes(161, 4), mesh_nodes(101, 4))]  # the nodes at stride 4 (the peak's column is not one)
+    kept = h[
+        np.ix_(mesh_nodes(161, 4), mesh_nodes(101, 4))
+    ]  # the nodes at stride 4 (the peak's column is not one)
     assert max(p.z for p in m.points) == float(kept.max()) and min(p.z for p in m.points) == float(kept.min())
     assert float(kept.max()) == pytest.approx(float(h.max()), abs=0.02)

@@ -1,5 +1,6 @@
 """Traction laws (thesis Sec. 3.1 and the optimal allocation): forces worked by hand for a
 rover standing level, heading along x (``traction.allocate``), and the motors' limits."""
+
 import numpy as np
 import pytest
 

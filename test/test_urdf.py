@@ -1,6 +1,7 @@
 """The URDF generated from the vehicle parameters: it parses, its tree and joints are the ones
 joint_states names, and chaining its joint origins and axes at the joint angles puts every
 pivot and wheel centre where the model's forward kinematics does (1e-9 m)."""
+
 import json
 import math
 import subprocess
@@ -27,7 +28,9 @@ def parse(xml: str):
 
 
 def _vec(el, attr, default="0 0 0"):
-    return np.array([float(v) for v in (el.get(attr) if el is not None and el.get(attr) else default).split()])
+    return np.array(
+        [float(v) for v in (el.get(attr) if el is not None and el.get(attr) else default).split()]
+    )
 
 
 def _rpy(r, p, y):
@@ -62,8 +65,11 @@ def chain_from_xml(xml: str, q: dict) -> dict:
         o = j.find("origin")
         Ro, po = _rpy(*_vec(o, "rpy")), _vec(o, "xyz")
         mimic = j.find("mimic")
-        angle = q[mimic.get("joint")] * float(mimic.get("multiplier", "1")) + float(mimic.get("offset", "0")) \
-            if mimic is not None else q[j.get("name")]
+        angle = (
+            q[mimic.get("joint")] * float(mimic.get("multiplier", "1")) + float(mimic.get("offset", "0"))
+            if mimic is not None
+            else q[j.get("name")]
+        )
         R = Ro @ _about(_vec(j.find("axis"), "xyz", "1 0 0"), angle) if j.get("type") != "fixed" else Ro
         poses[link] = (Rp @ R, pp + Rp @ po)
         return poses[link]
@@ -76,9 +82,26 @@ def chain_from_xml(xml: str, q: dict) -> dict:
 POSES = [  # x, y, z, yaw, roll, pitch, rocker, bogie_left, bogie_right, steering (6)
     dict(),
     dict(x=1.2, y=-0.4, z=0.3, yaw=0.7, roll=0.12, pitch=-0.2, rocker=0.15, bogie_left=-0.2, bogie_right=0.3),
-    dict(x=-3.0, y=2.0, z=-0.1, yaw=-2.5, roll=-0.3, pitch=0.35, rocker=-0.4, bogie_left=0.45, bogie_right=-0.1,
-         steering=[0.3, 0.0, -0.25, 0.4, 0.05, -0.6]),
-    dict(yaw=3.1, pitch=1.0, rocker=-1.2, bogie_left=0.5, bogie_right=-0.5, steering=[1.5, -1.5, 0.2, -0.2, 1.0, -1.0]),
+    dict(
+        x=-3.0,
+        y=2.0,
+        z=-0.1,
+        yaw=-2.5,
+        roll=-0.3,
+        pitch=0.35,
+        rocker=-0.4,
+        bogie_left=0.45,
+        bogie_right=-0.1,
+        steering=[0.3, 0.0, -0.25, 0.4, 0.05, -0.6],
+    ),
+    dict(
+        yaw=3.1,
+        pitch=1.0,
+        rocker=-1.2,
+        bogie_left=0.5,
+        bogie_right=-0.5,
+        steering=[1.5, -1.5, 0.2, -0.2, 1.0, -1.0],
+    ),
 ]
 
 
@@ -96,6 +119,7 @@ def test_urdf_parses_with_the_joint_states_names_axes_and_limits(vehicle):
     root, links, joints = parse(robot_urdf(v))
     assert root.tag == "robot" and root.get("name") == v.name
     from rocker_bogie_sim.ros.conversions import JOINT_NAMES as PUBLISHED
+
     assert list(joints) == list(PUBLISHED) == list(JOINT_NAMES)
     # one tree rooted at base_link: every link but the root is the child of exactly one joint
     children = [j.find("child").get("link") for j in joints.values()]
@@ -116,11 +140,17 @@ def test_urdf_parses_with_the_joint_states_names_axes_and_limits(vehicle):
     for w in WHEEL_NAMES:
         cyl = links[f"{w}_wheel"].find("visual/geometry/cylinder")
         assert (float(cyl.get("radius")), float(cyl.get("length"))) == (v.r, v.w_t)
-        assert _vec(links[f"{w}_wheel"].find("visual/origin"), "rpy").tolist() == [math.pi / 2, 0.0, 0.0]  # along y
+        assert _vec(links[f"{w}_wheel"].find("visual/origin"), "rpy").tolist() == [
+            math.pi / 2,
+            0.0,
+            0.0,
+        ]  # along y
     box = links["base_link"].find("visual/geometry/box")
     assert _vec(box, "size").tolist() == [v.body_length, v.body_width, v.body_height]
     m = mass_properties(v)
-    urdf_mass = sum(float(l.find("inertial/mass").get("value")) for l in links.values() if l.find("inertial") is not None)
+    urdf_mass = sum(
+        float(l.find("inertial/mass").get("value")) for l in links.values() if l.find("inertial") is not None
+    )
     assert urdf_mass == pytest.approx(m.total, rel=1e-12)  # the mass model's, wheels inside their links
 
 
@@ -188,19 +218,41 @@ def test_urdf_follows_the_parameters():
 
 
 def test_cli_prints_the_urdf():
-    out = subprocess.run([str(BIN / "rocker_bogie"), "urdf", "--vehicle", "rocky3_prototype"], capture_output=True,
-                         text=True, timeout=60)
+    out = subprocess.run(
+        [str(BIN / "rocker_bogie"), "urdf", "--vehicle", "rocky3_prototype"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout == robot_urdf(load_vehicle("rocky3_prototype"))
-    bad = subprocess.run([str(BIN / "rocker_bogie"), "urdf", "--vehicle", "rocky3", "--set", "r=-1"], capture_output=True,
-                         text=True, timeout=60)
+    bad = subprocess.run(
+        [str(BIN / "rocker_bogie"), "urdf", "--vehicle", "rocky3", "--set", "r=-1"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert bad.returncode == 2 and "r" in bad.stderr and bad.stdout == ""
 
 
 def test_cli_renders_the_urdf_on_the_terrain(tmp_path):
     png = tmp_path / "rover.png"
-    out = subprocess.run([str(BIN / "rocker_bogie"), "urdf", "--render", str(png), "--terrain", "terrain_I",
-                          "--x", "2.6", "--json"], capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [
+            str(BIN / "rocker_bogie"),
+            "urdf",
+            "--render",
+            str(png),
+            "--terrain",
+            "terrain_I",
+            "--x",
+            "2.6",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     rep = json.loads(out.stdout)
     assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -209,9 +261,11 @@ def test_cli_renders_the_urdf_on_the_terrain(tmp_path):
 
 
 def test_urdf_generation_needs_no_ros():
-    code = ("import sys; from rocker_bogie_sim.ros.urdf import robot_urdf; from rocker_bogie_sim.model.params import "
-            "load_vehicle; robot_urdf(load_vehicle('rocky3')); "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'std_msgs', 'geometry_msgs')))")
+    code = (
+        "import sys; from rocker_bogie_sim.ros.urdf import robot_urdf; from rocker_bogie_sim.model.params import "
+        "load_vehicle; robot_urdf(load_vehicle('rocky3')); "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'std_msgs', 'geometry_msgs')))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"

@@ -1,5 +1,6 @@
 """config/rviz and config/foxglove: they parse, show the robot model from robot_description,
 tf, the terrain mesh and odometry, and name only topics the nodes publish or take."""
+
 import json
 from pathlib import Path
 
@@ -31,9 +32,16 @@ def test_rviz_config_shows_the_robot_model_tf_mesh_and_odometry():
     assert vm["Global Options"]["Fixed Frame"] == "map"
     displays = {d["Class"]: d for d in vm["Displays"]}
     model = displays["rviz_default_plugins/RobotModel"]
-    assert model["Description Source"] == "Topic" and model["Description Topic"]["Value"] == "/robot_description"
-    assert model["Description Topic"]["Durability Policy"] == "Transient Local"  # latched: a late RViz still gets it
-    assert "rviz_default_plugins/TF" in displays and displays["rviz_default_plugins/Odometry"]["Topic"]["Value"] == "/odom"
+    assert (
+        model["Description Source"] == "Topic" and model["Description Topic"]["Value"] == "/robot_description"
+    )
+    assert (
+        model["Description Topic"]["Durability Policy"] == "Transient Local"
+    )  # latched: a late RViz still gets it
+    assert (
+        "rviz_default_plugins/TF" in displays
+        and displays["rviz_default_plugins/Odometry"]["Topic"]["Value"] == "/odom"
+    )
     assert displays["rviz_default_plugins/Marker"]["Topic"]["Value"] == "/terrain/mesh"
     assert set(_topic_values(vm)) <= TOPICS, set(_topic_values(vm)) - TOPICS
 
@@ -48,6 +56,8 @@ def test_foxglove_layout_shows_the_urdf_from_robot_description_and_the_terrain_m
     assert three_d["followTf"] == "base_link"
     assert three_d["topics"]["/terrain/mesh"]["visible"] and three_d["topics"]["/odom"]["visible"]
     assert set(three_d["topics"]) <= TOPICS
+
     def leaves(node):
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
     assert sorted(leaves(layout["layout"])) == sorted(panels)  # every panel placed, none missing

@@ -1,4 +1,5 @@
 """Merge bags into one, in log-time order (e.g. a recording and the simulator's physics bag)."""
+
 from __future__ import annotations
 
 import heapq
@@ -12,8 +13,9 @@ from .writer import BagWriter
 __all__ = ["merge_bags"]
 
 
-def merge_bags(output: str | Path, inputs: list[str | Path], compression: str = "zstd",
-               basename: str | None = None) -> dict[str, Any]:
+def merge_bags(
+    output: str | Path, inputs: list[str | Path], compression: str = "zstd", basename: str | None = None
+) -> dict[str, Any]:
     """Write ``output`` holding every message of ``inputs``; a topic in two inputs must have
     the same type. Returns message counts per topic."""
     if not inputs:

@@ -6,6 +6,7 @@ offered_qos_profiles as a list of mappings with string enums, type_description_h
 compression_format, compression_mode, relative_file_paths, files (path, starting_time,
 duration, message_count), custom_data, ros_distro.
 """
+
 from __future__ import annotations
 
 from typing import Any, Mapping
@@ -25,12 +26,25 @@ _ENUMS = {
 }
 
 
-def qos_dict(history: str = "keep_last", depth: int = 10, reliability: str = "reliable",
-             durability: str = "volatile", liveliness: str = "automatic") -> dict[str, Any]:
+def qos_dict(
+    history: str = "keep_last",
+    depth: int = 10,
+    reliability: str = "reliable",
+    durability: str = "volatile",
+    liveliness: str = "automatic",
+) -> dict[str, Any]:
     """One offered QoS profile in the v9 layout (string enums; infinite durations)."""
-    d = {"history": history, "depth": int(depth), "reliability": reliability, "durability": durability,
-         "deadline": dict(QOS_DEFAULT_DURATION), "lifespan": dict(QOS_DEFAULT_DURATION), "liveliness": liveliness,
-         "liveliness_lease_duration": dict(QOS_DEFAULT_DURATION), "avoid_ros_namespace_conventions": False}
+    d = {
+        "history": history,
+        "depth": int(depth),
+        "reliability": reliability,
+        "durability": durability,
+        "deadline": dict(QOS_DEFAULT_DURATION),
+        "lifespan": dict(QOS_DEFAULT_DURATION),
+        "liveliness": liveliness,
+        "liveliness_lease_duration": dict(QOS_DEFAULT_DURATION),
+        "avoid_ros_namespace_conventions": False,
+    }
     check_qos(d, "qos")
     return d
 
@@ -45,14 +59,23 @@ def check_qos(q: Any, where: str) -> None:
         raise BagError(f"{where}.depth = {q.get('depth')!r} must be a whole number >= 0")
     for key in ("deadline", "lifespan", "liveliness_lease_duration"):
         v = q.get(key)
-        if not (isinstance(v, Mapping) and set(v) == {"sec", "nsec"} and all(isinstance(x, int) for x in v.values())):
+        if not (
+            isinstance(v, Mapping)
+            and set(v) == {"sec", "nsec"}
+            and all(isinstance(x, int) for x in v.values())
+        ):
             raise BagError(f"{where}.{key} = {v!r} must be {{sec, nsec}} whole numbers")
     if not isinstance(q.get("avoid_ros_namespace_conventions"), bool):
         raise BagError(f"{where}.avoid_ros_namespace_conventions must be true or false")
 
 
-def build_metadata(topics: list[dict[str, Any]], files: list[dict[str, Any]], custom_data: dict[str, str] | None = None,
-                   compression_format: str = "", compression_mode: str = "") -> dict[str, Any]:
+def build_metadata(
+    topics: list[dict[str, Any]],
+    files: list[dict[str, Any]],
+    custom_data: dict[str, str] | None = None,
+    compression_format: str = "",
+    compression_mode: str = "",
+) -> dict[str, Any]:
     """topics: {name, type, serialization_format, offered_qos_profiles, type_description_hash,
     message_count}; files: {path, start_ns, end_ns, message_count}."""
     counts = sum(f["message_count"] for f in files)
@@ -67,17 +90,30 @@ def build_metadata(topics: list[dict[str, Any]], files: list[dict[str, Any]], cu
         "starting_time": {"nanoseconds_since_epoch": start},
         "message_count": counts,
         "topics_with_message_count": [
-            {"topic_metadata": {"name": t["name"], "type": t["type"], "serialization_format": t.get("serialization_format", "cdr"),
-                                "offered_qos_profiles": list(t["offered_qos_profiles"]),
-                                "type_description_hash": t["type_description_hash"]},
-             "message_count": int(t["message_count"])}
-            for t in topics],
+            {
+                "topic_metadata": {
+                    "name": t["name"],
+                    "type": t["type"],
+                    "serialization_format": t.get("serialization_format", "cdr"),
+                    "offered_qos_profiles": list(t["offered_qos_profiles"]),
+                    "type_description_hash": t["type_description_hash"],
+                },
+                "message_count": int(t["message_count"]),
+            }
+            for t in topics
+        ],
         "compression_format": compression_format,
         "compression_mode": compression_mode,
         "relative_file_paths": [f["path"] for f in files],
-        "files": [{"path": f["path"], "starting_time": {"nanoseconds_since_epoch": f["start_ns"] if f["message_count"] else 0},
-                   "duration": {"nanoseconds": max(0, f["end_ns"] - f["start_ns"]) if f["message_count"] else 0},
-                   "message_count": f["message_count"]} for f in files],
+        "files": [
+            {
+                "path": f["path"],
+                "starting_time": {"nanoseconds_since_epoch": f["start_ns"] if f["message_count"] else 0},
+                "duration": {"nanoseconds": max(0, f["end_ns"] - f["start_ns"]) if f["message_count"] else 0},
+                "message_count": f["message_count"],
+            }
+            for f in files
+        ],
         "custom_data": dict(custom_data) if custom_data else None,
         "ros_distro": "jazzy",
     }
@@ -90,9 +126,19 @@ def check_metadata(doc: Any) -> dict[str, Any]:
     if not isinstance(doc, Mapping) or "rosbag2_bagfile_information" not in doc:
         raise BagError("metadata.yaml: top-level key 'rosbag2_bagfile_information' missing")
     info = doc["rosbag2_bagfile_information"]
-    required = {"version": int, "storage_identifier": str, "duration": Mapping, "starting_time": Mapping,
-                "message_count": int, "topics_with_message_count": list, "compression_format": str,
-                "compression_mode": str, "relative_file_paths": list, "files": list, "ros_distro": str}
+    required = {
+        "version": int,
+        "storage_identifier": str,
+        "duration": Mapping,
+        "starting_time": Mapping,
+        "message_count": int,
+        "topics_with_message_count": list,
+        "compression_format": str,
+        "compression_mode": str,
+        "relative_file_paths": list,
+        "files": list,
+        "ros_distro": str,
+    }
     for key, typ in required.items():
         if key not in info:
             raise BagError(f"metadata.yaml: '{key}' missing")
@@ -105,7 +151,9 @@ def check_metadata(doc: Any) -> dict[str, Any]:
     if info["storage_identifier"] != "mcap":
         raise BagError(f"metadata.yaml: storage_identifier = {info['storage_identifier']!r}; expected 'mcap'")
     if set(info["duration"]) != {"nanoseconds"} or set(info["starting_time"]) != {"nanoseconds_since_epoch"}:
-        raise BagError("metadata.yaml: duration/starting_time must hold nanoseconds / nanoseconds_since_epoch")
+        raise BagError(
+            "metadata.yaml: duration/starting_time must hold nanoseconds / nanoseconds_since_epoch"
+        )
     total = 0
     for k, t in enumerate(info["topics_with_message_count"]):
         where = f"metadata.yaml: topics_with_message_count[{k}]"
@@ -116,14 +164,20 @@ def check_metadata(doc: Any) -> dict[str, Any]:
             if key not in md:
                 raise BagError(f"{where}.topic_metadata.{key} missing")
         if not isinstance(md["offered_qos_profiles"], list):
-            raise BagError(f"{where}: offered_qos_profiles must be a list in version 9 (it was a string before)")
+            raise BagError(
+                f"{where}: offered_qos_profiles must be a list in version 9 (it was a string before)"
+            )
         for j, q in enumerate(md["offered_qos_profiles"]):
             check_qos(q, f"{where}.offered_qos_profiles[{j}]")
         if not str(md["type_description_hash"]).startswith("RIHS01_"):
-            raise BagError(f"{where}.type_description_hash = {md['type_description_hash']!r} is not RIHS01_...")
+            raise BagError(
+                f"{where}.type_description_hash = {md['type_description_hash']!r} is not RIHS01_..."
+            )
         total += int(t.get("message_count", -1))
     if total != info["message_count"]:
-        raise BagError(f"metadata.yaml: topic message counts sum to {total}, message_count is {info['message_count']}")
+        raise BagError(
+            f"metadata.yaml: topic message counts sum to {total}, message_count is {info['message_count']}"
+        )
     paths = [f.get("path") for f in info["files"]]
     if paths != info["relative_file_paths"]:
         raise BagError("metadata.yaml: files[].path and relative_file_paths differ")

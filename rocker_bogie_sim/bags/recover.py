@@ -5,6 +5,7 @@ chunk of every file is kept; the chunk being written when it died (truncated) is
 summary and footer, metadata.yaml regenerated from the MCAP schemas and channels) and keeps
 the original as BAG.broken.
 """
+
 from __future__ import annotations
 
 import re
@@ -60,7 +61,9 @@ def recover_bag(path: str | Path) -> dict[str, Any]:
                         channels[rec.id] = rec
                         sch = schemas.get(rec.schema_id)
                         qos = yaml.safe_load(rec.metadata.get("offered_qos_profiles", "") or "[]") or None
-                        writer.add_topic(rec.topic, sch.name if sch else "", qos, rec.metadata.get("topic_type_hash"))
+                        writer.add_topic(
+                            rec.topic, sch.name if sch else "", qos, rec.metadata.get("topic_type_hash")
+                        )
                     elif isinstance(rec, Message):
                         ch = channels[rec.channel_id]
                         writer.write(ch.topic, rec.data, rec.log_time, rec.publish_time)
@@ -73,8 +76,15 @@ def recover_bag(path: str | Path) -> dict[str, Any]:
                 if type(exc).__module__.split(".")[0] not in ("zstandard", "lz4", "backports"):
                     raise
                 error = f"{type(exc).__name__}: {exc}"
-        report["files"].append({"file": f.name, "messages": kept, "bytes": size,
-                                "unreadable_bytes": max(0, size - good_end) if error else 0, "stopped_at": error})
+        report["files"].append(
+            {
+                "file": f.name,
+                "messages": kept,
+                "bytes": size,
+                "unreadable_bytes": max(0, size - good_end) if error else 0,
+                "stopped_at": error,
+            }
+        )
     writer.close()
     path.rename(broken)
     work.rename(path)

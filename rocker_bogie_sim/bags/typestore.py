@@ -6,6 +6,7 @@ with every dependency after a ``====`` separator line) and the RIHS01 type descr
 that Jazzy records per topic. Both come from rosbags; the hash equals what rclpy reports for
 the same type (a test checks it).
 """
+
 from __future__ import annotations
 
 from functools import lru_cache
@@ -47,6 +48,8 @@ def message_definition(msgtype: str) -> tuple[str, str]:
     """(ros2msg definition text with dependencies, RIHS01 hash) of ``pkg/msg/Name``."""
     store = package_typestore()
     if msgtype not in store.types:
-        raise BagError(f"unknown message type '{msgtype}': not a ROS 2 Jazzy type nor one of {', '.join(PACKAGE_TYPES)}")
+        raise BagError(
+            f"unknown message type '{msgtype}': not a ROS 2 Jazzy type nor one of {', '.join(PACKAGE_TYPES)}"
+        )
     text, _ = store.generate_msgdef(msgtype, ros_version=2)
     return text, store.hash_rihs01(msgtype)

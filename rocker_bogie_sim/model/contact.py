@@ -12,6 +12,7 @@ up-slope).
 The kernels work on one wheel or one rover's six; ``CONTACT_T`` holds a rover's six contacts.
 The functions at the end are the batched Python view (any leading shape) of the same kernels.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -28,11 +29,30 @@ if TYPE_CHECKING:  # pragma: no cover
     from .mass import MassProperties
 
 __all__ = [
-    "CONTACT_T", "SCAN_T", "BETA", "N_SCAN", "ContactScan", "scan_contacts", "rim_points", "StaticForces",
-    "static_contact_forces", "TireContact", "tire_contact_forces", "tire_force", "bekker_sinkage_resistance",
-    "effective_stiffness", "split_two_contacts", "refine_peak", "lobe_credits",
-    "contact_forces_into", "wheel_contact_into", "static_forces_into", "bekker", "effective_stiffness_of",
-    "rim_scan_into", "refine_peaks",
+    "CONTACT_T",
+    "SCAN_T",
+    "BETA",
+    "N_SCAN",
+    "ContactScan",
+    "scan_contacts",
+    "rim_points",
+    "StaticForces",
+    "static_contact_forces",
+    "TireContact",
+    "tire_contact_forces",
+    "tire_force",
+    "bekker_sinkage_resistance",
+    "effective_stiffness",
+    "split_two_contacts",
+    "refine_peak",
+    "lobe_credits",
+    "contact_forces_into",
+    "wheel_contact_into",
+    "static_forces_into",
+    "bekker",
+    "effective_stiffness_of",
+    "rim_scan_into",
+    "refine_peaks",
 ]
 
 #: The contact-force scan (Eq. 4.9): every 3 degrees (the thesis's step) over +/- 135 degrees.
@@ -48,23 +68,46 @@ SIN_BETA, COS_BETA = np.sin(BETA), np.cos(BETA)
 #: the primary, its compression that force over k_e); ``gap_back``/``gap_front`` the raw
 #: largest penetrations (negative or -inf: clear); ``angle_valley`` the lowest rim point
 #: between the two contacts (rad).
-CONTACT_T = np.dtype([
-    ("force", "f8", (6, 3)), ("magnitude", "f8", (6,)), ("angle", "f8", (6,)), ("point", "f8", (6, 3)),
-    ("normal", "f8", (6, 3)), ("compression", "f8", (6,)), ("compression_back", "f8", (6,)),
-    ("compression_front", "f8", (6,)), ("angle_back", "f8", (6,)), ("angle_front", "f8", (6,)),
-    ("off_map", "i8", (6,)), ("gap_back", "f8", (6,)), ("gap_front", "f8", (6,)), ("angle_valley", "f8", (6,)),
-])
+CONTACT_T = np.dtype(
+    [
+        ("force", "f8", (6, 3)),
+        ("magnitude", "f8", (6,)),
+        ("angle", "f8", (6,)),
+        ("point", "f8", (6, 3)),
+        ("normal", "f8", (6, 3)),
+        ("compression", "f8", (6,)),
+        ("compression_back", "f8", (6,)),
+        ("compression_front", "f8", (6,)),
+        ("angle_back", "f8", (6,)),
+        ("angle_front", "f8", (6,)),
+        ("off_map", "i8", (6,)),
+        ("gap_back", "f8", (6,)),
+        ("gap_front", "f8", (6,)),
+        ("angle_valley", "f8", (6,)),
+    ]
+)
 
 #: Scratch of one wheel's scan (so that a scan allocates nothing).
-SCAN_T = np.dtype([
-    ("pen", "f8", (N_SCAN,)), ("prom", "f8", (N_SCAN,)), ("ref", "f8", (N_SCAN,)), ("q", "f8", (N_SCAN,)),
-    ("ang", "f8", (N_SCAN,)), ("ks", "i8", (N_SCAN,)), ("kmap", "i8", (N_SCAN,)),
-    ("credit_k", "i8", (N_SCAN,)), ("credit", "f8", (N_SCAN,)),
-    ("stack", "f8", (2 * N_SCAN, 4)), ("runs", "i8", (N_SCAN, 2)), ("sizes", "f8", (N_SCAN,)),
-])
+SCAN_T = np.dtype(
+    [
+        ("pen", "f8", (N_SCAN,)),
+        ("prom", "f8", (N_SCAN,)),
+        ("ref", "f8", (N_SCAN,)),
+        ("q", "f8", (N_SCAN,)),
+        ("ang", "f8", (N_SCAN,)),
+        ("ks", "i8", (N_SCAN,)),
+        ("kmap", "i8", (N_SCAN,)),
+        ("credit_k", "i8", (N_SCAN,)),
+        ("credit", "f8", (N_SCAN,)),
+        ("stack", "f8", (2 * N_SCAN, 4)),
+        ("runs", "i8", (N_SCAN, 2)),
+        ("sizes", "f8", (N_SCAN,)),
+    ]
+)
 
 
 # -- the rim and the tire ----------------------------------------------------------------------
+
 
 @kernel
 def tire_force(compression, k_e, travel, k_rim):
@@ -85,6 +128,7 @@ def tire_force(compression, k_e, travel, k_rim):
 
 
 # -- peaks of a rim's penetration profile ---------------------------------------------------------
+
 
 @kernel
 def _parabola_vertex(f_minus, f_0, f_plus, valid, reach):
@@ -301,7 +345,12 @@ def lobe_credits_into(pen, sc):
         layer = inherited + level - base
         for i in range(k - 1, -1, -1):
             share = sizes[i] / total if total > 0.0 else 1.0 / k
-            stack[sp, 0], stack[sp, 1], stack[sp, 2], stack[sp, 3] = runs[i, 0], runs[i, 1], level, layer * share
+            stack[sp, 0], stack[sp, 1], stack[sp, 2], stack[sp, 3] = (
+                runs[i, 0],
+                runs[i, 1],
+                level,
+                layer * share,
+            )
             sp += 1
     return count
 
@@ -466,11 +515,13 @@ def contact_forces_into(ter, m, kin, k_e, sc, con):
     """All six tires' contacts (``wheel_contact_into``) for the kinematics ``kin`` into ``con``;
     ``k_e`` the effective tire-ground stiffness (N/m, held for the run: assumption 35)."""
     for w in range(6):
-        wheel_contact_into(ter, kin.centres[w], kin.heading[w], kin.up[w], m.r, k_e, m.tire_travel, m.rim_k,
-                           sc, con, w)
+        wheel_contact_into(
+            ter, kin.centres[w], kin.heading[w], kin.up[w], m.r, k_e, m.tire_travel, m.rim_k, sc, con, w
+        )
 
 
 # -- the placement scan: each tire's lowest rim point, Eq. 2.9-2.10 -----------------------------
+
 
 @kernel
 def rim_scan_into(ter, centre, heading, up, r, beta, refine, out):
@@ -532,11 +583,19 @@ def rim_scan_into(ter, centre, heading, up, r, beta, refine, out):
 @kernel
 def _rim_clearance(ter, centre, heading, up, r, beta):
     sb, cb = np.sin(beta), np.cos(beta)
-    return (centre[2] + r * (sb * heading[2] - cb * up[2])
-            - height_at(ter, centre[0] + r * (sb * heading[0] - cb * up[0]), centre[1] + r * (sb * heading[1] - cb * up[1])))
+    return (
+        centre[2]
+        + r * (sb * heading[2] - cb * up[2])
+        - height_at(
+            ter,
+            centre[0] + r * (sb * heading[0] - cb * up[0]),
+            centre[1] + r * (sb * heading[1] - cb * up[1]),
+        )
+    )
 
 
 # -- static ground reactions, Sec. 3.1 --------------------------------------------------------------
+
 
 @kernel
 def _moment_arm(p, o, ax, ay, az):
@@ -577,20 +636,33 @@ def static_forces_into(mr, g, kin, points, angles, out):
         rhs[2 * s] = m_b * g * _moment_arm(cg_b, Q, ax0, ax1, ax2)
         for wh in (f, md, rr):
             A[2 * s + 1, wh] = _moment_arm(points[wh], P, ax0, ax1, ax2)
-        rhs[2 * s + 1] = g * (m_b * _moment_arm(cg_b, P, ax0, ax1, ax2) + m_r * _moment_arm(cg_r, P, ax0, ax1, ax2))
+        rhs[2 * s + 1] = g * (
+            m_b * _moment_arm(cg_b, P, ax0, ax1, ax2) + m_r * _moment_arm(cg_r, P, ax0, ax1, ax2)
+        )
     for wh in range(6):
         A[4, wh] = 1.0
         A[5, wh] = _moment_arm(points[wh], kin.position, fx0, fx1, fx2)
     rhs[4] = mr.total * g
-    rhs[5] = g * (m_b * (_moment_arm(kin.bogie_cgs[0], kin.position, fx0, fx1, fx2)
-                         + _moment_arm(kin.bogie_cgs[1], kin.position, fx0, fx1, fx2))
-                  + m_r * (_moment_arm(kin.rocker_cgs[0], kin.position, fx0, fx1, fx2)
-                           + _moment_arm(kin.rocker_cgs[1], kin.position, fx0, fx1, fx2)))
+    rhs[5] = g * (
+        m_b
+        * (
+            _moment_arm(kin.bogie_cgs[0], kin.position, fx0, fx1, fx2)
+            + _moment_arm(kin.bogie_cgs[1], kin.position, fx0, fx1, fx2)
+        )
+        + m_r
+        * (
+            _moment_arm(kin.rocker_cgs[0], kin.position, fx0, fx1, fx2)
+            + _moment_arm(kin.rocker_cgs[1], kin.position, fx0, fx1, fx2)
+        )
+    )
     solve_in_place(A, rhs, 6)
     for wh in range(6):
         V = rhs[wh]
-        d0, d1, d2 = (kin.centres[wh, 0] - points[wh, 0], kin.centres[wh, 1] - points[wh, 1],
-                      kin.centres[wh, 2] - points[wh, 2])
+        d0, d1, d2 = (
+            kin.centres[wh, 0] - points[wh, 0],
+            kin.centres[wh, 1] - points[wh, 1],
+            kin.centres[wh, 2] - points[wh, 2],
+        )
         n_z = d2 / np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         cl, sl = np.cos(angles[wh]), np.sin(angles[wh])
         out[0, wh] = V
@@ -626,7 +698,9 @@ def bekker(load, r, w_t, n, k_c, k_phi):
     k = k_c + b * k_phi
     y_s_in = (3.0 * W / ((3.0 - n) * k * np.sqrt(D))) ** (2.0 / (2.0 * n + 1.0))
     e = (2.0 * n + 2.0) / (2.0 * n + 1.0)
-    R_lb = (3.0 * W) ** e / ((3.0 - n) ** e * (n + 1.0) * k ** (1.0 / (2.0 * n + 1.0)) * D ** ((n + 1.0) / (2.0 * n + 1.0)))
+    R_lb = (3.0 * W) ** e / (
+        (3.0 - n) ** e * (n + 1.0) * k ** (1.0 / (2.0 * n + 1.0)) * D ** ((n + 1.0) / (2.0 * n + 1.0))
+    )
     return y_s_in * M_PER_IN, R_lb * N_PER_LB
 
 
@@ -645,7 +719,10 @@ def effective_stiffness_of(load, r, w_t, k_w, n, k_c, k_phi):
 
 # -- the batched Python view ----------------------------------------------------------------------
 
-def rim_points(centre: np.ndarray, heading: np.ndarray, up: np.ndarray, r: float, beta: np.ndarray) -> np.ndarray:
+
+def rim_points(
+    centre: np.ndarray, heading: np.ndarray, up: np.ndarray, r: float, beta: np.ndarray
+) -> np.ndarray:
     """World points on the rim, Eq. 2.10 in the wheel plane (m): centre + r (sin(beta) h -
     cos(beta) u). centre, heading, up: (..., 3); beta: (..., k) or (k,) rad. Returns (..., k, 3)."""
     sb, cb = np.sin(beta)[..., None], np.cos(beta)[..., None]
@@ -672,21 +749,36 @@ def _scan_batch(ter, centres, headings, ups, r, beta, refine, out, normals):
         normals[k, 0], normals[k, 1], normals[k, 2] = -gx / nrm, -gy / nrm, 1.0 / nrm
 
 
-def scan_contacts(terrain: Terrain, centre: np.ndarray, heading: np.ndarray, up: np.ndarray, r: float,
-                  step: float = np.radians(1.0), half_range: float = np.pi / 2, refine: int = 30) -> ContactScan:
+def scan_contacts(
+    terrain: Terrain,
+    centre: np.ndarray,
+    heading: np.ndarray,
+    up: np.ndarray,
+    r: float,
+    step: float = np.radians(1.0),
+    half_range: float = np.pi / 2,
+    refine: int = 30,
+) -> ContactScan:
     """Each tire's lowest rim point against the terrain (kernel ``rim_scan_into``), batched over
     the wheels' leading shape (...): samples every ``step`` over +/- ``half_range``, refined."""
     centre = np.asarray(centre, float)
     shape = centre.shape[:-1]
     n = int(np.ceil(2 * half_range / step)) + 1
     beta = np.linspace(-half_range, half_range, n)
-    flat = [np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), centre.shape).reshape(-1, 3))
-            for a in (centre, heading, up)]
+    flat = [
+        np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), centre.shape).reshape(-1, 3))
+        for a in (centre, heading, up)
+    ]
     out = np.empty((flat[0].shape[0], 6))
     normals = np.empty((flat[0].shape[0], 3))
     _scan_batch(terrain.arrays, *flat, float(r), beta, int(refine), out, normals)
-    return ContactScan(out[:, 0].reshape(shape), out[:, 1].reshape(shape), out[:, 2:5].reshape(shape + (3,)),
-                       normals.reshape(shape + (3,)), out[:, 5].reshape(shape) > 0.5)
+    return ContactScan(
+        out[:, 0].reshape(shape),
+        out[:, 1].reshape(shape),
+        out[:, 2:5].reshape(shape + (3,)),
+        normals.reshape(shape + (3,)),
+        out[:, 5].reshape(shape) > 0.5,
+    )
 
 
 @dataclass(frozen=True)
@@ -717,10 +809,19 @@ def _kin_records(kin: "Kinematics"):
     shape = kin.position.shape[:-1]
     n = int(np.prod(shape, dtype=int))
     recs = np.zeros(n, KIN_T).view(np.recarray)
-    for name, arr in (("position", kin.position), ("level", kin.level_frame), ("body", kin.body_frame),
-                      ("rocker_pivots", kin.rocker_pivots), ("bogie_pivots", kin.bogie_pivots),
-                      ("rocker_cgs", kin.rocker_cgs), ("bogie_cgs", kin.bogie_cgs), ("centres", kin.wheel_centres),
-                      ("heading", kin.wheel_heading), ("up", kin.wheel_up), ("axle", kin.wheel_axle)):
+    for name, arr in (
+        ("position", kin.position),
+        ("level", kin.level_frame),
+        ("body", kin.body_frame),
+        ("rocker_pivots", kin.rocker_pivots),
+        ("bogie_pivots", kin.bogie_pivots),
+        ("rocker_cgs", kin.rocker_cgs),
+        ("bogie_cgs", kin.bogie_cgs),
+        ("centres", kin.wheel_centres),
+        ("heading", kin.wheel_heading),
+        ("up", kin.wheel_up),
+        ("axle", kin.wheel_axle),
+    ):
         recs[name] = np.asarray(arr).reshape((n,) + recs[name].shape[1:])
     return recs, shape
 
@@ -731,8 +832,14 @@ def static_contact_forces(kin: "Kinematics", mass: "MassProperties", g: float) -
     recs, shape = _kin_records(kin)
     n = recs.shape[0]
     out = np.empty((n, 4, 6))
-    _static_batch(mass.record, float(g), recs, np.ascontiguousarray(np.asarray(kin.contact_points).reshape(n, 6, 3)),
-                  np.ascontiguousarray(np.asarray(kin.contact_angles, float).reshape(n, 6)), out)
+    _static_batch(
+        mass.record,
+        float(g),
+        recs,
+        np.ascontiguousarray(np.asarray(kin.contact_points).reshape(n, 6, 3)),
+        np.ascontiguousarray(np.asarray(kin.contact_angles, float).reshape(n, 6)),
+        out,
+    )
     out = out.reshape(shape + (4, 6))
     return StaticForces(out[..., 0, :], out[..., 1, :], out[..., 2, :], out[..., 3, :], mass.total * g)
 
@@ -765,8 +872,10 @@ class TireContact:
     def from_records(cls, con, shape=None) -> "TireContact":
         """The batched view of ``CONTACT_T`` records (B,) as (B, 6) arrays (or ``shape``)."""
         shape = tuple(con.shape if shape is None else shape)
-        out = {name: np.array(con[name]).reshape(shape + np.asarray(con[name]).shape[len(con.shape):])
-               for name in CONTACT_T.names}
+        out = {
+            name: np.array(con[name]).reshape(shape + np.asarray(con[name]).shape[len(con.shape) :])
+            for name in CONTACT_T.names
+        }
         out["off_map"] = out["off_map"] != 0
         return cls(**out)
 
@@ -774,24 +883,44 @@ class TireContact:
 @kernel
 def _contacts_batch(ter, centres, headings, ups, r, k_e, travel, k_rim, sc, con):
     for k in range(centres.shape[0]):
-        wheel_contact_into(ter, centres[k], headings[k], ups[k], r, k_e[k], travel, k_rim, sc, con[k // 6], k % 6)
+        wheel_contact_into(
+            ter, centres[k], headings[k], ups[k], r, k_e[k], travel, k_rim, sc, con[k // 6], k % 6
+        )
 
 
-def tire_contact_forces(terrain: Terrain, centre: np.ndarray, heading: np.ndarray, up: np.ndarray, r: float,
-                        k_e, travel: float | None = None, k_rim: float = 0.0) -> TireContact:
+def tire_contact_forces(
+    terrain: Terrain,
+    centre: np.ndarray,
+    heading: np.ndarray,
+    up: np.ndarray,
+    r: float,
+    k_e,
+    travel: float | None = None,
+    k_rim: float = 0.0,
+) -> TireContact:
     """Contact force of each tire from its compression (kernel ``wheel_contact_into``, Eq.
     4.9-4.11), batched over the wheels' leading shape (...). ``k_e`` (N/m) broadcasts to it;
     ``travel`` and ``k_rim``: the rim bearing past the tire's travel (``tire_force``)."""
     centre = np.asarray(centre, float)
     shape = centre.shape[:-1]
-    flat = [np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), centre.shape).reshape(-1, 3))
-            for a in (centre, heading, up)]
+    flat = [
+        np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), centre.shape).reshape(-1, 3))
+        for a in (centre, heading, up)
+    ]
     n = flat[0].shape[0]
     ke = np.ascontiguousarray(np.broadcast_to(np.asarray(k_e, float), shape).reshape(-1))
     con = np.zeros((n + 5) // 6, CONTACT_T).view(np.recarray)
     sc = np.zeros(1, SCAN_T).view(np.recarray)[0]
-    _contacts_batch(terrain.arrays, *flat, float(r), ke, np.inf if travel is None else float(travel), float(k_rim),
-                    sc, con)
+    _contacts_batch(
+        terrain.arrays,
+        *flat,
+        float(r),
+        ke,
+        np.inf if travel is None else float(travel),
+        float(k_rim),
+        sc,
+        con,
+    )
     out = {}
     for name in CONTACT_T.names:
         a = np.asarray(con[name])
@@ -806,7 +935,9 @@ def bekker_sinkage_resistance(load, r: float, w_t: float, bekker_params: tuple[f
     Bekker soil (n, k_c, k_phi in lb, in): kernel ``bekker``."""
     load = np.asarray(load, float)
     out = np.empty((2, load.size))
-    _bekker_batch(np.ascontiguousarray(load.reshape(-1)), float(r), float(w_t), *map(float, bekker_params), out)
+    _bekker_batch(
+        np.ascontiguousarray(load.reshape(-1)), float(r), float(w_t), *map(float, bekker_params), out
+    )
     return out[0].reshape(load.shape), out[1].reshape(load.shape)
 
 
@@ -822,14 +953,24 @@ def _stiffness_batch(load, r, w_t, k_w, n, k_c, k_phi, out):
         out[k] = effective_stiffness_of(load[k], r, w_t, k_w, n, k_c, k_phi)
 
 
-def effective_stiffness(load, r: float, w_t: float, k_w: float, bekker_params: tuple[float, float, float] | None):
+def effective_stiffness(
+    load, r: float, w_t: float, k_w: float, bekker_params: tuple[float, float, float] | None
+):
     """Effective tire-ground stiffness (N/m) at wheel loads ``load`` (N): kernel
     ``effective_stiffness_of``; ``bekker_params`` None for rock."""
     load = np.asarray(load, float)
     n, k_c, k_phi = (np.nan, 0.0, 0.0) if bekker_params is None else bekker_params
     out = np.empty(load.size)
-    _stiffness_batch(np.ascontiguousarray(load.reshape(-1)), float(r), float(w_t), float(k_w), float(n), float(k_c),
-                     float(k_phi), out)
+    _stiffness_batch(
+        np.ascontiguousarray(load.reshape(-1)),
+        float(r),
+        float(w_t),
+        float(k_w),
+        float(n),
+        float(k_c),
+        float(k_phi),
+        out,
+    )
     return out.reshape(load.shape)
 
 
@@ -858,6 +999,11 @@ def refine_peaks(values: np.ndarray, k: np.ndarray, beta: np.ndarray, max_excess
     their samples ``k`` (N,) over the angles ``beta`` (n,) rad."""
     values = np.ascontiguousarray(np.asarray(values, float).reshape(-1, np.shape(values)[-1]))
     out = np.empty((2, values.shape[0]))
-    _refine_batch(values, np.ascontiguousarray(np.asarray(k, np.int64).reshape(-1)),
-                  np.ascontiguousarray(np.asarray(beta, float)), float(max_excess), out)
+    _refine_batch(
+        values,
+        np.ascontiguousarray(np.asarray(k, np.int64).reshape(-1)),
+        np.ascontiguousarray(np.asarray(beta, float)),
+        float(max_excess),
+        out,
+    )
     return out[0], out[1]

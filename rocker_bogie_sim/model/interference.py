@@ -13,6 +13,7 @@ members end at the axles, inside the tires, and are not checked.
 
 Kernel ``interference_into``; ``PARTS`` names the bits of its part mask.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -21,12 +22,21 @@ from .jit import kernel
 from .kinematics import Q_BOGIE_L, Q_BOGIE_R, Q_PITCH, Q_ROCKER
 from .terrain import height_at
 
-__all__ = ["PARTS", "BODY", "ROCKER_LEFT", "ROCKER_RIGHT", "BOGIE_LEFT", "BOGIE_RIGHT", "interference_into",
-           "part_names"]
+__all__ = [
+    "PARTS",
+    "BODY",
+    "ROCKER_LEFT",
+    "ROCKER_RIGHT",
+    "BOGIE_LEFT",
+    "BOGIE_RIGHT",
+    "interference_into",
+    "part_names",
+]
 
 #: Part bits of an interference mask.
 PARTS = {"body": 1, "rocker_left": 2, "rocker_right": 4, "bogie_left": 8, "bogie_right": 16}
 BODY, ROCKER_LEFT, ROCKER_RIGHT, BOGIE_LEFT, BOGIE_RIGHT = 1, 2, 4, 8, 16
+
 
 def part_names(mask: int) -> list[str]:
     """The names of the parts set in an interference ``mask``."""
@@ -62,7 +72,10 @@ def _line_touches(ter, kin, ax, ay, az, bx, by, bz, deepest, where):
     hit = False
     for k in range(n):
         t = k / (n - 1)
-        hit = _below(ter, kin, ax + t * (bx - ax), ay + t * (by - ay), az + t * (bz - az), deepest, where) or hit
+        hit = (
+            _below(ter, kin, ax + t * (bx - ax), ay + t * (by - ay), az + t * (bz - az), deepest, where)
+            or hit
+        )
     return hit
 
 
@@ -71,8 +84,18 @@ def _member_touches(ter, kin, cx, cz, c, s, x0, x1, y, depth, deepest, where):
     """A link member's bottom edge along its own x from x0 to x1, ``depth`` below its pivot,
     the pivot at (cx, y, cz) in the level frame, the link turned by (c, s) = cos, sin of its
     absolute angle about y."""
-    return _line_touches(ter, kin, cx + c * x0 - s * depth, y, cz - s * x0 - c * depth,
-                         cx + c * x1 - s * depth, y, cz - s * x1 - c * depth, deepest, where)
+    return _line_touches(
+        ter,
+        kin,
+        cx + c * x0 - s * depth,
+        y,
+        cz - s * x0 - c * depth,
+        cx + c * x1 - s * depth,
+        y,
+        cz - s * x1 - c * depth,
+        deepest,
+        where,
+    )
 
 
 @kernel
@@ -90,12 +113,38 @@ def interference_into(m, ter, q, kin, deepest, where):
     body = False
     for j in range(3):
         by = -hw + hw * j
-        body = _line_touches(ter, kin, -cp * hl + sp * hb, by, sp * hl + cp * hb,
-                             cp * hl + sp * hb, by, -sp * hl + cp * hb, deepest, where) or body
+        body = (
+            _line_touches(
+                ter,
+                kin,
+                -cp * hl + sp * hb,
+                by,
+                sp * hl + cp * hb,
+                cp * hl + sp * hb,
+                by,
+                -sp * hl + cp * hb,
+                deepest,
+                where,
+            )
+            or body
+        )
     for i in range(3):
         bx = -hl + hl * i
-        body = _line_touches(ter, kin, cp * bx + sp * hb, -hw, -sp * bx + cp * hb,
-                             cp * bx + sp * hb, hw, -sp * bx + cp * hb, deepest, where) or body
+        body = (
+            _line_touches(
+                ter,
+                kin,
+                cp * bx + sp * hb,
+                -hw,
+                -sp * bx + cp * hb,
+                cp * bx + sp * hb,
+                hw,
+                -sp * bx + cp * hb,
+                deepest,
+                where,
+            )
+            or body
+        )
     if body:
         mask |= BODY
     s = m.s

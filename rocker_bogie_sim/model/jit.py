@@ -18,6 +18,7 @@ Threads: batched calls run their rovers in parallel on ``threads()`` threads:
 ``$ROCKER_BOGIE_THREADS`` (default: all cores numba sees), or a ``Simulator``'s ``threads``;
 a node and a look-ahead on one machine should each take part of the cores, not all of them.
 """
+
 from __future__ import annotations
 
 import functools
@@ -31,8 +32,19 @@ from pathlib import Path
 import numba
 from numba.core import caching
 
-__all__ = ["kernel", "parallel_kernel", "prange", "cache_dir", "cache_root", "cache_is_warm",
-           "source_hash", "threads", "clamp_threads", "jit_enabled", "timed_first_call"]
+__all__ = [
+    "kernel",
+    "parallel_kernel",
+    "prange",
+    "cache_dir",
+    "cache_root",
+    "cache_is_warm",
+    "source_hash",
+    "threads",
+    "clamp_threads",
+    "jit_enabled",
+    "timed_first_call",
+]
 
 _MODEL_DIR = Path(__file__).resolve().parent
 log = logging.getLogger("rocker_bogie_sim.model")
@@ -108,8 +120,11 @@ def _prune_old_caches(keep: int = 3, max_age_days: float = 14.0) -> None:
     git worktrees, then keep their caches instead of recompiling in turn)."""
     try:
         current = cache_dir().resolve()
-        others = sorted((p for p in cache_root().iterdir() if p.is_dir() and p.resolve() != current),
-                        key=lambda p: p.stat().st_mtime, reverse=True)
+        others = sorted(
+            (p for p in cache_root().iterdir() if p.is_dir() and p.resolve() != current),
+            key=lambda p: p.stat().st_mtime,
+            reverse=True,
+        )
         cutoff = time.time() - max_age_days * 86400.0
         stale = [p for p in others[keep:] if p.stat().st_mtime < cutoff]
     except OSError:
@@ -186,8 +201,10 @@ def timed_first_call(what: str, call, logger=None) -> float:
         if warm:
             logger.info(f"loading the compiled {what} from {cache_dir()}")
         else:
-            logger.warning(f"compiling the {what} (the first run after an install or an edit of the model; about "
-                           f"a minute on two cores, cached in {cache_dir()} afterwards)")
+            logger.warning(
+                f"compiling the {what} (the first run after an install or an edit of the model; about "
+                f"a minute on two cores, cached in {cache_dir()} afterwards)"
+            )
     t0 = time.perf_counter()
     call()
     dt = time.perf_counter() - t0

@@ -22,6 +22,7 @@ rotation matrix; they equal the mechanism's yaw/roll/pitch whenever roll or pitc
 Inside the kernels a configuration is one float array ``q`` (``Q_SIZE``, layout ``Q_*``) and
 the kinematics one ``KIN_T`` record; the dataclasses below are the batched Python view.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -41,7 +42,17 @@ __all__ = [
     "body_quaternion",
     "contact_xy_level",
     "configuration_from_pose",
-    "Q_X", "Q_Y", "Q_Z", "Q_YAW", "Q_ROLL", "Q_PITCH", "Q_ROCKER", "Q_BOGIE_L", "Q_BOGIE_R", "Q_STEER", "Q_SIZE",
+    "Q_X",
+    "Q_Y",
+    "Q_Z",
+    "Q_YAW",
+    "Q_ROLL",
+    "Q_PITCH",
+    "Q_ROCKER",
+    "Q_BOGIE_L",
+    "Q_BOGIE_R",
+    "Q_STEER",
+    "Q_SIZE",
     "KIN_T",
     "forward_kinematics_into",
     "level_frame_into",
@@ -58,12 +69,21 @@ _SCALARS = ("x", "y", "z", "yaw", "roll", "pitch", "rocker", "bogie_left", "bogi
 
 #: World positions and frames of one rover (m, unit vectors); per side (left, right), per
 #: wheel in WHEEL_NAMES order. ``level``'s and ``body``'s columns are the frames' axes.
-KIN_T = np.dtype([
-    ("position", "f8", (3,)), ("level", "f8", (3, 3)), ("body", "f8", (3, 3)),
-    ("rocker_pivots", "f8", (2, 3)), ("bogie_pivots", "f8", (2, 3)),
-    ("rocker_cgs", "f8", (2, 3)), ("bogie_cgs", "f8", (2, 3)),
-    ("centres", "f8", (6, 3)), ("heading", "f8", (6, 3)), ("up", "f8", (6, 3)), ("axle", "f8", (6, 3)),
-])
+KIN_T = np.dtype(
+    [
+        ("position", "f8", (3,)),
+        ("level", "f8", (3, 3)),
+        ("body", "f8", (3, 3)),
+        ("rocker_pivots", "f8", (2, 3)),
+        ("bogie_pivots", "f8", (2, 3)),
+        ("rocker_cgs", "f8", (2, 3)),
+        ("bogie_cgs", "f8", (2, 3)),
+        ("centres", "f8", (6, 3)),
+        ("heading", "f8", (6, 3)),
+        ("up", "f8", (6, 3)),
+        ("axle", "f8", (6, 3)),
+    ]
+)
 
 
 @dataclass(frozen=True)
@@ -82,12 +102,28 @@ class Configuration:
     steering: np.ndarray  # (..., 6)
 
     @classmethod
-    def make(cls, x=0.0, y=0.0, z=0.0, yaw=0.0, roll=0.0, pitch=0.0, rocker=0.0, bogie_left=0.0,
-             bogie_right=0.0, steering=None) -> "Configuration":
-        scal = np.broadcast_arrays(*(np.asarray(v, float) for v in
-                                     (x, y, z, yaw, roll, pitch, rocker, bogie_left, bogie_right)))
+    def make(
+        cls,
+        x=0.0,
+        y=0.0,
+        z=0.0,
+        yaw=0.0,
+        roll=0.0,
+        pitch=0.0,
+        rocker=0.0,
+        bogie_left=0.0,
+        bogie_right=0.0,
+        steering=None,
+    ) -> "Configuration":
+        scal = np.broadcast_arrays(
+            *(np.asarray(v, float) for v in (x, y, z, yaw, roll, pitch, rocker, bogie_left, bogie_right))
+        )
         shape = scal[0].shape
-        st = np.zeros(shape + (6,)) if steering is None else np.broadcast_to(np.asarray(steering, float), shape + (6,))
+        st = (
+            np.zeros(shape + (6,))
+            if steering is None
+            else np.broadcast_to(np.asarray(steering, float), shape + (6,))
+        )
         return cls(*(np.array(v) for v in scal), np.array(st))
 
     @classmethod
@@ -164,12 +200,25 @@ class Kinematics:
         def f(name, tail):
             return np.array(kin[name]).reshape(shape + tail)
 
-        return cls(f("position", (3,)), f("level", (3, 3)), f("body", (3, 3)), f("rocker_pivots", (2, 3)),
-                   f("bogie_pivots", (2, 3)), f("rocker_cgs", (2, 3)), f("bogie_cgs", (2, 3)), f("centres", (6, 3)),
-                   f("heading", (6, 3)), f("up", (6, 3)), f("axle", (6, 3)), contact_points, contact_angles)
+        return cls(
+            f("position", (3,)),
+            f("level", (3, 3)),
+            f("body", (3, 3)),
+            f("rocker_pivots", (2, 3)),
+            f("bogie_pivots", (2, 3)),
+            f("rocker_cgs", (2, 3)),
+            f("bogie_cgs", (2, 3)),
+            f("centres", (6, 3)),
+            f("heading", (6, 3)),
+            f("up", (6, 3)),
+            f("axle", (6, 3)),
+            contact_points,
+            contact_angles,
+        )
 
 
 # -- kernels ------------------------------------------------------------------------------------
+
 
 @kernel
 def level_frame_into(yaw, roll, L):
@@ -305,7 +354,10 @@ def _level_xy_batch(kins, points, out):
 
 # -- the batched Python view --------------------------------------------------------------------
 
-def forward_kinematics(p: VehicleParams, cfg: Configuration, mass: MassProperties | None = None) -> Kinematics:
+
+def forward_kinematics(
+    p: VehicleParams, cfg: Configuration, mass: MassProperties | None = None
+) -> Kinematics:
     """World positions of pivots, link centroids and wheel centres, and each wheel's frame
     (kernel ``forward_kinematics_into``), batched over ``cfg``'s shape."""
     from .records import model_record
@@ -356,8 +408,9 @@ def contact_xy_level(kin: Kinematics, points: np.ndarray | None = None) -> np.nd
     return out.reshape(shape + (pts.shape[-2], 2))
 
 
-def configuration_from_pose(position, quaternion, rocker=0.0, bogie_left=0.0, bogie_right=0.0,
-                            steering=None) -> Configuration:
+def configuration_from_pose(
+    position, quaternion, rocker=0.0, bogie_left=0.0, bogie_right=0.0, steering=None
+) -> Configuration:
     """The Configuration of a base_link pose (position m, unit quaternion x, y, z, w) and the
     joint angles (rad): the inverse of ``body_quaternion``.
 
@@ -373,6 +426,15 @@ def configuration_from_pose(position, quaternion, rocker=0.0, bogie_left=0.0, bo
     r21 = 2 * (y * z + x * w)
     r22 = 1 - 2 * (x * x + y * y)
     pos = np.asarray(position, float)
-    return Configuration.make(pos[..., 0], pos[..., 1], pos[..., 2], yaw=np.arctan2(-r01, r11),
-                              roll=np.arcsin(np.clip(r21, -1.0, 1.0)), pitch=np.arctan2(-r20, r22),
-                              rocker=rocker, bogie_left=bogie_left, bogie_right=bogie_right, steering=steering)
+    return Configuration.make(
+        pos[..., 0],
+        pos[..., 1],
+        pos[..., 2],
+        yaw=np.arctan2(-r01, r11),
+        roll=np.arcsin(np.clip(r21, -1.0, 1.0)),
+        pitch=np.arctan2(-r20, r22),
+        rocker=rocker,
+        bogie_left=bogie_left,
+        bogie_right=bogie_right,
+        steering=steering,
+    )

@@ -4,6 +4,7 @@ Written out instead of calling LAPACK through numba: at this size a call's set-u
 than the arithmetic, and no SciPy is needed. Every function works in place on arrays the
 caller owns, so a settle iteration allocates nothing.
 """
+
 from __future__ import annotations
 
 import numpy as np

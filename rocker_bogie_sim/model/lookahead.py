@@ -11,6 +11,7 @@ traversability cost grid (0 free .. 100 lethal, -1 unknown), as Nav2 costmaps ar
 
 All positions m in the map frame, angles rad (REP-103), time s, energy J.
 """
+
 from __future__ import annotations
 
 import math
@@ -21,14 +22,36 @@ import numpy as np
 
 from ..errors import ParameterError
 from .params import ControllerParams, VehicleParams, check_fields, params_from_mapping, spec
-from .simulator import HALT_REASONS, NO_PLACEMENT, OFF_MAP, REACHED, STALLED, STATUS, TIMEOUT, TIPPED, Simulator
+from .simulator import (
+    HALT_REASONS,
+    NO_PLACEMENT,
+    OFF_MAP,
+    REACHED,
+    STALLED,
+    STATUS,
+    TIMEOUT,
+    TIPPED,
+    Simulator,
+)
 from .terrain import Terrain
 
 __all__ = ["LookaheadParams", "Verdict", "LookaheadResult", "evaluate_candidates", "cost_grid", "REASONS"]
 
 #: Why a candidate is not traversable (``Verdict.reason``); "ok" when it is.
-REASONS = ("ok", "stalled", "tipped", "side_lift", "stop_hit", "roll_limit", "pitch_limit", "slip_limit", "interference",
-           "beyond_horizon", "timeout", "no_placement")
+REASONS = (
+    "ok",
+    "stalled",
+    "tipped",
+    "side_lift",
+    "stop_hit",
+    "roll_limit",
+    "pitch_limit",
+    "slip_limit",
+    "interference",
+    "beyond_horizon",
+    "timeout",
+    "no_placement",
+)
 
 _FIELDS = {
     "max_time": spec("s", "simulated time per candidate", 1.0, 3600.0),
@@ -38,7 +61,9 @@ _FIELDS = {
     "max_pitch": spec("rad", "largest body pitch", 0.0, 1.6),
     "max_slip": spec("m", "largest lateral slip over a run", 0.0, 100.0),
     "speed": spec("m/s", "forward-speed goal", 0.0, 5.0),
-    "rest_stall_time": spec("s", "at rest with the traction at its limit this long: stalled (0: off)", 0.0, 3600.0),
+    "rest_stall_time": spec(
+        "s", "at rest with the traction at its limit this long: stalled (0: off)", 0.0, 3600.0
+    ),
 }
 
 
@@ -79,8 +104,13 @@ class LookaheadParams:
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None, source: str | None = None) -> "LookaheadParams":
-        return params_from_mapping(cls, data, (*_FIELDS, "allow_stop_hit", "allow_side_lift", "allow_interference"),
-                                  "look-ahead", source)
+        return params_from_mapping(
+            cls,
+            data,
+            (*_FIELDS, "allow_stop_hit", "allow_side_lift", "allow_interference"),
+            "look-ahead",
+            source,
+        )
 
 
 @dataclass(frozen=True)
@@ -103,10 +133,18 @@ class Verdict:
     fail_at: np.ndarray | None = None
 
     def summary(self) -> dict[str, Any]:
-        return {"ok": self.ok, "reason": self.reason, "time_s": self.time, "energy_J": self.energy,
-                "distance_m": self.distance, "max_roll_rad": self.max_roll, "max_pitch_rad": self.max_pitch,
-                "lateral_slip_m": self.slip, "final_distance_m": self.final_distance,
-                "max_steering_rad": [float(v) for v in self.steering_max]}
+        return {
+            "ok": self.ok,
+            "reason": self.reason,
+            "time_s": self.time,
+            "energy_J": self.energy,
+            "distance_m": self.distance,
+            "max_roll_rad": self.max_roll,
+            "max_pitch_rad": self.max_pitch,
+            "lateral_slip_m": self.slip,
+            "final_distance_m": self.final_distance,
+            "max_steering_rad": [float(v) for v in self.steering_max],
+        }
 
 
 @dataclass(frozen=True)
@@ -124,9 +162,16 @@ def _seen_terrain(terrain: Terrain, start: np.ndarray, targets: np.ndarray, marg
     return terrain.crop(lo[0], hi[0], lo[1], hi[1])
 
 
-def evaluate_candidates(vehicle: VehicleParams, terrain: Terrain, start, targets,
-                        params: LookaheadParams | None = None, controller: ControllerParams | None = None,
-                        threads: int | None = None, record_every: int = 1) -> LookaheadResult:
+def evaluate_candidates(
+    vehicle: VehicleParams,
+    terrain: Terrain,
+    start,
+    targets,
+    params: LookaheadParams | None = None,
+    controller: ControllerParams | None = None,
+    threads: int | None = None,
+    record_every: int = 1,
+) -> LookaheadResult:
     """Simulate the rover from rest at ``start`` (x, y, yaw: m, m, rad) toward each of the K
     ``targets`` (K, 2) m at once, and judge each run (see the module doc).
 
@@ -150,15 +195,30 @@ def evaluate_candidates(vehicle: VehicleParams, terrain: Terrain, start, targets
         raise ParameterError("targets", targets, "candidate points must be finite (x, y) in m")
     if not terrain.contains(start[0], start[1]):
         x0, x1, y0, y1 = terrain.bounds
-        raise ParameterError("start", tuple(start[:2]), f"is off the map x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m")
+        raise ParameterError(
+            "start", tuple(start[:2]), f"is off the map x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m"
+        )
     K = targets.shape[0]
     valid = terrain.contains(targets[:, 0], targets[:, 1])
     idx = np.flatnonzero(valid)
     empty = np.zeros((0, 2))
     verdicts: list[Verdict | None] = [None] * K
     for k in np.flatnonzero(~valid):
-        verdicts[k] = Verdict(False, "beyond_horizon", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, np.zeros(6), math.inf, empty,
-                              np.zeros(0), targets[k].copy())
+        verdicts[k] = Verdict(
+            False,
+            "beyond_horizon",
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            np.zeros(6),
+            math.inf,
+            empty,
+            np.zeros(0),
+            targets[k].copy(),
+        )
     steps = rover_steps = 0
     seen = _seen_terrain(terrain, start[:2], targets[idx], prm.margin) if idx.size else terrain
     window = seen.bounds
@@ -170,11 +230,19 @@ def evaluate_candidates(vehicle: VehicleParams, terrain: Terrain, start, targets
         st = sim.state
         steps = int(st.steps.max(initial=0))
         rover_steps = int(st.steps.sum())
-        codes = {REACHED: "ok", STALLED: "stalled", TIPPED: "tipped", TIMEOUT: "timeout", OFF_MAP: "beyond_horizon",
-                 NO_PLACEMENT: "no_placement"}
+        codes = {
+            REACHED: "ok",
+            STALLED: "stalled",
+            TIPPED: "tipped",
+            TIMEOUT: "timeout",
+            OFF_MAP: "beyond_horizon",
+            NO_PLACEMENT: "no_placement",
+        }
         summ = sim.summary()
         P = np.stack([rec["x"], rec["y"]], -1).swapaxes(0, 1)  # (B, T, 2)
-        A = np.maximum(np.abs(rec["roll"]) / max(prm.max_roll, 1e-9), np.abs(rec["pitch"]) / max(prm.max_pitch, 1e-9)).T
+        A = np.maximum(
+            np.abs(rec["roll"]) / max(prm.max_roll, 1e-9), np.abs(rec["pitch"]) / max(prm.max_pitch, 1e-9)
+        ).T
         A[:, 0] = 0.0  # at rest
         c1 = sim.contact.point[:, 0, :2]
         for b, k in enumerate(idx):
@@ -187,15 +255,26 @@ def evaluate_candidates(vehicle: VehicleParams, terrain: Terrain, start, targets
             else:
                 fa = P[b, n - 1].copy() if why != "ok" else None
             verdicts[k] = Verdict(
-                ok=why == "ok", reason=why, time=float(st.time[b]), energy=summ[b]["energy_J"],
-                distance=summ[b]["distance_m"], max_roll=summ[b]["max_roll_rad"], max_pitch=summ[b]["max_pitch_rad"],
-                slip=float(st.slip[b]), steering_max=st.steer_max[b].copy(),
-                final_distance=float(np.hypot(*(c1[b] - targets[k]))), path=P[b, :n].copy(), attitude=A[b, :n].copy(),
-                fail_at=fa)
+                ok=why == "ok",
+                reason=why,
+                time=float(st.time[b]),
+                energy=summ[b]["energy_J"],
+                distance=summ[b]["distance_m"],
+                max_roll=summ[b]["max_roll_rad"],
+                max_pitch=summ[b]["max_pitch_rad"],
+                slip=float(st.slip[b]),
+                steering_max=st.steer_max[b].copy(),
+                final_distance=float(np.hypot(*(c1[b] - targets[k]))),
+                path=P[b, :n].copy(),
+                attitude=A[b, :n].copy(),
+                fail_at=fa,
+            )
     return LookaheadResult([v for v in verdicts if v is not None], window, steps, rover_steps)
 
 
-def cost_grid(result: LookaheadResult, resolution: float, footprint: float) -> tuple[np.ndarray, tuple[float, float]]:
+def cost_grid(
+    result: LookaheadResult, resolution: float, footprint: float
+) -> tuple[np.ndarray, tuple[float, float]]:
     """Rasterise look-ahead runs into a cost grid over the seen window.
 
     Returns (grid, origin): grid (ny, nx) int8, row-major from the origin (x_min, y_min) m like
@@ -220,7 +299,7 @@ def cost_grid(result: LookaheadResult, resolution: float, footprint: float) -> t
             j0, j1 = np.searchsorted(cy, py - footprint), np.searchsorted(cy, py + footprint)
             if i1 <= i0 or j1 <= j0:
                 continue
-            sub = (CX[j0:j1, i0:i1] - px) ** 2 + (CY[j0:j1, i0:i1] - py) ** 2 <= footprint ** 2
+            sub = (CX[j0:j1, i0:i1] - px) ** 2 + (CY[j0:j1, i0:i1] - py) ** 2 <= footprint**2
             block = grid[j0:j1, i0:i1]
             block[sub] = np.maximum(block[sub], v)
 

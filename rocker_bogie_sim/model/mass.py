@@ -20,6 +20,7 @@ inertia tensors by the parallel-axis theorem from each component's own centroid.
 inertia (Eq. B.16) is then exact for the configuration, products of inertia included; the
 thesis's diagonal terms are its diagonal.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -29,14 +30,33 @@ import numpy as np
 from .jit import kernel
 from .params import VehicleParams
 
-__all__ = ["LinkMass", "MassProperties", "mass_properties", "tube_area", "parallel_axis", "rot_y", "MASS_T",
-           "vehicle_inertia", "centre_of_gravity"]
+__all__ = [
+    "LinkMass",
+    "MassProperties",
+    "mass_properties",
+    "tube_area",
+    "parallel_axis",
+    "rot_y",
+    "MASS_T",
+    "vehicle_inertia",
+    "centre_of_gravity",
+]
 
 #: The mass properties as the kernels take them (``MassProperties.record``): link masses (kg),
 #: centroids in their pivot frames (m) and inertias about those centroids (kg m^2).
-MASS_T = np.dtype([("bogie_mass", "f8"), ("bogie_cg", "f8", (3,)), ("bogie_I", "f8", (3, 3)),
-                   ("rocker_mass", "f8"), ("rocker_cg", "f8", (3,)), ("rocker_I", "f8", (3, 3)),
-                   ("body_mass", "f8"), ("body_I", "f8", (3, 3)), ("total", "f8")])
+MASS_T = np.dtype(
+    [
+        ("bogie_mass", "f8"),
+        ("bogie_cg", "f8", (3,)),
+        ("bogie_I", "f8", (3, 3)),
+        ("rocker_mass", "f8"),
+        ("rocker_cg", "f8", (3,)),
+        ("rocker_I", "f8", (3, 3)),
+        ("body_mass", "f8"),
+        ("body_I", "f8", (3, 3)),
+        ("total", "f8"),
+    ]
+)
 
 
 def tube_area(s: float, t_s: float) -> float:
@@ -120,7 +140,11 @@ class MassProperties:
         if rec is None:
             rec = np.zeros(1, MASS_T).view(np.recarray)[0]
             rec.bogie_mass, rec.bogie_cg, rec.bogie_I = self.bogie.mass, self.bogie.cg, self.bogie.inertia_cg
-            rec.rocker_mass, rec.rocker_cg, rec.rocker_I = self.rocker.mass, self.rocker.cg, self.rocker.inertia_cg
+            rec.rocker_mass, rec.rocker_cg, rec.rocker_I = (
+                self.rocker.mass,
+                self.rocker.cg,
+                self.rocker.inertia_cg,
+            )
             rec.body_mass, rec.body_I, rec.total = self.body.mass, self.body.inertia_cg, self.total
             object.__setattr__(self, "_record", rec)
         return rec
@@ -135,14 +159,26 @@ class MassProperties:
         _centres_of_gravity(self.record, pos, bcg, rcg, out)
         return out.reshape(np.shape(kin.position))
 
-    def total_inertia(self, pitch, rocker_abs_left, rocker_abs_right, bogie_abs_left,
-                      bogie_abs_right, d1: float, half_track: float) -> np.ndarray:
+    def total_inertia(
+        self,
+        pitch,
+        rocker_abs_left,
+        rocker_abs_right,
+        bogie_abs_left,
+        bogie_abs_right,
+        d1: float,
+        half_track: float,
+    ) -> np.ndarray:
         """Inertia tensor of the whole vehicle about the body centroid, in the level local frame
         (kernel ``vehicle_inertia``). Angles (rad, REP-103 sign) broadcast over a leading
         batch shape; returns (..., 3, 3) kg m^2. The thesis's I_xt, I_yt (yaw) and I_zt
         (pitch) are our [0,0], [2,2] and [1,1]."""
-        angles = np.broadcast_arrays(*(np.asarray(v, float) for v in
-                                       (pitch, rocker_abs_left, rocker_abs_right, bogie_abs_left, bogie_abs_right)))
+        angles = np.broadcast_arrays(
+            *(
+                np.asarray(v, float)
+                for v in (pitch, rocker_abs_left, rocker_abs_right, bogie_abs_left, bogie_abs_right)
+            )
+        )
         shape = angles[0].shape
         flat = np.ascontiguousarray(np.stack([a.reshape(-1) for a in angles], -1))
         out = np.empty((flat.shape[0], 3, 3))
@@ -157,7 +193,9 @@ def _add_link(total, mass, cg_local, inertia_cg, angle, ox, oy, oz):
     origin: the rotated centroidal inertia plus the parallel-axis term (Eq. B.9-B.15)."""
     c, s = np.cos(angle), np.sin(angle)
     R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-    cg = np.array([ox + c * cg_local[0] + s * cg_local[2], oy + cg_local[1], oz - s * cg_local[0] + c * cg_local[2]])
+    cg = np.array(
+        [ox + c * cg_local[0] + s * cg_local[2], oy + cg_local[1], oz - s * cg_local[0] + c * cg_local[2]]
+    )
     dd = cg[0] * cg[0] + cg[1] * cg[1] + cg[2] * cg[2]
     for i in range(3):
         for j in range(3):
@@ -180,7 +218,9 @@ def vehicle_inertia(mr, d1, half_track, pitch, rl, rr, bl, br, out):
         r_abs = rl if side == 0 else rr
         b_abs = bl if side == 0 else br
         _add_link(out, mr.rocker_mass, mr.rocker_cg, mr.rocker_I, r_abs, 0.0, y, 0.0)
-        _add_link(out, mr.bogie_mass, mr.bogie_cg, mr.bogie_I, b_abs, np.cos(r_abs) * d1, y, -np.sin(r_abs) * d1)
+        _add_link(
+            out, mr.bogie_mass, mr.bogie_cg, mr.bogie_I, b_abs, np.cos(r_abs) * d1, y, -np.sin(r_abs) * d1
+        )
     zero = np.zeros(3)
     _add_link(out, mr.body_mass, zero, mr.body_I, pitch, 0.0, 0.0, 0.0)
 
@@ -191,8 +231,11 @@ def centre_of_gravity(mr, position, bogie_cgs, rocker_cgs):
     link centroids (2, 3) weighted by their masses (``mr``, a ``MASS_T`` record)."""
     out = np.empty(3)
     for i in range(3):
-        out[i] = (mr.body_mass * position[i] + mr.bogie_mass * (bogie_cgs[0, i] + bogie_cgs[1, i])
-                  + mr.rocker_mass * (rocker_cgs[0, i] + rocker_cgs[1, i])) / mr.total
+        out[i] = (
+            mr.body_mass * position[i]
+            + mr.bogie_mass * (bogie_cgs[0, i] + bogie_cgs[1, i])
+            + mr.rocker_mass * (rocker_cgs[0, i] + rocker_cgs[1, i])
+        ) / mr.total
     return out
 
 
@@ -216,28 +259,33 @@ def mass_properties(p: VehicleParams) -> MassProperties:
     m_ab = p.rho * (p.a + p.b - 2.0 * p.s) * a_s  # Eq. 3.2
     m_d = p.rho * (p.d1 + p.d2 - p.s) * a_s  # Eq. 3.4
     # Wheel assembly: homogeneous cylinder (assumption 7). Axle along y.
-    i_w_axle = 0.5 * p.m_w * p.r ** 2  # Eq. 3.6, I_w
-    i_w_diam = p.m_w * (3.0 * p.r ** 2 + p.w_t ** 2) / 12.0  # Eq. B.1, I_xw (= I_yw, B.3)
+    i_w_axle = 0.5 * p.m_w * p.r**2  # Eq. 3.6, I_w
+    i_w_diam = p.m_w * (3.0 * p.r**2 + p.w_t**2) / 12.0  # Eq. B.1, I_xw (= I_yw, B.3)
     wheel_i = np.diag([i_w_diam, i_w_axle, i_w_diam])
     # Vertical member e: pitch and roll 1/12 m (e^2 + s^2) (Eq. 3.6, B.1), yaw 1/6 m s^2 (B.3).
-    e_i = np.diag([m_e * (p.e ** 2 + p.s ** 2) / 12.0, m_e * (p.e ** 2 + p.s ** 2) / 12.0, m_e * p.s ** 2 / 6.0])
+    e_i = np.diag([m_e * (p.e**2 + p.s**2) / 12.0, m_e * (p.e**2 + p.s**2) / 12.0, m_e * p.s**2 / 6.0])
     l_ab = p.a + p.b - 2.0 * p.s
-    ab_i = np.diag([m_ab * p.s ** 2 / 6.0, m_ab * (l_ab ** 2 + p.s ** 2) / 12.0, m_ab * (l_ab ** 2 + p.s ** 2) / 12.0])
+    ab_i = np.diag([m_ab * p.s**2 / 6.0, m_ab * (l_ab**2 + p.s**2) / 12.0, m_ab * (l_ab**2 + p.s**2) / 12.0])
     l_d = p.d1 + p.d2 - p.s
-    d_i = np.diag([m_d * p.s ** 2 / 6.0, m_d * (l_d ** 2 + p.s ** 2) / 12.0, m_d * (l_d ** 2 + p.s ** 2) / 12.0])
+    d_i = np.diag([m_d * p.s**2 / 6.0, m_d * (l_d**2 + p.s**2) / 12.0, m_d * (l_d**2 + p.s**2) / 12.0])
 
-    bogie = _combine([
-        (p.m_w, (p.a, 0.0, -p.e), wheel_i),
-        (p.m_w, (-p.b, 0.0, -p.e), wheel_i),
-        (m_e, (p.a - p.s / 2, 0.0, -p.e / 2), e_i),
-        (m_e, (-(p.b - p.s / 2), 0.0, -p.e / 2), e_i),
-        (m_ab, ((p.a - p.b) / 2, 0.0, -p.s / 2), ab_i),
-    ])
-    rocker = _combine([
-        (p.m_w, (-p.d2, 0.0, -p.e), wheel_i),
-        (m_e, (-(p.d2 - p.s / 2), 0.0, -p.e / 2), e_i),
-        (m_d, ((p.d1 - p.d2) / 2, 0.0, -p.s / 2), d_i),
-    ])
+    bogie = _combine(
+        [
+            (p.m_w, (p.a, 0.0, -p.e), wheel_i),
+            (p.m_w, (-p.b, 0.0, -p.e), wheel_i),
+            (m_e, (p.a - p.s / 2, 0.0, -p.e / 2), e_i),
+            (m_e, (-(p.b - p.s / 2), 0.0, -p.e / 2), e_i),
+            (m_ab, ((p.a - p.b) / 2, 0.0, -p.s / 2), ab_i),
+        ]
+    )
+    rocker = _combine(
+        [
+            (p.m_w, (-p.d2, 0.0, -p.e), wheel_i),
+            (m_e, (-(p.d2 - p.s / 2), 0.0, -p.e / 2), e_i),
+            (m_d, ((p.d1 - p.d2) / 2, 0.0, -p.s / 2), d_i),
+        ]
+    )
     body = LinkMass(p.m_B, np.zeros(3), _box(p.m_B, p.body_length, p.body_width, p.body_height))
-    return MassProperties(bogie=bogie, rocker=rocker, body=body, member_e=m_e,
-                          member_ab=m_ab, member_d=m_d, wheel=p.m_w)
+    return MassProperties(
+        bogie=bogie, rocker=rocker, body=body, member_e=m_e, member_ab=m_ab, member_d=m_d, wheel=p.m_w
+    )

@@ -3,6 +3,7 @@
 
 Kernels per rover; ``LATERAL_T`` is one rover's lateral result.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -11,18 +12,31 @@ from .jit import kernel
 from .kinematics import Q_ROLL, Q_X, Q_Y, Q_YAW, Q_Z, level_frame_into
 from .traction import tangent_of
 
-__all__ = ["LATERAL_T", "lateral_slip_into", "linear_accelerations_of", "vertical_stiffness_of", "travel_of",
-           "stall_rest_of", "advance_into"]
+__all__ = [
+    "LATERAL_T",
+    "lateral_slip_into",
+    "linear_accelerations_of",
+    "vertical_stiffness_of",
+    "travel_of",
+    "stall_rest_of",
+    "advance_into",
+]
 
 #: One rover's lateral dynamics: per wheel the lateral load each tire must hold f_z =
 #: f_L + f_tau (N, Eq. 3.27, 3.31, 3.34), its friction limit 0.75 mu f_c (N, assumption 21), the
 #: free force f_f (N, signed, Eq. 3.35) and the sticking reserve f_st (N, >= 0, Eq. 3.36); the
 #: lateral acceleration A_z (m/s^2 along level y, Eq. 3.38) and the yaw acceleration alpha_y
 #: (rad/s^2, Eq. 3.37), zero when the tires hold.
-LATERAL_T = np.dtype([
-    ("demand", "f8", (6,)), ("capacity", "f8", (6,)), ("free", "f8", (6,)), ("sticking", "f8", (6,)),
-    ("lateral_accel", "f8"), ("yaw_accel", "f8"),
-])
+LATERAL_T = np.dtype(
+    [
+        ("demand", "f8", (6,)),
+        ("capacity", "f8", (6,)),
+        ("free", "f8", (6,)),
+        ("sticking", "f8", (6,)),
+        ("lateral_accel", "f8"),
+        ("yaw_accel", "f8"),
+    ]
+)
 
 
 @kernel
@@ -60,11 +74,19 @@ def lateral_slip_into(m, kin, con, tr, yaw_inertia, curvature, speed, lat):
         T0, T1, T2 = ft * t0, ft * t1, ft * t2
         F0, F1, F2 = con.force[w, 0] + T0, con.force[w, 1] + T1, con.force[w, 2] + T2
         lat.demand[w] = -(F0 * L[0, 1] + F1 * L[1, 1] + F2 * L[2, 1]) + share
-        c0, c1, c2 = (kin.centres[w, 0] - kin.position[0], kin.centres[w, 1] - kin.position[1],
-                      kin.centres[w, 2] - kin.position[2])
-        p0, p1, p2 = con.point[w, 0] - kin.position[0], con.point[w, 1] - kin.position[1], con.point[w, 2] - kin.position[2]
-        tau_app += (_cross_dot(c0, c1, c2, con.force[w, 0], con.force[w, 1], con.force[w, 2], L[0, 2], L[1, 2], L[2, 2])
-                    + _cross_dot(p0, p1, p2, T0, T1, T2, L[0, 2], L[1, 2], L[2, 2]))
+        c0, c1, c2 = (
+            kin.centres[w, 0] - kin.position[0],
+            kin.centres[w, 1] - kin.position[1],
+            kin.centres[w, 2] - kin.position[2],
+        )
+        p0, p1, p2 = (
+            con.point[w, 0] - kin.position[0],
+            con.point[w, 1] - kin.position[1],
+            con.point[w, 2] - kin.position[2],
+        )
+        tau_app += _cross_dot(
+            c0, c1, c2, con.force[w, 0], con.force[w, 1], con.force[w, 2], L[0, 2], L[1, 2], L[2, 2]
+        ) + _cross_dot(p0, p1, p2, T0, T1, T2, L[0, 2], L[1, 2], L[2, 2])
         x_i[w] = p0 * L[0, 0] + p1 * L[1, 0] + p2 * L[2, 0]
         tau_dem += x_i[w] * lat.demand[w]
         sum_x2 += x_i[w] * x_i[w]
@@ -108,8 +130,10 @@ def linear_accelerations_of(m, kin, con, tr):
         F2 += con.force[w, 2] + ft * t2
     F2 -= m.m_t * m.g
     L = kin.level
-    return ((F0 * L[0, 0] + F1 * L[1, 0] + F2 * L[2, 0]) / m.m_t,
-            (F0 * L[0, 2] + F1 * L[1, 2] + F2 * L[2, 2]) / m.m_t)
+    return (
+        (F0 * L[0, 0] + F1 * L[1, 0] + F2 * L[2, 0]) / m.m_t,
+        (F0 * L[0, 2] + F1 * L[1, 2] + F2 * L[2, 2]) / m.m_t,
+    )
 
 
 @kernel
@@ -119,7 +143,10 @@ def vertical_stiffness_of(m, con, k_e):
     angle."""
     out = 0.0
     for w in range(6):
-        for comp, ang in ((con.compression_back[w], con.angle_back[w]), (con.compression_front[w], con.angle_front[w])):
+        for comp, ang in (
+            (con.compression_back[w], con.angle_back[w]),
+            (con.compression_front[w], con.angle_front[w]),
+        ):
             k = k_e if comp > 0.0 else 0.0
             if m.rim_k > 0.0 and comp > m.tire_travel:
                 k += m.rim_k

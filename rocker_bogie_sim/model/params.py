@@ -13,6 +13,7 @@ Parameter file layout (every key optional except where no base gives it)::
     a: 0.159              # m, bogie pivot to front axle (horizontal, angles zero)
     ...
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -81,10 +82,12 @@ VEHICLE_FIELDS: dict[str, _Spec] = {
     "t_s": _Spec("m", "wall thickness of the hollow square stock", 0.0, 1.0),
     "m_w": _Spec("kg", "mass of one wheel assembly (tire, drive and steering motors)", 0.0, 1.0e3),
     "k_w": _Spec("N/m", "tire stiffness", 0.0, 1.0e9),
-    "stop_min": _Spec("rad", "lower mechanical stop of the bogie joint (thesis theta_min)",
-                      -math.pi / 2, 0.0, lo_open=False),
-    "stop_max": _Spec("rad", "upper mechanical stop of the bogie joint (thesis theta_max)",
-                      0.0, math.pi / 2, lo_open=False),
+    "stop_min": _Spec(
+        "rad", "lower mechanical stop of the bogie joint (thesis theta_min)", -math.pi / 2, 0.0, lo_open=False
+    ),
+    "stop_max": _Spec(
+        "rad", "upper mechanical stop of the bogie joint (thesis theta_max)", 0.0, math.pi / 2, lo_open=False
+    ),
 }
 STEERING_MODES = ("six_wheel", "four_wheel")
 
@@ -100,8 +103,11 @@ def _check_number(name: str, value: Any, spec: _Spec, source: str | None) -> flo
     if not math.isfinite(v) or not lo_ok or v > spec.hi:
         bracket = "(" if spec.lo_open else "["
         raise ParameterError(
-            name, v, f"must be finite and in {bracket}{spec.lo:g}, {spec.hi:g}] {spec.unit} ({spec.doc})",
-            source)
+            name,
+            v,
+            f"must be finite and in {bracket}{spec.lo:g}, {spec.hi:g}] {spec.unit} ({spec.doc})",
+            source,
+        )
     return v
 
 
@@ -112,14 +118,17 @@ def check_fields(obj: Any, specs: Mapping[str, "_Spec"], source: str | None) -> 
         object.__setattr__(obj, name, _check_number(name, getattr(obj, name), spec, source))
 
 
-def params_from_mapping(cls, data: Mapping[str, Any] | None, allowed: Sequence[str], kind: str,
-                        source: str | None = None):
+def params_from_mapping(
+    cls, data: Mapping[str, Any] | None, allowed: Sequence[str], kind: str, source: str | None = None
+):
     """``cls(**data, source=source)``, refusing a key not in ``allowed`` with a ParameterError
     that names it and lists the allowed ones (``kind``: e.g. "controller")."""
     data = dict(data or {})
     unknown = sorted(set(data) - set(allowed))
     if unknown:
-        raise ParameterError(unknown[0], data[unknown[0]], f"unknown {kind} parameter; allowed: {', '.join(allowed)}", source)
+        raise ParameterError(
+            unknown[0], data[unknown[0]], f"unknown {kind} parameter; allowed: {', '.join(allowed)}", source
+        )
     return cls(**data, source=source)
 
 
@@ -189,7 +198,9 @@ class VehicleParams:
             raise ParameterError("name", self.name, "a non-empty string", src)
         # Relations between fields (each names the field it constrains).
         if not self.stop_min < self.stop_max:
-            raise ParameterError("stop_min", self.stop_min, f"must be below stop_max = {self.stop_max:g} rad", src)
+            raise ParameterError(
+                "stop_min", self.stop_min, f"must be below stop_max = {self.stop_max:g} rad", src
+            )
         if not 2.0 * self.t_s < self.s:
             raise ParameterError("t_s", self.t_s, f"must be below s/2 = {self.s / 2:g} m (hollow stock)", src)
         if not self.e > self.s / 2:
@@ -199,26 +210,58 @@ class VehicleParams:
         if not self.d1 + self.d2 > self.s:
             raise ParameterError("d2", self.d2, f"d1 + d2 must exceed s = {self.s:g} m (rocker member)", src)
         if not self.a + self.b > 2.0 * self.r:
-            raise ParameterError("b", self.b, f"a + b must exceed 2 r = {2 * self.r:g} m or the front and middle tires overlap", src)
+            raise ParameterError(
+                "b",
+                self.b,
+                f"a + b must exceed 2 r = {2 * self.r:g} m or the front and middle tires overlap",
+                src,
+            )
         if not self.d1 - self.b + self.d2 > 2.0 * self.r:
             raise ParameterError(
-                "d2", self.d2,
-                f"d1 - b + d2 (middle to rear axle) must exceed 2 r = {2 * self.r:g} m or the tires overlap", src)
+                "d2",
+                self.d2,
+                f"d1 - b + d2 (middle to rear axle) must exceed 2 r = {2 * self.r:g} m or the tires overlap",
+                src,
+            )
         if not self.w_t < self.track:
             raise ParameterError("w_t", self.w_t, f"must be below track = {self.track:g} m", src)
         if self.tire_travel is not None:
-            travel = _check_number("tire_travel", self.tire_travel,
-                                   _Spec("m", "tire compression before the rim bears", 0.0, 5.0), src)
+            travel = _check_number(
+                "tire_travel",
+                self.tire_travel,
+                _Spec("m", "tire compression before the rim bears", 0.0, 5.0),
+                src,
+            )
             if not travel < self.r:
-                raise ParameterError("tire_travel", travel, f"must be in (0, r = {self.r:g}) m: tire compression "
-                                     "before the rim bears (null: no rim, the thesis's linear tire)", src)
+                raise ParameterError(
+                    "tire_travel",
+                    travel,
+                    f"must be in (0, r = {self.r:g}) m: tire compression "
+                    "before the rim bears (null: no rim, the thesis's linear tire)",
+                    src,
+                )
             object.__setattr__(self, "tire_travel", travel)
         if self.rim_stiffness is not None:
-            object.__setattr__(self, "rim_stiffness", _check_number(
-                "rim_stiffness", self.rim_stiffness, _Spec("N/m", "added stiffness once the rim bears", 0.0, 1.0e9), src))
-        for name, spec in (("motor_stall_torque", _Spec("N m", "a wheel motor's stall torque (null: unlimited)", 0.0, 1.0e6)),
-                           ("motor_no_load_speed", _Spec("rad/s", "a wheel motor's no-load speed (null: unlimited)", 0.0,
-                                                         1.0e6))):
+            object.__setattr__(
+                self,
+                "rim_stiffness",
+                _check_number(
+                    "rim_stiffness",
+                    self.rim_stiffness,
+                    _Spec("N/m", "added stiffness once the rim bears", 0.0, 1.0e9),
+                    src,
+                ),
+            )
+        for name, spec in (
+            (
+                "motor_stall_torque",
+                _Spec("N m", "a wheel motor's stall torque (null: unlimited)", 0.0, 1.0e6),
+            ),
+            (
+                "motor_no_load_speed",
+                _Spec("rad/s", "a wheel motor's no-load speed (null: unlimited)", 0.0, 1.0e6),
+            ),
+        ):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, _check_number(name, getattr(self, name), spec, src))
 
@@ -288,7 +331,8 @@ def _mapping_from(spec: str | Path, depth: int = 0) -> tuple[dict[str, Any], str
         path = presets[spec]
     elif not path.is_file():
         raise ConfigError(
-            f"unknown vehicle '{spec}': not a preset ({', '.join(presets)}) nor a readable file")
+            f"unknown vehicle '{spec}': not a preset ({', '.join(presets)}) nor a readable file"
+        )
     data = read_yaml(path)
     if isinstance(data, Mapping) and set(data) == {"vehicle"}:
         data = data["vehicle"]
@@ -305,8 +349,9 @@ def _mapping_from(spec: str | Path, depth: int = 0) -> tuple[dict[str, Any], str
     return merged, str(path)
 
 
-def load_vehicle(spec: str | Path | VehicleParams = "rocky3",
-                 overrides: Mapping[str, Any] | None = None) -> VehicleParams:
+def load_vehicle(
+    spec: str | Path | VehicleParams = "rocky3", overrides: Mapping[str, Any] | None = None
+) -> VehicleParams:
     """Vehicle parameters from a preset name or a YAML path, with optional field overrides.
 
     Raises ConfigError for unreadable/malformed files and ParameterError naming the field
@@ -321,8 +366,12 @@ def load_vehicle(spec: str | Path | VehicleParams = "rocky3",
         source = f"{source} with overrides {', '.join(sorted(overrides))}"
     unknown = sorted(set(data) - set(_ALLOWED_KEYS))
     if unknown:
-        raise ParameterError(unknown[0], data[unknown[0]],
-                             f"unknown vehicle parameter; allowed: {', '.join(_ALLOWED_KEYS)}", source)
+        raise ParameterError(
+            unknown[0],
+            data[unknown[0]],
+            f"unknown vehicle parameter; allowed: {', '.join(_ALLOWED_KEYS)}",
+            source,
+        )
     missing = [k for k in VEHICLE_FIELDS if k not in data]
     if missing:
         raise ParameterError(missing[0], None, "missing (give it or name a 'base' preset)", source)
@@ -331,15 +380,23 @@ def load_vehicle(spec: str | Path | VehicleParams = "rocky3",
 
 CONTROLLER_FIELDS: dict[str, _Spec] = {
     "dt": _Spec("s", "base time step t (thesis 0.05 s)", 0.0, 1.0),
-    "speed_min": _Spec("m/s", "lower edge of the forward-speed goal band (thesis 0.05)", 0.0, 5.0, lo_open=False),
-    "speed_max": _Spec("m/s", "upper edge of the forward-speed goal band (thesis 0.06)", 0.0, 5.0, lo_open=False),
+    "speed_min": _Spec(
+        "m/s", "lower edge of the forward-speed goal band (thesis 0.05)", 0.0, 5.0, lo_open=False
+    ),
+    "speed_max": _Spec(
+        "m/s", "upper edge of the forward-speed goal band (thesis 0.06)", 0.0, 5.0, lo_open=False
+    ),
     "C_a": _Spec("-", "tractive force constant for acceleration", 0.0, 100.0, lo_open=False),
     "C_d": _Spec("-", "tractive force constant for deceleration", 0.0, 100.0, lo_open=False),
     "C_p": _Spec("-", "share of the tractive force taken by the two rear wheels", 0.0, 1.0, lo_open=False),
     "d_p": _Spec("N m s/rad", "damping on each rocker pivot", 0.0, 10.0, lo_open=False),
-    "startup_accel": _Spec("m/s^2", "acceleration of the first second, Eq. 3.12 (0.05)", 0.0, 10.0, lo_open=False),
+    "startup_accel": _Spec(
+        "m/s^2", "acceleration of the first second, Eq. 3.12 (0.05)", 0.0, 10.0, lo_open=False
+    ),
     "startup_time": _Spec("s", "duration of the start-up acceleration (1 s)", 0.0, 60.0, lo_open=False),
-    "lateral_friction_ratio": _Spec("-", "lateral over tangential friction limit (assumption 21: 0.75)", 0.0, 1.0),
+    "lateral_friction_ratio": _Spec(
+        "-", "lateral over tangential friction limit (assumption 21: 0.75)", 0.0, 1.0
+    ),
     "dt_knee_speed": _Spec("m/s", "speed above which the time step shrinks (0.07)", 0.0, 10.0),
     "dt_min_fraction": _Spec("-", "smallest time step as a fraction of dt (0.1)", 0.0, 1.0),
     "stall_time": _Spec("s", "time without forward progress that counts as a stall", 0.0, 1.0e4),
@@ -347,11 +404,18 @@ CONTROLLER_FIELDS: dict[str, _Spec] = {
     "arrive_radius": _Spec("m", "wheel one within this of the destination = arrived (0.1)", 0.0, 10.0),
     "max_time": _Spec("s", "simulated time limit of a run", 0.0, 1.0e6),
     "max_steer": _Spec("rad", "largest steering angle of wheel one", 0.0, 1.5),
-    "joint_tolerance": _Spec("N m", "hinge and roll moment tolerance of the quasi-static adjustment", 0.0, 1.0),
+    "joint_tolerance": _Spec(
+        "N m", "hinge and roll moment tolerance of the quasi-static adjustment", 0.0, 1.0
+    ),
     "tip_roll": _Spec("rad", "roll beyond which the rover counts as tipped over", 0.0, 1.5707),
     "tip_pitch": _Spec("rad", "pitch beyond which the rover counts as tipped over", 0.0, 1.5707),
     "max_joint_rate": _Spec("rad/s", "fastest a joint or the roll may move while settling", 0.0, 1.0e3),
-    "tip_time": _Spec("s", "time with the centre of gravity outside the support polygon that counts as tipped over", 0.0, 60.0),
+    "tip_time": _Spec(
+        "s",
+        "time with the centre of gravity outside the support polygon that counts as tipped over",
+        0.0,
+        60.0,
+    ),
 }
 
 
@@ -396,9 +460,16 @@ class ControllerParams:
     def __post_init__(self) -> None:
         check_fields(self, CONTROLLER_FIELDS, self.source)
         if self.traction_law not in TRACTION_LAWS:
-            raise ParameterError("traction_law", self.traction_law, f"one of {', '.join(TRACTION_LAWS)}", self.source)
+            raise ParameterError(
+                "traction_law", self.traction_law, f"one of {', '.join(TRACTION_LAWS)}", self.source
+            )
         if not self.speed_min <= self.speed_max:
-            raise ParameterError("speed_min", self.speed_min, f"must not exceed speed_max = {self.speed_max:g} m/s", self.source)
+            raise ParameterError(
+                "speed_min",
+                self.speed_min,
+                f"must not exceed speed_max = {self.speed_max:g} m/s",
+                self.source,
+            )
 
     def replace(self, **changes: Any) -> "ControllerParams":
         return dataclasses.replace(self, **changes)

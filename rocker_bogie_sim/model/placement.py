@@ -4,6 +4,7 @@
 ``place_into`` is the kernel (one rover); ``place_batch``, ``place`` and ``steer_and_place`` its
 Python view.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -13,8 +14,24 @@ import numpy as np
 from ..errors import ParameterError, PlacementError
 from .contact import ContactScan, rim_scan_into
 from .jit import kernel
-from .kinematics import (KIN_T, Q_BOGIE_L, Q_BOGIE_R, Q_PITCH, Q_ROCKER, Q_ROLL, Q_SIZE, Q_STEER, Q_X, Q_Y, Q_YAW, Q_Z,
-                         Configuration, Kinematics, contact_xy_level, forward_kinematics_into)
+from .kinematics import (
+    KIN_T,
+    Q_BOGIE_L,
+    Q_BOGIE_R,
+    Q_PITCH,
+    Q_ROCKER,
+    Q_ROLL,
+    Q_SIZE,
+    Q_STEER,
+    Q_X,
+    Q_Y,
+    Q_YAW,
+    Q_Z,
+    Configuration,
+    Kinematics,
+    contact_xy_level,
+    forward_kinematics_into,
+)
 from .linalg import solve_in_place
 from .mass import MassProperties, mass_properties
 from .params import VehicleParams
@@ -22,8 +39,19 @@ from .records import model_record
 from .steering import SteeringSolution, ackerman_pivot_x, quasi_ackerman
 from .terrain import Terrain, gradient_at, height_at
 
-__all__ = ["Placement", "place", "place_batch", "steer_and_place", "PLACE_T", "place_into", "PLACE_OK", "PLACE_OFF_MAP",
-           "PLACE_NO_CONVERGENCE", "PLACE_STOP", "PLACE_BETA"]
+__all__ = [
+    "Placement",
+    "place",
+    "place_batch",
+    "steer_and_place",
+    "PLACE_T",
+    "place_into",
+    "PLACE_OK",
+    "PLACE_OFF_MAP",
+    "PLACE_NO_CONVERGENCE",
+    "PLACE_STOP",
+    "PLACE_BETA",
+]
 
 PLACE_OK, PLACE_OFF_MAP, PLACE_NO_CONVERGENCE, PLACE_STOP = range(4)
 _REASONS = ("", "off_map", "no_convergence", "stop")
@@ -32,19 +60,39 @@ PLACE_BETA = np.linspace(-np.pi / 2, np.pi / 2, int(np.ceil(np.pi / np.radians(1
 
 #: A placement's scratch and result: the configuration ``q``, its kinematics, per wheel the scan
 #: (clearance m, contact angle rad, contact point x, y, z m, off map) and the terrain normal.
-PLACE_T = np.dtype([
-    ("q", "f8", (Q_SIZE,)), ("kin", KIN_T), ("scan", "f8", (6, 6)), ("normal", "f8", (6, 3)),
-    ("q_try", "f8", (Q_SIZE,)), ("scan_try", "f8", (6, 6)), ("normal_try", "f8", (6, 3)),
-    ("kin_j", KIN_T), ("J", "f8", (6, 6)), ("A", "f8", (6, 6)), ("b", "f8", (6,)), ("g", "f8", (6,)),
-    ("reason", "i8"), ("residual", "f8"), ("iterations", "i8"),
-])
+PLACE_T = np.dtype(
+    [
+        ("q", "f8", (Q_SIZE,)),
+        ("kin", KIN_T),
+        ("scan", "f8", (6, 6)),
+        ("normal", "f8", (6, 3)),
+        ("q_try", "f8", (Q_SIZE,)),
+        ("scan_try", "f8", (6, 6)),
+        ("normal_try", "f8", (6, 3)),
+        ("kin_j", KIN_T),
+        ("J", "f8", (6, 6)),
+        ("A", "f8", (6, 6)),
+        ("b", "f8", (6,)),
+        ("g", "f8", (6,)),
+        ("reason", "i8"),
+        ("residual", "f8"),
+        ("iterations", "i8"),
+    ]
+)
 
 _UNKNOWNS = (Q_Z, Q_ROLL, Q_PITCH, Q_ROCKER, Q_BOGIE_L, Q_BOGIE_R)
 
 
 @kernel
 def _set_unknowns(q, v):
-    q[Q_Z], q[Q_ROLL], q[Q_PITCH], q[Q_ROCKER], q[Q_BOGIE_L], q[Q_BOGIE_R] = v[0], v[1], v[2], v[3], v[4], v[5]
+    q[Q_Z], q[Q_ROLL], q[Q_PITCH], q[Q_ROCKER], q[Q_BOGIE_L], q[Q_BOGIE_R] = (
+        v[0],
+        v[1],
+        v[2],
+        v[3],
+        v[4],
+        v[5],
+    )
 
 
 @kernel
@@ -127,9 +175,15 @@ def place_into(m, ter, x, y, yaw, steering, tol, max_iter, ws):
             kj = ws.kin_j
             for w in range(6):
                 sb, cb = np.sin(ws.scan[w, 1]), np.cos(ws.scan[w, 1])
-                dx = (kj.centres[w, 0] + m.r * (sb * kj.heading[w, 0] - cb * kj.up[w, 0]) - ws.scan[w, 2]) / hh
-                dy = (kj.centres[w, 1] + m.r * (sb * kj.heading[w, 1] - cb * kj.up[w, 1]) - ws.scan[w, 3]) / hh
-                dz = (kj.centres[w, 2] + m.r * (sb * kj.heading[w, 2] - cb * kj.up[w, 2]) - ws.scan[w, 4]) / hh
+                dx = (
+                    kj.centres[w, 0] + m.r * (sb * kj.heading[w, 0] - cb * kj.up[w, 0]) - ws.scan[w, 2]
+                ) / hh
+                dy = (
+                    kj.centres[w, 1] + m.r * (sb * kj.heading[w, 1] - cb * kj.up[w, 1]) - ws.scan[w, 3]
+                ) / hh
+                dz = (
+                    kj.centres[w, 2] + m.r * (sb * kj.heading[w, 2] - cb * kj.up[w, 2]) - ws.scan[w, 4]
+                ) / hh
                 gx, gy = -ws.normal[w, 0] / ws.normal[w, 2], -ws.normal[w, 1] / ws.normal[w, 2]
                 ws.J[w, j] = dz - (gx * dx + gy * dy)
         lam = 1e-12 + 1e-6 * min(norm, 1e-3)
@@ -186,13 +240,16 @@ def place_into(m, ter, x, y, yaw, steering, tol, max_iter, ws):
         ws.reason = PLACE_OFF_MAP
     elif res > max(tol * 10, 1e-7):
         ws.reason = PLACE_NO_CONVERGENCE
-    elif (min(q[Q_BOGIE_L], q[Q_BOGIE_R]) < m.stop_min - 1e-12) or (max(q[Q_BOGIE_L], q[Q_BOGIE_R]) > m.stop_max + 1e-12):
+    elif (min(q[Q_BOGIE_L], q[Q_BOGIE_R]) < m.stop_min - 1e-12) or (
+        max(q[Q_BOGIE_L], q[Q_BOGIE_R]) > m.stop_max + 1e-12
+    ):
         ws.reason = PLACE_STOP
     else:
         ws.reason = PLACE_OK
 
 
 # -- the batched Python view ----------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Placement:
@@ -214,30 +271,52 @@ def _place_batch(m, ter, x, y, yaw, steering, tol, max_iter, ws):
         place_into(m, ter, x[b], y[b], yaw[b], steering[b], tol, max_iter, ws[b])
 
 
-def place_batch(p: VehicleParams, terrain: Terrain, x, y, yaw, *, steering=None, tol: float = 1e-9,
-                max_iter: int = 60, mass: MassProperties | None = None) -> Placement:
+def place_batch(
+    p: VehicleParams,
+    terrain: Terrain,
+    x,
+    y,
+    yaw,
+    *,
+    steering=None,
+    tol: float = 1e-9,
+    max_iter: int = 60,
+    mass: MassProperties | None = None,
+) -> Placement:
     """Place B rovers (kernel ``place_into``); x, y, yaw (m, rad) and steering (..., 6) broadcast."""
     mass = mass or mass_properties(p)
-    shape = np.broadcast_shapes(np.shape(x), np.shape(y), np.shape(yaw),
-                                () if steering is None else np.shape(steering)[:-1])
+    shape = np.broadcast_shapes(
+        np.shape(x), np.shape(y), np.shape(yaw), () if steering is None else np.shape(steering)[:-1]
+    )
     n = int(np.prod(shape, dtype=int))
     flat = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), shape).reshape(n))  # noqa: E731
-    st = np.zeros((n, 6)) if steering is None else np.ascontiguousarray(
-        np.broadcast_to(np.asarray(steering, float), shape + (6,)).reshape(n, 6))
+    st = (
+        np.zeros((n, 6))
+        if steering is None
+        else np.ascontiguousarray(np.broadcast_to(np.asarray(steering, float), shape + (6,)).reshape(n, 6))
+    )
     ws = np.zeros(n, PLACE_T).view(np.recarray)
-    _place_batch(model_record(p, mass), terrain.arrays, flat(x), flat(y), flat(yaw), st, float(tol), int(max_iter), ws)
+    _place_batch(
+        model_record(p, mass), terrain.arrays, flat(x), flat(y), flat(yaw), st, float(tol), int(max_iter), ws
+    )
     cfg = Configuration.from_array(ws.q.reshape(shape + (Q_SIZE,)))
     scan = ws.scan.reshape(shape + (6, 6))
-    contact = ContactScan(scan[..., 0].copy(), scan[..., 1].copy(), scan[..., 2:5].copy(),
-                          ws.normal.reshape(shape + (6, 3)).copy(), scan[..., 5] > 0.5)
+    contact = ContactScan(
+        scan[..., 0].copy(),
+        scan[..., 1].copy(),
+        scan[..., 2:5].copy(),
+        ws.normal.reshape(shape + (6, 3)).copy(),
+        scan[..., 5] > 0.5,
+    )
     kin = Kinematics.from_records(ws.kin, shape, contact_points=contact.point, contact_angles=contact.angle)
     reason = np.array([_REASONS[int(k)] for k in ws.reason], dtype=object).reshape(shape)
     residual = ws.residual.reshape(shape).copy()
     return Placement(cfg, kin, contact, reason == "", reason, residual, int(ws.iterations.max(initial=0)))
 
 
-def place(p: VehicleParams, terrain: Terrain, x: float, y: float, yaw: float = 0.0, *, steering=None,
-          **kw) -> Placement:
+def place(
+    p: VehicleParams, terrain: Terrain, x: float, y: float, yaw: float = 0.0, *, steering=None, **kw
+) -> Placement:
     """Place one rover; raise PlacementError (naming the reason) where no placement exists."""
     for name, v in (("x", x), ("y", y), ("yaw", yaw)):
         if not np.isfinite(v):
@@ -247,23 +326,39 @@ def place(p: VehicleParams, terrain: Terrain, x: float, y: float, yaw: float = 0
         why = str(res.reason)
         x0, x1, y0, y1 = terrain.bounds
         if why == "off_map":
-            msg = (f"no placement at (x={x:g}, y={y:g}, yaw={yaw:g}): part of a tire lies off the map "
-                   f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]")
+            msg = (
+                f"no placement at (x={x:g}, y={y:g}, yaw={yaw:g}): part of a tire lies off the map "
+                f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]"
+            )
         elif why == "stop":
             c = res.config
             detail = ", ".join(f"{n} = {float(getattr(c, n)):.4f} rad" for n in ("bogie_left", "bogie_right"))
-            msg = (f"no placement at (x={x:g}, y={y:g}, yaw={yaw:g}) with all six wheels on the ground: "
-                   f"it needs {detail}, beyond the mechanical stops [{p.stop_min:g}, {p.stop_max:g}] rad")
+            msg = (
+                f"no placement at (x={x:g}, y={y:g}, yaw={yaw:g}) with all six wheels on the ground: "
+                f"it needs {detail}, beyond the mechanical stops [{p.stop_min:g}, {p.stop_max:g}] rad"
+            )
         else:
-            msg = (f"no placement at (x={x:g}, y={y:g}, yaw={yaw:g}): solver did not converge "
-                   f"(max clearance error {float(res.residual):.3g} m after {res.iterations} iterations)")
+            msg = (
+                f"no placement at (x={x:g}, y={y:g}, yaw={yaw:g}): solver did not converge "
+                f"(max clearance error {float(res.residual):.3g} m after {res.iterations} iterations)"
+            )
         raise PlacementError(msg)
     return res
 
 
-def steer_and_place(p: VehicleParams, terrain: Terrain, x: float, y: float, yaw: float, *, speed: float = 0.0,
-                    yaw_rate: float = 0.0, passes: int | None = None, angle_tol: float = 1e-7,
-                    **kw) -> tuple[Placement, SteeringSolution]:
+def steer_and_place(
+    p: VehicleParams,
+    terrain: Terrain,
+    x: float,
+    y: float,
+    yaw: float,
+    *,
+    speed: float = 0.0,
+    yaw_rate: float = 0.0,
+    passes: int | None = None,
+    angle_tol: float = 1e-7,
+    **kw,
+) -> tuple[Placement, SteeringSolution]:
     """Quasi-Ackerman steering and placement together, as the thesis iterates them (Sec. 2.2).
 
     Steering angles are first found from the axle positions (the 2-D analysis), the rover is
@@ -282,12 +377,17 @@ def steer_and_place(p: VehicleParams, terrain: Terrain, x: float, y: float, yaw:
     limit = 20 if passes is None else passes
     for _ in range(max(limit - 1, 0)):
         xy = contact_xy_level(res.kinematics, res.contact.point)
-        new = quasi_ackerman(xy, speed, yaw_rate, wheel_radius=p.r, pivot_x=ackerman_pivot_x(p, xy[..., 0]),
-                             contact_angles=res.contact.angle)
+        new = quasi_ackerman(
+            xy,
+            speed,
+            yaw_rate,
+            wheel_radius=p.r,
+            pivot_x=ackerman_pivot_x(p, xy[..., 0]),
+            contact_angles=res.contact.angle,
+        )
         moved = float(np.abs(new.angles - sol.angles).max())
         if passes is None and moved <= angle_tol:
             return res, sol
         sol = new
         res = place(p, terrain, x, y, yaw, steering=sol.angles, mass=mass, **kw)
     return res, sol
-

@@ -23,6 +23,7 @@ Departures, each a choice where the thesis is silent or stops:
 
 Angles are REP-103 (counter-clockwise from +x, rad); positions m in the map frame.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -85,7 +86,9 @@ class PlannerParams:
     def __post_init__(self) -> None:
         check_fields(self, _FIELDS, self.source)
         if self.resolution > self.horizon:
-            raise ParameterError("resolution", self.resolution, f"must not exceed the horizon {self.horizon:g} m", self.source)
+            raise ParameterError(
+                "resolution", self.resolution, f"must not exceed the horizon {self.horizon:g} m", self.source
+            )
 
     @property
     def scanning(self) -> bool:
@@ -195,8 +198,18 @@ def scan_rays(terrain: Terrain, origin, goal, params: PlannerParams, width: floa
     cost = roughness + params.central_tendency * np.abs(np.angle(np.exp(1j * (theta_f - heading))))
     cost = np.where(on_map, cost, np.inf)
     point = samples[:, -1]
-    return RayScan(o, g, heading, cost, np.where(on_map, roughness, np.nan), point,
-                   aim_point(o, point, width), on_map, direct, samples)
+    return RayScan(
+        o,
+        g,
+        heading,
+        cost,
+        np.where(on_map, roughness, np.nan),
+        point,
+        aim_point(o, point, width),
+        on_map,
+        direct,
+        samples,
+    )
 
 
 @dataclass(frozen=True)
@@ -239,8 +252,11 @@ class HorizonPlanner:
             raise ParameterError("goal", goal, "must be a finite (x, y) in m")
         x0, x1, y0, y1 = self.terrain.bounds
         if not self.terrain.contains(g[0], g[1]):
-            raise ParameterError("goal", (float(g[0]), float(g[1])),
-                                 f"is off the map: x must be in [{x0:g}, {x1:g}] m and y in [{y0:g}, {y1:g}] m")
+            raise ParameterError(
+                "goal",
+                (float(g[0]), float(g[1])),
+                f"is off the map: x must be in [{x0:g}, {x1:g}] m and y in [{y0:g}, {y1:g}] m",
+            )
         self.goal = g
         self.point = self.aim = self.plan_origin = None
         self.stopped_reason = ""
@@ -266,8 +282,11 @@ class HorizonPlanner:
             return Decision("stopped", reason=self.stopped_reason)
         if not prm.scanning or np.hypot(*(cg - self.goal)) < prm.home_distance:
             return Decision("home", aim=self.goal.copy())  # D_3 < 0.5 m, or the scan is off
-        if self.point is None or np.hypot(*(cg - self.point)) < prm.replan_distance or (
-                prm.replan_every > 0 and np.hypot(*(cg - self.plan_origin)) >= prm.replan_every):
+        if (
+            self.point is None
+            or np.hypot(*(cg - self.point)) < prm.replan_distance
+            or (prm.replan_every > 0 and np.hypot(*(cg - self.plan_origin)) >= prm.replan_every)
+        ):
             return Decision("plan")
         return Decision("follow", aim=self.aim.copy())
 
@@ -287,7 +306,9 @@ class HorizonPlanner:
             raise RuntimeError("scan() needs a goal")
         return scan_rays(self.terrain, cg_xy, self.goal, self.params, self.width)
 
-    def choose(self, scan: RayScan, safe: np.ndarray | None = None, reasons: list[str] | None = None) -> Decision:
+    def choose(
+        self, scan: RayScan, safe: np.ndarray | None = None, reasons: list[str] | None = None
+    ) -> Decision:
         """Take the least-cost ray that is on the map and not vetoed (``safe`` False); stop
         with a reason if there is none."""
         k = scan.best(safe)
@@ -295,8 +316,11 @@ class HorizonPlanner:
             if not scan.on_map.any():
                 why = "every ray of the scan leaves the map (reduce the view angle or horizon, or move the goal inward)"
             else:
-                bad = [f"{math.degrees(h):.0f} deg: {r}" for h, r, m in
-                       zip(scan.heading, reasons or [""] * len(scan.heading), scan.on_map) if m]
+                bad = [
+                    f"{math.degrees(h):.0f} deg: {r}"
+                    for h, r, m in zip(scan.heading, reasons or [""] * len(scan.heading), scan.on_map)
+                    if m
+                ]
                 why = "no safe ray: " + "; ".join(bad)
             self.stopped_reason = why
             return Decision("stopped", reason=why)

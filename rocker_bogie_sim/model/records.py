@@ -8,6 +8,7 @@ and ``mass.py``; SI units throughout. Every record of the kernels keeps its fiel
 slower. ``tire_travel`` is inf for the thesis's linear tire (no
 rim bearing). Look-ahead limits (``limits``) are off unless a look-ahead asks for them.
 """
+
 from __future__ import annotations
 
 import math
@@ -22,35 +23,83 @@ __all__ = ["MODEL_T", "model_record", "SIX_WHEEL", "FOUR_WHEEL", "TRACTION_THESI
 SIX_WHEEL, FOUR_WHEEL = 0, 1
 TRACTION_THESIS, TRACTION_OPTIMAL = 0, 1
 
-_VEHICLE = ("a", "b", "d1", "d2", "e", "track", "half_track", "r", "w_t", "g", "k_w", "stop_min", "stop_max",
-            "tire_travel", "rim_k", "ride_height", "body_length", "body_width", "body_height", "s")
+_VEHICLE = (
+    "a",
+    "b",
+    "d1",
+    "d2",
+    "e",
+    "track",
+    "half_track",
+    "r",
+    "w_t",
+    "g",
+    "k_w",
+    "stop_min",
+    "stop_max",
+    "tire_travel",
+    "rim_k",
+    "ride_height",
+    "body_length",
+    "body_width",
+    "body_height",
+    "s",
+)
 
 MODEL_T = np.dtype(
     [(name, "f8") for name in _VEHICLE]
-    + [("steering_mode", "i8"), ("axles_x", "f8", (3,)), ("mass", MASS_T), ("m_t", "f8"),
-       # each wheel's drive motor: stall torque (N m) and no-load speed (rad/s), inf: unlimited
-       ("motor_torque", "f8"), ("motor_speed", "f8"),
-       # the traction law (TRACTION_THESIS or TRACTION_OPTIMAL)
-       ("traction_law", "i8")]
+    + [
+        ("steering_mode", "i8"),
+        ("axles_x", "f8", (3,)),
+        ("mass", MASS_T),
+        ("m_t", "f8"),
+        # each wheel's drive motor: stall torque (N m) and no-load speed (rad/s), inf: unlimited
+        ("motor_torque", "f8"),
+        ("motor_speed", "f8"),
+        # the traction law (TRACTION_THESIS or TRACTION_OPTIMAL)
+        ("traction_law", "i8"),
+    ]
     + [(name, "f8") for name in CONTROLLER_FIELDS]
-    + [("hold_yaw", "i8"),
-       # look-ahead limits: a run is halted at the first step that crosses one (``lookahead``)
-       ("limits", "i8"), ("max_roll", "f8"), ("max_pitch", "f8"), ("max_slip", "f8"),
-       ("allow_stop_hit", "i8"), ("allow_side_lift", "i8"), ("allow_interference", "i8"), ("rest_stall_time", "f8"),
-       # the sand of assumption 35's initial stiffness: Bekker n, k_c, k_phi (lb, in)
-       ("stiffness_bekker", "f8", (3,))])
+    + [
+        ("hold_yaw", "i8"),
+        # look-ahead limits: a run is halted at the first step that crosses one (``lookahead``)
+        ("limits", "i8"),
+        ("max_roll", "f8"),
+        ("max_pitch", "f8"),
+        ("max_slip", "f8"),
+        ("allow_stop_hit", "i8"),
+        ("allow_side_lift", "i8"),
+        ("allow_interference", "i8"),
+        ("rest_stall_time", "f8"),
+        # the sand of assumption 35's initial stiffness: Bekker n, k_c, k_phi (lb, in)
+        ("stiffness_bekker", "f8", (3,)),
+    ]
+)
 
 _CACHE: dict = {}
 
 
-def model_record(vehicle: VehicleParams, mass: MassProperties | None = None, ctrl: ControllerParams | None = None,
-                 *, hold_yaw: bool = False, limits=None, stiffness_bekker=(1.1, 0.1, 3.9)) -> np.record:
+def model_record(
+    vehicle: VehicleParams,
+    mass: MassProperties | None = None,
+    ctrl: ControllerParams | None = None,
+    *,
+    hold_yaw: bool = False,
+    limits=None,
+    stiffness_bekker=(1.1, 0.1, 3.9),
+) -> np.record:
     """The ``MODEL_T`` record of a vehicle, its mass properties and a controller (default
     ``ControllerParams()``). ``limits``: a ``lookahead.LookaheadParams`` whose attitude, slip,
     stop and side-lift limits halt a run, or None."""
     ctrl = ctrl or ControllerParams()
-    key = (vehicle, None if mass is None else mass.record.tobytes(), ctrl, bool(hold_yaw), limits,
-           tuple(stiffness_bekker))
+    key = (
+        vehicle,
+        None if mass is None else mass.record.tobytes(),
+        ctrl,
+        bool(hold_yaw),
+        limits,
+        tuple(stiffness_bekker),
+    )
     rec = _CACHE.get(key)
     if rec is not None:
         return rec

@@ -17,6 +17,7 @@ stays while its balance pushes it outwards and is released when the balance reve
 One settle problem is a ``PROBLEM_T`` record; its solution a ``RESULT_T`` record plus the final
 contacts; ``WORK_T`` is the solver's scratch (nothing is allocated per iteration).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -26,7 +27,17 @@ import numpy as np
 
 from .contact import CONTACT_T, SCAN_T, TireContact, contact_forces_into, split_two_contacts, tire_force
 from .jit import kernel
-from .kinematics import KIN_T, Q_BOGIE_L, Q_BOGIE_R, Q_PITCH, Q_ROCKER, Q_ROLL, Q_SIZE, Q_Z, forward_kinematics_into
+from .kinematics import (
+    KIN_T,
+    Q_BOGIE_L,
+    Q_BOGIE_R,
+    Q_PITCH,
+    Q_ROCKER,
+    Q_ROLL,
+    Q_SIZE,
+    Q_Z,
+    forward_kinematics_into,
+)
 from .kinematics import Configuration
 from .linalg import solve_in_place, symmetric_top_eigen
 from .mass import MassProperties
@@ -34,44 +45,106 @@ from .params import VehicleParams
 from .records import model_record
 from .terrain import Terrain, height_and_nz
 
-__all__ = ["PROBLEM_T", "RESULT_T", "WORK_T", "settle_into", "residuals_into", "frozen_forces_into",
-           "relaxation_step_into", "mode_sweep_into", "axis_sweep_into", "Equilibrium", "settle", "settle_problems",
-           "relaxation_step", "unstable_mode"]
+__all__ = [
+    "PROBLEM_T",
+    "RESULT_T",
+    "WORK_T",
+    "settle_into",
+    "residuals_into",
+    "frozen_forces_into",
+    "relaxation_step_into",
+    "mode_sweep_into",
+    "axis_sweep_into",
+    "Equilibrium",
+    "settle",
+    "settle_problems",
+    "relaxation_step",
+    "unstable_mode",
+]
 
 #: One settle problem: the advanced configuration ``q``, the effective stiffness k_e (N/m), the
 #: tractive forces held during the adjustment f_t (N), friction mu and resistance f_r (N) under
 #: each tire, the rockers' level-frame angles of the last step (rad) and the step dt (s) for the
 #: pivot damping d_p (N m s/rad), whether the body height is an unknown, the tolerance (N m),
 #: Newton iterations per round, rescue rounds, and the most an angle may move (rad; inf: no box).
-PROBLEM_T = np.dtype([
-    ("q", "f8", (Q_SIZE,)), ("k_e", "f8"), ("f_t", "f8", (6,)), ("mu", "f8", (6,)), ("f_r", "f8", (6,)),
-    ("prev_rockers", "f8", (2,)), ("dt", "f8"), ("d_p", "f8"), ("with_height", "i8"), ("tol", "f8"),
-    ("max_iter", "i8"), ("rescues", "i8"), ("max_change", "f8"), ("active", "i8"),
-])
+PROBLEM_T = np.dtype(
+    [
+        ("q", "f8", (Q_SIZE,)),
+        ("k_e", "f8"),
+        ("f_t", "f8", (6,)),
+        ("mu", "f8", (6,)),
+        ("f_r", "f8", (6,)),
+        ("prev_rockers", "f8", (2,)),
+        ("dt", "f8"),
+        ("d_p", "f8"),
+        ("with_height", "i8"),
+        ("tol", "f8"),
+        ("max_iter", "i8"),
+        ("rescues", "i8"),
+        ("max_change", "f8"),
+        ("active", "i8"),
+    ]
+)
 
 #: The solution: configuration, balances (roll, rocker L, R, bogie L, R moments N m; vertical force
 #: N), whether balanced with no rate bound holding (converged) or with one (rate_limited: the
 #: balance lies farther than the joints may move in one step), Newton iterations, the bogies at a
 #: stop (-1 stop_min, +1 stop_max, 0 free; left, right) and the tractive forces re-limited by
 #: friction with the new contact forces (N).
-RESULT_T = np.dtype([
-    ("q", "f8", (Q_SIZE,)), ("residual", "f8", (6,)), ("converged", "i8"), ("rate_limited", "i8"),
-    ("iterations", "i8"), ("at_stop", "i8", (2,)), ("tractive", "f8", (6,)),
-])
+RESULT_T = np.dtype(
+    [
+        ("q", "f8", (Q_SIZE,)),
+        ("residual", "f8", (6,)),
+        ("converged", "i8"),
+        ("rate_limited", "i8"),
+        ("iterations", "i8"),
+        ("at_stop", "i8", (2,)),
+        ("tractive", "f8", (6,)),
+    ]
+)
 
 _N_SLOTS = 3  # the current iterate, a trial, scratch
-WORK_T = np.dtype([
-    ("kin", KIN_T, (_N_SLOTS,)), ("con", CONTACT_T, (_N_SLOTS,)), ("q", "f8", (_N_SLOTS, Q_SIZE)),
-    ("ft", "f8", (_N_SLOTS, 6)), ("res", "f8", (_N_SLOTS, 6)), ("scan", SCAN_T),
-    ("kin_j", KIN_T), ("q_j", "f8", (Q_SIZE,)), ("force_j", "f8", (6, 3)), ("res_j", "f8", (6,)),
-    ("base_res", "f8", (6,)), ("J", "f8", (6, 6)), ("J_keep", "f8", (6, 6)), ("A", "f8", (6, 6)),
-    ("V", "f8", (6, 6)), ("b", "f8", (6,)), ("vec", "f8", (6,)), ("d", "f8", (6,)),
-    ("u", "f8", (6,)), ("u_try", "f8", (6,)), ("u_new", "f8", (6,)), ("lower", "f8", (6,)), ("upper", "f8", (6,)),
-    ("state", "i8", (6,)), ("state_try", "i8", (6,)), ("state_old", "i8", (6,)), ("state_new", "i8", (6,)),
-    ("best_u", "f8", (6,)), ("best_state", "i8", (6,)), ("step", "f8", (6,)), ("relax", "f8", (6,)),
-    ("r", "f8", (6,)), ("r_try", "f8", (6,)), ("res_cur", "f8", (6,)), ("stop_lo", "i8", (6,)), ("stop_hi", "i8", (6,)),
-    ("cur", "i8"),
-])
+WORK_T = np.dtype(
+    [
+        ("kin", KIN_T, (_N_SLOTS,)),
+        ("con", CONTACT_T, (_N_SLOTS,)),
+        ("q", "f8", (_N_SLOTS, Q_SIZE)),
+        ("ft", "f8", (_N_SLOTS, 6)),
+        ("res", "f8", (_N_SLOTS, 6)),
+        ("scan", SCAN_T),
+        ("kin_j", KIN_T),
+        ("q_j", "f8", (Q_SIZE,)),
+        ("force_j", "f8", (6, 3)),
+        ("res_j", "f8", (6,)),
+        ("base_res", "f8", (6,)),
+        ("J", "f8", (6, 6)),
+        ("J_keep", "f8", (6, 6)),
+        ("A", "f8", (6, 6)),
+        ("V", "f8", (6, 6)),
+        ("b", "f8", (6,)),
+        ("vec", "f8", (6,)),
+        ("d", "f8", (6,)),
+        ("u", "f8", (6,)),
+        ("u_try", "f8", (6,)),
+        ("u_new", "f8", (6,)),
+        ("lower", "f8", (6,)),
+        ("upper", "f8", (6,)),
+        ("state", "i8", (6,)),
+        ("state_try", "i8", (6,)),
+        ("state_old", "i8", (6,)),
+        ("state_new", "i8", (6,)),
+        ("best_u", "f8", (6,)),
+        ("best_state", "i8", (6,)),
+        ("step", "f8", (6,)),
+        ("relax", "f8", (6,)),
+        ("r", "f8", (6,)),
+        ("r_try", "f8", (6,)),
+        ("res_cur", "f8", (6,)),
+        ("stop_lo", "i8", (6,)),
+        ("stop_hi", "i8", (6,)),
+        ("cur", "i8"),
+    ]
+)
 
 # The vertical force row (N) is held to 10 tol: 0.1 N for the default 0.01 N m, half a per cent
 # of Rocky III's weight, as a 0.01 N m moment is about 3 % of a wheel's moment.
@@ -81,6 +154,7 @@ _STEP_LIMIT = np.array([0.2, 0.2, 0.2, 0.2, 0.2, 0.02])
 
 
 # -- the balances ------------------------------------------------------------------------------------
+
 
 @kernel
 def _moment(x0, x1, x2, f0, f1, f2, a0, a1, a2, o0, o1, o2):
@@ -119,25 +193,34 @@ def residuals_into(m, kin, force, lam, f_t, damp_left, damp_right, out):
         p0 = c[0] - r * (cl * up[0] - sl * hd[0])
         p1 = c[1] - r * (cl * up[1] - sl * hd[1])
         p2 = c[2] - r * (cl * up[2] - sl * hd[2])
-        t0, t1, t2 = f_t[w] * (cl * hd[0] + sl * up[0]), f_t[w] * (cl * hd[1] + sl * up[1]), f_t[w] * (cl * hd[2] + sl * up[2])
+        t0, t1, t2 = (
+            f_t[w] * (cl * hd[0] + sl * up[0]),
+            f_t[w] * (cl * hd[1] + sl * up[1]),
+            f_t[w] * (cl * hd[2] + sl * up[2]),
+        )
         F0, F1, F2 = force[w, 0], force[w, 1], force[w, 2]
-        out[0] += (_moment(c[0], c[1], c[2], F0, F1, F2, fx0, fx1, fx2, P[0], P[1], P[2])
-                   + _moment(p0, p1, p2, t0, t1, t2, fx0, fx1, fx2, P[0], P[1], P[2]))
+        out[0] += _moment(c[0], c[1], c[2], F0, F1, F2, fx0, fx1, fx2, P[0], P[1], P[2]) + _moment(
+            p0, p1, p2, t0, t1, t2, fx0, fx1, fx2, P[0], P[1], P[2]
+        )
         R = kin.rocker_pivots[s]
-        out[1 + s] += (_moment(c[0], c[1], c[2], F0, F1, F2, ax0, ax1, ax2, R[0], R[1], R[2])
-                       + _moment(p0, p1, p2, t0, t1, t2, ax0, ax1, ax2, R[0], R[1], R[2]))
+        out[1 + s] += _moment(c[0], c[1], c[2], F0, F1, F2, ax0, ax1, ax2, R[0], R[1], R[2]) + _moment(
+            p0, p1, p2, t0, t1, t2, ax0, ax1, ax2, R[0], R[1], R[2]
+        )
         if w % 3 != 2:  # the bogie carries the front and middle wheels
             Q = kin.bogie_pivots[s]
-            out[3 + s] += (_moment(c[0], c[1], c[2], F0, F1, F2, ax0, ax1, ax2, Q[0], Q[1], Q[2])
-                           + _moment(p0, p1, p2, t0, t1, t2, ax0, ax1, ax2, Q[0], Q[1], Q[2]))
+            out[3 + s] += _moment(c[0], c[1], c[2], F0, F1, F2, ax0, ax1, ax2, Q[0], Q[1], Q[2]) + _moment(
+                p0, p1, p2, t0, t1, t2, ax0, ax1, ax2, Q[0], Q[1], Q[2]
+            )
         fz += F2 + t2
     for s in range(2):
         bc, rc = kin.bogie_cgs[s], kin.rocker_cgs[s]
         R, Q = kin.rocker_pivots[s], kin.bogie_pivots[s]
-        out[0] += (_moment(bc[0], bc[1], bc[2], 0.0, 0.0, -wb, fx0, fx1, fx2, P[0], P[1], P[2])
-                   + _moment(rc[0], rc[1], rc[2], 0.0, 0.0, -wr, fx0, fx1, fx2, P[0], P[1], P[2]))
-        out[1 + s] += (_moment(bc[0], bc[1], bc[2], 0.0, 0.0, -wb, ax0, ax1, ax2, R[0], R[1], R[2])
-                       + _moment(rc[0], rc[1], rc[2], 0.0, 0.0, -wr, ax0, ax1, ax2, R[0], R[1], R[2]))
+        out[0] += _moment(bc[0], bc[1], bc[2], 0.0, 0.0, -wb, fx0, fx1, fx2, P[0], P[1], P[2]) + _moment(
+            rc[0], rc[1], rc[2], 0.0, 0.0, -wr, fx0, fx1, fx2, P[0], P[1], P[2]
+        )
+        out[1 + s] += _moment(bc[0], bc[1], bc[2], 0.0, 0.0, -wb, ax0, ax1, ax2, R[0], R[1], R[2]) + _moment(
+            rc[0], rc[1], rc[2], 0.0, 0.0, -wr, ax0, ax1, ax2, R[0], R[1], R[2]
+        )
         out[3 + s] += _moment(bc[0], bc[1], bc[2], 0.0, 0.0, -wb, ax0, ax1, ax2, Q[0], Q[1], Q[2])
     out[1] -= damp_left
     out[2] -= damp_right
@@ -150,8 +233,10 @@ def _damping(pb, q):
     if pb.d_p <= 0.0:
         return 0.0, 0.0
     pitch, rocker = q[Q_PITCH], q[Q_ROCKER]
-    return (pb.d_p * (pitch + rocker - pb.prev_rockers[0]) / pb.dt,
-            pb.d_p * (pitch - rocker - pb.prev_rockers[1]) / pb.dt)
+    return (
+        pb.d_p * (pitch + rocker - pb.prev_rockers[0]) / pb.dt,
+        pb.d_p * (pitch - rocker - pb.prev_rockers[1]) / pb.dt,
+    )
 
 
 @kernel
@@ -184,7 +269,9 @@ def _depth_at(ter, c, hd, up, r, beta):
     """The terrain's depth at the rim point beta, normal to the terrain (m; 0 off the map)."""
     sb, cb = np.sin(beta), np.cos(beta)
     pz = c[2] + r * (sb * hd[2] - cb * up[2])
-    ground, n_z = height_and_nz(ter, c[0] + r * (sb * hd[0] - cb * up[0]), c[1] + r * (sb * hd[1] - cb * up[1]))
+    ground, n_z = height_and_nz(
+        ter, c[0] + r * (sb * hd[0] - cb * up[0]), c[1] + r * (sb * hd[1] - cb * up[1])
+    )
     d = (ground - pz) * n_z
     return 0.0 if np.isnan(d) else d
 
@@ -263,6 +350,7 @@ def _limit(step, n):
 
 
 # -- the rescue: relaxation steps and sweeps ------------------------------------------------------
+
 
 @kernel
 def _free_jacobian_top(ws, J, state, n, row_scale):
@@ -425,6 +513,7 @@ def mode_sweep_into(m, ter, pb, n, ws, res, bisections=8, min_travel=1e-3):
 
 # -- the solve ------------------------------------------------------------------------------------
 
+
 @kernel
 def _jacobian_into(m, ter, pb, n, ws, needs_fd, h=1e-7):
     """``ws.J_keep``: the balances' Jacobian at the current iterate, from the contact forces with
@@ -514,8 +603,13 @@ def settle_into(m, ter, pb, ws, out):
     tol = pb.tol
     u, lower, upper, state = ws.u, ws.lower, ws.upper, ws.state
     q0 = pb.q
-    u[0], u[1], u[2], u[3], u[4] = (q0[Q_ROLL], q0[Q_PITCH] + q0[Q_ROCKER], q0[Q_PITCH] - q0[Q_ROCKER], q0[Q_BOGIE_L],
-                                    q0[Q_BOGIE_R])
+    u[0], u[1], u[2], u[3], u[4] = (
+        q0[Q_ROLL],
+        q0[Q_PITCH] + q0[Q_ROCKER],
+        q0[Q_PITCH] - q0[Q_ROCKER],
+        q0[Q_BOGIE_L],
+        q0[Q_BOGIE_R],
+    )
     if n == 6:
         u[5] = q0[Q_Z]
     for k in range(n):
@@ -558,7 +652,9 @@ def settle_into(m, ter, pb, ws, out):
             for k in range(n):
                 ws.res_cur[k] = ws.res[c, k]
             axis_sweep_into(m, ter, pb, n, ws)
-            if it // max_iter >= 2:  # also along an unstable mode: no axis follows a linkage tipping as a whole
+            if (
+                it // max_iter >= 2
+            ):  # also along an unstable mode: no axis follows a linkage tipping as a whole
                 _evaluate(m, ter, pb, n, ws, 2, ws.u_new)
                 for k in range(n):
                     ws.res_cur[k] = ws.res[2, k]
@@ -680,6 +776,7 @@ def settle_into(m, ter, pb, ws, out):
 
 # -- the batched Python view ----------------------------------------------------------------------
 
+
 @kernel
 def _settle_batch(m, ter, problems, results, contacts, work):
     for b in range(problems.shape[0]):
@@ -710,7 +807,9 @@ class Equilibrium:
 
     config: Configuration
     contact: TireContact
-    residual: np.ndarray  # (B, 5 or 6): roll, rocker L, rocker R, bogie L, bogie R moments (N m) [, vertical force (N)]
+    residual: (
+        np.ndarray
+    )  # (B, 5 or 6): roll, rocker L, rocker R, bogie L, bogie R moments (N m) [, vertical force (N)]
     converged: np.ndarray  # bool (B,): balanced, no rate bound holding
     at_stop: np.ndarray  # (B, 2) int: -1 at stop_min, +1 at stop_max, 0 free (left, right bogie)
     iterations: np.ndarray  # (B,)
@@ -718,9 +817,26 @@ class Equilibrium:
     rate_limited: np.ndarray  # bool (B,): balanced except for unknowns held at their ``max_change`` bound
 
 
-def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Configuration, k_e, f_t, mu, f_r, *,
-           prev_rockers=None, dt=None, d_p: float = 0.0, with_height: bool = False, tol: float = 1e-6,
-           max_iter: int = 8, rescues: int = 10, active=None, max_change=None) -> Equilibrium:
+def settle(
+    p: VehicleParams,
+    mass: MassProperties,
+    terrain: Terrain,
+    cfg: Configuration,
+    k_e,
+    f_t,
+    mu,
+    f_r,
+    *,
+    prev_rockers=None,
+    dt=None,
+    d_p: float = 0.0,
+    with_height: bool = False,
+    tol: float = 1e-6,
+    max_iter: int = 8,
+    rescues: int = 10,
+    active=None,
+    max_change=None,
+) -> Equilibrium:
     """The quasi-static adjustment (kernel ``settle_into``) of B configurations ``cfg`` (B,) with
     the effective stiffness ``k_e`` (B,) N/m, tractive forces ``f_t``, friction ``mu`` and
     resistance ``f_r`` (B, 6); the rockers' level-frame angles of the last step
@@ -731,16 +847,25 @@ def settle(p: VehicleParams, mass: MassProperties, terrain: Terrain, cfg: Config
     pb.q = cfg.to_array()
     pb.k_e = np.broadcast_to(np.asarray(k_e, float), (B,))
     pb.f_t, pb.mu, pb.f_r = (np.broadcast_to(np.asarray(a, float), (B, 6)) for a in (f_t, mu, f_r))
-    pb.prev_rockers = 0.0 if prev_rockers is None else np.broadcast_to(np.asarray(prev_rockers, float), (B, 2))
+    pb.prev_rockers = (
+        0.0 if prev_rockers is None else np.broadcast_to(np.asarray(prev_rockers, float), (B, 2))
+    )
     pb.dt = 1.0 if dt is None else np.broadcast_to(np.asarray(dt, float), (B,))
     pb.d_p, pb.with_height, pb.tol, pb.max_iter, pb.rescues = d_p, with_height, tol, max_iter, rescues
     pb.max_change = np.inf if max_change is None else np.broadcast_to(np.asarray(max_change, float), (B,))
     pb.active = 1 if active is None else np.broadcast_to(np.asarray(active, bool), (B,))
     res, con = settle_problems(model_record(p, mass), terrain, pb)
     n = 6 if with_height else 5
-    return Equilibrium(Configuration.from_array(res.q), TireContact.from_records(con), np.array(res.residual[:, :n]),
-                       np.array(res.converged), np.array(res.at_stop), np.array(res.iterations), np.array(res.tractive),
-                       np.array(res.rate_limited))
+    return Equilibrium(
+        Configuration.from_array(res.q),
+        TireContact.from_records(con),
+        np.array(res.residual[:, :n]),
+        np.array(res.converged),
+        np.array(res.at_stop),
+        np.array(res.iterations),
+        np.array(res.tractive),
+        np.array(res.rate_limited),
+    )
 
 
 @kernel

@@ -14,6 +14,7 @@ Steering per rover is one of: aim wheel one at a destination (Eq. 2.5-2.6, the d
 follow a curvature, hold wheel one's steering angle, or turn in place at a yaw rate; the other
 wheels follow by quasi-Ackerman steering each step.
 """
+
 from __future__ import annotations
 
 import logging
@@ -31,21 +32,77 @@ from .kinematics import Configuration, Kinematics, forward_kinematics
 from .mass import MassProperties, mass_properties
 from .params import ControllerParams, VehicleParams
 from .records import model_record
-from .step import (EVENTS, HALT_REASONS, HALTED, NO_PLACEMENT, OFF_MAP, REACHED, RECORD_T, ROVER_T, RUNNING, STALLED,
-                   STATUS, STEP_WORK_T, TIMEOUT, TIPPED, Mode, margins_of, records_of, reset_parallel, reset_serial,
-                   step_parallel, step_serial, step_until_serial)
+from .step import (
+    EVENTS,
+    HALT_REASONS,
+    HALTED,
+    NO_PLACEMENT,
+    OFF_MAP,
+    REACHED,
+    RECORD_T,
+    ROVER_T,
+    RUNNING,
+    STALLED,
+    STATUS,
+    STEP_WORK_T,
+    TIMEOUT,
+    TIPPED,
+    Mode,
+    margins_of,
+    records_of,
+    reset_parallel,
+    reset_serial,
+    step_parallel,
+    step_serial,
+    step_until_serial,
+)
 from .terrain import Terrain
 from .traction import TRACTION_LIMITS, time_step_of
 
-__all__ = ["Simulator", "STATUS", "EVENTS", "Mode", "RUNNING", "REACHED", "STALLED", "TIPPED", "TIMEOUT", "OFF_MAP",
-           "NO_PLACEMENT", "HALTED", "HALT_REASONS", "compile_model"]
+__all__ = [
+    "Simulator",
+    "STATUS",
+    "EVENTS",
+    "Mode",
+    "RUNNING",
+    "REACHED",
+    "STALLED",
+    "TIPPED",
+    "TIMEOUT",
+    "OFF_MAP",
+    "NO_PLACEMENT",
+    "HALTED",
+    "HALT_REASONS",
+    "compile_model",
+]
 
 log = logging.getLogger("rocker_bogie_sim.model")
 
-_TOTALS = ("distance", "work_drive", "work_brake", "work_resistance", "max_roll", "max_pitch", "min_normal", "max_sinkage", "stop_steps",
-           "first_stop_time", "side_lift_steps", "not_converged", "rate_limited", "steps")
-_CMD = {"mode": "mode", "goal": "goal", "curvature": "curvature", "yaw_rate": "cmd_yaw_rate", "wheel_one": "wheel_one",
-        "speed_min": "speed_min", "speed_max": "speed_max"}
+_TOTALS = (
+    "distance",
+    "work_drive",
+    "work_brake",
+    "work_resistance",
+    "max_roll",
+    "max_pitch",
+    "min_normal",
+    "max_sinkage",
+    "stop_steps",
+    "first_stop_time",
+    "side_lift_steps",
+    "not_converged",
+    "rate_limited",
+    "steps",
+)
+_CMD = {
+    "mode": "mode",
+    "goal": "goal",
+    "curvature": "curvature",
+    "yaw_rate": "cmd_yaw_rate",
+    "wheel_one": "wheel_one",
+    "speed_min": "speed_min",
+    "speed_max": "speed_max",
+}
 
 
 class _FieldView:
@@ -68,8 +125,16 @@ class _FieldView:
 class Simulator:
     """Batched quasi-static rocker-bogie simulator (thesis Appendix A, assumptions 1-36)."""
 
-    def __init__(self, vehicle: VehicleParams, terrain: Terrain, controller: ControllerParams | None = None,
-                 batch: int = 1, hold_yaw: bool = False, threads: int | None = None, limits=None):
+    def __init__(
+        self,
+        vehicle: VehicleParams,
+        terrain: Terrain,
+        controller: ControllerParams | None = None,
+        batch: int = 1,
+        hold_yaw: bool = False,
+        threads: int | None = None,
+        limits=None,
+    ):
         """``hold_yaw``: keep every rover's heading fixed (the thesis's tip-over runs held the yaw
         so that the rover met the hill square on); lateral slip still acts. ``threads``: how
         many threads a batched call runs on (default ``jit.threads()``: ``$ROCKER_BOGIE_THREADS``
@@ -78,8 +143,9 @@ class Simulator:
         (``lookahead.LookaheadParams``) that halt a rover at the step it crosses one."""
         if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
             raise ParameterError("batch", batch, "must be a whole number >= 1")
-        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
-                                    or threads < 1):
+        if threads is not None and (
+            isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1
+        ):
             raise ParameterError("threads", threads, "must be a whole number >= 1 (or None: the default)")
         self.vehicle = vehicle
         self.terrain = terrain
@@ -89,14 +155,22 @@ class Simulator:
         self.hold_yaw = bool(hold_yaw)
         self.m_t = self.mass.total
         sand = next((s for s in terrain.soils if s.bekker is not None), None)
-        self.model = model_record(vehicle, self.mass, self.ctrl, hold_yaw=self.hold_yaw, limits=limits,
-                                  stiffness_bekker=sand.bekker if sand is not None else (1.1, 0.1, 3.9))
+        self.model = model_record(
+            vehicle,
+            self.mass,
+            self.ctrl,
+            hold_yaw=self.hold_yaw,
+            limits=limits,
+            stiffness_bekker=sand.bekker if sand is not None else (1.1, 0.1, 3.9),
+        )
         self.models = np.zeros(1, self.model.dtype).view(np.recarray)  # as the batch kernels take it
         self.models[0] = self.model
         self.threads = jit.threads() if threads is None else jit.clamp_threads(int(threads))
         self.parallel = self.B > 1 and self.threads > 1 and jit.jit_enabled()
         self.state = np.zeros(self.B, ROVER_T).view(np.recarray)
-        self.work = np.zeros(self.B, STEP_WORK_T).view(np.recarray)  # per rover: its last settle problem stays there
+        self.work = np.zeros(self.B, STEP_WORK_T).view(
+            np.recarray
+        )  # per rover: its last settle problem stays there
         self.totals = _FieldView(self, {k: k for k in _TOTALS})
         self.cmd = _FieldView(self, _CMD)
         self._ready = False
@@ -140,20 +214,33 @@ class Simulator:
             raise ParameterError("goal", goal, "must be finite (x, y) in m")
         x0, x1, y0, y1 = self.terrain.bounds
         if np.any((g[:, 0] < x0) | (g[:, 0] > x1) | (g[:, 1] < y0) | (g[:, 1] > y1)):
-            raise ParameterError("goal", goal, f"must lie on the map x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m")
+            raise ParameterError(
+                "goal", goal, f"must lie on the map x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m"
+            )
         sel = self._sel(rovers)
         self.state.goal[sel] = g[sel]
         self.state.mode[sel] = Mode.DESTINATION
 
-    def set_command(self, *, speed=None, curvature=None, yaw_rate=None, wheel_one_angle=None, rovers=None) -> None:
+    def set_command(
+        self, *, speed=None, curvature=None, yaw_rate=None, wheel_one_angle=None, rovers=None
+    ) -> None:
         """Speed goal (m/s, >= 0) and one steering goal: curvature (1/m), a yaw rate (rad/s:
         with speed 0 the rover turns in place), or wheel one's steering angle (rad)."""
         sel = self._sel(rovers)
         st = self.state
-        given = [k for k, v in (("curvature", curvature), ("yaw_rate", yaw_rate), ("wheel_one_angle", wheel_one_angle))
-                 if v is not None]
+        given = [
+            k
+            for k, v in (
+                ("curvature", curvature),
+                ("yaw_rate", yaw_rate),
+                ("wheel_one_angle", wheel_one_angle),
+            )
+            if v is not None
+        ]
         if len(given) > 1:
-            raise ParameterError(given[1], locals()[given[1]], f"give one steering goal, not {' and '.join(given)}")
+            raise ParameterError(
+                given[1], locals()[given[1]], f"give one steering goal, not {' and '.join(given)}"
+            )
         if speed is not None:
             v = np.broadcast_to(np.asarray(speed, float), (self.B,))
             if not np.all(np.isfinite(v)) or np.any(v < 0) or np.any(v > 5.0):
@@ -181,7 +268,9 @@ class Simulator:
             d = np.broadcast_to(np.asarray(wheel_one_angle, float), (self.B,))
             lim = self.ctrl.max_steer
             if not np.all(np.isfinite(d)) or np.any(np.abs(d) > lim):
-                raise ParameterError("wheel_one_angle", wheel_one_angle, f"must be finite and in [-{lim:g}, {lim:g}] rad")
+                raise ParameterError(
+                    "wheel_one_angle", wheel_one_angle, f"must be finite and in [-{lim:g}, {lim:g}] rad"
+                )
             st.wheel_one[sel] = d[sel]
             st.mode[sel] = Mode.WHEEL_ONE
 
@@ -210,7 +299,14 @@ class Simulator:
         if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
             raise ParameterError("steps", steps, "must be a whole number >= 0")
         taken = np.zeros(self.B, np.int64)
-        self._call(step_parallel, step_serial, int(steps), np.zeros((0, self.B), RECORD_T).view(np.recarray), 1, taken)
+        self._call(
+            step_parallel,
+            step_serial,
+            int(steps),
+            np.zeros((0, self.B), RECORD_T).view(np.recarray),
+            1,
+            taken,
+        )
         self._kin_cache = None
 
     def step_until(self, t_end: float, min_steps: int = 0, max_steps: int = 100_000) -> np.ndarray:
@@ -219,8 +315,16 @@ class Simulator:
         (one rover after the other); returns the steps each took."""
         self._require_reset()
         taken = np.zeros(self.B, np.int64)
-        step_until_serial(self.models, self.terrain.arrays, self.state, self.work, float(t_end), int(min_steps),
-                          int(max_steps), taken)
+        step_until_serial(
+            self.models,
+            self.terrain.arrays,
+            self.state,
+            self.work,
+            float(t_end),
+            int(min_steps),
+            int(max_steps),
+            taken,
+        )
         self._kin_cache = None
         return taken
 
@@ -228,8 +332,14 @@ class Simulator:
         """The time step (s) each rover's next step will take, from its speed (Fig. 5.1)."""
         return np.array([time_step_of(self.model, float(v)) for v in self.state.speed])
 
-    def run(self, max_time: float | None = None, record: bool = True, progress: Callable[[float], Any] | None = None,
-            record_every: int = 1, chunk: int = 256) -> dict[str, np.ndarray]:
+    def run(
+        self,
+        max_time: float | None = None,
+        record: bool = True,
+        progress: Callable[[float], Any] | None = None,
+        record_every: int = 1,
+        chunk: int = 256,
+    ) -> dict[str, np.ndarray]:
         """Step until every rover has finished or reached ``max_time`` (s, simulated; then
         ``timeout``). Returns the records stacked over steps (T, B, ...) when ``record``: the
         state before the first step, then every ``record_every``-th step's and the last.
@@ -237,7 +347,9 @@ class Simulator:
         self._require_reset("run()")
         limit = self.ctrl.max_time if max_time is None else float(max_time)
         if not limit > 0.0:  # NaN too
-            raise ParameterError("max_time", max_time, "must be a number of s > 0 (inf: until every rover finishes)")
+            raise ParameterError(
+                "max_time", max_time, "must be a number of s > 0 (inf: until every rover finishes)"
+            )
         self.state.time_limit = limit
         every = max(1, int(record_every))
         chunk = max(every, int(chunk) // every * every)
@@ -249,7 +361,9 @@ class Simulator:
             if record:
                 last = int(taken.max())
                 rows = -(-last // every)
-                if rows:  # a last row past the final step holds the final state (finished rovers do not change)
+                if (
+                    rows
+                ):  # a last row past the final step holds the final state (finished rovers do not change)
                     recs.append(buf[:rows])
             if progress is not None:
                 progress(float(np.min(np.where(self.status == RUNNING, self.time, limit)) / limit))
@@ -311,7 +425,9 @@ class Simulator:
         if self._kin_cache is None:
             k = forward_kinematics(self.vehicle, self.config, self.mass)
             c = self.contact
-            self._kin_cache = Kinematics(**{**k.__dict__, "contact_points": c.point, "contact_angles": c.angle})
+            self._kin_cache = Kinematics(
+                **{**k.__dict__, "contact_points": c.point, "contact_angles": c.angle}
+            )
         return self._kin_cache
 
     @property
@@ -377,37 +493,51 @@ class Simulator:
             soil = float(st.work_resistance[b])
             eff = (lift + soil) / float(energy[b]) if energy[b] > 0 and lift + soil > 0 else None
             climb = lift / float(energy[b]) if energy[b] > 0 and lift > 0 else None
-            out.append({
-                "outcome": STATUS[int(st.status[b])],
-                "sim_time_s": float(st.time[b]),
-                "distance_m": float(st.distance[b]),
-                "work_J": float(st.work_drive[b]),
-                "braking_energy_J": float(st.work_brake[b]),
-                "energy_J": float(energy[b]),
-                "height_gain_m": float(gain[b]),
-                "resistance_work_J": soil,
-                "efficiency": eff,
-                "climb_efficiency": climb,
-                "max_roll_rad": float(st.max_roll[b]),
-                "max_pitch_rad": float(st.max_pitch[b]),
-                "min_normal_force_N": float(st.min_normal[b]) if np.isfinite(st.min_normal[b]) else None,
-                "max_sinkage_m": float(st.max_sinkage[b]),
-                "stop_hits": {"steps": int(st.stop_steps[b]),
-                              "first_time_s": None if np.isnan(st.first_stop_time[b]) else float(st.first_stop_time[b])},
-                "side_lift_steps": int(st.side_lift_steps[b]),
-                "steps": int(st.steps[b]),
-                "not_converged_steps": int(st.not_converged[b]),
-                "rate_limited_steps": int(st.rate_limited[b]),
-                # what held the tires where the rover last came to rest stalled, else this step's
-                "traction_limit": TRACTION_LIMITS[int(st.stall_limit[b] if st.stall_rests[b] else st.traction.limit[b])],
-                "stall_rests": int(st.stall_rests[b]),
-                "traction_limited_steps": int(st.limited_steps[b]),
-                "interference": {
-                    "steps": int(st.interference_steps[b]), "parts": part_names(st.interference_parts[b]),
-                    "first_time_s": None if np.isnan(st.first_interference_time[b]) else float(st.first_interference_time[b]),
-                    "max_depth_m": float(st.interference_depth[b]),
-                    "deepest_point": None if not st.interference_steps[b] else [float(v) for v in st.interference_point[b]]},
-            })
+            out.append(
+                {
+                    "outcome": STATUS[int(st.status[b])],
+                    "sim_time_s": float(st.time[b]),
+                    "distance_m": float(st.distance[b]),
+                    "work_J": float(st.work_drive[b]),
+                    "braking_energy_J": float(st.work_brake[b]),
+                    "energy_J": float(energy[b]),
+                    "height_gain_m": float(gain[b]),
+                    "resistance_work_J": soil,
+                    "efficiency": eff,
+                    "climb_efficiency": climb,
+                    "max_roll_rad": float(st.max_roll[b]),
+                    "max_pitch_rad": float(st.max_pitch[b]),
+                    "min_normal_force_N": float(st.min_normal[b]) if np.isfinite(st.min_normal[b]) else None,
+                    "max_sinkage_m": float(st.max_sinkage[b]),
+                    "stop_hits": {
+                        "steps": int(st.stop_steps[b]),
+                        "first_time_s": None
+                        if np.isnan(st.first_stop_time[b])
+                        else float(st.first_stop_time[b]),
+                    },
+                    "side_lift_steps": int(st.side_lift_steps[b]),
+                    "steps": int(st.steps[b]),
+                    "not_converged_steps": int(st.not_converged[b]),
+                    "rate_limited_steps": int(st.rate_limited[b]),
+                    # what held the tires where the rover last came to rest stalled, else this step's
+                    "traction_limit": TRACTION_LIMITS[
+                        int(st.stall_limit[b] if st.stall_rests[b] else st.traction.limit[b])
+                    ],
+                    "stall_rests": int(st.stall_rests[b]),
+                    "traction_limited_steps": int(st.limited_steps[b]),
+                    "interference": {
+                        "steps": int(st.interference_steps[b]),
+                        "parts": part_names(st.interference_parts[b]),
+                        "first_time_s": None
+                        if np.isnan(st.first_interference_time[b])
+                        else float(st.first_interference_time[b]),
+                        "max_depth_m": float(st.interference_depth[b]),
+                        "deepest_point": None
+                        if not st.interference_steps[b]
+                        else [float(v) for v in st.interference_point[b]],
+                    },
+                }
+            )
         return out
 
 
@@ -428,5 +558,3 @@ def compile_model(logger: logging.Logger | None = None) -> float:
             sim.run(max_time=0.1)
 
     return jit.timed_first_call("rover model", warm, logger)
-
-

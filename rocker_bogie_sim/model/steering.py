@@ -3,6 +3,7 @@
 Kernels work on one rover's six wheels; ``quasi_ackerman``, ``yaw_rate_from_wheel_one``,
 ``wheel_one_steering`` and ``ackerman_pivot_x`` are their batched Python view.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -14,8 +15,18 @@ from .jit import kernel
 from .params import MIDDLE, VehicleParams
 from .records import FOUR_WHEEL
 
-__all__ = ["SteeringSolution", "quasi_ackerman", "yaw_rate_from_wheel_one", "yaw_rate_from_radius", "ackerman_pivot_x",
-           "wheel_one_steering", "quasi_ackerman_into", "pivot_x_of", "wheel_one_yaw_rate", "wheel_one_angle"]
+__all__ = [
+    "SteeringSolution",
+    "quasi_ackerman",
+    "yaw_rate_from_wheel_one",
+    "yaw_rate_from_radius",
+    "ackerman_pivot_x",
+    "wheel_one_steering",
+    "quasi_ackerman_into",
+    "pivot_x_of",
+    "wheel_one_yaw_rate",
+    "wheel_one_angle",
+]
 
 
 @kernel
@@ -89,6 +100,7 @@ def wheel_one_angle(wx, wy, heading, tx, ty, max_steer):
 
 # -- the batched Python view ----------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class SteeringSolution:
     """Quasi-Ackerman steering for a body velocity goal; per-wheel arrays (..., 6)."""
@@ -105,8 +117,9 @@ class SteeringSolution:
 @kernel
 def _ackerman_batch(xy, speed, yaw_rate, r, pivot_x, lam, out, icr, lat):
     for b in range(xy.shape[0]):
-        icr[b], lat[b] = quasi_ackerman_into(xy[b], speed[b], yaw_rate[b], r, pivot_x[b], lam[b], out[b, 0],
-                                             out[b, 1], out[b, 2])
+        icr[b], lat[b] = quasi_ackerman_into(
+            xy[b], speed[b], yaw_rate[b], r, pivot_x[b], lam[b], out[b, 0], out[b, 1], out[b, 2]
+        )
 
 
 def ackerman_pivot_x(p: VehicleParams, wheel_x: np.ndarray | None = None) -> np.ndarray | float:
@@ -119,8 +132,9 @@ def ackerman_pivot_x(p: VehicleParams, wheel_x: np.ndarray | None = None) -> np.
     return np.asarray(wheel_x)[..., list(MIDDLE)].mean(-1)
 
 
-def quasi_ackerman(wheel_xy, speed, yaw_rate, *, wheel_radius: float, pivot_x=0.0,
-                   contact_angles=None) -> SteeringSolution:
+def quasi_ackerman(
+    wheel_xy, speed, yaw_rate, *, wheel_radius: float, pivot_x=0.0, contact_angles=None
+) -> SteeringSolution:
     """Steering angles and spin rates with no lateral or tangential slip (kernel
     ``quasi_ackerman_into``), batched. wheel_xy: (..., 6, 2) horizontal contact (or axle)
     positions in the level frame (m); speed (m/s), yaw_rate (rad/s), pivot_x (m) broadcast to
@@ -133,15 +147,26 @@ def quasi_ackerman(wheel_xy, speed, yaw_rate, *, wheel_radius: float, pivot_x=0.
             raise ParameterError(name, v, "must be finite")
     shape = np.broadcast_shapes(xy.shape[:-2], V.shape, W.shape, np.shape(pivot_x))
     n = int(np.prod(shape, dtype=int))
-    flat = lambda a, tail=(): np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), shape + tail).reshape((n,) + tail))  # noqa: E731
+    flat = lambda a, tail=(): np.ascontiguousarray(
+        np.broadcast_to(np.asarray(a, float), shape + tail).reshape((n,) + tail)
+    )  # noqa: E731
     lam = np.zeros(shape + (6,)) if contact_angles is None else contact_angles
     out = np.empty((n, 3, 6))
     icr, lat = np.empty(n), np.empty(n)
     px = flat(pivot_x)
-    _ackerman_batch(flat(xy, (6, 2)), flat(V), flat(W), float(wheel_radius), px, flat(lam, (6,)), out, icr, lat)
+    _ackerman_batch(
+        flat(xy, (6, 2)), flat(V), flat(W), float(wheel_radius), px, flat(lam, (6,)), out, icr, lat
+    )
     out = out.reshape(shape + (3, 6))
-    return SteeringSolution(out[..., 0, :], out[..., 2, :], out[..., 1, :], icr.reshape(shape), px.reshape(shape),
-                            np.broadcast_to(W, shape), lat.reshape(shape))
+    return SteeringSolution(
+        out[..., 0, :],
+        out[..., 2, :],
+        out[..., 1, :],
+        icr.reshape(shape),
+        px.reshape(shape),
+        np.broadcast_to(W, shape),
+        lat.reshape(shape),
+    )
 
 
 def yaw_rate_from_wheel_one(steer_angle, speed, wheel_one_xy, pivot_x=0.0) -> np.ndarray:
@@ -149,9 +174,13 @@ def yaw_rate_from_wheel_one(steer_angle, speed, wheel_one_xy, pivot_x=0.0) -> np
     ``wheel_one_yaw_rate``, batched."""
     d = np.asarray(steer_angle, float)
     if not np.all(np.isfinite(d)) or np.any(np.abs(d) >= np.pi / 2):
-        raise ParameterError("steer_angle", d, "wheel one's steering angle must be finite and in (-pi/2, pi/2) rad")
+        raise ParameterError(
+            "steer_angle", d, "wheel one's steering angle must be finite and in (-pi/2, pi/2) rad"
+        )
     xy = np.asarray(wheel_one_xy, float)
-    args = np.broadcast_arrays(d, np.asarray(speed, float), xy[..., 0], xy[..., 1], np.asarray(pivot_x, float))
+    args = np.broadcast_arrays(
+        d, np.asarray(speed, float), xy[..., 0], xy[..., 1], np.asarray(pivot_x, float)
+    )
     return np.vectorize(wheel_one_yaw_rate, otypes=[float])(*args)
 
 
@@ -169,5 +198,7 @@ def yaw_rate_from_radius(radius, speed) -> np.ndarray:
     R = np.asarray(radius, float)
     V = np.asarray(speed, float)
     if np.any(np.isnan(R)) or np.any(R == 0.0):
-        raise ParameterError("turning_radius", R, "must be non-zero (use a yaw rate to turn in place) and not NaN")
+        raise ParameterError(
+            "turning_radius", R, "must be non-zero (use a yaw rate to turn in place) and not NaN"
+        )
     return V / R

@@ -19,36 +19,106 @@ and events; ``RECORD_T`` one step's record. ``step_rover`` advances one rover by
 ``reset_batch``) run their rovers on the thread pool; every rover is independent of the
 others, so a batch gives exactly the results of its rovers run alone, on any number of threads.
 """
+
 from __future__ import annotations
 
 import numpy as np
 
 from .contact import CONTACT_T, effective_stiffness_of, static_forces_into
 from .jit import kernel, parallel_kernel, prange
-from .kinematics import (KIN_T, Q_BOGIE_L, Q_BOGIE_R, Q_PITCH, Q_ROCKER, Q_ROLL, Q_SIZE, Q_STEER, Q_X, Q_Y, Q_YAW,
-                         Q_Z, body_rotation_into, forward_kinematics_into, level_xy, quaternion_into, rpy_of)
+from .kinematics import (
+    KIN_T,
+    Q_BOGIE_L,
+    Q_BOGIE_R,
+    Q_PITCH,
+    Q_ROCKER,
+    Q_ROLL,
+    Q_SIZE,
+    Q_STEER,
+    Q_X,
+    Q_Y,
+    Q_YAW,
+    Q_Z,
+    body_rotation_into,
+    forward_kinematics_into,
+    level_xy,
+    quaternion_into,
+    rpy_of,
+)
 from .mass import centre_of_gravity, vehicle_inertia
-from .motion import (LATERAL_T, advance_into, lateral_slip_into, linear_accelerations_of, stall_rest_of, travel_of,
-                     vertical_stiffness_of)
+from .motion import (
+    LATERAL_T,
+    advance_into,
+    lateral_slip_into,
+    linear_accelerations_of,
+    stall_rest_of,
+    travel_of,
+    vertical_stiffness_of,
+)
 from .interference import interference_into
 from .placement import PLACE_OFF_MAP, PLACE_OK, PLACE_T, place_into
 from .settle import PROBLEM_T, RESULT_T, WORK_T, settle_into
 from .steering import pivot_x_of, quasi_ackerman_into, wheel_one_angle, wheel_one_yaw_rate
 from .traction import TRACTION_T, motor_power_into, time_step_of, traction_control_of, traction_into
 
-__all__ = ["ROVER_T", "RECORD_T", "STEP_WORK_T", "STATUS", "EVENTS", "RUNNING", "REACHED", "STALLED", "TIPPED",
-           "TIMEOUT", "OFF_MAP", "NO_PLACEMENT", "HALTED", "Mode", "HALT_REASONS", "step_rover", "reset_rover",
-           "step_batch", "reset_batch", "record_into", "stability_margin_of"]
+__all__ = [
+    "ROVER_T",
+    "RECORD_T",
+    "STEP_WORK_T",
+    "STATUS",
+    "EVENTS",
+    "RUNNING",
+    "REACHED",
+    "STALLED",
+    "TIPPED",
+    "TIMEOUT",
+    "OFF_MAP",
+    "NO_PLACEMENT",
+    "HALTED",
+    "Mode",
+    "HALT_REASONS",
+    "step_rover",
+    "reset_rover",
+    "step_batch",
+    "reset_batch",
+    "record_into",
+    "stability_margin_of",
+]
 
 #: Rover status codes.
-STATUS = {0: "running", 1: "reached", 2: "stalled", 3: "tipped", 4: "timeout", 5: "off_map", 6: "no_placement",
-          7: "halted"}
+STATUS = {
+    0: "running",
+    1: "reached",
+    2: "stalled",
+    3: "tipped",
+    4: "timeout",
+    5: "off_map",
+    6: "no_placement",
+    7: "halted",
+}
 RUNNING, REACHED, STALLED, TIPPED, TIMEOUT, OFF_MAP, NO_PLACEMENT, HALTED = range(8)
 #: Event bits reported each step.
-EVENTS = {"side_lift": 1, "tipped": 2, "stop_hit": 4, "stalled": 8, "arrived": 16, "off_map": 32,
-          "not_converged": 64, "rate_limited": 128, "interference": 256}
-_SIDE_LIFT, _TIPPED, _STOP_HIT, _STALLED, _ARRIVED, _OFF_MAP, _NOT_CONVERGED, _RATE_LIMITED = (1, 2, 4, 8, 16, 32, 64,
-                                                                                              128)
+EVENTS = {
+    "side_lift": 1,
+    "tipped": 2,
+    "stop_hit": 4,
+    "stalled": 8,
+    "arrived": 16,
+    "off_map": 32,
+    "not_converged": 64,
+    "rate_limited": 128,
+    "interference": 256,
+}
+_SIDE_LIFT, _TIPPED, _STOP_HIT, _STALLED, _ARRIVED, _OFF_MAP, _NOT_CONVERGED, _RATE_LIMITED = (
+    1,
+    2,
+    4,
+    8,
+    16,
+    32,
+    64,
+    128,
+)
 _INTERFERENCE = 256
 #: Why a look-ahead limit halted a run (``ROVER_T.halt_reason``; 0: none).
 HALT_REASONS = ("", "side_lift", "stop_hit", "roll_limit", "pitch_limit", "slip_limit", "interference")
@@ -69,51 +139,154 @@ class Mode:
 
 
 #: One rover's state (SI units; per-wheel arrays in WHEEL_NAMES order).
-ROVER_T = np.dtype([
-    ("q", "f8", (Q_SIZE,)), ("contact", CONTACT_T), ("traction", TRACTION_T), ("lateral", LATERAL_T),
-    ("has_traction", "i8"), ("at_stop", "i8", (2,)), ("k_e", "f8"), ("start_z", "f8"), ("start_xy", "f8", (2,)),
-    ("speed", "f8"), ("f_d", "f8"), ("time", "f8"), ("lat_vel", "f8"), ("vert_vel", "f8"), ("yaw_rate", "f8"),
-    ("ref_xy", "f8", (2,)), ("ref_yaw", "f8"), ("ref_time", "f8"), ("events", "i8"), ("unsupported_time", "f8"),
-    ("last_dt", "f8"), ("wheel_rate", "f8", (6,)), ("wheel_angle", "f8", (6,)), ("status", "i8"),
-    ("rest_converged", "i8"), ("accel_prev", "f8"), ("travel_prev", "f8"), ("limit_prev", "i8"),
-    ("resting", "i8"), ("rest_time", "f8"),
-    # commands
-    ("mode", "i8"), ("goal", "f8", (2,)), ("curvature", "f8"), ("cmd_yaw_rate", "f8"), ("wheel_one", "f8"),
-    ("speed_min", "f8"), ("speed_max", "f8"),
-    # run totals
-    ("distance", "f8"), ("work_drive", "f8"), ("work_brake", "f8"), ("work_resistance", "f8"), ("max_roll", "f8"),
-    ("max_pitch", "f8"),
-    ("min_normal", "f8"), ("max_sinkage", "f8"), ("stop_steps", "i8"), ("first_stop_time", "f8"),
-    ("side_lift_steps", "i8"), ("not_converged", "i8"), ("rate_limited", "i8"), ("steps", "i8"),
-    ("stall_rests", "i8"), ("stall_limit", "i8"), ("limited_steps", "i8"),
-    # body and links against the terrain (``interference``): this step's part mask, the parts
-    # that touched over the run, the steps and the first time they did, the deepest point
-    ("interference", "i8"), ("interference_parts", "i8"), ("interference_steps", "i8"),
-    ("first_interference_time", "f8"), ("interference_depth", "f8"), ("interference_point", "f8", (3,)),
-    # run limits and look-ahead bookkeeping
-    ("time_limit", "f8"), ("slip", "f8"), ("steer_max", "f8", (6,)), ("halt_reason", "i8"), ("fail_xy", "f8", (2,)),
-])
+ROVER_T = np.dtype(
+    [
+        ("q", "f8", (Q_SIZE,)),
+        ("contact", CONTACT_T),
+        ("traction", TRACTION_T),
+        ("lateral", LATERAL_T),
+        ("has_traction", "i8"),
+        ("at_stop", "i8", (2,)),
+        ("k_e", "f8"),
+        ("start_z", "f8"),
+        ("start_xy", "f8", (2,)),
+        ("speed", "f8"),
+        ("f_d", "f8"),
+        ("time", "f8"),
+        ("lat_vel", "f8"),
+        ("vert_vel", "f8"),
+        ("yaw_rate", "f8"),
+        ("ref_xy", "f8", (2,)),
+        ("ref_yaw", "f8"),
+        ("ref_time", "f8"),
+        ("events", "i8"),
+        ("unsupported_time", "f8"),
+        ("last_dt", "f8"),
+        ("wheel_rate", "f8", (6,)),
+        ("wheel_angle", "f8", (6,)),
+        ("status", "i8"),
+        ("rest_converged", "i8"),
+        ("accel_prev", "f8"),
+        ("travel_prev", "f8"),
+        ("limit_prev", "i8"),
+        ("resting", "i8"),
+        ("rest_time", "f8"),
+        # commands
+        ("mode", "i8"),
+        ("goal", "f8", (2,)),
+        ("curvature", "f8"),
+        ("cmd_yaw_rate", "f8"),
+        ("wheel_one", "f8"),
+        ("speed_min", "f8"),
+        ("speed_max", "f8"),
+        # run totals
+        ("distance", "f8"),
+        ("work_drive", "f8"),
+        ("work_brake", "f8"),
+        ("work_resistance", "f8"),
+        ("max_roll", "f8"),
+        ("max_pitch", "f8"),
+        ("min_normal", "f8"),
+        ("max_sinkage", "f8"),
+        ("stop_steps", "i8"),
+        ("first_stop_time", "f8"),
+        ("side_lift_steps", "i8"),
+        ("not_converged", "i8"),
+        ("rate_limited", "i8"),
+        ("steps", "i8"),
+        ("stall_rests", "i8"),
+        ("stall_limit", "i8"),
+        ("limited_steps", "i8"),
+        # body and links against the terrain (``interference``): this step's part mask, the parts
+        # that touched over the run, the steps and the first time they did, the deepest point
+        ("interference", "i8"),
+        ("interference_parts", "i8"),
+        ("interference_steps", "i8"),
+        ("first_interference_time", "f8"),
+        ("interference_depth", "f8"),
+        ("interference_point", "f8", (3,)),
+        # run limits and look-ahead bookkeeping
+        ("time_limit", "f8"),
+        ("slip", "f8"),
+        ("steer_max", "f8", (6,)),
+        ("halt_reason", "i8"),
+        ("fail_xy", "f8", (2,)),
+    ]
+)
 
 #: One step's record (what ``Simulator.record`` returns, per rover).
-_REC_SCALARS = ("time", "x", "y", "z", "roll", "pitch", "yaw", "level_yaw", "level_roll", "body_pitch", "speed",
-                "lateral_velocity", "vertical_velocity", "yaw_rate", "rocker_left", "rocker_right", "bogie_left",
-                "bogie_right")
-_REC_WHEELS = ("steering", "normal_force", "contact_angle", "tractive_force", "sinkage", "resistance", "wheel_rate",
-               "wheel_angle", "slip", "torque", "power")
-RECORD_T = np.dtype([(k, "f8") for k in _REC_SCALARS] + [(k, "f8", (6,)) for k in _REC_WHEELS]
-                    + [("quaternion", "f8", (4,)), ("distance", "f8"), ("work", "f8"), ("energy", "f8"),
-                       ("events", "i8"), ("status", "i8"), ("interference", "i8")])
+_REC_SCALARS = (
+    "time",
+    "x",
+    "y",
+    "z",
+    "roll",
+    "pitch",
+    "yaw",
+    "level_yaw",
+    "level_roll",
+    "body_pitch",
+    "speed",
+    "lateral_velocity",
+    "vertical_velocity",
+    "yaw_rate",
+    "rocker_left",
+    "rocker_right",
+    "bogie_left",
+    "bogie_right",
+)
+_REC_WHEELS = (
+    "steering",
+    "normal_force",
+    "contact_angle",
+    "tractive_force",
+    "sinkage",
+    "resistance",
+    "wheel_rate",
+    "wheel_angle",
+    "slip",
+    "torque",
+    "power",
+)
+RECORD_T = np.dtype(
+    [(k, "f8") for k in _REC_SCALARS]
+    + [(k, "f8", (6,)) for k in _REC_WHEELS]
+    + [
+        ("quaternion", "f8", (4,)),
+        ("distance", "f8"),
+        ("work", "f8"),
+        ("energy", "f8"),
+        ("events", "i8"),
+        ("status", "i8"),
+        ("interference", "i8"),
+    ]
+)
 
 #: A rover's scratch for a step.
-STEP_WORK_T = np.dtype([
-    ("settle", WORK_T), ("problem", PROBLEM_T), ("result", RESULT_T), ("place", PLACE_T), ("kin", KIN_T),
-    ("xy", "f8", (6, 2)), ("angles", "f8", (6,)), ("speeds", "f8", (6,)), ("spins", "f8", (6,)),
-    ("unit_speeds", "f8", (6,)), ("zeros", "f8", (6,)), ("inertia", "f8", (3, 3)), ("R", "f8", (3, 3)),
-    ("statics", "f8", (4, 6)), ("depth", "f8", (1,)), ("where", "f8", (3,)),
-])
+STEP_WORK_T = np.dtype(
+    [
+        ("settle", WORK_T),
+        ("problem", PROBLEM_T),
+        ("result", RESULT_T),
+        ("place", PLACE_T),
+        ("kin", KIN_T),
+        ("xy", "f8", (6, 2)),
+        ("angles", "f8", (6,)),
+        ("speeds", "f8", (6,)),
+        ("spins", "f8", (6,)),
+        ("unit_speeds", "f8", (6,)),
+        ("zeros", "f8", (6,)),
+        ("inertia", "f8", (3, 3)),
+        ("R", "f8", (3, 3)),
+        ("statics", "f8", (4, 6)),
+        ("depth", "f8", (1,)),
+        ("where", "f8", (3,)),
+    ]
+)
 
 
 # -- steering ---------------------------------------------------------------------------------------
+
 
 @kernel
 def _steer(m, st, kin, xy, speed, ws):
@@ -123,8 +296,9 @@ def _steer(m, st, kin, xy, speed, ws):
     px = pivot_x_of(m.steering_mode, xy)
     yaw = np.arctan2(kin.level[1, 0], kin.level[0, 0])
     if st.mode == DESTINATION:
-        delta = wheel_one_angle(st.contact.point[0, 0], st.contact.point[0, 1], yaw, st.goal[0], st.goal[1],
-                                m.max_steer)
+        delta = wheel_one_angle(
+            st.contact.point[0, 0], st.contact.point[0, 1], yaw, st.goal[0], st.goal[1], m.max_steer
+        )
     else:
         delta = st.wheel_one
     delta = min(max(delta, -m.max_steer), m.max_steer)
@@ -150,6 +324,7 @@ def _contact_xy(kin, con, xy):
 
 
 # -- bookkeeping ------------------------------------------------------------------------------------
+
 
 @kernel
 def stability_margin_of(m, kin, con):
@@ -190,7 +365,12 @@ def record_into(m, st, kin, R, rec):
     rec.time, rec.x, rec.y, rec.z = st.time, q[Q_X], q[Q_Y], q[Q_Z]
     rec.roll, rec.pitch, rec.yaw = roll, pitch, yaw
     rec.level_yaw, rec.level_roll, rec.body_pitch = q[Q_YAW], q[Q_ROLL], q[Q_PITCH]
-    rec.speed, rec.lateral_velocity, rec.vertical_velocity, rec.yaw_rate = st.speed, st.lat_vel, st.vert_vel, st.yaw_rate
+    rec.speed, rec.lateral_velocity, rec.vertical_velocity, rec.yaw_rate = (
+        st.speed,
+        st.lat_vel,
+        st.vert_vel,
+        st.yaw_rate,
+    )
     rec.rocker_left, rec.rocker_right = q[Q_ROCKER], -q[Q_ROCKER]
     rec.bogie_left, rec.bogie_right = q[Q_BOGIE_L], q[Q_BOGIE_R]
     tr, lat = st.traction, st.lateral
@@ -201,7 +381,11 @@ def record_into(m, st, kin, R, rec):
         rec.wheel_rate[w] = st.wheel_rate[w]
         rec.wheel_angle[w] = st.wheel_angle[w]
         if st.has_traction:
-            rec.tractive_force[w], rec.sinkage[w], rec.resistance[w] = tr.tractive[w], tr.sinkage[w], tr.resistance[w]
+            rec.tractive_force[w], rec.sinkage[w], rec.resistance[w] = (
+                tr.tractive[w],
+                tr.sinkage[w],
+                tr.resistance[w],
+            )
             rec.torque[w], rec.power[w] = tr.torque[w], tr.power[w]
             x_i, _ = level_xy(kin, st.contact.point[w])
             rec.slip[w] = (lat.lateral_accel + lat.yaw_accel * x_i) * st.last_dt
@@ -377,6 +561,7 @@ def _check_limits(m, st, roll, pitch, lifted, stop):
 
 # -- the step ---------------------------------------------------------------------------------------
 
+
 @kernel
 def step_rover(m, ter, st, ws):
     """Advance one running rover by one (speed-dependent) time step (see the module doc)."""
@@ -387,7 +572,9 @@ def step_rover(m, ter, st, ws):
     _contact_xy(kin, st.contact, ws.xy)
     kappa, turn, px = _steer(m, st, kin, ws.xy, st.speed, ws)
     in_place = turn != 0.0
-    f_d = 0.0 if in_place else traction_control_of(m, st.f_d, st.speed, st.time, dt, st.speed_min, st.speed_max)
+    f_d = (
+        0.0 if in_place else traction_control_of(m, st.f_d, st.speed, st.time, dt, st.speed_min, st.speed_max)
+    )
     tr = st.traction
     traction_into(ter, m, kin, st.contact, f_d, ws.speeds, tr)
     # Anti-windup: where the tires could not give what the controller asked, its force grows on
@@ -403,8 +590,17 @@ def step_rover(m, ter, st, ws):
         ws.speeds[w] = ws.speeds[w] if in_place else ws.unit_speeds[w] * mid
     motor_power_into(m, st.contact, ws.speeds, tr)
     st.has_traction = 1
-    vehicle_inertia(m.mass, m.d1, m.half_track, q[Q_PITCH], q[Q_PITCH] + q[Q_ROCKER], q[Q_PITCH] - q[Q_ROCKER],
-                    q[Q_PITCH] + q[Q_ROCKER] + q[Q_BOGIE_L], q[Q_PITCH] - q[Q_ROCKER] + q[Q_BOGIE_R], ws.inertia)
+    vehicle_inertia(
+        m.mass,
+        m.d1,
+        m.half_track,
+        q[Q_PITCH],
+        q[Q_PITCH] + q[Q_ROCKER],
+        q[Q_PITCH] - q[Q_ROCKER],
+        q[Q_PITCH] + q[Q_ROCKER] + q[Q_BOGIE_L],
+        q[Q_PITCH] - q[Q_ROCKER] + q[Q_BOGIE_R],
+        ws.inertia,
+    )
     lateral_slip_into(m, kin, st.contact, tr, ws.inertia[2, 2], kappa, st.speed, st.lateral)
     k_vert = vertical_stiffness_of(m, st.contact, st.k_e)
     x0, y0, z0, yaw0 = q[Q_X], q[Q_Y], q[Q_Z], q[Q_YAW]
@@ -416,8 +612,13 @@ def step_rover(m, ter, st, ws):
     saturated = tr.limit != 0 or st.limit_prev != 0
     if not saturated:
         st.resting = 0
-    if (not in_place and heading != 0.0 and saturated and st.accel_prev * a_x < 0.0
-            and (st.speed * heading <= 0.0 or st.resting != 0)):
+    if (
+        not in_place
+        and heading != 0.0
+        and saturated
+        and st.accel_prev * a_x < 0.0
+        and (st.speed * heading <= 0.0 or st.resting != 0)
+    ):
         s, new_speed = stall_rest_of(st.travel_prev, st.accel_prev, a_x), 0.0
         st.stall_rests += 1
         st.stall_limit = tr.limit | st.limit_prev
@@ -432,7 +633,9 @@ def step_rover(m, ter, st, ws):
     pb = ws.problem
     for k in range(Q_SIZE):
         pb.q[k] = q[k]
-    advance_into(m, pb.q, dt, s, a_vert, kappa, turn, px, st.lateral.lateral_accel, st.lateral.yaw_accel, k_vert)
+    advance_into(
+        m, pb.q, dt, s, a_vert, kappa, turn, px, st.lateral.lateral_accel, st.lateral.yaw_accel, k_vert
+    )
     for w in range(6):
         pb.q[Q_STEER + w] = ws.angles[w]
         pb.f_t[w], pb.mu[w], pb.f_r[w] = tr.tractive[w], tr.mu[w], tr.resistance[w]
@@ -472,7 +675,11 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
     for _ in range(2):  # steering and placement iterate (Sec. 2.2)
         place_into(m, ter, x, y, yaw, ws.angles, 1e-9, 60, pw)
         for w in range(6):
-            st.contact.point[w, 0], st.contact.point[w, 1], st.contact.point[w, 2] = pw.scan[w, 2], pw.scan[w, 3], pw.scan[w, 4]
+            st.contact.point[w, 0], st.contact.point[w, 1], st.contact.point[w, 2] = (
+                pw.scan[w, 2],
+                pw.scan[w, 3],
+                pw.scan[w, 4],
+            )
         _contact_xy(pw.kin, st.contact, ws.xy)
         _steer(m, st, pw.kin, ws.xy, 0.0, ws)  # the steering for the next placement: ws.angles
     ok = pw.reason == PLACE_OK
@@ -535,6 +742,7 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
 
 
 # -- batches ----------------------------------------------------------------------------------------
+
 
 @kernel
 def _step_one(models, ter, state, work, b, wi, n_steps, rec, rec_every):

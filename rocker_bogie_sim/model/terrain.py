@@ -7,6 +7,7 @@ Z_1 - W) our y; its Y (up) is our z.
 Queries take arrays of points and broadcast; a point off the map gets NaN (height, slope) or
 soil -1, so batched callers can flag it per element; ``require_on_map`` raises instead.
 """
+
 from __future__ import annotations
 
 import math
@@ -68,7 +69,9 @@ class SoilSpec:
             if not (0.0 < n < 3.0):
                 raise TerrainError(f"soil '{self.name}': bekker n = {n!r} must be in (0, 3)")
             if not (k_c >= 0.0 and k_phi >= 0.0 and k_c + k_phi > 0.0):
-                raise TerrainError(f"soil '{self.name}': bekker k_c, k_phi = {k_c!r}, {k_phi!r} must be >= 0, not both 0")
+                raise TerrainError(
+                    f"soil '{self.name}': bekker k_c, k_phi = {k_c!r}, {k_phi!r} must be >= 0, not both 0"
+                )
 
     @property
     def deformable(self) -> bool:
@@ -82,8 +85,14 @@ SAND = SoilSpec("sand", 0.3, (1.1, 0.1, 3.9))
 SOIL_CODES = {"rock": 0, "sand": 1}
 
 
-def _finite(name: str, value: Any, lo: float | None = None, hi: float | None = None,
-            lo_open: bool = False, where: str = "terrain") -> float:
+def _finite(
+    name: str,
+    value: Any,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    where: str = "terrain",
+) -> float:
     if isinstance(value, bool):
         raise TerrainError(f"{where}: '{name}' = {value!r} must be a number")
     try:
@@ -235,18 +244,27 @@ class Terrain:
     def __post_init__(self) -> None:
         h = np.asarray(self.heights, dtype=float)
         if h.ndim != 2 or h.shape[0] < 2 or h.shape[1] < 2:
-            raise TerrainError(f"terrain '{self.name}': heights must be a 2-D grid of at least 2 x 2 nodes, got shape {h.shape}")
+            raise TerrainError(
+                f"terrain '{self.name}': heights must be a 2-D grid of at least 2 x 2 nodes, got shape {h.shape}"
+            )
         if h.size > MAX_NODES:
             raise TerrainError(f"terrain '{self.name}': {h.size} nodes exceed the limit of {MAX_NODES}")
         bad = np.argwhere(~np.isfinite(h))
         if bad.size:
             i, j = bad[0]
-            raise TerrainError(f"terrain '{self.name}': height at node ({i}, {j}) is {h[i, j]!r}; every height must be finite")
+            raise TerrainError(
+                f"terrain '{self.name}': height at node ({i}, {j}) is {h[i, j]!r}; every height must be finite"
+            )
         _finite("resolution", self.resolution, 0.0, 100.0, lo_open=True, where=f"terrain '{self.name}'")
-        ox, oy = (_finite(n, v, where=f"terrain '{self.name}'") for n, v in zip(("origin x", "origin y"), self.origin))
+        ox, oy = (
+            _finite(n, v, where=f"terrain '{self.name}'")
+            for n, v in zip(("origin x", "origin y"), self.origin)
+        )
         soil = np.zeros(h.shape, np.int8) if self.soil_index is None else np.asarray(self.soil_index)
         if soil.shape != h.shape:
-            raise TerrainError(f"terrain '{self.name}': soil grid shape {soil.shape} differs from heights {h.shape}")
+            raise TerrainError(
+                f"terrain '{self.name}': soil grid shape {soil.shape} differs from heights {h.shape}"
+            )
         if soil.size and (soil.min() < 0 or soil.max() >= len(self.soils)):
             raise TerrainError(f"terrain '{self.name}': soil indices must be in [0, {len(self.soils) - 1}]")
         h.setflags(write=False)
@@ -284,7 +302,8 @@ class Terrain:
             x0, x1, y0, y1 = self.bounds
             raise TerrainError(
                 f"{what} ({xb[tuple(k)]:.3f}, {yb[tuple(k)]:.3f}) m is off the map "
-                f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]")
+                f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]"
+            )
 
     # -- triangle-plane interpolation, Eq. 2.2-2.4 ------------------------------------
     def _plane_table(self) -> np.ndarray:
@@ -309,6 +328,7 @@ class Terrain:
         """
         table = self.__dict__.get("_planes")
         if table is None:
+
             def barycentric(f):
                 f00, f10, f01, f11 = f[:-1, :-1], f[1:, :-1], f[:-1, 1:], f[1:, 1:]
                 lower = np.stack([f00, f10 - f00, f11 - f10], -1)
@@ -329,9 +349,12 @@ class Terrain:
         if arr is None:
             nx, ny = self.shape
             grid = np.array([self.origin[0], self.origin[1], 1.0 / self.resolution, nx, ny, self.resolution])
-            soils = np.array([[s.mu, *(s.bekker if s.bekker is not None else (np.nan, 0.0, 0.0))] for s in self.soils])
-            arr = TerrainArrays(np.ascontiguousarray(self._plane_table()), grid,
-                                np.ascontiguousarray(self.soil_index), soils)
+            soils = np.array(
+                [[s.mu, *(s.bekker if s.bekker is not None else (np.nan, 0.0, 0.0))] for s in self.soils]
+            )
+            arr = TerrainArrays(
+                np.ascontiguousarray(self._plane_table()), grid, np.ascontiguousarray(self.soil_index), soils
+            )
             object.__setattr__(self, "_arrays", arr)
         return arr
 
@@ -397,8 +420,15 @@ class Terrain:
         i1 = int(np.clip(np.ceil((x_max - x0) / U - 1e-9), i0 + 1, nx - 1))
         j0 = int(np.clip(np.floor((y_min - y0) / U + 1e-9), 0, ny - 2))
         j1 = int(np.clip(np.ceil((y_max - y0) / U - 1e-9), j0 + 1, ny - 1))
-        return Terrain(self.heights[i0:i1 + 1, j0:j1 + 1], U, (x0 + i0 * U, y0 + j0 * U),
-                       self.soil_index[i0:i1 + 1, j0:j1 + 1], self.soils, self.name, self.scenario)
+        return Terrain(
+            self.heights[i0 : i1 + 1, j0 : j1 + 1],
+            U,
+            (x0 + i0 * U, y0 + j0 * U),
+            self.soil_index[i0 : i1 + 1, j0 : j1 + 1],
+            self.soils,
+            self.name,
+            self.scenario,
+        )
 
     def soil_name(self, index: int) -> str:
         return "off_map" if index < 0 else self.soils[int(index)].name
@@ -417,9 +447,19 @@ class Terrain:
 
 # -- random terrain, Eq. 2.1 -----------------------------------------------------------------
 
-def random_terrain(L: float, U: float, P_max: float, seed: int, *, rock_fraction: float = 1.0 / 3.0,
-                   border_height: float = 1.0, flat_corner: float = 3.0,
-                   soils: tuple[SoilSpec, SoilSpec] = (ROCK, SAND), name: str = "random") -> Terrain:
+
+def random_terrain(
+    L: float,
+    U: float,
+    P_max: float,
+    seed: int,
+    *,
+    rock_fraction: float = 1.0 / 3.0,
+    border_height: float = 1.0,
+    flat_corner: float = 3.0,
+    soils: tuple[SoilSpec, SoilSpec] = (ROCK, SAND),
+    name: str = "random",
+) -> Terrain:
     """Random terrain exactly as Eq. 2.1, seeded.
 
     P_ij = | P_max R + (P_{i-1,j} + P_{i,j-1} + P_{i-1,j-1}) / 3 |, R uniform in [-1, 1];
@@ -437,7 +477,8 @@ def random_terrain(L: float, U: float, P_max: float, seed: int, *, rock_fraction
     if L / U > MAX_RANDOM_L_OVER_U:
         raise TerrainError(
             f"random terrain: L/U = {L:g}/{U:g} = {L / U:g} exceeds {MAX_RANDOM_L_OVER_U:g}; "
-            "choose a smaller plot L or a larger mesh U (thesis Sec. 2.1)")
+            "choose a smaller plot L or a larger mesh U (thesis Sec. 2.1)"
+        )
     n = int(round(L / U)) + 1
     rng = np.random.default_rng(int(seed))
     R = rng.uniform(-1.0, 1.0, size=(n, n))
@@ -510,8 +551,9 @@ def _feature_height(kind: str, f: Mapping[str, Any], X: np.ndarray, Y: np.ndarra
         rho = np.hypot(X - f["x"], Y - f["y"]) / f["radius"]
         return f["height"] * np.where(rho < 1.0, 0.5 * (1.0 + np.cos(np.pi * np.minimum(rho, 1.0))), 0.0)
     if kind == "tilt":
-        return (np.tan(np.radians(f["slope_x_deg"])) * (X - f["x0"])
-                + np.tan(np.radians(f["slope_y_deg"])) * (Y - f["y0"]))
+        return np.tan(np.radians(f["slope_x_deg"])) * (X - f["x0"]) + np.tan(np.radians(f["slope_y_deg"])) * (
+            Y - f["y0"]
+        )
     raise AssertionError(kind)
 
 
@@ -525,7 +567,9 @@ def _check_feature(k: int, raw: Any, where: str) -> tuple[str, dict[str, Any]]:
     allowed = set(required) | set(optional) | set(_COMMON) | {"type"}
     unknown = sorted(set(raw) - allowed)
     if unknown:
-        raise TerrainError(f"{where}: features[{k}] ({kind}) has unknown field '{unknown[0]}'; allowed: {', '.join(sorted(allowed - {'type'}))}")
+        raise TerrainError(
+            f"{where}: features[{k}] ({kind}) has unknown field '{unknown[0]}'; allowed: {', '.join(sorted(allowed - {'type'}))}"
+        )
     f: dict[str, Any] = {**_COMMON, **optional}
     for name in required:
         if name not in raw:
@@ -537,13 +581,21 @@ def _check_feature(k: int, raw: Any, where: str) -> tuple[str, dict[str, Any]]:
         if value is None and name in ("length", "y_min", "y_max"):
             f[name] = None
             continue
-        lo = 0.0 if name in ("base", "up_base", "down_base", "wall_base", "width", "length", "depth", "radius") else None
+        lo = (
+            0.0
+            if name in ("base", "up_base", "down_base", "wall_base", "width", "length", "depth", "radius")
+            else None
+        )
         if name in ("slope_x_deg", "slope_y_deg"):
             f[name] = _finite(f"features[{k}].{name}", value, -80.0, 80.0, where=where)
         else:
-            f[name] = _finite(f"features[{k}].{name}", value, lo, None, lo_open=name in ("width", "radius"), where=where)
+            f[name] = _finite(
+                f"features[{k}].{name}", value, lo, None, lo_open=name in ("width", "radius"), where=where
+            )
     if kind == "crevasse" and 2 * f["wall_base"] > f["width"]:
-        raise TerrainError(f"{where}: features[{k}].wall_base = {f['wall_base']:g} must be at most width/2 = {f['width'] / 2:g}")
+        raise TerrainError(
+            f"{where}: features[{k}].wall_base = {f['wall_base']:g} must be at most width/2 = {f['width'] / 2:g}"
+        )
     return kind, f
 
 
@@ -551,8 +603,21 @@ def _check_feature(k: int, raw: Any, where: str) -> tuple[str, dict[str, Any]]:
 MESHES = ("fine", "thesis")
 #: The thesis's specified-terrain mesh (m, Sec. 5.1).
 THESIS_MESH = 0.1
-_LENGTHS = ("x", "base", "up_base", "down_base", "length", "width", "wall_base", "y_min", "y_max", "y", "radius",
-            "x0", "y0")
+_LENGTHS = (
+    "x",
+    "base",
+    "up_base",
+    "down_base",
+    "length",
+    "width",
+    "wall_base",
+    "y_min",
+    "y_max",
+    "y",
+    "radius",
+    "x0",
+    "y0",
+)
 
 
 def _floored(k: int, feature: Any, where: str) -> Any:
@@ -567,7 +632,9 @@ def _floored(k: int, feature: Any, where: str) -> Any:
     return out
 
 
-def specified_terrain(spec: Mapping[str, Any], *, name: str = "specified", soils: tuple[SoilSpec, ...] = (ROCK, SAND)) -> Terrain:
+def specified_terrain(
+    spec: Mapping[str, Any], *, name: str = "specified", soils: tuple[SoilSpec, ...] = (ROCK, SAND)
+) -> Terrain:
     """A terrain built from a readable list of features across the path (thesis Sec. 5.1).
 
     ``spec`` keys: ``size`` [x, y] m (default 5 x 5, the thesis's plot), ``resolution`` m
@@ -589,16 +656,23 @@ def specified_terrain(spec: Mapping[str, Any], *, name: str = "specified", soils
     allowed = {"size", "resolution", "base_height", "soil", "features", "origin", "mesh"}
     unknown = sorted(set(spec) - allowed)
     if unknown:
-        raise TerrainError(f"{where}: unknown key '{unknown[0]}' for a specified terrain; allowed: {', '.join(sorted(allowed))}")
+        raise TerrainError(
+            f"{where}: unknown key '{unknown[0]}' for a specified terrain; allowed: {', '.join(sorted(allowed))}"
+        )
     mesh = spec.get("mesh", "fine")
     if mesh not in MESHES:
         raise TerrainError(f"{where}: 'mesh' = {mesh!r}; allowed: {', '.join(MESHES)}")
     if mesh == "thesis":
         if "resolution" in spec and abs(float(spec["resolution"]) - THESIS_MESH) > 1e-12:
-            raise TerrainError(f"{where}: 'mesh: thesis' is a {THESIS_MESH:g} m mesh; "
-                               f"'resolution' = {spec['resolution']!r} contradicts it (leave it out)")
-        spec = {**spec, "resolution": THESIS_MESH,
-                "features": [_floored(k, f, where) for k, f in enumerate(spec.get("features", []) or [])]}
+            raise TerrainError(
+                f"{where}: 'mesh: thesis' is a {THESIS_MESH:g} m mesh; "
+                f"'resolution' = {spec['resolution']!r} contradicts it (leave it out)"
+            )
+        spec = {
+            **spec,
+            "resolution": THESIS_MESH,
+            "features": [_floored(k, f, where) for k, f in enumerate(spec.get("features", []) or [])],
+        }
     size = spec.get("size", [5.0, 5.0])
     if not (isinstance(size, Sequence) and len(size) == 2):
         raise TerrainError(f"{where}: 'size' = {size!r} must be [length_x, width_y] in m")
@@ -607,7 +681,9 @@ def specified_terrain(spec: Mapping[str, Any], *, name: str = "specified", soils
     res = _finite("resolution", spec.get("resolution", 0.01), 0.0, min(sx, sy), lo_open=True, where=where)
     nx, ny = int(round(sx / res)) + 1, int(round(sy / res)) + 1
     if nx * ny > MAX_NODES:
-        raise TerrainError(f"{where}: {nx} x {ny} nodes exceed the limit of {MAX_NODES}; use a coarser resolution")
+        raise TerrainError(
+            f"{where}: {nx} x {ny} nodes exceed the limit of {MAX_NODES}; use a coarser resolution"
+        )
     origin = spec.get("origin", [0.0, 0.0])
     ox, oy = (_finite(f"origin[{k}]", v, where=where) for k, v in enumerate(origin))
     base = _finite("base_height", spec.get("base_height", 0.0), where=where)
@@ -642,8 +718,16 @@ def specified_terrain(spec: Mapping[str, Any], *, name: str = "specified", soils
 
 # -- height maps from files ---------------------------------------------------------------------
 
-def terrain_from_array(heights: np.ndarray, resolution: float, *, origin=(0.0, 0.0), soil: str = "rock",
-                       soils: tuple[SoilSpec, ...] = (ROCK, SAND), name: str = "array") -> Terrain:
+
+def terrain_from_array(
+    heights: np.ndarray,
+    resolution: float,
+    *,
+    origin=(0.0, 0.0),
+    soil: str = "rock",
+    soils: tuple[SoilSpec, ...] = (ROCK, SAND),
+    name: str = "array",
+) -> Terrain:
     """A terrain from a (nx, ny) height array (m): heights[i, j] at (x0 + i U, y0 + j U)."""
     codes = {s.name: k for k, s in enumerate(soils)}
     if soil not in codes:
@@ -652,9 +736,16 @@ def terrain_from_array(heights: np.ndarray, resolution: float, *, origin=(0.0, 0
     return Terrain(h, resolution, tuple(origin), np.full(h.shape, codes[soil], np.int8), tuple(soils), name)
 
 
-def height_map_from_file(path: str | Path, resolution: float, *, origin=(0.0, 0.0), soil: str = "rock",
-                         height_scale: float = 1.0, height_offset: float = 0.0,
-                         soils: tuple[SoilSpec, ...] = (ROCK, SAND)) -> Terrain:
+def height_map_from_file(
+    path: str | Path,
+    resolution: float,
+    *,
+    origin=(0.0, 0.0),
+    soil: str = "rock",
+    height_scale: float = 1.0,
+    height_offset: float = 0.0,
+    soils: tuple[SoilSpec, ...] = (ROCK, SAND),
+) -> Terrain:
     """Import a height map: .npy or .csv (metres), or a grayscale PNG (8 or 16 bit).
 
     .npy/.csv: ``array[i, j]`` is the height (m, times ``height_scale`` plus ``height_offset``)
@@ -683,7 +774,9 @@ def height_map_from_file(path: str | Path, resolution: float, *, origin=(0.0, 0.
                     pix = np.asarray(img.convert("L"), dtype=np.float64)
                     vmax = 255.0
                 else:
-                    raise TerrainError(f"height map {path}: PNG mode {img.mode!r} is not a grayscale height map")
+                    raise TerrainError(
+                        f"height map {path}: PNG mode {img.mode!r} is not a grayscale height map"
+                    )
             arr = (pix[::-1, :] / vmax).T  # rows top->bottom become y high->low; columns are x
         else:
             raise TerrainError(f"height map {path}: unknown format '{ext}'; allowed: .npy, .csv, .png")
@@ -696,10 +789,13 @@ def height_map_from_file(path: str | Path, resolution: float, *, origin=(0.0, 0.
         raise TerrainError(f"height map {path}: expected a 2-D array, got shape {arr.shape}")
     scale = _finite("height_scale", height_scale, where=f"height map {path}")
     offset = _finite("height_offset", height_offset, where=f"height map {path}")
-    return terrain_from_array(arr * scale + offset, resolution, origin=origin, soil=soil, soils=soils, name=name)
+    return terrain_from_array(
+        arr * scale + offset, resolution, origin=origin, soil=soil, soils=soils, name=name
+    )
 
 
 # -- loading by preset name or file ----------------------------------------------------------
+
 
 def terrain_presets() -> dict[str, Path]:
     """Preset name -> file, from ``config/terrains``."""
@@ -725,16 +821,19 @@ def _soils_from(raw: Any, where: str) -> tuple[SoilSpec, SoilSpec]:
                 bek = None
             elif isinstance(b, Mapping) and set(b) <= {"n", "k_c", "k_phi"}:
                 base = bek or (1.1, 0.1, 3.9)
-                bek = tuple(_finite(f"soils.{key}.bekker.{n}", b.get(n, d), where=where)
-                            for n, d in zip(("n", "k_c", "k_phi"), base))  # type: ignore[assignment]
+                bek = tuple(
+                    _finite(f"soils.{key}.bekker.{n}", b.get(n, d), where=where)
+                    for n, d in zip(("n", "k_c", "k_phi"), base)
+                )  # type: ignore[assignment]
             else:
                 raise TerrainError(f"{where}: soils.{key}.bekker takes n, k_c, k_phi (lb, in)")
         out[key] = SoilSpec(key, mu, bek)
     return out["rock"], out["sand"]
 
 
-def _override_main(spec: dict[str, Any], main: Any, where: str, height: float | None = None,
-                   width: float | None = None) -> None:
+def _override_main(
+    spec: dict[str, Any], main: Any, where: str, height: float | None = None, width: float | None = None
+) -> None:
     feats = spec.get("features") or []
     if main is None or not isinstance(main, int) or not 0 <= main < len(feats):
         raise TerrainError(f"{where}: has no main feature whose height, depth or width can be overridden")
@@ -777,8 +876,13 @@ def feature_extent(feature: Mapping[str, Any]) -> tuple[float, float]:
     raise TerrainError(f"a {kind} feature has no extent along x")
 
 
-def load_terrain(spec: str | Path | Terrain = "flat", *, height: float | None = None, soil: str | None = None,
-                 width: float | None = None) -> Terrain:
+def load_terrain(
+    spec: str | Path | Terrain = "flat",
+    *,
+    height: float | None = None,
+    soil: str | None = None,
+    width: float | None = None,
+) -> Terrain:
     """A terrain from a preset name, a terrain YAML, or a height-map file (.npy/.csv/.png).
 
     ``height`` overrides the preset's main feature height (or crevasse depth), m; ``width`` a
@@ -790,14 +894,18 @@ def load_terrain(spec: str | Path | Terrain = "flat", *, height: float | None = 
     """
     if isinstance(spec, Terrain):
         if height is not None or soil is not None or width is not None:
-            raise TerrainError("height/soil overrides apply to terrain presets or files, not to a built Terrain")
+            raise TerrainError(
+                "height/soil overrides apply to terrain presets or files, not to a built Terrain"
+            )
         return spec
     presets = terrain_presets()
     path = Path(spec)
     if isinstance(spec, str) and spec in presets:
         path = presets[spec]
     elif not path.is_file():
-        raise TerrainError(f"unknown terrain '{spec}': not a preset ({', '.join(presets)}) nor a readable file")
+        raise TerrainError(
+            f"unknown terrain '{spec}': not a preset ({', '.join(presets)}) nor a readable file"
+        )
     if path.suffix.lower() in (".npy", ".csv", ".png"):
         if height is not None or width is not None:
             raise TerrainError(f"terrain file {path}: a height map has no main feature to override")
@@ -819,8 +927,15 @@ def load_terrain(spec: str | Path | Terrain = "flat", *, height: float | None = 
     scenario = {k: raw.pop(k) for k in ("start", "goal", "description") if k in raw}
     if kind == "specified":
         if height is not None or width is not None:
-            _override_main(raw, main, where, height=None if height is None else _finite("height", height, where=where),
-                           width=None if width is None else _finite("width", width, 0.0, None, lo_open=True, where=where))
+            _override_main(
+                raw,
+                main,
+                where,
+                height=None if height is None else _finite("height", height, where=where),
+                width=None
+                if width is None
+                else _finite("width", width, 0.0, None, lo_open=True, where=where),
+            )
         if soil is not None:
             raw["soil"] = soil
         terrain = specified_terrain(raw, name=name, soils=soils)
@@ -833,30 +948,47 @@ def load_terrain(spec: str | Path | Terrain = "flat", *, height: float | None = 
         allowed = {"L", "U", "P_max", "seed", "rock_fraction"}
         unknown = sorted(set(raw) - allowed)
         if unknown:
-            raise TerrainError(f"{where}: unknown key '{unknown[0]}' for a random terrain; allowed: {', '.join(sorted(allowed))}")
+            raise TerrainError(
+                f"{where}: unknown key '{unknown[0]}' for a random terrain; allowed: {', '.join(sorted(allowed))}"
+            )
         missing = [k for k in ("L", "U", "P_max", "seed") if k not in raw]
         if missing:
             raise TerrainError(f"{where}: a random terrain needs '{missing[0]}'")
-        terrain = random_terrain(raw["L"], raw["U"], raw["P_max"], raw["seed"],
-                                 rock_fraction=raw.get("rock_fraction", 1.0 / 3.0), soils=soils, name=name)
+        terrain = random_terrain(
+            raw["L"],
+            raw["U"],
+            raw["P_max"],
+            raw["seed"],
+            rock_fraction=raw.get("rock_fraction", 1.0 / 3.0),
+            soils=soils,
+            name=name,
+        )
     elif kind == "file":
         if height is not None or width is not None:
             raise TerrainError(f"{where}: a height map has no main feature to override")
         allowed = {"path", "resolution", "origin", "soil", "height_scale", "height_offset"}
         unknown = sorted(set(raw) - allowed)
         if unknown:
-            raise TerrainError(f"{where}: unknown key '{unknown[0]}' for a file terrain; allowed: {', '.join(sorted(allowed))}")
+            raise TerrainError(
+                f"{where}: unknown key '{unknown[0]}' for a file terrain; allowed: {', '.join(sorted(allowed))}"
+            )
         if "path" not in raw or "resolution" not in raw:
             raise TerrainError(f"{where}: a file terrain needs 'path' and 'resolution'")
         file = Path(raw["path"])
         if not file.is_absolute():
             file = path.parent / file
-        terrain = height_map_from_file(file, raw["resolution"], origin=tuple(raw.get("origin", (0.0, 0.0))),
-                                       soil=soil or raw.get("soil", "rock"),
-                                       height_scale=raw.get("height_scale", 1.0),
-                                       height_offset=raw.get("height_offset", 0.0), soils=soils)
-        terrain = Terrain(terrain.heights, terrain.resolution, terrain.origin, terrain.soil_index,
-                          terrain.soils, name)
+        terrain = height_map_from_file(
+            file,
+            raw["resolution"],
+            origin=tuple(raw.get("origin", (0.0, 0.0))),
+            soil=soil or raw.get("soil", "rock"),
+            height_scale=raw.get("height_scale", 1.0),
+            height_offset=raw.get("height_offset", 0.0),
+            soils=soils,
+        )
+        terrain = Terrain(
+            terrain.heights, terrain.resolution, terrain.origin, terrain.soil_index, terrain.soils, name
+        )
     else:
         raise TerrainError(f"{where}: kind = {kind!r}; allowed: specified, random, file")
     if scenario:

@@ -8,6 +8,7 @@ that minimises the largest ratio of tractive to normal force, ``optimal_split_in
 held within friction and the motors' torque), ``motor_power_into``. ``TRACTION_T`` is one
 rover's result. ``time_step`` and ``traction_control`` are their batched Python view.
 """
+
 from __future__ import annotations
 
 from types import SimpleNamespace
@@ -20,23 +21,49 @@ from .records import TRACTION_OPTIMAL
 from .params import ControllerParams
 from .terrain import soil_index_at
 
-__all__ = ["TRACTION_T", "time_step", "traction_control", "time_step_of", "traction_control_of", "traction_into",
-           "motor_power_into", "tangent_of", "thesis_split_into", "optimal_split_into", "wheel_bounds_into",
-           "LIMIT_FRICTION", "LIMIT_MOTOR", "TRACTION_LIMITS",
-           "split_into", "allocate"]
+__all__ = [
+    "TRACTION_T",
+    "time_step",
+    "traction_control",
+    "time_step_of",
+    "traction_control_of",
+    "traction_into",
+    "motor_power_into",
+    "tangent_of",
+    "thesis_split_into",
+    "optimal_split_into",
+    "wheel_bounds_into",
+    "LIMIT_FRICTION",
+    "LIMIT_MOTOR",
+    "TRACTION_LIMITS",
+    "split_into",
+    "allocate",
+]
 
 #: One rover's tire forces and motor figures (arrays over the wheels): tractive f_t (N, along the
 #: rolling direction), Bekker resistance f_r (N) and sinkage y_s (m), friction mu, torque
 #: Gamma = (f_t + f_r) r (N m), spin omega (rad/s), power (W, >= 0), braking (f_t + f_r < 0);
 #: the static and dynamic totals f_s, f_d (N).
-TRACTION_T = np.dtype([
-    ("tractive", "f8", (6,)), ("resistance", "f8", (6,)), ("sinkage", "f8", (6,)), ("mu", "f8", (6,)),
-    ("torque", "f8", (6,)), ("spin", "f8", (6,)), ("power", "f8", (6,)), ("braking", "i8", (6,)),
-    ("static_total", "f8"), ("dynamic_total", "f8"),
-    # the optimal law: the common ratio of tractive to normal force (-), the forward force asked
-    # for and the one given (N), and what bound it where it fell short (LIMIT_FRICTION | LIMIT_MOTOR)
-    ("ratio", "f8"), ("force_asked", "f8"), ("force_given", "f8"), ("limit", "i8"),
-])
+TRACTION_T = np.dtype(
+    [
+        ("tractive", "f8", (6,)),
+        ("resistance", "f8", (6,)),
+        ("sinkage", "f8", (6,)),
+        ("mu", "f8", (6,)),
+        ("torque", "f8", (6,)),
+        ("spin", "f8", (6,)),
+        ("power", "f8", (6,)),
+        ("braking", "i8", (6,)),
+        ("static_total", "f8"),
+        ("dynamic_total", "f8"),
+        # the optimal law: the common ratio of tractive to normal force (-), the forward force asked
+        # for and the one given (N), and what bound it where it fell short (LIMIT_FRICTION | LIMIT_MOTOR)
+        ("ratio", "f8"),
+        ("force_asked", "f8"),
+        ("force_given", "f8"),
+        ("limit", "i8"),
+    ]
+)
 
 #: What held a rover's tractive forces below what its controller asked (``TRACTION_T.limit``).
 LIMIT_FRICTION, LIMIT_MOTOR = 1, 2
@@ -99,8 +126,11 @@ def traction_control_of(m, previous, speed, elapsed, dt, lo, hi):
 def tangent_of(kin, con, w):
     """Rolling direction of tire ``w`` at its contact: cos(l) h + sin(l) u, as (x, y, z)."""
     cl, sl = np.cos(con.angle[w]), np.sin(con.angle[w])
-    return (cl * kin.heading[w, 0] + sl * kin.up[w, 0], cl * kin.heading[w, 1] + sl * kin.up[w, 1],
-            cl * kin.heading[w, 2] + sl * kin.up[w, 2])
+    return (
+        cl * kin.heading[w, 0] + sl * kin.up[w, 0],
+        cl * kin.heading[w, 1] + sl * kin.up[w, 1],
+        cl * kin.heading[w, 2] + sl * kin.up[w, 2],
+    )
 
 
 @kernel
@@ -114,8 +144,9 @@ def soil_terms_into(ter, m, con, tr):
             continue
         tr.mu[w] = ter.soils[k, 0]
         if not np.isnan(ter.soils[k, 1]):
-            tr.sinkage[w], tr.resistance[w] = bekker(con.magnitude[w], m.r, m.w_t, ter.soils[k, 1], ter.soils[k, 2],
-                                                     ter.soils[k, 3])
+            tr.sinkage[w], tr.resistance[w] = bekker(
+                con.magnitude[w], m.r, m.w_t, ter.soils[k, 1], ter.soils[k, 2], ter.soils[k, 3]
+            )
 
 
 @kernel
@@ -306,8 +337,11 @@ def forward_force_of(kin, con, tractive):
     f = 0.0
     for w in range(6):
         t0, t1, t2 = tangent_of(kin, con, w)
-        f += ((con.force[w, 0] + tractive[w] * t0) * L[0, 0] + (con.force[w, 1] + tractive[w] * t1) * L[1, 0]
-              + (con.force[w, 2] + tractive[w] * t2) * L[2, 0])
+        f += (
+            (con.force[w, 0] + tractive[w] * t0) * L[0, 0]
+            + (con.force[w, 1] + tractive[w] * t1) * L[1, 0]
+            + (con.force[w, 2] + tractive[w] * t2) * L[2, 0]
+        )
     return f
 
 
@@ -369,6 +403,7 @@ def motor_power_into(m, con, wheel_speeds, tr):
 
 # -- the batched Python view ----------------------------------------------------------------------
 
+
 def _ctrl_record(ctrl: ControllerParams, total_mass: float = 1.0):
     from .records import MODEL_T
 
@@ -385,8 +420,9 @@ def time_step(ctrl: ControllerParams, speed) -> np.ndarray:
     return np.vectorize(lambda v: time_step_of(rec, v), otypes=[float])(np.asarray(speed, float))
 
 
-def traction_control(ctrl: ControllerParams, previous, speed, elapsed, dt, total_mass: float,
-                     speed_min=None, speed_max=None) -> np.ndarray:
+def traction_control(
+    ctrl: ControllerParams, previous, speed, elapsed, dt, total_mass: float, speed_min=None, speed_max=None
+) -> np.ndarray:
     """Dynamic tractive force f_d (N): kernel ``traction_control_of``, batched."""
     rec = _ctrl_record(ctrl, total_mass)
     lo = ctrl.speed_min if speed_min is None else speed_min
@@ -395,8 +431,17 @@ def traction_control(ctrl: ControllerParams, previous, speed, elapsed, dt, total
     return np.vectorize(lambda *a: traction_control_of(rec, *a), otypes=[float])(*args)
 
 
-def allocate(vehicle, normal_force, contact_angle, mu, force_demand: float = 0.0, *, law: str = "optimal",
-             resistance=None, rolling_speeds=None) -> SimpleNamespace:
+def allocate(
+    vehicle,
+    normal_force,
+    contact_angle,
+    mu,
+    force_demand: float = 0.0,
+    *,
+    law: str = "optimal",
+    resistance=None,
+    rolling_speeds=None,
+) -> SimpleNamespace:
     """Tractive forces of a rover standing level and heading along x, each tire pressed on with
     ``normal_force`` (N, (6,)) at ``contact_angle`` (rad, (6,); positive: the contact ahead of
     the wheel's bottom, a rise in front of it), under friction ``mu`` and resistance
@@ -431,6 +476,10 @@ def allocate(vehicle, normal_force, contact_angle, mu, force_demand: float = 0.0
     m = model_record(vehicle, ctrl=ControllerParams(traction_law=law))
     _allocate(m, kin, con, float(force_demand), speeds, tr)
     t = tr[0]
-    return SimpleNamespace(tractive=t["tractive"].copy(), ratio=float(t["ratio"]),
-                           limit=TRACTION_LIMITS[int(t["limit"])], force_given=float(t["force_given"]),
-                           torque=t["torque"].copy())
+    return SimpleNamespace(
+        tractive=t["tractive"].copy(),
+        ratio=float(t["ratio"]),
+        limit=TRACTION_LIMITS[int(t["limit"])],
+        force_given=float(t["force_given"]),
+        torque=t["torque"].copy(),
+    )

@@ -7,6 +7,7 @@ put in front of every replayed topic but /clock, e.g. to replay into a test's na
 ``exit_when_done``. Types without Python type support (e.g. tf2_msgs or rocker_bogie_sim_msgs
 where interfaces/build.py could not build them) are skipped with a note. Messages are published as the recorded bytes.
 """
+
 from __future__ import annotations
 
 import time
@@ -33,12 +34,13 @@ PARAMS = {
     "clock": Param(True, "publish /clock from the bag", read_only=True),
     "prefix": Param("", "namespace put in front of each replayed topic except /clock", read_only=True),
     "exit_when_done": Param(True, "end the process after the last message", read_only=True),
-    "start_delay": Param(0.5, "wall seconds to wait for subscribers before the first message", (0.0, 60.0), read_only=True),
+    "start_delay": Param(
+        0.5, "wall seconds to wait for subscribers before the first message", (0.0, 60.0), read_only=True
+    ),
 }
 
 
 class BagPlayerNode(Node):
-
     def __init__(self, **kw):
         super().__init__("bag_player", **kw)
         declare_all(self, PARAMS)
@@ -74,11 +76,16 @@ class BagPlayerNode(Node):
         self.played = 0
         self._restart()
         self.t_begin = time.monotonic() + p["start_delay"]
-        self.timer = self.create_timer(0.002, self.step_once, clock=RclClock(clock_type=ClockType.STEADY_TIME))
+        self.timer = self.create_timer(
+            0.002, self.step_once, clock=RclClock(clock_type=ClockType.STEADY_TIME)
+        )
 
     def _restart(self) -> None:
-        self.stream = (m for m in self.reader.messages(list(self.publishers_) or None)
-                       if m.topic in self.publishers_ and m.log_time_ns >= self.reader.start_ns + self.offset_ns)
+        self.stream = (
+            m
+            for m in self.reader.messages(list(self.publishers_) or None)
+            if m.topic in self.publishers_ and m.log_time_ns >= self.reader.start_ns + self.offset_ns
+        )
         self.pending = next(self.stream, None)
         self.first_ns = None
         self.wall0 = None

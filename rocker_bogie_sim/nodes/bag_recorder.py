@@ -15,6 +15,7 @@ time). SIGINT or SIGTERM closes the bag cleanly; after a SIGKILL,
 ``rocker_bogie bag recover <bag>`` restores all but the chunk being written (at most the
 last ``flush_period``).
 """
+
 from __future__ import annotations
 
 import datetime
@@ -34,25 +35,54 @@ __all__ = ["BagRecorderNode", "main", "DEFAULT_TOPICS"]
 
 #: What the simulator, path_planner and traversability publish (and the goals they take).
 DEFAULT_TOPICS = [
-    "/clock", "/tf", "/tf_static", "robot_description", "odom", "pose", "joint_states", "telemetry", "markers",
-    "terrain", "terrain/map", "terrain/mesh",
-    "cmd_vel", "cmd_steering", "goal_pose", "plan", "planner/intermediate_point", "planner/rays",
-    "planner/status", "traversability/candidates", "traversability/verdicts", "traversability/costmap",
+    "/clock",
+    "/tf",
+    "/tf_static",
+    "robot_description",
+    "odom",
+    "pose",
+    "joint_states",
+    "telemetry",
+    "markers",
+    "terrain",
+    "terrain/map",
+    "terrain/mesh",
+    "cmd_vel",
+    "cmd_steering",
+    "goal_pose",
+    "plan",
+    "planner/intermediate_point",
+    "planner/rays",
+    "planner/status",
+    "traversability/candidates",
+    "traversability/verdicts",
+    "traversability/costmap",
     "traversability/paths",
 ]
 
 PARAMS = {
     "output": Param("", "bag directory to create (default rosbag2_<date>-<time>)", read_only=True),
-    "topics": Param(list(DEFAULT_TOPICS), "topics to record (relative names resolve in this namespace)", read_only=True),
+    "topics": Param(
+        list(DEFAULT_TOPICS), "topics to record (relative names resolve in this namespace)", read_only=True
+    ),
     "all_topics": Param(False, "record every topic seen", read_only=True),
-    "split_size": Param(0, "start a new file after this many bytes (0 = never)", (0, 2 ** 40), read_only=True),
-    "split_duration": Param(0.0, "start a new file after this many seconds of log time (0 = never)", (0.0, 1.0e7),
-                            read_only=True),
-    "chunk_size": Param(256 * 1024, "MCAP chunk size in bytes (a SIGKILL loses at most the open chunk)",
-                        (1024, 2 ** 30), read_only=True),
-    "flush_period": Param(1.0, "wall seconds: the open chunk is written through at least this often, so a SIGKILL "
-                          "loses at most the last flush_period of data (0: by chunk_size only)", (0.0, 3600.0),
-                          read_only=True),
+    "split_size": Param(0, "start a new file after this many bytes (0 = never)", (0, 2**40), read_only=True),
+    "split_duration": Param(
+        0.0, "start a new file after this many seconds of log time (0 = never)", (0.0, 1.0e7), read_only=True
+    ),
+    "chunk_size": Param(
+        256 * 1024,
+        "MCAP chunk size in bytes (a SIGKILL loses at most the open chunk)",
+        (1024, 2**30),
+        read_only=True,
+    ),
+    "flush_period": Param(
+        1.0,
+        "wall seconds: the open chunk is written through at least this often, so a SIGKILL "
+        "loses at most the last flush_period of data (0: by chunk_size only)",
+        (0.0, 3600.0),
+        read_only=True,
+    ),
     "compression": Param("zstd", "chunk compression: zstd, lz4 or none", read_only=True),
     "discovery_period": Param(0.5, "wall seconds between looks for new topics", (0.01, 60.0), read_only=True),
 }
@@ -67,15 +97,19 @@ def rihs01(type_hash) -> str | None:
 
 
 class BagRecorderNode(Node):
-
     def __init__(self, **kw):
         super().__init__("bag_recorder", **kw)
         declare_all(self, PARAMS)
         p = values(self, PARAMS)
         out = p["output"] or datetime.datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
-        self.writer = BagWriter(out, split_size=int(p["split_size"]), split_duration_ns=duration_ns(p["split_duration"]),
-                                chunk_size=int(p["chunk_size"]), compression=p["compression"],
-                                flush_period=p["flush_period"])
+        self.writer = BagWriter(
+            out,
+            split_size=int(p["split_size"]),
+            split_duration_ns=duration_ns(p["split_duration"]),
+            chunk_size=int(p["chunk_size"]),
+            compression=p["compression"],
+            flush_period=p["flush_period"],
+        )
         self.wanted = {self._absolute(t) if not t.startswith("/") else t for t in p["topics"]}
         self.subscribed: dict[str, object] = {}
         self.counts: dict[str, int] = {}
@@ -101,7 +135,9 @@ class BagRecorderNode(Node):
     def discover(self) -> None:
         """Subscribe to wanted topics that have appeared, matching their publishers' QoS."""
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.subscribed or not (self.get_parameter("all_topics").value or topic in self.wanted):
+            if topic in self.subscribed or not (
+                self.get_parameter("all_topics").value or topic in self.wanted
+            ):
                 continue
             msgtype = types[0]
             cls = message_class(msgtype)
@@ -112,14 +148,17 @@ class BagRecorderNode(Node):
                 continue
             offered = [p.qos_profile for p in pubs]
             try:
-                self.writer.add_topic(topic, msgtype, [qos.to_bag_qos(q) for q in offered], rihs01(pubs[0].topic_type_hash))
+                self.writer.add_topic(
+                    topic, msgtype, [qos.to_bag_qos(q) for q in offered], rihs01(pubs[0].topic_type_hash)
+                )
             except BagError as exc:
                 self.get_logger().warning(f"not recording {topic}: {exc}")
                 self.subscribed[topic] = None
                 continue
             self.counts[topic] = 0
-            self.subscribed[topic] = self.create_subscription(cls, topic, self._writer_for(topic),
-                                                              qos.subscription_for(offered), raw=True)
+            self.subscribed[topic] = self.create_subscription(
+                cls, topic, self._writer_for(topic), qos.subscription_for(offered), raw=True
+            )
             self.get_logger().info(f"recording {topic} ({msgtype})")
 
     def _writer_for(self, topic: str):
@@ -129,6 +168,7 @@ class BagRecorderNode(Node):
             now = self.get_clock().now().nanoseconds
             self.writer.write(topic, data, max(0, now), time.time_ns())
             self.counts[topic] += 1
+
         return cb
 
     def close(self) -> None:

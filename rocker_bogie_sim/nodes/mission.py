@@ -8,6 +8,7 @@ The node executables are looked up beside this one (lib/rocker_bogie_sim in a co
 the venv's bin/ otherwise). Every child is stopped on exit, also on errors and Ctrl-C. Exit
 status 0 when wheel one arrived, 1 when the mission failed, 2 on bad arguments.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -83,7 +84,9 @@ def _parse(argv):
     ap = argparse.ArgumentParser(prog="mission", description=__doc__.split("\n\n")[0])
     ap.add_argument("--terrain", default="hill_ahead")
     ap.add_argument("--vehicle", default="rocky3")
-    ap.add_argument("--goal", nargs=2, type=float, metavar=("X", "Y"), help="wheel one's goal, m (default: the terrain's)")
+    ap.add_argument(
+        "--goal", nargs=2, type=float, metavar=("X", "Y"), help="wheel one's goal, m (default: the terrain's)"
+    )
     ap.add_argument("--real-time-factor", type=float, default=20.0)
     ap.add_argument("--timeout", type=float, default=900.0, help="wall seconds before giving up")
     ap.add_argument("--namespace", default="", help="ROS namespace for all three nodes")
@@ -91,10 +94,16 @@ def _parse(argv):
     ap.add_argument("--planner-param", action="append", default=[], metavar="NAME:=VALUE")
     ap.add_argument("--traversability-param", action="append", default=[], metavar="NAME:=VALUE")
     ap.add_argument("--log-dir", type=Path, default=None, help="write each node's output to DIR/<node>.log")
-    ap.add_argument("--bag", type=Path, default=None,
-                    help="record the run into this new bag directory: every topic of the three nodes (bag_recorder, "
-                         "simulated time) and the simulator's full-rate physics record, merged when the mission ends")
-    ap.add_argument("--json", action="store_true", help="print the summary as one JSON object (default: also)")
+    ap.add_argument(
+        "--bag",
+        type=Path,
+        default=None,
+        help="record the run into this new bag directory: every topic of the three nodes (bag_recorder, "
+        "simulated time) and the simulator's full-rate physics record, merged when the mission ends",
+    )
+    ap.add_argument(
+        "--json", action="store_true", help="print the summary as one JSON object (default: also)"
+    )
     return ap.parse_args(argv)
 
 
@@ -121,13 +130,32 @@ def run_mission(args) -> tuple[int, dict]:
     ns = ["-r", f"__ns:=/{args.namespace.strip('/')}"] if args.namespace.strip("/") else []
     common = ["-p", f"vehicle:={args.vehicle}"]
     cmds = {
-        "simulator": ["--ros-args", *ns, *common, "-p", f"terrain:={args.terrain}",
-                      "-p", f"real_time_factor:={float(args.real_time_factor)}",
-                      *sum((["-p", s] for s in args.simulator_param), [])],
-        "path_planner": ["--ros-args", *ns, *common, "-p", "use_sim_time:=true",
-                         *sum((["-p", s] for s in args.planner_param), [])],
-        "traversability": ["--ros-args", *ns, *common, "-p", "use_sim_time:=true",
-                           *sum((["-p", s] for s in args.traversability_param), [])],
+        "simulator": [
+            "--ros-args",
+            *ns,
+            *common,
+            "-p",
+            f"terrain:={args.terrain}",
+            "-p",
+            f"real_time_factor:={float(args.real_time_factor)}",
+            *sum((["-p", s] for s in args.simulator_param), []),
+        ],
+        "path_planner": [
+            "--ros-args",
+            *ns,
+            *common,
+            "-p",
+            "use_sim_time:=true",
+            *sum((["-p", s] for s in args.planner_param), []),
+        ],
+        "traversability": [
+            "--ros-args",
+            *ns,
+            *common,
+            "-p",
+            "use_sim_time:=true",
+            *sum((["-p", s] for s in args.traversability_param), []),
+        ],
     }
     names = list(NODES)
     if args.bag is not None:
@@ -138,7 +166,11 @@ def run_mission(args) -> tuple[int, dict]:
         cmds["simulator"] += ["-p", f"physics_bag:={bag.with_name(bag.name + '.physics')}"]
         cmds[RECORDER] = ["--ros-args", *ns, "-p", "use_sim_time:=true", "-p", f"output:={bag}"]
         names.append(RECORDER)
-    summary: dict = {"terrain": args.terrain, "vehicle": args.vehicle, "goal": [float(goal[0]), float(goal[1])]}
+    summary: dict = {
+        "terrain": args.terrain,
+        "vehicle": args.vehicle,
+        "goal": [float(goal[0]), float(goal[1])],
+    }
     t_wall0 = time.monotonic()
     with Children() as kids:
         for name in names:
@@ -165,7 +197,9 @@ def run_mission(args) -> tuple[int, dict]:
             try:
                 state.update(telemetry=_mission_telemetry(msg))
             except ProtocolError as exc:
-                node.get_logger().warning(f"telemetry ignored: not the simulator's: {exc}", throttle_duration_sec=1.0)
+                node.get_logger().warning(
+                    f"telemetry ignored: not the simulator's: {exc}", throttle_duration_sec=1.0
+                )
 
         node.create_subscription(String, "planner/status", on_status, qos.LATCHED)
         node.create_subscription(DiagnosticArray, "telemetry", on_telemetry, qos.STATE_SUB)
@@ -173,6 +207,7 @@ def run_mission(args) -> tuple[int, dict]:
         deadline = t_wall0 + args.timeout
         outcome = "timeout"
         try:
+
             def spin_until(pred):
                 while time.monotonic() < deadline:
                     if any(p.poll() is not None for p in kids.procs):
@@ -185,9 +220,15 @@ def run_mission(args) -> tuple[int, dict]:
             # the planner (and the recorder, when recording) must hear the goal, and the recorder
             # every exchange between the nodes (a look-ahead can be answered within a second)
             exchanges = ("traversability/candidates", "traversability/verdicts", "cmd_steering")
-            ready = spin_until(lambda: pub.get_subscription_count() >= len(names) - 2 and state["telemetry"] is not None
-                               and state["status"] is not None and state["status"].state is PlannerState.IDLE
-                               and (args.bag is None or all(node.count_subscribers(t) >= 2 for t in exchanges)))
+            ready = spin_until(
+                lambda: (
+                    pub.get_subscription_count() >= len(names) - 2
+                    and state["telemetry"] is not None
+                    and state["status"] is not None
+                    and state["status"].state is PlannerState.IDLE
+                    and (args.bag is None or all(node.count_subscribers(t) >= 2 for t in exchanges))
+                )
+            )
             if not ready:
                 dead = [n for n, p in zip(names, kids.procs) if p.poll() is not None]
                 outcome = f"node exited: {', '.join(dead)}" if dead else "nodes did not come up"
@@ -200,11 +241,15 @@ def run_mission(args) -> tuple[int, dict]:
 
                 def finished():
                     s, tel = state["status"], state["telemetry"]
-                    return (s is not None and s.state.ends_goal) or (tel is not None and tel.rover.status.failed)
+                    return (s is not None and s.state.ends_goal) or (
+                        tel is not None and tel.rover.status.failed
+                    )
 
                 if spin_until(finished):
                     s = state["status"].state
-                    outcome = {PlannerState.ARRIVED: "arrived", PlannerState.REFUSED: "refused"}.get(s, "failed")
+                    outcome = {PlannerState.ARRIVED: "arrived", PlannerState.REFUSED: "refused"}.get(
+                        s, "failed"
+                    )
                     # report where the rover came to rest: telemetry after the stop, bounded
                     last = state["telemetry"]
                     settle_deadline = min(deadline, time.monotonic() + 10.0)
@@ -221,18 +266,20 @@ def run_mission(args) -> tuple[int, dict]:
             if tel is not None:
                 rover, w1 = tel.rover, tel.wheel_one
                 x1, y1 = w1.contact_x_m, w1.contact_y_m
-                summary.update({
-                    "rover_status": rover.status.value,
-                    "sim_time_s": rover.time_s,
-                    "distance_m": rover.distance_m,
-                    "work_J": rover.work_J,
-                    "energy_J": rover.energy_J,
-                    "max_roll_rad": rover.max_roll_rad,
-                    "max_pitch_rad": rover.max_pitch_rad,
-                    "wheel_one": [x1, y1],
-                    "wheel_one_to_goal_m": math.hypot(x1 - goal[0], y1 - goal[1]),
-                    "simulator_real_time_factor": rover.real_time_factor,
-                })
+                summary.update(
+                    {
+                        "rover_status": rover.status.value,
+                        "sim_time_s": rover.time_s,
+                        "distance_m": rover.distance_m,
+                        "work_J": rover.work_J,
+                        "energy_J": rover.energy_J,
+                        "max_roll_rad": rover.max_roll_rad,
+                        "max_pitch_rad": rover.max_pitch_rad,
+                        "wheel_one": [x1, y1],
+                        "wheel_one_to_goal_m": math.hypot(x1 - goal[0], y1 - goal[1]),
+                        "simulator_real_time_factor": rover.real_time_factor,
+                    }
+                )
             summary["planner_status"] = state["status"].text if state["status"] is not None else ""
         finally:
             ex.shutdown()
@@ -260,10 +307,14 @@ def _mission_telemetry(msg):
     for key in _SUMMARY_VALUES:
         v = getattr(tel.rover, key)
         if v is None or not math.isfinite(v):
-            raise ProtocolError(f"telemetry status 'rover': '{key}' = {tel.rover.values.get(key)!r}, needs a finite number")
+            raise ProtocolError(
+                f"telemetry status 'rover': '{key}' = {tel.rover.values.get(key)!r}, needs a finite number"
+            )
     w1 = tel.wheel_one
     if not (math.isfinite(w1.contact_x_m) and math.isfinite(w1.contact_y_m)):
-        raise ProtocolError(f"telemetry status 'wheel/{w1.name}': contact ({w1.contact_x_m}, {w1.contact_y_m}) not finite")
+        raise ProtocolError(
+            f"telemetry status 'wheel/{w1.name}': contact ({w1.contact_x_m}, {w1.contact_y_m}) not finite"
+        )
     return tel
 
 

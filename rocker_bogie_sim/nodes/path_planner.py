@@ -18,6 +18,7 @@ Only the first plan of a goal, or a re-plan with no fresh answer, holds the rove
 waits (bounded by ``traversability_timeout`` wall seconds). With no safe ray it stops and says
 why on ``planner/status``.
 """
+
 from __future__ import annotations
 
 import math
@@ -49,31 +50,64 @@ __all__ = ["PathPlannerNode", "main", "PARAMS"]
 RESEND_PERIOD = 2.0
 
 PARAMS = {
-    "vehicle": Param("rocky3", "vehicle preset or YAML file (its width W for Eq. 4.45, wheel one's place)", read_only=True),
-    "view_angle_deg": Param(90.0, "camera view angle theta_a, deg (under 5: steer straight at the goal)", (0.0, 360.0)),
+    "vehicle": Param(
+        "rocky3", "vehicle preset or YAML file (its width W for Eq. 4.45, wheel one's place)", read_only=True
+    ),
+    "view_angle_deg": Param(
+        90.0, "camera view angle theta_a, deg (under 5: steer straight at the goal)", (0.0, 360.0)
+    ),
     "horizon": Param(2.0, "camera horizon C_h, m", (0.2, 50.0)),
     "resolution": Param(0.1, "camera resolution C_r (ray sample spacing), m", (0.005, 5.0)),
-    "central_tendency": Param(0.1, "central tendency factor C_t (added slope per rad off the direct line)", (0.0, 100.0)),
-    "replan_distance": Param(0.3, "re-plan when the centre of gravity is this close to the intermediate point, m", (0.0, 10.0)),
-    "home_distance": Param(0.5, "home wheel one on the goal when the centre of gravity is this close, m", (0.0, 10.0)),
+    "central_tendency": Param(
+        0.1, "central tendency factor C_t (added slope per rad off the direct line)", (0.0, 100.0)
+    ),
+    "replan_distance": Param(
+        0.3, "re-plan when the centre of gravity is this close to the intermediate point, m", (0.0, 10.0)
+    ),
+    "home_distance": Param(
+        0.5, "home wheel one on the goal when the centre of gravity is this close, m", (0.0, 10.0)
+    ),
     "arrive_distance": Param(0.1, "arrived when wheel one is this close to the goal, m", (0.01, 5.0)),
-    "replan_every": Param(0.0, "also re-plan after this much travel, m (0 = off; the thesis suggests 0.5)", (0.0, 50.0)),
+    "replan_every": Param(
+        0.0, "also re-plan after this much travel, m (0 = off; the thesis suggests 0.5)", (0.0, 50.0)
+    ),
     "speed": Param(0.05, "forward-speed goal, m/s", (0.0, 5.0)),
-    "approach_distance": Param(0.3, "slow down in proportion when wheel one is this close to the goal, m (0 = off)",
-                               (0.0, 10.0)),
+    "approach_distance": Param(
+        0.3, "slow down in proportion when wheel one is this close to the goal, m (0 = off)", (0.0, 10.0)
+    ),
     "control_rate": Param(10.0, "steering updates per simulated second", (0.1, 1000.0), read_only=True),
     "use_traversability": Param(True, "ask the traversability node about the rays before taking one"),
-    "lookahead_lead": Param(0.3, "ask for the next scan's verdicts this far before the re-plan point, m (0: stop "
-                            "and wait at each re-plan)", (0.0, 10.0)),
-    "traversability_timeout": Param(120.0, "wall seconds to wait for verdicts before stopping", (0.1, 3600.0)),
-    "verdict_match_tolerance": Param(0.02, "verdicts whose candidate points lie this close to the request's answer it "
-                                     "even with another stamp (bag replays), m", (0.0, 1.0)),
+    "lookahead_lead": Param(
+        0.3,
+        "ask for the next scan's verdicts this far before the re-plan point, m (0: stop "
+        "and wait at each re-plan)",
+        (0.0, 10.0),
+    ),
+    "traversability_timeout": Param(
+        120.0, "wall seconds to wait for verdicts before stopping", (0.1, 3600.0)
+    ),
+    "verdict_match_tolerance": Param(
+        0.02,
+        "verdicts whose candidate points lie this close to the request's answer it "
+        "even with another stamp (bag replays), m",
+        (0.0, 1.0),
+    ),
 }
 
 
 #: The parameters that make the model's PlannerParams (validated, and applied at run time, by it).
-PLANNER_KEYS = ("view_angle_deg", "horizon", "resolution", "central_tendency", "replan_distance", "home_distance",
-                "arrive_distance", "replan_every", "speed", "approach_distance")
+PLANNER_KEYS = (
+    "view_angle_deg",
+    "horizon",
+    "resolution",
+    "central_tendency",
+    "replan_distance",
+    "home_distance",
+    "arrive_distance",
+    "replan_every",
+    "speed",
+    "approach_distance",
+)
 
 
 def planner_params(p: dict) -> PlannerParams:
@@ -81,7 +115,6 @@ def planner_params(p: dict) -> PlannerParams:
 
 
 class PathPlannerNode(Node):
-
     def __init__(self, **kw):
         super().__init__("path_planner", **kw)
         declare_all(self, PARAMS, check=planner_params)
@@ -138,15 +171,18 @@ class PathPlannerNode(Node):
 
     def on_odom(self, msg: Odometry) -> None:
         if not cv.odometry_is_finite(msg):
-            self.get_logger().warning("odom rejected: pose not finite or orientation not a unit quaternion",
-                                      throttle_duration_sec=1.0)
+            self.get_logger().warning(
+                "odom rejected: pose not finite or orientation not a unit quaternion",
+                throttle_duration_sec=1.0,
+            )
             return
         self.odom = msg
 
     def on_joints(self, msg: JointState) -> None:
         if not all(map(math.isfinite, msg.position)) or len(msg.name) != len(msg.position):
-            self.get_logger().warning("joint_states rejected: positions not finite or not one per name",
-                                      throttle_duration_sec=1.0)
+            self.get_logger().warning(
+                "joint_states rejected: positions not finite or not one per name", throttle_duration_sec=1.0
+            )
             return
         self.joints = msg
 
@@ -160,14 +196,18 @@ class PathPlannerNode(Node):
                 self.get_logger().error(f"terrain rejected: {exc}")
             return
         self.planner = HorizonPlanner(terrain, self.params, self.vehicle.track)
-        self.get_logger().info(f"terrain {terrain.shape[0]} x {terrain.shape[1]} nodes at {terrain.resolution:g} m")
+        self.get_logger().info(
+            f"terrain {terrain.shape[0]} x {terrain.shape[1]} nodes at {terrain.resolution:g} m"
+        )
         if self.pending_goal is not None:
             goal, self.pending_goal = self.pending_goal, None
             self.set_goal(goal)
 
     def on_goal(self, msg: PoseStamped) -> None:
         if msg.header.frame_id not in ("", cv.MAP_FRAME, cv.ODOM_FRAME):
-            self.say(PlannerState.REFUSED, f"frame '{msg.header.frame_id}' is not '{cv.MAP_FRAME}'", error=True)
+            self.say(
+                PlannerState.REFUSED, f"frame '{msg.header.frame_id}' is not '{cv.MAP_FRAME}'", error=True
+            )
             return
         goal = (msg.pose.position.x, msg.pose.position.y)
         if not all(map(math.isfinite, goal)):
@@ -204,7 +244,9 @@ class PathPlannerNode(Node):
         if any(t is None for t in targets):
             return False
         pts = np.array(targets)
-        return bool(np.max(np.hypot(*(pts - scan.aim).T)) <= self.get_parameter("verdict_match_tolerance").value)
+        return bool(
+            np.max(np.hypot(*(pts - scan.aim).T)) <= self.get_parameter("verdict_match_tolerance").value
+        )
 
     def on_verdicts(self, msg: DiagnosticArray) -> None:
         self.recent_verdicts = (self.recent_verdicts + [msg])[-8:]
@@ -216,8 +258,11 @@ class PathPlannerNode(Node):
         scan, blocking = self.request[1], self.request[5]
         self.request = None
         if len(msg.status) != len(scan.heading):
-            self.say(PlannerState.STOPPED, f"traversability answered {len(msg.status)} verdicts for {len(scan.heading)} "
-                     "rays", error=True)
+            self.say(
+                PlannerState.STOPPED,
+                f"traversability answered {len(msg.status)} verdicts for {len(scan.heading)} rays",
+                error=True,
+            )
             self.planner.stopped_reason = "malformed traversability answer"
             return
         safe, reasons = [], []
@@ -240,10 +285,13 @@ class PathPlannerNode(Node):
         """Centre of gravity, wheel one's position (m) and heading (rad) from odom and joints."""
         pose = self.odom.pose.pose
         j = {n: v for n, v in zip(self.joints.name, self.joints.position)} if self.joints else {}
-        cfg = configuration_from_pose([pose.position.x, pose.position.y, pose.position.z],
-                                      [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w],
-                                      rocker=j.get("rocker_left", 0.0), bogie_left=j.get("bogie_left", 0.0),
-                                      bogie_right=j.get("bogie_right", 0.0))
+        cfg = configuration_from_pose(
+            [pose.position.x, pose.position.y, pose.position.z],
+            [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w],
+            rocker=j.get("rocker_left", 0.0),
+            bogie_left=j.get("bogie_left", 0.0),
+            bogie_right=j.get("bogie_right", 0.0),
+        )
         kin = forward_kinematics(self.vehicle, cfg)
         w1 = kin.wheel_centres[0, :2]
         return np.array([pose.position.x, pose.position.y]), w1, float(cfg.yaw)
@@ -260,8 +308,14 @@ class PathPlannerNode(Node):
         stamp = self.now_s()
         msg = cv.candidates_msg(scan.aim, scan.heading, stamp)
         key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-        self.request = (key, scan, time.monotonic() + self.get_parameter("traversability_timeout").value,
-                        msg, time.monotonic(), blocking)
+        self.request = (
+            key,
+            scan,
+            time.monotonic() + self.get_parameter("traversability_timeout").value,
+            msg,
+            time.monotonic(),
+            blocking,
+        )
         self.pub_candidates.publish(msg)
 
     def step_once(self) -> None:
@@ -282,8 +336,12 @@ class PathPlannerNode(Node):
                 self.request = None
                 if blocking:
                     self.planner.stopped_reason = "no answer from the traversability node"
-                    self.say(PlannerState.STOPPED, "no answer from the traversability node "
-                             f"within {self.get_parameter('traversability_timeout').value:g} s", error=True)
+                    self.say(
+                        PlannerState.STOPPED,
+                        "no answer from the traversability node "
+                        f"within {self.get_parameter('traversability_timeout').value:g} s",
+                        error=True,
+                    )
             if blocking:
                 return
         d = self.planner.update(cg, w1)
@@ -292,7 +350,9 @@ class PathPlannerNode(Node):
         if d.mode == "arrived":
             self.command(0.0, 0.0)
             at = self.planner.arrived_at
-            self.say(PlannerState.ARRIVED, f"wheel one at ({at[0]:.3f}, {at[1]:.3f}) after {self.plans} plans")
+            self.say(
+                PlannerState.ARRIVED, f"wheel one at ({at[0]:.3f}, {at[1]:.3f}) after {self.plans} plans"
+            )
             return
         if d.mode == "stopped":
             self.command(0.0, 0.0)
@@ -302,7 +362,10 @@ class PathPlannerNode(Node):
         use_lookahead = self.get_parameter("use_traversability").value
         if d.mode == "plan":
             ans, self.answer = self.answer, None
-            if ans is not None and np.hypot(*(ans[0].origin - cg)) <= lead + self.planner.params.replan_distance:
+            if (
+                ans is not None
+                and np.hypot(*(ans[0].origin - cg)) <= lead + self.planner.params.replan_distance
+            ):
                 self.plans += 1  # the look-ahead of this leg ran while the rover drove here
                 self.take(*ans)
                 return
@@ -316,16 +379,23 @@ class PathPlannerNode(Node):
                     if self._answers(old):
                         self.use_verdicts(old)
                         return
-                self.pub_rays.publish(cv.ray_markers(scan.samples, scan.cost, None, None, self.now_s(),
-                                                     self.planner.terrain))
+                self.pub_rays.publish(
+                    cv.ray_markers(scan.samples, scan.cost, None, None, self.now_s(), self.planner.terrain)
+                )
                 self.command(0.0, 0.0)
                 self.say(PlannerState.PLANNING, f"{len(scan.heading)} rays sent to the traversability node")
                 return
             self.take(scan, None, None)
             return
-        if (d.mode == "follow" and use_lookahead and lead > 0 and self.request is None and self.answer is None
-                and self.planner.point is not None
-                and np.hypot(*(cg - self.planner.point)) < self.planner.params.replan_distance + lead):
+        if (
+            d.mode == "follow"
+            and use_lookahead
+            and lead > 0
+            and self.request is None
+            and self.answer is None
+            and self.planner.point is not None
+            and np.hypot(*(cg - self.planner.point)) < self.planner.params.replan_distance + lead
+        ):
             scan = self.planner.scan(cg)
             if scan.on_map.any():
                 self.send_request(scan, blocking=False)
@@ -336,8 +406,9 @@ class PathPlannerNode(Node):
         still) if its scan started within ``lookahead_lead`` of the rover, instead of asking
         again."""
         pending = self.request[1]
-        if np.hypot(*(pending.origin - scan.origin)) > (self.get_parameter("lookahead_lead").value
-                                                        + self.planner.params.replan_distance):
+        if np.hypot(*(pending.origin - scan.origin)) > (
+            self.get_parameter("lookahead_lead").value + self.planner.params.replan_distance
+        ):
             return False
         self.request = self.request[:5] + (True,)
         self.command(0.0, 0.0)
@@ -353,17 +424,29 @@ class PathPlannerNode(Node):
             self.command(0.0, 0.0)
             self.say(PlannerState.STOPPED, d.reason, error=True)
             return
-        self.pub_point.publish(PointStamped(header=cv.header(t), point=Point(x=float(self.planner.point[0]),
-                                                                           y=float(self.planner.point[1]), z=0.0)))
-        self.pub_plan.publish(cv.path_msg(np.vstack([scan.samples[k], self.planner.goal[None, :]]), t, self.planner.terrain))
-        self.say(PlannerState.FOLLOWING, f"ray {math.degrees(scan.heading[k]):.0f} deg to "
-                 f"({self.planner.point[0]:.2f}, {self.planner.point[1]:.2f}), plan {self.plans}")
+        self.pub_point.publish(
+            PointStamped(
+                header=cv.header(t),
+                point=Point(x=float(self.planner.point[0]), y=float(self.planner.point[1]), z=0.0),
+            )
+        )
+        self.pub_plan.publish(
+            cv.path_msg(np.vstack([scan.samples[k], self.planner.goal[None, :]]), t, self.planner.terrain)
+        )
+        self.say(
+            PlannerState.FOLLOWING,
+            f"ray {math.degrees(scan.heading[k]):.0f} deg to "
+            f"({self.planner.point[0]:.2f}, {self.planner.point[1]:.2f}), plan {self.plans}",
+        )
 
     def steer(self, w1, yaw, aim, mode) -> None:
         delta = float(wheel_one_steering(w1, yaw, aim, self.params.max_steer))
         self.command(self.planner.speed_goal(w1), delta)
         if mode == "home":
-            self.say(PlannerState.HOMING, f"wheel one on the goal ({self.planner.goal[0]:.2f}, {self.planner.goal[1]:.2f})")
+            self.say(
+                PlannerState.HOMING,
+                f"wheel one on the goal ({self.planner.goal[0]:.2f}, {self.planner.goal[1]:.2f})",
+            )
 
 
 def main(args=None) -> int:

@@ -17,6 +17,7 @@ received, rejected, and dropped before it reached the node (ros/commands.py). A 
 than ``command_timeout`` brakes the rover (ros/watchdog.py). Services ``reset``
 (std_srvs/Trigger) and ``pause`` (std_srvs/SetBool: true pauses, false resumes).
 """
+
 from __future__ import annotations
 
 import math
@@ -59,28 +60,58 @@ __all__ = ["SimulatorNode", "main", "PARAMS"]
 PARAMS = {
     "vehicle": Param("rocky3", "vehicle preset name or YAML file", read_only=True),
     "terrain": Param("hill_ahead", "terrain preset name, terrain YAML or height-map file", read_only=True),
-    "terrain_height": Param(-1.0, "override of the terrain's main feature height or depth, m (negative: keep the file's)",
-                            (-1.0, 10.0), read_only=True),
-    "soil": Param("", "override of the terrain's soil: rock, sand or empty to keep the file's", read_only=True),
+    "terrain_height": Param(
+        -1.0,
+        "override of the terrain's main feature height or depth, m (negative: keep the file's)",
+        (-1.0, 10.0),
+        read_only=True,
+    ),
+    "soil": Param(
+        "", "override of the terrain's soil: rock, sand or empty to keep the file's", read_only=True
+    ),
     "time_step": Param(0.05, "base model time step t, s (thesis 0.05 s)", (0.001, 1.0), read_only=True),
-    "traction_law": Param("optimal", "traction law: optimal (smallest largest ratio of tractive to normal force) or "
-                          "thesis (Chottiner's C_p split)", read_only=True),
-    "real_time_factor": Param(10.0, "simulated seconds per wall second (1.0 = real time); the node runs at most "
-                              "this fast and reports what it reached", (0.01, 1000.0)),
+    "traction_law": Param(
+        "optimal",
+        "traction law: optimal (smallest largest ratio of tractive to normal force) or "
+        "thesis (Chottiner's C_p split)",
+        read_only=True,
+    ),
+    "real_time_factor": Param(
+        10.0,
+        "simulated seconds per wall second (1.0 = real time); the node runs at most "
+        "this fast and reports what it reached",
+        (0.01, 1000.0),
+    ),
     "publish_rate": Param(20.0, "odom, pose and joint_states per simulated second", (0.1, 1000.0)),
-    "max_publish_hz": Param(400.0, "at most this many state publications per wall second, and a fifth as many of "
-                            "telemetry and markers (at a high real_time_factor they go out less often than "
-                            "publish_rate and telemetry_rate ask)", (1.0, 100000.0)),
+    "max_publish_hz": Param(
+        400.0,
+        "at most this many state publications per wall second, and a fifth as many of "
+        "telemetry and markers (at a high real_time_factor they go out less often than "
+        "publish_rate and telemetry_rate ask)",
+        (1.0, 100000.0),
+    ),
     "telemetry_rate": Param(5.0, "telemetry and markers per simulated second", (0.1, 1000.0)),
-    "command_timeout": Param(0.5, "a command older than this (simulated s) sets the speed goal to zero and the rover "
-                             "brakes (diff_drive_controller's cmd_vel_timeout)", (0.01, 3600.0)),
+    "command_timeout": Param(
+        0.5,
+        "a command older than this (simulated s) sets the speed goal to zero and the rover "
+        "brakes (diff_drive_controller's cmd_vel_timeout)",
+        (0.01, 3600.0),
+    ),
     "loop_period": Param(0.01, "wall-clock period of the stepping timer, s", (0.001, 1.0), read_only=True),
     "max_speed": Param(0.3, "largest forward-speed goal accepted, m/s", (0.0, 5.0)),
     "max_yaw_rate": Param(1.0, "largest yaw-rate goal accepted, rad/s", (0.0, 5.0)),
-    "terrain_mesh_cells": Param(100, "largest number of cells along a side of the terrain/mesh marker (the grid is "
-                                "decimated to fit)", (1, 5000), read_only=True),
-    "physics_bag": Param("", "write every model step (rocker_bogie_sim_msgs/msg/PhysicsStep on /physics) into this new "
-                         "bag directory; empty: off", read_only=True),
+    "terrain_mesh_cells": Param(
+        100,
+        "largest number of cells along a side of the terrain/mesh marker (the grid is decimated to fit)",
+        (1, 5000),
+        read_only=True,
+    ),
+    "physics_bag": Param(
+        "",
+        "write every model step (rocker_bogie_sim_msgs/msg/PhysicsStep on /physics) into this new "
+        "bag directory; empty: off",
+        read_only=True,
+    ),
 }
 
 
@@ -90,17 +121,28 @@ class SimulatorNode(Node):
     def __init__(self, **kw):
         super().__init__("simulator", **kw)
         if self.get_parameter("use_sim_time").value:
-            self.get_logger().warning("the simulator is the /clock source and runs on wall time; use_sim_time ignored")
+            self.get_logger().warning(
+                "the simulator is the /clock source and runs on wall time; use_sim_time ignored"
+            )
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, False)])
-        refuse_value(self, "use_sim_time", lambda v: v is not True,
-                     "the simulator is the /clock source and runs on wall time; allowed: false")
+        refuse_value(
+            self,
+            "use_sim_time",
+            lambda v: v is not True,
+            "the simulator is the /clock source and runs on wall time; allowed: false",
+        )
         declare_all(self, PARAMS)
         p = values(self, PARAMS)
         self.vehicle = load_vehicle(p["vehicle"])
-        self.terrain = load_terrain(p["terrain"], height=None if p["terrain_height"] < 0 else p["terrain_height"],
-                                    soil=p["soil"] or None)
+        self.terrain = load_terrain(
+            p["terrain"],
+            height=None if p["terrain_height"] < 0 else p["terrain_height"],
+            soil=p["soil"] or None,
+        )
         # declared where the rover can stand; a start it cannot be placed at is refused
-        declare_all(self, *start_pose_spec(self.vehicle, self.terrain, self.terrain.scenario.get("start", {})))
+        declare_all(
+            self, *start_pose_spec(self.vehicle, self.terrain, self.terrain.scenario.get("start", {}))
+        )
         self.ctrl = ControllerParams(dt=p["time_step"], max_time=1.0e6, traction_law=p["traction_law"])
         compile_model(self.get_logger())
         self.sim = Simulator(self.vehicle, self.terrain, self.ctrl, batch=1)
@@ -137,7 +179,9 @@ class SimulatorNode(Node):
             self.physics = BagWriter(p["physics_bag"], custom_data={"writer": "rocker_bogie_sim simulator"})
             self.physics.add_topic(PHYSICS_TOPIC, PHYSICS_TYPE, [qos.to_bag_qos(qos.STATE_PUB)])
         self.clock = 0.0  # simulated time, s; monotonic across resets
-        self.pub_wall = self.tel_wall = -math.inf  # wall times of the last state and telemetry publications, s
+        self.pub_wall = (
+            self.tel_wall
+        ) = -math.inf  # wall times of the last state and telemetry publications, s
         self.rtf_window: list[tuple[float, float]] = []  # (wall s, simulated s) of the last stepping calls
         self.paused = False
         self.reset_model()
@@ -156,8 +200,9 @@ class SimulatorNode(Node):
         x, y, yaw = (self.get_parameter(k).value for k in ("start_x", "start_y", "start_yaw"))
         status = self.sim.reset(x, y, yaw)
         if status[0] != RUNNING:
-            raise RockerBogieError(f"the rover cannot be placed at start ({x:g}, {y:g}): "
-                                   f"{STATUS[int(status[0])]}")
+            raise RockerBogieError(
+                f"the rover cannot be placed at start ({x:g}, {y:g}): {STATUS[int(status[0])]}"
+            )
         self.sim.set_command(speed=0.0, curvature=0.0)
         self.model_t0 = self.clock  # the world's clock when the model's own time was zero
         self.watchdog = CommandWatchdog()
@@ -221,7 +266,9 @@ class SimulatorNode(Node):
             self.clock = self.model_t0 + float(self.sim.time[0])
             self.watchdog.observe(self.clock, float(self.sim.totals.distance[0]), float(self.sim.speed[0]))
         else:  # finished (tipped, stalled...): the world's clock goes on
-            self.clock = max(self.clock + self.ctrl.dt, until) if until is not None else self.clock + self.ctrl.dt
+            self.clock = (
+                max(self.clock + self.ctrl.dt, until) if until is not None else self.clock + self.ctrl.dt
+            )
         self.publish_state()
 
     def advance(self, seconds: float, after_step: Callable[[], None] | None = None) -> float:
@@ -236,8 +283,12 @@ class SimulatorNode(Node):
         lets its other nodes take what was published there). While paused (the ``pause``
         service) nothing moves and the call returns at once. Returns the simulated time, s.
         """
-        if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not math.isfinite(seconds) \
-                or seconds < 0:
+        if (
+            isinstance(seconds, bool)
+            or not isinstance(seconds, (int, float))
+            or not math.isfinite(seconds)
+            or seconds < 0
+        ):
             raise ValueError(f"advance seconds = {seconds!r}: must be a finite number >= 0")
         if getattr(self, "advanced_to", None) is None:
             self.timer.cancel()
@@ -271,7 +322,9 @@ class SimulatorNode(Node):
 
     def physics_wanted(self) -> bool:
         """Whether every model step is to be written (``physics_bag``, or ``physics`` subscribers)."""
-        return self.physics is not None or (self.pub_physics is not None and self.pub_physics.get_subscription_count() > 0)
+        return self.physics is not None or (
+            self.pub_physics is not None and self.pub_physics.get_subscription_count() > 0
+        )
 
     def write_physics(self) -> None:
         """This step as PhysicsStep into ``physics_bag`` and on ``physics`` (the same bytes),
@@ -282,8 +335,9 @@ class SimulatorNode(Node):
         rec = self._record()
         pts = self.sim.contact.point
         soils = [self.terrain.soil_name(int(k)) for k in self.terrain.soil_at(pts[0, :, 0], pts[0, :, 1])]
-        data = physics_step_cdr(rec, rec["quaternion"], pts, soils, float(self.sim.last_dt[0]),
-                                STATUS[int(self.sim.status[0])])
+        data = physics_step_cdr(
+            rec, rec["quaternion"], pts, soils, float(self.sim.last_dt[0]), STATUS[int(self.sim.status[0])]
+        )
         if self.physics is not None:
             self.physics.write(PHYSICS_TOPIC, data, int(round(self.clock * 1e9)))
         if live:
@@ -319,23 +373,40 @@ class SimulatorNode(Node):
         if self.pub_tf is not None:
             self.pub_tf.publish(state_tf(self.joints, rec, quat))
         self.last_pub = self.clock
-        if force or (self.clock - self.last_tel >= 1.0 / tel_rate - 1e-9
-                     and (not paced or wall - self.tel_wall >= 5.0 / self.get_parameter("max_publish_hz").value)):
+        if force or (
+            self.clock - self.last_tel >= 1.0 / tel_rate - 1e-9
+            and (not paced or wall - self.tel_wall >= 5.0 / self.get_parameter("max_publish_hz").value)
+        ):
             self.last_tel, self.tel_wall = self.clock, wall
             ev = int(self.sim.events[0])
             events = [name for name, bit in EVENTS.items() if ev & bit]
             pts = self.sim.contact.point
             soils = [self.terrain.soil_name(int(s)) for s in self.terrain.soil_at(pts[0, :, 0], pts[0, :, 1])]
             status = "paused" if self.paused else STATUS[int(self.sim.status[0])]
-            extra = {"real_time_factor": float(self.achieved_rtf), "stability_margin_m": float(self.sim.stability_margin()[0]),
-                     **self.commands.as_dict(), **self.watchdog.telemetry(), "max_roll_rad": float(self.sim.totals.max_roll[0]),
-                     "max_pitch_rad": float(self.sim.totals.max_pitch[0]),
-                     "not_converged_steps": int(self.sim.totals.not_converged[0]),
-                     "rate_limited_steps": int(self.sim.totals.rate_limited[0])}
+            extra = {
+                "real_time_factor": float(self.achieved_rtf),
+                "stability_margin_m": float(self.sim.stability_margin()[0]),
+                **self.commands.as_dict(),
+                **self.watchdog.telemetry(),
+                "max_roll_rad": float(self.sim.totals.max_roll[0]),
+                "max_pitch_rad": float(self.sim.totals.max_pitch[0]),
+                "not_converged_steps": int(self.sim.totals.not_converged[0]),
+                "rate_limited_steps": int(self.sim.totals.rate_limited[0]),
+            }
             self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))
             v = self.vehicle
-            self.pub_markers.publish(cv.rover_markers(self.sim.kin, pts, rec["normal_force"], quat, self.clock, v.r, v.w_t,
-                                                      (v.body_length, v.body_width, v.body_height)))
+            self.pub_markers.publish(
+                cv.rover_markers(
+                    self.sim.kin,
+                    pts,
+                    rec["normal_force"],
+                    quat,
+                    self.clock,
+                    v.r,
+                    v.w_t,
+                    (v.body_length, v.body_width, v.body_height),
+                )
+            )
 
     # -- commands ----------------------------------------------------------------------------
     @property
@@ -364,7 +435,9 @@ class SimulatorNode(Node):
         if not (math.isfinite(v) and math.isfinite(w)):
             return self._reject(f"cmd_vel linear.x = {v}, angular.z = {w}: must be finite")
         if not 0.0 <= v <= vmax:
-            return self._reject(f"cmd_vel linear.x = {v:g} m/s: allowed [0, {vmax:g}] (no reverse driving in the model)")
+            return self._reject(
+                f"cmd_vel linear.x = {v:g} m/s: allowed [0, {vmax:g}] (no reverse driving in the model)"
+            )
         if abs(w) > wmax:
             return self._reject(f"cmd_vel angular.z = {w:g} rad/s: allowed [-{wmax:g}, {wmax:g}]")
         if v == 0.0 and w == 0.0:
@@ -374,7 +447,9 @@ class SimulatorNode(Node):
     def on_cmd_steering(self, msg: Float64MultiArray) -> None:
         """[forward speed m/s, wheel one's steering angle rad]."""
         if len(msg.data) != 2:
-            return self._reject(f"cmd_steering needs 2 values [speed m/s, wheel one angle rad], got {len(msg.data)}")
+            return self._reject(
+                f"cmd_steering needs 2 values [speed m/s, wheel one angle rad], got {len(msg.data)}"
+            )
         v, d = msg.data
         vmax, lim = self.get_parameter("max_speed").value, self.ctrl.max_steer
         if not (math.isfinite(v) and math.isfinite(d)):

@@ -16,6 +16,7 @@ the newest replacing one not yet started, each from the rover's pose at its star
 verdict carries that start (``start_x_m``, ``start_y_m``, ``start_time_s``, simulated) and its
 ``age_s`` when published, so a planner that keeps driving knows how old its answer is.
 """
+
 from __future__ import annotations
 
 import math
@@ -47,13 +48,25 @@ __all__ = ["TraversabilityNode", "main", "PARAMS"]
 
 PARAMS = {
     "vehicle": Param("rocky3", "vehicle preset or YAML file", read_only=True),
-    "time_step": Param(0.1, "base model time step of the look-ahead, s (twice the simulator's: its verdicts agreed "
-                       "with 0.05 s steps on 96 % of 1,024 candidates, benchmarks/lookahead.py)", (0.001, 1.0),
-                       read_only=True),
-    "traction_law": Param("optimal", "traction law of the look-ahead rovers: optimal or thesis (as the simulator's)",
-                          read_only=True),
-    "threads": Param(0, "threads of a look-ahead batch (0: $ROCKER_BOGIE_THREADS, else every core; the simulator "
-                     "beside it needs a small part of one)", (0, 64), read_only=True),
+    "time_step": Param(
+        0.1,
+        "base model time step of the look-ahead, s (twice the simulator's: its verdicts agreed "
+        "with 0.05 s steps on 96 % of 1,024 candidates, benchmarks/lookahead.py)",
+        (0.001, 1.0),
+        read_only=True,
+    ),
+    "traction_law": Param(
+        "optimal",
+        "traction law of the look-ahead rovers: optimal or thesis (as the simulator's)",
+        read_only=True,
+    ),
+    "threads": Param(
+        0,
+        "threads of a look-ahead batch (0: $ROCKER_BOGIE_THREADS, else every core; the simulator "
+        "beside it needs a small part of one)",
+        (0, 64),
+        read_only=True,
+    ),
     "max_time": Param(90.0, "simulated time limit per candidate, s", (1.0, 3600.0)),
     "arrive_radius": Param(0.3, "wheel one this close to the candidate point: got there, m", (0.01, 5.0)),
     "margin": Param(1.0, "terrain seen beyond the farthest candidate, m", (0.0, 20.0)),
@@ -61,13 +74,19 @@ PARAMS = {
     "max_pitch": Param(0.6, "largest body pitch allowed, rad", (0.0, 1.6)),
     "max_slip": Param(0.25, "largest lateral slip of the centre of gravity over a run, m", (0.0, 100.0)),
     "speed": Param(0.05, "forward-speed goal of the look-ahead, m/s", (0.0, 5.0)),
-    "rest_stall_time": Param(1.0, "at rest with the traction at its limit this long: stalled, s (0 = only the "
-                             "controller's stall_time without progress)", (0.0, 3600.0)),
+    "rest_stall_time": Param(
+        1.0,
+        "at rest with the traction at its limit this long: stalled, s (0 = only the "
+        "controller's stall_time without progress)",
+        (0.0, 3600.0),
+    ),
     "allow_stop_hit": Param(True, "a mechanical stop hit is acceptable"),
     "allow_side_lift": Param(False, "one side's wheels all off the ground is acceptable"),
     "allow_interference": Param(False, "the body or a link touching the terrain is acceptable"),
     "costmap_resolution": Param(0.1, "cell size of the cost map, m", (0.01, 5.0)),
-    "fan_period": Param(0.0, "evaluate a fan of own rays this often, simulated s (0 = only on request)", (0.0, 3600.0)),
+    "fan_period": Param(
+        0.0, "evaluate a fan of own rays this often, simulated s (0 = only on request)", (0.0, 3600.0)
+    ),
     "fan_view_deg": Param(90.0, "the fan's view angle, deg", (0.0, 360.0)),
     "fan_rays": Param(7, "rays in the fan", (1, 181)),
     "fan_horizon": Param(2.0, "the fan's ray length, m", (0.2, 50.0)),
@@ -78,8 +97,19 @@ PARAMS = {
 MAX_CANDIDATES = 361
 
 #: The parameters that make the model's LookaheadParams (validated by it).
-LIMIT_KEYS = ("max_time", "arrive_radius", "margin", "max_roll", "max_pitch", "max_slip", "speed",
-              "rest_stall_time", "allow_stop_hit", "allow_side_lift", "allow_interference")
+LIMIT_KEYS = (
+    "max_time",
+    "arrive_radius",
+    "margin",
+    "max_roll",
+    "max_pitch",
+    "max_slip",
+    "speed",
+    "rest_stall_time",
+    "allow_stop_hit",
+    "allow_side_lift",
+    "allow_interference",
+)
 
 
 def lookahead_params(p: dict) -> LookaheadParams:
@@ -87,7 +117,6 @@ def lookahead_params(p: dict) -> LookaheadParams:
 
 
 class TraversabilityNode(Node):
-
     def __init__(self, **kw):
         super().__init__("traversability", **kw)
         declare_all(self, PARAMS, check=lookahead_params)
@@ -117,8 +146,10 @@ class TraversabilityNode(Node):
 
     def on_odom(self, msg: Odometry) -> None:
         if not cv.odometry_is_finite(msg):
-            self.get_logger().warning("odom rejected: pose not finite or orientation not a unit quaternion",
-                                      throttle_duration_sec=1.0)
+            self.get_logger().warning(
+                "odom rejected: pose not finite or orientation not a unit quaternion",
+                throttle_duration_sec=1.0,
+            )
             return
         self.odom = msg
 
@@ -131,17 +162,23 @@ class TraversabilityNode(Node):
     def on_candidates(self, msg: PoseArray) -> None:
         pts, _ = cv.candidates_from(msg)
         if not 1 <= len(pts) <= MAX_CANDIDATES or not np.all(np.isfinite(pts)):
-            self.get_logger().warning(f"candidates rejected: {len(pts)} points; need 1 to {MAX_CANDIDATES} finite points",
-                                      throttle_duration_sec=1.0)
+            self.get_logger().warning(
+                f"candidates rejected: {len(pts)} points; need 1 to {MAX_CANDIDATES} finite points",
+                throttle_duration_sec=1.0,
+            )
             return
         self.pending = msg  # the newest request replaces an older one not yet run
 
     def start_pose(self) -> tuple[np.ndarray, float]:
         """The rover's (x, y, yaw) (m, rad) from the last odometry, and its stamp (simulated s)."""
         pose = self.odom.pose.pose
-        cfg = configuration_from_pose([pose.position.x, pose.position.y, pose.position.z],
-                                      [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w])
-        return np.array([pose.position.x, pose.position.y, float(cfg.yaw)]), cv.from_stamp(self.odom.header.stamp)
+        cfg = configuration_from_pose(
+            [pose.position.x, pose.position.y, pose.position.z],
+            [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w],
+        )
+        return np.array([pose.position.x, pose.position.y, float(cfg.yaw)]), cv.from_stamp(
+            self.odom.header.stamp
+        )
 
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -182,8 +219,15 @@ class TraversabilityNode(Node):
     def start(self, pts: np.ndarray, headings: np.ndarray, header, key) -> None:
         """Run a look-ahead of the candidates ``pts`` from the rover's current pose in the worker."""
         start, start_time = self.start_pose()
-        job = {"pts": pts, "headings": headings, "header": header, "key": key, "start": start,
-               "start_time": start_time, "wall0": time.monotonic()}
+        job = {
+            "pts": pts,
+            "headings": headings,
+            "header": header,
+            "key": key,
+            "start": start,
+            "start_time": start_time,
+            "wall0": time.monotonic(),
+        }
         args = (self.vehicle, self.terrain, start, pts, self.limits(), self.ctrl, self.threads)
         self.job = (self.worker.submit(evaluate_candidates, *args), job)
 
@@ -197,12 +241,23 @@ class TraversabilityNode(Node):
         self.evaluations += 1
         ok = sum(v.ok for v in result.verdicts)
         age = self.now_s() - job["start_time"]
-        self.get_logger().info(f"look-ahead {self.evaluations}: {ok} of {len(result.verdicts)} candidates pass "
-                               f"({result.rover_steps} rover-steps in {wall:.2f} s, {age:.1f} s simulated since "
-                               "its start)")
-        rows = [VerdictRow.from_verdict(v, job["headings"][k], job["pts"][k], start=job["start"],
-                                        start_time=job["start_time"], age=age, wall=wall)
-                for k, v in enumerate(result.verdicts)]
+        self.get_logger().info(
+            f"look-ahead {self.evaluations}: {ok} of {len(result.verdicts)} candidates pass "
+            f"({result.rover_steps} rover-steps in {wall:.2f} s, {age:.1f} s simulated since "
+            "its start)"
+        )
+        rows = [
+            VerdictRow.from_verdict(
+                v,
+                job["headings"][k],
+                job["pts"][k],
+                start=job["start"],
+                start_time=job["start_time"],
+                age=age,
+                wall=wall,
+            )
+            for k, v in enumerate(result.verdicts)
+        ]
         out = verdicts_msg(rows, job["header"])
         if job["key"] is not None:
             self.pub_verdicts.publish(out)
@@ -229,7 +284,10 @@ class TraversabilityNode(Node):
             m.color = ColorRGBA(r=0.1, g=0.8, b=0.1, a=1.0) if v.ok else ColorRGBA(r=0.9, g=0.1, b=0.1, a=1.0)
             z = self.terrain.height(v.path[:, 0], v.path[:, 1])
             step = max(1, len(v.path) // 200)
-            m.points = [Point(x=float(x), y=float(y), z=float(zz) + 0.03) for (x, y), zz in zip(v.path[::step], z[::step])]
+            m.points = [
+                Point(x=float(x), y=float(y), z=float(zz) + 0.03)
+                for (x, y), zz in zip(v.path[::step], z[::step])
+            ]
             out.append(m)
         return MarkerArray(markers=out)
 

@@ -16,6 +16,7 @@ to the wrong publisher, and the total stays right as long as the streams do not 
 between two messages of the same publisher. Samples published before this subscription
 matched are not counted (they were never meant for it).
 """
+
 from __future__ import annotations
 
 import time
@@ -75,14 +76,19 @@ class CommandCount:
         last[k] = seq
 
     def as_dict(self) -> dict[str, int]:
-        return {"received_commands": self.received, "rejected_commands": self.rejected,
-                "dropped_commands": self.dropped}
+        return {
+            "received_commands": self.received,
+            "rejected_commands": self.rejected,
+            "dropped_commands": self.dropped,
+        }
 
 
-def command_subscription(node: Node, msg_type, topic: str, callback: Callable[[Any], None],
-                         count: CommandCount) -> Subscription:
+def command_subscription(
+    node: Node, msg_type, topic: str, callback: Callable[[Any], None], count: CommandCount
+) -> Subscription:
     """Subscribe ``callback`` to ``topic`` with the COMMAND_SUB profile, counting every message
     taken and every one that was published to it and never arrived into ``count``."""
+
     def take(msg, info) -> None:
         count.note(topic, info)
         callback(msg)

@@ -4,6 +4,7 @@ Frames: ``map`` (the terrain's frame, REP-103, z up); ``odom`` coincides with ``
 simulator knows the true pose, there is no drift); ``base_link`` is the body centroid with the
 body's orientation. Every message is stamped with simulated time.
 """
+
 from __future__ import annotations
 
 import math
@@ -24,16 +25,38 @@ from ..model.params import WHEEL_NAMES
 from ..model.terrain import ROCK, SAND, Terrain
 
 __all__ = [
-    "MAP_FRAME", "ODOM_FRAME", "BASE_FRAME", "JOINT_NAMES", "header", "to_stamp", "from_stamp", "yaw_quaternion",
-    "quaternion_yaw", "odometry_is_finite", "terrain_to_cloud", "cloud_to_terrain", "terrain_to_grid", "cost_to_grid", "odometry",
-    "pose_stamped", "joint_state", "telemetry", "rover_markers", "candidates_msg", "candidates_from",
-    "path_msg", "ray_markers",
+    "MAP_FRAME",
+    "ODOM_FRAME",
+    "BASE_FRAME",
+    "JOINT_NAMES",
+    "header",
+    "to_stamp",
+    "from_stamp",
+    "yaw_quaternion",
+    "quaternion_yaw",
+    "odometry_is_finite",
+    "terrain_to_cloud",
+    "cloud_to_terrain",
+    "terrain_to_grid",
+    "cost_to_grid",
+    "odometry",
+    "pose_stamped",
+    "joint_state",
+    "telemetry",
+    "rover_markers",
+    "candidates_msg",
+    "candidates_from",
+    "path_msg",
+    "ray_markers",
 ]
 
 MAP_FRAME, ODOM_FRAME, BASE_FRAME = "map", "odom", "base_link"
 #: JointState names: the two rockers, the two bogies, six steering joints, six wheel spins.
-JOINT_NAMES = (["rocker_left", "rocker_right", "bogie_left", "bogie_right"]
-               + [f"{w}_steering" for w in WHEEL_NAMES] + [f"{w}_wheel" for w in WHEEL_NAMES])
+JOINT_NAMES = (
+    ["rocker_left", "rocker_right", "bogie_left", "bogie_right"]
+    + [f"{w}_steering" for w in WHEEL_NAMES]
+    + [f"{w}_wheel" for w in WHEEL_NAMES]
+)
 
 
 def to_stamp(t: float) -> Time:
@@ -69,12 +92,20 @@ def header(t: float, frame: str = MAP_FRAME) -> Header:
 
 # -- terrain ---------------------------------------------------------------------------------
 
-_CLOUD_FIELDS = [PointField(name="x", offset=0, datatype=PointField.FLOAT64, count=1),
-                 PointField(name="y", offset=8, datatype=PointField.FLOAT64, count=1),
-                 PointField(name="z", offset=16, datatype=PointField.FLOAT64, count=1),
-                 PointField(name="soil", offset=24, datatype=PointField.UINT8, count=1)]
-_CLOUD_DTYPE = np.dtype({"names": ["x", "y", "z", "soil"], "formats": ["<f8", "<f8", "<f8", "u1"],
-                         "offsets": [0, 8, 16, 24], "itemsize": 32})
+_CLOUD_FIELDS = [
+    PointField(name="x", offset=0, datatype=PointField.FLOAT64, count=1),
+    PointField(name="y", offset=8, datatype=PointField.FLOAT64, count=1),
+    PointField(name="z", offset=16, datatype=PointField.FLOAT64, count=1),
+    PointField(name="soil", offset=24, datatype=PointField.UINT8, count=1),
+]
+_CLOUD_DTYPE = np.dtype(
+    {
+        "names": ["x", "y", "z", "soil"],
+        "formats": ["<f8", "<f8", "<f8", "u1"],
+        "offsets": [0, 8, 16, 24],
+        "itemsize": 32,
+    }
+)
 _SOIL_TABLE = {ROCK.name: 0, SAND.name: 1}
 
 
@@ -88,24 +119,37 @@ def terrain_to_cloud(terrain: Terrain, t: float = 0.0) -> PointCloud2:
     arr["x"], arr["y"], arr["z"] = X.T, Y.T, terrain.heights.T
     codes = np.array([_SOIL_TABLE.get(s.name, 0) for s in terrain.soils], np.uint8)
     arr["soil"] = codes[terrain.soil_index.T]
-    return PointCloud2(header=header(t), height=ny, width=nx, fields=_CLOUD_FIELDS, is_bigendian=False,
-                       point_step=_CLOUD_DTYPE.itemsize, row_step=_CLOUD_DTYPE.itemsize * nx,
-                       data=arr.tobytes(), is_dense=True)
+    return PointCloud2(
+        header=header(t),
+        height=ny,
+        width=nx,
+        fields=_CLOUD_FIELDS,
+        is_bigendian=False,
+        point_step=_CLOUD_DTYPE.itemsize,
+        row_step=_CLOUD_DTYPE.itemsize * nx,
+        data=arr.tobytes(),
+        is_dense=True,
+    )
 
 
 def cloud_to_terrain(msg: PointCloud2, name: str = "terrain") -> Terrain:
     """Rebuild the Terrain from ``terrain_to_cloud``'s message; TerrainError if it is not one."""
     names = [f.name for f in msg.fields]
     if names[:4] != ["x", "y", "z", "soil"] or msg.point_step != _CLOUD_DTYPE.itemsize or msg.is_bigendian:
-        raise TerrainError(f"terrain cloud: fields {names} / point_step {msg.point_step} are not this package's terrain layout")
+        raise TerrainError(
+            f"terrain cloud: fields {names} / point_step {msg.point_step} are not this package's terrain layout"
+        )
     nx, ny = msg.width, msg.height
     if nx < 2 or ny < 2 or len(msg.data) != nx * ny * msg.point_step:
         raise TerrainError(f"terrain cloud: {nx} x {ny} points do not match {len(msg.data)} bytes of data")
     arr = np.frombuffer(bytes(msg.data), _CLOUD_DTYPE).reshape(ny, nx)
     X, Y = arr["x"].T, arr["y"].T
     U = float(X[1, 0] - X[0, 0])
-    if not (U > 0 and np.allclose(np.diff(X, axis=0), U, atol=1e-9 + 1e-9 * U)
-            and np.allclose(np.diff(Y, axis=1), U, atol=1e-9 + 1e-9 * U)):
+    if not (
+        U > 0
+        and np.allclose(np.diff(X, axis=0), U, atol=1e-9 + 1e-9 * U)
+        and np.allclose(np.diff(Y, axis=1), U, atol=1e-9 + 1e-9 * U)
+    ):
         raise TerrainError("terrain cloud: nodes are not a regular square grid")
     soil = arr["soil"].T.astype(np.int8)
     return Terrain(arr["z"].T.copy(), U, (float(X[0, 0]), float(Y[0, 0])), soil, (ROCK, SAND), name)
@@ -119,27 +163,44 @@ def terrain_to_grid(terrain: Terrain, t: float = 0.0) -> OccupancyGrid:
     scaled = np.zeros_like(h) if span <= 0 else 100.0 * (h - h.min()) / span
     U = terrain.resolution
     x0, y0 = terrain.origin
-    info = MapMetaData(map_load_time=to_stamp(t), resolution=float(U), width=h.shape[0], height=h.shape[1],
-                       origin=Pose(position=Point(x=x0 - 0.5 * U, y=y0 - 0.5 * U, z=float(h.min())),
-                                   orientation=Quaternion(w=1.0)))
-    return OccupancyGrid(header=header(t), info=info, data=np.round(scaled.T).astype(np.int8).ravel().tolist())
+    info = MapMetaData(
+        map_load_time=to_stamp(t),
+        resolution=float(U),
+        width=h.shape[0],
+        height=h.shape[1],
+        origin=Pose(
+            position=Point(x=x0 - 0.5 * U, y=y0 - 0.5 * U, z=float(h.min())), orientation=Quaternion(w=1.0)
+        ),
+    )
+    return OccupancyGrid(
+        header=header(t), info=info, data=np.round(scaled.T).astype(np.int8).ravel().tolist()
+    )
 
 
 def cost_to_grid(grid: np.ndarray, origin: Sequence[float], resolution: float, t: float) -> OccupancyGrid:
     """A (ny, nx) int8 cost grid (-1 unknown, 0..100) from ``lookahead.cost_grid``."""
     ny, nx = grid.shape
-    info = MapMetaData(map_load_time=to_stamp(t), resolution=float(resolution), width=nx, height=ny,
-                       origin=Pose(position=Point(x=float(origin[0]), y=float(origin[1]), z=0.0),
-                                   orientation=Quaternion(w=1.0)))
+    info = MapMetaData(
+        map_load_time=to_stamp(t),
+        resolution=float(resolution),
+        width=nx,
+        height=ny,
+        origin=Pose(
+            position=Point(x=float(origin[0]), y=float(origin[1]), z=0.0), orientation=Quaternion(w=1.0)
+        ),
+    )
     return OccupancyGrid(header=header(t), info=info, data=grid.astype(np.int8).ravel().tolist())
 
 
 # -- rover state ----------------------------------------------------------------------------
 
+
 def _pose(rec: dict[str, np.ndarray], quat: np.ndarray, b: int = 0) -> Pose:
     q = quat[b]
-    return Pose(position=Point(x=float(rec["x"][b]), y=float(rec["y"][b]), z=float(rec["z"][b])),
-                orientation=Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])))
+    return Pose(
+        position=Point(x=float(rec["x"][b]), y=float(rec["y"][b]), z=float(rec["z"][b])),
+        orientation=Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
+    )
 
 
 def odometry(rec: dict[str, np.ndarray], quat: np.ndarray, b: int = 0) -> Odometry:
@@ -147,8 +208,9 @@ def odometry(rec: dict[str, np.ndarray], quat: np.ndarray, b: int = 0) -> Odomet
     vertical speed m/s, yaw rate rad/s)."""
     msg = Odometry(header=header(float(rec["time"][b]), ODOM_FRAME), child_frame_id=BASE_FRAME)
     msg.pose.pose = _pose(rec, quat, b)
-    msg.twist.twist.linear = Vector3(x=float(rec["speed"][b]), y=float(rec["lateral_velocity"][b]),
-                                     z=float(rec["vertical_velocity"][b]))
+    msg.twist.twist.linear = Vector3(
+        x=float(rec["speed"][b]), y=float(rec["lateral_velocity"][b]), z=float(rec["vertical_velocity"][b])
+    )
     msg.twist.twist.angular = Vector3(x=0.0, y=0.0, z=float(rec["yaw_rate"][b]))
     return msg
 
@@ -164,8 +226,13 @@ def joint_state(rec: dict[str, np.ndarray], b: int = 0) -> JointState:
     pos = joints + list(rec["steering"][b]) + list(rec["wheel_angle"][b])
     vel = [0.0] * 10 + list(rec["wheel_rate"][b])
     eff = [0.0] * 10 + list(rec["torque"][b])
-    return JointState(header=header(float(rec["time"][b]), BASE_FRAME), name=list(JOINT_NAMES),
-                      position=[float(v) for v in pos], velocity=[float(v) for v in vel], effort=[float(v) for v in eff])
+    return JointState(
+        header=header(float(rec["time"][b]), BASE_FRAME),
+        name=list(JOINT_NAMES),
+        position=[float(v) for v in pos],
+        velocity=[float(v) for v in vel],
+        effort=[float(v) for v in eff],
+    )
 
 
 def _kv(key: str, value: Any) -> KeyValue:
@@ -174,8 +241,15 @@ def _kv(key: str, value: Any) -> KeyValue:
     return KeyValue(key=key, value=str(value))
 
 
-def telemetry(rec: dict[str, np.ndarray], status: str, events: list[str], soils: list[str], contacts: np.ndarray,
-              extra: dict[str, Any], b: int = 0) -> DiagnosticArray:
+def telemetry(
+    rec: dict[str, np.ndarray],
+    status: str,
+    events: list[str],
+    soils: list[str],
+    contacts: np.ndarray,
+    extra: dict[str, Any],
+    b: int = 0,
+) -> DiagnosticArray:
     """diagnostic_msgs/DiagnosticArray: one status "rover" (power, work, energy, distance,
     events, status, the parts touching the terrain) and one per wheel (normal force, contact
     angle and point, tractive force, sinkage, slip, torque, power, soil). Level WARN on one side
@@ -185,32 +259,54 @@ def telemetry(rec: dict[str, np.ndarray], status: str, events: list[str], soils:
     level = DiagnosticStatus.OK
     if status in ("tipped", "stalled", "off_map", "no_placement"):
         level = DiagnosticStatus.ERROR
-    elif "side_lift" in events or "stop_hit" in events or "not_converged" in events or "interference" in events:
+    elif (
+        "side_lift" in events or "stop_hit" in events or "not_converged" in events or "interference" in events
+    ):
         level = DiagnosticStatus.WARN
     power = rec["power"][b]
-    rover = DiagnosticStatus(level=level, name="rover", hardware_id="rocker_bogie_sim",
-                             message=status + (f" ({', '.join(events)})" if events else ""))
-    rover.values = [_kv("status", status), _kv("events", ",".join(events)), _kv("time_s", t),
-                    _kv("speed_mps", float(rec["speed"][b])), _kv("power_W", float(power.sum())),
-                    _kv("work_J", float(rec["work"][b])), _kv("energy_J", float(rec["energy"][b])),
-                    _kv("distance_m", float(rec["distance"][b])), _kv("roll_rad", float(rec["roll"][b])),
-                    _kv("pitch_rad", float(rec["pitch"][b]))]
+    rover = DiagnosticStatus(
+        level=level,
+        name="rover",
+        hardware_id="rocker_bogie_sim",
+        message=status + (f" ({', '.join(events)})" if events else ""),
+    )
+    rover.values = [
+        _kv("status", status),
+        _kv("events", ",".join(events)),
+        _kv("time_s", t),
+        _kv("speed_mps", float(rec["speed"][b])),
+        _kv("power_W", float(power.sum())),
+        _kv("work_J", float(rec["work"][b])),
+        _kv("energy_J", float(rec["energy"][b])),
+        _kv("distance_m", float(rec["distance"][b])),
+        _kv("roll_rad", float(rec["roll"][b])),
+        _kv("pitch_rad", float(rec["pitch"][b])),
+    ]
     fields = rec.dtype.names if isinstance(rec, np.ndarray) else rec
     if "interference" in fields:  # which parts touch the terrain (empty: none)
         rover.values.append(_kv("interference", ",".join(part_names(int(rec["interference"][b])))))
     rover.values += [_kv(k, v) for k, v in extra.items()]
     out = [rover]
     for w, name in enumerate(WHEEL_NAMES):
-        st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"wheel/{name}", hardware_id="rocker_bogie_sim",
-                              message="in contact" if rec["normal_force"][b, w] > 0 else "off the ground")
-        st.values = [_kv("normal_force_N", float(rec["normal_force"][b, w])),
-                     _kv("contact_angle_rad", float(rec["contact_angle"][b, w])),
-                     _kv("contact_x_m", float(contacts[b, w, 0])), _kv("contact_y_m", float(contacts[b, w, 1])),
-                     _kv("contact_z_m", float(contacts[b, w, 2])),
-                     _kv("tractive_force_N", float(rec["tractive_force"][b, w])),
-                     _kv("sinkage_m", float(rec["sinkage"][b, w])), _kv("slip_m", float(rec["slip"][b, w])),
-                     _kv("torque_Nm", float(rec["torque"][b, w])), _kv("power_W", float(power[w])),
-                     _kv("soil", soils[w])]
+        st = DiagnosticStatus(
+            level=DiagnosticStatus.OK,
+            name=f"wheel/{name}",
+            hardware_id="rocker_bogie_sim",
+            message="in contact" if rec["normal_force"][b, w] > 0 else "off the ground",
+        )
+        st.values = [
+            _kv("normal_force_N", float(rec["normal_force"][b, w])),
+            _kv("contact_angle_rad", float(rec["contact_angle"][b, w])),
+            _kv("contact_x_m", float(contacts[b, w, 0])),
+            _kv("contact_y_m", float(contacts[b, w, 1])),
+            _kv("contact_z_m", float(contacts[b, w, 2])),
+            _kv("tractive_force_N", float(rec["tractive_force"][b, w])),
+            _kv("sinkage_m", float(rec["sinkage"][b, w])),
+            _kv("slip_m", float(rec["slip"][b, w])),
+            _kv("torque_Nm", float(rec["torque"][b, w])),
+            _kv("power_W", float(power[w])),
+            _kv("soil", soils[w]),
+        ]
         out.append(st)
     return DiagnosticArray(header=header(t, BASE_FRAME), status=out)
 
@@ -223,27 +319,59 @@ def _pt(v) -> Point:
     return Point(x=float(v[0]), y=float(v[1]), z=float(v[2]))
 
 
-def rover_markers(kin, contact_points: np.ndarray, normal_force: np.ndarray, quat: np.ndarray, t: float,
-                  wheel_radius: float, tire_width: float, body_size: Sequence[float], b: int = 0) -> MarkerArray:
+def rover_markers(
+    kin,
+    contact_points: np.ndarray,
+    normal_force: np.ndarray,
+    quat: np.ndarray,
+    t: float,
+    wheel_radius: float,
+    tire_width: float,
+    body_size: Sequence[float],
+    b: int = 0,
+) -> MarkerArray:
     """The rover for RViz/Foxglove (map frame): body box, links as lines, six wheel cylinders
     and the contact forces as arrows (length 0.01 m per N)."""
     hdr = header(t)
     out = []
     q = quat[b]
-    body = Marker(header=hdr, ns="rover", id=0, type=Marker.CUBE, action=Marker.ADD, color=_color(0.8, 0.8, 0.8))
-    body.pose = Pose(position=_pt(kin.position[b]), orientation=Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])))
+    body = Marker(
+        header=hdr, ns="rover", id=0, type=Marker.CUBE, action=Marker.ADD, color=_color(0.8, 0.8, 0.8)
+    )
+    body.pose = Pose(
+        position=_pt(kin.position[b]),
+        orientation=Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
+    )
     body.scale = Vector3(x=float(body_size[0]), y=float(body_size[1]), z=float(body_size[2]))
     out.append(body)
-    links = Marker(header=hdr, ns="rover", id=1, type=Marker.LINE_LIST, action=Marker.ADD, color=_color(0.2, 0.3, 0.9))
+    links = Marker(
+        header=hdr, ns="rover", id=1, type=Marker.LINE_LIST, action=Marker.ADD, color=_color(0.2, 0.3, 0.9)
+    )
     links.pose.orientation.w = 1.0
     links.scale.x = 0.01
     for s, (front, mid, rear) in enumerate(((0, 1, 2), (3, 4, 5))):
         rp, bp = kin.rocker_pivots[b, s], kin.bogie_pivots[b, s]
         wc = kin.wheel_centres[b]
-        links.points += [_pt(rp), _pt(wc[rear]), _pt(rp), _pt(bp), _pt(bp), _pt(wc[front]), _pt(bp), _pt(wc[mid])]
+        links.points += [
+            _pt(rp),
+            _pt(wc[rear]),
+            _pt(rp),
+            _pt(bp),
+            _pt(bp),
+            _pt(wc[front]),
+            _pt(bp),
+            _pt(wc[mid]),
+        ]
     out.append(links)
     for w in range(6):
-        m = Marker(header=hdr, ns="wheels", id=w, type=Marker.CYLINDER, action=Marker.ADD, color=_color(0.1, 0.1, 0.1))
+        m = Marker(
+            header=hdr,
+            ns="wheels",
+            id=w,
+            type=Marker.CYLINDER,
+            action=Marker.ADD,
+            color=_color(0.1, 0.1, 0.1),
+        )
         axle = kin.wheel_axle[b, w]
         # A cylinder's axis is its z: rotate z onto the axle.
         z = np.array([0.0, 0.0, 1.0])
@@ -251,16 +379,37 @@ def rover_markers(kin, contact_points: np.ndarray, normal_force: np.ndarray, qua
         s, c = np.linalg.norm(ax), float(np.dot(z, axle))
         ang = math.atan2(s, c)
         ax = ax / s if s > 1e-12 else np.array([1.0, 0.0, 0.0])
-        m.pose = Pose(position=_pt(kin.wheel_centres[b, w]),
-                      orientation=Quaternion(x=float(ax[0] * math.sin(ang / 2)), y=float(ax[1] * math.sin(ang / 2)),
-                                             z=float(ax[2] * math.sin(ang / 2)), w=math.cos(ang / 2)))
+        m.pose = Pose(
+            position=_pt(kin.wheel_centres[b, w]),
+            orientation=Quaternion(
+                x=float(ax[0] * math.sin(ang / 2)),
+                y=float(ax[1] * math.sin(ang / 2)),
+                z=float(ax[2] * math.sin(ang / 2)),
+                w=math.cos(ang / 2),
+            ),
+        )
         m.scale = Vector3(x=2 * wheel_radius, y=2 * wheel_radius, z=tire_width)
         out.append(m)
-        f = Marker(header=hdr, ns="contact_forces", id=w, type=Marker.ARROW, action=Marker.ADD, color=_color(0.9, 0.2, 0.1))
+        f = Marker(
+            header=hdr,
+            ns="contact_forces",
+            id=w,
+            type=Marker.ARROW,
+            action=Marker.ADD,
+            color=_color(0.9, 0.2, 0.1),
+        )
         f.pose.orientation.w = 1.0
         p = contact_points[b, w]
-        f.points = [_pt(p), _pt(p + (kin.wheel_centres[b, w] - p) / max(np.linalg.norm(kin.wheel_centres[b, w] - p), 1e-9)
-                            * 0.01 * float(normal_force[b, w]))]
+        f.points = [
+            _pt(p),
+            _pt(
+                p
+                + (kin.wheel_centres[b, w] - p)
+                / max(np.linalg.norm(kin.wheel_centres[b, w] - p), 1e-9)
+                * 0.01
+                * float(normal_force[b, w])
+            ),
+        ]
         f.scale = Vector3(x=0.01, y=0.02, z=0.02)
         out.append(f)
     return MarkerArray(markers=out)
@@ -268,12 +417,15 @@ def rover_markers(kin, contact_points: np.ndarray, normal_force: np.ndarray, qua
 
 # -- planner <-> traversability (the verdicts: protocol.py) ------------------------------------
 
+
 def candidates_msg(targets: np.ndarray, headings: np.ndarray, t: float) -> PoseArray:
     """Look-ahead request: one pose per candidate, its position the point wheel one is driven
     at (m) and its orientation the ray's heading; header.stamp identifies the request."""
     msg = PoseArray(header=header(t))
     for (x, y), h in zip(targets, headings):
-        msg.poses.append(Pose(position=Point(x=float(x), y=float(y), z=0.0), orientation=yaw_quaternion(float(h))))
+        msg.poses.append(
+            Pose(position=Point(x=float(x), y=float(y), z=0.0), orientation=yaw_quaternion(float(h)))
+        )
     return msg
 
 
@@ -290,13 +442,25 @@ def path_msg(points: np.ndarray, t: float, terrain: Terrain | None = None) -> Pa
     z = terrain.height(pts[:, 0], pts[:, 1]) if terrain is not None else np.zeros(len(pts))
     for k, (x, y) in enumerate(pts):
         yaw = math.atan2(*(pts[min(k + 1, len(pts) - 1)] - pts[max(k - 1, 0)])[::-1]) if len(pts) > 1 else 0.0
-        msg.poses.append(PoseStamped(header=msg.header, pose=Pose(position=Point(x=float(x), y=float(y), z=float(z[k])),
-                                                                   orientation=yaw_quaternion(yaw))))
+        msg.poses.append(
+            PoseStamped(
+                header=msg.header,
+                pose=Pose(
+                    position=Point(x=float(x), y=float(y), z=float(z[k])), orientation=yaw_quaternion(yaw)
+                ),
+            )
+        )
     return msg
 
 
-def ray_markers(samples: np.ndarray, cost: np.ndarray, safe: np.ndarray | None, chosen: int | None, t: float,
-                terrain: Terrain | None = None) -> MarkerArray:
+def ray_markers(
+    samples: np.ndarray,
+    cost: np.ndarray,
+    safe: np.ndarray | None,
+    chosen: int | None,
+    t: float,
+    terrain: Terrain | None = None,
+) -> MarkerArray:
     """The scanned rays as line strips: green to red by cost, grey off the map, magenta when
     vetoed by the look-ahead, thick for the chosen one."""
     hdr = header(t)
@@ -315,8 +479,15 @@ def ray_markers(samples: np.ndarray, cost: np.ndarray, safe: np.ndarray | None, 
             f = 0.0 if hi <= lo else (cost[k] - lo) / (hi - lo)
             m.color = _color(f, 1.0 - f, 0.0)
         pts = samples[k]
-        z = terrain.height(*np.clip(pts, [terrain.bounds[0], terrain.bounds[2]], [terrain.bounds[1], terrain.bounds[3]]).T) \
-            if terrain is not None else np.zeros(len(pts))
+        z = (
+            terrain.height(
+                *np.clip(
+                    pts, [terrain.bounds[0], terrain.bounds[2]], [terrain.bounds[1], terrain.bounds[3]]
+                ).T
+            )
+            if terrain is not None
+            else np.zeros(len(pts))
+        )
         m.points = [Point(x=float(x), y=float(y), z=float(zz) + 0.02) for (x, y), zz in zip(pts, z)]
         out.append(m)
     return MarkerArray(markers=out)

@@ -5,6 +5,7 @@ builds them into the venv (interfaces/build.py, which needs gcc, g++ and cmake);
 install has tf2_msgs, and colcon builds rocker_bogie_sim_msgs. Where a type is missing the
 nodes leave its topics out and say so once; nothing else depends on them.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -26,5 +27,7 @@ def message_class(msgtype: str):
 def unavailable_reason(msgtype: str) -> str:
     """Why ``msgtype`` cannot be used here, for a log line or a test's skip reason."""
     pkg = msgtype.split("/")[0]
-    return (f"{msgtype} has no Python type support here: {pkg} is not installed (in the venv, make venv builds it "
-            f"with interfaces/build.py, which needs gcc, g++ and cmake)")
+    return (
+        f"{msgtype} has no Python type support here: {pkg} is not installed (in the venv, make venv builds it "
+        f"with interfaces/build.py, which needs gcc, g++ and cmake)"
+    )

@@ -8,6 +8,7 @@ answer any request: a value of an unknown type (rclpy's own service raises Value
 the exception ends ``executor.spin()``), an undeclared or empty name, a wrong type, NaN or
 inf, out of range, read-only. Each malformed request is answered and logged.
 """
+
 from __future__ import annotations
 
 import math
@@ -15,25 +16,51 @@ import time
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
-from rcl_interfaces.srv import (DescribeParameters, GetParameters, GetParameterTypes, ListParameters, SetParameters,
-                                SetParametersAtomically)
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rcl_interfaces.srv import (
+    DescribeParameters,
+    GetParameters,
+    GetParameterTypes,
+    ListParameters,
+    SetParameters,
+    SetParametersAtomically,
+)
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ..errors import RockerBogieError
 
-__all__ = ["Param", "declare_all", "values", "refusal", "refuse_value", "harden_parameter_services",
-           "parameter_from_msg", "start_pose_spec"]
+__all__ = [
+    "Param",
+    "declare_all",
+    "values",
+    "refusal",
+    "refuse_value",
+    "harden_parameter_services",
+    "parameter_from_msg",
+    "start_pose_spec",
+]
 
 #: ParameterType codes and how a refusal names them.
-TYPE_NAMES = {ParameterType.PARAMETER_NOT_SET: "not set", ParameterType.PARAMETER_BOOL: "bool",
-              ParameterType.PARAMETER_INTEGER: "integer", ParameterType.PARAMETER_DOUBLE: "double",
-              ParameterType.PARAMETER_STRING: "string", ParameterType.PARAMETER_BYTE_ARRAY: "byte array",
-              ParameterType.PARAMETER_BOOL_ARRAY: "bool array", ParameterType.PARAMETER_INTEGER_ARRAY: "integer array",
-              ParameterType.PARAMETER_DOUBLE_ARRAY: "double array", ParameterType.PARAMETER_STRING_ARRAY: "string array"}
+TYPE_NAMES = {
+    ParameterType.PARAMETER_NOT_SET: "not set",
+    ParameterType.PARAMETER_BOOL: "bool",
+    ParameterType.PARAMETER_INTEGER: "integer",
+    ParameterType.PARAMETER_DOUBLE: "double",
+    ParameterType.PARAMETER_STRING: "string",
+    ParameterType.PARAMETER_BYTE_ARRAY: "byte array",
+    ParameterType.PARAMETER_BOOL_ARRAY: "bool array",
+    ParameterType.PARAMETER_INTEGER_ARRAY: "integer array",
+    ParameterType.PARAMETER_DOUBLE_ARRAY: "double array",
+    ParameterType.PARAMETER_STRING_ARRAY: "string array",
+}
 
 
 @dataclass(frozen=True)
@@ -59,8 +86,9 @@ def _descriptor(name: str, p: Param) -> ParameterDescriptor:
     return d
 
 
-def declare_all(node: Node, spec: dict[str, Param],
-                check: Callable[[dict[str, Any]], None] | None = None) -> None:
+def declare_all(
+    node: Node, spec: dict[str, Param], check: Callable[[dict[str, Any]], None] | None = None
+) -> None:
     """Declare every parameter of ``spec``; ValueError naming the parameter, its value and
     the allowed range when a given value is out of range, NaN, or fails ``check``.
 
@@ -73,7 +101,9 @@ def declare_all(node: Node, spec: dict[str, Param],
         try:
             node.declare_parameter(name, p.default, _descriptor(name, p))
         except ParameterException as exc:
-            allowed = f"allowed [{p.range[0]:g}, {p.range[1]:g}]" if p.range else f"type {type(p.default).__name__}"
+            allowed = (
+                f"allowed [{p.range[0]:g}, {p.range[1]:g}]" if p.range else f"type {type(p.default).__name__}"
+            )
             raise ValueError(f"parameter '{name}': {exc} ({allowed}; {p.description})") from None
         v = node.get_parameter(name).value
         if isinstance(v, float) and not math.isfinite(v):
@@ -87,7 +117,9 @@ def declare_all(node: Node, spec: dict[str, Param],
     node.add_on_set_parameters_callback(lambda params: _on_set(node, spec, check, params))
 
 
-def _check_reason(node: Node, spec: dict[str, Param], proposed: dict[str, Any], names: list[str], exc: Exception) -> str:
+def _check_reason(
+    node: Node, spec: dict[str, Param], proposed: dict[str, Any], names: list[str], exc: Exception
+) -> str:
     shown = ", ".join(f"'{n}' = {proposed[n]!r}" for n in names)
     allowed = "; ".join(f"{n} {_allowed(node.describe_parameter(n))}" for n in names if node.has_parameter(n))
     return f"parameter {shown}: {exc}" + (f"; allowed: {allowed}" if allowed else "")
@@ -99,26 +131,32 @@ def _on_set(node: Node, spec: dict[str, Param], check, params) -> SetParametersR
     mine = [prm for prm in params if prm.name in spec]
     for prm in mine:
         if isinstance(prm.value, float) and not math.isfinite(prm.value):
-            return SetParametersResult(successful=False, reason=refusal(node, prm) or
-                                       f"parameter '{prm.name}' = {prm.value}: must be finite")
+            return SetParametersResult(
+                successful=False,
+                reason=refusal(node, prm) or f"parameter '{prm.name}' = {prm.value}: must be finite",
+            )
     if check is not None and mine:
         proposed = values(node, spec)
         proposed.update({prm.name: prm.value for prm in mine})
         try:
             check(proposed)
         except (RockerBogieError, ValueError) as exc:
-            return SetParametersResult(successful=False,
-                                       reason=_check_reason(node, spec, proposed, [p.name for p in mine], exc))
+            return SetParametersResult(
+                successful=False, reason=_check_reason(node, spec, proposed, [p.name for p in mine], exc)
+            )
     return SetParametersResult(successful=True)
 
 
 def refuse_value(node: Node, name: str, allowed: Callable[[Any], bool], why: str) -> None:
     """Refuse, at run time, values of a parameter the node did not declare itself (e.g.
     rclpy's ``use_sim_time``) for which ``allowed(value)`` is false, with ``why``."""
+
     def guard(params) -> SetParametersResult:
         for prm in params:
             if prm.name == name and not allowed(prm.value):
-                return SetParametersResult(successful=False, reason=f"parameter '{name}' = {prm.value!r}: {why}")
+                return SetParametersResult(
+                    successful=False, reason=f"parameter '{name}' = {prm.value!r}: {why}"
+                )
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(guard)
@@ -129,6 +167,7 @@ def values(node: Node, spec: Mapping[str, Param]) -> dict[str, Any]:
 
 
 # -- refusals with the reason --------------------------------------------------------------------
+
 
 def _num(v: float) -> str:
     return f"{v:g}" if isinstance(v, float) else str(v)
@@ -174,15 +213,19 @@ def refusal(node: Node, prm: Parameter) -> str | None:
     if d.read_only:
         return f"parameter '{name}' = {_shown(value)}: read-only; allowed: {allowed}"
     if not d.dynamic_typing and prm.type_.value != d.type:
-        return (f"parameter '{name}' = {_shown(value)}: wrong type {TYPE_NAMES.get(prm.type_.value, prm.type_.value)}; "
-                f"allowed: {allowed}")
+        return (
+            f"parameter '{name}' = {_shown(value)}: wrong type {TYPE_NAMES.get(prm.type_.value, prm.type_.value)}; "
+            f"allowed: {allowed}"
+        )
     if isinstance(value, float):
         if not math.isfinite(value):
             return f"parameter '{name}' = {value!r}: must be finite; allowed: {allowed}"
         if d.floating_point_range:
             r = d.floating_point_range[0]
             lo, hi = min(r.from_value, r.to_value), max(r.from_value, r.to_value)
-            edge = math.isclose(value, lo, rel_tol=Node.PARAM_REL_TOL) or math.isclose(value, hi, rel_tol=Node.PARAM_REL_TOL)
+            edge = math.isclose(value, lo, rel_tol=Node.PARAM_REL_TOL) or math.isclose(
+                value, hi, rel_tol=Node.PARAM_REL_TOL
+            )
             if not (edge or lo < value < hi):
                 return f"parameter '{name}' = {value!r}: out of range; allowed: {allowed}"
     if isinstance(value, int) and not isinstance(value, bool) and d.integer_range:
@@ -198,7 +241,10 @@ def parameter_from_msg(msg) -> tuple[Parameter | None, str | None]:
     code = msg.value.type
     if code not in TYPE_NAMES:
         kinds = ", ".join(f"{k} {v}" for k, v in TYPE_NAMES.items())
-        return None, f"parameter '{msg.name}': value type {code} is not a parameter type; allowed types: {kinds}"
+        return (
+            None,
+            f"parameter '{msg.name}': value type {code} is not a parameter type; allowed types: {kinds}",
+        )
     try:
         return Parameter.from_parameter_msg(msg), None
     except (ValueError, TypeError) as exc:
@@ -234,8 +280,10 @@ class _ParameterServices:
         try:
             return self.node.set_parameters_atomically(prms)
         except Exception as exc:  # noqa: BLE001 - whatever rclpy raises, the request is answered
-            return SetParametersResult(successful=False, reason=f"parameter {', '.join(repr(p.name) for p in prms)}: "
-                                                                f"{type(exc).__name__}: {exc}")
+            return SetParametersResult(
+                successful=False,
+                reason=f"parameter {', '.join(repr(p.name) for p in prms)}: {type(exc).__name__}: {exc}",
+            )
 
     def _log_refusals(self, service: str, results: list[SetParametersResult]) -> None:
         refused = [r.reason for r in results if not r.successful]
@@ -251,7 +299,9 @@ class _ParameterServices:
     def set_parameters(self, request, response):
         for msg in request.parameters:
             prm, why = self._convert(msg)
-            response.results.append(SetParametersResult(successful=False, reason=why) if why else self._set([prm]))
+            response.results.append(
+                SetParametersResult(successful=False, reason=why) if why else self._set([prm])
+            )
         self._log_refusals("set_parameters", response.results)
         return response
 
@@ -260,14 +310,18 @@ class _ParameterServices:
         for msg in request.parameters:
             prm, why = self._convert(msg)
             (whys.append(why) if why else prms.append(prm))
-        response.result = SetParametersResult(successful=False, reason=" | ".join(whys)) if whys else self._set(prms)
+        response.result = (
+            SetParametersResult(successful=False, reason=" | ".join(whys)) if whys else self._set(prms)
+        )
         self._log_refusals("set_parameters_atomically", [response.result])
         return response
 
     def _unknown(self, service: str, names) -> list[str]:
         unknown = [n for n in names if not n or not self.node.has_parameter(n)]
         if unknown:
-            self._log(f"{service}: no parameter named {', '.join(repr(n) for n in unknown)}; answered with an empty list")
+            self._log(
+                f"{service}: no parameter named {', '.join(repr(n) for n in unknown)}; answered with an empty list"
+            )
         return unknown
 
     def describe_parameters(self, request, response):
@@ -293,9 +347,14 @@ class _ParameterServices:
         return response
 
 
-_SERVICES = {SetParameters: "set_parameters", SetParametersAtomically: "set_parameters_atomically",
-             DescribeParameters: "describe_parameters", GetParameters: "get_parameters",
-             GetParameterTypes: "get_parameter_types", ListParameters: "list_parameters"}
+_SERVICES = {
+    SetParameters: "set_parameters",
+    SetParametersAtomically: "set_parameters_atomically",
+    DescribeParameters: "describe_parameters",
+    GetParameters: "get_parameters",
+    GetParameterTypes: "get_parameter_types",
+    ListParameters: "list_parameters",
+}
 
 
 def harden_parameter_services(node: Node) -> None:
@@ -313,6 +372,7 @@ def harden_parameter_services(node: Node) -> None:
 
 # -- the simulator's start pose ------------------------------------------------------------------
 
+
 def start_pose_spec(vehicle, terrain, start: Mapping[str, float]):
     """The ``start_x``, ``start_y``, ``start_yaw`` parameters and their check.
 
@@ -326,15 +386,21 @@ def start_pose_spec(vehicle, terrain, start: Mapping[str, float]):
     from ..model.kinematics import configuration_from_pose, forward_kinematics
     from ..model.placement import place
 
-    wc = forward_kinematics(vehicle, configuration_from_pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0])).wheel_centres
+    wc = forward_kinematics(
+        vehicle, configuration_from_pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0])
+    ).wheel_centres
     wc = wc.reshape(-1, 3)
     half = min(float(abs(wc[:, 0]).max()), float(abs(wc[:, 1]).max()))
     x0, x1, y0, y1 = terrain.bounds
     xr = (x0 + half, x1 - half) if x1 - x0 > 2 * half else (x0, x1)
     yr = (y0 + half, y1 - half) if y1 - y0 > 2 * half else (y0, y1)
     spec = {
-        "start_x": Param(float(start.get("x", 0.5 * (x0 + x1))), "start x of the body, m (where the rover can stand)", xr),
-        "start_y": Param(float(start.get("y", 0.5 * (y0 + y1))), "start y of the body, m (where the rover can stand)", yr),
+        "start_x": Param(
+            float(start.get("x", 0.5 * (x0 + x1))), "start x of the body, m (where the rover can stand)", xr
+        ),
+        "start_y": Param(
+            float(start.get("y", 0.5 * (y0 + y1))), "start y of the body, m (where the rover can stand)", yr
+        ),
         "start_yaw": Param(float(start.get("yaw", 0.0)), "start yaw, rad", (-math.pi, math.pi)),
     }
 

@@ -24,6 +24,7 @@ keep working:
 Numbers are SI (the unit is in each key's name); numbers go as text with six significant
 digits.
 """
+
 from __future__ import annotations
 
 import enum
@@ -37,11 +38,22 @@ from std_msgs.msg import Header, String
 from ..errors import ProtocolError
 from ..model.params import WHEEL_NAMES
 
-__all__ = ["PlannerState", "PlannerStatus", "VerdictRow", "verdicts_msg", "verdict_rows", "RoverStatus",
-           "RoverTelemetry", "WheelTelemetry", "Telemetry", "ProtocolError"]
+__all__ = [
+    "PlannerState",
+    "PlannerStatus",
+    "VerdictRow",
+    "verdicts_msg",
+    "verdict_rows",
+    "RoverStatus",
+    "RoverTelemetry",
+    "WheelTelemetry",
+    "Telemetry",
+    "ProtocolError",
+]
 
 
 # -- planner/status ----------------------------------------------------------------------------
+
 
 class PlannerState(enum.Enum):
     """What the path planner is doing; the value is the name its status text starts with."""
@@ -66,8 +78,12 @@ _JOIN = {PlannerState.FOLLOWING: " ", PlannerState.HOMING: " "}
 
 #: Status texts the planner sent before every text began with its state (kept so that bags
 #: recorded then parse): the text's start and the state it meant.
-_LEGACY = (("goal held until", PlannerState.PLANNING), ("goal (", PlannerState.PLANNING),
-           ("traversability answered", PlannerState.STOPPED), ("terrain rejected", PlannerState.IDLE))
+_LEGACY = (
+    ("goal held until", PlannerState.PLANNING),
+    ("goal (", PlannerState.PLANNING),
+    ("traversability answered", PlannerState.STOPPED),
+    ("terrain rejected", PlannerState.IDLE),
+)
 
 
 @dataclass(frozen=True)
@@ -99,7 +115,7 @@ class PlannerStatus:
                 return cls(state)
             join = _JOIN.get(state, ": ")
             if text.startswith(name + join):
-                return cls(state, text[len(name) + len(join):])
+                return cls(state, text[len(name) + len(join) :])
         for start, state in _LEGACY:
             if text.startswith(start):
                 return cls(state, text)
@@ -112,6 +128,7 @@ class PlannerStatus:
 
 
 # -- traversability/verdicts ---------------------------------------------------------------------
+
 
 def _kv(key: str, value: Any) -> KeyValue:
     if isinstance(value, float):
@@ -133,8 +150,15 @@ def _float(values: Mapping[str, str], key: str, where: str, required: bool = Fal
 
 #: The run's figures in a verdict, in the order they are sent (after ok, reason, heading,
 #: target and the start), each a ``VerdictRow`` field of the same name.
-_RUN_KEYS = ("time_s", "energy_J", "distance_m", "max_roll_rad", "max_pitch_rad", "lateral_slip_m",
-             "final_distance_m")
+_RUN_KEYS = (
+    "time_s",
+    "energy_J",
+    "distance_m",
+    "max_roll_rad",
+    "max_pitch_rad",
+    "lateral_slip_m",
+    "final_distance_m",
+)
 _START_KEYS = ("start_x_m", "start_y_m", "start_yaw_rad")
 _WHEN_KEYS = ("start_time_s", "age_s", "wall_s")
 
@@ -174,25 +198,45 @@ class VerdictRow:
     max_steering_rad: tuple[float, ...] | None = None
 
     @classmethod
-    def from_verdict(cls, verdict, heading: float, target: Sequence[float], start=None,
-                     start_time: float | None = None, age: float | None = None,
-                     wall: float | None = None) -> "VerdictRow":
+    def from_verdict(
+        cls,
+        verdict,
+        heading: float,
+        target: Sequence[float],
+        start=None,
+        start_time: float | None = None,
+        age: float | None = None,
+        wall: float | None = None,
+    ) -> "VerdictRow":
         """The row of a model ``lookahead.Verdict`` for the candidate at ``target`` (x, y; m)
         along ``heading`` (rad), with the look-ahead's ``start`` (x, y, yaw), ``start_time`` and
         ``age`` (simulated s) and ``wall`` (s) where given."""
         s = verdict.summary()
         st = [None] * 3 if start is None else [float(v) for v in start[:3]]
-        return cls(ok=bool(verdict.ok), reason=str(verdict.reason), heading_rad=float(heading),
-                   target_x_m=float(target[0]), target_y_m=float(target[1]), start_x_m=st[0], start_y_m=st[1],
-                   start_yaw_rad=st[2], start_time_s=None if start_time is None else float(start_time),
-                   age_s=None if age is None else float(age), wall_s=None if wall is None else float(wall),
-                   **{k: float(s[k]) for k in _RUN_KEYS},
-                   max_steering_rad=tuple(float(a) for a in s["max_steering_rad"]))
+        return cls(
+            ok=bool(verdict.ok),
+            reason=str(verdict.reason),
+            heading_rad=float(heading),
+            target_x_m=float(target[0]),
+            target_y_m=float(target[1]),
+            start_x_m=st[0],
+            start_y_m=st[1],
+            start_yaw_rad=st[2],
+            start_time_s=None if start_time is None else float(start_time),
+            age_s=None if age is None else float(age),
+            wall_s=None if wall is None else float(wall),
+            **{k: float(s[k]) for k in _RUN_KEYS},
+            max_steering_rad=tuple(float(a) for a in s["max_steering_rad"]),
+        )
 
     def to_status(self, k: int) -> DiagnosticStatus:
         """Candidate ``k``'s DiagnosticStatus (fields left None are not sent)."""
-        st = DiagnosticStatus(level=DiagnosticStatus.OK if self.ok else DiagnosticStatus.ERROR, name=f"candidate/{k}",
-                              hardware_id="traversability", message=self.reason)
+        st = DiagnosticStatus(
+            level=DiagnosticStatus.OK if self.ok else DiagnosticStatus.ERROR,
+            name=f"candidate/{k}",
+            hardware_id="traversability",
+            message=self.reason,
+        )
         st.values = [_kv("ok", str(self.ok).lower()), _kv("reason", self.reason)]
         for key in ("heading_rad", "target_x_m", "target_y_m", *_START_KEYS, *_WHEN_KEYS, *_RUN_KEYS):
             value = getattr(self, key)
@@ -213,15 +257,19 @@ class VerdictRow:
             raise ProtocolError(f"{where}: 'ok' = {ok!r}, expected 'true' or 'false'")
         if "reason" not in values:
             raise ProtocolError(f"{where}: no 'reason'")
-        nums = {k: _float(values, k, where) for k in ("heading_rad", "target_x_m", "target_y_m", *_START_KEYS,
-                                                      *_WHEN_KEYS, *_RUN_KEYS)}
+        nums = {
+            k: _float(values, k, where)
+            for k in ("heading_rad", "target_x_m", "target_y_m", *_START_KEYS, *_WHEN_KEYS, *_RUN_KEYS)
+        }
         steer = None
         if "max_steering_rad" in values:
             try:
                 steer = tuple(float(a) for a in values["max_steering_rad"].split(","))
             except ValueError:
-                raise ProtocolError(f"{where}: 'max_steering_rad' = {values['max_steering_rad']!r} is not "
-                                    "comma-separated numbers") from None
+                raise ProtocolError(
+                    f"{where}: 'max_steering_rad' = {values['max_steering_rad']!r} is not "
+                    "comma-separated numbers"
+                ) from None
         return cls(ok=ok == "true", reason=values["reason"], max_steering_rad=steer, **nums)
 
     @property
@@ -248,6 +296,7 @@ def verdict_rows(msg: DiagnosticArray) -> list[VerdictRow]:
 
 # -- telemetry -------------------------------------------------------------------------------------
 
+
 def _values(status) -> dict[str, str]:
     return {kv.key: kv.value for kv in status.values}
 
@@ -273,11 +322,32 @@ class RoverStatus(enum.Enum):
         return self in (RoverStatus.TIPPED, RoverStatus.STALLED, RoverStatus.OFF_MAP)
 
 
-_ROVER_NUMBERS = ("time_s", "speed_mps", "power_W", "work_J", "energy_J", "distance_m", "roll_rad", "pitch_rad")
-_ROVER_OPTIONAL = ("max_roll_rad", "max_pitch_rad", "stability_margin_m", "real_time_factor", "watchdog_stop_time_s",
-                   "watchdog_stop_distance_m")
-_ROVER_COUNTS = ("not_converged_steps", "rate_limited_steps", "received_commands", "rejected_commands",
-                 "dropped_commands", "watchdog_stops")
+_ROVER_NUMBERS = (
+    "time_s",
+    "speed_mps",
+    "power_W",
+    "work_J",
+    "energy_J",
+    "distance_m",
+    "roll_rad",
+    "pitch_rad",
+)
+_ROVER_OPTIONAL = (
+    "max_roll_rad",
+    "max_pitch_rad",
+    "stability_margin_m",
+    "real_time_factor",
+    "watchdog_stop_time_s",
+    "watchdog_stop_distance_m",
+)
+_ROVER_COUNTS = (
+    "not_converged_steps",
+    "rate_limited_steps",
+    "received_commands",
+    "rejected_commands",
+    "dropped_commands",
+    "watchdog_stops",
+)
 
 
 @dataclass(frozen=True)
@@ -328,8 +398,10 @@ class RoverTelemetry:
         try:
             state = RoverStatus(values.get("status"))
         except ValueError:
-            raise ProtocolError(f"{where}: 'status' = {values.get('status')!r}, expected one of "
-                                f"{', '.join(s.value for s in RoverStatus)}") from None
+            raise ProtocolError(
+                f"{where}: 'status' = {values.get('status')!r}, expected one of "
+                f"{', '.join(s.value for s in RoverStatus)}"
+            ) from None
         nums: dict[str, Any] = {k: _float(values, k, where, required=True) for k in _ROVER_NUMBERS}
         for k in _ROVER_NUMBERS:
             if not math.isfinite(nums[k]):
@@ -342,8 +414,18 @@ class RoverTelemetry:
         return cls(status=state, events=events, watchdog=values.get("watchdog"), values=values, **nums)
 
 
-_WHEEL_NUMBERS = ("normal_force_N", "contact_angle_rad", "contact_x_m", "contact_y_m", "contact_z_m",
-                  "tractive_force_N", "sinkage_m", "slip_m", "torque_Nm", "power_W")
+_WHEEL_NUMBERS = (
+    "normal_force_N",
+    "contact_angle_rad",
+    "contact_x_m",
+    "contact_y_m",
+    "contact_z_m",
+    "tractive_force_N",
+    "sinkage_m",
+    "slip_m",
+    "torque_Nm",
+    "power_W",
+)
 
 
 @dataclass(frozen=True)
@@ -397,8 +479,10 @@ class Telemetry:
         rover = RoverTelemetry.from_status(msg.status[0])
         names = [st.name for st in msg.status[1:]]
         if names != [f"wheel/{w}" for w in WHEEL_NAMES]:
-            raise ProtocolError(f"telemetry: statuses {names} after 'rover', expected wheel/<name> for "
-                                f"{', '.join(WHEEL_NAMES)}")
+            raise ProtocolError(
+                f"telemetry: statuses {names} after 'rover', expected wheel/<name> for "
+                f"{', '.join(WHEEL_NAMES)}"
+            )
         wheels = [WheelTelemetry.from_status(st) for st in msg.status[1:]]
         return cls(rover, {w.name: w for w in wheels})
 

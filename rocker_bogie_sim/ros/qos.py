@@ -15,30 +15,70 @@
 * TF: /tf as tf2_ros broadcasts it - RELIABLE, VOLATILE, depth 100 (/tf_static is LATCHED, as
   tf2_ros's static broadcaster offers it).
 """
+
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["LATCHED", "STATE_PUB", "STATE_SUB", "COMMAND", "COMMAND_SUB", "CLOCK", "TF", "to_bag_qos", "from_bag_qos",
-           "subscription_for"]
+__all__ = [
+    "LATCHED",
+    "STATE_PUB",
+    "STATE_SUB",
+    "COMMAND",
+    "COMMAND_SUB",
+    "CLOCK",
+    "TF",
+    "to_bag_qos",
+    "from_bag_qos",
+    "subscription_for",
+]
 
-LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-STATE_PUB = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-STATE_SUB = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.BEST_EFFORT,
-                       durability=DurabilityPolicy.VOLATILE)
-COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.VOLATILE)
-COMMAND_SUB = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
-CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                   durability=DurabilityPolicy.VOLATILE)
-TF = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                durability=DurabilityPolicy.VOLATILE)
+LATCHED = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+STATE_PUB = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+STATE_SUB = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=5,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+COMMAND = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=5,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+COMMAND_SUB = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+CLOCK = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+TF = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 
 # -- bag QoS (v9 metadata dicts) <-> rclpy profiles ----------------------------------------------
+
 
 def to_bag_qos(profile: QoSProfile) -> dict:
     """An rclpy profile (e.g. a publisher's offered QoS) as a v9 metadata mapping."""
@@ -50,18 +90,30 @@ def to_bag_qos(profile: QoSProfile) -> dict:
             return dict(QOS_DEFAULT_DURATION)
         return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
-    return {"history": profile.history.name.lower(), "depth": int(profile.depth),
-            "reliability": profile.reliability.name.lower(), "durability": profile.durability.name.lower(),
-            "deadline": dur(profile.deadline), "lifespan": dur(profile.lifespan),
-            "liveliness": profile.liveliness.name.lower(), "liveliness_lease_duration": dur(profile.liveliness_lease_duration),
-            "avoid_ros_namespace_conventions": bool(profile.avoid_ros_namespace_conventions)}
+    return {
+        "history": profile.history.name.lower(),
+        "depth": int(profile.depth),
+        "reliability": profile.reliability.name.lower(),
+        "durability": profile.durability.name.lower(),
+        "deadline": dur(profile.deadline),
+        "lifespan": dur(profile.lifespan),
+        "liveliness": profile.liveliness.name.lower(),
+        "liveliness_lease_duration": dur(profile.liveliness_lease_duration),
+        "avoid_ros_namespace_conventions": bool(profile.avoid_ros_namespace_conventions),
+    }
 
 
 def from_bag_qos(q: dict) -> QoSProfile:
     """The profile a player offers for a recorded topic (history, depth, reliability, durability)."""
     hist = HistoryPolicy.KEEP_ALL if q.get("history") == "keep_all" else HistoryPolicy.KEEP_LAST
-    rel = ReliabilityPolicy.BEST_EFFORT if q.get("reliability") == "best_effort" else ReliabilityPolicy.RELIABLE
-    dur = DurabilityPolicy.TRANSIENT_LOCAL if q.get("durability") == "transient_local" else DurabilityPolicy.VOLATILE
+    rel = (
+        ReliabilityPolicy.BEST_EFFORT if q.get("reliability") == "best_effort" else ReliabilityPolicy.RELIABLE
+    )
+    dur = (
+        DurabilityPolicy.TRANSIENT_LOCAL
+        if q.get("durability") == "transient_local"
+        else DurabilityPolicy.VOLATILE
+    )
     # A replay faster than real time sends bursts: keep at least 100 messages of history so a
     # recorded depth of 1-10 does not drop messages a reliable subscriber would have had live.
     depth = int(q.get("depth", 10) or 10)
@@ -73,8 +125,14 @@ def from_bag_qos(q: dict) -> QoSProfile:
 def subscription_for(offered: list[QoSProfile]) -> QoSProfile:
     """What a recorder subscribes with to match every publisher (rosbag2's adaptive rule):
     reliable only if all publishers are, transient-local only if all publishers are."""
-    rel = ReliabilityPolicy.RELIABLE if offered and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered) \
+    rel = (
+        ReliabilityPolicy.RELIABLE
+        if offered and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
         else ReliabilityPolicy.BEST_EFFORT
-    dur = DurabilityPolicy.TRANSIENT_LOCAL if offered and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered) \
+    )
+    dur = (
+        DurabilityPolicy.TRANSIENT_LOCAL
+        if offered and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
         else DurabilityPolicy.VOLATILE
+    )
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=rel, durability=dur)

@@ -13,6 +13,7 @@ once: rclpy's SingleThreadedExecutor takes one per wait and rebuilds the wait se
 node's entities for each, which left the simulator unable to take 1 kHz of commands while it
 stepped the model (docs/robustness.md).
 """
+
 from __future__ import annotations
 
 import signal
@@ -23,8 +24,14 @@ from typing import Callable
 
 import rclpy
 from rclpy.exceptions import InvalidHandle
-from rclpy.executors import (ConditionReachedException, ExternalShutdownException, ShutdownException,
-                             SingleThreadedExecutor, TimeoutException, await_or_execute)
+from rclpy.executors import (
+    ConditionReachedException,
+    ExternalShutdownException,
+    ShutdownException,
+    SingleThreadedExecutor,
+    TimeoutException,
+    await_or_execute,
+)
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -97,22 +104,37 @@ class GuardedExecutor(SingleThreadedExecutor):
                     raise
                 except Exception as exc:  # noqa: BLE001 - logged, the next message still runs
                     self._report(exc, sub, None)
+
         return _execute
 
     def _report(self, exc: BaseException, entity, node) -> None:
         self.callback_errors += 1
-        what = (f"subscription '{entity.topic_name}'" if hasattr(entity, "topic_name") else
-                f"service '{entity.srv_name}'" if hasattr(entity, "srv_name") else type(entity).__name__.lower())
+        what = (
+            f"subscription '{entity.topic_name}'"
+            if hasattr(entity, "topic_name")
+            else f"service '{entity.srv_name}'"
+            if hasattr(entity, "srv_name")
+            else type(entity).__name__.lower()
+        )
         now = time.monotonic()
         last, suppressed = self._logged.get(id(entity), (-float("inf"), 0))
         if now - last < ERROR_LOG_PERIOD:
             self._logged[id(entity)] = (last, suppressed + 1)
             return
         self._logged[id(entity)] = (now, 0)
-        detail = "".join(traceback.format_exception(exc)) if last == -float("inf") else f"{type(exc).__name__}: {exc}"
+        detail = (
+            "".join(traceback.format_exception(exc))
+            if last == -float("inf")
+            else f"{type(exc).__name__}: {exc}"
+        )
         more = f" ({suppressed} more since the last report)" if suppressed else ""
-        logger = (node.get_logger() if node is not None else
-                  get_logger(entity.logger_name) if hasattr(entity, "logger_name") else get_logger("executor"))
+        logger = (
+            node.get_logger()
+            if node is not None
+            else get_logger(entity.logger_name)
+            if hasattr(entity, "logger_name")
+            else get_logger("executor")
+        )
         logger.error(f"the callback of {what} raised; dropped it and kept running{more}: {detail}")
 
 
@@ -131,8 +153,10 @@ def _answering(node: Node, name: str, srv_type, callback):
         try:
             return callback(request, response)
         except Exception as exc:  # noqa: BLE001 - any failure is answered, never raised into spin
-            node.get_logger().error(f"service '{name}': request failed, answered with an error: "
-                                    f"{type(exc).__name__}: {exc}", throttle_duration_sec=ERROR_LOG_PERIOD)
+            node.get_logger().error(
+                f"service '{name}': request failed, answered with an error: {type(exc).__name__}: {exc}",
+                throttle_duration_sec=ERROR_LOG_PERIOD,
+            )
             out = srv_type.Response()
             if hasattr(out, "success"):
                 out.success = False
@@ -144,9 +168,12 @@ def _answering(node: Node, name: str, srv_type, callback):
     return answer
 
 
-def run_node(factory: Callable[[], Node], args: list[str] | None = None,
-             done: Callable[[Node], bool] | None = None,
-             progress: Callable[[Node], int] | None = None) -> int:
+def run_node(
+    factory: Callable[[], Node],
+    args: list[str] | None = None,
+    done: Callable[[Node], bool] | None = None,
+    progress: Callable[[Node], int] | None = None,
+) -> int:
     """Run the node made by ``factory`` until shutdown (or until ``done(node)`` holds).
 
     With ``progress`` (a count that grows while the node has work, e.g. messages recorded),

@@ -7,6 +7,7 @@ directions (k the smallest stride that fits, so the cells stay square) plus the 
 column, so the mesh spans the whole map; features narrower than k cells (a vertical step's
 edge, a narrow crevasse) are drawn that much softer.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -52,8 +53,12 @@ def mesh_triangles(terrain: Terrain, max_cells: int = 100) -> tuple[np.ndarray, 
     lo = np.where(sand[..., None], SAND_RAMP[0], ROCK_RAMP[0])
     hi = np.where(sand[..., None], SAND_RAMP[1], ROCK_RAMP[1])
     C = np.concatenate([lo + f[..., None] * (hi - lo), np.ones(h.shape + (1,))], -1)  # (mx, my, 4)
-    a, b, c, d = (slice(None, -1), slice(None, -1)), (slice(1, None), slice(None, -1)), \
-        (slice(1, None), slice(1, None)), (slice(None, -1), slice(1, None))
+    a, b, c, d = (
+        (slice(None, -1), slice(None, -1)),
+        (slice(1, None), slice(None, -1)),
+        (slice(1, None), slice(1, None)),
+        (slice(None, -1), slice(1, None)),
+    )
     tri = [(a, b, c), (a, c, d)]
     verts = np.concatenate([np.stack([P[i], P[j], P[k]], -2).reshape(-1, 3, 3) for i, j, k in tri])
     cols = np.concatenate([np.stack([C[i], C[j], C[k]], -2).reshape(-1, 3, 4) for i, j, k in tri])
@@ -63,9 +68,16 @@ def mesh_triangles(terrain: Terrain, max_cells: int = 100) -> tuple[np.ndarray, 
 def terrain_mesh_marker(terrain: Terrain, t: float = 0.0, max_cells: int = 100) -> Marker:
     """The terrain surface as one TRIANGLE_LIST Marker (ns ``terrain``, id 0) in ``map``."""
     verts, cols = mesh_triangles(terrain, max_cells)
-    m = Marker(header=cv.header(t), ns="terrain", id=0, type=Marker.TRIANGLE_LIST, action=Marker.ADD,
-               pose=Pose(orientation=Quaternion(w=1.0)), scale=Vector3(x=1.0, y=1.0, z=1.0),
-               color=ColorRGBA(r=0.6, g=0.6, b=0.6, a=1.0))
+    m = Marker(
+        header=cv.header(t),
+        ns="terrain",
+        id=0,
+        type=Marker.TRIANGLE_LIST,
+        action=Marker.ADD,
+        pose=Pose(orientation=Quaternion(w=1.0)),
+        scale=Vector3(x=1.0, y=1.0, z=1.0),
+        color=ColorRGBA(r=0.6, g=0.6, b=0.6, a=1.0),
+    )
     m.points = [Point(x=x, y=y, z=z) for x, y, z in verts.reshape(-1, 3).tolist()]
     m.colors = [ColorRGBA(r=r, g=g, b=b, a=a) for r, g, b, a in cols.reshape(-1, 4).tolist()]
     return m

@@ -6,6 +6,7 @@ knows the true pose). The same tree robot_state_publisher would compute from
 tf2_msgs is not among the PyPI ROS wheels: ``make venv`` builds it (interfaces/build.py).
 ``tf_available()`` says whether it imports; the simulator publishes no /tf where it does not.
 """
+
 from __future__ import annotations
 
 import math
@@ -19,7 +20,14 @@ from . import conversions as cv
 from .interfaces import TF_TYPE, message_class
 from .urdf import BASE_LINK, Joint, joint_positions, robot_joints
 
-__all__ = ["tf_available", "axis_angle_quaternion", "odom_transform", "joint_transforms", "state_tf", "static_tf"]
+__all__ = [
+    "tf_available",
+    "axis_angle_quaternion",
+    "odom_transform",
+    "joint_transforms",
+    "state_tf",
+    "static_tf",
+]
 
 
 def tf_available() -> bool:
@@ -28,9 +36,11 @@ def tf_available() -> bool:
 
 
 def _stamped(stamp, parent: str, child: str, p, q: Quaternion) -> TransformStamped:
-    return TransformStamped(header=Header(stamp=stamp, frame_id=parent), child_frame_id=child,
-                            transform=Transform(translation=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
-                                                rotation=q))
+    return TransformStamped(
+        header=Header(stamp=stamp, frame_id=parent),
+        child_frame_id=child,
+        transform=Transform(translation=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])), rotation=q),
+    )
 
 
 def axis_angle_quaternion(axis, angle: float) -> Quaternion:
@@ -42,11 +52,18 @@ def axis_angle_quaternion(axis, angle: float) -> Quaternion:
 def odom_transform(rec: dict, quat: np.ndarray, b: int = 0) -> TransformStamped:
     """odom -> base_link: the body centroid (m) and orientation, as ``odom`` publishes them."""
     q = quat[b]
-    return _stamped(cv.to_stamp(float(rec["time"][b])), cv.ODOM_FRAME, BASE_LINK, (rec["x"][b], rec["y"][b], rec["z"][b]),
-                    Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])))
+    return _stamped(
+        cv.to_stamp(float(rec["time"][b])),
+        cv.ODOM_FRAME,
+        BASE_LINK,
+        (rec["x"][b], rec["y"][b], rec["z"][b]),
+        Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
+    )
 
 
-def joint_transforms(joints: tuple[Joint, ...], positions: dict[str, float], t: float) -> list[TransformStamped]:
+def joint_transforms(
+    joints: tuple[Joint, ...], positions: dict[str, float], t: float
+) -> list[TransformStamped]:
     """parent -> child of every joint at ``positions`` (rad by joint name; mimic joints follow
     their leader), stamped ``t`` (s): the joint's origin, then its rotation about its axis
     (``urdf.joint_transform``, here as a quaternion)."""
@@ -64,11 +81,14 @@ def state_tf(vehicle: VehicleParams | tuple[Joint, ...], rec: dict, quat: np.nda
     TFMessage = message_class(TF_TYPE)
     joints = robot_joints(vehicle) if isinstance(vehicle, VehicleParams) else vehicle
     t = float(rec["time"][b])
-    return TFMessage(transforms=[odom_transform(rec, quat, b)] + joint_transforms(joints, joint_positions(rec, b), t))
+    return TFMessage(
+        transforms=[odom_transform(rec, quat, b)] + joint_transforms(joints, joint_positions(rec, b), t)
+    )
 
 
 def static_tf(t: float = 0.0):
     """The /tf_static message: map -> odom, the identity."""
     TFMessage = message_class(TF_TYPE)
-    return TFMessage(transforms=[_stamped(cv.to_stamp(t), cv.MAP_FRAME, cv.ODOM_FRAME, (0.0, 0.0, 0.0),
-                                          Quaternion(w=1.0))])
+    return TFMessage(
+        transforms=[_stamped(cv.to_stamp(t), cv.MAP_FRAME, cv.ODOM_FRAME, (0.0, 0.0, 0.0), Quaternion(w=1.0))]
+    )

@@ -26,6 +26,7 @@ steering motor on a real bogie does. Wheel centres are exact either way (the joi
 axle); a steered wheel's axle direction differs from the model's by the link's level-frame
 pitch when both are non-zero (at most sin|delta| sin|theta| in its components).
 """
+
 from __future__ import annotations
 
 import math
@@ -38,14 +39,28 @@ import numpy as np
 from ..model.mass import MassProperties, mass_properties
 from ..model.params import WHEEL_NAMES, VehicleParams
 
-__all__ = ["BASE_LINK", "JOINT_NAMES", "Joint", "robot_joints", "robot_urdf", "joint_transform", "link_poses",
-           "joint_positions", "parse_joints", "rpy_matrix"]
+__all__ = [
+    "BASE_LINK",
+    "JOINT_NAMES",
+    "Joint",
+    "robot_joints",
+    "robot_urdf",
+    "joint_transform",
+    "link_poses",
+    "joint_positions",
+    "parse_joints",
+    "rpy_matrix",
+]
 
 BASE_LINK = "base_link"
 SIDES = ("left", "right")
 #: The revolute joints in joint_states order: rockers, bogies, six steering, six wheel spins.
-JOINT_NAMES = (tuple(f"rocker_{s}" for s in SIDES) + tuple(f"bogie_{s}" for s in SIDES)
-               + tuple(f"{w}_steering" for w in WHEEL_NAMES) + tuple(f"{w}_wheel" for w in WHEEL_NAMES))
+JOINT_NAMES = (
+    tuple(f"rocker_{s}" for s in SIDES)
+    + tuple(f"bogie_{s}" for s in SIDES)
+    + tuple(f"{w}_steering" for w in WHEEL_NAMES)
+    + tuple(f"{w}_wheel" for w in WHEEL_NAMES)
+)
 Y_AXIS, Z_AXIS = (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
 #: No rocker stop is modelled; the URDF needs limits for a revolute joint.
 ROCKER_LIMIT = math.pi / 2
@@ -75,15 +90,30 @@ def robot_joints(v: VehicleParams) -> tuple[Joint, ...]:
     rockers, bogies, steering, wheels = [], [], [], []
     for side, sign in zip(SIDES, (1.0, -1.0)):
         rocker, bogie = f"rocker_{side}", f"bogie_{side}"
-        rockers.append(Joint(rocker, BASE_LINK, rocker, "revolute", (0.0, sign * v.half_track, 0.0), Y_AXIS,
-                             -ROCKER_LIMIT, ROCKER_LIMIT, ("rocker_left", -1.0) if side == "right" else None))
-        bogies.append(Joint(bogie, rocker, bogie, "revolute", (v.d1, 0.0, 0.0), Y_AXIS, v.stop_min, v.stop_max))
+        rockers.append(
+            Joint(
+                rocker,
+                BASE_LINK,
+                rocker,
+                "revolute",
+                (0.0, sign * v.half_track, 0.0),
+                Y_AXIS,
+                -ROCKER_LIMIT,
+                ROCKER_LIMIT,
+                ("rocker_left", -1.0) if side == "right" else None,
+            )
+        )
+        bogies.append(
+            Joint(bogie, rocker, bogie, "revolute", (v.d1, 0.0, 0.0), Y_AXIS, v.stop_min, v.stop_max)
+        )
     for w in WHEEL_NAMES:
         position, side = w.split("_")
         parent = f"rocker_{side}" if position == "rear" else f"bogie_{side}"
         x = {"front": v.a, "middle": -v.b, "rear": -v.d2}[position]
         steer = f"{w}_steering"
-        steering.append(Joint(steer, parent, steer, "revolute", (x, 0.0, -v.e), Z_AXIS, -STEERING_LIMIT, STEERING_LIMIT))
+        steering.append(
+            Joint(steer, parent, steer, "revolute", (x, 0.0, -v.e), Z_AXIS, -STEERING_LIMIT, STEERING_LIMIT)
+        )
         wheels.append(Joint(f"{w}_wheel", steer, f"{w}_wheel", "continuous", (0.0, 0.0, 0.0), Y_AXIS))
     joints = tuple(rockers + bogies + steering + wheels)
     assert tuple(j.name for j in joints) == JOINT_NAMES
@@ -91,6 +121,7 @@ def robot_joints(v: VehicleParams) -> tuple[Joint, ...]:
 
 
 # -- kinematics of the tree -----------------------------------------------------------------
+
 
 def _axis_rotation(axis, angle: float) -> np.ndarray:
     """Rotation matrix about a unit ``axis`` by ``angle`` rad (Rodrigues)."""
@@ -102,9 +133,13 @@ def _axis_rotation(axis, angle: float) -> np.ndarray:
 def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """URDF ``rpy`` (fixed-axis roll, pitch, yaw, rad) as a rotation matrix Rz Ry Rx."""
     cr, sr, cp, sp, cy, sy = (f(a) for a in (roll, pitch, yaw) for f in (math.cos, math.sin))
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def joint_transform(joint: Joint, position: float) -> tuple[np.ndarray, np.ndarray]:
@@ -112,7 +147,9 @@ def joint_transform(joint: Joint, position: float) -> tuple[np.ndarray, np.ndarr
     return _axis_rotation(joint.axis, position), np.asarray(joint.xyz, float)
 
 
-def link_poses(joints: tuple[Joint, ...], positions: Mapping[str, float]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def link_poses(
+    joints: tuple[Joint, ...], positions: Mapping[str, float]
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """(R, p) of every link in base_link (m), chaining the joints at ``positions`` (rad by
     joint name; a mimic joint follows its leader)."""
     poses = {BASE_LINK: (np.eye(3), np.zeros(3))}
@@ -132,8 +169,12 @@ def link_poses(joints: tuple[Joint, ...], positions: Mapping[str, float]) -> dic
 def joint_positions(rec: Mapping[str, np.ndarray], b: int = 0) -> dict[str, float]:
     """Joint positions (rad) by name from ``Simulator.record()`` (rover ``b``): what
     joint_states publishes."""
-    out = {"rocker_left": float(rec["rocker_left"][b]), "rocker_right": float(rec["rocker_right"][b]),
-           "bogie_left": float(rec["bogie_left"][b]), "bogie_right": float(rec["bogie_right"][b])}
+    out = {
+        "rocker_left": float(rec["rocker_left"][b]),
+        "rocker_right": float(rec["rocker_right"][b]),
+        "bogie_left": float(rec["bogie_left"][b]),
+        "bogie_right": float(rec["bogie_right"][b]),
+    }
     for k, w in enumerate(WHEEL_NAMES):
         out[f"{w}_steering"] = float(rec["steering"][b, k])
         out[f"{w}_wheel"] = float(rec["wheel_angle"][b, k])
@@ -152,17 +193,28 @@ def parse_joints(xml: str) -> tuple[Joint, ...]:
     for el in ET.fromstring(xml).findall("joint"):
         name, origin = el.get("name"), el.find("origin")
         if any(_floats(origin, "rpy")):
-            raise ValueError(f"joint {name}: origin rpy {origin.get('rpy')!r} is not supported here (only xyz)")
+            raise ValueError(
+                f"joint {name}: origin rpy {origin.get('rpy')!r} is not supported here (only xyz)"
+            )
         lim, mimic = el.find("limit"), el.find("mimic")
-        out.append(Joint(name, el.find("parent").get("link"), el.find("child").get("link"), el.get("type"),
-                         _floats(origin, "xyz"), _floats(el.find("axis"), "xyz", "1 0 0"),
-                         float(lim.get("lower")) if lim is not None else None,
-                         float(lim.get("upper")) if lim is not None else None,
-                         (mimic.get("joint"), float(mimic.get("multiplier", "1"))) if mimic is not None else None))
+        out.append(
+            Joint(
+                name,
+                el.find("parent").get("link"),
+                el.find("child").get("link"),
+                el.get("type"),
+                _floats(origin, "xyz"),
+                _floats(el.find("axis"), "xyz", "1 0 0"),
+                float(lim.get("lower")) if lim is not None else None,
+                float(lim.get("upper")) if lim is not None else None,
+                (mimic.get("joint"), float(mimic.get("multiplier", "1"))) if mimic is not None else None,
+            )
+        )
     return tuple(out)
 
 
 # -- URDF XML ---------------------------------------------------------------------------------
+
 
 def _f(x: float) -> str:
     return repr(float(x))
@@ -180,7 +232,9 @@ def _geometry(parent: ET.Element, shape: str, **size: str) -> None:
     ET.SubElement(ET.SubElement(parent, "geometry"), shape, **size)
 
 
-def _visual(link: ET.Element, shape: str, xyz, rpy, material: str, collision: bool = False, **size: str) -> None:
+def _visual(
+    link: ET.Element, shape: str, xyz, rpy, material: str, collision: bool = False, **size: str
+) -> None:
     for tag in ("visual", "collision") if collision else ("visual",):
         el = ET.SubElement(link, tag)
         _origin(el, xyz, rpy)
@@ -194,8 +248,16 @@ def _inertial(link: ET.Element, mass: float, cg, inertia: np.ndarray) -> None:
     _origin(el, cg)
     ET.SubElement(el, "mass", value=_f(mass))
     I = np.asarray(inertia, float)
-    ET.SubElement(el, "inertia", ixx=_f(I[0, 0]), ixy=_f(I[0, 1]), ixz=_f(I[0, 2]), iyy=_f(I[1, 1]),
-                  iyz=_f(I[1, 2]), izz=_f(I[2, 2]))
+    ET.SubElement(
+        el,
+        "inertia",
+        ixx=_f(I[0, 0]),
+        ixy=_f(I[0, 1]),
+        ixz=_f(I[0, 2]),
+        iyy=_f(I[1, 1]),
+        iyz=_f(I[1, 2]),
+        izz=_f(I[2, 2]),
+    )
 
 
 def _box_member(link: ET.Element, centre, size) -> None:
@@ -210,10 +272,18 @@ def robot_urdf(v: VehicleParams, mass: MassProperties | None = None) -> str:
     the steering and wheel links carry none)."""
     mass = mass or mass_properties(v)
     robot = ET.Element("robot", name=v.name)
-    robot.append(ET.Comment(f" generated by rocker_bogie_sim from vehicle '{v.name}' (SI units, REP-103); "
-                            "joint effort and velocity limits are not modelled (0) "))
-    for name, rgba in (("body", "0.80 0.80 0.80 1"), ("link", "0.20 0.30 0.90 1"), ("tire", "0.10 0.10 0.10 1"),
-                       ("hub", "0.60 0.60 0.60 1")):
+    robot.append(
+        ET.Comment(
+            f" generated by rocker_bogie_sim from vehicle '{v.name}' (SI units, REP-103); "
+            "joint effort and velocity limits are not modelled (0) "
+        )
+    )
+    for name, rgba in (
+        ("body", "0.80 0.80 0.80 1"),
+        ("link", "0.20 0.30 0.90 1"),
+        ("tire", "0.10 0.10 0.10 1"),
+        ("hub", "0.60 0.60 0.60 1"),
+    ):
         ET.SubElement(ET.SubElement(robot, "material", name=name), "color", rgba=rgba)
     body = ET.SubElement(robot, "link", name=BASE_LINK)
     size = (v.body_length, v.body_width, v.body_height)
@@ -234,10 +304,24 @@ def robot_urdf(v: VehicleParams, mass: MassProperties | None = None) -> str:
         ET.SubElement(robot, "link", name=f"{w}_steering")
         wheel = ET.SubElement(robot, "link", name=f"{w}_wheel")
         # a cylinder's axis is its z: turned onto the axle (y) by Rx(pi/2)
-        _visual(wheel, "cylinder", (0.0, 0.0, 0.0), (math.pi / 2, 0.0, 0.0), "tire", collision=True,
-                radius=_f(v.r), length=_f(v.w_t))
-        _visual(wheel, "box", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), "hub",  # a spoke, so the spin shows
-                size=_xyz((1.6 * v.r, 1.02 * v.w_t, 0.15 * v.r)))
+        _visual(
+            wheel,
+            "cylinder",
+            (0.0, 0.0, 0.0),
+            (math.pi / 2, 0.0, 0.0),
+            "tire",
+            collision=True,
+            radius=_f(v.r),
+            length=_f(v.w_t),
+        )
+        _visual(
+            wheel,
+            "box",
+            (0.0, 0.0, 0.0),
+            (0.0, 0.0, 0.0),
+            "hub",  # a spoke, so the spin shows
+            size=_xyz((1.6 * v.r, 1.02 * v.w_t, 0.15 * v.r)),
+        )
     for j in robot_joints(v):
         el = ET.SubElement(robot, "joint", name=j.name, type=j.kind)
         ET.SubElement(el, "parent", link=j.parent)

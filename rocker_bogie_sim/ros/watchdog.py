@@ -4,6 +4,7 @@ becomes zero and the rover brakes. It also measures what that costs: the time an
 distance from the last command to standstill. Plain Python (no rclpy): the simulator node
 feeds it simulated time, the distance driven and the forward speed after every step.
 """
+
 from __future__ import annotations
 
 import math
@@ -61,5 +62,9 @@ class CommandWatchdog:
 
     def telemetry(self) -> dict[str, float | int | str]:
         state = "stopping" if self._measuring else ("braked" if self.braking else "commanded")
-        return {"watchdog": state, "watchdog_stops": self.stops, "watchdog_stop_time_s": self.stop_time,
-                "watchdog_stop_distance_m": self.stop_distance}
+        return {
+            "watchdog": state,
+            "watchdog_stops": self.stops,
+            "watchdog_stop_time_s": self.stop_time,
+            "watchdog_stop_distance_m": self.stop_distance,
+        }

@@ -1,6 +1,7 @@
 """Reports of the design studies: sweep.csv / sweep.json and their plots, a search's plot, and
 compare.md / compare.json with two bar charts (matplotlib, Agg backend; written by
 ``rocker_bogie study ... --out DIR``)."""
+
 from __future__ import annotations
 
 import csv
@@ -17,6 +18,7 @@ def write_sweep(rows: list[dict], out: Path, study: str) -> dict[str, str]:
     """sweep.csv (one row per grid point and size tried), sweep.json, and the plots: max size
     against each swept parameter, efficiency against feature size."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -25,13 +27,40 @@ def write_sweep(rows: list[dict], out: Path, study: str) -> dict[str, str]:
     files = {}
     with (out / "sweep.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(names + ["max_m", "size_m", "outcome", "passed", "sim_time_s", "work_J", "energy_J", "efficiency",
-                            "average_power_W", "max_roll_rad", "max_pitch_rad"])
+        w.writerow(
+            names
+            + [
+                "max_m",
+                "size_m",
+                "outcome",
+                "passed",
+                "sim_time_s",
+                "work_J",
+                "energy_J",
+                "efficiency",
+                "average_power_W",
+                "max_roll_rad",
+                "max_pitch_rad",
+            ]
+        )
         for r in rows:
             for t in r["trials"]:
-                w.writerow([r[n] for n in names] + [r["max_m"], t["size"], t["outcome"], t["passed"], t["sim_time_s"],
-                                                    t["work_J"], t["energy_J"], t["efficiency"], t["average_power_W"],
-                                                    t["max_roll_rad"], t["max_pitch_rad"]])
+                w.writerow(
+                    [r[n] for n in names]
+                    + [
+                        r["max_m"],
+                        t["size"],
+                        t["outcome"],
+                        t["passed"],
+                        t["sim_time_s"],
+                        t["work_J"],
+                        t["energy_J"],
+                        t["efficiency"],
+                        t["average_power_W"],
+                        t["max_roll_rad"],
+                        t["max_pitch_rad"],
+                    ]
+                )
     files["csv"] = str(out / "sweep.csv")
     (out / "sweep.json").write_text(json.dumps(rows, indent=2))
     files["json"] = str(out / "sweep.json")
@@ -43,8 +72,12 @@ def write_sweep(rows: list[dict], out: Path, study: str) -> dict[str, str]:
             groups.setdefault(tuple(r[m] for m in others), []).append(r)
         for key, rs in groups.items():
             rs = sorted(rs, key=lambda r: r[n])
-            ax.plot([r[n] for r in rs], [r["max_m"] if r["max_m"] is not None else math.nan for r in rs], "o-",
-                    label=", ".join(f"{m}={v}" for m, v in zip(others, key)) or None)
+            ax.plot(
+                [r[n] for r in rs],
+                [r["max_m"] if r["max_m"] is not None else math.nan for r in rs],
+                "o-",
+                label=", ".join(f"{m}={v}" for m, v in zip(others, key)) or None,
+            )
         ax.set_xlabel(n)
         ax.set_ylabel(f"max {STUDY_TERRAINS[study][1]} (m)")
         ax.set_title(f"{study}: max {STUDY_TERRAINS[study][1]} against {n}")
@@ -57,7 +90,9 @@ def write_sweep(rows: list[dict], out: Path, study: str) -> dict[str, str]:
         files[f"max_vs_{n}"] = str(out / f"max_vs_{n}.png")
     fig, ax = plt.subplots(figsize=(5, 3.5))
     for r in rows:
-        pts = [(t["size"], t["efficiency"]) for t in r["trials"] if t["passed"] and t["efficiency"] is not None]
+        pts = [
+            (t["size"], t["efficiency"]) for t in r["trials"] if t["passed"] and t["efficiency"] is not None
+        ]
         if pts:
             ax.plot(*zip(*sorted(pts)), "o-", label=", ".join(f"{m}={r[m]}" for m in names))
     ax.set_xlabel(f"{STUDY_TERRAINS[study][1]} (m)")
@@ -75,6 +110,7 @@ def write_sweep(rows: list[dict], out: Path, study: str) -> dict[str, str]:
 def plot_search(result: dict, path: Path) -> Path:
     """Outcome and efficiency at every size tried by one search."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -82,15 +118,26 @@ def plot_search(result: dict, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(6, 3.5))
     ok = [t for t in tr if t["passed"]]
     bad = [t for t in tr if not t["passed"]]
-    ax.plot([t["size"] for t in ok], [t["efficiency"] if t["efficiency"] is not None else 0 for t in ok], "go",
-            label="got over: efficiency")
-    ax.plot([t["size"] for t in bad], [0.0] * len(bad), "rx", label="failed (" + ", ".join(sorted({t['outcome'] for t in bad})) + ")")
+    ax.plot(
+        [t["size"] for t in ok],
+        [t["efficiency"] if t["efficiency"] is not None else 0 for t in ok],
+        "go",
+        label="got over: efficiency",
+    )
+    ax.plot(
+        [t["size"] for t in bad],
+        [0.0] * len(bad),
+        "rx",
+        label="failed (" + ", ".join(sorted({t["outcome"] for t in bad})) + ")",
+    )
     m = result.get(f"max_{result['measure']}_m")
     if m is not None:
         ax.axvline(m, color="k", ls="--", lw=1, label=f"max {m:.2f} m")
     ax.set_xlabel(f"{result['measure']} (m)")
     ax.set_ylabel("efficiency")
-    ax.set_title(f"{result['study']}: {result['vehicle']} on {result['terrain']} ({result['soil'] or 'its soil'})")
+    ax.set_title(
+        f"{result['study']}: {result['vehicle']} on {result['terrain']} ({result['soil'] or 'its soil'})"
+    )
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -102,6 +149,7 @@ def plot_search(result: dict, path: Path) -> Path:
 def write_compare(result: dict, out: Path) -> dict[str, str]:
     """compare.md (the table, with the plots beside it), compare.json and two PNGs."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -111,10 +159,18 @@ def write_compare(result: dict, out: Path) -> dict[str, str]:
     fmt = lambda v, d=2: "-" if v is None else (f"{v:.{d}f}" if isinstance(v, float) else str(v))  # noqa: E731
     law = result.get("traction_law", "optimal")
     touch = "tolerated" if result.get("allow_interference") else "a failure"
-    lines = [f"# {a} against {b}", "", f"Traction split: {law}; the body or a link touching the terrain: {touch}.", "", "![maximum sizes](compare_max.png) ![at half the smaller maximum](compare_half.png)", "",
-             f"| terrain | soil | measure | {a} max (m) | {b} max (m) | change (%) | at half the smaller max: {a} | {b} |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        f"# {a} against {b}",
+        "",
+        f"Traction split: {law}; the body or a link touching the terrain: {touch}.",
+        "",
+        "![maximum sizes](compare_max.png) ![at half the smaller maximum](compare_half.png)",
+        "",
+        f"| terrain | soil | measure | {a} max (m) | {b} max (m) | change (%) | at half the smaller max: {a} | {b} |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for r in rows:
+
         def half(name):
             h = r.get(f"at_half_{name}")
             if not h:
@@ -122,15 +178,22 @@ def write_compare(result: dict, out: Path) -> dict[str, str]:
             key = half_figure(r["terrain"])
             unit = "" if key == "efficiency" else " W"
             return f"{fmt(h[key], 3)}{unit} at {h['size']:.3f} m" + ("" if h["passed"] else " (failed)")
-        lines.append(f"| {r['terrain']} | {r['soil']} | {r['measure']} | {fmt(r['max_' + a])} | {fmt(r['max_' + b])} | "
-                     f"{fmt(r['change_percent'], 1)} | {half(a)} | {half(b)} |")
-    lines += ["", "Efficiency = m_t g (height gained) / energy (terrains I, II); average power = energy / time "
-              "(III and IV, which the rover comes back down, and the crevasses V and VI).",
-              "Generated by `rocker_bogie study compare`."]
+
+        lines.append(
+            f"| {r['terrain']} | {r['soil']} | {r['measure']} | {fmt(r['max_' + a])} | {fmt(r['max_' + b])} | "
+            f"{fmt(r['change_percent'], 1)} | {half(a)} | {half(b)} |"
+        )
+    lines += [
+        "",
+        "Efficiency = m_t g (height gained) / energy (terrains I, II); average power = energy / time "
+        "(III and IV, which the rover comes back down, and the crevasses V and VI).",
+        "Generated by `rocker_bogie study compare`.",
+    ]
     (out / "compare.md").write_text("\n".join(lines) + "\n")
     (out / "compare.json").write_text(json.dumps(result, indent=2))
     labels = [f"{r['terrain'].replace('terrain_', '')}\n{r['soil']}" for r in rows]
     x = list(range(len(rows)))
+
     def half_value(r, name):
         h = r.get(f"at_half_{name}") or {}
         return h.get(half_figure(r["terrain"]))
@@ -148,5 +211,9 @@ def write_compare(result: dict, out: Path) -> dict[str, str]:
 
     bars(out / "compare_max.png", lambda r, name: r[f"max_{name}"], "max height / depth (m)")
     bars(out / "compare_half.png", half_value, "efficiency (I, II) / average power W (III-VI)")
-    return {"markdown": str(out / "compare.md"), "json": str(out / "compare.json"),
-            "max_plot": str(out / "compare_max.png"), "half_plot": str(out / "compare_half.png")}
+    return {
+        "markdown": str(out / "compare.md"),
+        "json": str(out / "compare.json"),
+        "max_plot": str(out / "compare_max.png"),
+        "half_plot": str(out / "compare_half.png"),
+    }

@@ -10,6 +10,7 @@ distributed cluster, with a progress bar (the files they write: studies/report.p
 Every trial is a pure function of its inputs, and searches ask for the same trials whatever
 runs them, so serial, local-parallel and cluster runs give the same numbers.
 """
+
 from __future__ import annotations
 
 import os
@@ -19,13 +20,35 @@ from typing import Any, Sequence
 
 from ..errors import ParameterError, RockerBogieError
 from ..model.params import VehicleParams, load_vehicle
-from .trials import (SearchSpec, Trial, crevasse_stances, drive_all, parse_grid, run_trial, search, sweep_grid,
-                            vehicle_with)
+from .trials import (
+    SearchSpec,
+    Trial,
+    crevasse_stances,
+    drive_all,
+    parse_grid,
+    run_trial,
+    search,
+    sweep_grid,
+    vehicle_with,
+)
 
-__all__ = ["Runner", "climb_like", "sweep", "compare", "half_figure", "STUDY_TERRAINS", "COMPARE_CASES", "HALF_FIGURE"]
+__all__ = [
+    "Runner",
+    "climb_like",
+    "sweep",
+    "compare",
+    "half_figure",
+    "STUDY_TERRAINS",
+    "COMPARE_CASES",
+    "HALF_FIGURE",
+]
 
 #: The default terrain and what "size" means for each study.
-STUDY_TERRAINS = {"climb": ("terrain_I", "height"), "crevasse": ("terrain_V", "depth"), "tip": ("hill_one_side", "height")}
+STUDY_TERRAINS = {
+    "climb": ("terrain_I", "height"),
+    "crevasse": ("terrain_V", "depth"),
+    "tip": ("hill_one_side", "height"),
+}
 
 
 class Runner:
@@ -53,7 +76,9 @@ class Runner:
             try:
                 self._client = Client(self.scheduler, timeout=30)
             except (OSError, TimeoutError) as exc:
-                raise RockerBogieError(f"cannot reach the Dask scheduler at {self.scheduler}: {exc}") from None
+                raise RockerBogieError(
+                    f"cannot reach the Dask scheduler at {self.scheduler}: {exc}"
+                ) from None
         elif self.jobs > 1:
             self._pool = ProcessPoolExecutor(max_workers=self.jobs)
         return self
@@ -70,13 +95,16 @@ class Runner:
         self.done += 1
         if self.progress:
             pct = int(100 * self.done / max(self.total, 1))
-            sys.stderr.write(f"\r[{'#' * (pct // 4):<25s}] {self.done} trials done ({self.total} asked so far)")
+            sys.stderr.write(
+                f"\r[{'#' * (pct // 4):<25s}] {self.done} trials done ({self.total} asked so far)"
+            )
             sys.stderr.flush()
 
     def map(self, trials: list[Trial]) -> list[dict]:
         self.total += len(trials)
         if self._client is not None:
             from distributed import as_completed
+
             futures = self._client.map(run_trial, trials, pure=True)
             for _ in as_completed(futures):
                 self._tick()
@@ -95,8 +123,9 @@ class Runner:
         return out
 
 
-def _vehicle(name: str, sets: dict[str, Any], gravity: float | None, stops: float | None, track: float | None
-             ) -> VehicleParams:
+def _vehicle(
+    name: str, sets: dict[str, Any], gravity: float | None, stops: float | None, track: float | None
+) -> VehicleParams:
     over = dict(sets)
     if gravity is not None:
         over["g"] = gravity
@@ -108,12 +137,26 @@ def _vehicle(name: str, sets: dict[str, Any], gravity: float | None, stops: floa
     return v
 
 
-def climb_like(study: str, *, vehicle: str = "rocky3", terrain: str | None = None, soil: str | None = None,
-               gravity: float | None = None, stops: float | None = None, track: float | None = None,
-               sets: dict[str, Any] | None = None, spec: SearchSpec | None = None, vary: str = "depth",
-               width: float | None = None, depth: float | None = None, hold_yaw: bool = False,
-               max_time: float = 150.0, traction_law: str = "optimal", allow_interference: bool = False,
-               runner: Runner | None = None) -> dict[str, Any]:
+def climb_like(
+    study: str,
+    *,
+    vehicle: str = "rocky3",
+    terrain: str | None = None,
+    soil: str | None = None,
+    gravity: float | None = None,
+    stops: float | None = None,
+    track: float | None = None,
+    sets: dict[str, Any] | None = None,
+    spec: SearchSpec | None = None,
+    vary: str = "depth",
+    width: float | None = None,
+    depth: float | None = None,
+    hold_yaw: bool = False,
+    max_time: float = 150.0,
+    traction_law: str = "optimal",
+    allow_interference: bool = False,
+    runner: Runner | None = None,
+) -> dict[str, Any]:
     """One search (climb, crevasse or tip): the largest feature size that passes, to the
     search's resolution, with every trial's outcome, time, work and efficiency
     (``traction_law`` and ``allow_interference``: see ``trials.Trial``)."""
@@ -122,8 +165,17 @@ def climb_like(study: str, *, vehicle: str = "rocky3", terrain: str | None = Non
     v = _vehicle(vehicle, sets or {}, gravity, stops, track)
     terrain = terrain or STUDY_TERRAINS[study][0]
     measure = STUDY_TERRAINS[study][1]
-    base = Trial(v, terrain, None, soil=soil, width=width, hold_yaw=hold_yaw, max_time=max_time,
-                 traction_law=traction_law, allow_interference=allow_interference)
+    base = Trial(
+        v,
+        terrain,
+        None,
+        soil=soil,
+        width=width,
+        hold_yaw=hold_yaw,
+        max_time=max_time,
+        traction_law=traction_law,
+        allow_interference=allow_interference,
+    )
     spec = spec or SearchSpec()
     if study == "crevasse" and vary == "width":
         # The width is searched through the trial's ``width``; the depth stays fixed.
@@ -135,11 +187,24 @@ def climb_like(study: str, *, vehicle: str = "rocky3", terrain: str | None = Non
         gen = search(base, spec)
     runner = runner or Runner(jobs=1)
     (res,) = drive_all([gen], runner.map)
-    out = {"study": study, "vehicle": v.name, "terrain": terrain, "soil": soil, "measure": measure,
-           f"max_{measure}_m": res["max"], "resolution_m": spec.resolution, "monotone": res["monotone"],
-           "note": res["note"], "hold_yaw": hold_yaw, "traction_law": traction_law,
-           "allow_interference": allow_interference, "gravity": v.g, "stops": [v.stop_min, v.stop_max],
-           "track": v.track, "trials": res["trials"]}
+    out = {
+        "study": study,
+        "vehicle": v.name,
+        "terrain": terrain,
+        "soil": soil,
+        "measure": measure,
+        f"max_{measure}_m": res["max"],
+        "resolution_m": spec.resolution,
+        "monotone": res["monotone"],
+        "note": res["note"],
+        "hold_yaw": hold_yaw,
+        "traction_law": traction_law,
+        "allow_interference": allow_interference,
+        "gravity": v.g,
+        "stops": [v.stop_min, v.stop_max],
+        "track": v.track,
+        "trials": res["trials"],
+    }
     if study == "crevasse":
         # Whether the rover can stand on two wheel pairs, links at their stops, while the third
         # hangs over a gap wider than the tire (decides crossing at depths below the drops).
@@ -150,6 +215,7 @@ def climb_like(study: str, *, vehicle: str = "rocky3", terrain: str | None = Non
 def _width_search(base: Trial, spec: SearchSpec, depth: float | None):
     """``search`` over the crevasse width at a fixed depth: sizes become widths."""
     import dataclasses
+
     inner = search(dataclasses.replace(base, size=depth), spec)
     trials = next(inner)
     try:
@@ -163,10 +229,20 @@ def _width_search(base: Trial, spec: SearchSpec, depth: float | None):
         return stop.value
 
 
-def sweep(study: str, grid_items: Sequence[str], *, vehicle: str = "rocky3", terrain: str | None = None,
-          soil: str | None = None, spec: SearchSpec | None = None, hold_yaw: bool = False, max_time: float = 150.0,
-          traction_law: str = "optimal", allow_interference: bool = False,
-          runner: Runner | None = None) -> list[dict[str, Any]]:
+def sweep(
+    study: str,
+    grid_items: Sequence[str],
+    *,
+    vehicle: str = "rocky3",
+    terrain: str | None = None,
+    soil: str | None = None,
+    spec: SearchSpec | None = None,
+    hold_yaw: bool = False,
+    max_time: float = 150.0,
+    traction_law: str = "optimal",
+    allow_interference: bool = False,
+    runner: Runner | None = None,
+) -> list[dict[str, Any]]:
     """The study at every point of the grid; one row per point: the swept values, the max
     size and the efficiency / average power at every size tried."""
     if study not in STUDY_TERRAINS:
@@ -177,8 +253,17 @@ def sweep(study: str, grid_items: Sequence[str], *, vehicle: str = "rocky3", ter
     gens, meta = [], []
     for pt in points:
         v, s = vehicle_with(base_v, pt)
-        t = Trial(v, terrain or STUDY_TERRAINS[study][0], None, soil=s or soil, hold_yaw=hold_yaw, max_time=max_time,
-                  traction_law=traction_law, allow_interference=allow_interference, tag=tuple(sorted(pt.items())))
+        t = Trial(
+            v,
+            terrain or STUDY_TERRAINS[study][0],
+            None,
+            soil=s or soil,
+            hold_yaw=hold_yaw,
+            max_time=max_time,
+            traction_law=traction_law,
+            allow_interference=allow_interference,
+            tag=tuple(sorted(pt.items())),
+        )
         gens.append(search(t, spec or SearchSpec()))
         meta.append(pt)
     runner = runner or Runner(jobs=1)
@@ -189,8 +274,14 @@ def sweep(study: str, grid_items: Sequence[str], *, vehicle: str = "rocky3", ter
     return rows
 
 
-COMPARE_CASES = [("terrain_I", "climb"), ("terrain_II", "climb"), ("terrain_III", "climb"), ("terrain_IV", "climb"),
-                 ("terrain_V", "crevasse"), ("terrain_VI", "crevasse")]
+COMPARE_CASES = [
+    ("terrain_I", "climb"),
+    ("terrain_II", "climb"),
+    ("terrain_III", "climb"),
+    ("terrain_IV", "climb"),
+    ("terrain_V", "crevasse"),
+    ("terrain_VI", "crevasse"),
+]
 #: What compare reports at half the smaller maximum: the efficiency m_t g (height gained) /
 #: energy where the rover ends higher (the ramps I and II); where it comes back down (III, IV)
 #: or crosses a crevasse (V, VI) the height gained is ~0 and the average power (energy / time) says more.
@@ -202,9 +293,17 @@ def half_figure(terrain: str) -> str:
     return HALF_FIGURE.get(terrain, "average_power_W")
 
 
-def compare(vehicles: Sequence[str], *, terrains: Sequence[str] | None = None, soils: Sequence[str] = ("rock", "sand"),
-            spec: SearchSpec | None = None, max_time: float = 150.0, traction_law: str = "optimal",
-            allow_interference: bool = False, runner: Runner | None = None) -> dict[str, Any]:
+def compare(
+    vehicles: Sequence[str],
+    *,
+    terrains: Sequence[str] | None = None,
+    soils: Sequence[str] = ("rock", "sand"),
+    spec: SearchSpec | None = None,
+    max_time: float = 150.0,
+    traction_law: str = "optimal",
+    allow_interference: bool = False,
+    runner: Runner | None = None,
+) -> dict[str, Any]:
     """Two designs over terrains I-VI on rock and sand: the max height or depth of each, the
     change in percent, and the efficiency (ramps I, II) or average power (III-VI, see
     ``HALF_FIGURE``) of both at half the smaller maximum."""
@@ -219,8 +318,20 @@ def compare(vehicles: Sequence[str], *, terrains: Sequence[str] | None = None, s
     for terr, study in cases:
         for soil in soils:
             for v in vs:
-                gens.append(search(Trial(v, terr, None, soil=soil, max_time=max_time, traction_law=traction_law,
-                                         allow_interference=allow_interference), spec or SearchSpec()))
+                gens.append(
+                    search(
+                        Trial(
+                            v,
+                            terr,
+                            None,
+                            soil=soil,
+                            max_time=max_time,
+                            traction_law=traction_law,
+                            allow_interference=allow_interference,
+                        ),
+                        spec or SearchSpec(),
+                    )
+                )
                 keys.append((terr, study, soil, v.name))
     res = dict(zip(keys, drive_all(gens, runner.map)))
     # both designs at half the smaller maximum
@@ -231,22 +342,41 @@ def compare(vehicles: Sequence[str], *, terrains: Sequence[str] | None = None, s
             if all(m is not None for m in ms):
                 h = round(0.5 * min(ms), 4)
                 for v in vs:
-                    half_trials.append(Trial(v, terr, h, soil=soil, max_time=max_time, traction_law=traction_law,
-                                             allow_interference=allow_interference))
+                    half_trials.append(
+                        Trial(
+                            v,
+                            terr,
+                            h,
+                            soil=soil,
+                            max_time=max_time,
+                            traction_law=traction_law,
+                            allow_interference=allow_interference,
+                        )
+                    )
                     half_keys.append((terr, study, soil, v.name, h))
     half = dict(zip(half_keys, runner.map(half_trials))) if half_trials else {}
     rows = []
     for terr, study in cases:
         for soil in soils:
             a, b = (res[(terr, study, soil, v.name)]["max"] for v in vs)
-            row = {"terrain": terr, "study": study, "soil": soil, "measure": STUDY_TERRAINS[study][1],
-                   f"max_{vs[0].name}": a, f"max_{vs[1].name}": b,
-                   "change_percent": (100.0 * (b - a) / a) if a and b is not None else None}
+            row = {
+                "terrain": terr,
+                "study": study,
+                "soil": soil,
+                "measure": STUDY_TERRAINS[study][1],
+                f"max_{vs[0].name}": a,
+                f"max_{vs[1].name}": b,
+                "change_percent": (100.0 * (b - a) / a) if a and b is not None else None,
+            }
             for k, v in half.items():
                 if k[:3] == (terr, study, soil):
                     key = half_figure(terr)
                     row[f"at_half_{k[3]}"] = {"size": k[4], "passed": v["passed"], key: v[key]}
             rows.append(row)
-    return {"vehicles": [v.name for v in vs], "traction_law": traction_law, "allow_interference": allow_interference,
-            "rows": rows,
-            "searches": {"/".join(k): r for k, r in res.items()}}
+    return {
+        "vehicles": [v.name for v in vs],
+        "traction_law": traction_law,
+        "allow_interference": allow_interference,
+        "rows": rows,
+        "searches": {"/".join(k): r for k, r in res.items()},
+    }

@@ -12,6 +12,7 @@ are generators that yield lists of trials and receive their results, so any numb
 run together and the driver can farm every round out to processes or a cluster; the result
 does not depend on how the trials were run.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -29,12 +30,38 @@ from ..model.params import ControllerParams, VehicleParams
 from ..model.simulator import RUNNING, Simulator
 from ..model.terrain import load_terrain
 
-__all__ = ["Trial", "run_trial", "SearchSpec", "search", "drive_all", "SWEEPABLE", "sweep_grid", "parse_grid",
-           "vehicle_with", "crevasse_stances"]
+__all__ = [
+    "Trial",
+    "run_trial",
+    "SearchSpec",
+    "search",
+    "drive_all",
+    "SWEEPABLE",
+    "sweep_grid",
+    "parse_grid",
+    "vehicle_with",
+    "crevasse_stances",
+]
 
 #: Parameters a sweep may vary: VehicleParams fields, plus ``stops`` (symmetric +/- rad) and
 #: ``soil`` (rock | sand).
-SWEEPABLE = ("a", "b", "d1", "d2", "e", "r", "w_t", "track", "m_B", "m_w", "g", "k_w", "tire_travel", "stops", "soil")
+SWEEPABLE = (
+    "a",
+    "b",
+    "d1",
+    "d2",
+    "e",
+    "r",
+    "w_t",
+    "track",
+    "m_B",
+    "m_w",
+    "g",
+    "k_w",
+    "tire_travel",
+    "stops",
+    "soil",
+)
 
 
 @dataclass(frozen=True)
@@ -103,13 +130,15 @@ def crevasse_stances(p: VehicleParams) -> dict[str, Any]:
     names = ("front", "middle", "rear")
 
     def geometry(pitch: float, bogie: float):
-        kin = forward_kinematics(p, Configuration.make(x=np.zeros(1), pitch=pitch, bogie_left=bogie,
-                                                       bogie_right=bogie), mass)
+        kin = forward_kinematics(
+            p, Configuration.make(x=np.zeros(1), pitch=pitch, bogie_left=bogie, bogie_right=bogie), mass
+        )
         cg = mass.centre_of_gravity(kin)[0]
         return kin.wheel_centres[0, :3], cg  # left side; the sides are symmetric
 
     def level_pitch(i: int, j: int, bogie: float) -> float | None:
         """Body pitch (rad) at which axles i and j stand level, by bisection; None if none."""
+
         def f(pitch):
             w = geometry(pitch, bogie)[0]
             return w[i, 2] - w[j, 2]
@@ -141,9 +170,16 @@ def crevasse_stances(p: VehicleParams) -> dict[str, Any]:
                 continue  # the other stop raises this wheel (or lowers it less)
             ax = (float(w[i, 0]), float(w[j, 0]))
             margin = min(max(ax) - float(cg[0]), float(cg[0]) - min(ax))
-            best = {"stands_on": f"{names[i]}+{names[j]}", "bogie_rad": float(bogie), "pitch_rad": float(pitch),
-                    "drop_m": drop, "cg_x_m": float(cg[0]), "axles_x_m": list(ax), "margin_m": float(margin),
-                    "stands": bool(margin > 0.0)}
+            best = {
+                "stands_on": f"{names[i]}+{names[j]}",
+                "bogie_rad": float(bogie),
+                "pitch_rad": float(pitch),
+                "drop_m": drop,
+                "cg_x_m": float(cg[0]),
+                "axles_x_m": list(ax),
+                "margin_m": float(margin),
+                "stands": bool(margin > 0.0),
+            }
         out[hang] = best
     w0, cg0 = geometry(0.0, 0.0)
     out["rest"] = {"cg_x_m": float(cg0[0]), "axles_x_m": dict(zip(names, (float(x) for x in w0[:, 0])))}
@@ -157,7 +193,9 @@ def run_trial(trial: Trial) -> dict[str, Any]:
     extent = terrain.scenario.get("main_feature_extent")
     start = dict(terrain.scenario.get("start", {}))
     if extent is None or "x" not in start:
-        raise ParameterError("terrain", trial.terrain, "a study needs a specified terrain with a main feature and a start")
+        raise ParameterError(
+            "terrain", trial.terrain, "a study needs a specified terrain with a main feature and a start"
+        )
     x_end = float(extent[1])
     p = trial.vehicle
     ax = p.nominal_axles_x
@@ -180,18 +218,37 @@ def run_trial(trial: Trial) -> dict[str, Any]:
     if passed and touched and not trial.allow_interference:
         passed, outcome = False, "interference"
     else:
-        outcome = "passed" if passed else (s["outcome"] if s["outcome"] not in ("reached", "halted") else "not_past")
+        outcome = (
+            "passed"
+            if passed
+            else (s["outcome"] if s["outcome"] not in ("reached", "halted") else "not_past")
+        )
     t = s["sim_time_s"]
     return {
-        "size": trial.size, "width": trial.width, "soil": trial.soil or terrain.soils[int(terrain.soil_index[0, 0])].name,
-        "passed": passed, "outcome": outcome, "sim_time_s": t, "distance_m": s["distance_m"], "work_J": s["work_J"],
-        "energy_J": s["energy_J"], "height_gain_m": s["height_gain_m"], "efficiency": s["efficiency"],
-        "average_power_W": s["energy_J"] / t if t > 0 else None, "max_roll_rad": s["max_roll_rad"],
-        "max_pitch_rad": s["max_pitch_rad"], "stop_hit_steps": s["stop_hits"]["steps"],
-        "not_converged_steps": s["not_converged_steps"], "rate_limited_steps": s["rate_limited_steps"],
-        "traction_law": trial.traction_law, "traction_limit": s["traction_limit"], "stall_rests": s["stall_rests"],
-        "traction_limited_steps": s["traction_limited_steps"], "resistance_work_J": s["resistance_work_J"],
-        "climb_efficiency": s["climb_efficiency"], "interference": s["interference"],
+        "size": trial.size,
+        "width": trial.width,
+        "soil": trial.soil or terrain.soils[int(terrain.soil_index[0, 0])].name,
+        "passed": passed,
+        "outcome": outcome,
+        "sim_time_s": t,
+        "distance_m": s["distance_m"],
+        "work_J": s["work_J"],
+        "energy_J": s["energy_J"],
+        "height_gain_m": s["height_gain_m"],
+        "efficiency": s["efficiency"],
+        "average_power_W": s["energy_J"] / t if t > 0 else None,
+        "max_roll_rad": s["max_roll_rad"],
+        "max_pitch_rad": s["max_pitch_rad"],
+        "stop_hit_steps": s["stop_hits"]["steps"],
+        "not_converged_steps": s["not_converged_steps"],
+        "rate_limited_steps": s["rate_limited_steps"],
+        "traction_law": trial.traction_law,
+        "traction_limit": s["traction_limit"],
+        "stall_rests": s["stall_rests"],
+        "traction_limited_steps": s["traction_limited_steps"],
+        "resistance_work_J": s["resistance_work_J"],
+        "climb_efficiency": s["climb_efficiency"],
+        "interference": s["interference"],
         "tag": list(trial.tag),
     }
 
@@ -271,7 +328,7 @@ def drive_all(searches: Sequence[Generator], mapper: Callable[[list[Trial]], lis
         pos, nxt = 0, {}
         for k in keys:
             n = len(pending[k])
-            part, pos = res[pos:pos + n], pos + n
+            part, pos = res[pos : pos + n], pos + n
             try:
                 nxt[k] = searches[k].send(part)
             except StopIteration as stop:

@@ -15,26 +15,61 @@ Installing the package registers a pytest plugin (entry point ``pytest11``,
 Everything here is importable for use without the fixtures; names load on first use, so
 importing the plugin costs a pytest session that uses none of it nothing (no rclpy).
 """
+
 from __future__ import annotations
 
 import importlib
 
 __all__ = [
-    "RosHarness", "MessageLog", "RoverSim", "InProcessRoverSim", "ProcessRoverSim", "RoverPose", "JointReading",
-    "start_rover_sim", "MODES", "EVENT_NAMES", "HarnessError", "WaitTimeout", "reserved_domain", "LOCALHOST_ENV",
-    "node_executable", "NodeProcess", "spdp_locators", "process_sockets", "host_addresses", "is_local",
-    "multicast_ports", "Locator", "Socket",
+    "RosHarness",
+    "MessageLog",
+    "RoverSim",
+    "InProcessRoverSim",
+    "ProcessRoverSim",
+    "RoverPose",
+    "JointReading",
+    "start_rover_sim",
+    "MODES",
+    "EVENT_NAMES",
+    "HarnessError",
+    "WaitTimeout",
+    "reserved_domain",
+    "LOCALHOST_ENV",
+    "node_executable",
+    "NodeProcess",
+    "spdp_locators",
+    "process_sockets",
+    "host_addresses",
+    "is_local",
+    "multicast_ports",
+    "Locator",
+    "Socket",
 ]
 
 _WHERE = {
-    "RosHarness": "harness", "MessageLog": "harness",
-    "RoverSim": "rover", "InProcessRoverSim": "rover", "ProcessRoverSim": "rover", "RoverPose": "rover",
-    "JointReading": "rover", "start_rover_sim": "rover", "MODES": "rover", "EVENT_NAMES": "rover",
-    "HarnessError": "errors", "WaitTimeout": "errors",
-    "reserved_domain": "domain", "LOCALHOST_ENV": "domain",
-    "node_executable": "process", "NodeProcess": "process",
-    "spdp_locators": "network", "process_sockets": "network", "host_addresses": "network", "is_local": "network",
-    "multicast_ports": "network", "Locator": "network", "Socket": "network",
+    "RosHarness": "harness",
+    "MessageLog": "harness",
+    "RoverSim": "rover",
+    "InProcessRoverSim": "rover",
+    "ProcessRoverSim": "rover",
+    "RoverPose": "rover",
+    "JointReading": "rover",
+    "start_rover_sim": "rover",
+    "MODES": "rover",
+    "EVENT_NAMES": "rover",
+    "HarnessError": "errors",
+    "WaitTimeout": "errors",
+    "reserved_domain": "domain",
+    "LOCALHOST_ENV": "domain",
+    "node_executable": "process",
+    "NodeProcess": "process",
+    "spdp_locators": "network",
+    "process_sockets": "network",
+    "host_addresses": "network",
+    "is_local": "network",
+    "multicast_ports": "network",
+    "Locator": "network",
+    "Socket": "network",
 }
 
 

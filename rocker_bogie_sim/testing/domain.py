@@ -2,6 +2,7 @@
 
 No rclpy here: the variables must be in place before the first rclpy context exists.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -28,8 +29,10 @@ def reserved_domain() -> Iterator[int]:
     try:
         from domain_coordinator import domain_id
     except ImportError:
-        raise HarnessError("ros_domain needs the domain_coordinator package: pip install "
-                           "ros-jazzy-domain-coordinator, or apt install ros-jazzy-domain-coordinator") from None
+        raise HarnessError(
+            "ros_domain needs the domain_coordinator package: pip install "
+            "ros-jazzy-domain-coordinator, or apt install ros-jazzy-domain-coordinator"
+        ) from None
     names = ("ROS_DOMAIN_ID", *LOCALHOST_ENV, *REMOVED_ENV)
     saved = {k: os.environ.get(k) for k in names}
     with domain_id() as did:

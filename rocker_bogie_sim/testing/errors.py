@@ -1,4 +1,5 @@
 """The two ways the harness fails a test: bad use, and a bounded wait that ran out."""
+
 from __future__ import annotations
 
 from ..errors import RockerBogieError

@@ -6,6 +6,7 @@ SingleThreadedExecutor on it, nodes made with that context and a namespace uniqu
 and teardown that destroys every node, shuts the executor down and the context. Waits spin in
 short slices until a predicate holds or a monotonic deadline passes; never a bare sleep.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -27,8 +28,12 @@ __all__ = ["RosHarness", "MessageLog", "message_type", "describe_message"]
 _ns_counter = itertools.count()
 
 #: How a probe subscribes when the topic has no publisher yet: reliable, volatile, deep.
-PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
+PROBE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 
 def message_type(msg_type: type | str) -> type:
@@ -60,8 +65,14 @@ def describe_message(msg: Any, limit: int = 300) -> str:
 class MessageLog:
     """Every message a probe subscription received on one topic, with a count."""
 
-    def __init__(self, harness: "RosHarness", topic: str, msg_type: type | str, qos: QoSProfile | None = None,
-                 keep: int = 100):
+    def __init__(
+        self,
+        harness: "RosHarness",
+        topic: str,
+        msg_type: type | str,
+        qos: QoSProfile | None = None,
+        keep: int = 100,
+    ):
         self.harness = harness
         self.cls = message_type(msg_type)
         probe = harness.probe
@@ -69,7 +80,9 @@ class MessageLog:
         self.messages: list[Any] = []
         self.count = 0
         self.keep = keep
-        self.subscription = probe.create_subscription(self.cls, self.topic, self._take, qos or self._matching_qos())
+        self.subscription = probe.create_subscription(
+            self.cls, self.topic, self._take, qos or self._matching_qos()
+        )
 
     def _matching_qos(self) -> QoSProfile:
         """rosbag2's rule: reliable and transient-local only when every publisher offers it, so
@@ -77,10 +90,16 @@ class MessageLog:
         offered = [p.qos_profile for p in self.harness.probe.get_publishers_info_by_topic(self.topic)]
         if not offered:
             return PROBE_QOS
-        rel = ReliabilityPolicy.RELIABLE if all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered) \
+        rel = (
+            ReliabilityPolicy.RELIABLE
+            if all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
             else ReliabilityPolicy.BEST_EFFORT
-        dur = DurabilityPolicy.TRANSIENT_LOCAL if all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered) \
+        )
+        dur = (
+            DurabilityPolicy.TRANSIENT_LOCAL
+            if all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
             else DurabilityPolicy.VOLATILE
+        )
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=rel, durability=dur)
 
     def _take(self, msg) -> None:
@@ -104,7 +123,8 @@ class MessageLog:
             text = "no message arrived"
         else:
             text = f"{self.count} message(s) arrived" + (
-                f", none satisfying {getattr(predicate, '__name__', 'the predicate')}" if predicate else "")
+                f", none satisfying {getattr(predicate, '__name__', 'the predicate')}" if predicate else ""
+            )
             text += f"; the last: {describe_message(self.messages[-1])}"
         text += f"; publishers of {self.topic}: {who}"
         if not pubs:
@@ -144,8 +164,10 @@ class RosHarness:
     def add(self, node: Node) -> Node:
         """Spin ``node`` on this harness's executor and destroy it at close; returns it."""
         if node.context is not self.ctx:
-            raise HarnessError(f"node {node.get_name()} was made in another context: construct it with "
-                               "**harness.kw() (context and namespace of this harness)")
+            raise HarnessError(
+                f"node {node.get_name()} was made in another context: construct it with "
+                "**harness.kw() (context and namespace of this harness)"
+            )
         self.nodes.append(node)
         self.executor.add_node(node)
         return node
@@ -173,8 +195,11 @@ class RosHarness:
     def kw(self, **params) -> dict:
         """Constructor keywords for a node: this context, this namespace, and ``params`` as
         parameter overrides, e.g. ``MyNode(**harness.kw(use_sim_time=True, speed=0.1))``."""
-        return {"context": self.ctx, "namespace": self.namespace,
-                "parameter_overrides": [Parameter(k, value=v) for k, v in params.items()]}
+        return {
+            "context": self.ctx,
+            "namespace": self.namespace,
+            "parameter_overrides": [Parameter(k, value=v) for k, v in params.items()],
+        }
 
     # -- spinning ----------------------------------------------------------------------------
     def drain(self, limit: int = 10000) -> int:
@@ -204,15 +229,24 @@ class RosHarness:
                 return True
         return bool(predicate())
 
-    def wait_until(self, predicate: Callable[[], bool], timeout: float, what: str,
-                   seen: Callable[[], str] | None = None) -> None:
+    def wait_until(
+        self, predicate: Callable[[], bool], timeout: float, what: str, seen: Callable[[], str] | None = None
+    ) -> None:
         """``spin_until`` that fails: WaitTimeout naming ``what`` was awaited for ``timeout``
         wall seconds and, from ``seen()``, what was seen instead."""
         if not self.spin_until(predicate, timeout):
-            raise WaitTimeout(f"waited {timeout:g} s (wall clock) for {what}: " + (seen() if seen else "it did not happen"))
+            raise WaitTimeout(
+                f"waited {timeout:g} s (wall clock) for {what}: " + (seen() if seen else "it did not happen")
+            )
 
-    def wait_for_message(self, topic: str, msg_type: type | str, timeout: float = 10.0,
-                         predicate: Callable[[Any], bool] | None = None, qos: QoSProfile | None = None):
+    def wait_for_message(
+        self,
+        topic: str,
+        msg_type: type | str,
+        timeout: float = 10.0,
+        predicate: Callable[[Any], bool] | None = None,
+        qos: QoSProfile | None = None,
+    ):
         """The first message on ``topic`` (relative names resolve in this namespace) of
         ``msg_type`` (a class or 'pkg/msg/Name') that satisfies ``predicate``, within
         ``timeout`` wall seconds; WaitTimeout otherwise, naming the topic, the type and what
@@ -221,8 +255,12 @@ class RosHarness:
         ``rover_sim.wait_for_message``, whose timeout is simulated time."""
         log = MessageLog(self, topic, msg_type, qos)
         try:
-            self.wait_until(lambda: log.first(predicate) is not None, timeout,
-                            f"a message on {log.topic} ({type_name(log.cls)})", lambda: log.seen(predicate))
+            self.wait_until(
+                lambda: log.first(predicate) is not None,
+                timeout,
+                f"a message on {log.topic} ({type_name(log.cls)})",
+                lambda: log.seen(predicate),
+            )
             return log.first(predicate)
         finally:
             log.close()

@@ -12,6 +12,7 @@ loopback device) and none multicast means no DDS packet leaves the machine.
 
 No rclpy here.
 """
+
 from __future__ import annotations
 
 import ipaddress
@@ -26,13 +27,27 @@ from pathlib import Path
 
 from .errors import HarnessError, WaitTimeout
 
-__all__ = ["Locator", "spdp_locators", "parse_spdp", "spdp_port", "multicast_ports", "host_addresses", "is_local",
-           "process_sockets", "Socket", "LOCATOR_KINDS"]
+__all__ = [
+    "Locator",
+    "spdp_locators",
+    "parse_spdp",
+    "spdp_port",
+    "multicast_ports",
+    "host_addresses",
+    "is_local",
+    "process_sockets",
+    "Socket",
+    "LOCATOR_KINDS",
+]
 
 #: DDSI-RTPS locator kinds (Fast DDS adds SHM = 16).
 LOCATOR_KINDS = {1: "UDPv4", 2: "UDPv6", 4: "TCPv4", 8: "TCPv6", 16: "SHM"}
-_LOCATOR_PIDS = {0x0031: "default_unicast", 0x0032: "metatraffic_unicast", 0x0033: "metatraffic_multicast",
-                 0x0048: "default_multicast"}
+_LOCATOR_PIDS = {
+    0x0031: "default_unicast",
+    0x0032: "metatraffic_unicast",
+    0x0033: "metatraffic_multicast",
+    0x0048: "default_multicast",
+}
 _PID_SENTINEL = 0x0001
 _SPDP_WRITER = b"\x00\x01\x00\xc2"
 _DATA = 0x15
@@ -52,7 +67,9 @@ class Locator:
 
     @property
     def multicast(self) -> bool:
-        return "multicast" in self.role or (self.kind.startswith("UDP") and ipaddress.ip_address(self.address).is_multicast)
+        return "multicast" in self.role or (
+            self.kind.startswith("UDP") and ipaddress.ip_address(self.address).is_multicast
+        )
 
 
 def spdp_port(domain_id: int, participant_id: int) -> int:
@@ -73,7 +90,7 @@ def _locators(params: bytes, little: bool) -> list[Locator]:
         k += 4
         if pid == _PID_SENTINEL:
             break
-        value = params[k:k + length]
+        value = params[k : k + length]
         k += length
         role = _LOCATOR_PIDS.get(pid & 0x3FFF) if not pid & 0x8000 else None
         if role and len(value) >= 24:
@@ -102,7 +119,7 @@ def parse_spdp(datagram: bytes) -> tuple[str, list[Locator]] | None:
         sub_id, flags = datagram[k], datagram[k + 1]
         little = bool(flags & 0x01)
         (length,) = struct.unpack_from("<H" if little else ">H", datagram, k + 2)
-        body = datagram[k + 4:k + 4 + length] if length else datagram[k + 4:]
+        body = datagram[k + 4 : k + 4 + length] if length else datagram[k + 4 :]
         if sub_id == _DATA and len(body) >= 20 and body[8:12] == _SPDP_WRITER and flags & 0x04:
             (to_qos,) = struct.unpack_from("<H" if little else ">H", body, 2)
             at = 4 + to_qos
@@ -122,8 +139,9 @@ def parse_spdp(datagram: bytes) -> tuple[str, list[Locator]] | None:
     return (prefix, found) if found is not None else None
 
 
-def spdp_locators(domain_id: int, participants: int = 1, timeout: float = 20.0,
-                  participant_id: int = 31) -> dict[str, list[Locator]]:
+def spdp_locators(
+    domain_id: int, participants: int = 1, timeout: float = 20.0, participant_id: int = 31
+) -> dict[str, list[Locator]]:
     """GUID prefix -> locators announced by each participant of ``domain_id`` heard on
     127.0.0.1 within ``timeout`` wall seconds, once at least ``participants`` were heard
     (periodic announcements come every few seconds). Listens on the highest free participant
@@ -143,14 +161,18 @@ def spdp_locators(domain_id: int, participants: int = 1, timeout: float = 20.0,
         while len(heard) < participants:
             left = deadline - time.monotonic()
             if left <= 0:
-                raise WaitTimeout(f"waited {timeout:g} s (wall clock) for announcements of {participants} DDS "
-                                  f"participant(s) on 127.0.0.1:{sock.getsockname()[1]} (domain {domain_id}): "
-                                  f"heard {len(heard)}")
+                raise WaitTimeout(
+                    f"waited {timeout:g} s (wall clock) for announcements of {participants} DDS "
+                    f"participant(s) on 127.0.0.1:{sock.getsockname()[1]} (domain {domain_id}): "
+                    f"heard {len(heard)}"
+                )
             ready, _, _ = select.select([sock], [], [], min(left, 0.5))
             if ready:
                 got = parse_spdp(sock.recv(65536))
                 if got:
-                    heard[got[0]] = sorted(set(heard.get(got[0], []) + got[1]), key=lambda l: (l.role, l.address, l.port))
+                    heard[got[0]] = sorted(
+                        set(heard.get(got[0], []) + got[1]), key=lambda l: (l.role, l.address, l.port)
+                    )
         return heard
     finally:
         sock.close()
@@ -197,7 +219,7 @@ def _address(hexaddr: str) -> tuple[str, int]:
     if len(raw) == 4:
         ip = ipaddress.IPv4Address(raw[::-1])
     else:  # four little-endian 32-bit words
-        ip = ipaddress.IPv6Address(b"".join(raw[i:i + 4][::-1] for i in range(0, 16, 4)))
+        ip = ipaddress.IPv6Address(b"".join(raw[i : i + 4][::-1] for i in range(0, 16, 4)))
     return str(ip), int(port, 16)
 
 

@@ -14,6 +14,7 @@ test asks for a fixture.
 When a test that used ``rover_sim`` fails, its report gets a section ``rover_sim`` with the
 simulator's state and the bags it recorded.
 """
+
 from __future__ import annotations
 
 import pytest
@@ -59,7 +60,9 @@ def rover_sim(ros_harness, request, tmp_path):
 
     def start(terrain="hill_ahead", vehicle="rocky3", **kw):
         if any(not s.closed for s in sims):
-            raise HarnessError("rover_sim: a simulator is already open in this test's namespace; close() it first")
+            raise HarnessError(
+                "rover_sim: a simulator is already open in this test's namespace; close() it first"
+            )
         kw.setdefault("log_dir", tmp_path)
         sim = start_rover_sim(ros_harness, terrain, vehicle, **kw)
         sims.append(sim)

@@ -6,6 +6,7 @@ index) the same console script sits beside the Python. A child gets its own proc
 and dies with the test process even when that is killed outright (Linux
 ``PR_SET_PDEATHSIG``); ``stop()`` sends SIGINT, then SIGKILL after a grace period.
 """
+
 from __future__ import annotations
 
 import os
@@ -49,18 +50,26 @@ def node_executable(name: str) -> Path:
     found = shutil.which(name)
     if found:
         return Path(found)
-    raise HarnessError(f"node executable '{name}' of {PACKAGE} not found: not in lib/{PACKAGE} of any "
-                       f"AMENT_PREFIX_PATH prefix ({os.environ.get('AMENT_PREFIX_PATH', 'unset')}), not beside "
-                       f"{sys.executable}, not on PATH; install the package (pip install, or colcon build and "
-                       "source install/setup.bash)")
+    raise HarnessError(
+        f"node executable '{name}' of {PACKAGE} not found: not in lib/{PACKAGE} of any "
+        f"AMENT_PREFIX_PATH prefix ({os.environ.get('AMENT_PREFIX_PATH', 'unset')}), not beside "
+        f"{sys.executable}, not on PATH; install the package (pip install, or colcon build and "
+        "source install/setup.bash)"
+    )
 
 
 class NodeProcess:
     """One node executable run as a child: own process group, output to ``log`` (after a first
     line with the command), killed with the test process; ``stop()`` ends it for sure."""
 
-    def __init__(self, executable: Path, args: list[str], log: Path, env: dict[str, str] | None = None,
-                 grace: float = 5.0):
+    def __init__(
+        self,
+        executable: Path,
+        args: list[str],
+        log: Path,
+        env: dict[str, str] | None = None,
+        grace: float = 5.0,
+    ):
         self.executable = Path(executable)
         self.args = list(args)
         self.log = Path(log)
@@ -70,9 +79,14 @@ class NodeProcess:
         with open(self.log, "wb") as out:
             out.write(("$ " + " ".join(self.command) + "\n").encode())
             out.flush()
-            self.popen = subprocess.Popen([sys.executable, "-c", _DIE_WITH_PARENT, str(os.getpid()), *self.command],
-                                          stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                          env=env, start_new_session=True)
+            self.popen = subprocess.Popen(
+                [sys.executable, "-c", _DIE_WITH_PARENT, str(os.getpid()), *self.command],
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                env=env,
+                start_new_session=True,
+            )
 
     @property
     def pid(self) -> int:
@@ -91,9 +105,11 @@ class NodeProcess:
 
     def exit_report(self) -> str:
         code = self.popen.poll()
-        return (f"{self.executable.name} (pid {self.pid}) " +
-                ("is running" if code is None else f"exited with status {code}") +
-                f"; its output ({self.log}):\n{self.tail()}")
+        return (
+            f"{self.executable.name} (pid {self.pid}) "
+            + ("is running" if code is None else f"exited with status {code}")
+            + f"; its output ({self.log}):\n{self.tail()}"
+        )
 
     def stop(self) -> int:
         """SIGINT to the child's process group, SIGKILL after ``grace`` wall seconds; returns

@@ -18,6 +18,7 @@ The accessors read what the simulator publishes (``odom``, ``joint_states``, ``t
 model step in process (telemetry samples in process mode, whose statuses that end a run -
 tipped, stalled, off_map - are never missed).
 """
+
 from __future__ import annotations
 
 import math
@@ -33,12 +34,29 @@ from ..ros.protocol import RoverStatus, Telemetry
 from .errors import HarnessError, WaitTimeout
 from .harness import PROBE_QOS, MessageLog, RosHarness, type_name
 
-__all__ = ["RoverSim", "InProcessRoverSim", "ProcessRoverSim", "RoverPose", "JointReading", "start_rover_sim",
-           "MODES", "EVENT_NAMES"]
+__all__ = [
+    "RoverSim",
+    "InProcessRoverSim",
+    "ProcessRoverSim",
+    "RoverPose",
+    "JointReading",
+    "start_rover_sim",
+    "MODES",
+    "EVENT_NAMES",
+]
 
 MODES = ("in_process", "process")
 #: Event names ``assert_no_event`` knows (the model's event bits).
-EVENT_NAMES = ("side_lift", "tipped", "stop_hit", "stalled", "arrived", "off_map", "not_converged", "rate_limited")
+EVENT_NAMES = (
+    "side_lift",
+    "tipped",
+    "stop_hit",
+    "stalled",
+    "arrived",
+    "off_map",
+    "not_converged",
+    "rate_limited",
+)
 
 
 @dataclass(frozen=True)
@@ -87,7 +105,9 @@ def _xy(target) -> tuple[float, float]:
     try:
         x, y = float(target[0]), float(target[1])
     except (TypeError, IndexError, ValueError):
-        raise HarnessError(f"target = {target!r}: give (x, y) in m, a Point, a Pose or a PoseStamped") from None
+        raise HarnessError(
+            f"target = {target!r}: give (x, y) in m, a Point, a Pose or a PoseStamped"
+        ) from None
     if not (math.isfinite(x) and math.isfinite(y)):
         raise HarnessError(f"target = ({x}, {y}): must be finite")
     return x, y
@@ -96,7 +116,12 @@ def _xy(target) -> tuple[float, float]:
 def _positive(name: str, value, allow_none: bool = False) -> float | None:
     if value is None and allow_none:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not math.isfinite(value)
+        or value <= 0
+    ):
         raise HarnessError(f"{name} = {value!r}: must be a finite number > 0")
     return float(value)
 
@@ -107,8 +132,15 @@ class RoverSim:
 
     mode = ""
 
-    def __init__(self, harness: RosHarness, terrain_name: str, vehicle_name: str, terrain, vehicle,
-                 params: dict[str, Any]):
+    def __init__(
+        self,
+        harness: RosHarness,
+        terrain_name: str,
+        vehicle_name: str,
+        terrain,
+        vehicle,
+        params: dict[str, Any],
+    ):
         self.harness = harness
         self.terrain_name = terrain_name
         self.vehicle_name = vehicle_name
@@ -143,8 +175,11 @@ class RoverSim:
     def _on_odom(self, msg) -> None:
         self._odom = msg
         p = msg.pose.pose
-        self._track.append(RoverPose(p.position.x, p.position.y, p.position.z, *_rpy(p.orientation),
-                                     _stamp(msg.header.stamp)))
+        self._track.append(
+            RoverPose(
+                p.position.x, p.position.y, p.position.z, *_rpy(p.orientation), _stamp(msg.header.stamp)
+            )
+        )
 
     def _on_joints(self, msg) -> None:
         self._joints = msg
@@ -167,8 +202,10 @@ class RoverSim:
 
     def _need(self, what: str, value):
         if value is None:
-            raise WaitTimeout(f"no {what} message from the simulator yet at t = {self.time:.3f} s "
-                              f"(namespace {self.namespace}); advance() first")
+            raise WaitTimeout(
+                f"no {what} message from the simulator yet at t = {self.time:.3f} s "
+                f"(namespace {self.namespace}); advance() first"
+            )
         return value
 
     @property
@@ -197,8 +234,10 @@ class RoverSim:
         js = self.joint_state_msg
         n = len(js.name)
         pad = lambda seq: list(seq) + [math.nan] * (n - len(seq))  # noqa: E731
-        return {name: JointReading(p, v, e) for name, p, v, e in zip(js.name, pad(js.position), pad(js.velocity),
-                                                                       pad(js.effort))}
+        return {
+            name: JointReading(p, v, e)
+            for name, p, v, e in zip(js.name, pad(js.position), pad(js.velocity), pad(js.effort))
+        }
 
     @property
     def telemetry_msg(self):
@@ -262,18 +301,28 @@ class RoverSim:
         """Let simulated time pass until ``predicate()`` holds or ``timeout`` s have passed."""
         raise NotImplementedError
 
-    def wait_until(self, predicate: Callable[[], bool], timeout: float, what: str,
-                   seen: Callable[[], str] | None = None) -> None:
+    def wait_until(
+        self, predicate: Callable[[], bool], timeout: float, what: str, seen: Callable[[], str] | None = None
+    ) -> None:
         """Let simulated time pass until ``predicate()`` holds; WaitTimeout after ``timeout``
         simulated seconds, naming ``what`` was awaited and, from ``seen()``, what was seen."""
         timeout = _positive("timeout", timeout)
         t0 = self.time
         if not self._run_until(predicate, timeout):
-            raise WaitTimeout(f"waited {timeout:g} s of simulated time (t = {t0:.2f} -> {self.time:.2f} s) for {what}: "
-                              + (seen() if seen else "it did not happen") + f" [{self.describe()}]")
+            raise WaitTimeout(
+                f"waited {timeout:g} s of simulated time (t = {t0:.2f} -> {self.time:.2f} s) for {what}: "
+                + (seen() if seen else "it did not happen")
+                + f" [{self.describe()}]"
+            )
 
-    def wait_for_message(self, topic: str, msg_type: type | str, timeout: float = 10.0,
-                         predicate: Callable[[Any], bool] | None = None, qos: QoSProfile | None = None):
+    def wait_for_message(
+        self,
+        topic: str,
+        msg_type: type | str,
+        timeout: float = 10.0,
+        predicate: Callable[[Any], bool] | None = None,
+        qos: QoSProfile | None = None,
+    ):
         """The first message on ``topic`` (relative names resolve in the simulator's namespace)
         of ``msg_type`` (a class or 'pkg/msg/Name') that satisfies ``predicate``, within
         ``timeout`` simulated seconds; WaitTimeout otherwise, naming the topic, the type, what
@@ -281,8 +330,12 @@ class RoverSim:
         present (a latched topic delivers its last message)."""
         log = MessageLog(self.harness, topic, msg_type, qos)
         try:
-            self.wait_until(lambda: log.first(predicate) is not None, timeout,
-                            f"a message on {log.topic} ({type_name(log.cls)})", lambda: log.seen(predicate))
+            self.wait_until(
+                lambda: log.first(predicate) is not None,
+                timeout,
+                f"a message on {log.topic} ({type_name(log.cls)})",
+                lambda: log.seen(predicate),
+            )
             return log.first(predicate)
         finally:
             log.close()
@@ -300,7 +353,7 @@ class RoverSim:
         hit: list[RoverPose] = []
 
         def reached() -> bool:
-            for pose in self._track[scan[0]:]:
+            for pose in self._track[scan[0] :]:
                 if math.hypot(pose.x - gx, pose.y - gy) <= within:
                     hit.append(pose)
                     return True
@@ -332,11 +385,14 @@ class RoverSim:
         self._current()
         if name in self._first_event:
             t, x, y = self._first_event[name]
-            raise AssertionError(f"event {name!r} occurred at t = {t:.3f} s with base_link at ({x:.3f}, {y:.3f}) m; "
-                                 f"events so far: {', '.join(sorted(self._first_event))} [{self.describe()}]")
+            raise AssertionError(
+                f"event {name!r} occurred at t = {t:.3f} s with base_link at ({x:.3f}, {y:.3f}) m; "
+                f"events so far: {', '.join(sorted(self._first_event))} [{self.describe()}]"
+            )
 
-    def assert_stays_within(self, roll: float | None = None, pitch: float | None = None,
-                            during: float | None = None) -> None:
+    def assert_stays_within(
+        self, roll: float | None = None, pitch: float | None = None, during: float | None = None
+    ) -> None:
         """|roll| <= ``roll`` and |pitch| <= ``pitch`` (rad) at every model step since the
         start; with ``during`` (simulated s) let that much time pass first, failing at once
         when a limit is passed."""
@@ -354,8 +410,10 @@ class RoverSim:
         self._settle_attitude()
         bad = beyond()
         if bad:
-            text = "; ".join(f"max |{k}| {self._max[k][0]:.4f} rad at t = {self._max[k][1]:.2f} s, limit {limits[k]:g} rad"
-                             for k in bad)
+            text = "; ".join(
+                f"max |{k}| {self._max[k][0]:.4f} rad at t = {self._max[k][1]:.2f} s, limit {limits[k]:g} rad"
+                for k in bad
+            )
             raise AssertionError(f"attitude beyond its limit: {text} [{self.describe()}]")
 
     def _settle_attitude(self) -> None:
@@ -373,8 +431,9 @@ class RoverSim:
 
         path = Path(path)
         try:
-            rec = BagRecorderNode(**self.harness.kw(output=str(path), use_sim_time=True,
-                                                    topics=list(topics or DEFAULT_TOPICS)))
+            rec = BagRecorderNode(
+                **self.harness.kw(output=str(path), use_sim_time=True, topics=list(topics or DEFAULT_TOPICS))
+            )
         except RockerBogieError as exc:
             raise HarnessError(f"record_bag({str(path)!r}): {exc}") from None
         self.harness.add(rec)
@@ -390,10 +449,14 @@ class RoverSim:
             at = f"base_link at ({p.x:.3f}, {p.y:.3f}) m, yaw {p.yaw:.3f} rad (odom t = {p.time:.2f} s)"
         else:
             at = "no odom yet"
-        ev = ", ".join(f"{k} at {v[0]:.2f} s" for k, v in sorted(self._first_event.items(), key=lambda kv: kv[1][0]))
-        return (f"rover_sim {self.mode} on {self.terrain_name} ({self.vehicle_name}) in {self.namespace}: "
-                f"t = {self.time:.2f} s, {at}, status {self._status}, events: {ev or 'none'}, "
-                f"max |roll| {self._max['roll'][0]:.3f} rad, max |pitch| {self._max['pitch'][0]:.3f} rad")
+        ev = ", ".join(
+            f"{k} at {v[0]:.2f} s" for k, v in sorted(self._first_event.items(), key=lambda kv: kv[1][0])
+        )
+        return (
+            f"rover_sim {self.mode} on {self.terrain_name} ({self.vehicle_name}) in {self.namespace}: "
+            f"t = {self.time:.2f} s, {at}, status {self._status}, events: {ev or 'none'}, "
+            f"max |roll| {self._max['roll'][0]:.3f} rad, max |pitch| {self._max['pitch'][0]:.3f} rad"
+        )
 
     def close(self) -> None:
         """Close the bags, stop the simulator, drop the probe. Idempotent."""
@@ -425,7 +488,9 @@ class InProcessRoverSim(RoverSim):
         try:
             self.node = SimulatorNode(**harness.kw(**params))
         except (RockerBogieError, ValueError) as exc:
-            raise HarnessError(f"rover_sim could not start the simulator on {terrain_name!r}: {exc}") from None
+            raise HarnessError(
+                f"rover_sim could not start the simulator on {terrain_name!r}: {exc}"
+            ) from None
         harness.add(self.node)
         self.node.advance(0.0)  # the test holds the clock from here on
         self._subscribe()
@@ -464,8 +529,12 @@ class InProcessRoverSim(RoverSim):
         """Advance simulated time by exactly ``seconds``: the model steps (never past the new
         time), and after each publication every callback that became ready runs. Returns the
         simulated time, s."""
-        if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not math.isfinite(seconds) \
-                or seconds < 0:
+        if (
+            isinstance(seconds, bool)
+            or not isinstance(seconds, (int, float))
+            or not math.isfinite(seconds)
+            or seconds < 0
+        ):
             raise HarnessError(f"advance(seconds = {seconds!r}): must be a finite number >= 0 (simulated s)")
         for rec in self._recorders:  # topics that appeared since: recorded from the first step on
             rec.discover()
@@ -492,8 +561,18 @@ class ProcessRoverSim(RoverSim):
 
     mode = "process"
 
-    def __init__(self, harness: RosHarness, terrain_name, vehicle_name, terrain, vehicle, params,
-                 log: Path, start_timeout: float = 60.0, stall_timeout: float = 30.0):
+    def __init__(
+        self,
+        harness: RosHarness,
+        terrain_name,
+        vehicle_name,
+        terrain,
+        vehicle,
+        params,
+        log: Path,
+        start_timeout: float = 60.0,
+        stall_timeout: float = 30.0,
+    ):
         from .process import NodeProcess, node_executable
 
         super().__init__(harness, terrain_name, vehicle_name, terrain, vehicle, params)
@@ -507,13 +586,18 @@ class ProcessRoverSim(RoverSim):
         self.command = self.process.command
         self._tel_time = -math.inf
         ready = lambda: self._odom is not None and self._tel is not None and self._clock > 0.0  # noqa: E731
-        if not self.harness.spin_until(lambda: ready() or not self.process.alive(), start_timeout) or not ready():
+        if (
+            not self.harness.spin_until(lambda: ready() or not self.process.alive(), start_timeout)
+            or not ready()
+        ):
             report = self.process.exit_report()
             self.process.stop()
             self.harness.remove(self.probe)
-            raise HarnessError(f"rover_sim (mode='process') on {terrain_name!r}: the simulator sent no odom, telemetry "
-                               f"and /clock within {start_timeout:g} s (wall clock) of starting "
-                               f"{' '.join(self.command)}; {report}")
+            raise HarnessError(
+                f"rover_sim (mode='process') on {terrain_name!r}: the simulator sent no odom, telemetry "
+                f"and /clock within {start_timeout:g} s (wall clock) of starting "
+                f"{' '.join(self.command)}; {report}"
+            )
 
     def _on_telemetry(self, msg) -> None:
         try:
@@ -549,18 +633,26 @@ class ProcessRoverSim(RoverSim):
             if self._clock >= end - 1e-9:
                 return bool(predicate())
             if not self.process.alive():
-                raise WaitTimeout(f"the simulator process ended at t = {self._clock:.2f} s: {self.process.exit_report()}")
+                raise WaitTimeout(
+                    f"the simulator process ended at t = {self._clock:.2f} s: {self.process.exit_report()}"
+                )
             if self._clock > last_clock:
                 last_clock, last_change = self._clock, time.monotonic()
             elif time.monotonic() - last_change > self.stall_timeout:
-                raise WaitTimeout(f"simulated time stalled at t = {self._clock:.2f} s: no /clock advance for "
-                                  f"{self.stall_timeout:g} s (wall clock); {self.process.exit_report()}")
+                raise WaitTimeout(
+                    f"simulated time stalled at t = {self._clock:.2f} s: no /clock advance for "
+                    f"{self.stall_timeout:g} s (wall clock); {self.process.exit_report()}"
+                )
 
     def advance(self, seconds: float) -> float:
         """Wait until /clock has advanced by ``seconds`` (the test's nodes spin meanwhile);
         returns the simulated time, s. The simulator runs on its own, at real_time_factor."""
-        if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not math.isfinite(seconds) \
-                or seconds < 0:
+        if (
+            isinstance(seconds, bool)
+            or not isinstance(seconds, (int, float))
+            or not math.isfinite(seconds)
+            or seconds < 0
+        ):
             raise HarnessError(f"advance(seconds = {seconds!r}): must be a finite number >= 0 (simulated s)")
         if seconds > 0:
             self._run_until(lambda: False, float(seconds))
@@ -571,8 +663,12 @@ class ProcessRoverSim(RoverSim):
         step up to it)."""
         now = self.time
         period = 1.0 / float(self.params.get("telemetry_rate", 5.0))
-        self.wait_until(lambda: self._tel_time >= now, 4.0 * period + 1.0, f"telemetry stamped at or after t = {now:.2f} s",
-                        lambda: f"the last telemetry is from t = {self._tel_time:.2f} s")
+        self.wait_until(
+            lambda: self._tel_time >= now,
+            4.0 * period + 1.0,
+            f"telemetry stamped at or after t = {now:.2f} s",
+            lambda: f"the last telemetry is from t = {self._tel_time:.2f} s",
+        )
 
     def _stop(self) -> None:
         self.process.stop()
@@ -587,11 +683,20 @@ def _ros_arg(v) -> str:
     return str(v)
 
 
-def start_rover_sim(harness: RosHarness, terrain: str | Path = "hill_ahead", vehicle: str | Path = "rocky3", *,
-                    mode: str = "in_process", start: Sequence[float] | None = None, soil: str | None = None,
-                    terrain_height: float | None = None, real_time_factor: float | None = None,
-                    params: dict[str, Any] | None = None, log_dir: str | Path | None = None,
-                    start_timeout: float = 60.0) -> RoverSim:
+def start_rover_sim(
+    harness: RosHarness,
+    terrain: str | Path = "hill_ahead",
+    vehicle: str | Path = "rocky3",
+    *,
+    mode: str = "in_process",
+    start: Sequence[float] | None = None,
+    soil: str | None = None,
+    terrain_height: float | None = None,
+    real_time_factor: float | None = None,
+    params: dict[str, Any] | None = None,
+    log_dir: str | Path | None = None,
+    start_timeout: float = 60.0,
+) -> RoverSim:
     """Start the simulator in ``harness``'s namespace.
 
     ``terrain``: a preset name (flat, hill_ahead, terrain_I...) or a terrain YAML / height-map
@@ -611,8 +716,10 @@ def start_rover_sim(harness: RosHarness, terrain: str | Path = "hill_ahead", veh
     if mode not in MODES:
         raise HarnessError(f"rover_sim mode = {mode!r}: allowed {', '.join(MODES)}")
     if not isinstance(terrain, (str, Path)):
-        raise HarnessError(f"rover_sim terrain = {terrain!r}: give a preset name ({', '.join(terrain_presets())}) or a "
-                           "terrain file path")
+        raise HarnessError(
+            f"rover_sim terrain = {terrain!r}: give a preset name ({', '.join(terrain_presets())}) or a "
+            "terrain file path"
+        )
     try:
         terrain_map = load_terrain(terrain, height=terrain_height, soil=soil)
     except RockerBogieError as exc:
@@ -635,23 +742,33 @@ def start_rover_sim(harness: RosHarness, terrain: str | Path = "hill_ahead", veh
             raise HarnessError(f"rover_sim start = {start!r}: give (x, y) or (x, y, yaw), finite, in m, rad")
         x0, x1, y0, y1 = terrain_map.bounds
         if not (x0 <= pose[0] <= x1 and y0 <= pose[1] <= y1):
-            raise HarnessError(f"rover_sim start = ({pose[0]:g}, {pose[1]:g}): off the map of {terrain!s}, "
-                               f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m")
+            raise HarnessError(
+                f"rover_sim start = ({pose[0]:g}, {pose[1]:g}): off the map of {terrain!s}, "
+                f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m"
+            )
         if len(pose) == 3 and not -math.pi <= pose[2] <= math.pi:
             raise HarnessError(f"rover_sim start yaw = {pose[2]:g} rad: allowed [-pi, pi]")
         node_params.update(zip(("start_x", "start_y", "start_yaw"), pose))
     known = set(PARAMS) - {"terrain", "vehicle", "soil", "terrain_height"}
     for k, v in (params or {}).items():
         if k not in known:
-            raise HarnessError(f"rover_sim params: unknown simulator parameter {k!r}; allowed: {', '.join(sorted(known))} "
-                               "(terrain, vehicle, soil, terrain_height and start are arguments of their own)")
+            raise HarnessError(
+                f"rover_sim params: unknown simulator parameter {k!r}; allowed: {', '.join(sorted(known))} "
+                "(terrain, vehicle, soil, terrain_height and start are arguments of their own)"
+            )
         default = PARAMS[k].default
-        node_params[k] = float(v) if isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool) else v
+        node_params[k] = (
+            float(v) if isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool) else v
+        )
     if mode == "in_process":
         if real_time_factor is not None:
-            raise HarnessError("rover_sim real_time_factor: applies to mode='process' only (in process the test "
-                               "steps the simulator with advance())")
-        return InProcessRoverSim(harness, str(terrain), str(vehicle), terrain_map, vehicle_params, node_params)
+            raise HarnessError(
+                "rover_sim real_time_factor: applies to mode='process' only (in process the test "
+                "steps the simulator with advance())"
+            )
+        return InProcessRoverSim(
+            harness, str(terrain), str(vehicle), terrain_map, vehicle_params, node_params
+        )
     rtf = 5.0 if real_time_factor is None else real_time_factor
     lo, hi = PARAMS["real_time_factor"].range
     if isinstance(rtf, bool) or not isinstance(rtf, (int, float)) or not lo <= rtf <= hi:
@@ -659,5 +776,13 @@ def start_rover_sim(harness: RosHarness, terrain: str | Path = "hill_ahead", veh
     node_params["real_time_factor"] = float(rtf)
     node_params.setdefault("telemetry_rate", 20.0)  # events are sampled from telemetry in this mode
     log = Path(log_dir or ".") / f"simulator_{harness.namespace}.log"
-    return ProcessRoverSim(harness, str(terrain), str(vehicle), terrain_map, vehicle_params, node_params, log,
-                           start_timeout=start_timeout)
+    return ProcessRoverSim(
+        harness,
+        str(terrain),
+        str(vehicle),
+        terrain_map,
+        vehicle_params,
+        node_params,
+        log,
+        start_timeout=start_timeout,
+    )
