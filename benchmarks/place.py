@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 
-from rocker_bogie_sim.model.placement import place_batch
 from rocker_bogie_sim.model.mass import mass_properties
 from rocker_bogie_sim.model.params import load_vehicle
+from rocker_bogie_sim.model.placement import place_batch
 from rocker_bogie_sim.model.terrain import load_terrain
 
 

@@ -26,7 +26,6 @@ from pathlib import Path
 import numpy as np
 
 from convergence import straight_runs  # benchmarks/ is the script's own directory
-
 from rocker_bogie_sim.model.params import load_vehicle
 from rocker_bogie_sim.model.records import model_record
 from rocker_bogie_sim.model.settle import settle_problems

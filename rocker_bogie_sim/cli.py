@@ -17,10 +17,10 @@ import numpy as np
 from .errors import RockerBogieError
 from .model.contact import static_contact_forces
 from .model.kinematics import body_quaternion, body_rpy
-from .model.placement import steer_and_place
-from .model.steering import yaw_rate_from_radius, yaw_rate_from_wheel_one
 from .model.mass import mass_properties
 from .model.params import TRACTION_LAWS, WHEEL_NAMES, load_vehicle, vehicle_presets
+from .model.placement import steer_and_place
+from .model.steering import yaw_rate_from_radius, yaw_rate_from_wheel_one
 from .model.terrain import load_terrain, terrain_presets
 
 __all__ = ["main", "placement_report"]
@@ -225,9 +225,9 @@ class _Progress:
 
 
 def drive_report(args: argparse.Namespace) -> dict[str, Any]:
+    from . import output
     from .model.params import ControllerParams
     from .model.simulator import Simulator
-    from . import output
 
     vehicle, terrain, x, y, yaw = _scenario(args)
     goal = (
@@ -503,8 +503,7 @@ def _study_parser(sub) -> None:
 
 
 def study_report(args: argparse.Namespace) -> dict[str, Any]:
-    from .studies import report
-    from .studies import runner as S
+    from .studies import report, runner as S
     from .studies.trials import SearchSpec
 
     spec = SearchSpec(args.start, args.stop, args.step, args.resolution)

@@ -41,7 +41,7 @@ def rosbags_decoded():
     """Every message of the robot topics, /odom and /physics, decoded by rosbags: the standard
     types with rosbags' own Jazzy store, PhysicsStep from the definition the bag embeds."""
     from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     store = get_typestore(Stores.ROS2_JAZZY)
     out: dict[str, list] = {}

@@ -426,6 +426,7 @@ def test_player_refuses_a_missing_bag(harness, tmp_path):
 
 def test_simulator_writes_every_model_step_into_its_physics_bag(harness, tmp_path):
     from geometry_msgs.msg import Twist
+
     from rocker_bogie_sim.nodes.simulator import SimulatorNode
 
     node = harness.add(

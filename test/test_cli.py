@@ -138,8 +138,9 @@ def _strict(text):
 
 
 def test_json_output_is_strict_non_finite_numbers_become_null(capsys):
-    from rocker_bogie_sim.cli import finite_json, json_text
     import numpy as np
+
+    from rocker_bogie_sim.cli import finite_json, json_text
 
     data = {
         "a": math.nan,

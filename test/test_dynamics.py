@@ -15,12 +15,12 @@ from rocker_bogie_sim.model.contact import (
     split_two_contacts,
     tire_contact_forces,
 )
-from rocker_bogie_sim.model.settle import relaxation_step, settle, unstable_mode
-from rocker_bogie_sim.model.traction import time_step, traction_control
 from rocker_bogie_sim.model.kinematics import Configuration
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
+from rocker_bogie_sim.model.settle import relaxation_step, settle, unstable_mode
 from rocker_bogie_sim.model.simulator import EVENTS, Simulator
 from rocker_bogie_sim.model.terrain import SAND, SoilSpec, load_terrain, specified_terrain, terrain_from_array
+from rocker_bogie_sim.model.traction import time_step, traction_control
 
 ROCKY = load_vehicle("rocky3")
 PROTO = load_vehicle("rocky3_prototype")

@@ -20,8 +20,7 @@ from rocker_bogie_sim.model.terrain import load_terrain
 from rocker_bogie_sim.nodes.path_planner import PathPlannerNode
 from rocker_bogie_sim.nodes.simulator import SimulatorNode
 from rocker_bogie_sim.nodes.traversability import TraversabilityNode
-from rocker_bogie_sim.ros import conversions as cv
-from rocker_bogie_sim.ros import qos
+from rocker_bogie_sim.ros import conversions as cv, qos
 from rocker_bogie_sim.ros.protocol import (
     PlannerState,
     PlannerStatus,

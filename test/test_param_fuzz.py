@@ -18,8 +18,8 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 
 from rocker_bogie_sim.errors import RockerBogieError
-from rocker_bogie_sim.model.placement import place
 from rocker_bogie_sim.model.params import load_vehicle
+from rocker_bogie_sim.model.placement import place
 from rocker_bogie_sim.model.terrain import load_terrain
 from rocker_bogie_sim.nodes.bag_player import BagPlayerNode
 from rocker_bogie_sim.nodes.bag_recorder import BagRecorderNode

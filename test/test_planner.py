@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import ParameterError
-from rocker_bogie_sim.model.steering import wheel_one_steering
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.planner import HorizonPlanner, PlannerParams, aim_point, scan_headings, scan_rays
 from rocker_bogie_sim.model.simulator import RUNNING, Simulator
+from rocker_bogie_sim.model.steering import wheel_one_steering
 from rocker_bogie_sim.model.terrain import load_terrain, specified_terrain
 
 ROCKY = load_vehicle("rocky3")

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist
 from nav_msgs.msg import Odometry
@@ -31,13 +32,11 @@ from rcl_interfaces.srv import (
     SetParameters,
     SetParametersAtomically,
 )
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import Float64MultiArray, String
 from type_description_interfaces.srv import GetTypeDescription
-from builtin_interfaces.msg import Time
-from rosgraph_msgs.msg import Clock
-
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from rocker_bogie_sim.ros import qos
 from rocker_bogie_sim.ros.protocol import PlannerState, PlannerStatus, Telemetry

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import ParameterError
+from rocker_bogie_sim.model.params import load_vehicle
 from rocker_bogie_sim.model.placement import steer_and_place
 from rocker_bogie_sim.model.steering import (
     ackerman_pivot_x,
@@ -11,7 +12,6 @@ from rocker_bogie_sim.model.steering import (
     yaw_rate_from_radius,
     yaw_rate_from_wheel_one,
 )
-from rocker_bogie_sim.model.params import load_vehicle
 from rocker_bogie_sim.model.terrain import load_terrain
 
 ROCKY = load_vehicle("rocky3")

@@ -9,21 +9,21 @@ import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import ParameterError
+from rocker_bogie_sim.model.mass import mass_properties
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import RUNNING, Simulator
-from rocker_bogie_sim.model.mass import mass_properties
+from rocker_bogie_sim.model.terrain import load_terrain
+from rocker_bogie_sim.studies.runner import Runner, climb_like, sweep
 from rocker_bogie_sim.studies.trials import (
     SearchSpec,
     Trial,
+    crevasse_stances,
+    drive_all,
     parse_grid,
     run_trial,
     search,
-    drive_all,
-    crevasse_stances,
     vehicle_with,
 )
-from rocker_bogie_sim.model.terrain import load_terrain
-from rocker_bogie_sim.studies.runner import Runner, climb_like, sweep
 
 ROCKY = load_vehicle("rocky3")
 BIN = Path(sys.executable).parent

@@ -36,9 +36,9 @@ from .kinematics import (
     Q_ROLL,
     Q_SIZE,
     Q_Z,
+    Configuration,
     forward_kinematics_into,
 )
-from .kinematics import Configuration
 from .linalg import solve_in_place, symmetric_top_eigen
 from .mass import MassProperties
 from .params import VehicleParams

@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .contact import CONTACT_T, effective_stiffness_of, static_forces_into
+from .interference import interference_into
 from .jit import kernel, parallel_kernel, prange
 from .kinematics import (
     KIN_T,
@@ -55,7 +56,6 @@ from .motion import (
     travel_of,
     vertical_stiffness_of,
 )
-from .interference import interference_into
 from .placement import PLACE_OFF_MAP, PLACE_OK, PLACE_T, place_into
 from .settle import PROBLEM_T, RESULT_T, WORK_T, settle_into
 from .steering import pivot_x_of, quasi_ackerman_into, wheel_one_angle, wheel_one_yaw_rate

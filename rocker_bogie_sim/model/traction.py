@@ -15,10 +15,10 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .jit import kernel
 from .contact import bekker
-from .records import TRACTION_OPTIMAL
+from .jit import kernel
 from .params import ControllerParams
+from .records import TRACTION_OPTIMAL
 from .terrain import soil_index_at
 
 __all__ = [

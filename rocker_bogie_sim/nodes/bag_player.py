@@ -17,10 +17,9 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from ..bags.reader import BagReader
-from ..ros import conversions as cv
-from ..ros import qos
-from ..ros.params import Param, declare_all, values
+from ..ros import conversions as cv, qos
 from ..ros.interfaces import message_class
+from ..ros.params import Param, declare_all, values
 from ..ros.runner import run_node
 
 __all__ = ["BagPlayerNode", "main"]

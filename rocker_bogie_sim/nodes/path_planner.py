@@ -35,11 +35,10 @@ from visualization_msgs.msg import MarkerArray
 
 from ..errors import RockerBogieError
 from ..model.kinematics import configuration_from_pose, forward_kinematics
-from ..model.steering import wheel_one_steering
 from ..model.params import load_vehicle
 from ..model.planner import HorizonPlanner, PlannerParams
-from ..ros import conversions as cv
-from ..ros import qos
+from ..model.steering import wheel_one_steering
+from ..ros import conversions as cv, qos
 from ..ros.params import Param, declare_all, values
 from ..ros.protocol import PlannerState, PlannerStatus, ProtocolError, VerdictRow
 from ..ros.runner import run_node

@@ -26,6 +26,7 @@ import time
 from typing import Callable
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.node import Node
@@ -34,7 +35,6 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
-from diagnostic_msgs.msg import DiagnosticArray
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..bags.physics import PHYSICS_TOPIC, PHYSICS_TYPE, physics_step_cdr
@@ -44,8 +44,7 @@ from ..model.kinematics import body_quaternion
 from ..model.params import ControllerParams, load_vehicle
 from ..model.simulator import EVENTS, RUNNING, STATUS, Simulator, compile_model
 from ..model.terrain import load_terrain
-from ..ros import conversions as cv
-from ..ros import qos
+from ..ros import conversions as cv, qos
 from ..ros.commands import CommandCount, command_subscription
 from ..ros.interfaces import TF_TYPE, message_class, unavailable_reason
 from ..ros.params import Param, declare_all, refuse_value, start_pose_spec, values

@@ -38,8 +38,7 @@ from ..model.lookahead import LookaheadParams, cost_grid, evaluate_candidates
 from ..model.params import ControllerParams, load_vehicle
 from ..model.planner import aim_point
 from ..model.simulator import compile_model
-from ..ros import conversions as cv
-from ..ros import qos
+from ..ros import conversions as cv, qos
 from ..ros.params import Param, declare_all, values
 from ..ros.protocol import VerdictRow, verdicts_msg
 from ..ros.runner import run_node
