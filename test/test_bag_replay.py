@@ -43,7 +43,7 @@ def test_sample_bag_is_small_complete_and_verifies(recorded):
 
 def test_replay_through_the_path_planner_takes_the_recorded_decisions(harness, recorded):
     bag, points, status = recorded
-    planner = harness.add(
+    harness.add(
         PathPlannerNode(
             **harness.kw(use_sim_time=True, verdict_match_tolerance=0.05, traversability_timeout=600.0)
         )

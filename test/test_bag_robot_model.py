@@ -97,7 +97,7 @@ def test_rosbags_decodes_tf_and_robot_description(rosbags_decoded):
     root = ET.fromstring(desc[0].data)
     assert [j.get("name") for j in root.findall("joint")] == list(JOINT_NAMES)
     current = ET.fromstring(robot_urdf(load_vehicle("rocky3")))
-    assert {l.get("name") for l in root.findall("link")} == {l.get("name") for l in current.findall("link")}
+    assert {k.get("name") for k in root.findall("link")} == {k.get("name") for k in current.findall("link")}
     mesh = rosbags_decoded["/terrain/mesh"][0]
     assert (
         mesh.type == 11 and len(mesh.points) % 3 == 0 and len(mesh.colors) == len(mesh.points)

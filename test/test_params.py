@@ -60,9 +60,13 @@ def test_mass_properties_by_hand():
     z_cg = (0.3 * 2 * -e + m_e * 2 * -e / 2 + m_ab * -s / 2) / m12
     assert m.bogie.cg == pytest.approx([x_cg, 0.0, z_cg])
     # Body box, Eq. 3.7 (thesis x roll, y yaw, z pitch -> ours x, z, y).
-    w, l, h = p.body_width, p.body_length, p.body_height
+    w, length, h = p.body_width, p.body_length, p.body_height
     assert np.diag(m.body.inertia_cg) == pytest.approx(
-        [2.0 / 12 * (w * w + h * h), 2.0 / 12 * (h * h + l * l), 2.0 / 12 * (w * w + l * l)]
+        [
+            2.0 / 12 * (w * w + h * h),
+            2.0 / 12 * (h * h + length * length),
+            2.0 / 12 * (w * w + length * length),
+        ]
     )
     # Wheel about its axle, Eq. 3.6: I_w = m r^2 / 2 is part of the bogie's pitch inertia about its pivot.
     i_pitch_pivot = m.bogie.inertia_pivot[1, 1]
@@ -81,12 +85,12 @@ def test_mass_properties_by_hand():
 def test_total_inertia_at_zero_angles_is_symmetric_and_positive():
     p = load_vehicle("rocky3")
     m = mass_properties(p)
-    I = m.total_inertia(0.0, 0.0, 0.0, 0.0, 0.0, p.d1, p.half_track)
-    assert I.shape == (3, 3)
-    assert np.allclose(I, I.T)
-    assert np.all(np.linalg.eigvalsh(I) > 0)
+    inertia = m.total_inertia(0.0, 0.0, 0.0, 0.0, 0.0, p.d1, p.half_track)
+    assert inertia.shape == (3, 3)
+    assert np.allclose(inertia, inertia.T)
+    assert np.all(np.linalg.eigvalsh(inertia) > 0)
     # Left-right symmetry: no xy or yz product of inertia.
-    assert abs(I[0, 1]) < 1e-12 and abs(I[1, 2]) < 1e-12
+    assert abs(inertia[0, 1]) < 1e-12 and abs(inertia[1, 2]) < 1e-12
     # Batched: a leading axis of angles.
     Ib = m.total_inertia(
         np.zeros(4), np.linspace(-0.1, 0.1, 4), np.zeros(4), np.zeros(4), np.zeros(4), p.d1, p.half_track

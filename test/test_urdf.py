@@ -22,7 +22,7 @@ BIN = Path(sys.executable).parent
 
 def parse(xml: str):
     root = ET.fromstring(xml)
-    links = {l.get("name"): l for l in root.findall("link")}
+    links = {k.get("name"): k for k in root.findall("link")}
     joints = {j.get("name"): j for j in root.findall("joint")}
     return root, links, joints
 
@@ -149,7 +149,7 @@ def test_urdf_parses_with_the_joint_states_names_axes_and_limits(vehicle):
     assert _vec(box, "size").tolist() == [v.body_length, v.body_width, v.body_height]
     m = mass_properties(v)
     urdf_mass = sum(
-        float(l.find("inertial/mass").get("value")) for l in links.values() if l.find("inertial") is not None
+        float(k.find("inertial/mass").get("value")) for k in links.values() if k.find("inertial") is not None
     )
     assert urdf_mass == pytest.approx(m.total, rel=1e-12)  # the mass model's, wheels inside their links
 

@@ -51,7 +51,7 @@ def test_foxglove_layout_shows_the_urdf_from_robot_description_and_the_terrain_m
     layout = json.loads(path.read_text())
     panels = layout["configById"]
     three_d = next(v for k, v in panels.items() if k.startswith("3D!"))
-    urdf = next(l for l in three_d["layers"].values() if l["layerId"] == "foxglove.Urdf")
+    urdf = next(layer for layer in three_d["layers"].values() if layer["layerId"] == "foxglove.Urdf")
     assert urdf["sourceType"] == "topic" and urdf["topic"] == "/robot_description"
     assert three_d["followTf"] == "base_link"
     assert three_d["topics"]["/terrain/mesh"]["visible"] and three_d["topics"]["/odom"]["visible"]

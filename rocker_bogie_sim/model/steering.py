@@ -147,9 +147,10 @@ def quasi_ackerman(
             raise ParameterError(name, v, "must be finite")
     shape = np.broadcast_shapes(xy.shape[:-2], V.shape, W.shape, np.shape(pivot_x))
     n = int(np.prod(shape, dtype=int))
-    flat = lambda a, tail=(): np.ascontiguousarray(
-        np.broadcast_to(np.asarray(a, float), shape + tail).reshape((n,) + tail)
-    )  # noqa: E731
+
+    def flat(a, tail=()):
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), shape + tail).reshape((n,) + tail))
+
     lam = np.zeros(shape + (6,)) if contact_angles is None else contact_angles
     out = np.empty((n, 3, 6))
     icr, lat = np.empty(n), np.empty(n)

@@ -25,7 +25,6 @@ import sys
 import time
 from typing import Callable
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
@@ -40,7 +39,6 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ..bags.physics import PHYSICS_TOPIC, PHYSICS_TYPE, physics_step_cdr
 from ..bags.writer import BagWriter
 from ..errors import RockerBogieError
-from ..model.kinematics import body_quaternion
 from ..model.params import ControllerParams, load_vehicle
 from ..model.simulator import EVENTS, RUNNING, STATUS, Simulator, compile_model
 from ..model.terrain import load_terrain
@@ -217,7 +215,7 @@ class SimulatorNode(Node):
         rtf = self.get_parameter("real_time_factor").value
         budget_end = time.monotonic() + 0.8 * self.get_parameter("loop_period").value + 0.02
         target = self.clock0 + rtf * (time.monotonic() - self.wall0)
-        start_clock, start_wall = self.clock, time.monotonic()
+        start_clock = self.clock
         # at most half the command timeout per call: commands are taken between calls, so a
         # commander that answers every /clock update never finds its command timed out; the
         # guard condition calls again as soon as the executor has taken them

@@ -247,16 +247,16 @@ def _inertial(link: ET.Element, mass: float, cg, inertia: np.ndarray) -> None:
     el = ET.SubElement(link, "inertial")
     _origin(el, cg)
     ET.SubElement(el, "mass", value=_f(mass))
-    I = np.asarray(inertia, float)
+    tensor = np.asarray(inertia, float)
     ET.SubElement(
         el,
         "inertia",
-        ixx=_f(I[0, 0]),
-        ixy=_f(I[0, 1]),
-        ixz=_f(I[0, 2]),
-        iyy=_f(I[1, 1]),
-        iyz=_f(I[1, 2]),
-        izz=_f(I[2, 2]),
+        ixx=_f(tensor[0, 0]),
+        ixy=_f(tensor[0, 1]),
+        ixz=_f(tensor[0, 2]),
+        iyy=_f(tensor[1, 1]),
+        iyz=_f(tensor[1, 2]),
+        izz=_f(tensor[2, 2]),
     )
 
 

@@ -171,7 +171,7 @@ def spdp_locators(
                 got = parse_spdp(sock.recv(65536))
                 if got:
                     heard[got[0]] = sorted(
-                        set(heard.get(got[0], []) + got[1]), key=lambda l: (l.role, l.address, l.port)
+                        set(heard.get(got[0], []) + got[1]), key=lambda loc: (loc.role, loc.address, loc.port)
                     )
         return heard
     finally:
