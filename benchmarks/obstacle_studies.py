@@ -135,7 +135,8 @@ def print_markdown(rows: list[dict], vehicle: str, soil: str) -> None:
     by = {(r["study"], r["terrain"], r["mesh"], r["traction_law"], r["allow_interference"]): r for r in rows}
     print(f"{vehicle} on {soil}: largest size passed (m); the first size failed and why.\n")
     print(
-        "| study | terrain | mesh | optimal split | thesis split | optimal, touching allowed | thesis, touching allowed |"
+        "| study | terrain | mesh | optimal split | thesis split "
+        "| optimal, touching allowed | thesis, touching allowed |"
     )
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for study, terrain, coarse, _ in CASES:

@@ -181,7 +181,8 @@ def placement_report(args: argparse.Namespace) -> dict[str, Any]:
 def _print_placement(rep: dict[str, Any]) -> None:
     b, j = rep["body"], rep["joints"]
     print(
-        f"{rep['vehicle']} on {rep['terrain']}  (mass {rep['total_mass']:.3f} kg, weight {rep['weight']:.3f} N)"
+        f"{rep['vehicle']} on {rep['terrain']}  "
+        f"(mass {rep['total_mass']:.3f} kg, weight {rep['weight']:.3f} N)"
     )
     print(
         f"body  x {b['x']:.4f}  y {b['y']:.4f}  z {b['z']:.4f} m   roll {math.degrees(b['roll']) + 0.0:.3f}  "
@@ -189,7 +190,8 @@ def _print_placement(rep: dict[str, Any]) -> None:
     )
     print("joints " + "  ".join(f"{k} {math.degrees(v):.3f} deg" for k, v in j.items()))
     print(
-        f"{'wheel':14s} {'contact x':>9s} {'y':>8s} {'z':>8s} {'angle':>8s} {'normal N':>9s} {'steer':>7s} soil"
+        f"{'wheel':14s} {'contact x':>9s} {'y':>8s} {'z':>8s} "
+        f"{'angle':>8s} {'normal N':>9s} {'steer':>7s} soil"
     )
     for name, w in rep["wheels"].items():
         cx, cy, cz = w["contact_point"]
@@ -198,7 +200,8 @@ def _print_placement(rep: dict[str, Any]) -> None:
             f"{w['normal_force']:9.4f} {math.degrees(w['steering_angle']):6.2f}° {w['soil']}"
         )
     print(
-        f"sum of vertical loads {rep['sum_vertical_load']:.4f} N; statically stable: {rep['statically_stable']}"
+        f"sum of vertical loads {rep['sum_vertical_load']:.4f} N; "
+        f"statically stable: {rep['statically_stable']}"
     )
 
 
@@ -581,7 +584,8 @@ def _print_study(rep: dict[str, Any]) -> None:
         )
         for t in rep["trials"]:
             print(
-                f"  {t['size']:.3f} m  {t['outcome']:<12s} {t['sim_time_s']:6.1f} s  work {t['work_J']:.3f} J  "
+                f"  {t['size']:.3f} m  {t['outcome']:<12s} {t['sim_time_s']:6.1f} s  "
+                f"work {t['work_J']:.3f} J  "
                 f"efficiency {t['efficiency']}"
             )
         if "stance" in rep:
@@ -597,8 +601,9 @@ def _print_study(rep: dict[str, Any]) -> None:
                     f"{'yes' if s['stands'] else 'no '} (CG {1000 * s['margin_m']:+.1f} mm inside)"
                 )
             print(
-                f"  stands in every phase: {'yes' if st['every_depth'] else 'no'} (needed to cross a gap wider "
-                "than the tire deeper than the drops; each dropped wheel must then climb its drop)"
+                f"  stands in every phase: {'yes' if st['every_depth'] else 'no'} "
+                "(needed to cross a gap wider than the tire deeper than the drops; "
+                "each dropped wheel must then climb its drop)"
             )
     elif "vehicles" in rep:
         for r in rep["rows"]:

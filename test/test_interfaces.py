@@ -99,7 +99,8 @@ def test_build_script_refuses_an_unknown_package():
 @pytest.mark.slow
 @needs(PACKAGE_TYPES[1])  # the compiler and the venv's rosidl are there
 def test_colcon_builds_the_interface_package_as_on_a_full_install(tmp_path):
-    """README: colcon build --paths src/rocker_bogie_sim src/rocker_bogie_sim/interfaces/rocker_bogie_sim_msgs."""
+    """As the README says:
+    colcon build --paths src/rocker_bogie_sim src/rocker_bogie_sim/interfaces/rocker_bogie_sim_msgs."""
     src = tmp_path / "src" / "rocker_bogie_sim"
     shutil.copytree(
         REPO,

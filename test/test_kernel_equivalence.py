@@ -169,8 +169,8 @@ _SMALL_CASE = textwrap.dedent("""
     from rocker_bogie_sim.model.params import load_vehicle
     from rocker_bogie_sim.model.simulator import Simulator
     from rocker_bogie_sim.model.terrain import specified_terrain
-    t = specified_terrain({"size": [2.0, 2.0], "resolution": 0.05,
-                           "features": [{"type": "up_ramp", "x": 1.05, "base": 0.2, "height": 0.03}]}, name="small")
+    ramp = {"type": "up_ramp", "x": 1.05, "base": 0.2, "height": 0.03}
+    t = specified_terrain({"size": [2.0, 2.0], "resolution": 0.05, "features": [ramp]}, name="small")
     sim = Simulator(load_vehicle("rocky3"), t)
     sim.reset(0.9, 1.0, 0.05)
     sim.set_command(speed=0.05, curvature=0.2)
@@ -202,7 +202,8 @@ _HEIGHT_PROBE = textwrap.dedent("""
     from rocker_bogie_sim.model.contact import _contacts_batch, tire_contact_forces
     from rocker_bogie_sim.model.terrain import specified_terrain
     t = specified_terrain({"size": [1.0, 1.0], "resolution": 0.05}, name="flat")
-    c = tire_contact_forces(t, np.array([0.5, 0.5, 0.05]), np.array([1.0, 0, 0]), np.array([0, 0, 1.0]), 0.0587, 600.0)
+    c = tire_contact_forces(t, np.array([0.5, 0.5, 0.05]), np.array([1.0, 0, 0]), np.array([0, 0, 1.0]),
+                            0.0587, 600.0)
     print(json.dumps({"force": float(c.magnitude), "cache": str(jit.cache_dir()),
                       "hits": sum(_contacts_batch.stats.cache_hits.values())}))
 """)

@@ -44,7 +44,8 @@ def test_importing_model_loads_no_ros_module():
     code = (
         "import sys, rocker_bogie_sim.model.kinematics, rocker_bogie_sim.model.terrain, "
         "rocker_bogie_sim.model.contact, rocker_bogie_sim.model.mass, rocker_bogie_sim.cli\n"
-        "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosbags', 'mcap') or m.endswith('_msgs')]\n"
+        "bad = [m for m in sys.modules "
+        "if m.split('.')[0] in ('rclpy', 'rosbags', 'mcap') or m.endswith('_msgs')]\n"
         "print(','.join(bad))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -212,7 +212,8 @@ def test_telemetry_parses_to_the_values_of_the_record_it_was_made_from():
         ),
         (
             None,
-            r"statuses \['wheel/front_left'\] after 'rover', expected wheel/<name> for front_left, middle_left",
+            r"statuses \['wheel/front_left'\] after 'rover', "
+            r"expected wheel/<name> for front_left, middle_left",
         ),
     ],
 )

@@ -169,8 +169,8 @@ def test_wait_for_a_node_that_never_publishes_names_topic_type_and_publisher(rov
     text = str(err.value)
     ns = sim.namespace
     assert (
-        f"waited 2 s of simulated time (t = 0.00 -> 2.00 s) for a message on {ns}/status (std_msgs/msg/String)"
-        in text
+        "waited 2 s of simulated time (t = 0.00 -> 2.00 s) "
+        f"for a message on {ns}/status (std_msgs/msg/String)" in text
     )
     assert f"no message arrived; publishers of {ns}/status: {ns}/silent_node" in text
     assert sim.time == pytest.approx(2.0, abs=1e-9)  # the wait spent exactly its simulated timeout

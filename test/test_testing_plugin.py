@@ -39,8 +39,8 @@ from std_msgs.msg import String
 
 def test_fixtures_are_there(rover_sim, ros_harness, ros_domain):
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
-    child = subprocess.run([sys.executable, "-c", "import os; print(os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'], "
-                            "os.environ['ROS_DOMAIN_ID'])"], capture_output=True, text=True, check=True)
+    code = "import os; print(os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'], os.environ['ROS_DOMAIN_ID'])"
+    child = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert child.stdout.split() == ["LOCALHOST", str(ros_domain)]
     sim = rover_sim("flat", start=(1.5, 2.5))
     node = ros_harness.node("mine")
@@ -71,9 +71,15 @@ def test_a_users_project_gets_the_fixtures_and_clear_failures(pytester):
     out = result.stdout.str()
     result.stdout.fnmatch_lines(
         [
-            "*WaitTimeout: waited 3 s of simulated time (t = 0.00 -> 3.00 s) for a message on /t*/monitor/alarm "
-            "(std_msgs/msg/String): no message arrived; publishers of /t*/monitor/alarm: /t*/my_monitor*",
-            "*HarnessError: rover_sim terrain = 'hill_behind': unknown terrain 'hill_behind': not a preset (*hill_ahead*)*",
+            (
+                "*WaitTimeout: waited 3 s of simulated time (t = 0.00 -> 3.00 s) "
+                "for a message on /t*/monitor/alarm (std_msgs/msg/String): no message arrived; "
+                "publishers of /t*/monitor/alarm: /t*/my_monitor*"
+            ),
+            (
+                "*HarnessError: rover_sim terrain = 'hill_behind': unknown terrain 'hill_behind': "
+                "not a preset (*hill_ahead*)*"
+            ),
         ]
     )
     # the failing test's report: the simulator's state and the bag it recorded

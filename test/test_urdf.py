@@ -262,8 +262,8 @@ def test_cli_renders_the_urdf_on_the_terrain(tmp_path):
 
 def test_urdf_generation_needs_no_ros():
     code = (
-        "import sys; from rocker_bogie_sim.ros.urdf import robot_urdf; from rocker_bogie_sim.model.params import "
-        "load_vehicle; robot_urdf(load_vehicle('rocky3')); "
+        "import sys; from rocker_bogie_sim.ros.urdf import robot_urdf; "
+        "from rocker_bogie_sim.model.params import load_vehicle; robot_urdf(load_vehicle('rocky3')); "
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'std_msgs', 'geometry_msgs')))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

@@ -8,7 +8,8 @@ chunk already closed is on disk and ``recover_bag`` restores it. A chunk is clos
 holds ``chunk_size`` bytes, or when its oldest message is 0.8 ``flush_period`` wall seconds
 old (checked at every write and every ``flush_if_due`` call), so a writer whose owner calls
 ``flush_if_due`` at least every ``flush_period / 10`` never has more than the last 0.9
-``flush_period`` unwritten (the rest of the period is left for the owner's own delays). Optional split by size (bytes) or duration (ns of log time).
+``flush_period`` unwritten (the rest of the period is left for the owner's own delays).
+Optional split by size (bytes) or duration (ns of log time).
 """
 
 from __future__ import annotations

@@ -686,7 +686,8 @@ def bekker(load, r, w_t, n, k_c, k_phi):
     ref. [9] pp. 240, 437-439):
 
         y_s = (3 W / ((3 - n)(k_c + b k_phi) sqrt(D)))^(2 / (2n + 1))
-        R   = (3 W)^((2n+2)/(2n+1)) / ((3 - n)^((2n+2)/(2n+1)) (n + 1) (k_c + b k_phi)^(1/(2n+1)) D^((n+1)/(2n+1)))
+        R   = (3 W)^((2n+2)/(2n+1))
+              / ((3 - n)^((2n+2)/(2n+1)) (n + 1) (k_c + b k_phi)^(1/(2n+1)) D^((n+1)/(2n+1)))
 
     For n = 1.1, k_c = 0.1, k_phi = 3.9 these are the thesis's printed constants 1.313, 4.877,
     0.656 and 0.3125 (its sinkage formula lost the exponent in print). Inputs and outputs are

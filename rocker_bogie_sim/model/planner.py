@@ -314,7 +314,10 @@ class HorizonPlanner:
         k = scan.best(safe)
         if k is None:
             if not scan.on_map.any():
-                why = "every ray of the scan leaves the map (reduce the view angle or horizon, or move the goal inward)"
+                why = (
+                    "every ray of the scan leaves the map "
+                    "(reduce the view angle or horizon, or move the goal inward)"
+                )
             else:
                 bad = [
                     f"{math.degrees(h):.0f} deg: {r}"

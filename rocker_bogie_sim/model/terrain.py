@@ -105,7 +105,10 @@ def _finite(
     if hi is not None:
         bad |= v > hi
     if bad:
-        rng = f"{'(' if lo_open else '['}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
+        rng = (
+            f"{'(' if lo_open else '['}{'-inf' if lo is None else f'{lo:g}'}, "
+            f"{'inf' if hi is None else f'{hi:g}'}]"
+        )
         raise TerrainError(f"{where}: '{name}' = {value!r} must be finite and in {rng}")
     return v
 
@@ -245,7 +248,8 @@ class Terrain:
         h = np.asarray(self.heights, dtype=float)
         if h.ndim != 2 or h.shape[0] < 2 or h.shape[1] < 2:
             raise TerrainError(
-                f"terrain '{self.name}': heights must be a 2-D grid of at least 2 x 2 nodes, got shape {h.shape}"
+                f"terrain '{self.name}': heights must be a 2-D grid of at least 2 x 2 nodes, "
+                f"got shape {h.shape}"
             )
         if h.size > MAX_NODES:
             raise TerrainError(f"terrain '{self.name}': {h.size} nodes exceed the limit of {MAX_NODES}")
@@ -253,7 +257,8 @@ class Terrain:
         if bad.size:
             i, j = bad[0]
             raise TerrainError(
-                f"terrain '{self.name}': height at node ({i}, {j}) is {h[i, j]!r}; every height must be finite"
+                f"terrain '{self.name}': height at node ({i}, {j}) is {h[i, j]!r}; "
+                "every height must be finite"
             )
         _finite("resolution", self.resolution, 0.0, 100.0, lo_open=True, where=f"terrain '{self.name}'")
         ox, oy = (
@@ -568,7 +573,8 @@ def _check_feature(k: int, raw: Any, where: str) -> tuple[str, dict[str, Any]]:
     unknown = sorted(set(raw) - allowed)
     if unknown:
         raise TerrainError(
-            f"{where}: features[{k}] ({kind}) has unknown field '{unknown[0]}'; allowed: {', '.join(sorted(allowed - {'type'}))}"
+            f"{where}: features[{k}] ({kind}) has unknown field '{unknown[0]}'; "
+            f"allowed: {', '.join(sorted(allowed - {'type'}))}"
         )
     f: dict[str, Any] = {**_COMMON, **optional}
     for name in required:
@@ -594,7 +600,8 @@ def _check_feature(k: int, raw: Any, where: str) -> tuple[str, dict[str, Any]]:
             )
     if kind == "crevasse" and 2 * f["wall_base"] > f["width"]:
         raise TerrainError(
-            f"{where}: features[{k}].wall_base = {f['wall_base']:g} must be at most width/2 = {f['width'] / 2:g}"
+            f"{where}: features[{k}].wall_base = {f['wall_base']:g} "
+            f"must be at most width/2 = {f['width'] / 2:g}"
         )
     return kind, f
 
@@ -657,7 +664,8 @@ def specified_terrain(
     unknown = sorted(set(spec) - allowed)
     if unknown:
         raise TerrainError(
-            f"{where}: unknown key '{unknown[0]}' for a specified terrain; allowed: {', '.join(sorted(allowed))}"
+            f"{where}: unknown key '{unknown[0]}' for a specified terrain; "
+            f"allowed: {', '.join(sorted(allowed))}"
         )
     mesh = spec.get("mesh", "fine")
     if mesh not in MESHES:
@@ -949,7 +957,8 @@ def load_terrain(
         unknown = sorted(set(raw) - allowed)
         if unknown:
             raise TerrainError(
-                f"{where}: unknown key '{unknown[0]}' for a random terrain; allowed: {', '.join(sorted(allowed))}"
+                f"{where}: unknown key '{unknown[0]}' for a random terrain; "
+                f"allowed: {', '.join(sorted(allowed))}"
             )
         missing = [k for k in ("L", "U", "P_max", "seed") if k not in raw]
         if missing:
@@ -970,7 +979,8 @@ def load_terrain(
         unknown = sorted(set(raw) - allowed)
         if unknown:
             raise TerrainError(
-                f"{where}: unknown key '{unknown[0]}' for a file terrain; allowed: {', '.join(sorted(allowed))}"
+                f"{where}: unknown key '{unknown[0]}' for a file terrain; "
+                f"allowed: {', '.join(sorted(allowed))}"
             )
         if "path" not in raw or "resolution" not in raw:
             raise TerrainError(f"{where}: a file terrain needs 'path' and 'resolution'")

@@ -5,7 +5,8 @@ bag), ``loop``, ``topics`` (only these; empty = all), ``clock`` (publish /clock:
 /clock messages if it has them, else the log time of each message), ``prefix`` (a namespace
 put in front of every replayed topic but /clock, e.g. to replay into a test's namespace),
 ``exit_when_done``. Types without Python type support (e.g. tf2_msgs or rocker_bogie_sim_msgs
-where interfaces/build.py could not build them) are skipped with a note. Messages are published as the recorded bytes.
+where interfaces/build.py could not build them) are skipped with a note. Messages are published
+as the recorded bytes.
 """
 
 from __future__ import annotations

@@ -8,12 +8,12 @@ included; the simulator's per-step ``physics`` only when named), ``all_topics`` 
 topic seen), ``split_size`` (bytes, 0 = off), ``split_duration`` (s, 0 = off), ``chunk_size``
 (bytes), ``flush_period`` (wall s: the open chunk is written through at least this often, so
 a SIGKILL loses at most the last ``flush_period`` of what was received, or the open chunk if
-that fills sooner), ``compression`` (zstd | lz4 | none), ``discovery_period`` (s). Subscriptions match the publishers' QoS as rosbag2 does (reliable
-and transient-local only when every publisher is) and the offered profiles are written to the
-metadata. Log times come from the node's clock (``use_sim_time:=true`` records simulated
-time). SIGINT or SIGTERM closes the bag cleanly; after a SIGKILL,
-``rocker_bogie bag recover <bag>`` restores all but the chunk being written (at most the
-last ``flush_period``).
+that fills sooner), ``compression`` (zstd | lz4 | none), ``discovery_period`` (s).
+Subscriptions match the publishers' QoS as rosbag2 does (reliable and transient-local only when
+every publisher is) and the offered profiles are written to the metadata. Log times come from
+the node's clock (``use_sim_time:=true`` records simulated time). SIGINT or SIGTERM closes the
+bag cleanly; after a SIGKILL, ``rocker_bogie bag recover <bag>`` restores all but the chunk
+being written (at most the last ``flush_period``).
 """
 
 from __future__ import annotations

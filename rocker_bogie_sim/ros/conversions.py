@@ -137,7 +137,8 @@ def cloud_to_terrain(msg: PointCloud2, name: str = "terrain") -> Terrain:
     names = [f.name for f in msg.fields]
     if names[:4] != ["x", "y", "z", "soil"] or msg.point_step != _CLOUD_DTYPE.itemsize or msg.is_bigendian:
         raise TerrainError(
-            f"terrain cloud: fields {names} / point_step {msg.point_step} are not this package's terrain layout"
+            f"terrain cloud: fields {names} / point_step {msg.point_step} "
+            "are not this package's terrain layout"
         )
     nx, ny = msg.width, msg.height
     if nx < 2 or ny < 2 or len(msg.data) != nx * ny * msg.point_step:

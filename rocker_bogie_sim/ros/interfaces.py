@@ -28,6 +28,6 @@ def unavailable_reason(msgtype: str) -> str:
     """Why ``msgtype`` cannot be used here, for a log line or a test's skip reason."""
     pkg = msgtype.split("/")[0]
     return (
-        f"{msgtype} has no Python type support here: {pkg} is not installed (in the venv, make venv builds it "
-        f"with interfaces/build.py, which needs gcc, g++ and cmake)"
+        f"{msgtype} has no Python type support here: {pkg} is not installed "
+        "(in the venv, make venv builds it with interfaces/build.py, which needs gcc, g++ and cmake)"
     )

@@ -205,7 +205,10 @@ def refusal(node: Node, prm: Parameter) -> str | None:
     name, value = prm.name, prm.value
     if not name or not node.has_parameter(name):
         declared = ", ".join(sorted(node.list_parameters([], 0).names))
-        return f"parameter '{name}' = {_shown(value)}: not a parameter of {node.get_fully_qualified_name()}; allowed: {declared}"
+        return (
+            f"parameter '{name}' = {_shown(value)}: not a parameter of {node.get_fully_qualified_name()}; "
+            f"allowed: {declared}"
+        )
     d = node.describe_parameter(name)
     allowed = _allowed(d)
     if prm.type_ == Parameter.Type.NOT_SET:
@@ -214,8 +217,8 @@ def refusal(node: Node, prm: Parameter) -> str | None:
         return f"parameter '{name}' = {_shown(value)}: read-only; allowed: {allowed}"
     if not d.dynamic_typing and prm.type_.value != d.type:
         return (
-            f"parameter '{name}' = {_shown(value)}: wrong type {TYPE_NAMES.get(prm.type_.value, prm.type_.value)}; "
-            f"allowed: {allowed}"
+            f"parameter '{name}' = {_shown(value)}: "
+            f"wrong type {TYPE_NAMES.get(prm.type_.value, prm.type_.value)}; allowed: {allowed}"
         )
     if isinstance(value, float):
         if not math.isfinite(value):
@@ -320,7 +323,8 @@ class _ParameterServices:
         unknown = [n for n in names if not n or not self.node.has_parameter(n)]
         if unknown:
             self._log(
-                f"{service}: no parameter named {', '.join(repr(n) for n in unknown)}; answered with an empty list"
+                f"{service}: no parameter named {', '.join(repr(n) for n in unknown)}; "
+                "answered with an empty list"
             )
         return unknown
 

@@ -166,7 +166,10 @@ def write_compare(result: dict, out: Path) -> dict[str, str]:
         "",
         "![maximum sizes](compare_max.png) ![at half the smaller maximum](compare_half.png)",
         "",
-        f"| terrain | soil | measure | {a} max (m) | {b} max (m) | change (%) | at half the smaller max: {a} | {b} |",
+        (
+            f"| terrain | soil | measure | {a} max (m) | {b} max (m) | change (%) "
+            f"| at half the smaller max: {a} | {b} |"
+        ),
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in rows:
@@ -180,7 +183,8 @@ def write_compare(result: dict, out: Path) -> dict[str, str]:
             return f"{fmt(h[key], 3)}{unit} at {h['size']:.3f} m" + ("" if h["passed"] else " (failed)")
 
         lines.append(
-            f"| {r['terrain']} | {r['soil']} | {r['measure']} | {fmt(r['max_' + a])} | {fmt(r['max_' + b])} | "
+            f"| {r['terrain']} | {r['soil']} | {r['measure']} | "
+            f"{fmt(r['max_' + a])} | {fmt(r['max_' + b])} | "
             f"{fmt(r['change_percent'], 1)} | {half(a)} | {half(b)} |"
         )
     lines += [

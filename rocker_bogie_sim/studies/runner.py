@@ -1,7 +1,8 @@
 """Running the design studies (studies/trials.py): on all local cores, serially, or on a Dask
 distributed cluster, with a progress bar (the files they write: studies/report.py).
 
-    rocker_bogie study climb    --vehicle V --terrain T --soil rock|sand [--gravity G] [--stops A] [--set k=v] --json
+    rocker_bogie study climb    --vehicle V --terrain T --soil rock|sand [--gravity G]
+                                [--stops A] [--set k=v] --json
     rocker_bogie study crevasse --terrain terrain_V [--vary depth|width] ...
     rocker_bogie study tip      --terrain hill_one_side [--track W] [--hold-yaw] ...
     rocker_bogie study sweep    --study climb --grid b=0.08:0.14:0.02 --grid soil=rock,sand --out DIR

@@ -366,7 +366,10 @@ class RoverSim:
                 return "no odom message arrived"
             c = min(part, key=lambda e: math.hypot(e.x - gx, e.y - gy))
             ended = f"the run ended: status {self._status}; " if self._status != "running" else ""
-            return f"{ended}closest {math.hypot(c.x - gx, c.y - gy):.3f} m at t = {c.time:.2f} s at ({c.x:.3f}, {c.y:.3f}) m"
+            return (
+                f"{ended}closest {math.hypot(c.x - gx, c.y - gy):.3f} m "
+                f"at t = {c.time:.2f} s at ({c.x:.3f}, {c.y:.3f}) m"
+            )
 
         what = f"base_link within {within:g} m of ({gx:.3f}, {gy:.3f}) m"
         self.wait_until(reached, timeout, what, seen)
@@ -704,10 +707,11 @@ def start_rover_sim(
     (x, y, yaw) of base_link in m / rad (default: the terrain's start); ``soil``: rock or sand
     instead of the terrain's; ``terrain_height``: the main feature's height, m;
     ``real_time_factor``: mode 'process' only (default 5: the simulator runs on wall time there,
-    and a test process's commands must reach it within its 0.5 s simulated watchdog); ``params``: further simulator
-    parameters (time_step, publish_rate, telemetry_rate, command_timeout, max_speed,
-    max_yaw_rate, ...). Bad values fail here with HarnessError naming the argument and what is
-    allowed. ``log_dir``: where a process's output goes (default: the working directory).
+    and a test process's commands must reach it within its 0.5 s simulated watchdog);
+    ``params``: further simulator parameters (time_step, publish_rate, telemetry_rate,
+    command_timeout, max_speed, max_yaw_rate, ...). Bad values fail here with HarnessError naming
+    the argument and what is allowed. ``log_dir``: where a process's output goes (default: the
+    working directory).
     """
     from ..model.params import load_vehicle
     from ..model.terrain import load_terrain, terrain_presets
