@@ -11,6 +11,7 @@ in the pages is typed by hand but the text around the figures, kept here beside 
 makes them. ``--skip-cold-start`` leaves out the cold compile (about 100 s on two cores);
 ``--docs-only`` rewrites the two pages from the JSON already in docs/figures/.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,8 +39,11 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 #: ``rocker_bogie`` as a subprocess of this interpreter (the console script of the same install).
-CLI = [sys.executable, "-c",
-       "import sys; from rocker_bogie_sim.cli import main; sys.exit(main(sys.argv[1:]))"]
+CLI = [
+    sys.executable,
+    "-c",
+    "import sys; from rocker_bogie_sim.cli import main; sys.exit(main(sys.argv[1:]))",
+]
 DRIVES = ("terrain_I", "hill_ahead")
 COMPARE_TERRAINS = ("terrain_I", "terrain_II", "terrain_III", "terrain_IV", "terrain_V", "terrain_VI")
 VEHICLES = ("rocky3", "chottiner_1992_recommended")
@@ -47,6 +51,7 @@ MAKE = "make docs-figures"
 
 
 # ------------------------------------------------------------------------------------ machine
+
 
 def machine() -> dict:
     """Cores, CPU model, OS, Python and the numeric packages' versions, and the load at the start."""
@@ -61,10 +66,16 @@ def machine() -> dict:
                 break
     except OSError:
         pass
-    return {"cores": os.cpu_count(), "cpu": cpu, "os": platform.platform(),
-            "python": platform.python_version(), "numpy": np.__version__, "numba": numba.__version__,
-            "matplotlib": matplotlib.__version__,
-            "load_average_at_start": [round(v, 2) for v in os.getloadavg()]}
+    return {
+        "cores": os.cpu_count(),
+        "cpu": cpu,
+        "os": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "matplotlib": matplotlib.__version__,
+        "load_average_at_start": [round(v, 2) for v in os.getloadavg()],
+    }
 
 
 def write_json(name: str, obj) -> Path:
@@ -94,6 +105,7 @@ def run_command(cmd: list[str], env: dict | None = None) -> tuple[dict, float]:
 
 # ------------------------------------------------------------------------------------ measuring
 
+
 def benchmarks() -> None:
     out, wall = run_command([sys.executable, "benchmarks/step.py", "40"])
     write_json("step.json", {"command": "python benchmarks/step.py 40", "wall_s": wall, **out})
@@ -114,9 +126,14 @@ def start_times(skip: bool) -> None:
         warm, warm_wall = run_command(CLI + ["compile", "--json"], env)
     finally:
         shutil.rmtree(cache, ignore_errors=True)
-    write_json("start.json", {"command": "ROCKER_BOGIE_CACHE_DIR=$(mktemp -d) rocker_bogie compile --json",
-                              "cold": {**cold, "process_wall_s": cold_wall},
-                              "warm": {**warm, "process_wall_s": warm_wall}})
+    write_json(
+        "start.json",
+        {
+            "command": "ROCKER_BOGIE_CACHE_DIR=$(mktemp -d) rocker_bogie compile --json",
+            "cold": {**cold, "process_wall_s": cold_wall},
+            "warm": {**warm, "process_wall_s": warm_wall},
+        },
+    )
 
 
 def drives() -> None:
@@ -139,13 +156,25 @@ def drives() -> None:
         wall = time.perf_counter() - t0
         summary = sim.summary()[0]
         rec = output.rover_slice(records)
-        side = output.plot_side_profile(FIGURES / f"drive_{name}_side.png", vehicle, terrain, rec, dpi=DPI,
-                                        title=f"{vehicle.name} on {name}: {summary['outcome']}")
-        series = output.plot_time_series(FIGURES / f"drive_{name}_series.png", rec, dpi=DPI,
-                                         title=f"{vehicle.name} on {name}")
-        res[name] = {"command": f"rocker_bogie drive --terrain {name} --out DIR --plot",
-                     "wall_s": round(wall, 2), "start": [s["x"], s["y"], s.get("yaw", 0.0)],
-                     "goal": [g["x"], g["y"]], "summary": summary, "files": [side.name, series.name]}
+        side = output.plot_side_profile(
+            FIGURES / f"drive_{name}_side.png",
+            vehicle,
+            terrain,
+            rec,
+            dpi=DPI,
+            title=f"{vehicle.name} on {name}: {summary['outcome']}",
+        )
+        series = output.plot_time_series(
+            FIGURES / f"drive_{name}_series.png", rec, dpi=DPI, title=f"{vehicle.name} on {name}"
+        )
+        res[name] = {
+            "command": f"rocker_bogie drive --terrain {name} --out DIR --plot",
+            "wall_s": round(wall, 2),
+            "start": [s["x"], s["y"], s.get("yaw", 0.0)],
+            "goal": [g["x"], g["y"]],
+            "summary": summary,
+            "files": [side.name, series.name],
+        }
     write_json("drives.json", res)
 
 
@@ -162,23 +191,45 @@ def studies(jobs: int) -> None:
         climb = climb_like("climb", terrain="terrain_I", spec=spec, max_time=150.0, runner=runner)
         climb_wall = time.perf_counter() - t0
         t0 = time.perf_counter()
-        cmp = compare(list(VEHICLES), terrains=list(COMPARE_TERRAINS), soils=["rock"], spec=spec,
-                      max_time=150.0, runner=runner)
+        cmp = compare(
+            list(VEHICLES),
+            terrains=list(COMPARE_TERRAINS),
+            soils=["rock"],
+            spec=spec,
+            max_time=150.0,
+            runner=runner,
+        )
         cmp_wall = time.perf_counter() - t0
     report.plot_search(climb, FIGURES / "study_climb_terrain_I.png", dpi=DPI)
-    write_json("study_climb_terrain_I.json",
-               {"command": f"rocker_bogie study climb --terrain terrain_I --jobs {jobs} --out DIR",
-                "wall_s": round(climb_wall, 2), **climb})
+    write_json(
+        "study_climb_terrain_I.json",
+        {
+            "command": f"rocker_bogie study climb --terrain terrain_I --jobs {jobs} --out DIR",
+            "wall_s": round(climb_wall, 2),
+            **climb,
+        },
+    )
     with tempfile.TemporaryDirectory() as tmp:
         report.write_compare(cmp, Path(tmp), dpi=DPI)
         for png in ("compare_max.png", "compare_half.png"):
             shutil.copy(Path(tmp) / png, FIGURES / png)
-    searches = {k: {"max": r["max"], "trials": [[t["size"], t["outcome"]] for t in r["trials"]]}
-                for k, r in cmp["searches"].items()}
-    command = (f"rocker_bogie study compare --terrains {' '.join(COMPARE_TERRAINS)} --soils rock "
-               f"--jobs {jobs} --out DIR")
-    write_json("compare.json", {"command": command, "wall_s": round(cmp_wall, 2),
-                                **{k: v for k, v in cmp.items() if k != "searches"}, "searches": searches})
+    searches = {
+        k: {"max": r["max"], "trials": [[t["size"], t["outcome"]] for t in r["trials"]]}
+        for k, r in cmp["searches"].items()
+    }
+    command = (
+        f"rocker_bogie study compare --terrains {' '.join(COMPARE_TERRAINS)} --soils rock "
+        f"--jobs {jobs} --out DIR"
+    )
+    write_json(
+        "compare.json",
+        {
+            "command": command,
+            "wall_s": round(cmp_wall, 2),
+            **{k: v for k, v in cmp.items() if k != "searches"},
+            "searches": searches,
+        },
+    )
 
 
 def planner() -> None:
@@ -221,24 +272,42 @@ def planner() -> None:
     plot_scans(FIGURES / "planner_hill_ahead.png", terrain, scans, path, (g["x"], g["y"]))
 
     def scan_json(sc, k):
-        return {"origin": sc.origin.tolist(), "rays": len(sc.heading), "on_map": int(sc.on_map.sum()),
-                "taken_heading_deg": round(math.degrees(sc.heading[k]), 1),
-                "direct_heading_deg": round(math.degrees(sc.heading[sc.direct]), 1),
-                "taken_cost": float(sc.cost[k]), "direct_cost": float(sc.cost[sc.direct]),
-                "taken_roughness": float(sc.roughness[k]),
-                "direct_roughness": float(sc.roughness[sc.direct])}
+        return {
+            "origin": sc.origin.tolist(),
+            "rays": len(sc.heading),
+            "on_map": int(sc.on_map.sum()),
+            "taken_heading_deg": round(math.degrees(sc.heading[k]), 1),
+            "direct_heading_deg": round(math.degrees(sc.heading[sc.direct]), 1),
+            "taken_cost": float(sc.cost[k]),
+            "direct_cost": float(sc.cost[sc.direct]),
+            "taken_roughness": float(sc.roughness[k]),
+            "direct_roughness": float(sc.roughness[sc.direct]),
+        }
 
-    write_json("planner.json", {
-        "command": "the planner in the loop with the simulator, as test_planner.py's "
-                   "test_planner_drives_the_model_rover_around_the_hill",
-        "wall_s": round(wall, 2), "terrain": terrain.name, "start": [s["x"], s["y"], s.get("yaw", 0.0)],
-        "goal": [g["x"], g["y"]],
-        "params": {"view_angle_deg": math.degrees(prm.view_angle), "horizon_m": prm.horizon,
-                   "resolution_m": prm.resolution, "central_tendency": prm.central_tendency},
-        "outcome": mode, "sim_time_s": float(sim.time[0]), "steps": len(path),
-        "wheel_one_to_goal_m": float(np.hypot(*(sim.contact.point[0, 0, :2] - [g["x"], g["y"]]))),
-        "max_cg_ground_height_m": float(np.nanmax(heights)),
-        "scans": [scan_json(sc, k) for sc, k in scans], "files": ["planner_hill_ahead.png"]})
+    write_json(
+        "planner.json",
+        {
+            "command": "the planner in the loop with the simulator, as test_planner.py's "
+            "test_planner_drives_the_model_rover_around_the_hill",
+            "wall_s": round(wall, 2),
+            "terrain": terrain.name,
+            "start": [s["x"], s["y"], s.get("yaw", 0.0)],
+            "goal": [g["x"], g["y"]],
+            "params": {
+                "view_angle_deg": math.degrees(prm.view_angle),
+                "horizon_m": prm.horizon,
+                "resolution_m": prm.resolution,
+                "central_tendency": prm.central_tendency,
+            },
+            "outcome": mode,
+            "sim_time_s": float(sim.time[0]),
+            "steps": len(path),
+            "wheel_one_to_goal_m": float(np.hypot(*(sim.contact.point[0, 0, :2] - [g["x"], g["y"]]))),
+            "max_cg_ground_height_m": float(np.nanmax(heights)),
+            "scans": [scan_json(sc, k) for sc, k in scans],
+            "files": ["planner_hill_ahead.png"],
+        },
+    )
 
 
 def plot_scans(path: Path, terrain, scans, cg_path: np.ndarray, goal) -> Path:
@@ -263,12 +332,14 @@ def plot_scans(path: Path, terrain, scans, cg_path: np.ndarray, goal) -> Path:
         rays.set_array(sc.cost[on])
         ax.add_collection(rays)
         if (~on).any():
-            ax.add_collection(LineCollection(list(sc.samples[~on]), colors="0.6", linewidths=0.8,
-                                             linestyles=":"))
+            ax.add_collection(
+                LineCollection(list(sc.samples[~on]), colors="0.6", linewidths=0.8, linestyles=":")
+            )
         ax.plot(*sc.samples[k].T, color="k", lw=2.4)
         ax.plot(*sc.origin, "ko", ms=4)
-    fig.colorbar(rays, ax=ax, label="ray cost: mean |slope| + C_t |angle off the goal|", fraction=0.035,
-                 pad=0.02)
+    fig.colorbar(
+        rays, ax=ax, label="ray cost: mean |slope| + C_t |angle off the goal|", fraction=0.035, pad=0.02
+    )
     ax.plot(cg_path[:, 0], cg_path[:, 1], color="tab:blue", lw=1.6, ls="--", label="centre of gravity driven")
     ax.plot(*goal, "r*", ms=14, label="goal (wheel one)")
     ax.plot([], [], color="k", lw=2.4, label="ray taken by each scan")
@@ -278,8 +349,10 @@ def plot_scans(path: Path, terrain, scans, cg_path: np.ndarray, goal) -> Path:
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"horizon-slope scans on {terrain.name} (grey: height): {len(scans)} scans of "
-                 f"{len(scans[0][0].heading)} rays")
+    ax.set_title(
+        f"horizon-slope scans on {terrain.name} (grey: height): {len(scans)} scans of "
+        f"{len(scans[0][0].heading)} rays"
+    )
     ax.legend(loc="lower left", fontsize=8, framealpha=0.8)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
@@ -289,8 +362,10 @@ def plot_scans(path: Path, terrain, scans, cg_path: np.ndarray, goal) -> Path:
 
 # ------------------------------------------------------------------------------------ pages
 
-HEADER = ("<!-- Generated by `{make}` (scripts/docs_figures.py) from docs/figures/*.json. "
-          "Do not edit by hand: change the script and run `{make}` again. -->\n")
+HEADER = (
+    "<!-- Generated by `{make}` (scripts/docs_figures.py) from docs/figures/*.json. "
+    "Do not edit by hand: change the script and run `{make}` again. -->\n"
+)
 
 
 def fmt(v, digits=2) -> str:
@@ -305,10 +380,12 @@ def fmt(v, digits=2) -> str:
 
 def machine_lines(m: dict) -> list[str]:
     load = ", ".join(str(v) for v in m["load_average_at_start"])
-    return [f"- {m['cores']} cores, {m['cpu']}; {m['os']}",
-            f"- Python {m['python']}, numpy {m['numpy']}, numba {m['numba']}, matplotlib {m['matplotlib']}",
-            f"- load average at the start (1, 5, 15 min): {load} (the machine may be shared: the figures "
-            "are what this run got)"]
+    return [
+        f"- {m['cores']} cores, {m['cpu']}; {m['os']}",
+        f"- Python {m['python']}, numpy {m['numpy']}, numba {m['numba']}, matplotlib {m['matplotlib']}",
+        f"- load average at the start (1, 5, 15 min): {load} (the machine may be shared: the figures "
+        "are what this run got)",
+    ]
 
 
 #: The step's speed targets per terrain: real-time factor at B = 1, rover-steps/s at B = 256.
@@ -317,45 +394,60 @@ TARGETS = {"terrain_I": (500.0, 30000.0), "mars_random": (200.0, 10000.0)}
 
 def step_section(step: dict) -> list[str]:
     steps = step["results"]["terrain_I"][0]["steps"]
-    L = ["## Simulator step", "",
-         f"`{step['command']}` (→ `figures/step.json`): {steps} steps of dt = {step['dt_s']} s after 3 "
-         "warm-up steps, B rovers batched in one `Simulator` (terrain_I: approaching the ramp; mars_random: "
-         "random poses). The targets: B = 1 at least 500x real time on terrain_I and 200x on mars_random; "
-         "B = 256 on 2 cores at least 30,000 rover-steps/s on terrain_I and 10,000 on mars_random.", "",
-         "| terrain | B | µs per rover-step | rover-steps per s | ms per batch step | "
-         "real-time factor (B = 1) | not converged | rate limited |",
-         "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    L = [
+        "## Simulator step",
+        "",
+        f"`{step['command']}` (→ `figures/step.json`): {steps} steps of dt = {step['dt_s']} s after 3 "
+        "warm-up steps, B rovers batched in one `Simulator` (terrain_I: approaching the ramp; mars_random: "
+        "random poses). The targets: B = 1 at least 500x real time on terrain_I and 200x on mars_random; "
+        "B = 256 on 2 cores at least 30,000 rover-steps/s on terrain_I and 10,000 on mars_random.",
+        "",
+        "| terrain | B | µs per rover-step | rover-steps per s | ms per batch step | "
+        "real-time factor (B = 1) | not converged | rate limited |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
     checks = []
     for terr, rows in step["results"].items():
         for r in rows:
-            L.append(f"| {terr} | {r['B']} | {fmt(r['us_per_rover_step'], 1)} | "
-                     f"{fmt(r['rover_steps_per_s'], 0)} | {fmt(r['ms_per_batch_step'], 2)} | "
-                     f"{fmt(r['real_time_factor_per_rover'], 0)} | {r['not_converged_steps']} | "
-                     f"{r['rate_limited_steps']} |")
+            L.append(
+                f"| {terr} | {r['B']} | {fmt(r['us_per_rover_step'], 1)} | "
+                f"{fmt(r['rover_steps_per_s'], 0)} | {fmt(r['ms_per_batch_step'], 2)} | "
+                f"{fmt(r['real_time_factor_per_rover'], 0)} | {r['not_converged_steps']} | "
+                f"{r['rate_limited_steps']} |"
+            )
         one = next(r for r in rows if r["B"] == 1)
         big = next(r for r in rows if r["B"] == 256)
         rtf, rate = one["real_time_factor_per_rover"], big["rover_steps_per_s"]
         want_rtf, want_rate = TARGETS.get(terr, (math.nan, math.nan))
-        checks.append(f"{terr}: B = 1 runs {fmt(rtf, 0)}x real time ({'meets' if rtf >= want_rtf else 'misses'} "
-                      f"{fmt(want_rtf, 0)}x), B = 256 gives {fmt(rate, 0)} rover-steps/s "
-                      f"({'meets' if rate >= want_rate else 'misses'} {fmt(want_rate, 0)})")
+        checks.append(
+            f"{terr}: B = 1 runs {fmt(rtf, 0)}x real time ({'meets' if rtf >= want_rtf else 'misses'} "
+            f"{fmt(want_rtf, 0)}x), B = 256 gives {fmt(rate, 0)} rover-steps/s "
+            f"({'meets' if rate >= want_rate else 'misses'} {fmt(want_rate, 0)})"
+        )
     return L + ["", "Against the targets: " + "; ".join(checks) + ".", ""]
 
 
 def lookahead_section(look: dict) -> list[str]:
     poses = ", ".join(f"{p['terrain']} at {p['start']}" for p in look["per_pose"])
-    L = ["## Look-ahead", "",
-         f"`{look['command']}` (→ `figures/lookahead.json`): {look['candidates']} candidate points "
-         f"{look['reach_m']} m away at headings within ±60° are judged by `evaluate_candidates` on "
-         f"{look['threads']} threads from {look['poses']} start pose(s) ({poses}); the verdicts at each base "
-         f"time step are compared with a reference run ({look['reference']}). Wall time per evaluation of "
-         "all candidates, compile excluded (a warm-up runs first).", "",
-         "| base step | agreement with the reference | accepted | wall s (mean) | wall s (worst) | "
-         "rover-steps per s |", "| --- | ---: | ---: | ---: | ---: | ---: |"]
+    L = [
+        "## Look-ahead",
+        "",
+        f"`{look['command']}` (→ `figures/lookahead.json`): {look['candidates']} candidate points "
+        f"{look['reach_m']} m away at headings within ±60° are judged by `evaluate_candidates` on "
+        f"{look['threads']} threads from {look['poses']} start pose(s) ({poses}); the verdicts at each base "
+        f"time step are compared with a reference run ({look['reference']}). Wall time per evaluation of "
+        "all candidates, compile excluded (a warm-up runs first).",
+        "",
+        "| base step | agreement with the reference | accepted | wall s (mean) | wall s (worst) | "
+        "rover-steps per s |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
     for dt, r in look["results"].items():
-        L.append(f"| {dt.removeprefix('dt=')} s | {100 * r['agreement_with_reference']:.1f} % | "
-                 f"{100 * r['ok_fraction']:.1f} % | {fmt(r['wall_s_mean'], 2)} | {fmt(r['wall_s_max'], 2)} | "
-                 f"{fmt(r['rover_steps_per_s'], 0)} |")
+        L.append(
+            f"| {dt.removeprefix('dt=')} s | {100 * r['agreement_with_reference']:.1f} % | "
+            f"{100 * r['ok_fraction']:.1f} % | {fmt(r['wall_s_mean'], 2)} | {fmt(r['wall_s_max'], 2)} | "
+            f"{fmt(r['rover_steps_per_s'], 0)} |"
+        )
     return L + [""]
 
 
@@ -367,43 +459,72 @@ def start_section(start: dict) -> list[str]:
     return L + [
         f"`{start['command']}`, run twice with the same fresh folder (→ `figures/start.json`): the first "
         "start after an install or an edit of `model/` compiles the kernels into the cache; every later "
-        "start loads them. \"Model ready\" is "
+        'start loads them. "Model ready" is '
         "what `compile_model` reports (placing and stepping one rover); the process wall time adds "
-        "starting Python and importing the package.", "",
-        "| start | model ready in (s) | process wall time (s) |", "| --- | ---: | ---: |",
+        "starting Python and importing the package.",
+        "",
+        "| start | model ready in (s) | process wall time (s) |",
+        "| --- | ---: | ---: |",
         f"| cold (empty cache: compile) | {fmt(cold['seconds'], 1)} | {fmt(cold['process_wall_s'], 1)} |",
-        f"| warm (cached: load) | {fmt(warm['seconds'], 1)} | {fmt(warm['process_wall_s'], 1)} |", ""]
+        f"| warm (cached: load) | {fmt(warm['seconds'], 1)} | {fmt(warm['process_wall_s'], 1)} |",
+        "",
+    ]
 
 
 def runs_section(run: dict, drv: dict, climb: dict, cmp: dict, plan: dict) -> list[str]:
-    L = ["## Drives, studies and the planner", "",
-         "The runs behind the pictures of [validation.md](validation.md), with their wall time in this "
-         "process (kernels already loaded).", "",
-         "| run | command | simulated | wall time (s) |", "| --- | --- | --- | ---: |"]
+    L = [
+        "## Drives, studies and the planner",
+        "",
+        "The runs behind the pictures of [validation.md](validation.md), with their wall time in this "
+        "process (kernels already loaded).",
+        "",
+        "| run | command | simulated | wall time (s) |",
+        "| --- | --- | --- | ---: |",
+    ]
     for name, d in drv.items():
         s = d["summary"]
-        L.append(f"| drive on {name} | `{d['command']}` | {fmt(s['sim_time_s'], 1)} s, {s['steps']} steps, "
-                 f"{s['outcome']} | {fmt(d['wall_s'], 1)} |")
-    L.append(f"| climb search on terrain_I | `{climb['command']}` | {len(climb['trials'])} trials | "
-             f"{fmt(climb['wall_s'], 1)} |")
+        L.append(
+            f"| drive on {name} | `{d['command']}` | {fmt(s['sim_time_s'], 1)} s, {s['steps']} steps, "
+            f"{s['outcome']} | {fmt(d['wall_s'], 1)} |"
+        )
+    L.append(
+        f"| climb search on terrain_I | `{climb['command']}` | {len(climb['trials'])} trials | "
+        f"{fmt(climb['wall_s'], 1)} |"
+    )
     n_trials = sum(len(v["trials"]) for v in cmp["searches"].values())
     n_trials += sum(1 for r in cmp["rows"] for k in r if k.startswith("at_half_"))
-    L.append(f"| compare, {len(cmp['rows'])} terrains on rock | `{cmp['command']}` | "
-             f"{len(cmp['searches'])} searches, {n_trials} trials | {fmt(cmp['wall_s'], 1)} |")
-    L.append(f"| planner on hill_ahead | {plan['command']} | {fmt(plan['sim_time_s'], 1)} s, "
-             f"{plan['steps']} steps, {len(plan['scans'])} scans | {fmt(plan['wall_s'], 1)} |")
+    L.append(
+        f"| compare, {len(cmp['rows'])} terrains on rock | `{cmp['command']}` | "
+        f"{len(cmp['searches'])} searches, {n_trials} trials | {fmt(cmp['wall_s'], 1)} |"
+    )
+    L.append(
+        f"| planner on hill_ahead | {plan['command']} | {fmt(plan['sim_time_s'], 1)} s, "
+        f"{plan['steps']} steps, {len(plan['scans'])} scans | {fmt(plan['wall_s'], 1)} |"
+    )
     parts = ", ".join(f"{k} {v:.0f} s" for k, v in run["parts_s"].items())
-    return L + ["", f"The studies ran on {run['jobs']} local processes. The whole run, part by part: "
-                f"{parts}.", ""]
+    return L + [
+        "",
+        f"The studies ran on {run['jobs']} local processes. The whole run, part by part: {parts}.",
+        "",
+    ]
 
 
 def performance_page(run: dict) -> str:
-    drv, climb, cmp, plan = (read_json(n) for n in ("drives.json", "study_climb_terrain_I.json",
-                                                    "compare.json", "planner.json"))
-    L = [HEADER.format(make=MAKE), "# Performance", "",
-         f"Every figure below was measured by one run of `{MAKE}`, which took {fmt(run['wall_s'], 0)} s "
-         "in all, on this machine:", "", *machine_lines(run["machine"]), "",
-         "Each section names the command that measured it; its JSON is in `docs/figures/`.", ""]
+    drv, climb, cmp, plan = (
+        read_json(n) for n in ("drives.json", "study_climb_terrain_I.json", "compare.json", "planner.json")
+    )
+    L = [
+        HEADER.format(make=MAKE),
+        "# Performance",
+        "",
+        f"Every figure below was measured by one run of `{MAKE}`, which took {fmt(run['wall_s'], 0)} s "
+        "in all, on this machine:",
+        "",
+        *machine_lines(run["machine"]),
+        "",
+        "Each section names the command that measured it; its JSON is in `docs/figures/`.",
+        "",
+    ]
     L += step_section(read_json("step.json"))
     L += lookahead_section(read_json("lookahead.json"))
     L += start_section(read_json("start.json"))
@@ -607,8 +728,9 @@ def check_tests() -> dict[str, int]:
     names: dict[str, set[str]] = {}
     for f in {f for _, rows in checks for f, _, _ in rows}:
         tree = ast.parse((ROOT / "test" / f).read_text())
-        names[f] = {n.name for n in tree.body
-                    if isinstance(n, ast.FunctionDef) and n.name.startswith("test_")}
+        names[f] = {
+            n.name for n in tree.body if isinstance(n, ast.FunctionDef) and n.name.startswith("test_")
+        }
     missing = [f"{f}::{t}" for _, rows in checks for f, t, _ in rows if t not in names[f]]
     if missing:
         raise SystemExit("validation.md would name tests that do not exist: " + ", ".join(missing))
@@ -619,78 +741,113 @@ def energy(s: dict) -> str:
     """A drive's energy in words: height gained and efficiency, or the energy alone on the level."""
     if s["efficiency"] is None:
         return f"{fmt(s['energy_J'], 2)} J of motor energy for no net height (efficiency undefined)"
-    return (f"height gained {fmt(s['height_gain_m'], 3)} m for {fmt(s['energy_J'], 2)} J "
-            f"(efficiency m g h / energy {fmt(s['efficiency'], 2)})")
+    return (
+        f"height gained {fmt(s['height_gain_m'], 3)} m for {fmt(s['energy_J'], 2)} J "
+        f"(efficiency m g h / energy {fmt(s['efficiency'], 2)})"
+    )
 
 
 def drive_section(name: str, d: dict) -> list[str]:
     s, deg = d["summary"], math.degrees
-    return [f"### A drive on {name}", "",
-            f"`{d['command']}`: Rocky III from {d['start'][:2]} to wheel one at {d['goal']}, straight at "
-            f"the goal with the optimal traction law. Outcome {s['outcome']} after "
-            f"{fmt(s['sim_time_s'], 1)} s and {fmt(s['distance_m'], 2)} m; {energy(s)}; largest roll "
-            f"{deg(s['max_roll_rad']):.1f}°, pitch {deg(s['max_pitch_rad']):.1f}°; smallest normal force "
-            f"{fmt(s['min_normal_force_N'], 2)} N; {s['not_converged_steps']} of {s['steps']} steps "
-            "unconverged.", "",
-            f"![side profile on {name}](figures/{d['files'][0]})", "",
-            "The side profile: the terrain under the left wheels' track and the left side of the rover "
-            "drawn at six moments (colour: time).", "",
-            f"![time series on {name}](figures/{d['files'][1]})", "",
-            "Joint angles, roll and pitch (REP-103: pitch is positive nose down, so climbing is negative), "
-            "the six normal forces, forward speed and total motor power against time.", ""]
+    return [
+        f"### A drive on {name}",
+        "",
+        f"`{d['command']}`: Rocky III from {d['start'][:2]} to wheel one at {d['goal']}, straight at "
+        f"the goal with the optimal traction law. Outcome {s['outcome']} after "
+        f"{fmt(s['sim_time_s'], 1)} s and {fmt(s['distance_m'], 2)} m; {energy(s)}; largest roll "
+        f"{deg(s['max_roll_rad']):.1f}°, pitch {deg(s['max_pitch_rad']):.1f}°; smallest normal force "
+        f"{fmt(s['min_normal_force_N'], 2)} N; {s['not_converged_steps']} of {s['steps']} steps "
+        "unconverged.",
+        "",
+        f"![side profile on {name}](figures/{d['files'][0]})",
+        "",
+        "The side profile: the terrain under the left wheels' track and the left side of the rover "
+        "drawn at six moments (colour: time).",
+        "",
+        f"![time series on {name}](figures/{d['files'][1]})",
+        "",
+        "Joint angles, roll and pitch (REP-103: pitch is positive nose down, so climbing is negative), "
+        "the six normal forces, forward speed and total motor power against time.",
+        "",
+    ]
 
 
 def studies_section(climb: dict, cmp: dict) -> list[str]:
     m = climb["max_height_m"]
     fails = ", ".join(sorted({t["outcome"] for t in climb["trials"] if not t["passed"]}))
     a, b = cmp["vehicles"]
-    L = ["### A climb search", "",
-         f"`{climb['command']}`: terrain I's ramp raised from {climb['trials'][0]['size']} m in 0.04 m "
-         f"steps, refined to {climb['resolution_m']} m: the highest ramp Rocky III gets over is "
-         f"{fmt(m, 2)} m ({'monotone' if climb['monotone'] else 'not monotone'}; the failures: {fails}).", "",
-         "![climb search on terrain I](figures/study_climb_terrain_I.png)", "",
-         "Efficiency (m g h over motor energy) of every height that got over, and the heights that failed.",
-         "", "### Two designs compared", "",
-         f"`{cmp['command']}`: {a} against {b} over terrains I-VI on rock. Left: the largest height "
-         "(I-IV) or depth (V, VI) each gets over; right: efficiency (I, II) or average power (III-VI) of "
-         "both at half the smaller maximum.", "",
-         "![largest sizes](figures/compare_max.png) "
-         "![at half the smaller maximum](figures/compare_half.png)", "",
-         f"| terrain | measure | {a} (m) | {b} (m) | change |", "| --- | --- | ---: | ---: | ---: |"]
+    L = [
+        "### A climb search",
+        "",
+        f"`{climb['command']}`: terrain I's ramp raised from {climb['trials'][0]['size']} m in 0.04 m "
+        f"steps, refined to {climb['resolution_m']} m: the highest ramp Rocky III gets over is "
+        f"{fmt(m, 2)} m ({'monotone' if climb['monotone'] else 'not monotone'}; the failures: {fails}).",
+        "",
+        "![climb search on terrain I](figures/study_climb_terrain_I.png)",
+        "",
+        "Efficiency (m g h over motor energy) of every height that got over, and the heights that failed.",
+        "",
+        "### Two designs compared",
+        "",
+        f"`{cmp['command']}`: {a} against {b} over terrains I-VI on rock. Left: the largest height "
+        "(I-IV) or depth (V, VI) each gets over; right: efficiency (I, II) or average power (III-VI) of "
+        "both at half the smaller maximum.",
+        "",
+        "![largest sizes](figures/compare_max.png) ![at half the smaller maximum](figures/compare_half.png)",
+        "",
+        f"| terrain | measure | {a} (m) | {b} (m) | change |",
+        "| --- | --- | ---: | ---: | ---: |",
+    ]
     for r in cmp["rows"]:
         ch = r["change_percent"]
-        L.append(f"| {r['terrain']} | {r['measure']} | {fmt(r['max_' + a])} | {fmt(r['max_' + b])} | "
-                 f"{'-' if ch is None else f'{ch:+.0f} %'} |")
+        L.append(
+            f"| {r['terrain']} | {r['measure']} | {fmt(r['max_' + a])} | {fmt(r['max_' + b])} | "
+            f"{'-' if ch is None else f'{ch:+.0f} %'} |"
+        )
     return L + [""]
 
 
 def planner_section(plan: dict) -> list[str]:
     prm = plan["params"]
     around = [s for s in plan["scans"] if abs(s["taken_heading_deg"] - s["direct_heading_deg"]) > 1.0]
-    return ["### The planner's rays", "",
-            f"The horizon-slope scan (view {prm['view_angle_deg']:.0f}°, horizon {prm['horizon_m']} m, "
-            f"C_t = {prm['central_tendency']}) steering the model rover on {plan['terrain']} from the "
-            f"mission's start {plan['start'][:2]} to {plan['goal']}, without the look-ahead's veto "
-            f"({plan['command']}). {len(plan['scans'])} scans of {plan['scans'][0]['rays']} rays; "
-            f"{len(around)} took a ray off the direct line to go around the 0.3 m hill. Outcome "
-            f"{plan['outcome']} after {fmt(plan['sim_time_s'], 1)} s, wheel one "
-            f"{fmt(plan['wheel_one_to_goal_m'], 3)} m from the goal; the ground under the centre of gravity "
-            f"never rose above {fmt(plan['max_cg_ground_height_m'], 3)} m.", "",
-            "![planner scans on hill_ahead](figures/planner_hill_ahead.png)", "",
-            "Each ray is coloured by its cost, the mean absolute slope along it plus C_t times its angle off "
-            "the direct line (Eq. 4.43-4.44); the black ray is the one each scan took, the dashed line the "
-            "path of the centre of gravity.", ""]
+    return [
+        "### The planner's rays",
+        "",
+        f"The horizon-slope scan (view {prm['view_angle_deg']:.0f}°, horizon {prm['horizon_m']} m, "
+        f"C_t = {prm['central_tendency']}) steering the model rover on {plan['terrain']} from the "
+        f"mission's start {plan['start'][:2]} to {plan['goal']}, without the look-ahead's veto "
+        f"({plan['command']}). {len(plan['scans'])} scans of {plan['scans'][0]['rays']} rays; "
+        f"{len(around)} took a ray off the direct line to go around the 0.3 m hill. Outcome "
+        f"{plan['outcome']} after {fmt(plan['sim_time_s'], 1)} s, wheel one "
+        f"{fmt(plan['wheel_one_to_goal_m'], 3)} m from the goal; the ground under the centre of gravity "
+        f"never rose above {fmt(plan['max_cg_ground_height_m'], 3)} m.",
+        "",
+        "![planner scans on hill_ahead](figures/planner_hill_ahead.png)",
+        "",
+        "Each ray is coloured by its cost, the mean absolute slope along it plus C_t times its angle off "
+        "the direct line (Eq. 4.43-4.44); the black ray is the one each scan took, the dashed line the "
+        "path of the centre of gravity.",
+        "",
+    ]
 
 
 def validation_page(run: dict) -> str:
     counts = check_tests()
-    drv, climb, cmp, plan = (read_json(n) for n in ("drives.json", "study_climb_terrain_I.json",
-                                                    "compare.json", "planner.json"))
-    L = [HEADER.format(make=MAKE), "# Validation", "",
-         "What the tests assert about the physics, against values worked by hand or invariants the code "
-         "does not enforce by construction, and pictures of the model at work. The pictures and their "
-         f"numbers come from one run of `{MAKE}` (machine and timings: [performance.md](performance.md)); "
-         "`make test` runs the checks.", "", "## The checks", ""]
+    drv, climb, cmp, plan = (
+        read_json(n) for n in ("drives.json", "study_climb_terrain_I.json", "compare.json", "planner.json")
+    )
+    L = [
+        HEADER.format(make=MAKE),
+        "# Validation",
+        "",
+        "What the tests assert about the physics, against values worked by hand or invariants the code "
+        "does not enforce by construction, and pictures of the model at work. The pictures and their "
+        f"numbers come from one run of `{MAKE}` (machine and timings: [performance.md](performance.md)); "
+        "`make test` runs the checks.",
+        "",
+        "## The checks",
+        "",
+    ]
     for title, rows in parse_checks():
         L += [f"### {title}", "", *(f"- `{f}::{t}`: {text}" for f, t, text in rows), ""]
     per_file = ", ".join(f"{f} {n}" for f, n in counts.items())
@@ -704,11 +861,15 @@ def validation_page(run: dict) -> str:
 
 # ------------------------------------------------------------------------------------ main
 
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="processes for the studies")
-    ap.add_argument("--skip-cold-start", action="store_true",
-                    help="do not measure the cold compile (about 100 s on two cores)")
+    ap.add_argument(
+        "--skip-cold-start",
+        action="store_true",
+        help="do not measure the cold compile (about 100 s on two cores)",
+    )
     ap.add_argument("--docs-only", action="store_true", help="rewrite the pages from docs/figures/*.json")
     a = ap.parse_args()
     FIGURES.mkdir(parents=True, exist_ok=True)
@@ -717,21 +878,35 @@ def main() -> None:
     if not a.docs_only:
         m = machine()
         parts = {}
-        for name, fn in (("benchmarks", benchmarks), ("start", lambda: start_times(a.skip_cold_start)),
-                         ("drives", drives), ("studies", lambda: studies(a.jobs)), ("planner", planner)):
+        for name, fn in (
+            ("benchmarks", benchmarks),
+            ("start", lambda: start_times(a.skip_cold_start)),
+            ("drives", drives),
+            ("studies", lambda: studies(a.jobs)),
+            ("planner", planner),
+        ):
             t = time.perf_counter()
             fn()
             parts[name] = round(time.perf_counter() - t, 1)
             print(f"{name}: {parts[name]} s", file=sys.stderr)
-        write_json("run.json", {"command": MAKE, "wall_s": round(time.perf_counter() - t0, 1),
-                                "parts_s": parts, "jobs": a.jobs, "machine": m})
+        write_json(
+            "run.json",
+            {
+                "command": MAKE,
+                "wall_s": round(time.perf_counter() - t0, 1),
+                "parts_s": parts,
+                "jobs": a.jobs,
+                "machine": m,
+            },
+        )
     run = read_json("run.json")
     (DOCS / "performance.md").write_text(performance_page(run))
     (DOCS / "validation.md").write_text(validation_page(run))
     for png in sorted(FIGURES.glob("*.png")):
         print(f"{png.relative_to(ROOT)}: {png.stat().st_size // 1024} kB", file=sys.stderr)
-    print(f"docs/performance.md, docs/validation.md written ({time.perf_counter() - t0:.0f} s)",
-          file=sys.stderr)
+    print(
+        f"docs/performance.md, docs/validation.md written ({time.perf_counter() - t0:.0f} s)", file=sys.stderr
+    )
 
 
 if __name__ == "__main__":
