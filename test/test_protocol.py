@@ -63,12 +63,34 @@ def test_only_arrived_stopped_and_refused_end_a_goal():
 
 
 def test_every_status_of_the_sample_bag_parses(repo):
-    # Recorded before every text began with its state ("goal (6.500, 2.500) accepted"): bags keep working.
     reader = BagReader(repo / "bags" / "default_mission")
     texts = [deserialize_message(m.data, String).data for m in reader.messages(["/planner/status"])]
     states = [PlannerStatus.parse(t).state for t in texts]
-    assert states[0] is S.IDLE and states[1] is S.PLANNING and states[-1] is S.ARRIVED
+    assert states[0] is S.PLANNING and states[-1] is S.ARRIVED  # the goal accepted ... arrived
     assert S.FOLLOWING in states and S.HOMING in states
+
+
+def test_the_status_texts_of_bags_recorded_before_every_text_began_with_its_state_parse():
+    # The planner's statuses in a bag recorded before every text began with its state
+    # (the goal's acceptance and the held goal had none): bags keep working.
+    old = [
+        "idle: waiting for the terrain and a goal",
+        "goal held until the terrain arrives",
+        "goal (6.500, 2.500) accepted",
+        "planning: 19 rays sent to the traversability node",
+        "following ray 0 deg to (3.00, 2.50), plan 1",
+        "homing wheel one on the goal (6.50, 2.50)",
+        "arrived: wheel one at (6.407, 2.467) after 4 plans",
+    ]
+    assert [PlannerStatus.parse(t).state for t in old] == [
+        S.IDLE,
+        S.PLANNING,
+        S.PLANNING,
+        S.PLANNING,
+        S.FOLLOWING,
+        S.HOMING,
+        S.ARRIVED,
+    ]
 
 
 @pytest.mark.parametrize("text", ["", "idleness", "following", "Arrived: at the goal", "goal refusedx"])

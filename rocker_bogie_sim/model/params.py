@@ -1,7 +1,7 @@
 """Vehicle parameters: one frozen dataclass, SI units, validated once on construction.
 
 The symbols are the thesis's (Table 5.1/5.2, Figures 2.8-2.9 and 3.1-3.3), renamed as
-modeling-notes.md Sec. 1 says: the thesis's "beam" is our *rocker* (long link on the body,
+docs/model.md Sec. 2 says: the thesis's "beam" is our *rocker* (long link on the body,
 carries the rear wheel), its "rocker" is our *bogie* (short link carrying front and middle
 wheels). Presets live in ``config/vehicles/*.yaml``; a YAML file may name a ``base`` preset
 and override any field.
@@ -146,7 +146,7 @@ class VehicleParams:
     rear axle at (-d2, -e), bogie pivot at (d1, 0), front axle at (d1 + a, -e), middle axle at
     (d1 - b, -e). The two sides sit at y = +/- track/2 (assumption 24: lateral offsets
     neglected). ``stop_min``/``stop_max`` bound the bogie joint angle, which equals the
-    thesis's theta_L - theta_12 (modeling-notes.md Sec. 3).
+    thesis's theta_L - theta_12 (docs/model.md Sec. 2).
 
     ``tire_travel`` (m, in (0, r)) is how far the tire compresses before the rim bears; past
     it the contact stiffens by ``rim_stiffness`` (N/m, default 20 k_w). ``None`` (the
@@ -428,7 +428,7 @@ TRACTION_LAWS = ("thesis", "optimal")
 class ControllerParams:
     """Traction control, time stepping and run limits of the quasi-static simulator (SI units).
 
-    Thesis Sec. 3.1 (Eq. 3.12-3.15), Table 5.2 and modeling-notes.md Sec. 2-3. The speed band
+    Thesis Sec. 3.1 (Eq. 3.12-3.15), Table 5.2 and docs/model.md Sec. 8 and 20. The speed band
     [speed_min, speed_max] is the forward-speed goal; commands may move it.
     """
 

@@ -7,7 +7,7 @@ destination (plus the direct line itself), scores each ray by its average absolu
 sampled every camera resolution, plus the central-tendency penalty C_t |theta_f - xi|
 (Eq. 4.42-4.44), and picks the intermediate point on the horizon of the best ray. Wheel one is
 steered by the proportional law (Eq. 2.5-2.6) at a point offset from it by Eq. 4.45 (as
-corrected in modeling-notes.md) so that the centre of gravity, not wheel one, passes through
+corrected in docs/model.md Sec. 17) so that the centre of gravity, not wheel one, passes through
 the intermediate point. Within ``replan_distance`` (0.3 m) of the intermediate point it plans
 again; within ``home_distance`` of the destination wheel one homes in on the destination;
 within ``arrive_distance`` (0.1 m) it has arrived. A view angle under 5 degrees turns the scan

@@ -487,7 +487,7 @@ class Simulator:
         gain = q[:, 2] - st.start_z
         energy = st.work_drive + st.work_brake
         for b in range(self.B):
-            # efficiency = work required / motor work (modeling notes Sec. 3): the potential energy
+            # efficiency = work required / motor work (docs/model.md Sec. 19): the potential energy
             # gained and, on sand, the work against the soil's rolling resistance
             lift = self.m_t * self.vehicle.g * max(float(gain[b]), 0.0)
             soil = float(st.work_resistance[b])

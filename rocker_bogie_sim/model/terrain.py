@@ -53,7 +53,7 @@ class SoilSpec:
     """A soil class: coulomb friction and, for deformable soil, Bekker's parameters.
 
     ``bekker`` holds (n, k_c, k_phi) in Bekker's units (lb, in), as the thesis uses them
-    (Eq. 3.17 and modeling-notes.md Sec. 2); ``None`` means rigid, no rolling resistance
+    (Eq. 3.17 and docs/model.md Sec. 9); ``None`` means rigid, no rolling resistance
     (assumption 13).
     """
 
