@@ -286,7 +286,9 @@ def test_record_bag_keeps_the_run_in_simulated_time(rover_sim, ros_harness, tmp_
 
 
 def test_process_mode_runs_the_console_script_and_it_is_killed(rover_sim, ros_harness):
-    sim = rover_sim("flat", start=(1.5, 2.5), mode="process", real_time_factor=40.0)
+    # At 40x real time the 0.5 s watchdog is 12.5 ms of wall time, which a loaded machine's
+    # commands miss now and then (the rover then brakes); 10x gives them 50 ms.
+    sim = rover_sim("flat", start=(1.5, 2.5), mode="process", real_time_factor=10.0)
     assert Path(sim.command[0]).name == "simulator"
     env = Path(f"/proc/{sim.process.pid}/environ").read_bytes().split(b"\0")
     assert b"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST" in env
