@@ -60,6 +60,25 @@ def _parse_sets(items: Sequence[str]) -> dict[str, Any]:
     return out
 
 
+def _fault_arg(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="WHEEL.drive=FAULT",
+        help="a drive fault: free, locked or torque_limit(T N m), e.g. --fault front_right.drive=locked "
+        "(repeatable; wheels: " + ", ".join(WHEEL_NAMES) + ")",
+    )
+
+
+def _vehicle_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """``--set`` values and ``--fault`` entries as load_vehicle overrides."""
+    sets = _parse_sets(getattr(args, "set", []))
+    if getattr(args, "fault", None):
+        sets["faults"] = list(args.fault)
+    return sets
+
+
 def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--vehicle",
@@ -75,6 +94,7 @@ def _common(parser: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="override a vehicle parameter, e.g. --set b=0.12 (repeatable)",
     )
+    _fault_arg(parser)
     parser.add_argument(
         "--terrain", default="flat", help="terrain preset name, terrain YAML, or .npy/.csv/.png height map"
     )
@@ -95,7 +115,7 @@ def _vec(v: np.ndarray) -> list[float]:
 def _scenario(args: argparse.Namespace):
     """Vehicle, terrain and start pose (x, y, yaw) from the arguments, the pose defaulting to
     the terrain file's ``start``."""
-    vehicle = load_vehicle(args.vehicle, _parse_sets(args.set))
+    vehicle = load_vehicle(args.vehicle, _vehicle_overrides(args))
     terrain = load_terrain(args.terrain, height=args.height, soil=args.soil)
     start = dict(terrain.scenario.get("start", {}))
     x = args.x if args.x is not None else start.get("x")
@@ -437,6 +457,7 @@ def _study_parser(sub) -> None:
                 help="gravity, m/s^2 (default the vehicle's: Mars 3.68)",
             )
             p.add_argument("--stops", type=float, default=None, help="bogie stops at -A and +A rad")
+            _fault_arg(p)
         p.add_argument("--terrain", default=None, help="terrain preset or file with a main feature")
         p.add_argument("--soil", choices=("rock", "sand"), default=None)
         p.add_argument("--start", type=float, default=0.02, help="smallest feature size tried, m")
@@ -484,6 +505,17 @@ def _study_parser(sub) -> None:
             p.add_argument(
                 "--hold-yaw", action="store_true", help="hold the heading fixed, as the thesis did"
             )
+    fs = ssub.add_parser("fault", help="a climb, crossing or tip study without and with each drive fault")
+    common(fs, vehicle=False)
+    fs.add_argument("--vehicle", default="rocky3")
+    fs.add_argument("--study", choices=("climb", "crevasse", "tip"), default="climb")
+    fs.add_argument(
+        "--faults",
+        nargs="+",
+        default=None,
+        metavar="WHEEL.drive=FAULT",
+        help="the faults compared, one at a time (default: each wheel free, then locked)",
+    )
     sw = ssub.add_parser("sweep", help="a study over a grid of parameters (CSV and plots)")
     common(sw, vehicle=False)
     sw.add_argument("--vehicle", default="rocky3")
@@ -523,7 +555,7 @@ def study_report(args: argparse.Namespace) -> dict[str, Any]:
                 gravity=args.gravity,
                 stops=args.stops,
                 track=getattr(args, "track", None),
-                sets=_parse_sets(args.set),
+                sets=_vehicle_overrides(args),
                 spec=spec,
                 vary=getattr(args, "vary", "depth"),
                 depth=getattr(args, "depth", None),
@@ -540,6 +572,24 @@ def study_report(args: argparse.Namespace) -> dict[str, Any]:
                     "json": str(out / f"{args.study_command}.json"),
                     "plot": str(report.plot_search(rep, out / f"{args.study_command}.png")),
                 }
+            return rep
+        if args.study_command == "fault":
+            rep = S.fault_study(
+                args.study,
+                vehicle=args.vehicle,
+                terrain=args.terrain,
+                soil=args.soil,
+                faults=args.faults,
+                spec=spec,
+                max_time=args.max_time,
+                traction_law=args.traction,
+                allow_interference=args.allow_interference,
+                runner=runner,
+            )
+            if out:
+                out.mkdir(parents=True, exist_ok=True)
+                (out / "fault.json").write_text(json_text(rep))
+                rep["files"] = {"json": str(out / "fault.json")}
             return rep
         if args.study_command == "sweep":
             rows = S.sweep(
@@ -575,7 +625,15 @@ def study_report(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _print_study(rep: dict[str, Any]) -> None:
-    if "rows" not in rep:
+    if "fault_rows" in rep:
+        print(f"{rep['study']}: {rep['vehicle']} on {rep['terrain']}, max {rep['measure']} by drive fault:")
+        for r in rep["fault_rows"]:
+            m = "none passed" if r["max_m"] is None else f"{r['max_m']:.2f} m"
+            ch = "" if r["change_m"] is None or r["fault"] == "none" else f" ({r['change_m']:+.2f} m)"
+            f = r["first_failure"]
+            why = "" if f is None else f"; {f['size_m']:.2f} m {f['outcome']}"
+            print(f"  {r['fault']:<28s} {m}{ch}{why}")
+    elif "rows" not in rep:
         m = rep[f"max_{rep['measure']}_m"]
         print(
             f"{rep['study']}: {rep['vehicle']} on {rep['terrain']}: max {rep['measure']} "

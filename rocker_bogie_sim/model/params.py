@@ -37,6 +37,8 @@ __all__ = [
     "VehicleParams",
     "ControllerParams",
     "TRACTION_LAWS",
+    "DRIVE_FAULTS",
+    "parse_faults",
     "load_vehicle",
     "vehicle_presets",
     "read_yaml",
@@ -51,6 +53,76 @@ MIDDLE = (1, 4)
 REAR = (2, 5)
 
 _LEN = (0.0, 10.0)
+
+#: Drive faults a wheel may have (``VehicleParams.faults``): ``ok``; ``free`` (no torque, the
+#: wheel rolls freely: a dead motor with its gears disengaged); ``locked`` (the wheel does not
+#: turn and is dragged: a seized motor or gear); ``torque_limit(T)`` (its motor gives at most
+#: T N m, stall torque included).
+DRIVE_FAULTS = ("ok", "free", "locked", "torque_limit")
+DRIVE_OK, DRIVE_FREE, DRIVE_LOCKED, DRIVE_TORQUE_LIMIT = 0, 1, 2, 3
+
+
+def parse_faults(spec: Any, source: str | None = None) -> tuple[tuple[str, str], ...]:
+    """Faults as a sorted tuple of (``<wheel>.drive``, fault) pairs, without ``ok`` entries.
+
+    ``spec``: a mapping ``{"front_right.drive": "locked"}``, a sequence of such pairs or of
+    ``"front_right.drive=locked"`` strings, such strings joined by commas, or None. Wheels are
+    ``WHEEL_NAMES``; the fault is one of ``DRIVE_FAULTS`` (``torque_limit(0.2)``: at most
+    0.2 N m). ParameterError names the entry and what is allowed."""
+    if spec is None or spec == "" or spec == ():
+        return ()
+    if isinstance(spec, Mapping):
+        items = list(spec.items())
+    elif isinstance(spec, str):
+        items = [s for s in spec.split(",") if s.strip()]
+    else:
+        try:
+            items = list(spec)
+        except TypeError:
+            raise ParameterError("faults", spec, "a mapping of <wheel>.drive: fault", source) from None
+    pairs: dict[str, str] = {}
+    for item in items:
+        if isinstance(item, str):
+            key, sep, value = item.partition("=")
+            if not sep:
+                raise ParameterError("faults", item, "expects <wheel>.drive=<fault>", source)
+        else:
+            try:
+                key, value = item
+            except (TypeError, ValueError):
+                raise ParameterError(
+                    "faults", item, "expects (<wheel>.drive, <fault>) pairs", source
+                ) from None
+        key, value = str(key).strip(), str(value).strip().replace(" ", "")
+        wheel, _, kind = key.partition(".")
+        if wheel not in WHEEL_NAMES:
+            raise ParameterError("faults", key, f"the wheel must be one of {', '.join(WHEEL_NAMES)}", source)
+        if kind != "drive":
+            raise ParameterError(
+                f"faults.{key}", value, "only drive faults are modelled: <wheel>.drive", source
+            )
+        drive_fault(value, f"faults.{key}", source)  # validates
+        if value == "ok":
+            pairs.pop(key, None)
+        else:
+            pairs[key] = value
+    return tuple(sorted(pairs.items()))
+
+
+def drive_fault(value: str, name: str = "fault", source: str | None = None) -> tuple[int, float]:
+    """The code (``DRIVE_OK`` ...) and torque limit (N m; inf unless ``torque_limit(T)``) of
+    a drive fault text."""
+    if value in ("ok", "free", "locked"):
+        return DRIVE_FAULTS.index(value), math.inf
+    if value.startswith("torque_limit(") and value.endswith(")"):
+        try:
+            limit = float(value[len("torque_limit(") : -1])
+        except ValueError:
+            limit = math.nan
+        if not (math.isfinite(limit) and limit >= 0.0):
+            raise ParameterError(name, value, "torque_limit(T) takes a torque T >= 0 N m", source)
+        return DRIVE_TORQUE_LIMIT, limit
+    raise ParameterError(name, value, "one of ok, free, locked, torque_limit(T N m)", source)
 
 
 @dataclass(frozen=True)
@@ -158,6 +230,9 @@ class VehicleParams:
     rest to zero at the no-load speed (a DC motor); braking holds up to the stall torque.
     ``None`` is the thesis's assumption 11, a motor that gives any torque asked of it. The
     thesis gives no motor values: the presets' are assumed (config/vehicles/rocky3.yaml).
+
+    ``faults``: drive faults per wheel, ``{"<wheel>.drive": "free" | "locked" |
+    "torque_limit(T)"}`` (``parse_faults``, ``DRIVE_FAULTS``); stored as sorted pairs.
     """
 
     a: float
@@ -185,11 +260,13 @@ class VehicleParams:
     motor_stall_torque: float | None = None
     motor_no_load_speed: float | None = None
     steering: str = "six_wheel"
+    faults: tuple = ()
     name: str = "custom"
     source: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         src = self.source
+        object.__setattr__(self, "faults", parse_faults(self.faults, src))
         for name, spec in VEHICLE_FIELDS.items():
             object.__setattr__(self, name, _check_number(name, getattr(self, name), spec, src))
         if self.steering not in STEERING_MODES:
@@ -298,7 +375,17 @@ class VehicleParams:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain mapping in the parameter-file layout (no ``source``)."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "source"}
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "source"}
+        out["faults"] = dict(self.faults)
+        return out
+
+    def drive_faults(self) -> tuple[list[int], list[float]]:
+        """Per wheel (WHEEL_NAMES order) the drive fault code and torque limit (N m, inf: none)."""
+        codes, limits = [DRIVE_OK] * 6, [math.inf] * 6
+        for key, value in self.faults:
+            w = WHEEL_NAMES.index(key.split(".")[0])
+            codes[w], limits[w] = drive_fault(value)
+        return codes, limits
 
 
 _ALLOWED_KEYS = tuple(f.name for f in dataclasses.fields(VehicleParams) if f.name != "source")

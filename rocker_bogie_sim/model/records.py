@@ -56,6 +56,9 @@ MODEL_T = np.dtype(
         # each wheel's drive motor: stall torque (N m) and no-load speed (rad/s), inf: unlimited
         ("motor_torque", "f8"),
         ("motor_speed", "f8"),
+        # drive faults per wheel (params.DRIVE_OK ...) and a faulty motor's torque limit (N m)
+        ("drive_fault", "i8", (6,)),
+        ("fault_torque", "f8", (6,)),
         # the traction law (TRACTION_THESIS or TRACTION_OPTIMAL)
         ("traction_law", "i8"),
     ]
@@ -117,6 +120,7 @@ def model_record(
     rec.m_t = mass.total
     rec.motor_torque = math.inf if vehicle.motor_stall_torque is None else vehicle.motor_stall_torque
     rec.motor_speed = math.inf if vehicle.motor_no_load_speed is None else vehicle.motor_no_load_speed
+    rec.drive_fault, rec.fault_torque = vehicle.drive_faults()
     rec.traction_law = TRACTION_OPTIMAL if ctrl.traction_law == "optimal" else TRACTION_THESIS
     for name in CONTROLLER_FIELDS:
         rec[name] = getattr(ctrl, name)

@@ -56,6 +56,7 @@ from .motion import (
     travel_of,
     vertical_stiffness_of,
 )
+from .params import DRIVE_LOCKED
 from .placement import PLACE_OFF_MAP, PLACE_OK, PLACE_T, place_into
 from .settle import PROBLEM_T, RESULT_T, WORK_T, settle_into
 from .steering import pivot_x_of, quasi_ackerman_into, wheel_one_angle, wheel_one_yaw_rate
@@ -652,7 +653,7 @@ def step_rover(m, ter, st, ws):
     st.contact = ws.settle.con[ws.settle.cur]
     st.at_stop[0], st.at_stop[1] = ws.result.at_stop[0], ws.result.at_stop[1]
     for w in range(6):
-        st.wheel_rate[w] = ws.speeds[w] / m.r
+        st.wheel_rate[w] = ws.speeds[w] / m.r if m.drive_fault[w] != DRIVE_LOCKED else 0.0
         st.wheel_angle[w] += st.wheel_rate[w] * dt
     forward_kinematics_into(m, q, kin)
     _touch(m, ter, st, ws, dt)

@@ -17,7 +17,7 @@ import numpy as np
 
 from .contact import bekker
 from .jit import kernel
-from .params import ControllerParams
+from .params import DRIVE_FREE, DRIVE_LOCKED, DRIVE_TORQUE_LIMIT, ControllerParams
 from .records import TRACTION_OPTIMAL
 from .terrain import soil_index_at
 
@@ -187,13 +187,32 @@ def wheel_bounds_into(m, con, tr, rolling_speeds, lower, upper, motor_lo, motor_
     rover drives; nor the wheel centre's speed over the last step, which the quasi-static
     joint adjustment makes jump when a wheel's contact moves from an edge to the face below
     it. ``lower``/``upper`` the tighter of the two, ``motor_lo``/``motor_hi`` the motor's
-    alone."""
+    alone.
+
+    Drive faults (``params.DRIVE_FAULTS``, ``m.drive_fault``): a ``free`` wheel transmits no
+    torque, only the soil's resistance -f_r; a ``locked`` wheel is dragged, kinetic friction
+    mu f_c (+ f_r) against its motion, and at rest holds up to that without pushing; a
+    ``torque_limit`` wheel's motor gives at most ``m.fault_torque`` (N m)."""
     for w in range(6):
         fc, mu, fr = con.magnitude[w], tr.mu[w], tr.resistance[w]
+        fault = m.drive_fault[w]
+        if fault == DRIVE_FREE:  # no torque: the soil's resistance alone
+            lower[w] = upper[w] = motor_lo[w] = motor_hi[w] = -fr
+            continue
+        if fault == DRIVE_LOCKED:  # dragged: kinetic friction against the motion; at rest it only holds
+            if rolling_speeds[w] > 1e-9:
+                lower[w] = upper[w] = -(mu * fc + fr)
+            elif rolling_speeds[w] < -1e-9:
+                lower[w] = upper[w] = mu * fc - fr
+            else:
+                lower[w], upper[w] = -(mu * fc + fr), 0.0
+            motor_lo[w], motor_hi[w] = lower[w], upper[w]
+            continue
+        stall = m.motor_torque if fault != DRIVE_TORQUE_LIMIT else min(m.motor_torque, m.fault_torque[w])
         spin = abs(rolling_speeds[w]) / m.r
-        drive = m.motor_torque * max(0.0, 1.0 - spin / m.motor_speed)
+        drive = stall * max(0.0, 1.0 - spin / m.motor_speed)
         motor_hi[w] = drive / m.r - fr
-        motor_lo[w] = -m.motor_torque / m.r - fr
+        motor_lo[w] = -stall / m.r - fr
         lower[w] = max(-(mu * fc + fr), motor_lo[w])
         upper[w] = max(min(mu * fc - fr, motor_hi[w]), lower[w])
 
@@ -367,6 +386,8 @@ def split_into(m, kin, con, f_d, rolling_speeds, tr):
     for w in range(6):
         tr.torque[w] = (tr.tractive[w] + tr.resistance[w]) * m.r
         tr.braking[w] = 1 if tr.tractive[w] + tr.resistance[w] < 0.0 else 0
+        if m.drive_fault[w] == DRIVE_FREE or m.drive_fault[w] == DRIVE_LOCKED:
+            tr.torque[w], tr.braking[w] = 0.0, 0  # its motor gives nothing, spends nothing
     tr.dynamic_total = f_d
 
 
@@ -393,7 +414,7 @@ def motor_power_into(m, con, wheel_speeds, tr):
     power times the step is the step's work under uniform acceleration (assumption 31)."""
     for w in range(6):
         cos_l = max(np.cos(con.angle[w]), 0.05)
-        tr.spin[w] = wheel_speeds[w] / (m.r * cos_l)
+        tr.spin[w] = wheel_speeds[w] / (m.r * cos_l) if m.drive_fault[w] != DRIVE_LOCKED else 0.0
         if tr.braking[w]:
             p = (abs(tr.tractive[w]) - tr.resistance[w]) * abs(wheel_speeds[w])
         else:

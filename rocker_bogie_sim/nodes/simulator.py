@@ -39,7 +39,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ..bags.physics import PHYSICS_TOPIC, PHYSICS_TYPE, physics_step_cdr
 from ..bags.writer import BagWriter
 from ..errors import RockerBogieError
-from ..model.params import ControllerParams, load_vehicle
+from ..model.params import ControllerParams, load_vehicle, parse_faults
 from ..model.simulator import EVENTS, RUNNING, STATUS, Simulator, compile_model
 from ..model.terrain import load_terrain
 from ..ros import conversions as cv, qos
@@ -67,6 +67,11 @@ PARAMS = {
         "", "override of the terrain's soil: rock, sand or empty to keep the file's", read_only=True
     ),
     "time_step": Param(0.05, "base model time step t, s (thesis 0.05 s)", (0.001, 1.0), read_only=True),
+    "faults": Param(
+        "",
+        "drive faults, settable at run time: '<wheel>.drive=<fault>,...' with fault free, locked or "
+        "torque_limit(T) (N m), e.g. 'front_right.drive=locked'; empty: the vehicle file's",
+    ),
     "traction_law": Param(
         "optimal",
         "traction law: optimal (smallest largest ratio of tractive to normal force) or "
@@ -128,9 +133,13 @@ class SimulatorNode(Node):
             lambda v: v is not True,
             "the simulator is the /clock source and runs on wall time; allowed: false",
         )
-        declare_all(self, PARAMS)
+        declare_all(self, PARAMS, check=lambda v: parse_faults(v["faults"], "simulator parameter faults"))
         p = values(self, PARAMS)
         self.vehicle = load_vehicle(p["vehicle"])
+        self.file_faults = self.vehicle.faults
+        if p["faults"]:
+            self.vehicle = self.vehicle.replace(faults=p["faults"])
+        self.applied_faults = p["faults"]
         self.terrain = load_terrain(
             p["terrain"],
             height=None if p["terrain_height"] < 0 else p["terrain_height"],
@@ -212,6 +221,11 @@ class SimulatorNode(Node):
         (re)start, stepping the model, and publish what is due."""
         if self.paused:
             return
+        faults = self.get_parameter("faults").value
+        if faults != self.applied_faults:  # validated when set
+            self.sim.set_faults(faults or self.file_faults)
+            self.vehicle, self.applied_faults = self.sim.vehicle, faults
+            self.get_logger().info(f"drive faults now: {faults or 'none'}")
         rtf = self.get_parameter("real_time_factor").value
         budget_end = time.monotonic() + 0.8 * self.get_parameter("loop_period").value + 0.02
         target = self.clock0 + rtf * (time.monotonic() - self.wall0)
@@ -389,6 +403,7 @@ class SimulatorNode(Node):
                 "max_pitch_rad": float(self.sim.totals.max_pitch[0]),
                 "not_converged_steps": int(self.sim.totals.not_converged[0]),
                 "rate_limited_steps": int(self.sim.totals.rate_limited[0]),
+                "faults": ",".join(f"{k}={v}" for k, v in self.vehicle.faults),
             }
             self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))
             v = self.vehicle

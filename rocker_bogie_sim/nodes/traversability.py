@@ -35,7 +35,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ..errors import RockerBogieError
 from ..model.kinematics import configuration_from_pose
 from ..model.lookahead import LookaheadParams, cost_grid, evaluate_candidates
-from ..model.params import ControllerParams, load_vehicle
+from ..model.params import ControllerParams, load_vehicle, parse_faults
 from ..model.planner import aim_point
 from ..model.simulator import compile_model
 from ..ros import conversions as cv, qos
@@ -53,6 +53,11 @@ PARAMS = {
         "with 0.05 s steps on 96 % of 1,024 candidates, benchmarks/lookahead.py)",
         (0.001, 1.0),
         read_only=True,
+    ),
+    "faults": Param(
+        "follow",
+        "drive faults of the look-ahead rovers: 'follow' (those the simulator reports in telemetry), "
+        "'' (the vehicle file's) or '<wheel>.drive=<fault>,...' (free, locked, torque_limit(T) N m)",
     ),
     "traction_law": Param(
         "optimal",
@@ -111,6 +116,12 @@ LIMIT_KEYS = (
 )
 
 
+def _check(p: dict) -> None:
+    lookahead_params(p)
+    if p["faults"] != "follow":
+        parse_faults(p["faults"], "traversability parameter faults")
+
+
 def lookahead_params(p: dict) -> LookaheadParams:
     return LookaheadParams.from_mapping({k: p[k] for k in LIMIT_KEYS}, source="traversability parameters")
 
@@ -118,9 +129,10 @@ def lookahead_params(p: dict) -> LookaheadParams:
 class TraversabilityNode(Node):
     def __init__(self, **kw):
         super().__init__("traversability", **kw)
-        declare_all(self, PARAMS, check=lookahead_params)
+        declare_all(self, PARAMS, check=_check)
         p = values(self, PARAMS)
         self.vehicle = load_vehicle(p["vehicle"])
+        self.reported_faults: tuple | None = None  # the simulator's, from telemetry
         self.ctrl = ControllerParams(dt=p["time_step"], traction_law=p["traction_law"])
         self.threads = p["threads"] or None
         compile_model(self.get_logger())
@@ -138,7 +150,38 @@ class TraversabilityNode(Node):
         self.create_subscription(Odometry, "odom", self.on_odom, qos.STATE_SUB)
         self.create_subscription(PointCloud2, "terrain", self.on_terrain, qos.LATCHED)
         self.create_subscription(PoseArray, "traversability/candidates", self.on_candidates, qos.COMMAND)
+        self.create_subscription(DiagnosticArray, "telemetry", self.on_telemetry, qos.STATE_SUB)
         self.timer = self.create_timer(0.02, self.step_once)
+
+    def on_telemetry(self, msg: DiagnosticArray) -> None:
+        """The drive faults the simulator reports (its rover status's ``faults`` value)."""
+        for st in msg.status:
+            if st.name != "rover":
+                continue
+            text = next((kv.value for kv in st.values if kv.key == "faults"), None)
+            if text is None:
+                return
+            try:
+                faults = parse_faults(text, "telemetry faults")
+            except RockerBogieError as exc:
+                self.get_logger().warning(f"telemetry faults ignored: {exc}", throttle_duration_sec=5.0)
+                return
+            if faults != self.reported_faults:
+                self.get_logger().info(f"look-ahead drive faults follow the simulator: {text or 'none'}")
+            self.reported_faults = faults
+            return
+
+    def rover(self):
+        """The vehicle the look-ahead runs: with the faults ``faults`` names (``follow``: the
+        simulator's as last reported, the vehicle file's before the first report)."""
+        spec = self.get_parameter("faults").value
+        if spec == "follow":
+            return (
+                self.vehicle
+                if self.reported_faults is None
+                else self.vehicle.replace(faults=self.reported_faults)
+            )
+        return self.vehicle.replace(faults=spec) if spec else self.vehicle
 
     def limits(self) -> LookaheadParams:
         return lookahead_params(values(self, PARAMS))
@@ -227,7 +270,7 @@ class TraversabilityNode(Node):
             "start_time": start_time,
             "wall0": time.monotonic(),
         }
-        args = (self.vehicle, self.terrain, start, pts, self.limits(), self.ctrl, self.threads)
+        args = (self.rover(), self.terrain, start, pts, self.limits(), self.ctrl, self.threads)
         self.job = (self.worker.submit(evaluate_candidates, *args), job)
 
     def finish(self, job: dict, future: Future) -> None:

@@ -20,7 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Sequence
 
 from ..errors import ParameterError, RockerBogieError
-from ..model.params import VehicleParams, load_vehicle
+from ..model.params import WHEEL_NAMES, VehicleParams, load_vehicle
 from .trials import (
     SearchSpec,
     Trial,
@@ -38,6 +38,7 @@ __all__ = [
     "climb_like",
     "sweep",
     "compare",
+    "fault_study",
     "half_figure",
     "STUDY_TERRAINS",
     "COMPARE_CASES",
@@ -273,6 +274,74 @@ def sweep(
     for pt, res in zip(meta, results):
         rows.append({**pt, "max_m": res["max"], "monotone": res["monotone"], "trials": res["trials"]})
     return rows
+
+
+def fault_study(
+    study: str,
+    *,
+    vehicle: str = "rocky3",
+    terrain: str | None = None,
+    soil: str | None = None,
+    faults: Sequence[str] | None = None,
+    spec: SearchSpec | None = None,
+    max_time: float = 150.0,
+    traction_law: str = "optimal",
+    allow_interference: bool = False,
+    runner: Runner | None = None,
+) -> dict[str, Any]:
+    """The study (climb, crevasse or tip) without faults and with each fault alone
+    (``<wheel>.drive=<fault>``; default: every wheel free, then locked): the largest size
+    passed with each, its change against no fault (m) and the first failure's outcome."""
+    if study not in STUDY_TERRAINS:
+        raise ParameterError("study", study, f"allowed: {', '.join(STUDY_TERRAINS)}")
+    faults = list(faults) if faults else [f"{w}.drive={f}" for f in ("free", "locked") for w in WHEEL_NAMES]
+    base = load_vehicle(vehicle)
+    cases = [("none", base)] + [(f, base.replace(faults=[f])) for f in faults]
+    terrain = terrain or STUDY_TERRAINS[study][0]
+    gens = [
+        search(
+            Trial(
+                v,
+                terrain,
+                None,
+                soil=soil,
+                max_time=max_time,
+                traction_law=traction_law,
+                allow_interference=allow_interference,
+                tag=(name,),
+            ),
+            spec or SearchSpec(),
+        )
+        for name, v in cases
+    ]
+    runner = runner or Runner(jobs=1)
+    results = drive_all(gens, runner.map)
+    healthy = results[0]["max"]
+    rows = []
+    for (name, _), res in zip(cases, results):
+        fail = next((t for t in res["trials"] if not t["passed"]), None)
+        change = None if res["max"] is None or healthy is None else round(res["max"] - healthy, 6)
+        rows.append(
+            {
+                "fault": name,
+                "max_m": res["max"],
+                "change_m": change,
+                "monotone": res["monotone"],
+                "first_failure": None
+                if fail is None
+                else {"size_m": fail["size"], "outcome": fail["outcome"]},
+            }
+        )
+    return {
+        "study": study,
+        "vehicle": base.name,
+        "terrain": terrain,
+        "soil": soil,
+        "measure": STUDY_TERRAINS[study][1],
+        "traction_law": traction_law,
+        "allow_interference": allow_interference,
+        "fault_rows": rows,
+    }
 
 
 COMPARE_CASES = [
