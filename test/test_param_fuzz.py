@@ -18,7 +18,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 
 from rocker_bogie_sim.errors import RockerBogieError
-from rocker_bogie_sim.model.params import load_vehicle
+from rocker_bogie_sim.model.params import load_vehicle, parse_faults
 from rocker_bogie_sim.model.placement import place
 from rocker_bogie_sim.model.terrain import load_terrain
 from rocker_bogie_sim.nodes.bag_player import BagPlayerNode
@@ -112,6 +112,12 @@ def node_rule(node, name, value):
                 place(node.vehicle, node.terrain, pose["start_x"], pose["start_y"], pose["start_yaw"])
             except RockerBogieError:
                 return "cannot be placed"
+    if isinstance(node, (SimulatorNode, TraversabilityNode)) and name == "faults" and isinstance(value, str):
+        if not (isinstance(node, TraversabilityNode) and value == "follow"):
+            try:
+                parse_faults(value)
+            except RockerBogieError:
+                return "not a list of <wheel>.drive=<fault>"
     if isinstance(node, PathPlannerNode) and name in ("resolution", "horizon") and isinstance(value, float):
         res = value if name == "resolution" else node.get_parameter("resolution").value
         hor = value if name == "horizon" else node.get_parameter("horizon").value
