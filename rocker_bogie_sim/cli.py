@@ -65,8 +65,9 @@ def _fault_arg(parser: argparse.ArgumentParser) -> None:
         "--fault",
         action="append",
         default=[],
-        metavar="WHEEL.drive=FAULT",
-        help="a drive fault: free, locked or torque_limit(T N m), e.g. --fault front_right.drive=locked "
+        metavar="PART.KIND=FAULT",
+        help="a fault: <wheel>.drive=free|locked|torque_limit(T N m), <wheel>.steering=stuck(A rad) or "
+        "bogie_left|bogie_right.stop=broken, e.g. --fault front_right.drive=locked "
         "(repeatable; wheels: " + ", ".join(WHEEL_NAMES) + ")",
     )
 

@@ -45,14 +45,22 @@ def test_faults_are_parsed_and_bad_ones_named():
     )
     v = load_vehicle("rocky3", {"faults": ["front_right.drive=locked"]})
     assert v.drive_faults()[0][WHEEL_NAMES.index("front_right")] == 2 and v != ROCKY
-    with pytest.raises(ParameterError, match="the wheel must be one of front_left"):
+    with pytest.raises(ParameterError, match="must name a wheel \\(front_left"):
         parse_faults("nose.drive=locked")
     with pytest.raises(ParameterError, match="one of ok, free, locked, torque_limit"):
         parse_faults("front_left.drive=broken")
     with pytest.raises(ParameterError, match="torque_limit\\(T\\) takes a torque T >= 0"):
         parse_faults("front_left.drive=torque_limit(-1)")
-    with pytest.raises(ParameterError, match="only drive faults are modelled"):
-        parse_faults("front_left.steering=stuck(0.1)")
+    with pytest.raises(ParameterError, match="a wheel's faults are <wheel>.drive and <wheel>.steering"):
+        parse_faults("front_left.brake=on")
+    with pytest.raises(ParameterError, match="stuck\\(A\\) with \\|A\\| < pi/2"):
+        parse_faults("front_left.steering=stuck(2.0)")
+    with pytest.raises(ParameterError, match="bogie_left.stop=broken"):
+        parse_faults("bogie_left.stop=bent")
+    assert parse_faults("front_left.steering=stuck(0.1),bogie_right.stop=broken") == (
+        ("bogie_right.stop", "broken"),
+        ("front_left.steering", "stuck(0.1)"),
+    )
 
 
 def test_a_locked_middle_wheel_costs_the_work_of_dragging_it():
@@ -153,7 +161,7 @@ def test_drive_and_study_take_faults_on_the_command_line():
         text=True,
         timeout=60,
     )
-    assert out.returncode == 2 and "the wheel must be one of" in out.stderr
+    assert out.returncode == 2 and "must name a wheel" in out.stderr
     out = subprocess.run(
         [
             str(BIN / "rocker_bogie"),
@@ -209,3 +217,48 @@ def test_the_simulator_node_reports_takes_and_refuses_faults_and_the_look_ahead_
     assert harness.spin_until(lambda: reported() == "front_right.drive=locked")
     assert harness.spin_until(lambda: look.rover().faults == (("front_right.drive", "locked"),))
     assert node.sim.vehicle.faults == (("front_right.drive", "locked"),)
+
+
+def test_wheel_one_stuck_curves_the_path_with_the_quasi_ackerman_radius():
+    # Wheel one (front left) held at 0.2 rad under a straight command: its normal meets the
+    # Ackerman axis (six-wheel steering: the lateral line through the centroid) at
+    # y_AK = y_1 + x_1 cot(0.2) (Eq. 2.14-2.15); at rest on flat ground its contact lies at
+    # x_1 = d1 + a = 0.283 m ahead of the centroid (0.2839 with the settled links) and
+    # y_1 = track / 2 = 0.125 m to the left, so the rover turns left at 1 / 1.526 m.
+    x1, y1 = 0.2839, ROCKY.track / 2
+    radius = y1 + x1 / np.tan(0.2)
+    sim = Simulator(
+        ROCKY.replace(faults={"front_left.steering": "stuck(0.2)"}),
+        load_terrain("flat"),
+        ControllerParams(max_time=20.0),
+    )
+    sim.reset(1.5, 2.5, 0.0)
+    sim.set_command(speed=0.05, curvature=0.0)
+    rec = sim.run()
+    last = rec["time"][:, 0] > 10.0
+    assert (rec["yaw_rate"][last, 0] / rec["speed"][last, 0]).mean() == pytest.approx(1.0 / radius, rel=2e-3)
+    assert np.all(rec["steering"][:, 0, 0] == 0.2)
+    healthy = Simulator(ROCKY, load_terrain("flat"), ControllerParams(max_time=20.0))
+    healthy.reset(1.5, 2.5, 0.0)
+    healthy.set_command(speed=0.05, curvature=0.0)
+    assert np.abs(healthy.run()["yaw_rate"][:, 0]).max() < 1e-9
+
+
+def test_a_broken_stop_lets_its_bogie_turn_past_it():
+    # rocky3_prototype's stops hold both bogies at +/- 0.23 rad going down a 0.1 m step
+    # (test_dynamics.py); with the left one broken only the right bogie stays within them.
+    from rocker_bogie_sim.model.terrain import specified_terrain
+
+    proto = load_vehicle("rocky3_prototype")
+    step_down = specified_terrain(
+        {"resolution": 0.01, "features": [{"type": "step", "x": 2.5, "height": -0.1}]}, name="step_down"
+    )
+    sim = Simulator(
+        proto.replace(faults="bogie_left.stop=broken"), step_down, ControllerParams(max_time=60.0)
+    )
+    sim.reset(1.5, 2.5, 0.0)
+    sim.set_command(speed=0.05, curvature=0.0)
+    rec = sim.run()
+    left, right = rec["bogie_left"][:, 0], rec["bogie_right"][:, 0]
+    assert max(abs(left.min()), left.max()) > proto.stop_max + 0.03
+    assert right.min() >= proto.stop_min - 1e-9 and right.max() <= proto.stop_max + 1e-9

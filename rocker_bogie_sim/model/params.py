@@ -38,6 +38,7 @@ __all__ = [
     "ControllerParams",
     "TRACTION_LAWS",
     "DRIVE_FAULTS",
+    "BOGIE_NAMES",
     "parse_faults",
     "load_vehicle",
     "vehicle_presets",
@@ -60,15 +61,19 @@ _LEN = (0.0, 10.0)
 #: T N m, stall torque included).
 DRIVE_FAULTS = ("ok", "free", "locked", "torque_limit")
 DRIVE_OK, DRIVE_FREE, DRIVE_LOCKED, DRIVE_TORQUE_LIMIT = 0, 1, 2, 3
+#: The bogies whose stop can break (``<bogie>.stop=broken``: that bogie turns past its stops).
+BOGIE_NAMES = ("bogie_left", "bogie_right")
 
 
 def parse_faults(spec: Any, source: str | None = None) -> tuple[tuple[str, str], ...]:
-    """Faults as a sorted tuple of (``<wheel>.drive``, fault) pairs, without ``ok`` entries.
+    """Faults as a sorted tuple of (key, fault) pairs, without ``ok`` entries.
 
     ``spec``: a mapping ``{"front_right.drive": "locked"}``, a sequence of such pairs or of
-    ``"front_right.drive=locked"`` strings, such strings joined by commas, or None. Wheels are
-    ``WHEEL_NAMES``; the fault is one of ``DRIVE_FAULTS`` (``torque_limit(0.2)``: at most
-    0.2 N m). ParameterError names the entry and what is allowed."""
+    ``"front_right.drive=locked"`` strings, such strings joined by commas, or None. Keys:
+    ``<wheel>.drive`` (``WHEEL_NAMES``; one of ``DRIVE_FAULTS``, ``torque_limit(0.2)``: at
+    most 0.2 N m), ``<wheel>.steering`` (``stuck(A)``: held at A rad, left positive) and
+    ``<bogie>.stop`` (``BOGIE_NAMES``; ``broken``). ParameterError names the entry and what
+    is allowed."""
     if spec is None or spec == "" or spec == ():
         return ()
     if isinstance(spec, Mapping):
@@ -94,19 +99,44 @@ def parse_faults(spec: Any, source: str | None = None) -> tuple[tuple[str, str],
                     "faults", item, "expects (<wheel>.drive, <fault>) pairs", source
                 ) from None
         key, value = str(key).strip(), str(value).strip().replace(" ", "")
-        wheel, _, kind = key.partition(".")
-        if wheel not in WHEEL_NAMES:
-            raise ParameterError("faults", key, f"the wheel must be one of {', '.join(WHEEL_NAMES)}", source)
-        if kind != "drive":
+        part, _, kind = key.partition(".")
+        if part in BOGIE_NAMES:
+            if kind != "stop" or value not in ("ok", "broken"):
+                raise ParameterError(f"faults.{key}", value, f"a bogie's fault is {part}.stop=broken", source)
+        elif part not in WHEEL_NAMES:
             raise ParameterError(
-                f"faults.{key}", value, "only drive faults are modelled: <wheel>.drive", source
+                "faults",
+                key,
+                f"must name a wheel ({', '.join(WHEEL_NAMES)}) or a bogie ({', '.join(BOGIE_NAMES)})",
+                source,
             )
-        drive_fault(value, f"faults.{key}", source)  # validates
+        elif kind == "drive":
+            drive_fault(value, f"faults.{key}", source)  # validates
+        elif kind == "steering":
+            steering_fault(value, f"faults.{key}", source)
+        else:
+            raise ParameterError(
+                f"faults.{key}", value, "a wheel's faults are <wheel>.drive and <wheel>.steering", source
+            )
         if value == "ok":
             pairs.pop(key, None)
         else:
             pairs[key] = value
     return tuple(sorted(pairs.items()))
+
+
+def steering_fault(value: str, name: str = "fault", source: str | None = None) -> float:
+    """The angle (rad) a ``stuck(A)`` steering fault holds its wheel at; NaN for ``ok``."""
+    if value == "ok":
+        return math.nan
+    if value.startswith("stuck(") and value.endswith(")"):
+        try:
+            angle = float(value[len("stuck(") : -1])
+        except ValueError:
+            angle = math.nan
+        if math.isfinite(angle) and abs(angle) < 0.5 * math.pi:
+            return angle
+    raise ParameterError(name, value, "ok or stuck(A) with |A| < pi/2 rad", source)
 
 
 def drive_fault(value: str, name: str = "fault", source: str | None = None) -> tuple[int, float]:
@@ -231,8 +261,8 @@ class VehicleParams:
     ``None`` is the thesis's assumption 11, a motor that gives any torque asked of it. The
     thesis gives no motor values: the presets' are assumed (config/vehicles/rocky3.yaml).
 
-    ``faults``: drive faults per wheel, ``{"<wheel>.drive": "free" | "locked" |
-    "torque_limit(T)"}`` (``parse_faults``, ``DRIVE_FAULTS``); stored as sorted pairs.
+    ``faults``: ``{"<wheel>.drive": "free" | "locked" | "torque_limit(T)", "<wheel>.steering":
+    "stuck(A)", "<bogie>.stop": "broken"}`` (``parse_faults``); stored as sorted pairs.
     """
 
     a: float
@@ -383,9 +413,23 @@ class VehicleParams:
         """Per wheel (WHEEL_NAMES order) the drive fault code and torque limit (N m, inf: none)."""
         codes, limits = [DRIVE_OK] * 6, [math.inf] * 6
         for key, value in self.faults:
-            w = WHEEL_NAMES.index(key.split(".")[0])
-            codes[w], limits[w] = drive_fault(value)
+            part, _, kind = key.partition(".")
+            if kind == "drive":
+                codes[WHEEL_NAMES.index(part)], limits[WHEEL_NAMES.index(part)] = drive_fault(value)
         return codes, limits
+
+    def steering_faults(self) -> list[float]:
+        """Per wheel the angle its steering is stuck at (rad), NaN where it steers."""
+        angles = [math.nan] * 6
+        for key, value in self.faults:
+            part, _, kind = key.partition(".")
+            if kind == "steering":
+                angles[WHEEL_NAMES.index(part)] = steering_fault(value)
+        return angles
+
+    def broken_stops(self) -> list[int]:
+        """Per bogie (left, right) 1 where its stop is broken."""
+        return [int((f"{b}.stop", "broken") in self.faults) for b in BOGIE_NAMES]
 
 
 _ALLOWED_KEYS = tuple(f.name for f in dataclasses.fields(VehicleParams) if f.name != "source")

@@ -84,6 +84,15 @@ _UNKNOWNS = (Q_Z, Q_ROLL, Q_PITCH, Q_ROCKER, Q_BOGIE_L, Q_BOGIE_R)
 
 
 @kernel
+def stops_of(m, side):
+    """The bogie joint's stops (rad) on ``side`` (0 left, 1 right): the vehicle's, or +/- pi
+    (none) where the fault ``<bogie>.stop=broken`` has broken them."""
+    if m.stop_broken[side]:
+        return -np.pi, np.pi
+    return m.stop_min, m.stop_max
+
+
+@kernel
 def _set_unknowns(q, v):
     q[Q_Z], q[Q_ROLL], q[Q_PITCH], q[Q_ROCKER], q[Q_BOGIE_L], q[Q_BOGIE_R] = (
         v[0],
@@ -240,8 +249,11 @@ def place_into(m, ter, x, y, yaw, steering, tol, max_iter, ws):
         ws.reason = PLACE_OFF_MAP
     elif res > max(tol * 10, 1e-7):
         ws.reason = PLACE_NO_CONVERGENCE
-    elif (min(q[Q_BOGIE_L], q[Q_BOGIE_R]) < m.stop_min - 1e-12) or (
-        max(q[Q_BOGIE_L], q[Q_BOGIE_R]) > m.stop_max + 1e-12
+    elif (
+        q[Q_BOGIE_L] < stops_of(m, 0)[0] - 1e-12
+        or q[Q_BOGIE_L] > stops_of(m, 0)[1] + 1e-12
+        or q[Q_BOGIE_R] < stops_of(m, 1)[0] - 1e-12
+        or q[Q_BOGIE_R] > stops_of(m, 1)[1] + 1e-12
     ):
         ws.reason = PLACE_STOP
     else:

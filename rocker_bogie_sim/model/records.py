@@ -59,6 +59,9 @@ MODEL_T = np.dtype(
         # drive faults per wheel (params.DRIVE_OK ...) and a faulty motor's torque limit (N m)
         ("drive_fault", "i8", (6,)),
         ("fault_torque", "f8", (6,)),
+        # steering held at an angle (rad; NaN: it steers) and broken bogie stops (left, right)
+        ("steer_stuck", "f8", (6,)),
+        ("stop_broken", "i8", (2,)),
         # the traction law (TRACTION_THESIS or TRACTION_OPTIMAL)
         ("traction_law", "i8"),
     ]
@@ -121,6 +124,7 @@ def model_record(
     rec.motor_torque = math.inf if vehicle.motor_stall_torque is None else vehicle.motor_stall_torque
     rec.motor_speed = math.inf if vehicle.motor_no_load_speed is None else vehicle.motor_no_load_speed
     rec.drive_fault, rec.fault_torque = vehicle.drive_faults()
+    rec.steer_stuck, rec.stop_broken = vehicle.steering_faults(), vehicle.broken_stops()
     rec.traction_law = TRACTION_OPTIMAL if ctrl.traction_law == "optimal" else TRACTION_THESIS
     for name in CONTROLLER_FIELDS:
         rec[name] = getattr(ctrl, name)

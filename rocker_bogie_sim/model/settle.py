@@ -42,6 +42,7 @@ from .kinematics import (
 from .linalg import solve_in_place, symmetric_top_eigen
 from .mass import MassProperties
 from .params import VehicleParams
+from .placement import stops_of
 from .records import model_record
 from .terrain import Terrain, height_and_nz
 
@@ -617,10 +618,11 @@ def settle_into(m, ter, pb, ws, out):
         lower[k], upper[k] = u[k] - box, u[k] + box
         ws.stop_lo[k], ws.stop_hi[k] = 0, 0
     for k in (3, 4):  # the bogie stops bound the bogie unknowns where they are the nearer bound
-        ws.stop_lo[k] = 1 if lower[k] <= m.stop_min else 0
-        ws.stop_hi[k] = 1 if upper[k] >= m.stop_max else 0
-        lower[k] = max(lower[k], m.stop_min)
-        upper[k] = min(upper[k], m.stop_max)
+        lo_stop, hi_stop = stops_of(m, k - 3)
+        ws.stop_lo[k] = 1 if lower[k] <= lo_stop else 0
+        ws.stop_hi[k] = 1 if upper[k] >= hi_stop else 0
+        lower[k] = max(lower[k], lo_stop)
+        upper[k] = min(upper[k], hi_stop)
     for k in range(n):
         u[k] = min(max(u[k], lower[k]), upper[k])
     ws.cur = 0
@@ -766,9 +768,9 @@ def settle_into(m, ter, pb, ws, out):
         k = 3 + s
         if (state[k] > 0 and ws.stop_hi[k]) or (state[k] < 0 and ws.stop_lo[k]):
             out.at_stop[s] = state[k]
-        elif u[k] >= m.stop_max - 1e-12:
+        elif u[k] >= stops_of(m, s)[1] - 1e-12:
             out.at_stop[s] = 1
-        elif u[k] <= m.stop_min + 1e-12:
+        elif u[k] <= stops_of(m, s)[0] + 1e-12:
             out.at_stop[s] = -1
         else:
             out.at_stop[s] = 0

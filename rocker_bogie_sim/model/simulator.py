@@ -222,14 +222,17 @@ class Simulator:
         self.state.mode[sel] = Mode.DESTINATION
 
     def set_faults(self, faults) -> None:
-        """Replace the vehicle's drive faults (``params.parse_faults``: ``{"<wheel>.drive":
-        "free" | "locked" | "torque_limit(T)"}``, ``"<wheel>.drive=locked,..."`` or () for
-        none) for every rover from the next step on; the rovers' state is kept. ParameterError
-        names a bad entry and leaves the faults as they were."""
+        """Replace the vehicle's faults (``params.parse_faults``: ``{"<wheel>.drive": "free" |
+        "locked" | "torque_limit(T)", "<wheel>.steering": "stuck(A)", "<bogie>.stop":
+        "broken"}``, ``"<wheel>.drive=locked,..."`` or () for none) for every rover from the
+        next step on; the rovers' state is kept. ParameterError names a bad entry and leaves
+        the faults as they were."""
         vehicle = self.vehicle.replace(faults=faults)
         codes, limits = vehicle.drive_faults()
         self.models.drive_fault[0] = codes
         self.models.fault_torque[0] = limits
+        self.models.steer_stuck[0] = vehicle.steering_faults()
+        self.models.stop_broken[0] = vehicle.broken_stops()
         self.model = self.models[0]
         self.vehicle = vehicle
 

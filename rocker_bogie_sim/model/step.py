@@ -303,15 +303,21 @@ def _steer(m, st, kin, xy, speed, ws):
     else:
         delta = st.wheel_one
     delta = min(max(delta, -m.max_steer), m.max_steer)
-    if st.mode == DESTINATION or st.mode == WHEEL_ONE:
+    stuck_one = not np.isnan(m.steer_stuck[0])  # wheel one held: the rover turns as it points
+    if stuck_one:
+        kappa = wheel_one_yaw_rate(m.steer_stuck[0], 1.0, xy[0, 0], xy[0, 1], px)
+    elif st.mode == DESTINATION or st.mode == WHEEL_ONE:
         kappa = wheel_one_yaw_rate(delta, 1.0, xy[0, 0], xy[0, 1], px)
     else:
         kappa = st.curvature
-    turn = st.cmd_yaw_rate if st.mode == TURN_IN_PLACE else 0.0
+    turn = st.cmd_yaw_rate if st.mode == TURN_IN_PLACE and not stuck_one else 0.0
     if turn != 0.0:
         quasi_ackerman_into(xy, 0.0, turn, m.r, px, ws.zeros, ws.angles, ws.unit_speeds, ws.spins)
     else:
         quasi_ackerman_into(xy, 1.0, kappa, m.r, px, ws.zeros, ws.angles, ws.unit_speeds, ws.spins)
+    for w in range(6):  # stuck steering: the wheel keeps its angle (no scrub in the kinematic model)
+        if not np.isnan(m.steer_stuck[w]):
+            ws.angles[w] = m.steer_stuck[w]
     # Wheel speeds are linear in the forward speed for a given curvature; in place, in the rate.
     for w in range(6):
         ws.speeds[w] = ws.unit_speeds[w] * (1.0 if turn != 0.0 else speed)

@@ -69,8 +69,9 @@ PARAMS = {
     "time_step": Param(0.05, "base model time step t, s (thesis 0.05 s)", (0.001, 1.0), read_only=True),
     "faults": Param(
         "",
-        "drive faults, settable at run time: '<wheel>.drive=<fault>,...' with fault free, locked or "
-        "torque_limit(T) (N m), e.g. 'front_right.drive=locked'; empty: the vehicle file's",
+        "faults, settable at run time: '<wheel>.drive=free|locked|torque_limit(T N m)', "
+        "'<wheel>.steering=stuck(A rad)', '<bogie>.stop=broken', joined by commas, e.g. "
+        "'front_right.drive=locked'; empty: the vehicle file's",
     ),
     "traction_law": Param(
         "optimal",

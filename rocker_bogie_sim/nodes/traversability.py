@@ -56,8 +56,8 @@ PARAMS = {
     ),
     "faults": Param(
         "follow",
-        "drive faults of the look-ahead rovers: 'follow' (those the simulator reports in telemetry), "
-        "'' (the vehicle file's) or '<wheel>.drive=<fault>,...' (free, locked, torque_limit(T) N m)",
+        "faults of the look-ahead rovers: 'follow' (those the simulator reports in telemetry), "
+        "'' (the vehicle file's) or a list as the simulator's faults parameter",
     ),
     "traction_law": Param(
         "optimal",
