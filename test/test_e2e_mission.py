@@ -60,7 +60,17 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
         env,
     )
     children.start(
-        ros2_run(install_tree, "path_planner", *common, "-p", "use_sim_time:=true"),
+        # on a machine loaded by other work the planner's default 120 s wall-clock wait for
+        # verdicts ran out once; this test is about the install tree, not that bound
+        ros2_run(
+            install_tree,
+            "path_planner",
+            *common,
+            "-p",
+            "use_sim_time:=true",
+            "-p",
+            "traversability_timeout:=600.0",
+        ),
         tmp_path / "path_planner.log",
         env,
     )
