@@ -67,7 +67,7 @@ def _fault_arg(parser: argparse.ArgumentParser) -> None:
         default=[],
         metavar="PART.KIND=FAULT",
         help="a fault: <wheel>.drive=free|locked|torque_limit(T N m), <wheel>.steering=stuck(A rad) or "
-        "bogie_left|bogie_right.stop=broken, e.g. --fault front_right.drive=locked "
+        "<wheel>.soil=sand|rock, bogie_left|bogie_right.stop=broken, e.g. --fault front_right.drive=locked "
         "(repeatable; wheels: " + ", ".join(WHEEL_NAMES) + ")",
     )
 

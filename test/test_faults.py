@@ -51,7 +51,7 @@ def test_faults_are_parsed_and_bad_ones_named():
         parse_faults("front_left.drive=broken")
     with pytest.raises(ParameterError, match="torque_limit\\(T\\) takes a torque T >= 0"):
         parse_faults("front_left.drive=torque_limit(-1)")
-    with pytest.raises(ParameterError, match="a wheel's faults are <wheel>.drive and <wheel>.steering"):
+    with pytest.raises(ParameterError, match="a wheel's faults are <wheel>.drive, <wheel>.steering and"):
         parse_faults("front_left.brake=on")
     with pytest.raises(ParameterError, match="stuck\\(A\\) with \\|A\\| < pi/2"):
         parse_faults("front_left.steering=stuck(2.0)")
@@ -262,3 +262,22 @@ def test_a_broken_stop_lets_its_bogie_turn_past_it():
     left, right = rec["bogie_left"][:, 0], rec["bogie_right"][:, 0]
     assert max(abs(left.min()), left.max()) > proto.stop_max + 0.03
     assert right.min() >= proto.stop_min - 1e-9 and right.max() <= proto.stop_max + 1e-9
+
+
+def test_a_wheel_in_sand_on_rock_pays_its_rolling_resistance():
+    # The right middle tire forced into the thesis's sand (mu 0.3, Bekker n 1.1, k_c 0.1,
+    # k_phi 3.9 in lb and in) on flat rock. Its resistance by hand from Eq. 3.23's printed
+    # constants at the recorded load (W lb, D = 2 r and b = w_t in inches), and at a steady
+    # speed the motors' power rises by exactly f_r v (the tractive forces sum to zero; the
+    # torques carry the resistance, Eq. 3.18).
+    sandy = cruise(ROCKY.replace(faults="middle_right.soil=sand"))
+    healthy = cruise(ROCKY)
+    n = sandy["normal_force"][:, MIDDLE_RIGHT]
+    W = n / 4.4482216152605
+    D, b = 2 * ROCKY.r / 0.0254, ROCKY.w_t / 0.0254
+    f_r = (3 * W) ** 1.313 / (4.877 * D**0.656 * (0.1 + 3.9 * b) ** 0.3125) * 4.4482216152605
+    assert sandy["resistance"][:, MIDDLE_RIGHT] == pytest.approx(f_r, rel=2e-3)  # the constants are rounded
+    assert np.all(sandy["sinkage"][:, MIDDLE_RIGHT] > 0.0) and np.all(healthy["sinkage"] == 0.0)
+    extra = sandy["power"].sum(axis=-1) - healthy["power"].sum(axis=-1)
+    resistance = sandy["resistance"][:, MIDDLE_RIGHT]
+    assert extra.mean() == pytest.approx((resistance * sandy["speed"]).mean(), rel=1e-3)

@@ -71,7 +71,8 @@ def parse_faults(spec: Any, source: str | None = None) -> tuple[tuple[str, str],
     ``spec``: a mapping ``{"front_right.drive": "locked"}``, a sequence of such pairs or of
     ``"front_right.drive=locked"`` strings, such strings joined by commas, or None. Keys:
     ``<wheel>.drive`` (``WHEEL_NAMES``; one of ``DRIVE_FAULTS``, ``torque_limit(0.2)``: at
-    most 0.2 N m), ``<wheel>.steering`` (``stuck(A)``: held at A rad, left positive) and
+    most 0.2 N m), ``<wheel>.steering`` (``stuck(A)``: held at A rad, left positive),
+    ``<wheel>.soil`` (``rock`` or ``sand`` under that tire, whatever the terrain's) and
     ``<bogie>.stop`` (``BOGIE_NAMES``; ``broken``). ParameterError names the entry and what
     is allowed."""
     if spec is None or spec == "" or spec == ():
@@ -114,9 +115,17 @@ def parse_faults(spec: Any, source: str | None = None) -> tuple[tuple[str, str],
             drive_fault(value, f"faults.{key}", source)  # validates
         elif kind == "steering":
             steering_fault(value, f"faults.{key}", source)
+        elif kind == "soil":
+            if value not in ("ok", "rock", "sand"):
+                raise ParameterError(
+                    f"faults.{key}", value, "a wheel's soil is rock or sand (ok: the terrain's)", source
+                )
         else:
             raise ParameterError(
-                f"faults.{key}", value, "a wheel's faults are <wheel>.drive and <wheel>.steering", source
+                f"faults.{key}",
+                value,
+                "a wheel's faults are <wheel>.drive, <wheel>.steering and <wheel>.soil",
+                source,
             )
         if value == "ok":
             pairs.pop(key, None)
@@ -426,6 +435,20 @@ class VehicleParams:
             if kind == "steering":
                 angles[WHEEL_NAMES.index(part)] = steering_fault(value)
         return angles
+
+    def wheel_soils(self) -> list[list[float]]:
+        """Per wheel the soil forced under it: [mu, Bekker n, k_c, k_phi] (NaN Bekker terms on
+        rock), all NaN where the terrain's soil applies."""
+        from .terrain import ROCK, SAND
+
+        out = [[math.nan] * 4 for _ in range(6)]
+        for key, value in self.faults:
+            part, _, kind = key.partition(".")
+            if kind == "soil":
+                soil = SAND if value == "sand" else ROCK
+                bek = soil.bekker if soil.bekker is not None else (math.nan,) * 3
+                out[WHEEL_NAMES.index(part)] = [soil.mu, *bek]
+        return out
 
     def broken_stops(self) -> list[int]:
         """Per bogie (left, right) 1 where its stop is broken."""

@@ -62,6 +62,8 @@ MODEL_T = np.dtype(
         # steering held at an angle (rad; NaN: it steers) and broken bogie stops (left, right)
         ("steer_stuck", "f8", (6,)),
         ("stop_broken", "i8", (2,)),
+        # a soil forced under a tire: mu, Bekker n, k_c, k_phi (lb, in); NaN: the terrain's
+        ("wheel_soil", "f8", (6, 4)),
         # the traction law (TRACTION_THESIS or TRACTION_OPTIMAL)
         ("traction_law", "i8"),
     ]
@@ -125,6 +127,7 @@ def model_record(
     rec.motor_speed = math.inf if vehicle.motor_no_load_speed is None else vehicle.motor_no_load_speed
     rec.drive_fault, rec.fault_torque = vehicle.drive_faults()
     rec.steer_stuck, rec.stop_broken = vehicle.steering_faults(), vehicle.broken_stops()
+    rec.wheel_soil = vehicle.wheel_soils()
     rec.traction_law = TRACTION_OPTIMAL if ctrl.traction_law == "optimal" else TRACTION_THESIS
     for name in CONTROLLER_FIELDS:
         rec[name] = getattr(ctrl, name)

@@ -233,6 +233,7 @@ class Simulator:
         self.models.fault_torque[0] = limits
         self.models.steer_stuck[0] = vehicle.steering_faults()
         self.models.stop_broken[0] = vehicle.broken_stops()
+        self.models.wheel_soil[0] = vehicle.wheel_soils()
         self.model = self.models[0]
         self.vehicle = vehicle
 

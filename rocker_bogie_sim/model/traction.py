@@ -136,11 +136,19 @@ def tangent_of(kin, con, w):
 @kernel
 def soil_terms_into(ter, m, con, tr):
     """Friction mu, Bekker sinkage y_s (m) and resistance f_r (N) under each tire, from the soil
-    class of the node nearest its contact (none off the map)."""
+    class of the node nearest its contact (none off the map), or the soil a ``<wheel>.soil``
+    fault forces under it (``m.wheel_soil``)."""
     for w in range(6):
         k = soil_index_at(ter, con.point[w, 0], con.point[w, 1])
         tr.mu[w], tr.sinkage[w], tr.resistance[w] = 0.0, 0.0, 0.0
         if k < 0:
+            continue
+        if not np.isnan(m.wheel_soil[w, 0]):
+            tr.mu[w] = m.wheel_soil[w, 0]
+            if not np.isnan(m.wheel_soil[w, 1]):
+                tr.sinkage[w], tr.resistance[w] = bekker(
+                    con.magnitude[w], m.r, m.w_t, m.wheel_soil[w, 1], m.wheel_soil[w, 2], m.wheel_soil[w, 3]
+                )
             continue
         tr.mu[w] = ter.soils[k, 0]
         if not np.isnan(ter.soils[k, 1]):

@@ -70,7 +70,8 @@ PARAMS = {
     "faults": Param(
         "",
         "faults, settable at run time: '<wheel>.drive=free|locked|torque_limit(T N m)', "
-        "'<wheel>.steering=stuck(A rad)', '<bogie>.stop=broken', joined by commas, e.g. "
+        "'<wheel>.steering=stuck(A rad)', '<wheel>.soil=sand|rock', '<bogie>.stop=broken', joined by "
+        "commas, e.g. "
         "'front_right.drive=locked'; empty: the vehicle file's",
     ),
     "traction_law": Param(
