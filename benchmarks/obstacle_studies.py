@@ -23,7 +23,7 @@ import time
 
 from rocker_bogie_sim.model.params import load_vehicle
 from rocker_bogie_sim.studies.runner import Runner
-from rocker_bogie_sim.studies.trials import SearchSpec, Trial, drive_all, search
+from rocker_bogie_sim.studies.trials import SearchSpec, Trial, drive_all, first_failure, search
 
 #: (study, terrain on the fine mesh, its thesis-mesh preset or None, hold the heading)
 CASES = [
@@ -37,10 +37,6 @@ CASES = [
     ("tip", "hill_one_side", None, True),
 ]
 LAWS = ("optimal", "thesis")
-
-
-def first_failure(result: dict) -> dict | None:
-    return next((t for t in result["trials"] if not t["passed"]), None)
 
 
 def main() -> None:

@@ -547,81 +547,52 @@ def study_report(args: argparse.Namespace) -> dict[str, Any]:
     with S.Runner(
         jobs=args.jobs, scheduler=args.scheduler, progress=args.progress or sys.stderr.isatty()
     ) as runner:
-        if args.study_command in ("climb", "crevasse", "tip"):
-            rep = S.climb_like(
-                args.study_command,
-                vehicle=args.vehicle,
-                terrain=args.terrain,
-                soil=args.soil,
-                gravity=args.gravity,
-                stops=args.stops,
-                track=getattr(args, "track", None),
-                sets=_vehicle_overrides(args),
-                spec=spec,
-                vary=getattr(args, "vary", "depth"),
-                depth=getattr(args, "depth", None),
-                hold_yaw=getattr(args, "hold_yaw", False),
-                max_time=args.max_time,
-                traction_law=args.traction,
-                allow_interference=args.allow_interference,
-                runner=runner,
-            )
-            if out:
-                out.mkdir(parents=True, exist_ok=True)
-                (out / f"{args.study_command}.json").write_text(json_text(rep))
-                rep["files"] = {
-                    "json": str(out / f"{args.study_command}.json"),
-                    "plot": str(report.plot_search(rep, out / f"{args.study_command}.png")),
-                }
-            return rep
-        if args.study_command == "fault":
-            rep = S.fault_study(
-                args.study,
-                vehicle=args.vehicle,
-                terrain=args.terrain,
-                soil=args.soil,
-                faults=args.faults,
-                spec=spec,
-                max_time=args.max_time,
-                traction_law=args.traction,
-                allow_interference=args.allow_interference,
-                runner=runner,
-            )
-            if out:
-                out.mkdir(parents=True, exist_ok=True)
-                (out / "fault.json").write_text(json_text(rep))
-                rep["files"] = {"json": str(out / "fault.json")}
-            return rep
-        if args.study_command == "sweep":
-            rows = S.sweep(
-                args.study,
-                args.grid,
-                vehicle=args.vehicle,
-                terrain=args.terrain,
-                soil=args.soil,
-                spec=spec,
-                hold_yaw=args.hold_yaw,
-                max_time=args.max_time,
-                traction_law=args.traction,
-                allow_interference=args.allow_interference,
-                runner=runner,
-            )
-            rep = {"study": args.study, "rows": rows}
-            if out:
-                rep["files"] = report.write_sweep(rows, out, args.study)
-            return rep
-        rep = S.compare(
-            args.vehicles,
-            terrains=args.terrains,
-            soils=args.soils,
+        # what every study takes: the search, the run's limits and rules, where trials run
+        run = dict(
             spec=spec,
             max_time=args.max_time,
             traction_law=args.traction,
             allow_interference=args.allow_interference,
             runner=runner,
         )
+        if args.study_command == "compare":
+            rep = S.compare(args.vehicles, terrains=args.terrains, soils=args.soils, **run)
+            if out:
+                rep["files"] = report.write_compare(rep, out)
+            return rep
+        where = dict(vehicle=args.vehicle, terrain=args.terrain, soil=args.soil)
+        if args.study_command == "sweep":
+            rows = S.sweep(args.study, args.grid, hold_yaw=args.hold_yaw, **where, **run)
+            rep = {"study": args.study, "rows": rows}
+            if out:
+                rep["files"] = report.write_sweep(rows, out, args.study)
+            return rep
+        if args.study_command == "fault":
+            rep = S.fault_study(args.study, faults=args.faults, **where, **run)
+            if out:
+                out.mkdir(parents=True, exist_ok=True)
+                (out / "fault.json").write_text(json_text(rep))
+                rep["files"] = {"json": str(out / "fault.json")}
+            return rep
+        rep = S.climb_like(
+            args.study_command,
+            gravity=args.gravity,
+            stops=args.stops,
+            track=getattr(args, "track", None),
+            sets=_vehicle_overrides(args),
+            vary=getattr(args, "vary", "depth"),
+            depth=getattr(args, "depth", None),
+            hold_yaw=getattr(args, "hold_yaw", False),
+            **where,
+            **run,
+        )
         if out:
-            rep["files"] = report.write_compare(rep, out)
+            out.mkdir(parents=True, exist_ok=True)
+            (out / f"{args.study_command}.json").write_text(json_text(rep))
+            rep["files"] = {
+                "json": str(out / f"{args.study_command}.json"),
+                "plot": str(report.plot_search(rep, out / f"{args.study_command}.png")),
+            }
         return rep
 
 

@@ -40,6 +40,7 @@ __all__ = [
     "DRIVE_FAULTS",
     "BOGIE_NAMES",
     "parse_faults",
+    "faults_text",
     "load_vehicle",
     "vehicle_presets",
     "read_yaml",
@@ -132,6 +133,11 @@ def parse_faults(spec: Any, source: str | None = None) -> tuple[tuple[str, str],
         else:
             pairs[key] = value
     return tuple(sorted(pairs.items()))
+
+
+def faults_text(faults: Sequence[tuple[str, str]]) -> str:
+    """``parse_faults``'s pairs as the text it reads: ``"key=fault,key=fault"`` ('' none)."""
+    return ",".join(f"{key}={value}" for key, value in faults)
 
 
 def steering_fault(value: str, name: str = "fault", source: str | None = None) -> float:

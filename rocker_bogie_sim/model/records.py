@@ -87,6 +87,13 @@ MODEL_T = np.dtype(
 _CACHE: dict = {}
 
 
+def fault_fields_into(rec, vehicle: VehicleParams) -> None:
+    """The vehicle's faults (``VehicleParams.faults``) into a ``MODEL_T`` record's fault fields."""
+    rec.drive_fault, rec.fault_torque = vehicle.drive_faults()
+    rec.steer_stuck, rec.stop_broken = vehicle.steering_faults(), vehicle.broken_stops()
+    rec.wheel_soil = vehicle.wheel_soils()
+
+
 def model_record(
     vehicle: VehicleParams,
     mass: MassProperties | None = None,
@@ -125,9 +132,7 @@ def model_record(
     rec.m_t = mass.total
     rec.motor_torque = math.inf if vehicle.motor_stall_torque is None else vehicle.motor_stall_torque
     rec.motor_speed = math.inf if vehicle.motor_no_load_speed is None else vehicle.motor_no_load_speed
-    rec.drive_fault, rec.fault_torque = vehicle.drive_faults()
-    rec.steer_stuck, rec.stop_broken = vehicle.steering_faults(), vehicle.broken_stops()
-    rec.wheel_soil = vehicle.wheel_soils()
+    fault_fields_into(rec, vehicle)
     rec.traction_law = TRACTION_OPTIMAL if ctrl.traction_law == "optimal" else TRACTION_THESIS
     for name in CONTROLLER_FIELDS:
         rec[name] = getattr(ctrl, name)

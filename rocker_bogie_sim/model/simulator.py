@@ -31,7 +31,7 @@ from .interference import part_names
 from .kinematics import Configuration, Kinematics, forward_kinematics
 from .mass import MassProperties, mass_properties
 from .params import ControllerParams, VehicleParams
-from .records import model_record
+from .records import fault_fields_into, model_record
 from .step import (
     EVENTS,
     HALT_REASONS,
@@ -228,12 +228,7 @@ class Simulator:
         next step on; the rovers' state is kept. ParameterError names a bad entry and leaves
         the faults as they were."""
         vehicle = self.vehicle.replace(faults=faults)
-        codes, limits = vehicle.drive_faults()
-        self.models.drive_fault[0] = codes
-        self.models.fault_torque[0] = limits
-        self.models.steer_stuck[0] = vehicle.steering_faults()
-        self.models.stop_broken[0] = vehicle.broken_stops()
-        self.models.wheel_soil[0] = vehicle.wheel_soils()
+        fault_fields_into(self.models, vehicle)  # the (1,) array the kernels take, in place
         self.model = self.models[0]
         self.vehicle = vehicle
 

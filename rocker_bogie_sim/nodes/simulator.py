@@ -39,7 +39,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ..bags.physics import PHYSICS_TOPIC, PHYSICS_TYPE, physics_step_cdr
 from ..bags.writer import BagWriter
 from ..errors import RockerBogieError
-from ..model.params import ControllerParams, load_vehicle, parse_faults
+from ..model.params import ControllerParams, faults_text, load_vehicle, parse_faults
 from ..model.simulator import EVENTS, RUNNING, STATUS, Simulator, compile_model
 from ..model.terrain import load_terrain
 from ..ros import conversions as cv, qos
@@ -405,7 +405,7 @@ class SimulatorNode(Node):
                 "max_pitch_rad": float(self.sim.totals.max_pitch[0]),
                 "not_converged_steps": int(self.sim.totals.not_converged[0]),
                 "rate_limited_steps": int(self.sim.totals.rate_limited[0]),
-                "faults": ",".join(f"{k}={v}" for k, v in self.vehicle.faults),
+                "faults": faults_text(self.vehicle.faults),
             }
             self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))
             v = self.vehicle

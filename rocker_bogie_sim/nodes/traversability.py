@@ -40,7 +40,7 @@ from ..model.planner import aim_point
 from ..model.simulator import compile_model
 from ..ros import conversions as cv, qos
 from ..ros.params import Param, declare_all, values
-from ..ros.protocol import VerdictRow, verdicts_msg
+from ..ros.protocol import RoverTelemetry, VerdictRow, verdicts_msg
 from ..ros.runner import run_node
 
 __all__ = ["TraversabilityNode", "main", "PARAMS"]
@@ -158,10 +158,10 @@ class TraversabilityNode(Node):
         for st in msg.status:
             if st.name != "rover":
                 continue
-            text = next((kv.value for kv in st.values if kv.key == "faults"), None)
-            if text is None:
-                return
             try:
+                text = RoverTelemetry.from_status(st).faults
+                if text is None:
+                    return
                 faults = parse_faults(text, "telemetry faults")
             except RockerBogieError as exc:
                 self.get_logger().warning(f"telemetry faults ignored: {exc}", throttle_duration_sec=5.0)

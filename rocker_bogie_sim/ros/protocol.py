@@ -361,7 +361,8 @@ class RoverTelemetry:
     settle's not-converged and rate-limited step counts, the commands received, rejected and
     dropped, and the command watchdog's state (commanded, stopping, braked), its stops and the
     last one's time and distance from the last command to standstill (s, m; NaN before the
-    first). ``values``: every key/value as sent.
+    first); ``faults``: the faults in force, as the simulator's ``faults`` parameter writes
+    them ('' none; ``params.parse_faults`` reads it). ``values``: every key/value as sent.
     """
 
     status: RoverStatus
@@ -387,6 +388,7 @@ class RoverTelemetry:
     watchdog_stops: int | None = None
     watchdog_stop_time_s: float | None = None
     watchdog_stop_distance_m: float | None = None
+    faults: str | None = None
     values: Mapping[str, str] = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
@@ -411,7 +413,14 @@ class RoverTelemetry:
             v = _float(values, k, where)
             nums[k] = None if v is None or not math.isfinite(v) else int(v)
         events = tuple(e for e in values.get("events", "").split(",") if e)
-        return cls(status=state, events=events, watchdog=values.get("watchdog"), values=values, **nums)
+        return cls(
+            status=state,
+            events=events,
+            watchdog=values.get("watchdog"),
+            faults=values.get("faults"),
+            values=values,
+            **nums,
+        )
 
 
 _WHEEL_NUMBERS = (

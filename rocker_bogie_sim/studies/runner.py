@@ -26,6 +26,7 @@ from .trials import (
     Trial,
     crevasse_stances,
     drive_all,
+    first_failure,
     parse_grid,
     run_trial,
     search,
@@ -319,7 +320,7 @@ def fault_study(
     healthy = results[0]["max"]
     rows = []
     for (name, _), res in zip(cases, results):
-        fail = next((t for t in res["trials"] if not t["passed"]), None)
+        fail = first_failure(res)
         change = None if res["max"] is None or healthy is None else round(res["max"] - healthy, 6)
         rows.append(
             {

@@ -35,6 +35,7 @@ __all__ = [
     "run_trial",
     "SearchSpec",
     "search",
+    "first_failure",
     "drive_all",
     "SWEEPABLE",
     "sweep_grid",
@@ -307,6 +308,11 @@ def search(base: Trial, spec: SearchSpec) -> Generator[list[Trial], list[dict], 
     ff = next((h for h in sizes if not tried[h]["passed"]), math.inf)
     monotone = not any(tried[h]["passed"] for h in sizes if h > ff)
     return {"max": best, "monotone": monotone, "note": note, "trials": [tried[h] for h in sizes]}
+
+
+def first_failure(result: Mapping[str, Any]) -> dict | None:
+    """The smallest size that failed in a ``search`` result (its trial), or None."""
+    return next((t for t in result["trials"] if not t["passed"]), None)
 
 
 def drive_all(searches: Sequence[Generator], mapper: Callable[[list[Trial]], list[dict]]) -> list[dict]:
