@@ -22,6 +22,7 @@ import json
 import os
 import platform
 import time
+from collections import Counter
 
 import numpy as np
 
@@ -120,6 +121,12 @@ def main() -> None:
         v = verdicts[dt]
         out["results"][f"dt={dt:g}"] = {
             "agreement_with_reference": round(float(np.mean([x == y for x, y in zip(v, fine)])), 4),
+            "ok_agreement_with_reference": round(
+                float(np.mean([(x == "ok") == (y == "ok") for x, y in zip(v, fine)])), 4
+            ),
+            "disagreements": dict(
+                sorted(Counter(f"{y} -> {x}" for x, y in zip(v, fine) if x != y).items())
+            ),
             "ok_fraction": round(float(np.mean([x == "ok" for x in v])), 4),
             "wall_s_mean": round(float(np.mean(walls[dt])), 3),
             "wall_s_max": round(float(np.max(walls[dt])), 3),

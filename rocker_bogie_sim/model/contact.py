@@ -409,15 +409,19 @@ def _three_or_more_lobes(pen, r, k_e, travel, k_rim, sc, f_up, f_fw, pb, pf, lf)
 
 
 @kernel
-def _radial_depth(ter, px, py, pz, centre, pen, r):
-    """The penetration ``pen`` (m) of the rim point (px, py, pz), capped at its depth along the
-    rim's radius.
+def _radial_depth(ter, px, py, pz, ground, centre, pen, r):
+    """The penetration ``pen`` (m) of the rim point (px, py, pz) over terrain of height
+    ``ground`` (m) there, capped at its depth along the rim's radius.
 
     The depth normal to the local triangle is right while a rim point is within a grid cell of
     the surface it entered; a point pushed deeper into a near-vertical face lies under the top
     of the block and would read the block's full height. The depth is therefore the smaller of
     that and the distance from the point towards the wheel centre to where it leaves the
-    terrain (14 bisections, then a secant between the last two bounds). On a plane the radial
+    terrain. Along that line the clearance (the point's height over the terrain's) is
+    piecewise linear, one piece per triangle crossed, so a secant between a bound below and one
+    above the surface is exact within one triangle; across a crease the secant is repeated
+    (regula falsi, Illinois variant: the bound that stayed put twice has its clearance halved)
+    until the clearance is within 1e-13 m or the bounds 1e-12 m apart. On a plane the radial
     distance is never the smaller, so planes read as before; there is no depth threshold, so
     the depth stays continuous as the wheel moves."""
     d0, d1, d2 = centre[0] - px, centre[1] - py, centre[2] - pz
@@ -428,20 +432,31 @@ def _radial_depth(ter, px, py, pz, centre, pen, r):
     if not clear > 0.0:  # moved in by its depth it lands on or under the surface: as on a plane
         return pen
     lo, hi = 0.0, depth
-    c_lo = pz - height_at(ter, px, py)
-    c_hi = clear
-    for _ in range(14):
-        mid = 0.5 * (lo + hi)
-        c = pz + mid * d2 - height_at(ter, px + mid * d0, py + mid * d1)
+    c_lo, c_hi = pz - ground, clear
+    s = hi
+    side = 0
+    for _ in range(40):
+        if not c_hi - c_lo > 0.0:  # NaN: no clearance known below
+            s = hi
+            break
+        s = lo - c_lo * (hi - lo) / (c_hi - c_lo)
+        c = pz + s * d2 - height_at(ter, px + s * d0, py + s * d1)
         if c >= 0.0:
-            hi, c_hi = mid, c
-        else:
-            lo, c_lo = mid, c
-    w = -c_lo / (c_hi - c_lo) if c_hi - c_lo > 0.0 else 1.0
-    if np.isnan(w):
-        w = 1.0
-    radial = lo + min(max(w, 0.0), 1.0) * (hi - lo)
-    return min(pen, radial)
+            hi, c_hi = s, c
+            if side > 0:
+                c_lo *= 0.5
+            side = 1
+        elif c < 0.0:
+            lo, c_lo = s, c
+            if side < 0:
+                c_hi *= 0.5
+            side = -1
+        else:  # off the map between the bounds: the last clear bound
+            s = hi
+            break
+        if abs(c) <= 1e-13 or hi - lo <= 1e-12:
+            break
+    return min(pen, s)
 
 
 @kernel
@@ -474,7 +489,7 @@ def wheel_contact_into(ter, centre, heading, up, r, k_e, travel, k_rim, sc, con,
         ground, n_z = height_and_nz(ter, px, py)
         p = (ground - pz) * n_z
         if p > 0.0:
-            p = _radial_depth(ter, px, py, pz, centre, p, r)
+            p = _radial_depth(ter, px, py, pz, ground, centre, p, r)
         if np.isnan(p):
             off = True
             p = -np.inf

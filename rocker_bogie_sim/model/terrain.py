@@ -329,7 +329,7 @@ class Terrain:
         ground next to a crevasse's edge an n_z of about U / (2 depth), which scaled the
         tire's compression on the edge down the deeper the crevasse (a 1 m deep slot held a
         wheel less than a 0.5 m one). On the cliff face itself n_z is then near one and the
-        rim's depth comes from the radial cap (``contact._limit_to_radial_depth``).
+        rim's depth comes from the radial cap (``contact._radial_depth``).
         """
         table = self.__dict__.get("_planes")
         if table is None:
