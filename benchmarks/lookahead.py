@@ -1,18 +1,19 @@
 """Look-ahead speed and the agreement of coarse time steps with fine ones. Prints one JSON object.
 
-    python benchmarks/lookahead.py [--steps 0.05 0.1 0.2] [--rest-stall-time 1.0] [--candidates 64]
-        [--threads 2] [--quick]
+    python benchmarks/lookahead.py [--steps 0.05 0.1 0.2] [--rest-stall-time 1.0]
+        [--stall-rests 3] [--candidates 64] [--threads 2] [--quick]
 
 For every start pose of the set (mars_random at five poses, hill_ahead at three, the six
 specified terrains, side_slope and hill_one_side at their start), 64 candidate points 2 m away
 at headings within +/- 60 deg of the rover's are judged by ``evaluate_candidates`` with each
-base time step and the look-ahead's early stall (at rest at the traction limit for
-``--rest-stall-time`` s); the verdicts of every step are compared with those of a reference run
-at the finest step without the early stall, whose stalls are the simulator's own (no progress
-for the controller's stall_time; the same reason counts as agreement). Reported per step: the
-agreement over all candidates, the wall
-time per 64-candidate evaluation (mean and worst, cold compile excluded: a warm-up runs first)
-and the rover-steps per second. ``--quick``: mars_random at (5, 5) only.
+base time step and the look-ahead's early stalls (at rest at the traction limit for
+``--rest-stall-time`` s, or stopped by it ``--stall-rests`` times without progress); the
+verdicts of every step are compared with those of a reference run at the finest step without
+the early stalls, whose stalls are the simulator's own (no progress for the controller's
+stall_time; the same reason counts as agreement). Reported per step: the agreement over all
+candidates (same reason; and same ok / not ok), the disagreements (reference -> this step),
+the wall time per 64-candidate evaluation (mean and worst, cold compile excluded: a warm-up
+runs first) and the rover-steps per second. ``--quick``: mars_random at (5, 5) only.
 """
 
 from __future__ import annotations
@@ -62,11 +63,12 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--rest-stall-time", type=float, default=LookaheadParams().rest_stall_time)
+    ap.add_argument("--stall-rests", type=float, default=LookaheadParams().stall_rests)
     a = ap.parse_args()
     p = load_vehicle("rocky3")
     poses = POSES[:1] if a.quick else POSES
-    prm = LookaheadParams(rest_stall_time=a.rest_stall_time)
-    reference = LookaheadParams(rest_stall_time=0.0)
+    prm = LookaheadParams(rest_stall_time=a.rest_stall_time, stall_rests=a.stall_rests)
+    reference = LookaheadParams(rest_stall_time=0.0, stall_rests=0.0)
     t = load_terrain("mars_random")
     evaluate_candidates(p, t, (5.0, 5.0, 0.0), fan(5.0, 5.0, 0.0, 2), prm, threads=a.threads)  # warm-up
     verdicts = {dt: [] for dt in a.steps}
@@ -106,6 +108,7 @@ def main() -> None:
         "reach_m": 2.0,
         "threads": a.threads,
         "rest_stall_time_s": a.rest_stall_time,
+        "stall_rests": a.stall_rests,
         "reference": f"dt={min(a.steps):g} s, no early stall",
         "poses": len(poses),
         "results": {},
@@ -124,9 +127,7 @@ def main() -> None:
             "ok_agreement_with_reference": round(
                 float(np.mean([(x == "ok") == (y == "ok") for x, y in zip(v, fine)])), 4
             ),
-            "disagreements": dict(
-                sorted(Counter(f"{y} -> {x}" for x, y in zip(v, fine) if x != y).items())
-            ),
+            "disagreements": dict(sorted(Counter(f"{y} -> {x}" for x, y in zip(v, fine) if x != y).items())),
             "ok_fraction": round(float(np.mean([x == "ok" for x in v])), 4),
             "wall_s_mean": round(float(np.mean(walls[dt])), 3),
             "wall_s_max": round(float(np.max(walls[dt])), 3),

@@ -141,10 +141,35 @@ def test_a_rover_at_rest_against_a_wall_is_stalled_without_waiting_out_the_stall
     start, target, ctrl = (1.7, 2.5, 0.0), [[3.5, 2.5]], ControllerParams(traction_law="thesis")
     early, late = (
         evaluate_candidates(
-            ROCKY, wall, start, target, LookaheadParams(rest_stall_time=rest, max_pitch=1.6), ctrl
+            ROCKY,
+            wall,
+            start,
+            target,
+            LookaheadParams(rest_stall_time=rest, stall_rests=0.0, max_pitch=1.6),
+            ctrl,
         ).verdicts[0]
         for rest in (1.0, 0.0)
     )
     assert early.reason == late.reason == "stalled"
     assert early.time < late.time - 1.0
     assert early.distance == pytest.approx(late.distance, abs=1e-3)  # it stopped at the same wall
+
+
+def test_a_rover_rocking_against_a_rock_is_stalled_after_stall_rests_stops():
+    # On mars_random from (7, 6.5) heading 2.5 rad, the candidate 2 m away at 2.5 - 12.4 deg:
+    # the rover meets a rock it cannot climb at about (6.79, 6.72) and rocks against it, pushing
+    # up, rolling back (to 10 cm/s) and pushing again, never at rest for rest_stall_time. After
+    # three such stops without progress it is stalled at the same rock, about 8 s sooner than
+    # by the controller's stall_time (measured: 8.5 s against 17.0 s).
+    terrain = load_terrain("mars_random")
+    heading = 2.5 + np.radians(np.linspace(-60.0, 60.0, 64)[24])
+    target = [[7.0 + 2.0 * np.cos(heading), 6.5 + 2.0 * np.sin(heading)]]
+    soon, late = (
+        evaluate_candidates(ROCKY, terrain, (7.0, 6.5, 2.5), target, LookaheadParams(stall_rests=n)).verdicts[
+            0
+        ]
+        for n in (3.0, 0.0)
+    )
+    assert soon.reason == late.reason == "stalled"
+    assert soon.time < late.time - 5.0
+    assert np.hypot(*(soon.fail_at - late.fail_at)) < 5e-3  # stalled at the same rock

@@ -64,6 +64,9 @@ _FIELDS = {
     "rest_stall_time": spec(
         "s", "at rest with the traction at its limit this long: stalled (0: off)", 0.0, 3600.0
     ),
+    "stall_rests": spec(
+        "rests", "stopped by the traction limit this many times without progress: stalled (0: off)", 0.0, 1e6
+    ),
 }
 
 
@@ -80,7 +83,12 @@ class LookaheadParams:
     speed: forward-speed goal (m/s); rest_stall_time: a rover at rest with its traction at its
     limit (no allocation moves it, ``traction.optimal_split_into``) for this long is stalled
     (s; 0: only the controller's stall_time without progress counts), which ends most stalled
-    candidates seconds earlier.
+    candidates seconds earlier; stall_rests: a rover stopped this many times by its traction
+    limit (it came to a stalled rest, ``motion.stall_rest_of``: rolled back against its
+    command or stopped) without the controller's stall_distance of progress in between is
+    stalled (0: off). A rover that cannot climb an obstacle rocks against it, pushing up,
+    rolling back and pushing again, and is otherwise judged only after the controller's
+    stall_time (10 s); those bounces are also the look-ahead's most expensive steps.
     """
 
     max_time: float = 90.0
@@ -91,6 +99,7 @@ class LookaheadParams:
     max_slip: float = 0.25
     speed: float = 0.05
     rest_stall_time: float = 1.0
+    stall_rests: float = 3.0
     allow_stop_hit: bool = True
     allow_side_lift: bool = False
     allow_interference: bool = False

@@ -79,6 +79,7 @@ MODEL_T = np.dtype(
         ("allow_side_lift", "i8"),
         ("allow_interference", "i8"),
         ("rest_stall_time", "f8"),
+        ("stall_rests", "f8"),
         # the sand of assumption 35's initial stiffness: Bekker n, k_c, k_phi (lb, in)
         ("stiffness_bekker", "f8", (3,)),
     ]
@@ -143,6 +144,7 @@ def model_record(
         rec.allow_stop_hit, rec.allow_side_lift = limits.allow_stop_hit, limits.allow_side_lift
         rec.allow_interference = limits.allow_interference
         rec.rest_stall_time = limits.rest_stall_time
+        rec.stall_rests = limits.stall_rests
     rec.stiffness_bekker = stiffness_bekker
     if len(_CACHE) > 256:
         _CACHE.clear()

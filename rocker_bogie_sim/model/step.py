@@ -198,6 +198,8 @@ ROVER_T = np.dtype(
         ("stall_rests", "i8"),
         ("stall_limit", "i8"),
         ("limited_steps", "i8"),
+        # stalled rests since the last progress (a look-ahead's stall_rests)
+        ("rests_since_progress", "i8"),
         # body and links against the terrain (``interference``): this step's part mask, the parts
         # that touched over the run, the steps and the first time they did, the deepest point
         ("interference", "i8"),
@@ -490,9 +492,13 @@ def _commit(m, st, ws, dt, new_speed, x0, y0, z0, yaw0):
     wants_motion = st.speed_min > 0.0 or st.mode == TURN_IN_PLACE
     if ahead > m.stall_distance or turned or not wants_motion:
         st.ref_xy[0], st.ref_xy[1], st.ref_yaw, st.ref_time = xn, yn, q[Q_YAW], st.time
+        st.rests_since_progress = 0
     stalled = wants_motion and st.time - st.ref_time > m.stall_time
     # at rest with the traction at its limit for a look-ahead's rest_stall_time: stalled
     if m.limits and m.rest_stall_time > 0.0 and wants_motion and st.rest_time >= m.rest_stall_time:
+        stalled = True
+    # stopped by the traction limit a look-ahead's stall_rests times without progress: stalled
+    if m.limits and m.stall_rests > 0.0 and wants_motion and st.rests_since_progress >= m.stall_rests:
         stalled = True
     timeout = st.time >= m.max_time
     if tipped:
@@ -628,6 +634,7 @@ def step_rover(m, ter, st, ws):
     ):
         s, new_speed = stall_rest_of(st.travel_prev, st.accel_prev, a_x), 0.0
         st.stall_rests += 1
+        st.rests_since_progress += 1
         st.stall_limit = tr.limit | st.limit_prev
     if saturated and new_speed == 0.0:
         st.resting = 1
@@ -724,6 +731,7 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
     st.speed = st.f_d = st.time = st.lat_vel = st.vert_vel = st.yaw_rate = 0.0
     st.accel_prev = st.travel_prev = 0.0
     st.limit_prev = st.stall_rests = st.stall_limit = st.limited_steps = st.resting = 0
+    st.rests_since_progress = 0
     st.rest_time = 0.0
     st.interference_parts = st.interference_steps = 0
     st.first_interference_time = np.nan
