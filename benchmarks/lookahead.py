@@ -1,15 +1,17 @@
 """Look-ahead speed and the agreement of coarse time steps with fine ones. Prints one JSON object.
 
-    python benchmarks/lookahead.py [--steps 0.05 0.1 0.2] [--rest-stall-time 1.0]
-        [--stall-rests 3] [--candidates 64] [--threads 2] [--quick]
+    python benchmarks/lookahead.py [--steps 0.05 0.1 0.2 0.4] [--rest-stall-time 1.0]
+        [--stall-rests 3] [--refine-step 0.05] [--refine-force 1.0] [--candidates 64]
+        [--threads 2] [--quick]
 
 For every start pose of the set (mars_random at five poses, hill_ahead at three, the six
 specified terrains, side_slope and hill_one_side at their start), 64 candidate points 2 m away
 at headings within +/- 60 deg of the rover's are judged by ``evaluate_candidates`` with each
-base time step and the look-ahead's early stalls (at rest at the traction limit for
-``--rest-stall-time`` s, or stopped by it ``--stall-rests`` times without progress); the
-verdicts of every step are compared with those of a reference run at the finest step without
-the early stalls, whose stalls are the simulator's own (no progress for the controller's
+base time step, the look-ahead's early stalls (at rest at the traction limit for
+``--rest-stall-time`` s, or stopped by it ``--stall-rests`` times without progress) and its
+refined steps (a step that changed the run abruptly retaken at ``--refine-step`` s; 0: off);
+the verdicts of every step are compared with those of a reference run at the finest step
+without the early stalls, whose stalls are the simulator's own (no progress for the controller's
 stall_time; the same reason counts as agreement). Reported per step: the agreement over all
 candidates (same reason; and same ok / not ok), the disagreements (reference -> this step),
 the wall time per 64-candidate evaluation (mean and worst, cold compile excluded: a warm-up
@@ -58,17 +60,24 @@ def fan(x, y, yaw, k, reach=2.0, half=np.radians(60.0)):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=float, nargs="+", default=[0.05, 0.1, 0.2])
+    ap.add_argument("--steps", type=float, nargs="+", default=[0.05, 0.1, 0.2, 0.4])
     ap.add_argument("--candidates", type=int, default=64)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--rest-stall-time", type=float, default=LookaheadParams().rest_stall_time)
     ap.add_argument("--stall-rests", type=float, default=LookaheadParams().stall_rests)
+    ap.add_argument("--refine-step", type=float, default=LookaheadParams().refine_step)
+    ap.add_argument("--refine-force", type=float, default=LookaheadParams().refine_force)
     a = ap.parse_args()
     p = load_vehicle("rocky3")
     poses = POSES[:1] if a.quick else POSES
-    prm = LookaheadParams(rest_stall_time=a.rest_stall_time, stall_rests=a.stall_rests)
-    reference = LookaheadParams(rest_stall_time=0.0, stall_rests=0.0)
+    prm = LookaheadParams(
+        rest_stall_time=a.rest_stall_time,
+        stall_rests=a.stall_rests,
+        refine_step=a.refine_step,
+        refine_force=a.refine_force,
+    )
+    reference = LookaheadParams(rest_stall_time=0.0, stall_rests=0.0, refine_step=0.0)
     t = load_terrain("mars_random")
     evaluate_candidates(p, t, (5.0, 5.0, 0.0), fan(5.0, 5.0, 0.0, 2), prm, threads=a.threads)  # warm-up
     verdicts = {dt: [] for dt in a.steps}
@@ -100,6 +109,7 @@ def main() -> None:
                 "wall_s": round(wall, 3),
                 "ok": sum(v.ok for v in r.verdicts),
                 "rover_steps": r.rover_steps,
+                "refined_steps": r.refined_steps,
             }
         per_pose.append(row)
     out = {
@@ -109,6 +119,7 @@ def main() -> None:
         "threads": a.threads,
         "rest_stall_time_s": a.rest_stall_time,
         "stall_rests": a.stall_rests,
+        "refine": {"step_s": a.refine_step, "force": a.refine_force},
         "reference": f"dt={min(a.steps):g} s, no early stall",
         "poses": len(poses),
         "results": {},

@@ -2,7 +2,7 @@
 
     python scripts/docs_figures.py [--skip-cold-start] [--jobs 2] [--docs-only]
 
-Runs the benchmarks (benchmarks/step.py 40, benchmarks/lookahead.py --quick), a cold and a warm
+Runs the benchmarks (benchmarks/step.py 40, benchmarks/lookahead.py over its 16 poses), a cold and a warm
 start of the compiled model (``rocker_bogie compile`` in a fresh cache folder, then again), two
 drives (terrain_I, hill_ahead), a climb search on terrain_I, a design compare over terrains I-VI
 on rock and the path planner on hill_ahead; writes what they measured as JSON and their pictures
@@ -109,8 +109,8 @@ def run_command(cmd: list[str], env: dict | None = None) -> tuple[dict, float]:
 def benchmarks() -> None:
     out, wall = run_command([sys.executable, "benchmarks/step.py", "40"])
     write_json("step.json", {"command": "python benchmarks/step.py 40", "wall_s": wall, **out})
-    out, wall = run_command([sys.executable, "benchmarks/lookahead.py", "--quick"])
-    write_json("lookahead.json", {"command": "python benchmarks/lookahead.py --quick", "wall_s": wall, **out})
+    out, wall = run_command([sys.executable, "benchmarks/lookahead.py"])
+    write_json("lookahead.json", {"command": "python benchmarks/lookahead.py", "wall_s": wall, **out})
 
 
 def start_times(skip: bool) -> None:
@@ -438,16 +438,41 @@ def lookahead_section(look: dict) -> list[str]:
         f"time step are compared with a reference run ({look['reference']}). Wall time per evaluation of "
         "all candidates, compile excluded (a warm-up runs first).",
         "",
-        "| base step | agreement with the reference | accepted | wall s (mean) | wall s (worst) | "
-        "rover-steps per s |",
-        "| --- | ---: | ---: | ---: | ---: | ---: |",
+        "| base step | same reason as the reference | same ok / not ok | accepted | wall s (mean) | "
+        "wall s (worst) | rover-steps per s |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for dt, r in look["results"].items():
         L.append(
             f"| {dt.removeprefix('dt=')} s | {100 * r['agreement_with_reference']:.1f} % | "
+            f"{100 * r['ok_agreement_with_reference']:.1f} % | "
             f"{100 * r['ok_fraction']:.1f} % | {fmt(r['wall_s_mean'], 2)} | {fmt(r['wall_s_max'], 2)} | "
             f"{fmt(r['rover_steps_per_s'], 0)} |"
         )
+    mars = [p for p in look["per_pose"] if p["terrain"] == "mars_random"]
+    L += ["", "Per start pose, wall s at each base step:", ""]
+    L += ["| terrain | start (x, y, yaw) | " + " | ".join(look["results"]) + " |"]
+    L += ["| --- | --- | " + " | ".join("---:" for _ in look["results"]) + " |"]
+    for p in look["per_pose"]:
+        cells = " | ".join(fmt(p[dt]["wall_s"], 2) for dt in look["results"])
+        L.append(f"| {p['terrain']} | {', '.join(fmt(v, 2) for v in p['start'])} | {cells} |")
+    L += ["", "Disagreements with the reference (reference -> this step: candidates):", ""]
+    for dt, r in look["results"].items():
+        pairs = ", ".join(f"{k}: {v}" for k, v in r["disagreements"].items()) or "none"
+        L.append(f"- {dt.removeprefix('dt=')} s: {pairs}")
+    # The target: 64 candidates on mars_random in under 0.3 s, verdicts agreeing for 95 %.
+    ok_steps = [dt for dt, r in look["results"].items() if r["agreement_with_reference"] >= 0.95]
+    if mars and ok_steps:
+        dt = max(ok_steps, key=lambda d: float(d.removeprefix("dt=")))
+        worst = max(p[dt]["wall_s"] for p in mars)
+        L += [
+            "",
+            f"Against the target (64 candidates on mars_random in under 0.3 s, the same verdict as "
+            f"fine steps for at least 95 %): the coarsest step that agrees for 95 % is "
+            f"{dt.removeprefix('dt=')} s, and there mars_random's poses took "
+            f"{fmt(min(p[dt]['wall_s'] for p in mars), 2)} to {fmt(worst, 2)} s "
+            f"({'meets' if worst < 0.3 else 'misses'} 0.3 s).",
+        ]
     return L + [""]
 
 

@@ -173,3 +173,48 @@ def test_a_rover_rocking_against_a_rock_is_stalled_after_stall_rests_stops():
     assert soon.reason == late.reason == "stalled"
     assert soon.time < late.time - 5.0
     assert np.hypot(*(soon.fail_at - late.fail_at)) < 5e-3  # stalled at the same rock
+
+
+@pytest.mark.parametrize("height, fine_reason", [(0.16, "ok"), (0.18, "interference")])
+def test_coarse_look_ahead_steps_retake_the_abrupt_ones_and_judge_as_fine_steps(height, fine_reason):
+    # A step straight ahead. At 0.4 s steps (2 cm of travel each) the front wheels meet its face
+    # within one step: without refinement the rover scrapes a 0.16 m step that fine steps climb
+    # cleanly, and rolls past the limit at a 0.18 m one where fine steps see the body touch the
+    # edge first. Retaking the steps that changed a contact force abruptly at 0.05 s gives the
+    # verdict of 0.05 s steps throughout, for a fraction of their steps.
+    from rocker_bogie_sim.model.terrain import specified_terrain
+
+    step = specified_terrain(
+        {"resolution": 0.01, "features": [{"type": "step", "x": 2.2, "height": height}]}, name="step"
+    )
+
+    def judge(dt, refine):
+        return evaluate_candidates(
+            ROCKY,
+            step,
+            (1.7, 2.5, 0.0),
+            [[3.5, 2.5]],
+            LookaheadParams(refine_step=refine, max_pitch=1.6),
+            ControllerParams(dt=dt),
+        )
+
+    fine, coarse, refined = judge(0.05, 0.0), judge(0.4, 0.0), judge(0.4, 0.05)
+    assert fine.verdicts[0].reason == fine_reason
+    assert coarse.verdicts[0].reason != fine_reason  # measured: interference, roll_limit
+    assert refined.verdicts[0].reason == fine_reason
+    assert coarse.refined_steps == 0 < refined.refined_steps
+    assert refined.rover_steps < 0.5 * fine.rover_steps
+
+
+def test_refined_candidates_at_once_equal_one_at_a_time(tipping):
+    t, _ = tipping
+    prm = LookaheadParams(max_roll=1.6, max_pitch=1.6, allow_side_lift=True, allow_interference=True)
+    coarse = ControllerParams(dt=0.4)
+    targets = [[4.2, 2.5], [3.0, 1.2], [3.8, 3.4]]
+    both = evaluate_candidates(ROCKY, t, (1.8, 2.5, 0.0), targets, prm, coarse, threads=2)
+    assert both.refined_steps > 0
+    for k, target in enumerate(targets):
+        one = evaluate_candidates(ROCKY, t, (1.8, 2.5, 0.0), [target], prm, coarse, threads=1).verdicts[0]
+        assert both.verdicts[k].reason == one.reason
+        assert both.verdicts[k].time == one.time
+        assert np.array_equal(both.verdicts[k].path, one.path)

@@ -64,6 +64,12 @@ _FIELDS = {
     "rest_stall_time": spec(
         "s", "at rest with the traction at its limit this long: stalled (0: off)", 0.0, 3600.0
     ),
+    "refine_step": spec(
+        "s", "a look-ahead step that changed the run abruptly is retaken at this step (0: off)", 0.0, 10.0
+    ),
+    "refine_force": spec(
+        "1", "abrupt: a wheel's contact force changed by this share of m_t g / 6", 0.0, 100.0
+    ),
     "stall_rests": spec(
         "rests", "stopped by the traction limit this many times without progress: stalled (0: off)", 0.0, 1e6
     ),
@@ -89,6 +95,11 @@ class LookaheadParams:
     stalled (0: off). A rover that cannot climb an obstacle rocks against it, pushing up,
     rolling back and pushing again, and is otherwise judged only after the controller's
     stall_time (10 s); those bounces are also the look-ahead's most expensive steps.
+    refine_step: with a base time step coarser than this (s; 0: off), a step that changed the
+    run abruptly (its status or a limit, the settle failing, or a wheel's contact force by more
+    than refine_force times its static share m_t g / 6: a wheel dropping over an edge or
+    meeting a face) is retaken from its start in steps of about refine_step, so coarse steps
+    cross the smooth terrain and fine ones the events that decide a verdict.
     """
 
     max_time: float = 90.0
@@ -100,6 +111,8 @@ class LookaheadParams:
     speed: float = 0.05
     rest_stall_time: float = 1.0
     stall_rests: float = 3.0
+    refine_step: float = 0.05
+    refine_force: float = 1.0
     allow_stop_hit: bool = True
     allow_side_lift: bool = False
     allow_interference: bool = False
@@ -162,6 +175,7 @@ class LookaheadResult:
     window: tuple[float, float, float, float]  # the terrain seen: x_min, x_max, y_min, y_max (m)
     steps: int
     rover_steps: int
+    refined_steps: int = 0  # base steps retaken in refined steps (``LookaheadParams.refine_step``)
 
 
 def _seen_terrain(terrain: Terrain, start: np.ndarray, targets: np.ndarray, margin: float) -> Terrain:
@@ -228,7 +242,7 @@ def evaluate_candidates(
             np.zeros(0),
             targets[k].copy(),
         )
-    steps = rover_steps = 0
+    steps = rover_steps = refined = 0
     seen = _seen_terrain(terrain, start[:2], targets[idx], prm.margin) if idx.size else terrain
     window = seen.bounds
     if idx.size:
@@ -239,6 +253,7 @@ def evaluate_candidates(
         st = sim.state
         steps = int(st.steps.max(initial=0))
         rover_steps = int(st.steps.sum())
+        refined = int(st.refined_steps.sum())
         codes = {
             REACHED: "ok",
             STALLED: "stalled",
@@ -258,7 +273,8 @@ def evaluate_candidates(
             status = int(st.status[b])
             # A limit crossed on the way counts even on the step that got there.
             why = HALT_REASONS[int(st.halt_reason[b])] or codes.get(status, STATUS[status])
-            n = min(-(-int(st.steps[b]) // max(1, record_every)) + 1, P.shape[1])
+            base_steps = int(st.steps[b]) - int(st.refined_extra[b])  # the recorded steps
+            n = min(-(-base_steps // max(1, record_every)) + 1, P.shape[1])
             if st.halt_reason[b]:
                 fa = st.fail_xy[b].copy()
             else:
@@ -278,7 +294,7 @@ def evaluate_candidates(
                 attitude=A[b, :n].copy(),
                 fail_at=fa,
             )
-    return LookaheadResult([v for v in verdicts if v is not None], window, steps, rover_steps)
+    return LookaheadResult([v for v in verdicts if v is not None], window, steps, rover_steps, refined)
 
 
 def cost_grid(

@@ -80,6 +80,8 @@ MODEL_T = np.dtype(
         ("allow_interference", "i8"),
         ("rest_stall_time", "f8"),
         ("stall_rests", "f8"),
+        ("refine_step", "f8"),
+        ("refine_force", "f8"),
         # the sand of assumption 35's initial stiffness: Bekker n, k_c, k_phi (lb, in)
         ("stiffness_bekker", "f8", (3,)),
     ]
@@ -145,6 +147,7 @@ def model_record(
         rec.allow_interference = limits.allow_interference
         rec.rest_stall_time = limits.rest_stall_time
         rec.stall_rests = limits.stall_rests
+        rec.refine_step, rec.refine_force = limits.refine_step, limits.refine_force
     rec.stiffness_bekker = stiffness_bekker
     if len(_CACHE) > 256:
         _CACHE.clear()

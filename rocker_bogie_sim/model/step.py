@@ -200,6 +200,10 @@ ROVER_T = np.dtype(
         ("limited_steps", "i8"),
         # stalled rests since the last progress (a look-ahead's stall_rests)
         ("rests_since_progress", "i8"),
+        # look-ahead steps retaken in refined steps, and the model steps that took beyond one
+        # per base step (``_step_refined``)
+        ("refined_steps", "i8"),
+        ("refined_extra", "i8"),
         # body and links against the terrain (``interference``): this step's part mask, the parts
         # that touched over the run, the steps and the first time they did, the deepest point
         ("interference", "i8"),
@@ -284,6 +288,7 @@ STEP_WORK_T = np.dtype(
         ("statics", "f8", (4, 6)),
         ("depth", "f8", (1,)),
         ("where", "f8", (3,)),
+        ("saved", ROVER_T),  # the state before a look-ahead step (``_step_refined``)
     ]
 )
 
@@ -576,10 +581,11 @@ def _check_limits(m, st, roll, pitch, lifted, stop):
 
 
 @kernel
-def step_rover(m, ter, st, ws):
-    """Advance one running rover by one (speed-dependent) time step (see the module doc)."""
+def step_rover(m, ter, st, ws, scale=1.0):
+    """Advance one running rover by one (speed-dependent) time step (see the module doc), or by
+    ``scale`` of one (a look-ahead's refined step, ``_step_refined``)."""
     q = st.q
-    dt = time_step_of(m, st.speed)
+    dt = time_step_of(m, st.speed) * scale
     kin = ws.kin
     forward_kinematics_into(m, q, kin)
     _contact_xy(kin, st.contact, ws.xy)
@@ -731,7 +737,7 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
     st.speed = st.f_d = st.time = st.lat_vel = st.vert_vel = st.yaw_rate = 0.0
     st.accel_prev = st.travel_prev = 0.0
     st.limit_prev = st.stall_rests = st.stall_limit = st.limited_steps = st.resting = 0
-    st.rests_since_progress = 0
+    st.rests_since_progress = st.refined_steps = st.refined_extra = 0
     st.rest_time = 0.0
     st.interference_parts = st.interference_steps = 0
     st.first_interference_time = np.nan
@@ -760,6 +766,46 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
 
 
 @kernel
+def _abrupt(m, before, after):
+    """Whether a step changed the run abruptly: its status or halt reason, the settle's success,
+    or some wheel's contact force by more than ``m.refine_force`` of its static share
+    (m_t g / 6)."""
+    if after.status != before.status or after.halt_reason != before.halt_reason:
+        return True
+    if after.events & _NOT_CONVERGED:
+        return True
+    share = m.m_t * m.g / 6.0
+    for w in range(6):
+        if abs(after.contact.magnitude[w] - before.contact.magnitude[w]) > m.refine_force * share:
+            return True
+    return False
+
+
+@kernel
+def _step_refined(m, ter, state, b, ws):
+    """One look-ahead step of rover b at the look-ahead's base step, retaken from its start as n
+    steps of 1/n of it (n = base dt / ``m.refine_step``, rounded up) when it changed the run
+    abruptly (``_abrupt``): a wheel dropping over an edge or meeting a face, the settle failing,
+    a limit or the verdict itself are resolved at the fine step, the rest of the run at the
+    coarse one."""
+    st = state[b]
+    ws.saved = st
+    step_rover(m, ter, st, ws)
+    if not _abrupt(m, ws.saved, st):
+        return
+    state[b] = ws.saved
+    n = int(np.ceil(m.dt / m.refine_step - 1e-9))
+    taken = 0
+    for _ in range(n):
+        if st.status != RUNNING:
+            break
+        step_rover(m, ter, st, ws, 1.0 / n)
+        taken += 1
+    st.refined_steps += 1
+    st.refined_extra += taken - 1
+
+
+@kernel
 def _step_one(models, ter, state, work, b, wi, n_steps, rec, rec_every):
     """``n_steps`` steps of rover b (work slot wi), recording every ``rec_every``-th state; returns
     the last step it took (0: none)."""
@@ -769,6 +815,9 @@ def _step_one(models, ter, state, work, b, wi, n_steps, rec, rec_every):
         if st.status == RUNNING:
             if st.time >= st.time_limit:
                 st.status = TIMEOUT
+            elif m.limits and 0.0 < m.refine_step < m.dt:
+                _step_refined(m, ter, state, b, ws)
+                taken = k + 1
             else:
                 step_rover(m, ter, st, ws)
                 taken = k + 1

@@ -48,9 +48,9 @@ __all__ = ["TraversabilityNode", "main", "PARAMS"]
 PARAMS = {
     "vehicle": Param("rocky3", "vehicle preset or YAML file", read_only=True),
     "time_step": Param(
-        0.1,
-        "base model time step of the look-ahead, s (twice the simulator's: its verdicts agreed "
-        "with 0.05 s steps on 96 % of 1,024 candidates, benchmarks/lookahead.py)",
+        0.2,
+        "base model time step of the look-ahead, s (four times the simulator's; with refine_step "
+        "its verdicts agreed with 0.05 s steps on 97 % of 1,024 candidates, benchmarks/lookahead.py)",
         (0.001, 1.0),
         read_only=True,
     ),
@@ -84,6 +84,16 @@ PARAMS = {
         "controller's stall_time without progress)",
         (0.0, 3600.0),
     ),
+    "refine_step": Param(
+        0.05,
+        "a look-ahead step that changed the run abruptly is retaken in steps of this, s (0 = off)",
+        (0.0, 10.0),
+    ),
+    "refine_force": Param(
+        1.0,
+        "abrupt: a wheel's contact force changed by this share of its static load m_t g / 6",
+        (0.0, 100.0),
+    ),
     "stall_rests": Param(
         3,
         "stopped by the traction limit this many times without progress: stalled (0 = off)",
@@ -116,6 +126,8 @@ LIMIT_KEYS = (
     "speed",
     "rest_stall_time",
     "stall_rests",
+    "refine_step",
+    "refine_force",
     "allow_stop_hit",
     "allow_side_lift",
     "allow_interference",
