@@ -202,8 +202,8 @@ def timed_first_call(what: str, call, logger=None) -> float:
             logger.info(f"loading the compiled {what} from {cache_dir()}")
         else:
             logger.warning(
-                f"compiling the {what} (the first run after an install or an edit of the model; about "
-                f"a minute on two cores, cached in {cache_dir()} afterwards)"
+                f"compiling the {what} (the first run after an install or an edit of the model; one to "
+                f"two minutes on two cores, cached in {cache_dir()} afterwards)"
             )
     t0 = time.perf_counter()
     call()
