@@ -68,7 +68,7 @@ _FIELDS = {
         "s", "a look-ahead step that changed the run abruptly is retaken at this step (0: off)", 0.0, 10.0
     ),
     "refine_force": spec(
-        "1", "abrupt: a wheel's contact force changed by this share of m_t g / 6", 0.0, 100.0
+        "1", "abrupt: a wheel's contact force changed by this times the mean load m_t g / 6", 0.0, 100.0
     ),
     "stall_rests": spec(
         "rests", "stopped by the traction limit this many times without progress: stalled (0: off)", 0.0, 1e6
@@ -97,9 +97,11 @@ class LookaheadParams:
     stall_time (10 s); those bounces are also the look-ahead's most expensive steps.
     refine_step: with a base time step coarser than this (s; 0: off), a step that changed the
     run abruptly (its status or a limit, the settle failing, or a wheel's contact force by more
-    than refine_force times its static share m_t g / 6: a wheel dropping over an edge or
-    meeting a face) is retaken from its start in steps of about refine_step, so coarse steps
-    cross the smooth terrain and fine ones the events that decide a verdict.
+    than refine_force times the mean wheel load m_t g / 6: a wheel dropping over an edge or
+    meeting a face) is retaken from its start in equal steps of at most refine_step, so coarse
+    steps cross the smooth terrain and fine ones the events that decide a verdict. (The
+    lateral slip summed over a run grows with the step, a dt^2 term per step: at 0.2 s steps
+    it reads larger than at 0.05 s, 0.200 against 0.144 m on hill_one_side at 0.15 m.)
     """
 
     max_time: float = 90.0

@@ -768,8 +768,8 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
 @kernel
 def _abrupt(m, before, after):
     """Whether a step changed the run abruptly: its status or halt reason, the settle's success,
-    or some wheel's contact force by more than ``m.refine_force`` of its static share
-    (m_t g / 6)."""
+    or some wheel's contact force by more than ``m.refine_force`` times the mean wheel load
+    m_t g / 6."""
     if after.status != before.status or after.halt_reason != before.halt_reason:
         return True
     if after.events & _NOT_CONVERGED:
@@ -783,18 +783,21 @@ def _abrupt(m, before, after):
 
 @kernel
 def _step_refined(m, ter, state, b, ws):
-    """One look-ahead step of rover b at the look-ahead's base step, retaken from its start as n
-    steps of 1/n of it (n = base dt / ``m.refine_step``, rounded up) when it changed the run
-    abruptly (``_abrupt``): a wheel dropping over an edge or meeting a face, the settle failing,
-    a limit or the verdict itself are resolved at the fine step, the rest of the run at the
-    coarse one."""
+    """One look-ahead step of rover b at its (speed-dependent) base step, retaken from its start
+    as n steps of 1/n of it (n = that step / ``m.refine_step``, rounded up) when it changed the
+    run abruptly (``_abrupt``): a wheel dropping over an edge or meeting a face, the settle
+    failing, a limit or the verdict itself are resolved at the fine step, the rest of the run
+    at the coarse one. A base step no longer than ``m.refine_step`` is taken as it is."""
     st = state[b]
+    n = int(np.ceil(time_step_of(m, st.speed) / m.refine_step - 1e-9))
+    if n <= 1:
+        step_rover(m, ter, st, ws)
+        return
     ws.saved = st
     step_rover(m, ter, st, ws)
     if not _abrupt(m, ws.saved, st):
         return
     state[b] = ws.saved
-    n = int(np.ceil(m.dt / m.refine_step - 1e-9))
     taken = 0
     for _ in range(n):
         if st.status != RUNNING:
@@ -847,7 +850,9 @@ def step_parallel(models, ter, state, work, n_steps, rec, rec_every, taken):
 @kernel
 def step_until_serial(models, ter, state, work, t_end, min_steps, max_steps, taken):
     """Steps of every running rover while its next step ends by ``t_end`` (s, its own time; at
-    least ``min_steps``, at most ``max_steps``); ``taken[b]``: the steps rover b took."""
+    least ``min_steps``, at most ``max_steps``); ``taken[b]``: the steps rover b took. (The
+    simulator's real-time stepping: a look-ahead's refined steps, ``_step_refined``, are not
+    taken here.)"""
     m = models[0]
     for b in range(state.shape[0]):
         st, ws = state[b], work[b % work.shape[0]]

@@ -86,12 +86,12 @@ PARAMS = {
     ),
     "refine_step": Param(
         0.05,
-        "a look-ahead step that changed the run abruptly is retaken in steps of this, s (0 = off)",
+        "a look-ahead step that changed the run abruptly is retaken in steps of at most this, s (0 = off)",
         (0.0, 10.0),
     ),
     "refine_force": Param(
         1.0,
-        "abrupt: a wheel's contact force changed by this share of its static load m_t g / 6",
+        "abrupt: a wheel's contact force changed by this times the mean wheel load m_t g / 6",
         (0.0, 100.0),
     ),
     "stall_rests": Param(
