@@ -1,8 +1,13 @@
 """Simulator throughput: microseconds per rover-step for B = 1, 16, 64, 256 rovers on terrain_I
 and mars_random, and the real-time factor at dt = 0.05 s. Prints one JSON object.
 
-Run by hand (``make bench``), never inside the tests. Targets on the 2-core reference machine:
-B = 1 at least 100x faster than real time; B = 256 at least 50,000 rover-steps per second.
+    python benchmarks/step.py [STEPS]
+
+Each configuration runs 3 warm-up steps, then 5 consecutive runs of STEPS (default 60) steps;
+the figures are the median run (every run's wall time is in ``wall_s_runs``). Run by hand
+(``make bench``), never inside the tests. Targets on the 2-core reference machine: B = 1 at
+least 500x faster than real time on terrain_I and 200x on mars_random; B = 256 at least 30,000
+rover-steps per second on terrain_I and 10,000 on mars_random.
 """
 
 from __future__ import annotations
@@ -19,6 +24,9 @@ from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import Simulator
 from rocker_bogie_sim.model.terrain import load_terrain
 
+#: Consecutive runs of ``steps`` steps per configuration; the figures are their median.
+REPEATS = 5
+
 
 def measure(p, terrain, B, steps, rng):
     sim = Simulator(p, terrain, ControllerParams(dt=0.05, max_time=1e5, stall_time=1e4), batch=B)
@@ -30,15 +38,20 @@ def measure(p, terrain, B, steps, rng):
     sim.set_command(speed=0.05, curvature=0.0)
     for _ in range(3):
         sim.step()
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        sim.step()
-    wall = time.perf_counter() - t0
+    walls = []
+    for _ in range(REPEATS):  # a shared machine's hiccups: the median of consecutive runs
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            sim.step()
+        walls.append(time.perf_counter() - t0)
+    wall = float(np.median(walls))
     rover_steps = steps * B
     sim_time = float(np.mean(sim.time))
     return {
         "B": B,
         "steps": steps,
+        "repeats": REPEATS,
+        "wall_s_runs": [round(w, 5) for w in walls],
         "us_per_rover_step": 1e6 * wall / rover_steps,
         "rover_steps_per_s": rover_steps / wall,
         "ms_per_batch_step": 1e3 * wall / steps,

@@ -394,13 +394,15 @@ TARGETS = {"terrain_I": (500.0, 30000.0), "mars_random": (200.0, 10000.0)}
 
 def step_section(step: dict) -> list[str]:
     steps = step["results"]["terrain_I"][0]["steps"]
+    repeats = step["results"]["terrain_I"][0].get("repeats", 1)
     L = [
         "## Simulator step",
         "",
-        f"`{step['command']}` (→ `figures/step.json`): {steps} steps of dt = {step['dt_s']} s after 3 "
-        "warm-up steps, B rovers batched in one `Simulator` (terrain_I: approaching the ramp; mars_random: "
-        "random poses). The targets: B = 1 at least 500x real time on terrain_I and 200x on mars_random; "
-        "B = 256 on 2 cores at least 30,000 rover-steps/s on terrain_I and 10,000 on mars_random.",
+        f"`{step['command']}` (→ `figures/step.json`): the median of {repeats} consecutive runs of "
+        f"{steps} steps of dt = {step['dt_s']} s after 3 warm-up steps, B rovers batched in one "
+        "`Simulator` (terrain_I: approaching the ramp; mars_random: random poses). The targets: "
+        "B = 1 at least 500x real time on terrain_I and 200x on mars_random; B = 256 on 2 cores at "
+        "least 30,000 rover-steps/s on terrain_I and 10,000 on mars_random.",
         "",
         "| terrain | B | µs per rover-step | rover-steps per s | ms per batch step | "
         "real-time factor (B = 1) | not converged | rate limited |",
