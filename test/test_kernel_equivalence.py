@@ -60,7 +60,8 @@ def test_the_settle_solves_every_problem_the_numpy_settle_solved():
     # The same equilibrium: the kernels round differently from numpy, and a few problems whose
     # balance is soft (a wheel against a crevasse wall) land a little apart.
     dq = np.abs(q[:, :9] - f["q"][:, :9]).max(-1)
-    near = rest & ~_deep_rescue(f)
+    deep_rescue = f["iterations"] > 100  # the numpy settle solved these only after 100 iterations
+    near = rest & ~deep_rescue
     assert np.median(dq[near]) < 1e-9
     assert np.quantile(dq[near], 0.99) < 1e-6
     assert dq[near].max() < 2e-3
@@ -68,7 +69,7 @@ def test_the_settle_solves_every_problem_the_numpy_settle_solved():
     # iterations) has more than one balance within reach, and which one a path that long ends
     # on turns on rounding: there the kernels land on the same one or find another, provided
     # the numpy one is still a balance of theirs (solved from it, the rover stays within 2e-3).
-    deep = np.flatnonzero(rest & _deep_rescue(f))
+    deep = np.flatnonzero(rest & deep_rescue)
     assert len(deep) == 3  # 837, 848, 863; every other problem took the numpy settle 93 or fewer
     for i in deep[dq[deep] >= 2e-3]:
         pb = problems[i : i + 1].copy()
@@ -76,11 +77,6 @@ def test_the_settle_solves_every_problem_the_numpy_settle_solved():
         res, _ = settle_problems(model_record(ROCKY), load_terrain(names[f["terrain"][i]]), pb)
         assert res.converged[0] or res.rate_limited[0], i
         assert np.abs(res.q[0, :9] - f["q"][i, :9]).max() < 2e-3, i
-
-
-def _deep_rescue(f) -> np.ndarray:
-    """The fixture problems the numpy settle solved only after more than 100 iterations."""
-    return f["iterations"] > 100
 
 
 # Drives that part from the numpy model's: the rover stands stalled against a crevasse's far

@@ -65,7 +65,7 @@ _FIELDS = {
         "s", "at rest with the traction at its limit this long: stalled (0: off)", 0.0, 3600.0
     ),
     "refine_step": spec(
-        "s", "a look-ahead step that changed the run abruptly is retaken at this step (0: off)", 0.0, 10.0
+        "s", "a step that changed the run abruptly is retaken in steps of at most this (0: off)", 0.0, 10.0
     ),
     "refine_force": spec(
         "1", "abrupt: a wheel's contact force changed by this times the mean load m_t g / 6", 0.0, 100.0

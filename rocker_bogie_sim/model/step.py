@@ -818,7 +818,7 @@ def _step_one(models, ter, state, work, b, wi, n_steps, rec, rec_every):
         if st.status == RUNNING:
             if st.time >= st.time_limit:
                 st.status = TIMEOUT
-            elif m.limits and 0.0 < m.refine_step < m.dt:
+            elif m.limits and m.refine_step > 0.0:
                 _step_refined(m, ter, state, b, ws)
                 taken = k + 1
             else:
