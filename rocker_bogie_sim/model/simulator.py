@@ -18,6 +18,7 @@ wheels follow by quasi-Ackerman steering each step.
 from __future__ import annotations
 
 import logging
+from concurrent.futures import ThreadPoolExecutor
 from types import SimpleNamespace
 from typing import Any, Callable
 
@@ -207,6 +208,27 @@ class Simulator:
         else:
             serial(self.models, self.terrain.arrays, self.state, self.work, *args)
 
+    def _run_shared(self, n_steps, buf, every, taken) -> None:
+        """``n_steps`` steps of every rover as ``step_parallel`` does, but shared out one rover
+        at a time: ``threads`` threads each take the next rover's whole chunk when done (the
+        kernels release the GIL). Rovers of one batch can differ in cost many times over (one
+        rocking against a rock, one on open ground); ``prange`` gives each thread an equal
+        contiguous share of them, which on the look-ahead's fans left one core idle for up to a
+        third of the run. Each rover's steps and records are those of ``step_serial``."""
+        ter, rows = self.terrain.arrays, buf.shape[0]
+
+        def one(b: int) -> None:
+            sub = np.zeros((rows, 1), RECORD_T).view(np.recarray)
+            step_serial(
+                self.models, ter, self.state[b : b + 1], self.work[b : b + 1], n_steps, sub, every, taken[b : b + 1]
+            )
+            if rows:
+                buf[:, b] = sub[:, 0]
+
+        with ThreadPoolExecutor(max_workers=self.threads) as pool:
+            for f in [pool.submit(one, b) for b in range(self.B)]:
+                f.result()
+
     def set_destination(self, goal, rovers=None) -> None:
         """Wheel one aims at ``goal`` (x, y) m, proportional steering (Eq. 2.5-2.6)."""
         g = np.broadcast_to(np.asarray(goal, float), (self.B, 2))
@@ -368,7 +390,10 @@ class Simulator:
         taken = np.zeros(self.B, np.int64)
         while np.any(self.status == RUNNING):
             buf = np.zeros((chunk // every if record else 0, self.B), RECORD_T).view(np.recarray)
-            self._call(step_parallel, step_serial, chunk, buf, every, taken)
+            if self.parallel:
+                self._run_shared(chunk, buf, every, taken)
+            else:
+                self._call(step_parallel, step_serial, chunk, buf, every, taken)
             if record:
                 last = int(taken.max())
                 rows = -(-last // every)
