@@ -79,6 +79,40 @@ def test_the_settle_solves_every_problem_the_numpy_settle_solved():
         assert np.abs(res.q[0, :9] - f["q"][i, :9]).max() < 2e-3, i
 
 
+
+def test_the_settle_rescans_only_wheels_that_moved_and_gets_the_full_scans_contacts():
+    """Within one settle a wheel exactly where it was keeps its contact instead of being
+    rescanned. Exact or not at all: problems solved one after the other on one work record
+    equal each solved on a fresh one, bit for bit, and the final contacts are those a full scan
+    of the six wheels at the solution gives."""
+    from rocker_bogie_sim.model.contact import tire_contact_forces
+    from rocker_bogie_sim.model.kinematics import Configuration, forward_kinematics
+
+    f = np.load(FIXTURES / "settle_problems.npz")
+    names = [str(n) for n in f["terrain_names"]]
+    k = names.index("terrain_V")
+    sel = np.flatnonzero(f["terrain"] == k)
+    sel = np.concatenate([sel[f["iterations"][sel] > 8][:20], sel[f["iterations"][sel] <= 8][:20]])
+    problems = f["problems"].view(np.recarray)[sel]
+    stiffer = problems.copy()
+    stiffer.k_e *= 1.5  # each problem again next, the same wheels on other tires: nothing carries over
+    problems = np.stack([problems, stiffer], 1).reshape(-1).view(np.recarray)
+    t, mr = load_terrain("terrain_V"), model_record(ROCKY)
+    together, con = settle_problems(mr, t, problems)
+    for i in range(len(problems)):
+        alone, con_alone = settle_problems(mr, t, problems[i : i + 1])
+        for name in ("q", "residual", "iterations", "converged", "rate_limited", "tractive"):
+            assert np.array_equal(getattr(together, name)[i], getattr(alone, name)[0], equal_nan=True), name
+        for name in con.dtype.names:
+            assert np.array_equal(con[name][i], con_alone[name][0], equal_nan=True), name
+    kin = forward_kinematics(ROCKY, Configuration.from_array(together.q))
+    full = tire_contact_forces(
+        t, kin.wheel_centres, kin.wheel_heading, kin.wheel_up, mr.r, problems.k_e[:, None], mr.tire_travel, mr.rim_k
+    )
+    assert np.array_equal(full.force, con.force) and np.array_equal(full.angle, con.angle)
+    assert np.array_equal(full.gap_back, con.gap_back) and np.array_equal(full.compression, con.compression)
+    assert (together.iterations[::2] > 8).sum() == 20  # the rescues' sweeps are among them
+
 # Drives that part from the numpy model's: the rover stands stalled against a crevasse's far
 # wall, its settles rate limited and rescued, where a difference of rounding (1e-15) grows to a
 # few millimetres over hundreds of steps (from step 500 of 525 on terrain_V, 355 of 732 on

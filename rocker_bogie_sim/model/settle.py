@@ -25,7 +25,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .contact import CONTACT_T, SCAN_T, TireContact, contact_forces_into, split_two_contacts, tire_force
+from .contact import CONTACT_T, SCAN_T, TireContact, split_two_contacts, tire_force, wheel_contact_into
 from .jit import kernel
 from .kinematics import (
     KIN_T,
@@ -144,6 +144,8 @@ WORK_T = np.dtype(
         ("stop_lo", "i8", (6,)),
         ("stop_hi", "i8", (6,)),
         ("cur", "i8"),
+        ("fresh", "i8", (_N_SLOTS,)),
+        ("wheels_before", "f8", (3, 6, 3)),
     ]
 )
 
@@ -294,14 +296,64 @@ def _config_of(pb, n, u, q):
 
 
 @kernel
+def _same_wheel(kin, w, centre, heading, up):
+    """Whether wheel w of ``kin`` sits exactly (bit for bit) at ``centre`` with ``heading`` and
+    ``up``."""
+    for i in range(3):
+        if kin.centres[w, i] != centre[i] or kin.heading[w, i] != heading[i] or kin.up[w, i] != up[i]:
+            return False
+    return True
+
+
+@kernel
+def _copy_wheel_contact(src, dst, w):
+    """Wheel w's fields of the ``CONTACT_T`` record ``src`` into ``dst``."""
+    for i in range(3):
+        dst.force[w, i], dst.point[w, i], dst.normal[w, i] = src.force[w, i], src.point[w, i], src.normal[w, i]
+    dst.magnitude[w], dst.angle[w], dst.compression[w] = src.magnitude[w], src.angle[w], src.compression[w]
+    dst.compression_back[w], dst.compression_front[w] = src.compression_back[w], src.compression_front[w]
+    dst.angle_back[w], dst.angle_front[w], dst.off_map[w] = src.angle_back[w], src.angle_front[w], src.off_map[w]
+    dst.gap_back[w], dst.gap_front[w], dst.angle_valley[w] = src.gap_back[w], src.gap_front[w], src.angle_valley[w]
+
+
+@kernel
+def _contacts_into(m, ter, pb, ws, slot):
+    """The six contacts (``contact.wheel_contact_into``) for the kinematics in ``ws.kin[slot]``
+    into ``ws.con[slot]``, each wheel's scanned only if it moved: a wheel exactly where it was
+    in this slot's last evaluation, or where it is in the current iterate's, has that contact
+    already (within one settle the terrain, tire and k_e are fixed, and a contact depends on
+    nothing else). A column of the Jacobian's difference quotients or a sweep along one bogie
+    moves two or three wheels of six. (``ws.fresh[slot]``: the slot holds an evaluation of this
+    settle; the wheels it had are in ``ws.wheels_before``.)"""
+    kin, con, c = ws.kin[slot], ws.con[slot], ws.cur
+    before = ws.wheels_before
+    for w in range(6):
+        if ws.fresh[slot] and _same_wheel(kin, w, before[0, w], before[1, w], before[2, w]):
+            continue
+        kc = ws.kin[c]
+        if c != slot and ws.fresh[c] and _same_wheel(kin, w, kc.centres[w], kc.heading[w], kc.up[w]):
+            _copy_wheel_contact(ws.con[c], con, w)
+            continue
+        wheel_contact_into(
+            ter, kin.centres[w], kin.heading[w], kin.up[w], m.r, pb.k_e, m.tire_travel, m.rim_k, ws.scan, con, w
+        )
+    ws.fresh[slot] = 1
+
+
+@kernel
 def _evaluate(m, ter, pb, n, ws, slot, u):
     """Configuration, kinematics, contacts, re-limited tractive forces and balances at the
     unknowns u, into the work slot ``slot``."""
     q = ws.q[slot]
     _config_of(pb, n, u, q)
     kin, con, ft = ws.kin[slot], ws.con[slot], ws.ft[slot]
+    for w in range(6):
+        for i in range(3):
+            ws.wheels_before[0, w, i] = kin.centres[w, i]
+            ws.wheels_before[1, w, i] = kin.heading[w, i]
+            ws.wheels_before[2, w, i] = kin.up[w, i]
     forward_kinematics_into(m, q, kin)
-    contact_forces_into(ter, m, kin, pb.k_e, ws.scan, con)
+    _contacts_into(m, ter, pb, ws, slot)
     for w in range(6):
         fc = con.magnitude[w]
         ft[w] = min(max(pb.f_t[w], -(pb.mu[w] * fc + pb.f_r[w])), pb.mu[w] * fc - pb.f_r[w])
@@ -626,6 +678,8 @@ def settle_into(m, ter, pb, ws, out):
     for k in range(n):
         u[k] = min(max(u[k], lower[k]), upper[k])
     ws.cur = 0
+    for k in range(_N_SLOTS):
+        ws.fresh[k] = 0
     _evaluate(m, ter, pb, n, ws, 0, u)
     # Unknowns starting on a bound (a bogie left on its stop last step) hold there while their
     # balance pushes outwards.
