@@ -172,6 +172,11 @@ class Simulator:
         self.work = np.zeros(self.B, STEP_WORK_T).view(
             np.recarray
         )  # per rover: its last settle problem stays there
+        # The kernels take the same memory as plain arrays: numba reads a recarray's type through
+        # its Python attribute hooks, which cost a single-rover step more than its physics.
+        self._models, self._state, self._work = (a.view(np.ndarray) for a in (self.models, self.state, self.work))
+        self._no_record = np.zeros((0, self.B), RECORD_T)
+        self._taken = np.zeros(self.B, np.int64)
         self.totals = _FieldView(self, {k: k for k in _TOTALS})
         self.cmd = _FieldView(self, _CMD)
         self._ready = False
@@ -204,9 +209,9 @@ class Simulator:
     def _call(self, parallel, serial, *args):
         if self.parallel:
             numba.set_num_threads(self.threads)
-            parallel(self.models, self.terrain.arrays, self.state, self.work, *args)
+            parallel(self._models, self.terrain.arrays, self._state, self._work, *args)
         else:
-            serial(self.models, self.terrain.arrays, self.state, self.work, *args)
+            serial(self._models, self.terrain.arrays, self._state, self._work, *args)
 
     def _run_shared(self, n_steps, buf, every, taken) -> None:
         """``n_steps`` steps of every rover as ``step_parallel`` does, but shared out one rover
@@ -218,9 +223,9 @@ class Simulator:
         ter, rows = self.terrain.arrays, buf.shape[0]
 
         def one(b: int) -> None:
-            sub = np.zeros((rows, 1), RECORD_T).view(np.recarray)
+            sub = np.zeros((rows, 1), RECORD_T)
             step_serial(
-                self.models, ter, self.state[b : b + 1], self.work[b : b + 1], n_steps, sub, every, taken[b : b + 1]
+                self._models, ter, self._state[b : b + 1], self._work[b : b + 1], n_steps, sub, every, taken[b : b + 1]
             )
             if rows:
                 buf[:, b] = sub[:, 0]
@@ -331,15 +336,7 @@ class Simulator:
         self._require_reset()
         if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
             raise ParameterError("steps", steps, "must be a whole number >= 0")
-        taken = np.zeros(self.B, np.int64)
-        self._call(
-            step_parallel,
-            step_serial,
-            int(steps),
-            np.zeros((0, self.B), RECORD_T).view(np.recarray),
-            1,
-            taken,
-        )
+        self._call(step_parallel, step_serial, int(steps), self._no_record, 1, self._taken)
         self._kin_cache = None
 
     def step_until(self, t_end: float, min_steps: int = 0, max_steps: int = 100_000) -> np.ndarray:
@@ -349,10 +346,10 @@ class Simulator:
         self._require_reset()
         taken = np.zeros(self.B, np.int64)
         step_until_serial(
-            self.models,
+            self._models,
             self.terrain.arrays,
-            self.state,
-            self.work,
+            self._state,
+            self._work,
             float(t_end),
             int(min_steps),
             int(max_steps),
@@ -495,13 +492,13 @@ class Simulator:
         negative when outside, i.e. tipping over; -1 with a side's tires all off the ground."""
         self._require_reset("stability_margin()")
         out = np.empty(self.B)
-        margins_of(self.models, self.state, self.work, out)
+        margins_of(self._models, self._state, self._work, out)
         return out
 
     # -- output --------------------------------------------------------------------------------
     def _record_array(self) -> np.ndarray:
         rec = np.zeros(self.B, RECORD_T).view(np.recarray)
-        records_of(self.models, self.state, self.work, rec)
+        records_of(self._models, self._state, self._work, rec.view(np.ndarray))
         return rec
 
     def record(self, as_dict: bool = True):
