@@ -409,9 +409,12 @@ def _three_or_more_lobes(pen, r, k_e, travel, k_rim, sc, f_up, f_fw, pb, pf, lf)
 
 
 @kernel
-def _radial_depth(ter, px, py, pz, ground, centre, pen, r):
+def _radial_depth(ter, px, py, pz, ground, d0, d1, d2, pen, depth, clear):
     """The penetration ``pen`` (m) of the rim point (px, py, pz) over terrain of height
-    ``ground`` (m) there, capped at its depth along the rim's radius.
+    ``ground`` (m) there, capped at its depth along the rim's radius: d is the unit vector
+    towards the wheel centre, and the point moved in by ``depth`` = min(pen, r) is ``clear`` m
+    above the terrain (``wheel_contact_into`` calls this only then: a rim point moved in by its
+    depth that lands on or under the surface reads as on a plane).
 
     The depth normal to the local triangle is right while a rim point is within a grid cell of
     the surface it entered; a point pushed deeper into a near-vertical face lies under the top
@@ -424,13 +427,6 @@ def _radial_depth(ter, px, py, pz, ground, centre, pen, r):
     until the clearance is within 1e-13 m or the bounds 1e-12 m apart. On a plane the radial
     distance is never the smaller, so planes read as before; there is no depth threshold, so
     the depth stays continuous as the wheel moves."""
-    d0, d1, d2 = centre[0] - px, centre[1] - py, centre[2] - pz
-    nrm = max(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2), 1e-12)
-    d0, d1, d2 = d0 / nrm, d1 / nrm, d2 / nrm
-    depth = min(pen, r)
-    clear = pz + depth * d2 - height_at(ter, px + depth * d0, py + depth * d1)
-    if not clear > 0.0:  # moved in by its depth it lands on or under the surface: as on a plane
-        return pen
     lo, hi = 0.0, depth
     c_lo, c_hi = pz - ground, clear
     s = hi
@@ -481,6 +477,7 @@ def wheel_contact_into(ter, centre, heading, up, r, k_e, travel, k_rim, sc, con,
     """
     pen = sc.pen
     off = False
+    c0, c1, c2 = centre[0], centre[1], centre[2]
     for k in range(N_SCAN):
         sb, cb = SIN_BETA[k], COS_BETA[k]
         px = centre[0] + r * (sb * heading[0] - cb * up[0])
@@ -488,8 +485,14 @@ def wheel_contact_into(ter, centre, heading, up, r, k_e, travel, k_rim, sc, con,
         pz = centre[2] + r * (sb * heading[2] - cb * up[2])
         ground, n_z = height_and_nz(ter, px, py)
         p = (ground - pz) * n_z
-        if p > 0.0:
-            p = _radial_depth(ter, px, py, pz, ground, centre, p, r)
+        if p > 0.0:  # capped at the depth along the radius (``_radial_depth``)
+            d0, d1, d2 = c0 - px, c1 - py, c2 - pz
+            nrm = max(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2), 1e-12)
+            d0, d1, d2 = d0 / nrm, d1 / nrm, d2 / nrm
+            depth = min(p, r)
+            clear = pz + depth * d2 - height_at(ter, px + depth * d0, py + depth * d1)
+            if clear > 0.0:
+                p = _radial_depth(ter, px, py, pz, ground, d0, d1, d2, p, depth, clear)
         if np.isnan(p):
             off = True
             p = -np.inf
