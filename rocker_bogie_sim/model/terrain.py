@@ -333,17 +333,19 @@ class Terrain:
         """
         table = self.__dict__.get("_planes")
         if table is None:
-
-            def barycentric(f):
-                f00, f10, f01, f11 = f[:-1, :-1], f[1:, :-1], f[:-1, 1:], f[1:, 1:]
-                lower = np.stack([f00, f10 - f00, f11 - f10], -1)
-                upper = np.stack([f00, f11 - f01, f01 - f00], -1)
-                return np.stack([lower, upper], -2)  # (nx-1, ny-1, 2, 3)
-
             h = self.heights
             gx, gy = (_minmod_slope(h, self.resolution, ax) for ax in (0, 1))
             node_nz = 1.0 / np.sqrt(1.0 + gx * gx + gy * gy)
-            table = np.concatenate([barycentric(h), barycentric(node_nz)], -1).reshape(-1, 6)
+            nx, ny = h.shape
+            out = np.empty((nx - 1, ny - 1, 2, 6))  # cell, lower/upper, (z, dz/du, dz/dv, n_z, ...)
+            for c, f in ((0, h), (3, node_nz)):
+                f00, f10, f01, f11 = f[:-1, :-1], f[1:, :-1], f[:-1, 1:], f[1:, 1:]
+                out[:, :, 0, c], out[:, :, 1, c] = f00, f00
+                np.subtract(f10, f00, out=out[:, :, 0, c + 1])
+                np.subtract(f11, f10, out=out[:, :, 0, c + 2])
+                np.subtract(f11, f01, out=out[:, :, 1, c + 1])
+                np.subtract(f01, f00, out=out[:, :, 1, c + 2])
+            table = out.reshape(-1, 6)
             object.__setattr__(self, "_planes", table)
         return table
 
