@@ -79,7 +79,6 @@ def test_the_settle_solves_every_problem_the_numpy_settle_solved():
         assert np.abs(res.q[0, :9] - f["q"][i, :9]).max() < 2e-3, i
 
 
-
 def test_the_settle_rescans_only_wheels_that_moved_and_gets_the_full_scans_contacts():
     """Within one settle a wheel exactly where it was keeps its contact instead of being
     rescanned. Exact or not at all: problems solved one after the other on one work record
@@ -107,11 +106,19 @@ def test_the_settle_rescans_only_wheels_that_moved_and_gets_the_full_scans_conta
             assert np.array_equal(con[name][i], con_alone[name][0], equal_nan=True), name
     kin = forward_kinematics(ROCKY, Configuration.from_array(together.q))
     full = tire_contact_forces(
-        t, kin.wheel_centres, kin.wheel_heading, kin.wheel_up, mr.r, problems.k_e[:, None], mr.tire_travel, mr.rim_k
+        t,
+        kin.wheel_centres,
+        kin.wheel_heading,
+        kin.wheel_up,
+        mr.r,
+        problems.k_e[:, None],
+        mr.tire_travel,
+        mr.rim_k,
     )
     assert np.array_equal(full.force, con.force) and np.array_equal(full.angle, con.angle)
     assert np.array_equal(full.gap_back, con.gap_back) and np.array_equal(full.compression, con.compression)
     assert (together.iterations[::2] > 8).sum() == 20  # the rescues' sweeps are among them
+
 
 # Drives that part from the numpy model's: the rover stands stalled against a crevasse's far
 # wall, its settles rate limited and rescued, where a difference of rounding (1e-15) grows to a

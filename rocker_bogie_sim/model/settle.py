@@ -309,11 +309,20 @@ def _same_wheel(kin, w, centre, heading, up):
 def _copy_wheel_contact(src, dst, w):
     """Wheel w's fields of the ``CONTACT_T`` record ``src`` into ``dst``."""
     for i in range(3):
-        dst.force[w, i], dst.point[w, i], dst.normal[w, i] = src.force[w, i], src.point[w, i], src.normal[w, i]
-    dst.magnitude[w], dst.angle[w], dst.compression[w] = src.magnitude[w], src.angle[w], src.compression[w]
-    dst.compression_back[w], dst.compression_front[w] = src.compression_back[w], src.compression_front[w]
-    dst.angle_back[w], dst.angle_front[w], dst.off_map[w] = src.angle_back[w], src.angle_front[w], src.off_map[w]
-    dst.gap_back[w], dst.gap_front[w], dst.angle_valley[w] = src.gap_back[w], src.gap_front[w], src.angle_valley[w]
+        dst.force[w, i] = src.force[w, i]
+        dst.point[w, i] = src.point[w, i]
+        dst.normal[w, i] = src.normal[w, i]
+    dst.magnitude[w] = src.magnitude[w]
+    dst.angle[w] = src.angle[w]
+    dst.compression[w] = src.compression[w]
+    dst.compression_back[w] = src.compression_back[w]
+    dst.compression_front[w] = src.compression_front[w]
+    dst.angle_back[w] = src.angle_back[w]
+    dst.angle_front[w] = src.angle_front[w]
+    dst.off_map[w] = src.off_map[w]
+    dst.gap_back[w] = src.gap_back[w]
+    dst.gap_front[w] = src.gap_front[w]
+    dst.angle_valley[w] = src.angle_valley[w]
 
 
 @kernel
@@ -335,7 +344,17 @@ def _contacts_into(m, ter, pb, ws, slot):
             _copy_wheel_contact(ws.con[c], con, w)
             continue
         wheel_contact_into(
-            ter, kin.centres[w], kin.heading[w], kin.up[w], m.r, pb.k_e, m.tire_travel, m.rim_k, ws.scan, con, w
+            ter,
+            kin.centres[w],
+            kin.heading[w],
+            kin.up[w],
+            m.r,
+            pb.k_e,
+            m.tire_travel,
+            m.rim_k,
+            ws.scan,
+            con,
+            w,
         )
     ws.fresh[slot] = 1
 

@@ -174,7 +174,9 @@ class Simulator:
         )  # per rover: its last settle problem stays there
         # The kernels take the same memory as plain arrays: numba reads a recarray's type through
         # its Python attribute hooks, which cost a single-rover step more than its physics.
-        self._models, self._state, self._work = (a.view(np.ndarray) for a in (self.models, self.state, self.work))
+        self._models, self._state, self._work = (
+            a.view(np.ndarray) for a in (self.models, self.state, self.work)
+        )
         self._no_record = np.zeros((0, self.B), RECORD_T)
         self._taken = np.zeros(self.B, np.int64)
         self.totals = _FieldView(self, {k: k for k in _TOTALS})
@@ -225,7 +227,14 @@ class Simulator:
         def one(b: int) -> None:
             sub = np.zeros((rows, 1), RECORD_T)
             step_serial(
-                self._models, ter, self._state[b : b + 1], self._work[b : b + 1], n_steps, sub, every, taken[b : b + 1]
+                self._models,
+                ter,
+                self._state[b : b + 1],
+                self._work[b : b + 1],
+                n_steps,
+                sub,
+                every,
+                taken[b : b + 1],
             )
             if rows:
                 buf[:, b] = sub[:, 0]
