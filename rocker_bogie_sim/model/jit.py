@@ -203,7 +203,7 @@ def timed_first_call(what: str, call, logger=None) -> float:
         else:
             logger.warning(
                 f"compiling the {what} (the first run after an install or an edit of the model; one to "
-                f"two minutes on two cores, cached in {cache_dir()} afterwards)"
+                f"three minutes on two cores, cached in {cache_dir()} afterwards)"
             )
     t0 = time.perf_counter()
     call()
