@@ -79,45 +79,83 @@ def test_the_settle_solves_every_problem_the_numpy_settle_solved():
         assert np.abs(res.q[0, :9] - f["q"][i, :9]).max() < 2e-3, i
 
 
-def test_the_settle_rescans_only_wheels_that_moved_and_gets_the_full_scans_contacts():
+def test_the_settle_rescans_only_wheels_that_moved_and_changes_no_result():
     """Within one settle a wheel exactly where it was keeps its contact instead of being
-    rescanned. Exact or not at all: problems solved one after the other on one work record
-    equal each solved on a fresh one, bit for bit, and the final contacts are those a full scan
-    of the six wheels at the solution gives."""
+    rescanned. Exact or not at all: 75 fixture problems (45 of them rescued) solve bit for bit as
+    they did when every wheel was scanned at every evaluation (``settle_rescan_reference.npz``,
+    solved one at a time at 9a3d6a9), every output and every contact field; problems solved one
+    after another on one work record, each followed by itself on stiffer tires, equal each
+    solved alone; and the final contacts are those a full scan at the solution gives."""
     from rocker_bogie_sim.model.contact import tire_contact_forces
     from rocker_bogie_sim.model.kinematics import Configuration, forward_kinematics
 
     f = np.load(FIXTURES / "settle_problems.npz")
+    ref = np.load(FIXTURES / "settle_rescan_reference.npz")
     names = [str(n) for n in f["terrain_names"]]
-    k = names.index("terrain_V")
-    sel = np.flatnonzero(f["terrain"] == k)
-    sel = np.concatenate([sel[f["iterations"][sel] > 8][:20], sel[f["iterations"][sel] <= 8][:20]])
-    problems = f["problems"].view(np.recarray)[sel]
-    stiffer = problems.copy()
-    stiffer.k_e *= 1.5  # each problem again next, the same wheels on other tires: nothing carries over
-    problems = np.stack([problems, stiffer], 1).reshape(-1).view(np.recarray)
-    t, mr = load_terrain("terrain_V"), model_record(ROCKY)
-    together, con = settle_problems(mr, t, problems)
-    for i in range(len(problems)):
-        alone, con_alone = settle_problems(mr, t, problems[i : i + 1])
-        for name in ("q", "residual", "iterations", "converged", "rate_limited", "tractive"):
-            assert np.array_equal(getattr(together, name)[i], getattr(alone, name)[0], equal_nan=True), name
-        for name in con.dtype.names:
-            assert np.array_equal(con[name][i], con_alone[name][0], equal_nan=True), name
-    kin = forward_kinematics(ROCKY, Configuration.from_array(together.q))
-    full = tire_contact_forces(
-        t,
-        kin.wheel_centres,
-        kin.wheel_heading,
-        kin.wheel_up,
-        mr.r,
-        problems.k_e[:, None],
-        mr.tire_travel,
-        mr.rim_k,
-    )
-    assert np.array_equal(full.force, con.force) and np.array_equal(full.angle, con.angle)
-    assert np.array_equal(full.gap_back, con.gap_back) and np.array_equal(full.compression, con.compression)
-    assert (together.iterations[::2] > 8).sum() == 20  # the rescues' sweeps are among them
+    mr = model_record(ROCKY)
+    index = ref["index"]
+    assert len(index) == 75 and (ref["iterations"] > 8).sum() == 45
+    for name in ("mars_random", "terrain_V", "terrain_VI"):
+        t = load_terrain(name)
+        rows = np.flatnonzero(np.array([names[f["terrain"][i]] == name for i in index]))
+        problems = f["problems"].view(np.recarray)[index[rows]]
+        stiffer = problems.copy()
+        stiffer.k_e *= 1.5  # each problem again next, the same wheels on other tires
+        together, con = settle_problems(mr, t, np.stack([problems, stiffer], 1).reshape(-1).view(np.recarray))
+        for j, r in enumerate(rows):
+            alone, con_alone = settle_problems(mr, t, problems[j : j + 1])
+            for key in ("q", "residual", "iterations", "converged", "rate_limited", "at_stop", "tractive"):
+                a, b = getattr(alone, key)[0], getattr(together, key)[2 * j]
+                assert np.array_equal(a, ref[key][r], equal_nan=True), (name, r, key)
+                assert np.array_equal(a, b, equal_nan=True), (name, r, key)
+            for key in con.dtype.names:
+                assert np.array_equal(con_alone[key][0], ref["contacts"][key][r], equal_nan=True), (
+                    name,
+                    r,
+                    key,
+                )
+                assert np.array_equal(con_alone[key][0], con[key][2 * j], equal_nan=True), (name, r, key)
+        kin = forward_kinematics(ROCKY, Configuration.from_array(together.q))
+        full = tire_contact_forces(
+            t,
+            kin.wheel_centres,
+            kin.wheel_heading,
+            kin.wheel_up,
+            mr.r,
+            np.repeat(np.stack([problems.k_e, stiffer.k_e], 1).reshape(-1), 6).reshape(-1, 6),
+            mr.tire_travel,
+            mr.rim_k,
+        )
+        for key in con.dtype.names:
+            got = np.asarray(getattr(full, key))
+            want = np.asarray(con[key]) != 0 if key == "off_map" else np.asarray(con[key])
+            assert np.array_equal(got, want, equal_nan=True), (name, key)
+
+
+def test_a_kept_contact_carries_every_field_of_its_wheel():
+    """The settle's rescan keeps a wheel's contact by copying it between work slots: every field
+    of ``CONTACT_T`` (one added later included), for that wheel only."""
+    import numba
+
+    from rocker_bogie_sim.model.contact import CONTACT_T
+    from rocker_bogie_sim.model.settle import _copy_wheel_contact
+
+    @numba.njit
+    def copy(src, dst, w):
+        _copy_wheel_contact(src[0], dst[0], w)
+
+    rng = np.random.default_rng(7)
+    src, dst = np.zeros(1, CONTACT_T), np.zeros(1, CONTACT_T)
+    for name in CONTACT_T.names:
+        src[name] = (
+            rng.integers(1, 9, src[name].shape)
+            if src[name].dtype.kind == "i"
+            else rng.normal(size=src[name].shape)
+        )
+    copy(src, dst, 4)
+    for name in CONTACT_T.names:
+        assert np.array_equal(dst[name][0, 4], src[name][0, 4]), name
+        assert not np.any(np.delete(dst[name][0], 4, axis=0)), name
 
 
 # Drives that part from the numpy model's: the rover stands stalled against a crevasse's far

@@ -297,8 +297,8 @@ def _config_of(pb, n, u, q):
 
 @kernel
 def _same_wheel(kin, w, centre, heading, up):
-    """Whether wheel w of ``kin`` sits exactly (bit for bit) at ``centre`` with ``heading`` and
-    ``up``."""
+    """Whether wheel w of ``kin`` sits exactly at ``centre`` with ``heading`` and ``up`` (every
+    coordinate equal; 0.0 and -0.0 count as equal)."""
     for i in range(3):
         if kin.centres[w, i] != centre[i] or kin.heading[w, i] != heading[i] or kin.up[w, i] != up[i]:
             return False
