@@ -150,9 +150,11 @@ def test_a_rover_at_rest_against_a_wall_is_stalled_without_waiting_out_the_stall
         ).verdicts[0]
         for rest in (1.0, 0.0)
     )
+    # Simulated time and distance travelled (s, m), not wall-clock time: the early stall ends
+    # the run sooner in the simulation, with the rover at rest against the same face.
     assert early.reason == late.reason == "stalled"
     assert early.time < late.time - 1.0
-    assert early.distance == pytest.approx(late.distance, abs=1e-3)  # it stopped at the same wall
+    assert early.distance == pytest.approx(late.distance, abs=1e-3)
 
 
 def test_a_rover_rocking_against_a_rock_is_stalled_after_stall_rests_stops():

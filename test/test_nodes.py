@@ -449,4 +449,6 @@ def test_the_planner_keeps_driving_while_look_ahead_verdicts_arrive(harness):
     for t, v, m in arrivals:
         row = verdict_rows(m)[0]
         assert 0.0 <= row.age_s <= t - row.start_time_s + 1e-6
-        assert row.wall_s > 0.0
+        # The row carries the evaluation's wall time; its value is the machine's, so only its
+        # presence and sign are checked (speed is measured by benchmarks/lookahead.py).
+        assert row.wall_s is not None and math.isfinite(row.wall_s) and row.wall_s > 0.0
