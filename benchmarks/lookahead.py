@@ -2,7 +2,7 @@
 
     python benchmarks/lookahead.py [--steps 0.05 0.1 0.2 0.4] [--rest-stall-time 1.0]
         [--stall-rests 3] [--refine-step 0.05] [--refine-force 1.0] [--candidates 64]
-        [--threads 2] [--quick]
+        [--threads 2] [--repeats 3] [--quick]
 
 For every start pose of the set (mars_random at five poses, hill_ahead at three, the six
 specified terrains, side_slope and hill_one_side at their start), 64 candidate points 2 m away
@@ -14,8 +14,11 @@ the verdicts of every step are compared with those of a reference run at the fin
 without the early stalls, whose stalls are the simulator's own (no progress for the controller's
 stall_time; the same reason counts as agreement). Reported per step: the agreement over all
 candidates (same reason; and same ok / not ok), the disagreements (reference -> this step),
-the wall time per 64-candidate evaluation (mean and worst, cold compile excluded: a warm-up
-runs first) and the rover-steps per second. ``--quick``: mars_random at (5, 5) only.
+the wall time per 64-candidate evaluation (mean and worst over the poses, cold compile
+excluded: a warm-up runs first) and the rover-steps per second. Each evaluation is timed
+``--repeats`` times (the same work each time: the runs are checked to give the same verdicts);
+a pose's wall time is the median of its runs, and the best run is given beside it.
+``--quick``: mars_random at (5, 5) only.
 """
 
 from __future__ import annotations
@@ -63,6 +66,7 @@ def main() -> None:
     ap.add_argument("--steps", type=float, nargs="+", default=[0.05, 0.1, 0.2, 0.4])
     ap.add_argument("--candidates", type=int, default=64)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--rest-stall-time", type=float, default=LookaheadParams().rest_stall_time)
     ap.add_argument("--stall-rests", type=float, default=LookaheadParams().stall_rests)
@@ -84,6 +88,7 @@ def main() -> None:
     fine = []
     walls = {dt: [] for dt in a.steps}
     rates = {dt: [] for dt in a.steps}
+    identical = {dt: True for dt in a.steps}
     per_pose = []
     for name, x, y, yaw in poses:
         t = load_terrain(name)
@@ -99,14 +104,23 @@ def main() -> None:
             ).verdicts
         ]
         for dt in a.steps:
-            t0 = time.perf_counter()
-            r = evaluate_candidates(p, t, (x, y, yaw), pts, prm, ControllerParams(dt=dt), threads=a.threads)
-            wall = time.perf_counter() - t0
-            verdicts[dt] += [v.reason for v in r.verdicts]
+            runs, reasons = [], []
+            for _ in range(max(1, a.repeats)):
+                t0 = time.perf_counter()
+                r = evaluate_candidates(
+                    p, t, (x, y, yaw), pts, prm, ControllerParams(dt=dt), threads=a.threads
+                )
+                runs.append(time.perf_counter() - t0)
+                reasons.append([v.reason for v in r.verdicts])
+            wall = float(np.median(runs))
+            verdicts[dt] += reasons[0]
+            identical[dt] = identical[dt] and all(rs == reasons[0] for rs in reasons)
             walls[dt].append(wall)
             rates[dt].append(r.rover_steps / wall)
             row[f"dt={dt:g}"] = {
                 "wall_s": round(wall, 3),
+                "wall_s_best": round(min(runs), 3),
+                "wall_s_runs": [round(w, 3) for w in runs],
                 "ok": sum(v.ok for v in r.verdicts),
                 "rover_steps": r.rover_steps,
                 "refined_steps": r.refined_steps,
@@ -117,6 +131,7 @@ def main() -> None:
         "candidates": a.candidates,
         "reach_m": 2.0,
         "threads": a.threads,
+        "repeats": max(1, a.repeats),
         "rest_stall_time_s": a.rest_stall_time,
         "stall_rests": a.stall_rests,
         "refine": {"step_s": a.refine_step, "force": a.refine_force},
@@ -142,6 +157,7 @@ def main() -> None:
             "ok_fraction": round(float(np.mean([x == "ok" for x in v])), 4),
             "wall_s_mean": round(float(np.mean(walls[dt])), 3),
             "wall_s_max": round(float(np.max(walls[dt])), 3),
+            "identical_runs": identical[dt],
             "rover_steps_per_s": int(np.mean(rates[dt])),
         }
     print(json.dumps(out, indent=2))
