@@ -3,9 +3,11 @@ and mars_random, and the real-time factor at dt = 0.05 s. Prints one JSON object
 
     python benchmarks/step.py [STEPS]
 
-Each configuration is run REPEATS (7) times from the same start: a new ``Simulator`` placed at
-the same poses, 3 warm-up steps, then STEPS (default 60) timed steps, so every run does the same
-work (the runs are checked to end in the same state). The figures are the median run; the best
+Each configuration is run REPEATS (5) times from the same start: a new ``Simulator`` placed at
+the same poses, 3 warm-up steps, then STEPS (default 200) timed steps, so every run does the
+same work (the runs are checked to end in the same state). On terrain_I 200 steps take the
+rovers from 0.3 m before the ramp until their front wheels are on it and the middle wheels
+reach it. The figures are the median run; the best
 run is given beside it (on a shared machine other load only ever adds time, so the best run is
 the least disturbed one) and every run's wall time is in ``wall_s_runs``. Run by hand
 (``make bench``), never inside the tests. Targets on the 2-core reference machine: B = 1 at
@@ -28,7 +30,7 @@ from rocker_bogie_sim.model.simulator import Simulator
 from rocker_bogie_sim.model.terrain import load_terrain
 
 #: Runs of ``steps`` steps per configuration, each from the same start; the figures are their median.
-REPEATS = 7
+REPEATS = 5
 
 
 def start_poses(terrain, B, rng):
@@ -85,7 +87,7 @@ def measure(p, terrain, B, steps, rng):
 def main() -> None:
     p = load_vehicle("rocky3")
     rng = np.random.default_rng(0)
-    steps = int(sys.argv[1]) if len(sys.argv) > 1 else 60
+    steps = int(sys.argv[1]) if len(sys.argv) > 1 else 200
     out = {
         "benchmark": "Simulator.step",
         "vehicle": p.name,

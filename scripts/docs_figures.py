@@ -2,7 +2,7 @@
 
     python scripts/docs_figures.py [--skip-cold-start] [--jobs 2] [--docs-only]
 
-Runs the benchmarks (benchmarks/step.py 40, benchmarks/lookahead.py over its 16 poses), a cold and a warm
+Runs the benchmarks (benchmarks/step.py 200, benchmarks/lookahead.py over its 16 poses), a cold and a warm
 start of the compiled model (``rocker_bogie compile`` in a fresh cache folder, then again), two
 drives (terrain_I, hill_ahead), a climb search on terrain_I, a design compare over terrains I-VI
 on rock and the path planner on hill_ahead; writes what they measured as JSON and their pictures
@@ -107,8 +107,8 @@ def run_command(cmd: list[str], env: dict | None = None) -> tuple[dict, float]:
 
 
 def benchmarks() -> None:
-    out, wall = run_command([sys.executable, "benchmarks/step.py", "40"])
-    write_json("step.json", {"command": "python benchmarks/step.py 40", "wall_s": wall, **out})
+    out, wall = run_command([sys.executable, "benchmarks/step.py", "200"])
+    write_json("step.json", {"command": "python benchmarks/step.py 200", "wall_s": wall, **out})
     out, wall = run_command([sys.executable, "benchmarks/lookahead.py"])
     write_json("lookahead.json", {"command": "python benchmarks/lookahead.py", "wall_s": wall, **out})
 
@@ -400,7 +400,8 @@ def step_section(step: dict) -> list[str]:
         "## Simulator step",
         "",
         f"`{step['command']}` (→ `figures/step.json`): B rovers batched in one `Simulator` "
-        "(terrain_I: approaching the ramp; mars_random: random poses), 3 warm-up steps, then "
+        "(terrain_I: from 0.3 m before the ramp until the front wheels are on it; mars_random: "
+        "random poses), 3 warm-up steps, then "
         f"{steps} timed steps of dt = {step['dt_s']} s; {repeats} runs from the same start, each "
         "doing the same work (identical final states: "
         f"{'yes' if same else 'no'}"
