@@ -257,6 +257,30 @@ def test_results_do_not_depend_on_the_thread_count():
         assert np.array_equal(one[key], two[key], equal_nan=True), key
 
 
+def test_every_simulator_hands_the_kernels_arrays_of_one_dtype_object_per_record():
+    # numba finds a structured array's type in a table keyed by its dtype: an equal dtype that is
+    # another object is compared field by field on every call, which cost each Simulator after a
+    # process's first ~25 us per kernel call (a recarray view makes a new dtype object per array).
+    # So the arrays the kernels take must carry the modules' own dtype objects, in every Simulator.
+    from rocker_bogie_sim.model.records import MODEL_T
+    from rocker_bogie_sim.model.step import RECORD_T, ROVER_T, STEP_WORK_T
+
+    t = load_terrain("terrain_I")
+    sims = [Simulator(ROCKY, t, ControllerParams(max_time=1.0), batch=b) for b in (1, 1, 3)]
+    for sim in sims:
+        assert sim._models.dtype is MODEL_T
+        assert sim._state.dtype is ROVER_T and sim._work.dtype is STEP_WORK_T
+        assert sim._no_record.dtype is RECORD_T
+        # ... and the recarray views the Python API reads are the same memory.
+        assert np.shares_memory(sim.state, sim._state) and np.shares_memory(sim.work, sim._work)
+        assert np.shares_memory(sim.models, sim._models)
+    sims[1].reset(2.0, 2.5, 0.0)
+    sims[1].set_command(speed=0.05, curvature=0.0)
+    rec = sims[1].run(max_time=0.5)
+    assert rec["time"][-1] == pytest.approx(0.5, abs=0.06) and len(rec["x"]) > 2
+    assert sims[1].record(as_dict=False).dtype.names == RECORD_T.names
+
+
 _SMALL_CASE = textwrap.dedent("""
     import json, numpy as np
     from rocker_bogie_sim.model.params import load_vehicle

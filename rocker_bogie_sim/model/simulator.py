@@ -32,7 +32,7 @@ from .interference import part_names
 from .kinematics import Configuration, Kinematics, forward_kinematics
 from .mass import MassProperties, mass_properties
 from .params import ControllerParams, VehicleParams
-from .records import fault_fields_into, model_record
+from .records import MODEL_T, fault_fields_into, model_record
 from .step import (
     EVENTS,
     HALT_REASONS,
@@ -164,18 +164,20 @@ class Simulator:
             limits=limits,
             stiffness_bekker=sand.bekker if sand is not None else (1.1, 0.1, 3.9),
         )
-        self.models = np.zeros(1, self.model.dtype).view(np.recarray)  # as the batch kernels take it
-        self.models[0] = self.model
         self.threads = jit.threads() if threads is None else jit.clamp_threads(int(threads))
         self.parallel = self.B > 1 and self.threads > 1 and jit.jit_enabled()
-        self.state = np.zeros(self.B, ROVER_T).view(np.recarray)
-        self.work = np.zeros(self.B, STEP_WORK_T).view(
-            np.recarray
-        )  # per rover: its last settle problem stays there
-        # The kernels take the same memory as plain arrays: numba reads a recarray's type through
-        # its Python attribute hooks, which cost a single-rover step more than its physics.
-        self._models, self._state, self._work = (
-            a.view(np.ndarray) for a in (self.models, self.state, self.work)
+        # The kernels take plain arrays of the module's own dtype objects (``MODEL_T``, ``ROVER_T``,
+        # ``STEP_WORK_T``); ``models``, ``state`` and ``work`` are recarray views of the same memory.
+        # numba types a recarray through its Python attribute hooks, and finds a structured
+        # array's type in a table keyed by its dtype: a recarray view's dtype is a new (equal)
+        # object per array, compared field by field on every call, which cost every Simulator
+        # after a process's first about 25 us per kernel call, more than a single rover's step.
+        self._models = np.zeros(1, MODEL_T)
+        self._models[0] = self.model
+        self._state = np.zeros(self.B, ROVER_T)
+        self._work = np.zeros(self.B, STEP_WORK_T)  # per rover: its last settle problem stays there
+        self.models, self.state, self.work = (
+            a.view(np.recarray) for a in (self._models, self._state, self._work)
         )
         self._no_record = np.zeros((0, self.B), RECORD_T)
         self._taken = np.zeros(self.B, np.int64)
@@ -395,7 +397,7 @@ class Simulator:
         recs = [self._record_array()] if record else []
         taken = np.zeros(self.B, np.int64)
         while np.any(self.status == RUNNING):
-            buf = np.zeros((chunk // every if record else 0, self.B), RECORD_T).view(np.recarray)
+            buf = np.zeros((chunk // every if record else 0, self.B), RECORD_T)
             if self.parallel:
                 self._run_shared(chunk, buf, every, taken)
             else:
@@ -506,9 +508,9 @@ class Simulator:
 
     # -- output --------------------------------------------------------------------------------
     def _record_array(self) -> np.ndarray:
-        rec = np.zeros(self.B, RECORD_T).view(np.recarray)
-        records_of(self._models, self._state, self._work, rec.view(np.ndarray))
-        return rec
+        rec = np.zeros(self.B, RECORD_T)  # the module's dtype object (see ``__init__``)
+        records_of(self._models, self._state, self._work, rec)
+        return rec.view(np.recarray)
 
     def record(self, as_dict: bool = True):
         """The current state as one step's record (arrays with a leading (B,) axis, SI units): a
