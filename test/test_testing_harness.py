@@ -295,7 +295,12 @@ def test_process_mode_runs_the_console_script_and_it_is_killed(rover_sim, ros_ha
     assert f"ROS_DOMAIN_ID={ros_harness.domain_id}".encode() in env
     t0 = sim.time
     assert sim.advance(2.0) >= t0 + 2.0
+    x0 = sim.pose.x
     Driver(ros_harness, sim, speed=0.05)
+    # The driver's topics match the process's over DDS in wall time, which at 10x is simulated
+    # seconds on a loaded machine (one run moved 0.1 m in the 10 s): the drive is timed from the
+    # first commands that arrive, when the rover has rolled 5 mm.
+    sim.wait_until(lambda: sim.pose.x > x0 + 0.005, timeout=60.0, what="the rover rolling on cmd_vel")
     sim.advance(10.0)
     assert sim.telemetry.speed_mps > 0.02 and sim.pose.x > 1.6
     sim.close()
