@@ -73,6 +73,7 @@ def main() -> None:
     ap.add_argument("--refine-step", type=float, default=LookaheadParams().refine_step)
     ap.add_argument("--refine-force", type=float, default=LookaheadParams().refine_force)
     a = ap.parse_args()
+    a.repeats = max(1, a.repeats)
     p = load_vehicle("rocky3")
     poses = POSES[:1] if a.quick else POSES
     prm = LookaheadParams(
@@ -105,7 +106,7 @@ def main() -> None:
         ]
         for dt in a.steps:
             runs, reasons = [], []
-            for _ in range(max(1, a.repeats)):
+            for _ in range(a.repeats):
                 t0 = time.perf_counter()
                 r = evaluate_candidates(
                     p, t, (x, y, yaw), pts, prm, ControllerParams(dt=dt), threads=a.threads
@@ -131,7 +132,7 @@ def main() -> None:
         "candidates": a.candidates,
         "reach_m": 2.0,
         "threads": a.threads,
-        "repeats": max(1, a.repeats),
+        "repeats": a.repeats,
         "rest_stall_time_s": a.rest_stall_time,
         "stall_rests": a.stall_rests,
         "refine": {"step_s": a.refine_step, "force": a.refine_force},

@@ -5,11 +5,11 @@ and mars_random, and the real-time factor at dt = 0.05 s. Prints one JSON object
 
 Each configuration is run REPEATS (5) times from the same start: a new ``Simulator`` placed at
 the same poses, 3 warm-up steps, then STEPS (default 200) timed steps, so every run does the
-same work (the runs are checked to end in the same state). On terrain_I 200 steps take the
-rovers from 0.3 m before the ramp until their front wheels are on it and the middle wheels
-reach it. The figures are the median run; the best
-run is given beside it (on a shared machine other load only ever adds time, so the best run is
-the least disturbed one) and every run's wall time is in ``wall_s_runs``. Run by hand
+same work (the runs are checked to end in the same configurations). On terrain_I 200 steps take
+the rovers from 0.3 m before the ramp until their front wheels are on it and the middle wheels
+reach it. The figures are the median run; the best run is given beside it (on a shared machine
+other load only ever adds time, so the best run is the least disturbed one) and every run's
+wall time is in ``wall_s_runs``. Run by hand
 (``make bench``), never inside the tests. Targets on the 2-core reference machine: B = 1 at
 least 500x faster than real time on terrain_I and 200x on mars_random; B = 256 at least 30,000
 rover-steps per second on terrain_I and 10,000 on mars_random.

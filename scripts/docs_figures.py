@@ -394,7 +394,7 @@ TARGETS = {"terrain_I": (500.0, 30000.0), "mars_random": (200.0, 10000.0)}
 
 def step_section(step: dict) -> list[str]:
     steps = step["results"]["terrain_I"][0]["steps"]
-    same = all(r.get("identical_runs", False) for rows in step["results"].values() for r in rows)
+    same = all(r["identical_runs"] for rows in step["results"].values() for r in rows)
     repeats = step["results"]["terrain_I"][0].get("repeats", 1)
     L = [
         "## Simulator step",
@@ -419,7 +419,7 @@ def step_section(step: dict) -> list[str]:
         for r in rows:
             L.append(
                 f"| {terr} | {r['B']} | {fmt(r['us_per_rover_step'], 1)} | "
-                f"{fmt(r['rover_steps_per_s'], 0)} | {fmt(r.get('rover_steps_per_s_best'), 0)} | "
+                f"{fmt(r['rover_steps_per_s'], 0)} | {fmt(r['rover_steps_per_s_best'], 0)} | "
                 f"{fmt(r['ms_per_batch_step'], 2)} | "
                 f"{fmt(r['real_time_factor_per_rover'], 0)} | {r['not_converged_steps']} | "
                 f"{r['rate_limited_steps']} |"
@@ -430,9 +430,9 @@ def step_section(step: dict) -> list[str]:
         want_rtf, want_rate = TARGETS.get(terr, (math.nan, math.nan))
         checks.append(
             f"{terr}: B = 1 runs {fmt(rtf, 0)}x real time ({'meets' if rtf >= want_rtf else 'misses'} "
-            f"{fmt(want_rtf, 0)}x; best run {fmt(one.get('real_time_factor_best'), 0)}x), B = 256 "
+            f"{fmt(want_rtf, 0)}x; best run {fmt(one['real_time_factor_best'], 0)}x), B = 256 "
             f"gives {fmt(rate, 0)} rover-steps/s ({'meets' if rate >= want_rate else 'misses'} "
-            f"{fmt(want_rate, 0)}; best run {fmt(big.get('rover_steps_per_s_best'), 0)})"
+            f"{fmt(want_rate, 0)}; best run {fmt(big['rover_steps_per_s_best'], 0)})"
         )
     return L + ["", "Against the targets: " + "; ".join(checks) + ".", ""]
 
@@ -446,9 +446,9 @@ def lookahead_section(look: dict) -> list[str]:
         f"{look['reach_m']} m away at headings within ±60° are judged by `evaluate_candidates` on "
         f"{look['threads']} threads from {look['poses']} start pose(s) ({poses}); the verdicts at each base "
         f"time step are compared with a reference run ({look['reference']}). Wall time per evaluation of "
-        f"all candidates, compile excluded (a warm-up runs first): the median of {look.get('repeats', 1)} "
+        f"all candidates, compile excluded (a warm-up runs first): the median of {look['repeats']} "
         "runs per pose (the same verdicts in every run: "
-        f"{'yes' if all(r.get('identical_runs', False) for r in look['results'].values()) else 'no'}); "
+        f"{'yes' if all(r['identical_runs'] for r in look['results'].values()) else 'no'}); "
         "mean and worst over the poses.",
         "",
         "| base step | same reason as the reference | same ok / not ok | accepted | wall s (mean) | "
@@ -485,8 +485,8 @@ def lookahead_section(look: dict) -> list[str]:
             f"{dt.removeprefix('dt=')} s, and there mars_random's poses took "
             f"{fmt(min(p[dt]['wall_s'] for p in mars), 2)} to {fmt(worst, 2)} s "
             f"({'meets' if worst < 0.3 else 'misses'} 0.3 s; best runs "
-            f"{fmt(min(p[dt].get('wall_s_best', p[dt]['wall_s']) for p in mars), 2)} to "
-            f"{fmt(max(p[dt].get('wall_s_best', p[dt]['wall_s']) for p in mars), 2)} s).",
+            f"{fmt(min(p[dt]['wall_s_best'] for p in mars), 2)} to "
+            f"{fmt(max(p[dt]['wall_s_best'] for p in mars), 2)} s).",
         ]
     return L + [""]
 

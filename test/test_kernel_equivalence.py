@@ -258,10 +258,8 @@ def test_results_do_not_depend_on_the_thread_count():
 
 
 def test_every_simulator_hands_the_kernels_arrays_of_one_dtype_object_per_record():
-    # numba finds a structured array's type in a table keyed by its dtype: an equal dtype that is
-    # another object is compared field by field on every call, which cost each Simulator after a
-    # process's first ~25 us per kernel call (a recarray view makes a new dtype object per array).
-    # So the arrays the kernels take must carry the modules' own dtype objects, in every Simulator.
+    # The arrays the kernels take carry the modules' own dtype objects in every Simulator: an
+    # equal dtype that is another object cost ~25 us per kernel call (``jit.kernel_array``).
     from rocker_bogie_sim.model.records import MODEL_T
     from rocker_bogie_sim.model.step import RECORD_T, ROVER_T, STEP_WORK_T
 

@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 import numba
+import numpy as np
 from numba.core import caching
 
 __all__ = [
@@ -43,6 +44,7 @@ __all__ = [
     "threads",
     "clamp_threads",
     "jit_enabled",
+    "kernel_array",
     "timed_first_call",
 ]
 
@@ -153,6 +155,18 @@ prange = numba.prange
 def jit_enabled() -> bool:
     """False under ``NUMBA_DISABLE_JIT=1``: every kernel is then plain Python."""
     return not numba.config.DISABLE_JIT
+
+
+def kernel_array(a):
+    """A plain array of one of the model's record dtypes (e.g. ``np.zeros(B, ROVER_T)``) as the
+    kernels take it: itself when compiled; under ``NUMBA_DISABLE_JIT=1`` a view of the same memory
+    with ``numpy.record`` elements, because the uncompiled kernels read fields as attributes.
+
+    Compiled calls want the module's own dtype object: numba looks a structured array's type up
+    in a table keyed by its dtype, and compares an equal dtype that is another object field by
+    field on every call. A recarray view makes a new dtype object per array; passed to the
+    kernels it cost each ``Simulator`` after a process's first about 25 us per call."""
+    return a if jit_enabled() else a.view(np.recarray).view(np.ndarray)
 
 
 def kernel(fn):

@@ -123,14 +123,6 @@ class _FieldView:
         self._sim.state[self._names[name]] = value
 
 
-def _for_kernels(a: np.ndarray) -> np.ndarray:
-    """A plain array of one of the modules' record dtypes as the kernels take it (see
-    ``Simulator.__init__``): itself when compiled; under ``NUMBA_DISABLE_JIT=1`` the kernels are
-    Python that reads fields as attributes, which needs ``numpy.record`` elements (a recarray
-    view's dtype), so a view of the same memory with that dtype."""
-    return a if jit.jit_enabled() else a.view(np.recarray).view(np.ndarray)
-
-
 class Simulator:
     """Batched quasi-static rocker-bogie simulator (thesis Appendix A, assumptions 1-36)."""
 
@@ -174,19 +166,16 @@ class Simulator:
         )
         self.threads = jit.threads() if threads is None else jit.clamp_threads(int(threads))
         self.parallel = self.B > 1 and self.threads > 1 and jit.jit_enabled()
-        # The kernels take plain arrays of the module's own dtype objects (``MODEL_T``, ``ROVER_T``,
-        # ``STEP_WORK_T``); ``models``, ``state`` and ``work`` are recarray views of the same memory.
-        # numba types a recarray through its Python attribute hooks, and finds a structured
-        # array's type in a table keyed by its dtype: a recarray view's dtype is a new (equal)
-        # object per array, compared field by field on every call, which cost every Simulator
-        # after a process's first about 25 us per kernel call, more than a single rover's step.
+        # The kernels take plain arrays of the module dtypes (``jit.kernel_array``: numba types a
+        # recarray through its Python attribute hooks, and a recarray view's new dtype object
+        # slowly); ``models``, ``state`` and ``work`` are recarray views of the same memory.
         models = np.zeros(1, MODEL_T)
         models[0] = self.model
         state = np.zeros(self.B, ROVER_T)
         work = np.zeros(self.B, STEP_WORK_T)  # per rover: its last settle problem stays there
         self.models, self.state, self.work = (a.view(np.recarray) for a in (models, state, work))
-        self._models, self._state, self._work = (_for_kernels(a) for a in (models, state, work))
-        self._no_record = _for_kernels(np.zeros((0, self.B), RECORD_T))
+        self._models, self._state, self._work = (jit.kernel_array(a) for a in (models, state, work))
+        self._no_record = jit.kernel_array(np.zeros((0, self.B), RECORD_T))
         self._taken = np.zeros(self.B, np.int64)
         self.totals = _FieldView(self, {k: k for k in _TOTALS})
         self.cmd = _FieldView(self, _CMD)
@@ -404,7 +393,7 @@ class Simulator:
         recs = [self._record_array()] if record else []
         taken = np.zeros(self.B, np.int64)
         while np.any(self.status == RUNNING):
-            buf = _for_kernels(np.zeros((chunk // every if record else 0, self.B), RECORD_T))
+            buf = jit.kernel_array(np.zeros((chunk // every if record else 0, self.B), RECORD_T))
             if self.parallel:
                 self._run_shared(chunk, buf, every, taken)
             else:
@@ -516,7 +505,7 @@ class Simulator:
     # -- output --------------------------------------------------------------------------------
     def _record_array(self) -> np.ndarray:
         rec = np.zeros(self.B, RECORD_T)
-        records_of(self._models, self._state, self._work, _for_kernels(rec))
+        records_of(self._models, self._state, self._work, jit.kernel_array(rec))
         return rec.view(np.recarray)
 
     def record(self, as_dict: bool = True):
