@@ -1,18 +1,20 @@
 """Look-ahead speed and the agreement of coarse time steps with fine ones. Prints one JSON object.
 
     python benchmarks/lookahead.py [--steps 0.05 0.1 0.2 0.4] [--rest-stall-time 1.0]
-        [--stall-rests 3] [--refine-step 0.05] [--refine-force 1.0] [--candidates 64]
-        [--threads 2] [--repeats 3] [--quick]
+        [--stall-rests 3] [--refine-step 0.05] [--refine-force 1.0] [--joint-tolerance 0.1]
+        [--candidates 64] [--threads 2] [--repeats 3] [--quick]
 
 For every start pose of the set (mars_random at five poses, hill_ahead at three, the six
 specified terrains, side_slope and hill_one_side at their start), 64 candidate points 2 m away
 at headings within +/- 60 deg of the rover's are judged by ``evaluate_candidates`` with each
 base time step, the look-ahead's early stalls (at rest at the traction limit for
 ``--rest-stall-time`` s, or stopped by it ``--stall-rests`` times without progress) and its
-refined steps (a step that changed the run abruptly retaken at ``--refine-step`` s; 0: off);
-the verdicts of every step are compared with those of a reference run at the finest step
-without the early stalls, whose stalls are the simulator's own (no progress for the controller's
-stall_time; the same reason counts as agreement). Reported per step: the agreement over all
+refined steps (a step that changed the run abruptly retaken at ``--refine-step`` s; 0: off)
+and its settle tolerance (``--joint-tolerance`` N m); the verdicts of every step are compared
+with those of a reference run at the finest step without the early stalls and at the
+simulator's settle tolerance (the controller's joint_tolerance), whose stalls are the
+simulator's own (no progress for the controller's stall_time; the same reason counts as
+agreement). Reported per step: the agreement over all
 candidates (same reason; and same ok / not ok), the disagreements (reference -> this step),
 the wall time per 64-candidate evaluation (mean and worst over the poses, cold compile
 excluded: a warm-up runs first) and the rover-steps per second. Each evaluation is timed
@@ -72,6 +74,7 @@ def main() -> None:
     ap.add_argument("--stall-rests", type=float, default=LookaheadParams().stall_rests)
     ap.add_argument("--refine-step", type=float, default=LookaheadParams().refine_step)
     ap.add_argument("--refine-force", type=float, default=LookaheadParams().refine_force)
+    ap.add_argument("--joint-tolerance", type=float, default=LookaheadParams().joint_tolerance)
     a = ap.parse_args()
     a.repeats = max(1, a.repeats)
     p = load_vehicle("rocky3")
@@ -81,8 +84,12 @@ def main() -> None:
         stall_rests=a.stall_rests,
         refine_step=a.refine_step,
         refine_force=a.refine_force,
+        joint_tolerance=a.joint_tolerance,
     )
-    reference = LookaheadParams(rest_stall_time=0.0, stall_rests=0.0, refine_step=0.0)
+    fine_tolerance = ControllerParams().joint_tolerance
+    reference = LookaheadParams(
+        rest_stall_time=0.0, stall_rests=0.0, refine_step=0.0, joint_tolerance=fine_tolerance
+    )
     t = load_terrain("mars_random")
     evaluate_candidates(p, t, (5.0, 5.0, 0.0), fan(5.0, 5.0, 0.0, 2), prm, threads=a.threads)  # warm-up
     verdicts = {dt: [] for dt in a.steps}
@@ -136,7 +143,8 @@ def main() -> None:
         "rest_stall_time_s": a.rest_stall_time,
         "stall_rests": a.stall_rests,
         "refine": {"step_s": a.refine_step, "force": a.refine_force},
-        "reference": f"dt={min(a.steps):g} s, no early stall",
+        "joint_tolerance_N_m": a.joint_tolerance,
+        "reference": f"dt={min(a.steps):g} s, no early stall, joint_tolerance {fine_tolerance:g} N m",
         "poses": len(poses),
         "results": {},
         "per_pose": per_pose,

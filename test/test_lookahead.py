@@ -111,7 +111,15 @@ def test_cost_grid_marks_failures_lethal_and_unvisited_unknown(tipping):
 
 
 @pytest.mark.parametrize(
-    "field, value", [("max_roll", -0.1), ("max_time", math.nan), ("speed", 9.0), ("allow_side_lift", "yes")]
+    "field, value",
+    [
+        ("max_roll", -0.1),
+        ("max_time", math.nan),
+        ("speed", 9.0),
+        ("allow_side_lift", "yes"),
+        ("joint_tolerance", 0.0),
+        ("joint_tolerance", 2.0),
+    ],
 )
 def test_bad_limits_name_the_field(field, value):
     with pytest.raises(ParameterError, match=field):
@@ -162,14 +170,16 @@ def test_a_rover_rocking_against_a_rock_is_stalled_after_stall_rests_stops():
     # the rover meets a rock it cannot climb at about (6.79, 6.72) and rocks against it, pushing
     # up, rolling back (to 10 cm/s) and pushing again, never at rest for rest_stall_time. After
     # three such stops without progress it is stalled at the same rock, about 8 s sooner than
-    # by the controller's stall_time (measured: 8.5 s against 17.0 s).
+    # by the controller's stall_time (measured: 8.5 s against 17.0 s). The rocking is that of
+    # rovers settled to the controller's 0.01 N m; at the look-ahead's coarser 0.1 N m this
+    # rover rocks less and the saving is smaller (measured: 7.7 s against 10.2 s).
     terrain = load_terrain("mars_random")
     heading = 2.5 + np.radians(np.linspace(-60.0, 60.0, 64)[24])
     target = [[7.0 + 2.0 * np.cos(heading), 6.5 + 2.0 * np.sin(heading)]]
     soon, late = (
-        evaluate_candidates(ROCKY, terrain, (7.0, 6.5, 2.5), target, LookaheadParams(stall_rests=n)).verdicts[
-            0
-        ]
+        evaluate_candidates(
+            ROCKY, terrain, (7.0, 6.5, 2.5), target, LookaheadParams(stall_rests=n, joint_tolerance=0.01)
+        ).verdicts[0]
         for n in (3.0, 0.0)
     )
     assert soon.reason == late.reason == "stalled"
@@ -177,12 +187,13 @@ def test_a_rover_rocking_against_a_rock_is_stalled_after_stall_rests_stops():
     assert np.hypot(*(soon.fail_at - late.fail_at)) < 5e-3  # stalled at the same rock
 
 
-@pytest.mark.parametrize("height, fine_reason", [(0.16, "ok"), (0.18, "interference")])
+@pytest.mark.parametrize("height, fine_reason", [(0.15, "ok"), (0.18, "interference")])
 def test_coarse_look_ahead_steps_retake_the_abrupt_ones_and_judge_as_fine_steps(height, fine_reason):
     # A step straight ahead. At 0.4 s steps (2 cm of travel each) the front wheels meet its face
-    # within one step: without refinement the rover scrapes a 0.16 m step that fine steps climb
-    # cleanly, and rolls past the limit at a 0.18 m one where fine steps see the body touch the
-    # edge first. Retaking the steps that changed a contact force abruptly at 0.05 s gives the
+    # within one step: without refinement the rover rolls past the limit at a 0.15 m step that
+    # fine steps climb cleanly, and at a 0.18 m one where fine steps see the body touch the
+    # edge first (at 0.16 m coarse steps scrape the face at a 0.01 N m settle tolerance and
+    # climb it at 0.1 N m: a chance outcome, so not the case tested). Retaking the steps that changed a contact force abruptly at 0.05 s gives the
     # verdict of 0.05 s steps throughout, for a fraction of their steps.
     from rocker_bogie_sim.model.terrain import specified_terrain
 
@@ -202,7 +213,7 @@ def test_coarse_look_ahead_steps_retake_the_abrupt_ones_and_judge_as_fine_steps(
 
     fine, coarse, refined = judge(0.05, 0.0), judge(0.4, 0.0), judge(0.4, 0.05)
     assert fine.verdicts[0].reason == fine_reason
-    assert coarse.verdicts[0].reason != fine_reason  # measured: interference, roll_limit
+    assert coarse.verdicts[0].reason != fine_reason  # measured: roll_limit, roll_limit
     assert refined.verdicts[0].reason == fine_reason
     assert coarse.refined_steps == 0 < refined.refined_steps
     assert refined.rover_steps < 0.5 * fine.rover_steps
@@ -220,3 +231,42 @@ def test_refined_candidates_at_once_equal_one_at_a_time(tipping):
         assert both.verdicts[k].reason == one.reason
         assert both.verdicts[k].time == one.time
         assert np.array_equal(both.verdicts[k].path, one.path)
+
+
+@pytest.mark.parametrize("tolerance", [0.1, 0.01])
+def test_the_look_ahead_rovers_settle_to_the_look_ahead_tolerance(monkeypatch, tolerance):
+    # The look-ahead's rovers solve their hinge and roll balances to its own joint_tolerance
+    # (the thesis's 0.1 N m by default), not the controller's 0.01 N m: every converged last
+    # settle of a fan on rough ground has each free balance within it (a bogie held at its
+    # stop carries its moment there and is left out).
+    import rocker_bogie_sim.model.lookahead as lookahead
+
+    made = []
+
+    class Spy(lookahead.Simulator):
+        def __init__(self, *args, **kw):
+            super().__init__(*args, **kw)
+            made.append(self)
+
+    monkeypatch.setattr(lookahead, "Simulator", Spy)
+    heading = 2.5 + np.radians([-40.0, -12.4, 0.0, 30.0])
+    targets = np.stack([7.0 + 2.0 * np.cos(heading), 6.5 + 2.0 * np.sin(heading)], -1)
+    evaluate_candidates(
+        ROCKY,
+        load_terrain("mars_random"),
+        (7.0, 6.5, 2.5),
+        targets,
+        LookaheadParams(joint_tolerance=tolerance, max_time=20.0),
+        ControllerParams(dt=0.2),
+    )
+    (sim,) = made
+    assert sim.ctrl.joint_tolerance == tolerance
+    results = sim._work["result"]
+    checked = 0
+    for res in results:
+        if not res["converged"]:
+            continue
+        free = [0, 1, 2] + [3 + s for s in range(2) if res["at_stop"][s] == 0]
+        assert np.all(np.abs(res["residual"][free]) < tolerance), res["residual"]
+        checked += 1
+    assert checked >= 2

@@ -73,6 +73,9 @@ _FIELDS = {
     "stall_rests": spec(
         "rests", "stopped by the traction limit this many times without progress: stalled (0: off)", 0.0, 1e6
     ),
+    "joint_tolerance": spec(
+        "N m", "hinge and roll moment tolerance of the look-ahead rovers' quasi-static adjustment", 0.0, 1.0, True
+    ),
 }
 
 
@@ -102,6 +105,11 @@ class LookaheadParams:
     steps cross the smooth terrain and fine ones the events that decide a verdict. (The
     lateral slip summed over a run grows with the step, a dt^2 term per step: at 0.2 s steps
     it reads larger than at 0.05 s, 0.200 against 0.144 m on hill_one_side at 0.15 m.)
+    joint_tolerance: the look-ahead rovers' settle tolerance (N m; the vertical force at rest
+    within ten times this, N), the thesis's 0.1 N m for the quasi-static adjustment (Sec.
+    4.3) where the simulator solves to the controller's 0.01 N m. A looser tolerance takes
+    fewer settle iterations; benchmarks/lookahead.py measures the verdicts against fine steps
+    at the simulator's tolerance (docs/performance.md).
     """
 
     max_time: float = 90.0
@@ -115,6 +123,7 @@ class LookaheadParams:
     stall_rests: float = 3.0
     refine_step: float = 0.05
     refine_force: float = 1.0
+    joint_tolerance: float = 0.1
     allow_stop_hit: bool = True
     allow_side_lift: bool = False
     allow_interference: bool = False
@@ -205,11 +214,14 @@ def evaluate_candidates(
     failure; the limits are checked in the compiled step after every step, so a candidate
     costs no Python between its steps. ``controller``: the look-ahead's own time step and
     controller (a coarser step than the simulator's is cheaper; see benchmarks/lookahead.py
-    for how far its verdicts agree with fine steps). ``threads``: the batch's threads.
+    for how far its verdicts agree with fine steps), its arrive_radius, max_time and
+    joint_tolerance replaced by ``params``'. ``threads``: the batch's threads.
     ``record_every``: keep every n-th state of a track (paths and the cost grid).
     """
     prm = params or LookaheadParams()
-    ctrl = (controller or ControllerParams()).replace(arrive_radius=prm.arrive_radius, max_time=prm.max_time)
+    ctrl = (controller or ControllerParams()).replace(
+        arrive_radius=prm.arrive_radius, max_time=prm.max_time, joint_tolerance=prm.joint_tolerance
+    )
     start = np.asarray(start, float).reshape(-1)
     if start.shape != (3,) or not np.all(np.isfinite(start)):
         raise ParameterError("start", start, "must be a finite (x, y, yaw) in m, m, rad")

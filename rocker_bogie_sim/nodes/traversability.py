@@ -99,6 +99,12 @@ PARAMS = {
         "stopped by the traction limit this many times without progress: stalled (0 = off)",
         (0, 1000000),
     ),
+    "joint_tolerance": Param(
+        0.1,
+        "hinge and roll moment tolerance of the look-ahead rovers' settle, N m (the thesis's "
+        "0.1 of Sec. 4.3; the simulator's is 0.01)",
+        (0.0, 1.0),
+    ),
     "allow_stop_hit": Param(True, "a mechanical stop hit is acceptable"),
     "allow_side_lift": Param(False, "one side's wheels all off the ground is acceptable"),
     "allow_interference": Param(False, "the body or a link touching the terrain is acceptable"),
@@ -128,6 +134,7 @@ LIMIT_KEYS = (
     "stall_rests",
     "refine_step",
     "refine_force",
+    "joint_tolerance",
     "allow_stop_hit",
     "allow_side_lift",
     "allow_interference",
