@@ -444,7 +444,8 @@ def lookahead_section(look: dict) -> list[str]:
         "",
         f"`{look['command']}` (→ `figures/lookahead.json`): {look['candidates']} candidate points "
         f"{look['reach_m']} m away at headings within ±60° are judged by `evaluate_candidates` "
-        f"(settle tolerance {fmt(look['joint_tolerance_N_m'], 2)} N m) on {look['threads']} threads from {look['poses']} start pose(s) ({poses}); the verdicts at each base "
+        f"(settle tolerance {fmt(look['joint_tolerance_N_m'], 2)} N m) on {look['threads']} threads "
+        f"from {look['poses']} start pose(s) ({poses}); the verdicts at each base "
         f"time step are compared with a reference run ({look['reference']}). Wall time per evaluation of "
         f"all candidates, compile excluded (a warm-up runs first): the median of {look['repeats']} "
         "runs per pose (the same verdicts in every run: "

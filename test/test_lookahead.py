@@ -193,8 +193,9 @@ def test_coarse_look_ahead_steps_retake_the_abrupt_ones_and_judge_as_fine_steps(
     # within one step: without refinement the rover rolls past the limit at a 0.15 m step that
     # fine steps climb cleanly, and at a 0.18 m one where fine steps see the body touch the
     # edge first (at 0.16 m coarse steps scrape the face at a 0.01 N m settle tolerance and
-    # climb it at 0.1 N m: a chance outcome, so not the case tested). Retaking the steps that changed a contact force abruptly at 0.05 s gives the
-    # verdict of 0.05 s steps throughout, for a fraction of their steps.
+    # climb it at 0.1 N m: a chance outcome, so not the case tested). Retaking the steps that
+    # changed a contact force abruptly at 0.05 s gives the verdict of 0.05 s steps throughout,
+    # for a fraction of their steps.
     from rocker_bogie_sim.model.terrain import specified_terrain
 
     step = specified_terrain(

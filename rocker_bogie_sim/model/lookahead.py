@@ -74,7 +74,10 @@ _FIELDS = {
         "rests", "stopped by the traction limit this many times without progress: stalled (0: off)", 0.0, 1e6
     ),
     "joint_tolerance": spec(
-        "N m", "hinge and roll moment tolerance of the look-ahead rovers' quasi-static adjustment", 0.0, 1.0, True
+        "N m",
+        "hinge and roll moment tolerance of the look-ahead rovers' quasi-static adjustment",
+        0.001,
+        1.0,
     ),
 }
 

@@ -103,7 +103,7 @@ PARAMS = {
         0.1,
         "hinge and roll moment tolerance of the look-ahead rovers' settle, N m (the thesis's "
         "0.1 of Sec. 4.3; the simulator's is 0.01)",
-        (0.0, 1.0),
+        (0.001, 1.0),
     ),
     "allow_stop_hit": Param(True, "a mechanical stop hit is acceptable"),
     "allow_side_lift": Param(False, "one side's wheels all off the ground is acceptable"),
