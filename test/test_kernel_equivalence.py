@@ -373,11 +373,9 @@ def test_the_cache_serves_no_stale_code_and_works_from_a_read_only_install(tmp_p
         set_read_only(False)
         terrain_py = pkg / "model" / "terrain.py"
         text = terrain_py.read_text()
-        old = "return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2], pl[k, 3]"
+        old = "return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2]\n"  # plane_height, inlined where called
         assert text.count(old) == 1
-        terrain_py.write_text(
-            text.replace(old, "return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2] - 0.01, pl[k, 3]")
-        )
+        terrain_py.write_text(text.replace(old, "return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2] - 0.01\n"))
         set_read_only(True)
         edited = probe()
         assert edited["hits"] == 0 and edited["cache"] != first["cache"]  # a fresh compile in a fresh folder

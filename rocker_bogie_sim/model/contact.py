@@ -22,7 +22,7 @@ import numpy as np
 
 from .jit import kernel
 from .linalg import solve_in_place
-from .terrain import Terrain, gradient_at, height_and_nz, height_at
+from .terrain import Terrain, gradient_at, height_at, plane_height, plane_nz, triangle_in
 
 if TYPE_CHECKING:  # pragma: no cover
     from .kinematics import Kinematics
@@ -409,12 +409,13 @@ def _three_or_more_lobes(pen, r, k_e, travel, k_rim, sc, f_up, f_fw, pb, pf, lf)
 
 
 @kernel
-def _radial_depth(ter, px, py, pz, ground, d0, d1, d2, pen, depth, clear):
+def _radial_depth(ter, px, py, pz, ground, d0, d1, d2, pen, depth, clear, one_triangle):
     """The penetration ``pen`` (m) of the rim point (px, py, pz) over terrain of height
     ``ground`` (m) there, capped at its depth along the rim's radius: d is the unit vector
     towards the wheel centre, and the point moved in by ``depth`` = min(pen, r) is ``clear`` m
     above the terrain (``wheel_contact_into`` calls this only then: a rim point moved in by its
-    depth that lands on or under the surface reads as on a plane).
+    depth that lands on or under the surface reads as on a plane). ``one_triangle``: the point
+    and the point moved in lie on the same terrain triangle, so the first secant is the root.
 
     The depth normal to the local triangle is right while a rim point is within a grid cell of
     the surface it entered; a point pushed deeper into a near-vertical face lies under the top
@@ -436,6 +437,8 @@ def _radial_depth(ter, px, py, pz, ground, d0, d1, d2, pen, depth, clear):
             s = hi
             break
         s = lo - c_lo * (hi - lo) / (c_hi - c_lo)
+        if one_triangle:  # the clearance is linear between the bounds
+            break
         c = pz + s * d2 - height_at(ter, px + s * d0, py + s * d1)
         if c >= 0.0:
             hi, c_hi = s, c
@@ -478,21 +481,29 @@ def wheel_contact_into(ter, centre, heading, up, r, k_e, travel, k_rim, sc, con,
     pen = sc.pen
     off = False
     c0, c1, c2 = centre[0], centre[1], centre[2]
+    pl, g = ter.planes, ter.grid
+    x0, y0, inv_u, nx, ny = g[0], g[1], g[2], int(g[3]), int(g[4])
     for k in range(N_SCAN):
         sb, cb = SIN_BETA[k], COS_BETA[k]
         px = centre[0] + r * (sb * heading[0] - cb * up[0])
         py = centre[1] + r * (sb * heading[1] - cb * up[1])
         pz = centre[2] + r * (sb * heading[2] - cb * up[2])
-        ground, n_z = height_and_nz(ter, px, py)
-        p = (ground - pz) * n_z
+        t, u, v = triangle_in(px, py, x0, y0, inv_u, nx, ny)  # height_and_nz
+        if t < 0:
+            ground = p = np.nan
+        else:
+            ground = plane_height(pl, t, u, v)
+            p = (ground - pz) * plane_nz(pl, t, u, v)
         if p > 0.0:  # capped at the depth along the radius (``_radial_depth``)
             d0, d1, d2 = c0 - px, c1 - py, c2 - pz
             nrm = max(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2), 1e-12)
             d0, d1, d2 = d0 / nrm, d1 / nrm, d2 / nrm
             depth = min(p, r)
-            clear = pz + depth * d2 - height_at(ter, px + depth * d0, py + depth * d1)
+            t_in, u, v = triangle_in(px + depth * d0, py + depth * d1, x0, y0, inv_u, nx, ny)
+            inner = plane_height(pl, t_in, u, v) if t_in >= 0 else np.nan  # height_at
+            clear = pz + depth * d2 - inner
             if clear > 0.0:
-                p = _radial_depth(ter, px, py, pz, ground, d0, d1, d2, p, depth, clear)
+                p = _radial_depth(ter, px, py, pz, ground, d0, d1, d2, p, depth, clear, t_in == t)
         if np.isnan(p):
             off = True
             p = -np.inf

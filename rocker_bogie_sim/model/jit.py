@@ -35,6 +35,7 @@ from numba.core import caching
 
 __all__ = [
     "kernel",
+    "inline_kernel",
     "parallel_kernel",
     "prange",
     "cache_dir",
@@ -173,6 +174,12 @@ def kernel(fn):
     """Compile ``fn`` in nopython mode, cached; numpy's error model (a division by zero gives
     inf or NaN, as the equations' numpy form did, and costs no check)."""
     return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+
+
+def inline_kernel(fn):
+    """As ``kernel``, inlined into every kernel that calls it (numba's ``inline="always"``):
+    for the few-line lookups called per rim point, where a call costs more than the body."""
+    return numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")(fn)
 
 
 def parallel_kernel(fn):

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import ConfigError, TerrainError
 from ..resources import config_dir
-from .jit import kernel
+from .jit import inline_kernel, kernel
 from .params import read_yaml
 
 __all__ = [
@@ -140,16 +140,12 @@ class TerrainArrays(NamedTuple):
     soils: np.ndarray
 
 
-@kernel
-def triangle_at(ter, x, y):
-    """(row of ``ter.planes``, u, v) of the triangle under (x, y), m; row -1 off the map.
-
-    Cell (i, j) is split along its (i, j)-(i+1, j+1) diagonal; u, v are the position in the
-    cell in units of U; the lower triangle (u >= v) comes first."""
-    g = ter.grid
-    nx, ny = int(g[3]), int(g[4])
-    fx = (x - g[0]) * g[2]
-    fy = (y - g[1]) * g[2]
+@inline_kernel
+def triangle_in(x, y, x0, y0, inv_u, nx, ny):
+    """``triangle_at`` with the grid's values passed unpacked (``TerrainArrays.grid``: x0, y0
+    m, inv_u 1/m, nx, ny nodes), for a loop over many points of one terrain."""
+    fx = (x - x0) * inv_u
+    fy = (y - y0) * inv_u
     if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1):
         return -1, 0.0, 0.0
     i = int(min(fx, nx - 1.000001))
@@ -159,14 +155,37 @@ def triangle_at(ter, x, y):
 
 
 @kernel
+def triangle_at(ter, x, y):
+    """(row of ``ter.planes``, u, v) of the triangle under (x, y), m; row -1 off the map.
+
+    Cell (i, j) is split along its (i, j)-(i+1, j+1) diagonal; u, v are the position in the
+    cell in units of U; the lower triangle (u >= v) comes first."""
+    g = ter.grid
+    return triangle_in(x, y, g[0], g[1], g[2], int(g[3]), int(g[4]))
+
+
+@inline_kernel
+def plane_height(pl, k, u, v):
+    """Height z (m) at (u, v) of triangle ``k`` of the plane table ``pl`` (``ter.planes``; k
+    from ``triangle_at``, >= 0): Eq. 2.2-2.4 in barycentric form."""
+    return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2]
+
+
+@inline_kernel
+def plane_nz(pl, k, u, v):
+    """n_z of the upward unit normal at (u, v) of triangle ``k`` of ``pl``, interpolated from
+    the nodes (``Terrain._plane_table``)."""
+    return pl[k, 3] + u * pl[k, 4] + v * pl[k, 5]
+
+
+@kernel
 def height_at(ter, x, y):
     """Terrain height z (m) at (x, y), NaN off the map: the plane of the triangle under the
     point (Eq. 2.2-2.4 in barycentric form, exact on any plane, continuous across edges)."""
     k, u, v = triangle_at(ter, x, y)
     if k < 0:
         return np.nan
-    pl = ter.planes
-    return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2]
+    return plane_height(ter.planes, k, u, v)
 
 
 @kernel
@@ -178,8 +197,7 @@ def height_and_nz(ter, x, y):
     k, u, v = triangle_at(ter, x, y)
     if k < 0:
         return np.nan, np.nan
-    pl = ter.planes
-    return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2], pl[k, 3] + u * pl[k, 4] + v * pl[k, 5]
+    return plane_height(ter.planes, k, u, v), plane_nz(ter.planes, k, u, v)
 
 
 @kernel
