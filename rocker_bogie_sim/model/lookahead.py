@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import Any, Mapping
 
 import numpy as np
@@ -149,6 +150,23 @@ class LookaheadParams:
         )
 
 
+#: The rover-state fields a verdict is read from (plain arrays, read once per evaluation).
+_VERDICT_FIELDS = (
+    "steps",
+    "refined_steps",
+    "refined_extra",
+    "status",
+    "halt_reason",
+    "fail_xy",
+    "time",
+    "distance",
+    "max_roll",
+    "max_pitch",
+    "slip",
+    "steer_max",
+)
+
+
 @dataclass(frozen=True)
 class Verdict:
     """One candidate's outcome. ``steering_max`` (6,) the largest |steering angle| per wheel
@@ -267,7 +285,8 @@ def evaluate_candidates(
         sim.reset(start[0], start[1], start[2], goal=targets[idx])
         sim.set_command(speed=prm.speed)
         rec = sim.run(record=True, record_every=record_every)
-        st = sim.state
+        st = SimpleNamespace(**{name: np.asarray(sim.state[name]) for name in _VERDICT_FIELDS})
+        energy = sim.energy
         steps = int(st.steps.max(initial=0))
         rover_steps = int(st.steps.sum())
         refined = int(st.refined_steps.sum())
@@ -279,13 +298,12 @@ def evaluate_candidates(
             OFF_MAP: "beyond_horizon",
             NO_PLACEMENT: "no_placement",
         }
-        summ = sim.summary()
         P = np.stack([rec["x"], rec["y"]], -1).swapaxes(0, 1)  # (B, T, 2)
         A = np.maximum(
             np.abs(rec["roll"]) / max(prm.max_roll, 1e-9), np.abs(rec["pitch"]) / max(prm.max_pitch, 1e-9)
         ).T
         A[:, 0] = 0.0  # at rest
-        c1 = sim.contact.point[:, 0, :2]
+        c1 = np.asarray(sim.state.contact["point"])[:, 0, :2]  # wheel one's contact point
         for b, k in enumerate(idx):
             status = int(st.status[b])
             # A limit crossed on the way counts even on the step that got there.
@@ -300,10 +318,10 @@ def evaluate_candidates(
                 ok=why == "ok",
                 reason=why,
                 time=float(st.time[b]),
-                energy=summ[b]["energy_J"],
-                distance=summ[b]["distance_m"],
-                max_roll=summ[b]["max_roll_rad"],
-                max_pitch=summ[b]["max_pitch_rad"],
+                energy=float(energy[b]),
+                distance=float(st.distance[b]),
+                max_roll=float(st.max_roll[b]),
+                max_pitch=float(st.max_pitch[b]),
                 slip=float(st.slip[b]),
                 steering_max=st.steer_max[b].copy(),
                 final_distance=float(np.hypot(*(c1[b] - targets[k]))),

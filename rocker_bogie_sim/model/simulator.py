@@ -518,6 +518,12 @@ class Simulator:
             return rec
         return {name: np.array(rec[name]) for name in RECORD_T.names}
 
+    @property
+    def energy(self) -> np.ndarray:
+        """Each rover's motor energy so far (B,), J: the drive work plus the braking energy
+        (docs/model.md Sec. 19)."""
+        return self.state.work_drive + self.state.work_brake
+
     def summary(self) -> list[dict[str, Any]]:
         """One JSON-ready summary per rover."""
         self._require_reset("summary()")
@@ -525,7 +531,7 @@ class Simulator:
         out = []
         q = st.q
         gain = q[:, 2] - st.start_z
-        energy = st.work_drive + st.work_brake
+        energy = self.energy
         for b in range(self.B):
             # efficiency = work required / motor work (docs/model.md Sec. 19): the potential energy
             # gained and, on sand, the work against the soil's rolling resistance
