@@ -15,10 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.records import model_record
 from rocker_bogie_sim.model.settle import settle_problems
-from rocker_bogie_sim.model.simulator import Simulator
+from rocker_bogie_sim.model.simulator import RUNNING, Simulator
 from rocker_bogie_sim.model.terrain import load_terrain
 
 FIXTURES = Path(__file__).parent / "fixtures"
@@ -382,3 +383,45 @@ def test_the_cache_serves_no_stale_code_and_works_from_a_read_only_install(tmp_p
         assert edited["force"] == pytest.approx(0.0, abs=1e-9)  # the rim now clears the lowered ground
     finally:
         set_read_only(False)
+
+
+@pytest.mark.parametrize("threads, every", [(1, 1), (2, 1), (2, 3)])
+def test_a_run_records_the_state_of_every_step_and_repeats_a_finished_rovers_last(threads, every):
+    # Three rovers on mars_random with goals 0.6, 1.0 and 1.6 m ahead finish at different steps;
+    # chunks of 12 steps make them finish inside and before later chunks. A run's rows are
+    # the records step() then record() give after each step, and a rover that has finished
+    # keeps its final record in every later row (the kernel copies it instead of recomputing).
+    t = load_terrain("mars_random")
+    ctrl = ControllerParams(dt=0.2, max_time=60.0)
+    x, y = np.array([5.0, 5.0, 5.0]), np.array([4.6, 5.0, 5.4])
+    goals = np.stack([x + np.array([0.6, 1.0, 1.6]), y], -1)
+
+    def fresh():
+        sim = Simulator(ROCKY, t, ctrl, batch=3, threads=threads)
+        sim.reset(x, y, 0.0, goal=goals)
+        return sim
+
+    sim = fresh()
+    rec = sim.run(record=True, record_every=every, chunk=12)
+    stepped, rows = fresh(), [fresh().record()]
+    while np.any(stepped.status == RUNNING):
+        for _ in range(every):
+            stepped.step()
+        rows.append(stepped.record())
+    steps = sim.state.steps.copy()
+    assert len(set(steps.tolist())) == 3 and steps.max() > 2 * 12  # finished at three steps
+    assert rec["x"].shape[0] >= len(rows)
+    for name in rec:  # every field
+        want = np.stack([r[name] for r in rows])
+        assert np.array_equal(rec[name][: len(rows)], want, equal_nan=True), name
+        assert np.array_equal(
+            rec[name][len(rows) :], np.broadcast_to(want[-1], rec[name][len(rows) :].shape), equal_nan=True
+        ), name
+    for b in range(3):  # each rover's rows after its last step are its final record
+        last = -(-int(steps[b]) // every)
+        assert np.all(rec["x"][last:, b] == sim.record()["x"][b])
+    only = fresh().run(record=True, record_every=every, chunk=12, fields=("x", "pitch"))
+    assert sorted(only) == ["pitch", "x"]
+    assert np.array_equal(only["x"], rec["x"]) and np.array_equal(only["pitch"], rec["pitch"])
+    with pytest.raises(ParameterError, match="fields"):
+        fresh().run(fields=("x", "no_such_field"))

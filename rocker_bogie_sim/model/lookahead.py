@@ -284,7 +284,7 @@ def evaluate_candidates(
         sim = Simulator(vehicle, seen, ctrl, batch=idx.size, threads=threads, limits=prm)
         sim.reset(start[0], start[1], start[2], goal=targets[idx])
         sim.set_command(speed=prm.speed)
-        rec = sim.run(record=True, record_every=record_every)
+        rec = sim.run(record=True, record_every=record_every, fields=("x", "y", "roll", "pitch"))
         st = SimpleNamespace(**{name: np.asarray(sim.state[name]) for name in _VERDICT_FIELDS})
         energy = sim.energy
         steps = int(st.steps.max(initial=0))

@@ -20,7 +20,7 @@ from __future__ import annotations
 import logging
 from concurrent.futures import ThreadPoolExecutor
 from types import SimpleNamespace
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numba
 import numpy as np
@@ -223,7 +223,7 @@ class Simulator:
         ter, rows = self.terrain.arrays, buf.shape[0]
 
         def one(b: int) -> None:
-            sub = np.zeros((rows, 1), RECORD_T)
+            sub = np.empty((rows, 1), RECORD_T)  # every row is written (``step.step_serial``)
             step_serial(
                 self._models,
                 ter,
@@ -376,10 +376,12 @@ class Simulator:
         progress: Callable[[float], Any] | None = None,
         record_every: int = 1,
         chunk: int = 256,
+        fields: Sequence[str] | None = None,
     ) -> dict[str, np.ndarray]:
         """Step until every rover has finished or reached ``max_time`` (s, simulated; then
         ``timeout``). Returns the records stacked over steps (T, B, ...) when ``record``: the
-        state before the first step, then every ``record_every``-th step's and the last.
+        state before the first step, then every ``record_every``-th step's and the last; only
+        the ``RECORD_T`` fields named in ``fields`` (None: all of them).
         ``progress`` is called with the fraction done between chunks of ``chunk`` steps."""
         self._require_reset("run()")
         limit = self.ctrl.max_time if max_time is None else float(max_time)
@@ -387,6 +389,10 @@ class Simulator:
             raise ParameterError(
                 "max_time", max_time, "must be a number of s > 0 (inf: until every rover finishes)"
             )
+        names = RECORD_T.names if fields is None else tuple(fields)
+        unknown = [f for f in names if f not in RECORD_T.names]
+        if unknown:
+            raise ParameterError("fields", unknown, f"must be record fields: {', '.join(RECORD_T.names)}")
         self.state.time_limit = limit
         every = max(1, int(record_every))
         chunk = max(every, int(chunk) // every * every)
@@ -411,8 +417,10 @@ class Simulator:
         self._kin_cache = None
         if not record:
             return {}
-        arr = np.concatenate([r if r.ndim == 2 else r[None] for r in recs], 0)
-        return {name: np.array(arr[name]) for name in RECORD_T.names}
+        return {
+            name: np.concatenate([r[name] if r.ndim == 2 else r[name][None] for r in recs], 0)
+            for name in names
+        }
 
     # -- the state -----------------------------------------------------------------------------
     # status, time, speed, last_dt, events, k_e and at_stop are live views of ``state``: they

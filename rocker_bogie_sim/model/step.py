@@ -811,11 +811,14 @@ def _step_refined(m, ter, state, b, ws):
 @kernel
 def _step_one(models, ter, state, work, b, wi, n_steps, rec, rec_every):
     """``n_steps`` steps of rover b (work slot wi), recording every ``rec_every``-th state; returns
-    the last step it took (0: none)."""
+    the last step it took (0: none). A rover that has finished does not change: a row with no
+    step since the row before is a copy of it (all but the buffer's first)."""
     m, st, ws = models[0], state[b], work[wi]
     taken = 0
+    moved = False  # a step taken since the last row
     for k in range(n_steps):
         if st.status == RUNNING:
+            moved = True
             if st.time >= st.time_limit:
                 st.status = TIMEOUT
             elif m.limits and m.refine_step > 0.0:
@@ -825,8 +828,13 @@ def _step_one(models, ter, state, work, b, wi, n_steps, rec, rec_every):
                 step_rover(m, ter, st, ws)
                 taken = k + 1
         if rec.shape[0] > 0 and (k + 1) % rec_every == 0:
-            forward_kinematics_into(m, st.q, ws.kin)
-            record_into(m, st, ws.kin, ws.R, rec[(k + 1) // rec_every - 1, b])
+            row = (k + 1) // rec_every - 1
+            if moved or row == 0:
+                forward_kinematics_into(m, st.q, ws.kin)
+                record_into(m, st, ws.kin, ws.R, rec[row, b])
+            else:
+                rec[row, b] = rec[row - 1, b]
+            moved = False
     return taken
 
 
