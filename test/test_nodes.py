@@ -407,8 +407,11 @@ def test_the_planner_keeps_driving_while_look_ahead_verdicts_arrive(harness):
     # Simulator, planner and traversability node in one process on hill_ahead (a round hill
     # between start and goal): after the first plan, every later look-ahead is asked for and
     # answered while the rover drives its current ray, and the planner takes those answers at
-    # its re-plans without holding the rover still.
-    sim = harness.add(SimulatorNode(**harness.kw(terrain="hill_ahead", real_time_factor=10.0)))
+    # its re-plans without holding the rover still. An answer has the planner's lookahead_lead
+    # (0.3 m, 6 simulated s) to arrive in: 1.2 s of wall time at 5x real time. At 10x (0.6 s)
+    # the full suite's load on two cores once made one late, and the planner then rightly held
+    # the rover for it.
+    sim = harness.add(SimulatorNode(**harness.kw(terrain="hill_ahead", real_time_factor=5.0)))
     harness.add(TraversabilityNode(**harness.kw(use_sim_time=True)))
     harness.add(PathPlannerNode(**harness.kw(use_sim_time=True)))
     probe = harness.node("probe")
