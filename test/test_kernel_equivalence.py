@@ -403,7 +403,8 @@ def test_a_run_records_the_state_of_every_step_and_repeats_a_finished_rovers_las
 
     sim = fresh()
     rec = sim.run(record=True, record_every=every, chunk=12)
-    stepped, rows = fresh(), [fresh().record()]
+    stepped = fresh()
+    rows = [stepped.record()]
     while np.any(stepped.status == RUNNING):
         for _ in range(every):
             stepped.step()

@@ -150,23 +150,6 @@ class LookaheadParams:
         )
 
 
-#: The rover-state fields a verdict is read from (plain arrays, read once per evaluation).
-_VERDICT_FIELDS = (
-    "steps",
-    "refined_steps",
-    "refined_extra",
-    "status",
-    "halt_reason",
-    "fail_xy",
-    "time",
-    "distance",
-    "max_roll",
-    "max_pitch",
-    "slip",
-    "steer_max",
-)
-
-
 @dataclass(frozen=True)
 class Verdict:
     """One candidate's outcome. ``steering_max`` (6,) the largest |steering angle| per wheel
@@ -285,7 +268,9 @@ def evaluate_candidates(
         sim.reset(start[0], start[1], start[2], goal=targets[idx])
         sim.set_command(speed=prm.speed)
         rec = sim.run(record=True, record_every=record_every, fields=("x", "y", "roll", "pitch"))
-        st = SimpleNamespace(**{name: np.asarray(sim.state[name]) for name in _VERDICT_FIELDS})
+        # The state's fields as plain arrays: a recarray attribute read costs ~5 us, per rover.
+        plain = sim.state.view(np.ndarray)
+        st = SimpleNamespace(**{name: plain[name] for name in plain.dtype.names})
         energy = sim.energy
         steps = int(st.steps.max(initial=0))
         rover_steps = int(st.steps.sum())
@@ -303,7 +288,7 @@ def evaluate_candidates(
             np.abs(rec["roll"]) / max(prm.max_roll, 1e-9), np.abs(rec["pitch"]) / max(prm.max_pitch, 1e-9)
         ).T
         A[:, 0] = 0.0  # at rest
-        c1 = np.asarray(sim.state.contact["point"])[:, 0, :2]  # wheel one's contact point
+        c1 = st.contact["point"][:, 0, :2]  # wheel one's contact point
         for b, k in enumerate(idx):
             status = int(st.status[b])
             # A limit crossed on the way counts even on the step that got there.
