@@ -25,6 +25,18 @@ def test_terrain_cloud_round_trip_is_exact():
         assert np.array_equal(back.height(x, y), t.height(x, y))
 
 
+def test_a_terrain_from_its_cloud_gives_the_kernels_arrays_of_the_same_types():
+    # numba compiles every kernel once per argument type, and a read-only array is another type
+    # than a writeable one: a planner or look-ahead node, whose terrain comes from the cloud,
+    # compiled the whole model again at its first evaluation after the warm-up had compiled it
+    # for loaded terrains (about two minutes at the first `make run` after an install).
+    import numba
+
+    loaded = load_terrain("hill_ahead")
+    received = cv.cloud_to_terrain(cv.terrain_to_cloud(loaded))
+    assert numba.typeof(received.arrays) == numba.typeof(loaded.arrays)
+
+
 def test_a_foreign_cloud_is_refused():
     msg = cv.terrain_to_cloud(load_terrain("flat"))
     msg.fields = msg.fields[:3]

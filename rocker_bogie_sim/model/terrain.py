@@ -377,9 +377,12 @@ class Terrain:
             soils = np.array(
                 [[s.mu, *(s.bekker if s.bekker is not None else (np.nan, 0.0, 0.0))] for s in self.soils]
             )
-            arr = TerrainArrays(
-                np.ascontiguousarray(self._plane_table()), grid, np.ascontiguousarray(self.soil_index), soils
-            )
+            # Read-only whatever the source: numba types a read-only array apart from a writeable
+            # one, and a terrain of the other kind (one built from a message) would compile every
+            # kernel again at its first use.
+            soil = np.array(self.soil_index, np.int8, order="C")
+            soil.setflags(write=False)
+            arr = TerrainArrays(np.ascontiguousarray(self._plane_table()), grid, soil, soils)
             object.__setattr__(self, "_arrays", arr)
         return arr
 
