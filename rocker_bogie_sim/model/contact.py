@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .jit import kernel
+from .jit import inline_kernel, kernel
 from .linalg import solve_in_place
 from .terrain import Terrain, gradient_at, height_at, plane_height, plane_nz, triangle_in
 
@@ -408,14 +408,25 @@ def _three_or_more_lobes(pen, r, k_e, travel, k_rim, sc, f_up, f_fw, pb, pf, lf)
     return up, fw, pb, pf, lf
 
 
+@inline_kernel
+def _secant_root(lo, hi, c_lo, c_hi):
+    """Where the clearance, linear from ``c_lo`` at ``lo`` to ``c_hi`` at ``hi`` (m), is zero (m);
+    ``hi`` when no clearance is known below (``c_hi - c_lo`` not > 0, NaN too)."""
+    if not c_hi - c_lo > 0.0:
+        return hi
+    return lo - c_lo * (hi - lo) / (c_hi - c_lo)
+
+
 @kernel
-def _radial_depth(ter, px, py, pz, ground, d0, d1, d2, pen, depth, clear, one_triangle):
+def _radial_depth(pl, x0, y0, inv_u, nx, ny, px, py, pz, ground, d0, d1, d2, pen, depth, clear):
     """The penetration ``pen`` (m) of the rim point (px, py, pz) over terrain of height
     ``ground`` (m) there, capped at its depth along the rim's radius: d is the unit vector
     towards the wheel centre, and the point moved in by ``depth`` = min(pen, r) is ``clear`` m
-    above the terrain (``wheel_contact_into`` calls this only then: a rim point moved in by its
-    depth that lands on or under the surface reads as on a plane). ``one_triangle``: the point
-    and the point moved in lie on the same terrain triangle, so the first secant is the root.
+    above the terrain (``wheel_contact_into`` calls this only then, and only where the point
+    and the point moved in lie on different terrain triangles: on one triangle the first
+    secant, ``_secant_root``, is the root). ``pl``, x0 .. ny: the terrain's plane table and
+    grid (``TerrainArrays``), passed apart: a call with the terrain tuple cost an atomic
+    reference count per array on entry and exit, a sixth of a look-ahead's time.
 
     The depth normal to the local triangle is right while a rim point is within a grid cell of
     the surface it entered; a point pushed deeper into a near-vertical face lies under the top
@@ -436,10 +447,9 @@ def _radial_depth(ter, px, py, pz, ground, d0, d1, d2, pen, depth, clear, one_tr
         if not c_hi - c_lo > 0.0:  # NaN: no clearance known below
             s = hi
             break
-        s = lo - c_lo * (hi - lo) / (c_hi - c_lo)
-        if one_triangle:  # the clearance is linear between the bounds
-            break
-        c = pz + s * d2 - height_at(ter, px + s * d0, py + s * d1)
+        s = _secant_root(lo, hi, c_lo, c_hi)
+        t, u, v = triangle_in(px + s * d0, py + s * d1, x0, y0, inv_u, nx, ny)  # height_at
+        c = pz + s * d2 - (plane_height(pl, t, u, v) if t >= 0 else np.nan)
         if c >= 0.0:
             hi, c_hi = s, c
             if side > 0:
@@ -502,8 +512,10 @@ def wheel_contact_into(ter, centre, heading, up, r, k_e, travel, k_rim, sc, con,
             t_in, u, v = triangle_in(px + depth * d0, py + depth * d1, x0, y0, inv_u, nx, ny)
             inner = plane_height(pl, t_in, u, v) if t_in >= 0 else np.nan  # height_at
             clear = pz + depth * d2 - inner
-            if clear > 0.0:
-                p = _radial_depth(ter, px, py, pz, ground, d0, d1, d2, p, depth, clear, t_in == t)
+            if clear > 0.0 and t_in == t:  # one triangle: the clearance is linear in between
+                p = min(p, _secant_root(0.0, depth, pz - ground, clear))
+            elif clear > 0.0:
+                p = _radial_depth(pl, x0, y0, inv_u, nx, ny, px, py, pz, ground, d0, d1, d2, p, depth, clear)
         if np.isnan(p):
             off = True
             p = -np.inf
@@ -566,12 +578,15 @@ def rim_scan_into(ter, centre, heading, up, r, beta, refine, out):
     half = beta[n - 1]
     off = False
     best_k, best_c = 0, np.inf
+    pl, g = ter.planes, ter.grid
+    x0, y0, inv_u, nx, ny = g[0], g[1], g[2], int(g[3]), int(g[4])
     for k in range(n):
         sb, cb = np.sin(beta[k]), np.cos(beta[k])
         px = centre[0] + r * (sb * heading[0] - cb * up[0])
         py = centre[1] + r * (sb * heading[1] - cb * up[1])
         pz = centre[2] + r * (sb * heading[2] - cb * up[2])
-        c = pz - height_at(ter, px, py)
+        t, u, v = triangle_in(px, py, x0, y0, inv_u, nx, ny)  # height_at
+        c = pz - (plane_height(pl, t, u, v) if t >= 0 else np.nan)
         if np.isnan(c):
             off = True
             c = np.inf
