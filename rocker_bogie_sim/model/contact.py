@@ -91,7 +91,6 @@ CONTACT_T = np.dtype(
 SCAN_T = np.dtype(
     [
         ("pen", "f8", (N_SCAN,)),
-        ("prom", "f8", (N_SCAN,)),
         ("ref", "f8", (N_SCAN,)),
         ("q", "f8", (N_SCAN,)),
         ("ang", "f8", (N_SCAN,)),
@@ -231,24 +230,28 @@ def rim_peaks(pen, r, sc):
         if pen[j] > pen[k1]:
             k1 = j
     q1, a1 = refine_peak(pen, k1, BETA, sag)
-    prom = sc.prom
+    # k2: the first sample of the largest prominence, found as the prominences are swept out
+    # from A: ahead of A the first of equals, behind it the last one met (the lowest index).
     valley = pen[k1]
+    k_ahead, best_ahead = k1, -np.inf
     for j in range(k1, n):
         valley = min(valley, pen[j])
         d = pen[j] - valley
         pm = pen[j] if pen[j] <= d else d
-        prom[j] = pm if np.isfinite(pm) else -np.inf
+        pm = pm if np.isfinite(pm) else -np.inf
+        if pm > best_ahead:
+            k_ahead, best_ahead = j, pm
     valley = pen[k1]
+    k_behind, best_behind = k1, -np.inf
     for j in range(k1, -1, -1):
         valley = min(valley, pen[j])
         d = pen[j] - valley
         pm = pen[j] if pen[j] <= d else d
-        prom[j] = pm if np.isfinite(pm) else -np.inf
-    k2 = 0
-    for j in range(1, n):
-        if prom[j] > prom[k2]:
-            k2 = j
-    has_b = prom[k2] > 0.0
+        pm = pm if np.isfinite(pm) else -np.inf
+        if pm >= best_behind:
+            k_behind, best_behind = j, pm
+    k2, best = (k_behind, best_behind) if best_behind >= best_ahead else (k_ahead, best_ahead)
+    has_b = best > 0.0
     lo, hi = min(k1, k2), max(k1, k2)
     kv = lo
     for j in range(lo + 1, hi + 1):

@@ -192,18 +192,21 @@ def _add_link(total, mass, cg_local, inertia_cg, angle, ox, oy, oz):
     by ``angle`` (rad, about +y) with its pivot at (ox, oy, oz) to ``total`` (3, 3), about the
     origin: the rotated centroidal inertia plus the parallel-axis term (Eq. B.9-B.15)."""
     c, s = np.cos(angle), np.sin(angle)
-    R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-    cg = np.array(
-        [ox + c * cg_local[0] + s * cg_local[2], oy + cg_local[1], oz - s * cg_local[0] + c * cg_local[2]]
-    )
+    # tuples, not arrays: a step calls this five times, and arrays were heap allocations
+    R = ((c, 0.0, s), (0.0, 1.0, 0.0), (-s, 0.0, c))
+    cg = (ox + c * cg_local[0] + s * cg_local[2], oy + cg_local[1], oz - s * cg_local[0] + c * cg_local[2])
     dd = cg[0] * cg[0] + cg[1] * cg[1] + cg[2] * cg[2]
     for i in range(3):
         for j in range(3):
             rot = 0.0
             for k in range(3):
                 for m in range(3):
-                    rot += R[i, k] * inertia_cg[k, m] * R[j, m]
+                    rot += R[i][k] * inertia_cg[k, m] * R[j][m]
             total[i, j] += rot + mass * ((dd if i == j else 0.0) - cg[i] * cg[j])
+
+
+#: The body's centroid in its own frame (m).
+_ORIGIN = np.zeros(3)
 
 
 @kernel
@@ -221,8 +224,7 @@ def vehicle_inertia(mr, d1, half_track, pitch, rl, rr, bl, br, out):
         _add_link(
             out, mr.bogie_mass, mr.bogie_cg, mr.bogie_I, b_abs, np.cos(r_abs) * d1, y, -np.sin(r_abs) * d1
         )
-    zero = np.zeros(3)
-    _add_link(out, mr.body_mass, zero, mr.body_I, pitch, 0.0, 0.0, 0.0)
+    _add_link(out, mr.body_mass, _ORIGIN, mr.body_I, pitch, 0.0, 0.0, 0.0)
 
 
 @kernel

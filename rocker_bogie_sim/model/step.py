@@ -341,6 +341,12 @@ def _contact_xy(kin, con, xy):
 
 
 @kernel
+def _first_on(magnitude, a, b, c):
+    """The first of wheels a, b, c in contact (a force > 0), else c."""
+    return a if magnitude[a] > 0.0 else (b if magnitude[b] > 0.0 else c)
+
+
+@kernel
 def stability_margin_of(m, kin, con):
     """Distance (m) from the vehicle's centre of gravity, projected along gravity, to the nearest
     edge of its support polygon; negative when outside, i.e. tipping over.
@@ -349,19 +355,20 @@ def stability_margin_of(m, kin, con):
     wheel, or the middle one when the front is lifted, and the rear wheel, or the middle one),
     in the horizontal plane. A side with no tire in contact gives -1."""
     cg = centre_of_gravity(m.mass, kin.position, kin.bogie_cgs, kin.rocker_cgs)
-    on = np.empty(6, np.bool_)
-    for w in range(6):
-        on[w] = con.magnitude[w] > 0.0
-    if not (on[0] or on[1] or on[2]) or not (on[3] or on[4] or on[5]):
+    mag = con.magnitude
+    left_on = mag[0] > 0.0 or mag[1] > 0.0 or mag[2] > 0.0
+    right_on = mag[3] > 0.0 or mag[4] > 0.0 or mag[5] > 0.0
+    if not left_on or not right_on:
         return -1.0
-    poly = np.empty((4, 2))
-    for k, (a, b, c) in enumerate(((0, 1, 2), (2, 1, 0), (5, 4, 3), (3, 4, 5))):  # fl, rl, rr, fr
-        w = a if on[a] else (b if on[b] else c)
-        poly[k, 0], poly[k, 1] = con.point[w, 0], con.point[w, 1]
+    # the corners fl, rl, rr, fr (tuples: this runs every step, and arrays were heap allocations)
+    fl, rl = _first_on(mag, 0, 1, 2), _first_on(mag, 2, 1, 0)
+    rr, fr = _first_on(mag, 5, 4, 3), _first_on(mag, 3, 4, 5)
+    px = (con.point[fl, 0], con.point[rl, 0], con.point[rr, 0], con.point[fr, 0])
+    py = (con.point[fl, 1], con.point[rl, 1], con.point[rr, 1], con.point[fr, 1])
     margin = np.inf
     for k in range(4):
-        a0, a1 = poly[k, 0], poly[k, 1]
-        b0, b1 = poly[(k + 1) % 4, 0], poly[(k + 1) % 4, 1]
+        a0, a1 = px[k], py[k]
+        b0, b1 = px[(k + 1) % 4], py[(k + 1) % 4]
         e0, e1 = b0 - a0, b1 - a1
         ln = max(np.sqrt(e0 * e0 + e1 * e1), 1e-9)
         margin = min(margin, (e0 * (cg[1] - a1) - e1 * (cg[0] - a0)) / ln)
