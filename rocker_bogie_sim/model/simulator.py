@@ -51,7 +51,6 @@ from .step import (
     Mode,
     margins_of,
     records_of,
-    reset_parallel,
     reset_serial,
     step_parallel,
     step_serial,
@@ -201,7 +200,21 @@ class Simulator:
         st.time_limit = np.inf
         if goal is not None:
             self.set_destination(goal)
-        self._call(reset_parallel, reset_serial, x, y, yaw)
+        if self.parallel:  # one rover per task, as ``_run_shared``
+            ter, state, work = self.terrain.arrays, self._state, self._work
+            self._shared(
+                lambda b: reset_serial(
+                    self._models,
+                    ter,
+                    state[b : b + 1],
+                    work[b : b + 1],
+                    x[b : b + 1],
+                    y[b : b + 1],
+                    yaw[b : b + 1],
+                )
+            )
+        else:
+            reset_serial(self._models, self.terrain.arrays, self._state, self._work, x, y, yaw)
         self._ready = True
         self._kin_cache = None
         return self.status.copy()
@@ -237,6 +250,12 @@ class Simulator:
             if rows:
                 buf[:, b] = sub[:, 0]
 
+        self._shared(one)
+
+    def _shared(self, one) -> None:
+        """``one(b)`` for every rover b on ``threads`` threads, each taking the next rover when
+        done (the kernels release the GIL). A thread pool, not numba's: ``prange``'s OpenMP
+        workers spin for a while after a parallel loop, on the cores these threads then need."""
         with ThreadPoolExecutor(max_workers=self.threads) as pool:
             for f in [pool.submit(one, b) for b in range(self.B)]:
                 f.result()
