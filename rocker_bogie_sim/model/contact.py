@@ -52,6 +52,7 @@ __all__ = [
     "bekker",
     "effective_stiffness_of",
     "rim_scan_into",
+    "sin_cos_of",
     "refine_peaks",
 ]
 
@@ -568,7 +569,7 @@ def contact_forces_into(ter, m, kin, k_e, sc, con):
 
 
 @kernel
-def rim_scan_into(ter, centre, heading, up, r, beta, refine, out):
+def rim_scan_into(ter, centre, heading, up, r, beta, sin_cos, refine, out):
     """The rim point of one tire that lies lowest against the terrain (Eq. 2.10's Delta Y_max):
     ``out`` = (clearance m, negative = penetration; beta rad; x, y, z of the point; off_map),
     clearance NaN when part of the rim lies off the map.
@@ -576,7 +577,8 @@ def rim_scan_into(ter, centre, heading, up, r, beta, refine, out):
     The thesis scans the lower half in 15 steps of pi/15. Here the rim is sampled at ``beta``
     (every degree) and the best sample refined by ``refine`` golden-section steps within one
     sample either side, so a contact on a crease of the triangulated terrain (where the
-    clearance has a kink a parabola would miss) is found to micrometres or better."""
+    clearance has a kink a parabola would miss) is found to micrometres or better.
+    ``sin_cos`` (k, 2): sin and cos of ``beta`` (``sin_cos_of``), computed once per table."""
     n = beta.shape[0]
     half = beta[n - 1]
     off = False
@@ -584,7 +586,7 @@ def rim_scan_into(ter, centre, heading, up, r, beta, refine, out):
     pl, g = ter.planes, ter.grid
     x0, y0, inv_u, nx, ny = g[0], g[1], g[2], int(g[3]), int(g[4])
     for k in range(n):
-        sb, cb = np.sin(beta[k]), np.cos(beta[k])
+        sb, cb = sin_cos[k, 0], sin_cos[k, 1]
         px = centre[0] + r * (sb * heading[0] - cb * up[0])
         py = centre[1] + r * (sb * heading[1] - cb * up[1])
         pz = centre[2] + r * (sb * heading[2] - cb * up[2])
@@ -789,9 +791,19 @@ class ContactScan:
 
 
 @kernel
+def sin_cos_of(beta):
+    """(k, 2): sin and cos of the angles ``beta`` (k,) rad, for ``rim_scan_into``."""
+    out = np.empty((beta.shape[0], 2))
+    for k in range(beta.shape[0]):
+        out[k, 0], out[k, 1] = np.sin(beta[k]), np.cos(beta[k])
+    return out
+
+
+@kernel
 def _scan_batch(ter, centres, headings, ups, r, beta, refine, out, normals):
+    sin_cos = sin_cos_of(beta)
     for k in range(centres.shape[0]):
-        rim_scan_into(ter, centres[k], headings[k], ups[k], r, beta, refine, out[k])
+        rim_scan_into(ter, centres[k], headings[k], ups[k], r, beta, sin_cos, refine, out[k])
         gx, gy = gradient_at(ter, out[k, 2], out[k, 3])
         nrm = np.sqrt(gx * gx + gy * gy + 1.0)
         normals[k, 0], normals[k, 1], normals[k, 2] = -gx / nrm, -gy / nrm, 1.0 / nrm

@@ -7,6 +7,7 @@ Python view.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,6 +58,8 @@ PLACE_OK, PLACE_OFF_MAP, PLACE_NO_CONVERGENCE, PLACE_STOP = range(4)
 _REASONS = ("", "off_map", "no_convergence", "stop")
 #: The placement scan: every degree over the lower half of the rim.
 PLACE_BETA = np.linspace(-np.pi / 2, np.pi / 2, int(np.ceil(np.pi / np.radians(1.0))) + 1)
+#: sin and cos of PLACE_BETA (``contact.sin_cos_of``; libm's, as the kernels' own).
+PLACE_SIN_COS = np.array([[math.sin(b), math.cos(b)] for b in PLACE_BETA])
 
 #: A placement's scratch and result: the configuration ``q``, its kinematics, per wheel the scan
 #: (clearance m, contact angle rad, contact point x, y, z m, off map) and the terrain normal.
@@ -112,7 +115,9 @@ def _scan_all(m, ter, q, kin, scan, normal):
     off = False
     worst = 0.0
     for w in range(6):
-        rim_scan_into(ter, kin.centres[w], kin.heading[w], kin.up[w], m.r, PLACE_BETA, 30, scan[w])
+        rim_scan_into(
+            ter, kin.centres[w], kin.heading[w], kin.up[w], m.r, PLACE_BETA, PLACE_SIN_COS, 30, scan[w]
+        )
         gx, gy = gradient_at(ter, scan[w, 2], scan[w, 3])
         nrm = np.sqrt(gx * gx + gy * gy + 1.0)
         normal[w, 0], normal[w, 1], normal[w, 2] = -gx / nrm, -gy / nrm, 1.0 / nrm
