@@ -53,9 +53,27 @@ def test_candidates_at_once_equal_one_at_a_time(tipping):
         LookaheadParams(max_roll=1.6, max_pitch=1.6, allow_side_lift=True, allow_interference=True),
     )
     a, b = res.verdicts[1], single.verdicts[0]
-    assert a.reason == b.reason
-    assert a.time == pytest.approx(b.time, abs=1e-9)
-    assert np.allclose(a.path, b.path, atol=1e-7)
+    assert (a.reason, a.time, a.energy) == (b.reason, b.time, b.energy)
+    assert np.array_equal(a.path, b.path)
+
+
+def test_a_candidate_gets_the_verdict_alone_that_it_gets_among_others():
+    # Candidates are judged on the map cropped to their window, which depends on the others.
+    # On mars_random from (7, 6.5, 2.5) at 0.2 s steps candidate 2 of 64 is marginal: on a
+    # window whose origin was shifted (positions in a cell off in the last bit) it was ok
+    # judged alone (31.0 s) and stalled among the 64 (25.1 s). Crops keep the map's lattice.
+    terrain = load_terrain("mars_random")
+    heading = 2.5 + np.radians(np.linspace(-60.0, 60.0, 64))
+    targets = np.stack([7.0 + 2.0 * np.cos(heading), 6.5 + 2.0 * np.sin(heading)], -1)
+    coarse = ControllerParams(dt=0.2)
+    fan = evaluate_candidates(ROCKY, terrain, (7.0, 6.5, 2.5), targets, controller=coarse, threads=2)
+    for k in (2, 24, 50):
+        one = evaluate_candidates(
+            ROCKY, terrain, (7.0, 6.5, 2.5), targets[k : k + 1], controller=coarse, threads=1
+        ).verdicts[0]
+        a = fan.verdicts[k]
+        assert (a.reason, a.time, a.energy) == (one.reason, one.time, one.energy), k
+        assert np.array_equal(a.path, one.path), k
 
 
 def test_limits_reject_with_their_own_reason():

@@ -319,3 +319,24 @@ def test_height_maps_from_npy_csv_png(tmp_path):
         height_map_from_file(tmp_path / "h.txt", 0.1)
     with pytest.raises(TerrainError, match="no such file"):
         height_map_from_file(tmp_path / "missing.npy", 0.1)
+
+
+def test_a_crop_reads_bit_for_bit_as_the_map_it_was_cut_from():
+    # The look-ahead judges its candidates on the map cropped to their window: a point must
+    # fall in the same cell at the same place in it whatever the window, or a marginal run
+    # parts from the map's over the last bit of a shifted origin.
+    terrain = load_terrain("mars_random")
+    part = terrain.crop(4.03, 8.31, 4.67, 9.52)
+    inner = part.crop(5.0, 7.0, 5.5, 8.0)
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(5.0, 7.0, 2000), rng.uniform(5.5, 8.0, 2000)
+    for t in (part, inner):
+        assert np.array_equal(t.height(x, y), terrain.height(x, y))
+        assert np.array_equal(t.height_and_slope(x, y)[1], terrain.height_and_slope(x, y)[1])
+        assert np.array_equal(t.normal(x, y), terrain.normal(x, y))
+        assert np.array_equal(t.soil_at(x, y), terrain.soil_at(x, y))
+    # the window's edge nodes keep the map's normals too (not one-sided differences)
+    x0, x1, y0, y1 = part.bounds
+    ex, ey = np.full(50, x0 + 1e-3), np.linspace(y0 + 1e-3, y1 - 1e-3, 50)
+    assert np.array_equal(part.height_and_slope(ex, ey)[1], terrain.height_and_slope(ex, ey)[1])
+    assert not np.any(np.isnan(part.height(x0, ey))) and np.all(np.isnan(part.height(x0 - 0.01, ey)))

@@ -422,13 +422,13 @@ def _secant_root(lo, hi, c_lo, c_hi):
 
 
 @kernel
-def _radial_depth(pl, x0, y0, inv_u, nx, ny, px, py, pz, ground, d0, d1, d2, pen, depth, clear):
+def _radial_depth(pl, x0, y0, inv_u, nx, ny, i0, j0, px, py, pz, ground, d0, d1, d2, pen, depth, clear):
     """The penetration ``pen`` (m) of the rim point (px, py, pz) over terrain of height
     ``ground`` (m) there, capped at its depth along the rim's radius: d is the unit vector
     towards the wheel centre, and the point moved in by ``depth`` = min(pen, r) is ``clear`` m
     above the terrain (``wheel_contact_into`` calls this only then, and only where the point
     and the point moved in lie on different terrain triangles: on one triangle the first
-    secant, ``_secant_root``, is the root). ``pl``, x0 .. ny: the terrain's plane table and
+    secant, ``_secant_root``, is the root). ``pl``, x0 .. j0: the terrain's plane table and
     grid (``TerrainArrays``), passed apart: a call with the terrain tuple cost an atomic
     reference count per array on entry and exit, a sixth of a look-ahead's time.
 
@@ -452,7 +452,7 @@ def _radial_depth(pl, x0, y0, inv_u, nx, ny, px, py, pz, ground, d0, d1, d2, pen
             s = hi
             break
         s = _secant_root(lo, hi, c_lo, c_hi)
-        t, u, v = triangle_in(px + s * d0, py + s * d1, x0, y0, inv_u, nx, ny)  # height_at
+        t, u, v = triangle_in(px + s * d0, py + s * d1, x0, y0, inv_u, nx, ny, i0, j0)  # height_at
         c = pz + s * d2 - (plane_height(pl, t, u, v) if t >= 0 else np.nan)
         if c >= 0.0:
             hi, c_hi = s, c
@@ -496,13 +496,13 @@ def wheel_contact_into(ter, centre, heading, up, r, k_e, travel, k_rim, sc, con,
     off = False
     c0, c1, c2 = centre[0], centre[1], centre[2]
     pl, g = ter.planes, ter.grid
-    x0, y0, inv_u, nx, ny = g[0], g[1], g[2], int(g[3]), int(g[4])
+    x0, y0, inv_u, nx, ny, i0, j0 = g[0], g[1], g[2], int(g[3]), int(g[4]), g[6], g[7]
     for k in range(N_SCAN):
         sb, cb = SIN_BETA[k], COS_BETA[k]
         px = centre[0] + r * (sb * heading[0] - cb * up[0])
         py = centre[1] + r * (sb * heading[1] - cb * up[1])
         pz = centre[2] + r * (sb * heading[2] - cb * up[2])
-        t, u, v = triangle_in(px, py, x0, y0, inv_u, nx, ny)  # height_and_nz
+        t, u, v = triangle_in(px, py, x0, y0, inv_u, nx, ny, i0, j0)  # height_and_nz
         if t < 0:
             ground = p = np.nan
         else:
@@ -513,13 +513,15 @@ def wheel_contact_into(ter, centre, heading, up, r, k_e, travel, k_rim, sc, con,
             nrm = max(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2), 1e-12)
             d0, d1, d2 = d0 / nrm, d1 / nrm, d2 / nrm
             depth = min(p, r)
-            t_in, u, v = triangle_in(px + depth * d0, py + depth * d1, x0, y0, inv_u, nx, ny)
+            t_in, u, v = triangle_in(px + depth * d0, py + depth * d1, x0, y0, inv_u, nx, ny, i0, j0)
             inner = plane_height(pl, t_in, u, v) if t_in >= 0 else np.nan  # height_at
             clear = pz + depth * d2 - inner
             if clear > 0.0 and t_in == t:  # one triangle: the clearance is linear in between
                 p = min(p, _secant_root(0.0, depth, pz - ground, clear))
             elif clear > 0.0:
-                p = _radial_depth(pl, x0, y0, inv_u, nx, ny, px, py, pz, ground, d0, d1, d2, p, depth, clear)
+                p = _radial_depth(
+                    pl, x0, y0, inv_u, nx, ny, i0, j0, px, py, pz, ground, d0, d1, d2, p, depth, clear
+                )
         if np.isnan(p):
             off = True
             p = -np.inf
@@ -584,13 +586,13 @@ def rim_scan_into(ter, centre, heading, up, r, beta, sin_cos, refine, out):
     off = False
     best_k, best_c = 0, np.inf
     pl, g = ter.planes, ter.grid
-    x0, y0, inv_u, nx, ny = g[0], g[1], g[2], int(g[3]), int(g[4])
+    x0, y0, inv_u, nx, ny, i0, j0 = g[0], g[1], g[2], int(g[3]), int(g[4]), g[6], g[7]
     for k in range(n):
         sb, cb = sin_cos[k, 0], sin_cos[k, 1]
         px = centre[0] + r * (sb * heading[0] - cb * up[0])
         py = centre[1] + r * (sb * heading[1] - cb * up[1])
         pz = centre[2] + r * (sb * heading[2] - cb * up[2])
-        t, u, v = triangle_in(px, py, x0, y0, inv_u, nx, ny)  # height_at
+        t, u, v = triangle_in(px, py, x0, y0, inv_u, nx, ny, i0, j0)  # height_at
         c = pz - (plane_height(pl, t, u, v) if t >= 0 else np.nan)
         if np.isnan(c):
             off = True

@@ -129,7 +129,10 @@ class TerrainArrays(NamedTuple):
     """A terrain as the kernels take it (``Terrain.arrays``).
 
     planes: (2 (nx-1)(ny-1), 6) per triangle, z and n_z at the cell origin and their change per
-    unit u and v (``Terrain._plane_table``); grid: [x0, y0, 1/U, nx, ny, U] (m, 1/m, nodes, m);
+    unit u and v (``Terrain._plane_table``); grid: [x0, y0, 1/U, nx, ny, U, i0, j0] (m, 1/m,
+    nodes, m, nodes): (x0, y0) the origin of the map this one was cropped from (``Terrain.crop``;
+    its own otherwise) and (i0, j0) the index there of this one's node (0, 0), so that a point's
+    cell and position in it come out bit for bit as on the whole map;
     soil: (nx, ny) int8 soil class per node; soils: (k, 4) per class mu, Bekker n, k_c, k_phi
     (lb, in; n NaN for rigid soil).
     """
@@ -141,11 +144,12 @@ class TerrainArrays(NamedTuple):
 
 
 @inline_kernel
-def triangle_in(x, y, x0, y0, inv_u, nx, ny):
+def triangle_in(x, y, x0, y0, inv_u, nx, ny, i0, j0):
     """``triangle_at`` with the grid's values passed unpacked (``TerrainArrays.grid``: x0, y0
-    m, inv_u 1/m, nx, ny nodes), for a loop over many points of one terrain."""
-    fx = (x - x0) * inv_u
-    fy = (y - y0) * inv_u
+    m, inv_u 1/m, nx, ny, i0, j0 nodes), for a loop over many points of one terrain. (Taking
+    the whole number i0 from the position on the whole map is exact.)"""
+    fx = (x - x0) * inv_u - i0
+    fy = (y - y0) * inv_u - j0
     if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1):
         return -1, 0.0, 0.0
     i = int(min(fx, nx - 1.000001))
@@ -161,7 +165,7 @@ def triangle_at(ter, x, y):
     Cell (i, j) is split along its (i, j)-(i+1, j+1) diagonal; u, v are the position in the
     cell in units of U; the lower triangle (u >= v) comes first."""
     g = ter.grid
-    return triangle_in(x, y, g[0], g[1], g[2], int(g[3]), int(g[4]))
+    return triangle_in(x, y, g[0], g[1], g[2], int(g[3]), int(g[4]), g[6], g[7])
 
 
 @inline_kernel
@@ -214,8 +218,8 @@ def soil_index_at(ter, x, y):
     """Soil class of the nearest node (Sec. 2.1), -1 off the map."""
     g = ter.grid
     nx, ny = int(g[3]), int(g[4])
-    fx = (x - g[0]) / g[5]
-    fy = (y - g[1]) / g[5]
+    fx = (x - g[0]) / g[5] - g[6]
+    fy = (y - g[1]) / g[5] - g[7]
     if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1):
         return -1
     return int(ter.soil[int(np.rint(fx)), int(np.rint(fy))])
@@ -352,8 +356,7 @@ class Terrain:
         table = self.__dict__.get("_planes")
         if table is None:
             h = self.heights
-            gx, gy = (_minmod_slope(h, self.resolution, ax) for ax in (0, 1))
-            node_nz = 1.0 / np.sqrt(1.0 + gx * gx + gy * gy)
+            node_nz = self._node_nz()
             nx, ny = h.shape
             out = np.empty((nx - 1, ny - 1, 2, 6))  # cell, lower/upper, (z, dz/du, dz/dv, n_z, ...)
             for c, f in ((0, h), (3, node_nz)):
@@ -367,13 +370,29 @@ class Terrain:
             object.__setattr__(self, "_planes", table)
         return table
 
+    def _node_nz(self) -> np.ndarray:
+        """n_z at every node (``_plane_table``); a crop has its map's, edge nodes too."""
+        nz = self.__dict__.get("_nz")
+        if nz is None:
+            gx, gy = (_minmod_slope(self.heights, self.resolution, ax) for ax in (0, 1))
+            nz = 1.0 / np.sqrt(1.0 + gx * gx + gy * gy)
+            object.__setattr__(self, "_nz", nz)
+        return nz
+
+    @property
+    def lattice(self) -> tuple[float, float, int, int]:
+        """(x0, y0, i0, j0): the origin (m) of the map this one was cropped from (``crop``; its
+        own if it was not) and the index there of this one's node (0, 0)."""
+        return self.__dict__.get("_lattice", (self.origin[0], self.origin[1], 0, 0))
+
     @property
     def arrays(self) -> "TerrainArrays":
         """The terrain as the compiled kernels take it (built once)."""
         arr = self.__dict__.get("_arrays")
         if arr is None:
             nx, ny = self.shape
-            grid = np.array([self.origin[0], self.origin[1], 1.0 / self.resolution, nx, ny, self.resolution])
+            x0, y0, i0, j0 = self.lattice
+            grid = np.array([x0, y0, 1.0 / self.resolution, nx, ny, self.resolution, i0, j0])
             soils = np.array(
                 [[s.mu, *(s.bekker if s.bekker is not None else (np.nan, 0.0, 0.0))] for s in self.soils]
             )
@@ -439,8 +458,11 @@ class Terrain:
 
     def crop(self, x_min: float, x_max: float, y_min: float, y_max: float) -> "Terrain":
         """The part of the map within [x_min, x_max] x [y_min, y_max] m (widened to whole
-        cells, clipped to the map): what a rover sees within its horizon. The same nodes, so
-        heights inside the window are unchanged."""
+        cells, clipped to the map): what a rover sees within its horizon. The same nodes and
+        node normals, located on the map's own lattice (``lattice``), so that everything inside
+        the window reads bit for bit as on the whole map and a run in the window is the run on
+        the map until it leaves the window. (With a shifted origin a point's position in its
+        cell differs in the last bit, and a marginal run parts from the map's over it.)"""
         x0, y0 = self.origin
         nx, ny = self.shape
         U = self.resolution
@@ -448,7 +470,7 @@ class Terrain:
         i1 = int(np.clip(np.ceil((x_max - x0) / U - 1e-9), i0 + 1, nx - 1))
         j0 = int(np.clip(np.floor((y_min - y0) / U + 1e-9), 0, ny - 2))
         j1 = int(np.clip(np.ceil((y_max - y0) / U - 1e-9), j0 + 1, ny - 1))
-        return Terrain(
+        part = Terrain(
             self.heights[i0 : i1 + 1, j0 : j1 + 1],
             U,
             (x0 + i0 * U, y0 + j0 * U),
@@ -457,6 +479,10 @@ class Terrain:
             self.name,
             self.scenario,
         )
+        lx, ly, li, lj = self.lattice
+        object.__setattr__(part, "_lattice", (lx, ly, li + i0, lj + j0))
+        object.__setattr__(part, "_nz", self._node_nz()[i0 : i1 + 1, j0 : j1 + 1])
+        return part
 
     def soil_name(self, index: int) -> str:
         return "off_map" if index < 0 else self.soils[int(index)].name
