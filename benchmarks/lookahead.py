@@ -1,7 +1,7 @@
 """Look-ahead speed and the agreement of coarse time steps with fine ones. Prints one JSON object.
 
     python benchmarks/lookahead.py [--steps 0.05 0.1 0.2 0.4] [--rest-stall-time 1.0]
-        [--stall-rests 3] [--refine-step 0.05] [--refine-force 1.0] [--joint-tolerance 0.1]
+        [--stall-rests 2] [--refine-step 0.05] [--refine-force 1.0] [--joint-tolerance 0.1]
         [--candidates 64] [--threads 2] [--repeats 3] [--quick]
 
 For every start pose of the set (mars_random at five poses, hill_ahead at three, the six

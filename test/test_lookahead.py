@@ -187,10 +187,10 @@ def test_a_rover_rocking_against_a_rock_is_stalled_after_stall_rests_stops():
     # On mars_random from (7, 6.5) heading 2.5 rad, the candidate 2 m away at 2.5 - 12.4 deg:
     # the rover meets a rock it cannot climb at about (6.79, 6.72) and rocks against it, pushing
     # up, rolling back (to 10 cm/s) and pushing again, never at rest for rest_stall_time. After
-    # three such stops without progress it is stalled at the same rock, about 8 s sooner than
-    # by the controller's stall_time (measured: 8.5 s against 17.0 s). The rocking is that of
-    # rovers settled to the controller's 0.01 N m; at the look-ahead's coarser 0.1 N m this
-    # rover rocks less and the saving is smaller (measured: 7.7 s against 10.2 s).
+    # two such stops without progress (the default) it is stalled at the same rock, about 9 s
+    # sooner than by the controller's stall_time (measured: 8.2 s against 17.1 s). The rocking
+    # is that of rovers settled to the controller's 0.01 N m; at the look-ahead's coarser
+    # 0.1 N m this rover rocks less and the saving is smaller (measured: 7.5 s against 10.9 s).
     terrain = load_terrain("mars_random")
     heading = 2.5 + np.radians(np.linspace(-60.0, 60.0, 64)[24])
     target = [[7.0 + 2.0 * np.cos(heading), 6.5 + 2.0 * np.sin(heading)]]
@@ -198,7 +198,7 @@ def test_a_rover_rocking_against_a_rock_is_stalled_after_stall_rests_stops():
         evaluate_candidates(
             ROCKY, terrain, (7.0, 6.5, 2.5), target, LookaheadParams(stall_rests=n, joint_tolerance=0.01)
         ).verdicts[0]
-        for n in (3.0, 0.0)
+        for n in (LookaheadParams().stall_rests, 0.0)
     )
     assert soon.reason == late.reason == "stalled"
     assert soon.time < late.time - 5.0

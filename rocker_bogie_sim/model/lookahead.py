@@ -124,7 +124,7 @@ class LookaheadParams:
     max_slip: float = 0.25
     speed: float = 0.05
     rest_stall_time: float = 1.0
-    stall_rests: float = 3.0
+    stall_rests: float = 2.0
     refine_step: float = 0.05
     refine_force: float = 1.0
     joint_tolerance: float = 0.1

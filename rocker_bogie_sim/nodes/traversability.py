@@ -95,7 +95,7 @@ PARAMS = {
         (0.0, 100.0),
     ),
     "stall_rests": Param(
-        3,
+        2,
         "stopped by the traction limit this many times without progress: stalled (0 = off)",
         (0, 1000000),
     ),
