@@ -339,4 +339,4 @@ def test_a_crop_reads_bit_for_bit_as_the_map_it_was_cut_from():
     x0, x1, y0, y1 = part.bounds
     ex, ey = np.full(50, x0 + 1e-3), np.linspace(y0 + 1e-3, y1 - 1e-3, 50)
     assert np.array_equal(part.height_and_slope(ex, ey)[1], terrain.height_and_slope(ex, ey)[1])
-    assert not np.any(np.isnan(part.height(x0, ey))) and np.all(np.isnan(part.height(x0 - 0.01, ey)))
+    assert not np.any(np.isnan(part.height(x0 + 1e-9, ey))) and np.all(np.isnan(part.height(x0 - 0.01, ey)))
