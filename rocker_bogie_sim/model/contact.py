@@ -15,6 +15,7 @@ The functions at the end are the batched Python view (any leading shape) of the 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -22,7 +23,7 @@ import numpy as np
 
 from .jit import inline_kernel, kernel
 from .linalg import solve_in_place
-from .terrain import Terrain, gradient_at, height_at, plane_height, plane_nz, triangle_in
+from .terrain import Terrain, gradient_at, grid_values, height_at, plane_height, plane_nz, triangle_in
 
 if TYPE_CHECKING:  # pragma: no cover
     from .kinematics import Kinematics
@@ -52,7 +53,7 @@ __all__ = [
     "bekker",
     "effective_stiffness_of",
     "rim_scan_into",
-    "sin_cos_of",
+    "sin_cos_table",
     "refine_peaks",
 ]
 
@@ -495,8 +496,8 @@ def wheel_contact_into(ter, centre, heading, up, r, k_e, travel, k_rim, sc, con,
     pen = sc.pen
     off = False
     c0, c1, c2 = centre[0], centre[1], centre[2]
-    pl, g = ter.planes, ter.grid
-    x0, y0, inv_u, nx, ny, i0, j0 = g[0], g[1], g[2], int(g[3]), int(g[4]), g[6], g[7]
+    pl = ter.planes
+    x0, y0, inv_u, nx, ny, i0, j0 = grid_values(ter.grid)
     for k in range(N_SCAN):
         sb, cb = SIN_BETA[k], COS_BETA[k]
         px = centre[0] + r * (sb * heading[0] - cb * up[0])
@@ -580,13 +581,13 @@ def rim_scan_into(ter, centre, heading, up, r, beta, sin_cos, refine, out):
     (every degree) and the best sample refined by ``refine`` golden-section steps within one
     sample either side, so a contact on a crease of the triangulated terrain (where the
     clearance has a kink a parabola would miss) is found to micrometres or better.
-    ``sin_cos`` (k, 2): sin and cos of ``beta`` (``sin_cos_of``), computed once per table."""
+    ``sin_cos`` (k, 2): sin and cos of ``beta`` (``sin_cos_table``), computed once per table."""
     n = beta.shape[0]
     half = beta[n - 1]
     off = False
     best_k, best_c = 0, np.inf
-    pl, g = ter.planes, ter.grid
-    x0, y0, inv_u, nx, ny, i0, j0 = g[0], g[1], g[2], int(g[3]), int(g[4]), g[6], g[7]
+    pl = ter.planes
+    x0, y0, inv_u, nx, ny, i0, j0 = grid_values(ter.grid)
     for k in range(n):
         sb, cb = sin_cos[k, 0], sin_cos[k, 1]
         px = centre[0] + r * (sb * heading[0] - cb * up[0])
@@ -792,18 +793,14 @@ class ContactScan:
     off_map: np.ndarray  # bool: part of the scanned rim lies off the map
 
 
-@kernel
-def sin_cos_of(beta):
-    """(k, 2): sin and cos of the angles ``beta`` (k,) rad, for ``rim_scan_into``."""
-    out = np.empty((beta.shape[0], 2))
-    for k in range(beta.shape[0]):
-        out[k, 0], out[k, 1] = np.sin(beta[k]), np.cos(beta[k])
-    return out
+def sin_cos_table(beta) -> np.ndarray:
+    """(k, 2): sin and cos of the angles ``beta`` (k,) rad for ``rim_scan_into``, libm's (the
+    functions the kernels call)."""
+    return np.array([[math.sin(b), math.cos(b)] for b in np.asarray(beta, float)]).reshape(-1, 2)
 
 
 @kernel
-def _scan_batch(ter, centres, headings, ups, r, beta, refine, out, normals):
-    sin_cos = sin_cos_of(beta)
+def _scan_batch(ter, centres, headings, ups, r, beta, sin_cos, refine, out, normals):
     for k in range(centres.shape[0]):
         rim_scan_into(ter, centres[k], headings[k], ups[k], r, beta, sin_cos, refine, out[k])
         gx, gy = gradient_at(ter, out[k, 2], out[k, 3])
@@ -833,7 +830,7 @@ def scan_contacts(
     ]
     out = np.empty((flat[0].shape[0], 6))
     normals = np.empty((flat[0].shape[0], 3))
-    _scan_batch(terrain.arrays, *flat, float(r), beta, int(refine), out, normals)
+    _scan_batch(terrain.arrays, *flat, float(r), beta, sin_cos_table(beta), int(refine), out, normals)
     return ContactScan(
         out[:, 0].reshape(shape),
         out[:, 1].reshape(shape),

@@ -7,13 +7,12 @@ Python view.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import ParameterError, PlacementError
-from .contact import ContactScan, rim_scan_into
+from .contact import ContactScan, rim_scan_into, sin_cos_table
 from .jit import kernel
 from .kinematics import (
     KIN_T,
@@ -58,8 +57,8 @@ PLACE_OK, PLACE_OFF_MAP, PLACE_NO_CONVERGENCE, PLACE_STOP = range(4)
 _REASONS = ("", "off_map", "no_convergence", "stop")
 #: The placement scan: every degree over the lower half of the rim.
 PLACE_BETA = np.linspace(-np.pi / 2, np.pi / 2, int(np.ceil(np.pi / np.radians(1.0))) + 1)
-#: sin and cos of PLACE_BETA (``contact.sin_cos_of``; libm's, as the kernels' own).
-PLACE_SIN_COS = np.array([[math.sin(b), math.cos(b)] for b in PLACE_BETA])
+#: sin and cos of PLACE_BETA, for every scan.
+PLACE_SIN_COS = sin_cos_table(PLACE_BETA)
 
 #: A placement's scratch and result: the configuration ``q``, its kinematics, per wheel the scan
 #: (clearance m, contact angle rad, contact point x, y, z m, off map) and the terrain normal.

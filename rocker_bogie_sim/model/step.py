@@ -15,9 +15,10 @@ and events; ``RECORD_T`` one step's record. ``step_rover`` advances one rover by
    wheels off the ground, a stop hit, no balance found, tipped over, stalled, arrived, off the
    map) and the rover's status.
 
-``reset_rover`` places a rover at rest (Sec. 2.3, 3.1). The batch kernels (``step_batch``,
-``reset_batch``) run their rovers on the thread pool; every rover is independent of the
-others, so a batch gives exactly the results of its rovers run alone, on any number of threads.
+``reset_rover`` places a rover at rest (Sec. 2.3, 3.1). The batch kernel ``step_batch`` runs its
+rovers on numba's thread pool (``Simulator`` shares batches out on a pool of its own); every
+rover is independent of the others, so a batch gives exactly the results of its rovers run
+alone, on any number of threads.
 """
 
 from __future__ import annotations
@@ -81,7 +82,6 @@ __all__ = [
     "step_rover",
     "reset_rover",
     "step_batch",
-    "reset_batch",
     "record_into",
     "stability_margin_of",
 ]
@@ -892,12 +892,6 @@ def reset_serial(models, ter, state, work, x, y, yaw):
         _reset_one(models, ter, state, work, b, b % work.shape[0], x[b], y[b], yaw[b])
 
 
-@parallel_kernel
-def reset_parallel(models, ter, state, work, x, y, yaw):
-    for b in prange(state.shape[0]):
-        _reset_one(models, ter, state, work, b, b, x[b], y[b], yaw[b])
-
-
 @kernel
 def records_of(models, state, work, rec):
     """The current record of every rover into ``rec`` (B,)."""
@@ -919,4 +913,3 @@ def margins_of(models, state, work, out):
 
 
 step_batch = step_parallel
-reset_batch = reset_parallel

@@ -144,6 +144,13 @@ class TerrainArrays(NamedTuple):
 
 
 @inline_kernel
+def grid_values(g):
+    """x0, y0 (m), inv_u (1/m), nx, ny (nodes, ints), i0, j0 (nodes) of a ``TerrainArrays.grid``,
+    as ``triangle_in`` takes them."""
+    return g[0], g[1], g[2], int(g[3]), int(g[4]), g[6], g[7]
+
+
+@inline_kernel
 def triangle_in(x, y, x0, y0, inv_u, nx, ny, i0, j0):
     """``triangle_at`` with the grid's values passed unpacked (``TerrainArrays.grid``: x0, y0
     m, inv_u 1/m, nx, ny, i0, j0 nodes), for a loop over many points of one terrain. (Taking
@@ -164,8 +171,8 @@ def triangle_at(ter, x, y):
 
     Cell (i, j) is split along its (i, j)-(i+1, j+1) diagonal; u, v are the position in the
     cell in units of U; the lower triangle (u >= v) comes first."""
-    g = ter.grid
-    return triangle_in(x, y, g[0], g[1], g[2], int(g[3]), int(g[4]), g[6], g[7])
+    x0, y0, inv_u, nx, ny, i0, j0 = grid_values(ter.grid)
+    return triangle_in(x, y, x0, y0, inv_u, nx, ny, i0, j0)
 
 
 @inline_kernel
