@@ -20,9 +20,11 @@ import signal
 import sys
 import time
 import traceback
+from contextlib import ExitStack
 from typing import Callable
 
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import (
     ConditionReachedException,
@@ -30,16 +32,19 @@ from rclpy.executors import (
     ShutdownException,
     SingleThreadedExecutor,
     TimeoutException,
+    TimeoutObject,
     await_or_execute,
 )
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
+from rclpy.utilities import timeout_sec_to_nsec
 
 from ..errors import RockerBogieError
 
-__all__ = ["run_node", "GuardedExecutor", "answer_always"]
+__all__ = ["run_node", "GuardedExecutor", "LeanNode", "answer_always"]
 
 #: Wall seconds between two logs of the same entity's failing callback.
 ERROR_LOG_PERIOD = 1.0
@@ -57,6 +62,8 @@ class GuardedExecutor(SingleThreadedExecutor):
         super().__init__(context=context)
         self.callback_errors = 0
         self._logged: dict[int, tuple[float, int]] = {}
+        self._wait_set = None  # (entity counts, the wait set kept for them)
+        self._gathered = None  # (the nodes' entity lists' ids, the entities)
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         self._spin_once_guarded(timeout_sec)
@@ -78,6 +85,137 @@ class GuardedExecutor(SingleThreadedExecutor):
             raise exc
         self._report(exc, entity, node)
 
+    def _wait_for_ready_callbacks(self, timeout_sec=None, nodes=None, condition=lambda: False):
+        """rclpy's wait loop (the pinned rclpy 7.1's order and rules: tasks in progress first,
+        then timers, subscriptions, guard conditions, clients, services node by node, waitables
+        checked before the next wait), with less Python per wake-up: the nodes' entities are
+        gathered again only when a node's lists changed, one wait set is kept while the counts
+        stay the same, and a timeout goes to the wait itself instead of a timer made for each
+        wait. rclpy's own loop took about 0.4 ms a wake-up for a node with a dozen topics and
+        its parameter services, most of a lockstep round (ros/sync.py)."""
+        t = timeout_sec.timeout if isinstance(timeout_sec, TimeoutObject) else timeout_sec
+        timeout_ns = timeout_sec_to_nsec(t)
+        deadline = None if timeout_ns < 0 else time.monotonic_ns() + timeout_ns
+        yielded = False
+        while not yielded and not self._is_shutdown and not condition():
+            use = self.get_nodes() if nodes is None else nodes
+            with self._tasks_lock:
+                tasks = list(self._tasks)
+            if tasks:
+                for task, entity, node in reversed(tasks):
+                    if not task.executing() and not task.done() and (node is None or node in use):
+                        yielded = True
+                        yield task, entity, node
+                with self._tasks_lock:
+                    self._tasks = [t for t in self._tasks if not t[0].done() and not t[0].cancelled()]
+            subs, timers, clients, services, guards, waitables = self._gather(use)
+            subs = [e for e in subs if self.can_execute(e)]
+            timers = [e for e in timers if self.can_execute(e)]
+            clients = [e for e in clients if self.can_execute(e)]
+            services = [e for e in services if self.can_execute(e)]
+            waitables = [e for e in waitables if self.can_execute(e)]
+            gcs = []
+            for gc in guards:
+                if self.can_execute(gc):
+                    if gc._executor_triggered:  # triggered before and not handled: again
+                        gc.trigger()
+                    gcs.append(gc)
+            gcs += [self._guard, self._sigint_gc]
+            remaining = -1 if deadline is None else max(0, deadline - time.monotonic_ns())
+            with ExitStack() as stack:
+                stack.enter_context(self._context.handle)
+                for w in waitables:
+                    stack.enter_context(w)
+                n_events = sum(w.get_num_entities().num_events for w in waitables)
+                counts = (
+                    len(subs) + sum(w.get_num_entities().num_subscriptions for w in waitables),
+                    len(gcs) + sum(w.get_num_entities().num_guard_conditions for w in waitables),
+                    len(timers) + sum(w.get_num_entities().num_timers for w in waitables),
+                    len(clients) + sum(w.get_num_entities().num_clients for w in waitables),
+                    len(services) + sum(w.get_num_entities().num_services for w in waitables),
+                    n_events,
+                )
+                if self._wait_set is None or self._wait_set[0] != counts:
+                    self._wait_set = (counts, _rclpy.WaitSet(*counts, self._context.handle))
+                ws = self._wait_set[1]
+                ws.clear_entities()
+                for e in subs:
+                    ws.add_subscription(e.handle)
+                for e in clients:
+                    ws.add_client(e.handle)
+                for e in services:
+                    ws.add_service(e.handle)
+                for e in timers:
+                    ws.add_timer(e.handle)
+                for e in gcs:
+                    ws.add_guard_condition(e.handle)
+                for w in waitables:
+                    w.add_to_wait_set(ws)
+                ws.wait(remaining)
+                if self._is_shutdown:
+                    raise ShutdownException()
+                if not self._context.ok():
+                    raise ExternalShutdownException()
+                subs_ready = set(ws.get_ready_entities("subscription"))
+                guards_ready = set(ws.get_ready_entities("guard_condition"))
+                timers_ready = set(ws.get_ready_entities("timer"))
+                clients_ready = set(ws.get_ready_entities("client"))
+                services_ready = set(ws.get_ready_entities("service"))
+                for gc in gcs:
+                    if gc.handle.pointer in guards_ready:
+                        gc._executor_triggered = True
+                for node in use:
+                    for w in node.waitables:
+                        if w in waitables and w.is_ready(ws) and w.callback_group.can_execute(w):
+                            yielded = True
+                            yield self._make_handler(w, node, self._take_waitable), w, node
+            for node in use:
+                for tmr in node.timers:
+                    if tmr.handle.pointer in timers_ready and tmr.handle.is_timer_ready():
+                        if tmr.callback_group.can_execute(tmr):
+                            yielded = True
+                            yield self._make_handler(tmr, node, self._take_timer), tmr, node
+                for sub in node.subscriptions:
+                    if sub.handle.pointer in subs_ready and sub.callback_group.can_execute(sub):
+                        yielded = True
+                        yield self._make_handler(sub, node, self._take_subscription), sub, node
+                for gc in node.guards:
+                    if gc._executor_triggered and gc.callback_group.can_execute(gc):
+                        yielded = True
+                        yield self._make_handler(gc, node, self._take_guard_condition), gc, node
+                for cli in node.clients:
+                    if cli.handle.pointer in clients_ready and cli.callback_group.can_execute(cli):
+                        yielded = True
+                        yield self._make_handler(cli, node, self._take_client), cli, node
+                for srv in node.services:
+                    if srv.handle.pointer in services_ready and srv.callback_group.can_execute(srv):
+                        yielded = True
+                        yield self._make_handler(srv, node, self._take_service), srv, node
+            if not yielded and (
+                timeout_ns == 0 or (deadline is not None and time.monotonic_ns() >= deadline)
+            ):
+                raise TimeoutException()
+        if self._is_shutdown:
+            raise ShutdownException()
+        if condition():
+            raise ConditionReachedException()
+
+    def _gather(self, nodes) -> tuple[list, list, list, list, list, list]:
+        """Every node's subscriptions, timers, clients, services, guard conditions and
+        waitables, gathered again only when one of those lists changed."""
+        lists = [
+            (n._subscriptions, n._timers, n._clients, n._services, n._guards, n._Node__waitables)
+            for n in nodes
+        ]
+        key = tuple(tuple(tuple(map(id, lst)) for lst in per) for per in lists)
+        if self._gathered is None or self._gathered[0] != key:
+            out = ([], [], [], [], [], [])
+            for per in lists:
+                for acc, lst in zip(out, per):
+                    acc.extend(lst)
+            self._gathered = (key, out)
+        return self._gathered[1]
+
     def _take_subscription(self, sub):
         """Take what ``sub`` holds now (at most TAKE_BATCH messages) and run the callback on
         each, an exception in one not stopping the others (overrides rclpy 7.1's one-message
@@ -92,6 +230,10 @@ class GuardedExecutor(SingleThreadedExecutor):
                     taken.append(msg_info)
         except InvalidHandle:  # destroyed meanwhile
             return None
+        except RuntimeError:
+            if not self._context.ok():  # shutting down: the message goes with the context
+                return None
+            raise
         if not taken:
             return None
         with_info = getattr(sub, "_callback_type", None) is Subscription.CallbackType.WithMessageInfo
@@ -136,6 +278,21 @@ class GuardedExecutor(SingleThreadedExecutor):
             else get_logger("executor")
         )
         logger.error(f"the callback of {what} raised; dropped it and kept running{more}: {detail}")
+
+
+class LeanNode(Node):
+    """A Node whose publishers and subscriptions get no QoS event handlers unless given some:
+    rclpy's default ones (warnings of an incompatible QoS or type) are two waitables per
+    topic that every wake-up of the executor walks, and the package's nodes use one set of
+    named profiles (ros/qos.py)."""
+
+    def create_publisher(self, *args, event_callbacks=None, **kw):
+        events = event_callbacks or PublisherEventCallbacks(use_default_callbacks=False)
+        return super().create_publisher(*args, event_callbacks=events, **kw)
+
+    def create_subscription(self, *args, event_callbacks=None, **kw):
+        events = event_callbacks or SubscriptionEventCallbacks(use_default_callbacks=False)
+        return super().create_subscription(*args, event_callbacks=events, **kw)
 
 
 def answer_always(node: Node) -> None:
