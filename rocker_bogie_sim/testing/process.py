@@ -16,23 +16,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+from ..lifetime import die_with_parent
 from .errors import HarnessError
 
 __all__ = ["node_executable", "NodeProcess"]
 
 PACKAGE = "rocker_bogie_sim"
-
-# Runs in the child before the node: ask the kernel to SIGKILL it when its parent (the test
-# process) dies, give up at once if that already happened, then become the node (exec keeps
-# the setting).
-_DIE_WITH_PARENT = (
-    "import ctypes, os, sys\n"
-    "if sys.platform.startswith('linux'):\n"
-    "    ctypes.CDLL(None, use_errno=True).prctl(1, 9)\n"
-    "if os.getppid() != int(sys.argv[1]):\n"
-    "    os._exit(70)\n"
-    "os.execv(sys.argv[2], sys.argv[2:])\n"
-)
 
 
 def node_executable(name: str) -> Path:
@@ -80,7 +69,7 @@ class NodeProcess:
             out.write(("$ " + " ".join(self.command) + "\n").encode())
             out.flush()
             self.popen = subprocess.Popen(
-                [sys.executable, "-c", _DIE_WITH_PARENT, str(os.getpid()), *self.command],
+                die_with_parent(self.command),
                 stdout=out,
                 stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL,
