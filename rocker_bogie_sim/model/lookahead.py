@@ -8,6 +8,7 @@ quasi-Ackerman steering) and reports for each whether it got there and, if not, 
 tipped, one side's wheels off the ground, a mechanical stop hit, roll, pitch or lateral slip
 beyond a limit, leaving the seen terrain, or out of time. ``cost_grid`` turns the runs into a
 traversability cost grid (0 free .. 100 lethal, -1 unknown), as Nav2 costmaps are.
+``ComputeLatency`` is the onboard computer's time to answer a look-ahead, in simulated time.
 
 All positions m in the map frame, angles rad (REP-103), time s, energy J.
 """
@@ -36,7 +37,16 @@ from .simulator import (
 )
 from .terrain import Terrain
 
-__all__ = ["LookaheadParams", "Verdict", "LookaheadResult", "evaluate_candidates", "cost_grid", "REASONS"]
+__all__ = [
+    "LookaheadParams",
+    "Verdict",
+    "LookaheadResult",
+    "evaluate_candidates",
+    "cost_grid",
+    "REASONS",
+    "ComputeLatency",
+    "FLIGHT_COMPUTERS",
+]
 
 #: Why a candidate is not traversable (``Verdict.reason``); "ok" when it is.
 REASONS = (
@@ -148,6 +158,40 @@ class LookaheadParams:
             "look-ahead",
             source,
         )
+
+
+@dataclass(frozen=True)
+class ComputeLatency:
+    """How long the rover's onboard computer takes to answer a look-ahead, in simulated time:
+    ``fixed`` s (taking the picture, building the terrain model, handing the answer over) plus
+    ``per_rover_step`` s for every rover-step the look-ahead evaluates
+    (``LookaheadResult.rover_steps``, which depends only on the request, so the latency is
+    deterministic). Both 0: the answer takes effect at the instant of the request.
+    ``FLIGHT_COMPUTERS`` has presets."""
+
+    fixed: float = 0.0
+    per_rover_step: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name, hi in (("fixed", 3600.0), ("per_rover_step", 10.0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v <= hi):
+                raise ParameterError(f"latency {name}", v, f"must be a number of s in [0, {hi:g}]")
+
+    def of(self, rover_steps: int) -> float:
+        """The latency of a look-ahead of ``rover_steps`` rover-steps, s."""
+        return self.fixed + self.per_rover_step * int(rover_steps)
+
+
+#: Onboard computers (``ComputeLatency`` presets). ``instant``: no latency. ``rad750``: a
+#: radiation-hardened 200 MHz PowerPC 750 of the kind Mars rovers fly, taken (an assumption,
+#: not a measurement) as about a hundred times slower per rover-step than one core of the
+#: 2-core machine of docs/performance.md (about 90 us a rover-step there: 22,000 rover-steps/s
+#: on two cores on mars_random), so 10 ms a rover-step, plus 1 s to take and model the picture.
+FLIGHT_COMPUTERS = {
+    "instant": ComputeLatency(0.0, 0.0),
+    "rad750": ComputeLatency(1.0, 0.01),
+}
 
 
 @dataclass(frozen=True)

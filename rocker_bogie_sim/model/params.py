@@ -561,7 +561,13 @@ CONTROLLER_FIELDS: dict[str, _Spec] = {
     "dt_min_fraction": _Spec("-", "smallest time step as a fraction of dt (0.1)", 0.0, 1.0),
     "stall_time": _Spec("s", "time without forward progress that counts as a stall", 0.0, 1.0e4),
     "stall_distance": _Spec("m", "progress needed within stall_time", 0.0, 10.0),
-    "arrive_radius": _Spec("m", "wheel one within this of the destination = arrived (0.1)", 0.0, 10.0),
+    "arrive_radius": _Spec(
+        "m",
+        "wheel one within this of the destination = arrived (0.1; 0: a destination never ends the run)",
+        0.0,
+        10.0,
+        lo_open=False,
+    ),
     "max_time": _Spec("s", "simulated time limit of a run", 0.0, 1.0e6),
     "max_steer": _Spec("rad", "largest steering angle of wheel one", 0.0, 1.5),
     "joint_tolerance": _Spec(
