@@ -422,7 +422,9 @@ def build_parser() -> argparse.ArgumentParser:
     lst.add_argument("--json", action="store_true")
     inf = sub.add_parser("info", help="where this package and its data are installed")
     inf.add_argument("--json", action="store_true")
-    bag = sub.add_parser("bag", help="bag tools: info, check, recover (after a killed recorder), merge")
+    bag = sub.add_parser(
+        "bag", help="bag tools: info, check, recover (after a killed recorder), merge, compare"
+    )
     bsub = bag.add_subparsers(dest="bag_command", required=True)
     bi = bsub.add_parser("info", help="topics, types, counts, duration (JSON)")
     bi.add_argument("bag")
@@ -438,6 +440,16 @@ def build_parser() -> argparse.ArgumentParser:
     bm = bsub.add_parser("merge", help="merge bags into a new one in log-time order")
     bm.add_argument("output")
     bm.add_argument("inputs", nargs="+")
+    bd = bsub.add_parser(
+        "compare",
+        help="whether two bags hold the same messages, topic by topic, byte by byte (exit status 1 if not)",
+    )
+    bd.add_argument("a")
+    bd.add_argument("b")
+    bd.add_argument("--topics", nargs="+", help="only these topics (default: all but wall-clock ones)")
+    bd.add_argument("--namespace-a", default="", help="namespace stripped from A's topic names")
+    bd.add_argument("--namespace-b", default="", help="namespace stripped from B's topic names")
+    bd.add_argument("--log-times", action="store_true", help="compare the log times too")
     return parser
 
 
@@ -689,6 +701,17 @@ def bag_report(args: argparse.Namespace) -> dict[str, Any]:
         return recover_bag(args.bag)
     if args.bag_command == "merge":
         return merge_bags(args.output, args.inputs)
+    if args.bag_command == "compare":
+        from .bags.compare import compare_bags
+
+        return compare_bags(
+            args.a,
+            args.b,
+            args.topics,
+            namespace_a=args.namespace_a,
+            namespace_b=args.namespace_b,
+            log_times=args.log_times,
+        )
     r = BagReader(args.bag)
     rep = {
         "bag": str(r.path),
@@ -741,7 +764,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif args.command == "study":
             _emit(study_report(args), args.json, _print_study)
         elif args.command == "bag":
-            print(json_text(bag_report(args)))
+            rep = bag_report(args)
+            print(json_text(rep))
+            if rep.get("identical") is False:  # bag compare: they differ
+                return 1
         elif args.command == "urdf" and args.render:
             _emit(urdf_render_report(args), args.json, lambda rep: print(rep["file"]))
         elif args.command == "urdf":
