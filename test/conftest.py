@@ -17,6 +17,18 @@ import pytest
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_STATIC_PEERS", None)
 
+
+def _pin_kernel_cache() -> None:
+    """Every process the tests start finds the compiled kernels where this one does: pytester
+    gives its child a HOME of its own, whose empty cache would compile the model again (two
+    minutes on two cores)."""
+    from rocker_bogie_sim.model.jit import cache_root
+
+    os.environ.setdefault("ROCKER_BOGIE_CACHE_DIR", str(cache_root()))
+
+
+_pin_kernel_cache()
+
 REPO = Path(__file__).resolve().parents[1]
 
 

@@ -22,6 +22,7 @@ from rocker_bogie_sim.nodes.simulator import SimulatorNode
 from rocker_bogie_sim.nodes.traversability import TraversabilityNode
 from rocker_bogie_sim.ros import conversions as cv, qos
 from rocker_bogie_sim.ros.protocol import (
+    LookaheadRequest,
     PlannerState,
     PlannerStatus,
     RoverStatus,
@@ -243,8 +244,8 @@ def planner(harness):
         world,
         {
             "planner/status": (String, qos.LATCHED),
-            "traversability/candidates": (PoseArray, qos.COMMAND),
-            "cmd_steering": (Float64MultiArray, qos.COMMAND),
+            "traversability/request": (DiagnosticArray, qos.COMMAND),
+            "cmd_aim": (Float64MultiArray, qos.COMMAND),
             "planner/intermediate_point": (__import__("geometry_msgs.msg").msg.PointStamped, qos.LATCHED),
         },
     )
@@ -267,11 +268,17 @@ def goal(x, y, frame="map"):
     return g
 
 
-def answer(request: PoseArray, ok) -> DiagnosticArray:
+def answer(request: DiagnosticArray, ok) -> DiagnosticArray:
     """A traversability answer with only the verdicts: each candidate ok, or tipped."""
     return verdicts_msg(
         [VerdictRow(ok=good, reason="ok" if good else "tipped") for good in ok], request.header
     )
+
+
+def candidates(request: DiagnosticArray) -> tuple[np.ndarray, np.ndarray]:
+    """A request's candidate points (K, 2) and ray headings (K,)."""
+    req = LookaheadRequest.from_msg(request)
+    return np.array(req.targets), np.array(req.headings)
 
 
 def test_planner_refuses_a_goal_off_the_map(harness, planner):
@@ -292,13 +299,14 @@ def test_planner_asks_traversability_then_goes_around_the_hill_fig_4_17(harness,
     node, world, odom_pub, goal_pub, verdict_pub, inbox = planner
     goal_pub.publish(goal(6.5, 2.5))
     assert harness.spin_until(
-        lambda: odom_pub.publish(fake_odom(2.7, 2.5, 0.0)) or inbox.count["traversability/candidates"] > 0
+        lambda: odom_pub.publish(fake_odom(2.7, 2.5, 0.0)) or inbox.count["traversability/request"] > 0
     )
-    req = inbox.last["traversability/candidates"]
-    assert len(req.poses) == 19
-    assert harness.spin_until(lambda: "cmd_steering" in inbox.last)
-    assert inbox.last["cmd_steering"].data[0] == 0.0  # held still while the look-ahead runs
-    pts, hd = cv.candidates_from(req)
+    req = inbox.last["traversability/request"]
+    start = LookaheadRequest.from_msg(req)
+    assert len(start.targets) == 19 and start.start == pytest.approx((2.7, 2.5, 0.0))  # from the rover
+    assert harness.spin_until(lambda: "cmd_aim" in inbox.last)
+    assert inbox.last["cmd_aim"].data[0] == 0.0  # held still while the look-ahead runs
+    pts, hd = candidates(req)
     direct = int(np.argmin(np.abs(hd)))
     ok = [True] * len(hd)
     verdict_pub.publish(answer(req, ok))
@@ -310,21 +318,23 @@ def test_planner_asks_traversability_then_goes_around_the_hill_fig_4_17(harness,
     assert abs(math.degrees(math.atan2(p.y - 2.5, p.x - 2.7))) > 20
     assert harness.spin_until(
         lambda: (
-            odom_pub.publish(fake_odom(2.7, 2.5, 0.0))
-            or inbox.last["cmd_steering"].data[0] == pytest.approx(0.05)
+            odom_pub.publish(fake_odom(2.7, 2.5, 0.0)) or inbox.last["cmd_aim"].data[0] == pytest.approx(0.05)
         )
     )
-    assert inbox.count["traversability/candidates"] == 1 and direct == 9
+    # wheel one aimed at the chosen ray's aim point (Eq. 4.45), which the simulator steers at
+    speed, ax, ay = inbox.last["cmd_aim"].data
+    assert any(math.hypot(ax - x, ay - y) < 1e-9 for x, y in pts)
+    assert inbox.count["traversability/request"] == 1 and direct == 9
 
 
 def test_planner_never_takes_a_vetoed_ray_and_stops_when_none_is_safe(harness, planner):
     node, world, odom_pub, goal_pub, verdict_pub, inbox = planner
     goal_pub.publish(goal(6.5, 2.5))
     assert harness.spin_until(
-        lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or inbox.count["traversability/candidates"] > 0
+        lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or inbox.count["traversability/request"] > 0
     )
-    req = inbox.last["traversability/candidates"]
-    _, hd = cv.candidates_from(req)
+    req = inbox.last["traversability/request"]
+    _, hd = candidates(req)
     ok = [abs(h) > 0.3 for h in hd]  # the straight rays judged unsafe
     verdict_pub.publish(answer(req, ok))
     assert harness.spin_until(
@@ -335,13 +345,13 @@ def test_planner_never_takes_a_vetoed_ray_and_stops_when_none_is_safe(harness, p
     # a new scan in which nothing is safe stops the rover, with the reasons
     node.planner.point = None
     assert harness.spin_until(
-        lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or inbox.count["traversability/candidates"] > 1
+        lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or inbox.count["traversability/request"] > 1
     )
-    verdict_pub.publish(answer(inbox.last["traversability/candidates"], [False] * len(hd)))
+    verdict_pub.publish(answer(inbox.last["traversability/request"], [False] * len(hd)))
     assert harness.spin_until(lambda: planner_state(inbox) is PlannerState.STOPPED)
     assert "no safe ray" in planner_status(inbox).detail and "tipped" in planner_status(inbox).detail
     assert harness.spin_until(
-        lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or inbox.last["cmd_steering"].data[0] == 0.0
+        lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or inbox.last["cmd_aim"].data[0] == 0.0
     )
 
 
@@ -362,8 +372,7 @@ def test_traversability_rejects_a_tipping_candidate_and_accepts_a_flat_one(harne
     world = harness.node("world")
     tp = world.create_publisher(PointCloud2, "terrain", qos.LATCHED)
     tp.publish(cv.terrain_to_cloud(load_terrain("hill_one_side", height=0.2)))
-    odom_pub = world.create_publisher(Odometry, "odom", qos.STATE_PUB)
-    req_pub = world.create_publisher(PoseArray, "traversability/candidates", qos.COMMAND)
+    req_pub = world.create_publisher(DiagnosticArray, "traversability/request", qos.COMMAND)
     inbox = Inbox(
         world,
         {
@@ -371,13 +380,10 @@ def test_traversability_rejects_a_tipping_candidate_and_accepts_a_flat_one(harne
             "traversability/costmap": (OccupancyGrid, qos.LATCHED),
         },
     )
-    assert harness.spin_until(
-        lambda: (
-            odom_pub.publish(fake_odom(1.8, 2.5, 0.0))
-            or (node.terrain is not None and node.odom is not None and req_pub.get_subscription_count())
-        )
-    )
-    req = cv.candidates_msg(np.array([[4.2, 2.5], [3.0, 1.2]]), np.array([0.0, -0.9]), 3.25)
+    assert harness.spin_until(lambda: node.terrain is not None and req_pub.get_subscription_count())
+    assert node.odom_sub is None  # the request brings the rover's state: odometry is not read
+    points = ((4.2, 2.5), (3.0, 1.2))
+    req = LookaheadRequest(3_250_000_000, (1.8, 2.5, 0.0), 0.0, points, (0.0, -0.9)).to_msg()
     req_pub.publish(req)
     assert harness.spin_until(
         lambda: inbox.count["traversability/verdicts"] and inbox.count["traversability/costmap"], timeout=120
@@ -393,6 +399,25 @@ def test_traversability_rejects_a_tipping_candidate_and_accepts_a_flat_one(harne
     ]  # in request order
     grid = inbox.last["traversability/costmap"]
     assert 100 in grid.data and -1 in grid.data
+    assert rows[0].start_x_m == 1.8 and rows[0].start_time_s == 3.25 and rows[0].latency_s == 0.0
+
+
+def test_traversability_judges_an_older_pose_array_request_from_odometry(harness):
+    node = harness.add(TraversabilityNode(**harness.kw()))
+    world = harness.node("world")
+    tp = world.create_publisher(PointCloud2, "terrain", qos.LATCHED)
+    tp.publish(cv.terrain_to_cloud(load_terrain("flat")))
+    odom_pub = world.create_publisher(Odometry, "odom", qos.STATE_PUB)
+    req_pub = world.create_publisher(PoseArray, "traversability/candidates", qos.COMMAND)
+    inbox = Inbox(world, {"traversability/verdicts": (DiagnosticArray, qos.COMMAND)})
+    assert harness.spin_until(lambda: node.terrain is not None and req_pub.get_subscription_count())
+    req_pub.publish(cv.candidates_msg(np.array([[3.0, 2.5]]), np.array([0.0]), 1.0))
+    assert harness.spin_until(
+        lambda: odom_pub.publish(fake_odom(1.5, 2.5, 0.0)) or inbox.count["traversability/verdicts"],
+        timeout=120,
+    )
+    row = verdict_rows(inbox.last["traversability/verdicts"])[0]
+    assert row.ok and row.start_x_m == pytest.approx(1.5)
 
 
 def test_traversability_bad_parameter_fails_at_start(harness):
@@ -428,7 +453,7 @@ def test_the_planner_keeps_driving_while_look_ahead_verdicts_arrive(harness):
     )
     probe.create_subscription(
         Float64MultiArray,
-        "cmd_steering",
+        "cmd_aim",
         lambda m: stops.append(sim.clock) if m.data[0] == 0.0 else None,
         qos.COMMAND,
     )
@@ -448,10 +473,9 @@ def test_the_planner_keeps_driving_while_look_ahead_verdicts_arrive(harness):
     first_follow = next(t for t, v, m in arrivals)
     assert all(v > 0.03 for t, v, m in arrivals[1:]), [(round(t, 1), round(v, 3)) for t, v, m in arrivals]
     assert not [t for t in stops if first_follow + 1.0 < t < sim.clock - 1.0]
-    # Every answer says how old it is: the simulated time from its start pose to its publication.
+    # Every answer says how old it is: the simulated time from its start pose to its publication;
+    # no wall-clock figure is in it (that goes to /diagnostics).
     for t, v, m in arrivals:
         row = verdict_rows(m)[0]
         assert 0.0 <= row.age_s <= t - row.start_time_s + 1e-6
-        # The row carries the evaluation's wall time; its value is the machine's, so only its
-        # presence and sign are checked (speed is measured by benchmarks/lookahead.py).
-        assert row.wall_s is not None and math.isfinite(row.wall_s) and row.wall_s > 0.0
+        assert row.latency_s == 0.0 and row.wall_s is None

@@ -18,6 +18,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 
 from rocker_bogie_sim.errors import RockerBogieError
+from rocker_bogie_sim.model.lookahead import FLIGHT_COMPUTERS
 from rocker_bogie_sim.model.params import load_vehicle, parse_faults
 from rocker_bogie_sim.model.placement import place
 from rocker_bogie_sim.model.terrain import load_terrain
@@ -118,6 +119,9 @@ def node_rule(node, name, value):
                 parse_faults(value)
             except RockerBogieError:
                 return "not a list of <wheel>.drive=<fault>"
+    if isinstance(node, TraversabilityNode) and name == "flight_computer" and isinstance(value, str):
+        if value not in (*FLIGHT_COMPUTERS, "custom"):
+            return "not a flight computer"
     if isinstance(node, PathPlannerNode) and name in ("resolution", "horizon") and isinstance(value, float):
         res = value if name == "resolution" else node.get_parameter("resolution").value
         hor = value if name == "horizon" else node.get_parameter("horizon").value

@@ -11,7 +11,10 @@ a SIGKILL loses at most the last ``flush_period`` of what was received, or the o
 that fills sooner), ``compression`` (zstd | lz4 | none), ``discovery_period`` (s).
 Subscriptions match the publishers' QoS as rosbag2 does (reliable and transient-local only when
 every publisher is) and the offered profiles are written to the metadata. Log times come from
-the node's clock (``use_sim_time:=true`` records simulated time). SIGINT or SIGTERM closes the
+the node's clock (``use_sim_time:=true`` records simulated time). In lockstep (the simulator's
+``sync``, ros/sync.py) the recorder is a participant woken by every message it records: the
+world waits for it, so nothing is lost at any speed, and each message's log time is the
+simulated time of the round it was published in. SIGINT or SIGTERM closes the
 bag cleanly; after a SIGKILL, ``rocker_bogie bag recover <bag>`` restores all but the chunk
 being written (at most the last ``flush_period``).
 """
@@ -22,14 +25,14 @@ import datetime
 import time
 
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 
 from ..bags.writer import BagWriter, duration_ns
 from ..errors import BagError
 from ..ros import qos
 from ..ros.interfaces import message_class
 from ..ros.params import Param, declare_all, values
-from ..ros.runner import run_node
+from ..ros.runner import LeanNode, run_node
+from ..ros.sync import Participant
 
 __all__ = ["BagRecorderNode", "main", "DEFAULT_TOPICS"]
 
@@ -54,10 +57,13 @@ DEFAULT_TOPICS = [
     "planner/intermediate_point",
     "planner/rays",
     "planner/status",
+    "traversability/request",
     "traversability/candidates",
     "traversability/verdicts",
     "traversability/costmap",
     "traversability/paths",
+    "faults",
+    "cmd_aim",
 ]
 
 PARAMS = {
@@ -96,7 +102,7 @@ def rihs01(type_hash) -> str | None:
     return "RIHS01_" + bytes(value).hex()
 
 
-class BagRecorderNode(Node):
+class BagRecorderNode(LeanNode):
     def __init__(self, **kw):
         super().__init__("bag_recorder", **kw)
         declare_all(self, PARAMS)
@@ -115,6 +121,7 @@ class BagRecorderNode(Node):
         self.counts: dict[str, int] = {}
         self.closed = False
         self.discover()
+        self.sync = Participant(self, lambda t_ns: None, wake=None)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.timer = self.create_timer(p["discovery_period"], self.step_once, clock=steady)
         if p["flush_period"] > 0:  # see BagWriter.flush_if_due: a tenth of the period keeps the bound
@@ -165,7 +172,7 @@ class BagRecorderNode(Node):
         def cb(data: bytes) -> None:
             if self.closed:
                 return
-            now = self.get_clock().now().nanoseconds
+            now = self.sync.now_ns if self.sync.on else self.get_clock().now().nanoseconds
             self.writer.write(topic, data, max(0, now), time.time_ns())
             self.counts[topic] += 1
 
@@ -178,6 +185,7 @@ class BagRecorderNode(Node):
             self.get_logger().info(f"bag closed: {path} ({sum(self.counts.values())} messages)")
 
     def destroy_node(self):
+        self.sync.leave()
         self.close()
         return super().destroy_node()
 

@@ -1,8 +1,14 @@
 """mission: run the three nodes as separate processes (as ``ros2 run`` would start them), send
 one goal, wait for the outcome and print a JSON summary. The README's run command.
 
-    mission [--terrain hill_ahead] [--vehicle rocky3] [--goal X Y] [--real-time-factor 20]
-            [--timeout 600] [--planner-param NAME:=VALUE ...] [--traversability-param ...]
+    mission [--terrain hill_ahead] [--vehicle rocky3] [--goal X Y] [--real-time-factor 20|max]
+            [--no-sync] [--timeout 900] [--planner-param NAME:=VALUE ...] [--traversability-param ...]
+
+In lockstep (the default; ros/sync.py) the simulator waits for the planner, the traversability
+node and this client at every round, so the same mission gives the same summary (simulated
+time, energy, distance, final pose) at any real-time factor and on any machine load;
+``--real-time-factor max`` runs as fast as the barrier allows. ``--no-sync`` paces by the wall
+clock alone, as for real-time use.
 
 The node executables are looked up beside this one (lib/rocker_bogie_sim in a colcon install,
 the venv's bin/ otherwise). Every child is stopped on exit, also on errors and Ctrl-C. Exit
@@ -21,6 +27,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+from ..lifetime import die_with_parent
 
 __all__ = ["main", "Children", "node_command"]
 
@@ -42,17 +50,31 @@ def node_command(name: str) -> list[str]:
 
 
 class Children:
-    """Child processes that are always stopped: SIGINT, then SIGKILL after ``grace`` s."""
+    """Child processes that are always stopped: SIGINT, then SIGKILL after ``grace`` s; and
+    killed with this process when it is killed outright (``lifetime.die_with_parent``)."""
 
     def __init__(self, grace: float = 5.0):
         self.procs: list[subprocess.Popen] = []
         self.grace = grace
+        self._how: dict[int, tuple] = {}  # pid -> (cmd, log, env): how to start it again
 
     def start(self, cmd: list[str], log: Path | None = None, env=None) -> subprocess.Popen:
-        out = open(log, "wb") if log else subprocess.DEVNULL
-        p = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        out = open(log, "ab") if log else subprocess.DEVNULL
+        p = subprocess.Popen(
+            die_with_parent(cmd), stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True
+        )
         self.procs.append(p)
+        self._how[p.pid] = (cmd, log, env)
         return p
+
+    def restart(self, p: subprocess.Popen) -> subprocess.Popen:
+        """Start an ended child again in its place (same command, log appended)."""
+        cmd, log, env = self._how.pop(p.pid)
+        k = self.procs.index(p)
+        self.procs.pop(k)
+        q = self.start(cmd, log, env)
+        self.procs.insert(k, self.procs.pop())
+        return q
 
     def stop(self) -> None:
         for p in self.procs:
@@ -80,6 +102,20 @@ class Children:
         return False
 
 
+def real_time_factor(text: str) -> float:
+    """``--real-time-factor``: a number in [0.01, 1000], or ``max`` (0: as fast as the barrier
+    allows)."""
+    if str(text).strip().lower() == "max":
+        return 0.0
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a number in [0.01, 1000] or 'max'") from None
+    if not (math.isfinite(v) and 0.01 <= v <= 1000):
+        raise argparse.ArgumentTypeError(f"{text!r}: allowed [0.01, 1000] or 'max'")
+    return v
+
+
 def _parse(argv):
     ap = argparse.ArgumentParser(prog="mission", description=__doc__.split("\n\n")[0])
     ap.add_argument("--terrain", default="hill_ahead")
@@ -87,8 +123,34 @@ def _parse(argv):
     ap.add_argument(
         "--goal", nargs=2, type=float, metavar=("X", "Y"), help="wheel one's goal, m (default: the terrain's)"
     )
-    ap.add_argument("--real-time-factor", type=float, default=20.0)
+    ap.add_argument(
+        "--real-time-factor",
+        type=real_time_factor,
+        default=20.0,
+        metavar="R",
+        help="simulated seconds per wall second, or 'max': as fast as the barrier allows (default 20)",
+    )
+    ap.add_argument(
+        "--no-sync",
+        dest="sync",
+        action="store_false",
+        help="pace the nodes by the wall clock alone instead of lockstep (the result then depends "
+        "on how fast and how loaded the machine is)",
+    )
     ap.add_argument("--timeout", type=float, default=900.0, help="wall seconds before giving up")
+    ap.add_argument(
+        "--restarts",
+        type=int,
+        default=3,
+        help="start a node that ended this many times again, as a launch file's respawn (default 3; "
+        "in lockstep it is dropped from the barrier meanwhile and rejoins)",
+    )
+    ap.add_argument(
+        "--rest-time",
+        type=float,
+        default=10.0,
+        help="simulated seconds to wait, after the outcome, for the rover to come to rest (default 10)",
+    )
     ap.add_argument("--namespace", default="", help="ROS namespace for all three nodes")
     ap.add_argument("--simulator-param", action="append", default=[], metavar="NAME:=VALUE")
     ap.add_argument("--planner-param", action="append", default=[], metavar="NAME:=VALUE")
@@ -107,70 +169,103 @@ def _parse(argv):
     return ap.parse_args(argv)
 
 
+#: The rover is at rest below this forward speed, m/s.
+REST_SPEED = 0.002
+
+
+class MissionWatch:
+    """What the mission client decides, on simulated time (no ROS): send the goal (again
+    when the planner restarted and lost it), see the outcome (the planner's final status or a
+    run that ended: tipped, stalled...), then wait up to ``rest_time`` simulated seconds for
+    the rover to come to rest, and be done."""
+
+    def __init__(self, rest_time: float = 10.0):
+        self.rest_time = float(rest_time)
+        self.status = None  # the last PlannerStatus
+        self.telemetry = None  # the last Telemetry
+        self.odom = None  # the last nav_msgs/Odometry
+        self.goal_sent = False
+        self.goal_taken = False  # the planner said it plans for it
+        self.outcome_time: float | None = None
+        self.resends = 0
+        self.done = False
+
+    def on_status(self, status) -> None:
+        from ..ros.protocol import PlannerState
+
+        self.status = status
+        if status.state is PlannerState.PLANNING or status.state in (
+            PlannerState.FOLLOWING,
+            PlannerState.HOMING,
+        ):
+            self.goal_taken = True
+        elif status.state is PlannerState.IDLE and self.goal_taken and self.outcome_time is None:
+            self.goal_sent = self.goal_taken = False  # the planner restarted: it needs the goal again
+            self.resends += 1
+
+    def ended(self) -> bool:
+        s, tel = self.status, self.telemetry
+        return (s is not None and s.state.ends_goal) or (tel is not None and tel.rover.status.failed)
+
+    def step(self, now: float) -> str | None:
+        """What to do at simulated time ``now`` (s): 'send_goal' or None."""
+        if self.done:
+            return None
+        if not self.goal_sent:
+            self.goal_sent = True
+            return "send_goal"
+        if self.outcome_time is None and self.ended():
+            self.outcome_time = now
+        if self.outcome_time is not None:
+            at_rest = self.odom is not None and abs(self.odom.twist.twist.linear.x) < REST_SPEED
+            if at_rest or now >= self.outcome_time + self.rest_time:
+                self.done = True
+        return None
+
+    def outcome(self) -> str:
+        from ..ros.protocol import PlannerState
+
+        if self.status is not None and self.status.state.ends_goal:
+            return {PlannerState.ARRIVED: "arrived", PlannerState.REFUSED: "refused"}.get(
+                self.status.state, "failed"
+            )
+        return "failed" if self.ended() else "timeout"
+
+
 def run_mission(args) -> tuple[int, dict]:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Odometry
     from std_msgs.msg import String
 
     from ..model.terrain import load_terrain
     from ..ros import qos
     from ..ros.params import harden_parameter_services
     from ..ros.protocol import PlannerState, PlannerStatus, ProtocolError
-    from ..ros.runner import GuardedExecutor, answer_always
+    from ..ros.runner import GuardedExecutor, LeanNode, answer_always
+    from ..ros.sync import BUSY, Participant, ns_of
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    if not (math.isfinite(args.real_time_factor) and 0.01 <= args.real_time_factor <= 1000):
-        raise ValueError(f"--real-time-factor = {args.real_time_factor}: allowed [0.01, 1000]")
+    if not (math.isfinite(args.rest_time) and 0.0 <= args.rest_time <= 3600.0):
+        raise ValueError(f"--rest-time = {args.rest_time}: allowed [0, 3600] s")
+    if not 0 <= args.restarts <= 100:
+        raise ValueError(f"--restarts = {args.restarts}: allowed [0, 100]")
     terrain = load_terrain(args.terrain)
     goal = args.goal or [terrain.scenario.get("goal", {}).get("x"), terrain.scenario.get("goal", {}).get("y")]
     if goal[0] is None or goal[1] is None:
         raise ValueError(f"terrain '{args.terrain}' names no goal: give --goal X Y")
     terrain.require_on_map(goal[0], goal[1], "goal")
-    ns = ["-r", f"__ns:=/{args.namespace.strip('/')}"] if args.namespace.strip("/") else []
-    common = ["-p", f"vehicle:={args.vehicle}"]
-    cmds = {
-        "simulator": [
-            "--ros-args",
-            *ns,
-            *common,
-            "-p",
-            f"terrain:={args.terrain}",
-            "-p",
-            f"real_time_factor:={float(args.real_time_factor)}",
-            *sum((["-p", s] for s in args.simulator_param), []),
-        ],
-        "path_planner": [
-            "--ros-args",
-            *ns,
-            *common,
-            "-p",
-            "use_sim_time:=true",
-            *sum((["-p", s] for s in args.planner_param), []),
-        ],
-        "traversability": [
-            "--ros-args",
-            *ns,
-            *common,
-            "-p",
-            "use_sim_time:=true",
-            *sum((["-p", s] for s in args.traversability_param), []),
-        ],
-    }
-    names = list(NODES)
-    if args.bag is not None:
-        bag = args.bag.resolve()
-        for p in (bag, bag.with_name(bag.name + ".physics")):
-            if p.exists():
-                raise ValueError(f"--bag {p}: already exists; choose a new directory")
-        cmds["simulator"] += ["-p", f"physics_bag:={bag.with_name(bag.name + '.physics')}"]
-        cmds[RECORDER] = ["--ros-args", *ns, "-p", "use_sim_time:=true", "-p", f"output:={bag}"]
-        names.append(RECORDER)
+    names = list(NODES) + ([RECORDER] if args.bag is not None else [])
+    cmds = _node_arguments(args, names)
     summary: dict = {
         "terrain": args.terrain,
         "vehicle": args.vehicle,
         "goal": [float(goal[0]), float(goal[1])],
+        "sync": bool(args.sync),
+        "real_time_factor": "max" if args.real_time_factor == 0 else args.real_time_factor,
     }
+    watch = MissionWatch(args.rest_time)
     t_wall0 = time.monotonic()
     with Children() as kids:
         for name in names:
@@ -180,107 +275,155 @@ def run_mission(args) -> tuple[int, dict]:
             kids.start(node_command(name) + cmds[name], log)
         ctx = rclpy.Context()
         rclpy.init(context=ctx, args=[])
-        node = rclpy.create_node("mission", context=ctx, namespace=args.namespace.strip("/") or None)
+        node = LeanNode("mission", context=ctx, namespace=args.namespace.strip("/") or None)
         harden_parameter_services(node)  # a malformed request to ~/set_parameters is answered, not raised
         answer_always(node)
         ex = GuardedExecutor(context=ctx)
         ex.add_node(node)
-        state: dict = {"status": None, "telemetry": None}  # the last PlannerStatus and Telemetry
+        seen = {"rtf": None}
 
         def on_status(msg) -> None:
             try:
-                state.update(status=PlannerStatus.from_msg(msg))
+                watch.on_status(PlannerStatus.from_msg(msg))
             except ProtocolError as exc:
                 node.get_logger().warning(f"planner status ignored: {exc}", throttle_duration_sec=1.0)
 
         def on_telemetry(msg) -> None:
             try:
-                state.update(telemetry=_mission_telemetry(msg))
+                watch.telemetry = _mission_telemetry(msg)
             except ProtocolError as exc:
                 node.get_logger().warning(
                     f"telemetry ignored: not the simulator's: {exc}", throttle_duration_sec=1.0
                 )
 
+        def on_odom(msg) -> None:
+            watch.odom = msg
+
+        def on_diagnostics(msg) -> None:  # the simulator's real-time factor (wall clock): reported only
+            for st in msg.status:
+                if st.name.endswith(": simulator"):
+                    seen["rtf"] = {kv.key: kv.value for kv in st.values}.get("real_time_factor")
+
         node.create_subscription(String, "planner/status", on_status, qos.LATCHED)
-        node.create_subscription(DiagnosticArray, "telemetry", on_telemetry, qos.STATE_SUB)
+        node.create_subscription(DiagnosticArray, "telemetry", on_telemetry, qos.STATE_READ)
+        node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, qos.STATE_SUB)
+
+        def read_odom() -> None:
+            """The rover's pose is read only once it matters (in lockstep every reader of
+            odom costs the simulator and the reader at every publication)."""
+            if "odom" not in seen:
+                seen["odom"] = node.create_subscription(Odometry, "odom", on_odom, qos.STATE_READ)
+
+        if not args.sync:
+            read_odom()
         pub = node.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
+
+        def send_goal(t: float) -> None:
+            msg = PoseStamped()
+            msg.header.frame_id = "map"
+            msg.header.stamp = _stamp(t)
+            msg.pose.position.x, msg.pose.position.y = float(goal[0]), float(goal[1])
+            msg.pose.orientation.w = 1.0
+            pub.publish(msg)
+            summary.setdefault("run_wall0", time.monotonic())
+
+        def on_tick(t_ns: int):
+            t = t_ns * 1e-9
+            if watch.step(t) == "send_goal":
+                send_goal(t)
+            if watch.outcome_time is not None:
+                read_odom()
+            if watch.done:  # hold the world here while the nodes are stopped: the run ends the same
+                return BUSY
+            # after the outcome: look for rest every 0.1 s; before it, once a simulated second
+            # for a run that ended (tipped, stalled) with no word from the planner
+            return t_ns + ns_of(0.1 if watch.outcome_time is not None else 1.0)
+
+        # the planner (and the recorder, when recording) must hear the goal, and the recorder
+        # every exchange between the nodes (a look-ahead can be answered within a second)
+        exchanges = ("traversability/request", "traversability/verdicts", "cmd_aim", "cmd_steering")
+
+        def ready() -> bool:
+            """The planner listens (its latched status says it is idle), the simulator is up
+            and, when recording, the recorder hears every exchange. In lockstep the state
+            comes in the first round; off it, the first telemetry is waited for too."""
+            s = watch.status
+            return (
+                pub.get_subscription_count() >= len(names) - 2
+                and node.count_publishers("telemetry") > 0
+                and (args.sync or watch.telemetry is not None)
+                and s is not None
+                and s.state is PlannerState.IDLE
+                and (
+                    args.bag is None
+                    or all(node.count_publishers(t) == 0 or node.count_subscribers(t) >= 2 for t in exchanges)
+                )
+            )
+
+        sync = Participant(node, on_tick, wake=("planner/status",), join_when=ready) if args.sync else None
         deadline = t_wall0 + args.timeout
         outcome = "timeout"
+        restarts: dict[str, int] = {}
         try:
 
-            def spin_until(pred):
+            def spin_until(pred) -> bool:
                 while time.monotonic() < deadline:
-                    if any(p.poll() is not None for p in kids.procs):
+                    if not respawn():
                         return False
-                    ex.spin_once(timeout_sec=0.05)
+                    ex.spin_once(timeout_sec=0.05 if sync is None else 0.01)
                     if pred():
                         return True
                 return False
 
-            # the planner (and the recorder, when recording) must hear the goal, and the recorder
-            # every exchange between the nodes (a look-ahead can be answered within a second)
-            exchanges = ("traversability/candidates", "traversability/verdicts", "cmd_steering")
-            ready = spin_until(
-                lambda: (
-                    pub.get_subscription_count() >= len(names) - 2
-                    and state["telemetry"] is not None
-                    and state["status"] is not None
-                    and state["status"].state is PlannerState.IDLE
-                    and (args.bag is None or all(node.count_subscribers(t) >= 2 for t in exchanges))
-                )
-            )
-            if not ready:
-                dead = [n for n, p in zip(names, kids.procs) if p.poll() is not None]
-                outcome = f"node exited: {', '.join(dead)}" if dead else "nodes did not come up"
+            def respawn() -> bool:
+                """Start ended nodes again (at most ``--restarts`` times each); False when one
+                ended once too often."""
+                for name, p in zip(names, list(kids.procs)):
+                    if p.poll() is None:
+                        continue
+                    if restarts.get(name, 0) >= args.restarts:
+                        return False
+                    restarts[name] = restarts.get(name, 0) + 1
+                    node.get_logger().warning(
+                        f"{name} ended (status {p.returncode}): starting it again ({restarts[name]} of "
+                        f"{args.restarts})"
+                    )
+                    kids.restart(p)
+                return True
+
+            if sync is not None:
+                finished = spin_until(lambda: watch.done)
+            elif spin_until(ready):
+                summary["startup_wall_s"] = time.monotonic() - t_wall0
+
+                def paced() -> bool:  # off lockstep: the watch runs on the telemetry's time
+                    tel = watch.telemetry
+                    if watch.step(tel.rover.time_s) == "send_goal":
+                        send_goal(tel.rover.time_s)
+                    return watch.done
+
+                finished = spin_until(paced)
             else:
-                msg = PoseStamped()
-                msg.header.frame_id = "map"
-                msg.pose.position.x, msg.pose.position.y = float(goal[0]), float(goal[1])
-                msg.pose.orientation.w = 1.0
-                pub.publish(msg)
-
-                def finished():
-                    s, tel = state["status"], state["telemetry"]
-                    return (s is not None and s.state.ends_goal) or (
-                        tel is not None and tel.rover.status.failed
-                    )
-
-                if spin_until(finished):
-                    s = state["status"].state
-                    outcome = {PlannerState.ARRIVED: "arrived", PlannerState.REFUSED: "refused"}.get(
-                        s, "failed"
-                    )
-                    # report where the rover came to rest: telemetry after the stop, bounded
-                    last = state["telemetry"]
-                    settle_deadline = min(deadline, time.monotonic() + 10.0)
-                    while time.monotonic() < settle_deadline:
-                        ex.spin_once(timeout_sec=0.05)
-                        tel = state["telemetry"]
-                        if tel is not last and tel.rover.speed_mps < 0.002:
-                            break
-                else:
-                    dead = [n for n, p in zip(names, kids.procs) if p.poll() is not None]
-                    if dead:
-                        outcome = f"node exited: {', '.join(dead)}"
-            tel = state["telemetry"]
-            if tel is not None:
-                rover, w1 = tel.rover, tel.wheel_one
-                x1, y1 = w1.contact_x_m, w1.contact_y_m
-                summary.update(
-                    {
-                        "rover_status": rover.status.value,
-                        "sim_time_s": rover.time_s,
-                        "distance_m": rover.distance_m,
-                        "work_J": rover.work_J,
-                        "energy_J": rover.energy_J,
-                        "max_roll_rad": rover.max_roll_rad,
-                        "max_pitch_rad": rover.max_pitch_rad,
-                        "wheel_one": [x1, y1],
-                        "wheel_one_to_goal_m": math.hypot(x1 - goal[0], y1 - goal[1]),
-                        "simulator_real_time_factor": rover.real_time_factor,
-                    }
-                )
-            summary["planner_status"] = state["status"].text if state["status"] is not None else ""
+                finished = False
+            if finished or watch.outcome_time is not None:
+                outcome = watch.outcome()
+            else:
+                dead = [n for n, p in zip(names, kids.procs) if p.poll() is not None]
+                if dead:
+                    outcome = f"node exited: {', '.join(dead)}"
+                elif watch.status is None or not watch.goal_sent:
+                    outcome = "nodes did not come up"
+            summary.update(_summary_values(watch, goal))
+            if restarts:
+                summary["restarts"] = dict(restarts)
+            if sync is not None:
+                summary["sync_rounds"] = sync.rounds
+            if "run_wall0" in summary:
+                t0 = summary.pop("run_wall0")
+                summary["startup_wall_s"] = t0 - t_wall0
+                summary["run_wall_s"] = time.monotonic() - t0
+            if seen["rtf"] is not None:
+                summary["simulator_real_time_factor"] = float(seen["rtf"])
         finally:
             ex.shutdown()
             node.destroy_node()
@@ -289,13 +432,101 @@ def run_mission(args) -> tuple[int, dict]:
     if args.bag is not None:
         summary["bag"] = _merge_run_bag(args.bag.resolve())
     summary["wall_time_s"] = time.monotonic() - t_wall0
-    if "sim_time_s" in summary and summary["wall_time_s"] > 0:
+    if summary.get("sim_time_s") and summary["wall_time_s"] > 0:
         summary["mission_real_time_factor"] = summary["sim_time_s"] / summary["wall_time_s"]
     return (0 if outcome == "arrived" else 1), summary
 
 
+def _stamp(t: float):
+    from builtin_interfaces.msg import Time
+
+    ns = int(round(t * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _node_arguments(args, names: list[str]) -> dict[str, list[str]]:
+    """Each node's command-line arguments (``--ros-args`` ...) for the mission's settings."""
+    ns = ["-r", f"__ns:=/{args.namespace.strip('/')}"] if args.namespace.strip("/") else []
+    common = ["-p", f"vehicle:={args.vehicle}"]
+    params = lambda items: sum((["-p", s] for s in items), [])  # noqa: E731
+    sim = [
+        "-p",
+        f"terrain:={args.terrain}",
+        "-p",
+        f"real_time_factor:={float(args.real_time_factor)}",
+    ]
+    if args.sync:
+        waited = ["path_planner", "traversability", "mission"] + (
+            ["bag_recorder"] if RECORDER in names else []
+        )
+        sim += ["-p", "sync:=true", "-p", f"sync_participants:=[{','.join(waited)}]"]
+    cmds = {
+        "simulator": ["--ros-args", *ns, *common, *sim, *params(args.simulator_param)],
+        "path_planner": ["--ros-args", *ns, *common, "-p", "use_sim_time:=true", *params(args.planner_param)],
+        "traversability": [
+            "--ros-args",
+            *ns,
+            *common,
+            "-p",
+            "use_sim_time:=true",
+            *params(args.traversability_param),
+        ],
+    }
+    if args.bag is not None:
+        bag = args.bag.resolve()
+        for p in (bag, bag.with_name(bag.name + ".physics")):
+            if p.exists():
+                raise ValueError(f"--bag {p}: already exists; choose a new directory")
+        cmds["simulator"] += ["-p", f"physics_bag:={bag.with_name(bag.name + '.physics')}"]
+        cmds[RECORDER] = ["--ros-args", *ns, "-p", "use_sim_time:=true", "-p", f"output:={bag}"]
+    return cmds
+
+
+def _summary_values(watch: MissionWatch, goal) -> dict:
+    """The summary's figures from the last telemetry and odometry (simulated time alone:
+    the same mission gives the same figures)."""
+    out: dict = {}
+    tel = watch.telemetry
+    if tel is not None:
+        rover, w1 = tel.rover, tel.wheel_one
+        x1, y1 = w1.contact_x_m, w1.contact_y_m
+        out.update(
+            {
+                "rover_status": rover.status.value,
+                "sim_time_s": rover.time_s,
+                "distance_m": rover.distance_m,
+                "work_J": rover.work_J,
+                "energy_J": rover.energy_J,
+                "max_roll_rad": rover.max_roll_rad,
+                "max_pitch_rad": rover.max_pitch_rad,
+                "wheel_one": [x1, y1],
+                "wheel_one_to_goal_m": math.hypot(x1 - goal[0], y1 - goal[1]),
+            }
+        )
+        if "sync_drops" in rover.values:  # lockstep: participants dropped from the barrier
+            out["sync_drops"] = int(rover.values["sync_drops"])
+    if watch.outcome_time is not None:
+        out["outcome_time_s"] = watch.outcome_time
+    if watch.odom is not None:
+        p = watch.odom.pose.pose
+        out["final_pose"] = {
+            "time_s": watch.odom.header.stamp.sec + 1e-9 * watch.odom.header.stamp.nanosec,
+            "x": p.position.x,
+            "y": p.position.y,
+            "z": p.position.z,
+            "qx": p.orientation.x,
+            "qy": p.orientation.y,
+            "qz": p.orientation.z,
+            "qw": p.orientation.w,
+        }
+    if watch.resends:
+        out["goal_resent"] = watch.resends
+    out["planner_status"] = watch.status.text if watch.status is not None else ""
+    return out
+
+
 #: What the summary reads from the rover's telemetry beyond the values every telemetry has.
-_SUMMARY_VALUES = ("max_roll_rad", "max_pitch_rad", "real_time_factor")
+_SUMMARY_VALUES = ("max_roll_rad", "max_pitch_rad")
 
 
 def _mission_telemetry(msg):

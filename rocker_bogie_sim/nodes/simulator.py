@@ -25,10 +25,9 @@ import sys
 import time
 from typing import Callable
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, PointCloud2
@@ -46,13 +45,19 @@ from ..ros import conversions as cv, qos
 from ..ros.commands import CommandCount, command_subscription
 from ..ros.interfaces import TF_TYPE, message_class, unavailable_reason
 from ..ros.params import Param, declare_all, refuse_value, start_pose_spec, values
-from ..ros.runner import run_node
+from ..ros.runner import LeanNode, run_node
+from ..ros.sync import Coordinator, ns_of, seconds_of
 from ..ros.terrain_mesh import terrain_mesh_marker
 from ..ros.tf import state_tf, static_tf
 from ..ros.urdf import robot_joints, robot_urdf
 from ..ros.watchdog import CommandWatchdog
 
 __all__ = ["SimulatorNode", "main", "PARAMS"]
+
+#: The round is open: the world waits for the participants' answers (``step_sync``).
+OPEN = object()
+#: With sync on and no participant limiting the world, it moves on in rounds this long, ns.
+FREE_RUN_NS = 100_000_000
 
 PARAMS = {
     "vehicle": Param("rocky3", "vehicle preset name or YAML file", read_only=True),
@@ -82,9 +87,27 @@ PARAMS = {
     ),
     "real_time_factor": Param(
         10.0,
-        "simulated seconds per wall second (1.0 = real time); the node runs at most "
-        "this fast and reports what it reached",
-        (0.01, 1000.0),
+        "simulated seconds per wall second (1.0 = real time; 0 = as fast as possible); the node "
+        "runs at most this fast and reports what it reached on /diagnostics",
+        (0.0, 1000.0),
+    ),
+    "sync": Param(
+        False,
+        "lockstep: simulated time advances only as far as every participant of sync/tick and "
+        "sync/ready allows (ros/sync.py, docs/lockstep.md); false: paced by the wall clock alone",
+        read_only=True,
+    ),
+    "sync_participants": Param(
+        [""],
+        "with sync: the participants (node names, relative ones in this namespace) the clock "
+        "waits for before it starts",
+        read_only=True,
+    ),
+    "sync_timeout": Param(
+        10.0,
+        "with sync: a participant due to answer that sends nothing for this long (wall s) is "
+        "dropped from the barrier until it is heard again",
+        (0.1, 3600.0),
     ),
     "publish_rate": Param(20.0, "odom, pose and joint_states per simulated second", (0.1, 1000.0)),
     "max_publish_hz": Param(
@@ -119,7 +142,7 @@ PARAMS = {
 }
 
 
-class SimulatorNode(Node):
+class SimulatorNode(LeanNode):
     """The model behind topics; ``step_once`` is the whole timer callback."""
 
     def __init__(self, **kw):
@@ -151,7 +174,10 @@ class SimulatorNode(Node):
         declare_all(
             self, *start_pose_spec(self.vehicle, self.terrain, self.terrain.scenario.get("start", {}))
         )
-        self.ctrl = ControllerParams(dt=p["time_step"], max_time=1.0e6, traction_law=p["traction_law"])
+        # arrive_radius 0: a cmd_aim destination never ends the run (the planner says arrived)
+        self.ctrl = ControllerParams(
+            dt=p["time_step"], max_time=1.0e6, traction_law=p["traction_law"], arrive_radius=0.0
+        )
         compile_model(self.get_logger())
         self.sim = Simulator(self.vehicle, self.terrain, self.ctrl, batch=1)
         # publishers
@@ -165,6 +191,7 @@ class SimulatorNode(Node):
         self.pub_clock = self.create_publisher(Clock, "/clock", qos.CLOCK)
         self.pub_description = self.create_publisher(String, "robot_description", qos.LATCHED)
         self.pub_mesh = self.create_publisher(Marker, "terrain/mesh", qos.LATCHED)
+        self.pub_faults = self.create_publisher(String, "faults", qos.LATCHED)
         self.joints = robot_joints(self.vehicle)
         self.pub_tf = self.pub_tf_static = self.pub_physics = None
         if message_class(TF_TYPE) is not None:
@@ -180,13 +207,32 @@ class SimulatorNode(Node):
         self.commands = CommandCount()
         command_subscription(self, Twist, "cmd_vel", self.on_cmd_vel, self.commands)
         command_subscription(self, Float64MultiArray, "cmd_steering", self.on_cmd_steering, self.commands)
+        command_subscription(self, Float64MultiArray, "cmd_aim", self.on_cmd_aim, self.commands)
         self.create_service(Trigger, "reset", self.on_reset)
         self.create_service(SetBool, "pause", self.on_pause)
         self.physics = None
         if p["physics_bag"]:
             self.physics = BagWriter(p["physics_bag"], custom_data={"writer": "rocker_bogie_sim simulator"})
             self.physics.add_topic(PHYSICS_TOPIC, PHYSICS_TYPE, [qos.to_bag_qos(qos.STATE_PUB)])
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.STATE_PUB)
         self.clock = 0.0  # simulated time, s; monotonic across resets
+        # lockstep (ros/sync.py): the barrier, and the world's time at the last round, ns
+        self.lockstep = bool(p["sync"])
+        self.coordinator: Coordinator | None = None
+        self.world_ns = 0
+        self.sync_target: int | None | object = OPEN
+        self.state_topics = [
+            self.resolve_topic_name(t) for t in ("odom", "pose", "joint_states", "/tf", "physics")
+        ]
+        self.telemetry_topics = [self.resolve_topic_name(t) for t in ("telemetry", "markers")]
+        if self.lockstep:
+            self.coordinator = Coordinator(
+                self,
+                [n for n in p["sync_participants"] if n],
+                p["sync_timeout"],
+                on_change=lambda: self.go_on.trigger(),
+            )
+            self.coordinator.scan()  # every publication from here on is counted
         self.pub_wall = (
             self.tel_wall
         ) = -math.inf  # wall times of the last state and telemetry publications, s
@@ -197,11 +243,16 @@ class SimulatorNode(Node):
         self.pub_map.publish(cv.terrain_to_grid(self.terrain, 0.0))
         self.pub_mesh.publish(terrain_mesh_marker(self.terrain, 0.0, p["terrain_mesh_cells"]))
         self.pub_description.publish(String(data=robot_urdf(self.vehicle)))
+        self.pub_faults.publish(String(data=faults_text(self.vehicle.faults)))
         if self.pub_tf_static is not None:
             self.pub_tf_static.publish(static_tf(0.0))
-        self.publish_state(force=True)
+        if self.coordinator is None:  # in lockstep the first state goes out with the first round
+            self.publish_state(force=True)
+        self.diag_wall = -math.inf
         self.timer = self.create_timer(p["loop_period"], self.step_once)
         self.go_on = self.create_guard_condition(self.step_once)
+        if self.coordinator is not None:
+            self.coordinator.beacon()  # sync is on: nodes that see this join
 
     # -- model -------------------------------------------------------------------------------
     def reset_model(self) -> None:
@@ -219,18 +270,24 @@ class SimulatorNode(Node):
         self.achieved_rtf = 0.0
 
     def step_once(self) -> None:
-        """Advance simulated time toward real_time_factor x the wall time since the last
-        (re)start, stepping the model, and publish what is due."""
+        """The timer's callback: one lockstep call (``step_sync``) with sync on, else advance
+        simulated time toward real_time_factor x the wall time since the last (re)start,
+        stepping the model, and publish what is due."""
         if self.paused:
             return
         faults = self.get_parameter("faults").value
         if faults != self.applied_faults:  # validated when set
             self.sim.set_faults(faults or self.file_faults)
             self.vehicle, self.applied_faults = self.sim.vehicle, faults
+            self.pub_faults.publish(String(data=faults_text(self.vehicle.faults)))
             self.get_logger().info(f"drive faults now: {faults or 'none'}")
+        if self.coordinator is not None:
+            self.step_sync()
+            self.publish_diagnostics()
+            return
         rtf = self.get_parameter("real_time_factor").value
         budget_end = time.monotonic() + 0.8 * self.get_parameter("loop_period").value + 0.02
-        target = self.clock0 + rtf * (time.monotonic() - self.wall0)
+        target = self.clock0 + rtf * (time.monotonic() - self.wall0) if rtf > 0 else math.inf
         start_clock = self.clock
         # at most half the command timeout per call: commands are taken between calls, so a
         # commander that answers every /clock update never finds its command timed out; the
@@ -241,10 +298,105 @@ class SimulatorNode(Node):
                 self.go_on.trigger()
                 break
             self.step_model(until=min(target, advance_end))
-        if self.clock < target - rtf * 1.0:  # more than a wall second behind: stop catching up
+        if rtf <= 0:
+            self.go_on.trigger()  # as fast as possible: on at once, after the executor's other work
+        elif self.clock < target - rtf * 1.0:  # more than a wall second behind: stop catching up
             self.wall0, self.clock0 = time.monotonic(), self.clock
         self.measure_rtf(time.monotonic())
         self.pub_clock.publish(Clock(clock=cv.to_stamp(self.clock)))
+        self.publish_diagnostics()
+
+    # -- lockstep ------------------------------------------------------------------------------
+    def step_sync(self) -> None:
+        """One call of the lockstep loop (ros/sync.py): when every participant due has
+        answered the round, advance the world to the next round's time (paced by
+        real_time_factor; 0: at once) and announce it. Called by the timer and as soon as a
+        participant answers; returns while the round is open or the pacing holds the world."""
+        co = self.coordinator
+        budget_end = time.monotonic() + 0.02  # then the executor takes what arrived
+        while True:
+            if self.sync_target is OPEN:
+                if not co.ready():
+                    return
+                self.sync_target = co.next_time()
+                self._pace_from_here()
+            if not self._advance_world(self.sync_target, budget_end):
+                return
+            if co.has_fresh():  # a participant joined: it needs the state anew
+                self.publish_state(force=True)
+            self.pub_clock.publish(Clock(clock=cv.to_stamp(seconds_of(self.world_ns))))
+            co.tick(self.world_ns)
+            self.sync_target = OPEN
+            self.measure_rtf(time.monotonic())
+            if time.monotonic() > budget_end:
+                self.go_on.trigger()
+                return
+
+    def _pace_from_here(self) -> None:
+        """After a wait at the barrier the pacing starts again from the world's time (no
+        catching up on time the world stood still)."""
+        rtf = self.get_parameter("real_time_factor").value
+        allowed = self.clock0 + rtf * (time.monotonic() - self.wall0)
+        if rtf > 0 and allowed > seconds_of(self.world_ns) + 0.1 * rtf:
+            self.wall0, self.clock0 = time.monotonic(), seconds_of(self.world_ns)
+
+    def _advance_world(self, target_ns: int | None, budget_end: float) -> bool:
+        """Step the model toward ``target_ns`` (None: nobody limits the world, a free-run
+        chunk); True when the world got there, or stopped early at a publication that makes a
+        participant due (then the world's time is that publication's); False when the
+        pacing or the call's wall budget holds it (the next call goes on)."""
+        end_ns = self.world_ns + FREE_RUN_NS if target_ns is None else target_ns
+        rtf = self.get_parameter("real_time_factor").value
+        limit_ns = end_ns
+        if rtf > 0:
+            limit_ns = min(end_ns, ns_of(self.clock0 + rtf * (time.monotonic() - self.wall0)))
+        end = seconds_of(limit_ns)
+        while True:
+            running = self.sim.status[0] == RUNNING
+            dt = float(self.sim.next_dt()[0]) if running else self.ctrl.dt
+            if self.clock + dt > end + 1e-9:
+                break
+            if time.monotonic() > budget_end:
+                self.go_on.trigger()
+                return False
+            published = self.step_model(until=end)
+            if any(self.coordinator.wakes_on(t) for t in published):
+                self.world_ns = max(self.world_ns, ns_of(self.clock))
+                return True
+        if limit_ns < end_ns:
+            return False
+        self.world_ns = end_ns
+        return True
+
+    def publish_diagnostics(self) -> None:
+        """Wall-clock figures (the real-time factor reached; the barrier's state) on
+        /diagnostics once a wall second: kept out of the state topics, which depend on
+        simulated time alone."""
+        wall = time.monotonic()
+        if wall - self.diag_wall < 1.0:
+            return
+        self.diag_wall = wall
+        st = DiagnosticStatus(
+            level=DiagnosticStatus.OK,
+            name=f"{self.get_fully_qualified_name()}: simulator",
+            hardware_id="rocker_bogie_sim",
+            message="lockstep" if self.coordinator is not None else "paced by the wall clock",
+        )
+        values = {
+            "real_time_factor": f"{self.achieved_rtf:.6g}",
+            "real_time_factor_goal": f"{self.get_parameter('real_time_factor').value:g}",
+            "time_s": f"{self.clock:.6f}",
+        }
+        if self.coordinator is not None:
+            b = self.coordinator.barrier
+            values.update(
+                round=str(b.round),
+                waiting_for=",".join(b.waiting() if b.started else sorted(b.expected - b.ever)),
+                **{k: str(v) for k, v in self.coordinator.status().items()},
+            )
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        msg = DiagnosticArray(header=cv.header(self.clock, ""), status=[st])
+        self.pub_diag.publish(msg)
 
     def measure_rtf(self, wall: float) -> None:
         """The real-time factor reached: simulated seconds over wall seconds across the last
@@ -256,23 +408,29 @@ class SimulatorNode(Node):
         if wall - w0 > 0.05:
             self.achieved_rtf = (self.clock - c0) / (wall - w0)
 
-    def step_model(self, until: float | None = None) -> None:
+    def step_model(self, until: float | None = None) -> list[str]:
         """Model steps, then the state messages that are due: one step, or with ``until`` (the
         world's simulated time, s) every step that ends by then and before the next
         publication or the watchdog falls due, in one compiled call (one step each while the
         physics is recorded, or the watchdog measures a stop). Once the run has ended (tipped,
-        stalled...) the world's clock goes on without the model."""
+        stalled...) the world's clock goes on without the model. Returns the topics published
+        (``state_topics``, ``telemetry_topics``)."""
         self.check_command_age()
         running = self.sim.status[0] == RUNNING
         single = until is None or self.physics_wanted() or self.watchdog.measuring
+        physics = []
         if running and single:
             self.sim.step()
             self.clock += float(self.sim.last_dt[0])
             self.watchdog.observe(self.clock, float(self.sim.totals.distance[0]), float(self.sim.speed[0]))
-            self.write_physics()
+            if self.write_physics():
+                physics = [self.state_topics[-1]]
         elif running:
             publish = self.last_pub + 1.0 / self.get_parameter("publish_rate").value
-            if time.monotonic() - self.pub_wall < 1.0 / self.get_parameter("max_publish_hz").value:
+            if (
+                not self.lockstep
+                and time.monotonic() - self.pub_wall < 1.0 / self.get_parameter("max_publish_hz").value
+            ):
                 publish = math.inf  # no publication is allowed yet: step on to ``until``
             end = min(until, publish, self.watchdog.expires(self.get_parameter("command_timeout").value))
             self.sim.step_until(end - self.model_t0, min_steps=1)
@@ -282,7 +440,7 @@ class SimulatorNode(Node):
             self.clock = (
                 max(self.clock + self.ctrl.dt, until) if until is not None else self.clock + self.ctrl.dt
             )
-        self.publish_state()
+        return physics + self.publish_state()
 
     def advance(self, seconds: float, after_step: Callable[[], None] | None = None) -> float:
         """Advance simulated time by exactly ``seconds`` (s), however long that takes in wall
@@ -339,12 +497,12 @@ class SimulatorNode(Node):
             self.pub_physics is not None and self.pub_physics.get_subscription_count() > 0
         )
 
-    def write_physics(self) -> None:
+    def write_physics(self) -> bool:
         """This step as PhysicsStep into ``physics_bag`` and on ``physics`` (the same bytes),
-        where either wants it."""
+        where either wants it; True if it went out on ``physics``."""
         live = self.pub_physics is not None and self.pub_physics.get_subscription_count() > 0
         if self.physics is None and not live:
-            return
+            return False
         rec = self._record()
         pts = self.sim.contact.point
         soils = [self.terrain.soil_name(int(k)) for k in self.terrain.soil_at(pts[0, :, 0], pts[0, :, 1])]
@@ -355,6 +513,7 @@ class SimulatorNode(Node):
             self.physics.write(PHYSICS_TOPIC, data, int(round(self.clock * 1e9)))
         if live:
             self.pub_physics.publish(data)
+        return live
 
     def destroy_node(self):
         if self.physics is not None:
@@ -368,23 +527,33 @@ class SimulatorNode(Node):
         rec["time"] = self.clock
         return rec
 
-    def publish_state(self, force: bool = False) -> None:
+    def publish_state(self, force: bool = False) -> list[str]:
+        """odom and joint_states when due (``publish_rate`` per simulated second), with pose and
+        /tf while someone subscribes to them; telemetry too when it is due (``telemetry_rate``),
+        with markers while someone subscribes; on wall time, at most ``max_publish_hz`` a wall
+        second. Returns the topics published."""
         rate = self.get_parameter("publish_rate").value
         tel_rate = self.get_parameter("telemetry_rate").value
         if not force and self.clock - self.last_pub < 1.0 / rate - 1e-9:
-            return
+            return []
         wall = time.monotonic()
-        paced = getattr(self, "advanced_to", None) is None  # on wall time (not stepped by ``advance``)
+        # on wall time (not stepped by ``advance`` and not in lockstep): publications are capped
+        paced = getattr(self, "advanced_to", None) is None and not self.lockstep
         if not force and paced and wall - self.pub_wall < 1.0 / self.get_parameter("max_publish_hz").value:
-            return
+            return []
         self.pub_wall = wall
         rec = self._record()
         quat = rec["quaternion"]
+        published = [self.state_topics[0], self.state_topics[2]]
         self.pub_odom.publish(cv.odometry(rec, quat))
-        self.pub_pose.publish(cv.pose_stamped(rec, quat))
         self.pub_joints.publish(cv.joint_state(rec))
-        if self.pub_tf is not None:
+        # display topics, dear to build: only while someone listens (as /physics)
+        if self.pub_pose.get_subscription_count():
+            self.pub_pose.publish(cv.pose_stamped(rec, quat))
+            published.append(self.state_topics[1])
+        if self.pub_tf is not None and self.pub_tf.get_subscription_count():
             self.pub_tf.publish(state_tf(self.joints, rec, quat))
+            published.append(self.state_topics[3])
         self.last_pub = self.clock
         if force or (
             self.clock - self.last_tel >= 1.0 / tel_rate - 1e-9
@@ -397,7 +566,6 @@ class SimulatorNode(Node):
             soils = [self.terrain.soil_name(int(s)) for s in self.terrain.soil_at(pts[0, :, 0], pts[0, :, 1])]
             status = "paused" if self.paused else STATUS[int(self.sim.status[0])]
             extra = {
-                "real_time_factor": float(self.achieved_rtf),
                 "stability_margin_m": float(self.sim.stability_margin()[0]),
                 **self.commands.as_dict(),
                 **self.watchdog.telemetry(),
@@ -406,21 +574,26 @@ class SimulatorNode(Node):
                 "not_converged_steps": int(self.sim.totals.not_converged[0]),
                 "rate_limited_steps": int(self.sim.totals.rate_limited[0]),
                 "faults": faults_text(self.vehicle.faults),
+                **(self.coordinator.status() if self.coordinator is not None else {}),
             }
             self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))
-            v = self.vehicle
-            self.pub_markers.publish(
-                cv.rover_markers(
-                    self.sim.kin,
-                    pts,
-                    rec["normal_force"],
-                    quat,
-                    self.clock,
-                    v.r,
-                    v.w_t,
-                    (v.body_length, v.body_width, v.body_height),
+            published.append(self.telemetry_topics[0])
+            if self.pub_markers.get_subscription_count():
+                v = self.vehicle
+                self.pub_markers.publish(
+                    cv.rover_markers(
+                        self.sim.kin,
+                        pts,
+                        rec["normal_force"],
+                        quat,
+                        self.clock,
+                        v.r,
+                        v.w_t,
+                        (v.body_length, v.body_width, v.body_height),
+                    )
                 )
-            )
+                published.append(self.telemetry_topics[1])
+        return published
 
     # -- commands ----------------------------------------------------------------------------
     @property
@@ -473,6 +646,29 @@ class SimulatorNode(Node):
         if abs(d) > lim:
             return self._reject(f"cmd_steering wheel one angle = {d:g} rad: allowed [-{lim:g}, {lim:g}]")
         self._accept(speed=v, wheel_one_angle=d)
+
+    def on_cmd_aim(self, msg: Float64MultiArray) -> None:
+        """[forward speed m/s, x m, y m]: wheel one steered at the point (x, y) of the map by the
+        model's own law at every model step (Eq. 2.5-2.6, Mode.DESTINATION), as the look-ahead
+        drives its rovers."""
+        if len(msg.data) != 3:
+            return self._reject(f"cmd_aim needs 3 values [speed m/s, x m, y m], got {len(msg.data)}")
+        v, x, y = msg.data
+        vmax = self.get_parameter("max_speed").value
+        if not all(map(math.isfinite, (v, x, y))):
+            return self._reject(f"cmd_aim = [{v}, {x}, {y}]: must be finite")
+        if not 0.0 <= v <= vmax:
+            return self._reject(f"cmd_aim speed = {v:g} m/s: allowed [0, {vmax:g}]")
+        if not self.terrain.contains(x, y):
+            x0, x1, y0, y1 = self.terrain.bounds
+            return self._reject(
+                f"cmd_aim point ({x:g}, {y:g}) m: off the map, x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]"
+            )
+        try:
+            self.sim.set_destination((x, y))
+        except RockerBogieError as exc:
+            return self._reject(str(exc))
+        self._accept(speed=0.0 if abs(v) < sys.float_info.min else v)
 
     def on_reset(self, request, response):
         try:

@@ -1,9 +1,13 @@
 """traversability node: look-ahead simulations of candidate paths (model/lookahead.py).
 
-Subscribes ``odom`` (the start of every look-ahead), ``terrain`` (the simulator's latched
-PointCloud2; the look-ahead sees it cropped to the candidates plus ``margin``) and
-``traversability/candidates`` (geometry_msgs/PoseArray: the points wheel one is to be driven
-at). For each request it runs all candidates at once with the batched model and publishes
+Subscribes ``traversability/request`` (diagnostic_msgs/DiagnosticArray,
+``ros.protocol.LookaheadRequest``: the rover's state to start from and the points wheel one
+is to be driven at), ``terrain`` (the simulator's latched PointCloud2; the look-ahead sees it
+cropped to the candidates plus ``margin``) and ``faults`` (the simulator's latched drive
+faults, which the look-ahead rovers follow). The older ``traversability/candidates``
+(geometry_msgs/PoseArray, the points alone) is judged from the rover's last ``odom``, which
+the node subscribes to when such a request first comes (or with ``fan_period`` set). For
+each request it runs all candidates at once with the batched model and publishes
 ``traversability/verdicts`` (diagnostic_msgs/DiagnosticArray, one status per candidate in
 request order, with the request's header), ``traversability/costmap`` (nav_msgs/OccupancyGrid,
 latched: -1 unknown, 0 free .. 100 lethal) and ``traversability/paths`` (MarkerArray: the
@@ -15,6 +19,13 @@ taking odometry and answering its services while it evaluates; requests are answ
 the newest replacing one not yet started, each from the rover's pose at its start. Every
 verdict carries that start (``start_x_m``, ``start_y_m``, ``start_time_s``, simulated) and its
 ``age_s`` when published, so a planner that keeps driving knows how old its answer is.
+
+The rover's onboard computer is modelled in simulated time (``flight_computer``,
+``model.lookahead.ComputeLatency``): an answer to a request whose look-ahead started at
+simulated time t goes out at t + latency (fixed + per rover-step), never earlier. In lockstep
+(the simulator's ``sync``, ros/sync.py) the node is a participant: a request is evaluated in
+the round it arrives in (the world waits for it), and its answer is published in the round at
+t + latency. The wall time an evaluation took goes to /diagnostics.
 """
 
 from __future__ import annotations
@@ -24,24 +35,30 @@ import time
 from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseArray
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import ColorRGBA
+from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..errors import RockerBogieError
 from ..model.kinematics import configuration_from_pose
-from ..model.lookahead import LookaheadParams, cost_grid, evaluate_candidates
+from ..model.lookahead import (
+    FLIGHT_COMPUTERS,
+    ComputeLatency,
+    LookaheadParams,
+    cost_grid,
+    evaluate_candidates,
+)
 from ..model.params import ControllerParams, load_vehicle, parse_faults
 from ..model.planner import aim_point
 from ..model.simulator import compile_model
 from ..ros import conversions as cv, qos
 from ..ros.params import Param, declare_all, values
-from ..ros.protocol import RoverTelemetry, VerdictRow, verdicts_msg
-from ..ros.runner import run_node
+from ..ros.protocol import LookaheadRequest, ProtocolError, VerdictRow, verdicts_msg
+from ..ros.runner import LeanNode, run_node
+from ..ros.sync import Participant, ns_of, seconds_of
 
 __all__ = ["TraversabilityNode", "main", "PARAMS"]
 
@@ -109,6 +126,20 @@ PARAMS = {
     "allow_side_lift": Param(False, "one side's wheels all off the ground is acceptable"),
     "allow_interference": Param(False, "the body or a link touching the terrain is acceptable"),
     "costmap_resolution": Param(0.1, "cell size of the cost map, m", (0.01, 5.0)),
+    "flight_computer": Param(
+        "instant",
+        "the onboard computer whose latency answers take (simulated time): "
+        + ", ".join(FLIGHT_COMPUTERS)
+        + " or custom (latency_fixed + latency_per_rover_step)",
+    ),
+    "latency_fixed": Param(
+        0.0, "with flight_computer custom: the fixed part of an answer's latency, simulated s", (0.0, 3600.0)
+    ),
+    "latency_per_rover_step": Param(
+        0.0,
+        "with flight_computer custom: an answer's latency per rover-step evaluated, simulated s",
+        (0.0, 10.0),
+    ),
     "fan_period": Param(
         0.0, "evaluate a fan of own rays this often, simulated s (0 = only on request)", (0.0, 3600.0)
     ),
@@ -143,15 +174,26 @@ LIMIT_KEYS = (
 
 def _check(p: dict) -> None:
     lookahead_params(p)
+    compute_latency(p)
     if p["faults"] != "follow":
         parse_faults(p["faults"], "traversability parameter faults")
+
+
+def compute_latency(p: dict) -> ComputeLatency:
+    """The onboard computer's latency model from the node's parameters."""
+    name = p["flight_computer"]
+    if name == "custom":
+        return ComputeLatency(p["latency_fixed"], p["latency_per_rover_step"])
+    if name not in FLIGHT_COMPUTERS:
+        raise ValueError(f"flight_computer = {name!r}: allowed {', '.join(FLIGHT_COMPUTERS)} or custom")
+    return FLIGHT_COMPUTERS[name]
 
 
 def lookahead_params(p: dict) -> LookaheadParams:
     return LookaheadParams.from_mapping({k: p[k] for k in LIMIT_KEYS}, source="traversability parameters")
 
 
-class TraversabilityNode(Node):
+class TraversabilityNode(LeanNode):
     def __init__(self, **kw):
         super().__init__("traversability", **kw)
         declare_all(self, PARAMS, check=_check)
@@ -167,34 +209,82 @@ class TraversabilityNode(Node):
         self.last_fan = -math.inf
         self.evaluations = 0
         self.answered = None  # (request key, verdicts message) of the last request answered
+        self.held: list[dict] = []  # answers waiting for their time (the onboard computer's latency)
         self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="lookahead")
         self.job: tuple[Future, dict] | None = None
         self.pub_verdicts = self.create_publisher(DiagnosticArray, "traversability/verdicts", qos.COMMAND)
         self.pub_cost = self.create_publisher(OccupancyGrid, "traversability/costmap", qos.LATCHED)
         self.pub_paths = self.create_publisher(MarkerArray, "traversability/paths", qos.LATCHED)
-        self.create_subscription(Odometry, "odom", self.on_odom, qos.STATE_SUB)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.STATE_PUB)
         self.create_subscription(PointCloud2, "terrain", self.on_terrain, qos.LATCHED)
+        self.create_subscription(DiagnosticArray, "traversability/request", self.on_request, qos.COMMAND)
         self.create_subscription(PoseArray, "traversability/candidates", self.on_candidates, qos.COMMAND)
-        self.create_subscription(DiagnosticArray, "telemetry", self.on_telemetry, qos.STATE_SUB)
-        self.timer = self.create_timer(0.02, self.step_once)
+        self.create_subscription(String, "faults", self.on_faults, qos.LATCHED)
+        self.odom_sub = None  # made when the rover's pose is needed (older requests, the fan)
+        if p["fan_period"] > 0:
+            self.subscribe_odom()
+        self.sync = Participant(
+            self,
+            self.on_tick,
+            wake=("traversability/request", "traversability/candidates"),
+            join_when=self.can_join,
+        )
+        self.timer = self.create_timer(0.02, self.on_timer)
 
-    def on_telemetry(self, msg: DiagnosticArray) -> None:
-        """The drive faults the simulator reports (its rover status's ``faults`` value)."""
-        for st in msg.status:
-            if st.name != "rover":
-                continue
-            try:
-                text = RoverTelemetry.from_status(st).faults
-                if text is None:
-                    return
-                faults = parse_faults(text, "telemetry faults")
-            except RockerBogieError as exc:
-                self.get_logger().warning(f"telemetry faults ignored: {exc}", throttle_duration_sec=5.0)
-                return
-            if faults != self.reported_faults:
-                self.get_logger().info(f"look-ahead drive faults follow the simulator: {text or 'none'}")
-            self.reported_faults = faults
+    # -- lockstep ----------------------------------------------------------------------------
+    def can_join(self) -> bool:
+        """Join the barrier once the terrain is here and the answers reach a reader (or nobody
+        asks: no planner's requests have a publisher yet)."""
+        return self.terrain is not None and (
+            self.pub_verdicts.get_subscription_count() > 0
+            or self.count_publishers("traversability/request")
+            + self.count_publishers("traversability/candidates")
+            == 0
+        )
+
+    def subscribe_odom(self) -> None:
+        if self.odom_sub is None:
+            self.odom_sub = self.create_subscription(Odometry, "odom", self.on_odom, qos.STATE_READ)
+
+    def on_tick(self, t_ns: int) -> int | None:
+        """A lockstep round at simulated time t: answers due by now go out; a request that
+        arrived is evaluated now (the world waits), its answer held for its latency; the own
+        fan when due. Asks again when the next held answer or fan falls due."""
+        self.publish_due(seconds_of(t_ns))
+        if self.terrain is not None:
+            work = self.next_work(seconds_of(t_ns))
+            if work is not None:
+                with self.sync.working():  # heartbeats while the look-ahead runs
+                    result = evaluate_candidates(*work[1])
+                self.answer(work[0], result)
+                self.publish_due(seconds_of(t_ns))
+        wake = [ns_of(a["at"]) for a in self.held]
+        period = self.get_parameter("fan_period").value
+        if period > 0:
+            wake.append(ns_of(self.last_fan + period) if self.odom is not None else t_ns + ns_of(0.05))
+        if self.pending is not None:  # an older request waits for the rover's pose on odom
+            wake.append(t_ns + ns_of(0.05))
+        return max(t_ns, min(wake)) if wake else None
+
+    def on_timer(self) -> None:
+        if not self.sync.on:  # in lockstep the rounds do the work
+            self.step_once()
+
+    def destroy_node(self):
+        self.sync.leave()
+        self.worker.shutdown(wait=True, cancel_futures=True)
+        return super().destroy_node()
+
+    def on_faults(self, msg: String) -> None:
+        """The drive faults the simulator has (its latched ``faults``)."""
+        try:
+            faults = parse_faults(msg.data, "the simulator's faults")
+        except RockerBogieError as exc:
+            self.get_logger().warning(f"faults ignored: {exc}", throttle_duration_sec=5.0)
             return
+        if faults != self.reported_faults:
+            self.get_logger().info(f"look-ahead drive faults follow the simulator: {msg.data or 'none'}")
+        self.reported_faults = faults
 
     def rover(self):
         """The vehicle the look-ahead runs: with the faults ``faults`` names (``follow``: the
@@ -226,7 +316,16 @@ class TraversabilityNode(Node):
         except RockerBogieError as exc:
             self.get_logger().error(f"terrain rejected: {exc}")
 
+    def on_request(self, msg: DiagnosticArray) -> None:
+        try:
+            req = LookaheadRequest.from_msg(msg, MAX_CANDIDATES)
+        except ProtocolError as exc:
+            self.get_logger().warning(f"request rejected: {exc}", throttle_duration_sec=1.0)
+            return
+        self.pending = req  # the newest request replaces an older one not yet run
+
     def on_candidates(self, msg: PoseArray) -> None:
+        """An older request (the points only): judged from the rover's pose on odom."""
         pts, _ = cv.candidates_from(msg)
         if not 1 <= len(pts) <= MAX_CANDIDATES or not np.all(np.isfinite(pts)):
             self.get_logger().warning(
@@ -234,6 +333,7 @@ class TraversabilityNode(Node):
                 throttle_duration_sec=1.0,
             )
             return
+        self.subscribe_odom()
         self.pending = msg  # the newest request replaces an older one not yet run
 
     def start_pose(self) -> tuple[np.ndarray, float]:
@@ -248,31 +348,59 @@ class TraversabilityNode(Node):
         )
 
     def now_s(self) -> float:
+        """Simulated time, s: the lockstep round's, else the node's clock (/clock)."""
+        if self.sync.on:
+            return self.sync.now_s
         return self.get_clock().now().nanoseconds * 1e-9
 
     def step_once(self) -> None:
-        """Publish a finished look-ahead; start the next: the pending request, or the own fan
-        when it is due."""
+        """Off lockstep: publish the answers whose time has come; when a look-ahead has
+        finished, hold its answer for its latency; start the next (the pending request, or
+        the own fan when it is due) in the worker."""
+        self.publish_due(self.now_s())
         if self.job is not None:
             future, job = self.job
             if not future.done():
                 return
             self.job = None
-            self.finish(job, future)
-        if self.terrain is None or self.odom is None:
+            try:
+                result = future.result()
+            except RockerBogieError as exc:
+                self.get_logger().error(f"look-ahead refused: {exc}")
+                return
+            self.answer(job, result)
+            self.publish_due(self.now_s())
+        if self.terrain is None:
             return
+        work = self.next_work(self.now_s())
+        if work is not None:
+            self.job = (self.worker.submit(evaluate_candidates, *work[1]), work[0])
+
+    def next_work(self, now: float) -> tuple[dict, tuple] | None:
+        """The next look-ahead to run, (job, evaluate_candidates arguments): the pending
+        request (a repeat of one answered is answered again at once; of one still held,
+        dropped), or the own fan when it is due; None when there is none."""
         if self.pending is not None:
-            msg, self.pending = self.pending, None
-            key = (msg.header.stamp.sec, msg.header.stamp.nanosec, len(msg.poses))
+            msg = self.pending
+            if isinstance(msg, LookaheadRequest):
+                key, header = msg.key, msg.header()
+                pts, headings = np.array(msg.targets, float), np.array(msg.headings, float)
+                start, start_time = np.array(msg.start, float), msg.stamp_ns * 1e-9
+            elif self.odom is None:
+                return None  # an older request: it waits for the rover's pose
+            else:
+                key, header = (msg.header.stamp.sec, msg.header.stamp.nanosec, len(msg.poses)), msg.header
+                pts, headings = cv.candidates_from(msg)
+                start, start_time = self.start_pose()
+            self.pending = None
+            if any(a["key"] == key for a in self.held):
+                return None  # a repeat of a request whose answer waits for its time
             if self.answered is not None and self.answered[0] == key:
                 self.pub_verdicts.publish(self.answered[1])  # a repeated request: the same answer
-                return
-            pts, headings = cv.candidates_from(msg)
-            self.start(pts, headings, msg.header, key)
-            return
+                return None
+            return self.job_for(pts, headings, header, key, start, start_time)
         period = self.get_parameter("fan_period").value
-        now = self.now_s()
-        if period > 0 and now - self.last_fan >= period:
+        if period > 0 and self.odom is not None and now - self.last_fan >= period:
             self.last_fan = now
             start, _ = self.start_pose()
             n = self.get_parameter("fan_rays").value
@@ -281,11 +409,12 @@ class TraversabilityNode(Node):
             R = self.get_parameter("fan_horizon").value
             pts = start[:2] + R * np.stack([np.cos(hd), np.sin(hd)], -1)
             aims = aim_point(start[:2], pts, self.vehicle.track)
-            self.start(aims, hd, cv.header(now), None)
+            return self.job_for(aims, hd, cv.header(now), None, *self.start_pose())
+        return None
 
-    def start(self, pts: np.ndarray, headings: np.ndarray, header, key) -> None:
-        """Run a look-ahead of the candidates ``pts`` from the rover's current pose in the worker."""
-        start, start_time = self.start_pose()
+    def job_for(self, pts, headings, header, key, start, start_time: float) -> tuple[dict, tuple]:
+        """A look-ahead of the candidates ``pts`` from ``start`` (x, y, yaw: m, rad) at
+        ``start_time`` (simulated s)."""
         job = {
             "pts": pts,
             "headings": headings,
@@ -295,24 +424,40 @@ class TraversabilityNode(Node):
             "start_time": start_time,
             "wall0": time.monotonic(),
         }
-        args = (self.rover(), self.terrain, start, pts, self.limits(), self.ctrl, self.threads)
-        self.job = (self.worker.submit(evaluate_candidates, *args), job)
+        return job, (self.rover(), self.terrain, start, pts, self.limits(), self.ctrl, self.threads)
 
-    def finish(self, job: dict, future: Future) -> None:
-        try:
-            result = future.result()
-        except RockerBogieError as exc:
-            self.get_logger().error(f"look-ahead refused: {exc}")
-            return
+    def answer(self, job: dict, result) -> None:
+        """The verdicts, cost map and paths of a finished look-ahead, held until its start
+        time plus the onboard computer's latency (``publish_due`` sends them)."""
         wall = time.monotonic() - job["wall0"]
         self.evaluations += 1
+        latency = compute_latency(values(self, PARAMS)).of(result.rover_steps)
         ok = sum(v.ok for v in result.verdicts)
-        age = self.now_s() - job["start_time"]
         self.get_logger().info(
             f"look-ahead {self.evaluations}: {ok} of {len(result.verdicts)} candidates pass "
-            f"({result.rover_steps} rover-steps in {wall:.2f} s, {age:.1f} s simulated since "
-            "its start)"
+            f"({result.rover_steps} rover-steps in {wall:.2f} s; the answer takes {latency:.2f} s "
+            "of simulated time)"
         )
+        self.publish_wall_figures(wall, result.rover_steps)
+        self.held.append(
+            {
+                "at": job["start_time"] + latency,
+                "job": job,
+                "result": result,
+                "latency": latency,
+                "key": job["key"],
+            }
+        )
+        self.held.sort(key=lambda a: a["at"])
+
+    def publish_due(self, now: float) -> None:
+        """Publish every held answer whose time has come (simulated s), oldest first."""
+        while self.held and self.held[0]["at"] <= now + 1e-9:
+            a = self.held.pop(0)
+            self.publish_answer(a["job"], a["result"], a["latency"], now)
+
+    def publish_answer(self, job: dict, result, latency: float, now: float) -> None:
+        age = now - job["start_time"]
         rows = [
             VerdictRow.from_verdict(
                 v,
@@ -321,7 +466,7 @@ class TraversabilityNode(Node):
                 start=job["start"],
                 start_time=job["start_time"],
                 age=age,
-                wall=wall,
+                latency=latency,
             )
             for k, v in enumerate(result.verdicts)
         ]
@@ -335,9 +480,21 @@ class TraversabilityNode(Node):
         self.pub_cost.publish(cv.cost_to_grid(grid, origin, res, t))
         self.pub_paths.publish(self.path_markers(result, t))
 
-    def destroy_node(self):
-        self.worker.shutdown(wait=True, cancel_futures=True)
-        return super().destroy_node()
+    def publish_wall_figures(self, wall: float, rover_steps: int) -> None:
+        """What an evaluation cost in wall time, on /diagnostics (kept out of the verdicts,
+        which depend on simulated time alone)."""
+        st = DiagnosticStatus(
+            level=DiagnosticStatus.OK,
+            name=f"{self.get_fully_qualified_name()}: look-ahead",
+            hardware_id="rocker_bogie_sim",
+            message=f"evaluation {self.evaluations}",
+        )
+        st.values = [
+            KeyValue(key="wall_s", value=f"{wall:.6g}"),
+            KeyValue(key="rover_steps", value=str(int(rover_steps))),
+            KeyValue(key="rover_steps_per_s", value=f"{rover_steps / max(wall, 1e-9):.6g}"),
+        ]
+        self.pub_diag.publish(DiagnosticArray(header=cv.header(self.now_s(), ""), status=[st]))
 
     def path_markers(self, result, t: float) -> MarkerArray:
         hdr = cv.header(t)

@@ -11,11 +11,18 @@ keep working:
   traversability node"``, ``"following ray -30 deg to (4.14, 1.50), plan 2"``, ``"homing wheel
   one on the goal (6.50, 2.50)"``, ``"arrived: ..."``, ``"stopped: ..."``, ``"goal refused:
   ..."``.
+* ``traversability/request`` (diagnostic_msgs/DiagnosticArray, stamped with the simulated time
+  of the request, frame ``map``): status ``start`` with the rover's state the look-ahead starts
+  from (``x_m``, ``y_m``, ``yaw_rad`` of base_link, ``speed_mps``), then ``candidate/<k>`` per
+  candidate (``target_x_m``, ``target_y_m``: the point wheel one is driven at; ``heading_rad``:
+  the ray's). Numbers as text, exact (Python's shortest round-trip form). The older
+  ``traversability/candidates`` (geometry_msgs/PoseArray, the points only) is still taken; it
+  is judged from the rover's last odometry.
 * ``traversability/verdicts`` (diagnostic_msgs/DiagnosticArray, the request's header): one
   status ``candidate/<k>`` per candidate in request order, level OK or ERROR, message the
   reason, key/values ``ok`` (true | false), ``reason``, ``heading_rad``, ``target_x_m``,
   ``target_y_m``, the look-ahead's start and age (``start_x_m``, ``start_y_m``,
-  ``start_yaw_rad``, ``start_time_s``, ``age_s``, ``wall_s``), the run's ``time_s``,
+  ``start_yaw_rad``, ``start_time_s``, ``age_s``, ``latency_s``), the run's ``time_s``,
   ``energy_J``, ``distance_m``, ``max_roll_rad``, ``max_pitch_rad``, ``lateral_slip_m``,
   ``final_distance_m`` and ``max_steering_rad`` (six comma-separated values).
 * ``telemetry`` (diagnostic_msgs/DiagnosticArray): status ``rover`` first, then
@@ -39,6 +46,7 @@ from ..errors import ProtocolError
 from ..model.params import WHEEL_NAMES
 
 __all__ = [
+    "LookaheadRequest",
     "PlannerState",
     "PlannerStatus",
     "VerdictRow",
@@ -127,6 +135,80 @@ class PlannerStatus:
         return cls.parse(msg.data)
 
 
+# -- traversability/request ----------------------------------------------------------------------
+
+
+def _exact(key: str, value: float) -> KeyValue:
+    return KeyValue(key=key, value=repr(float(value)))
+
+
+@dataclass(frozen=True)
+class LookaheadRequest:
+    """A look-ahead request: the rover's ``start`` (base_link x, y in m, yaw in rad, map frame)
+    and forward ``speed`` (m/s) at the simulated time ``stamp_ns``, and the candidates: the
+    points wheel one is to be driven at, ``targets`` (K, 2) m, along the rays ``headings``
+    (K,) rad."""
+
+    stamp_ns: int
+    start: tuple[float, float, float]
+    speed: float
+    targets: tuple[tuple[float, float], ...]
+    headings: tuple[float, ...]
+
+    @property
+    def key(self) -> tuple[int, int, int]:
+        """What tells requests apart (a repeat has the same): stamp and candidate count."""
+        return (self.stamp_ns // 1_000_000_000, self.stamp_ns % 1_000_000_000, len(self.targets))
+
+    def header(self) -> Header:
+        h = Header(frame_id="map")
+        h.stamp.sec, h.stamp.nanosec = self.stamp_ns // 1_000_000_000, self.stamp_ns % 1_000_000_000
+        return h
+
+    def to_msg(self) -> DiagnosticArray:
+        start = DiagnosticStatus(level=DiagnosticStatus.OK, name="start", message="look-ahead start")
+        start.values = [
+            _exact("x_m", self.start[0]),
+            _exact("y_m", self.start[1]),
+            _exact("yaw_rad", self.start[2]),
+            _exact("speed_mps", self.speed),
+        ]
+        out = DiagnosticArray(header=self.header(), status=[start])
+        for k, ((x, y), h) in enumerate(zip(self.targets, self.headings)):
+            st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"candidate/{k}")
+            st.values = [_exact("target_x_m", x), _exact("target_y_m", y), _exact("heading_rad", h)]
+            out.status.append(st)
+        return out
+
+    @classmethod
+    def from_msg(cls, msg: DiagnosticArray, max_candidates: int = 361) -> "LookaheadRequest":
+        """The request a message holds; ProtocolError naming what is missing or not finite."""
+        if not msg.status or msg.status[0].name != "start":
+            raise ProtocolError("traversability/request: the first status must be 'start'")
+        where = "traversability/request status 'start'"
+        v = _values(msg.status[0])
+        start = tuple(_float(v, k, where, required=True) for k in ("x_m", "y_m", "yaw_rad"))
+        speed = _float(v, "speed_mps", where) or 0.0
+        targets, headings = [], []
+        for k, st in enumerate(msg.status[1:]):
+            if st.name != f"candidate/{k}":
+                raise ProtocolError(
+                    f"traversability/request status {k + 1}: {st.name!r}, needs 'candidate/{k}'"
+                )
+            cv = _values(st)
+            w = f"traversability/request status '{st.name}'"
+            targets.append((_float(cv, "target_x_m", w, True), _float(cv, "target_y_m", w, True)))
+            headings.append(_float(cv, "heading_rad", w) or 0.0)
+        if not 1 <= len(targets) <= max_candidates:
+            raise ProtocolError(
+                f"traversability/request: {len(targets)} candidates; allowed 1 to {max_candidates}"
+            )
+        if not all(math.isfinite(x) for x in (*start, speed, *headings, *sum(targets, ()))):
+            raise ProtocolError("traversability/request: start and candidates must be finite")
+        stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        return cls(stamp, start, float(speed), tuple(targets), tuple(headings))
+
+
 # -- traversability/verdicts ---------------------------------------------------------------------
 
 
@@ -160,7 +242,7 @@ _RUN_KEYS = (
     "final_distance_m",
 )
 _START_KEYS = ("start_x_m", "start_y_m", "start_yaw_rad")
-_WHEN_KEYS = ("start_time_s", "age_s", "wall_s")
+_WHEN_KEYS = ("start_time_s", "age_s", "latency_s", "wall_s")
 
 
 @dataclass(frozen=True)
@@ -171,8 +253,10 @@ class VerdictRow:
     tipped, side_lift, stop_hit, interference, roll_limit, pitch_limit, slip_limit, beyond_horizon, timeout,
     no_placement); ``heading_rad`` the ray's heading and ``target_x_m``/``target_y_m`` the point
     wheel one was driven at (m, map frame); the look-ahead's start pose (m, rad), its start time
-    and age when published (simulated s) and its wall time (s); the run's time (s), energy (J),
-    distance (m), largest roll and pitch (rad), lateral slip (m), wheel one's final distance to
+    and age when published and the onboard computer's latency (simulated s; ``wall_s``, the
+    wall time an evaluation took, only from older senders: it is on /diagnostics now); the
+    run's time (s), energy (J), distance (m), largest roll and pitch (rad), lateral slip (m),
+    wheel one's final distance to
     the target (m) and the largest |steering angle| per wheel (6, rad). A field another sender
     left out is None.
     """
@@ -187,6 +271,7 @@ class VerdictRow:
     start_yaw_rad: float | None = None
     start_time_s: float | None = None
     age_s: float | None = None
+    latency_s: float | None = None
     wall_s: float | None = None
     time_s: float | None = None
     energy_J: float | None = None
@@ -207,10 +292,12 @@ class VerdictRow:
         start_time: float | None = None,
         age: float | None = None,
         wall: float | None = None,
+        latency: float | None = None,
     ) -> "VerdictRow":
         """The row of a model ``lookahead.Verdict`` for the candidate at ``target`` (x, y; m)
-        along ``heading`` (rad), with the look-ahead's ``start`` (x, y, yaw), ``start_time`` and
-        ``age`` (simulated s) and ``wall`` (s) where given."""
+        along ``heading`` (rad), with the look-ahead's ``start`` (x, y, yaw), ``start_time``,
+        ``age`` and the onboard computer's ``latency`` (simulated s) and ``wall`` (s) where
+        given."""
         s = verdict.summary()
         st = [None] * 3 if start is None else [float(v) for v in start[:3]]
         return cls(
@@ -224,6 +311,7 @@ class VerdictRow:
             start_yaw_rad=st[2],
             start_time_s=None if start_time is None else float(start_time),
             age_s=None if age is None else float(age),
+            latency_s=None if latency is None else float(latency),
             wall_s=None if wall is None else float(wall),
             **{k: float(s[k]) for k in _RUN_KEYS},
             max_steering_rad=tuple(float(a) for a in s["max_steering_rad"]),

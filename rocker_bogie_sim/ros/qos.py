@@ -2,9 +2,12 @@
 
 * LATCHED: terrain, maps, planner status - RELIABLE + TRANSIENT_LOCAL, depth 1, so a node or
   a recorder that starts late still gets the last message.
-* STATE_PUB: high-rate state published RELIABLE (depth 10) so that reliable subscribers (bag
-  recorders, tests) and best-effort ones both match; STATE_SUB: the sensor-data style
-  subscription (BEST_EFFORT, depth 5) the nodes use for odom and joint states.
+* STATE_PUB: high-rate state published RELIABLE (depth 100) so that reliable subscribers (bag
+  recorders, tests) and best-effort ones both match, and a lockstep round's burst (ros/sync.py:
+  the world runs on until a participant is due) stays in the writer's history; STATE_SUB: the
+  sensor-data style subscription (BEST_EFFORT, depth 5) for a node that wants the latest state
+  only; STATE_READ: what the package's own nodes read state with (RELIABLE, depth 100), so that
+  in lockstep every message counted is delivered.
 * COMMAND: steering/velocity goals and requests - RELIABLE, VOLATILE, depth 5 (publishers).
 * COMMAND_SUB: the simulator's command subscriptions - RELIABLE, VOLATILE, depth 1000. At
   1 kHz a queue of 5 overflows while the executor steps the model (40 % of 10,000 commands
@@ -24,6 +27,7 @@ __all__ = [
     "LATCHED",
     "STATE_PUB",
     "STATE_SUB",
+    "STATE_READ",
     "COMMAND",
     "COMMAND_SUB",
     "CLOCK",
@@ -41,7 +45,7 @@ LATCHED = QoSProfile(
 )
 STATE_PUB = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
@@ -49,6 +53,12 @@ STATE_SUB = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=5,
     reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+STATE_READ = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
 COMMAND = QoSProfile(

@@ -9,9 +9,16 @@ Two modes behind one interface:
   that became ready (the test's own nodes take the state and their commands reach the
   simulator before its next step). Messages between nodes of one process are delivered while
   they are published, so the same test gives the same run every time.
-* ``process``: the ``simulator`` executable as ``ros2 run`` starts it, at
-  ``real_time_factor``; ``advance(seconds)`` waits until /clock has moved on that much. The
-  child is killed at teardown, and with the test process if that dies.
+* ``process``: the ``simulator`` executable as ``ros2 run`` starts it. In lockstep (the
+  default, ``sync=True``; ros/sync.py) the test process is a participant of the simulator's
+  barrier: the world stands still between the test's calls, ``advance(seconds)`` lets exactly
+  that much simulated time pass (as fast as the machine can: the default real-time factor is
+  0, as fast as possible), the test's own nodes get every message in the round it was
+  published in and their commands take effect in the same round, and a wait stops the world
+  at the first round its predicate holds, so a run repeats exactly here too (nodes should read
+  with reliable subscriptions: a best-effort one is not waited for). With ``sync=False`` the
+  simulator runs on wall time at ``real_time_factor`` and ``advance`` waits until /clock has
+  moved on. The child is killed at teardown, and with the test process if that dies.
 
 The accessors read what the simulator publishes (``odom``, ``joint_states``, ``telemetry``,
 ``/clock``), as the test's own nodes see it. Events and the attitude extremes come from every
@@ -568,11 +575,25 @@ class ProcessRoverSim(RoverSim):
         start_timeout: float = 60.0,
         stall_timeout: float = 30.0,
     ):
+        from ..ros.sync import Participant
         from .process import NodeProcess, node_executable
 
         super().__init__(harness, terrain_name, vehicle_name, terrain, vehicle, params)
         self.stall_timeout = stall_timeout
         self._subscribe()  # before the child starts, so nothing it publishes is missed
+        self.sync: Participant | None = None
+        if params.get("sync"):
+            # the test process takes part in the barrier with all of the harness's nodes
+            self._target_ns: int | None = None  # the world may run to here (None: hold it)
+            self._predicate: Callable[[], bool] | None = None
+            self._held = False
+            params["sync_participants"] = [self.probe.get_fully_qualified_name()]
+            self.sync = Participant(
+                self.probe,
+                self._on_round,
+                nodes=lambda: list(self.harness.nodes),
+                timeout=float(params.get("sync_timeout", 10.0)),
+            )
         args = ["--ros-args", "-r", f"__ns:={self.namespace}"]
         for k, v in params.items():
             args += ["-p", f"{k}:={_ros_arg(v)}"]
@@ -580,7 +601,10 @@ class ProcessRoverSim(RoverSim):
         self.log = self.process.log
         self.command = self.process.command
         self._tel_time = -math.inf
-        ready = lambda: self._odom is not None and self._tel is not None and self._clock > 0.0  # noqa: E731
+        if self.sync is not None:
+            ready = lambda: self._held  # noqa: E731 - the first round is held for the test
+        else:
+            ready = lambda: self._odom is not None and self._tel is not None and self._clock > 0.0  # noqa: E731
         if (
             not self.harness.spin_until(lambda: ready() or not self.process.alive(), start_timeout)
             or not ready()
@@ -613,12 +637,27 @@ class ProcessRoverSim(RoverSim):
             if m is not None and m > self._max[k][0]:
                 self._max[k] = (m, t)
 
+    def _on_round(self, t_ns: int):
+        """A lockstep round (the harness's nodes have taken its messages): hold the world
+        (answer later) once the wait's predicate holds or its end is reached."""
+        from ..ros.sync import BUSY
+
+        self._clock = max(self._clock, t_ns * 1e-9)
+        if self._target_ns is None or t_ns >= self._target_ns or (self._predicate and self._predicate()):
+            self._held = True
+            return BUSY
+        return self._target_ns
+
     @property
     def time(self) -> float:
         self.harness.drain()
+        if self.sync is not None:
+            return self.sync.now_s
         return self._clock
 
     def _run_until(self, predicate, timeout) -> bool:
+        if self.sync is not None:
+            return self._run_sync(predicate, timeout)
         end = self._clock + timeout
         last_clock, last_change = self._clock, time.monotonic()
         while True:
@@ -639,9 +678,40 @@ class ProcessRoverSim(RoverSim):
                     f"{self.stall_timeout:g} s (wall clock); {self.process.exit_report()}"
                 )
 
+    def _run_sync(self, predicate, timeout) -> bool:
+        """Lockstep: release the world up to ``timeout`` simulated seconds on, and spin until
+        a round holds it again (the predicate held, or the time is up)."""
+        from ..ros.sync import ns_of
+
+        if predicate():
+            return True
+        self._predicate, self._target_ns = predicate, ns_of(self.sync.now_s + timeout)
+        self._held = False
+        self.sync.finish(self._target_ns)
+        rounds, last_change = self.sync.rounds, time.monotonic()
+        try:
+            while not self._held:
+                self.harness.executor.spin_once(timeout_sec=0.05)
+                if not self.process.alive():
+                    raise WaitTimeout(
+                        f"the simulator process ended at t = {self.sync.now_s:.2f} s: "
+                        + self.process.exit_report()
+                    )
+                if self.sync.rounds != rounds:
+                    rounds, last_change = self.sync.rounds, time.monotonic()
+                elif time.monotonic() - last_change > self.stall_timeout:
+                    raise WaitTimeout(
+                        f"simulated time stalled at t = {self.sync.now_s:.2f} s: no lockstep round for "
+                        f"{self.stall_timeout:g} s (wall clock); {self.process.exit_report()}"
+                    )
+        finally:
+            self._predicate = None
+        return bool(predicate())
+
     def advance(self, seconds: float) -> float:
-        """Wait until /clock has advanced by ``seconds`` (the test's nodes spin meanwhile);
-        returns the simulated time, s. The simulator runs on its own, at real_time_factor."""
+        """Let ``seconds`` of simulated time pass (the test's nodes spin meanwhile); returns the
+        simulated time, s. In lockstep exactly that much; otherwise the simulator runs on its
+        own at real_time_factor and this waits until /clock has moved on that much."""
         if (
             isinstance(seconds, bool)
             or not isinstance(seconds, (int, float))
@@ -651,7 +721,7 @@ class ProcessRoverSim(RoverSim):
             raise HarnessError(f"advance(seconds = {seconds!r}): must be a finite number >= 0 (simulated s)")
         if seconds > 0:
             self._run_until(lambda: False, float(seconds))
-        return self._clock
+        return self.time
 
     def _settle_attitude(self) -> None:
         """Wait for a telemetry message stamped at or after now (its extremes cover every model
@@ -666,6 +736,8 @@ class ProcessRoverSim(RoverSim):
         )
 
     def _stop(self) -> None:
+        if self.sync is not None:
+            self.sync.leave()
         self.process.stop()
 
 
@@ -675,6 +747,8 @@ def _ros_arg(v) -> str:
         return "true" if v else "false"
     if isinstance(v, float):
         return repr(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ",".join(_ros_arg(x) for x in v) + "]"
     return str(v)
 
 
@@ -688,6 +762,7 @@ def start_rover_sim(
     soil: str | None = None,
     terrain_height: float | None = None,
     real_time_factor: float | None = None,
+    sync: bool = True,
     params: dict[str, Any] | None = None,
     log_dir: str | Path | None = None,
     start_timeout: float = 60.0,
@@ -698,8 +773,10 @@ def start_rover_sim(
     file; ``vehicle``: a preset name (rocky3...) or a vehicle YAML; ``start``: (x, y) or
     (x, y, yaw) of base_link in m / rad (default: the terrain's start); ``soil``: rock or sand
     instead of the terrain's; ``terrain_height``: the main feature's height, m;
-    ``real_time_factor``: mode 'process' only (default 5: the simulator runs on wall time there,
-    and a test process's commands must reach it within its 0.5 s simulated watchdog); ``params``: further
+    ``real_time_factor``: mode 'process' only (default 0, as fast as the barrier allows, in
+    lockstep; 5 with ``sync=False``, where the simulator runs on wall time and a test process's
+    commands must reach it within its 0.5 s simulated watchdog); ``sync``: mode 'process' only,
+    lockstep (default: the test holds simulated time, the run repeats exactly); ``params``: further
     simulator parameters (time_step, publish_rate, telemetry_rate, command_timeout, max_speed,
     max_yaw_rate, ...). Bad values fail here with HarnessError naming the argument and what is
     allowed. ``log_dir``: where a process's output goes (default: the working directory).
@@ -761,14 +838,22 @@ def start_rover_sim(
                 "rover_sim real_time_factor: applies to mode='process' only (in process the test "
                 "steps the simulator with advance())"
             )
+        if not sync:
+            raise HarnessError(
+                "rover_sim sync=False: applies to mode='process' only (in process the test steps the "
+                "simulator with advance())"
+            )
         return InProcessRoverSim(
             harness, str(terrain), str(vehicle), terrain_map, vehicle_params, node_params
         )
-    rtf = 5.0 if real_time_factor is None else real_time_factor
+    if not isinstance(sync, bool):
+        raise HarnessError(f"rover_sim sync = {sync!r}: true or false")
+    rtf = (0.0 if sync else 5.0) if real_time_factor is None else real_time_factor
     lo, hi = PARAMS["real_time_factor"].range
     if isinstance(rtf, bool) or not isinstance(rtf, (int, float)) or not lo <= rtf <= hi:
         raise HarnessError(f"rover_sim real_time_factor = {rtf!r}: allowed [{lo:g}, {hi:g}]")
     node_params["real_time_factor"] = float(rtf)
+    node_params["sync"] = sync
     node_params.setdefault("telemetry_rate", 20.0)  # events are sampled from telemetry in this mode
     log = Path(log_dir or ".") / f"simulator_{harness.namespace}.log"
     return ProcessRoverSim(

@@ -1,0 +1,158 @@
+"""Lockstep end to end (ros/sync.py): the real node processes, started by ``mission``.
+
+* The same mission gives the same run at any speed and machine load: the summaries' figures
+  and the recorded bags' messages, byte for byte, at the fastest the barrier allows and at
+  20x real time with both cores busy with another process.
+* Nothing hangs the world: a traversability node killed mid-mission is dropped from the
+  barrier after ``sync_timeout`` (the simulator says so and counts it), the mission starts it
+  again, it rejoins, and the rover arrives; likewise a restarted path planner.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from rocker_bogie_sim.bags.compare import compare_bags
+
+pytestmark = pytest.mark.slow
+
+MISSION = Path(sys.executable).parent / "mission"
+#: The summary's figures that depend on simulated time alone.
+SIMULATED = (
+    "outcome",
+    "planner_status",
+    "rover_status",
+    "sim_time_s",
+    "outcome_time_s",
+    "distance_m",
+    "work_J",
+    "energy_J",
+    "max_roll_rad",
+    "max_pitch_rad",
+    "wheel_one",
+    "final_pose",
+)
+SHORT = ["--terrain", "flat", "--goal", "3.6", "2.2", "--simulator-param", "start_x:=1.5"]
+
+
+def mission(tmp_path: Path, name: str, *args: str, timeout: float = 240.0, during=None) -> dict:
+    """Run ``mission`` (its own namespace, logs in tmp_path/name) and return its summary;
+    ``during(proc, logs)`` is called while it runs (wall-clock polling of the logs, never a
+    decision of the rover's)."""
+    logs = tmp_path / f"{name}_logs"
+    cmd = [str(MISSION), *args, "--namespace", name, "--log-dir", str(logs), "--timeout", str(timeout)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        if during is not None:
+            during(proc, logs)
+        out, err = proc.communicate(timeout=timeout + 30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert out.strip(), f"no summary from {' '.join(cmd)}:\n{err[-3000:]}\n{_logs(logs)}"
+    rep = json.loads(out)
+    rep["_logs"] = logs
+    return rep
+
+
+def _logs(logs: Path) -> str:
+    return "\n".join(f"--- {p.name}\n{p.read_text()[-2500:]}" for p in sorted(logs.glob("*.log")))
+
+
+class Burner:
+    """Both cores busy with another process for the duration of a ``with`` block."""
+
+    CODE = "import os\nos.fork()\nwhile True:\n    pass\n"
+
+    def __enter__(self):
+        self.proc = subprocess.Popen([sys.executable, "-c", self.CODE], start_new_session=True)
+        return self
+
+    def __exit__(self, *exc):
+        os.killpg(self.proc.pid, signal.SIGKILL)
+        self.proc.wait()
+        return False
+
+
+def test_a_mission_is_the_same_at_any_speed_and_load(tmp_path):
+    fast = mission(tmp_path, "fast", *SHORT, "--real-time-factor", "max", "--bag", str(tmp_path / "fast"))
+    with Burner():
+        paced = mission(
+            tmp_path, "paced", *SHORT, "--real-time-factor", "20", "--bag", str(tmp_path / "paced")
+        )
+    assert fast["outcome"] == "arrived", _logs(fast["_logs"])
+    assert {k: fast.get(k) for k in SIMULATED} == {k: paced.get(k) for k in SIMULATED}
+    assert fast["final_pose"]["x"] == paced["final_pose"]["x"]  # to the last bit
+    assert paced["real_time_factor"] == 20.0 and fast["real_time_factor"] == "max"
+    rep = compare_bags(tmp_path / "fast", tmp_path / "paced", namespace_a="fast", namespace_b="paced")
+    differ = {t: v for t, v in rep["topics"].items() if v["first_difference"] is not None}
+    assert rep["identical"], (differ, rep["only_in_a"], rep["only_in_b"])
+    for topic in ("/odom", "/joint_states", "/cmd_aim", "/telemetry", "/physics", "/traversability/verdicts"):
+        assert rep["topics"][topic]["count_a"] > 0, topic
+    assert rep["topics"]["/odom"]["count_a"] > 500
+    # each message was logged at the simulated time of its round (/clock, untracked, on arrival)
+    timed = compare_bags(
+        tmp_path / "fast",
+        tmp_path / "paced",
+        [t for t in rep["topics"] if t != "/clock"],
+        namespace_a="fast",
+        namespace_b="paced",
+        log_times=True,
+    )
+    assert timed["identical"], {t: v for t, v in timed["topics"].items() if v["first_difference"] is not None}
+
+
+def _wait_for(path: Path, text: str, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and text in path.read_text(errors="replace"):
+            return
+        time.sleep(0.05)
+    raise AssertionError(
+        f"{path.name} never said {text!r}:\n{path.read_text()[-3000:] if path.exists() else ''}"
+    )
+
+
+def _kill(name: str, node: str) -> None:
+    out = subprocess.run(
+        ["pgrep", "-f", f"bin/{node} --ros-args -r __ns:=/{name}"], capture_output=True, text=True
+    )
+    pids = [int(p) for p in out.stdout.split()]
+    assert pids, f"no {node} process in /{name}"
+    for pid in pids:
+        os.kill(pid, signal.SIGKILL)
+
+
+@pytest.mark.parametrize("node", ["traversability", "path_planner"])
+def test_a_node_killed_mid_mission_is_dropped_restarted_and_the_rover_arrives(tmp_path, node):
+    def kill_after_the_first_look_ahead(proc, logs):
+        _wait_for(logs / "traversability.log", "look-ahead 1:", 120)
+        _kill("k", node)
+        _wait_for(logs / "simulator.log", "dropped from the barrier", 60)
+        _wait_for(logs / "simulator.log", f"/k/{node} rejoined", 120)
+
+    rep = mission(
+        tmp_path,
+        "k",
+        "--terrain",
+        "hill_ahead",
+        "--real-time-factor",
+        "max",
+        "--simulator-param",
+        "sync_timeout:=2.0",
+        during=kill_after_the_first_look_ahead,
+    )
+    sim_log = (rep["_logs"] / "simulator.log").read_text()
+    assert rep["outcome"] == "arrived", (rep, _logs(rep["_logs"]))
+    assert rep["restarts"] == {node: 1}
+    assert rep["sync_drops"] >= 1 and f"/k/{node} dropped from the barrier" in sim_log
+    assert rep["wheel_one_to_goal_m"] < 0.1
