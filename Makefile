@@ -20,7 +20,7 @@ export ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 100) + 101 )))
 RUN_ARGS ?= --terrain hill_ahead --real-time-factor 20
 PYTEST_ARGS ?=
 
-.PHONY: run test lint venv compiled bench clean sample-bag docs-figures
+.PHONY: run test test-fast test-stress lint venv compiled bench clean sample-bag docs-figures lockstep-matrix
 
 $(STAMP): requirements.txt setup.py
 	$(PYTHON) -m venv $(VENV)
@@ -48,8 +48,22 @@ lint: venv
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
+# The suite on both cores (pytest-xdist; a file's tests stay on one worker, which keeps a
+# file's fixtures and started processes together).
+TEST_WORKERS ?= 2
 test: lint compiled
-	$(PY) -m pytest $(PYTEST_ARGS)
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
+
+# The edit-test loop: everything but the tests that start processes or build with colcon
+# (marked slow; CI runs them all).
+test-fast: lint compiled
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile -m "not slow" $(PYTEST_ARGS)
+
+# The suite again and again, runs 2 and 4 with both cores busy with another process: every
+# test that ever failed, with the runs (JSON). STRESS_ARGS=--runs 3 ...
+STRESS_ARGS ?=
+test-stress: compiled
+	$(PY) scripts/test_stress.py $(STRESS_ARGS) -n $(TEST_WORKERS) --dist loadfile
 
 # Re-record bags/default_mission: the default mission with the simulator's physics record.
 sample-bag: compiled
@@ -60,6 +74,12 @@ sample-bag: compiled
 
 bench: compiled
 	@for b in benchmarks/*.py; do $(PY) $$b; done
+
+# The lockstep determinism matrix (about 15 minutes): three missions at 20x, 200x and max, three
+# runs each, one under load, summaries and bags compared; rendered into docs/performance.md.
+lockstep-matrix: compiled
+	$(PY) benchmarks/lockstep.py --bags > docs/figures/lockstep_matrix.json
+	$(PY) scripts/docs_figures.py --docs-only
 
 # docs/performance.md, docs/validation.md and docs/figures/ measured and drawn again (about 3 min
 # on two cores, 100 s of it a cold compile; DOCS_FIGURES_ARGS=--skip-cold-start leaves that out).

@@ -5,7 +5,7 @@ time of a mission as fast as the barrier allows. Prints one JSON object.
         [--runs 3] [--loaded-run 2] [--bags] [--quick]
 
 Each mission (``default``: hill_ahead; ``mars_random``; ``fault``: hill_ahead with the front
-right wheel's drive locked) runs ``--runs`` times at each real-time factor, the
+right wheel's drive free, no torque) runs ``--runs`` times at each real-time factor, the
 ``--loaded-run``-th of them (counting from 1) while both cores are busy with another
 process. Every run's summary figures that depend on simulated time (outcome, planner status,
 simulated time, energy, work, distance, attitude extremes, wheel one, the final pose) are
@@ -48,7 +48,7 @@ FIGURES = (
 MISSIONS = {
     "default": ["--terrain", "hill_ahead"],
     "mars_random": ["--terrain", "mars_random"],
-    "fault": ["--terrain", "hill_ahead", "--simulator-param", "faults:=front_right.drive=locked"],
+    "fault": ["--terrain", "hill_ahead", "--simulator-param", "faults:=front_right.drive=free"],
 }
 
 
@@ -144,6 +144,7 @@ def main() -> None:
         json.dumps(
             {
                 "benchmark": "lockstep missions: identical results at any speed and load; wall time",
+                "command": "python benchmarks/lockstep.py " + " ".join(sys.argv[1:]),
                 "missions": {m: MISSIONS[m] for m in a.missions},
                 "results": results,
                 "machine": {

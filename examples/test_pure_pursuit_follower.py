@@ -15,7 +15,7 @@ GOAL = (6.5, 2.5)  # hill_ahead's goal; the mound is at (4.0, 2.5), radius 0.8 m
 AROUND_THE_HILL = [1.0, 2.5, 2.6, 2.5, 3.3, 1.4, 4.7, 1.4, 5.4, 2.5, *GOAL]
 
 
-@pytest.mark.parametrize("mode", ["in_process", "process"])
+@pytest.mark.parametrize("mode", ["in_process", pytest.param("process", marks=pytest.mark.slow)])
 def test_follower_drives_around_the_hill_to_the_goal(rover_sim, ros_harness, tmp_path, mode):
     sim = rover_sim("hill_ahead", "rocky3", mode=mode)
     sim.record_bag(tmp_path / "run")  # evidence: the failure report names the bag

@@ -86,6 +86,10 @@ def write_json(name: str, obj) -> Path:
     return path
 
 
+def _optional(name: str):
+    return read_json(name) if (FIGURES / name).is_file() else None
+
+
 def read_json(name: str):
     path = FIGURES / name
     if not path.exists():
@@ -111,6 +115,24 @@ def benchmarks() -> None:
     write_json("step.json", {"command": "python benchmarks/step.py 200", "wall_s": wall, **out})
     out, wall = run_command([sys.executable, "benchmarks/lookahead.py"])
     write_json("lookahead.json", {"command": "python benchmarks/lookahead.py", "wall_s": wall, **out})
+
+
+def lockstep() -> None:
+    """The default mission as fast as the barrier allows, three runs (the wall time of a run,
+    its start-up, and whether the runs gave the same figures)."""
+    cmd = [
+        "benchmarks/lockstep.py",
+        "--missions",
+        "default",
+        "--rtf",
+        "max",
+        "--runs",
+        "3",
+        "--loaded-run",
+        "0",
+    ]
+    out, wall = run_command([sys.executable, *cmd])
+    write_json("lockstep.json", {"command": "python " + " ".join(cmd), "wall_s": wall, **out})
 
 
 def start_times(skip: bool) -> None:
@@ -512,6 +534,50 @@ def start_section(start: dict) -> list[str]:
     ]
 
 
+def lockstep_section(quick: dict | None, matrix: dict | None) -> list[str]:
+    L = ["## Lockstep missions", ""]
+    if quick is not None and "results" in quick:
+        r = quick["results"]["default@max"]
+        runs = r["runs"]
+        L += [
+            f"`{quick['command']}` (→ `figures/lockstep.json`): the default mission (`mission`, hill_ahead, "
+            f"lockstep) with `--real-time-factor max`, kernels cached. It {r['outcome']} after "
+            f"{fmt(r['sim_time_s'], 1)} s of simulated time; the runs gave the same figures: "
+            f"{'yes' if r['all_same'] else 'NO'}.",
+            "",
+            "| run | the run: goal to rest (s) | start-up: processes to all joined (s) | whole command (s) |",
+            "| --- | ---: | ---: | ---: |",
+            *(
+                f"| {k + 1} | {fmt(x['run_wall_s'])} | {fmt(x['startup_wall_s'])} "
+                f"| {fmt(x['command_wall_s'])} |"
+                for k, x in enumerate(runs)
+            ),
+            "",
+        ]
+    if matrix is not None and "results" in matrix:
+        L += [
+            f"`{matrix['command']}` (→ `figures/lockstep_matrix.json`, `make lockstep-matrix`): each mission "
+            "three times at each real-time factor, the second run while both cores were busy with another "
+            "process; every run's simulated-time figures compared with the first run's to the last bit, "
+            "and its bag with the first run's message by message.",
+            "",
+            "| mission | real-time factor | outcome | simulated s | same figures and bags, all runs | "
+            "run wall s (loaded run) |",
+            "| --- | --- | --- | ---: | --- | --- |",
+        ]
+        for key, r in matrix["results"].items():
+            m, rtf = key.split("@")
+            walls = ", ".join(
+                f"{fmt(x['run_wall_s'])}" + (" (loaded)" if x["loaded"] else "") for x in r["runs"]
+            )
+            L.append(
+                f"| {m} | {rtf} | {r['outcome']} | {fmt(r['sim_time_s'], 1)} | "
+                f"{'yes' if r['all_same'] else 'NO'} | {walls} |"
+            )
+        L.append("")
+    return L
+
+
 def runs_section(run: dict, drv: dict, climb: dict, cmp: dict, plan: dict) -> list[str]:
     L = [
         "## Drives, studies and the planner",
@@ -569,6 +635,7 @@ def performance_page(run: dict) -> str:
     L += step_section(read_json("step.json"))
     L += lookahead_section(read_json("lookahead.json"))
     L += start_section(read_json("start.json"))
+    L += lockstep_section(_optional("lockstep.json"), _optional("lockstep_matrix.json"))
     L += runs_section(run, drv, climb, cmp, plan)
     return "\n".join(L)
 
@@ -922,6 +989,7 @@ def main() -> None:
         for name, fn in (
             ("benchmarks", benchmarks),
             ("start", lambda: start_times(a.skip_cold_start)),
+            ("lockstep", lockstep),
             ("drives", drives),
             ("studies", lambda: studies(a.jobs)),
             ("planner", planner),

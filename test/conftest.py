@@ -59,14 +59,28 @@ def harness(ros_harness):
 
 
 @pytest.fixture(scope="session")
-def install_tree(tmp_path_factory):
-    """The package built by colcon into a temporary workspace (from a copy of the sources)."""
+def install_tree(tmp_path_factory, worker_id):
+    """The package built by colcon into a temporary workspace (from a copy of the sources);
+    under pytest-xdist (``worker_id`` is its fixture) once for all workers of the session (a
+    file lock in the session's shared temporary folder), not once per worker."""
+    if worker_id == "master":
+        return _build_install_tree(tmp_path_factory.mktemp("colcon_ws"))
+    from filelock import FileLock
+
+    shared = tmp_path_factory.getbasetemp().parent  # the session's, above every worker's
+    ws = shared / "colcon_ws"
+    with FileLock(str(shared / "colcon_ws.lock")):
+        if not (ws / "install" / "setup.sh").is_file():
+            _build_install_tree(ws)
+    return ws
+
+
+def _build_install_tree(ws: Path) -> Path:
     import shutil
     import subprocess
 
     colcon = Path(sys.executable).parent / "colcon"
     assert colcon.exists(), "colcon-core is in requirements.txt"
-    ws = tmp_path_factory.mktemp("colcon_ws")
     src = ws / "src" / "rocker_bogie_sim"
     shutil.copytree(
         REPO,

@@ -59,6 +59,7 @@ def test_writer_closes_a_chunk_by_age_as_well_as_by_size(tmp_path):
         BagWriter(tmp_path / "c", flush_period=float("nan"))
 
 
+@pytest.mark.slow
 def test_sigkill_loses_at_most_the_last_second_and_recover_keeps_the_rest(harness, tmp_path):
     src = harness.node("source")
     pub = src.create_publisher(

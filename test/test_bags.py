@@ -176,6 +176,7 @@ def _flip_byte(path: Path, where: float) -> None:
     path.write_bytes(bytes(b))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("compression", ["none", "zstd"])
 def test_a_corrupted_byte_is_detected(tmp_path, compression):
     path = tmp_path / "c"
@@ -295,6 +296,7 @@ def _recorder_process(tmp_path, ns, *params):
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_recorder_closes_the_bag_on_sigint_and_sigterm(harness, tmp_path, sig):
     src = harness.node("source")
@@ -335,6 +337,7 @@ def test_recorder_closes_the_bag_on_sigint_and_sigterm(harness, tmp_path, sig):
     assert len(got) == 100
 
 
+@pytest.mark.slow
 def test_sigkill_loses_only_the_open_chunk_and_recover_restores_the_rest(harness, tmp_path):
     src = harness.node("source")
     pub = src.create_publisher(

@@ -112,6 +112,7 @@ def test_malformed_vehicle_file(capsys, tmp_path):
     assert rc == 2 and "malformed YAML" in err
 
 
+@pytest.mark.slow
 def test_console_script_from_the_venv():
     out = subprocess.run(
         [str(SCRIPT), "place", "--terrain", "side_slope", "--x", "2.0", "--json"],

@@ -8,11 +8,13 @@ import os
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
 from std_msgs.msg import String
 
-from rocker_bogie_sim.nodes.mission import Children
+from rocker_bogie_sim.nodes.mission import Children, MissionWatch
 from rocker_bogie_sim.ros import qos
 from rocker_bogie_sim.ros.protocol import PlannerState, PlannerStatus, RoverStatus, Telemetry
+from rocker_bogie_sim.ros.sync import BUSY, Participant
 
 pytestmark = pytest.mark.slow
 
@@ -39,6 +41,10 @@ def children(tmp_path):
 
 
 def test_mission_from_the_install_tree_arrives(harness, install_tree, children, tmp_path):
+    # In lockstep with this test as a participant (it sends the goal and waits for the rover to
+    # rest, the mission client's rules: nodes.mission.MissionWatch): every wait of the nodes is in
+    # simulated time, so a loaded machine only makes the run take longer, and it runs as fast as
+    # the barrier allows.
     ns = harness.namespace
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
     common = ["-r", f"__ns:=/{ns}"]
@@ -50,27 +56,21 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
             "-p",
             "terrain:=flat",
             "-p",
-            "real_time_factor:=40.0",
+            "real_time_factor:=0.0",
             "-p",
             "start_x:=1.5",
             "-p",
             "start_y:=2.5",
+            "-p",
+            "sync:=true",
+            "-p",
+            "sync_participants:=[path_planner,traversability,probe]",
         ),
         tmp_path / "simulator.log",
         env,
     )
     children.start(
-        # on a machine loaded by other work the planner's default 120 s wall-clock wait for
-        # verdicts ran out once; this test is about the install tree, not that bound
-        ros2_run(
-            install_tree,
-            "path_planner",
-            *common,
-            "-p",
-            "use_sim_time:=true",
-            "-p",
-            "traversability_timeout:=600.0",
-        ),
+        ros2_run(install_tree, "path_planner", *common, "-p", "use_sim_time:=true"),
         tmp_path / "path_planner.log",
         env,
     )
@@ -80,12 +80,33 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
         env,
     )
     probe = harness.node("probe")
-    seen = {"status": [], "tel": None}
+    watch = MissionWatch(rest_time=10.0)
+    statuses = []
+
+    def on_status(m):
+        statuses.append(PlannerStatus.from_msg(m))
+        watch.on_status(statuses[-1])
+
+    probe.create_subscription(String, "planner/status", on_status, qos.LATCHED)
     probe.create_subscription(
-        String, "planner/status", lambda m: seen["status"].append(PlannerStatus.from_msg(m)), qos.LATCHED
+        DiagnosticArray,
+        "telemetry",
+        lambda m: setattr(watch, "telemetry", Telemetry.from_msg(m)),
+        qos.STATE_READ,
     )
-    probe.create_subscription(DiagnosticArray, "telemetry", lambda m: seen.update(tel=m), qos.STATE_SUB)
+    probe.create_subscription(Odometry, "odom", lambda m: setattr(watch, "odom", m), qos.STATE_READ)
     pub = probe.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
+    goal = PoseStamped()
+    goal.header.frame_id = "map"
+    goal.pose.position.x, goal.pose.position.y = GOAL
+    goal.pose.orientation.w = 1.0
+
+    def round_(t_ns):
+        if watch.step(t_ns * 1e-9) == "send_goal":
+            pub.publish(goal)
+        return BUSY if watch.done else t_ns + 100_000_000
+
+    Participant(probe, round_, wake=("planner/status",), join_when=lambda: pub.get_subscription_count() > 0)
 
     def logs():
         return "\n".join(f"--- {p.name}\n{p.read_text()[-3000:]}" for p in sorted(tmp_path.glob("*.log")))
@@ -94,30 +115,11 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
         assert all(p.poll() is None for p in children.procs), logs()
         return True
 
-    assert harness.spin_until(
-        lambda: alive() and pub.get_subscription_count() > 0 and seen["tel"] is not None and seen["status"],
-        timeout=60,
-    ), logs()
-    goal = PoseStamped()
-    goal.header.frame_id = "map"
-    goal.pose.position.x, goal.pose.position.y = GOAL
-    goal.pose.orientation.w = 1.0
-    pub.publish(goal)
-    done = harness.spin_until(lambda: alive() and seen["status"][-1].state.ends_goal, timeout=300)
-    assert done, logs()
-    assert seen["status"][-1].state is PlannerState.ARRIVED, (seen["status"], logs())
-    # judge where the rover came to rest: telemetry (5 Hz simulated) after the stop
-    arrived_tel = seen["tel"]
-    assert harness.spin_until(
-        lambda: (
-            alive()
-            and seen["tel"] is not arrived_tel
-            and Telemetry.from_msg(seen["tel"]).rover.speed_mps < 0.002
-        ),
-        timeout=60,
-    ), logs()
-    assert any(s.state is PlannerState.PLANNING for s in seen["status"])  # the look-ahead was asked
-    tel = Telemetry.from_msg(seen["tel"])
+    assert harness.spin_until(lambda: alive() and watch.done, timeout=240), logs()
+    assert statuses[-1].state is PlannerState.ARRIVED, (statuses, logs())
+    assert any(s.state is PlannerState.PLANNING for s in statuses)  # the look-ahead was asked
+    assert abs(watch.odom.twist.twist.linear.x) < 0.002  # at rest
+    tel = watch.telemetry
     rover, w1 = tel.rover, tel.wheel_one
     assert w1.name == "front_left"
     assert rover.status is RoverStatus.RUNNING, rover  # not tipped, not stalled
@@ -146,7 +148,7 @@ def test_the_readme_mission_command_prints_its_summary(tmp_path, ros_domain_id):
             "3.6",
             "2.2",
             "--real-time-factor",
-            "30",
+            "max",
             "--simulator-param",
             "start_x:=1.5",
             "--namespace",

@@ -128,6 +128,7 @@ def test_faults_set_on_a_running_simulator_take_effect_from_the_next_step():
     assert sim.vehicle.faults == (("middle_right.drive", "locked"),)  # unchanged by the refusal
 
 
+@pytest.mark.slow
 def test_drive_and_study_take_faults_on_the_command_line():
     out = subprocess.run(
         [

@@ -70,6 +70,7 @@ def test_physics_step_bytes_deserialize_into_the_live_type():
     assert [w.name for w in msg.wheels][:2] == ["front_left", "middle_left"] and msg.status == "running"
 
 
+@pytest.mark.slow
 def test_without_a_compiler_the_setup_says_so_and_goes_on(tmp_path):
     stamp = tmp_path / "stamp"
     env = dict(os.environ, PATH=str(tmp_path), CC="", CXX="")
@@ -86,6 +87,7 @@ def test_without_a_compiler_the_setup_says_so_and_goes_on(tmp_path):
     assert not stamp.exists()  # tried again on the next make
 
 
+@pytest.mark.slow
 def test_build_script_refuses_an_unknown_package():
     out = subprocess.run(
         [sys.executable, str(REPO / "interfaces/build.py"), "--prefix", str(VENV), "nav2_msgs"],

@@ -296,6 +296,7 @@ _SMALL_CASE = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_the_uncompiled_mode_computes_what_the_compiled_one_does():
     outs = []
     for disable in ("0", "1"):
@@ -325,6 +326,7 @@ _HEIGHT_PROBE = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_the_cache_serves_no_stale_code_and_works_from_a_read_only_install(tmp_path):
     # A copy of the package, read-only as in a colcon install, with its own cache folder. The
     # kernel probed (contact.py) calls the terrain lookup in another file (terrain.py); editing

@@ -1,8 +1,9 @@
 """Lockstep end to end (ros/sync.py): the real node processes, started by ``mission``.
 
 * The same mission gives the same run at any speed and machine load: the summaries' figures
-  and the recorded bags' messages, byte for byte, at the fastest the barrier allows and at
-  20x real time with both cores busy with another process.
+  and the recorded bags' messages, message by message, at the fastest the barrier allows and
+  paced at 200x real time with both cores busy with another process (benchmarks/lockstep.py
+  covers 20x, 200x and max for three missions).
 * Nothing hangs the world: a traversability node killed mid-mission is dropped from the
   barrier after ``sync_timeout`` (the simulator says so and counts it), the mission starts it
   again, it rejoins, and the rover arrives; likewise a restarted path planner.
@@ -85,14 +86,14 @@ class Burner:
 
 def test_a_mission_is_the_same_at_any_speed_and_load(tmp_path):
     fast = mission(tmp_path, "fast", *SHORT, "--real-time-factor", "max", "--bag", str(tmp_path / "fast"))
-    with Burner():
+    with Burner():  # paced (at most 200x real time) and both cores busy
         paced = mission(
-            tmp_path, "paced", *SHORT, "--real-time-factor", "20", "--bag", str(tmp_path / "paced")
+            tmp_path, "paced", *SHORT, "--real-time-factor", "200", "--bag", str(tmp_path / "paced")
         )
     assert fast["outcome"] == "arrived", _logs(fast["_logs"])
     assert {k: fast.get(k) for k in SIMULATED} == {k: paced.get(k) for k in SIMULATED}
     assert fast["final_pose"]["x"] == paced["final_pose"]["x"]  # to the last bit
-    assert paced["real_time_factor"] == 20.0 and fast["real_time_factor"] == "max"
+    assert paced["real_time_factor"] == 200.0 and fast["real_time_factor"] == "max"
     rep = compare_bags(tmp_path / "fast", tmp_path / "paced", namespace_a="fast", namespace_b="paced")
     differ = {t: v for t, v in rep["topics"].items() if v["first_difference"] is not None}
     assert rep["identical"], (differ, rep["only_in_a"], rep["only_in_b"])
@@ -122,22 +123,25 @@ def _wait_for(path: Path, text: str, timeout: float) -> None:
     )
 
 
-def _kill(name: str, node: str) -> None:
+def _signal(name: str, node: str, sig: int) -> None:
     out = subprocess.run(
         ["pgrep", "-f", f"bin/{node} --ros-args -r __ns:=/{name}"], capture_output=True, text=True
     )
     pids = [int(p) for p in out.stdout.split()]
     assert pids, f"no {node} process in /{name}"
     for pid in pids:
-        os.kill(pid, signal.SIGKILL)
+        os.kill(pid, sig)
 
 
 @pytest.mark.parametrize("node", ["traversability", "path_planner"])
 def test_a_node_killed_mid_mission_is_dropped_restarted_and_the_rover_arrives(tmp_path, node):
-    def kill_after_the_first_look_ahead(proc, logs):
+    def freeze_then_kill_after_the_first_look_ahead(proc, logs):
+        # frozen (alive, silent): dropped once it is due and sync_timeout has passed; then killed,
+        # started again by mission, and back in the barrier
         _wait_for(logs / "traversability.log", "look-ahead 1:", 120)
-        _kill("k", node)
-        _wait_for(logs / "simulator.log", "dropped from the barrier", 60)
+        _signal("k", node, signal.SIGSTOP)
+        _wait_for(logs / "simulator.log", f"/k/{node} dropped from the barrier", 60)
+        _signal("k", node, signal.SIGKILL)
         _wait_for(logs / "simulator.log", f"/k/{node} rejoined", 120)
 
     rep = mission(
@@ -149,7 +153,7 @@ def test_a_node_killed_mid_mission_is_dropped_restarted_and_the_rover_arrives(tm
         "max",
         "--simulator-param",
         "sync_timeout:=2.0",
-        during=kill_after_the_first_look_ahead,
+        during=freeze_then_kill_after_the_first_look_ahead,
     )
     sim_log = (rep["_logs"] / "simulator.log").read_text()
     assert rep["outcome"] == "arrived", (rep, _logs(rep["_logs"]))

@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import rocker_bogie_sim.model as model
 
 FORBIDDEN_PREFIXES = (
@@ -40,6 +42,7 @@ def test_model_sources_import_no_ros():
     assert offenders == []
 
 
+@pytest.mark.slow
 def test_importing_model_loads_no_ros_module():
     code = (
         "import sys, rocker_bogie_sim.model.kinematics, rocker_bogie_sim.model.terrain, "

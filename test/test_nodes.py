@@ -31,6 +31,7 @@ from rocker_bogie_sim.ros.protocol import (
     verdict_rows,
     verdicts_msg,
 )
+from rocker_bogie_sim.ros.sync import Participant
 
 
 class Inbox:
@@ -430,16 +431,24 @@ def test_traversability_bad_parameter_fails_at_start(harness):
 
 def test_the_planner_keeps_driving_while_look_ahead_verdicts_arrive(harness):
     # Simulator, planner and traversability node in one process on hill_ahead (a round hill
-    # between start and goal): after the first plan, every later look-ahead is asked for and
-    # answered while the rover drives its current ray, and the planner takes those answers at
-    # its re-plans without holding the rover still. An answer has the planner's lookahead_lead
-    # (0.3 m, 6 simulated s) to arrive in: 1.2 s of wall time at 5x real time. At 10x (0.6 s)
-    # the full suite's load on two cores once made one late, and the planner then rightly held
-    # the rover for it.
-    sim = harness.add(SimulatorNode(**harness.kw(terrain="hill_ahead", real_time_factor=5.0)))
+    # between start and goal), in lockstep with this test as a participant: after the first
+    # plan, every later look-ahead is asked for and answered while the rover drives its current
+    # ray, and the planner takes those answers at its re-plans without holding the rover still.
+    # Lockstep makes the run the same on any machine (the drive used to be paced at 5x real time
+    # so that an answer made its 6 simulated seconds on a loaded machine).
+    probe = harness.node("probe")
+    sim = harness.add(
+        SimulatorNode(
+            **harness.kw(
+                terrain="hill_ahead",
+                real_time_factor=0.0,
+                sync=True,
+                sync_participants=["path_planner", "traversability", "probe"],
+            )
+        )
+    )
     harness.add(TraversabilityNode(**harness.kw(use_sim_time=True)))
     harness.add(PathPlannerNode(**harness.kw(use_sim_time=True)))
-    probe = harness.node("probe")
     arrivals = []  # (simulated time, rover speed) when verdicts arrived
     statuses, stops = [], []
     probe.create_subscription(
@@ -461,10 +470,18 @@ def test_the_planner_keeps_driving_while_look_ahead_verdicts_arrive(harness):
     msg = PoseStamped()
     msg.header.frame_id = "map"
     msg.pose.position.x, msg.pose.position.y = 6.5, 2.5
-    assert harness.spin_until(lambda: goal.get_subscription_count() > 0 and statuses, timeout=60)
-    goal.publish(msg)
+    sent = []
+
+    def round_(t_ns):  # the probe's rounds: the goal in the first; until then nothing to do
+        if not sent:
+            sent.append(t_ns)
+            goal.publish(msg)
+        return None
+
+    Participant(probe, round_, wake=("planner/status",), join_when=lambda: goal.get_subscription_count() > 0)
     done = harness.spin_until(lambda: statuses and statuses[-1].state.ends_goal, timeout=240)
     assert done and statuses[-1].state is PlannerState.ARRIVED, statuses[-3:]
+    assert sent == [0]  # the goal went out at simulated time 0
     following = [s for s in statuses if s.state is PlannerState.FOLLOWING]
     assert len(following) >= 3, statuses
     assert len(arrivals) >= 3

@@ -233,6 +233,7 @@ def nodes(harness, tmp_path):
         procs.stop()
 
 
+@pytest.mark.slow
 def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
     procs, ns, mns = nodes
     probe = Prober(harness)

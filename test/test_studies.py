@@ -225,6 +225,7 @@ def test_search_asks_for_the_same_trials_however_it_is_run():
     assert res["max"] == 0.15 and res["monotone"]
 
 
+@pytest.mark.slow
 def test_serial_local_processes_and_a_dask_cluster_give_the_same_sweep():
     distributed = pytest.importorskip("distributed")
     grid = ["stops=0.4,1.0"]
@@ -273,6 +274,7 @@ def test_bad_grids_are_refused(items, match):
         parse_grid(items)
 
 
+@pytest.mark.slow
 def test_bad_search_ranges_and_values_are_refused():
     with pytest.raises(ParameterError, match="start"):
         SearchSpec(0.3, 0.1, 0.05, 0.01)
@@ -305,6 +307,7 @@ def test_bad_search_ranges_and_values_are_refused():
     assert out.returncode == 2 and "--traction" in out.stderr and "optimal" in out.stderr
 
 
+@pytest.mark.slow
 def test_the_study_command_line_takes_the_traction_split_and_the_interference_rule():
     import json
 

@@ -18,7 +18,7 @@ from nav_msgs.msg import Odometry
 from std_msgs.msg import String
 
 from rocker_bogie_sim.ros.protocol import RoverStatus
-from rocker_bogie_sim.testing import MODES, HarnessError, RosHarness, RoverPose, WaitTimeout, start_rover_sim
+from rocker_bogie_sim.testing import HarnessError, RosHarness, RoverPose, WaitTimeout, start_rover_sim
 from rocker_bogie_sim.testing.rover import EVENT_NAMES
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -135,7 +135,7 @@ def test_accessors_give_pose_joints_telemetry_and_time(rover_sim):
 # -- helpers' failure messages ---------------------------------------------------------------
 
 
-@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("mode", ["in_process", pytest.param("process", marks=pytest.mark.slow)])
 def test_unknown_terrain_vehicle_or_start_fail_before_anything_starts(rover_sim, mode):
     with pytest.raises(
         HarnessError,
@@ -233,7 +233,7 @@ def test_assert_no_event_catches_the_body_scraping_a_step(rover_sim, ros_harness
     assert "interference" in sim.events
 
 
-@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("mode", ["in_process", pytest.param("process", marks=pytest.mark.slow)])
 def test_assert_no_event_names_when_and_where_it_occurred(rover_sim, ros_harness, mode):
     """Against a 0.3 m step the rover with the thesis's traction law stalls (it climbs 0.07 m;
     the optimal law 0.23 m, and pitches over taller walls): the model's stall detection
@@ -285,6 +285,7 @@ def test_record_bag_keeps_the_run_in_simulated_time(rover_sim, ros_harness, tmp_
     assert 0.0 <= times[0] and times[-1] <= 5.0 + 1e-6  # simulated time, not the wall clock
 
 
+@pytest.mark.slow
 def test_process_mode_runs_the_console_script_and_it_is_killed(rover_sim, ros_harness):
     # At 40x real time the 0.5 s watchdog is 12.5 ms of wall time, which a loaded machine's
     # commands miss now and then (the rover then brakes); 10x gives them 50 ms.
@@ -307,6 +308,7 @@ def test_process_mode_runs_the_console_script_and_it_is_killed(rover_sim, ros_ha
     assert sim.process.popen.returncode is not None
 
 
+@pytest.mark.slow
 def test_a_simulator_process_dies_with_the_test_process(tmp_path):
     """Even when the test process is killed outright (no teardown runs), its simulator goes."""
     script = textwrap.dedent(f"""
@@ -335,6 +337,7 @@ def test_a_simulator_process_dies_with_the_test_process(tmp_path):
         os.close(fd)
 
 
+@pytest.mark.slow
 def test_a_simulator_process_that_fails_to_start_reports_its_output(rover_sim):
     with pytest.raises(
         HarnessError, match=r"(?s)sent no odom, telemetry and /clock.*exited with status 2.*time_step"

@@ -18,6 +18,7 @@ def test_the_plugin_is_the_packages_pytest11_entry_point():
     assert [ep.value for ep in eps] == ["rocker_bogie_sim.testing.plugin"]
 
 
+@pytest.mark.slow
 def test_loading_the_plugin_imports_no_rclpy():
     """Every pytest session in an environment with the package loads the plugin: it must cost
     the ones that never use it nothing (rclpy and messages load when a fixture is asked for)."""
@@ -64,6 +65,7 @@ def test_asks_for_an_unknown_terrain(rover_sim):
 """
 
 
+@pytest.mark.slow
 def test_a_users_project_gets_the_fixtures_and_clear_failures(pytester):
     pytester.makepyfile(test_user=USER_TESTS)
     result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "-ra")

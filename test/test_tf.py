@@ -69,6 +69,7 @@ def in_frame(frames: dict, child: str, root: str = "odom"):
 @needs_tf
 def test_tf_base_link_is_odom_and_wheel_frames_are_the_models_wheel_centres(harness):
     node = harness.add(SimulatorNode(**harness.kw(**ON_THE_HILL)))
+    node.advance(0.0)  # the test holds the clock from here (the wall-clock timer stops)
     probe = harness.node("probe")
     frames, odoms, joints = Frames(), {}, {}
     probe.create_subscription(message_class(TF_TYPE), "/tf", frames, qos.TF)
@@ -85,14 +86,13 @@ def test_tf_base_link_is_odom_and_wheel_frames_are_the_models_wheel_centres(harn
         qos.STATE_PUB,
     )
     steer = probe.create_publisher(Float64MultiArray, "cmd_steering", qos.COMMAND)
-    # drive and steer until a few states went out, so steering and spin angles are non-zero
-    assert harness.spin_until(
-        lambda: (
-            steer.publish(Float64MultiArray(data=[0.05, 0.3]))
-            or (node.clock > 1.0 and len(frames.by_stamp) >= 5)
-        ),
-        timeout=60,
+    assert harness.spin_until(lambda: steer.get_subscription_count() > 0)
+    # steer and drive for exactly 2 simulated seconds (the test holds the clock, so the pose is
+    # the same on any machine): steering and spin angles non-zero, on the mound's flank
+    node.advance(
+        2.0, after_step=lambda: (steer.publish(Float64MultiArray(data=[0.05, 0.3])), harness.drain())
     )
+    assert node.clock == pytest.approx(2.0, abs=1e-9) and len(frames.by_stamp) >= 5
     node.paused = True  # the model holds still: its state is the one we publish next
     node.publish_state(force=True)
     stamp = int(round(node.clock * 1e9))

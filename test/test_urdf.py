@@ -217,6 +217,7 @@ def test_urdf_follows_the_parameters():
     assert float(links["front_left_wheel"].find("visual/geometry/cylinder").get("radius")) == 0.07
 
 
+@pytest.mark.slow
 def test_cli_prints_the_urdf():
     out = subprocess.run(
         [str(BIN / "rocker_bogie"), "urdf", "--vehicle", "rocky3_prototype"],
@@ -235,6 +236,7 @@ def test_cli_prints_the_urdf():
     assert bad.returncode == 2 and "r" in bad.stderr and bad.stdout == ""
 
 
+@pytest.mark.slow
 def test_cli_renders_the_urdf_on_the_terrain(tmp_path):
     png = tmp_path / "rover.png"
     out = subprocess.run(
@@ -260,6 +262,7 @@ def test_cli_renders_the_urdf_on_the_terrain(tmp_path):
     assert rep["joints"]["rocker_right"] == -rep["joints"]["rocker_left"]
 
 
+@pytest.mark.slow
 def test_urdf_generation_needs_no_ros():
     code = (
         "import sys; from rocker_bogie_sim.ros.urdf import robot_urdf; "

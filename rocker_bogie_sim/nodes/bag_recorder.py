@@ -121,12 +121,26 @@ class BagRecorderNode(LeanNode):
         self.counts: dict[str, int] = {}
         self.closed = False
         self.discover()
-        self.sync = Participant(self, lambda t_ns: None, wake=None)
+        self.sync = Participant(self, lambda t_ns: None, wake=None, join_when=self.all_subscribed)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.timer = self.create_timer(p["discovery_period"], self.step_once, clock=steady)
         if p["flush_period"] > 0:  # see BagWriter.flush_if_due: a tenth of the period keeps the bound
             self.flush_timer = self.create_timer(0.1 * p["flush_period"], self.flush_if_due, clock=steady)
         self.get_logger().info(f"recording into {self.writer.path}")
+
+    def all_subscribed(self) -> bool:
+        """Join the lockstep barrier only once every wanted topic that has a publisher is
+        recorded: the first round's messages are then in the bag on any machine."""
+        self.discover()
+        wanted = [
+            t
+            for t, types in self.get_topic_names_and_types()
+            if self._wants(t) and message_class(types[0]) is not None and self.count_publishers(t) > 0
+        ]
+        return all(t in self.subscribed for t in wanted)
+
+    def _wants(self, topic: str) -> bool:
+        return self.get_parameter("all_topics").value or topic in self.wanted
 
     def _absolute(self, name: str) -> str:
         ns = self.get_namespace().rstrip("/")
@@ -142,9 +156,7 @@ class BagRecorderNode(LeanNode):
     def discover(self) -> None:
         """Subscribe to wanted topics that have appeared, matching their publishers' QoS."""
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.subscribed or not (
-                self.get_parameter("all_topics").value or topic in self.wanted
-            ):
+            if topic in self.subscribed or not self._wants(topic):
                 continue
             msgtype = types[0]
             cls = message_class(msgtype)

@@ -436,10 +436,10 @@ class SimulatorNode(LeanNode):
             self.sim.step_until(end - self.model_t0, min_steps=1)
             self.clock = self.model_t0 + float(self.sim.time[0])
             self.watchdog.observe(self.clock, float(self.sim.totals.distance[0]), float(self.sim.speed[0]))
-        else:  # finished (tipped, stalled...): the world's clock goes on
-            self.clock = (
-                max(self.clock + self.ctrl.dt, until) if until is not None else self.clock + self.ctrl.dt
-            )
+        elif until is None or self.lockstep:  # finished (tipped, stalled...): the clock goes on
+            self.clock += self.ctrl.dt  # in fixed steps (lockstep: pacing never moves a publication)
+        else:
+            self.clock = max(self.clock + self.ctrl.dt, until)
         return physics + self.publish_state()
 
     def advance(self, seconds: float, after_step: Callable[[], None] | None = None) -> float:
