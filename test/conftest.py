@@ -76,11 +76,14 @@ def install_tree(tmp_path_factory, worker_id):
 
 
 def _build_install_tree(ws: Path) -> Path:
+    """What the README says for a full ROS 2 install: the package and its message package,
+    ``colcon build --paths src/rocker_bogie_sim src/rocker_bogie_sim/interfaces/rocker_bogie_sim_msgs``
+    (with the venv's ament and rosidl on the prefix paths)."""
     import shutil
     import subprocess
 
-    colcon = Path(sys.executable).parent / "colcon"
-    assert colcon.exists(), "colcon-core is in requirements.txt"
+    bin_ = Path(sys.executable).parent
+    assert (bin_ / "colcon").exists(), "colcon-core is in requirements.txt"
     src = ws / "src" / "rocker_bogie_sim"
     shutil.copytree(
         REPO,
@@ -89,23 +92,30 @@ def _build_install_tree(ws: Path) -> Path:
             ".venv", ".git", "build", "install", "log", "__pycache__", "*.egg-info", ".pytest_cache"
         ),
     )
-    env = dict(os.environ, PATH=f"{colcon.parent}{os.pathsep}{os.environ['PATH']}")
+    venv = bin_.parent
+    env = dict(
+        os.environ,
+        PATH=f"{bin_}{os.pathsep}{os.environ['PATH']}",
+        AMENT_PREFIX_PATH=str(venv),
+        CMAKE_PREFIX_PATH=str(venv),
+    )
+    env.pop("PYTHONPATH", None)
     out = subprocess.run(
         [
-            str(colcon),
+            str(bin_ / "colcon"),
             "build",
-            "--base-paths",
-            str(ws / "src"),
-            "--build-base",
-            str(ws / "build"),
-            "--install-base",
-            str(ws / "install"),
+            "--paths",
+            "src/rocker_bogie_sim",
+            "src/rocker_bogie_sim/interfaces/rocker_bogie_sim_msgs",
+            "--cmake-args",
+            "-DBUILD_TESTING=OFF",
+            f"-DPython3_EXECUTABLE={bin_ / 'python'}",
         ],
         cwd=ws,
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=600,
         env=env,
     )
-    assert out.returncode == 0, out.stdout + out.stderr
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     return ws

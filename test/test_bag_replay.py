@@ -64,7 +64,7 @@ def test_replay_through_the_path_planner_takes_the_recorded_decisions(harness, r
         BagPlayerNode(
             **harness.kw(
                 bag=str(bag),
-                rate=10.0,
+                rate=20.0,
                 prefix=harness.namespace,
                 topics=INPUTS,
                 exit_when_done=False,

@@ -129,14 +129,12 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
 
 
 def test_the_readme_mission_command_prints_its_summary(tmp_path, ros_domain_id):
-    """`mission` (what `make run` runs) on a short flat course, with --bag: JSON summary,
-    arrival within 0.1 m at rest, and a bag that verifies."""
+    """`mission` (what `make run` runs) on a short flat course: JSON summary, arrival within
+    0.1 m at rest."""
     import json
     import subprocess
     import sys
     from pathlib import Path
-
-    from rocker_bogie_sim.bags import BagReader
 
     exe = Path(sys.executable).parent / "mission"
     out = subprocess.run(
@@ -153,8 +151,6 @@ def test_the_readme_mission_command_prints_its_summary(tmp_path, ros_domain_id):
             "start_x:=1.5",
             "--namespace",
             f"m{ros_domain_id}",
-            "--bag",
-            str(tmp_path / "run"),
             "--log-dir",
             str(tmp_path / "logs"),
         ],
@@ -169,5 +165,4 @@ def test_the_readme_mission_command_prints_its_summary(tmp_path, ros_domain_id):
     assert (
         rep["sim_time_s"] > 0 and "mission_real_time_factor" in rep
     )  # speed is reported, benchmarks judge it
-    counts = BagReader(tmp_path / "run").verify()
-    assert counts["/physics"] > 100 and counts[f"/m{ros_domain_id}/odom"] > 100
+    # its --bag is checked by test_lockstep.py's runs, which record and compare bags

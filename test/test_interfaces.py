@@ -3,7 +3,6 @@ defines it, rocker_bogie_sim_msgs from msg_defs/, both equal to what bags record
 without a compiler; the CMake package built by colcon as on a full ROS 2 install."""
 
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -100,43 +99,12 @@ def test_build_script_refuses_an_unknown_package():
 
 @pytest.mark.slow
 @needs(PACKAGE_TYPES[1])  # the compiler and the venv's rosidl are there
-def test_colcon_builds_the_interface_package_as_on_a_full_install(tmp_path):
+def test_colcon_builds_the_interface_package_as_on_a_full_install(install_tree):
     """As the README says:
-    colcon build --paths src/rocker_bogie_sim src/rocker_bogie_sim/interfaces/rocker_bogie_sim_msgs."""
-    src = tmp_path / "src" / "rocker_bogie_sim"
-    shutil.copytree(
-        REPO,
-        src,
-        ignore=shutil.ignore_patterns(
-            ".venv", ".git", "build", "install", "log", "bags", "__pycache__", "*.egg-info", ".pytest_cache"
-        ),
-    )
+    colcon build --paths src/rocker_bogie_sim src/rocker_bogie_sim/interfaces/rocker_bogie_sim_msgs
+    (the ``install_tree`` fixture runs exactly that)."""
+    tmp_path = install_tree
     bin_ = VENV / "bin"
-    env = dict(
-        os.environ,
-        PATH=f"{bin_}{os.pathsep}{os.environ['PATH']}",
-        AMENT_PREFIX_PATH=str(VENV),
-        CMAKE_PREFIX_PATH=str(VENV),
-    )
-    env.pop("PYTHONPATH", None)
-    out = subprocess.run(
-        [
-            str(bin_ / "colcon"),
-            "build",
-            "--paths",
-            "src/rocker_bogie_sim",
-            "src/rocker_bogie_sim/interfaces/rocker_bogie_sim_msgs",
-            "--cmake-args",
-            "-DBUILD_TESTING=OFF",
-            f"-DPython3_EXECUTABLE={bin_ / 'python'}",
-        ],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=600,
-        env=env,
-    )
-    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     assert not (tmp_path / "install" / "tf2_msgs").exists()
     probe = (
         "import rocker_bogie_sim_msgs.msg as m; from rocker_bogie_sim_msgs.msg import PhysicsStep; "

@@ -4,9 +4,9 @@
   and the recorded bags' messages, message by message, at the fastest the barrier allows and
   paced at 200x real time with both cores busy with another process (benchmarks/lockstep.py
   covers 20x, 200x and max for three missions).
-* Nothing hangs the world: a traversability node killed mid-mission is dropped from the
-  barrier after ``sync_timeout`` (the simulator says so and counts it), the mission starts it
-  again, it rejoins, and the rover arrives; likewise a restarted path planner.
+* Nothing hangs the world: a traversability node frozen mid-mission is dropped from the
+  barrier after ``sync_timeout`` (the simulator says so and counts it), killed, started again
+  by the mission, it rejoins, and the rover arrives; then the same for the path planner.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 
+from rocker_bogie_sim.bags import BagReader
 from rocker_bogie_sim.bags.compare import compare_bags
 
 pytestmark = pytest.mark.slow
@@ -41,7 +42,7 @@ SIMULATED = (
     "wheel_one",
     "final_pose",
 )
-SHORT = ["--terrain", "flat", "--goal", "3.6", "2.2", "--simulator-param", "start_x:=1.5"]
+SHORT = ["--terrain", "flat", "--goal", "3.2", "2.3", "--simulator-param", "start_x:=1.5"]
 
 
 def mission(tmp_path: Path, name: str, *args: str, timeout: float = 240.0, during=None) -> dict:
@@ -70,9 +71,11 @@ def _logs(logs: Path) -> str:
 
 
 class Burner:
-    """Both cores busy with another process for the duration of a ``with`` block."""
+    """A core busy with another process for the duration of a ``with`` block (the suite's
+    other worker keeps the second one busy; ``make test-stress`` and benchmarks/lockstep.py
+    load both)."""
 
-    CODE = "import os\nos.fork()\nwhile True:\n    pass\n"
+    CODE = "while True:\n    pass\n"
 
     def __enter__(self):
         self.proc = subprocess.Popen([sys.executable, "-c", self.CODE], start_new_session=True)
@@ -86,7 +89,7 @@ class Burner:
 
 def test_a_mission_is_the_same_at_any_speed_and_load(tmp_path):
     fast = mission(tmp_path, "fast", *SHORT, "--real-time-factor", "max", "--bag", str(tmp_path / "fast"))
-    with Burner():  # paced (at most 200x real time) and both cores busy
+    with Burner():  # paced (at most 200x real time) and the machine busy
         paced = mission(
             tmp_path, "paced", *SHORT, "--real-time-factor", "200", "--bag", str(tmp_path / "paced")
         )
@@ -100,6 +103,8 @@ def test_a_mission_is_the_same_at_any_speed_and_load(tmp_path):
     for topic in ("/odom", "/joint_states", "/cmd_aim", "/telemetry", "/physics", "/traversability/verdicts"):
         assert rep["topics"][topic]["count_a"] > 0, topic
     assert rep["topics"]["/odom"]["count_a"] > 500
+    counts = BagReader(tmp_path / "fast").verify()  # every chunk's CRC, the v9 metadata
+    assert counts["/physics"] > 100 and counts["/fast/odom"] == rep["topics"]["/odom"]["count_a"]
     # each message was logged at the simulated time of its round (/clock, untracked, on arrival)
     timed = compare_bags(
         tmp_path / "fast",
@@ -133,16 +138,19 @@ def _signal(name: str, node: str, sig: int) -> None:
         os.kill(pid, sig)
 
 
-@pytest.mark.parametrize("node", ["traversability", "path_planner"])
-def test_a_node_killed_mid_mission_is_dropped_restarted_and_the_rover_arrives(tmp_path, node):
-    def freeze_then_kill_after_the_first_look_ahead(proc, logs):
+def test_nodes_killed_mid_mission_are_dropped_restarted_and_the_rover_arrives(tmp_path):
+    def freeze_then_kill(logs, node, after):
         # frozen (alive, silent): dropped once it is due and sync_timeout has passed; then killed,
         # started again by mission, and back in the barrier
-        _wait_for(logs / "traversability.log", "look-ahead 1:", 120)
+        _wait_for(logs / "traversability.log", after, 120)
         _signal("k", node, signal.SIGSTOP)
         _wait_for(logs / "simulator.log", f"/k/{node} dropped from the barrier", 60)
         _signal("k", node, signal.SIGKILL)
         _wait_for(logs / "simulator.log", f"/k/{node} rejoined", 120)
+
+    def both(proc, logs):
+        freeze_then_kill(logs, "traversability", "look-ahead 1:")
+        freeze_then_kill(logs, "path_planner", "look-ahead 3:")  # the new node's second
 
     rep = mission(
         tmp_path,
@@ -153,10 +161,12 @@ def test_a_node_killed_mid_mission_is_dropped_restarted_and_the_rover_arrives(tm
         "max",
         "--simulator-param",
         "sync_timeout:=2.0",
-        during=freeze_then_kill_after_the_first_look_ahead,
+        during=both,
     )
     sim_log = (rep["_logs"] / "simulator.log").read_text()
     assert rep["outcome"] == "arrived", (rep, _logs(rep["_logs"]))
-    assert rep["restarts"] == {node: 1}
-    assert rep["sync_drops"] >= 1 and f"/k/{node} dropped from the barrier" in sim_log
+    assert rep["restarts"] == {"traversability": 1, "path_planner": 1}
+    assert rep["goal_resent"] == 1  # the new planner was given the goal again
+    assert rep["sync_drops"] == 2
+    assert "/k/traversability dropped from the barrier" in sim_log and "/k/path_planner dropped" in sim_log
     assert rep["wheel_one_to_goal_m"] < 0.1

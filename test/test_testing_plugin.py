@@ -106,13 +106,13 @@ def test_the_example_runs_from_a_colcon_install_tree(install_tree, tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
     script = (
         f". {install}/setup.sh && exec {sys.executable} -m pytest -p no:cacheprovider --trace-config -q "
-        f"-o addopts= --basetemp {tmp_path / 'run'} {examples}"
+        f"-o addopts= --basetemp {tmp_path / 'run'} -k 'not in_process' {examples}"
     )
     out = subprocess.run(
         ["bash", "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=600, env=env
     )
     assert out.returncode == 0, out.stdout[-5000:] + out.stderr[-3000:]
-    assert "2 passed" in out.stdout
+    assert "1 passed" in out.stdout  # mode='process' (in process is the venv run's too)
     plugin_lines = [ln for ln in out.stdout.splitlines() if "rocker_bogie_sim.testing.plugin" in ln]
     assert plugin_lines and all(str(install) in ln for ln in plugin_lines), plugin_lines
     logs = sorted((tmp_path / "run").rglob("simulator_*.log"))

@@ -129,15 +129,14 @@ class BagRecorderNode(LeanNode):
         self.get_logger().info(f"recording into {self.writer.path}")
 
     def all_subscribed(self) -> bool:
-        """Join the lockstep barrier only once every wanted topic that has a publisher is
-        recorded: the first round's messages are then in the bag on any machine."""
+        """Join the lockstep barrier only once every wanted topic the tick announces (every
+        topic of the simulator and of the participants) is recorded: the first round's
+        messages are then in the bag on any machine."""
+        tick = self.sync.last_tick
+        if tick is None:
+            return False
         self.discover()
-        wanted = [
-            t
-            for t, types in self.get_topic_names_and_types()
-            if self._wants(t) and message_class(types[0]) is not None and self.count_publishers(t) > 0
-        ]
-        return all(t in self.subscribed for t in wanted)
+        return all(t in self.subscribed for t in tick.seqs if self._wants(t))
 
     def _wants(self, topic: str) -> bool:
         return self.get_parameter("all_topics").value or topic in self.wanted
@@ -160,7 +159,9 @@ class BagRecorderNode(LeanNode):
                 continue
             msgtype = types[0]
             cls = message_class(msgtype)
-            if cls is None:
+            if cls is None:  # no type support here: said once, and not waited for
+                self.get_logger().warning(f"not recording {topic}: no Python type support for {msgtype}")
+                self.subscribed[topic] = None
                 continue
             pubs = self.get_publishers_info_by_topic(topic)
             if not pubs:

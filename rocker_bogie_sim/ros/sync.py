@@ -21,6 +21,7 @@ simulated time t. One status named ``sync/tick`` with the values
   simulated time; latency is modelled by the nodes themselves);
 * ``due``: the participants that must answer this round, comma-separated;
 * ``members``: every participant the simulator counts in the barrier;
+* ``timeout_s``: its ``sync_timeout`` (a participant beats at least every quarter of it);
 * ``seq:<topic>`` = ``<writer instance>:<n>``: for every topic a member publishes (and the
   simulator's own non-latched topics), how many messages its writer has published so far.
 
@@ -201,6 +202,7 @@ class Tick:
     due: frozenset[str]
     members: frozenset[str]
     seqs: Mapping[str, tuple[str, int]]
+    timeout: float = 10.0  # the coordinator's sync_timeout, wall s
 
     def to_msg(self, coordinator: str) -> DiagnosticArray:
         st = DiagnosticStatus(
@@ -210,6 +212,7 @@ class Tick:
             KeyValue(key="round", value=str(self.round)),
             KeyValue(key="due", value=",".join(sorted(self.due))),
             KeyValue(key="members", value=",".join(sorted(self.members))),
+            KeyValue(key="timeout_s", value=repr(float(self.timeout))),
         ] + [KeyValue(key=_SEQ + t, value=f"{inst}:{n}") for t, (inst, n) in sorted(self.seqs.items())]
         msg = DiagnosticArray(status=[st])
         msg.header.stamp = _stamp(self.time_ns)
@@ -228,12 +231,17 @@ class Tick:
                     seqs[k[len(_SEQ) :]] = (inst, int(n))
                 except ValueError:
                     raise ProtocolError(f"{TICK_TOPIC}: '{k}' = {v!r}, needs '<instance>:<count>'") from None
+        try:
+            timeout = float(values.get("timeout_s", "10.0"))
+        except ValueError:
+            raise ProtocolError(f"{TICK_TOPIC}: timeout_s = {values['timeout_s']!r}, needs seconds") from None
         return cls(
             _int(values, "round", TICK_TOPIC),
             _ns(msg.header.stamp),
             frozenset(_names(values.get("due", ""))),
             frozenset(_names(values.get("members", ""))),
             seqs,
+            timeout,
         )
 
 
@@ -578,12 +586,16 @@ class Barrier:
                 m.seen = {t: v for t, v in ann.items() if m.wakes_on(t)}
                 m.heard = max(m.heard, self.clock())  # its silence counts from this round's start
         self.due = frozenset(due)
-        return Tick(self.round, time_ns, self.due, frozenset(m.name for m in self.active()), ann)
+        members = frozenset(m.name for m in self.active())
+        return Tick(self.round, time_ns, self.due, members, ann, self.timeout)
 
 
 # -- rclpy glue: counting publishers, holding subscriptions ------------------------------------
 
 
+#: Wall seconds between two looks of the coordinator at the barrier beyond which the gap counts
+#: as its own deafness, not as a participant's silence.
+DEAF_GAP = 0.25
 #: Wall seconds a new publisher is given to match the subscriptions the graph knows of.
 MATCH_TIMEOUT = 2.0
 
@@ -758,6 +770,7 @@ class Coordinator:
         self._missing_logged = -1
         self._readers: dict[str, int] = {}  # topic -> members known to read it, matched
         self._based: set[tuple[str, str]] = set()  # members whose earlier messages are not waited for
+        self._last_ready = time.monotonic()
         self.rejected = 0
 
     def scan(self) -> None:
@@ -791,6 +804,13 @@ class Coordinator:
         has arrived; if so, the commands are delivered (their callbacks run) and True."""
         b = self.barrier
         now = time.monotonic()
+        # This runs at least every loop_period while the world waits. A longer gap is time the
+        # coordinator could not listen (a starved process, a wait for matching): nobody's silence.
+        deaf = now - self._last_ready - DEAF_GAP
+        if deaf > 0:
+            for m in b.members.values():
+                m.heard += deaf
+        self._last_ready = now
         if not b.started:
             if now - self._waiting_logged > 5.0:
                 self._waiting_logged = now
@@ -858,7 +878,8 @@ class Coordinator:
         self.instruments.scan()
         self.barrier.own = dict(self.instruments.counts)
         b = self.barrier
-        t = Tick(b.round, b.time_ns, frozenset(), frozenset(m.name for m in b.active()), b.announced())
+        members = frozenset(m.name for m in b.active())
+        t = Tick(b.round, b.time_ns, frozenset(), members, b.announced(), b.timeout)
         self.pub_tick.publish(t.to_msg(self.instance))
 
     def has_fresh(self) -> bool:
@@ -959,6 +980,7 @@ class Participant:
             return
         self.on = True
         self.last_tick = tick
+        self.timeout = tick.timeout  # heartbeats and waits follow the coordinator's sync_timeout
         if not self.joined:
             self._join()
             return
@@ -1049,7 +1071,8 @@ class Participant:
         self.until_ns = None if until is None else int(until)
         self.done_round = tick.round
         self._scan()
-        short = self.instruments.check_matched()  # what it publishes next reaches its readers
+        with self.working():  # heartbeats while it waits
+            short = self.instruments.check_matched()  # what it publishes next reaches its readers
         if short:
             self.node.get_logger().warning(f"sync: publishers not matched in time: {', '.join(short)}")
         self._send("ready", tick)
