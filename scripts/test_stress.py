@@ -47,6 +47,12 @@ def one_run(k: int, loaded: bool, extra: list[str]) -> dict:
     tail = p.stdout.strip().splitlines()[-1] if p.stdout.strip() else ""
     counts = {m[1]: int(m[0]) for m in re.findall(r"(\d+) (passed|failed|errors?|skipped)", tail)}
     failed = sorted(set(re.findall(r"^(?:FAILED|ERROR) (\S+)", p.stdout, re.M)))
+    # the short summary's line of each failure: the test and the first line of why
+    why = sorted(set(re.findall(r"^(?:FAILED|ERROR) \S+ - .*$", p.stdout, re.M)))
+    if p.returncode != 0:  # the whole output of a failed run, for the tracebacks
+        log = ROOT / "build" / f"test_stress_run{k}.log"
+        log.parent.mkdir(exist_ok=True)
+        log.write_text(p.stdout + p.stderr)
     return {
         "run": k,
         "loaded": loaded,
@@ -54,6 +60,8 @@ def one_run(k: int, loaded: bool, extra: list[str]) -> dict:
         "wall_s": round(wall, 1),
         "counts": counts,
         "failed": failed,
+        "why": why,
+        **({"log": str(log.relative_to(ROOT))} if p.returncode != 0 else {}),
     }
 
 

@@ -87,6 +87,18 @@ class Burner:
         return False
 
 
+#: Topics published before the world's first round (latched) and /clock.
+BEFORE_THE_FIRST_ROUND = {
+    "/clock",
+    "/terrain",
+    "/terrain/map",
+    "/terrain/mesh",
+    "/robot_description",
+    "/faults",
+    "/tf_static",
+}
+
+
 def test_a_mission_is_the_same_at_any_speed_and_load(tmp_path):
     fast = mission(tmp_path, "fast", *SHORT, "--real-time-factor", "max", "--bag", str(tmp_path / "fast"))
     with Burner():  # paced (at most 200x real time) and the machine busy
@@ -105,11 +117,14 @@ def test_a_mission_is_the_same_at_any_speed_and_load(tmp_path):
     assert rep["topics"]["/odom"]["count_a"] > 500
     counts = BagReader(tmp_path / "fast").verify()  # every chunk's CRC, the v9 metadata
     assert counts["/physics"] > 100 and counts["/fast/odom"] == rep["topics"]["/odom"]["count_a"]
-    # each message was logged at the simulated time of its round (/clock, untracked, on arrival)
+    # each message was logged at the simulated time of its round (/clock, untracked, on arrival;
+    # and the latched topics sent once before the first round, terrain, URDF, faults and the
+    # static transforms, which reach the recorder whenever discovery matches it: their log time
+    # is the wall clock's business, their payloads are compared above)
     timed = compare_bags(
         tmp_path / "fast",
         tmp_path / "paced",
-        [t for t in rep["topics"] if t != "/clock"],
+        [t for t in rep["topics"] if t not in BEFORE_THE_FIRST_ROUND],
         namespace_a="fast",
         namespace_b="paced",
         log_times=True,
