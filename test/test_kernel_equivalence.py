@@ -428,3 +428,28 @@ def test_a_run_records_the_state_of_every_step_and_repeats_a_finished_rovers_las
     assert np.array_equal(only["x"], rec["x"]) and np.array_equal(only["pitch"], rec["pitch"])
     with pytest.raises(ParameterError, match="fields"):
         fresh().run(fields=("x", "no_such_field"))
+
+
+def test_the_modules_left_out_of_the_cache_hash_hold_nothing_compiled():
+    # An edit to a module left out of jit.source_hash keeps the compiled cache, which is only
+    # sound when no kernel can depend on it: it defines no kernel and no hashed module imports it.
+    import ast
+
+    from rocker_bogie_sim.model import jit
+
+    model_dir = Path(jit.__file__).parent
+    left_out = {name.removesuffix(".py") for name in jit.UNCOMPILED_MODULES}
+    assert left_out and all((model_dir / f"{m}.py").is_file() for m in left_out)
+    for path in sorted(model_dir.glob("*.py")):
+        tree = ast.parse(path.read_text())
+        imported = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                imported |= {node.module} if node.module else {a.name for a in node.names}
+            if path.stem in left_out and isinstance(node, ast.FunctionDef):
+                decorators = {getattr(d, "id", getattr(d, "attr", "")) for d in node.decorator_list}
+                assert not decorators & {"kernel", "inline_kernel", "parallel_kernel", "njit", "jit"}, (
+                    f"{path.name}: {node.name} is compiled, so {path.name} must be hashed"
+                )
+        if path.stem not in left_out:
+            assert not imported & left_out, f"{path.name} imports {imported & left_out}: hash them too"

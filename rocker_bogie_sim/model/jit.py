@@ -5,9 +5,10 @@ compiled, and runs as plain Python under ``NUMBA_DISABLE_JIT=1`` (slow, but step
 debugger). There is no second numpy copy of any equation.
 
 Compiled code is cached (``cache=True``) in a per-user folder named by a hash of every source
-file of this package's model, and each cached kernel is stamped with that hash, so an edit to
-any kernel, or to a callee in another file, starts a fresh cache instead of serving stale
-machine code (numba alone only checks the file of the function it loads). Where the package
+file of this package's model (but the few that no kernel depends on, ``UNCOMPILED_MODULES``),
+and each cached kernel is stamped with that hash, so an edit to any kernel, or to a callee in
+another file, starts a fresh cache instead of serving stale machine code (numba alone only
+checks the file of the function it loads). Where the package
 is installed does not matter: the same sources share one cache (an editable install, a colcon
 install tree, a CI clone). The folder is ``$ROCKER_BOGIE_CACHE_DIR`` if set, else
 ``$XDG_CACHE_HOME/rocker_bogie_sim/numba`` (default ``~/.cache/...``): writable also when
@@ -53,15 +54,20 @@ _MODEL_DIR = Path(__file__).resolve().parent
 log = logging.getLogger("rocker_bogie_sim.model")
 
 
+#: Model modules no compiled code depends on: they define no kernel and no other model module
+#: imports them (test_kernel_equivalence checks both), so an edit to them keeps the cache.
+UNCOMPILED_MODULES = ("autonomy.py", "lookahead.py", "planner.py")
+
+
 @functools.lru_cache(maxsize=1)
 def source_hash() -> str:
-    """First 16 hex digits of the SHA-256 of every ``.py`` file of the model (names and bytes),
-    the numba version and the settings that change the compiled code (bounds checks,
-    optimisation level): a debugging run with ``NUMBA_BOUNDSCHECK=1`` never loads unchecked
-    code. All files, not only those with kernels: the records' layouts and the constants the
-    kernels read live beside them."""
+    """First 16 hex digits of the SHA-256 of every ``.py`` file of the model (names and bytes)
+    but ``UNCOMPILED_MODULES``, the numba version and the settings that change the compiled
+    code (bounds checks, optimisation level): a debugging run with ``NUMBA_BOUNDSCHECK=1``
+    never loads unchecked code. All those files, not only those with kernels: the records'
+    layouts and the constants the kernels read live beside them."""
     h = hashlib.sha256()
-    for path in sorted(_MODEL_DIR.glob("*.py")):
+    for path in sorted(p for p in _MODEL_DIR.glob("*.py") if p.name not in UNCOMPILED_MODULES):
         h.update(path.name.encode())
         h.update(path.read_bytes())
     h.update(numba.__version__.encode())

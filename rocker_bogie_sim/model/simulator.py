@@ -17,6 +17,7 @@ wheels follow by quasi-Ackerman steering each step.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 from concurrent.futures import ThreadPoolExecutor
 from types import SimpleNamespace
@@ -29,7 +30,7 @@ from ..errors import ParameterError
 from . import jit
 from .contact import TireContact
 from .interference import part_names
-from .kinematics import Configuration, Kinematics, forward_kinematics
+from .kinematics import Q_X, Q_Y, Q_YAW, Q_Z, Configuration, Kinematics, forward_kinematics
 from .mass import MassProperties, mass_properties
 from .params import ControllerParams, VehicleParams
 from .records import MODEL_T, fault_fields_into, model_record
@@ -74,6 +75,9 @@ __all__ = [
     "HALTED",
     "HALT_REASONS",
     "compile_model",
+    "STATE_LAYOUT",
+    "state_bytes",
+    "state_from_bytes",
 ]
 
 log = logging.getLogger("rocker_bogie_sim.model")
@@ -103,6 +107,28 @@ _CMD = {
     "speed_min": "speed_min",
     "speed_max": "speed_max",
 }
+
+
+#: The layout of a rover's state as bytes (``state_bytes``): ROVER_T's hash, so that a state
+#: is only read back by a model with the same record.
+STATE_LAYOUT = "ROVER_T/" + hashlib.sha256(repr(ROVER_T.descr).encode()).hexdigest()[:16]
+
+
+def state_bytes(state: np.ndarray) -> bytes:
+    """One rover's ``ROVER_T`` record as bytes (``STATE_LAYOUT``; native byte order)."""
+    rec = np.ascontiguousarray(np.asarray(state).reshape(1))
+    if rec.dtype != ROVER_T:
+        raise ParameterError("state", rec.dtype, "must be a ROVER_T record")
+    return rec.view(np.uint8).tobytes()
+
+
+def state_from_bytes(data: bytes, layout: str = STATE_LAYOUT) -> np.ndarray:
+    """The ``ROVER_T`` record ``state_bytes`` wrote; ParameterError for another layout or size."""
+    if layout != STATE_LAYOUT:
+        raise ParameterError("layout", layout, f"must be {STATE_LAYOUT} (this model's rover state)")
+    if len(data) != ROVER_T.itemsize:
+        raise ParameterError("state", f"{len(data)} bytes", f"must be {ROVER_T.itemsize} bytes")
+    return np.frombuffer(bytes(data), ROVER_T)[0].copy()
 
 
 class _FieldView:
@@ -218,6 +244,107 @@ class Simulator:
         self._ready = True
         self._kin_cache = None
         return self.status.copy()
+
+    def adopt(self, other: "Simulator", rover: int = 0) -> None:
+        """Every rover takes rover ``rover`` of ``other`` as it is now (its whole state and its
+        last settle problem, so each goes on exactly as that rover would): a look-ahead's
+        candidates branch off one rover's drive (``lookahead.Lead``). ``other`` must run the
+        same vehicle, terrain and controller, its ``arrive_radius`` apart (where a run ends is
+        each simulator's own: a lead runs with none)."""
+        theirs = other.model.copy()
+        theirs["arrive_radius"] = self.model["arrive_radius"]
+        if theirs.tobytes() != self.model.tobytes() or other.terrain is not self.terrain:
+            raise ParameterError("other", other, "must simulate the same vehicle, controller and terrain")
+        other._require_reset("adopt()")
+        self.state[:] = other.state[rover]
+        self._work[:] = other._work[rover]
+        self._ready = True
+        self._kin_cache = None
+
+    def start_from(self, state: np.ndarray) -> np.ndarray:
+        """Every rover takes ``state`` (one ``ROVER_T`` record: a running rover's whole state,
+        e.g. another simulator's ``state[0]``, ``state_from_bytes``) and begins a new run from
+        it: moving as that rover was (configuration, contacts, speeds, steering, the tire-ground
+        stiffness of its own reset, its stall clock), with the run's time, totals and limits
+        from zero (``begin_run``). Each rover's settle work starts from a placement at that
+        pose. Returns a copy of the status array."""
+        rec = np.asarray(state)
+        if rec.dtype != ROVER_T or rec.size != 1:
+            raise ParameterError("state", rec.dtype, "must be one ROVER_T record (model.step.ROVER_T)")
+        rec = rec.reshape(())
+        if not np.all(np.isfinite(rec["q"])):
+            raise ParameterError("state", rec["q"], "configuration q must be finite")
+        q = rec["q"]
+        self.reset(float(q[Q_X]), float(q[Q_Y]), float(q[Q_YAW]))  # fills each rover's settle work
+        self.state[:] = rec
+        self.begin_run()
+        return self.status.copy()
+
+    def begin_run(self) -> None:
+        """Start a new run of every rover from its current state: time 0 (the stall clock's
+        reference and the startup's of Eq. 3.12 moved with it: a moving rover gets no second
+        start-up push), distance, work, attitude extremes, counts, events, the
+        look-ahead's bookkeeping and the time limit cleared; configuration, contacts, speeds,
+        steering and the tire-ground stiffness kept. Commands stay as they were."""
+        st = self.state
+        t0 = st.time.copy()
+        st.time = 0.0
+        st.ref_time = st.ref_time - t0
+        st.drive_time0 = st.drive_time0 - t0  # the startup (Eq. 3.12) was the drive's, not the run's
+        st.start_z = st.q[:, Q_Z]
+        st.start_xy = st.q[:, Q_X : Q_Y + 1]
+        st.time_limit = np.inf
+        st.events = 0
+        for name in (
+            "distance",
+            "work_drive",
+            "work_brake",
+            "work_resistance",
+            "max_roll",
+            "max_pitch",
+            "max_sinkage",
+            "slip",
+            "interference_depth",
+        ):
+            st[name] = 0.0
+        for name in (
+            "stop_steps",
+            "side_lift_steps",
+            "not_converged",
+            "rate_limited",
+            "steps",
+            "stall_rests",
+            "stall_limit",
+            "limited_steps",
+            "refined_steps",
+            "refined_extra",
+            "interference_parts",
+            "interference_steps",
+            "halt_reason",
+        ):
+            st[name] = 0
+        st.min_normal = np.inf
+        st.first_stop_time = np.nan
+        st.first_interference_time = np.nan
+        st.interference_point = np.nan
+        st.fail_xy = np.nan
+        st.steer_max = 0.0
+        self._kin_cache = None
+
+    def unstall(self, rovers=None) -> np.ndarray:
+        """Let stalled rovers drive again (a stall is the controller's judgement, no progress
+        for ``stall_time``, not damage): status back to running, the stall clock restarted
+        where each is. Tipped rovers and rovers off the map stay as they are. Returns which
+        rovers were stalled (B,) bool."""
+        sel = self._sel(rovers) & (self.status == STALLED)
+        st = self.state
+        st.status[sel] = RUNNING
+        st.ref_xy[sel] = st.q[sel, Q_X : Q_Y + 1]
+        st.ref_yaw[sel] = st.q[sel, Q_YAW]
+        st.ref_time[sel] = st.time[sel]
+        st.rests_since_progress[sel] = 0
+        st.rest_time[sel] = 0.0
+        return sel
 
     def _call(self, parallel, serial, *args):
         if self.parallel:

@@ -160,6 +160,7 @@ ROVER_T = np.dtype(
         ("ref_xy", "f8", (2,)),
         ("ref_yaw", "f8"),
         ("ref_time", "f8"),
+        ("drive_time0", "f8"),  # run time the startup of Eq. 3.12 counts from (s)
         ("events", "i8"),
         ("unsupported_time", "f8"),
         ("last_dt", "f8"),
@@ -599,7 +600,11 @@ def step_rover(m, ter, st, ws, scale=1.0):
     kappa, turn, px = _steer(m, st, kin, ws.xy, st.speed, ws)
     in_place = turn != 0.0
     f_d = (
-        0.0 if in_place else traction_control_of(m, st.f_d, st.speed, st.time, dt, st.speed_min, st.speed_max)
+        0.0
+        if in_place
+        else traction_control_of(
+            m, st.f_d, st.speed, st.time - st.drive_time0, dt, st.speed_min, st.speed_max
+        )
     )
     tr = st.traction
     traction_into(ter, m, kin, st.contact, f_d, ws.speeds, tr)
@@ -742,6 +747,7 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
     st.start_xy[0], st.start_xy[1] = st.q[Q_X], st.q[Q_Y]
     st.ref_xy[0], st.ref_xy[1], st.ref_yaw, st.ref_time = st.q[Q_X], st.q[Q_Y], st.q[Q_YAW], 0.0
     st.speed = st.f_d = st.time = st.lat_vel = st.vert_vel = st.yaw_rate = 0.0
+    st.drive_time0 = 0.0
     st.accel_prev = st.travel_prev = 0.0
     st.limit_prev = st.stall_rests = st.stall_limit = st.limited_steps = st.resting = 0
     st.rests_since_progress = st.refined_steps = st.refined_extra = 0
