@@ -4,7 +4,10 @@ driving it).
 ``evaluate_candidates`` places K copies of the rover at its current pose on the terrain the
 camera sees (the map cropped to the horizon plus a margin), drives each toward one candidate
 point with the batched quasi-static simulator (wheel one aimed by Eq. 2.5-2.6, the others by
-quasi-Ackerman steering) and reports for each whether it got there and, if not, why: stalled,
+quasi-Ackerman steering) and reports for each whether it got there and, if not, why. With a
+``Lead`` the candidates start from the state the rover will have when it takes one of them:
+one rover first drives on along the ray it is on to the re-plan point, and every candidate
+goes on from its state there, moving. The reasons a candidate fails: stalled,
 tipped, one side's wheels off the ground, a mechanical stop hit, roll, pitch or lateral slip
 beyond a limit, leaving the seen terrain, or out of time. ``cost_grid`` turns the runs into a
 traversability cost grid (0 free .. 100 lethal, -1 unknown), as Nav2 costmaps are.
@@ -29,6 +32,7 @@ from .simulator import (
     NO_PLACEMENT,
     OFF_MAP,
     REACHED,
+    RUNNING,
     STALLED,
     STATUS,
     TIMEOUT,
@@ -46,6 +50,7 @@ __all__ = [
     "REASONS",
     "ComputeLatency",
     "FLIGHT_COMPUTERS",
+    "Lead",
 ]
 
 #: Why a candidate is not traversable (``Verdict.reason``); "ok" when it is.
@@ -161,6 +166,35 @@ class LookaheadParams:
 
 
 @dataclass(frozen=True)
+class Lead:
+    """The drive before the candidates: wheel one aimed at ``aim`` (x, y, m; the ray the rover
+    is on) until wheel one's centre is within ``radius`` (m) of ``point`` (x, y, m; the same
+    aim point, where the planner takes its next ray, Sec. 4.4: the criterion by which every
+    candidate's run ends too, ``LookaheadParams.arrive_radius``). With ``period`` (s) > 0 that
+    is looked at only where the planner looks, at its control steps: ``phase`` + k ``period``
+    s after the state the look-ahead starts from (k = 0, 1, ...), the rover's state then being
+    its state after the whole model steps that end by that time."""
+
+    aim: tuple[float, float]
+    point: tuple[float, float]
+    radius: float
+    period: float = 0.0
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        if len(self.aim) != 2 or len(self.point) != 2:
+            raise ParameterError("lead", self, "aim and point must be (x, y) in m")
+        if not all(map(math.isfinite, (*self.aim, *self.point, self.radius, self.period, self.phase))):
+            raise ParameterError("lead", self, "aim, point, radius, period and phase must be finite")
+        if not 0.0 < self.radius <= 10.0:
+            raise ParameterError("lead radius", self.radius, "must be in (0, 10] m")
+        if not 0.0 <= self.period <= 60.0:
+            raise ParameterError("lead period", self.period, "must be in [0, 60] s")
+        if not 0.0 <= self.phase <= 60.0:
+            raise ParameterError("lead phase", self.phase, "must be in [0, 60] s")
+
+
+@dataclass(frozen=True)
 class ComputeLatency:
     """How long the rover's onboard computer takes to answer a look-ahead, in simulated time:
     ``fixed`` s (taking the picture, building the terrain model, handing the answer over) plus
@@ -197,7 +231,10 @@ FLIGHT_COMPUTERS = {
 @dataclass(frozen=True)
 class Verdict:
     """One candidate's outcome. ``steering_max`` (6,) the largest |steering angle| per wheel
-    (rad); ``path`` (T, 2) the centre of gravity's track (m); ``fail_at`` (2,) where it failed."""
+    (rad); ``path`` (T, 2) the centre of gravity's track (m) and ``path_time`` (T,) the rover's
+    time along it (s from the look-ahead's start; with a ``Lead`` the track begins where the
+    lead ended, ``lead_time`` s after the start); ``fail_at`` (2,) where it failed;
+    ``lead_failed``: the rover failed on the lead, before the candidate began."""
 
     ok: bool
     reason: str
@@ -212,6 +249,9 @@ class Verdict:
     path: np.ndarray
     attitude: np.ndarray  # (T,) max(|roll|/max_roll, |pitch|/max_pitch) along the path
     fail_at: np.ndarray | None = None
+    path_time: np.ndarray | None = None
+    lead_time: float = 0.0
+    lead_failed: bool = False
 
     def summary(self) -> dict[str, Any]:
         return {
@@ -225,7 +265,20 @@ class Verdict:
             "lateral_slip_m": self.slip,
             "final_distance_m": self.final_distance,
             "max_steering_rad": [float(v) for v in self.steering_max],
+            "lead_time_s": self.lead_time,
         }
+
+    def track(self, every: float = 1.0) -> list[tuple[float, float, float]]:
+        """The predicted track, (time s from the look-ahead's start, x m, y m) about every
+        ``every`` simulated seconds, with its first and last point."""
+        if self.path_time is None or not self.path.size:
+            return []
+        out, next_t = [], -math.inf
+        for k, (t, (x, y)) in enumerate(zip(self.path_time, self.path)):
+            if t >= next_t or k == len(self.path) - 1:
+                out.append((float(t), float(x), float(y)))
+                next_t = t + every
+        return out
 
 
 @dataclass(frozen=True)
@@ -235,6 +288,27 @@ class LookaheadResult:
     steps: int
     rover_steps: int
     refined_steps: int = 0  # base steps retaken in refined steps (``LookaheadParams.refine_step``)
+
+
+def _drive_lead(sim: Simulator, lead: Lead, limit: float) -> None:
+    """Step rover 0 (aimed at ``lead.aim``) until wheel one's centre is within the lead's
+    radius of its point (looked at after every step, or at the lead's control steps), it stops
+    running, or ``limit`` s have passed (it is then halted)."""
+    px, py = lead.point
+    r2 = lead.radius**2
+    k = 0
+    while sim.status[0] == RUNNING:
+        x, y = sim.kin.wheel_centres[0, 0, :2]  # as the planner has it: from the pose and joints
+        if (x - px) ** 2 + (y - py) ** 2 <= r2:
+            return
+        if float(sim.time[0]) >= limit:
+            sim.halt([0])
+            return
+        if lead.period > 0:
+            sim.step_until(lead.phase + k * lead.period)
+            k += 1
+        else:
+            sim.step()
 
 
 def _seen_terrain(terrain: Terrain, start: np.ndarray, targets: np.ndarray, margin: float) -> Terrain:
@@ -253,9 +327,20 @@ def evaluate_candidates(
     controller: ControllerParams | None = None,
     threads: int | None = None,
     record_every: int = 1,
+    lead: Lead | None = None,
+    initial: np.ndarray | None = None,
 ) -> LookaheadResult:
     """Simulate the rover from rest at ``start`` (x, y, yaw: m, m, rad) toward each of the K
-    ``targets`` (K, 2) m at once, and judge each run (see the module doc).
+    ``targets`` (K, 2) m at once, and judge each run (see the module doc). With ``lead`` one
+    rover first drives the lead (the ray it is on, to the re-plan point: from rest, with the
+    start-up acceleration of Eq. 3.12, so it is moving at its speed by then) and every
+    candidate starts from its state there; a failure on the lead fails every candidate
+    (``Verdict.lead_failed``), and each verdict's time and energy count the lead too.
+    ``initial``: the rover's own state (one ``step.ROVER_T`` record, as the simulator's
+    ``state[0]``) to start from instead of rest at ``start``: moving as it is, with its
+    tire-ground stiffness and stall clock (``Simulator.start_from``; a stall is lifted, the
+    look-ahead judges what the rover does next); ``start`` is then only where the seen
+    terrain is centred and must be the state's pose.
 
     A target off the map gets ``beyond_horizon`` without a run. The run of a candidate ends
     when wheel one comes within ``arrive_radius`` of its target (success), or at the first
@@ -305,19 +390,41 @@ def evaluate_candidates(
             targets[k].copy(),
         )
     steps = rover_steps = refined = 0
-    seen = _seen_terrain(terrain, start[:2], targets[idx], prm.margin) if idx.size else terrain
+    extra = np.array([lead.aim, lead.point]) if lead is not None else np.zeros((0, 2))
+    seen = terrain
+    if idx.size:
+        seen = _seen_terrain(terrain, start[:2], np.vstack([targets[idx], extra]), prm.margin)
     window = seen.bounds
+    lead_time, lead_steps, lead_failed = 0.0, 0, False
     if idx.size:
         sim = Simulator(vehicle, seen, ctrl, batch=idx.size, threads=threads, limits=prm)
-        sim.reset(start[0], start[1], start[2], goal=targets[idx])
+        if lead is None and initial is None:
+            sim.reset(start[0], start[1], start[2], goal=targets[idx])
+        else:
+            # the lead ends by its own radius, never by wheel one near the lead's aim
+            ahead = Simulator(vehicle, seen, ctrl.replace(arrive_radius=0.0), batch=1, limits=prm)
+            if initial is None:
+                ahead.reset(start[0], start[1], start[2])
+            else:
+                ahead.start_from(initial)
+                ahead.unstall()  # a stalled rover is judged on what it does next
+            if lead is not None:
+                ahead.set_destination(np.asarray(lead.aim, float))
+                ahead.set_command(speed=prm.speed)
+                _drive_lead(ahead, lead, prm.max_time)
+                lead_time, lead_steps = float(ahead.time[0]), int(ahead.state.steps[0])
+            lead_failed = int(ahead.status[0]) != RUNNING
+            sim.adopt(ahead)
+            sim.set_destination(targets[idx])
         sim.set_command(speed=prm.speed)
-        rec = sim.run(record=True, record_every=record_every, fields=("x", "y", "roll", "pitch"))
+        rec = sim.run(record=True, record_every=record_every, fields=("time", "x", "y", "roll", "pitch"))
         # The state's fields as plain arrays: a recarray attribute read costs ~5 us, per rover.
         plain = sim.state.view(np.ndarray)
         st = SimpleNamespace(**{name: plain[name] for name in plain.dtype.names})
         energy = sim.energy
         steps = int(st.steps.max(initial=0))
-        rover_steps = int(st.steps.sum())
+        # the lead's steps were taken once, not by every candidate
+        rover_steps = int(st.steps.sum()) - (idx.size - 1) * lead_steps
         refined = int(st.refined_steps.sum())
         codes = {
             REACHED: "ok",
@@ -328,6 +435,7 @@ def evaluate_candidates(
             NO_PLACEMENT: "no_placement",
         }
         P = np.stack([rec["x"], rec["y"]], -1).swapaxes(0, 1)  # (B, T, 2)
+        PT = rec["time"].T  # (B, T)
         A = np.maximum(
             np.abs(rec["roll"]) / max(prm.max_roll, 1e-9), np.abs(rec["pitch"]) / max(prm.max_pitch, 1e-9)
         ).T
@@ -337,7 +445,7 @@ def evaluate_candidates(
             status = int(st.status[b])
             # A limit crossed on the way counts even on the step that got there.
             why = HALT_REASONS[int(st.halt_reason[b])] or codes.get(status, STATUS[status])
-            base_steps = int(st.steps[b]) - int(st.refined_extra[b])  # the recorded steps
+            base_steps = int(st.steps[b]) - int(st.refined_extra[b]) - lead_steps  # the recorded ones
             n = min(-(-base_steps // max(1, record_every)) + 1, P.shape[1])
             if st.halt_reason[b]:
                 fa = st.fail_xy[b].copy()
@@ -357,6 +465,9 @@ def evaluate_candidates(
                 path=P[b, :n].copy(),
                 attitude=A[b, :n].copy(),
                 fail_at=fa,
+                path_time=PT[b, :n].copy(),
+                lead_time=lead_time,
+                lead_failed=lead_failed,
             )
     return LookaheadResult([v for v in verdicts if v is not None], window, steps, rover_steps, refined)
 
