@@ -1,0 +1,1029 @@
+"""The rover's autonomy loop without ROS: the horizon-slope scan (``planner``) whose rays the
+look-ahead (``lookahead``) judges, each verdict it follows held as a promise, and what it does
+when a promise breaks or no ray is safe. The path_planner node wraps ``Navigator`` (its
+requests become ``traversability/request`` messages, the verdicts come back as ``Judgement``);
+``run_mission`` runs the same loop in process with the simulator and the look-ahead.
+
+The cycle, Sec. 4.4 with the look-ahead in it:
+
+* Plan at rest: the rover is brought to rest, the rays are scanned from where it is and the
+  look-ahead judges them from its state (``Request.blocking``; the rover is held meanwhile).
+* Follow: wheel one is steered at the chosen ray's aim point exactly as the look-ahead drove
+  it (the same point, the same speed goal, the simulator's own Eq. 2.5-2.6 steering). Within
+  ``replan_distance`` + ``lookahead_lead`` of the intermediate point the next scan is taken
+  from the re-plan point (the intermediate point less ``replan_distance`` toward the rover)
+  and sent with a ``lookahead.Lead``: the look-ahead drives its rover on along the current ray
+  from the rover's state now to the re-plan point and starts every candidate from its state
+  there, moving. At the re-plan the best safe ray of that answer is taken without stopping.
+* Promise: a verdict followed carries its predicted track (time, x, y). The rover is held to
+  it at every control step: more than ``promise_deviation`` off the track, or more than
+  ``promise_lag`` s behind the time the track passed its place, breaks the promise; reaching
+  the next re-plan (or the goal's home radius) keeps it. A broken promise stops the rover and
+  it plans again at rest, from where it is (Sec. 4.4: re-scan from the rover itself).
+* Recovery: when no ray of a scan is safe, the scan is widened (``recovery_views_deg``: rays
+  that turn away, then all around, which the look-ahead drives as turns toward points behind)
+  before the planner gives up. Every failure the look-ahead or a broken promise found is
+  remembered (``memory_radius``): a later ray that passes a remembered failure beyond the
+  rover's own place is not taken, and once anything is remembered the scan is centred on a
+  coarse route over the known map (``coarse_route``, around remembered failures) instead of
+  the straight line to the goal, which steers the greedy horizon scan out of dead ends. The
+  rover cannot drive backward (the model's speed goal is >= 0), so backing off is a turn away.
+  After ``search_budget`` plans without a promise kept the planner stops and says why.
+
+Times are simulated seconds; positions m in the map frame; angles rad, REP-103.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from ..errors import ParameterError
+from .lookahead import ComputeLatency, Lead, LookaheadParams, Verdict, evaluate_candidates
+from .params import ControllerParams, VehicleParams, check_fields, params_from_mapping, spec
+from .planner import HorizonPlanner, PlannerParams, RayScan, scan_rays
+from .terrain import Terrain
+
+__all__ = [
+    "AutonomyParams",
+    "Observation",
+    "Judgement",
+    "Request",
+    "Action",
+    "PromiseRecord",
+    "Promise",
+    "FailureMemory",
+    "coarse_route",
+    "Navigator",
+    "run_mission",
+    "judgements_of",
+]
+
+_FIELDS = {
+    "lookahead_lead": spec("m", "send the next scan this far before the re-plan point", 0.0, 10.0),
+    "promise_deviation": spec("m", "off the predicted track by more: the promise is broken", 0.01, 10.0),
+    "promise_lag": spec("s", "behind the predicted track by more: the promise is broken", 0.1, 3600.0),
+    "rest_speed": spec("m/s", "at rest below this forward speed (a plan at rest)", 0.0, 1.0),
+    "memory_radius": spec("m", "a ray passing this close to a remembered failure is not taken", 0.0, 10.0),
+    "search_budget": spec("plans", "plans without a promise kept before the planner stops", 1.0, 1000.0),
+    "route_resolution": spec("m", "cell size of the coarse route", 0.02, 10.0),
+    "route_slope_weight": spec("1", "route cost per unit slope, times the length", 0.0, 1000.0),
+    "answer_timeout": spec("s", "no answer to a look-ahead within this: stop", 0.1, 36000.0),
+    "direct_goal_distance": spec(
+        "m", "the goal this close: the straight drive at it is judged with the rays (0: off)", 0.0, 100.0
+    ),
+}
+
+#: Verdict reasons that say the terrain (not the horizon, the clock or the map) stopped a run:
+#: where they happened is remembered.
+_TERRAIN_REASONS = frozenset(
+    ("stalled", "tipped", "side_lift", "stop_hit", "roll_limit", "pitch_limit", "slip_limit", "interference")
+)
+
+
+@dataclass(frozen=True)
+class AutonomyParams:
+    """How the planner uses the look-ahead (see the module doc; SI units, simulated s).
+
+    lookahead: judge rays before taking one (off: the thesis's planner alone); lookahead_lead
+    (m): the next scan goes out this far before the re-plan point (0: every re-plan is a plan
+    at rest); promise_deviation (m) and promise_lag (s): the tolerances a followed verdict's
+    track is held to; rest_speed (m/s): a plan at rest waits for the rover to go slower than
+    this; recovery_views_deg: the wider scans tried, in turn, when no ray is safe (deg, each
+    above the planner's view angle; 360 scans all around); memory_radius (m): remembered
+    failures veto rays passing this close (0: no memory); route: centre the scan on a coarse
+    route once a failure is remembered, cells of route_resolution (m), each cell's cost its
+    length times (1 + route_slope_weight x its slope); search_budget: plans without a promise
+    kept before it stops; answer_timeout (s): a look-ahead unanswered this long stops it;
+    direct_goal_distance (m): with the goal this close to where a scan is taken, the straight
+    drive at the goal (wheel one steered at it) is one more candidate, taken when judged safe.
+    """
+
+    lookahead: bool = True
+    lookahead_lead: float = 0.3
+    promise_deviation: float = 0.1
+    promise_lag: float = 5.0
+    rest_speed: float = 0.002
+    recovery_views_deg: tuple[float, ...] = (180.0, 360.0)
+    memory_radius: float = 0.25
+    route: bool = True
+    route_resolution: float = 0.2
+    route_slope_weight: float = 5.0
+    search_budget: float = 12.0
+    answer_timeout: float = 120.0
+    direct_goal_distance: float = 4.0
+    source: str | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        check_fields(self, _FIELDS, self.source)
+        for name in ("lookahead", "route"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(name, getattr(self, name), "must be true or false", self.source)
+        views = tuple(self.recovery_views_deg)
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) and 5.0 <= v <= 360.0 for v in views):
+            raise ParameterError(
+                "recovery_views_deg",
+                self.recovery_views_deg,
+                "each view must be in [5, 360] deg",
+                self.source,
+            )
+        object.__setattr__(self, "recovery_views_deg", tuple(float(v) for v in views))
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any] | None, source: str | None = None) -> "AutonomyParams":
+        names = (*_FIELDS, "lookahead", "route", "recovery_views_deg")
+        return params_from_mapping(cls, data, names, "autonomy", source)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the planner knows of the rover at simulated time ``t`` (s): its centre of gravity
+    ``cg`` and wheel one's centre ``wheel_one`` (x, y, m), its heading ``yaw`` (rad) and
+    forward ``speed`` (m/s), and ``state``: whatever the look-ahead starts from (the model's
+    rover state where the simulator hands it over; None: the look-ahead starts from rest at
+    the pose), passed through into requests untouched, and ``state_t`` (s) the time that
+    state is of (its last model step's end, at or before ``t``)."""
+
+    t: float
+    cg: tuple[float, float]
+    wheel_one: tuple[float, float]
+    yaw: float
+    speed: float
+    state: Any = None
+    state_t: float | None = None
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """The look-ahead's verdict on one candidate as the planner uses it: ``ok``, ``reason``,
+    ``track`` (T, 3) of (simulated time s, x m, y m) predicted for the centre of gravity (for
+    ok verdicts; its first point is where the candidate starts, at the lead's end),
+    ``fail_at`` (x, y) m where a failed run failed, ``lead_failed``: the rover failed on the
+    lead, before the candidate began."""
+
+    ok: bool
+    reason: str
+    track: np.ndarray | None = None
+    fail_at: tuple[float, float] | None = None
+    lead_failed: bool = False
+
+
+def judgements_of(verdicts: Sequence[Verdict], t0: float) -> list[Judgement]:
+    """The look-ahead's verdicts of a request whose state was the rover's at ``t0`` (s)."""
+    out = []
+    for v in verdicts:
+        track = None
+        if v.ok and v.path_time is not None and v.path.size:
+            track = np.column_stack([t0 + v.path_time, v.path])
+        fa = None
+        if v.fail_at is not None and np.all(np.isfinite(v.fail_at)):
+            fa = (float(v.fail_at[0]), float(v.fail_at[1]))
+        out.append(Judgement(bool(v.ok), v.reason, track, fa, bool(v.lead_failed)))
+    return out
+
+
+@dataclass(frozen=True)
+class Request:
+    """A look-ahead the planner asks for: ``key`` (its number), made at ``t`` from the
+    observation's ``state`` and pose ``start`` (x, y, yaw), the candidates ``targets`` (K, 2)
+    m wheel one is to be driven at and their rays' ``headings`` (K,) rad, ``lead`` (or None),
+    the forward ``speed_goal`` (m/s) to drive at, whether the rover is held until the
+    answer (``blocking``), and ``arrive_radius`` (m): a candidate's run ends (and the leg
+    with it) when wheel one's contact is this close to its target (the re-plan distance)."""
+
+    key: int
+    t: float
+    state: Any
+    start: tuple[float, float, float]
+    targets: np.ndarray
+    headings: np.ndarray
+    lead: Lead | None
+    speed_goal: float
+    blocking: bool
+    arrive_radius: float = 0.3
+
+
+@dataclass(frozen=True)
+class Action:
+    """What the planner wants after an observation: drive at ``speed`` (m/s) with wheel one
+    aimed at ``aim`` (x, y) m (``aim`` None: stand still, steering toward the last aim);
+    ``request``: a look-ahead to send now; ``status``: (state, detail, is_error) when it
+    changed (state one of idle, planning, following, homing, recovering, arrived, stopped);
+    ``taken``: (scan, ray index, safe mask) when a ray was taken or a scan refused (for
+    markers)."""
+
+    speed: float = 0.0
+    aim: tuple[float, float] | None = None
+    request: Request | None = None
+    status: tuple[str, str, bool] | None = None
+    taken: tuple[RayScan, int | None, np.ndarray | None] | None = None
+
+
+@dataclass
+class PromiseRecord:
+    """One verdict the planner followed: ``plan`` number, ray ``heading`` (rad), taken at
+    ``start_t`` from ``start`` (x, y); ``outcome`` open, kept or broken, ``end_t`` and
+    ``where`` (x, y) it ended, ``why`` it broke (or how it was kept), ``deviation`` (m) and
+    ``lag`` (s): the largest seen."""
+
+    plan: int
+    heading: float
+    start_t: float
+    start: tuple[float, float]
+    outcome: str = "open"
+    end_t: float | None = None
+    where: tuple[float, float] | None = None
+    why: str = ""
+    deviation: float = 0.0
+    lag: float = 0.0
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "plan": self.plan,
+            "heading_deg": round(math.degrees(self.heading), 3),
+            "start_time_s": self.start_t,
+            "start": list(self.start),
+            "outcome": self.outcome,
+            "end_time_s": self.end_t,
+            "where": None if self.where is None else list(self.where),
+            "why": self.why,
+            "max_deviation_m": self.deviation,
+            "max_lag_s": self.lag,
+        }
+
+
+class Promise:
+    """A predicted track held against the rover: ``track`` (T, 3) of (t s, x m, y m), shifted
+    in time by ``delay`` s (the rover set off that much later than the look-ahead's start)."""
+
+    def __init__(self, track: np.ndarray, deviation: float, lag: float, delay: float = 0.0):
+        tr = np.asarray(track, float).reshape(-1, 3).copy()
+        if tr.shape[0] == 0 or not np.all(np.isfinite(tr)):
+            raise ParameterError("track", track, "needs at least one finite (t, x, y) point")
+        tr[:, 0] += float(delay)
+        if tr.shape[0] == 1:
+            tr = np.vstack([tr, tr])
+        self.track = tr
+        self.deviation_tol = float(deviation)
+        self.lag_tol = float(lag)
+        self.k = 0  # the segment last matched (progress along the track only goes forward)
+        self.done = False  # the rover passed the track's end
+
+    def measure(self, t: float, xy) -> tuple[float, float]:
+        """(distance m from the track, lag s: how long after the track passed there the rover
+        is there) for the rover at ``xy`` at time ``t``; the match moves forward along the
+        track only, up to a metre ahead of the last."""
+        p = np.asarray(xy, float)
+        tr = self.track
+        a, b = tr[:-1, 1:], tr[1:, 1:]
+        best = (math.inf, 0, 0.0)
+        reach = 0.0
+        for k in range(self.k, len(a)):
+            d = b[k] - a[k]
+            L2 = float(d @ d)
+            u = 0.0 if L2 == 0.0 else min(1.0, max(0.0, float((p - a[k]) @ d) / L2))
+            dist = float(np.hypot(*(a[k] + u * d - p)))
+            if dist < best[0]:
+                best = (dist, k, u)
+            reach += math.sqrt(L2)
+            if reach > 1.0 + best[0] and k > best[1]:
+                break
+        dist, k, u = best
+        self.k = k
+        if k == len(a) - 1 and u >= 1.0:
+            self.done = True
+        t_there = tr[k, 0] + u * (tr[k + 1, 0] - tr[k, 0])
+        return dist, float(t - t_there)
+
+    def check(self, t: float, xy) -> tuple[str, float, float]:
+        """('' or why it is broken, distance m, lag s) for the rover at ``xy`` at ``t``."""
+        dist, lag = self.measure(t, xy)
+        if self.done:
+            return "", dist, lag  # past the end: the next look-ahead's lead takes over
+        if dist > self.deviation_tol:
+            return f"off the predicted track by {dist:.3f} m (tolerance {self.deviation_tol:g} m)", dist, lag
+        if lag > self.lag_tol:
+            return f"behind the predicted track by {lag:.1f} s (tolerance {self.lag_tol:g} s)", dist, lag
+        return "", dist, lag
+
+    def margin(self, dist: float, lag: float) -> tuple[float, float]:
+        """How far (m) and how long (s) the rover is from breaking the promise."""
+        return self.deviation_tol - dist, self.lag_tol - lag
+
+
+class FailureMemory:
+    """Places where the rover or a look-ahead rover failed (x, y m, with why): a ray passing
+    within ``radius`` of one, beyond ``radius`` from its own start, is not taken."""
+
+    def __init__(self, radius: float):
+        self.radius = float(radius)
+        self.points: list[tuple[float, float, str]] = []
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def add(self, xy, why: str) -> None:
+        if self.radius <= 0 or xy is None or not all(map(math.isfinite, xy)):
+            return
+        x, y = float(xy[0]), float(xy[1])
+        if any(math.hypot(x - px, y - py) < 0.25 * self.radius for px, py, _ in self.points):
+            return  # already known
+        self.points.append((x, y, why))
+
+    def veto(self, scan: RayScan) -> list[str]:
+        """Per ray of ``scan``: '' or why memory vetoes it."""
+        out = [""] * len(scan.heading)
+        if not self.points or self.radius <= 0:
+            return out
+        P = np.array([(x, y) for x, y, _ in self.points])
+        for k in range(len(scan.heading)):
+            s = scan.samples[k]
+            far = np.hypot(*(s - scan.origin).T) > self.radius
+            if not far.any():
+                continue
+            d = np.hypot(s[far, None, 0] - P[None, :, 0], s[far, None, 1] - P[None, :, 1])
+            hit = np.argwhere(d < self.radius)
+            if hit.size:
+                x, y, why = self.points[int(hit[0, 1])]
+                out[k] = f"remembered {why} at ({x:.2f}, {y:.2f})"
+        return out
+
+
+def coarse_route(
+    terrain: Terrain,
+    start,
+    goal,
+    resolution: float,
+    slope_weight: float,
+    blocked: Sequence[tuple[float, float]] = (),
+    blocked_radius: float = 0.0,
+) -> np.ndarray | None:
+    """A coarse route from ``start`` to ``goal`` (x, y m) over the known map: Dijkstra on a grid
+    of ``resolution`` m cells (8-connected), each step costing its length times (1 +
+    ``slope_weight`` x the larger terrain slope of its two cells), cells within
+    ``blocked_radius`` of a ``blocked`` point impassable. Returns the cell centres (N, 2) from
+    start to goal, or None when no route exists."""
+    x0, x1, y0, y1 = terrain.bounds
+    nx = max(2, int(math.floor((x1 - x0) / resolution)) + 1)
+    ny = max(2, int(math.floor((y1 - y0) / resolution)) + 1)
+    xs = np.linspace(x0, x1, nx)
+    ys = np.linspace(y0, y1, ny)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    _, slope = terrain.height_and_slope(X.ravel(), Y.ravel())
+    slope = np.asarray(slope, float).reshape(nx, ny)
+    slope = np.where(np.isfinite(slope), slope, 10.0)
+    free = np.ones((nx, ny), bool)
+    for bx, by in blocked:
+        free &= np.hypot(X - bx, Y - by) > blocked_radius
+
+    def cell(p):
+        return (
+            int(np.clip(round((p[0] - x0) / (xs[1] - xs[0])), 0, nx - 1)),
+            int(np.clip(round((p[1] - y0) / (ys[1] - ys[0])), 0, ny - 1)),
+        )
+
+    s, g = cell(start), cell(goal)
+    free[s] = free[g] = True
+    dist = np.full((nx, ny), np.inf)
+    prev = -np.ones((nx, ny, 2), int)
+    dist[s] = 0.0
+    heap = [(0.0, s)]
+    steps = [
+        (di, dj, math.hypot(di * (xs[1] - xs[0]), dj * (ys[1] - ys[0])))
+        for di in (-1, 0, 1)
+        for dj in (-1, 0, 1)
+    ]
+    while heap:
+        d, (i, j) = heapq.heappop(heap)
+        if d > dist[i, j]:
+            continue
+        if (i, j) == g:
+            break
+        for di, dj, L in steps:
+            a, b = i + di, j + dj
+            if (di or dj) and 0 <= a < nx and 0 <= b < ny and free[a, b]:
+                nd = d + L * (1.0 + slope_weight * max(slope[i, j], slope[a, b]))
+                if nd < dist[a, b]:
+                    dist[a, b] = nd
+                    prev[a, b] = (i, j)
+                    heapq.heappush(heap, (nd, (a, b)))
+    if not math.isfinite(dist[g]):
+        return None
+    path = [g]
+    while path[-1] != s:
+        path.append(tuple(prev[path[-1]]))
+    return np.array([(xs[i], ys[j]) for i, j in reversed(path)])
+
+
+def _route_point(route: np.ndarray, origin, distance: float) -> np.ndarray:
+    """The point of ``route`` about ``distance`` m along it from its point nearest ``origin``."""
+    o = np.asarray(origin, float)
+    k = int(np.argmin(np.hypot(*(route - o).T)))
+    for j in range(k, len(route)):
+        if np.hypot(*(route[j] - o)) >= distance:
+            return route[j]
+    return route[-1]
+
+
+class Navigator:
+    """The planner's decisions (see the module doc): ``set_goal``, then ``update`` with every
+    observation (at the control rate), ``answer`` with each look-ahead's judgements."""
+
+    def __init__(
+        self,
+        terrain: Terrain,
+        planner: PlannerParams,
+        width: float,
+        params: AutonomyParams | None = None,
+        control_period: float = 0.1,
+    ):
+        self.planner = HorizonPlanner(terrain, planner, width)
+        self.control_period = float(control_period)  # s between updates: where a lead is looked at
+        self.params = params or AutonomyParams()
+        self.memory = FailureMemory(self.params.memory_radius)
+        self.promises: list[PromiseRecord] = []
+        self.plans = 0
+        self._keys = 0
+        self._reset_goal()
+        self.status: tuple[str, str, bool] | None = None
+
+    # -- goal --------------------------------------------------------------------------------
+    def _reset_goal(self) -> None:
+        self.phase = "idle"  # idle, rest (plan at rest), wait (its answer), follow, home, done
+        self.open: Request | None = None  # the look-ahead asked for and not answered yet
+        self.open_scan: RayScan | None = None
+        self.open_veto: list[str] = []
+        self.ahead: tuple[Request, RayScan, list[str], list[Judgement]] | None = (
+            None  # answered, for the re-plan
+        )
+        self.promise: Promise | None = None
+        self.record: PromiseRecord | None = None
+        self.view_step = 0  # 0: the planner's view; k: recovery_views_deg[k - 1]
+        self.since_kept = 0
+        self.last_aim: tuple[float, float] | None = None
+        self.recovering = ""
+        self.route: np.ndarray | None = None
+        self.direct = False  # following the straight drive at the goal
+        self.home_best = (math.inf, 0.0)  # homing: wheel one's least distance to the goal (m), since (s)
+        self.skip_home = False  # homing stalled: no homing until a leg's promise is kept
+
+    @property
+    def goal(self) -> np.ndarray | None:
+        return self.planner.goal
+
+    def set_goal(self, goal) -> None:
+        """A new destination for wheel one (x, y) m; ParameterError off the map."""
+        self.planner.set_goal(goal)
+        self._close("broken", None, "a new goal replaced it") if self.record else None
+        self._reset_goal()
+        self.phase = "rest"
+
+    def cancel(self) -> None:
+        self.planner.cancel()
+        self._reset_goal()
+
+    # -- look-ahead answers ------------------------------------------------------------------
+    def answer(self, key: int, judgements: Sequence[Judgement]) -> None:
+        """The look-ahead's judgements of request ``key``, in its candidates' order (an answer
+        to a request no longer open is ignored)."""
+        if self.open is None or key != self.open.key:
+            return
+        req, scan, veto = self.open, self.open_scan, self.open_veto
+        self.open = self.open_scan = None
+        js = list(judgements)
+        if len(js) != len(req.targets):
+            js = [
+                Judgement(False, f"the look-ahead answered {len(judgements)} verdicts for {len(req.targets)}")
+            ] * len(req.targets)
+        for j in js:
+            if not j.ok and j.reason in _TERRAIN_REASONS and not j.lead_failed:
+                self.memory.add(j.fail_at, j.reason)
+        self.ahead = (req, scan, veto, js)
+
+    # -- the control step --------------------------------------------------------------------
+    def _say(self, state: str, detail: str, error: bool = False) -> tuple[str, str, bool] | None:
+        s = (state, detail, error)
+        if s == self.status:
+            return None
+        self.status = s
+        return s
+
+    def _close(self, outcome: str, obs: Observation | None, why: str) -> None:
+        rec = self.record
+        if rec is None:
+            return
+        rec.outcome, rec.why = outcome, why
+        if obs is not None:
+            rec.end_t, rec.where = obs.t, (float(obs.cg[0]), float(obs.cg[1]))
+        if outcome == "kept" and why != "home radius reached":  # homing itself is not yet progress
+            self.since_kept = 0
+            self.view_step = 0
+            self.recovering = ""
+        self.record = self.promise = None
+
+    def _scan(self, origin, view_step: int) -> tuple[RayScan, list[str]]:
+        """The scan from ``origin``: the planner's view (or a recovery view), centred on the goal
+        or, with failures remembered, on the coarse route; and memory's vetoes of its rays."""
+        p = self.params
+        prm = self.planner.params
+        if view_step:
+            prm = prm.replace(view_angle=math.radians(p.recovery_views_deg[view_step - 1]))
+        toward = self.planner.goal
+        if p.route and len(self.memory):
+            self.route = coarse_route(
+                self.planner.terrain,
+                origin,
+                self.planner.goal,
+                p.route_resolution,
+                p.route_slope_weight,
+                [(x, y) for x, y, _ in self.memory.points],
+                self.memory.radius,
+            )
+            if self.route is not None:
+                toward = _route_point(self.route, origin, prm.horizon)
+        scan = scan_rays(self.planner.terrain, origin, toward, prm, self.planner.width)
+        return scan, self.memory.veto(scan)
+
+    def _request(self, obs: Observation, scan: RayScan, veto, lead: Lead | None, blocking: bool) -> Request:
+        """A look-ahead of the scan's rays (and, with the goal within direct_goal_distance of
+        the scan's origin, of the straight drive at the goal: one more candidate, last)."""
+        self._keys += 1
+        targets, headings = scan.aim.copy(), scan.heading.copy()
+        goal = self.planner.goal
+        to_goal = goal - scan.origin
+        prm = self.planner.params
+        # a straight drive that would end where it starts (wheel one already within the
+        # candidates' arrive radius) promises nothing: not asked
+        w1_far = float(np.hypot(*(goal - np.asarray(obs.wheel_one, float)))) > prm.replan_distance + 0.05
+        if prm.home_distance < float(np.hypot(*to_goal)) <= self.params.direct_goal_distance and (
+            lead is not None or w1_far
+        ):
+            targets = np.vstack([targets, goal[None, :]])
+            headings = np.append(headings, math.atan2(to_goal[1], to_goal[0]))
+        req = Request(
+            self._keys,
+            obs.t,
+            obs.state,
+            (float(obs.cg[0]), float(obs.cg[1]), float(obs.yaw)),
+            targets,
+            headings,
+            lead,
+            float(self.planner.params.speed),
+            blocking,
+            float(self.planner.params.replan_distance),
+        )
+        self.open, self.open_scan, self.open_veto = req, scan, list(veto)
+        return req
+
+    def _take(self, obs: Observation, req: Request, scan: RayScan, veto, js: list[Judgement]) -> Action:
+        """Choose from an answered scan (or stop/recover); the rover is at the scan's start."""
+        p = self.params
+        direct = None
+        if len(js) == len(scan.heading) + 1:  # the straight drive at the goal, judged last
+            direct, js = js[-1], js[:-1]
+        safe = np.array([j.ok and not v for j, v in zip(js, veto)], bool) & scan.on_map
+        reasons = [v or j.reason for j, v in zip(js, veto)]
+        k = scan.best(safe)
+        self.plans += 1
+        self.since_kept += 1
+        if direct is not None and direct.ok and direct.track is not None:
+            return self._take_direct(obs, req, scan, safe, direct)
+        if k is None:
+            if js and all(j.lead_failed for j in js):
+                why = next((j.reason for j in js), "failed")
+                self.memory.add(obs.cg, f"{why} on the way to the re-plan point")
+            if self.since_kept >= p.search_budget:
+                return self._stop(
+                    obs, scan, safe, reasons, f"within the search budget of {p.search_budget:g} plans"
+                )
+            if req.blocking and self.view_step >= len(p.recovery_views_deg):
+                return self._stop(obs, scan, safe, reasons, "in every view")
+            if req.blocking:
+                self.view_step += 1
+                self.recovering = (
+                    f"no safe ray in the {math.degrees(scan.heading[-1] - scan.heading[0]):.0f} deg view: "
+                    f"scanning {p.recovery_views_deg[self.view_step - 1]:g} deg"
+                )
+            else:
+                self.recovering = "no safe ray from the re-plan point: planning again at rest"
+            self.phase = "rest"
+            return Action(aim=None, status=self._say("recovering", self.recovering), taken=(scan, None, safe))
+        self.direct = False
+        self.planner.point = scan.point[k].copy()
+        self.planner.aim = scan.aim[k].copy()
+        self.planner.plan_origin = scan.origin.copy()
+        self.planner.stopped_reason = ""
+        j = js[k]
+        delay = obs.t - req.t if req.blocking else 0.0
+        if j.track is not None:
+            self.promise = Promise(j.track, p.promise_deviation, p.promise_lag, delay)
+        else:  # no track (the thesis's planner alone): nothing promised
+            self.promise = None
+        self.record = PromiseRecord(
+            self.plans, float(scan.heading[k]), obs.t, (float(obs.cg[0]), float(obs.cg[1]))
+        )
+        if self.promise is not None:
+            self.promises.append(self.record)
+        else:
+            self.record = None
+        self.phase = "follow"
+        aim = (float(self.planner.aim[0]), float(self.planner.aim[1]))
+        self.last_aim = aim
+        detail = (
+            f"ray {math.degrees(scan.heading[k]):.0f} deg to "
+            f"({self.planner.point[0]:.2f}, {self.planner.point[1]:.2f}), plan {self.plans}"
+        )
+        if self.recovering:
+            detail += f" ({self.recovering})"
+        return Action(
+            self.planner.speed_goal(obs.wheel_one),
+            aim,
+            status=self._say("following", detail),
+            taken=(scan, k, safe),
+        )
+
+    def _take_direct(self, obs: Observation, req: Request, scan: RayScan, safe, j: Judgement) -> Action:
+        """Follow the straight drive at the goal the look-ahead judged safe (homing takes over
+        within home_distance)."""
+        p, pl = self.params, self.planner
+        goal = pl.goal
+        pl.point, pl.aim = goal.copy(), goal.copy()
+        pl.plan_origin = scan.origin.copy()
+        pl.stopped_reason = ""
+        delay = obs.t - req.t if req.blocking else 0.0
+        self.promise = Promise(j.track, p.promise_deviation, p.promise_lag, delay)
+        heading = float(req.headings[-1])
+        self.record = PromiseRecord(self.plans, heading, obs.t, (float(obs.cg[0]), float(obs.cg[1])))
+        self.promises.append(self.record)
+        self.phase, self.direct = "follow", True
+        self.home_best = (math.inf, obs.t)
+        self.last_aim = (float(goal[0]), float(goal[1]))
+        detail = f"the straight drive to the goal ({goal[0]:.2f}, {goal[1]:.2f}), plan {self.plans}"
+        if self.recovering:
+            detail += f" ({self.recovering})"
+        return Action(
+            pl.speed_goal(obs.wheel_one),
+            self.last_aim,
+            status=self._say("following", detail),
+            taken=(scan, None, safe),
+        )
+
+    def _stop(self, obs, scan, safe, reasons, budget: str) -> Action:
+        if not scan.on_map.any():
+            why = (
+                "every ray of the scan leaves the map (reduce the view angle or horizon, or move the "
+                "goal inward)"
+            )
+        else:
+            bad = [
+                f"{math.degrees(h):.0f} deg: {r}" for h, r, m in zip(scan.heading, reasons, scan.on_map) if m
+            ]
+            why = f"no safe ray {budget} from ({obs.cg[0]:.2f}, {obs.cg[1]:.2f}): " + "; ".join(bad)
+        self.planner.stopped_reason = why
+        self.phase = "done"
+        return Action(aim=None, status=self._say("stopped", why, True), taken=(scan, None, safe))
+
+    def update(self, obs: Observation) -> Action:
+        """The decision at one control step (see the module doc)."""
+        pl, p = self.planner, self.params
+        if pl.goal is None:
+            if pl.arrived:
+                return Action(status=self._say("arrived", self._arrived_text()))
+            return Action(status=self._say("idle", ""))
+        cg = np.asarray(obs.cg, float)
+        w1 = np.asarray(obs.wheel_one, float)
+        if np.hypot(*(w1 - pl.goal)) < pl.params.arrive_distance:
+            self._close("kept", obs, "arrived")
+            pl.arrived, pl.arrived_at, pl.goal = True, w1.copy(), None
+            self.phase = "done"
+            return Action(status=self._say("arrived", self._arrived_text()))
+        if self.phase == "done":
+            return Action(status=None)
+        # a look-ahead open for too long
+        if self.open is not None and obs.t - self.open.t > p.answer_timeout:
+            self.open = None
+            pl.stopped_reason = "no answer from the traversability node"
+            self.phase = "done"
+            return Action(
+                status=self._say(
+                    "stopped", f"no answer from the traversability node within {p.answer_timeout:g} s", True
+                )
+            )
+        if self.phase == "follow" and self.promise is not None:
+            why, dist, lag = self.promise.check(obs.t, cg)
+            rec = self.record
+            if not self.promise.done:  # past the track's end the next leg's look-ahead holds
+                rec.deviation, rec.lag = max(rec.deviation, dist), max(rec.lag, lag)
+            if why:
+                self._close("broken", obs, why)
+                self.memory.add(obs.cg, "broken promise")
+                self.recovering = f"promise of plan {rec.plan} broken at ({cg[0]:.2f}, {cg[1]:.2f}): {why}"
+                self.phase = "rest"
+                self.ahead = None
+                self.open = None
+                return Action(aim=None, status=self._say("recovering", self.recovering, True))
+        if self.phase == "follow" and self.ahead is not None and not self.ahead[0].blocking:
+            js = self.ahead[3]
+            if js and all(j.lead_failed for j in js):
+                # the look-ahead drove on along this ray and failed before the re-plan point
+                why = f"the look-ahead of the next leg {js[0].reason} on the way to the re-plan point"
+                self.memory.add(js[0].fail_at, js[0].reason)
+                rec = self.record
+                self._close("broken", obs, why)
+                self.recovering = f"promise of plan {rec.plan if rec else self.plans} broken: {why}"
+                self.phase, self.ahead = "rest", None
+                return Action(aim=None, status=self._say("recovering", self.recovering, True))
+        near = not pl.params.scanning or np.hypot(*(cg - pl.goal)) < pl.params.home_distance
+        if self.phase == "home" or (self.phase == "follow" and near and not self.skip_home):
+            if self.phase == "follow":
+                self._close("kept", obs, "home radius reached")
+                self.home_best = (math.inf, obs.t)
+            self.phase = "home"
+            self.last_aim = (float(pl.goal[0]), float(pl.goal[1]))
+            stalled = self._no_progress(obs, w1, "homing")
+            if stalled is not None:
+                return stalled
+            return Action(
+                pl.speed_goal(w1),
+                self.last_aim,
+                status=self._say("homing", f"wheel one on the goal ({pl.goal[0]:.2f}, {pl.goal[1]:.2f})"),
+            )
+        if self.phase == "rest":
+            return self._plan_at_rest(obs)
+        if self.phase == "wait":
+            if self.ahead is not None:
+                req, scan, veto, js = self.ahead
+                self.ahead = None
+                return self._take(obs, req, scan, veto, js)
+            return Action(aim=None)
+        # following
+        if not p.lookahead:
+            if np.hypot(*(cg - pl.point)) < pl.params.replan_distance:
+                return self._plan_at_rest(obs)
+            return Action(pl.speed_goal(w1), self.last_aim)
+        # the re-plan: wheel one within replan_distance of its aim point, where each candidate's
+        # look-ahead run ended (its arrive_radius), so the verdict covered the whole leg
+        if self.direct:  # the straight drive at the goal: on until homing (or a broken promise)
+            if self.promise is None or self.promise.done:  # past its track: held to progress
+                stalled = self._no_progress(obs, w1, "the straight drive to the goal")
+                if stalled is not None:
+                    return stalled
+            return Action(pl.speed_goal(w1), self.last_aim)
+        to_point = float(np.hypot(*(w1 - pl.aim)))
+        if pl.params.replan_every > 0 and np.hypot(*(cg - pl.plan_origin)) >= pl.params.replan_every:
+            self._close("kept", obs, "re-plan interval")
+            self.phase = "rest"
+            return Action(aim=None)
+        if to_point < pl.params.replan_distance:
+            if self.ahead is not None:
+                req, scan, veto, js = self.ahead
+                self.ahead = None
+                start = next((j.track[0, 1:] for j in js if j.track is not None), None)
+                if start is None or np.hypot(*(start - cg)) <= p.promise_deviation:
+                    self._close("kept", obs, "re-plan point reached")
+                    self.skip_home = False
+                    return self._take(obs, req, scan, veto, js)
+                self._close(
+                    "broken", obs, f"re-plan point {np.hypot(*(start - cg)):.3f} m from the predicted one"
+                )
+            else:
+                self._close("kept", obs, "re-plan point reached (no look-ahead of the next leg in time)")
+                self.skip_home = False
+            self.open = None
+            self.phase = "rest"
+            return Action(aim=None, status=self._say("planning", "waiting for the rover to come to rest"))
+        request = None
+        if (
+            p.lookahead_lead > 0
+            and self.open is None
+            and self.ahead is None
+            and to_point < pl.params.replan_distance + p.lookahead_lead
+        ):
+            # the next scan from where the centre of gravity will be at the re-plan: wheel one
+            # replan_distance short of its aim, the centre of gravity as far behind as now
+            d = pl.aim - w1
+            u = d / max(float(np.hypot(*d)), 1e-9)
+            replan_at = cg + (float(np.hypot(*d)) - pl.params.replan_distance) * u
+            scan, veto = self._scan(replan_at, 0)
+            if scan.on_map.any():
+                phase = 0.0 if obs.state_t is None else min(max(obs.t - obs.state_t, 0.0), 60.0)
+                lead = Lead(
+                    (float(pl.aim[0]), float(pl.aim[1])),
+                    (float(pl.aim[0]), float(pl.aim[1])),
+                    float(pl.params.replan_distance),
+                    self.control_period,  # looked at where this planner looks: at its updates
+                    phase,
+                )
+                request = self._request(obs, scan, veto, lead, blocking=False)
+        return Action(pl.speed_goal(w1), self.last_aim, request=request)
+
+    def _no_progress(self, obs: Observation, w1: np.ndarray, what: str) -> Action | None:
+        """Beyond a promise (homing, the end of the straight drive) the rover is held to
+        progress: wheel one 1 cm nearer the goal within promise_lag, else it plans again at rest
+        (the place remembered, no homing until a leg's promise is kept)."""
+        p = self.params
+        to_goal = float(np.hypot(*(w1 - self.planner.goal)))
+        best, since = self.home_best
+        if to_goal < best - 0.01:
+            self.home_best = (to_goal, obs.t)
+            return None
+        if obs.t - since <= p.promise_lag:
+            return None
+        self._close("broken", obs, f"{what} made no progress for {p.promise_lag:g} s")
+        self.memory.add(obs.cg, "stalled")
+        self.skip_home, self.direct = True, False
+        self.home_best = (math.inf, obs.t)
+        self.recovering = (
+            f"{what} made no progress for {p.promise_lag:g} s at ({obs.cg[0]:.2f}, {obs.cg[1]:.2f})"
+        )
+        self.phase, self.since_kept = "rest", self.since_kept + 1
+        return Action(aim=None, status=self._say("recovering", self.recovering, True))
+
+    def give_up(self, why: str) -> None:
+        """Stop pursuing the goal (the caller says why on its status): the open promise is
+        broken, nothing more is asked."""
+        self._close("broken", None, why)
+        self.planner.stopped_reason = why
+        self.open = self.ahead = None
+        self.phase = "done"
+
+    def _plan_at_rest(self, obs: Observation) -> Action:
+        """Hold the rover until it is at rest, then scan from where it is and ask."""
+        p = self.params
+        if p.lookahead and abs(obs.speed) > p.rest_speed:
+            return Action(aim=None, status=None)
+        scan, veto = self._scan(obs.cg, self.view_step)
+        if not scan.on_map.any() or not p.lookahead:
+            js = [Judgement(True, "ok")] * len(scan.heading)
+            req = Request(0, obs.t, None, (*obs.cg, obs.yaw), scan.aim, scan.heading, None, 0.0, True)
+            return self._take(obs, req, scan, veto, js)
+        req = self._request(obs, scan, veto, None, blocking=True)
+        self.phase = "wait"
+        state = "recovering" if self.recovering else "planning"
+        detail = self.recovering or f"{len(scan.heading)} rays sent to the look-ahead"
+        return Action(aim=None, request=req, status=self._say(state, detail))
+
+    def _arrived_text(self) -> str:
+        at = self.planner.arrived_at
+        return f"wheel one at ({at[0]:.3f}, {at[1]:.3f}) after {self.plans} plans"
+
+    # -- figures -------------------------------------------------------------------------------
+    def promise_counts(self) -> dict[str, Any]:
+        kept = sum(r.outcome == "kept" for r in self.promises)
+        broken = [r for r in self.promises if r.outcome == "broken"]
+        return {
+            "promises_kept": kept,
+            "promises_broken": len(broken),
+            "promises_open": sum(r.outcome == "open" for r in self.promises),
+            "broken": [r.as_dict() for r in broken],
+        }
+
+    def quiet_time(self, obs: Observation, speed_bound: float) -> float:
+        """Simulated seconds during which no decision can change while the rover moves at most
+        ``speed_bound`` m/s (0 while anything is waited for or the speed goal changes)."""
+        pl, p = self.planner, self.params
+        if self.phase != "follow" or self.open is not None or pl.point is None or pl.goal is None:
+            return 0.0
+        cg = np.asarray(obs.cg, float)
+        w1 = np.asarray(obs.wheel_one, float)
+        prm = pl.params
+        to_point = float(np.hypot(*((w1 - pl.aim) if p.lookahead else (cg - pl.point))))
+        margins = [
+            to_point - prm.replan_distance,
+            float(np.hypot(*(cg - pl.goal))) - prm.home_distance,
+            float(np.hypot(*(w1 - pl.goal))) - max(prm.arrive_distance, prm.approach_distance),
+        ]
+        if p.lookahead and p.lookahead_lead > 0 and self.ahead is None:
+            margins.append(to_point - prm.replan_distance - p.lookahead_lead)
+        if prm.replan_every > 0 and pl.plan_origin is not None:
+            margins.append(prm.replan_every - float(np.hypot(*(cg - pl.plan_origin))))
+        seconds = min(margins) / max(speed_bound, 1e-9)
+        if self.promise is not None and not self.promise.done:
+            dist, lag = self.promise.measure(obs.t, cg)
+            off, behind = self.promise.margin(dist, lag)
+            # the distance off the track grows at most at the speed bound, the lag at 1 s a second
+            seconds = min(seconds, off / max(speed_bound, 1e-9), behind)
+        return max(0.0, seconds)
+
+
+def run_mission(
+    vehicle: VehicleParams,
+    terrain: Terrain,
+    start,
+    goal,
+    planner: PlannerParams | None = None,
+    params: AutonomyParams | None = None,
+    lookahead: LookaheadParams | None = None,
+    controller: ControllerParams | None = None,
+    lookahead_controller: ControllerParams | None = None,
+    latency: ComputeLatency | None = None,
+    control_rate: float = 10.0,
+    max_time: float = 1200.0,
+    on_step: Callable[[float, Any, Action], None] | None = None,
+) -> dict[str, Any]:
+    """The mission in process: the simulator (one rover, the simulator's controller), the
+    ``Navigator`` at ``control_rate`` per simulated second and the look-ahead on the
+    ``lookahead_controller`` (default: the simulator's own, so a verdict is the drive the
+    rover will make), each request judged
+    from the rover's own state and answered ``latency`` later (simulated). Ends when the
+    planner arrives or stops, the rover's run ends (tipped, off the map), or at ``max_time``.
+    Returns a summary: outcome, plans, promises, time, distance, energy, the final pose."""
+    from .simulator import RUNNING, STALLED, STATUS, Simulator
+
+    planner = planner or PlannerParams()
+    # arrive_radius 0: an aim point never ends the run (the planner says when it arrived)
+    ctrl = (controller or ControllerParams()).replace(arrive_radius=0.0, max_time=max_time)
+    # the look-ahead drives as the rover is driven: the same controller (its time step too)
+    la_ctrl = lookahead_controller or ctrl
+    lookahead = lookahead or LookaheadParams(joint_tolerance=la_ctrl.joint_tolerance)
+    latency = latency or ComputeLatency()
+    sim = Simulator(vehicle, terrain, ctrl, batch=1)
+    st = sim.reset(start[0], start[1], start[2])
+    if st[0] != RUNNING:
+        raise ParameterError("start", tuple(start), f"the rover cannot be placed there: {STATUS[int(st[0])]}")
+    sim.set_destination(np.asarray(goal, float))
+    sim.set_command(speed=0.0)
+    nav = Navigator(terrain, planner, vehicle.track, params, 1.0 / control_rate)
+    nav.set_goal(goal)
+    period = 1.0 / control_rate
+    t, t_model0, held = 0.0, 0.0, []  # answers waiting for their latency: (time due, key, judgements)
+    lookaheads = rover_steps = 0
+    outcome, detail = "timeout", ""
+    while t < max_time:
+        rec = sim.record(as_dict=True)
+        w1 = sim.kin.wheel_centres[0, 0, :2]  # wheel one's centre, as the node has it from odom and joints
+        obs = Observation(
+            t,
+            (float(rec["x"][0]), float(rec["y"][0])),
+            (float(w1[0]), float(w1[1])),
+            float(rec["yaw"][0]),
+            float(rec["speed"][0]),
+            sim.state[0].copy(),
+            t_model0 + float(sim.time[0]),
+        )
+        for due, key, js in [h for h in held if h[0] <= t + 1e-9]:
+            nav.answer(key, js)
+        held = [h for h in held if h[0] > t + 1e-9]
+        act = nav.update(obs)
+        if on_step is not None:
+            on_step(t, obs, act)
+        if act.request is not None:
+            req = act.request
+            res = evaluate_candidates(
+                vehicle,
+                terrain,
+                req.start,
+                req.targets,
+                dataclasses.replace(lookahead, speed=req.speed_goal, arrive_radius=req.arrive_radius),
+                la_ctrl,
+                lead=req.lead,
+                initial=req.state,
+            )
+            lookaheads += 1
+            rover_steps += res.rover_steps
+            held.append((t + latency.of(res.rover_steps), req.key, judgements_of(res.verdicts, req.t)))
+            for due, key, js in [h for h in held if h[0] <= t + 1e-9]:
+                nav.answer(key, js)
+            held = [h for h in held if h[0] > t + 1e-9]
+        if act.status is not None:
+            state, detail, _ = act.status
+            if state in ("arrived", "stopped"):
+                outcome = state
+                break
+        if act.aim is not None:
+            sim.set_destination(np.asarray(act.aim, float))
+            sim.set_command(speed=act.speed)
+        else:
+            sim.set_command(speed=0.0)
+        if sim.status[0] == STALLED and act.aim is not None:
+            sim.unstall()  # a new drive after a stall: the model's clock joins the world's again
+            t_model0 = t - float(sim.time[0])
+        if sim.status[0] != RUNNING and sim.status[0] != STALLED:
+            outcome, detail = (
+                STATUS[int(sim.status[0])],
+                f"the rover's run ended: {STATUS[int(sim.status[0])]}",
+            )
+            break
+        t = round(t + period, 9)
+        sim.step_until(t - t_model0)
+    rec = sim.record(as_dict=True)
+    out = {
+        "outcome": outcome,
+        "detail": detail,
+        "plans": nav.plans,
+        **nav.promise_counts(),
+        "promises": [r.as_dict() for r in nav.promises],
+        "time_s": t,
+        "distance_m": float(sim.totals.distance[0]),
+        "energy_J": float(sim.energy[0]),
+        "final": [float(rec["x"][0]), float(rec["y"][0]), float(rec["yaw"][0])],
+        "lookaheads": lookaheads,
+        "lookahead_rover_steps": rover_steps,
+        "remembered": [list(p) for p in nav.memory.points],
+    }
+    return out
