@@ -17,14 +17,14 @@ SECONDS = 60.0  # of the recorded mission's commands
 
 @pytest.fixture(scope="module")
 def commands(repo):
-    """(simulated time s, speed m/s, wheel one's angle rad) of the bag's /cmd_steering."""
+    """(simulated time s, speed m/s, wheel one's aim x m, y m) of the bag's /cmd_aim."""
     out = []
-    for m in BagReader(repo / "bags" / "default_mission").messages(["/cmd_steering"]):
+    for m in BagReader(repo / "bags" / "default_mission").messages(["/cmd_aim"]):
         t = m.log_time_ns * 1e-9
         if t > SECONDS:
             break
-        speed, angle = deserialize_message(m.data, Float64MultiArray).data
-        out.append((t, float(speed), float(angle)))
+        speed, x, y = deserialize_message(m.data, Float64MultiArray).data
+        out.append((t, float(speed), float(x), float(y)))
     assert len(out) > 50
     return out
 
@@ -32,12 +32,14 @@ def commands(repo):
 def replay(commands, batch=1, threads=None):
     t = load_terrain("hill_ahead")
     start = t.scenario["start"]
-    sim = Simulator(load_vehicle("rocky3"), t, ControllerParams(max_time=1e6), batch=batch, threads=threads)
+    ctrl = ControllerParams(max_time=1e6).replace(arrive_radius=0.0)
+    sim = Simulator(load_vehicle("rocky3"), t, ctrl, batch=batch, threads=threads)
     sim.reset(start["x"], start["y"], start.get("yaw", 0.0))
     rows, k = [], 0
     while sim.time[0] < SECONDS:
         while k < len(commands) and commands[k][0] <= sim.time[0]:
-            sim.set_command(speed=commands[k][1], wheel_one_angle=commands[k][2])
+            sim.set_destination(np.array(commands[k][2:]))
+            sim.set_command(speed=commands[k][1])
             k += 1
         sim.step()
         rows.append(sim.record(as_dict=False).copy())

@@ -234,7 +234,11 @@ def fake_odom(x, y, yaw, z=0.1524):
 
 @pytest.fixture
 def planner(harness):
-    node = harness.add(PathPlannerNode(**harness.kw(horizon=2.0, view_angle_deg=90.0, central_tendency=0.1)))
+    node = harness.add(
+        PathPlannerNode(
+            **harness.kw(horizon=2.0, view_angle_deg=90.0, central_tendency=0.1, direct_goal_distance=0.0)
+        )
+    )
     world = harness.node("world")
     terrain_pub = world.create_publisher(PointCloud2, "terrain", qos.LATCHED)
     terrain_pub.publish(cv.terrain_to_cloud(load_terrain("hill_ahead")))
@@ -343,12 +347,15 @@ def test_planner_never_takes_a_vetoed_ray_and_stops_when_none_is_safe(harness, p
     )
     p = inbox.last["planner/intermediate_point"].point
     assert abs(math.atan2(p.y - 2.5, p.x - 1.0)) > 0.3
-    # a new scan in which nothing is safe stops the rover, with the reasons
-    node.planner.point = None
-    assert harness.spin_until(
-        lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or inbox.count["traversability/request"] > 1
-    )
-    verdict_pub.publish(answer(inbox.last["traversability/request"], [False] * len(hd)))
+    # a new goal's scans in which nothing is safe (the planner's view, then the wider recovery
+    # views, 180 and 360 deg) stop the rover, with the reasons
+    goal_pub.publish(goal(6.5, 2.6))
+    for n in (2, 3, 4):
+        assert harness.spin_until(
+            lambda: odom_pub.publish(fake_odom(1.0, 2.5, 0.0)) or inbox.count["traversability/request"] >= n
+        )
+        req = inbox.last["traversability/request"]
+        verdict_pub.publish(answer(req, [False] * len(candidates(req)[1])))
     assert harness.spin_until(lambda: planner_state(inbox) is PlannerState.STOPPED)
     assert "no safe ray" in planner_status(inbox).detail and "tipped" in planner_status(inbox).detail
     assert harness.spin_until(

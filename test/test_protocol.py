@@ -66,7 +66,10 @@ def test_every_status_of_the_sample_bag_parses(repo):
     reader = BagReader(repo / "bags" / "default_mission")
     texts = [deserialize_message(m.data, String).data for m in reader.messages(["/planner/status"])]
     states = [PlannerStatus.parse(t).state for t in texts]
-    assert states[0] is S.PLANNING and states[-1] is S.ARRIVED  # the goal accepted ... arrived
+    # idle until the goal (whether the recorder saw the latched idle depends on discovery), then
+    # the goal accepted ... arrived
+    goal = states.index(S.PLANNING)
+    assert set(states[:goal]) <= {S.IDLE} and states[-1] is S.ARRIVED and S.IDLE not in states[goal:]
     assert S.FOLLOWING in states and S.HOMING in states
 
 
@@ -143,6 +146,7 @@ def test_verdicts_go_in_request_order_with_the_keys_they_always_had():
         "lateral_slip_m",
         "final_distance_m",
         "max_steering_rad",
+        "track",  # new: the predicted track of an ok verdict, after the keys it always had
     ]
     values = {kv.key: kv.value for kv in msg.status[1].values}
     assert (values["ok"], values["reason"], values["target_x_m"], values["heading_rad"]) == (
@@ -158,6 +162,13 @@ def test_verdicts_go_in_request_order_with_the_keys_they_always_had():
     ]
     assert back[0].time_s == pytest.approx(res.verdicts[0].time, rel=1e-5)
     assert back[0].age_s == 1.25 and back[0].start_time_s == 4.0 and len(back[0].max_steering_rad) == 6
+    # the track: (simulated s, x m, y m) from the look-ahead's start time on, first and last point
+    # of the run, about a second apart
+    tr = np.array(back[0].track)
+    v0 = res.verdicts[0]
+    assert tr[0] == pytest.approx((4.0 + v0.path_time[0], *v0.path[0]), abs=1e-3)
+    assert tr[-1] == pytest.approx((4.0 + v0.path_time[-1], *v0.path[-1]), abs=1e-3)
+    assert np.all(np.diff(tr[:-1, 0]) >= 1.0 - 1e-9) and back[1].track is None
     assert back[1].final_distance_m == math.inf  # never ran: no distance reached
 
 

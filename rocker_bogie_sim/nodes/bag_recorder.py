@@ -57,6 +57,7 @@ DEFAULT_TOPICS = [
     "planner/intermediate_point",
     "planner/rays",
     "planner/status",
+    "planner/promises",
     "traversability/request",
     "traversability/candidates",
     "traversability/verdicts",

@@ -189,14 +189,17 @@ class MissionWatch:
         self.outcome_time: float | None = None
         self.resends = 0
         self.done = False
+        self.promises = None  # the last planner/promises (diagnostic_msgs/DiagnosticArray)
 
     def on_status(self, status) -> None:
         from ..ros.protocol import PlannerState
 
         self.status = status
-        if status.state is PlannerState.PLANNING or status.state in (
+        if status.state in (
+            PlannerState.PLANNING,
             PlannerState.FOLLOWING,
             PlannerState.HOMING,
+            PlannerState.RECOVERING,
         ):
             self.goal_taken = True
         elif status.state is PlannerState.IDLE and self.goal_taken and self.outcome_time is None:
@@ -204,8 +207,15 @@ class MissionWatch:
             self.resends += 1
 
     def ended(self) -> bool:
+        """The planner is done with the goal, or the rover cannot drive on (tipped, off the map;
+        a stall is the planner's to recover from)."""
+        from ..ros.protocol import RoverStatus
+
         s, tel = self.status, self.telemetry
-        return (s is not None and s.state.ends_goal) or (tel is not None and tel.rover.status.failed)
+        rover_done = (
+            tel is not None and tel.rover.status.failed and tel.rover.status is not RoverStatus.STALLED
+        )
+        return (s is not None and s.state.ends_goal) or rover_done
 
     def step(self, now: float) -> str | None:
         """What to do at simulated time ``now`` (s): 'send_goal' or None."""
@@ -305,6 +315,9 @@ def run_mission(args) -> tuple[int, dict]:
                     seen["rtf"] = {kv.key: kv.value for kv in st.values}.get("real_time_factor")
 
         node.create_subscription(String, "planner/status", on_status, qos.LATCHED)
+        node.create_subscription(
+            DiagnosticArray, "planner/promises", lambda m: setattr(watch, "promises", m), qos.LATCHED
+        )
         node.create_subscription(DiagnosticArray, "telemetry", on_telemetry, qos.STATE_READ)
         node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, qos.STATE_SUB)
 
@@ -519,10 +532,29 @@ def _summary_values(watch: MissionWatch, goal) -> dict:
             "qz": p.orientation.z,
             "qw": p.orientation.w,
         }
+    if watch.promises is not None:
+        out.update(_promise_figures(watch.promises))
     if watch.resends:
         out["goal_resent"] = watch.resends
     out["planner_status"] = watch.status.text if watch.status is not None else ""
     return out
+
+
+def _promise_figures(msg) -> dict:
+    """Promises kept and broken (planner/promises), with where and why each broke."""
+    kept = broken = 0
+    where = []
+    for st in msg.status:
+        outcome = st.message.split(":")[0]
+        if outcome == "kept":
+            kept += 1
+        elif outcome == "broken":
+            broken += 1
+            v = {kv.key: kv.value for kv in st.values}
+            at = [float(v["end_x_m"]), float(v["end_y_m"])] if "end_x_m" in v else None
+            why = st.message.split(": ", 1)[1] if ": " in st.message else ""
+            where.append({"promise": st.name, "at": at, "why": why})
+    return {"promises_kept": kept, "promises_broken": broken, "broken_promises": where}
 
 
 #: What the summary reads from the rover's telemetry beyond the values every telemetry has.

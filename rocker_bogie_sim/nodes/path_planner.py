@@ -1,35 +1,37 @@
-"""path_planner node: the horizon-slope scan of thesis Sec. 4.4 (model/planner.py) on topics.
+"""path_planner node: the horizon-slope scan of thesis Sec. 4.4 with the look-ahead in it
+(model/autonomy.py ``Navigator``: the decisions; this node only translates messages).
 
-Subscribes ``odom``, ``joint_states`` (to place wheel one), ``terrain`` (the simulator's
-latched PointCloud2), ``goal_pose`` (geometry_msgs/PoseStamped, as RViz and Nav2 send it) and
-``traversability/verdicts``. Publishes ``cmd_aim`` (std_msgs/Float64MultiArray [speed, x, y]:
-wheel one's aim point, which the simulator's model steers at every model step by Eq.
-2.5-2.6, as the look-ahead drives its rovers; ``steering:=angle``: ``cmd_steering`` [speed,
-wheel one's angle] computed at the control rate instead), ``plan`` (nav_msgs/Path),
-``planner/intermediate_point``
-(geometry_msgs/PointStamped), ``planner/rays`` (visualization_msgs/MarkerArray),
-``planner/status`` (std_msgs/String, latched) and ``traversability/request``
-(diagnostic_msgs/DiagnosticArray, ``ros.protocol.LookaheadRequest``: the rover's state and the
-candidate points).
+Subscribes ``odom``, ``joint_states`` (to place wheel one), ``model_state`` (the simulator's
+rover state, ``ros.protocol.ModelState``, handed to the look-ahead so it starts from the rover
+as it is; without it the look-ahead starts from rest at the pose), ``terrain`` (the
+simulator's latched PointCloud2), ``goal_pose`` (geometry_msgs/PoseStamped, as RViz and Nav2
+send it) and ``traversability/verdicts``. Publishes ``cmd_aim`` (std_msgs/Float64MultiArray
+[speed, x, y]: wheel one's aim point, which the simulator's model steers at every model step
+by Eq. 2.5-2.6, as the look-ahead drives its rovers; ``steering:=angle``: ``cmd_steering``
+[speed, wheel one's angle] computed at the control rate instead), ``plan`` (nav_msgs/Path),
+``planner/intermediate_point`` (geometry_msgs/PointStamped), ``planner/rays``
+(visualization_msgs/MarkerArray), ``planner/status`` (std_msgs/String, latched),
+``planner/promises`` (diagnostic_msgs/DiagnosticArray, latched: every verdict followed, kept
+or broken, where and why) and ``traversability/request`` (diagnostic_msgs/DiagnosticArray,
+``ros.protocol.LookaheadRequest``).
 
-The look-ahead runs while the rover drives: once the rover is within ``replan_distance`` +
-``lookahead_lead`` of its intermediate point, the planner sends the scan's rays from where the
-rover is, and keeps following its ray while the traversability node evaluates them; at the
-re-plan (within ``replan_distance``, Sec. 4.4) it takes the best ray not judged unsafe from that
-answer, without stopping (the scan then started at most ``replan_distance`` + ``lookahead_lead``
-before the rover, where the thesis scans from the rover itself).
-Only the first plan of a goal, or a re-plan with no fresh answer, holds the rover still and
-waits (bounded by ``traversability_timeout``). With no safe ray it stops and says why on
-``planner/status``.
+The cycle (model/autonomy.py has it in full): the first plan of a goal is made at rest; while
+the rover follows its ray, the next scan goes out ``lookahead_lead`` before the re-plan point
+with the lead (the look-ahead drives on along this ray from the rover's state to the re-plan
+point and starts every candidate there, moving), and at the re-plan the best safe ray of that
+answer is taken without stopping. The verdict followed is a promise: off its predicted track
+by more than ``promise_deviation`` or behind it by more than ``promise_lag`` breaks it, and
+the rover stops and plans again at rest. With no safe ray the scan widens (rays turning away,
+then all around), remembered failures veto rays and a coarse route over the map centres the
+scan, before it stops with the reasons (``search_budget``).
 
 In lockstep (the simulator's ``sync``, ros/sync.py) the planner is a participant: its control
 steps run at the simulated times of its control rate, woken at once by a goal or an answer,
 and every wait (the look-ahead's timeout, the request's repeats) is in simulated seconds.
-With aim steering a control step that provably cannot change what the planner decides (no
-distance it watches can reach its threshold by then at a bound on the rover's speed) is
-skipped, and an unchanged command is repeated every ``command_refresh`` for the simulator's
-watchdog only. Off lockstep those waits are wall seconds and the control steps follow its
-timer on /clock, each sending its command.
+With aim steering a control step that provably cannot change what the planner decides
+(``Navigator.quiet_time``) is skipped, and an unchanged command is repeated every
+``command_refresh`` for the simulator's watchdog only. Off lockstep those waits are wall
+seconds and the control steps follow its timer on /clock, each sending its command.
 """
 
 from __future__ import annotations
@@ -47,13 +49,22 @@ from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
 from ..errors import RockerBogieError
+from ..model.autonomy import AutonomyParams, Judgement, Navigator, Observation
 from ..model.kinematics import configuration_from_pose, forward_kinematics
 from ..model.params import load_vehicle
-from ..model.planner import HorizonPlanner, PlannerParams
+from ..model.planner import PlannerParams
 from ..model.steering import wheel_one_steering
 from ..ros import conversions as cv, qos
 from ..ros.params import Param, declare_all, values
-from ..ros.protocol import LookaheadRequest, PlannerState, PlannerStatus, ProtocolError, VerdictRow
+from ..ros.protocol import (
+    LookaheadRequest,
+    ModelState,
+    PlannerState,
+    PlannerStatus,
+    ProtocolError,
+    VerdictRow,
+    promises_msg,
+)
 from ..ros.runner import LeanNode, run_node
 from ..ros.sync import Participant, ns_of
 
@@ -104,6 +115,24 @@ PARAMS = {
         "seconds to wait for verdicts before stopping (simulated in lockstep, else wall)",
         (0.1, 3600.0),
     ),
+    "promise_deviation": Param(
+        0.1, "off the followed verdict's predicted track by more: the promise is broken, m", (0.01, 10.0)
+    ),
+    "promise_lag": Param(
+        5.0,
+        "behind the followed verdict's predicted track by more: the promise is broken, simulated s",
+        (0.1, 3600.0),
+    ),
+    "memory_radius": Param(
+        0.25, "a ray passing this close to a remembered failure is not taken, m (0: no memory)", (0.0, 10.0)
+    ),
+    "search_budget": Param(12, "plans without a promise kept before the planner stops", (1, 1000)),
+    "route": Param(True, "once a failure is remembered, centre the scan on a coarse route over the map"),
+    "direct_goal_distance": Param(
+        4.0,
+        "the goal this close: the straight drive at it is judged with the rays, taken when safe, m (0: off)",
+        (0.0, 100.0),
+    ),
     "steering": Param(
         "aim",
         "how wheel one is steered: aim (cmd_aim: the point, steered at by the simulator's model every "
@@ -144,37 +173,73 @@ def planner_params(p: dict) -> PlannerParams:
     return PlannerParams.from_mapping({k: p[k] for k in PLANNER_KEYS}, source="path_planner parameters")
 
 
+def autonomy_params(p: dict) -> AutonomyParams:
+    """The Navigator's parameters; the answer's timeout is the node's own (wall off lockstep)."""
+    return AutonomyParams.from_mapping(
+        {
+            "lookahead": bool(p["use_traversability"]),
+            "lookahead_lead": p["lookahead_lead"],
+            "promise_deviation": p["promise_deviation"],
+            "promise_lag": p["promise_lag"],
+            "memory_radius": p["memory_radius"],
+            "search_budget": float(p["search_budget"]),
+            "route": bool(p["route"]),
+            "direct_goal_distance": p["direct_goal_distance"],
+            "answer_timeout": 36000.0,
+        },
+        source="path_planner parameters",
+    )
+
+
+def _check(p: dict) -> None:
+    planner_params(p)
+    autonomy_params(p)
+
+
+#: Navigator states as planner/status states.
+_STATES = {
+    "idle": PlannerState.IDLE,
+    "planning": PlannerState.PLANNING,
+    "following": PlannerState.FOLLOWING,
+    "homing": PlannerState.HOMING,
+    "recovering": PlannerState.RECOVERING,
+    "arrived": PlannerState.ARRIVED,
+    "stopped": PlannerState.STOPPED,
+}
+
+
 @dataclass
 class OpenRequest:
-    """An open request to the traversability node: its stamp key, the scan it asks about, the
-    message (repeated while unanswered), when it was last sent and when the planner gives up
-    (``PathPlannerNode.clock_s`` times), and whether the rover holds still meanwhile."""
+    """An open request to the traversability node: its stamp key, the Navigator's key for it,
+    its candidate points (K, 2) m, the message (repeated while unanswered), when it was last
+    sent and when the planner gives up (``PathPlannerNode.clock_s`` times)."""
 
     key: tuple[int, int]
-    scan: object
+    nav_key: int
+    targets: np.ndarray
     msg: DiagnosticArray
     sent: float
     deadline: float
-    blocking: bool
+    lockstep: bool  # the clock ``sent`` and ``deadline`` are on: simulated (lockstep) or wall
 
 
 class PathPlannerNode(LeanNode):
     def __init__(self, **kw):
         super().__init__("path_planner", **kw)
-        declare_all(self, PARAMS, check=planner_params)
+        declare_all(self, PARAMS, check=_check)
         p = values(self, PARAMS)
         self.vehicle = load_vehicle(p["vehicle"])
         self.params = planner_params(p)
         self.add_post_set_parameters_callback(lambda _: self.apply_params())
-        self.planner: HorizonPlanner | None = None
+        self.nav: Navigator | None = None
         self.odom: Odometry | None = None
         self.joints: JointState | None = None
+        self.model_state: ModelState | None = None
         self.pending_goal = None
         self.request: OpenRequest | None = None
-        self.answer = None  # (scan, safe, reasons) of the last answered look-ahead while driving
         self.status: PlannerStatus | None = None  # the last one published
-        self.plans = 0
         self.recent_verdicts: list[DiagnosticArray] = []
+        self.promises_sent = None
         if p["steering"] not in ("aim", "angle"):
             raise ValueError(f"parameter 'steering' = {p['steering']!r}: allowed aim or angle")
         self.aim_steering = p["steering"] == "aim"
@@ -187,9 +252,11 @@ class PathPlannerNode(LeanNode):
         self.pub_point = self.create_publisher(PointStamped, "planner/intermediate_point", qos.LATCHED)
         self.pub_rays = self.create_publisher(MarkerArray, "planner/rays", qos.LATCHED)
         self.pub_status = self.create_publisher(String, "planner/status", qos.LATCHED)
+        self.pub_promises = self.create_publisher(DiagnosticArray, "planner/promises", qos.LATCHED)
         self.pub_request = self.create_publisher(DiagnosticArray, "traversability/request", qos.COMMAND)
         self.create_subscription(Odometry, "odom", self.on_odom, qos.STATE_READ)
         self.create_subscription(JointState, "joint_states", self.on_joints, qos.STATE_READ)
+        self.create_subscription(DiagnosticArray, "model_state", self.on_model_state, qos.STATE_READ)
         self.create_subscription(PointCloud2, "terrain", self.on_terrain, qos.LATCHED)
         self.create_subscription(PoseStamped, "goal_pose", self.on_goal, qos.COMMAND)
         self.create_subscription(DiagnosticArray, "traversability/verdicts", self.on_verdicts, qos.COMMAND)
@@ -207,7 +274,7 @@ class PathPlannerNode(LeanNode):
         """Join the barrier once the terrain is here, the simulator is up and the commands and
         requests reach their readers (a traversability node is waited for JOIN_GRACE s)."""
         if (
-            self.planner is None
+            self.nav is None
             or self.count_publishers("odom") == 0
             or self.pub_cmd.get_subscription_count() == 0
         ):
@@ -233,39 +300,21 @@ class PathPlannerNode(LeanNode):
                     min(self.next_control_ns, -(-due // self.control_ns) * self.control_ns),
                     (t_ns // self.control_ns + 1) * self.control_ns,
                 )
-        busy = (self.planner is not None and self.planner.goal is not None) or self.request is not None
+        busy = (self.nav is not None and self.nav.goal is not None) or self.request is not None
         return self.next_control_ns if busy else None
 
     def quiet_steps(self) -> int:
         """How many of the next control steps cannot change what the planner decides: with aim
-        steering and nothing waited for, the distances it watches (to the re-plan and request
-        points, the home and approach radii, the re-plan interval) shrink at most at a bound on
-        the rover's speed (three times the speed goal plus 0.02 m/s: wheel one swings ahead of
-        the centre of gravity in a turn), so none reaches its threshold sooner than its margin
-        over that speed. 0 while homing or approaching the goal (the speed goal changes)."""
-        if not (self.aim_steering and self.planner is not None and self.planner.goal is not None):
+        steering and nothing waited for, ``Navigator.quiet_time`` at a bound on the rover's
+        speed (three times the speed goal plus 0.02 m/s: wheel one swings ahead of the centre
+        of gravity in a turn)."""
+        if not (self.aim_steering and self.nav is not None and self.nav.goal is not None):
             return 0
-        if self.request is not None or self.odom is None or self.planner.point is None:
+        if self.request is not None or self.odom is None:
             return 0
-        prm = self.planner.params
-        cg, w1, _ = self._rover()
-        goal = self.planner.goal
-        to_point = float(np.hypot(*(cg - self.planner.point)))
-        margins = [
-            to_point - prm.replan_distance,
-            float(np.hypot(*(cg - goal))) - prm.home_distance,
-            float(np.hypot(*(w1 - goal))) - max(prm.arrive_distance, prm.approach_distance),
-        ]
-        lead = self.get_parameter("lookahead_lead").value
-        if self.get_parameter("use_traversability").value and lead > 0 and self.answer is None:
-            margins.append(to_point - prm.replan_distance - lead)
-        if prm.replan_every > 0 and self.planner.plan_origin is not None:
-            margins.append(prm.replan_every - float(np.hypot(*(cg - self.planner.plan_origin))))
-        margin = min(margins)
-        if margin <= 0:
-            return 0
-        bound = 3.0 * max(prm.speed, 0.0) + 0.02
-        return max(0, int(margin / bound / (self.control_ns * 1e-9)) - 1)
+        bound = 3.0 * max(self.params.speed, 0.0) + 0.02
+        quiet = self.nav.quiet_time(self.observe(), bound)
+        return max(0, int(quiet / (self.control_ns * 1e-9)) - 1)
 
     def on_timer(self) -> None:
         if not self.sync.on:  # in lockstep the rounds run the control steps
@@ -281,15 +330,23 @@ class PathPlannerNode(LeanNode):
 
     def apply_params(self) -> None:
         """A parameter set at run time takes effect at the next control step."""
-        self.params = planner_params(values(self, PARAMS))
-        if self.planner is not None:
-            self.planner.params = self.params
+        p = values(self, PARAMS)
+        self.params = planner_params(p)
+        if self.nav is not None:
+            self.nav.planner.params = self.params
+            self.nav.params = autonomy_params(p)
 
     # -- inputs ------------------------------------------------------------------------------
     @property
     def state(self) -> PlannerState:
         """What the planner is doing (the state of the last status published)."""
         return self.status.state if self.status is not None else PlannerState.IDLE
+
+    @property
+    def planner(self):
+        """The horizon-slope planner (model/planner.py) the Navigator scans with (None before
+        the terrain)."""
+        return None if self.nav is None else self.nav.planner
 
     def say(self, state: PlannerState, detail: str, error: bool = False) -> None:
         """Publish the planner's state and what it is about on ``planner/status`` (when it
@@ -320,6 +377,12 @@ class PathPlannerNode(LeanNode):
             return
         self.joints = msg
 
+    def on_model_state(self, msg: DiagnosticArray) -> None:
+        try:
+            self.model_state = ModelState.from_msg(msg)
+        except ProtocolError as exc:
+            self.get_logger().warning(f"model_state rejected: {exc}", throttle_duration_sec=5.0)
+
     def on_terrain(self, msg: PointCloud2) -> None:
         try:
             terrain = cv.cloud_to_terrain(msg)
@@ -329,7 +392,11 @@ class PathPlannerNode(LeanNode):
             else:  # a goal is under way on the terrain it has: the status stays what it does
                 self.get_logger().error(f"terrain rejected: {exc}")
             return
-        self.planner = HorizonPlanner(terrain, self.params, self.vehicle.track)
+        p = values(self, PARAMS)
+        self.nav = Navigator(
+            terrain, self.params, self.vehicle.track, autonomy_params(p), 1.0 / p["control_rate"]
+        )
+        self.request = None
         self.get_logger().info(
             f"terrain {terrain.shape[0]} x {terrain.shape[1]} nodes at {terrain.resolution:g} m"
         )
@@ -347,7 +414,7 @@ class PathPlannerNode(LeanNode):
         if not all(map(math.isfinite, goal)):
             self.say(PlannerState.REFUSED, f"({goal[0]}, {goal[1]}) is not finite", error=True)
             return
-        if self.planner is None:
+        if self.nav is None:
             self.pending_goal = goal
             self.say(PlannerState.PLANNING, "goal held until the terrain arrives")
             return
@@ -355,31 +422,33 @@ class PathPlannerNode(LeanNode):
 
     def set_goal(self, goal) -> None:
         try:
-            self.planner.set_goal(goal)
+            self.nav.set_goal(goal)
         except RockerBogieError as exc:
             self.say(PlannerState.REFUSED, str(exc), error=True)
             return
-        self.request = self.answer = None
+        self.request = None
+        self.nav.status = None  # the Navigator's next status goes out whatever it is
         self.say(PlannerState.PLANNING, f"goal ({goal[0]:.3f}, {goal[1]:.3f}) accepted")
+        self.publish_promises()
 
     def _answers(self, msg: DiagnosticArray) -> bool:
         """Whether ``msg`` answers the open request: the same stamp, or (a replayed bag, whose
         recorded stamps differ from this run's) the same candidate points within
         ``verdict_match_tolerance``."""
-        key, scan = self.request.key, self.request.scan
+        key, targets = self.request.key, self.request.targets
         if (msg.header.stamp.sec, msg.header.stamp.nanosec) == key:
             return True
-        if len(msg.status) != len(scan.aim):
+        if len(msg.status) != len(targets):
             return False
         try:
-            targets = [VerdictRow.from_status(st).target for st in msg.status]
+            got = [VerdictRow.from_status(st).target for st in msg.status]
         except ProtocolError:
             return False
-        if any(t is None for t in targets):
+        if any(t is None for t in got):
             return False
-        pts = np.array(targets)
+        pts = np.array(got)
         return bool(
-            np.max(np.hypot(*(pts - scan.aim).T)) <= self.get_parameter("verdict_match_tolerance").value
+            np.max(np.hypot(*(pts - targets).T)) <= self.get_parameter("verdict_match_tolerance").value
         )
 
     def on_verdicts(self, msg: DiagnosticArray) -> None:
@@ -389,30 +458,21 @@ class PathPlannerNode(LeanNode):
         self.use_verdicts(msg)
 
     def use_verdicts(self, msg: DiagnosticArray) -> None:
-        scan, blocking = self.request.scan, self.request.blocking
-        self.request = None
-        if len(msg.status) != len(scan.heading):
-            self.say(
-                PlannerState.STOPPED,
-                f"traversability answered {len(msg.status)} verdicts for {len(scan.heading)} rays",
-                error=True,
-            )
-            self.planner.stopped_reason = "malformed traversability answer"
-            return
-        safe, reasons = [], []
+        """The verdicts of the open request, as the Navigator's judgements."""
+        req, self.request = self.request, None
+        js = []
         for st in msg.status:
             try:
                 row = VerdictRow.from_status(st)
             except ProtocolError as exc:  # a malformed verdict does not make its ray safe
                 self.get_logger().warning(str(exc), throttle_duration_sec=1.0)
                 row = VerdictRow(ok=False, reason="malformed verdict")
-            safe.append(row.ok)
-            reasons.append(row.reason)
-        safe = np.array(safe, bool)
-        if blocking:
-            self.take(scan, safe, reasons)
-        else:  # a look-ahead of the next leg, answered while the rover drives: kept for the re-plan
-            self.answer = (scan, safe, reasons)
+            fail = None
+            if row.fail_x_m is not None and row.fail_y_m is not None:
+                fail = (row.fail_x_m, row.fail_y_m)
+            track = np.array(row.track, float) if row.ok and row.track else None
+            js.append(Judgement(row.ok, row.reason, track, fail, row.lead_failed))
+        self.nav.answer(req.nav_key, js)
 
     # -- control -----------------------------------------------------------------------------
     def _rover(self):
@@ -430,28 +490,51 @@ class PathPlannerNode(LeanNode):
         w1 = kin.wheel_centres[0, :2]
         return np.array([pose.position.x, pose.position.y]), w1, float(cfg.yaw)
 
+    def observe(self) -> Observation:
+        """What the Navigator knows of the rover now: odom and joints, and the simulator's model
+        state when it is of the odometry's moment (within one control period)."""
+        cg, w1, yaw = self._rover()
+        state = None
+        ms = self.model_state
+        if ms is not None and abs(ms.time - cv.from_stamp(self.odom.header.stamp)) <= self.control_ns * 1e-9:
+            state = ms  # passed on to the look-ahead as it came (a bag replay has none)
+        return Observation(
+            self.now_s(),
+            (float(cg[0]), float(cg[1])),
+            (float(w1[0]), float(w1[1])),
+            yaw,
+            float(self.odom.twist.twist.linear.x),
+            state,
+            None if state is None else state.time,
+        )
+
     def now_s(self) -> float:
         """Simulated time, s: the lockstep round's, else the node's clock (/clock)."""
         if self.sync.on:
             return self.sync.now_s
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def command(self, speed: float, angle: float = 0.0, aim=None) -> None:
-        """Command the rover: ``speed`` (m/s) and, with aim steering, wheel one's ``aim`` point
-        (x, y, m; None: hold still, steering on toward the last aim point, or straight ahead
-        before there is one), else wheel one's ``angle`` (rad). In lockstep an unchanged
-        command goes out again only after ``command_refresh``."""
-        if self.aim_steering:
+    def command(self, speed: float, aim=None) -> None:
+        """Command the rover: ``speed`` (m/s) with wheel one steered at ``aim`` (x, y, m; None:
+        hold still, steering on toward the last aim point, or straight ahead before there is
+        one): with aim steering the point, else wheel one's angle toward it (Eq. 2.5-2.6 at the
+        control rate). In lockstep an unchanged command goes out again only after
+        ``command_refresh``."""
+        if aim is None:
+            speed, aim = 0.0, self.last_aim
             if aim is None:
-                speed, aim = 0.0, self.last_aim
-                if aim is None:
-                    _, w1, yaw = self._rover() if self.odom is not None else (None, np.zeros(2), 0.0)
-                    aim = (w1[0] + math.cos(yaw), w1[1] + math.sin(yaw))
-            else:
-                self.last_aim = (float(aim[0]), float(aim[1]))
+                _, w1, yaw = self._rover() if self.odom is not None else (None, np.zeros(2), 0.0)
+                aim = (w1[0] + math.cos(yaw), w1[1] + math.sin(yaw))
+        else:
+            self.last_aim = (float(aim[0]), float(aim[1]))
+        if self.aim_steering:
             data = (float(speed), float(aim[0]), float(aim[1]))
         else:
-            data = (float(speed), float(angle))
+            _, w1, yaw = self._rover()
+            data = (
+                float(speed),
+                float(wheel_one_steering(w1, yaw, np.asarray(aim, float), self.params.max_steer)),
+            )
         if self.sync.on:
             now = self.clock_s()
             last = self.last_command
@@ -464,39 +547,54 @@ class PathPlannerNode(LeanNode):
             self.last_command = (data, now)
         self.pub_cmd.publish(Float64MultiArray(data=list(data)))
 
-    def send_request(self, scan, blocking: bool) -> None:
-        """Ask the traversability node about the scan's rays (``blocking``: hold still until it
-        answers; else keep driving and keep the answer for the re-plan)."""
-        pose, twist = self.odom.pose.pose, self.odom.twist.twist
+    def send_request(self, req, obs: Observation) -> None:
+        """Ask the traversability node about the Navigator's request (the candidates from the
+        rover's state, after the lead when it has one)."""
+        ms = req.state
+        lead = None
+        if req.lead is not None:
+            lead = (*req.lead.aim, *req.lead.point, req.lead.radius, req.lead.period, req.lead.phase)
         request = LookaheadRequest(
-            ns_of(self.now_s()),
-            (pose.position.x, pose.position.y, self._rover()[2]),
-            float(twist.linear.x),
-            tuple((float(x), float(y)) for x, y in scan.aim),
-            tuple(float(h) for h in scan.heading),
+            ns_of(req.t),
+            req.start,
+            float(obs.speed),
+            tuple((float(x), float(y)) for x, y in req.targets),
+            tuple(float(h) for h in req.headings),
+            speed_goal=req.speed_goal,
+            lead=lead,
+            arrive_radius=req.arrive_radius,
+            model_state=None if ms is None else ms.data,
+            model_state_layout="" if ms is None else ms.layout,
+            model_state_time=None if ms is None else ms.time,
         )
         msg = request.to_msg()
         now = self.clock_s()
         self.request = OpenRequest(
             (msg.header.stamp.sec, msg.header.stamp.nanosec),
-            scan,
+            req.key,
+            np.asarray(req.targets, float),
             msg,
             now,
             now + self.get_parameter("traversability_timeout").value,
-            blocking,
+            self.sync.on,
         )
         self.pub_request.publish(msg)
+        for old in reversed(self.recent_verdicts):  # already answered (a replay can run ahead)
+            if self._answers(old):
+                self.use_verdicts(old)
+                break
 
     def step_once(self) -> None:
-        """One control step: decide, plan when due, steer wheel one."""
-        if self.planner is None or self.odom is None:
+        """One control step: the Navigator's decision on what the rover is doing now, sent."""
+        if self.nav is None or self.odom is None:
             return
-        cg, w1, yaw = self._rover()
         if self.request is not None:
             req, now = self.request, self.clock_s()
-            blocking = req.blocking
-            if blocking:
-                self.command(0.0, 0.0)  # hold still while the look-ahead runs
+            if req.lockstep != self.sync.on:
+                # sent before this node joined the barrier (a restarted planner), on the wall's
+                # clock and maybe before the traversability node matched: again now, on this clock
+                req.sent, req.deadline = -math.inf, now + self.get_parameter("traversability_timeout").value
+                req.lockstep = self.sync.on
             if now - req.sent > RESEND_PERIOD:
                 # Requests are volatile: one published before the traversability node matched
                 # (or before it restarted) is lost. Re-sending is harmless, the node answers a
@@ -505,122 +603,52 @@ class PathPlannerNode(LeanNode):
                 req.sent = now
             if now > req.deadline:
                 self.request = None
-                if blocking:
-                    self.planner.stopped_reason = "no answer from the traversability node"
-                    self.say(
-                        PlannerState.STOPPED,
-                        "no answer from the traversability node "
-                        f"within {self.get_parameter('traversability_timeout').value:g} s",
-                        error=True,
-                    )
-            if blocking:
-                return
-        d = self.planner.update(cg, w1)
-        if d.mode == "idle":
-            return
-        if d.mode == "arrived":
-            self.command(0.0, 0.0)
-            at = self.planner.arrived_at
-            self.say(
-                PlannerState.ARRIVED, f"wheel one at ({at[0]:.3f}, {at[1]:.3f}) after {self.plans} plans"
-            )
-            return
-        if d.mode == "stopped":
-            self.command(0.0, 0.0)
-            self.say(PlannerState.STOPPED, d.reason, error=True)
-            return
-        lead = self.get_parameter("lookahead_lead").value
-        use_lookahead = self.get_parameter("use_traversability").value
-        if d.mode == "plan":
-            ans, self.answer = self.answer, None
-            if (
-                ans is not None
-                and np.hypot(*(ans[0].origin - cg)) <= lead + self.planner.params.replan_distance
-            ):
-                self.plans += 1  # the look-ahead of this leg ran while the rover drove here
-                self.take(*ans)
-                return
-            scan = self.planner.scan(cg)
-            self.plans += 1
-            if use_lookahead and scan.on_map.any():
-                if self.request is not None and self._answers_late(scan):
-                    return
-                self.send_request(scan, blocking=True)
-                for old in reversed(self.recent_verdicts):  # already answered (a replay can run ahead)
-                    if self._answers(old):
-                        self.use_verdicts(old)
-                        return
-                self.pub_rays.publish(
-                    cv.ray_markers(scan.samples, scan.cost, None, None, self.now_s(), self.planner.terrain)
+                timeout = self.get_parameter("traversability_timeout").value
+                self.nav.give_up("no answer from the traversability node")
+                self.command(0.0)
+                self.say(
+                    PlannerState.STOPPED,
+                    f"no answer from the traversability node within {timeout:g} s",
+                    error=True,
                 )
-                self.command(0.0, 0.0)
-                self.say(PlannerState.PLANNING, f"{len(scan.heading)} rays sent to the traversability node")
                 return
-            self.take(scan, None, None)
-            return
-        if (
-            d.mode == "follow"
-            and use_lookahead
-            and lead > 0
-            and self.request is None
-            and self.answer is None
-            and self.planner.point is not None
-            and np.hypot(*(cg - self.planner.point)) < self.planner.params.replan_distance + lead
-        ):
-            scan = self.planner.scan(cg)
-            if scan.on_map.any():
-                self.send_request(scan, blocking=False)
-        self.steer(w1, yaw, d.aim, d.mode)
+        obs = self.observe()
+        act = self.nav.update(obs)
+        if act.request is not None:
+            self.send_request(act.request, obs)
+        if act.taken is not None:
+            self.show(*act.taken)
+        if act.status is not None and act.status[0] != "idle":  # idle: the node's own words stand
+            state, detail, error = act.status
+            self.say(_STATES[state], detail, error)
+        self.command(act.speed, act.aim)  # no aim: hold still
+        self.publish_promises()
 
-    def _answers_late(self, scan) -> bool:
-        """At a re-plan with a look-ahead of the next leg still running: wait for it (holding
-        still) if its scan started within ``lookahead_lead`` of the rover, instead of asking
-        again."""
-        pending = self.request.scan
-        if np.hypot(*(pending.origin - scan.origin)) > (
-            self.get_parameter("lookahead_lead").value + self.planner.params.replan_distance
-        ):
-            return False
-        self.request.blocking = True
-        self.command(0.0, 0.0)
-        self.say(PlannerState.PLANNING, f"waiting for the look-ahead of {len(pending.heading)} rays")
-        return True
-
-    def take(self, scan, safe, reasons) -> None:
-        d = self.planner.choose(scan, safe, reasons)
+    def show(self, scan, k, safe) -> None:
+        """The scan's rays (the chosen one marked) and, for a ray taken, its point and plan."""
         t = self.now_s()
-        k = d.ray
-        self.pub_rays.publish(cv.ray_markers(scan.samples, scan.cost, safe, k, t, self.planner.terrain))
-        if d.mode == "stopped":
-            self.command(0.0, 0.0)
-            self.say(PlannerState.STOPPED, d.reason, error=True)
+        terrain = self.nav.planner.terrain
+        self.pub_rays.publish(cv.ray_markers(scan.samples, scan.cost, safe, k, t, terrain))
+        direct = k is None and self.nav.direct and self.nav.phase == "follow"  # the goal's own drive
+        if k is None and not direct:
             return
+        point = self.nav.planner.point
         self.pub_point.publish(
-            PointStamped(
-                header=cv.header(t),
-                point=Point(x=float(self.planner.point[0]), y=float(self.planner.point[1]), z=0.0),
-            )
+            PointStamped(header=cv.header(t), point=Point(x=float(point[0]), y=float(point[1]), z=0.0))
         )
-        self.pub_plan.publish(
-            cv.path_msg(np.vstack([scan.samples[k], self.planner.goal[None, :]]), t, self.planner.terrain)
-        )
-        self.say(
-            PlannerState.FOLLOWING,
-            f"ray {math.degrees(scan.heading[k]):.0f} deg to "
-            f"({self.planner.point[0]:.2f}, {self.planner.point[1]:.2f}), plan {self.plans}",
-        )
+        goal = self.nav.goal
+        line = np.vstack([scan.origin, goal]) if direct else np.vstack([scan.samples[k], goal[None, :]])
+        self.pub_plan.publish(cv.path_msg(line, t, terrain))
 
-    def steer(self, w1, yaw, aim, mode) -> None:
-        if self.aim_steering:
-            self.command(self.planner.speed_goal(w1), aim=aim)
-        else:
-            delta = float(wheel_one_steering(w1, yaw, aim, self.params.max_steer))
-            self.command(self.planner.speed_goal(w1), delta)
-        if mode == "home":
-            self.say(
-                PlannerState.HOMING,
-                f"wheel one on the goal ({self.planner.goal[0]:.2f}, {self.planner.goal[1]:.2f})",
-            )
+    def publish_promises(self) -> None:
+        """``planner/promises`` when a promise opened or closed: one status per verdict followed
+        (level OK kept, WARN open, ERROR broken) with where and why."""
+        recs = self.nav.promises if self.nav is not None else []
+        key = tuple((r.plan, r.outcome) for r in recs)
+        if key == self.promises_sent:
+            return
+        self.promises_sent = key
+        self.pub_promises.publish(promises_msg(recs, self.now_s() if self.odom is not None else 0.0))
 
 
 def main(args=None) -> int:

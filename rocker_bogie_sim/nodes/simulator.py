@@ -3,7 +3,9 @@ the rover's state; takes steering and velocity goals.
 
 Publishes (relative names): ``odom`` (nav_msgs/Odometry), ``pose`` (geometry_msgs/PoseStamped),
 ``joint_states`` (sensor_msgs/JointState), ``telemetry`` (diagnostic_msgs/DiagnosticArray),
-``markers`` (visualization_msgs/MarkerArray), ``terrain`` (sensor_msgs/PointCloud2, latched,
+``markers`` (visualization_msgs/MarkerArray), ``model_state`` (diagnostic_msgs/DiagnosticArray,
+``ros.protocol.ModelState``: the rover's whole model state with odom, while someone
+subscribes; the planner hands it to the look-ahead), ``terrain`` (sensor_msgs/PointCloud2, latched,
 exact), ``terrain/map`` (nav_msgs/OccupancyGrid, latched, for display), ``terrain/mesh``
 (visualization_msgs/Marker TRIANGLE_LIST, latched, for display), ``robot_description``
 (std_msgs/String, latched: the URDF), ``/tf`` and ``/tf_static`` (tf2_msgs/TFMessage: odom ->
@@ -39,12 +41,22 @@ from ..bags.physics import PHYSICS_TOPIC, PHYSICS_TYPE, physics_step_cdr
 from ..bags.writer import BagWriter
 from ..errors import RockerBogieError
 from ..model.params import ControllerParams, faults_text, load_vehicle, parse_faults
-from ..model.simulator import EVENTS, RUNNING, STATUS, Simulator, compile_model
+from ..model.simulator import (
+    EVENTS,
+    RUNNING,
+    STALLED,
+    STATE_LAYOUT,
+    STATUS,
+    Simulator,
+    compile_model,
+    state_bytes,
+)
 from ..model.terrain import load_terrain
 from ..ros import conversions as cv, qos
 from ..ros.commands import CommandCount, command_subscription
 from ..ros.interfaces import TF_TYPE, message_class, unavailable_reason
 from ..ros.params import Param, declare_all, refuse_value, start_pose_spec, values
+from ..ros.protocol import ModelState
 from ..ros.runner import LeanNode, run_node
 from ..ros.sync import Coordinator, ns_of, seconds_of
 from ..ros.terrain_mesh import terrain_mesh_marker
@@ -185,6 +197,7 @@ class SimulatorNode(LeanNode):
         self.pub_pose = self.create_publisher(PoseStamped, "pose", qos.STATE_PUB)
         self.pub_joints = self.create_publisher(JointState, "joint_states", qos.STATE_PUB)
         self.pub_tel = self.create_publisher(DiagnosticArray, "telemetry", qos.STATE_PUB)
+        self.pub_model_state = self.create_publisher(DiagnosticArray, "model_state", qos.STATE_PUB)
         self.pub_markers = self.create_publisher(MarkerArray, "markers", qos.STATE_PUB)
         self.pub_terrain = self.create_publisher(PointCloud2, "terrain", qos.LATCHED)
         self.pub_map = self.create_publisher(OccupancyGrid, "terrain/map", qos.LATCHED)
@@ -547,6 +560,10 @@ class SimulatorNode(LeanNode):
         published = [self.state_topics[0], self.state_topics[2]]
         self.pub_odom.publish(cv.odometry(rec, quat))
         self.pub_joints.publish(cv.joint_state(rec))
+        if self.pub_model_state.get_subscription_count():  # for the planner's look-ahead requests
+            self.pub_model_state.publish(
+                ModelState(self.clock, state_bytes(self.sim.state[0]), STATE_LAYOUT).to_msg()
+            )
         # display topics, dear to build: only while someone listens (as /physics)
         if self.pub_pose.get_subscription_count():
             self.pub_pose.publish(cv.pose_stamped(rec, quat))
@@ -613,6 +630,13 @@ class SimulatorNode(LeanNode):
             self._reject(str(exc))
             return
         self.watchdog.command(self.clock, float(self.sim.totals.distance[0]))
+        moving = cmd.get("speed", 0.0) > 0.0 or cmd.get("yaw_rate", 0.0) != 0.0
+        if moving and self.sim.status[0] == STALLED:
+            # a stall is the controller's judgement (no progress for stall_time), not damage:
+            # a command to drive on restarts the run where the rover is, on the world's clock
+            self.sim.unstall()
+            self.model_t0 = self.clock - float(self.sim.time[0])
+            self.get_logger().info(f"the stalled rover drives again at t = {self.clock:.3f} s")
 
     def on_cmd_vel(self, msg: Twist) -> None:
         """linear.x forward speed (m/s, >= 0), angular.z yaw rate (rad/s); zero speed with a

@@ -16,7 +16,10 @@ its own rays around the rover's heading that often (simulated s), keeping the co
 
 The look-ahead runs in a worker thread (the compiled model releases the GIL), so the node keeps
 taking odometry and answering its services while it evaluates; requests are answered in turn,
-the newest replacing one not yet started, each from the rover's pose at its start. Every
+the newest replacing one not yet started, each from the rover's pose at its start, or, when
+the request carries them, from the rover's own model state (moving as it is) and after its
+lead (it drives on along the ray it is on to the re-plan point; every candidate starts from
+there), at the request's speed goal; an ok verdict then carries its predicted ``track``. Every
 verdict carries that start (``start_x_m``, ``start_y_m``, ``start_time_s``, simulated) and its
 ``age_s`` when published, so a planner that keeps driving knows how old its answer is.
 
@@ -30,9 +33,12 @@ t + latency. The wall time an evaluation took goes to /diagnostics.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Any, Callable
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -47,13 +53,14 @@ from ..model.kinematics import configuration_from_pose
 from ..model.lookahead import (
     FLIGHT_COMPUTERS,
     ComputeLatency,
+    Lead,
     LookaheadParams,
     cost_grid,
     evaluate_candidates,
 )
 from ..model.params import ControllerParams, load_vehicle, parse_faults
 from ..model.planner import aim_point
-from ..model.simulator import compile_model
+from ..model.simulator import compile_model, state_from_bytes
 from ..ros import conversions as cv, qos
 from ..ros.params import Param, declare_all, values
 from ..ros.protocol import LookaheadRequest, ProtocolError, VerdictRow, verdicts_msg
@@ -65,9 +72,10 @@ __all__ = ["TraversabilityNode", "main", "PARAMS"]
 PARAMS = {
     "vehicle": Param("rocky3", "vehicle preset or YAML file", read_only=True),
     "time_step": Param(
-        0.2,
-        "base model time step of the look-ahead, s (four times the simulator's; with refine_step "
-        "its verdicts agreed with 0.05 s steps on 97 % of 1,024 candidates, benchmarks/lookahead.py)",
+        0.05,
+        "base model time step of the look-ahead, s (the simulator's, so a verdict is the drive the "
+        "rover will make; 0.2 with refine_step is about four times faster and agreed with 0.05 s "
+        "steps on 97 % of 1,024 candidates, benchmarks/lookahead.py)",
         (0.001, 1.0),
         read_only=True,
     ),
@@ -117,9 +125,9 @@ PARAMS = {
         (0, 1000000),
     ),
     "joint_tolerance": Param(
-        0.1,
-        "hinge and roll moment tolerance of the look-ahead rovers' settle, N m (the thesis's "
-        "0.1 of Sec. 4.3; the simulator's is 0.01)",
+        0.01,
+        "hinge and roll moment tolerance of the look-ahead rovers' settle, N m (the simulator's; "
+        "the thesis's 0.1 of Sec. 4.3 is faster)",
         (0.001, 1.0),
     ),
     "allow_stop_hit": Param(True, "a mechanical stop hit is acceptable"),
@@ -255,7 +263,7 @@ class TraversabilityNode(LeanNode):
             work = self.next_work(seconds_of(t_ns))
             if work is not None:
                 with self.sync.working():  # heartbeats while the look-ahead runs
-                    result = evaluate_candidates(*work[1])
+                    result = work[1]()
                 self.answer(work[0], result)
                 self.publish_due(seconds_of(t_ns))
         wake = [ns_of(a["at"]) for a in self.held]
@@ -374,7 +382,7 @@ class TraversabilityNode(LeanNode):
             return
         work = self.next_work(self.now_s())
         if work is not None:
-            self.job = (self.worker.submit(evaluate_candidates, *work[1]), work[0])
+            self.job = (self.worker.submit(work[1]), work[0])
 
     def next_work(self, now: float) -> tuple[dict, tuple] | None:
         """The next look-ahead to run, (job, evaluate_candidates arguments): the pending
@@ -386,19 +394,21 @@ class TraversabilityNode(LeanNode):
                 key, header = msg.key, msg.header()
                 pts, headings = np.array(msg.targets, float), np.array(msg.headings, float)
                 start, start_time = np.array(msg.start, float), msg.stamp_ns * 1e-9
+                extra = self.request_extras(msg)
             elif self.odom is None:
                 return None  # an older request: it waits for the rover's pose
             else:
                 key, header = (msg.header.stamp.sec, msg.header.stamp.nanosec, len(msg.poses)), msg.header
                 pts, headings = cv.candidates_from(msg)
                 start, start_time = self.start_pose()
+                extra = {}
             self.pending = None
             if any(a["key"] == key for a in self.held):
                 return None  # a repeat of a request whose answer waits for its time
             if self.answered is not None and self.answered[0] == key:
                 self.pub_verdicts.publish(self.answered[1])  # a repeated request: the same answer
                 return None
-            return self.job_for(pts, headings, header, key, start, start_time)
+            return self.job_for(pts, headings, header, key, start, start_time, **extra)
         period = self.get_parameter("fan_period").value
         if period > 0 and self.odom is not None and now - self.last_fan >= period:
             self.last_fan = now
@@ -412,9 +422,50 @@ class TraversabilityNode(LeanNode):
             return self.job_for(aims, hd, cv.header(now), None, *self.start_pose())
         return None
 
-    def job_for(self, pts, headings, header, key, start, start_time: float) -> tuple[dict, tuple]:
+    def request_extras(self, msg: LookaheadRequest) -> dict:
+        """What a request adds to the look-ahead: the speed goal, the lead (the ray the rover
+        is on, to the re-plan point) and the rover's model state to start from. A state of
+        another layout (another version of the model) is left out with a warning: the
+        look-ahead then starts from rest at the pose."""
+        extra: dict = {"speed_goal": msg.speed_goal, "arrive_radius": msg.arrive_radius}
+        if msg.lead is not None:
+            a_x, a_y, p_x, p_y, r, period, phase = msg.lead
+            try:
+                extra["lead"] = Lead((a_x, a_y), (p_x, p_y), r, period, phase)
+            except RockerBogieError as exc:
+                self.get_logger().warning(
+                    f"traversability/request: lead not used ({exc})", throttle_duration_sec=5.0
+                )
+        if msg.model_state is not None:
+            try:
+                extra["initial"] = state_from_bytes(msg.model_state, msg.model_state_layout)
+                extra["state_time"] = msg.model_state_time
+            except RockerBogieError as exc:
+                self.get_logger().warning(
+                    f"traversability/request: model state not used ({exc}); judging from rest at the pose",
+                    throttle_duration_sec=5.0,
+                )
+        return extra
+
+    def job_for(
+        self,
+        pts,
+        headings,
+        header,
+        key,
+        start,
+        start_time: float,
+        speed_goal: float | None = None,
+        arrive_radius: float | None = None,
+        lead: Lead | None = None,
+        initial: np.ndarray | None = None,
+        state_time: float | None = None,
+    ) -> tuple[dict, Callable[[], Any]]:
         """A look-ahead of the candidates ``pts`` from ``start`` (x, y, yaw: m, rad) at
-        ``start_time`` (simulated s)."""
+        ``start_time`` (simulated s; its answer is due its latency later), driven at
+        ``speed_goal`` (m/s; None: the node's ``speed``), each run ending with wheel one within
+        ``arrive_radius`` (m; None: the node's) of its target, after ``lead``, from the model state
+        ``initial`` of ``state_time`` (simulated s: where the predicted tracks' clocks start)."""
         job = {
             "pts": pts,
             "headings": headings,
@@ -422,9 +473,27 @@ class TraversabilityNode(LeanNode):
             "key": key,
             "start": start,
             "start_time": start_time,
+            "track_time": start_time if state_time is None else state_time,
             "wall0": time.monotonic(),
         }
-        return job, (self.rover(), self.terrain, start, pts, self.limits(), self.ctrl, self.threads)
+        limits = self.limits()
+        if speed_goal is not None:
+            limits = dataclasses.replace(limits, speed=float(speed_goal))
+        if arrive_radius is not None and 0.01 <= arrive_radius <= 5.0:
+            limits = dataclasses.replace(limits, arrive_radius=float(arrive_radius))
+        run = functools.partial(
+            evaluate_candidates,
+            self.rover(),
+            self.terrain,
+            start,
+            pts,
+            limits,
+            self.ctrl,
+            self.threads,
+            lead=lead,
+            initial=initial,
+        )
+        return job, run
 
     def answer(self, job: dict, result) -> None:
         """The verdicts, cost map and paths of a finished look-ahead, held until its start
@@ -464,7 +533,7 @@ class TraversabilityNode(LeanNode):
                 job["headings"][k],
                 job["pts"][k],
                 start=job["start"],
-                start_time=job["start_time"],
+                start_time=job["track_time"],
                 age=age,
                 latency=latency,
             )

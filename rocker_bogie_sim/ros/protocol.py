@@ -13,9 +13,19 @@ keep working:
   ..."``.
 * ``traversability/request`` (diagnostic_msgs/DiagnosticArray, stamped with the simulated time
   of the request, frame ``map``): status ``start`` with the rover's state the look-ahead starts
-  from (``x_m``, ``y_m``, ``yaw_rad`` of base_link, ``speed_mps``), then ``candidate/<k>`` per
-  candidate (``target_x_m``, ``target_y_m``: the point wheel one is driven at; ``heading_rad``:
-  the ray's). Numbers as text, exact (Python's shortest round-trip form). The older
+  from (``x_m``, ``y_m``, ``yaw_rad`` of base_link, ``speed_mps``), the speed goal it is to
+  drive at (``speed_goal_mps``) and, when the rover is on a ray, the lead (``lead_aim_x_m``,
+  ``lead_aim_y_m``: wheel one's aim point now; ``lead_point_x_m``, ``lead_point_y_m``,
+  ``lead_radius_m``: it drives on until wheel one's centre is that close to that point, the
+  re-plan, looked at every ``lead_period_s`` from ``lead_phase_s`` after the state, where the
+  planner looks; each candidate starts from there), ``arrive_radius_m`` (a candidate's run
+  ends with wheel one this close to its target), the rover's model state where the simulator
+  hands it over (``model_state``: base64 of ``model.simulator.state_bytes``,
+  ``model_state_layout``, ``model_state_time_s``: the simulated time it is of; the
+  look-ahead then starts from it, moving as the rover is, instead of from rest at the pose),
+  then ``candidate/<k>`` per candidate
+  (``target_x_m``, ``target_y_m``: the point wheel one is driven at; ``heading_rad``: the
+  ray's). Numbers as text, exact (Python's shortest round-trip form). The older
   ``traversability/candidates`` (geometry_msgs/PoseArray, the points only) is still taken; it
   is judged from the rover's last odometry.
 * ``traversability/verdicts`` (diagnostic_msgs/DiagnosticArray, the request's header): one
@@ -24,7 +34,14 @@ keep working:
   ``target_y_m``, the look-ahead's start and age (``start_x_m``, ``start_y_m``,
   ``start_yaw_rad``, ``start_time_s``, ``age_s``, ``latency_s``), the run's ``time_s``,
   ``energy_J``, ``distance_m``, ``max_roll_rad``, ``max_pitch_rad``, ``lateral_slip_m``,
-  ``final_distance_m`` and ``max_steering_rad`` (six comma-separated values).
+  ``final_distance_m`` and ``max_steering_rad`` (six comma-separated values); with a lead,
+  ``lead_time_s`` and ``lead_failed``; for a candidate judged ok, ``track``: its predicted
+  track, ``t,x,y`` triples (simulated s, m, m) about every simulated second, ``;``-separated.
+* ``model_state`` (diagnostic_msgs/DiagnosticArray, stamped with the simulated time, frame
+  ``map``; published with odom while someone subscribes): status ``model_state`` with the
+  rover's whole model state (``data``: base64 of ``model.simulator.state_bytes``, ``layout``:
+  ``model.simulator.STATE_LAYOUT``), which the planner hands to the look-ahead so it starts
+  from the rover as it is.
 * ``telemetry`` (diagnostic_msgs/DiagnosticArray): status ``rover`` first, then
   ``wheel/<name>`` for the six wheels (``conversions.telemetry`` writes it).
 
@@ -34,6 +51,7 @@ digits.
 
 from __future__ import annotations
 
+import base64
 import enum
 import math
 from dataclasses import dataclass, field
@@ -47,10 +65,12 @@ from ..model.params import WHEEL_NAMES
 
 __all__ = [
     "LookaheadRequest",
+    "ModelState",
     "PlannerState",
     "PlannerStatus",
     "VerdictRow",
     "verdicts_msg",
+    "promises_msg",
     "verdict_rows",
     "RoverStatus",
     "RoverTelemetry",
@@ -70,6 +90,7 @@ class PlannerState(enum.Enum):
     PLANNING = "planning"  # a goal taken: scanning, or waiting for the look-ahead's verdicts
     FOLLOWING = "following"  # driving along the chosen ray to its intermediate point
     HOMING = "homing"  # close to the goal: wheel one steered at the goal itself
+    RECOVERING = "recovering"  # a promise broke or no ray was safe: re-planning from where it is
     ARRIVED = "arrived"  # wheel one within arrive_distance of the goal
     STOPPED = "stopped"  # given up on the goal: no safe ray, no answer, a malformed answer
     REFUSED = "goal refused"  # the goal was not taken (off the map, not finite, another frame)
@@ -138,6 +159,10 @@ class PlannerStatus:
 # -- traversability/request ----------------------------------------------------------------------
 
 
+_LEAD_KEYS = ("lead_aim_x_m", "lead_aim_y_m", "lead_point_x_m", "lead_point_y_m", "lead_radius_m")
+_LEAD_CLOCK_KEYS = ("lead_period_s", "lead_phase_s")
+
+
 def _exact(key: str, value: float) -> KeyValue:
     return KeyValue(key=key, value=repr(float(value)))
 
@@ -154,6 +179,13 @@ class LookaheadRequest:
     speed: float
     targets: tuple[tuple[float, float], ...]
     headings: tuple[float, ...]
+    speed_goal: float | None = None  # the forward-speed goal to drive at, m/s (None: the node's)
+    # aim x, y; point x, y; radius (m); the planner's control period and phase (s)
+    lead: tuple[float, float, float, float, float, float, float] | None = None
+    arrive_radius: float | None = None  # a candidate's run ends with wheel one this close, m
+    model_state: bytes | None = None  # the rover's model state (simulator.state_bytes)
+    model_state_layout: str = ""  # its layout (simulator.STATE_LAYOUT)
+    model_state_time: float | None = None  # simulated s of that state (the odometry's stamp)
 
     @property
     def key(self) -> tuple[int, int, int]:
@@ -173,6 +205,18 @@ class LookaheadRequest:
             _exact("yaw_rad", self.start[2]),
             _exact("speed_mps", self.speed),
         ]
+        if self.speed_goal is not None:
+            start.values.append(_exact("speed_goal_mps", self.speed_goal))
+        if self.lead is not None:
+            start.values += [_exact(k, v) for k, v in zip(_LEAD_KEYS + _LEAD_CLOCK_KEYS, self.lead)]
+        if self.arrive_radius is not None:
+            start.values.append(_exact("arrive_radius_m", self.arrive_radius))
+        if self.model_state is not None:
+            start.values += [
+                KeyValue(key="model_state", value=base64.b64encode(self.model_state).decode("ascii")),
+                KeyValue(key="model_state_layout", value=self.model_state_layout),
+                _exact("model_state_time_s", self.model_state_time or 0.0),
+            ]
         out = DiagnosticArray(header=self.header(), status=[start])
         for k, ((x, y), h) in enumerate(zip(self.targets, self.headings)):
             st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"candidate/{k}")
@@ -189,6 +233,30 @@ class LookaheadRequest:
         v = _values(msg.status[0])
         start = tuple(_float(v, k, where, required=True) for k in ("x_m", "y_m", "yaw_rad"))
         speed = _float(v, "speed_mps", where) or 0.0
+        goal = _float(v, "speed_goal_mps", where)
+        lead = None
+        if any(k in v for k in _LEAD_KEYS):
+            lead = tuple(_float(v, k, where, required=True) for k in _LEAD_KEYS) + tuple(
+                _float(v, k, where) or 0.0 for k in _LEAD_CLOCK_KEYS
+            )
+            if not all(map(math.isfinite, lead)) or not lead[4] > 0 or min(lead[5:]) < 0:
+                raise ProtocolError(
+                    f"{where}: the lead must be finite, its radius > 0, its period and phase >= 0"
+                )
+        arrive = _float(v, "arrive_radius_m", where)
+        if arrive is not None and not (math.isfinite(arrive) and arrive > 0):
+            raise ProtocolError(f"{where}: arrive_radius_m = {arrive}, needs a finite radius > 0")
+        if goal is not None and not (math.isfinite(goal) and goal >= 0):
+            raise ProtocolError(f"{where}: speed_goal_mps = {goal}, needs a finite speed >= 0")
+        state = state_time = None
+        if "model_state" in v:
+            try:
+                state = base64.b64decode(v["model_state"], validate=True)
+            except ValueError:
+                raise ProtocolError(f"{where}: model_state is not base64") from None
+            state_time = _float(v, "model_state_time_s", where, required=True)
+            if not math.isfinite(state_time):
+                raise ProtocolError(f"{where}: model_state_time_s = {state_time}, needs a finite time")
         targets, headings = [], []
         for k, st in enumerate(msg.status[1:]):
             if st.name != f"candidate/{k}":
@@ -206,7 +274,19 @@ class LookaheadRequest:
         if not all(math.isfinite(x) for x in (*start, speed, *headings, *sum(targets, ()))):
             raise ProtocolError("traversability/request: start and candidates must be finite")
         stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-        return cls(stamp, start, float(speed), tuple(targets), tuple(headings))
+        return cls(
+            stamp,
+            start,
+            float(speed),
+            tuple(targets),
+            tuple(headings),
+            speed_goal=goal,
+            lead=lead,
+            arrive_radius=arrive,
+            model_state=state,
+            model_state_layout=v.get("model_state_layout", ""),
+            model_state_time=state_time,
+        )
 
 
 # -- traversability/verdicts ---------------------------------------------------------------------
@@ -243,6 +323,7 @@ _RUN_KEYS = (
 )
 _START_KEYS = ("start_x_m", "start_y_m", "start_yaw_rad")
 _WHEN_KEYS = ("start_time_s", "age_s", "latency_s", "wall_s")
+_FAIL_KEYS = ("fail_x_m", "fail_y_m")
 
 
 @dataclass(frozen=True)
@@ -281,6 +362,11 @@ class VerdictRow:
     lateral_slip_m: float | None = None
     final_distance_m: float | None = None
     max_steering_rad: tuple[float, ...] | None = None
+    lead_time_s: float | None = None
+    lead_failed: bool = False
+    track: tuple[tuple[float, float, float], ...] | None = None  # (simulated s, x m, y m)
+    fail_x_m: float | None = None  # where a failed run failed (m, map frame)
+    fail_y_m: float | None = None
 
     @classmethod
     def from_verdict(
@@ -300,6 +386,10 @@ class VerdictRow:
         given."""
         s = verdict.summary()
         st = [None] * 3 if start is None else [float(v) for v in start[:3]]
+        fa = verdict.fail_at
+        fail = (None, None)
+        if fa is not None and len(fa) == 2 and all(map(math.isfinite, fa)):
+            fail = (float(fa[0]), float(fa[1]))
         return cls(
             ok=bool(verdict.ok),
             reason=str(verdict.reason),
@@ -315,6 +405,13 @@ class VerdictRow:
             wall_s=None if wall is None else float(wall),
             **{k: float(s[k]) for k in _RUN_KEYS},
             max_steering_rad=tuple(float(a) for a in s["max_steering_rad"]),
+            lead_time_s=float(verdict.lead_time) if verdict.lead_time else None,
+            lead_failed=bool(verdict.lead_failed),
+            track=tuple((float(start_time or 0.0) + t, x, y) for t, x, y in verdict.track())
+            if verdict.ok
+            else None,
+            fail_x_m=fail[0],
+            fail_y_m=fail[1],
         )
 
     def to_status(self, k: int) -> DiagnosticStatus:
@@ -326,12 +423,27 @@ class VerdictRow:
             message=self.reason,
         )
         st.values = [_kv("ok", str(self.ok).lower()), _kv("reason", self.reason)]
-        for key in ("heading_rad", "target_x_m", "target_y_m", *_START_KEYS, *_WHEN_KEYS, *_RUN_KEYS):
+        for key in (
+            "heading_rad",
+            "target_x_m",
+            "target_y_m",
+            *_START_KEYS,
+            *_WHEN_KEYS,
+            *_RUN_KEYS,
+            *_FAIL_KEYS,
+        ):
             value = getattr(self, key)
             if value is not None:
                 st.values.append(_kv(key, float(value)))
         if self.max_steering_rad is not None:
             st.values.append(_kv("max_steering_rad", ",".join(f"{a:.4f}" for a in self.max_steering_rad)))
+        if self.lead_time_s is not None:
+            st.values.append(_kv("lead_time_s", float(self.lead_time_s)))
+            st.values.append(_kv("lead_failed", str(self.lead_failed).lower()))
+        if self.track:
+            st.values.append(
+                KeyValue(key="track", value=";".join(f"{t:.3f},{x:.4f},{y:.4f}" for t, x, y in self.track))
+            )
         return st
 
     @classmethod
@@ -347,7 +459,15 @@ class VerdictRow:
             raise ProtocolError(f"{where}: no 'reason'")
         nums = {
             k: _float(values, k, where)
-            for k in ("heading_rad", "target_x_m", "target_y_m", *_START_KEYS, *_WHEN_KEYS, *_RUN_KEYS)
+            for k in (
+                "heading_rad",
+                "target_x_m",
+                "target_y_m",
+                *_START_KEYS,
+                *_WHEN_KEYS,
+                *_RUN_KEYS,
+                *_FAIL_KEYS,
+            )
         }
         steer = None
         if "max_steering_rad" in values:
@@ -358,7 +478,24 @@ class VerdictRow:
                     f"{where}: 'max_steering_rad' = {values['max_steering_rad']!r} is not "
                     "comma-separated numbers"
                 ) from None
-        return cls(ok=ok == "true", reason=values["reason"], max_steering_rad=steer, **nums)
+        track = None
+        if values.get("track"):
+            try:
+                track = tuple(tuple(float(v) for v in p.split(",")) for p in values["track"].split(";"))
+            except ValueError:
+                track = ()
+            if not track or any(len(p) != 3 or not all(map(math.isfinite, p)) for p in track):
+                raise ProtocolError(f"{where}: 'track' is not ';'-separated t,x,y triples")
+        lead_time = _float(values, "lead_time_s", where)
+        return cls(
+            ok=ok == "true",
+            reason=values["reason"],
+            max_steering_rad=steer,
+            lead_time_s=lead_time,
+            lead_failed=values.get("lead_failed") == "true",
+            track=track,
+            **nums,
+        )
 
     @property
     def target(self) -> tuple[float, float] | None:
@@ -380,6 +517,80 @@ def verdict_rows(msg: DiagnosticArray) -> list[VerdictRow]:
     """Every candidate's row of a verdicts answer, in order; ProtocolError on the first that
     is malformed."""
     return [VerdictRow.from_status(st) for st in msg.status]
+
+
+# -- planner/promises ----------------------------------------------------------------------------
+
+
+def promises_msg(records: Sequence[Any], t: float) -> DiagnosticArray:
+    """``planner/promises``: one status ``promise/<plan>`` per verdict the planner followed
+    (``model.autonomy.PromiseRecord``), level OK kept, WARN open, ERROR broken, message its
+    outcome and why; values its ray's ``heading_rad``, ``start_x_m``, ``start_y_m``,
+    ``start_time_s``, and once closed ``end_time_s``, ``end_x_m``, ``end_y_m``, and the largest
+    ``deviation_m`` and ``lag_s`` seen; stamped ``t`` (simulated s)."""
+    levels = {"kept": DiagnosticStatus.OK, "open": DiagnosticStatus.WARN, "broken": DiagnosticStatus.ERROR}
+    out = DiagnosticArray()
+    sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    out.header.stamp.sec, out.header.stamp.nanosec = sec, nsec
+    out.header.frame_id = "map"
+    for r in records:
+        st = DiagnosticStatus(
+            level=levels.get(r.outcome, DiagnosticStatus.WARN),
+            name=f"promise/{r.plan}",
+            message=f"{r.outcome}: {r.why}" if r.why else r.outcome,
+        )
+        st.values = [
+            _kv("heading_rad", float(r.heading)),
+            _kv("start_x_m", float(r.start[0])),
+            _kv("start_y_m", float(r.start[1])),
+            _kv("start_time_s", float(r.start_t)),
+        ]
+        if r.end_t is not None:
+            st.values.append(_kv("end_time_s", float(r.end_t)))
+        if r.where is not None:
+            st.values += [_kv("end_x_m", float(r.where[0])), _kv("end_y_m", float(r.where[1]))]
+        st.values += [_kv("deviation_m", float(r.deviation)), _kv("lag_s", float(r.lag))]
+        out.status.append(st)
+    return out
+
+
+# -- model_state ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ModelState:
+    """The simulator's rover state at simulated ``time`` (s): ``data`` the bytes of one
+    ``ROVER_T`` record (``model.simulator.state_bytes``) in ``layout``."""
+
+    time: float
+    data: bytes
+    layout: str
+
+    def to_msg(self) -> DiagnosticArray:
+        sec, nsec = divmod(int(round(self.time * 1e9)), 1_000_000_000)
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name="model_state")
+        st.values = [
+            KeyValue(key="layout", value=self.layout),
+            KeyValue(key="data", value=base64.b64encode(self.data).decode("ascii")),
+        ]
+        out = DiagnosticArray(status=[st])
+        out.header.stamp.sec, out.header.stamp.nanosec = sec, nsec
+        out.header.frame_id = "map"
+        return out
+
+    @classmethod
+    def from_msg(cls, msg: DiagnosticArray) -> "ModelState":
+        if len(msg.status) != 1 or msg.status[0].name != "model_state":
+            raise ProtocolError("model_state: needs one status named 'model_state'")
+        v = _values(msg.status[0])
+        if "data" not in v or "layout" not in v:
+            raise ProtocolError("model_state: needs 'data' and 'layout'")
+        try:
+            data = base64.b64decode(v["data"], validate=True)
+        except ValueError:
+            raise ProtocolError("model_state: 'data' is not base64") from None
+        t = int(msg.header.stamp.sec) + int(msg.header.stamp.nanosec) * 1e-9
+        return cls(t, data, v["layout"])
 
 
 # -- telemetry -------------------------------------------------------------------------------------
