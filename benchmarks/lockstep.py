@@ -136,6 +136,13 @@ def main() -> None:
                 if a.bags and name != first_name:
                     cmp = compare_bags(out / first_name, out / name, namespace_a=first_name, namespace_b=name)
                     row["same_bag"] = cmp["identical"]
+                    if not cmp["identical"]:  # which topics, and from which message on
+                        row["bag_differs"] = {
+                            t: v["first_difference"]
+                            for t, v in cmp["topics"].items()
+                            if v["first_difference"] is not None
+                        }
+                        row["bag_only_in_one"] = cmp["only_in_a"] + cmp["only_in_b"]
                     row["bag_messages"] = sum(v["count_a"] for v in cmp["topics"].values())
                 entry["runs"].append(row)
             entry["all_same"] = all(r["same_figures"] and r.get("same_bag", True) for r in entry["runs"])

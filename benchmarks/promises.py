@@ -4,12 +4,15 @@ process (``model.autonomy.run_mission``: the same Navigator the path_planner nod
 simulator's controller, the look-ahead from the rover's own state at the traversability
 node's 0.2 s steps). Prints a table and one JSON object.
 
-    python benchmarks/promises.py [--seeds 36563 1 2 ... | --count 20] [--max-time 1200]
+    python benchmarks/promises.py [--seeds 36563 1 2 ... | --count 20 | --eligible 20]
+        [--max-time 1200]
 
 For each seed: whether a straight drive to the goal (the simulator alone, wheel one steered
 at the goal, ``rocker_bogie drive``) arrives, and the mission's outcome, plans, promises
 kept and broken (and why), and whether the rover ever stalled on a ray judged ok (a broken
-promise whose rover stood still). The start and goal are mars_random's. The acceptance: on
+promise whose rover stood still). The start and goal are mars_random's. ``--eligible N``: seeds
+1, 2, ... are tried until N of them have a straight drive that arrives, and the mission runs on
+mars_random and those (the others are listed as skipped). The acceptance: on
 every seed where the straight drive arrives the mission arrives or stops with "no safe ray",
 and at least 99 % of the followed ok verdicts were kept.
 """
@@ -45,9 +48,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, nargs="*", default=None)
     ap.add_argument("--count", type=int, default=20, help="other seeds besides mars_random's (1..count)")
+    ap.add_argument(
+        "--eligible", type=int, default=0, help="run seeds whose straight drive arrives, this many"
+    )
     ap.add_argument("--max-time", type=float, default=1200.0, help="simulated s per mission")
     a = ap.parse_args()
     seeds = a.seeds if a.seeds else [MARS, *range(1, a.count + 1)]
+    if a.eligible:
+        seeds = [MARS, *range(1, 100_000)]
     mars = load_terrain("mars_random")
     sc = mars.scenario
     start = (sc["start"]["x"], sc["start"]["y"], sc["start"].get("yaw", 0.0))
@@ -59,9 +67,18 @@ def main() -> None:
         f"{'stall_ok':>8} {'sim_s':>7} {'wall_s':>6}  detail",
         file=sys.stderr,
     )
+    skipped = []
     for seed in seeds:
+        if (
+            a.eligible
+            and sum(r["straight_drive"] == "arrived" and r["seed"] != MARS for r in rows) >= a.eligible
+        ):
+            break
         terrain = mars if seed == MARS else random_terrain(10.0, 0.1, 0.05, seed, name=f"random_{seed}")
         straight = straight_drive(vehicle, terrain, start, goal, a.max_time)
+        if a.eligible and seed != MARS and straight != "arrived":
+            skipped.append({"seed": seed, "straight_drive": straight})
+            continue
         w0 = time.monotonic()
         out = run_mission(vehicle, terrain, start, goal, max_time=a.max_time)
         wall = time.monotonic() - w0
@@ -101,6 +118,7 @@ def main() -> None:
             {
                 "command": "python benchmarks/promises.py " + " ".join(sys.argv[1:]),
                 "rows": rows,
+                "skipped": skipped,
                 "eligible_seeds": len(eligible),
                 "eligible_arrived_or_no_safe_ray": len(good),
                 "arrived": sum(r["outcome"] == "arrived" for r in rows),

@@ -1,13 +1,15 @@
 """The sample bag (bags/default_mission) replayed through a fresh path planner: the planner,
-fed the recorded odometry, terrain, goal, clock and look-ahead verdicts, takes the same
-decisions as the planner that ran the mission."""
+fed the recorded odometry, terrain, goal, clock and look-ahead verdicts in lockstep (the
+player is the coordinator: the bag's time waits for the planner), takes the same decisions as
+the planner that ran the mission."""
 
 import math
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.serialization import deserialize_message
-from std_msgs.msg import String
+from std_msgs.msg import Float64MultiArray, String
 
 from rocker_bogie_sim.bags import BagReader
 from rocker_bogie_sim.nodes.bag_player import BagPlayerNode
@@ -43,13 +45,12 @@ def test_sample_bag_is_small_complete_and_verifies(recorded):
 
 def test_replay_through_the_path_planner_takes_the_recorded_decisions(harness, recorded):
     bag, points, status = recorded
-    harness.add(
-        PathPlannerNode(
-            **harness.kw(use_sim_time=True, verdict_match_tolerance=0.05, traversability_timeout=600.0)
-        )
-    )
+    harness.add(PathPlannerNode(**harness.kw(verdict_match_tolerance=0.05, traversability_timeout=600.0)))
     got_points, got_status = [], []
     probe = harness.node("probe")
+    # the planner joins the lockstep once its command and requests have readers, as in a mission
+    probe.create_subscription(Float64MultiArray, "cmd_aim", lambda m: None, qos.COMMAND)
+    probe.create_subscription(DiagnosticArray, "traversability/request", lambda m: None, qos.COMMAND)
     probe.create_subscription(
         PointStamped,
         "planner/intermediate_point",
@@ -64,11 +65,12 @@ def test_replay_through_the_path_planner_takes_the_recorded_decisions(harness, r
         BagPlayerNode(
             **harness.kw(
                 bag=str(bag),
-                rate=20.0,
                 prefix=harness.namespace,
                 topics=INPUTS,
                 exit_when_done=False,
                 start_delay=0.5,
+                sync=True,  # the bag's time waits for the planner: the same decisions under any load
+                sync_participants=["path_planner"],
             )
         )
     )

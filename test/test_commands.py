@@ -124,13 +124,18 @@ def test_watchdog_brakes_to_a_stop_within_the_traction_laws_bound_at_the_default
     go = Twist()
     go.linear.x = speed
     t0 = node.clock
+    sent = [node.commands.received]
 
     def cruising():  # commands keep coming; wait for 3 s (simulated) of driving in the band
         pub.publish(go)
+        sent[0] += 1
         v = float(node.sim.record()["speed"][0])
         return node.clock > t0 + 5.0 and speed - 1e-3 <= v <= v_hi
 
     assert harness.spin_until(cruising, timeout=60)
+    # every command sent has reached the simulator: none still on its way can start the rover
+    # again after the watchdog's stop (on a loaded machine one came 0.001 m/s later)
+    assert harness.spin_until(lambda: node.commands.received >= sent[0], timeout=60)
     assert harness.spin_until(
         lambda: seen["tel"] is not None and rover(seen["tel"]).watchdog_stops == 1, timeout=60
     )

@@ -182,6 +182,12 @@ def test_nodes_killed_mid_mission_are_dropped_restarted_and_the_rover_arrives(tm
     assert rep["outcome"] == "arrived", (rep, _logs(rep["_logs"]))
     assert rep["restarts"] == {"traversability": 1, "path_planner": 1}
     assert rep["goal_resent"] == 1  # the new planner was given the goal again
-    assert rep["sync_drops"] == 2
+    # the two frozen nodes were dropped once each and rejoined once each, restarted; a live
+    # participant slower than sync_timeout (2 wall s here) on a loaded machine is dropped too
+    # and comes back at once: every drop is logged and counted
+    came_back = sim_log.count(" came back at t = ")
+    assert rep["sync_drops"] == 2 + came_back == sim_log.count(" dropped from the barrier: ")
+    for node in ("traversability", "path_planner"):
+        assert sim_log.count(f"/k/{node} rejoined (restarted)") == 1, node
     assert "/k/traversability dropped from the barrier" in sim_log and "/k/path_planner dropped" in sim_log
     assert rep["wheel_one_to_goal_m"] < 0.1

@@ -79,6 +79,10 @@ _FIELDS = {
     ),
 }
 
+#: m: each candidate's run goes on this far past the re-plan (its arrive radius is the
+#: re-plan distance less this), so a verdict covers its whole leg.
+LEG_OVERLAP = 0.05
+
 #: Verdict reasons that say the terrain (not the horizon, the clock or the map) stopped a run:
 #: where they happened is remembered.
 _TERRAIN_REASONS = frozenset(
@@ -193,8 +197,8 @@ class Request:
     observation's ``state`` and pose ``start`` (x, y, yaw), the candidates ``targets`` (K, 2)
     m wheel one is to be driven at and their rays' ``headings`` (K,) rad, ``lead`` (or None),
     the forward ``speed_goal`` (m/s) to drive at, whether the rover is held until the
-    answer (``blocking``), and ``arrive_radius`` (m): a candidate's run ends (and the leg
-    with it) when wheel one's contact is this close to its target (the re-plan distance)."""
+    answer (``blocking``), and ``arrive_radius`` (m): a candidate's run ends when wheel one's
+    contact is this close to its target (the re-plan distance less ``LEG_OVERLAP``)."""
 
     key: int
     t: float
@@ -575,7 +579,9 @@ class Navigator:
             lead,
             float(self.planner.params.speed),
             blocking,
-            float(self.planner.params.replan_distance),
+            # a candidate's run ends a little past where the planner will re-plan: wheel one's
+            # contact (the run's end) lies up to r sin(slope) from its centre (the planner's)
+            max(0.01, float(self.planner.params.replan_distance) - LEG_OVERLAP),
         )
         self.open, self.open_scan, self.open_veto = req, scan, list(veto)
         return req
