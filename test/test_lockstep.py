@@ -132,10 +132,11 @@ def test_a_mission_is_the_same_at_any_speed_and_load(tmp_path):
     assert timed["identical"], {t: v for t, v in timed["topics"].items() if v["first_difference"] is not None}
 
 
-def _wait_for(path: Path, text: str, timeout: float) -> None:
+def _wait_for(path: Path, text: str, timeout: float, count: int = 1) -> None:
+    """Until ``path`` says ``text`` (``count`` times)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if path.exists() and text in path.read_text(errors="replace"):
+        if path.exists() and path.read_text(errors="replace").count(text) >= count:
             return
         time.sleep(0.05)
     raise AssertionError(
@@ -154,18 +155,20 @@ def _signal(name: str, node: str, sig: int) -> None:
 
 
 def test_nodes_killed_mid_mission_are_dropped_restarted_and_the_rover_arrives(tmp_path):
-    def freeze_then_kill(logs, node, after):
+    def freeze_then_kill(logs, node, after, count):
         # frozen (alive, silent): dropped once it is due and sync_timeout has passed; then killed,
         # started again by mission, and back in the barrier
-        _wait_for(logs / "traversability.log", after, 120)
+        _wait_for(logs / "traversability.log", after, 120, count)
         _signal("k", node, signal.SIGSTOP)
         _wait_for(logs / "simulator.log", f"/k/{node} dropped from the barrier", 60)
         _signal("k", node, signal.SIGKILL)
         _wait_for(logs / "simulator.log", f"/k/{node} rejoined", 120)
 
     def both(proc, logs):
-        freeze_then_kill(logs, "traversability", "look-ahead 1:")
-        freeze_then_kill(logs, "path_planner", "look-ahead 3:")  # the new node's second
+        freeze_then_kill(logs, "traversability", "look-ahead 1:", 1)
+        # the planner once the new look-ahead node has answered its first request: mid-mission
+        # (how many more look-aheads the mission needs depends on what they judge)
+        freeze_then_kill(logs, "path_planner", "look-ahead 1:", 2)
 
     rep = mission(
         tmp_path,
