@@ -45,16 +45,23 @@ SIMULATED = (
 SHORT = ["--terrain", "flat", "--goal", "3.2", "2.3", "--simulator-param", "start_x:=1.5"]
 
 
-def mission(tmp_path: Path, name: str, *args: str, timeout: float = 240.0, during=None) -> dict:
-    """Run ``mission`` (its own namespace, logs in tmp_path/name) and return its summary;
-    ``during(proc, logs)`` is called while it runs (wall-clock polling of the logs, never a
-    decision of the rover's)."""
+def mission(
+    tmp_path: Path, name: str, *args: str, timeout: float = 240.0, during=None, env: dict | None = None
+) -> dict:
+    """Run ``mission`` (its own namespace, logs in tmp_path/name, ``env`` added to the
+    environment) and return its summary; ``during(proc, logs)`` is called while it runs
+    (wall-clock polling of the logs, never a decision of the rover's)."""
     logs = tmp_path / f"{name}_logs"
     cmd = [str(MISSION), *args, "--namespace", name, "--log-dir", str(logs), "--timeout", str(timeout)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, **(env or {})}
+    )
     try:
         if during is not None:
-            during(proc, logs)
+            try:
+                during(proc, logs)
+            except AssertionError as exc:  # with every node's log, for the reader of a CI run
+                raise AssertionError(f"{exc}\n{_logs(logs)}") from None
         out, err = proc.communicate(timeout=timeout + 30)
     finally:
         if proc.poll() is None:
@@ -180,6 +187,11 @@ def test_nodes_killed_mid_mission_are_dropped_restarted_and_the_rover_arrives(tm
         "--simulator-param",
         "sync_timeout:=2.0",
         during=both,
+        # UDP, not Fast DDS's shared memory: a reader frozen by SIGSTOP holds the samples it was
+        # sent in its publishers' shared segment (never released once it is killed); in one CI
+        # run of 15 the restarted planner then never got the simulator's 260 kB latched terrain.
+        # That is the likely cause, not a proven one; freezing a node is this test's own doing.
+        env={"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"},
     )
     sim_log = (rep["_logs"] / "simulator.log").read_text()
     assert rep["outcome"] == "arrived", (rep, _logs(rep["_logs"]))
