@@ -30,21 +30,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from rocker_bogie_sim.nodes.mission import SIMULATED_FIGURES
+
 MISSION = Path(sys.executable).parent / "mission"
-FIGURES = (
-    "outcome",
-    "planner_status",
-    "rover_status",
-    "sim_time_s",
-    "outcome_time_s",
-    "distance_m",
-    "work_J",
-    "energy_J",
-    "max_roll_rad",
-    "max_pitch_rad",
-    "wheel_one",
-    "final_pose",
-)
+FIGURES = SIMULATED_FIGURES
 MISSIONS = {
     "default": ["--terrain", "hill_ahead"],
     "mars_random": ["--terrain", "mars_random"],

@@ -23,25 +23,12 @@ import pytest
 
 from rocker_bogie_sim.bags import BagReader
 from rocker_bogie_sim.bags.compare import compare_bags
+from rocker_bogie_sim.nodes.mission import SIMULATED_FIGURES
 
 pytestmark = pytest.mark.slow
 
 MISSION = Path(sys.executable).parent / "mission"
-#: The summary's figures that depend on simulated time alone.
-SIMULATED = (
-    "outcome",
-    "planner_status",
-    "rover_status",
-    "sim_time_s",
-    "outcome_time_s",
-    "distance_m",
-    "work_J",
-    "energy_J",
-    "max_roll_rad",
-    "max_pitch_rad",
-    "wheel_one",
-    "final_pose",
-)
+SIMULATED = SIMULATED_FIGURES
 SHORT = ["--terrain", "flat", "--goal", "3.2", "2.3", "--simulator-param", "start_x:=1.5"]
 
 

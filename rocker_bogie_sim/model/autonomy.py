@@ -47,6 +47,7 @@ from ..errors import ParameterError
 from .lookahead import ComputeLatency, Lead, LookaheadParams, Verdict, evaluate_candidates
 from .params import ControllerParams, VehicleParams, check_fields, params_from_mapping, spec
 from .planner import HorizonPlanner, PlannerParams, RayScan, scan_rays
+from .simulator import RUNNING, STALLED, STATUS, Simulator
 from .terrain import Terrain
 
 __all__ = [
@@ -619,64 +620,48 @@ class Navigator:
                 self.recovering = "no safe ray from the re-plan point: planning again at rest"
             self.phase = "rest"
             return Action(aim=None, status=self._say("recovering", self.recovering), taken=(scan, None, safe))
-        self.direct = False
-        self.planner.point = scan.point[k].copy()
-        self.planner.aim = scan.aim[k].copy()
-        self.planner.plan_origin = scan.origin.copy()
-        self.planner.stopped_reason = ""
-        j = js[k]
-        delay = obs.t - req.t if req.blocking else 0.0
-        if j.track is not None:
-            self.promise = Promise(j.track, p.promise_deviation, p.promise_lag, delay)
-        else:  # no track (the thesis's planner alone): nothing promised
-            self.promise = None
-        self.record = PromiseRecord(
-            self.plans, float(scan.heading[k]), obs.t, (float(obs.cg[0]), float(obs.cg[1]))
-        )
-        if self.promise is not None:
-            self.promises.append(self.record)
-        else:
-            self.record = None
-        self.phase = "follow"
-        aim = (float(self.planner.aim[0]), float(self.planner.aim[1]))
-        self.last_aim = aim
         detail = (
             f"ray {math.degrees(scan.heading[k]):.0f} deg to "
-            f"({self.planner.point[0]:.2f}, {self.planner.point[1]:.2f}), plan {self.plans}"
+            f"({scan.point[k][0]:.2f}, {scan.point[k][1]:.2f}), plan {self.plans}"
         )
-        if self.recovering:
-            detail += f" ({self.recovering})"
-        return Action(
-            self.planner.speed_goal(obs.wheel_one),
-            aim,
-            status=self._say("following", detail),
-            taken=(scan, k, safe),
+        return self._follow(
+            obs, req, scan, safe, js[k], scan.point[k], scan.aim[k], scan.heading[k], k, detail
         )
 
     def _take_direct(self, obs: Observation, req: Request, scan: RayScan, safe, j: Judgement) -> Action:
         """Follow the straight drive at the goal the look-ahead judged safe (homing takes over
         within home_distance)."""
+        goal = self.planner.goal
+        detail = f"the straight drive to the goal ({goal[0]:.2f}, {goal[1]:.2f}), plan {self.plans}"
+        return self._follow(obs, req, scan, safe, j, goal, goal, req.headings[-1], None, detail)
+
+    def _follow(self, obs, req, scan, safe, j: Judgement, point, aim, heading, k, detail) -> Action:
+        """Follow the candidate judged ``j``: wheel one steered at ``aim`` toward ``point`` (a
+        ray's, or the goal's for the straight drive, ``k`` None), its track held as a promise."""
         p, pl = self.params, self.planner
-        goal = pl.goal
-        pl.point, pl.aim = goal.copy(), goal.copy()
+        self.direct = k is None
+        pl.point, pl.aim = np.array(point, float), np.array(aim, float)
         pl.plan_origin = scan.origin.copy()
         pl.stopped_reason = ""
         delay = obs.t - req.t if req.blocking else 0.0
-        self.promise = Promise(j.track, p.promise_deviation, p.promise_lag, delay)
-        heading = float(req.headings[-1])
-        self.record = PromiseRecord(self.plans, heading, obs.t, (float(obs.cg[0]), float(obs.cg[1])))
-        self.promises.append(self.record)
-        self.phase, self.direct = "follow", True
-        self.home_best = (math.inf, obs.t)
-        self.last_aim = (float(goal[0]), float(goal[1]))
-        detail = f"the straight drive to the goal ({goal[0]:.2f}, {goal[1]:.2f}), plan {self.plans}"
+        self.promise = self.record = None
+        if j.track is not None:  # no track (the thesis's planner alone): nothing promised
+            self.promise = Promise(j.track, p.promise_deviation, p.promise_lag, delay)
+            self.record = PromiseRecord(
+                self.plans, float(heading), obs.t, (float(obs.cg[0]), float(obs.cg[1]))
+            )
+            self.promises.append(self.record)
+        self.phase = "follow"
+        if self.direct:
+            self.home_best = (math.inf, obs.t)
+        self.last_aim = (float(pl.aim[0]), float(pl.aim[1]))
         if self.recovering:
             detail += f" ({self.recovering})"
         return Action(
             pl.speed_goal(obs.wheel_one),
             self.last_aim,
             status=self._say("following", detail),
-            taken=(scan, None, safe),
+            taken=(scan, k, safe),
         )
 
     def _stop(self, obs, scan, safe, reasons, budget: str) -> Action:
@@ -939,7 +924,6 @@ def run_mission(
     from the rover's own state and answered ``latency`` later (simulated). Ends when the
     planner arrives or stops, the rover's run ends (tipped, off the map), or at ``max_time``.
     Returns a summary: outcome, plans, promises, time, distance, energy, the final pose."""
-    from .simulator import RUNNING, STALLED, STATUS, Simulator
 
     planner = planner or PlannerParams()
     # arrive_radius 0: an aim point never ends the run (the planner says when it arrived)

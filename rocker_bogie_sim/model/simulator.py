@@ -98,6 +98,33 @@ _TOTALS = (
     "rate_limited",
     "steps",
 )
+#: What a new run (``begin_run``) clears: the totals, the look-ahead's bookkeeping and the
+#: events; zero but for those in ``_RUN_START``.
+_RUN_FIELDS = (
+    *_TOTALS,
+    "slip",
+    "interference_depth",
+    "stall_rests",
+    "stall_limit",
+    "limited_steps",
+    "refined_steps",
+    "refined_extra",
+    "interference_parts",
+    "interference_steps",
+    "halt_reason",
+    "events",
+    "steer_max",
+    "first_interference_time",
+    "interference_point",
+    "fail_xy",
+)
+_RUN_START = {
+    "min_normal": np.inf,
+    "first_stop_time": np.nan,
+    "first_interference_time": np.nan,
+    "interference_point": np.nan,
+    "fail_xy": np.nan,
+}
 _CMD = {
     "mode": "mode",
     "goal": "goal",
@@ -294,41 +321,8 @@ class Simulator:
         st.start_z = st.q[:, Q_Z]
         st.start_xy = st.q[:, Q_X : Q_Y + 1]
         st.time_limit = np.inf
-        st.events = 0
-        for name in (
-            "distance",
-            "work_drive",
-            "work_brake",
-            "work_resistance",
-            "max_roll",
-            "max_pitch",
-            "max_sinkage",
-            "slip",
-            "interference_depth",
-        ):
-            st[name] = 0.0
-        for name in (
-            "stop_steps",
-            "side_lift_steps",
-            "not_converged",
-            "rate_limited",
-            "steps",
-            "stall_rests",
-            "stall_limit",
-            "limited_steps",
-            "refined_steps",
-            "refined_extra",
-            "interference_parts",
-            "interference_steps",
-            "halt_reason",
-        ):
-            st[name] = 0
-        st.min_normal = np.inf
-        st.first_stop_time = np.nan
-        st.first_interference_time = np.nan
-        st.interference_point = np.nan
-        st.fail_xy = np.nan
-        st.steer_max = 0.0
+        for name in _RUN_FIELDS:
+            st[name] = _RUN_START.get(name, 0)
         self._kin_cache = None
 
     def unstall(self, rovers=None) -> np.ndarray:

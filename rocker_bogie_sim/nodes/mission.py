@@ -30,7 +30,24 @@ from pathlib import Path
 
 from ..lifetime import die_with_parent
 
-__all__ = ["main", "Children", "node_command"]
+__all__ = ["main", "Children", "node_command", "SIMULATED_FIGURES"]
+
+#: The summary's figures that depend on simulated time alone: the same mission gives the same
+#: values at any real-time factor and load (the lockstep test and benchmarks/lockstep.py).
+SIMULATED_FIGURES = (
+    "outcome",
+    "planner_status",
+    "rover_status",
+    "sim_time_s",
+    "outcome_time_s",
+    "distance_m",
+    "work_J",
+    "energy_J",
+    "max_roll_rad",
+    "max_pitch_rad",
+    "wheel_one",
+    "final_pose",
+)
 
 NODES = ("simulator", "path_planner", "traversability")
 RECORDER = "bag_recorder"

@@ -263,7 +263,7 @@ class PathPlannerNode(LeanNode):
         self.say(PlannerState.IDLE, "waiting for the terrain and a goal")
         self.control_ns = ns_of(1.0 / p["control_rate"])
         self.next_control_ns = 0
-        self.created_wall = time.monotonic()
+        self.created_wall = time.monotonic()  # wall: when to stop waiting to join (housekeeping)
         self.sync = Participant(
             self, self.on_tick, wake=("goal_pose", "traversability/verdicts"), join_when=self.can_join
         )
@@ -284,6 +284,7 @@ class PathPlannerNode(LeanNode):
         lookahead = self.pub_request.get_subscription_count() > 0 and self.count_publishers(
             "traversability/verdicts"
         )
+        # wall: joining the barrier, before simulated time runs for this node; decides no drive
         return bool(lookahead) or time.monotonic() - self.created_wall > JOIN_GRACE
 
     def on_tick(self, t_ns: int) -> int | None:
@@ -322,6 +323,7 @@ class PathPlannerNode(LeanNode):
 
     def clock_s(self) -> float:
         """The clock the planner's waits run on: simulated time in lockstep, else the wall's, s."""
+        # wall: off lockstep only (real-time use); in lockstep simulated time
         return self.sync.now_s if self.sync.on else time.monotonic()
 
     def destroy_node(self):

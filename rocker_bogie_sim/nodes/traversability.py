@@ -474,7 +474,7 @@ class TraversabilityNode(LeanNode):
             "start": start,
             "start_time": start_time,
             "track_time": start_time if state_time is None else state_time,
-            "wall0": time.monotonic(),
+            "wall0": time.monotonic(),  # wall: the evaluation's wall time, for /diagnostics only
         }
         limits = self.limits()
         if speed_goal is not None:
@@ -498,7 +498,7 @@ class TraversabilityNode(LeanNode):
     def answer(self, job: dict, result) -> None:
         """The verdicts, cost map and paths of a finished look-ahead, held until its start
         time plus the onboard computer's latency (``publish_due`` sends them)."""
-        wall = time.monotonic() - job["wall0"]
+        wall = time.monotonic() - job["wall0"]  # wall: reported on /diagnostics, decides nothing
         self.evaluations += 1
         latency = compute_latency(values(self, PARAMS)).of(result.rover_steps)
         ok = sum(v.ok for v in result.verdicts)
