@@ -247,6 +247,8 @@ def plot_urdf_on_terrain(
     )
     faces, rgbas = [], []
     for link in root.findall("link"):
+        if link.get("name") not in poses:
+            continue  # the fixed sensor mounts (parse_joints leaves them out)
         R_l, p_l = poses[link.get("name")]
         R_w, p_w = base_R @ R_l, base_p + base_R @ p_l
         for vis in link.findall("visual"):

@@ -94,7 +94,9 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
         lambda m: setattr(watch, "telemetry", Telemetry.from_msg(m)),
         qos.STATE_READ,
     )
-    probe.create_subscription(Odometry, "odom", lambda m: setattr(watch, "odom", m), qos.STATE_READ)
+    probe.create_subscription(
+        Odometry, "ground_truth/odom", lambda m: setattr(watch, "odom", m), qos.STATE_READ
+    )
     pub = probe.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
     goal = PoseStamped()
     goal.header.frame_id = "map"

@@ -226,7 +226,7 @@ def test_parameter_set_at_run_time_is_checked(harness, sim_node):
 
 def fake_odom(x, y, yaw, z=0.1524):
     od = Odometry()
-    od.header.frame_id = "odom"
+    od.header.frame_id = "map"
     od.pose.pose.position.x, od.pose.pose.position.y, od.pose.pose.position.z = x, y, z
     od.pose.pose.orientation = cv.yaw_quaternion(yaw)
     return od
@@ -242,7 +242,7 @@ def planner(harness):
     world = harness.node("world")
     terrain_pub = world.create_publisher(PointCloud2, "terrain", qos.LATCHED)
     terrain_pub.publish(cv.terrain_to_cloud(load_terrain("hill_ahead")))
-    odom_pub = world.create_publisher(Odometry, "odom", qos.STATE_PUB)
+    odom_pub = world.create_publisher(Odometry, "ground_truth/odom", qos.STATE_PUB)
     goal_pub = world.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
     verdict_pub = world.create_publisher(DiagnosticArray, "traversability/verdicts", qos.COMMAND)
     inbox = Inbox(
@@ -415,7 +415,7 @@ def test_traversability_judges_an_older_pose_array_request_from_odometry(harness
     world = harness.node("world")
     tp = world.create_publisher(PointCloud2, "terrain", qos.LATCHED)
     tp.publish(cv.terrain_to_cloud(load_terrain("flat")))
-    odom_pub = world.create_publisher(Odometry, "odom", qos.STATE_PUB)
+    odom_pub = world.create_publisher(Odometry, "ground_truth/odom", qos.STATE_PUB)
     req_pub = world.create_publisher(PoseArray, "traversability/candidates", qos.COMMAND)
     inbox = Inbox(world, {"traversability/verdicts": (DiagnosticArray, qos.COMMAND)})
     assert harness.spin_until(lambda: node.terrain is not None and req_pub.get_subscription_count())

@@ -163,7 +163,7 @@ def bad_odoms() -> list[Odometry]:
         ((math.inf, 1e308, -1e308), (math.nan, 0.0, 0.0, 1.0)),
     ):
         od = Odometry()
-        od.header.frame_id = "odom"
+        od.header.frame_id = "map"
         od.pose.pose.position.x, od.pose.pose.position.y, od.pose.pose.position.z = pos
         q = od.pose.pose.orientation
         q.x, q.y, q.z, q.w = quat
@@ -312,7 +312,9 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
             ("joint_states", JointState, qos.STATE_PUB),
         )
     }
-    odom_pub = watch.create_publisher(Odometry, "odom", qos.STATE_PUB)  # beside the simulator's own
+    odom_pub = watch.create_publisher(
+        Odometry, "ground_truth/odom", qos.STATE_PUB
+    )  # beside the simulator's own
     mission_tel = watch.create_publisher(DiagnosticArray, f"/{mns}/telemetry", qos.STATE_PUB)
     clock_pub = watch.create_publisher(Clock, "/clock", qos.CLOCK)  # nodes on use_sim_time take it
     assert harness.spin_until(

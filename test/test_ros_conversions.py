@@ -73,8 +73,8 @@ def test_state_messages_carry_the_record():
         sim.step()
     rec = sim.record()
     q = body_quaternion(sim.config)
-    od = cv.odometry(rec, q)
-    assert od.header.frame_id == "odom" and od.child_frame_id == "base_link"
+    od = cv.odometry(rec, q)  # the ground truth, in map
+    assert od.header.frame_id == "map" and od.child_frame_id == "base_link"
     assert od.pose.pose.position.x == pytest.approx(rec["x"][0])
     assert cv.quaternion_yaw(od.pose.pose.orientation) == pytest.approx(0.3, abs=1e-6)
     assert cv.from_stamp(od.header.stamp) == pytest.approx(rec["time"][0], abs=1e-9)

@@ -1,5 +1,7 @@
-"""The simulator's robot model on the wire: /tf equals odom and the model's wheel centres at
-the same stamp, /tf_static and robot_description are latched, the terrain mesh, the live
+"""The simulator's robot model on the wire: /tf is one REP-105 tree (map -> odom -> base_link
+-> base_footprint and the joints) whose odom -> base_link is the wheel odometry, whose map ->
+base_link is the ground truth and whose wheel frames are the model's wheel centres at the same
+stamp, /tf_static and robot_description are latched, the terrain mesh, the live
 physics topic, and everything but /tf without tf2_msgs. Pub/sub harness, bounded waits."""
 
 import math
@@ -55,7 +57,7 @@ def quat_matrix(q):
     )
 
 
-def in_frame(frames: dict, child: str, root: str = "odom"):
+def in_frame(frames: dict, child: str, root: str = "map"):
     """(R, p) of ``child`` in ``root``, composing the transforms up the tree."""
     R, p = np.eye(3), np.zeros(3)
     while child != root:
@@ -67,18 +69,19 @@ def in_frame(frames: dict, child: str, root: str = "odom"):
 
 
 @needs_tf
-def test_tf_base_link_is_odom_and_wheel_frames_are_the_models_wheel_centres(harness):
+def test_tf_is_one_tree_base_link_is_the_truth_in_map_and_wheel_odometry_in_odom(harness):
     node = harness.add(SimulatorNode(**harness.kw(**ON_THE_HILL)))
     node.advance(0.0)  # the test holds the clock from here (the wall-clock timer stops)
     probe = harness.node("probe")
-    frames, odoms, joints = Frames(), {}, {}
+    frames, odoms, truths, joints = Frames(), {}, {}, {}
     probe.create_subscription(message_class(TF_TYPE), "/tf", frames, qos.TF)
-    probe.create_subscription(
-        Odometry,
-        "odom",
-        lambda m: odoms.__setitem__(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m),
-        qos.STATE_PUB,
-    )
+    for topic, box in (("odom", odoms), ("ground_truth/odom", truths)):
+        probe.create_subscription(
+            Odometry,
+            topic,
+            lambda m, box=box: box.__setitem__(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m),
+            qos.STATE_PUB,
+        )
     probe.create_subscription(
         JointState,
         "joint_states",
@@ -97,15 +100,19 @@ def test_tf_base_link_is_odom_and_wheel_frames_are_the_models_wheel_centres(harn
     node.publish_state(force=True)
     stamp = int(round(node.clock * 1e9))
     assert harness.spin_until(
-        lambda: stamp in frames.by_stamp and stamp in odoms and stamp in joints, timeout=20
+        lambda: stamp in frames.by_stamp and stamp in odoms and stamp in truths and stamp in joints,
+        timeout=20,
     )
     f = frames.by_stamp[stamp]
-    # the tree: odom -> base_link -> rockers -> bogies -> steering -> wheels, every joint of joint_states
-    assert set(f) == {"base_link", *JOINT_NAMES} and f["base_link"][0] == "odom"
+    # the tree: map -> odom -> base_link -> base_footprint, and base_link -> rockers -> bogies ->
+    # steering -> wheels, every joint of joint_states
+    assert set(f) == {"odom", "base_link", "base_footprint", *JOINT_NAMES}
+    assert (f["odom"][0], f["base_link"][0], f["base_footprint"][0]) == ("map", "odom", "base_link")
     assert [f[f"bogie_{s}"][0] for s in ("left", "right")] == ["rocker_left", "rocker_right"]
     assert f["rear_left_steering"][0] == "rocker_left" and f["front_left_wheel"][0] == "front_left_steering"
-    # base_link is odom's pose, bit for bit
+    # base_link in odom is the wheel odometry's pose, bit for bit; in map, the ground truth
     od = odoms[stamp].pose.pose
+    assert odoms[stamp].header.frame_id == "odom" and truths[stamp].header.frame_id == "map"
     assert f["base_link"][1].tolist() == [od.position.x, od.position.y, od.position.z]
     assert f["base_link"][2].tolist() == [
         od.orientation.x,
@@ -113,6 +120,17 @@ def test_tf_base_link_is_odom_and_wheel_frames_are_the_models_wheel_centres(harn
         od.orientation.z,
         od.orientation.w,
     ]
+    gt = truths[stamp].pose.pose
+    R_map, p_map = in_frame(f, "base_link")
+    assert np.abs(p_map - [gt.position.x, gt.position.y, gt.position.z]).max() < 1e-9
+    q = gt.orientation
+    assert np.abs(R_map - quat_matrix([q.x, q.y, q.z, q.w])).max() < 1e-9
+    # base_footprint: on the ground below base_link, level, with base_link's heading
+    R_fp, p_fp = in_frame(f, "base_footprint")
+    assert p_fp[:2] == pytest.approx(p_map[:2], abs=1e-9)
+    assert p_fp[2] == pytest.approx(float(node.terrain.height(p_map[0], p_map[1])), abs=1e-9)
+    assert R_fp[2, 2] == pytest.approx(1.0, abs=1e-12)
+    assert math.atan2(R_fp[1, 0], R_fp[0, 0]) == pytest.approx(math.atan2(R_map[1, 0], R_map[0, 0]), abs=1e-9)
     # the wheel frames are the model's wheel centres now, the pivots its pivots
     kin = node.sim.kin
     for k, w in enumerate(WHEEL_NAMES):
@@ -147,10 +165,18 @@ def test_tf_static_and_robot_description_are_latched(harness):
     )
     probe.create_subscription(String, "robot_description", lambda m: got.__setitem__("urdf", m), qos.LATCHED)
     assert harness.spin_until(lambda: len(got) == 2, timeout=20)  # subscribed after the publish
-    (t,) = got["static"].transforms
-    assert (t.header.frame_id, t.child_frame_id) == ("map", "odom")
-    r, p = t.transform.rotation, t.transform.translation
+    # the URDF's fixed joints: the IMU on base_link, the camera on its mast pitched down
+    mounts = {t.child_frame_id: t for t in got["static"].transforms}
+    assert set(mounts) == {"imu_link", "camera_link"}
+    assert {t.header.frame_id for t in mounts.values()} == {"base_link"}
+    r, p = mounts["imu_link"].transform.rotation, mounts["imu_link"].transform.translation
     assert (p.x, p.y, p.z, r.x, r.y, r.z, r.w) == (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    v = load_vehicle("rocky3")
+    r, p = mounts["camera_link"].transform.rotation, mounts["camera_link"].transform.translation
+    assert (p.x, p.y, p.z) == (v.mast_x, 0.0, v.mast_height)
+    R = quat_matrix([r.x, r.y, r.z, r.w])
+    # the optical axis (x) dips below the horizon by camera_tilt
+    assert R[:, 0] == pytest.approx([math.cos(v.camera_tilt), 0.0, -math.sin(v.camera_tilt)], abs=1e-12)
     assert got["urdf"].data == robot_urdf(load_vehicle("rocky3"))
     assert ET.fromstring(got["urdf"].data).get("name") == "rocky3"
 

@@ -68,7 +68,7 @@ def chain_from_xml(xml: str, q: dict) -> dict:
         angle = (
             q[mimic.get("joint")] * float(mimic.get("multiplier", "1")) + float(mimic.get("offset", "0"))
             if mimic is not None
-            else q[j.get("name")]
+            else q.get(j.get("name"), 0.0)  # fixed joints have no angle
         )
         R = Ro @ _about(_vec(j.find("axis"), "xyz", "1 0 0"), angle) if j.get("type") != "fixed" else Ro
         poses[link] = (Rp @ R, pp + Rp @ po)
@@ -120,12 +120,22 @@ def test_urdf_parses_with_the_joint_states_names_axes_and_limits(vehicle):
     assert root.tag == "robot" and root.get("name") == v.name
     from rocker_bogie_sim.ros.conversions import JOINT_NAMES as PUBLISHED
 
-    assert list(joints) == list(PUBLISHED) == list(JOINT_NAMES)
+    fixed = {n: j for n, j in joints.items() if j.get("type") == "fixed"}
+    moving = {n: j for n, j in joints.items() if n not in fixed}
+    assert list(moving) == list(PUBLISHED) == list(JOINT_NAMES)
+    # the sensor mounts: fixed on base_link, the camera at its mast pitched down by camera_tilt
+    assert {n: (j.find("parent").get("link"), j.find("child").get("link")) for n, j in fixed.items()} == {
+        "imu_joint": ("base_link", "imu_link"),
+        "camera_joint": ("base_link", "camera_link"),
+    }
+    cam = fixed["camera_joint"].find("origin")
+    assert _vec(cam, "xyz").tolist() == [v.mast_x, 0.0, v.mast_height]
+    assert _vec(cam, "rpy").tolist() == [0.0, v.camera_tilt, 0.0]
     # one tree rooted at base_link: every link but the root is the child of exactly one joint
     children = [j.find("child").get("link") for j in joints.values()]
     assert sorted(children) == sorted(set(links) - {"base_link"}) and len(set(children)) == len(children)
     assert all(j.find("parent").get("link") in links for j in joints.values())
-    for name, j in joints.items():
+    for name, j in moving.items():
         axis = _vec(j.find("axis"), "xyz").tolist()
         assert axis == ([0.0, 0.0, 1.0] if name.endswith("_steering") else [0.0, 1.0, 0.0]), name
         assert j.find("child").get("link") == name  # each frame is named as its joint
@@ -205,7 +215,7 @@ def test_link_poses_helper_matches_the_xml():
     cfg = Configuration.make(**POSES[2])
     q = model_joint_angles(cfg, spin=np.arange(6.0))
     a, b = link_poses(robot_joints(v), q), chain_from_xml(robot_urdf(v), q)
-    assert set(a) == set(b)
+    assert set(a) == set(b) - {"imu_link", "camera_link"}  # the moving joints' links
     for k in a:
         assert np.abs(a[k][0] - b[k][0]).max() < 1e-12 and np.abs(a[k][1] - b[k][1]).max() < 1e-12
 

@@ -95,18 +95,36 @@ def cache_is_warm() -> bool:
     return path.is_dir() and any(path.glob("step.step_serial-*.nbi"))
 
 
+#: The sensors' kernels (``rocker_bogie_sim.sensors``) call the model's: they are cached in a
+#: subfolder of the model's cache named by a hash of their own sources, so an edit to either
+#: starts them afresh, and an edit to a sensor leaves the model's kernels cached.
+_SENSORS_DIR = _MODEL_DIR.parent / "sensors"
+
+
+@functools.lru_cache(maxsize=1)
+def sensors_hash() -> str:
+    """First 16 hex digits of the SHA-256 of the sensors' ``.py`` files (names and bytes)."""
+    h = hashlib.sha256()
+    for path in sorted(_SENSORS_DIR.glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
 class _ModelCacheLocator(caching._CacheLocator):
     """numba cache locator for the model's kernels: one folder per version of the sources
-    (``cache_dir``), stamped with their hash, wherever the package is installed."""
+    (``cache_dir``), stamped with their hash, wherever the package is installed; the sensors'
+    kernels in a subfolder of it (``_SENSORS_DIR``)."""
 
-    def __init__(self, py_func, py_file):
+    def __init__(self, py_func, py_file, sensors=False):
         self._lineno = py_func.__code__.co_firstlineno
+        self._sensors = sensors
 
     def get_cache_path(self):
-        return str(cache_dir())
+        return str(cache_dir() / f"sensors-{sensors_hash()}") if self._sensors else str(cache_dir())
 
     def get_source_stamp(self):
-        return source_hash()
+        return source_hash() + (sensors_hash() if self._sensors else "")
 
     def get_disambiguator(self):
         return str(self._lineno)
@@ -114,9 +132,10 @@ class _ModelCacheLocator(caching._CacheLocator):
     @classmethod
     def from_function(cls, py_func, py_file):
         try:
-            if Path(py_file).resolve().parent != _MODEL_DIR:
+            folder = Path(py_file).resolve().parent
+            if folder not in (_MODEL_DIR, _SENSORS_DIR):
                 return None
-            self = cls(py_func, py_file)
+            self = cls(py_func, py_file, sensors=folder == _SENSORS_DIR)
             self.ensure_cache_path()
         except OSError:  # no writable cache folder: numba's own locators are tried next
             return None

@@ -35,6 +35,7 @@ __all__ = [
     "MIDDLE",
     "REAR",
     "VehicleParams",
+    "SENSOR_FIELDS",
     "ControllerParams",
     "TRACTION_LAWS",
     "DRIVE_FAULTS",
@@ -206,6 +207,22 @@ VEHICLE_FIELDS: dict[str, _Spec] = {
         "rad", "upper mechanical stop of the bogie joint (thesis theta_max)", 0.0, math.pi / 2, lo_open=False
     ),
 }
+#: The mast camera's mount on the body (``rocker_bogie_sim.sensors.camera``): optional, with
+#: defaults; no kernel reads them. The thesis puts the camera on the body on a platform that
+#: sets its pitch (Sec. 4.4), lower than 0.5 m on a minirover.
+SENSOR_FIELDS: dict[str, _Spec] = {
+    "mast_height": _Spec(
+        "m", "camera optical centre above the body centroid (base_link)", 0.0, 0.5, lo_open=False
+    ),
+    "mast_x": _Spec("m", "camera optical centre ahead of the body centroid", -1.0, 1.0, lo_open=False),
+    "camera_tilt": _Spec(
+        "rad",
+        "camera pitch down from the body's x axis (the platform's pitch)",
+        -math.pi / 2,
+        math.pi / 2,
+        lo_open=False,
+    ),
+}
 STEERING_MODES = ("six_wheel", "four_wheel")
 
 
@@ -276,6 +293,9 @@ class VehicleParams:
     ``None`` is the thesis's assumption 11, a motor that gives any torque asked of it. The
     thesis gives no motor values: the presets' are assumed (config/vehicles/rocky3.yaml).
 
+    ``mast_height``, ``mast_x`` (m) and ``camera_tilt`` (rad, down) place the mast camera
+    (``SENSOR_FIELDS``; the defaults are assumed: the thesis gives only "under 0.5 m").
+
     ``faults``: ``{"<wheel>.drive": "free" | "locked" | "torque_limit(T)", "<wheel>.steering":
     "stuck(A)", "<bogie>.stop": "broken"}`` (``parse_faults``); stored as sorted pairs.
     """
@@ -304,6 +324,9 @@ class VehicleParams:
     rim_stiffness: float | None = None
     motor_stall_torque: float | None = None
     motor_no_load_speed: float | None = None
+    mast_height: float = 0.25
+    mast_x: float = 0.08
+    camera_tilt: float = 0.35
     steering: str = "six_wheel"
     faults: tuple = ()
     name: str = "custom"
@@ -312,7 +335,7 @@ class VehicleParams:
     def __post_init__(self) -> None:
         src = self.source
         object.__setattr__(self, "faults", parse_faults(self.faults, src))
-        for name, spec in VEHICLE_FIELDS.items():
+        for name, spec in (*VEHICLE_FIELDS.items(), *SENSOR_FIELDS.items()):
             object.__setattr__(self, name, _check_number(name, getattr(self, name), spec, src))
         if self.steering not in STEERING_MODES:
             raise ParameterError("steering", self.steering, f"one of {', '.join(STEERING_MODES)}", src)

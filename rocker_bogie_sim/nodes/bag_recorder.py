@@ -43,6 +43,8 @@ DEFAULT_TOPICS = [
     "/tf_static",
     "robot_description",
     "odom",
+    "ground_truth/odom",
+    "imu",
     "pose",
     "joint_states",
     "telemetry",

@@ -267,7 +267,7 @@ def run_mission(args) -> tuple[int, dict]:
     from std_msgs.msg import String
 
     from ..model.terrain import load_terrain
-    from ..ros import qos
+    from ..ros import conversions as cv, qos
     from ..ros.params import harden_parameter_services
     from ..ros.protocol import PlannerState, PlannerStatus, ProtocolError
     from ..ros.runner import GuardedExecutor, LeanNode, answer_always
@@ -342,7 +342,7 @@ def run_mission(args) -> tuple[int, dict]:
             """The rover's pose is read only once it matters (in lockstep every reader of
             odom costs the simulator and the reader at every publication)."""
             if "odom" not in seen:
-                seen["odom"] = node.create_subscription(Odometry, "odom", on_odom, qos.STATE_READ)
+                seen["odom"] = node.create_subscription(Odometry, cv.TRUTH_TOPIC, on_odom, qos.STATE_READ)
 
         if not args.sync:
             read_odom()

@@ -254,7 +254,7 @@ class PathPlannerNode(LeanNode):
         self.pub_status = self.create_publisher(String, "planner/status", qos.LATCHED)
         self.pub_promises = self.create_publisher(DiagnosticArray, "planner/promises", qos.LATCHED)
         self.pub_request = self.create_publisher(DiagnosticArray, "traversability/request", qos.COMMAND)
-        self.create_subscription(Odometry, "odom", self.on_odom, qos.STATE_READ)
+        self.create_subscription(Odometry, cv.TRUTH_TOPIC, self.on_odom, qos.STATE_READ)
         self.create_subscription(JointState, "joint_states", self.on_joints, qos.STATE_READ)
         self.create_subscription(DiagnosticArray, "model_state", self.on_model_state, qos.STATE_READ)
         self.create_subscription(PointCloud2, "terrain", self.on_terrain, qos.LATCHED)
@@ -275,7 +275,7 @@ class PathPlannerNode(LeanNode):
         requests reach their readers (a traversability node is waited for JOIN_GRACE s)."""
         if (
             self.nav is None
-            or self.count_publishers("odom") == 0
+            or self.count_publishers(cv.TRUTH_TOPIC) == 0
             or self.pub_cmd.get_subscription_count() == 0
         ):
             return False

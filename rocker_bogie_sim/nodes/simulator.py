@@ -1,23 +1,30 @@
 """simulator node: steps the quasi-static model (B = 1) faster than real time and publishes
-the rover's state; takes steering and velocity goals.
+the rover's state and senses; takes steering and velocity goals.
 
-Publishes (relative names): ``odom`` (nav_msgs/Odometry), ``pose`` (geometry_msgs/PoseStamped),
+Publishes (relative names): ``ground_truth/odom`` (nav_msgs/Odometry in ``map``: the model's
+true state), ``odom`` (nav_msgs/Odometry in ``odom``: the wheel odometry, which drifts with
+slip, covariances filled in), ``imu`` (sensor_msgs/Imu, ``imu_rate``), ``camera/points``
+(sensor_msgs/PointCloud2 in ``camera_link``, ``camera_rate``; these two while someone
+subscribes; ``rocker_bogie_sim.sensors``), ``pose`` (geometry_msgs/PoseStamped, the truth),
 ``joint_states`` (sensor_msgs/JointState), ``telemetry`` (diagnostic_msgs/DiagnosticArray),
 ``markers`` (visualization_msgs/MarkerArray), ``model_state`` (diagnostic_msgs/DiagnosticArray,
 ``ros.protocol.ModelState``: the rover's whole model state with odom, while someone
-subscribes; the planner hands it to the look-ahead), ``terrain`` (sensor_msgs/PointCloud2, latched,
-exact), ``terrain/map`` (nav_msgs/OccupancyGrid, latched, for display), ``terrain/mesh``
-(visualization_msgs/Marker TRIANGLE_LIST, latched, for display), ``robot_description``
-(std_msgs/String, latched: the URDF), ``/tf`` and ``/tf_static`` (tf2_msgs/TFMessage: odom ->
-base_link and the joints; map -> odom), ``physics`` (rocker_bogie_sim_msgs/PhysicsStep, every
-model step, while someone subscribes) and ``/clock``. /tf, /tf_static and physics need the
-interface packages that ``make venv`` builds (ros/interfaces.py); without them they are left
-out, with a note. With ``physics_bag`` set, every model step also goes into that bag.
-Subscribes ``cmd_vel`` (geometry_msgs/Twist) and ``cmd_steering`` (std_msgs/Float64MultiArray
-[forward speed m/s, wheel one's steering angle rad]); every command is counted in telemetry:
-received, rejected, and dropped before it reached the node (ros/commands.py). A command older
-than ``command_timeout`` brakes the rover (ros/watchdog.py). Services ``reset``
-(std_srvs/Trigger) and ``pause`` (std_srvs/SetBool: true pauses, false resumes).
+subscribes; the planner hands it to the look-ahead), ``terrain`` (sensor_msgs/PointCloud2,
+latched, exact), ``terrain/map`` (nav_msgs/OccupancyGrid, latched, for display),
+``terrain/mesh`` (visualization_msgs/Marker TRIANGLE_LIST, latched, for display),
+``robot_description`` (std_msgs/String, latched: the URDF), ``/tf`` (tf2_msgs/TFMessage: map
+-> odom with ``localization`` perfect, odom -> base_link from the wheel odometry, base_link ->
+base_footprint, the joints) and ``/tf_static`` (the fixed imu_link and camera_link),
+``physics`` (rocker_bogie_sim_msgs/PhysicsStep, every model step, while someone subscribes)
+and ``/clock``. /tf, /tf_static and physics need the interface packages that ``make venv``
+builds (ros/interfaces.py); without them they are left out, with a note. With
+``physics_bag`` set, every model step also goes into that bag.
+Subscribes ``cmd_vel`` (geometry_msgs/Twist, or TwistStamped with ``cmd_vel_stamped``) and
+``cmd_steering`` (std_msgs/Float64MultiArray [forward speed m/s, wheel one's steering angle
+rad]); every command is counted in telemetry: received, rejected, and dropped before it
+reached the node (ros/commands.py). A command older than ``command_timeout`` brakes the rover
+(ros/watchdog.py). Services ``reset`` (std_srvs/Trigger) and ``pause`` (std_srvs/SetBool: true
+pauses, false resumes).
 """
 
 from __future__ import annotations
@@ -28,11 +35,11 @@ import time
 from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped, Twist
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, PointCloud2
+from sensor_msgs.msg import Imu, JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import Marker, MarkerArray
@@ -58,11 +65,13 @@ from ..ros.interfaces import TF_TYPE, message_class, unavailable_reason
 from ..ros.params import Param, declare_all, refuse_value, start_pose_spec, values
 from ..ros.protocol import ModelState
 from ..ros.runner import LeanNode, run_node
+from ..ros.sensors import camera_cloud, imu_message, sensor_transforms, wheel_odometry
 from ..ros.sync import Coordinator, ns_of, seconds_of
 from ..ros.terrain_mesh import terrain_mesh_marker
 from ..ros.tf import state_tf, static_tf
 from ..ros.urdf import robot_joints, robot_urdf
 from ..ros.watchdog import CommandWatchdog
+from ..sensors import CameraParams, RoverSensors
 
 __all__ = ["SimulatorNode", "main", "PARAMS"]
 
@@ -145,6 +154,36 @@ PARAMS = {
         (1, 5000),
         read_only=True,
     ),
+    "localization": Param(
+        "perfect",
+        "who publishes map -> odom: perfect (the simulator, from the true pose) or none (a "
+        "localizer of the user's)",
+        read_only=True,
+    ),
+    "sensor_noise": Param(
+        True, "noise on the odometry, IMU and camera; false: exact sensors", read_only=True
+    ),
+    "sensor_seed": Param(0, "seed of the sensors' noise", (0, 2**31 - 1), read_only=True),
+    "imu_rate": Param(50.0, "IMU samples per simulated second", (1.0, 1000.0), read_only=True),
+    "camera_rate": Param(5.0, "camera frames per simulated second", (0.1, 100.0), read_only=True),
+    "camera_width": Param(320, "camera image width, pixels", (1, 4096), read_only=True),
+    "camera_height": Param(240, "camera image height, pixels", (1, 4096), read_only=True),
+    "camera_view_angle": Param(
+        math.radians(120.0),
+        "camera horizontal view angle theta_a, rad",
+        (0.01, math.radians(170.0)),
+        read_only=True,
+    ),
+    "camera_horizon": Param(2.0, "camera horizon C_h: its longest range, m", (0.1, 100.0), read_only=True),
+    "camera_resolution": Param(
+        0.02, "camera resolution C_r: the rays' shortest march step, m", (0.001, 1.0), read_only=True
+    ),
+    "cmd_vel_stamped": Param(
+        False,
+        "cmd_vel as geometry_msgs/TwistStamped (Jazzy's diff_drive_controller); false: Twist "
+        "(Nav2's default)",
+        read_only=True,
+    ),
     "physics_bag": Param(
         "",
         "write every model step (rocker_bogie_sim_msgs/msg/PhysicsStep on /physics) into this new "
@@ -152,6 +191,12 @@ PARAMS = {
         read_only=True,
     ),
 }
+
+
+def _check_params(v) -> None:
+    parse_faults(v["faults"], "simulator parameter faults")
+    if v["localization"] not in ("perfect", "none"):
+        raise ValueError(f"localization = {v['localization']!r}: allowed perfect, none")
 
 
 class SimulatorNode(LeanNode):
@@ -170,7 +215,7 @@ class SimulatorNode(LeanNode):
             lambda v: v is not True,
             "the simulator is the /clock source and runs on wall time; allowed: false",
         )
-        declare_all(self, PARAMS, check=lambda v: parse_faults(v["faults"], "simulator parameter faults"))
+        declare_all(self, PARAMS, check=_check_params)
         p = values(self, PARAMS)
         self.vehicle = load_vehicle(p["vehicle"])
         self.file_faults = self.vehicle.faults
@@ -194,6 +239,22 @@ class SimulatorNode(LeanNode):
         self.sim = Simulator(self.vehicle, self.terrain, self.ctrl, batch=1)
         # publishers
         self.pub_odom = self.create_publisher(Odometry, "odom", qos.STATE_PUB)
+        self.pub_truth = self.create_publisher(Odometry, cv.TRUTH_TOPIC, qos.STATE_PUB)
+        self.pub_imu = self.create_publisher(Imu, "imu", qos.STATE_PUB)
+        self.pub_camera = self.create_publisher(PointCloud2, "camera/points", qos.STATE_PUB)
+        self.localization = p["localization"] == "perfect"
+        self.sensors = RoverSensors(
+            self.sim,
+            noise=p["sensor_noise"],
+            seed=p["sensor_seed"],
+            camera=CameraParams(
+                view_angle=p["camera_view_angle"],
+                horizon=p["camera_horizon"],
+                resolution=p["camera_resolution"],
+                width=p["camera_width"],
+                height=p["camera_height"],
+            ),
+        )
         self.pub_pose = self.create_publisher(PoseStamped, "pose", qos.STATE_PUB)
         self.pub_joints = self.create_publisher(JointState, "joint_states", qos.STATE_PUB)
         self.pub_tel = self.create_publisher(DiagnosticArray, "telemetry", qos.STATE_PUB)
@@ -218,7 +279,12 @@ class SimulatorNode(LeanNode):
             self.get_logger().info(f"physics not published: {unavailable_reason(PHYSICS_TYPE)}")
         # subscriptions and services
         self.commands = CommandCount()
-        command_subscription(self, Twist, "cmd_vel", self.on_cmd_vel, self.commands)
+        if p["cmd_vel_stamped"]:
+            command_subscription(
+                self, TwistStamped, "cmd_vel", lambda m: self.on_cmd_vel(m.twist), self.commands
+            )
+        else:
+            command_subscription(self, Twist, "cmd_vel", self.on_cmd_vel, self.commands)
         command_subscription(self, Float64MultiArray, "cmd_steering", self.on_cmd_steering, self.commands)
         command_subscription(self, Float64MultiArray, "cmd_aim", self.on_cmd_aim, self.commands)
         self.create_service(Trigger, "reset", self.on_reset)
@@ -238,6 +304,8 @@ class SimulatorNode(LeanNode):
             self.resolve_topic_name(t) for t in ("odom", "pose", "joint_states", "/tf", "physics")
         ]
         self.telemetry_topics = [self.resolve_topic_name(t) for t in ("telemetry", "markers")]
+        self.truth_topic = self.resolve_topic_name(cv.TRUTH_TOPIC)
+        self.imu_topic, self.camera_topic = (self.resolve_topic_name(t) for t in ("imu", "camera/points"))
         if self.lockstep:
             self.coordinator = Coordinator(
                 self,
@@ -258,7 +326,7 @@ class SimulatorNode(LeanNode):
         self.pub_description.publish(String(data=robot_urdf(self.vehicle)))
         self.pub_faults.publish(String(data=faults_text(self.vehicle.faults)))
         if self.pub_tf_static is not None:
-            self.pub_tf_static.publish(static_tf(0.0))
+            self.pub_tf_static.publish(static_tf(self.vehicle, 0.0))
         if self.coordinator is None:  # in lockstep the first state goes out with the first round
             self.publish_state(force=True)
         self.diag_wall = -math.inf
@@ -277,6 +345,10 @@ class SimulatorNode(LeanNode):
             )
         self.sim.set_command(speed=0.0, curvature=0.0)
         self.model_t0 = self.clock  # the world's clock when the model's own time was zero
+        self.sensors.reset()
+        self.odom_time = self.clock  # the last odometry update, s
+        self.next_imu = self.next_camera = self.clock  # when the next IMU sample and frame fall due, s
+        self.imu_time: float | None = None
         self.watchdog = CommandWatchdog()
         self.last_pub = self.last_tel = -math.inf
         self.wall0, self.clock0 = time.monotonic(), self.clock
@@ -445,7 +517,13 @@ class SimulatorNode(LeanNode):
                 and time.monotonic() - self.pub_wall < 1.0 / self.get_parameter("max_publish_hz").value
             ):
                 publish = math.inf  # no publication is allowed yet: step on to ``until``
-            end = min(until, publish, self.watchdog.expires(self.get_parameter("command_timeout").value))
+            end = min(
+                until,
+                publish,
+                self.watchdog.expires(self.get_parameter("command_timeout").value),
+                self.next_imu if self.pub_imu.get_subscription_count() else math.inf,
+                self.next_camera if self.pub_camera.get_subscription_count() else math.inf,
+            )
             self.sim.step_until(end - self.model_t0, min_steps=1)
             self.clock = self.model_t0 + float(self.sim.time[0])
             self.watchdog.observe(self.clock, float(self.sim.totals.distance[0]), float(self.sim.speed[0]))
@@ -453,7 +531,26 @@ class SimulatorNode(LeanNode):
             self.clock += self.ctrl.dt  # in fixed steps (lockstep: pacing never moves a publication)
         else:
             self.clock = max(self.clock + self.ctrl.dt, until)
-        return physics + self.publish_state()
+        return physics + self.publish_state() + self.publish_sensors()
+
+    def publish_sensors(self) -> list[str]:
+        """The IMU's sample and the camera's frame where they are due (``imu_rate``,
+        ``camera_rate`` per simulated second) and someone subscribes. Returns the topics."""
+        out = []
+        eps = 1e-9
+        if self.pub_imu.get_subscription_count() and self.clock >= self.next_imu - eps:
+            dt = 0.0 if self.imu_time is None else self.clock - self.imu_time
+            self.pub_imu.publish(imu_message(self.sensors, self.clock, dt))
+            self.imu_time = self.clock
+            period = 1.0 / self.get_parameter("imu_rate").value
+            self.next_imu = max(self.next_imu + period, self.clock + 0.5 * period)
+            out.append(self.imu_topic)
+        if self.pub_camera.get_subscription_count() and self.clock >= self.next_camera - eps:
+            self.pub_camera.publish(camera_cloud(self.sensors.camera_frame(), self.clock))
+            period = 1.0 / self.get_parameter("camera_rate").value
+            self.next_camera = max(self.next_camera + period, self.clock + 0.5 * period)
+            out.append(self.camera_topic)
+        return out
 
     def advance(self, seconds: float, after_step: Callable[[], None] | None = None) -> float:
         """Advance simulated time by exactly ``seconds`` (s), however long that takes in wall
@@ -557,8 +654,12 @@ class SimulatorNode(LeanNode):
         self.pub_wall = wall
         rec = self._record()
         quat = rec["quaternion"]
-        published = [self.state_topics[0], self.state_topics[2]]
-        self.pub_odom.publish(cv.odometry(rec, quat))
+        published = [self.state_topics[0], self.state_topics[2], self.truth_topic]
+        self.sensors.update_odometry(rec)
+        truth = self.sensors.truth(rec)
+        self.pub_truth.publish(cv.odometry(rec, quat))
+        self.pub_odom.publish(wheel_odometry(self.sensors, truth, self.clock, self.clock - self.odom_time))
+        self.odom_time = self.clock
         self.pub_joints.publish(cv.joint_state(rec))
         if self.pub_model_state.get_subscription_count():  # for the planner's look-ahead requests
             self.pub_model_state.publish(
@@ -569,7 +670,8 @@ class SimulatorNode(LeanNode):
             self.pub_pose.publish(cv.pose_stamped(rec, quat))
             published.append(self.state_topics[1])
         if self.pub_tf is not None and self.pub_tf.get_subscription_count():
-            self.pub_tf.publish(state_tf(self.joints, rec, quat))
+            base = sensor_transforms(self.sensors, truth, self.clock, self.localization)
+            self.pub_tf.publish(state_tf(self.joints, rec, quat, base=base))
             published.append(self.state_topics[3])
         self.last_pub = self.clock
         if force or (

@@ -252,7 +252,7 @@ class TraversabilityNode(LeanNode):
 
     def subscribe_odom(self) -> None:
         if self.odom_sub is None:
-            self.odom_sub = self.create_subscription(Odometry, "odom", self.on_odom, qos.STATE_READ)
+            self.odom_sub = self.create_subscription(Odometry, cv.TRUTH_TOPIC, self.on_odom, qos.STATE_READ)
 
     def on_tick(self, t_ns: int) -> int | None:
         """A lockstep round at simulated time t: answers due by now go out; a request that

@@ -51,6 +51,9 @@ __all__ = [
 ]
 
 MAP_FRAME, ODOM_FRAME, BASE_FRAME = "map", "odom", "base_link"
+#: The model's true state (nav_msgs/Odometry in ``map``): what the planner and the look-ahead
+#: read the rover's pose from (``odom`` is the wheel odometry, which drifts).
+TRUTH_TOPIC = "ground_truth/odom"
 #: JointState names: the two rockers, the two bogies, six steering joints, six wheel spins.
 JOINT_NAMES = (
     ["rocker_left", "rocker_right", "bogie_left", "bogie_right"]
@@ -204,10 +207,11 @@ def _pose(rec: dict[str, np.ndarray], quat: np.ndarray, b: int = 0) -> Pose:
     )
 
 
-def odometry(rec: dict[str, np.ndarray], quat: np.ndarray, b: int = 0) -> Odometry:
-    """nav_msgs/Odometry: pose in ``odom``, twist in ``base_link`` (forward, lateral and
-    vertical speed m/s, yaw rate rad/s)."""
-    msg = Odometry(header=header(float(rec["time"][b]), ODOM_FRAME), child_frame_id=BASE_FRAME)
+def odometry(rec: dict[str, np.ndarray], quat: np.ndarray, b: int = 0, frame: str = MAP_FRAME) -> Odometry:
+    """nav_msgs/Odometry of the model's true state (``ground_truth/odom``): pose in ``frame``
+    (the map), twist in ``base_link`` (forward, lateral and vertical speed m/s, yaw rate
+    rad/s); covariances zero (exact)."""
+    msg = Odometry(header=header(float(rec["time"][b]), frame), child_frame_id=BASE_FRAME)
     msg.pose.pose = _pose(rec, quat, b)
     msg.twist.twist.linear = Vector3(
         x=float(rec["speed"][b]), y=float(rec["lateral_velocity"][b]), z=float(rec["vertical_velocity"][b])

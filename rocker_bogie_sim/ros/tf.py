@@ -1,7 +1,8 @@
-"""The rover's transforms as tf2_msgs/TFMessage: /tf (odom -> base_link and every joint of the
-URDF at the published joint angles) and /tf_static (map -> odom, the identity: the simulator
-knows the true pose). The same tree robot_state_publisher would compute from
-``robot_description`` and ``joint_states``; each message carries one stamp (simulated time).
+"""The rover's transforms as tf2_msgs/TFMessage: /tf (map -> odom -> base_link -> base_footprint
+from ``ros.sensors``, and every joint of the URDF at the published joint angles) and /tf_static
+(the URDF's fixed sensor mounts: imu_link, camera_link). The same tree robot_state_publisher
+would compute from ``robot_description`` and ``joint_states``; each message carries one
+stamp (simulated time).
 
 tf2_msgs is not among the PyPI ROS wheels: ``make venv`` builds it (interfaces/build.py).
 ``tf_available()`` says whether it imports; the simulator publishes no /tf where it does not.
@@ -18,7 +19,7 @@ from std_msgs.msg import Header
 from ..model.params import VehicleParams
 from . import conversions as cv
 from .interfaces import TF_TYPE, message_class
-from .urdf import BASE_LINK, Joint, joint_positions, robot_joints
+from .urdf import BASE_LINK, Joint, joint_positions, robot_joints, rpy_matrix, sensor_mounts
 
 __all__ = [
     "tf_available",
@@ -75,20 +76,30 @@ def joint_transforms(
     return out
 
 
-def state_tf(vehicle: VehicleParams | tuple[Joint, ...], rec: dict, quat: np.ndarray, b: int = 0):
-    """The /tf message of one published state of ``Simulator.record()``: odom -> base_link and
-    the 16 joints' transforms, all stamped with ``rec['time']``."""
+def state_tf(vehicle: VehicleParams | tuple[Joint, ...], rec: dict, quat: np.ndarray, b: int = 0, base=None):
+    """The /tf message of one published state of ``Simulator.record()``: ``base`` (the
+    transforms down to base_link, ``ros.sensors.sensor_transforms``; default odom -> base_link
+    at the true pose) and the 16 joints' transforms, all stamped with ``rec['time']``."""
     TFMessage = message_class(TF_TYPE)
     joints = robot_joints(vehicle) if isinstance(vehicle, VehicleParams) else vehicle
     t = float(rec["time"][b])
-    return TFMessage(
-        transforms=[odom_transform(rec, quat, b)] + joint_transforms(joints, joint_positions(rec, b), t)
-    )
+    base = [odom_transform(rec, quat, b)] if base is None else list(base)
+    return TFMessage(transforms=base + joint_transforms(joints, joint_positions(rec, b), t))
 
 
-def static_tf(t: float = 0.0):
-    """The /tf_static message: map -> odom, the identity."""
+def static_tf(vehicle: VehicleParams, t: float = 0.0):
+    """The /tf_static message: the URDF's fixed joints, base_link -> imu_link and camera_link
+    (what robot_state_publisher sends for them)."""
     TFMessage = message_class(TF_TYPE)
-    return TFMessage(
-        transforms=[_stamped(cv.to_stamp(t), cv.MAP_FRAME, cv.ODOM_FRAME, (0.0, 0.0, 0.0), Quaternion(w=1.0))]
-    )
+    out = []
+    for child, xyz, rpy in sensor_mounts(vehicle):
+        r = rpy_matrix(*rpy)
+        w = math.sqrt(max(0.0, 1.0 + np.trace(r))) / 2.0
+        q = Quaternion(
+            x=(r[2, 1] - r[1, 2]) / (4 * w),
+            y=(r[0, 2] - r[2, 0]) / (4 * w),
+            z=(r[1, 0] - r[0, 1]) / (4 * w),
+            w=w,
+        )
+        out.append(_stamped(cv.to_stamp(t), BASE_LINK, child, xyz, q))
+    return TFMessage(transforms=out)

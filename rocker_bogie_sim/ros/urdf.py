@@ -12,6 +12,9 @@ Tree (every joint's child link carries the joint's name, the names ``joint_state
           middle_<side>_steering    revolute about z at (-b, 0, -e)
         rear_<side>_steering        revolute about z at (-d2, 0, -e), on the rocker
           <wheel>_wheel             continuous about y (spin: positive rolls forward)
+      imu_link                      fixed at the centroid, base_link's axes
+      camera_link                   fixed at (mast_x, 0, mast_height), pitched down by
+                                    camera_tilt (rpy 0 camera_tilt 0; REP-103 axes, x forward)
 
 Why the rocker joints sit on base_link: the model's body frame is L Ry(pitch) and the rockers
 are at level-frame angles pitch +/- rocker (the differential holds the body pitch at their
@@ -49,6 +52,7 @@ __all__ = [
     "link_poses",
     "joint_positions",
     "parse_joints",
+    "sensor_mounts",
     "rpy_matrix",
 ]
 
@@ -186,12 +190,23 @@ def _floats(el: ET.Element | None, attr: str, default: str = "0 0 0") -> tuple[f
     return tuple(float(v) for v in text.split())
 
 
+def sensor_mounts(v: VehicleParams) -> tuple[tuple[str, tuple, tuple], ...]:
+    """The fixed joints of the sensors: (child link, xyz m, rpy rad) on base_link."""
+    return (
+        ("imu_link", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+        ("camera_link", (v.mast_x, 0.0, v.mast_height), (0.0, v.camera_tilt, 0.0)),
+    )
+
+
 def parse_joints(xml: str) -> tuple[Joint, ...]:
-    """The joints of a URDF as ``robot_urdf`` writes them (origins without rotation); a
-    ValueError names the joint where the file has something else."""
+    """The moving joints of a URDF as ``robot_urdf`` writes them (origins without rotation;
+    the fixed sensor mounts are left out); a ValueError names the joint where the file has
+    something else."""
     out = []
     for el in ET.fromstring(xml).findall("joint"):
         name, origin = el.get("name"), el.find("origin")
+        if el.get("type") == "fixed":
+            continue
         if any(_floats(origin, "rpy")):
             raise ValueError(
                 f"joint {name}: origin rpy {origin.get('rpy')!r} is not supported here (only xyz)"
@@ -332,5 +347,13 @@ def robot_urdf(v: VehicleParams, mass: MassProperties | None = None) -> str:
             ET.SubElement(el, "limit", lower=_f(j.lower), upper=_f(j.upper), effort="0", velocity="0")
         if j.mimic:
             ET.SubElement(el, "mimic", joint=j.mimic[0], multiplier=_f(j.mimic[1]), offset="0.0")
+    for child, xyz, rpy in sensor_mounts(v):
+        link = ET.SubElement(robot, "link", name=child)
+        if child == "camera_link":
+            _visual(link, "box", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), "hub", size=_xyz((0.02, 0.06, 0.02)))
+        el = ET.SubElement(robot, "joint", name=f"{child[: -len('_link')]}_joint", type="fixed")
+        ET.SubElement(el, "parent", link=BASE_LINK)
+        ET.SubElement(el, "child", link=child)
+        _origin(el, xyz, rpy)
     ET.indent(robot, space="  ")
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"

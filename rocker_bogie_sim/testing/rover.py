@@ -20,8 +20,10 @@ Two modes behind one interface:
   simulator runs on wall time at ``real_time_factor`` and ``advance`` waits until /clock has
   moved on. The child is killed at teardown, and with the test process if that dies.
 
-The accessors read what the simulator publishes (``odom``, ``joint_states``, ``telemetry``,
-``/clock``), as the test's own nodes see it. Events and the attitude extremes come from every
+The accessors read what the simulator publishes (``ground_truth/odom`` as ``odom`` and
+``pose``, the wheel odometry ``odom`` as ``wheel_odom``, ``joint_states``, ``telemetry``,
+``/clock``; after ``watch_sensors()`` also ``imu`` and ``camera/points``), as the test's own
+nodes see it. Events and the attitude extremes come from every
 model step in process (telemetry samples in process mode, whose statuses that end a run -
 tipped, stalled, off_map - are never missed).
 """
@@ -38,6 +40,7 @@ from rclpy.qos import QoSProfile
 
 from ..errors import ProtocolError, RockerBogieError
 from ..model.step import EVENTS
+from ..ros.conversions import TRUTH_TOPIC
 from ..ros.protocol import RoverStatus, Telemetry
 from .errors import HarnessError, WaitTimeout
 from .harness import PROBE_QOS, MessageLog, RosHarness, type_name
@@ -149,7 +152,8 @@ class RoverSim:
         self.namespace = "/" + harness.namespace
         self.bags: list[Path] = []
         self._recorders: list[Any] = []
-        self._odom = self._joints = self._tel = None
+        self._odom = self._joints = self._tel = self._wheel_odom = self._imu = self._points = None
+        self._sensor_subs: list[Any] = []
         self._clock = 0.0
         self._track: list[RoverPose] = []  # every odom message's pose
         self._first_event: dict[str, tuple[float, float, float]] = {}  # name -> (t, x, y)
@@ -165,7 +169,8 @@ class RoverSim:
         from sensor_msgs.msg import JointState
 
         self.probe = self.harness.node("rover_sim_probe")
-        self.probe.create_subscription(Odometry, "odom", self._on_odom, PROBE_QOS)
+        self.probe.create_subscription(Odometry, TRUTH_TOPIC, self._on_odom, PROBE_QOS)
+        self.probe.create_subscription(Odometry, "odom", self._on_wheel_odom, PROBE_QOS)
         self.probe.create_subscription(JointState, "joint_states", self._on_joints, PROBE_QOS)
         self.probe.create_subscription(DiagnosticArray, "telemetry", self._on_telemetry, PROBE_QOS)
         self.probe.create_subscription(Clock, "/clock", self._on_clock, PROBE_QOS)
@@ -182,6 +187,24 @@ class RoverSim:
 
     def _on_joints(self, msg) -> None:
         self._joints = msg
+
+    def _on_wheel_odom(self, msg) -> None:
+        self._wheel_odom = msg
+
+    def watch_sensors(self) -> None:
+        """Subscribe to ``imu`` and ``camera/points`` (the simulator samples them only while
+        someone does: a camera frame costs about 10 ms of CPU); then ``imu`` and
+        ``camera_points`` give the last of each."""
+        if self._sensor_subs:
+            return
+        from sensor_msgs.msg import Imu, PointCloud2
+
+        self._sensor_subs = [
+            self.probe.create_subscription(Imu, "imu", lambda m: setattr(self, "_imu", m), PROBE_QOS),
+            self.probe.create_subscription(
+                PointCloud2, "camera/points", lambda m: setattr(self, "_points", m), PROBE_QOS
+            ),
+        ]
 
     def _on_telemetry(self, msg) -> None:
         self._tel = msg
@@ -209,9 +232,30 @@ class RoverSim:
 
     @property
     def odom(self):
-        """The last nav_msgs/Odometry (pose in map, twist in base_link)."""
+        """The last ground truth (nav_msgs/Odometry on ``ground_truth/odom``: pose in map,
+        twist in base_link)."""
         self._current()
-        return self._need("odom", self._odom)
+        return self._need(TRUTH_TOPIC, self._odom)
+
+    @property
+    def wheel_odom(self):
+        """The last wheel odometry (nav_msgs/Odometry on ``odom``: pose in odom, drifting with
+        slip, covariances filled in)."""
+        self._current()
+        return self._need("odom", self._wheel_odom)
+
+    @property
+    def imu(self):
+        """The last sensor_msgs/Imu (``watch_sensors`` first)."""
+        self._current()
+        return self._need("imu", self._imu)
+
+    @property
+    def camera_points(self):
+        """The last camera frame, sensor_msgs/PointCloud2 in camera_link (``watch_sensors``
+        first)."""
+        self._current()
+        return self._need("camera/points", self._points)
 
     @property
     def pose(self) -> RoverPose:

@@ -1,0 +1,110 @@
+"""The rover's senses (``rocker_bogie_sim.sensors``) as ROS messages: wheel odometry
+(nav_msgs/Odometry on ``odom``), the IMU (sensor_msgs/Imu on ``imu``), the mast camera's
+points (sensor_msgs/PointCloud2 on ``camera/points``) and the REP-105 transforms: map -> odom
+(a perfect localizer), odom -> base_link (the odometry), base_link -> base_footprint.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import Point, Pose, Quaternion, Transform, TransformStamped, Vector3
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Imu, PointCloud2, PointField
+from std_msgs.msg import Header
+
+from ..sensors import RoverSensors, Truth, matrix_quaternion
+from . import conversions as cv
+
+__all__ = [
+    "FOOTPRINT_FRAME",
+    "IMU_FRAME",
+    "CAMERA_FRAME",
+    "wheel_odometry",
+    "imu_message",
+    "camera_cloud",
+    "sensor_transforms",
+]
+
+FOOTPRINT_FRAME, IMU_FRAME, CAMERA_FRAME = "base_footprint", "imu_link", "camera_link"
+
+_CAMERA_FIELDS = [
+    PointField(name=n, offset=4 * k, datatype=PointField.FLOAT32, count=1) for k, n in enumerate("xyz")
+]
+
+
+def _quat(r) -> Quaternion:
+    q = matrix_quaternion(r)
+    return Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))
+
+
+def _stamped(t: float, parent: str, child: str, p, r) -> TransformStamped:
+    return TransformStamped(
+        header=Header(stamp=cv.to_stamp(t), frame_id=parent),
+        child_frame_id=child,
+        transform=Transform(
+            translation=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])), rotation=_quat(r)
+        ),
+    )
+
+
+def wheel_odometry(sensors: RoverSensors, truth: Truth, t: float, dt: float) -> Odometry:
+    """nav_msgs/Odometry of the wheel odometry: pose in ``odom``, twist in ``base_link``,
+    covariances filled in (never zero)."""
+    pos, rot = sensors.odom_pose(truth)
+    o = sensors.odometry
+    msg = Odometry(header=cv.header(t, cv.ODOM_FRAME), child_frame_id=cv.BASE_FRAME)
+    msg.pose.pose = Pose(
+        position=Point(x=float(pos[0]), y=float(pos[1]), z=float(pos[2])), orientation=_quat(rot)
+    )
+    att = sensors.imu.params.attitude_sigma**2 if sensors.noise else 0.0
+    msg.pose.covariance = o.pose_covariance(1e6, att, att)  # z: not estimated (planar)
+    msg.twist.twist.linear = Vector3(x=float(o.twist[0]), y=float(o.twist[1]), z=0.0)
+    msg.twist.twist.angular = Vector3(x=0.0, y=0.0, z=float(o.twist[2]))
+    msg.twist.covariance = o.twist_covariance(dt)
+    return msg
+
+
+def imu_message(sensors: RoverSensors, t: float, dt: float) -> Imu:
+    """sensor_msgs/Imu in ``imu_link`` at time ``t`` (s), ``dt`` (s) since the last sample."""
+    q, gyro, force = sensors.imu_sample(t)
+    c_att, c_gyro, c_acc = sensors.imu.covariances(dt)
+    return Imu(
+        header=cv.header(t, IMU_FRAME),
+        orientation=Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
+        orientation_covariance=c_att,
+        angular_velocity=Vector3(x=float(gyro[0]), y=float(gyro[1]), z=float(gyro[2])),
+        angular_velocity_covariance=c_gyro,
+        linear_acceleration=Vector3(x=float(force[0]), y=float(force[1]), z=float(force[2])),
+        linear_acceleration_covariance=c_acc,
+    )
+
+
+def camera_cloud(points: np.ndarray, t: float) -> PointCloud2:
+    """An organized PointCloud2 in ``camera_link`` (height x width, float32 x, y, z, m; NaN
+    where the ray saw nothing, so ``is_dense`` is false)."""
+    h, w, _ = points.shape
+    data = np.ascontiguousarray(points, dtype="<f4")
+    return PointCloud2(
+        header=cv.header(t, CAMERA_FRAME),
+        height=h,
+        width=w,
+        fields=_CAMERA_FIELDS,
+        is_bigendian=False,
+        point_step=12,
+        row_step=12 * w,
+        data=data.tobytes(),
+        is_dense=False,
+    )
+
+
+def sensor_transforms(
+    sensors: RoverSensors, truth: Truth, t: float, localization: bool
+) -> list[TransformStamped]:
+    """map -> odom (only with ``localization``: the simulator as a perfect localizer), odom ->
+    base_link (the wheel odometry) and base_link -> base_footprint, stamped ``t`` (s)."""
+    out = []
+    if localization:
+        out.append(_stamped(t, cv.MAP_FRAME, cv.ODOM_FRAME, *sensors.map_to_odom(truth)))
+    out.append(_stamped(t, cv.ODOM_FRAME, cv.BASE_FRAME, *sensors.odom_pose(truth)))
+    out.append(_stamped(t, cv.BASE_FRAME, FOOTPRINT_FRAME, *sensors.footprint(truth)))
+    return out
