@@ -1,7 +1,7 @@
 """The sample bag (bags/default_mission) replayed through a fresh path planner: the planner,
 fed the recorded odometry, terrain, goal, clock and look-ahead verdicts in lockstep (the
 player is the coordinator: the bag's time waits for the planner), takes the same decisions as
-the planner that ran the mission."""
+the planner that ran the mission (the pose from /ground_truth/odom, as the planner reads it)."""
 
 import math
 
@@ -17,7 +17,7 @@ from rocker_bogie_sim.nodes.path_planner import PathPlannerNode
 from rocker_bogie_sim.ros import qos
 from rocker_bogie_sim.ros.protocol import PlannerState, PlannerStatus
 
-INPUTS = ["/odom", "/joint_states", "/terrain", "/goal_pose", "/traversability/verdicts", "/clock"]
+INPUTS = ["/ground_truth/odom", "/joint_states", "/terrain", "/goal_pose", "/traversability/verdicts", "/clock"]
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,8 @@
 robot_description and the terrain mesh; two independent readers (rosbags with its own Jazzy
 typestore, and mcap + mcap-ros2-support from the embedded schemas) decode them; the schema
 recorded for tf2_msgs/msg/TFMessage is the standard one; and the recorded transforms agree
-with the recorded odometry and with the model's kinematics of the recorded physics."""
+with the recorded odometry (odom -> base_link the wheel odometry, map -> base_link the ground
+truth) and with the model's kinematics of the recorded physics."""
 
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -38,8 +39,9 @@ def quat_matrix(q):
 
 @pytest.fixture(scope="module")
 def rosbags_decoded():
-    """Every message of the robot topics, /odom and /physics, decoded by rosbags: the standard
-    types with rosbags' own Jazzy store, PhysicsStep from the definition the bag embeds."""
+    """Every message of the robot topics, /odom, /ground_truth/odom and /physics, decoded by
+    rosbags: the standard types with rosbags' own Jazzy store, PhysicsStep from the definition
+    the bag embeds."""
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -59,7 +61,9 @@ def rosbags_decoded():
                     )
                     if name not in store.types:
                         store.register(get_types_from_msg(text, name))
-        wanted = [c for c in r.connections if c.topic in ROBOT_TOPICS + ("/odom", "/physics")]
+        wanted = [
+            c for c in r.connections if c.topic in ROBOT_TOPICS + ("/odom", "/ground_truth/odom", "/physics")
+        ]
         for c, t, raw in r.messages(connections=wanted):
             out.setdefault(c.topic, []).append(store.deserialize_cdr(raw, c.msgtype))
     return out
@@ -90,12 +94,18 @@ def test_rosbags_decodes_tf_and_robot_description(rosbags_decoded):
         rosbags_decoded["/robot_description"],
     )
     children = {t.child_frame_id: t.header.frame_id for t in tf[0].transforms}
-    assert set(children) == {"base_link", *JOINT_NAMES} and children["base_link"] == "odom"
+    assert set(children) == {"odom", "base_link", "base_footprint", *JOINT_NAMES}
+    assert (children["odom"], children["base_link"], children["base_footprint"]) == (
+        "map",
+        "odom",
+        "base_link",
+    )
     assert len({ns(t.header.stamp) for t in tf[-1].transforms}) == 1  # one stamp per state
-    (s,) = static[0].transforms
-    assert (s.header.frame_id, s.child_frame_id, s.transform.rotation.w) == ("map", "odom", 1.0)
+    fixed = {t.child_frame_id: t.header.frame_id for t in static[0].transforms}
+    assert fixed == {"imu_link": "base_link", "camera_link": "base_link"}
     root = ET.fromstring(desc[0].data)
-    assert [j.get("name") for j in root.findall("joint")] == list(JOINT_NAMES)
+    moving = [j.get("name") for j in root.findall("joint") if j.get("type") != "fixed"]
+    assert moving == list(JOINT_NAMES)
     current = ET.fromstring(robot_urdf(load_vehicle("rocky3")))
     assert {k.get("name") for k in root.findall("link")} == {k.get("name") for k in current.findall("link")}
     mesh = rosbags_decoded["/terrain/mesh"][0]
@@ -120,8 +130,12 @@ def test_mcap_ros2_decodes_them_from_the_embedded_standard_schemas():
             if channel.topic == "/robot_description":
                 assert ET.fromstring(decoded.data).get("name") == "rocky3"
             elif channel.topic == "/tf":
-                assert len(decoded.transforms) == 1 + len(JOINT_NAMES)
-                assert decoded.transforms[0].child_frame_id == "base_link"
+                assert len(decoded.transforms) == 3 + len(JOINT_NAMES)
+                assert [t.child_frame_id for t in decoded.transforms[:3]] == [
+                    "odom",
+                    "base_link",
+                    "base_footprint",
+                ]
     assert set(seen) == set(ROBOT_TOPICS) and seen["/robot_description"] == 1
     encoding, text = schemas["tf2_msgs/msg/TFMessage"]
     assert encoding == "ros2msg"
@@ -134,11 +148,13 @@ def test_mcap_ros2_decodes_them_from_the_embedded_standard_schemas():
 def test_recorded_tf_is_the_recorded_odometry_and_the_models_kinematics(rosbags_decoded):
     tf = {ns(m.transforms[0].header.stamp): m for m in rosbags_decoded["/tf"]}
     odom = {ns(m.header.stamp): m for m in rosbags_decoded["/odom"]}
+    truth = {ns(m.header.stamp): m for m in rosbags_decoded["/ground_truth/odom"]}
     physics = {ns(m.stamp): m for m in rosbags_decoded["/physics"]}
-    both = sorted(set(tf) & set(odom))
+    both = sorted(set(tf) & set(odom) & set(truth))
     assert len(both) > 1000
     for t in both:
-        base = tf[t].transforms[0].transform
+        frames = {x.child_frame_id: x for x in tf[t].transforms}
+        base = frames["base_link"].transform
         pose = odom[t].pose.pose
         assert (base.translation.x, base.translation.y, base.translation.z) == (
             pose.position.x,
@@ -151,6 +167,16 @@ def test_recorded_tf_is_the_recorded_odometry_and_the_models_kinematics(rosbags_
             pose.orientation.z,
             pose.orientation.w,
         )
+    for t in both[:: max(1, len(both) // 50)]:  # map -> odom -> base_link is the ground truth
+        frames = {x.child_frame_id: x for x in tf[t].transforms}
+        R, p = np.eye(3), np.zeros(3)
+        for child in ("base_link", "odom"):
+            x = frames[child].transform
+            Rq = quat_matrix(x.rotation)
+            R, p = Rq @ R, Rq @ p + np.array([x.translation.x, x.translation.y, x.translation.z])
+        gt = truth[t].pose.pose
+        assert np.abs(p - [gt.position.x, gt.position.y, gt.position.z]).max() < 1e-9
+        assert np.abs(R - quat_matrix(gt.orientation)).max() < 1e-9
     v = load_vehicle("rocky3")
     common = sorted(set(tf) & set(physics))
     assert len(common) > 1000
@@ -170,7 +196,7 @@ def test_recorded_tf_is_the_recorded_odometry_and_the_models_kinematics(rosbags_
         kin = forward_kinematics(v, cfg)
         for k, w in enumerate(WHEEL_NAMES):
             child, R, p = f"{w}_wheel", np.eye(3), np.zeros(3)
-            while child != "odom":
+            while child != "map":
                 x = frames[child]
                 Rq = quat_matrix(x.transform.rotation)
                 tr = x.transform.translation

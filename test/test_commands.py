@@ -144,4 +144,7 @@ def test_watchdog_brakes_to_a_stop_within_the_traction_laws_bound_at_the_default
     t_max, d_max = stop_bound(ctrl, v_hi, timeout)
     assert timeout < t_stop <= t_max  # 0.5 < t <= 1.39 s
     assert speed * timeout * 0.9 < d_stop <= d_max  # 0.0225 < d <= 0.063 m
-    assert float(node.sim.record()["speed"][0]) == 0.0 and tel.status is RoverStatus.RUNNING
+    # the watchdog counts the stop below 1 mm/s (ros/watchdog.py STANDSTILL_SPEED); the brakes
+    # then hold the rover at exactly zero within a step or two, and the run goes on
+    assert harness.spin_until(lambda: float(node.sim.record()["speed"][0]) == 0.0, timeout=10)
+    assert tel.status is RoverStatus.RUNNING

@@ -239,7 +239,9 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
     probe = Prober(harness)
     watch = harness.node("watch")
     seen = {"odom": 0, "replay": 0, "telemetry": None, "status": []}
-    watch.create_subscription(Odometry, "odom", lambda m: seen.update(odom=seen["odom"] + 1), qos.STATE_SUB)
+    watch.create_subscription(
+        Odometry, "ground_truth/odom", lambda m: seen.update(odom=seen["odom"] + 1), qos.STATE_SUB
+    )
     watch.create_subscription(
         Odometry, "replay/odom", lambda m: seen.update(replay=seen["replay"] + 1), qos.STATE_SUB
     )

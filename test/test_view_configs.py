@@ -9,7 +9,11 @@ import yaml
 from rocker_bogie_sim.nodes.bag_recorder import DEFAULT_TOPICS
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
-TOPICS = {t if t.startswith("/") else f"/{t}" for t in DEFAULT_TOPICS} | {"/traversability/costmap_updates"}
+#: what the nodes publish: the recorder's default topics, and the camera's (not recorded by default)
+TOPICS = {t if t.startswith("/") else f"/{t}" for t in DEFAULT_TOPICS} | {
+    "/traversability/costmap_updates",
+    "/camera/points",
+}
 
 
 def _topic_values(node):
@@ -38,10 +42,9 @@ def test_rviz_config_shows_the_robot_model_tf_mesh_and_odometry():
     assert (
         model["Description Topic"]["Durability Policy"] == "Transient Local"
     )  # latched: a late RViz still gets it
-    assert (
-        "rviz_default_plugins/TF" in displays
-        and displays["rviz_default_plugins/Odometry"]["Topic"]["Value"] == "/odom"
-    )
+    odometry = {d["Topic"]["Value"] for d in vm["Displays"] if d["Class"] == "rviz_default_plugins/Odometry"}
+    assert "rviz_default_plugins/TF" in displays and odometry == {"/odom", "/ground_truth/odom"}
+    assert displays["rviz_default_plugins/PointCloud2"]["Topic"]["Value"] == "/camera/points"
     assert displays["rviz_default_plugins/Marker"]["Topic"]["Value"] == "/terrain/mesh"
     assert set(_topic_values(vm)) <= TOPICS, set(_topic_values(vm)) - TOPICS
 
@@ -55,6 +58,12 @@ def test_foxglove_layout_shows_the_urdf_from_robot_description_and_the_terrain_m
     assert urdf["sourceType"] == "topic" and urdf["topic"] == "/robot_description"
     assert three_d["followTf"] == "base_link"
     assert three_d["topics"]["/terrain/mesh"]["visible"] and three_d["topics"]["/odom"]["visible"]
+    assert (
+        three_d["topics"]["/ground_truth/odom"]["visible"] and three_d["topics"]["/camera/points"]["visible"]
+    )
+    assert [p["value"] for p in panels["Plot!imu"]["paths"]] == [
+        f"/imu.linear_acceleration.{a}" for a in "xyz"
+    ]
     assert set(three_d["topics"]) <= TOPICS
 
     def leaves(node):

@@ -619,6 +619,13 @@ class Simulator:
         return self._kin_cache
 
     @property
+    def kin_record(self) -> np.ndarray:
+        """The rovers' kinematics now as the kernels keep them (``kinematics.KIN_T``, (B,)):
+        ``kin`` without its Python rebuild, for a caller that needs a few fields at every
+        publication (the sensors)."""
+        return self._work["kin"]
+
+    @property
     def contact(self) -> TireContact:
         """The rovers' tire contacts (batched (B, 6))."""
         return TireContact.from_records(self.state.contact)

@@ -164,7 +164,13 @@ PARAMS = {
         True, "noise on the odometry, IMU and camera; false: exact sensors", read_only=True
     ),
     "sensor_seed": Param(0, "seed of the sensors' noise", (0, 2**31 - 1), read_only=True),
-    "imu_rate": Param(50.0, "IMU samples per simulated second", (1.0, 1000.0), read_only=True),
+    "imu_rate": Param(
+        20.0,
+        "IMU samples per simulated second, at most one per model step (0.005 to 0.05 s: the "
+        "quasi-static model has nothing in between)",
+        (1.0, 1000.0),
+        read_only=True,
+    ),
     "camera_rate": Param(5.0, "camera frames per simulated second", (0.1, 100.0), read_only=True),
     "camera_width": Param(320, "camera image width, pixels", (1, 4096), read_only=True),
     "camera_height": Param(240, "camera image height, pixels", (1, 4096), read_only=True),

@@ -95,7 +95,7 @@ class RoverSensors:
         st = self.sim.state[b]
         accel = np.zeros(3)
         if st["has_traction"] and int(st["status"]) == 0:
-            level = np.asarray(self.sim.kin.level_frame).reshape(-1, 3, 3)[b]
+            level = self.sim.kin_record[b]["level"]
             a_level = np.array(
                 [st["accel_prev"], st["lateral"]["lateral_accel"] + st["speed"] * st["yaw_rate"], 0.0]
             )
@@ -125,12 +125,8 @@ class RoverSensors:
         st = self.sim.state[self.b]
         rec = self.sim.record(as_dict=False) if rec is None else rec
         t = float(self.sim.time[self.b])
-        kin = self.sim.kin
-        xy = wheel_positions(
-            np.asarray(kin.position)[self.b],
-            np.asarray(kin.level_frame)[self.b],
-            np.asarray(kin.wheel_centres)[self.b],
-        )
+        kin = self.sim.kin_record[self.b]
+        xy = wheel_positions(kin["position"], kin["level"], kin["centres"])
         steering = np.array(rec["steering"][self.b], float)
         encoders = np.array(st["wheel_angle"], float)
         roll = float(rec["level_roll"][self.b])  # the IMU's, its noise averaged out

@@ -75,9 +75,11 @@ def rigid_twist(travel, steering, xy) -> tuple[np.ndarray, float]:
     c, s = np.cos(steering), np.sin(steering)
     x, y = xy[:, 0], xy[:, 1]
     roll = rolling_matrix(steering, xy)  # travel along the rolling direction
-    side = np.column_stack([-s, c, s * y + c * x])  # motion along the axle
-    _, _, vt = np.linalg.svd(side)
-    xi = vt[-1]
+    if not np.any(steering):
+        xi = np.array([1.0, 0.0, 0.0])  # all straight: a translation along x
+    else:
+        side = np.column_stack([-s, c, s * y + c * x])  # motion along the axle
+        xi = np.linalg.svd(side)[2][-1]
     a = roll @ xi
     if a.sum() < 0.0:
         xi, a = -xi, -a
