@@ -17,7 +17,14 @@ from rocker_bogie_sim.nodes.path_planner import PathPlannerNode
 from rocker_bogie_sim.ros import qos
 from rocker_bogie_sim.ros.protocol import PlannerState, PlannerStatus
 
-INPUTS = ["/ground_truth/odom", "/joint_states", "/terrain", "/goal_pose", "/traversability/verdicts", "/clock"]
+INPUTS = [
+    "/ground_truth/odom",
+    "/joint_states",
+    "/terrain",
+    "/goal_pose",
+    "/traversability/verdicts",
+    "/clock",
+]
 
 
 @pytest.fixture(scope="module")

@@ -227,10 +227,18 @@ def test_the_camera_covers_the_ground_it_can_see_and_nothing_behind_the_crest(hi
     v = 0.5 * p.height - f * cam[:, 2] / cam[:, 0]
     inside = (cam[:, 0] > 0) & (u >= 0) & (u < p.width) & (v >= 0) & (v < p.height) & (rng < 4.99)
     k = np.flatnonzero(inside)
-    dirs = np.ascontiguousarray((ground[k] - pos) / rng[k, None])
+    dirs = np.ascontiguousarray((ground[k] - pos) / rng[k, None])  # in the world
     cam_obj = sensors.camera
     exact = cast_rays(
-        terrain.arrays, pos, dirs, p.horizon, p.resolution, cam_obj.max_slope, cam_obj.z_top, np.empty(len(k))
+        terrain.arrays,
+        pos,
+        np.eye(3),
+        dirs,
+        p.horizon,
+        p.resolution,
+        cam_obj.max_slope,
+        cam_obj.z_top,
+        np.empty(len(k)),
     )
     pixels = np.linalg.norm(pts, axis=1).reshape(p.height, p.width)
     seen = hidden = covered = near = 0

@@ -132,6 +132,31 @@ def test_accessors_give_pose_joints_telemetry_and_time(rover_sim):
     assert sim.events == frozenset() and sim.status == "running"
 
 
+@pytest.mark.parametrize("mode", ["in_process", "process"])
+def test_the_harness_gives_the_senses_and_the_truth(rover_sim, mode):
+    """RoverSim's ``odom``/``pose`` are the ground truth; ``wheel_odom``, ``imu`` and
+    ``camera_points`` what the rover senses (exact here: sensor_noise false)."""
+    sim = rover_sim(
+        "side_slope", mode=mode, params={"sensor_noise": False, "camera_width": 80, "camera_height": 60}
+    )
+    sim.watch_sensors()
+    sim.advance(1.0)
+    truth, wheel = sim.odom, sim.wheel_odom
+    assert truth.header.frame_id == "map" and wheel.header.frame_id == "odom"
+    # no wheel turned: the odometry is still at the start pose; the truth settled a fraction of
+    # a millimetre down the slope as the tires took the load, which no encoder sees
+    a, b = truth.pose.pose.position, wheel.pose.pose.position
+    assert (b.x, b.y) == pytest.approx((1.5, 2.5), abs=1e-9)
+    assert 0.0 < b.y - a.y < 1e-3 and abs(a.x - b.x) < 1e-4
+    assert min(wheel.pose.covariance[k * 7] for k in range(6)) > 0.0
+    imu = sim.imu
+    f = imu.linear_acceleration
+    assert math.hypot(f.x, f.y, f.z) == pytest.approx(sim.vehicle.g, abs=1e-6)
+    assert math.degrees(math.atan2(f.y, f.z)) == pytest.approx(15.0, abs=1.5)  # leaning on the slope
+    cloud = sim.camera_points
+    assert cloud.header.frame_id == "camera_link" and (cloud.height, cloud.width) == (60, 80)
+
+
 # -- helpers' failure messages ---------------------------------------------------------------
 
 

@@ -111,8 +111,9 @@ def _height(planes, x, y, x0, y0, inv_u, nx, ny, i0, j0):
 
 
 @kernel
-def cast_rays(ter, origin, dirs, horizon, step, max_slope, z_top, out):
-    """March every ray ``dirs[k]`` (unit, world) from ``origin`` (m, world) against the terrain
+def cast_rays(ter, origin, rotation, dirs, horizon, step, max_slope, z_top, out):
+    """March every ray ``rotation @ dirs[k]`` (``dirs`` unit, in the camera frame; ``rotation``
+    3 x 3, camera to world) from ``origin`` (m, world) against the terrain
     ``ter`` (``Terrain.arrays``); ``out[k]`` the range (m) to the first surface met, NaN for
     none within ``horizon`` (m). ``step`` (m): the shortest horizontal step; ``max_slope``: the
     terrain's steepest slope (dz per horizontal m); ``z_top``: its highest point (m).
@@ -124,28 +125,35 @@ def cast_rays(ter, origin, dirs, horizon, step, max_slope, z_top, out):
     planes = ter.planes
     ox, oy, oz = origin[0], origin[1], origin[2]
     h0 = _height(planes, ox, oy, x0, y0, inv_u, nx, ny, i0, j0)
+    r00, r01, r02 = rotation[0, 0], rotation[0, 1], rotation[0, 2]
+    r10, r11, r12 = rotation[1, 0], rotation[1, 1], rotation[1, 2]
+    r20, r21, r22 = rotation[2, 0], rotation[2, 1], rotation[2, 2]
     for k in range(dirs.shape[0]):
         out[k] = np.nan
-        if np.isnan(h0) or oz <= h0:
+        if not oz > h0:  # under the ground, or off the map (NaN)
             continue
-        dx, dy, dz = dirs[k, 0], dirs[k, 1], dirs[k, 2]
+        cx, cy, cz = dirs[k, 0], dirs[k, 1], dirs[k, 2]
+        dx = r00 * cx + r01 * cy + r02 * cz
+        dy = r10 * cx + r11 * cy + r12 * cz
+        dz = r20 * cx + r21 * cy + r22 * cz
         horiz = math.sqrt(dx * dx + dy * dy)
-        min_dt = step / max(horiz, 1e-6)
         close = max_slope * horiz - dz  # the most the gap to the ground closes per unit t
         if close <= 0.0:
             continue  # it climbs faster than any slope: it never meets the ground
-        t_prev, g_prev = 0.0, oz - h0
-        t = 0.0
-        while t < horizon:
-            if dz >= 0.0 and oz + t * dz > z_top:
-                break  # above everything and rising
-            t = min(t + max(min_dt, g_prev / close), horizon)
-            h = _height(planes, ox + t * dx, oy + t * dy, x0, y0, inv_u, nx, ny, i0, j0)
-            if np.isnan(h):
+        inv_close = 1.0 / close
+        min_dt = step / max(horiz, 1e-6)
+        t_end = horizon
+        if dz > 0.0:  # above everything from here on: nothing to meet
+            t_end = min(t_end, (z_top - oz) / dz)
+        t, g_prev = 0.0, oz - h0
+        while t < t_end:
+            t_new = min(t + max(min_dt, g_prev * inv_close), t_end)
+            tri, u, v = triangle_in(ox + t_new * dx, oy + t_new * dy, x0, y0, inv_u, nx, ny, i0, j0)
+            if tri < 0:
                 break  # off the map
-            g = oz + t * dz - h
-            if g <= 0.0:  # crossed in (t_prev, t]: false position on the gap g(t)
-                lo, g_lo, hi, g_hi = t_prev, g_prev, t, g
+            g = oz + t_new * dz - plane_height(planes, tri, u, v)
+            if g <= 0.0:  # crossed in (t, t_new]: false position on the gap g(t)
+                lo, g_lo, hi, g_hi = t, g_prev, t_new, g
                 for _ in range(60):
                     mid = lo + (hi - lo) * g_lo / (g_lo - g_hi)
                     if not (lo < mid < hi):
@@ -166,7 +174,7 @@ def cast_rays(ter, origin, dirs, horizon, step, max_slope, z_top, out):
                         g_lo *= 0.5
                 out[k] = hi
                 break
-            t_prev, g_prev = t, g
+            t, g_prev = t_new, g
     return out
 
 
@@ -191,12 +199,12 @@ class RangeCamera:
     def ranges(self, position, rotation) -> np.ndarray:
         """Ranges (m, NaN: nothing seen) of every pixel (row-major) for the camera at
         ``position`` (m, world) with axes ``rotation`` (3 x 3, camera_link in world); no noise."""
-        dirs = np.ascontiguousarray(self.dirs_cam @ np.asarray(rotation, float).T)
         p = self.params
         return cast_rays(
             self.terrain.arrays,
             np.asarray(position, float),
-            dirs,
+            np.ascontiguousarray(rotation, dtype=float),
+            self.dirs_cam,
             p.horizon,
             p.resolution,
             self.max_slope,
@@ -208,8 +216,7 @@ class RangeCamera:
         """One frame: points (height, width, 3) float64 in camera_link (m), NaN where nothing
         is seen, with the stereo range noise when ``noise``."""
         r = self.ranges(position, rotation).copy()
-        if self.noise and self.params.disparity_noise > 0.0:
-            seen = np.isfinite(r)
-            r[seen] += self.rng.standard_normal(int(seen.sum())) * self.params.range_sigma(r[seen])
+        if self.noise and self.params.disparity_noise > 0.0:  # a draw per ray (NaN stays NaN)
+            r += self.rng.standard_normal(r.size) * self.params.range_sigma(r)
         pts = self.dirs_cam * r[:, None]
         return pts.reshape(self.params.height, self.params.width, 3)
