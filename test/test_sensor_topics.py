@@ -109,7 +109,7 @@ def test_camera_points_lie_on_the_terrain_after_the_tf_chain(harness):
     # the state and a frame at one stamp: the model holds still meanwhile
     node.paused = True
     node.publish_state(force=True)
-    node.next_camera = node.clock
+    node.camera_k = -1  # a frame is due now (the grid's last sample forgotten)
     assert node.publish_sensors() == [node.camera_topic]
     stamp = node.clock
     assert harness.spin_until(lambda: frames and abs(tf.frames["base_link"][3] - stamp) < 1e-9)

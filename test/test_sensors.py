@@ -79,6 +79,28 @@ def test_imu_noise_is_seeded_and_as_dense_as_specified():
         assert np.array_equal(w, np.zeros(3)) and np.array_equal(f, [0.0, 0.0, 3.68])
 
 
+def test_a_first_imu_sample_and_one_after_a_gap_say_they_have_no_rate():
+    imu = ImuModel(3.68, noise=False)
+    spin = 0.5  # rad/s about z
+
+    def at(t):
+        c, s = math.cos(spin * t), math.sin(spin * t)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    _, w, _ = imu.sample(0.0, at(0.0), np.zeros(3), max_gap=0.1)
+    assert imu.first and np.array_equal(w, np.zeros(3)) and imu.covariances(0.05)[1][0] == -1.0
+    _, w, _ = imu.sample(0.05, at(0.05), np.zeros(3), max_gap=0.1)
+    assert not imu.first and w == pytest.approx([0.0, 0.0, spin], abs=1e-12)
+    assert imu.covariances(0.05)[1][0] > 0.0
+    # nobody listened for 10 s (5 rad turned): no rate folded out of the whole gap
+    _, w, _ = imu.sample(10.05, at(10.05), np.zeros(3), max_gap=0.1)
+    assert imu.first and np.array_equal(w, np.zeros(3))
+    imu.sample(10.1, at(10.1), np.zeros(3), max_gap=0.1)
+    imu.reset()
+    _, w, _ = imu.sample(10.15, at(10.15), np.zeros(3), max_gap=0.1)
+    assert imu.first and np.array_equal(w, np.zeros(3))
+
+
 def test_imu_specific_force_adds_the_bodys_acceleration():
     imu = ImuModel(3.68, noise=False)
     yaw = 0.5
@@ -136,6 +158,24 @@ def test_a_locked_wheel_skids_and_the_odometry_is_short_by_the_mean_skid():
     # the rover measures it: the fit's residuals, and a covariance grown past the no-slip one
     assert o.slip_measured > 0.1 * error
     assert abs(o.y - truth.position[1]) < 1e-3 and abs(o.yaw) < 1e-9  # the steering says straight
+
+
+@pytest.mark.parametrize(
+    ("fault", "curvature"), [("rear_right.steering", 0.0), ("middle_left.steering", 0.2)]
+)
+def test_a_stuck_steering_wheel_is_outvoted_by_the_five_that_agree(fault, curvature):
+    """A wheel whose steering is stuck (not wheel one, which the rover then steers by) points
+    off the Ackerman turn: no motion lets all six roll. The five that agree decide the motion;
+    without that the one misfit turned 3 m of driving into over a metre of error."""
+    terrain = specified_terrain({**LONG_FLAT, "size": [14.0, 8.0]}, name="wide_flat")
+    v = load_vehicle("rocky3").replace(faults={fault: "stuck(0.3)"})
+    sim, sensors = rover(terrain, v, start={"x": 2.0, "y": 4.0})
+    sim.set_command(speed=0.2, curvature=curvature)
+    drive(sim, sensors, 3.0)
+    truth, o = sensors.truth(), sensors.odometry
+    assert math.hypot(o.x - truth.position[0], o.y - truth.position[1]) < 1e-3
+    assert abs(o.yaw - truth.level_yaw) < 1e-3
+    assert o.residual > 1e-4  # the stuck wheel's misfit: slip the rover sees
 
 
 def test_rigid_twist_by_hand():

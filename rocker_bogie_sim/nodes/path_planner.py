@@ -1,7 +1,8 @@
 """path_planner node: the horizon-slope scan of thesis Sec. 4.4 with the look-ahead in it
 (model/autonomy.py ``Navigator``: the decisions; this node only translates messages).
 
-Subscribes ``odom``, ``joint_states`` (to place wheel one), ``model_state`` (the simulator's
+Subscribes ``ground_truth/odom`` (the rover's pose; never the drifting ``odom``),
+``joint_states`` (to place wheel one), ``model_state`` (the simulator's
 rover state, ``ros.protocol.ModelState``, handed to the look-ahead so it starts from the rover
 as it is; without it the look-ahead starts from rest at the pose), ``terrain`` (the
 simulator's latched PointCloud2), ``goal_pose`` (geometry_msgs/PoseStamped, as RViz and Nav2

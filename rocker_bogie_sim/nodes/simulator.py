@@ -352,8 +352,10 @@ class SimulatorNode(LeanNode):
         self.sim.set_command(speed=0.0, curvature=0.0)
         self.model_t0 = self.clock  # the world's clock when the model's own time was zero
         self.sensors.reset()
-        self.odom_time = self.clock  # the last odometry update, s
-        self.next_imu = self.next_camera = self.clock  # when the next IMU sample and frame fall due, s
+        # the IMU and the camera sample on a grid of simulated time from here (the first model
+        # step ending at or after each grid time), whoever subscribes when
+        self.sensor_t0 = self.next_imu = self.next_camera = self.clock
+        self.imu_k = self.camera_k = -1  # the grid index last sampled
         self.imu_time: float | None = None
         self.watchdog = CommandWatchdog()
         self.last_pub = self.last_tel = -math.inf
@@ -543,20 +545,29 @@ class SimulatorNode(LeanNode):
         """The IMU's sample and the camera's frame where they are due (``imu_rate``,
         ``camera_rate`` per simulated second) and someone subscribes. Returns the topics."""
         out = []
-        eps = 1e-9
-        if self.pub_imu.get_subscription_count() and self.clock >= self.next_imu - eps:
-            dt = 0.0 if self.imu_time is None else self.clock - self.imu_time
-            self.pub_imu.publish(imu_message(self.sensors, self.clock, dt))
-            self.imu_time = self.clock
+        if self.pub_imu.get_subscription_count():
             period = 1.0 / self.get_parameter("imu_rate").value
-            self.next_imu = max(self.next_imu + period, self.clock + 0.5 * period)
-            out.append(self.imu_topic)
-        if self.pub_camera.get_subscription_count() and self.clock >= self.next_camera - eps:
-            self.pub_camera.publish(camera_cloud(self.sensors.camera_frame(), self.clock))
+            k = self._grid_index(period)
+            if k > self.imu_k:
+                dt = 0.0 if self.imu_time is None else self.clock - self.imu_time
+                # after samples nobody took (or none yet) the angular velocity has no estimate
+                self.pub_imu.publish(imu_message(self.sensors, self.clock, dt, max_gap=1.5 * period))
+                self.imu_time, self.imu_k = self.clock, k
+                out.append(self.imu_topic)
+            self.next_imu = self.sensor_t0 + (k + 1) * period
+        if self.pub_camera.get_subscription_count():
             period = 1.0 / self.get_parameter("camera_rate").value
-            self.next_camera = max(self.next_camera + period, self.clock + 0.5 * period)
-            out.append(self.camera_topic)
+            k = self._grid_index(period)
+            if k > self.camera_k:
+                self.pub_camera.publish(camera_cloud(self.sensors.camera_frame(), self.clock))
+                self.camera_k = k
+                out.append(self.camera_topic)
+            self.next_camera = self.sensor_t0 + (k + 1) * period
         return out
+
+    def _grid_index(self, period: float) -> int:
+        """The last grid time (``sensor_t0`` + k ``period``) at or before now: k."""
+        return int(math.floor((self.clock - self.sensor_t0) / period + 1e-9))
 
     def advance(self, seconds: float, after_step: Callable[[], None] | None = None) -> float:
         """Advance simulated time by exactly ``seconds`` (s), however long that takes in wall
@@ -638,6 +649,10 @@ class SimulatorNode(LeanNode):
         return super().destroy_node()
 
     # -- publishing ------------------------------------------------------------------------
+    def publish_period(self) -> float:
+        """Simulated seconds between state publications (1 / ``publish_rate``)."""
+        return 1.0 / self.get_parameter("publish_rate").value
+
     def _record(self):
         rec = self.sim.record(as_dict=False)
         rec["time"] = self.clock
@@ -661,11 +676,11 @@ class SimulatorNode(LeanNode):
         rec = self._record()
         quat = rec["quaternion"]
         published = [self.state_topics[0], self.state_topics[2], self.truth_topic]
-        self.sensors.update_odometry(rec)
+        if not force:  # on its schedule: a forced state (a join, a pause) leaves the integration be
+            self.sensors.update_odometry(rec)
         truth = self.sensors.truth(rec)
         self.pub_truth.publish(cv.odometry(rec, quat))
-        self.pub_odom.publish(wheel_odometry(self.sensors, truth, self.clock, self.clock - self.odom_time))
-        self.odom_time = self.clock
+        self.pub_odom.publish(wheel_odometry(self.sensors, truth, self.clock, self.publish_period()))
         self.pub_joints.publish(cv.joint_state(rec))
         if self.pub_model_state.get_subscription_count():  # for the planner's look-ahead requests
             self.pub_model_state.publish(

@@ -5,7 +5,7 @@ Subscribes ``traversability/request`` (diagnostic_msgs/DiagnosticArray,
 is to be driven at), ``terrain`` (the simulator's latched PointCloud2; the look-ahead sees it
 cropped to the candidates plus ``margin``) and ``faults`` (the simulator's latched drive
 faults, which the look-ahead rovers follow). The older ``traversability/candidates``
-(geometry_msgs/PoseArray, the points alone) is judged from the rover's last ``odom``, which
+(geometry_msgs/PoseArray, the points alone) is judged from the rover's last ``ground_truth/odom``, which
 the node subscribes to when such a request first comes (or with ``fan_period`` set). For
 each request it runs all candidates at once with the batched model and publishes
 ``traversability/verdicts`` (diagnostic_msgs/DiagnosticArray, one status per candidate in

@@ -64,9 +64,10 @@ def wheel_odometry(sensors: RoverSensors, truth: Truth, t: float, dt: float) -> 
     return msg
 
 
-def imu_message(sensors: RoverSensors, t: float, dt: float) -> Imu:
-    """sensor_msgs/Imu in ``imu_link`` at time ``t`` (s), ``dt`` (s) since the last sample."""
-    q, gyro, force = sensors.imu_sample(t)
+def imu_message(sensors: RoverSensors, t: float, dt: float, max_gap: float = float("inf")) -> Imu:
+    """sensor_msgs/Imu in ``imu_link`` at time ``t`` (s), ``dt`` (s) since the last sample (a
+    first sample, with no angular velocity estimate, after a gap over ``max_gap`` s)."""
+    q, gyro, force = sensors.imu_sample(t, max_gap)
     c_att, c_gyro, c_acc = sensors.imu.covariances(dt)
     return Imu(
         header=cv.header(t, IMU_FRAME),

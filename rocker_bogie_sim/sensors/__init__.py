@@ -3,10 +3,10 @@
 
 No ROS here (the nodes translate): ``RoverSensors`` reads one rover of a ``Simulator`` and
 gives what its flight software would measure beside the ground truth. Frames (REP-103/105):
-``map`` (the terrain's), ``odom`` (where the wheel odometry starts: the rover's start pose, so
-map -> odom is the identity until it drifts), ``base_link`` (the body centroid, the model's
-body frame), ``base_footprint`` (below base_link on the ground, yaw only), ``imu_link`` (on
-base_link, same axes) and ``camera_link`` (``camera.camera_mount``).
+``map`` (the terrain's), ``odom`` (the wheel odometry's: it starts at the rover's true pose
+in map coordinates, so map -> odom is the identity until it drifts), ``base_link`` (the body
+centroid, the model's body frame), ``base_footprint`` (below base_link on the ground, yaw
+only), ``imu_link`` (on base_link, same axes) and ``camera_link`` (``camera.camera_mount``).
 """
 
 from __future__ import annotations
@@ -115,8 +115,7 @@ class RoverSensors:
             np.array([tr.position[0], tr.position[1], tr.level_yaw]),
             np.array(st["wheel_angle"], float),
         )
-        self.imu.last_rotation = None
-        self.imu.last_time = None
+        self.imu.reset()
         self.last_time = float(self.sim.time[self.b])
 
     def update_odometry(self, rec=None) -> None:
@@ -129,6 +128,14 @@ class RoverSensors:
         xy = wheel_positions(kin["position"], kin["level"], kin["centres"])
         steering = np.array(rec["steering"][self.b], float)
         encoders = np.array(st["wheel_angle"], float)
+        if t < self.last_time:  # a new run (the model's clock at zero again): start from here
+            self.odometry.last = encoders
+            self._last_truth = (
+                np.array([rec["x"][self.b], rec["y"][self.b], rec["level_yaw"][self.b]]),
+                encoders,
+            )
+            self.last_time = t
+            return
         roll = float(rec["level_roll"][self.b])  # the IMU's, its noise averaged out
         self.odometry.update(encoders, steering, xy, roll, t - self.last_time)
         self._skid(rec, encoders, steering, xy, roll)
@@ -183,11 +190,11 @@ class RoverSensors:
         return truth.rotation.T @ down, truth.rotation.T @ r_fp
 
     # -- IMU -------------------------------------------------------------------------------
-    def imu_sample(self, t: float):
+    def imu_sample(self, t: float, max_gap: float = math.inf):
         """The IMU's reading at world time ``t`` (s): quaternion, angular velocity, specific
-        force (``ImuModel.sample``)."""
+        force (``ImuModel.sample``; a first sample after a gap over ``max_gap`` s)."""
         tr = self.truth()
-        return self.imu.sample(t, tr.rotation, tr.accel)
+        return self.imu.sample(t, tr.rotation, tr.accel, max_gap)
 
     # -- camera ----------------------------------------------------------------------------
     @property

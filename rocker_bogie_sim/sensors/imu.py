@@ -10,7 +10,9 @@ lateral slip acceleration A_z (Sec. 3.3) plus the centripetal v r of a turn, in 
 velocity; the settle sets the height): no vertical acceleration enters.
 
 Angular velocity: the body rate that turns the attitude of the last sample into this one in
-the time between them (the log map of R_prev^T R, over dt), in the body frame.
+the time between them (the log map of R_prev^T R, over dt), in the body frame. The first
+sample, and one after a gap longer than ``max_gap`` (nobody listened, a reset), has no rate to
+give: it reads zero and says so (``first``; sensor_msgs/Imu's covariance element 0 = -1).
 
 Noise (when on), per axis and sample at rate 1/dt: white with sigma = density sqrt(1/dt), and
 a bias that walks by sigma_b = random_walk sqrt(dt) per sample; orientation gets white noise
@@ -128,6 +130,7 @@ class ImuModel:
         self.last_rotation: np.ndarray | None = None
         self.last_time: float | None = None
         self.rate = np.zeros(3)
+        self.first = True  # the last sample had no rate (the first, or after a gap)
 
     def specific_force(self, rotation, accel_world) -> np.ndarray:
         """f = R^T (a - g) (m/s^2, body frame) for attitude ``rotation`` (body to world) and
@@ -135,15 +138,23 @@ class ImuModel:
         a = np.asarray(accel_world, float) - np.array([0.0, 0.0, -self.gravity])
         return np.asarray(rotation, float).T @ a
 
-    def sample(self, t: float, rotation, accel_world):
+    def reset(self) -> None:
+        """Forget the last sample: the next one is a first (no rate)."""
+        self.last_rotation = self.last_time = None
+        self.rate = np.zeros(3)
+
+    def sample(self, t: float, rotation, accel_world, max_gap: float = math.inf):
         """The IMU's reading at time ``t`` (s): (orientation quaternion x, y, z, w; angular
-        velocity rad/s and specific force m/s^2, body frame)."""
+        velocity rad/s and specific force m/s^2, body frame). After a gap longer than
+        ``max_gap`` (s) the sample is a first one (``first`` true afterwards)."""
         rotation = np.asarray(rotation, float)
-        if self.last_rotation is not None and t > self.last_time:
-            dt = t - self.last_time
-            self.rate = rotation_log(self.last_rotation.T @ rotation) / dt
-        else:
+        dt = 0.0 if self.last_time is None else t - self.last_time
+        self.first = not (self.last_rotation is not None and 0.0 < dt <= max_gap)
+        if self.first:
             dt = 0.0
+            self.rate = np.zeros(3)
+        else:
+            self.rate = rotation_log(self.last_rotation.T @ rotation) / dt
         self.last_rotation, self.last_time = rotation, t
         gyro = self.rate.copy()
         force = self.specific_force(rotation, accel_world)
@@ -161,10 +172,13 @@ class ImuModel:
     def covariances(self, dt: float) -> tuple[list[float], list[float], list[float]]:
         """Orientation, angular velocity and linear acceleration covariances (3 x 3 row-major)
         of sensor_msgs/Imu at sample interval ``dt`` (s): the white variances; 1e-12 when the
-        noise is off."""
+        noise is off; the angular velocity's element 0 is -1 (no estimate) on a first sample."""
         p = self.params
         if self.noise and dt > 0.0:
             att, gyr, acc = p.attitude_sigma**2, p.gyro_noise_density**2 / dt, p.accel_noise_density**2 / dt
         else:
             att = gyr = acc = 0.0
-        return tuple([float(max(v, 1e-12)) * e for e in np.eye(3).reshape(-1)] for v in (att, gyr, acc))
+        out = tuple([float(max(v, 1e-12)) * e for e in np.eye(3).reshape(-1)] for v in (att, gyr, acc))
+        if self.first:
+            out[1][0] = -1.0
+        return out

@@ -43,6 +43,12 @@ def wheel_positions(position, level_frame, wheel_centres) -> np.ndarray:
     return (rel @ np.asarray(level_frame, float).reshape(3, 3))[:, :2]
 
 
+#: Steering that lets every wheel roll: the axle equations' smallest singular value under this
+#: fraction of their largest (the wheel centres against the contact points the model steers
+#: by leave about 1e-4)
+CONSISTENT = 1e-2
+
+
 def rolling_matrix(steering, xy) -> np.ndarray:
     """(6, 3): each wheel's travel along its rolling direction per unit of the body's motion
     (dx, dy, dpsi) at base_link, for ``steering`` (6, rad) and positions ``xy`` (6, 2, m)."""
@@ -75,16 +81,27 @@ def rigid_twist(travel, steering, xy) -> tuple[np.ndarray, float]:
     c, s = np.cos(steering), np.sin(steering)
     x, y = xy[:, 0], xy[:, 1]
     roll = rolling_matrix(steering, xy)  # travel along the rolling direction
+    use = np.ones(6, bool)
     if not np.any(steering):
         xi = np.array([1.0, 0.0, 0.0])  # all straight: a translation along x
     else:
         side = np.column_stack([-s, c, s * y + c * x])  # motion along the axle
-        xi = np.linalg.svd(side)[2][-1]
+        _, sv, vt = np.linalg.svd(side)
+        xi = vt[-1]
+        if sv[-1] > CONSISTENT * sv[0]:
+            # no motion lets every wheel roll (a wheel's steering stuck): the five that agree
+            # best decide, the sixth's misfit is slip
+            best = np.inf
+            for w in range(6):
+                keep = np.arange(6) != w
+                _, sv5, vt5 = np.linalg.svd(side[keep])
+                if sv5[-1] < best:
+                    best, xi, use = sv5[-1], vt5[-1], keep
     a = roll @ xi
-    if a.sum() < 0.0:
+    if a[use].sum() < 0.0:
         xi, a = -xi, -a
-    norm = float(a @ a)
-    size = float(a @ travel) / norm if norm > 0.0 else 0.0
+    norm = float(a[use] @ a[use])
+    size = float(a[use] @ travel[use]) / norm if norm > 0.0 else 0.0
     res = travel - a * size
     return xi * size, float(math.sqrt(np.mean(res * res)))
 
