@@ -125,8 +125,8 @@ def test_the_coarse_route_goes_around_a_remembered_failure():
 
 
 def test_no_route_through_a_wall_of_failures():
-    wall = [(3.0, y) for y in np.arange(0.0, 6.01, 0.2)]
-    assert coarse_route(FLAT, (1.0, 3.0), (5.0, 3.0), 0.2, 5.0, wall, 0.3) is None
+    barrier = [(3.0, y) for y in np.arange(0.0, 6.01, 0.2)]  # failures across the whole map
+    assert coarse_route(FLAT, (1.0, 3.0), (5.0, 3.0), 0.2, 5.0, barrier, 0.3) is None
 
 
 def test_autonomy_parameters_name_the_field_and_range():

@@ -285,8 +285,9 @@ class PathPlannerNode(LeanNode):
         lookahead = self.pub_request.get_subscription_count() > 0 and self.count_publishers(
             "traversability/verdicts"
         )
-        # wall: joining the barrier, before simulated time runs for this node; decides no drive
-        return bool(lookahead) or time.monotonic() - self.created_wall > JOIN_GRACE
+        # joining the barrier, before simulated time runs for this node; decides no drive
+        waited = time.monotonic() - self.created_wall  # wall: joining only
+        return bool(lookahead) or waited > JOIN_GRACE
 
     def on_tick(self, t_ns: int) -> int | None:
         """A lockstep round at simulated time t: the control step when one is due; asks again
@@ -324,8 +325,7 @@ class PathPlannerNode(LeanNode):
 
     def clock_s(self) -> float:
         """The clock the planner's waits run on: simulated time in lockstep, else the wall's, s."""
-        # wall: off lockstep only (real-time use); in lockstep simulated time
-        return self.sync.now_s if self.sync.on else time.monotonic()
+        return self.sync.now_s if self.sync.on else time.monotonic()  # wall: off lockstep only
 
     def destroy_node(self):
         self.sync.leave()

@@ -7,13 +7,13 @@ points (sensor_msgs/PointCloud2 on ``camera/points``) and the REP-105 transforms
 from __future__ import annotations
 
 import numpy as np
-from geometry_msgs.msg import Point, Pose, Quaternion, Transform, TransformStamped, Vector3
+from geometry_msgs.msg import Point, Pose, Quaternion, TransformStamped, Vector3
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, PointCloud2, PointField
-from std_msgs.msg import Header
 
 from ..sensors import RoverSensors, Truth, matrix_quaternion
 from . import conversions as cv
+from .tf import stamped_transform
 
 __all__ = [
     "FOOTPRINT_FRAME",
@@ -38,13 +38,7 @@ def _quat(r) -> Quaternion:
 
 
 def _stamped(t: float, parent: str, child: str, p, r) -> TransformStamped:
-    return TransformStamped(
-        header=Header(stamp=cv.to_stamp(t), frame_id=parent),
-        child_frame_id=child,
-        transform=Transform(
-            translation=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])), rotation=_quat(r)
-        ),
-    )
+    return stamped_transform(cv.to_stamp(t), parent, child, p, _quat(r))
 
 
 def wheel_odometry(sensors: RoverSensors, truth: Truth, t: float, dt: float) -> Odometry:

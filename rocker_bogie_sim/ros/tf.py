@@ -17,6 +17,7 @@ from geometry_msgs.msg import Quaternion, Transform, TransformStamped, Vector3
 from std_msgs.msg import Header
 
 from ..model.params import VehicleParams
+from ..sensors.imu import matrix_quaternion
 from . import conversions as cv
 from .interfaces import TF_TYPE, message_class
 from .urdf import BASE_LINK, Joint, joint_positions, robot_joints, rpy_matrix, sensor_mounts
@@ -24,6 +25,7 @@ from .urdf import BASE_LINK, Joint, joint_positions, robot_joints, rpy_matrix, s
 __all__ = [
     "tf_available",
     "axis_angle_quaternion",
+    "stamped_transform",
     "odom_transform",
     "joint_transforms",
     "state_tf",
@@ -36,7 +38,8 @@ def tf_available() -> bool:
     return message_class(TF_TYPE) is not None
 
 
-def _stamped(stamp, parent: str, child: str, p, q: Quaternion) -> TransformStamped:
+def stamped_transform(stamp, parent: str, child: str, p, q: Quaternion) -> TransformStamped:
+    """parent -> child at ``stamp``: translation ``p`` (m) and rotation ``q``."""
     return TransformStamped(
         header=Header(stamp=stamp, frame_id=parent),
         child_frame_id=child,
@@ -53,7 +56,7 @@ def axis_angle_quaternion(axis, angle: float) -> Quaternion:
 def odom_transform(rec: dict, quat: np.ndarray, b: int = 0) -> TransformStamped:
     """odom -> base_link: the body centroid (m) and orientation, as ``odom`` publishes them."""
     q = quat[b]
-    return _stamped(
+    return stamped_transform(
         cv.to_stamp(float(rec["time"][b])),
         cv.ODOM_FRAME,
         BASE_LINK,
@@ -72,7 +75,9 @@ def joint_transforms(
     out = []
     for j in joints:
         q = positions[j.mimic[0]] * j.mimic[1] if j.mimic else positions[j.name]
-        out.append(_stamped(stamp, j.parent, j.child, j.xyz, axis_angle_quaternion(j.axis, float(q))))
+        out.append(
+            stamped_transform(stamp, j.parent, j.child, j.xyz, axis_angle_quaternion(j.axis, float(q)))
+        )
     return out
 
 
@@ -93,13 +98,6 @@ def static_tf(vehicle: VehicleParams, t: float = 0.0):
     TFMessage = message_class(TF_TYPE)
     out = []
     for child, xyz, rpy in sensor_mounts(vehicle):
-        r = rpy_matrix(*rpy)
-        w = math.sqrt(max(0.0, 1.0 + np.trace(r))) / 2.0
-        q = Quaternion(
-            x=(r[2, 1] - r[1, 2]) / (4 * w),
-            y=(r[0, 2] - r[2, 0]) / (4 * w),
-            z=(r[1, 0] - r[0, 1]) / (4 * w),
-            w=w,
-        )
-        out.append(_stamped(cv.to_stamp(t), BASE_LINK, child, xyz, q))
+        x, y, z, w = (float(c) for c in matrix_quaternion(rpy_matrix(*rpy)))
+        out.append(stamped_transform(cv.to_stamp(t), BASE_LINK, child, xyz, Quaternion(x=x, y=y, z=z, w=w)))
     return TFMessage(transforms=out)

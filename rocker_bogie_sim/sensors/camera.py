@@ -35,9 +35,21 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..model.jit import inline_kernel, kernel
+from ..model.params import check_fields, spec
 from ..model.terrain import Terrain, grid_values, plane_height, triangle_in
 
 __all__ = ["CameraParams", "RangeCamera", "camera_mount", "cast_rays"]
+
+
+_CAMERA_FIELDS = {
+    "view_angle": spec("rad", "horizontal view angle theta_a", 0.01, math.radians(170.0)),
+    "horizon": spec("m", "horizon C_h, the longest range", 0.1, 100.0),
+    "resolution": spec("m", "resolution C_r, the shortest march step", 0.001, 1.0),
+    "width": spec("pixels", "image width", 1, 4096),
+    "height": spec("pixels", "image height", 1, 4096),
+    "baseline": spec("m", "stereo baseline", 1e-3, 10.0),
+    "disparity_noise": spec("pixels", "disparity noise, 1 sigma", 0.0, 10.0),
+}
 
 
 @dataclass(frozen=True)
@@ -56,21 +68,12 @@ class CameraParams:
     disparity_noise: float = 0.1
 
     def __post_init__(self) -> None:
-        checks = (
-            ("view_angle", 0.01, math.radians(170.0), "rad"),
-            ("horizon", 0.1, 100.0, "m"),
-            ("resolution", 0.001, 1.0, "m"),
-            ("width", 1, 4096, "pixels"),
-            ("height", 1, 4096, "pixels"),
-            ("baseline", 1e-3, 10.0, "m"),
-            ("disparity_noise", 0.0, 10.0, "pixels"),
-        )
-        for name, lo, hi, unit in checks:
+        check_fields(self, _CAMERA_FIELDS, "camera")
+        for name in ("width", "height"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (lo <= v <= hi):
-                raise ParameterError(name, v, f"must be in [{lo:g}, {hi:g}] {unit}", "camera")
-            if name in ("width", "height") and int(v) != v:
-                raise ParameterError(name, v, f"a whole number of {unit}", "camera")
+            if v != int(v):
+                raise ParameterError(name, v, "a whole number of pixels", "camera")
+            object.__setattr__(self, name, int(v))
 
     @property
     def focal_px(self) -> float:

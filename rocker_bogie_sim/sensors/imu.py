@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..model.params import check_fields, spec
 
 __all__ = [
     "ImuParams",
@@ -37,6 +37,15 @@ __all__ = [
     "quaternion_matrix",
     "matrix_quaternion",
 ]
+
+
+_IMU_FIELDS = {
+    "gyro_noise_density": spec("rad/s/sqrt(Hz)", "gyro white noise density", 0.0, 10.0),
+    "gyro_random_walk": spec("rad/s^2/sqrt(Hz)", "gyro bias random walk", 0.0, 10.0),
+    "accel_noise_density": spec("m/s^2/sqrt(Hz)", "accelerometer white noise density", 0.0, 10.0),
+    "accel_random_walk": spec("m/s^3/sqrt(Hz)", "accelerometer bias random walk", 0.0, 10.0),
+    "attitude_sigma": spec("rad", "attitude noise, 1 sigma", 0.0, 10.0),
+}
 
 
 @dataclass(frozen=True)
@@ -52,10 +61,7 @@ class ImuParams:
     attitude_sigma: float = 2.0e-3
 
     def __post_init__(self) -> None:
-        for name in self.__dataclass_fields__:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v <= 10.0):
-                raise ParameterError(name, v, "must be in [0, 10] (SI units)", "imu")
+        check_fields(self, _IMU_FIELDS, "imu")
 
 
 def quaternion_matrix(q) -> np.ndarray:

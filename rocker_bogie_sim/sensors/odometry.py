@@ -80,7 +80,7 @@ def rigid_twist(travel, steering, xy) -> tuple[np.ndarray, float]:
     motion and the residual (m, RMS over the wheels): what the encoders disagree with it."""
     c, s = np.cos(steering), np.sin(steering)
     x, y = xy[:, 0], xy[:, 1]
-    roll = rolling_matrix(steering, xy)  # travel along the rolling direction
+    roll = np.column_stack([c, s, -c * y + s * x])  # travel along the rolling direction (rolling_matrix)
     use = np.ones(6, bool)
     if not np.any(steering):
         xi = np.array([1.0, 0.0, 0.0])  # all straight: a translation along x
