@@ -44,7 +44,15 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ..errors import ParameterError
-from .lookahead import ComputeLatency, Lead, LookaheadParams, Verdict, evaluate_candidates
+from .lookahead import (
+    UNKNOWN_CELLS,
+    ComputeLatency,
+    Lead,
+    LookaheadParams,
+    Verdict,
+    evaluate_candidates,
+    footprint_extent,
+)
 from .params import ControllerParams, VehicleParams, check_fields, params_from_mapping, spec
 from .planner import HorizonPlanner, PlannerParams, RayScan, scan_rays
 from .simulator import RUNNING, STALLED, STATUS, Simulator
@@ -78,6 +86,12 @@ _FIELDS = {
     "direct_goal_distance": spec(
         "m", "the goal this close: the straight drive at it is judged with the rays (0: off)", 0.0, 100.0
     ),
+    "map_margin": spec(
+        "m", "the sensed map sent with a look-ahead reaches this far beyond its points", 0.0, 20.0
+    ),
+    "sight_tolerance": spec(
+        "m", "the map under the leg ahead, seen closer, this far off what it was judged on: stop", 0.001, 10.0
+    ),
 }
 
 #: m: each candidate's run goes on this far past the re-plan (its arrive radius is the
@@ -107,6 +121,13 @@ class AutonomyParams:
     kept before it stops; answer_timeout (s): a look-ahead unanswered this long stops it;
     direct_goal_distance (m): with the goal this close to where a scan is taken, the straight
     drive at the goal (wheel one steered at it) is one more candidate, taken when judged safe.
+    On a sensed map (``Navigator``'s ``sensed``): unknown_cells, what a look-ahead does with
+    terrain the camera has not seen (``lookahead.UNKNOWN_CELLS``: avoid, extrapolate), and
+    map_margin (m), how far beyond the candidates' points the map sent with it reaches (at
+    least the look-ahead's own margin); sight_tolerance (m): while a verdict is followed, the
+    map under the rest of its footprint is compared, frame by frame, with the map it was
+    judged on; a node now known whose height is off by more than this (plus three standard
+    deviations where it was known then) overturns the verdict: the rover stops and plans again.
     """
 
     lookahead: bool = True
@@ -122,6 +143,9 @@ class AutonomyParams:
     search_budget: float = 12.0
     answer_timeout: float = 120.0
     direct_goal_distance: float = 4.0
+    unknown_cells: str = "avoid"
+    map_margin: float = 1.5
+    sight_tolerance: float = 0.05
     source: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -138,10 +162,14 @@ class AutonomyParams:
                 self.source,
             )
         object.__setattr__(self, "recovery_views_deg", tuple(float(v) for v in views))
+        if self.unknown_cells not in UNKNOWN_CELLS:
+            raise ParameterError(
+                "unknown_cells", self.unknown_cells, f"one of {', '.join(UNKNOWN_CELLS)}", self.source
+            )
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None, source: str | None = None) -> "AutonomyParams":
-        names = (*_FIELDS, "lookahead", "route", "recovery_views_deg")
+        names = (*_FIELDS, "lookahead", "route", "recovery_views_deg", "unknown_cells")
         return params_from_mapping(cls, data, names, "autonomy", source)
 
 
@@ -169,13 +197,16 @@ class Judgement:
     ``track`` (T, 3) of (simulated time s, x m, y m) predicted for the centre of gravity (for
     ok verdicts; its first point is where the candidate starts, at the lead's end),
     ``fail_at`` (x, y) m where a failed run failed, ``lead_failed``: the rover failed on the
-    lead, before the candidate began."""
+    lead, before the candidate began; ``unknown_fraction`` / ``uncertain_fraction`` (0..1):
+    how much of its footprint ran over terrain unseen or poorly seen (``Verdict``)."""
 
     ok: bool
     reason: str
     track: np.ndarray | None = None
     fail_at: tuple[float, float] | None = None
     lead_failed: bool = False
+    unknown_fraction: float = 0.0
+    uncertain_fraction: float = 0.0
 
 
 def judgements_of(verdicts: Sequence[Verdict], t0: float) -> list[Judgement]:
@@ -188,7 +219,17 @@ def judgements_of(verdicts: Sequence[Verdict], t0: float) -> list[Judgement]:
         fa = None
         if v.fail_at is not None and np.all(np.isfinite(v.fail_at)):
             fa = (float(v.fail_at[0]), float(v.fail_at[1]))
-        out.append(Judgement(bool(v.ok), v.reason, track, fa, bool(v.lead_failed)))
+        out.append(
+            Judgement(
+                bool(v.ok),
+                v.reason,
+                track,
+                fa,
+                bool(v.lead_failed),
+                float(v.unknown_fraction),
+                float(v.uncertain_fraction),
+            )
+        )
     return out
 
 
@@ -199,7 +240,9 @@ class Request:
     m wheel one is to be driven at and their rays' ``headings`` (K,) rad, ``lead`` (or None),
     the forward ``speed_goal`` (m/s) to drive at, whether the rover is held until the
     answer (``blocking``), and ``arrive_radius`` (m): a candidate's run ends when wheel one's
-    contact is this close to its target (the re-plan distance less ``LEG_OVERLAP``)."""
+    contact is this close to its target (the re-plan distance less ``LEG_OVERLAP``); ``seen``:
+    the part of the sensed map to judge on (a ``sensors.elevation_map.SensedPatch``; None: the
+    terrain as given) and ``unknown_cells``, what to do with its unseen nodes."""
 
     key: int
     t: float
@@ -211,6 +254,9 @@ class Request:
     speed_goal: float
     blocking: bool
     arrive_radius: float = 0.3
+    seen: Any = None
+    unknown_cells: str = "avoid"
+    view: Any = None  # (terrain, variance) of the sensed map the request was made on
 
 
 @dataclass(frozen=True)
@@ -234,7 +280,8 @@ class PromiseRecord:
     """One verdict the planner followed: ``plan`` number, ray ``heading`` (rad), taken at
     ``start_t`` from ``start`` (x, y); ``outcome`` open, kept or broken, ``end_t`` and
     ``where`` (x, y) it ended, ``why`` it broke (or how it was kept), ``deviation`` (m) and
-    ``lag`` (s): the largest seen."""
+    ``lag`` (s): the largest seen; ``unknown_fraction`` / ``uncertain_fraction``: the verdict's
+    (``Judgement``)."""
 
     plan: int
     heading: float
@@ -246,6 +293,8 @@ class PromiseRecord:
     why: str = ""
     deviation: float = 0.0
     lag: float = 0.0
+    unknown_fraction: float = 0.0
+    uncertain_fraction: float = 0.0
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -259,6 +308,8 @@ class PromiseRecord:
             "why": self.why,
             "max_deviation_m": self.deviation,
             "max_lag_s": self.lag,
+            "unknown_fraction": round(self.unknown_fraction, 4),
+            "uncertain_fraction": round(self.uncertain_fraction, 4),
         }
 
 
@@ -446,8 +497,19 @@ class Navigator:
         width: float,
         params: AutonomyParams | None = None,
         control_period: float = 0.1,
+        sensed=None,
+        footprint: tuple[float, float, float] = (0.2, 0.3, 0.4),
     ):
         self.planner = HorizonPlanner(terrain, planner, width)
+        self.footprint = footprint  # half width, front, exempt (m): lookahead.footprint_extent
+        # what the rover has seen (a sensors.elevation_map.ElevationMap): scans run on its
+        # view, look-aheads on a patch of it; None: the terrain as given
+        self.sensed = sensed
+        self.overturned = 0  # verdicts followed that a later look, on a map seen better, failed
+        self.plans_changed = 0  # plans whose ray the map as seen at the plan before would not take
+        self._plan_view: Terrain | None = None  # the map a plan was last taken on
+        self._leg_view = None  # (terrain, variance) the verdict followed was judged on
+        self._checked = -1  # the map revision the leg was last checked against
         self.control_period = float(control_period)  # s between updates: where a lead is looked at
         self.params = params or AutonomyParams()
         self.memory = FailureMemory(self.params.memory_radius)
@@ -536,6 +598,8 @@ class Navigator:
         or, with failures remembered, on the coarse route; and memory's vetoes of its rays."""
         p = self.params
         prm = self.planner.params
+        if self.sensed is not None:
+            self.planner.terrain = self.sensed.view()
         if view_step:
             prm = prm.replace(view_angle=math.radians(p.recovery_views_deg[view_step - 1]))
         toward = self.planner.goal
@@ -583,9 +647,93 @@ class Navigator:
             # a candidate's run ends a little past where the planner will re-plan: wheel one's
             # contact (the run's end) lies up to r sin(slope) from its centre (the planner's)
             max(0.01, float(self.planner.params.replan_distance) - LEG_OVERLAP),
+            self._seen_for(obs, targets, lead),
+            self.params.unknown_cells,
+            None if self.sensed is None else (self.planner.terrain, self.sensed.variance.copy()),
         )
         self.open, self.open_scan, self.open_veto = req, scan, list(veto)
         return req
+
+    def _seen_for(self, obs: Observation, targets: np.ndarray, lead: Lead | None):
+        """The patch of the sensed map a look-ahead from the rover to ``targets`` reads (None on
+        the terrain as given)."""
+        if self.sensed is None:
+            return None
+        pts = [np.asarray(obs.cg, float)[None, :], np.asarray(targets, float).reshape(-1, 2)]
+        if lead is not None:
+            pts.append(np.array([lead.aim, lead.point], float))
+        return self.sensed.patch(np.vstack(pts), self.params.map_margin)
+
+    def _sight_contradicts(self, obs: Observation) -> str:
+        """On a sensed map, once per new frame: does the map now contradict, under the rest of
+        the followed verdict's footprint, the map it was judged on (``sight_tolerance``)?
+        Returns why, or ''."""
+        if self.sensed is None or self._leg_view is None or self.sensed.revision == self._checked:
+            return ""
+        self._checked = self.sensed.revision
+        old, old_var = self._leg_view
+        half_width, front, exempt = self.footprint
+        P = np.vstack([np.asarray(obs.cg, float)[None, :], self.promise.track[self.promise.k :, 1:]])
+        seg = np.diff(P, axis=0)
+        L = np.hypot(seg[:, 0], seg[:, 1])
+        total = float(L.sum())
+        if total <= 1e-9:
+            return ""
+        U = old.resolution
+        # the band's centre line every half node (by arc length), on to the front wheels at the
+        # end, and four lines beside it across the band
+        cum = np.concatenate([[0.0], np.cumsum(L)])
+        at = np.linspace(0.0, total, max(2, int(math.ceil(total / (0.5 * U))) + 1))
+        C = np.column_stack([np.interp(at, cum, P[:, 0]), np.interp(at, cum, P[:, 1])])
+        d = np.gradient(C, axis=0)
+        d /= np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
+        ahead = np.linspace(0.0, front, 8)[1:]
+        C = np.vstack([C, C[-1] + ahead[:, None] * d[-1][None, :]])
+        d = np.vstack([d, np.repeat(d[-1][None, :], len(ahead), 0)])
+        normal = np.column_stack([-d[:, 1], d[:, 0]])
+        across = np.linspace(-half_width, half_width, 5)
+        S = (C[:, None, :] + across[None, :, None] * normal[:, None, :]).reshape(-1, 2)
+        S = S[np.hypot(S[:, 0] - obs.cg[0], S[:, 1] - obs.cg[1]) > exempt]
+        if not len(S):
+            return ""
+        new = self.sensed.view()
+        x0, y0 = new.lattice[:2]
+        known = self.sensed.known
+        nx, ny = known.shape
+        i = np.clip(np.rint((S[:, 0] - x0) / U).astype(int), 0, nx - 1)
+        j = np.clip(np.rint((S[:, 1] - y0) / U).astype(int), 0, ny - 1)
+        was = old_var[i, j]
+        tol = self.params.sight_tolerance + 3.0 * np.sqrt(np.where(np.isfinite(was), was, 0.0))
+        dh = np.abs(new.height(S[:, 0], S[:, 1]) - old.height(S[:, 0], S[:, 1]))
+        bad = known[i, j] & (dh > tol)
+        if not bad.any():
+            return ""
+        k = int(np.argmax(np.where(bad, dh, -1.0)))
+        return (
+            f"the terrain ahead, seen closer, is {dh[k]:.2f} m off the map its verdict was judged on "
+            f"at ({S[k, 0]:.2f}, {S[k, 1]:.2f})"
+        )
+
+    def _count_sight(self, scan: RayScan, safe: np.ndarray, k: int | None) -> None:
+        """On a sensed map: was the ray taken (``k``) one the scan would not have taken on the map
+        as it was at the plan before (the same rays, the same verdicts)? Counted in
+        ``plans_changed``."""
+        if self.sensed is None:
+            return
+        before, self._plan_view = self._plan_view, self.planner.terrain
+        if before is None or before is self.planner.terrain or k is None:
+            return
+        # the same rays' Eq. 4.43 roughness on the map as it was; the central tendency term kept
+        xs, ys = scan.samples[..., 0], scan.samples[..., 1]
+        h = before.height(
+            np.where(scan.on_map[:, None], xs, scan.origin[0]),
+            np.where(scan.on_map[:, None], ys, scan.origin[1]),
+        )
+        step = np.maximum(np.hypot(*np.diff(scan.samples, axis=1).transpose(2, 0, 1)), 1e-12)
+        old = np.abs(np.diff(h, axis=-1) / step).mean(-1)
+        cost = np.where(safe & scan.on_map, scan.cost - scan.roughness + old, np.inf)
+        if np.isfinite(cost).any() and int(np.argmin(cost)) != k:
+            self.plans_changed += 1
 
     def _take(self, obs: Observation, req: Request, scan: RayScan, veto, js: list[Judgement]) -> Action:
         """Choose from an answered scan (or stop/recover); the rover is at the scan's start."""
@@ -598,6 +746,7 @@ class Navigator:
         k = scan.best(safe)
         self.plans += 1
         self.since_kept += 1
+        self._count_sight(scan, safe, k)
         if direct is not None and direct.ok and direct.track is not None:
             return self._take_direct(obs, req, scan, safe, direct)
         if k is None:
@@ -640,6 +789,7 @@ class Navigator:
         ray's, or the goal's for the straight drive, ``k`` None), its track held as a promise."""
         p, pl = self.params, self.planner
         self.direct = k is None
+        self._leg_view, self._checked = req.view, -1
         pl.point, pl.aim = np.array(point, float), np.array(aim, float)
         pl.plan_origin = scan.origin.copy()
         pl.stopped_reason = ""
@@ -648,7 +798,12 @@ class Navigator:
         if j.track is not None:  # no track (the thesis's planner alone): nothing promised
             self.promise = Promise(j.track, p.promise_deviation, p.promise_lag, delay)
             self.record = PromiseRecord(
-                self.plans, float(heading), obs.t, (float(obs.cg[0]), float(obs.cg[1]))
+                self.plans,
+                float(heading),
+                obs.t,
+                (float(obs.cg[0]), float(obs.cg[1])),
+                unknown_fraction=j.unknown_fraction,
+                uncertain_fraction=j.uncertain_fraction,
             )
             self.promises.append(self.record)
         self.phase = "follow"
@@ -718,11 +873,22 @@ class Navigator:
                 self.ahead = None
                 self.open = None
                 return Action(aim=None, status=self._say("recovering", self.recovering, True))
+        if self.phase == "follow" and self.promise is not None:
+            why = self._sight_contradicts(obs)
+            if why:
+                rec = self.record
+                self._close("broken", obs, why)
+                self.overturned += 1
+                self.recovering = f"verdict of plan {rec.plan if rec else self.plans} overturned: {why}"
+                self.phase, self.ahead, self.open = "rest", None, None
+                return Action(aim=None, status=self._say("recovering", self.recovering, True))
         if self.phase == "follow" and self.ahead is not None and not self.ahead[0].blocking:
             js = self.ahead[3]
             if js and all(j.lead_failed for j in js):
                 # the look-ahead drove on along this ray and failed before the re-plan point
                 why = f"the look-ahead of the next leg {js[0].reason} on the way to the re-plan point"
+                if self.sensed is not None:
+                    self.overturned += 1
                 self.memory.add(js[0].fail_at, js[0].reason)
                 rec = self.record
                 self._close("broken", obs, why)
@@ -867,11 +1033,27 @@ class Navigator:
     def promise_counts(self) -> dict[str, Any]:
         kept = sum(r.outcome == "kept" for r in self.promises)
         broken = [r for r in self.promises if r.outcome == "broken"]
-        return {
+        out = {
             "promises_kept": kept,
             "promises_broken": len(broken),
             "promises_open": sum(r.outcome == "open" for r in self.promises),
             "broken": [r.as_dict() for r in broken],
+        }
+        if self.sensed is not None:
+            out.update(self.perception_counts())
+        return out
+
+    def perception_counts(self) -> dict[str, Any]:
+        """On a sensed map: verdicts overturned by a closer look, plans the new sight changed,
+        and the followed verdicts' largest and mean unknown and uncertain fractions."""
+        unk = [r.unknown_fraction for r in self.promises]
+        unc = [r.uncertain_fraction for r in self.promises]
+        return {
+            "verdicts_overturned": self.overturned,
+            "plans_changed_by_sight": self.plans_changed,
+            "followed_unknown_max": round(max(unk, default=0.0), 4),
+            "followed_unknown_mean": round(float(np.mean(unk)) if unk else 0.0, 4),
+            "followed_uncertain_max": round(max(unc, default=0.0), 4),
         }
 
     def quiet_time(self, obs: Observation, speed_bound: float) -> float:
@@ -916,6 +1098,12 @@ def run_mission(
     control_rate: float = 10.0,
     max_time: float = 1200.0,
     on_step: Callable[[float, Any, Action], None] | None = None,
+    terrain_source: str = "truth",
+    camera=None,
+    camera_rate: float = 5.0,
+    map_params=None,
+    sensor_noise: bool = True,
+    sensor_seed: int = 0,
 ) -> dict[str, Any]:
     """The mission in process: the simulator (one rover, the simulator's controller), the
     ``Navigator`` at ``control_rate`` per simulated second and the look-ahead on the
@@ -923,7 +1111,17 @@ def run_mission(
     rover will make), each request judged
     from the rover's own state and answered ``latency`` later (simulated). Ends when the
     planner arrives or stops, the rover's run ends (tipped, off the map), or at ``max_time``.
-    Returns a summary: outcome, plans, promises, time, distance, energy, the final pose."""
+    Returns a summary: outcome, plans, promises, time, distance, energy, the final pose.
+
+    ``terrain_source`` ``sensed``: the planner and the look-ahead know only what the mast
+    camera (``camera``: a ``sensors.CameraParams``, ``camera_rate`` frames per simulated
+    second, ``sensor_noise``, ``sensor_seed``) has seen, fused into an elevation map
+    (``sensors.elevation_map``, ``map_params``) at the camera's true pose; ``terrain`` is then
+    the world the rover drives on and the prior map's lattice and soils. The summary adds the
+    perception counts (``Navigator.perception_counts``) and the map's (``map``).
+    """
+    if terrain_source not in ("truth", "sensed"):
+        raise ParameterError("terrain_source", terrain_source, "one of truth, sensed")
 
     planner = planner or PlannerParams()
     # arrive_radius 0: an aim point never ends the run (the planner says when it arrived)
@@ -938,13 +1136,39 @@ def run_mission(
         raise ParameterError("start", tuple(start), f"the rover cannot be placed there: {STATUS[int(st[0])]}")
     sim.set_destination(np.asarray(goal, float))
     sim.set_command(speed=0.0)
-    nav = Navigator(terrain, planner, vehicle.track, params, 1.0 / control_rate)
+    emap = sensors = None
+    next_frame = 0.0
+    if terrain_source == "sensed":
+        from ..sensors import RoverSensors, matrix_quaternion
+        from ..sensors.elevation_map import ElevationMap
+
+        sensors = RoverSensors(sim, noise=sensor_noise, seed=sensor_seed, camera=camera)
+        emap = ElevationMap(terrain, map_params)
+
+        def look(t_now: float) -> None:
+            pos, rot = sensors.camera_pose()
+            emap.fuse(sensors.camera_frame(), pos, matrix_quaternion(rot), t_now)
+
+        look(0.0)
+        next_frame = 1.0 / camera_rate
+    nav = Navigator(
+        terrain,
+        planner,
+        vehicle.track,
+        params,
+        1.0 / control_rate,
+        sensed=emap,
+        footprint=footprint_extent(vehicle),
+    )
     nav.set_goal(goal)
     period = 1.0 / control_rate
     t, t_model0, held = 0.0, 0.0, []  # answers waiting for their latency: (time due, key, judgements)
     lookaheads = rover_steps = 0
     outcome, detail = "timeout", ""
     while t < max_time:
+        if emap is not None and t >= next_frame - 1e-9:
+            look(t)
+            next_frame = round(next_frame + 1.0 / camera_rate, 9)
         rec = sim.record(as_dict=True)
         w1 = sim.kin.wheel_centres[0, 0, :2]  # wheel one's centre, as the node has it from odom and joints
         obs = Observation(
@@ -966,13 +1190,15 @@ def run_mission(
             req = act.request
             res = evaluate_candidates(
                 vehicle,
-                terrain,
+                terrain if req.seen is None else req.seen.terrain(terrain),
                 req.start,
                 req.targets,
                 dataclasses.replace(lookahead, speed=req.speed_goal, arrive_radius=req.arrive_radius),
                 la_ctrl,
                 lead=req.lead,
                 initial=req.state,
+                sensed=req.seen,
+                unknown_cells=req.unknown_cells,
             )
             lookaheads += 1
             rover_steps += res.rover_steps
@@ -1015,5 +1241,8 @@ def run_mission(
         "lookaheads": lookaheads,
         "lookahead_rover_steps": rover_steps,
         "remembered": [list(p) for p in nav.memory.points],
+        "terrain_source": terrain_source,
     }
+    if emap is not None:
+        out["map"] = emap.summary()
     return out

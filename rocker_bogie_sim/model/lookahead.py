@@ -18,6 +18,7 @@ All positions m in the map frame, angles rad (REP-103), time s, energy J.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from types import SimpleNamespace
@@ -51,6 +52,8 @@ __all__ = [
     "ComputeLatency",
     "FLIGHT_COMPUTERS",
     "Lead",
+    "UNKNOWN_CELLS",
+    "footprint_extent",
 ]
 
 #: Why a candidate is not traversable (``Verdict.reason``); "ok" when it is.
@@ -67,7 +70,13 @@ REASONS = (
     "beyond_horizon",
     "timeout",
     "no_placement",
+    "unknown_terrain",
 )
+
+#: What the look-ahead does with terrain the camera has not seen (``evaluate_candidates``'s
+#: ``sensed``): ``avoid`` fails a candidate whose footprint crosses it (``unknown_terrain``),
+#: ``extrapolate`` judges it on the filled heights and reports how much it was.
+UNKNOWN_CELLS = ("avoid", "extrapolate")
 
 _FIELDS = {
     "max_time": spec("s", "simulated time per candidate", 1.0, 3600.0),
@@ -234,7 +243,10 @@ class Verdict:
     (rad); ``path`` (T, 2) the centre of gravity's track (m) and ``path_time`` (T,) the rover's
     time along it (s from the look-ahead's start; with a ``Lead`` the track begins where the
     lead ended, ``lead_time`` s after the start); ``fail_at`` (2,) where it failed;
-    ``lead_failed``: the rover failed on the lead, before the candidate began."""
+    ``lead_failed``: the rover failed on the lead, before the candidate began;
+    ``unknown_fraction`` and ``uncertain_fraction`` (0..1): how much of the run's footprint
+    lay over terrain the camera had not seen, or had seen with a height uncertain by more
+    than the map's ``uncertain_sigma`` (0 on a terrain given in full)."""
 
     ok: bool
     reason: str
@@ -252,6 +264,8 @@ class Verdict:
     path_time: np.ndarray | None = None
     lead_time: float = 0.0
     lead_failed: bool = False
+    unknown_fraction: float = 0.0
+    uncertain_fraction: float = 0.0
 
     def summary(self) -> dict[str, Any]:
         return {
@@ -266,6 +280,8 @@ class Verdict:
             "final_distance_m": self.final_distance,
             "max_steering_rad": [float(v) for v in self.steering_max],
             "lead_time_s": self.lead_time,
+            "unknown_fraction": self.unknown_fraction,
+            "uncertain_fraction": self.uncertain_fraction,
         }
 
     def track(self, every: float = 1.0) -> list[tuple[float, float, float]]:
@@ -329,6 +345,8 @@ def evaluate_candidates(
     record_every: int = 1,
     lead: Lead | None = None,
     initial: np.ndarray | None = None,
+    sensed=None,
+    unknown_cells: str = "avoid",
 ) -> LookaheadResult:
     """Simulate the rover from rest at ``start`` (x, y, yaw: m, m, rad) toward each of the K
     ``targets`` (K, 2) m at once, and judge each run (see the module doc). With ``lead`` one
@@ -350,7 +368,17 @@ def evaluate_candidates(
     for how far its verdicts agree with fine steps), its arrive_radius, max_time and
     joint_tolerance replaced by ``params``'. ``threads``: the batch's threads.
     ``record_every``: keep every n-th state of a track (paths and the cost grid).
+
+    ``sensed``: the terrain is what the camera saw (a ``sensors.elevation_map.SensedPatch``,
+    ``terrain`` being its ``terrain()``): every verdict then says how much of its footprint
+    (the centre of gravity's track, a band of the track width, on to the front wheels at its
+    end; where the rover stands at the start not counted; unseen gaps narrower than a wheel's
+    radius, ``bridged_hole``, bridged) ran over unknown or uncertain nodes, and with
+    ``unknown_cells`` ``avoid`` a run that crossed unknown ones is not safe (``unknown_terrain``,
+    failed where it first did; a run that failed for another reason keeps it).
     """
+    if unknown_cells not in UNKNOWN_CELLS:
+        raise ParameterError("unknown_cells", unknown_cells, f"one of {', '.join(UNKNOWN_CELLS)}")
     prm = params or LookaheadParams()
     ctrl = (controller or ControllerParams()).replace(
         arrive_radius=prm.arrive_radius, max_time=prm.max_time, joint_tolerance=prm.joint_tolerance
@@ -469,7 +497,40 @@ def evaluate_candidates(
                 lead_time=lead_time,
                 lead_failed=lead_failed,
             )
-    return LookaheadResult([v for v in verdicts if v is not None], window, steps, rover_steps, refined)
+    out = [v for v in verdicts if v is not None]
+    if sensed is not None:
+        out = [_exposed(v, sensed, vehicle, start, unknown_cells) for v in out]
+    return LookaheadResult(out, window, steps, rover_steps, refined)
+
+
+def footprint_extent(vehicle: VehicleParams) -> tuple[float, float, float]:
+    """(half width, front, exempt) of the rover's footprint, m: half the track plus half a
+    wheel's width; from the body centroid to the front wheels' leading edge (d1 + a + r); the
+    half-diagonal of the wheels' rectangle (where the rover stands)."""
+    half_width = 0.5 * (vehicle.track + vehicle.w_t)
+    front = vehicle.d1 + vehicle.a + vehicle.r
+    rear = vehicle.d2 + vehicle.r
+    return half_width, front, math.hypot(max(front, rear), half_width)
+
+
+def bridged_hole(vehicle: VehicleParams, resolution: float) -> float:
+    """The widest unseen gap (m) a look-ahead on a sensed map of node spacing ``resolution``
+    takes as bridged: a wheel's radius, and at least one node (a node the camera's points
+    missed between seen ones)."""
+    return max(vehicle.r, resolution)
+
+
+def _exposed(v: Verdict, seen, vehicle: VehicleParams, start: np.ndarray, policy: str) -> Verdict:
+    """``v`` with its footprint's unknown and uncertain fractions (``evaluate_candidates``)."""
+    if not v.path.size:
+        return v
+    half_width, front, exempt = footprint_extent(vehicle)
+    hole = bridged_hole(vehicle, seen.resolution)
+    unknown, uncertain, first = seen.exposure(v.path, start[:2], half_width, front, exempt, hole)
+    changes: dict[str, Any] = {"unknown_fraction": unknown, "uncertain_fraction": uncertain}
+    if policy == "avoid" and v.ok and first is not None:
+        changes.update(ok=False, reason="unknown_terrain", fail_at=np.array(first))
+    return dataclasses.replace(v, **changes)
 
 
 def cost_grid(
