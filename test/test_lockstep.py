@@ -126,6 +126,43 @@ def test_a_mission_is_the_same_at_any_speed_and_load(tmp_path):
     assert timed["identical"], {t: v for t, v in timed["topics"].items() if v["first_difference"] is not None}
 
 
+#: A short mission on what the rover sees: up hidden_drop's ramp to the plateau, a quarter of
+#: the default camera's pixels.
+SENSED = [
+    "--terrain",
+    "hidden_drop",
+    "--goal",
+    "3.2",
+    "3.0",
+    "--terrain-source",
+    "sensed",
+    "--simulator-param",
+    "camera_width:=160",
+    "--simulator-param",
+    "camera_height:=120",
+]
+
+
+def test_a_mission_on_the_sensed_map_is_the_same_at_any_speed_and_its_map_is_recorded(tmp_path):
+    """The elevation map is fused from camera/points in the planner: under lockstep the same
+    frames reach it in the same rounds at any speed, so the map, the plans on it and the
+    recorded elevation_map messages are the same message by message."""
+    fast = mission(tmp_path, "sfast", *SENSED, "--real-time-factor", "max", "--bag", str(tmp_path / "sfast"))
+    paced = mission(
+        tmp_path, "spaced", *SENSED, "--real-time-factor", "50", "--bag", str(tmp_path / "spaced")
+    )
+    assert fast["outcome"] == "arrived", _logs(fast["_logs"])
+    assert fast["terrain_source"] == "sensed" and "perception" in fast
+    assert {k: fast.get(k) for k in (*SIMULATED, "perception")} == {
+        k: paced.get(k) for k in (*SIMULATED, "perception")
+    }
+    rep = compare_bags(tmp_path / "sfast", tmp_path / "spaced", namespace_a="sfast", namespace_b="spaced")
+    differ = {t: v for t, v in rep["topics"].items() if v["first_difference"] is not None}
+    assert rep["identical"], (differ, rep["only_in_a"], rep["only_in_b"])
+    for topic in ("/elevation_map", "/elevation_map/known", "/camera/pose", "/traversability/request"):
+        assert rep["topics"][topic]["count_a"] > 0, topic
+
+
 def _wait_for(path: Path, text: str, timeout: float, count: int = 1) -> None:
     """Until ``path`` says ``text`` (``count`` times)."""
     deadline = time.monotonic() + timeout

@@ -122,6 +122,9 @@ def node_rule(node, name, value):
     if isinstance(node, TraversabilityNode) and name == "flight_computer" and isinstance(value, str):
         if value not in (*FLIGHT_COMPUTERS, "custom"):
             return "not a flight computer"
+    if isinstance(node, PathPlannerNode) and name == "unknown_cells" and isinstance(value, str):
+        if value not in ("avoid", "extrapolate"):
+            return "not a policy for unseen terrain"
     if isinstance(node, PathPlannerNode) and name in ("resolution", "horizon") and isinstance(value, float):
         res = value if name == "resolution" else node.get_parameter("resolution").value
         hor = value if name == "horizon" else node.get_parameter("horizon").value

@@ -266,3 +266,54 @@ def test_telemetry_that_is_not_the_simulators_is_refused_by_key(msg, match):
         msg = DiagnosticArray(status=[status("rover", **values), status("wheel/front_left")])
     with pytest.raises(ProtocolError, match=match):
         Telemetry.from_msg(msg)
+
+
+def test_a_sensed_map_patch_travels_in_a_request_exactly_and_a_garbled_one_is_refused():
+    from rocker_bogie_sim.ros.protocol import LookaheadRequest
+    from rocker_bogie_sim.sensors.elevation_map import SensedPatch
+
+    rng = np.random.default_rng(5)
+    h = rng.normal(0.0, 0.1, (7, 5))
+    h[2, 3] = np.nan  # unknown
+    var = np.where(np.isfinite(h), rng.uniform(1e-6, 1e-3, h.shape), np.inf)
+    patch = SensedPatch(12, 30, h, var, (0.25, -1.5), 0.05, 0.02)
+    req = LookaheadRequest(
+        7_500_000_000, (1.0, 2.0, 0.3), 0.05, ((2.0, 2.0),), (0.0,), sensed=patch, unknown_cells="extrapolate"
+    )
+    back = LookaheadRequest.from_msg(req.to_msg())
+    p = back.sensed
+    assert (p.i0, p.j0, p.origin, p.resolution, p.uncertain_sigma) == (12, 30, (0.25, -1.5), 0.05, 0.02)
+    np.testing.assert_array_equal(p.heights, h)  # NaN where NaN, every bit elsewhere
+    np.testing.assert_array_equal(p.variance, var)
+    assert back.unknown_cells == "extrapolate"
+    assert (
+        LookaheadRequest.from_msg(
+            LookaheadRequest(1, (0.0, 0.0, 0.0), 0.0, ((1.0, 1.0),), (0.0,)).to_msg()
+        ).sensed
+        is None
+    )
+    msg = req.to_msg()
+    for kv in msg.status[0].values:
+        if kv.key == "sensed_nx":
+            kv.value = "8"  # the grid no longer holds 8 x 5 float64
+    with pytest.raises(ProtocolError, match="sensed_heights holds 280 bytes, needs 320"):
+        LookaheadRequest.from_msg(msg)
+    msg = req.to_msg()
+    for kv in msg.status[0].values:
+        if kv.key == "sensed_unknown_cells":
+            kv.value = "guess"
+    with pytest.raises(ProtocolError, match="sensed_unknown_cells"):
+        LookaheadRequest.from_msg(msg)
+
+
+def test_a_verdict_on_a_sensed_map_carries_its_unknown_and_uncertain_fractions():
+    import dataclasses
+
+    terrain = load_terrain("flat")
+    v = evaluate_candidates(load_vehicle("rocky3"), terrain, (1.0, 2.5, 0.0), [[1.8, 2.5]]).verdicts[0]
+    v = dataclasses.replace(v, unknown_fraction=0.25, uncertain_fraction=0.125)
+    row = VerdictRow.from_verdict(v, 0.0, (1.8, 2.5), sensed=True)
+    back = VerdictRow.from_status(row.to_status(0))
+    assert (back.unknown_fraction, back.uncertain_fraction) == (0.25, 0.125)
+    plain = VerdictRow.from_status(VerdictRow.from_verdict(v, 0.0, (1.8, 2.5)).to_status(0))
+    assert plain.unknown_fraction is None  # on the terrain as given: not sent

@@ -7,13 +7,14 @@ import math
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import Twist, TwistStamped
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, PointCloud2
 
 from rocker_bogie_sim.nodes.simulator import SimulatorNode
 from rocker_bogie_sim.ros import qos
 from rocker_bogie_sim.ros.interfaces import TF_TYPE, message_class, unavailable_reason
+from rocker_bogie_sim.ros.sensors import pose_of
 from rocker_bogie_sim.ros.urdf import JOINT_NAMES
 from rocker_bogie_sim.sensors import quaternion_matrix
 
@@ -104,13 +105,15 @@ def test_camera_points_lie_on_the_terrain_after_the_tf_chain(harness):
     probe = harness.node("probe")
     tf, frames = Tf(probe), []
     probe.create_subscription(PointCloud2, "camera/points", frames.append, qos.STATE_SUB)
+    poses = []
+    probe.create_subscription(PoseStamped, "camera/pose", poses.append, qos.STATE_SUB)
     assert harness.spin_until(lambda: node.pub_camera.get_subscription_count() > 0)
     node.advance(1.0, after_step=harness.drain)
     # the state and a frame at one stamp: the model holds still meanwhile
     node.paused = True
     node.publish_state(force=True)
     node.camera_k = -1  # a frame is due now (the grid's last sample forgotten)
-    assert node.publish_sensors() == [node.camera_topic]
+    assert node.publish_sensors() == [node.camera_topic, node.camera_pose_topic]  # with its true pose
     stamp = node.clock
     assert harness.spin_until(lambda: frames and abs(tf.frames["base_link"][3] - stamp) < 1e-9)
     msg = frames[-1]
@@ -123,6 +126,12 @@ def test_camera_points_lie_on_the_terrain_after_the_tf_chain(harness):
     assert np.abs(world[:, 2] - ground).max() < 1e-3  # float32 points, to the mm
     assert np.linalg.norm(world - p, axis=1).max() <= 5.0 + 1e-3
     assert world[:, 2].max() > 0.2  # the hill
+    # camera/pose: the frame's pose in map at the frame's stamp, as the tf chain has it
+    assert harness.spin_until(lambda: poses and poses[-1].header.stamp == msg.header.stamp)
+    position, quaternion = pose_of(poses[-1])
+    assert poses[-1].header.frame_id == "map"
+    np.testing.assert_allclose(position, p, atol=1e-9)
+    np.testing.assert_allclose(quaternion_matrix(quaternion), R, atol=1e-9)
 
 
 def test_the_imu_at_rest_reads_gravity_in_the_body_and_fills_its_covariances(harness):

@@ -155,6 +155,11 @@ def test_the_harness_gives_the_senses_and_the_truth(rover_sim, mode):
     assert math.degrees(math.atan2(f.y, f.z)) == pytest.approx(15.0, abs=1.5)  # leaning on the slope
     cloud = sim.camera_points
     assert cloud.header.frame_id == "camera_link" and (cloud.height, cloud.width) == (60, 80)
+    # the frames fused as the planner's sensed map fuses them: exact points, the true heights
+    emap = sim.elevation_map
+    assert emap.frames >= 1 and emap.known.sum() > 50
+    err = abs(emap.heights - sim.terrain.heights)[emap.known]
+    assert err.max() < 1e-3
 
 
 # -- helpers' failure messages ---------------------------------------------------------------

@@ -168,6 +168,21 @@ def _parse(argv):
         default=10.0,
         help="simulated seconds to wait, after the outcome, for the rover to come to rest (default 10)",
     )
+    ap.add_argument(
+        "--terrain-source",
+        choices=("truth", "sensed"),
+        default="truth",
+        help="what the planner and the look-ahead plan on: the simulator's terrain (truth) or an "
+        "elevation map fused from the mast camera (sensed; the camera's horizon is then "
+        f"{SENSED_CAMERA_HORIZON:g} m unless --simulator-param camera_horizon:=... says otherwise)",
+    )
+    ap.add_argument(
+        "--unknown-cells",
+        choices=("avoid", "extrapolate"),
+        default="avoid",
+        help="on a sensed map, terrain the camera has not seen: avoid it, or judge it on the nearest "
+        "seen height carried on (default avoid)",
+    )
     ap.add_argument("--namespace", default="", help="ROS namespace for all three nodes")
     ap.add_argument("--simulator-param", action="append", default=[], metavar="NAME:=VALUE")
     ap.add_argument("--planner-param", action="append", default=[], metavar="NAME:=VALUE")
@@ -185,6 +200,10 @@ def _parse(argv):
     )
     return ap.parse_args(argv)
 
+
+#: The camera's horizon (m) of a sensed mission: beyond the planner's 2 m horizon by the rover's
+#: length, so that a candidate's whole footprint can have been seen when it is judged.
+SENSED_CAMERA_HORIZON = 3.0
 
 #: The rover is at rest below this forward speed, m/s.
 REST_SPEED = 0.002
@@ -289,6 +308,7 @@ def run_mission(args) -> tuple[int, dict]:
         "terrain": args.terrain,
         "vehicle": args.vehicle,
         "goal": [float(goal[0]), float(goal[1])],
+        "terrain_source": args.terrain_source,
         "sync": bool(args.sync),
         "real_time_factor": "max" if args.real_time_factor == 0 else args.real_time_factor,
     }
@@ -490,9 +510,22 @@ def _node_arguments(args, names: list[str]) -> dict[str, list[str]]:
             ["bag_recorder"] if RECORDER in names else []
         )
         sim += ["-p", "sync:=true", "-p", f"sync_participants:=[{','.join(waited)}]"]
+    planner = []
+    if args.terrain_source == "sensed":
+        if not any(s.split(":=")[0].strip() == "camera_horizon" for s in args.simulator_param):
+            sim += ["-p", f"camera_horizon:={SENSED_CAMERA_HORIZON}"]
+        planner = ["-p", "terrain_source:=sensed", "-p", f"unknown_cells:={args.unknown_cells}"]
     cmds = {
         "simulator": ["--ros-args", *ns, *common, *sim, *params(args.simulator_param)],
-        "path_planner": ["--ros-args", *ns, *common, "-p", "use_sim_time:=true", *params(args.planner_param)],
+        "path_planner": [
+            "--ros-args",
+            *ns,
+            *common,
+            "-p",
+            "use_sim_time:=true",
+            *planner,
+            *params(args.planner_param),
+        ],
         "traversability": [
             "--ros-args",
             *ns,
@@ -562,6 +595,8 @@ def _promise_figures(msg) -> dict:
     kept = broken = 0
     where = []
     for st in msg.status:
+        if not st.name.startswith("promise/"):
+            continue
         outcome = st.message.split(":")[0]
         if outcome == "kept":
             kept += 1
@@ -571,7 +606,19 @@ def _promise_figures(msg) -> dict:
             at = [float(v["end_x_m"]), float(v["end_y_m"])] if "end_x_m" in v else None
             why = st.message.split(": ", 1)[1] if ": " in st.message else ""
             where.append({"promise": st.name, "at": at, "why": why})
-    return {"promises_kept": kept, "promises_broken": broken, "broken_promises": where}
+    out = {"promises_kept": kept, "promises_broken": broken, "broken_promises": where}
+    for st in msg.status:
+        if st.name == "perception":  # a sensed map's counts (model.autonomy.perception_counts)
+            out["perception"] = {kv.key: _number(kv.value) for kv in st.values}
+    return out
+
+
+def _number(text: str):
+    try:
+        v = float(text)
+    except ValueError:
+        return text
+    return int(v) if v.is_integer() and "." not in text and "e" not in text else v
 
 
 #: What the summary reads from the rover's telemetry beyond the values every telemetry has.

@@ -44,14 +44,15 @@ from dataclasses import dataclass
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, PointStamped, PoseStamped
-from nav_msgs.msg import Odometry, Path
+from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
-from ..errors import RockerBogieError
+from ..errors import ParameterError, RockerBogieError
 from ..model.autonomy import AutonomyParams, Judgement, Navigator, Observation
 from ..model.kinematics import configuration_from_pose, forward_kinematics
+from ..model.lookahead import footprint_extent
 from ..model.params import load_vehicle
 from ..model.planner import PlannerParams
 from ..model.steering import wheel_one_steering
@@ -67,10 +68,14 @@ from ..ros.protocol import (
     promises_msg,
 )
 from ..ros.runner import LeanNode, run_node
+from ..ros.sensors import elevation_cloud, known_grid, pose_of
 from ..ros.sync import Participant, ns_of
+from ..sensors.elevation_map import ElevationMap, MapParams
 
 __all__ = ["PathPlannerNode", "main", "PARAMS"]
 
+#: What the planner plans on (``terrain_source``).
+TERRAIN_SOURCES = ("truth", "sensed")
 #: Seconds (simulated in lockstep, else wall) between repeats of an unanswered look-ahead request.
 RESEND_PERIOD = 2.0
 #: Wall seconds a lockstep planner waits for a traversability node to appear before it joins
@@ -146,6 +151,40 @@ PARAMS = {
         "simulator's command_timeout)",
         (0.01, 3600.0),
     ),
+    "terrain_source": Param(
+        "truth",
+        "what the planner and its look-aheads plan on: truth (the simulator's terrain) or sensed (an "
+        "elevation map fused from camera/points at camera/pose; docs/perception.md)",
+        read_only=True,
+    ),
+    "unknown_cells": Param(
+        "avoid",
+        "on a sensed map, terrain the camera has not seen: avoid (a candidate crossing it is not safe) "
+        "or extrapolate (judged on the nearest seen height carried on)",
+    ),
+    "sight_tolerance": Param(
+        0.05,
+        "on a sensed map, the map under the leg ahead this far off what its verdict was judged on "
+        "overturns it: stop and plan again, m",
+        (0.001, 10.0),
+    ),
+    "map_known_sigma": Param(
+        0.05, "elevation map: a node with a larger height standard deviation is unknown, m", (0.0001, 10.0)
+    ),
+    "map_uncertain_sigma": Param(
+        0.02, "elevation map: a known node with a larger standard deviation is uncertain, m", (0.0001, 10.0)
+    ),
+    "map_max_age": Param(
+        0.0, "elevation map: forget a node not seen this long, simulated s (0: keep)", (0.0, 1e9)
+    ),
+    "map_range_k": Param(
+        0.010825,
+        "elevation map: the camera's stereo range error per range squared, sigma_r = k r^2, 1/m",
+        (0.0, 1.0),
+    ),
+    "map_publish_period": Param(
+        1.0, "elevation_map and elevation_map/known go out at most this often, simulated s", (0.0, 3600.0)
+    ),
     "verdict_match_tolerance": Param(
         0.02,
         "verdicts whose candidate points lie this close to the request's answer it "
@@ -187,6 +226,21 @@ def autonomy_params(p: dict) -> AutonomyParams:
             "route": bool(p["route"]),
             "direct_goal_distance": p["direct_goal_distance"],
             "answer_timeout": 36000.0,
+            "unknown_cells": p["unknown_cells"],
+            "sight_tolerance": p["sight_tolerance"],
+        },
+        source="path_planner parameters",
+    )
+
+
+def map_params(p: dict) -> MapParams:
+    """The elevation map's parameters (sensors/elevation_map.py)."""
+    return MapParams.from_mapping(
+        {
+            "known_sigma": p["map_known_sigma"],
+            "uncertain_sigma": p["map_uncertain_sigma"],
+            "max_age": p["map_max_age"],
+            "range_k": p["map_range_k"],
         },
         source="path_planner parameters",
     )
@@ -195,6 +249,9 @@ def autonomy_params(p: dict) -> AutonomyParams:
 def _check(p: dict) -> None:
     planner_params(p)
     autonomy_params(p)
+    map_params(p)
+    if p["terrain_source"] not in TERRAIN_SOURCES:
+        raise ParameterError("terrain_source", p["terrain_source"], f"one of {', '.join(TERRAIN_SOURCES)}")
 
 
 #: Navigator states as planner/status states.
@@ -241,6 +298,10 @@ class PathPlannerNode(LeanNode):
         self.status: PlannerStatus | None = None  # the last one published
         self.recent_verdicts: list[DiagnosticArray] = []
         self.promises_sent = None
+        self.sensed = p["terrain_source"] == "sensed"
+        self.emap: ElevationMap | None = None
+        self.frames: dict[int, list] = {}  # stamp (ns) -> [cloud, camera pose], until both are here
+        self.map_sent = (-1, -math.inf)  # (map revision, simulated s) last published
         if p["steering"] not in ("aim", "angle"):
             raise ValueError(f"parameter 'steering' = {p['steering']!r}: allowed aim or angle")
         self.aim_steering = p["steering"] == "aim"
@@ -261,6 +322,11 @@ class PathPlannerNode(LeanNode):
         self.create_subscription(PointCloud2, "terrain", self.on_terrain, qos.LATCHED)
         self.create_subscription(PoseStamped, "goal_pose", self.on_goal, qos.COMMAND)
         self.create_subscription(DiagnosticArray, "traversability/verdicts", self.on_verdicts, qos.COMMAND)
+        if self.sensed:
+            self.create_subscription(PointCloud2, "camera/points", self.on_cloud, qos.STATE_READ)
+            self.create_subscription(PoseStamped, "camera/pose", self.on_camera_pose, qos.STATE_READ)
+            self.pub_map = self.create_publisher(PointCloud2, "elevation_map", qos.LATCHED)
+            self.pub_known = self.create_publisher(OccupancyGrid, "elevation_map/known", qos.LATCHED)
         self.say(PlannerState.IDLE, "waiting for the terrain and a goal")
         self.control_ns = ns_of(1.0 / p["control_rate"])
         self.next_control_ns = 0
@@ -396,8 +462,17 @@ class PathPlannerNode(LeanNode):
                 self.get_logger().error(f"terrain rejected: {exc}")
             return
         p = values(self, PARAMS)
+        if self.sensed:
+            self.emap = ElevationMap(terrain, map_params(p))
+            self.frames.clear()
         self.nav = Navigator(
-            terrain, self.params, self.vehicle.track, autonomy_params(p), 1.0 / p["control_rate"]
+            terrain,
+            self.params,
+            self.vehicle.track,
+            autonomy_params(p),
+            1.0 / p["control_rate"],
+            sensed=self.emap,
+            footprint=footprint_extent(self.vehicle),
         )
         self.request = None
         self.get_logger().info(
@@ -474,7 +549,17 @@ class PathPlannerNode(LeanNode):
             if row.fail_x_m is not None and row.fail_y_m is not None:
                 fail = (row.fail_x_m, row.fail_y_m)
             track = np.array(row.track, float) if row.ok and row.track else None
-            js.append(Judgement(row.ok, row.reason, track, fail, row.lead_failed))
+            js.append(
+                Judgement(
+                    row.ok,
+                    row.reason,
+                    track,
+                    fail,
+                    row.lead_failed,
+                    row.unknown_fraction or 0.0,
+                    row.uncertain_fraction or 0.0,
+                )
+            )
         self.nav.answer(req.nav_key, js)
 
     # -- control -----------------------------------------------------------------------------
@@ -569,6 +654,8 @@ class PathPlannerNode(LeanNode):
             model_state=None if ms is None else ms.data,
             model_state_layout="" if ms is None else ms.layout,
             model_state_time=None if ms is None else ms.time,
+            sensed=req.seen,
+            unknown_cells=req.unknown_cells,
         )
         msg = request.to_msg()
         now = self.clock_s()
@@ -626,6 +713,7 @@ class PathPlannerNode(LeanNode):
             self.say(_STATES[state], detail, error)
         self.command(act.speed, act.aim)  # no aim: hold still
         self.publish_promises()
+        self.publish_map()
 
     def show(self, scan, k, safe) -> None:
         """The scan's rays (the chosen one marked) and, for a ray taken, its point and plan."""
@@ -647,11 +735,53 @@ class PathPlannerNode(LeanNode):
         """``planner/promises`` when a promise opened or closed: one status per verdict followed
         (level OK kept, WARN open, ERROR broken) with where and why."""
         recs = self.nav.promises if self.nav is not None else []
-        key = tuple((r.plan, r.outcome) for r in recs)
+        perception = self.nav.perception_counts() if self.nav is not None and self.emap is not None else None
+        key = (tuple((r.plan, r.outcome) for r in recs), perception)
         if key == self.promises_sent:
             return
         self.promises_sent = key
-        self.pub_promises.publish(promises_msg(recs, self.now_s() if self.odom is not None else 0.0))
+        t = self.now_s() if self.odom is not None else 0.0
+        self.pub_promises.publish(promises_msg(recs, t, perception))
+
+    # -- the elevation map (terrain_source sensed) ---------------------------------------------
+    def on_cloud(self, msg: PointCloud2) -> None:
+        self._frame(msg.header.stamp, 0, msg)
+
+    def on_camera_pose(self, msg: PoseStamped) -> None:
+        self._frame(msg.header.stamp, 1, msg)
+
+    def _frame(self, stamp, k: int, msg) -> None:
+        """A camera frame's cloud (k 0) or pose (k 1); fused into the map once both of one
+        stamp are here (frames fused in stamp order; an older one left unpaired is dropped)."""
+        if self.emap is None:
+            return
+        t_ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+        self.frames.setdefault(t_ns, [None, None])[k] = msg
+        cloud, pose = self.frames[t_ns]
+        if cloud is None or pose is None:
+            return
+        for old in [s for s in self.frames if s <= t_ns]:
+            del self.frames[old]
+        try:
+            points = cv.cloud_xyz(cloud)
+            position, quaternion = pose_of(pose)
+            self.emap.fuse(points, position, quaternion, t_ns * 1e-9)
+        except RockerBogieError as exc:
+            self.get_logger().warning(f"camera frame rejected: {exc}", throttle_duration_sec=1.0)
+
+    def publish_map(self) -> None:
+        """``elevation_map`` and ``elevation_map/known`` when the map changed, at most every
+        ``map_publish_period`` simulated s, while someone subscribes."""
+        if self.emap is None or self.emap.revision == self.map_sent[0]:
+            return
+        t = self.now_s()
+        if t - self.map_sent[1] < self.get_parameter("map_publish_period").value:
+            return
+        if self.pub_map.get_subscription_count() + self.pub_known.get_subscription_count() == 0:
+            return
+        self.map_sent = (self.emap.revision, t)
+        self.pub_map.publish(elevation_cloud(self.emap, t))
+        self.pub_known.publish(known_grid(self.emap, t))
 
 
 def main(args=None) -> int:

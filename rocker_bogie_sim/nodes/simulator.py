@@ -4,10 +4,12 @@ the rover's state and senses; takes steering and velocity goals.
 Publishes (relative names): ``ground_truth/odom`` (nav_msgs/Odometry in ``map``: the model's
 true state), ``odom`` (nav_msgs/Odometry in ``odom``: the wheel odometry, which drifts with
 slip, covariances filled in), ``imu`` (sensor_msgs/Imu, ``imu_rate``), ``camera/points``
-(sensor_msgs/PointCloud2 in ``camera_link``, ``camera_rate``; these two while someone
-subscribes; ``rocker_bogie_sim.sensors``), ``pose`` (geometry_msgs/PoseStamped, the truth),
-``joint_states`` (sensor_msgs/JointState), ``telemetry`` (diagnostic_msgs/DiagnosticArray),
-``markers`` (visualization_msgs/MarkerArray), ``model_state`` (diagnostic_msgs/DiagnosticArray,
+(sensor_msgs/PointCloud2 in ``camera_link``, ``camera_rate``) with ``camera/pose``
+(geometry_msgs/PoseStamped in ``map``: the camera's true pose at each frame, as the planner's
+elevation map takes it; these while someone subscribes; ``rocker_bogie_sim.sensors``),
+``pose`` (geometry_msgs/PoseStamped, the truth), ``joint_states`` (sensor_msgs/JointState),
+``telemetry`` (diagnostic_msgs/DiagnosticArray), ``markers`` (visualization_msgs/MarkerArray),
+``model_state`` (diagnostic_msgs/DiagnosticArray,
 ``ros.protocol.ModelState``: the rover's whole model state with odom, while someone
 subscribes; the planner hands it to the look-ahead), ``terrain`` (sensor_msgs/PointCloud2,
 latched, exact), ``terrain/map`` (nav_msgs/OccupancyGrid, latched, for display),
@@ -65,7 +67,7 @@ from ..ros.interfaces import TF_TYPE, message_class, unavailable_reason
 from ..ros.params import Param, declare_all, refuse_value, start_pose_spec, values
 from ..ros.protocol import ModelState
 from ..ros.runner import LeanNode, run_node
-from ..ros.sensors import camera_cloud, imu_message, sensor_transforms, wheel_odometry
+from ..ros.sensors import camera_cloud, camera_pose, imu_message, sensor_transforms, wheel_odometry
 from ..ros.sync import Coordinator, ns_of, seconds_of
 from ..ros.terrain_mesh import terrain_mesh_marker
 from ..ros.tf import state_tf, static_tf
@@ -248,6 +250,7 @@ class SimulatorNode(LeanNode):
         self.pub_truth = self.create_publisher(Odometry, cv.TRUTH_TOPIC, qos.STATE_PUB)
         self.pub_imu = self.create_publisher(Imu, "imu", qos.STATE_PUB)
         self.pub_camera = self.create_publisher(PointCloud2, "camera/points", qos.STATE_PUB)
+        self.pub_camera_pose = self.create_publisher(PoseStamped, "camera/pose", qos.STATE_PUB)
         self.localization = p["localization"] == "perfect"
         self.sensors = RoverSensors(
             self.sim,
@@ -311,7 +314,9 @@ class SimulatorNode(LeanNode):
         ]
         self.telemetry_topics = [self.resolve_topic_name(t) for t in ("telemetry", "markers")]
         self.truth_topic = self.resolve_topic_name(cv.TRUTH_TOPIC)
-        self.imu_topic, self.camera_topic = (self.resolve_topic_name(t) for t in ("imu", "camera/points"))
+        self.imu_topic, self.camera_topic, self.camera_pose_topic = (
+            self.resolve_topic_name(t) for t in ("imu", "camera/points", "camera/pose")
+        )
         if self.lockstep:
             self.coordinator = Coordinator(
                 self,
@@ -560,8 +565,9 @@ class SimulatorNode(LeanNode):
             k = self._grid_index(period)
             if k > self.camera_k:
                 self.pub_camera.publish(camera_cloud(self.sensors.camera_frame(), self.clock))
+                self.pub_camera_pose.publish(camera_pose(self.sensors, self.sensors.truth(), self.clock))
                 self.camera_k = k
-                out.append(self.camera_topic)
+                out += [self.camera_topic, self.camera_pose_topic]
             self.next_camera = self.sensor_t0 + (k + 1) * period
         return out
 

@@ -29,6 +29,13 @@ simulated time t goes out at t + latency (fixed + per rover-step), never earlier
 (the simulator's ``sync``, ros/sync.py) the node is a participant: a request is evaluated in
 the round it arrives in (the world waits for it), and its answer is published in the round at
 t + latency. The wall time an evaluation took goes to /diagnostics.
+
+``terrain_source``: ``auto`` (default) judges a request on the part of the planner's
+elevation map it carries (``terrain_source:=sensed`` on the planner), else on ``terrain``;
+``truth`` always on ``terrain``; ``sensed`` only on a carried map (a request without one is
+answered ``unknown_terrain`` for every candidate). On a sensed map every verdict says how much
+of its footprint was unseen or seen poorly (``unknown_fraction``, ``uncertain_fraction``), and
+the request says what an unseen node means (``unknown_cells``: avoid or extrapolate).
 """
 
 from __future__ import annotations
@@ -48,13 +55,15 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..errors import RockerBogieError
+from ..errors import ParameterError, RockerBogieError
 from ..model.kinematics import configuration_from_pose
 from ..model.lookahead import (
     FLIGHT_COMPUTERS,
     ComputeLatency,
     Lead,
     LookaheadParams,
+    LookaheadResult,
+    Verdict,
     cost_grid,
     evaluate_candidates,
 )
@@ -99,6 +108,12 @@ PARAMS = {
     "max_time": Param(90.0, "simulated time limit per candidate, s", (1.0, 3600.0)),
     "arrive_radius": Param(0.3, "wheel one this close to the candidate point: got there, m", (0.01, 5.0)),
     "margin": Param(1.0, "terrain seen beyond the farthest candidate, m", (0.0, 20.0)),
+    "terrain_source": Param(
+        "auto",
+        "what the look-ahead judges on: auto (the sensed map a request carries, else the terrain), "
+        "truth (the terrain) or sensed (only a carried map)",
+        read_only=True,
+    ),
     "max_roll": Param(0.5, "largest body roll allowed, rad", (0.0, 1.6)),
     "max_pitch": Param(0.6, "largest body pitch allowed, rad", (0.0, 1.6)),
     "max_slip": Param(0.25, "largest lateral slip of the centre of gravity over a run, m", (0.0, 100.0)),
@@ -185,6 +200,8 @@ def _check(p: dict) -> None:
     compute_latency(p)
     if p["faults"] != "follow":
         parse_faults(p["faults"], "traversability parameter faults")
+    if p["terrain_source"] not in ("auto", "truth", "sensed"):
+        raise ParameterError("terrain_source", p["terrain_source"], "one of auto, truth, sensed")
 
 
 def compute_latency(p: dict) -> ComputeLatency:
@@ -428,6 +445,11 @@ class TraversabilityNode(LeanNode):
         another layout (another version of the model) is left out with a warning: the
         look-ahead then starts from rest at the pose."""
         extra: dict = {"speed_goal": msg.speed_goal, "arrive_radius": msg.arrive_radius}
+        source = self.get_parameter("terrain_source").value
+        if msg.sensed is not None and source != "truth":
+            extra["sensed"] = (msg.sensed, msg.unknown_cells)
+        elif source == "sensed":
+            extra["sensed"] = (None, msg.unknown_cells)
         if msg.lead is not None:
             a_x, a_y, p_x, p_y, r, period, phase = msg.lead
             try:
@@ -460,12 +482,15 @@ class TraversabilityNode(LeanNode):
         lead: Lead | None = None,
         initial: np.ndarray | None = None,
         state_time: float | None = None,
+        sensed: tuple | None = None,
     ) -> tuple[dict, Callable[[], Any]]:
         """A look-ahead of the candidates ``pts`` from ``start`` (x, y, yaw: m, rad) at
         ``start_time`` (simulated s; its answer is due its latency later), driven at
         ``speed_goal`` (m/s; None: the node's ``speed``), each run ending with wheel one within
         ``arrive_radius`` (m; None: the node's) of its target, after ``lead``, from the model state
-        ``initial`` of ``state_time`` (simulated s: where the predicted tracks' clocks start)."""
+        ``initial`` of ``state_time`` (simulated s: where the predicted tracks' clocks start),
+        on ``sensed`` (a request's sensed map patch and its unknown_cells; patch None: none came
+        where one is required) instead of the terrain."""
         job = {
             "pts": pts,
             "headings": headings,
@@ -475,16 +500,28 @@ class TraversabilityNode(LeanNode):
             "start_time": start_time,
             "track_time": start_time if state_time is None else state_time,
             "wall0": time.monotonic(),  # wall: the evaluation's wall time, for /diagnostics only
+            "sensed": sensed is not None,
         }
         limits = self.limits()
         if speed_goal is not None:
             limits = dataclasses.replace(limits, speed=float(speed_goal))
         if arrive_radius is not None and 0.01 <= arrive_radius <= 5.0:
             limits = dataclasses.replace(limits, arrive_radius=float(arrive_radius))
+        terrain, extra = self.terrain, {}
+        if sensed is not None:
+            patch, unknown_cells = sensed
+            if patch is None:
+                return job, functools.partial(_unseen, pts)
+            try:
+                terrain = patch.terrain(self.terrain)
+            except RockerBogieError as exc:
+                self.get_logger().error(f"traversability/request: sensed map not used ({exc})")
+                return job, functools.partial(_unseen, pts)
+            extra = {"sensed": patch, "unknown_cells": unknown_cells}
         run = functools.partial(
             evaluate_candidates,
             self.rover(),
-            self.terrain,
+            terrain,
             start,
             pts,
             limits,
@@ -492,6 +529,7 @@ class TraversabilityNode(LeanNode):
             self.threads,
             lead=lead,
             initial=initial,
+            **extra,
         )
         return job, run
 
@@ -536,6 +574,7 @@ class TraversabilityNode(LeanNode):
                 start_time=job["track_time"],
                 age=age,
                 latency=latency,
+                sensed=job["sensed"],
             )
             for k, v in enumerate(result.verdicts)
         ]
@@ -583,6 +622,31 @@ class TraversabilityNode(LeanNode):
             ]
             out.append(m)
         return MarkerArray(markers=out)
+
+
+def _unseen(pts) -> LookaheadResult:
+    """The answer when a request must be judged on a sensed map and carries none: every
+    candidate ``unknown_terrain``, with no run."""
+    verdicts = [
+        Verdict(
+            False,
+            "unknown_terrain",
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            np.zeros(6),
+            math.inf,
+            np.zeros((0, 2)),
+            np.zeros(0),
+            np.asarray(p, float).copy(),
+            unknown_fraction=1.0,
+        )
+        for p in np.asarray(pts, float).reshape(-1, 2)
+    ]
+    return LookaheadResult(verdicts, (0.0, 0.0, 0.0, 0.0), 0, 0)
 
 
 def main(args=None) -> int:

@@ -159,6 +159,32 @@ def cloud_to_terrain(msg: PointCloud2, name: str = "terrain") -> Terrain:
     return Terrain(arr["z"].T.copy(), U, (float(X[0, 0]), float(Y[0, 0])), soil, (ROCK, SAND), name)
 
 
+def cloud_xyz(msg: PointCloud2) -> np.ndarray:
+    """The x, y, z of every point of a PointCloud2 (N, 3) float32, m (NaN rows kept);
+    TerrainError unless x, y and z are little-endian float32 fields of one point."""
+    fields = {f.name: f for f in msg.fields}
+    if msg.is_bigendian or any(
+        n not in fields or fields[n].datatype != PointField.FLOAT32 or fields[n].count != 1 for n in "xyz"
+    ):
+        raise TerrainError(f"cloud: needs little-endian float32 x, y, z fields, has {sorted(fields)}")
+    n = msg.width * msg.height
+    step = msg.point_step
+    if step < 12 or len(msg.data) != n * step or max(fields[c].offset for c in "xyz") + 4 > step:
+        raise TerrainError(
+            f"cloud: {msg.width} x {msg.height} points of {step} bytes do not match {len(msg.data)} bytes"
+        )
+    dtype = np.dtype(
+        {
+            "names": list("xyz"),
+            "formats": ["<f4"] * 3,
+            "offsets": [fields[c].offset for c in "xyz"],
+            "itemsize": step,
+        }
+    )
+    arr = np.frombuffer(bytes(msg.data), dtype)
+    return np.column_stack([arr["x"], arr["y"], arr["z"]])
+
+
 def terrain_to_grid(terrain: Terrain, t: float = 0.0) -> OccupancyGrid:
     """The height map for display as an OccupancyGrid: 0 at the lowest node, 100 at the highest
     (flat ground is all 0). Cells are the grid's nodes, the first cell centred on node (0, 0)."""

@@ -57,6 +57,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from std_msgs.msg import Header, String
 
@@ -186,6 +187,10 @@ class LookaheadRequest:
     model_state: bytes | None = None  # the rover's model state (simulator.state_bytes)
     model_state_layout: str = ""  # its layout (simulator.STATE_LAYOUT)
     model_state_time: float | None = None  # simulated s of that state (the odometry's stamp)
+    # the part of the planner's elevation map to judge on (sensors.elevation_map.SensedPatch)
+    # and what to do with its unseen nodes (model.lookahead.UNKNOWN_CELLS); None: the terrain
+    sensed: Any = None
+    unknown_cells: str = "avoid"
 
     @property
     def key(self) -> tuple[int, int, int]:
@@ -217,6 +222,8 @@ class LookaheadRequest:
                 KeyValue(key="model_state_layout", value=self.model_state_layout),
                 _exact("model_state_time_s", self.model_state_time or 0.0),
             ]
+        if self.sensed is not None:
+            start.values += _patch_values(self.sensed, self.unknown_cells)
         out = DiagnosticArray(header=self.header(), status=[start])
         for k, ((x, y), h) in enumerate(zip(self.targets, self.headings)):
             st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"candidate/{k}")
@@ -286,7 +293,70 @@ class LookaheadRequest:
             model_state=state,
             model_state_layout=v.get("model_state_layout", ""),
             model_state_time=state_time,
+            sensed=_patch_of(v, where) if "sensed_heights" in v else None,
+            unknown_cells=v.get("sensed_unknown_cells", "avoid"),
         )
+
+
+def _patch_values(patch, unknown_cells: str) -> list[KeyValue]:
+    """A sensed map patch as the request's values: its place on the lattice, and its heights
+    and variances as base64 little-endian float64 (exact: the look-ahead reads the map the
+    planner scanned)."""
+    nx, ny = patch.heights.shape
+    b64 = lambda a: base64.b64encode(np.ascontiguousarray(a, "<f8").tobytes()).decode("ascii")  # noqa: E731
+    return [
+        KeyValue(key="sensed_i0", value=str(int(patch.i0))),
+        KeyValue(key="sensed_j0", value=str(int(patch.j0))),
+        KeyValue(key="sensed_nx", value=str(nx)),
+        KeyValue(key="sensed_ny", value=str(ny)),
+        _exact("sensed_origin_x_m", patch.origin[0]),
+        _exact("sensed_origin_y_m", patch.origin[1]),
+        _exact("sensed_resolution_m", patch.resolution),
+        _exact("sensed_uncertain_sigma_m", patch.uncertain_sigma),
+        KeyValue(key="sensed_unknown_cells", value=unknown_cells),
+        KeyValue(key="sensed_heights", value=b64(patch.heights)),
+        KeyValue(key="sensed_variance", value=b64(patch.variance)),
+    ]
+
+
+def _patch_of(v: Mapping[str, str], where: str):
+    """The sensed patch of a request's values; ProtocolError naming the bad one."""
+    from ..errors import TerrainError
+    from ..model.lookahead import UNKNOWN_CELLS
+    from ..sensors.elevation_map import SensedPatch
+
+    try:
+        i0, j0, nx, ny = (int(v[k]) for k in ("sensed_i0", "sensed_j0", "sensed_nx", "sensed_ny"))
+    except (KeyError, ValueError):
+        raise ProtocolError(
+            f"{where}: sensed_i0, sensed_j0, sensed_nx, sensed_ny must be whole numbers"
+        ) from None
+    if not (2 <= nx <= 10_000 and 2 <= ny <= 10_000):
+        raise ProtocolError(f"{where}: sensed map of {nx} x {ny} nodes; allowed 2 to 10000 each way")
+    if v.get("sensed_unknown_cells", "avoid") not in UNKNOWN_CELLS:
+        raise ProtocolError(
+            f"{where}: sensed_unknown_cells = {v.get('sensed_unknown_cells')!r}; "
+            f"allowed {', '.join(UNKNOWN_CELLS)}"
+        )
+    grids = []
+    for key in ("sensed_heights", "sensed_variance"):
+        try:
+            raw = base64.b64decode(v.get(key, ""), validate=True)
+        except ValueError:
+            raise ProtocolError(f"{where}: {key} is not base64") from None
+        if len(raw) != 8 * nx * ny:
+            raise ProtocolError(
+                f"{where}: {key} holds {len(raw)} bytes, needs {8 * nx * ny} ({nx} x {ny} float64)"
+            )
+        grids.append(np.frombuffer(raw, "<f8").reshape(nx, ny).astype(float))
+    nums = [
+        _float(v, k, where, required=True)
+        for k in ("sensed_origin_x_m", "sensed_origin_y_m", "sensed_resolution_m", "sensed_uncertain_sigma_m")
+    ]
+    try:
+        return SensedPatch(i0, j0, grids[0], grids[1], (nums[0], nums[1]), nums[2], nums[3])
+    except TerrainError as exc:
+        raise ProtocolError(f"{where}: {exc}") from None
 
 
 # -- traversability/verdicts ---------------------------------------------------------------------
@@ -321,6 +391,9 @@ _RUN_KEYS = (
     "lateral_slip_m",
     "final_distance_m",
 )
+#: On a sensed map (``model.lookahead.Verdict``): how much of the run's footprint was unseen,
+#: or seen poorly.
+_SIGHT_KEYS = ("unknown_fraction", "uncertain_fraction")
 _START_KEYS = ("start_x_m", "start_y_m", "start_yaw_rad")
 _WHEN_KEYS = ("start_time_s", "age_s", "latency_s", "wall_s")
 _FAIL_KEYS = ("fail_x_m", "fail_y_m")
@@ -367,6 +440,8 @@ class VerdictRow:
     track: tuple[tuple[float, float, float], ...] | None = None  # (simulated s, x m, y m)
     fail_x_m: float | None = None  # where a failed run failed (m, map frame)
     fail_y_m: float | None = None
+    unknown_fraction: float | None = None  # on a sensed map: the footprint unseen, 0..1
+    uncertain_fraction: float | None = None  # ... and seen poorly
 
     @classmethod
     def from_verdict(
@@ -379,11 +454,12 @@ class VerdictRow:
         age: float | None = None,
         wall: float | None = None,
         latency: float | None = None,
+        sensed: bool = False,
     ) -> "VerdictRow":
         """The row of a model ``lookahead.Verdict`` for the candidate at ``target`` (x, y; m)
         along ``heading`` (rad), with the look-ahead's ``start`` (x, y, yaw), ``start_time``,
         ``age`` and the onboard computer's ``latency`` (simulated s) and ``wall`` (s) where
-        given."""
+        given; ``sensed``: judged on a sensed map (the unknown and uncertain fractions go too)."""
         s = verdict.summary()
         st = [None] * 3 if start is None else [float(v) for v in start[:3]]
         fa = verdict.fail_at
@@ -412,6 +488,7 @@ class VerdictRow:
             else None,
             fail_x_m=fail[0],
             fail_y_m=fail[1],
+            **({k: float(s[k]) for k in _SIGHT_KEYS} if sensed else {}),
         )
 
     def to_status(self, k: int) -> DiagnosticStatus:
@@ -431,6 +508,7 @@ class VerdictRow:
             *_WHEN_KEYS,
             *_RUN_KEYS,
             *_FAIL_KEYS,
+            *_SIGHT_KEYS,
         ):
             value = getattr(self, key)
             if value is not None:
@@ -467,6 +545,7 @@ class VerdictRow:
                 *_WHEN_KEYS,
                 *_RUN_KEYS,
                 *_FAIL_KEYS,
+                *_SIGHT_KEYS,
             )
         }
         steer = None
@@ -522,12 +601,16 @@ def verdict_rows(msg: DiagnosticArray) -> list[VerdictRow]:
 # -- planner/promises ----------------------------------------------------------------------------
 
 
-def promises_msg(records: Sequence[Any], t: float) -> DiagnosticArray:
+def promises_msg(
+    records: Sequence[Any], t: float, perception: Mapping[str, Any] | None = None
+) -> DiagnosticArray:
     """``planner/promises``: one status ``promise/<plan>`` per verdict the planner followed
     (``model.autonomy.PromiseRecord``), level OK kept, WARN open, ERROR broken, message its
     outcome and why; values its ray's ``heading_rad``, ``start_x_m``, ``start_y_m``,
     ``start_time_s``, and once closed ``end_time_s``, ``end_x_m``, ``end_y_m``, and the largest
-    ``deviation_m`` and ``lag_s`` seen; stamped ``t`` (simulated s)."""
+    ``deviation_m`` and ``lag_s`` seen, on a sensed map its verdict's ``unknown_fraction`` and
+    ``uncertain_fraction``; stamped ``t`` (simulated s). ``perception`` (on a sensed map,
+    ``model.autonomy.Navigator.perception_counts``) goes last, as status ``perception``."""
     levels = {"kept": DiagnosticStatus.OK, "open": DiagnosticStatus.WARN, "broken": DiagnosticStatus.ERROR}
     out = DiagnosticArray()
     sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
@@ -550,6 +633,15 @@ def promises_msg(records: Sequence[Any], t: float) -> DiagnosticArray:
         if r.where is not None:
             st.values += [_kv("end_x_m", float(r.where[0])), _kv("end_y_m", float(r.where[1]))]
         st.values += [_kv("deviation_m", float(r.deviation)), _kv("lag_s", float(r.lag))]
+        if perception is not None:
+            st.values += [
+                _kv("unknown_fraction", float(r.unknown_fraction)),
+                _kv("uncertain_fraction", float(r.uncertain_fraction)),
+            ]
+        out.status.append(st)
+    if perception is not None:
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name="perception", message="sensed map")
+        st.values = [_kv(k, v) for k, v in perception.items()]
         out.status.append(st)
     return out
 

@@ -1,14 +1,17 @@
 """The rover's senses (``rocker_bogie_sim.sensors``) as ROS messages: wheel odometry
 (nav_msgs/Odometry on ``odom``), the IMU (sensor_msgs/Imu on ``imu``), the mast camera's
-points (sensor_msgs/PointCloud2 on ``camera/points``) and the REP-105 transforms: map -> odom
-(a perfect localizer), odom -> base_link (the odometry), base_link -> base_footprint.
+points (sensor_msgs/PointCloud2 on ``camera/points``) and its true pose at each frame
+(geometry_msgs/PoseStamped on ``camera/pose``), the REP-105 transforms: map -> odom (a perfect
+localizer), odom -> base_link (the odometry), base_link -> base_footprint; and the elevation
+map the planner builds from the frames (``elevation_map``: PointCloud2 of the known nodes,
+``elevation_map/known``: OccupancyGrid of what is known).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from geometry_msgs.msg import Point, Pose, Quaternion, TransformStamped, Vector3
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, TransformStamped, Vector3
+from nav_msgs.msg import OccupancyGrid, Odometry
 from sensor_msgs.msg import Imu, PointCloud2, PointField
 
 from ..sensors import RoverSensors, Truth, matrix_quaternion
@@ -22,7 +25,11 @@ __all__ = [
     "wheel_odometry",
     "imu_message",
     "camera_cloud",
+    "camera_pose",
+    "pose_of",
     "sensor_transforms",
+    "elevation_cloud",
+    "known_grid",
 ]
 
 FOOTPRINT_FRAME, IMU_FRAME, CAMERA_FRAME = "base_footprint", "imu_link", "camera_link"
@@ -103,3 +110,55 @@ def sensor_transforms(
     out.append(_stamped(t, cv.ODOM_FRAME, cv.BASE_FRAME, *sensors.odom_pose(truth)))
     out.append(_stamped(t, cv.BASE_FRAME, FOOTPRINT_FRAME, *sensors.footprint(truth)))
     return out
+
+
+def camera_pose(sensors: RoverSensors, truth: Truth, t: float) -> PoseStamped:
+    """camera_link in ``map`` at time ``t`` (s), from the truth: the pose each camera frame was
+    taken at (the planner's elevation map is built at it, as it plans on the true pose)."""
+    pos, rot = sensors.camera_pose(truth)
+    return PoseStamped(
+        header=cv.header(t),
+        pose=Pose(position=Point(x=float(pos[0]), y=float(pos[1]), z=float(pos[2])), orientation=_quat(rot)),
+    )
+
+
+def pose_of(msg: PoseStamped) -> tuple[np.ndarray, np.ndarray]:
+    """(position (3,) m, quaternion (x, y, z, w)) of a PoseStamped."""
+    p, q = msg.pose.position, msg.pose.orientation
+    return np.array([p.x, p.y, p.z], float), np.array([q.x, q.y, q.z, q.w], float)
+
+
+_MAP_FIELDS = [
+    PointField(name=n, offset=4 * k, datatype=PointField.FLOAT32, count=1)
+    for k, n in enumerate(("x", "y", "z", "variance"))
+]
+
+
+def elevation_cloud(emap, t: float) -> PointCloud2:
+    """The known nodes of an ``ElevationMap`` as an unorganized PointCloud2 in ``map``: x, y,
+    the height estimate z (m) and its ``variance`` (m^2), float32."""
+    known = emap.known
+    X, Y = emap.prior.node_xy()
+    pts = np.column_stack([X[known], Y[known], emap.h[known], emap.variance[known]]).astype("<f4")
+    return PointCloud2(
+        header=cv.header(t),
+        height=1,
+        width=len(pts),
+        fields=_MAP_FIELDS,
+        is_bigendian=False,
+        point_step=16,
+        row_step=16 * len(pts),
+        data=pts.tobytes(),
+        is_dense=True,
+    )
+
+
+def known_grid(emap, t: float) -> OccupancyGrid:
+    """What the map knows as an OccupancyGrid (one cell per node, centred on it): -1 unknown,
+    else the height's standard deviation as a share of ``known_sigma`` (0 exact .. 100)."""
+    known = emap.known
+    sigma = np.sqrt(np.where(known, emap.variance, 0.0)) / emap.params.known_sigma
+    grid = np.where(known, np.clip(np.round(100.0 * sigma), 0, 100), -1).T  # (ny, nx)
+    U = emap.prior.resolution
+    x0, y0 = emap.prior.origin
+    return cv.cost_to_grid(grid, (x0 - 0.5 * U, y0 - 0.5 * U), U, t)

@@ -192,19 +192,43 @@ class RoverSim:
         self._wheel_odom = msg
 
     def watch_sensors(self) -> None:
-        """Subscribe to ``imu`` and ``camera/points`` (the simulator samples them only while
-        someone does: a camera frame costs about 10 ms of CPU); then ``imu`` and
-        ``camera_points`` give the last of each."""
+        """Subscribe to ``imu``, ``camera/points`` and ``camera/pose`` (the simulator samples
+        them only while someone does: a camera frame costs about 10 ms of CPU); then ``imu`` and
+        ``camera_points`` give the last of each, and ``elevation_map`` the map fused from every
+        frame since (as the path planner's ``terrain_source:=sensed`` fuses it)."""
         if self._sensor_subs:
             return
+        from geometry_msgs.msg import PoseStamped
         from sensor_msgs.msg import Imu, PointCloud2
 
+        from ..sensors.elevation_map import ElevationMap
+
+        self._emap = ElevationMap(self.terrain)
+        self._frames: dict[int, list] = {}
         self._sensor_subs = [
             self.probe.create_subscription(Imu, "imu", lambda m: setattr(self, "_imu", m), PROBE_QOS),
             self.probe.create_subscription(
-                PointCloud2, "camera/points", lambda m: setattr(self, "_points", m), PROBE_QOS
+                PointCloud2, "camera/points", lambda m: self._on_frame(0, m), PROBE_QOS
+            ),
+            self.probe.create_subscription(
+                PoseStamped, "camera/pose", lambda m: self._on_frame(1, m), PROBE_QOS
             ),
         ]
+
+    def _on_frame(self, k: int, msg) -> None:
+        """A camera frame's cloud (k 0) or pose (k 1): fused once both of a stamp are here."""
+        from ..ros import conversions as cv
+        from ..ros.sensors import pose_of
+
+        if k == 0:
+            self._points = msg
+        t_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        pair = self._frames.setdefault(t_ns, [None, None])
+        pair[k] = msg
+        if pair[0] is not None and pair[1] is not None:
+            for old in [s for s in self._frames if s <= t_ns]:
+                del self._frames[old]
+            self._emap.fuse(cv.cloud_xyz(pair[0]), *pose_of(pair[1]), t_ns * 1e-9)
 
     def _on_telemetry(self, msg) -> None:
         self._tel = msg
@@ -256,6 +280,15 @@ class RoverSim:
         first)."""
         self._current()
         return self._need("camera/points", self._points)
+
+    @property
+    def elevation_map(self):
+        """The ``sensors.elevation_map.ElevationMap`` fused from every camera frame since
+        ``watch_sensors`` (heights, variance, known; ``view()`` as a terrain)."""
+        self._current()
+        if not self._sensor_subs:
+            raise WaitTimeout("no elevation map: call watch_sensors() first")
+        return self._emap
 
     @property
     def pose(self) -> RoverPose:
