@@ -136,13 +136,22 @@ def test_a_node_not_seen_for_max_age_is_forgotten_and_its_neighbours_keep_their_
     np.testing.assert_allclose(emap.heights[known], 0.1 * X[known], atol=1e-6)
 
 
-def test_fill_unknown_carries_the_nearest_seen_height_on():
-    h = np.array([[1.0, np.nan, np.nan, np.nan], [np.nan, np.nan, np.nan, 5.0]])
-    known = np.isfinite(h)
+def test_fill_unknown_takes_the_mean_in_a_hole_and_the_nearest_height_farther_out():
+    out = np.empty((3, 3))
+    h = np.arange(9.0).reshape(3, 3)
+    h[1, 1] = np.nan  # one node unseen among eight seen: their mean
+    assert fill_unknown(h, np.isfinite(h), out, np.empty(9, np.int64)) == 1
+    assert out[1, 1] == pytest.approx(4.0) and out[0, 0] == 0.0
+    h = np.array([[1.0, np.nan, np.nan, np.nan, 5.0]])  # a gap between two seen nodes
     out = np.empty_like(h)
-    filled = fill_unknown(h, known, out, np.empty(h.size, np.int64))
-    assert filled == 6
-    np.testing.assert_array_equal(out, [[1.0, 1.0, 5.0, 5.0], [1.0, 1.0, 5.0, 5.0]])
+    fill_unknown(h, np.isfinite(h), out, np.empty(5, np.int64))
+    assert out[0, 0] == 1.0 and out[0, 4] == 5.0 and np.all(np.diff(out[0]) > 0)
+    assert out[0, 2] == pytest.approx(3.0, abs=0.1)  # near the linear 2, 3, 4
+    h = np.full((2, 9), np.nan)
+    h[:, 0] = 2.0  # seen only at one end: its height carried on
+    out = np.empty_like(h)
+    assert fill_unknown(h, np.isfinite(h), out, np.empty(18, np.int64)) == 16
+    np.testing.assert_allclose(out, 2.0)
     fill_unknown(np.full((2, 2), np.nan), np.zeros((2, 2), bool), out[:, :2], np.empty(4, np.int64))
     np.testing.assert_array_equal(out[:, :2], 0.0)  # nothing seen anywhere: level ground at 0
 
@@ -163,8 +172,11 @@ def test_a_patch_reads_bit_for_bit_as_the_map_it_came_from():
     x0, x1, y0, y1 = part.bounds
     assert x0 <= 1.5 + 1e-9 and x1 >= 4.0 - 1e-9 and y0 <= 1.7 + 1e-9 and y1 >= 3.6 - 1e-9
     xs, ys = np.meshgrid(np.linspace(x0 + 0.3, x1 - 0.3, 37), np.linspace(y0 + 0.3, y1 - 0.3, 29))
-    known_pt = emap.known[np.rint(xs / 0.1).astype(int), np.rint(ys / 0.1).astype(int)]
-    # where the patch's nearest-known fill agrees with the whole map's (every node known there)
+    i, j = np.floor(xs / 0.1).astype(int), np.floor(ys / 0.1).astype(int)
+    k = emap.known
+    known_pt = k[i, j] & k[i + 1, j] & k[i, j + 1] & k[i + 1, j + 1]
+    assert known_pt.sum() > 100
+    # where every node of the point's cell is known (the fill elsewhere depends on the extent)
     np.testing.assert_array_equal(part.height(xs, ys)[known_pt], view.height(xs, ys)[known_pt])
     np.testing.assert_array_equal(
         part.soil_index, terrain.soil_index[patch.i0 :, patch.j0 :][: part.shape[0], : part.shape[1]]
@@ -197,6 +209,25 @@ def test_exposure_of_a_straight_track_over_an_unseen_strip_is_its_share_of_the_l
     assert one.exposure(track, (0.0, 1.0), 0.1, 0.0, 0.0, hole=0.1)[0] == 0.0
     assert one.exposure(track, (0.0, 1.0), 0.1, 0.0, 0.0, hole=0.0)[0] > 0.1
     assert p.exposure(track, (0.0, 1.0), 0.1, 0.0, 0.0, hole=0.1)[0] > 0.3
+
+
+def test_a_mapped_wall_keeps_the_band_a_node_away_with_an_edge_step():
+    """A 0.3 m step between x = 1.0 and 1.1 m: the nodes on either side of it are edges for
+    steps under 0.3 m and not above. The ground within two nodes of an edge counts as unseen: a
+    track along x = 0.7 m with a 0.05 m band keeps clear, one along x = 0.8 m does not."""
+    h = np.zeros((31, 21))
+    h[11:] = 0.3
+    p = _patch(h)
+    edge = p.edges(0.12)
+    assert edge[10].all() and edge[11].all() and not edge[:10].any() and not edge[12:].any()
+    assert not p.edges(0.5).any()
+    along = lambda x: np.column_stack([np.full(21, x), np.linspace(0.0, 2.0, 21)])  # noqa: E731
+    assert p.exposure(along(0.7), (0.7, 0.0), 0.05, 0.0, 0.0, edge_step=0.12)[0] == 0.0
+    assert p.exposure(along(0.8), (0.8, 0.0), 0.05, 0.0, 0.0, edge_step=0.12)[0] == pytest.approx(1.0)
+    assert p.exposure(along(0.8), (0.8, 0.0), 0.05, 0.0, 0.0)[0] == 0.0  # no edge step: all seen
+    flat = np.zeros((31, 21))
+    flat[11:] = 0.11  # a step over the slope limit but under the step: not an edge
+    assert not _patch(flat).edges(0.12).any()
 
 
 def test_the_look_ahead_avoids_unseen_ground_or_extrapolates_it_as_told():
@@ -250,7 +281,7 @@ def test_map_parameters_are_checked():
 CAMERA = CameraParams(width=160, height=120, horizon=3.0)
 
 
-def _mission(name: str, source: str, unknown: str = "avoid"):
+def _mission(name: str, source: str, unknown: str = "avoid", noise: bool = False):
     terrain = load_terrain(name)
     st, g = terrain.scenario["start"], terrain.scenario["goal"]
     deepest = [0.0]
@@ -271,21 +302,23 @@ def _mission(name: str, source: str, unknown: str = "avoid"):
         camera_rate=2.0,
         max_time=600.0,
         on_step=on_step,
+        sensor_noise=noise,
     )
     out["deepest_below_zero_m"] = deepest[0]
     return out
 
 
 @pytest.mark.slow
-def test_a_rover_planning_on_what_it_sees_finds_the_hidden_drop_replans_and_arrives():
+@pytest.mark.parametrize("noise", [False, True], ids=["exact", "noisy"])
+def test_a_rover_planning_on_what_it_sees_finds_the_hidden_drop_replans_and_arrives(noise):
     """hidden_drop: the crevasse (0.4 m deep, floor at z = -0.1 m) lies behind the crest. The
     rover planning on the true map arrives keeping every promise. The one planning on what
-    its camera sees changes its plan once the crevasse comes into view, never puts a wheel
-    into it, and arrives."""
+    its camera sees (exact, and with the stereo noise) changes its plan once the crevasse comes
+    into view, never puts a wheel into it, and arrives."""
     truth = _mission("hidden_drop", "truth")
     assert truth["outcome"] == "arrived" and truth["promises_broken"] == 0, truth["detail"]
     assert truth["deepest_below_zero_m"] == 0.0 and "verdicts_overturned" not in truth
-    seen = _mission("hidden_drop", "sensed", "avoid")
+    seen = _mission("hidden_drop", "sensed", "avoid", noise)
     assert seen["outcome"] == "arrived", (seen["detail"], seen["broken"])
     assert seen["plans_changed_by_sight"] + seen["verdicts_overturned"] >= 1
     assert seen["deepest_below_zero_m"] == 0.0  # no wheel ever below the plateau's foot
@@ -310,6 +343,9 @@ def test_a_rover_that_extrapolates_over_the_unseen_is_overturned_by_a_closer_loo
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["hill_ahead", "mars_random"])
 def test_sensed_missions_arrive(name):
+    """Exact sensors: with the stereo noise on mars_random the rover, re-planning near the
+    goal, rolls back down a slope and the model's backward speed runs away (off the map at
+    49 s; docs/perception.md), which is the model's, not the map's."""
     out = _mission(name, "sensed")
     assert out["outcome"] == "arrived", (out["detail"], out["broken"])
     assert out["terrain_source"] == "sensed" and out["map"]["frames"] > 50

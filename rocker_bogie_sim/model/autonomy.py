@@ -30,6 +30,12 @@ The cycle, Sec. 4.4 with the look-ahead in it:
   rover cannot drive backward (the model's speed goal is >= 0), so backing off is a turn away.
   After ``search_budget`` plans without a promise kept the planner stops and says why.
 
+* On what the rover sees (``Navigator(sensed=...)``, an ``ElevationMap``): the scans and the
+  coarse route run on the map as fused so far, each request carries the patch of it the
+  look-ahead judges on, under ``unknown_cells`` ``avoid`` the rays end where seen ground ends,
+  and a followed verdict that the map, seen closer, contradicts (``sight_tolerance``) is
+  overturned: the rover stops and plans again (docs/perception.md).
+
 Times are simulated seconds; positions m in the map frame; angles rad, REP-103.
 """
 
@@ -50,11 +56,12 @@ from .lookahead import (
     Lead,
     LookaheadParams,
     Verdict,
+    edge_step,
     evaluate_candidates,
     footprint_extent,
 )
 from .params import ControllerParams, VehicleParams, check_fields, params_from_mapping, spec
-from .planner import HorizonPlanner, PlannerParams, RayScan, scan_rays
+from .planner import HorizonPlanner, PlannerParams, RayScan, aim_point, scan_rays
 from .simulator import RUNNING, STALLED, STATUS, Simulator
 from .terrain import Terrain
 
@@ -93,6 +100,10 @@ _FIELDS = {
         "m", "the map under the leg ahead, seen closer, this far off what it was judged on: stop", 0.001, 10.0
     ),
 }
+
+#: m: on a sensed map with ``avoid``, a ray with less seen ground than this is not a candidate
+#: (``Navigator._clip_to_seen``): the re-plan distance and the lead, and a little to drive.
+MIN_SEEN_LEG = 0.7
 
 #: m: each candidate's run goes on this far past the re-plan (its arrive radius is the
 #: re-plan distance less this), so a verdict covers its whole leg.
@@ -145,7 +156,7 @@ class AutonomyParams:
     direct_goal_distance: float = 4.0
     unknown_cells: str = "avoid"
     map_margin: float = 1.5
-    sight_tolerance: float = 0.05
+    sight_tolerance: float = 0.1
     source: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -499,9 +510,13 @@ class Navigator:
         control_period: float = 0.1,
         sensed=None,
         footprint: tuple[float, float, float] = (0.2, 0.3, 0.4),
+        hole: float = 0.06,
+        edge: float = 0.24,
     ):
         self.planner = HorizonPlanner(terrain, planner, width)
         self.footprint = footprint  # half width, front, exempt (m): lookahead.footprint_extent
+        self.hole = hole  # m: unseen gaps a wheel bridges (lookahead.bridged_hole)
+        self.edge = edge  # m: height steps kept a node off under avoid (lookahead.edge_step)
         # what the rover has seen (a sensors.elevation_map.ElevationMap): scans run on its
         # view, look-aheads on a patch of it; None: the terrain as given
         self.sensed = sensed
@@ -569,8 +584,22 @@ class Navigator:
             ] * len(req.targets)
         for j in js:
             if not j.ok and j.reason in _TERRAIN_REASONS and not j.lead_failed:
-                self.memory.add(j.fail_at, j.reason)
+                if not self._on_unseen(req, j.fail_at):
+                    self.memory.add(j.fail_at, j.reason)
         self.ahead = (req, scan, veto, js)
+
+    def _on_unseen(self, req: Request, xy) -> bool:
+        """Whether ``xy`` lay, for the look-ahead of ``req``, within the rover's half-width of
+        ground the camera had not seen (a failure there may be the fill's, not the terrain's:
+        it is not remembered)."""
+        patch = req.seen
+        if patch is None or xy is None:
+            return False
+        unknown, _ = patch.unseen(0.0, self.footprint[0])
+        nx, ny = unknown.shape
+        i = int(round((xy[0] - patch.origin[0]) / patch.resolution)) - patch.i0
+        j = int(round((xy[1] - patch.origin[1]) / patch.resolution)) - patch.j0
+        return not (0 <= i < nx and 0 <= j < ny) or bool(unknown[i, j])
 
     # -- the control step --------------------------------------------------------------------
     def _say(self, state: str, detail: str, error: bool = False) -> tuple[str, str, bool] | None:
@@ -616,7 +645,50 @@ class Navigator:
             if self.route is not None:
                 toward = _route_point(self.route, origin, prm.horizon)
         scan = scan_rays(self.planner.terrain, origin, toward, prm, self.planner.width)
+        if self.sensed is not None and p.unknown_cells == "avoid":
+            scan = self._clip_to_seen(scan)
         return scan, self.memory.veto(scan)
+
+    def _clip_to_seen(self, scan: RayScan) -> RayScan:
+        """On a sensed map with ``avoid``: each ray ends where the rover's footprint along it
+        would first meet unseen ground (as the look-ahead judges it: ``SensedPatch.unseen``),
+        two samples short, so that the rover drives to the edge of what it has seen and looks
+        again; its point, aim and Eq. 4.43 roughness are those of that part. A ray with less
+        than ``MIN_SEEN_LEG`` of seen ground is not a candidate."""
+        half_width, front, exempt = self.footprint
+        o = scan.origin
+        S = scan.samples  # (K, n+1, 2)
+        patch = self.sensed.patch(S.reshape(-1, 2), half_width + 0.1)
+        unknown, _ = patch.unseen(max(self.hole, patch.resolution), half_width, self.edge)
+        U = patch.resolution
+        nx, ny = unknown.shape
+        i = np.rint((S[..., 0] - patch.origin[0]) / U).astype(int) - patch.i0
+        j = np.rint((S[..., 1] - patch.origin[1]) / U).astype(int) - patch.j0
+        inside = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
+        unseen = ~inside | unknown[np.clip(i, 0, nx - 1), np.clip(j, 0, ny - 1)]
+        s = np.hypot(S[..., 0] - o[0], S[..., 1] - o[1])
+        unseen &= s > exempt
+        horizon = s[:, -1]
+        first = np.where(unseen.any(-1), np.argmax(unseen, -1), S.shape[1])
+        # the last sample that keeps the front wheels on seen ground, two short of it
+        reach = np.array([s[k, m - 1] if m > 0 else 0.0 for k, m in enumerate(first)]) - front
+        full = first >= S.shape[1]
+        length = np.where(full, horizon, np.maximum(reach - 2.0 * (s[:, 1] - s[:, 0]), 0.0))
+        ok = scan.on_map & (full | (length >= MIN_SEEN_LEG))
+        if full.all():
+            return scan
+        u = np.stack([np.cos(scan.heading), np.sin(scan.heading)], -1)
+        point = np.where(full[:, None], scan.point, o + length[:, None] * u)
+        aim = np.where(full[:, None], scan.aim, aim_point(o, point, self.planner.width))
+        h = self.planner.terrain.height(S[..., 0], S[..., 1]) if ok.any() else np.zeros(s.shape)
+        seg = np.abs(np.diff(h, axis=-1)) / np.maximum(np.diff(s, axis=-1), 1e-12)
+        within = s[:, 1:] <= length[:, None] + 1e-9
+        rough = np.where(within.any(-1), (seg * within).sum(-1) / np.maximum(within.sum(-1), 1), 0.0)
+        rough = np.where(full, scan.roughness, rough)
+        cost = np.where(ok, scan.cost - np.nan_to_num(scan.roughness) + rough, np.inf)
+        return dataclasses.replace(
+            scan, point=point, aim=aim, cost=cost, roughness=np.where(ok, rough, np.nan), on_map=ok
+        )
 
     def _request(self, obs: Observation, scan: RayScan, veto, lead: Lead | None, blocking: bool) -> Request:
         """A look-ahead of the scan's rays (and, with the goal within direct_goal_distance of
@@ -1159,6 +1231,8 @@ def run_mission(
         1.0 / control_rate,
         sensed=emap,
         footprint=footprint_extent(vehicle),
+        hole=vehicle.r,
+        edge=edge_step(vehicle),
     )
     nav.set_goal(goal)
     period = 1.0 / control_rate

@@ -54,6 +54,8 @@ __all__ = [
     "Lead",
     "UNKNOWN_CELLS",
     "footprint_extent",
+    "bridged_hole",
+    "edge_step",
 ]
 
 #: Why a candidate is not traversable (``Verdict.reason``); "ok" when it is.
@@ -373,7 +375,8 @@ def evaluate_candidates(
     ``terrain`` being its ``terrain()``): every verdict then says how much of its footprint
     (the centre of gravity's track, a band of the track width, on to the front wheels at its
     end; where the rover stands at the start not counted; unseen gaps narrower than a wheel's
-    radius, ``bridged_hole``, bridged) ran over unknown or uncertain nodes, and with
+    radius, ``bridged_hole``, bridged; with ``avoid`` the ground within a node of a height step
+    over ``edge_step`` counted as unseen) ran over unknown or uncertain nodes, and with
     ``unknown_cells`` ``avoid`` a run that crossed unknown ones is not safe (``unknown_terrain``,
     failed where it first did; a run that failed for another reason keeps it).
     """
@@ -513,6 +516,14 @@ def footprint_extent(vehicle: VehicleParams) -> tuple[float, float, float]:
     return half_width, front, math.hypot(max(front, rear), half_width)
 
 
+def edge_step(vehicle: VehicleParams) -> float:
+    """A height step (m) between neighbouring nodes of a sensed map, steeper than
+    ``EDGE_SLOPE``, that ``avoid`` keeps two nodes away from: a wheel's diameter. A range error
+    moves a point across a wall, so the map puts a wall or an edge only to within a node or two
+    and smears it over them (``SensedPatch.edges``)."""
+    return 2.0 * vehicle.r
+
+
 def bridged_hole(vehicle: VehicleParams, resolution: float) -> float:
     """The widest unseen gap (m) a look-ahead on a sensed map of node spacing ``resolution``
     takes as bridged: a wheel's radius, and at least one node (a node the camera's points
@@ -526,7 +537,8 @@ def _exposed(v: Verdict, seen, vehicle: VehicleParams, start: np.ndarray, policy
         return v
     half_width, front, exempt = footprint_extent(vehicle)
     hole = bridged_hole(vehicle, seen.resolution)
-    unknown, uncertain, first = seen.exposure(v.path, start[:2], half_width, front, exempt, hole)
+    edge = edge_step(vehicle) if policy == "avoid" else 0.0
+    unknown, uncertain, first = seen.exposure(v.path, start[:2], half_width, front, exempt, hole, edge)
     changes: dict[str, Any] = {"unknown_fraction": unknown, "uncertain_fraction": uncertain}
     if policy == "avoid" and v.ok and first is not None:
         changes.update(ok=False, reason="unknown_terrain", fail_at=np.array(first))

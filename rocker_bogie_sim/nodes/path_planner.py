@@ -16,6 +16,13 @@ by Eq. 2.5-2.6, as the look-ahead drives its rovers; ``steering:=angle``: ``cmd_
 or broken, where and why) and ``traversability/request`` (diagnostic_msgs/DiagnosticArray,
 ``ros.protocol.LookaheadRequest``).
 
+With ``terrain_source:=sensed`` it also subscribes ``camera/points`` and ``camera/pose`` and
+fuses every frame into an elevation map (sensors/elevation_map.py; docs/perception.md): the
+scans run on that map, each request carries the patch of it the look-ahead needs, a followed
+verdict the map seen closer contradicts is overturned, and the map goes out on
+``elevation_map`` (PointCloud2) and ``elevation_map/known`` (OccupancyGrid) while someone
+subscribes.
+
 The cycle (model/autonomy.py has it in full): the first plan of a goal is made at rest; while
 the rover follows its ray, the next scan goes out ``lookahead_lead`` before the re-plan point
 with the lead (the look-ahead drives on along this ray from the rover's state to the re-plan
@@ -52,7 +59,7 @@ from visualization_msgs.msg import MarkerArray
 from ..errors import ParameterError, RockerBogieError
 from ..model.autonomy import AutonomyParams, Judgement, Navigator, Observation
 from ..model.kinematics import configuration_from_pose, forward_kinematics
-from ..model.lookahead import footprint_extent
+from ..model.lookahead import edge_step, footprint_extent
 from ..model.params import load_vehicle
 from ..model.planner import PlannerParams
 from ..model.steering import wheel_one_steering
@@ -163,7 +170,7 @@ PARAMS = {
         "or extrapolate (judged on the nearest seen height carried on)",
     ),
     "sight_tolerance": Param(
-        0.05,
+        0.1,
         "on a sensed map, the map under the leg ahead this far off what its verdict was judged on "
         "overturns it: stop and plan again, m",
         (0.001, 10.0),
@@ -473,6 +480,8 @@ class PathPlannerNode(LeanNode):
             1.0 / p["control_rate"],
             sensed=self.emap,
             footprint=footprint_extent(self.vehicle),
+            hole=self.vehicle.r,
+            edge=edge_step(self.vehicle),
         )
         self.request = None
         self.get_logger().info(
@@ -702,6 +711,12 @@ class PathPlannerNode(LeanNode):
                     error=True,
                 )
                 return
+        if self.emap is not None and self.emap.frames == 0 and self.nav.goal is not None:
+            self.get_logger().warning(
+                "terrain_source sensed: no camera frame has come yet (camera/points with camera/pose); "
+                "every unseen candidate is unknown_terrain",
+                throttle_duration_sec=5.0,
+            )
         obs = self.observe()
         act = self.nav.update(obs)
         if act.request is not None:

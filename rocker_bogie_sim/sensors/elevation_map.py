@@ -44,7 +44,9 @@ Point noise: the stereo range error of the camera (``camera``), sigma_r = k r^2 
 height and sigma_r d_h across the ground (d_z, d_h the ray's vertical and horizontal
 direction cosines), which on ground of slope s is an error of up to sigma_r (d_z + s d_h) in
 the height of the place the point lands on. So sigma_z^2 = sigma_r^2 (d_z^2 + s^2 d_h^2) +
-sigma_floor^2 with s = ``slope``, the steepest ground the map allows for.
+sigma_floor^2 with s = ``slope``, or the slope of the point's triangle on the map as solved so
+far where that is steeper (a wall's points, whose range error is nearly all error in height,
+count for little).
 
 As elevation_mapping does (ANYbotics), a point is checked against the map first: where its
 triangle's three nodes are known, a point farther than ``gate`` standard deviations from the
@@ -72,7 +74,11 @@ from ..model.params import check_fields, params_from_mapping, spec
 from ..model.terrain import Terrain
 from .imu import quaternion_matrix
 
-__all__ = ["MapParams", "ElevationMap", "SensedPatch", "fill_unknown"]
+__all__ = ["MapParams", "ElevationMap", "SensedPatch", "fill_unknown", "EDGE_SLOPE"]
+
+#: Steeper than this between neighbouring nodes (56 degrees) and higher than ``edges``'s step:
+#: a wall, not ground (``SensedPatch.edges``).
+EDGE_SLOPE = 1.5
 
 
 _FIELDS = {
@@ -185,7 +191,18 @@ def fuse_points(pts, rot, pos, grid, prm, t, D, Ex, Ey, Ed, b, W, h, fresh, seen
         ic, jc = i + 1, j + 1
         dz = (wz - pos[2]) / r
         sr = k_r * r * r
-        var = sr * sr * (dz * dz + slope2 * (1.0 - dz * dz)) + floor * floor
+        s2 = slope2
+        if not (fresh[ia, ja] or fresh[ib, jb] or fresh[ic, jc]):
+            # the ground's own slope where the map has it: steeper than ``slope``, the point's
+            # range error is that much more an error in height (a wall's points are weak)
+            if u >= v:
+                gu, gv = h[ib, jb] - h[ia, ja], h[ic, jc] - h[ib, jb]
+            else:
+                gu, gv = h[ic, jc] - h[ib, jb], h[ib, jb] - h[ia, ja]
+            g2 = (gu * gu + gv * gv) * inv_u * inv_u
+            if g2 > s2:
+                s2 = g2
+        var = sr * sr * (dz * dz + s2 * (1.0 - dz * dz)) + floor * floor
         if gate > 0.0:
             va, vb, vc = D[ia, ja], D[ib, jb], D[ic, jc]
             if (
@@ -475,12 +492,16 @@ def age_out(seen, t, max_age, D, Ex, Ey, Ed, b, W, h, var, fresh, D_solved, R, R
 
 @kernel
 def fill_unknown(heights, known, out, order):
-    """``out``: ``heights`` where ``known``, elsewhere the height of the nearest known node
-    (8-connected steps; ties to the first found in a sweep from node (0, 0)): a breadth-first
-    wave from every known node at once. With no known node at all, 0. ``order`` (nx * ny,
-    int64) is scratch. Returns how many nodes were filled."""
+    """``out``: ``heights`` where ``known``, elsewhere a guess: first the height of the
+    nearest known node (8-connected steps; ties to the first found in a sweep from node
+    (0, 0)), a breadth-first wave from every known node at once; then, on the filled nodes
+    within two steps of a known one, ten Jacobi sweeps of the mean of their eight neighbours
+    (a hole between seen nodes gets their mean, not one side's height; farther out the nearest
+    height is carried on). With no known node at all, 0. ``order`` (nx * ny, int64) is
+    scratch. Returns how many nodes were filled."""
     nx, ny = heights.shape
     done = np.zeros((nx, ny), np.bool_)
+    steps = np.zeros((nx, ny), np.int64)
     head = 0
     tail = 0
     for i in range(nx):
@@ -505,9 +526,29 @@ def fill_unknown(heights, known, out, order):
                     continue
                 done[m, k] = True
                 out[m, k] = out[i, j]
+                steps[m, k] = steps[i, j] + 1
                 order[tail] = m * ny + k
                 tail += 1
                 filled += 1
+    near = np.empty(nx * ny, np.int64)
+    n_near = 0
+    for c in range(tail):
+        i, j = order[c] // ny, order[c] % ny
+        if 0 < steps[i, j] <= 2:
+            near[n_near] = order[c]
+            n_near += 1
+    for _ in range(10):
+        for c in range(n_near):
+            i, j = near[c] // ny, near[c] % ny
+            s = 0.0
+            n = 0
+            for di in (-1, 0, 1):
+                for dj in (-1, 0, 1):
+                    m, k = i + di, j + dj
+                    if (di or dj) and 0 <= m < nx and 0 <= k < ny:
+                        s += out[m, k]
+                        n += 1
+            out[i, j] = s / n
     return filled
 
 
@@ -615,29 +656,59 @@ class SensedPatch:
                     out |= pad[k + di : k + di + nx, k + dj : k + dj + ny]
         return out
 
-    def unseen(self, hole: float, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    def edges(self, step: float, slope: float = EDGE_SLOPE) -> np.ndarray:
+        """Known nodes next to a known neighbour (of eight, at distance d) higher or lower by
+        more than ``step`` (m) and ``slope`` times d, and those neighbours: a wall or an edge
+        the map cannot place better than a node or two (a range error moves its points across
+        it, and the map smears it over the nodes between)."""
+        h = np.where(self.known, self.heights, np.nan)
+        nx, ny = h.shape
+        out = np.zeros((nx, ny), bool)
+        for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
+            a = h[max(0, -di) : nx - max(0, di), max(0, -dj) : ny - max(0, dj)]
+            b = h[max(0, di) : nx - max(0, -di), max(0, dj) : ny - max(0, -dj)]
+            d = self.resolution * math.hypot(di, dj)
+            jump = np.abs(a - b) > max(step, slope * d)  # NaN compares false: both known
+            out[max(0, -di) : nx - max(0, di), max(0, -dj) : ny - max(0, dj)] |= jump
+            out[max(0, di) : nx - max(0, -di), max(0, dj) : ny - max(0, -dj)] |= jump
+        return out
+
+    def unseen(self, hole: float, radius: float, edge_step: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """The unknown nodes that matter to a rover of footprint half-width ``radius`` (m):
         unknown regions narrower than ``hole`` (m; a gap between points that a wheel bridges)
-        taken out (a morphological opening), what is left grown by ``radius``; and the uncertain
+        taken out (a morphological opening), with ``edge_step`` > 0 the ``edges`` of that step
+        and the nodes next to them added, what is left grown by ``radius``; and the uncertain
         nodes grown by ``radius``."""
-        key = (round(hole, 9), round(radius, 9))
+        key = (round(hole, 9), round(radius, 9), round(edge_step, 9))
         cache = self.__dict__.setdefault("_cache", {})
         if key not in cache:
             unknown = ~self.known
             if hole > 0:  # opening: shrink (beyond the patch is unknown), then grow back
                 core = ~self._grown(~unknown, hole, False)
                 unknown = self._grown(core, hole, False) & unknown
+            if edge_step > 0:
+                unknown = unknown | self._grown(self.edges(edge_step), 2.0 * self.resolution, False)
             cache[key] = (self._grown(unknown, radius, True), self._grown(self.uncertain, radius, False))
         return cache[key]
 
-    def exposure(self, path, start, half_width: float, front: float, exempt: float, hole: float = 0.0):
+    def exposure(
+        self,
+        path,
+        start,
+        half_width: float,
+        front: float,
+        exempt: float,
+        hole: float = 0.0,
+        edge_step: float = 0.0,
+    ):
         """How much of a run's track lay over what the camera had not seen, or had seen poorly.
 
         ``path`` (T, 2): the centre of gravity's track (m); the rover covers a band
         ``half_width`` (m) either side of it and reaches ``front`` (m) ahead of its last point
         (along its last heading); within ``exempt`` (m) of ``start`` (x, y) is where it stands
         (its own wheels are on that ground), not counted; unknown regions narrower than ``hole``
-        (m) are bridged (``unseen``). Returns (unknown fraction,
+        (m) are bridged and the ground within a node of an edge over ``edge_step`` (m; 0: none)
+        counts as unseen (``unseen``). Returns (unknown fraction,
         uncertain fraction) of the band's length (0..1, off the patch counts as unknown) and
         the first unknown place (x, y) or None."""
         P = np.asarray(path, float).reshape(-1, 2)
@@ -664,7 +735,7 @@ class SensedPatch:
         at = (np.arange(n) + 0.5) * (total / n)
         S = np.column_stack([np.interp(at, cum, P[:, 0]), np.interp(at, cum, P[:, 1])])
         w = np.full(n, total / n)
-        unknown, uncertain = self.unseen(hole, half_width)
+        unknown, uncertain = self.unseen(hole, half_width, edge_step)
         nx, ny = unknown.shape
         i = np.rint((S[:, 0] - self.origin[0]) / U).astype(int) - self.i0
         j = np.rint((S[:, 1] - self.origin[1]) / U).astype(int) - self.j0
