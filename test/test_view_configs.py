@@ -12,6 +12,7 @@ CONFIG = Path(__file__).resolve().parents[1] / "config"
 #: what the nodes publish: the recorder's default topics, and the camera's (not recorded by default)
 TOPICS = {t if t.startswith("/") else f"/{t}" for t in DEFAULT_TOPICS} | {
     "/traversability/costmap_updates",
+    "/elevation_map/known_updates",
     "/camera/points",
 }
 
@@ -44,7 +45,8 @@ def test_rviz_config_shows_the_robot_model_tf_mesh_and_odometry():
     )  # latched: a late RViz still gets it
     odometry = {d["Topic"]["Value"] for d in vm["Displays"] if d["Class"] == "rviz_default_plugins/Odometry"}
     assert "rviz_default_plugins/TF" in displays and odometry == {"/odom", "/ground_truth/odom"}
-    assert displays["rviz_default_plugins/PointCloud2"]["Topic"]["Value"] == "/camera/points"
+    clouds = {d["Topic"]["Value"] for d in vm["Displays"] if d["Class"] == "rviz_default_plugins/PointCloud2"}
+    assert clouds == {"/camera/points", "/elevation_map"}  # the mast camera; the sensed map
     assert displays["rviz_default_plugins/Marker"]["Topic"]["Value"] == "/terrain/mesh"
     assert set(_topic_values(vm)) <= TOPICS, set(_topic_values(vm)) - TOPICS
 
