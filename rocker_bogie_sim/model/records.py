@@ -17,6 +17,7 @@ import numpy as np
 
 from .mass import MASS_T, MassProperties, mass_properties
 from .params import CONTROLLER_FIELDS, ControllerParams, VehicleParams
+from .terrain import SAND_BEKKER
 
 __all__ = ["MODEL_T", "model_record", "SIX_WHEEL", "FOUR_WHEEL", "TRACTION_THESIS", "TRACTION_OPTIMAL"]
 
@@ -104,7 +105,7 @@ def model_record(
     *,
     hold_yaw: bool = False,
     limits=None,
-    stiffness_bekker=(1.1, 0.1, 3.9),
+    stiffness_bekker=SAND_BEKKER,
 ) -> np.record:
     """The ``MODEL_T`` record of a vehicle, its mass properties and a controller (default
     ``ControllerParams()``). ``limits``: a ``lookahead.LookaheadParams`` whose attitude, slip,

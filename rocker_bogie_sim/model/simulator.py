@@ -57,7 +57,7 @@ from .step import (
     step_serial,
     step_until_serial,
 )
-from .terrain import Terrain
+from .terrain import SAND_BEKKER, Terrain
 from .traction import TRACTION_LIMITS, time_step_of
 
 __all__ = [
@@ -214,7 +214,7 @@ class Simulator:
             self.ctrl,
             hold_yaw=self.hold_yaw,
             limits=limits,
-            stiffness_bekker=sand.bekker if sand is not None else (1.1, 0.1, 3.9),
+            stiffness_bekker=sand.bekker if sand is not None else SAND_BEKKER,
         )
         self.threads = jit.threads() if threads is None else jit.clamp_threads(int(threads))
         self.parallel = self.B > 1 and self.threads > 1 and jit.jit_enabled()

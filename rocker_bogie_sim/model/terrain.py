@@ -80,8 +80,11 @@ class SoilSpec:
 
 #: Rock: mu 0.8, rigid (assumptions 12, 13, 15).
 ROCK = SoilSpec("rock", 0.8, None)
-#: Sand: mu 0.3, Bekker's set 12 sand: n 1.1, k_c 0.1, k_phi 3.9 (lb, in) (assumption 14).
-SAND = SoilSpec("sand", 0.3, (1.1, 0.1, 3.9))
+#: Bekker's set 12 sand: n 1.1, k_c 0.1, k_phi 3.9 (lb, in units, as the thesis takes them;
+#: assumption 14). The sand soil's, and the default of a soil file's partial ``bekker``.
+SAND_BEKKER = (1.1, 0.1, 3.9)
+#: Sand: mu 0.3, Bekker's set 12 (``SAND_BEKKER``).
+SAND = SoilSpec("sand", 0.3, SAND_BEKKER)
 SOIL_CODES = {"rock": 0, "sand": 1}
 
 
@@ -884,7 +887,7 @@ def _soils_from(raw: Any, where: str) -> tuple[SoilSpec, SoilSpec]:
             if b is None:
                 bek = None
             elif isinstance(b, Mapping) and set(b) <= {"n", "k_c", "k_phi"}:
-                base = bek or (1.1, 0.1, 3.9)
+                base = bek or SAND_BEKKER
                 bek = tuple(
                     _finite(f"soils.{key}.bekker.{n}", b.get(n, d), where=where)
                     for n, d in zip(("n", "k_c", "k_phi"), base)
