@@ -25,18 +25,6 @@ __all__ = [
     "plot_urdf_on_terrain",
 ]
 
-PER_WHEEL = (
-    "normal_force",
-    "contact_angle",
-    "tractive_force",
-    "sinkage",
-    "resistance",
-    "slip",
-    "torque",
-    "power",
-    "steering",
-)
-
 
 def rover_slice(records: Mapping[str, np.ndarray], rover: int = 0) -> dict[str, np.ndarray]:
     """One rover's records, cut at the step where it finished (status no longer running)."""

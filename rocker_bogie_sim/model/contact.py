@@ -47,7 +47,6 @@ __all__ = [
     "split_two_contacts",
     "refine_peak",
     "lobe_credits",
-    "contact_forces_into",
     "wheel_contact_into",
     "static_forces_into",
     "bekker",
@@ -556,16 +555,6 @@ def wheel_contact_into(ter, centre, heading, up, r, k_e, travel, k_rim, sc, con,
     con.gap_back[w] = p1
     con.gap_front[w] = p2 if p2 > 0.0 else -np.inf
     con.angle_valley[w] = lv
-
-
-@kernel
-def contact_forces_into(ter, m, kin, k_e, sc, con):
-    """All six tires' contacts (``wheel_contact_into``) for the kinematics ``kin`` into ``con``;
-    ``k_e`` the effective tire-ground stiffness (N/m, held for the run: assumption 35)."""
-    for w in range(6):
-        wheel_contact_into(
-            ter, kin.centres[w], kin.heading[w], kin.up[w], m.r, k_e, m.tire_travel, m.rim_k, sc, con, w
-        )
 
 
 # -- the placement scan: each tire's lowest rim point, Eq. 2.9-2.10 -----------------------------

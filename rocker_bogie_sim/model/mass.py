@@ -36,7 +36,6 @@ __all__ = [
     "mass_properties",
     "tube_area",
     "parallel_axis",
-    "rot_y",
     "MASS_T",
     "vehicle_inertia",
     "centre_of_gravity",
@@ -68,19 +67,6 @@ def parallel_axis(mass: float, offset: np.ndarray) -> np.ndarray:
     """Inertia (kg m^2, 3x3) of a point mass at ``offset`` (m) about the origin."""
     d = np.asarray(offset, dtype=float)
     return mass * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
-
-
-def rot_y(angle: np.ndarray) -> np.ndarray:
-    """Rotation about +y (REP-103 pitch, positive = nose down), shape (..., 3, 3)."""
-    a = np.asarray(angle, float)
-    c, s = np.cos(a), np.sin(a)
-    R = np.zeros(a.shape + (3, 3))  # filled in place: np.stack's overhead dominated small batches
-    R[..., 0, 0] = c
-    R[..., 0, 2] = s
-    R[..., 1, 1] = 1.0
-    R[..., 2, 0] = -s
-    R[..., 2, 2] = c
-    return R
 
 
 @dataclass(frozen=True)

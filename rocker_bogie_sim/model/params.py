@@ -29,11 +29,7 @@ from ..resources import config_dir
 
 __all__ = [
     "WHEEL_NAMES",
-    "LEFT",
-    "RIGHT",
-    "FRONT",
     "MIDDLE",
-    "REAR",
     "VehicleParams",
     "SENSOR_FIELDS",
     "ControllerParams",
@@ -49,11 +45,8 @@ __all__ = [
 
 #: Wheel order used by every per-wheel array ``(..., 6)``: the thesis's wheels 1..6.
 WHEEL_NAMES = ("front_left", "middle_left", "rear_left", "front_right", "middle_right", "rear_right")
-LEFT = (0, 1, 2)
-RIGHT = (3, 4, 5)
-FRONT = (0, 3)
+#: The middle wheels (their axle is the quasi-Ackerman turn's axis, ``steering``).
 MIDDLE = (1, 4)
-REAR = (2, 5)
 
 _LEN = (0.0, 10.0)
 

@@ -15,7 +15,7 @@ and events; ``RECORD_T`` one step's record. ``step_rover`` advances one rover by
    wheels off the ground, a stop hit, no balance found, tipped over, stalled, arrived, off the
    map) and the rover's status.
 
-``reset_rover`` places a rover at rest (Sec. 2.3, 3.1). The batch kernel ``step_batch`` runs its
+``reset_rover`` places a rover at rest (Sec. 2.3, 3.1). The batch kernel ``step_parallel`` runs its
 rovers on numba's thread pool (``Simulator`` shares batches out on a pool of its own); every
 rover is independent of the others, so a batch gives exactly the results of its rovers run
 alone, on any number of threads.
@@ -81,7 +81,6 @@ __all__ = [
     "HALT_REASONS",
     "step_rover",
     "reset_rover",
-    "step_batch",
     "record_into",
     "stability_margin_of",
 ]
@@ -916,6 +915,3 @@ def margins_of(models, state, work, out):
         ws = work[b % work.shape[0]]
         forward_kinematics_into(m, state[b].q, ws.kin)
         out[b] = stability_margin_of(m, ws.kin, state[b].contact)
-
-
-step_batch = step_parallel

@@ -85,7 +85,6 @@ ROCK = SoilSpec("rock", 0.8, None)
 SAND_BEKKER = (1.1, 0.1, 3.9)
 #: Sand: mu 0.3, Bekker's set 12 (``SAND_BEKKER``).
 SAND = SoilSpec("sand", 0.3, SAND_BEKKER)
-SOIL_CODES = {"rock": 0, "sand": 1}
 
 
 def _finite(
