@@ -269,6 +269,27 @@ class Verdict:
     unknown_fraction: float = 0.0
     uncertain_fraction: float = 0.0
 
+    @classmethod
+    def unrun(cls, reason: str, target, unknown_fraction: float = 0.0) -> "Verdict":
+        """The verdict of a candidate judged without a run (off the map, nothing seen), failed
+        at its ``target`` (x, y) m."""
+        return cls(
+            False,
+            reason,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            np.zeros(6),
+            math.inf,
+            np.zeros((0, 2)),
+            np.zeros(0),
+            np.asarray(target, float).copy(),
+            unknown_fraction=unknown_fraction,
+        )
+
     def summary(self) -> dict[str, Any]:
         return {
             "ok": self.ok,
@@ -402,24 +423,9 @@ def evaluate_candidates(
     K = targets.shape[0]
     valid = terrain.contains(targets[:, 0], targets[:, 1])
     idx = np.flatnonzero(valid)
-    empty = np.zeros((0, 2))
     verdicts: list[Verdict | None] = [None] * K
     for k in np.flatnonzero(~valid):
-        verdicts[k] = Verdict(
-            False,
-            "beyond_horizon",
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            np.zeros(6),
-            math.inf,
-            empty,
-            np.zeros(0),
-            targets[k].copy(),
-        )
+        verdicts[k] = Verdict.unrun("beyond_horizon", targets[k])
     steps = rover_steps = refined = 0
     extra = np.array([lead.aim, lead.point]) if lead is not None else np.zeros((0, 2))
     seen = terrain

@@ -57,7 +57,7 @@ from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
 from ..errors import ParameterError, RockerBogieError
-from ..model.autonomy import AutonomyParams, Judgement, Navigator, Observation
+from ..model.autonomy import _FIELDS as AUTONOMY_FIELDS, AutonomyParams, Judgement, Navigator, Observation
 from ..model.kinematics import configuration_from_pose, forward_kinematics
 from ..model.lookahead import edge_step, footprint_extent
 from ..model.params import load_vehicle
@@ -75,11 +75,19 @@ from ..ros.protocol import (
     promises_msg,
 )
 from ..ros.runner import LeanNode, run_node
-from ..ros.sensors import elevation_cloud, known_grid, pose_of
+from ..ros.sensors import CameraFrames, elevation_cloud, known_grid
 from ..ros.sync import Participant, ns_of
-from ..sensors.elevation_map import ElevationMap, MapParams
+from ..sensors.elevation_map import _FIELDS as MAP_FIELDS, ElevationMap, MapParams
 
 __all__ = ["PathPlannerNode", "main", "PARAMS"]
+
+
+def _from_spec(fields, cls, name: str, prefix: str = "") -> Param:
+    """The node parameter of model field ``name`` of ``cls``: its default, meaning and range,
+    from the model's own field table (one home for each)."""
+    sp = fields[name]
+    return Param(float(getattr(cls, name)), f"{prefix}{sp.doc}, {sp.unit}", (float(sp.lo), float(sp.hi)))
+
 
 #: What the planner plans on (``terrain_source``).
 TERRAIN_SOURCES = ("truth", "sensed")
@@ -169,26 +177,11 @@ PARAMS = {
         "on a sensed map, terrain the camera has not seen: avoid (a candidate crossing it is not safe) "
         "or extrapolate (judged on the nearest seen height carried on)",
     ),
-    "sight_tolerance": Param(
-        0.1,
-        "on a sensed map, the map under the leg ahead this far off what its verdict was judged on "
-        "overturns it: stop and plan again, m",
-        (0.001, 10.0),
-    ),
-    "map_known_sigma": Param(
-        0.05, "elevation map: a node with a larger height standard deviation is unknown, m", (0.0001, 10.0)
-    ),
-    "map_uncertain_sigma": Param(
-        0.02, "elevation map: a known node with a larger standard deviation is uncertain, m", (0.0001, 10.0)
-    ),
-    "map_max_age": Param(
-        0.0, "elevation map: forget a node not seen this long, simulated s (0: keep)", (0.0, 1e9)
-    ),
-    "map_range_k": Param(
-        0.010825,
-        "elevation map: the camera's stereo range error per range squared, sigma_r = k r^2, 1/m",
-        (0.0, 1.0),
-    ),
+    "sight_tolerance": _from_spec(AUTONOMY_FIELDS, AutonomyParams, "sight_tolerance"),
+    **{
+        f"map_{name}": _from_spec(MAP_FIELDS, MapParams, name, "elevation map: ")
+        for name in ("known_sigma", "uncertain_sigma", "max_age", "range_k")
+    },
     "map_publish_period": Param(
         1.0, "elevation_map and elevation_map/known go out at most this often, simulated s", (0.0, 3600.0)
     ),
@@ -307,7 +300,7 @@ class PathPlannerNode(LeanNode):
         self.promises_sent = None
         self.sensed = p["terrain_source"] == "sensed"
         self.emap: ElevationMap | None = None
-        self.frames: dict[int, list] = {}  # stamp (ns) -> [cloud, camera pose], until both are here
+        self.frames: CameraFrames | None = None  # the camera's frames into emap (sensed)
         self.map_sent = (-1, -math.inf)  # (map revision, simulated s) last published
         if p["steering"] not in ("aim", "angle"):
             raise ValueError(f"parameter 'steering' = {p['steering']!r}: allowed aim or angle")
@@ -471,7 +464,7 @@ class PathPlannerNode(LeanNode):
         p = values(self, PARAMS)
         if self.sensed:
             self.emap = ElevationMap(terrain, map_params(p))
-            self.frames.clear()
+            self.frames = CameraFrames(self.emap)
         self.nav = Navigator(
             terrain,
             self.params,
@@ -760,27 +753,17 @@ class PathPlannerNode(LeanNode):
 
     # -- the elevation map (terrain_source sensed) ---------------------------------------------
     def on_cloud(self, msg: PointCloud2) -> None:
-        self._frame(msg.header.stamp, 0, msg)
+        self._frame(0, msg)
 
     def on_camera_pose(self, msg: PoseStamped) -> None:
-        self._frame(msg.header.stamp, 1, msg)
+        self._frame(1, msg)
 
-    def _frame(self, stamp, k: int, msg) -> None:
-        """A camera frame's cloud (k 0) or pose (k 1); fused into the map once both of one
-        stamp are here (frames fused in stamp order; an older one left unpaired is dropped)."""
-        if self.emap is None:
+    def _frame(self, k: int, msg) -> None:
+        """A camera frame's cloud (k 0) or pose (k 1), fused once both of one stamp are here."""
+        if self.frames is None:
             return
-        t_ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-        self.frames.setdefault(t_ns, [None, None])[k] = msg
-        cloud, pose = self.frames[t_ns]
-        if cloud is None or pose is None:
-            return
-        for old in [s for s in self.frames if s <= t_ns]:
-            del self.frames[old]
         try:
-            points = cv.cloud_xyz(cloud)
-            position, quaternion = pose_of(pose)
-            self.emap.fuse(points, position, quaternion, t_ns * 1e-9)
+            self.frames.add(k, msg)
         except RockerBogieError as exc:
             self.get_logger().warning(f"camera frame rejected: {exc}", throttle_duration_sec=1.0)
 

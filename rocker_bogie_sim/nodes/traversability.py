@@ -628,22 +628,7 @@ def _unseen(pts) -> LookaheadResult:
     """The answer when a request must be judged on a sensed map and carries none: every
     candidate ``unknown_terrain``, with no run."""
     verdicts = [
-        Verdict(
-            False,
-            "unknown_terrain",
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            np.zeros(6),
-            math.inf,
-            np.zeros((0, 2)),
-            np.zeros(0),
-            np.asarray(p, float).copy(),
-            unknown_fraction=1.0,
-        )
+        Verdict.unrun("unknown_terrain", p, unknown_fraction=1.0)
         for p in np.asarray(pts, float).reshape(-1, 2)
     ]
     return LookaheadResult(verdicts, (0.0, 0.0, 0.0, 0.0), 0, 0)

@@ -30,6 +30,7 @@ __all__ = [
     "sensor_transforms",
     "elevation_cloud",
     "known_grid",
+    "CameraFrames",
 ]
 
 FOOTPRINT_FRAME, IMU_FRAME, CAMERA_FRAME = "base_footprint", "imu_link", "camera_link"
@@ -162,3 +163,25 @@ def known_grid(emap, t: float) -> OccupancyGrid:
     U = emap.prior.resolution
     x0, y0 = emap.prior.origin
     return cv.cost_to_grid(grid, (x0 - 0.5 * U, y0 - 0.5 * U), U, t)
+
+
+class CameraFrames:
+    """Pairs ``camera/points`` with ``camera/pose`` by stamp and fuses each pair into ``emap``
+    (an ``ElevationMap``), in stamp order; an older frame left unpaired is dropped."""
+
+    def __init__(self, emap):
+        self.emap = emap
+        self.pending: dict[int, list] = {}  # stamp (ns) -> [cloud, pose]
+
+    def add(self, k: int, msg) -> bool:
+        """A frame's cloud (``k`` 0) or pose (1); True when a pair was fused. RockerBogieError
+        (TerrainError, ParameterError) when the pair is malformed."""
+        t_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        pair = self.pending.setdefault(t_ns, [None, None])
+        pair[k] = msg
+        if pair[0] is None or pair[1] is None:
+            return False
+        for old in [s for s in self.pending if s <= t_ns]:
+            del self.pending[old]
+        self.emap.fuse(cv.cloud_xyz(pair[0]), *pose_of(pair[1]), t_ns * 1e-9)
+        return True

@@ -69,7 +69,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import ParameterError, TerrainError
-from ..model.jit import kernel
+from ..model.jit import inline_kernel, kernel
 from ..model.params import check_fields, params_from_mapping, spec
 from ..model.terrain import Terrain
 from .imu import quaternion_matrix
@@ -277,6 +277,23 @@ def add_residuals(used, h, R, Rw):
         Rw[i + 1, j + 1] += wc
 
 
+#: Node (i, j)'s neighbours in the triangulation: along x, along y and along the diagonal that
+#: splits each cell (``model.terrain.triangle_in``).
+NEIGHBOURS = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (-1, -1))
+
+
+@inline_kernel
+def _edge(Ex, Ey, Ed, i, j, m, k):
+    """The coupling array and its index for the edge between node (i, j) and its neighbour
+    (m, k): ``Ex`` along x, ``Ey`` along y, ``Ed`` along the diagonal, each held at the lower
+    node."""
+    if i == m:
+        return Ey, i, min(j, k)
+    if j == k:
+        return Ex, min(i, m), j
+    return Ed, min(i, m), min(j, k)
+
+
 @kernel
 def _row(i, j, i0, j0, mi, mj, along_j):
     """The box's number of node (i, j)."""
@@ -333,16 +350,12 @@ def solve_box(D, Ex, Ey, Ed, b, W, h, var, fresh, box, inner, prior, work, moved
                 continue
             G[r, 0] = d + prior
             acc = b[i, j] + prior * h[i, j]
-            for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (-1, -1)):
+            for di, dj in NEIGHBOURS:
                 m, k = i + di, j + dj
                 if m < 0 or m >= nx or k < 0 or k >= ny:
                     continue
-                if di == 0:
-                    a = Ey[i, min(j, k)]
-                elif dj == 0:
-                    a = Ex[min(i, m), j]
-                else:
-                    a = Ed[min(i, m), min(j, k)]
+                E, p, q = _edge(Ex, Ey, Ed, i, j, m, k)
+                a = E[p, q]
                 if a == 0.0:
                     continue
                 if m < i0 or m > i1 or k < j0 or k > j1:
@@ -464,20 +477,13 @@ def age_out(seen, t, max_age, D, Ex, Ey, Ed, b, W, h, var, fresh, D_solved, R, R
         for j in range(ny):
             if D[i, j] <= 0.0 or t - seen[i, j] <= max_age:
                 continue
-            for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (-1, -1)):
+            for di, dj in NEIGHBOURS:
                 m, k = i + di, j + dj
                 if m < 0 or m >= nx or k < 0 or k >= ny:
                     continue
-                if di == 0:
-                    a = Ey[i, min(j, k)]
-                    Ey[i, min(j, k)] = 0.0
-                elif dj == 0:
-                    a = Ex[min(i, m), j]
-                    Ex[min(i, m), j] = 0.0
-                else:
-                    a = Ed[min(i, m), min(j, k)]
-                    Ed[min(i, m), min(j, k)] = 0.0
-                b[m, k] -= a * h[i, j]
+                E, p, q = _edge(Ex, Ey, Ed, i, j, m, k)
+                b[m, k] -= E[p, q] * h[i, j]
+                E[p, q] = 0.0
             D[i, j] = 0.0
             b[i, j] = 0.0
             W[i, j] = 0.0
@@ -778,6 +784,7 @@ class ElevationMap:
         self.fresh = np.ones((nx, ny), np.bool_)
         self.D_solved = np.zeros((nx, ny))  # each node's information when it was last solved for
         self._moved = np.zeros((nx, ny), np.bool_)
+        self._used = np.empty((0, 6))
         self.revision = 0
         self.frames = 0
         self.points = self.gated = self.off_map = self.forgotten = 0
@@ -822,7 +829,9 @@ class ElevationMap:
         box = np.array([nx, -1, ny, -1], np.int64)
         counts = np.zeros(3, np.int64)
         prm = np.array([p.range_k, p.sigma_floor, p.gate, p.known_sigma**2, p.slope])
-        used = np.empty((len(pts), 6))
+        if self._used.shape[0] < len(pts):  # per point: cell, place in it, z, variance
+            self._used = np.empty((len(pts), 6))
+        used = self._used[: len(pts)]
         fuse_points(
             pts,
             rot,

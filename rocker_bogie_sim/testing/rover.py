@@ -201,10 +201,11 @@ class RoverSim:
         from geometry_msgs.msg import PoseStamped
         from sensor_msgs.msg import Imu, PointCloud2
 
+        from ..ros.sensors import CameraFrames
         from ..sensors.elevation_map import ElevationMap
 
         self._emap = ElevationMap(self.terrain)
-        self._frames: dict[int, list] = {}
+        self._frames = CameraFrames(self._emap)
         self._sensor_subs = [
             self.probe.create_subscription(Imu, "imu", lambda m: setattr(self, "_imu", m), PROBE_QOS),
             self.probe.create_subscription(
@@ -217,18 +218,9 @@ class RoverSim:
 
     def _on_frame(self, k: int, msg) -> None:
         """A camera frame's cloud (k 0) or pose (k 1): fused once both of a stamp are here."""
-        from ..ros import conversions as cv
-        from ..ros.sensors import pose_of
-
         if k == 0:
             self._points = msg
-        t_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-        pair = self._frames.setdefault(t_ns, [None, None])
-        pair[k] = msg
-        if pair[0] is not None and pair[1] is not None:
-            for old in [s for s in self._frames if s <= t_ns]:
-                del self._frames[old]
-            self._emap.fuse(cv.cloud_xyz(pair[0]), *pose_of(pair[1]), t_ns * 1e-9)
+        self._frames.add(k, msg)
 
     def _on_telemetry(self, msg) -> None:
         self._tel = msg
