@@ -340,32 +340,42 @@ class Promise:
         self.lag_tol = float(lag)
         self.k = 0  # the segment last matched (progress along the track only goes forward)
         self.done = False  # the rover passed the track's end
+        # the segments (start, direction, squared length, length), for ``measure``
+        self._a = tr[:-1, 1:]
+        self._d = tr[1:, 1:] - self._a
+        self._l2 = self._d[:, 0] * self._d[:, 0] + self._d[:, 1] * self._d[:, 1]
+        self._len = np.sqrt(self._l2)
 
     def measure(self, t: float, xy) -> tuple[float, float]:
         """(distance m from the track, lag s: how long after the track passed there the rover
         is there) for the rover at ``xy`` at time ``t``; the match moves forward along the
-        track only, up to a metre ahead of the last."""
-        p = np.asarray(xy, float)
+        track only, up to a metre ahead of the last.
+
+        The segments from the last match on are taken in order: each one's nearest point to
+        the rover, the nearest so far kept (the first of equals); the scan stops at the first
+        segment that ends more than a metre plus the nearest distance past the last match and
+        lies beyond the nearest one. Vectorized over the segments (the track holds one point a
+        look-ahead step, hundreds a metre)."""
+        px, py = (float(v) for v in np.asarray(xy, float).reshape(2))
+        k0 = self.k
+        a, d, l2 = self._a[k0:], self._d[k0:], self._l2[k0:]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = ((px - a[:, 0]) * d[:, 0] + (py - a[:, 1]) * d[:, 1]) / l2
+        u = np.where(l2 == 0.0, 0.0, np.clip(u, 0.0, 1.0))
+        dist = np.hypot(a[:, 0] + u * d[:, 0] - px, a[:, 1] + u * d[:, 1] - py)
+        nearest = np.minimum.accumulate(dist)  # the nearest so far, segment by segment
+        before = np.concatenate(([math.inf], nearest[:-1]))
+        idx = np.arange(len(dist))
+        which = np.maximum.accumulate(np.where(dist < before, idx, 0))  # its (first) segment
+        stop = (np.cumsum(self._len[k0:]) > 1.0 + nearest) & (idx > which)
+        j = int(np.argmax(stop)) if stop.any() else len(dist) - 1
+        dist_j, k, u_k = float(nearest[j]), int(which[j]), float(u[which[j]])
+        self.k = k = k0 + k
         tr = self.track
-        a, b = tr[:-1, 1:], tr[1:, 1:]
-        best = (math.inf, 0, 0.0)
-        reach = 0.0
-        for k in range(self.k, len(a)):
-            d = b[k] - a[k]
-            L2 = float(d @ d)
-            u = 0.0 if L2 == 0.0 else min(1.0, max(0.0, float((p - a[k]) @ d) / L2))
-            dist = float(np.hypot(*(a[k] + u * d - p)))
-            if dist < best[0]:
-                best = (dist, k, u)
-            reach += math.sqrt(L2)
-            if reach > 1.0 + best[0] and k > best[1]:
-                break
-        dist, k, u = best
-        self.k = k
-        if k == len(a) - 1 and u >= 1.0:
+        if k == len(self._a) - 1 and u_k >= 1.0:
             self.done = True
-        t_there = tr[k, 0] + u * (tr[k + 1, 0] - tr[k, 0])
-        return dist, float(t - t_there)
+        t_there = tr[k, 0] + u_k * (tr[k + 1, 0] - tr[k, 0])
+        return dist_j, float(t - t_there)
 
     def check(self, t: float, xy) -> tuple[str, float, float]:
         """('' or why it is broken, distance m, lag s) for the rover at ``xy`` at ``t``."""
@@ -1243,8 +1253,10 @@ def run_mission(
         if emap is not None and t >= next_frame - 1e-9:
             look(t)
             next_frame = round(next_frame + 1.0 / camera_rate, 9)
-        rec = sim.record(as_dict=True)
-        w1 = sim.kin.wheel_centres[0, 0, :2]  # wheel one's centre, as the node has it from odom and joints
+        rec = sim.record(as_dict=False)
+        w1 = sim.kin_record[0]["centres"][
+            0, :2
+        ]  # wheel one's centre, as the node has it from odom and joints
         obs = Observation(
             t,
             (float(rec["x"][0]), float(rec["y"][0])),
