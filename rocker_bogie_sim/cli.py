@@ -454,6 +454,32 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _study_parser(sub) -> None:
+    ca = sub.add_parser(
+        "campaign", help="mission campaigns: N autonomous missions from a spec, a report, a comparison"
+    )
+    csub = ca.add_subparsers(dest="campaign_command", required=True)
+    cr = csub.add_parser(
+        "run", help="run the missions of SPEC not yet in DIR (resumes), then write the report"
+    )
+    cr.add_argument("spec", type=Path, help="campaign spec (YAML; docs/campaigns.md)")
+    cr.add_argument(
+        "--out", type=Path, required=True, help="results directory (missions.jsonl, report.json, report.png)"
+    )
+    cr.add_argument("--missions", type=int, default=None, help="the number of missions (default: the spec's)")
+    cr.add_argument(
+        "--jobs", type=int, default=None, help="local processes (default: all cores; 1 = in this process)"
+    )
+    cr.add_argument("--scheduler", default=None, help="run on a Dask distributed scheduler, tcp://HOST:PORT")
+    cr.add_argument("--progress", action="store_true", help="progress bar even when stderr is not a terminal")
+    cr.add_argument("--json", action="store_true")
+    crp = csub.add_parser("report", help="the report of a campaign's results (report.json, report.png)")
+    crp.add_argument("dir", type=Path)
+    crp.add_argument("--json", action="store_true")
+    ccmp = csub.add_parser("compare", help="does campaign B's success rate differ from A's beyond chance?")
+    ccmp.add_argument("a", type=Path)
+    ccmp.add_argument("b", type=Path)
+    ccmp.add_argument("--alpha", type=float, default=0.05, help="significance level (default 0.05)")
+    ccmp.add_argument("--json", action="store_true")
     st = sub.add_parser("study", help="design studies: climb, crevasse, tip, sweep, compare")
     ssub = st.add_subparsers(dest="study_command", required=True)
 
@@ -606,6 +632,79 @@ def study_report(args: argparse.Namespace) -> dict[str, Any]:
                 "plot": str(report.plot_search(rep, out / f"{args.study_command}.png")),
             }
         return rep
+
+
+def campaign_report(args: argparse.Namespace) -> dict[str, Any]:
+    from .studies import campaign as C
+
+    if args.campaign_command == "run":
+        if args.jobs is not None and args.jobs < 1:
+            raise RockerBogieError(f"--jobs = {args.jobs}: allowed a whole number >= 1")
+        spec = C.load_spec(args.spec, args.missions)
+        rep = C.run_campaign(
+            spec,
+            args.out,
+            jobs=args.jobs,
+            scheduler=args.scheduler,
+            progress=args.progress or sys.stderr.isatty(),
+        )
+        rows = C.read_rows(args.out / "missions.jsonl", spec.digest)
+        rows = [r for r in rows if r["mission"] < spec.count]
+        rep["report"] = C.report(rows)
+        rep["files"] = C.write_report(rows, args.out)
+        return rep
+    if args.campaign_command == "report":
+        rows = _campaign_rows(args.dir)
+        return {"report": C.report(rows), "files": C.write_report(rows, args.dir)}
+    if not (0.0 < args.alpha < 1.0):
+        raise RockerBogieError(f"--alpha = {args.alpha}: allowed (0, 1)")
+    return C.compare(_campaign_rows(args.a), _campaign_rows(args.b), alpha=args.alpha)
+
+
+def _campaign_rows(d: Path) -> list[dict[str, Any]]:
+    from .studies import campaign as C
+
+    path = d / "missions.jsonl"
+    if not path.is_file():
+        raise RockerBogieError(
+            f"{d}: no missions.jsonl (run 'rocker_bogie campaign run SPEC --out {d}' first)"
+        )
+    rows = C.read_rows(path)
+    if not rows:
+        raise RockerBogieError(f"{path}: no missions yet")
+    return rows
+
+
+def _print_campaign(rep: dict[str, Any]) -> None:
+    if "verdict" in rep:
+        for side in ("a", "b"):
+            s = rep[side]
+            lo, hi = s["ci95"]
+            print(
+                f"{side.upper()}: {s['arrived']}/{s['missions']} arrived "
+                f"({s['success_rate']:.3f}, 95 % CI {lo:.3f}-{hi:.3f})"
+            )
+        print(f"{rep['test']}: p = {rep['p_value']:.4g}; {rep['verdict']}")
+        return
+    if "ran" in rep:
+        print(
+            f"{rep['campaign']}: ran {rep['ran']} missions, skipped {rep['skipped']} already done, "
+            f"{rep['wall_s']:.1f} s"
+        )
+    r = rep["report"]
+    lo, hi = r["success_ci95"]
+    print(
+        f"{r['arrived']}/{r['missions']} arrived: success rate {r['success_rate']:.3f} "
+        f"(95 % CI {lo:.3f}-{hi:.3f})"
+    )
+    for k, v in r["failure_reasons"].items():
+        print(f"  {k}: {v}")
+    for key in ("arrived_time_s", "arrived_energy_J", "arrived_distance_m"):
+        st = r[key]
+        if st["n"]:
+            print(f"  {key}: median {st['median']:.3g}, 10-90 % {st['p10']:.3g}-{st['p90']:.3g}")
+    for k, v in rep.get("files", {}).items():
+        print(f"  {k}: {v}")
 
 
 def _print_study(rep: dict[str, Any]) -> None:
@@ -763,6 +862,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             _emit(drive_report(args), args.json, _print_drive)
         elif args.command == "study":
             _emit(study_report(args), args.json, _print_study)
+        elif args.command == "campaign":
+            rep = campaign_report(args)
+            _emit(rep, args.json, _print_campaign)
         elif args.command == "bag":
             rep = bag_report(args)
             print(json_text(rep))

@@ -1186,6 +1186,7 @@ def run_mission(
     map_params=None,
     sensor_noise: bool = True,
     sensor_seed: int = 0,
+    threads: int | None = None,
 ) -> dict[str, Any]:
     """The mission in process: the simulator (one rover, the simulator's controller), the
     ``Navigator`` at ``control_rate`` per simulated second and the look-ahead on the
@@ -1193,7 +1194,9 @@ def run_mission(
     rover will make), each request judged
     from the rover's own state and answered ``latency`` later (simulated). Ends when the
     planner arrives or stops, the rover's run ends (tipped, off the map), or at ``max_time``.
-    Returns a summary: outcome, plans, promises, time, distance, energy, the final pose.
+    Returns a summary: outcome, plans, promises, time, distance, energy, the final pose, the
+    largest roll and pitch (rad) and how many times the rover stalled. ``threads``: the
+    look-ahead's (default ``jit.threads()``; 1 where many missions share the cores).
 
     ``terrain_source`` ``sensed``: the planner and the look-ahead know only what the mast
     camera (``camera``: a ``sensors.CameraParams``, ``camera_rate`` frames per simulated
@@ -1247,7 +1250,8 @@ def run_mission(
     nav.set_goal(goal)
     period = 1.0 / control_rate
     t, t_model0, held = 0.0, 0.0, []  # answers waiting for their latency: (time due, key, judgements)
-    lookaheads = rover_steps = 0
+    lookaheads = rover_steps = stalls = 0
+    stalled = False
     outcome, detail = "timeout", ""
     while t < max_time:
         if emap is not None and t >= next_frame - 1e-9:
@@ -1285,6 +1289,7 @@ def run_mission(
                 initial=req.state,
                 sensed=req.seen,
                 unknown_cells=req.unknown_cells,
+                threads=threads,
             )
             lookaheads += 1
             rover_steps += res.rover_steps
@@ -1302,7 +1307,10 @@ def run_mission(
             sim.set_command(speed=act.speed)
         else:
             sim.set_command(speed=0.0)
+        if sim.status[0] == STALLED and not stalled:
+            stalls, stalled = stalls + 1, True  # the rover stalled (once per stall)
         if sim.status[0] == STALLED and act.aim is not None:
+            stalled = False
             sim.unstall()  # a new drive after a stall: the model's clock joins the world's again
             t_model0 = t - float(sim.time[0])
         if sim.status[0] != RUNNING and sim.status[0] != STALLED:
@@ -1323,7 +1331,12 @@ def run_mission(
         "time_s": t,
         "distance_m": float(sim.totals.distance[0]),
         "energy_J": float(sim.energy[0]),
+        "max_roll_rad": float(sim.totals.max_roll[0]),
+        "max_pitch_rad": float(sim.totals.max_pitch[0]),
+        "stalls": stalls,
+        "rover_status": STATUS[int(sim.status[0])],
         "final": [float(rec["x"][0]), float(rec["y"][0]), float(rec["yaw"][0])],
+        "wheel_one": [float(v) for v in sim.kin_record[0]["centres"][0, :2]],
         "lookaheads": lookaheads,
         "lookahead_rover_steps": rover_steps,
         "remembered": [list(p) for p in nav.memory.points],

@@ -1,0 +1,906 @@
+"""Mission campaigns: N autonomous missions (``model.autonomy.run_mission``, no ROS) over
+terrains, vehicles, faults and settings drawn from a spec, each deterministic given its seed;
+on local processes or a Dask distributed scheduler; one JSON line a mission, appended as
+missions finish, so a killed campaign resumes where it stopped; a report and a comparison.
+
+    rocker_bogie campaign run SPEC.yaml --out DIR [--missions N] [--jobs J | --scheduler tcp://..]
+    rocker_bogie campaign report DIR
+    rocker_bogie campaign compare DIR_A DIR_B
+
+The spec (YAML, SI units: m, rad, s; docs/campaigns.md has the whole list)::
+
+    name: mars_like
+    missions: 200
+    seed: 1
+    terrain: {kind: random, L: 16.0, U: 0.1, P_max: [0.03, 0.07], rock_fraction: [0.2, 0.5]}
+    start: {x: 1.5, y: 1.5, yaw: toward_goal}
+    goal: {distance: 10.0, heading: [0.35, 1.22], margin: 1.0}
+    vehicle: rocky3
+    vehicle_overrides: {}
+    faults: {choice: ["", "middle_left.drive=locked"]}
+    planner: {horizon: 2.0}
+    autonomy: {}
+    lookahead: {}
+    controller: {}
+    control_rate: 10.0
+    max_time: 600.0
+
+A value is drawn per mission where it is written ``{uniform: [lo, hi]}`` or ``{choice: [a, b,
+...]}``; the terrain's and the goal's numbers also take ``[lo, hi]`` for a uniform range.
+Mission i's draws come from its own generator (numpy SeedSequence of (seed, i)), so mission i
+is the same mission whatever N is, whatever runs it and in whatever order.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError, ParameterError, RockerBogieError
+
+__all__ = [
+    "CampaignSpec",
+    "load_spec",
+    "missions",
+    "run_one",
+    "run_campaign",
+    "read_rows",
+    "report",
+    "compare",
+    "wilson_interval",
+    "fisher_exact",
+    "mcnemar_exact",
+    "reason_of",
+    "WORLD_KEYS",
+]
+
+#: Spec sections holding parameter overrides (each a mapping of field: value or draw).
+SETTINGS = ("vehicle_overrides", "planner", "autonomy", "lookahead", "controller")
+#: Random-terrain fields (model.terrain.random_terrain, Eq. 2.1) and their defaults.
+RANDOM_TERRAIN = {"L": 16.0, "U": 0.1, "P_max": 0.05, "rock_fraction": 1.0 / 3.0, "border_height": 1.0,
+                  "flat_corner": 3.0}  # fmt: skip
+#: What makes a mission's world (its terrain, rover and task): two campaigns that share these
+#: mission by mission are paired (``compare``).
+WORLD_KEYS = ("terrain", "start", "goal", "vehicle", "vehicle_overrides", "faults")
+#: Fields of a row that depend on the machine, not on the mission: left out of comparisons.
+MACHINE_FIELDS = ("wall_s", "cpu_s", "worker")
+#: The detail text kept in a row (the planner's reasons can run to kilobytes).
+DETAIL_CHARS = 240
+
+_TOP = {
+    "name",
+    "missions",
+    "seed",
+    "terrain",
+    "start",
+    "goal",
+    "vehicle",
+    "faults",
+    "control_rate",
+    "max_time",
+    *SETTINGS,
+}
+
+
+# -- the spec -----------------------------------------------------------------------------------
+
+
+def _where(path: str) -> str:
+    return f"campaign spec field '{path}'"
+
+
+def _draw_form(path: str, value: Any, numeric_range: bool) -> tuple[str, Any] | None:
+    """('uniform', (lo, hi)) or ('choice', [...]) when ``value`` is a draw, else None."""
+    if isinstance(value, Mapping) and len(value) == 1 and next(iter(value)) in ("uniform", "choice"):
+        kind, arg = next(iter(value.items()))
+    elif numeric_range and isinstance(value, (list, tuple)):
+        kind, arg = "uniform", value
+    else:
+        return None
+    if kind == "uniform":
+        if (
+            not isinstance(arg, (list, tuple))
+            or len(arg) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in arg)
+            or not all(math.isfinite(float(v)) for v in arg)
+            or float(arg[0]) > float(arg[1])
+        ):
+            raise ParameterError(path, value, "a uniform draw is [lo, hi], two finite numbers with lo <= hi")
+        return "uniform", (float(arg[0]), float(arg[1]))
+    if not isinstance(arg, (list, tuple)) or not arg:
+        raise ParameterError(path, value, "a choice is a non-empty list of values")
+    return "choice", list(arg)
+
+
+def _walk_draws(section: Any, path: str, numeric_range: bool, out: list) -> None:
+    if not isinstance(section, Mapping):
+        return
+    for k in sorted(section):
+        p = f"{path}.{k}"
+        form = _draw_form(p, section[k], numeric_range)
+        if form is not None:
+            out.append((p, form))
+
+
+@dataclasses.dataclass(frozen=True)
+class CampaignSpec:
+    """A campaign's spec, checked (``load_spec``): ``raw`` the normalized mapping, ``digest``
+    its hash without ``missions`` (so a campaign can be extended), ``draws`` the fields drawn
+    per mission, in the order they are drawn."""
+
+    raw: Mapping[str, Any]
+    digest: str
+    draws: tuple[tuple[str, tuple[str, Any]], ...]
+
+    @property
+    def name(self) -> str:
+        return str(self.raw["name"])
+
+    @property
+    def count(self) -> int:
+        return int(self.raw["missions"])
+
+
+def _number(path: str, v: Any, lo: float, hi: float) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+        raise ParameterError(path, v, f"a finite number in [{lo:g}, {hi:g}]")
+    if not lo <= float(v) <= hi:
+        raise ParameterError(path, v, f"must be in [{lo:g}, {hi:g}]")
+    return float(v)
+
+
+def load_spec(spec: str | Path | Mapping[str, Any], count: int | None = None) -> CampaignSpec:
+    """The campaign spec from a YAML file or a mapping, every field checked (ParameterError
+    names the field and what is allowed; ConfigError for an unreadable or malformed file);
+    ``count`` overrides its number of missions."""
+    if isinstance(spec, Mapping):
+        raw = dict(spec)
+    else:
+        from ..model.params import read_yaml
+
+        raw = read_yaml(Path(spec))
+        if not isinstance(raw, Mapping):
+            raise ConfigError(f"campaign spec {spec}: a mapping of fields, got {type(raw).__name__}")
+        raw = dict(raw)
+    unknown = sorted(set(raw) - _TOP)
+    if unknown:
+        raise ParameterError(
+            unknown[0], raw[unknown[0]], f"unknown campaign field; allowed: {', '.join(sorted(_TOP))}"
+        )
+    if count is not None:
+        raw["missions"] = count
+    raw.setdefault("name", "campaign")
+    raw.setdefault("missions", 100)
+    raw.setdefault("seed", 0)
+    raw.setdefault("vehicle", "rocky3")
+    raw.setdefault("faults", "")
+    raw.setdefault("control_rate", 10.0)
+    raw.setdefault("max_time", 600.0)
+    for key in SETTINGS:
+        raw.setdefault(key, {})
+        if not isinstance(raw[key], Mapping):
+            raise ParameterError(key, raw[key], "a mapping of parameter: value")
+        raw[key] = dict(raw[key])
+    n = raw["missions"]
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 10_000_000:
+        raise ParameterError("missions", n, "a whole number in [1, 10000000]")
+    if isinstance(raw["seed"], bool) or not isinstance(raw["seed"], int) or raw["seed"] < 0:
+        raise ParameterError("seed", raw["seed"], "a whole number >= 0")
+    _number("control_rate", raw["control_rate"], 0.1, 1000.0)
+    _number("max_time", raw["max_time"], 1.0, 1.0e6)
+
+    terrain = raw.get("terrain", {"kind": "random"})
+    if isinstance(terrain, str):
+        terrain = {"kind": "preset", "name": terrain}
+    if not isinstance(terrain, Mapping):
+        raise ParameterError("terrain", terrain, "a mapping with kind: random | preset | file")
+    terrain = dict(terrain)
+    kind = terrain.setdefault("kind", "random")
+    if kind == "random":
+        bad = sorted(set(terrain) - {"kind", *RANDOM_TERRAIN})
+        if bad:
+            raise ParameterError(
+                f"terrain.{bad[0]}", terrain[bad[0]], f"random terrain fields: {', '.join(RANDOM_TERRAIN)}"
+            )
+        for k, v in RANDOM_TERRAIN.items():
+            terrain.setdefault(k, v)
+    elif kind in ("preset", "file"):
+        if "name" not in terrain:
+            raise ParameterError(
+                "terrain.name", None, f"a {kind} terrain needs its name (preset name or file path)"
+            )
+        bad = sorted(set(terrain) - {"kind", "name"})
+        if bad:
+            raise ParameterError(f"terrain.{bad[0]}", terrain[bad[0]], f"a {kind} terrain has kind and name")
+    else:
+        raise ParameterError("terrain.kind", kind, "one of random, preset, file")
+    raw["terrain"] = terrain
+
+    start = raw.get("start", {})
+    goal = raw.get("goal", {})
+    if not isinstance(start, Mapping):
+        raise ParameterError("start", start, "a mapping with x, y (m) and yaw (rad or 'toward_goal')")
+    if not isinstance(goal, Mapping):
+        raise ParameterError("goal", goal, "a mapping: x, y (m), or distance (m) and heading (rad)")
+    start, goal = dict(start), dict(goal)
+    bad = sorted(set(start) - {"x", "y", "yaw"})
+    if bad:
+        raise ParameterError(f"start.{bad[0]}", start[bad[0]], "start fields: x, y, yaw")
+    bad = sorted(set(goal) - {"x", "y", "distance", "heading", "margin"})
+    if bad:
+        raise ParameterError(
+            f"goal.{bad[0]}", goal[bad[0]], "goal fields: x, y, or distance, heading; margin"
+        )
+    if kind == "random":
+        start.setdefault("x", 1.5)  # the middle of the default 3 m flat corner
+        start.setdefault("y", 1.5)
+        if "x" not in goal and "distance" not in goal:
+            goal.update(distance=10.0, heading=[0.35, 1.22])
+    start.setdefault("yaw", "toward_goal")
+    if (
+        ("x" in goal) != ("y" in goal)
+        or ("distance" in goal) != ("heading" in goal)
+        or ("x" in goal and "distance" in goal)
+    ):
+        raise ParameterError("goal", goal, "give x and y (m), or distance (m) and heading (rad), not both")
+    goal.setdefault("margin", 1.0)
+    raw["start"], raw["goal"] = start, goal
+
+    draws: list = []
+    _walk_draws(terrain, "terrain", kind == "random", draws)
+    _walk_draws(start, "start", True, draws)
+    _walk_draws(goal, "goal", True, draws)
+    faults = raw["faults"]
+    form = _draw_form("faults", faults, False)
+    if form is not None:
+        draws.append(("faults", form))
+    elif not isinstance(faults, str):
+        raise ParameterError(
+            "faults", faults, "a fault text ('<wheel>.drive=locked,...'; '' none) or {choice: [...]}"
+        )
+    for key in SETTINGS:
+        _walk_draws(raw[key], key, False, draws)
+    body = {k: v for k, v in raw.items() if k != "missions"}
+    digest = hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    cs = CampaignSpec(raw, digest, tuple(draws))
+    # every mission's setting must build: check the first (and any drawn choice) now
+    for m in missions(cs, range(min(cs.count, 4))):
+        _check_mission(m)
+    return cs
+
+
+def _set(mission: dict, path: str, value: Any) -> None:
+    parts = path.split(".")
+    d = mission
+    for p in parts[:-1]:
+        d = d[p]
+    d[parts[-1]] = value
+
+
+def _mission_rng(seed: int, i: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(i,)))
+
+
+def mission(spec: CampaignSpec, i: int) -> dict[str, Any]:
+    """Mission ``i`` of the campaign, every draw made: terrain (with its seed), start, goal,
+    vehicle, overrides, faults, settings (a JSON-able mapping; ``run_one`` runs it)."""
+    raw = spec.raw
+    rng = _mission_rng(int(raw["seed"]), i)
+    m = json.loads(
+        json.dumps({k: raw[k] for k in ("terrain", "start", "goal", "vehicle", "faults", *SETTINGS)})
+    )
+    for path, (kind, arg) in spec.draws:
+        if kind == "uniform":
+            value = float(rng.uniform(arg[0], arg[1]))
+        else:
+            value = arg[int(rng.integers(len(arg)))]
+        _set(m, path, value)
+    terrain_seed = int(rng.integers(0, 2**31 - 1))
+    if m["terrain"]["kind"] == "random":
+        m["terrain"]["seed"] = terrain_seed
+    goal, start = m["goal"], m["start"]
+    if "distance" in goal:
+        if "x" not in start:
+            raise ParameterError(
+                "goal.distance", goal["distance"], "a goal by distance needs start.x and start.y"
+            )
+        sx, sy = float(start["x"]), float(start["y"])
+        d, h = float(goal["distance"]), float(goal["heading"])
+        goal = {"x": sx + d * math.cos(h), "y": sy + d * math.sin(h), "margin": goal["margin"]}
+        m["goal"] = goal
+    if start.get("yaw") == "toward_goal" and "x" in start and "x" in goal:
+        start["yaw"] = math.atan2(goal["y"] - float(start["y"]), goal["x"] - float(start["x"]))
+    return {
+        "mission": i,
+        "campaign": spec.digest,
+        **m,
+        "control_rate": float(raw["control_rate"]),
+        "max_time": float(raw["max_time"]),
+    }
+
+
+def missions(spec: CampaignSpec, which: Iterable[int] | None = None) -> list[dict[str, Any]]:
+    return [mission(spec, i) for i in (range(spec.count) if which is None else which)]
+
+
+# -- one mission ----------------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=16)
+def _vehicle(name: str, overrides_json: str):
+    from ..model.params import load_vehicle
+
+    return load_vehicle(name, json.loads(overrides_json) or None)
+
+
+@functools.lru_cache(maxsize=4)
+def _named_terrain(kind: str, name: str):
+    from ..model.terrain import load_terrain
+
+    return load_terrain(name)
+
+
+def _terrain(t: Mapping[str, Any]):
+    from ..model.terrain import random_terrain
+
+    if t["kind"] != "random":
+        return _named_terrain(t["kind"], str(t["name"]))
+    return random_terrain(
+        float(t["L"]),
+        float(t["U"]),
+        float(t["P_max"]),
+        int(t["seed"]),
+        rock_fraction=float(t["rock_fraction"]),
+        border_height=float(t["border_height"]),
+        flat_corner=float(t["flat_corner"]),
+        name=f"random_{t['seed']}",
+    )
+
+
+def _build(m: Mapping[str, Any]):
+    """(vehicle, terrain, start, goal, settings) of mission ``m``, each checked."""
+    from ..model.autonomy import AutonomyParams
+    from ..model.lookahead import LookaheadParams
+    from ..model.params import ControllerParams
+    from ..model.planner import PlannerParams
+
+    over = dict(m["vehicle_overrides"])
+    if m["faults"]:
+        over["faults"] = m["faults"]
+    vehicle = _vehicle(str(m["vehicle"]), json.dumps(over, sort_keys=True))
+    terrain = _terrain(m["terrain"])
+    st = m["start"]
+    if "x" not in st and m["terrain"]["kind"] != "random":
+        sc = terrain.scenario.get("start") or {}
+        st = {"x": sc.get("x"), "y": sc.get("y"), "yaw": sc.get("yaw", 0.0)}
+    goal = m["goal"]
+    if "x" not in goal:
+        sc = terrain.scenario.get("goal") or {}
+        goal = {"x": sc.get("x"), "y": sc.get("y"), "margin": goal.get("margin", 1.0)}
+    for what, p in (("start", st), ("goal", goal)):
+        if p.get("x") is None or p.get("y") is None:
+            raise ParameterError(what, p, f"terrain '{terrain.name}' names no {what}: give x and y")
+    x0, x1, y0, y1 = terrain.bounds
+    margin = float(goal.get("margin", 1.0))
+    gx, gy = float(goal["x"]), float(goal["y"])
+    if not (x0 + margin <= gx <= x1 - margin and y0 + margin <= gy <= y1 - margin):
+        raise ParameterError(
+            "goal",
+            (round(gx, 3), round(gy, 3)),
+            f"mission {m['mission']}: the goal must be at least {margin:g} m inside the map "
+            f"[{x0:g}, {x1:g}] x [{y0:g}, {y1:g}] m (a larger terrain.L, or a shorter goal.distance)",
+        )
+    yaw = st.get("yaw", 0.0)
+    if yaw == "toward_goal":
+        yaw = math.atan2(gy - float(st["y"]), gx - float(st["x"]))
+    settings = dict(
+        planner=PlannerParams.from_mapping(m["planner"], "campaign planner"),
+        params=AutonomyParams.from_mapping(m["autonomy"], "campaign autonomy"),
+        lookahead=LookaheadParams.from_mapping(m["lookahead"], "campaign lookahead")
+        if m["lookahead"]
+        else None,
+        controller=ControllerParams.from_mapping(m["controller"], "campaign controller"),
+    )
+    return vehicle, terrain, (float(st["x"]), float(st["y"]), float(yaw)), (gx, gy), settings
+
+
+def _check_mission(m: Mapping[str, Any]) -> None:
+    try:
+        _build(m)
+    except ParameterError:
+        raise
+    except RockerBogieError as exc:
+        raise ParameterError("terrain", m["terrain"], str(exc)) from None
+
+
+def reason_of(outcome: str, detail: str) -> str:
+    """The failure reason of a mission (``arrived`` when it did): the rover's end (tipped,
+    off_map, ...), or why the planner stopped (``no_safe_ray``, ``scan_off_map``,
+    ``no_answer``), ``timeout``, ``no_start`` (the rover cannot be placed), ``error``."""
+    if outcome == "stopped":
+        if detail.startswith("no safe ray"):
+            return "no_safe_ray"
+        if detail.startswith("every ray of the scan leaves the map"):
+            return "scan_off_map"
+        if detail.startswith("no answer"):
+            return "no_answer"
+        return "stopped_other"
+    return outcome
+
+
+def run_one(m: Mapping[str, Any], threads: int = 1) -> dict[str, Any]:
+    """Run mission ``m`` (``mission``) in this process and return its row: the mission, and
+    what came of it (outcome, reason, time s, distance m, energy J, final pose, plans,
+    promises, stalls, largest roll and pitch rad, progress toward the goal) with the wall and
+    CPU seconds it took here. A mission whose start cannot be placed ends ``no_start``."""
+    from ..model.autonomy import run_mission
+
+    w0, c0 = time.perf_counter(), time.process_time()
+    vehicle, terrain, start, goal, settings = _build(m)
+    d0 = math.hypot(goal[0] - start[0], goal[1] - start[1])
+    try:
+        out = run_mission(
+            vehicle,
+            terrain,
+            start,
+            goal,
+            control_rate=float(m["control_rate"]),
+            max_time=float(m["max_time"]),
+            threads=threads,
+            **settings,
+        )
+    except ParameterError as exc:
+        if exc.field != "start":
+            raise
+        out = {"outcome": "no_start", "detail": str(exc), "final": list(start), "time_s": 0.0,
+               "distance_m": 0.0, "energy_J": 0.0, "plans": 0}  # fmt: skip
+    final = out["final"]
+    w1 = out.get("wheel_one", final[:2])  # the goal is wheel one's (the planner's rule)
+    left = math.hypot(goal[0] - w1[0], goal[1] - w1[1])
+    row = dict(m)
+    row.update(
+        outcome=out["outcome"],
+        reason=reason_of(out["outcome"], out.get("detail", "")),
+        detail=out.get("detail", "")[:DETAIL_CHARS],
+        start_pose=list(start),
+        goal_xy=list(goal),
+        goal_distance_m=d0,
+        time_s=out["time_s"],
+        distance_m=out["distance_m"],
+        energy_J=out["energy_J"],
+        final=final,
+        wheel_one=list(w1),
+        goal_left_m=left,
+        progress=1.0 - left / d0 if d0 > 0 else 1.0,
+        **{
+            k: out.get(k)
+            for k in (
+                "plans",
+                "promises_kept",
+                "promises_broken",
+                "lookaheads",
+                "lookahead_rover_steps",
+                "stalls",
+                "max_roll_rad",
+                "max_pitch_rad",
+                "rover_status",
+            )
+        },  # fmt: skip
+        wall_s=round(time.perf_counter() - w0, 3),
+        cpu_s=round(time.process_time() - c0, 3),
+        worker=os.getpid(),
+    )
+    return row
+
+
+def _run_one_threads1(m: Mapping[str, Any]) -> dict[str, Any]:
+    return run_one(m, threads=1)
+
+
+# -- running a campaign -----------------------------------------------------------------------------
+
+
+def read_rows(path: Path, digest: str | None = None) -> list[dict[str, Any]]:
+    """The rows of a results file (JSON lines); a last line cut short by a kill is dropped
+    (and cut from the file, so appending goes on cleanly). ``digest``: refuse rows of another
+    campaign spec."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    end = data.rfind(b"\n") + 1
+    if end < len(data):  # a partial last line: written when the campaign was killed
+        with path.open("r+b") as fh:
+            fh.truncate(end)
+        data = data[:end]
+    rows = []
+    for k, line in enumerate(data.splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            raise ConfigError(f"{path}:{k}: not a JSON line") from None
+        if digest is not None and row.get("campaign") != digest:
+            raise ConfigError(
+                f"{path}:{k}: a row of campaign {row.get('campaign')}, not of this spec ({digest}); "
+                "write to another --out"
+            )
+        rows.append(row)
+    return rows
+
+
+def _progress(done: int, total: int, t0: float) -> None:
+    pct = int(100 * done / max(total, 1))
+    rate = done / max(time.monotonic() - t0, 1e-9)
+    sys.stderr.write(f"\r[{'#' * (pct // 4):<25s}] {done}/{total} missions ({rate:.2f}/s)")
+    sys.stderr.flush()
+
+
+def run_campaign(
+    spec: CampaignSpec,
+    out: Path,
+    jobs: int | None = None,
+    scheduler: str | Any | None = None,
+    progress: bool = False,
+    on_row: Callable[[dict], None] | None = None,
+) -> dict[str, Any]:
+    """Run every mission of ``spec`` not yet in ``out``/missions.jsonl (a re-run skips the
+    finished ones) on ``jobs`` local processes (1: in this process) or on the Dask scheduler
+    at ``scheduler`` (an address, or a ``distributed.Client``; a worker lost mid-mission has
+    its mission run again elsewhere), appending each row as it finishes. Returns counts."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "campaign.json").write_text(
+        json.dumps({"digest": spec.digest, "spec": spec.raw}, indent=1, default=str)
+    )
+    path = out / "missions.jsonl"
+    done = {r["mission"] for r in read_rows(path, spec.digest)}
+    todo = [i for i in range(spec.count) if i not in done]
+    t0 = time.monotonic()
+    finished = 0
+
+    def keep(row: dict) -> None:
+        nonlocal finished
+        with path.open("a") as fh:
+            fh.write(json.dumps(row, sort_keys=True) + "\n")
+            fh.flush()
+        finished += 1
+        if on_row is not None:
+            on_row(row)
+        if progress:
+            _progress(len(done) + finished, spec.count, t0)
+
+    jobs = jobs or os.cpu_count() or 1
+    if scheduler is not None:
+        try:
+            from distributed import Client, as_completed
+        except ImportError as exc:  # pragma: no cover - pinned in requirements.txt
+            raise RockerBogieError(f"--scheduler needs dask distributed: {exc}") from None
+        client = scheduler if isinstance(scheduler, Client) else None
+        try:
+            if client is None:
+                client = Client(scheduler, timeout=30)
+        except (OSError, TimeoutError) as exc:
+            raise RockerBogieError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        try:
+            futures = [
+                client.submit(
+                    _run_one_threads1, mission(spec, i), key=f"mission-{spec.digest}-{i}", retries=3
+                )
+                for i in todo
+            ]
+            for fut in as_completed(futures):
+                keep(fut.result())
+        finally:
+            if client is not scheduler:
+                client.close()
+    elif jobs > 1 and len(todo) > 1:
+        from concurrent.futures import ProcessPoolExecutor, as_completed as done_as_completed
+
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futs = [pool.submit(_run_one_threads1, mission(spec, i)) for i in todo]
+            try:
+                for f in done_as_completed(futs):
+                    keep(f.result())
+            except BaseException:
+                for f in futs:
+                    f.cancel()
+                raise
+    else:
+        for i in todo:
+            keep(run_one(mission(spec, i), threads=1))
+    if progress:
+        sys.stderr.write("\n")
+    return {
+        "campaign": spec.name,
+        "digest": spec.digest,
+        "missions": spec.count,
+        "skipped": len(done),
+        "ran": finished,
+        "wall_s": round(time.monotonic() - t0, 3),
+        "results": str(path),
+    }
+
+
+# -- statistics ----------------------------------------------------------------------------------
+
+
+def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """The Wilson score interval of a success rate k/n (default 95 %)."""
+    if n <= 0:
+        return (0.0, 1.0)
+    p = k / n
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z / den * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def _log_comb(n: int, k: int) -> float:
+    return math.lgamma(n + 1) - math.lgamma(k + 1) - math.lgamma(n - k + 1)
+
+
+def fisher_exact(a: int, b: int, c: int, d: int) -> float:
+    """Two-sided p of Fisher's exact test of the 2 x 2 table [[a, b], [c, d]] (rows: the two
+    campaigns, columns: arrived, failed): the probability, with the margins fixed, of a table
+    at most as likely as this one."""
+    r1, c1, n = a + b, a + c, a + b + c + d
+    lo, hi = max(0, c1 - (n - r1)), min(r1, c1)
+
+    def logp(x: int) -> float:
+        return _log_comb(r1, x) + _log_comb(n - r1, c1 - x) - _log_comb(n, c1)
+
+    p0 = logp(a)
+    total = sum(math.exp(lp) for x in range(lo, hi + 1) if (lp := logp(x)) <= p0 + 1e-7)
+    return min(1.0, total)
+
+
+def mcnemar_exact(b: int, c: int) -> float:
+    """Two-sided p of the exact McNemar test: of the missions where exactly one campaign
+    arrived, ``b`` where only A did and ``c`` where only B did (binomial, p = 1/2)."""
+    n = b + c
+    if n == 0:
+        return 1.0
+    k = min(b, c)
+    tail = sum(math.exp(_log_comb(n, x) - n * math.log(2)) for x in range(k + 1))
+    return min(1.0, 2 * tail)
+
+
+def _stats(values: Sequence[float]) -> dict[str, float | None]:
+    v = np.asarray([x for x in values if x is not None], float)
+    if v.size == 0:
+        return {"n": 0, "mean": None, "median": None, "p10": None, "p90": None, "min": None, "max": None}
+    return {
+        "n": int(v.size),
+        "mean": float(v.mean()),
+        "median": float(np.median(v)),
+        "p10": float(np.percentile(v, 10)),
+        "p90": float(np.percentile(v, 90)),
+        "min": float(v.min()),
+        "max": float(v.max()),
+    }
+
+
+def _frame(row: Mapping[str, Any]) -> tuple[float, float]:
+    """Where a mission ended in its start -> goal frame: (along, across), the along distance
+    as a fraction of the start-goal distance, the across in m (left positive)."""
+    (sx, sy), (gx, gy) = row["start_pose"][:2], row["goal_xy"]
+    fx, fy = row["final"][:2]
+    d = math.hypot(gx - sx, gy - sy) or 1.0
+    ux, uy = (gx - sx) / d, (gy - sy) / d
+    return ((fx - sx) * ux + (fy - sy) * uy) / d, -(fx - sx) * uy + (fy - sy) * ux
+
+
+def report(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Success rate with its 95 % Wilson interval; outcome and failure-reason counts; time,
+    energy and distance distributions (of the arrived missions, and of all); stalls, tips,
+    broken promises; where the failures ended; the success rate against each drawn number."""
+    rows = sorted(rows, key=lambda r: r["mission"])
+    n = len(rows)
+    ok = [r for r in rows if r["outcome"] == "arrived"]
+    failed = [r for r in rows if r["outcome"] != "arrived"]
+    reasons: dict[str, int] = {}
+    for r in failed:
+        reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
+    outcomes: dict[str, int] = {}
+    for r in rows:
+        outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
+    where = {}
+    for reason in reasons:
+        pts = [_frame(r) for r in failed if r["reason"] == reason]
+        where[reason] = {
+            "along_fraction": _stats([p[0] for p in pts]),
+            "across_m": _stats([p[1] for p in pts]),
+        }
+    by_draw = {}
+    for path in _drawn_numbers(rows):
+        vals = np.array([_get(r, path) for r in rows], float)
+        edges = np.unique(np.percentile(vals, [0, 25, 50, 75, 100]))
+        bins = []
+        for k in range(len(edges) - 1):
+            lo, hi = edges[k], edges[k + 1]
+            sel = [r for r, v in zip(rows, vals) if lo <= v <= hi and (k == len(edges) - 2 or v < hi)]
+            a = sum(r["outcome"] == "arrived" for r in sel)
+            bins.append({"from": float(lo), "to": float(hi), "missions": len(sel), "arrived": a,
+                         "success_rate": a / len(sel) if sel else None,
+                         "ci95": list(wilson_interval(a, len(sel)))})  # fmt: skip
+        by_draw[path] = bins
+    lo, hi = wilson_interval(len(ok), n)
+    return {
+        "missions": n,
+        "arrived": len(ok),
+        "success_rate": len(ok) / n if n else None,
+        "success_ci95": [lo, hi],
+        "outcomes": dict(sorted(outcomes.items())),
+        "failure_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
+        "tipped": outcomes.get("tipped", 0),
+        "missions_with_stalls": sum(1 for r in rows if (r.get("stalls") or 0) > 0),
+        "promises_broken": sum(int(r.get("promises_broken") or 0) for r in rows),
+        "arrived_time_s": _stats([r["time_s"] for r in ok]),
+        "arrived_energy_J": _stats([r["energy_J"] for r in ok]),
+        "arrived_distance_m": _stats([r["distance_m"] for r in ok]),
+        "all_time_s": _stats([r["time_s"] for r in rows]),
+        "all_energy_J": _stats([r["energy_J"] for r in rows]),
+        "progress": _stats([r["progress"] for r in rows]),
+        "failures_where": where,
+        "success_by_draw": by_draw,
+        "cpu_s_per_mission": _stats([r.get("cpu_s") for r in rows]),
+    }
+
+
+def _get(row: Mapping[str, Any], path: str) -> Any:
+    d: Any = row
+    for p in path.split("."):
+        d = d[p]
+    return d
+
+
+def _drawn_numbers(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Paths of the numbers that vary between the missions (terrain, goal, settings)."""
+    if not rows:
+        return []
+    out = []
+    for section in ("terrain", "goal", *SETTINGS):
+        for k, v in rows[0].get(section, {}).items():
+            if section == "terrain" and k == "seed":
+                continue
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                path = f"{section}.{k}"
+                if len({_get(r, path) for r in rows}) > 1:
+                    out.append(path)
+    return out
+
+
+def world(row: Mapping[str, Any]) -> str:
+    """The mission's world (``WORLD_KEYS``) as canonical JSON: equal for paired missions."""
+    return json.dumps({k: row.get(k) for k in WORLD_KEYS}, sort_keys=True)
+
+
+def compare(
+    rows_a: Sequence[Mapping[str, Any]], rows_b: Sequence[Mapping[str, Any]], alpha: float = 0.05
+) -> dict[str, Any]:
+    """Does setting B change the success rate of setting A beyond chance? Paired when the two
+    campaigns ran the same worlds mission by mission (exact McNemar test on the missions
+    where only one arrived), else Fisher's exact test on the 2 x 2 table; two-sided, at
+    ``alpha``."""
+    ka, na = sum(r["outcome"] == "arrived" for r in rows_a), len(rows_a)
+    kb, nb = sum(r["outcome"] == "arrived" for r in rows_b), len(rows_b)
+    by_a = {r["mission"]: r for r in rows_a}
+    by_b = {r["mission"]: r for r in rows_b}
+    paired = set(by_a) == set(by_b) and all(world(by_a[i]) == world(by_b[i]) for i in by_a)
+    out: dict[str, Any] = {
+        "a": {
+            "missions": na,
+            "arrived": ka,
+            "success_rate": ka / na if na else None,
+            "ci95": list(wilson_interval(ka, na)),
+        },
+        "b": {
+            "missions": nb,
+            "arrived": kb,
+            "success_rate": kb / nb if nb else None,
+            "ci95": list(wilson_interval(kb, nb)),
+        },
+        "difference": (kb / nb if nb else 0.0) - (ka / na if na else 0.0),
+        "alpha": alpha,
+    }
+    if paired:
+        only_a = sum(by_a[i]["outcome"] == "arrived" and by_b[i]["outcome"] != "arrived" for i in by_a)
+        only_b = sum(by_b[i]["outcome"] == "arrived" and by_a[i]["outcome"] != "arrived" for i in by_a)
+        p = mcnemar_exact(only_a, only_b)
+        out.update(
+            test="exact McNemar (paired: the same worlds)",
+            only_a_arrived=only_a,
+            only_b_arrived=only_b,
+            p_value=p,
+        )
+    else:
+        p = fisher_exact(ka, na - ka, kb, nb - kb)
+        out.update(test="Fisher exact (unpaired)", p_value=p)
+    out["significant"] = p < alpha
+    out["verdict"] = (
+        f"the success rate differs beyond chance (p = {p:.3g} < {alpha:g})"
+        if p < alpha
+        else f"no difference beyond chance shown (p = {p:.3g} >= {alpha:g})"
+    )
+    return out
+
+
+# -- files -----------------------------------------------------------------------------------------
+
+
+def write_report(rows: Sequence[Mapping[str, Any]], out: Path) -> dict[str, str]:
+    """report.json and the plots (report.png: time, energy and distance of the arrived
+    missions, the success rate against each drawn number, where the failures ended)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rep = report(rows)
+    (out / "report.json").write_text(json.dumps(rep, indent=1))
+    ok = [r for r in rows if r["outcome"] == "arrived"]
+    draws = list(rep["success_by_draw"])
+    ncol = 3
+    nrow = 2 + (len(draws) + ncol - 1) // ncol
+    fig, axes = plt.subplots(nrow, ncol, figsize=(12, 3.4 * nrow), squeeze=False)
+    for ax, key, label in zip(
+        axes[0], ("time_s", "energy_J", "distance_m"), ("time (s)", "energy (J)", "distance (m)")
+    ):
+        ax.hist([r[key] for r in ok], bins=20, color="tab:blue")
+        ax.set_xlabel(f"{label}, arrived missions")
+        ax.set_ylabel("missions")
+    ax = axes[1][0]
+    reasons = list(rep["failure_reasons"])
+    for reason in reasons:
+        pts = np.array([_frame(r) for r in rows if r["outcome"] != "arrived" and r["reason"] == reason])
+        ax.scatter(pts[:, 0], pts[:, 1], s=10, label=reason)
+    ax.axvline(0.0, color="0.6", lw=0.8)
+    ax.axvline(1.0, color="0.6", lw=0.8)
+    ax.set_xlabel("where it ended, along start -> goal (fraction)")
+    ax.set_ylabel("across (m, left +)")
+    if reasons:
+        ax.legend(fontsize=7)
+    ax = axes[1][1]
+    ax.bar(range(len(reasons)), [rep["failure_reasons"][k] for k in reasons], color="tab:red")
+    ax.set_xticks(range(len(reasons)), reasons, rotation=30, fontsize=7)
+    ax.set_ylabel("failed missions")
+    ax = axes[1][2]
+    lo, hi = rep["success_ci95"]
+    ax.bar(
+        [0],
+        [rep["success_rate"] or 0.0],
+        yerr=[[(rep["success_rate"] or 0) - lo], [hi - (rep["success_rate"] or 0)]],
+    )
+    ax.set_xticks([0], [f"{rep['arrived']}/{rep['missions']} arrived"])
+    ax.set_ylim(0, 1)
+    ax.set_ylabel("success rate (95 % Wilson)")
+    for k, path in enumerate(draws):
+        ax = axes[2 + k // ncol][k % ncol]
+        bins = rep["success_by_draw"][path]
+        mid = [(b["from"] + b["to"]) / 2 for b in bins]
+        rate = [b["success_rate"] or 0.0 for b in bins]
+        err = [[r - b["ci95"][0] for r, b in zip(rate, bins)], [b["ci95"][1] - r for r, b in zip(rate, bins)]]
+        ax.errorbar(mid, rate, yerr=err, marker="o", capsize=3)
+        ax.set_ylim(0, 1)
+        ax.set_xlabel(path)
+        ax.set_ylabel("success rate")
+    for k in range(len(draws), (nrow - 2) * ncol):
+        axes[2 + k // ncol][k % ncol].axis("off")
+    fig.tight_layout()
+    fig.savefig(out / "report.png", dpi=90)
+    plt.close(fig)
+    return {"json": str(out / "report.json"), "plot": str(out / "report.png")}
