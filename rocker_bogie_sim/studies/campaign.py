@@ -316,7 +316,13 @@ def mission(spec: CampaignSpec, i: int) -> dict[str, Any]:
             )
         sx, sy = float(start["x"]), float(start["y"])
         d, h = float(goal["distance"]), float(goal["heading"])
-        goal = {"x": sx + d * math.cos(h), "y": sy + d * math.sin(h), "margin": goal["margin"]}
+        goal = {
+            "x": sx + d * math.cos(h),
+            "y": sy + d * math.sin(h),
+            "distance": d,
+            "heading": h,
+            "margin": goal["margin"],
+        }
         m["goal"] = goal
     if start.get("yaw") == "toward_goal" and "x" in start and "x" in goal:
         start["yaw"] = math.atan2(goal["y"] - float(start["y"]), goal["x"] - float(start["x"]))
@@ -775,6 +781,8 @@ def _drawn_numbers(rows: Sequence[Mapping[str, Any]]) -> list[str]:
         for k, v in rows[0].get(section, {}).items():
             if section == "terrain" and k == "seed":
                 continue
+            if section == "goal" and k in ("x", "y") and "heading" in rows[0]["goal"]:
+                continue  # a goal drawn by heading: its x and y follow from it
             if isinstance(v, (int, float)) and not isinstance(v, bool):
                 path = f"{section}.{k}"
                 if len({_get(r, path) for r in rows}) > 1:
