@@ -28,7 +28,7 @@ from rclpy.clock import Clock, ClockType
 
 from ..bags.writer import BagWriter, duration_ns
 from ..errors import BagError
-from ..ros import qos
+from ..ros import qos, topics
 from ..ros.interfaces import message_class
 from ..ros.params import Param, declare_all, values
 from ..ros.runner import LeanNode, run_node
@@ -36,41 +36,9 @@ from ..ros.sync import Participant
 
 __all__ = ["BagRecorderNode", "main", "DEFAULT_TOPICS"]
 
-#: What the simulator, path_planner and traversability publish (and the goals they take).
-DEFAULT_TOPICS = [
-    "/clock",
-    "/tf",
-    "/tf_static",
-    "robot_description",
-    "odom",
-    "ground_truth/odom",
-    "imu",
-    "camera/pose",
-    "pose",
-    "joint_states",
-    "telemetry",
-    "markers",
-    "terrain",
-    "terrain/map",
-    "terrain/mesh",
-    "cmd_vel",
-    "cmd_steering",
-    "goal_pose",
-    "plan",
-    "planner/intermediate_point",
-    "planner/rays",
-    "planner/status",
-    "planner/promises",
-    "elevation_map",
-    "elevation_map/known",
-    "traversability/request",
-    "traversability/candidates",
-    "traversability/verdicts",
-    "traversability/costmap",
-    "traversability/paths",
-    "faults",
-    "cmd_aim",
-]
+#: What the simulator, path_planner and traversability publish (and the goals they take):
+#: the recorded topics of the one table (ros/topics.py).
+DEFAULT_TOPICS = topics.recorded()
 
 PARAMS = {
     "output": Param("", "bag directory to create (default rosbag2_<date>-<time>)", read_only=True),

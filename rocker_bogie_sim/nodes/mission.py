@@ -286,7 +286,7 @@ def run_mission(args) -> tuple[int, dict]:
     from std_msgs.msg import String
 
     from ..model.terrain import load_terrain
-    from ..ros import conversions as cv, qos
+    from ..ros import qos, topics as T
     from ..ros.params import harden_parameter_services
     from ..ros.protocol import PlannerState, PlannerStatus, ProtocolError
     from ..ros.runner import GuardedExecutor, LeanNode, answer_always
@@ -351,22 +351,22 @@ def run_mission(args) -> tuple[int, dict]:
                 if st.name.endswith(": simulator"):
                     seen["rtf"] = {kv.key: kv.value for kv in st.values}.get("real_time_factor")
 
-        node.create_subscription(String, "planner/status", on_status, qos.LATCHED)
+        node.create_subscription(String, T.PLANNER_STATUS, on_status, qos.LATCHED)
         node.create_subscription(
-            DiagnosticArray, "planner/promises", lambda m: setattr(watch, "promises", m), qos.LATCHED
+            DiagnosticArray, T.PROMISES, lambda m: setattr(watch, "promises", m), qos.LATCHED
         )
-        node.create_subscription(DiagnosticArray, "telemetry", on_telemetry, qos.STATE_READ)
-        node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, qos.STATE_SUB)
+        node.create_subscription(DiagnosticArray, T.TELEMETRY, on_telemetry, qos.STATE_READ)
+        node.create_subscription(DiagnosticArray, T.DIAGNOSTICS, on_diagnostics, qos.STATE_SUB)
 
         def read_odom() -> None:
             """The rover's pose is read only once it matters (in lockstep every reader of
             odom costs the simulator and the reader at every publication)."""
             if "odom" not in seen:
-                seen["odom"] = node.create_subscription(Odometry, cv.TRUTH_TOPIC, on_odom, qos.STATE_READ)
+                seen["odom"] = node.create_subscription(Odometry, T.TRUTH, on_odom, qos.STATE_READ)
 
         if not args.sync:
             read_odom()
-        pub = node.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
+        pub = node.create_publisher(PoseStamped, T.GOAL_POSE, qos.COMMAND)
 
         def send_goal(t: float) -> None:
             msg = PoseStamped()
@@ -391,7 +391,7 @@ def run_mission(args) -> tuple[int, dict]:
 
         # the planner (and the recorder, when recording) must hear the goal, and the recorder
         # every exchange between the nodes (a look-ahead can be answered within a second)
-        exchanges = ("traversability/request", "traversability/verdicts", "cmd_aim", "cmd_steering")
+        exchanges = (T.REQUEST, T.VERDICTS, T.CMD_AIM, T.CMD_STEERING)
 
         def ready() -> bool:
             """The planner listens (its latched status says it is idle), the simulator is up
@@ -400,7 +400,7 @@ def run_mission(args) -> tuple[int, dict]:
             s = watch.status
             return (
                 pub.get_subscription_count() >= len(names) - 2
-                and node.count_publishers("telemetry") > 0
+                and node.count_publishers(T.TELEMETRY) > 0
                 and (args.sync or watch.telemetry is not None)
                 and s is not None
                 and s.state is PlannerState.IDLE
@@ -410,7 +410,7 @@ def run_mission(args) -> tuple[int, dict]:
                 )
             )
 
-        sync = Participant(node, on_tick, wake=("planner/status",), join_when=ready) if args.sync else None
+        sync = Participant(node, on_tick, wake=(T.PLANNER_STATUS,), join_when=ready) if args.sync else None
         deadline = t_wall0 + args.timeout
         outcome = "timeout"
         restarts: dict[str, int] = {}

@@ -63,7 +63,7 @@ from ..model.lookahead import edge_step, footprint_extent
 from ..model.params import load_vehicle
 from ..model.planner import PlannerParams
 from ..model.steering import wheel_one_steering
-from ..ros import conversions as cv, qos
+from ..ros import conversions as cv, qos, topics as T
 from ..ros.params import Param, declare_all, values
 from ..ros.protocol import (
     LookaheadRequest,
@@ -306,34 +306,32 @@ class PathPlannerNode(LeanNode):
             raise ValueError(f"parameter 'steering' = {p['steering']!r}: allowed aim or angle")
         self.aim_steering = p["steering"] == "aim"
         self.pub_cmd = self.create_publisher(
-            Float64MultiArray, "cmd_aim" if self.aim_steering else "cmd_steering", qos.COMMAND
+            Float64MultiArray, T.CMD_AIM if self.aim_steering else T.CMD_STEERING, qos.COMMAND
         )
         self.last_command: tuple | None = None  # (values, simulated s sent) in lockstep
         self.last_aim: tuple[float, float] | None = None  # wheel one's last aim point, m
-        self.pub_plan = self.create_publisher(Path, "plan", qos.LATCHED)
-        self.pub_point = self.create_publisher(PointStamped, "planner/intermediate_point", qos.LATCHED)
-        self.pub_rays = self.create_publisher(MarkerArray, "planner/rays", qos.LATCHED)
-        self.pub_status = self.create_publisher(String, "planner/status", qos.LATCHED)
-        self.pub_promises = self.create_publisher(DiagnosticArray, "planner/promises", qos.LATCHED)
-        self.pub_request = self.create_publisher(DiagnosticArray, "traversability/request", qos.COMMAND)
-        self.create_subscription(Odometry, cv.TRUTH_TOPIC, self.on_odom, qos.STATE_READ)
-        self.create_subscription(JointState, "joint_states", self.on_joints, qos.STATE_READ)
-        self.create_subscription(DiagnosticArray, "model_state", self.on_model_state, qos.STATE_READ)
-        self.create_subscription(PointCloud2, "terrain", self.on_terrain, qos.LATCHED)
-        self.create_subscription(PoseStamped, "goal_pose", self.on_goal, qos.COMMAND)
-        self.create_subscription(DiagnosticArray, "traversability/verdicts", self.on_verdicts, qos.COMMAND)
+        self.pub_plan = self.create_publisher(Path, T.PLAN, qos.LATCHED)
+        self.pub_point = self.create_publisher(PointStamped, T.INTERMEDIATE_POINT, qos.LATCHED)
+        self.pub_rays = self.create_publisher(MarkerArray, T.RAYS, qos.LATCHED)
+        self.pub_status = self.create_publisher(String, T.PLANNER_STATUS, qos.LATCHED)
+        self.pub_promises = self.create_publisher(DiagnosticArray, T.PROMISES, qos.LATCHED)
+        self.pub_request = self.create_publisher(DiagnosticArray, T.REQUEST, qos.COMMAND)
+        self.create_subscription(Odometry, T.TRUTH, self.on_odom, qos.STATE_READ)
+        self.create_subscription(JointState, T.JOINT_STATES, self.on_joints, qos.STATE_READ)
+        self.create_subscription(DiagnosticArray, T.MODEL_STATE, self.on_model_state, qos.STATE_READ)
+        self.create_subscription(PointCloud2, T.TERRAIN, self.on_terrain, qos.LATCHED)
+        self.create_subscription(PoseStamped, T.GOAL_POSE, self.on_goal, qos.COMMAND)
+        self.create_subscription(DiagnosticArray, T.VERDICTS, self.on_verdicts, qos.COMMAND)
         if self.sensed:
-            self.create_subscription(PointCloud2, "camera/points", self.on_cloud, qos.STATE_READ)
-            self.create_subscription(PoseStamped, "camera/pose", self.on_camera_pose, qos.STATE_READ)
-            self.pub_map = self.create_publisher(PointCloud2, "elevation_map", qos.LATCHED)
-            self.pub_known = self.create_publisher(OccupancyGrid, "elevation_map/known", qos.LATCHED)
+            self.create_subscription(PointCloud2, T.CAMERA_POINTS, self.on_cloud, qos.STATE_READ)
+            self.create_subscription(PoseStamped, T.CAMERA_POSE, self.on_camera_pose, qos.STATE_READ)
+            self.pub_map = self.create_publisher(PointCloud2, T.ELEVATION_MAP, qos.LATCHED)
+            self.pub_known = self.create_publisher(OccupancyGrid, T.ELEVATION_KNOWN, qos.LATCHED)
         self.say(PlannerState.IDLE, "waiting for the terrain and a goal")
         self.control_ns = ns_of(1.0 / p["control_rate"])
         self.next_control_ns = 0
         self.created_wall = time.monotonic()  # wall: when to stop waiting to join (housekeeping)
-        self.sync = Participant(
-            self, self.on_tick, wake=("goal_pose", "traversability/verdicts"), join_when=self.can_join
-        )
+        self.sync = Participant(self, self.on_tick, wake=(T.GOAL_POSE, T.VERDICTS), join_when=self.can_join)
         self.timer = self.create_timer(1.0 / p["control_rate"], self.on_timer)
 
     # -- lockstep ----------------------------------------------------------------------------
@@ -342,15 +340,13 @@ class PathPlannerNode(LeanNode):
         requests reach their readers (a traversability node is waited for JOIN_GRACE s)."""
         if (
             self.nav is None
-            or self.count_publishers(cv.TRUTH_TOPIC) == 0
+            or self.count_publishers(T.TRUTH) == 0
             or self.pub_cmd.get_subscription_count() == 0
         ):
             return False
         if not self.get_parameter("use_traversability").value:
             return True
-        lookahead = self.pub_request.get_subscription_count() > 0 and self.count_publishers(
-            "traversability/verdicts"
-        )
+        lookahead = self.pub_request.get_subscription_count() > 0 and self.count_publishers(T.VERDICTS)
         # joining the barrier, before simulated time runs for this node; decides no drive
         waited = time.monotonic() - self.created_wall  # wall: joining only
         return bool(lookahead) or waited > JOIN_GRACE

@@ -61,7 +61,7 @@ from ..model.simulator import (
     state_bytes,
 )
 from ..model.terrain import load_terrain
-from ..ros import conversions as cv, qos
+from ..ros import conversions as cv, qos, topics as T
 from ..ros.commands import CommandCount, command_subscription
 from ..ros.interfaces import TF_TYPE, message_class, unavailable_reason
 from ..ros.params import Param, declare_all, refuse_value, start_pose_spec, values
@@ -246,11 +246,11 @@ class SimulatorNode(LeanNode):
         compile_model(self.get_logger())
         self.sim = Simulator(self.vehicle, self.terrain, self.ctrl, batch=1)
         # publishers
-        self.pub_odom = self.create_publisher(Odometry, "odom", qos.STATE_PUB)
-        self.pub_truth = self.create_publisher(Odometry, cv.TRUTH_TOPIC, qos.STATE_PUB)
-        self.pub_imu = self.create_publisher(Imu, "imu", qos.STATE_PUB)
-        self.pub_camera = self.create_publisher(PointCloud2, "camera/points", qos.STATE_PUB)
-        self.pub_camera_pose = self.create_publisher(PoseStamped, "camera/pose", qos.STATE_PUB)
+        self.pub_odom = self.create_publisher(Odometry, T.ODOM, qos.STATE_PUB)
+        self.pub_truth = self.create_publisher(Odometry, T.TRUTH, qos.STATE_PUB)
+        self.pub_imu = self.create_publisher(Imu, T.IMU, qos.STATE_PUB)
+        self.pub_camera = self.create_publisher(PointCloud2, T.CAMERA_POINTS, qos.STATE_PUB)
+        self.pub_camera_pose = self.create_publisher(PoseStamped, T.CAMERA_POSE, qos.STATE_PUB)
         self.localization = p["localization"] == "perfect"
         self.sensors = RoverSensors(
             self.sim,
@@ -264,45 +264,45 @@ class SimulatorNode(LeanNode):
                 height=p["camera_height"],
             ),
         )
-        self.pub_pose = self.create_publisher(PoseStamped, "pose", qos.STATE_PUB)
-        self.pub_joints = self.create_publisher(JointState, "joint_states", qos.STATE_PUB)
-        self.pub_tel = self.create_publisher(DiagnosticArray, "telemetry", qos.STATE_PUB)
-        self.pub_model_state = self.create_publisher(DiagnosticArray, "model_state", qos.STATE_PUB)
-        self.pub_markers = self.create_publisher(MarkerArray, "markers", qos.STATE_PUB)
-        self.pub_terrain = self.create_publisher(PointCloud2, "terrain", qos.LATCHED)
-        self.pub_map = self.create_publisher(OccupancyGrid, "terrain/map", qos.LATCHED)
-        self.pub_clock = self.create_publisher(Clock, "/clock", qos.CLOCK)
-        self.pub_description = self.create_publisher(String, "robot_description", qos.LATCHED)
-        self.pub_mesh = self.create_publisher(Marker, "terrain/mesh", qos.LATCHED)
-        self.pub_faults = self.create_publisher(String, "faults", qos.LATCHED)
+        self.pub_pose = self.create_publisher(PoseStamped, T.POSE, qos.STATE_PUB)
+        self.pub_joints = self.create_publisher(JointState, T.JOINT_STATES, qos.STATE_PUB)
+        self.pub_tel = self.create_publisher(DiagnosticArray, T.TELEMETRY, qos.STATE_PUB)
+        self.pub_model_state = self.create_publisher(DiagnosticArray, T.MODEL_STATE, qos.STATE_PUB)
+        self.pub_markers = self.create_publisher(MarkerArray, T.MARKERS, qos.STATE_PUB)
+        self.pub_terrain = self.create_publisher(PointCloud2, T.TERRAIN, qos.LATCHED)
+        self.pub_map = self.create_publisher(OccupancyGrid, T.TERRAIN_MAP, qos.LATCHED)
+        self.pub_clock = self.create_publisher(Clock, T.CLOCK, qos.CLOCK)
+        self.pub_description = self.create_publisher(String, T.ROBOT_DESCRIPTION, qos.LATCHED)
+        self.pub_mesh = self.create_publisher(Marker, T.TERRAIN_MESH, qos.LATCHED)
+        self.pub_faults = self.create_publisher(String, T.FAULTS, qos.LATCHED)
         self.joints = robot_joints(self.vehicle)
         self.pub_tf = self.pub_tf_static = self.pub_physics = None
         if message_class(TF_TYPE) is not None:
-            self.pub_tf = self.create_publisher(message_class(TF_TYPE), "/tf", qos.TF)
-            self.pub_tf_static = self.create_publisher(message_class(TF_TYPE), "/tf_static", qos.LATCHED)
+            self.pub_tf = self.create_publisher(message_class(TF_TYPE), T.TF, qos.TF)
+            self.pub_tf_static = self.create_publisher(message_class(TF_TYPE), T.TF_STATIC, qos.LATCHED)
         else:
             self.get_logger().info(f"/tf and /tf_static not published: {unavailable_reason(TF_TYPE)}")
         if message_class(PHYSICS_TYPE) is not None:
-            self.pub_physics = self.create_publisher(message_class(PHYSICS_TYPE), "physics", qos.STATE_PUB)
+            self.pub_physics = self.create_publisher(message_class(PHYSICS_TYPE), T.PHYSICS, qos.STATE_PUB)
         else:
             self.get_logger().info(f"physics not published: {unavailable_reason(PHYSICS_TYPE)}")
         # subscriptions and services
         self.commands = CommandCount()
         if p["cmd_vel_stamped"]:
             command_subscription(
-                self, TwistStamped, "cmd_vel", lambda m: self.on_cmd_vel(m.twist), self.commands
+                self, TwistStamped, T.CMD_VEL, lambda m: self.on_cmd_vel(m.twist), self.commands
             )
         else:
-            command_subscription(self, Twist, "cmd_vel", self.on_cmd_vel, self.commands)
-        command_subscription(self, Float64MultiArray, "cmd_steering", self.on_cmd_steering, self.commands)
-        command_subscription(self, Float64MultiArray, "cmd_aim", self.on_cmd_aim, self.commands)
+            command_subscription(self, Twist, T.CMD_VEL, self.on_cmd_vel, self.commands)
+        command_subscription(self, Float64MultiArray, T.CMD_STEERING, self.on_cmd_steering, self.commands)
+        command_subscription(self, Float64MultiArray, T.CMD_AIM, self.on_cmd_aim, self.commands)
         self.create_service(Trigger, "reset", self.on_reset)
         self.create_service(SetBool, "pause", self.on_pause)
         self.physics = None
         if p["physics_bag"]:
             self.physics = BagWriter(p["physics_bag"], custom_data={"writer": "rocker_bogie_sim simulator"})
             self.physics.add_topic(PHYSICS_TOPIC, PHYSICS_TYPE, [qos.to_bag_qos(qos.STATE_PUB)])
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.STATE_PUB)
+        self.pub_diag = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, qos.STATE_PUB)
         self.clock = 0.0  # simulated time, s; monotonic across resets
         # lockstep (ros/sync.py): the barrier, and the world's time at the last round, ns
         self.lockstep = bool(p["sync"])
@@ -310,12 +310,12 @@ class SimulatorNode(LeanNode):
         self.world_ns = 0
         self.sync_target: int | None | object = OPEN
         self.state_topics = [
-            self.resolve_topic_name(t) for t in ("odom", "pose", "joint_states", "/tf", "physics")
+            self.resolve_topic_name(t) for t in (T.ODOM, T.POSE, T.JOINT_STATES, T.TF, T.PHYSICS)
         ]
-        self.telemetry_topics = [self.resolve_topic_name(t) for t in ("telemetry", "markers")]
-        self.truth_topic = self.resolve_topic_name(cv.TRUTH_TOPIC)
+        self.telemetry_topics = [self.resolve_topic_name(t) for t in (T.TELEMETRY, T.MARKERS)]
+        self.truth_topic = self.resolve_topic_name(T.TRUTH)
         self.imu_topic, self.camera_topic, self.camera_pose_topic = (
-            self.resolve_topic_name(t) for t in ("imu", "camera/points", "camera/pose")
+            self.resolve_topic_name(t) for t in (T.IMU, T.CAMERA_POINTS, T.CAMERA_POSE)
         )
         if self.lockstep:
             self.coordinator = Coordinator(

@@ -70,7 +70,7 @@ from ..model.lookahead import (
 from ..model.params import ControllerParams, load_vehicle, parse_faults
 from ..model.planner import aim_point
 from ..model.simulator import compile_model, state_from_bytes
-from ..ros import conversions as cv, qos
+from ..ros import conversions as cv, qos, topics as T
 from ..ros.params import Param, declare_all, values
 from ..ros.protocol import LookaheadRequest, ProtocolError, VerdictRow, verdicts_msg
 from ..ros.runner import LeanNode, run_node
@@ -237,21 +237,21 @@ class TraversabilityNode(LeanNode):
         self.held: list[dict] = []  # answers waiting for their time (the onboard computer's latency)
         self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="lookahead")
         self.job: tuple[Future, dict] | None = None
-        self.pub_verdicts = self.create_publisher(DiagnosticArray, "traversability/verdicts", qos.COMMAND)
-        self.pub_cost = self.create_publisher(OccupancyGrid, "traversability/costmap", qos.LATCHED)
-        self.pub_paths = self.create_publisher(MarkerArray, "traversability/paths", qos.LATCHED)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.STATE_PUB)
-        self.create_subscription(PointCloud2, "terrain", self.on_terrain, qos.LATCHED)
-        self.create_subscription(DiagnosticArray, "traversability/request", self.on_request, qos.COMMAND)
-        self.create_subscription(PoseArray, "traversability/candidates", self.on_candidates, qos.COMMAND)
-        self.create_subscription(String, "faults", self.on_faults, qos.LATCHED)
+        self.pub_verdicts = self.create_publisher(DiagnosticArray, T.VERDICTS, qos.COMMAND)
+        self.pub_cost = self.create_publisher(OccupancyGrid, T.COSTMAP, qos.LATCHED)
+        self.pub_paths = self.create_publisher(MarkerArray, T.PATHS, qos.LATCHED)
+        self.pub_diag = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, qos.STATE_PUB)
+        self.create_subscription(PointCloud2, T.TERRAIN, self.on_terrain, qos.LATCHED)
+        self.create_subscription(DiagnosticArray, T.REQUEST, self.on_request, qos.COMMAND)
+        self.create_subscription(PoseArray, T.CANDIDATES, self.on_candidates, qos.COMMAND)
+        self.create_subscription(String, T.FAULTS, self.on_faults, qos.LATCHED)
         self.odom_sub = None  # made when the rover's pose is needed (older requests, the fan)
         if p["fan_period"] > 0:
             self.subscribe_odom()
         self.sync = Participant(
             self,
             self.on_tick,
-            wake=("traversability/request", "traversability/candidates"),
+            wake=(T.REQUEST, T.CANDIDATES),
             join_when=self.can_join,
         )
         self.timer = self.create_timer(0.02, self.on_timer)
@@ -262,14 +262,12 @@ class TraversabilityNode(LeanNode):
         asks: no planner's requests have a publisher yet)."""
         return self.terrain is not None and (
             self.pub_verdicts.get_subscription_count() > 0
-            or self.count_publishers("traversability/request")
-            + self.count_publishers("traversability/candidates")
-            == 0
+            or self.count_publishers(T.REQUEST) + self.count_publishers(T.CANDIDATES) == 0
         )
 
     def subscribe_odom(self) -> None:
         if self.odom_sub is None:
-            self.odom_sub = self.create_subscription(Odometry, cv.TRUTH_TOPIC, self.on_odom, qos.STATE_READ)
+            self.odom_sub = self.create_subscription(Odometry, T.TRUTH, self.on_odom, qos.STATE_READ)
 
     def on_tick(self, t_ns: int) -> int | None:
         """A lockstep round at simulated time t: answers due by now go out; a request that

@@ -53,7 +53,6 @@ __all__ = [
 MAP_FRAME, ODOM_FRAME, BASE_FRAME = "map", "odom", "base_link"
 #: The model's true state (nav_msgs/Odometry in ``map``): what the planner and the look-ahead
 #: read the rover's pose from (``odom`` is the wheel odometry, which drifts).
-TRUTH_TOPIC = "ground_truth/odom"
 #: JointState names: the two rockers, the two bogies, six steering joints, six wheel spins.
 JOINT_NAMES = (
     ["rocker_left", "rocker_right", "bogie_left", "bogie_right"]

@@ -82,6 +82,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..errors import ProtocolError
+from . import topics
 
 __all__ = [
     "TICK_TOPIC",
@@ -99,8 +100,8 @@ __all__ = [
     "seconds_of",
 ]
 
-TICK_TOPIC = "sync/tick"
-READY_TOPIC = "sync/ready"
+TICK_TOPIC = topics.SYNC_TICK
+READY_TOPIC = topics.SYNC_READY
 #: Topics never counted: ROS's own, /clock (the world's time is the tick's), /diagnostics (wall-clock
 #: figures), the protocol's.
 UNTRACKED_NAMES = ("/parameter_events", "/rosout", "/clock", "/diagnostics")

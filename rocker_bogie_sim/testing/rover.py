@@ -40,7 +40,7 @@ from rclpy.qos import QoSProfile
 
 from ..errors import ProtocolError, RockerBogieError
 from ..model.step import EVENTS
-from ..ros.conversions import TRUTH_TOPIC
+from ..ros import topics as T
 from ..ros.protocol import RoverStatus, Telemetry
 from .errors import HarnessError, WaitTimeout
 from .harness import PROBE_QOS, MessageLog, RosHarness, type_name
@@ -169,11 +169,11 @@ class RoverSim:
         from sensor_msgs.msg import JointState
 
         self.probe = self.harness.node("rover_sim_probe")
-        self.probe.create_subscription(Odometry, TRUTH_TOPIC, self._on_odom, PROBE_QOS)
-        self.probe.create_subscription(Odometry, "odom", self._on_wheel_odom, PROBE_QOS)
-        self.probe.create_subscription(JointState, "joint_states", self._on_joints, PROBE_QOS)
-        self.probe.create_subscription(DiagnosticArray, "telemetry", self._on_telemetry, PROBE_QOS)
-        self.probe.create_subscription(Clock, "/clock", self._on_clock, PROBE_QOS)
+        self.probe.create_subscription(Odometry, T.TRUTH, self._on_odom, PROBE_QOS)
+        self.probe.create_subscription(Odometry, T.ODOM, self._on_wheel_odom, PROBE_QOS)
+        self.probe.create_subscription(JointState, T.JOINT_STATES, self._on_joints, PROBE_QOS)
+        self.probe.create_subscription(DiagnosticArray, T.TELEMETRY, self._on_telemetry, PROBE_QOS)
+        self.probe.create_subscription(Clock, T.CLOCK, self._on_clock, PROBE_QOS)
 
     # -- probe callbacks -----------------------------------------------------------------------
     def _on_odom(self, msg) -> None:
@@ -207,12 +207,12 @@ class RoverSim:
         self._emap = ElevationMap(self.terrain)
         self._frames = CameraFrames(self._emap)
         self._sensor_subs = [
-            self.probe.create_subscription(Imu, "imu", lambda m: setattr(self, "_imu", m), PROBE_QOS),
+            self.probe.create_subscription(Imu, T.IMU, lambda m: setattr(self, "_imu", m), PROBE_QOS),
             self.probe.create_subscription(
-                PointCloud2, "camera/points", lambda m: self._on_frame(0, m), PROBE_QOS
+                PointCloud2, T.CAMERA_POINTS, lambda m: self._on_frame(0, m), PROBE_QOS
             ),
             self.probe.create_subscription(
-                PoseStamped, "camera/pose", lambda m: self._on_frame(1, m), PROBE_QOS
+                PoseStamped, T.CAMERA_POSE, lambda m: self._on_frame(1, m), PROBE_QOS
             ),
         ]
 
@@ -251,27 +251,27 @@ class RoverSim:
         """The last ground truth (nav_msgs/Odometry on ``ground_truth/odom``: pose in map,
         twist in base_link)."""
         self._current()
-        return self._need(TRUTH_TOPIC, self._odom)
+        return self._need(T.TRUTH, self._odom)
 
     @property
     def wheel_odom(self):
         """The last wheel odometry (nav_msgs/Odometry on ``odom``: pose in odom, drifting with
         slip, covariances filled in)."""
         self._current()
-        return self._need("odom", self._wheel_odom)
+        return self._need(T.ODOM, self._wheel_odom)
 
     @property
     def imu(self):
         """The last sensor_msgs/Imu (``watch_sensors`` first)."""
         self._current()
-        return self._need("imu", self._imu)
+        return self._need(T.IMU, self._imu)
 
     @property
     def camera_points(self):
         """The last camera frame, sensor_msgs/PointCloud2 in camera_link (``watch_sensors``
         first)."""
         self._current()
-        return self._need("camera/points", self._points)
+        return self._need(T.CAMERA_POINTS, self._points)
 
     @property
     def elevation_map(self):
@@ -293,7 +293,7 @@ class RoverSim:
     def joint_state_msg(self):
         """The last sensor_msgs/JointState."""
         self._current()
-        return self._need("joint_states", self._joints)
+        return self._need(T.JOINT_STATES, self._joints)
 
     @property
     def joint_states(self) -> dict[str, JointReading]:
@@ -311,7 +311,7 @@ class RoverSim:
     def telemetry_msg(self):
         """The last diagnostic_msgs/DiagnosticArray of ``telemetry``."""
         self._current()
-        return self._need("telemetry", self._tel)
+        return self._need(T.TELEMETRY, self._tel)
 
     @property
     def telemetry(self):
