@@ -513,21 +513,41 @@ def test_sand_sinkage_and_resistance_match_bekker():
     assert rec["torque"][-1, 0] == pytest.approx(fr * ROCKY.r, rel=1e-3)
 
 
-def test_sand_efficiency_counts_the_work_against_the_rolling_resistance():
-    # On flat sand nothing is climbed: the motors' work goes into the soil's rolling resistance
-    # and the startup's kinetic energy m v^2 / 2. The thesis's sand efficiency (work required,
-    # resistance included, over motor work) is then close to 1; the rock formula (potential
-    # energy over motor work) has nothing to count.
+def test_efficiency_is_the_potential_energy_over_the_motors_energy_on_every_soil():
+    # Sec. 5.2: the work required is m_t g p_2 on every soil, the sand's resistance not counted.
+    # Up a 5 degree rock slope and up the same slope in sand (7 degrees of sand is more than its
+    # friction and resistance let Rocky III climb): efficiency = m_t g (height gained)
+    # / energy, by hand from the run's own totals; the figure with the soil's work adds the
+    # rolling-resistance work to the numerator.
+    for soil in ("rock", "sand"):
+        terrain = specified_terrain(
+            {"resolution": 0.05, "soil": soil, "features": [{"type": "tilt", "slope_x_deg": 5.0}]},
+            name="tilt",
+        )
+        sim, _ = run(terrain, max_time=20.0)
+        s = sim.summary()[0]
+        lift = sim.m_t * ROCKY.g * s["height_gain_m"]
+        assert s["height_gain_m"] > 0.01
+        assert s["efficiency"] == pytest.approx(lift / s["energy_J"], rel=1e-12)
+        assert s["efficiency_with_soil_work"] == pytest.approx(
+            (lift + s["resistance_work_J"]) / s["energy_J"], rel=1e-12
+        )
+        if soil == "rock":
+            assert s["resistance_work_J"] == 0.0 and s["efficiency"] == s["efficiency_with_soil_work"]
+        else:  # the sand takes most of the energy: a low efficiency, as the thesis's sand figures
+            assert s["resistance_work_J"] > lift and s["efficiency"] < 0.5 * s["efficiency_with_soil_work"]
+
+
+def test_on_flat_sand_the_motors_energy_goes_into_the_soil():
+    # Nothing is climbed: the motors' work goes into the soil's rolling resistance and the
+    # startup's kinetic energy m v^2 / 2; the thesis's efficiency has nothing to count, the
+    # figure with the soil's work is close to 1.
     sim, rec = run(load_terrain("flat", soil="sand"), max_time=30.0)
     s = sim.summary()[0]
     kinetic = 0.5 * sim.m_t * float(rec["speed"][-1, 0]) ** 2
-    assert s["resistance_work_J"] > 0.0 and s["climb_efficiency"] is None
+    assert s["resistance_work_J"] > 0.0 and s["efficiency"] is None
     assert s["resistance_work_J"] + kinetic == pytest.approx(s["energy_J"], rel=0.02)
-    assert s["efficiency"] == pytest.approx(1.0, abs=0.03)
-    # on rock the two agree (no resistance)
-    sim, _ = run(tilt(slope_x_deg=10.0), max_time=20.0)
-    s = sim.summary()[0]
-    assert s["resistance_work_J"] == 0.0 and s["efficiency"] == s["climb_efficiency"] > 0.0
+    assert s["efficiency_with_soil_work"] == pytest.approx(1.0, abs=0.03)
 
 
 def _ramp(deg, mu):

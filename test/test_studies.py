@@ -367,7 +367,9 @@ def test_sweep_and_compare_write_their_tables_and_plots(tmp_path):
     )
     half = row["at_half_rocky3"]
     assert half["size"] == 0.025 and half["passed"] and 0 < half["efficiency"] <= 1
-    assert half["climb_efficiency"] == half["efficiency"]  # on rock there is no rolling-resistance work
+    assert (
+        half["efficiency_with_soil_work"] == half["efficiency"]
+    )  # on rock there is no rolling-resistance work
     out = write_compare(cmp, tmp_path / "cmp")
     md = Path(out["markdown"]).read_text()
     assert "| terrain_I | rock | height | 0.05 | 0.05 | 0.0 |" in md and "compare_max.png" in md

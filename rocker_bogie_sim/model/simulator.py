@@ -688,12 +688,13 @@ class Simulator:
         gain = q[:, 2] - st.start_z
         energy = self.energy
         for b in range(self.B):
-            # efficiency = work required / motor work (docs/model.md Sec. 19): the potential energy
-            # gained and, on sand, the work against the soil's rolling resistance
+            # efficiency = work required / the motors' energy (Sec. 5.2, docs/model.md Sec. 19): the
+            # potential energy gained, m_t g p_2, on every soil; beside it the figure that also
+            # counts the work against the sand's rolling resistance as required
             lift = self.m_t * self.vehicle.g * max(float(gain[b]), 0.0)
             soil = float(st.work_resistance[b])
-            eff = (lift + soil) / float(energy[b]) if energy[b] > 0 and lift + soil > 0 else None
-            climb = lift / float(energy[b]) if energy[b] > 0 and lift > 0 else None
+            eff = lift / float(energy[b]) if energy[b] > 0 and lift > 0 else None
+            with_soil = (lift + soil) / float(energy[b]) if energy[b] > 0 and lift + soil > 0 else None
             out.append(
                 {
                     "outcome": STATUS[int(st.status[b])],
@@ -705,7 +706,7 @@ class Simulator:
                     "height_gain_m": float(gain[b]),
                     "resistance_work_J": soil,
                     "efficiency": eff,
-                    "climb_efficiency": climb,
+                    "efficiency_with_soil_work": with_soil,
                     "max_roll_rad": float(st.max_roll[b]),
                     "max_pitch_rad": float(st.max_pitch[b]),
                     "min_normal_force_N": float(st.min_normal[b]) if np.isfinite(st.min_normal[b]) else None,

@@ -353,10 +353,10 @@ COMPARE_CASES = [
     ("terrain_V", "crevasse"),
     ("terrain_VI", "crevasse"),
 ]
-#: What compare reports at half the smaller maximum: the efficiency (m_t g (height gained) +
-#: the sand's rolling-resistance work) / energy where the rover ends higher (the ramps I and
-#: II), with the climb efficiency m_t g (height gained) / energy beside it; where it comes back down (III, IV)
-#: or crosses a crevasse (V, VI) the height gained is ~0 and the average power (energy / time) says more.
+#: What compare reports at half the smaller maximum: the thesis's efficiency m_t g (height
+#: gained) / energy where the rover ends higher (the ramps I and II), with the figure that also
+#: counts the sand's rolling-resistance work beside it; where it comes back down (III, IV) or
+#: crosses a crevasse (V, VI) the height gained is ~0 and the average power (energy / time) says more.
 HALF_FIGURE = {"terrain_I": "efficiency", "terrain_II": "efficiency"}
 
 
@@ -444,8 +444,8 @@ def compare(
                 if k[:3] == (terr, study, soil):
                     key = half_figure(terr)
                     row[f"at_half_{k[3]}"] = {"size": k[4], "passed": v["passed"], key: v[key]}
-                    if key == "efficiency":  # and without the sand's rolling-resistance work
-                        row[f"at_half_{k[3]}"]["climb_efficiency"] = v["climb_efficiency"]
+                    if key == "efficiency":  # and with the sand's rolling-resistance work counted
+                        row[f"at_half_{k[3]}"]["efficiency_with_soil_work"] = v["efficiency_with_soil_work"]
             rows.append(row)
     return {
         "vehicles": [v.name for v in vs],

@@ -248,7 +248,7 @@ def run_trial(trial: Trial) -> dict[str, Any]:
         "stall_rests": s["stall_rests"],
         "traction_limited_steps": s["traction_limited_steps"],
         "resistance_work_J": s["resistance_work_J"],
-        "climb_efficiency": s["climb_efficiency"],
+        "efficiency_with_soil_work": s["efficiency_with_soil_work"],
         "interference": s["interference"],
         "tag": list(trial.tag),
     }
