@@ -743,8 +743,10 @@ test_dynamics.py::test_forces_carry_the_weight_when_the_rim_bears
 test_dynamics.py::test_moderate_slope_is_climbed_and_work_covers_potential_energy
     up a 10° slope the height gained is dx tan 10° and the work lies between the potential energy
     and 1.3 times it.
-test_dynamics.py::test_sand_efficiency_counts_the_work_against_the_rolling_resistance
+test_dynamics.py::test_on_flat_sand_the_motors_energy_goes_into_the_soil
     on flat sand the resistance work plus the kinetic energy equals the motor energy.
+test_dynamics.py::test_efficiency_is_the_potential_energy_over_the_motors_energy_on_every_soil
+    the efficiency is m_t g (height gained) over the energy on rock and sand (Sec. 5.2).
 test_dynamics.py::test_a_ramp_steeper_than_friction_allows_is_not_climbed_and_the_rover_comes_to_rest
     with mu = 0.5 a 30° ramp (tan 0.577) stalls on friction and the rover comes to rest; a 25° one
     (tan 0.466) is climbed.
