@@ -278,3 +278,43 @@ def test_a_dask_cluster_gives_the_same_rows_and_survives_a_killed_worker(tmp_pat
     rows = C.read_rows(tmp_path / "dask" / "missions.jsonl")
     assert killed and res["ran"] == 6 and sorted(r["mission"] for r in rows) == list(range(6))
     assert comparable(rows) == comparable(local)
+
+
+def test_a_sensed_campaign_draws_a_sensor_seed_per_mission_and_builds_the_camera():
+    spec = C.load_spec(
+        {
+            "name": "seen",
+            "missions": 5,
+            "terrain": "hidden_drop",
+            "perception": {
+                "terrain_source": "sensed",
+                "camera": {"width": 160, "height": 120, "horizon": 3.0},
+            },
+        }
+    )
+    ms = C.missions(spec)
+    assert len({m["perception"]["sensor_seed"] for m in ms}) == 5
+    assert len({C.world(m) for m in ms}) == 1  # the same world, only the sensors' noise differs
+    *_, settings = C._build(ms[0])
+    assert settings["terrain_source"] == "sensed" and settings["camera"].width == 160
+    assert settings["sensor_seed"] == ms[0]["perception"]["sensor_seed"] and settings["sensor_noise"] is True
+    truth = C.missions(C.load_spec(SMALL))
+    assert all("sensor_seed" not in m["perception"] for m in truth)
+    # the terrain's seed does not move when the perception changes
+    sensed_small = C.load_spec({**SMALL, "perception": {"terrain_source": "sensed"}})
+    assert [m["terrain"]["seed"] for m in C.missions(sensed_small)] == [m["terrain"]["seed"] for m in truth]
+
+
+@pytest.mark.parametrize(
+    "perception, field",
+    [
+        ({"source": "sensed"}, "perception.source"),
+        ({"terrain_source": "lidar"}, "perception.terrain_source"),
+        ({"terrain_source": "sensed", "camera": {"width": 0}}, "width"),
+        ({"terrain_source": "sensed", "camera_rate": 0.0}, "perception.camera_rate"),
+    ],
+)
+def test_a_bad_perception_section_names_the_field(perception, field):
+    with pytest.raises(ParameterError) as exc:
+        C.load_spec({**SMALL, "perception": perception})
+    assert exc.value.field == field

@@ -72,6 +72,8 @@ RANDOM_TERRAIN = {"L": 16.0, "U": 0.1, "P_max": 0.05, "rock_fraction": 1.0 / 3.0
 #: What makes a mission's world (its terrain, rover and task): two campaigns that share these
 #: mission by mission are paired (``compare``).
 WORLD_KEYS = ("terrain", "start", "goal", "vehicle", "vehicle_overrides", "faults")
+#: The figures of a sensed mission's perception kept in its row (``Navigator.perception_counts``).
+PERCEPTION_FIGURES = ("verdicts_overturned", "plans_changed_by_sight", "followed_unknown_max")
 #: Fields of a row that depend on the machine, not on the mission: left out of comparisons.
 MACHINE_FIELDS = ("wall_s", "cpu_s", "worker")
 #: The detail text kept in a row (the planner's reasons can run to kilobytes).
@@ -88,8 +90,11 @@ _TOP = {
     "faults",
     "control_rate",
     "max_time",
+    "perception",
     *SETTINGS,
 }
+#: The ``perception`` section: what the planner knows of the terrain (``run_mission``).
+PERCEPTION = {"terrain_source": "truth", "sensor_noise": True, "camera_rate": 2.0, "camera": {}}
 
 
 # -- the spec -----------------------------------------------------------------------------------
@@ -197,6 +202,15 @@ def load_spec(spec: str | Path | Mapping[str, Any], count: int | None = None) ->
     if isinstance(raw["seed"], bool) or not isinstance(raw["seed"], int) or raw["seed"] < 0:
         raise ParameterError("seed", raw["seed"], "a whole number >= 0")
     _number("control_rate", raw["control_rate"], 0.1, 1000.0)
+    perception = raw.get("perception") or {}
+    if not isinstance(perception, Mapping):
+        raise ParameterError("perception", perception, f"a mapping of {', '.join(PERCEPTION)}")
+    bad = sorted(set(perception) - set(PERCEPTION))
+    if bad:
+        raise ParameterError(
+            f"perception.{bad[0]}", perception[bad[0]], f"perception fields: {', '.join(PERCEPTION)}"
+        )
+    raw["perception"] = {**PERCEPTION, **perception}
     _number("max_time", raw["max_time"], 1.0, 1.0e6)
 
     terrain = raw.get("terrain", {"kind": "random"})
@@ -270,6 +284,7 @@ def load_spec(spec: str | Path | Mapping[str, Any], count: int | None = None) ->
         )
     for key in SETTINGS:
         _walk_draws(raw[key], key, False, draws)
+    _walk_draws(raw["perception"], "perception", False, draws)
     body = {k: v for k, v in raw.items() if k != "missions"}
     digest = hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()[:16]
     cs = CampaignSpec(raw, digest, tuple(draws))
@@ -297,7 +312,9 @@ def mission(spec: CampaignSpec, i: int) -> dict[str, Any]:
     raw = spec.raw
     rng = _mission_rng(int(raw["seed"]), i)
     m = json.loads(
-        json.dumps({k: raw[k] for k in ("terrain", "start", "goal", "vehicle", "faults", *SETTINGS)})
+        json.dumps(
+            {k: raw[k] for k in ("terrain", "start", "goal", "vehicle", "faults", "perception", *SETTINGS)}
+        )
     )
     for path, (kind, arg) in spec.draws:
         if kind == "uniform":
@@ -308,6 +325,9 @@ def mission(spec: CampaignSpec, i: int) -> dict[str, Any]:
     terrain_seed = int(rng.integers(0, 2**31 - 1))
     if m["terrain"]["kind"] == "random":
         m["terrain"]["seed"] = terrain_seed
+    sensor_seed = int(rng.integers(0, 2**31 - 1))  # drawn after the terrain's: it keeps its seed
+    if m["perception"]["terrain_source"] == "sensed":
+        m["perception"]["sensor_seed"] = sensor_seed
     goal, start = m["goal"], m["start"]
     if "distance" in goal:
         if "x" not in start:
@@ -409,7 +429,31 @@ def _build(m: Mapping[str, Any]):
     yaw = st.get("yaw", 0.0)
     if yaw == "toward_goal":
         yaw = math.atan2(gy - float(st["y"]), gx - float(st["x"]))
+    per = m.get("perception") or PERCEPTION
+    if per["terrain_source"] not in ("truth", "sensed"):
+        raise ParameterError("perception.terrain_source", per["terrain_source"], "one of truth, sensed")
+    if not isinstance(per["sensor_noise"], bool):
+        raise ParameterError("perception.sensor_noise", per["sensor_noise"], "true or false")
+    _number("perception.camera_rate", per["camera_rate"], 0.1, 100.0)
+    if not isinstance(per["camera"], Mapping):
+        raise ParameterError("perception.camera", per["camera"], "a mapping of CameraParams fields")
+    sensed = {}
+    if per["terrain_source"] == "sensed":
+        from ..sensors import CameraParams
+
+        try:
+            camera = CameraParams(**per["camera"])
+        except TypeError as exc:
+            raise ParameterError("perception.camera", per["camera"], f"CameraParams fields: {exc}") from None
+        sensed = dict(
+            terrain_source="sensed",
+            camera=camera,
+            camera_rate=float(per["camera_rate"]),
+            sensor_noise=per["sensor_noise"],
+            sensor_seed=int(per.get("sensor_seed", 0)),
+        )
     settings = dict(
+        **sensed,
         planner=PlannerParams.from_mapping(m["planner"], "campaign planner"),
         params=AutonomyParams.from_mapping(m["autonomy"], "campaign autonomy"),
         lookahead=LookaheadParams.from_mapping(m["lookahead"], "campaign lookahead")
@@ -502,6 +546,8 @@ def run_one(m: Mapping[str, Any], threads: int = 1) -> dict[str, Any]:
                 "rover_status",
             )
         },  # fmt: skip
+        **{k: out[k] for k in PERCEPTION_FIGURES if k in out},
+        map_known_area_m2=(out.get("map") or {}).get("known_area_m2"),
         wall_s=round(time.perf_counter() - w0, 3),
         cpu_s=round(time.process_time() - c0, 3),
         worker=os.getpid(),
