@@ -313,8 +313,10 @@ def _mission(name: str, source: str, unknown: str = "avoid", noise: bool = False
 def test_a_rover_planning_on_what_it_sees_finds_the_hidden_drop_replans_and_arrives(noise):
     """hidden_drop: the crevasse (0.4 m deep, floor at z = -0.1 m) lies behind the crest. The
     rover planning on the true map arrives keeping every promise. The one planning on what
-    its camera sees (exact, and with the stereo noise) changes its plan once the crevasse comes
-    into view, never puts a wheel into it, and arrives."""
+    its camera sees (exact, and with the stereo noise of sensor seed 0) changes its plan once
+    the crevasse comes into view, never puts a wheel into it, and arrives. One seed: over twenty
+    seeds the noisy mission tips at the crevasse 9 times (docs/perception.md, the
+    hidden_drop_sensed campaign)."""
     truth = _mission("hidden_drop", "truth")
     assert truth["outcome"] == "arrived" and truth["promises_broken"] == 0, truth["detail"]
     assert truth["deepest_below_zero_m"] == 0.0 and "verdicts_overturned" not in truth
