@@ -318,3 +318,17 @@ def test_a_bad_perception_section_names_the_field(perception, field):
     with pytest.raises(ParameterError) as exc:
         C.load_spec({**SMALL, "perception": perception})
     assert exc.value.field == field
+
+
+def test_a_lookahead_controller_changes_only_the_lookahead_and_keeps_the_worlds():
+    a = C.load_spec(SMALL)
+    b = C.load_spec({**SMALL, "lookahead_controller": {"dt": 0.1}})
+    ma, mb = C.missions(a), C.missions(b)
+    assert [C.world(m) for m in ma] == [C.world(m) for m in mb]  # paired in compare
+    *_, sa = C._build(ma[0])
+    *_, sb = C._build(mb[0])
+    assert sa["lookahead_controller"] is None
+    assert sb["lookahead_controller"].dt == 0.1 and sb["controller"].dt == sa["controller"].dt == 0.05
+    assert sb["lookahead_controller"].arrive_radius == 0.0
+    with pytest.raises(ParameterError):
+        C.load_spec({**SMALL, "lookahead_controller": {"dt": 5.0}})

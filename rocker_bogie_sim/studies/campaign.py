@@ -65,7 +65,7 @@ __all__ = [
 ]
 
 #: Spec sections holding parameter overrides (each a mapping of field: value or draw).
-SETTINGS = ("vehicle_overrides", "planner", "autonomy", "lookahead", "controller")
+SETTINGS = ("vehicle_overrides", "planner", "autonomy", "lookahead", "controller", "lookahead_controller")
 #: Random-terrain fields (model.terrain.random_terrain, Eq. 2.1) and their defaults.
 RANDOM_TERRAIN = {"L": 16.0, "U": 0.1, "P_max": 0.05, "rock_fraction": 1.0 / 3.0, "border_height": 1.0,
                   "flat_corner": 3.0}  # fmt: skip
@@ -460,6 +460,13 @@ def _build(m: Mapping[str, Any]):
         if m["lookahead"]
         else None,
         controller=ControllerParams.from_mapping(m["controller"], "campaign controller"),
+        # the look-ahead's rovers: the rover's controller with these changes (run_mission's own
+        # rule for it: no arrive radius, the mission's time limit); none: the rover's
+        lookahead_controller=ControllerParams.from_mapping(
+            {**m["controller"], **m["lookahead_controller"]}, "campaign lookahead_controller"
+        ).replace(arrive_radius=0.0, max_time=float(m["max_time"]))
+        if m.get("lookahead_controller")
+        else None,
     )
     return vehicle, terrain, (float(st["x"]), float(st["y"]), float(yaw)), (gx, gy), settings
 
