@@ -14,6 +14,7 @@ from rocker_bogie_sim.nodes.path_planner import PathPlannerNode
 from rocker_bogie_sim.nodes.simulator import SimulatorNode
 from rocker_bogie_sim.nodes.traversability import TraversabilityNode
 from rocker_bogie_sim.ros import topics as T
+from rocker_bogie_sim.testing.harness import type_name
 
 REPO = Path(__file__).resolve().parents[1]
 #: Topics of ROS itself that every node has (parameter events, the logger).
@@ -21,14 +22,17 @@ ROS_OWN = {"/parameter_events", "/rosout"}
 
 
 def _relative(node, name: str) -> str:
+    """``name`` as the table writes it: an absolute topic of the table as it is, the rest
+    relative to the node's namespace."""
+    if any(t.name == name for t in T.TABLE):
+        return name
     ns = node.get_namespace().rstrip("/") + "/"
-    absolute = next((t.name for t in T.TABLE if t.name.startswith("/") and t.name == name), None)
-    return absolute or (name[len(ns) :] if name.startswith(ns) else name)
+    return name[len(ns) :] if name.startswith(ns) else name
 
 
 def _endpoints(node):
-    pubs = {(_relative(node, p.topic_name), T.type_name(p.msg_type)) for p in node.publishers}
-    subs = {(_relative(node, s.topic_name), T.type_name(s.msg_type)) for s in node.subscriptions}
+    pubs = {(_relative(node, p.topic_name), type_name(p.msg_type)) for p in node.publishers}
+    subs = {(_relative(node, s.topic_name), type_name(s.msg_type)) for s in node.subscriptions}
     return {e for e in pubs if e[0] not in ROS_OWN}, {e for e in subs if e[0] not in ROS_OWN}
 
 

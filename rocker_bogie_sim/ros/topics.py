@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Topic", "TABLE", "by_name", "recorded", "published_by", "type_name"]
+__all__ = ["Topic", "TABLE", "recorded", "published_by"]
 
 
 @dataclass(frozen=True)
@@ -153,13 +153,6 @@ TABLE: tuple[Topic, ...] = (
     ),  # fmt: skip
 )
 
-_BY_NAME = {t.name: t for t in TABLE}
-
-
-def by_name(name: str) -> Topic:
-    """The table's entry of topic ``name`` (KeyError if it has none)."""
-    return _BY_NAME[name]
-
 
 def recorded() -> list[str]:
     """The topics the bag recorder records by default."""
@@ -168,9 +161,3 @@ def recorded() -> list[str]:
 
 def published_by(node: str) -> list[Topic]:
     return [t for t in TABLE if node in t.by]
-
-
-def type_name(msg_class) -> str:
-    """``pkg/msg/Name`` of a message class."""
-    pkg = msg_class.__module__.split(".")[0]
-    return f"{pkg}/msg/{msg_class.__name__}"

@@ -100,10 +100,6 @@ PERCEPTION = {"terrain_source": "truth", "sensor_noise": True, "camera_rate": 2.
 # -- the spec -----------------------------------------------------------------------------------
 
 
-def _where(path: str) -> str:
-    return f"campaign spec field '{path}'"
-
-
 def _draw_form(path: str, value: Any, numeric_range: bool) -> tuple[str, Any] | None:
     """('uniform', (lo, hi)) or ('choice', [...]) when ``value`` is a draw, else None."""
     if isinstance(value, Mapping) and len(value) == 1 and next(iter(value)) in ("uniform", "choice"):
@@ -370,7 +366,8 @@ def _vehicle(name: str, overrides_json: str):
 
 
 @functools.lru_cache(maxsize=4)
-def _named_terrain(kind: str, name: str):
+def _named_terrain(name: str):
+    """A preset or a terrain file (load_terrain), loaded once a process."""
     from ..model.terrain import load_terrain
 
     return load_terrain(name)
@@ -380,7 +377,7 @@ def _terrain(t: Mapping[str, Any]):
     from ..model.terrain import random_terrain
 
     if t["kind"] != "random":
-        return _named_terrain(t["kind"], str(t["name"]))
+        return _named_terrain(str(t["name"]))
     return random_terrain(
         float(t["L"]),
         float(t["U"]),
@@ -483,7 +480,7 @@ def _check_mission(m: Mapping[str, Any]) -> None:
 def reason_of(outcome: str, detail: str) -> str:
     """The failure reason of a mission (``arrived`` when it did): the rover's end (tipped,
     off_map, ...), or why the planner stopped (``no_safe_ray``, ``scan_off_map``,
-    ``no_answer``), ``timeout``, ``no_start`` (the rover cannot be placed), ``error``."""
+    ``no_answer``), ``timeout``, ``no_start`` (the rover cannot be placed)."""
     if outcome == "stopped":
         if detail.startswith("no safe ray"):
             return "no_safe_ray"
@@ -562,25 +559,22 @@ def run_one(m: Mapping[str, Any], threads: int = 1) -> dict[str, Any]:
     return row
 
 
-def _run_one_threads1(m: Mapping[str, Any]) -> dict[str, Any]:
-    return run_one(m, threads=1)
-
-
 # -- running a campaign -----------------------------------------------------------------------------
 
 
-def read_rows(path: Path, digest: str | None = None) -> list[dict[str, Any]]:
-    """The rows of a results file (JSON lines); a last line cut short by a kill is dropped
-    (and cut from the file, so appending goes on cleanly). ``digest``: refuse rows of another
-    campaign spec."""
+def read_rows(path: Path, digest: str | None = None, repair: bool = False) -> list[dict[str, Any]]:
+    """The rows of a results file (JSON lines); a last line cut short (a kill, or a campaign
+    still writing it) is left out, and with ``repair`` (the campaign about to append) cut from
+    the file. ``digest``: refuse rows of another campaign spec."""
     path = Path(path)
     if not path.exists():
         return []
     data = path.read_bytes()
     end = data.rfind(b"\n") + 1
-    if end < len(data):  # a partial last line: written when the campaign was killed
-        with path.open("r+b") as fh:
-            fh.truncate(end)
+    if end < len(data):
+        if repair:
+            with path.open("r+b") as fh:
+                fh.truncate(end)
         data = data[:end]
     rows = []
     for k, line in enumerate(data.splitlines(), 1):
@@ -624,7 +618,7 @@ def run_campaign(
         json.dumps({"digest": spec.digest, "spec": spec.raw}, indent=1, default=str)
     )
     path = out / "missions.jsonl"
-    done = {r["mission"] for r in read_rows(path, spec.digest)}
+    done = {r["mission"] for r in read_rows(path, spec.digest, repair=True)}
     todo = [i for i in range(spec.count) if i not in done]
     t0 = time.monotonic()
     finished = 0
@@ -642,21 +636,14 @@ def run_campaign(
 
     jobs = jobs or os.cpu_count() or 1
     if scheduler is not None:
-        try:
-            from distributed import Client, as_completed
-        except ImportError as exc:  # pragma: no cover - pinned in requirements.txt
-            raise RockerBogieError(f"--scheduler needs dask distributed: {exc}") from None
-        client = scheduler if isinstance(scheduler, Client) else None
-        try:
-            if client is None:
-                client = Client(scheduler, timeout=30)
-        except (OSError, TimeoutError) as exc:
-            raise RockerBogieError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        from distributed import as_completed
+
+        from .runner import dask_client
+
+        client = dask_client(scheduler) if isinstance(scheduler, str) else scheduler
         try:
             futures = [
-                client.submit(
-                    _run_one_threads1, mission(spec, i), key=f"mission-{spec.digest}-{i}", retries=3
-                )
+                client.submit(run_one, mission(spec, i), key=f"mission-{spec.digest}-{i}", retries=3)
                 for i in todo
             ]
             for fut in as_completed(futures):
@@ -668,7 +655,7 @@ def run_campaign(
         from concurrent.futures import ProcessPoolExecutor, as_completed as done_as_completed
 
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futs = [pool.submit(_run_one_threads1, mission(spec, i)) for i in todo]
+            futs = [pool.submit(run_one, mission(spec, i)) for i in todo]
             try:
                 for f in done_as_completed(futs):
                     keep(f.result())
@@ -678,7 +665,7 @@ def run_campaign(
                 raise
     else:
         for i in todo:
-            keep(run_one(mission(spec, i), threads=1))
+            keep(run_one(mission(spec, i)))
     if progress:
         sys.stderr.write("\n")
     return {

@@ -36,6 +36,7 @@ from .trials import (
 
 __all__ = [
     "Runner",
+    "dask_client",
     "climb_like",
     "sweep",
     "compare",
@@ -52,6 +53,19 @@ STUDY_TERRAINS = {
     "crevasse": ("terrain_V", "depth"),
     "tip": ("hill_one_side", "height"),
 }
+
+
+def dask_client(scheduler: str):
+    """A ``distributed.Client`` of the Dask scheduler at ``scheduler`` (tcp://HOST:PORT), or a
+    RockerBogieError saying why not."""
+    try:
+        from distributed import Client
+    except ImportError as exc:  # pragma: no cover - pinned in requirements.txt
+        raise RockerBogieError(f"--scheduler needs dask distributed: {exc}") from None
+    try:
+        return Client(scheduler, timeout=30)
+    except (OSError, TimeoutError) as exc:
+        raise RockerBogieError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
 
 
 class Runner:
@@ -72,16 +86,7 @@ class Runner:
 
     def __enter__(self) -> "Runner":
         if self.scheduler:
-            try:
-                from distributed import Client
-            except ImportError as exc:  # pragma: no cover - pinned in requirements.txt
-                raise RockerBogieError(f"--scheduler needs dask distributed: {exc}") from None
-            try:
-                self._client = Client(self.scheduler, timeout=30)
-            except (OSError, TimeoutError) as exc:
-                raise RockerBogieError(
-                    f"cannot reach the Dask scheduler at {self.scheduler}: {exc}"
-                ) from None
+            self._client = dask_client(self.scheduler)
         elif self.jobs > 1:
             self._pool = ProcessPoolExecutor(max_workers=self.jobs)
         return self
