@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from rocker_bogie_sim.model import contact
+from rocker_bogie_sim.model import contact, views
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import Simulator
 from rocker_bogie_sim.model.terrain import load_terrain
@@ -71,17 +71,17 @@ def main() -> None:
         sc,
         con,
     )
-    contact._contacts_batch(*args)  # compiled and warm
+    views.contacts_batch(*args)  # compiled and warm
     walls = []
     for _ in range(max(1, a.repeats)):
         t0 = time.perf_counter()
-        contact._contacts_batch(*args)
+        views.contacts_batch(*args)
         walls.append(time.perf_counter() - t0)
     # Share of penetrating scan points, from the per-wheel scan profile of a second pass.
     pens = 0
     for k in range(0, n, max(1, n // 500)):
         one = np.zeros(1, contact.CONTACT_T)
-        contact._contacts_batch(
+        views.contacts_batch(
             terrain.arrays,
             centres[k : k + 1],
             headings[k : k + 1],

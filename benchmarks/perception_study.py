@@ -1,5 +1,5 @@
 """What the rover's sight changes: missions planned on the true map and on the sensed map
-(``model.autonomy.run_mission``), per terrain, policy for unseen ground and camera horizon:
+(``model.mission.run_mission``), per terrain, policy for unseen ground and camera horizon:
 outcome, plans, promises, verdicts overturned, plans changed by sight, time, energy, and
 whether a wheel ever went below the terrain's lowest undisturbed level inside a feature.
 
@@ -24,7 +24,8 @@ from concurrent.futures import ProcessPoolExecutor
 def one(job: dict) -> dict:
     import numpy as np
 
-    from rocker_bogie_sim.model.autonomy import AutonomyParams, run_mission
+    from rocker_bogie_sim.model.autonomy import AutonomyParams
+    from rocker_bogie_sim.model.mission import run_mission
     from rocker_bogie_sim.model.params import load_vehicle
     from rocker_bogie_sim.model.terrain import load_terrain
     from rocker_bogie_sim.sensors import CameraParams

@@ -1,6 +1,6 @@
 """Verdicts as promises: missions over the thesis's random terrain (mars_random, Table 5.2's
 Eq. 2.1 inputs) and other seeds of the same inputs, with the planner's autonomy loop in
-process (``model.autonomy.run_mission``: the same Navigator the path_planner node wraps, the
+process (``model.mission.run_mission``: the same Navigator the path_planner node wraps, the
 simulator's controller, the look-ahead from the rover's own state at the traversability
 node's 0.2 s steps). Prints a table and one JSON object.
 
@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from rocker_bogie_sim.model.autonomy import run_mission
+from rocker_bogie_sim.model.mission import run_mission
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import REACHED, STATUS, Simulator
 from rocker_bogie_sim.model.terrain import load_terrain, random_terrain

@@ -22,7 +22,8 @@ import numpy as np
 
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import Simulator
-from rocker_bogie_sim.model.terrain import ROCK, SAND, SoilSpec, random_terrain
+from rocker_bogie_sim.model.soils import ROCK, SAND, SoilSpec
+from rocker_bogie_sim.model.terrain import random_terrain
 
 START, GOAL = (1.617, 2.5, 0.0), (4.9, 2.625)
 

@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 
-import rocker_bogie_sim.model.autonomy as autonomy
+import rocker_bogie_sim.model.mission as mission
 import rocker_bogie_sim.sensors.elevation_map as elevation_map
 from rocker_bogie_sim.resources import share_dir
 from rocker_bogie_sim.studies import campaign as C
@@ -40,14 +40,14 @@ def one(spec, i: int) -> dict:
             super().__init__(*a, **k)
             maps.append(self)
 
-    init = autonomy.Promise.__init__
+    init = promises.Promise.__init__
 
     def recorded_promise(self, *a, **k):
         init(self, *a, **k)
         promises.append((len(steps), self))
 
     old_map, elevation_map.ElevationMap = elevation_map.ElevationMap, Recorded
-    autonomy.Promise.__init__ = recorded_promise
+    promises.Promise.__init__ = recorded_promise
     try:
         m = C.mission(spec, i)
         vehicle, terrain, start, goal, settings = C._build(m)
@@ -55,7 +55,7 @@ def one(spec, i: int) -> dict:
         def on_step(t, obs, act):
             steps.append((t, np.asarray(obs.cg, float), obs.state["contact"]["point"].copy()))
 
-        out = autonomy.run_mission(
+        out = mission.run_mission(
             vehicle,
             terrain,
             start,
@@ -67,7 +67,7 @@ def one(spec, i: int) -> dict:
         )
     finally:
         elevation_map.ElevationMap = old_map
-        autonomy.Promise.__init__ = init
+        promises.Promise.__init__ = init
     row = {
         "mission": i,
         "sensor_seed": m["perception"]["sensor_seed"],

@@ -28,9 +28,9 @@ import numpy as np
 from convergence import straight_runs  # benchmarks/ is the script's own directory
 from rocker_bogie_sim.model.params import load_vehicle
 from rocker_bogie_sim.model.records import model_record
-from rocker_bogie_sim.model.settle import settle_problems
 from rocker_bogie_sim.model.simulator import RUNNING
 from rocker_bogie_sim.model.terrain import load_terrain
+from rocker_bogie_sim.model.views import settle_problems
 
 
 def capture(a) -> dict:

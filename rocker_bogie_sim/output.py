@@ -184,40 +184,23 @@ def _cylinder_faces(radius: float, length: float, R, p, n: int = 28) -> list[np.
     return [top, bot] + [np.array([top[k], top[(k + 1) % n], bot[(k + 1) % n], bot[k]]) for k in range(n)]
 
 
-def plot_urdf_on_terrain(
-    path: Path, urdf_xml: str, kin, cfg: Configuration, terrain: Terrain, title: str = "", margin: float = 0.6
-) -> Path:
-    """A 3-D picture of the URDF's visuals (boxes, cylinders) in the pose of ``cfg`` (its
-    joint angles chained through the URDF's joints, base_link at the centroid with the body's
-    orientation ``kin.body_frame``) over the terrain around it (coloured by height; sand
-    tinted yellow), drawn offline with matplotlib."""
-    import xml.etree.ElementTree as ET
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
-    from .ros.urdf import link_poses, parse_joints, rpy_matrix
-
+def _urdf_joint_angles(cfg: Configuration) -> dict[str, float]:
+    """The URDF's joint angles (rad) in configuration ``cfg``: rockers, bogies, steering, and
+    every wheel's spin at 0."""
     q = dict(
         zip(["rocker_left", "rocker_right", "bogie_left", "bogie_right"], np.ravel(cfg.joints()).tolist())
     )
     steering = np.ravel(cfg.steering)
     for k, w in enumerate(WHEEL_NAMES):
         q[f"{w}_steering"], q[f"{w}_wheel"] = float(steering[k]), 0.0
-    poses = link_poses(parse_joints(urdf_xml), q)
-    base_R, base_p = np.asarray(kin.body_frame), np.asarray(kin.position)
-    root = ET.fromstring(urdf_xml)
-    colours = {
-        m.get("name"): [float(c) for c in m.find("color").get("rgba").split()]
-        for m in root.findall("material")
-        if m.find("color") is not None
-    }
-    fig = plt.figure(figsize=(10, 7))
-    ax = fig.add_subplot(projection="3d")
-    cx, cy = float(base_p[0]), float(base_p[1])
+    return q
+
+
+def _draw_terrain_patch(ax, terrain: Terrain, cx: float, cy: float, margin: float):
+    """The terrain within ``margin`` (m) of (cx, cy) as a surface on the 3-D axes ``ax``
+    (coloured by height, sand tinted yellow); returns its grid (xs, ys, Z; m)."""
+    import matplotlib.pyplot as plt
+
     x0, x1, y0, y1 = terrain.bounds
     xs = np.linspace(max(x0, cx - margin), min(x1, cx + margin), 70)
     ys = np.linspace(max(y0, cy - margin), min(y1, cy + margin), 70)
@@ -233,6 +216,15 @@ def plot_urdf_on_terrain(
     ax.plot_surface(
         X, Y, Z, facecolors=face, rstride=1, cstride=1, linewidth=0, antialiased=False, shade=True, zorder=0
     )
+    return xs, ys, Z
+
+
+def _urdf_visual_faces(root, poses: Mapping, base_R: np.ndarray, base_p: np.ndarray, colours: Mapping):
+    """The polygons (world frame, m) of the boxes and cylinders among the visuals of the URDF
+    ``root`` (an ElementTree element), its links at ``poses`` (base_link frame) and base_link
+    at (``base_R``, ``base_p``); returns (faces, their RGBA colours)."""
+    from .ros.urdf import rpy_matrix
+
     faces, rgbas = [], []
     for link in root.findall("link"):
         if link.get("name") not in poses:
@@ -255,6 +247,38 @@ def plot_urdf_on_terrain(
             rgba = colours.get(mat.get("name") if mat is not None else "", [0.5, 0.5, 0.5, 1.0])
             faces += parts
             rgbas += [rgba] * len(parts)
+    return faces, rgbas
+
+
+def plot_urdf_on_terrain(
+    path: Path, urdf_xml: str, kin, cfg: Configuration, terrain: Terrain, title: str = "", margin: float = 0.6
+) -> Path:
+    """A 3-D picture of the URDF's visuals (boxes, cylinders) in the pose of ``cfg`` (its
+    joint angles chained through the URDF's joints, base_link at the centroid with the body's
+    orientation ``kin.body_frame``) over the terrain around it (coloured by height; sand
+    tinted yellow), drawn offline with matplotlib."""
+    import xml.etree.ElementTree as ET
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from .ros.urdf import link_poses, parse_joints
+
+    poses = link_poses(parse_joints(urdf_xml), _urdf_joint_angles(cfg))
+    base_R, base_p = np.asarray(kin.body_frame), np.asarray(kin.position)
+    root = ET.fromstring(urdf_xml)
+    colours = {
+        m.get("name"): [float(c) for c in m.find("color").get("rgba").split()]
+        for m in root.findall("material")
+        if m.find("color") is not None
+    }
+    fig = plt.figure(figsize=(10, 7))
+    ax = fig.add_subplot(projection="3d")
+    xs, ys, Z = _draw_terrain_patch(ax, terrain, float(base_p[0]), float(base_p[1]), margin)
+    faces, rgbas = _urdf_visual_faces(root, poses, base_R, base_p, colours)
     ax.add_collection3d(
         Poly3DCollection(faces, facecolors=rgbas, edgecolor=(0, 0, 0, 0.3), linewidth=0.3, zorder=1)
     )

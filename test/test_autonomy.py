@@ -9,20 +9,14 @@ import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import ParameterError
-from rocker_bogie_sim.model import autonomy
-from rocker_bogie_sim.model.autonomy import (
-    AutonomyParams,
-    FailureMemory,
-    Judgement,
-    Navigator,
-    Observation,
-    Promise,
-    coarse_route,
-    judgements_of,
-)
+from rocker_bogie_sim.model import mission
+from rocker_bogie_sim.model.autonomy import AutonomyParams, Navigator
+from rocker_bogie_sim.model.decisions import Judgement, Observation, judgements_of
 from rocker_bogie_sim.model.lookahead import Lead, LookaheadParams, evaluate_candidates
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.planner import PlannerParams, scan_rays
+from rocker_bogie_sim.model.promises import Promise
+from rocker_bogie_sim.model.recovery import FailureMemory, coarse_route
 from rocker_bogie_sim.model.simulator import (
     RUNNING,
     STALLED,
@@ -314,15 +308,15 @@ def test_the_planner_chooses_by_the_drive_entered_at_speed_not_by_one_from_rest(
     the latter way, and the mission arrives with every promise kept."""
     terrain = _corridor()
     calls, taken = [], []
-    real = autonomy.evaluate_candidates
+    real = mission.evaluate_candidates
 
     def recording(*a, **k):
         res = real(*a, **k)
         calls.append((a, k, res))
         return res
 
-    monkeypatch.setattr(autonomy, "evaluate_candidates", recording)
-    out = autonomy.run_mission(
+    monkeypatch.setattr(mission, "evaluate_candidates", recording)
+    out = mission.run_mission(
         ROCKY,
         terrain,
         (0.6, 3.0, 0.0),

@@ -6,21 +6,24 @@ import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import ParameterError
-from rocker_bogie_sim.model.contact import (
+from rocker_bogie_sim.model.contact import split_two_contacts
+from rocker_bogie_sim.model.kinematics import Configuration
+from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
+from rocker_bogie_sim.model.simulator import EVENTS, Simulator
+from rocker_bogie_sim.model.soils import SAND, SoilSpec
+from rocker_bogie_sim.model.terrain import load_terrain, specified_terrain, terrain_from_array
+from rocker_bogie_sim.model.traction import time_step, traction_control
+from rocker_bogie_sim.model.views import (
     bekker_sinkage_resistance,
     effective_stiffness,
     lobe_credits,
     refine_peaks,
+    relaxation_step,
     rim_points,
-    split_two_contacts,
+    settle,
     tire_contact_forces,
+    unstable_mode,
 )
-from rocker_bogie_sim.model.kinematics import Configuration
-from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
-from rocker_bogie_sim.model.settle import relaxation_step, settle, unstable_mode
-from rocker_bogie_sim.model.simulator import EVENTS, Simulator
-from rocker_bogie_sim.model.terrain import SAND, SoilSpec, load_terrain, specified_terrain, terrain_from_array
-from rocker_bogie_sim.model.traction import time_step, traction_control
 
 ROCKY = load_vehicle("rocky3")
 PROTO = load_vehicle("rocky3_prototype")

@@ -10,13 +10,15 @@ import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import ParameterError, TerrainError
-from rocker_bogie_sim.model.autonomy import AutonomyParams, run_mission
+from rocker_bogie_sim.model.autonomy import AutonomyParams
 from rocker_bogie_sim.model.lookahead import LookaheadParams, evaluate_candidates, footprint_extent
+from rocker_bogie_sim.model.mission import run_mission
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import Simulator
 from rocker_bogie_sim.model.terrain import Terrain, load_terrain, specified_terrain
 from rocker_bogie_sim.sensors import CameraParams, RoverSensors, matrix_quaternion
-from rocker_bogie_sim.sensors.elevation_map import ElevationMap, MapParams, SensedPatch, fill_unknown
+from rocker_bogie_sim.sensors.elevation_map import ElevationMap, MapParams
+from rocker_bogie_sim.sensors.sensed_patch import SensedPatch, fill_unknown
 
 ROCKY = load_vehicle("rocky3")
 LEVEL = np.array([0.0, 0.0, 0.0, 1.0])  # camera axes = map axes: x forward, z up

@@ -14,7 +14,8 @@ from rclpy.parameter import Parameter
 from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.params import WHEEL_NAMES, ControllerParams, load_vehicle, parse_faults
 from rocker_bogie_sim.model.simulator import Simulator
-from rocker_bogie_sim.model.terrain import ROCK, load_terrain
+from rocker_bogie_sim.model.soils import ROCK
+from rocker_bogie_sim.model.terrain import load_terrain
 from rocker_bogie_sim.nodes.simulator import SimulatorNode
 from rocker_bogie_sim.nodes.traversability import TraversabilityNode
 from rocker_bogie_sim.ros import qos

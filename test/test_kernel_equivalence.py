@@ -18,9 +18,9 @@ import pytest
 from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.records import model_record
-from rocker_bogie_sim.model.settle import settle_problems
 from rocker_bogie_sim.model.simulator import RUNNING, Simulator
 from rocker_bogie_sim.model.terrain import load_terrain
+from rocker_bogie_sim.model.views import settle_problems
 
 FIXTURES = Path(__file__).parent / "fixtures"
 ROCKY = load_vehicle("rocky3")
@@ -87,8 +87,8 @@ def test_the_settle_rescans_only_wheels_that_moved_and_changes_no_result():
     solved one at a time at 9a3d6a9), every output and every contact field; problems solved one
     after another on one work record, each followed by itself on stiffer tires, equal each
     solved alone; and the final contacts are those a full scan at the solution gives."""
-    from rocker_bogie_sim.model.contact import tire_contact_forces
     from rocker_bogie_sim.model.kinematics import Configuration, forward_kinematics
+    from rocker_bogie_sim.model.views import tire_contact_forces
 
     f = np.load(FIXTURES / "settle_problems.npz")
     ref = np.load(FIXTURES / "settle_rescan_reference.npz")
@@ -138,12 +138,11 @@ def test_a_kept_contact_carries_every_field_of_its_wheel():
     of ``CONTACT_T`` (one added later included), for that wheel only."""
     import numba
 
-    from rocker_bogie_sim.model.contact import CONTACT_T
-    from rocker_bogie_sim.model.settle import _copy_wheel_contact
+    from rocker_bogie_sim.model.contact import CONTACT_T, copy_wheel_contact
 
     @numba.njit
     def copy(src, dst, w):
-        _copy_wheel_contact(src[0], dst[0], w)
+        copy_wheel_contact(src[0], dst[0], w)
 
     rng = np.random.default_rng(7)
     src, dst = np.zeros(1, CONTACT_T), np.zeros(1, CONTACT_T)
@@ -316,13 +315,13 @@ _HEIGHT_PROBE = textwrap.dedent("""
     import json
     import numpy as np
     from rocker_bogie_sim.model import jit
-    from rocker_bogie_sim.model.contact import _contacts_batch, tire_contact_forces
+    from rocker_bogie_sim.model.views import contacts_batch, tire_contact_forces
     from rocker_bogie_sim.model.terrain import specified_terrain
     t = specified_terrain({"size": [1.0, 1.0], "resolution": 0.05}, name="flat")
     c = tire_contact_forces(t, np.array([0.5, 0.5, 0.05]), np.array([1.0, 0, 0]), np.array([0, 0, 1.0]),
                             0.0587, 600.0)
     print(json.dumps({"force": float(c.magnitude), "cache": str(jit.cache_dir()),
-                      "hits": sum(_contacts_batch.stats.cache_hits.values())}))
+                      "hits": sum(contacts_batch.stats.cache_hits.values())}))
 """)
 
 

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from rocker_bogie_sim.errors import PlacementError
-from rocker_bogie_sim.model.contact import scan_contacts, static_contact_forces
 from rocker_bogie_sim.model.kinematics import body_rpy
 from rocker_bogie_sim.model.mass import mass_properties
 from rocker_bogie_sim.model.params import load_vehicle
 from rocker_bogie_sim.model.placement import place, place_batch
 from rocker_bogie_sim.model.terrain import load_terrain, specified_terrain
+from rocker_bogie_sim.model.views import scan_contacts, static_contact_forces
 
 ROCKY = load_vehicle("rocky3")
 #: Rocky III with (numerically) massless links, for the textbook hand calculations.

@@ -270,7 +270,7 @@ def test_telemetry_that_is_not_the_simulators_is_refused_by_key(msg, match):
 
 def test_a_sensed_map_patch_travels_in_a_request_exactly_and_a_garbled_one_is_refused():
     from rocker_bogie_sim.ros.protocol import LookaheadRequest
-    from rocker_bogie_sim.sensors.elevation_map import SensedPatch
+    from rocker_bogie_sim.sensors.sensed_patch import SensedPatch
 
     rng = np.random.default_rng(5)
     h = rng.normal(0.0, 0.1, (7, 5))

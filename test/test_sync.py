@@ -1,11 +1,12 @@
-"""The lockstep protocol's parts without a ROS graph (ros/sync.py): the two messages, the
+"""The lockstep protocol's parts without a ROS graph (ros/barrier.py): the two messages, the
 inbox that holds messages until a round announces them, and the barrier's bookkeeping
 (who is due, when the next round is, who is dropped and who comes back)."""
 
 import pytest
 
 from rocker_bogie_sim.errors import ProtocolError
-from rocker_bogie_sim.ros.sync import BUSY, MAX_DELTA_ROUNDS, Barrier, Inbox, Ready, Tick, ns_of, tracked
+from rocker_bogie_sim.ros.barrier import MAX_DELTA_ROUNDS, Barrier, Inbox, Ready, Tick, ns_of, tracked
+from rocker_bogie_sim.ros.sync import BUSY
 
 
 def test_tick_and_ready_read_back_as_sent():

@@ -2,7 +2,8 @@
 look-ahead (``lookahead``) judges, each verdict it follows held as a promise, and what it does
 when a promise breaks or no ray is safe. The path_planner node wraps ``Navigator`` (its
 requests become ``traversability/request`` messages, the verdicts come back as ``Judgement``);
-``run_mission`` runs the same loop in process with the simulator and the look-ahead.
+``mission.run_mission`` runs the same loop in process with the simulator and the look-ahead.
+The promises live in ``promises``, the failure memory and the coarse route in ``recovery``.
 
 The cycle, Sec. 4.4 with the look-ahead in it:
 
@@ -42,45 +43,29 @@ Times are simulated seconds; positions m in the map frame; angles rad, REP-103.
 from __future__ import annotations
 
 import dataclasses
-import heapq
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from ..errors import ParameterError
-from .lookahead import (
-    UNKNOWN_CELLS,
-    ComputeLatency,
-    Lead,
-    LookaheadParams,
-    Verdict,
-    edge_step,
-    evaluate_candidates,
-    footprint_extent,
-)
-from .params import ControllerParams, VehicleParams, check_fields, params_from_mapping, spec
+from .decisions import Action, Judgement, Observation, Request
+from .lookahead import UNKNOWN_CELLS, Lead
+from .params import check_fields, params_from_mapping, spec
 from .planner import HorizonPlanner, PlannerParams, RayScan, aim_point, scan_rays
-from .simulator import RUNNING, STALLED, STATUS, Simulator
+from .promises import Promise, PromiseRecord
+from .recovery import FailureMemory, coarse_route, route_point
 from .terrain import Terrain
 
 __all__ = [
     "AutonomyParams",
-    "Observation",
-    "Judgement",
-    "Request",
-    "Action",
-    "PromiseRecord",
-    "Promise",
-    "FailureMemory",
-    "coarse_route",
     "Navigator",
-    "run_mission",
-    "judgements_of",
+    "AUTONOMY_FIELDS",
 ]
 
-_FIELDS = {
+#: The numeric fields of ``AutonomyParams``: unit, what it does, allowed range.
+AUTONOMY_FIELDS = {
     "lookahead_lead": spec("m", "send the next scan this far before the re-plan point", 0.0, 10.0),
     "promise_deviation": spec("m", "off the predicted track by more: the promise is broken", 0.01, 10.0),
     "promise_lag": spec("s", "behind the predicted track by more: the promise is broken", 0.1, 3600.0),
@@ -160,7 +145,7 @@ class AutonomyParams:
     source: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        check_fields(self, _FIELDS, self.source)
+        check_fields(self, AUTONOMY_FIELDS, self.source)
         for name in ("lookahead", "route"):
             if not isinstance(getattr(self, name), bool):
                 raise ParameterError(name, getattr(self, name), "must be true or false", self.source)
@@ -180,331 +165,8 @@ class AutonomyParams:
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None, source: str | None = None) -> "AutonomyParams":
-        names = (*_FIELDS, "lookahead", "route", "recovery_views_deg", "unknown_cells")
+        names = (*AUTONOMY_FIELDS, "lookahead", "route", "recovery_views_deg", "unknown_cells")
         return params_from_mapping(cls, data, names, "autonomy", source)
-
-
-@dataclass(frozen=True)
-class Observation:
-    """What the planner knows of the rover at simulated time ``t`` (s): its centre of gravity
-    ``cg`` and wheel one's centre ``wheel_one`` (x, y, m), its heading ``yaw`` (rad) and
-    forward ``speed`` (m/s), and ``state``: whatever the look-ahead starts from (the model's
-    rover state where the simulator hands it over; None: the look-ahead starts from rest at
-    the pose), passed through into requests untouched, and ``state_t`` (s) the time that
-    state is of (its last model step's end, at or before ``t``)."""
-
-    t: float
-    cg: tuple[float, float]
-    wheel_one: tuple[float, float]
-    yaw: float
-    speed: float
-    state: Any = None
-    state_t: float | None = None
-
-
-@dataclass(frozen=True)
-class Judgement:
-    """The look-ahead's verdict on one candidate as the planner uses it: ``ok``, ``reason``,
-    ``track`` (T, 3) of (simulated time s, x m, y m) predicted for the centre of gravity (for
-    ok verdicts; its first point is where the candidate starts, at the lead's end),
-    ``fail_at`` (x, y) m where a failed run failed, ``lead_failed``: the rover failed on the
-    lead, before the candidate began; ``unknown_fraction`` / ``uncertain_fraction`` (0..1):
-    how much of its footprint ran over terrain unseen or poorly seen (``Verdict``)."""
-
-    ok: bool
-    reason: str
-    track: np.ndarray | None = None
-    fail_at: tuple[float, float] | None = None
-    lead_failed: bool = False
-    unknown_fraction: float = 0.0
-    uncertain_fraction: float = 0.0
-
-
-def judgements_of(verdicts: Sequence[Verdict], t0: float) -> list[Judgement]:
-    """The look-ahead's verdicts of a request whose state was the rover's at ``t0`` (s)."""
-    out = []
-    for v in verdicts:
-        track = None
-        if v.ok and v.path_time is not None and v.path.size:
-            track = np.column_stack([t0 + v.path_time, v.path])
-        fa = None
-        if v.fail_at is not None and np.all(np.isfinite(v.fail_at)):
-            fa = (float(v.fail_at[0]), float(v.fail_at[1]))
-        out.append(
-            Judgement(
-                bool(v.ok),
-                v.reason,
-                track,
-                fa,
-                bool(v.lead_failed),
-                float(v.unknown_fraction),
-                float(v.uncertain_fraction),
-            )
-        )
-    return out
-
-
-@dataclass(frozen=True)
-class Request:
-    """A look-ahead the planner asks for: ``key`` (its number), made at ``t`` from the
-    observation's ``state`` and pose ``start`` (x, y, yaw), the candidates ``targets`` (K, 2)
-    m wheel one is to be driven at and their rays' ``headings`` (K,) rad, ``lead`` (or None),
-    the forward ``speed_goal`` (m/s) to drive at, whether the rover is held until the
-    answer (``blocking``), and ``arrive_radius`` (m): a candidate's run ends when wheel one's
-    contact is this close to its target (the re-plan distance less ``LEG_OVERLAP``); ``seen``:
-    the part of the sensed map to judge on (a ``sensors.elevation_map.SensedPatch``; None: the
-    terrain as given) and ``unknown_cells``, what to do with its unseen nodes."""
-
-    key: int
-    t: float
-    state: Any
-    start: tuple[float, float, float]
-    targets: np.ndarray
-    headings: np.ndarray
-    lead: Lead | None
-    speed_goal: float
-    blocking: bool
-    arrive_radius: float = 0.3
-    seen: Any = None
-    unknown_cells: str = "avoid"
-    view: Any = None  # (terrain, variance) of the sensed map the request was made on
-
-
-@dataclass(frozen=True)
-class Action:
-    """What the planner wants after an observation: drive at ``speed`` (m/s) with wheel one
-    aimed at ``aim`` (x, y) m (``aim`` None: stand still, steering toward the last aim);
-    ``request``: a look-ahead to send now; ``status``: (state, detail, is_error) when it
-    changed (state one of idle, planning, following, homing, recovering, arrived, stopped);
-    ``taken``: (scan, ray index, safe mask) when a ray was taken or a scan refused (for
-    markers)."""
-
-    speed: float = 0.0
-    aim: tuple[float, float] | None = None
-    request: Request | None = None
-    status: tuple[str, str, bool] | None = None
-    taken: tuple[RayScan, int | None, np.ndarray | None] | None = None
-
-
-@dataclass
-class PromiseRecord:
-    """One verdict the planner followed: ``plan`` number, ray ``heading`` (rad), taken at
-    ``start_t`` from ``start`` (x, y); ``outcome`` open, kept or broken, ``end_t`` and
-    ``where`` (x, y) it ended, ``why`` it broke (or how it was kept), ``deviation`` (m) and
-    ``lag`` (s): the largest seen; ``unknown_fraction`` / ``uncertain_fraction``: the verdict's
-    (``Judgement``)."""
-
-    plan: int
-    heading: float
-    start_t: float
-    start: tuple[float, float]
-    outcome: str = "open"
-    end_t: float | None = None
-    where: tuple[float, float] | None = None
-    why: str = ""
-    deviation: float = 0.0
-    lag: float = 0.0
-    unknown_fraction: float = 0.0
-    uncertain_fraction: float = 0.0
-
-    def as_dict(self) -> dict[str, Any]:
-        return {
-            "plan": self.plan,
-            "heading_deg": round(math.degrees(self.heading), 3),
-            "start_time_s": self.start_t,
-            "start": list(self.start),
-            "outcome": self.outcome,
-            "end_time_s": self.end_t,
-            "where": None if self.where is None else list(self.where),
-            "why": self.why,
-            "max_deviation_m": self.deviation,
-            "max_lag_s": self.lag,
-            "unknown_fraction": round(self.unknown_fraction, 4),
-            "uncertain_fraction": round(self.uncertain_fraction, 4),
-        }
-
-
-class Promise:
-    """A predicted track held against the rover: ``track`` (T, 3) of (t s, x m, y m), shifted
-    in time by ``delay`` s (the rover set off that much later than the look-ahead's start)."""
-
-    def __init__(self, track: np.ndarray, deviation: float, lag: float, delay: float = 0.0):
-        tr = np.asarray(track, float).reshape(-1, 3).copy()
-        if tr.shape[0] == 0 or not np.all(np.isfinite(tr)):
-            raise ParameterError("track", track, "needs at least one finite (t, x, y) point")
-        tr[:, 0] += float(delay)
-        if tr.shape[0] == 1:
-            tr = np.vstack([tr, tr])
-        self.track = tr
-        self.deviation_tol = float(deviation)
-        self.lag_tol = float(lag)
-        self.k = 0  # the segment last matched (progress along the track only goes forward)
-        self.done = False  # the rover passed the track's end
-        # the segments (start, direction, squared length, length), for ``measure``
-        self._a = tr[:-1, 1:]
-        self._d = tr[1:, 1:] - self._a
-        self._l2 = self._d[:, 0] * self._d[:, 0] + self._d[:, 1] * self._d[:, 1]
-        self._len = np.sqrt(self._l2)
-
-    def measure(self, t: float, xy) -> tuple[float, float]:
-        """(distance m from the track, lag s: how long after the track passed there the rover
-        is there) for the rover at ``xy`` at time ``t``; the match moves forward along the
-        track only, up to a metre ahead of the last.
-
-        The segments from the last match on are taken in order: each one's nearest point to
-        the rover, the nearest so far kept (the first of equals); the scan stops at the first
-        segment that ends more than a metre plus the nearest distance past the last match and
-        lies beyond the nearest one. Vectorized over the segments (the track holds one point a
-        look-ahead step, hundreds a metre)."""
-        px, py = (float(v) for v in np.asarray(xy, float).reshape(2))
-        k0 = self.k
-        a, d, l2 = self._a[k0:], self._d[k0:], self._l2[k0:]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = ((px - a[:, 0]) * d[:, 0] + (py - a[:, 1]) * d[:, 1]) / l2
-        u = np.where(l2 == 0.0, 0.0, np.clip(u, 0.0, 1.0))
-        dist = np.hypot(a[:, 0] + u * d[:, 0] - px, a[:, 1] + u * d[:, 1] - py)
-        nearest = np.minimum.accumulate(dist)  # the nearest so far, segment by segment
-        before = np.concatenate(([math.inf], nearest[:-1]))
-        idx = np.arange(len(dist))
-        which = np.maximum.accumulate(np.where(dist < before, idx, 0))  # its (first) segment
-        stop = (np.cumsum(self._len[k0:]) > 1.0 + nearest) & (idx > which)
-        j = int(np.argmax(stop)) if stop.any() else len(dist) - 1
-        dist_j, k, u_k = float(nearest[j]), int(which[j]), float(u[which[j]])
-        self.k = k = k0 + k
-        tr = self.track
-        if k == len(self._a) - 1 and u_k >= 1.0:
-            self.done = True
-        t_there = tr[k, 0] + u_k * (tr[k + 1, 0] - tr[k, 0])
-        return dist_j, float(t - t_there)
-
-    def check(self, t: float, xy) -> tuple[str, float, float]:
-        """('' or why it is broken, distance m, lag s) for the rover at ``xy`` at ``t``."""
-        dist, lag = self.measure(t, xy)
-        if self.done:
-            return "", dist, lag  # past the end: the next look-ahead's lead takes over
-        if dist > self.deviation_tol:
-            return f"off the predicted track by {dist:.3f} m (tolerance {self.deviation_tol:g} m)", dist, lag
-        if lag > self.lag_tol:
-            return f"behind the predicted track by {lag:.1f} s (tolerance {self.lag_tol:g} s)", dist, lag
-        return "", dist, lag
-
-    def margin(self, dist: float, lag: float) -> tuple[float, float]:
-        """How far (m) and how long (s) the rover is from breaking the promise."""
-        return self.deviation_tol - dist, self.lag_tol - lag
-
-
-class FailureMemory:
-    """Places where the rover or a look-ahead rover failed (x, y m, with why): a ray passing
-    within ``radius`` of one, beyond ``radius`` from its own start, is not taken."""
-
-    def __init__(self, radius: float):
-        self.radius = float(radius)
-        self.points: list[tuple[float, float, str]] = []
-
-    def __len__(self) -> int:
-        return len(self.points)
-
-    def add(self, xy, why: str) -> None:
-        if self.radius <= 0 or xy is None or not all(map(math.isfinite, xy)):
-            return
-        x, y = float(xy[0]), float(xy[1])
-        if any(math.hypot(x - px, y - py) < 0.25 * self.radius for px, py, _ in self.points):
-            return  # already known
-        self.points.append((x, y, why))
-
-    def veto(self, scan: RayScan) -> list[str]:
-        """Per ray of ``scan``: '' or why memory vetoes it."""
-        out = [""] * len(scan.heading)
-        if not self.points or self.radius <= 0:
-            return out
-        P = np.array([(x, y) for x, y, _ in self.points])
-        for k in range(len(scan.heading)):
-            s = scan.samples[k]
-            far = np.hypot(*(s - scan.origin).T) > self.radius
-            if not far.any():
-                continue
-            d = np.hypot(s[far, None, 0] - P[None, :, 0], s[far, None, 1] - P[None, :, 1])
-            hit = np.argwhere(d < self.radius)
-            if hit.size:
-                x, y, why = self.points[int(hit[0, 1])]
-                out[k] = f"remembered {why} at ({x:.2f}, {y:.2f})"
-        return out
-
-
-def coarse_route(
-    terrain: Terrain,
-    start,
-    goal,
-    resolution: float,
-    slope_weight: float,
-    blocked: Sequence[tuple[float, float]] = (),
-    blocked_radius: float = 0.0,
-) -> np.ndarray | None:
-    """A coarse route from ``start`` to ``goal`` (x, y m) over the known map: Dijkstra on a grid
-    of ``resolution`` m cells (8-connected), each step costing its length times (1 +
-    ``slope_weight`` x the larger terrain slope of its two cells), cells within
-    ``blocked_radius`` of a ``blocked`` point impassable. Returns the cell centres (N, 2) from
-    start to goal, or None when no route exists."""
-    x0, x1, y0, y1 = terrain.bounds
-    nx = max(2, int(math.floor((x1 - x0) / resolution)) + 1)
-    ny = max(2, int(math.floor((y1 - y0) / resolution)) + 1)
-    xs = np.linspace(x0, x1, nx)
-    ys = np.linspace(y0, y1, ny)
-    X, Y = np.meshgrid(xs, ys, indexing="ij")
-    _, slope = terrain.height_and_slope(X.ravel(), Y.ravel())
-    slope = np.asarray(slope, float).reshape(nx, ny)
-    slope = np.where(np.isfinite(slope), slope, 10.0)
-    free = np.ones((nx, ny), bool)
-    for bx, by in blocked:
-        free &= np.hypot(X - bx, Y - by) > blocked_radius
-
-    def cell(p):
-        return (
-            int(np.clip(round((p[0] - x0) / (xs[1] - xs[0])), 0, nx - 1)),
-            int(np.clip(round((p[1] - y0) / (ys[1] - ys[0])), 0, ny - 1)),
-        )
-
-    s, g = cell(start), cell(goal)
-    free[s] = free[g] = True
-    dist = np.full((nx, ny), np.inf)
-    prev = -np.ones((nx, ny, 2), int)
-    dist[s] = 0.0
-    heap = [(0.0, s)]
-    steps = [
-        (di, dj, math.hypot(di * (xs[1] - xs[0]), dj * (ys[1] - ys[0])))
-        for di in (-1, 0, 1)
-        for dj in (-1, 0, 1)
-    ]
-    while heap:
-        d, (i, j) = heapq.heappop(heap)
-        if d > dist[i, j]:
-            continue
-        if (i, j) == g:
-            break
-        for di, dj, L in steps:
-            a, b = i + di, j + dj
-            if (di or dj) and 0 <= a < nx and 0 <= b < ny and free[a, b]:
-                nd = d + L * (1.0 + slope_weight * max(slope[i, j], slope[a, b]))
-                if nd < dist[a, b]:
-                    dist[a, b] = nd
-                    prev[a, b] = (i, j)
-                    heapq.heappush(heap, (nd, (a, b)))
-    if not math.isfinite(dist[g]):
-        return None
-    path = [g]
-    while path[-1] != s:
-        path.append(tuple(prev[path[-1]]))
-    return np.array([(xs[i], ys[j]) for i, j in reversed(path)])
-
-
-def _route_point(route: np.ndarray, origin, distance: float) -> np.ndarray:
-    """The point of ``route`` about ``distance`` m along it from its point nearest ``origin``."""
-    o = np.asarray(origin, float)
-    k = int(np.argmin(np.hypot(*(route - o).T)))
-    for j in range(k, len(route)):
-        if np.hypot(*(route[j] - o)) >= distance:
-            return route[j]
-    return route[-1]
 
 
 class Navigator:
@@ -653,7 +315,7 @@ class Navigator:
                 self.memory.radius,
             )
             if self.route is not None:
-                toward = _route_point(self.route, origin, prm.horizon)
+                toward = route_point(self.route, origin, prm.horizon)
         scan = scan_rays(self.planner.terrain, origin, toward, prm, self.planner.width)
         if self.sensed is not None and p.unknown_cells == "avoid":
             scan = self._clip_to_seen(scan)
@@ -917,14 +579,35 @@ class Navigator:
         return Action(aim=None, status=self._say("stopped", why, True), taken=(scan, None, safe))
 
     def update(self, obs: Observation) -> Action:
-        """The decision at one control step (see the module doc)."""
-        pl, p = self.planner, self.params
+        """The decision at one control step (see the module doc): arrived, a promise broken,
+        homing, planning at rest, waiting for an answer, or following the ray."""
+        pl = self.planner
         if pl.goal is None:
             if pl.arrived:
                 return Action(status=self._say("arrived", self._arrived_text()))
             return Action(status=self._say("idle", ""))
         cg = np.asarray(obs.cg, float)
         w1 = np.asarray(obs.wheel_one, float)
+        act = self._arrival(obs, w1)
+        if act is None:
+            act = self._broken(obs, cg)
+        if act is None:
+            act = self._homing(obs, cg, w1)
+        if act is not None:
+            return act
+        if self.phase == "rest":
+            return self._plan_at_rest(obs)
+        if self.phase == "wait":
+            if self.ahead is not None:
+                req, scan, veto, js = self.ahead
+                self.ahead = None
+                return self._take(obs, req, scan, veto, js)
+            return Action(aim=None)
+        return self._following(obs, cg, w1)
+
+    def _arrival(self, obs: Observation, w1: np.ndarray) -> Action | None:
+        """Wheel one within the arrive distance of the goal: arrived (the promise kept)."""
+        pl = self.planner
         if np.hypot(*(w1 - pl.goal)) < pl.params.arrive_distance:
             self._close("kept", obs, "arrived")
             pl.arrived, pl.arrived_at, pl.goal = True, w1.copy(), None
@@ -932,7 +615,13 @@ class Navigator:
             return Action(status=self._say("arrived", self._arrived_text()))
         if self.phase == "done":
             return Action(status=None)
-        # a look-ahead open for too long
+        return None
+
+    def _broken(self, obs: Observation, cg: np.ndarray) -> Action | None:
+        """No answer in time, or the promise followed broken (off its track or behind it,
+        overturned by what the rover sees, or the next leg's look-ahead failed on the way to
+        the re-plan point): stop, and plan again at rest."""
+        pl, p = self.planner, self.params
         if self.open is not None and obs.t - self.open.t > p.answer_timeout:
             self.open = None
             pl.stopped_reason = "no answer from the traversability node"
@@ -977,6 +666,11 @@ class Navigator:
                 self.recovering = f"promise of plan {rec.plan if rec else self.plans} broken: {why}"
                 self.phase, self.ahead = "rest", None
                 return Action(aim=None, status=self._say("recovering", self.recovering, True))
+        return None
+
+    def _homing(self, obs: Observation, cg: np.ndarray, w1: np.ndarray) -> Action | None:
+        """Within the home radius of the goal (or not scanning): wheel one driven at the goal."""
+        pl = self.planner
         near = not pl.params.scanning or np.hypot(*(cg - pl.goal)) < pl.params.home_distance
         if self.phase == "home" or (self.phase == "follow" and near and not self.skip_home):
             if self.phase == "follow":
@@ -992,15 +686,11 @@ class Navigator:
                 self.last_aim,
                 status=self._say("homing", f"wheel one on the goal ({pl.goal[0]:.2f}, {pl.goal[1]:.2f})"),
             )
-        if self.phase == "rest":
-            return self._plan_at_rest(obs)
-        if self.phase == "wait":
-            if self.ahead is not None:
-                req, scan, veto, js = self.ahead
-                self.ahead = None
-                return self._take(obs, req, scan, veto, js)
-            return Action(aim=None)
-        # following
+        return None
+
+    def _following(self, obs: Observation, cg: np.ndarray, w1: np.ndarray) -> Action:
+        """Following the ray: on to the re-plan point, the next scan sent ahead of it."""
+        pl, p = self.planner, self.params
         if not p.lookahead:
             if np.hypot(*(cg - pl.point)) < pl.params.replan_distance:
                 return self._plan_at_rest(obs)
@@ -1036,7 +726,13 @@ class Navigator:
             self.open = None
             self.phase = "rest"
             return Action(aim=None, status=self._say("planning", "waiting for the rover to come to rest"))
+        return Action(pl.speed_goal(w1), self.last_aim, request=self._lead_request(obs, cg, w1))
+
+    def _lead_request(self, obs: Observation, cg: np.ndarray, w1: np.ndarray) -> Request | None:
+        """The next scan, sent ``lookahead_lead`` before the re-plan point, or None."""
+        pl, p = self.planner, self.params
         request = None
+        to_point = float(np.hypot(*(w1 - pl.aim)))
         if (
             p.lookahead_lead > 0
             and self.open is None
@@ -1059,7 +755,7 @@ class Navigator:
                     phase,
                 )
                 request = self._request(obs, scan, veto, lead, blocking=False)
-        return Action(pl.speed_goal(w1), self.last_aim, request=request)
+        return request
 
     def _no_progress(self, obs: Observation, w1: np.ndarray, what: str) -> Action | None:
         """Beyond a promise (homing, the end of the straight drive) the rover is held to
@@ -1164,184 +860,3 @@ class Navigator:
             # the distance off the track grows at most at the speed bound, the lag at 1 s a second
             seconds = min(seconds, off / max(speed_bound, 1e-9), behind)
         return max(0.0, seconds)
-
-
-def run_mission(
-    vehicle: VehicleParams,
-    terrain: Terrain,
-    start,
-    goal,
-    planner: PlannerParams | None = None,
-    params: AutonomyParams | None = None,
-    lookahead: LookaheadParams | None = None,
-    controller: ControllerParams | None = None,
-    lookahead_controller: ControllerParams | None = None,
-    latency: ComputeLatency | None = None,
-    control_rate: float = 10.0,
-    max_time: float = 1200.0,
-    on_step: Callable[[float, Any, Action], None] | None = None,
-    terrain_source: str = "truth",
-    camera=None,
-    camera_rate: float = 5.0,
-    map_params=None,
-    sensor_noise: bool = True,
-    sensor_seed: int = 0,
-    threads: int | None = None,
-) -> dict[str, Any]:
-    """The mission in process: the simulator (one rover, the simulator's controller), the
-    ``Navigator`` at ``control_rate`` per simulated second and the look-ahead on the
-    ``lookahead_controller`` (default: the simulator's own, so a verdict is the drive the
-    rover will make), each request judged
-    from the rover's own state and answered ``latency`` later (simulated). Ends when the
-    planner arrives or stops, the rover's run ends (tipped, off the map), or at ``max_time``.
-    Returns a summary: outcome, plans, promises, time, distance, energy, the final pose, the
-    largest roll and pitch (rad) and how many times the rover stalled. ``threads``: the
-    look-ahead's (default ``jit.threads()``; 1 where many missions share the cores).
-
-    ``terrain_source`` ``sensed``: the planner and the look-ahead know only what the mast
-    camera (``camera``: a ``sensors.CameraParams``, ``camera_rate`` frames per simulated
-    second, ``sensor_noise``, ``sensor_seed``) has seen, fused into an elevation map
-    (``sensors.elevation_map``, ``map_params``) at the camera's true pose; ``terrain`` is then
-    the world the rover drives on and the prior map's lattice and soils. The summary adds the
-    perception counts (``Navigator.perception_counts``) and the map's (``map``).
-    """
-    if terrain_source not in ("truth", "sensed"):
-        raise ParameterError("terrain_source", terrain_source, "one of truth, sensed")
-
-    planner = planner or PlannerParams()
-    # arrive_radius 0: an aim point never ends the run (the planner says when it arrived)
-    ctrl = (controller or ControllerParams()).replace(arrive_radius=0.0, max_time=max_time)
-    # the look-ahead drives as the rover is driven: the same controller (its time step too)
-    la_ctrl = lookahead_controller or ctrl
-    lookahead = lookahead or LookaheadParams(joint_tolerance=la_ctrl.joint_tolerance)
-    latency = latency or ComputeLatency()
-    sim = Simulator(vehicle, terrain, ctrl, batch=1)
-    st = sim.reset(start[0], start[1], start[2])
-    if st[0] != RUNNING:
-        raise ParameterError("start", tuple(start), f"the rover cannot be placed there: {STATUS[int(st[0])]}")
-    sim.set_destination(np.asarray(goal, float))
-    sim.set_command(speed=0.0)
-    emap = sensors = None
-    next_frame = 0.0
-    if terrain_source == "sensed":
-        from ..sensors import RoverSensors, matrix_quaternion
-        from ..sensors.elevation_map import ElevationMap
-
-        sensors = RoverSensors(sim, noise=sensor_noise, seed=sensor_seed, camera=camera)
-        emap = ElevationMap(terrain, map_params)
-
-        def look(t_now: float) -> None:
-            pos, rot = sensors.camera_pose()
-            emap.fuse(sensors.camera_frame(), pos, matrix_quaternion(rot), t_now)
-
-        look(0.0)
-        next_frame = 1.0 / camera_rate
-    nav = Navigator(
-        terrain,
-        planner,
-        vehicle.track,
-        params,
-        1.0 / control_rate,
-        sensed=emap,
-        footprint=footprint_extent(vehicle),
-        hole=vehicle.r,
-        edge=edge_step(vehicle),
-    )
-    nav.set_goal(goal)
-    period = 1.0 / control_rate
-    t, t_model0, held = 0.0, 0.0, []  # answers waiting for their latency: (time due, key, judgements)
-    lookaheads = rover_steps = stalls = 0
-    stalled = False
-    outcome, detail = "timeout", ""
-    while t < max_time:
-        if emap is not None and t >= next_frame - 1e-9:
-            look(t)
-            next_frame = round(next_frame + 1.0 / camera_rate, 9)
-        rec = sim.record(as_dict=False)
-        w1 = sim.kin_record[0]["centres"][
-            0, :2
-        ]  # wheel one's centre, as the node has it from odom and joints
-        obs = Observation(
-            t,
-            (float(rec["x"][0]), float(rec["y"][0])),
-            (float(w1[0]), float(w1[1])),
-            float(rec["yaw"][0]),
-            float(rec["speed"][0]),
-            sim.state[0].copy(),
-            t_model0 + float(sim.time[0]),
-        )
-        for due, key, js in [h for h in held if h[0] <= t + 1e-9]:
-            nav.answer(key, js)
-        held = [h for h in held if h[0] > t + 1e-9]
-        act = nav.update(obs)
-        if on_step is not None:
-            on_step(t, obs, act)
-        if act.request is not None:
-            req = act.request
-            res = evaluate_candidates(
-                vehicle,
-                terrain if req.seen is None else req.seen.terrain(terrain),
-                req.start,
-                req.targets,
-                dataclasses.replace(lookahead, speed=req.speed_goal, arrive_radius=req.arrive_radius),
-                la_ctrl,
-                lead=req.lead,
-                initial=req.state,
-                sensed=req.seen,
-                unknown_cells=req.unknown_cells,
-                threads=threads,
-            )
-            lookaheads += 1
-            rover_steps += res.rover_steps
-            held.append((t + latency.of(res.rover_steps), req.key, judgements_of(res.verdicts, req.t)))
-            for due, key, js in [h for h in held if h[0] <= t + 1e-9]:
-                nav.answer(key, js)
-            held = [h for h in held if h[0] > t + 1e-9]
-        if act.status is not None:
-            state, detail, _ = act.status
-            if state in ("arrived", "stopped"):
-                outcome = state
-                break
-        if act.aim is not None:
-            sim.set_destination(np.asarray(act.aim, float))
-            sim.set_command(speed=act.speed)
-        else:
-            sim.set_command(speed=0.0)
-        if sim.status[0] == STALLED and not stalled:
-            stalls, stalled = stalls + 1, True  # the rover stalled (once per stall)
-        if sim.status[0] == STALLED and act.aim is not None:
-            stalled = False
-            sim.unstall()  # a new drive after a stall: the model's clock joins the world's again
-            t_model0 = t - float(sim.time[0])
-        if sim.status[0] != RUNNING and sim.status[0] != STALLED:
-            outcome, detail = (
-                STATUS[int(sim.status[0])],
-                f"the rover's run ended: {STATUS[int(sim.status[0])]}",
-            )
-            break
-        t = round(t + period, 9)
-        sim.step_until(t - t_model0)
-    rec = sim.record(as_dict=True)
-    out = {
-        "outcome": outcome,
-        "detail": detail,
-        "plans": nav.plans,
-        **nav.promise_counts(),
-        "promises": [r.as_dict() for r in nav.promises],
-        "time_s": t,
-        "distance_m": float(sim.totals.distance[0]),
-        "energy_J": float(sim.energy[0]),
-        "max_roll_rad": float(sim.totals.max_roll[0]),
-        "max_pitch_rad": float(sim.totals.max_pitch[0]),
-        "stalls": stalls,
-        "rover_status": STATUS[int(sim.status[0])],
-        "final": [float(rec["x"][0]), float(rec["y"][0]), float(rec["yaw"][0])],
-        "wheel_one": [float(v) for v in sim.kin_record[0]["centres"][0, :2]],
-        "lookaheads": lookaheads,
-        "lookahead_rover_steps": rover_steps,
-        "remembered": [list(p) for p in nav.memory.points],
-        "terrain_source": terrain_source,
-    }
-    if emap is not None:
-        out["map"] = emap.summary()
-    return out

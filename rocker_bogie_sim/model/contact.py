@@ -10,7 +10,7 @@ angle lambda of Fig. 2.3 (positive when the contact is ahead of the bottom, i.e.
 up-slope).
 
 The kernels work on one wheel or one rover's six; ``CONTACT_T`` holds a rover's six contacts.
-The functions at the end are the batched Python view (any leading shape) of the same kernels.
+Their batched Python views (any leading shape), for tests and the CLI, are in ``views.py``.
 """
 
 from __future__ import annotations
@@ -23,11 +23,10 @@ import numpy as np
 
 from .jit import inline_kernel, kernel
 from .linalg import solve_in_place
-from .terrain import Terrain, gradient_at, grid_values, height_at, plane_height, plane_nz, triangle_in
+from .surface import grid_values, height_at, plane_height, plane_nz, triangle_in
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .kinematics import Kinematics
-    from .mass import MassProperties
+    pass
 
 __all__ = [
     "CONTACT_T",
@@ -35,25 +34,17 @@ __all__ = [
     "BETA",
     "N_SCAN",
     "ContactScan",
-    "scan_contacts",
-    "rim_points",
-    "StaticForces",
-    "static_contact_forces",
     "TireContact",
-    "tire_contact_forces",
     "tire_force",
-    "bekker_sinkage_resistance",
-    "effective_stiffness",
     "split_two_contacts",
     "refine_peak",
-    "lobe_credits",
     "wheel_contact_into",
+    "copy_wheel_contact",
     "static_forces_into",
     "bekker",
     "effective_stiffness_of",
     "rim_scan_into",
     "sin_cos_table",
-    "refine_peaks",
 ]
 
 #: The contact-force scan (Eq. 4.9): every 3 degrees (the thesis's step) over +/- 135 degrees.
@@ -104,6 +95,26 @@ SCAN_T = np.dtype(
         ("sizes", "f8", (N_SCAN,)),
     ]
 )
+
+
+@kernel
+def copy_wheel_contact(src, dst, w):
+    """Wheel w's fields of the ``CONTACT_T`` record ``src`` into ``dst``."""
+    for i in range(3):
+        dst.force[w, i] = src.force[w, i]
+        dst.point[w, i] = src.point[w, i]
+        dst.normal[w, i] = src.normal[w, i]
+    dst.magnitude[w] = src.magnitude[w]
+    dst.angle[w] = src.angle[w]
+    dst.compression[w] = src.compression[w]
+    dst.compression_back[w] = src.compression_back[w]
+    dst.compression_front[w] = src.compression_front[w]
+    dst.angle_back[w] = src.angle_back[w]
+    dst.angle_front[w] = src.angle_front[w]
+    dst.off_map[w] = src.off_map[w]
+    dst.gap_back[w] = src.gap_back[w]
+    dst.gap_front[w] = src.gap_front[w]
+    dst.angle_valley[w] = src.angle_valley[w]
 
 
 # -- the rim and the tire ----------------------------------------------------------------------
@@ -759,16 +770,7 @@ def effective_stiffness_of(load, r, w_t, k_w, n, k_c, k_phi):
     return k_s * k_w / (k_s + k_w) if np.isfinite(k_s) else k_w
 
 
-# -- the batched Python view ----------------------------------------------------------------------
-
-
-def rim_points(
-    centre: np.ndarray, heading: np.ndarray, up: np.ndarray, r: float, beta: np.ndarray
-) -> np.ndarray:
-    """World points on the rim, Eq. 2.10 in the wheel plane (m): centre + r (sin(beta) h -
-    cos(beta) u). centre, heading, up: (..., 3); beta: (..., k) or (k,) rad. Returns (..., k, 3)."""
-    sb, cb = np.sin(beta)[..., None], np.cos(beta)[..., None]
-    return centre[..., None, :] + r * (sb * heading[..., None, :] - cb * up[..., None, :])
+# -- the records' batched views ------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -786,110 +788,6 @@ def sin_cos_table(beta) -> np.ndarray:
     """(k, 2): sin and cos of the angles ``beta`` (k,) rad for ``rim_scan_into``, libm's (the
     functions the kernels call)."""
     return np.array([[math.sin(b), math.cos(b)] for b in np.asarray(beta, float)]).reshape(-1, 2)
-
-
-@kernel
-def _scan_batch(ter, centres, headings, ups, r, beta, sin_cos, refine, out, normals):
-    for k in range(centres.shape[0]):
-        rim_scan_into(ter, centres[k], headings[k], ups[k], r, beta, sin_cos, refine, out[k])
-        gx, gy = gradient_at(ter, out[k, 2], out[k, 3])
-        nrm = np.sqrt(gx * gx + gy * gy + 1.0)
-        normals[k, 0], normals[k, 1], normals[k, 2] = -gx / nrm, -gy / nrm, 1.0 / nrm
-
-
-def scan_contacts(
-    terrain: Terrain,
-    centre: np.ndarray,
-    heading: np.ndarray,
-    up: np.ndarray,
-    r: float,
-    step: float = np.radians(1.0),
-    half_range: float = np.pi / 2,
-    refine: int = 30,
-) -> ContactScan:
-    """Each tire's lowest rim point against the terrain (kernel ``rim_scan_into``), batched over
-    the wheels' leading shape (...): samples every ``step`` over +/- ``half_range``, refined."""
-    centre = np.asarray(centre, float)
-    shape = centre.shape[:-1]
-    n = int(np.ceil(2 * half_range / step)) + 1
-    beta = np.linspace(-half_range, half_range, n)
-    flat = [
-        np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), centre.shape).reshape(-1, 3))
-        for a in (centre, heading, up)
-    ]
-    out = np.empty((flat[0].shape[0], 6))
-    normals = np.empty((flat[0].shape[0], 3))
-    _scan_batch(terrain.arrays, *flat, float(r), beta, sin_cos_table(beta), int(refine), out, normals)
-    return ContactScan(
-        out[:, 0].reshape(shape),
-        out[:, 1].reshape(shape),
-        out[:, 2:5].reshape(shape + (3,)),
-        normals.reshape(shape + (3,)),
-        out[:, 5].reshape(shape) > 0.5,
-    )
-
-
-@dataclass(frozen=True)
-class StaticForces:
-    """Ground reactions of the vehicle at rest, brakes on (Sec. 3.1); arrays (..., 6), N."""
-
-    vertical_load: np.ndarray  # vertical component of each wheel's ground reaction
-    normal_force: np.ndarray  # f_c: component along the contact normal (contact -> wheel centre)
-    tractive_force: np.ndarray  # f_s: along the tire's rolling direction (Eq. 3.11 generalised)
-    lateral_force: np.ndarray  # along the axle (left positive)
-    weight: float  # m_t g
-
-    @property
-    def stable(self) -> np.ndarray:
-        """True where no wheel would have to pull on the ground (every vertical load >= 0)."""
-        return np.all(self.vertical_load >= -1e-9 * self.weight, -1)
-
-
-@kernel
-def _static_batch(mr, g, kins, points, angles, out):
-    for b in range(kins.shape[0]):
-        static_forces_into(mr, g, kins[b], points[b], angles[b], out[b])
-
-
-def _kin_records(kin: "Kinematics"):
-    from .kinematics import KIN_T
-
-    shape = kin.position.shape[:-1]
-    n = int(np.prod(shape, dtype=int))
-    recs = np.zeros(n, KIN_T).view(np.recarray)
-    for name, arr in (
-        ("position", kin.position),
-        ("level", kin.level_frame),
-        ("body", kin.body_frame),
-        ("rocker_pivots", kin.rocker_pivots),
-        ("bogie_pivots", kin.bogie_pivots),
-        ("rocker_cgs", kin.rocker_cgs),
-        ("bogie_cgs", kin.bogie_cgs),
-        ("centres", kin.wheel_centres),
-        ("heading", kin.wheel_heading),
-        ("up", kin.wheel_up),
-        ("axle", kin.wheel_axle),
-    ):
-        recs[name] = np.asarray(arr).reshape((n,) + recs[name].shape[1:])
-    return recs, shape
-
-
-def static_contact_forces(kin: "Kinematics", mass: "MassProperties", g: float) -> StaticForces:
-    """Exact static ground reactions at rest (kernel ``static_forces_into``) of a placement's
-    kinematics (its ``contact_points`` and ``contact_angles`` set), batched."""
-    recs, shape = _kin_records(kin)
-    n = recs.shape[0]
-    out = np.empty((n, 4, 6))
-    _static_batch(
-        mass.record,
-        float(g),
-        recs,
-        np.ascontiguousarray(np.asarray(kin.contact_points).reshape(n, 6, 3)),
-        np.ascontiguousarray(np.asarray(kin.contact_angles, float).reshape(n, 6)),
-        out,
-    )
-    out = out.reshape(shape + (4, 6))
-    return StaticForces(out[..., 0, :], out[..., 1, :], out[..., 2, :], out[..., 3, :], mass.total * g)
 
 
 @dataclass(frozen=True)
@@ -926,132 +824,3 @@ class TireContact:
         }
         out["off_map"] = out["off_map"] != 0
         return cls(**out)
-
-
-@kernel
-def _contacts_batch(ter, centres, headings, ups, r, k_e, travel, k_rim, sc, con):
-    for k in range(centres.shape[0]):
-        wheel_contact_into(
-            ter, centres[k], headings[k], ups[k], r, k_e[k], travel, k_rim, sc, con[k // 6], k % 6
-        )
-
-
-def tire_contact_forces(
-    terrain: Terrain,
-    centre: np.ndarray,
-    heading: np.ndarray,
-    up: np.ndarray,
-    r: float,
-    k_e,
-    travel: float | None = None,
-    k_rim: float = 0.0,
-) -> TireContact:
-    """Contact force of each tire from its compression (kernel ``wheel_contact_into``, Eq.
-    4.9-4.11), batched over the wheels' leading shape (...). ``k_e`` (N/m) broadcasts to it;
-    ``travel`` and ``k_rim``: the rim bearing past the tire's travel (``tire_force``)."""
-    centre = np.asarray(centre, float)
-    shape = centre.shape[:-1]
-    flat = [
-        np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), centre.shape).reshape(-1, 3))
-        for a in (centre, heading, up)
-    ]
-    n = flat[0].shape[0]
-    ke = np.ascontiguousarray(np.broadcast_to(np.asarray(k_e, float), shape).reshape(-1))
-    con = np.zeros((n + 5) // 6, CONTACT_T).view(np.recarray)
-    sc = np.zeros(1, SCAN_T).view(np.recarray)[0]
-    _contacts_batch(
-        terrain.arrays,
-        *flat,
-        float(r),
-        ke,
-        np.inf if travel is None else float(travel),
-        float(k_rim),
-        sc,
-        con,
-    )
-    out = {}
-    for name in CONTACT_T.names:
-        a = np.asarray(con[name])
-        a = a.reshape((-1,) + a.shape[2:])[:n]
-        out[name] = a.reshape(shape + a.shape[1:])
-    out["off_map"] = out["off_map"] != 0
-    return TireContact(**out)
-
-
-def bekker_sinkage_resistance(load, r: float, w_t: float, bekker_params: tuple[float, float, float]):
-    """Sinkage y_s (m) and rolling resistance f_r (N) for wheel loads ``load`` (N, any shape) on
-    Bekker soil (n, k_c, k_phi in lb, in): kernel ``bekker``."""
-    load = np.asarray(load, float)
-    out = np.empty((2, load.size))
-    _bekker_batch(
-        np.ascontiguousarray(load.reshape(-1)), float(r), float(w_t), *map(float, bekker_params), out
-    )
-    return out[0].reshape(load.shape), out[1].reshape(load.shape)
-
-
-@kernel
-def _bekker_batch(load, r, w_t, n, k_c, k_phi, out):
-    for k in range(load.size):
-        out[0, k], out[1, k] = bekker(load[k], r, w_t, n, k_c, k_phi)
-
-
-@kernel
-def _stiffness_batch(load, r, w_t, k_w, n, k_c, k_phi, out):
-    for k in range(load.size):
-        out[k] = effective_stiffness_of(load[k], r, w_t, k_w, n, k_c, k_phi)
-
-
-def effective_stiffness(
-    load, r: float, w_t: float, k_w: float, bekker_params: tuple[float, float, float] | None
-):
-    """Effective tire-ground stiffness (N/m) at wheel loads ``load`` (N): kernel
-    ``effective_stiffness_of``; ``bekker_params`` None for rock."""
-    load = np.asarray(load, float)
-    n, k_c, k_phi = (np.nan, 0.0, 0.0) if bekker_params is None else bekker_params
-    out = np.empty(load.size)
-    _stiffness_batch(
-        np.ascontiguousarray(load.reshape(-1)),
-        float(r),
-        float(w_t),
-        float(k_w),
-        float(n),
-        float(k_c),
-        float(k_phi),
-        out,
-    )
-    return out.reshape(load.shape)
-
-
-@kernel
-def _credits(pen, sc):
-    return lobe_credits_into(pen, sc)
-
-
-def lobe_credits(pen: np.ndarray) -> list[tuple[int, float]]:
-    """Penetration (m) credited to every lobe of one rim's profile ``pen`` (n <= N_SCAN,), as
-    (sample index of its peak, credit): kernel ``lobe_credits_into``."""
-    pen = np.ascontiguousarray(np.asarray(pen, float))
-    sc = np.zeros(1, SCAN_T).view(np.recarray)[0]
-    count = _credits(pen, sc)
-    return [(int(sc.credit_k[i]), float(sc.credit[i])) for i in range(count)]
-
-
-@kernel
-def _refine_batch(values, k, beta, max_excess, out):
-    for i in range(values.shape[0]):
-        out[0, i], out[1, i] = refine_peak(values[i], k[i], beta, max_excess)
-
-
-def refine_peaks(values: np.ndarray, k: np.ndarray, beta: np.ndarray, max_excess: float = np.inf):
-    """Refined peak values and angles (kernel ``refine_peak``) of profiles ``values`` (N, n) at
-    their samples ``k`` (N,) over the angles ``beta`` (n,) rad."""
-    values = np.ascontiguousarray(np.asarray(values, float).reshape(-1, np.shape(values)[-1]))
-    out = np.empty((2, values.shape[0]))
-    _refine_batch(
-        values,
-        np.ascontiguousarray(np.asarray(k, np.int64).reshape(-1)),
-        np.ascontiguousarray(np.asarray(beta, float)),
-        float(max_excess),
-        out,
-    )
-    return out[0], out[1]

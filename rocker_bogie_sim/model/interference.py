@@ -20,7 +20,7 @@ import numpy as np
 
 from .jit import kernel
 from .kinematics import Q_BOGIE_L, Q_BOGIE_R, Q_PITCH, Q_ROCKER
-from .terrain import height_at
+from .surface import height_at
 
 __all__ = [
     "PARTS",

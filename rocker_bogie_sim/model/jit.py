@@ -56,7 +56,15 @@ log = logging.getLogger("rocker_bogie_sim.model")
 
 #: Model modules no compiled code depends on: they define no kernel and no other model module
 #: imports them (test_kernel_equivalence checks both), so an edit to them keeps the cache.
-UNCOMPILED_MODULES = ("autonomy.py", "lookahead.py", "planner.py")
+UNCOMPILED_MODULES = (
+    "autonomy.py",
+    "decisions.py",
+    "lookahead.py",
+    "mission.py",
+    "planner.py",
+    "promises.py",
+    "recovery.py",
+)
 
 
 @functools.lru_cache(maxsize=1)

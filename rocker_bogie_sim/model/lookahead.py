@@ -392,7 +392,7 @@ def evaluate_candidates(
     joint_tolerance replaced by ``params``'. ``threads``: the batch's threads.
     ``record_every``: keep every n-th state of a track (paths and the cost grid).
 
-    ``sensed``: the terrain is what the camera saw (a ``sensors.elevation_map.SensedPatch``,
+    ``sensed``: the terrain is what the camera saw (a ``sensors.sensed_patch.SensedPatch``,
     ``terrain`` being its ``terrain()``): every verdict then says how much of its footprint
     (the centre of gravity's track, a band of the track width, on to the front wheels at its
     end; where the rover stands at the start not counted; unseen gaps narrower than a wheel's
@@ -407,6 +407,37 @@ def evaluate_candidates(
     ctrl = (controller or ControllerParams()).replace(
         arrive_radius=prm.arrive_radius, max_time=prm.max_time, joint_tolerance=prm.joint_tolerance
     )
+    start, targets = _checked_start_and_targets(terrain, start, targets)
+    K = targets.shape[0]
+    valid = terrain.contains(targets[:, 0], targets[:, 1])
+    idx = np.flatnonzero(valid)
+    verdicts: list[Verdict | None] = [None] * K
+    for k in np.flatnonzero(~valid):
+        verdicts[k] = Verdict.unrun("beyond_horizon", targets[k])
+    steps = rover_steps = refined = 0
+    extra = np.array([lead.aim, lead.point]) if lead is not None else np.zeros((0, 2))
+    seen = terrain
+    if idx.size:
+        seen = _seen_terrain(terrain, start[:2], np.vstack([targets[idx], extra]), prm.margin)
+    window = seen.bounds
+    if idx.size:
+        sim, lead_run = _start_candidates(
+            vehicle, seen, ctrl, prm, start, targets[idx], lead, initial, threads
+        )
+        sim.set_command(speed=prm.speed)
+        rec = sim.run(record=True, record_every=record_every, fields=("time", "x", "y", "roll", "pitch"))
+        steps, rover_steps, refined = _judge_runs(
+            sim, rec, idx, targets, prm, record_every, lead_run, verdicts
+        )
+    out = [v for v in verdicts if v is not None]
+    if sensed is not None:
+        out = [_exposed(v, sensed, vehicle, start, unknown_cells) for v in out]
+    return LookaheadResult(out, window, steps, rover_steps, refined)
+
+
+def _checked_start_and_targets(terrain: Terrain, start, targets) -> tuple[np.ndarray, np.ndarray]:
+    """``start`` (3,) and ``targets`` (K, 2) as arrays, refused naming the field when not finite,
+    empty or (the start) off the map."""
     start = np.asarray(start, float).reshape(-1)
     if start.shape != (3,) or not np.all(np.isfinite(start)):
         raise ParameterError("start", start, "must be a finite (x, y, yaw) in m, m, rad")
@@ -420,96 +451,96 @@ def evaluate_candidates(
         raise ParameterError(
             "start", tuple(start[:2]), f"is off the map x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m"
         )
-    K = targets.shape[0]
-    valid = terrain.contains(targets[:, 0], targets[:, 1])
-    idx = np.flatnonzero(valid)
-    verdicts: list[Verdict | None] = [None] * K
-    for k in np.flatnonzero(~valid):
-        verdicts[k] = Verdict.unrun("beyond_horizon", targets[k])
-    steps = rover_steps = refined = 0
-    extra = np.array([lead.aim, lead.point]) if lead is not None else np.zeros((0, 2))
-    seen = terrain
-    if idx.size:
-        seen = _seen_terrain(terrain, start[:2], np.vstack([targets[idx], extra]), prm.margin)
-    window = seen.bounds
-    lead_time, lead_steps, lead_failed = 0.0, 0, False
-    if idx.size:
-        sim = Simulator(vehicle, seen, ctrl, batch=idx.size, threads=threads, limits=prm)
-        if lead is None and initial is None:
-            sim.reset(start[0], start[1], start[2], goal=targets[idx])
+    return start, targets
+
+
+def _start_candidates(vehicle, seen, ctrl, prm, start, targets, lead, initial, threads):
+    """The candidates' batch (one rover per target (B, 2) m) ready to run, and the lead's
+    (time s, steps, failed): from rest at ``start``, or every candidate from the state of one
+    rover that started from ``initial`` (or rest) and drove the ``lead``."""
+    sim = Simulator(vehicle, seen, ctrl, batch=targets.shape[0], threads=threads, limits=prm)
+    if lead is None and initial is None:
+        sim.reset(start[0], start[1], start[2], goal=targets)
+        return sim, (0.0, 0, False)
+    lead_time, lead_steps = 0.0, 0
+    # the lead ends by its own radius, never by wheel one near the lead's aim
+    ahead = Simulator(vehicle, seen, ctrl.replace(arrive_radius=0.0), batch=1, limits=prm)
+    if initial is None:
+        ahead.reset(start[0], start[1], start[2])
+    else:
+        ahead.start_from(initial)
+        ahead.unstall()  # a stalled rover is judged on what it does next
+    if lead is not None:
+        ahead.set_destination(np.asarray(lead.aim, float))
+        ahead.set_command(speed=prm.speed)
+        _drive_lead(ahead, lead, prm.max_time)
+        lead_time, lead_steps = float(ahead.time[0]), int(ahead.state.steps[0])
+    lead_failed = int(ahead.status[0]) != RUNNING
+    sim.adopt(ahead)
+    sim.set_destination(targets)
+    return sim, (lead_time, lead_steps, lead_failed)
+
+
+#: A candidate's verdict reason by its rover's final status (any other: the status's name).
+_REASON_OF_STATUS = {
+    REACHED: "ok",
+    STALLED: "stalled",
+    TIPPED: "tipped",
+    TIMEOUT: "timeout",
+    OFF_MAP: "beyond_horizon",
+    NO_PLACEMENT: "no_placement",
+}
+
+
+def _judge_runs(sim, rec, idx, targets, prm, record_every, lead_run, verdicts) -> tuple[int, int, int]:
+    """Each run candidate's ``Verdict`` into ``verdicts[k]`` (``idx``: the targets run, in batch
+    order) from the batch's final state and its record ``rec``; returns (the longest run's
+    steps, the rover-steps taken, the refined steps)."""
+    lead_time, lead_steps, lead_failed = lead_run
+    # The state's fields as plain arrays: a recarray attribute read costs ~5 us, per rover.
+    plain = sim.state.view(np.ndarray)
+    st = SimpleNamespace(**{name: plain[name] for name in plain.dtype.names})
+    energy = sim.energy
+    steps = int(st.steps.max(initial=0))
+    # the lead's steps were taken once, not by every candidate
+    rover_steps = int(st.steps.sum()) - (idx.size - 1) * lead_steps
+    refined = int(st.refined_steps.sum())
+    P = np.stack([rec["x"], rec["y"]], -1).swapaxes(0, 1)  # (B, T, 2)
+    PT = rec["time"].T  # (B, T)
+    A = np.maximum(
+        np.abs(rec["roll"]) / max(prm.max_roll, 1e-9), np.abs(rec["pitch"]) / max(prm.max_pitch, 1e-9)
+    ).T
+    A[:, 0] = 0.0  # at rest
+    c1 = st.contact["point"][:, 0, :2]  # wheel one's contact point
+    for b, k in enumerate(idx):
+        status = int(st.status[b])
+        # A limit crossed on the way counts even on the step that got there.
+        why = HALT_REASONS[int(st.halt_reason[b])] or _REASON_OF_STATUS.get(status, STATUS[status])
+        base_steps = int(st.steps[b]) - int(st.refined_extra[b]) - lead_steps  # the recorded ones
+        n = min(-(-base_steps // max(1, record_every)) + 1, P.shape[1])
+        if st.halt_reason[b]:
+            fa = st.fail_xy[b].copy()
         else:
-            # the lead ends by its own radius, never by wheel one near the lead's aim
-            ahead = Simulator(vehicle, seen, ctrl.replace(arrive_radius=0.0), batch=1, limits=prm)
-            if initial is None:
-                ahead.reset(start[0], start[1], start[2])
-            else:
-                ahead.start_from(initial)
-                ahead.unstall()  # a stalled rover is judged on what it does next
-            if lead is not None:
-                ahead.set_destination(np.asarray(lead.aim, float))
-                ahead.set_command(speed=prm.speed)
-                _drive_lead(ahead, lead, prm.max_time)
-                lead_time, lead_steps = float(ahead.time[0]), int(ahead.state.steps[0])
-            lead_failed = int(ahead.status[0]) != RUNNING
-            sim.adopt(ahead)
-            sim.set_destination(targets[idx])
-        sim.set_command(speed=prm.speed)
-        rec = sim.run(record=True, record_every=record_every, fields=("time", "x", "y", "roll", "pitch"))
-        # The state's fields as plain arrays: a recarray attribute read costs ~5 us, per rover.
-        plain = sim.state.view(np.ndarray)
-        st = SimpleNamespace(**{name: plain[name] for name in plain.dtype.names})
-        energy = sim.energy
-        steps = int(st.steps.max(initial=0))
-        # the lead's steps were taken once, not by every candidate
-        rover_steps = int(st.steps.sum()) - (idx.size - 1) * lead_steps
-        refined = int(st.refined_steps.sum())
-        codes = {
-            REACHED: "ok",
-            STALLED: "stalled",
-            TIPPED: "tipped",
-            TIMEOUT: "timeout",
-            OFF_MAP: "beyond_horizon",
-            NO_PLACEMENT: "no_placement",
-        }
-        P = np.stack([rec["x"], rec["y"]], -1).swapaxes(0, 1)  # (B, T, 2)
-        PT = rec["time"].T  # (B, T)
-        A = np.maximum(
-            np.abs(rec["roll"]) / max(prm.max_roll, 1e-9), np.abs(rec["pitch"]) / max(prm.max_pitch, 1e-9)
-        ).T
-        A[:, 0] = 0.0  # at rest
-        c1 = st.contact["point"][:, 0, :2]  # wheel one's contact point
-        for b, k in enumerate(idx):
-            status = int(st.status[b])
-            # A limit crossed on the way counts even on the step that got there.
-            why = HALT_REASONS[int(st.halt_reason[b])] or codes.get(status, STATUS[status])
-            base_steps = int(st.steps[b]) - int(st.refined_extra[b]) - lead_steps  # the recorded ones
-            n = min(-(-base_steps // max(1, record_every)) + 1, P.shape[1])
-            if st.halt_reason[b]:
-                fa = st.fail_xy[b].copy()
-            else:
-                fa = P[b, n - 1].copy() if why != "ok" else None
-            verdicts[k] = Verdict(
-                ok=why == "ok",
-                reason=why,
-                time=float(st.time[b]),
-                energy=float(energy[b]),
-                distance=float(st.distance[b]),
-                max_roll=float(st.max_roll[b]),
-                max_pitch=float(st.max_pitch[b]),
-                slip=float(st.slip[b]),
-                steering_max=st.steer_max[b].copy(),
-                final_distance=float(np.hypot(*(c1[b] - targets[k]))),
-                path=P[b, :n].copy(),
-                attitude=A[b, :n].copy(),
-                fail_at=fa,
-                path_time=PT[b, :n].copy(),
-                lead_time=lead_time,
-                lead_failed=lead_failed,
-            )
-    out = [v for v in verdicts if v is not None]
-    if sensed is not None:
-        out = [_exposed(v, sensed, vehicle, start, unknown_cells) for v in out]
-    return LookaheadResult(out, window, steps, rover_steps, refined)
+            fa = P[b, n - 1].copy() if why != "ok" else None
+        verdicts[k] = Verdict(
+            ok=why == "ok",
+            reason=why,
+            time=float(st.time[b]),
+            energy=float(energy[b]),
+            distance=float(st.distance[b]),
+            max_roll=float(st.max_roll[b]),
+            max_pitch=float(st.max_pitch[b]),
+            slip=float(st.slip[b]),
+            steering_max=st.steer_max[b].copy(),
+            final_distance=float(np.hypot(*(c1[b] - targets[k]))),
+            path=P[b, :n].copy(),
+            attitude=A[b, :n].copy(),
+            fail_at=fa,
+            path_time=PT[b, :n].copy(),
+            lead_time=lead_time,
+            lead_failed=lead_failed,
+        )
+    return steps, rover_steps, refined
 
 
 def footprint_extent(vehicle: VehicleParams) -> tuple[float, float, float]:

@@ -26,6 +26,7 @@ import yaml
 
 from ..errors import ConfigError, ParameterError
 from ..resources import config_dir
+from .soils import ROCK, SAND
 
 __all__ = [
     "WHEEL_NAMES",
@@ -461,8 +462,6 @@ class VehicleParams:
     def wheel_soils(self) -> list[list[float]]:
         """Per wheel the soil forced under it: [mu, Bekker n, k_c, k_phi] (NaN Bekker terms on
         rock), all NaN where the terrain's soil applies."""
-        from .terrain import ROCK, SAND
-
         out = [[math.nan] * 4 for _ in range(6)]
         for key, value in self.faults:
             part, _, kind = key.partition(".")

@@ -37,7 +37,8 @@ from .mass import MassProperties, mass_properties
 from .params import VehicleParams
 from .records import model_record
 from .steering import SteeringSolution, ackerman_pivot_x, quasi_ackerman
-from .terrain import Terrain, gradient_at, height_at
+from .surface import gradient_at, height_at
+from .terrain import Terrain
 
 __all__ = [
     "Placement",
@@ -126,6 +127,131 @@ def _scan_all(m, ter, q, kin, scan, normal):
     return off, worst
 
 
+#: m: the step of the clearances' difference quotients in ``_clearance_jacobian_into``.
+_FD_STEP = 1e-7
+#: Backtracking halvings of the damped Newton step before it gives up on descent ...
+_BACKTRACKS = 12
+#: ... and then this fraction of the step is taken anyway, so a kink does not freeze it.
+_KINK_STEP = 0.05
+
+
+@kernel
+def _initial_guess(m, ter, ws):
+    """The first guess of the unknowns in ``ws.q``: the nominal footprint levelled on the
+    terrain heights under the six axles (the links straight). True when a height is off the map
+    (the guess is then level at z 0)."""
+    q = ws.q
+    forward_kinematics_into(m, q, ws.kin)
+    h = ws.g
+    for w in range(6):
+        h[w] = height_at(ter, ws.kin.centres[w, 0], ws.kin.centres[w, 1])
+    front, rear = (h[0] + h[3]) / 2.0, (h[2] + h[5]) / 2.0
+    v = ws.b
+    v[0] = (h[0] + h[1] + h[2] + h[3] + h[4] + h[5]) / 6.0 + m.ride_height
+    v[1] = np.arctan2((h[0] + h[1] + h[2]) / 3.0 - (h[3] + h[4] + h[5]) / 3.0, m.track)
+    v[2] = -np.arctan2(front - rear, m.axles_x[0] - m.axles_x[2])
+    v[3] = v[4] = v[5] = 0.0
+    off0 = not (np.isfinite(v[0]) and np.isfinite(v[1]) and np.isfinite(v[2]))
+    if off0:
+        v[0] = v[1] = v[2] = 0.0
+    _set_unknowns(q, v)
+    return off0
+
+
+@kernel
+def _clearance_jacobian_into(m, ws):
+    """``ws.J`` (6, 6): each contact point's clearance by each unknown, the rim angle held
+    (envelope theorem: dp_z - grad(h) . dp_xy), by forward differences of ``_FD_STEP``."""
+    q, qt, hh = ws.q, ws.q_try, _FD_STEP
+    for j in range(6):
+        for k in range(Q_SIZE):
+            qt[k] = q[k]
+        qt[_UNKNOWNS[j]] += hh
+        forward_kinematics_into(m, qt, ws.kin_j)
+        kj = ws.kin_j
+        for w in range(6):
+            sb, cb = np.sin(ws.scan[w, 1]), np.cos(ws.scan[w, 1])
+            dx = (kj.centres[w, 0] + m.r * (sb * kj.heading[w, 0] - cb * kj.up[w, 0]) - ws.scan[w, 2]) / hh
+            dy = (kj.centres[w, 1] + m.r * (sb * kj.heading[w, 1] - cb * kj.up[w, 1]) - ws.scan[w, 3]) / hh
+            dz = (kj.centres[w, 2] + m.r * (sb * kj.heading[w, 2] - cb * kj.up[w, 2]) - ws.scan[w, 4]) / hh
+            gx, gy = -ws.normal[w, 0] / ws.normal[w, 2], -ws.normal[w, 1] / ws.normal[w, 2]
+            ws.J[w, j] = dz - (gx * dx + gy * dy)
+
+
+@kernel
+def _damped_step_into(ws, norm, step):
+    """The Levenberg-Marquardt step (6,) into ``step``: (J^T J + lambda I) step = -J^T c, lambda
+    growing with the largest clearance ``norm`` (m) up to 1 mm."""
+    lam = 1e-12 + 1e-6 * min(norm, 1e-3)
+    for i in range(6):
+        s = 0.0
+        for k in range(6):
+            c = ws.scan[k, 0]
+            s += ws.J[k, i] * (0.0 if np.isnan(c) else c)
+        ws.b[i] = -s
+        for j in range(6):
+            s = 0.0
+            for k in range(6):
+                s += ws.J[k, i] * ws.J[k, j]
+            ws.A[i, j] = s + (lam if i == j else 0.0)
+    solve_in_place(ws.A, ws.b, 6)
+    for k in range(6):
+        step[k] = ws.b[k]
+
+
+@kernel
+def _backtrack(m, ter, ws, step, norm):
+    """Backtracking: the largest of 1, 1/2, 1/4, ... of ``step`` that lowers the largest
+    clearance below ``norm`` becomes the iterate (``ws.q``, its scan and normals). Returns
+    (accepted, part of a tire off the map there)."""
+    q, qt = ws.q, ws.q_try
+    alpha = 1.0
+    for _ in range(_BACKTRACKS):
+        for k in range(Q_SIZE):
+            qt[k] = q[k]
+        for k in range(6):
+            qt[_UNKNOWNS[k]] = q[_UNKNOWNS[k]] + alpha * step[k]
+        off_t, n_try = _scan_all(m, ter, qt, ws.kin_j, ws.scan_try, ws.normal_try)
+        if n_try < norm:
+            for k in range(Q_SIZE):
+                q[k] = qt[k]
+            for w in range(6):
+                for k in range(6):
+                    ws.scan[w, k] = ws.scan_try[w, k]
+                for k in range(3):
+                    ws.normal[w, k] = ws.normal_try[w, k]
+            return True, off_t
+        alpha *= 0.5
+    return False, False
+
+
+@kernel
+def _place_result(m, ws, tol, off0, it):
+    """``ws.residual`` (the largest clearance, m), ``ws.iterations`` and ``ws.reason``: off the
+    map, not converged, a bogie beyond a mechanical stop, or PLACE_OK."""
+    q = ws.q
+    res = 0.0
+    off = off0
+    for w in range(6):
+        c = ws.scan[w, 0]
+        res = np.inf if (np.isnan(c) or res == np.inf) else max(res, abs(c))
+        off = off or ws.scan[w, 5] > 0.5
+    ws.residual, ws.iterations = res, it
+    if off:
+        ws.reason = PLACE_OFF_MAP
+    elif res > max(tol * 10, 1e-7):
+        ws.reason = PLACE_NO_CONVERGENCE
+    elif (
+        q[Q_BOGIE_L] < stops_of(m, 0)[0] - 1e-12
+        or q[Q_BOGIE_L] > stops_of(m, 0)[1] + 1e-12
+        or q[Q_BOGIE_R] < stops_of(m, 1)[0] - 1e-12
+        or q[Q_BOGIE_R] > stops_of(m, 1)[1] + 1e-12
+    ):
+        ws.reason = PLACE_STOP
+    else:
+        ws.reason = PLACE_OK
+
+
 @kernel
 def place_into(m, ter, x, y, yaw, steering, tol, max_iter, ws):
     """Place one rover at the planar pose (x, y, yaw) (m, rad) with the given steering (6,): find
@@ -150,26 +276,10 @@ def place_into(m, ter, x, y, yaw, steering, tol, max_iter, ws):
     q[Q_X], q[Q_Y], q[Q_YAW] = x, y, yaw
     for w in range(6):
         q[Q_STEER + w] = steering[w]
-    # Initial guess: the nominal footprint levelled on the terrain heights under the six axles.
-    forward_kinematics_into(m, q, ws.kin)
-    h = ws.g
-    for w in range(6):
-        h[w] = height_at(ter, ws.kin.centres[w, 0], ws.kin.centres[w, 1])
-    front, rear = (h[0] + h[3]) / 2.0, (h[2] + h[5]) / 2.0
-    v = ws.b
-    v[0] = (h[0] + h[1] + h[2] + h[3] + h[4] + h[5]) / 6.0 + m.ride_height
-    v[1] = np.arctan2((h[0] + h[1] + h[2]) / 3.0 - (h[3] + h[4] + h[5]) / 3.0, m.track)
-    v[2] = -np.arctan2(front - rear, m.axles_x[0] - m.axles_x[2])
-    v[3] = v[4] = v[5] = 0.0
-    off0 = not (np.isfinite(v[0]) and np.isfinite(v[1]) and np.isfinite(v[2]))
-    if off0:
-        v[0] = v[1] = v[2] = 0.0
-    _set_unknowns(q, v)
+    off0 = _initial_guess(m, ter, ws)
     off, norm = _scan_all(m, ter, q, ws.kin, ws.scan, ws.normal)
     bad = off0 or off
     it = 0
-    hh = 1e-7
-    qt = ws.q_try
     step = np.empty(6)
     for it in range(1, max_iter + 1):
         norm = 0.0
@@ -179,89 +289,19 @@ def place_into(m, ter, x, y, yaw, steering, tol, max_iter, ws):
                 norm = max(norm, 0.0 if np.isnan(c) else abs(c))
         if bad or not norm > tol:
             break
-        # Jacobian of each contact point's clearance, the rim angle held (envelope theorem).
-        for j in range(6):
-            for k in range(Q_SIZE):
-                qt[k] = q[k]
-            qt[_UNKNOWNS[j]] += hh
-            forward_kinematics_into(m, qt, ws.kin_j)
-            kj = ws.kin_j
-            for w in range(6):
-                sb, cb = np.sin(ws.scan[w, 1]), np.cos(ws.scan[w, 1])
-                dx = (
-                    kj.centres[w, 0] + m.r * (sb * kj.heading[w, 0] - cb * kj.up[w, 0]) - ws.scan[w, 2]
-                ) / hh
-                dy = (
-                    kj.centres[w, 1] + m.r * (sb * kj.heading[w, 1] - cb * kj.up[w, 1]) - ws.scan[w, 3]
-                ) / hh
-                dz = (
-                    kj.centres[w, 2] + m.r * (sb * kj.heading[w, 2] - cb * kj.up[w, 2]) - ws.scan[w, 4]
-                ) / hh
-                gx, gy = -ws.normal[w, 0] / ws.normal[w, 2], -ws.normal[w, 1] / ws.normal[w, 2]
-                ws.J[w, j] = dz - (gx * dx + gy * dy)
-        lam = 1e-12 + 1e-6 * min(norm, 1e-3)
-        for i in range(6):
-            s = 0.0
-            for k in range(6):
-                c = ws.scan[k, 0]
-                s += ws.J[k, i] * (0.0 if np.isnan(c) else c)
-            ws.b[i] = -s
-            for j in range(6):
-                s = 0.0
-                for k in range(6):
-                    s += ws.J[k, i] * ws.J[k, j]
-                ws.A[i, j] = s + (lam if i == j else 0.0)
-        solve_in_place(ws.A, ws.b, 6)
-        for k in range(6):
-            step[k] = ws.b[k]
-        # Backtracking: accept the largest of 1, 1/2, 1/4, ... that lowers max |clearance|.
-        alpha = 1.0
-        accepted = False
-        for _ in range(12):
-            for k in range(Q_SIZE):
-                qt[k] = q[k]
-            for k in range(6):
-                qt[_UNKNOWNS[k]] = q[_UNKNOWNS[k]] + alpha * step[k]
-            off_t, n_try = _scan_all(m, ter, qt, ws.kin_j, ws.scan_try, ws.normal_try)
-            if n_try < norm:
-                for k in range(Q_SIZE):
-                    q[k] = qt[k]
-                for w in range(6):
-                    for k in range(6):
-                        ws.scan[w, k] = ws.scan_try[w, k]
-                    for k in range(3):
-                        ws.normal[w, k] = ws.normal_try[w, k]
-                bad = bad or off_t
-                accepted = True
-                break
-            alpha *= 0.5
-        if not accepted:
+        _clearance_jacobian_into(m, ws)
+        _damped_step_into(ws, norm, step)
+        accepted, off_t = _backtrack(m, ter, ws, step, norm)
+        if accepted:
+            bad = bad or off_t
+        else:
             # No descent: take a plain small Newton step so a kink does not freeze it.
             for k in range(6):
-                q[_UNKNOWNS[k]] += 0.05 * step[k]
+                q[_UNKNOWNS[k]] += _KINK_STEP * step[k]
             off_s, _ = _scan_all(m, ter, q, ws.kin, ws.scan, ws.normal)
             bad = bad or off_s
     forward_kinematics_into(m, q, ws.kin)
-    res = 0.0
-    off = off0
-    for w in range(6):
-        c = ws.scan[w, 0]
-        res = np.inf if (np.isnan(c) or res == np.inf) else max(res, abs(c))
-        off = off or ws.scan[w, 5] > 0.5
-    ws.residual, ws.iterations = res, it
-    if off:
-        ws.reason = PLACE_OFF_MAP
-    elif res > max(tol * 10, 1e-7):
-        ws.reason = PLACE_NO_CONVERGENCE
-    elif (
-        q[Q_BOGIE_L] < stops_of(m, 0)[0] - 1e-12
-        or q[Q_BOGIE_L] > stops_of(m, 0)[1] + 1e-12
-        or q[Q_BOGIE_R] < stops_of(m, 1)[0] - 1e-12
-        or q[Q_BOGIE_R] > stops_of(m, 1)[1] + 1e-12
-    ):
-        ws.reason = PLACE_STOP
-    else:
-        ws.reason = PLACE_OK
+    _place_result(m, ws, tol, off0, it)
 
 
 # -- the batched Python view ----------------------------------------------------------------------

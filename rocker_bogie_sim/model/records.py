@@ -17,7 +17,7 @@ import numpy as np
 
 from .mass import MASS_T, MassProperties, mass_properties
 from .params import CONTROLLER_FIELDS, ControllerParams, VehicleParams
-from .terrain import SAND_BEKKER
+from .soils import SAND_BEKKER
 
 __all__ = ["MODEL_T", "model_record", "SIX_WHEEL", "FOUR_WHEEL", "TRACTION_THESIS", "TRACTION_OPTIMAL"]
 

@@ -16,16 +16,14 @@ stays while its balance pushes it outwards and is released when the balance reve
 
 One settle problem is a ``PROBLEM_T`` record; its solution a ``RESULT_T`` record plus the final
 contacts; ``WORK_T`` is the solver's scratch (nothing is allocated per iteration).
+Their batched Python views (``settle``, ``settle_problems``, ...) are in ``views.py``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from types import SimpleNamespace
-
 import numpy as np
 
-from .contact import CONTACT_T, SCAN_T, TireContact, split_two_contacts, tire_force, wheel_contact_into
+from .contact import CONTACT_T, SCAN_T, copy_wheel_contact, split_two_contacts, tire_force, wheel_contact_into
 from .jit import kernel
 from .kinematics import (
     KIN_T,
@@ -36,15 +34,11 @@ from .kinematics import (
     Q_ROLL,
     Q_SIZE,
     Q_Z,
-    Configuration,
     forward_kinematics_into,
 )
 from .linalg import solve_in_place, symmetric_top_eigen
-from .mass import MassProperties
-from .params import VehicleParams
 from .placement import stops_of
-from .records import model_record
-from .terrain import Terrain, height_and_nz
+from .surface import height_and_nz
 
 __all__ = [
     "PROBLEM_T",
@@ -56,11 +50,6 @@ __all__ = [
     "relaxation_step_into",
     "mode_sweep_into",
     "axis_sweep_into",
-    "Equilibrium",
-    "settle",
-    "settle_problems",
-    "relaxation_step",
-    "unstable_mode",
 ]
 
 #: One settle problem: the advanced configuration ``q``, the effective stiffness k_e (N/m), the
@@ -306,26 +295,6 @@ def _same_wheel(kin, w, centre, heading, up):
 
 
 @kernel
-def _copy_wheel_contact(src, dst, w):
-    """Wheel w's fields of the ``CONTACT_T`` record ``src`` into ``dst``."""
-    for i in range(3):
-        dst.force[w, i] = src.force[w, i]
-        dst.point[w, i] = src.point[w, i]
-        dst.normal[w, i] = src.normal[w, i]
-    dst.magnitude[w] = src.magnitude[w]
-    dst.angle[w] = src.angle[w]
-    dst.compression[w] = src.compression[w]
-    dst.compression_back[w] = src.compression_back[w]
-    dst.compression_front[w] = src.compression_front[w]
-    dst.angle_back[w] = src.angle_back[w]
-    dst.angle_front[w] = src.angle_front[w]
-    dst.off_map[w] = src.off_map[w]
-    dst.gap_back[w] = src.gap_back[w]
-    dst.gap_front[w] = src.gap_front[w]
-    dst.angle_valley[w] = src.angle_valley[w]
-
-
-@kernel
 def _contacts_into(m, ter, pb, ws, slot):
     """The six contacts (``contact.wheel_contact_into``) for the kinematics in ``ws.kin[slot]``
     into ``ws.con[slot]``, each wheel's scanned only if it moved: a wheel exactly where it was
@@ -341,7 +310,7 @@ def _contacts_into(m, ter, pb, ws, slot):
             continue
         kc = ws.kin[c]
         if c != slot and ws.fresh[c] and _same_wheel(kin, w, kc.centres[w], kc.heading[w], kc.up[w]):
-            _copy_wheel_contact(ws.con[c], con, w)
+            copy_wheel_contact(ws.con[c], con, w)
             continue
         wheel_contact_into(
             ter,
@@ -425,7 +394,7 @@ def _limit(step, n):
 
 
 @kernel
-def _free_jacobian_top(ws, J, state, n, row_scale):
+def free_jacobian_top(ws, J, state, n, row_scale):
     """The balances' Jacobian ``J`` (rows divided by ``_SCALE`` when ``row_scale``) with the bound
     unknowns decoupled (-1 on their diagonal) into ``ws.A``, and the largest eigenvalue of its
     symmetric part, its eigenvector (zero on the bound unknowns) into ``ws.vec``: positive where
@@ -459,7 +428,7 @@ def relaxation_step_into(ws, J, r, state, n, gain, out):
     onto the box if the root lies beyond it, and is Newton's step where the mechanism is stiff.
     The shift is the symmetric part's largest eigenvalue (if positive) plus ``gain`` times the
     largest balance (1/rad), so it vanishes as the balances do."""
-    top = _free_jacobian_top(ws, J, state, n, True)
+    top = free_jacobian_top(ws, J, state, n, True)
     big = 0.0
     for i in range(n):
         out[i] = r[i] if state[i] == 0 else 0.0
@@ -548,7 +517,7 @@ def mode_sweep_into(m, ter, pb, n, ws, res, bisections=8, min_travel=1e-3):
     cannot follow it, and the relaxation steps' trust region stops them where the linearised
     mode bends."""
     st = ws.state_new
-    top = _free_jacobian_top(ws, ws.J_keep, st, n, False)
+    top = free_jacobian_top(ws, ws.J_keep, st, n, False)
     g = 0.0
     for k in range(n):
         g += (res[k] if st[k] == 0 else 0.0) * ws.vec[k]
@@ -647,170 +616,23 @@ def _newton_step_into(ws, n):
     _limit(b, n)
 
 
+#: The line search: at most this many trials, halving the step each time ...
+_LINE_SEARCH_TRIES = 8
+#: ... and below this fraction of the Newton step the trial is taken whatever its norm.
+_MIN_ALPHA = 0.02
+#: A full step that leaves more than this share of the merit: Newton does not see the true
+#: slope (difference quotients next time).
+_SLOPE_SEEN = 0.8
+#: A full step that leaves less than this share: keep its Jacobian (chord steps).
+_CHORD_GAIN = 0.5
+
+
 @kernel
-def settle_into(m, ter, pb, ws, out):
-    """Solve one settle problem ``pb`` (``PROBLEM_T``) into ``out`` (``RESULT_T``); the final
-    contacts are ``ws.con[ws.cur]``.
-
-    Newton's method on the balances with a backtracking line search on their scaled 2-norm;
-    the Jacobian from the frozen-angle contact forces (``_jacobian_into``), kept from the last
-    iteration (chord steps) while full Newton steps keep succeeding, and taken by difference
-    quotients of the full scan where the frozen one fails to give descent (a contact on a
-    terrain crease). Solved means every free unknown's balance below ``tol`` N m (the vertical
-    force within 10 ``tol`` N) and every bound unknown pushed into its bound.
-
-    Newton heads for where its linearisation vanishes: a link whose moment keeps its sign over
-    its whole box (a bogie tipping on one wheel) draws it to the moment's extremum instead, and
-    at a kink the line search stalls. A problem unsolved after ``max_iter`` iterations gets a
-    sweep along each unknown's own axis (``axis_sweep_into``) and ``max_iter`` more iterations,
-    up to ``rescues`` times (from the second time on also a sweep along an unstable mode,
-    ``mode_sweep_into``); in those iterations a full Newton step that does not lower the
-    residual is replaced by a relaxation step (``relaxation_step_into``). A bound engaged during
-    the line search whose balance pushes back inwards there is released at once (else it hides
-    its balance from the merit and the next iteration steps back: a cycle). Where the solve
-    fails, the best iterate (smallest largest balance) is returned, not the last.
-    """
-    n = 6 if pb.with_height else 5
-    max_iter = pb.max_iter
+def _finish_into(m, ter, pb, n, ws, out, best_err, iters):
+    """The solution into ``out``: the last iterate, or the best one (smallest largest balance)
+    where the solve failed; converged or held at a rate bound; the bogies at their stops."""
+    u, lower, upper, state, r = ws.u, ws.lower, ws.upper, ws.state, ws.r
     tol = pb.tol
-    u, lower, upper, state = ws.u, ws.lower, ws.upper, ws.state
-    q0 = pb.q
-    u[0], u[1], u[2], u[3], u[4] = (
-        q0[Q_ROLL],
-        q0[Q_PITCH] + q0[Q_ROCKER],
-        q0[Q_PITCH] - q0[Q_ROCKER],
-        q0[Q_BOGIE_L],
-        q0[Q_BOGIE_R],
-    )
-    if n == 6:
-        u[5] = q0[Q_Z]
-    for k in range(n):
-        box = pb.max_change if k < 5 else np.inf
-        lower[k], upper[k] = u[k] - box, u[k] + box
-        ws.stop_lo[k], ws.stop_hi[k] = 0, 0
-    for k in (3, 4):  # the bogie stops bound the bogie unknowns where they are the nearer bound
-        lo_stop, hi_stop = stops_of(m, k - 3)
-        ws.stop_lo[k] = 1 if lower[k] <= lo_stop else 0
-        ws.stop_hi[k] = 1 if upper[k] >= hi_stop else 0
-        lower[k] = max(lower[k], lo_stop)
-        upper[k] = min(upper[k], hi_stop)
-    for k in range(n):
-        u[k] = min(max(u[k], lower[k]), upper[k])
-    ws.cur = 0
-    for k in range(_N_SLOTS):
-        ws.fresh[k] = 0
-    _evaluate(m, ter, pb, n, ws, 0, u)
-    # Unknowns starting on a bound (a bogie left on its stop last step) hold there while their
-    # balance pushes outwards.
-    for k in range(n):
-        state[k] = 1 if u[k] >= upper[k] else (-1 if u[k] <= lower[k] else 0)
-    _release(ws.res[0], state, n)
-    iters = 0
-    needs_fd = False
-    full_steps = False
-    rescue = False
-    shift = 1.0  # the relaxation step's shift multiplier
-    best_err = np.inf
-    for k in range(n):
-        ws.best_u[k], ws.best_state[k] = u[k], state[k]
-    going = bool(pb.active)
-    r, r_try = ws.r, ws.r_try
-    for it in range((1 + pb.rescues) * max_iter):
-        if not going:
-            break
-        c = ws.cur
-        _release(ws.res[c], state, n)
-        if it > 0 and it % max_iter == 0:
-            _masked_into(ws.res[c], u, state, lower, upper, n, r)
-            if _err_max(r, n) < tol:
-                break
-            for k in range(n):
-                ws.res_cur[k] = ws.res[c, k]
-            axis_sweep_into(m, ter, pb, n, ws)
-            if (
-                it // max_iter >= 2
-            ):  # also along an unstable mode: no axis follows a linkage tipping as a whole
-                _evaluate(m, ter, pb, n, ws, 2, ws.u_new)
-                for k in range(n):
-                    ws.res_cur[k] = ws.res[2, k]
-                mode_sweep_into(m, ter, pb, n, ws, ws.res_cur)
-            moved = False
-            for k in range(n):
-                moved = moved or ws.u_new[k] != u[k] or ws.state_new[k] != state[k]
-            if moved:
-                for k in range(n):
-                    u[k], state[k] = ws.u_new[k], ws.state_new[k]
-                t = 1 - c
-                _evaluate(m, ter, pb, n, ws, t, u)
-                ws.cur = c = t
-                _release(ws.res[c], state, n)
-                full_steps = needs_fd = False
-            rescue = True
-        _masked_into(ws.res[c], u, state, lower, upper, n, r)
-        err = _err_max(r, n)
-        if err < best_err:
-            best_err = err
-            for k in range(n):
-                ws.best_u[k], ws.best_state[k] = u[k], state[k]
-        merit = _err_norm(r, n)
-        if err < tol:
-            break
-        iters += 1
-        if it == 0 or needs_fd or not full_steps:
-            _jacobian_into(m, ter, pb, n, ws, needs_fd)
-        _newton_step_into(ws, n)
-        step = ws.step
-        if rescue:
-            for k in range(n):
-                r_try[k] = r[k] / _SCALE[k]
-            relaxation_step_into(ws, ws.J_keep, r_try, state, n, 10.0 * shift, ws.relax)
-            _limit(ws.relax, n)
-        forced = False
-        for k in range(n):
-            ws.state_old[k] = state[k]
-        alpha = 1.0
-        t = 1 - c
-        for _ in range(8):
-            for k in range(n):
-                raw = u[k] + alpha * step[k]
-                ws.state_try[k] = 1 if raw > upper[k] else (-1 if raw < lower[k] else state[k])
-                ws.u_try[k] = min(max(raw, lower[k]), upper[k])
-            _evaluate(m, ter, pb, n, ws, t, ws.u_try)
-            res_t = ws.res[t]
-            for k in range(n):  # a bound the trial engaged whose balance pushes back inwards does not hold it
-                if ws.state_try[k] != state[k]:
-                    if (ws.state_try[k] > 0 and res_t[k] < 0.0) or (ws.state_try[k] < 0 and res_t[k] > 0.0):
-                        ws.state_try[k] = 0
-            _masked_into(res_t, ws.u_try, ws.state_try, lower, upper, n, r_try)
-            e_try = _err_norm(r_try, n)
-            if e_try < merit or alpha < 0.02 or forced:
-                # Newton that needs damping, or whose full step gains less than a fifth, is not
-                # seeing the true slope: use difference quotients of the full scan next time.
-                needs_fd = alpha < 1.0 or e_try > 0.8 * merit
-                full_steps = alpha >= 1.0 and e_try < 0.5 * merit
-                if forced:
-                    # A relaxation step whose outcome the linearisation missed by more than half
-                    # the change it predicted makes the next one 4x shorter; one it predicted lets
-                    # the next grow back (a trust region on the shift).
-                    miss = change = 0.0
-                    for i in range(n):
-                        if ws.state_old[i] == 0 and ws.state_try[i] == 0:
-                            pred = r[i]
-                            for j in range(n):
-                                pred += ws.J_keep[i, j] * (ws.u_try[j] - u[j])
-                            miss = max(miss, abs(r_try[i] - pred) / _SCALE[i])
-                            change = max(change, abs(pred - r[i]) / _SCALE[i])
-                    shift = 4.0 * shift if miss > 0.5 * change + tol else max(1.0, 0.5 * shift)
-                for k in range(n):
-                    u[k], state[k] = ws.u_try[k], ws.state_try[k]
-                ws.cur = t
-                break
-            if rescue:
-                for k in range(n):
-                    step[k] = ws.relax[k]
-                forced = True
-            else:
-                alpha *= 0.5
     c = ws.cur
     _release(ws.res[c], state, n)
     _masked_into(ws.res[c], u, state, lower, upper, n, r)
@@ -849,133 +671,211 @@ def settle_into(m, ter, pb, ws, out):
             out.at_stop[s] = 0
 
 
-# -- the batched Python view ----------------------------------------------------------------------
+@kernel
+def _line_search(m, ter, pb, n, ws, merit, rescue, shift, needs_fd, full_steps):
+    """The backtracking line search on ``ws.step`` from the iterate in slot ``ws.cur`` whose
+    balances' scaled 2-norm is ``merit``: halved up to ``_LINE_SEARCH_TRIES`` times until the
+    norm falls (taken anyway below ``_MIN_ALPHA``); in a rescue a failed full step is replaced
+    by the relaxation step ``ws.relax`` (whose ``shift`` it adapts). The accepted trial becomes
+    the iterate (``ws.cur`` its slot). Returns (needs_fd, full_steps, shift) for the next
+    iteration, unchanged when no trial was accepted."""
+    u, lower, upper, state = ws.u, ws.lower, ws.upper, ws.state
+    r_try, step = ws.r_try, ws.step
+    tol = pb.tol
+    forced = False
+    for k in range(n):
+        ws.state_old[k] = state[k]
+    alpha = 1.0
+    t = 1 - ws.cur
+    for _ in range(_LINE_SEARCH_TRIES):
+        for k in range(n):
+            raw = u[k] + alpha * step[k]
+            ws.state_try[k] = 1 if raw > upper[k] else (-1 if raw < lower[k] else state[k])
+            ws.u_try[k] = min(max(raw, lower[k]), upper[k])
+        _evaluate(m, ter, pb, n, ws, t, ws.u_try)
+        res_t = ws.res[t]
+        for k in range(n):  # a bound the trial engaged whose balance pushes back inwards does not hold it
+            if ws.state_try[k] != state[k]:
+                if (ws.state_try[k] > 0 and res_t[k] < 0.0) or (ws.state_try[k] < 0 and res_t[k] > 0.0):
+                    ws.state_try[k] = 0
+        _masked_into(res_t, ws.u_try, ws.state_try, lower, upper, n, r_try)
+        e_try = _err_norm(r_try, n)
+        if e_try < merit or alpha < _MIN_ALPHA or forced:
+            # Newton that needs damping, or whose full step gains less than a fifth, is not
+            # seeing the true slope: use difference quotients of the full scan next time.
+            needs_fd = alpha < 1.0 or e_try > _SLOPE_SEEN * merit
+            full_steps = alpha >= 1.0 and e_try < _CHORD_GAIN * merit
+            if forced:
+                shift = _relaxation_shift(ws, n, shift, tol)
+            for k in range(n):
+                u[k], state[k] = ws.u_try[k], ws.state_try[k]
+            ws.cur = t
+            return needs_fd, full_steps, shift
+        if rescue:
+            for k in range(n):
+                step[k] = ws.relax[k]
+            forced = True
+        else:
+            alpha *= 0.5
+    return needs_fd, full_steps, shift
 
 
 @kernel
-def _settle_batch(m, ter, problems, results, contacts, work):
-    for b in range(problems.shape[0]):
-        ws = work[b % work.shape[0]]
-        settle_into(m, ter, problems[b], ws, results[b])
-        contacts[b] = ws.con[ws.cur]
+def _relaxation_shift(ws, n, shift, tol):
+    """The next relaxation step's shift multiplier after the trial ``ws.u_try`` of one: a step
+    whose outcome the linearisation missed by more than half the change it predicted makes the
+    next one 4x shorter; one it predicted lets the next grow back (a trust region on the
+    shift)."""
+    u, r, r_try = ws.u, ws.r, ws.r_try
+    miss = change = 0.0
+    for i in range(n):
+        if ws.state_old[i] == 0 and ws.state_try[i] == 0:
+            pred = r[i]
+            for j in range(n):
+                pred += ws.J_keep[i, j] * (ws.u_try[j] - u[j])
+            miss = max(miss, abs(r_try[i] - pred) / _SCALE[i])
+            change = max(change, abs(pred - r[i]) / _SCALE[i])
+    return 4.0 * shift if miss > 0.5 * change + tol else max(1.0, 0.5 * shift)
 
 
-def settle_problems(model, terrain, problems: np.ndarray):
-    """Solve settle problems (an array with ``PROBLEM_T``'s fields) for the ``MODEL_T`` record
-    ``model`` on ``terrain``; returns (the solutions: ``RESULT_T``'s fields as arrays, the
-    flags bool; the ``CONTACT_T`` array of the final contacts)."""
-    pb = np.zeros(len(problems), PROBLEM_T).view(np.recarray)
-    for name in PROBLEM_T.names:
-        pb[name] = problems[name]
-    results = np.zeros(pb.shape[0], RESULT_T).view(np.recarray)
-    contacts = np.zeros(pb.shape[0], CONTACT_T).view(np.recarray)
-    work = np.zeros(1, WORK_T).view(np.recarray)
-    _settle_batch(model, terrain.arrays, pb, results, contacts, work)
-    out = {name: np.array(results[name]) for name in RESULT_T.names}
-    out["converged"], out["rate_limited"] = out["converged"] != 0, out["rate_limited"] != 0
-    return SimpleNamespace(**out), contacts
+@kernel
+def _rescue_sweeps(m, ter, pb, n, ws, along_mode):
+    """A rescue of an unsolved problem: a sweep along each unknown's axis (``axis_sweep_into``)
+    and, with ``along_mode``, along an unstable mode (``mode_sweep_into``: no axis follows a
+    linkage tipping as a whole). True when the sweeps moved the iterate (then evaluated into
+    the other slot, ``ws.cur``, its bounds released)."""
+    u, state, c = ws.u, ws.state, ws.cur
+    for k in range(n):
+        ws.res_cur[k] = ws.res[c, k]
+    axis_sweep_into(m, ter, pb, n, ws)
+    if along_mode:
+        _evaluate(m, ter, pb, n, ws, 2, ws.u_new)
+        for k in range(n):
+            ws.res_cur[k] = ws.res[2, k]
+        mode_sweep_into(m, ter, pb, n, ws, ws.res_cur)
+    moved = False
+    for k in range(n):
+        moved = moved or ws.u_new[k] != u[k] or ws.state_new[k] != state[k]
+    if moved:
+        for k in range(n):
+            u[k], state[k] = ws.u_new[k], ws.state_new[k]
+        t = 1 - c
+        _evaluate(m, ter, pb, n, ws, t, u)
+        ws.cur = t
+        _release(ws.res[t], state, n)
+    return moved
 
 
-@dataclass(frozen=True)
-class Equilibrium:
-    """Result of the quasi-static adjustment, batched (B,)."""
-
-    config: Configuration
-    contact: TireContact
-    residual: (
-        np.ndarray
-    )  # (B, 5 or 6): roll, rocker L, rocker R, bogie L, bogie R moments (N m) [, vertical force (N)]
-    converged: np.ndarray  # bool (B,): balanced, no rate bound holding
-    at_stop: np.ndarray  # (B, 2) int: -1 at stop_min, +1 at stop_max, 0 free (left, right bogie)
-    iterations: np.ndarray  # (B,)
-    tractive: np.ndarray  # (B, 6) tractive forces used (re-limited by friction)
-    rate_limited: np.ndarray  # bool (B,): balanced except for unknowns held at their ``max_change`` bound
-
-
-def settle(
-    p: VehicleParams,
-    mass: MassProperties,
-    terrain: Terrain,
-    cfg: Configuration,
-    k_e,
-    f_t,
-    mu,
-    f_r,
-    *,
-    prev_rockers=None,
-    dt=None,
-    d_p: float = 0.0,
-    with_height: bool = False,
-    tol: float = 1e-6,
-    max_iter: int = 8,
-    rescues: int = 10,
-    active=None,
-    max_change=None,
-) -> Equilibrium:
-    """The quasi-static adjustment (kernel ``settle_into``) of B configurations ``cfg`` (B,) with
-    the effective stiffness ``k_e`` (B,) N/m, tractive forces ``f_t``, friction ``mu`` and
-    resistance ``f_r`` (B, 6); the rockers' level-frame angles of the last step
-    ``prev_rockers`` (B, 2) rad and its ``dt`` (B,) s for the pivot damping ``d_p``;
-    ``max_change`` (rad, scalar or (B,)) how far an angle may move (None: no box)."""
-    B = cfg.shape[0]
-    pb = np.zeros(B, PROBLEM_T).view(np.recarray)
-    pb.q = cfg.to_array()
-    pb.k_e = np.broadcast_to(np.asarray(k_e, float), (B,))
-    pb.f_t, pb.mu, pb.f_r = (np.broadcast_to(np.asarray(a, float), (B, 6)) for a in (f_t, mu, f_r))
-    pb.prev_rockers = (
-        0.0 if prev_rockers is None else np.broadcast_to(np.asarray(prev_rockers, float), (B, 2))
+@kernel
+def _start_unknowns(m, pb, n, ws):
+    """The unknowns ``ws.u`` (roll, the left and right rockers' level-frame angles, the bogie
+    angles [, the body height]) from the problem's configuration, and their bounds
+    ``ws.lower``/``ws.upper``: ``max_change`` either side, the bogies' mechanical stops where
+    they are the nearer bound (``ws.stop_lo``/``ws.stop_hi`` say which)."""
+    u, lower, upper = ws.u, ws.lower, ws.upper
+    q0 = pb.q
+    u[0], u[1], u[2], u[3], u[4] = (
+        q0[Q_ROLL],
+        q0[Q_PITCH] + q0[Q_ROCKER],
+        q0[Q_PITCH] - q0[Q_ROCKER],
+        q0[Q_BOGIE_L],
+        q0[Q_BOGIE_R],
     )
-    pb.dt = 1.0 if dt is None else np.broadcast_to(np.asarray(dt, float), (B,))
-    pb.d_p, pb.with_height, pb.tol, pb.max_iter, pb.rescues = d_p, with_height, tol, max_iter, rescues
-    pb.max_change = np.inf if max_change is None else np.broadcast_to(np.asarray(max_change, float), (B,))
-    pb.active = 1 if active is None else np.broadcast_to(np.asarray(active, bool), (B,))
-    res, con = settle_problems(model_record(p, mass), terrain, pb)
-    n = 6 if with_height else 5
-    return Equilibrium(
-        Configuration.from_array(res.q),
-        TireContact.from_records(con),
-        np.array(res.residual[:, :n]),
-        np.array(res.converged),
-        np.array(res.at_stop),
-        np.array(res.iterations),
-        np.array(res.tractive),
-        np.array(res.rate_limited),
-    )
+    if n == 6:
+        u[5] = q0[Q_Z]
+    for k in range(n):
+        box = pb.max_change if k < 5 else np.inf
+        lower[k], upper[k] = u[k] - box, u[k] + box
+        ws.stop_lo[k], ws.stop_hi[k] = 0, 0
+    for k in (3, 4):  # the bogie stops bound the bogie unknowns where they are the nearer bound
+        lo_stop, hi_stop = stops_of(m, k - 3)
+        ws.stop_lo[k] = 1 if lower[k] <= lo_stop else 0
+        ws.stop_hi[k] = 1 if upper[k] >= hi_stop else 0
+        lower[k] = max(lower[k], lo_stop)
+        upper[k] = min(upper[k], hi_stop)
+    for k in range(n):
+        u[k] = min(max(u[k], lower[k]), upper[k])
 
 
 @kernel
-def _relax_one(J, r, state, n, gain, ws, out):
-    relaxation_step_into(ws, J, r, state, n, gain, out)
+def settle_into(m, ter, pb, ws, out):
+    """Solve one settle problem ``pb`` (``PROBLEM_T``) into ``out`` (``RESULT_T``); the final
+    contacts are ``ws.con[ws.cur]``.
 
+    Newton's method on the balances with a backtracking line search on their scaled 2-norm;
+    the Jacobian from the frozen-angle contact forces (``_jacobian_into``), kept from the last
+    iteration (chord steps) while full Newton steps keep succeeding, and taken by difference
+    quotients of the full scan where the frozen one fails to give descent (a contact on a
+    terrain crease). Solved means every free unknown's balance below ``tol`` N m (the vertical
+    force within 10 ``tol`` N) and every bound unknown pushed into its bound.
 
-def relaxation_step(J: np.ndarray, r: np.ndarray, bound: np.ndarray, gain: float = 10.0) -> np.ndarray:
-    """The relaxation step (kernel ``relaxation_step_into``) for one (n, n) Jacobian of balances
-    (rows already scaled), balances ``r`` (n,) and the ``bound`` unknowns (n,) bool."""
-    n = len(r)
-    J6, r6, out = np.zeros((6, 6)), np.zeros(6), np.zeros(6)
-    J6[:n, :n], r6[:n] = J, r
-    state = np.zeros(6, np.int64)
-    state[:n] = np.asarray(bound, bool)
-    ws = np.zeros(1, WORK_T).view(np.recarray)[0]
-    _relax_one(J6, r6, state, n, float(gain), ws, out)
-    return out[:n]
-
-
-@kernel
-def _top_one(J, state, n, ws):
-    top = _free_jacobian_top(ws, J, state, n, False)
-    return top, ws.vec.copy()
-
-
-def unstable_mode(J: np.ndarray, bound: np.ndarray) -> tuple[float, np.ndarray]:
-    """The largest eigenvalue of the symmetric part of the free unknowns' Jacobian (the bound
-    ones decoupled) and its unit eigenvector (zero on the bound unknowns): what
-    ``mode_sweep_into`` follows where the eigenvalue is positive."""
-    n = J.shape[0]
-    J6 = np.zeros((6, 6))
-    J6[:n, :n] = J
-    state = np.zeros(6, np.int64)
-    state[:n] = np.asarray(bound, bool)
-    ws = np.zeros(1, WORK_T).view(np.recarray)[0]
-    top, vec = _top_one(J6, state, n, ws)
-    return float(top), vec[:n]
+    Newton heads for where its linearisation vanishes: a link whose moment keeps its sign over
+    its whole box (a bogie tipping on one wheel) draws it to the moment's extremum instead, and
+    at a kink the line search stalls. A problem unsolved after ``max_iter`` iterations gets a
+    sweep along each unknown's own axis (``axis_sweep_into``) and ``max_iter`` more iterations,
+    up to ``rescues`` times (from the second time on also a sweep along an unstable mode,
+    ``mode_sweep_into``); in those iterations a full Newton step that does not lower the
+    residual is replaced by a relaxation step (``relaxation_step_into``). A bound engaged during
+    the line search whose balance pushes back inwards there is released at once (else it hides
+    its balance from the merit and the next iteration steps back: a cycle). Where the solve
+    fails, the best iterate (smallest largest balance) is returned, not the last.
+    """
+    n = 6 if pb.with_height else 5
+    max_iter = pb.max_iter
+    tol = pb.tol
+    u, lower, upper, state = ws.u, ws.lower, ws.upper, ws.state
+    _start_unknowns(m, pb, n, ws)
+    ws.cur = 0
+    for k in range(_N_SLOTS):
+        ws.fresh[k] = 0
+    _evaluate(m, ter, pb, n, ws, 0, u)
+    # Unknowns starting on a bound (a bogie left on its stop last step) hold there while their
+    # balance pushes outwards.
+    for k in range(n):
+        state[k] = 1 if u[k] >= upper[k] else (-1 if u[k] <= lower[k] else 0)
+    _release(ws.res[0], state, n)
+    iters = 0
+    needs_fd = False
+    full_steps = False
+    rescue = False
+    shift = 1.0  # the relaxation step's shift multiplier
+    best_err = np.inf
+    for k in range(n):
+        ws.best_u[k], ws.best_state[k] = u[k], state[k]
+    going = bool(pb.active)
+    r, r_try = ws.r, ws.r_try
+    for it in range((1 + pb.rescues) * max_iter):
+        if not going:
+            break
+        c = ws.cur
+        _release(ws.res[c], state, n)
+        if it > 0 and it % max_iter == 0:
+            _masked_into(ws.res[c], u, state, lower, upper, n, r)
+            if _err_max(r, n) < tol:
+                break
+            if _rescue_sweeps(m, ter, pb, n, ws, it // max_iter >= 2):
+                c = ws.cur
+                full_steps = needs_fd = False
+            rescue = True
+        _masked_into(ws.res[c], u, state, lower, upper, n, r)
+        err = _err_max(r, n)
+        if err < best_err:
+            best_err = err
+            for k in range(n):
+                ws.best_u[k], ws.best_state[k] = u[k], state[k]
+        merit = _err_norm(r, n)
+        if err < tol:
+            break
+        iters += 1
+        if it == 0 or needs_fd or not full_steps:
+            _jacobian_into(m, ter, pb, n, ws, needs_fd)
+        _newton_step_into(ws, n)
+        if rescue:
+            for k in range(n):
+                r_try[k] = r[k] / _SCALE[k]
+            relaxation_step_into(ws, ws.J_keep, r_try, state, n, 10.0 * shift, ws.relax)
+            _limit(ws.relax, n)
+        needs_fd, full_steps, shift = _line_search(
+            m, ter, pb, n, ws, merit, rescue, shift, needs_fd, full_steps
+        )
+    _finish_into(m, ter, pb, n, ws, out, best_err, iters)

@@ -28,28 +28,31 @@ import numpy as np
 
 from ..errors import ParameterError
 from . import jit
-from .contact import TireContact
-from .interference import part_names
-from .kinematics import Q_X, Q_Y, Q_YAW, Q_Z, Configuration, Kinematics, forward_kinematics
-from .mass import MassProperties, mass_properties
-from .params import ControllerParams, VehicleParams
-from .records import MODEL_T, fault_fields_into, model_record
-from .step import (
+from .codes import (
     EVENTS,
     HALT_REASONS,
     HALTED,
     NO_PLACEMENT,
     OFF_MAP,
     REACHED,
-    RECORD_T,
-    ROVER_T,
     RUNNING,
     STALLED,
     STATUS,
-    STEP_WORK_T,
     TIMEOUT,
     TIPPED,
     Mode,
+)
+from .contact import TireContact
+from .interference import part_names
+from .kinematics import Q_X, Q_Y, Q_YAW, Q_Z, Configuration, Kinematics, forward_kinematics
+from .mass import MassProperties, mass_properties
+from .params import ControllerParams, VehicleParams
+from .records import MODEL_T, fault_fields_into, model_record
+from .soils import SAND_BEKKER
+from .step import (
+    RECORD_T,
+    ROVER_T,
+    STEP_WORK_T,
     margins_of,
     records_of,
     reset_serial,
@@ -57,7 +60,7 @@ from .step import (
     step_serial,
     step_until_serial,
 )
-from .terrain import SAND_BEKKER, Terrain
+from .terrain import Terrain
 from .traction import TRACTION_LIMITS, time_step_of
 
 __all__ = [

@@ -25,6 +25,35 @@ from __future__ import annotations
 
 import numpy as np
 
+from .codes import (
+    DESTINATION,
+    EVENT_ARRIVED,
+    EVENT_INTERFERENCE,
+    EVENT_NOT_CONVERGED,
+    EVENT_OFF_MAP,
+    EVENT_RATE_LIMITED,
+    EVENT_SIDE_LIFT,
+    EVENT_STALLED,
+    EVENT_STOP_HIT,
+    EVENT_TIPPED,
+    HALT_INTERFERENCE,
+    HALT_NONE,
+    HALT_PITCH_LIMIT,
+    HALT_ROLL_LIMIT,
+    HALT_SIDE_LIFT,
+    HALT_SLIP_LIMIT,
+    HALT_STOP_HIT,
+    HALTED,
+    NO_PLACEMENT,
+    OFF_MAP,
+    REACHED,
+    RUNNING,
+    STALLED,
+    TIMEOUT,
+    TIPPED,
+    TURN_IN_PLACE,
+    WHEEL_ONE,
+)
 from .contact import CONTACT_T, effective_stiffness_of, static_forces_into
 from .interference import interference_into
 from .jit import kernel, parallel_kernel, prange
@@ -67,76 +96,11 @@ __all__ = [
     "ROVER_T",
     "RECORD_T",
     "STEP_WORK_T",
-    "STATUS",
-    "EVENTS",
-    "RUNNING",
-    "REACHED",
-    "STALLED",
-    "TIPPED",
-    "TIMEOUT",
-    "OFF_MAP",
-    "NO_PLACEMENT",
-    "HALTED",
-    "Mode",
-    "HALT_REASONS",
     "step_rover",
     "reset_rover",
     "record_into",
     "stability_margin_of",
 ]
-
-#: Rover status codes.
-STATUS = {
-    0: "running",
-    1: "reached",
-    2: "stalled",
-    3: "tipped",
-    4: "timeout",
-    5: "off_map",
-    6: "no_placement",
-    7: "halted",
-}
-RUNNING, REACHED, STALLED, TIPPED, TIMEOUT, OFF_MAP, NO_PLACEMENT, HALTED = range(8)
-#: Event bits reported each step.
-EVENTS = {
-    "side_lift": 1,
-    "tipped": 2,
-    "stop_hit": 4,
-    "stalled": 8,
-    "arrived": 16,
-    "off_map": 32,
-    "not_converged": 64,
-    "rate_limited": 128,
-    "interference": 256,
-}
-_SIDE_LIFT, _TIPPED, _STOP_HIT, _STALLED, _ARRIVED, _OFF_MAP, _NOT_CONVERGED, _RATE_LIMITED = (
-    1,
-    2,
-    4,
-    8,
-    16,
-    32,
-    64,
-    128,
-)
-_INTERFERENCE = 256
-#: Why a look-ahead limit halted a run (``ROVER_T.halt_reason``; 0: none).
-HALT_REASONS = ("", "side_lift", "stop_hit", "roll_limit", "pitch_limit", "slip_limit", "interference")
-
-
-#: Steering modes: wheel one aims at a goal point (Eq. 2.5-2.6); follow a path curvature (1/m,
-#: + = left); yaw at a rate about the Ackerman pivot, no forward speed; hold wheel one's angle.
-DESTINATION, CURVATURE, TURN_IN_PLACE, WHEEL_ONE = range(4)
-
-
-class Mode:
-    """Steering modes (the kernels use the module constants of the same values)."""
-
-    DESTINATION = DESTINATION
-    CURVATURE = CURVATURE
-    TURN_IN_PLACE = TURN_IN_PLACE
-    WHEEL_ONE = WHEEL_ONE
-
 
 #: One rover's state (SI units; per-wheel arrays in WHEEL_NAMES order).
 ROVER_T = np.dtype(
@@ -460,13 +424,13 @@ def _commit(m, st, ws, dt, new_speed, x0, y0, z0, yaw0):
     ev = 0
     lifted = lifted_l or lifted_r
     if lifted:
-        ev |= _SIDE_LIFT
+        ev |= EVENT_SIDE_LIFT
         st.side_lift_steps += 1
     stop = st.at_stop[0] != 0 or st.at_stop[1] != 0
     if st.interference != 0:
-        ev |= _INTERFERENCE
+        ev |= EVENT_INTERFERENCE
     if stop:
-        ev |= _STOP_HIT
+        ev |= EVENT_STOP_HIT
         st.stop_steps += 1
         if np.isnan(st.first_stop_time):
             st.first_stop_time = st.time
@@ -474,10 +438,10 @@ def _commit(m, st, ws, dt, new_speed, x0, y0, z0, yaw0):
     # may move in one step (max_joint_rate dt); it is approached over the next steps.
     if res.rate_limited:
         st.rate_limited += 1
-        ev |= _RATE_LIMITED
+        ev |= EVENT_RATE_LIMITED
     elif not res.converged:
         st.not_converged += 1
-        ev |= _NOT_CONVERGED
+        ev |= EVENT_NOT_CONVERGED
     # Tip-over: roll or pitch beyond the limits, or the centre of gravity outside the support
     # polygon for longer than tip_time. A rover pitching onto its front wheels over a step finds
     # support again within a few steps and is not counted. The support test does not ask
@@ -514,13 +478,13 @@ def _commit(m, st, ws, dt, new_speed, x0, y0, z0, yaw0):
         stalled = True
     timeout = st.time >= m.max_time
     if tipped:
-        ev |= _TIPPED
+        ev |= EVENT_TIPPED
     if off:
-        ev |= _OFF_MAP
+        ev |= EVENT_OFF_MAP
     if arrived:
-        ev |= _ARRIVED
+        ev |= EVENT_ARRIVED
     if stalled:
-        ev |= _STALLED
+        ev |= EVENT_STALLED
     st.events = ev
     if tipped:
         st.status = TIPPED
@@ -562,22 +526,22 @@ def _check_limits(m, st, roll, pitch, lifted, stop):
     st.slip += abs(st.lat_vel) * st.last_dt
     for w in range(6):
         st.steer_max[w] = max(st.steer_max[w], abs(st.q[Q_STEER + w]))
-    if st.halt_reason != 0:
+    if st.halt_reason != HALT_NONE:
         return
-    why = 0
+    why = HALT_NONE
     if lifted and not m.allow_side_lift:
-        why = 1
+        why = HALT_SIDE_LIFT
     elif stop and not m.allow_stop_hit:
-        why = 2
+        why = HALT_STOP_HIT
     elif abs(roll) > m.max_roll:
-        why = 3
+        why = HALT_ROLL_LIMIT
     elif abs(pitch) > m.max_pitch:
-        why = 4
+        why = HALT_PITCH_LIMIT
     elif st.slip > m.max_slip:
-        why = 5
+        why = HALT_SLIP_LIMIT
     elif st.interference != 0 and not m.allow_interference:
-        why = 6
-    if why:
+        why = HALT_INTERFERENCE
+    if why != HALT_NONE:
         st.halt_reason = why
         st.fail_xy[0], st.fail_xy[1] = st.q[Q_X], st.q[Q_Y]
         if st.status == RUNNING:
@@ -758,7 +722,7 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
         st.interference_point[i] = np.nan
     forward_kinematics_into(m, st.q, ws.kin)
     _touch(m, ter, st, ws, 0.0)
-    st.events = _INTERFERENCE if st.interference != 0 else 0
+    st.events = EVENT_INTERFERENCE if st.interference != 0 else 0
     st.unsupported_time = st.last_dt = 0.0
     st.has_traction = 0
     for w in range(6):
@@ -784,7 +748,7 @@ def _abrupt(m, before, after):
     m_t g / 6."""
     if after.status != before.status or after.halt_reason != before.halt_reason:
         return True
-    if after.events & _NOT_CONVERGED:
+    if after.events & EVENT_NOT_CONVERGED:
         return True
     share = m.m_t * m.g / 6.0
     for w in range(6):

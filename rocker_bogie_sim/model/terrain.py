@@ -13,19 +13,26 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, NamedTuple, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from ..errors import ConfigError, TerrainError
 from ..resources import config_dir
-from .jit import inline_kernel, kernel
+from .features import (
+    COMMON_FIELDS,
+    FEATURE_TYPES,
+    MESHES,
+    THESIS_MESH,
+    feature_extent,
+    feature_height,
+    floored,
+)
 from .params import read_yaml
+from .soils import ROCK, SAND, SAND_BEKKER, SoilSpec
+from .surface import TerrainArrays, gradients_into, heights_and_nz_into, heights_into, soil_indices_into
 
 __all__ = [
-    "SoilSpec",
-    "ROCK",
-    "SAND",
     "Terrain",
     "random_terrain",
     "specified_terrain",
@@ -33,58 +40,13 @@ __all__ = [
     "height_map_from_file",
     "load_terrain",
     "terrain_presets",
-    "FEATURE_TYPES",
     "MAX_RANDOM_L_OVER_U",
-    "TerrainArrays",
-    "height_at",
-    "height_and_nz",
-    "gradient_at",
-    "soil_index_at",
 ]
 
 #: Eq. 2.1's guard: the thesis refuses L/U above 300.
 MAX_RANDOM_L_OVER_U = 300.0
 #: Largest grid accepted from any source (nodes), to fail clearly instead of exhausting memory.
 MAX_NODES = 16_000_000
-
-
-@dataclass(frozen=True)
-class SoilSpec:
-    """A soil class: coulomb friction and, for deformable soil, Bekker's parameters.
-
-    ``bekker`` holds (n, k_c, k_phi) in Bekker's units (lb, in), as the thesis uses them
-    (Eq. 3.17 and docs/model.md Sec. 9); ``None`` means rigid, no rolling resistance
-    (assumption 13).
-    """
-
-    name: str
-    mu: float
-    bekker: tuple[float, float, float] | None = None
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.mu) and 0.0 < self.mu <= 2.0):
-            raise TerrainError(f"soil '{self.name}': mu = {self.mu!r} must be in (0, 2]")
-        if self.bekker is not None:
-            n, k_c, k_phi = self.bekker
-            if not (0.0 < n < 3.0):
-                raise TerrainError(f"soil '{self.name}': bekker n = {n!r} must be in (0, 3)")
-            if not (k_c >= 0.0 and k_phi >= 0.0 and k_c + k_phi > 0.0):
-                raise TerrainError(
-                    f"soil '{self.name}': bekker k_c, k_phi = {k_c!r}, {k_phi!r} must be >= 0, not both 0"
-                )
-
-    @property
-    def deformable(self) -> bool:
-        return self.bekker is not None
-
-
-#: Rock: mu 0.8, rigid (assumptions 12, 13, 15).
-ROCK = SoilSpec("rock", 0.8, None)
-#: Bekker's set 12 sand: n 1.1, k_c 0.1, k_phi 3.9 (lb, in units, as the thesis takes them;
-#: assumption 14). The sand soil's, and the default of a soil file's partial ``bekker``.
-SAND_BEKKER = (1.1, 0.1, 3.9)
-#: Sand: mu 0.3, Bekker's set 12 (``SAND_BEKKER``).
-SAND = SoilSpec("sand", 0.3, SAND_BEKKER)
 
 
 def _finite(
@@ -125,137 +87,6 @@ def _minmod_slope(h: np.ndarray, spacing: float, axis: int) -> np.ndarray:
     fwd = np.concatenate([d, take(d, [n - 2])], axis=axis)  # at node i: h[i+1] - h[i]
     bwd = np.concatenate([take(d, [0]), d], axis=axis)  # at node i: h[i] - h[i-1]
     return np.where(fwd * bwd > 0.0, np.sign(fwd) * np.minimum(np.abs(fwd), np.abs(bwd)), 0.0)
-
-
-class TerrainArrays(NamedTuple):
-    """A terrain as the kernels take it (``Terrain.arrays``).
-
-    planes: (2 (nx-1)(ny-1), 6) per triangle, z and n_z at the cell origin and their change per
-    unit u and v (``Terrain._plane_table``); grid: [x0, y0, 1/U, nx, ny, U, i0, j0] (m, 1/m,
-    nodes, m, nodes): (x0, y0) the origin of the map this one was cropped from (``Terrain.crop``;
-    its own otherwise) and (i0, j0) the index there of this one's node (0, 0), so that a point's
-    cell and position in it come out bit for bit as on the whole map;
-    soil: (nx, ny) int8 soil class per node; soils: (k, 4) per class mu, Bekker n, k_c, k_phi
-    (lb, in; n NaN for rigid soil).
-    """
-
-    planes: np.ndarray
-    grid: np.ndarray
-    soil: np.ndarray
-    soils: np.ndarray
-
-
-@inline_kernel
-def grid_values(g):
-    """x0, y0 (m), inv_u (1/m), nx, ny (nodes, ints), i0, j0 (nodes) of a ``TerrainArrays.grid``,
-    as ``triangle_in`` takes them."""
-    return g[0], g[1], g[2], int(g[3]), int(g[4]), g[6], g[7]
-
-
-@inline_kernel
-def triangle_in(x, y, x0, y0, inv_u, nx, ny, i0, j0):
-    """``triangle_at`` with the grid's values passed unpacked (``TerrainArrays.grid``: x0, y0
-    m, inv_u 1/m, nx, ny, i0, j0 nodes), for a loop over many points of one terrain. (Taking
-    the whole number i0 from the position on the whole map is exact.)"""
-    fx = (x - x0) * inv_u - i0
-    fy = (y - y0) * inv_u - j0
-    if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1):
-        return -1, 0.0, 0.0
-    i = int(min(fx, nx - 1.000001))
-    j = int(min(fy, ny - 1.000001))
-    u, v = fx - i, fy - j
-    return (i * (ny - 1) + j) * 2 + (1 if u < v else 0), u, v
-
-
-@kernel
-def triangle_at(ter, x, y):
-    """(row of ``ter.planes``, u, v) of the triangle under (x, y), m; row -1 off the map.
-
-    Cell (i, j) is split along its (i, j)-(i+1, j+1) diagonal; u, v are the position in the
-    cell in units of U; the lower triangle (u >= v) comes first."""
-    x0, y0, inv_u, nx, ny, i0, j0 = grid_values(ter.grid)
-    return triangle_in(x, y, x0, y0, inv_u, nx, ny, i0, j0)
-
-
-@inline_kernel
-def plane_height(pl, k, u, v):
-    """Height z (m) at (u, v) of triangle ``k`` of the plane table ``pl`` (``ter.planes``; k
-    from ``triangle_at``, >= 0): Eq. 2.2-2.4 in barycentric form."""
-    return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2]
-
-
-@inline_kernel
-def plane_nz(pl, k, u, v):
-    """n_z of the upward unit normal at (u, v) of triangle ``k`` of ``pl``, interpolated from
-    the nodes (``Terrain._plane_table``)."""
-    return pl[k, 3] + u * pl[k, 4] + v * pl[k, 5]
-
-
-@kernel
-def height_at(ter, x, y):
-    """Terrain height z (m) at (x, y), NaN off the map: the plane of the triangle under the
-    point (Eq. 2.2-2.4 in barycentric form, exact on any plane, continuous across edges)."""
-    k, u, v = triangle_at(ter, x, y)
-    if k < 0:
-        return np.nan
-    return plane_height(ter.planes, k, u, v)
-
-
-@kernel
-def height_and_nz(ter, x, y):
-    """Height z (m) and the z component n_z of the upward unit normal at (x, y); NaN off the
-    map. The height is the triangle's plane; n_z is interpolated from the nodes
-    (``Terrain._plane_table``): a triangle's own n_z jumps at every crease, and a depth that
-    jumps as a rim point crosses a crease leaves the joint balance without a root."""
-    k, u, v = triangle_at(ter, x, y)
-    if k < 0:
-        return np.nan, np.nan
-    return plane_height(ter.planes, k, u, v), plane_nz(ter.planes, k, u, v)
-
-
-@kernel
-def gradient_at(ter, x, y):
-    """(dz/dx, dz/dy) of the triangle under (x, y), NaN off the map (Eq. 2.3's plane)."""
-    k, u, v = triangle_at(ter, x, y)
-    if k < 0:
-        return np.nan, np.nan
-    return ter.planes[k, 1] / ter.grid[5], ter.planes[k, 2] / ter.grid[5]
-
-
-@kernel
-def soil_index_at(ter, x, y):
-    """Soil class of the nearest node (Sec. 2.1), -1 off the map."""
-    g = ter.grid
-    nx, ny = int(g[3]), int(g[4])
-    fx = (x - g[0]) / g[5] - g[6]
-    fy = (y - g[1]) / g[5] - g[7]
-    if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1):
-        return -1
-    return int(ter.soil[int(np.rint(fx)), int(np.rint(fy))])
-
-
-@kernel
-def _heights(ter, xs, ys, out):
-    for k in range(xs.size):
-        out[0, k] = height_at(ter, xs[k], ys[k])
-
-
-@kernel
-def _heights_and_nz(ter, xs, ys, out):
-    for k in range(xs.size):
-        out[0, k], out[1, k] = height_and_nz(ter, xs[k], ys[k])
-
-
-@kernel
-def _gradients(ter, xs, ys, out):
-    for k in range(xs.size):
-        out[0, k], out[1, k] = gradient_at(ter, xs[k], ys[k])
-
-
-@kernel
-def _soil_indices(ter, xs, ys, out):
-    for k in range(xs.size):
-        out[0, k] = soil_index_at(ter, xs[k], ys[k])
 
 
 @dataclass(frozen=True, eq=False)
@@ -424,19 +255,19 @@ class Terrain:
     def height(self, x, y) -> np.ndarray:
         """Terrain height z (m) at (x, y), NaN off the map: the plane of the triangle under
         the point (Eq. 2.2-2.4, see ``_plane_table``); the kernel is ``height_at``."""
-        return self._batched(_heights, x, y, 1)[0]
+        return self._batched(heights_into, x, y, 1)[0]
 
     def height_and_slope(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """Height z (m) and the z component n_z of the upward unit normal at (x, y), in one
         pass; NaN off the map (kernel ``height_and_nz``)."""
-        return self._batched(_heights_and_nz, x, y, 2)
+        return self._batched(heights_and_nz_into, x, y, 2)
 
     def gradient(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """(dz/dx, dz/dy) of the triangle under (x, y) (dimensionless), NaN off the map.
 
         This is the plane of Eq. 2.3; Eq. 2.7's q_x and q_z are atan of these two slopes.
         """
-        return self._batched(_gradients, x, y, 2)
+        return self._batched(gradients_into, x, y, 2)
 
     def normal(self, x, y) -> np.ndarray:
         """Upward unit surface normal (..., 3) at (x, y): (-dz/dx, -dz/dy, 1) normalised."""
@@ -458,7 +289,7 @@ class Terrain:
 
     def soil_at(self, x, y) -> np.ndarray:
         """Soil index of the nearest node (Sec. 2.1), -1 off the map (kernel ``soil_index_at``)."""
-        return self._batched(_soil_indices, x, y, 1)[0].astype(np.int8)
+        return self._batched(soil_indices_into, x, y, 1)[0].astype(np.int8)
 
     def friction_at(self, x, y) -> np.ndarray:
         """Coulomb friction coefficient mu of the soil under (x, y), NaN off the map."""
@@ -568,57 +399,6 @@ def random_terrain(
 
 # -- specified terrains: features across the path ---------------------------------------------
 
-#: Feature type -> (required fields, optional fields with defaults). Heights/depths in m.
-FEATURE_TYPES: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
-    "up_ramp": (("x", "base", "height"), {}),
-    "down_ramp": (("x", "base", "height"), {}),
-    "plateau": (("x", "height"), {"up_base": 0.2, "length": None, "down_base": 0.2}),
-    "peak": (("x", "height"), {"up_base": 0.2, "down_base": 0.2}),
-    "step": (("x", "height"), {}),
-    "crevasse": (("x", "width", "depth"), {"wall_base": 0.0}),
-    "tilt": ((), {"slope_x_deg": 0.0, "slope_y_deg": 0.0, "x0": 0.0, "y0": 0.0}),
-    "mound": (("x", "y", "radius", "height"), {}),
-}
-_COMMON = {"y_min": None, "y_max": None, "soil": None}
-
-
-def _rise(X: np.ndarray, x: float, base: float) -> np.ndarray:
-    """0 before x, 1 after x + base, linear between (a vertical edge when base is 0)."""
-    if base <= 0.0:
-        return (X >= x).astype(float)
-    return np.clip((X - x) / base, 0.0, 1.0)
-
-
-def _feature_height(kind: str, f: Mapping[str, Any], X: np.ndarray, Y: np.ndarray) -> np.ndarray:
-    if kind == "up_ramp":
-        return f["height"] * _rise(X, f["x"], f["base"])
-    if kind == "down_ramp":
-        return -f["height"] * _rise(X, f["x"], f["base"])
-    if kind == "step":
-        return f["height"] * _rise(X, f["x"], 0.0)
-    if kind == "plateau":
-        up = _rise(X, f["x"], f["up_base"])
-        if f["length"] is None:
-            return f["height"] * up
-        top_end = f["x"] + f["up_base"] + f["length"]
-        return f["height"] * (up - _rise(X, top_end, f["down_base"]))
-    if kind == "peak":
-        top = f["x"] + f["up_base"]
-        return f["height"] * (_rise(X, f["x"], f["up_base"]) - _rise(X, top, f["down_base"]))
-    if kind == "crevasse":
-        wb, w = f["wall_base"], f["width"]
-        return -f["depth"] * (_rise(X, f["x"], wb) - _rise(X, f["x"] + w - wb, wb))
-    if kind == "mound":
-        # A round hill (the obstacle of the thesis's Fig. 4.17): raised cosine of the distance
-        # from its centre (x, y), zero beyond ``radius``; steepest slope pi h / (2 radius).
-        rho = np.hypot(X - f["x"], Y - f["y"]) / f["radius"]
-        return f["height"] * np.where(rho < 1.0, 0.5 * (1.0 + np.cos(np.pi * np.minimum(rho, 1.0))), 0.0)
-    if kind == "tilt":
-        return np.tan(np.radians(f["slope_x_deg"])) * (X - f["x0"]) + np.tan(np.radians(f["slope_y_deg"])) * (
-            Y - f["y0"]
-        )
-    raise AssertionError(kind)
-
 
 def _check_feature(k: int, raw: Any, where: str) -> tuple[str, dict[str, Any]]:
     if not isinstance(raw, Mapping):
@@ -627,14 +407,14 @@ def _check_feature(k: int, raw: Any, where: str) -> tuple[str, dict[str, Any]]:
     if kind not in FEATURE_TYPES:
         raise TerrainError(f"{where}: features[{k}].type = {kind!r}; allowed: {', '.join(FEATURE_TYPES)}")
     required, optional = FEATURE_TYPES[kind]
-    allowed = set(required) | set(optional) | set(_COMMON) | {"type"}
+    allowed = set(required) | set(optional) | set(COMMON_FIELDS) | {"type"}
     unknown = sorted(set(raw) - allowed)
     if unknown:
         raise TerrainError(
             f"{where}: features[{k}] ({kind}) has unknown field '{unknown[0]}'; "
             f"allowed: {', '.join(sorted(allowed - {'type'}))}"
         )
-    f: dict[str, Any] = {**_COMMON, **optional}
+    f: dict[str, Any] = {**COMMON_FIELDS, **optional}
     for name in required:
         if name not in raw:
             raise TerrainError(f"{where}: features[{k}] ({kind}) needs '{name}'")
@@ -664,39 +444,6 @@ def _check_feature(k: int, raw: Any, where: str) -> tuple[str, dict[str, Any]]:
     return kind, f
 
 
-#: Specified-terrain meshes: "fine" (the given resolution, lengths as given) and "thesis".
-MESHES = ("fine", "thesis")
-#: The thesis's specified-terrain mesh (m, Sec. 5.1).
-THESIS_MESH = 0.1
-_LENGTHS = (
-    "x",
-    "base",
-    "up_base",
-    "down_base",
-    "length",
-    "width",
-    "wall_base",
-    "y_min",
-    "y_max",
-    "y",
-    "radius",
-    "x0",
-    "y0",
-)
-
-
-def _floored(k: int, feature: Any, where: str) -> Any:
-    """A feature with its lengths rounded down to the decimetre (the thesis's program, Sec. 5.1)."""
-    if not isinstance(feature, Mapping):
-        return feature  # refused by _check_feature
-    out = dict(feature)
-    for key in _LENGTHS:
-        v = out.get(key)
-        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
-            out[key] = round(math.floor(v / THESIS_MESH + 1e-9) * THESIS_MESH, 10)
-    return out
-
-
 def specified_terrain(
     spec: Mapping[str, Any], *, name: str = "specified", soils: tuple[SoilSpec, ...] = (ROCK, SAND)
 ) -> Terrain:
@@ -718,40 +465,11 @@ def specified_terrain(
     ``mesh: fine``, keeps ``resolution`` and the lengths as given.
     """
     where = f"terrain '{name}'"
-    allowed = {"size", "resolution", "base_height", "soil", "features", "origin", "mesh"}
-    unknown = sorted(set(spec) - allowed)
-    if unknown:
-        raise TerrainError(
-            f"{where}: unknown key '{unknown[0]}' for a specified terrain; "
-            f"allowed: {', '.join(sorted(allowed))}"
-        )
-    mesh = spec.get("mesh", "fine")
-    if mesh not in MESHES:
-        raise TerrainError(f"{where}: 'mesh' = {mesh!r}; allowed: {', '.join(MESHES)}")
-    if mesh == "thesis":
-        if "resolution" in spec and abs(float(spec["resolution"]) - THESIS_MESH) > 1e-12:
-            raise TerrainError(
-                f"{where}: 'mesh: thesis' is a {THESIS_MESH:g} m mesh; "
-                f"'resolution' = {spec['resolution']!r} contradicts it (leave it out)"
-            )
-        spec = {
-            **spec,
-            "resolution": THESIS_MESH,
-            "features": [_floored(k, f, where) for k, f in enumerate(spec.get("features", []) or [])],
-        }
-    size = spec.get("size", [5.0, 5.0])
-    if not (isinstance(size, Sequence) and len(size) == 2):
-        raise TerrainError(f"{where}: 'size' = {size!r} must be [length_x, width_y] in m")
-    sx = _finite("size[0]", size[0], 0.0, 1.0e4, lo_open=True, where=where)
-    sy = _finite("size[1]", size[1], 0.0, 1.0e4, lo_open=True, where=where)
-    res = _finite("resolution", spec.get("resolution", 0.01), 0.0, min(sx, sy), lo_open=True, where=where)
-    nx, ny = int(round(sx / res)) + 1, int(round(sy / res)) + 1
-    if nx * ny > MAX_NODES:
-        raise TerrainError(
-            f"{where}: {nx} x {ny} nodes exceed the limit of {MAX_NODES}; use a coarser resolution"
-        )
-    origin = spec.get("origin", [0.0, 0.0])
-    ox, oy = (_finite(f"origin[{k}]", v, where=where) for k, v in enumerate(origin))
+    _check_keys(
+        spec, {"size", "resolution", "base_height", "soil", "features", "origin", "mesh"}, "specified", where
+    )
+    spec = _meshed(spec, where)
+    res, nx, ny, ox, oy = _plot_grid(spec, where)
     base = _finite("base_height", spec.get("base_height", 0.0), where=where)
     codes = {s.name: k for k, s in enumerate(soils)}
 
@@ -775,11 +493,49 @@ def specified_terrain(
             mask &= Y >= f["y_min"] - 1e-9
         if f["y_max"] is not None:
             mask &= Y <= f["y_max"] + 1e-9
-        dh = _feature_height(kind, f, X, Y)
+        dh = feature_height(kind, f, X, Y)
         H += np.where(mask, dh, 0.0)
         if f["soil"] is not None:
             soil[mask & (np.abs(dh) > 0)] = soil_code(f["soil"], f"features[{k}].soil")
     return Terrain(H, res, (ox, oy), soil, tuple(soils), name)
+
+
+def _meshed(spec: Mapping[str, Any], where: str) -> Mapping[str, Any]:
+    """``spec`` on its mesh: with ``mesh: thesis`` the 0.1 m mesh and every feature's lengths
+    rounded down to the decimetre (Sec. 5.1); as given with ``mesh: fine``."""
+    mesh = spec.get("mesh", "fine")
+    if mesh not in MESHES:
+        raise TerrainError(f"{where}: 'mesh' = {mesh!r}; allowed: {', '.join(MESHES)}")
+    if mesh != "thesis":
+        return spec
+    if "resolution" in spec and abs(float(spec["resolution"]) - THESIS_MESH) > 1e-12:
+        raise TerrainError(
+            f"{where}: 'mesh: thesis' is a {THESIS_MESH:g} m mesh; "
+            f"'resolution' = {spec['resolution']!r} contradicts it (leave it out)"
+        )
+    return {
+        **spec,
+        "resolution": THESIS_MESH,
+        "features": [floored(k, f, where) for k, f in enumerate(spec.get("features", []) or [])],
+    }
+
+
+def _plot_grid(spec: Mapping[str, Any], where: str) -> tuple[float, int, int, float, float]:
+    """(resolution m, nodes along x and y, origin x and y m) of a specified terrain's plot."""
+    size = spec.get("size", [5.0, 5.0])
+    if not (isinstance(size, Sequence) and len(size) == 2):
+        raise TerrainError(f"{where}: 'size' = {size!r} must be [length_x, width_y] in m")
+    sx = _finite("size[0]", size[0], 0.0, 1.0e4, lo_open=True, where=where)
+    sy = _finite("size[1]", size[1], 0.0, 1.0e4, lo_open=True, where=where)
+    res = _finite("resolution", spec.get("resolution", 0.01), 0.0, min(sx, sy), lo_open=True, where=where)
+    nx, ny = int(round(sx / res)) + 1, int(round(sy / res)) + 1
+    if nx * ny > MAX_NODES:
+        raise TerrainError(
+            f"{where}: {nx} x {ny} nodes exceed the limit of {MAX_NODES}; use a coarser resolution"
+        )
+    origin = spec.get("origin", [0.0, 0.0])
+    ox, oy = (_finite(f"origin[{k}]", v, where=where) for k, v in enumerate(origin))
+    return res, nx, ny, ox, oy
 
 
 # -- height maps from files ---------------------------------------------------------------------
@@ -920,28 +676,6 @@ def _override_main(
     spec["features"] = feats
 
 
-def feature_extent(feature: Mapping[str, Any]) -> tuple[float, float]:
-    """(x where a feature starts, x where the ground beyond it is reached), m: a rover whose
-    six wheels are past the second has crossed it. A plateau without a length ends at its
-    top edge."""
-    kind, x = feature.get("type"), float(feature.get("x", 0.0))
-    g = lambda k, d=0.0: float(feature.get(k) if feature.get(k) is not None else d)  # noqa: E731
-    if kind in ("up_ramp", "down_ramp"):
-        return x, x + g("base")
-    if kind == "step":
-        return x, x
-    if kind == "plateau":
-        up = g("up_base", 0.2)
-        return x, x + up + (g("length") + g("down_base", 0.2) if feature.get("length") is not None else 0.0)
-    if kind == "peak":
-        return x, x + g("up_base", 0.2) + g("down_base", 0.2)
-    if kind == "crevasse":
-        return x, x + g("width")
-    if kind == "mound":
-        return x - g("radius"), x + g("radius")
-    raise TerrainError(f"a {kind} feature has no extent along x")
-
-
 def load_terrain(
     spec: str | Path | Terrain = "flat",
     *,
@@ -964,6 +698,37 @@ def load_terrain(
                 "height/soil overrides apply to terrain presets or files, not to a built Terrain"
             )
         return spec
+    path = _terrain_path(spec)
+    if path.suffix.lower() in (".npy", ".csv", ".png"):
+        if height is not None or width is not None:
+            raise TerrainError(f"terrain file {path}: a height map has no main feature to override")
+        return height_map_from_file(path, 0.1, soil=soil or "rock")
+    where = f"terrain '{path.stem}' ({path})"
+    raw = _terrain_yaml(path, where)
+    name = str(raw.pop("name", path.stem))
+    kind = raw.pop("kind", "specified")
+    main = raw.pop("main_feature", None)
+    soils = _soils_from(raw.pop("soils", None), where)
+    scenario = {k: raw.pop(k) for k in ("start", "goal", "description") if k in raw}
+    if kind == "specified":
+        terrain = _specified_from_yaml(raw, main, name, soils, where, scenario, height, soil, width)
+    elif kind == "random":
+        if height is not None or soil is not None or width is not None:
+            raise TerrainError(f"{where}: a random terrain has no main feature or single soil to override")
+        terrain = _random_from_yaml(raw, name, soils, where)
+    elif kind == "file":
+        if height is not None or width is not None:
+            raise TerrainError(f"{where}: a height map has no main feature to override")
+        terrain = _file_from_yaml(raw, path, name, soils, where, soil)
+    else:
+        raise TerrainError(f"{where}: kind = {kind!r}; allowed: specified, random, file")
+    if scenario:
+        object.__setattr__(terrain, "scenario", scenario)
+    return terrain
+
+
+def _terrain_path(spec: str | Path) -> Path:
+    """The file of a preset name, or ``spec`` itself when it is a readable file."""
     presets = terrain_presets()
     path = Path(spec)
     if isinstance(spec, str) and spec in presets:
@@ -972,93 +737,84 @@ def load_terrain(
         raise TerrainError(
             f"unknown terrain '{spec}': not a preset ({', '.join(presets)}) nor a readable file"
         )
-    if path.suffix.lower() in (".npy", ".csv", ".png"):
-        if height is not None or width is not None:
-            raise TerrainError(f"terrain file {path}: a height map has no main feature to override")
-        return height_map_from_file(path, 0.1, soil=soil or "rock")
+    return path
+
+
+def _terrain_yaml(path: Path, where: str) -> dict[str, Any]:
+    """The terrain mapping of a terrain YAML (optionally under a single ``terrain`` key)."""
     try:
         raw = read_yaml(path)
     except ConfigError as exc:
         raise TerrainError(str(exc)) from None
     if isinstance(raw, Mapping) and "terrain" in raw and len(raw) == 1:
         raw = raw["terrain"]
-    where = f"terrain '{path.stem}' ({path})"
     if not isinstance(raw, Mapping):
         raise TerrainError(f"{where}: a terrain file holds a mapping, got {type(raw).__name__}")
-    raw = dict(raw)
-    name = str(raw.pop("name", path.stem))
-    kind = raw.pop("kind", "specified")
-    main = raw.pop("main_feature", None)
-    soils = _soils_from(raw.pop("soils", None), where)
-    scenario = {k: raw.pop(k) for k in ("start", "goal", "description") if k in raw}
-    if kind == "specified":
-        if height is not None or width is not None:
-            _override_main(
-                raw,
-                main,
-                where,
-                height=None if height is None else _finite("height", height, where=where),
-                width=None
-                if width is None
-                else _finite("width", width, 0.0, None, lo_open=True, where=where),
-            )
-        if soil is not None:
-            raw["soil"] = soil
-        terrain = specified_terrain(raw, name=name, soils=soils)
-        feats = raw.get("features") or []
-        if isinstance(main, int) and 0 <= main < len(feats) and feats[main].get("type") != "tilt":
-            scenario["main_feature_extent"] = feature_extent(feats[main])
-    elif kind == "random":
-        if height is not None or soil is not None or width is not None:
-            raise TerrainError(f"{where}: a random terrain has no main feature or single soil to override")
-        allowed = {"L", "U", "P_max", "seed", "rock_fraction"}
-        unknown = sorted(set(raw) - allowed)
-        if unknown:
-            raise TerrainError(
-                f"{where}: unknown key '{unknown[0]}' for a random terrain; "
-                f"allowed: {', '.join(sorted(allowed))}"
-            )
-        missing = [k for k in ("L", "U", "P_max", "seed") if k not in raw]
-        if missing:
-            raise TerrainError(f"{where}: a random terrain needs '{missing[0]}'")
-        terrain = random_terrain(
-            raw["L"],
-            raw["U"],
-            raw["P_max"],
-            raw["seed"],
-            rock_fraction=raw.get("rock_fraction", 1.0 / 3.0),
-            soils=soils,
-            name=name,
+    return dict(raw)
+
+
+def _check_keys(raw: Mapping[str, Any], allowed: set[str], what: str, where: str) -> None:
+    unknown = sorted(set(raw) - allowed)
+    if unknown:
+        raise TerrainError(
+            f"{where}: unknown key '{unknown[0]}' for a {what} terrain; allowed: {', '.join(sorted(allowed))}"
         )
-    elif kind == "file":
-        if height is not None or width is not None:
-            raise TerrainError(f"{where}: a height map has no main feature to override")
-        allowed = {"path", "resolution", "origin", "soil", "height_scale", "height_offset"}
-        unknown = sorted(set(raw) - allowed)
-        if unknown:
-            raise TerrainError(
-                f"{where}: unknown key '{unknown[0]}' for a file terrain; "
-                f"allowed: {', '.join(sorted(allowed))}"
-            )
-        if "path" not in raw or "resolution" not in raw:
-            raise TerrainError(f"{where}: a file terrain needs 'path' and 'resolution'")
-        file = Path(raw["path"])
-        if not file.is_absolute():
-            file = path.parent / file
-        terrain = height_map_from_file(
-            file,
-            raw["resolution"],
-            origin=tuple(raw.get("origin", (0.0, 0.0))),
-            soil=soil or raw.get("soil", "rock"),
-            height_scale=raw.get("height_scale", 1.0),
-            height_offset=raw.get("height_offset", 0.0),
-            soils=soils,
+
+
+def _specified_from_yaml(raw, main, name, soils, where, scenario, height, soil, width) -> Terrain:
+    """A ``kind: specified`` terrain YAML's terrain, the main feature's overrides applied and its
+    extent along x recorded in ``scenario``."""
+    if height is not None or width is not None:
+        _override_main(
+            raw,
+            main,
+            where,
+            height=None if height is None else _finite("height", height, where=where),
+            width=None if width is None else _finite("width", width, 0.0, None, lo_open=True, where=where),
         )
-        terrain = Terrain(
-            terrain.heights, terrain.resolution, terrain.origin, terrain.soil_index, terrain.soils, name
-        )
-    else:
-        raise TerrainError(f"{where}: kind = {kind!r}; allowed: specified, random, file")
-    if scenario:
-        object.__setattr__(terrain, "scenario", scenario)
+    if soil is not None:
+        raw["soil"] = soil
+    terrain = specified_terrain(raw, name=name, soils=soils)
+    feats = raw.get("features") or []
+    if isinstance(main, int) and 0 <= main < len(feats) and feats[main].get("type") != "tilt":
+        scenario["main_feature_extent"] = feature_extent(feats[main])
     return terrain
+
+
+def _random_from_yaml(raw, name, soils, where) -> Terrain:
+    """A ``kind: random`` terrain YAML's Eq. 2.1 terrain."""
+    _check_keys(raw, {"L", "U", "P_max", "seed", "rock_fraction"}, "random", where)
+    missing = [k for k in ("L", "U", "P_max", "seed") if k not in raw]
+    if missing:
+        raise TerrainError(f"{where}: a random terrain needs '{missing[0]}'")
+    return random_terrain(
+        raw["L"],
+        raw["U"],
+        raw["P_max"],
+        raw["seed"],
+        rock_fraction=raw.get("rock_fraction", 1.0 / 3.0),
+        soils=soils,
+        name=name,
+    )
+
+
+def _file_from_yaml(raw, path: Path, name, soils, where, soil) -> Terrain:
+    """A ``kind: file`` terrain YAML's height map (its ``path`` relative to the YAML's folder)."""
+    _check_keys(raw, {"path", "resolution", "origin", "soil", "height_scale", "height_offset"}, "file", where)
+    if "path" not in raw or "resolution" not in raw:
+        raise TerrainError(f"{where}: a file terrain needs 'path' and 'resolution'")
+    file = Path(raw["path"])
+    if not file.is_absolute():
+        file = path.parent / file
+    terrain = height_map_from_file(
+        file,
+        raw["resolution"],
+        origin=tuple(raw.get("origin", (0.0, 0.0))),
+        soil=soil or raw.get("soil", "rock"),
+        height_scale=raw.get("height_scale", 1.0),
+        height_offset=raw.get("height_offset", 0.0),
+        soils=soils,
+    )
+    return Terrain(
+        terrain.heights, terrain.resolution, terrain.origin, terrain.soil_index, terrain.soils, name
+    )

@@ -19,7 +19,7 @@ from .contact import bekker
 from .jit import kernel
 from .params import DRIVE_FREE, DRIVE_LOCKED, DRIVE_TORQUE_LIMIT, ControllerParams
 from .records import TRACTION_OPTIMAL
-from .terrain import soil_index_at
+from .surface import soil_index_at
 
 __all__ = [
     "TRACTION_T",

@@ -279,18 +279,8 @@ class MissionWatch:
 
 
 def run_mission(args) -> tuple[int, dict]:
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import PoseStamped
-    from nav_msgs.msg import Odometry
-    from std_msgs.msg import String
-
+    """Starts the nodes, sends the goal, watches the mission to its end; (exit code, summary)."""
     from ..model.terrain import load_terrain
-    from ..ros import qos, topics as T
-    from ..ros.params import harden_parameter_services
-    from ..ros.protocol import PlannerState, PlannerStatus, ProtocolError
-    from ..ros.runner import GuardedExecutor, LeanNode, answer_always
-    from ..ros.sync import BUSY, Participant, ns_of
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if not (math.isfinite(args.rest_time) and 0.0 <= args.rest_time <= 3600.0):
@@ -312,7 +302,6 @@ def run_mission(args) -> tuple[int, dict]:
         "sync": bool(args.sync),
         "real_time_factor": "max" if args.real_time_factor == 0 else args.real_time_factor,
     }
-    watch = MissionWatch(args.rest_time)
     t_wall0 = time.monotonic()
     with Children() as kids:
         for name in names:
@@ -320,14 +309,64 @@ def run_mission(args) -> tuple[int, dict]:
             if args.log_dir:
                 args.log_dir.mkdir(parents=True, exist_ok=True)
             kids.start(node_command(name) + cmds[name], log)
-        ctx = rclpy.Context()
-        rclpy.init(context=ctx, args=[])
-        node = LeanNode("mission", context=ctx, namespace=args.namespace.strip("/") or None)
+        client = _MissionClient(args, goal, names, kids, summary, t_wall0)
+        try:
+            outcome = client.run()
+        finally:
+            client.close()
+    summary["outcome"] = outcome
+    if args.bag is not None:
+        summary["bag"] = _merge_run_bag(args.bag.resolve())
+    summary["wall_time_s"] = time.monotonic() - t_wall0
+    if summary.get("sim_time_s") and summary["wall_time_s"] > 0:
+        summary["mission_real_time_factor"] = summary["sim_time_s"] / summary["wall_time_s"]
+    return (0 if outcome == "arrived" else 1), summary
+
+
+class _MissionClient:
+    """The ``mission`` node: listens to the planner's status, telemetry and promises, sends the
+    goal, takes part in lockstep (or follows the telemetry's clock off it), restarts nodes that
+    end, and says how the mission ended."""
+
+    def __init__(self, args, goal, names: list[str], kids: Children, summary: dict, t_wall0: float):
+        import rclpy
+
+        from ..ros.params import harden_parameter_services
+        from ..ros.runner import GuardedExecutor, LeanNode, answer_always
+        from ..ros.sync import Participant
+
+        self.args, self.goal, self.names, self.kids = args, goal, names, kids
+        self.summary, self.t_wall0 = summary, t_wall0
+        self.watch = MissionWatch(args.rest_time)
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, args=[])
+        node = LeanNode("mission", context=self.ctx, namespace=args.namespace.strip("/") or None)
         harden_parameter_services(node)  # a malformed request to ~/set_parameters is answered, not raised
         answer_always(node)
-        ex = GuardedExecutor(context=ctx)
-        ex.add_node(node)
-        seen = {"rtf": None}
+        self.node = node
+        self.ex = GuardedExecutor(context=self.ctx)
+        self.ex.add_node(node)
+        self.rtf = None
+        self.odom_sub = None
+        self.restarts: dict[str, int] = {}
+        self._subscribe()
+        self.sync = (
+            Participant(node, self.on_tick, wake=(self.T.PLANNER_STATUS,), join_when=self.ready)
+            if args.sync
+            else None
+        )
+        self.deadline = t_wall0 + args.timeout
+
+    def _subscribe(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import PoseStamped
+        from std_msgs.msg import String
+
+        from ..ros import qos, topics as T
+        from ..ros.protocol import PlannerStatus, ProtocolError
+
+        self.T = T
+        node, watch = self.node, self.watch
 
         def on_status(msg) -> None:
             try:
@@ -343,13 +382,10 @@ def run_mission(args) -> tuple[int, dict]:
                     f"telemetry ignored: not the simulator's: {exc}", throttle_duration_sec=1.0
                 )
 
-        def on_odom(msg) -> None:
-            watch.odom = msg
-
         def on_diagnostics(msg) -> None:  # the simulator's real-time factor (wall clock): reported only
             for st in msg.status:
                 if st.name.endswith(": simulator"):
-                    seen["rtf"] = {kv.key: kv.value for kv in st.values}.get("real_time_factor")
+                    self.rtf = {kv.key: kv.value for kv in st.values}.get("real_time_factor")
 
         node.create_subscription(String, T.PLANNER_STATUS, on_status, qos.LATCHED)
         node.create_subscription(
@@ -357,134 +393,139 @@ def run_mission(args) -> tuple[int, dict]:
         )
         node.create_subscription(DiagnosticArray, T.TELEMETRY, on_telemetry, qos.STATE_READ)
         node.create_subscription(DiagnosticArray, T.DIAGNOSTICS, on_diagnostics, qos.STATE_SUB)
+        if not self.args.sync:
+            self.read_odom()
+        self.pub = node.create_publisher(PoseStamped, T.GOAL_POSE, qos.COMMAND)
 
-        def read_odom() -> None:
-            """The rover's pose is read only once it matters (in lockstep every reader of
-            odom costs the simulator and the reader at every publication)."""
-            if "odom" not in seen:
-                seen["odom"] = node.create_subscription(Odometry, T.TRUTH, on_odom, qos.STATE_READ)
+    def read_odom(self) -> None:
+        """The rover's pose is read only once it matters (in lockstep every reader of odom costs
+        the simulator and the reader at every publication)."""
+        from nav_msgs.msg import Odometry
 
-        if not args.sync:
-            read_odom()
-        pub = node.create_publisher(PoseStamped, T.GOAL_POSE, qos.COMMAND)
+        from ..ros import qos
 
-        def send_goal(t: float) -> None:
-            msg = PoseStamped()
-            msg.header.frame_id = "map"
-            msg.header.stamp = _stamp(t)
-            msg.pose.position.x, msg.pose.position.y = float(goal[0]), float(goal[1])
-            msg.pose.orientation.w = 1.0
-            pub.publish(msg)
-            summary.setdefault("run_wall0", time.monotonic())
-
-        def on_tick(t_ns: int):
-            t = t_ns * 1e-9
-            if watch.step(t) == "send_goal":
-                send_goal(t)
-            if watch.outcome_time is not None:
-                read_odom()
-            if watch.done:  # hold the world here while the nodes are stopped: the run ends the same
-                return BUSY
-            # after the outcome: look for rest every 0.1 s; before it, once a simulated second
-            # for a run that ended (tipped, stalled) with no word from the planner
-            return t_ns + ns_of(0.1 if watch.outcome_time is not None else 1.0)
-
-        # the planner (and the recorder, when recording) must hear the goal, and the recorder
-        # every exchange between the nodes (a look-ahead can be answered within a second)
-        exchanges = (T.REQUEST, T.VERDICTS, T.CMD_AIM, T.CMD_STEERING)
-
-        def ready() -> bool:
-            """The planner listens (its latched status says it is idle), the simulator is up
-            and, when recording, the recorder hears every exchange. In lockstep the state
-            comes in the first round; off it, the first telemetry is waited for too."""
-            s = watch.status
-            return (
-                pub.get_subscription_count() >= len(names) - 2
-                and node.count_publishers(T.TELEMETRY) > 0
-                and (args.sync or watch.telemetry is not None)
-                and s is not None
-                and s.state is PlannerState.IDLE
-                and (
-                    args.bag is None
-                    or all(node.count_publishers(t) == 0 or node.count_subscribers(t) >= 2 for t in exchanges)
-                )
+        if self.odom_sub is None:
+            self.odom_sub = self.node.create_subscription(
+                Odometry, self.T.TRUTH, lambda msg: setattr(self.watch, "odom", msg), qos.STATE_READ
             )
 
-        sync = Participant(node, on_tick, wake=(T.PLANNER_STATUS,), join_when=ready) if args.sync else None
-        deadline = t_wall0 + args.timeout
-        outcome = "timeout"
-        restarts: dict[str, int] = {}
-        try:
+    def send_goal(self, t: float) -> None:
+        from geometry_msgs.msg import PoseStamped
 
-            def spin_until(pred) -> bool:
-                while time.monotonic() < deadline:
-                    if not respawn():
-                        return False
-                    ex.spin_once(timeout_sec=0.05 if sync is None else 0.01)
-                    if pred():
-                        return True
+        msg = PoseStamped()
+        msg.header.frame_id = "map"
+        msg.header.stamp = _stamp(t)
+        msg.pose.position.x, msg.pose.position.y = float(self.goal[0]), float(self.goal[1])
+        msg.pose.orientation.w = 1.0
+        self.pub.publish(msg)
+        self.summary.setdefault("run_wall0", time.monotonic())
+
+    def on_tick(self, t_ns: int):
+        from ..ros.barrier import ns_of
+        from ..ros.sync import BUSY
+
+        watch = self.watch
+        t = t_ns * 1e-9
+        if watch.step(t) == "send_goal":
+            self.send_goal(t)
+        if watch.outcome_time is not None:
+            self.read_odom()
+        if watch.done:  # hold the world here while the nodes are stopped: the run ends the same
+            return BUSY
+        # after the outcome: look for rest every 0.1 s; before it, once a simulated second
+        # for a run that ended (tipped, stalled) with no word from the planner
+        return t_ns + ns_of(0.1 if watch.outcome_time is not None else 1.0)
+
+    def ready(self) -> bool:
+        """The planner listens (its latched status says it is idle), the simulator is up and,
+        when recording, the recorder hears every exchange. In lockstep the state comes in the
+        first round; off it, the first telemetry is waited for too."""
+        from ..ros.protocol import PlannerState
+
+        node, s, args, T = self.node, self.watch.status, self.args, self.T
+        # the recorder must hear every exchange between the nodes (a look-ahead can be
+        # answered within a second)
+        exchanges = (T.REQUEST, T.VERDICTS, T.CMD_AIM, T.CMD_STEERING)
+        return (
+            self.pub.get_subscription_count() >= len(self.names) - 2
+            and node.count_publishers(T.TELEMETRY) > 0
+            and (args.sync or self.watch.telemetry is not None)
+            and s is not None
+            and s.state is PlannerState.IDLE
+            and (
+                args.bag is None
+                or all(node.count_publishers(t) == 0 or node.count_subscribers(t) >= 2 for t in exchanges)
+            )
+        )
+
+    def spin_until(self, pred) -> bool:
+        while time.monotonic() < self.deadline:
+            if not self.respawn():
                 return False
-
-            def respawn() -> bool:
-                """Start ended nodes again (at most ``--restarts`` times each); False when one
-                ended once too often."""
-                for name, p in zip(names, list(kids.procs)):
-                    if p.poll() is None:
-                        continue
-                    if restarts.get(name, 0) >= args.restarts:
-                        return False
-                    restarts[name] = restarts.get(name, 0) + 1
-                    node.get_logger().warning(
-                        f"{name} ended (status {p.returncode}): starting it again ({restarts[name]} of "
-                        f"{args.restarts})"
-                    )
-                    kids.restart(p)
+            self.ex.spin_once(timeout_sec=0.05 if self.sync is None else 0.01)
+            if pred():
                 return True
+        return False
 
-            if sync is not None:
-                finished = spin_until(lambda: watch.done)
-            elif spin_until(ready):
-                summary["startup_wall_s"] = time.monotonic() - t_wall0
+    def respawn(self) -> bool:
+        """Start ended nodes again (at most ``--restarts`` times each); False when one ended
+        once too often."""
+        restarts, limit = self.restarts, self.args.restarts
+        for name, p in zip(self.names, list(self.kids.procs)):
+            if p.poll() is None:
+                continue
+            if restarts.get(name, 0) >= limit:
+                return False
+            restarts[name] = restarts.get(name, 0) + 1
+            self.node.get_logger().warning(
+                f"{name} ended (status {p.returncode}): starting it again ({restarts[name]} of {limit})"
+            )
+            self.kids.restart(p)
+        return True
 
-                def paced() -> bool:  # off lockstep: the watch runs on the telemetry's time
-                    tel = watch.telemetry
-                    if watch.step(tel.rover.time_s) == "send_goal":
-                        send_goal(tel.rover.time_s)
-                    return watch.done
+    def paced(self) -> bool:
+        """Off lockstep: the watch runs on the telemetry's time."""
+        tel = self.watch.telemetry
+        if self.watch.step(tel.rover.time_s) == "send_goal":
+            self.send_goal(tel.rover.time_s)
+        return self.watch.done
 
-                finished = spin_until(paced)
-            else:
-                finished = False
-            if finished or watch.outcome_time is not None:
-                outcome = watch.outcome()
-            else:
-                dead = [n for n, p in zip(names, kids.procs) if p.poll() is not None]
-                if dead:
-                    outcome = f"node exited: {', '.join(dead)}"
-                elif watch.status is None or not watch.goal_sent:
-                    outcome = "nodes did not come up"
-            summary.update(_summary_values(watch, goal))
-            if restarts:
-                summary["restarts"] = dict(restarts)
-            if sync is not None:
-                summary["sync_rounds"] = sync.rounds
-            if "run_wall0" in summary:
-                t0 = summary.pop("run_wall0")
-                summary["startup_wall_s"] = t0 - t_wall0
-                summary["run_wall_s"] = time.monotonic() - t0
-            if seen["rtf"] is not None:
-                summary["simulator_real_time_factor"] = float(seen["rtf"])
-        finally:
-            ex.shutdown()
-            node.destroy_node()
-            ctx.try_shutdown()
-    summary["outcome"] = outcome
-    if args.bag is not None:
-        summary["bag"] = _merge_run_bag(args.bag.resolve())
-    summary["wall_time_s"] = time.monotonic() - t_wall0
-    if summary.get("sim_time_s") and summary["wall_time_s"] > 0:
-        summary["mission_real_time_factor"] = summary["sim_time_s"] / summary["wall_time_s"]
-    return (0 if outcome == "arrived" else 1), summary
+    def run(self) -> str:
+        """Runs the mission to its end or the deadline; how it ended (the summary filled in)."""
+        watch, summary = self.watch, self.summary
+        outcome = "timeout"
+        if self.sync is not None:
+            finished = self.spin_until(lambda: watch.done)
+        elif self.spin_until(self.ready):
+            summary["startup_wall_s"] = time.monotonic() - self.t_wall0
+            finished = self.spin_until(self.paced)
+        else:
+            finished = False
+        if finished or watch.outcome_time is not None:
+            outcome = watch.outcome()
+        else:
+            dead = [n for n, p in zip(self.names, self.kids.procs) if p.poll() is not None]
+            if dead:
+                outcome = f"node exited: {', '.join(dead)}"
+            elif watch.status is None or not watch.goal_sent:
+                outcome = "nodes did not come up"
+        summary.update(_summary_values(watch, self.goal))
+        if self.restarts:
+            summary["restarts"] = dict(self.restarts)
+        if self.sync is not None:
+            summary["sync_rounds"] = self.sync.rounds
+        if "run_wall0" in summary:
+            t0 = summary.pop("run_wall0")
+            summary["startup_wall_s"] = t0 - self.t_wall0
+            summary["run_wall_s"] = time.monotonic() - t0
+        if self.rtf is not None:
+            summary["simulator_real_time_factor"] = float(self.rtf)
+        return outcome
+
+    def close(self) -> None:
+        self.ex.shutdown()
+        self.node.destroy_node()
+        self.ctx.try_shutdown()
 
 
 def _stamp(t: float):

@@ -57,13 +57,15 @@ from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
 from ..errors import ParameterError, RockerBogieError
-from ..model.autonomy import _FIELDS as AUTONOMY_FIELDS, AutonomyParams, Judgement, Navigator, Observation
+from ..model.autonomy import AUTONOMY_FIELDS, AutonomyParams, Navigator
+from ..model.decisions import Judgement, Observation
 from ..model.kinematics import configuration_from_pose, forward_kinematics
 from ..model.lookahead import edge_step, footprint_extent
 from ..model.params import load_vehicle
 from ..model.planner import PlannerParams
 from ..model.steering import wheel_one_steering
 from ..ros import conversions as cv, qos, topics as T
+from ..ros.barrier import ns_of
 from ..ros.params import Param, declare_all, values
 from ..ros.protocol import (
     LookaheadRequest,
@@ -76,8 +78,8 @@ from ..ros.protocol import (
 )
 from ..ros.runner import LeanNode, run_node
 from ..ros.sensors import CameraFrames, elevation_cloud, known_grid
-from ..ros.sync import Participant, ns_of
-from ..sensors.elevation_map import _FIELDS as MAP_FIELDS, ElevationMap, MapParams
+from ..ros.sync import Participant
+from ..sensors.elevation_map import MAP_FIELDS, ElevationMap, MapParams
 
 __all__ = ["PathPlannerNode", "main", "PARAMS"]
 

@@ -62,13 +62,14 @@ from ..model.simulator import (
 )
 from ..model.terrain import load_terrain
 from ..ros import conversions as cv, qos, topics as T
+from ..ros.barrier import ns_of, seconds_of
 from ..ros.commands import CommandCount, command_subscription
 from ..ros.interfaces import TF_TYPE, message_class, unavailable_reason
 from ..ros.params import Param, declare_all, refuse_value, start_pose_spec, values
 from ..ros.protocol import ModelState
 from ..ros.runner import LeanNode, run_node
 from ..ros.sensors import camera_cloud, camera_pose, imu_message, sensor_transforms, wheel_odometry
-from ..ros.sync import Coordinator, ns_of, seconds_of
+from ..ros.sync import Coordinator
 from ..ros.terrain_mesh import terrain_mesh_marker
 from ..ros.tf import state_tf, static_tf
 from ..ros.urdf import robot_joints, robot_urdf
@@ -225,6 +226,26 @@ class SimulatorNode(LeanNode):
         )
         declare_all(self, PARAMS, check=_check_params)
         p = values(self, PARAMS)
+        self._load_world(p)
+        self._create_publishers(p)
+        self._create_inputs(p)
+        self._set_up_lockstep(p)
+        # wall times of the last state and telemetry publications, s
+        self.pub_wall = self.tel_wall = -math.inf
+        self.rtf_window: list[tuple[float, float]] = []  # (wall s, simulated s) of the last stepping calls
+        self.paused = False
+        self.reset_model()
+        self._publish_latched(p)
+        if self.coordinator is None:  # in lockstep the first state goes out with the first round
+            self.publish_state(force=True)
+        self.diag_wall = -math.inf
+        self.timer = self.create_timer(p["loop_period"], self.step_once)
+        self.go_on = self.create_guard_condition(self.step_once)
+        if self.coordinator is not None:
+            self.coordinator.beacon()  # sync is on: nodes that see this join
+
+    def _load_world(self, p) -> None:
+        """The vehicle (with its faults), the terrain, the start pose parameters and the model."""
         self.vehicle = load_vehicle(p["vehicle"])
         self.file_faults = self.vehicle.faults
         if p["faults"]:
@@ -245,7 +266,9 @@ class SimulatorNode(LeanNode):
         )
         compile_model(self.get_logger())
         self.sim = Simulator(self.vehicle, self.terrain, self.ctrl, batch=1)
-        # publishers
+
+    def _create_publishers(self, p) -> None:
+        """Every state, sensor, latched and /tf publisher, and the rover's sensors."""
         self.pub_odom = self.create_publisher(Odometry, T.ODOM, qos.STATE_PUB)
         self.pub_truth = self.create_publisher(Odometry, T.TRUTH, qos.STATE_PUB)
         self.pub_imu = self.create_publisher(Imu, T.IMU, qos.STATE_PUB)
@@ -286,7 +309,9 @@ class SimulatorNode(LeanNode):
             self.pub_physics = self.create_publisher(message_class(PHYSICS_TYPE), T.PHYSICS, qos.STATE_PUB)
         else:
             self.get_logger().info(f"physics not published: {unavailable_reason(PHYSICS_TYPE)}")
-        # subscriptions and services
+
+    def _create_inputs(self, p) -> None:
+        """The command subscriptions, the reset and pause services, the physics bag and /diagnostics."""
         self.commands = CommandCount()
         if p["cmd_vel_stamped"]:
             command_subscription(
@@ -303,6 +328,9 @@ class SimulatorNode(LeanNode):
             self.physics = BagWriter(p["physics_bag"], custom_data={"writer": "rocker_bogie_sim simulator"})
             self.physics.add_topic(PHYSICS_TOPIC, PHYSICS_TYPE, [qos.to_bag_qos(qos.STATE_PUB)])
         self.pub_diag = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, qos.STATE_PUB)
+
+    def _set_up_lockstep(self, p) -> None:
+        """The simulated clock and, with ``sync`` on, the barrier's coordinator (ros/sync.py)."""
         self.clock = 0.0  # simulated time, s; monotonic across resets
         # lockstep (ros/sync.py): the barrier, and the world's time at the last round, ns
         self.lockstep = bool(p["sync"])
@@ -325,12 +353,9 @@ class SimulatorNode(LeanNode):
                 on_change=lambda: self.go_on.trigger(),
             )
             self.coordinator.scan()  # every publication from here on is counted
-        self.pub_wall = (
-            self.tel_wall
-        ) = -math.inf  # wall times of the last state and telemetry publications, s
-        self.rtf_window: list[tuple[float, float]] = []  # (wall s, simulated s) of the last stepping calls
-        self.paused = False
-        self.reset_model()
+
+    def _publish_latched(self, p) -> None:
+        """The terrain (cloud, grid, mesh), the URDF, the faults and /tf_static, once."""
         self.pub_terrain.publish(cv.terrain_to_cloud(self.terrain, 0.0))
         self.pub_map.publish(cv.terrain_to_grid(self.terrain, 0.0))
         self.pub_mesh.publish(terrain_mesh_marker(self.terrain, 0.0, p["terrain_mesh_cells"]))
@@ -338,13 +363,6 @@ class SimulatorNode(LeanNode):
         self.pub_faults.publish(String(data=faults_text(self.vehicle.faults)))
         if self.pub_tf_static is not None:
             self.pub_tf_static.publish(static_tf(self.vehicle, 0.0))
-        if self.coordinator is None:  # in lockstep the first state goes out with the first round
-            self.publish_state(force=True)
-        self.diag_wall = -math.inf
-        self.timer = self.create_timer(p["loop_period"], self.step_once)
-        self.go_on = self.create_guard_condition(self.step_once)
-        if self.coordinator is not None:
-            self.coordinator.beacon()  # sync is on: nodes that see this join
 
     # -- model -------------------------------------------------------------------------------
     def reset_model(self) -> None:

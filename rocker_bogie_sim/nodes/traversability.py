@@ -71,10 +71,11 @@ from ..model.params import ControllerParams, load_vehicle, parse_faults
 from ..model.planner import aim_point
 from ..model.simulator import compile_model, state_from_bytes
 from ..ros import conversions as cv, qos, topics as T
+from ..ros.barrier import ns_of, seconds_of
 from ..ros.params import Param, declare_all, values
 from ..ros.protocol import LookaheadRequest, ProtocolError, VerdictRow, verdicts_msg
 from ..ros.runner import LeanNode, run_node
-from ..ros.sync import Participant, ns_of, seconds_of
+from ..ros.sync import Participant
 
 __all__ = ["TraversabilityNode", "main", "PARAMS"]
 

@@ -22,7 +22,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ..errors import TerrainError
 from ..model.interference import part_names
 from ..model.params import WHEEL_NAMES
-from ..model.terrain import ROCK, SAND, Terrain
+from ..model.soils import ROCK, SAND
+from ..model.terrain import Terrain
 
 __all__ = [
     "MAP_FRAME",
@@ -363,17 +364,32 @@ def rover_markers(
     """The rover for RViz/Foxglove (map frame): body box, links as lines, six wheel cylinders
     and the contact forces as arrows (length 0.01 m per N)."""
     hdr = header(t)
-    out = []
-    q = quat[b]
+    out = [_body_marker(hdr, kin.position[b], quat[b], body_size), _links_marker(hdr, kin, b)]
+    for w in range(6):
+        out.append(
+            _wheel_marker(hdr, w, kin.wheel_centres[b, w], kin.wheel_axle[b, w], wheel_radius, tire_width)
+        )
+        out.append(
+            _force_marker(hdr, w, contact_points[b, w], kin.wheel_centres[b, w], float(normal_force[b, w]))
+        )
+    return MarkerArray(markers=out)
+
+
+def _body_marker(hdr, position, q, body_size: Sequence[float]) -> Marker:
     body = Marker(
         header=hdr, ns="rover", id=0, type=Marker.CUBE, action=Marker.ADD, color=_color(0.8, 0.8, 0.8)
     )
     body.pose = Pose(
-        position=_pt(kin.position[b]),
+        position=_pt(position),
         orientation=Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
     )
     body.scale = Vector3(x=float(body_size[0]), y=float(body_size[1]), z=float(body_size[2]))
-    out.append(body)
+    return body
+
+
+def _links_marker(hdr, kin, b: int) -> Marker:
+    """Each side's rocker and bogie as lines: rocker pivot to rear wheel and to bogie pivot,
+    bogie pivot to front and middle wheels."""
     links = Marker(
         header=hdr, ns="rover", id=1, type=Marker.LINE_LIST, action=Marker.ADD, color=_color(0.2, 0.3, 0.9)
     )
@@ -392,57 +408,56 @@ def rover_markers(
             _pt(bp),
             _pt(wc[mid]),
         ]
-    out.append(links)
-    for w in range(6):
-        m = Marker(
-            header=hdr,
-            ns="wheels",
-            id=w,
-            type=Marker.CYLINDER,
-            action=Marker.ADD,
-            color=_color(0.1, 0.1, 0.1),
-        )
-        axle = kin.wheel_axle[b, w]
-        # A cylinder's axis is its z: rotate z onto the axle.
-        z = np.array([0.0, 0.0, 1.0])
-        ax = np.cross(z, axle)
-        s, c = np.linalg.norm(ax), float(np.dot(z, axle))
-        ang = math.atan2(s, c)
-        ax = ax / s if s > 1e-12 else np.array([1.0, 0.0, 0.0])
-        m.pose = Pose(
-            position=_pt(kin.wheel_centres[b, w]),
-            orientation=Quaternion(
-                x=float(ax[0] * math.sin(ang / 2)),
-                y=float(ax[1] * math.sin(ang / 2)),
-                z=float(ax[2] * math.sin(ang / 2)),
-                w=math.cos(ang / 2),
-            ),
-        )
-        m.scale = Vector3(x=2 * wheel_radius, y=2 * wheel_radius, z=tire_width)
-        out.append(m)
-        f = Marker(
-            header=hdr,
-            ns="contact_forces",
-            id=w,
-            type=Marker.ARROW,
-            action=Marker.ADD,
-            color=_color(0.9, 0.2, 0.1),
-        )
-        f.pose.orientation.w = 1.0
-        p = contact_points[b, w]
-        f.points = [
-            _pt(p),
-            _pt(
-                p
-                + (kin.wheel_centres[b, w] - p)
-                / max(np.linalg.norm(kin.wheel_centres[b, w] - p), 1e-9)
-                * 0.01
-                * float(normal_force[b, w])
-            ),
-        ]
-        f.scale = Vector3(x=0.01, y=0.02, z=0.02)
-        out.append(f)
-    return MarkerArray(markers=out)
+    return links
+
+
+def _wheel_marker(hdr, w: int, centre, axle, wheel_radius: float, tire_width: float) -> Marker:
+    """Wheel ``w`` as a cylinder whose axis (its z) lies along the ``axle``."""
+    m = Marker(
+        header=hdr,
+        ns="wheels",
+        id=w,
+        type=Marker.CYLINDER,
+        action=Marker.ADD,
+        color=_color(0.1, 0.1, 0.1),
+    )
+    # A cylinder's axis is its z: rotate z onto the axle.
+    z = np.array([0.0, 0.0, 1.0])
+    ax = np.cross(z, axle)
+    s, c = np.linalg.norm(ax), float(np.dot(z, axle))
+    ang = math.atan2(s, c)
+    ax = ax / s if s > 1e-12 else np.array([1.0, 0.0, 0.0])
+    m.pose = Pose(
+        position=_pt(centre),
+        orientation=Quaternion(
+            x=float(ax[0] * math.sin(ang / 2)),
+            y=float(ax[1] * math.sin(ang / 2)),
+            z=float(ax[2] * math.sin(ang / 2)),
+            w=math.cos(ang / 2),
+        ),
+    )
+    m.scale = Vector3(x=2 * wheel_radius, y=2 * wheel_radius, z=tire_width)
+    return m
+
+
+def _force_marker(hdr, w: int, p, centre, normal_force: float) -> Marker:
+    """Wheel ``w``'s contact force as an arrow from the contact point ``p`` toward the wheel
+    centre, 0.01 m per N."""
+    f = Marker(
+        header=hdr,
+        ns="contact_forces",
+        id=w,
+        type=Marker.ARROW,
+        action=Marker.ADD,
+        color=_color(0.9, 0.2, 0.1),
+    )
+    f.pose.orientation.w = 1.0
+    f.points = [
+        _pt(p),
+        _pt(p + (centre - p) / max(np.linalg.norm(centre - p), 1e-9) * 0.01 * normal_force),
+    ]
+    f.scale = Vector3(x=0.01, y=0.02, z=0.02)
+    return f
 
 
 # -- planner <-> traversability (the verdicts: protocol.py) ------------------------------------

@@ -187,7 +187,7 @@ class LookaheadRequest:
     model_state: bytes | None = None  # the rover's model state (simulator.state_bytes)
     model_state_layout: str = ""  # its layout (simulator.STATE_LAYOUT)
     model_state_time: float | None = None  # simulated s of that state (the odometry's stamp)
-    # the part of the planner's elevation map to judge on (sensors.elevation_map.SensedPatch)
+    # the part of the planner's elevation map to judge on (sensors.sensed_patch.SensedPatch)
     # and what to do with its unseen nodes (model.lookahead.UNKNOWN_CELLS); None: the terrain
     sensed: Any = None
     unknown_cells: str = "avoid"
@@ -323,7 +323,7 @@ def _patch_of(v: Mapping[str, str], where: str):
     """The sensed patch of a request's values; ProtocolError naming the bad one."""
     from ..errors import TerrainError
     from ..model.lookahead import UNKNOWN_CELLS
-    from ..sensors.elevation_map import SensedPatch
+    from ..sensors.sensed_patch import SensedPatch
 
     try:
         i0, j0, nx, ny = (int(v[k]) for k in ("sensed_i0", "sensed_j0", "sensed_nx", "sensed_ny"))
@@ -605,7 +605,7 @@ def promises_msg(
     records: Sequence[Any], t: float, perception: Mapping[str, Any] | None = None
 ) -> DiagnosticArray:
     """``planner/promises``: one status ``promise/<plan>`` per verdict the planner followed
-    (``model.autonomy.PromiseRecord``), level OK kept, WARN open, ERROR broken, message its
+    (``model.promises.PromiseRecord``), level OK kept, WARN open, ERROR broken, message its
     outcome and why; values its ray's ``heading_rad``, ``start_x_m``, ``start_y_m``,
     ``start_time_s``, and once closed ``end_time_s``, ``end_x_m``, ``end_y_m``, and the largest
     ``deviation_m`` and ``lag_s`` seen, on a sensed map its verdict's ``unknown_fraction`` and

@@ -99,98 +99,12 @@ class GuardedExecutor(SingleThreadedExecutor):
         yielded = False
         while not yielded and not self._is_shutdown and not condition():
             use = self.get_nodes() if nodes is None else nodes
-            with self._tasks_lock:
-                tasks = list(self._tasks)
-            if tasks:
-                for task, entity, node in reversed(tasks):
-                    if not task.executing() and not task.done() and (node is None or node in use):
-                        yielded = True
-                        yield task, entity, node
-                with self._tasks_lock:
-                    self._tasks = [t for t in self._tasks if not t[0].done() and not t[0].cancelled()]
-            subs, timers, clients, services, guards, waitables = self._gather(use)
-            subs = [e for e in subs if self.can_execute(e)]
-            timers = [e for e in timers if self.can_execute(e)]
-            clients = [e for e in clients if self.can_execute(e)]
-            services = [e for e in services if self.can_execute(e)]
-            waitables = [e for e in waitables if self.can_execute(e)]
-            gcs = []
-            for gc in guards:
-                if self.can_execute(gc):
-                    if gc._executor_triggered:  # triggered before and not handled: again
-                        gc.trigger()
-                    gcs.append(gc)
-            gcs += [self._guard, self._sigint_gc]
+            yielded = yield from self._ready_tasks(use)
+            entities = self._executable_entities(use)
             remaining = -1 if deadline is None else max(0, deadline - time.monotonic_ns())
-            with ExitStack() as stack:
-                stack.enter_context(self._context.handle)
-                for w in waitables:
-                    stack.enter_context(w)
-                n_events = sum(w.get_num_entities().num_events for w in waitables)
-                counts = (
-                    len(subs) + sum(w.get_num_entities().num_subscriptions for w in waitables),
-                    len(gcs) + sum(w.get_num_entities().num_guard_conditions for w in waitables),
-                    len(timers) + sum(w.get_num_entities().num_timers for w in waitables),
-                    len(clients) + sum(w.get_num_entities().num_clients for w in waitables),
-                    len(services) + sum(w.get_num_entities().num_services for w in waitables),
-                    n_events,
-                )
-                if self._wait_set is None or self._wait_set[0] != counts:
-                    self._wait_set = (counts, _rclpy.WaitSet(*counts, self._context.handle))
-                ws = self._wait_set[1]
-                ws.clear_entities()
-                for e in subs:
-                    ws.add_subscription(e.handle)
-                for e in clients:
-                    ws.add_client(e.handle)
-                for e in services:
-                    ws.add_service(e.handle)
-                for e in timers:
-                    ws.add_timer(e.handle)
-                for e in gcs:
-                    ws.add_guard_condition(e.handle)
-                for w in waitables:
-                    w.add_to_wait_set(ws)
-                ws.wait(remaining)
-                if self._is_shutdown:
-                    raise ShutdownException()
-                if not self._context.ok():
-                    raise ExternalShutdownException()
-                subs_ready = set(ws.get_ready_entities("subscription"))
-                guards_ready = set(ws.get_ready_entities("guard_condition"))
-                timers_ready = set(ws.get_ready_entities("timer"))
-                clients_ready = set(ws.get_ready_entities("client"))
-                services_ready = set(ws.get_ready_entities("service"))
-                for gc in gcs:
-                    if gc.handle.pointer in guards_ready:
-                        gc._executor_triggered = True
-                for node in use:
-                    for w in node.waitables:
-                        if w in waitables and w.is_ready(ws) and w.callback_group.can_execute(w):
-                            yielded = True
-                            yield self._make_handler(w, node, self._take_waitable), w, node
-            for node in use:
-                for tmr in node.timers:
-                    if tmr.handle.pointer in timers_ready and tmr.handle.is_timer_ready():
-                        if tmr.callback_group.can_execute(tmr):
-                            yielded = True
-                            yield self._make_handler(tmr, node, self._take_timer), tmr, node
-                for sub in node.subscriptions:
-                    if sub.handle.pointer in subs_ready and sub.callback_group.can_execute(sub):
-                        yielded = True
-                        yield self._make_handler(sub, node, self._take_subscription), sub, node
-                for gc in node.guards:
-                    if gc._executor_triggered and gc.callback_group.can_execute(gc):
-                        yielded = True
-                        yield self._make_handler(gc, node, self._take_guard_condition), gc, node
-                for cli in node.clients:
-                    if cli.handle.pointer in clients_ready and cli.callback_group.can_execute(cli):
-                        yielded = True
-                        yield self._make_handler(cli, node, self._take_client), cli, node
-                for srv in node.services:
-                    if srv.handle.pointer in services_ready and srv.callback_group.can_execute(srv):
-                        yielded = True
-                        yield self._make_handler(srv, node, self._take_service), srv, node
+            ready, woke = yield from self._wait(use, entities, remaining)
+            handled = yield from self._ready_handlers(use, ready)
+            yielded = yielded or woke or handled
             if not yielded and (
                 timeout_ns == 0 or (deadline is not None and time.monotonic_ns() >= deadline)
             ):
@@ -199,6 +113,133 @@ class GuardedExecutor(SingleThreadedExecutor):
             raise ShutdownException()
         if condition():
             raise ConditionReachedException()
+
+    def _ready_tasks(self, use):
+        """Yield every task in progress of ``use`` (or of no node) that is neither executing nor
+        done, newest first, then forget the finished ones; returns whether it yielded one."""
+        yielded = False
+        with self._tasks_lock:
+            tasks = list(self._tasks)
+        if tasks:
+            for task, entity, node in reversed(tasks):
+                if not task.executing() and not task.done() and (node is None or node in use):
+                    yielded = True
+                    yield task, entity, node
+            with self._tasks_lock:
+                self._tasks = [t for t in self._tasks if not t[0].done() and not t[0].cancelled()]
+        return yielded
+
+    def _executable_entities(self, use) -> tuple[list, list, list, list, list, list]:
+        """The subscriptions, timers, clients, services, guard conditions (the executor's own
+        two last; one triggered before and not handled is triggered again) and waitables of
+        ``use`` whose callback groups can execute them."""
+        subs, timers, clients, services, guards, waitables = self._gather(use)
+        subs = [e for e in subs if self.can_execute(e)]
+        timers = [e for e in timers if self.can_execute(e)]
+        clients = [e for e in clients if self.can_execute(e)]
+        services = [e for e in services if self.can_execute(e)]
+        waitables = [e for e in waitables if self.can_execute(e)]
+        gcs = []
+        for gc in guards:
+            if self.can_execute(gc):
+                if gc._executor_triggered:  # triggered before and not handled: again
+                    gc.trigger()
+                gcs.append(gc)
+        gcs += [self._guard, self._sigint_gc]
+        return subs, timers, clients, services, gcs, waitables
+
+    def _wait(self, use, entities, remaining: int):
+        """Wait (at most ``remaining`` ns; -1: no limit) until one of ``entities`` is ready;
+        mark the ready guard conditions triggered and yield the ready waitables' handlers while
+        the context and the waitables are held. Returns the handles of the ready
+        subscriptions, timers, clients and services, and whether it yielded."""
+        gcs, waitables = entities[4], entities[5]
+        yielded = False
+        with ExitStack() as stack:
+            stack.enter_context(self._context.handle)
+            for w in waitables:
+                stack.enter_context(w)
+            ws = self._filled_wait_set(entities)
+            ws.wait(remaining)
+            if self._is_shutdown:
+                raise ShutdownException()
+            if not self._context.ok():
+                raise ExternalShutdownException()
+            subs_ready = set(ws.get_ready_entities("subscription"))
+            guards_ready = set(ws.get_ready_entities("guard_condition"))
+            timers_ready = set(ws.get_ready_entities("timer"))
+            clients_ready = set(ws.get_ready_entities("client"))
+            services_ready = set(ws.get_ready_entities("service"))
+            for gc in gcs:
+                if gc.handle.pointer in guards_ready:
+                    gc._executor_triggered = True
+            for node in use:
+                for w in node.waitables:
+                    if w in waitables and w.is_ready(ws) and w.callback_group.can_execute(w):
+                        yielded = True
+                        yield self._make_handler(w, node, self._take_waitable), w, node
+        return (subs_ready, timers_ready, clients_ready, services_ready), yielded
+
+    def _filled_wait_set(self, entities):
+        """The kept wait set (a new one when the entity counts changed), cleared and filled
+        with ``entities``; the waitables must be entered."""
+        subs, timers, clients, services, gcs, waitables = entities
+        n_events = sum(w.get_num_entities().num_events for w in waitables)
+        counts = (
+            len(subs) + sum(w.get_num_entities().num_subscriptions for w in waitables),
+            len(gcs) + sum(w.get_num_entities().num_guard_conditions for w in waitables),
+            len(timers) + sum(w.get_num_entities().num_timers for w in waitables),
+            len(clients) + sum(w.get_num_entities().num_clients for w in waitables),
+            len(services) + sum(w.get_num_entities().num_services for w in waitables),
+            n_events,
+        )
+        if self._wait_set is None or self._wait_set[0] != counts:
+            self._wait_set = (counts, _rclpy.WaitSet(*counts, self._context.handle))
+        ws = self._wait_set[1]
+        ws.clear_entities()
+        for e in subs:
+            ws.add_subscription(e.handle)
+        for e in clients:
+            ws.add_client(e.handle)
+        for e in services:
+            ws.add_service(e.handle)
+        for e in timers:
+            ws.add_timer(e.handle)
+        for e in gcs:
+            ws.add_guard_condition(e.handle)
+        for w in waitables:
+            w.add_to_wait_set(ws)
+        return ws
+
+    def _ready_handlers(self, use, ready):
+        """Yield the handlers of what the wait found ready (``ready``: the handles of the ready
+        subscriptions, timers, clients and services), node by node: timers, subscriptions,
+        triggered guard conditions, clients, services; returns whether it yielded one."""
+        subs_ready, timers_ready, clients_ready, services_ready = ready
+        yielded = False
+        for node in use:
+            for tmr in node.timers:
+                if tmr.handle.pointer in timers_ready and tmr.handle.is_timer_ready():
+                    if tmr.callback_group.can_execute(tmr):
+                        yielded = True
+                        yield self._make_handler(tmr, node, self._take_timer), tmr, node
+            for sub in node.subscriptions:
+                if sub.handle.pointer in subs_ready and sub.callback_group.can_execute(sub):
+                    yielded = True
+                    yield self._make_handler(sub, node, self._take_subscription), sub, node
+            for gc in node.guards:
+                if gc._executor_triggered and gc.callback_group.can_execute(gc):
+                    yielded = True
+                    yield self._make_handler(gc, node, self._take_guard_condition), gc, node
+            for cli in node.clients:
+                if cli.handle.pointer in clients_ready and cli.callback_group.can_execute(cli):
+                    yielded = True
+                    yield self._make_handler(cli, node, self._take_client), cli, node
+            for srv in node.services:
+                if srv.handle.pointer in services_ready and srv.callback_group.can_execute(srv):
+                    yielded = True
+                    yield self._make_handler(srv, node, self._take_service), srv, node
+        return yielded
 
     def _gather(self, nodes) -> tuple[list, list, list, list, list, list]:
         """Every node's subscriptions, timers, clients, services, guard conditions and

@@ -5,7 +5,7 @@ resolution C_r; it sits on the body on a platform that sets its pitch (``Vehicle
 ``mast_x``, ``mast_height``, ``camera_tilt``). Here it is a stereo-like depth camera of
 ``width`` x ``height`` pixels whose horizontal field of view is theta_a (square pixels, so the
 vertical one follows from the aspect ratio). Each pixel's ray leaves the optical centre and is
-marched against the terrain's triangle planes (``model.terrain.height_at``, Eq. 2.2-2.4) until
+marched against the terrain's triangle planes (``model.surface.height_at``, Eq. 2.2-2.4) until
 it passes below the surface; the crossing is then solved for on the surface. A ray therefore
 stops at the first surface it meets: what lies behind a crest is not seen (occlusion). Rays
 that meet nothing within the horizon (range C_h, m, along the ray), leave the map, or rise
@@ -36,7 +36,8 @@ import numpy as np
 from ..errors import ParameterError
 from ..model.jit import inline_kernel, kernel
 from ..model.params import check_fields, spec
-from ..model.terrain import Terrain, grid_values, plane_height, triangle_in
+from ..model.surface import grid_values, plane_height, triangle_in
+from ..model.terrain import Terrain
 
 __all__ = ["CameraParams", "RangeCamera", "camera_mount", "cast_rays"]
 
@@ -106,7 +107,7 @@ def _ray_directions(p: CameraParams) -> np.ndarray:
 
 @inline_kernel
 def _height(planes, x, y, x0, y0, inv_u, nx, ny, i0, j0):
-    """``model.terrain.height_at`` with the grid unpacked (inlined into the march)."""
+    """``model.surface.height_at`` with the grid unpacked (inlined into the march)."""
     k, u, v = triangle_in(x, y, x0, y0, inv_u, nx, ny, i0, j0)
     if k < 0:
         return np.nan

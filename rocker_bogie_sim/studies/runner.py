@@ -370,6 +370,75 @@ def half_figure(terrain: str) -> str:
     return HALF_FIGURE.get(terrain, "average_power_W")
 
 
+def _compare_maxima(
+    vs: list[VehicleParams],
+    cases: list[tuple[str, str]],
+    soils: Sequence[str],
+    spec: SearchSpec | None,
+    rules: dict[str, Any],
+    runner: Runner,
+) -> dict[tuple[str, str, str, str], dict[str, Any]]:
+    """The search of every design over every (terrain, study) case and soil, run together:
+    (terrain, study, soil, vehicle name) -> the search's result (``max`` in m)."""
+    gens, keys = [], []
+    for terr, study in cases:
+        for soil in soils:
+            for v in vs:
+                gens.append(search(Trial(v, terr, None, soil=soil, **rules), spec or SearchSpec()))
+                keys.append((terr, study, soil, v.name))
+    return dict(zip(keys, drive_all(gens, runner.map)))
+
+
+def _compare_halves(
+    vs: list[VehicleParams],
+    cases: list[tuple[str, str]],
+    soils: Sequence[str],
+    res: dict[tuple[str, str, str, str], dict[str, Any]],
+    rules: dict[str, Any],
+    runner: Runner,
+) -> dict[tuple[str, str, str, str, float], dict[str, Any]]:
+    """Both designs at half the smaller maximum of each case and soil where both have one:
+    (terrain, study, soil, vehicle name, size m) -> the trial's result."""
+    half_trials, half_keys = [], []
+    for terr, study in cases:
+        for soil in soils:
+            ms = [res[(terr, study, soil, v.name)]["max"] for v in vs]
+            if all(m is not None for m in ms):
+                h = round(0.5 * min(ms), 4)
+                for v in vs:
+                    half_trials.append(Trial(v, terr, h, soil=soil, **rules))
+                    half_keys.append((terr, study, soil, v.name, h))
+    return dict(zip(half_keys, runner.map(half_trials))) if half_trials else {}
+
+
+def _compare_row(
+    vs: list[VehicleParams],
+    case: tuple[str, str, str],
+    res: dict[tuple[str, str, str, str], dict[str, Any]],
+    half: dict[tuple[str, str, str, str, float], dict[str, Any]],
+) -> dict[str, Any]:
+    """The row of ``compare`` for ``case`` (terrain, study, soil): both designs' max (m), the
+    change (%), and each design's figure at half the smaller maximum."""
+    terr, study, soil = case
+    a, b = (res[(terr, study, soil, v.name)]["max"] for v in vs)
+    row = {
+        "terrain": terr,
+        "study": study,
+        "soil": soil,
+        "measure": STUDY_TERRAINS[study][1],
+        f"max_{vs[0].name}": a,
+        f"max_{vs[1].name}": b,
+        "change_percent": (100.0 * (b - a) / a) if a and b is not None else None,
+    }
+    for k, v in half.items():
+        if k[:3] == (terr, study, soil):
+            key = half_figure(terr)
+            row[f"at_half_{k[3]}"] = {"size": k[4], "passed": v["passed"], key: v[key]}
+            if key == "efficiency":  # and with the sand's rolling-resistance work counted
+                row[f"at_half_{k[3]}"]["efficiency_with_soil_work"] = v["efficiency_with_soil_work"]
+    return row
+
+
 def compare(
     vehicles: Sequence[str],
     *,
@@ -391,67 +460,12 @@ def compare(
         raise ParameterError("terrains", terrains, f"allowed: {', '.join(t for t, _ in COMPARE_CASES)}")
     vs = [load_vehicle(v) for v in vehicles]
     runner = runner or Runner(jobs=1)
-    gens, keys = [], []
-    for terr, study in cases:
-        for soil in soils:
-            for v in vs:
-                gens.append(
-                    search(
-                        Trial(
-                            v,
-                            terr,
-                            None,
-                            soil=soil,
-                            max_time=max_time,
-                            traction_law=traction_law,
-                            allow_interference=allow_interference,
-                        ),
-                        spec or SearchSpec(),
-                    )
-                )
-                keys.append((terr, study, soil, v.name))
-    res = dict(zip(keys, drive_all(gens, runner.map)))
+    # every trial's limits and rules
+    rules = dict(max_time=max_time, traction_law=traction_law, allow_interference=allow_interference)
+    res = _compare_maxima(vs, cases, soils, spec, rules, runner)
     # both designs at half the smaller maximum
-    half_trials, half_keys = [], []
-    for terr, study in cases:
-        for soil in soils:
-            ms = [res[(terr, study, soil, v.name)]["max"] for v in vs]
-            if all(m is not None for m in ms):
-                h = round(0.5 * min(ms), 4)
-                for v in vs:
-                    half_trials.append(
-                        Trial(
-                            v,
-                            terr,
-                            h,
-                            soil=soil,
-                            max_time=max_time,
-                            traction_law=traction_law,
-                            allow_interference=allow_interference,
-                        )
-                    )
-                    half_keys.append((terr, study, soil, v.name, h))
-    half = dict(zip(half_keys, runner.map(half_trials))) if half_trials else {}
-    rows = []
-    for terr, study in cases:
-        for soil in soils:
-            a, b = (res[(terr, study, soil, v.name)]["max"] for v in vs)
-            row = {
-                "terrain": terr,
-                "study": study,
-                "soil": soil,
-                "measure": STUDY_TERRAINS[study][1],
-                f"max_{vs[0].name}": a,
-                f"max_{vs[1].name}": b,
-                "change_percent": (100.0 * (b - a) / a) if a and b is not None else None,
-            }
-            for k, v in half.items():
-                if k[:3] == (terr, study, soil):
-                    key = half_figure(terr)
-                    row[f"at_half_{k[3]}"] = {"size": k[4], "passed": v["passed"], key: v[key]}
-                    if key == "efficiency":  # and with the sand's rolling-resistance work counted
-                        row[f"at_half_{k[3]}"]["efficiency_with_soil_work"] = v["efficiency_with_soil_work"]
-            rows.append(row)
+    half = _compare_halves(vs, cases, soils, res, rules, runner)
+    rows = [_compare_row(vs, (terr, study, soil), res, half) for terr, study in cases for soil in soils]
     return {
         "vehicles": [v.name for v in vs],
         "traction_law": traction_law,

@@ -104,6 +104,39 @@ def vehicle_with(base: VehicleParams, changes: Mapping[str, Any]) -> tuple[Vehic
     return (base.replace(**ch) if ch else base), soil
 
 
+def _stance_geometry(p: VehicleParams, mass, pitch: float, bogie: float):
+    """The centres of the left wheels (front, middle, rear; x, y, z in m) and the centre of
+    gravity (m) of the rover with its centroid at the origin, body pitch ``pitch`` (rad, both
+    rockers at it) and both bogies at ``bogie`` (rad)."""
+    kin = forward_kinematics(
+        p, Configuration.make(x=np.zeros(1), pitch=pitch, bogie_left=bogie, bogie_right=bogie), mass
+    )
+    cg = mass.centre_of_gravity(kin)[0]
+    return kin.wheel_centres[0, :3], cg  # left side; the sides are symmetric
+
+
+def _level_pitch(p: VehicleParams, mass, i: int, j: int, bogie: float) -> float | None:
+    """Body pitch (rad) at which axles i and j stand level with both bogies at ``bogie``
+    (rad), by bisection; None if none."""
+
+    def f(pitch):
+        w = _stance_geometry(p, mass, pitch, bogie)[0]
+        return w[i, 2] - w[j, 2]
+
+    lo, hi = -1.5, 1.5
+    f_lo, f_hi = f(lo), f(hi)
+    if not (np.isfinite(f_lo) and np.isfinite(f_hi)) or f_lo * f_hi > 0:
+        return None
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        f_mid = f(mid)
+        if f_lo * f_mid <= 0:
+            hi = mid
+        else:
+            lo, f_lo = mid, f_mid
+    return 0.5 * (lo + hi)
+
+
 def crevasse_stances(p: VehicleParams) -> dict[str, Any]:
     """Whether the rover can stand on two wheel pairs while the third hangs over a crevasse.
 
@@ -130,42 +163,15 @@ def crevasse_stances(p: VehicleParams) -> dict[str, Any]:
     mass = mass_properties(p)
     names = ("front", "middle", "rear")
 
-    def geometry(pitch: float, bogie: float):
-        kin = forward_kinematics(
-            p, Configuration.make(x=np.zeros(1), pitch=pitch, bogie_left=bogie, bogie_right=bogie), mass
-        )
-        cg = mass.centre_of_gravity(kin)[0]
-        return kin.wheel_centres[0, :3], cg  # left side; the sides are symmetric
-
-    def level_pitch(i: int, j: int, bogie: float) -> float | None:
-        """Body pitch (rad) at which axles i and j stand level, by bisection; None if none."""
-
-        def f(pitch):
-            w = geometry(pitch, bogie)[0]
-            return w[i, 2] - w[j, 2]
-
-        lo, hi = -1.5, 1.5
-        f_lo, f_hi = f(lo), f(hi)
-        if not (np.isfinite(f_lo) and np.isfinite(f_hi)) or f_lo * f_hi > 0:
-            return None
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            f_mid = f(mid)
-            if f_lo * f_mid <= 0:
-                hi = mid
-            else:
-                lo, f_lo = mid, f_mid
-        return 0.5 * (lo + hi)
-
     out: dict[str, Any] = {}
     for h, hang in enumerate(names):
         i, j = (k for k in range(3) if k != h)
         best = None
         for bogie in (p.stop_min, p.stop_max):
-            pitch = level_pitch(i, j, bogie)
+            pitch = _level_pitch(p, mass, i, j, bogie)
             if pitch is None:
                 continue
-            w, cg = geometry(pitch, bogie)
+            w, cg = _stance_geometry(p, mass, pitch, bogie)
             drop = float(w[i, 2] - w[h, 2])
             if drop <= 0.0 or (best is not None and drop <= best["drop_m"]):
                 continue  # the other stop raises this wheel (or lowers it less)
@@ -182,7 +188,7 @@ def crevasse_stances(p: VehicleParams) -> dict[str, Any]:
                 "stands": bool(margin > 0.0),
             }
         out[hang] = best
-    w0, cg0 = geometry(0.0, 0.0)
+    w0, cg0 = _stance_geometry(p, mass, 0.0, 0.0)
     out["rest"] = {"cg_x_m": float(cg0[0]), "axles_x_m": dict(zip(names, (float(x) for x in w0[:, 0])))}
     out["every_depth"] = all(out[n] is not None and out[n]["stands"] for n in names)
     return out

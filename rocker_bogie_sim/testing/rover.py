@@ -39,9 +39,18 @@ from typing import Any, Callable, Sequence
 from rclpy.qos import QoSProfile
 
 from ..errors import ProtocolError, RockerBogieError
-from ..model.step import EVENTS
+from ..model.simulator import EVENTS
 from ..ros import topics as T
 from ..ros.protocol import RoverStatus, Telemetry
+from .arguments import (
+    check_in_process,
+    load_models,
+    positive,
+    process_params,
+    ros_arg,
+    simulator_params,
+    target_xy,
+)
 from .errors import HarnessError, WaitTimeout
 from .harness import PROBE_QOS, MessageLog, RosHarness, type_name
 
@@ -57,7 +66,7 @@ __all__ = [
 ]
 
 MODES = ("in_process", "process")
-#: Event names ``assert_no_event`` knows: the model's event bits (``model.step.EVENTS``).
+#: Event names ``assert_no_event`` knows: the model's event bits (``model.simulator.EVENTS``).
 EVENT_NAMES = tuple(EVENTS)
 
 
@@ -94,38 +103,6 @@ def _rpy(q) -> tuple[float, float, float]:
     pitch = math.asin(max(-1.0, min(1.0, 2.0 * (q.w * q.y - q.z * q.x))))
     yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
     return roll, pitch, yaw
-
-
-def _xy(target) -> tuple[float, float]:
-    """(x, y) of a tuple, Point, Pose or PoseStamped."""
-    if hasattr(target, "pose"):
-        target = target.pose
-    if hasattr(target, "position"):
-        target = target.position
-    if hasattr(target, "x") and hasattr(target, "y"):
-        return float(target.x), float(target.y)
-    try:
-        x, y = float(target[0]), float(target[1])
-    except (TypeError, IndexError, ValueError):
-        raise HarnessError(
-            f"target = {target!r}: give (x, y) in m, a Point, a Pose or a PoseStamped"
-        ) from None
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise HarnessError(f"target = ({x}, {y}): must be finite")
-    return x, y
-
-
-def _positive(name: str, value, allow_none: bool = False) -> float | None:
-    if value is None and allow_none:
-        return None
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int, float))
-        or not math.isfinite(value)
-        or value <= 0
-    ):
-        raise HarnessError(f"{name} = {value!r}: must be a finite number > 0")
-    return float(value)
 
 
 class RoverSim:
@@ -374,7 +351,7 @@ class RoverSim:
     ) -> None:
         """Let simulated time pass until ``predicate()`` holds; WaitTimeout after ``timeout``
         simulated seconds, naming ``what`` was awaited and, from ``seen()``, what was seen."""
-        timeout = _positive("timeout", timeout)
+        timeout = positive("timeout", timeout)
         t0 = self.time
         if not self._run_until(predicate, timeout):
             raise WaitTimeout(
@@ -414,8 +391,8 @@ class RoverSim:
         distance) of ``target`` ((x, y) m in map, a Point, Pose or PoseStamped); returns the
         pose of the first odom message there. Fails after ``timeout`` simulated seconds, or as
         soon as the run ends (tipped, stalled, off the map), with the closest approach."""
-        gx, gy = _xy(target)
-        within = _positive("within", within)
+        gx, gy = target_xy(target)
+        within = positive("within", within)
         start = max(0, len(self._track) - 1)  # from the pose the rover is in now
         scan = [start]
         hit: list[RoverPose] = []
@@ -452,7 +429,7 @@ class RoverSim:
         if name not in EVENT_NAMES:
             raise HarnessError(f"event {name!r}: unknown; allowed: {', '.join(EVENT_NAMES)}")
         if during is not None:
-            self._run_until(lambda: name in self._first_event, _positive("during", during))
+            self._run_until(lambda: name in self._first_event, positive("during", during))
         self._current()
         if name in self._first_event:
             t, x, y = self._first_event[name]
@@ -467,7 +444,7 @@ class RoverSim:
         """|roll| <= ``roll`` and |pitch| <= ``pitch`` (rad) at every model step since the
         start; with ``during`` (simulated s) let that much time pass first, failing at once
         when a limit is passed."""
-        limits = {k: _positive(k, v, allow_none=True) for k, v in (("roll", roll), ("pitch", pitch))}
+        limits = {k: positive(k, v, allow_none=True) for k, v in (("roll", roll), ("pitch", pitch))}
         limits = {k: v for k, v in limits.items() if v is not None}
         if not limits:
             raise HarnessError("assert_stays_within: give roll= and/or pitch= (rad)")
@@ -476,7 +453,7 @@ class RoverSim:
             return [k for k, lim in limits.items() if self._max[k][0] > lim]
 
         if during is not None:
-            _positive("during", during)
+            positive("during", during)
             self._run_until(lambda: bool(beyond()), during)
         self._settle_attitude()
         bad = beyond()
@@ -665,7 +642,7 @@ class ProcessRoverSim(RoverSim):
             )
         args = ["--ros-args", "-r", f"__ns:={self.namespace}"]
         for k, v in params.items():
-            args += ["-p", f"{k}:={_ros_arg(v)}"]
+            args += ["-p", f"{k}:={ros_arg(v)}"]
         self.process = NodeProcess(node_executable("simulator"), args, log)
         self.log = self.process.log
         self.command = self.process.command
@@ -750,7 +727,7 @@ class ProcessRoverSim(RoverSim):
     def _run_sync(self, predicate, timeout) -> bool:
         """Lockstep: release the world up to ``timeout`` simulated seconds on, and spin until
         a round holds it again (the predicate held, or the time is up)."""
-        from ..ros.sync import ns_of
+        from ..ros.barrier import ns_of
 
         if predicate():
             return True
@@ -810,17 +787,6 @@ class ProcessRoverSim(RoverSim):
         self.process.stop()
 
 
-def _ros_arg(v) -> str:
-    """A parameter value as ``-p name:=value`` takes it (YAML): floats keep a decimal point."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ",".join(_ros_arg(x) for x in v) + "]"
-    return str(v)
-
-
 def start_rover_sim(
     harness: RosHarness,
     terrain: str | Path = "hill_ahead",
@@ -850,80 +816,27 @@ def start_rover_sim(
     max_yaw_rate, ...). Bad values fail here with HarnessError naming the argument and what is
     allowed. ``log_dir``: where a process's output goes (default: the working directory).
     """
-    from ..model.params import load_vehicle
-    from ..model.terrain import load_terrain, terrain_presets
     from ..nodes.simulator import PARAMS
 
     if mode not in MODES:
         raise HarnessError(f"rover_sim mode = {mode!r}: allowed {', '.join(MODES)}")
-    if not isinstance(terrain, (str, Path)):
-        raise HarnessError(
-            f"rover_sim terrain = {terrain!r}: give a preset name ({', '.join(terrain_presets())}) or a "
-            "terrain file path"
-        )
-    try:
-        terrain_map = load_terrain(terrain, height=terrain_height, soil=soil)
-    except RockerBogieError as exc:
-        raise HarnessError(f"rover_sim terrain = {str(terrain)!r}: {exc}") from None
-    try:
-        vehicle_params = load_vehicle(vehicle)
-    except RockerBogieError as exc:
-        raise HarnessError(f"rover_sim vehicle = {str(vehicle)!r}: {exc}") from None
-    node_params: dict[str, Any] = {"terrain": str(terrain), "vehicle": str(vehicle)}
-    if soil is not None:
-        node_params["soil"] = soil
-    if terrain_height is not None:
-        node_params["terrain_height"] = float(terrain_height)
-    if start is not None:
-        try:
-            pose = [float(v) for v in start]
-        except (TypeError, ValueError):
-            raise HarnessError(f"rover_sim start = {start!r}: give (x, y) or (x, y, yaw) in m, rad") from None
-        if len(pose) not in (2, 3) or not all(math.isfinite(v) for v in pose):
-            raise HarnessError(f"rover_sim start = {start!r}: give (x, y) or (x, y, yaw), finite, in m, rad")
-        x0, x1, y0, y1 = terrain_map.bounds
-        if not (x0 <= pose[0] <= x1 and y0 <= pose[1] <= y1):
-            raise HarnessError(
-                f"rover_sim start = ({pose[0]:g}, {pose[1]:g}): off the map of {terrain!s}, "
-                f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m"
-            )
-        if len(pose) == 3 and not -math.pi <= pose[2] <= math.pi:
-            raise HarnessError(f"rover_sim start yaw = {pose[2]:g} rad: allowed [-pi, pi]")
-        node_params.update(zip(("start_x", "start_y", "start_yaw"), pose))
-    known = set(PARAMS) - {"terrain", "vehicle", "soil", "terrain_height"}
-    for k, v in (params or {}).items():
-        if k not in known:
-            raise HarnessError(
-                f"rover_sim params: unknown simulator parameter {k!r}; allowed: {', '.join(sorted(known))} "
-                "(terrain, vehicle, soil, terrain_height and start are arguments of their own)"
-            )
-        default = PARAMS[k].default
-        node_params[k] = (
-            float(v) if isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool) else v
-        )
+    terrain_map, vehicle_params = load_models(terrain, vehicle, terrain_height, soil)
+    node_params = simulator_params(
+        terrain,
+        vehicle,
+        terrain_map,
+        PARAMS,
+        start=start,
+        soil=soil,
+        terrain_height=terrain_height,
+        params=params,
+    )
     if mode == "in_process":
-        if real_time_factor is not None:
-            raise HarnessError(
-                "rover_sim real_time_factor: applies to mode='process' only (in process the test "
-                "steps the simulator with advance())"
-            )
-        if not sync:
-            raise HarnessError(
-                "rover_sim sync=False: applies to mode='process' only (in process the test steps the "
-                "simulator with advance())"
-            )
+        check_in_process(real_time_factor, sync)
         return InProcessRoverSim(
             harness, str(terrain), str(vehicle), terrain_map, vehicle_params, node_params
         )
-    if not isinstance(sync, bool):
-        raise HarnessError(f"rover_sim sync = {sync!r}: true or false")
-    rtf = (0.0 if sync else 5.0) if real_time_factor is None else real_time_factor
-    lo, hi = PARAMS["real_time_factor"].range
-    if isinstance(rtf, bool) or not isinstance(rtf, (int, float)) or not lo <= rtf <= hi:
-        raise HarnessError(f"rover_sim real_time_factor = {rtf!r}: allowed [{lo:g}, {hi:g}]")
-    node_params["real_time_factor"] = float(rtf)
-    node_params["sync"] = sync
-    node_params.setdefault("telemetry_rate", 20.0)  # events are sampled from telemetry in this mode
+    node_params = process_params(node_params, sync, real_time_factor, PARAMS)
     log = Path(log_dir or ".") / f"simulator_{harness.namespace}.log"
     return ProcessRoverSim(
         harness,

@@ -1,0 +1,121 @@
+"""What passes in and out of the ``Navigator`` (``autonomy``) at one control step: the
+``Observation`` of the rover it decides on, the ``Action`` it takes, the look-ahead ``Request``
+it may make and the ``Judgement`` of each candidate that answers it. The path_planner node
+builds these from and into messages; ``mission.run_mission`` passes them in process.
+
+Times are simulated seconds; positions m in the map frame; angles rad, REP-103.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from .lookahead import Lead, Verdict
+from .planner import RayScan
+
+__all__ = ["Observation", "Judgement", "judgements_of", "Request", "Action"]
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the planner knows of the rover at simulated time ``t`` (s): its centre of gravity
+    ``cg`` and wheel one's centre ``wheel_one`` (x, y, m), its heading ``yaw`` (rad) and
+    forward ``speed`` (m/s), and ``state``: whatever the look-ahead starts from (the model's
+    rover state where the simulator hands it over; None: the look-ahead starts from rest at
+    the pose), passed through into requests untouched, and ``state_t`` (s) the time that
+    state is of (its last model step's end, at or before ``t``)."""
+
+    t: float
+    cg: tuple[float, float]
+    wheel_one: tuple[float, float]
+    yaw: float
+    speed: float
+    state: Any = None
+    state_t: float | None = None
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """The look-ahead's verdict on one candidate as the planner uses it: ``ok``, ``reason``,
+    ``track`` (T, 3) of (simulated time s, x m, y m) predicted for the centre of gravity (for
+    ok verdicts; its first point is where the candidate starts, at the lead's end),
+    ``fail_at`` (x, y) m where a failed run failed, ``lead_failed``: the rover failed on the
+    lead, before the candidate began; ``unknown_fraction`` / ``uncertain_fraction`` (0..1):
+    how much of its footprint ran over terrain unseen or poorly seen (``Verdict``)."""
+
+    ok: bool
+    reason: str
+    track: np.ndarray | None = None
+    fail_at: tuple[float, float] | None = None
+    lead_failed: bool = False
+    unknown_fraction: float = 0.0
+    uncertain_fraction: float = 0.0
+
+
+def judgements_of(verdicts: Sequence[Verdict], t0: float) -> list[Judgement]:
+    """The look-ahead's verdicts of a request whose state was the rover's at ``t0`` (s)."""
+    out = []
+    for v in verdicts:
+        track = None
+        if v.ok and v.path_time is not None and v.path.size:
+            track = np.column_stack([t0 + v.path_time, v.path])
+        fa = None
+        if v.fail_at is not None and np.all(np.isfinite(v.fail_at)):
+            fa = (float(v.fail_at[0]), float(v.fail_at[1]))
+        out.append(
+            Judgement(
+                bool(v.ok),
+                v.reason,
+                track,
+                fa,
+                bool(v.lead_failed),
+                float(v.unknown_fraction),
+                float(v.uncertain_fraction),
+            )
+        )
+    return out
+
+
+@dataclass(frozen=True)
+class Request:
+    """A look-ahead the planner asks for: ``key`` (its number), made at ``t`` from the
+    observation's ``state`` and pose ``start`` (x, y, yaw), the candidates ``targets`` (K, 2)
+    m wheel one is to be driven at and their rays' ``headings`` (K,) rad, ``lead`` (or None),
+    the forward ``speed_goal`` (m/s) to drive at, whether the rover is held until the
+    answer (``blocking``), and ``arrive_radius`` (m): a candidate's run ends when wheel one's
+    contact is this close to its target (the re-plan distance less ``LEG_OVERLAP``); ``seen``:
+    the part of the sensed map to judge on (a ``sensors.sensed_patch.SensedPatch``; None: the
+    terrain as given) and ``unknown_cells``, what to do with its unseen nodes."""
+
+    key: int
+    t: float
+    state: Any
+    start: tuple[float, float, float]
+    targets: np.ndarray
+    headings: np.ndarray
+    lead: Lead | None
+    speed_goal: float
+    blocking: bool
+    arrive_radius: float = 0.3
+    seen: Any = None
+    unknown_cells: str = "avoid"
+    view: Any = None  # (terrain, variance) of the sensed map the request was made on
+
+
+@dataclass(frozen=True)
+class Action:
+    """What the planner wants after an observation: drive at ``speed`` (m/s) with wheel one
+    aimed at ``aim`` (x, y) m (``aim`` None: stand still, steering toward the last aim);
+    ``request``: a look-ahead to send now; ``status``: (state, detail, is_error) when it
+    changed (state one of idle, planning, following, homing, recovering, arrived, stopped);
+    ``taken``: (scan, ray index, safe mask) when a ray was taken or a scan refused (for
+    markers)."""
+
+    speed: float = 0.0
+    aim: tuple[float, float] | None = None
+    request: Request | None = None
+    status: tuple[str, str, bool] | None = None
+    taken: tuple[RayScan, int | None, np.ndarray | None] | None = None

@@ -1,0 +1,125 @@
+"""A followed verdict held as a promise: the predicted track the look-ahead drove, against which
+the rover is measured at every control step (``Promise``), and the record of how each promise
+ended (``PromiseRecord``). The ``Navigator`` (``autonomy``) makes and checks them.
+
+Times are simulated seconds; positions m in the map frame; angles rad.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import ParameterError
+
+__all__ = ["PromiseRecord", "Promise"]
+
+
+@dataclass
+class PromiseRecord:
+    """One verdict the planner followed: ``plan`` number, ray ``heading`` (rad), taken at
+    ``start_t`` from ``start`` (x, y); ``outcome`` open, kept or broken, ``end_t`` and
+    ``where`` (x, y) it ended, ``why`` it broke (or how it was kept), ``deviation`` (m) and
+    ``lag`` (s): the largest seen; ``unknown_fraction`` / ``uncertain_fraction``: the verdict's
+    (``Judgement``)."""
+
+    plan: int
+    heading: float
+    start_t: float
+    start: tuple[float, float]
+    outcome: str = "open"
+    end_t: float | None = None
+    where: tuple[float, float] | None = None
+    why: str = ""
+    deviation: float = 0.0
+    lag: float = 0.0
+    unknown_fraction: float = 0.0
+    uncertain_fraction: float = 0.0
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "plan": self.plan,
+            "heading_deg": round(math.degrees(self.heading), 3),
+            "start_time_s": self.start_t,
+            "start": list(self.start),
+            "outcome": self.outcome,
+            "end_time_s": self.end_t,
+            "where": None if self.where is None else list(self.where),
+            "why": self.why,
+            "max_deviation_m": self.deviation,
+            "max_lag_s": self.lag,
+            "unknown_fraction": round(self.unknown_fraction, 4),
+            "uncertain_fraction": round(self.uncertain_fraction, 4),
+        }
+
+
+class Promise:
+    """A predicted track held against the rover: ``track`` (T, 3) of (t s, x m, y m), shifted
+    in time by ``delay`` s (the rover set off that much later than the look-ahead's start)."""
+
+    def __init__(self, track: np.ndarray, deviation: float, lag: float, delay: float = 0.0):
+        tr = np.asarray(track, float).reshape(-1, 3).copy()
+        if tr.shape[0] == 0 or not np.all(np.isfinite(tr)):
+            raise ParameterError("track", track, "needs at least one finite (t, x, y) point")
+        tr[:, 0] += float(delay)
+        if tr.shape[0] == 1:
+            tr = np.vstack([tr, tr])
+        self.track = tr
+        self.deviation_tol = float(deviation)
+        self.lag_tol = float(lag)
+        self.k = 0  # the segment last matched (progress along the track only goes forward)
+        self.done = False  # the rover passed the track's end
+        # the segments (start, direction, squared length, length), for ``measure``
+        self._a = tr[:-1, 1:]
+        self._d = tr[1:, 1:] - self._a
+        self._l2 = self._d[:, 0] * self._d[:, 0] + self._d[:, 1] * self._d[:, 1]
+        self._len = np.sqrt(self._l2)
+
+    def measure(self, t: float, xy) -> tuple[float, float]:
+        """(distance m from the track, lag s: how long after the track passed there the rover
+        is there) for the rover at ``xy`` at time ``t``; the match moves forward along the
+        track only, up to a metre ahead of the last.
+
+        The segments from the last match on are taken in order: each one's nearest point to
+        the rover, the nearest so far kept (the first of equals); the scan stops at the first
+        segment that ends more than a metre plus the nearest distance past the last match and
+        lies beyond the nearest one. Vectorized over the segments (the track holds one point a
+        look-ahead step, hundreds a metre)."""
+        px, py = (float(v) for v in np.asarray(xy, float).reshape(2))
+        k0 = self.k
+        a, d, l2 = self._a[k0:], self._d[k0:], self._l2[k0:]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = ((px - a[:, 0]) * d[:, 0] + (py - a[:, 1]) * d[:, 1]) / l2
+        u = np.where(l2 == 0.0, 0.0, np.clip(u, 0.0, 1.0))
+        dist = np.hypot(a[:, 0] + u * d[:, 0] - px, a[:, 1] + u * d[:, 1] - py)
+        nearest = np.minimum.accumulate(dist)  # the nearest so far, segment by segment
+        before = np.concatenate(([math.inf], nearest[:-1]))
+        idx = np.arange(len(dist))
+        which = np.maximum.accumulate(np.where(dist < before, idx, 0))  # its (first) segment
+        stop = (np.cumsum(self._len[k0:]) > 1.0 + nearest) & (idx > which)
+        j = int(np.argmax(stop)) if stop.any() else len(dist) - 1
+        dist_j, k, u_k = float(nearest[j]), int(which[j]), float(u[which[j]])
+        self.k = k = k0 + k
+        tr = self.track
+        if k == len(self._a) - 1 and u_k >= 1.0:
+            self.done = True
+        t_there = tr[k, 0] + u_k * (tr[k + 1, 0] - tr[k, 0])
+        return dist_j, float(t - t_there)
+
+    def check(self, t: float, xy) -> tuple[str, float, float]:
+        """('' or why it is broken, distance m, lag s) for the rover at ``xy`` at ``t``."""
+        dist, lag = self.measure(t, xy)
+        if self.done:
+            return "", dist, lag  # past the end: the next look-ahead's lead takes over
+        if dist > self.deviation_tol:
+            return f"off the predicted track by {dist:.3f} m (tolerance {self.deviation_tol:g} m)", dist, lag
+        if lag > self.lag_tol:
+            return f"behind the predicted track by {lag:.1f} s (tolerance {self.lag_tol:g} s)", dist, lag
+        return "", dist, lag
+
+    def margin(self, dist: float, lag: float) -> tuple[float, float]:
+        """How far (m) and how long (s) the rover is from breaking the promise."""
+        return self.deviation_tol - dist, self.lag_tol - lag
