@@ -39,7 +39,7 @@ from typing import Any, Callable, Sequence
 from rclpy.qos import QoSProfile
 
 from ..errors import ProtocolError, RockerBogieError
-from ..model.simulator import EVENTS
+from ..model.codes import EVENTS
 from ..ros import topics as T
 from ..ros.protocol import RoverStatus, Telemetry
 from .arguments import (
@@ -66,7 +66,7 @@ __all__ = [
 ]
 
 MODES = ("in_process", "process")
-#: Event names ``assert_no_event`` knows: the model's event bits (``model.simulator.EVENTS``).
+#: Event names ``assert_no_event`` knows: the model's event bits (``model.codes.EVENTS``).
 EVENT_NAMES = tuple(EVENTS)
 
 
