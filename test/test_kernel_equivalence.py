@@ -328,7 +328,7 @@ _HEIGHT_PROBE = textwrap.dedent("""
 @pytest.mark.slow
 def test_the_cache_serves_no_stale_code_and_works_from_a_read_only_install(tmp_path):
     # A copy of the package, read-only as in a colcon install, with its own cache folder. The
-    # kernel probed (contact.py) calls the terrain lookup in another file (terrain.py); editing
+    # kernel probed (contact.py) calls the terrain lookup in another file (surface.py); editing
     # that callee must recompile, not serve the cached kernel.
     import rocker_bogie_sim
 
@@ -373,11 +373,11 @@ def test_the_cache_serves_no_stale_code_and_works_from_a_read_only_install(tmp_p
         assert first["force"] == pytest.approx(600.0 * (0.0587 - 0.05), rel=1e-6)
         # Lower the ground by 1 cm in the terrain lookup: the wheel is pressed 1 cm less.
         set_read_only(False)
-        terrain_py = pkg / "model" / "terrain.py"
-        text = terrain_py.read_text()
+        surface_py = pkg / "model" / "surface.py"
+        text = surface_py.read_text()
         old = "return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2]\n"  # plane_height, inlined where called
         assert text.count(old) == 1
-        terrain_py.write_text(text.replace(old, "return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2] - 0.01\n"))
+        surface_py.write_text(text.replace(old, "return pl[k, 0] + u * pl[k, 1] + v * pl[k, 2] - 0.01\n"))
         set_read_only(True)
         edited = probe()
         assert edited["hits"] == 0 and edited["cache"] != first["cache"]  # a fresh compile in a fresh folder
