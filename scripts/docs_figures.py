@@ -901,20 +901,37 @@ def studies_section(climb: dict, cmp: dict) -> list[str]:
         "",
         f"`{cmp['command']}`: {a} against {b} over terrains I-VI on rock. Left: the largest height "
         "(I-IV) or depth (V, VI) each gets over; right: efficiency (I, II) or average power (III-VI) of "
-        "both at half the smaller maximum.",
+        "both at half the smaller maximum, over the feature window (from wheel one on the feature's "
+        "first node to every wheel past its last, as the thesis measures; docs/model.md Sec. 19). The "
+        "whole run's figure, flat approach and departure included, is in brackets.",
         "",
         "![largest sizes](figures/compare_max.png) ![at half the smaller maximum](figures/compare_half.png)",
         "",
-        f"| terrain | measure | {a} (m) | {b} (m) | change |",
-        "| --- | --- | ---: | ---: | ---: |",
+        f"| terrain | measure | {a} (m) | {b} (m) | change | at half: {a} | {b} |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in cmp["rows"]:
         ch = r["change_percent"]
         L.append(
             f"| {r['terrain']} | {r['measure']} | {fmt(r['max_' + a])} | {fmt(r['max_' + b])} | "
-            f"{'-' if ch is None else f'{ch:+.0f} %'} |"
+            f"{'-' if ch is None else f'{ch:+.0f} %'} | {_half_text(r, a)} | {_half_text(r, b)} |"
         )
     return L + [""]
+
+
+def _half_text(row: dict, name: str) -> str:
+    """A design's figure at half the smaller maximum: over the window (the whole run's)."""
+    h = row.get(f"at_half_{name}")
+    if not h:
+        return "-"
+    from rocker_bogie_sim.studies.runner import half_figure
+
+    key = half_figure(row["terrain"])
+    unit = "" if key == "efficiency" else " W"
+    whole = (h.get("whole_run") or {}).get(key)
+    return f"{fmt(h.get(key), 3)}{unit} ({fmt(whole, 3)}) at {fmt(h['size'], 3)} m" + (
+        "" if h["passed"] else ", failed"
+    )
 
 
 def planner_section(plan: dict) -> list[str]:

@@ -62,6 +62,7 @@ from .step import (
 )
 from .terrain import Terrain
 from .traction import TRACTION_LIMITS, time_step_of
+from .window import window_figures
 
 __all__ = [
     "Simulator",
@@ -236,8 +237,23 @@ class Simulator:
         self.cmd = _FieldView(self, _CMD)
         self._ready = False
         self._kin_cache = None
+        # the feature window: the terrain's main feature where it names one (``set_window``)
+        extent = getattr(self.terrain, "scenario", {}).get("main_feature_extent")
+        self.state.window = np.nan if extent is None else np.asarray(extent, float)
 
     # -- set-up --------------------------------------------------------------------------------
+    def set_window(self, x_first, x_last) -> None:
+        """The feature window of every rover (``window.track_window_of``): from wheel one
+        reaching x = ``x_first`` (m, the feature's first node) to every wheel past x = ``x_last``
+        (its last); None for none. Takes effect at the next ``reset``."""
+        if x_first is None:
+            self.state.window = np.nan
+            return
+        x = np.array([x_first, x_last], float)
+        if not (np.all(np.isfinite(x)) and x[0] <= x[1]):
+            raise ParameterError("window", (x_first, x_last), "must be finite x (m), first <= last")
+        self.state.window = x
+
     def reset(self, x, y, yaw, goal=None) -> np.ndarray:
         """Place the B rovers at body poses (x, y, yaw) (m, rad) and settle them at rest.
 
@@ -682,6 +698,28 @@ class Simulator:
         (docs/model.md Sec. 19)."""
         return self.state.work_drive + self.state.work_brake
 
+    def feature_window(self, b: int = 0) -> dict[str, Any] | None:
+        """Rover ``b``'s feature window figures so far (``window.window_figures``; None without
+        a window)."""
+        st = self.state[b]
+        start = np.array([0.0, 0.0, 0.0, 0.0, 0.0, st.start_z])
+        end = np.array([st.time, st.distance, st.work_drive, st.work_brake, st.work_resistance, st.q[2]])
+        # p_2, the feature's height along the rover's path: the ground one node beyond its last
+        # node less one node before its first (a crevasse's first node is at its bottom)
+        y, u = float(st.start_xy[1]), self.terrain.resolution
+        xs = np.array([st.window[0] - u, st.window[1] + u])
+        h0, h1 = (float(v) for v in self.terrain.height(xs, np.array([y, y])))
+        return window_figures(
+            h1 - h0,
+            st.window,
+            int(st.window_phase),
+            st.window_open,
+            st.window_close,
+            start,
+            end,
+            self.m_t * self.vehicle.g,
+        )
+
     def summary(self) -> list[dict[str, Any]]:
         """One JSON-ready summary per rover."""
         self._require_reset("summary()")
@@ -730,6 +768,7 @@ class Simulator:
                     ],
                     "stall_rests": int(st.stall_rests[b]),
                     "traction_limited_steps": int(st.limited_steps[b]),
+                    "feature_window": self.feature_window(b),
                     "interference": {
                         "steps": int(st.interference_steps[b]),
                         "parts": part_names(st.interference_parts[b]),

@@ -91,6 +91,7 @@ from .placement import PLACE_OFF_MAP, PLACE_OK, PLACE_T, place_into
 from .settle import PROBLEM_T, RESULT_T, WORK_T, settle_into
 from .steering import pivot_x_of, quasi_ackerman_into, wheel_one_angle, wheel_one_yaw_rate
 from .traction import TRACTION_T, motor_power_into, time_step_of, traction_control_of, traction_into
+from .window import N_WINDOW, WINDOW_BEFORE, track_window_of
 
 __all__ = [
     "ROVER_T",
@@ -101,6 +102,7 @@ __all__ = [
     "record_into",
     "stability_margin_of",
 ]
+
 
 #: One rover's state (SI units; per-wheel arrays in WHEEL_NAMES order).
 ROVER_T = np.dtype(
@@ -182,6 +184,14 @@ ROVER_T = np.dtype(
         ("steer_max", "f8", (6,)),
         ("halt_reason", "i8"),
         ("fail_xy", "f8", (2,)),
+        # the feature window (``track_window_of``): x (m) where the feature's first and last
+        # nodes are (NaN: no window; a command, kept over resets), the phase (0 before wheel one
+        # reaches the first, 1 on the feature, 2 once every wheel is past the last), and the
+        # run's totals when it opened and closed (``WINDOW_FIELDS``)
+        ("window", "f8", (2,)),
+        ("window_phase", "i8"),
+        ("window_open", "f8", (N_WINDOW,)),
+        ("window_close", "f8", (N_WINDOW,)),
     ]
 )
 
@@ -496,6 +506,7 @@ def _commit(m, st, ws, dt, new_speed, x0, y0, z0, yaw0):
         st.status = STALLED
     elif timeout:
         st.status = TIMEOUT
+    track_window_of(st)
     if m.limits:
         _check_limits(m, st, roll, pitch, lifted, stop)
 
@@ -736,6 +747,10 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
     st.slip = 0.0
     st.halt_reason = 0
     st.fail_xy[0] = st.fail_xy[1] = np.nan
+    st.window_phase = WINDOW_BEFORE
+    for k in range(N_WINDOW):
+        st.window_open[k] = st.window_close[k] = np.nan
+    track_window_of(st)
 
 
 # -- batches ----------------------------------------------------------------------------------------

@@ -775,7 +775,7 @@ def _specified_from_yaml(raw, main, name, soils, where, scenario, height, soil, 
     if soil is not None:
         raw["soil"] = soil
     terrain = specified_terrain(raw, name=name, soils=soils)
-    feats = raw.get("features") or []
+    feats = _meshed(raw, where).get("features") or []  # as built: on the thesis mesh, floored
     if isinstance(main, int) and 0 <= main < len(feats) and feats[main].get("type") != "tilt":
         scenario["main_feature_extent"] = feature_extent(feats[main])
     return terrain

@@ -609,6 +609,8 @@ def _summary_values(watch: MissionWatch, goal) -> dict:
         )
         if "sync_drops" in rover.values:  # lockstep: participants dropped from the barrier
             out["sync_drops"] = int(rover.values["sync_drops"])
+        if "window" in rover.values:  # the terrain's main feature: the run over it
+            out["feature_window"] = _window_figures(rover.values)
     if watch.outcome_time is not None:
         out["outcome_time_s"] = watch.outcome_time
     if watch.odom is not None:
@@ -628,6 +630,17 @@ def _summary_values(watch: MissionWatch, goal) -> dict:
     if watch.resends:
         out["goal_resent"] = watch.resends
     out["planner_status"] = watch.status.text if watch.status is not None else ""
+    return out
+
+
+def _window_figures(values) -> dict:
+    """The feature window's figures from telemetry's ``window*`` values (``conversions.window_values``):
+    where the rover is (before, on or after the feature) and over it so far time, work, energy,
+    efficiency and average power (None where not defined)."""
+    out: dict = {"window": values["window"]}
+    for key in ("time_s", "work_J", "energy_J", "efficiency", "average_power_W"):
+        v = _number(values.get(f"window_{key}", "nan"))
+        out[key] = None if v is None or (isinstance(v, float) and math.isnan(v)) else v
     return out
 
 

@@ -738,6 +738,7 @@ class SimulatorNode(LeanNode):
                 "not_converged_steps": int(self.sim.totals.not_converged[0]),
                 "rate_limited_steps": int(self.sim.totals.rate_limited[0]),
                 "faults": faults_text(self.vehicle.faults),
+                **cv.window_values(self.sim.feature_window(0)),
                 **(self.coordinator.status() if self.coordinator is not None else {}),
             }
             self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))

@@ -26,6 +26,7 @@ from ..model.soils import ROCK, SAND
 from ..model.terrain import Terrain
 
 __all__ = [
+    "window_values",
     "MAP_FRAME",
     "ODOM_FRAME",
     "BASE_FRAME",
@@ -270,6 +271,25 @@ def _kv(key: str, value: Any) -> KeyValue:
     if isinstance(value, float):
         value = f"{value:.6g}"
     return KeyValue(key=key, value=str(value))
+
+
+def window_values(window: dict[str, Any] | None) -> dict[str, Any]:
+    """The feature window's telemetry values (``model.window``): ``window`` none, before, on or
+    after the feature, and over it so far ``window_time_s``, ``window_work_J``,
+    ``window_energy_J``, ``window_efficiency`` and ``window_average_power_W`` (NaN where not
+    defined yet); nothing without a window."""
+    if window is None:
+        return {}
+    phase = "after" if window["closed"] else ("on" if window["entered"] else "before")
+    nan = lambda v: math.nan if v is None or not window["entered"] else float(v)  # noqa: E731
+    return {
+        "window": phase,
+        "window_time_s": nan(window["time_s"]),
+        "window_work_J": nan(window["work_J"]),
+        "window_energy_J": nan(window["energy_J"]),
+        "window_efficiency": nan(window["efficiency"]),
+        "window_average_power_W": nan(window["average_power_W"]),
+    }
 
 
 def telemetry(

@@ -208,7 +208,9 @@ def _compare_lines(result: dict) -> list[str]:
         )
     lines += [
         "",
-        "Efficiency = m_t g (height gained) / energy, the thesis's (Sec. 5.2; terrains I, II), with "
+        "At half the smaller max, the figures are over the feature window (from wheel one on the "
+        "feature's first node to every wheel past its last), as the thesis measures: "
+        "efficiency = m_t g (height gained) / energy, the thesis's (Sec. 5.2; terrains I, II), with "
         "the figure that also counts the sand's rolling-resistance work in brackets where it differs; "
         "average power = energy / time "
         "(III and IV, which the rover comes back down, and the crevasses V and VI).",

@@ -42,6 +42,7 @@ __all__ = [
     "compare",
     "fault_study",
     "half_figure",
+    "compare_cases",
     "STUDY_TERRAINS",
     "COMPARE_CASES",
     "HALF_FIGURE",
@@ -358,16 +359,30 @@ COMPARE_CASES = [
     ("terrain_V", "crevasse"),
     ("terrain_VI", "crevasse"),
 ]
-#: What compare reports at half the smaller maximum: the thesis's efficiency m_t g (height
-#: gained) / energy where the rover ends higher (the ramps I and II), with the figure that also
-#: counts the sand's rolling-resistance work beside it; where it comes back down (III, IV) or
-#: crosses a crevasse (V, VI) the height gained is ~0 and the average power (energy / time) says more.
+#: What compare reports at half the smaller maximum, over the feature window (``model.window``:
+#: from wheel one on the feature's first node to every wheel past its last), as the thesis
+#: compares designs: the efficiency m_t g (height gained) / energy where the rover ends higher
+#: (the ramps I and II), with the figure that also counts the sand's rolling-resistance work
+#: beside it; where it comes back down (III, IV) or crosses a crevasse (V, VI) the height gained
+#: is ~0 and the average power (energy / time) says more. The same for the ``_thesis`` presets.
 HALF_FIGURE = {"terrain_I": "efficiency", "terrain_II": "efficiency"}
 
 
 def half_figure(terrain: str) -> str:
     """The figure ``compare`` gives at half the smaller maximum on ``terrain`` (see ``HALF_FIGURE``)."""
-    return HALF_FIGURE.get(terrain, "average_power_W")
+    return HALF_FIGURE.get(terrain.removesuffix("_thesis"), "average_power_W")
+
+
+def compare_cases(terrains: Sequence[str] | None) -> list[tuple[str, str]]:
+    """The (terrain, study) cases of ``compare`` for ``terrains`` (None: terrains I-VI): each of
+    terrains I-VI or its ``_thesis`` preset (the thesis's mesh), in the order I-VI."""
+    if terrains is None:
+        return list(COMPARE_CASES)
+    allowed = [t for base, _ in COMPARE_CASES for t in (base, f"{base}_thesis")]
+    unknown = [t for t in terrains if t not in allowed]
+    if unknown or not terrains:
+        raise ParameterError("terrains", list(terrains), f"allowed: {', '.join(allowed)}")
+    return [(t, study) for base, study in COMPARE_CASES for t in (base, f"{base}_thesis") if t in terrains]
 
 
 def _compare_maxima(
@@ -433,9 +448,19 @@ def _compare_row(
     for k, v in half.items():
         if k[:3] == (terr, study, soil):
             key = half_figure(terr)
-            row[f"at_half_{k[3]}"] = {"size": k[4], "passed": v["passed"], key: v[key]}
+            w = v.get("window") or {}
+            cell = {
+                "size": k[4],
+                "passed": v["passed"],
+                "over": "feature window",
+                key: w.get(key),
+                "window_time_s": w.get("time_s"),
+                "window_energy_J": w.get("energy_J"),
+                "whole_run": {key: v[key], "sim_time_s": v["sim_time_s"], "energy_J": v["energy_J"]},
+            }
             if key == "efficiency":  # and with the sand's rolling-resistance work counted
-                row[f"at_half_{k[3]}"]["efficiency_with_soil_work"] = v["efficiency_with_soil_work"]
+                cell["efficiency_with_soil_work"] = w.get("efficiency_with_soil_work")
+            row[f"at_half_{k[3]}"] = cell
     return row
 
 
@@ -450,14 +475,13 @@ def compare(
     allow_interference: bool = False,
     runner: Runner | None = None,
 ) -> dict[str, Any]:
-    """Two designs over terrains I-VI on rock and sand: the max height or depth of each, the
-    change in percent, and the efficiency (ramps I, II) or average power (III-VI, see
-    ``HALF_FIGURE``) of both at half the smaller maximum."""
+    """Two designs over terrains I-VI (or their ``_thesis`` presets) on rock and sand: the max
+    height or depth of each, the change in percent, and the efficiency (ramps I, II) or average
+    power (III-VI, see ``HALF_FIGURE``) of both at half the smaller maximum, over the feature
+    window (the whole run's beside it)."""
     if len(vehicles) != 2:
         raise ParameterError("vehicles", list(vehicles), "compare takes exactly two vehicles")
-    cases = [(t, s) for t, s in COMPARE_CASES if terrains is None or t in terrains]
-    if not cases:
-        raise ParameterError("terrains", terrains, f"allowed: {', '.join(t for t, _ in COMPARE_CASES)}")
+    cases = compare_cases(terrains)
     vs = [load_vehicle(v) for v in vehicles]
     runner = runner or Runner(jobs=1)
     # every trial's limits and rules

@@ -256,6 +256,11 @@ def run_trial(trial: Trial) -> dict[str, Any]:
         "resistance_work_J": s["resistance_work_J"],
         "efficiency_with_soil_work": s["efficiency_with_soil_work"],
         "interference": s["interference"],
+        "window": s["feature_window"],
+        "window_efficiency": None if s["feature_window"] is None else s["feature_window"]["efficiency"],
+        "window_average_power_W": None
+        if s["feature_window"] is None
+        else s["feature_window"]["average_power_W"],
         "tag": list(trial.tag),
     }
 
