@@ -104,3 +104,67 @@ def test_the_motor_gives_less_torque_the_faster_it_turns():
     assert at_rest.tractive == pytest.approx(np.full(6, 8.0), rel=1e-12)
     past_no_load = allocate(ROCKY, 10.0, 0.0, 0.8, 40.0, rolling_speeds=3.5 * ROCKY.r)
     assert past_no_load.limit == "motor" and past_no_load.tractive == pytest.approx(np.zeros(6), abs=1e-12)
+
+
+def test_a_wheel_at_a_30_degree_sand_contact_worked_by_hand():
+    """Wheel one meeting a 30 degree sand ramp (Rocky III at 0.05 m/s). Eq. 3.17 (sinkage) and
+    Eq. 3.23 (resistance) are written for a wheel on level ground under its load; the model
+    applies them in the contact's own frame. Worked by hand at that contact:
+
+    * load: the contact force f_c, along the contact normal, 30 degrees from the vertical
+      (n = (-sin 30, 0, cos 30)), not its vertical part;
+    * sinkage, along the normal: y_s = (3 W / ((3 - n)(k_c + b k_phi) sqrt(D)))^(2/(2n+1)) in
+      Bekker's units (W = f_c in lb, b = 0.025 m and D = 0.1174 m in inches, set 12: n 1.1,
+      k_c 0.1, k_phi 3.9);
+    * resistance, along the tire's rolling direction (up the face), against the motion:
+      R = (3 W)^e / ((3 - n)^e (n + 1) k^(1/(2n+1)) D^((n+1)/(2n+1))), e = (2n+2)/(2n+1);
+    * friction cone: the ground's tangential force on the tire, the motor's thrust less R, lies
+      in [-(mu f_c + R), mu f_c - R] (mu 0.3). At 30 degrees a sand wheel needs more than the
+      cone gives, so the tractive force sits on its top: mu f_c - R.
+
+    The traction terms of a step are taken from the contact at the step's start."""
+    import math
+
+    from rocker_bogie_sim.model.params import ControllerParams
+    from rocker_bogie_sim.model.simulator import RUNNING, Simulator
+    from rocker_bogie_sim.model.terrain import specified_terrain
+
+    def bekker_by_hand(f_c):
+        W = f_c / 4.4482216152605  # lb
+        b, D = 0.025 / 0.0254, 2 * 0.0587 / 0.0254  # in
+        n, k = 1.1, 0.1 + b * 3.9
+        y_s = (3 * W / ((3 - n) * k * math.sqrt(D))) ** (2 / (2 * n + 1)) * 0.0254
+        e = (2 * n + 2) / (2 * n + 1)
+        R = (3 * W) ** e / ((3 - n) ** e * (n + 1) * k ** (1 / (2 * n + 1)) * D ** ((n + 1) / (2 * n + 1)))
+        return y_s, R * 4.4482216152605
+
+    ramp = {"type": "up_ramp", "x": 2.0, "base": 0.3, "height": 0.3 * math.tan(math.radians(30.0))}
+    terrain = specified_terrain({"size": [5.0, 3.0], "soil": "sand", "features": [ramp]}, name="ramp_30")
+    sim = Simulator(ROCKY, terrain, ControllerParams(max_time=200.0), batch=1)
+    sim.reset(1.5, 1.5, 0.0, goal=(4.5, 1.5))
+    sim.set_command(speed=0.05)
+    seen = 0
+    for _ in range(2000):
+        assert sim.status[0] == RUNNING
+        con = sim.state.contact[0]
+        f_c, lam, normal = float(con.magnitude[0]), float(con.angle[0]), con.normal[0].copy()
+        sim.step()
+        if f_c <= 0.0 or abs(lam - math.radians(30.0)) > math.radians(0.25):
+            continue
+        tr = sim.state.traction[0]
+        y_s, R = bekker_by_hand(f_c)
+        assert math.degrees(math.acos(normal[2] / np.linalg.norm(normal))) == pytest.approx(30.0, abs=0.3)
+        assert tr.sinkage[0] == pytest.approx(y_s, rel=1e-9)
+        assert tr.resistance[0] == pytest.approx(R, rel=1e-9)
+        # the vertical load would give a resistance smaller by (cos 30)^1.3125, 17 %: the test
+        # tells the two readings apart
+        assert bekker_by_hand(f_c * math.cos(lam))[1] < 0.85 * R
+        mu = 0.3
+        assert tr.mu[0] == mu
+        assert tr.tractive[0] == pytest.approx(mu * f_c - R, rel=1e-9)  # the cone's top, binding
+        assert -(mu * f_c + R) < tr.tractive[0]
+        assert R > 0.5 * mu * f_c  # over half the friction the tire has goes into the soil's resistance
+        seen += 1
+        if seen == 5:
+            break
+    assert seen == 5
