@@ -24,6 +24,7 @@ thesis's diagonal terms are its diagonal.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -119,20 +120,17 @@ class MassProperties:
         """m_t g, N."""
         return self.total * g
 
-    @property
+    @cached_property
     def record(self) -> np.record:
         """These properties as one ``MASS_T`` record (built once)."""
-        rec = self.__dict__.get("_record")
-        if rec is None:
-            rec = np.zeros(1, MASS_T).view(np.recarray)[0]
-            rec.bogie_mass, rec.bogie_cg, rec.bogie_I = self.bogie.mass, self.bogie.cg, self.bogie.inertia_cg
-            rec.rocker_mass, rec.rocker_cg, rec.rocker_I = (
-                self.rocker.mass,
-                self.rocker.cg,
-                self.rocker.inertia_cg,
-            )
-            rec.body_mass, rec.body_I, rec.total = self.body.mass, self.body.inertia_cg, self.total
-            object.__setattr__(self, "_record", rec)
+        rec = np.zeros(1, MASS_T).view(np.recarray)[0]
+        rec.bogie_mass, rec.bogie_cg, rec.bogie_I = self.bogie.mass, self.bogie.cg, self.bogie.inertia_cg
+        rec.rocker_mass, rec.rocker_cg, rec.rocker_I = (
+            self.rocker.mass,
+            self.rocker.cg,
+            self.rocker.inertia_cg,
+        )
+        rec.body_mass, rec.body_I, rec.total = self.body.mass, self.body.inertia_cg, self.total
         return rec
 
     def centre_of_gravity(self, kin) -> np.ndarray:

@@ -10,8 +10,10 @@ soil -1, so batched callers can flag it per element; ``require_on_map`` raises i
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -96,6 +98,9 @@ class Terrain:
     heights: (nx, ny) node heights; resolution: node spacing U (m), same along x and y;
     origin: (x0, y0) of node (0, 0); soil_index: (nx, ny) int index into ``soils``.
     ``scenario`` carries optional hints from the terrain file (start pose, goal).
+    A part of a larger map (``crop``) also has ``parent_lattice``, that map's origin (m) and the
+    index there of this one's node (0, 0), and ``parent_node_nz``, that map's node n_z over
+    this part; the derived tables (``arrays``) are built once, on first use.
     """
 
     heights: np.ndarray
@@ -105,6 +110,8 @@ class Terrain:
     soils: tuple[SoilSpec, ...] = (ROCK, SAND)
     name: str = "terrain"
     scenario: Mapping[str, Any] = field(default_factory=dict)
+    parent_lattice: tuple[float, float, int, int] | None = field(default=None, repr=False)
+    parent_node_nz: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         h = np.asarray(self.heights, dtype=float)
@@ -193,57 +200,58 @@ class Terrain:
         wheel less than a 0.5 m one). On the cliff face itself n_z is then near one and the
         rim's depth comes from the radial cap (``contact._radial_depth``).
         """
-        table = self.__dict__.get("_planes")
-        if table is None:
-            h = self.heights
-            node_nz = self._node_nz()
-            nx, ny = h.shape
-            out = np.empty((nx - 1, ny - 1, 2, 6))  # cell, lower/upper, (z, dz/du, dz/dv, n_z, ...)
-            for c, f in ((0, h), (3, node_nz)):
-                f00, f10, f01, f11 = f[:-1, :-1], f[1:, :-1], f[:-1, 1:], f[1:, 1:]
-                out[:, :, 0, c], out[:, :, 1, c] = f00, f00
-                np.subtract(f10, f00, out=out[:, :, 0, c + 1])
-                np.subtract(f11, f10, out=out[:, :, 0, c + 2])
-                np.subtract(f11, f01, out=out[:, :, 1, c + 1])
-                np.subtract(f01, f00, out=out[:, :, 1, c + 2])
-            table = out.reshape(-1, 6)
-            object.__setattr__(self, "_planes", table)
-        return table
+        return self._planes
+
+    @cached_property
+    def _planes(self) -> np.ndarray:
+        """The plane table (``_plane_table``), built on first use."""
+        h = self.heights
+        node_nz = self._node_nz()
+        nx, ny = h.shape
+        out = np.empty((nx - 1, ny - 1, 2, 6))  # cell, lower/upper, (z, dz/du, dz/dv, n_z, ...)
+        for c, f in ((0, h), (3, node_nz)):
+            f00, f10, f01, f11 = f[:-1, :-1], f[1:, :-1], f[:-1, 1:], f[1:, 1:]
+            out[:, :, 0, c], out[:, :, 1, c] = f00, f00
+            np.subtract(f10, f00, out=out[:, :, 0, c + 1])
+            np.subtract(f11, f10, out=out[:, :, 0, c + 2])
+            np.subtract(f11, f01, out=out[:, :, 1, c + 1])
+            np.subtract(f01, f00, out=out[:, :, 1, c + 2])
+        return out.reshape(-1, 6)
 
     def _node_nz(self) -> np.ndarray:
         """n_z at every node (``_plane_table``); a crop has its map's, edge nodes too."""
-        nz = self.__dict__.get("_nz")
-        if nz is None:
-            gx, gy = (_minmod_slope(self.heights, self.resolution, ax) for ax in (0, 1))
-            nz = 1.0 / np.sqrt(1.0 + gx * gx + gy * gy)
-            object.__setattr__(self, "_nz", nz)
-        return nz
+        return self._nz
+
+    @cached_property
+    def _nz(self) -> np.ndarray:
+        if self.parent_node_nz is not None:
+            return self.parent_node_nz
+        gx, gy = (_minmod_slope(self.heights, self.resolution, ax) for ax in (0, 1))
+        return 1.0 / np.sqrt(1.0 + gx * gx + gy * gy)
 
     @property
     def lattice(self) -> tuple[float, float, int, int]:
         """(x0, y0, i0, j0): the origin (m) of the map this one was cropped from (``crop``; its
         own if it was not) and the index there of this one's node (0, 0)."""
-        return self.__dict__.get("_lattice", (self.origin[0], self.origin[1], 0, 0))
+        if self.parent_lattice is not None:
+            return self.parent_lattice
+        return (self.origin[0], self.origin[1], 0, 0)
 
-    @property
+    @cached_property
     def arrays(self) -> "TerrainArrays":
         """The terrain as the compiled kernels take it (built once)."""
-        arr = self.__dict__.get("_arrays")
-        if arr is None:
-            nx, ny = self.shape
-            x0, y0, i0, j0 = self.lattice
-            grid = np.array([x0, y0, 1.0 / self.resolution, nx, ny, self.resolution, i0, j0])
-            soils = np.array(
-                [[s.mu, *(s.bekker if s.bekker is not None else (np.nan, 0.0, 0.0))] for s in self.soils]
-            )
-            # Read-only whatever the source: numba types a read-only array apart from a writeable
-            # one, and a terrain of the other kind (one built from a message) would compile every
-            # kernel again at its first use.
-            soil = np.array(self.soil_index, np.int8, order="C")
-            soil.setflags(write=False)
-            arr = TerrainArrays(np.ascontiguousarray(self._plane_table()), grid, soil, soils)
-            object.__setattr__(self, "_arrays", arr)
-        return arr
+        nx, ny = self.shape
+        x0, y0, i0, j0 = self.lattice
+        grid = np.array([x0, y0, 1.0 / self.resolution, nx, ny, self.resolution, i0, j0])
+        soils = np.array(
+            [[s.mu, *(s.bekker if s.bekker is not None else (np.nan, 0.0, 0.0))] for s in self.soils]
+        )
+        # Read-only whatever the source: numba types a read-only array apart from a writeable
+        # one, and a terrain of the other kind (one built from a message) would compile every
+        # kernel again at its first use.
+        soil = np.array(self.soil_index, np.int8, order="C")
+        soil.setflags(write=False)
+        return TerrainArrays(np.ascontiguousarray(self._plane_table()), grid, soil, soils)
 
     def _batched(self, fn, x, y, n_out: int):
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
@@ -318,10 +326,9 @@ class Terrain:
             self.soils,
             self.name,
             self.scenario,
+            parent_lattice=(self.lattice[0], self.lattice[1], self.lattice[2] + i0, self.lattice[3] + j0),
+            parent_node_nz=self._node_nz()[i0 : i1 + 1, j0 : j1 + 1],
         )
-        lx, ly, li, lj = self.lattice
-        object.__setattr__(part, "_lattice", (lx, ly, li + i0, lj + j0))
-        object.__setattr__(part, "_nz", self._node_nz()[i0 : i1 + 1, j0 : j1 + 1])
         return part
 
     def soil_name(self, index: int) -> str:
@@ -723,7 +730,7 @@ def load_terrain(
     else:
         raise TerrainError(f"{where}: kind = {kind!r}; allowed: specified, random, file")
     if scenario:
-        object.__setattr__(terrain, "scenario", scenario)
+        terrain = dataclasses.replace(terrain, scenario=scenario)
     return terrain
 
 

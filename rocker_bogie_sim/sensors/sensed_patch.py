@@ -102,9 +102,8 @@ def lattice_terrain(prior: Terrain, heights: np.ndarray, i0: int, j0: int, name:
         prior.soils,
         name,
         prior.scenario,
+        parent_lattice=(prior.lattice[0], prior.lattice[1], prior.lattice[2] + i0, prior.lattice[3] + j0),
     )
-    lx, ly, li, lj = prior.lattice
-    object.__setattr__(part, "_lattice", (lx, ly, li + i0, lj + j0))
     return part
 
 
