@@ -699,12 +699,15 @@ class SimulatorNode(LeanNode):
         self.pub_wall = wall
         rec = self._record()
         quat = rec["quaternion"]
-        published = [self.state_topics[0], self.state_topics[2], self.truth_topic]
+        published = [self.state_topics[2], self.truth_topic]
         if not force:  # on its schedule: a forced state (a join, a pause) leaves the integration be
             self.sensors.update_odometry(rec)
         truth = self.sensors.truth(rec)
         self.pub_truth.publish(cv.odometry(rec, quat))
-        self.pub_odom.publish(wheel_odometry(self.sensors, truth, self.clock, self.publish_period()))
+        # the wheel odometry is integrated on its schedule whoever listens; sent while someone does
+        if self.pub_odom.get_subscription_count():
+            self.pub_odom.publish(wheel_odometry(self.sensors, truth, self.clock, self.publish_period()))
+            published.append(self.state_topics[0])
         self.pub_joints.publish(cv.joint_state(rec))
         if self.pub_model_state.get_subscription_count():  # for the planner's look-ahead requests
             self.pub_model_state.publish(
