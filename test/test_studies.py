@@ -11,7 +11,7 @@ import pytest
 from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.mass import mass_properties
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
-from rocker_bogie_sim.model.simulator import RUNNING, Simulator
+from rocker_bogie_sim.model.simulator import RUNNING, STATUS, Simulator
 from rocker_bogie_sim.model.terrain import load_terrain
 from rocker_bogie_sim.studies.runner import Runner, climb_like, sweep
 from rocker_bogie_sim.studies.trials import (
@@ -374,3 +374,61 @@ def test_sweep_and_compare_write_their_tables_and_plots(tmp_path):
     md = Path(out["markdown"]).read_text()
     assert "| terrain_I | rock | height | 0.05 | 0.05 | 0.0 |" in md and "compare_max.png" in md
     assert Path(out["max_plot"]).stat().st_size > 1000
+
+
+def _climb_terrain_i(vehicle, height, until_x=None):
+    """Rocky III driven as a climb trial drives it up terrain I's ramp of ``height`` m (rock),
+    to where wheel one's contact reaches ``until_x`` m or the run ends; the simulator."""
+    terrain = load_terrain("terrain_I", height=height, soil="rock")
+    s, x_end = terrain.scenario["start"], terrain.scenario["main_feature_extent"][1]
+    ax = vehicle.nominal_axles_x
+    goal = (min(terrain.bounds[1] - 0.05, x_end + max(ax) - min(ax) + 0.4), s["y"])
+    sim = Simulator(vehicle, terrain, ControllerParams(max_time=150.0), batch=1)
+    sim.reset(s["x"], s["y"], 0.0, goal=goal)
+    sim.set_command(speed=0.05)
+    while sim.status[0] == RUNNING:
+        sim.step()
+        if until_x is not None and sim.contact.point[0, 0, 0] >= until_x:
+            break
+    return sim
+
+
+def test_the_bogie_stops_hang_the_front_wheels_off_the_ramp_top_and_the_rest_bind_on_the_face():
+    """Why stops of +/- 0.23 rad cost Rocky III terrain I height (docs/model.md Sec. 19),
+    worked at the pose where the 0.19 m climb fails. The middle and rear wheels stand on the
+    43.4 degree face (0.19 m over 0.2 m) and its foot, the body pitched 34 degrees nose up;
+    to put the front wheels on the top the bogies would have to turn to about 0.38 rad (the
+    rover without stops does, there), so at the 0.23 rad stop they hang about 3 cm above it and
+    carry nothing. The four loaded tires are all at mu = 0.8, and on a face steeper than
+    atan(0.8) = 38.7 degrees a tire pushes back more than it can pull: each gives
+    f_c (mu cos(lambda) - sin(lambda)) forward, -0.107 f_c at 43.4 degrees, +0.363 f_c for the
+    rear one on the foot's 22 degrees. Their sum is zero: the rover is held, not climbing."""
+    from rocker_bogie_sim.model.kinematics import Q_BOGIE_L, Q_BOGIE_R
+
+    proto = load_vehicle("rocky3_prototype")
+    sim = _climb_terrain_i(proto, 0.19)
+    st = sim.state[0]
+    assert STATUS[int(st.status)] == "stalled" and st.speed == 0.0
+    assert st.q[Q_BOGIE_L] == pytest.approx(0.23, abs=1e-9) and st.q[Q_BOGIE_R] == pytest.approx(
+        0.23, abs=1e-9
+    )
+    fc, lam, ft = st.contact.magnitude, st.contact.angle, st.traction.tractive
+    assert fc[0] == 0.0 and fc[3] == 0.0  # the front wheels carry nothing ...
+    assert np.all(st.contact.point[[0, 3], 2] > 0.19 + 0.02)  # ... hanging over the ramp's top
+    loaded = [1, 2, 4, 5]
+    assert ft[loaded] / fc[loaded] == pytest.approx(np.full(4, 0.8), rel=0.01)  # all at friction
+    assert np.degrees(lam[[1, 2, 4]]) == pytest.approx(np.full(3, 43.4), abs=0.1)
+    forward = fc[loaded] * (0.8 * np.cos(lam[loaded]) - np.sin(lam[loaded]))
+    assert np.all(forward[:3] < 0) and forward[3] > 0
+    assert abs(forward.sum()) < 0.02 * fc.sum()  # the tires together just hold the rover
+    # the static balance: the ground's forces carry the weight (m_t g, N)
+    kin = sim.kin_record[0]
+    tangent = np.cos(lam)[:, None] * kin["heading"] + np.sin(lam)[:, None] * kin["up"]
+    ground = (st.contact.force + ft[:, None] * tangent).sum(0)
+    weight = mass_properties(proto).total * proto.g
+    assert ground[2] == pytest.approx(weight, rel=0.01) and abs(ground[0]) < 0.01 * weight
+    # without stops, at the same place, the bogies turn past 0.23 rad and the front wheels bear
+    free = _climb_terrain_i(ROCKY, 0.19, until_x=float(st.contact.point[0, 0]))
+    fs = free.state[0]
+    assert fs.q[Q_BOGIE_L] > 0.33 and fs.q[Q_BOGIE_R] > 0.33
+    assert np.all(fs.contact.magnitude[[0, 3]] > 1.0) and STATUS[int(fs.status)] == "running"
