@@ -280,7 +280,7 @@ def test_the_look_ahead_rovers_settle_to_the_look_ahead_tolerance(monkeypatch, t
     )
     (sim,) = made
     assert sim.ctrl.joint_tolerance == tolerance
-    results = sim._work["result"]
+    results = sim.work["result"]
     checked = 0
     for res in results:
         if not res["converged"]:
