@@ -47,3 +47,17 @@ def share_dir() -> Path:
 def config_dir() -> Path:
     """``share_dir()/config``: vehicle and terrain presets."""
     return share_dir() / "config"
+
+
+def presets(kind: str) -> dict[str, Path]:
+    """Preset name -> file, from ``config/<kind>`` (``vehicles``, ``terrains``)."""
+    return {p.stem: p for p in sorted((config_dir() / kind).glob("*.yaml"))}
+
+
+def preset_file(spec: str | Path, named: dict[str, Path]) -> Path | None:
+    """The file of the preset named ``spec`` in ``named``, or ``spec`` itself when it is a
+    readable file; None when it is neither."""
+    if isinstance(spec, str) and spec in named:
+        return named[spec]
+    path = Path(spec)
+    return path if path.is_file() else None

@@ -23,6 +23,7 @@ thesis's diagonal terms are its diagonal.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -238,8 +239,11 @@ def _inertias(mr, d1, half_track, angles, out):
         vehicle_inertia(mr, d1, half_track, a[0], a[1], a[2], a[3], a[4], out[b])
 
 
+@functools.lru_cache(maxsize=64)
 def mass_properties(p: VehicleParams) -> MassProperties:
-    """Link and body mass properties of ``p`` (Eq. 3.1-3.7, B.1-B.8), SI units."""
+    """Link and body mass properties of ``p`` (Eq. 3.1-3.7, B.1-B.8), SI units; computed once
+    per vehicle (``VehicleParams`` is frozen and compares by value) and shared: do not modify
+    the arrays."""
     a_s = tube_area(p.s, p.t_s)
     m_e = p.rho * p.e * a_s  # Eq. 3.2
     m_ab = p.rho * (p.a + p.b - 2.0 * p.s) * a_s  # Eq. 3.2

@@ -25,7 +25,7 @@ from typing import Any, Mapping, Sequence
 import yaml
 
 from ..errors import ConfigError, ParameterError
-from ..resources import config_dir
+from ..resources import preset_file, presets
 from .soils import ROCK, SAND
 
 __all__ = [
@@ -493,21 +493,17 @@ def read_yaml(path: Path) -> Any:
 
 def vehicle_presets() -> dict[str, Path]:
     """Preset name -> file, from ``config/vehicles``."""
-    return {p.stem: p for p in sorted((config_dir() / "vehicles").glob("*.yaml"))}
+    return presets("vehicles")
 
 
 def _mapping_from(spec: str | Path, depth: int = 0) -> tuple[dict[str, Any], str]:
     """Resolve a preset name or file into a flat mapping, following ``base`` chains."""
     if depth > 8:
         raise ConfigError(f"vehicle 'base' chain too deep at {spec}")
-    presets = vehicle_presets()
-    path = Path(spec)
-    if isinstance(spec, str) and spec in presets:
-        path = presets[spec]
-    elif not path.is_file():
-        raise ConfigError(
-            f"unknown vehicle '{spec}': not a preset ({', '.join(presets)}) nor a readable file"
-        )
+    named = vehicle_presets()
+    path = preset_file(spec, named)
+    if path is None:
+        raise ConfigError(f"unknown vehicle '{spec}': not a preset ({', '.join(named)}) nor a readable file")
     data = read_yaml(path)
     if isinstance(data, Mapping) and set(data) == {"vehicle"}:
         data = data["vehicle"]

@@ -238,7 +238,7 @@ class Simulator:
         self._ready = False
         self._kin_cache = None
         # the feature window: the terrain's main feature where it names one (``set_window``)
-        extent = getattr(self.terrain, "scenario", {}).get("main_feature_extent")
+        extent = self.terrain.scenario.get("main_feature_extent")
         self.state.window = np.nan if extent is None else np.asarray(extent, float)
 
     # -- set-up --------------------------------------------------------------------------------

@@ -20,7 +20,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import ConfigError, TerrainError
-from ..resources import config_dir
+from ..resources import preset_file, presets
 from .features import (
     COMMON_FIELDS,
     FEATURE_TYPES,
@@ -180,6 +180,7 @@ class Terrain:
             )
 
     # -- triangle-plane interpolation, Eq. 2.2-2.4 ------------------------------------
+    @cached_property
     def _plane_table(self) -> np.ndarray:
         """Per triangle (cell-major, lower then upper): z at the cell origin, dz per unit u and
         per unit v, then n_z at the cell origin and its change per unit u and v, so that a
@@ -198,15 +199,10 @@ class Terrain:
         ground next to a crevasse's edge an n_z of about U / (2 depth), which scaled the
         tire's compression on the edge down the deeper the crevasse (a 1 m deep slot held a
         wheel less than a 0.5 m one). On the cliff face itself n_z is then near one and the
-        rim's depth comes from the radial cap (``contact._radial_depth``).
+        rim's depth comes from the radial cap (``contact._radial_depth``). Built on first use.
         """
-        return self._planes
-
-    @cached_property
-    def _planes(self) -> np.ndarray:
-        """The plane table (``_plane_table``), built on first use."""
         h = self.heights
-        node_nz = self._node_nz()
+        node_nz = self._node_nz
         nx, ny = h.shape
         out = np.empty((nx - 1, ny - 1, 2, 6))  # cell, lower/upper, (z, dz/du, dz/dv, n_z, ...)
         for c, f in ((0, h), (3, node_nz)):
@@ -218,12 +214,9 @@ class Terrain:
             np.subtract(f01, f00, out=out[:, :, 1, c + 2])
         return out.reshape(-1, 6)
 
+    @cached_property
     def _node_nz(self) -> np.ndarray:
         """n_z at every node (``_plane_table``); a crop has its map's, edge nodes too."""
-        return self._nz
-
-    @cached_property
-    def _nz(self) -> np.ndarray:
         if self.parent_node_nz is not None:
             return self.parent_node_nz
         gx, gy = (_minmod_slope(self.heights, self.resolution, ax) for ax in (0, 1))
@@ -251,7 +244,7 @@ class Terrain:
         # kernel again at its first use.
         soil = np.array(self.soil_index, np.int8, order="C")
         soil.setflags(write=False)
-        return TerrainArrays(np.ascontiguousarray(self._plane_table()), grid, soil, soils)
+        return TerrainArrays(np.ascontiguousarray(self._plane_table), grid, soil, soils)
 
     def _batched(self, fn, x, y, n_out: int):
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
@@ -327,7 +320,7 @@ class Terrain:
             self.name,
             self.scenario,
             parent_lattice=(self.lattice[0], self.lattice[1], self.lattice[2] + i0, self.lattice[3] + j0),
-            parent_node_nz=self._node_nz()[i0 : i1 + 1, j0 : j1 + 1],
+            parent_node_nz=self._node_nz[i0 : i1 + 1, j0 : j1 + 1],
         )
         return part
 
@@ -628,7 +621,7 @@ def height_map_from_file(
 
 def terrain_presets() -> dict[str, Path]:
     """Preset name -> file, from ``config/terrains``."""
-    return {p.stem: p for p in sorted((config_dir() / "terrains").glob("*.yaml"))}
+    return presets("terrains")
 
 
 def _soils_from(raw: Any, where: str) -> tuple[SoilSpec, SoilSpec]:
@@ -736,14 +729,10 @@ def load_terrain(
 
 def _terrain_path(spec: str | Path) -> Path:
     """The file of a preset name, or ``spec`` itself when it is a readable file."""
-    presets = terrain_presets()
-    path = Path(spec)
-    if isinstance(spec, str) and spec in presets:
-        path = presets[spec]
-    elif not path.is_file():
-        raise TerrainError(
-            f"unknown terrain '{spec}': not a preset ({', '.join(presets)}) nor a readable file"
-        )
+    named = terrain_presets()
+    path = preset_file(spec, named)
+    if path is None:
+        raise TerrainError(f"unknown terrain '{spec}': not a preset ({', '.join(named)}) nor a readable file")
     return path
 
 

@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 from ..lifetime import die_with_parent
+from ..ros import topics as T  # names only: no rclpy
 
 __all__ = ["main", "Children", "node_command", "SIMULATED_FIGURES"]
 
@@ -351,7 +352,7 @@ class _MissionClient:
         self.restarts: dict[str, int] = {}
         self._subscribe()
         self.sync = (
-            Participant(node, self.on_tick, wake=(self.T.PLANNER_STATUS,), join_when=self.ready)
+            Participant(node, self.on_tick, wake=(T.PLANNER_STATUS,), join_when=self.ready)
             if args.sync
             else None
         )
@@ -362,10 +363,9 @@ class _MissionClient:
         from geometry_msgs.msg import PoseStamped
         from std_msgs.msg import String
 
-        from ..ros import qos, topics as T
+        from ..ros import qos
         from ..ros.protocol import PlannerStatus, ProtocolError
 
-        self.T = T
         node, watch = self.node, self.watch
 
         def on_status(msg) -> None:
@@ -406,7 +406,7 @@ class _MissionClient:
 
         if self.odom_sub is None:
             self.odom_sub = self.node.create_subscription(
-                Odometry, self.T.TRUTH, lambda msg: setattr(self.watch, "odom", msg), qos.STATE_READ
+                Odometry, T.TRUTH, lambda msg: setattr(self.watch, "odom", msg), qos.STATE_READ
             )
 
     def send_goal(self, t: float) -> None:
@@ -442,7 +442,7 @@ class _MissionClient:
         first round; off it, the first telemetry is waited for too."""
         from ..ros.protocol import PlannerState
 
-        node, s, args, T = self.node, self.watch.status, self.args, self.T
+        node, s, args = self.node, self.watch.status, self.args
         # the recorder must hear every exchange between the nodes (a look-ahead can be
         # answered within a second)
         exchanges = (T.REQUEST, T.VERDICTS, T.CMD_AIM, T.CMD_STEERING)

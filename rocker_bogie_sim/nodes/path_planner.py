@@ -61,7 +61,6 @@ from ..model.autonomy import AUTONOMY_FIELDS, AutonomyParams, Navigator
 from ..model.decisions import Judgement, Observation
 from ..model.kinematics import configuration_from_pose, forward_kinematics
 from ..model.lookahead import edge_step, footprint_extent
-from ..model.mass import mass_properties
 from ..model.params import load_vehicle
 from ..model.planner import PlannerParams
 from ..model.steering import wheel_one_steering
@@ -290,7 +289,6 @@ class PathPlannerNode(LeanNode):
         declare_all(self, PARAMS, check=_check)
         p = values(self, PARAMS)
         self.vehicle = load_vehicle(p["vehicle"])
-        self.mass = mass_properties(self.vehicle)  # for wheel one's position at every observation
         self.params = planner_params(p)
         self.add_post_set_parameters_callback(lambda _: self.apply_params())
         self.nav: Navigator | None = None
@@ -576,7 +574,7 @@ class PathPlannerNode(LeanNode):
             bogie_left=j.get("bogie_left", 0.0),
             bogie_right=j.get("bogie_right", 0.0),
         )
-        kin = forward_kinematics(self.vehicle, cfg, self.mass)
+        kin = forward_kinematics(self.vehicle, cfg)
         w1 = kin.wheel_centres[0, :2]
         return np.array([pose.position.x, pose.position.y]), w1, float(cfg.yaw)
 

@@ -257,10 +257,6 @@ def run_trial(trial: Trial) -> dict[str, Any]:
         "efficiency_with_soil_work": s["efficiency_with_soil_work"],
         "interference": s["interference"],
         "window": s["feature_window"],
-        "window_efficiency": None if s["feature_window"] is None else s["feature_window"]["efficiency"],
-        "window_average_power_W": None
-        if s["feature_window"] is None
-        else s["feature_window"]["average_power_W"],
         "tag": list(trial.tag),
     }
 
