@@ -51,6 +51,7 @@ setup(
             "mission = rocker_bogie_sim.nodes.mission:main",
             "bag_recorder = rocker_bogie_sim.nodes.bag_recorder:main",
             "bag_player = rocker_bogie_sim.nodes.bag_player:main",
+            "live_view = rocker_bogie_sim.nodes.live_view:main",
         ],
         # the test harness's fixtures (ros_domain, ros_harness, rover_sim) for any project's pytest
         "pytest11": ["rocker_bogie_sim = rocker_bogie_sim.testing.plugin"],

@@ -73,3 +73,11 @@ def test_installed_executable_runs_from_the_install_tree(install_tree):
     assert sum(w["normal_force"] for w in place["wheels"].values()) == pytest.approx(
         place["weight"], rel=5e-3
     )
+
+
+def test_the_installed_live_view_starts_and_refuses_a_bad_allow_list(install_tree):
+    exe = install_tree / "install" / "rocker_bogie_sim" / "lib" / "rocker_bogie_sim" / "live_view"
+    assert exe.is_file()
+    out = ros2_run(install_tree, "live_view", "--ros-args", "-p", "'client_topics:=[odom]'")
+    assert out.returncode == 2, out.stderr
+    assert "client_topics entry 'odom': not a topic a user sends; allowed: cmd_vel" in out.stderr

@@ -24,6 +24,7 @@ from rocker_bogie_sim.model.placement import place
 from rocker_bogie_sim.model.terrain import load_terrain
 from rocker_bogie_sim.nodes.bag_player import BagPlayerNode
 from rocker_bogie_sim.nodes.bag_recorder import BagRecorderNode
+from rocker_bogie_sim.nodes.live_view import LiveViewNode
 from rocker_bogie_sim.nodes.path_planner import PathPlannerNode
 from rocker_bogie_sim.nodes.simulator import SimulatorNode
 from rocker_bogie_sim.nodes.traversability import TraversabilityNode
@@ -170,8 +171,9 @@ def fuzz(harness, node):
         lambda h, tmp: TraversabilityNode(**h.kw()),
         lambda h, tmp: BagRecorderNode(**h.kw(output=str(tmp / "rec"), topics=["odom"])),
         lambda h, tmp: BagPlayerNode(**h.kw(bag="bags/default_mission", topics=["/none"])),
+        lambda h, tmp: LiveViewNode(**h.kw(port=0)),
     ],
-    ids=["simulator", "path_planner", "traversability", "bag_recorder", "bag_player"],
+    ids=["simulator", "path_planner", "traversability", "bag_recorder", "bag_player", "live_view"],
 )
 def test_every_invalid_parameter_is_refused_with_the_reason(harness, tmp_path, make, repo, monkeypatch):
     monkeypatch.chdir(repo)

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from rocker_bogie_sim.nodes.bag_recorder import DEFAULT_TOPICS, BagRecorderNode
+from rocker_bogie_sim.nodes.live_view import LiveViewNode
 from rocker_bogie_sim.nodes.path_planner import PathPlannerNode
 from rocker_bogie_sim.nodes.simulator import SimulatorNode
 from rocker_bogie_sim.nodes.traversability import TraversabilityNode
@@ -46,6 +47,7 @@ def nodes(harness):
             harness.add(PathPlannerNode(**harness.kw(terrain_source="sensed", steering="angle"))),
         ],
         "traversability": [harness.add(TraversabilityNode(**harness.kw(sync=True)))],
+        "live_view": [harness.add(LiveViewNode(**harness.kw(port=0)))],
     }
 
 

@@ -3,12 +3,15 @@ one goal, wait for the outcome and print a JSON summary. The README's run comman
 
     mission [--terrain hill_ahead] [--vehicle rocky3] [--goal X Y] [--real-time-factor 20|max]
             [--no-sync] [--timeout 900] [--planner-param NAME:=VALUE ...] [--traversability-param ...]
+            [--live [[HOST:]PORT]]
 
 In lockstep (the default; ros/sync.py) the simulator waits for the planner, the traversability
 node and this client at every round, so the same mission gives the same summary (simulated
 time, energy, distance, final pose) at any real-time factor and on any machine load;
 ``--real-time-factor max`` runs as fast as the barrier allows. ``--no-sync`` paces by the wall
-clock alone, as for real-time use.
+clock alone, as for real-time use. ``--live`` also starts the live view (nodes/live_view.py):
+the mission in the Foxglove app at ws://127.0.0.1:8765, at real time unless
+``--real-time-factor`` says otherwise.
 
 The node executables are looked up beside this one (lib/rocker_bogie_sim in a colcon install,
 the venv's bin/ otherwise). Every child is stopped on exit, also on errors and Ctrl-C. Exit
@@ -52,6 +55,9 @@ SIMULATED_FIGURES = (
 
 NODES = ("simulator", "path_planner", "traversability")
 RECORDER = "bag_recorder"
+LIVE_VIEW = "live_view"
+#: The live view's address when ``--live`` gives none.
+LIVE_DEFAULT = ("127.0.0.1", 8765)
 
 
 def node_command(name: str) -> list[str]:
@@ -144,9 +150,20 @@ def _parse(argv):
     ap.add_argument(
         "--real-time-factor",
         type=real_time_factor,
-        default=20.0,
+        default=None,
         metavar="R",
-        help="simulated seconds per wall second, or 'max': as fast as the barrier allows (default 20)",
+        help="simulated seconds per wall second, or 'max': as fast as the barrier allows (default 20; "
+        "1 with --live)",
+    )
+    ap.add_argument(
+        "--live",
+        type=live_address,
+        nargs="?",
+        const=LIVE_DEFAULT,
+        default=None,
+        metavar="[HOST:]PORT",
+        help="serve the mission live to the Foxglove app (live_view node; default 127.0.0.1:8765, "
+        "this machine only)",
     )
     ap.add_argument(
         "--no-sync",
@@ -199,7 +216,22 @@ def _parse(argv):
     ap.add_argument(
         "--json", action="store_true", help="print the summary as one JSON object (default: also)"
     )
-    return ap.parse_args(argv)
+    args = ap.parse_args(argv)
+    if args.real_time_factor is None:
+        args.real_time_factor = 1.0 if args.live else 20.0
+    return args
+
+
+def live_address(text: str) -> tuple[str, int]:
+    """``--live`` [HOST:]PORT as (host, port); port in [1, 65535]."""
+    host, _, port = text.rpartition(":")
+    try:
+        number = int(port)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give [HOST:]PORT, port in [1, 65535]") from None
+    if not 1 <= number <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r}: port allowed [1, 65535]")
+    return host or LIVE_DEFAULT[0], number
 
 
 #: The camera's horizon (m) of a sensed mission: beyond the planner's 2 m horizon by the rover's
@@ -294,6 +326,7 @@ def run_mission(args) -> tuple[int, dict]:
         raise ValueError(f"terrain '{args.terrain}' names no goal: give --goal X Y")
     terrain.require_on_map(goal[0], goal[1], "goal")
     names = list(NODES) + ([RECORDER] if args.bag is not None else [])
+    names += [LIVE_VIEW] if args.live else []
     cmds = _node_arguments(args, names)
     summary: dict = {
         "terrain": args.terrain,
@@ -303,6 +336,14 @@ def run_mission(args) -> tuple[int, dict]:
         "sync": bool(args.sync),
         "real_time_factor": "max" if args.real_time_factor == 0 else args.real_time_factor,
     }
+    if args.live:
+        summary["live"] = "ws://{}:{}".format(*args.live)
+        print(
+            f"live view at {summary['live']}: in the Foxglove app, Open connection -> Foxglove WebSocket "
+            "(layout: config/foxglove/rocker_bogie.json)",
+            file=sys.stderr,
+            flush=True,
+        )
     t_wall0 = time.monotonic()
     with Children() as kids:
         for name in names:
@@ -447,7 +488,7 @@ class _MissionClient:
         # answered within a second)
         exchanges = (T.REQUEST, T.VERDICTS, T.CMD_AIM, T.CMD_STEERING)
         return (
-            self.pub.get_subscription_count() >= len(self.names) - 2
+            self.pub.get_subscription_count() >= 1 + (RECORDER in self.names)  # the planner's, the recorder's
             and node.count_publishers(T.TELEMETRY) > 0
             and (args.sync or self.watch.telemetry is not None)
             and s is not None
@@ -583,6 +624,9 @@ def _node_arguments(args, names: list[str]) -> dict[str, list[str]]:
                 raise ValueError(f"--bag {p}: already exists; choose a new directory")
         cmds["simulator"] += ["-p", f"physics_bag:={bag.with_name(bag.name + '.physics')}"]
         cmds[RECORDER] = ["--ros-args", *ns, "-p", "use_sim_time:=true", "-p", f"output:={bag}"]
+    if args.live:
+        host, port = args.live
+        cmds[LIVE_VIEW] = ["--ros-args", *ns, "-p", f"host:={host}", "-p", f"port:={port}"]
     return cmds
 
 

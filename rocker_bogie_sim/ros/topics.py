@@ -18,7 +18,7 @@ class Topic:
     name: str
     type: str  # pkg/msg/Name
     qos: str  # the publisher's profile: its name in ros/qos.py (TICK, READY: ros/sync.py)
-    by: tuple[str, ...]  # who publishes it: a node of the package, or "user"
+    by: tuple[str, ...]  # who publishes it: a node of the package, or "user" (live_view: for the app)
     recorded: bool
     doc: str
 
@@ -109,7 +109,14 @@ TABLE: tuple[Topic, ...] = (
     Topic(TERRAIN_MAP, "nav_msgs/msg/OccupancyGrid", "LATCHED", _SIM, True, "heights for display"),
     Topic(TERRAIN_MESH, "visualization_msgs/msg/Marker", "LATCHED", _SIM, True, "the terrain as a surface"),
     Topic(PHYSICS, "rocker_bogie_sim_msgs/msg/PhysicsStep", "STATE_PUB", _SIM, False, "every model step"),
-    Topic(CMD_VEL, "geometry_msgs/msg/Twist", "COMMAND", ("user",), True, "forward speed and yaw rate"),
+    Topic(
+        CMD_VEL,
+        "geometry_msgs/msg/Twist",
+        "COMMAND",
+        ("user", "live_view"),
+        True,
+        "forward speed and yaw rate",
+    ),
     Topic(
         CMD_STEERING,
         "std_msgs/msg/Float64MultiArray",
@@ -119,7 +126,12 @@ TABLE: tuple[Topic, ...] = (
         "[speed, wheel one's steering angle]",
     ),  # fmt: skip
     Topic(
-        GOAL_POSE, "geometry_msgs/msg/PoseStamped", "COMMAND", ("user", "mission"), True, "the planner's goal"
+        GOAL_POSE,
+        "geometry_msgs/msg/PoseStamped",
+        "COMMAND",
+        ("user", "mission", "live_view"),
+        True,
+        "the planner's goal",
     ),
     Topic(PLAN, "nav_msgs/msg/Path", "LATCHED", _PLAN, True, "the ray taken, to the goal"),
     Topic(INTERMEDIATE_POINT, "geometry_msgs/msg/PointStamped", "LATCHED", _PLAN, True, "the ray's point"),
