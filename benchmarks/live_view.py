@@ -11,7 +11,8 @@ and the live view beside it, and for each case the live view's CPU time (user + 
 
 * ``idle``: no client;
 * ``layout``: one client subscribed to the topics the Foxglove layout
-  (config/foxglove/rocker_bogie.json) shows, the mast camera's cloud left out;
+  (config/foxglove/rocker_bogie.json) shows (its plots' topics, /tf and /tf_static included;
+  those it only publishes to left out), the mast camera's cloud left out;
 * ``layout_camera``: the same with the camera's cloud (320 x 240 points, 5 a simulated second);
 * ``all``: one client subscribed to every topic but the camera's cloud and the per-step physics;
 * ``four_clients``: four clients as ``layout``.
@@ -44,9 +45,16 @@ PHYSICS = f"{NS}/physics"
 
 
 def layout_topics() -> list[str]:
-    """The topics the layout names (its panels' settings), in this benchmark's namespace."""
-    names = set(re.findall(r'"(/[a-z_/]+)"', LAYOUT.read_text()))
-    return sorted(n if n.startswith(("/tf", "/clock")) else NS + n for n in names)
+    """The topics the layout's panels show, in this benchmark's namespace: each topic it names
+    (a plot's path ``/joint_states.position[0]`` names /joint_states) but those the app only
+    publishes to, and /tf and /tf_static, which its 3D panel follows. The tf topics are
+    absolute."""
+    layout = json.loads(LAYOUT.read_text())
+    published = {layout["configById"]["Publish!cmd_vel"]["topicName"]}
+    publish = next(v["publish"] for k, v in layout["configById"].items() if k.startswith("3D!"))
+    published |= {publish[k] for k in ("poseTopic", "pointTopic", "poseEstimateTopic")}
+    names = set(re.findall(r'"(/[a-z_/]+)', LAYOUT.read_text())) - published
+    return sorted({"/tf", "/tf_static"} | {NS + n for n in names if n not in ("/tf", "/tf_static")})
 
 
 def cpu_seconds(pid: int) -> float:

@@ -78,6 +78,7 @@ def test_parameter_names_are_the_nodes_full_name_and_the_parameter():
 def test_client_channels_only_to_the_allow_list_with_the_tables_type_in_cdr():
     allowed = {"/r/cmd_vel": "cmd_vel", "/r/goal_pose": "goal_pose"}
     assert live.client_topic_refusal("/r/cmd_vel", "cdr", "geometry_msgs/msg/Twist", allowed) is None
+    assert live.client_topic_refusal("/r/goal_pose", "cdr", "geometry_msgs/PoseStamped", allowed) is None
     why = live.client_topic_refusal("/r/cmd_steering", "cdr", "std_msgs/msg/Float64MultiArray", allowed)
     assert "not on the allow-list" in why and "/r/cmd_vel, /r/goal_pose" in why
     assert "allowed: cdr" in live.client_topic_refusal(
@@ -253,7 +254,9 @@ def test_a_twist_published_on_cmd_vel_moves_the_rover(rover):
 
 
 @pytest.mark.slow
-def test_publishing_off_the_allow_list_or_malformed_is_refused_and_the_node_goes_on(rover, tmp_path):
+def test_publishing_off_the_allow_list_or_malformed_is_refused_and_the_node_goes_on(rover, harness):
+    steering = []
+    harness.probe.create_subscription(Float64MultiArray, f"{NS}/cmd_steering", steering.append, 10)
     c = rover.client("odom", "cmd_vel")
     try:
         c.advertise(21, f"{NS}/cmd_steering", "std_msgs/msg/Float64MultiArray")
@@ -271,12 +274,24 @@ def test_publishing_off_the_allow_list_or_malformed_is_refused_and_the_node_goes
         c.ws.send("{not json")
         c.send_json({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": 987654}]})
         c.pump(1.0)
+        harness.spin_until(lambda: False, 0.5)
         text = _statuses(c)
         assert f"client channel on '{NS}/cmd_steering': not on the allow-list" in text
         assert f"client channel on '{NS}/cmd_vel': type 'geometry_msgs/msg/TwistStamped'" in text
         assert "does not decode as Twist CDR" in text
         assert "linear.x = nan: must be finite" in text
         assert "not an accepted channel" in text
+        assert not steering, "a refused channel reached ROS"
+        # a flood of refusals: statuses go to every client, so they are throttled
+        other = rover.client("odom")
+        c.pump(1.1)
+        for _ in range(3000):  # on the refused channel: each one reaches the node
+            c.publish(21, serialize_message(Float64MultiArray(data=[0.05, 0.3])))
+        c.pump(1.0)
+        other.pump(1.0)
+        told = [s for s in other.got.statuses if "refused" in s["message"]]
+        other.close()
+        assert 1 <= len(told) <= 12, len(told)
         rover.alive()
         c.subscribe(f"{NS}/odom")
         assert c.pump_until(lambda: len(_odom(c)) > 5, 20), "the node stopped serving"
@@ -298,30 +313,43 @@ def _set_via_ros(harness, name: str, value: float) -> str:
 @pytest.mark.slow
 def test_a_parameter_set_from_the_app_is_validated_as_a_ros_one(rover, harness):
     c = rover.client("odom")
-    name = f"{NS}/simulator.real_time_factor"
+    rtf, rate = f"{NS}/simulator.real_time_factor", f"{NS}/simulator.publish_rate"
+
+    def pushed(name, value):  # an update the client did not ask for (no request id)
+        return any(
+            p.get("id") is None and any(q["name"] == name and q["value"] == value for q in p["parameters"])
+            for p in c.got.parameters
+        )
+
     try:
         c.get_parameters([], "all")
-        assert c.pump_until(lambda: c.reply("all"), 20)
+        assert c.pump_until(lambda: c.reply("all") and c.reply("all")["parameters"], 20)
         served = {p["name"].split(".")[0] for p in c.reply("all")["parameters"]}
         assert f"{NS}/simulator" in served
-        c.send_json({"op": "subscribeParameterUpdates", "parameterNames": [f"{NS}/simulator.publish_rate"]})
-        c.set_parameters({name: -5}, "bad")
+        c.send_json({"op": "subscribeParameterUpdates", "parameterNames": [rtf, rate]})
+        c.set_parameters({rtf: -5}, "bad")
         assert c.pump_until(lambda: c.reply("bad"), 20)
         (value,) = c.reply("bad")["parameters"]
         assert value["value"] == RTF  # unchanged
+        assert c.pump_until(lambda: any(s["level"] == 2 for s in c.got.statuses), 20)
         errors = [s["message"] for s in c.got.statuses if s["level"] == 2]
         ros_reason = _set_via_ros(harness, "real_time_factor", -5.0)
         assert ros_reason.startswith("parameter 'real_time_factor' = -5.0: out of range; allowed:")
         assert errors == [ros_reason]  # the same words as the ROS parameter service
-        c.set_parameters({f"{NS}/simulator.publish_rate": 10}, "good")  # 10 for 10.0
+        c.set_parameters({rate: 10}, "good")  # 10 for 10.0
         assert c.pump_until(lambda: c.reply("good"), 20)
-        assert c.reply("good")["parameters"][0]["value"] == 10.0
-        # the change, announced by /parameter_events, reaches the subscribed client unasked
-        assert c.pump_until(lambda: any(p.get("id") is None for p in c.got.parameters), 10)
-        c.set_parameters({f"{NS}/simulator.publish_rate": PUBLISH_RATE}, "back")
-        assert c.pump_until(lambda: c.reply("back"), 20)
+        assert c.pump_until(lambda: pushed(rate, 10.0), 20)  # the node took it: /parameter_events
+        # a change made from ROS reaches the watching client unasked
+        assert _set_via_ros(harness, "publish_rate", 15.0) == ""
+        assert c.pump_until(lambda: pushed(rate, 15.0), 20)
+        c.get_parameters([rate], "now")
+        assert c.pump_until(lambda: c.reply("now"), 20)
+        assert c.reply("now")["parameters"] == [{"name": rate, "type": "float64", "value": 15.0}]
+        c.set_parameters({rate: PUBLISH_RATE}, "back")
+        assert c.pump_until(lambda: pushed(rate, PUBLISH_RATE), 20)
         c.set_parameters({"/nobody.x": 1}, "none")
         assert c.pump_until(lambda: "not a parameter of" in _statuses(c), 10)
+        rover.alive()
     finally:
         c.close()
 
@@ -451,3 +479,20 @@ def test_a_mission_watched_live_is_the_same_mission(tmp_path):
     assert seen["live"] == f"ws://127.0.0.1:{port}"
     assert len(c.got.messages.get("/watched/odom", [])) > 10  # it was watched
     assert {k: seen.get(k) for k in SIMULATED_FIGURES} == {k: alone.get(k) for k in SIMULATED_FIGURES}
+
+
+@pytest.mark.slow
+def test_a_live_port_in_use_is_refused_before_any_node_starts(tmp_path):
+    import socket
+
+    with socket.create_server(("127.0.0.1", 0)) as taken:
+        port = taken.getsockname()[1]
+        out = subprocess.run(
+            [str(MISSION), "--live", str(port), "--log-dir", str(tmp_path / "logs")],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+    assert out.returncode == 2
+    assert f"error: --live 127.0.0.1:{port}: cannot listen there (Address already in use)" in out.stderr
+    assert not (tmp_path / "logs").exists()  # no node was started

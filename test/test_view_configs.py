@@ -67,6 +67,15 @@ def test_foxglove_layout_shows_the_urdf_from_robot_description_and_the_terrain_m
         f"/imu.linear_acceleration.{a}" for a in "xyz"
     ]
     assert set(three_d["topics"]) <= TOPICS
+    # live (the live_view node): the goal tool and the Publish panel send what it lets through
+    from rocker_bogie_sim.ros.live import CLIENT_TOPICS
+
+    assert three_d["publish"]["type"] == "pose" and three_d["publish"]["poseTopic"] == "/goal_pose"
+    publish = panels["Publish!cmd_vel"]
+    assert publish["topicName"] == "/cmd_vel" and publish["datatype"] == "geometry_msgs/msg/Twist"
+    assert json.loads(publish["value"])["linear"]["x"] == 0.05
+    assert {"cmd_vel", "goal_pose"} <= set(CLIENT_TOPICS)
+    assert any(k.startswith("Parameters!") for k in panels)
 
     def leaves(node):
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])

@@ -10,22 +10,24 @@ What the app gets:
   status), which are always held and sent again to each client that subscribes late;
 * the simulation clock (/clock) as the server's time; a message's log time is its header stamp
   (simulated time), or the clock's last value for a message without a header;
-* the parameters of the ``parameter_nodes`` (``/simulator.real_time_factor`` ...): read, watched
-  (/parameter_events) and set through each node's own parameter services, so a value is
-  validated, and refused, exactly as ``ros2 param set`` would be (the refusal reaches the app as
-  an error status naming the parameter and the allowed range);
+* the parameters of the ``parameter_nodes`` (``/simulator.real_time_factor`` ...): read from a
+  cache (each node's values when it comes up, then /parameter_events: the server's threads never
+  wait for ROS), watched, and set through each node's own parameter service, so a value is
+  validated, and refused, as ``ros2 param set`` would (an integer for a double parameter is
+  taken as the double; a refusal reaches the app as an error status in the node's words);
 * the simulator's ``reset`` (std_srvs/Trigger) and ``pause`` (std_srvs/SetBool) services.
 
 From the app: publishing only to the ``client_topics`` allow-list (cmd_vel and goal_pose by
 default: the Publish panel and the 3D panel's goal), only with the topic's table type and in
-CDR; a message that does not decode, or holds a NaN, is refused, logged and told to the client.
-Nothing a client sends stops the node; clients may come and go at any time.
+CDR; a message that does not decode, or holds a NaN, is refused, logged and told to the clients
+(throttled: a status goes to every client). Nothing a client sends stops the node; clients may
+come and go at any time.
 
 Parameters: ``host`` (default 127.0.0.1: this machine only; another address serves anyone who
 can reach it, and the node warns), ``port`` (8765; 0 picks a free one), ``client_topics``,
 ``parameter_nodes`` (node names, relative ones in this namespace), ``discovery_period`` (wall s
 between looks for new topics), ``poll_period`` (wall s between two readings of the served
-topics' subscriptions, taken in batches), ``service_timeout`` (wall s a parameter or service call from the
+topics' subscriptions, taken in batches), ``service_timeout`` (wall s a service call from the
 app may take). The live view is an observer: it never takes part in lockstep, so watching does
 not change a run.
 """
@@ -34,11 +36,12 @@ from __future__ import annotations
 
 import struct
 import threading
+import time
 from dataclasses import dataclass, field
 
 import foxglove
 from foxglove import Channel, Context, MessageSchema, Schema, Service, ServiceSchema
-from foxglove.websocket import Capability, StatusLevel
+from foxglove.websocket import Capability, ServerListener, StatusLevel
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterEvent
 from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
 from rclpy.clock import Clock, ClockType
@@ -74,15 +77,20 @@ PARAMS = {
         0.05, "wall seconds between two readings of the served topics", (0.005, 1.0), read_only=True
     ),
     "service_timeout": Param(
-        2.0, "wall seconds a parameter or service call from the app may take", (0.1, 60.0), read_only=True
+        2.0, "wall seconds a service call from the app may take", (0.1, 60.0), read_only=True
     ),
 }
 
 #: The simulator's services the app may call: (name in the table's namespace, type).
 SERVICES = (("reset", Trigger), ("pause", SetBool))
 
-#: Wall seconds between two logged refusals of the same kind.
+#: Wall seconds: the same refusal is told at most once in this time, and at most STATUS_BUDGET
+#: refusals in all (the rest are counted in the next one told).
 LOG_PERIOD = 1.0
+STATUS_BUDGET = 10
+
+#: The parameters one setParameters request may set.
+MAX_SETS = 64
 
 
 @dataclass
@@ -90,7 +98,7 @@ class _Served:
     """One topic served: its channel, its ROS subscription (while wanted), its latched message."""
 
     msgtype: str
-    channel: Channel
+    channel: Channel | None  # None only while it is being announced
     latched: bool
     qos_profile: object
     stamped: bool  # the message starts with a std_msgs/Header: its stamp is the log time
@@ -106,6 +114,7 @@ class _Pending:
 
     lock: threading.Lock = field(default_factory=threading.Lock)
     topics: set = field(default_factory=set)
+    sets: list = field(default_factory=list)  # (node, rcl_interfaces Parameter) to set
 
 
 class LiveViewNode(LeanNode):
@@ -119,6 +128,12 @@ class LiveViewNode(LeanNode):
         self.unserved: set[str] = set()  # topics without a definition here: said once
         self.pending = _Pending()
         self.wake = self.create_guard_condition(self._apply_pending)
+        self.refusals = self.held_back = 0
+        self.status_sent: dict[str, float] = {}  # refusal -> wall time it was last told
+        self.status_window = [0.0, 0]  # (start, statuses told in it)
+        self.param_cache: dict[str, dict] = {}  # node -> {name: ParameterValue}
+        self.param_loaded: set[str] = set()
+        self.param_loading: set[str] = set()
         self._create_client_publishers()
         self._create_parameter_clients()
         # the served topics' subscriptions live on a node no executor waits on, and are read in
@@ -217,7 +232,9 @@ class LiveViewNode(LeanNode):
 
     # -- topics ------------------------------------------------------------------------------------
     def discover(self) -> None:
-        """A channel for every topic of the graph with a definition here; latched ones held."""
+        """A channel for every topic of the graph with a definition here (latched ones held),
+        and the parameters of the parameter nodes that have come up."""
+        self.load_parameters()
         for topic, types in self.get_topic_names_and_types():
             if topic in self.served or topic in self.unserved or not types:
                 continue
@@ -238,11 +255,11 @@ class LiveViewNode(LeanNode):
                 continue
             offered = [p.qos_profile for p in pubs]
             latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-            channel = Channel(topic, message_encoding="cdr", schema=schema, context=self.fox_context)
             stamped = schema.data.startswith(b"std_msgs/Header header\n")
-            served = _Served(msgtype, channel, latched, qos.subscription_for(offered), stamped)
-            with self.lock:
+            served = _Served(msgtype, None, latched, qos.subscription_for(offered), stamped)
+            with self.lock:  # known before the channel is announced: a client may subscribe at once
                 self.served[topic] = served
+            served.channel = Channel(topic, message_encoding="cdr", schema=schema, context=self.fox_context)
             if latched:
                 self._subscribe(topic, served)
 
@@ -272,7 +289,9 @@ class LiveViewNode(LeanNode):
                 served.channel.log(data, log_time=t)  # no lock of ours held while the SDK works
 
     def _apply_pending(self) -> None:
-        """In the executor's thread: subscribe to topics a client now watches, drop the rest."""
+        """In the executor's thread: subscribe to topics a client now watches, drop the rest;
+        make the parameter sets the app asked for."""
+        self._make_sets()
         with self.pending.lock:
             todo, self.pending.topics = self.pending.topics, set()
         for topic in todo:
@@ -295,7 +314,9 @@ class LiveViewNode(LeanNode):
                 return
             served.subscribers += 1
             again = (served.last, served.log_time) if served.latched and served.last is not None else None
-        if again is not None:  # the late client's copy (the others see it once more: harmless)
+        if (
+            again is not None and served.channel is not None
+        ):  # the late client's copy (the others see it once more: harmless)
             served.channel.log(again[0], log_time=again[1])
         if not served.latched:
             with self.pending.lock:
@@ -315,9 +336,28 @@ class LiveViewNode(LeanNode):
 
     # -- client publishing -------------------------------------------------------------------------
     def refuse(self, why: str) -> None:
-        """Log a refusal (throttled) and tell the clients."""
-        self.get_logger().warning(f"refused: {why}", throttle_duration_sec=LOG_PERIOD)
-        self.server.publish_status(f"refused: {why}", StatusLevel.Warning)
+        """Log a refusal and tell the clients, both throttled: the same words at most once per
+        LOG_PERIOD and at most STATUS_BUDGET statuses per LOG_PERIOD in all (a status goes to
+        every client, and the SDK drops a client whose control queue fills), with the count of
+        the refusals held back meanwhile."""
+        now = time.monotonic()
+        with self.lock:
+            self.refusals += 1
+            window = self.status_window
+            if now - window[0] >= LOG_PERIOD:
+                window[:] = [now, 0]
+            last = self.status_sent.get(why)
+            if (last is not None and now - last < LOG_PERIOD) or window[1] >= STATUS_BUDGET:
+                self.held_back += 1
+                return
+            self.status_sent[why] = now
+            window[1] += 1
+            held, self.held_back = self.held_back, 0
+            if len(self.status_sent) > 1000:
+                self.status_sent = {w: t for w, t in self.status_sent.items() if now - t < LOG_PERIOD}
+        more = f" ({held} more refused meanwhile)" if held else ""
+        self.get_logger().warning(f"refused: {why}{more}")
+        self.server.publish_status(f"refused: {why}{more}", StatusLevel.Warning)
 
     def on_client_advertise(self, client_id: int, channel) -> None:
         why = live.client_topic_refusal(channel.topic, channel.encoding, channel.schema_name, self.allowed)
@@ -352,46 +392,68 @@ class LiveViewNode(LeanNode):
         pub.publish(msg)
 
     # -- parameters --------------------------------------------------------------------------------
-    def _call(self, client, request):
-        """A service call from a server thread, waited for up to service_timeout wall s (the app's
-        wait, not the rover's); None when the service is absent or does not answer."""
-        if not client.service_is_ready():
-            return None
-        done = threading.Event()
-        future = client.call_async(request)
-        future.add_done_callback(lambda _: done.set())
-        if not done.wait(self.p["service_timeout"]):
-            client.remove_pending_request(future)
-            return None
-        return future.result()
+    # The server's callbacks run on its worker threads, which also send every client's data: they
+    # answer from a cache at once and never wait for ROS. The executor's thread fills the cache
+    # (each node's list and get at discovery, then /parameter_events) and makes the sets.
 
-    def node_parameters(self, node: str, names: list[str] | None = None) -> dict[str, ParameterMsg]:
-        """``node``'s parameters (all when ``names`` is None) as {name: ParameterValue}."""
-        clients = self.param_clients[node]
-        if names is None:
-            listed = self._call(clients["list"], ListParameters.Request())
-            if listed is None:
-                return {}
-            names = list(listed.result.names)
-        got = self._call(clients["get"], GetParameters.Request(names=names)) if names else None
-        if got is None:
-            return {}
-        return {n: v for n, v in zip(names, got.values) if v.type != 0}
+    def load_parameters(self) -> None:
+        """Ask every parameter node not yet known (or restarted) for all its parameters."""
+        for node, clients in self.param_clients.items():
+            ready = clients["list"].service_is_ready() and clients["get"].service_is_ready()
+            if not ready:
+                self.param_loaded.discard(node)
+            elif node not in self.param_loaded and node not in self.param_loading:
+                self.param_loading.add(node)
+                future = clients["list"].call_async(ListParameters.Request())
+                future.add_done_callback(lambda f, node=node: self._on_listed(node, f))
+
+    def _on_listed(self, node: str, future) -> None:
+        names = list(future.result().result.names) if future.result() is not None else []
+        future = self.param_clients[node]["get"].call_async(GetParameters.Request(names=names))
+        future.add_done_callback(lambda f: self._on_got(node, names, f))
+
+    def _on_got(self, node: str, names: list[str], future) -> None:
+        self.param_loading.discard(node)
+        if future.result() is None:
+            return
+        values = {n: v for n, v in zip(names, future.result().values) if v.type != 0}
+        with self.lock:
+            self.param_cache[node] = values
+        self.param_loaded.add(node)
+        self._push(node, values)
+
+    def _push(self, node: str, values: dict) -> None:
+        if values:
+            self.server.publish_parameter_values(
+                [
+                    foxglove.Parameter(live.parameter_name(node, n), value=live.to_native(v))
+                    for n, v in values.items()
+                ]
+            )
 
     def app_get_parameters(self, names: list[str]) -> list[foxglove.Parameter]:
-        out = []
-        for node in self.param_clients:
-            wanted = None
-            if names:
-                wanted = [s[1] for s in (live.split_parameter_name(n, [node]) for n in names) if s]
-                if not wanted:
-                    continue
-            for name, value in self.node_parameters(node, wanted).items():
-                out.append(foxglove.Parameter(live.parameter_name(node, name), value=live.to_native(value)))
-        return out
+        """The cached values of ``names`` (all when empty), at once (a server thread)."""
+        wanted = set(names)
+        with self.lock:
+            items = [
+                (live.parameter_name(node, n), v)
+                for node, values in self.param_cache.items()
+                for n, v in values.items()
+            ]
+        return [
+            foxglove.Parameter(full, value=live.to_native(v))
+            for full, v in items
+            if not wanted or full in wanted
+        ]
 
     def app_set_parameters(self, params: list) -> list[foxglove.Parameter]:
-        """Each through its node's set_parameters; refusals told to the app in the node's words."""
+        """Queue each set for its node's own set_parameters (the executor's thread makes it; a
+        refusal reaches the app in the node's words); answers with the values as they are now.
+        At most MAX_SETS a request."""
+        if len(params) > MAX_SETS:
+            self.refuse(f"setParameters with {len(params)} parameters; allowed: at most {MAX_SETS} at once")
+            params = params[:MAX_SETS]
+        queued = []
         for prm in params:
             where = live.split_parameter_name(prm.name, list(self.param_clients))
             if where is None:
@@ -401,38 +463,66 @@ class LiveViewNode(LeanNode):
                 )
                 continue
             node, name = where
-            current = self.node_parameters(node, [name]).get(name)
+            with self.lock:
+                current = self.param_cache.get(node, {}).get(name)
             try:
                 value = live.to_ros_value(prm.get_value(), current.type if current else 0)
             except ValueError as exc:
                 self.refuse(f"parameter '{prm.name}': {exc}")
                 continue
-            answer = self._call(
-                self.param_clients[node]["set"],
-                SetParameters.Request(parameters=[ParameterMsg(name=name, value=value)]),
-            )
-            if answer is None:
-                self.refuse(
-                    f"parameter '{prm.name}': {node} did not answer within {self.p['service_timeout']:g} s"
-                )
-            elif not answer.results[0].successful:
-                self.get_logger().warning(
-                    f"{prm.name}: {answer.results[0].reason}", throttle_duration_sec=LOG_PERIOD
-                )
-                self.server.publish_status(answer.results[0].reason, StatusLevel.Error)
+            queued.append((node, ParameterMsg(name=name, value=value)))
+        if queued:
+            with self.pending.lock:
+                self.pending.sets.extend(queued)
+            self.wake.trigger()
         return self.app_get_parameters([p.name for p in params])
 
+    def _make_sets(self) -> None:
+        """In the executor's thread: the queued sets, each through its node's service."""
+        with self.pending.lock:
+            sets, self.pending.sets = self.pending.sets, []
+        for node, prm in sets:
+            client = self.param_clients[node]["set"]
+            if not client.service_is_ready():
+                self.refuse(f"parameter '{live.parameter_name(node, prm.name)}': {node} is not running")
+                continue
+            future = client.call_async(SetParameters.Request(parameters=[prm]))
+            future.add_done_callback(lambda f, node=node, prm=prm: self._on_set(node, prm, f))
+
+    def _on_set(self, node: str, prm, future) -> None:
+        result = future.result().results[0] if future.result() is not None else None
+        if result is None or result.successful:
+            return  # the node's /parameter_events brings the new value
+        full = live.parameter_name(node, prm.name)
+        self.get_logger().warning(f"{full}: {result.reason}", throttle_duration_sec=LOG_PERIOD)
+        self.server.publish_status(result.reason, StatusLevel.Error)
+
     def _on_parameter_event(self, event) -> None:
+        """A parameter node's change, from ROS or from the app: into the cache and to the app."""
         if event.node not in self.param_clients:
             return
-        changed = [
-            foxglove.Parameter(live.parameter_name(event.node, p.name), value=live.to_native(p.value))
-            for p in list(event.new_parameters) + list(event.changed_parameters)
-        ]
-        if changed:
-            self.server.publish_parameter_values(changed)
+        changed = {p.name: p.value for p in list(event.new_parameters) + list(event.changed_parameters)}
+        with self.lock:
+            values = self.param_cache.setdefault(event.node, {})
+            values.update(changed)
+            for p in event.deleted_parameters:
+                values.pop(p.name, None)
+        self._push(event.node, changed)
 
     # -- services ----------------------------------------------------------------------------------
+    def _call(self, client, request):
+        """A service call from the SDK's blocking-task thread (not one of its workers), waited
+        for up to service_timeout wall s: the app's wait, not the rover's."""
+        if not client.service_is_ready():
+            raise RuntimeError(f"{client.srv_name} is not available (is the simulator running?)")
+        done = threading.Event()
+        future = client.call_async(request)
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(self.p["service_timeout"]):
+            client.remove_pending_request(future)
+            raise TimeoutError(f"{client.srv_name} did not answer within {self.p['service_timeout']:g} s")
+        return future.result()
+
     def _service_handler(self, absolute: str):
         def handle(request) -> bytes:
             client, kind = self.service_clients[absolute]
@@ -441,10 +531,7 @@ class LiveViewNode(LeanNode):
             except Exception as exc:  # noqa: BLE001 - a malformed request is refused
                 self.refuse(f"service '{absolute}': request does not decode ({type(exc).__name__})")
                 raise ValueError(f"request does not decode as {kind.__name__} CDR") from None
-            answer = self._call(client, ros_request)
-            if answer is None:
-                raise TimeoutError(f"{absolute} did not answer within {self.p['service_timeout']:g} s")
-            return serialize_message(answer)
+            return serialize_message(self._call(client, ros_request))
 
         return handle
 
@@ -478,7 +565,7 @@ def _stamp_ns(data: bytes) -> int | None:
     return sec * 1_000_000_000 + nanosec
 
 
-class _Listener:
+class _Listener(ServerListener):
     """The server's callbacks (its threads), each handed to the node; none may raise."""
 
     def __init__(self, node: LiveViewNode):

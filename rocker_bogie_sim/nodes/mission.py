@@ -234,6 +234,19 @@ def live_address(text: str) -> tuple[str, int]:
     return host or LIVE_DEFAULT[0], number
 
 
+def _require_free_port(host: str, port: int) -> None:
+    """OSError naming ``--live`` when ``host:port`` cannot be listened on (in use, no such
+    address): said before any node starts, not after the live view has failed."""
+    import socket
+
+    try:
+        with socket.create_server((host, port)):
+            pass
+    except OSError as exc:
+        why = os.strerror(exc.errno) if exc.errno else str(exc)
+        raise OSError(f"--live {host}:{port}: cannot listen there ({why})") from None
+
+
 #: The camera's horizon (m) of a sensed mission: beyond the planner's 2 m horizon by the rover's
 #: length, so that a candidate's whole footprint can have been seen when it is judged.
 SENSED_CAMERA_HORIZON = 3.0
@@ -337,7 +350,9 @@ def run_mission(args) -> tuple[int, dict]:
         "real_time_factor": "max" if args.real_time_factor == 0 else args.real_time_factor,
     }
     if args.live:
-        summary["live"] = "ws://{}:{}".format(*args.live)
+        _require_free_port(*args.live)
+        host, port = args.live
+        summary["live"] = f"ws://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{port}"
         print(
             f"live view at {summary['live']}: in the Foxglove app, Open connection -> Foxglove WebSocket "
             "(layout: config/foxglove/rocker_bogie.json)",

@@ -37,6 +37,7 @@ __all__ = [
     "service_definitions",
     "check_client_topics",
     "nonfinite_field",
+    "canonical_type",
 ]
 
 #: Topics a user sends (the table's ``by`` names "user"): what an allow-list may hold.
@@ -67,16 +68,22 @@ def check_client_topics(names: list[str]) -> None:
 def client_topic_refusal(topic: str, encoding: str, schema_name: str, allowed: dict[str, str]) -> str | None:
     """Why a client's advertised channel is refused, or None: ``topic`` (as the client writes
     it, absolute) must be in ``allowed`` (absolute name -> its table name), ``encoding`` cdr and
-    ``schema_name`` the table's type."""
+    ``schema_name`` the table's type (``pkg/msg/Name``, or ``pkg/Name`` for the same)."""
     if topic not in allowed:
         shown = ", ".join(sorted(allowed)) or "none"
         return f"client channel on '{topic}': not on the allow-list; allowed: {shown}"
     if encoding != "cdr":
         return f"client channel on '{topic}': encoding '{encoding}'; allowed: cdr"
     want = _TYPES[allowed[topic]]
-    if schema_name != want:
+    if canonical_type(schema_name) != want:
         return f"client channel on '{topic}': type '{schema_name}'; allowed: {want}"
     return None
+
+
+def canonical_type(name: str) -> str:
+    """``pkg/Name`` (how some clients write a ROS 2 type) as ``pkg/msg/Name``; others as given."""
+    parts = name.split("/")
+    return f"{parts[0]}/msg/{parts[1]}" if len(parts) == 2 and all(parts) else name
 
 
 def parameter_name(node: str, name: str) -> str:
