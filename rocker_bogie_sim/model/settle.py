@@ -102,38 +102,42 @@ WORK_T = np.dtype(
         ("ft", "f8", (_N_SLOTS, 6)),
         ("res", "f8", (_N_SLOTS, 6)),
         ("scan", SCAN_T),
+        # the Jacobian by finite differences: the perturbed pose, its forces and balances
         ("kin_j", KIN_T),
         ("q_j", "f8", (Q_SIZE,)),
         ("force_j", "f8", (6, 3)),
         ("res_j", "f8", (6,)),
-        ("base_res", "f8", (6,)),
-        ("J", "f8", (6, 6)),
-        ("J_keep", "f8", (6, 6)),
-        ("A", "f8", (6, 6)),
-        ("V", "f8", (6, 6)),
-        ("b", "f8", (6,)),
-        ("vec", "f8", (6,)),
-        ("d", "f8", (6,)),
-        ("u", "f8", (6,)),
-        ("u_try", "f8", (6,)),
-        ("u_new", "f8", (6,)),
+        ("res_base", "f8", (6,)),  # the balances it is differenced against
+        # a second 6 x 6 scratch: the Newton step's Jacobian with the bound unknowns' rows
+        # decoupled, the top test's symmetric part
+        ("square_work", "f8", (6, 6)),
+        ("jacobian", "f8", (6, 6)),  # d balances / d unknowns at the current iterate
+        ("lhs", "f8", (6, 6)),  # the damped Newton step's matrix; the top test's free Jacobian
+        ("eigen_work", "f8", (6, 6)),  # symmetric_top_eigen's scratch
+        ("top_vector", "f8", (6,)),  # the eigenvector of the free Jacobian's largest eigenvalue
+        ("direction", "f8", (6,)),  # the search direction along it
+        # the unknowns (roll, the rockers' and bogies' angles [, the body height]), their bounds
+        ("unknowns", "f8", (6,)),
+        ("unknowns_try", "f8", (6,)),  # a line search's trial
+        ("unknowns_sweep", "f8", (6,)),  # a Gauss-Seidel sweep's result
         ("lower", "f8", (6,)),
         ("upper", "f8", (6,)),
-        ("state", "i8", (6,)),
-        ("state_try", "i8", (6,)),
-        ("state_old", "i8", (6,)),
-        ("state_new", "i8", (6,)),
-        ("best_u", "f8", (6,)),
-        ("best_state", "i8", (6,)),
-        ("step", "f8", (6,)),
-        ("relax", "f8", (6,)),
-        ("r", "f8", (6,)),
-        ("r_try", "f8", (6,)),
-        ("res_cur", "f8", (6,)),
+        # each unknown's bound: 0 free, -1 at its lower bound, +1 at its upper
+        ("bound", "i8", (6,)),
+        ("bound_try", "i8", (6,)),
+        ("bound_old", "i8", (6,)),
+        ("bound_sweep", "i8", (6,)),
+        ("best_unknowns", "f8", (6,)),  # the best iterate seen, its bounds
+        ("best_bound", "i8", (6,)),
+        ("newton_step", "f8", (6,)),  # the damped Newton step
+        ("relax_step", "f8", (6,)),  # the relaxation step
+        ("masked_res", "f8", (6,)),  # the balances, a bound unknown's its distance from the bound
+        ("masked_res_try", "f8", (6,)),  # the same at the line search's trial
+        ("res_now", "f8", (6,)),  # the balances at the current iterate
         ("stop_lo", "i8", (6,)),
         ("stop_hi", "i8", (6,)),
-        ("cur", "i8"),
-        ("fresh", "i8", (_N_SLOTS,)),
+        ("slot", "i8"),  # which of the _N_SLOTS kin/con/q/ft/res holds the current iterate
+        ("slot_fresh", "i8", (_N_SLOTS,)),
         ("wheels_before", "f8", (3, 6, 3)),
     ]
 )
@@ -301,15 +305,15 @@ def _contacts_into(m, ter, pb, ws, slot):
     in this slot's last evaluation, or where it is in the current iterate's, has that contact
     already (within one settle the terrain, tire and k_e are fixed, and a contact depends on
     nothing else). A column of the Jacobian's difference quotients or a sweep along one bogie
-    moves two or three wheels of six. (``ws.fresh[slot]``: the slot holds an evaluation of this
+    moves two or three wheels of six. (``ws.slot_fresh[slot]``: the slot holds an evaluation of this
     settle; the wheels it had are in ``ws.wheels_before``.)"""
-    kin, con, c = ws.kin[slot], ws.con[slot], ws.cur
+    kin, con, c = ws.kin[slot], ws.con[slot], ws.slot
     before = ws.wheels_before
     for w in range(6):
-        if ws.fresh[slot] and _same_wheel(kin, w, before[0, w], before[1, w], before[2, w]):
+        if ws.slot_fresh[slot] and _same_wheel(kin, w, before[0, w], before[1, w], before[2, w]):
             continue
         kc = ws.kin[c]
-        if c != slot and ws.fresh[c] and _same_wheel(kin, w, kc.centres[w], kc.heading[w], kc.up[w]):
+        if c != slot and ws.slot_fresh[c] and _same_wheel(kin, w, kc.centres[w], kc.heading[w], kc.up[w]):
             copy_wheel_contact(ws.con[c], con, w)
             continue
         wheel_contact_into(
@@ -325,7 +329,7 @@ def _contacts_into(m, ter, pb, ws, slot):
             con,
             w,
         )
-    ws.fresh[slot] = 1
+    ws.slot_fresh[slot] = 1
 
 
 @kernel
@@ -396,10 +400,10 @@ def _limit(step, n):
 @kernel
 def free_jacobian_top(ws, J, state, n, row_scale):
     """The balances' Jacobian ``J`` (rows divided by ``_SCALE`` when ``row_scale``) with the bound
-    unknowns decoupled (-1 on their diagonal) into ``ws.A``, and the largest eigenvalue of its
-    symmetric part, its eigenvector (zero on the bound unknowns) into ``ws.vec``: positive where
+    unknowns decoupled (-1 on their diagonal) into ``ws.lhs``, and the largest eigenvalue of its
+    symmetric part, its eigenvector (zero on the bound unknowns) into ``ws.top_vector``: positive where
     the free linkage has an unstable mode."""
-    A, S = ws.A, ws.J
+    A, S = ws.lhs, ws.square_work
     for i in range(n):
         for j in range(n):
             if state[i] == 0 and state[j] == 0:
@@ -409,10 +413,10 @@ def free_jacobian_top(ws, J, state, n, row_scale):
     for i in range(n):
         for j in range(n):
             S[i, j] = 0.5 * (A[i, j] + A[j, i])
-    top = symmetric_top_eigen(S, n, ws.vec, ws.V)
+    top = symmetric_top_eigen(S, n, ws.top_vector, ws.eigen_work)
     for i in range(n):
         if state[i] != 0:
-            ws.vec[i] = 0.0
+            ws.top_vector[i] = 0.0
     return top
 
 
@@ -434,7 +438,7 @@ def relaxation_step_into(ws, J, r, state, n, gain, out):
         out[i] = r[i] if state[i] == 0 else 0.0
         big = max(big, abs(out[i]))
     sigma = max(top, 0.0) + gain * big + 1e-9
-    A = ws.A
+    A = ws.lhs
     for i in range(n):
         for j in range(n):
             A[i, j] = (sigma if i == j else 0.0) - A[i, j]
@@ -456,8 +460,8 @@ def _balance_along(m, ter, pb, n, ws, u, j, x):
 
 @kernel
 def axis_sweep_into(m, ter, pb, n, ws, bisections=8, min_travel=1e-3):
-    """One nonlinear Gauss-Seidel sweep over the free unknowns (``ws.u``, ``ws.state``, balances
-    ``ws.res_cur``) into ``ws.u_new`` / ``ws.state_new``: each in turn moves along its own axis,
+    """One nonlinear Gauss-Seidel sweep over the free unknowns (``ws.unknowns``, ``ws.bound``, balances
+    ``ws.res_now``) into ``ws.unknowns_sweep`` / ``ws.bound_sweep``: each in turn moves along its own axis,
     the way its balance pushes it, onto its bound when the balance still pushes outwards there
     (the bound then holds it), else to a root of its balance between (``bisections`` halvings),
     the unknowns before it already moved.
@@ -465,9 +469,9 @@ def axis_sweep_into(m, ter, pb, n, ws, bisections=8, min_travel=1e-3):
     Where Newton stalls - a link whose moment keeps its sign over its whole box (a bogie
     tipping on one wheel), a kink where a wheel loses its last load - each balance along its
     own axis still has a sign change or none, which bisection finds whatever the kinks."""
-    u, st, res = ws.u_new, ws.state_new, ws.res_cur
+    u, st, res = ws.unknowns_sweep, ws.bound_sweep, ws.res_now
     for k in range(n):
-        u[k], st[k] = ws.u[k], ws.state[k]
+        u[k], st[k] = ws.unknowns[k], ws.bound[k]
     for j in range(n):
         push = np.sign(res[j])
         bound = ws.upper[j] if push > 0 else ws.lower[j]
@@ -493,42 +497,42 @@ def axis_sweep_into(m, ter, pb, n, ws, bisections=8, min_travel=1e-3):
 
 @kernel
 def _push_along(m, ter, pb, n, ws, t):
-    """The moment along the direction ``ws.d`` at ``ws.u_new`` + t d (scratch slot)."""
-    u = ws.u_try
+    """The moment along the direction ``ws.direction`` at ``ws.unknowns_sweep`` + t d (scratch slot)."""
+    u = ws.unknowns_try
     for k in range(n):
-        u[k] = ws.u_new[k] + t * ws.d[k]
+        u[k] = ws.unknowns_sweep[k] + t * ws.direction[k]
     _evaluate(m, ter, pb, n, ws, 2, u)
     s = 0.0
     for k in range(n):
-        s += ws.res[2, k] * ws.d[k]
+        s += ws.res[2, k] * ws.direction[k]
     return s
 
 
 @kernel
 def mode_sweep_into(m, ter, pb, n, ws, res, bisections=8, min_travel=1e-3):
     """Along the unstable mode (the eigenvector of the largest eigenvalue of the symmetric part of
-    the free unknowns' Jacobian ``ws.J_keep``, if positive) at ``ws.u_new`` with balances ``res``:
+    the free unknowns' Jacobian ``ws.jacobian``, if positive) at ``ws.unknowns_sweep`` with balances ``res``:
     moved the way the moment along it pushes, onto the first bound on that line if the push
     still holds there (that bound engaged), else bisected (``bisections`` halvings) to where it
-    vanishes; in place in ``ws.u_new`` / ``ws.state_new``. Returns True if it moved.
+    vanishes; in place in ``ws.unknowns_sweep`` / ``ws.bound_sweep``. Returns True if it moved.
 
     A linkage with an unstable mode (rear wheels wedged against the two walls of terrain_V's
     slot; eigenvalues 0.9-1.6 N m/rad) tips as a whole: the sweep along each unknown's own axis
     cannot follow it, and the relaxation steps' trust region stops them where the linearised
     mode bends."""
-    st = ws.state_new
-    top = free_jacobian_top(ws, ws.J_keep, st, n, False)
+    st = ws.bound_sweep
+    top = free_jacobian_top(ws, ws.jacobian, st, n, False)
     g = 0.0
     for k in range(n):
-        g += (res[k] if st[k] == 0 else 0.0) * ws.vec[k]
+        g += (res[k] if st[k] == 0 else 0.0) * ws.top_vector[k]
     first, t_max = -1, np.inf
     for k in range(n):
-        dk = np.sign(g) * ws.vec[k]
-        ws.d[k] = dk
+        dk = np.sign(g) * ws.top_vector[k]
+        ws.direction[k] = dk
         if dk > 1e-12:
-            reach = (ws.upper[k] - ws.u_new[k]) / dk
+            reach = (ws.upper[k] - ws.unknowns_sweep[k]) / dk
         elif dk < -1e-12:
-            reach = (ws.lower[k] - ws.u_new[k]) / dk
+            reach = (ws.lower[k] - ws.unknowns_sweep[k]) / dk
         else:
             reach = np.inf
         if first < 0 or reach < t_max:
@@ -537,8 +541,10 @@ def mode_sweep_into(m, ter, pb, n, ws, res, bisections=8, min_travel=1e-3):
         return False
     if _push_along(m, ter, pb, n, ws, t_max) > 0.0:
         for k in range(n):
-            ws.u_new[k] = min(max(ws.u_new[k] + t_max * ws.d[k], ws.lower[k]), ws.upper[k])
-        st[first] = int(np.sign(ws.d[first]))
+            ws.unknowns_sweep[k] = min(
+                max(ws.unknowns_sweep[k] + t_max * ws.direction[k], ws.lower[k]), ws.upper[k]
+            )
+        st[first] = int(np.sign(ws.direction[first]))
     else:
         a, b = 0.0, t_max
         for _ in range(bisections):
@@ -548,7 +554,7 @@ def mode_sweep_into(m, ter, pb, n, ws, res, bisections=8, min_travel=1e-3):
             else:
                 b = mid
         for k in range(n):
-            ws.u_new[k] = ws.u_new[k] + 0.5 * (a + b) * ws.d[k]
+            ws.unknowns_sweep[k] = ws.unknowns_sweep[k] + 0.5 * (a + b) * ws.direction[k]
     return True
 
 
@@ -557,20 +563,20 @@ def mode_sweep_into(m, ter, pb, n, ws, res, bisections=8, min_travel=1e-3):
 
 @kernel
 def _jacobian_into(m, ter, pb, n, ws, needs_fd, h=1e-7):
-    """``ws.J_keep``: the balances' Jacobian at the current iterate, from the contact forces with
+    """``ws.jacobian``: the balances' Jacobian at the current iterate, from the contact forces with
     each contact's rim angle frozen (envelope theorem, forward differences of ``h``); with
     ``needs_fd`` from one-sided difference quotients of the full scan instead, towards each
     moment (the way the unknown will move: at a kink, a wheel losing its last load, that is the
     slope that matters)."""
-    c = ws.cur
+    c = ws.slot
     kin, con, ft = ws.kin[c], ws.con[c], ws.ft[c]
     frozen_forces_into(ter, m, kin, con, pb.k_e, ws.force_j)
     d0, d1 = _damping(pb, ws.q[c])
-    residuals_into(m, kin, ws.force_j, con.angle, ft, d0, d1, ws.base_res)
-    u = ws.u_try
+    residuals_into(m, kin, ws.force_j, con.angle, ft, d0, d1, ws.res_base)
+    u = ws.unknowns_try
     for j in range(n):
         for k in range(n):
-            u[k] = ws.u[k]
+            u[k] = ws.unknowns[k]
         u[j] += h
         _config_of(pb, n, u, ws.q_j)
         forward_kinematics_into(m, ws.q_j, ws.kin_j)
@@ -578,28 +584,28 @@ def _jacobian_into(m, ter, pb, n, ws, needs_fd, h=1e-7):
         d0, d1 = _damping(pb, ws.q_j)
         residuals_into(m, ws.kin_j, ws.force_j, con.angle, ft, d0, d1, ws.res_j)
         for i in range(n):
-            ws.J_keep[i, j] = (ws.res_j[i] - ws.base_res[i]) / h
+            ws.jacobian[i, j] = (ws.res_j[i] - ws.res_base[i]) / h
     if needs_fd:
         res = ws.res[c]
         for j in range(n):
             h_fd = -1e-6 if res[j] < 0.0 else 1e-6
             for k in range(n):
-                u[k] = ws.u[k]
+                u[k] = ws.unknowns[k]
             u[j] += h_fd
             _evaluate(m, ter, pb, n, ws, 2, u)
             for i in range(n):
-                ws.J_keep[i, j] = (ws.res[2, i] - res[i]) / h_fd
+                ws.jacobian[i, j] = (ws.res[2, i] - res[i]) / h_fd
 
 
 @kernel
 def _newton_step_into(ws, n):
-    """The damped Newton (Levenberg-Marquardt) step at the current iterate into ``ws.step``: a
+    """The damped Newton (Levenberg-Marquardt) step at the current iterate into ``ws.newton_step``: a
     bound unknown's row of the Jacobian is its distance from the bound."""
-    J, A, b, r = ws.J, ws.A, ws.step, ws.r
+    J, A, b, r = ws.square_work, ws.lhs, ws.newton_step, ws.masked_res
     big = 0.0
     for i in range(n):
         for j in range(n):
-            J[i, j] = (1.0 if i == j else 0.0) if ws.state[i] != 0 else ws.J_keep[i, j]
+            J[i, j] = (1.0 if i == j else 0.0) if ws.bound[i] != 0 else ws.jacobian[i, j]
             big = max(big, abs(J[i, j]))
     lam = 1e-12 * (1.0 + big)
     for i in range(n):
@@ -631,17 +637,17 @@ _CHORD_GAIN = 0.5
 def _finish_into(m, ter, pb, n, ws, out, best_err, iters):
     """The solution into ``out``: the last iterate, or the best one (smallest largest balance)
     where the solve failed; converged or held at a rate bound; the bogies at their stops."""
-    u, lower, upper, state, r = ws.u, ws.lower, ws.upper, ws.state, ws.r
+    u, lower, upper, state, r = ws.unknowns, ws.lower, ws.upper, ws.bound, ws.masked_res
     tol = pb.tol
-    c = ws.cur
+    c = ws.slot
     _release(ws.res[c], state, n)
     _masked_into(ws.res[c], u, state, lower, upper, n, r)
     if pb.active and _err_max(r, n) >= tol and best_err < _err_max(r, n):
         for k in range(n):
-            u[k], state[k] = ws.best_u[k], ws.best_state[k]
+            u[k], state[k] = ws.best_unknowns[k], ws.best_bound[k]
         t = 1 - c
         _evaluate(m, ter, pb, n, ws, t, u)
-        ws.cur = c = t
+        ws.slot = c = t
         _release(ws.res[c], state, n)
         _masked_into(ws.res[c], u, state, lower, upper, n, r)
     solved = _err_max(r, n) < tol
@@ -673,32 +679,32 @@ def _finish_into(m, ter, pb, n, ws, out, best_err, iters):
 
 @kernel
 def _line_search(m, ter, pb, n, ws, merit, rescue, shift, needs_fd, full_steps):
-    """The backtracking line search on ``ws.step`` from the iterate in slot ``ws.cur`` whose
+    """The backtracking line search on ``ws.newton_step`` from the iterate in slot ``ws.slot`` whose
     balances' scaled 2-norm is ``merit``: halved up to ``_LINE_SEARCH_TRIES`` times until the
     norm falls (taken anyway below ``_MIN_ALPHA``); in a rescue a failed full step is replaced
-    by the relaxation step ``ws.relax`` (whose ``shift`` it adapts). The accepted trial becomes
-    the iterate (``ws.cur`` its slot). Returns (needs_fd, full_steps, shift) for the next
+    by the relaxation step ``ws.relax_step`` (whose ``shift`` it adapts). The accepted trial becomes
+    the iterate (``ws.slot`` its slot). Returns (needs_fd, full_steps, shift) for the next
     iteration, unchanged when no trial was accepted."""
-    u, lower, upper, state = ws.u, ws.lower, ws.upper, ws.state
-    r_try, step = ws.r_try, ws.step
+    u, lower, upper, state = ws.unknowns, ws.lower, ws.upper, ws.bound
+    r_try, step = ws.masked_res_try, ws.newton_step
     tol = pb.tol
     forced = False
     for k in range(n):
-        ws.state_old[k] = state[k]
+        ws.bound_old[k] = state[k]
     alpha = 1.0
-    t = 1 - ws.cur
+    t = 1 - ws.slot
     for _ in range(_LINE_SEARCH_TRIES):
         for k in range(n):
             raw = u[k] + alpha * step[k]
-            ws.state_try[k] = 1 if raw > upper[k] else (-1 if raw < lower[k] else state[k])
-            ws.u_try[k] = min(max(raw, lower[k]), upper[k])
-        _evaluate(m, ter, pb, n, ws, t, ws.u_try)
+            ws.bound_try[k] = 1 if raw > upper[k] else (-1 if raw < lower[k] else state[k])
+            ws.unknowns_try[k] = min(max(raw, lower[k]), upper[k])
+        _evaluate(m, ter, pb, n, ws, t, ws.unknowns_try)
         res_t = ws.res[t]
         for k in range(n):  # a bound the trial engaged whose balance pushes back inwards does not hold it
-            if ws.state_try[k] != state[k]:
-                if (ws.state_try[k] > 0 and res_t[k] < 0.0) or (ws.state_try[k] < 0 and res_t[k] > 0.0):
-                    ws.state_try[k] = 0
-        _masked_into(res_t, ws.u_try, ws.state_try, lower, upper, n, r_try)
+            if ws.bound_try[k] != state[k]:
+                if (ws.bound_try[k] > 0 and res_t[k] < 0.0) or (ws.bound_try[k] < 0 and res_t[k] > 0.0):
+                    ws.bound_try[k] = 0
+        _masked_into(res_t, ws.unknowns_try, ws.bound_try, lower, upper, n, r_try)
         e_try = _err_norm(r_try, n)
         if e_try < merit or alpha < _MIN_ALPHA or forced:
             # Newton that needs damping, or whose full step gains less than a fifth, is not
@@ -708,12 +714,12 @@ def _line_search(m, ter, pb, n, ws, merit, rescue, shift, needs_fd, full_steps):
             if forced:
                 shift = _relaxation_shift(ws, n, shift, tol)
             for k in range(n):
-                u[k], state[k] = ws.u_try[k], ws.state_try[k]
-            ws.cur = t
+                u[k], state[k] = ws.unknowns_try[k], ws.bound_try[k]
+            ws.slot = t
             return needs_fd, full_steps, shift
         if rescue:
             for k in range(n):
-                step[k] = ws.relax[k]
+                step[k] = ws.relax_step[k]
             forced = True
         else:
             alpha *= 0.5
@@ -722,17 +728,17 @@ def _line_search(m, ter, pb, n, ws, merit, rescue, shift, needs_fd, full_steps):
 
 @kernel
 def _relaxation_shift(ws, n, shift, tol):
-    """The next relaxation step's shift multiplier after the trial ``ws.u_try`` of one: a step
+    """The next relaxation step's shift multiplier after the trial ``ws.unknowns_try`` of one: a step
     whose outcome the linearisation missed by more than half the change it predicted makes the
     next one 4x shorter; one it predicted lets the next grow back (a trust region on the
     shift)."""
-    u, r, r_try = ws.u, ws.r, ws.r_try
+    u, r, r_try = ws.unknowns, ws.masked_res, ws.masked_res_try
     miss = change = 0.0
     for i in range(n):
-        if ws.state_old[i] == 0 and ws.state_try[i] == 0:
+        if ws.bound_old[i] == 0 and ws.bound_try[i] == 0:
             pred = r[i]
             for j in range(n):
-                pred += ws.J_keep[i, j] * (ws.u_try[j] - u[j])
+                pred += ws.jacobian[i, j] * (ws.unknowns_try[j] - u[j])
             miss = max(miss, abs(r_try[i] - pred) / _SCALE[i])
             change = max(change, abs(pred - r[i]) / _SCALE[i])
     return 4.0 * shift if miss > 0.5 * change + tol else max(1.0, 0.5 * shift)
@@ -743,36 +749,36 @@ def _rescue_sweeps(m, ter, pb, n, ws, along_mode):
     """A rescue of an unsolved problem: a sweep along each unknown's axis (``axis_sweep_into``)
     and, with ``along_mode``, along an unstable mode (``mode_sweep_into``: no axis follows a
     linkage tipping as a whole). True when the sweeps moved the iterate (then evaluated into
-    the other slot, ``ws.cur``, its bounds released)."""
-    u, state, c = ws.u, ws.state, ws.cur
+    the other slot, ``ws.slot``, its bounds released)."""
+    u, state, c = ws.unknowns, ws.bound, ws.slot
     for k in range(n):
-        ws.res_cur[k] = ws.res[c, k]
+        ws.res_now[k] = ws.res[c, k]
     axis_sweep_into(m, ter, pb, n, ws)
     if along_mode:
-        _evaluate(m, ter, pb, n, ws, 2, ws.u_new)
+        _evaluate(m, ter, pb, n, ws, 2, ws.unknowns_sweep)
         for k in range(n):
-            ws.res_cur[k] = ws.res[2, k]
-        mode_sweep_into(m, ter, pb, n, ws, ws.res_cur)
+            ws.res_now[k] = ws.res[2, k]
+        mode_sweep_into(m, ter, pb, n, ws, ws.res_now)
     moved = False
     for k in range(n):
-        moved = moved or ws.u_new[k] != u[k] or ws.state_new[k] != state[k]
+        moved = moved or ws.unknowns_sweep[k] != u[k] or ws.bound_sweep[k] != state[k]
     if moved:
         for k in range(n):
-            u[k], state[k] = ws.u_new[k], ws.state_new[k]
+            u[k], state[k] = ws.unknowns_sweep[k], ws.bound_sweep[k]
         t = 1 - c
         _evaluate(m, ter, pb, n, ws, t, u)
-        ws.cur = t
+        ws.slot = t
         _release(ws.res[t], state, n)
     return moved
 
 
 @kernel
 def _start_unknowns(m, pb, n, ws):
-    """The unknowns ``ws.u`` (roll, the left and right rockers' level-frame angles, the bogie
+    """The unknowns ``ws.unknowns`` (roll, the left and right rockers' level-frame angles, the bogie
     angles [, the body height]) from the problem's configuration, and their bounds
     ``ws.lower``/``ws.upper``: ``max_change`` either side, the bogies' mechanical stops where
     they are the nearer bound (``ws.stop_lo``/``ws.stop_hi`` say which)."""
-    u, lower, upper = ws.u, ws.lower, ws.upper
+    u, lower, upper = ws.unknowns, ws.lower, ws.upper
     q0 = pb.q
     u[0], u[1], u[2], u[3], u[4] = (
         q0[Q_ROLL],
@@ -800,7 +806,7 @@ def _start_unknowns(m, pb, n, ws):
 @kernel
 def settle_into(m, ter, pb, ws, out):
     """Solve one settle problem ``pb`` (``PROBLEM_T``) into ``out`` (``RESULT_T``); the final
-    contacts are ``ws.con[ws.cur]``.
+    contacts are ``ws.con[ws.slot]``.
 
     Newton's method on the balances with a backtracking line search on their scaled 2-norm;
     the Jacobian from the frozen-angle contact forces (``_jacobian_into``), kept from the last
@@ -823,11 +829,11 @@ def settle_into(m, ter, pb, ws, out):
     n = 6 if pb.with_height else 5
     max_iter = pb.max_iter
     tol = pb.tol
-    u, lower, upper, state = ws.u, ws.lower, ws.upper, ws.state
+    u, lower, upper, state = ws.unknowns, ws.lower, ws.upper, ws.bound
     _start_unknowns(m, pb, n, ws)
-    ws.cur = 0
+    ws.slot = 0
     for k in range(_N_SLOTS):
-        ws.fresh[k] = 0
+        ws.slot_fresh[k] = 0
     _evaluate(m, ter, pb, n, ws, 0, u)
     # Unknowns starting on a bound (a bogie left on its stop last step) hold there while their
     # balance pushes outwards.
@@ -841,20 +847,20 @@ def settle_into(m, ter, pb, ws, out):
     shift = 1.0  # the relaxation step's shift multiplier
     best_err = np.inf
     for k in range(n):
-        ws.best_u[k], ws.best_state[k] = u[k], state[k]
+        ws.best_unknowns[k], ws.best_bound[k] = u[k], state[k]
     going = bool(pb.active)
-    r, r_try = ws.r, ws.r_try
+    r, r_try = ws.masked_res, ws.masked_res_try
     for it in range((1 + pb.rescues) * max_iter):
         if not going:
             break
-        c = ws.cur
+        c = ws.slot
         _release(ws.res[c], state, n)
         if it > 0 and it % max_iter == 0:
             _masked_into(ws.res[c], u, state, lower, upper, n, r)
             if _err_max(r, n) < tol:
                 break
             if _rescue_sweeps(m, ter, pb, n, ws, it // max_iter >= 2):
-                c = ws.cur
+                c = ws.slot
                 full_steps = needs_fd = False
             rescue = True
         _masked_into(ws.res[c], u, state, lower, upper, n, r)
@@ -862,7 +868,7 @@ def settle_into(m, ter, pb, ws, out):
         if err < best_err:
             best_err = err
             for k in range(n):
-                ws.best_u[k], ws.best_state[k] = u[k], state[k]
+                ws.best_unknowns[k], ws.best_bound[k] = u[k], state[k]
         merit = _err_norm(r, n)
         if err < tol:
             break
@@ -873,8 +879,8 @@ def settle_into(m, ter, pb, ws, out):
         if rescue:
             for k in range(n):
                 r_try[k] = r[k] / _SCALE[k]
-            relaxation_step_into(ws, ws.J_keep, r_try, state, n, 10.0 * shift, ws.relax)
-            _limit(ws.relax, n)
+            relaxation_step_into(ws, ws.jacobian, r_try, state, n, 10.0 * shift, ws.relax_step)
+            _limit(ws.relax_step, n)
         needs_fd, full_steps, shift = _line_search(
             m, ter, pb, n, ws, merit, rescue, shift, needs_fd, full_steps
         )

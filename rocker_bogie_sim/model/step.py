@@ -655,7 +655,7 @@ def step_rover(m, ter, st, ws, scale=1.0):
     settle_into(m, ter, pb, ws.settle, ws.result)
     for k in range(Q_SIZE):
         q[k] = ws.result.q[k]
-    st.contact = ws.settle.con[ws.settle.cur]
+    st.contact = ws.settle.con[ws.settle.slot]
     st.at_stop[0], st.at_stop[1] = ws.result.at_stop[0], ws.result.at_stop[1]
     for w in range(6):
         st.wheel_rate[w] = ws.speeds[w] / m.r if m.drive_fault[w] != DRIVE_LOCKED else 0.0
@@ -714,7 +714,7 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
     settle_into(m, ter, pb, ws.settle, ws.result)
     for k in range(Q_SIZE):
         st.q[k] = ws.result.q[k]
-    st.contact = ws.settle.con[ws.settle.cur]
+    st.contact = ws.settle.con[ws.settle.slot]
     st.at_stop[0], st.at_stop[1] = ws.result.at_stop[0], ws.result.at_stop[1]
     st.rest_converged = 1 if (ws.result.converged or not ok) else 0
     st.start_z = st.q[Q_Z]

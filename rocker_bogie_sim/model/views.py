@@ -311,7 +311,7 @@ def _settle_batch(m, ter, problems, results, contacts, work):
     for b in range(problems.shape[0]):
         ws = work[b % work.shape[0]]
         settle_into(m, ter, problems[b], ws, results[b])
-        contacts[b] = ws.con[ws.cur]
+        contacts[b] = ws.con[ws.slot]
 
 
 def settle_problems(model, terrain, problems: np.ndarray):
@@ -418,7 +418,7 @@ def relaxation_step(J: np.ndarray, r: np.ndarray, bound: np.ndarray, gain: float
 @kernel
 def _top_one(J, state, n, ws):
     top = free_jacobian_top(ws, J, state, n, False)
-    return top, ws.vec.copy()
+    return top, ws.top_vector.copy()
 
 
 def unstable_mode(J: np.ndarray, bound: np.ndarray) -> tuple[float, np.ndarray]:
