@@ -8,6 +8,7 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
 from rocker_bogie_sim.bags import BagReader
+from rocker_bogie_sim.model.codes import RUNNING
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.simulator import Simulator
 from rocker_bogie_sim.model.terrain import load_terrain
@@ -58,3 +59,42 @@ def test_the_bag_commands_give_the_same_physics_twice_and_in_every_batch(command
             assert np.array_equal(a[name], b[name], equal_nan=True), name
             for r in range(3):
                 assert np.array_equal(a[name][0], c[name][r], equal_nan=True), (name, r)
+
+
+def _leaves(dtype, prefix=""):
+    """Every leaf field of a structured dtype, nested records walked: 'traction.torque', ..."""
+    for name in dtype.names:
+        sub = dtype.fields[name][0]
+        if sub.names:
+            yield from _leaves(sub, prefix + name + ".")
+        else:
+            yield prefix + name
+
+
+def _field(record, path):
+    for part in path.split("."):
+        record = record[part]
+    return np.asarray(record)
+
+
+def test_a_reset_leaves_nothing_of_the_run_before_in_the_rover_state():
+    """Rover 0 has driven a run; every byte of rover 1's state is random. After one reset at
+    the same pose, the two states agree in every field, bit for bit: a reset cannot forget a
+    field (a field added to the state and not reset fails here). The feature window is a
+    command kept over resets, so it is given to both."""
+    sim = Simulator(load_vehicle("rocky3"), load_terrain("hill_ahead"), batch=2)
+    start = (1.0, 2.5, 0.0)
+    sim.reset(*start)
+    sim.set_command(speed=0.05, curvature=0.3)
+    sim.step(300)
+    state = sim.state
+    assert np.all(state.distance > 0.05) and np.all(state.has_traction == 1)  # a run to forget
+    raw = state.view(np.uint8).reshape(2, -1)
+    raw[1] = np.random.default_rng(1).integers(0, 256, raw.shape[1], dtype=np.uint8)
+    state[1]["window"] = state[0]["window"]
+    sim.reset(*start)
+    leaves = list(_leaves(state.dtype))
+    assert len(leaves) > 100 and "traction.torque" in leaves and "lateral.yaw_accel" in leaves
+    differ = [p for p in leaves if _field(state[0], p).tobytes() != _field(state[1], p).tobytes()]
+    assert differ == []
+    assert state.distance[0] == 0.0 and state.status[0] == RUNNING

@@ -13,6 +13,7 @@ from .kinematics import Q_ROLL, Q_X, Q_Y, Q_YAW, Q_Z, level_frame_into
 from .traction import tangent_of
 
 __all__ = [
+    "clear_lateral",
     "LATERAL_T",
     "lateral_slip_into",
     "linear_accelerations_of",
@@ -37,6 +38,14 @@ LATERAL_T = np.dtype(
         ("yaw_accel", "f8"),
     ]
 )
+
+
+@kernel
+def clear_lateral(lat):
+    """A ``LATERAL_T`` record back to zeros, as at a reset (every field)."""
+    for w in range(6):
+        lat.demand[w] = lat.capacity[w] = lat.free[w] = lat.sticking[w] = 0.0
+    lat.lateral_accel = lat.yaw_accel = 0.0
 
 
 @kernel

@@ -80,6 +80,7 @@ from .mass import centre_of_gravity, vehicle_inertia
 from .motion import (
     LATERAL_T,
     advance_into,
+    clear_lateral,
     lateral_slip_into,
     linear_accelerations_of,
     stall_rest_of,
@@ -90,7 +91,14 @@ from .params import DRIVE_LOCKED
 from .placement import PLACE_OFF_MAP, PLACE_OK, PLACE_T, place_into
 from .settle import PROBLEM_T, RESULT_T, WORK_T, settle_into
 from .steering import pivot_x_of, quasi_ackerman_into, wheel_one_angle, wheel_one_yaw_rate
-from .traction import TRACTION_T, motor_power_into, time_step_of, traction_control_of, traction_into
+from .traction import (
+    TRACTION_T,
+    clear_traction,
+    motor_power_into,
+    time_step_of,
+    traction_control_of,
+    traction_into,
+)
 from .window import N_WINDOW, WINDOW_BEFORE, track_window_of
 
 __all__ = [
@@ -735,7 +743,9 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
     _touch(m, ter, st, ws, 0.0)
     st.events = EVENT_INTERFERENCE if st.interference != 0 else 0
     st.unsupported_time = st.last_dt = 0.0
-    st.has_traction = 0
+    st.has_traction = 0  # the traction and lateral slip of the run before are gone
+    clear_traction(st.traction)
+    clear_lateral(st.lateral)
     for w in range(6):
         st.wheel_rate[w] = st.wheel_angle[w] = 0.0
         st.steer_max[w] = 0.0

@@ -22,6 +22,7 @@ from .records import TRACTION_OPTIMAL
 from .surface import soil_index_at
 
 __all__ = [
+    "clear_traction",
     "TRACTION_T",
     "time_step",
     "traction_control",
@@ -64,6 +65,19 @@ TRACTION_T = np.dtype(
         ("limit", "i8"),
     ]
 )
+
+
+@kernel
+def clear_traction(tr):
+    """A ``TRACTION_T`` record back to zeros, as at a reset (every field; test_determinism
+    checks that a reset leaves nothing of the run before)."""
+    for w in range(6):
+        tr.tractive[w] = tr.resistance[w] = tr.sinkage[w] = tr.mu[w] = 0.0
+        tr.torque[w] = tr.spin[w] = tr.power[w] = 0.0
+        tr.braking[w] = 0
+    tr.static_total = tr.dynamic_total = tr.ratio = tr.force_asked = tr.force_given = 0.0
+    tr.limit = 0
+
 
 #: What held a rover's tractive forces below what its controller asked (``TRACTION_T.limit``).
 LIMIT_FRICTION, LIMIT_MOTOR = 1, 2
