@@ -600,6 +600,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "seconds": round(seconds, 2),
                 "cache": str(jit.cache_dir()),
                 "jit": jit.jit_enabled(),
+                "pruned": [str(p) for p in jit.prune_old_caches()],
             }
             print(
                 json_text(rep)

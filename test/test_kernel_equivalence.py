@@ -452,3 +452,31 @@ def test_the_modules_left_out_of_the_cache_hash_hold_nothing_compiled():
                 )
         if path.stem not in left_out:
             assert not imported & left_out, f"{path.name} imports {imported & left_out}: hash them too"
+
+
+def test_old_caches_are_pruned_only_when_asked_and_the_recent_ones_kept(tmp_path, monkeypatch):
+    """``prune_old_caches`` (run by ``rocker_bogie compile``, never by importing) removes the
+    folders of other sources unused for two weeks beyond the three most recent, and never this
+    version's folder."""
+    import os
+    import time
+
+    from rocker_bogie_sim.model import jit
+
+    monkeypatch.setenv("ROCKER_BOGIE_CACHE_DIR", str(tmp_path))
+    current = jit.cache_dir()
+    current.mkdir(parents=True)
+    old = time.time() - 30 * 86400.0
+    others = []
+    for k in range(6):  # other versions' folders, k days older than a month ago
+        p = tmp_path / f"other{k}"
+        p.mkdir()
+        os.utime(p, (old - k * 86400.0, old - k * 86400.0))
+        others.append(p)
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()  # used now: kept whatever its rank
+    os.utime(current, (old - 99 * 86400.0, old - 99 * 86400.0))  # this version: never removed
+    removed = jit.prune_old_caches()
+    assert sorted(removed) == sorted(others[2:])  # fresh, other0 and other1 are the three kept
+    assert current.is_dir() and fresh.is_dir() and others[0].is_dir() and others[1].is_dir()
+    assert jit.prune_old_caches() == []

@@ -12,8 +12,9 @@ checks the file of the function it loads). Where the package
 is installed does not matter: the same sources share one cache (an editable install, a colcon
 install tree, a CI clone). The folder is ``$ROCKER_BOGIE_CACHE_DIR`` if set, else
 ``$XDG_CACHE_HOME/rocker_bogie_sim/numba`` (default ``~/.cache/...``): writable also when
-the package itself is installed read-only (a colcon install, a system site-packages). Folders
-of other sources unused for two weeks are pruned, the three most recent always kept.
+the package itself is installed read-only (a colcon install, a system site-packages).
+``rocker_bogie compile`` (``make compiled``) prunes the folders of other sources unused for two
+weeks (``prune_old_caches``; the three most recent are always kept); importing prunes nothing.
 
 Threads: batched calls run their rovers in parallel on ``threads()`` threads:
 ``$ROCKER_BOGIE_THREADS`` (default: all cores numba sees), or a ``Simulator``'s ``threads``;
@@ -42,6 +43,7 @@ __all__ = [
     "cache_dir",
     "cache_root",
     "cache_is_warm",
+    "prune_old_caches",
     "source_hash",
     "threads",
     "clamp_threads",
@@ -150,10 +152,11 @@ class _ModelCacheLocator(caching._CacheLocator):
         return self
 
 
-def _prune_old_caches(keep: int = 3, max_age_days: float = 14.0) -> None:
+def prune_old_caches(keep: int = 3, max_age_days: float = 14.0) -> list[Path]:
     """Remove the cache folders of other model sources not used for ``max_age_days``, always
     keeping the ``keep`` most recently used (several checkouts of different versions, e.g.
-    git worktrees, then keep their caches instead of recompiling in turn)."""
+    git worktrees, then keep their caches instead of recompiling in turn); returns the folders
+    removed. Called by ``rocker_bogie compile``."""
     try:
         current = cache_dir().resolve()
         others = sorted(
@@ -164,23 +167,27 @@ def _prune_old_caches(keep: int = 3, max_age_days: float = 14.0) -> None:
         cutoff = time.time() - max_age_days * 86400.0
         stale = [p for p in others[keep:] if p.stat().st_mtime < cutoff]
     except OSError:
-        return
+        return []
     for old in stale:
         shutil.rmtree(old, ignore_errors=True)
+    return stale
 
 
-def _configure_cache() -> None:
+def _register_cache_locator() -> None:
+    """Put ``_ModelCacheLocator`` first in numba's list and mark this version's folder used.
+    At import, before the first ``@kernel``: numba picks a function's locator when it is
+    decorated. (numba has no public hook for a cache stamped by other files' sources, hence
+    the subclass of its private locator.)"""
     if _ModelCacheLocator not in caching.CacheImpl._locator_classes:
         caching.CacheImpl._locator_classes.insert(0, _ModelCacheLocator)
     try:
         cache_dir().mkdir(parents=True, exist_ok=True)
         os.utime(cache_dir())
     except OSError:
-        return
-    _prune_old_caches()
+        pass
 
 
-_configure_cache()
+_register_cache_locator()
 
 #: numba's prange (plain range when the JIT is disabled).
 prange = numba.prange
