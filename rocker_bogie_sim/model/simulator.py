@@ -51,7 +51,9 @@ from .records import MODEL_T, fault_fields_into, model_record
 from .soils import SAND_BEKKER
 from .step import (
     RECORD_T,
+    ROVER_PARTS,
     ROVER_T,
+    RUN_START,
     STEP_WORK_T,
     margins_of,
     records_of,
@@ -102,33 +104,9 @@ _TOTALS = (
     "rate_limited",
     "steps",
 )
-#: What a new run (``begin_run``) clears: the totals, the look-ahead's bookkeeping and the
-#: events; zero but for those in ``_RUN_START``.
-_RUN_FIELDS = (
-    *_TOTALS,
-    "slip",
-    "interference_depth",
-    "stall_rests",
-    "stall_limit",
-    "limited_steps",
-    "refined_steps",
-    "refined_extra",
-    "interference_parts",
-    "interference_steps",
-    "halt_reason",
-    "events",
-    "steer_max",
-    "first_interference_time",
-    "interference_point",
-    "fail_xy",
-)
-_RUN_START = {
-    "min_normal": np.inf,
-    "first_stop_time": np.nan,
-    "first_interference_time": np.nan,
-    "interference_point": np.nan,
-    "fail_xy": np.nan,
-}
+#: What a new run (``begin_run``) clears: the totals and the look-ahead's bookkeeping
+#: (``ROVER_PARTS``), to ``RUN_START`` or zero.
+_RUN_FIELDS = ROVER_PARTS["totals"] + ROVER_PARTS["lookahead"]
 _CMD = {
     "mode": "mode",
     "goal": "goal",
@@ -339,9 +317,8 @@ class Simulator:
         st.drive_time0 = st.drive_time0 - t0  # the startup (Eq. 3.12) was the drive's, not the run's
         st.start_z = st.q[:, Q_Z]
         st.start_xy = st.q[:, Q_X : Q_Y + 1]
-        st.time_limit = np.inf
         for name in _RUN_FIELDS:
-            st[name] = _RUN_START.get(name, 0)
+            st[name] = RUN_START.get(name, 0)
         self._kin_cache = None
 
     def unstall(self, rovers=None) -> np.ndarray:

@@ -102,6 +102,8 @@ from .traction import (
 from .window import N_WINDOW, WINDOW_BEFORE, track_window_of
 
 __all__ = [
+    "ROVER_PARTS",
+    "RUN_START",
     "ROVER_T",
     "RECORD_T",
     "STEP_WORK_T",
@@ -202,6 +204,94 @@ ROVER_T = np.dtype(
         ("window_close", "f8", (N_WINDOW,)),
     ]
 )
+
+#: ROVER_T's fields by what they are, each field in exactly one part (test_determinism checks
+#: the partition, so a new field must be placed): the physical state and the stepping's own
+#: memory; the commands; the run's totals and the look-ahead's bookkeeping, both cleared by a
+#: new run (``Simulator.begin_run``, to ``RUN_START`` or zero); the feature window's tracking.
+#: A reset (``reset_rover``) leaves nothing of the run before but the commands (test_determinism).
+ROVER_PARTS = {
+    "state": (
+        "q",
+        "contact",
+        "traction",
+        "lateral",
+        "has_traction",
+        "at_stop",
+        "k_e",
+        "start_z",
+        "start_xy",
+        "speed",
+        "f_d",
+        "time",
+        "lat_vel",
+        "vert_vel",
+        "yaw_rate",
+        "ref_xy",
+        "ref_yaw",
+        "ref_time",
+        "drive_time0",
+        "unsupported_time",
+        "last_dt",
+        "wheel_rate",
+        "wheel_angle",
+        "status",
+        "rest_converged",
+        "accel_prev",
+        "travel_prev",
+        "limit_prev",
+        "resting",
+        "rest_time",
+        "rests_since_progress",
+        "interference",
+    ),
+    "command": ("mode", "goal", "curvature", "cmd_yaw_rate", "wheel_one", "speed_min", "speed_max", "window"),
+    "totals": (
+        "distance",
+        "work_drive",
+        "work_brake",
+        "work_resistance",
+        "max_roll",
+        "max_pitch",
+        "min_normal",
+        "max_sinkage",
+        "stop_steps",
+        "first_stop_time",
+        "side_lift_steps",
+        "not_converged",
+        "rate_limited",
+        "steps",
+        "events",
+        "interference_parts",
+        "interference_steps",
+        "first_interference_time",
+        "interference_depth",
+        "interference_point",
+    ),
+    "lookahead": (
+        "time_limit",
+        "slip",
+        "steer_max",
+        "halt_reason",
+        "fail_xy",
+        "stall_rests",
+        "stall_limit",
+        "limited_steps",
+        "refined_steps",
+        "refined_extra",
+    ),
+    "window": ("window_phase", "window_open", "window_close"),
+}
+
+#: A new run's values of the totals and the look-ahead's bookkeeping where they are not zero.
+RUN_START = {
+    "min_normal": np.inf,
+    "first_stop_time": np.nan,
+    "first_interference_time": np.nan,
+    "interference_point": np.nan,
+    "time_limit": np.inf,
+    "fail_xy": np.nan,
+}
 
 #: One step's record (what ``Simulator.record`` returns, per rover).
 _REC_SCALARS = (
