@@ -34,7 +34,7 @@ from websockets.exceptions import InvalidHandshake
 
 from rocker_bogie_sim.errors import RockerBogieError
 from rocker_bogie_sim.nodes.mission import SIMULATED_FIGURES
-from rocker_bogie_sim.ros import live
+from rocker_bogie_sim.ros import live, qos
 from rocker_bogie_sim.testing.foxglove_client import FoxgloveClient
 from rocker_bogie_sim.testing.process import NodeProcess, node_executable
 
@@ -179,7 +179,11 @@ def _statuses(c: FoxgloveClient) -> str:
 
 
 @pytest.mark.slow
-def test_odom_tf_and_the_urdf_arrive_at_the_simulations_rate_on_its_clock(rover):
+def test_odom_tf_and_the_urdf_arrive_at_the_simulations_rate_on_its_clock(rover, harness):
+    ros_stamps = []  # what a ROS subscriber gets of the same topic meanwhile
+    harness.probe.create_subscription(
+        Odometry, f"{NS}/odom", lambda m: ros_stamps.append(_stamp_ns(m)), qos.STATE_READ
+    )
     c = rover.client("odom", "/tf", "robot_description")
     try:
         info = c.got.server_info
@@ -188,12 +192,23 @@ def test_odom_tf_and_the_urdf_arrive_at_the_simulations_rate_on_its_clock(rover)
         assert c.got.channels[f"{NS}/odom"]["schemaName"] == "nav_msgs/msg/Odometry"
         assert c.got.channels[f"{NS}/odom"]["encoding"] == "cdr"
         c.subscribe(f"{NS}/odom", "/tf", f"{NS}/robot_description")
-        assert c.pump_until(lambda: len(_odom(c)) >= 40, 30)
-        # every odom message of the simulated interval, none lost: one per 1/publish_rate s
-        odom = _odom(c)[1:]  # the first may precede the subscription's settling
+        end = time.monotonic() + 30
+        while len(_odom(c)) < 60 and time.monotonic() < end:
+            c.pump(0.05)
+            harness.spin_until(lambda: False, 0.02)
+        harness.spin_until(lambda: False, 0.3)
+        odom = _odom(c)
         stamps = [_stamp_ns(m) for _, m in odom]
-        steps = {b - a for a, b in zip(stamps, stamps[1:])}
-        assert steps == {round(1e9 / PUBLISH_RATE)}, sorted(steps)[:5]
+        # every message the simulator sent meanwhile, as a ROS subscriber got them, none lost,
+        # at the simulation's rate: 1/publish_rate simulated s apart (off lockstep the simulator
+        # skips a publication when it catches up with the wall clock: a multiple of it then)
+        period = round(1e9 / PUBLISH_RATE)
+        lo, hi = max(stamps[0], ros_stamps[0]), min(stamps[-1], ros_stamps[-1])
+        assert hi - lo > 20 * period, (len(stamps), len(ros_stamps))
+        assert [t for t in stamps if lo <= t <= hi] == [t for t in ros_stamps if lo <= t <= hi]
+        steps = [b - a for a, b in zip(stamps, stamps[1:])]
+        assert all(d > 0 and d % period == 0 for d in steps), sorted(set(steps))[:5]
+        assert sorted(steps)[len(steps) // 2] == period
         # simulated time throughout: a message's log time is its header stamp, the server's
         # time the simulation clock (/clock), and /tf, with no header, is logged at the clock
         assert [t for t, _ in odom] == stamps
@@ -201,7 +216,12 @@ def test_odom_tf_and_the_urdf_arrive_at_the_simulations_rate_on_its_clock(rover)
         assert abs(c.got.times[-1] - stamps[-1]) < 1e9
         tf_times = [t for t, _ in c.got.messages["/tf"]]
         assert tf_times == sorted(tf_times) and abs(tf_times[-1] - stamps[-1]) < 1e9
-        (urdf,) = [deserialize_message(b, String).data for _, b in c.got.messages[f"{NS}/robot_description"]]
+        urdf_topic = f"{NS}/robot_description"
+        assert c.pump_until(lambda: c.got.messages.get(urdf_topic), 10), (
+            sorted(c.got.messages),
+            rover.view.tail(),
+        )
+        (urdf,) = [deserialize_message(b, String).data for _, b in c.got.messages[urdf_topic]]
         assert urdf.lstrip().startswith("<?xml") and "<robot" in urdf
         frames = {
             tf.child_frame_id
