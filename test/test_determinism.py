@@ -102,8 +102,9 @@ def test_a_reset_leaves_nothing_of_the_run_before_in_the_rover_state():
 
 def test_every_state_field_is_in_one_part_and_a_new_run_clears_the_totals_and_bookkeeping():
     """``ROVER_PARTS`` places each ROVER_T field in exactly one part; ``begin_run`` (a new run,
-    e.g. a look-ahead's ``start_from``) sets the totals and the look-ahead's bookkeeping to
-    ``RUN_START`` or zero, shifts the clocks, and leaves every other field as it was."""
+    e.g. a look-ahead's ``start_from``) sets the totals, the look-ahead's bookkeeping and the
+    feature window's tracking to ``RUN_START`` or zero, shifts the clocks, and leaves every
+    other field as it was."""
     from rocker_bogie_sim.model.step import ROVER_PARTS, ROVER_T, RUN_START
 
     placed = [name for part in ROVER_PARTS.values() for name in part]
@@ -113,7 +114,7 @@ def test_every_state_field_is_in_one_part_and_a_new_run_clears_the_totals_and_bo
     sim.set_command(speed=0.05, curvature=0.3)
     sim.step(200)
     state = sim.state
-    cleared = ROVER_PARTS["totals"] + ROVER_PARTS["lookahead"]
+    cleared = ROVER_PARTS["totals"] + ROVER_PARTS["lookahead"] + ROVER_PARTS["window"]
     for name in cleared:  # something that is not a new run's value
         state[name] = 7
     before = state.copy()
@@ -122,7 +123,7 @@ def test_every_state_field_is_in_one_part_and_a_new_run_clears_the_totals_and_bo
         want = np.full_like(np.asarray(state[name][0]), RUN_START.get(name, 0))
         assert _field(state[0], name).tobytes() == want.tobytes(), name
     shifted = {"time", "ref_time", "drive_time0", "start_z", "start_xy"}
-    kept = [n for part in ("state", "command", "window") for n in ROVER_PARTS[part] if n not in shifted]
+    kept = [n for part in ("state", "command") for n in ROVER_PARTS[part] if n not in shifted]
     changed = [n for n in kept if _field(state[0], n).tobytes() != _field(before[0], n).tobytes()]
     assert changed == []
     assert state.time[0] == 0.0 and state.ref_time[0] == before.ref_time[0] - before.time[0]

@@ -104,9 +104,9 @@ _TOTALS = (
     "rate_limited",
     "steps",
 )
-#: What a new run (``begin_run``) clears: the totals and the look-ahead's bookkeeping
-#: (``ROVER_PARTS``), to ``RUN_START`` or zero.
-_RUN_FIELDS = ROVER_PARTS["totals"] + ROVER_PARTS["lookahead"]
+#: What a new run (``begin_run``) clears: the totals, the look-ahead's bookkeeping and the
+#: feature window's tracking (``ROVER_PARTS``), to ``RUN_START`` or zero.
+_RUN_FIELDS = ROVER_PARTS["totals"] + ROVER_PARTS["lookahead"] + ROVER_PARTS["window"]
 _CMD = {
     "mode": "mode",
     "goal": "goal",
@@ -307,9 +307,10 @@ class Simulator:
     def begin_run(self) -> None:
         """Start a new run of every rover from its current state: time 0 (the stall clock's
         reference and the startup's of Eq. 3.12 moved with it: a moving rover gets no second
-        start-up push), distance, work, attitude extremes, counts, events, the
-        look-ahead's bookkeeping and the time limit cleared; configuration, contacts, speeds,
-        steering and the tire-ground stiffness kept. Commands stay as they were."""
+        start-up push), distance, work, attitude extremes, counts, events, the look-ahead's
+        bookkeeping, the time limit and the feature window's tracking cleared; configuration,
+        contacts, speeds, steering and the tire-ground stiffness kept. Commands stay as they
+        were."""
         st = self.state
         t0 = st.time.copy()
         st.time = 0.0

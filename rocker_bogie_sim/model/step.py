@@ -207,8 +207,9 @@ ROVER_T = np.dtype(
 
 #: ROVER_T's fields by what they are, each field in exactly one part (test_determinism checks
 #: the partition, so a new field must be placed): the physical state and the stepping's own
-#: memory; the commands; the run's totals and the look-ahead's bookkeeping, both cleared by a
-#: new run (``Simulator.begin_run``, to ``RUN_START`` or zero); the feature window's tracking.
+#: memory; the commands; the run's totals, the look-ahead's bookkeeping and the feature window's
+#: tracking, all three cleared by a new run (``Simulator.begin_run``, to ``RUN_START`` or zero:
+#: a window opened in the run before would otherwise be closed against the new run's totals).
 #: A reset (``reset_rover``) leaves nothing of the run before but the commands (test_determinism).
 ROVER_PARTS = {
     "state": (
@@ -283,8 +284,12 @@ ROVER_PARTS = {
     "window": ("window_phase", "window_open", "window_close"),
 }
 
-#: A new run's values of the totals and the look-ahead's bookkeeping where they are not zero.
+#: A new run's values of the totals, the bookkeeping and the window where they are not zero (the
+#: window's phase: ``WINDOW_BEFORE``, 0; the next step's ``track_window_of`` opens it again if
+#: wheel one is on the feature).
 RUN_START = {
+    "window_open": np.nan,
+    "window_close": np.nan,
     "min_normal": np.inf,
     "first_stop_time": np.nan,
     "first_interference_time": np.nan,
