@@ -52,6 +52,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, PointStamped, PoseStamped
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
+from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
@@ -283,6 +284,11 @@ class OpenRequest:
     lockstep: bool  # the clock ``sent`` and ``deadline`` are on: simulated (lockstep) or wall
 
 
+#: Wall seconds without the latched terrain, a simulator publishing it, before the planner
+#: subscribes again (``PathPlannerNode.ask_terrain_again``).
+TERRAIN_RETRY = 5.0
+
+
 class PathPlannerNode(LeanNode):
     def __init__(self, **kw):
         super().__init__("path_planner", **kw)
@@ -321,7 +327,10 @@ class PathPlannerNode(LeanNode):
         self.create_subscription(Odometry, T.TRUTH, self.on_odom, qos.STATE_READ)
         self.create_subscription(JointState, T.JOINT_STATES, self.on_joints, qos.STATE_READ)
         self.create_subscription(DiagnosticArray, T.MODEL_STATE, self.on_model_state, qos.STATE_READ)
-        self.create_subscription(PointCloud2, T.TERRAIN, self.on_terrain, qos.LATCHED)
+        self.terrain_sub = self.create_subscription(PointCloud2, T.TERRAIN, self.on_terrain, qos.LATCHED)
+        self.terrain_asked_wall = time.monotonic()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.terrain_timer = self.create_timer(TERRAIN_RETRY, self.ask_terrain_again, clock=steady)
         self.create_subscription(PoseStamped, T.GOAL_POSE, self.on_goal, qos.COMMAND)
         self.create_subscription(DiagnosticArray, T.VERDICTS, self.on_verdicts, qos.COMMAND)
         if self.sensed:
@@ -335,6 +344,26 @@ class PathPlannerNode(LeanNode):
         self.created_wall = time.monotonic()  # wall: when to stop waiting to join (housekeeping)
         self.sync = Participant(self, self.on_tick, wake=(T.GOAL_POSE, T.VERDICTS), join_when=self.can_join)
         self.timer = self.create_timer(1.0 / p["control_rate"], self.on_timer)
+
+    def ask_terrain_again(self) -> None:
+        """Housekeeping on the wall clock (it decides nothing of the rover's): with no terrain
+        TERRAIN_RETRY s after subscribing while a simulator publishes it, subscribe again, so
+        that its latched message is sent once more (a large latched sample can be lost in
+        transport, e.g. to a node restarted mid-mission); done once the terrain is here."""
+        if self.nav is not None:
+            self.terrain_timer.cancel()
+            return
+        if (
+            self.count_publishers(T.TERRAIN) == 0
+            or time.monotonic() - self.terrain_asked_wall < TERRAIN_RETRY
+        ):
+            return
+        self.get_logger().warning(
+            f"no terrain {TERRAIN_RETRY:g} s after subscribing to it with a publisher up: subscribing again"
+        )
+        self.destroy_subscription(self.terrain_sub)
+        self.terrain_sub = self.create_subscription(PointCloud2, T.TERRAIN, self.on_terrain, qos.LATCHED)
+        self.terrain_asked_wall = time.monotonic()
 
     # -- lockstep ----------------------------------------------------------------------------
     def can_join(self) -> bool:
