@@ -35,7 +35,7 @@ import threading
 import time
 from pathlib import Path
 
-from rocker_bogie_sim.testing.foxglove_client import FoxgloveClient
+from rocker_bogie_sim.testing.foxglove_client import FoxgloveClient, live_view_address
 from rocker_bogie_sim.testing.process import NodeProcess, node_executable
 
 NS = "/bench"
@@ -102,12 +102,7 @@ def run_case(rtf: float, case: str, seconds: float, tmp: Path) -> dict:
     )
     view = NodeProcess(node_executable("live_view"), [*ros, "-p", "port:=0"], tmp / f"view_{case}.log")
     try:
-        end = time.monotonic() + 60
-        url = None
-        while url is None and time.monotonic() < end:
-            found = re.search(r"live view at (ws://[\d.]+:\d+)", view.tail(20000))
-            url = found.group(1) if found else None
-            time.sleep(0.1)
+        url = live_view_address(view)
         if url is None:
             raise RuntimeError(view.exit_report())
         shown = set(layout_topics())

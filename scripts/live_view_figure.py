@@ -18,7 +18,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +26,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import MarkerArray
 
-from rocker_bogie_sim.testing.foxglove_client import FoxgloveClient
+from rocker_bogie_sim.testing.foxglove_client import connect_when_up
 
 REPO = Path(__file__).resolve().parents[1]
 TOPICS = ("terrain", "planner/rays", "plan", "traversability/paths", "ground_truth/odom", "markers")
@@ -64,13 +63,7 @@ def main(argv=None) -> int:
     cmd = [str(mission), "--live", str(a.port), "--real-time-factor", "5", "--namespace", "fig"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
-        client = None
-        end = time.monotonic() + 60
-        while client is None and time.monotonic() < end:
-            try:
-                client = FoxgloveClient(f"ws://127.0.0.1:{a.port}")
-            except OSError:
-                time.sleep(0.2)
+        client = connect_when_up(f"ws://127.0.0.1:{a.port}", alive=lambda: proc.poll() is None)
         if client is None:
             raise SystemExit("no live view to connect to")
         want = [f"/fig/{t}" for t in TOPICS]

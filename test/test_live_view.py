@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -35,7 +34,7 @@ from websockets.exceptions import InvalidHandshake
 from rocker_bogie_sim.errors import RockerBogieError
 from rocker_bogie_sim.nodes.mission import SIMULATED_FIGURES
 from rocker_bogie_sim.ros import live, qos
-from rocker_bogie_sim.testing.foxglove_client import FoxgloveClient
+from rocker_bogie_sim.testing.foxglove_client import FoxgloveClient, connect_when_up, live_view_address
 from rocker_bogie_sim.testing.process import NodeProcess, node_executable
 
 NS = "/live_test"
@@ -135,14 +134,9 @@ class Rover:
         self.url = self._url()
 
     def _url(self) -> str:
-        end = time.monotonic() + 60
-        while time.monotonic() < end:
-            found = re.search(r"live view at (ws://[\d.]+:\d+)", self.view.tail(20000))
-            if found:
-                return found.group(1)
-            assert self.view.alive(), self.view.exit_report()
-            time.sleep(0.1)
-        raise AssertionError(f"no address in the live view's log:\n{self.view.exit_report()}")
+        url = live_view_address(self.view)
+        assert url is not None, f"no address in the live view's log:\n{self.view.exit_report()}"
+        return url
 
     def client(self, *wait_for: str) -> FoxgloveClient:
         c = FoxgloveClient(self.url)
@@ -402,7 +396,7 @@ def test_the_pause_and_reset_services_are_served(rover):
 
 CLIENT_SCRIPT = """
 import sys
-from rocker_bogie_sim.testing.foxglove_client import FoxgloveClient
+from rocker_bogie_sim.testing.foxglove_client import FoxgloveClient, connect_when_up, live_view_address
 c = FoxgloveClient(sys.argv[1])
 c.pump_until(lambda: len(c.got.channels) > 10, 30)
 c.subscribe(*c.got.channels)
@@ -471,13 +465,7 @@ def test_a_mission_watched_live_is_the_same_mission(tmp_path):
     port = 20000 + os.getpid() % 20000
     watched = _mission(tmp_path, "watched", "--live", str(port))
     try:
-        c = None
-        end = time.monotonic() + 60
-        while c is None and time.monotonic() < end and watched.poll() is None:
-            try:
-                c = FoxgloveClient(f"ws://127.0.0.1:{port}")
-            except OSError:
-                time.sleep(0.1)
+        c = connect_when_up(f"ws://127.0.0.1:{port}", alive=lambda: watched.poll() is None)
         assert c is not None, "no live view to connect to"
         c.pump_until(lambda: "/watched/odom" in c.got.channels, 30)
         # everything but the camera's cloud and the commands (a client that watches goal_pose

@@ -88,22 +88,6 @@ __all__ = [
 
 log = logging.getLogger("rocker_bogie_sim.model")
 
-_TOTALS = (
-    "distance",
-    "work_drive",
-    "work_brake",
-    "work_resistance",
-    "max_roll",
-    "max_pitch",
-    "min_normal",
-    "max_sinkage",
-    "stop_steps",
-    "first_stop_time",
-    "side_lift_steps",
-    "not_converged",
-    "rate_limited",
-    "steps",
-)
 #: What a new run (``begin_run``) clears: the totals, the look-ahead's bookkeeping and the
 #: feature window's tracking (``ROVER_PARTS``), to ``RUN_START`` or zero.
 _RUN_FIELDS = ROVER_PARTS["totals"] + ROVER_PARTS["lookahead"] + ROVER_PARTS["window"]
@@ -211,7 +195,7 @@ class Simulator:
         self._models, self._state, self._work = (jit.kernel_array(a) for a in (models, state, work))
         self._no_record = jit.kernel_array(np.zeros((0, self.B), RECORD_T))
         self._taken = np.zeros(self.B, np.int64)
-        self.totals = _FieldView(self, {k: k for k in _TOTALS})
+        self.totals = _FieldView(self, {k: k for k in ROVER_PARTS["totals"]})
         self.cmd = _FieldView(self, _CMD)
         self._ready = False
         self._kin_cache = None

@@ -45,7 +45,6 @@ from foxglove.websocket import Capability, ServerListener, StatusLevel
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterEvent
 from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
@@ -55,7 +54,7 @@ from ..errors import RockerBogieError
 from ..ros import live, qos, topics as T
 from ..ros.interfaces import message_class
 from ..ros.params import Param, declare_all, values
-from ..ros.runner import LeanNode, run_node
+from ..ros.runner import LeanNode, run_node, take_messages
 
 __all__ = ["LiveViewNode", "main", "PARAMS"]
 
@@ -128,7 +127,7 @@ class LiveViewNode(LeanNode):
         self.unserved: set[str] = set()  # topics without a definition here: said once
         self.pending = _Pending()
         self.wake = self.create_guard_condition(self._apply_pending)
-        self.refusals = self.held_back = 0
+        self.held_back = 0  # refusals not told since the last one told
         self.status_sent: dict[str, float] = {}  # refusal -> wall time it was last told
         self.status_window = [0.0, 0]  # (start, statuses told in it)
         self.param_cache: dict[str, dict] = {}  # node -> {name: ParameterValue}
@@ -226,7 +225,7 @@ class LiveViewNode(LeanNode):
             self.get_logger().warning(
                 f"listening on {host}: anyone who can reach this address can watch and drive the rover"
             )
-        self.url = f"ws://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{server.port}"
+        self.url = live.live_url(host, server.port)
         self.get_logger().info(f"live view at {self.url} (Foxglove: Open connection -> Foxglove WebSocket)")
         return server
 
@@ -241,17 +240,14 @@ class LiveViewNode(LeanNode):
             pubs = self.get_publishers_info_by_topic(topic)
             if not pubs:
                 continue
-            msgtype, cls = types[0], message_class(types[0])
+            msgtype = types[0]
             try:
+                if message_class(msgtype) is None:
+                    raise RockerBogieError("no Python type support")
                 schema = Schema(name=msgtype, encoding="ros2msg", data=live.schema_text(msgtype))
             except RockerBogieError as exc:
-                cls = None
-                why = str(exc)
-            else:
-                why = "no Python type support"
-            if cls is None:
                 self.unserved.add(topic)
-                self.get_logger().info(f"not serving {topic} ({msgtype}): {why}")
+                self.get_logger().info(f"not serving {topic} ({msgtype}): {exc}")
                 continue
             offered = [p.qos_profile for p in pubs]
             latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
@@ -272,7 +268,7 @@ class LiveViewNode(LeanNode):
         """Serve what every subscription holds now: the clock first (the log time of what has
         no header stamp, and the server's time), then each topic's messages in order."""
         clock = None
-        for msg, _ in _take_all(self.clock_sub):
+        for msg, _ in take_messages(self.clock_sub):
             clock = msg
         if clock is not None:
             self.now_ns = clock.clock.sec * 1_000_000_000 + clock.clock.nanosec
@@ -280,7 +276,7 @@ class LiveViewNode(LeanNode):
         with self.lock:
             live_ones = [s for s in self.served.values() if s.subscription is not None]
         for served in live_ones:
-            for data, _ in _take_all(served.subscription):
+            for data, _ in take_messages(served.subscription):
                 t = _stamp_ns(data) if served.stamped else None
                 t = self.now_ns if t is None else t
                 if served.latched:
@@ -314,14 +310,10 @@ class LiveViewNode(LeanNode):
                 return
             served.subscribers += 1
             again = (served.last, served.log_time) if served.latched and served.last is not None else None
-        if (
-            again is not None and served.channel is not None
-        ):  # the late client's copy (the others see it once more: harmless)
+        # the late client's copy (the others see it once more: harmless)
+        if again is not None and served.channel is not None:
             served.channel.log(again[0], log_time=again[1])
-        if not served.latched:
-            with self.pending.lock:
-                self.pending.topics.add(topic)
-            self.wake.trigger()
+        self._rethink(topic, served)
 
     def on_unsubscribe(self, topic: str) -> None:
         with self.lock:
@@ -329,6 +321,11 @@ class LiveViewNode(LeanNode):
             if served is None:
                 return
             served.subscribers = max(0, served.subscribers - 1)
+        self._rethink(topic, served)
+
+    def _rethink(self, topic: str, served: _Served) -> None:
+        """Ask the executor's thread to subscribe to a watched topic or drop an unwatched one
+        (latched topics stay subscribed)."""
         if not served.latched:
             with self.pending.lock:
                 self.pending.topics.add(topic)
@@ -342,7 +339,6 @@ class LiveViewNode(LeanNode):
         the refusals held back meanwhile."""
         now = time.monotonic()
         with self.lock:
-            self.refusals += 1
             window = self.status_window
             if now - window[0] >= LOG_PERIOD:
                 window[:] = [now, 0]
@@ -539,20 +535,6 @@ class LiveViewNode(LeanNode):
         self.server.stop()
         self.reader.destroy_node()
         return super().destroy_node()
-
-
-def _take_all(sub) -> list:
-    """Every message ``sub`` holds now, (message or CDR bytes, info) each, oldest first."""
-    out = []
-    try:
-        with sub.handle:
-            while True:
-                got = sub.handle.take_message(sub.msg_type, sub.raw)
-                if got is None:
-                    return out
-                out.append(got)
-    except InvalidHandle:  # destroyed meanwhile
-        return out
 
 
 def _stamp_ns(data: bytes) -> int | None:

@@ -351,8 +351,9 @@ def run_mission(args) -> tuple[int, dict]:
     }
     if args.live:
         _require_free_port(*args.live)
-        host, port = args.live
-        summary["live"] = f"ws://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{port}"
+        from ..ros.live import live_url
+
+        summary["live"] = live_url(*args.live)
         print(
             f"live view at {summary['live']}: in the Foxglove app, Open connection -> Foxglove WebSocket "
             "(layout: config/foxglove/rocker_bogie.json)",

@@ -328,7 +328,7 @@ class PathPlannerNode(LeanNode):
         self.create_subscription(JointState, T.JOINT_STATES, self.on_joints, qos.STATE_READ)
         self.create_subscription(DiagnosticArray, T.MODEL_STATE, self.on_model_state, qos.STATE_READ)
         self.terrain_sub = self.create_subscription(PointCloud2, T.TERRAIN, self.on_terrain, qos.LATCHED)
-        self.terrain_asked_wall = time.monotonic()
+        # wall: transport housekeeping (a lost latched sample asked for again), no rover decision
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.terrain_timer = self.create_timer(TERRAIN_RETRY, self.ask_terrain_again, clock=steady)
         self.create_subscription(PoseStamped, T.GOAL_POSE, self.on_goal, qos.COMMAND)
@@ -347,23 +347,20 @@ class PathPlannerNode(LeanNode):
 
     def ask_terrain_again(self) -> None:
         """Housekeeping on the wall clock (it decides nothing of the rover's): with no terrain
-        TERRAIN_RETRY s after subscribing while a simulator publishes it, subscribe again, so
+        TERRAIN_RETRY s after subscribing (the timer's period) while a simulator publishes it,
+        subscribe again, so
         that its latched message is sent once more (a large latched sample can be lost in
         transport, e.g. to a node restarted mid-mission); done once the terrain is here."""
         if self.nav is not None:
             self.terrain_timer.cancel()
             return
-        if (
-            self.count_publishers(T.TERRAIN) == 0
-            or time.monotonic() - self.terrain_asked_wall < TERRAIN_RETRY
-        ):
+        if self.count_publishers(T.TERRAIN) == 0:
             return
         self.get_logger().warning(
             f"no terrain {TERRAIN_RETRY:g} s after subscribing to it with a publisher up: subscribing again"
         )
         self.destroy_subscription(self.terrain_sub)
         self.terrain_sub = self.create_subscription(PointCloud2, T.TERRAIN, self.on_terrain, qos.LATCHED)
-        self.terrain_asked_wall = time.monotonic()
 
     # -- lockstep ----------------------------------------------------------------------------
     def can_join(self) -> bool:

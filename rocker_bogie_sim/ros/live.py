@@ -38,6 +38,7 @@ __all__ = [
     "check_client_topics",
     "nonfinite_field",
     "canonical_type",
+    "live_url",
 ]
 
 #: Topics a user sends (the table's ``by`` names "user"): what an allow-list may hold.
@@ -47,6 +48,11 @@ USER_TOPICS: tuple[str, ...] = tuple(t.name for t in T.TABLE if "user" in t.by)
 CLIENT_TOPICS: tuple[str, ...] = (T.CMD_VEL, T.GOAL_POSE)
 
 _TYPES = {t.name: t.type for t in T.TABLE}
+
+
+def live_url(host: str, port: int) -> str:
+    """The address to open for a server on ``host``:``port`` (all interfaces: this machine's)."""
+    return f"ws://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{port}"
 
 
 def schema_text(msgtype: str) -> bytes:

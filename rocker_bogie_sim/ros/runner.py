@@ -44,7 +44,7 @@ from rclpy.utilities import timeout_sec_to_nsec
 
 from ..errors import RockerBogieError
 
-__all__ = ["run_node", "GuardedExecutor", "LeanNode", "answer_always"]
+__all__ = ["run_node", "GuardedExecutor", "LeanNode", "answer_always", "take_messages"]
 
 #: Wall seconds between two logs of the same entity's failing callback.
 ERROR_LOG_PERIOD = 1.0
@@ -261,16 +261,8 @@ class GuardedExecutor(SingleThreadedExecutor):
         """Take what ``sub`` holds now (at most TAKE_BATCH messages) and run the callback on
         each, an exception in one not stopping the others (overrides rclpy 7.1's one-message
         take; the pinned rclpy is what it was written against)."""
-        taken = []
         try:
-            with sub.handle:
-                while len(taken) < TAKE_BATCH:
-                    msg_info = sub.handle.take_message(sub.msg_type, sub.raw)
-                    if msg_info is None:
-                        break
-                    taken.append(msg_info)
-        except InvalidHandle:  # destroyed meanwhile
-            return None
+            taken = take_messages(sub, TAKE_BATCH)
         except RuntimeError:
             if not self._context.ok():  # shutting down: the message goes with the context
                 return None
@@ -319,6 +311,22 @@ class GuardedExecutor(SingleThreadedExecutor):
             else get_logger("executor")
         )
         logger.error(f"the callback of {what} raised; dropped it and kept running{more}: {detail}")
+
+
+def take_messages(sub, limit: int | None = None) -> list:
+    """What subscription ``sub`` holds now, oldest first, at most ``limit``: (message, or its CDR
+    bytes for a raw subscription, and its info) each; none once it is destroyed."""
+    taken = []
+    try:
+        with sub.handle:
+            while limit is None or len(taken) < limit:
+                got = sub.handle.take_message(sub.msg_type, sub.raw)
+                if got is None:
+                    break
+                taken.append(got)
+    except InvalidHandle:  # destroyed meanwhile
+        return []
+    return taken
 
 
 class LeanNode(Node):

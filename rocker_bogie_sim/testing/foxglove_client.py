@@ -12,6 +12,7 @@ length u32, encoding, payload). From the client: 1 message data (channel id u32,
 from __future__ import annotations
 
 import json
+import re
 import struct
 import time
 from dataclasses import dataclass, field
@@ -20,7 +21,7 @@ from typing import Any
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
-__all__ = ["FoxgloveClient", "SUBPROTOCOL", "Received"]
+__all__ = ["FoxgloveClient", "SUBPROTOCOL", "Received", "live_view_address", "connect_when_up"]
 
 SUBPROTOCOL = "foxglove.sdk.v1"
 
@@ -155,3 +156,29 @@ class FoxgloveClient:
             self.ws.close()
         except (ConnectionClosed, OSError):
             pass
+
+
+def live_view_address(process, timeout: float = 60.0) -> str | None:
+    """The ``ws://`` address a live_view ``process`` (a ``NodeProcess``) logs when it listens,
+    waited for up to ``timeout`` wall s; None if it ends or says none."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        found = re.search(r"live view at (ws://[\d.]+:\d+)", process.tail(20000))
+        if found:
+            return found.group(1)
+        if not process.alive():
+            return None
+        time.sleep(0.1)
+    return None
+
+
+def connect_when_up(url: str, timeout: float = 60.0, alive=lambda: True) -> FoxgloveClient | None:
+    """A client of ``url`` once a server listens there (tried every 0.1 wall s for up to
+    ``timeout`` while ``alive()``); None if none came up."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and alive():
+        try:
+            return FoxgloveClient(url)
+        except OSError:
+            time.sleep(0.1)
+    return None
