@@ -126,6 +126,49 @@ def test_a_mission_is_the_same_at_any_speed_and_load(tmp_path):
     assert timed["identical"], {t: v for t, v in timed["topics"].items() if v["first_difference"] is not None}
 
 
+def test_waves_through_the_nodes_take_the_rays_that_judging_every_candidate_takes(tmp_path):
+    """``lookahead_wave`` through the nodes: the planner sends each candidate's rank and the
+    wave (traversability/request), the traversability node judges in that order and answers
+    ``not_evaluated`` for the candidates after the first safe group, and the mission is the
+    one that judging every candidate gives (on flat rock every candidate is safe, so nothing
+    is remembered that could part the two)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    every = mission(tmp_path, "every", *SHORT, "--real-time-factor", "max")
+    waves = mission(
+        tmp_path,
+        "waves",
+        *SHORT,
+        "--real-time-factor",
+        "max",
+        "--planner-param",
+        "lookahead_wave:=2",
+        "--bag",
+        str(tmp_path / "waves"),
+    )
+    assert every["outcome"] == "arrived", _logs(every["_logs"])
+    assert {k: every.get(k) for k in SIMULATED} == {k: waves.get(k) for k in SIMULATED}
+    reader = BagReader(tmp_path / "waves")
+    requests = [
+        deserialize_message(m.data, DiagnosticArray)
+        for m in reader.messages(["/waves/traversability/request"])
+    ]
+    answers = [
+        deserialize_message(m.data, DiagnosticArray)
+        for m in reader.messages(["/waves/traversability/verdicts"])
+    ]
+    assert requests and answers
+    for req in requests:
+        assert {kv.key: kv.value for kv in req.status[0].values}["wave"] == "2"
+        ranks = sorted(int({kv.key: kv.value for kv in st.values}["rank"]) for st in req.status[1:])
+        assert ranks == list(range(len(req.status) - 1))
+    for ans in answers:
+        reasons = [st.message for st in ans.status]
+        judged = [r for r in reasons if r != "not_evaluated"]
+        assert 1 <= len(judged) <= 2 and "ok" in judged and len(reasons) > 10, reasons
+
+
 #: A short mission on what the rover sees: up hidden_drop's ramp to the plateau, a quarter of
 #: the default camera's pixels.
 SENSED = [

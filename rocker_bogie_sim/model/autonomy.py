@@ -84,6 +84,12 @@ AUTONOMY_FIELDS = {
     "sight_tolerance": spec(
         "m", "the map under the leg ahead, seen closer, this far off what it was judged on: stop", 0.001, 10.0
     ),
+    "lookahead_wave": spec(
+        "candidates",
+        "judged this many at a time, the planner's choice first, until a group holds a safe one (0: all)",
+        0.0,
+        10000.0,
+    ),
 }
 
 #: m: on a sensed map with ``avoid``, a ray with less seen ground than this is not a candidate
@@ -117,6 +123,13 @@ class AutonomyParams:
     kept before it stops; answer_timeout (s): a look-ahead unanswered this long stops it;
     direct_goal_distance (m): with the goal this close to where a scan is taken, the straight
     drive at the goal (wheel one steered at it) is one more candidate, taken when judged safe.
+    lookahead_wave: the look-ahead judges the candidates this many at a time in the order the
+    planner would take them (the straight drive at the goal, then the rays by their Eq. 4.43
+    cost, then the rays it cannot take: vetoed or off the map) and stops after the first group
+    that holds a safe one (``lookahead.evaluate_candidates``'s ``wave``). The ray taken is the
+    one judging every candidate gives; what is not learnt is the verdicts of the candidates
+    after it: their failures are not remembered (``memory_radius``) and ``plans_changed_by_sight``
+    counts only changes the judged rays show. 0 (the default) judges every candidate.
     On a sensed map (``Navigator``'s ``sensed``): unknown_cells, what a look-ahead does with
     terrain the camera has not seen (``lookahead.UNKNOWN_CELLS``: avoid, extrapolate), and
     map_margin (m), how far beyond the candidates' points the map sent with it reaches (at
@@ -142,10 +155,15 @@ class AutonomyParams:
     unknown_cells: str = "avoid"
     map_margin: float = 1.5
     sight_tolerance: float = 0.1
+    lookahead_wave: float = 0
     source: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         check_fields(self, AUTONOMY_FIELDS, self.source)
+        if self.lookahead_wave != int(self.lookahead_wave):
+            raise ParameterError(
+                "lookahead_wave", self.lookahead_wave, "must be a whole number of candidates", self.source
+            )
         for name in ("lookahead", "route"):
             if not isinstance(getattr(self, name), bool):
                 raise ParameterError(name, getattr(self, name), "must be true or false", self.source)
@@ -378,6 +396,7 @@ class Navigator:
         ):
             targets = np.vstack([targets, goal[None, :]])
             headings = np.append(headings, math.atan2(to_goal[1], to_goal[0]))
+        wave = int(self.params.lookahead_wave)
         req = Request(
             self._keys,
             obs.t,
@@ -394,9 +413,22 @@ class Navigator:
             self._seen_for(obs, targets, lead),
             self.params.unknown_cells,
             None if self.sensed is None else (self.planner.terrain, self.sensed.variance.copy()),
+            wave,
+            self._judging_order(scan, veto, len(targets)) if wave else None,
         )
         self.open, self.open_scan, self.open_veto = req, scan, list(veto)
         return req
+
+    @staticmethod
+    def _judging_order(scan: RayScan, veto, count: int) -> tuple[int, ...]:
+        """The candidates' indices in the order the planner would take them (``_take``): the
+        straight drive at the goal (index ``count - 1`` when there is one), the rays it may take
+        by cost (ties by index, as ``RayScan.best``), then the vetoed and off-map rays."""
+        K = len(scan.heading)
+        takeable = scan.on_map & ~np.array([bool(v) for v in veto], bool)
+        cost = np.where(takeable, np.nan_to_num(scan.cost, nan=np.inf), np.inf)
+        rays = np.lexsort((np.arange(K), cost, ~takeable))
+        return (*range(K, count), *(int(k) for k in rays))
 
     def _seen_for(self, obs: Observation, targets: np.ndarray, lead: Lead | None):
         """The patch of the sensed map a look-ahead from the rover to ``targets`` reads (None on

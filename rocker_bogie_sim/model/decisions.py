@@ -88,7 +88,9 @@ class Request:
     answer (``blocking``), and ``arrive_radius`` (m): a candidate's run ends when wheel one's
     contact is this close to its target (the re-plan distance less ``LEG_OVERLAP``); ``seen``:
     the part of the sensed map to judge on (a ``sensors.sensed_patch.SensedPatch``; None: the
-    terrain as given) and ``unknown_cells``, what to do with its unseen nodes."""
+    terrain as given) and ``unknown_cells``, what to do with its unseen nodes; ``wave`` and
+    ``order``: judge the candidates ``wave`` at a time in ``order`` (their indices) until a
+    group holds a safe one (``lookahead.evaluate_candidates``; 0: all at once)."""
 
     key: int
     t: float
@@ -103,6 +105,8 @@ class Request:
     seen: Any = None
     unknown_cells: str = "avoid"
     view: Any = None  # (terrain, variance) of the sensed map the request was made on
+    wave: int = 0
+    order: tuple[int, ...] | None = None
 
 
 @dataclass(frozen=True)

@@ -73,6 +73,7 @@ REASONS = (
     "timeout",
     "no_placement",
     "unknown_terrain",
+    "not_evaluated",
 )
 
 #: What the look-ahead does with terrain the camera has not seen (``evaluate_candidates``'s
@@ -370,6 +371,8 @@ def evaluate_candidates(
     initial: np.ndarray | None = None,
     sensed=None,
     unknown_cells: str = "avoid",
+    wave: int = 0,
+    order=None,
 ) -> LookaheadResult:
     """Simulate the rover from rest at ``start`` (x, y, yaw: m, m, rad) toward each of the K
     ``targets`` (K, 2) m at once, and judge each run (see the module doc). With ``lead`` one
@@ -400,9 +403,19 @@ def evaluate_candidates(
     over ``edge_step`` counted as unseen) ran over unknown or uncertain nodes, and with
     ``unknown_cells`` ``avoid`` a run that crossed unknown ones is not safe (``unknown_terrain``,
     failed where it first did; a run that failed for another reason keeps it).
+
+    ``wave``: 0 runs every candidate at once. n > 0 runs them n at a time in ``order`` (the
+    candidates' indices, the planner's order of preference; None: as given) and stops after
+    the first group that holds a safe verdict, or at a failed lead: the candidates not run are
+    ``not_evaluated``. A candidate's verdict does not depend on the group it ran in (every
+    rover of a batch steps on its own, on the same seen terrain), so each verdict given is the
+    one a run of all would give, and the first safe candidate in ``order`` is the same. The
+    verdicts are in the candidates' order, whatever ``order``.
     """
     if unknown_cells not in UNKNOWN_CELLS:
         raise ParameterError("unknown_cells", unknown_cells, f"one of {', '.join(UNKNOWN_CELLS)}")
+    if isinstance(wave, bool) or not isinstance(wave, (int, np.integer)) or not 0 <= wave <= 10_000:
+        raise ParameterError("wave", wave, "must be a whole number of candidates in [0, 10000] (0: all)")
     prm = params or LookaheadParams()
     ctrl = (controller or ControllerParams()).replace(
         arrive_radius=prm.arrive_radius, max_time=prm.max_time, joint_tolerance=prm.joint_tolerance
@@ -410,7 +423,8 @@ def evaluate_candidates(
     start, targets = _checked_start_and_targets(terrain, start, targets)
     K = targets.shape[0]
     valid = terrain.contains(targets[:, 0], targets[:, 1])
-    idx = np.flatnonzero(valid)
+    idx = _judging_order(order, K)
+    idx = idx[valid[idx]]
     verdicts: list[Verdict | None] = [None] * K
     for k in np.flatnonzero(~valid):
         verdicts[k] = Verdict.unrun("beyond_horizon", targets[k])
@@ -421,18 +435,42 @@ def evaluate_candidates(
         seen = _seen_terrain(terrain, start[:2], np.vstack([targets[idx], extra]), prm.margin)
     window = seen.bounds
     if idx.size:
-        sim, lead_run = _start_candidates(
-            vehicle, seen, ctrl, prm, start, targets[idx], lead, initial, threads
-        )
-        sim.set_command(speed=prm.speed)
-        rec = sim.run(record=True, record_every=record_every, fields=("time", "x", "y", "roll", "pitch"))
-        steps, rover_steps, refined = _judge_runs(
-            sim, rec, idx, targets, prm, record_every, lead_run, verdicts
-        )
-    out = [v for v in verdicts if v is not None]
+        ahead, lead_run = _lead_rover(vehicle, seen, ctrl, prm, start, lead, initial)
+        rover_steps = lead_run[1]  # the lead's steps are taken once, whatever the groups
+        size = int(wave) or idx.size
+        for g in range(0, idx.size, size):
+            group = idx[g : g + size]
+            sim = _start_candidates(vehicle, seen, ctrl, prm, start, targets[group], ahead, threads)
+            sim.set_command(speed=prm.speed)
+            rec = sim.run(record=True, record_every=record_every, fields=("time", "x", "y", "roll", "pitch"))
+            run = _judge_runs(sim, rec, group, targets, prm, record_every, lead_run, verdicts)
+            steps, rover_steps, refined = max(steps, run[0]), rover_steps + run[1], refined + run[2]
+            if sensed is not None:
+                for k in group:
+                    verdicts[k] = _exposed(verdicts[k], sensed, vehicle, start, unknown_cells)
+            if wave and (lead_run[2] or any(verdicts[k].ok for k in group)):
+                for k in idx[g + size :]:
+                    verdicts[k] = Verdict.unrun("not_evaluated", targets[k])
+                break
     if sensed is not None:
-        out = [_exposed(v, sensed, vehicle, start, unknown_cells) for v in out]
-    return LookaheadResult(out, window, steps, rover_steps, refined)
+        for k in np.flatnonzero(~valid):
+            verdicts[k] = _exposed(verdicts[k], sensed, vehicle, start, unknown_cells)
+    return LookaheadResult(list(verdicts), window, steps, rover_steps, refined)
+
+
+def _judging_order(order, count: int) -> np.ndarray:
+    """``order`` as an index array: a permutation of the ``count`` candidates (None: 0, 1, ...);
+    ParameterError when it is not one."""
+    if order is None:
+        return np.arange(count)
+    idx = np.asarray(order).reshape(-1)
+    if (
+        idx.shape != (count,)
+        or not np.issubdtype(idx.dtype, np.integer)
+        or not np.array_equal(np.sort(idx), np.arange(count))
+    ):
+        raise ParameterError("order", order, f"must hold each candidate's index 0..{count - 1} once")
+    return idx.astype(np.intp)
 
 
 def _checked_start_and_targets(terrain: Terrain, start, targets) -> tuple[np.ndarray, np.ndarray]:
@@ -454,14 +492,12 @@ def _checked_start_and_targets(terrain: Terrain, start, targets) -> tuple[np.nda
     return start, targets
 
 
-def _start_candidates(vehicle, seen, ctrl, prm, start, targets, lead, initial, threads):
-    """The candidates' batch (one rover per target (B, 2) m) ready to run, and the lead's
-    (time s, steps, failed): from rest at ``start``, or every candidate from the state of one
-    rover that started from ``initial`` (or rest) and drove the ``lead``."""
-    sim = Simulator(vehicle, seen, ctrl, batch=targets.shape[0], threads=threads, limits=prm)
+def _lead_rover(vehicle, seen, ctrl, prm, start, lead, initial) -> tuple[Simulator | None, tuple]:
+    """The rover every candidate starts from (None: each from rest at ``start``), one that
+    started from ``initial`` (or rest) and drove the ``lead``, and the lead's (time s, steps,
+    failed)."""
     if lead is None and initial is None:
-        sim.reset(start[0], start[1], start[2], goal=targets)
-        return sim, (0.0, 0, False)
+        return None, (0.0, 0, False)
     lead_time, lead_steps = 0.0, 0
     # the lead ends by its own radius, never by wheel one near the lead's aim
     ahead = Simulator(vehicle, seen, ctrl.replace(arrive_radius=0.0), batch=1, limits=prm)
@@ -475,10 +511,19 @@ def _start_candidates(vehicle, seen, ctrl, prm, start, targets, lead, initial, t
         ahead.set_command(speed=prm.speed)
         _drive_lead(ahead, lead, prm.max_time)
         lead_time, lead_steps = float(ahead.time[0]), int(ahead.state.steps[0])
-    lead_failed = int(ahead.status[0]) != RUNNING
-    sim.adopt(ahead)
-    sim.set_destination(targets)
-    return sim, (lead_time, lead_steps, lead_failed)
+    return ahead, (lead_time, lead_steps, int(ahead.status[0]) != RUNNING)
+
+
+def _start_candidates(vehicle, seen, ctrl, prm, start, targets, ahead, threads) -> Simulator:
+    """The candidates' batch (one rover per target (B, 2) m) ready to run: from rest at
+    ``start``, or each from the state of the rover ``ahead`` (``_lead_rover``)."""
+    sim = Simulator(vehicle, seen, ctrl, batch=targets.shape[0], threads=threads, limits=prm)
+    if ahead is None:
+        sim.reset(start[0], start[1], start[2], goal=targets)
+    else:
+        sim.adopt(ahead)
+        sim.set_destination(targets)
+    return sim
 
 
 #: A candidate's verdict reason by its rover's final status (any other: the status's name).
@@ -495,15 +540,15 @@ _REASON_OF_STATUS = {
 def _judge_runs(sim, rec, idx, targets, prm, record_every, lead_run, verdicts) -> tuple[int, int, int]:
     """Each run candidate's ``Verdict`` into ``verdicts[k]`` (``idx``: the targets run, in batch
     order) from the batch's final state and its record ``rec``; returns (the longest run's
-    steps, the rover-steps taken, the refined steps)."""
+    steps, the lead's included; the candidates' own rover-steps; the refined steps)."""
     lead_time, lead_steps, lead_failed = lead_run
     # The state's fields as plain arrays: a recarray attribute read costs ~5 us, per rover.
     plain = sim.state.view(np.ndarray)
     st = SimpleNamespace(**{name: plain[name] for name in plain.dtype.names})
     energy = sim.energy
     steps = int(st.steps.max(initial=0))
-    # the lead's steps were taken once, not by every candidate
-    rover_steps = int(st.steps.sum()) - (idx.size - 1) * lead_steps
+    # the candidates' own steps (each rover's count includes the lead's, taken once)
+    rover_steps = int(st.steps.sum()) - idx.size * lead_steps
     refined = int(st.refined_steps.sum())
     P = np.stack([rec["x"], rec["y"]], -1).swapaxes(0, 1)  # (B, T, 2)
     PT = rec["time"].T  # (B, T)

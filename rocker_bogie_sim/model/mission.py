@@ -140,6 +140,8 @@ class _Mission:
             sensed=req.seen,
             unknown_cells=req.unknown_cells,
             threads=self.opts["threads"],
+            wave=req.wave,
+            order=req.order,
         )
         self.lookaheads += 1
         self.rover_steps += res.rover_steps

@@ -151,6 +151,12 @@ PARAMS = {
         0.25, "a ray passing this close to a remembered failure is not taken, m (0: no memory)", (0.0, 10.0)
     ),
     "search_budget": Param(12, "plans without a promise kept before the planner stops", (1, 1000)),
+    "lookahead_wave": Param(
+        0,
+        "the look-ahead judges the candidates this many at a time, the planner's choice first, and "
+        "stops at the first group holding a safe one (0: every candidate)",
+        (0, 10000),
+    ),
     "route": Param(True, "once a failure is remembered, centre the scan on a coarse route over the map"),
     "direct_goal_distance": Param(
         4.0,
@@ -226,6 +232,7 @@ def autonomy_params(p: dict) -> AutonomyParams:
             "promise_lag": p["promise_lag"],
             "memory_radius": p["memory_radius"],
             "search_budget": float(p["search_budget"]),
+            "lookahead_wave": int(p["lookahead_wave"]),
             "route": bool(p["route"]),
             "direct_goal_distance": p["direct_goal_distance"],
             "answer_timeout": 36000.0,
@@ -682,6 +689,8 @@ class PathPlannerNode(LeanNode):
             model_state_time=None if ms is None else ms.time,
             sensed=req.seen,
             unknown_cells=req.unknown_cells,
+            wave=req.wave,
+            order=req.order,
         )
         msg = request.to_msg()
         now = self.clock_s()

@@ -7,7 +7,9 @@ cropped to the candidates plus ``margin``) and ``faults`` (the simulator's latch
 faults, which the look-ahead rovers follow). The older ``traversability/candidates``
 (geometry_msgs/PoseArray, the points alone) is judged from the rover's last ``ground_truth/odom``, which
 the node subscribes to when such a request first comes (or with ``fan_period`` set). For
-each request it runs all candidates at once with the batched model and publishes
+each request it runs its candidates with the batched model (all at once, or as the
+request's ``wave`` says: a few at a time in its order until a group holds a safe one, the
+rest answered ``not_evaluated``) and publishes
 ``traversability/verdicts`` (diagnostic_msgs/DiagnosticArray, one status per candidate in
 request order, with the request's header), ``traversability/costmap`` (nav_msgs/OccupancyGrid,
 latched: -1 unknown, 0 free .. 100 lethal) and ``traversability/paths`` (MarkerArray: the
@@ -443,7 +445,12 @@ class TraversabilityNode(LeanNode):
         is on, to the re-plan point) and the rover's model state to start from. A state of
         another layout (another version of the model) is left out with a warning: the
         look-ahead then starts from rest at the pose."""
-        extra: dict = {"speed_goal": msg.speed_goal, "arrive_radius": msg.arrive_radius}
+        extra: dict = {
+            "speed_goal": msg.speed_goal,
+            "arrive_radius": msg.arrive_radius,
+            "wave": msg.wave,
+            "order": msg.order,
+        }
         source = self.get_parameter("terrain_source").value
         if msg.sensed is not None and source != "truth":
             extra["sensed"] = (msg.sensed, msg.unknown_cells)
@@ -482,6 +489,8 @@ class TraversabilityNode(LeanNode):
         initial: np.ndarray | None = None,
         state_time: float | None = None,
         sensed: tuple | None = None,
+        wave: int = 0,
+        order: tuple[int, ...] | None = None,
     ) -> tuple[dict, Callable[[], Any]]:
         """A look-ahead of the candidates ``pts`` from ``start`` (x, y, yaw: m, rad) at
         ``start_time`` (simulated s; its answer is due its latency later), driven at
@@ -489,7 +498,8 @@ class TraversabilityNode(LeanNode):
         ``arrive_radius`` (m; None: the node's) of its target, after ``lead``, from the model state
         ``initial`` of ``state_time`` (simulated s: where the predicted tracks' clocks start),
         on ``sensed`` (a request's sensed map patch and its unknown_cells; patch None: none came
-        where one is required) instead of the terrain."""
+        where one is required) instead of the terrain; ``wave`` at a time in ``order`` until a
+        group holds a safe one (0: all at once; ``evaluate_candidates``)."""
         job = {
             "pts": pts,
             "headings": headings,
@@ -528,6 +538,8 @@ class TraversabilityNode(LeanNode):
             self.threads,
             lead=lead,
             initial=initial,
+            wave=wave,
+            order=order,
             **extra,
         )
         return job, run

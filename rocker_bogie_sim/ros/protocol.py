@@ -23,15 +23,19 @@ keep working:
   hands it over (``model_state``: base64 of ``model.simulator.state_bytes``,
   ``model_state_layout``, ``model_state_time_s``: the simulated time it is of; the
   look-ahead then starts from it, moving as the rover is, instead of from rest at the pose),
+  ``wave`` (a whole number n > 0: judge the candidates n at a time in the order of their
+  ``rank`` and stop after the first group that holds a safe one; absent or 0: all at once),
   then ``candidate/<k>`` per candidate
   (``target_x_m``, ``target_y_m``: the point wheel one is driven at; ``heading_rad``: the
-  ray's). Numbers as text, exact (Python's shortest round-trip form). The older
+  ray's; ``rank``: its place in the judging order, 0 first, each of 0..K-1 once, given for
+  every candidate or none). Numbers as text, exact (Python's shortest round-trip form). The older
   ``traversability/candidates`` (geometry_msgs/PoseArray, the points only) is still taken; it
   is judged from the rover's last odometry.
 * ``traversability/verdicts`` (diagnostic_msgs/DiagnosticArray, the request's header): one
   status ``candidate/<k>`` per candidate in request order, level OK or ERROR, message the
-  reason, key/values ``ok`` (true | false), ``reason``, ``heading_rad``, ``target_x_m``,
-  ``target_y_m``, the look-ahead's start and age (``start_x_m``, ``start_y_m``,
+  reason (``not_evaluated`` for a candidate a ``wave`` request did not run), key/values
+  ``ok`` (true | false), ``reason``, ``heading_rad``, ``target_x_m``, ``target_y_m``, the
+  look-ahead's start and age (``start_x_m``, ``start_y_m``,
   ``start_yaw_rad``, ``start_time_s``, ``age_s``, ``latency_s``), the run's ``time_s``,
   ``energy_J``, ``distance_m``, ``max_roll_rad``, ``max_pitch_rad``, ``lateral_slip_m``,
   ``final_distance_m`` and ``max_steering_rad`` (six comma-separated values); with a lead,
@@ -191,6 +195,8 @@ class LookaheadRequest:
     # and what to do with its unseen nodes (model.lookahead.UNKNOWN_CELLS); None: the terrain
     sensed: Any = None
     unknown_cells: str = "avoid"
+    wave: int = 0  # judge the candidates this many at a time in ``order`` (0: all at once)
+    order: tuple[int, ...] | None = None  # the candidates' indices, first judged first
 
     @property
     def key(self) -> tuple[int, int, int]:
@@ -224,10 +230,18 @@ class LookaheadRequest:
             ]
         if self.sensed is not None:
             start.values += _patch_values(self.sensed, self.unknown_cells)
+        if self.wave:
+            start.values.append(KeyValue(key="wave", value=str(int(self.wave))))
+        rank = None
+        if self.order is not None:
+            rank = np.empty(len(self.order), int)
+            rank[np.asarray(self.order, int)] = np.arange(len(self.order))
         out = DiagnosticArray(header=self.header(), status=[start])
         for k, ((x, y), h) in enumerate(zip(self.targets, self.headings)):
             st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"candidate/{k}")
             st.values = [_exact("target_x_m", x), _exact("target_y_m", y), _exact("heading_rad", h)]
+            if rank is not None:
+                st.values.append(KeyValue(key="rank", value=str(int(rank[k]))))
             out.status.append(st)
         return out
 
@@ -264,7 +278,8 @@ class LookaheadRequest:
             state_time = _float(v, "model_state_time_s", where, required=True)
             if not math.isfinite(state_time):
                 raise ProtocolError(f"{where}: model_state_time_s = {state_time}, needs a finite time")
-        targets, headings = [], []
+        wave = _whole(v, "wave", where, 10_000)
+        targets, headings, ranks = [], [], []
         for k, st in enumerate(msg.status[1:]):
             if st.name != f"candidate/{k}":
                 raise ProtocolError(
@@ -274,10 +289,19 @@ class LookaheadRequest:
             w = f"traversability/request status '{st.name}'"
             targets.append((_float(cv, "target_x_m", w, True), _float(cv, "target_y_m", w, True)))
             headings.append(_float(cv, "heading_rad", w) or 0.0)
+            ranks.append(_whole(cv, "rank", w, max_candidates))
         if not 1 <= len(targets) <= max_candidates:
             raise ProtocolError(
                 f"traversability/request: {len(targets)} candidates; allowed 1 to {max_candidates}"
             )
+        order = None
+        if any(r is not None for r in ranks):
+            if sorted(r for r in ranks if r is not None) != list(range(len(targets))):
+                last = len(targets) - 1
+                raise ProtocolError(
+                    f"traversability/request: the candidates' rank must hold each of 0..{last} once"
+                )
+            order = tuple(int(k) for k in np.argsort(ranks))
         if not all(math.isfinite(x) for x in (*start, speed, *headings, *sum(targets, ()))):
             raise ProtocolError("traversability/request: start and candidates must be finite")
         stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
@@ -295,6 +319,8 @@ class LookaheadRequest:
             model_state_time=state_time,
             sensed=_patch_of(v, where) if "sensed_heights" in v else None,
             unknown_cells=v.get("sensed_unknown_cells", "avoid"),
+            wave=wave or 0,
+            order=order,
         )
 
 
@@ -366,6 +392,16 @@ def _kv(key: str, value: Any) -> KeyValue:
     if isinstance(value, float):
         value = f"{value:.6g}"
     return KeyValue(key=key, value=str(value))
+
+
+def _whole(values: Mapping[str, str], key: str, where: str, most: int) -> int | None:
+    """``values[key]`` as a whole number in [0, ``most``] (None when absent)."""
+    if key not in values:
+        return None
+    text = values[key].strip()
+    if not (text.isascii() and text.isdigit()) or int(text) > most:
+        raise ProtocolError(f"{where}: '{key}' = {values[key]!r}, needs a whole number in [0, {most}]")
+    return int(text)
 
 
 def _float(values: Mapping[str, str], key: str, where: str, required: bool = False) -> float | None:
