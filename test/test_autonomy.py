@@ -72,6 +72,46 @@ def test_past_the_tracks_end_nothing_more_is_promised():
     assert p.done and p.check(40.0, (1.5, 1.0))[0] == ""
 
 
+def _measure_by_hand(tr: np.ndarray, k0: int, t: float, xy) -> tuple[float, float, int]:
+    """Promise.measure's rule segment by segment, in plain Python: from segment k0 on, each
+    segment's nearest point, the nearest so far kept (the first of equals), stopping at the
+    first segment that ends more than 1 m plus the nearest distance past k0 and lies beyond
+    the nearest one. Returns (distance, lag, the segment matched)."""
+    best, best_k, best_u, run = math.inf, k0, 0.0, 0.0
+    for k in range(k0, len(tr) - 1):
+        a, d = tr[k, 1:], tr[k + 1, 1:] - tr[k, 1:]
+        l2 = d[0] * d[0] + d[1] * d[1]
+        u = 0.0 if l2 == 0.0 else min(max(((xy[0] - a[0]) * d[0] + (xy[1] - a[1]) * d[1]) / l2, 0.0), 1.0)
+        dist = math.hypot(a[0] + u * d[0] - xy[0], a[1] + u * d[1] - xy[1])
+        if dist < best:
+            best, best_k, best_u = dist, k, u
+        run += math.sqrt(l2)
+        if run > 1.0 + best and k > best_k:
+            break
+    return best, t - (tr[best_k, 0] + best_u * (tr[best_k + 1, 0] - tr[best_k, 0])), best_k
+
+
+def test_a_promise_matches_the_rover_on_its_track_as_the_rule_says_segment_by_segment():
+    # long tracks (the scan goes a window of segments at a time), with zero-length segments, and
+    # the rover near, far off and behind them
+    rng = np.random.default_rng(3)
+    for trial in range(40):
+        T = int(rng.integers(2, 900))
+        ang = np.cumsum(rng.normal(0.0, 0.02, T))
+        tr = np.column_stack(
+            [0.05 * np.arange(T), np.cumsum(0.0025 * np.cos(ang)), np.cumsum(0.0025 * np.sin(ang))]
+        )
+        tr[T // 3 : T // 3 + 4, 1:] = tr[T // 3, 1:]
+        p = Promise(tr, 0.1, 5.0)
+        for step in range(30):
+            i = min(T - 1, step * T // 25)
+            xy = tr[i, 1:] + rng.normal(0.0, 0.05, 2) * (10.0 if step % 7 == 0 else 1.0)
+            t = float(tr[i, 0] + rng.normal(0.0, 1.0))
+            dist, lag, k = _measure_by_hand(tr, p.k, t, xy)
+            assert p.measure(t, xy) == pytest.approx((dist, lag), abs=1e-12)
+            assert p.k == k, (trial, step)
+
+
 def test_a_promise_needs_a_finite_track():
     with pytest.raises(ParameterError, match="track"):
         Promise(np.array([[0.0, np.nan, 1.0]]), 0.1, 1.0)

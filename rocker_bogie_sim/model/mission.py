@@ -27,6 +27,17 @@ __all__ = ["run_mission"]
 _SAME_TIME = 1e-9
 
 
+class _StateNow:
+    """An observation's ``state`` when no ``on_step`` looks at it: the rover's model state at
+    simulated time ``t`` (s), copied only when a look-ahead asks for it (in the control step
+    it was observed in), not at every control step."""
+
+    __slots__ = ("t",)
+
+    def __init__(self, t: float):
+        self.t = t
+
+
 class _Camera:
     """The mast camera's frames fused into an elevation map at the camera's true pose, at
     ``rate`` frames per simulated second (``terrain_source`` ``sensed``)."""
@@ -102,9 +113,11 @@ class _Mission:
         self.held: list[tuple[float, int, list]] = []  # answers waiting: (time due, key, judgements)
         self.lookaheads = self.rover_steps = self.stalls = 0
         self.stalled = False
+        self.command: tuple | None = None  # the (aim, speed) last set: an unchanged one is not set again
 
-    def observe(self, t: float) -> Observation:
-        """What the planner knows of the rover at simulated time ``t``."""
+    def observe(self, t: float, copy_state: bool) -> Observation:
+        """What the planner knows of the rover at simulated time ``t``; its ``state`` a copy
+        of the rover's (``copy_state``) or, for the look-ahead alone, ``_StateNow``."""
         sim = self.sim
         rec = sim.record(as_dict=False)
         w1 = sim.kin_record[0]["centres"][
@@ -116,7 +129,7 @@ class _Mission:
             (float(w1[0]), float(w1[1])),
             float(rec["yaw"][0]),
             float(rec["speed"][0]),
-            sim.state[0].copy(),
+            sim.state[0].copy() if copy_state else _StateNow(t),
             self.t_model0 + float(sim.time[0]),
         )
 
@@ -128,6 +141,11 @@ class _Mission:
 
     def judge(self, req, t: float) -> None:
         """Runs the look-ahead for ``req`` now; its answer is due ``latency`` later."""
+        initial = req.state
+        if isinstance(initial, _StateNow):
+            if abs(initial.t - t) > _SAME_TIME:
+                raise RuntimeError(f"a look-ahead of the state at {initial.t} s asked at {t} s")
+            initial = self.sim.state[0].copy()
         res = evaluate_candidates(
             self.vehicle,
             self.terrain if req.seen is None else req.seen.terrain(self.terrain),
@@ -136,7 +154,7 @@ class _Mission:
             dataclasses.replace(self.lookahead, speed=req.speed_goal, arrive_radius=req.arrive_radius),
             self.la_ctrl,
             lead=req.lead,
-            initial=req.state,
+            initial=initial,
             sensed=req.seen,
             unknown_cells=req.unknown_cells,
             threads=self.opts["threads"],
@@ -151,11 +169,12 @@ class _Mission:
     def drive(self, act: Action, t: float) -> tuple[str, str] | None:
         """Commands the rover as ``act`` says; (outcome, detail) when the rover's run ended."""
         sim = self.sim
-        if act.aim is not None:
-            sim.set_destination(np.asarray(act.aim, float))
-            sim.set_command(speed=act.speed)
-        else:
-            sim.set_command(speed=0.0)
+        command = (act.aim, act.speed if act.aim is not None else 0.0)
+        if command != self.command:  # setting the same goal again changes nothing
+            if act.aim is not None:
+                sim.set_destination(np.asarray(act.aim, float))
+            sim.set_command(speed=command[1])
+            self.command = command
         if sim.status[0] == STALLED and not self.stalled:
             self.stalls, self.stalled = self.stalls + 1, True  # the rover stalled (once per stall)
         if sim.status[0] == STALLED and act.aim is not None:
@@ -174,7 +193,7 @@ class _Mission:
         while t < max_time:
             if self.camera is not None:
                 self.camera.at(t)
-            obs = self.observe(t)
+            obs = self.observe(t, copy_state=on_step is not None)
             self.deliver(t)
             act = self.nav.update(obs)
             if on_step is not None:
@@ -253,6 +272,8 @@ def run_mission(
     Returns a summary: outcome, plans, promises, time, distance, energy, the final pose, the
     largest roll and pitch (rad) and how many times the rover stalled. ``threads``: the
     look-ahead's (default ``jit.threads()``; 1 where many missions share the cores).
+    ``on_step(t, obs, act)``: called at every control step with the observation (its ``state``
+    a copy of the rover's model state) and the navigator's action.
 
     ``terrain_source`` ``sensed``: the planner and the look-ahead know only what the mast
     camera (``camera``: a ``sensors.CameraParams``, ``camera_rate`` frames per simulated
