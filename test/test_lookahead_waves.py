@@ -11,6 +11,7 @@ import pytest
 from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model.lookahead import Lead, LookaheadParams, evaluate_candidates
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
+from rocker_bogie_sim.model.planner import PlannerParams
 from rocker_bogie_sim.model.terrain import load_terrain
 
 ROCKY = load_vehicle("rocky3")
@@ -92,7 +93,7 @@ def test_with_no_safe_candidate_every_group_runs_and_agrees(fan):
     assert res.rover_steps == whole.rover_steps
 
 
-def test_a_failed_lead_ends_the_look_ahead_after_its_first_group():
+def test_after_a_failed_lead_every_candidate_says_so_as_in_a_run_of_all():
     # hill_one_side at 0.2 m: driving straight at (4.2, 2.5) tips the rover (test_lookahead)
     t = load_terrain("hill_one_side", height=0.2)
     prm = LookaheadParams(max_roll=1.6, max_pitch=1.6, allow_side_lift=True, allow_interference=True)
@@ -100,9 +101,11 @@ def test_a_failed_lead_ends_the_look_ahead_after_its_first_group():
     targets = np.array([[4.6, 2.5], [4.4, 1.6], [4.4, 3.4], [3.8, 1.2]])
     all_of = evaluate_candidates(ROCKY, t, (1.8, 2.5, 0.0), targets, prm, lead=lead)
     assert all(v.lead_failed and not v.ok for v in all_of.verdicts)
+    # every candidate fails where the lead did, at no step of its own: all are run at once and
+    # say so, as in a run of all (the planner remembers the lead's failure from them)
     res = evaluate_candidates(ROCKY, t, (1.8, 2.5, 0.0), targets, prm, lead=lead, wave=1)
-    assert _same(res.verdicts[0], all_of.verdicts[0])
-    assert [v.reason for v in res.verdicts[1:]] == ["not_evaluated"] * 3
+    assert all(_same(a, b) for a, b in zip(res.verdicts, all_of.verdicts))
+    assert res.rover_steps == all_of.rover_steps
 
 
 def test_a_target_off_the_map_is_beyond_the_horizon_in_waves_too():
@@ -208,9 +211,115 @@ def test_a_request_carries_its_wave_and_order_exactly_and_a_bad_one_is_refused()
             LookaheadRequest.from_msg(bad)
 
 
+@pytest.mark.parametrize(
+    "wave, order", [(-1, None), (2.0, None), (True, None), (2, (0, 0, 1)), (2, (0, 1)), (2, (0.0, 1.0, 2.0))]
+)
+def test_a_request_with_a_bad_wave_or_order_is_not_built(wave, order):
+    from rocker_bogie_sim.ros.protocol import LookaheadRequest, ProtocolError
+
+    pts = ((1.0, 1.0), (2.0, 2.0), (3.0, 3.0))
+    with pytest.raises(ProtocolError, match="wave" if order is None else "order"):
+        LookaheadRequest(7, (1.0, 2.0, 0.5), 0.0, pts, (0.0, 0.1, 0.2), wave=wave, order=order)
+
+
 @pytest.mark.parametrize("wave", [-1, 0.5, 10_001])
 def test_the_navigator_refuses_a_bad_wave_naming_it(wave):
     from rocker_bogie_sim.model.autonomy import AutonomyParams
 
     with pytest.raises(ParameterError, match="lookahead_wave"):
         AutonomyParams(lookahead_wave=wave)
+
+
+def test_a_lead_failed_in_waves_is_remembered_as_when_every_candidate_is_judged():
+    from rocker_bogie_sim.model.autonomy import AutonomyParams, Navigator
+    from rocker_bogie_sim.model.decisions import Observation, judgements_of
+
+    # the verdicts of a look-ahead whose lead tipped (test_a_failed_lead...), in waves of 1
+    t = load_terrain("hill_one_side", height=0.2)
+    prm = LookaheadParams(max_roll=1.6, max_pitch=1.6, allow_side_lift=True, allow_interference=True)
+    lead = Lead((4.2, 2.5), (4.2, 2.5), 0.3)
+    flat = load_terrain("flat")
+    remembered = []
+    for wave in (0, 1):
+        nav = Navigator(flat, PlannerParams(), ROCKY.track, AutonomyParams(lookahead_wave=wave))
+        nav.set_goal((4.0, 1.0))
+        req = nav.update(Observation(0.0, (1.0, 1.0), (1.2, 1.0), 0.0, 0.0)).request
+        targets = np.column_stack(
+            [np.linspace(4.4, 4.6, len(req.targets)), np.linspace(1.6, 3.4, len(req.targets))]
+        )
+        res = evaluate_candidates(
+            ROCKY, t, (1.8, 2.5, 0.0), targets, prm, lead=lead, wave=wave, order=req.order
+        )
+        nav.answer(req.key, judgements_of(res.verdicts, 0.0))
+        nav.update(Observation(0.1, (1.0, 1.0), (1.2, 1.0), 0.0, 0.0))
+        remembered.append(len(nav.memory))
+    assert remembered[0] == remembered[1] == 1
+
+
+def test_candidates_not_judged_paint_nothing_in_the_cost_grid():
+    from rocker_bogie_sim.model.lookahead import cost_grid
+
+    t = load_terrain("flat")
+    targets = [[2.0, 1.0], [2.0, 1.5], [1.8, 0.6]]
+    one = evaluate_candidates(ROCKY, t, (1.0, 1.0, 0.0), targets, wave=1)
+    assert [v.reason for v in one.verdicts] == ["ok", "not_evaluated", "not_evaluated"]
+    grid, _ = cost_grid(one, 0.05, 0.2)
+    assert grid.max() < 100  # no lethal disc at a target never judged
+    alone = evaluate_candidates(ROCKY, t, (1.0, 1.0, 0.0), targets[:1])
+    assert np.count_nonzero(grid >= 0) == np.count_nonzero(cost_grid(alone, 0.05, 0.2)[0] >= 0)
+
+
+def _wave_answer(full: list, order, wave: int) -> list:
+    """What a look-ahead in waves answers, from the judgements of a run of all: the groups of
+    ``order`` up to the first that holds an ok one; the rest not_evaluated."""
+    from rocker_bogie_sim.model.decisions import Judgement
+
+    out = [Judgement(False, "not_evaluated")] * len(full)
+    for g in range(0, len(order), wave):
+        for k in order[g : g + wave]:
+            out[k] = full[k]
+        if any(full[k].ok for k in order[g : g + wave]):
+            break
+    return out
+
+
+def test_the_ray_taken_from_an_answer_in_waves_is_the_one_judging_every_candidate_gives():
+    """Random scans on mars_random with remembered failures (vetoed rays), the straight drive
+    at a near goal, random verdicts and waves of 1 to 3: the navigator given the answer a
+    look-ahead in waves gives takes the ray (or the straight drive) that the navigator given
+    every verdict takes."""
+    from rocker_bogie_sim.model.autonomy import AutonomyParams, Navigator
+    from rocker_bogie_sim.model.decisions import Judgement, Observation
+
+    terrain = load_terrain("mars_random")
+    rng = np.random.default_rng(7)
+    compared = vetoed = direct = 0
+    for trial in range(150):
+        o = rng.uniform(2.5, 7.5, 2)
+        goal = tuple(np.clip(o + rng.uniform(-4.0, 4.0, 2), 1.0, 9.0))
+        wave = int(rng.integers(1, 4))
+        failures = o + rng.uniform(-1.5, 1.5, (3, 2))
+        ok_fraction = rng.uniform(0.05, 0.6)
+        obs = Observation(0.0, tuple(o), tuple(o + (0.2, 0.0)), 0.0, 0.0)
+        track = np.array([[0.0, o[0], o[1]], [10.0, o[0] + 0.1, o[1]]])
+        taken, full = [], None
+        for w in (0, wave):
+            nav = Navigator(terrain, PlannerParams(), ROCKY.track, AutonomyParams(lookahead_wave=w))
+            nav.set_goal(goal)
+            for p in failures:
+                nav.memory.add(tuple(p), "stalled")
+            req = nav.update(obs).request
+            if req is None:
+                break
+            if full is None:
+                ok = rng.random(len(req.targets)) < ok_fraction
+                full = [Judgement(True, "ok", track) if a else Judgement(False, "stalled") for a in ok]
+                vetoed += any(nav.open_veto)
+            nav.answer(req.key, full if w == 0 else _wave_answer(full, req.order, w))
+            act = nav.update(dataclasses.replace(obs, t=0.1))
+            taken.append((act.taken[1] if act.taken else None, act.aim, act.status))
+        if len(taken) == 2:
+            assert taken[0] == taken[1], (trial, wave, taken)
+            compared += 1
+            direct += "straight drive" in str(taken[0][2])
+    assert compared > 100 and vetoed > 10 and direct > 10, (compared, vetoed, direct)

@@ -410,11 +410,12 @@ def evaluate_candidates(
 
     ``wave``: 0 runs every candidate at once. n > 0 runs them n at a time in ``order`` (the
     candidates' indices, the planner's order of preference; None: as given) and stops after
-    the first group that holds a safe verdict, or at a failed lead: the candidates not run are
-    ``not_evaluated``. A candidate's verdict does not depend on the group it ran in (every
-    rover of a batch steps on its own, on the same seen terrain), so each verdict given is the
-    one a run of all would give, and the first safe candidate in ``order`` is the same. The
-    verdicts are in the candidates' order, whatever ``order``.
+    the first group that holds a safe verdict: the candidates not run are ``not_evaluated``
+    (after a failed lead all are run at once: none takes a step of its own). A candidate's
+    verdict does not depend on the group it ran in (every rover of a batch steps on its own, on
+    the same seen terrain), so each verdict given is the one a run of all would give, and the
+    first safe candidate in ``order`` is the same. The verdicts are in the candidates' order,
+    whatever ``order``.
     """
     if unknown_cells not in UNKNOWN_CELLS:
         raise ParameterError("unknown_cells", unknown_cells, f"one of {', '.join(UNKNOWN_CELLS)}")
@@ -441,7 +442,9 @@ def evaluate_candidates(
     if idx.size:
         ahead, lead_run = _lead_rover(vehicle, seen, ctrl, prm, start, lead, initial)
         rover_steps = lead_run[1]  # the lead's steps are taken once, whatever the groups
-        size = int(wave) or idx.size
+        # after a failed lead every candidate fails where it did, at no step of its own: all
+        # are run, in one group, so each says where and why (the planner remembers it)
+        size = idx.size if not wave or lead_run[2] else int(wave)
         for g in range(0, idx.size, size):
             group = idx[g : g + size]
             sim = _start_candidates(vehicle, seen, ctrl, prm, start, targets[group], ahead, threads)
@@ -452,7 +455,7 @@ def evaluate_candidates(
             if sensed is not None:
                 for k in group:
                     verdicts[k] = _exposed(verdicts[k], sensed, vehicle, start, unknown_cells)
-            if wave and (lead_run[2] or any(verdicts[k].ok for k in group)):
+            if wave and any(verdicts[k].ok for k in group):
                 for k in idx[g + size :]:
                     verdicts[k] = Verdict.unrun("not_evaluated", targets[k])
                 break
@@ -640,6 +643,7 @@ def cost_grid(
     nav_msgs/OccupancyGrid; -1 where no run passed, else 0..99 in proportion to the body's
     attitude against its limits along safe tracks, and 100 within ``footprint`` (m, the rover's
     half-width) of each failure point and along a failed run's last ``footprint``.
+    Candidates ``not_evaluated`` (a ``wave``) paint nothing.
     """
     if not (math.isfinite(resolution) and resolution > 0):
         raise ParameterError("resolution", resolution, "must be a positive number of m")
@@ -663,6 +667,8 @@ def cost_grid(
             block[sub] = np.maximum(block[sub], v)
 
     for v in result.verdicts:
+        if v.reason == "not_evaluated":  # not run: nothing known there
+            continue
         if v.path.size:
             stride = max(1, int(len(v.path) / max(1.0, v.distance / (0.5 * resolution) + 1)))
             pts, att = v.path[::stride], v.attitude[::stride]

@@ -198,6 +198,24 @@ class LookaheadRequest:
     wave: int = 0  # judge the candidates this many at a time in ``order`` (0: all at once)
     order: tuple[int, ...] | None = None  # the candidates' indices, first judged first
 
+    def __post_init__(self) -> None:
+        if (
+            isinstance(self.wave, bool)
+            or not isinstance(self.wave, (int, np.integer))
+            or not (0 <= self.wave <= 10_000)
+        ):
+            raise ProtocolError(
+                f"traversability/request: wave = {self.wave!r}, needs a whole number in [0, 10000]"
+            )
+        if self.order is not None and (
+            not all(isinstance(k, (int, np.integer)) and not isinstance(k, bool) for k in self.order)
+            or sorted(int(k) for k in self.order) != list(range(len(self.targets)))
+        ):
+            raise ProtocolError(
+                f"traversability/request: order = {self.order!r}, needs each of the "
+                f"{len(self.targets)} candidates' indices once"
+            )
+
     @property
     def key(self) -> tuple[int, int, int]:
         """What tells requests apart (a repeat has the same): stamp and candidate count."""
