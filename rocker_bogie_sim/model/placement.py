@@ -52,10 +52,16 @@ __all__ = [
     "PLACE_NO_CONVERGENCE",
     "PLACE_STOP",
     "PLACE_BETA",
+    "PLACE_TOLERANCE",
+    "PLACE_ITERATIONS",
 ]
 
 PLACE_OK, PLACE_OFF_MAP, PLACE_NO_CONVERGENCE, PLACE_STOP = range(4)
 _REASONS = ("", "off_map", "no_convergence", "stop")
+#: m: a placement has converged when every tire's clearance is below this (``place_into``'s tol).
+PLACE_TOLERANCE = 1e-9
+#: Levenberg-Marquardt iterations a placement may take (``place_into``'s max_iter).
+PLACE_ITERATIONS = 60
 #: The placement scan: every degree over the lower half of the rim.
 PLACE_BETA = np.linspace(-np.pi / 2, np.pi / 2, int(np.ceil(np.pi / np.radians(1.0))) + 1)
 #: sin and cos of PLACE_BETA, for every scan.
@@ -335,8 +341,8 @@ def place_batch(
     yaw,
     *,
     steering=None,
-    tol: float = 1e-9,
-    max_iter: int = 60,
+    tol: float = PLACE_TOLERANCE,
+    max_iter: int = PLACE_ITERATIONS,
     mass: MassProperties | None = None,
 ) -> Placement:
     """Place B rovers (kernel ``place_into``); x, y, yaw (m, rad) and steering (..., 6) broadcast."""

@@ -88,7 +88,7 @@ from .motion import (
     vertical_stiffness_of,
 )
 from .params import DRIVE_LOCKED
-from .placement import PLACE_OFF_MAP, PLACE_OK, PLACE_T, place_into
+from .placement import PLACE_ITERATIONS, PLACE_OFF_MAP, PLACE_OK, PLACE_T, PLACE_TOLERANCE, place_into
 from .settle import PROBLEM_T, RESULT_T, WORK_T, settle_into
 from .steering import pivot_x_of, quasi_ackerman_into, wheel_one_angle, wheel_one_yaw_rate
 from .traction import (
@@ -782,7 +782,7 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
         ws.angles[w] = 0.0
         ws.zeros[w] = 0.0
     for _ in range(2):  # steering and placement iterate (Sec. 2.2)
-        place_into(m, ter, x, y, yaw, ws.angles, 1e-9, 60, pw)
+        place_into(m, ter, x, y, yaw, ws.angles, PLACE_TOLERANCE, PLACE_ITERATIONS, pw)
         for w in range(6):
             st.contact.point[w, 0], st.contact.point[w, 1], st.contact.point[w, 2] = (
                 pw.scan[w, 2],
