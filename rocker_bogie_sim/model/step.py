@@ -377,7 +377,8 @@ STEP_WORK_T = np.dtype(
 def _steer(m, st, kin, xy, speed, ws):
     """Curvature (1/m), in-place yaw rate (rad/s) and Ackerman pivot x (m) of the rover's command;
     the steering angles, the wheels' speeds (m/s) and their speeds per unit forward speed into
-    ``ws.angles``, ``ws.speeds``, ``ws.unit_speeds``."""
+    ``ws.angles``, ``ws.speeds``, ``ws.unit_speeds``: into the step's scratch, as every kernel of
+    a step hands its (6,) arrays on (a returned array would be allocated at every step)."""
     px = pivot_x_of(m.steering_mode, xy)
     yaw = np.arctan2(kin.level[1, 0], kin.level[0, 0])
     if st.mode == DESTINATION:
@@ -497,7 +498,8 @@ def record_into(m, st, kin, R, rec):
 @kernel
 def _commit(m, st, ws, dt, new_speed, x0, y0, z0, yaw0):
     """Bookkeeping after a step: speeds, totals, events and the status (the settled
-    configuration and contacts are already in ``st``; ``ws.kin`` holds their kinematics)."""
+    configuration and contacts are already in ``st``; ``ws.kin`` holds their kinematics and
+    ``ws.speeds`` the wheels' mid-step speeds, m/s, that the step's traction used)."""
     q = st.q
     res = ws.result
     xn, yn = q[Q_X], q[Q_Y]
