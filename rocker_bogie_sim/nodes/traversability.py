@@ -551,8 +551,10 @@ class TraversabilityNode(LeanNode):
         self.evaluations += 1
         latency = compute_latency(values(self, PARAMS)).of(result.rover_steps)
         ok = sum(v.ok for v in result.verdicts)
+        left = sum(v.reason == "not_evaluated" for v in result.verdicts)
+        judged = f", {left} not judged (wave)" if left else ""
         self.get_logger().info(
-            f"look-ahead {self.evaluations}: {ok} of {len(result.verdicts)} candidates pass "
+            f"look-ahead {self.evaluations}: {ok} of {len(result.verdicts)} candidates pass{judged} "
             f"({result.rover_steps} rover-steps in {wall:.2f} s; the answer takes {latency:.2f} s "
             "of simulated time)"
         )
