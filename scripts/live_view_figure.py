@@ -26,6 +26,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import MarkerArray
 
+from rocker_bogie_sim.ros.live import live_url
 from rocker_bogie_sim.testing.foxglove_client import connect_when_up
 
 REPO = Path(__file__).resolve().parents[1]
@@ -63,7 +64,7 @@ def main(argv=None) -> int:
     cmd = [str(mission), "--live", str(a.port), "--real-time-factor", "5", "--namespace", "fig"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
-        client = connect_when_up(f"ws://127.0.0.1:{a.port}", alive=lambda: proc.poll() is None)
+        client = connect_when_up(live_url("127.0.0.1", a.port), alive=lambda: proc.poll() is None)
         if client is None:
             raise SystemExit("no live view to connect to")
         want = [f"/fig/{t}" for t in TOPICS]

@@ -49,6 +49,7 @@ __all__ = [
     "evaluate_candidates",
     "cost_grid",
     "REASONS",
+    "NOT_EVALUATED",
     "ComputeLatency",
     "FLIGHT_COMPUTERS",
     "Lead",
@@ -75,6 +76,8 @@ REASONS = (
     "unknown_terrain",
     "not_evaluated",
 )
+#: The reason of a candidate a look-ahead in waves did not run (``evaluate_candidates``).
+NOT_EVALUATED = "not_evaluated"
 
 #: What the look-ahead does with terrain the camera has not seen (``evaluate_candidates``'s
 #: ``sensed``): ``avoid`` fails a candidate whose footprint crosses it (``unknown_terrain``),
@@ -428,7 +431,7 @@ def evaluate_candidates(
     start, targets = _checked_start_and_targets(terrain, start, targets)
     K = targets.shape[0]
     valid = terrain.contains(targets[:, 0], targets[:, 1])
-    idx = _judging_order(order, K)
+    idx = _candidate_indices(order, K)
     idx = idx[valid[idx]]
     verdicts: list[Verdict | None] = [None] * K
     for k in np.flatnonzero(~valid):
@@ -457,7 +460,7 @@ def evaluate_candidates(
                     verdicts[k] = _exposed(verdicts[k], sensed, vehicle, start, unknown_cells)
             if wave and any(verdicts[k].ok for k in group):
                 for k in idx[g + size :]:
-                    verdicts[k] = Verdict.unrun("not_evaluated", targets[k])
+                    verdicts[k] = Verdict.unrun(NOT_EVALUATED, targets[k])
                 break
     if sensed is not None:
         for k in np.flatnonzero(~valid):
@@ -465,7 +468,7 @@ def evaluate_candidates(
     return LookaheadResult(list(verdicts), window, steps, rover_steps, refined)
 
 
-def _judging_order(order, count: int) -> np.ndarray:
+def _candidate_indices(order, count: int) -> np.ndarray:
     """``order`` as an index array: a permutation of the ``count`` candidates (None: 0, 1, ...);
     ParameterError when it is not one."""
     if order is None:
@@ -667,7 +670,7 @@ def cost_grid(
             block[sub] = np.maximum(block[sub], v)
 
     for v in result.verdicts:
-        if v.reason == "not_evaluated":  # not run: nothing known there
+        if v.reason == NOT_EVALUATED:  # not run: nothing known there
             continue
         if v.path.size:
             stride = max(1, int(len(v.path) / max(1.0, v.distance / (0.5 * resolution) + 1)))

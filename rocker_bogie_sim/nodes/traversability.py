@@ -61,6 +61,7 @@ from ..errors import ParameterError, RockerBogieError
 from ..model.kinematics import configuration_from_pose
 from ..model.lookahead import (
     FLIGHT_COMPUTERS,
+    NOT_EVALUATED,
     ComputeLatency,
     Lead,
     LookaheadParams,
@@ -551,7 +552,7 @@ class TraversabilityNode(LeanNode):
         self.evaluations += 1
         latency = compute_latency(values(self, PARAMS)).of(result.rover_steps)
         ok = sum(v.ok for v in result.verdicts)
-        left = sum(v.reason == "not_evaluated" for v in result.verdicts)
+        left = sum(v.reason == NOT_EVALUATED for v in result.verdicts)
         judged = f", {left} not judged (wave)" if left else ""
         self.get_logger().info(
             f"look-ahead {self.evaluations}: {ok} of {len(result.verdicts)} candidates pass{judged} "
