@@ -58,6 +58,7 @@ from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
 from ..errors import ParameterError, RockerBogieError
+from ..model import jit
 from ..model.autonomy import AUTONOMY_FIELDS, AutonomyParams, Navigator
 from ..model.decisions import Judgement, Observation
 from ..model.kinematics import configuration_from_pose, forward_kinematics
@@ -302,12 +303,21 @@ class PathPlannerNode(LeanNode):
         declare_all(self, PARAMS, check=_check)
         p = values(self, PARAMS)
         self.vehicle = load_vehicle(p["vehicle"])
+        # wheel one from odom and joints: its kernel loaded now, not in the first control step
+        jit.timed_first_call(
+            "kinematics",
+            lambda: forward_kinematics(
+                self.vehicle, configuration_from_pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0])
+            ),
+            self.get_logger(),
+        )
         self.params = planner_params(p)
         self.add_post_set_parameters_callback(lambda _: self.apply_params())
         self.nav: Navigator | None = None
         self.odom: Odometry | None = None
         self.joints: JointState | None = None
         self.model_state: ModelState | None = None
+        self._observed: tuple | None = None  # ((odom, joints, model_state, now), Observation)
         self.pending_goal = None
         self.request: OpenRequest | None = None
         self.status: PlannerStatus | None = None  # the last one published
@@ -331,9 +341,10 @@ class PathPlannerNode(LeanNode):
         self.pub_status = self.create_publisher(String, T.PLANNER_STATUS, qos.LATCHED)
         self.pub_promises = self.create_publisher(DiagnosticArray, T.PROMISES, qos.LATCHED)
         self.pub_request = self.create_publisher(DiagnosticArray, T.REQUEST, qos.COMMAND)
-        self.create_subscription(Odometry, T.TRUTH, self.on_odom, qos.STATE_READ)
-        self.create_subscription(JointState, T.JOINT_STATES, self.on_joints, qos.STATE_READ)
-        self.create_subscription(DiagnosticArray, T.MODEL_STATE, self.on_model_state, qos.STATE_READ)
+        # the newest state is all the planner uses (in lockstep read at its rounds only)
+        self.create_subscription(Odometry, T.TRUTH, self.on_odom, qos.STATE_LATEST)
+        self.create_subscription(JointState, T.JOINT_STATES, self.on_joints, qos.STATE_LATEST)
+        self.create_subscription(DiagnosticArray, T.MODEL_STATE, self.on_model_state, qos.STATE_LATEST)
         self.terrain_sub = self.create_subscription(PointCloud2, T.TERRAIN, self.on_terrain, qos.LATCHED)
         # wall: transport housekeeping (a lost latched sample asked for again), no rover decision
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -349,7 +360,13 @@ class PathPlannerNode(LeanNode):
         self.control_ns = ns_of(1.0 / p["control_rate"])
         self.next_control_ns = 0
         self.created_wall = time.monotonic()  # wall: when to stop waiting to join (housekeeping)
-        self.sync = Participant(self, self.on_tick, wake=(T.GOAL_POSE, T.VERDICTS), join_when=self.can_join)
+        self.sync = Participant(
+            self,
+            self.on_tick,
+            wake=(T.GOAL_POSE, T.VERDICTS),
+            join_when=self.can_join,
+            latest=(T.TRUTH, T.JOINT_STATES, T.MODEL_STATE),
+        )
         self.timer = self.create_timer(1.0 / p["control_rate"], self.on_timer)
 
     def ask_terrain_again(self) -> None:
@@ -613,14 +630,20 @@ class PathPlannerNode(LeanNode):
 
     def observe(self) -> Observation:
         """What the Navigator knows of the rover now: odom and joints, and the simulator's model
-        state when it is of the odometry's moment (within one control period)."""
+        state when it is of the odometry's moment (within one control period). Made once for
+        the same messages at the same time (a round's control step and its quiet steps)."""
+        now = self.now_s()
+        inputs = (self.odom, self.joints, self.model_state, now)
+        seen = self._observed
+        if seen is not None and all(a is b for a, b in zip(seen[0][:3], inputs)) and seen[0][3] == now:
+            return seen[1]
         cg, w1, yaw = self._rover()
         state = None
         ms = self.model_state
         if ms is not None and abs(ms.time - cv.from_stamp(self.odom.header.stamp)) <= self.control_ns * 1e-9:
             state = ms  # passed on to the look-ahead as it came (a bag replay has none)
-        return Observation(
-            self.now_s(),
+        obs = Observation(
+            now,
             (float(cg[0]), float(cg[1])),
             (float(w1[0]), float(w1[1])),
             yaw,
@@ -628,6 +651,8 @@ class PathPlannerNode(LeanNode):
             state,
             None if state is None else state.time,
         )
+        self._observed = (inputs, obs)
+        return obs
 
     def now_s(self) -> float:
         """Simulated time, s: the lockstep round's, else the node's clock (/clock)."""

@@ -11,7 +11,8 @@ elevation map takes it; these while someone subscribes; ``rocker_bogie_sim.senso
 ``telemetry`` (diagnostic_msgs/DiagnosticArray), ``markers`` (visualization_msgs/MarkerArray),
 ``model_state`` (diagnostic_msgs/DiagnosticArray,
 ``ros.protocol.ModelState``: the rover's whole model state with odom, while someone
-subscribes; the planner hands it to the look-ahead), ``terrain`` (sensor_msgs/PointCloud2,
+subscribes; in lockstep once a round, the state of the round's last odom; the planner hands
+it to the look-ahead), ``terrain`` (sensor_msgs/PointCloud2,
 latched, exact), ``terrain/map`` (nav_msgs/OccupancyGrid, latched, for display),
 ``terrain/mesh`` (visualization_msgs/Marker TRIANGLE_LIST, latched, for display),
 ``robot_description`` (std_msgs/String, latched: the URDF), ``/tf`` (tf2_msgs/TFMessage: map
@@ -334,6 +335,7 @@ class SimulatorNode(LeanNode):
         self.clock = 0.0  # simulated time, s; monotonic across resets
         # lockstep (ros/sync.py): the barrier, and the world's time at the last round, ns
         self.lockstep = bool(p["sync"])
+        self.state_at_pub = None  # lockstep: (s, the state) at the last odom, for model_state
         self.coordinator: Coordinator | None = None
         self.world_ns = 0
         self.sync_target: int | None | object = OPEN
@@ -440,6 +442,9 @@ class SimulatorNode(LeanNode):
                 return
             if co.has_fresh():  # a participant joined: it needs the state anew
                 self.publish_state(force=True)
+            if self.state_at_pub is not None:
+                self.publish_model_state(*self.state_at_pub)
+                self.state_at_pub = None
             self.pub_clock.publish(Clock(clock=cv.to_stamp(seconds_of(self.world_ns))))
             co.tick(self.world_ns)
             self.sync_target = OPEN
@@ -563,6 +568,11 @@ class SimulatorNode(LeanNode):
         else:
             self.clock = max(self.clock + self.ctrl.dt, until)
         return physics + self.publish_state() + self.publish_sensors()
+
+    def publish_model_state(self, t: float, state) -> None:
+        """``model_state``: the rover's model state ``state`` (its ROVER_T record) at simulated
+        time ``t`` (s)."""
+        self.pub_model_state.publish(ModelState(t, state_bytes(state), STATE_LAYOUT).to_msg())
 
     def publish_sensors(self) -> list[str]:
         """The IMU's sample and the camera's frame where they are due (``imu_rate``,
@@ -710,9 +720,10 @@ class SimulatorNode(LeanNode):
             published.append(self.state_topics[0])
         self.pub_joints.publish(cv.joint_state(rec))
         if self.pub_model_state.get_subscription_count():  # for the planner's look-ahead requests
-            self.pub_model_state.publish(
-                ModelState(self.clock, state_bytes(self.sim.state[0]), STATE_LAYOUT).to_msg()
-            )
+            if self.lockstep:  # sent before the round's tick: a participant only uses the newest
+                self.state_at_pub = (self.clock, self.sim.state[0:1].copy())
+            else:
+                self.publish_model_state(self.clock, self.sim.state[0])
         # display topics, dear to build: only while someone listens (as /physics)
         if self.pub_pose.get_subscription_count():
             self.pub_pose.publish(cv.pose_stamped(rec, quat))

@@ -7,7 +7,9 @@
   the world runs on until a participant is due) stays in the writer's history; STATE_SUB: the
   sensor-data style subscription (BEST_EFFORT, depth 5) for a node that wants the latest state
   only; STATE_READ: what the package's own nodes read state with (RELIABLE, depth 100), so that
-  in lockstep every message counted is delivered.
+  in lockstep every message counted is delivered; STATE_LATEST: the same with depth 1, for a
+  reader that only ever uses the newest state (a lockstep participant's ``latest`` topics: its
+  reader is left out of the executor's waits between its rounds, ros/sync.py).
 * COMMAND: steering/velocity goals and requests - RELIABLE, VOLATILE, depth 5 (publishers).
 * COMMAND_SUB: the simulator's command subscriptions - RELIABLE, VOLATILE, depth 1000. At
   1 kHz a queue of 5 overflows while the executor steps the model (40 % of 10,000 commands
@@ -28,6 +30,7 @@ __all__ = [
     "STATE_PUB",
     "STATE_SUB",
     "STATE_READ",
+    "STATE_LATEST",
     "COMMAND",
     "COMMAND_SUB",
     "CLOCK",
@@ -58,6 +61,12 @@ STATE_SUB = QoSProfile(
 STATE_READ = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+STATE_LATEST = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

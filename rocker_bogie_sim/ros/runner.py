@@ -11,7 +11,10 @@ a request whose callback raised (``answer_always``) instead of leaving the clien
 The executor also takes every message a ready subscription holds (up to ``TAKE_BATCH``) at
 once: rclpy's SingleThreadedExecutor takes one per wait and rebuilds the wait set of all the
 node's entities for each, which left the simulator unable to take 1 kHz of commands while it
-stepped the model (docs/robustness.md).
+stepped the model (docs/robustness.md). A subscription can be *parked* (``park``): left out of
+the waits, its messages staying in its reader's history until its owner takes them; a lockstep
+participant parks the readers of state it only needs the newest of between its rounds
+(ros/sync.py), so the 20 Hz state does not wake the node for nothing.
 """
 
 from __future__ import annotations
@@ -62,8 +65,22 @@ class GuardedExecutor(SingleThreadedExecutor):
         super().__init__(context=context)
         self.callback_errors = 0
         self._logged: dict[int, tuple[float, int]] = {}
-        self._wait_set = None  # (entity counts, the wait set kept for them)
+        self._wait_sets: dict[tuple, object] = {}  # entity counts -> the wait set kept for them
         self._gathered = None  # (the nodes' entity lists' ids, the entities)
+        self._parked: set[int] = set()  # ids of the subscriptions left out of the waits
+
+    def park(self, sub) -> None:
+        """Leave subscription ``sub`` out of the waits until ``unpark``: what it receives stays
+        in its reader's history (its QoS depth) for its owner to take. Call it from this
+        executor's thread (a callback)."""
+        self._parked.add(id(sub))
+
+    def unpark(self, sub) -> None:
+        """Wait on ``sub`` again from the next wait on (call it from a callback)."""
+        self._parked.discard(id(sub))
+
+    def parked(self, sub) -> bool:
+        return id(sub) in self._parked
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         self._spin_once_guarded(timeout_sec)
@@ -134,7 +151,8 @@ class GuardedExecutor(SingleThreadedExecutor):
         two last; one triggered before and not handled is triggered again) and waitables of
         ``use`` whose callback groups can execute them."""
         subs, timers, clients, services, guards, waitables = self._gather(use)
-        subs = [e for e in subs if self.can_execute(e)]
+        parked = self._parked
+        subs = [e for e in subs if id(e) not in parked and self.can_execute(e)]
         timers = [e for e in timers if self.can_execute(e)]
         clients = [e for e in clients if self.can_execute(e)]
         services = [e for e in services if self.can_execute(e)]
@@ -181,8 +199,9 @@ class GuardedExecutor(SingleThreadedExecutor):
         return (subs_ready, timers_ready, clients_ready, services_ready), yielded
 
     def _filled_wait_set(self, entities):
-        """The kept wait set (a new one when the entity counts changed), cleared and filled
-        with ``entities``; the waitables must be entered."""
+        """The wait set kept for these entity counts (a new one for counts not seen before: a
+        parked subscription changes them), cleared and filled with ``entities``; the waitables
+        must be entered."""
         subs, timers, clients, services, gcs, waitables = entities
         n_events = sum(w.get_num_entities().num_events for w in waitables)
         counts = (
@@ -193,9 +212,11 @@ class GuardedExecutor(SingleThreadedExecutor):
             len(services) + sum(w.get_num_entities().num_services for w in waitables),
             n_events,
         )
-        if self._wait_set is None or self._wait_set[0] != counts:
-            self._wait_set = (counts, _rclpy.WaitSet(*counts, self._context.handle))
-        ws = self._wait_set[1]
+        ws = self._wait_sets.get(counts)
+        if ws is None:
+            if len(self._wait_sets) > 8:  # entities come and go: keep the recent few
+                self._wait_sets.clear()
+            ws = self._wait_sets[counts] = _rclpy.WaitSet(*counts, self._context.handle)
         ws.clear_entities()
         for e in subs:
             ws.add_subscription(e.handle)

@@ -80,6 +80,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ..errors import ProtocolError
 from .barrier import READY_TOPIC, TICK_TOPIC, Barrier, Inbox, Reader, Ready, Tick, seconds_of, tracked
+from .runner import take_messages
 
 __all__ = [
     "TICK_QOS",
@@ -163,11 +164,18 @@ class _Instruments:
     the readers it took in)."""
 
     def __init__(
-        self, nodes: Callable[[], Iterable[Node]], on_message: Callable[[], None], log: Callable[[str], None]
+        self,
+        nodes: Callable[[], Iterable[Node]],
+        on_message: Callable[[], None],
+        log: Callable[[str], None],
+        latest: Iterable[str] = (),
     ):
         self.nodes = nodes
         self.on_message = on_message
         self.log = log
+        self.latest = frozenset(latest)  # topics whose readers need only the newest message
+        # (subscription, its node, the hold without the on_message call) of those readers
+        self.latest_readers: list[tuple[Any, Node, Callable]] = []
         self.errors = 0
         self.inbox = Inbox()
         self.pubs: dict[str, list] = {}  # topic -> the publishers taken in
@@ -211,7 +219,7 @@ class _Instruments:
             for sub in list(node.subscriptions):
                 if id(sub) not in self._subs:
                     self._subs.add(id(sub))
-                    reader = self._hold(sub)
+                    reader = self._hold(sub, node)
                     if reader:
                         new.append(reader)
         return new
@@ -243,7 +251,7 @@ class _Instruments:
         publishers of one topic are added up)."""
         return {t: sum(published(p) for p in pubs) for t, pubs in self.pubs.items()}
 
-    def _hold(self, sub) -> Reader | None:
+    def _hold(self, sub, node: Node) -> Reader | None:
         try:
             topic = sub.topic_name
         except Exception:  # noqa: BLE001 - destroyed meanwhile
@@ -260,7 +268,7 @@ class _Instruments:
         callback = sub.callback
         with_info = sub._callback_type is Subscription.CallbackType.WithMessageInfo
 
-        def held(msg, info) -> None:
+        def hold(msg, info) -> bool:
             seq = (info or {}).get("publication_sequence_number")
             args = (msg, info) if with_info else (msg,)
 
@@ -271,11 +279,36 @@ class _Instruments:
                     self.errors += 1
                     self.log(f"the callback of subscription '{topic}' raised; dropped it: {exc!r}")
 
-            if self.inbox.take(reader, seq, deliver):
+            return self.inbox.take(reader, seq, deliver)
+
+        def held(msg, info) -> None:
+            if hold(msg, info):
                 self.on_message()
 
         sub.callback = held
+        if topic in self.latest:
+            self.latest_readers.append((sub, node, hold))
         return reader
+
+    def park_latest(self, on: bool) -> None:
+        """Leave the ``latest`` readers out of their executors' waits (on) or wait on them
+        again; nothing where the executor cannot park (``runner.GuardedExecutor`` can)."""
+        for sub, node, _ in self.latest_readers:
+            ex = node.executor
+            if hasattr(ex, "park"):
+                ex.park(sub) if on else ex.unpark(sub)
+
+    def take_parked(self) -> int:
+        """Take what the parked ``latest`` readers hold into the inbox (no ``on_message``);
+        returns how many messages."""
+        n = 0
+        for sub, node, hold in self.latest_readers:
+            ex = node.executor
+            if hasattr(ex, "parked") and ex.parked(sub):
+                for msg, info in take_messages(sub):
+                    hold(msg, info)
+                    n += 1
+        return n
 
 
 # -- the simulator's side -----------------------------------------------------------------------
@@ -461,7 +494,11 @@ class Participant:
     time of the round being worked on; nodes stamp and time with it. ``on`` is True once a
     tick was seen (sync is on): then the node's own timers must leave the work to ``on_tick``.
     Heartbeats keep a participant that is still working (``BUSY``, or inside ``working()``)
-    from being dropped.
+    from being dropped. ``latest``: topics of which the node only ever uses the newest message
+    (state it reads at its rounds, not a stream it integrates): subscribe to them with depth 1
+    (``qos.STATE_LATEST``); between its rounds their readers are parked (left out of the
+    executor's waits, ``runner.GuardedExecutor.park``), so a 20 Hz state stream does not wake
+    the node for each message; a round hands their callbacks the newest announced message.
     """
 
     def __init__(
@@ -474,6 +511,7 @@ class Participant:
         join_when: Callable[[], bool] | None = None,
         nodes: Callable[[], Iterable[Node]] | None = None,
         timeout: float = 10.0,
+        latest: Iterable[str] = (),
     ):
         self.node = node
         self.on_tick = on_tick
@@ -483,7 +521,10 @@ class Participant:
         self.join_when = join_when or (lambda: True)
         self.timeout = float(timeout)
         self.instruments = _Instruments(
-            nodes or (lambda: [node]), self._try, lambda text: node.get_logger().error(text)
+            nodes or (lambda: [node]),
+            self._try,
+            lambda text: node.get_logger().error(text),
+            latest=(node.resolve_topic_name(t) for t in latest),
         )
         self.instruments.scan()  # from now on what arrives is counted, and held once joined
         self.on = False
@@ -584,9 +625,11 @@ class Participant:
         if tick is None or self.deferred is not None:
             return
         self._scan()
+        self.instruments.take_parked()
         missing = self.instruments.inbox.missing(tick.seqs, self.instruments.waited)
         if missing:
             if time.monotonic() - self.pending_wall < self.timeout / 2:
+                self.instruments.park_latest(False)  # the announced message is on its way
                 return
             if self._missing_logged != tick.round:
                 self._missing_logged = tick.round
@@ -618,6 +661,7 @@ class Participant:
             short = self.instruments.check_matched()  # what it publishes next reaches its readers
         if short:
             self.node.get_logger().warning(f"sync: publishers not matched in time: {', '.join(short)}")
+        self.instruments.park_latest(True)  # until the next round it is due in
         self._send("ready", tick)
 
     def working(self):
@@ -656,6 +700,7 @@ class Participant:
         """Leave the barrier (the world is not held for this participant any more); the
         heartbeats stop."""
         self._closed.set()
+        self.instruments.park_latest(False)
         if self.joined:
             try:
                 self._send("leave", self.last_tick, scan=False)
