@@ -409,7 +409,13 @@ class _MissionClient:
         self.restarts: dict[str, int] = {}
         self._subscribe()
         self.sync = (
-            Participant(node, self.on_tick, wake=(T.PLANNER_STATUS,), join_when=self.ready)
+            Participant(
+                node,
+                self.on_tick,
+                wake=(T.PLANNER_STATUS,),
+                join_when=self.ready,
+                latest=(T.TELEMETRY, T.TRUTH),  # the newest is all the watch reads
+            )
             if args.sync
             else None
         )
@@ -448,7 +454,7 @@ class _MissionClient:
         node.create_subscription(
             DiagnosticArray, T.PROMISES, lambda m: setattr(watch, "promises", m), qos.LATCHED
         )
-        node.create_subscription(DiagnosticArray, T.TELEMETRY, on_telemetry, qos.STATE_READ)
+        node.create_subscription(DiagnosticArray, T.TELEMETRY, on_telemetry, qos.STATE_LATEST)
         node.create_subscription(DiagnosticArray, T.DIAGNOSTICS, on_diagnostics, qos.STATE_SUB)
         if not self.args.sync:
             self.read_odom()
@@ -463,7 +469,7 @@ class _MissionClient:
 
         if self.odom_sub is None:
             self.odom_sub = self.node.create_subscription(
-                Odometry, T.TRUTH, lambda msg: setattr(self.watch, "odom", msg), qos.STATE_READ
+                Odometry, T.TRUTH, lambda msg: setattr(self.watch, "odom", msg), qos.STATE_LATEST
             )
 
     def send_goal(self, t: float) -> None:

@@ -37,6 +37,7 @@ import sys
 import time
 from typing import Callable
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
@@ -569,10 +570,10 @@ class SimulatorNode(LeanNode):
             self.clock = max(self.clock + self.ctrl.dt, until)
         return physics + self.publish_state() + self.publish_sensors()
 
-    def publish_model_state(self, t: float, state) -> None:
-        """``model_state``: the rover's model state ``state`` (its ROVER_T record) at simulated
-        time ``t`` (s)."""
-        self.pub_model_state.publish(ModelState(t, state_bytes(state), STATE_LAYOUT).to_msg())
+    def publish_model_state(self, t: float, data: bytes) -> None:
+        """``model_state``: the rover's model state at simulated time ``t`` (s), ``data`` its
+        ROVER_T record's bytes (``state_bytes``)."""
+        self.pub_model_state.publish(ModelState(t, data, STATE_LAYOUT).to_msg())
 
     def publish_sensors(self) -> list[str]:
         """The IMU's sample and the camera's frame where they are due (``imu_rate``,
@@ -688,7 +689,9 @@ class SimulatorNode(LeanNode):
         return 1.0 / self.get_parameter("publish_rate").value
 
     def _record(self):
-        rec = self.sim.record(as_dict=False)
+        """The model's record now (``step.RECORD_T``, leading (1,) axis) at the node's clock, as a
+        plain structured array: a recarray's field look-ups cost several times as much."""
+        rec = self.sim.record(as_dict=False).view(np.ndarray)
         rec["time"] = self.clock
         return rec
 
@@ -721,9 +724,9 @@ class SimulatorNode(LeanNode):
         self.pub_joints.publish(cv.joint_state(rec))
         if self.pub_model_state.get_subscription_count():  # for the planner's look-ahead requests
             if self.lockstep:  # sent before the round's tick: a participant only uses the newest
-                self.state_at_pub = (self.clock, self.sim.state[0:1].copy())
+                self.state_at_pub = (self.clock, np.asarray(self.sim.state[0:1]).view(np.uint8).tobytes())
             else:
-                self.publish_model_state(self.clock, self.sim.state[0])
+                self.publish_model_state(self.clock, state_bytes(self.sim.state[0]))
         # display topics, dear to build: only while someone listens (as /physics)
         if self.pub_pose.get_subscription_count():
             self.pub_pose.publish(cv.pose_stamped(rec, quat))
