@@ -99,9 +99,15 @@ def test_a_mission_is_the_same_at_any_speed_and_load(tmp_path):
         paced = mission(
             tmp_path, "paced", *SHORT, "--real-time-factor", "200", "--bag", str(tmp_path / "paced")
         )
+    # with no recorder, the state only the planner and the mission read goes out once a round
+    # (docs/lockstep.md, Costs); what they see is the same, and so is the mission
+    unrecorded = mission(tmp_path, "unrecorded", *SHORT, "--real-time-factor", "max")
     assert fast["outcome"] == "arrived", _logs(fast["_logs"])
     assert {k: fast.get(k) for k in SIMULATED} == {k: paced.get(k) for k in SIMULATED}
-    assert fast["final_pose"]["x"] == paced["final_pose"]["x"]  # to the last bit
+    assert {k: fast.get(k) for k in SIMULATED} == {k: unrecorded.get(k) for k in SIMULATED}
+    assert (
+        fast["final_pose"]["x"] == paced["final_pose"]["x"] == unrecorded["final_pose"]["x"]
+    )  # to the last bit
     assert paced["real_time_factor"] == 200.0 and fast["real_time_factor"] == "max"
     rep = compare_bags(tmp_path / "fast", tmp_path / "paced", namespace_a="fast", namespace_b="paced")
     differ = {t: v for t, v in rep["topics"].items() if v["first_difference"] is not None}

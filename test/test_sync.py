@@ -114,8 +114,30 @@ class Wall:
         return self.t
 
 
-def _ready(name, state="ready", round=0, until=None, wake=(), reads=(), seqs=None, inst="i"):
-    return Ready(name, inst, state, round, 0, until, wake, tuple(reads), seqs or {})
+def _ready(name, state="ready", round=0, until=None, wake=(), reads=(), seqs=None, inst="i", latest=()):
+    return Ready(name, inst, state, round, 0, until, wake, tuple(reads), seqs or {}, tuple(latest))
+
+
+def test_a_stream_read_only_for_its_newest_message_is_known_to_the_barrier():
+    # Ready carries the topics a participant reads for their newest message only; a topic is
+    # "latest only" while every member reading it says so and none wakes on it.
+    r = _ready("/planner", reads=("/odom", "/verdicts"), wake=("/verdicts",), latest=("/odom",))
+    assert Ready.from_msg(r.to_msg()).latest == ("/odom",)
+    b = Barrier("sim", clock=Wall())
+    b.hear(r)
+    assert b.latest_readers("/odom") == 1
+    assert b.latest_readers("/verdicts") is None  # read for every message
+    assert b.latest_readers("/joint_states") == 0  # no member reads it
+    b.hear(_ready("/mission", reads=("/odom",), latest=("/odom",)))
+    assert b.latest_readers("/odom") == 2
+    b.hear(_ready("/recorder", reads=("/odom",)))  # a bag recorder needs every message
+    assert b.latest_readers("/odom") is None
+    b.hear(_ready("/recorder", "leave"))
+    assert b.latest_readers("/odom") == 2
+    b.hear(_ready("/mission", reads=("/odom",), wake=("/odom",), latest=("/odom",)))  # woken by each
+    assert b.latest_readers("/odom") is None
+    b.hear(_ready("/user", reads=(), latest=("/odom",)))  # latest of a topic it does not read: ignored
+    assert b.members["/user"].latest == frozenset()
 
 
 def test_the_clock_waits_for_every_expected_participant():

@@ -1,13 +1,16 @@
 """A lockstep participant's ``latest`` readers on a ROS graph (ros/sync.py, ros/runner.py):
 parked between the participant's rounds (its executor does not wake for them), handed the
-newest announced message at a round, and waited on again once the participant leaves. A
-stand-in coordinator publishes the ticks; the node under test spins on GuardedExecutor, as a
-node started by its console script does."""
+newest announced message at a round, and waited on again once the participant leaves (a
+stand-in coordinator publishes the ticks); and the simulator sending state that only latest
+readers read once a round. The nodes spin on GuardedExecutor, as a node started by its console
+script does."""
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from rocker_bogie_sim.nodes.simulator import SimulatorNode
 from rocker_bogie_sim.ros import qos
 from rocker_bogie_sim.ros.barrier import READY_TOPIC, TICK_TOPIC, Ready, Tick
 from rocker_bogie_sim.ros.runner import GuardedExecutor
@@ -81,3 +84,51 @@ def test_latest_readers_are_parked_between_rounds_and_get_the_newest_message(har
     # Leaving the barrier: waited on again.
     sync.leave()
     assert not ex.parked(odom_sub)
+
+
+def test_state_read_only_for_its_newest_message_goes_out_once_a_round(harness):
+    # The simulator in lockstep with one participant that reads the ground truth and the joint
+    # states as latest: they go out once a round, the newest just before the tick (each round
+    # sees the state of its own time), not 20 times a simulated second. A subscriber outside
+    # the barrier (a viewer) needs every message: from then on they go out at the full rate.
+    harness.executor = GuardedExecutor(context=harness.ctx)
+    sim = harness.add(
+        SimulatorNode(
+            **harness.kw(
+                terrain="flat",
+                start_x=1.5,
+                start_y=2.5,
+                real_time_factor=0.0,
+                sync=True,
+                sync_participants=["watcher"],
+            )
+        )
+    )
+    node = harness.node("watcher")
+    odoms, joints, rounds = [], [], []
+    node.create_subscription(Odometry, "ground_truth/odom", odoms.append, qos.STATE_LATEST)
+    node.create_subscription(JointState, "joint_states", joints.append, qos.STATE_LATEST)
+
+    def stamp_ns(msg):
+        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+    def on_tick(t_ns):
+        rounds.append((t_ns, stamp_ns(odoms[-1]), stamp_ns(joints[-1])))
+        return t_ns + 1_000_000_000  # a round each simulated second
+
+    Participant(node, on_tick, wake=(), latest=("ground_truth/odom", "joint_states"))
+    assert harness.spin_until(lambda: len(rounds) >= 5, timeout=60)
+    for t_ns, odom_ns, joint_ns in rounds[1:]:
+        assert abs(odom_ns - t_ns) < 1000 and abs(joint_ns - t_ns) < 1000  # the round's own state
+    sent = published(sim.pub_truth), published(sim.pub_joints)
+    assert max(sent) <= len(rounds) + 3, sent  # once a round (and on joining), not 20 a second
+
+    seen = []
+    viewer = harness.node("viewer")
+    viewer.create_subscription(Odometry, "ground_truth/odom", seen.append, qos.STATE_READ)
+    assert harness.spin_until(lambda: sim.pub_truth.get_subscription_count() == 2)
+    n0, r0 = published(sim.pub_truth), len(rounds)
+    assert harness.spin_until(lambda: len(rounds) >= r0 + 2, timeout=60)
+    assert published(sim.pub_truth) - n0 >= 20  # a simulated second at 20 Hz
+    assert harness.spin_until(lambda: len(seen) >= 20)
+    assert published(sim.pub_joints) <= len(rounds) + 3  # the joints still once a round

@@ -11,8 +11,10 @@ elevation map takes it; these while someone subscribes; ``rocker_bogie_sim.senso
 ``telemetry`` (diagnostic_msgs/DiagnosticArray), ``markers`` (visualization_msgs/MarkerArray),
 ``model_state`` (diagnostic_msgs/DiagnosticArray,
 ``ros.protocol.ModelState``: the rover's whole model state with odom, while someone
-subscribes; in lockstep once a round, the state of the round's last odom; the planner hands
-it to the look-ahead), ``terrain`` (sensor_msgs/PointCloud2,
+subscribes; the planner hands it to the look-ahead; in lockstep, this, ``ground_truth/odom``
+and ``joint_states`` go out once a round, the newest just before the tick, while only
+participants that use the newest message alone read them: ``ros.sync.Participant``'s
+``latest``), ``terrain`` (sensor_msgs/PointCloud2,
 latched, exact), ``terrain/map`` (nav_msgs/OccupancyGrid, latched, for display),
 ``terrain/mesh`` (visualization_msgs/Marker TRIANGLE_LIST, latched, for display),
 ``robot_description`` (std_msgs/String, latched: the URDF), ``/tf`` (tf2_msgs/TFMessage: map
@@ -336,7 +338,9 @@ class SimulatorNode(LeanNode):
         self.clock = 0.0  # simulated time, s; monotonic across resets
         # lockstep (ros/sync.py): the barrier, and the world's time at the last round, ns
         self.lockstep = bool(p["sync"])
-        self.state_at_pub = None  # lockstep: (s, the state) at the last odom, for model_state
+        # lockstep: what goes out once a round, before the tick (publish_held): "truth" and
+        # "joints" (the record of the last publication), "model_state" ((s, the state's bytes))
+        self.held: dict[str, object] = {}
         self.coordinator: Coordinator | None = None
         self.world_ns = 0
         self.sync_target: int | None | object = OPEN
@@ -441,11 +445,9 @@ class SimulatorNode(LeanNode):
                 self._pace_from_here()
             if not self._advance_world(self.sync_target, budget_end):
                 return
+            self.publish_held()
             if co.has_fresh():  # a participant joined: it needs the state anew
                 self.publish_state(force=True)
-            if self.state_at_pub is not None:
-                self.publish_model_state(*self.state_at_pub)
-                self.state_at_pub = None
             self.pub_clock.publish(Clock(clock=cv.to_stamp(seconds_of(self.world_ns))))
             co.tick(self.world_ns)
             self.sync_target = OPEN
@@ -569,6 +571,18 @@ class SimulatorNode(LeanNode):
         else:
             self.clock = max(self.clock + self.ctrl.dt, until)
         return physics + self.publish_state() + self.publish_sensors()
+
+    def publish_held(self) -> None:
+        """In lockstep, before a round's tick: the newest ground truth, joint states and model
+        state that ``publish_state`` held back (each read by latest readers only)."""
+        held, self.held = self.held, {}
+        if "truth" in held:
+            rec = held["truth"]
+            self.pub_truth.publish(cv.odometry(rec, rec["quaternion"]))
+        if "joints" in held:
+            self.pub_joints.publish(cv.joint_state(held["joints"]))
+        if "model_state" in held:
+            self.publish_model_state(*held["model_state"])
 
     def publish_model_state(self, t: float, data: bytes) -> None:
         """``model_state``: the rover's model state at simulated time ``t`` (s), ``data`` its
@@ -716,15 +730,27 @@ class SimulatorNode(LeanNode):
         if not force:  # on its schedule: a forced state (a join, a pause) leaves the integration be
             self.sensors.update_odometry(rec)
         truth = self.sensors.truth(rec)
-        self.pub_truth.publish(cv.odometry(rec, quat))
+        # in lockstep, the ground truth and joints that only latest readers read go out once a
+        # round (the newest, before the tick: publish_held)
+        held = self.lockstep and not force and self.coordinator is not None
+        if held and self.coordinator.newest_only(self.pub_truth):
+            self.held["truth"] = rec
+            published.remove(self.truth_topic)
+        else:
+            self.pub_truth.publish(cv.odometry(rec, quat))
         # the wheel odometry is integrated on its schedule whoever listens; sent while someone does
         if self.pub_odom.get_subscription_count():
             self.pub_odom.publish(wheel_odometry(self.sensors, truth, self.clock, self.publish_period()))
             published.append(self.state_topics[0])
-        self.pub_joints.publish(cv.joint_state(rec))
+        if held and self.coordinator.newest_only(self.pub_joints):
+            self.held["joints"] = rec
+            published.remove(self.state_topics[2])
+        else:
+            self.pub_joints.publish(cv.joint_state(rec))
         if self.pub_model_state.get_subscription_count():  # for the planner's look-ahead requests
-            if self.lockstep:  # sent before the round's tick: a participant only uses the newest
-                self.state_at_pub = (self.clock, np.asarray(self.sim.state[0:1]).view(np.uint8).tobytes())
+            if held and self.coordinator.newest_only(self.pub_model_state):
+                state = np.asarray(self.sim.state[0:1]).view(np.uint8).tobytes()
+                self.held["model_state"] = (self.clock, state)
             else:
                 self.publish_model_state(self.clock, state_bytes(self.sim.state[0]))
         # display topics, dear to build: only while someone listens (as /physics)

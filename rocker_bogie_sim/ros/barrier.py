@@ -150,6 +150,7 @@ class Ready:
     wake: tuple[str, ...] | None = None  # None: every topic it reads
     reads: tuple[str, ...] = ()
     seqs: Mapping[str, int] = field(default_factory=dict)
+    latest: tuple[str, ...] = ()  # of ``reads``: only the newest message is used, at its rounds
 
     def to_msg(self) -> DiagnosticArray:
         st = DiagnosticStatus(
@@ -160,6 +161,7 @@ class Ready:
             KeyValue(key="until_ns", value="inf" if self.until_ns is None else str(int(self.until_ns))),
             KeyValue(key="wake", value="*" if self.wake is None else ",".join(self.wake)),
             KeyValue(key="reads", value=",".join(self.reads)),
+            KeyValue(key="latest", value=",".join(self.latest)),
         ] + [KeyValue(key=_SEQ + t, value=str(int(n))) for t, n in sorted(self.seqs.items())]
         msg = DiagnosticArray(status=[st])
         msg.header.stamp = _stamp(self.time_ns)
@@ -196,6 +198,7 @@ class Ready:
             None if wake == "*" else _names(wake),
             _names(values.get("reads", "")),
             seqs,
+            _names(values.get("latest", "")),
         )
 
 
@@ -321,6 +324,7 @@ class Member:
     until_ns: int | None = None
     wake: frozenset[str] | None = None
     reads: frozenset[str] = frozenset()
+    latest: frozenset[str] = frozenset()  # of reads: only the newest message is used
     seqs: dict[str, int] = field(default_factory=dict)
     answered: int = -1  # the last round it answered
     seen: dict[str, tuple[str, int]] = field(default_factory=dict)  # its wake topics when last due
@@ -387,6 +391,7 @@ class Barrier:
         m.heard = now
         m.seqs = dict(r.seqs)
         m.reads = frozenset(r.reads)
+        m.latest = frozenset(r.latest) & m.reads
         m.wake = None if r.wake is None else frozenset(r.wake)
         if r.state == "join" and m.fresh:
             m.until_ns = r.until_ns
@@ -462,6 +467,19 @@ class Barrier:
     def wakes_on(self, topic: str) -> bool:
         """Whether a message on ``topic`` makes some member due at once."""
         return any(m.wakes_on(topic) for m in self.active())
+
+    def latest_readers(self, topic: str) -> int | None:
+        """How many members read ``topic``, when each of them uses only its newest message at
+        its rounds (``latest``) and none wakes on it; None when some member needs every
+        message. The coordinator may then send only a round's newest message, just before the
+        tick, provided nobody else subscribes."""
+        n = 0
+        for m in self.active():
+            if topic in m.reads:
+                if topic not in m.latest or m.wakes_on(topic):
+                    return None
+                n += 1
+        return n
 
     def begin(self, time_ns: int) -> Tick:
         """Start the next round at ``time_ns`` (>= the current time)."""

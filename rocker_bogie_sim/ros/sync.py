@@ -465,6 +465,13 @@ class Coordinator:
     def wakes_on(self, topic: str) -> bool:
         return self.barrier.wakes_on(topic)
 
+    def newest_only(self, pub) -> bool:
+        """Whether only a round's newest message on ``pub``'s topic is needed: each of its
+        subscribers is a member that reads it as ``latest`` (``Barrier.latest_readers``); then
+        the node may send it once a round, just before the tick."""
+        n = self.barrier.latest_readers(pub.topic_name)
+        return n is not None and pub.get_subscription_count() == n
+
     def status(self) -> dict[str, Any]:
         """For telemetry: who is in the barrier and who was dropped (names relative to the
         simulator's namespace)."""
@@ -693,6 +700,7 @@ class Participant:
             self.wake,
             tuple(sorted(self.instruments.reads)),
             dict(self.instruments.counts),
+            tuple(sorted(self.instruments.latest & self.instruments.reads)),
         )
         self.pub_ready.publish(r.to_msg())
 
