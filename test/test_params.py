@@ -119,6 +119,7 @@ def test_overrides_and_base(tmp_path):
         ("t_s", 0.02, "s/2"),
         ("w_t", 0.3, "track"),
         ("a", "wide", "a number"),
+        ("m_B", True, "not true or false"),  # YAML's true is no mass of 1 kg
     ],
 )
 def test_bad_values_name_the_field(field, value, words):

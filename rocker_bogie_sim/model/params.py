@@ -221,7 +221,9 @@ STEERING_MODES = ("six_wheel", "four_wheel")
 
 
 def _check_number(name: str, value: Any, spec: _Spec, source: str | None) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool):  # YAML's true/false: not 1.0 and 0.0
+        raise ParameterError(name, value, f"a number in {spec.unit}, not true or false", source)
+    if not isinstance(value, (int, float)):
         try:
             value = float(value)  # numeric strings from --set
         except (TypeError, ValueError):
