@@ -105,6 +105,8 @@ def test_a_mission_is_the_same_at_any_speed_and_load(tmp_path):
     assert fast["outcome"] == "arrived", _logs(fast["_logs"])
     assert {k: fast.get(k) for k in SIMULATED} == {k: paced.get(k) for k in SIMULATED}
     assert {k: fast.get(k) for k in SIMULATED} == {k: unrecorded.get(k) for k in SIMULATED}
+    # and the state did go out once a round without the recorder, at 20 Hz with it
+    assert unrecorded["ground_truth_messages_per_s"] < 10.0 < fast["ground_truth_messages_per_s"]
     assert (
         fast["final_pose"]["x"] == paced["final_pose"]["x"] == unrecorded["final_pose"]["x"]
     )  # to the last bit

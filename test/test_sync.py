@@ -138,6 +138,10 @@ def test_a_stream_read_only_for_its_newest_message_is_known_to_the_barrier():
     assert b.latest_readers("/odom") is None
     b.hear(_ready("/user", reads=(), latest=("/odom",)))  # latest of a topic it does not read: ignored
     assert b.members["/user"].latest == frozenset()
+    b.hear(_ready("/mission", reads=("/odom",), latest=("/odom",)))
+    assert b.latest_readers("/odom") == 2
+    b.hear(_ready("/user", reads=(), wake=("/odom",)))  # woken by it without reading it
+    assert b.latest_readers("/odom") is None
 
 
 def test_the_clock_waits_for_every_expected_participant():

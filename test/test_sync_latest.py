@@ -17,8 +17,14 @@ from rocker_bogie_sim.ros.runner import GuardedExecutor
 from rocker_bogie_sim.ros.sync import READY_QOS, TICK_QOS, Participant, published
 
 
+def _guarded(harness):
+    """The harness's executor replaced by the one run_node spins a node on."""
+    harness.executor.shutdown()
+    harness.executor = GuardedExecutor(context=harness.ctx)
+
+
 def test_latest_readers_are_parked_between_rounds_and_get_the_newest_message(harness):
-    harness.executor = GuardedExecutor(context=harness.ctx)  # what run_node spins a node on
+    _guarded(harness)
     coord = harness.node("coordinator")
     part = harness.node("participant")
     pub_tick = coord.create_publisher(DiagnosticArray, TICK_TOPIC, TICK_QOS)
@@ -81,6 +87,20 @@ def test_latest_readers_are_parked_between_rounds_and_get_the_newest_message(har
     assert rounds[-1] == (200_000_000, 1, 5)  # the round's work saw them
     assert ex.parked(odom_sub)
 
+    # A tick that comes before the message it announces (two topics, two writers: no order
+    # between them): the reader is waited on again and the round goes on when it arrives. The
+    # participant's wall-clock poll is stopped, so nothing else looks at the parked reader.
+    sync.timer.cancel()
+    seqs = {odom_topic: ("w", published(pub_odom) + 1), log_topic: ("w", published(pub_log))}
+    pub_tick.publish(Tick(3, 300_000_000, frozenset({name}), frozenset({name}), seqs).to_msg("c"))
+    assert harness.spin_until(lambda: not ex.parked(odom_sub))
+    assert not answered(3)
+    msg = Odometry()
+    msg.header.stamp.sec = 6
+    pub_odom.publish(msg)
+    assert harness.spin_until(lambda: answered(3))
+    assert [m.header.stamp.sec for m in odoms] == [5, 6] and ex.parked(odom_sub)
+
     # Leaving the barrier: waited on again.
     sync.leave()
     assert not ex.parked(odom_sub)
@@ -91,7 +111,7 @@ def test_state_read_only_for_its_newest_message_goes_out_once_a_round(harness):
     # states as latest: they go out once a round, the newest just before the tick (each round
     # sees the state of its own time), not 20 times a simulated second. A subscriber outside
     # the barrier (a viewer) needs every message: from then on they go out at the full rate.
-    harness.executor = GuardedExecutor(context=harness.ctx)
+    _guarded(harness)
     sim = harness.add(
         SimulatorNode(
             **harness.kw(
@@ -131,4 +151,6 @@ def test_state_read_only_for_its_newest_message_goes_out_once_a_round(harness):
     assert harness.spin_until(lambda: len(rounds) >= r0 + 2, timeout=60)
     assert published(sim.pub_truth) - n0 >= 20  # a simulated second at 20 Hz
     assert harness.spin_until(lambda: len(seen) >= 20)
+    for t_ns, odom_ns, joint_ns in rounds[r0 + 1 :]:  # each round still sees its own state
+        assert abs(odom_ns - t_ns) < 1000 and abs(joint_ns - t_ns) < 1000
     assert published(sim.pub_joints) <= len(rounds) + 3  # the joints still once a round

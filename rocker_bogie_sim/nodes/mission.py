@@ -405,6 +405,7 @@ class _MissionClient:
         self.ex = GuardedExecutor(context=self.ctx)
         self.ex.add_node(node)
         self.rtf = None
+        self.truth_rate = None  # ground-truth messages per simulated s, from /diagnostics
         self.odom_sub = None
         self.restarts: dict[str, int] = {}
         self._subscribe()
@@ -448,7 +449,14 @@ class _MissionClient:
         def on_diagnostics(msg) -> None:  # the simulator's real-time factor (wall clock): reported only
             for st in msg.status:
                 if st.name.endswith(": simulator"):
-                    self.rtf = {kv.key: kv.value for kv in st.values}.get("real_time_factor")
+                    values = {kv.key: kv.value for kv in st.values}
+                    self.rtf = values.get("real_time_factor")
+                    try:
+                        t, n = float(values.get("time_s", 0.0)), int(values.get("ground_truth_messages", -1))
+                    except ValueError:
+                        continue
+                    if n >= 0 and t > 0.0:
+                        self.truth_rate = n / t
 
         node.create_subscription(String, T.PLANNER_STATUS, on_status, qos.LATCHED)
         node.create_subscription(
@@ -583,6 +591,8 @@ class _MissionClient:
             summary["run_wall_s"] = time.monotonic() - t0
         if self.rtf is not None:
             summary["simulator_real_time_factor"] = float(self.rtf)
+        if self.truth_rate is not None:  # lockstep with no recorder: about once a round
+            summary["ground_truth_messages_per_s"] = round(self.truth_rate, 3)
         return outcome
 
     def close(self) -> None:

@@ -73,7 +73,7 @@ from ..ros.params import Param, declare_all, refuse_value, start_pose_spec, valu
 from ..ros.protocol import ModelState
 from ..ros.runner import LeanNode, run_node
 from ..ros.sensors import camera_cloud, camera_pose, imu_message, sensor_transforms, wheel_odometry
-from ..ros.sync import Coordinator
+from ..ros.sync import Coordinator, published
 from ..ros.terrain_mesh import terrain_mesh_marker
 from ..ros.tf import state_tf, static_tf
 from ..ros.urdf import robot_joints, robot_urdf
@@ -341,6 +341,7 @@ class SimulatorNode(LeanNode):
         # lockstep: what goes out once a round, before the tick (publish_held): "truth" and
         # "joints" (the record of the last publication), "model_state" ((s, the state's bytes))
         self.held: dict[str, object] = {}
+        self.state_due = False  # lockstep: a forced state (reset, pause) goes out before the next tick
         self.coordinator: Coordinator | None = None
         self.world_ns = 0
         self.sync_target: int | None | object = OPEN
@@ -446,7 +447,8 @@ class SimulatorNode(LeanNode):
             if not self._advance_world(self.sync_target, budget_end):
                 return
             self.publish_held()
-            if co.has_fresh():  # a participant joined: it needs the state anew
+            if co.has_fresh() or self.state_due:  # a participant joined, a reset or a pause
+                self.state_due = False
                 self.publish_state(force=True)
             self.pub_clock.publish(Clock(clock=cv.to_stamp(seconds_of(self.world_ns))))
             co.tick(self.world_ns)
@@ -510,6 +512,9 @@ class SimulatorNode(LeanNode):
             "real_time_factor": f"{self.achieved_rtf:.6g}",
             "real_time_factor_goal": f"{self.get_parameter('real_time_factor').value:g}",
             "time_s": f"{self.clock:.6f}",
+            # how many ground-truth messages went out so far (in lockstep once a round while
+            # only latest readers read it, else publish_rate a simulated second)
+            "ground_truth_messages": str(published(self.pub_truth)),
         }
         if self.coordinator is not None:
             b = self.coordinator.barrier
@@ -571,6 +576,15 @@ class SimulatorNode(LeanNode):
         else:
             self.clock = max(self.clock + self.ctrl.dt, until)
         return physics + self.publish_state() + self.publish_sensors()
+
+    def publish_state_now(self) -> None:
+        """The state at once (a reset, a pause); in lockstep before the next tick instead: a
+        message sent inside a round would overtake the one the round announced in a reader that
+        keeps only the newest (``latest``), and that round would miss it."""
+        if self.coordinator is not None:
+            self.state_due = True
+        else:
+            self.publish_state(force=True)
 
     def publish_held(self) -> None:
         """In lockstep, before a round's tick: the newest ground truth, joint states and model
@@ -720,7 +734,8 @@ class SimulatorNode(LeanNode):
             return []
         wall = time.monotonic()
         # on wall time (not stepped by ``advance`` and not in lockstep): publications are capped
-        paced = getattr(self, "advanced_to", None) is None and not self.lockstep
+        paced_by_advance = getattr(self, "advanced_to", None) is not None
+        paced = not paced_by_advance and not self.lockstep
         if not force and paced and wall - self.pub_wall < 1.0 / self.get_parameter("max_publish_hz").value:
             return []
         self.pub_wall = wall
@@ -732,11 +747,13 @@ class SimulatorNode(LeanNode):
         truth = self.sensors.truth(rec)
         # in lockstep, the ground truth and joints that only latest readers read go out once a
         # round (the newest, before the tick: publish_held)
-        held = self.lockstep and not force and self.coordinator is not None
+        # (a publication that goes out now is newer than anything held: that is dropped)
+        held = self.lockstep and not force and self.coordinator is not None and not paced_by_advance
         if held and self.coordinator.newest_only(self.pub_truth):
             self.held["truth"] = rec
             published.remove(self.truth_topic)
         else:
+            self.held.pop("truth", None)
             self.pub_truth.publish(cv.odometry(rec, quat))
         # the wheel odometry is integrated on its schedule whoever listens; sent while someone does
         if self.pub_odom.get_subscription_count():
@@ -746,12 +763,13 @@ class SimulatorNode(LeanNode):
             self.held["joints"] = rec
             published.remove(self.state_topics[2])
         else:
+            self.held.pop("joints", None)
             self.pub_joints.publish(cv.joint_state(rec))
         if self.pub_model_state.get_subscription_count():  # for the planner's look-ahead requests
             if held and self.coordinator.newest_only(self.pub_model_state):
-                state = np.asarray(self.sim.state[0:1]).view(np.uint8).tobytes()
-                self.held["model_state"] = (self.clock, state)
+                self.held["model_state"] = (self.clock, state_bytes(self.sim.state[0]))
             else:
+                self.held.pop("model_state", None)
                 self.publish_model_state(self.clock, state_bytes(self.sim.state[0]))
         # display topics, dear to build: only while someone listens (as /physics)
         if self.pub_pose.get_subscription_count():
@@ -891,7 +909,7 @@ class SimulatorNode(LeanNode):
         except RockerBogieError as exc:
             response.success, response.message = False, str(exc)
             return response
-        self.publish_state(force=True)
+        self.publish_state_now()
         response.success, response.message = True, f"reset to the start pose at t = {self.clock:.3f} s"
         return response
 
@@ -902,7 +920,7 @@ class SimulatorNode(LeanNode):
         self.paused = bool(request.data)
         if not self.paused:
             self.wall0, self.clock0 = time.monotonic(), self.clock
-        self.publish_state(force=True)
+        self.publish_state_now()
         response.success, response.message = True, "paused" if self.paused else "resumed"
         return response
 

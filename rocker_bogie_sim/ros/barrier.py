@@ -475,8 +475,10 @@ class Barrier:
         tick, provided nobody else subscribes."""
         n = 0
         for m in self.active():
+            if m.wakes_on(topic):  # woken by each message (also one that does not read it)
+                return None
             if topic in m.reads:
-                if topic not in m.latest or m.wakes_on(topic):
+                if topic not in m.latest:
                     return None
                 n += 1
         return n

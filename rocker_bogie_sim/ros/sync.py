@@ -45,6 +45,8 @@ quarter of ``sync_timeout``), ``leave`` (it goes; not waited for any more). Valu
 * ``wake``: topics (comma-separated, fully qualified) a new message on which makes it due at
   once, or ``*`` for every topic it reads;
 * ``reads``: every topic it reads;
+* ``latest``: of those, the topics it only uses the newest message of, at its rounds (the
+  coordinator may send such a topic once a round, ``Coordinator.newest_only``);
 * ``seq:<topic>`` = n: how many messages it has published on each topic it publishes.
 
 Nothing hangs the world: a due participant that sends nothing for ``sync_timeout`` wall
