@@ -73,7 +73,7 @@ from ..ros.params import Param, declare_all, refuse_value, start_pose_spec, valu
 from ..ros.protocol import ModelState
 from ..ros.runner import LeanNode, run_node
 from ..ros.sensors import camera_cloud, camera_pose, imu_message, sensor_transforms, wheel_odometry
-from ..ros.sync import Coordinator, published
+from ..ros.sync import Coordinator, published as messages_published
 from ..ros.terrain_mesh import terrain_mesh_marker
 from ..ros.tf import state_tf, static_tf
 from ..ros.urdf import robot_joints, robot_urdf
@@ -514,7 +514,7 @@ class SimulatorNode(LeanNode):
             "time_s": f"{self.clock:.6f}",
             # how many ground-truth messages went out so far (in lockstep once a round while
             # only latest readers read it, else publish_rate a simulated second)
-            "ground_truth_messages": str(published(self.pub_truth)),
+            "ground_truth_messages": str(messages_published(self.pub_truth)),
         }
         if self.coordinator is not None:
             b = self.coordinator.barrier
