@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -338,9 +338,9 @@ class SimulatorNode(LeanNode):
         self.clock = 0.0  # simulated time, s; monotonic across resets
         # lockstep (ros/sync.py): the barrier, and the world's time at the last round, ns
         self.lockstep = bool(p["sync"])
-        # lockstep: what goes out once a round, before the tick (publish_held): "truth" and
-        # "joints" (the record of the last publication), "model_state" ((s, the state's bytes))
-        self.held: dict[str, object] = {}
+        # lockstep: what goes out once a round, before the tick (publish_held): topic ->
+        # (publisher, the message's builder) of the last publication held back
+        self.held: dict[str, tuple] = {}
         self.state_due = False  # lockstep: a forced state (reset, pause) goes out before the next tick
         self.coordinator: Coordinator | None = None
         self.world_ns = 0
@@ -590,18 +590,19 @@ class SimulatorNode(LeanNode):
         """In lockstep, before a round's tick: the newest ground truth, joint states and model
         state that ``publish_state`` held back (each read by latest readers only)."""
         held, self.held = self.held, {}
-        if "truth" in held:
-            rec = held["truth"]
-            self.pub_truth.publish(cv.odometry(rec, rec["quaternion"]))
-        if "joints" in held:
-            self.pub_joints.publish(cv.joint_state(held["joints"]))
-        if "model_state" in held:
-            self.publish_model_state(*held["model_state"])
+        for pub, build in held.values():
+            pub.publish(build())
 
-    def publish_model_state(self, t: float, data: bytes) -> None:
-        """``model_state``: the rover's model state at simulated time ``t`` (s), ``data`` its
-        ROVER_T record's bytes (``state_bytes``)."""
-        self.pub_model_state.publish(ModelState(t, data, STATE_LAYOUT).to_msg())
+    def _publish_or_hold(self, pub, build: Callable[[], Any], hold: bool) -> bool:
+        """Publish ``build()`` on ``pub`` now, or with ``hold`` (lockstep) while only latest
+        readers read it (``Coordinator.newest_only``) keep ``build`` for ``publish_held`` instead;
+        a message sent now is newer than one held, which is dropped. True when sent now."""
+        if hold and self.coordinator.newest_only(pub):
+            self.held[pub.topic_name] = (pub, build)
+            return False
+        self.held.pop(pub.topic_name, None)
+        pub.publish(build())
+        return True
 
     def publish_sensors(self) -> list[str]:
         """The IMU's sample and the camera's frame where they are due (``imu_rate``,
@@ -745,32 +746,20 @@ class SimulatorNode(LeanNode):
         if not force:  # on its schedule: a forced state (a join, a pause) leaves the integration be
             self.sensors.update_odometry(rec)
         truth = self.sensors.truth(rec)
-        # in lockstep, the ground truth and joints that only latest readers read go out once a
-        # round (the newest, before the tick: publish_held)
-        # (a publication that goes out now is newer than anything held: that is dropped)
-        held = self.lockstep and not force and self.coordinator is not None and not paced_by_advance
-        if held and self.coordinator.newest_only(self.pub_truth):
-            self.held["truth"] = rec
+        # in lockstep, the ground truth, joints and model state that only latest readers read go
+        # out once a round (the newest, before the tick: publish_held)
+        hold = self.lockstep and not force and self.coordinator is not None and not paced_by_advance
+        if not self._publish_or_hold(self.pub_truth, lambda: cv.odometry(rec, quat), hold):
             published.remove(self.truth_topic)
-        else:
-            self.held.pop("truth", None)
-            self.pub_truth.publish(cv.odometry(rec, quat))
         # the wheel odometry is integrated on its schedule whoever listens; sent while someone does
         if self.pub_odom.get_subscription_count():
             self.pub_odom.publish(wheel_odometry(self.sensors, truth, self.clock, self.publish_period()))
             published.append(self.state_topics[0])
-        if held and self.coordinator.newest_only(self.pub_joints):
-            self.held["joints"] = rec
+        if not self._publish_or_hold(self.pub_joints, lambda: cv.joint_state(rec), hold):
             published.remove(self.state_topics[2])
-        else:
-            self.held.pop("joints", None)
-            self.pub_joints.publish(cv.joint_state(rec))
         if self.pub_model_state.get_subscription_count():  # for the planner's look-ahead requests
-            if held and self.coordinator.newest_only(self.pub_model_state):
-                self.held["model_state"] = (self.clock, state_bytes(self.sim.state[0]))
-            else:
-                self.held.pop("model_state", None)
-                self.publish_model_state(self.clock, state_bytes(self.sim.state[0]))
+            state = ModelState(self.clock, state_bytes(self.sim.state[0]), STATE_LAYOUT)
+            self._publish_or_hold(self.pub_model_state, state.to_msg, hold)
         # display topics, dear to build: only while someone listens (as /physics)
         if self.pub_pose.get_subscription_count():
             self.pub_pose.publish(cv.pose_stamped(rec, quat))

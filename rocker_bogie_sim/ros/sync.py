@@ -300,17 +300,13 @@ class _Instruments:
             if hasattr(ex, "park"):
                 ex.park(sub) if on else ex.unpark(sub)
 
-    def take_parked(self) -> int:
-        """Take what the parked ``latest`` readers hold into the inbox (no ``on_message``);
-        returns how many messages."""
-        n = 0
+    def take_parked(self) -> None:
+        """Take what the parked ``latest`` readers hold into the inbox (no ``on_message``)."""
         for sub, node, hold in self.latest_readers:
             ex = node.executor
             if hasattr(ex, "parked") and ex.parked(sub):
                 for msg, info in take_messages(sub):
                     hold(msg, info)
-                    n += 1
-        return n
 
 
 # -- the simulator's side -----------------------------------------------------------------------
