@@ -105,7 +105,7 @@ def test_every_state_field_is_in_one_part_and_a_new_run_clears_the_totals_and_bo
     e.g. a look-ahead's ``start_from``) sets the totals, the look-ahead's bookkeeping and the
     feature window's tracking to ``RUN_START`` or zero, shifts the clocks, and leaves every
     other field as it was."""
-    from rocker_bogie_sim.model.step import ROVER_PARTS, ROVER_T, RUN_START
+    from rocker_bogie_sim.model.rover_state import ROVER_PARTS, ROVER_T, RUN_START
 
     placed = [name for part in ROVER_PARTS.values() for name in part]
     assert sorted(placed) == sorted(ROVER_T.names) and len(placed) == len(set(placed))

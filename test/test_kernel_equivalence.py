@@ -261,7 +261,7 @@ def test_every_simulator_hands_the_kernels_arrays_of_one_dtype_object_per_record
     # The arrays the kernels take carry the modules' own dtype objects in every Simulator: an
     # equal dtype that is another object cost ~25 us per kernel call (``jit.kernel_array``).
     from rocker_bogie_sim.model.records import MODEL_T
-    from rocker_bogie_sim.model.step import RECORD_T, ROVER_T, STEP_WORK_T
+    from rocker_bogie_sim.model.rover_state import RECORD_T, ROVER_T, STEP_WORK_T
 
     t = load_terrain("terrain_I")
     sims = [Simulator(ROCKY, t, ControllerParams(max_time=1.0), batch=b) for b in (1, 1, 3)]

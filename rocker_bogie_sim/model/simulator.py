@@ -48,13 +48,9 @@ from .kinematics import Q_X, Q_Y, Q_YAW, Q_Z, Configuration, Kinematics, forward
 from .mass import MassProperties, mass_properties
 from .params import ControllerParams, VehicleParams
 from .records import MODEL_T, fault_fields_into, model_record
+from .rover_state import RECORD_T, ROVER_PARTS, ROVER_T, RUN_START, STEP_WORK_T
 from .soils import SAND_BEKKER
 from .step import (
-    RECORD_T,
-    ROVER_PARTS,
-    ROVER_T,
-    RUN_START,
-    STEP_WORK_T,
     margins_of,
     records_of,
     reset_serial,

@@ -1,8 +1,7 @@
-"""The compiled per-rover step (thesis Appendix A, the quasi-static program) and the rover state.
+"""The compiled per-rover step (thesis Appendix A, the quasi-static program).
 
-``ROVER_T`` is one rover's whole state: configuration, contacts, speeds, commands, run totals
-and events; ``RECORD_T`` one step's record. ``step_rover`` advances one rover by one
-(speed-dependent) time step:
+``step_rover`` advances one rover's state (``rover_state.ROVER_T``) by one (speed-dependent)
+time step:
 
 1. steering (Sec. 2.2, ``steering``): wheel one aimed at the goal, or a curvature, a yaw rate
    in place, or wheel one's angle held; the other wheels by quasi-Ackerman steering;
@@ -54,11 +53,10 @@ from .codes import (
     TURN_IN_PLACE,
     WHEEL_ONE,
 )
-from .contact import CONTACT_T, effective_stiffness_of, static_forces_into
+from .contact import effective_stiffness_of, static_forces_into
 from .interference import interference_into
 from .jit import kernel, parallel_kernel, prange
 from .kinematics import (
-    KIN_T,
     Q_BOGIE_L,
     Q_BOGIE_R,
     Q_PITCH,
@@ -78,7 +76,6 @@ from .kinematics import (
 )
 from .mass import centre_of_gravity, vehicle_inertia
 from .motion import (
-    LATERAL_T,
     advance_into,
     clear_lateral,
     lateral_slip_into,
@@ -88,11 +85,10 @@ from .motion import (
     vertical_stiffness_of,
 )
 from .params import DRIVE_LOCKED
-from .placement import PLACE_ITERATIONS, PLACE_OFF_MAP, PLACE_OK, PLACE_T, PLACE_TOLERANCE, place_into
-from .settle import PROBLEM_T, RESULT_T, WORK_T, settle_into
+from .placement import PLACE_ITERATIONS, PLACE_OFF_MAP, PLACE_OK, PLACE_TOLERANCE, place_into
+from .settle import settle_into
 from .steering import pivot_x_of, quasi_ackerman_into, wheel_one_angle, wheel_one_yaw_rate
 from .traction import (
-    TRACTION_T,
     clear_traction,
     motor_power_into,
     time_step_of,
@@ -102,11 +98,6 @@ from .traction import (
 from .window import N_WINDOW, WINDOW_BEFORE, track_window_of
 
 __all__ = [
-    "ROVER_PARTS",
-    "RUN_START",
-    "ROVER_T",
-    "RECORD_T",
-    "STEP_WORK_T",
     "step_rover",
     "reset_rover",
     "record_into",
@@ -114,260 +105,9 @@ __all__ = [
 ]
 
 
-#: One rover's state (SI units; per-wheel arrays in WHEEL_NAMES order).
-ROVER_T = np.dtype(
-    [
-        ("q", "f8", (Q_SIZE,)),
-        ("contact", CONTACT_T),
-        ("traction", TRACTION_T),
-        ("lateral", LATERAL_T),
-        ("has_traction", "i8"),
-        ("at_stop", "i8", (2,)),
-        ("k_e", "f8"),
-        ("start_z", "f8"),
-        ("start_xy", "f8", (2,)),
-        ("speed", "f8"),
-        ("f_d", "f8"),
-        ("time", "f8"),
-        ("lat_vel", "f8"),
-        ("vert_vel", "f8"),
-        ("yaw_rate", "f8"),
-        ("ref_xy", "f8", (2,)),
-        ("ref_yaw", "f8"),
-        ("ref_time", "f8"),
-        ("drive_time0", "f8"),  # run time the startup of Eq. 3.12 counts from (s)
-        ("events", "i8"),
-        ("unsupported_time", "f8"),
-        ("last_dt", "f8"),
-        ("wheel_rate", "f8", (6,)),
-        ("wheel_angle", "f8", (6,)),
-        ("status", "i8"),
-        ("rest_converged", "i8"),
-        ("accel_prev", "f8"),
-        ("travel_prev", "f8"),
-        ("limit_prev", "i8"),
-        ("resting", "i8"),
-        ("rest_time", "f8"),
-        # commands
-        ("mode", "i8"),
-        ("goal", "f8", (2,)),
-        ("curvature", "f8"),
-        ("cmd_yaw_rate", "f8"),
-        ("wheel_one", "f8"),
-        ("speed_min", "f8"),
-        ("speed_max", "f8"),
-        # run totals
-        ("distance", "f8"),
-        ("work_drive", "f8"),
-        ("work_brake", "f8"),
-        ("work_resistance", "f8"),
-        ("max_roll", "f8"),
-        ("max_pitch", "f8"),
-        ("min_normal", "f8"),
-        ("max_sinkage", "f8"),
-        ("stop_steps", "i8"),
-        ("first_stop_time", "f8"),
-        ("side_lift_steps", "i8"),
-        ("not_converged", "i8"),
-        ("rate_limited", "i8"),
-        ("steps", "i8"),
-        ("stall_rests", "i8"),
-        ("stall_limit", "i8"),
-        ("limited_steps", "i8"),
-        # stalled rests since the last progress (a look-ahead's stall_rests)
-        ("rests_since_progress", "i8"),
-        # look-ahead steps retaken in refined steps, and the model steps that took beyond one
-        # per base step (``_step_refined``)
-        ("refined_steps", "i8"),
-        ("refined_extra", "i8"),
-        # body and links against the terrain (``interference``): this step's part mask, the parts
-        # that touched over the run, the steps and the first time they did, the deepest point
-        ("interference", "i8"),
-        ("interference_parts", "i8"),
-        ("interference_steps", "i8"),
-        ("first_interference_time", "f8"),
-        ("interference_depth", "f8"),
-        ("interference_point", "f8", (3,)),
-        # run limits and look-ahead bookkeeping
-        ("time_limit", "f8"),
-        ("slip", "f8"),
-        ("steer_max", "f8", (6,)),
-        ("halt_reason", "i8"),
-        ("fail_xy", "f8", (2,)),
-        # the feature window (``track_window_of``): x (m) where the feature's first and last
-        # nodes are (NaN: no window; a command, kept over resets), the phase (0 before wheel one
-        # reaches the first, 1 on the feature, 2 once every wheel is past the last), and the
-        # run's totals when it opened and closed (``WINDOW_FIELDS``)
-        ("window", "f8", (2,)),
-        ("window_phase", "i8"),
-        ("window_open", "f8", (N_WINDOW,)),
-        ("window_close", "f8", (N_WINDOW,)),
-    ]
-)
-
-#: ROVER_T's fields by what they are, each field in exactly one part (test_determinism checks
-#: the partition, so a new field must be placed): the physical state and the stepping's own
-#: memory; the commands; the run's totals, the look-ahead's bookkeeping and the feature window's
-#: tracking, all three cleared by a new run (``Simulator.begin_run``, to ``RUN_START`` or zero:
-#: a window opened in the run before would otherwise be closed against the new run's totals).
-#: A reset (``reset_rover``) leaves nothing of the run before but the commands (test_determinism).
-ROVER_PARTS = {
-    "state": (
-        "q",
-        "contact",
-        "traction",
-        "lateral",
-        "has_traction",
-        "at_stop",
-        "k_e",
-        "start_z",
-        "start_xy",
-        "speed",
-        "f_d",
-        "time",
-        "lat_vel",
-        "vert_vel",
-        "yaw_rate",
-        "ref_xy",
-        "ref_yaw",
-        "ref_time",
-        "drive_time0",
-        "unsupported_time",
-        "last_dt",
-        "wheel_rate",
-        "wheel_angle",
-        "status",
-        "rest_converged",
-        "accel_prev",
-        "travel_prev",
-        "limit_prev",
-        "resting",
-        "rest_time",
-        "rests_since_progress",
-        "interference",
-    ),
-    "command": ("mode", "goal", "curvature", "cmd_yaw_rate", "wheel_one", "speed_min", "speed_max", "window"),
-    "totals": (
-        "distance",
-        "work_drive",
-        "work_brake",
-        "work_resistance",
-        "max_roll",
-        "max_pitch",
-        "min_normal",
-        "max_sinkage",
-        "stop_steps",
-        "first_stop_time",
-        "side_lift_steps",
-        "not_converged",
-        "rate_limited",
-        "steps",
-        "events",
-        "interference_parts",
-        "interference_steps",
-        "first_interference_time",
-        "interference_depth",
-        "interference_point",
-    ),
-    "lookahead": (
-        "time_limit",
-        "slip",
-        "steer_max",
-        "halt_reason",
-        "fail_xy",
-        "stall_rests",
-        "stall_limit",
-        "limited_steps",
-        "refined_steps",
-        "refined_extra",
-    ),
-    "window": ("window_phase", "window_open", "window_close"),
-}
-
-#: A new run's values of the totals, the bookkeeping and the window where they are not zero (the
-#: window's phase: ``WINDOW_BEFORE``, 0; the next step's ``track_window_of`` opens it again if
-#: wheel one is on the feature).
-RUN_START = {
-    "window_open": np.nan,
-    "window_close": np.nan,
-    "min_normal": np.inf,
-    "first_stop_time": np.nan,
-    "first_interference_time": np.nan,
-    "interference_point": np.nan,
-    "time_limit": np.inf,
-    "fail_xy": np.nan,
-}
-
-#: One step's record (what ``Simulator.record`` returns, per rover).
-_REC_SCALARS = (
-    "time",
-    "x",
-    "y",
-    "z",
-    "roll",
-    "pitch",
-    "yaw",
-    "level_yaw",
-    "level_roll",
-    "body_pitch",
-    "speed",
-    "lateral_velocity",
-    "vertical_velocity",
-    "yaw_rate",
-    "rocker_left",
-    "rocker_right",
-    "bogie_left",
-    "bogie_right",
-)
-_REC_WHEELS = (
-    "steering",
-    "normal_force",
-    "contact_angle",
-    "tractive_force",
-    "sinkage",
-    "resistance",
-    "wheel_rate",
-    "wheel_angle",
-    "slip",
-    "torque",
-    "power",
-)
-RECORD_T = np.dtype(
-    [(k, "f8") for k in _REC_SCALARS]
-    + [(k, "f8", (6,)) for k in _REC_WHEELS]
-    + [
-        ("quaternion", "f8", (4,)),
-        ("distance", "f8"),
-        ("work", "f8"),
-        ("energy", "f8"),
-        ("events", "i8"),
-        ("status", "i8"),
-        ("interference", "i8"),
-    ]
-)
-
-#: A rover's scratch for a step.
-STEP_WORK_T = np.dtype(
-    [
-        ("settle", WORK_T),
-        ("problem", PROBLEM_T),
-        ("result", RESULT_T),
-        ("place", PLACE_T),
-        ("kin", KIN_T),
-        ("xy", "f8", (6, 2)),
-        ("angles", "f8", (6,)),
-        ("speeds", "f8", (6,)),
-        ("spins", "f8", (6,)),
-        ("unit_speeds", "f8", (6,)),
-        ("zeros", "f8", (6,)),
-        ("inertia", "f8", (3, 3)),
-        ("R", "f8", (3, 3)),
-        ("statics", "f8", (4, 6)),
-        ("depth", "f8", (1,)),
-        ("where", "f8", (3,)),
-        ("saved", ROVER_T),  # the state before a look-ahead step (``_step_refined``)
-    ]
-)
+#: The turn in place (rad) that counts as progress for the stall clock, as ``stall_distance``
+#: does for a drive.
+TURN_PROGRESS = 0.05
 
 
 # -- steering ---------------------------------------------------------------------------------------
@@ -576,10 +316,11 @@ def _commit(m, st, ws, dt, new_speed, x0, y0, z0, yaw0):
     gx, gy = st.contact.point[0, 0] - st.goal[0], st.contact.point[0, 1] - st.goal[1]
     arrived = st.mode == DESTINATION and np.sqrt(gx * gx + gy * gy) < m.arrive_radius
     # Progress: the rover has advanced (along its heading at the reference point) by more than
-    # stall_distance, or turned by 0.05 rad in place. Rocking back and forth against an obstacle
-    # is no progress. The stall clock runs only while motion is commanded.
+    # stall_distance, or turned by TURN_PROGRESS in place. Rocking back and forth against an
+    # obstacle is no progress. The stall clock runs only while motion is commanded. The yaw is
+    # integrated, never wrapped (``motion.advance_into``), so the difference is the angle turned.
     ahead = (xn - st.ref_xy[0]) * np.cos(st.ref_yaw) + (yn - st.ref_xy[1]) * np.sin(st.ref_yaw)
-    turned = st.mode == TURN_IN_PLACE and abs(q[Q_YAW] - st.ref_yaw) > 0.05
+    turned = st.mode == TURN_IN_PLACE and abs(q[Q_YAW] - st.ref_yaw) > TURN_PROGRESS
     wants_motion = st.speed_min > 0.0 or st.mode == TURN_IN_PLACE
     if ahead > m.stall_distance or turned or not wants_motion:
         st.ref_xy[0], st.ref_xy[1], st.ref_yaw, st.ref_time = xn, yn, q[Q_YAW], st.time
