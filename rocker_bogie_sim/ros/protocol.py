@@ -47,7 +47,8 @@ keep working:
   ``model.simulator.STATE_LAYOUT``), which the planner hands to the look-ahead so it starts
   from the rover as it is.
 * ``telemetry`` (diagnostic_msgs/DiagnosticArray): status ``rover`` first, then
-  ``wheel/<name>`` for the six wheels (``conversions.telemetry`` writes it).
+  ``wheel/<name>`` for the six wheels (``conversions.telemetry`` writes it; ``telemetry``
+  reads it, re-exported here).
 
 Numbers are SI (the unit is in each key's name); numbers go as text with six significant
 digits.
@@ -58,7 +59,7 @@ from __future__ import annotations
 import base64
 import enum
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -66,7 +67,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from std_msgs.msg import Header, String
 
 from ..errors import ProtocolError
-from ..model.params import WHEEL_NAMES
+from .keyvalues import exact_kv, float_of, kv, values_of, whole_of
+from .telemetry import RoverStatus, RoverTelemetry, Telemetry, WheelTelemetry
 
 __all__ = [
     "LookaheadRequest",
@@ -168,10 +170,6 @@ _LEAD_KEYS = ("lead_aim_x_m", "lead_aim_y_m", "lead_point_x_m", "lead_point_y_m"
 _LEAD_CLOCK_KEYS = ("lead_period_s", "lead_phase_s")
 
 
-def _exact(key: str, value: float) -> KeyValue:
-    return KeyValue(key=key, value=repr(float(value)))
-
-
 @dataclass(frozen=True)
 class LookaheadRequest:
     """A look-ahead request: the rover's ``start`` (base_link x, y in m, yaw in rad, map frame)
@@ -229,22 +227,22 @@ class LookaheadRequest:
     def to_msg(self) -> DiagnosticArray:
         start = DiagnosticStatus(level=DiagnosticStatus.OK, name="start", message="look-ahead start")
         start.values = [
-            _exact("x_m", self.start[0]),
-            _exact("y_m", self.start[1]),
-            _exact("yaw_rad", self.start[2]),
-            _exact("speed_mps", self.speed),
+            exact_kv("x_m", self.start[0]),
+            exact_kv("y_m", self.start[1]),
+            exact_kv("yaw_rad", self.start[2]),
+            exact_kv("speed_mps", self.speed),
         ]
         if self.speed_goal is not None:
-            start.values.append(_exact("speed_goal_mps", self.speed_goal))
+            start.values.append(exact_kv("speed_goal_mps", self.speed_goal))
         if self.lead is not None:
-            start.values += [_exact(k, v) for k, v in zip(_LEAD_KEYS + _LEAD_CLOCK_KEYS, self.lead)]
+            start.values += [exact_kv(k, v) for k, v in zip(_LEAD_KEYS + _LEAD_CLOCK_KEYS, self.lead)]
         if self.arrive_radius is not None:
-            start.values.append(_exact("arrive_radius_m", self.arrive_radius))
+            start.values.append(exact_kv("arrive_radius_m", self.arrive_radius))
         if self.model_state is not None:
             start.values += [
                 KeyValue(key="model_state", value=base64.b64encode(self.model_state).decode("ascii")),
                 KeyValue(key="model_state_layout", value=self.model_state_layout),
-                _exact("model_state_time_s", self.model_state_time or 0.0),
+                exact_kv("model_state_time_s", self.model_state_time or 0.0),
             ]
         if self.sensed is not None:
             start.values += _patch_values(self.sensed, self.unknown_cells)
@@ -257,7 +255,7 @@ class LookaheadRequest:
         out = DiagnosticArray(header=self.header(), status=[start])
         for k, ((x, y), h) in enumerate(zip(self.targets, self.headings)):
             st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"candidate/{k}")
-            st.values = [_exact("target_x_m", x), _exact("target_y_m", y), _exact("heading_rad", h)]
+            st.values = [exact_kv("target_x_m", x), exact_kv("target_y_m", y), exact_kv("heading_rad", h)]
             if rank is not None:
                 st.values.append(KeyValue(key="rank", value=str(int(rank[k]))))
             out.status.append(st)
@@ -269,20 +267,20 @@ class LookaheadRequest:
         if not msg.status or msg.status[0].name != "start":
             raise ProtocolError("traversability/request: the first status must be 'start'")
         where = "traversability/request status 'start'"
-        v = _values(msg.status[0])
-        start = tuple(_float(v, k, where, required=True) for k in ("x_m", "y_m", "yaw_rad"))
-        speed = _float(v, "speed_mps", where) or 0.0
-        goal = _float(v, "speed_goal_mps", where)
+        v = values_of(msg.status[0])
+        start = tuple(float_of(v, k, where, required=True) for k in ("x_m", "y_m", "yaw_rad"))
+        speed = float_of(v, "speed_mps", where) or 0.0
+        goal = float_of(v, "speed_goal_mps", where)
         lead = None
         if any(k in v for k in _LEAD_KEYS):
-            lead = tuple(_float(v, k, where, required=True) for k in _LEAD_KEYS) + tuple(
-                _float(v, k, where) or 0.0 for k in _LEAD_CLOCK_KEYS
+            lead = tuple(float_of(v, k, where, required=True) for k in _LEAD_KEYS) + tuple(
+                float_of(v, k, where) or 0.0 for k in _LEAD_CLOCK_KEYS
             )
             if not all(map(math.isfinite, lead)) or not lead[4] > 0 or min(lead[5:]) < 0:
                 raise ProtocolError(
                     f"{where}: the lead must be finite, its radius > 0, its period and phase >= 0"
                 )
-        arrive = _float(v, "arrive_radius_m", where)
+        arrive = float_of(v, "arrive_radius_m", where)
         if arrive is not None and not (math.isfinite(arrive) and arrive > 0):
             raise ProtocolError(f"{where}: arrive_radius_m = {arrive}, needs a finite radius > 0")
         if goal is not None and not (math.isfinite(goal) and goal >= 0):
@@ -293,21 +291,21 @@ class LookaheadRequest:
                 state = base64.b64decode(v["model_state"], validate=True)
             except ValueError:
                 raise ProtocolError(f"{where}: model_state is not base64") from None
-            state_time = _float(v, "model_state_time_s", where, required=True)
+            state_time = float_of(v, "model_state_time_s", where, required=True)
             if not math.isfinite(state_time):
                 raise ProtocolError(f"{where}: model_state_time_s = {state_time}, needs a finite time")
-        wave = _whole(v, "wave", where, 10_000)
+        wave = whole_of(v, "wave", where, 10_000)
         targets, headings, ranks = [], [], []
         for k, st in enumerate(msg.status[1:]):
             if st.name != f"candidate/{k}":
                 raise ProtocolError(
                     f"traversability/request status {k + 1}: {st.name!r}, needs 'candidate/{k}'"
                 )
-            cv = _values(st)
+            cv = values_of(st)
             w = f"traversability/request status '{st.name}'"
-            targets.append((_float(cv, "target_x_m", w, True), _float(cv, "target_y_m", w, True)))
-            headings.append(_float(cv, "heading_rad", w) or 0.0)
-            ranks.append(_whole(cv, "rank", w, max_candidates))
+            targets.append((float_of(cv, "target_x_m", w, True), float_of(cv, "target_y_m", w, True)))
+            headings.append(float_of(cv, "heading_rad", w) or 0.0)
+            ranks.append(whole_of(cv, "rank", w, max_candidates))
         if not 1 <= len(targets) <= max_candidates:
             raise ProtocolError(
                 f"traversability/request: {len(targets)} candidates; allowed 1 to {max_candidates}"
@@ -353,10 +351,10 @@ def _patch_values(patch, unknown_cells: str) -> list[KeyValue]:
         KeyValue(key="sensed_j0", value=str(int(patch.j0))),
         KeyValue(key="sensed_nx", value=str(nx)),
         KeyValue(key="sensed_ny", value=str(ny)),
-        _exact("sensed_origin_x_m", patch.origin[0]),
-        _exact("sensed_origin_y_m", patch.origin[1]),
-        _exact("sensed_resolution_m", patch.resolution),
-        _exact("sensed_uncertain_sigma_m", patch.uncertain_sigma),
+        exact_kv("sensed_origin_x_m", patch.origin[0]),
+        exact_kv("sensed_origin_y_m", patch.origin[1]),
+        exact_kv("sensed_resolution_m", patch.resolution),
+        exact_kv("sensed_uncertain_sigma_m", patch.uncertain_sigma),
         KeyValue(key="sensed_unknown_cells", value=unknown_cells),
         KeyValue(key="sensed_heights", value=b64(patch.heights)),
         KeyValue(key="sensed_variance", value=b64(patch.variance)),
@@ -394,7 +392,7 @@ def _patch_of(v: Mapping[str, str], where: str):
             )
         grids.append(np.frombuffer(raw, "<f8").reshape(nx, ny).astype(float))
     nums = [
-        _float(v, k, where, required=True)
+        float_of(v, k, where, required=True)
         for k in ("sensed_origin_x_m", "sensed_origin_y_m", "sensed_resolution_m", "sensed_uncertain_sigma_m")
     ]
     try:
@@ -406,36 +404,6 @@ def _patch_of(v: Mapping[str, str], where: str):
 # -- traversability/verdicts ---------------------------------------------------------------------
 
 
-def _kv(key: str, value: Any) -> KeyValue:
-    if isinstance(value, float):
-        value = f"{value:.6g}"
-    return KeyValue(key=key, value=str(value))
-
-
-def _whole(values: Mapping[str, str], key: str, where: str, most: int) -> int | None:
-    """``values[key]`` as a whole number in [0, ``most``] (None when absent)."""
-    if key not in values:
-        return None
-    text = values[key].strip()
-    if not (text.isascii() and text.isdigit()) or int(text) > most:
-        raise ProtocolError(f"{where}: '{key}' = {values[key]!r}, needs a whole number in [0, {most}]")
-    return int(text)
-
-
-def _float(values: Mapping[str, str], key: str, where: str, required: bool = False) -> float | None:
-    """``values[key]`` as a float (None when absent and not ``required``)."""
-    if key not in values:
-        if required:
-            raise ProtocolError(f"{where}: no '{key}'")
-        return None
-    try:
-        return float(values[key])
-    except ValueError:
-        raise ProtocolError(f"{where}: '{key}' = {values[key]!r} is not a number") from None
-
-
-#: The run's figures in a verdict, in the order they are sent (after ok, reason, heading,
-#: target and the start), each a ``VerdictRow`` field of the same name.
 _RUN_KEYS = (
     "time_s",
     "energy_J",
@@ -553,7 +521,7 @@ class VerdictRow:
             hardware_id="traversability",
             message=self.reason,
         )
-        st.values = [_kv("ok", str(self.ok).lower()), _kv("reason", self.reason)]
+        st.values = [kv("ok", str(self.ok).lower()), kv("reason", self.reason)]
         for key in (
             "heading_rad",
             "target_x_m",
@@ -566,12 +534,12 @@ class VerdictRow:
         ):
             value = getattr(self, key)
             if value is not None:
-                st.values.append(_kv(key, float(value)))
+                st.values.append(kv(key, float(value)))
         if self.max_steering_rad is not None:
-            st.values.append(_kv("max_steering_rad", ",".join(f"{a:.4f}" for a in self.max_steering_rad)))
+            st.values.append(kv("max_steering_rad", ",".join(f"{a:.4f}" for a in self.max_steering_rad)))
         if self.lead_time_s is not None:
-            st.values.append(_kv("lead_time_s", float(self.lead_time_s)))
-            st.values.append(_kv("lead_failed", str(self.lead_failed).lower()))
+            st.values.append(kv("lead_time_s", float(self.lead_time_s)))
+            st.values.append(kv("lead_failed", str(self.lead_failed).lower()))
         if self.track:
             st.values.append(
                 KeyValue(key="track", value=";".join(f"{t:.3f},{x:.4f},{y:.4f}" for t, x, y in self.track))
@@ -583,14 +551,14 @@ class VerdictRow:
         """The row a status says; ProtocolError naming the status and key when ``ok`` is not
         true or false, ``reason`` is missing or a number is not one."""
         where = f"verdict '{status.name}'"
-        values = {kv.key: kv.value for kv in status.values}
+        values = values_of(status)
         ok = values.get("ok")
         if ok not in ("true", "false"):
             raise ProtocolError(f"{where}: 'ok' = {ok!r}, expected 'true' or 'false'")
         if "reason" not in values:
             raise ProtocolError(f"{where}: no 'reason'")
         nums = {
-            k: _float(values, k, where)
+            k: float_of(values, k, where)
             for k in (
                 "heading_rad",
                 "target_x_m",
@@ -619,7 +587,7 @@ class VerdictRow:
                 track = ()
             if not track or any(len(p) != 3 or not all(map(math.isfinite, p)) for p in track):
                 raise ProtocolError(f"{where}: 'track' is not ';'-separated t,x,y triples")
-        lead_time = _float(values, "lead_time_s", where)
+        lead_time = float_of(values, "lead_time_s", where)
         return cls(
             ok=ok == "true",
             reason=values["reason"],
@@ -677,25 +645,25 @@ def promises_msg(
             message=f"{r.outcome}: {r.why}" if r.why else r.outcome,
         )
         st.values = [
-            _kv("heading_rad", float(r.heading)),
-            _kv("start_x_m", float(r.start[0])),
-            _kv("start_y_m", float(r.start[1])),
-            _kv("start_time_s", float(r.start_t)),
+            kv("heading_rad", float(r.heading)),
+            kv("start_x_m", float(r.start[0])),
+            kv("start_y_m", float(r.start[1])),
+            kv("start_time_s", float(r.start_t)),
         ]
         if r.end_t is not None:
-            st.values.append(_kv("end_time_s", float(r.end_t)))
+            st.values.append(kv("end_time_s", float(r.end_t)))
         if r.where is not None:
-            st.values += [_kv("end_x_m", float(r.where[0])), _kv("end_y_m", float(r.where[1]))]
-        st.values += [_kv("deviation_m", float(r.deviation)), _kv("lag_s", float(r.lag))]
+            st.values += [kv("end_x_m", float(r.where[0])), kv("end_y_m", float(r.where[1]))]
+        st.values += [kv("deviation_m", float(r.deviation)), kv("lag_s", float(r.lag))]
         if perception is not None:
             st.values += [
-                _kv("unknown_fraction", float(r.unknown_fraction)),
-                _kv("uncertain_fraction", float(r.uncertain_fraction)),
+                kv("unknown_fraction", float(r.unknown_fraction)),
+                kv("uncertain_fraction", float(r.uncertain_fraction)),
             ]
         out.status.append(st)
     if perception is not None:
         st = DiagnosticStatus(level=DiagnosticStatus.OK, name="perception", message="sensed map")
-        st.values = [_kv(k, v) for k, v in perception.items()]
+        st.values = [kv(k, v) for k, v in perception.items()]
         out.status.append(st)
     return out
 
@@ -728,7 +696,7 @@ class ModelState:
     def from_msg(cls, msg: DiagnosticArray) -> "ModelState":
         if len(msg.status) != 1 or msg.status[0].name != "model_state":
             raise ProtocolError("model_state: needs one status named 'model_state'")
-        v = _values(msg.status[0])
+        v = values_of(msg.status[0])
         if "data" not in v or "layout" not in v:
             raise ProtocolError("model_state: needs 'data' and 'layout'")
         try:
@@ -737,210 +705,3 @@ class ModelState:
             raise ProtocolError("model_state: 'data' is not base64") from None
         t = int(msg.header.stamp.sec) + int(msg.header.stamp.nanosec) * 1e-9
         return cls(t, data, v["layout"])
-
-
-# -- telemetry -------------------------------------------------------------------------------------
-
-
-def _values(status) -> dict[str, str]:
-    return {kv.key: kv.value for kv in status.values}
-
-
-class RoverStatus(enum.Enum):
-    """The rover's ``status`` in telemetry: the model's run status (``simulator.STATUS``), or
-    paused (the simulator node's pause service)."""
-
-    RUNNING = "running"
-    REACHED = "reached"
-    STALLED = "stalled"
-    TIPPED = "tipped"
-    TIMEOUT = "timeout"
-    OFF_MAP = "off_map"
-    NO_PLACEMENT = "no_placement"
-    HALTED = "halted"
-    PAUSED = "paused"
-
-    @property
-    def failed(self) -> bool:
-        """Whether the run ended in a failure the rover cannot drive on from (tipped, stalled,
-        off the map)."""
-        return self in (RoverStatus.TIPPED, RoverStatus.STALLED, RoverStatus.OFF_MAP)
-
-
-_ROVER_NUMBERS = (
-    "time_s",
-    "speed_mps",
-    "power_W",
-    "work_J",
-    "energy_J",
-    "distance_m",
-    "roll_rad",
-    "pitch_rad",
-)
-_ROVER_OPTIONAL = (
-    "max_roll_rad",
-    "max_pitch_rad",
-    "stability_margin_m",
-    "real_time_factor",
-    "watchdog_stop_time_s",
-    "watchdog_stop_distance_m",
-)
-_ROVER_COUNTS = (
-    "not_converged_steps",
-    "rate_limited_steps",
-    "received_commands",
-    "rejected_commands",
-    "dropped_commands",
-    "watchdog_stops",
-)
-
-
-@dataclass(frozen=True)
-class RoverTelemetry:
-    """The ``rover`` status of ``telemetry``.
-
-    ``status``: a RoverStatus; ``events``: this step's events (side_lift, stop_hit, ...); time
-    (simulated s), speed (m/s), power (W), work and energy (J), distance (m), body roll and
-    pitch (rad). The simulator's further values, None where a sender left them out: the largest
-    roll and pitch so far (rad), the stability margin (m), the real-time factor it reached, the
-    settle's not-converged and rate-limited step counts, the commands received, rejected and
-    dropped, and the command watchdog's state (commanded, stopping, braked), its stops and the
-    last one's time and distance from the last command to standstill (s, m; NaN before the
-    first); ``faults``: the faults in force, as the simulator's ``faults`` parameter writes
-    them ('' none; ``params.parse_faults`` reads it). ``values``: every key/value as sent.
-    """
-
-    status: RoverStatus
-    events: tuple[str, ...]
-    time_s: float
-    speed_mps: float
-    power_W: float
-    work_J: float
-    energy_J: float
-    distance_m: float
-    roll_rad: float
-    pitch_rad: float
-    max_roll_rad: float | None = None
-    max_pitch_rad: float | None = None
-    stability_margin_m: float | None = None
-    real_time_factor: float | None = None
-    not_converged_steps: int | None = None
-    rate_limited_steps: int | None = None
-    received_commands: int | None = None
-    rejected_commands: int | None = None
-    dropped_commands: int | None = None
-    watchdog: str | None = None
-    watchdog_stops: int | None = None
-    watchdog_stop_time_s: float | None = None
-    watchdog_stop_distance_m: float | None = None
-    faults: str | None = None
-    values: Mapping[str, str] = field(default_factory=dict, repr=False, compare=False)
-
-    @classmethod
-    def from_status(cls, status) -> "RoverTelemetry":
-        """The values of a ``rover`` status; ProtocolError naming the key when the status is
-        unknown or one of the eight numbers every telemetry has is missing or not finite."""
-        where = f"telemetry status '{status.name}'"
-        values = _values(status)
-        try:
-            state = RoverStatus(values.get("status"))
-        except ValueError:
-            raise ProtocolError(
-                f"{where}: 'status' = {values.get('status')!r}, expected one of "
-                f"{', '.join(s.value for s in RoverStatus)}"
-            ) from None
-        nums: dict[str, Any] = {k: _float(values, k, where, required=True) for k in _ROVER_NUMBERS}
-        for k in _ROVER_NUMBERS:
-            if not math.isfinite(nums[k]):
-                raise ProtocolError(f"{where}: '{k}' = {values[k]!r} is not finite")
-        nums.update({k: _float(values, k, where) for k in _ROVER_OPTIONAL})
-        for k in _ROVER_COUNTS:
-            v = _float(values, k, where)
-            nums[k] = None if v is None or not math.isfinite(v) else int(v)
-        events = tuple(e for e in values.get("events", "").split(",") if e)
-        return cls(
-            status=state,
-            events=events,
-            watchdog=values.get("watchdog"),
-            faults=values.get("faults"),
-            values=values,
-            **nums,
-        )
-
-
-_WHEEL_NUMBERS = (
-    "normal_force_N",
-    "contact_angle_rad",
-    "contact_x_m",
-    "contact_y_m",
-    "contact_z_m",
-    "tractive_force_N",
-    "sinkage_m",
-    "slip_m",
-    "torque_Nm",
-    "power_W",
-)
-
-
-@dataclass(frozen=True)
-class WheelTelemetry:
-    """A ``wheel/<name>`` status of ``telemetry``: normal force (N), contact angle (rad) and
-    point (m, map frame), tractive force (N), sinkage and slip (m), motor torque (N m) and
-    power (W), and the soil under the contact."""
-
-    name: str
-    normal_force_N: float
-    contact_angle_rad: float
-    contact_x_m: float
-    contact_y_m: float
-    contact_z_m: float
-    tractive_force_N: float
-    sinkage_m: float
-    slip_m: float
-    torque_Nm: float
-    power_W: float
-    soil: str
-
-    @classmethod
-    def from_status(cls, status) -> "WheelTelemetry":
-        where = f"telemetry status '{status.name}'"
-        if not status.name.startswith("wheel/"):
-            raise ProtocolError(f"{where}: not a wheel (expected 'wheel/<name>')")
-        values = _values(status)
-        nums = {k: _float(values, k, where, required=True) for k in _WHEEL_NUMBERS}
-        return cls(name=status.name.split("/", 1)[1], soil=values.get("soil", ""), **nums)
-
-    @property
-    def contact(self) -> tuple[float, float, float]:
-        """The contact point (x, y, z), m."""
-        return self.contact_x_m, self.contact_y_m, self.contact_z_m
-
-
-@dataclass(frozen=True)
-class Telemetry:
-    """One ``telemetry`` message: the rover's values and each wheel's, by wheel name
-    (front_left, middle_left, rear_left, front_right, middle_right, rear_right)."""
-
-    rover: RoverTelemetry
-    wheels: Mapping[str, WheelTelemetry]
-
-    @classmethod
-    def from_msg(cls, msg: DiagnosticArray) -> "Telemetry":
-        """The telemetry a message says; ProtocolError naming what is missing or malformed
-        when it is not the simulator's (status ``rover`` first, then the six wheels)."""
-        if not msg.status or msg.status[0].name != "rover":
-            raise ProtocolError("telemetry: the first status is not 'rover'")
-        rover = RoverTelemetry.from_status(msg.status[0])
-        names = [st.name for st in msg.status[1:]]
-        if names != [f"wheel/{w}" for w in WHEEL_NAMES]:
-            raise ProtocolError(
-                f"telemetry: statuses {names} after 'rover', expected wheel/<name> for "
-                f"{', '.join(WHEEL_NAMES)}"
-            )
-        wheels = [WheelTelemetry.from_status(st) for st in msg.status[1:]]
-        return cls(rover, {w.name: w for w in wheels})
-
-    @property
-    def wheel_one(self) -> WheelTelemetry:
-        """Wheel one (front left), whose contact the planner steers to the goal."""
-        return self.wheels[WHEEL_NAMES[0]]
