@@ -11,15 +11,45 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
 from rocker_bogie_sim.model.params import ControllerParams
+from rocker_bogie_sim.model.terrain import load_terrain
 from rocker_bogie_sim.nodes.simulator import PARAMS, SimulatorNode
 from rocker_bogie_sim.ros import qos
-from rocker_bogie_sim.ros.commands import CommandCount
+from rocker_bogie_sim.ros.commands import CommandCount, CommandRefused, aim_goal, steering_goal, velocity_goal
 from rocker_bogie_sim.ros.protocol import RoverStatus, Telemetry
 from rocker_bogie_sim.ros.watchdog import CommandWatchdog
 
 
 def info(seq):
     return {"publication_sequence_number": seq, "reception_sequence_number": None}
+
+
+def test_the_goals_are_the_models_commands_and_a_refusal_names_the_field_and_range():
+    # cmd_vel: a yaw rate at zero speed turns in place; both zero stop
+    assert velocity_goal(0.05, 0.2, 0.3, 1.0) == {"speed": 0.05, "yaw_rate": 0.2}
+    assert velocity_goal(0.0, -0.4, 0.3, 1.0) == {"speed": 0.0, "yaw_rate": -0.4}
+    assert velocity_goal(0.0, 0.0, 0.3, 1.0) == {"speed": 0.0, "curvature": 0.0}
+    assert steering_goal([0.06, -0.3], 0.3, 0.5) == {"speed": 0.06, "wheel_one_angle": -0.3}
+    terrain = load_terrain("hill_ahead")
+    x0, x1, y0, y1 = terrain.bounds
+    assert aim_goal([0.05, 0.5 * (x0 + x1), 0.5 * (y0 + y1)], 0.3, terrain) == (
+        0.05,
+        (0.5 * (x0 + x1), 0.5 * (y0 + y1)),
+    )
+    refused = [
+        (lambda: velocity_goal(-0.01, 0.0, 0.3, 1.0), "cmd_vel linear.x = -0.01 m/s: allowed [0, 0.3]"),
+        (lambda: velocity_goal(0.1, 1.5, 0.3, 1.0), "cmd_vel angular.z = 1.5 rad/s: allowed [-1, 1]"),
+        (lambda: velocity_goal(math.nan, 0.0, 0.3, 1.0), "must be finite"),
+        (lambda: steering_goal([0.1], 0.3, 0.5), "cmd_steering needs 2 values"),
+        (lambda: steering_goal([0.1, 0.6], 0.3, 0.5), "wheel one angle = 0.6 rad: allowed [-0.5, 0.5]"),
+        (lambda: steering_goal([0.4, 0.0], 0.3, 0.5), "cmd_steering speed = 0.4 m/s: allowed [0, 0.3]"),
+        (lambda: aim_goal([0.1, 1.0], 0.3, terrain), "cmd_aim needs 3 values"),
+        (lambda: aim_goal([0.1, x1 + 1.0, y0], 0.3, terrain), "off the map"),
+        (lambda: aim_goal([0.1, math.inf, y0], 0.3, terrain), "must be finite"),
+    ]
+    for call, words in refused:
+        with pytest.raises(CommandRefused) as err:
+            call()
+        assert words in str(err.value)
 
 
 def test_drops_are_the_gaps_in_each_publishers_sequence_numbers():

@@ -65,9 +65,9 @@ from ..model.simulator import (
     state_bytes,
 )
 from ..model.terrain import load_terrain
-from ..ros import conversions as cv, qos, topics as T
+from ..ros import commands as goals, conversions as cv, qos, topics as T
 from ..ros.barrier import ns_of, seconds_of
-from ..ros.commands import CommandCount, command_subscription
+from ..ros.commands import CommandCount, CommandRefused, command_subscription
 from ..ros.interfaces import TF_TYPE, message_class, unavailable_reason
 from ..ros.params import Param, declare_all, refuse_value, start_pose_spec, values
 from ..ros.protocol import ModelState
@@ -774,40 +774,39 @@ class SimulatorNode(LeanNode):
             and (not paced or wall - self.tel_wall >= 5.0 / self.get_parameter("max_publish_hz").value)
         ):
             self.last_tel, self.tel_wall = self.clock, wall
-            ev = int(self.sim.events[0])
-            events = [name for name, bit in EVENTS.items() if ev & bit]
-            pts = self.sim.contact.point
-            soils = [self.terrain.soil_name(int(s)) for s in self.terrain.soil_at(pts[0, :, 0], pts[0, :, 1])]
-            status = "paused" if self.paused else STATUS[int(self.sim.status[0])]
-            extra = {
-                "stability_margin_m": float(self.sim.stability_margin()[0]),
-                **self.commands.as_dict(),
-                **self.watchdog.telemetry(),
-                "max_roll_rad": float(self.sim.totals.max_roll[0]),
-                "max_pitch_rad": float(self.sim.totals.max_pitch[0]),
-                "not_converged_steps": int(self.sim.totals.not_converged[0]),
-                "rate_limited_steps": int(self.sim.totals.rate_limited[0]),
-                "faults": faults_text(self.vehicle.faults),
-                **cv.window_values(self.sim.feature_window(0)),
-                **(self.coordinator.status() if self.coordinator is not None else {}),
-            }
-            self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))
-            published.append(self.telemetry_topics[0])
-            if self.pub_markers.get_subscription_count():
-                v = self.vehicle
-                self.pub_markers.publish(
-                    cv.rover_markers(
-                        self.sim.kin,
-                        pts,
-                        rec["normal_force"],
-                        quat,
-                        self.clock,
-                        v.r,
-                        v.w_t,
-                        (v.body_length, v.body_width, v.body_height),
-                    )
-                )
-                published.append(self.telemetry_topics[1])
+            published += self.publish_telemetry(rec, quat)
+        return published
+
+    def publish_telemetry(self, rec, quat) -> list[str]:
+        """telemetry from the record ``rec`` (quaternion ``quat``), with markers while someone
+        subscribes to them; returns the topics published."""
+        ev = int(self.sim.events[0])
+        events = [name for name, bit in EVENTS.items() if ev & bit]
+        pts = self.sim.contact.point
+        soils = [self.terrain.soil_name(int(s)) for s in self.terrain.soil_at(pts[0, :, 0], pts[0, :, 1])]
+        status = "paused" if self.paused else STATUS[int(self.sim.status[0])]
+        extra = {
+            "stability_margin_m": float(self.sim.stability_margin()[0]),
+            **self.commands.as_dict(),
+            **self.watchdog.telemetry(),
+            "max_roll_rad": float(self.sim.totals.max_roll[0]),
+            "max_pitch_rad": float(self.sim.totals.max_pitch[0]),
+            "not_converged_steps": int(self.sim.totals.not_converged[0]),
+            "rate_limited_steps": int(self.sim.totals.rate_limited[0]),
+            "faults": faults_text(self.vehicle.faults),
+            **cv.window_values(self.sim.feature_window(0)),
+            **(self.coordinator.status() if self.coordinator is not None else {}),
+        }
+        self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))
+        published = [self.telemetry_topics[0]]
+        if self.pub_markers.get_subscription_count():
+            v = self.vehicle
+            body = (v.body_length, v.body_width, v.body_height)
+            forces = rec["normal_force"]
+            self.pub_markers.publish(
+                cv.rover_markers(self.sim.kin, pts, forces, quat, self.clock, v.r, v.w_t, body)
+            )
+            published.append(self.telemetry_topics[1])
         return published
 
     # -- commands ----------------------------------------------------------------------------
@@ -838,57 +837,30 @@ class SimulatorNode(LeanNode):
 
     def on_cmd_vel(self, msg: Twist) -> None:
         """linear.x forward speed (m/s, >= 0), angular.z yaw rate (rad/s); zero speed with a
-        yaw rate turns in place."""
-        v, w = msg.linear.x, msg.angular.z
+        yaw rate turns in place (``commands.velocity_goal``)."""
         vmax, wmax = self.get_parameter("max_speed").value, self.get_parameter("max_yaw_rate").value
-        if not (math.isfinite(v) and math.isfinite(w)):
-            return self._reject(f"cmd_vel linear.x = {v}, angular.z = {w}: must be finite")
-        if not 0.0 <= v <= vmax:
-            return self._reject(
-                f"cmd_vel linear.x = {v:g} m/s: allowed [0, {vmax:g}] (no reverse driving in the model)"
-            )
-        if abs(w) > wmax:
-            return self._reject(f"cmd_vel angular.z = {w:g} rad/s: allowed [-{wmax:g}, {wmax:g}]")
-        if v == 0.0 and w == 0.0:
-            return self._accept(speed=0.0, curvature=0.0)
-        self._accept(speed=v, yaw_rate=w)
+        try:
+            goal = goals.velocity_goal(msg.linear.x, msg.angular.z, vmax, wmax)
+        except CommandRefused as exc:
+            return self._reject(str(exc))
+        self._accept(**goal)
 
     def on_cmd_steering(self, msg: Float64MultiArray) -> None:
-        """[forward speed m/s, wheel one's steering angle rad]."""
-        if len(msg.data) != 2:
-            return self._reject(
-                f"cmd_steering needs 2 values [speed m/s, wheel one angle rad], got {len(msg.data)}"
-            )
-        v, d = msg.data
-        vmax, lim = self.get_parameter("max_speed").value, self.ctrl.max_steer
-        if not (math.isfinite(v) and math.isfinite(d)):
-            return self._reject(f"cmd_steering = [{v}, {d}]: must be finite")
-        if not 0.0 <= v <= vmax:
-            return self._reject(f"cmd_steering speed = {v:g} m/s: allowed [0, {vmax:g}]")
-        if abs(d) > lim:
-            return self._reject(f"cmd_steering wheel one angle = {d:g} rad: allowed [-{lim:g}, {lim:g}]")
-        self._accept(speed=v, wheel_one_angle=d)
+        """[forward speed m/s, wheel one's steering angle rad] (``commands.steering_goal``)."""
+        try:
+            goal = goals.steering_goal(msg.data, self.get_parameter("max_speed").value, self.ctrl.max_steer)
+        except CommandRefused as exc:
+            return self._reject(str(exc))
+        self._accept(**goal)
 
     def on_cmd_aim(self, msg: Float64MultiArray) -> None:
         """[forward speed m/s, x m, y m]: wheel one steered at the point (x, y) of the map by the
         model's own law at every model step (Eq. 2.5-2.6, Mode.DESTINATION), as the look-ahead
-        drives its rovers."""
-        if len(msg.data) != 3:
-            return self._reject(f"cmd_aim needs 3 values [speed m/s, x m, y m], got {len(msg.data)}")
-        v, x, y = msg.data
-        vmax = self.get_parameter("max_speed").value
-        if not all(map(math.isfinite, (v, x, y))):
-            return self._reject(f"cmd_aim = [{v}, {x}, {y}]: must be finite")
-        if not 0.0 <= v <= vmax:
-            return self._reject(f"cmd_aim speed = {v:g} m/s: allowed [0, {vmax:g}]")
-        if not self.terrain.contains(x, y):
-            x0, x1, y0, y1 = self.terrain.bounds
-            return self._reject(
-                f"cmd_aim point ({x:g}, {y:g}) m: off the map, x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]"
-            )
+        drives its rovers (``commands.aim_goal``)."""
         try:
-            self.sim.set_destination((x, y))
-        except RockerBogieError as exc:
+            v, point = goals.aim_goal(msg.data, self.get_parameter("max_speed").value, self.terrain)
+            self.sim.set_destination(point)
+        except (CommandRefused, RockerBogieError) as exc:
             return self._reject(str(exc))
         self._accept(speed=0.0 if abs(v) < sys.float_info.min else v)
 

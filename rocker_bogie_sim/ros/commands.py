@@ -19,15 +19,23 @@ matched are not counted (they were never meant for it).
 
 from __future__ import annotations
 
+import math
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
 from . import qos
 
-__all__ = ["CommandCount", "command_subscription"]
+__all__ = [
+    "CommandCount",
+    "command_subscription",
+    "CommandRefused",
+    "velocity_goal",
+    "steering_goal",
+    "aim_goal",
+]
 
 #: The most publisher streams told apart; beyond it the one with the oldest number is forgotten.
 MAX_STREAMS = 16
@@ -94,3 +102,64 @@ def command_subscription(
         callback(msg)
 
     return node.create_subscription(msg_type, topic, take, qos.COMMAND_SUB)
+
+
+# -- the goals the simulator takes ----------------------------------------------------------
+
+
+class CommandRefused(ValueError):
+    """A command outside what the rover takes; the message names the field and the range."""
+
+
+def velocity_goal(v: float, w: float, max_speed: float, max_yaw_rate: float) -> dict[str, float]:
+    """cmd_vel's linear.x ``v`` (m/s, in [0, ``max_speed``]) and angular.z ``w`` (rad/s, within
+    +-``max_yaw_rate``) as the model's command: zero speed with a yaw rate turns in place, both
+    zero stop."""
+    if not (math.isfinite(v) and math.isfinite(w)):
+        raise CommandRefused(f"cmd_vel linear.x = {v}, angular.z = {w}: must be finite")
+    if not 0.0 <= v <= max_speed:
+        raise CommandRefused(
+            f"cmd_vel linear.x = {v:g} m/s: allowed [0, {max_speed:g}] (no reverse driving in the model)"
+        )
+    if abs(w) > max_yaw_rate:
+        raise CommandRefused(
+            f"cmd_vel angular.z = {w:g} rad/s: allowed [-{max_yaw_rate:g}, {max_yaw_rate:g}]"
+        )
+    if v == 0.0 and w == 0.0:
+        return {"speed": 0.0, "curvature": 0.0}
+    return {"speed": v, "yaw_rate": w}
+
+
+def steering_goal(data: Sequence[float], max_speed: float, max_steer: float) -> dict[str, float]:
+    """cmd_steering's [forward speed m/s in [0, ``max_speed``], wheel one's steering angle rad
+    within +-``max_steer``] as the model's command."""
+    if len(data) != 2:
+        raise CommandRefused(f"cmd_steering needs 2 values [speed m/s, wheel one angle rad], got {len(data)}")
+    v, d = data
+    if not (math.isfinite(v) and math.isfinite(d)):
+        raise CommandRefused(f"cmd_steering = [{v}, {d}]: must be finite")
+    if not 0.0 <= v <= max_speed:
+        raise CommandRefused(f"cmd_steering speed = {v:g} m/s: allowed [0, {max_speed:g}]")
+    if abs(d) > max_steer:
+        raise CommandRefused(
+            f"cmd_steering wheel one angle = {d:g} rad: allowed [-{max_steer:g}, {max_steer:g}]"
+        )
+    return {"speed": v, "wheel_one_angle": d}
+
+
+def aim_goal(data: Sequence[float], max_speed: float, terrain) -> tuple[float, tuple[float, float]]:
+    """cmd_aim's [forward speed m/s in [0, ``max_speed``], x m, y m] as (speed, the aim point),
+    the point on ``terrain``'s map."""
+    if len(data) != 3:
+        raise CommandRefused(f"cmd_aim needs 3 values [speed m/s, x m, y m], got {len(data)}")
+    v, x, y = data
+    if not all(map(math.isfinite, (v, x, y))):
+        raise CommandRefused(f"cmd_aim = [{v}, {x}, {y}]: must be finite")
+    if not 0.0 <= v <= max_speed:
+        raise CommandRefused(f"cmd_aim speed = {v:g} m/s: allowed [0, {max_speed:g}]")
+    if not terrain.contains(x, y):
+        x0, x1, y0, y1 = terrain.bounds
+        raise CommandRefused(
+            f"cmd_aim point ({x:g}, {y:g}) m: off the map, x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]"
+        )
+    return v, (x, y)
