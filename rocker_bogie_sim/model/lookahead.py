@@ -420,14 +420,7 @@ def evaluate_candidates(
     first safe candidate in ``order`` is the same. The verdicts are in the candidates' order,
     whatever ``order``.
     """
-    if unknown_cells not in UNKNOWN_CELLS:
-        raise ParameterError("unknown_cells", unknown_cells, f"one of {', '.join(UNKNOWN_CELLS)}")
-    if isinstance(wave, bool) or not isinstance(wave, (int, np.integer)) or not 0 <= wave <= 10_000:
-        raise ParameterError("wave", wave, "must be a whole number of candidates in [0, 10000] (0: all)")
-    prm = params or LookaheadParams()
-    ctrl = (controller or ControllerParams()).replace(
-        arrive_radius=prm.arrive_radius, max_time=prm.max_time, joint_tolerance=prm.joint_tolerance
-    )
+    prm, ctrl = _checked_settings(params, controller, unknown_cells, wave)
     start, targets = _checked_start_and_targets(terrain, start, targets)
     K = targets.shape[0]
     valid = terrain.contains(targets[:, 0], targets[:, 1])
@@ -441,31 +434,61 @@ def evaluate_candidates(
     seen = terrain
     if idx.size:
         seen = _seen_terrain(terrain, start[:2], np.vstack([targets[idx], extra]), prm.margin)
-    window = seen.bounds
     if idx.size:
-        ahead, lead_run = _lead_rover(vehicle, seen, ctrl, prm, start, lead, initial)
-        rover_steps = lead_run[1]  # the lead's steps are taken once, whatever the groups
-        # after a failed lead every candidate fails where it did, at no step of its own: all
-        # are run, in one group, so each says where and why (the planner remembers it)
-        size = idx.size if not wave or lead_run[2] else int(wave)
-        for g in range(0, idx.size, size):
-            group = idx[g : g + size]
-            sim = _start_candidates(vehicle, seen, ctrl, prm, start, targets[group], ahead, threads)
-            sim.set_command(speed=prm.speed)
-            rec = sim.run(record=True, record_every=record_every, fields=("time", "x", "y", "roll", "pitch"))
-            run = _judge_runs(sim, rec, group, targets, prm, record_every, lead_run, verdicts)
-            steps, rover_steps, refined = max(steps, run[0]), rover_steps + run[1], refined + run[2]
-            if sensed is not None:
-                for k in group:
-                    verdicts[k] = _exposed(verdicts[k], sensed, vehicle, start, unknown_cells)
-            if wave and any(verdicts[k].ok for k in group):
-                for k in idx[g + size :]:
-                    verdicts[k] = Verdict.unrun(NOT_EVALUATED, targets[k])
-                break
+        steps, rover_steps, refined = _run_candidates(
+            vehicle, seen, ctrl, prm, start, targets, idx, verdicts,
+            lead=lead, initial=initial, wave=wave, threads=threads, record_every=record_every,
+            sensed=sensed, unknown_cells=unknown_cells,
+        )  # fmt: skip
     if sensed is not None:
         for k in np.flatnonzero(~valid):
             verdicts[k] = _exposed(verdicts[k], sensed, vehicle, start, unknown_cells)
-    return LookaheadResult(list(verdicts), window, steps, rover_steps, refined)
+    return LookaheadResult(list(verdicts), seen.bounds, steps, rover_steps, refined)
+
+
+def _checked_settings(params, controller, unknown_cells, wave) -> tuple[LookaheadParams, ControllerParams]:
+    """``evaluate_candidates``' look-ahead parameters and controller (its arrive_radius,
+    max_time and joint_tolerance the parameters'); ParameterError for an unknown
+    ``unknown_cells`` or a ``wave`` that is no whole number in [0, 10000]."""
+    if unknown_cells not in UNKNOWN_CELLS:
+        raise ParameterError("unknown_cells", unknown_cells, f"one of {', '.join(UNKNOWN_CELLS)}")
+    if isinstance(wave, bool) or not isinstance(wave, (int, np.integer)) or not 0 <= wave <= 10_000:
+        raise ParameterError("wave", wave, "must be a whole number of candidates in [0, 10000] (0: all)")
+    prm = params or LookaheadParams()
+    ctrl = (controller or ControllerParams()).replace(
+        arrive_radius=prm.arrive_radius, max_time=prm.max_time, joint_tolerance=prm.joint_tolerance
+    )
+    return prm, ctrl
+
+
+def _run_candidates(
+    vehicle, seen, ctrl, prm, start, targets, idx, verdicts, *, lead, initial, wave, threads, record_every,
+    sensed, unknown_cells,
+) -> tuple[int, int, int]:  # fmt: skip
+    """Run the lead, then the candidates ``idx`` (all at once, or ``wave`` at a time until a
+    group holds a safe one) on the seen terrain ``seen``, their verdicts into ``verdicts``;
+    returns the most steps of a run, the rover-steps taken and those refined
+    (``evaluate_candidates``)."""
+    ahead, lead_run = _lead_rover(vehicle, seen, ctrl, prm, start, lead, initial)
+    steps, rover_steps, refined = 0, lead_run[1], 0  # the lead's steps are taken once, whatever the groups
+    # after a failed lead every candidate fails where it did, at no step of its own: all are
+    # run, in one group, so each says where and why (the planner remembers it)
+    size = idx.size if not wave or lead_run[2] else int(wave)
+    for g in range(0, idx.size, size):
+        group = idx[g : g + size]
+        sim = _start_candidates(vehicle, seen, ctrl, prm, start, targets[group], ahead, threads)
+        sim.set_command(speed=prm.speed)
+        rec = sim.run(record=True, record_every=record_every, fields=("time", "x", "y", "roll", "pitch"))
+        run = _judge_runs(sim, rec, group, targets, prm, record_every, lead_run, verdicts)
+        steps, rover_steps, refined = max(steps, run[0]), rover_steps + run[1], refined + run[2]
+        if sensed is not None:
+            for k in group:
+                verdicts[k] = _exposed(verdicts[k], sensed, vehicle, start, unknown_cells)
+        if wave and any(verdicts[k].ok for k in group):
+            for k in idx[g + size :]:
+                verdicts[k] = Verdict.unrun(NOT_EVALUATED, targets[k])
+            break
+    return steps, rover_steps, refined
 
 
 def _candidate_indices(order, count: int) -> np.ndarray:
