@@ -233,11 +233,25 @@ def nodes(harness, tmp_path):
         procs.stop()
 
 
-@pytest.mark.slow
-def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
-    procs, ns, mns = nodes
-    probe = Prober(harness)
-    watch = harness.node("watch")
+#: A parameter each node declares (the mission's own node: use_sim_time), by process name.
+DECLARED = {
+    "simulator": "real_time_factor",
+    "path_planner": "horizon",
+    "traversability": "max_roll",
+    "bag_recorder": "chunk_size",
+    "bag_player": "rate",
+    "mission": "use_sim_time",
+}
+
+
+def fully_qualified(name: str, ns: str, mission_ns: str) -> str:
+    """The node of process ``name``: the mission's in its own namespace, the others in ``ns``."""
+    return f"/{mission_ns}/mission" if name == "mission" else f"/{ns}/{name}"
+
+
+def watch_outputs(harness, watch) -> dict:
+    """What the nodes publish, once the simulator, the player and the telemetry are on: the
+    ground-truth and replayed odometry counted, the newest telemetry, every planner status."""
     seen = {"odom": 0, "replay": 0, "telemetry": None, "status": []}
     watch.create_subscription(
         Odometry, "ground_truth/odom", lambda m: seen.update(odom=seen["odom"] + 1), qos.STATE_SUB
@@ -255,53 +269,52 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
     assert harness.spin_until(
         lambda: seen["odom"] and seen["replay"] and seen["telemetry"] is not None, timeout=90
     )
+    return seen
 
-    real = {
-        "simulator": "real_time_factor",
-        "path_planner": "horizon",
-        "traversability": "max_roll",
-        "bag_recorder": "chunk_size",
-        "bag_player": "rate",
-        "mission": "use_sim_time",
-    }
-    for name, declared in real.items():
-        fq = f"/{mns}/mission" if name == "mission" else f"/{ns}/{name}"
-        bad = malformed_sets(declared)
-        res = probe.call(SetParameters, f"{fq}/set_parameters", SetParameters.Request(parameters=bad))
-        assert len(res.results) == len(bad)
-        for msg, r in zip(bad, res.results):
-            assert not r.successful, (name, msg)
-            assert f"parameter '{msg.name}'" in r.reason, (name, r.reason)
-        assert "value type 99 is not a parameter type" in res.results[0].reason
-        res = probe.call(
-            SetParametersAtomically,
-            f"{fq}/set_parameters_atomically",
-            SetParametersAtomically.Request(parameters=[param(declared, 99), param("use_sim_time", 99)]),
-        )
-        assert not res.result.successful and "type 99" in res.result.reason
-        res = probe.call(
-            DescribeParameters, f"{fq}/describe_parameters", DescribeParameters.Request(names=["nope", ""])
-        )
-        assert list(res.descriptors) == []
-        res = probe.call(GetParameters, f"{fq}/get_parameters", GetParameters.Request(names=["", "nope"]))
-        assert list(res.values) == []
-        res = probe.call(
-            GetParameterTypes, f"{fq}/get_parameter_types", GetParameterTypes.Request(names=["nope"])
-        )
-        assert list(res.types) == []
-        res = probe.call(
-            ListParameters,
-            f"{fq}/list_parameters",
-            ListParameters.Request(prefixes=["", "/", "no.such"], depth=2**64 - 1),
-        )
-        assert res is not None
-        res = probe.call(
-            GetTypeDescription,
-            f"{fq}/get_type_description",
-            GetTypeDescription.Request(type_name="no_such/msg/Type", type_hash="RIHS01_zz"),
-        )
-        assert not res.successful
-    # the topics each node takes
+
+def check_parameter_services_refuse_malformed_requests(probe, name: str, fq: str) -> None:
+    """Every parameter service of node ``fq`` (process ``name``) answers malformed requests:
+    each set refused with a reason naming its parameter, unknown names described as none."""
+    declared = DECLARED[name]
+    bad = malformed_sets(declared)
+    res = probe.call(SetParameters, f"{fq}/set_parameters", SetParameters.Request(parameters=bad))
+    assert len(res.results) == len(bad)
+    for msg, r in zip(bad, res.results):
+        assert not r.successful, (name, msg)
+        assert f"parameter '{msg.name}'" in r.reason, (name, r.reason)
+    assert "value type 99 is not a parameter type" in res.results[0].reason
+    res = probe.call(
+        SetParametersAtomically,
+        f"{fq}/set_parameters_atomically",
+        SetParametersAtomically.Request(parameters=[param(declared, 99), param("use_sim_time", 99)]),
+    )
+    assert not res.result.successful and "type 99" in res.result.reason
+    res = probe.call(
+        DescribeParameters, f"{fq}/describe_parameters", DescribeParameters.Request(names=["nope", ""])
+    )
+    assert list(res.descriptors) == []
+    res = probe.call(GetParameters, f"{fq}/get_parameters", GetParameters.Request(names=["", "nope"]))
+    assert list(res.values) == []
+    res = probe.call(
+        GetParameterTypes, f"{fq}/get_parameter_types", GetParameterTypes.Request(names=["nope"])
+    )
+    assert list(res.types) == []
+    res = probe.call(
+        ListParameters,
+        f"{fq}/list_parameters",
+        ListParameters.Request(prefixes=["", "/", "no.such"], depth=2**64 - 1),
+    )
+    assert res is not None
+    res = probe.call(
+        GetTypeDescription,
+        f"{fq}/get_type_description",
+        GetTypeDescription.Request(type_name="no_such/msg/Type", type_hash="RIHS01_zz"),
+    )
+    assert not res.successful
+
+
+def topic_publishers(harness, watch, mission_ns: str) -> dict:
+    """A publisher on each topic the nodes take, by topic, once every one has its subscribers."""
     pub = {
         t: watch.create_publisher(typ, t, profile)
         for t, typ, profile in (
@@ -314,35 +327,51 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
             ("joint_states", JointState, qos.STATE_PUB),
         )
     }
-    odom_pub = watch.create_publisher(
+    node_inputs = list(pub.values())  # each taken by a node
+    pub["ground_truth/odom"] = watch.create_publisher(
         Odometry, "ground_truth/odom", qos.STATE_PUB
     )  # beside the simulator's own
-    mission_tel = watch.create_publisher(DiagnosticArray, f"/{mns}/telemetry", qos.STATE_PUB)
-    clock_pub = watch.create_publisher(Clock, "/clock", qos.CLOCK)  # nodes on use_sim_time take it
+    pub["mission/telemetry"] = watch.create_publisher(  # the mission's, in its namespace
+        DiagnosticArray, f"/{mission_ns}/telemetry", qos.STATE_PUB
+    )
+    pub["/clock"] = watch.create_publisher(Clock, "/clock", qos.CLOCK)  # nodes on use_sim_time take it
     assert harness.spin_until(
         lambda: (
-            all(p.get_subscription_count() for p in pub.values())
-            and odom_pub.get_subscription_count() >= 2
-            and mission_tel.get_subscription_count()
-            and clock_pub.get_subscription_count() >= 2
+            all(p.get_subscription_count() for p in node_inputs)
+            and pub["ground_truth/odom"].get_subscription_count() >= 2
+            and pub["mission/telemetry"].get_subscription_count()
+            and pub["/clock"].get_subscription_count() >= 2
         )
     )
-    tel0 = Telemetry.from_msg(seen["telemetry"]).rover
+    return pub
+
+
+def publish_bad_commands(pub: dict) -> None:
+    """Ten malformed commands to the simulator: five velocity, five steering."""
     for v, w in ((math.nan, 0.0), (math.inf, 0.0), (-1.0, 0.0), (1e308, 1e308), (0.05, math.nan)):
         t = Twist()
         t.linear.x, t.angular.z = v, w
         pub["cmd_vel"].publish(t)
     for data in ([], [0.05], [0.05, 0.1, 0.2], [math.nan, 0.0], [0.05, -math.inf]):
         pub["cmd_steering"].publish(Float64MultiArray(data=data))
+
+
+def publish_bad_goals(pub: dict) -> None:
+    """Goals the planner must refuse: not finite, in the wrong frame, off the map."""
     for x, frame in ((math.nan, "map"), (math.inf, "map"), (1.0, "base_link"), (1e308, "")):
         g = PoseStamped()
         g.header.frame_id = frame
         g.pose.position.x, g.pose.position.y = x, 2.5
         pub["goal_pose"].publish(g)
+
+
+def publish_bad_messages(pub: dict) -> None:
+    """Malformed messages on every other topic: terrain, odometry, joints, traversability
+    requests and verdicts, a negative /clock, the mission's telemetry."""
     for kind in ("fields", "size", "nan"):
         pub["terrain"].publish(bad_cloud(kind))
     for od in bad_odoms():
-        odom_pub.publish(od)
+        pub["ground_truth/odom"].publish(od)
     pub["joint_states"].publish(JointState(name=["rocker_left"], position=[math.nan, 1.0]))
     many = PoseArray(poses=[Pose() for _ in range(5000)])
     nan = PoseArray(poses=[Pose()])
@@ -358,7 +387,7 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
         ]
     )
     pub["traversability/verdicts"].publish(garbage)
-    clock_pub.publish(Clock(clock=Time(sec=-5)))  # rclpy's time source raises ValueError on it
+    pub["/clock"].publish(Clock(clock=Time(sec=-5)))  # rclpy's time source raises ValueError on it
     for tel in (
         DiagnosticArray(),
         DiagnosticArray(status=[DiagnosticStatus(name="rover")]),
@@ -369,14 +398,21 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
             ]
         ),
     ):
-        mission_tel.publish(tel)
+        pub["mission/telemetry"].publish(tel)
 
-    # the simulator counted the ten bad commands and keeps publishing
+
+def assert_bad_commands_counted(harness, seen: dict, tel0) -> None:
+    """The simulator counted the ten bad commands (in the telemetry it keeps publishing)."""
+
     def counted():
         tel = Telemetry.from_msg(seen["telemetry"]).rover
         return tel.rejected_commands - tel0.rejected_commands == 10
 
     assert harness.spin_until(counted, timeout=60)
+
+
+def assert_bad_goals_refused(harness, seen: dict) -> None:
+    """The planner refused each bad goal, saying why."""
     refused = [
         PlannerStatus(PlannerState.REFUSED, detail)
         for detail in (
@@ -391,20 +427,30 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
             and any(s.state is PlannerState.REFUSED and "off the map" in s.detail for s in seen["status"])
         )
     )
+
+
+def assert_still_publishing(harness, seen: dict) -> None:
+    """The simulator and the player still publish."""
     n_odom, n_replay = seen["odom"], seen["replay"]
     assert harness.spin_until(lambda: seen["odom"] > n_odom + 5 and seen["replay"] > n_replay + 5, timeout=60)
-    # every node still answers a well-formed request, and every process still runs
-    for name in real:
-        fq = f"/{mns}/mission" if name == "mission" else f"/{ns}/{name}"
+
+
+def assert_every_node_answers_and_runs(probe, procs: Processes, ns: str, mission_ns: str) -> None:
+    """Every node still answers a well-formed request, and every process still runs."""
+    for name in DECLARED:
+        fq = fully_qualified(name, ns, mission_ns)
         res = probe.call(GetParameters, f"{fq}/get_parameters", GetParameters.Request(names=["use_sim_time"]))
         assert len(res.values) == 1 and res.values[0].type == ParameterType.PARAMETER_BOOL
         assert procs.alive(name), procs.log(name)[-3000:]
     log = procs.log("simulator")
     assert "value type 99 is not a parameter type" in log and "Traceback" not in log
 
-    # the negative /clock ended rclpy's spin in every use_sim_time node; here it is logged. /clock
-    # is a depth-1 topic the simulator publishes every loop, so a newer stamp can replace the bad
-    # one before the planner takes it: it is sent again until the planner has seen one.
+
+def assert_negative_clock_logged(harness, procs: Processes, clock_pub) -> None:
+    """The negative /clock ended rclpy's spin in every use_sim_time node; here it is logged.
+    /clock is a depth-1 topic the simulator publishes every loop, so a newer stamp can replace
+    the bad one before the planner takes it: it is sent again until the planner has seen one."""
+
     def negative_clock_logged():
         clock_pub.publish(Clock(clock=Time(sec=-5)))
         return "the callback of subscription '/clock' raised; dropped it and kept running" in procs.log(
@@ -412,3 +458,24 @@ def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
         )
 
     assert harness.spin_until(negative_clock_logged)
+
+
+@pytest.mark.slow
+def test_every_node_survives_malformed_requests_and_messages(harness, nodes):
+    procs, ns, mns = nodes
+    probe = Prober(harness)
+    watch = harness.node("watch")
+    seen = watch_outputs(harness, watch)
+    for name in DECLARED:
+        check_parameter_services_refuse_malformed_requests(probe, name, fully_qualified(name, ns, mns))
+    # the topics each node takes
+    pub = topic_publishers(harness, watch, mns)
+    tel0 = Telemetry.from_msg(seen["telemetry"]).rover
+    publish_bad_commands(pub)
+    publish_bad_goals(pub)
+    publish_bad_messages(pub)
+    assert_bad_commands_counted(harness, seen, tel0)
+    assert_bad_goals_refused(harness, seen)
+    assert_still_publishing(harness, seen)
+    assert_every_node_answers_and_runs(probe, procs, ns, mns)
+    assert_negative_clock_logged(harness, procs, pub["/clock"])
