@@ -23,17 +23,45 @@ def _guarded(harness):
     harness.executor = GuardedExecutor(context=harness.ctx)
 
 
+class Coordinator:
+    """A stand-in coordinator: publishes the ticks and, each from a writer of its own, the
+    odometry (read as latest) and a log stream; collects the participants' answers."""
+
+    def __init__(self, harness):
+        node = harness.node("coordinator")
+        self.pub_tick = node.create_publisher(DiagnosticArray, TICK_TOPIC, TICK_QOS)
+        self.pub_odom = node.create_publisher(Odometry, "odom", qos.STATE_PUB)
+        self.pub_log = node.create_publisher(String, "log", qos.STATE_PUB)
+        self.readies: list[Ready] = []
+        node.create_subscription(
+            DiagnosticArray, READY_TOPIC, lambda m: self.readies.append(Ready.from_msg(m)), READY_QOS
+        )
+        ns = f"/{harness.namespace}"
+        self.odom_topic, self.log_topic = f"{ns}/odom", f"{ns}/log"
+
+    def tick(self, n: int, due: frozenset, members: frozenset, odom_ahead: int = 0) -> None:
+        """Round n at n * 0.1 s, announcing what each writer has published (the odometry's
+        ``odom_ahead`` more: a message not sent yet)."""
+        seqs = {
+            self.odom_topic: ("w", published(self.pub_odom) + odom_ahead),
+            self.log_topic: ("w", published(self.pub_log)),
+        }
+        self.pub_tick.publish(Tick(n, n * 100_000_000, due, members, seqs).to_msg("c"))
+
+    def answered(self, n: int) -> bool:
+        return any(r.state == "ready" and r.round == n for r in self.readies)
+
+    def publish_odom(self, sec: int) -> None:
+        """An odometry message stamped ``sec``, to tell which one a reader was handed."""
+        msg = Odometry()
+        msg.header.stamp.sec = sec
+        self.pub_odom.publish(msg)
+
+
 def test_latest_readers_are_parked_between_rounds_and_get_the_newest_message(harness):
     _guarded(harness)
-    coord = harness.node("coordinator")
+    coord = Coordinator(harness)
     part = harness.node("participant")
-    pub_tick = coord.create_publisher(DiagnosticArray, TICK_TOPIC, TICK_QOS)
-    pub_odom = coord.create_publisher(Odometry, "odom", qos.STATE_PUB)
-    pub_log = coord.create_publisher(String, "log", qos.STATE_PUB)
-    readies: list[Ready] = []
-    coord.create_subscription(
-        DiagnosticArray, READY_TOPIC, lambda m: readies.append(Ready.from_msg(m)), READY_QOS
-    )
     odoms, logs, rounds = [], [], []
     odom_sub = part.create_subscription(Odometry, "odom", odoms.append, qos.STATE_LATEST)
     part.create_subscription(String, "log", logs.append, qos.STATE_READ)
@@ -43,45 +71,33 @@ def test_latest_readers_are_parked_between_rounds_and_get_the_newest_message(har
         return None
 
     sync = Participant(part, on_tick, wake=(), latest=("odom",))
-    name = part.get_fully_qualified_name()
-    ns = f"/{harness.namespace}"
-    odom_topic, log_topic = f"{ns}/odom", f"{ns}/log"
+    me = frozenset({part.get_fully_qualified_name()})
     ex = harness.executor
 
-    def tick(n, due):
-        seqs = {odom_topic: ("w", published(pub_odom)), log_topic: ("w", published(pub_log))}
-        members = frozenset({name}) if n else frozenset()
-        pub_tick.publish(
-            Tick(n, n * 100_000_000, frozenset({name}) if due else frozenset(), members, seqs).to_msg("c")
-        )
-
-    def answered(n):
-        return any(r.state == "ready" and r.round == n for r in readies)
-
-    assert harness.spin_until(lambda: pub_odom.get_subscription_count() and pub_log.get_subscription_count())
-    tick(0, due=False)
-    assert harness.spin_until(lambda: any(r.state == "join" for r in readies))
+    assert harness.spin_until(
+        lambda: coord.pub_odom.get_subscription_count() and coord.pub_log.get_subscription_count()
+    )
+    coord.tick(0, due=frozenset(), members=frozenset())
+    assert harness.spin_until(lambda: any(r.state == "join" for r in coord.readies))
     assert not ex.parked(odom_sub)  # nothing is parked before a round was answered
-    tick(1, due=True)
-    assert harness.spin_until(lambda: answered(1))
+    coord.tick(1, due=me, members=me)
+    assert harness.spin_until(lambda: coord.answered(1))
     assert ex.parked(odom_sub)
 
     # Between rounds: five messages on each topic. The stream is taken (and held for its round);
     # the latest reader is not looked at: its messages stay in its reader's history (depth 1).
     for i in range(5):
-        msg = Odometry()
-        msg.header.stamp.sec = i + 1
-        pub_odom.publish(msg)
-        pub_log.publish(String(data=f"log {i + 1}"))
+        coord.publish_odom(i + 1)
+        coord.pub_log.publish(String(data=f"log {i + 1}"))
     stream = sync.instruments.inbox.streams
-    log_reader = next(r for r in sync.instruments.readers if r[0] == log_topic)
-    odom_reader = next(r for r in sync.instruments.readers if r[0] == odom_topic)
+    log_reader = next(r for r in sync.instruments.readers if r[0] == coord.log_topic)
+    odom_reader = next(r for r in sync.instruments.readers if r[0] == coord.odom_topic)
     assert harness.spin_until(lambda: log_reader in stream and stream[log_reader].seen == 5)
     assert odom_reader not in stream or stream[odom_reader].seen == 0
     assert (odoms, logs) == ([], [])  # held until announced
 
-    tick(2, due=True)
-    assert harness.spin_until(lambda: answered(2))
+    coord.tick(2, due=me, members=me)
+    assert harness.spin_until(lambda: coord.answered(2))
     assert [m.header.stamp.sec for m in odoms] == [5]  # the newest announced one only
     assert [m.data for m in logs] == [f"log {i + 1}" for i in range(5)]  # every one, in order
     assert rounds[-1] == (200_000_000, 1, 5)  # the round's work saw them
@@ -91,14 +107,11 @@ def test_latest_readers_are_parked_between_rounds_and_get_the_newest_message(har
     # between them): the reader is waited on again and the round goes on when it arrives. The
     # participant's wall-clock poll is stopped, so nothing else looks at the parked reader.
     sync.timer.cancel()
-    seqs = {odom_topic: ("w", published(pub_odom) + 1), log_topic: ("w", published(pub_log))}
-    pub_tick.publish(Tick(3, 300_000_000, frozenset({name}), frozenset({name}), seqs).to_msg("c"))
+    coord.tick(3, due=me, members=me, odom_ahead=1)
     assert harness.spin_until(lambda: not ex.parked(odom_sub))
-    assert not answered(3)
-    msg = Odometry()
-    msg.header.stamp.sec = 6
-    pub_odom.publish(msg)
-    assert harness.spin_until(lambda: answered(3))
+    assert not coord.answered(3)
+    coord.publish_odom(6)
+    assert harness.spin_until(lambda: coord.answered(3))
     assert [m.header.stamp.sec for m in odoms] == [5, 6] and ex.parked(odom_sub)
 
     # Leaving the barrier: waited on again.
