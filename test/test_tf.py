@@ -68,6 +68,75 @@ def in_frame(frames: dict, child: str, root: str = "map"):
     return R, p
 
 
+def by_stamp(box: dict):
+    """A callback that keeps each message in ``box`` under its stamp (ns)."""
+    return lambda m: box.__setitem__(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m)
+
+
+def assert_one_rep105_tree(f: dict) -> None:
+    """map -> odom -> base_link -> base_footprint, and base_link -> rockers -> bogies ->
+    steering -> wheels, every joint of joint_states."""
+    assert set(f) == {"odom", "base_link", "base_footprint", *JOINT_NAMES}
+    assert (f["odom"][0], f["base_link"][0], f["base_footprint"][0]) == ("map", "odom", "base_link")
+    assert [f[f"bogie_{s}"][0] for s in ("left", "right")] == ["rocker_left", "rocker_right"]
+    assert f["rear_left_steering"][0] == "rocker_left" and f["front_left_wheel"][0] == "front_left_steering"
+
+
+def assert_base_link_is_odometry_in_odom_and_truth_in_map(f: dict, odom: Odometry, truth: Odometry) -> None:
+    """base_link in odom is the wheel odometry's pose, bit for bit; in map, the ground truth."""
+    od = odom.pose.pose
+    assert odom.header.frame_id == "odom" and truth.header.frame_id == "map"
+    assert f["base_link"][1].tolist() == [od.position.x, od.position.y, od.position.z]
+    assert f["base_link"][2].tolist() == [
+        od.orientation.x,
+        od.orientation.y,
+        od.orientation.z,
+        od.orientation.w,
+    ]
+    gt = truth.pose.pose
+    R_map, p_map = in_frame(f, "base_link")
+    assert np.abs(p_map - [gt.position.x, gt.position.y, gt.position.z]).max() < 1e-9
+    q = gt.orientation
+    assert np.abs(R_map - quat_matrix([q.x, q.y, q.z, q.w])).max() < 1e-9
+
+
+def assert_base_footprint_below_base_link(f: dict, terrain) -> None:
+    """base_footprint: on the ground below base_link, level, with base_link's heading."""
+    R_map, p_map = in_frame(f, "base_link")
+    R_fp, p_fp = in_frame(f, "base_footprint")
+    assert p_fp[:2] == pytest.approx(p_map[:2], abs=1e-9)
+    assert p_fp[2] == pytest.approx(float(terrain.height(p_map[0], p_map[1])), abs=1e-9)
+    assert R_fp[2, 2] == pytest.approx(1.0, abs=1e-12)
+    assert math.atan2(R_fp[1, 0], R_fp[0, 0]) == pytest.approx(math.atan2(R_map[1, 0], R_map[0, 0]), abs=1e-9)
+
+
+def assert_frames_are_the_models(f: dict, kin) -> None:
+    """The wheel frames are the model's wheel centres now, the pivots its pivots, base_link
+    its body frame."""
+    for k, w in enumerate(WHEEL_NAMES):
+        assert np.abs(in_frame(f, f"{w}_wheel")[1] - kin.wheel_centres[0, k]).max() < 1e-9, w
+    for s, side in enumerate(("left", "right")):
+        assert np.abs(in_frame(f, f"rocker_{side}")[1] - kin.rocker_pivots[0, s]).max() < 1e-9
+        assert np.abs(in_frame(f, f"bogie_{side}")[1] - kin.bogie_pivots[0, s]).max() < 1e-9
+    assert np.abs(in_frame(f, "base_link")[0] - kin.body_frame[0]).max() < 1e-12
+
+
+def assert_joints_are_joint_states(f: dict, joints: JointState) -> None:
+    """The joints are the ones joint_states published at that stamp, and not trivially zero."""
+    js = dict(zip(joints.name, joints.position))
+    assert min(abs(js[n]) for n in ("rocker_left", "bogie_left", "bogie_right", "front_left_steering")) > 1e-3
+    for name in ("rocker_left", "bogie_right"):  # rotation about the parent's y by the joint angle
+        parent = f[name][0]
+        R = in_frame(f, parent)[0].T @ in_frame(f, name)[0]
+        assert R[0, 0] == pytest.approx(math.cos(js[name]), abs=1e-12) and R[0, 2] == pytest.approx(
+            math.sin(js[name]), abs=1e-12
+        )
+    spin = in_frame(f, "front_left_steering")[0].T @ in_frame(f, "front_left_wheel")[0]
+    assert math.atan2(spin[0, 2], spin[0, 0]) == pytest.approx(
+        math.remainder(js["front_left_wheel"], 2 * math.pi), abs=1e-9
+    )
+
+
 @needs_tf
 def test_tf_is_one_tree_base_link_is_the_truth_in_map_and_wheel_odometry_in_odom(harness):
     node = harness.add(SimulatorNode(**harness.kw(**ON_THE_HILL)))
@@ -75,19 +144,9 @@ def test_tf_is_one_tree_base_link_is_the_truth_in_map_and_wheel_odometry_in_odom
     probe = harness.node("probe")
     frames, odoms, truths, joints = Frames(), {}, {}, {}
     probe.create_subscription(message_class(TF_TYPE), "/tf", frames, qos.TF)
-    for topic, box in (("odom", odoms), ("ground_truth/odom", truths)):
-        probe.create_subscription(
-            Odometry,
-            topic,
-            lambda m, box=box: box.__setitem__(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m),
-            qos.STATE_PUB,
-        )
-    probe.create_subscription(
-        JointState,
-        "joint_states",
-        lambda m: joints.__setitem__(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m),
-        qos.STATE_PUB,
-    )
+    probe.create_subscription(Odometry, "odom", by_stamp(odoms), qos.STATE_PUB)
+    probe.create_subscription(Odometry, "ground_truth/odom", by_stamp(truths), qos.STATE_PUB)
+    probe.create_subscription(JointState, "joint_states", by_stamp(joints), qos.STATE_PUB)
     steer = probe.create_publisher(Float64MultiArray, "cmd_steering", qos.COMMAND)
     assert harness.spin_until(lambda: steer.get_subscription_count() > 0)
     # steer and drive for exactly 2 simulated seconds (the test holds the clock, so the pose is
@@ -104,55 +163,11 @@ def test_tf_is_one_tree_base_link_is_the_truth_in_map_and_wheel_odometry_in_odom
         timeout=20,
     )
     f = frames.by_stamp[stamp]
-    # the tree: map -> odom -> base_link -> base_footprint, and base_link -> rockers -> bogies ->
-    # steering -> wheels, every joint of joint_states
-    assert set(f) == {"odom", "base_link", "base_footprint", *JOINT_NAMES}
-    assert (f["odom"][0], f["base_link"][0], f["base_footprint"][0]) == ("map", "odom", "base_link")
-    assert [f[f"bogie_{s}"][0] for s in ("left", "right")] == ["rocker_left", "rocker_right"]
-    assert f["rear_left_steering"][0] == "rocker_left" and f["front_left_wheel"][0] == "front_left_steering"
-    # base_link in odom is the wheel odometry's pose, bit for bit; in map, the ground truth
-    od = odoms[stamp].pose.pose
-    assert odoms[stamp].header.frame_id == "odom" and truths[stamp].header.frame_id == "map"
-    assert f["base_link"][1].tolist() == [od.position.x, od.position.y, od.position.z]
-    assert f["base_link"][2].tolist() == [
-        od.orientation.x,
-        od.orientation.y,
-        od.orientation.z,
-        od.orientation.w,
-    ]
-    gt = truths[stamp].pose.pose
-    R_map, p_map = in_frame(f, "base_link")
-    assert np.abs(p_map - [gt.position.x, gt.position.y, gt.position.z]).max() < 1e-9
-    q = gt.orientation
-    assert np.abs(R_map - quat_matrix([q.x, q.y, q.z, q.w])).max() < 1e-9
-    # base_footprint: on the ground below base_link, level, with base_link's heading
-    R_fp, p_fp = in_frame(f, "base_footprint")
-    assert p_fp[:2] == pytest.approx(p_map[:2], abs=1e-9)
-    assert p_fp[2] == pytest.approx(float(node.terrain.height(p_map[0], p_map[1])), abs=1e-9)
-    assert R_fp[2, 2] == pytest.approx(1.0, abs=1e-12)
-    assert math.atan2(R_fp[1, 0], R_fp[0, 0]) == pytest.approx(math.atan2(R_map[1, 0], R_map[0, 0]), abs=1e-9)
-    # the wheel frames are the model's wheel centres now, the pivots its pivots
-    kin = node.sim.kin
-    for k, w in enumerate(WHEEL_NAMES):
-        assert np.abs(in_frame(f, f"{w}_wheel")[1] - kin.wheel_centres[0, k]).max() < 1e-9, w
-    for s, side in enumerate(("left", "right")):
-        assert np.abs(in_frame(f, f"rocker_{side}")[1] - kin.rocker_pivots[0, s]).max() < 1e-9
-        assert np.abs(in_frame(f, f"bogie_{side}")[1] - kin.bogie_pivots[0, s]).max() < 1e-9
-    # the joints are the ones joint_states published at that stamp, and not trivially zero
-    js = dict(zip(joints[stamp].name, joints[stamp].position))
-    assert min(abs(js[n]) for n in ("rocker_left", "bogie_left", "bogie_right", "front_left_steering")) > 1e-3
-    R_base = in_frame(f, "base_link")[0]
-    for name in ("rocker_left", "bogie_right"):  # rotation about the parent's y by the joint angle
-        parent = f[name][0]
-        R = in_frame(f, parent)[0].T @ in_frame(f, name)[0]
-        assert R[0, 0] == pytest.approx(math.cos(js[name]), abs=1e-12) and R[0, 2] == pytest.approx(
-            math.sin(js[name]), abs=1e-12
-        )
-    spin = in_frame(f, "front_left_steering")[0].T @ in_frame(f, "front_left_wheel")[0]
-    assert math.atan2(spin[0, 2], spin[0, 0]) == pytest.approx(
-        math.remainder(js["front_left_wheel"], 2 * math.pi), abs=1e-9
-    )
-    assert np.abs(R_base - kin.body_frame[0]).max() < 1e-12
+    assert_one_rep105_tree(f)
+    assert_base_link_is_odometry_in_odom_and_truth_in_map(f, odoms[stamp], truths[stamp])
+    assert_base_footprint_below_base_link(f, node.terrain)
+    assert_frames_are_the_models(f, node.sim.kin)
+    assert_joints_are_joint_states(f, joints[stamp])
 
 
 @needs_tf
