@@ -40,17 +40,14 @@ def children(tmp_path):
             assert p.poll() is not None  # nothing left running
 
 
-def test_mission_from_the_install_tree_arrives(harness, install_tree, children, tmp_path):
-    # In lockstep with this test as a participant (it sends the goal and waits for the rover to
-    # rest, the mission client's rules: nodes.mission.MissionWatch): every wait of the nodes is in
-    # simulated time, so a loaded machine only makes the run take longer, and it runs as fast as
-    # the barrier allows.
-    ns = harness.namespace
+def start_nodes(children, ws, ns: str, log_dir) -> None:
+    """The three nodes as ``ros2 run`` starts them from the install tree ``ws``: the simulator
+    in lockstep with the planner, the traversability node and this test's probe."""
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
     common = ["-r", f"__ns:=/{ns}"]
     children.start(
         ros2_run(
-            install_tree,
+            ws,
             "simulator",
             *common,
             "-p",
@@ -66,20 +63,16 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
             "-p",
             "sync_participants:=[path_planner,traversability,probe]",
         ),
-        tmp_path / "simulator.log",
+        log_dir / "simulator.log",
         env,
     )
-    children.start(
-        ros2_run(install_tree, "path_planner", *common, "-p", "use_sim_time:=true"),
-        tmp_path / "path_planner.log",
-        env,
-    )
-    children.start(
-        ros2_run(install_tree, "traversability", *common, "-p", "use_sim_time:=true"),
-        tmp_path / "traversability.log",
-        env,
-    )
-    probe = harness.node("probe")
+    for exe in ("path_planner", "traversability"):
+        children.start(ros2_run(ws, exe, *common, "-p", "use_sim_time:=true"), log_dir / f"{exe}.log", env)
+
+
+def watch_mission(probe) -> tuple[MissionWatch, list]:
+    """The mission client's watch, fed the planner status, the telemetry and the ground truth;
+    and every planner status, in order."""
     watch = MissionWatch(rest_time=10.0)
     statuses = []
 
@@ -97,6 +90,12 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
     probe.create_subscription(
         Odometry, "ground_truth/odom", lambda m: setattr(watch, "odom", m), qos.STATE_READ
     )
+    return watch, statuses
+
+
+def send_goal_in_lockstep(probe, watch: MissionWatch) -> Participant:
+    """The probe as a barrier participant: it sends the goal when the watch says so, and
+    holds the barrier (BUSY) once the watch is done."""
     pub = probe.create_publisher(PoseStamped, "goal_pose", qos.COMMAND)
     goal = PoseStamped()
     goal.header.frame_id = "map"
@@ -108,16 +107,14 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
             pub.publish(goal)
         return BUSY if watch.done else t_ns + 100_000_000
 
-    Participant(probe, round_, wake=("planner/status",), join_when=lambda: pub.get_subscription_count() > 0)
+    return Participant(
+        probe, round_, wake=("planner/status",), join_when=lambda: pub.get_subscription_count() > 0
+    )
 
-    def logs():
-        return "\n".join(f"--- {p.name}\n{p.read_text()[-3000:]}" for p in sorted(tmp_path.glob("*.log")))
 
-    def alive():
-        assert all(p.poll() is None for p in children.procs), logs()
-        return True
-
-    assert harness.spin_until(lambda: alive() and watch.done, timeout=240), logs()
+def assert_arrived_at_rest(watch: MissionWatch, statuses: list, logs) -> None:
+    """Arrived after planning, at rest, wheel one within 0.1 m of the goal, not tipped or
+    stalled. ``logs()``: the nodes' logs, for the message."""
     assert statuses[-1].state is PlannerState.ARRIVED, (statuses, logs())
     assert any(s.state is PlannerState.PLANNING for s in statuses)  # the look-ahead was asked
     assert abs(watch.odom.twist.twist.linear.x) < 0.002  # at rest
@@ -128,6 +125,27 @@ def test_mission_from_the_install_tree_arrives(harness, install_tree, children, 
     assert rover.max_roll_rad < 0.1
     dist = math.hypot(w1.contact_x_m - GOAL[0], w1.contact_y_m - GOAL[1])
     assert dist < 0.1, (dist, w1)
+
+
+def test_mission_from_the_install_tree_arrives(harness, install_tree, children, tmp_path):
+    # In lockstep with this test as a participant (it sends the goal and waits for the rover to
+    # rest, the mission client's rules: nodes.mission.MissionWatch): every wait of the nodes is in
+    # simulated time, so a loaded machine only makes the run take longer, and it runs as fast as
+    # the barrier allows.
+    start_nodes(children, install_tree, harness.namespace, tmp_path)
+    probe = harness.node("probe")
+    watch, statuses = watch_mission(probe)
+    send_goal_in_lockstep(probe, watch)
+
+    def logs():
+        return "\n".join(f"--- {p.name}\n{p.read_text()[-3000:]}" for p in sorted(tmp_path.glob("*.log")))
+
+    def alive():
+        assert all(p.poll() is None for p in children.procs), logs()
+        return True
+
+    assert harness.spin_until(lambda: alive() and watch.done, timeout=240), logs()
+    assert_arrived_at_rest(watch, statuses, logs)
 
 
 def test_the_readme_mission_command_prints_its_summary(tmp_path, ros_domain_id):
