@@ -37,18 +37,9 @@ def main(argv=None) -> int:
         return run(args)
 
 
-def run(args) -> int:
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import Twist
-    from rclpy.executors import SingleThreadedExecutor
-
-    from rocker_bogie_sim.ros import qos
-    from rocker_bogie_sim.ros.protocol import Telemetry
-
-    n = args.simulators
-    names = [f"load{os.getpid()}_{k}" for k in range(n)]
-    procs = [
+def start_simulators(args, names: list[str]) -> list[subprocess.Popen]:
+    """A simulator node per namespace of ``names``, each as its own process on flat ground."""
+    return [
         subprocess.Popen(
             [
                 sys.executable,
@@ -72,6 +63,86 @@ def run(args) -> int:
         )
         for ns in names
     ]
+
+
+def command(args, ex, pubs: dict, names: list[str]) -> dict[str, int]:
+    """A circle command to every simulator at ``args.command_rate`` for ``args.seconds`` wall
+    seconds, spinning in between: the commands sent to each."""
+    from geometry_msgs.msg import Twist
+
+    sent = {ns: 0 for ns in names}
+    period = 1.0 / args.command_rate
+    t0 = time.monotonic()
+    k = 0
+    while time.monotonic() - t0 < args.seconds:
+        due = t0 + k * period
+        while time.monotonic() < due:
+            ex.spin_once(timeout_sec=max(0.0, min(0.01, due - time.monotonic())))
+        msg = Twist()
+        msg.linear.x, msg.angular.z = 0.05, 0.2  # a circle of 0.25 m: it stays on the map
+        for ns in names:
+            pubs[ns].publish(msg)
+            sent[ns] += 1
+        k += 1
+    return sent
+
+
+def simulator_rows(names, tel, rtf, sent, before, procs) -> list[dict]:
+    """Per simulator: its real-time factor while loaded, the commands sent to it and its
+    telemetry's received (since the first telemetry), rejected and dropped counts."""
+    rows = []
+    for ns in names:
+        r = tel[ns].rover
+        rows.append(
+            {
+                "namespace": ns,
+                "real_time_factor": rtf[ns],
+                "sent": sent[ns],
+                "received": (r.received_commands or 0) - before[ns],
+                "rejected": r.rejected_commands,
+                "dropped": r.dropped_commands,
+                "alive": procs[names.index(ns)].poll() is None,
+            }
+        )
+    return rows
+
+
+def summarise(out: dict, rows: list[dict]) -> None:
+    """The rows, the real-time factors' least and mean, the commands lost and dropped, and the
+    machine, into ``out``."""
+    out["rows"] = rows
+    rtfs = [r["real_time_factor"] for r in rows if r["real_time_factor"] is not None]
+    out["real_time_factor_min"] = min(rtfs) if rtfs else None
+    out["real_time_factor_mean"] = sum(rtfs) / len(rtfs) if rtfs else None
+    out["commands_lost"] = sum(r["sent"] - r["received"] for r in rows)
+    out["commands_dropped"] = sum(r["dropped"] or 0 for r in rows)
+    out["load_average"] = os.getloadavg()
+    out["machine"] = {"cores": os.cpu_count(), "python": platform.python_version()}
+
+
+def stop_simulators(procs: list[subprocess.Popen]) -> None:
+    """Terminate every simulator; kill those still up 10 s later."""
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def run(args) -> int:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import Twist
+    from rclpy.executors import SingleThreadedExecutor
+
+    from rocker_bogie_sim.ros import qos
+    from rocker_bogie_sim.ros.protocol import Telemetry
+
+    n = args.simulators
+    names = [f"load{os.getpid()}_{k}" for k in range(n)]
+    procs = start_simulators(args, names)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=[])
     node = rclpy.create_node("load", context=ctx)
@@ -108,46 +179,12 @@ def run(args) -> int:
             out["error"] = f"only {len(tel)} of {n} simulators came up"
             return 1
         before = {ns: tel[ns].rover.received_commands or 0 for ns in names}
-        sent = {ns: 0 for ns in names}
-        period = 1.0 / args.command_rate
-        t0 = time.monotonic()
-        k = 0
-        while time.monotonic() - t0 < args.seconds:
-            due = t0 + k * period
-            while time.monotonic() < due:
-                ex.spin_once(timeout_sec=max(0.0, min(0.01, due - time.monotonic())))
-            msg = Twist()
-            msg.linear.x, msg.angular.z = 0.05, 0.2  # a circle of 0.25 m: it stays on the map
-            for ns in names:
-                pubs[ns].publish(msg)
-                sent[ns] += 1
-            k += 1
+        sent = command(args, ex, pubs, names)
         rtf = {ns: tel[ns].rover.real_time_factor for ns in names}  # while loaded
         settle_end = time.monotonic() + 5.0
         while time.monotonic() < settle_end:
             ex.spin_once(timeout_sec=0.05)
-        rows = []
-        for ns in names:
-            r = tel[ns].rover
-            rows.append(
-                {
-                    "namespace": ns,
-                    "real_time_factor": rtf[ns],
-                    "sent": sent[ns],
-                    "received": (r.received_commands or 0) - before[ns],
-                    "rejected": r.rejected_commands,
-                    "dropped": r.dropped_commands,
-                    "alive": procs[names.index(ns)].poll() is None,
-                }
-            )
-        out["rows"] = rows
-        rtfs = [r["real_time_factor"] for r in rows if r["real_time_factor"] is not None]
-        out["real_time_factor_min"] = min(rtfs) if rtfs else None
-        out["real_time_factor_mean"] = sum(rtfs) / len(rtfs) if rtfs else None
-        out["commands_lost"] = sum(r["sent"] - r["received"] for r in rows)
-        out["commands_dropped"] = sum(r["dropped"] or 0 for r in rows)
-        out["load_average"] = os.getloadavg()
-        out["machine"] = {"cores": os.cpu_count(), "python": platform.python_version()}
+        summarise(out, simulator_rows(names, tel, rtf, sent, before, procs))
         return 0
     finally:
         print(json.dumps(out, indent=1))
@@ -155,13 +192,7 @@ def run(args) -> int:
             node.destroy_subscription(s)
         node.destroy_node()
         rclpy.shutdown(context=ctx)
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_simulators(procs)
 
 
 if __name__ == "__main__":
