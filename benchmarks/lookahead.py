@@ -63,7 +63,7 @@ def fan(x, y, yaw, k, reach=2.0, half=np.radians(60.0)):
     return np.array([x, y]) + reach * np.stack([np.cos(hd), np.sin(hd)], -1)
 
 
-def main() -> None:
+def parse_args():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=float, nargs="+", default=[0.05, 0.1, 0.2, 0.4])
     ap.add_argument("--candidates", type=int, default=64)
@@ -77,6 +77,54 @@ def main() -> None:
     ap.add_argument("--joint-tolerance", type=float, default=LookaheadParams().joint_tolerance)
     a = ap.parse_args()
     a.repeats = max(1, a.repeats)
+    return a
+
+
+def time_step(p, t, start, pts, prm, dt: float, a) -> tuple[dict, list[str], bool, float, float]:
+    """The candidates ``pts`` from ``start`` judged at base step ``dt``, ``a.repeats`` times:
+    the pose's cell for that step, the first run's reasons, whether every run gave them, the
+    median wall time and the (last run's) rover-steps per second of it."""
+    runs, reasons = [], []
+    for _ in range(a.repeats):
+        t0 = time.perf_counter()
+        r = evaluate_candidates(p, t, start, pts, prm, ControllerParams(dt=dt), threads=a.threads)
+        runs.append(time.perf_counter() - t0)
+        reasons.append([v.reason for v in r.verdicts])
+    wall = float(np.median(runs))
+    cell = {
+        "wall_s": round(wall, 3),
+        "wall_s_best": round(min(runs), 3),
+        "wall_s_runs": [round(w, 3) for w in runs],
+        "ok": sum(v.ok for v in r.verdicts),
+        "rover_steps": r.rover_steps,
+        "refined_steps": r.refined_steps,
+    }
+    return cell, reasons[0], all(rs == reasons[0] for rs in reasons), wall, r.rover_steps / wall
+
+
+def step_results(a, verdicts, fine, walls, rates, identical) -> dict:
+    """Per base step, over every pose: agreement with the reference's reasons ``fine``, the
+    disagreements, the accepted fraction, the wall times and the rover-steps per second."""
+    results = {}
+    for dt in a.steps:
+        v = verdicts[dt]
+        results[f"dt={dt:g}"] = {
+            "agreement_with_reference": round(float(np.mean([x == y for x, y in zip(v, fine)])), 4),
+            "ok_agreement_with_reference": round(
+                float(np.mean([(x == "ok") == (y == "ok") for x, y in zip(v, fine)])), 4
+            ),
+            "disagreements": dict(sorted(Counter(f"{y} -> {x}" for x, y in zip(v, fine) if x != y).items())),
+            "ok_fraction": round(float(np.mean([x == "ok" for x in v])), 4),
+            "wall_s_mean": round(float(np.mean(walls[dt])), 3),
+            "wall_s_max": round(float(np.max(walls[dt])), 3),
+            "identical_runs": identical[dt],
+            "rover_steps_per_s": int(np.mean(rates[dt])),
+        }
+    return results
+
+
+def main() -> None:
+    a = parse_args()
     p = load_vehicle("rocky3")
     poses = POSES[:1] if a.quick else POSES
     prm = LookaheadParams(
@@ -112,27 +160,12 @@ def main() -> None:
             ).verdicts
         ]
         for dt in a.steps:
-            runs, reasons = [], []
-            for _ in range(a.repeats):
-                t0 = time.perf_counter()
-                r = evaluate_candidates(
-                    p, t, (x, y, yaw), pts, prm, ControllerParams(dt=dt), threads=a.threads
-                )
-                runs.append(time.perf_counter() - t0)
-                reasons.append([v.reason for v in r.verdicts])
-            wall = float(np.median(runs))
-            verdicts[dt] += reasons[0]
-            identical[dt] = identical[dt] and all(rs == reasons[0] for rs in reasons)
+            cell, first, same, wall, rate = time_step(p, t, (x, y, yaw), pts, prm, dt, a)
+            row[f"dt={dt:g}"] = cell
+            verdicts[dt] += first
+            identical[dt] = identical[dt] and same
             walls[dt].append(wall)
-            rates[dt].append(r.rover_steps / wall)
-            row[f"dt={dt:g}"] = {
-                "wall_s": round(wall, 3),
-                "wall_s_best": round(min(runs), 3),
-                "wall_s_runs": [round(w, 3) for w in runs],
-                "ok": sum(v.ok for v in r.verdicts),
-                "rover_steps": r.rover_steps,
-                "refined_steps": r.refined_steps,
-            }
+            rates[dt].append(rate)
         per_pose.append(row)
     out = {
         "benchmark": "look-ahead",
@@ -146,7 +179,7 @@ def main() -> None:
         "joint_tolerance_N_m": a.joint_tolerance,
         "reference": f"dt={min(a.steps):g} s, no early stall, joint_tolerance {fine_tolerance:g} N m",
         "poses": len(poses),
-        "results": {},
+        "results": step_results(a, verdicts, fine, walls, rates, identical),
         "per_pose": per_pose,
         "machine": {
             "cores": os.cpu_count(),
@@ -155,20 +188,6 @@ def main() -> None:
             "processor": platform.machine(),
         },
     }
-    for dt in a.steps:
-        v = verdicts[dt]
-        out["results"][f"dt={dt:g}"] = {
-            "agreement_with_reference": round(float(np.mean([x == y for x, y in zip(v, fine)])), 4),
-            "ok_agreement_with_reference": round(
-                float(np.mean([(x == "ok") == (y == "ok") for x, y in zip(v, fine)])), 4
-            ),
-            "disagreements": dict(sorted(Counter(f"{y} -> {x}" for x, y in zip(v, fine) if x != y).items())),
-            "ok_fraction": round(float(np.mean([x == "ok" for x in v])), 4),
-            "wall_s_mean": round(float(np.mean(walls[dt])), 3),
-            "wall_s_max": round(float(np.max(walls[dt])), 3),
-            "identical_runs": identical[dt],
-            "rover_steps_per_s": int(np.mean(rates[dt])),
-        }
     print(json.dumps(out, indent=2))
 
 
