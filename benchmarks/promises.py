@@ -44,6 +44,68 @@ def straight_drive(vehicle, terrain, start, goal, max_time: float) -> str:
     return "arrived" if int(sim.status[0]) == REACHED else STATUS[int(sim.status[0])]
 
 
+def mission_row(
+    vehicle, terrain, seed: int, straight: str, start, goal, max_time: float
+) -> tuple[dict, float]:
+    """The mission on ``terrain``: its row (outcome, plans, promises kept and broken and why,
+    stalls on rays judged ok, ...) and its wall time."""
+    w0 = time.monotonic()
+    out = run_mission(vehicle, terrain, start, goal, max_time=max_time)
+    wall = time.monotonic() - w0
+    broken = [p for p in out["promises"] if p["outcome"] == "broken"]
+    # a stall on a ray judged ok: a promise broken with the rover (nearly) still
+    stall_ok = sum("behind" in p["why"] and p["max_deviation_m"] < 0.1 for p in broken)
+    row = {
+        "seed": seed,
+        "straight_drive": straight,
+        "outcome": out["outcome"],
+        "plans": out["plans"],
+        "promises_kept": out["promises_kept"],
+        "promises_broken": out["promises_broken"],
+        "broken": [{"where": p["where"], "why": p["why"]} for p in broken],
+        "stalls_on_ok_rays": stall_ok,
+        "sim_time_s": out["time_s"],
+        "energy_J": out["energy_J"],
+        "distance_m": out["distance_m"],
+        "lookaheads": out["lookaheads"],
+        "wall_s": round(wall, 2),
+        "detail": out["detail"][:160],
+    }
+    return row, wall
+
+
+def print_row(row: dict, wall: float) -> None:
+    """A row of the table on stderr (``wall`` unrounded)."""
+    print(
+        f"{row['seed']:>6} {row['straight_drive']:>10} {row['outcome']:>9} {row['plans']:>5} "
+        f"{row['promises_kept']:>4} {row['promises_broken']:>6} {row['stalls_on_ok_rays']:>8} "
+        f"{row['sim_time_s']:>7.1f} {wall:>6.1f}  {row['detail'][:70]}",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
+def summary(rows: list[dict], skipped: list[dict]) -> dict:
+    """The JSON object: the rows, and against the acceptance the seeds whose straight drive
+    arrives, how many of them arrived or stopped with "no safe ray", and the promises kept."""
+    eligible = [r for r in rows if r["straight_drive"] == "arrived"]
+    kept = sum(r["promises_kept"] for r in rows)
+    followed = kept + sum(r["promises_broken"] for r in rows)
+    good = [r for r in eligible if r["outcome"] == "arrived" or "no safe ray" in r["detail"]]
+    return {
+        "command": "python benchmarks/promises.py " + " ".join(sys.argv[1:]),
+        "rows": rows,
+        "skipped": skipped,
+        "eligible_seeds": len(eligible),
+        "eligible_arrived_or_no_safe_ray": len(good),
+        "arrived": sum(r["outcome"] == "arrived" for r in rows),
+        "promises_followed": followed,
+        "promises_kept": kept,
+        "kept_fraction": kept / followed if followed else None,
+        "machine": {"python": platform.python_version()},
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, nargs="*", default=None)
@@ -79,57 +141,10 @@ def main() -> None:
         if a.eligible and seed != MARS and straight != "arrived":
             skipped.append({"seed": seed, "straight_drive": straight})
             continue
-        w0 = time.monotonic()
-        out = run_mission(vehicle, terrain, start, goal, max_time=a.max_time)
-        wall = time.monotonic() - w0
-        broken = [p for p in out["promises"] if p["outcome"] == "broken"]
-        # a stall on a ray judged ok: a promise broken with the rover (nearly) still
-        stall_ok = sum("behind" in p["why"] and p["max_deviation_m"] < 0.1 for p in broken)
-        row = {
-            "seed": seed,
-            "straight_drive": straight,
-            "outcome": out["outcome"],
-            "plans": out["plans"],
-            "promises_kept": out["promises_kept"],
-            "promises_broken": out["promises_broken"],
-            "broken": [{"where": p["where"], "why": p["why"]} for p in broken],
-            "stalls_on_ok_rays": stall_ok,
-            "sim_time_s": out["time_s"],
-            "energy_J": out["energy_J"],
-            "distance_m": out["distance_m"],
-            "lookaheads": out["lookaheads"],
-            "wall_s": round(wall, 2),
-            "detail": out["detail"][:160],
-        }
+        row, wall = mission_row(vehicle, terrain, seed, straight, start, goal, a.max_time)
         rows.append(row)
-        print(
-            f"{seed:>6} {straight:>10} {row['outcome']:>9} {row['plans']:>5} {row['promises_kept']:>4} "
-            f"{row['promises_broken']:>6} {stall_ok:>8} {row['sim_time_s']:>7.1f} {wall:>6.1f}  "
-            f"{row['detail'][:70]}",
-            file=sys.stderr,
-            flush=True,
-        )
-    eligible = [r for r in rows if r["straight_drive"] == "arrived"]
-    kept = sum(r["promises_kept"] for r in rows)
-    followed = kept + sum(r["promises_broken"] for r in rows)
-    good = [r for r in eligible if r["outcome"] == "arrived" or "no safe ray" in r["detail"]]
-    print(
-        json.dumps(
-            {
-                "command": "python benchmarks/promises.py " + " ".join(sys.argv[1:]),
-                "rows": rows,
-                "skipped": skipped,
-                "eligible_seeds": len(eligible),
-                "eligible_arrived_or_no_safe_ray": len(good),
-                "arrived": sum(r["outcome"] == "arrived" for r in rows),
-                "promises_followed": followed,
-                "promises_kept": kept,
-                "kept_fraction": kept / followed if followed else None,
-                "machine": {"python": platform.python_version()},
-            },
-            indent=2,
-        )
-    )
+        print_row(row, wall)
+    print(json.dumps(summary(rows, skipped), indent=2))
 
 
 if __name__ == "__main__":
