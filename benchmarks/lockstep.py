@@ -71,6 +71,43 @@ def run(args: list[str], out: Path, name: str, bag: bool, loaded: bool) -> dict:
     return rep
 
 
+def compare_runs(runs: list[tuple[str, dict]], out: Path, bags: bool) -> dict:
+    """One mission at one real-time factor: the first run's figures, and per run whether its
+    simulated-time figures (and with ``bags`` its bag) are the first run's, with its wall times."""
+    from rocker_bogie_sim.bags.compare import compare_bags
+
+    first_name, first = runs[0]
+    entry = {
+        "outcome": first.get("outcome"),
+        "sim_time_s": first.get("sim_time_s"),
+        "energy_J": first.get("energy_J"),
+        "runs": [],
+    }
+    for name, rep in runs:
+        same = all(rep.get(f) == first.get(f) for f in FIGURES)
+        row = {
+            "loaded": rep["loaded"],
+            "same_figures": same,
+            "run_wall_s": rep.get("run_wall_s"),
+            "startup_wall_s": rep.get("startup_wall_s"),
+            "command_wall_s": round(rep["command_wall_s"], 3),
+        }
+        if bags and name != first_name:
+            cmp = compare_bags(out / first_name, out / name, namespace_a=first_name, namespace_b=name)
+            row["same_bag"] = cmp["identical"]
+            if not cmp["identical"]:  # which topics, and from which message on
+                row["bag_differs"] = {
+                    t: v["first_difference"]
+                    for t, v in cmp["topics"].items()
+                    if v["first_difference"] is not None
+                }
+                row["bag_only_in_one"] = cmp["only_in_a"] + cmp["only_in_b"]
+            row["bag_messages"] = sum(v["count_a"] for v in cmp["topics"].values())
+        entry["runs"].append(row)
+    entry["all_same"] = all(r["same_figures"] and r.get("same_bag", True) for r in entry["runs"])
+    return entry
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--missions", nargs="+", default=list(MISSIONS), choices=list(MISSIONS))
@@ -82,7 +119,8 @@ def main() -> None:
     a = ap.parse_args()
     if a.quick:
         a.missions, a.rtf, a.runs, a.loaded_run = ["default"], ["max"], 2, 0
-    from rocker_bogie_sim.bags.compare import compare_bags
+    # imported here as before the split, so that a missing bag reader fails before any mission runs
+    from rocker_bogie_sim.bags.compare import compare_bags  # noqa: F401
 
     env_ok = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST"
     if not env_ok:
@@ -106,36 +144,7 @@ def main() -> None:
                 rep = run([*MISSIONS[m], "--real-time-factor", rtf], out, name, a.bags, k == a.loaded_run)
                 rep["loaded"] = k == a.loaded_run
                 runs.append((name, rep))
-            first_name, first = runs[0]
-            entry = {
-                "outcome": first.get("outcome"),
-                "sim_time_s": first.get("sim_time_s"),
-                "energy_J": first.get("energy_J"),
-                "runs": [],
-            }
-            for name, rep in runs:
-                same = all(rep.get(f) == first.get(f) for f in FIGURES)
-                row = {
-                    "loaded": rep["loaded"],
-                    "same_figures": same,
-                    "run_wall_s": rep.get("run_wall_s"),
-                    "startup_wall_s": rep.get("startup_wall_s"),
-                    "command_wall_s": round(rep["command_wall_s"], 3),
-                }
-                if a.bags and name != first_name:
-                    cmp = compare_bags(out / first_name, out / name, namespace_a=first_name, namespace_b=name)
-                    row["same_bag"] = cmp["identical"]
-                    if not cmp["identical"]:  # which topics, and from which message on
-                        row["bag_differs"] = {
-                            t: v["first_difference"]
-                            for t, v in cmp["topics"].items()
-                            if v["first_difference"] is not None
-                        }
-                        row["bag_only_in_one"] = cmp["only_in_a"] + cmp["only_in_b"]
-                    row["bag_messages"] = sum(v["count_a"] for v in cmp["topics"].values())
-                entry["runs"].append(row)
-            entry["all_same"] = all(r["same_figures"] and r.get("same_bag", True) for r in entry["runs"])
-            results[key] = entry
+            results[key] = compare_runs(runs, out, a.bags)
     print(
         json.dumps(
             {
