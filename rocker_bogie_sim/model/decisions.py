@@ -8,15 +8,37 @@ Times are simulated seconds; positions m in the map frame; angles rad, REP-103.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
 
+from .kinematics import configuration_from_pose, forward_kinematics
 from .lookahead import Lead, Verdict
 from .planner import RayScan
 
-__all__ = ["Observation", "Judgement", "judgements_of", "Request", "Action"]
+__all__ = ["Observation", "Judgement", "judgements_of", "Request", "Action", "rover_seen", "straight_ahead"]
+
+
+def rover_seen(vehicle, position, quaternion, rocker=0.0, bogie_left=0.0, bogie_right=0.0):
+    """The rover as the planner sees it from a base_link pose (``position`` x, y, z in m,
+    ``quaternion`` x, y, z, w: the ground truth or the odometry) and the joints' angles (rad:
+    joint_states): the pose's (x, y) (m), wheel one's centre (x, y) (m) and the heading (rad),
+    by the forward kinematics (Sec. 2.3) of ``kinematics.configuration_from_pose``. The
+    path_planner node and ``mission.run_mission`` both see the rover through this, so they
+    decide on the same numbers."""
+    cfg = configuration_from_pose(
+        position, quaternion, rocker=rocker, bogie_left=bogie_left, bogie_right=bogie_right
+    )
+    w1 = forward_kinematics(vehicle, cfg).wheel_centres[0, :2]
+    return (float(position[0]), float(position[1])), (float(w1[0]), float(w1[1])), float(cfg.yaw)
+
+
+def straight_ahead(wheel_one, yaw: float) -> tuple[float, float]:
+    """The point (x, y, m) wheel one is held toward before the first plan gives it one: 1 m
+    straight ahead of wheel one's centre on the heading ``yaw`` (rad)."""
+    return (wheel_one[0] + math.cos(yaw), wheel_one[1] + math.sin(yaw))
 
 
 @dataclass(frozen=True)

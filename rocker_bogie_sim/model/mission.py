@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from .autonomy import AutonomyParams, Navigator
-from .decisions import Action, Observation, judgements_of
+from .decisions import Action, Observation, judgements_of, rover_seen, straight_ahead
 from .lookahead import ComputeLatency, LookaheadParams, edge_step, evaluate_candidates, footprint_extent
 from .params import ControllerParams, VehicleParams
 from .planner import PlannerParams
@@ -84,8 +84,7 @@ class _Mission:
             raise ParameterError(
                 "start", tuple(start), f"the rover cannot be placed there: {STATUS[int(st[0])]}"
             )
-        sim.set_destination(np.asarray(goal, float))
-        sim.set_command(speed=0.0)
+        sim.set_command(speed=0.0, curvature=0.0)  # at rest, as the simulator node resets it
         self.camera = None
         if opts["terrain_source"] == "sensed":
             self.camera = _Camera(
@@ -114,20 +113,28 @@ class _Mission:
         self.lookaheads = self.rover_steps = self.stalls = 0
         self.stalled = False
         self.command: tuple | None = None  # the (aim, speed) last set: an unchanged one is not set again
+        self.last_aim: tuple | None = None  # the last aim point a plan gave
+
+    def seen(self, rec=None):
+        """The rover's pose (x, y), wheel one's centre and heading as the planner node sees them
+        from the ground truth and the joints (``decisions.rover_seen``) in the record ``rec``
+        (default: now)."""
+        rec = self.sim.record(as_dict=False) if rec is None else rec
+        position = (rec["x"][0], rec["y"][0], rec["z"][0])
+        joints = {k: rec[k][0] for k in ("bogie_left", "bogie_right")}
+        return rover_seen(self.vehicle, position, rec["quaternion"][0], rec["rocker_left"][0], **joints)
 
     def observe(self, t: float, copy_state: bool) -> Observation:
         """What the planner knows of the rover at simulated time ``t``; its ``state`` a copy
         of the rover's (``copy_state``) or, for the look-ahead alone, ``_StateNow``."""
         sim = self.sim
         rec = sim.record(as_dict=False)
-        w1 = sim.kin_record[0]["centres"][
-            0, :2
-        ]  # wheel one's centre, as the node has it from odom and joints
+        cg, w1, yaw = self.seen(rec)
         return Observation(
             t,
-            (float(rec["x"][0]), float(rec["y"][0])),
-            (float(w1[0]), float(w1[1])),
-            float(rec["yaw"][0]),
+            cg,
+            w1,
+            yaw,
             float(rec["speed"][0]),
             sim.state[0].copy() if copy_state else _StateNow(t),
             self.t_model0 + float(sim.time[0]),
@@ -166,13 +173,19 @@ class _Mission:
         self.held.append((t + self.latency.of(res.rover_steps), req.key, judgements_of(res.verdicts, req.t)))
         self.deliver(t)
 
-    def drive(self, act: Action, t: float) -> tuple[str, str] | None:
-        """Commands the rover as ``act`` says; (outcome, detail) when the rover's run ended."""
+    def drive(self, act: Action, obs: Observation, t: float) -> tuple[str, str] | None:
+        """Commands the rover as ``act`` says, as the path_planner node does: wheel one aimed at
+        the action's point, or held (speed 0) toward the last one, or straight ahead of wheel
+        one where ``obs`` sees it before the first plan; (outcome, detail) when the rover's run
+        ended."""
         sim = self.sim
-        command = (act.aim, act.speed if act.aim is not None else 0.0)
+        if act.aim is not None:
+            self.last_aim = (float(act.aim[0]), float(act.aim[1]))
+            command = (self.last_aim, act.speed)
+        else:
+            command = (self.last_aim or straight_ahead(obs.wheel_one, obs.yaw), 0.0)
         if command != self.command:  # setting the same goal again changes nothing
-            if act.aim is not None:
-                sim.set_destination(np.asarray(act.aim, float))
+            sim.set_destination(np.asarray(command[0], float))
             sim.set_command(speed=command[1])
             self.command = command
         if sim.status[0] == STALLED and not self.stalled:
@@ -205,7 +218,7 @@ class _Mission:
                 if state in ("arrived", "stopped"):
                     outcome = state
                     break
-            ended = self.drive(act, t)
+            ended = self.drive(act, obs, t)
             if ended is not None:
                 outcome, detail = ended
                 break

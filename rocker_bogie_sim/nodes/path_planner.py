@@ -60,7 +60,7 @@ from visualization_msgs.msg import MarkerArray
 from ..errors import ParameterError, RockerBogieError
 from ..model import jit
 from ..model.autonomy import AUTONOMY_FIELDS, AutonomyParams, Navigator
-from ..model.decisions import Judgement, Observation
+from ..model.decisions import Judgement, Observation, rover_seen, straight_ahead
 from ..model.kinematics import configuration_from_pose, forward_kinematics
 from ..model.lookahead import edge_step, footprint_extent
 from ..model.params import load_vehicle
@@ -556,6 +556,9 @@ class PathPlannerNode(LeanNode):
             return
         self.request = None
         self.nav.status = None  # the Navigator's next status goes out whatever it is
+        # a message takes no simulated time: in lockstep, the round that delivers the goal runs
+        # the control step on it (as ``run_mission`` plans at the goal's time), not the next one
+        self.next_control_ns = 0
         self.say(PlannerState.PLANNING, f"goal ({goal[0]:.3f}, {goal[1]:.3f}) accepted")
         self.publish_promises()
 
@@ -614,19 +617,18 @@ class PathPlannerNode(LeanNode):
 
     # -- control -----------------------------------------------------------------------------
     def _rover(self):
-        """Centre of gravity, wheel one's position (m) and heading (rad) from odom and joints."""
+        """The pose's (x, y), wheel one's centre (m) and the heading (rad) from odom and joints
+        (``decisions.rover_seen``)."""
         pose = self.odom.pose.pose
         j = {n: v for n, v in zip(self.joints.name, self.joints.position)} if self.joints else {}
-        cfg = configuration_from_pose(
-            [pose.position.x, pose.position.y, pose.position.z],
-            [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w],
+        return rover_seen(
+            self.vehicle,
+            (pose.position.x, pose.position.y, pose.position.z),
+            (pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w),
             rocker=j.get("rocker_left", 0.0),
             bogie_left=j.get("bogie_left", 0.0),
             bogie_right=j.get("bogie_right", 0.0),
         )
-        kin = forward_kinematics(self.vehicle, cfg)
-        w1 = kin.wheel_centres[0, :2]
-        return np.array([pose.position.x, pose.position.y]), w1, float(cfg.yaw)
 
     def observe(self) -> Observation:
         """What the Navigator knows of the rover now: odom and joints, and the simulator's model
@@ -644,8 +646,8 @@ class PathPlannerNode(LeanNode):
             state = ms  # passed on to the look-ahead as it came (a bag replay has none)
         obs = Observation(
             now,
-            (float(cg[0]), float(cg[1])),
-            (float(w1[0]), float(w1[1])),
+            cg,
+            w1,
             yaw,
             float(self.odom.twist.twist.linear.x),
             state,
@@ -669,8 +671,8 @@ class PathPlannerNode(LeanNode):
         if aim is None:
             speed, aim = 0.0, self.last_aim
             if aim is None:
-                _, w1, yaw = self._rover() if self.odom is not None else (None, np.zeros(2), 0.0)
-                aim = (w1[0] + math.cos(yaw), w1[1] + math.sin(yaw))
+                _, w1, yaw = self._rover() if self.odom is not None else (None, (0.0, 0.0), 0.0)
+                aim = straight_ahead(w1, yaw)
         else:
             self.last_aim = (float(aim[0]), float(aim[1]))
         if self.aim_steering:
@@ -679,7 +681,7 @@ class PathPlannerNode(LeanNode):
             _, w1, yaw = self._rover()
             data = (
                 float(speed),
-                float(wheel_one_steering(w1, yaw, np.asarray(aim, float), self.params.max_steer)),
+                float(wheel_one_steering(np.asarray(w1), yaw, np.asarray(aim, float), self.params.max_steer)),
             )
         if self.sync.on:
             now = self.clock_s()
