@@ -64,6 +64,31 @@ def test_configuration_from_pose_inverts_body_quaternion():
         assert np.allclose(getattr(back, f), getattr(c, f), atol=1e-10), f
 
 
+def test_the_body_quaternion_is_right_at_every_heading_through_pi():
+    """A heading at or near pi leaves the quaternion's w near 0: taken from w alone (as it once
+    was), a rover at yaw pi was published at yaw 0. Headings at, just either side of, and
+    near pi, with and without roll and pitch, come back from the quaternion, which is a unit
+    one with w >= 0 whose matrix is the body's rotation."""
+    from rocker_bogie_sim.sensors.imu import quaternion_matrix
+
+    yaws = np.array([math.pi, -math.pi, math.pi - 1e-9, -math.pi + 1e-9, math.pi - 1e-4, 3.0, 0.0, 1.0])
+    for roll, pitch in ((0.0, 0.0), (0.0, 0.3), (0.2, -0.1), (-0.5, 0.5)):
+        c = Configuration.make(x=1.0, y=2.0, z=0.3, yaw=yaws, roll=roll, pitch=pitch)
+        q = body_quaternion(c)
+        assert np.allclose(np.linalg.norm(q, axis=-1), 1.0, atol=1e-12) and np.all(q[:, 3] >= 0.0)
+        back = configuration_from_pose(np.stack([c.x, c.y, c.z], -1), q)
+        dyaw = np.angle(np.exp(1j * (back.yaw - yaws)))  # yaw compared on the circle
+        assert np.max(np.abs(dyaw)) < 1e-9, (roll, pitch, back.yaw)
+        assert np.allclose(back.roll, roll, atol=1e-9) and np.allclose(back.pitch, pitch, atol=1e-9)
+        for k in range(len(yaws)):  # the matrix of the quaternion is the body's rotation
+            cy, sy, cr, sr = math.cos(yaws[k]), math.sin(yaws[k]), math.cos(roll), math.sin(roll)
+            cp, sp = math.cos(pitch), math.sin(pitch)
+            rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+            rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+            ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+            assert np.allclose(quaternion_matrix(q[k]), rz @ rx @ ry, atol=1e-12), (yaws[k], roll, pitch)
+
+
 def test_state_messages_carry_the_record():
     v = load_vehicle("rocky3")
     sim = Simulator(v, load_terrain("flat"))

@@ -250,12 +250,26 @@ def rpy_of(R):
 
 @kernel
 def quaternion_into(R, out):
-    """The unit quaternion (x, y, z, w) of the rotation matrix R into ``out`` (4,)."""
-    w = 0.5 * np.sqrt(max(1.0 + R[0, 0] + R[1, 1] + R[2, 2], 1e-12))
-    x = (R[2, 1] - R[1, 2]) / (4 * w)
-    y = (R[0, 2] - R[2, 0]) / (4 * w)
-    z = (R[1, 0] - R[0, 1]) / (4 * w)
+    """The unit quaternion (x, y, z, w, w >= 0) of the rotation matrix R into ``out`` (4,), by
+    Shepperd's method: the largest of w, x, y, z from the diagonal, the others from the
+    off-diagonal terms divided by it. (From w alone, a heading near pi, where w is near 0, lost
+    every digit: a rover at yaw pi was published at yaw 0.)"""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr >= R[0, 0] and tr >= R[1, 1] and tr >= R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + tr)  # = 4 w
+        x, y, z, w = (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s
+    elif R[0, 0] >= R[1, 1] and R[0, 0] >= R[2, 2]:
+        s = 2.0 * np.sqrt(max(1.0 + R[0, 0] - R[1, 1] - R[2, 2], 0.0))  # = 4 |x|
+        x, y, z, w = 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s
+    elif R[1, 1] >= R[2, 2]:
+        s = 2.0 * np.sqrt(max(1.0 - R[0, 0] + R[1, 1] - R[2, 2], 0.0))  # = 4 |y|
+        x, y, z, w = (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s
+    else:
+        s = 2.0 * np.sqrt(max(1.0 - R[0, 0] - R[1, 1] + R[2, 2], 0.0))  # = 4 |z|
+        x, y, z, w = (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s, (R[1, 0] - R[0, 1]) / s
     n = np.sqrt(x * x + y * y + z * z + w * w)
+    if w < 0.0:
+        n = -n
     out[0], out[1], out[2], out[3] = x / n, y / n, z / n, w / n
 
 
