@@ -11,7 +11,13 @@ import pytest
 from rocker_bogie_sim.errors import ParameterError
 from rocker_bogie_sim.model import mission
 from rocker_bogie_sim.model.autonomy import AutonomyParams, Navigator
-from rocker_bogie_sim.model.decisions import Judgement, Observation, judgements_of
+from rocker_bogie_sim.model.decisions import (
+    CommandLink,
+    Judgement,
+    Observation,
+    judgements_of,
+    straight_ahead,
+)
 from rocker_bogie_sim.model.lookahead import Lead, LookaheadParams, evaluate_candidates
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.planner import PlannerParams, scan_rays
@@ -376,3 +382,35 @@ def test_the_planner_chooses_by_the_drive_entered_at_speed_not_by_one_from_rest(
     assert k_rest != k_speed
     assert from_rest.verdicts[k_rest].ok and at_speed.verdicts[k_rest].reason == "interference"
     assert k == k_speed  # the planner took the ray judged from where and how it takes it
+
+
+def test_a_changed_command_goes_out_at_once_an_unchanged_one_only_after_the_refresh():
+    link = CommandLink()
+    assert link.send((0.05, 1.0, 2.0), 0.0, 0.25)
+    assert not link.send((0.05, 1.0, 2.0), 0.1, 0.25)  # 0.1 s old: not again
+    assert not link.send((0.05, 1.0, 2.0), 0.2, 0.25)
+    assert link.send((0.05, 1.0, 2.0), 0.3, 0.25)  # 0.3 s >= 0.25 s: the refresh
+    assert link.last == ((0.05, 1.0, 2.0), 0.3)
+    assert link.send((0.05, 1.0, 2.1), 0.35, 0.25)  # changed: at once
+    assert not link.send((0.05, 1.0, 2.1), 0.5, 0.25)
+
+
+def test_a_rover_facing_the_map_edge_waits_for_its_plan_as_the_node_would():
+    """Before the first plan the rover is held toward a point 1 m straight ahead of wheel one;
+    facing the map's edge from closer than that, the point is off the map: the simulator node
+    refuses that command, and run_mission likewise leaves the rover at rest (it used to raise)."""
+    terrain = load_terrain("flat")
+    x0 = terrain.bounds[0]
+    start, goal = (x0 + 0.9, 2.5, math.pi), (x0 + 3.0, 2.5)
+    seen, acts = [], []
+
+    def on_step(t, obs, act):
+        seen.append(obs)
+        acts.append(act)
+
+    out = mission.run_mission(ROCKY, terrain, start, goal, max_time=60.0, on_step=on_step)
+    assert seen[0].yaw == pytest.approx(math.pi) and acts[0].aim is None  # held before the plan
+    ahead = straight_ahead(seen[0].wheel_one, seen[0].yaw)
+    assert not terrain.contains(*ahead)  # the hold's point was off the map
+    # the plan turns it round to the goal behind it, 2.1 m off
+    assert out["outcome"] == "arrived" and out["plans"] == 1, out

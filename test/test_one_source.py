@@ -118,7 +118,7 @@ def test_the_nodes_in_lockstep_and_run_mission_are_one_mission_to_the_last_bit(t
     def on_step(t, obs, act):
         steps.append((t, obs))
         if act.request is not None:
-            wanted.append(act.request)
+            wanted.append((act.request, obs.state_t))
 
     out = _in_process(on_step)
     assert summary["outcome"] == out["outcome"] == "arrived", summary
@@ -130,12 +130,21 @@ def test_the_nodes_in_lockstep_and_run_mission_are_one_mission_to_the_last_bit(t
 
     requests, physics = _recorded(bag)
     assert len(requests) == len(wanted) == out["lookaheads"] >= 2
-    for got, want in zip(requests, wanted):
+    for got, (want, state_t) in zip(requests, wanted):
         assert got.start == tuple(want.start)
         assert np.array_equal(np.asarray(got.targets), np.asarray(want.targets))
         assert np.array_equal(np.asarray(got.headings), np.asarray(want.headings))
         assert got.speed_goal == want.speed_goal and got.arrive_radius == want.arrive_radius
         assert got.model_state == state_bytes(want.state)  # the whole rover state it starts from
+        assert got.wave == want.wave and got.order == (None if want.order is None else tuple(want.order))
+        assert (got.lead is None) == (want.lead is None)
+        if want.lead is not None:
+            lead = want.lead
+            assert got.lead[:6] == (*lead.aim, *lead.point, lead.radius, lead.period)
+            # the lead's phase is the request's time less its state's: the nodes carry times as
+            # whole ns, run_mission as the model's sums, so the two agree to about 1e-12 s
+            assert got.lead[6] == pytest.approx(lead.phase, abs=1e-9)
+        assert got.model_state_time == pytest.approx(state_t, abs=1e-9)
 
     # the rover at every control step, to the outcome: the simulator node's model step of the
     # same end time says the same, to the last bit
@@ -143,6 +152,7 @@ def test_the_nodes_in_lockstep_and_run_mission_are_one_mission_to_the_last_bit(t
     for t, obs in steps:
         ns = int(round(float(obs.state["time"]) * 1e9))
         if ns > 0:
+            assert ns in physics, f"no model step of the simulator's ended at {ns} ns (control step {t} s)"
             assert _physics_msg(physics[ns]) == _physics_of(obs.state), t
             compared += 1
     assert compared == len(steps) - 1 > 1000

@@ -18,7 +18,40 @@ from .kinematics import configuration_from_pose, forward_kinematics
 from .lookahead import Lead, Verdict
 from .planner import RayScan
 
-__all__ = ["Observation", "Judgement", "judgements_of", "Request", "Action", "rover_seen", "straight_ahead"]
+__all__ = [
+    "Observation",
+    "Judgement",
+    "judgements_of",
+    "Request",
+    "Action",
+    "rover_seen",
+    "straight_ahead",
+    "CommandLink",
+    "COMMAND_REFRESH",
+]
+
+#: Simulated s after which the planner sends an unchanged command again in lockstep (the
+#: path_planner's ``command_refresh``; under the simulator's ``command_timeout``, 0.5 s).
+COMMAND_REFRESH = 0.25
+
+
+class CommandLink:
+    """When the planner's command goes out to the rover in lockstep: a changed one at once, an
+    unchanged one again only ``refresh`` simulated s after it last went out (for the simulator's
+    command watchdog). The path_planner node sends through it, and ``mission.run_mission``
+    commands its rover through it, because a command's arrival is what starts a stalled rover
+    again: both then restart it at the same moment."""
+
+    def __init__(self):
+        self.last: tuple | None = None  # (the command, simulated s it went out)
+
+    def send(self, command: tuple, t: float, refresh: float = COMMAND_REFRESH) -> bool:
+        """Whether ``command`` goes out at simulated time ``t`` (s); remembered if it does."""
+        last = self.last
+        if last is not None and last[0] == command and t - last[1] < refresh:
+            return False
+        self.last = (command, t)
+        return True
 
 
 def rover_seen(vehicle, position, quaternion, rocker=0.0, bogie_left=0.0, bogie_right=0.0):

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from .autonomy import AutonomyParams, Navigator
-from .decisions import Action, Observation, judgements_of, rover_seen, straight_ahead
+from .decisions import Action, CommandLink, Observation, judgements_of, rover_seen, straight_ahead
 from .lookahead import ComputeLatency, LookaheadParams, edge_step, evaluate_candidates, footprint_extent
 from .params import ControllerParams, VehicleParams
 from .planner import PlannerParams
@@ -112,7 +112,7 @@ class _Mission:
         self.held: list[tuple[float, int, list]] = []  # answers waiting: (time due, key, judgements)
         self.lookaheads = self.rover_steps = self.stalls = 0
         self.stalled = False
-        self.command: tuple | None = None  # the (aim, speed) last set: an unchanged one is not set again
+        self.link = CommandLink()  # the commands sent to the rover, as the planner node sends them
         self.last_aim: tuple | None = None  # the last aim point a plan gave
 
     def seen(self, rec=None):
@@ -174,30 +174,41 @@ class _Mission:
         self.deliver(t)
 
     def drive(self, act: Action, obs: Observation, t: float) -> tuple[str, str] | None:
-        """Commands the rover as ``act`` says, as the path_planner node does: wheel one aimed at
-        the action's point, or held (speed 0) toward the last one, or straight ahead of wheel
-        one where ``obs`` sees it before the first plan; (outcome, detail) when the rover's run
-        ended."""
+        """Commands the rover as ``act`` says, as the path_planner node does in lockstep: wheel
+        one aimed at the action's point, or held (speed 0) toward the last one, or straight
+        ahead of wheel one where ``obs`` sees it before the first plan, sent through the same
+        ``CommandLink``; (outcome, detail) when the rover's run ended."""
         sim = self.sim
         if act.aim is not None:
             self.last_aim = (float(act.aim[0]), float(act.aim[1]))
-            command = (self.last_aim, act.speed)
+            aim, speed = self.last_aim, float(act.speed)
         else:
-            command = (self.last_aim or straight_ahead(obs.wheel_one, obs.yaw), 0.0)
-        if command != self.command:  # setting the same goal again changes nothing
-            sim.set_destination(np.asarray(command[0], float))
-            sim.set_command(speed=command[1])
-            self.command = command
+            aim, speed = self.last_aim or straight_ahead(obs.wheel_one, obs.yaw), 0.0
         if sim.status[0] == STALLED and not self.stalled:
             self.stalls, self.stalled = self.stalls + 1, True  # the rover stalled (once per stall)
-        if sim.status[0] == STALLED and act.aim is not None:
-            self.stalled = False
-            sim.unstall()  # a new drive after a stall: the model's clock joins the world's again
-            self.t_model0 = t - float(sim.time[0])
+        command = (speed, float(aim[0]), float(aim[1]))  # cmd_aim's [speed, x, y]
+        if self.link.send(command, t):
+            self.arrive(command, t)
         if sim.status[0] != RUNNING and sim.status[0] != STALLED:
             status = STATUS[int(sim.status[0])]
             return status, f"the rover's run ended: {status}"
         return None
+
+    def arrive(self, command: tuple[float, float, float], t: float) -> None:
+        """What the simulator node does when a command [speed, x, y] arrives at simulated time
+        ``t``: an aim point off the map is refused (nothing changes); otherwise wheel one aims
+        at it, and a moving command starts a stalled rover again, the model's clock joining the
+        world's (``nodes.simulator``'s on_cmd_aim)."""
+        sim = self.sim
+        speed, x, y = command
+        if not self.terrain.contains(x, y):
+            return
+        sim.set_destination(np.array([x, y]))
+        sim.set_command(speed=speed)
+        if speed > 0.0 and sim.status[0] == STALLED:
+            self.stalled = False
+            sim.unstall()
+            self.t_model0 = t - float(sim.time[0])
 
     def run(self, max_time: float, period: float, on_step) -> dict[str, Any]:
         """Steps the mission every ``period`` s of simulated time until it ends; its summary."""

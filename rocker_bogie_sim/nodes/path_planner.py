@@ -60,7 +60,7 @@ from visualization_msgs.msg import MarkerArray
 from ..errors import ParameterError, RockerBogieError
 from ..model import jit
 from ..model.autonomy import AUTONOMY_FIELDS, AutonomyParams, Navigator
-from ..model.decisions import Judgement, Observation, rover_seen, straight_ahead
+from ..model.decisions import COMMAND_REFRESH, CommandLink, Judgement, Observation, rover_seen, straight_ahead
 from ..model.kinematics import configuration_from_pose, forward_kinematics
 from ..model.lookahead import edge_step, footprint_extent
 from ..model.params import load_vehicle
@@ -171,7 +171,7 @@ PARAMS = {
         read_only=True,
     ),
     "command_refresh": Param(
-        0.25,
+        COMMAND_REFRESH,
         "in lockstep, an unchanged command is sent again this often, simulated s (keep it under the "
         "simulator's command_timeout)",
         (0.01, 3600.0),
@@ -333,7 +333,7 @@ class PathPlannerNode(LeanNode):
         self.pub_cmd = self.create_publisher(
             Float64MultiArray, T.CMD_AIM if self.aim_steering else T.CMD_STEERING, qos.COMMAND
         )
-        self.last_command: tuple | None = None  # (values, simulated s sent) in lockstep
+        self.link = CommandLink()  # what went out when, in lockstep
         self.last_aim: tuple[float, float] | None = None  # wheel one's last aim point, m
         self.pub_plan = self.create_publisher(Path, T.PLAN, qos.LATCHED)
         self.pub_point = self.create_publisher(PointStamped, T.INTERMEDIATE_POINT, qos.LATCHED)
@@ -411,8 +411,8 @@ class PathPlannerNode(LeanNode):
             self.step_once()
             skip = self.quiet_steps()
             self.next_control_ns = (t_ns // self.control_ns + 1 + skip) * self.control_ns
-            if self.last_command is not None:  # the watchdog's refresh
-                due = ns_of(self.last_command[1] + self.get_parameter("command_refresh").value)
+            if self.link.last is not None:  # the watchdog's refresh
+                due = ns_of(self.link.last[1] + self.get_parameter("command_refresh").value)
                 self.next_control_ns = max(
                     min(self.next_control_ns, -(-due // self.control_ns) * self.control_ns),
                     (t_ns // self.control_ns + 1) * self.control_ns,
@@ -683,16 +683,10 @@ class PathPlannerNode(LeanNode):
                 float(speed),
                 float(wheel_one_steering(np.asarray(w1), yaw, np.asarray(aim, float), self.params.max_steer)),
             )
-        if self.sync.on:
-            now = self.clock_s()
-            last = self.last_command
-            if (
-                last is not None
-                and last[0] == data
-                and now - last[1] < self.get_parameter("command_refresh").value
-            ):
-                return
-            self.last_command = (data, now)
+        if self.sync.on and not self.link.send(
+            data, self.clock_s(), self.get_parameter("command_refresh").value
+        ):
+            return
         self.pub_cmd.publish(Float64MultiArray(data=list(data)))
 
     def send_request(self, req, obs: Observation) -> None:
