@@ -266,12 +266,13 @@ def test_every_simulator_hands_the_kernels_arrays_of_one_dtype_object_per_record
     t = load_terrain("terrain_I")
     sims = [Simulator(ROCKY, t, ControllerParams(max_time=1.0), batch=b) for b in (1, 1, 3)]
     for sim in sims:
-        assert sim._models.dtype is MODEL_T
-        assert sim._state.dtype is ROVER_T and sim._work.dtype is STEP_WORK_T
-        assert sim._no_record.dtype is RECORD_T
+        arrays = sim.kernel_arrays
+        assert arrays["models"].dtype is MODEL_T
+        assert arrays["state"].dtype is ROVER_T and arrays["work"].dtype is STEP_WORK_T
+        assert arrays["no_record"].dtype is RECORD_T
         # ... and the recarray views the Python API reads are the same memory.
-        assert np.shares_memory(sim.state, sim._state) and np.shares_memory(sim.work, sim._work)
-        assert np.shares_memory(sim.models, sim._models)
+        assert np.shares_memory(sim.state, arrays["state"]) and np.shares_memory(sim.work, arrays["work"])
+        assert np.shares_memory(sim.models, arrays["models"])
     sims[1].reset(2.0, 2.5, 0.0)
     sims[1].set_command(speed=0.05, curvature=0.0)
     rec = sims[1].run(max_time=0.5)

@@ -387,7 +387,7 @@ def evaluate_candidates(
     start-up acceleration of Eq. 3.12, so it is moving at its speed by then) and every
     candidate starts from its state there; a failure on the lead fails every candidate
     (``Verdict.lead_failed``), and each verdict's time and energy count the lead too.
-    ``initial``: the rover's own state (one ``step.ROVER_T`` record, as the simulator's
+    ``initial``: the rover's own state (one ``rover_state.ROVER_T`` record, as the simulator's
     ``state[0]``) to start from instead of rest at ``start``: moving as it is, with its
     tire-ground stiffness and stall clock (``Simulator.start_from``; a stall is lifted, the
     look-ahead judges what the rover does next); ``start`` is then only where the seen

@@ -1,6 +1,6 @@
 """The model record: vehicle, mass properties, controller and run options as the kernels take
 them, one ``MODEL_T`` record (the immutable half of MuJoCo's Model/Data split; the rovers'
-state is ``step.ROVER_T``).
+state is ``rover_state.ROVER_T``).
 
 Built once per (vehicle, controller, options) from the validated dataclasses in ``params.py``
 and ``mass.py``; SI units throughout. Every record of the kernels keeps its fields 8-byte aligned

@@ -200,6 +200,18 @@ class Simulator:
         self.state.window = np.nan if extent is None else np.asarray(extent, float)
 
     # -- set-up --------------------------------------------------------------------------------
+    @property
+    def kernel_arrays(self) -> dict[str, np.ndarray]:
+        """The plain arrays the compiled kernels take, of the modules' own dtype objects
+        (``jit.kernel_array``): ``models``, ``state``, ``work`` (of which the attributes of the
+        same names are recarray views) and the empty record buffer ``no_record``."""
+        return {
+            "models": self._models,
+            "state": self._state,
+            "work": self._work,
+            "no_record": self._no_record,
+        }
+
     def set_window(self, x_first, x_last) -> None:
         """The feature window of every rover (``window.track_window_of``): from wheel one
         reaching x = ``x_first`` (m, the feature's first node) to every wheel past x = ``x_last``
@@ -274,7 +286,7 @@ class Simulator:
         pose. Returns a copy of the status array."""
         rec = np.asarray(state)
         if rec.dtype != ROVER_T or rec.size != 1:
-            raise ParameterError("state", rec.dtype, "must be one ROVER_T record (model.step.ROVER_T)")
+            raise ParameterError("state", rec.dtype, "must be one ROVER_T record (model.rover_state.ROVER_T)")
         rec = rec.reshape(())
         if not np.all(np.isfinite(rec["q"])):
             raise ParameterError("state", rec["q"], "configuration q must be finite")
@@ -642,7 +654,7 @@ class Simulator:
 
     def record(self, as_dict: bool = True):
         """The current state as one step's record (arrays with a leading (B,) axis, SI units): a
-        dict of copies, or (``as_dict`` False) the ``step.RECORD_T`` array itself (the same
+        dict of copies, or (``as_dict`` False) the ``rover_state.RECORD_T`` array itself (the same
         keys; cheaper)."""
         self._require_reset("record()")
         rec = self._record_array()

@@ -718,7 +718,7 @@ class SimulatorNode(LeanNode):
         return 1.0 / self.get_parameter("publish_rate").value
 
     def _record(self):
-        """The model's record now (``step.RECORD_T``, leading (1,) axis) at the node's clock, as a
+        """The model's record now (``rover_state.RECORD_T``, leading (1,) axis) at the node's clock, as a
         plain structured array: a recarray's field look-ups cost several times as much."""
         rec = self.sim.record(as_dict=False).view(np.ndarray)
         rec["time"] = self.clock

@@ -26,6 +26,7 @@ from typing import Any, Callable, Sequence
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
+from ..errors import RockerBogieError
 from . import qos
 
 __all__ = [
@@ -107,7 +108,7 @@ def command_subscription(
 # -- the goals the simulator takes ----------------------------------------------------------
 
 
-class CommandRefused(ValueError):
+class CommandRefused(RockerBogieError, ValueError):
     """A command outside what the rover takes; the message names the field and the range."""
 
 

@@ -12,7 +12,7 @@ from typing import Any, Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, Quaternion, Vector3
 from nav_msgs.msg import MapMetaData, OccupancyGrid, Odometry, Path
 from sensor_msgs.msg import JointState, PointCloud2, PointField
@@ -24,6 +24,7 @@ from ..model.interference import part_names
 from ..model.params import WHEEL_NAMES
 from ..model.soils import ROCK, SAND
 from ..model.terrain import Terrain
+from .keyvalues import kv
 
 __all__ = [
     "window_values",
@@ -267,12 +268,6 @@ def joint_state(rec: dict[str, np.ndarray], b: int = 0) -> JointState:
     )
 
 
-def _kv(key: str, value: Any) -> KeyValue:
-    if isinstance(value, float):
-        value = f"{value:.6g}"
-    return KeyValue(key=key, value=str(value))
-
-
 def window_values(window: dict[str, Any] | None) -> dict[str, Any]:
     """The feature window's telemetry values (``model.window``): ``window`` none, before, on or
     after the feature, and over it so far ``window_time_s``, ``window_work_J``,
@@ -322,21 +317,21 @@ def telemetry(
         message=status + (f" ({', '.join(events)})" if events else ""),
     )
     rover.values = [
-        _kv("status", status),
-        _kv("events", ",".join(events)),
-        _kv("time_s", t),
-        _kv("speed_mps", float(rec["speed"][b])),
-        _kv("power_W", float(power.sum())),
-        _kv("work_J", float(rec["work"][b])),
-        _kv("energy_J", float(rec["energy"][b])),
-        _kv("distance_m", float(rec["distance"][b])),
-        _kv("roll_rad", float(rec["roll"][b])),
-        _kv("pitch_rad", float(rec["pitch"][b])),
+        kv("status", status),
+        kv("events", ",".join(events)),
+        kv("time_s", t),
+        kv("speed_mps", float(rec["speed"][b])),
+        kv("power_W", float(power.sum())),
+        kv("work_J", float(rec["work"][b])),
+        kv("energy_J", float(rec["energy"][b])),
+        kv("distance_m", float(rec["distance"][b])),
+        kv("roll_rad", float(rec["roll"][b])),
+        kv("pitch_rad", float(rec["pitch"][b])),
     ]
     fields = rec.dtype.names if isinstance(rec, np.ndarray) else rec
     if "interference" in fields:  # which parts touch the terrain (empty: none)
-        rover.values.append(_kv("interference", ",".join(part_names(int(rec["interference"][b])))))
-    rover.values += [_kv(k, v) for k, v in extra.items()]
+        rover.values.append(kv("interference", ",".join(part_names(int(rec["interference"][b])))))
+    rover.values += [kv(k, v) for k, v in extra.items()]
     out = [rover]
     for w, name in enumerate(WHEEL_NAMES):
         st = DiagnosticStatus(
@@ -346,17 +341,17 @@ def telemetry(
             message="in contact" if rec["normal_force"][b, w] > 0 else "off the ground",
         )
         st.values = [
-            _kv("normal_force_N", float(rec["normal_force"][b, w])),
-            _kv("contact_angle_rad", float(rec["contact_angle"][b, w])),
-            _kv("contact_x_m", float(contacts[b, w, 0])),
-            _kv("contact_y_m", float(contacts[b, w, 1])),
-            _kv("contact_z_m", float(contacts[b, w, 2])),
-            _kv("tractive_force_N", float(rec["tractive_force"][b, w])),
-            _kv("sinkage_m", float(rec["sinkage"][b, w])),
-            _kv("slip_m", float(rec["slip"][b, w])),
-            _kv("torque_Nm", float(rec["torque"][b, w])),
-            _kv("power_W", float(power[w])),
-            _kv("soil", soils[w]),
+            kv("normal_force_N", float(rec["normal_force"][b, w])),
+            kv("contact_angle_rad", float(rec["contact_angle"][b, w])),
+            kv("contact_x_m", float(contacts[b, w, 0])),
+            kv("contact_y_m", float(contacts[b, w, 1])),
+            kv("contact_z_m", float(contacts[b, w, 2])),
+            kv("tractive_force_N", float(rec["tractive_force"][b, w])),
+            kv("sinkage_m", float(rec["sinkage"][b, w])),
+            kv("slip_m", float(rec["slip"][b, w])),
+            kv("torque_Nm", float(rec["torque"][b, w])),
+            kv("power_W", float(power[w])),
+            kv("soil", soils[w]),
         ]
         out.append(st)
     return DiagnosticArray(header=header(t, BASE_FRAME), status=out)

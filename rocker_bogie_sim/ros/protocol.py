@@ -404,6 +404,8 @@ def _patch_of(v: Mapping[str, str], where: str):
 # -- traversability/verdicts ---------------------------------------------------------------------
 
 
+#: The run's figures in a verdict, in the order they are sent (after ok, reason, heading,
+#: target and the start), each a ``VerdictRow`` field of the same name.
 _RUN_KEYS = (
     "time_s",
     "energy_J",
