@@ -105,6 +105,14 @@ __all__ = [
 ]
 
 
+#: The settle's Newton iterations at most: in a step (from the last step's configuration, a
+#: few suffice) and at rest after a placement (the body's height free too, from farther) ...
+STEP_SETTLE_ITERATIONS = 8
+REST_SETTLE_ITERATIONS = 40
+#: ... and its rescues at most: a sweep and ``max_iter`` more iterations each, for a problem
+#: still unsolved (``settle.settle_into``).
+SETTLE_RESCUES = 10
+
 #: The turn in place (rad) that counts as progress for the stall clock, as ``stall_distance``
 #: does for a drive.
 TURN_PROGRESS = 0.05
@@ -496,7 +504,7 @@ def step_rover(m, ter, st, ws, scale=1.0):
     pb.k_e = st.k_e
     pb.prev_rockers[0], pb.prev_rockers[1] = q[Q_PITCH] + q[Q_ROCKER], q[Q_PITCH] - q[Q_ROCKER]
     pb.dt, pb.d_p, pb.tol = dt, m.d_p, m.joint_tolerance
-    pb.with_height, pb.max_iter, pb.rescues, pb.active = 0, 8, 10, 1
+    pb.with_height, pb.max_iter, pb.rescues, pb.active = 0, STEP_SETTLE_ITERATIONS, SETTLE_RESCUES, 1
     pb.max_change = m.max_joint_rate * dt
     settle_into(m, ter, pb, ws.settle, ws.result)
     for k in range(Q_SIZE):
@@ -556,7 +564,8 @@ def reset_rover(m, ter, st, x, y, yaw, ws):
     pb.k_e = st.k_e
     pb.prev_rockers[0] = pb.prev_rockers[1] = 0.0
     pb.dt, pb.d_p, pb.tol = 1.0, 0.0, m.joint_tolerance
-    pb.with_height, pb.max_iter, pb.rescues, pb.active, pb.max_change = 1, 40, 10, 1 if ok else 0, np.inf
+    pb.with_height, pb.max_iter, pb.rescues = 1, REST_SETTLE_ITERATIONS, SETTLE_RESCUES
+    pb.active, pb.max_change = 1 if ok else 0, np.inf
     settle_into(m, ter, pb, ws.settle, ws.result)
     for k in range(Q_SIZE):
         st.q[k] = ws.result.q[k]
