@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 108000000000
+    nanoseconds: 109900000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 13151
+  message_count: 13382
   topics_with_message_count:
   - topic_metadata:
       name: /goal_pose
@@ -30,6 +30,28 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
     message_count: 1
   - topic_metadata:
+      name: /camera/pose
+      type: geometry_msgs/msg/PoseStamped
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
+    message_count: 0
+  - topic_metadata:
       name: /clock
       type: rosgraph_msgs/msg/Clock
       serialization_format: cdr
@@ -50,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-    message_count: 2559
+    message_count: 2605
   - topic_metadata:
       name: /cmd_aim
       type: std_msgs/msg/Float64MultiArray
@@ -72,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
-    message_count: 392
+    message_count: 400
   - topic_metadata:
       name: /faults
       type: std_msgs/msg/String
@@ -116,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-    message_count: 1081
+    message_count: 1100
   - topic_metadata:
       name: /imu
       type: sensor_msgs/msg/Imu
@@ -138,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b
-    message_count: 2160
+    message_count: 2198
   - topic_metadata:
       name: /joint_states
       type: sensor_msgs/msg/JointState
@@ -160,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 1081
+    message_count: 1100
   - topic_metadata:
       name: /markers
       type: visualization_msgs/msg/MarkerArray
@@ -182,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
-    message_count: 217
+    message_count: 220
   - topic_metadata:
       name: /odom
       type: nav_msgs/msg/Odometry
@@ -204,7 +226,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-    message_count: 1081
+    message_count: 1100
   - topic_metadata:
       name: /plan
       type: nav_msgs/msg/Path
@@ -336,7 +358,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-    message_count: 1081
+    message_count: 1100
   - topic_metadata:
       name: /robot_description
       type: std_msgs/msg/String
@@ -380,7 +402,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 217
+    message_count: 220
   - topic_metadata:
       name: /terrain
       type: sensor_msgs/msg/PointCloud2
@@ -468,7 +490,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087
-    message_count: 1081
+    message_count: 1100
   - topic_metadata:
       name: /tf_static
       type: tf2_msgs/msg/TFMessage
@@ -600,7 +622,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_fd3830ca7b300b00549ce45054b45199c8a28789ecc7aa29c0dc33393dd85739
-    message_count: 2160
+    message_count: 2198
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -610,7 +632,7 @@ rosbag2_bagfile_information:
     starting_time:
       nanoseconds_since_epoch: 0
     duration:
-      nanoseconds: 108000000000
-    message_count: 13151
+      nanoseconds: 109900000000
+    message_count: 13382
   custom_data: null
   ros_distro: jazzy
