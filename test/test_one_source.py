@@ -5,7 +5,9 @@ in lockstep (``mission``) and the same mission in process without ROS
 Compared to the last bit: the look-ahead requests (start pose, targets, headings, speed goal
 and the rover's whole model state each starts from), the outcome and its simulated time, and
 at every control step the rover (pose, joints, steering, contacts, speeds, distance, work and
-energy) against the simulator node's physics record of the same moment."""
+energy) against the simulator node's physics record of the same moment. Both skip the control
+steps that cannot change a decision (``decisions.quiet_steps``) alike. The plain mission, without
+a bag, gives the recorded one's summary (test_lockstep), so it is this mission too."""
 
 from __future__ import annotations
 
@@ -42,7 +44,7 @@ def _node_mission(tmp_path: Path) -> tuple[dict, Path]:
 
 def _in_process(on_step=None) -> dict:
     """run_mission on hill_ahead from the scenario's start to its goal (as ``mission`` drives
-    it), ``on_step`` called at every control step; its summary."""
+    it), ``on_step`` called at every control step it runs; its summary."""
     terrain = load_terrain("hill_ahead")
     start, goal = terrain.scenario["start"], terrain.scenario["goal"]
     return run_mission(
@@ -146,7 +148,7 @@ def test_the_nodes_in_lockstep_and_run_mission_are_one_mission_to_the_last_bit(t
             assert got.lead[6] == pytest.approx(lead.phase, abs=1e-9)
         assert got.model_state_time == pytest.approx(state_t, abs=1e-9)
 
-    # the rover at every control step, to the outcome: the simulator node's model step of the
+    # the rover at every control step run, to the outcome: the simulator node's model step of the
     # same end time says the same, to the last bit
     compared = 0
     for t, obs in steps:
@@ -155,6 +157,6 @@ def test_the_nodes_in_lockstep_and_run_mission_are_one_mission_to_the_last_bit(t
             assert ns in physics, f"no model step of the simulator's ended at {ns} ns (control step {t} s)"
             assert _physics_msg(physics[ns]) == _physics_of(obs.state), t
             compared += 1
-    assert compared == len(steps) - 1 > 1000
+    assert compared == len(steps) - 1 > 300  # the control steps run, quiet ones skipped alike
     last = steps[-1][1].state
     assert float(last["distance"]) == out["distance_m"]

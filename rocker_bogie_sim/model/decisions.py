@@ -28,6 +28,7 @@ __all__ = [
     "straight_ahead",
     "CommandLink",
     "COMMAND_REFRESH",
+    "quiet_steps",
 ]
 
 #: Simulated s after which the planner sends an unchanged command again in lockstep (the
@@ -66,6 +67,17 @@ def rover_seen(vehicle, position, quaternion, rocker=0.0, bogie_left=0.0, bogie_
     )
     w1 = forward_kinematics(vehicle, cfg).wheel_centres[0, :2]
     return (float(position[0]), float(position[1])), (float(w1[0]), float(w1[1])), float(cfg.yaw)
+
+
+def quiet_steps(nav, obs: Observation, period: float) -> int:
+    """How many of the next control steps (``period`` s apart) cannot change a decision of the
+    ``Navigator`` ``nav``: its ``quiet_time`` at a bound on the rover's speed of three times the
+    speed goal plus 0.02 m/s (wheel one swings ahead of the centre of gravity in a turn), less
+    one. The path_planner node and ``mission.run_mission`` skip them alike."""
+    if nav.goal is None:
+        return 0
+    bound = 3.0 * max(nav.planner.params.speed, 0.0) + 0.02
+    return max(0, int(nav.quiet_time(obs, bound) / period) - 1)
 
 
 def straight_ahead(wheel_one, yaw: float) -> tuple[float, float]:

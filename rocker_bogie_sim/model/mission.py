@@ -14,7 +14,16 @@ import numpy as np
 
 from ..errors import ParameterError
 from .autonomy import AutonomyParams, Navigator
-from .decisions import Action, CommandLink, Observation, judgements_of, rover_seen, straight_ahead
+from .decisions import (
+    COMMAND_REFRESH,
+    Action,
+    CommandLink,
+    Observation,
+    judgements_of,
+    quiet_steps,
+    rover_seen,
+    straight_ahead,
+)
 from .lookahead import ComputeLatency, LookaheadParams, edge_step, evaluate_candidates, footprint_extent
 from .params import ControllerParams, VehicleParams
 from .planner import PlannerParams
@@ -210,9 +219,24 @@ class _Mission:
             sim.unstall()
             self.t_model0 = t - float(sim.time[0])
 
+    def next_step(self, k: int, obs: Observation, period_ns: int) -> int:
+        """The control step after step ``k`` (its index on the grid of ``period_ns`` ns), as the
+        path_planner node schedules its own in lockstep: past the quiet steps
+        (``decisions.quiet_steps``; on the true map only: on a sensed one every step looks at the
+        newest frames), but not past the step that refreshes an unchanged command
+        (``CommandLink``)."""
+        skip = 0 if self.camera is not None else quiet_steps(self.nav, obs, period_ns * 1e-9)
+        k_next = k + 1 + skip
+        if self.link.last is not None:
+            due = int(round((self.link.last[1] + COMMAND_REFRESH) * 1e9))
+            k_next = max(min(k_next, -(-due // period_ns)), k + 1)
+        return k_next
+
     def run(self, max_time: float, period: float, on_step) -> dict[str, Any]:
-        """Steps the mission every ``period`` s of simulated time until it ends; its summary."""
-        t = 0.0
+        """Runs the mission's control steps (every ``period`` s of simulated time but the quiet
+        ones, ``next_step``) until it ends; its summary."""
+        period_ns = int(round(period * 1e9))
+        k, t = 0, 0.0
         outcome, detail = "timeout", ""
         while t < max_time:
             if self.camera is not None:
@@ -233,7 +257,9 @@ class _Mission:
             if ended is not None:
                 outcome, detail = ended
                 break
-            t = round(t + period, 9)
+            last = -(-int(round(max_time * 1e9)) // period_ns)  # the first step at or past max_time
+            k = min(self.next_step(k, obs, period_ns), max(k + 1, last))
+            t = round(k * period, 9)
             self.sim.step_until(t - self.t_model0)
         return self.summary(outcome, detail, t)
 
@@ -288,7 +314,8 @@ def run_mission(
     threads: int | None = None,
 ) -> dict[str, Any]:
     """The mission in process: the simulator (one rover, the simulator's controller), the
-    ``Navigator`` at ``control_rate`` per simulated second and the look-ahead on the
+    ``Navigator`` at ``control_rate`` per simulated second (but the quiet steps, skipped as the
+    path_planner node skips them, ``decisions.quiet_steps``) and the look-ahead on the
     ``lookahead_controller`` (default: the simulator's own, so a verdict is the drive the
     rover will make), each request judged
     from the rover's own state and answered ``latency`` later (simulated). Ends when the
@@ -296,7 +323,7 @@ def run_mission(
     Returns a summary: outcome, plans, promises, time, distance, energy, the final pose, the
     largest roll and pitch (rad) and how many times the rover stalled. ``threads``: the
     look-ahead's (default ``jit.threads()``; 1 where many missions share the cores).
-    ``on_step(t, obs, act)``: called at every control step with the observation (its ``state``
+    ``on_step(t, obs, act)``: called at every control step run with the observation (its ``state``
     a copy of the rover's model state) and the navigator's action.
 
     ``terrain_source`` ``sensed``: the planner and the look-ahead know only what the mast

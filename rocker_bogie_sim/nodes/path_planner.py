@@ -60,7 +60,15 @@ from visualization_msgs.msg import MarkerArray
 from ..errors import ParameterError, RockerBogieError
 from ..model import jit
 from ..model.autonomy import AUTONOMY_FIELDS, AutonomyParams, Navigator
-from ..model.decisions import COMMAND_REFRESH, CommandLink, Judgement, Observation, rover_seen, straight_ahead
+from ..model.decisions import (
+    COMMAND_REFRESH,
+    CommandLink,
+    Judgement,
+    Observation,
+    quiet_steps,
+    rover_seen,
+    straight_ahead,
+)
 from ..model.kinematics import configuration_from_pose, forward_kinematics
 from ..model.lookahead import edge_step, footprint_extent
 from ..model.params import load_vehicle
@@ -421,17 +429,13 @@ class PathPlannerNode(LeanNode):
         return self.next_control_ns if busy else None
 
     def quiet_steps(self) -> int:
-        """How many of the next control steps cannot change what the planner decides: with aim
-        steering and nothing waited for, ``Navigator.quiet_time`` at a bound on the rover's
-        speed (three times the speed goal plus 0.02 m/s: wheel one swings ahead of the centre
-        of gravity in a turn)."""
+        """How many of the next control steps cannot change what the planner decides
+        (``decisions.quiet_steps``), with aim steering and nothing waited for."""
         if not (self.aim_steering and self.nav is not None and self.nav.goal is not None):
             return 0
         if self.request is not None or self.odom is None:
             return 0
-        bound = 3.0 * max(self.params.speed, 0.0) + 0.02
-        quiet = self.nav.quiet_time(self.observe(), bound)
-        return max(0, int(quiet / (self.control_ns * 1e-9)) - 1)
+        return quiet_steps(self.nav, self.observe(), self.control_ns * 1e-9)
 
     def on_timer(self) -> None:
         if not self.sync.on:  # in lockstep the rounds run the control steps
