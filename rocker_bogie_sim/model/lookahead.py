@@ -434,7 +434,6 @@ def evaluate_candidates(
     seen = terrain
     if idx.size:
         seen = _seen_terrain(terrain, start[:2], np.vstack([targets[idx], extra]), prm.margin)
-    if idx.size:
         steps, rover_steps, refined = _run_candidates(
             vehicle, seen, ctrl, prm, start, targets, idx, verdicts,
             lead=lead, initial=initial, wave=wave, threads=threads, record_every=record_every,

@@ -124,11 +124,9 @@ class _Mission:
         self.link = CommandLink()  # the commands sent to the rover, as the planner node sends them
         self.last_aim: tuple | None = None  # the last aim point a plan gave
 
-    def seen(self, rec=None):
+    def seen(self, rec):
         """The rover's pose (x, y), wheel one's centre and heading as the planner node sees them
-        from the ground truth and the joints (``decisions.rover_seen``) in the record ``rec``
-        (default: now)."""
-        rec = self.sim.record(as_dict=False) if rec is None else rec
+        from the ground truth and the joints (``decisions.rover_seen``) in the record ``rec``."""
         position = (rec["x"][0], rec["y"][0], rec["z"][0])
         joints = {k: rec[k][0] for k in ("bogie_left", "bogie_right")}
         return rover_seen(self.vehicle, position, rec["quaternion"][0], rec["rocker_left"][0], **joints)
@@ -236,6 +234,7 @@ class _Mission:
         """Runs the mission's control steps (every ``period`` s of simulated time but the quiet
         ones, ``next_step``) until it ends; its summary."""
         period_ns = int(round(period * 1e9))
+        last = -(-int(round(max_time * 1e9)) // period_ns)  # the first step at or past max_time
         k, t = 0, 0.0
         outcome, detail = "timeout", ""
         while t < max_time:
@@ -257,7 +256,6 @@ class _Mission:
             if ended is not None:
                 outcome, detail = ended
                 break
-            last = -(-int(round(max_time * 1e9)) // period_ns)  # the first step at or past max_time
             k = min(self.next_step(k, obs, period_ns), max(k + 1, last))
             t = round(k * period, 9)
             self.sim.step_until(t - self.t_model0)

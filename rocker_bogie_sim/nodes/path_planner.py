@@ -69,7 +69,6 @@ from ..model.decisions import (
     rover_seen,
     straight_ahead,
 )
-from ..model.kinematics import configuration_from_pose, forward_kinematics
 from ..model.lookahead import edge_step, footprint_extent
 from ..model.params import load_vehicle
 from ..model.planner import PlannerParams
@@ -314,9 +313,7 @@ class PathPlannerNode(LeanNode):
         # wheel one from odom and joints: its kernel loaded now, not in the first control step
         jit.timed_first_call(
             "kinematics",
-            lambda: forward_kinematics(
-                self.vehicle, configuration_from_pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0])
-            ),
+            lambda: rover_seen(self.vehicle, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
             self.get_logger(),
         )
         self.params = planner_params(p)
@@ -675,17 +672,18 @@ class PathPlannerNode(LeanNode):
         if aim is None:
             speed, aim = 0.0, self.last_aim
             if aim is None:
-                _, w1, yaw = self._rover() if self.odom is not None else (None, (0.0, 0.0), 0.0)
-                aim = straight_ahead(w1, yaw)
+                obs = self.observe() if self.odom is not None else None
+                aim = straight_ahead(obs.wheel_one, obs.yaw) if obs is not None else (1.0, 0.0)
         else:
             self.last_aim = (float(aim[0]), float(aim[1]))
         if self.aim_steering:
             data = (float(speed), float(aim[0]), float(aim[1]))
         else:
-            _, w1, yaw = self._rover()
+            obs = self.observe()  # this control step's, made once
+            w1 = np.asarray(obs.wheel_one)
             data = (
                 float(speed),
-                float(wheel_one_steering(np.asarray(w1), yaw, np.asarray(aim, float), self.params.max_steer)),
+                float(wheel_one_steering(w1, obs.yaw, np.asarray(aim, float), self.params.max_steer)),
             )
         if self.sync.on and not self.link.send(
             data, self.clock_s(), self.get_parameter("command_refresh").value

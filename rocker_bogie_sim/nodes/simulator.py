@@ -860,7 +860,7 @@ class SimulatorNode(LeanNode):
         try:
             v, point = goals.aim_goal(msg.data, self.get_parameter("max_speed").value, self.terrain)
             self.sim.set_destination(point)
-        except (CommandRefused, RockerBogieError) as exc:
+        except RockerBogieError as exc:  # a CommandRefused too
             return self._reject(str(exc))
         self._accept(speed=0.0 if abs(v) < sys.float_info.min else v)
 
