@@ -384,15 +384,18 @@ def test_the_planner_chooses_by_the_drive_entered_at_speed_not_by_one_from_rest(
     assert k == k_speed  # the planner took the ray judged from where and how it takes it
 
 
-def test_a_changed_command_goes_out_at_once_an_unchanged_one_only_after_the_refresh():
+def test_a_changed_command_goes_out_at_once_an_unchanged_one_never_again():
+    """In lockstep the planner holds its command (the simulator's watchdog does not age it), so
+    an unchanged command is not sent again, however long it stands."""
     link = CommandLink()
-    assert link.send((0.05, 1.0, 2.0), 0.0, 0.25)
-    assert not link.send((0.05, 1.0, 2.0), 0.1, 0.25)  # 0.1 s old: not again
-    assert not link.send((0.05, 1.0, 2.0), 0.2, 0.25)
-    assert link.send((0.05, 1.0, 2.0), 0.3, 0.25)  # 0.3 s >= 0.25 s: the refresh
-    assert link.last == ((0.05, 1.0, 2.0), 0.3)
-    assert link.send((0.05, 1.0, 2.1), 0.35, 0.25)  # changed: at once
-    assert not link.send((0.05, 1.0, 2.1), 0.5, 0.25)
+    assert link.send((0.05, 1.0, 2.0), 0.0)
+    assert not link.send((0.05, 1.0, 2.0), 0.1)
+    assert not link.send((0.05, 1.0, 2.0), 600.0)
+    assert link.last == ((0.05, 1.0, 2.0), 0.0)
+    assert link.send((0.05, 1.0, 2.1), 600.05)  # changed: at once
+    assert link.last == ((0.05, 1.0, 2.1), 600.05)
+    assert not link.send((0.05, 1.0, 2.1), 601.0)
+    assert link.send((0.05, 1.0, 2.0), 601.1)  # back to the first: a change too
 
 
 def test_a_rover_facing_the_map_edge_waits_for_its_plan_as_the_node_would():

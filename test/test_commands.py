@@ -85,6 +85,24 @@ def test_watchdog_expires_once_and_measures_the_stop():
     assert w.stops == 1
 
 
+def test_a_held_command_does_not_age_and_ages_from_the_last_step_it_was_held():
+    w = CommandWatchdog()
+    w.hold(True, 0.5, 0.0)  # nothing commanded yet: holding does not release the brake
+    assert w.braking and not w.expired(10.0, 0.5)
+    w.command(1.0, 0.30)
+    for k in range(1, 101):  # held through 10 s of steps: never older than one step
+        t = 1.0 + 0.1 * k
+        w.hold(True, t, 0.30 + 0.005 * k)
+        assert not w.expired(t, 0.5) and w.expires(0.5) == pytest.approx(t + 0.5)
+    assert w.telemetry()["watchdog"] == "held"
+    w.hold(False, 11.1, 0.81)  # the writer dropped from the barrier: it ages from 11.0 s on
+    assert w.telemetry()["watchdog"] == "commanded"
+    w.observe(11.1, 0.81, 0.05)
+    assert not w.expired(11.5, 0.5) and w.expired(11.55, 0.5)
+    w.observe(11.9, 0.83, 0.0)
+    assert (w.stops, w.stop_time, w.stop_distance) == (1, pytest.approx(0.9), pytest.approx(0.03))
+
+
 def rover(tel: DiagnosticArray):
     return Telemetry.from_msg(tel).rover
 

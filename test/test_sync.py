@@ -114,8 +114,12 @@ class Wall:
         return self.t
 
 
-def _ready(name, state="ready", round=0, until=None, wake=(), reads=(), seqs=None, inst="i", latest=()):
-    return Ready(name, inst, state, round, 0, until, wake, tuple(reads), seqs or {}, tuple(latest))
+def _ready(
+    name, state="ready", round=0, until=None, wake=(), reads=(), seqs=None, inst="i", latest=(), holds=()
+):
+    return Ready(
+        name, inst, state, round, 0, until, wake, tuple(reads), seqs or {}, tuple(latest), tuple(holds)
+    )
 
 
 def test_a_stream_read_only_for_its_newest_message_is_known_to_the_barrier():
@@ -202,6 +206,27 @@ def test_a_silent_participant_is_dropped_and_comes_back():
     assert b.dropped() == [] and b.begin(ns_of(1.0)).due == {"/look"}  # due at once, as fresh
     b.hear(_ready("/look", "join", inst="restarted"))  # a new process of the same name
     assert "rejoined" in b.notes[-1] and b.members["/look"].instance == "restarted"
+
+
+def test_a_held_command_topic_is_held_while_its_writer_is_a_member():
+    # Ready carries the command topics a participant holds; the barrier holds a topic while a
+    # member that says so is in it: not once it is dropped (silent) or has left.
+    r = _ready("/planner", holds=("/cmd_aim",), seqs={"/cmd_aim": 4})
+    assert Ready.from_msg(r.to_msg()).holds == ("/cmd_aim",)
+    assert Ready.from_msg(_ready("/x").to_msg()).holds == ()  # none: an empty value
+    wall = Wall()
+    b = Barrier("sim", timeout=10.0, clock=wall)
+    assert not b.holds("/cmd_aim")
+    b.hear(_ready("/planner", "join", holds=("/cmd_aim",)))
+    b.hear(_ready("/teleop", "join"))
+    assert b.holds("/cmd_aim") and not b.holds("/cmd_vel")
+    b.begin(0)
+    wall.t = 10.5  # the planner, due, silent past sync_timeout: dropped, its hold with it
+    assert b.pending() == [] and b.dropped() == ["/planner", "/teleop"] and not b.holds("/cmd_aim")
+    b.hear(_ready("/planner", "ready", round=1, holds=("/cmd_aim",)))  # back: it holds again
+    assert b.holds("/cmd_aim")
+    b.hear(_ready("/planner", "leave", round=1))
+    assert not b.holds("/cmd_aim")
 
 
 def test_leave_and_the_livelock_guard():

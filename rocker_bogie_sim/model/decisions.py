@@ -27,29 +27,25 @@ __all__ = [
     "rover_seen",
     "straight_ahead",
     "CommandLink",
-    "COMMAND_REFRESH",
     "quiet_steps",
 ]
-
-#: Simulated s after which the planner sends an unchanged command again in lockstep (the
-#: path_planner's ``command_refresh``; under the simulator's ``command_timeout``, 0.5 s).
-COMMAND_REFRESH = 0.25
 
 
 class CommandLink:
     """When the planner's command goes out to the rover in lockstep: a changed one at once, an
-    unchanged one again only ``refresh`` simulated s after it last went out (for the simulator's
-    command watchdog). The path_planner node sends through it, and ``mission.run_mission``
-    commands its rover through it, because a command's arrival is what starts a stalled rover
-    again: both then restart it at the same moment."""
+    unchanged one never again (the planner holds its command: the simulator's watchdog does not
+    age it while the planner is in the barrier, ``ros.sync``'s ``holds``). The path_planner
+    node sends through it, and ``mission.run_mission`` commands its rover through it, because a
+    command's arrival is what starts a stalled rover again: both then restart it at the same
+    moment."""
 
     def __init__(self):
         self.last: tuple | None = None  # (the command, simulated s it went out)
 
-    def send(self, command: tuple, t: float, refresh: float = COMMAND_REFRESH) -> bool:
-        """Whether ``command`` goes out at simulated time ``t`` (s); remembered if it does."""
-        last = self.last
-        if last is not None and last[0] == command and t - last[1] < refresh:
+    def send(self, command: tuple, t: float) -> bool:
+        """Whether ``command`` goes out at simulated time ``t`` (s): when it differs from the
+        last one sent; remembered if it does."""
+        if self.last is not None and self.last[0] == command:
             return False
         self.last = (command, t)
         return True

@@ -15,7 +15,6 @@ import numpy as np
 from ..errors import ParameterError
 from .autonomy import AutonomyParams, Navigator
 from .decisions import (
-    COMMAND_REFRESH,
     Action,
     CommandLink,
     Observation,
@@ -221,14 +220,9 @@ class _Mission:
         """The control step after step ``k`` (its index on the grid of ``period_ns`` ns), as the
         path_planner node schedules its own in lockstep: past the quiet steps
         (``decisions.quiet_steps``; on the true map only: on a sensed one every step looks at the
-        newest frames), but not past the step that refreshes an unchanged command
-        (``CommandLink``)."""
+        newest frames)."""
         skip = 0 if self.camera is not None else quiet_steps(self.nav, obs, period_ns * 1e-9)
-        k_next = k + 1 + skip
-        if self.link.last is not None:
-            due = int(round((self.link.last[1] + COMMAND_REFRESH) * 1e9))
-            k_next = max(min(k_next, -(-due // period_ns)), k + 1)
-        return k_next
+        return k + 1 + skip
 
     def run(self, max_time: float, period: float, on_step) -> dict[str, Any]:
         """Runs the mission's control steps (every ``period`` s of simulated time but the quiet

@@ -37,9 +37,11 @@ In lockstep (the simulator's ``sync``, ros/sync.py) the planner is a participant
 steps run at the simulated times of its control rate, woken at once by a goal or an answer,
 and every wait (the look-ahead's timeout, the request's repeats) is in simulated seconds.
 With aim steering a control step that provably cannot change what the planner decides
-(``Navigator.quiet_time``) is skipped, and an unchanged command is repeated every
-``command_refresh`` for the simulator's watchdog only. Off lockstep those waits are wall
-seconds and the control steps follow its timer on /clock, each sending its command.
+(``Navigator.quiet_time``) is skipped, and an unchanged command is not sent again: the planner
+holds its command topic (ros/sync.py's ``holds``), so the simulator's watchdog does not age the
+command while the planner is in the barrier, and brakes the rover ``command_timeout`` after the
+planner left it or was dropped from it. Off lockstep those waits are wall seconds and the
+control steps follow its timer on /clock, each sending its command (the watchdog's feed).
 """
 
 from __future__ import annotations
@@ -61,7 +63,6 @@ from ..errors import ParameterError, RockerBogieError
 from ..model import jit
 from ..model.autonomy import AUTONOMY_FIELDS, AutonomyParams, Navigator
 from ..model.decisions import (
-    COMMAND_REFRESH,
     CommandLink,
     Judgement,
     Observation,
@@ -176,12 +177,6 @@ PARAMS = {
         "how wheel one is steered: aim (cmd_aim: the point, steered at by the simulator's model every "
         "model step, as the look-ahead drives) or angle (cmd_steering: the angle, at the control rate)",
         read_only=True,
-    ),
-    "command_refresh": Param(
-        COMMAND_REFRESH,
-        "in lockstep, an unchanged command is sent again this often, simulated s (keep it under the "
-        "simulator's command_timeout)",
-        (0.01, 3600.0),
     ),
     "terrain_source": Param(
         "truth",
@@ -371,6 +366,7 @@ class PathPlannerNode(LeanNode):
             wake=(T.GOAL_POSE, T.VERDICTS),
             join_when=self.can_join,
             latest=(T.TRUTH, T.JOINT_STATES, T.MODEL_STATE),
+            holds=(T.CMD_AIM if self.aim_steering else T.CMD_STEERING,),
         )
         self.timer = self.create_timer(1.0 / p["control_rate"], self.on_timer)
 
@@ -416,12 +412,6 @@ class PathPlannerNode(LeanNode):
             self.step_once()
             skip = self.quiet_steps()
             self.next_control_ns = (t_ns // self.control_ns + 1 + skip) * self.control_ns
-            if self.link.last is not None:  # the watchdog's refresh
-                due = ns_of(self.link.last[1] + self.get_parameter("command_refresh").value)
-                self.next_control_ns = max(
-                    min(self.next_control_ns, -(-due // self.control_ns) * self.control_ns),
-                    (t_ns // self.control_ns + 1) * self.control_ns,
-                )
         busy = (self.nav is not None and self.nav.goal is not None) or self.request is not None
         return self.next_control_ns if busy else None
 
@@ -667,8 +657,8 @@ class PathPlannerNode(LeanNode):
         """Command the rover: ``speed`` (m/s) with wheel one steered at ``aim`` (x, y, m; None:
         hold still, steering on toward the last aim point, or straight ahead before there is
         one): with aim steering the point, else wheel one's angle toward it (Eq. 2.5-2.6 at the
-        control rate). In lockstep an unchanged command goes out again only after
-        ``command_refresh``."""
+        control rate). In lockstep an unchanged command does not go out again (the planner holds
+        its command topic: the module doc)."""
         if aim is None:
             speed, aim = 0.0, self.last_aim
             if aim is None:
@@ -685,9 +675,7 @@ class PathPlannerNode(LeanNode):
                 float(speed),
                 float(wheel_one_steering(w1, obs.yaw, np.asarray(aim, float), self.params.max_steer)),
             )
-        if self.sync.on and not self.link.send(
-            data, self.clock_s(), self.get_parameter("command_refresh").value
-        ):
+        if self.sync.on and not self.link.send(data, self.clock_s()):
             return
         self.pub_cmd.publish(Float64MultiArray(data=list(data)))
 

@@ -389,6 +389,7 @@ class SimulatorNode(LeanNode):
         self.imu_k = self.camera_k = -1  # the grid index last sampled
         self.imu_time: float | None = None
         self.watchdog = CommandWatchdog()
+        self.command_topic: str | None = None  # where the last command came from (resolved)
         self.last_pub = self.last_tel = -math.inf
         self.wall0, self.clock0 = time.monotonic(), self.clock
         self.achieved_rtf = 0.0
@@ -678,6 +679,12 @@ class SimulatorNode(LeanNode):
         return self.watchdog.braking
 
     def check_command_age(self) -> None:
+        """Before every model step: brake once the last command is older than
+        ``command_timeout``. In lockstep a command whose writer holds it (``ros.sync``'s
+        ``holds``: the path planner's) does not age while the writer is in the barrier."""
+        if self.coordinator is not None:
+            held = self.command_topic is not None and self.coordinator.holds(self.command_topic)
+            self.watchdog.hold(held, self.clock, float(self.sim.totals.distance[0]))
         if self.watchdog.expired(self.clock, self.get_parameter("command_timeout").value):
             self.sim.set_command(speed=0.0, curvature=0.0)
             self.get_logger().info("command timed out: braking")
@@ -817,7 +824,9 @@ class SimulatorNode(LeanNode):
     def _reject(self, what: str) -> None:
         self.commands.reject(self.get_logger(), what)
 
-    def _accept(self, **cmd) -> None:
+    def _accept(self, topic: str, **cmd) -> None:
+        """Take the command ``cmd`` (the model's ``set_command`` fields) that came on ``topic``
+        (relative name; in lockstep its writer may hold it: ``check_command_age``)."""
         # a subnormal value (|x| < 2.2e-308) is zero for the rover, and the model's geometry
         # overflows on it
         cmd = {k: 0.0 if abs(v) < sys.float_info.min else v for k, v in cmd.items()}
@@ -827,6 +836,7 @@ class SimulatorNode(LeanNode):
             self._reject(str(exc))
             return
         self.watchdog.command(self.clock, float(self.sim.totals.distance[0]))
+        self.command_topic = self.resolve_topic_name(topic)
         moving = cmd.get("speed", 0.0) > 0.0 or cmd.get("yaw_rate", 0.0) != 0.0
         if moving and self.sim.status[0] == STALLED:
             # a stall is the controller's judgement (no progress for stall_time), not damage:
@@ -843,7 +853,7 @@ class SimulatorNode(LeanNode):
             goal = goals.velocity_goal(msg.linear.x, msg.angular.z, vmax, wmax)
         except CommandRefused as exc:
             return self._reject(str(exc))
-        self._accept(**goal)
+        self._accept(T.CMD_VEL, **goal)
 
     def on_cmd_steering(self, msg: Float64MultiArray) -> None:
         """[forward speed m/s, wheel one's steering angle rad] (``commands.steering_goal``)."""
@@ -851,7 +861,7 @@ class SimulatorNode(LeanNode):
             goal = goals.steering_goal(msg.data, self.get_parameter("max_speed").value, self.ctrl.max_steer)
         except CommandRefused as exc:
             return self._reject(str(exc))
-        self._accept(**goal)
+        self._accept(T.CMD_STEERING, **goal)
 
     def on_cmd_aim(self, msg: Float64MultiArray) -> None:
         """[forward speed m/s, x m, y m]: wheel one steered at the point (x, y) of the map by the
@@ -862,7 +872,7 @@ class SimulatorNode(LeanNode):
             self.sim.set_destination(point)
         except RockerBogieError as exc:  # a CommandRefused too
             return self._reject(str(exc))
-        self._accept(speed=0.0 if abs(v) < sys.float_info.min else v)
+        self._accept(T.CMD_AIM, speed=0.0 if abs(v) < sys.float_info.min else v)
 
     def on_reset(self, request, response):
         try:

@@ -151,6 +151,7 @@ class Ready:
     reads: tuple[str, ...] = ()
     seqs: Mapping[str, int] = field(default_factory=dict)
     latest: tuple[str, ...] = ()  # of ``reads``: only the newest message is used, at its rounds
+    holds: tuple[str, ...] = ()  # of its command topics: the last command stands while it is a member
 
     def to_msg(self) -> DiagnosticArray:
         st = DiagnosticStatus(
@@ -162,6 +163,7 @@ class Ready:
             KeyValue(key="wake", value="*" if self.wake is None else ",".join(self.wake)),
             KeyValue(key="reads", value=",".join(self.reads)),
             KeyValue(key="latest", value=",".join(self.latest)),
+            KeyValue(key="holds", value=",".join(self.holds)),
         ] + [KeyValue(key=_SEQ + t, value=str(int(n))) for t, n in sorted(self.seqs.items())]
         msg = DiagnosticArray(status=[st])
         msg.header.stamp = _stamp(self.time_ns)
@@ -199,6 +201,7 @@ class Ready:
             _names(values.get("reads", "")),
             seqs,
             _names(values.get("latest", "")),
+            _names(values.get("holds", "")),
         )
 
 
@@ -325,6 +328,7 @@ class Member:
     wake: frozenset[str] | None = None
     reads: frozenset[str] = frozenset()
     latest: frozenset[str] = frozenset()  # of reads: only the newest message is used
+    holds: frozenset[str] = frozenset()  # command topics whose last message stands while a member
     seqs: dict[str, int] = field(default_factory=dict)
     answered: int = -1  # the last round it answered
     seen: dict[str, tuple[str, int]] = field(default_factory=dict)  # its wake topics when last due
@@ -392,6 +396,7 @@ class Barrier:
         m.seqs = dict(r.seqs)
         m.reads = frozenset(r.reads)
         m.latest = frozenset(r.latest) & m.reads
+        m.holds = frozenset(r.holds)
         m.wake = None if r.wake is None else frozenset(r.wake)
         if r.state == "join" and m.fresh:
             m.until_ns = r.until_ns
@@ -463,6 +468,11 @@ class Barrier:
             )
             return self.time_ns + 1
         return max(self.time_ns, lo)
+
+    def holds(self, topic: str) -> bool:
+        """Whether a member in the barrier (not dropped) holds ``topic``: the last command on
+        it stands as long as that member is in the barrier, without being sent again."""
+        return any(topic in m.holds for m in self.active())
 
     def wakes_on(self, topic: str) -> bool:
         """Whether a message on ``topic`` makes some member due at once."""

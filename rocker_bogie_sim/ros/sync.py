@@ -47,6 +47,11 @@ quarter of ``sync_timeout``), ``leave`` (it goes; not waited for any more). Valu
 * ``reads``: every topic it reads;
 * ``latest``: of those, the topics it only uses the newest message of, at its rounds (the
   coordinator may send such a topic once a round, ``Coordinator.newest_only``);
+* ``holds``: of the command topics it publishes, those whose last message stands while it is
+  in the barrier: the simulator's command watchdog does not age such a command while its
+  writer is a member, and counts ``command_timeout`` from the moment the writer leaves or is
+  dropped, so an unchanged command need not be sent again to keep the rover driving (the
+  barrier already knows the writer is alive: the world does not pass its ``until`` without it);
 * ``seq:<topic>`` = n: how many messages it has published on each topic it publishes.
 
 Nothing hangs the world: a due participant that sends nothing for ``sync_timeout`` wall
@@ -463,6 +468,10 @@ class Coordinator:
     def wakes_on(self, topic: str) -> bool:
         return self.barrier.wakes_on(topic)
 
+    def holds(self, topic: str) -> bool:
+        """Whether a member holds ``topic``'s last command (``Barrier.holds``)."""
+        return self.barrier.holds(topic)
+
     def newest_only(self, pub) -> bool:
         """Whether only a round's newest message on ``pub``'s topic is needed: each of its
         subscribers is a member that reads it as ``latest`` (``Barrier.latest_readers``); then
@@ -504,6 +513,8 @@ class Participant:
     (``qos.STATE_LATEST``); between its rounds their readers are parked (left out of the
     executor's waits, ``runner.GuardedExecutor.park``), so a 20 Hz state stream does not wake
     the node for each message; a round hands their callbacks the newest announced message.
+    ``holds``: command topics the node publishes whose last message stands while it is a
+    member (the simulator's watchdog does not age it; the node need not send it again).
     """
 
     def __init__(
@@ -517,12 +528,14 @@ class Participant:
         nodes: Callable[[], Iterable[Node]] | None = None,
         timeout: float = 10.0,
         latest: Iterable[str] = (),
+        holds: Iterable[str] = (),
     ):
         self.node = node
         self.on_tick = on_tick
         self.name = name or node.get_fully_qualified_name()
         self.instance = uuid.uuid4().hex[:12]
         self.wake = None if wake is None else tuple(sorted(node.resolve_topic_name(t) for t in wake))
+        self.holds = tuple(sorted(node.resolve_topic_name(t) for t in holds))
         self.join_when = join_when or (lambda: True)
         self.timeout = float(timeout)
         self.instruments = _Instruments(
@@ -699,6 +712,7 @@ class Participant:
             tuple(sorted(self.instruments.reads)),
             dict(self.instruments.counts),
             tuple(sorted(self.instruments.latest & self.instruments.reads)),
+            self.holds,
         )
         self.pub_ready.publish(r.to_msg())
 

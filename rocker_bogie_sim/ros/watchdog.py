@@ -3,6 +3,12 @@
 becomes zero and the rover brakes. It also measures what that costs: the time and the
 distance from the last command to standstill. Plain Python (no rclpy): the simulator node
 feeds it simulated time, the distance driven and the forward speed after every step.
+
+In lockstep a command's writer may hold it (``ros.sync``: ``holds``): while the writer is in
+the barrier the world cannot pass the writer's next round without it, so its last command
+stands without being sent again, and the watchdog does not age it (``hold``). It ages from the
+moment the writer leaves the barrier or is dropped from it, as if that were the command's last
+arrival.
 """
 
 from __future__ import annotations
@@ -18,7 +24,8 @@ STANDSTILL_SPEED = 1e-3
 class CommandWatchdog:
     """``command(t, d)`` on every accepted command; ``expired(t, timeout)`` before every
     step (true once, when the last command has grown older than ``timeout`` s: brake now);
-    ``observe(t, d, v)`` after every step. Times in simulated s, distances in m (the
+    ``observe(t, d, v)`` after every step; ``hold(held, t, d)`` before every step in lockstep
+    (whether the last command's writer holds it). Times in simulated s, distances in m (the
     distance driven so far, as the model counts it), speeds in m/s."""
 
     def __init__(self) -> None:
@@ -30,11 +37,20 @@ class CommandWatchdog:
         self.stop_time = math.nan  # s from the last command to standstill, last watchdog stop
         self.stop_distance = math.nan  # m driven from the last command to standstill
         self.speed = 0.0  # the last forward speed observed, m/s
+        self.held = False  # the last command's writer holds it (lockstep): it does not age
 
     def command(self, t: float, distance: float) -> None:
         self.last_command_time, self.last_command_distance = float(t), float(distance)
         self.braking = False
         self._measuring = False
+
+    def hold(self, held: bool, t: float, distance: float) -> None:
+        """Whether the last command is held at simulated time ``t`` (s; ``distance`` driven, m):
+        while it is, it counts as arriving again at every step, so it ages from the last step
+        at which it was held."""
+        self.held = bool(held)
+        if self.held and not self.braking:
+            self.last_command_time, self.last_command_distance = float(t), float(distance)
 
     def expired(self, t: float, timeout: float) -> bool:
         if self.braking or t - self.last_command_time <= timeout:
@@ -61,7 +77,15 @@ class CommandWatchdog:
             self.stop_distance = float(distance) - self.last_command_distance
 
     def telemetry(self) -> dict[str, float | int | str]:
-        state = "stopping" if self._measuring else ("braked" if self.braking else "commanded")
+        state = (
+            "stopping"
+            if self._measuring
+            else "braked"
+            if self.braking
+            else "held"
+            if self.held
+            else "commanded"
+        )
         return {
             "watchdog": state,
             "watchdog_stops": self.stops,
