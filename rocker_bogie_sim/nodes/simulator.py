@@ -453,6 +453,7 @@ class SimulatorNode(LeanNode):
                 self.publish_state(force=True)
             self.pub_clock.publish(Clock(clock=cv.to_stamp(seconds_of(self.world_ns))))
             co.tick(self.world_ns)
+            self.sensors.flush()  # the odometry's integration while the participants work
             self.sync_target = OPEN
             self.measure_rtf(time.monotonic())
             if time.monotonic() > budget_end:
@@ -750,16 +751,18 @@ class SimulatorNode(LeanNode):
         rec = self._record()
         quat = rec["quaternion"]
         published = [self.state_topics[2], self.truth_topic]
-        if not force:  # on its schedule: a forced state (a join, a pause) leaves the integration be
-            self.sensors.update_odometry(rec)
-        truth = self.sensors.truth(rec)
         # in lockstep, the ground truth, joints and model state that only latest readers read go
         # out once a round (the newest, before the tick: publish_held)
         hold = self.lockstep and not force and self.coordinator is not None and not paced_by_advance
+        if not force:  # on its schedule: a forced state (a join, a pause) leaves the integration be
+            # in lockstep integrated after the round's tick (step_sync), unless read before
+            self.sensors.update_odometry(rec, defer=hold)
         if not self._publish_or_hold(self.pub_truth, lambda: cv.odometry(rec, quat), hold):
             published.remove(self.truth_topic)
         # the wheel odometry is integrated on its schedule whoever listens; sent while someone does
+        truth = None  # the sensors' view of the truth, for the topics that need it
         if self.pub_odom.get_subscription_count():
+            truth = self.sensors.truth(rec)
             self.pub_odom.publish(wheel_odometry(self.sensors, truth, self.clock, self.publish_period()))
             published.append(self.state_topics[0])
         if not self._publish_or_hold(self.pub_joints, lambda: cv.joint_state(rec), hold):
@@ -772,6 +775,7 @@ class SimulatorNode(LeanNode):
             self.pub_pose.publish(cv.pose_stamped(rec, quat))
             published.append(self.state_topics[1])
         if self.pub_tf is not None and self.pub_tf.get_subscription_count():
+            truth = truth or self.sensors.truth(rec)
             base = sensor_transforms(self.sensors, truth, self.clock, self.localization)
             self.pub_tf.publish(state_tf(self.joints, rec, quat, base=base))
             published.append(self.state_topics[3])

@@ -58,6 +58,10 @@ class RoverSensors:
 
     ``noise`` False turns every sensor's noise off; ``seed`` seeds them (each its own stream).
     Call ``reset()`` after the simulator's, ``update_odometry()`` at every state publication.
+    ``update_odometry(defer=True)`` only takes the encoders' reading: it is integrated, in
+    order and to the same bits, by ``flush()`` or when the odometry is next read (``odometry``,
+    ``skid``), so that a caller can do that work later (the simulator node in lockstep: while
+    the participants work on a round).
     """
 
     def __init__(
@@ -75,7 +79,8 @@ class RoverSensors:
         self.noise = bool(noise)
         seeds = np.random.SeedSequence(seed).spawn(3)
         v = sim.vehicle
-        self.odometry = WheelOdometry(
+        self._readings: list[tuple] = []  # encoder readings taken and not yet integrated
+        self._odometry = WheelOdometry(
             v.r, travel_sigma=odometry_sigma[0], yaw_sigma=odometry_sigma[1], noise=noise, seed=seeds[0]
         )
         self.imu = ImuModel(v.g, imu, noise=noise, seed=seeds[1])
@@ -84,6 +89,19 @@ class RoverSensors:
         self._camera_seed = seeds[2]
         self.mount = camera_mount(v)
         self.last_time = 0.0
+        self._skid_sum = np.zeros(6)
+
+    @property
+    def odometry(self) -> WheelOdometry:
+        """The wheel odometry, integrated up to the last reading (``update_odometry``)."""
+        self.flush()
+        return self._odometry
+
+    @property
+    def skid(self) -> np.ndarray:
+        """(6,) m: each wheel's true slip along its rolling direction so far (``_skid``)."""
+        self.flush()
+        return self._skid_sum
 
     # -- truth -----------------------------------------------------------------------------
     def truth(self, rec=None) -> Truth:
@@ -105,12 +123,14 @@ class RoverSensors:
     # -- odometry --------------------------------------------------------------------------
     def reset(self) -> None:
         """Start the odometry at the rover's pose now (odom = map there) and the IMU afresh."""
+        self.flush()  # the readings before the reset draw their noise first, as they came
         tr = self.truth()
         st = self.sim.state[self.b]
-        self.odometry.reset(np.array(st["wheel_angle"], float))
-        self.odometry.x, self.odometry.y, self.odometry.z = (float(v) for v in tr.position)
-        self.odometry.yaw = tr.level_yaw
-        self.skid = np.zeros(6)  # m, each wheel's true slip along its rolling direction (``_skid``)
+        odo = self._odometry
+        odo.reset(np.array(st["wheel_angle"], float))
+        odo.x, odo.y, odo.z = (float(v) for v in tr.position)
+        odo.yaw = tr.level_yaw
+        self._skid_sum = np.zeros(6)
         self._last_truth = (
             np.array([tr.position[0], tr.position[1], tr.level_yaw]),
             np.array(st["wheel_angle"], float),
@@ -118,35 +138,43 @@ class RoverSensors:
         self.imu.reset()
         self.last_time = float(self.sim.time[self.b])
 
-    def update_odometry(self, rec=None) -> None:
+    def update_odometry(self, rec=None, defer: bool = False) -> None:
         """Integrate the encoders since the last call (at the model's time now); ``rec``: the
-        simulator's record now if at hand."""
+        simulator's record now if at hand. ``defer``: only take the reading (``flush``)."""
         st = self.sim.state[self.b]
         rec = self.sim.record(as_dict=False) if rec is None else rec
-        t = float(self.sim.time[self.b])
-        kin = self.sim.kin_record[self.b]
-        xy = wheel_positions(kin["position"], kin["level"], kin["centres"])
-        steering = np.array(rec["steering"][self.b], float)
-        encoders = np.array(st["wheel_angle"], float)
-        if t < self.last_time:  # a new run (the model's clock at zero again): start from here
-            self.odometry.last = encoders
-            self._last_truth = (
-                np.array([rec["x"][self.b], rec["y"][self.b], rec["level_yaw"][self.b]]),
-                encoders,
+        b = self.b
+        kin = self.sim.kin_record[b]
+        self._readings.append(
+            (
+                float(self.sim.time[b]),
+                np.array(st["wheel_angle"], float),
+                np.array(rec["steering"][b], float),
+                wheel_positions(kin["position"], kin["level"], kin["centres"]),
+                float(rec["level_roll"][b]),  # the IMU's, its noise averaged out
+                np.array([rec["x"][b], rec["y"][b], rec["level_yaw"][b]], float),
             )
-            self.last_time = t
-            return
-        roll = float(rec["level_roll"][self.b])  # the IMU's, its noise averaged out
-        self.odometry.update(encoders, steering, xy, roll, t - self.last_time)
-        self._skid(rec, encoders, steering, xy, roll)
-        self.last_time = t
+        )
+        if not defer:
+            self.flush()
 
-    def _skid(self, rec, encoders, steering, xy, roll) -> None:
+    def flush(self) -> None:
+        """Integrate the readings taken and not yet integrated, in order."""
+        readings, self._readings = self._readings, []
+        for t, encoders, steering, xy, roll, pose in readings:
+            if t < self.last_time:  # a new run (the model's clock at zero again): start from here
+                self._odometry.last = encoders
+                self._last_truth = (pose, encoders)
+                self.last_time = t
+                continue
+            self._odometry.update(encoders, steering, xy, roll, t - self.last_time)
+            self._skid(pose, encoders, steering, xy, roll)
+            self.last_time = t
+
+    def _skid(self, pose, encoders, steering, xy, roll) -> None:
         """Ground truth of each wheel's slip since the last update, summed into ``skid`` (6,
         m): its travel along its rolling direction in the body's true motion less what its
-        encoder turned (r times the angle)."""
-        b = self.b
-        pose = np.array([rec["x"][b], rec["y"][b], rec["level_yaw"][b]], float)
+        encoder turned (r times the angle); ``pose``: (x, y, level yaw) of the reading."""
         last, self._last_truth = self._last_truth, (pose, encoders)
         if last is None:
             return
@@ -157,7 +185,7 @@ class RoverSensors:
         dpsi = math.atan2(math.sin(pose[2] - yaw0), math.cos(pose[2] - yaw0))
         dx, dy = arc_twist(mx, my, dpsi)
         true_travel = rolling_matrix(steering, xy) @ np.array([dx, dy, dpsi])
-        self.skid += true_travel - (encoders - enc0) * self.sim.vehicle.r
+        self._skid_sum += true_travel - (encoders - enc0) * self.sim.vehicle.r
 
     def odom_rotation(self, truth: Truth | None = None) -> np.ndarray:
         """The odometry's attitude (body to odom): the true roll and pitch, the odometry's yaw
