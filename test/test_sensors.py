@@ -208,6 +208,33 @@ def test_odometry_noise_makes_it_drift_and_its_covariance_grow():
     assert sigma > 10 * math.sqrt(cov0[0, 0]) and err < 5 * sigma  # the covariance covers the error
 
 
+def test_deferred_odometry_readings_integrate_to_the_same_bits_in_order():
+    """Readings taken with ``defer`` and integrated later (``flush``, or a read of the odometry)
+    give the same odometry, noise draws and skid as integrating each at once, also across a
+    reset (the readings before it integrate first)."""
+    terrain = specified_terrain(LONG_FLAT, name="long_flat")
+    runs = []
+    for defer in (False, True):
+        sim, sensors = rover(terrain, start={"x": 1.0, "y": 2.0}, noise=True, seed=5)
+        sim.set_command(speed=0.2, curvature=0.4)
+        seen = []
+        for k in range(60):
+            sim.step_until(sim.time[0] + 0.05, min_steps=1)
+            sensors.update_odometry(defer=defer)
+            if k == 30:  # a read in between integrates what is pending
+                seen.append((sensors.odometry.x, sensors.odometry.yaw))
+            if k == 40:
+                sim.reset(1.0, 2.0, 0.3)
+                sensors.reset()
+                sim.set_command(speed=0.2, curvature=-0.4)
+        sensors.flush()
+        o = sensors.odometry
+        runs.append((seen, o.x, o.y, o.yaw, o.cov.tobytes(), o.slip_measured, sensors.skid.tobytes()))
+        assert not sensors._readings
+    assert runs[0] == runs[1]
+    assert runs[1][1] != 1.0  # it moved after the reset
+
+
 # -- the mast camera ---------------------------------------------------------------------------
 
 
