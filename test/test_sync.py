@@ -6,7 +6,7 @@ import pytest
 
 from rocker_bogie_sim.errors import ProtocolError
 from rocker_bogie_sim.ros.barrier import MAX_DELTA_ROUNDS, Barrier, Inbox, Ready, Tick, ns_of, tracked
-from rocker_bogie_sim.ros.sync import BUSY
+from rocker_bogie_sim.ros.sync import BUSY, publish_later, published
 
 
 def test_tick_and_ready_read_back_as_sent():
@@ -243,6 +243,22 @@ def test_leave_and_the_livelock_guard():
             break
         b.begin(0)
     assert b.next_time() == 1 and "livelock" in b.notes[-1]
+
+
+def test_a_message_counted_now_goes_out_later_in_the_order_of_the_counts():
+    class Pub:  # what publish_later needs of an rclpy Publisher (sync counts every publish)
+        def __init__(self):
+            self.sent = []
+
+        def _rbs_uncounted(self, msg):
+            self.sent.append(msg)
+
+    pub = Pub()
+    first, second = publish_later(pub), publish_later(pub)
+    assert published(pub) == 2 and pub.sent == []  # a tick now announces both
+    first("a")
+    second("b")
+    assert pub.sent == ["a", "b"] and published(pub) == 2  # sent uncounted: counted once
 
 
 def test_busy_is_a_marker():

@@ -73,7 +73,7 @@ from ..ros.params import Param, declare_all, refuse_value, start_pose_spec, valu
 from ..ros.protocol import ModelState
 from ..ros.runner import LeanNode, run_node
 from ..ros.sensors import camera_cloud, camera_pose, imu_message, sensor_transforms, wheel_odometry
-from ..ros.sync import Coordinator, published as messages_published
+from ..ros.sync import Coordinator, publish_later, published as messages_published
 from ..ros.terrain_mesh import terrain_mesh_marker
 from ..ros.tf import state_tf, static_tf
 from ..ros.urdf import robot_joints, robot_urdf
@@ -341,6 +341,7 @@ class SimulatorNode(LeanNode):
         # lockstep: what goes out once a round, before the tick (publish_held): topic ->
         # (publisher, the message's builder) of the last publication held back
         self.held: dict[str, tuple] = {}
+        self.deferred: list[Callable[[], None]] = []  # publications for after the tick (lockstep)
         self.state_due = False  # lockstep: a forced state (reset, pause) goes out before the next tick
         self.coordinator: Coordinator | None = None
         self.world_ns = 0
@@ -453,7 +454,9 @@ class SimulatorNode(LeanNode):
                 self.publish_state(force=True)
             self.pub_clock.publish(Clock(clock=cv.to_stamp(seconds_of(self.world_ns))))
             co.tick(self.world_ns)
-            self.sensors.flush()  # the odometry's integration while the participants work
+            # the odometry's integration and the telemetry announced while the participants work
+            self.sensors.flush()
+            self.publish_deferred()
             self.sync_target = OPEN
             self.measure_rtf(time.monotonic())
             if time.monotonic() > budget_end:
@@ -785,15 +788,26 @@ class SimulatorNode(LeanNode):
             and (not paced or wall - self.tel_wall >= 5.0 / self.get_parameter("max_publish_hz").value)
         ):
             self.last_tel, self.tel_wall = self.clock, wall
-            published += self.publish_telemetry(rec, quat)
+            published += self.publish_telemetry(rec, quat, later=hold)
         return published
 
-    def publish_telemetry(self, rec, quat) -> list[str]:
+    def publish_deferred(self) -> None:
+        """The publications counted before a tick and left for after it (``publish_telemetry``'s
+        ``later``), in order."""
+        deferred, self.deferred = self.deferred, []
+        for send in deferred:
+            send()
+
+    def publish_telemetry(self, rec, quat, later: bool = False) -> list[str]:
         """telemetry from the record ``rec`` (quaternion ``quat``), with markers while someone
-        subscribes to them; returns the topics published."""
+        subscribes to them; returns the topics published. ``later`` (lockstep, no markers
+        wanted): the message is counted now, announced by the next tick, and built and sent
+        after it (``publish_deferred``), while the participants work."""
+        if not later:
+            self.publish_deferred()  # what was counted before goes first
         ev = int(self.sim.events[0])
         events = [name for name, bit in EVENTS.items() if ev & bit]
-        pts = self.sim.contact.point
+        pts = np.array(self.sim.contact.point)
         soils = [self.terrain.soil_name(int(s)) for s in self.terrain.soil_at(pts[0, :, 0], pts[0, :, 1])]
         status = "paused" if self.paused else STATUS[int(self.sim.status[0])]
         extra = {
@@ -808,9 +822,15 @@ class SimulatorNode(LeanNode):
             **cv.window_values(self.sim.feature_window(0)),
             **(self.coordinator.status() if self.coordinator is not None else {}),
         }
-        self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))
+        markers = self.pub_markers.get_subscription_count() > 0
+        if later and not markers:
+            send = publish_later(self.pub_tel)
+            self.deferred.append(lambda: send(cv.telemetry(rec, status, events, soils, pts, extra)))
+        else:
+            self.publish_deferred()
+            self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))
         published = [self.telemetry_topics[0]]
-        if self.pub_markers.get_subscription_count():
+        if markers:
             v = self.vehicle
             body = (v.body_length, v.body_width, v.body_height)
             forces = rec["normal_force"]

@@ -129,10 +129,20 @@ def _count_publications() -> None:
 
     counted.__doc__ = publish.__doc__
     Publisher.publish = counted
+    Publisher._rbs_uncounted = publish
     Publisher._rbs_counts = True
 
 
 _count_publications()
+
+
+def publish_later(pub) -> Callable[[Any], None]:
+    """Count one message of ``pub`` now, so that the next tick announces it, and return the
+    call that publishes it later (uncounted): for work the coordinator does after its tick,
+    while the participants work on the round; a reader due in the round waits for the
+    announced message as for any other. The calls must come in the order of the counts."""
+    pub._rbs_published = published(pub) + 1
+    return lambda msg: pub._rbs_uncounted(msg)
 
 
 def published(pub) -> int:
