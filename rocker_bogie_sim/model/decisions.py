@@ -14,9 +14,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .kinematics import configuration_from_pose, forward_kinematics
+from .kinematics import KIN_T, Q_SIZE, _forward_kinematics_batch, configuration_from_pose
 from .lookahead import Lead, Verdict
+from .mass import mass_properties
 from .planner import RayScan
+from .records import model_record
 
 __all__ = [
     "Observation",
@@ -57,12 +59,31 @@ def rover_seen(vehicle, position, quaternion, rocker=0.0, bogie_left=0.0, bogie_
     joint_states): the pose's (x, y) (m), wheel one's centre (x, y) (m) and the heading (rad),
     by the forward kinematics (Sec. 2.3) of ``kinematics.configuration_from_pose``. The
     path_planner node and ``mission.run_mission`` both see the rover through this, so they
-    decide on the same numbers."""
+    decide on the same numbers.
+
+    Called at every control step: it runs ``kinematics.forward_kinematics``' kernel on the
+    same arrays (so the same bits) without rebuilding the model record or the batched
+    ``Kinematics`` view, of which only wheel one's centre is wanted."""
     cfg = configuration_from_pose(
         position, quaternion, rocker=rocker, bogie_left=bogie_left, bogie_right=bogie_right
     )
-    w1 = forward_kinematics(vehicle, cfg).wheel_centres[0, :2]
+    q = np.ascontiguousarray(cfg.to_array().reshape(-1, Q_SIZE))
+    kins = np.zeros(q.shape[0], KIN_T).view(np.recarray)
+    _forward_kinematics_batch(_kinematics_model(vehicle), q, kins)
+    w1 = kins["centres"][0, 0, :2]
     return (float(position[0]), float(position[1])), (float(w1[0]), float(w1[1])), float(cfg.yaw)
+
+
+#: (vehicle, its model record) of the last ``rover_seen``: one vehicle a planner, every step.
+_SEEN_MODEL: list = [None, None]
+
+
+def _kinematics_model(vehicle):
+    """The model record ``kinematics.forward_kinematics`` builds for ``vehicle`` (its mass
+    properties, the default controller), kept for the vehicle last asked about."""
+    if _SEEN_MODEL[0] is not vehicle:
+        _SEEN_MODEL[:] = [vehicle, model_record(vehicle, mass_properties(vehicle))]
+    return _SEEN_MODEL[1]
 
 
 def quiet_steps(nav, obs: Observation, period: float) -> int:
