@@ -93,6 +93,9 @@ class _Mission:
                 "start", tuple(start), f"the rover cannot be placed there: {STATUS[int(st[0])]}"
             )
         sim.set_command(speed=0.0, curvature=0.0)  # at rest, as the simulator node resets it
+        # the rover's state as a plain array (the same memory): a field of it read at every
+        # control step costs a fraction of the recarray's attribute (``sim.status``, ...)
+        self.state = sim.kernel_arrays["state"]
         self.camera = None
         if opts["terrain_source"] == "sensed":
             self.camera = _Camera(
@@ -125,25 +128,26 @@ class _Mission:
 
     def seen(self, rec):
         """The rover's pose (x, y), wheel one's centre and heading as the planner node sees them
-        from the ground truth and the joints (``decisions.rover_seen``) in the record ``rec``."""
-        position = (rec["x"][0], rec["y"][0], rec["z"][0])
-        joints = {k: rec[k][0] for k in ("bogie_left", "bogie_right")}
-        return rover_seen(self.vehicle, position, rec["quaternion"][0], rec["rocker_left"][0], **joints)
+        from the ground truth and the joints (``decisions.rover_seen``) in the record ``rec``
+        (one rover's ``RECORD_T``)."""
+        position = (rec["x"], rec["y"], rec["z"])
+        joints = {k: rec[k] for k in ("bogie_left", "bogie_right")}
+        return rover_seen(self.vehicle, position, rec["quaternion"], rec["rocker_left"], **joints)
 
     def observe(self, t: float, copy_state: bool) -> Observation:
         """What the planner knows of the rover at simulated time ``t``; its ``state`` a copy
         of the rover's (``copy_state``) or, for the look-ahead alone, ``_StateNow``."""
         sim = self.sim
-        rec = sim.record(as_dict=False)
+        rec = sim.record(as_dict=False)[0]
         cg, w1, yaw = self.seen(rec)
         return Observation(
             t,
             cg,
             w1,
             yaw,
-            float(rec["speed"][0]),
+            float(rec["speed"]),
             sim.state[0].copy() if copy_state else _StateNow(t),
-            self.t_model0 + float(sim.time[0]),
+            self.t_model0 + float(self.state["time"][0]),
         )
 
     def deliver(self, t: float) -> None:
@@ -184,19 +188,19 @@ class _Mission:
         one aimed at the action's point, or held (speed 0) toward the last one, or straight
         ahead of wheel one where ``obs`` sees it before the first plan, sent through the same
         ``CommandLink``; (outcome, detail) when the rover's run ended."""
-        sim = self.sim
         if act.aim is not None:
             self.last_aim = (float(act.aim[0]), float(act.aim[1]))
             aim, speed = self.last_aim, float(act.speed)
         else:
             aim, speed = self.last_aim or straight_ahead(obs.wheel_one, obs.yaw), 0.0
-        if sim.status[0] == STALLED and not self.stalled:
+        if self.state["status"][0] == STALLED and not self.stalled:
             self.stalls, self.stalled = self.stalls + 1, True  # the rover stalled (once per stall)
         command = (speed, float(aim[0]), float(aim[1]))  # cmd_aim's [speed, x, y]
         if self.link.send(command, t):
             self.arrive(command, t)
-        if sim.status[0] != RUNNING and sim.status[0] != STALLED:
-            status = STATUS[int(sim.status[0])]
+        status = int(self.state["status"][0])
+        if status != RUNNING and status != STALLED:
+            status = STATUS[status]
             return status, f"the rover's run ended: {status}"
         return None
 
@@ -211,10 +215,10 @@ class _Mission:
             return
         sim.set_destination(np.array([x, y]))
         sim.set_command(speed=speed)
-        if speed > 0.0 and sim.status[0] == STALLED:
+        if speed > 0.0 and self.state["status"][0] == STALLED:
             self.stalled = False
             sim.unstall()
-            self.t_model0 = t - float(sim.time[0])
+            self.t_model0 = t - float(self.state["time"][0])
 
     def next_step(self, k: int, obs: Observation, period_ns: int) -> int:
         """The control step after step ``k`` (its index on the grid of ``period_ns`` ns), as the
