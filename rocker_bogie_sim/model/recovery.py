@@ -71,18 +71,17 @@ def coarse_route(
     ``slope_weight`` x the larger terrain slope of its two cells), cells within
     ``blocked_radius`` of a ``blocked`` point impassable. Returns the cell centres (N, 2) from
     start to goal, or None when no route exists."""
-    x0, x1, y0, y1 = terrain.bounds
-    nx = max(2, int(math.floor((x1 - x0) / resolution)) + 1)
-    ny = max(2, int(math.floor((y1 - y0) / resolution)) + 1)
-    xs = np.linspace(x0, x1, nx)
-    ys = np.linspace(y0, y1, ny)
-    X, Y = np.meshgrid(xs, ys, indexing="ij")
-    _, slope = terrain.height_and_slope(X.ravel(), Y.ravel())
-    slope = np.asarray(slope, float).reshape(nx, ny)
-    slope = np.where(np.isfinite(slope), slope, 10.0)
+    xs, ys, X, Y, slopes = _route_grid(terrain, resolution)
+    nx, ny = X.shape
+    x0, _, y0, _ = terrain.bounds
     free = np.ones((nx, ny), bool)
     for bx, by in blocked:
-        free &= np.hypot(X - bx, Y - by) > blocked_radius
+        # only the cells within the radius in x and in y can be within it (hypot(dx, dy) >= |dx|)
+        i = np.flatnonzero(np.abs(xs - bx) <= blocked_radius)
+        j = np.flatnonzero(np.abs(ys - by) <= blocked_radius)
+        if i.size and j.size:
+            box = (slice(i[0], i[-1] + 1), slice(j[0], j[-1] + 1))
+            free[box] &= np.hypot(X[box] - bx, Y[box] - by) > blocked_radius
 
     def cell(p):
         return (
@@ -92,35 +91,72 @@ def coarse_route(
 
     s, g = cell(start), cell(goal)
     free[s] = free[g] = True
-    dist = np.full((nx, ny), np.inf)
-    prev = -np.ones((nx, ny, 2), int)
-    dist[s] = 0.0
-    heap = [(0.0, s)]
+    # Dijkstra over flat Python lists with a border of blocked cells (cell (i, j) at
+    # (i + 1) * (ny + 2) + j + 1, so the heap's ties fall as on (i, j)): the same sums in the
+    # same order as over the arrays, at a fraction of numpy's cost per element read
+    w = ny + 2
+    ok = np.pad(free, 1).ravel().tolist()
+    dist = [math.inf] * ((nx + 2) * w)
+    prev = [-1] * ((nx + 2) * w)
+    src, dst = (s[0] + 1) * w + s[1] + 1, (g[0] + 1) * w + g[1] + 1
+    dist[src] = 0.0
+    heap = [(0.0, src)]
     steps = [
-        (di, dj, math.hypot(di * (xs[1] - xs[0]), dj * (ys[1] - ys[0])))
+        (di * w + dj, math.hypot(di * (xs[1] - xs[0]), dj * (ys[1] - ys[0])))
         for di in (-1, 0, 1)
         for dj in (-1, 0, 1)
+        if di or dj
     ]
+    pop, push = heapq.heappop, heapq.heappush
     while heap:
-        d, (i, j) = heapq.heappop(heap)
-        if d > dist[i, j]:
+        d, c = pop(heap)
+        if d > dist[c]:
             continue
-        if (i, j) == g:
+        if c == dst:
             break
-        for di, dj, L in steps:
-            a, b = i + di, j + dj
-            if (di or dj) and 0 <= a < nx and 0 <= b < ny and free[a, b]:
-                nd = d + L * (1.0 + slope_weight * max(slope[i, j], slope[a, b]))
-                if nd < dist[a, b]:
-                    dist[a, b] = nd
-                    prev[a, b] = (i, j)
-                    heapq.heappush(heap, (nd, (a, b)))
-    if not math.isfinite(dist[g]):
+        here = slopes[c]
+        for dn, L in steps:
+            n = c + dn
+            if ok[n]:
+                nd = d + L * (1.0 + slope_weight * max(here, slopes[n]))
+                if nd < dist[n]:
+                    dist[n] = nd
+                    prev[n] = c
+                    push(heap, (nd, n))
+    if not math.isfinite(dist[dst]):
         return None
-    path = [g]
-    while path[-1] != s:
-        path.append(tuple(prev[path[-1]]))
-    return np.array([(xs[i], ys[j]) for i, j in reversed(path)])
+    path = [dst]
+    while path[-1] != src:
+        path.append(prev[path[-1]])
+    return np.array([(xs[c // w - 1], ys[c % w - 1]) for c in reversed(path)])
+
+
+#: The last route grid (``_route_grid``): (terrain, resolution, grid), replaced as one.
+_GRID: tuple = (None, None, None)
+
+
+def _route_grid(terrain: Terrain, resolution: float):
+    """``coarse_route``'s grid over ``terrain``: the cell centres' xs (nx,) and ys (ny,), X and
+    Y (nx, ny), and each cell's slope (10 off the map) as a flat list of the grid with a border
+    of one cell; kept for the last terrain (a planner asks again on the same map at every plan)."""
+    global _GRID
+    last, res, grid = _GRID
+    if last is terrain and res == resolution:
+        return grid
+    x0, x1, y0, y1 = terrain.bounds
+    nx = max(2, int(math.floor((x1 - x0) / resolution)) + 1)
+    ny = max(2, int(math.floor((y1 - y0) / resolution)) + 1)
+    xs = np.linspace(x0, x1, nx)
+    ys = np.linspace(y0, y1, ny)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    _, slope = terrain.height_and_slope(X.ravel(), Y.ravel())
+    slope = np.asarray(slope, float).reshape(nx, ny)
+    slope = np.where(np.isfinite(slope), slope, 10.0)
+    for a in (xs, ys, X, Y):
+        a.setflags(write=False)
+    grid = (xs, ys, X, Y, np.pad(slope, 1).ravel().tolist())
+    _GRID = (terrain, resolution, grid)
+    return grid
 
 
 def route_point(route: np.ndarray, origin, distance: float) -> np.ndarray:
