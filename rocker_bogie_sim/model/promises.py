@@ -77,6 +77,14 @@ class Promise:
         self._d = tr[1:, 1:] - self._a
         self._l2 = self._d[:, 0] * self._d[:, 0] + self._d[:, 1] * self._d[:, 1]
         self._len = np.sqrt(self._l2)
+        # the same, each coordinate contiguous, the squared length 1 where it is 0 (where the
+        # parameter along the segment is 0 whatever it divides), and the segments' indices
+        self._ax, self._ay = self._a[:, 0].copy(), self._a[:, 1].copy()
+        self._dx, self._dy = self._d[:, 0].copy(), self._d[:, 1].copy()
+        self._point = self._l2 == 0.0
+        self._any_point = bool(self._point.any())
+        self._l2_safe = np.where(self._point, 1.0, self._l2)
+        self._idx = np.arange(len(self._l2))
 
     def measure(self, t: float, xy) -> tuple[float, float]:
         """(distance m from the track, lag s: how long after the track passed there the rover
@@ -90,17 +98,22 @@ class Promise:
         look-ahead step, hundreds a metre)."""
         px, py = (float(v) for v in np.asarray(xy, float).reshape(2))
         k0 = self.k
-        a, d, l2 = self._a[k0:], self._d[k0:], self._l2[k0:]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = ((px - a[:, 0]) * d[:, 0] + (py - a[:, 1]) * d[:, 1]) / l2
-        u = np.where(l2 == 0.0, 0.0, np.clip(u, 0.0, 1.0))
-        dist = np.hypot(a[:, 0] + u * d[:, 0] - px, a[:, 1] + u * d[:, 1] - py)
+        ax, ay, dx, dy = self._ax[k0:], self._ay[k0:], self._dx[k0:], self._dy[k0:]
+        u = ((px - ax) * dx + (py - ay) * dy) / self._l2_safe[k0:]
+        u = u.clip(0.0, 1.0)
+        if self._any_point:
+            u = np.where(self._point[k0:], 0.0, u)
+        dist = np.hypot(ax + u * dx - px, ay + u * dy - py)
         nearest = np.minimum.accumulate(dist)  # the nearest so far, segment by segment
-        before = np.concatenate(([math.inf], nearest[:-1]))
-        idx = np.arange(len(dist))
-        which = np.maximum.accumulate(np.where(dist < before, idx, 0))  # its (first) segment
+        closer = np.empty(len(dist), bool)  # nearer than every segment before it
+        closer[0] = dist[0] < math.inf
+        np.less(dist[1:], nearest[:-1], out=closer[1:])
+        idx = self._idx[: len(dist)]
+        which = np.maximum.accumulate(np.where(closer, idx, 0))  # its (first) segment
         stop = (np.cumsum(self._len[k0:]) > 1.0 + nearest) & (idx > which)
-        j = int(np.argmax(stop)) if stop.any() else len(dist) - 1
+        j = int(stop.argmax())
+        if not stop[j]:
+            j = len(dist) - 1
         dist_j, k, u_k = float(nearest[j]), int(which[j]), float(u[which[j]])
         self.k = k = k0 + k
         tr = self.track
