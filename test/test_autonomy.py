@@ -16,8 +16,10 @@ from rocker_bogie_sim.model.decisions import (
     Judgement,
     Observation,
     judgements_of,
+    rover_seen,
     straight_ahead,
 )
+from rocker_bogie_sim.model.kinematics import configuration_from_pose, forward_kinematics
 from rocker_bogie_sim.model.lookahead import Lead, LookaheadParams, evaluate_candidates
 from rocker_bogie_sim.model.params import ControllerParams, load_vehicle
 from rocker_bogie_sim.model.planner import PlannerParams, scan_rays
@@ -167,6 +169,72 @@ def test_the_coarse_route_goes_around_a_remembered_failure():
 def test_no_route_through_a_wall_of_failures():
     barrier = [(3.0, y) for y in np.arange(0.0, 6.01, 0.2)]  # failures across the whole map
     assert coarse_route(FLAT, (1.0, 3.0), (5.0, 3.0), 0.2, 5.0, barrier, 0.3) is None
+
+
+def _route_by_hand(terrain, start, goal, resolution, slope_weight, blocked, blocked_radius):
+    """coarse_route's Dijkstra written plainly over the grid's arrays."""
+    import heapq
+
+    x0, x1, y0, y1 = terrain.bounds
+    nx = max(2, int(math.floor((x1 - x0) / resolution)) + 1)
+    ny = max(2, int(math.floor((y1 - y0) / resolution)) + 1)
+    xs, ys = np.linspace(x0, x1, nx), np.linspace(y0, y1, ny)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    slope = np.asarray(terrain.height_and_slope(X.ravel(), Y.ravel())[1], float).reshape(nx, ny)
+    slope = np.where(np.isfinite(slope), slope, 10.0)
+    free = np.ones((nx, ny), bool)
+    for bx, by in blocked:
+        free &= np.hypot(X - bx, Y - by) > blocked_radius
+
+    def cell(p):
+        return (
+            int(np.clip(round((p[0] - x0) / (xs[1] - xs[0])), 0, nx - 1)),
+            int(np.clip(round((p[1] - y0) / (ys[1] - ys[0])), 0, ny - 1)),
+        )
+
+    s, g = cell(start), cell(goal)
+    free[s] = free[g] = True
+    dist = np.full((nx, ny), np.inf)
+    prev = -np.ones((nx, ny, 2), int)
+    dist[s] = 0.0
+    heap = [(0.0, s)]
+    while heap:
+        d, (i, j) = heapq.heappop(heap)
+        if d > dist[i, j]:
+            continue
+        if (i, j) == g:
+            break
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                a, b = i + di, j + dj
+                if (di or dj) and 0 <= a < nx and 0 <= b < ny and free[a, b]:
+                    L = math.hypot(di * (xs[1] - xs[0]), dj * (ys[1] - ys[0]))
+                    nd = d + L * (1.0 + slope_weight * max(slope[i, j], slope[a, b]))
+                    if nd < dist[a, b]:
+                        dist[a, b], prev[a, b] = nd, (i, j)
+                        heapq.heappush(heap, (nd, (a, b)))
+    if not math.isfinite(dist[g]):
+        return None
+    path = [g]
+    while path[-1] != s:
+        path.append(tuple(prev[path[-1]]))
+    return np.array([(xs[i], ys[j]) for i, j in reversed(path)])
+
+
+def test_the_coarse_route_is_the_plain_dijkstra_to_the_last_bit():
+    rng = np.random.default_rng(5)
+    for trial in range(6):
+        terrain = random_terrain(8.0, 0.1, 0.05, trial, rock_fraction=0.3)
+        for _ in range(3):  # the same terrain again: its grid is kept
+            start, goal = rng.uniform(0.3, 7.7, 2), rng.uniform(0.3, 7.7, 2)
+            blocked = [tuple(p) for p in rng.uniform(0.0, 8.0, (int(rng.integers(0, 60)), 2))]
+            blocked += [tuple(start + rng.normal(0.0, 0.4, 2)) for _ in range(10)]
+            radius = float(rng.choice([0.0, 0.25, 0.6]))
+            want = _route_by_hand(terrain, start, goal, 0.2, 5.0, blocked, radius)
+            got = coarse_route(terrain, start, goal, 0.2, 5.0, blocked, radius)
+            assert (want is None) == (got is None), trial
+            if want is not None:
+                assert got.shape == want.shape and got.tobytes() == want.tobytes(), trial
 
 
 def test_autonomy_parameters_name_the_field_and_range():
@@ -382,6 +450,21 @@ def test_the_planner_chooses_by_the_drive_entered_at_speed_not_by_one_from_rest(
     assert k_rest != k_speed
     assert from_rest.verdicts[k_rest].ok and at_speed.verdicts[k_rest].reason == "interference"
     assert k == k_speed  # the planner took the ray judged from where and how it takes it
+
+
+def test_the_rover_is_seen_as_its_forward_kinematics_has_it_to_the_last_bit():
+    """rover_seen takes a short way to configuration_from_pose's forward kinematics."""
+    rng = np.random.default_rng(4)
+    for k in range(300):
+        position = rng.uniform(-10.0, 10.0, 3)
+        quaternion = rng.normal(size=4) * (1.0 if k % 2 else 1.0 / np.linalg.norm(rng.normal(size=4)))
+        rocker, bogie_left, bogie_right = rng.uniform(-0.6, 0.6, 3)
+        cfg = configuration_from_pose(
+            position, quaternion, rocker=rocker, bogie_left=bogie_left, bogie_right=bogie_right
+        )
+        w1 = forward_kinematics(ROCKY, cfg).wheel_centres[0, :2]
+        want = ((position[0], position[1]), (w1[0], w1[1]), float(cfg.yaw))
+        assert rover_seen(ROCKY, position, quaternion, rocker, bogie_left, bogie_right) == want
 
 
 def test_a_changed_command_goes_out_at_once_an_unchanged_one_never_again():

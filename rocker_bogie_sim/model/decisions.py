@@ -14,7 +14,20 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .kinematics import KIN_T, Q_SIZE, _forward_kinematics_batch, configuration_from_pose
+from .kinematics import (
+    KIN_T,
+    Q_BOGIE_L,
+    Q_BOGIE_R,
+    Q_PITCH,
+    Q_ROCKER,
+    Q_ROLL,
+    Q_SIZE,
+    Q_X,
+    Q_Y,
+    Q_YAW,
+    Q_Z,
+    _forward_kinematics_batch,
+)
 from .lookahead import Lead, Verdict
 from .mass import mass_properties
 from .planner import RayScan
@@ -61,17 +74,31 @@ def rover_seen(vehicle, position, quaternion, rocker=0.0, bogie_left=0.0, bogie_
     path_planner node and ``mission.run_mission`` both see the rover through this, so they
     decide on the same numbers.
 
-    Called at every control step: it runs ``kinematics.forward_kinematics``' kernel on the
-    same arrays (so the same bits) without rebuilding the model record or the batched
-    ``Kinematics`` view, of which only wheel one's centre is wanted."""
-    cfg = configuration_from_pose(
-        position, quaternion, rocker=rocker, bogie_left=bogie_left, bogie_right=bogie_right
-    )
-    q = np.ascontiguousarray(cfg.to_array().reshape(-1, Q_SIZE))
-    kins = np.zeros(q.shape[0], KIN_T).view(np.recarray)
-    _forward_kinematics_batch(_kinematics_model(vehicle), q, kins)
+    It runs at every control step, so it takes the short way to the same bits: the same
+    arithmetic as ``configuration_from_pose`` straight into the configuration array, and
+    ``forward_kinematics``' kernel on it without rebuilding the model record or the batched
+    ``Kinematics`` view, of which only wheel one's centre is wanted (test_autonomy holds it
+    to ``forward_kinematics(configuration_from_pose(...))`` bit for bit)."""
+    # configuration_from_pose's, line for line
+    q = np.asarray(quaternion, float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = (q[..., k] for k in range(4))
+    r01 = 2 * (x * y - z * w)
+    r11 = 1 - 2 * (x * x + z * z)
+    r20 = 2 * (x * z - y * w)
+    r21 = 2 * (y * z + x * w)
+    r22 = 1 - 2 * (x * x + y * y)
+    pos = np.asarray(position, float)
+    cfg = np.zeros((1, Q_SIZE))  # the steering angles 0
+    cfg[0, Q_X], cfg[0, Q_Y], cfg[0, Q_Z] = pos[..., 0], pos[..., 1], pos[..., 2]
+    cfg[0, Q_YAW] = yaw = np.arctan2(-r01, r11)
+    cfg[0, Q_ROLL] = np.arcsin(np.clip(r21, -1.0, 1.0))
+    cfg[0, Q_PITCH] = np.arctan2(-r20, r22)
+    cfg[0, Q_ROCKER], cfg[0, Q_BOGIE_L], cfg[0, Q_BOGIE_R] = rocker, bogie_left, bogie_right
+    kins = np.zeros(1, KIN_T).view(np.recarray)
+    _forward_kinematics_batch(_kinematics_model(vehicle), cfg, kins)
     w1 = kins["centres"][0, 0, :2]
-    return (float(position[0]), float(position[1])), (float(w1[0]), float(w1[1])), float(cfg.yaw)
+    return (float(position[0]), float(position[1])), (float(w1[0]), float(w1[1])), float(yaw)
 
 
 #: (vehicle, its model record) of the last ``rover_seen``: one vehicle a planner, every step.
