@@ -128,24 +128,23 @@ class _Mission:
 
     def seen(self, rec):
         """The rover's pose (x, y), wheel one's centre and heading as the planner node sees them
-        from the ground truth and the joints (``decisions.rover_seen``) in the record ``rec``
-        (one rover's ``RECORD_T``)."""
-        position = (rec["x"], rec["y"], rec["z"])
-        joints = {k: rec[k] for k in ("bogie_left", "bogie_right")}
-        return rover_seen(self.vehicle, position, rec["quaternion"], rec["rocker_left"], **joints)
+        from the ground truth and the joints (``decisions.rover_seen``) in the record ``rec``."""
+        position = (rec["x"][0], rec["y"][0], rec["z"][0])
+        joints = {k: rec[k][0] for k in ("bogie_left", "bogie_right")}
+        return rover_seen(self.vehicle, position, rec["quaternion"][0], rec["rocker_left"][0], **joints)
 
     def observe(self, t: float, copy_state: bool) -> Observation:
         """What the planner knows of the rover at simulated time ``t``; its ``state`` a copy
         of the rover's (``copy_state``) or, for the look-ahead alone, ``_StateNow``."""
         sim = self.sim
-        rec = sim.record(as_dict=False)[0]
+        rec = sim.record(as_dict=False).view(np.ndarray)  # a plain array's fields read faster
         cg, w1, yaw = self.seen(rec)
         return Observation(
             t,
             cg,
             w1,
             yaw,
-            float(rec["speed"]),
+            float(rec["speed"][0]),
             sim.state[0].copy() if copy_state else _StateNow(t),
             self.t_model0 + float(self.state["time"][0]),
         )
