@@ -118,6 +118,12 @@ def test_a_promise_matches_the_rover_on_its_track_as_the_rule_says_segment_by_se
             dist, lag, k = _measure_by_hand(tr, p.k, t, xy)
             assert p.measure(t, xy) == pytest.approx((dist, lag), abs=1e-12)
             assert p.k == k, (trial, step)
+            # a second look from the same place (the navigator's next one in the control step)
+            # reuses the first's figures: it is a fresh measure from the new match, to the bit
+            fresh = Promise(tr, 0.1, 5.0)
+            fresh.k, fresh.done = p.k, p.done
+            assert p.measure(t + 0.5, xy) == fresh.measure(t + 0.5, xy)
+            assert (p.k, p.done) == (fresh.k, fresh.done), (trial, step)
 
 
 def test_a_promise_needs_a_finite_track():

@@ -8,6 +8,7 @@ Times are simulated seconds; positions m in the map frame; angles rad.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 from typing import Any
 
@@ -85,6 +86,7 @@ class Promise:
         self._any_point = bool(self._point.any())
         self._l2_safe = np.where(self._point, 1.0, self._l2)
         self._idx = np.arange(len(self._l2))
+        self._last = None  # the last measure's (key of a repeat, its k0, u, nearest, which)
 
     def measure(self, t: float, xy) -> tuple[float, float]:
         """(distance m from the track, lag s: how long after the track passed there the rover
@@ -98,24 +100,36 @@ class Promise:
         look-ahead step, hundreds a metre)."""
         px, py = (float(v) for v in np.asarray(xy, float).reshape(2))
         k0 = self.k
-        ax, ay, dx, dy = self._ax[k0:], self._ay[k0:], self._dx[k0:], self._dy[k0:]
-        u = ((px - ax) * dx + (py - ay) * dy) / self._l2_safe[k0:]
-        u = u.clip(0.0, 1.0)
-        if self._any_point:
-            u = np.where(self._point[k0:], 0.0, u)
-        dist = np.hypot(ax + u * dx - px, ay + u * dy - py)
-        nearest = np.minimum.accumulate(dist)  # the nearest so far, segment by segment
-        closer = np.empty(len(dist), bool)  # nearer than every segment before it
-        closer[0] = dist[0] < math.inf
-        np.less(dist[1:], nearest[:-1], out=closer[1:])
-        idx = self._idx[: len(dist)]
-        which = np.maximum.accumulate(np.where(closer, idx, 0))  # its (first) segment
+        key = struct.pack("2dq", px, py, k0)
+        last = self._last
+        if last is not None and last[0] == key:
+            # measured from here just before, from an earlier match (the control step's second
+            # look): the segments from this match on are the same, and so are the nearest so
+            # far and its segment from this match on (the match was nearer than every segment
+            # before it); only the track's length from here on is summed anew
+            w = k0 - last[1]
+            u, nearest, which = last[2][w:], last[3][w:], last[4][w:] - w
+            idx = self._idx[: len(u)]
+        else:
+            ax, ay, dx, dy = self._ax[k0:], self._ay[k0:], self._dx[k0:], self._dy[k0:]
+            u = ((px - ax) * dx + (py - ay) * dy) / self._l2_safe[k0:]
+            u = u.clip(0.0, 1.0)
+            if self._any_point:
+                u = np.where(self._point[k0:], 0.0, u)
+            dist = np.hypot(ax + u * dx - px, ay + u * dy - py)
+            nearest = np.minimum.accumulate(dist)  # the nearest so far, segment by segment
+            closer = np.empty(len(dist), bool)  # nearer than every segment before it
+            closer[0] = dist[0] < math.inf
+            np.less(dist[1:], nearest[:-1], out=closer[1:])
+            idx = self._idx[: len(dist)]
+            which = np.maximum.accumulate(np.where(closer, idx, 0))  # its (first) segment
         stop = (np.cumsum(self._len[k0:]) > 1.0 + nearest) & (idx > which)
         j = int(stop.argmax())
         if not stop[j]:
-            j = len(dist) - 1
+            j = len(u) - 1
         dist_j, k, u_k = float(nearest[j]), int(which[j]), float(u[which[j]])
         self.k = k = k0 + k
+        self._last = (struct.pack("2dq", px, py, k), k0, u, nearest, which)
         tr = self.track
         if k == len(self._a) - 1 and u_k >= 1.0:
             self.done = True
