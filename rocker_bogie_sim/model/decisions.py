@@ -79,18 +79,17 @@ def rover_seen(vehicle, position, quaternion, rocker=0.0, bogie_left=0.0, bogie_
     ``forward_kinematics``' kernel on it without rebuilding the model record or the batched
     ``Kinematics`` view, of which only wheel one's centre is wanted (test_autonomy holds it
     to ``forward_kinematics(configuration_from_pose(...))`` bit for bit)."""
-    # configuration_from_pose's, line for line
+    # configuration_from_pose's, line for line (on floats: IEEE arithmetic as numpy's scalars)
     q = np.asarray(quaternion, float)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = (q[..., k] for k in range(4))
+    x, y, z, w = q.tolist()
     r01 = 2 * (x * y - z * w)
     r11 = 1 - 2 * (x * x + z * z)
     r20 = 2 * (x * z - y * w)
     r21 = 2 * (y * z + x * w)
     r22 = 1 - 2 * (x * x + y * y)
-    pos = np.asarray(position, float)
     cfg = np.zeros((1, Q_SIZE))  # the steering angles 0
-    cfg[0, Q_X], cfg[0, Q_Y], cfg[0, Q_Z] = pos[..., 0], pos[..., 1], pos[..., 2]
+    cfg[0, Q_X], cfg[0, Q_Y], cfg[0, Q_Z] = position[0], position[1], position[2]
     cfg[0, Q_YAW] = yaw = np.arctan2(-r01, r11)
     cfg[0, Q_ROLL] = np.arcsin(np.clip(r21, -1.0, 1.0))
     cfg[0, Q_PITCH] = np.arctan2(-r20, r22)
