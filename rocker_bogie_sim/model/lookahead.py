@@ -340,15 +340,16 @@ def _drive_lead(sim: Simulator, lead: Lead, limit: float) -> None:
     px, py = lead.point
     r2 = lead.radius**2
     k = 0
-    steps0 = int(sim.state.steps[0])
-    while sim.status[0] == RUNNING:
+    st = sim.kernel_arrays["state"]  # plain: a field read costs a fraction of the recarray's
+    steps0 = int(st["steps"][0])
+    while st["status"][0] == RUNNING:
         # as the planner has it, from the pose and joints: the kernels' kinematics once they
         # have stepped (``kin_record``, bit for bit ``kin``), before that the state as given
-        fresh = int(sim.state.steps[0]) != steps0
+        fresh = int(st["steps"][0]) != steps0
         x, y = (sim.kin_record[0]["centres"] if fresh else sim.kin.wheel_centres[0])[0, :2]
         if (x - px) ** 2 + (y - py) ** 2 <= r2:
             return
-        if float(sim.time[0]) >= limit:
+        if float(st["time"][0]) >= limit:
             sim.halt([0])
             return
         if lead.period > 0:
