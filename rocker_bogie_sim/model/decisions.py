@@ -94,7 +94,7 @@ def rover_seen(vehicle, position, quaternion, rocker=0.0, bogie_left=0.0, bogie_
     cfg[0, Q_ROLL] = np.arcsin(np.clip(r21, -1.0, 1.0))
     cfg[0, Q_PITCH] = np.arctan2(-r20, r22)
     cfg[0, Q_ROCKER], cfg[0, Q_BOGIE_L], cfg[0, Q_BOGIE_R] = rocker, bogie_left, bogie_right
-    kins = np.zeros(1, KIN_T).view(np.recarray)
+    kins = np.zeros(1, KIN_T)  # the kernel's type as a recarray's, without the recarray's cost
     _forward_kinematics_batch(_kinematics_model(vehicle), cfg, kins)
     w1 = kins["centres"][0, 0, :2]
     return (float(position[0]), float(position[1])), (float(w1[0]), float(w1[1])), float(yaw)
