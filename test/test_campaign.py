@@ -101,6 +101,16 @@ def test_report_counts_rates_reasons_and_where_failures_end():
     assert sum(b["missions"] for b in bins) == 10 and bins[0]["success_rate"] == 1.0
 
 
+def test_the_report_plots_a_campaign_where_every_mission_arrived(tmp_path):
+    """At n/n (and 0/n) the Wilson bound may lie a rounding error past the rate: the error bars
+    are still drawn (matplotlib refuses a negative one)."""
+    rows = [_row(i, "arrived") for i in range(10)]
+    assert C.wilson_interval(10, 10)[1] < 1.0  # the rounding error the plot must survive
+    files = C.write_report(rows, tmp_path)
+    assert (tmp_path / "report.png").stat().st_size > 0 and json.loads((tmp_path / "report.json").read_text())
+    assert files["plot"] == str(tmp_path / "report.png")
+
+
 def test_compare_pairs_campaigns_on_the_same_worlds_else_fisher():
     a = [_row(i, "arrived" if i < 12 else "stopped", "no_safe_ray") for i in range(20)]
     b = [_row(i, "arrived" if i < 19 else "stopped", "no_safe_ray") for i in range(20)]

@@ -467,6 +467,13 @@ def compare(
 # -- files -----------------------------------------------------------------------------------------
 
 
+def _bars(rate: float, lo: float, hi: float) -> np.ndarray:
+    """Error bars (2, 1) below and above ``rate`` to its interval [lo, hi]: never negative (at
+    0/n or n/n the Wilson bound lands a rounding error on the wrong side of the rate, which
+    matplotlib refuses)."""
+    return np.array([[max(0.0, rate - lo)], [max(0.0, hi - rate)]])
+
+
 def write_report(rows: Sequence[Mapping[str, Any]], out: Path) -> dict[str, str]:
     """report.json and the plots (report.png: time, energy and distance of the arrived
     missions, the success rate against each drawn number, where the failures ended)."""
@@ -510,7 +517,7 @@ def write_report(rows: Sequence[Mapping[str, Any]], out: Path) -> dict[str, str]
     ax.bar(
         [0],
         [rep["success_rate"] or 0.0],
-        yerr=[[(rep["success_rate"] or 0) - lo], [hi - (rep["success_rate"] or 0)]],
+        yerr=_bars(rep["success_rate"] or 0.0, lo, hi),
     )
     ax.set_xticks([0], [f"{rep['arrived']}/{rep['missions']} arrived"])
     ax.set_ylim(0, 1)
@@ -520,7 +527,7 @@ def write_report(rows: Sequence[Mapping[str, Any]], out: Path) -> dict[str, str]
         bins = rep["success_by_draw"][path]
         mid = [(b["from"] + b["to"]) / 2 for b in bins]
         rate = [b["success_rate"] or 0.0 for b in bins]
-        err = [[r - b["ci95"][0] for r, b in zip(rate, bins)], [b["ci95"][1] - r for r, b in zip(rate, bins)]]
+        err = np.hstack([_bars(r, *b["ci95"]) for r, b in zip(rate, bins)])
         ax.errorbar(mid, rate, yerr=err, marker="o", capsize=3)
         ax.set_ylim(0, 1)
         ax.set_xlabel(path)
