@@ -208,25 +208,36 @@ def test_a_silent_participant_is_dropped_and_comes_back():
     assert "rejoined" in b.notes[-1] and b.members["/look"].instance == "restarted"
 
 
-def test_a_held_command_topic_is_held_while_its_writer_is_a_member():
-    # Ready carries the command topics a participant holds; the barrier holds a topic while a
-    # member that says so is in it: not once it is dropped (silent) or has left.
+def test_a_held_command_is_held_while_its_writer_is_a_member_that_will_be_asked_again():
+    # Ready carries the command topics a participant holds. The barrier holds a command while
+    # a member that says so is in it with a finite until and that command is the last one it
+    # announced on the topic: not another writer's, not once the member is idle (until inf),
+    # dropped (silent) or has left.
     r = _ready("/planner", holds=("/cmd_aim",), seqs={"/cmd_aim": 4})
     assert Ready.from_msg(r.to_msg()).holds == ("/cmd_aim",)
     assert Ready.from_msg(_ready("/x").to_msg()).holds == ()  # none: an empty value
     wall = Wall()
     b = Barrier("sim", timeout=10.0, clock=wall)
-    assert not b.holds("/cmd_aim")
-    b.hear(_ready("/planner", "join", holds=("/cmd_aim",)))
-    b.hear(_ready("/teleop", "join"))
-    assert b.holds("/cmd_aim") and not b.holds("/cmd_vel")
+    assert not b.holds("/cmd_aim", 4)
+    b.hear(_ready("/planner", "join", until=0, holds=("/cmd_aim",), seqs={"/cmd_aim": 4}))
+    b.hear(_ready("/teleop", "join", until=0, seqs={"/cmd_vel": 4}))
+    assert b.holds("/cmd_aim", 4) and not b.holds("/cmd_vel", 4)
+    assert not b.holds("/cmd_aim", 3) and not b.holds("/cmd_aim", None)  # not the holder's last
     b.begin(0)
-    wall.t = 10.5  # the planner, due, silent past sync_timeout: dropped, its hold with it
-    assert b.pending() == [] and b.dropped() == ["/planner", "/teleop"] and not b.holds("/cmd_aim")
-    b.hear(_ready("/planner", "ready", round=1, holds=("/cmd_aim",)))  # back: it holds again
-    assert b.holds("/cmd_aim")
-    b.hear(_ready("/planner", "leave", round=1))
-    assert not b.holds("/cmd_aim")
+    b.hear(_ready("/planner", "ready", round=1, until=None, holds=("/cmd_aim",), seqs={"/cmd_aim": 4}))
+    assert not b.holds("/cmd_aim", 4)  # idle: nothing makes it speak again
+    b.hear(_ready("/planner", "ready", round=1, until=ns_of(0.5), holds=("/cmd_aim",), seqs={"/cmd_aim": 5}))
+    assert b.holds("/cmd_aim", 5)
+    wall.t = 10.5  # the teleop, due, silent past sync_timeout: dropped; the planner beats
+    b.hear(_ready("/planner", "busy", round=1, until=ns_of(0.5), holds=("/cmd_aim",), seqs={"/cmd_aim": 5}))
+    assert b.pending() == [] and b.dropped() == ["/teleop"] and b.holds("/cmd_aim", 5)
+    b.begin(ns_of(0.5))  # the planner's round: it falls silent too, and its hold goes with it
+    wall.t = 21.0
+    assert b.pending() == [] and "/planner" in b.dropped() and not b.holds("/cmd_aim", 5)
+    b.hear(_ready("/planner", "ready", round=2, until=ns_of(1.0), holds=("/cmd_aim",), seqs={"/cmd_aim": 5}))
+    assert b.holds("/cmd_aim", 5)  # back
+    b.hear(_ready("/planner", "leave", round=2))
+    assert not b.holds("/cmd_aim", 5)
 
 
 def test_leave_and_the_livelock_guard():

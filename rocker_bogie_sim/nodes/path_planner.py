@@ -334,6 +334,7 @@ class PathPlannerNode(LeanNode):
             Float64MultiArray, T.CMD_AIM if self.aim_steering else T.CMD_STEERING, qos.COMMAND
         )
         self.link = CommandLink()  # what went out when, in lockstep
+        self.memberships = 0  # the barrier memberships seen (a rejoin sends the command again)
         self.last_aim: tuple[float, float] | None = None  # wheel one's last aim point, m
         self.pub_plan = self.create_publisher(Path, T.PLAN, qos.LATCHED)
         self.pub_point = self.create_publisher(PointStamped, T.INTERMEDIATE_POINT, qos.LATCHED)
@@ -408,6 +409,9 @@ class PathPlannerNode(LeanNode):
         """A lockstep round at simulated time t: the control step when one is due; asks again
         at the next control time that could change a decision while a goal or a request is
         open (else only when woken)."""
+        if self.sync.memberships != self.memberships:  # (re)joined: the simulator may have
+            self.memberships = self.sync.memberships  # braked meanwhile, so the command goes again
+            self.link.last = None
         if self.next_control_ns <= t_ns:
             self.step_once()
             skip = self.quiet_steps()

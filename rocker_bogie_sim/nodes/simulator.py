@@ -28,8 +28,9 @@ Subscribes ``cmd_vel`` (geometry_msgs/Twist, or TwistStamped with ``cmd_vel_stam
 ``cmd_steering`` (std_msgs/Float64MultiArray [forward speed m/s, wheel one's steering angle
 rad]); every command is counted in telemetry: received, rejected, and dropped before it
 reached the node (ros/commands.py). A command older than ``command_timeout`` brakes the rover
-(ros/watchdog.py). Services ``reset`` (std_srvs/Trigger) and ``pause`` (std_srvs/SetBool: true
-pauses, false resumes).
+(ros/watchdog.py); in lockstep a command its writer holds does not age while the writer is in
+the barrier and will be asked again (ros/sync.py's ``holds``). Services ``reset``
+(std_srvs/Trigger) and ``pause`` (std_srvs/SetBool: true pauses, false resumes).
 """
 
 from __future__ import annotations
@@ -218,7 +219,8 @@ class SimulatorNode(LeanNode):
         # lockstep: what goes out once a round, before the tick (publish_held): topic ->
         # (publisher, the message's builder) of the last publication held back
         self.held: dict[str, tuple] = {}
-        self.deferred: list[Callable[[], None]] = []  # publications for after the tick (lockstep)
+        # publications counted before the tick, built and sent after it (lockstep): (send, build)
+        self.deferred: list[tuple[Callable[[Any], None], Callable[[], Any]]] = []
         self.state_due = False  # lockstep: a forced state (reset, pause) goes out before the next tick
         self.coordinator: Coordinator | None = None
         self.world_ns = 0
@@ -267,7 +269,8 @@ class SimulatorNode(LeanNode):
         self.imu_k = self.camera_k = -1  # the grid index last sampled
         self.imu_time: float | None = None
         self.watchdog = CommandWatchdog()
-        self.command_topic: str | None = None  # where the last command came from (resolved)
+        # the last accepted command: its topic (resolved) and its writer's sequence number
+        self.command_from: tuple[str, int | None] | None = None
         self.last_pub = self.last_tel = -math.inf
         self.wall0, self.clock0 = time.monotonic(), self.clock
         self.achieved_rtf = 0.0
@@ -331,10 +334,10 @@ class SimulatorNode(LeanNode):
                 self.publish_state(force=True)
             self.pub_clock.publish(Clock(clock=cv.to_stamp(seconds_of(self.world_ns))))
             co.tick(self.world_ns)
+            self.sync_target = OPEN
             # the odometry's integration and the telemetry announced while the participants work
             self.sensors.flush()
             self.publish_deferred()
-            self.sync_target = OPEN
             self.measure_rtf(time.monotonic())
             if time.monotonic() > budget_end:
                 self.go_on.trigger()
@@ -564,7 +567,7 @@ class SimulatorNode(LeanNode):
         ``command_timeout``. In lockstep a command whose writer holds it (``ros.sync``'s
         ``holds``: the path planner's) does not age while the writer is in the barrier."""
         if self.coordinator is not None:
-            held = self.command_topic is not None and self.coordinator.holds(self.command_topic)
+            held = self.command_from is not None and self.coordinator.holds(*self.command_from)
             self.watchdog.hold(held, self.clock, float(self.sim.totals.distance[0]))
         if self.watchdog.expired(self.clock, self.get_parameter("command_timeout").value):
             self.sim.set_command(speed=0.0, curvature=0.0)
@@ -672,8 +675,13 @@ class SimulatorNode(LeanNode):
         """The publications counted before a tick and left for after it (``publish_telemetry``'s
         ``later``), in order."""
         deferred, self.deferred = self.deferred, []
-        for send in deferred:
-            send()
+        for send, build in deferred:
+            try:
+                msg = build()
+            except Exception as exc:  # noqa: BLE001 - announced: something must go out
+                self.get_logger().error(f"telemetry not built ({exc!r}): an empty one sent instead")
+                msg = DiagnosticArray(header=cv.header(self.clock, cv.BASE_FRAME))
+            send(msg)
 
     def publish_telemetry(self, rec, quat, later: bool = False) -> list[str]:
         """telemetry from the record ``rec`` (quaternion ``quat``), with markers while someone
@@ -701,8 +709,9 @@ class SimulatorNode(LeanNode):
         }
         markers = self.pub_markers.get_subscription_count() > 0
         if later and not markers:
-            send = publish_later(self.pub_tel)
-            self.deferred.append(lambda: send(cv.telemetry(rec, status, events, soils, pts, extra)))
+            self.deferred.append(
+                (publish_later(self.pub_tel), lambda: cv.telemetry(rec, status, events, soils, pts, extra))
+            )
         else:
             self.publish_deferred()
             self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))
@@ -723,7 +732,10 @@ class SimulatorNode(LeanNode):
         return self.commands.rejected
 
     def _reject(self, what: str) -> None:
+        """Count and log a refused command; the last accepted one is held no longer (it ages
+        from now: the writer meant it to be replaced)."""
         self.commands.reject(self.get_logger(), what)
+        self.command_from = None
 
     def _accept(self, topic: str, **cmd) -> None:
         """Take the command ``cmd`` (the model's ``set_command`` fields) that came on ``topic``
@@ -737,7 +749,7 @@ class SimulatorNode(LeanNode):
             self._reject(str(exc))
             return
         self.watchdog.command(self.clock, float(self.sim.totals.distance[0]))
-        self.command_topic = self.resolve_topic_name(topic)
+        self.command_from = (self.resolve_topic_name(topic), self.commands.last_seq)
         moving = cmd.get("speed", 0.0) > 0.0 or cmd.get("yaw_rate", 0.0) != 0.0
         if moving and self.sim.status[0] == STALLED:
             # a stall is the controller's judgement (no progress for stall_time), not damage:

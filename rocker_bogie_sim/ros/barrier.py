@@ -469,10 +469,14 @@ class Barrier:
             return self.time_ns + 1
         return max(self.time_ns, lo)
 
-    def holds(self, topic: str) -> bool:
-        """Whether a member in the barrier (not dropped) holds ``topic``: the last command on
-        it stands as long as that member is in the barrier, without being sent again."""
-        return any(topic in m.holds for m in self.active())
+    def holds(self, topic: str, seq: int | None) -> bool:
+        """Whether the command numbered ``seq`` (its writer's publication sequence number) on
+        ``topic`` is held: a member in the barrier (not dropped) holds the topic, will be asked
+        again (a finite ``until``: the world cannot pass it without the member), and that
+        command is the last one the member announced on it (not another writer's)."""
+        return seq is not None and any(
+            topic in m.holds and m.until_ns is not None and m.seqs.get(topic) == seq for m in self.active()
+        )
 
     def wakes_on(self, topic: str) -> bool:
         """Whether a message on ``topic`` makes some member due at once."""

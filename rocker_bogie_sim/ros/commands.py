@@ -51,6 +51,7 @@ class CommandCount:
         self.received = 0  # reached the callback
         self.rejected = 0  # reached it and were refused (NaN, out of range, malformed)
         self.dropped = 0  # published to this node and never reached it (queue overflow or lost)
+        self.last_seq: int | None = None  # the last message's publication sequence number
         self._streams: dict[str, list[int]] = {}
         self._logged_at = -float("inf")
         self._unlogged = 0
@@ -72,7 +73,9 @@ class CommandCount:
         self.received += 1
         seq = (info or {}).get("publication_sequence_number")
         if not isinstance(seq, int) or seq <= 0:
+            self.last_seq = None
             return  # this rmw does not number samples
+        self.last_seq = seq
         last = self._streams.setdefault(topic, [])
         below = [k for k, s in enumerate(last) if s < seq]
         if not below:  # a new publisher (or one that restarted)

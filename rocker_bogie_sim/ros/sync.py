@@ -23,7 +23,8 @@ simulated time t. One status named ``sync/tick`` with the values
 * ``members``: every participant the simulator counts in the barrier;
 * ``timeout_s``: its ``sync_timeout`` (a participant beats at least every quarter of it);
 * ``seq:<topic>`` = ``<writer instance>:<n>``: for every topic a member publishes (and the
-  simulator's own non-latched topics), how many messages its writer has published so far.
+  simulator's own non-latched topics), how many messages its writer has published so far (the
+  simulator's count may include a message it sends just after the tick: ``publish_later``).
 
 A participant that is due waits until it has received, on each topic it reads, the message
 whose publication sequence number (rmw's ``publication_sequence_number``) is the announced n,
@@ -48,10 +49,12 @@ quarter of ``sync_timeout``), ``leave`` (it goes; not waited for any more). Valu
 * ``latest``: of those, the topics it only uses the newest message of, at its rounds (the
   coordinator may send such a topic once a round, ``Coordinator.newest_only``);
 * ``holds``: of the command topics it publishes, those whose last message stands while it is
-  in the barrier: the simulator's command watchdog does not age such a command while its
-  writer is a member, and counts ``command_timeout`` from the moment the writer leaves or is
-  dropped, so an unchanged command need not be sent again to keep the rover driving (the
-  barrier already knows the writer is alive: the world does not pass its ``until`` without it);
+  in the barrier and will be asked again: the simulator's command watchdog does not age the
+  last command the participant announced on such a topic while it is a member with a finite
+  ``until_ns`` (the world cannot pass that time without it), and counts ``command_timeout``
+  from the moment it leaves, is dropped, answers ``until_ns`` = ``inf`` (idle) or another
+  writer's command arrives, so an unchanged command need not be sent again to keep the rover
+  driving;
 * ``seq:<topic>`` = n: how many messages it has published on each topic it publishes.
 
 Nothing hangs the world: a due participant that sends nothing for ``sync_timeout`` wall
@@ -478,9 +481,9 @@ class Coordinator:
     def wakes_on(self, topic: str) -> bool:
         return self.barrier.wakes_on(topic)
 
-    def holds(self, topic: str) -> bool:
-        """Whether a member holds ``topic``'s last command (``Barrier.holds``)."""
-        return self.barrier.holds(topic)
+    def holds(self, topic: str, seq: int | None) -> bool:
+        """Whether a member holds the command numbered ``seq`` on ``topic`` (``Barrier.holds``)."""
+        return self.barrier.holds(topic, seq)
 
     def newest_only(self, pub) -> bool:
         """Whether only a round's newest message on ``pub``'s topic is needed: each of its
@@ -558,6 +561,7 @@ class Participant:
         self.on = False
         self.joined = False
         self.member = False
+        self.memberships = 0  # times this participant became a member (a rejoin counts anew)
         self.last_tick: Tick | None = None
         self.pending: Tick | None = None
         self.pending_wall = 0.0
@@ -597,6 +601,8 @@ class Participant:
             self._join()
             return
         if self.name in tick.members:
+            if not self.member:
+                self.memberships += 1  # a new membership: what the coordinator knew may be gone
             self.member = True
         elif self.member and tick.round > self.done_round:  # dropped meanwhile: answer, rejoin
             self.member = False
