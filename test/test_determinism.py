@@ -26,7 +26,9 @@ def commands(repo):
             break
         speed, x, y = deserialize_message(m.data, Float64MultiArray).data
         out.append((t, float(speed), float(x), float(y)))
-    assert len(out) > 50
+    # the planner sends a command when it changes (it holds it in lockstep): the hold before
+    # the first plan, then a new aim point with each plan
+    assert len({c[1:] for c in out}) == len(out) >= 3 and out[0][1] == 0.0 < out[1][1]
     return out
 
 

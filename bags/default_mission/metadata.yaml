@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 109900000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 13382
+  message_count: 12688
   topics_with_message_count:
   - topic_metadata:
       name: /goal_pose
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-    message_count: 2605
+    message_count: 2258
   - topic_metadata:
       name: /cmd_aim
       type: std_msgs/msg/Float64MultiArray
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
-    message_count: 400
+    message_count: 53
   - topic_metadata:
       name: /faults
       type: std_msgs/msg/String
@@ -633,6 +633,6 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 0
     duration:
       nanoseconds: 109900000000
-    message_count: 13382
+    message_count: 12688
   custom_data: null
   ros_distro: jazzy
