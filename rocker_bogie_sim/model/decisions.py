@@ -27,6 +27,7 @@ from .kinematics import (
     Q_YAW,
     Q_Z,
     _forward_kinematics_batch,
+    pose_angles,
 )
 from .lookahead import Lead, Verdict
 from .mass import mass_properties
@@ -74,25 +75,18 @@ def rover_seen(vehicle, position, quaternion, rocker=0.0, bogie_left=0.0, bogie_
     path_planner node and ``mission.run_mission`` both see the rover through this, so they
     decide on the same numbers.
 
-    It runs at every control step, so it takes the short way to the same bits: the same
-    arithmetic as ``configuration_from_pose`` straight into the configuration array, and
+    It runs at every control step, so it takes the short way to the same bits: its
+    normalisation and ``kinematics.pose_angles`` straight into the configuration array, and
     ``forward_kinematics``' kernel on it without rebuilding the model record or the batched
     ``Kinematics`` view, of which only wheel one's centre is wanted (test_autonomy holds it
     to ``forward_kinematics(configuration_from_pose(...))`` bit for bit)."""
-    # configuration_from_pose's, line for line (on floats: IEEE arithmetic as numpy's scalars)
+    # configuration_from_pose's normalisation and angles (on floats: IEEE arithmetic as numpy's)
     q = np.asarray(quaternion, float)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = q.tolist()
-    r01 = 2 * (x * y - z * w)
-    r11 = 1 - 2 * (x * x + z * z)
-    r20 = 2 * (x * z - y * w)
-    r21 = 2 * (y * z + x * w)
-    r22 = 1 - 2 * (x * x + y * y)
     cfg = np.zeros((1, Q_SIZE))  # the steering angles 0
     cfg[0, Q_X], cfg[0, Q_Y], cfg[0, Q_Z] = position[0], position[1], position[2]
-    cfg[0, Q_YAW] = yaw = np.arctan2(-r01, r11)
-    cfg[0, Q_ROLL] = np.arcsin(np.clip(r21, -1.0, 1.0))
-    cfg[0, Q_PITCH] = np.arctan2(-r20, r22)
+    yaw, cfg[0, Q_ROLL], cfg[0, Q_PITCH] = pose_angles(*q.tolist())
+    cfg[0, Q_YAW] = yaw
     cfg[0, Q_ROCKER], cfg[0, Q_BOGIE_L], cfg[0, Q_BOGIE_R] = rocker, bogie_left, bogie_right
     kins = np.zeros(1, KIN_T)  # the kernel's type as a recarray's, without the recarray's cost
     _forward_kinematics_batch(_kinematics_model(vehicle), cfg, kins)

@@ -38,6 +38,7 @@ __all__ = [
     "Configuration",
     "Kinematics",
     "forward_kinematics",
+    "pose_angles",
     "body_rpy",
     "body_quaternion",
     "contact_xy_level",
@@ -422,6 +423,18 @@ def contact_xy_level(kin: Kinematics, points: np.ndarray | None = None) -> np.nd
     return out.reshape(shape + (pts.shape[-2], 2))
 
 
+def pose_angles(x, y, z, w):
+    """(yaw, roll, pitch) (rad) of base_link's unit quaternion (x, y, z, w; floats or arrays):
+    R = Rz(yaw) Rx(roll) Ry(pitch), so roll = asin(R21), pitch = atan2(-R20, R22), yaw =
+    atan2(-R01, R11)."""
+    r01 = 2 * (x * y - z * w)
+    r11 = 1 - 2 * (x * x + z * z)
+    r20 = 2 * (x * z - y * w)
+    r21 = 2 * (y * z + x * w)
+    r22 = 1 - 2 * (x * x + y * y)
+    return np.arctan2(-r01, r11), np.arcsin(np.clip(r21, -1.0, 1.0)), np.arctan2(-r20, r22)
+
+
 def configuration_from_pose(
     position, quaternion, rocker=0.0, bogie_left=0.0, bogie_right=0.0, steering=None
 ) -> Configuration:
@@ -433,20 +446,15 @@ def configuration_from_pose(
     """
     q = np.asarray(quaternion, float)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = (q[..., k] for k in range(4))
-    r01 = 2 * (x * y - z * w)
-    r11 = 1 - 2 * (x * x + z * z)
-    r20 = 2 * (x * z - y * w)
-    r21 = 2 * (y * z + x * w)
-    r22 = 1 - 2 * (x * x + y * y)
+    yaw, roll, pitch = pose_angles(*(q[..., k] for k in range(4)))
     pos = np.asarray(position, float)
     return Configuration.make(
         pos[..., 0],
         pos[..., 1],
         pos[..., 2],
-        yaw=np.arctan2(-r01, r11),
-        roll=np.arcsin(np.clip(r21, -1.0, 1.0)),
-        pitch=np.arctan2(-r20, r22),
+        yaw=yaw,
+        roll=roll,
+        pitch=pitch,
         rocker=rocker,
         bogie_left=bogie_left,
         bogie_right=bogie_right,

@@ -688,8 +688,6 @@ class SimulatorNode(LeanNode):
         subscribes to them; returns the topics published. ``later`` (lockstep, no markers
         wanted): the message is counted now, announced by the next tick, and built and sent
         after it (``publish_deferred``), while the participants work."""
-        if not later:
-            self.publish_deferred()  # what was counted before goes first
         ev = int(self.sim.events[0])
         events = [name for name, bit in EVENTS.items() if ev & bit]
         pts = np.array(self.sim.contact.point)
@@ -713,7 +711,7 @@ class SimulatorNode(LeanNode):
                 (publish_later(self.pub_tel), lambda: cv.telemetry(rec, status, events, soils, pts, extra))
             )
         else:
-            self.publish_deferred()
+            self.publish_deferred()  # what was counted before goes first
             self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))
         published = [self.telemetry_topics[0]]
         if markers:
