@@ -46,6 +46,7 @@ __all__ = [
     "WORK_T",
     "settle_into",
     "residuals_into",
+    "frozen_angles_into",
     "frozen_forces_into",
     "relaxation_step_into",
     "mode_sweep_into",
@@ -106,6 +107,7 @@ WORK_T = np.dtype(
         ("kin_j", KIN_T),
         ("q_j", "f8", (Q_SIZE,)),
         ("force_j", "f8", (6, 3)),
+        ("trig_j", "f8", (6, 6)),  # sin, cos of the contacts' frozen rim angles (frozen_angles_into)
         ("res_j", "f8", (6,)),
         ("res_base", "f8", (6,)),  # the balances it is differenced against
         # a second 6 x 6 scratch: the Newton step's Jacobian with the bound unknowns' rows
@@ -236,34 +238,44 @@ def _damping(pb, q):
 
 
 @kernel
-def frozen_forces_into(ter, m, kin, con, k_e, out):
+def frozen_angles_into(con, out):
+    """sin, cos of each contact's rim angles back, front, valley into ``out`` (6, 6), once for
+    all columns of a Jacobian (``frozen_forces_into``)."""
+    for w in range(6):
+        lb, lf, lv = con.angle_back[w], con.angle_front[w], con.angle_valley[w]
+        out[w, 0], out[w, 1] = np.sin(lb), np.cos(lb)
+        out[w, 2], out[w, 3] = np.sin(lf), np.cos(lf)
+        out[w, 4], out[w, 5] = np.sin(lv), np.cos(lv)
+
+
+@kernel
+def frozen_forces_into(ter, m, kin, con, trig, k_e, out):
     """Contact forces (6, 3) with each contact's rim angle held, for the Jacobian (envelope
     theorem). A contact counts when it is within 5 mm of the ground, its force linear in the
     penetration (negative while clear): the Jacobian then sees a hanging wheel's ground coming,
     so a bogie or rocker with one wheel in the air is turned down onto it instead of being
     balanced on its other wheel alone. The two contacts share as in the scan
-    (``split_two_contacts``)."""
+    (``split_two_contacts``). ``trig``: the angles' sin and cos (``frozen_angles_into``)."""
     r = m.r
     for w in range(6):
-        lb, lf, lv = con.angle_back[w], con.angle_front[w], con.angle_valley[w]
         active_b, active_f = con.gap_back[w] > -5e-3, con.gap_front[w] > -1e-6
         c, hd, up = kin.centres[w], kin.heading[w], kin.up[w]
-        pen0 = _depth_at(ter, c, hd, up, r, lb)
-        pen1 = _depth_at(ter, c, hd, up, r, lf)
-        pen2 = _depth_at(ter, c, hd, up, r, lv)
+        sb, cb, sf, cf = trig[w, 0], trig[w, 1], trig[w, 2], trig[w, 3]
+        pen0 = _depth_at(ter, c, hd, up, r, sb, cb)
+        pen1 = _depth_at(ter, c, hd, up, r, sf, cf)
+        pen2 = _depth_at(ter, c, hd, up, r, trig[w, 4], trig[w, 5])
         two_a, two_b = split_two_contacts(pen0, pen1, pen2)
         pb = (two_a if active_f else pen0) if active_b else 0.0
         pf = two_b if active_f else 0.0
         fb, ff = tire_force(pb, k_e, m.tire_travel, m.rim_k), tire_force(pf, k_e, m.tire_travel, m.rim_k)
-        cb, sb, cf, sf = np.cos(lb), np.sin(lb), np.cos(lf), np.sin(lf)
         for i in range(3):
             out[w, i] = fb * (cb * up[i] - sb * hd[i]) + ff * (cf * up[i] - sf * hd[i])
 
 
 @kernel
-def _depth_at(ter, c, hd, up, r, beta):
-    """The terrain's depth at the rim point beta, normal to the terrain (m; 0 off the map)."""
-    sb, cb = np.sin(beta), np.cos(beta)
+def _depth_at(ter, c, hd, up, r, sb, cb):
+    """The terrain's depth at the rim point of sin and cos ``sb``, ``cb`` of its angle, normal
+    to the terrain (m; 0 off the map)."""
     pz = c[2] + r * (sb * hd[2] - cb * up[2])
     ground, n_z = height_and_nz(
         ter, c[0] + r * (sb * hd[0] - cb * up[0]), c[1] + r * (sb * hd[1] - cb * up[1])
@@ -570,7 +582,8 @@ def _jacobian_into(m, ter, pb, n, ws, needs_fd, h=1e-7):
     slope that matters)."""
     c = ws.slot
     kin, con, ft = ws.kin[c], ws.con[c], ws.ft[c]
-    frozen_forces_into(ter, m, kin, con, pb.k_e, ws.force_j)
+    frozen_angles_into(con, ws.trig_j)
+    frozen_forces_into(ter, m, kin, con, ws.trig_j, pb.k_e, ws.force_j)
     d0, d1 = _damping(pb, ws.q[c])
     residuals_into(m, kin, ws.force_j, con.angle, ft, d0, d1, ws.res_base)
     u = ws.unknowns_try
@@ -580,7 +593,7 @@ def _jacobian_into(m, ter, pb, n, ws, needs_fd, h=1e-7):
         u[j] += h
         _config_of(pb, n, u, ws.q_j)
         forward_kinematics_into(m, ws.q_j, ws.kin_j)
-        frozen_forces_into(ter, m, ws.kin_j, con, pb.k_e, ws.force_j)
+        frozen_forces_into(ter, m, ws.kin_j, con, ws.trig_j, pb.k_e, ws.force_j)
         d0, d1 = _damping(pb, ws.q_j)
         residuals_into(m, ws.kin_j, ws.force_j, con.angle, ft, d0, d1, ws.res_j)
         for i in range(n):
