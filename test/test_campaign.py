@@ -342,3 +342,36 @@ def test_a_lookahead_controller_changes_only_the_lookahead_and_keeps_the_worlds(
     assert sb["lookahead_controller"].arrive_radius == 0.0
     with pytest.raises(ParameterError):
         C.load_spec({**SMALL, "lookahead_controller": {"dt": 5.0}})
+
+
+def test_skipping_the_quiet_control_steps_changes_nothing(monkeypatch):
+    """``run_mission`` skips the control steps that cannot change a decision, as the planner
+    node does (``decisions.quiet_steps``): mars_like_waves mission 145, a straight drive at the
+    goal that passes its promise's track and is then held to progress (1 cm nearer the goal
+    within promise_lag), ends the same with every control step run."""
+    from rocker_bogie_sim.model import mission as M
+    from rocker_bogie_sim.resources import share_dir
+
+    spec = C.load_spec(share_dir() / "config" / "campaigns" / "mars_like_waves.yaml")
+    m = C.mission(spec, 145)
+    vehicle, terrain, start, goal, settings = C._build(m)
+
+    def run():
+        steps = []
+        out = M.run_mission(
+            vehicle, terrain, start, goal, control_rate=m["control_rate"], max_time=m["max_time"],
+            threads=1, on_step=lambda t, obs, act: steps.append(t), **settings,
+        )  # fmt: skip
+        return out, len(steps)
+
+    def decided(out):  # a promise's largest deviation and lag seen are measured at the steps run
+        seen = ("max_deviation_m", "max_lag_s")
+        out = dict(out, promises=[{k: v for k, v in r.items() if k not in seen} for r in out["promises"]])
+        return json.dumps(out, sort_keys=True, default=str)
+
+    skipping, ran = run()
+    monkeypatch.setattr(M, "quiet_steps", lambda *a, **k: 0)
+    every, ran_all = run()
+    assert ran < ran_all / 2  # most control steps were quiet
+    assert skipping["outcome"] == "stopped" and len(skipping["promises"]) > 5
+    assert decided(skipping) == decided(every)

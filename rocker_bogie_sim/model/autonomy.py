@@ -30,7 +30,6 @@ The cycle, Sec. 4.4 with the look-ahead in it:
   the straight line to the goal, which steers the greedy horizon scan out of dead ends. The
   rover cannot drive backward (the model's speed goal is >= 0), so backing off is a turn away.
   After ``search_budget`` plans without a promise kept the planner stops and says why.
-
 * On what the rover sees (``Navigator(sensed=...)``, an ``ElevationMap``): the scans and the
   coarse route run on the map as fused so far, each request carries the patch of it the
   look-ahead judges on, under ``unknown_cells`` ``avoid`` the rays end where seen ground ends,
@@ -891,4 +890,10 @@ class Navigator:
             off, behind = self.promise.margin(dist, lag)
             # the distance off the track grows at most at the speed bound, the lag at 1 s a second
             seconds = min(seconds, off / max(speed_bound, 1e-9), behind)
+        if self.direct:  # past its promise's track the straight drive is held to progress
+            pr, (best, since), v = self.promise, self.home_best, max(speed_bound, 1e-9)
+            if pr is not None and not pr.done:  # until it can pass the track's end
+                return max(0.0, min(seconds, pr.to_end(cg) / v))
+            gain = float(np.hypot(*(w1 - pl.goal))) - (best - 0.01)  # _no_progress: 1 cm nearer
+            seconds = min(seconds, gain / v, since + p.promise_lag - obs.t)  # or promise_lag on
         return max(0.0, seconds)

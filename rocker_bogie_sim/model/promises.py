@@ -147,6 +147,15 @@ class Promise:
             return f"behind the predicted track by {lag:.1f} s (tolerance {self.lag_tol:g} s)", dist, lag
         return "", dist, lag
 
+    def to_end(self, xy) -> float:
+        """How far (m) ``xy`` is from passing the track's end (``done``): its distance to the line
+        across the last segment at its end (inf where that segment has no length)."""
+        if self._point[-1]:
+            return math.inf
+        dx, dy = float(self._dx[-1]), float(self._dy[-1])
+        ex, ey = float(self._ax[-1]) + dx, float(self._ay[-1]) + dy
+        return ((ex - float(xy[0])) * dx + (ey - float(xy[1])) * dy) / float(self._len[-1])
+
     def margin(self, dist: float, lag: float) -> tuple[float, float]:
         """How far (m) and how long (s) the rover is from breaking the promise."""
         return self.deviation_tol - dist, self.lag_tol - lag
