@@ -366,7 +366,9 @@ def test_skipping_the_quiet_control_steps_changes_nothing(monkeypatch):
 
     def decided(out):  # a promise's largest deviation and lag seen are measured at the steps run
         seen = ("max_deviation_m", "max_lag_s")
-        out = dict(out, promises=[{k: v for k, v in r.items() if k not in seen} for r in out["promises"]])
+        out = dict(out)
+        for key in ("promises", "broken"):
+            out[key] = [{k: v for k, v in r.items() if k not in seen} for r in out[key]]
         return json.dumps(out, sort_keys=True, default=str)
 
     skipping, ran = run()
@@ -374,4 +376,6 @@ def test_skipping_the_quiet_control_steps_changes_nothing(monkeypatch):
     every, ran_all = run()
     assert ran < ran_all / 2  # most control steps were quiet
     assert skipping["outcome"] == "stopped" and len(skipping["promises"]) > 5
+    rule = "the straight drive to the goal made no progress"  # the rule this mission exercises
+    assert any(r["why"].startswith(rule) for r in skipping["promises"])
     assert decided(skipping) == decided(every)
