@@ -80,6 +80,22 @@ def test_past_the_tracks_end_nothing_more_is_promised():
     assert p.done and p.check(40.0, (1.5, 1.0))[0] == ""
 
 
+def test_how_far_the_rover_is_from_passing_the_tracks_end():
+    # the track ends at (1, 1) heading +x: the line across its end is x = 1, whatever y
+    p = Promise(_straight_track(), deviation=0.1, lag=1.0)
+    assert p.to_end((0.25, 1.3)) == pytest.approx(0.75) and p.to_end((1.2, 0.9)) == pytest.approx(-0.2)
+    p.check(20.0, (1.0 - 1e-9, 1.0))
+    assert not p.done  # not past the end while to_end > 0 ...
+    p.check(20.0, (1.0 + 1e-9, 1.0))
+    assert p.done  # ... and past it once to_end < 0
+    # a track that ends standing still: its last segment has no length, so it is never done
+    held = Promise(np.vstack([_straight_track(), [25.0, 1.0, 1.0]]), deviation=0.1, lag=1.0)
+    assert held.to_end((2.0, 1.0)) == math.inf
+    held.check(30.0, (1.0, 1.0))
+    held.check(31.0, (2.0, 1.0))
+    assert not held.done
+
+
 def _measure_by_hand(tr: np.ndarray, k0: int, t: float, xy) -> tuple[float, float, int]:
     """Promise.measure's rule segment by segment, in plain Python: from segment k0 on, each
     segment's nearest point, the nearest so far kept (the first of equals), stopping at the
