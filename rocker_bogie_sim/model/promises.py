@@ -152,8 +152,7 @@ class Promise:
         across the last segment at its end (inf where that segment has no length)."""
         if self._point[-1]:
             return math.inf
-        dx, dy = float(self._dx[-1]), float(self._dy[-1])
-        ex, ey = float(self._ax[-1]) + dx, float(self._ay[-1]) + dy
+        (dx, dy), (ex, ey) = self._d[-1].tolist(), self.track[-1, 1:].tolist()
         return ((ex - float(xy[0])) * dx + (ey - float(xy[1])) * dy) / float(self._len[-1])
 
     def margin(self, dist: float, lag: float) -> tuple[float, float]:

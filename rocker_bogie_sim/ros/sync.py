@@ -145,7 +145,7 @@ def publish_later(pub) -> Callable[[Any], None]:
     while the participants work on the round; a reader due in the round waits for the
     announced message as for any other. The calls must come in the order of the counts."""
     pub._rbs_published = published(pub) + 1
-    return lambda msg: pub._rbs_uncounted(msg)
+    return pub._rbs_uncounted
 
 
 def published(pub) -> int:
