@@ -5,14 +5,17 @@ Ctrl-C in the terminal reaches the parent first, which then stops its children i
 must not outlive the parent when that is killed outright (SIGKILL, a test's timeout): on
 Linux the kernel sends the child SIGKILL when its parent dies (``PR_SET_PDEATHSIG``).
 ``die_with_parent(command)`` is the command that arranges this, then becomes ``command``.
+
+``skip_exit_collection()`` makes a process's own end quicker, once its work is saved.
 """
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 
-__all__ = ["die_with_parent"]
+__all__ = ["die_with_parent", "skip_exit_collection"]
 
 # Runs in the child before the node: ask the kernel to SIGKILL it when its parent dies, give
 # up at once if that already happened, then become the node (exec keeps the setting).
@@ -30,3 +33,13 @@ def die_with_parent(command: list[str]) -> list[str]:
     """``command`` (its first item an executable, looked up on PATH) wrapped so that the process dies with
     this one."""
     return [sys.executable, "-c", _DIE_WITH_PARENT, str(os.getpid()), *command]
+
+
+def skip_exit_collection() -> None:
+    """Leave every object alive now out of the garbage collections still to come (``gc.freeze``),
+    the interpreter's last one at exit above all: with numba's kernels and the message types
+    loaded it walks millions of objects, half a second of a node's 0.6 to 0.8 s from SIGINT to
+    exit on the two-core machine. Call it last, once the process's files are closed and its
+    nodes destroyed: objects in reference cycles are then freed by the operating system rather
+    than by their finalizers."""
+    gc.freeze()

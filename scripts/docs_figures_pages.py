@@ -180,6 +180,36 @@ def start_section(start: dict) -> list[str]:
     ]
 
 
+def mission_ab_section(ab: dict | None) -> list[str]:
+    """The start-up and end of ``mission`` before and after the quick discovery profile and the
+    exit without the last collection (measured apart: it needs two checkouts)."""
+    if ab is None or "median_s" not in ab:
+        return []
+    a, b = ab["trees"]["A"]["commit"], ab["trees"]["B"]["commit"]
+    med = ab["median_s"]
+    n = len(ab["runs"]["A"])
+    return [
+        "## Start-up and end of a mission",
+        "",
+        f"`{ab['command']}` (→ `figures/mission_ab_discovery.json`, measured apart from `{MAKE}`: it "
+        f"needs two checkouts): `mission {' '.join(ab['mission'])}`, {n} runs of each tree interleaved, A = "
+        f"{a} (Fast DDS's own discovery timing, the interpreter's last collection at each exit), B = {b} "
+        "(`config/fastdds/quick_discovery.xml`, `lifetime.skip_exit_collection`; "
+        "[lockstep.md](lockstep.md#start-up-and-end)). Medians in seconds; every run gave the same "
+        f"simulated-time figures: {'yes' if ab['same_figures'] else 'NO'}.",
+        "",
+        "| tree | start-up: nodes started to all joined | the run: goal to rest | the rest: the mission's own start, "
+        "the nodes' stop, its exit | whole command |",
+        "| --- | ---: | ---: | ---: | ---: |",
+        *(
+            f"| {k} ({ab['trees'][k]['commit']}) | {fmt(med[k]['startup'])} | {fmt(med[k]['run'])} "
+            f"| {fmt(med[k]['rest'])} | {fmt(med[k]['command'])} |"
+            for k in ("A", "B")
+        ),
+        "",
+    ]
+
+
 def lockstep_section(quick: dict | None, matrix: dict | None) -> list[str]:
     L = ["## Lockstep missions", ""]
     if quick is not None and "results" in quick:
@@ -282,6 +312,7 @@ def performance_page(run: dict) -> str:
     L += lookahead_section(read_json("lookahead.json"))
     L += start_section(read_json("start.json"))
     L += lockstep_section(_optional("lockstep.json"), _optional("lockstep_matrix.json"))
+    L += mission_ab_section(_optional("mission_ab_discovery.json"))
     L += runs_section(run, drv, climb, cmp, plan)
     return "\n".join(L)
 

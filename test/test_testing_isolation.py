@@ -13,6 +13,7 @@ import time
 
 import pytest
 
+from rocker_bogie_sim.ros.discovery import quick_discovery_profile
 from rocker_bogie_sim.testing import RosHarness
 from rocker_bogie_sim.testing.network import (
     Locator,
@@ -144,6 +145,12 @@ def test_dds_stays_on_this_host(rover_sim, ros_harness):
     )
     assert env[b"ROS_AUTOMATIC_DISCOVERY_RANGE"] == b"LOCALHOST"
     assert env[b"ROS_DOMAIN_ID"] == str(ros_harness.domain_id).encode()
+    quick = str(quick_discovery_profile()).encode()  # the checks below cover its participants
+    assert (
+        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"].encode()
+        == env[b"FASTRTPS_DEFAULT_PROFILES_FILE"]
+        == quick
+    )
     heard = spdp_locators(ros_harness.domain_id, participants=2, timeout=30.0)
     assert len(heard) >= 2  # this process's participant and the simulator's
     for prefix, locators in heard.items():

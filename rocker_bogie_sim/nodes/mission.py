@@ -31,7 +31,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..lifetime import die_with_parent
+from ..lifetime import die_with_parent, skip_exit_collection
 from ..ros import topics as T  # names only: no rclpy
 
 __all__ = ["main", "Children", "node_command", "SIMULATED_FIGURES"]
@@ -360,6 +360,9 @@ def run_mission(args) -> tuple[int, dict]:
             file=sys.stderr,
             flush=True,
         )
+    from ..ros.discovery import use_quick_discovery
+
+    use_quick_discovery()  # before the first participant: the nodes find the mission's at once
     t_wall0 = time.monotonic()
     with Children() as kids:
         for name in names:
@@ -802,6 +805,7 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(json.dumps(summary, indent=2))
+    skip_exit_collection()  # the summary is out and the bag merged: exit without the last collection
     return code
 
 

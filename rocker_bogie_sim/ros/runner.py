@@ -46,6 +46,7 @@ from rclpy.subscription import Subscription
 from rclpy.utilities import timeout_sec_to_nsec
 
 from ..errors import RockerBogieError
+from ..lifetime import skip_exit_collection
 
 __all__ = ["run_node", "GuardedExecutor", "LeanNode", "answer_always", "take_messages"]
 
@@ -443,4 +444,5 @@ def run_node(
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        skip_exit_collection()  # the node's files are closed: exit without the last collection
     return 0
