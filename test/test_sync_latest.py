@@ -167,3 +167,53 @@ def test_state_read_only_for_its_newest_message_goes_out_once_a_round(harness):
     for t_ns, odom_ns, joint_ns in rounds[r0 + 1 :]:  # each round still sees its own state
         assert abs(odom_ns - t_ns) < 1000 and abs(joint_ns - t_ns) < 1000
     assert published(sim.pub_joints) <= len(rounds) + 3  # the joints still once a round
+
+
+def test_telemetry_read_only_for_its_newest_message_goes_out_once_a_round(harness):
+    # Telemetry (5 Hz of simulated time) read as latest by the only participant: the simulator
+    # counts one message a round, the newest telemetry of the round's time, and builds and sends
+    # it after the tick; a round at t sees the telemetry of the last 0.2 s instant at or before
+    # t, as it would among all five a second. A subscriber outside the barrier (a recorder, a
+    # viewer) needs every message: from then on all go out, in order, 0.2 s apart.
+    _guarded(harness)
+    sim = harness.add(
+        SimulatorNode(
+            **harness.kw(
+                terrain="flat",
+                start_x=1.5,
+                start_y=2.5,
+                real_time_factor=0.0,
+                sync=True,
+                sync_participants=["watcher"],
+            )
+        )
+    )
+    node = harness.node("watcher")
+    tels, rounds = [], []
+    node.create_subscription(DiagnosticArray, "telemetry", tels.append, qos.STATE_LATEST)
+
+    def stamp_ns(msg):
+        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+    def on_tick(t_ns):
+        rounds.append((t_ns, stamp_ns(tels[-1]) if tels else None))
+        return t_ns + 700_000_000  # rounds 0.7 s apart: three or four telemetry instants each
+
+    Participant(node, on_tick, wake=(), latest=("telemetry",))
+    assert harness.spin_until(lambda: len(rounds) >= 6, timeout=60)
+    for t_ns, tel_ns in rounds[2:]:
+        assert tel_ns is not None and t_ns - 200_000_000 < tel_ns <= t_ns + 1000, (t_ns, tel_ns)
+    assert published(sim.pub_tel) <= len(rounds) + 3  # once a round, not 5 a simulated second
+
+    seen = []
+    viewer = harness.node("viewer")
+    viewer.create_subscription(DiagnosticArray, "telemetry", seen.append, qos.STATE_READ)
+    assert harness.spin_until(lambda: sim.pub_tel.get_subscription_count() == 2)
+    n0, r0 = published(sim.pub_tel), len(rounds)
+    assert harness.spin_until(lambda: len(rounds) >= r0 + 4, timeout=60)
+    assert published(sim.pub_tel) - n0 >= 10  # 2.1 simulated s at 5 Hz
+    assert harness.spin_until(lambda: len(seen) >= 10)
+    steps = {stamp_ns(b) - stamp_ns(a) for a, b in zip(seen[1:], seen[2:])}
+    assert all(abs(d - 200_000_000) < 1000 for d in steps), steps  # every one, in order
+    for t_ns, tel_ns in rounds[r0 + 1 :]:  # each round still sees the newest one
+        assert t_ns - 200_000_000 < tel_ns <= t_ns + 1000, (t_ns, tel_ns)

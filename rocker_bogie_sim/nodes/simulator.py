@@ -221,6 +221,7 @@ class SimulatorNode(LeanNode):
         self.held: dict[str, tuple] = {}
         # publications counted before the tick, built and sent after it (lockstep): (send, build)
         self.deferred: list[tuple[Callable[[Any], None], Callable[[], Any]]] = []
+        self.deferred_telemetry: int | None = None  # the index in deferred of telemetry's
         self.state_due = False  # lockstep: a forced state (reset, pause) goes out before the next tick
         self.coordinator: Coordinator | None = None
         self.world_ns = 0
@@ -675,6 +676,7 @@ class SimulatorNode(LeanNode):
         """The publications counted before a tick and left for after it (``publish_telemetry``'s
         ``later``), in order."""
         deferred, self.deferred = self.deferred, []
+        self.deferred_telemetry = None
         for send, build in deferred:
             try:
                 msg = build()
@@ -707,9 +709,14 @@ class SimulatorNode(LeanNode):
         }
         markers = self.pub_markers.get_subscription_count() > 0
         if later and not markers:
-            self.deferred.append(
-                (publish_later(self.pub_tel), lambda: cv.telemetry(rec, status, events, soils, pts, extra))
-            )
+            build = lambda: cv.telemetry(rec, status, events, soils, pts, extra)  # noqa: E731
+            k = self.deferred_telemetry
+            if k is not None and self.coordinator.newest_only(self.pub_tel):
+                # every reader keeps only the newest: the one counted for this tick is this one
+                self.deferred[k] = (self.deferred[k][0], build)
+            else:
+                self.deferred_telemetry = len(self.deferred)
+                self.deferred.append((publish_later(self.pub_tel), build))
         else:
             self.publish_deferred()  # what was counted before goes first
             self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))
