@@ -198,8 +198,8 @@ def mission_ab_section(ab: dict | None) -> list[str]:
         "[lockstep.md](lockstep.md#start-up-and-end)). Medians in seconds; every run gave the same "
         f"simulated-time figures: {'yes' if ab['same_figures'] else 'NO'}.",
         "",
-        "| tree | start-up: nodes started to all joined | the run: goal to rest | the rest: the mission's own start, "
-        "the nodes' stop, its exit | whole command |",
+        "| tree | start-up: nodes started to all joined | the run: goal to rest "
+        "| the rest: the mission's own start, the nodes' stop, its exit | whole command |",
         "| --- | ---: | ---: | ---: | ---: |",
         *(
             f"| {k} ({ab['trees'][k]['commit']}) | {fmt(med[k]['startup'])} | {fmt(med[k]['run'])} "
