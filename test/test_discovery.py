@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import select
 import socket
+import struct
 import subprocess
 import sys
 import time
@@ -14,10 +15,18 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from rocker_bogie_sim.ros.discovery import quick_discovery_profile, use_quick_discovery
+from rocker_bogie_sim.ros.discovery import (
+    FAST_DDS_RMWS,
+    USER_PROFILE_VARIABLES,
+    quick_discovery_profile,
+    use_quick_discovery,
+)
 from rocker_bogie_sim.testing.network import parse_spdp, spdp_port
 
 NS = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+#: Linux's SO_TIMESTAMPNS (asm-generic/socket.h; Python 3.11's socket module does not name it):
+#: each datagram comes with the time the kernel received it, as SCM_TIMESTAMPNS of the same number
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
 
 
 def test_the_profile_is_set_only_where_the_user_configures_nothing(tmp_path):
@@ -54,10 +63,22 @@ def test_the_profile_changes_only_the_initial_announcements():
     assert (count, period) == (100, 0.1)
 
 
+def _arrival(sock: socket.socket) -> tuple[bytes, float]:
+    """One datagram and the time the kernel received it (s, CLOCK_REALTIME): a test process held
+    up on a busy machine reads late, but the stamps stay those of the arrivals."""
+    data, anc, _, _ = sock.recvmsg(65536, socket.CMSG_SPACE(16))
+    for level, kind, raw in anc:
+        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS:
+            sec, nsec = struct.unpack("qq", raw[:16])
+            return data, sec + nsec * 1e-9
+    raise AssertionError("no kernel receive time on the datagram")
+
+
 def _announcements(domain: int, env: dict[str, str], window: tuple[float, float]) -> int:
     """SPDP announcements heard on 127.0.0.1 from a fresh participant in a child process, from
-    ``window[0]`` to ``window[1]`` wall seconds after its first."""
+    ``window[0]`` to ``window[1]`` seconds after its first (kernel receive times)."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
     for pid in range(31, -1, -1):  # a free participant port: LOCALHOST discovery sends to 0-31
         try:
             sock.bind(("127.0.0.1", spdp_port(domain, pid)))
@@ -78,17 +99,19 @@ def _announcements(domain: int, env: dict[str, str], window: tuple[float, float]
         deadline = time.monotonic() + 30.0
         while time.monotonic() < deadline:
             ready, _, _ = select.select([sock], [], [], 0.05)
-            now = time.monotonic()
-            if first is not None and now - first > window[1]:
-                break
             if not ready:
+                if first is not None and time.time() - first > window[1] + 0.5:
+                    break  # everything sent in the window has arrived
                 continue
-            got = parse_spdp(sock.recv(65536))
+            data, at = _arrival(sock)
+            got = parse_spdp(data)
             if got is None or got[0][8:12] != mine:  # another participant of the domain
                 continue
             if first is None:
-                first = now
-            elif now - first >= window[0]:
+                first = at
+            elif at - first > window[1]:
+                break  # the datagrams come in order: the window is all read
+            elif at - first >= window[0]:
                 heard += 1
         assert first is not None, "the child's participant was never heard"
         return heard
@@ -99,11 +122,14 @@ def _announcements(domain: int, env: dict[str, str], window: tuple[float, float]
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(
+    os.environ.get("RMW_IMPLEMENTATION", "") not in FAST_DDS_RMWS, reason="the profile is Fast DDS's"
+)
 def test_a_participant_with_the_profile_still_announces_when_nodes_come_up(ros_domain):
     """From 1 s to 2.5 s after its first announcement (when the nodes a mission starts come up)
     a participant with the profile announces itself about 15 times; with Fast DDS's own timing
     (5 announcements in 0.5 s, then every 3 s) not once, so a node started then waits for it."""
-    env = {k: v for k, v in os.environ.items() if k != "FASTRTPS_DEFAULT_PROFILES_FILE"}
+    env = {k: v for k, v in os.environ.items() if k not in USER_PROFILE_VARIABLES}
     env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(ros_domain))
     assert _announcements(ros_domain, env, (1.0, 2.5)) == 0
     env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(quick_discovery_profile())

@@ -13,7 +13,11 @@ import time
 
 import pytest
 
-from rocker_bogie_sim.ros.discovery import quick_discovery_profile
+from rocker_bogie_sim.ros.discovery import (
+    QUICK_DISCOVERY_VARIABLE,
+    quick_discovery_profile,
+    use_quick_discovery,
+)
 from rocker_bogie_sim.testing import RosHarness
 from rocker_bogie_sim.testing.network import (
     Locator,
@@ -145,12 +149,12 @@ def test_dds_stays_on_this_host(rover_sim, ros_harness):
     )
     assert env[b"ROS_AUTOMATIC_DISCOVERY_RANGE"] == b"LOCALHOST"
     assert env[b"ROS_DOMAIN_ID"] == str(ros_harness.domain_id).encode()
-    quick = str(quick_discovery_profile()).encode()  # the checks below cover its participants
-    assert (
-        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"].encode()
-        == env[b"FASTRTPS_DEFAULT_PROFILES_FILE"]
-        == quick
-    )
+    # the child has the test's Fast DDS profile: the packaged quick-discovery one unless the user
+    # configures Fast DDS (then theirs, left alone); the checks below cover its participants
+    mine, quick = os.environ.get(QUICK_DISCOVERY_VARIABLE), str(quick_discovery_profile())
+    assert env.get(QUICK_DISCOVERY_VARIABLE.encode()) == (None if mine is None else mine.encode())
+    users = {k: v for k, v in os.environ.items() if (k, v) != (QUICK_DISCOVERY_VARIABLE, quick)}
+    assert (mine == quick) == (use_quick_discovery(users) is not None)
     heard = spdp_locators(ros_harness.domain_id, participants=2, timeout=30.0)
     assert len(heard) >= 2  # this process's participant and the simulator's
     for prefix, locators in heard.items():

@@ -1,11 +1,12 @@
 """Quick DDS discovery for a process that starts nodes of its own (``mission``, the test harness).
 
-A Fast DDS participant announces itself (SPDP) five times in its first 0.5 s and then every 3 s.
-A process that makes its own participant and then starts the nodes, which come up one or two
-seconds later, is known to them only from its next periodic announcement: ``mission`` waited
-about 4 s for its nodes on every start, most of it for that announcement. With
-``config/fastdds/quick_discovery.xml`` as the default participant profile a new participant
-announces itself every 0.1 s for its first 10 s, and the nodes find it as soon as they are up.
+A Fast DDS participant announces itself (SPDP) five times in its first 0.5 s, then every 3 s,
+and once more to each participant it discovers. ``mission`` makes its own participant and then
+starts the nodes, which come up one or two seconds later; with that timing its nodes joined
+its barrier about 3 s after its participant appeared, whenever they came up (docs/lockstep.md,
+"Start-up and end", has the measurements). With ``config/fastdds/quick_discovery.xml`` as the
+default participant profile a new participant announces itself every 0.1 s for its first 10 s,
+and the nodes join as soon as they are up.
 
 The profile sets nothing else: ``ROS_AUTOMATIC_DISCOVERY_RANGE`` still decides where the
 announcements go (LOCALHOST: 127.0.0.1 only). It is used only where the user has no Fast DDS
@@ -25,7 +26,10 @@ from pathlib import Path
 
 from ..resources import config_dir
 
-__all__ = ["quick_discovery_profile", "use_quick_discovery"]
+__all__ = ["QUICK_DISCOVERY_VARIABLE", "quick_discovery_profile", "use_quick_discovery"]
+
+#: The variable ``use_quick_discovery`` sets (Fast DDS 2.x's default XML file).
+QUICK_DISCOVERY_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
 
 #: The middlewares that read Fast DDS XML profiles ("" or unset: the default, Fast DDS).
 FAST_DDS_RMWS = ("", "rmw_fastrtps_cpp", "rmw_fastrtps_dynamic_cpp")
@@ -54,10 +58,13 @@ def use_quick_discovery(
         return None
     if any(env.get(name) for name in USER_PROFILE_VARIABLES):
         return None
-    if ((cwd or Path.cwd()) / USER_PROFILE_FILE).exists():
-        return None
+    try:
+        if ((cwd or Path.cwd()) / USER_PROFILE_FILE).exists():
+            return None
+    except OSError:  # the working folder is gone: Fast DDS finds no file there either
+        pass
     profile = quick_discovery_profile()
     if not profile.is_file():  # an install without the profile: Fast DDS's own timing
         return None
-    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
+    env[QUICK_DISCOVERY_VARIABLE] = str(profile)
     return profile

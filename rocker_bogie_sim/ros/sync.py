@@ -488,7 +488,8 @@ class Coordinator:
     def newest_only(self, pub) -> bool:
         """Whether only a round's newest message on ``pub``'s topic is needed: each of its
         subscribers is a member that reads it as ``latest`` (``Barrier.latest_readers``); then
-        the node may send it once a round, just before the tick."""
+        the node may send it once a round: the newest, just before the tick (or counted before it
+        and sent just after, as telemetry)."""
         n = self.barrier.latest_readers(pub.topic_name)
         return n is not None and pub.get_subscription_count() == n
 

@@ -21,7 +21,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..ros.discovery import use_quick_discovery
 from .errors import HarnessError, WaitTimeout
 
 __all__ = ["RosHarness", "MessageLog", "message_type", "describe_message"]
@@ -154,7 +153,6 @@ class RosHarness:
             raise HarnessError(f"domain_id = {domain_id!r}: must be a whole number in [0, 232]")
         self.domain_id = domain_id
         self.namespace = (namespace or f"t{os.getpid()}_{next(_ns_counter)}").strip("/")
-        use_quick_discovery()  # node processes a test starts find the harness's participant at once
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=domain_id)
         self.executor = SingleThreadedExecutor(context=self.ctx)
