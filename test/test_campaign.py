@@ -379,3 +379,31 @@ def test_skipping_the_quiet_control_steps_changes_nothing(monkeypatch):
     rule = "the straight drive to the goal made no progress"  # the rule this mission exercises
     assert any(r["why"].startswith(rule) for r in skipping["promises"])
     assert decided(skipping) == decided(every)
+
+
+def test_a_run_that_ended_in_quiet_steps_is_noticed_where_every_step_would_notice_it():
+    """The rover tipped (its model stopped at its own time ``end``) within control steps the
+    mission skipped: the mission goes on from the first step at whose target ``step_until``
+    would have taken the model's last step (a step ending by the target, 1 ns allowed), as a
+    run of every control step notices it, not at the next step it had planned."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from rocker_bogie_sim.model import mission as M
+    from rocker_bogie_sim.model.simulator import RUNNING, STALLED, TIPPED
+
+    def step(status, end, k=10, k_next=20, t_model0=0.0):
+        state = np.zeros(1, [("status", "i8"), ("time", "f8")])
+        state["status"], state["time"] = status, end
+        me = SimpleNamespace(state=state, t_model0=t_model0)
+        return M._Mission.first_step_after_an_end(me, k, k_next, 0.1)
+
+    assert step(TIPPED, 1.2345) == 13  # ended in (1.2, 1.3]: noticed at 1.3 s
+    assert step(TIPPED, 1.3) == 13 and step(TIPPED, 1.3 + 5e-10) == 13  # by the target, 1 ns allowed
+    assert step(TIPPED, 1.3 + 2e-9) == 14
+    assert step(TIPPED, 1.05) == 11  # never before the step after the last one run
+    assert step(TIPPED, 5.0) == 20  # never after the step it had planned
+    assert step(TIPPED, 0.7345, t_model0=0.5) == 13  # the model's clock restarted 0.5 s late
+    assert step(RUNNING, 1.2345) == 20 and step(STALLED, 1.2345) == 20  # still on: the planned step
+    assert step(TIPPED, 1.2345, k=12, k_next=13) == 13  # nothing skipped

@@ -253,10 +253,26 @@ class _Mission:
             if ended is not None:
                 outcome, detail = ended
                 break
-            k = min(self.next_step(k, obs, period_ns), max(k + 1, last))
+            k_next = min(self.next_step(k, obs, period_ns), max(k + 1, last))
+            self.sim.step_until(round(k_next * period, 9) - self.t_model0)
+            k = self.first_step_after_an_end(k, k_next, period)
             t = round(k * period, 9)
-            self.sim.step_until(t - self.t_model0)
         return self.summary(outcome, detail, t)
+
+    def first_step_after_an_end(self, k: int, k_next: int, period: float) -> int:
+        """Step ``k_next``, or, when the rover's run ended (tipped, off the map: the model stops
+        there) within the quiet steps before it, the first control step that would have taken
+        the model's last step (``step_until``'s rule: a step ending by the target, 1 ns
+        allowed), the one at which running every control step notices the end, seeing the
+        same rover (a rover whose run ended stays as it was)."""
+        status = int(self.state["status"][0])
+        if k_next == k + 1 or status == RUNNING or status == STALLED:
+            return k_next
+        end = float(self.state["time"][0])  # the model's own time at its last step
+        j = k + 1
+        while j < k_next and end > round(j * period, 9) - self.t_model0 + 1e-9:
+            j += 1
+        return j
 
     def summary(self, outcome: str, detail: str, t: float) -> dict[str, Any]:
         sim, nav = self.sim, self.nav
