@@ -217,3 +217,44 @@ def test_telemetry_read_only_for_its_newest_message_goes_out_once_a_round(harnes
     assert all(abs(d - 200_000_000) < 1000 for d in steps), steps  # every one, in order
     for t_ns, tel_ns in rounds[r0 + 1 :]:  # each round still sees the newest one
         assert t_ns - 200_000_000 < tel_ns <= t_ns + 1000, (t_ns, tel_ns)
+
+
+def test_telemetry_counted_for_a_tick_is_replaced_only_while_latest_readers_alone_read_it(
+    harness, monkeypatch
+):
+    # The telemetry counted for the coming tick and sent after it: while only latest readers
+    # read it, a newer one takes its place (one message counted); once another reader came
+    # mid-round, each is counted and sent; when latest readers are alone again, the newest
+    # replaces the last one counted. What goes out after the tick is what was counted, in order.
+    _guarded(harness)
+    sim = harness.add(
+        SimulatorNode(**harness.kw(terrain="flat", start_x=1.5, start_y=2.5, real_time_factor=0.0, sync=True))
+    )
+    sent = []
+    alone = {"now": True}
+    monkeypatch.setattr(sim.coordinator, "newest_only", lambda pub: alone["now"])
+    rec = sim._record()
+
+    def telemetry_at(t):
+        sim.clock = t
+        sim.publish_telemetry(sim._record(), rec["quaternion"], later=True)
+
+    n0 = published(sim.pub_tel)
+    telemetry_at(1.0)
+    telemetry_at(1.2)
+    assert published(sim.pub_tel) == n0 + 1 and len(sim.deferred) == 1  # the newer in its place
+    alone["now"] = False  # a viewer came
+    telemetry_at(1.4)
+    assert published(sim.pub_tel) == n0 + 2 and len(sim.deferred) == 2
+    alone["now"] = True  # it went
+    telemetry_at(1.6)
+    assert published(sim.pub_tel) == n0 + 2 and len(sim.deferred) == 2
+    sim.deferred = [(lambda msg: sent.append(msg), build) for _, build in sim.deferred]
+    sim.publish_deferred()
+    assert [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in sent] == [
+        1_200_000_000,
+        1_600_000_000,
+    ]
+    assert sim.deferred == [] and sim.deferred_telemetry is None
+    telemetry_at(1.8)  # a new tick's: counted anew
+    assert published(sim.pub_tel) == n0 + 3 and len(sim.deferred) == 1
