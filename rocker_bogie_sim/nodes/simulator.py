@@ -692,8 +692,9 @@ class SimulatorNode(LeanNode):
         after it (``publish_deferred``), while the participants work."""
         ev = int(self.sim.events[0])
         events = [name for name, bit in EVENTS.items() if ev & bit]
-        pts = np.array(self.sim.contact.point)
-        soils = [self.terrain.soil_name(int(s)) for s in self.terrain.soil_at(pts[0, :, 0], pts[0, :, 1])]
+        pts = np.array(self.sim.state.contact["point"])  # (B, 6, 3), as ``Simulator.contact``'s
+        ter = self.terrain
+        soils = lambda: [ter.soil_name(int(s)) for s in ter.soil_at(pts[0, :, 0], pts[0, :, 1])]  # noqa: E731
         status = "paused" if self.paused else STATUS[int(self.sim.status[0])]
         extra = {
             "stability_margin_m": float(self.sim.stability_margin()[0]),
@@ -709,7 +710,7 @@ class SimulatorNode(LeanNode):
         }
         markers = self.pub_markers.get_subscription_count() > 0
         if later and not markers:
-            build = lambda: cv.telemetry(rec, status, events, soils, pts, extra)  # noqa: E731
+            build = lambda: cv.telemetry(rec, status, events, soils(), pts, extra)  # noqa: E731
             k = self.deferred_telemetry
             if k is not None and self.coordinator.newest_only(self.pub_tel):
                 # every reader keeps only the newest: the one counted for this tick is this one
@@ -719,7 +720,7 @@ class SimulatorNode(LeanNode):
                 self.deferred.append((publish_later(self.pub_tel), build))
         else:
             self.publish_deferred()  # what was counted before goes first
-            self.pub_tel.publish(cv.telemetry(rec, status, events, soils, pts, extra))
+            self.pub_tel.publish(cv.telemetry(rec, status, events, soils(), pts, extra))
         published = [self.telemetry_topics[0]]
         if markers:
             v = self.vehicle
