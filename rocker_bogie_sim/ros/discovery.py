@@ -1,4 +1,5 @@
-"""Quick DDS discovery for a process that starts nodes of its own (``mission``, the test harness).
+"""Quick DDS discovery for a process that starts nodes of its own (``mission``, the test
+fixtures' ``reserved_domain``).
 
 A Fast DDS participant announces itself (SPDP) five times in its first 0.5 s, then every 3 s,
 and once more to each participant it discovers. ``mission`` makes its own participant and then
