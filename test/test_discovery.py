@@ -21,12 +21,9 @@ from rocker_bogie_sim.ros.discovery import (
     quick_discovery_profile,
     use_quick_discovery,
 )
-from rocker_bogie_sim.testing.network import parse_spdp, spdp_port
+from rocker_bogie_sim.testing.network import SO_TIMESTAMPNS, parse_spdp, spdp_socket
 
 NS = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
-#: Linux's SO_TIMESTAMPNS (asm-generic/socket.h; Python 3.11's socket module does not name it):
-#: each datagram comes with the time the kernel received it, as SCM_TIMESTAMPNS of the same number
-SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
 
 
 def test_the_profile_is_set_only_where_the_user_configures_nothing(tmp_path):
@@ -77,14 +74,7 @@ def _arrival(sock: socket.socket) -> tuple[bytes, float]:
 def _announcements(domain: int, env: dict[str, str], window: tuple[float, float]) -> int:
     """SPDP announcements heard on 127.0.0.1 from a fresh participant in a child process, from
     ``window[0]`` to ``window[1]`` seconds after its first (kernel receive times)."""
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
-    for pid in range(31, -1, -1):  # a free participant port: LOCALHOST discovery sends to 0-31
-        try:
-            sock.bind(("127.0.0.1", spdp_port(domain, pid)))
-            break
-        except OSError:
-            continue
+    sock = spdp_socket(domain, timestamps=True)
     child = subprocess.Popen(
         [
             sys.executable,

@@ -23,6 +23,20 @@ def _guarded(harness):
     harness.executor = GuardedExecutor(context=harness.ctx)
 
 
+def _lockstep_simulator(harness, participants=()):
+    """The simulator on flat ground in lockstep, as fast as the barrier allows, on the harness's
+    GuardedExecutor; the clock waits for ``participants`` before it starts."""
+    _guarded(harness)
+    kw = dict(terrain="flat", start_x=1.5, start_y=2.5, real_time_factor=0.0, sync=True)
+    if participants:
+        kw["sync_participants"] = list(participants)
+    return harness.add(SimulatorNode(**harness.kw(**kw)))
+
+
+def _stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
 class Coordinator:
     """A stand-in coordinator: publishes the ticks and, each from a writer of its own, the
     odometry (read as latest) and a log stream; collects the participants' answers."""
@@ -124,29 +138,14 @@ def test_state_read_only_for_its_newest_message_goes_out_once_a_round(harness):
     # states as latest: they go out once a round, the newest just before the tick (each round
     # sees the state of its own time), not 20 times a simulated second. A subscriber outside
     # the barrier (a viewer) needs every message: from then on they go out at the full rate.
-    _guarded(harness)
-    sim = harness.add(
-        SimulatorNode(
-            **harness.kw(
-                terrain="flat",
-                start_x=1.5,
-                start_y=2.5,
-                real_time_factor=0.0,
-                sync=True,
-                sync_participants=["watcher"],
-            )
-        )
-    )
+    sim = _lockstep_simulator(harness, participants=["watcher"])
     node = harness.node("watcher")
     odoms, joints, rounds = [], [], []
     node.create_subscription(Odometry, "ground_truth/odom", odoms.append, qos.STATE_LATEST)
     node.create_subscription(JointState, "joint_states", joints.append, qos.STATE_LATEST)
 
-    def stamp_ns(msg):
-        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
     def on_tick(t_ns):
-        rounds.append((t_ns, stamp_ns(odoms[-1]), stamp_ns(joints[-1])))
+        rounds.append((t_ns, _stamp_ns(odoms[-1]), _stamp_ns(joints[-1])))
         return t_ns + 1_000_000_000  # a round each simulated second
 
     Participant(node, on_tick, wake=(), latest=("ground_truth/odom", "joint_states"))
@@ -175,28 +174,13 @@ def test_telemetry_read_only_for_its_newest_message_goes_out_once_a_round(harnes
     # it after the tick; a round at t sees the telemetry of the last 0.2 s instant at or before
     # t, as it would among all five a second. A subscriber outside the barrier (a recorder, a
     # viewer) needs every message: from then on all go out, in order, 0.2 s apart.
-    _guarded(harness)
-    sim = harness.add(
-        SimulatorNode(
-            **harness.kw(
-                terrain="flat",
-                start_x=1.5,
-                start_y=2.5,
-                real_time_factor=0.0,
-                sync=True,
-                sync_participants=["watcher"],
-            )
-        )
-    )
+    sim = _lockstep_simulator(harness, participants=["watcher"])
     node = harness.node("watcher")
     tels, rounds = [], []
     node.create_subscription(DiagnosticArray, "telemetry", tels.append, qos.STATE_LATEST)
 
-    def stamp_ns(msg):
-        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
     def on_tick(t_ns):
-        rounds.append((t_ns, stamp_ns(tels[-1]) if tels else None))
+        rounds.append((t_ns, _stamp_ns(tels[-1]) if tels else None))
         return t_ns + 700_000_000  # rounds 0.7 s apart: three or four telemetry instants each
 
     Participant(node, on_tick, wake=(), latest=("telemetry",))
@@ -213,7 +197,7 @@ def test_telemetry_read_only_for_its_newest_message_goes_out_once_a_round(harnes
     assert harness.spin_until(lambda: len(rounds) >= r0 + 4, timeout=60)
     assert published(sim.pub_tel) - n0 >= 10  # 2.1 simulated s at 5 Hz
     assert harness.spin_until(lambda: len(seen) >= 10)
-    steps = {stamp_ns(b) - stamp_ns(a) for a, b in zip(seen[1:], seen[2:])}
+    steps = {_stamp_ns(b) - _stamp_ns(a) for a, b in zip(seen[1:], seen[2:])}
     assert all(abs(d - 200_000_000) < 1000 for d in steps), steps  # every one, in order
     for t_ns, tel_ns in rounds[r0 + 1 :]:  # each round still sees the newest one
         assert t_ns - 200_000_000 < tel_ns <= t_ns + 1000, (t_ns, tel_ns)
@@ -226,10 +210,7 @@ def test_telemetry_counted_for_a_tick_is_replaced_only_while_latest_readers_alon
     # read it, a newer one takes its place (one message counted); once another reader came
     # mid-round, each is counted and sent; when latest readers are alone again, the newest
     # replaces the last one counted. What goes out after the tick is what was counted, in order.
-    _guarded(harness)
-    sim = harness.add(
-        SimulatorNode(**harness.kw(terrain="flat", start_x=1.5, start_y=2.5, real_time_factor=0.0, sync=True))
-    )
+    sim = _lockstep_simulator(harness)
     sent = []
     alone = {"now": True}
     monkeypatch.setattr(sim.coordinator, "newest_only", lambda pub: alone["now"])
@@ -251,7 +232,7 @@ def test_telemetry_counted_for_a_tick_is_replaced_only_while_latest_readers_alon
     assert published(sim.pub_tel) == n0 + 2 and len(sim.deferred) == 2
     sim.deferred = [(lambda msg: sent.append(msg), build) for _, build in sim.deferred]
     sim.publish_deferred()
-    assert [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in sent] == [
+    assert [_stamp_ns(m) for m in sent] == [
         1_200_000_000,
         1_600_000_000,
     ]

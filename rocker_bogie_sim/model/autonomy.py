@@ -875,10 +875,11 @@ class Navigator:
         w1 = np.asarray(obs.wheel_one, float)
         prm = pl.params
         to_point = float(np.hypot(*((w1 - pl.aim) if p.lookahead else (cg - pl.point))))
+        w1_to_goal = float(np.hypot(*(w1 - pl.goal)))
         margins = [
             to_point - prm.replan_distance,
             float(np.hypot(*(cg - pl.goal))) - prm.home_distance,
-            float(np.hypot(*(w1 - pl.goal))) - max(prm.arrive_distance, prm.approach_distance),
+            w1_to_goal - max(prm.arrive_distance, prm.approach_distance),
         ]
         if p.lookahead and p.lookahead_lead > 0 and self.ahead is None:
             margins.append(to_point - prm.replan_distance - p.lookahead_lead)
@@ -894,6 +895,6 @@ class Navigator:
             pr, (best, since), v = self.promise, self.home_best, max(speed_bound, 1e-9)
             if pr is not None and not pr.done:  # until it can pass the track's end
                 return max(0.0, min(seconds, pr.to_end(cg) / v))
-            gain = float(np.hypot(*(w1 - pl.goal))) - (best - 0.01)  # _no_progress: 1 cm nearer
+            gain = w1_to_goal - (best - 0.01)  # _no_progress: 1 cm nearer
             seconds = min(seconds, gain / v, since + p.promise_lag - obs.t)  # or promise_lag on
         return max(0.0, seconds)

@@ -30,6 +30,8 @@ from .errors import HarnessError, WaitTimeout
 __all__ = [
     "Locator",
     "spdp_locators",
+    "spdp_socket",
+    "SO_TIMESTAMPNS",
     "parse_spdp",
     "spdp_port",
     "multicast_ports",
@@ -40,6 +42,9 @@ __all__ = [
     "LOCATOR_KINDS",
 ]
 
+#: Linux's SO_TIMESTAMPNS (asm-generic/socket.h; Python 3.11's socket module does not name it):
+#: a datagram then comes with the time the kernel received it, as SCM_TIMESTAMPNS of the same number
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
 #: DDSI-RTPS locator kinds (Fast DDS adds SHM = 16).
 LOCATOR_KINDS = {1: "UDPv4", 2: "UDPv6", 4: "TCPv4", 8: "TCPv6", 16: "SHM"}
 _LOCATOR_PIDS = {
@@ -139,6 +144,23 @@ def parse_spdp(datagram: bytes) -> tuple[str, list[Locator]] | None:
     return (prefix, found) if found is not None else None
 
 
+def spdp_socket(domain_id: int, participant_id: int = 31, timestamps: bool = False) -> socket.socket:
+    """A UDP socket bound on 127.0.0.1 to the highest free participant port of ``domain_id`` at
+    or below ``participant_id``, where LOCALHOST discovery's announcements arrive (ports 0-31);
+    with ``timestamps`` each datagram carries the kernel's receive time (``SO_TIMESTAMPNS``)."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    if timestamps:
+        sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+    for pid in range(participant_id, -1, -1):
+        try:
+            sock.bind(("127.0.0.1", spdp_port(domain_id, pid)))
+            return sock
+        except OSError:
+            continue
+    sock.close()
+    raise HarnessError(f"every participant port of domain {domain_id} is in use")
+
+
 def spdp_locators(
     domain_id: int, participants: int = 1, timeout: float = 20.0, participant_id: int = 31
 ) -> dict[str, list[Locator]]:
@@ -146,16 +168,8 @@ def spdp_locators(
     127.0.0.1 within ``timeout`` wall seconds, once at least ``participants`` were heard
     (periodic announcements come every few seconds). Listens on the highest free participant
     port at or below ``participant_id`` (LOCALHOST discovery announces to ports 0-31)."""
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock = spdp_socket(domain_id, participant_id)
     try:
-        for pid in range(participant_id, -1, -1):
-            try:
-                sock.bind(("127.0.0.1", spdp_port(domain_id, pid)))
-                break
-            except OSError:
-                continue
-        else:
-            raise HarnessError(f"spdp_locators: every participant port of domain {domain_id} is in use")
         heard: dict[str, list[Locator]] = {}
         deadline = time.monotonic() + timeout
         while len(heard) < participants:
